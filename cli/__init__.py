@@ -1,0 +1,1 @@
+"""cdyn command-line interface (the only package that imports typer)."""

@@ -1,0 +1,146 @@
+"""The `cdyn` command line. The only module that imports typer.
+
+Domain errors become exit codes in one place (:func:`_handle_errors`):
+0 success, 2 bad input (spec, flags, files), 3 numerical failure, 130 interrupted,
+1 internal error. Errors print one line per problem on stderr; ``--debug`` adds the
+traceback. Engine modules are imported inside the commands so that ``cdyn --help``
+stays fast.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import traceback
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_BAD_INPUT = 2
+EXIT_NUMERICAL = 3
+EXIT_INTERRUPTED = 130
+
+app = typer.Typer(
+    name="cdyn",
+    help="Batch simulator for constrained mechanical systems (Udwadia-Kalaba explicit "
+    "equation of motion).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+_state = {"debug": False}
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        from cdyn.engine import __version__
+
+        typer.echo(f"cdyn {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks on errors.")] = False,
+    version: Annotated[bool, typer.Option("--version", callback=_version_callback,
+                                          is_eager=True, help="Print the version.")] = False,
+) -> None:
+    _state["debug"] = debug
+
+
+@contextlib.contextmanager
+def _handle_errors():
+    """Map domain errors to exit codes; nothing else prints errors."""
+    from cdyn.engine.errors import CdynError
+
+    try:
+        yield
+    except CdynError as exc:
+        for line in exc.lines():
+            typer.echo(line, err=True)
+        if _state["debug"]:
+            traceback.print_exc()
+        raise typer.Exit(exc.exit_code) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    except typer.Exit:
+        raise
+    except Exception as exc:  # an internal error: say so plainly, never a bare traceback
+        typer.echo(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the "
+                   "traceback; please report it)", err=True)
+        if _state["debug"]:
+            traceback.print_exc()
+        raise typer.Exit(EXIT_INTERNAL) from None
+
+
+def _parse_sets(values: list[str] | None) -> dict[str, str]:
+    from cdyn.engine.errors import UsageError
+
+    out: dict[str, str] = {}
+    for item in values or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip() or not value.strip():
+            raise UsageError(f"--set: expected NAME=VALUE, got '{item}'")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def _load(spec_path: Path, sets: list[str] | None):
+    from cdyn.engine.spec import load_spec
+
+    spec = load_spec(spec_path, _parse_sets(sets))
+    for warning in spec.warnings:
+        typer.echo(f"warning: {warning}", err=True)
+    return spec
+
+
+SpecArg = Annotated[Path, typer.Argument(help="The system's YAML spec.", show_default=False)]
+SetOpt = Annotated[list[str] | None, typer.Option(
+    "--set", help="Override a parameter: NAME=VALUE (repeatable).", show_default=False)]
+
+
+@app.command()
+def check(spec_path: SpecArg, set_: SetOpt = None) -> None:
+    """Validate a spec, derive its model and summarize it (exit 0 when valid)."""
+    with _handle_errors():
+        from cdyn.engine.report import check_report
+
+        spec = _load(spec_path, set_)
+        typer.echo(check_report(spec))
+
+
+@app.command()
+def equations(
+    spec_path: SpecArg,
+    set_: SetOpt = None,
+    latex: Annotated[bool, typer.Option("--latex", help="Print LaTeX.")] = False,
+    multipliers: Annotated[bool, typer.Option(
+        "--multipliers", help="Also print the Lagrange multipliers lambda.")] = False,
+    numeric: Annotated[bool, typer.Option(
+        "--numeric", help="Substitute the parameter values.")] = False,
+) -> None:
+    """Print the explicit equations of motion q_ddot = f(q, q_dot, t) and A q_ddot = b."""
+    with _handle_errors():
+        from cdyn.engine.report import equations_report
+
+        spec = _load(spec_path, set_)
+        typer.echo(equations_report(spec, latex=latex, multipliers=multipliers,
+                                    numeric=numeric))
+
+
+def main() -> None:
+    """Console-script entry point."""
+    try:
+        app()
+    except KeyboardInterrupt:
+        sys.exit(EXIT_INTERRUPTED)
+
+
+if __name__ == "__main__":
+    main()

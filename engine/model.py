@@ -1,0 +1,222 @@
+"""The symbolic constrained system: M, Q, phi, psi, and the constraint equation A q_ddot = b.
+
+Notation follows the paper (Udwadia & Bulatovic) and ``sympy.physics.mechanics``:
+``q``, ``q_dot`` (n), ``M`` (n x n), ``Q`` (n), ``phi`` (h holonomic), ``psi`` (u
+nonholonomic), ``A`` (m x n) and ``b`` (m) with m = h + u, from differentiating each phi
+twice and each psi once (Eq. 4).
+
+The explicit acceleration of Eq. (5),
+
+    q_ddot = a + M^{-1} A^T (A M^{-1} A^T)^+ (b - A a),   a = M^{-1} Q,
+
+(equal to ``a + M^{-1/2} (A M^{-1/2})^+ (b - A a)``) is available symbolically for
+display and tests (:meth:`ConstrainedSystem.acceleration`). The run-time path evaluates
+M, Q, A, b numerically and solves; it never depends on symbolic simplification.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import sympy as sp
+
+from .spec import Spec
+
+
+def jacobian(exprs: sp.Matrix, variables: tuple[sp.Symbol, ...]) -> sp.Matrix:
+    """d exprs / d variables, differentiating each entry only by the symbols it contains.
+
+    Parameters
+    ----------
+    exprs : sympy.Matrix, shape (k, 1)
+    variables : tuple of sympy.Symbol, length n
+
+    Returns
+    -------
+    sympy.Matrix, shape (k, n)
+    """
+    index = {v: j for j, v in enumerate(variables)}
+    J = sp.zeros(len(exprs), len(variables))
+    for i, e in enumerate(exprs):
+        for s in e.free_symbols:
+            j = index.get(s)
+            if j is not None:
+                J[i, j] = sp.diff(e, s)
+    return J
+
+
+class ConstrainedSystem:
+    """The constrained mechanical system of one spec, as sympy objects.
+
+    Parameters
+    ----------
+    spec : Spec
+
+    Notes
+    -----
+    Parameters stay symbolic (so ``--set`` does not need a new derivation);
+    :meth:`parameter_substitution` maps them to the spec's values.
+    """
+
+    def __init__(self, spec: Spec):
+        self.spec = spec
+        self.q = spec.q
+        self.q_dot = spec.q_dot
+        self.t = spec.t
+        self.n = spec.n
+        self.M = spec.mass
+        Q = sp.Matrix(spec.forces)
+        if spec.potential is not None:
+            Q = Q - jacobian(sp.Matrix([spec.potential]), self.q).T
+        self.Q = Q
+        self.phi = sp.Matrix(len(spec.holonomic), 1, list(spec.holonomic))
+        self.psi = sp.Matrix(len(spec.nonholonomic), 1, list(spec.nonholonomic))
+        self.h = len(spec.holonomic)
+        self.u = len(spec.nonholonomic)
+        self.m = self.h + self.u
+
+    # --- constraint kinematics ----------------------------------------------------------
+    @cached_property
+    def phi_q(self) -> sp.Matrix:
+        """d phi / d q, shape (h, n)."""
+        return jacobian(self.phi, self.q) if self.h else sp.zeros(0, self.n)
+
+    @cached_property
+    def phi_t(self) -> sp.Matrix:
+        """d phi / d t, shape (h, 1)."""
+        return self.phi.diff(self.t) if self.h else sp.zeros(0, 1)
+
+    @cached_property
+    def phi_dot(self) -> sp.Matrix:
+        """d phi / dt = phi_q q_dot + phi_t, shape (h, 1)."""
+        if not self.h:
+            return sp.zeros(0, 1)
+        return self.phi_q * sp.Matrix(self.q_dot) + self.phi_t
+
+    @cached_property
+    def psi_q_dot(self) -> sp.Matrix:
+        """d psi / d q_dot, shape (u, n)."""
+        return jacobian(self.psi, self.q_dot) if self.u else sp.zeros(0, self.n)
+
+    @cached_property
+    def constraint_equation(self) -> tuple[sp.Matrix, sp.Matrix]:
+        """(A, b) of Eq. (4): A q_ddot = b, from phi_ddot = 0 and psi_dot = 0.
+
+        Returns
+        -------
+        A : sympy.Matrix, shape (m, n)
+        b : sympy.Matrix, shape (m, 1)
+        """
+        qd = sp.Matrix(self.q_dot)
+        rows_A, rows_b = [], []
+        if self.h:
+            # phi_ddot = phi_q q_ddot + (d phi_dot/d q) q_dot + d phi_dot/d t.
+            dq = jacobian(self.phi_dot, self.q)
+            rows_A.append(self.phi_q)
+            rows_b.append(-(dq * qd + self.phi_dot.diff(self.t)))
+        if self.u:
+            # psi_dot = psi_q_dot q_ddot + psi_q q_dot + psi_t.
+            psi_q = jacobian(self.psi, self.q)
+            rows_A.append(self.psi_q_dot)
+            rows_b.append(-(psi_q * qd + self.psi.diff(self.t)))
+        if not rows_A:
+            return sp.zeros(0, self.n), sp.zeros(0, 1)
+        A = sp.Matrix.vstack(*rows_A)
+        b = sp.Matrix.vstack(*rows_b).applyfunc(sp.expand)
+        return A, b
+
+    @property
+    def A(self) -> sp.Matrix:
+        return self.constraint_equation[0]
+
+    @property
+    def b(self) -> sp.Matrix:
+        return self.constraint_equation[1]
+
+    # --- classification -------------------------------------------------------------
+    @cached_property
+    def is_autonomous(self) -> bool:
+        """True when t appears nowhere in M, Q, phi or psi."""
+        pieces = [self.M, self.Q, self.phi, self.psi]
+        return not any(self.t in piece.free_symbols for piece in pieces)
+
+    @cached_property
+    def is_identity_mass(self) -> bool:
+        return self.M == sp.eye(self.n)
+
+    def parameter_substitution(self) -> dict[sp.Symbol, sp.Expr]:
+        return self.spec.parameter_substitution()
+
+    # --- the explicit equation (symbolic; for display, tests and small systems) ----------
+    @cached_property
+    def _M_inv(self) -> sp.Matrix:
+        if self.is_identity_mass:
+            return sp.eye(self.n)
+        if self.M.is_diagonal():
+            return sp.diag(*[1 / self.M[i, i] for i in range(self.n)])
+        return self.M.inv()
+
+    @cached_property
+    def unconstrained_acceleration(self) -> sp.Matrix:
+        """a = M^{-1} Q, shape (n, 1)."""
+        return self._M_inv * self.Q
+
+    @cached_property
+    def _gram(self) -> tuple[sp.Matrix, sp.Matrix, bool]:
+        """(K^+ or K^{-1}, b - A a, full_rank) with K = A M^{-1} A^T."""
+        A, b = self.constraint_equation
+        a = self.unconstrained_acceleration
+        K = (A * self._M_inv * A.T).applyfunc(sp.cancel)
+        residual = (b - A * a).applyfunc(sp.expand)
+        det = sp.cancel(K.det()) if K.shape[0] else sp.Integer(1)
+        if det != 0:
+            return _inverse(K, det), residual, True
+        # Redundant (dependent) constraints: the Moore-Penrose inverse of the Gram matrix.
+        return K.pinv().applyfunc(sp.cancel), residual, False
+
+    @cached_property
+    def multipliers(self) -> sp.Matrix:
+        """Minimum-norm Lagrange multipliers lambda (Eq. 9 with w = 0; Eq. 10 when
+        rank A = m), shape (m, 1)."""
+        if not self.m:
+            return sp.zeros(0, 1)
+        K_plus, residual, _ = self._gram
+        return (K_plus * residual).applyfunc(sp.cancel)
+
+    @cached_property
+    def constraint_force(self) -> sp.Matrix:
+        """Q^c = A^T (A M^{-1} A^T)^+ (b - A a), shape (n, 1)."""
+        if not self.m:
+            return sp.zeros(self.n, 1)
+        return (self.A.T * self.multipliers).applyfunc(sp.cancel)
+
+    @cached_property
+    def acceleration(self) -> sp.Matrix:
+        """The explicit acceleration q_ddot of Eq. (5), shape (n, 1), in rational normal form
+        per entry (``sympy.cancel``); not simplified further."""
+        a = self.unconstrained_acceleration
+        if not self.m:
+            return a.applyfunc(sp.cancel)
+        return (a + self._M_inv * self.constraint_force).applyfunc(sp.cancel)
+
+    @cached_property
+    def has_redundant_constraints(self) -> bool:
+        """Whether A M^{-1} A^T is singular identically (dependent constraints)."""
+        return self.m > 0 and not self._gram[2]
+
+    def numeric_rank(self, values: dict[sp.Symbol, float], tol: float = 1e-10) -> int:
+        """Rank of A at a numeric state (a dict of every symbol of A to a float)."""
+        import numpy as np
+
+        A = self.A
+        if not self.m:
+            return 0
+        M = np.array(A.subs(values).evalf(), dtype=float)
+        s = np.linalg.svd(M, compute_uv=False)
+        return int((s > tol * max(1.0, s.max(initial=0.0))).sum())
+
+
+def _inverse(K: sp.Matrix, det: sp.Expr) -> sp.Matrix:
+    if K.shape == (1, 1):
+        return sp.Matrix([[1 / K[0, 0]]])
+    return (K.adjugate() / det).applyfunc(sp.cancel)
