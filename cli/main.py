@@ -134,6 +134,63 @@ def equations(
                                     numeric=numeric))
 
 
+@app.command()
+def run(
+    spec_path: SpecArg,
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="Result file (default outputs/<spec name>.h5).")] = None,
+    set_: SetOpt = None,
+    method: Annotated[str | None, typer.Option(
+        help="DOP853, RK45, Radau, BDF, LSODA or auto.")] = None,
+    rtol: Annotated[float | None, typer.Option(help="Relative tolerance.")] = None,
+    atol: Annotated[float | None, typer.Option(help="Absolute tolerance.")] = None,
+    t_end: Annotated[float | None, typer.Option("--t-end", help="Final time.")] = None,
+    formulation: Annotated[str | None, typer.Option(
+        help="standard, constraint-velocity, projection or baumgarte.")] = None,
+    json_: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no summary.")]
+    = False,
+) -> None:
+    """Integrate a spec from consistent initial data and write an HDF5 result."""
+    code = 0
+    with _handle_errors():
+        from cdyn.engine.run import RunRequest
+        from cdyn.engine.run import run as run_spec
+
+        spec = _load(spec_path, set_)
+        request = RunRequest(method=method, rtol=rtol, atol=atol, t_end=t_end,
+                             formulation=formulation)
+        result = run_spec(spec, output, request, progress=not quiet)
+        if json_:
+            import json
+
+            typer.echo(json.dumps(result.summary, indent=2, default=float))
+        elif not quiet or result.status != "ok":
+            typer.echo(_run_summary(result))
+        code = result.exit_code
+    if code:
+        raise typer.Exit(code)
+
+
+def _run_summary(result) -> str:
+    s = result.summary
+    solver = s["solver"]
+    lines = [f"{s['spec']}: {result.status} - {result.message}",
+             f"  output       {result.output}  ({s['n_samples']} samples)",
+             f"  solver       {solver['method']} / {solver['formulation']}, rtol "
+             f"{solver['rtol']:g}, atol {solver['atol']:g}: {solver['n_steps']} steps, "
+             f"{solver['nfev']} evaluations",
+             f"  time         setup {solver['setup_s']:.3f} s, integrate "
+             f"{solver['integrate_s']:.3f} s, total {solver['total_s']:.3f} s"]
+    for key, value in s["metrics"].items():
+        lines.append(f"  {key:<30} {value:.3e}")
+    for item in s["initial"]["solved"]:
+        lines.append(f"  initial      solved {item}")
+    for note in s["initial"]["notes"]:
+        lines.append(f"  note         {note}")
+    return "\n".join(lines)
+
+
 def main() -> None:
     """Console-script entry point."""
     try:

@@ -70,12 +70,11 @@ class InitialState:
         return float(np.linalg.norm(np.where(np.isnan(d), 0.0, d)))
 
 
-def constraint_labels(model: CompiledModel) -> tuple[list[str], list[str]]:
-    """Field names of the position-level and velocity-level constraint rows."""
-    h_labels = [f"constraints.holonomic[{i}]" for i in range(model.h)]
-    nh = model.system.spec.nonholonomic
-    v_labels = [f"d/dt constraints.holonomic[{i}]" for i in range(model.h)] + [
-        f"constraints.nonholonomic[{i}]" for i in range(len(nh))]
+def constraint_labels(h: int, u: int) -> tuple[list[str], list[str]]:
+    """Field names of the h position-level rows and the h + u velocity-level rows."""
+    h_labels = [f"constraints.holonomic[{i}]" for i in range(h)]
+    v_labels = [f"d/dt constraints.holonomic[{i}]" for i in range(h)] + [
+        f"constraints.nonholonomic[{i}]" for i in range(u)]
     return h_labels, v_labels
 
 
@@ -104,7 +103,7 @@ def consistent_initial_state(model: CompiledModel, p: np.ndarray | None = None
     qd = np.array([v_given[i] if v in init.q_dot else guess.get(v, 0.0)
                    for i, v in enumerate(vnames)])
     state = InitialState(t0, q, qd, q_given, v_given)
-    h_labels, v_labels = constraint_labels(model)
+    h_labels, v_labels = constraint_labels(model.h, model.u)
     check_only = init.consistency == "check"
 
     # Positions.
@@ -225,6 +224,51 @@ def _newton(residual, x, free, metric):
     if _converged(F, x):
         return x, True, ""
     return x, False, f"Newton did not converge in {NEWTON_MAX_ITER} iterations"
+
+
+#: Gauss-Newton iterations of a projection (one is usually enough near the manifold).
+PROJECTION_MAX_ITER = 6
+
+
+def project(residual, x: np.ndarray, metric: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+    """Nearest zero of ``residual`` to x in the ``metric``-weighted norm.
+
+    Gauss-Newton with minimum-metric-norm steps, iterated while the residual decreases, so
+    a state already close to the manifold lands on it to rounding error.
+
+    Parameters
+    ----------
+    residual : callable x -> (F (k,), dF/dx (k, len(x)))
+    x : ndarray
+    metric : ndarray (len(x), len(x)), optional
+        Positive definite weight (the mass matrix); identity when None.
+
+    Returns
+    -------
+    (x_projected, converged)
+    """
+    L = None
+    if metric is not None:
+        try:
+            L = np.linalg.cholesky(metric)
+        except np.linalg.LinAlgError:
+            L = None
+    x = np.array(x, dtype=float)
+    F, J = residual(x)
+    best = _max_abs(F)
+    for _ in range(PROJECTION_MAX_ITER):
+        if best == 0.0 or not np.all(np.isfinite(J)):
+            break
+        B = J if L is None else np.linalg.solve(L, J.T).T
+        y, *_ = np.linalg.lstsq(B, -F, rcond=None)
+        dx = y if L is None else np.linalg.solve(L.T, y)
+        trial = x + dx
+        F_new, J_new = residual(trial)
+        size = _max_abs(F_new)
+        if not np.isfinite(size) or size >= best:
+            break
+        x, F, J, best = trial, F_new, J_new, size
+    return x, bool(best <= 1e-10 * (1.0 + _max_abs(x)))
 
 
 def _converged(F, x) -> bool:

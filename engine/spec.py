@@ -31,7 +31,7 @@ METHOD_NAMES = ("DOP853", "RK45", "Radau", "BDF", "LSODA", "auto")
 #: Formulations accepted by `simulate.formulation` (the run engine's registry matches).
 FORMULATION_NAMES = ("standard", "constraint-velocity", "projection", "baumgarte")
 #: Extra datasets `output.include` may ask for.
-OUTPUT_EXTRAS = ("q_ddot", "constraint_force", "multipliers")
+OUTPUT_EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
 #: The invariant added when a potential is given.
 ENERGY = "energy"
 

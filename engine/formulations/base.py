@@ -1,0 +1,71 @@
+"""The common interface of the first-order formulations of Eq. (5).
+
+A formulation decides what the integrator's state vector y holds and how q and q_dot
+are recovered from it. The paper (Sec. 2, before Eq. 129) explains why the choice
+matters: the "shadow" equation q1_ddot = 0 of every holonomic constraint is
+Lyapunov-unstable, so the naive state [q, q_dot] lets constraint errors grow.
+
+To add a formulation: write one module with a subclass of :class:`Formulation` and add
+it to ``FORMULATIONS`` in ``__init__.py``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar
+
+import numpy as np
+
+from ..dynamics import ConstrainedDynamics
+
+
+class Formulation(ABC):
+    """A first-order form dy/dt = f(t, y) of the constrained equation of motion.
+
+    Parameters
+    ----------
+    dynamics : ConstrainedDynamics
+        Evaluates Eq. (5) (and the constraints through ``dynamics.model``).
+    """
+
+    #: Registry name (the value of `simulate.formulation`).
+    name: ClassVar[str]
+    #: One sentence for results and reports.
+    description: ClassVar[str]
+    #: Whether :meth:`after_step` may change the state (the driver then re-syncs the solver).
+    modifies_state: ClassVar[bool] = False
+
+    def __init__(self, dynamics: ConstrainedDynamics, options=None):
+        self.dynamics = dynamics
+        self.model = dynamics.model
+        self.n = dynamics.n
+        self.options = options
+
+    @abstractmethod
+    def initial(self, t0: float, q0: np.ndarray, q_dot0: np.ndarray) -> np.ndarray:
+        """The integrator's initial state y0 from a consistent (q0, q_dot0)."""
+
+    @abstractmethod
+    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        """dy/dt at (t, y)."""
+
+    @abstractmethod
+    def state(self, t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q (n,), q_dot (n,)) represented by y."""
+
+    def after_step(self, t: float, y: np.ndarray) -> np.ndarray | None:
+        """A corrected state after an accepted step, or None to keep y."""
+        return None
+
+    def needs_restart(self, t: float, y: np.ndarray) -> bool:
+        """True when the state layout must be re-chosen (the driver restarts from
+        :meth:`state`)."""
+        return False
+
+    def restart(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+        """A new y after :meth:`needs_restart` said so (default: :meth:`initial`)."""
+        return self.initial(t, q, q_dot)
+
+    def info(self) -> dict:
+        """Attributes recorded in the result's `solver` group."""
+        return {}

@@ -1,0 +1,113 @@
+"""`constraint-velocity`: the paper's remedy (Fig. 2c, Eq. 129).
+
+The velocities of m dependent coordinates are not integrated: they are taken from the
+velocity-level constraints [phi_dot; psi](q, q_dot, t) = 0 at every evaluation. The state
+is y = [q (n), q_dot_I (n - r)] with r = rank of J = [phi_q; d psi/d q_dot]. For Example 1
+this is exactly Eq. (129): y = [x1, x2, x2_dot], x1_dot = x2 x2_dot + g cos t.
+
+The dependent set D is chosen automatically from J by QR with column pivoting (largest
+pivots first) and re-chosen (the integration restarts from the current state) when
+cond(J_D) grows past :data:`REPARTITION_CONDITION`. With ``simulate.recover_positions``
+the run also reports the dependent positions recovered from phi = 0 (the paper's Fig. 2d).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import qr
+
+from ..dynamics import DynamicsError
+from .base import Formulation
+
+#: Re-choose the dependent coordinates when cond(J_D) exceeds this.
+REPARTITION_CONDITION = 1e6
+#: Newton iterations for the dependent velocities (one suffices for Pfaffian constraints).
+VELOCITY_NEWTON_MAX_ITER = 20
+#: Relative residual at which the dependent velocities are accepted.
+VELOCITY_TOL = 1e-15
+
+
+def choose_dependent(J: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
+    """Indices of the r most independent columns of J (QR with column pivoting)."""
+    if J.shape[0] == 0:
+        return np.zeros(0, dtype=int)
+    _, R, piv = qr(J, pivoting=True, mode="economic")
+    d = np.abs(np.diag(R))
+    r = int((d > rcond * max(d.max(initial=0.0), 1e-300)).sum())
+    return np.sort(piv[:r])
+
+
+class ConstraintVelocity(Formulation):
+    name = "constraint-velocity"
+    description = ("y = [q, q_dot_I]: dependent velocities from [phi_dot; psi] = 0 at every "
+                   "evaluation (the paper's Eq. 129 / Fig. 2c)")
+
+    def __init__(self, dynamics, options=None):
+        super().__init__(dynamics, options)
+        self.dependent = np.zeros(0, dtype=int)
+        self.independent = np.arange(self.n)
+        self.n_repartitions = 0
+        self._qd_dep = np.zeros(0)
+
+    def partition(self, t, q, q_dot):
+        _, J = self.model.velocity_residual(t, q, q_dot, self.dynamics.p)
+        dep = choose_dependent(J)
+        self.dependent = dep
+        self.independent = np.setdiff1d(np.arange(self.n), dep)
+        self._qd_dep = q_dot[dep].copy()
+
+    def initial(self, t0, q0, q_dot0):
+        self.partition(t0, q0, q_dot0)
+        return np.concatenate([q0, q_dot0[self.independent]])
+
+    def velocities(self, t, q, qd_ind):
+        """Full q_dot from q and the independent velocities (Newton on the dependent ones)."""
+        n, model, p = self.n, self.model, self.dynamics.p
+        q_dot = np.empty(n)
+        q_dot[self.independent] = qd_ind
+        dep = self.dependent
+        q_dot[dep] = self._qd_dep
+        if not len(dep):
+            return q_dot
+        scale = 1.0 + np.abs(q_dot).max()
+        for _ in range(VELOCITY_NEWTON_MAX_ITER):
+            g, J = model.velocity_residual(t, q, q_dot, p)
+            if np.abs(g).max() <= VELOCITY_TOL * scale:
+                break
+            step, *_ = np.linalg.lstsq(J[:, dep], g, rcond=None)
+            q_dot[dep] -= step
+            if not np.all(np.isfinite(q_dot)):
+                raise DynamicsError(f"dependent velocities are not finite at t={t:.17g}")
+            if np.abs(step).max() <= VELOCITY_TOL * scale:
+                break
+        self._qd_dep = q_dot[dep].copy()
+        return q_dot
+
+    def rhs(self, t, y):
+        n = self.n
+        q = y[:n]
+        q_dot = self.velocities(t, q, y[n:])
+        q_ddot = self.dynamics.acceleration(t, q, q_dot).q_ddot
+        return np.concatenate([q_dot, q_ddot[self.independent]])
+
+    def state(self, t, y):
+        q = y[: self.n]
+        return q, self.velocities(t, q, y[self.n:])
+
+    def needs_restart(self, t, y):
+        if not len(self.dependent):
+            return False
+        q, q_dot = self.state(t, y)
+        _, J = self.model.velocity_residual(t, q, q_dot, self.dynamics.p)
+        s = np.linalg.svd(J[:, self.dependent], compute_uv=False)
+        return bool(s.min() <= s.max() / REPARTITION_CONDITION)
+
+    def restart(self, t, q, q_dot):
+        """Re-choose the partition; returns the new y."""
+        self.n_repartitions += 1
+        return self.initial(t, q, q_dot)
+
+    def info(self):
+        names = self.model.system.spec.coordinates
+        return {"dependent_velocities": ",".join(names[i] + "_dot" for i in self.dependent),
+                "n_repartitions": self.n_repartitions}

@@ -1,0 +1,39 @@
+"""`projection`: after every accepted step, project q onto phi = 0 and then q_dot onto
+phi_dot = 0, psi = 0, each in the M-weighted norm (as DifferentialEquations.jl's
+ManifoldProjection callback does). Between steps the state is that of `standard`."""
+
+from __future__ import annotations
+
+from ..initial import project
+from .standard import Standard
+
+
+class Projection(Standard):
+    name = "projection"
+    description = ("y = [q, q_dot]; after each accepted step q is projected onto phi = 0 and "
+                   "q_dot onto [phi_dot; psi] = 0 (M-weighted nearest point)")
+    modifies_state = True
+
+    def __init__(self, dynamics, options=None):
+        super().__init__(dynamics, options)
+        self.n_projections = 0
+        self.n_failed = 0
+
+    def after_step(self, t, y):
+        n, model, p = self.n, self.model, self.dynamics.p
+        q, q_dot = y[:n].copy(), y[n:].copy()
+        M = model.mass_matrix(t, q, p)
+        ok_q = ok_v = True
+        if model.h:
+            q, ok_q = project(lambda x: model.phi(t, x, p), q, M)
+            M = model.mass_matrix(t, q, p)
+        if model.m:
+            q_dot, ok_v = project(lambda v: model.velocity_residual(t, q, v, p), q_dot, M)
+        self.n_projections += 1
+        self.n_failed += not (ok_q and ok_v)
+        y = y.copy()
+        y[:n], y[n:] = q, q_dot
+        return y
+
+    def info(self):
+        return {"n_projections": self.n_projections, "n_failed_projections": self.n_failed}

@@ -1,0 +1,216 @@
+"""The integration driver: a step loop over scipy's OdeSolver classes.
+
+solve_ivp is not used because cdyn must (i) check every accepted state for NaN/Inf itself
+(LSODA reports success with NaNs), (ii) bound the work (steps and wall time; solve_ivp has
+no max-steps option and LSODA never stops on a finite-time blow-up), (iii) let a
+formulation correct the state after a step (projection) or restart it (re-partition), and
+(iv) stop promptly and cleanly on SIGINT/SIGTERM with the partial result.
+Output values come from each step's dense output, never from interpolating stored steps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
+
+from .dynamics import DynamicsError
+from .formulations import Formulation
+
+#: `simulate.method` name -> scipy solver class ("auto" is resolved by :func:`choose_method`).
+METHODS = {"DOP853": DOP853, "RK45": RK45, "Radau": Radau, "BDF": BDF, "LSODA": LSODA}
+#: Explicit Runge-Kutta methods: their state can be corrected in place after a step.
+EXPLICIT_RK = ("DOP853", "RK45")
+#: `auto` picks an implicit method when stiffness ratio * horizon exceeds this.
+STIFFNESS_THRESHOLD = 1e4
+
+
+class Interrupted(Exception):
+    """Raised from a signal handler to stop the integration (SIGINT/SIGTERM)."""
+
+    def __init__(self, signal_name: str = "SIGINT", exit_code: int = 130):
+        super().__init__(signal_name)
+        self.signal_name = signal_name
+        self.exit_code = exit_code
+
+
+@dataclass
+class Trajectory:
+    """Samples of a run and how it ended.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+    y : list of ndarray
+        Formulation states at the sample times (converted to q, q_dot by the caller).
+    status : {"ok", "failed", "interrupted"}
+    message : str
+    """
+
+    t: list[float] = field(default_factory=list)
+    q: list[np.ndarray] = field(default_factory=list)
+    q_dot: list[np.ndarray] = field(default_factory=list)
+    status: str = "ok"
+    message: str = "integration reached t_end"
+    t_last: float = math.nan
+    n_steps: int = 0
+    n_restarts: int = 0
+    nfev: int = 0
+    njev: int = 0
+    nlu: int = 0
+    interrupt_exit_code: int = 0
+
+
+def output_times(t0: float, t1: float, samples: int | None, every: float | None,
+                 times: tuple[float, ...] | None) -> np.ndarray:
+    """The sample times of a run (always including t0; t1 where it falls on the grid)."""
+    if times is not None:
+        return np.asarray(times, dtype=float)
+    if every is not None:
+        count = int(math.floor((t1 - t0) / every + 1e-9)) + 1
+        return t0 + every * np.arange(count)
+    return np.linspace(t0, t1, samples or 1001)
+
+
+def choose_method(rhs: Callable, t0: float, y0: np.ndarray, t1: float) -> tuple[str, str]:
+    """Resolve ``method: auto``: Radau when the problem looks stiff at the start, else DOP853.
+
+    The decision uses the eigenvalues of a finite-difference Jacobian of the first-order
+    right-hand side at (t0, y0): stiff when max|Re lambda| * (t1 - t0) > STIFFNESS_THRESHOLD
+    and the spread max|lambda| / min nonzero |lambda| exceeds 1e3 (fast modes that must be
+    resolved for stability only).
+    """
+    f0 = np.asarray(rhs(t0, y0), dtype=float)
+    size = len(y0)
+    J = np.empty((size, size))
+    for j in range(size):
+        h = 1e-7 * max(1.0, abs(y0[j]))
+        yj = y0.copy()
+        yj[j] += h
+        J[:, j] = (np.asarray(rhs(t0, yj), dtype=float) - f0) / h
+    if not np.all(np.isfinite(J)):
+        return "DOP853", "auto: Jacobian not finite at the start; using DOP853"
+    lam = np.linalg.eigvals(J)
+    mags = np.abs(lam)
+    fast = float(np.max(np.abs(lam.real), initial=0.0))
+    nonzero = mags[mags > 1e-8 * max(1.0, mags.max(initial=0.0))]
+    spread = float(mags.max() / nonzero.min()) if len(nonzero) else 1.0
+    measure = fast * (t1 - t0)
+    if measure > STIFFNESS_THRESHOLD and spread > 1e3:
+        return "Radau", (f"auto: stiff (max|Re lambda| = {fast:.3g}, horizon x rate = "
+                         f"{measure:.3g}, eigenvalue spread {spread:.3g}); using Radau")
+    return "DOP853", (f"auto: not stiff (max|Re lambda| = {fast:.3g}, horizon x rate = "
+                      f"{measure:.3g}, eigenvalue spread {spread:.3g}); using DOP853")
+
+
+def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, t1: float,
+              sample_times: np.ndarray, *, rtol: float, atol: float, max_steps: int,
+              max_wall_time: float, progress: Callable[[float], None] | None = None
+              ) -> Trajectory:
+    """Integrate from (t0, y0) to t1 and sample at ``sample_times``.
+
+    Never raises for numerical trouble: a failure is reported in the Trajectory's status
+    and message (where and why), with the samples computed before it.
+    """
+    traj = Trajectory()
+    solver_cls = METHODS[method]
+    started = time.perf_counter()
+    sample_times = np.asarray(sample_times, dtype=float)
+    next_sample = 0
+    fun = formulation.rhs
+
+    def record(t, y):
+        q, q_dot = formulation.state(t, y)
+        traj.t.append(float(t))
+        traj.q.append(np.array(q, dtype=float))
+        traj.q_dot.append(np.array(q_dot, dtype=float))
+
+    def make_solver(t, y, first_step=None):
+        kwargs = {"rtol": rtol, "atol": atol}
+        if first_step is not None and first_step > 0:
+            kwargs["first_step"] = min(first_step, t1 - t)
+        return solver_cls(fun, t, y, t1, **kwargs)
+
+    y = np.array(y0, dtype=float)
+    t = t0
+    try:
+        if not np.all(np.isfinite(y)):
+            raise DynamicsError("initial state is not finite")
+        while next_sample < len(sample_times) and sample_times[next_sample] <= t0:
+            record(t0, y)
+            next_sample += 1
+        solver = make_solver(t, y)
+        while t < t1:
+            if traj.n_steps >= max_steps:
+                traj.status, traj.message = "failed", (
+                    f"stopped at t={t:.17g}: reached simulate.max_steps = {max_steps}")
+                break
+            if time.perf_counter() - started > max_wall_time:
+                traj.status, traj.message = "failed", (
+                    f"stopped at t={t:.17g}: exceeded simulate.max_wall_time = "
+                    f"{max_wall_time:g} s")
+                break
+            message = solver.step()
+            if solver.status == "failed":
+                traj.status = "failed"
+                traj.message = f"{method} failed at t={solver.t:.17g}: {message}"
+                break
+            traj.n_steps += 1
+            t_new, y_new = solver.t, solver.y
+            if not np.all(np.isfinite(y_new)):
+                bad = np.flatnonzero(~np.isfinite(y_new))
+                traj.status = "failed"
+                traj.message = (f"state became non-finite (NaN/Inf) in a step from t={t:.17g} to "
+                                f"t={t_new:.17g} (state entries {bad.tolist()})")
+                break
+            dense = solver.dense_output()
+            while next_sample < len(sample_times) and sample_times[next_sample] <= t_new:
+                ts = sample_times[next_sample]
+                record(ts, y_new if ts == t_new else dense(ts))
+                next_sample += 1
+            t, y = t_new, y_new
+            corrected = formulation.after_step(t, y) if formulation.modifies_state else None
+            if corrected is not None and t < t1:
+                y = corrected
+                if method in EXPLICIT_RK:
+                    # Re-sync the explicit RK solver in place (FSAL derivative included).
+                    solver.y = y
+                    solver.f = fun(t, y)
+                else:
+                    _count(traj, solver)
+                    solver = make_solver(t, y, solver.step_size)
+                    traj.n_restarts += 1
+            elif formulation.needs_restart(t, y) and t < t1:
+                q, q_dot = formulation.state(t, y)
+                y = formulation.restart(t, q, q_dot)
+                _count(traj, solver)
+                solver = make_solver(t, y, solver.step_size)
+                traj.n_restarts += 1
+            if progress is not None:
+                progress(t)
+    except DynamicsError as exc:
+        traj.status, traj.message = "failed", f"stopped at t={t:.17g}: {exc}"
+    except (FloatingPointError, ZeroDivisionError, OverflowError) as exc:
+        traj.status, traj.message = "failed", f"stopped at t={t:.17g}: {exc}"
+    except (KeyboardInterrupt, Interrupted) as exc:
+        name = exc.signal_name if isinstance(exc, Interrupted) else "SIGINT"
+        traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"
+        traj.interrupt_exit_code = exc.exit_code if isinstance(exc, Interrupted) else 130
+    _count(traj, solver if "solver" in locals() else None)
+    traj.t_last = float(t)
+    if traj.status == "ok" and next_sample < len(sample_times):
+        traj.status, traj.message = "failed", (
+            f"integration ended at t={t:.17g} before the last output time")
+    return traj
+
+
+def _count(traj: Trajectory, solver) -> None:
+    if solver is None:
+        return
+    traj.nfev += int(getattr(solver, "nfev", 0))
+    traj.njev += int(getattr(solver, "njev", 0))
+    traj.nlu += int(getattr(solver, "nlu", 0))
