@@ -75,6 +75,8 @@ class ConstrainedDynamics:
     def factor_mass(self, M: np.ndarray, t: float, q: np.ndarray) -> np.ndarray | None:
         if self.identity_mass:
             return None
+        if not np.all(np.isfinite(M)):
+            raise DynamicsError(f"mass matrix is not finite at t={t:.17g}, q={_fmt_vec(q)}")
         try:
             return np.linalg.cholesky(M)
         except np.linalg.LinAlgError:
@@ -84,7 +86,20 @@ class ConstrainedDynamics:
             ) from None
 
     def acceleration(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> Acceleration:
-        """q_ddot (n,) of Eq. (5) at (t, q, q_dot)."""
+        """q_ddot (n,) of Eq. (5) at (t, q, q_dot).
+
+        Raises
+        ------
+        DynamicsError
+            When M is not positive definite or the result is not finite.
+        """
+        result = self._acceleration(t, q, q_dot)
+        if not np.all(np.isfinite(result.q_ddot)):
+            raise DynamicsError(f"the acceleration is not finite (NaN/Inf) at t={t:.17g}, "
+                                f"q={_fmt_vec(q)}, q_dot={_fmt_vec(q_dot)}")
+        return result
+
+    def _acceleration(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> Acceleration:
         self.n_evaluations += 1
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
@@ -94,6 +109,8 @@ class ConstrainedDynamics:
         r = b - A @ a
         B = A if L is None else solve_triangular(L, A.T, lower=True).T
         K = B @ B.T
+        if not (np.all(np.isfinite(K)) and np.all(np.isfinite(r))):
+            return Acceleration(np.full(self.n, np.nan), False, None)
         try:
             Lk = np.linalg.cholesky(K)
             d = np.diag(Lk)

@@ -166,7 +166,8 @@ def _stage(residual, x0, free, metric, labels, spec, state, names, check_only, k
         return x  # the caller reports residuals against `tolerance`
     # Project: all entries may move, weighted by the mass matrix.
     before = x.copy()
-    x, ok, why = _newton(residual, x, np.ones_like(free), metric)
+    x, ok = project(residual, x, metric)
+    why = "no consistent state nearby (singular constraint Jacobian or no real solution)"
     if not ok and _max_abs(residual(x)[0]) > tolerance:
         _fail_unsolvable(residual, x, labels, spec, why, kind, projected=True)
     for i in range(len(x)):
@@ -227,21 +228,25 @@ def _newton(residual, x, free, metric):
 
 
 #: Gauss-Newton iterations of a projection (one is usually enough near the manifold).
-PROJECTION_MAX_ITER = 6
+PROJECTION_MAX_ITER = 50
 
 
 def project(residual, x: np.ndarray, metric: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
     """Nearest zero of ``residual`` to x in the ``metric``-weighted norm.
 
-    Gauss-Newton with minimum-metric-norm steps, iterated while the residual decreases, so
-    a state already close to the manifold lands on it to rounding error.
+    Solves min ||y - x||_W subject to F(y) = 0 by repeated linearization about the current
+    iterate y_k while measuring the distance from x itself:
+    y_{k+1} = x - W^{-1} J^T (J W^{-1} J^T)^+ (F(y_k) + J (x - y_k)), J = dF/dx(y_k).
+    Its fixed points satisfy the optimality (KKT) conditions, so the result is the nearest
+    point, not just some point on the manifold. A state already close to the manifold lands
+    on it to rounding error in one or two iterations.
 
     Parameters
     ----------
     residual : callable x -> (F (k,), dF/dx (k, len(x)))
     x : ndarray
     metric : ndarray (len(x), len(x)), optional
-        Positive definite weight (the mass matrix); identity when None.
+        Positive definite weight W (the mass matrix); identity when None.
 
     Returns
     -------
@@ -253,22 +258,27 @@ def project(residual, x: np.ndarray, metric: np.ndarray | None = None) -> tuple[
             L = np.linalg.cholesky(metric)
         except np.linalg.LinAlgError:
             L = None
-    x = np.array(x, dtype=float)
-    F, J = residual(x)
-    best = _max_abs(F)
+    x0 = np.array(x, dtype=float)
+    y = x0.copy()
+    F, J = residual(y)
+    scale = 1.0 + _max_abs(x0)
     for _ in range(PROJECTION_MAX_ITER):
-        if best == 0.0 or not np.all(np.isfinite(J)):
+        if not (np.all(np.isfinite(F)) and np.all(np.isfinite(J))):
             break
         B = J if L is None else np.linalg.solve(L, J.T).T
-        y, *_ = np.linalg.lstsq(B, -F, rcond=None)
-        dx = y if L is None else np.linalg.solve(L.T, y)
-        trial = x + dx
-        F_new, J_new = residual(trial)
-        size = _max_abs(F_new)
-        if not np.isfinite(size) or size >= best:
+        target = F + J @ (x0 - y)
+        w, *_ = np.linalg.lstsq(B, target, rcond=None)
+        step = w if L is None else np.linalg.solve(L.T, w)
+        y_new = x0 - step
+        F_new, J_new = residual(y_new)
+        moved = _max_abs(y_new - y)
+        y, F, J = y_new, F_new, J_new
+        if moved <= 4 * np.finfo(float).eps * scale:
             break
-        x, F, J, best = trial, F_new, J_new, size
-    return x, bool(best <= 1e-10 * (1.0 + _max_abs(x)))
+    ok = bool(np.all(np.isfinite(F)) and _max_abs(F) <= 1e-10 * scale)
+    if not ok:  # far from the manifold or strongly curved: fall back to damped Newton
+        y, ok, _ = _newton(residual, x0, np.ones(len(x0), dtype=bool), metric)
+    return y, ok
 
 
 def _converged(F, x) -> bool:

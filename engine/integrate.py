@@ -194,8 +194,10 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
                 progress(t)
     except DynamicsError as exc:
         traj.status, traj.message = "failed", f"stopped at t={t:.17g}: {exc}"
-    except (FloatingPointError, ZeroDivisionError, OverflowError) as exc:
-        traj.status, traj.message = "failed", f"stopped at t={t:.17g}: {exc}"
+    except (FloatingPointError, ZeroDivisionError, OverflowError, ValueError,
+            np.linalg.LinAlgError) as exc:
+        # scipy raises ValueError for NaN/Inf inside its linear algebra (Radau, BDF).
+        traj.status, traj.message = "failed", f"stopped at t={t:.17g}: {method}: {exc}"
     except (KeyboardInterrupt, Interrupted) as exc:
         name = exc.signal_name if isinstance(exc, Interrupted) else "SIGINT"
         traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"

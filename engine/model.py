@@ -64,13 +64,21 @@ class ConstrainedSystem:
         self.q_dot = spec.q_dot
         self.t = spec.t
         self.n = spec.n
-        self.M = spec.mass
-        Q = sp.Matrix(spec.forces)
+        pieces = [spec.mass, spec.forces, sp.Matrix([spec.potential or 0]),
+                  sp.Matrix(list(spec.holonomic) or [0]), sp.Matrix(list(spec.nonholonomic) or [0])]
+        self.structural = _structural_parameters(spec, pieces)
+        subs = {spec.parameters[k]: spec.parameter_values[k] for k in self.structural}
+
+        def fix(e):
+            return e.xreplace(subs) if subs else e
+
+        self.M = fix(spec.mass)
+        Q = fix(sp.Matrix(spec.forces))
         if spec.potential is not None:
-            Q = Q - jacobian(sp.Matrix([spec.potential]), self.q).T
+            Q = Q - jacobian(sp.Matrix([fix(spec.potential)]), self.q).T
         self.Q = Q
-        self.phi = sp.Matrix(len(spec.holonomic), 1, list(spec.holonomic))
-        self.psi = sp.Matrix(len(spec.nonholonomic), 1, list(spec.nonholonomic))
+        self.phi = sp.Matrix(len(spec.holonomic), 1, [fix(e) for e in spec.holonomic])
+        self.psi = sp.Matrix(len(spec.nonholonomic), 1, [fix(e) for e in spec.nonholonomic])
         self.h = len(spec.holonomic)
         self.u = len(spec.nonholonomic)
         self.m = self.h + self.u
@@ -214,6 +222,23 @@ class ConstrainedSystem:
         M = np.array(A.subs(values).evalf(), dtype=float)
         s = np.linalg.svd(M, compute_uv=False)
         return int((s > tol * max(1.0, s.max(initial=0.0))).sum())
+
+
+def _structural_parameters(spec: Spec, pieces) -> tuple[str, ...]:
+    """Parameters that appear in an exponent (``x1**p``).
+
+    Their values are substituted before differentiation: d(x**p)/dx = p*x**p/x is 0/0 at
+    x = 0 when p stays symbolic, while x**7 differentiates to 7*x**6. They are recorded so
+    that results say which parameters were fixed in the derivation.
+    """
+    by_symbol = {v: k for k, v in spec.parameters.items()}
+    found: set[str] = set()
+    for piece in pieces:
+        for power in piece.atoms(sp.Pow):
+            for symbol in power.exp.free_symbols:
+                if symbol in by_symbol:
+                    found.add(by_symbol[symbol])
+    return tuple(k for k in spec.parameters if k in found)
 
 
 def _inverse(K: sp.Matrix, det: sp.Expr) -> sp.Matrix:

@@ -44,7 +44,15 @@ class CompiledModel:
         return p
 
     def _compile(self, exprs: list) -> Callable:
-        return sp.lambdify(self._args, exprs, modules="numpy", cse=True, dummify=True)
+        f = sp.lambdify(self._args, exprs, modules="numpy", cse=True, dummify=True)
+
+        def evaluate(*args):
+            # NaN/Inf are detected by the callers (they never trust a solver's flags);
+            # numpy's warnings would only repeat that on stderr.
+            with np.errstate(all="ignore"):
+                return f(*args)
+
+        return evaluate
 
     # --- groups ---------------------------------------------------------------------
     @cached_property
