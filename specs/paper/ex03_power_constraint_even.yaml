@@ -26,7 +26,7 @@ parameters:
   r: 10         # exponent, chosen: even, >= 6, p != r != s
   c2: 0.5        # x2(0), chosen
   c4: 0.5        # x2_dot(0), chosen
-forces: ["-k1*x1", "-k2*x2"]
+potential: "(k1*x1**2 + k2*x2**2)/2"    # Eq. (29): Q = -[k1*x1, k2*x2]; conservative, autonomous
 constraints:
   holonomic:
     - "x1**p/p + x1 - x2**s/s - x2**r/r"          # Eq. (43)
