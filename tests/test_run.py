@@ -399,3 +399,104 @@ simulate: {t_end: 10, method: auto, rtol: 1e-6, atol: 1e-9}
     assert result.status == "ok"
     assert result.summary["solver"]["method"] == "Radau"
     assert any("auto: stiff" in n for n in result.summary["initial"]["notes"])
+
+
+PENDULUM = """
+cdyn: 1
+name: pendulum
+coordinates: [x, y]
+parameters: {g: 9.81}
+potential: g*y
+constraints: {holonomic: ["x**2 + y**2 - 1"]}
+initial: {q: {x: 1, y: 0}, q_dot: {x: 0, y: 0}}
+simulate: {t_end: 6, rtol: 1e-11, atol: 1e-12}
+"""
+
+
+@pytest.mark.parametrize("formulation", ["standard", "constraint-velocity", "projection",
+                                         "baumgarte"])
+def test_cartesian_pendulum_all_formulations(tmp_path, formulation):
+    """A unit pendulum released horizontally: energy (1/2)|v|^2 + g y stays 0 and the
+    string length stays 1. constraint-velocity must re-choose its dependent coordinate
+    when the pendulum passes the bottom (x -> 0 makes x_dot a bad dependent velocity)."""
+    out = tmp_path / "p.h5"
+    result = run(load_spec(write(tmp_path, PENDULUM)), out, RunRequest(formulation=formulation),
+                 progress=False)
+    assert result.status == "ok", result.message
+    d = read(out)
+    np.testing.assert_allclose(d["invariants"]["energy"], 0.0, atol=1e-7)
+    np.testing.assert_allclose(np.hypot(d["q"][:, 0], d["q"][:, 1]), 1.0, atol=1e-7)
+    # Lowest point reached with speed sqrt(2 g) (energy conservation, by hand).
+    speed = np.hypot(d["q_dot"][:, 0], d["q_dot"][:, 1])
+    assert speed.max() == pytest.approx(math.sqrt(2 * 9.81), rel=1e-4)
+    if formulation == "constraint-velocity":
+        assert d["solver"]["n_repartitions"] >= 1
+
+
+def test_mass_matrix_losing_definiteness_fails_with_where(tmp_path):
+    text = """
+cdyn: 1
+coordinates: [x, y]
+mass: [1, "x"]
+initial: {q: {x: 1, y: 0}, q_dot: {x: -1, y: 0}}
+simulate: {t_end: 3}
+"""
+    out = tmp_path / "m.h5"
+    res = runner.invoke(app, ["run", str(write(tmp_path, text)), "-o", str(out)])
+    assert res.exit_code == 3
+    assert "mass matrix is not positive definite at t=" in res.output
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "failed"
+        assert f["t"][-1] < 1.0  # x = 1 - t reaches 0 at t = 1
+
+
+def test_max_steps_bounds_the_work(tmp_path):
+    text = EX01.replace("simulate: {t_end: 40,", "simulate: {max_steps: 25, t_end: 40,")
+    out = tmp_path / "s.h5"
+    res = runner.invoke(app, ["run", str(write(tmp_path, text)), "-o", str(out), "--json"])
+    assert res.exit_code == 3
+    summary = json.loads(res.output)
+    assert "reached simulate.max_steps = 25" in summary["message"]
+    assert summary["solver"]["n_steps"] == 25
+
+
+@pytest.mark.parametrize("signame, code", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_signal_stops_run_with_partial_result(tmp_path, signame, code):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    text = EX01.replace("t_end: 40, rtol: 1e-12", "t_end: 100000, rtol: 1e-13")
+    spec = write(tmp_path, text)
+    out = tmp_path / "i.h5"
+    cdyn = Path(sys.executable).with_name("cdyn")
+    proc = subprocess.Popen([str(cdyn), "run", str(spec), "-o", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(3.0)  # start-up and derivation, then integrating
+    proc.send_signal(getattr(signal, signame))
+    started = time.time()
+    stdout, stderr = proc.communicate(timeout=30)
+    assert time.time() - started < 5
+    assert proc.returncode == code, stderr.decode()
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "interrupted"
+        assert f"interrupted by {signame}" in f.attrs["message"]
+        assert len(f["t"]) >= 1
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".cdyn-tmp")] == []
+    del os
+
+
+@pytest.mark.parametrize("path", sorted((SPECS).glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_spec_runs(tmp_path, path):
+    """Each paper spec checks and integrates (over a shortened horizon) to status ok."""
+    spec = load_spec(path)
+    t_end = spec.simulate.t_start + min(2.0, spec.simulate.t_end - spec.simulate.t_start)
+    out = tmp_path / "o.h5"
+    result = run(spec, out, RunRequest(t_end=t_end, rtol=1e-10, atol=1e-12), progress=False)
+    assert result.status == "ok", result.message
+    metrics = result.summary["metrics"]
+    for key, value in metrics.items():
+        if key.startswith("max_abs"):
+            assert value < 1e-6, (key, value)

@@ -7,7 +7,7 @@ this is exactly Eq. (129): y = [x1, x2, x2_dot], x1_dot = x2 x2_dot + g cos t.
 
 The dependent set D is chosen automatically from J by QR with column pivoting (largest
 pivots first) and re-chosen (the integration restarts from the current state) when
-cond(J_D) grows past :data:`REPARTITION_CONDITION`. With ``simulate.recover_positions``
+sigma_min(J_D) / sigma_max(J) falls below :data:`REPARTITION_RATIO`. With ``simulate.recover_positions``
 the run also reports the dependent positions recovered from phi = 0 (the paper's Fig. 2d).
 """
 
@@ -19,8 +19,10 @@ from scipy.linalg import qr
 from ..dynamics import DynamicsError
 from .base import Formulation
 
-#: Re-choose the dependent coordinates when cond(J_D) exceeds this.
-REPARTITION_CONDITION = 1e6
+#: Re-choose the dependent coordinates when sigma_min(J_D) / sigma_max(J) falls below this:
+#: solving for the dependent velocities then amplifies errors by more than 1/ratio (a
+#: fresh QR-pivoted choice is typically O(1)).
+REPARTITION_RATIO = 0.1
 #: Newton iterations for the dependent velocities (one suffices for Pfaffian constraints).
 VELOCITY_NEWTON_MAX_ITER = 20
 #: Relative residual at which the dependent velocities are accepted.
@@ -99,8 +101,9 @@ class ConstraintVelocity(Formulation):
             return False
         q, q_dot = self.state(t, y)
         _, J = self.model.velocity_residual(t, q, q_dot, self.dynamics.p)
-        s = np.linalg.svd(J[:, self.dependent], compute_uv=False)
-        return bool(s.min() <= s.max() / REPARTITION_CONDITION)
+        s_dep = np.linalg.svd(J[:, self.dependent], compute_uv=False)
+        s_all = np.linalg.norm(J, 2)
+        return bool(s_dep.min() < REPARTITION_RATIO * s_all)
 
     def restart(self, t, q, q_dot):
         """Re-choose the partition; returns the new y."""
