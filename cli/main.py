@@ -172,6 +172,30 @@ def run(
         raise typer.Exit(code)
 
 
+@app.command()
+def equilibria(
+    spec_path: SpecArg,
+    set_: SetOpt = None,
+    json_: Annotated[bool, typer.Option("--json", help="Print the JSON document.")] = False,
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="Also write the document (.json or .h5).")] = None,
+) -> None:
+    """Find all equilibrium sets and classify their conditional stability (Main Result)."""
+    with _handle_errors():
+        import json
+
+        from cdyn.engine.analysis import analyze, format_table, public, write
+
+        spec = _load(spec_path, set_)
+        doc, notes = analyze(spec)
+        if output is not None:
+            write(doc, notes, output, spec)
+        if json_:
+            typer.echo(json.dumps(public(doc), indent=2))
+        else:
+            typer.echo(format_table(doc, notes))
+
+
 def _run_summary(result) -> str:
     s = result.summary
     solver = s["solver"]

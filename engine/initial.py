@@ -91,7 +91,6 @@ def consistent_initial_state(model: CompiledModel, p: np.ndarray | None = None
     spec = model.system.spec
     init = spec.initial
     p = model.p if p is None else p
-    n = model.n
     t0 = spec.simulate.t_start
     names = list(spec.coordinates)
     vnames = [c + "_dot" for c in names]

@@ -211,7 +211,7 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
 
 
 def _post_process(spec, model: CompiledModel, dynamics: ConstrainedDynamics, traj) -> dict:
-    n, h, u = model.n, model.h, model.u
+    n, h = model.n, model.h
     p = dynamics.p
     N = len(traj.t)
     t = np.asarray(traj.t, dtype=float)

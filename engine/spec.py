@@ -820,7 +820,8 @@ class _SpecBuilder:
 
 def _name_problem(name: str) -> str | None:
     if not _NAME_RE.match(name):
-        return f"'{_clip(name)}' is not a valid name (letters, digits and _, starting with a letter)"
+        return (f"'{_clip(name)}' is not a valid name (letters, digits and _, starting with "
+                "a letter)")
     if keyword.iskeyword(name) or keyword.issoftkeyword(name):
         return f"'{name}' is a Python keyword and cannot be a name"
     if name in _RESERVED:

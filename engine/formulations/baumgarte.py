@@ -9,8 +9,6 @@ measured (`cdyn workprecision`), not assumed; alpha and beta come from
 
 from __future__ import annotations
 
-import numpy as np
-
 from .standard import Standard
 
 

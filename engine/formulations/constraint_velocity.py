@@ -7,8 +7,9 @@ this is exactly Eq. (129): y = [x1, x2, x2_dot], x1_dot = x2 x2_dot + g cos t.
 
 The dependent set D is chosen automatically from J by QR with column pivoting (largest
 pivots first) and re-chosen (the integration restarts from the current state) when
-sigma_min(J_D) / sigma_max(J) falls below :data:`REPARTITION_RATIO`. With ``simulate.recover_positions``
-the run also reports the dependent positions recovered from phi = 0 (the paper's Fig. 2d).
+sigma_min(J_D) / sigma_max(J) falls below :data:`REPARTITION_RATIO`. With
+``output.include: [q_recovered]`` a run also stores the dependent positions recovered from
+phi = 0 (the paper's Fig. 2d).
 """
 
 from __future__ import annotations

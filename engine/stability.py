@@ -1,0 +1,380 @@
+"""Conditional stability of equilibria: the paper's Main Result (Sec. 4), with its limits.
+
+At an equilibrium (q*, 0) the characteristic polynomial is (Eq. 125)
+
+    det[lam^2 M - lam dF/dq_dot - dF/dq],  F = M q_ddot,
+
+which, since q_ddot = 0 there, equals det(M) det[lam^2 I - lam J_v - J_q] with J_q, J_v the
+Jacobians of q_ddot (Eq. 5). It has at least 2m zero roots (Eq. 113). Verdicts:
+
+- "conditionally unstable": a root with positive real part;
+- "conditionally stable": 2(n - m) roots with negative real part and u > 0;
+- "conditionally asymptotically stable": the same with u = 0;
+- "inconclusive": no root in the right half-plane, but more than 2m zero roots or purely
+  imaginary nonzero roots (the Lyapunov critical case of Remark 2).
+
+Roots are computed from exact coefficients in 50-digit arithmetic (mpmath); a real part
+within :data:`IMAGINARY_AXIS_TOL` of zero counts as on the axis, so the verdict is
+"inconclusive" rather than a guess. Along a continuum the parameter line is split where a
+Hurwitz determinant or a coefficient of the nonzero factor changes sign (real roots found
+exactly for polynomial coefficients) and each region is confirmed at a sample point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mpmath
+import numpy as np
+import sympy as sp
+
+from .equilibria import EquilibriumProblem, EquilibriumSet
+from .model import jacobian
+
+UNSTABLE = "conditionally unstable"
+STABLE = "conditionally stable"
+ASYMPTOTIC = "conditionally asymptotically stable"
+INCONCLUSIVE = "inconclusive"
+#: Severity order used to summarize a continuum whose verdict varies.
+SEVERITY = {UNSTABLE: 3, INCONCLUSIVE: 2, STABLE: 1, ASYMPTOTIC: 0}
+#: Working precision (digits) of the root computations.
+ROOT_DIGITS = 50
+#: |Re lambda| below this (relative to 1 + |lambda|) is taken as zero: on the imaginary axis.
+IMAGINARY_AXIS_TOL = 1e-25
+#: |lambda| below this is a zero root.
+ZERO_ROOT_TOL = 1e-25
+#: Breakpoints are reported to this many significant digits.
+BOUNDARY_DIGITS = 15
+
+LAM = sp.Symbol("lam")
+
+
+@dataclass
+class Region:
+    parameter: str
+    low: float | None
+    high: float | None
+    verdict: str
+
+
+@dataclass
+class Classification:
+    polynomial: sp.Expr  # factored, in LAM and the set's parameter(s)
+    zero_roots: int
+    verdict: str
+    reason: str
+    nonzero_roots: list = field(default_factory=list)
+    regions: list = field(default_factory=list)
+
+
+class StabilityAnalysis:
+    """Jacobians of q_ddot at q_dot = 0, computed once per problem."""
+
+    def __init__(self, problem: EquilibriumProblem):
+        self.problem = problem
+        system = problem.system
+        spec = system.spec
+        subs = spec.parameter_substitution()
+        zero_v = {v: 0 for v in system.q_dot}
+        acc = sp.Matrix([e.xreplace(subs) for e in system.acceleration])
+        self.J_q = jacobian(sp.Matrix(problem.accel0), system.q)
+        self.J_v = jacobian(acc, system.q_dot).xreplace(zero_v)
+        self.M = system.M.xreplace(subs)
+        self.n, self.h, self.u, self.m = system.n, system.h, system.u, system.m
+
+    def polynomial(self, s: EquilibriumSet) -> sp.Expr:
+        """Eq. (125) on the set (a polynomial in LAM, coefficients in the parameters)."""
+        param = s.parametrization
+        n = self.n
+        Jq = self.J_q.xreplace(param).applyfunc(sp.cancel)
+        Jv = self.J_v.xreplace(param).applyfunc(sp.cancel)
+        M = self.M.xreplace(param)
+        core = (LAM**2 * sp.eye(n) - LAM * Jv - Jq).det(method="berkowitz")
+        detM = sp.cancel(M.det()) if not M == sp.eye(n) else sp.Integer(1)
+        poly = sp.cancel(detM * core)
+        if poly.has(sp.sin, sp.cos):  # along a circle: sin^2 + cos^2 = 1
+            poly = sp.trigsimp(poly)
+        return sp.factor(poly)
+
+    def classify(self, s: EquilibriumSet) -> Classification:
+        poly = self.polynomial(s)
+        params = list(s.parameters)
+        if s.source == "numeric" and s.kind != "isolated":
+            return Classification(poly, _zero_multiplicity(poly), INCONCLUSIVE,
+                                  "continuum found only numerically; classified at a sample "
+                                  "point only: " + self._verdict_at(poly, {})[1])
+        if not params or not (poly.free_symbols - {LAM}):
+            verdict, reason, roots, zeros = self._verdict_at(poly, {})
+            return Classification(poly, zeros, verdict, reason, roots)
+        if len(params) == 1 and params[0] in poly.free_symbols:
+            return self._along_line(s, poly, params[0])
+        # Several parameters: classify at a sample of points.
+        rng = np.random.default_rng(0)
+        verdicts = {}
+        for _ in range(20):
+            values = {p: sp.Float(rng.uniform(*_sample_range(s.ranges.get(p))), 20)
+                      for p in params}
+            verdict, reason, _, zeros = self._verdict_at(poly, values)
+            verdicts.setdefault(verdict, reason)
+        worst = max(verdicts, key=SEVERITY.get)
+        reason = verdicts[worst] if len(verdicts) == 1 else (
+            "verdict varies over the set (sampled): " + ", ".join(sorted(verdicts)))
+        return Classification(poly, _zero_multiplicity(poly), worst, reason)
+
+    # --- one point ----------------------------------------------------------------------
+    def _verdict_at(self, poly: sp.Expr, values: dict) -> tuple[str, str, list, int]:
+        p = sp.Poly(sp.expand(poly.xreplace(values)), LAM)
+        coeffs = p.all_coeffs()
+        zeros = 0
+        while len(coeffs) > 1 and _is_zero(coeffs[-1]):
+            coeffs.pop()
+            zeros += 1
+        roots = _roots(coeffs)
+        nonzero = [r for r in roots if abs(r) > ZERO_ROOT_TOL * (1 + abs(r))]
+        zeros += len(roots) - len(nonzero)
+        expected_zeros = 2 * self.m
+        right = [r for r in nonzero if r.real > IMAGINARY_AXIS_TOL * (1 + abs(r))]
+        axis = [r for r in nonzero if abs(r.real) <= IMAGINARY_AXIS_TOL * (1 + abs(r))]
+        left = [r for r in nonzero if r.real < -IMAGINARY_AXIS_TOL * (1 + abs(r))]
+        if right:
+            worst = max(right, key=lambda r: r.real)
+            return (UNSTABLE, f"root with positive real part ({_c(worst)})", nonzero, zeros)
+        if len(left) == 2 * (self.n - self.m) and zeros == expected_zeros:
+            if self.u > 0:
+                return (STABLE, f"{len(left)} roots with negative real part and {zeros} = 2m "
+                        f"zero roots; u = {self.u}: motions nearby tend to an equilibrium on "
+                        "the equilibrium manifold (not asymptotically)", nonzero, zeros)
+            return (ASYMPTOTIC, f"{len(left)} roots with negative real part and {zeros} = 2m "
+                    "zero roots; u = 0", nonzero, zeros)
+        bits = []
+        if zeros > expected_zeros:
+            bits.append(f"{zeros} zero roots (more than 2m = {expected_zeros})")
+        if axis:
+            shown = ", ".join(_c(r) for r in axis[:4])
+            bits.append(f"{len(axis)} purely imaginary root(s) ({shown})")
+        return (INCONCLUSIVE, "Lyapunov critical case (Remark 2): no root in the right "
+                "half-plane but " + " and ".join(bits or ["too few stable roots"]), nonzero, zeros)
+
+    # --- along a one-parameter continuum -----------------------------------------------------
+    def _along_line(self, s: EquilibriumSet, poly: sp.Expr, param: sp.Symbol) -> Classification:
+        zeros_generic = _zero_multiplicity(poly)
+        nonzero = sp.factor(sp.cancel(poly / LAM**zeros_generic))
+        low, high = s.ranges.get(param, (None, None))
+        breaks = sorted(b for b in _breakpoints(nonzero, param, low, high))
+        edges = [low] + breaks + [high]
+        reasons: dict[str, str] = {}
+
+        def verdict_at(x: float) -> str:
+            verdict, reason, _, _ = self._verdict_at(poly, {param: sp.Float(x, 30)})
+            reasons.setdefault(verdict, reason)
+            return verdict
+
+        # Confirm each interval at several points; where two disagree (a boundary the
+        # symbolic candidates missed), locate it by bisection.
+        pieces: list[tuple[float | None, float | None, str]] = []
+        for a, b in zip(edges, edges[1:], strict=False):
+            xs = _samples(a, b)
+            vs = [verdict_at(x) for x in xs]
+            start = a
+            for (x0, v0), (x1, v1) in zip(zip(xs, vs, strict=True), zip(xs[1:], vs[1:],
+                                                                      strict=True), strict=False):
+                if v0 != v1:
+                    cut = _bisect(verdict_at, x0, x1, v0)
+                    pieces.append((start, cut, v0))
+                    start = cut
+            pieces.append((start, b, vs[-1]))
+        regions: list[Region] = []
+        for a, b, verdict in pieces:
+            if regions and regions[-1].verdict == verdict:
+                regions[-1].high = b
+            else:
+                regions.append(Region(str(param), a, b, verdict))
+        worst = max((r.verdict for r in regions), key=SEVERITY.get)
+        if len(regions) == 1:
+            reason = reasons[worst]
+        else:
+            parts = [f"{r.verdict} for {str(param)} in ({_e(r.low, '-inf')}, "
+                     f"{_e(r.high, 'inf')})" for r in regions]
+            reason = "varies along the set: " + "; ".join(parts)
+        return Classification(poly, zeros_generic, worst, reason, [], regions)
+
+
+def _is_zero(c) -> bool:
+    return c == 0 or (c.is_number and abs(complex(sp.N(c, ROOT_DIGITS))) < 1e-40)
+
+
+def _roots(coeffs) -> list[complex]:
+    if len(coeffs) <= 1:
+        return []
+    with mpmath.workdps(ROOT_DIGITS):
+        mp = [mpmath.mpmathify(complex(sp.N(c, ROOT_DIGITS))) if not c.is_real else
+              mpmath.mpf(str(sp.N(c, ROOT_DIGITS))) for c in coeffs]
+        try:
+            roots = mpmath.polyroots(mp, maxsteps=400, extraprec=4 * ROOT_DIGITS)
+        except mpmath.libmp.libhyper.NoConvergence:
+            roots = [complex(r) for r in np.roots([complex(c) for c in mp])]
+            return roots
+        return [complex(r) for r in roots]
+
+
+def _zero_multiplicity(poly: sp.Expr) -> int:
+    p = sp.Poly(sp.expand(poly), LAM)
+    k = 0
+    for c in reversed(p.all_coeffs()):
+        if sp.simplify(c) == 0:
+            k += 1
+        else:
+            break
+    return k
+
+
+def hurwitz_determinants(coeffs: list) -> list:
+    """Leading principal minors of the Hurwitz matrix of a0 lam^d + a1 lam^(d-1) + ... + ad."""
+    d = len(coeffs) - 1
+
+    def a(k):
+        return coeffs[k] if 0 <= k <= d else 0
+
+    H = sp.Matrix(d, d, lambda i, j: a(2 * (j + 1) - (i + 1)))
+    return [sp.factor(sp.cancel(H[:k, :k].det(method="berkowitz"))) for k in range(1, d + 1)]
+
+
+def _breakpoints(nonzero: sp.Expr, param: sp.Symbol, low, high) -> set[float]:
+    """Parameter values where the nonzero factor's Hurwitz conditions can change."""
+    p = sp.Poly(sp.expand(sp.numer(sp.together(nonzero))), LAM)
+    coeffs = [sp.cancel(c) for c in p.all_coeffs()]
+    candidates = list(coeffs) + hurwitz_determinants(coeffs)
+    if len(coeffs) > 2:
+        # Roots can leave the left half-plane through a collision (an even polynomial's
+        # Hurwitz minors vanish identically; Example 11's boundary 16.071 is such a point).
+        candidates.append(sp.discriminant(p.as_expr(), LAM))
+    denominator = sp.denom(sp.together(nonzero))
+    candidates.append(denominator)
+    points: set[float] = set()
+    for expr in candidates:
+        for part in (sp.numer(sp.together(expr)), sp.denom(sp.together(expr))):
+            points |= _real_zeros(part, param, low, high)
+    return points
+
+
+def _real_zeros(expr: sp.Expr, param: sp.Symbol, low, high) -> set[float]:
+    expr = sp.expand(expr)
+    if param not in expr.free_symbols:
+        return set()
+    out: set[float] = set()
+    if expr.is_polynomial(param):
+        try:
+            roots = [float(sp.N(r, BOUNDARY_DIGITS + 5))
+                     for r in sp.Poly(expr, param).real_roots()]
+        except (NotImplementedError, sp.PolynomialError, sp.DomainError):
+            # Coefficients over a transcendental domain (e.g. sin(1)): numeric roots.
+            roots = [complex(r) for r in sp.Poly(expr, param).nroots(n=BOUNDARY_DIGITS + 5)]
+            roots = [r.real for r in roots if abs(r.imag) < 1e-12 * (1 + abs(r))]
+        for value in roots:
+            if (low is None or value > low) and (high is None or value < high):
+                out.add(_round(value))
+        return out
+    # Not polynomial (e.g. trig in an angle): scan for sign changes and refine.
+    from scipy.optimize import brentq
+
+    f = sp.lambdify(param, expr, modules="numpy")
+    a, b = _sample_range((low, high))
+    xs = np.linspace(a, b, 4001)
+    with np.errstate(all="ignore"):
+        ys = np.asarray(f(xs), dtype=float) * np.ones_like(xs)
+    for x0, x1, y0, y1 in zip(xs, xs[1:], ys, ys[1:], strict=False):
+        if np.isfinite(y0) and np.isfinite(y1) and y0 * y1 < 0:
+            out.add(_round(brentq(lambda x: float(f(x)), x0, x1, xtol=1e-15)))
+    return out
+
+
+def _round(x: float) -> float:
+    return float(f"{x:.{BOUNDARY_DIGITS}g}")
+
+
+def _samples(a, b) -> list[float]:
+    """Points inside (a, b) at which an interval's verdict is confirmed."""
+    if a is not None and b is not None:
+        return [a + (b - a) * f for f in (0.05, 0.25, 0.5, 0.75, 0.95)]
+    if a is None and b is None:
+        return [-1e3, -10.0, -1.0, 0.5, 1.0, 10.0, 1e3]
+    if a is None:
+        return [b - d for d in (1e3, 100.0, 10.0, 1.0, 0.01 * max(1.0, abs(b)))]
+    return [a + d for d in (0.01 * max(1.0, abs(a)), 1.0, 10.0, 100.0, 1e3)]
+
+
+def _bisect(verdict_at, x0: float, x1: float, v0: str) -> float:
+    for _ in range(60):
+        mid = (x0 + x1) / 2
+        if verdict_at(mid) == v0:
+            x0 = mid
+        else:
+            x1 = mid
+        if abs(x1 - x0) <= 1e-13 * (1 + abs(x0)):
+            break
+    return _round((x0 + x1) / 2)
+
+
+def _sample(a, b) -> float:
+    if a is None and b is None:
+        return 0.5
+    if a is None:
+        return b - max(1.0, abs(b))
+    if b is None:
+        return a + max(1.0, abs(a))
+    return (a + b) / 2
+
+
+def _sample_range(r) -> tuple[float, float]:
+    low, high = r if r else (None, None)
+    return (-10.0 if low is None else low, 10.0 if high is None else high)
+
+
+def _c(z: complex) -> str:
+    if abs(z.imag) < 1e-300:
+        return f"{z.real:.6g}"
+    return f"{z.real:.6g}{z.imag:+.6g}i"
+
+
+def _e(x, infinite: str) -> str:
+    return infinite if x is None else f"{x:.10g}"
+
+
+def lagrange_dirichlet(problem: EquilibriumProblem, s: EquilibriumSet) -> str | None:
+    """With a potential and only holonomic constraints: is V a strict minimum on the
+    constraint manifold at the (isolated) equilibrium? Uses the Hessian of V - mu.phi
+    (mu the multipliers, grad V = phi_q^T mu) restricted to the tangent space of phi = 0."""
+    system = problem.system
+    spec = system.spec
+    if spec.potential is None or system.u or s.kind != "isolated":
+        return None
+    if any(f != 0 for f in spec.forces):
+        return None
+    subs = spec.parameter_substitution()
+    q = system.q
+    point = {c: v for c, v in s.parametrization.items()}
+    V = spec.potential.xreplace(subs)
+    grad = np.array([float(sp.diff(V, c).xreplace(point)) for c in q])
+    hess = np.array([[float(sp.diff(V, a, b).xreplace(point)) for b in q] for a in q])
+    if system.h:
+        phi = [e.xreplace(subs) for e in system.phi]
+        J = np.array([[float(sp.diff(f, c).xreplace(point)) for c in q] for f in phi])
+        mu, *_ = np.linalg.lstsq(J.T, grad, rcond=None)
+        for k, f in enumerate(phi):
+            hess = hess - mu[k] * np.array([[float(sp.diff(f, a, b).xreplace(point))
+                                              for b in q] for a in q])
+        _, sv, vt = np.linalg.svd(J)
+        rank = int((sv > 1e-10 * max(1.0, sv.max(initial=0.0))).sum())
+        Z = vt[rank:].T
+    else:
+        Z = np.eye(len(q))
+    if Z.shape[1] == 0:
+        return "Lagrange-Dirichlet: no free directions on the constraint manifold"
+    eig = np.linalg.eigvalsh(Z.T @ hess @ Z)
+    if eig.min() > 1e-10 * max(1.0, abs(eig).max()):
+        return ("Lagrange-Dirichlet: V has a strict minimum on the constraint manifold "
+                f"(restricted Hessian eigenvalues {', '.join(f'{e:.6g}' for e in eig)}): stable")
+    if eig.min() < -1e-10 * max(1.0, abs(eig).max()):
+        return ("Lagrange-Dirichlet: not a minimum of V on the constraint manifold (restricted "
+                f"Hessian eigenvalue {eig.min():.6g} < 0); the theorem gives no stability")
+    return "Lagrange-Dirichlet: restricted Hessian is singular; the test is inconclusive"
