@@ -30,6 +30,9 @@ MAX_DEPTH = 64
 MAX_INTEGER_BITS = 4_096
 #: Largest |exponent| of a numeric power with a symbolic base (x**100000 is refused).
 MAX_SYMBOLIC_EXPONENT = 10_000
+#: Largest |numeric term| in the argument of exp: sympy rewrites exp(n*log(2)) as the exact
+#: integer 2**n, and exp(3000) overflows a double anyway.
+MAX_EXP_ARGUMENT = 2_000.0
 
 #: Whitelisted functions: name -> (sympy callable, minimum and maximum argument count).
 FUNCTIONS: dict[str, tuple[object, int, int | None]] = {
@@ -118,6 +121,9 @@ def parse_expression(text: object, names: Mapping[str, sp.Basic]) -> sp.Expr:
         raise ExpressionError(
             f"expression is too long ({len(source)} characters; at most {MAX_EXPRESSION_LENGTH})"
         )
+    operators = sum(source.count(op) for op in "+-*/")
+    if operators > MAX_NODES // 2:
+        raise ExpressionError(f"expression has too many terms ({operators} operators)")
     if "\x00" in source:
         raise ExpressionError("expression contains a NUL character")
     try:
@@ -157,6 +163,10 @@ def _check_result(expr: sp.Basic) -> sp.Expr:
         raise ExpressionError("expression is undefined or infinite (division by zero?)")
     if expr.has(sp.I):
         raise ExpressionError("expression is not real-valued")
+    # Constants sympy keeps without an explicit I: asin(2), atanh(2), (-8)**(1/3).
+    for sub in sp.preorder_traversal(expr):
+        if isinstance(sub, sp.Expr) and sub.is_number and sub.is_extended_real is False:
+            raise ExpressionError(f"expression is not real-valued ({sp.sstr(sub)} is complex)")
     return expr
 
 
@@ -261,7 +271,17 @@ class _Builder:
             expected = str(low) if high == low else f"at least {low}"
             raise ExpressionError(f"{name} takes {expected} argument(s), got {count}")
         args = [self._number_or_expr(arg) for arg in node.args]
-        return func(*args)
+        for arg in args:
+            if arg.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
+                raise ExpressionError(f"argument of {name} is undefined or infinite")
+            if arg.has(sp.I):
+                raise ExpressionError(f"argument of {name} is not real-valued")
+        if name == "exp":
+            _check_exp_argument(args[0])
+        try:
+            return func(*args)
+        except (ValueError, TypeError) as exc:  # e.g. Min of non-comparable arguments
+            raise ExpressionError(f"{name}: {exc}") from None
 
     def _number_or_expr(self, node: ast.AST) -> sp.Basic:
         value = self.build(node)
@@ -290,8 +310,28 @@ def _safe_mul(values: list[sp.Basic]) -> sp.Basic:
     return sp.Mul(*values)
 
 
+def _check_exp_argument(arg: sp.Expr) -> None:
+    for term in sp.Add.make_args(arg):
+        if term.free_symbols:
+            continue
+        try:
+            value = abs(complex(sp.N(term, 20)))
+        except (TypeError, ValueError, OverflowError):
+            value = math.inf
+        if value > MAX_EXP_ARGUMENT:
+            raise ExpressionError(f"argument of exp is too large (|{sp.sstr(term)}| > "
+                                  f"{MAX_EXP_ARGUMENT:g})")
+
+
 def _safe_pow(base: sp.Basic, exponent: sp.Basic) -> sp.Basic:
     """``base**exponent`` with the size of an exact result estimated first."""
+    if exponent.is_Number and not base.is_Rational:
+        # sympy distributes a number over a product: (c*x)**n -> c**n * x**n.
+        coeff, _ = base.as_coeff_Mul()
+        bits = _integer_bits(coeff) if coeff.is_Rational else 0.0
+        if bits > 1 and abs(float(exponent)) * bits > MAX_INTEGER_BITS:
+            raise ExpressionError("exact power is too large (a coefficient raised to "
+                                  f"{sp.sstr(exponent)} would exceed {MAX_INTEGER_BITS} bits)")
     if exponent.is_Number:
         magnitude = abs(float(exponent)) if exponent.is_finite else math.inf
         if base.is_Rational:

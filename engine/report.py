@@ -80,10 +80,12 @@ def equations_report(spec: Spec, *, latex: bool = False, multipliers: bool = Fal
     system = ConstrainedSystem(spec)
     subs = spec.parameter_substitution() if numeric else {}
 
+    dots = {v: rf"\dot{{{sp.latex(c)}}}" for c, v in zip(system.q, system.q_dot, strict=True)}
+
     def show(expr: sp.Expr) -> str:
         if subs:
             expr = sp.cancel(expr.subs(subs))
-        return sp.latex(expr) if latex else sp.sstr(expr)
+        return sp.latex(expr, symbol_names=dots) if latex else sp.sstr(expr)
 
     accel = system.acceleration
     lines = [f"# {spec.name}: explicit equations of motion (Udwadia-Kalaba, Eq. 5)"]

@@ -36,6 +36,7 @@ OUTPUT_EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
 ENERGY = "energy"
 
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_NUMBER_RE = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 _RESERVED = {"t", *CONSTANTS, *FUNCTIONS}
 VELOCITY_SUFFIX = "_dot"
 
@@ -242,6 +243,11 @@ class _SpecBuilder:
 
     def expression(self, node: Node, field_name: str, names: dict[str, sp.Basic]
                    ) -> sp.Expr | None:
+        if node.kind == "scalar" and _NUMBER_RE.match(node.text.strip()):
+            # A number is read from its text (YAML 1.1 would make 010 octal, 1e-10 a string).
+            text = node.text.strip()
+            return sp.Integer(int(text)) if re.fullmatch(r"[+-]?\d+", text) else \
+                sp.Rational(text)
         if node.kind != "scalar":
             self.fail(field_name, f"must be an expression, got {node.describe()}", node)
             return None
@@ -321,7 +327,10 @@ class _SpecBuilder:
         potential = self._potential()
         holonomic, nonholonomic = self._constraints()
         invariants = self._invariants()
-        if potential is not None and ENERGY not in invariants and mass is not None:
+        if potential is not None and ENERGY in self.declared:
+            self.warnings.append(f"{self.source}: the name '{ENERGY}' is declared as a "
+                                 f"{self.declared[ENERGY]}; the energy invariant is not added")
+        elif potential is not None and mass is not None:
             qd = sp.Matrix(q_dot)
             invariants[ENERGY] = sp.expand((qd.T * mass * qd)[0, 0] / 2) + potential
         initial = self._initial(coordinates, parameter_values)

@@ -122,6 +122,10 @@ def parse_spec_text(raw: bytes | str, source: str = "<spec>") -> tuple[str, Node
                 "file", f"spec is not valid UTF-8 text (byte {exc.start})")]) from None
     else:
         text = raw
+        if len(text) > MAX_FILE_BYTES or len(text.encode("utf-8", "replace")) > MAX_FILE_BYTES:
+            raise SpecError(source, [Problem("file", "spec is too large (at most "
+                                             f"{MAX_FILE_BYTES} bytes)")])
+    _refuse_deep_flow_nesting(text, source)
     _refuse_anchors_and_tags(text, source)
     try:
         documents = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
@@ -142,6 +146,42 @@ def parse_spec_text(raw: bytes | str, source: str = "<spec>") -> tuple[str, Node
     if converter.problems:
         raise SpecError(source, converter.problems)
     return text, root
+
+
+def _refuse_deep_flow_nesting(text: str, source: str) -> None:
+    """Refuse flow collections ([..], {..}) nested deeper than MAX_NESTING before PyYAML's
+    scanner sees them (it does quadratic work on deep flow nesting: 10,000 '[' take ~12 s).
+    Quoted scalars and comments are skipped."""
+    depth = 0
+    line = 1
+    quote = ""
+    i, size = 0, len(text)
+    while i < size:
+        ch = text[i]
+        if ch == "\n":
+            line += 1
+            if quote == "'" or quote == "":
+                pass
+        if quote:
+            if ch == "\\" and quote == '"':
+                i += 2
+                continue
+            if ch == quote:
+                quote = ""
+        elif ch in "'\"" and (i == 0 or text[i - 1] in " \t[{,:\n"):
+            quote = ch
+        elif ch == "#" and (i == 0 or text[i - 1] in " \t\n"):
+            end = text.find("\n", i)
+            i = size if end < 0 else end
+            continue
+        elif ch in "[{":
+            depth += 1
+            if depth > MAX_NESTING:
+                raise SpecError(source, [Problem(
+                    "yaml", f"YAML is nested too deeply (more than {MAX_NESTING} levels)", line)])
+        elif ch in "]}":
+            depth = max(0, depth - 1)
+        i += 1
 
 
 def _refuse_anchors_and_tags(text: str, source: str) -> None:
