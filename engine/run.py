@@ -268,13 +268,17 @@ def _safe(fn, n):
 
 def _recover_positions(model: CompiledModel, p, t, q) -> np.ndarray:
     """The paper's Fig. 2d: dependent positions recomputed from phi = 0 with the independent
-    ones held (the dependent set is chosen from phi_q by column pivoting at each sample)."""
-    from .formulations.constraint_velocity import choose_dependent
+    ones held. The dependent set is chosen from phi_q by column pivoting at the first sample
+    and kept, unless it degrades (sigma_min(phi_q[:, D]) < REPARTITION_RATIO |phi_q|)."""
+    from .formulations.constraint_velocity import REPARTITION_RATIO, choose_dependent
 
     out = q.copy()
+    dep = None
     for i in range(len(t)):
         _, J = model.phi(t[i], q[i], p)
-        dep = choose_dependent(J)
+        if dep is None or np.linalg.svd(J[:, dep], compute_uv=False).min() < \
+                REPARTITION_RATIO * np.linalg.norm(J, 2):
+            dep = choose_dependent(J)
         if not len(dep):
             continue
         free = np.zeros(model.n, dtype=bool)

@@ -499,3 +499,33 @@ def test_every_shipped_spec_runs(tmp_path, path):
     for key, value in metrics.items():
         if key.startswith("max_abs"):
             assert value < 1e-6, (key, value)
+
+
+def test_output_sampling_every_and_times(tmp_path):
+    for option, expected in (("every: 0.25", np.arange(0, 2.0001, 0.25)),
+                             ("times: [0, 0.3, 1.7, 2]", np.array([0, 0.3, 1.7, 2.0]))):
+        text = EX01.replace("t_end: 40", "t_end: 2").replace("output: {samples: 401}",
+                                                            f"output: {{{option}}}")
+        out = tmp_path / "o.h5"
+        assert run(load_spec(write(tmp_path, text)), out, progress=False).status == "ok"
+        d = read(out)
+        np.testing.assert_allclose(d["t"], expected, atol=1e-15)
+        # Dense-output values agree with the reduced equation (24) at the same times.
+        q_ref, _ = reduced_example1(np.asarray(expected, dtype=float))
+        np.testing.assert_allclose(d["q"], q_ref, atol=1e-8)
+
+
+def test_recovered_positions_fig2d(tmp_path):
+    """Fig. 2d: x1 recomputed from phi = 0 with x2 from the run satisfies the constraint
+    to rounding error and stays close to the reduced-equation reference."""
+    text = EX01.replace("output: {samples: 401}", "output: {samples: 401, include: [q_recovered]}")
+    out = tmp_path / "r.h5"
+    result = run(load_spec(write(tmp_path, text)), out,
+                 RunRequest(formulation="constraint-velocity"), progress=False)
+    assert result.status == "ok"
+    with h5py.File(out, "r") as f:
+        t, rec, q = f["t"][()], f["q_recovered"][()], f["q"][()]
+    np.testing.assert_allclose(rec[:, 0], rec[:, 1] ** 2 / 2 + np.sin(t), atol=2e-15)
+    np.testing.assert_array_equal(rec[:, 1], q[:, 1])
+    q_ref, _ = reduced_example1(t)
+    np.testing.assert_allclose(rec[:, 0], q_ref[:, 0], atol=1e-7)
