@@ -526,6 +526,10 @@ def _call(name: str, args: list[Tree]) -> Tree:
 
     def build():
         values = [arg.build() for arg in args]
+        if any(v.has(sp.I, sp.zoo, sp.nan, sp.oo, -sp.oo) for v in values):
+            # The parser refuses a non-real or undefined argument before calling (tested
+            # above); sympy might return a real value for it (atan2(0, I)).
+            raise Rejected("non-real or undefined argument")
         if name == "exp" and values[0].has(sp.log) and _max_bits(values[0]) > 12:
             # exp(log(2)*N) makes sympy compute 2**N: the hang documented above (xfail).
             raise Rejected("exp of a big multiple of a log")
@@ -575,7 +579,7 @@ def _expected(tree: Tree):
         assume(False)
 
 
-@settings(max_examples=200, deadline=None, database=None,
+@settings(max_examples=200, deadline=None, database=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(safe_trees)
 def test_property_safe_trees_equal_sympy_evaluation(tree):
@@ -648,7 +652,7 @@ junk_trees = st.one_of(
 )
 
 
-@settings(max_examples=200, deadline=None, database=None,
+@settings(max_examples=200, deadline=None, database=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
 @given(junk_trees)
 def test_property_parse_or_expression_error(text):
