@@ -25,6 +25,13 @@ from .formulations import Formulation
 METHODS = {"DOP853": DOP853, "RK45": RK45, "Radau": Radau, "BDF": BDF, "LSODA": LSODA}
 #: Explicit Runge-Kutta methods: their state can be corrected in place after a step.
 EXPLICIT_RK = ("DOP853", "RK45")
+#: Methods that use a Jacobian.
+IMPLICIT = ("Radau", "BDF", "LSODA")
+#: Length of the stability interval on the negative real axis, |h lambda| (Hairer-Wanner):
+#: a step size pinned near it means the step is limited by stability, not accuracy.
+STABILITY_BOUNDARY = {"RK45": 3.3, "DOP853": 6.0}
+#: An explicit run is flagged stiff-bound when the median h*rho(J)/boundary exceeds this.
+STIFF_BOUND_FRACTION = 0.35
 #: `auto` picks an implicit method when stiffness ratio * horizon exceeds this.
 STIFFNESS_THRESHOLD = 1e4
 
@@ -63,6 +70,8 @@ class Trajectory:
     njev: int = 0
     nlu: int = 0
     interrupt_exit_code: int = 0
+    jacobian: str = "not used"
+    steps: list = field(default_factory=list)
 
 
 def output_times(t0: float, t1: float, samples: int | None, every: float | None,
@@ -129,8 +138,16 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
         traj.q.append(np.array(q, dtype=float))
         traj.q_dot.append(np.array(q_dot, dtype=float))
 
+    implicit = method in IMPLICIT
+    jac = formulation.jacobian if implicit and formulation.has_jacobian else None
+    traj.jacobian = "analytic" if jac is not None else ("finite differences" if implicit
+                                                        else "not used")
+    steps: list[tuple[float, float]] = []  # (t, h) of accepted steps, for the stiffness check
+
     def make_solver(t, y, first_step=None):
         kwargs = {"rtol": rtol, "atol": atol}
+        if jac is not None:
+            kwargs["jac"] = jac
         if first_step is not None and first_step > 0:
             kwargs["first_step"] = min(first_step, t1 - t)
         return solver_cls(fun, t, y, t1, **kwargs)
@@ -161,6 +178,7 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
                 break
             traj.n_steps += 1
             t_new, y_new = solver.t, solver.y
+            steps.append((t_new, t_new - t))
             if not np.all(np.isfinite(y_new)):
                 bad = np.flatnonzero(~np.isfinite(y_new))
                 traj.status = "failed"
@@ -204,6 +222,7 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
         traj.interrupt_exit_code = exc.exit_code if isinstance(exc, Interrupted) else 130
     _count(traj, solver if "solver" in locals() else None)
     traj.t_last = float(t)
+    traj.steps = steps
     if traj.status == "ok" and next_sample < len(sample_times):
         traj.status, traj.message = "failed", (
             f"integration ended at t={t:.17g} before the last output time")
@@ -216,3 +235,58 @@ def _count(traj: Trajectory, solver) -> None:
     traj.nfev += int(getattr(solver, "nfev", 0))
     traj.njev += int(getattr(solver, "njev", 0))
     traj.nlu += int(getattr(solver, "nlu", 0))
+
+
+def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
+                    samples: int = 12) -> tuple[float | None, bool, str]:
+    """Is an explicit run stiff-bound (its step size limited by stability, not accuracy)?
+
+    At up to ``samples`` accepted steps spread over the run, the spectral radius rho of the
+    first-order Jacobian (analytic when available, else finite differences) is multiplied
+    by the step size and compared with the method's stability boundary.
+
+    Returns
+    -------
+    (indicator, stiff_bound, note)
+        indicator = median of h * rho / boundary (None when not applicable).
+    """
+    boundary = STABILITY_BOUNDARY.get(method)
+    if boundary is None or len(traj.steps) < 20 or not traj.t:
+        return None, False, ""
+    times = np.asarray(traj.t)
+    picks = np.linspace(len(traj.steps) // 10, len(traj.steps) - 1, samples).astype(int)
+    ratios = []
+    for k in picks:
+        t_k, h_k = traj.steps[k]
+        i = int(np.clip(np.searchsorted(times, t_k), 0, len(times) - 1))
+        y = formulation.initial(times[i], traj.q[i], traj.q_dot[i]) if formulation.name in (
+            "standard", "projection", "baumgarte") else None
+        if y is None:
+            return None, False, ""
+        J = formulation.jacobian(times[i], y) if formulation.has_jacobian else None
+        if J is None:
+            J = _fd_jacobian(formulation.rhs, times[i], y)
+        if not np.all(np.isfinite(J)):
+            continue
+        rho = float(np.max(np.abs(np.linalg.eigvals(J)), initial=0.0))
+        ratios.append(h_k * rho / boundary)
+    if not ratios:
+        return None, False, ""
+    indicator = float(np.median(ratios))
+    if indicator > STIFF_BOUND_FRACTION:
+        return indicator, True, (
+            f"{method} looks stiff-bound: its steps sit at {indicator:.2f} of the stability "
+            f"boundary (median h*rho(J)/{boundary:g}); the step size is limited by stability, "
+            "not accuracy. Use method: Radau (or auto).")
+    return indicator, False, ""
+
+
+def _fd_jacobian(rhs, t, y) -> np.ndarray:
+    f0 = np.asarray(rhs(t, y), dtype=float)
+    J = np.empty((len(y), len(y)))
+    for j in range(len(y)):
+        h = 1e-7 * max(1.0, abs(y[j]))
+        yj = y.copy()
+        yj[j] += h
+        J[:, j] = (np.asarray(rhs(t, yj), dtype=float) - f0) / h
+    return J

@@ -18,6 +18,9 @@ import sympy as sp
 
 from .model import ConstrainedSystem
 
+#: Largest n for which implicit methods get the analytic Jacobian of Eq. (5).
+ANALYTIC_JACOBIAN_MAX_N = 8
+
 
 class CompiledModel:
     """Numeric evaluation of a :class:`ConstrainedSystem`.
@@ -61,6 +64,20 @@ class CompiledModel:
         s = self.system
         A, b = s.constraint_equation
         return self._compile([s.M, s.Q, A, b])
+
+    @cached_property
+    def acceleration_jacobian(self) -> Callable | None:
+        """``(t, q, q_dot, p) -> (d q_ddot/d q (n,n), d q_ddot/d q_dot (n,n))``, from the
+        symbolic acceleration of Eq. (5); None above :data:`ANALYTIC_JACOBIAN_MAX_N`
+        coordinates (the symbolic acceleration grows quickly; implicit methods then use
+        finite differences)."""
+        s = self.system
+        if s.n > ANALYTIC_JACOBIAN_MAX_N:
+            return None
+        from .model import jacobian
+
+        acc = s.acceleration
+        return self._compile([jacobian(acc, s.q), jacobian(acc, s.q_dot)])
 
     @cached_property
     def position_constraints(self) -> Callable:

@@ -19,7 +19,8 @@ from .dynamics import ConstrainedDynamics, DynamicsError
 from .errors import Problem, SpecError
 from .formulations import FORMULATIONS
 from .initial import consistent_initial_state, constraint_labels, project
-from .integrate import METHODS, Interrupted, choose_method, integrate, output_times
+from .integrate import (METHODS, Interrupted, choose_method, integrate, output_times,
+                        stiffness_check)
 from .model import ConstrainedSystem
 from .numeric import CompiledModel
 from .spec import METHOD_NAMES, SimulateOptions, Spec
@@ -181,6 +182,9 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
 
     data = _post_process(spec, model, dynamics, traj)
     notes = list(state.notes)
+    stiffness, stiff_bound, stiff_note = stiffness_check(formulation, method, traj)
+    if stiff_note:
+        notes.append(stiff_note)
     if model.m and rank0 < model.m:
         notes.append(f"rank A = {rank0} < m = {model.m} at the initial state: redundant "
                      "constraints (handled by the Moore-Penrose inverse)")
@@ -196,6 +200,8 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
         "t_reached": traj.t_last, "setup_s": setup_s, "integrate_s": integrate_s,
         "total_s": total_s, "max_steps": options.max_steps,
         "max_wall_time": options.max_wall_time, "rank_A_initial": rank0, "m": model.m,
+        "jacobian": traj.jacobian, "stiff_bound": stiff_bound,
+        "stiffness_indicator": stiffness,
         **formulation.info(),
     }
     metrics = data.pop("metrics")

@@ -53,6 +53,15 @@ class Formulation(ABC):
     def state(self, t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(q (n,), q_dot (n,)) represented by y."""
 
+    def jacobian(self, t: float, y: np.ndarray) -> np.ndarray | None:
+        """d f / d y (analytic), or None when this formulation has none (the implicit
+        methods then use finite differences)."""
+        return None
+
+    @property
+    def has_jacobian(self) -> bool:
+        return False
+
     def after_step(self, t: float, y: np.ndarray) -> np.ndarray | None:
         """A corrected state after an accepted step, or None to keep y."""
         return None

@@ -21,3 +21,21 @@ class Standard(Formulation):
 
     def state(self, t, y):
         return y[: self.n], y[self.n:]
+
+    @property
+    def has_jacobian(self):
+        # Baumgarte changes b, so the symbolic acceleration's Jacobian does not apply.
+        return self.dynamics.b_correction is None and \
+            self.model.acceleration_jacobian is not None
+
+    def jacobian(self, t, y):
+        """[[0, I], [d q_ddot/d q, d q_ddot/d q_dot]] from the symbolic Eq. (5)."""
+        if not self.has_jacobian:
+            return None
+        n = self.n
+        Jq, Jv = self.model.acceleration_jacobian(t, y[:n], y[n:], self.dynamics.p)
+        J = np.zeros((2 * n, 2 * n))
+        J[:n, n:] = np.eye(n)
+        J[n:, :n] = np.asarray(Jq, dtype=float).reshape(n, n)
+        J[n:, n:] = np.asarray(Jv, dtype=float).reshape(n, n)
+        return J
