@@ -196,6 +196,62 @@ def equilibria(
             typer.echo(format_table(doc, notes))
 
 
+@app.command()
+def workprecision(
+    spec_path: SpecArg,
+    set_: SetOpt = None,
+    methods: Annotated[str | None, typer.Option(help="Comma-separated, e.g. DOP853,Radau.")]
+    = None,
+    formulations: Annotated[str | None, typer.Option(
+        help="Comma-separated, e.g. standard,constraint-velocity.")] = None,
+    tolerances: Annotated[str | None, typer.Option(
+        help="START:STOP:COUNT (log-spaced) or a comma list; default 1e-4:1e-12:9.")] = None,
+    t_end: Annotated[float | None, typer.Option("--t-end", help="Final time.")] = None,
+    repeat: Annotated[int | None, typer.Option(help="Runs per point (median time).")] = None,
+    components: Annotated[str | None, typer.Option(help="q, q_dot or all.")] = None,
+    atol_ratio: Annotated[float | None, typer.Option(
+        "--atol-ratio", help="atol = rtol * ratio (default 1).")] = None,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="HDF5 table.")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="PNG plot.")] = None,
+    json_: Annotated[bool, typer.Option("--json", help="Print rows as JSON.")] = False,
+) -> None:
+    """Error against run time for methods x formulations x tolerances."""
+    with _handle_errors():
+        import json
+        from dataclasses import asdict
+
+        from cdyn.engine import workprecision as wp
+
+        spec = _load(spec_path, set_)
+        cfg = spec.workprecision
+
+        def split(text, key, default):
+            if text is not None:
+                return [v.strip() for v in text.split(",") if v.strip()]
+            return cfg.get(key, default)
+
+        rows, ref = wp.study(
+            spec,
+            methods=split(methods, "methods", ["DOP853", "Radau"]),
+            formulations=split(formulations, "formulations", ["standard"]),
+            tolerances=wp.parse_tolerances(tolerances or cfg.get("tolerances",
+                                                                 wp.DEFAULT_TOLERANCES)),
+            t_end=t_end if t_end is not None else cfg.get("t_end"),
+            repeat=repeat if repeat is not None else cfg.get("repeat", 1),
+            which=components or cfg.get("components", "q"),
+            atol_ratio=atol_ratio if atol_ratio is not None else cfg.get("atol_ratio", 1.0),
+        )
+        if output is not None:
+            wp.write(output, rows, ref, spec)
+        if plot is not None:
+            wp.plot(plot, rows, ref, spec)
+        if json_:
+            typer.echo(json.dumps({"reference": ref.how, "rows": [asdict(r) for r in rows]},
+                                  indent=2))
+        else:
+            typer.echo(wp.table(rows, ref))
+
+
 def _run_summary(result) -> str:
     s = result.summary
     solver = s["solver"]

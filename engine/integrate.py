@@ -194,11 +194,16 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
             corrected = formulation.after_step(t, y) if formulation.modifies_state else None
             if corrected is not None and t < t1:
                 y = corrected
-                if method in EXPLICIT_RK:
-                    # Re-sync the explicit RK solver in place (FSAL derivative included).
+                if method in EXPLICIT_RK or method == "Radau":
+                    # Re-sync in place: the state and its derivative (RK's FSAL stage,
+                    # Radau's f); the step size and Radau's Jacobian are kept.
                     solver.y = y
                     solver.f = fun(t, y)
-                else:
+                elif method == "BDF":
+                    # BDF keeps the state as the first backward difference.
+                    solver.D[0] = y
+                    solver.y = y
+                else:  # LSODA keeps its state in Fortran: restart it
                     _count(traj, solver)
                     solver = make_solver(t, y, solver.step_size)
                     traj.n_restarts += 1

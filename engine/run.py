@@ -75,9 +75,15 @@ def resolve_options(spec: Spec, request: RunRequest) -> SimulateOptions:
         if not request.t_end > spec.simulate.t_start:
             problems.append(Problem("--t-end", f"must be greater than t_start "
                                     f"({spec.simulate.t_start:g}), got {request.t_end:g}"))
+    options = dataclasses.replace(spec.simulate, **changes)
+    if options.formulation == "projection" and options.method == "LSODA":
+        problems.append(Problem("--method" if request.method else "simulate.method",
+                                "the projection formulation corrects the solver's state after "
+                                "every step, which LSODA (Fortran state) cannot take; use "
+                                "DOP853, RK45, Radau or BDF"))
     if problems:
         raise SpecError(spec.source, problems)
-    return dataclasses.replace(spec.simulate, **changes)
+    return options
 
 
 class _SignalGuard:
@@ -136,6 +142,24 @@ class _Progress:
             sys.stderr.flush()
 
 
+@dataclass
+class Simulation:
+    """Everything a run computed, before anything is written."""
+
+    spec: Spec
+    state: object
+    traj: object
+    data: dict
+    metrics: dict
+    solver_info: dict
+    notes: list
+
+    @property
+    def exit_code(self) -> int:
+        return {"ok": 0, "failed": 3}.get(self.traj.status,
+                                          self.traj.interrupt_exit_code or 130)
+
+
 def run(spec: Spec, output: Path | None = None, request: RunRequest | None = None,
         progress: bool = True) -> RunResult:
     """Run one spec and write its HDF5 result (see the module docstring).
@@ -145,12 +169,33 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
     SpecError
         Bad options or inconsistent/impossible initial data (nothing is written).
     """
-    options = resolve_options(spec, request or RunRequest())
     output = Path(output) if output is not None else Path("outputs") / f"{spec.name}.h5"
-    started = time.perf_counter()
+    sim = simulate(spec, request, progress)
+    traj = sim.traj
+    summary = {
+        "spec": spec.name, "status": traj.status, "message": traj.message,
+        "output": str(output), "n_samples": len(traj.t), "metrics": sim.metrics,
+        "solver": sim.solver_info, "initial": {"solved": sim.state.solved, "notes": sim.notes,
+                                               "moved": [list(m) for m in sim.state.moved]},
+    }
+    _write(output, spec, sim.state, traj, sim.data, sim.metrics, sim.solver_info, sim.notes)
+    return RunResult(traj.status, traj.message, sim.exit_code, output, summary)
 
-    system = ConstrainedSystem(spec)
-    model = CompiledModel(system)
+
+def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = False,
+             model: CompiledModel | None = None) -> Simulation:
+    """Initial data, integration and post-processing of one run (nothing written).
+
+    Parameters
+    ----------
+    model : CompiledModel, optional
+        A model compiled earlier for the same spec (reused by batch tools); its setup
+        time is then not counted again.
+    """
+    options = resolve_options(spec, request or RunRequest())
+    started = time.perf_counter()
+    if model is None:
+        model = CompiledModel(ConstrainedSystem(spec))
     p = model.p
     state = consistent_initial_state(model)  # may raise SpecError: nothing written
     dynamics = ConstrainedDynamics(model, p)
@@ -205,15 +250,7 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
         **formulation.info(),
     }
     metrics = data.pop("metrics")
-    summary = {
-        "spec": spec.name, "status": traj.status, "message": traj.message,
-        "output": str(output), "n_samples": len(traj.t), "metrics": metrics,
-        "solver": solver_info, "initial": {"solved": state.solved, "notes": notes,
-                                           "moved": [list(m) for m in state.moved]},
-    }
-    _write(output, spec, state, traj, data, metrics, solver_info, notes)
-    exit_code = {"ok": 0, "failed": 3}.get(traj.status, traj.interrupt_exit_code or 130)
-    return RunResult(traj.status, traj.message, exit_code, output, summary)
+    return Simulation(spec, state, traj, data, metrics, solver_info, notes)
 
 
 def _post_process(spec, model: CompiledModel, dynamics: ConstrainedDynamics, traj) -> dict:

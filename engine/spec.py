@@ -24,7 +24,7 @@ SPEC_VERSION = 1
 TOP_LEVEL_KEYS = (
     "cdyn", "name", "description", "coordinates", "parameters", "definitions", "mass",
     "forces", "potential", "constraints", "invariants", "initial", "simulate", "output",
-    "equilibria",
+    "equilibria", "reference", "workprecision",
 )
 #: Integration methods accepted by `simulate.method` (the run engine's registry matches).
 METHOD_NAMES = ("DOP853", "RK45", "Radau", "BDF", "LSODA", "auto")
@@ -119,6 +119,8 @@ class Spec:
     output: OutputOptions
     equilibria: dict
     lines: dict[str, int]
+    reference: dict = field(default_factory=dict)
+    workprecision: dict = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
 
     @property
@@ -337,6 +339,8 @@ class _SpecBuilder:
         simulate = self._simulate()
         output = self._output(simulate)
         equilibria = self._equilibria(coordinates)
+        reference = self._reference(coordinates, parameter_values)
+        workprecision = self._workprecision()
         self._apply_leftover_overrides()
 
         if self.problems:
@@ -350,6 +354,7 @@ class _SpecBuilder:
             holonomic=tuple(holonomic), nonholonomic=tuple(nonholonomic),
             invariants=invariants, initial=initial, simulate=simulate, output=output,
             equilibria=equilibria, lines=dict(self.lines), warnings=tuple(self.warnings),
+            reference=reference, workprecision=workprecision,
         )
 
     def _version(self) -> None:
@@ -824,6 +829,107 @@ class _SpecBuilder:
                             positive=True)
             if v is not None:
                 out["symbolic_timeout"] = v
+        return out
+
+
+    def _reference(self, coordinates: list[str], parameter_values: dict) -> dict:
+        """`reference`: closed-form q(t) (and optionally q_dot(t)) or values at a time."""
+        node = self.section("reference")
+        if node is None:
+            return {}
+        if not self.expect_map(node, "reference", ("q", "q_dot", "values", "t", "source")):
+            return {}
+        items = node.items
+        out: dict = {}
+        known = {**parameter_values, "t": self.t}
+        if "q" in items and "values" in items:
+            self.fail("reference", "give either closed-form `q` or `values`, not both", node)
+        for key, names in (("q", coordinates), ("q_dot", [c + VELOCITY_SUFFIX
+                                                          for c in coordinates])):
+            if key not in items:
+                continue
+            child = items[key]
+            if not self.expect_map(child, f"reference.{key}", tuple(names)):
+                continue
+            exprs = {}
+            for name, value in child.items.items():
+                if name not in names:
+                    continue
+                expr = self.expression(value, f"reference.{key}.{name}", known)
+                if expr is not None:
+                    if expr.free_symbols - {self.t}:
+                        self.fail(f"reference.{key}.{name}", "may use only t, parameters and "
+                                  "constants", value)
+                    else:
+                        exprs[name] = expr
+            if set(exprs) != set(names) and not self.problems:
+                missing = ", ".join(sorted(set(names) - set(exprs)))
+                self.fail(f"reference.{key}", f"needs every coordinate (missing {missing})",
+                          child)
+            out[key] = exprs
+        if "values" in items:
+            child = items["values"]
+            if self.expect_map(child, "reference.values", tuple(coordinates)):
+                vals = {}
+                for name, value in child.items.items():
+                    v = self.number(value, f"reference.values.{name}")
+                    if v is not None and name in coordinates:
+                        vals[name] = v
+                out["values"] = vals
+        if "t" in items:
+            v = self.number(items["t"], "reference.t")
+            if v is not None:
+                out["t"] = v
+        if "source" in items:
+            out["source"] = self.string(items["source"], "reference.source") or ""
+        return out
+
+    def _workprecision(self) -> dict:
+        """`workprecision`: the default study of `cdyn workprecision` for this spec."""
+        node = self.section("workprecision")
+        if node is None:
+            return {}
+        allowed = ("methods", "formulations", "tolerances", "t_end", "repeat", "components",
+                   "atol_ratio")
+        if not self.expect_map(node, "workprecision", allowed):
+            return {}
+        items = node.items
+        out: dict = {}
+        for key, choices in (("methods", METHOD_NAMES[:-1]), ("formulations",
+                                                                FORMULATION_NAMES)):
+            if key in items:
+                child = items[key]
+                if child.kind != "seq":
+                    self.fail(f"workprecision.{key}", "must be a list", child)
+                    continue
+                values = []
+                for i, c in enumerate(child.items):
+                    v = self.string(c, f"workprecision.{key}[{i}]")
+                    if v is not None and v not in choices:
+                        self.fail(f"workprecision.{key}[{i}]", _unknown_key_message(
+                            v, choices, what=key[:-1]), c)
+                    elif v is not None:
+                        values.append(v)
+                out[key] = values
+        if "tolerances" in items:
+            out["tolerances"] = items["tolerances"].text if items["tolerances"].kind == \
+                "scalar" else [c.text for c in items["tolerances"].items]
+        for key in ("t_end", "atol_ratio"):
+            if key in items:
+                v = self.number(items[key], f"workprecision.{key}", positive=True)
+                if v is not None:
+                    out[key] = v
+        if "repeat" in items:
+            v = self.number(items["repeat"], "workprecision.repeat", positive=True, integer=True)
+            if v is not None:
+                out["repeat"] = int(v)
+        if "components" in items:
+            v = self.string(items["components"], "workprecision.components")
+            if v not in ("q", "q_dot", "all"):
+                self.fail("workprecision.components", "must be q, q_dot or all",
+                          items["components"])
+            else:
+                out["components"] = v
         return out
 
 

@@ -1,0 +1,284 @@
+"""`cdyn workprecision`: error against run time for methods x formulations x tolerances.
+
+Error measures follow the IVP Test Set (Mazzia & Magherini):
+
+    scd   = -log10( max_i |y_i - yref_i| / |yref_i| )                 (relative; absolute
+                                                                       where yref_i = 0)
+    mescd = -log10( max_i |y_i - yref_i| / (atol/rtol + |yref_i|) )   (mixed)
+
+over the chosen components at t_end. The reference is the spec's `reference` section
+(closed-form q(t), or values with their source), else computed by cdyn at much tighter
+tolerance with two methods of different families (DOP853 and Radau) whose agreement is
+reported; such a reference is limited by double precision, and says so.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+from .errors import UsageError
+from .model import ConstrainedSystem
+from .numeric import CompiledModel
+from .run import RunRequest, simulate
+from .spec import FORMULATION_NAMES, METHOD_NAMES, Spec
+
+FORMAT = "cdyn.workprecision"
+FORMAT_VERSION = 1
+DEFAULT_TOLERANCES = "1e-4:1e-12:9"
+#: Tolerances of the two computed reference runs.
+REFERENCE_RTOL = {"DOP853": 1e-14, "Radau": 1e-13}
+#: The computed reference is accepted when its two runs agree to this relative error.
+REFERENCE_AGREEMENT = 1e-9
+
+
+@dataclass
+class Row:
+    method: str
+    formulation: str
+    rtol: float
+    atol: float
+    status: str
+    message: str
+    setup_s: float
+    integrate_s: float
+    n_steps: int
+    nfev: int
+    error: float  # max |y - yref| over the components
+    scd: float
+    mescd: float
+    max_abs_holonomic: float
+    max_abs_holonomic_rate: float
+    max_abs_nonholonomic: float
+    max_rel_drift: float  # over all invariants
+
+
+@dataclass
+class Reference:
+    t: float
+    values: np.ndarray  # (k,) components at t
+    names: list
+    how: str
+    double_precision_limited: bool
+
+
+def parse_tolerances(text) -> list[float]:
+    """``"1e-4:1e-12:9"`` (log-spaced, inclusive) or ``"1e-6,1e-8"`` or a list."""
+    try:
+        if isinstance(text, list | tuple):
+            values = [float(v) for v in text]
+        elif ":" in str(text):
+            start, stop, count = str(text).split(":")
+            values = list(np.logspace(math.log10(float(start)), math.log10(float(stop)),
+                                      int(count)))
+        else:
+            values = [float(v) for v in str(text).split(",") if v.strip()]
+    except ValueError:
+        raise UsageError(f"--tolerances: cannot read '{text}' (use 1e-4:1e-12:9 or "
+                         "1e-6,1e-8)") from None
+    if not values or any(not (v > 0 and math.isfinite(v)) for v in values):
+        raise UsageError(f"--tolerances: must be positive numbers, got '{text}'")
+    return values
+
+
+def components(spec: Spec, which: str) -> list[str]:
+    names = list(spec.coordinates)
+    vel = [c + "_dot" for c in names]
+    return {"q": names, "q_dot": vel, "all": names + vel}[which]
+
+
+def _pick(sim, names: list[str]) -> np.ndarray:
+    spec = sim.spec
+    q, qd = sim.data["q"][-1], sim.data["q_dot"][-1]
+    lookup = {c: q[i] for i, c in enumerate(spec.coordinates)}
+    lookup.update({c + "_dot": qd[i] for i, c in enumerate(spec.coordinates)})
+    return np.array([lookup[n] for n in names], dtype=float)
+
+
+def reference(spec: Spec, t_end: float, names: list[str], model: CompiledModel) -> Reference:
+    """The reference solution at t_end (see the module docstring)."""
+    ref = spec.reference
+    if ref.get("q") or ref.get("q_dot"):
+        exprs = {**ref.get("q", {}), **ref.get("q_dot", {})}
+        missing = [n for n in names if n not in exprs]
+        if missing:
+            raise UsageError(f"reference: no closed form for {', '.join(missing)} (needed by "
+                             "--components)")
+        values = np.array([float(sp.N(exprs[n].xreplace({spec.t: sp.Float(t_end, 30)}), 30))
+                           for n in names])
+        return Reference(t_end, values, names, "closed form from the spec's reference "
+                         "section (exact to double rounding)", False)
+    if ref.get("values"):
+        t_ref = ref.get("t", spec.simulate.t_end)
+        if abs(t_ref - t_end) > 1e-12 * max(1.0, abs(t_end)):
+            raise UsageError(f"reference: values are given at t = {t_ref:g}, not at the "
+                             f"requested t_end = {t_end:g}")
+        missing = [n for n in names if n not in ref["values"]]
+        if missing:
+            raise UsageError(f"reference: no value for {', '.join(missing)}")
+        values = np.array([ref["values"][n] for n in names])
+        return Reference(t_end, values, names, f"values from the spec ({ref.get('source') or 'source not given'})",
+                         True)
+    runs = {}
+    for method, rtol in REFERENCE_RTOL.items():
+        sim = simulate(spec, RunRequest(method=method, rtol=rtol, atol=rtol * 1e-2,
+                                        t_end=t_end, formulation="constraint-velocity"
+                                        if spec.holonomic or spec.nonholonomic else "standard"),
+                       model=model)
+        if sim.traj.status != "ok":
+            raise UsageError(f"reference: the {method} reference run failed: "
+                             f"{sim.traj.message}")
+        runs[method] = _pick(sim, names)
+    a, b = runs["DOP853"], runs["Radau"]
+    agreement = float(np.max(np.abs(a - b) / np.maximum(np.abs(a), 1e-300)))
+    how = (f"computed by cdyn: DOP853 rtol {REFERENCE_RTOL['DOP853']:g} and Radau rtol "
+           f"{REFERENCE_RTOL['Radau']:g} (constraint-velocity) agree to a relative "
+           f"{agreement:.2e}; limited by double precision")
+    if agreement > REFERENCE_AGREEMENT:
+        how += f" (WARNING: agreement worse than {REFERENCE_AGREEMENT:g}; errors below it " \
+            "are not resolved)"
+    return Reference(t_end, a, names, how, True)
+
+
+def study(spec: Spec, methods: list[str], formulations: list[str], tolerances: list[float],
+          t_end: float | None = None, repeat: int = 1, which: str = "q",
+          atol_ratio: float = 1.0, progress=None) -> tuple[list[Row], Reference]:
+    """Run every combination; returns the rows and the reference used."""
+    for m in methods:
+        if m not in METHOD_NAMES or m == "auto":
+            raise UsageError(f"--methods: unknown method '{m}'")
+    for f in formulations:
+        if f not in FORMULATION_NAMES:
+            raise UsageError(f"--formulations: unknown formulation '{f}'")
+    started = time.perf_counter()
+    model = CompiledModel(ConstrainedSystem(spec))
+    model.dynamics  # noqa: B018  (generate once; every run below reuses it)
+    setup_s = time.perf_counter() - started
+    t_end = spec.simulate.t_end if t_end is None else t_end
+    names = components(spec, which)
+    ref = reference(spec, t_end, names, model)
+    rows: list[Row] = []
+    for method in methods:
+        for formulation in formulations:
+            for rtol in tolerances:
+                atol = rtol * atol_ratio
+                request = RunRequest(method=method, rtol=rtol, atol=atol, t_end=t_end,
+                                     formulation=formulation)
+                times, sim = [], None
+                for _ in range(max(1, repeat)):
+                    sim = simulate(spec, request, model=model)
+                    times.append(sim.solver_info["integrate_s"])
+                rows.append(_row(sim, method, formulation, rtol, atol, setup_s,
+                                 statistics.median(times), ref))
+                if progress is not None:
+                    progress(rows[-1])
+    return rows, ref
+
+
+def _row(sim, method, formulation, rtol, atol, setup_s, integrate_s, ref: Reference) -> Row:
+    m = sim.metrics
+    drift = max((v for k, v in m.items() if k.startswith("max_rel_drift_")), default=math.nan)
+    if sim.traj.status == "ok":
+        y = _pick(sim, ref.names)
+        err = np.abs(y - ref.values)
+        rel = np.where(ref.values != 0, err / np.maximum(np.abs(ref.values), 1e-300), err)
+        error = float(err.max())
+        scd = -math.log10(max(float(rel.max()), 1e-300))
+        mescd = -math.log10(max(float(np.max(err / (atol / rtol + np.abs(ref.values)))),
+                                1e-300))
+    else:
+        error = scd = mescd = math.nan
+    return Row(method, formulation, rtol, atol, sim.traj.status, sim.traj.message, setup_s,
+               integrate_s, int(sim.solver_info["n_steps"]), int(sim.solver_info["nfev"]),
+               error, scd, mescd, m.get("max_abs_holonomic", math.nan),
+               m.get("max_abs_holonomic_rate", math.nan),
+               m.get("max_abs_nonholonomic", math.nan), drift)
+
+
+def table(rows: list[Row], ref: Reference) -> str:
+    lines = [f"reference at t = {ref.t:g}: {ref.how}",
+             f"{'method':<7} {'formulation':<20} {'rtol':>8} {'status':<7} {'cpu s':>9} "
+             f"{'steps':>8} {'nfev':>9} {'error':>10} {'scd':>6} {'mescd':>6} "
+             f"{'|phi|max':>10} {'|psi|max':>10} {'drift':>10}"]
+    for r in rows:
+        lines.append(f"{r.method:<7} {r.formulation:<20} {r.rtol:>8.1e} {r.status:<7} "
+                     f"{r.integrate_s:>9.4f} {r.n_steps:>8d} {r.nfev:>9d} {r.error:>10.3e} "
+                     f"{r.scd:>6.2f} {r.mescd:>6.2f} {r.max_abs_holonomic:>10.3e} "
+                     f"{r.max_abs_nonholonomic:>10.3e} {r.max_rel_drift:>10.3e}")
+    return "\n".join(lines)
+
+
+def write(path: Path, rows: list[Row], ref: Reference, spec: Spec) -> None:
+    from .results import set_attrs, write_atomic
+
+    def fill(f):
+        import h5py
+
+        set_attrs(f, {"format": FORMAT, "format_version": FORMAT_VERSION,
+                      "spec_name": spec.name, "spec_text": spec.text,
+                      "reference_how": ref.how, "reference_t": ref.t,
+                      "reference_double_precision_limited": ref.double_precision_limited})
+        f.create_dataset("reference/values", data=ref.values)
+        f["reference/values"].attrs.create("names", ref.names, dtype=h5py.string_dtype())
+        g = f.create_group("rows")
+        for key in Row.__dataclass_fields__:
+            column = [getattr(r, key) for r in rows]
+            if isinstance(column[0] if column else 0.0, str):
+                g.create_dataset(key, data=column, dtype=h5py.string_dtype())
+            else:
+                g.create_dataset(key, data=np.asarray(column, dtype=float))
+
+    write_atomic(Path(path), fill)
+
+
+def plot(path: Path, rows: list[Row], ref: Reference, spec: Spec) -> None:
+    """Log-log error vs CPU time (one line per method/formulation, tolerance exponents on
+    the points) and a second panel of constraint drift vs CPU time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
+    groups: dict[tuple[str, str], list[Row]] = {}
+    for r in rows:
+        groups.setdefault((r.method, r.formulation), []).append(r)
+    for (method, formulation), rs in groups.items():
+        ok = [r for r in rs if r.status == "ok" and r.error > 0]
+        if not ok:
+            continue
+        label = f"{method} / {formulation}"
+        xs = [max(r.integrate_s, 1e-6) for r in ok]
+        (line,) = axes[0].loglog(xs, [r.error for r in ok], "o-", label=label)
+        for x, r in zip(xs, ok, strict=True):
+            axes[0].annotate(f"{math.log10(r.rtol):.0f}", (x, r.error), fontsize=7,
+                             xytext=(3, 3), textcoords="offset points")
+        drift = [max(r.max_abs_holonomic if not math.isnan(r.max_abs_holonomic) else 0,
+                     r.max_abs_nonholonomic if not math.isnan(r.max_abs_nonholonomic) else 0,
+                     1e-18) for r in ok]
+        axes[1].loglog(xs, drift, "s--", color=line.get_color(), label=label)
+    axes[0].set_xlabel("CPU time of the integration (s)")
+    axes[0].set_ylabel(f"max |error| at t = {ref.t:g}")
+    axes[0].set_title(f"{spec.name}: work-precision (labels: log10 rtol)")
+    axes[1].set_xlabel("CPU time of the integration (s)")
+    axes[1].set_ylabel("max constraint residual over the run")
+    axes[1].set_title("constraint drift")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"reference: {ref.how}", fontsize=8)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".cdyn-tmp-{path.name}")
+    fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+    tmp.replace(path)
+
+
+__all__ = ["study", "table", "write", "plot", "parse_tolerances", "Row", "asdict"]
