@@ -35,6 +35,9 @@ ROOT_TOL = 1e-9
 #: linearly to a multiple root (Example 9A's origin is a root of r^2), so roots are
 #: resolved no finer than this.
 DEDUP_TOL = 1e-4
+#: A numeric root is attributed to a symbolic isolated point within this many remaining
+#: Gauss-Newton steps (a simple root leaves a step ~1e-16; a multiple root one ~|x - p|/k).
+MULTIPLE_ROOT_REACH = 10.0
 #: The name of the angle parameter of a circle.
 ANGLE = "theta"
 
@@ -235,6 +238,20 @@ def components_from_solutions(problem: EquilibriumProblem, solutions: list,
     q = list(problem.q)
     out: list[EquilibriumSet] = []
     real = [s for s in solutions if all(_is_real(v) for v in s.values())]
+    for s in solutions:
+        if s in real:
+            continue
+        # A complex family such as {x2: I*x3} still holds real points (x2 = x3 = 0): with
+        # every coordinate real, k = v splits into k = re(v) and im(v) = 0.
+        eqs = []
+        for k, v in s.items():
+            eqs.extend([k - sp.re(v), sp.im(v)] if not _is_real(v) else [k - v])
+        try:
+            for extra in sp.solve([e for e in eqs if e != 0], q, dict=True):
+                if all(_is_real(v) for v in extra.values()) and extra not in real:
+                    real.append(extra)
+        except NotImplementedError:
+            continue
     for sol, implicit, originals in _merge_sqrt_branches(real):
         free = [c for c in q if c not in sol]
         if implicit:
@@ -304,12 +321,16 @@ def _drop_contained(sets: list[EquilibriumSet]) -> list[EquilibriumSet]:
     return keep
 
 
-def _on_set(s: EquilibriumSet, point: dict, tol: float = 1e-8) -> bool:
+def _on_set(s: EquilibriumSet, point: dict, tol: float = 1e-8, reach: float = 0.0) -> bool:
+    """Whether a numeric point lies on the set: within ``tol`` (relative) of its equations,
+    or, for an isolated point, within max(tol, reach) of it (``reach`` is a multiple of the
+    Gauss-Newton step still left at the numeric root: near a multiple root, least squares
+    stops far from it, e.g. at x ~ 1e-4 for the root of x**3)."""
     values = {k: float(v) for k, v in point.items()}
     if s.kind == "isolated":
         scale = 1 + max(abs(float(v)) for v in s.parametrization.values())
         return max(abs(values[k] - float(v)) for k, v in s.parametrization.items()) <= \
-            DEDUP_TOL * scale
+            max(DEDUP_TOL * scale, reach)
     for eq in s.equations:
         try:
             if abs(float(eq.xreplace(values))) > tol * (1 + max(abs(v) for v in values.values())):
@@ -321,8 +342,11 @@ def _on_set(s: EquilibriumSet, point: dict, tol: float = 1e-8) -> bool:
 
 # --- numeric --------------------------------------------------------------------------------
 def numeric_roots(problem: EquilibriumProblem, bounds: dict, starts: int, seed: int
-                  ) -> list[np.ndarray]:
-    """Multi-start least squares on [q_ddot(q, 0); phi(q); psi(q, 0)] inside the box."""
+                  ) -> tuple[list[np.ndarray], tuple | None]:
+    """Multi-start least squares on [q_ddot(q, 0); phi(q); psi(q, 0)] inside the box.
+
+    Returns the distinct roots and the compiled (F, dF/dq) pair (None without equations).
+    """
     from scipy.optimize import least_squares
 
     q = list(problem.q)
@@ -331,7 +355,7 @@ def numeric_roots(problem: EquilibriumProblem, bounds: dict, starts: int, seed: 
                                        for e in problem.system.phi]
     residual_exprs += [e for e in problem.psi0 if e != 0]
     if not residual_exprs:
-        return []
+        return [], None
     f = sp.lambdify([q], residual_exprs, modules="numpy", cse=True, dummify=True)
     jac = sp.lambdify([q], sp.Matrix(residual_exprs).jacobian(q), modules="numpy", cse=True,
                       dummify=True)
@@ -363,7 +387,15 @@ def numeric_roots(problem: EquilibriumProblem, bounds: dict, starts: int, seed: 
         if any(np.max(np.abs(x - y)) <= DEDUP_TOL * (1 + np.max(np.abs(y))) for y in found):
             continue
         found.append(x)
-    return found
+    return found, (fun, fjac)
+
+
+def _newton_step(residual, x: np.ndarray) -> float:
+    """Length of the minimum-norm Gauss-Newton step left at x (how far x may still be from
+    the root it converged to); ``residual`` is the (F, J) pair of :func:`numeric_roots`."""
+    fun, fjac = residual
+    step, *_ = np.linalg.lstsq(fjac(x), fun(x), rcond=1e-12)
+    return float(np.linalg.norm(step))
 
 
 def numeric_dimension(problem: EquilibriumProblem, x: np.ndarray) -> int:
@@ -389,10 +421,11 @@ def find_equilibria(system: ConstrainedSystem) -> tuple[EquilibriumProblem,
     if note:
         notes.append(note)
     sets = components_from_solutions(problem, solutions, bounds) if solutions is not None else []
-    roots = numeric_roots(problem, bounds, options.get("starts", NUMERIC_STARTS),
-                          options.get("seed", 0))
+    roots, residual = numeric_roots(problem, bounds, options.get("starts", NUMERIC_STARTS),
+                                    options.get("seed", 0))
     unexplained = [x for x in roots
-                   if not any(_on_set(s, dict(zip(problem.q, x, strict=True)), DEDUP_TOL)
+                   if not any(_on_set(s, dict(zip(problem.q, x, strict=True)), DEDUP_TOL,
+                                      MULTIPLE_ROOT_REACH * _newton_step(residual, x))
                               for s in sets)]
     for x in unexplained:
         dim = numeric_dimension(problem, x)

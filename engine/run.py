@@ -19,8 +19,7 @@ from .dynamics import ConstrainedDynamics, DynamicsError
 from .errors import Problem, SpecError
 from .formulations import FORMULATIONS
 from .initial import consistent_initial_state, constraint_labels, project
-from .integrate import (METHODS, Interrupted, choose_method, integrate, output_times,
-                        stiffness_check)
+from .integrate import METHODS, Interrupted, choose_method, integrate, output_times, stiffness_check
 from .model import ConstrainedSystem
 from .numeric import CompiledModel
 from .spec import METHOD_NAMES, SimulateOptions, Spec

@@ -203,9 +203,22 @@ def _is_zero(c) -> bool:
     return c == 0 or (c.is_number and abs(complex(sp.N(c, ROOT_DIGITS))) < 1e-40)
 
 
+#: Roots whose real parts all exceed this (relative) in double precision keep their signs;
+#: otherwise they are recomputed in ROOT_DIGITS-digit arithmetic.
+FAST_PATH_MARGIN = 1e-6
+
+
 def _roots(coeffs) -> list[complex]:
     if len(coeffs) <= 1:
         return []
+    try:
+        fast = np.roots(np.array([complex(sp.N(c, 17)) for c in coeffs]))
+        nonzero = [r for r in fast if abs(r) > 1e-6]
+        if len(nonzero) == len(fast) and all(
+                abs(r.real) > FAST_PATH_MARGIN * (1 + abs(r)) for r in nonzero):
+            return [complex(r) for r in fast]
+    except (TypeError, ValueError, np.linalg.LinAlgError):
+        pass
     with mpmath.workdps(ROOT_DIGITS):
         mp = [mpmath.mpmathify(complex(sp.N(c, ROOT_DIGITS))) if not c.is_real else
               mpmath.mpf(str(sp.N(c, ROOT_DIGITS))) for c in coeffs]

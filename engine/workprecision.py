@@ -33,7 +33,7 @@ FORMAT = "cdyn.workprecision"
 FORMAT_VERSION = 1
 DEFAULT_TOLERANCES = "1e-4:1e-12:9"
 #: Tolerances of the two computed reference runs.
-REFERENCE_RTOL = {"DOP853": 1e-14, "Radau": 1e-13}
+REFERENCE_RTOL = {"DOP853": 3e-14, "Radau": 1e-13}  # scipy floors rtol at 100 eps
 #: The computed reference is accepted when its two runs agree to this relative error.
 REFERENCE_AGREEMENT = 1e-9
 
@@ -123,8 +123,8 @@ def reference(spec: Spec, t_end: float, names: list[str], model: CompiledModel) 
         if missing:
             raise UsageError(f"reference: no value for {', '.join(missing)}")
         values = np.array([ref["values"][n] for n in names])
-        return Reference(t_end, values, names, f"values from the spec ({ref.get('source') or 'source not given'})",
-                         True)
+        source = ref.get("source") or "source not given"
+        return Reference(t_end, values, names, f"values from the spec ({source})", True)
     runs = {}
     for method, rtol in REFERENCE_RTOL.items():
         sim = simulate(spec, RunRequest(method=method, rtol=rtol, atol=rtol * 1e-2,
