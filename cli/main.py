@@ -252,6 +252,39 @@ def workprecision(
             typer.echo(wp.table(rows, ref))
 
 
+@app.command()
+def plot(
+    name: Annotated[str, typer.Argument(help="The plot to draw (see --list).",
+                                        show_default=False)] = "",
+    inputs: Annotated[list[Path] | None, typer.Argument(
+        help="Result files (HDF5/JSON) the plot reads.", show_default=False)] = None,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="PNG to write.")]
+    = None,
+    option: Annotated[list[str] | None, typer.Option(
+        "--option", help="KEY=VALUE passed to the plot (repeatable).")] = None,
+    list_: Annotated[bool, typer.Option("--list", help="List the plots.")] = False,
+) -> None:
+    """Draw a figure from result files (never integrates)."""
+    with _handle_errors():
+        from cdyn.engine.errors import UsageError
+        from cdyn.engine.figures import PLOTS, draw
+
+        if list_ or not name:
+            for key, fn in sorted(PLOTS.items()):
+                typer.echo(f"{key:<28} {(fn.__doc__ or '').strip().splitlines()[0]}")
+            return
+        if output is None:
+            raise UsageError("plot: -o OUTPUT.png is required")
+        options = {}
+        for item in option or []:
+            key, sep, value = item.partition("=")
+            if not sep:
+                raise UsageError(f"--option: expected KEY=VALUE, got '{item}'")
+            options[key.strip()] = value.strip()
+        caption = draw(name, list(inputs or []), output, options)
+        typer.echo(f"{output}: {caption}")
+
+
 def _run_summary(result) -> str:
     s = result.summary
     solver = s["solver"]
