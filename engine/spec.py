@@ -237,6 +237,16 @@ class _SpecBuilder:
             return None
         return value
 
+    def numbers(self, items: dict, section: str, keys: tuple[str, ...], out: dict, *,
+                positive: bool = False, integer: bool = False, prefix: str = "") -> None:
+        """Read ``section.key`` numbers present in ``items`` into ``out[prefix + key]``."""
+        for key in keys:
+            if key in items:
+                v = self.number(items[key], f"{section}.{key}", positive=positive,
+                                integer=integer)
+                if v is not None:
+                    out[prefix + key] = int(v) if integer else v
+
     def string(self, node: Node, field_name: str) -> str | None:
         if node.kind != "scalar" or node.tag in ("null",):
             self.fail(field_name, f"must be a string, got {node.describe()}", node)
@@ -700,20 +710,9 @@ class _SpecBuilder:
             return SimulateOptions()
         values: dict = {}
         items = node.items
-        for key in ("t_start", "t_end"):
-            if key in items:
-                v = self.number(items[key], f"simulate.{key}")
-                if v is not None:
-                    values[key] = v
-        for key in ("rtol", "atol", "max_wall_time"):
-            if key in items:
-                v = self.number(items[key], f"simulate.{key}", positive=True)
-                if v is not None:
-                    values[key] = v
-        if "max_steps" in items:
-            v = self.number(items["max_steps"], "simulate.max_steps", positive=True, integer=True)
-            if v is not None:
-                values["max_steps"] = int(v)
+        self.numbers(items, "simulate", ("t_start", "t_end"), values)
+        self.numbers(items, "simulate", ("rtol", "atol", "max_wall_time"), values, positive=True)
+        self.numbers(items, "simulate", ("max_steps",), values, positive=True, integer=True)
         for key, choices in (("method", METHOD_NAMES), ("formulation", FORMULATION_NAMES)):
             if key in items:
                 v = self.string(items[key], f"simulate.{key}")
@@ -816,19 +815,9 @@ class _SpecBuilder:
                             self.fail(path, "high must exceed low", pair)
                         bounds[key] = (lo, hi)
             out["bounds"] = bounds
-        if "starts" in items:
-            v = self.number(items["starts"], "equilibria.starts", positive=True, integer=True)
-            if v is not None:
-                out["starts"] = int(v)
-        if "seed" in items:
-            v = self.number(items["seed"], "equilibria.seed", integer=True)
-            if v is not None:
-                out["seed"] = int(v)
-        if "symbolic_timeout" in items:
-            v = self.number(items["symbolic_timeout"], "equilibria.symbolic_timeout",
-                            positive=True)
-            if v is not None:
-                out["symbolic_timeout"] = v
+        self.numbers(items, "equilibria", ("starts",), out, positive=True, integer=True)
+        self.numbers(items, "equilibria", ("seed",), out, integer=True)
+        self.numbers(items, "equilibria", ("symbolic_timeout",), out, positive=True)
         return out
 
 
@@ -914,15 +903,8 @@ class _SpecBuilder:
         if "tolerances" in items:
             out["tolerances"] = items["tolerances"].text if items["tolerances"].kind == \
                 "scalar" else [c.text for c in items["tolerances"].items]
-        for key in ("t_end", "atol_ratio"):
-            if key in items:
-                v = self.number(items[key], f"workprecision.{key}", positive=True)
-                if v is not None:
-                    out[key] = v
-        if "repeat" in items:
-            v = self.number(items["repeat"], "workprecision.repeat", positive=True, integer=True)
-            if v is not None:
-                out["repeat"] = int(v)
+        self.numbers(items, "workprecision", ("t_end", "atol_ratio"), out, positive=True)
+        self.numbers(items, "workprecision", ("repeat",), out, positive=True, integer=True)
         if "components" in items:
             v = self.string(items["components"], "workprecision.components")
             if v not in ("q", "q_dot", "all"):
