@@ -23,7 +23,37 @@ TMP_PREFIX = ".cdyn-tmp-"
 
 
 def _tmp_name(path: Path) -> str:
-    return f"{TMP_PREFIX}{path.name}."
+    # The writer's pid is part of the name, so a later write can tell a stray file left by a
+    # killed writer (pid gone) from one another live process is writing.
+    return f"{TMP_PREFIX}{path.name}.{os.getpid()}."
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def clean_stray_temporaries(path: Path) -> list[Path]:
+    """Remove temporary files of earlier writers of ``path`` that were killed (kill -9)."""
+    removed = []
+    folder = path.parent if str(path.parent) else Path(".")
+    prefix = f"{TMP_PREFIX}{path.name}."
+    try:
+        candidates = [p for p in folder.iterdir() if p.name.startswith(prefix)]
+    except OSError:
+        return removed
+    for candidate in candidates:
+        pid_text = candidate.name[len(prefix):].split(".", 1)[0]
+        if pid_text.isdigit() and int(pid_text) != os.getpid() and not _pid_alive(int(pid_text)):
+            with contextlib.suppress(OSError):
+                candidate.unlink()
+                removed.append(candidate)
+    return removed
 
 
 def write_atomic(path: Path, fill) -> None:
@@ -40,6 +70,7 @@ def write_atomic(path: Path, fill) -> None:
     folder = path.parent if str(path.parent) else Path(".")
     try:
         folder.mkdir(parents=True, exist_ok=True)
+        clean_stray_temporaries(path)
         fd, tmp = tempfile.mkstemp(prefix=_tmp_name(path), suffix=".h5", dir=folder)
     except OSError as exc:
         raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None

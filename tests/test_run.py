@@ -529,3 +529,20 @@ def test_recovered_positions_fig2d(tmp_path):
     np.testing.assert_array_equal(rec[:, 1], q[:, 1])
     q_ref, _ = reduced_example1(t)
     np.testing.assert_allclose(rec[:, 0], q_ref[:, 0], atol=1e-7)
+
+
+def test_stray_temporary_of_a_killed_writer_is_cleaned(tmp_path):
+    """A writer killed with -9 leaves .cdyn-tmp-<name>.<pid>.*; the next write removes it
+    (its pid is gone) and the earlier result is untouched until the rename."""
+    import subprocess
+    import sys
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stray = tmp_path / f".cdyn-tmp-r.h5.{dead.pid}.abc.h5"
+    stray.write_bytes(b"half-written")
+    path = write(tmp_path, EX01.replace("t_end: 40", "t_end: 1"))
+    assert runner.invoke(app, ["run", str(path), "-o", str(tmp_path / "r.h5"), "-q"]).exit_code == 0
+    assert not stray.exists()
+    with h5py.File(tmp_path / "r.h5", "r") as f:
+        assert f.attrs["status"] == "ok"
