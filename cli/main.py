@@ -147,6 +147,8 @@ def run(
     t_end: Annotated[float | None, typer.Option("--t-end", help="Final time.")] = None,
     formulation: Annotated[str | None, typer.Option(
         help="standard, constraint-velocity, projection or baumgarte.")] = None,
+    backend: Annotated[str | None, typer.Option(
+        help="auto (compiled where it applies), python or compiled.")] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no summary.")]
     = False,
@@ -159,7 +161,7 @@ def run(
 
         spec = _load(spec_path, set_)
         request = RunRequest(method=method, rtol=rtol, atol=atol, t_end=t_end,
-                             formulation=formulation)
+                             formulation=formulation, backend=backend)
         result = run_spec(spec, output, request, progress=not quiet)
         if json_:
             import json
@@ -285,12 +287,39 @@ def plot(
         typer.echo(f"{output}: {caption}")
 
 
+cache_app = typer.Typer(help="The cache of compiled models (the user cache folder).",
+                        no_args_is_help=True)
+app.add_typer(cache_app, name="cache")
+
+
+@cache_app.command("info")
+def cache_info() -> None:
+    """Show the cache folder, the C compiler and the cached builds."""
+    with _handle_errors():
+        from cdyn.engine.compiled import describe
+
+        d = describe()
+        typer.echo(f"folder    {d['folder']}\ncompiler  {d['compiler']}\n"
+                   f"entries   {d['entries']} ({d['bytes'] / 1e6:.1f} MB)")
+
+
+@cache_app.command("clear")
+def cache_clear() -> None:
+    """Remove every compiled model from the cache (they are rebuilt on the next run)."""
+    with _handle_errors():
+        from cdyn.engine.compiled import cache_dir, clear_cache
+
+        count, size = clear_cache()
+        typer.echo(f"removed {count} files ({size / 1e6:.1f} MB) from {cache_dir()}")
+
+
 def _run_summary(result) -> str:
     s = result.summary
     solver = s["solver"]
     lines = [f"{s['spec']}: {result.status} - {result.message}",
              f"  output       {result.output}  ({s['n_samples']} samples)",
-             f"  solver       {solver['method']} / {solver['formulation']}, rtol "
+             f"  solver       {solver['method']} / {solver['formulation']} "
+             f"({solver['backend']} backend), rtol "
              f"{solver['rtol']:g}, atol {solver['atol']:g}: {solver['n_steps']} steps, "
              f"{solver['nfev']} evaluations",
              f"  time         setup {solver['setup_s']:.3f} s, integrate "

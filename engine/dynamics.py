@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_solve, solve_triangular
 
 from .numeric import CompiledModel
 
@@ -55,14 +54,17 @@ class ConstrainedDynamics:
         self.p = p
         self.n, self.m = model.n, model.m
         self.identity_mass = model.system.is_identity_mass
-        self._evaluate = model.dynamics
+        #: (t, q, q_dot, p) -> (M, Q, A, b); the compiled backend installs its own.
+        self.evaluate_terms = None
         #: Optional callable (t, q, q_dot) -> (m,) added to b (Baumgarte stabilization).
         self.b_correction = b_correction
         self.n_evaluations = 0
 
     def terms(self, t: float, q: np.ndarray, q_dot: np.ndarray):
         """M (n,n), Q (n,), A (m,n), b (m,) at one state."""
-        M, Q, A, b = self._evaluate(t, q, q_dot, self.p)
+        if self.evaluate_terms is None:
+            self.evaluate_terms = self.model.dynamics  # generated on first use
+        M, Q, A, b = self.evaluate_terms(t, q, q_dot, self.p)
         n, m = self.n, self.m
         M = np.asarray(M, dtype=float).reshape(n, n)
         Q = np.asarray(Q, dtype=float).reshape(n)
@@ -100,6 +102,8 @@ class ConstrainedDynamics:
         return result
 
     def _acceleration(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> Acceleration:
+        from scipy.linalg import cho_solve, solve_triangular  # not needed by compiled runs
+
         self.n_evaluations += 1
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
@@ -127,6 +131,8 @@ class ConstrainedDynamics:
     def multipliers(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray,
                                                                                np.ndarray]:
         """(lambda (m,), Q^c (n,)): minimum-norm multipliers K^+ (b - A a) and A^T lambda."""
+        from scipy.linalg import cho_solve, solve_triangular
+
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
         a = Q if L is None else cho_solve((L, True), Q)

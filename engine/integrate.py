@@ -16,13 +16,23 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 
 from .dynamics import DynamicsError
 from .formulations import Formulation
 
-#: `simulate.method` name -> scipy solver class ("auto" is resolved by :func:`choose_method`).
-METHODS = {"DOP853": DOP853, "RK45": RK45, "Radau": Radau, "BDF": BDF, "LSODA": LSODA}
+#: `simulate.method` names of scipy solver classes ("auto" is resolved by
+#: :func:`choose_method`). scipy.integrate is imported when a Python-backend run starts
+#: (0.16 s that a compiled run does not pay).
+METHODS = ("DOP853", "RK45", "Radau", "BDF", "LSODA")
+
+
+def solver_class(method: str):
+    """The scipy OdeSolver class of a `simulate.method` name."""
+    import scipy.integrate
+
+    if method not in METHODS:
+        raise KeyError(method)
+    return getattr(scipy.integrate, method)
 #: Explicit Runge-Kutta methods: their state can be corrected in place after a step.
 EXPLICIT_RK = ("DOP853", "RK45")
 #: Methods that use a Jacobian.
@@ -32,6 +42,10 @@ IMPLICIT = ("Radau", "BDF", "LSODA")
 STABILITY_BOUNDARY = {"RK45": 3.3, "DOP853": 6.0}
 #: An explicit run is flagged stiff-bound when the median h*rho(J)/boundary exceeds this.
 STIFF_BOUND_FRACTION = 0.35
+#: Above this first-order size the stiffness diagnostic samples 3 steps instead of 12 and
+#: estimates rho(J) with ARPACK (dense eigvals took 0.47 s at 200 x 200 and 6.4 s at
+#: 800 x 800 on these structured Jacobians here).
+STIFFNESS_DENSE_MAX = 64
 #: `auto` picks an implicit method when stiffness ratio * horizon exceeds this.
 STIFFNESS_THRESHOLD = 1e4
 
@@ -126,7 +140,7 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
     and message (where and why), with the samples computed before it.
     """
     traj = Trajectory()
-    solver_cls = METHODS[method]
+    solver_cls = solver_class(method)
     started = time.perf_counter()
     sample_times = np.asarray(sample_times, dtype=float)
     next_sample = 0
@@ -243,11 +257,13 @@ def _count(traj: Trajectory, solver) -> None:
 
 
 def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
-                    samples: int = 12) -> tuple[float | None, bool, str]:
+                    samples: int = 12, rhs: Callable | None = None
+                    ) -> tuple[float | None, bool, str]:
     """Is an explicit run stiff-bound (its step size limited by stability, not accuracy)?
 
     At up to ``samples`` accepted steps spread over the run, the spectral radius rho of the
-    first-order Jacobian (analytic when available, else finite differences) is multiplied
+    first-order Jacobian (analytic when available, else finite differences; always finite
+    differences of ``rhs`` when it is given, e.g. the compiled backend's) is multiplied
     by the step size and compared with the method's stability boundary.
 
     Returns
@@ -259,6 +275,8 @@ def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
     if boundary is None or len(traj.steps) < 20 or not traj.t:
         return None, False, ""
     times = np.asarray(traj.t)
+    if 2 * len(traj.q[0]) > STIFFNESS_DENSE_MAX:
+        samples = min(samples, 3)
     picks = np.linspace(len(traj.steps) // 10, len(traj.steps) - 1, samples).astype(int)
     ratios = []
     for k in picks:
@@ -268,13 +286,13 @@ def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
             "standard", "projection", "baumgarte") else None
         if y is None:
             return None, False, ""
-        J = formulation.jacobian(times[i], y) if formulation.has_jacobian else None
+        J = formulation.jacobian(times[i], y) if rhs is None and formulation.has_jacobian \
+            else None
         if J is None:
-            J = _fd_jacobian(formulation.rhs, times[i], y)
+            J = _fd_jacobian(rhs or formulation.rhs, times[i], y)
         if not np.all(np.isfinite(J)):
             continue
-        rho = float(np.max(np.abs(np.linalg.eigvals(J)), initial=0.0))
-        ratios.append(h_k * rho / boundary)
+        ratios.append(h_k * _spectral_radius(J) / boundary)
     if not ratios:
         return None, False, ""
     indicator = float(np.median(ratios))
@@ -284,6 +302,18 @@ def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
             f"boundary (median h*rho(J)/{boundary:g}); the step size is limited by stability, "
             "not accuracy. Use method: Radau (or auto).")
     return indicator, False, ""
+
+
+def _spectral_radius(J: np.ndarray) -> float:
+    if J.shape[0] > STIFFNESS_DENSE_MAX:
+        from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigs
+
+        try:
+            lam = eigs(J, k=1, which="LM", return_eigenvectors=False, tol=1e-3)
+            return float(np.abs(lam).max())
+        except (ArpackNoConvergence, ArpackError):
+            pass
+    return float(np.max(np.abs(np.linalg.eigvals(J)), initial=0.0))
 
 
 def _fd_jacobian(rhs, t, y) -> np.ndarray:

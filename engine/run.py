@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, compiled
 from .dynamics import ConstrainedDynamics, DynamicsError
 from .errors import Problem, SpecError
 from .formulations import FORMULATIONS
@@ -22,7 +22,7 @@ from .initial import consistent_initial_state, constraint_labels, project
 from .integrate import METHODS, Interrupted, choose_method, integrate, output_times, stiffness_check
 from .model import ConstrainedSystem
 from .numeric import CompiledModel
-from .spec import METHOD_NAMES, SimulateOptions, Spec
+from .spec import BACKEND_NAMES, METHOD_NAMES, SimulateOptions, Spec
 
 FORMAT = "cdyn.run"
 FORMAT_VERSION = 1
@@ -37,6 +37,7 @@ class RunRequest:
     atol: float | None = None
     t_end: float | None = None
     formulation: str | None = None
+    backend: str | None = None
 
 
 @dataclass
@@ -63,6 +64,11 @@ def resolve_options(spec: Spec, request: RunRequest) -> SimulateOptions:
                                     f"'{request.formulation}'; expected one of: "
                                     f"{', '.join(FORMULATIONS)}"))
         changes["formulation"] = request.formulation
+    if request.backend is not None:
+        if request.backend not in BACKEND_NAMES:
+            problems.append(Problem("--backend", f"unknown backend '{request.backend}'; "
+                                    f"expected one of: {', '.join(BACKEND_NAMES)}"))
+        changes["backend"] = request.backend
     for key in ("rtol", "atol"):
         value = getattr(request, key)
         if value is not None:
@@ -195,18 +201,41 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     started = time.perf_counter()
     if model is None:
         model = CompiledModel(ConstrainedSystem(spec))
+    backend, backend_note = _select_backend(spec, model, options, options.method)
+    if backend is None:
+        return _simulate(spec, options, model, None, backend_note, progress, started)
+    backend.install(model)
+    try:
+        return _simulate(spec, options, model, backend, backend_note, progress, started)
+    finally:
+        backend.uninstall(model)  # a model reused by a later Python run stays pure
+
+
+def _simulate(spec, options, model, backend, backend_note, progress, started) -> Simulation:
     p = model.p
     state = consistent_initial_state(model)  # may raise SpecError: nothing written
     dynamics = ConstrainedDynamics(model, p)
     formulation = FORMULATIONS[options.formulation](dynamics, options)
     t0, t1 = options.t_start, options.t_end
+    rhs = formulation.rhs
+    if backend is not None:
+        dynamics.evaluate_terms = backend.terms
+        rhs = backend.rhs_function(p, options.formulation, options.baumgarte_alpha,
+                                   options.baumgarte_beta)
     try:
-        model.dynamics  # noqa: B018  (generate the code now, so setup time is honest)
+        if backend is None:
+            model.dynamics  # noqa: B018  (generate the code now, so setup time is honest)
         rank0 = dynamics.rank(t0, state.q0, state.q_dot0)
         y0 = formulation.initial(t0, state.q0, state.q_dot0)
         method, method_note = options.method, ""
         if method == "auto":
-            method, method_note = choose_method(formulation.rhs, t0, y0, t1)
+            method, method_note = choose_method(rhs, t0, y0, t1)
+            if backend is not None and compiled.applicability(options.formulation, method):
+                backend_note = f"python ({compiled.applicability(options.formulation, method)})"
+                backend.uninstall(model)
+                backend, rhs = None, formulation.rhs
+                dynamics.evaluate_terms = None
+                model.dynamics  # noqa: B018
     except DynamicsError as exc:
         raise SpecError(spec.source, [Problem("initial", f"cannot start: {exc}",
                                               spec.lines.get("initial"))]) from None
@@ -217,16 +246,26 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     integrate_started = time.perf_counter()
     with _SignalGuard():
         try:
-            traj = integrate(formulation, method, t0, y0, t1, times, rtol=options.rtol,
-                             atol=options.atol, max_steps=options.max_steps,
-                             max_wall_time=options.max_wall_time, progress=display)
+            if backend is not None:
+                traj = compiled.integrate(
+                    backend, p, options.formulation, t0, y0, t1, times, rtol=options.rtol,
+                    atol=options.atol, max_steps=options.max_steps,
+                    max_wall_time=options.max_wall_time, alpha=options.baumgarte_alpha,
+                    beta=options.baumgarte_beta, progress=display)
+                dynamics.n_evaluations += traj.nfev
+            else:
+                traj = integrate(formulation, method, t0, y0, t1, times, rtol=options.rtol,
+                                 atol=options.atol, max_steps=options.max_steps,
+                                 max_wall_time=options.max_wall_time, progress=display)
         finally:
             display.close()
     integrate_s = time.perf_counter() - integrate_started
 
-    data = _post_process(spec, model, dynamics, traj)
+    data = _post_process(spec, model, dynamics, traj,
+                         backend.residuals if backend is not None else None)
     notes = list(state.notes)
-    stiffness, stiff_bound, stiff_note = stiffness_check(formulation, method, traj)
+    stiffness, stiff_bound, stiff_note = stiffness_check(
+        formulation, method, traj, rhs=rhs if backend is not None else None)
     if stiff_note:
         notes.append(stiff_note)
     if model.m and rank0 < model.m:
@@ -245,6 +284,11 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         "total_s": total_s, "max_steps": options.max_steps,
         "max_wall_time": options.max_wall_time, "rank_A_initial": rank0, "m": model.m,
         "jacobian": traj.jacobian, "stiff_bound": stiff_bound,
+        "backend": "compiled" if backend is not None else "python",
+        "backend_note": backend_note,
+        "backend_cache": ("hit" if backend.cache_hit else "miss") if backend is not None
+        else "not used",
+        "backend_build_s": backend.build_s if backend is not None else 0.0,
         "stiffness_indicator": stiffness,
         **formulation.info(),
     }
@@ -252,7 +296,36 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     return Simulation(spec, state, traj, data, metrics, solver_info, notes)
 
 
-def _post_process(spec, model: CompiledModel, dynamics: ConstrainedDynamics, traj) -> dict:
+def _select_backend(spec: Spec, model: CompiledModel, options: SimulateOptions, method: str):
+    """(CompiledBackend or None, note): `simulate.backend` resolved for this run.
+
+    ``auto`` uses the compiled backend where it applies and a C compiler is present, else
+    the Python one (the note says why); ``compiled`` refuses (exit 2) when it cannot run."""
+    if options.backend == "python":
+        return None, "python (requested)"
+    reason = compiled.applicability(options.formulation, "DOP853" if method == "auto"
+                                    else method)
+    if reason is None:
+        try:
+            backend = compiled.build(model)
+            return backend, f"compiled ({'cached' if backend.cache_hit else 'built'} " \
+                            f"{backend.path.name})"
+        except compiled.Unsupported as exc:
+            reason = str(exc)
+    if options.backend == "compiled":
+        raise SpecError(spec.source, [Problem("simulate.backend", f"the compiled backend "
+                                              f"cannot run this: {reason}",
+                                              spec.lines.get("simulate.backend",
+                                                             spec.lines.get("simulate")))])
+    return None, f"python ({reason})"
+
+
+def _post_process(spec, model: CompiledModel, dynamics: ConstrainedDynamics, traj,
+                  residuals=None) -> dict:
+    """Residuals, invariants, requested extras and drift metrics at the samples.
+
+    ``residuals(t, q, q_dot, p) -> (phi, [phi_dot; psi], invariants)`` evaluates all
+    samples at once (the compiled backend's); without it they are evaluated one by one."""
     n, h = model.n, model.h
     p = dynamics.p
     N = len(traj.t)
@@ -262,7 +335,9 @@ def _post_process(spec, model: CompiledModel, dynamics: ConstrainedDynamics, tra
     phi = np.empty((N, h))
     vel = np.empty((N, model.m))
     inv = np.empty((N, len(model.invariant_names)))
-    for i in range(N):
+    if residuals is not None and N:
+        phi, vel, inv = residuals(t, q, q_dot, p)
+    for i in range(N if residuals is None else 0):
         if h:
             phi[i] = model.phi(t[i], q[i], p)[0]
         if model.m:

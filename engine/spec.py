@@ -30,6 +30,8 @@ TOP_LEVEL_KEYS = (
 METHOD_NAMES = ("DOP853", "RK45", "Radau", "BDF", "LSODA", "auto")
 #: Formulations accepted by `simulate.formulation` (the run engine's registry matches).
 FORMULATION_NAMES = ("standard", "constraint-velocity", "projection", "baumgarte")
+#: Backends accepted by `simulate.backend` (engine/compiled.py says when `compiled` applies).
+BACKEND_NAMES = ("auto", "python", "compiled")
 #: Extra datasets `output.include` may ask for.
 OUTPUT_EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
 #: The invariant added when a potential is given.
@@ -64,6 +66,7 @@ class SimulateOptions:
     baumgarte_beta: float = 1.0
     max_steps: int = 10_000_000
     max_wall_time: float = 3600.0
+    backend: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -705,7 +708,7 @@ class _SpecBuilder:
         if node is None:
             return SimulateOptions()
         allowed = ("t_start", "t_end", "method", "rtol", "atol", "formulation", "baumgarte",
-                   "max_steps", "max_wall_time")
+                   "max_steps", "max_wall_time", "backend")
         if not self.expect_map(node, "simulate", allowed):
             return SimulateOptions()
         values: dict = {}
@@ -713,7 +716,8 @@ class _SpecBuilder:
         self.numbers(items, "simulate", ("t_start", "t_end"), values)
         self.numbers(items, "simulate", ("rtol", "atol", "max_wall_time"), values, positive=True)
         self.numbers(items, "simulate", ("max_steps",), values, positive=True, integer=True)
-        for key, choices in (("method", METHOD_NAMES), ("formulation", FORMULATION_NAMES)):
+        for key, choices in (("method", METHOD_NAMES), ("formulation", FORMULATION_NAMES),
+                             ("backend", BACKEND_NAMES)):
             if key in items:
                 v = self.string(items[key], f"simulate.{key}")
                 if v is not None and v not in choices:

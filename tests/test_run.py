@@ -459,19 +459,22 @@ def test_max_steps_bounds_the_work(tmp_path):
     assert summary["solver"]["n_steps"] == 25
 
 
+@pytest.mark.parametrize("backend", ["python", "compiled"])
 @pytest.mark.parametrize("signame, code", [("SIGTERM", 143), ("SIGINT", 130)])
-def test_signal_stops_run_with_partial_result(tmp_path, signame, code):
+def test_signal_stops_run_with_partial_result(tmp_path, signame, code, backend):
     import os
     import signal
     import subprocess
     import sys
     import time
 
-    text = EX01.replace("t_end: 40, rtol: 1e-12", "t_end: 100000, rtol: 1e-13")
+    # The compiled backend does ~10^6 steps/s here: a horizon that no backend finishes.
+    text = EX01.replace("t_end: 40, rtol: 1e-12", "t_end: 1e9, rtol: 1e-13")
     spec = write(tmp_path, text)
     out = tmp_path / "i.h5"
     cdyn = Path(sys.executable).with_name("cdyn")
-    proc = subprocess.Popen([str(cdyn), "run", str(spec), "-o", str(out), "--quiet"],
+    proc = subprocess.Popen([str(cdyn), "run", str(spec), "-o", str(out), "--quiet",
+                             "--backend", backend],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     time.sleep(3.0)  # start-up and derivation, then integrating
     proc.send_signal(getattr(signal, signame))

@@ -15,7 +15,6 @@ phi = 0 (the paper's Fig. 2d).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import qr
 
 from ..dynamics import DynamicsError
 from .base import Formulation
@@ -32,6 +31,8 @@ VELOCITY_TOL = 1e-15
 
 def choose_dependent(J: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
     """Indices of the r most independent columns of J (QR with column pivoting)."""
+    from scipy.linalg import qr  # imported on use: runs that never partition skip it
+
     if J.shape[0] == 0:
         return np.zeros(0, dtype=int)
     _, R, piv = qr(J, pivoting=True, mode="economic")

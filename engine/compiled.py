@@ -1,0 +1,604 @@
+"""The compiled backend: Eq. (5) and DOP853 in C, generated per model and cached on disk.
+
+From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants) this module writes C
+source with common subexpressions eliminated (``sympy.cse``; structurally zero entries are
+never computed), prepends it to the template ``csrc/uk_dop853.c`` (the Udwadia-Kalaba
+acceleration with a hand-written Cholesky and a Jacobi-SVD fallback, and a port of scipy's
+DOP853 with dense output) and compiles it with the system C compiler into a shared library
+kept in the user cache folder (``cdyn cache clear`` empties it), keyed by a hash of the
+expressions, the template, the compiler and cdyn's version. A later run of the same model
+loads the library with ctypes (milliseconds) instead of compiling it.
+
+Why C and not numba (both measured on this machine, Example 1): a cold build here is one
+gcc call (~0.3 s for Example 1) where numba needs ~3.5 s of JIT for the same code and adds a
+0.36 s import to every warm run (a warm cdyn run of Example 1 has ~1 s in all); gcc is
+present on every machine of this project's kind, and when no compiler is found the Python
+backend runs instead.
+
+The driver (:func:`integrate`) mirrors :func:`cdyn.engine.integrate.integrate`: every
+accepted state is checked for NaN/Inf, ``max_steps`` is exact, ``max_wall_time`` and
+SIGINT/SIGTERM are honoured between chunks of steps (each chunk is sized to take ~0.1 s), the
+samples come from each step's dense output and the same :class:`Trajectory` is returned with
+the same failure messages.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+
+from . import __version__
+from .dynamics import DynamicsError, _fmt_vec
+from .integrate import Interrupted, Trajectory
+
+#: Bump when the generated code changes meaning (part of the cache key).
+CODEGEN_VERSION = 3
+TEMPLATE = Path(__file__).with_name("csrc") / "uk_dop853.c"
+CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fast-math")
+#: Formulations the C code evaluates itself (Baumgarte adds its b correction in C).
+FORMULATIONS = {"standard": 0, "baumgarte": 1}
+METHODS = ("DOP853",)
+#: Target wall time of one chunk of steps (the signal / wall-time check interval).
+CHUNK_SECONDS = 0.1
+
+ST_DONE, ST_PAUSE, ST_TOO_SMALL, ST_STATE_NONFINITE = 0, 1, 2, 3
+ST_ACC_NONFINITE, ST_M_NONFINITE, ST_M_NOT_PD, ST_NO_MEMORY = 4, 5, 6, 7
+
+
+class Unsupported(Exception):
+    """The compiled backend does not apply (the message says why)."""
+
+
+class _Run(ctypes.Structure):
+    _fields_ = [(k, ctypes.c_double) for k in
+                ("t", "t1", "h_abs", "rtol", "atol", "alpha", "beta", "err_t")] + \
+               [(k, ctypes.c_long) for k in
+                ("nfev", "n_steps", "max_steps", "chunk_end", "next_sample", "n_samples",
+                 "n_logged")] + \
+               [("formulation", ctypes.c_int), ("have_f", ctypes.c_int)]
+
+
+# --- the cache folder ---------------------------------------------------------------------
+def cache_dir() -> Path:
+    """``$CDYN_CACHE_DIR``, else ``$XDG_CACHE_HOME/cdyn``, else ``~/.cache/cdyn``."""
+    if os.environ.get("CDYN_CACHE_DIR"):
+        return Path(os.environ["CDYN_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "cdyn"
+
+
+def cache_entries() -> list[Path]:
+    folder = cache_dir() / "models"
+    return sorted(folder.glob("*.so")) if folder.is_dir() else []
+
+
+def clear_cache() -> tuple[int, int]:
+    """Remove every cached build; returns (files removed, bytes freed)."""
+    folder = cache_dir() / "models"
+    count = size = 0
+    if folder.is_dir():
+        for path in folder.iterdir():
+            if path.is_file():
+                size += path.stat().st_size
+                path.unlink()
+                count += 1
+        shutil.rmtree(folder, ignore_errors=True)
+    return count, size
+
+
+def compiler() -> str | None:
+    """The C compiler: ``$CC`` or the first of cc, gcc, clang on PATH (None if none)."""
+    names = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
+    for name in names:
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+# --- code generation ----------------------------------------------------------------------
+class _Printer(C99CodePrinter):
+    """C99 with the model's symbols mapped to array entries and small powers multiplied."""
+
+    def __init__(self, names: dict):
+        super().__init__({"strict": False})
+        self._names = names
+
+    def _print_Symbol(self, expr):
+        name = self._names.get(expr)
+        if name is not None:
+            return name
+        return super()._print_Symbol(expr)
+
+    def _print_Pow(self, expr):
+        e = expr.exp
+        if e.is_Integer and 2 <= abs(int(e)) <= 4:
+            base = self.parenthesize(expr.base, 100)
+            prod = "*".join([base] * abs(int(e)))
+            return f"({prod})" if e > 0 else f"(1.0/({prod}))"
+        return super()._print_Pow(expr)
+
+
+def _hex(x: float) -> str:
+    return float(x).hex()
+
+
+def _dop853_tables() -> str:
+    from scipy.integrate._ivp import dop853_coefficients as c
+
+    def arr(name, a):
+        a = np.asarray(a, dtype=float)
+        if a.ndim == 1:
+            return f"static const double {name}[{len(a)}] = {{{', '.join(map(_hex, a))}}};"
+        rows = ", ".join("{" + ", ".join(map(_hex, row)) + "}" for row in a)
+        return f"static const double {name}[{a.shape[0]}][{a.shape[1]}] = {{{rows}}};"
+
+    return "\n".join([arr("cdyn_C", c.C), arr("cdyn_A", c.A), arr("cdyn_B", c.B),
+                      arr("cdyn_E3", c.E3), arr("cdyn_E5", c.E5), arr("cdyn_D", c.D)])
+
+
+class ModelSource:
+    """The expressions of one model in the order the C code uses them.
+
+    The cache key is computed from the model's *inputs* (M, Q, phi, psi, invariants, the
+    symbol order) and the source of the code that derives and prints the rest
+    (engine/model.py, this module, the template), so a warm run never differentiates:
+    A, b, phi_q and [phi_dot; psi] are derived only when the library is generated.
+    """
+
+    def __init__(self, model):
+        s = model.system
+        self.system = s
+        self.n, self.m, self.h = s.n, s.m, s.h
+        self.M, self.Q = s.M, s.Q
+        self.mass = 0 if s.is_identity_mass else (1 if s.M.is_diagonal() else 2)
+        self.phi = s.phi
+        self.invariants = [e for e in s.spec.invariants.values()]
+        names = {s.t: "t"}
+        for i, (qi, vi) in enumerate(zip(s.q, s.q_dot, strict=True)):
+            names[qi] = f"q[{i}]"
+            names[vi] = f"qd[{i}]"
+        for k, sym in enumerate(model._p_symbols):
+            names[sym] = f"p[{k}]"
+        self.names = names
+        self.n_parameters = len(model._p_symbols)
+
+    def key_text(self) -> str:
+        """Everything the generated code depends on, as text (hashed for the cache key)."""
+        here = Path(__file__).parent
+        derivation = hashlib.sha256((here / "model.py").read_bytes()
+                                    + Path(__file__).read_bytes()).hexdigest()
+        parts = [f"codegen {CODEGEN_VERSION} cdyn {__version__} sympy {sp.__version__} "
+                 f"derivation {derivation} mass {self.mass}",
+                 repr(sorted((str(k), v) for k, v in self.names.items())),
+                 *map(_nonzeros, (self.M, self.Q, self.phi, self.system.psi)),
+                 str(self.invariants)]
+        return "\n".join(parts)
+
+    def derive(self) -> None:
+        s = self.system
+        self.A, self.b = s.constraint_equation
+        self.g = sp.Matrix.vstack(s.phi_dot, s.psi) if s.m else sp.zeros(0, 1)
+        self.phi_q = s.phi_q
+        self.J = sp.Matrix.vstack(s.phi_q, s.psi_q_dot) if s.m else sp.zeros(0, s.n)
+
+    def generate(self) -> str:
+        self.derive()
+        n, m, h = self.n, self.m, self.h
+        printer = _Printer(self.names)
+        allowed = set(self.names)
+        mass_out = []
+        if self.mass == 1:
+            mass_out = [(f"M[{i}]", self.M[i, i]) for i in range(n)]
+        elif self.mass == 2:
+            mass_out = [(f"M[{i * n + j}]", self.M[i, j]) for i in range(n) for j in range(n)
+                        if self.M[i, j] != 0]
+        nz = [(i, j) for j in range(n) for i in range(m) if self.A[i, j] != 0]
+        terms = (mass_out + [(f"Q[{i}]", self.Q[i]) for i in range(n)]
+                 + [(f"A[{i * n + j}]", self.A[i, j]) for i, j in nz]
+                 + [(f"b[{i}]", self.b[i]) for i in range(m)])
+        constraints = ([(f"phi[{i}]", self.phi[i]) for i in range(h)]
+                       + [(f"g[{i}]", self.g[i]) for i in range(m)])
+        invariants = [(f"out[{i}]", e) for i, e in enumerate(self.invariants)]
+        position = [(f"phi[{i}]", self.phi[i]) for i in range(h)] + [
+            (f"PJ[{i * n + j}]", self.phi_q[i, j]) for i in range(h) for j in range(n)
+            if self.phi_q[i, j] != 0]
+        velocity = [(f"g[{i}]", self.g[i]) for i in range(m)] + [
+            (f"J[{i * n + j}]", self.J[i, j]) for i in range(m) for j in range(n)
+            if self.J[i, j] != 0]
+        # k_first[i]: first row k <= i of the Gram matrix sharing a column with row i.
+        first_row_of_col = {}
+        for i, j in nz:
+            first_row_of_col[j] = min(first_row_of_col.get(j, i), i)
+        k_first = []
+        for i in range(m):
+            cols = [j for r, j in nz if r == i]
+            k_first.append(min([first_row_of_col[j] for j in cols] + [i]))
+        head = [
+            "/* generated by cdyn.engine.compiled; do not edit */",
+            "#include <math.h>",
+            "#ifndef M_PI\n#define M_PI 3.14159265358979323846\n#endif",
+            f"#define CDYN_N {n}", f"#define CDYN_M {m}", f"#define CDYN_H {h}",
+            f"#define CDYN_NP {self.n_parameters}",
+            f"#define CDYN_NINV {len(self.invariants)}", f"#define CDYN_MASS {self.mass}",
+            f"#define CDYN_NNZ {len(nz)}",
+            _int_array("cdyn_nz_row", [i for i, _ in nz]),
+            _int_array("cdyn_nz_col", [j for _, j in nz]),
+            _int_array("cdyn_k_first", k_first),
+            _dop853_tables(),
+            _function("cdyn_terms", "double t, const double *q, const double *qd, "
+                      "const double *p, double *M, double *Q, double *A, double *b",
+                      terms, printer, allowed),
+            _function("cdyn_constraints", "double t, const double *q, const double *qd, "
+                      "const double *p, double *phi, double *g", constraints, printer, allowed),
+            _function("cdyn_invariants", "double t, const double *q, const double *qd, "
+                      "const double *p, double *out", invariants, printer, allowed),
+            _function("cdyn_position_jac", "double t, const double *q, const double *qd, "
+                      "const double *p, double *phi, double *PJ", position, printer, allowed,
+                      export=True),
+            _function("cdyn_velocity_jac", "double t, const double *q, const double *qd, "
+                      "const double *p, double *g, double *J", velocity, printer, allowed,
+                      export=True),
+        ]
+        return "\n".join(head) + "\n\n" + TEMPLATE.read_text()
+
+
+def _nonzeros(matrix: sp.Matrix) -> str:
+    """A matrix as text, by its nonzero entries (str of a 400 x 400 identity took 2.4 s)."""
+    return f"{matrix.shape} " + str(sorted((k, str(v)) for k, v in matrix.todok().items()))
+
+
+def _int_array(name: str, values: list[int]) -> str:
+    body = ", ".join(map(str, values)) if values else "0"
+    return f"static const int {name}[{max(1, len(values))}] = {{{body}}};"
+
+
+def _function(name: str, signature: str, outputs: list, printer: _Printer, allowed: set,
+              export: bool = False) -> str:
+    lines = [f"{'' if export else 'static '}void {name}({signature})", "{",
+             "    (void)t; (void)q; (void)qd; (void)p;"]
+    exprs = [sp.sympify(e) for _, e in outputs]
+    for e in exprs:
+        extra = e.free_symbols - allowed
+        if extra:
+            raise Unsupported(f"symbols {sorted(map(str, extra))} have no value in generated code")
+    if exprs:
+        # order="none": the canonical ordering costs ~40% of cse time on large models
+        replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("cse_"),
+                                       order="none")
+        for sym, value in replacements:
+            lines.append(f"    const double {sym} = {printer.doprint(value)};")
+        for (target, _), value in zip(outputs, reduced, strict=True):
+            lines.append(f"    {target} = {printer.doprint(value)};")
+    if printer._not_supported:
+        raise Unsupported("no C translation for " + ", ".join(
+            sorted({type(e).__name__ for e in printer._not_supported})))
+    lines.append("}")
+    return "\n".join(lines)
+
+
+# --- building and loading -------------------------------------------------------------------
+class CompiledBackend:
+    """A loaded shared library for one model (see the module docstring).
+
+    Attributes
+    ----------
+    path : Path
+        The cached library.
+    cache_hit : bool
+        True when the library was found in the cache (no compilation in this process).
+    build_s : float
+        Time spent generating and compiling (0 on a cache hit, apart from hashing).
+    """
+
+    def __init__(self, model, lib: ctypes.CDLL, path: Path, cache_hit: bool, build_s: float):
+        self.model = model
+        self.n, self.m, self.h = model.n, model.m, model.h
+        self.n_invariants = len(model.invariant_names)
+        self.lib, self.path, self.cache_hit, self.build_s = lib, path, cache_hit, build_s
+        sizes = np.zeros(6, dtype=np.intc)
+        lib.cdyn_sizes(sizes.ctypes.data_as(ctypes.c_void_p))
+        expected = [self.n, self.m, self.h, len(model.p), self.n_invariants]
+        if sizes[:5].tolist() != expected:  # a stale or foreign library: never trust it
+            raise Unsupported(f"cached library {path} has sizes {sizes[:5].tolist()}, "
+                              f"expected {expected}")
+        vp, dbl, lng = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
+        lib.cdyn_dop853.argtypes = [vp] * 9
+        lib.cdyn_rhs.argtypes = [vp, vp, dbl, vp, vp, vp]
+        lib.cdyn_terms_dense.argtypes = [dbl] + [vp] * 7
+        lib.cdyn_residuals.argtypes = [lng] + [vp] * 7
+        for f in (lib.cdyn_dop853, lib.cdyn_rhs, lib.cdyn_terms_dense, lib.cdyn_residuals):
+            f.restype = ctypes.c_int
+        for f in (lib.cdyn_position_jac, lib.cdyn_velocity_jac):
+            f.argtypes = [dbl] + [vp] * 5
+            f.restype = None
+
+    def install(self, model) -> None:
+        """Let ``model`` evaluate its constraints here (initial data, projections, q
+        recovery): the same values as its lambdified functions, without generating them."""
+        model.position_constraints = self.position_constraints
+        model.velocity_constraints = self.velocity_constraints
+        model.mass = self.mass
+
+    @staticmethod
+    def uninstall(model) -> None:
+        """Undo :meth:`install` (the model's own generated functions are used again)."""
+        for name in ("position_constraints", "velocity_constraints", "mass"):
+            if model.__dict__.get(name) is not None and \
+                    getattr(model.__dict__[name], "__self__", None).__class__ is CompiledBackend:
+                del model.__dict__[name]
+
+    def mass(self, t, q, q_dot, p):
+        """(M (n, n),) — as ``CompiledModel.mass``."""
+        return (self.terms(t, q, q_dot, p)[0],)
+
+    def position_constraints(self, t, q, q_dot, p):
+        """(phi (h,), phi_q (h, n)) — as ``CompiledModel.position_constraints``."""
+        phi, PJ = np.zeros(self.h), np.zeros((self.h, self.n))
+        self._call(self.lib.cdyn_position_jac, t, q, q_dot, p, phi, PJ)
+        return phi, PJ
+
+    def velocity_constraints(self, t, q, q_dot, p):
+        """([phi_dot; psi] (m,), its q_dot-Jacobian (m, n))."""
+        g, J = np.zeros(self.m), np.zeros((self.m, self.n))
+        self._call(self.lib.cdyn_velocity_jac, t, q, q_dot, p, g, J)
+        return g, J
+
+    def _call(self, fn, t, q, q_dot, p, out1, out2):
+        with np.errstate(all="ignore"):
+            fn(float(t), _ptr(np.ascontiguousarray(q, dtype=float)),
+               _ptr(np.ascontiguousarray(q_dot, dtype=float)),
+               _ptr(np.ascontiguousarray(p, dtype=float)), _ptr(out1), _ptr(out2))
+
+    # --- Python-callable evaluations (same values as the C integrator uses) --------------
+    def terms(self, t, q, q_dot, p):
+        """(M (n,n), Q (n,), A (m,n), b (m,)) — a drop-in for ``CompiledModel.dynamics``."""
+        n, m = self.n, self.m
+        M, Q = np.empty((n, n)), np.empty(n)
+        A, b = np.empty((m, n)), np.empty(m)
+        self.lib.cdyn_terms_dense(float(t), _ptr(np.ascontiguousarray(q, dtype=float)),
+                                  _ptr(np.ascontiguousarray(q_dot, dtype=float)),
+                                  _ptr(np.ascontiguousarray(p, dtype=float)),
+                                  _ptr(M), _ptr(Q), _ptr(A), _ptr(b))
+        return M, Q, A, b
+
+    def rhs_function(self, p, formulation: str = "standard", alpha: float = 1.0,
+                     beta: float = 1.0) -> Callable[[float, np.ndarray], np.ndarray]:
+        """f(t, y) of the first-order system; raises DynamicsError like the Python RHS."""
+        run = _Run(formulation=FORMULATIONS[formulation], alpha=alpha, beta=beta)
+        p = np.ascontiguousarray(p, dtype=float)
+        err = np.empty(2 * self.n)
+
+        def rhs(t, y):
+            y = np.ascontiguousarray(y, dtype=float)
+            f = np.empty(2 * self.n)
+            st = self.lib.cdyn_rhs(ctypes.byref(run), _ptr(p), float(t), _ptr(y), _ptr(f),
+                                   _ptr(err))
+            if st:
+                raise DynamicsError(self._dynamics_message(st, run.err_t, err, p))
+            return f
+
+        return rhs
+
+    def residuals(self, t, q, q_dot, p):
+        """phi (N,h), [phi_dot; psi] (N,m), invariants (N,k) at N samples."""
+        t = np.ascontiguousarray(t, dtype=float)
+        N = len(t)
+        q = np.ascontiguousarray(q, dtype=float).reshape(N, self.n)
+        q_dot = np.ascontiguousarray(q_dot, dtype=float).reshape(N, self.n)
+        phi, g = np.empty((N, self.h)), np.empty((N, self.m))
+        inv = np.empty((N, self.n_invariants))
+        with np.errstate(all="ignore"):
+            self.lib.cdyn_residuals(N, _ptr(t), _ptr(q), _ptr(q_dot),
+                                    _ptr(np.ascontiguousarray(p, dtype=float)),
+                                    _ptr(phi), _ptr(g), _ptr(inv))
+        return phi, g, inv
+
+    def _dynamics_message(self, status: int, t: float, y: np.ndarray, p) -> str:
+        n = self.n
+        q, q_dot = y[:n], y[n:]
+        if status == ST_M_NONFINITE:
+            return f"mass matrix is not finite at t={t:.17g}, q={_fmt_vec(q)}"
+        if status == ST_M_NOT_PD:
+            M = self.terms(t, q, q_dot, p)[0]
+            return (f"mass matrix is not positive definite at t={t:.17g}, q={_fmt_vec(q)} "
+                    f"(smallest eigenvalue {np.linalg.eigvalsh((M + M.T) / 2).min():.3e})")
+        if status == ST_NO_MEMORY:
+            return "out of memory in the compiled backend"
+        return (f"the acceleration is not finite (NaN/Inf) at t={t:.17g}, q={_fmt_vec(q)}, "
+                f"q_dot={_fmt_vec(q_dot)}")
+
+
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.c_void_p)
+
+
+_LOADED: dict[str, CompiledBackend] = {}
+
+
+def build(model) -> CompiledBackend:
+    """Generate, compile (or find in the cache) and load the library of ``model``.
+
+    Raises
+    ------
+    Unsupported
+        No C compiler, an expression without a C translation, or a failed compilation.
+    """
+    started = time.perf_counter()
+    cc = compiler()
+    if cc is None:
+        raise Unsupported("no C compiler found (cc, gcc or clang on PATH, or $CC)")
+    source = ModelSource(model)
+    st = os.stat(cc)
+    key_text = "\n".join([source.key_text(), TEMPLATE.read_text(), cc, str(st.st_size),
+                          str(int(st.st_mtime)), " ".join(CFLAGS)])
+    key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
+    if key in _LOADED:
+        return _LOADED[key]
+    folder = cache_dir() / "models"
+    lib_path = folder / f"{key}.so"
+    hit = lib_path.is_file()
+    if not hit:
+        code = source.generate()
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".so", dir=folder)
+        os.close(fd)
+        with tempfile.NamedTemporaryFile("w", suffix=".c", dir=folder, delete=False) as src:
+            src.write(code)
+        try:
+            proc = subprocess.run([cc, *CFLAGS, "-o", tmp, src.name, "-lm"],
+                                  capture_output=True, text=True, timeout=600)
+            if proc.returncode != 0:
+                raise Unsupported(f"C compilation failed: {proc.stderr.strip()[:2000]}")
+            # atomic: a concurrent run sees all or nothing; the source stays for inspection
+            os.replace(src.name, folder / f"{key}.c")
+            os.replace(tmp, lib_path)
+        finally:
+            for leftover in (tmp, src.name):
+                if os.path.exists(leftover):
+                    os.unlink(leftover)
+    backend = CompiledBackend(model, ctypes.CDLL(str(lib_path)), lib_path, hit,
+                              time.perf_counter() - started)
+    _LOADED[key] = backend
+    return backend
+
+
+def applicability(formulation: str, method: str) -> str | None:
+    """None when the compiled backend can run this configuration, else the reason."""
+    if formulation not in FORMULATIONS:
+        return (f"formulation '{formulation}' runs on the Python backend only "
+                f"(compiled: {', '.join(FORMULATIONS)})")
+    if method not in METHODS:
+        return f"method '{method}' runs on the Python backend only (compiled: DOP853)"
+    return None
+
+
+# --- the driver -----------------------------------------------------------------------------
+class StepLog(Sequence):
+    """(t, h) of the accepted steps, stored as two arrays (a sequence of tuples to readers)."""
+
+    def __init__(self, t: np.ndarray, h: np.ndarray):
+        self.t_values, self.h_values = t, h
+
+    def __len__(self):
+        return len(self.t_values)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        return float(self.t_values[k]), float(self.h_values[k])
+
+
+def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: float,
+              y0: np.ndarray, t1: float, sample_times: np.ndarray, *, rtol: float, atol: float,
+              max_steps: int, max_wall_time: float, alpha: float = 1.0, beta: float = 1.0,
+              progress: Callable[[float], None] | None = None) -> Trajectory:
+    """DOP853 in C from (t0, y0) to t1; same contract as the Python driver."""
+    traj = Trajectory()
+    started = time.perf_counter()
+    n = backend.n
+    sample_times = np.ascontiguousarray(sample_times, dtype=float)
+    samples = np.empty((len(sample_times), 2 * n))
+    y = np.array(y0, dtype=float)
+    f = np.empty(2 * n)
+    err = np.empty(2 * n)
+    p = np.ascontiguousarray(p, dtype=float)
+    run = _Run(t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
+               max_steps=max_steps, n_samples=len(sample_times),
+               formulation=FORMULATIONS[formulation], have_f=0)
+    first = 0
+    while first < len(sample_times) and sample_times[first] <= t0:
+        samples[first] = y
+        first += 1
+    run.next_sample = first
+    log_t: list[np.ndarray] = []
+    log_h: list[np.ndarray] = []
+    chunk = 1000
+    t = t0
+    try:
+        if not np.all(np.isfinite(y)):
+            raise DynamicsError("initial state is not finite")
+        while True:
+            if run.n_steps >= max_steps and t < t1:
+                traj.status, traj.message = "failed", (
+                    f"stopped at t={t:.17g}: reached simulate.max_steps = {max_steps}")
+                break
+            if time.perf_counter() - started > max_wall_time:
+                traj.status, traj.message = "failed", (
+                    f"stopped at t={t:.17g}: exceeded simulate.max_wall_time = "
+                    f"{max_wall_time:g} s")
+                break
+            run.chunk_end = run.n_steps + chunk
+            run.n_logged = 0
+            buf_t, buf_h = np.empty(chunk), np.empty(chunk)
+            tick = time.perf_counter()
+            status = backend.lib.cdyn_dop853(ctypes.byref(run), _ptr(p), _ptr(y), _ptr(f),
+                                             _ptr(sample_times), _ptr(samples), _ptr(buf_t),
+                                             _ptr(buf_h), _ptr(err))
+            elapsed = time.perf_counter() - tick
+            log_t.append(buf_t[:run.n_logged])
+            log_h.append(buf_h[:run.n_logged])
+            t = run.t
+            if status == ST_DONE:
+                break
+            if status == ST_PAUSE:
+                if progress is not None:
+                    progress(t)
+                chunk = int(min(max(chunk * CHUNK_SECONDS / max(elapsed, 1e-6), 100), 10**6))
+                continue
+            traj.status = "failed"
+            if status == ST_TOO_SMALL:
+                traj.message = (f"DOP853 failed at t={t:.17g}: Required step size is less "
+                                "than spacing between numbers.")
+            elif status == ST_STATE_NONFINITE:
+                bad = np.flatnonzero(~np.isfinite(err))
+                traj.message = (f"state became non-finite (NaN/Inf) in a step from "
+                                f"t={t:.17g} to t={run.err_t:.17g} (state entries "
+                                f"{bad.tolist()})")
+            else:
+                traj.message = (f"stopped at t={t:.17g}: "
+                                f"{backend._dynamics_message(status, run.err_t, err, p)}")
+            break
+    except DynamicsError as exc:
+        traj.status, traj.message = "failed", f"stopped at t={t:.17g}: {exc}"
+    except (KeyboardInterrupt, Interrupted) as exc:
+        name = exc.signal_name if isinstance(exc, Interrupted) else "SIGINT"
+        traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"
+        traj.interrupt_exit_code = exc.exit_code if isinstance(exc, Interrupted) else 130
+    count = int(run.next_sample)
+    times = sample_times[:count].copy()
+    times[:first] = t0
+    traj.t = times.tolist()
+    traj.q = list(samples[:count, :n])
+    traj.q_dot = list(samples[:count, n:])
+    traj.n_steps = int(run.n_steps)
+    traj.nfev = int(run.nfev)
+    traj.t_last = float(t)
+    traj.steps = StepLog(np.concatenate(log_t) if log_t else np.zeros(0),
+                         np.concatenate(log_h) if log_h else np.zeros(0))
+    if traj.status == "ok" and count < len(sample_times):
+        traj.status, traj.message = "failed", (
+            f"integration ended at t={t:.17g} before the last output time")
+    return traj
+
+
+def describe() -> dict:
+    """What `cdyn cache` shows: folder, compiler and the cached builds."""
+    entries = cache_entries()
+    return {"folder": str(cache_dir()), "compiler": compiler() or "none",
+            "entries": len(entries), "bytes": sum(e.stat().st_size for e in entries)}
+
+
+__all__ = ["build", "integrate", "applicability", "clear_cache", "cache_dir", "describe",
+           "CompiledBackend", "Unsupported"]

@@ -1,0 +1,555 @@
+/* cdyn compiled backend: the Udwadia-Kalaba acceleration (Eq. 5) and scipy's DOP853.
+ *
+ * This file is a template: engine/compiled.py prepends the generated model code (sizes,
+ * sparsity pattern, DOP853 coefficients taken from scipy, and the functions cdyn_terms,
+ * cdyn_constraints, cdyn_invariants written from the cse'd sympy expressions) and compiles
+ * the result into a shared library cached on disk.
+ *
+ * The generated part defines:
+ *   CDYN_N, CDYN_M, CDYN_H (coordinates, constraints, holonomic), CDYN_NP (parameters),
+ *   CDYN_NINV (invariants), CDYN_MASS (0 identity, 1 diagonal, 2 dense),
+ *   CDYN_NNZ and cdyn_nz_row/cdyn_nz_col (structural nonzeros of A, column by column),
+ *   cdyn_k_first (first structural nonzero column of each row of A M^-1 A^T),
+ *   DOP853 tables cdyn_C, cdyn_A, cdyn_B, cdyn_E3, cdyn_E5, cdyn_D,
+ *   cdyn_terms(t, q, qd, p, M, Q, A, b)   M: n*n row-major (CDYN_MASS 2) or its diagonal (1),
+ *   cdyn_constraints(t, q, qd, p, phi, g) phi (h) and g = [phi_dot; psi] (m),
+ *   cdyn_invariants(t, q, qd, p, out).
+ * Every output entry that is structurally zero is never written: work arrays start zeroed.
+ *
+ * The numerics mirror engine/dynamics.py (Cholesky of M, Cholesky of the Gram matrix
+ * K = A M^-1 A^T trusted when (min diag / max diag)^2 > 1e-10, else the minimum-norm
+ * least-squares solution by SVD with relative cut-off 1e-10) and scipy's DOP853
+ * (scipy/integrate/_ivp/rk.py: the same step-size control, error norm, initial step and
+ * dense output), so that the two backends agree to rounding on the same step sequence.
+ */
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define NY (2 * CDYN_N)
+#define N_STAGES 12
+#define N_STAGES_EXTENDED 16
+#define INTERPOLATOR_POWER 7
+#define SAFETY 0.9
+#define MIN_FACTOR 0.2
+#define MAX_FACTOR 10.0
+#define ERROR_EXPONENT (-1.0 / 8.0)
+#define GRAM_MIN_RECIPROCAL_CONDITION 1e-10
+#define RANK_RCOND 1e-10
+#define JACOBI_MAX_SWEEPS 80
+
+/* Status codes (engine/compiled.py turns them into the Python driver's messages). */
+enum {
+    ST_DONE = 0,          /* t reached t1 */
+    ST_PAUSE = 1,         /* chunk or max_steps boundary: the caller decides */
+    ST_TOO_SMALL = 2,     /* step size below spacing of numbers (scipy's failure) */
+    ST_STATE_NONFINITE = 3,
+    ST_ACC_NONFINITE = 4, /* the acceleration is not finite at an evaluation */
+    ST_M_NONFINITE = 5,
+    ST_M_NOT_PD = 6,
+    ST_NO_MEMORY = 7
+};
+
+typedef struct {
+    double t, t1, h_abs, rtol, atol, alpha, beta;
+    double err_t;          /* time of the failing evaluation / end of the failing step */
+    long nfev, n_steps, max_steps, chunk_end, next_sample, n_samples, n_logged;
+    int formulation;       /* 0 standard, 1 baumgarte */
+    int have_f;            /* f holds f(t, y) */
+} cdyn_run_t;
+
+typedef struct {
+    double M[CDYN_MASS == 2 ? CDYN_N * CDYN_N : CDYN_N];
+    double Q[CDYN_N], a[CDYN_N], c[CDYN_N], yv[CDYN_N], sq[CDYN_N];
+    double A[CDYN_M > 0 ? CDYN_M * CDYN_N : 1], b[CDYN_M > 0 ? CDYN_M : 1];
+    double r[CDYN_M > 0 ? CDYN_M : 1], w[CDYN_M > 0 ? CDYN_M : 1];
+    double phi[CDYN_H > 0 ? CDYN_H : 1], g[CDYN_M > 0 ? CDYN_M : 1];
+    double K[CDYN_M > 0 ? CDYN_M * CDYN_M : 1];
+    double L[CDYN_MASS == 2 ? CDYN_N * CDYN_N : 1];
+    double Z[CDYN_MASS == 2 && CDYN_M > 0 ? CDYN_N * CDYN_M : 1];    /* L^-1 A^T */
+    double G[CDYN_M > 0 ? CDYN_N * CDYN_M : 1];                      /* SVD work */
+    double V[CDYN_M > 0 ? CDYN_M * CDYN_M : 1];
+} cdyn_ws_t;
+
+/* ---- linear algebra ------------------------------------------------------------------ */
+
+/* Cholesky of a dense SPD matrix S (d x d, row-major) into lower L (in place allowed when
+ * S == L). Only rows' entries from first[i] on are touched (envelope); first may be NULL. */
+static int cholesky(int d, const double *S, double *L, const int *first)
+{
+    for (int i = 0; i < d; i++) {
+        int fi = first ? first[i] : 0;
+        for (int k = fi; k <= i; k++) {
+            int fk = first ? first[k] : 0;
+            int j0 = fi > fk ? fi : fk;
+            double s = S[i * d + k];
+            for (int j = j0; j < k; j++) s -= L[i * d + j] * L[k * d + j];
+            if (k == i) {
+                if (!(s > 0.0)) return -1;   /* not positive definite (or NaN) */
+                L[i * d + i] = sqrt(s);
+            } else {
+                L[i * d + k] = s / L[k * d + k];
+            }
+        }
+    }
+    return 0;
+}
+
+/* Solve L z = r then L^T w = z (envelope-aware), w may alias r. */
+static void cho_solve(int d, const double *L, const int *first, const double *r, double *w)
+{
+    if (w != r) memcpy(w, r, sizeof(double) * d);
+    for (int i = 0; i < d; i++) {
+        int fi = first ? first[i] : 0;
+        double s = w[i];
+        for (int j = fi; j < i; j++) s -= L[i * d + j] * w[j];
+        w[i] = s / L[i * d + i];
+    }
+    for (int i = d - 1; i >= 0; i--) {
+        int fi = first ? first[i] : 0;
+        w[i] /= L[i * d + i];
+        for (int j = fi; j < i; j++) w[j] -= L[i * d + j] * w[i];
+    }
+}
+
+/* Minimum-norm least-squares solution y (n) of B y = r, B (m x n) given as its transpose
+ * G = B^T (n x m, column j at G[k * m + j]), by one-sided Jacobi SVD (Hestenes): G V has
+ * orthogonal columns g_j = s_j u_j, so y = sum_j g_j (v_j . r) / s_j^2 over s_j > rcond s_max.
+ * G and V are overwritten. */
+static void pinv_solve(int n, int m, double *G, double *V, const double *r, double *y)
+{
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j < m; j++) V[i * m + j] = (i == j);
+    for (int sweep = 0; sweep < JACOBI_MAX_SWEEPS; sweep++) {
+        int rotated = 0;
+        for (int p = 0; p < m - 1; p++) {
+            for (int q = p + 1; q < m; q++) {
+                double al = 0.0, be = 0.0, ga = 0.0;
+                for (int k = 0; k < n; k++) {
+                    double gp = G[k * m + p], gq = G[k * m + q];
+                    al += gp * gp; be += gq * gq; ga += gp * gq;
+                }
+                if (ga == 0.0 || fabs(ga) <= 1e-15 * sqrt(al * be)) continue;
+                rotated = 1;
+                double zeta = (be - al) / (2.0 * ga);
+                double tt = (zeta >= 0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                double cs = 1.0 / sqrt(1.0 + tt * tt), sn = cs * tt;
+                for (int k = 0; k < n; k++) {
+                    double gp = G[k * m + p], gq = G[k * m + q];
+                    G[k * m + p] = cs * gp - sn * gq;
+                    G[k * m + q] = sn * gp + cs * gq;
+                }
+                for (int k = 0; k < m; k++) {
+                    double vp = V[k * m + p], vq = V[k * m + q];
+                    V[k * m + p] = cs * vp - sn * vq;
+                    V[k * m + q] = sn * vp + cs * vq;
+                }
+            }
+        }
+        if (!rotated) break;
+    }
+    double smax = 0.0;
+    for (int j = 0; j < m; j++) {
+        double s2 = 0.0;
+        for (int k = 0; k < n; k++) s2 += G[k * m + j] * G[k * m + j];
+        if (sqrt(s2) > smax) smax = sqrt(s2);
+    }
+    for (int k = 0; k < n; k++) y[k] = 0.0;
+    for (int j = 0; j < m; j++) {
+        double s2 = 0.0, vr = 0.0;
+        for (int k = 0; k < n; k++) s2 += G[k * m + j] * G[k * m + j];
+        if (!(sqrt(s2) > RANK_RCOND * smax)) continue;
+        for (int i = 0; i < m; i++) vr += V[i * m + j] * r[i];
+        double coef = vr / s2;
+        for (int k = 0; k < n; k++) y[k] += G[k * m + j] * coef;
+    }
+}
+
+/* ---- Eq. (5) --------------------------------------------------------------------------- */
+
+/* q_ddot at (t, q, qd); 0 or an ST_* code. */
+static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const double *q,
+                           const double *qd, const double *p, double *qdd)
+{
+    const int n = CDYN_N, m = CDYN_M;
+    cdyn_terms(t, q, qd, p, ws->M, ws->Q, ws->A, ws->b);
+    if (run->formulation == 1 && m > 0) {  /* Baumgarte: b - 2 alpha phi_dot - beta^2 phi */
+        cdyn_constraints(t, q, qd, p, ws->phi, ws->g);
+        for (int i = 0; i < m; i++)
+            ws->b[i] += (i < CDYN_H) ? -2.0 * run->alpha * ws->g[i] - run->beta * run->beta * ws->phi[i]
+                                     : -run->alpha * ws->g[i];
+    }
+    /* a = M^-1 Q */
+#if CDYN_MASS == 0
+    for (int i = 0; i < n; i++) ws->a[i] = ws->Q[i];
+#elif CDYN_MASS == 1
+    for (int i = 0; i < n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
+    for (int i = 0; i < n; i++) {
+        if (!(ws->M[i] > 0.0)) return ST_M_NOT_PD;
+        ws->sq[i] = sqrt(ws->M[i]);
+        ws->a[i] = ws->Q[i] / ws->sq[i] / ws->sq[i];
+    }
+#else
+    for (int i = 0; i < n * n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
+    if (cholesky(n, ws->M, ws->L, NULL)) return ST_M_NOT_PD;
+    cho_solve(n, ws->L, NULL, ws->Q, ws->a);
+#endif
+    if (m == 0) {
+        for (int i = 0; i < n; i++) { qdd[i] = ws->a[i]; if (!isfinite(qdd[i])) return ST_ACC_NONFINITE; }
+        return 0;
+    }
+    /* r = b - A a; K = B B^T with B = A L^-T */
+    int finite = 1;
+    for (int i = 0; i < m; i++) {
+        double s = ws->b[i];
+        for (int j = 0; j < n; j++) s -= ws->A[i * n + j] * ws->a[j];
+        ws->r[i] = s;
+        finite &= isfinite(s);
+    }
+    for (int i = 0; i < m * m; i++) ws->K[i] = 0.0;
+#if CDYN_MASS == 2
+    for (int c = 0; c < m; c++) {         /* column c of Z = L^-1 A^T */
+        for (int i = 0; i < n; i++) {
+            double s = ws->A[c * n + i];
+            for (int j = 0; j < i; j++) s -= ws->L[i * n + j] * ws->Z[j * m + c];
+            ws->Z[i * m + c] = s / ws->L[i * n + i];
+        }
+    }
+    for (int i = 0; i < m; i++)
+        for (int k = 0; k <= i; k++) {
+            double s = 0.0;
+            for (int j = 0; j < n; j++) s += ws->Z[j * m + i] * ws->Z[j * m + k];
+            ws->K[i * m + k] = s;
+        }
+#else
+    /* structural nonzeros column by column: K_ik += A_ij A_kj / M_jj */
+    for (int e = 0; e < CDYN_NNZ; ) {
+        int j = cdyn_nz_col[e], e1 = e;
+        while (e1 < CDYN_NNZ && cdyn_nz_col[e1] == j) e1++;
+#if CDYN_MASS == 1
+        double inv = 1.0 / ws->M[j];
+#else
+        double inv = 1.0;
+#endif
+        for (int u = e; u < e1; u++)
+            for (int v = e; v < e1; v++) {
+                int i = cdyn_nz_row[u], k = cdyn_nz_row[v];
+                if (k <= i) ws->K[i * m + k] += ws->A[i * n + j] * ws->A[k * n + j] * inv;
+            }
+        e = e1;
+    }
+#endif
+    for (int i = 0; i < m; i++)
+        for (int k = 0; k <= i; k++) finite &= isfinite(ws->K[i * m + k]);
+    if (!finite) return ST_ACC_NONFINITE;   /* engine/dynamics.py returns NaN here */
+    int fast = 0;
+    if (cholesky(m, ws->K, ws->K, CDYN_MASS == 2 ? NULL : cdyn_k_first) == 0) {
+        double dmin = ws->K[0], dmax = ws->K[0];
+        for (int i = 1; i < m; i++) {
+            double d = ws->K[i * m + i];
+            if (d < dmin) dmin = d;
+            if (d > dmax) dmax = d;
+        }
+        fast = (dmin / dmax) * (dmin / dmax) > GRAM_MIN_RECIPROCAL_CONDITION;
+    }
+    if (fast) {
+        cho_solve(m, ws->K, CDYN_MASS == 2 ? NULL : cdyn_k_first, ws->r, ws->w);
+#if CDYN_MASS == 2
+        for (int i = 0; i < n; i++) {     /* y = Z w, then c = L^-T y */
+            double s = 0.0;
+            for (int k = 0; k < m; k++) s += ws->Z[i * m + k] * ws->w[k];
+            ws->yv[i] = s;
+        }
+#else
+        for (int i = 0; i < n; i++) ws->c[i] = 0.0;
+        for (int e = 0; e < CDYN_NNZ; e++) {
+            int i = cdyn_nz_row[e], j = cdyn_nz_col[e];
+            ws->c[j] += ws->A[i * n + j] * ws->w[i];
+        }
+#if CDYN_MASS == 1
+        for (int j = 0; j < n; j++) ws->c[j] /= ws->M[j];
+#endif
+#endif
+    } else {
+        /* G = B^T = L^-1 A^T (n x m) */
+        for (int i = 0; i < n; i++)
+            for (int k = 0; k < m; k++)
+#if CDYN_MASS == 2
+                ws->G[i * m + k] = ws->Z[i * m + k];
+#elif CDYN_MASS == 1
+                ws->G[i * m + k] = ws->A[k * n + i] / ws->sq[i];
+#else
+                ws->G[i * m + k] = ws->A[k * n + i];
+#endif
+        pinv_solve(n, m, ws->G, ws->V, ws->r, ws->yv);
+#if CDYN_MASS == 1
+        for (int j = 0; j < n; j++) ws->c[j] = ws->yv[j] / ws->sq[j];
+#elif CDYN_MASS == 0
+        for (int j = 0; j < n; j++) ws->c[j] = ws->yv[j];
+#endif
+    }
+#if CDYN_MASS == 2
+    for (int i = n - 1; i >= 0; i--) {    /* c = L^-T y */
+        double s = ws->yv[i];
+        for (int j = i + 1; j < n; j++) s -= ws->L[j * n + i] * ws->c[j];
+        ws->c[i] = s / ws->L[i * n + i];
+    }
+#endif
+    for (int i = 0; i < n; i++) {
+        qdd[i] = ws->a[i] + ws->c[i];
+        if (!isfinite(qdd[i])) return ST_ACC_NONFINITE;
+    }
+    return 0;
+}
+
+/* First-order right-hand side f = [q_dot, q_ddot]; on failure the evaluation point is
+ * copied to err_y and its time to run->err_t. */
+static int rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const double *p,
+               double *f, double *err_y)
+{
+    run->nfev++;
+    int st = uk_acceleration(ws, run, t, y, y + CDYN_N, p, f + CDYN_N);
+    if (st) {
+        run->err_t = t;
+        memcpy(err_y, y, sizeof(double) * NY);
+        return st;
+    }
+    memcpy(f, y + CDYN_N, sizeof(double) * CDYN_N);
+    return 0;
+}
+
+static double rms(const double *x, int n)
+{
+    double s = 0.0;
+    for (int i = 0; i < n; i++) s += x[i] * x[i];
+    return sqrt(s) / sqrt((double)n);
+}
+
+/* ---- exported ----------------------------------------------------------------------------- */
+
+int cdyn_sizes(int *out)
+{
+    out[0] = CDYN_N; out[1] = CDYN_M; out[2] = CDYN_H; out[3] = CDYN_NP; out[4] = CDYN_NINV;
+    out[5] = CDYN_MASS;
+    return 0;
+}
+
+/* f = [q_dot, q_ddot] at (t, y); err_y (2n) receives the state on failure. */
+int cdyn_rhs(cdyn_run_t *run, const double *p, double t, const double *y, double *f,
+             double *err_y)
+{
+    cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t));
+    if (!ws) return ST_NO_MEMORY;
+    int st = rhs(ws, run, t, y, p, f, err_y);
+    free(ws);
+    return st;
+}
+
+/* M (n x n dense), Q (n), A (m x n), b (m) at one state. */
+int cdyn_terms_dense(double t, const double *q, const double *qd, const double *p,
+                     double *M, double *Q, double *A, double *b)
+{
+    cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t));
+    if (!ws) return ST_NO_MEMORY;
+    cdyn_terms(t, q, qd, p, ws->M, ws->Q, ws->A, ws->b);
+    for (int i = 0; i < CDYN_N * CDYN_N; i++) M[i] = 0.0;
+    for (int i = 0; i < CDYN_N; i++) {
+#if CDYN_MASS == 0
+        M[i * CDYN_N + i] = 1.0;
+#elif CDYN_MASS == 1
+        M[i * CDYN_N + i] = ws->M[i];
+#endif
+    }
+#if CDYN_MASS == 2
+    memcpy(M, ws->M, sizeof(double) * CDYN_N * CDYN_N);
+#endif
+    memcpy(Q, ws->Q, sizeof(double) * CDYN_N);
+    if (CDYN_M > 0) {
+        memcpy(A, ws->A, sizeof(double) * CDYN_M * CDYN_N);
+        memcpy(b, ws->b, sizeof(double) * CDYN_M);
+    }
+    free(ws);
+    return 0;
+}
+
+/* Residuals at N samples: phi (N x h), g = [phi_dot; psi] (N x m), invariants (N x k). */
+int cdyn_residuals(long count, const double *t, const double *q, const double *qd,
+                   const double *p, double *phi, double *g, double *inv)
+{
+    double ph[CDYN_H > 0 ? CDYN_H : 1], gg[CDYN_M > 0 ? CDYN_M : 1];
+    for (long s = 0; s < count; s++) {
+        if (CDYN_M > 0) {
+            cdyn_constraints(t[s], q + s * CDYN_N, qd + s * CDYN_N, p, ph, gg);
+            for (int i = 0; i < CDYN_H; i++) phi[s * CDYN_H + i] = ph[i];
+            for (int i = 0; i < CDYN_M; i++) g[s * CDYN_M + i] = gg[i];
+        }
+        if (CDYN_NINV > 0) cdyn_invariants(t[s], q + s * CDYN_N, qd + s * CDYN_N, p, inv + s * CDYN_NINV);
+    }
+    return 0;
+}
+
+/* DOP853 from run->t to run->t1 (scipy's algorithm), sampling at sample_t from the dense
+ * output. Stops with ST_PAUSE when run->n_steps reaches run->chunk_end or run->max_steps.
+ * y (2n) and f (2n) hold the current state and its derivative; accepted steps are logged to
+ * step_t/step_h (index run->n_logged, at most chunk_end - n_steps on entry). */
+int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
+                const double *sample_t, double *samples, double *step_t, double *step_h,
+                double *err_y)
+{
+    cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t));
+    double *K = malloc(sizeof(double) * N_STAGES_EXTENDED * NY);
+    double *tmp = malloc(sizeof(double) * 4 * NY);
+    double *F = malloc(sizeof(double) * INTERPOLATOR_POWER * NY);
+    if (!ws || !K || !tmp || !F) { free(ws); free(K); free(tmp); free(F); return ST_NO_MEMORY; }
+    double *y_new = tmp, *f_new = tmp + NY, *yt = tmp + 2 * NY, *scale = tmp + 3 * NY;
+    int st = 0;
+    double t = run->t;
+    const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+
+    if (!run->have_f) {
+        if ((st = rhs(ws, run, t, y, p, f, err_y))) goto out;
+        run->have_f = 1;
+    }
+    if (run->h_abs <= 0.0) {              /* scipy's select_initial_step (order 7) */
+        double interval = fabs(t1 - t), d0, d1, d2, h0, h1;
+        for (int i = 0; i < NY; i++) scale[i] = atol + fabs(y[i]) * rtol;
+        for (int i = 0; i < NY; i++) yt[i] = y[i] / scale[i];
+        d0 = rms(yt, NY);
+        for (int i = 0; i < NY; i++) yt[i] = f[i] / scale[i];
+        d1 = rms(yt, NY);
+        h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+        if (h0 > interval) h0 = interval;
+        for (int i = 0; i < NY; i++) yt[i] = y[i] + h0 * f[i];
+        if ((st = rhs(ws, run, t + h0, yt, p, f_new, err_y))) goto out;
+        for (int i = 0; i < NY; i++) yt[i] = (f_new[i] - f[i]) / scale[i];
+        d2 = rms(yt, NY) / h0;
+        if (d1 <= 1e-15 && d2 <= 1e-15) h1 = fmax(1e-6, h0 * 1e-3);
+        else h1 = pow(0.01 / fmax(d1, d2), 1.0 / 8.0);
+        double h = 100 * h0;
+        if (h1 < h) h = h1;
+        if (interval < h) h = interval;
+        run->h_abs = h;
+    }
+
+    while (t < t1) {
+        if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps) { st = ST_PAUSE; goto out; }
+        double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
+        double h_abs = run->h_abs < min_step ? min_step : run->h_abs;
+        double h = 0.0, t_new = t;
+        int accepted = 0, rejected = 0;
+        while (!accepted) {
+            if (h_abs < min_step) { st = ST_TOO_SMALL; goto out; }
+            h = h_abs;
+            t_new = t + h;
+            if (t_new > t1) t_new = t1;
+            h = t_new - t;
+            h_abs = fabs(h);
+            /* rk_step */
+            memcpy(K, f, sizeof(double) * NY);
+            for (int s = 1; s < N_STAGES; s++) {
+                for (int i = 0; i < NY; i++) {
+                    double dy = 0.0;
+                    for (int j = 0; j < s; j++) dy += K[j * NY + i] * cdyn_A[s][j];
+                    yt[i] = y[i] + dy * h;
+                }
+                if ((st = rhs(ws, run, t + cdyn_C[s] * h, yt, p, K + s * NY, err_y))) goto out;
+            }
+            for (int i = 0; i < NY; i++) {
+                double acc = 0.0;
+                for (int j = 0; j < N_STAGES; j++) acc += K[j * NY + i] * cdyn_B[j];
+                y_new[i] = y[i] + h * acc;
+            }
+            if ((st = rhs(ws, run, t + h, y_new, p, f_new, err_y))) goto out;
+            memcpy(K + N_STAGES * NY, f_new, sizeof(double) * NY);
+            /* DOP853 error norm */
+            double e5 = 0.0, e3 = 0.0;
+            for (int i = 0; i < NY; i++) {
+                double sc = atol + fmax(fabs(y[i]), fabs(y_new[i])) * rtol;
+                double a5 = 0.0, a3 = 0.0;
+                for (int j = 0; j <= N_STAGES; j++) {
+                    a5 += K[j * NY + i] * cdyn_E5[j];
+                    a3 += K[j * NY + i] * cdyn_E3[j];
+                }
+                a5 /= sc; a3 /= sc;
+                e5 += a5 * a5; e3 += a3 * a3;
+            }
+            double err;
+            if (e5 == 0.0 && e3 == 0.0) err = 0.0;
+            else err = fabs(h) * e5 / sqrt((e5 + 0.01 * e3) * NY);
+            if (err < 1.0) {
+                double factor = (err == 0.0) ? MAX_FACTOR : fmin(MAX_FACTOR, SAFETY * pow(err, ERROR_EXPONENT));
+                if (rejected) factor = fmin(1.0, factor);
+                h_abs *= factor;
+                accepted = 1;
+            } else {
+                h_abs *= fmax(MIN_FACTOR, SAFETY * pow(err, ERROR_EXPONENT));
+                rejected = 1;
+            }
+        }
+        run->n_steps++;
+        step_t[run->n_logged] = t_new;
+        step_h[run->n_logged] = t_new - t;
+        run->n_logged++;
+        for (int i = 0; i < NY; i++) {
+            if (!isfinite(y_new[i])) {
+                run->err_t = t_new;
+                memcpy(err_y, y_new, sizeof(double) * NY);
+                st = ST_STATE_NONFINITE;
+                goto out;
+            }
+        }
+        /* samples from the dense output (its three extra stages only when needed) */
+        int dense = 0;
+        while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
+            double ts = sample_t[run->next_sample];
+            double *out = samples + run->next_sample * NY;
+            if (ts == t_new) {
+                memcpy(out, y_new, sizeof(double) * NY);
+            } else {
+                if (!dense) {
+                    for (int s = N_STAGES + 1; s < N_STAGES_EXTENDED; s++) {
+                        for (int i = 0; i < NY; i++) {
+                            double dy = 0.0;
+                            for (int j = 0; j < s; j++) dy += K[j * NY + i] * cdyn_A[s][j];
+                            yt[i] = y[i] + dy * h;
+                        }
+                        if ((st = rhs(ws, run, t + cdyn_C[s] * h, yt, p, K + s * NY, err_y))) goto out;
+                    }
+                    for (int i = 0; i < NY; i++) {
+                        double dlt = y_new[i] - y[i], f_old = K[i];
+                        F[0 * NY + i] = dlt;
+                        F[1 * NY + i] = h * f_old - dlt;
+                        F[2 * NY + i] = 2 * dlt - h * (f_new[i] + f_old);
+                        for (int k = 0; k < INTERPOLATOR_POWER - 3; k++) {
+                            double acc = 0.0;
+                            for (int j = 0; j < N_STAGES_EXTENDED; j++) acc += cdyn_D[k][j] * K[j * NY + i];
+                            F[(3 + k) * NY + i] = h * acc;
+                        }
+                    }
+                    dense = 1;
+                }
+                double x = (ts - t) / (t_new - t);
+                for (int i = 0; i < NY; i++) {
+                    double v = 0.0;
+                    for (int k = INTERPOLATOR_POWER - 1, idx = 0; k >= 0; k--, idx++) {
+                        v += F[k * NY + i];
+                        v *= (idx % 2 == 0) ? x : 1.0 - x;
+                    }
+                    out[i] = v + y[i];
+                }
+            }
+            run->next_sample++;
+        }
+        t = t_new;
+        memcpy(y, y_new, sizeof(double) * NY);
+        memcpy(f, f_new, sizeof(double) * NY);
+        run->h_abs = h_abs;
+        run->t = t;
+    }
+    st = ST_DONE;
+out:
+    run->t = t;
+    free(ws); free(K); free(tmp); free(F);
+    return st;
+}

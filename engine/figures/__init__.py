@@ -1,0 +1,62 @@
+"""The paper's figures (Udwadia & Bulatovic, Figs. 1-11), drawn from cdyn result files.
+
+Each entry of :data:`PLOTS` reads HDF5 files written by `cdyn run` and/or JSON documents
+written by `cdyn equilibria --json -o`, never integrates, and writes one PNG atomically
+(temporary name in the destination folder, then ``os.replace``). The PNG carries a
+``cdyn`` text chunk (JSON: what it shows, its sources, the paper's claim and the measured
+numbers) from which ``index`` writes ``index.md``. Stability colours always come from the
+verdicts of `cdyn equilibria`: red = conditionally unstable, green = conditionally
+(asymptotically) stable, orange = inconclusive.
+
+Modules: :mod:`.ex01` (Figs. 1-2), :mod:`.ex04` (Fig. 3), :mod:`.ex08` (Figs. 4-9),
+:mod:`.equilibrium_maps` (Figs. 10-11), :mod:`.index` (index.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from ..errors import UsageError
+from . import equilibrium_maps, ex01, ex04, ex08, index
+
+PlotFn = Callable[[list[Path], Path, dict[str, str]], str]
+
+PLOTS: dict[str, PlotFn] = {
+    "fig01a": ex01.fig01a,
+    "fig01b": ex01.fig01b,
+    "fig02a": ex01.fig02a,
+    "fig02b": ex01.fig02b,
+    "fig02c": ex01.fig02c,
+    "fig02d": ex01.fig02d,
+    "fig03": ex04.fig03,
+    "fig04": ex08.fig04,
+    "fig05": ex08.fig05,
+    "fig06": ex08.fig06,
+    "fig07": ex08.fig07,
+    "fig08": ex08.fig08,
+    "fig09": ex08.fig09,
+    "fig10": equilibrium_maps.fig10,
+    "fig11": equilibrium_maps.fig11,
+    "index": index.index,
+}
+
+
+def draw(name: str, inputs: list[Path], output: Path, options: dict[str, str]) -> str:
+    """Draw plot ``name`` from ``inputs`` into ``output``; return a one-line caption.
+
+    Raises
+    ------
+    UsageError
+        For an unknown plot, missing or wrong inputs, or an unwritable output.
+    """
+    try:
+        fn = PLOTS[name]
+    except KeyError:
+        raise UsageError(f"plot: unknown plot '{name}' (see cdyn plot --list)") from None
+    if not inputs:
+        raise UsageError(f"plot {name}: no input files given")
+    return fn([Path(p) for p in inputs], Path(output), dict(options))
+
+
+__all__ = ["PLOTS", "draw"]

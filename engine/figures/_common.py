@@ -1,0 +1,415 @@
+"""Shared helpers of the figure batch: reading results, verdict colours, atomic PNG writes.
+
+Figures are drawn from files that `cdyn run` (HDF5) and `cdyn equilibria --json -o`
+(JSON) wrote; nothing here integrates. matplotlib and h5py are imported inside the
+functions that need them, so that importing :mod:`cdyn.engine.figures` stays cheap.
+Every problem with an input is a :class:`~cdyn.engine.errors.UsageError` with a
+one-line message.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UsageError
+
+PAPER = "Udwadia & Bulatovic"
+
+# Stability colours. They always come from a verdict of `cdyn equilibria`.
+VERDICT_COLOURS = {
+    "conditionally unstable": "tab:red",
+    "conditionally stable": "tab:green",
+    "conditionally asymptotically stable": "tab:green",
+    "inconclusive": "tab:orange",
+}
+VERDICT_LABELS = {
+    "conditionally unstable": "unstable (cdyn: conditionally unstable)",
+    "conditionally stable": "stable (cdyn: conditionally stable)",
+    "conditionally asymptotically stable": "stable (cdyn: cond. asymptotically stable)",
+    "inconclusive": "undecided (cdyn: inconclusive)",
+}
+LD_STABLE_LABEL = "undecided by the Main Result; Lagrange-Dirichlet: stable (green rim)"
+
+
+def verdict_colour(verdict: str) -> str:
+    try:
+        return VERDICT_COLOURS[verdict]
+    except KeyError:
+        raise UsageError(f"unknown stability verdict '{verdict}' in an equilibria file") from None
+
+
+def lagrange_dirichlet_stable(entry: dict) -> bool:
+    """True when cdyn's reason says the Lagrange-Dirichlet theorem proves stability."""
+    reason = entry.get("reason", "")
+    return "Lagrange-Dirichlet: V has a strict minimum" in reason and reason.rstrip().endswith(
+        "stable")
+
+
+# --- options ------------------------------------------------------------------------------
+class Options:
+    """The --option KEY=VALUE pairs of one plot; unknown keys are refused."""
+
+    def __init__(self, plot: str, options: dict[str, str], known: dict[str, str]):
+        self.plot = plot
+        unknown = sorted(set(options) - set(known))
+        if unknown:
+            allowed = ", ".join(sorted(known)) or "none"
+            raise UsageError(f"plot {plot}: unknown option '{unknown[0]}' (allowed: {allowed})")
+        self.values = {**known, **options}
+
+    def text(self, key: str) -> str:
+        return self.values[key]
+
+    def number(self, key: str) -> float:
+        try:
+            return float(self.values[key])
+        except ValueError:
+            raise UsageError(f"plot {self.plot}: option {key}: expected a number, got "
+                             f"'{self.values[key]}'") from None
+
+    def numbers(self, key: str, count: int, sep: str = ",") -> list[float]:
+        raw = self.values[key]
+        try:
+            out = [float(v) for v in raw.split(sep)]
+        except ValueError:
+            out = []
+        if len(out) != count:
+            raise UsageError(f"plot {self.plot}: option {key}: expected {count} numbers "
+                             f"separated by '{sep}', got '{raw}'")
+        return out
+
+
+# --- inputs -------------------------------------------------------------------------------
+@dataclass
+class Run:
+    """One `cdyn run` result file."""
+
+    path: Path
+    spec_name: str
+    spec_source: str
+    status: str
+    message: str
+    parameters: dict
+    t: np.ndarray
+    q: np.ndarray
+    q_dot: np.ndarray
+    names: list[str]
+    holonomic: np.ndarray | None
+    nonholonomic: np.ndarray | None
+    invariants: dict = field(default_factory=dict)
+    q_recovered: np.ndarray | None = None
+    solver: dict = field(default_factory=dict)
+
+    def coord(self, name: str) -> np.ndarray:
+        return self.q[:, self._index(name)]
+
+    def vel(self, name: str) -> np.ndarray:
+        return self.q_dot[:, self._index(name)]
+
+    def _index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise UsageError(f"{self.path}: no coordinate '{name}' (has: "
+                             f"{', '.join(self.names)})") from None
+
+    def param(self, name: str) -> float:
+        try:
+            return float(self.parameters[name])
+        except KeyError:
+            raise UsageError(f"{self.path}: the run has no parameter '{name}' (spec "
+                             f"{self.spec_name})") from None
+
+    @property
+    def formulation(self) -> str:
+        return str(self.solver.get("formulation", "?"))
+
+    def describe(self) -> str:
+        """Where the run came from, for captions and the index."""
+        t_end = float(self.t[-1]) if len(self.t) else float("nan")
+        backend = f", {self.solver['backend']} backend" if self.solver.get("backend") else ""
+        return (f"{self.spec_source} (cdyn run, {self.formulation}{backend}, "
+                f"{self.solver.get('method', '?')}, rtol {float(self.solver.get('rtol', 0)):g}, "
+                f"atol {float(self.solver.get('atol', 0)):g}, t in [{float(self.t[0]):g}, "
+                f"{t_end:g}], parameters {format_params(self.parameters)})")
+
+
+def format_params(params: dict) -> str:
+    return "{" + ", ".join(f"{k}={v:.10g}" for k, v in sorted(params.items())) + "}"
+
+
+def _attr_text(value) -> str:
+    if isinstance(value, bytes):
+        return value.decode()
+    return str(value)
+
+
+def load_run(path: Path, plot: str) -> Run:
+    """Read a `cdyn run` HDF5 file, refusing anything else with a one-line message."""
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"plot {plot}: input {path} does not exist")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise UsageError(f"plot {plot}: {path} is not an HDF5 file") from None
+    with f:
+        if _attr_text(f.attrs.get("format", "")) != "cdyn.run":
+            raise UsageError(f"plot {plot}: {path} is not a `cdyn run` result")
+        try:
+            q_ds = f["q"]
+            names = [_attr_text(n) for n in q_ds.attrs.get("names", [])]
+            run = Run(
+                path=path,
+                spec_name=_attr_text(f.attrs.get("spec_name", "")),
+                spec_source=_attr_text(f.attrs.get("spec_source", "")),
+                status=_attr_text(f.attrs.get("status", "")),
+                message=_attr_text(f.attrs.get("message", "")),
+                parameters=json.loads(_attr_text(f.attrs.get("parameters", "{}"))),
+                t=f["t"][()],
+                q=q_ds[()],
+                q_dot=f["q_dot"][()],
+                names=names,
+                holonomic=f["residuals/holonomic"][()] if "residuals/holonomic" in f else None,
+                nonholonomic=(f["residuals/nonholonomic"][()]
+                              if "residuals/nonholonomic" in f else None),
+                invariants={k: f["invariants"][k][()] for k in f.get("invariants", {})},
+                q_recovered=f["q_recovered"][()] if "q_recovered" in f else None,
+                solver={k: (_attr_text(v) if isinstance(v, bytes | str) else v)
+                        for k, v in f["solver"].attrs.items()} if "solver" in f else {},
+            )
+        except (KeyError, ValueError) as exc:
+            raise UsageError(f"plot {plot}: {path}: incomplete result file ({exc})") from None
+    if run.q.ndim != 2 or len(run.t) < 2 or run.q.shape[0] != len(run.t):
+        raise UsageError(f"plot {plot}: {path}: the result holds fewer than 2 samples")
+    return run
+
+
+def load_equilibria(path: Path, plot: str) -> dict:
+    """Read a `cdyn equilibria --json -o` document."""
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"plot {plot}: input {path} does not exist")
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        raise UsageError(f"plot {plot}: {path} is not a JSON file") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("sets"), list) or "m" not in doc:
+        raise UsageError(f"plot {plot}: {path} is not a `cdyn equilibria` document")
+    doc["_path"] = str(path)
+    return doc
+
+
+def split_inputs(plot: str, inputs: list[Path], *, runs: tuple[int, int | None],
+                 equilibria: tuple[int, int | None]) -> tuple[list[Run], list[dict]]:
+    """Sort inputs into runs (.h5) and equilibria documents (.json), checking the counts.
+
+    ``runs`` and ``equilibria`` are (minimum, maximum or None) counts.
+    """
+    runs_out, eq_out = [], []
+    for path in inputs:
+        path = Path(path)
+        if path.suffix.lower() == ".json":
+            eq_out.append(load_equilibria(path, plot))
+        elif path.suffix.lower() in (".h5", ".hdf5"):
+            runs_out.append(load_run(path, plot))
+        else:
+            raise UsageError(f"plot {plot}: input {path}: expected a .h5 run result or a "
+                             f".json equilibria document")
+    for what, got, (lo, hi) in (("run result (.h5)", runs_out, runs),
+                                ("equilibria document (.json)", eq_out, equilibria)):
+        if len(got) < lo or (hi is not None and len(got) > hi):
+            want = f"{lo}" if hi == lo else (f"at least {lo}" if hi is None else f"{lo}-{hi}")
+            raise UsageError(f"plot {plot}: expected {want} {what} input(s), got {len(got)}")
+    return runs_out, eq_out
+
+
+def require_spec(run: Run, plot: str, names: tuple[str, ...], coords: list[str]) -> None:
+    """Refuse a run of the wrong system (checked by coordinates and, loosely, by name)."""
+    if run.names != coords:
+        raise UsageError(f"plot {plot}: {run.path}: expected coordinates {coords}, got "
+                         f"{run.names} (spec {run.spec_name})")
+    if names and not any(run.spec_name.startswith(n) for n in names):
+        raise UsageError(f"plot {plot}: {run.path}: expected a run of {' or '.join(names)}, "
+                         f"got spec '{run.spec_name}'")
+
+
+def require_ok(run: Run, plot: str) -> None:
+    if run.status != "ok":
+        raise UsageError(f"plot {plot}: {run.path}: the run did not finish ({run.status}: "
+                         f"{run.message})")
+
+
+@dataclass
+class Parametrization:
+    """A one-parameter equilibrium set: name and symbol of the parameter, the sympy
+    expression of each coordinate, and a vectorized evaluator."""
+
+    name: str
+    symbol: object
+    exprs: dict
+    funcs: dict
+
+    def __call__(self, values) -> dict[str, np.ndarray]:
+        values = np.asarray(values, dtype=float)
+        return {c: np.broadcast_to(np.asarray(f(values), dtype=float), values.shape).copy()
+                for c, f in self.funcs.items()}
+
+
+def set_parametrization(entry: dict, plot: str) -> Parametrization:
+    """The parametrization of a set of an equilibria document, parsed by cdyn's own
+    expression parser (the strings are sympy output, e.g. {"x": "0", "z": "1/8 - 7*y/4"})."""
+    import sympy as sp
+
+    from ..errors import ExpressionError
+    from ..expressions import parse_expression
+
+    par = entry.get("parametrization")
+    params = entry.get("parameters") or []
+    if not isinstance(par, dict) or len(params) != 1:
+        raise UsageError(f"plot {plot}: equilibrium set {entry.get('equations')} has no "
+                         f"one-parameter parametrization")
+    sym = sp.Symbol(params[0], real=True)
+    exprs, funcs = {}, {}
+    for coord, text in par.items():
+        try:
+            expr = parse_expression(text, {params[0]: sym})
+        except ExpressionError as exc:
+            raise UsageError(f"plot {plot}: parametrization {coord} = {text}: {exc}") from None
+        exprs[coord] = expr
+        funcs[coord] = sp.lambdify(sym, expr, "numpy")
+    return Parametrization(params[0], sym, exprs, funcs)
+
+
+def isolated_points(doc: dict) -> list[dict]:
+    return [s for s in doc["sets"] if s.get("kind") == "isolated" and s.get("point")]
+
+
+# --- output -------------------------------------------------------------------------------
+def new_figure(figsize=(8.0, 6.0), **kwargs):
+    try:
+        import matplotlib
+    except ImportError:
+        raise UsageError("cdyn plot needs matplotlib (pip install matplotlib)") from None
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.figure(figsize=figsize, **kwargs)
+
+
+def save_png(fig, output: Path, plot: str, meta: dict) -> None:
+    """Write ``fig`` to ``output`` atomically (temporary name in the folder, os.replace),
+    with ``meta`` (JSON) in the PNG text chunk ``cdyn`` for the index."""
+    import matplotlib.pyplot as plt
+
+    output = Path(output)
+    if output.suffix.lower() != ".png":
+        plt.close(fig)
+        raise UsageError(f"plot {plot}: -o {output}: expected a .png file name")
+    folder = output.parent if str(output.parent) else Path(".")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".cdyn-tmp-{output.name}.", suffix=".png",
+                                   dir=folder)
+    except OSError as exc:
+        plt.close(fig)
+        raise UsageError(f"cannot write {output}: {exc.strerror or exc}") from None
+    os.close(fd)
+    text = json.dumps(meta, ensure_ascii=True, sort_keys=True, default=float)
+    try:
+        fig.savefig(tmp, format="png", dpi=110,
+                    metadata={"Title": meta.get("title", ""), "Software": "cdyn plot",
+                              "Description": meta.get("caption", ""), "cdyn": text})
+        os.replace(tmp, output)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise UsageError(f"cannot write {output}: {exc.strerror or exc}") from None
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
+
+
+def read_png_text(path: Path) -> dict[str, str]:
+    """The tEXt/iTXt chunks of a PNG (key -> text); raises UsageError for a non-PNG."""
+    import struct
+    import zlib
+
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError:
+        raise UsageError(f"input {path} does not exist") from None
+    if not data.startswith(b"\x89PNG\r\n\x1a\n"):
+        raise UsageError(f"{path} is not a PNG file")
+    out, pos = {}, 8
+    while pos + 8 <= len(data):
+        (length,) = struct.unpack(">I", data[pos:pos + 4])
+        kind = data[pos + 4:pos + 8]
+        body = data[pos + 8:pos + 8 + length]
+        pos += 12 + length
+        if kind == b"tEXt":
+            key, _, value = body.partition(b"\0")
+            out[key.decode("latin-1")] = value.decode("latin-1")
+        elif kind == b"zTXt":
+            key, _, rest = body.partition(b"\0")
+            out[key.decode("latin-1")] = zlib.decompress(rest[1:]).decode("latin-1")
+        elif kind == b"iTXt":
+            key, _, rest = body.partition(b"\0")
+            compressed, rest = rest[0], rest[2:]
+            _lang, _, rest = rest.partition(b"\0")
+            _tkey, _, value = rest.partition(b"\0")
+            if compressed:
+                value = zlib.decompress(value)
+            out[key.decode("latin-1")] = value.decode("utf-8")
+        elif kind == b"IEND":
+            break
+    return out
+
+
+def make_meta(plot: str, title: str, caption: str, shows: str, claim: str, measured: dict,
+         sources: list[str]) -> dict:
+    return {"plot": plot, "title": title, "caption": caption, "shows": shows,
+            "paper_claim": claim, "measured": measured, "sources": sources}
+
+
+def find_spec(name: str, root: Path = Path("specs")) -> str | None:
+    """The spec file under ``root`` whose `name:` is ``name`` (the equilibria document
+    records only the spec's name); None when there is none or several."""
+    import re
+
+    pattern = re.compile(rf"^name:\s*['\"]?{re.escape(name)}['\"]?\s*(#.*)?$", re.M)
+    hits = []
+    with contextlib.suppress(OSError):
+        for path in sorted(root.rglob("*.yaml")):
+            with contextlib.suppress(OSError, UnicodeDecodeError):
+                if pattern.search(path.read_text()):
+                    hits.append(str(path))
+    return hits[0] if len(hits) == 1 else None
+
+
+def equilibria_source(doc: dict, parameters: dict | None = None) -> str:
+    name = doc.get("spec", "?")
+    where = find_spec(name) or f"spec '{name}'"
+    text = f"{where} (cdyn equilibria -> {Path(doc['_path']).name}"
+    if parameters:
+        text += f", checked against the runs' parameters {format_params(parameters)}"
+    return text + ")"
+
+
+def style_axes3d(ax) -> None:
+    with contextlib.suppress(Exception):
+        ax.set_box_aspect(None, zoom=0.9)
