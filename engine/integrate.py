@@ -33,6 +33,8 @@ def solver_class(method: str):
     if method not in METHODS:
         raise KeyError(method)
     return getattr(scipy.integrate, method)
+
+
 #: Explicit Runge-Kutta methods: their state can be corrected in place after a step.
 EXPLICIT_RK = ("DOP853", "RK45")
 #: Methods that use a Jacobian.
