@@ -216,6 +216,9 @@ def workprecision(
     output: Annotated[Path | None, typer.Option("-o", "--output", help="HDF5 table.")] = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="PNG plot.")] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print rows as JSON.")] = False,
+    reference_digits: Annotated[int | None, typer.Option(
+        "--reference-digits", help="Extended-precision reference (mpmath Taylor) with N "
+        "digits; small systems.")] = None,
 ) -> None:
     """Error against run time for methods x formulations x tolerances."""
     with _handle_errors():
@@ -242,6 +245,7 @@ def workprecision(
             repeat=repeat if repeat is not None else cfg.get("repeat", 1),
             which=components or cfg.get("components", "q"),
             atol_ratio=atol_ratio if atol_ratio is not None else cfg.get("atol_ratio", 1.0),
+            reference_digits=reference_digits,
         )
         if output is not None:
             wp.write(output, rows, ref, spec)

@@ -9,7 +9,9 @@ Error measures follow the IVP Test Set (Mazzia & Magherini):
 over the chosen components at t_end. The reference is the spec's `reference` section
 (closed-form q(t), or values with their source), else computed by cdyn at much tighter
 tolerance with two methods of different families (DOP853 and Radau) whose agreement is
-reported; such a reference is limited by double precision, and says so.
+reported; such a reference is limited by double precision, and says so. With
+``--reference-digits N`` (small systems) the reference comes from mpmath's arbitrary-precision
+Taylor integrator instead.
 """
 
 from __future__ import annotations
@@ -101,8 +103,58 @@ def _pick(sim, names: list[str]) -> np.ndarray:
     return np.array([lookup[n] for n in names], dtype=float)
 
 
-def reference(spec: Spec, t_end: float, names: list[str], model: CompiledModel) -> Reference:
+#: Largest n for the extended-precision reference (it integrates the symbolic Eq. 5).
+EXTENDED_MAX_N = 8
+
+
+def extended_reference(spec: Spec, t_end: float, names: list[str], model: CompiledModel,
+                       digits: int) -> Reference:
+    """Reference by mpmath's Taylor-series integrator (``mpmath.odefun``) at ``digits``
+    significant digits, from the same (double) initial state every run uses, checked
+    against a second integration at ``digits + 10``.
+
+    The first-order system is y = [q, q_dot], y' = [q_dot, q_ddot] with q_ddot the symbolic
+    Eq. (5) (parameters substituted exactly), evaluated in mpmath arithmetic.
+    """
+    import mpmath
+
+    from .initial import consistent_initial_state
+
+    system = model.system
+    if system.n > EXTENDED_MAX_N:
+        raise UsageError(f"--reference-digits: the extended-precision reference needs the "
+                         f"symbolic acceleration; n = {system.n} > {EXTENDED_MAX_N}")
+    state = consistent_initial_state(model)
+    subs = spec.parameter_substitution()
+    acc = [e.xreplace(subs) for e in system.acceleration]
+    f = sp.lambdify([system.t, list(system.q), list(system.q_dot)], acc, modules="mpmath")
+    n = system.n
+    t0 = spec.simulate.t_start
+    index = {c: i for i, c in enumerate(spec.coordinates)}
+    index.update({c + "_dot": n + i for i, c in enumerate(spec.coordinates)})
+    results = []
+    for dps in (digits, digits + 10):
+        with mpmath.workdps(dps):
+            y0 = [mpmath.mpf(float(v)) for v in list(state.q0) + list(state.q_dot0)]
+            solution = mpmath.odefun(lambda t, y: list(y[n:]) + list(f(t, y[:n], y[n:])),
+                                     mpmath.mpf(t0), y0)
+            y = solution(mpmath.mpf(t_end))
+            results.append([y[index[name]] for name in names])
+    with mpmath.workdps(digits + 10):
+        diff = max(abs(a - b) / max(abs(b), mpmath.mpf(10) ** (-digits - 10))
+                   for a, b in zip(results[0], results[1], strict=True))
+    values = np.array([float(v) for v in results[1]])
+    how = (f"mpmath Taylor integration (odefun) at {digits} digits, agreeing with a run at "
+           f"{digits + 10} digits to a relative {float(diff):.1e}; from the runs' double "
+           "initial state")
+    return Reference(t_end, values, names, how, False)
+
+
+def reference(spec: Spec, t_end: float, names: list[str], model: CompiledModel,
+              digits: int | None = None) -> Reference:
     """The reference solution at t_end (see the module docstring)."""
+    if digits is not None:
+        return extended_reference(spec, t_end, names, model, digits)
     ref = spec.reference
     if ref.get("q") or ref.get("q_dot"):
         exprs = {**ref.get("q", {}), **ref.get("q_dot", {})}
@@ -148,7 +200,8 @@ def reference(spec: Spec, t_end: float, names: list[str], model: CompiledModel) 
 
 def study(spec: Spec, methods: list[str], formulations: list[str], tolerances: list[float],
           t_end: float | None = None, repeat: int = 1, which: str = "q",
-          atol_ratio: float = 1.0, progress=None) -> tuple[list[Row], Reference]:
+          atol_ratio: float = 1.0, progress=None, reference_digits: int | None = None
+          ) -> tuple[list[Row], Reference]:
     """Run every combination; returns the rows and the reference used."""
     for m in methods:
         if m not in METHOD_NAMES or m == "auto":
@@ -162,7 +215,7 @@ def study(spec: Spec, methods: list[str], formulations: list[str], tolerances: l
     setup_s = time.perf_counter() - started
     t_end = spec.simulate.t_end if t_end is None else t_end
     names = components(spec, which)
-    ref = reference(spec, t_end, names, model)
+    ref = reference(spec, t_end, names, model, reference_digits)
     rows: list[Row] = []
     for method in methods:
         for formulation in formulations:

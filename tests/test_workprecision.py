@@ -96,3 +96,27 @@ def test_projection_with_lsoda_is_refused(tmp_path):
                               "projection", "-o", str(tmp_path / "x.h5")])
     assert res.exit_code == 2 and "LSODA" in res.output
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_extended_precision_reference_matches_closed_form():
+    """--reference-digits: mpmath's Taylor integrator from the same double initial state
+    agrees with the closed form Eq. (58) to double rounding (the closed form uses the exact
+    decimal parameters; the runs start from their double values)."""
+    spec = load_spec(EX04)
+    rows, ref = wp.study(spec, ["DOP853"], ["standard"], [1e-12], reference_digits=25)
+    assert "mpmath Taylor" in ref.how and not ref.double_precision_limited
+    a, b, c, p, r, t = 0.3, -0.2, 0.4, 1.1, 0.7, 10.0
+    k = p * math.sqrt(1 + c * c) / r
+    expected = [k * (math.asinh(r * t + c) - math.asinh(c)) + a,
+                k * (math.sqrt(1 + (r * t + c) ** 2) - math.sqrt(1 + c * c)) + b, r * t + c]
+    np.testing.assert_allclose(ref.values, expected, rtol=1e-14)
+    assert rows[0].scd > 11
+
+
+def test_reference_digits_refused_for_large_systems(tmp_path):
+    coords = ", ".join(f"x{i}" for i in range(10))
+    spec_path = tmp_path / "big.yaml"
+    spec_path.write_text(f"cdyn: 1\ncoordinates: [{coords}]\nsimulate: {{t_end: 1}}\n")
+    res = runner.invoke(app, ["workprecision", str(spec_path), "--methods", "DOP853",
+                              "--tolerances", "1e-6", "--reference-digits", "20"])
+    assert res.exit_code == 2 and "n = 10 > 8" in res.output
