@@ -549,3 +549,31 @@ def test_stray_temporary_of_a_killed_writer_is_cleaned(tmp_path):
     assert not stray.exists()
     with h5py.File(tmp_path / "r.h5", "r") as f:
         assert f.attrs["status"] == "ok"
+
+
+def test_explicit_method_on_stiff_spring_is_flagged_stiff_bound(tmp_path):
+    """Two masses joined by a spring 1e6 times stiffer than the slow mode (issue #5):
+    Radau (analytic Jacobian) needs far fewer steps than DOP853, and DOP853 is reported
+    stiff-bound instead of silently taking thousands of steps. Measured: DOP853 5345 steps
+    (indicator ~1.07 of its stability boundary), Radau 103."""
+    text = """
+cdyn: 1
+coordinates: [x, y]
+parameters: {k: 1e6, c: 2000}
+forces: ["-k*(x - y) - c*(x_dot - y_dot)", "-y + k*(x - y) + c*(x_dot - y_dot)"]
+initial: {q: {x: 1, y: 1}, q_dot: {x: 0, y: 0}}
+simulate: {t_end: 10, rtol: 1e-6, atol: 1e-9}
+"""
+    spec = load_spec(write(tmp_path, text))
+    steps = {}
+    for method in ("DOP853", "Radau"):
+        result = run(spec, tmp_path / f"{method}.h5", RunRequest(method=method), progress=False)
+        assert result.status == "ok"
+        steps[method] = result.summary["solver"]["n_steps"]
+        if method == "DOP853":
+            assert result.summary["solver"]["stiff_bound"]
+            assert any("stiff-bound" in note for note in result.summary["initial"]["notes"])
+        else:
+            assert not result.summary["solver"]["stiff_bound"]
+            assert result.summary["solver"]["jacobian"] == "analytic"
+    assert steps["DOP853"] > 20 * steps["Radau"]
