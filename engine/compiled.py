@@ -40,7 +40,7 @@ from sympy.printing.c import C99CodePrinter
 
 from . import __version__
 from .dynamics import DynamicsError, _fmt_vec
-from .integrate import Interrupted, Trajectory
+from .integrate import Interrupted, Trajectory, work_limit_message
 
 #: Bump when the generated code changes meaning (part of the cache key).
 CODEGEN_VERSION = 3
@@ -530,14 +530,10 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
         if not np.all(np.isfinite(y)):
             raise DynamicsError("initial state is not finite")
         while True:
-            if run.n_steps >= max_steps and t < t1:
-                traj.status, traj.message = "failed", (
-                    f"stopped at t={t:.17g}: reached simulate.max_steps = {max_steps}")
-                break
-            if time.perf_counter() - started > max_wall_time:
-                traj.status, traj.message = "failed", (
-                    f"stopped at t={t:.17g}: exceeded simulate.max_wall_time = "
-                    f"{max_wall_time:g} s")
+            limit = work_limit_message(run.n_steps if t < t1 else 0, max_steps, started,
+                                       max_wall_time, t)
+            if limit:
+                traj.status, traj.message = "failed", limit
                 break
             run.chunk_end = run.n_steps + chunk
             run.n_logged = 0

@@ -132,6 +132,17 @@ def choose_method(rhs: Callable, t0: float, y0: np.ndarray, t1: float) -> tuple[
                       f"{measure:.3g}, eigenvalue spread {spread:.3g}); using DOP853")
 
 
+def work_limit_message(n_steps: int, max_steps: int, started: float, max_wall_time: float,
+                       t: float) -> str | None:
+    """The failure message when a run has used up its step or wall-time budget, else None
+    (shared by the Python driver and the compiled one)."""
+    if n_steps >= max_steps:
+        return f"stopped at t={t:.17g}: reached simulate.max_steps = {max_steps}"
+    if time.perf_counter() - started > max_wall_time:
+        return f"stopped at t={t:.17g}: exceeded simulate.max_wall_time = {max_wall_time:g} s"
+    return None
+
+
 def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, t1: float,
               sample_times: np.ndarray, *, rtol: float, atol: float, max_steps: int,
               max_wall_time: float, progress: Callable[[float], None] | None = None
@@ -178,14 +189,9 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
             next_sample += 1
         solver = make_solver(t, y)
         while t < t1:
-            if traj.n_steps >= max_steps:
-                traj.status, traj.message = "failed", (
-                    f"stopped at t={t:.17g}: reached simulate.max_steps = {max_steps}")
-                break
-            if time.perf_counter() - started > max_wall_time:
-                traj.status, traj.message = "failed", (
-                    f"stopped at t={t:.17g}: exceeded simulate.max_wall_time = "
-                    f"{max_wall_time:g} s")
+            limit = work_limit_message(traj.n_steps, max_steps, started, max_wall_time, t)
+            if limit:
+                traj.status, traj.message = "failed", limit
                 break
             message = solver.step()
             if solver.status == "failed":
