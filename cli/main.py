@@ -152,6 +152,12 @@ def run(
     json_: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no summary.")]
     = False,
+    checkpoint_every: Annotated[float | None, typer.Option(
+        "--checkpoint-every", help="Write a checkpoint (OUT.checkpoint.h5) every DT of "
+        "simulated time; the integrator restarts at each boundary.")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Continue from the checkpoint of a killed run (same spec, "
+        "options and --checkpoint-every).")] = False,
 ) -> None:
     """Integrate a spec from consistent initial data and write an HDF5 result."""
     code = 0
@@ -161,8 +167,10 @@ def run(
 
         spec = _load(spec_path, set_)
         request = RunRequest(method=method, rtol=rtol, atol=atol, t_end=t_end,
-                             formulation=formulation, backend=backend)
-        result = run_spec(spec, output, request, progress=not quiet)
+                             formulation=formulation, backend=backend,
+                             overrides=_parse_sets(set_))
+        result = run_spec(spec, output, request, progress=not quiet,
+                          checkpoint_every=checkpoint_every, resume=resume)
         if json_:
             import json
 

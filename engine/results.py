@@ -5,14 +5,20 @@ fsynced, then ``os.replace``-d onto the final name and the folder fsynced. An in
 or failed write never leaves a half-written file under the final name and never destroys
 an earlier result; the final name is never opened for writing (h5py's open-'w' truncates a
 file another process is reading).
+
+The root attribute ``complete`` (True) is the last thing written into the temporary file,
+after every dataset; :func:`open_result` refuses a file without it, so no reader in cdyn
+takes a truncated or foreign file for a result, even one copied away before the rename.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +26,12 @@ import numpy as np
 from .errors import UsageError
 
 TMP_PREFIX = ".cdyn-tmp-"
+#: Root attribute written last: a result without it is not a result.
+COMPLETE_ATTR = "complete"
+#: Test hook (fault-injection campaign, tests/test_faults.py): seconds to sleep after the
+#: datasets are written and before the ``complete`` flag and the rename, so that a test can
+#: kill -9 a real writer inside its write stage deterministically. Unset in normal use.
+WRITE_DELAY_ENV = "CDYN_FAULT_WRITE_DELAY"
 
 
 def _tmp_name(path: Path) -> str:
@@ -79,6 +91,11 @@ def write_atomic(path: Path, fill) -> None:
         with h5py.File(tmp, "w", track_order=True) as f:
             fill(f)
             f.flush()
+            delay = os.environ.get(WRITE_DELAY_ENV)
+            if delay:
+                time.sleep(float(delay))
+            f.attrs[COMPLETE_ATTR] = np.bool_(True)  # last: marks the datasets as whole
+            f.flush()
         with open(tmp, "rb+") as handle:
             os.fsync(handle.fileno())
         os.replace(tmp, path)
@@ -96,6 +113,72 @@ def write_atomic(path: Path, fill) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def _text(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+@contextlib.contextmanager
+def open_result(path: Path, fmt: str | None = None, what: str = "result"):
+    """Open a cdyn result file for reading, refusing anything that is not a whole result.
+
+    Parameters
+    ----------
+    path : Path
+    fmt : str, optional
+        The required root ``format`` attribute (e.g. ``"cdyn.run"``); any when None.
+    what : str
+        Prefix of the error messages (e.g. ``"plot fig2"``).
+
+    Yields
+    ------
+    h5py.File
+        Open read-only; closed on exit.
+
+    Raises
+    ------
+    UsageError
+        When the file is missing, not HDF5, of another format, or lacks the ``complete``
+        flag (a half-written file or one from a writer that never finished).
+    """
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"{what}: {path} does not exist")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise UsageError(f"{what}: {path} is not an HDF5 file (or is truncated)") from None
+    with f:
+        if fmt is not None and _text(f.attrs.get("format", "")) != fmt:
+            raise UsageError(f"{what}: {path} is not a `{fmt.replace('.', ' ')}` result")
+        if not bool(f.attrs.get(COMPLETE_ATTR, False)):
+            raise UsageError(f"{what}: {path} is incomplete (no '{COMPLETE_ATTR}' flag: its "
+                             "writer did not finish)")
+        yield f
+
+
+def data_digest(group, rows: int = 65536) -> str:
+    """SHA-256 of every dataset under ``group`` (names, dtypes, shapes and values, in name
+    order), read ``rows`` rows at a time. Attributes (timings, versions) are left out, so
+    two runs of the same input give the same digest when their data are bit-identical."""
+    import h5py
+
+    names = []
+    group.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset)
+                     else None)
+    digest = hashlib.sha256()
+    for name in sorted(names):
+        ds = group[name]
+        digest.update(f"{name}|{ds.dtype.str}|{ds.shape}|".encode())
+        if ds.shape == () or ds.size == 0:
+            digest.update(np.asarray(ds[()]).tobytes())
+            continue
+        for start in range(0, ds.shape[0], rows):
+            digest.update(np.ascontiguousarray(ds[start:start + rows]).tobytes())
+    return digest.hexdigest()
 
 
 def set_attrs(group, attrs: dict) -> None:

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
+import math
 import platform
+import shlex
 import signal
 import sys
 import time
@@ -16,16 +19,25 @@ import numpy as np
 
 from . import __version__, compiled
 from .dynamics import ConstrainedDynamics, DynamicsError
-from .errors import Problem, SpecError
+from .errors import CdynError, Problem, SpecError, UsageError
 from .formulations import FORMULATIONS
 from .initial import consistent_initial_state, constraint_labels, project
-from .integrate import METHODS, Interrupted, choose_method, integrate, output_times, stiffness_check
+from .integrate import (
+    METHODS,
+    Interrupted,
+    Trajectory,
+    choose_method,
+    integrate,
+    output_times,
+    stiffness_check,
+)
 from .model import ConstrainedSystem
 from .numeric import CompiledModel
 from .spec import BACKEND_NAMES, METHOD_NAMES, SimulateOptions, Spec
 
 FORMAT = "cdyn.run"
 FORMAT_VERSION = 1
+CHECKPOINT_FORMAT = "cdyn.checkpoint"
 
 
 @dataclass
@@ -38,6 +50,41 @@ class RunRequest:
     t_end: float | None = None
     formulation: str | None = None
     backend: str | None = None
+    #: ``--set`` overrides as given (already applied to the spec; recorded for provenance).
+    overrides: dict | None = None
+
+
+@dataclass
+class Checkpoint:
+    """Segment-by-segment integration with a restart file (``--checkpoint-every``).
+
+    Attributes
+    ----------
+    every : float
+        Simulated time between checkpoints; the integrator is restarted at every boundary
+        t_start + k * every, in an uninterrupted run and in a resumed one alike, so that a
+        resumed run is bit-identical to the uninterrupted checkpointed run (and equal to a
+        plain run to the tolerance only: the restarts change the step sequence).
+    path : Path
+        The checkpoint file (written atomically after each segment).
+    resume : bool
+        Start from ``path`` when it exists and was written for the same input.
+    """
+
+    every: float
+    path: Path
+    resume: bool = False
+    resumed_from: float | None = None
+
+
+class RunInterrupted(CdynError):
+    """SIGINT/SIGTERM outside the integration (setup or the write): nothing new was
+    written and an earlier result under the same name is intact. Exit 130/143."""
+
+    def __init__(self, exc: Interrupted, stage: str):
+        self.exit_code = exc.exit_code
+        super().__init__(f"interrupted by {exc.signal_name} during {stage}; no result "
+                         "written (an earlier result under that name is kept)")
 
 
 @dataclass
@@ -158,6 +205,8 @@ class Simulation:
     metrics: dict
     solver_info: dict
     notes: list
+    #: input_sha256 and the canonical input document it hashes (see :func:`input_digest`).
+    inputs: dict = field(default_factory=dict)
 
     @property
     def exit_code(self) -> int:
@@ -165,30 +214,110 @@ class Simulation:
                                           self.traj.interrupt_exit_code or 130)
 
 
+def checkpoint_path(output: Path) -> Path:
+    """The checkpoint file of a result: ``<stem>.checkpoint.h5`` next to it."""
+    output = Path(output)
+    return output.with_name(f"{output.stem}.checkpoint.h5")
+
+
 def run(spec: Spec, output: Path | None = None, request: RunRequest | None = None,
-        progress: bool = True) -> RunResult:
+        progress: bool = True, checkpoint_every: float | None = None, resume: bool = False,
+        command_line: list[str] | None = None) -> RunResult:
     """Run one spec and write its HDF5 result (see the module docstring).
+
+    Parameters
+    ----------
+    checkpoint_every : float, optional
+        Integrate segment by segment and write a checkpoint (atomically) every this much
+        simulated time (see :class:`Checkpoint`).
+    resume : bool
+        Continue from the checkpoint of ``output`` when there is one for the same input
+        (else start from t_start; the notes say which). Needs ``checkpoint_every``.
+    command_line : list of str, optional
+        Recorded in the result (default ``sys.argv``).
 
     Raises
     ------
-    SpecError
-        Bad options or inconsistent/impossible initial data (nothing is written).
+    SpecError, UsageError
+        Bad options, inconsistent/impossible initial data, a checkpoint of another input,
+        an unwritable output (nothing is written; an earlier result is kept).
+    RunInterrupted
+        SIGINT/SIGTERM before the integration or during the write (nothing written).
     """
     output = Path(output) if output is not None else Path("outputs") / f"{spec.name}.h5"
-    sim = simulate(spec, request, progress)
-    traj = sim.traj
-    summary = {
-        "spec": spec.name, "status": traj.status, "message": traj.message,
-        "output": str(output), "n_samples": len(traj.t), "metrics": sim.metrics,
-        "solver": sim.solver_info, "initial": {"solved": sim.state.solved, "notes": sim.notes,
-                                               "moved": [list(m) for m in sim.state.moved]},
-    }
-    _write(output, spec, sim.state, traj, sim.data, sim.metrics, sim.solver_info, sim.notes)
+    checkpoint = None
+    if checkpoint_every is not None:
+        if not (checkpoint_every > 0 and math.isfinite(checkpoint_every)):
+            raise UsageError(f"--checkpoint-every: must be a positive number, got "
+                             f"{checkpoint_every:g}")
+        checkpoint = Checkpoint(float(checkpoint_every), checkpoint_path(output), resume)
+    elif resume:
+        raise UsageError("--resume needs --checkpoint-every (the same value as the run "
+                         "that wrote the checkpoint)")
+    # Signals outside the integration (derivation, write) abort cleanly: the write's
+    # temporary is removed and an earlier result stays (Python's default SIGTERM would
+    # leave the temporary behind and skip every `finally`).
+    stage = "setup"
+    with _SignalGuard():
+        try:
+            sim = simulate(spec, request, progress, checkpoint=checkpoint)
+            traj = sim.traj
+            summary = {
+                "spec": spec.name, "status": traj.status, "message": traj.message,
+                "output": str(output), "n_samples": len(traj.t), "metrics": sim.metrics,
+                "solver": sim.solver_info,
+                "initial": {"solved": sim.state.solved, "notes": sim.notes,
+                            "moved": [list(m) for m in sim.state.moved]},
+                "input_sha256": sim.inputs.get("input_sha256", ""),
+            }
+            stage = "the write"
+            provenance = {
+                **sim.inputs,
+                "overrides": json.dumps((request.overrides if request else None) or {},
+                                        sort_keys=True),
+                "command_line": shlex.join(sys.argv if command_line is None
+                                           else command_line),
+                "platform": platform.platform(), "machine": platform.machine(),
+                "checkpoint_every": checkpoint.every if checkpoint else 0.0,
+                "resumed_from": (checkpoint.resumed_from if checkpoint and
+                                 checkpoint.resumed_from is not None else math.nan),
+            }
+            _write(output, spec, sim.state, traj, sim.data, sim.metrics, sim.solver_info,
+                   sim.notes, provenance)
+        except Interrupted as exc:
+            raise RunInterrupted(exc, stage) from None
+    if checkpoint is not None and traj.status == "ok":
+        # The result holds everything the checkpoint did: a later --resume starts afresh.
+        with contextlib.suppress(OSError):
+            checkpoint.path.unlink()
     return RunResult(traj.status, traj.message, sim.exit_code, output, summary)
 
 
+def input_digest(spec: Spec, options: SimulateOptions,
+                 checkpoint: Checkpoint | None = None) -> dict:
+    """The hash of everything that determines a run's data.
+
+    The spec text, the parameter values after ``--set`` (as exact hex floats), the resolved
+    simulate options (command-line overrides applied), the output options and the
+    checkpoint interval (restarts change the data) form a canonical JSON document; its
+    SHA-256 is ``input_sha256``.
+    """
+    doc = {
+        "spec_text": spec.text,
+        "parameters": {k: float(v).hex() for k, v in spec.parameter_values.items()},
+        "simulate": dataclasses.asdict(options),
+        "output": dataclasses.asdict(spec.output),
+        "checkpoint_every": checkpoint.every if checkpoint is not None else None,
+    }
+    text = json.dumps(doc, sort_keys=True, default=str)
+    doc.pop("spec_text")  # stored on its own (spec_text attribute)
+    return {"input_sha256": hashlib.sha256(text.encode()).hexdigest(),
+            "input": json.dumps(doc, sort_keys=True, default=str)}
+
+
 def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = False,
-             model: CompiledModel | None = None) -> Simulation:
+             model: CompiledModel | None = None, checkpoint: Checkpoint | None = None
+             ) -> Simulation:
     """Initial data, integration and post-processing of one run (nothing written).
 
     Parameters
@@ -196,6 +325,8 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     model : CompiledModel, optional
         A model compiled earlier for the same spec (reused by batch tools); its setup
         time is then not counted again.
+    checkpoint : Checkpoint, optional
+        Integrate segment by segment, writing (and on resume reading) its file.
     """
     options = resolve_options(spec, request or RunRequest())
     started = time.perf_counter()
@@ -203,16 +334,20 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         model = CompiledModel(ConstrainedSystem(spec))
     backend, backend_note = _select_backend(spec, model, options, options.method)
     if backend is None:
-        return _simulate(spec, options, model, None, backend_note, progress, started)
+        return _simulate(spec, options, model, None, backend_note, progress, started,
+                         checkpoint)
     backend.install(model)
     try:
-        return _simulate(spec, options, model, backend, backend_note, progress, started)
+        return _simulate(spec, options, model, backend, backend_note, progress, started,
+                         checkpoint)
     finally:
         backend.uninstall(model)  # a model reused by a later Python run stays pure
 
 
-def _simulate(spec, options, model, backend, backend_note, progress, started) -> Simulation:
+def _simulate(spec, options, model, backend, backend_note, progress, started,
+              checkpoint=None) -> Simulation:
     p = model.p
+    inputs = input_digest(spec, options, checkpoint)
     state = consistent_initial_state(model)  # may raise SpecError: nothing written
     dynamics = ConstrainedDynamics(model, p)
     formulation = FORMULATIONS[options.formulation](dynamics, options)
@@ -244,26 +379,43 @@ def _simulate(spec, options, model, backend, backend_note, progress, started) ->
     times = output_times(t0, t1, spec.output.samples, spec.output.every, spec.output.times)
     display = _Progress(t0, t1, progress)
     integrate_started = time.perf_counter()
+
+    def span(ta, ya, tb, sample_times, max_steps, max_wall_time):
+        """One call of the backend's driver from (ta, ya) to tb."""
+        if backend is not None:
+            tr = compiled.integrate(
+                backend, p, options.formulation, ta, ya, tb, sample_times, rtol=options.rtol,
+                atol=options.atol, max_steps=max_steps,
+                max_wall_time=max_wall_time, alpha=options.baumgarte_alpha,
+                beta=options.baumgarte_beta, progress=display)
+            dynamics.n_evaluations += tr.nfev
+            return tr
+        return integrate(formulation, method, ta, ya, tb, sample_times, rtol=options.rtol,
+                         atol=options.atol, max_steps=max_steps,
+                         max_wall_time=max_wall_time, progress=display)
+
     with _SignalGuard():
         try:
-            if backend is not None:
-                traj = compiled.integrate(
-                    backend, p, options.formulation, t0, y0, t1, times, rtol=options.rtol,
-                    atol=options.atol, max_steps=options.max_steps,
-                    max_wall_time=options.max_wall_time, alpha=options.baumgarte_alpha,
-                    beta=options.baumgarte_beta, progress=display)
-                dynamics.n_evaluations += traj.nfev
+            if checkpoint is None:
+                traj = span(t0, y0, t1, times, options.max_steps, options.max_wall_time)
             else:
-                traj = integrate(formulation, method, t0, y0, t1, times, rtol=options.rtol,
-                                 atol=options.atol, max_steps=options.max_steps,
-                                 max_wall_time=options.max_wall_time, progress=display)
+                traj = _integrate_segments(span, formulation, t0, y0, t1, times, options,
+                                           checkpoint, inputs["input_sha256"])
         finally:
             display.close()
     integrate_s = time.perf_counter() - integrate_started
+    checkpoint_note = ""
+    if checkpoint is not None:
+        checkpoint_note = (
+            f"checkpointed every {checkpoint.every:g} (integrator restarted at each boundary)"
+            + (f"; resumed from t={checkpoint.resumed_from:.17g}"
+               if checkpoint.resumed_from is not None else ""))
 
     data = _post_process(spec, model, dynamics, traj,
                          backend.residuals if backend is not None else None)
     notes = list(state.notes)
+    if checkpoint_note:
+        notes.append(checkpoint_note)
     stiffness, stiff_bound, stiff_note = stiffness_check(
         formulation, method, traj, rhs=rhs if backend is not None else None)
     if stiff_note:
@@ -293,7 +445,110 @@ def _simulate(spec, options, model, backend, backend_note, progress, started) ->
         **formulation.info(),
     }
     metrics = data.pop("metrics")
-    return Simulation(spec, state, traj, data, metrics, solver_info, notes)
+    return Simulation(spec, state, traj, data, metrics, solver_info, notes, inputs)
+
+
+def _integrate_segments(span, formulation, t0, y0, t1, times, options: SimulateOptions,
+                        checkpoint: Checkpoint, input_sha256: str) -> Trajectory:
+    """Integrate [t0, t1] in segments of ``checkpoint.every``, restarting the integrator at
+    every boundary from the boundary state and writing a checkpoint after each segment.
+
+    The restart state is taken from (q, q_dot) at the boundary, which the checkpoint
+    stores exactly (float64), so the resumed and the uninterrupted run do the same
+    arithmetic from there on. Step and wall-time budgets are shared by all segments.
+    """
+    every = checkpoint.every
+    count = max(1, math.ceil((t1 - t0) / every - 1e-9))
+    # t0 + k * every (not a running sum): the same boundaries in every run.
+    bounds = [t0 + k * every for k in range(count)] + [t1]
+    traj = Trajectory()
+    first, y, wall_before = 0, np.array(y0, dtype=float), 0.0
+    if checkpoint.resume:
+        saved = _read_checkpoint(checkpoint.path, input_sha256)
+        if saved is not None:
+            first, traj, wall_before = saved["segment"], saved["traj"], saved["wall_s"]
+            checkpoint.resumed_from = bounds[first]
+            y = formulation.initial(bounds[first], saved["q"], saved["q_dot"])
+    started = time.perf_counter()
+    for k in range(first, count):
+        ta, tb = bounds[k], bounds[k + 1]
+        inside = times[(times < tb) & (times > ta)] if k else times[times < tb]
+        boundary_is_sample = bool(np.any(times == tb))
+        steps_left = options.max_steps - traj.n_steps
+        wall_left = options.max_wall_time - wall_before - (time.perf_counter() - started)
+        seg = span(ta, y, tb, np.append(inside, tb), max(steps_left, 0), wall_left)
+        keep = [i for i, ts in enumerate(seg.t) if ts < tb or boundary_is_sample]
+        traj.t.extend(seg.t[i] for i in keep)
+        traj.q.extend(np.array(seg.q[i], dtype=float) for i in keep)
+        traj.q_dot.extend(np.array(seg.q_dot[i], dtype=float) for i in keep)
+        for key in ("n_steps", "n_restarts", "nfev", "njev", "nlu"):
+            setattr(traj, key, getattr(traj, key) + getattr(seg, key))
+        traj.steps = list(traj.steps) + list(seg.steps)
+        traj.jacobian, traj.t_last = seg.jacobian, seg.t_last
+        if seg.status != "ok":
+            traj.status, traj.message = seg.status, seg.message
+            traj.interrupt_exit_code = seg.interrupt_exit_code
+            if "simulate.max_steps" in seg.message:  # the segment saw only what was left
+                traj.message = (f"stopped at t={seg.t_last:.17g}: reached simulate.max_steps"
+                                f" = {options.max_steps}")
+            break
+        q_b, q_dot_b = np.array(seg.q[-1], dtype=float), np.array(seg.q_dot[-1], dtype=float)
+        y = formulation.initial(tb, q_b, q_dot_b)
+        if k + 1 < count:
+            _write_checkpoint(checkpoint.path, input_sha256, k + 1, tb, q_b, q_dot_b, traj,
+                              wall_before + time.perf_counter() - started)
+    return traj
+
+
+def _write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q_dot,
+                      traj: Trajectory, wall_s: float) -> None:
+    from .results import set_attrs, write_atomic, write_dataset
+
+    def fill(f):
+        set_attrs(f, {"format": CHECKPOINT_FORMAT, "format_version": 1,
+                      "input_sha256": input_sha256, "segment": segment, "t": t,
+                      "wall_s": wall_s, "counters": {k: getattr(traj, k) for k in (
+                          "n_steps", "n_restarts", "nfev", "njev", "nlu")},
+                      "jacobian": traj.jacobian})
+        write_dataset(f, "q", q)
+        write_dataset(f, "q_dot", q_dot)
+        write_dataset(f, "samples/t", np.asarray(traj.t, dtype=float))
+        n = len(q)
+        write_dataset(f, "samples/q", np.asarray(traj.q, dtype=float).reshape(-1, n))
+        write_dataset(f, "samples/q_dot", np.asarray(traj.q_dot, dtype=float).reshape(-1, n))
+        write_dataset(f, "steps", np.asarray(list(traj.steps), dtype=float).reshape(-1, 2))
+
+    write_atomic(path, fill)
+
+
+def _read_checkpoint(path: Path, input_sha256: str) -> dict | None:
+    """The saved state of ``path`` (None when there is no checkpoint).
+
+    Raises
+    ------
+    UsageError
+        The checkpoint is unreadable or was written for another input.
+    """
+    from .results import _text, open_result
+
+    if not Path(path).exists():
+        return None
+    with open_result(path, CHECKPOINT_FORMAT, "--resume") as f:
+        if _text(f.attrs["input_sha256"]) != input_sha256:
+            raise UsageError(f"--resume: {path} was written for another input (spec, "
+                             "--set, options or --checkpoint-every differ); remove it or "
+                             "run without --resume")
+        traj = Trajectory()
+        counters = json.loads(_text(f.attrs["counters"]))
+        for key, value in counters.items():
+            setattr(traj, key, int(value))
+        traj.jacobian = _text(f.attrs["jacobian"])
+        traj.t = f["samples/t"][()].tolist()
+        traj.q = list(f["samples/q"][()])
+        traj.q_dot = list(f["samples/q_dot"][()])
+        traj.steps = [tuple(row) for row in f["steps"][()].tolist()]
+        return {"segment": int(f.attrs["segment"]), "traj": traj,
+                "wall_s": float(f.attrs["wall_s"]), "q": f["q"][()], "q_dot": f["q_dot"][()]}
 
 
 def _select_backend(spec: Spec, model: CompiledModel, options: SimulateOptions, method: str):
@@ -422,8 +677,9 @@ def _versions() -> dict:
             "python_version": platform.python_version()}
 
 
-def _write(path, spec: Spec, state, traj, data, metrics, solver_info, notes) -> None:
-    from .results import set_attrs, write_atomic, write_dataset
+def _write(path, spec: Spec, state, traj, data, metrics, solver_info, notes,
+           provenance: dict | None = None) -> None:
+    from .results import data_digest, set_attrs, write_atomic, write_dataset
 
     names = list(spec.coordinates)
     vnames = [c + "_dot" for c in names]
@@ -437,7 +693,7 @@ def _write(path, spec: Spec, state, traj, data, metrics, solver_info, notes) -> 
             "spec_text": spec.text, "spec_source": spec.source,
             "parameters": json.dumps({k: float(v) for k, v in spec.parameter_values.items()},
                                      sort_keys=True),
-            **_versions(),
+            **_versions(), **(provenance or {}),
         })
         write_dataset(f, "t", data["t"])
         write_dataset(f, "q", data["q"], names)
@@ -468,6 +724,8 @@ def _write(path, spec: Spec, state, traj, data, metrics, solver_info, notes) -> 
                       "velocity_correction_norm": state.velocity_correction,
                       "consistency": spec.initial.consistency,
                       "solved": "; ".join(state.solved), "notes": "; ".join(notes)})
+        # Over the datasets only (no timings): equal for bit-identical reruns.
+        f.attrs["data_sha256"] = data_digest(f)
 
     write_atomic(path, fill)
 

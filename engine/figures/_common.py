@@ -153,18 +153,11 @@ def _attr_text(value) -> str:
 
 def load_run(path: Path, plot: str) -> Run:
     """Read a `cdyn run` HDF5 file, refusing anything else with a one-line message."""
-    import h5py
+    from ..results import open_result
 
-    path = Path(path)
-    if not path.is_file():
-        raise UsageError(f"plot {plot}: input {path} does not exist")
-    try:
-        f = h5py.File(path, "r")
-    except OSError:
-        raise UsageError(f"plot {plot}: {path} is not an HDF5 file") from None
-    with f:
-        if _attr_text(f.attrs.get("format", "")) != "cdyn.run":
-            raise UsageError(f"plot {plot}: {path} is not a `cdyn run` result")
+    # open_result refuses a file without the `complete` flag (a half-written result).
+    with open_result(Path(path), "cdyn.run", f"plot {plot}") as f:
+        path = Path(path)
         try:
             q_ds = f["q"]
             names = [_attr_text(n) for n in q_ds.attrs.get("names", [])]
