@@ -24,7 +24,7 @@ SPEC_VERSION = 1
 TOP_LEVEL_KEYS = (
     "cdyn", "name", "description", "coordinates", "parameters", "definitions", "mass",
     "forces", "potential", "constraints", "invariants", "initial", "simulate", "output",
-    "equilibria", "reference", "workprecision",
+    "equilibria", "reference", "workprecision", "sweep",
 )
 #: Integration methods accepted by `simulate.method` (the run engine's registry matches).
 METHOD_NAMES = ("DOP853", "RK45", "Radau", "BDF", "LSODA", "auto")
@@ -124,6 +124,7 @@ class Spec:
     lines: dict[str, int]
     reference: dict = field(default_factory=dict)
     workprecision: dict = field(default_factory=dict)
+    sweep: dict = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
 
     @property
@@ -354,6 +355,7 @@ class _SpecBuilder:
         equilibria = self._equilibria(coordinates)
         reference = self._reference(coordinates, parameter_values)
         workprecision = self._workprecision()
+        sweep = self._sweep(coordinates, parameters)
         self._apply_leftover_overrides()
 
         if self.problems:
@@ -367,7 +369,7 @@ class _SpecBuilder:
             holonomic=tuple(holonomic), nonholonomic=tuple(nonholonomic),
             invariants=invariants, initial=initial, simulate=simulate, output=output,
             equilibria=equilibria, lines=dict(self.lines), warnings=tuple(self.warnings),
-            reference=reference, workprecision=workprecision,
+            reference=reference, workprecision=workprecision, sweep=sweep,
         )
 
     def _version(self) -> None:
@@ -916,6 +918,84 @@ class _SpecBuilder:
                           items["components"])
             else:
                 out["components"] = v
+        return out
+
+    def _sweep(self, coordinates: list[str], parameters: dict) -> dict:
+        """`sweep`: the default sweep of `cdyn sweep` for this spec (engine/sweep.py).
+
+        Returns ``{"grid": [Variable], "random": [Variable], "initial": [Variable],
+        "samples": int, "seed": int, "task": str}`` with only the keys given."""
+        node = self.section("sweep")
+        if node is None:
+            return {}
+        allowed = ("grid", "random", "initial", "samples", "seed", "task")
+        if not self.expect_map(node, "sweep", allowed):
+            return {}
+        from .sweep import TASK_KINDS, variable  # lazy: sweep.py imports this module
+
+        items = node.items
+        out: dict = {}
+        for key in ("grid", "random", "initial"):
+            if key not in items:
+                continue
+            child = items[key]
+            if not self.expect_map(child, f"sweep.{key}", None):
+                continue
+            found = []
+            for name, value in child.items.items():
+                path = f"sweep.{key}.{name}"
+                if key != "initial" and name not in parameters:
+                    hint = difflib.get_close_matches(name, list(parameters), n=1)
+                    self.fail(path, f"no parameter named '{name}'" + (
+                        f"; did you mean '{hint[0]}'?" if hint else
+                        f"; parameters are: {', '.join(parameters) or 'none'}"), value)
+                    continue
+                if value.kind == "seq":
+                    text = ",".join(c.text for c in value.items if c.kind == "scalar")
+                    if len(value.items) < 1 or any(c.kind != "scalar" for c in value.items):
+                        self.fail(path, "must be a list of numbers", value)
+                        continue
+                elif value.kind == "scalar" and not value.is_null:
+                    text = value.text
+                else:
+                    self.fail(path, f"must be text such as '0:1:5' or 'uniform(0, 1)', got "
+                              f"{value.describe()}", value)
+                    continue
+                try:
+                    var = variable(name, text, random={"grid": False, "random": True}.get(key),
+                                   initial=key == "initial")
+                except ValueError as exc:
+                    self.fail(path, str(exc), value)
+                    continue
+                if key == "initial":
+                    coord = name.split(".", 1)[1]
+                    if name.startswith("q_dot.") and coord.endswith(VELOCITY_SUFFIX):
+                        coord = coord[: -len(VELOCITY_SUFFIX)]
+                    if coord not in coordinates:
+                        self.fail(path, f"no coordinate '{coord}' (coordinates: "
+                                  f"{', '.join(coordinates)})", value)
+                        continue
+                found.append(var)
+            out[key] = found
+        self.numbers(items, "sweep", ("samples",), out, positive=True, integer=True)
+        self.numbers(items, "sweep", ("seed",), out, integer=True)
+        if out.get("seed", 0) < 0:
+            self.fail("sweep.seed", "must be >= 0", items["seed"])
+        if "task" in items:
+            v = self.string(items["task"], "sweep.task")
+            if v is not None and v not in TASK_KINDS:
+                self.fail("sweep.task", _unknown_key_message(v, TASK_KINDS, what="task"),
+                          items["task"])
+            elif v is not None:
+                out["task"] = v
+        draws = [v.name for k in ("random", "initial") for v in out.get(k, ())
+                 if v.distribution is not None]
+        if draws and "samples" not in out:
+            self.fail("sweep.samples", f"is required with random variables "
+                      f"({', '.join(draws)})", node)
+        if "samples" in out and not draws:
+            self.fail("sweep.samples", "there is no random variable to draw",
+                      items["samples"])
         return out
 
 

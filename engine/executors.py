@@ -1,0 +1,220 @@
+"""Where sweep tasks run: local worker processes (default) or a Dask cluster.
+
+Both executors have one small interface (:class:`Executor`): a context manager whose
+:meth:`~Executor.imap_unordered` yields ``(position, result, error)`` as tasks finish, and
+whose exit (normal or by an exception such as KeyboardInterrupt) cancels what has not run
+and stops what is running. Dask is an optional dependency (``pip install 'cdyn[dask]'``)
+and is imported only here, and only when a Dask executor is created.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import re
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterator
+
+from .errors import UsageError
+
+DASK_HINT = "pip install 'cdyn[dask]'"
+_ADDRESS_RE = re.compile(r"^(tcp|tls|ucx|inproc|ws|wss)://[^\s/]+(:\d+)?/?$|^[\w.-]+:\d+$")
+
+
+class Executor(ABC):
+    """Runs ``fn(item, *args)`` for many items; results arrive as they finish.
+
+    Attributes
+    ----------
+    workers : int
+        Number of worker processes (as requested or as found on the cluster).
+    local : bool
+        True when every worker is a process of this machine that is gone after
+        :meth:`close`; the driver may then remove staging files they left.
+    """
+
+    workers: int = 1
+    local: bool = True
+
+    def __enter__(self) -> Executor:
+        self.start()
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if exc_type is not None:
+            self.cancel()
+        self.close()
+        return False
+
+    @abstractmethod
+    def start(self) -> None:
+        """Start the workers (or connect)."""
+
+    @abstractmethod
+    def imap_unordered(self, fn: Callable, items: list, *args) -> Iterator[tuple]:
+        """Yield ``(position, result, error)`` for each item as it finishes.
+
+        ``error`` is the exception ``fn`` raised (``result`` is then None); the executor
+        goes on with the other items."""
+
+    @abstractmethod
+    def cancel(self) -> None:
+        """Drop the items not started and stop the running ones as soon as possible."""
+
+    @abstractmethod
+    def close(self) -> None:
+        """Release the workers (waits for them to exit)."""
+
+    @abstractmethod
+    def describe(self) -> str:
+        """One line: what runs the tasks."""
+
+
+class LocalPoolExecutor(Executor):
+    """A :class:`concurrent.futures.ProcessPoolExecutor` of ``workers`` processes.
+
+    Workers are started by a forkserver, never by a plain fork of the driver: a fork copies
+    the driver's threads' locks (numpy/OpenBLAS, h5py, a loaded compiled model) in whatever
+    state they are, and Python 3.12+ warns about forking a threaded process. The
+    forkserver preloads cdyn's engine once, so each worker starts without re-importing
+    sympy and scipy.
+    """
+
+    def __init__(self, workers: int | None = None):
+        self.workers = max(1, int(workers or os.cpu_count() or 1))
+        self.local = True
+        self._pool = None
+        self._futures: list = []
+
+    def start(self) -> None:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        from .sweep import worker_init
+
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["cdyn.engine.sweep", "cdyn.engine.run",
+                                    "cdyn.engine.analysis"])
+        self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+                                         initializer=worker_init)
+
+    def imap_unordered(self, fn, items, *args):
+        from concurrent.futures import as_completed
+
+        futures = {self._pool.submit(fn, item, *args): i for i, item in enumerate(items)}
+        self._futures = list(futures)
+        for future in as_completed(futures):
+            error = future.exception()
+            yield futures[future], (None if error else future.result()), error
+
+    def cancel(self) -> None:
+        for future in self._futures:
+            future.cancel()
+        # ProcessPoolExecutor cannot stop a running call; SIGTERM does (each worker's
+        # handler unwinds its task through `finally`, removing its staging file).
+        for process in list(getattr(self._pool, "_processes", {}).values()):
+            with contextlib.suppress(OSError, AttributeError):
+                process.terminate()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def describe(self) -> str:
+        return f"local pool, {self.workers} worker process{'es' if self.workers > 1 else ''}"
+
+
+class DaskExecutor(Executor):
+    """Tasks on a Dask cluster: an existing scheduler (``tcp://host:8786``) or a
+    :class:`dask.distributed.LocalCluster` of ``workers`` processes (``local``).
+
+    On a remote cluster the workers must have cdyn installed and see the sweep folder
+    (a shared file system) and, to reuse compiled models, a shared ``$CDYN_CACHE_DIR``.
+    A running Dask task cannot be stopped; on cancel the remote ones finish (atomically)
+    on their own.
+    """
+
+    def __init__(self, address: str, workers: int | None = None, timeout: float = 30.0):
+        address = address.strip()
+        if address != "local" and not _ADDRESS_RE.match(address):
+            raise UsageError(f"--scheduler: expected 'local' or a scheduler address such as "
+                             f"tcp://host:8786, got '{address}'")
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise UsageError(f"--scheduler needs Dask, which is not installed: "
+                             f"{DASK_HINT}") from None
+        self.address = address
+        self.workers = max(1, int(workers or os.cpu_count() or 1))
+        self.local = address == "local"
+        self.timeout = timeout
+        self._cluster = None
+        self._client = None
+        self._futures: list = []
+
+    def start(self) -> None:
+        import distributed
+
+        try:
+            if self.local:
+                self._cluster = distributed.LocalCluster(
+                    n_workers=self.workers, threads_per_worker=1, processes=True,
+                    dashboard_address=None, silence_logs=logging.ERROR)
+                self._client = distributed.Client(self._cluster, timeout=self.timeout)
+            else:
+                self._client = distributed.Client(self.address, timeout=self.timeout)
+                self.workers = max(1, len(self._client.scheduler_info().get("workers", {})))
+        except OSError as exc:
+            self.close()
+            raise UsageError(f"--scheduler {self.address}: cannot connect: {exc}") from None
+
+    def imap_unordered(self, fn, items, *args):
+        import distributed
+
+        # pure=False: a re-run must execute again (the result files decide what is done).
+        futures = {self._client.submit(fn, item, *args, pure=False): i
+                   for i, item in enumerate(items)}
+        self._futures = list(futures)
+        for future in distributed.as_completed(futures):
+            try:
+                yield futures[future], future.result(), None
+            except Exception as exc:  # the task's own exception, re-raised by Dask
+                yield futures[future], None, exc
+
+    def cancel(self) -> None:
+        if self._client is not None and self._futures:
+            with contextlib.suppress(Exception):
+                self._client.cancel(self._futures, force=True)
+
+    def close(self) -> None:
+        # Closing the LocalCluster stops its worker processes (so no local writer is left
+        # when the driver removes staging files).
+        for thing in (self._client, self._cluster):
+            if thing is not None:
+                with contextlib.suppress(Exception):
+                    thing.close()
+        self._client = self._cluster = None
+
+    def describe(self) -> str:
+        where = "Dask LocalCluster" if self.local else f"Dask scheduler {self.address}"
+        return f"{where}, {self.workers} worker process{'es' if self.workers > 1 else ''}"
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:
+    """The executor of ``cdyn sweep``: a local pool, or Dask when ``scheduler`` is given.
+
+    Raises
+    ------
+    UsageError
+        Bad ``--workers`` or ``--scheduler``, or Dask missing for ``--scheduler``.
+    """
+    if workers is not None and workers < 1:
+        raise UsageError(f"--workers: must be at least 1, got {workers}")
+    if scheduler is not None:
+        return DaskExecutor(scheduler, workers)
+    return LocalPoolExecutor(workers)
+
+
+__all__ = ["DASK_HINT", "DaskExecutor", "Executor", "LocalPoolExecutor", "make_executor"]

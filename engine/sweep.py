@@ -1,0 +1,1118 @@
+"""`cdyn sweep` and `cdyn batch`: many runs (or equilibria analyses) of specs, one file each.
+
+A sweep is a list of :class:`Task` objects built from a :class:`SweepPlan`: the Cartesian
+product of the grid axes (parameters or initial values, ``NAME=START:STOP:NUM`` or a comma
+list), times ``samples`` draws of the random variables (``NAME=uniform(a,b)``,
+``normal(mu,sigma)``, ``loguniform(a,b)``; one :class:`numpy.random.Generator` seeded with
+``seed``, the same draws at every grid point). Nothing in the syntax is evaluated: each form
+is matched by a regular expression and its numbers are read with :func:`float`.
+
+Each task writes its own HDF5 result under the sweep folder, named
+``task-<index>-<hash>.h5`` from its index and :attr:`Task.input_hash` (a SHA-256 of
+everything the result depends on). The worker writes a staging file (through the atomic
+writers of :mod:`.results` and :mod:`.run`), adds the input hash and its summary row to the
+root attributes, fsyncs and renames it onto the final name: a result is complete or absent,
+never half-written, and two workers never write one file. Re-running the same sweep skips
+every task whose file carries the same input hash (``force=True`` recomputes). Only the
+driver (:func:`run_sweep`) writes ``summary.h5`` and ``summary.csv``: one row per finished
+task with its inputs, status, message, drift metrics, cost and, for equilibria tasks, the
+number of equilibrium sets by stability verdict.
+
+The executors (local process pool, Dask) live in :mod:`.executors`; this module never
+imports Dask.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import hashlib
+import io
+import itertools
+import json
+import math
+import os
+import re
+import signal
+import sys
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import CdynError, SpecError, UsageError
+from .results import TMP_PREFIX
+
+FORMAT = "cdyn.sweep"
+FORMAT_VERSION = 1
+#: Format of the record a task writes when it fails before producing a result.
+FAILURE_FORMAT = "cdyn.sweep-failure"
+SUMMARY_H5 = "summary.h5"
+SUMMARY_CSV = "summary.csv"
+TASK_KINDS = ("run", "equilibria")
+#: Upper bound of tasks in one sweep: a typo such as 0:1:1000000 should be refused, not run.
+MAX_TASKS = 200_000
+#: Distributions of ``--random`` / ``sweep.random`` and the meaning of their two numbers.
+DISTRIBUTIONS = {"uniform": "low, high", "normal": "mean, standard deviation",
+                 "loguniform": "low, high (both > 0)"}
+#: Verdicts of `cdyn equilibria` (engine/stability.py), counted per task.
+VERDICTS = ("conditionally unstable", "conditionally stable",
+            "conditionally asymptotically stable", "inconclusive")
+STATUSES = ("ok", "failed", "interrupted")
+
+_NUM = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
+_AXIS_RE = re.compile(rf"^\s*({_NUM})\s*:\s*({_NUM})\s*:\s*(\d+)\s*$")
+_LIST_RE = re.compile(rf"^\s*{_NUM}\s*(?:,\s*{_NUM}\s*)*,?\s*$")
+_DIST_RE = re.compile(rf"^\s*([a-z]+)\s*\(\s*({_NUM})\s*,\s*({_NUM})\s*\)\s*$")
+_INITIAL_KEY_RE = re.compile(r"^(q|q_dot)\.([A-Za-z][A-Za-z0-9_]*)$")
+
+
+# --- the syntax ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Distribution:
+    """A random variable's law: ``kind(a, b)``.
+
+    Attributes
+    ----------
+    kind : {'uniform', 'normal', 'loguniform'}
+    a, b : float
+        low/high for uniform and loguniform, mean/standard deviation for normal.
+    """
+
+    kind: str
+    a: float
+    b: float
+
+    def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        """Draw ``size`` values, shape (size,)."""
+        if self.kind == "uniform":
+            return rng.uniform(self.a, self.b, size)
+        if self.kind == "normal":
+            return rng.normal(self.a, self.b, size)
+        return np.exp(rng.uniform(math.log(self.a), math.log(self.b), size))
+
+    def __str__(self) -> str:
+        return f"{self.kind}({self.a!r}, {self.b!r})"
+
+
+def parse_axis(text: str) -> tuple[float, ...]:
+    """Values of a grid axis: ``START:STOP:NUM`` (NUM evenly spaced values, both ends
+    included) or a comma list ``v1,v2,...``.
+
+    Raises
+    ------
+    ValueError
+        With a one-line message saying what is expected.
+    """
+    text = str(text)
+    if (m := _AXIS_RE.match(text)) is not None:
+        start, stop, num = float(m.group(1)), float(m.group(2)), int(m.group(3))
+        if not (math.isfinite(start) and math.isfinite(stop)):
+            raise ValueError(f"START and STOP must be finite, got '{text.strip()}'")
+        if num < 1 or num > MAX_TASKS:
+            raise ValueError(f"NUM must be between 1 and {MAX_TASKS}, got {num}")
+        if num == 1 and start != stop:
+            raise ValueError("NUM = 1 needs START = STOP (or give the single value)")
+        return tuple(float(v) for v in np.linspace(start, stop, num))
+    if _LIST_RE.match(text):
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"values must be finite, got '{text.strip()}'")
+        if len(set(values)) != len(values):
+            raise ValueError(f"values repeat in '{text.strip()}'")
+        return values
+    raise ValueError(f"expected START:STOP:NUM (e.g. 0:1:5) or a comma list of numbers, got "
+                     f"'{_clip(text)}'")
+
+
+def parse_distribution(text: str) -> Distribution:
+    """A :class:`Distribution` from ``uniform(a,b)``, ``normal(mu,sigma)`` or
+    ``loguniform(a,b)`` (matched by a regular expression; nothing is evaluated).
+
+    Raises
+    ------
+    ValueError
+        With a one-line message saying what is expected.
+    """
+    text = str(text)
+    m = _DIST_RE.match(text)
+    if m is None:
+        raise ValueError(f"expected uniform(a,b), normal(mu,sigma) or loguniform(a,b) with "
+                         f"numbers a, b, got '{_clip(text)}'")
+    kind, a, b = m.group(1), float(m.group(2)), float(m.group(3))
+    if kind not in DISTRIBUTIONS:
+        raise ValueError(f"unknown distribution '{kind}'; expected one of: "
+                         f"{', '.join(DISTRIBUTIONS)}")
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise ValueError(f"the numbers of {kind}() must be finite")
+    if kind == "normal" and not b > 0:
+        raise ValueError(f"normal(mu, sigma) needs sigma > 0, got {b:g}")
+    if kind in ("uniform", "loguniform") and not b > a:
+        raise ValueError(f"{kind}(a, b) needs a < b, got a = {a:g}, b = {b:g}")
+    if kind == "loguniform" and not a > 0:
+        raise ValueError(f"loguniform(a, b) needs a > 0, got {a:g}")
+    return Distribution(kind, a, b)
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One swept quantity: a parameter or an initial value, on a grid or random.
+
+    Attributes
+    ----------
+    name : str
+        A parameter name, or ``q.X`` / ``q_dot.X`` for the initial value of coordinate X.
+    values : tuple of float or None
+        Grid values (None for a random variable).
+    distribution : Distribution or None
+    offset : bool
+        For initial values: the drawn/grid value is added to the spec's own value
+        (``q.x=+normal(0,1e-3)``) instead of replacing it.
+    """
+
+    name: str
+    values: tuple[float, ...] | None = None
+    distribution: Distribution | None = None
+    offset: bool = False
+
+    @property
+    def is_initial(self) -> bool:
+        return "." in self.name
+
+    def describe(self) -> str:
+        sign = "+" if self.offset else ""
+        if self.distribution is not None:
+            return f"{self.name}={sign}{self.distribution}"
+        return f"{self.name}={sign}[{len(self.values)} values]"
+
+
+def parse_variable(item: str, flag: str, *, random: bool | None) -> Variable:
+    """Parse one ``NAME=SYNTAX`` flag value.
+
+    Parameters
+    ----------
+    item : str
+        ``NAME=START:STOP:NUM``, ``NAME=v1,v2``, ``NAME=dist(a,b)``; for ``--initial`` the
+        name is ``q.X`` or ``q_dot.X`` and the syntax may start with ``+`` (offset).
+    flag : str
+        The flag, for messages (``--grid``, ``--random``, ``--initial``).
+    random : bool or None
+        True: a distribution is required; False: an axis is required; None: either.
+
+    Raises
+    ------
+    UsageError
+        One line naming the flag and what is expected.
+    """
+    name, sep, syntax = str(item).partition("=")
+    name = name.strip()
+    if not sep or not name or not syntax.strip():
+        raise UsageError(f"{flag}: expected NAME=VALUES, got '{_clip(str(item))}'")
+    try:
+        return variable(name, syntax, random=random, initial=flag == "--initial")
+    except ValueError as exc:
+        raise UsageError(f"{flag} {name}: {exc}") from None
+
+
+def variable(name: str, syntax: str, *, random: bool | None, initial: bool) -> Variable:
+    """The :class:`Variable` ``name`` with values ``syntax`` (ValueError on bad syntax)."""
+    syntax = str(syntax).strip()
+    offset = False
+    if initial:
+        if _INITIAL_KEY_RE.match(name) is None:
+            raise ValueError("initial values are named q.COORDINATE or q_dot.COORDINATE")
+        if syntax.startswith("+"):
+            offset, syntax = True, syntax[1:].strip()
+    is_dist = _DIST_RE.match(syntax) is not None or bool(re.match(r"^\s*[a-z]+\s*\(", syntax))
+    if random is None:
+        random = is_dist
+    if random:
+        return Variable(name, distribution=parse_distribution(syntax), offset=offset)
+    if is_dist:
+        raise ValueError("a distribution is a random variable (use --random, or --initial "
+                         "with --samples)")
+    return Variable(name, values=parse_axis(syntax), offset=offset)
+
+
+# --- the plan -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SweepPlan:
+    """What to sweep: grid axes (product), random variables (``samples`` draws), task kind.
+
+    Attributes
+    ----------
+    grid : tuple of Variable
+        Axes with values; the tasks are their Cartesian product (first axis slowest).
+    random : tuple of Variable
+        Random variables, drawn ``samples`` times (in name order, one Generator).
+    samples : int
+        Draws per grid point (1 without random variables).
+    seed : int or None
+    task : {'run', 'equilibria'}
+    """
+
+    grid: tuple[Variable, ...] = ()
+    random: tuple[Variable, ...] = ()
+    samples: int = 1
+    seed: int | None = None
+    task: str = "run"
+
+    @property
+    def size(self) -> int:
+        return math.prod(len(v.values) for v in self.grid) * self.samples
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(v.name for v in (*self.grid, *self.random))
+
+    def points(self) -> list[dict[str, tuple[float, bool]]]:
+        """Every task's swept values, in task order: ``{name: (value, offset)}``."""
+        draws: dict[str, np.ndarray] = {}
+        if self.random:
+            rng = np.random.default_rng(self.seed)
+            for v in sorted(self.random, key=lambda v: v.name):
+                draws[v.name] = v.distribution.sample(rng, self.samples)
+        out = []
+        for combo in itertools.product(*(v.values for v in self.grid)):
+            base = {v.name: (float(x), v.offset) for v, x in zip(self.grid, combo, strict=True)}
+            for k in range(self.samples):
+                point = dict(base)
+                for v in self.random:
+                    point[v.name] = (float(draws[v.name][k]), v.offset)
+                out.append(point)
+        return out
+
+
+def make_plan(spec, *, grid: list[str] | None = None, random: list[str] | None = None,
+              initial: list[str] | None = None, samples: int | None = None,
+              seed: int | None = None, task: str | None = None) -> SweepPlan:
+    """Merge the command-line flags with the spec's ``sweep:`` section into a plan.
+
+    A flag kind replaces the section's entries of that kind: any ``--grid`` replaces
+    ``sweep.grid``, any ``--random`` ``sweep.random``, any ``--initial``
+    ``sweep.initial``; ``--samples``, ``--seed`` and ``--task`` replace their keys.
+
+    Raises
+    ------
+    UsageError
+        Bad flag syntax, unknown names, a random variable without ``--samples``...
+    """
+    section = getattr(spec, "sweep", None) or {}
+    variables: list[Variable] = []
+    if grid is not None or random is not None:
+        variables += [parse_variable(g, "--grid", random=False) for g in grid or []]
+        variables += [parse_variable(r, "--random", random=True) for r in random or []]
+    else:
+        variables += list(section.get("grid", ())) + list(section.get("random", ()))
+    if initial is not None:
+        variables += [parse_variable(i, "--initial", random=None) for i in initial]
+    else:
+        variables += list(section.get("initial", ()))
+    task = task if task is not None else section.get("task", "run")
+    if task not in TASK_KINDS:
+        raise UsageError(f"--task: expected one of {', '.join(TASK_KINDS)}, got '{task}'")
+    samples = samples if samples is not None else section.get("samples")
+    seed = seed if seed is not None else section.get("seed")
+    seen = Counter(v.name for v in variables)
+    if dup := [k for k, c in seen.items() if c > 1]:
+        raise UsageError(f"sweep: '{dup[0]}' is swept twice")
+    for v in variables:
+        _check_name(spec, v, task)
+    axes = tuple(v for v in variables if v.distribution is None)
+    draws = tuple(v for v in variables if v.distribution is not None)
+    if draws and samples is None:
+        raise UsageError(f"--samples: random variables ({', '.join(v.name for v in draws)}) "
+                         "need --samples N")
+    if samples is not None and not draws:
+        raise UsageError("--samples: there is no random variable to draw (--random or "
+                         "--initial NAME=dist(a,b))")
+    if samples is not None and not 1 <= samples <= MAX_TASKS:
+        raise UsageError(f"--samples: must be between 1 and {MAX_TASKS}, got {samples}")
+    if seed is not None and seed < 0:
+        raise UsageError(f"--seed: must be >= 0, got {seed}")
+    if draws and seed is None:
+        # An unseeded Monte Carlo sweep could never be resumed or repeated: pick a seed and
+        # record it (in the summary's attributes) instead of drawing from the OS each time.
+        seed = int(np.random.SeedSequence().entropy % 2**63)
+    if not variables:
+        raise UsageError("sweep: nothing to sweep; give --grid NAME=START:STOP:NUM, --random "
+                         "or --initial (or a sweep: section in the spec)")
+    plan = SweepPlan(grid=axes, random=draws, samples=samples or 1, seed=seed, task=task)
+    if plan.size > MAX_TASKS:
+        raise UsageError(f"sweep: {plan.size} tasks exceed the limit of {MAX_TASKS}")
+    return plan
+
+
+def _check_name(spec, v: Variable, task: str) -> None:
+    import difflib
+
+    if v.is_initial:
+        if task != "run":
+            raise UsageError(f"--initial {v.name}: initial data is swept only for --task run")
+        group, coord = v.name.split(".", 1)
+        if group == "q_dot" and coord.endswith("_dot"):
+            coord = coord[: -len("_dot")]
+        if coord not in spec.coordinates:
+            raise UsageError(f"--initial {v.name}: no coordinate '{coord}' (coordinates: "
+                             f"{', '.join(spec.coordinates)})")
+        given = spec.initial.q if group == "q" else spec.initial.q_dot
+        key = coord if group == "q" else coord + "_dot"
+        if v.offset and key not in given:
+            raise UsageError(f"--initial {v.name}: the spec gives no initial.{group} value "
+                             f"for {coord} to perturb; give an absolute value (without '+')")
+        return
+    if v.name not in spec.parameters:
+        hint = difflib.get_close_matches(v.name, list(spec.parameters), n=1)
+        extra = f" (did you mean '{hint[0]}'?)" if hint else (
+            f"; parameters are: {', '.join(spec.parameters)}" if spec.parameters
+            else "; the spec has none")
+        flag = "--random" if v.distribution is not None else "--grid"
+        raise UsageError(f"{flag} {v.name}: no parameter named '{v.name}'{extra}")
+
+
+# --- tasks --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: a spec (as text), its overrides, what to compute.
+
+    Plain data (picklable for worker processes and Dask); the spec is carried as text so a
+    remote worker needs no access to the spec file.
+
+    Attributes
+    ----------
+    index : int
+        Position in the sweep (0-based).
+    kind : {'run', 'equilibria'}
+    spec_text, spec_source, spec_name : str
+    parameters : dict of str to str
+        ``--set`` overrides (values as text; swept floats as ``repr``, which round-trips).
+    initial : dict of str to (float, bool)
+        ``q.X`` / ``q_dot.X`` -> (value, offset).
+    request : dict
+        Fields of :class:`~cdyn.engine.run.RunRequest` (None = the spec's).
+    label : str
+        File-name stem prefix (``task`` for sweeps, the spec name for batches).
+    """
+
+    index: int
+    kind: str
+    spec_text: str
+    spec_source: str
+    spec_name: str
+    parameters: dict = field(default_factory=dict)
+    initial: dict = field(default_factory=dict)
+    request: dict = field(default_factory=dict)
+    label: str = "task"
+    swept: tuple = ()
+
+    @property
+    def input_hash(self) -> str:
+        """SHA-256 (hex) of everything the task's result depends on.
+
+        The spec's ``sweep:`` section is left out, so that adding samples or grid points
+        to it keeps the results already computed."""
+        doc = {"format": f"{FORMAT}-task/{FORMAT_VERSION}", "cdyn": __version__,
+               "kind": self.kind, "spec": hashlib.sha256(
+                   _without_sweep_section(self.spec_text).encode()).hexdigest(),
+               "parameters": self.parameters,
+               "initial": {k: [repr(float(v)), bool(o)] for k, (v, o) in self.initial.items()},
+               "request": {k: v for k, v in self.request.items() if v is not None}}
+        return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+
+    @property
+    def file_name(self) -> str:
+        return f"{self.label}-{self.index:05d}-{self.input_hash[:10]}.h5"
+
+    def inputs(self) -> dict:
+        """The swept inputs of this task, ``{name: value}`` (for the summary)."""
+        out = {k: float(v) for k, v in self.parameters.items() if k in self.swept}
+        out.update({k: float(v) for k, (v, _) in self.initial.items()})
+        return out
+
+    def load(self):
+        """The task's :class:`~cdyn.engine.spec.Spec` (overrides and initial values applied).
+
+        Raises
+        ------
+        SpecError
+            A parameter value that makes the spec invalid.
+        """
+        from .spec import load_spec_text
+
+        spec = load_spec_text(self.spec_text, self.spec_source, dict(self.parameters),
+                              default_name=self.spec_name)
+        return _with_initial(spec, self.initial) if self.initial else spec
+
+
+def _with_initial(spec, initial: dict):
+    """``spec`` with initial values replaced (or offset) by the task's, as exact rationals
+    of the doubles (so float() gives back the same double)."""
+    import sympy as sp
+
+    q, q_dot = dict(spec.initial.q), dict(spec.initial.q_dot)
+    for name, (value, offset) in initial.items():
+        group, coord = name.split(".", 1)
+        if group == "q_dot" and coord.endswith("_dot"):
+            coord = coord[: -len("_dot")]
+        target, key = (q, coord) if group == "q" else (q_dot, coord + "_dot")
+        x = float(value) + (float(target[key]) if offset else 0.0)
+        target[key] = sp.Rational(x)
+    return dataclasses.replace(spec, initial=dataclasses.replace(spec.initial, q=q,
+                                                                 q_dot=q_dot))
+
+
+def _without_sweep_section(text: str) -> str:
+    """The spec text without its top-level ``sweep:`` block (a line-based cut: the block
+    runs from ``sweep:`` at column 0 to the next top-level key)."""
+    lines = text.splitlines(keepends=True)
+    out, inside = [], False
+    for line in lines:
+        top = bool(re.match(r"^[A-Za-z_][\w.-]*\s*:", line))
+        if top:
+            inside = line.startswith("sweep") and re.match(r"^sweep\s*:", line) is not None
+        if not inside:
+            out.append(line)
+    return "".join(out)
+
+
+def make_tasks(spec, plan: SweepPlan, sets: dict[str, str] | None = None,
+               request: dict | None = None) -> list[Task]:
+    """The tasks of ``plan`` on ``spec`` (``sets``: fixed ``--set`` overrides of all)."""
+    tasks = []
+    swept = tuple(v.name for v in (*plan.grid, *plan.random) if not v.is_initial)
+    for index, point in enumerate(plan.points()):
+        parameters = dict(sets or {})
+        initial = {}
+        for name, (value, offset) in point.items():
+            if "." in name:
+                initial[name] = (value, offset)
+            else:
+                parameters[name] = repr(value)
+        tasks.append(Task(index=index, kind=plan.task, spec_text=spec.text,
+                          spec_source=spec.source, spec_name=spec.name,
+                          parameters=parameters, initial=initial,
+                          request=dict(request or {}), swept=swept))
+    return tasks
+
+
+def batch_tasks(specs: list, sets: dict[str, str] | None = None,
+                request: dict | None = None, kind: str = "run") -> list[Task]:
+    """One task per spec (``cdyn batch``); files are named after the specs."""
+    return [Task(index=i, kind=kind, spec_text=s.text, spec_source=s.source,
+                 spec_name=s.name, parameters=dict(sets or {}), request=dict(request or {}),
+                 label=s.name) for i, s in enumerate(specs)]
+
+
+# --- the worker ---------------------------------------------------------------------------
+class WorkerTerminated(BaseException):
+    """SIGTERM in a worker process while a task runs: unwind (removing the staging file)."""
+
+
+_ACTIVE = {"task": False}
+
+
+def _worker_sigterm(signum, frame):
+    if _ACTIVE["task"]:
+        raise WorkerTerminated()
+    os._exit(143)  # idle: nothing to clean up
+
+
+def worker_init() -> None:
+    """Initializer of local worker processes.
+
+    SIGINT is ignored: a terminal's Ctrl-C reaches the whole process group, and the driver
+    alone decides what stops (it terminates the workers with SIGTERM). SIGTERM unwinds a
+    running task through its ``finally`` blocks (Python's default would skip them and leave
+    the staging file)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _worker_sigterm)
+
+
+def execute_task(task: Task, folder: str) -> dict:
+    """Run one task and publish its result file; return its summary row.
+
+    Never raises for a task's own failure (bad parameter value, numerical failure): the row
+    (and a small failure record under the result's name) says ``failed`` and why. An
+    interrupted run (SIGINT/SIGTERM during integration) publishes nothing and returns
+    status ``interrupted``.
+
+    Returns
+    -------
+    dict
+        The summary row (see :func:`_row`).
+    """
+    started = time.perf_counter()
+    final = Path(folder) / task.file_name
+    stage = final.with_name(f"{TMP_PREFIX}{final.name}.{os.getpid()}.stage.h5")
+    row = _row(task, "failed", "")
+    _ACTIVE["task"] = True
+    try:
+        try:
+            spec = task.load()
+            if task.kind == "run":
+                _run_task(spec, task, stage, row)
+            else:
+                _equilibria_task(spec, stage, row)
+        except CdynError as exc:
+            stage.unlink(missing_ok=True)
+            if exc.exit_code in (130, 143):  # the run engine's "interrupted outside the
+                row["status"] = "interrupted"  # integration": not a result of this task
+                return row
+            row["status"] = "failed"
+            row["message"] = "; ".join(exc.lines()) if isinstance(exc, SpecError) else str(exc)
+        if row["status"] == "interrupted":
+            return row
+        row["cost"]["wall_s"] = time.perf_counter() - started
+        if not stage.exists():
+            _write_failure(stage, task, row)
+        _publish(stage, final, {"sweep_input_hash": task.input_hash,
+                                "sweep_row": json.dumps(row, sort_keys=True)})
+        return row
+    finally:
+        _ACTIVE["task"] = False
+        stage.unlink(missing_ok=True)
+
+
+def _row(task: Task, status: str, message: str) -> dict:
+    return {"index": task.index, "file": task.file_name, "spec": task.spec_name,
+            "task": task.kind, "status": status, "message": message,
+            "inputs": task.inputs(), "metrics": {}, "cost": {}, "verdicts": {},
+            "input_hash": task.input_hash}
+
+
+def _run_task(spec, task: Task, stage: Path, row: dict) -> None:
+    from .run import RunRequest, run
+
+    result = run(spec, stage, RunRequest(**task.request), progress=False)
+    if result.status == "interrupted":
+        row["status"] = "interrupted"
+        return
+    s = result.summary
+    solver = s["solver"]
+    row.update(status=result.status, message=result.message)
+    row["metrics"] = {k: float(v) for k, v in s["metrics"].items()}
+    row["cost"] = {"n_steps": int(solver["n_steps"]), "nfev": int(solver["nfev"]),
+                   "setup_s": float(solver["setup_s"]),
+                   "integrate_s": float(solver["integrate_s"]),
+                   "t_reached": float(solver["t_reached"])}
+    row["backend"] = solver["backend"]
+
+
+def _equilibria_task(spec, stage: Path, row: dict) -> None:
+    from .analysis import analyze, write
+
+    t0 = time.perf_counter()
+    doc, notes = analyze(spec)
+    write(doc, notes, stage, spec)
+    counts = Counter(s["verdict"] for s in doc["sets"])
+    row["verdicts"] = {v: int(counts.get(v, 0)) for v in VERDICTS}
+    row["verdicts"]["sets"] = len(doc["sets"])
+    row["cost"] = {"analysis_s": time.perf_counter() - t0}
+    row.update(status="ok", message=f"{len(doc['sets'])} equilibrium set(s)")
+
+
+def _write_failure(stage: Path, task: Task, row: dict) -> None:
+    from .results import set_attrs, write_atomic
+
+    def fill(f):
+        set_attrs(f, {"format": FAILURE_FORMAT, "format_version": FORMAT_VERSION,
+                      "status": "failed", "message": row["message"], "cdyn_version": __version__,
+                      "spec_name": task.spec_name, "spec_text": task.spec_text,
+                      "spec_source": task.spec_source,
+                      "parameters": json.dumps(task.parameters, sort_keys=True)})
+
+    write_atomic(stage, fill)
+
+
+def _publish(stage: Path, final: Path, attrs: dict) -> None:
+    """Add ``attrs`` to the staging file (ours alone), fsync it, rename it onto ``final``.
+
+    The final name is never opened for writing (pitfalls: h5py's open-'w' truncates a file
+    a reader has open)."""
+    import h5py
+
+    with h5py.File(stage, "r+") as f:
+        for key, value in attrs.items():
+            f.attrs[key] = value
+        f.flush()
+    with open(stage, "rb+") as handle:
+        os.fsync(handle.fileno())
+    os.replace(stage, final)
+    _fsync_dir(final.parent)
+
+
+def _fsync_dir(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def read_result_row(path: Path) -> tuple[str, dict] | None:
+    """(input hash, row) stored in a task's result file, or None when the file is missing,
+    unreadable or not a sweep result."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            digest = f.attrs.get("sweep_input_hash")
+            row = f.attrs.get("sweep_row")
+            if digest is None or row is None:
+                return None
+            return _text(digest), json.loads(_text(row))
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def _text(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+# --- the driver ---------------------------------------------------------------------------
+class SweepInterrupted(Exception):
+    """SIGINT/SIGTERM in the driver (exit code 130/143)."""
+
+    def __init__(self, name: str, code: int):
+        super().__init__(name)
+        self.name, self.code = name, code
+
+
+@dataclass
+class SweepOutcome:
+    """What :func:`run_sweep` did.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One summary row per finished task, in task order.
+    counts : dict of str to int
+        Tasks by status, plus ``resumed`` (skipped: result already there) and ``not run``.
+    exit_code : int
+        0 all ok, 3 some task failed, 130/143 interrupted.
+    """
+
+    folder: Path
+    rows: list
+    counts: dict
+    n_tasks: int
+    elapsed_s: float
+    executor: str
+    exit_code: int
+    interrupted: str | None = None
+    executed: int = 0
+
+
+class _DriverSignals:
+    """SIGTERM in the driver raises :class:`SweepInterrupted` (SIGINT keeps raising
+    KeyboardInterrupt), so that the driver cancels, cleans up and writes the summary."""
+
+    def __enter__(self):
+        self.previous = None
+        with contextlib.suppress(ValueError):  # not the main thread
+            self.previous = signal.signal(signal.SIGTERM, self._term)
+        return self
+
+    @staticmethod
+    def _term(signum, frame):
+        raise SweepInterrupted("SIGTERM", 143)
+
+    def __exit__(self, *exc):
+        if self.previous is not None:
+            signal.signal(signal.SIGTERM, self.previous)
+        return False
+
+
+@contextlib.contextmanager
+def _quiet_signals():
+    """Ignore SIGINT/SIGTERM while the summary is written (a second Ctrl-C should not
+    lose the record of what finished)."""
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(ValueError):
+            previous[sig] = signal.signal(sig, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def _folder_lock(folder: Path):
+    """An exclusive lock on the sweep folder: one driver per folder, so the driver may
+    remove staging files (no other live writer can own them)."""
+    import fcntl
+
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise UsageError(f"{folder}: another cdyn sweep is writing this folder") from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def remove_temporaries(folder: Path) -> list[Path]:
+    """Remove every staging/temporary file (``.cdyn-tmp-*``) in ``folder``."""
+    removed = []
+    for path in Path(folder).glob(f"{TMP_PREFIX}*"):
+        with contextlib.suppress(OSError):
+            path.unlink()
+            removed.append(path)
+    return removed
+
+
+def warm_compiled_cache(tasks: list[Task]) -> int:
+    """Build (or find) the compiled library of every distinct model among ``tasks``, once,
+    in the driver, before dispatch: workers then load it from the cache instead of racing
+    to compile it. Parameters are runtime arguments of the compiled code, except the
+    structural ones (in exponents, substituted before differentiation), so the distinct
+    models are the distinct values of the structural parameters.
+
+    Returns
+    -------
+    int
+        Number of distinct models warmed (0 when nothing runs compiled).
+    """
+    from . import compiled
+    from .model import ConstrainedSystem
+    from .numeric import CompiledModel
+    from .run import RunRequest, resolve_options
+
+    run_tasks = [t for t in tasks if t.kind == "run"]
+    if not run_tasks:
+        return 0
+    warmed: set = set()
+    structural_of: dict[str, tuple[str, ...]] = {}
+    for task in run_tasks:
+        try:
+            spec = task.load()
+            options = resolve_options(spec, RunRequest(**task.request))
+        except CdynError:
+            continue  # the task reports it
+        if options.backend == "python" or compiled.applicability(
+                options.formulation, "DOP853" if options.method == "auto"
+                else options.method) is not None:
+            continue
+        if task.spec_text not in structural_of:
+            structural_of[task.spec_text] = ConstrainedSystem(spec).structural
+        key = (task.spec_text, tuple(str(spec.parameter_values[k])
+                                     for k in structural_of[task.spec_text]))
+        if key in warmed:
+            continue
+        warmed.add(key)
+        with contextlib.suppress(compiled.Unsupported, CdynError):
+            compiled.build(CompiledModel(ConstrainedSystem(spec)))
+    return len(warmed)
+
+
+class _Progress:
+    """A one-line progress bar over tasks on stderr (only on a terminal)."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.total = total
+        self.enabled = enabled and sys.stderr.isatty()
+        self.started = time.perf_counter()
+        self.last = 0.0
+
+    def __call__(self, done: int, failed: int, force: bool = False) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if not force and now - self.last < 0.2:
+            return
+        self.last = now
+        frac = done / self.total if self.total else 1.0
+        elapsed = now - self.started
+        rate = done / elapsed if elapsed > 0 else 0.0
+        eta = (self.total - done) / rate if rate > 0 else float("nan")
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        sys.stderr.write(f"\r  [{bar}] {done}/{self.total} tasks, {failed} failed, "
+                         f"{rate:.2f} tasks/s, ETA {eta:.0f} s ")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.last:
+            sys.stderr.write("\r" + " " * 90 + "\r")
+            sys.stderr.flush()
+
+
+def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
+              progress: bool = True, plan: SweepPlan | None = None) -> SweepOutcome:
+    """Run ``tasks`` on ``executor``, skipping finished ones, and write the summary.
+
+    Parameters
+    ----------
+    tasks : list of Task
+    folder : Path
+        The sweep folder (created).
+    executor : cdyn.engine.executors.Executor
+        Not yet started; :func:`run_sweep` enters and closes it.
+    force : bool
+        Recompute tasks whose result exists.
+    plan : SweepPlan, optional
+        Recorded in the summary's attributes.
+
+    Raises
+    ------
+    UsageError
+        The folder cannot be created or is locked by another sweep.
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create {folder}: {exc.strerror or exc}") from None
+    started = time.perf_counter()
+    wall_started = time.time() - 1.0  # st_mtime granularity: a margin, not a race
+    rows: dict[int, dict] = {}
+    resumed = 0
+    with _folder_lock(folder):
+        if executor.local:
+            remove_temporaries(folder)  # left by a killed earlier sweep (we hold the lock)
+        pending = []
+        for task in tasks:
+            found = None if force else read_result_row(folder / task.file_name)
+            if found is not None and found[0] == task.input_hash:
+                rows[task.index] = {**found[1], "resumed": True}
+                resumed += 1
+            else:
+                pending.append(task)
+        display = _Progress(len(tasks), progress)
+        interrupted: SweepInterrupted | None = None
+        executed = 0
+        try:
+            with _DriverSignals():
+                if pending:
+                    warm_compiled_cache(pending)
+                try:
+                    with executor if pending else contextlib.nullcontext():
+                        by_position = {i: t for i, t in enumerate(pending)}
+                        results = executor.imap_unordered(execute_task, pending,
+                                                          str(folder)) if pending else ()
+                        for position, row, error in results:
+                            task = by_position[position]
+                            if error is not None:
+                                row = _row(task, "failed", f"internal error in the worker: "
+                                           f"{type(error).__name__}: {error}")
+                            if row["status"] != "interrupted":
+                                rows[task.index] = {**row, "resumed": False}
+                                executed += 1
+                            display(len(rows), sum(r["status"] == "failed"
+                                                   for r in rows.values()))
+                except KeyboardInterrupt:
+                    raise SweepInterrupted("SIGINT", 130) from None
+        except SweepInterrupted as exc:
+            interrupted = exc
+        finally:
+            display.close()
+        with _quiet_signals():
+            if executor.local:
+                remove_temporaries(folder)
+            # Tasks that finished while the driver was stopping (their file is published
+            # but their row never arrived) are results like any other: list them.
+            for task in tasks:
+                if task.index in rows:
+                    continue
+                found = read_result_row(folder / task.file_name)
+                if found is not None and found[0] == task.input_hash:
+                    fresh = (folder / task.file_name).stat().st_mtime >= wall_started
+                    rows[task.index] = {**found[1], "resumed": not fresh}
+                    executed += fresh
+                    resumed += not fresh
+            ordered = [rows[i] for i in sorted(rows)]
+            counts = Counter(r["status"] for r in ordered)
+            counts["resumed"] = resumed
+            counts["not run"] = len(tasks) - len(ordered)
+            write_summary(folder, ordered, tasks, plan, executor.describe(),
+                          complete=interrupted is None and not counts["not run"])
+    if interrupted is not None:
+        code = interrupted.code
+    elif counts.get("failed") or counts["not run"]:
+        code = 3
+    else:
+        code = 0
+    return SweepOutcome(folder, ordered, dict(counts), len(tasks),
+                        time.perf_counter() - started, executor.describe(), code,
+                        interrupted.name if interrupted else None, executed)
+
+
+# --- the summary --------------------------------------------------------------------------
+def _columns(rows: list[dict], group: str, first: list[str] = ()) -> list[str]:
+    """Column names of ``group``: ``first`` (the swept names, in plan order), then the
+    others sorted (rows read back from result files have their keys sorted, so the order of
+    arrival must not decide the layout)."""
+    names = {k for r in rows for k in r.get(group, {})}
+    return [k for k in first if k in names] + sorted(names - set(first))
+
+
+def write_summary(folder: Path, rows: list[dict], tasks: list[Task], plan: SweepPlan | None,
+                  executor: str, complete: bool) -> None:
+    """Write ``summary.h5`` and ``summary.csv`` atomically (the driver alone does).
+
+    summary.h5 layout: datasets ``index`` (int), ``file``, ``spec``, ``status``,
+    ``message`` (strings), ``resumed`` (bool), each shape (N,); groups ``inputs``,
+    ``metrics``, ``cost`` and ``verdicts`` with one float dataset of shape (N,) per
+    column (NaN where a task has no value). Root attributes: format, the plan (swept
+    names, samples, seed, task kind), counts, and ``complete``.
+    """
+    import h5py
+
+    from .results import set_attrs, write_atomic
+
+    order = list(tasks[0].inputs()) if tasks else []
+    groups = {g: _columns(rows, g, order if g == "inputs" else ())
+              for g in ("inputs", "metrics", "cost", "verdicts")}
+    counts = Counter(r["status"] for r in rows)
+    first = tasks[0] if tasks else None
+    attrs = {
+        "format": FORMAT, "format_version": FORMAT_VERSION, "cdyn_version": __version__,
+        "task": plan.task if plan else (first.kind if first else "run"),
+        "swept": json.dumps(list(plan.names) if plan else []),
+        "grid": json.dumps({v.name: list(v.values) for v in plan.grid} if plan else {}),
+        "random": json.dumps({v.name: str(v.distribution) for v in plan.random}
+                             if plan else {}),
+        "offsets": json.dumps([v.name for v in (*plan.grid, *plan.random) if v.offset]
+                              if plan else []),
+        "samples": plan.samples if plan else 1,
+        "seed": -1 if plan is None or plan.seed is None else int(plan.seed),
+        "n_tasks": len(tasks), "n_rows": len(rows), "complete": bool(complete),
+        "counts": dict(counts), "executor": executor,
+        "spec_name": first.spec_name if first else "",
+        "spec_text": first.spec_text if first and len({t.spec_text for t in tasks}) == 1
+        else "",
+    }
+    strings = h5py.string_dtype()
+
+    def fill(f):
+        set_attrs(f, attrs)
+        f.create_dataset("index", data=np.array([r["index"] for r in rows], dtype=np.int64))
+        for key in ("file", "spec", "task", "status", "message"):
+            f.create_dataset(key, data=[str(r.get(key, "")) for r in rows], dtype=strings)
+        f.create_dataset("resumed", data=np.array([bool(r.get("resumed")) for r in rows]))
+        for group, names in groups.items():
+            g = f.create_group(group)
+            for name in names:
+                g.create_dataset(name, data=np.array(
+                    [float(r.get(group, {}).get(name, np.nan)) for r in rows], dtype=float))
+
+    write_atomic(folder / SUMMARY_H5, fill)
+    _write_csv(folder / SUMMARY_CSV, rows, groups)
+
+
+def _write_csv(path: Path, rows: list[dict], groups: dict[str, list[str]]) -> None:
+    fixed = ["index", "file", "spec", "task", "status", "message", "resumed"]
+    header = list(fixed)
+    keys = []
+    for group, names in groups.items():
+        for name in names:
+            column = name if group in ("inputs", "metrics", "cost") else f"n {name}"
+            if column in header:
+                column = f"{group}.{name}"
+            header.append(column)
+            keys.append((group, name))
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    for r in rows:
+        values = [r.get(k, "") for k in fixed]
+        values += [_csv_number(r.get(g, {}).get(n)) for g, n in keys]
+        writer.writerow(values)
+    tmp = path.with_name(f"{TMP_PREFIX}{path.name}.{os.getpid()}.csv")
+    try:
+        with open(tmp, "w") as handle:
+            handle.write(buf.getvalue())
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+
+
+def _csv_number(value) -> str:
+    return "" if value is None else repr(float(value))
+
+
+def read_summary(path: Path) -> dict:
+    """Read a ``summary.h5`` (or the folder holding it) into plain Python/numpy data.
+
+    Returns
+    -------
+    dict
+        ``attrs`` (dict), ``index``/``status``/``message``/``file`` (arrays, shape (N,))
+        and ``inputs``/``metrics``/``cost``/``verdicts`` (dicts of name -> array (N,)).
+
+    Raises
+    ------
+    UsageError
+        Not a sweep folder or summary file.
+    """
+    import h5py
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / SUMMARY_H5
+    try:
+        with h5py.File(path, "r") as f:
+            if _text(f.attrs.get("format", "")) != FORMAT:
+                raise UsageError(f"{path}: not a cdyn sweep summary")
+            out = {"attrs": {k: (_text(v) if isinstance(v, bytes | str) else v)
+                             for k, v in f.attrs.items()}, "path": path}
+            out["index"] = f["index"][()]
+            for key in ("file", "spec", "task", "status", "message"):
+                out[key] = np.array([_text(v) for v in f[key][()]], dtype=object)
+            for group in ("inputs", "metrics", "cost", "verdicts"):
+                out[group] = {k: f[group][k][()] for k in f[group]}
+    except OSError:
+        raise UsageError(f"{path}: cannot read a sweep summary (run cdyn sweep first)") from None
+    return out
+
+
+def status_table(outcome: SweepOutcome) -> str:
+    """The final table: counts by status, where the summary is, throughput."""
+    c = outcome.counts
+    rate = outcome.executed / outcome.elapsed_s if outcome.elapsed_s > 0 else 0.0
+    lines = [f"sweep: {outcome.n_tasks} tasks in {outcome.folder} ({outcome.executor})",
+             f"  {'status':<12} {'tasks':>7}"]
+    for status in (*STATUSES[:2], "not run"):
+        if c.get(status) or status == "ok":
+            lines.append(f"  {status:<12} {c.get(status, 0):>7}")
+    if c.get("resumed"):
+        lines.append(f"  {'(resumed)':<12} {c['resumed']:>7}   already there, not recomputed")
+    lines.append(f"  summary      {outcome.folder / SUMMARY_H5}, {SUMMARY_CSV}")
+    lines.append(f"  time         {outcome.elapsed_s:.2f} s, {outcome.executed} executed "
+                 f"({rate:.2f} tasks/s)")
+    failed = [r for r in outcome.rows if r["status"] == "failed"]
+    for r in failed[:5]:
+        lines.append(f"  failed       #{r['index']} {_format_inputs(r['inputs'])}: "
+                     f"{r['message']}")
+    if len(failed) > 5:
+        lines.append(f"  failed       ... and {len(failed) - 5} more (see {SUMMARY_CSV})")
+    if outcome.interrupted:
+        lines.append(f"  interrupted  by {outcome.interrupted}: finished results kept; re-run "
+                     "the same command to resume")
+    return "\n".join(lines)
+
+
+def _format_inputs(inputs: dict) -> str:
+    return ", ".join(f"{k}={v:.6g}" for k, v in inputs.items()) or "(no swept inputs)"
+
+
+def _clip(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+__all__ = ["Distribution", "SweepPlan", "Task", "Variable", "batch_tasks", "execute_task",
+           "make_plan", "make_tasks", "parse_axis", "parse_distribution", "read_summary",
+           "run_sweep", "status_table", "write_summary"]
