@@ -299,6 +299,103 @@ def plot(
         typer.echo(f"{output}: {caption}")
 
 
+WorkersOpt = Annotated[int | None, typer.Option(
+    "--workers", help="Worker processes (default: the number of CPUs).")]
+SchedulerOpt = Annotated[str | None, typer.Option(
+    "--scheduler", help="Run on Dask: 'local' (a LocalCluster of --workers processes) or a "
+    "scheduler address tcp://host:8786. Needs pip install 'cdyn[dask]'.")]
+ForceOpt = Annotated[bool, typer.Option("--force", help="Recompute tasks whose result "
+                                        "exists (default: resume, skipping them).")]
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
+
+
+def _sweep_finish(outcome) -> None:
+    from cdyn.engine.sweep import status_table
+
+    typer.echo(status_table(outcome))
+    if outcome.exit_code:
+        raise typer.Exit(outcome.exit_code)
+
+
+@app.command()
+def sweep(
+    spec_path: SpecArg,
+    grid: Annotated[list[str] | None, typer.Option(
+        "--grid", help="Parameter axis NAME=START:STOP:NUM or NAME=v1,v2,... (repeatable; "
+        "the tasks are the product of the axes).", show_default=False)] = None,
+    random: Annotated[list[str] | None, typer.Option(
+        "--random", help="Random parameter NAME=uniform(a,b) | normal(mu,sigma) | "
+        "loguniform(a,b) (repeatable; needs --samples).", show_default=False)] = None,
+    initial: Annotated[list[str] | None, typer.Option(
+        "--initial", help="Initial value q.X=... or q_dot.X=... (an axis or a "
+        "distribution; a leading + adds it to the spec's value, e.g. "
+        "q.x=+normal(0,1e-3)).", show_default=False)] = None,
+    samples: Annotated[int | None, typer.Option(help="Draws of the random variables.")]
+    = None,
+    seed: Annotated[int | None, typer.Option(help="Seed of the random draws.")] = None,
+    task: Annotated[str | None, typer.Option(
+        "--task", help="run (default) or equilibria.")] = None,
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="Sweep folder (default outputs/<spec name>-sweep).")] = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    force: ForceOpt = False,
+    set_: SetOpt = None,
+    t_end: Annotated[float | None, typer.Option("--t-end", help="Final time of every run.")]
+    = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Run a spec over a grid / random sample of parameters or initial data, in parallel."""
+    outcome = None
+    with _handle_errors():
+        from cdyn.engine.executors import make_executor
+        from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+
+        sets = _parse_sets(set_)
+        spec = _load(spec_path, set_)
+        plan = make_plan(spec, grid=grid, random=random, initial=initial, samples=samples,
+                         seed=seed, task=task)
+        overlap = set(sets) & set(plan.names)
+        if overlap:
+            from cdyn.engine.errors import UsageError
+
+            raise UsageError(f"--set {sorted(overlap)[0]}: the parameter is also swept")
+        tasks = make_tasks(spec, plan, sets, {"t_end": t_end})
+        folder = output if output is not None else Path("outputs") / f"{spec.name}-sweep"
+        outcome = run_sweep(tasks, folder, make_executor(workers, scheduler), force=force,
+                            progress=not quiet, plan=plan)
+    _sweep_finish(outcome)
+
+
+@app.command()
+def batch(
+    spec_paths: Annotated[list[Path], typer.Argument(help="The specs to run.",
+                                                     show_default=False)],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Result folder.",
+                                         show_default=False)],
+    task: Annotated[str, typer.Option("--task", help="run or equilibria.")] = "run",
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    force: ForceOpt = False,
+    set_: SetOpt = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Run a list of specs in parallel, one result file each, with a summary."""
+    outcome = None
+    with _handle_errors():
+        from cdyn.engine.errors import UsageError
+        from cdyn.engine.executors import make_executor
+        from cdyn.engine.sweep import TASK_KINDS, batch_tasks, run_sweep
+
+        if task not in TASK_KINDS:
+            raise UsageError(f"--task: expected one of {', '.join(TASK_KINDS)}, got '{task}'")
+        specs = [_load(p, set_) for p in spec_paths]
+        tasks = batch_tasks(specs, _parse_sets(set_), kind=task)
+        outcome = run_sweep(tasks, output, make_executor(workers, scheduler), force=force,
+                            progress=not quiet)
+    _sweep_finish(outcome)
+
+
 cache_app = typer.Typer(help="The cache of compiled models (the user cache folder).",
                         no_args_is_help=True)
 app.add_typer(cache_app, name="cache")
