@@ -9,7 +9,8 @@ verdicts of `cdyn equilibria`: red = conditionally unstable, green = conditional
 (asymptotically) stable, orange = inconclusive.
 
 Modules: :mod:`.ex01` (Figs. 1-2), :mod:`.ex04` (Fig. 3), :mod:`.ex08` (Figs. 4-9),
-:mod:`.equilibrium_maps` (Figs. 10-11), :mod:`.index` (index.md).
+:mod:`.equilibrium_maps` (Figs. 10-11), :mod:`.index` (index.md), and
+:mod:`.stability_map` (maps over two swept parameters, from `cdyn sweep`'s summary.h5).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..errors import UsageError
-from . import equilibrium_maps, ex01, ex04, ex08, index
+from . import equilibrium_maps, ex01, ex04, ex08, index, stability_map
 
 PlotFn = Callable[[list[Path], Path, dict[str, str]], str]
 
@@ -39,6 +40,7 @@ PLOTS: dict[str, PlotFn] = {
     "fig10": equilibrium_maps.fig10,
     "fig11": equilibrium_maps.fig11,
     "index": index.index,
+    "stability-map": stability_map.stability_map,
 }
 
 
