@@ -47,6 +47,10 @@ from . import __version__
 from .errors import CdynError, SpecError, UsageError
 from .results import TMP_PREFIX
 
+#: Root attribute that engine/results.py writes last into every file (absent in files of
+#: older cdyn versions, which are complete by their atomic rename alone).
+COMPLETE_ATTR = "complete"
+
 FORMAT = "cdyn.sweep"
 FORMAT_VERSION = 1
 #: Format of the record a task writes when it fails before producing a result.
@@ -663,7 +667,7 @@ def read_result_row(path: Path) -> tuple[str, dict] | None:
         with h5py.File(path, "r") as f:
             digest = f.attrs.get("sweep_input_hash")
             row = f.attrs.get("sweep_row")
-            if digest is None or row is None:
+            if digest is None or row is None or not bool(f.attrs.get(COMPLETE_ATTR, True)):
                 return None
             return _text(digest), json.loads(_text(row))
     except (OSError, ValueError, KeyError):
@@ -962,7 +966,8 @@ def write_summary(folder: Path, rows: list[dict], tasks: list[Task], plan: Sweep
     ``message`` (strings), ``resumed`` (bool), each shape (N,); groups ``inputs``,
     ``metrics``, ``cost`` and ``verdicts`` with one float dataset of shape (N,) per
     column (NaN where a task has no value). Root attributes: format, the plan (swept
-    names, samples, seed, task kind), counts, and ``complete``.
+    names, samples, seed, task kind), counts, and ``all_done`` (False after an interrupt:
+    some tasks have no row).
     """
     import h5py
 
@@ -984,7 +989,7 @@ def write_summary(folder: Path, rows: list[dict], tasks: list[Task], plan: Sweep
                               if plan else []),
         "samples": plan.samples if plan else 1,
         "seed": -1 if plan is None or plan.seed is None else int(plan.seed),
-        "n_tasks": len(tasks), "n_rows": len(rows), "complete": bool(complete),
+        "n_tasks": len(tasks), "n_rows": len(rows), "all_done": bool(complete),
         "counts": dict(counts), "executor": executor,
         "spec_name": first.spec_name if first else "",
         "spec_text": first.spec_text if first and len({t.spec_text for t in tasks}) == 1

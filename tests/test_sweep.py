@@ -1,0 +1,449 @@
+"""`cdyn sweep` / `cdyn batch`: grids and samples, executors, failures, resume, signals.
+
+Expectations are computed independently of the sweep code: each task's result is compared
+with a direct run of the same spec with the same ``--set`` values (engine ``load_spec`` +
+``run``, or ``cdyn equilibria``), random draws with numpy's Generator called here, and the
+stability verdicts of the damped pair with the hand derivation below.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from cdyn.cli.main import app
+from cdyn.engine.errors import SpecError, UsageError
+from cdyn.engine.run import run as run_spec
+from cdyn.engine.spec import load_spec, load_spec_text
+from typer.testing import CliRunner
+
+CDYN = Path(sys.executable).parent / "cdyn"
+
+# x1'' = k x1^3, x2'' = k x2^3 on the line x1 = x2 (M = I): with x(0) = 1, x_dot(0) = v the
+# motion stays on the line, x'' = k x^3. For k < 0 it oscillates; for k > 0 it blows up in
+# finite time (x' ^2 / 2 = k (x^4 - 1) / 4 for v = 0: t* = int_1^inf dx / sqrt(k (x^4-1)/2)
+# = 1.854 / sqrt(k)), before t_end = 5: the run fails (exit 3).
+CUBIC = """\
+    cdyn: 1
+    name: cubic_pair
+    coordinates: [x1, x2]
+    parameters:
+      k: -1
+      v: 0
+    forces: ["k*x1**3", "k*x2**3"]
+    constraints:
+      holonomic: ["x1 - x2"]
+    initial:
+      q: {x1: 1, x2: 1}
+      q_dot: {x1: v, x2: v}
+    simulate:
+      t_end: 5
+      rtol: 1e-9
+      atol: 1e-12
+    output:
+      samples: 51
+    """
+
+# The same on the Python backend with a longer horizon: ~0.1-0.5 s a task, so a signal
+# arrives while tasks run.
+SLOW = CUBIC.replace("t_end: 5", "t_end: 20\n      backend: python").replace(
+    "name: cubic_pair", "name: slow_pair")
+
+# Damped pair on the line x1 = x2: Q = (-k x1 - c x1_dot, -k x2 - c x2_dot), M = I.
+# Eq. (5) gives x'' = -k x - c x_dot along the line; the equilibrium is the origin with
+# det[lam^2 M - lam dF/dq_dot - dF/dq] restricted to the line ~ lam^2 + c lam + k. For
+# k < 0 a root is positive: conditionally unstable. For k > 0, c > 0 both roots have
+# negative real parts and u = 0: conditionally asymptotically stable.
+DAMPED = """\
+    cdyn: 1
+    name: damped_pair
+    coordinates: [x1, x2]
+    parameters:
+      k: 1
+      c: 1
+    forces: ["-k*x1 - c*x1_dot", "-k*x2 - c*x2_dot"]
+    constraints:
+      holonomic: ["x1 - x2"]
+    initial:
+      q: {x1: 1}
+    simulate:
+      t_end: 1
+    equilibria:
+      bounds: {x1: [-2, 2], x2: [-2, 2]}
+    """
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    """One compiled-model cache for the module (compiled once, reused by every sweep)."""
+    return tmp_path_factory.mktemp("cdyn-cache")
+
+
+@pytest.fixture
+def env(cache, monkeypatch) -> dict:
+    monkeypatch.setenv("CDYN_CACHE_DIR", str(cache))
+    return {**os.environ, "CDYN_CACHE_DIR": str(cache)}
+
+
+def write(folder: Path, text: str, name: str) -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+def cdyn(env: dict, *args, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([str(CDYN), *map(str, args)], capture_output=True, text=True,
+                          env=env, timeout=timeout)
+
+
+def summary(folder: Path) -> dict:
+    """summary.h5 read with h5py (not with the sweep module)."""
+    with h5py.File(folder / "summary.h5", "r") as f:
+        out = {"attrs": dict(f.attrs), "index": f["index"][()].tolist()}
+        for key in ("file", "status", "message"):
+            out[key] = [v.decode() for v in f[key][()]]
+        for group in ("inputs", "metrics", "cost", "verdicts"):
+            out[group] = {k: f[group][k][()] for k in f[group]}
+    return out
+
+
+def datasets(path: Path) -> dict:
+    with h5py.File(path, "r") as f:
+        return {"status": f.attrs["status"], **{k: f[k][()] for k in ("t", "q", "q_dot")},
+                "metrics": dict(f["metrics"].attrs)}
+
+
+def direct_run(spec_path: Path, sets: dict, out: Path) -> dict:
+    """What `cdyn run SPEC --set k=v ... -o OUT` computes (engine call, no sweep code)."""
+    run_spec(load_spec(spec_path, sets), out, progress=False)
+    return datasets(out)
+
+
+def task_files(folder: Path) -> list[Path]:
+    return sorted(folder.glob("task-*.h5"))
+
+
+# --------------------------------------------------------------------------------------
+# syntax: one-line errors, exit 2
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("flag, value, words", [
+    ("--grid", "k=1:2", "START:STOP:NUM"),
+    ("--grid", "k=a:b:3", "START:STOP:NUM"),
+    ("--grid", "k=0:1:0", "NUM must be"),
+    ("--grid", "k", "expected NAME=VALUES"),
+    ("--grid", "kk=0:1:3", "no parameter named 'kk' (did you mean 'k'?)"),
+    ("--grid", "k=__import__('os').system('true')", "START:STOP:NUM"),
+    ("--random", "k=gauss(0,1)", "unknown distribution 'gauss'"),
+    ("--random", "k=normal(0,-1)", "sigma > 0"),
+    ("--random", "k=uniform(1)", "uniform(a,b)"),
+    ("--random", "k=loguniform(0,1)", "a > 0"),
+    ("--initial", "x1=+normal(0,1)", "q.COORDINATE"),
+    ("--initial", "q.x9=0:1:2", "no coordinate 'x9'"),
+])
+def test_bad_sweep_syntax_is_one_line_exit_2(tmp_path, env, flag, value, words):
+    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    extra = ["--samples", "2"] if flag == "--random" else []
+    result = CliRunner().invoke(app, ["sweep", str(spec), flag, value, *extra,
+                                      "-o", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.output
+    assert words in lines[0]
+    assert not (tmp_path / "out").exists()  # refused before anything ran
+
+
+def test_random_without_samples_and_swept_set_are_refused(tmp_path, env):
+    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    result = CliRunner().invoke(app, ["sweep", str(spec), "--random", "k=uniform(-2,-1)"])
+    assert result.exit_code == 2 and "--samples" in result.output
+    result = CliRunner().invoke(app, ["sweep", str(spec), "--grid", "k=-2:-1:2",
+                                      "--set", "k=3"])
+    assert result.exit_code == 2 and "also swept" in result.output
+
+
+def test_scheduler_without_dask_says_how_to_install(monkeypatch):
+    from cdyn.engine.executors import make_executor
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` fails
+    with pytest.raises(UsageError, match=r"pip install 'cdyn\[dask\]'"):
+        make_executor(2, "local")
+    with pytest.raises(UsageError, match="--scheduler"):
+        make_executor(2, "not an address")
+
+
+# --------------------------------------------------------------------------------------
+# the sweep: section of a spec
+# --------------------------------------------------------------------------------------
+
+
+def test_sweep_section_is_validated_with_file_and_line(tmp_path):
+    good = textwrap.dedent(CUBIC) + textwrap.dedent("""\
+        sweep:
+          grid: {k: "-2:-1:3", v: [0, 0.5]}
+          random: {}
+          task: run
+        """)
+    spec = load_spec_text(good, "good.yaml")
+    assert [v.name for v in spec.sweep["grid"]] == ["k", "v"]
+    assert spec.sweep["grid"][0].values == (-2.0, -1.5, -1.0)
+    assert spec.sweep["grid"][1].values == (0.0, 0.5)
+
+    bad = textwrap.dedent(CUBIC) + textwrap.dedent("""\
+        sweep:
+          grid:
+            kk: "0:1:3"
+            v: "0:1"
+          random:
+            k: "normal(0, 0)"
+          samples: 4
+          task: walk
+        """)
+    with pytest.raises(SpecError) as info:
+        load_spec_text(bad, "bad.yaml")
+    lines = info.value.lines()
+    text = bad.splitlines()
+
+    def line_of(fragment):
+        return next(i for i, t in enumerate(text, 1) if fragment in t)
+
+    assert f"bad.yaml:{line_of('kk:')}: sweep.grid.kk: no parameter named 'kk'" in lines[0]
+    expected = {"sweep.grid.v": line_of('v: "0:1"'), "sweep.random.k": line_of("normal(0, 0)"),
+                "sweep.task": line_of("task: walk")}
+    for field_name, line in expected.items():
+        assert any(ln.startswith(f"bad.yaml:{line}: {field_name}: ") for ln in lines), lines
+
+
+def test_sweep_section_drives_cdyn_sweep_and_hash_ignores_it(tmp_path, env):
+    """Without flags `cdyn sweep` runs the spec's section; growing the section keeps the
+    results already computed (the section is not part of a task's input hash)."""
+    from cdyn.engine.executors import LocalPoolExecutor
+    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+
+    section = '\nsweep:\n  grid: {k: "-2:-1:2"}\n  task: run\n'
+    path = tmp_path / "cubic.yaml"
+    path.write_text(textwrap.dedent(CUBIC) + section)
+    spec = load_spec(path)
+    tasks = make_tasks(spec, make_plan(spec))
+    first = run_sweep(tasks, tmp_path / "out", LocalPoolExecutor(2), progress=False)
+    assert first.exit_code == 0 and first.executed == 2
+    path.write_text(textwrap.dedent(CUBIC) + section.replace("-2:-1:2", "-2:-1:3"))
+    spec = load_spec(path)
+    tasks = make_tasks(spec, make_plan(spec))
+    again = run_sweep(tasks, tmp_path / "out", LocalPoolExecutor(2), progress=False)
+    # -2 and -1 again (same index, same inputs: skipped); -1.5 new, and -1 moved to index 2
+    assert [t.parameters["k"] for t in tasks] == ["-2.0", "-1.5", "-1.0"]
+    assert again.counts["resumed"] == 1 and again.executed == 2
+
+
+# --------------------------------------------------------------------------------------
+# local pool: equal to direct runs, failures isolated, compile once
+# --------------------------------------------------------------------------------------
+
+
+def test_local_pool_grid_equals_direct_runs_and_isolates_failures(tmp_path, cache, env):
+    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    fresh_cache = tmp_path / "fresh-cache"
+    env = {**env, "CDYN_CACHE_DIR": str(fresh_cache)}
+    out = tmp_path / "sweep"
+    result = cdyn(env, "sweep", spec, "--grid", "k=-1,-0.5,1", "--grid", "v=0:0.2:2",
+                  "--workers", "2", "-o", out, "--quiet")
+    assert result.returncode == 3, result.stdout + result.stderr  # a task failed
+    s = summary(out)
+    assert s["index"] == list(range(6))
+    k, v = s["inputs"]["k"], s["inputs"]["v"]
+    assert k.tolist() == [-1, -1, -0.5, -0.5, 1, 1] and v.tolist() == [0, 0.2] * 3
+    for i in range(6):
+        expect_fail = k[i] == 1
+        assert s["status"][i] == ("failed" if expect_fail else "ok"), s["message"][i]
+        if expect_fail:
+            assert "failed at t=" in s["message"][i]
+            t_fail = float(s["message"][i].split("failed at t=")[1].split(":")[0])
+            if v[i] == 0:  # blow-up time 1.854 / sqrt(k) (see CUBIC)
+                assert abs(t_fail - 1.8541) < 1e-3
+        task = datasets(out / s["file"][i])
+        sets = {"k": repr(float(k[i])), "v": repr(float(v[i]))}
+        direct = direct_run(spec, sets, tmp_path / f"d{i}.h5")
+        assert task["status"] == direct["status"]
+        for key in ("t", "q", "q_dot"):
+            assert np.array_equal(task[key], direct[key]), (i, key)  # bit for bit
+        for name, value in direct["metrics"].items():
+            assert s["metrics"][name][i] == value, (i, name)
+        assert s["cost"]["n_steps"][i] > 0 and s["cost"]["nfev"][i] > s["cost"]["n_steps"][i]
+    assert "ok" in result.stdout and "failed" in result.stdout  # the final table
+    # Compilation paid once: one library in the fresh cache, every worker found it there.
+    assert len(list((fresh_cache / "models").glob("*.so"))) == 1
+    for name in s["file"]:
+        with h5py.File(out / name, "r") as f:
+            assert f["solver"].attrs["backend"] == "compiled"
+            assert f["solver"].attrs["backend_cache"] == "hit"
+    csv_lines = (out / "summary.csv").read_text().splitlines()
+    assert len(csv_lines) == 7 and csv_lines[0].startswith("index,file,spec,task,status")
+
+
+def test_random_initial_perturbations_are_seeded(tmp_path, env):
+    """--initial q.x1=+normal(0,1e-3): x1(0) = 1 + draw; draws from default_rng(seed)."""
+    from cdyn.engine.executors import LocalPoolExecutor
+    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+
+    spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
+    plan = make_plan(spec, initial=["q.x1=+normal(0,1e-3)"], random=["v=uniform(0,0.1)"],
+                     samples=3, seed=7)
+    outcome = run_sweep(make_tasks(spec, plan), tmp_path / "mc", LocalPoolExecutor(2),
+                        progress=False, plan=plan)
+    assert outcome.exit_code == 0
+    rng = np.random.default_rng(7)  # variables are drawn in name order: q.x1, then v
+    dx, dv = rng.normal(0, 1e-3, 3), rng.uniform(0, 0.1, 3)
+    s = summary(tmp_path / "mc")
+    assert s["inputs"]["q.x1"].tolist() == dx.tolist()
+    assert s["inputs"]["v"].tolist() == dv.tolist()
+    for i in range(3):
+        with h5py.File(tmp_path / "mc" / s["file"][i], "r") as f:
+            assert f["initial/q_given"][0] == 1.0 + dx[i]
+            assert f["initial/q_dot_given"][0] == dv[i]
+    assert s["attrs"]["seed"] == 7 and json.loads(s["attrs"]["offsets"]) == ["q.x1"]
+
+
+# --------------------------------------------------------------------------------------
+# resume, --force, signals
+# --------------------------------------------------------------------------------------
+
+
+def test_resume_skips_finished_tasks_and_force_recomputes(tmp_path, env):
+    from cdyn.engine.executors import LocalPoolExecutor
+    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+
+    spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
+    plan = make_plan(spec, grid=["k=-2:-1:2", "v=0,0.1"])
+    tasks = make_tasks(spec, plan)
+    out = tmp_path / "out"
+    first = run_sweep(tasks, out, LocalPoolExecutor(2), progress=False, plan=plan)
+    assert first.executed == 4 and first.counts["ok"] == 4
+    stamps = {p.name: p.stat().st_mtime_ns for p in task_files(out)}
+    (out / tasks[2].file_name).unlink()
+    with h5py.File(out / tasks[3].file_name, "r+") as f:  # a result of other inputs
+        f.attrs["sweep_input_hash"] = "0" * 64
+    again = run_sweep(tasks, out, LocalPoolExecutor(2), progress=False, plan=plan)
+    assert again.executed == 2 and again.counts["resumed"] == 2
+    now = {p.name: p.stat().st_mtime_ns for p in task_files(out)}
+    for t in tasks[:2]:
+        assert now[t.file_name] == stamps[t.file_name]  # untouched
+    assert summary(out)["status"] == ["ok"] * 4
+    forced = run_sweep(tasks, out, LocalPoolExecutor(2), force=True, progress=False)
+    assert forced.executed == 4 and forced.counts["resumed"] == 0
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_leaves_a_consistent_folder_and_resume_completes(tmp_path, env, sig, code):
+    spec = write(tmp_path, SLOW, "slow.yaml")
+    out = tmp_path / "out"
+    args = [str(CDYN), "sweep", str(spec), "--grid", "k=-2:-1:12", "--workers", "2",
+            "-o", str(out), "--quiet"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
+    deadline = time.monotonic() + 90
+    while len(task_files(out)) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the sweep ended before the signal (make tasks longer)"
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stdout + stderr
+    names = sorted(p.name for p in out.iterdir())
+    assert not [n for n in names if n.startswith(".")], names  # no temporary files
+    files = task_files(out)
+    assert 2 <= len(files) < 12
+    for path in files:  # every result present is complete and readable
+        with h5py.File(path, "r") as f:
+            assert f.attrs["status"] == "ok" and len(f["t"]) == 51
+            assert len(f.attrs["sweep_input_hash"]) == 64
+    s = summary(out)
+    assert sorted(s["file"]) == [p.name for p in files], (s["file"], stdout)
+    assert not s["attrs"]["all_done"]
+    stamps = {p.name: p.stat().st_mtime_ns for p in files}
+    result = cdyn(env, *args[1:])
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert f"(resumed)    {len(files):>7}" in result.stdout
+    assert all(p.stat().st_mtime_ns == stamps[p.name] for p in files)
+    assert len(task_files(out)) == 12 and summary(out)["attrs"]["all_done"]
+
+
+# --------------------------------------------------------------------------------------
+# Dask: a real LocalCluster of 2 worker processes
+# --------------------------------------------------------------------------------------
+
+
+def test_dask_local_cluster_grid_equals_local_pool(tmp_path, env):
+    pytest.importorskip("distributed")
+    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    grid = ["--grid", "k=-2:-1:2", "--grid", "v=0,0.1"]
+    dask_out, pool_out = tmp_path / "dask", tmp_path / "pool"
+    result = cdyn(env, "sweep", spec, *grid, "--scheduler", "local", "--workers", "2",
+                  "-o", dask_out, "--quiet", timeout=180)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "Dask LocalCluster, 2 worker processes" in result.stdout
+    result = cdyn(env, "sweep", spec, *grid, "--workers", "2", "-o", pool_out, "--quiet")
+    assert result.returncode == 0, result.stdout + result.stderr
+    a, b = summary(dask_out), summary(pool_out)
+    assert a["file"] == b["file"] and a["status"] == b["status"] == ["ok"] * 4
+    for group in ("inputs", "metrics"):
+        assert a[group].keys() == b[group].keys()
+        for name in a[group]:
+            assert np.array_equal(a[group][name], b[group][name]), name
+    for name in a["file"]:
+        da, db = datasets(dask_out / name), datasets(pool_out / name)
+        for key in ("t", "q", "q_dot"):
+            assert np.array_equal(da[key], db[key])
+
+
+# --------------------------------------------------------------------------------------
+# equilibria sweeps, batch, the stability map
+# --------------------------------------------------------------------------------------
+
+
+def test_equilibria_sweep_verdicts_and_stability_map(tmp_path, env):
+    from cdyn.engine.figures._common import read_png_text
+
+    spec = write(tmp_path, DAMPED, "damped.yaml")
+    out = tmp_path / "eq"
+    result = cdyn(env, "sweep", spec, "--grid", "k=-1,1", "--grid", "c=0.5,1",
+                  "--task", "equilibria", "--workers", "2", "-o", out, "--quiet")
+    assert result.returncode == 0, result.stdout + result.stderr
+    s = summary(out)
+    unstable = s["verdicts"]["conditionally unstable"]
+    asymptotic = s["verdicts"]["conditionally asymptotically stable"]
+    for i, k in enumerate(s["inputs"]["k"]):  # hand derivation: see DAMPED
+        assert s["verdicts"]["sets"][i] == 1
+        assert (unstable[i], asymptotic[i]) == ((1, 0) if k < 0 else (0, 1))
+    png = tmp_path / "map.png"
+    result = CliRunner().invoke(app, ["plot", "stability-map", str(out), "-o", str(png)])
+    assert result.exit_code == 0, result.output
+    meta = json.loads(read_png_text(png)["cdyn"])
+    assert meta["measured"]["conditionally unstable"] == 2
+    assert meta["measured"]["conditionally asymptotically stable"] == 2
+    result = CliRunner().invoke(app, ["plot", "stability-map", str(out), "-o", str(png),
+                                      "--option", "x=nope"])
+    assert result.exit_code == 2 and "no column 'nope'" in result.output
+
+
+def test_batch_runs_each_spec_once(tmp_path, env):
+    a = write(tmp_path, CUBIC, "a.yaml")
+    b = write(tmp_path, DAMPED, "b.yaml")
+    out = tmp_path / "batch"
+    result = cdyn(env, "batch", a, b, "-o", out, "--workers", "2", "--quiet")
+    assert result.returncode == 0, result.stdout + result.stderr
+    s = summary(out)
+    assert s["status"] == ["ok", "ok"]
+    assert s["file"][0].startswith("cubic_pair-00000-") and s["file"][1].startswith(
+        "damped_pair-00001-")
+    direct = direct_run(a, {}, tmp_path / "direct.h5")
+    assert np.array_equal(datasets(out / s["file"][0])["q"], direct["q"])
