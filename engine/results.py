@@ -17,6 +17,7 @@ import contextlib
 import hashlib
 import json
 import os
+import re
 import tempfile
 import time
 from pathlib import Path
@@ -85,7 +86,7 @@ def write_atomic(path: Path, fill) -> None:
         clean_stray_temporaries(path)
         fd, tmp = tempfile.mkstemp(prefix=_tmp_name(path), suffix=".h5", dir=folder)
     except OSError as exc:
-        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise UsageError(f"cannot write {path}: {_reason(exc)}") from None
     os.close(fd)
     try:
         with h5py.File(tmp, "w", track_order=True) as f:
@@ -108,7 +109,8 @@ def write_atomic(path: Path, fill) -> None:
     except OSError as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise UsageError(f"cannot write {path}: {_reason(exc)} (an earlier result under "
+                         "that name is kept)") from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
@@ -179,6 +181,19 @@ def data_digest(group, rows: int = 65536) -> str:
         for start in range(0, ds.shape[0], rows):
             digest.update(np.ascontiguousarray(ds[start:start + rows]).tobytes())
     return digest.hexdigest()
+
+
+def _reason(exc: OSError) -> str:
+    """One line for an I/O error. h5py's OSError has no errno and a multi-line HDF5 trace
+    (disk full: "Unable to extend file properly, errno = 28, ..."): the errno is taken from
+    the text and named by the OS."""
+    text = str(exc)
+    found = re.findall(r"errno = (\d+)", text)
+    if found:  # the last errno is the system call's
+        return os.strerror(int(found[-1]))
+    if exc.strerror and "\n" not in exc.strerror:
+        return exc.strerror
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def set_attrs(group, attrs: dict) -> None:

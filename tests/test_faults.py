@@ -1,0 +1,371 @@
+"""Fault campaign of issue #9: under faults cdyn keeps working, loses no earlier result and
+never reports a wrong success.
+
+Numerical faults (tests/data/faults/*.yaml, each with its expected fault time derived in
+its header) run for every method on both backends: exit 3, status "failed", the message
+names the time and the cause. I/O faults run real `cdyn run` processes: kill -9 inside the
+write stage (the ``CDYN_FAULT_WRITE_DELAY`` hook of engine/results.py holds the writer
+there), SIGINT/SIGTERM (stop latency measured), two writers of one file, a reader holding
+the file open, a full disk (a 64 KiB tmpfs when mounting is allowed, RLIMIT_FSIZE
+always) and a read-only folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from cdyn.cli.main import app
+from cdyn.engine import compiled
+from cdyn.engine.errors import UsageError
+from cdyn.engine.results import TMP_PREFIX, WRITE_DELAY_ENV, data_digest, open_result
+from scipy.integrate import solve_ivp
+from typer.testing import CliRunner
+
+FAULTS = Path(__file__).resolve().parent / "data" / "faults"
+CDYN = str(Path(sys.executable).with_name("cdyn"))
+runner = CliRunner()
+
+SMALL = """
+cdyn: 1
+name: small
+coordinates: [x1, x2]
+parameters: {k1: 1, k2: -1, g: 1}
+forces: [-k1*x1, -k2*x2]
+constraints:
+  holonomic: [x1 - x2**2/2 - g*sin(t)]
+initial: {q: {x2: 0.5}, q_dot: {x2: 0.5}}
+simulate: {t_end: T_END, rtol: 1e-10, atol: 1e-12}
+output: {samples: SAMPLES}
+"""
+
+
+def small_spec(tmp_path: Path, t_end: float = 2, samples: int = 101,
+               name: str = "small.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(SMALL.replace("T_END", str(t_end)).replace("SAMPLES", str(samples)))
+    return path
+
+
+def temporaries(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith(TMP_PREFIX))
+
+
+def digest(path: Path) -> str:
+    with open_result(path, "cdyn.run") as f:
+        return data_digest(f)
+
+
+# --- numerical faults ----------------------------------------------------------------------
+def _nan_log_contact_time() -> float:
+    """t* with x(t*) = 0 for x'' = log(x), x(0) = 1, x'(0) = -2 (scipy, not cdyn)."""
+    def hit(t, s):
+        return s[0] - 1e-12
+    hit.terminal = True
+    sol = solve_ivp(lambda t, s: [s[1], np.log(max(s[0], 1e-300))], (0, 3), [1.0, -2.0],
+                    method="DOP853", rtol=1e-12, atol=1e-14, events=hit)
+    return float(sol.t_events[0][0])
+
+
+#: spec -> (fault time, pattern the message's cause must match, strict-xfail reason or None)
+CASES = {
+    "blowup_cubic": (1.0, r"step size is less than spacing|not finite|max_steps", None),
+    "nan_log": (_nan_log_contact_time(), r"not finite \(NaN/Inf\)", None),
+    "step_collapse": (1.0, r"step size is less than spacing|not finite", None),
+    "singular_mass_sphere": (1.0, r"mass matrix", (
+        "issue #9: singular mass matrix not diagnosed. engine/dynamics.py factor_mass trusts "
+        "np.linalg.cholesky(M) with no conditioning check (the compiled Cholesky likewise "
+        "only fails on a non-positive pivot); approaching th = 0, where det M = "
+        "m^3 r^4 sin(th)^2 -> 0, every method ends at t = 0.99999999... with 'Required step "
+        "size is less than spacing between numbers' (LSODA: 'the acceleration is not "
+        "finite', q_th = 2.3e-155) and never says that M became singular")),
+    "rank_loss_shrinking_circle": (1.0, r"rank", (
+        "issue #9: rank loss of A not diagnosed. A = [2x, 2y] -> 0 as the circle "
+        "x^2 + y^2 = (1 - t)^2 collapses at t = 1 (rank 1 -> 0); every method grinds "
+        "(angular rate 0.5/(1 - t)^2) until simulate.max_wall_time or max_steps at "
+        "t = 0.994-0.9999 (BDF: 'Required step size is less than spacing') and the "
+        "message says the budget ran out, not that A lost rank")),
+}
+
+COMBOS = [("python", m) for m in ("DOP853", "RK45", "Radau", "BDF", "LSODA")] + \
+         [("compiled", m) for m in compiled.METHODS]
+
+
+def _case_params():
+    for case, (_, _, xfail) in sorted(CASES.items()):
+        for backend, method in COMBOS:
+            marks = [pytest.mark.xfail(strict=True, reason=xfail)] if xfail else []
+            if backend == "python" and method in ("Radau", "BDF", "LSODA"):
+                marks.append(pytest.mark.slow)  # 1-7 s each near the singularities
+            yield pytest.param(case, backend, method, id=f"{case}-{backend}-{method}",
+                               marks=marks)
+
+
+@pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler for the compiled "
+                    "backend")
+@pytest.mark.parametrize("case, backend, method", list(_case_params()))
+def test_numerical_fault_is_reported_with_time_and_cause(tmp_path, case, backend, method):
+    t_fault, cause, _ = CASES[case]
+    out = tmp_path / "f.h5"
+    res = runner.invoke(app, ["run", str(FAULTS / f"{case}.yaml"), "-o", str(out), "--json",
+                              "--method", method, "--backend", backend])
+    assert res.exit_code == 3, res.output
+    summary = json.loads(res.output)
+    assert summary["solver"]["backend"] == backend and summary["solver"]["method"] == method
+    message = summary["message"]
+    assert summary["status"] == "failed", message
+    found = re.search(r"t=([-+0-9.eE]+)", message)
+    assert found, message
+    assert t_fault - 0.05 <= float(found.group(1)) <= t_fault + 1e-6, message
+    with open_result(out, "cdyn.run") as f:
+        assert f.attrs["status"] == "failed" and f.attrs["message"] == message
+        assert np.all(np.isfinite(f["q"][()])) and np.all(np.isfinite(f["q_dot"][()]))
+        assert f["t"][-1] <= t_fault + 1e-6
+    assert re.search(cause, message), message
+    assert temporaries(tmp_path) == []
+
+
+# --- kill -9 inside the write ----------------------------------------------------------------
+def _wait_for(predicate, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_kill9_during_write_keeps_earlier_result_and_temp_is_cleaned(tmp_path):
+    spec = small_spec(tmp_path)
+    out = tmp_path / "r.h5"
+    assert subprocess.run([CDYN, "run", str(spec), "-o", str(out), "-q"]).returncode == 0
+    before = digest(out)
+    # The second run writes other data (k1 = 3) and is held inside its write stage.
+    env = {**os.environ, WRITE_DELAY_ENV: "60"}
+    proc = subprocess.Popen([CDYN, "run", str(spec), "-o", str(out), "-q", "--set", "k1=3"],
+                            env=env, stderr=subprocess.DEVNULL)
+    try:
+        stray = _wait_for(lambda: temporaries(tmp_path), 60, "the writer's temporary file")
+        time.sleep(0.3)  # the datasets are in; the writer sleeps before 'complete'
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert digest(out) == before  # the earlier result, bit for bit in its data
+    # The half-written temporary is never accepted as a result by a cdyn reader.
+    with pytest.raises(UsageError, match="incomplete|not an HDF5 file"):
+        with open_result(tmp_path / stray[0], "cdyn.run"):
+            pass
+    res = subprocess.run([CDYN, "plot", "fig02_drift", str(tmp_path / stray[0]), "-o",
+                          str(tmp_path / "p.png")], capture_output=True, text=True)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    # The next write removes it (its writer's pid is gone).
+    assert subprocess.run([CDYN, "run", str(spec), "-o", str(out), "-q"]).returncode == 0
+    assert temporaries(tmp_path) == []
+    assert digest(out) == before
+
+
+def test_result_without_complete_flag_is_refused(tmp_path):
+    path = tmp_path / "fake.h5"
+    with h5py.File(path, "w") as f:
+        f.attrs["format"] = "cdyn.run"
+        f["t"] = np.zeros(3)
+    with pytest.raises(UsageError, match="incomplete"):
+        with open_result(path, "cdyn.run"):
+            pass
+    (tmp_path / "cut.h5").write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 100)
+    with pytest.raises(UsageError, match="not an HDF5 file"):
+        with open_result(tmp_path / "cut.h5", "cdyn.run"):
+            pass
+
+
+# --- signals ------------------------------------------------------------------------------
+LONG = SMALL.replace("T_END", "1e9").replace("SAMPLES", "401")
+
+
+@pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+@pytest.mark.parametrize("signame, code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_signal_stop_latency_under_a_second(tmp_path, backend, signame, code):
+    """test_run.py checks the partial result; this measures signal -> process exit."""
+    spec = tmp_path / "long.yaml"
+    spec.write_text(LONG)
+    out = tmp_path / "i.h5"
+    proc = subprocess.Popen([CDYN, "run", str(spec), "-o", str(out), "--quiet", "--backend",
+                             backend], stderr=subprocess.PIPE, text=True)
+    time.sleep(2.5)  # start-up and derivation: integrating by now
+    assert proc.poll() is None
+    sent = time.perf_counter()
+    proc.send_signal(getattr(signal, signame))
+    _, stderr = proc.communicate(timeout=30)
+    latency = time.perf_counter() - sent
+    print(f"{backend} {signame}: stopped {latency:.3f} s after the signal")
+    assert proc.returncode == code, stderr
+    assert latency < 1.0
+    with open_result(out, "cdyn.run") as f:
+        assert f.attrs["status"] == "interrupted"
+    assert temporaries(tmp_path) == []
+
+
+@pytest.mark.parametrize("signame, code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_signal_during_write_keeps_earlier_result(tmp_path, signame, code):
+    spec = small_spec(tmp_path)
+    out = tmp_path / "r.h5"
+    assert subprocess.run([CDYN, "run", str(spec), "-o", str(out), "-q"]).returncode == 0
+    before = digest(out)
+    env = {**os.environ, WRITE_DELAY_ENV: "60"}
+    proc = subprocess.Popen([CDYN, "run", str(spec), "-o", str(out), "-q", "--set", "k1=3"],
+                            env=env, stderr=subprocess.PIPE, text=True)
+    _wait_for(lambda: temporaries(tmp_path), 60, "the writer's temporary file")
+    sent = time.perf_counter()
+    proc.send_signal(getattr(signal, signame))
+    _, stderr = proc.communicate(timeout=30)
+    assert time.perf_counter() - sent < 1.0
+    assert proc.returncode == code, stderr
+    assert f"interrupted by {signame} during the write" in stderr
+    assert len(stderr.strip().splitlines()) == 1
+    assert digest(out) == before
+    assert temporaries(tmp_path) == []
+
+
+# --- concurrent writers, open readers ---------------------------------------------------------
+def test_two_writers_of_one_file_last_rename_wins(tmp_path):
+    spec = small_spec(tmp_path, t_end=5, samples=2001)
+    out = tmp_path / "r.h5"
+    procs = [subprocess.Popen([CDYN, "run", str(spec), "-o", str(out), "-q", "--set",
+                               f"k1={k}", "--backend", "python"]) for k in (1, 2)]
+    assert [p.wait(timeout=120) for p in procs] == [0, 0]
+    with open_result(out, "cdyn.run") as f:
+        k1 = json.loads(f.attrs["parameters"])["k1"]
+        assert k1 in (1.0, 2.0)
+        assert f.attrs["data_sha256"] == data_digest(f)  # one writer's data, whole
+    assert temporaries(tmp_path) == []
+
+
+def test_reader_holding_the_file_keeps_its_old_data(tmp_path):
+    spec = small_spec(tmp_path)
+    out = tmp_path / "r.h5"
+    assert subprocess.run([CDYN, "run", str(spec), "-o", str(out), "-q"]).returncode == 0
+    reader = h5py.File(out, "r")
+    try:
+        old_q = reader["q"][()]
+        old = data_digest(reader)
+        res = subprocess.run([CDYN, "run", str(spec), "-o", str(out), "-q", "--set", "k1=3"],
+                             capture_output=True, text=True)
+        assert res.returncode == 0, res.stderr  # no lock conflict: it wrote another inode
+        np.testing.assert_array_equal(reader["q"][()], old_q)
+        assert data_digest(reader) == old
+    finally:
+        reader.close()
+    with open_result(out, "cdyn.run") as f:
+        assert json.loads(f.attrs["parameters"])["k1"] == 3.0
+        assert data_digest(f) != old
+    assert os.path.getsize(out) > 0
+
+
+# --- full disk, read-only folder ---------------------------------------------------------------
+def _can_mount() -> bool:
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        return False
+    probe = Path("/tmp") / f"cdyn-mount-probe-{os.getpid()}"
+    probe.mkdir(exist_ok=True)
+    try:
+        ok = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(probe)],
+                            capture_output=True).returncode == 0
+        if ok:
+            subprocess.run(["umount", str(probe)], check=True)
+        return ok
+    finally:
+        probe.rmdir()
+
+
+CAN_MOUNT = _can_mount()
+
+
+@pytest.fixture
+def tiny_tmpfs(tmp_path):
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], check=True)
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=True)
+
+
+def _assert_write_refused(res, out: Path, before: str, reason: str):
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: cannot write {out}: {reason}"), \
+        res.stderr
+    assert digest(out) == before
+    assert temporaries(out.parent) == []
+
+
+@pytest.mark.skipif(not CAN_MOUNT, reason="mounting a tmpfs needs root with CAP_SYS_ADMIN")
+def test_disk_full_tmpfs(tmp_path, tiny_tmpfs):
+    out = tiny_tmpfs / "r.h5"
+    assert subprocess.run([CDYN, "run", str(small_spec(tmp_path, samples=11)), "-o", str(out),
+                           "-q", "--backend", "python"]).returncode == 0
+    before = digest(out)
+    res = subprocess.run([CDYN, "run", str(small_spec(tmp_path, samples=20001, name="b.yaml")),
+                          "-o", str(out), "-q", "--backend", "python"],
+                         capture_output=True, text=True)
+    _assert_write_refused(res, out, before, "No space left on device")
+
+
+def test_file_size_limit_efbig(tmp_path):
+    """RLIMIT_FSIZE makes write() fail with EFBIG (Python ignores SIGXFSZ), for any user."""
+    out = tmp_path / "r.h5"
+    assert subprocess.run([CDYN, "run", str(small_spec(tmp_path, samples=11)), "-o", str(out),
+                           "-q", "--backend", "python"]).returncode == 0
+    before = digest(out)
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
+
+    res = subprocess.run([CDYN, "run", str(small_spec(tmp_path, samples=20001, name="b.yaml")),
+                          "-o", str(out), "-q", "--backend", "python"], preexec_fn=limit,
+                         capture_output=True, text=True)
+    _assert_write_refused(res, out, before, "File too large")
+
+
+@pytest.mark.skipif(os.geteuid() == 0 and not CAN_MOUNT,
+                    reason="root ignores chmod and cannot mount a read-only tmpfs here")
+def test_read_only_folder(tmp_path):
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    out = folder / "r.h5"
+    mounted = os.geteuid() == 0
+    if mounted:  # root writes through chmod 0o555: use a read-only mount instead
+        subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(folder)],
+                       check=True)
+    try:
+        assert subprocess.run([CDYN, "run", str(small_spec(tmp_path)), "-o", str(out),
+                               "-q"]).returncode == 0
+        before = digest(out)
+        if mounted:
+            subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True)
+        else:
+            folder.chmod(0o555)
+        res = subprocess.run([CDYN, "run", str(small_spec(tmp_path)), "-o", str(out), "-q",
+                              "--set", "k1=3"], capture_output=True, text=True)
+        reason = "Read-only file system" if mounted else "Permission denied"
+        _assert_write_refused(res, out, before, reason)
+    finally:
+        if mounted:
+            subprocess.run(["umount", "-l", str(folder)], check=True)
+        else:
+            folder.chmod(0o755)
