@@ -33,6 +33,14 @@ MAX_SYMBOLIC_EXPONENT = 10_000
 #: Largest |numeric term| in the argument of exp: sympy rewrites exp(n*log(2)) as the exact
 #: integer 2**n, and exp(3000) overflows a double anyway.
 MAX_EXP_ARGUMENT = 2_000.0
+#: Most terms an expression may have once expanded. cdyn expands the constraint
+#: derivatives (b of A q_ddot = b) and the kinetic energy; (x1 + x2)**10000 or a 6-term sum
+#: to the 60th power would never finish expanding (issue #9).
+MAX_EXPANDED_TERMS = 1_000
+#: Exact numbers in a result must fit a double: |value| < 2**1024 (1.8e308), and a nonzero
+#: value may not be below 2**-1074 (the smallest subnormal), or it would become inf or 0.
+MAX_DOUBLE_BITS = 1_024
+MIN_DOUBLE_BITS = 1_074
 
 #: Whitelisted functions: name -> (sympy callable, minimum and maximum argument count).
 FUNCTIONS: dict[str, tuple[object, int, int | None]] = {
@@ -163,11 +171,63 @@ def _check_result(expr: sp.Basic) -> sp.Expr:
         raise ExpressionError("expression is undefined or infinite (division by zero?)")
     if expr.has(sp.I):
         raise ExpressionError("expression is not real-valued")
+    _check_double_range(expr)
+    terms = _expanded_size(expr)
+    if terms > MAX_EXPANDED_TERMS:
+        raise ExpressionError(f"expression is too large once expanded (about {terms:.3g} terms; "
+                              f"at most {MAX_EXPANDED_TERMS}): factor it or use fewer powers "
+                              "of sums")
     # Constants sympy keeps without an explicit I: asin(2), atanh(2), (-8)**(1/3).
     for sub in sp.preorder_traversal(expr):
         if isinstance(sub, sp.Expr) and sub.is_number and sub.is_extended_real is False:
             raise ExpressionError(f"expression is not real-valued ({sp.sstr(sub)} is complex)")
     return expr
+
+
+def _check_double_range(expr: sp.Basic) -> None:
+    """Refuse exact numbers that a double cannot hold (they would become inf or 0)."""
+    for atom in expr.atoms(sp.Rational):
+        if atom == 0:
+            continue
+        scale = abs(int(atom.p)).bit_length() - int(atom.q).bit_length()
+        if scale > MAX_DOUBLE_BITS - 1:
+            raise ExpressionError("number is too large (beyond the range of a double, ~1.8e308)")
+        if scale < -MIN_DOUBLE_BITS:
+            raise ExpressionError("number is too small (below the range of a double, ~5e-324)")
+
+
+def _expanded_size(expr: sp.Basic) -> float:
+    """The largest number of terms any subexpression has once ``sympy.expand`` is applied:
+    sums add, products multiply, an integer power n of a k-term sum has C(n+k-1, k-1)
+    terms; functions and non-integer powers are one term (their arguments are counted on
+    their own). Iterative (post-order), with every distinct subexpression visited once."""
+    sizes: dict[sp.Basic, float] = {}
+    largest = 1.0
+    stack: list[tuple[sp.Basic, bool]] = [(expr, False)]
+    while stack:
+        node, ready = stack.pop()
+        if node in sizes:
+            continue
+        if not ready and node.args:
+            stack.append((node, True))
+            stack.extend((arg, False) for arg in node.args if arg not in sizes)
+            continue
+        if node.is_Add:
+            size = math.fsum(sizes[a] for a in node.args)
+        elif node.is_Mul:
+            size = math.prod(sizes[a] for a in node.args)
+        elif node.is_Pow and node.exp.is_Integer and sizes[node.base] > 1:
+            n, k = abs(int(node.exp)), sizes[node.base]
+            if n > 1_000_000 or k > 1e15:
+                size = math.inf
+            else:  # C(n + k - 1, k - 1) multinomial terms, through lgamma (k may be large)
+                size = math.exp(min(700.0, math.lgamma(n + k) - math.lgamma(k) -
+                                    math.lgamma(n + 1)))
+        else:
+            size = 1.0
+        sizes[node] = size
+        largest = max(largest, size)
+    return largest
 
 
 def _integer_bits(value: sp.Basic) -> float:

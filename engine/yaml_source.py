@@ -23,8 +23,14 @@ from .errors import Problem, SpecError
 MAX_FILE_BYTES = 1 << 20
 #: Deepest nesting of mappings/sequences accepted.
 MAX_NESTING = 32
-#: Most nodes accepted in one file.
-MAX_YAML_NODES = 200_000
+#: Most values (scalars, mappings, sequences) accepted in one file. A spec has hundreds;
+#: the cap keeps the worst case (a 1 MiB flow list of 300,000 numbers) well under a second.
+MAX_YAML_NODES = 20_000
+
+# libyaml's parser where PyYAML has it (it scans 1 MiB in ~0.1 s; the pure-Python scanner
+# took 20 s on a 600 kB flow list). Both give the same events, marks and nodes.
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader) if yaml.__with_libyaml__ \
+    else yaml.SafeLoader
 
 _STANDARD_TAGS = {
     "tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
@@ -128,7 +134,7 @@ def parse_spec_text(raw: bytes | str, source: str = "<spec>") -> tuple[str, Node
     _refuse_deep_flow_nesting(text, source)
     _refuse_anchors_and_tags(text, source)
     try:
-        documents = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+        documents = list(yaml.compose_all(text, Loader=_LOADER))
     except yaml.MarkedYAMLError as exc:
         line = exc.problem_mark.line + 1 if exc.problem_mark else None
         what = exc.problem or str(exc)
@@ -186,11 +192,19 @@ def _refuse_deep_flow_nesting(text: str, source: str) -> None:
 
 def _refuse_anchors_and_tags(text: str, source: str) -> None:
     """Scan the event stream: anchors, aliases and explicit tags are refused up front,
-    before any structure is built (so alias bombs cost nothing)."""
+    before any structure is built (so alias bombs cost nothing), and so are files with more
+    than MAX_YAML_NODES values (the scan stops there, before composing anything)."""
     problems: list[Problem] = []
+    values = 0
     try:
-        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        for event in yaml.parse(text, Loader=_LOADER):
             line = event.start_mark.line + 1 if event.start_mark else None
+            if isinstance(event, yaml.ScalarEvent | yaml.CollectionStartEvent):
+                values += 1
+                if values > MAX_YAML_NODES:
+                    raise SpecError(source, [Problem(
+                        "yaml", f"spec has too many values (more than {MAX_YAML_NODES})",
+                        line)])
             if isinstance(event, yaml.AliasEvent):
                 problems.append(Problem("yaml", "aliases (*name) are not allowed", line))
             elif getattr(event, "anchor", None):
