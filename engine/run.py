@@ -257,7 +257,7 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
     # Signals outside the integration (derivation, write) abort cleanly: the write's
     # temporary is removed and an earlier result stays (Python's default SIGTERM would
     # leave the temporary behind and skip every `finally`).
-    stage = "setup"
+    stage = "setup or post-processing"
     with _SignalGuard():
         try:
             sim = simulate(spec, request, progress, checkpoint=checkpoint)
@@ -493,10 +493,19 @@ def _integrate_segments(span, formulation, t0, y0, t1, times, options: SimulateO
                                 f" = {options.max_steps}")
             break
         q_b, q_dot_b = np.array(seg.q[-1], dtype=float), np.array(seg.q_dot[-1], dtype=float)
-        y = formulation.initial(tb, q_b, q_dot_b)
-        if k + 1 < count:
-            _write_checkpoint(checkpoint.path, input_sha256, k + 1, tb, q_b, q_dot_b, traj,
-                              wall_before + time.perf_counter() - started)
+        try:
+            y = formulation.initial(tb, q_b, q_dot_b)
+            if k + 1 < count:
+                _write_checkpoint(checkpoint.path, input_sha256, k + 1, tb, q_b, q_dot_b,
+                                  traj, wall_before + time.perf_counter() - started)
+        except Interrupted as exc:
+            # Between segments (mostly inside the checkpoint write, whose temporary is
+            # removed; the previous checkpoint stays): the same partial result as a
+            # signal inside a segment gives.
+            traj.status = "interrupted"
+            traj.message = f"interrupted by {exc.signal_name} at t={tb:.17g}"
+            traj.interrupt_exit_code = exc.exit_code
+            break
     return traj
 
 

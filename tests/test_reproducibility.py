@@ -1,0 +1,202 @@
+"""Reproducibility, provenance and checkpoint/resume of `cdyn run` (issue #9).
+
+Data are compared by :func:`cdyn.engine.results.data_digest` (every dataset's bytes), never
+by file bytes, which hold timings.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from cdyn.engine import compiled
+from cdyn.engine.results import data_digest, open_result
+from cdyn.engine.run import RunRequest, checkpoint_path, simulate
+from cdyn.engine.spec import load_spec_text
+
+CDYN = str(Path(sys.executable).with_name("cdyn"))
+needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
+
+SPEC = """
+cdyn: 1
+name: repro
+coordinates: [x1, x2]
+parameters: {k1: 1, k2: -1, g: 1}
+forces: [-k1*x1, -k2*x2]
+constraints:
+  holonomic: [x1 - x2**2/2 - g*sin(t)]
+invariants: {E: (x1_dot**2 + x2_dot**2)/2}
+initial: {q: {x2: 0.5}, q_dot: {x2: 0.5}}
+simulate: {t_end: T_END, rtol: 1e-11, atol: 1e-13}
+output: {samples: 401}
+"""
+
+
+def spec_file(tmp_path: Path, t_end: float = 10) -> Path:
+    path = tmp_path / "repro.yaml"
+    path.write_text(SPEC.replace("T_END", str(t_end)))
+    return path
+
+
+def cdyn_run(*args, check: int = 0) -> subprocess.CompletedProcess:
+    res = subprocess.run([CDYN, "run", *map(str, args), "-q"], capture_output=True, text=True)
+    assert res.returncode == check, res.stderr
+    return res
+
+
+def attrs(path: Path) -> dict:
+    with open_result(path, "cdyn.run") as f:
+        out = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+        out["digest"] = data_digest(f)
+    return out
+
+
+@needs_cc
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_rerun_gives_bit_identical_data(tmp_path, backend):
+    spec = spec_file(tmp_path)
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    cdyn_run(spec, "-o", a, "--backend", backend)
+    cdyn_run(spec, "-o", b, "--backend", backend)
+    ra, rb = attrs(a), attrs(b)
+    assert ra["digest"] == rb["digest"] == ra["data_sha256"] == rb["data_sha256"]
+    assert ra["input_sha256"] == rb["input_sha256"]
+    assert a.read_bytes() != b.read_bytes()  # the files differ (timings): data do not
+    with h5py.File(a, "r") as f:
+        assert f["solver"].attrs["backend"] == backend
+
+
+def test_provenance_records_input_hash_versions_platform_command(tmp_path):
+    import h5py as h5
+    import scipy
+    import sympy
+    from cdyn.engine import __version__
+
+    spec = spec_file(tmp_path, t_end=1)
+    out = tmp_path / "p.h5"
+    args = [spec, "-o", out, "--set", "k1=2", "--rtol", "1e-9", "--backend", "python"]
+    cdyn_run(*args)
+    a = attrs(out)
+    assert a["command_line"] == " ".join([CDYN, "run", *map(str, args), "-q"])
+    assert json.loads(a["overrides"]) == {"k1": "2"}
+    assert a["platform"] == platform.platform() and a["machine"] == platform.machine()
+    assert (a["cdyn_version"], a["numpy_version"], a["scipy_version"], a["sympy_version"],
+            a["h5py_version"], a["python_version"]) == (
+        __version__, np.__version__, scipy.__version__, sympy.__version__, h5.__version__,
+        platform.python_version())
+    inputs = json.loads(a["input"])
+    assert inputs["simulate"]["rtol"] == 1e-9 and inputs["parameters"]["k1"] == (2.0).hex()
+    assert a["complete"]
+    # The input hash follows every input: spec text, --set, options; nothing else.
+    def digest_of(text, sets, request):
+        sim = simulate(load_spec_text(text, overrides=sets), request)
+        return sim.inputs["input_sha256"]
+
+    text = spec.read_text()
+    base = RunRequest(rtol=1e-9, backend="python")
+    assert digest_of(text, {"k1": "2"}, base) == a["input_sha256"]
+    variants = {digest_of(text, {"k1": "3"}, base),
+                digest_of(text, {"k1": "2"}, RunRequest(rtol=1e-8, backend="python")),
+                digest_of(text, {"k1": "2"}, RunRequest(rtol=1e-9, t_end=0.5,
+                                                        backend="python")),
+                digest_of(text + "\n# a comment changes the spec text\n", {"k1": "2"}, base)}
+    assert len(variants | {a["input_sha256"]}) == 5
+
+
+def _kill_after_checkpoint(args: list, ckpt: Path, segment: int) -> None:
+    """Start `cdyn run ARGS`, wait for checkpoint ``segment``, then kill -9 it."""
+    proc = subprocess.Popen([CDYN, "run", *map(str, args), "-q"], stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if ckpt.exists():
+                try:
+                    with open_result(ckpt, "cdyn.checkpoint") as f:
+                        if int(f.attrs["segment"]) >= segment:
+                            break
+                except Exception:  # noqa: BLE001 (renamed under us: try again)
+                    pass
+            time.sleep(0.01)
+        assert proc.poll() is None, "the run finished before it could be killed"
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+
+
+@needs_cc
+@pytest.mark.parametrize("backend, t_end, every", [("python", 40, 4), ("compiled", 4000, 400)])
+def test_resume_after_kill9_is_bit_identical(tmp_path, backend, t_end, every):
+    """Checkpointed run, killed by -9 after its 3rd checkpoint, resumed: the same data as
+    the uninterrupted checkpointed run, bit for bit; and the plain run to tolerance."""
+    spec = spec_file(tmp_path, t_end=t_end)
+    ref, plain, out = tmp_path / "ref.h5", tmp_path / "plain.h5", tmp_path / "out.h5"
+    common = ["--backend", backend, "--checkpoint-every", every]
+    cdyn_run(spec, "-o", ref, *common)
+    assert not checkpoint_path(ref).exists()  # removed once the result holds everything
+    _kill_after_checkpoint([spec, "-o", out, *common], checkpoint_path(out), 3)
+    assert not out.exists()
+    with open_result(checkpoint_path(out), "cdyn.checkpoint") as f:
+        resumed_at = float(f.attrs["t"])
+    assert resumed_at >= 3 * every
+    res = cdyn_run(spec, "-o", out, *common, "--resume")
+    r_ref, r_out = attrs(ref), attrs(out)
+    assert r_out["digest"] == r_ref["digest"]
+    assert r_out["resumed_from"] == resumed_at and np.isnan(r_ref["resumed_from"])
+    with h5py.File(ref, "r") as a, h5py.File(out, "r") as b:
+        for key in ("n_steps", "nfev"):
+            assert a["solver"].attrs[key] == b["solver"].attrs[key]
+    assert not checkpoint_path(out).exists()
+    del res
+    # Checkpointing restarts the integrator: equal to a plain run to tolerance, not bitwise.
+    cdyn_run(spec, "-o", plain, "--backend", backend)
+    with h5py.File(ref, "r") as a, h5py.File(plain, "r") as b:
+        assert data_digest(a) != data_digest(b)
+        early = a["t"][()] <= 20  # Example 1 (k2 < 0) separates nearby runs later on
+        np.testing.assert_allclose(a["q"][()][early], b["q"][()][early], atol=1e-7)
+
+
+def test_resume_refuses_a_checkpoint_of_another_input(tmp_path):
+    spec = spec_file(tmp_path, t_end=40)
+    out = tmp_path / "out.h5"
+    common = ["--backend", "python", "--checkpoint-every", 4]
+    _kill_after_checkpoint([spec, "-o", out, *common], checkpoint_path(out), 1)
+    res = cdyn_run(spec, "-o", out, *common, "--resume", "--set", "k1=2", check=2)
+    assert "was written for another input" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    res = cdyn_run(spec, "-o", out, "--resume", check=2)
+    assert "--resume needs --checkpoint-every" in res.stderr
+    res = cdyn_run(spec, "-o", out, "--checkpoint-every", "-1", check=2)
+    assert "--checkpoint-every: must be a positive number" in res.stderr
+    assert checkpoint_path(out).exists() and not out.exists()
+
+
+def test_resume_without_checkpoint_starts_afresh_and_interrupt_keeps_it(tmp_path):
+    """--resume with no checkpoint runs from t_start (what a scheduler's retry needs); a
+    SIGTERM'd checkpointed run leaves its partial result and the checkpoint to resume."""
+    spec = spec_file(tmp_path, t_end=40)
+    out = tmp_path / "out.h5"
+    common = ["--backend", "python", "--checkpoint-every", 4]
+    cdyn_run(spec, "-o", out, *common, "--resume")
+    first = attrs(out)
+    assert first["status"] == "ok" and np.isnan(first["resumed_from"])
+    out.unlink()
+    proc = subprocess.Popen([CDYN, "run", str(spec), "-o", str(out), "-q", *map(str, common)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ckpt = checkpoint_path(out)
+    deadline = time.monotonic() + 120
+    while not ckpt.exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 143
+    assert attrs(out)["status"] == "interrupted" and ckpt.exists()
+    cdyn_run(spec, "-o", out, *common, "--resume")
+    assert attrs(out)["digest"] == first["digest"]
