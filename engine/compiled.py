@@ -43,12 +43,19 @@ from .dynamics import DynamicsError, _fmt_vec
 from .integrate import Interrupted, Trajectory, work_limit_message
 
 #: Bump when the generated code changes meaning (part of the cache key).
-CODEGEN_VERSION = 3
-TEMPLATE = Path(__file__).with_name("csrc") / "uk_dop853.c"
+CODEGEN_VERSION = 4
+#: The hand-written C, in the order it follows the generated code: Eq. (5) and DOP853, then
+#: Radau IIA (it uses the first file's workspace and right-hand side).
+TEMPLATES = (Path(__file__).with_name("csrc") / "uk_dop853.c",
+             Path(__file__).with_name("csrc") / "uk_radau5.c")
+TEMPLATE = TEMPLATES[0]
 CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fast-math")
 #: Formulations the C code evaluates itself (Baumgarte adds its b correction in C).
 FORMULATIONS = {"standard": 0, "baumgarte": 1}
-METHODS = ("DOP853",)
+METHODS = ("DOP853", "Radau")
+#: Largest n for which Radau gets the analytic Jacobian (the Python path's limit,
+#: engine/numeric.py ANALYTIC_JACOBIAN_MAX_N; above it both use finite differences).
+ANALYTIC_JACOBIAN_MAX_N = 8
 #: Target wall time of one chunk of steps (the signal / wall-time check interval).
 CHUNK_SECONDS = 0.1
 
@@ -66,7 +73,8 @@ class _Run(ctypes.Structure):
                [(k, ctypes.c_long) for k in
                 ("nfev", "n_steps", "max_steps", "chunk_end", "next_sample", "n_samples",
                  "n_logged")] + \
-               [("formulation", ctypes.c_int), ("have_f", ctypes.c_int)]
+               [("formulation", ctypes.c_int), ("have_f", ctypes.c_int)] + \
+               [(k, ctypes.c_long) for k in ("njev", "nlu", "n_jac_fallback")]
 
 
 # --- the cache folder ---------------------------------------------------------------------
@@ -157,8 +165,10 @@ class ModelSource:
     A, b, phi_q and [phi_dot; psi] are derived only when the library is generated.
     """
 
-    def __init__(self, model):
+    def __init__(self, model, jacobian: bool = False):
         s = model.system
+        #: Whether the library carries the analytic Jacobian of the acceleration (Radau).
+        self.jacobian = bool(jacobian) and s.n <= ANALYTIC_JACOBIAN_MAX_N
         self.system = s
         self.n, self.m, self.h = s.n, s.m, s.h
         self.M, self.Q = s.M, s.Q
@@ -180,7 +190,7 @@ class ModelSource:
         derivation = hashlib.sha256((here / "model.py").read_bytes()
                                     + Path(__file__).read_bytes()).hexdigest()
         parts = [f"codegen {CODEGEN_VERSION} cdyn {__version__} sympy {sp.__version__} "
-                 f"derivation {derivation} mass {self.mass}",
+                 f"derivation {derivation} mass {self.mass} jacobian {self.jacobian}",
                  repr(sorted((str(k), v) for k, v in self.names.items())),
                  *map(_nonzeros, (self.M, self.Q, self.phi, self.system.psi)),
                  str(self.invariants)]
@@ -251,7 +261,26 @@ class ModelSource:
                       "const double *p, double *g, double *J", velocity, printer, allowed,
                       export=True),
         ]
-        return "\n".join(head) + "\n\n" + TEMPLATE.read_text()
+        if self.jacobian:
+            head += ["#define CDYN_HAVE_JAC 1",
+                     _function("cdyn_acc_jac", "double t, const double *q, const double *qd, "
+                               "const double *p, double *Jq, double *Jv",
+                               self.acceleration_jacobian(), printer, allowed)]
+        return "\n".join(head) + "\n\n" + "\n".join(path.read_text() for path in TEMPLATES)
+
+    def acceleration_jacobian(self) -> list[tuple[str, sp.Expr]]:
+        """The nonzero entries of d q_ddot/d q (``Jq``) and d q_ddot/d q_dot (``Jv``), n x n
+        row-major, from the symbolic Eq. (5) (the expressions engine/numeric.py lambdifies
+        for the Python path's analytic Jacobian)."""
+        from .model import jacobian
+
+        s = self.system
+        acc = s.acceleration
+        out = []
+        for name, J in (("Jq", jacobian(acc, s.q)), ("Jv", jacobian(acc, s.q_dot))):
+            out += [(f"{name}[{i * self.n + j}]", J[i, j]) for i in range(self.n)
+                    for j in range(self.n) if J[i, j] != 0]
+        return out
 
 
 def _nonzeros(matrix: sp.Matrix) -> str:
@@ -298,12 +327,16 @@ class CompiledBackend:
         The cached library.
     cache_hit : bool
         True when the library was found in the cache (no compilation in this process).
+    has_jacobian : bool
+        Whether the library has the analytic Jacobian of the acceleration (Radau).
     build_s : float
         Time spent generating and compiling (0 on a cache hit, apart from hashing).
     """
 
-    def __init__(self, model, lib: ctypes.CDLL, path: Path, cache_hit: bool, build_s: float):
+    def __init__(self, model, lib: ctypes.CDLL, path: Path, cache_hit: bool, build_s: float,
+                 jacobian: bool = False):
         self.model = model
+        self.has_jacobian = jacobian
         self.n, self.m, self.h = model.n, model.m, model.h
         self.n_invariants = len(model.invariant_names)
         self.lib, self.path, self.cache_hit, self.build_s = lib, path, cache_hit, build_s
@@ -315,6 +348,14 @@ class CompiledBackend:
                               f"expected {expected}")
         vp, dbl, lng = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
         lib.cdyn_dop853.argtypes = [vp] * 9
+        lib.cdyn_radau5.argtypes = [vp] * 10
+        lib.cdyn_radau5.restype = ctypes.c_int
+        lib.cdyn_radau_new.argtypes = []
+        lib.cdyn_radau_new.restype = vp
+        lib.cdyn_radau_free.argtypes = [vp]
+        lib.cdyn_radau_free.restype = None
+        lib.cdyn_jacobian.argtypes = [vp, vp, dbl, vp, ctypes.c_int, vp, vp]
+        lib.cdyn_jacobian.restype = ctypes.c_int
         lib.cdyn_rhs.argtypes = [vp, vp, dbl, vp, vp, vp]
         lib.cdyn_terms_dense.argtypes = [dbl] + [vp] * 7
         lib.cdyn_residuals.argtypes = [lng] + [vp] * 7
@@ -391,6 +432,27 @@ class CompiledBackend:
 
         return rhs
 
+    def jacobian(self, t, y, p, analytic: bool = True, formulation: str = "standard",
+                 alpha: float = 1.0, beta: float = 1.0) -> np.ndarray:
+        """d f/d y (2n, 2n) as the C Radau computes it: analytic where this library has it
+        (formulation ``standard``) and it is finite, else column-wise finite differences.
+
+        Raises
+        ------
+        DynamicsError
+            The right-hand side fails at (t, y) or a perturbed state.
+        """
+        run = _Run(formulation=FORMULATIONS[formulation], alpha=alpha, beta=beta)
+        J = np.empty((2 * self.n, 2 * self.n))
+        err = np.empty(2 * self.n)
+        p = np.ascontiguousarray(p, dtype=float)
+        st = self.lib.cdyn_jacobian(ctypes.byref(run), _ptr(p), float(t),
+                                    _ptr(np.ascontiguousarray(y, dtype=float)), int(analytic),
+                                    _ptr(J), _ptr(err))
+        if st:
+            raise DynamicsError(self._dynamics_message(st, run.err_t, err, p))
+        return J
+
     def residuals(self, t, q, q_dot, p):
         """phi (N,h), [phi_dot; psi] (N,m), invariants (N,k) at N samples."""
         t = np.ascontiguousarray(t, dtype=float)
@@ -427,8 +489,15 @@ def _ptr(a: np.ndarray):
 _LOADED: dict[str, CompiledBackend] = {}
 
 
-def build(model) -> CompiledBackend:
+def build(model, jacobian: bool = False) -> CompiledBackend:
     """Generate, compile (or find in the cache) and load the library of ``model``.
+
+    Parameters
+    ----------
+    model : CompiledModel
+    jacobian : bool
+        Also generate the analytic Jacobian of the acceleration (used by Radau; only for
+        n <= :data:`ANALYTIC_JACOBIAN_MAX_N`, else Radau differentiates numerically).
 
     Raises
     ------
@@ -439,9 +508,10 @@ def build(model) -> CompiledBackend:
     cc = compiler()
     if cc is None:
         raise Unsupported("no C compiler found (cc, gcc or clang on PATH, or $CC)")
-    source = ModelSource(model)
+    source = ModelSource(model, jacobian)
     st = os.stat(cc)
-    key_text = "\n".join([source.key_text(), TEMPLATE.read_text(), cc, str(st.st_size),
+    key_text = "\n".join([source.key_text(), *(path.read_text() for path in TEMPLATES), cc,
+                          str(st.st_size),
                           str(int(st.st_mtime)), " ".join(CFLAGS)])
     key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
     if key in _LOADED:
@@ -469,9 +539,16 @@ def build(model) -> CompiledBackend:
                 if os.path.exists(leftover):
                     os.unlink(leftover)
     backend = CompiledBackend(model, ctypes.CDLL(str(lib_path)), lib_path, hit,
-                              time.perf_counter() - started)
+                              time.perf_counter() - started, source.jacobian)
     _LOADED[key] = backend
     return backend
+
+
+def wants_jacobian(formulation: str, method: str) -> bool:
+    """Whether a run of ``method`` should build the library with the analytic Jacobian
+    (Radau on the standard formulation, as the Python path; Baumgarte's corrected b has no
+    symbolic Jacobian there either)."""
+    return method == "Radau" and formulation == "standard"
 
 
 def applicability(formulation: str, method: str) -> str | None:
@@ -480,7 +557,8 @@ def applicability(formulation: str, method: str) -> str | None:
         return (f"formulation '{formulation}' runs on the Python backend only "
                 f"(compiled: {', '.join(FORMULATIONS)})")
     if method not in METHODS:
-        return f"method '{method}' runs on the Python backend only (compiled: DOP853)"
+        return (f"method '{method}' runs on the Python backend only "
+                f"(compiled: {', '.join(METHODS)})")
     return None
 
 
@@ -503,10 +581,52 @@ class StepLog(Sequence):
 def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: float,
               y0: np.ndarray, t1: float, sample_times: np.ndarray, *, rtol: float, atol: float,
               max_steps: int, max_wall_time: float, alpha: float = 1.0, beta: float = 1.0,
-              progress: Callable[[float], None] | None = None) -> Trajectory:
-    """DOP853 in C from (t0, y0) to t1; same contract as the Python driver."""
+              progress: Callable[[float], None] | None = None, method: str = "DOP853"
+              ) -> Trajectory:
+    """DOP853 or Radau IIA in C from (t0, y0) to t1; same contract as the Python driver.
+
+    Parameters
+    ----------
+    backend : CompiledBackend
+    p : ndarray
+        Parameter vector.
+    formulation : {"standard", "baumgarte"}
+    t0, y0, t1 : float, ndarray, float
+        Start, initial state [q, q_dot], end.
+    sample_times : ndarray
+        Output times (ascending); each sample comes from the step's dense output.
+    rtol, atol, max_steps, max_wall_time : float, float, int, float
+        As in :func:`cdyn.engine.integrate.integrate`.
+    alpha, beta : float
+        Baumgarte coefficients.
+    progress : callable, optional
+        Called with the current t between chunks of steps.
+    method : {"DOP853", "Radau"}
+        Radau uses the analytic Jacobian of Eq. (5) where the Python path does (formulation
+        ``standard``, n <= 8; the library is rebuilt with it if ``backend`` has none), else
+        finite differences.
+
+    Returns
+    -------
+    Trajectory
+        Failures (non-finite state or acceleration, step size underflow, work limits)
+        are reported in ``status``/``message`` with the time reached, never raised.
+    """
+    if method not in METHODS:
+        raise ValueError(f"the compiled backend has no method {method!r}")
     traj = Trajectory()
     started = time.perf_counter()
+    radau = method == "Radau"
+    if radau:
+        traj.jacobian = "finite differences"
+        if formulation == "standard" and backend.n <= ANALYTIC_JACOBIAN_MAX_N:
+            if not backend.has_jacobian:
+                try:
+                    backend = build(backend.model, jacobian=True)
+                except Unsupported as exc:
+                    traj.jacobian = f"finite differences (no analytic Jacobian in C: {exc})"
+            if backend.has_jacobian:
+                traj.jacobian = "analytic"
     n = backend.n
     sample_times = np.ascontiguousarray(sample_times, dtype=float)
     samples = np.empty((len(sample_times), 2 * n))
@@ -526,9 +646,15 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     log_h: list[np.ndarray] = []
     chunk = 1000
     t = t0
+    memory = None
     try:
         if not np.all(np.isfinite(y)):
             raise DynamicsError("initial state is not finite")
+        if radau:
+            memory = backend.lib.cdyn_radau_new()
+            if not memory:
+                raise DynamicsError("out of memory in the compiled backend")
+            chunk = 100  # Radau steps cost more; the chunk size adapts below
         while True:
             limit = work_limit_message(run.n_steps if t < t1 else 0, max_steps, started,
                                        max_wall_time, t)
@@ -539,9 +665,14 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             run.n_logged = 0
             buf_t, buf_h = np.empty(chunk), np.empty(chunk)
             tick = time.perf_counter()
-            status = backend.lib.cdyn_dop853(ctypes.byref(run), _ptr(p), _ptr(y), _ptr(f),
-                                             _ptr(sample_times), _ptr(samples), _ptr(buf_t),
-                                             _ptr(buf_h), _ptr(err))
+            if radau:
+                status = backend.lib.cdyn_radau5(ctypes.byref(run), memory, _ptr(p), _ptr(y),
+                                                 _ptr(f), _ptr(sample_times), _ptr(samples),
+                                                 _ptr(buf_t), _ptr(buf_h), _ptr(err))
+            else:
+                status = backend.lib.cdyn_dop853(ctypes.byref(run), _ptr(p), _ptr(y),
+                                                 _ptr(f), _ptr(sample_times), _ptr(samples),
+                                                 _ptr(buf_t), _ptr(buf_h), _ptr(err))
             elapsed = time.perf_counter() - tick
             log_t.append(buf_t[:run.n_logged])
             log_h.append(buf_h[:run.n_logged])
@@ -551,11 +682,11 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             if status == ST_PAUSE:
                 if progress is not None:
                     progress(t)
-                chunk = int(min(max(chunk * CHUNK_SECONDS / max(elapsed, 1e-6), 100), 10**6))
+                chunk = int(min(max(chunk * CHUNK_SECONDS / max(elapsed, 1e-6), 10), 10**6))
                 continue
             traj.status = "failed"
             if status == ST_TOO_SMALL:
-                traj.message = (f"DOP853 failed at t={t:.17g}: Required step size is less "
+                traj.message = (f"{method} failed at t={t:.17g}: Required step size is less "
                                 "than spacing between numbers.")
             elif status == ST_STATE_NONFINITE:
                 bad = np.flatnonzero(~np.isfinite(err))
@@ -572,6 +703,9 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
         name = exc.signal_name if isinstance(exc, Interrupted) else "SIGINT"
         traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"
         traj.interrupt_exit_code = exc.exit_code if isinstance(exc, Interrupted) else 130
+    finally:
+        if memory:
+            backend.lib.cdyn_radau_free(memory)
     count = int(run.next_sample)
     times = sample_times[:count].copy()
     times[:first] = t0
@@ -580,6 +714,10 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     traj.q_dot = list(samples[:count, n:])
     traj.n_steps = int(run.n_steps)
     traj.nfev = int(run.nfev)
+    traj.njev, traj.nlu = int(run.njev), int(run.nlu)
+    if run.n_jac_fallback:
+        traj.jacobian = (f"analytic (finite differences at {int(run.n_jac_fallback)} of "
+                         f"{int(run.njev)} evaluations, where it was not finite)")
     traj.t_last = float(t)
     traj.steps = StepLog(np.concatenate(log_t) if log_t else np.zeros(0),
                          np.concatenate(log_h) if log_h else np.zeros(0))

@@ -387,7 +387,7 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
                 backend, p, options.formulation, ta, ya, tb, sample_times, rtol=options.rtol,
                 atol=options.atol, max_steps=max_steps,
                 max_wall_time=max_wall_time, alpha=options.baumgarte_alpha,
-                beta=options.baumgarte_beta, progress=display)
+                beta=options.baumgarte_beta, progress=display, method=method)
             dynamics.n_evaluations += tr.nfev
             return tr
         return integrate(formulation, method, ta, ya, tb, sample_times, rtol=options.rtol,
@@ -571,7 +571,8 @@ def _select_backend(spec: Spec, model: CompiledModel, options: SimulateOptions, 
                                     else method)
     if reason is None:
         try:
-            backend = compiled.build(model)
+            backend = compiled.build(model, jacobian=compiled.wants_jacobian(
+                options.formulation, method))
             return backend, f"compiled ({'cached' if backend.cache_hit else 'built'} " \
                             f"{backend.path.name})"
         except compiled.Unsupported as exc:

@@ -124,15 +124,31 @@ def test_rhs_and_terms_equal_python_evaluation(tmp_path):
 
 
 def test_redundant_constraints_take_the_svd_path_on_both(tmp_path):
-    # The same constraint twice: K = A M^-1 A^T is singular, the SVD path must run.
+    # The same constraint twice: K = A M^-1 A^T is singular, the C SVD path must run. (A run
+    # that starts rank-deficient goes to the Python backend for its rank calibration, so the
+    # C right-hand side is compared directly, at states on and off the constraint.)
     text = ("cdyn: 1\ncoordinates: [x, y]\nforces: [0, -1]\n"
             "constraints:\n  holonomic: [x**2 + y**2 - 1, 2*x**2 + 2*y**2 - 2]\n"
             "initial: {q: {x: 1, y: 0}, q_dot: {x: 0, y: 0}}\n"
             "simulate: {t_end: 2, rtol: 1e-10, atol: 1e-12}\noutput: {samples: 21}\n")
-    py, cc = both(text, tmp_path)
-    assert py.traj.status == cc.traj.status == "ok"
-    np.testing.assert_allclose(cc.data["q"], py.data["q"], atol=1e-8)
-    assert cc.metrics["max_abs_holonomic"] < 1e-7
+    from cdyn.engine.dynamics import ConstrainedDynamics
+    from cdyn.engine.formulations import FORMULATIONS
+    from cdyn.engine.model import ConstrainedSystem
+    from cdyn.engine.numeric import CompiledModel
+
+    spec = load_spec_text(text, str(tmp_path / "s.yaml"))
+    model = CompiledModel(ConstrainedSystem(spec))
+    f_c = compiled.build(model).rhs_function(model.p)
+    f_py = FORMULATIONS["standard"](ConstrainedDynamics(model, model.p)).rhs
+    rng = np.random.default_rng(3)
+    for angle in rng.uniform(0, 2 * np.pi, size=4):
+        for radius in (1.0, 1.1):
+            y = np.array([radius * np.cos(angle), radius * np.sin(angle),
+                          -np.sin(angle), np.cos(angle)])
+            np.testing.assert_allclose(f_c(0.0, y), f_py(0.0, y), rtol=1e-10, atol=1e-10)
+    # On a circle of radius 1, q_ddot is the centripetal + tangential-gravity acceleration.
+    y = np.array([1.0, 0.0, 0.0, 1.0])
+    np.testing.assert_allclose(f_c(0.0, y)[2:], [-1.0, -1.0], atol=1e-12)
 
 
 def test_baumgarte_backends_agree(tmp_path):
@@ -210,8 +226,9 @@ def test_auto_falls_back_to_python_and_says_why(tmp_path, monkeypatch):
     sim = simulate(spec, RunRequest(formulation="projection"))
     assert sim.solver_info["backend"] == "python"
     assert "projection" in sim.solver_info["backend_note"]
-    sim = simulate(spec, RunRequest(method="Radau"))
+    sim = simulate(spec, RunRequest(method="BDF"))
     assert sim.solver_info["backend"] == "python"
+    assert "BDF" in sim.solver_info["backend_note"]
     monkeypatch.setattr(compiled, "_LOADED", {})
     monkeypatch.setenv("CC", "/nonexistent/cc")
     monkeypatch.setenv("CDYN_CACHE_DIR", str(tmp_path / "empty"))
@@ -254,3 +271,192 @@ def test_run_writes_same_file_layout_on_both_backends(tmp_path):
             f.visit(names.append)
             keys.append((sorted(names), sorted(f["solver"].attrs)))
     assert keys[0] == keys[1]
+
+
+# --- Radau IIA in C (engine/csrc/uk_radau5.c) against scipy's Radau on the Python path ----
+STIFF_SPRING = Path(__file__).resolve().parents[1] / "specs" / "stiff" / "stiff_spring.yaml"
+
+
+TWO_MASS_SPRING = """
+cdyn: 1
+coordinates: [x, y]
+parameters: {k: 1e6, c: 2000}
+forces: ["-k*(x - y) - c*(x_dot - y_dot)", "-y + k*(x - y) + c*(x_dot - y_dot)"]
+initial: {q: {x: 1, y: 1}, q_dot: {x: 0, y: 0}}
+simulate: {t_end: 10, rtol: 1e-6, atol: 1e-9}
+output: {samples: 101}
+"""
+
+
+def _pendulum_text():
+    from tests.test_run import PENDULUM
+
+    return PENDULUM
+
+
+RADAU_PROBLEMS = {
+    # name: (spec text, request, Jacobian used by both)
+    "stiff_spring": (lambda: STIFF_SPRING.read_text(), {}, "analytic"),
+    # unconstrained (m = 0, identity M): the row-pivoted LU is exercised from step 2 on
+    "two_mass_spring": (lambda: TWO_MASS_SPRING, {}, "analytic"),
+    "example1": (lambda: EX01.replace("t_end: 40", "t_end: 20"),
+                 {"rtol": 1e-8, "atol": 1e-10}, "analytic"),
+    "pendulum": (_pendulum_text, {"rtol": 1e-8, "atol": 1e-10}, "analytic"),
+    # n = 12 > 8 and Baumgarte's corrected b: finite differences on both paths
+    "chain6_fd": (lambda: chain_spec(6, t_end=1.0, rtol=1e-8, atol=1e-10, samples=11), {},
+                  "finite differences"),
+    "example1_baumgarte_fd": (lambda: EX01.replace("t_end: 40", "t_end: 10"),
+                              {"rtol": 1e-8, "atol": 1e-10, "formulation": "baumgarte"},
+                              "finite differences"),
+}
+
+
+def radau_pair(text: str, tmp_path: Path, **request):
+    return both(text, tmp_path, method="Radau", **request)
+
+
+@pytest.mark.parametrize("name", sorted(RADAU_PROBLEMS))
+def test_radau_compiled_reproduces_scipy_radau(tmp_path, name):
+    make_text, request, jacobian = RADAU_PROBLEMS[name]
+    text = make_text()
+    py, cc = radau_pair(text, tmp_path, **request)
+    assert py.traj.status == cc.traj.status == "ok", (py.traj.message, cc.traj.message)
+    assert py.solver_info["method"] == cc.solver_info["method"] == "Radau"
+    assert py.traj.jacobian == cc.traj.jacobian == jacobian
+    np.testing.assert_array_equal(py.data["t"], cc.data["t"])
+    # An independent reference: the compiled DOP853 at a much tighter tolerance.
+    spec = load_spec_text(text, str(tmp_path / "ref.yaml"))
+    ref = simulate(spec, RunRequest(backend="compiled", method="DOP853", rtol=1e-13,
+                                    atol=1e-15, formulation=request.get("formulation",
+                                                                        "standard")))
+    scale = np.abs(ref.data["q"]).max() + np.abs(ref.data["q_dot"]).max()
+    err_py = np.abs(py.data["q"] - ref.data["q"]).max()
+    err_cc = np.abs(cc.data["q"] - ref.data["q"]).max()
+    # Both are accurate to their tolerance (global error a modest multiple of rtol) ...
+    rtol = cc.solver_info["rtol"]
+    assert err_cc <= 100 * rtol * scale and err_py <= 100 * rtol * scale, (err_py, err_cc)
+    # ... the compiled one no worse than scipy's (to 10 %), and the two agree far better
+    # than either agrees with the reference (same steps up to rounding in the Newton sums).
+    assert err_cc <= 1.1 * err_py + 1e-14
+    assert np.abs(cc.data["q"] - py.data["q"]).max() <= max(0.2 * err_py, 1e-12)
+    # Same method, same control: step counts within a few percent (the brief allows 30 %).
+    assert abs(cc.traj.n_steps - py.traj.n_steps) <= 0.05 * py.traj.n_steps + 2
+    assert abs(cc.traj.njev - py.traj.njev) <= 0.2 * py.traj.njev + 2
+    assert cc.traj.nlu > 0 and cc.traj.nfev > cc.traj.n_steps
+
+
+@pytest.mark.parametrize("rtol", [1e-4, 1e-6, 1e-9])
+def test_radau_step_counts_match_scipy_across_tolerances(tmp_path, rtol):
+    text = STIFF_SPRING.read_text().replace("t_end: 20", "t_end: 5")
+    py, cc = radau_pair(text, tmp_path, rtol=rtol, atol=rtol * 1e-3)
+    assert py.traj.status == cc.traj.status == "ok"
+    ratio = cc.traj.n_steps / py.traj.n_steps
+    assert 0.7 <= ratio <= 1.3, (cc.traj.n_steps, py.traj.n_steps)
+    # and a stiff problem stays cheap: far fewer steps than the explicit method needs
+    spec = load_spec_text(text, str(tmp_path / "e.yaml"))
+    explicit = simulate(spec, RunRequest(backend="compiled", method="DOP853", rtol=rtol,
+                                         atol=rtol * 1e-3))
+    assert cc.traj.n_steps * 3 < explicit.traj.n_steps
+
+
+def test_radau_analytic_jacobian_in_c_equals_numeric_py(tmp_path):
+    from cdyn.engine.dynamics import ConstrainedDynamics
+    from cdyn.engine.formulations import FORMULATIONS
+    from cdyn.engine.model import ConstrainedSystem
+    from cdyn.engine.numeric import CompiledModel
+
+    spec = load_spec_text(STIFF_SPRING.read_text(), str(tmp_path / "s.yaml"))
+    model = CompiledModel(ConstrainedSystem(spec))
+    backend = compiled.build(model, jacobian=True)
+    assert backend.has_jacobian
+    formulation = FORMULATIONS["standard"](ConstrainedDynamics(model, model.p))
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        t, y = rng.uniform(0, 3), rng.normal(size=2 * model.n)
+        J_py = formulation.jacobian(t, y)
+        J_c = backend.jacobian(t, y, model.p)
+        np.testing.assert_allclose(J_c, J_py, rtol=1e-12, atol=1e-9)
+        # the finite-difference Jacobian in C agrees to its truncation error
+        J_fd = backend.jacobian(t, y, model.p, analytic=False)
+        np.testing.assert_allclose(J_fd, J_py, rtol=1e-5, atol=1e-5 * np.abs(J_py).max())
+
+
+def test_radau_nonfinite_analytic_jacobian_falls_back_to_differences(tmp_path):
+    # x'' = -sqrt(x) from x = 0 moving right: f is finite, d f/d x = -1/(2 sqrt x) is -inf
+    # at the start. The C Radau uses finite differences there, and says so.
+    text = ("cdyn: 1\ncoordinates: [x]\nforces: [-sqrt(x)]\n"
+            "initial: {q: {x: 0}, q_dot: {x: 1}}\n"
+            "simulate: {t_end: 1, rtol: 1e-8, atol: 1e-10}\noutput: {samples: 11}\n")
+    spec = load_spec_text(text, str(tmp_path / "s.yaml"))
+    cc = simulate(spec, RunRequest(backend="compiled", method="Radau"))
+    assert cc.traj.status == "ok", cc.traj.message
+    assert "finite differences at" in cc.traj.jacobian and "not finite" in cc.traj.jacobian
+    ref = simulate(spec, RunRequest(backend="compiled", method="DOP853", rtol=1e-12,
+                                    atol=1e-14))
+    np.testing.assert_allclose(cc.data["q"], ref.data["q"], atol=1e-7)
+
+
+@pytest.mark.parametrize("case", sorted(FAILING))
+def test_radau_failures_are_reported_the_same_way(tmp_path, case):
+    forces, initial = FAILING[case]
+    text = f"cdyn: 1\ncoordinates: [x]\n{forces}\n{initial}\n" \
+        "simulate: {t_end: 3, max_wall_time: 60, max_steps: 200000}\n"
+    py, cc = radau_pair(text, tmp_path)
+    assert py.traj.status == cc.traj.status == "failed"
+    assert cc.traj.message.startswith("Radau failed at t=") or \
+        cc.traj.message.startswith("stopped at t=")
+    assert _shape(py.traj.message) == _shape(cc.traj.message), (py.traj.message,
+                                                                cc.traj.message)
+    assert cc.traj.t_last == pytest.approx(py.traj.t_last, rel=1e-3)
+    assert np.all(np.isfinite(cc.data["q"]))
+    assert cc.exit_code == py.exit_code == 3
+
+
+def test_radau_max_steps_and_nonfinite_state_reported(tmp_path):
+    text = STIFF_SPRING.read_text().replace("t_end: 20", "t_end: 20\n  max_steps: 30")
+    py, cc = radau_pair(text, tmp_path)
+    assert py.traj.n_steps == cc.traj.n_steps == 30
+    assert py.traj.status == cc.traj.status == "failed"
+    assert _shape(py.traj.message) == _shape(cc.traj.message)
+    assert "reached simulate.max_steps = 30" in cc.traj.message
+    assert cc.traj.t_last == pytest.approx(py.traj.t_last, rel=1e-6)
+    assert cc.data["t"][-1] <= cc.traj.t_last
+    text = STIFF_SPRING.read_text().replace("t_end: 20", "t_end: 20\n  max_wall_time: 1e-9")
+    cc = simulate(load_spec_text(text, str(tmp_path / "w.yaml")),
+                  RunRequest(backend="compiled", method="Radau"))
+    assert cc.traj.status == "failed" and "exceeded simulate.max_wall_time" in cc.traj.message
+
+
+def test_auto_picks_radau_and_runs_it_compiled(tmp_path):
+    spec = load_spec_text(STIFF_SPRING.read_text(), str(STIFF_SPRING))
+    sim = simulate(spec, RunRequest())
+    assert sim.solver_info["method"] == "Radau"
+    assert sim.solver_info["backend"] == "compiled"
+    assert sim.traj.jacobian == "analytic"  # the Jacobian library was built on demand
+    assert sim.traj.status == "ok"
+
+
+def test_radau_lu_factorizations_solve_pivoted_systems(tmp_path):
+    # The real and complex LU of uk_radau5.c against numpy, on matrices that need row
+    # exchanges at several elimination steps (a first version applied the exchanges in the
+    # wrong order and only failed when a late pivot moved an already-eliminated row).
+    import ctypes
+
+    spec = load_spec_text(TWO_MASS_SPRING, str(tmp_path / "s.yaml"))
+    from cdyn.engine.model import ConstrainedSystem
+    from cdyn.engine.numeric import CompiledModel
+
+    lib = compiled.build(CompiledModel(ConstrainedSystem(spec))).lib
+    lib.cdyn_lu_solve_test.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p,
+                                       ctypes.c_int]
+    rng = np.random.default_rng(11)
+    for d in (2, 4, 7, 12):
+        A = rng.normal(size=(d, d)) * np.logspace(0, 3, d)[rng.permutation(d)][:, None]
+        b = rng.normal(size=d)
+        x = np.ascontiguousarray(b.copy())
+        LU = np.ascontiguousarray(A.copy())
+        assert lib.cdyn_lu_solve_test(d, LU.ctypes.data, x.ctypes.data, 1) == 0
+        np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-9, atol=1e-12)
+    singular = np.zeros((3, 3))
+    x = np.zeros(3)
+    assert lib.cdyn_lu_solve_test(3, singular.ctypes.data, x.ctypes.data, 0) == -1

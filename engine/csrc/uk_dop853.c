@@ -57,6 +57,8 @@ typedef struct {
     long nfev, n_steps, max_steps, chunk_end, next_sample, n_samples, n_logged;
     int formulation;       /* 0 standard, 1 baumgarte */
     int have_f;            /* f holds f(t, y) */
+    long njev, nlu;        /* Radau: Jacobian evaluations, LU factorizations */
+    long n_jac_fallback;   /* Radau: analytic Jacobians replaced by finite differences */
 } cdyn_run_t;
 
 typedef struct {

@@ -1,0 +1,566 @@
+/* cdyn compiled backend: the 3-stage Radau IIA method of order 5 (RADAU5).
+ *
+ * Appended by engine/compiled.py after uk_dop853.c (it uses that file's workspace, rhs(),
+ * rms() and status codes). The method and its implementation strategy are those of
+ * Hairer & Wanner, Solving Ordinary Differential Equations II, Sec. IV.8:
+ *
+ *   - the collocation system for the stage increments Z (3 x NY) is transformed with
+ *     T^-1 A^-1 T = diag(mu_real, [[alpha, -beta], [beta, alpha]]), so one simplified
+ *     Newton iteration needs one real LU of (mu_real/h I - J) and one complex LU of
+ *     ((alpha + i beta)/h I - J), both kept while the Jacobian J and h are kept;
+ *   - the Newton iteration stops on the estimated contraction rate (Eq. 8.10-8.14);
+ *   - the embedded error estimate of order 3 is filtered by (mu_real/h I - J)^-1, and
+ *     after a rejected step once more through f (Eq. 8.19-8.20);
+ *   - the step size follows Gustafsson's predictive controller (Eq. 8.25);
+ *   - the dense output is the collocation polynomial (cubic), used both for sampling
+ *     and for the starting guess of the next step's Newton iteration.
+ *
+ * The decisions (when to refactor, when to recompute J, safety factor, Newton tolerance,
+ * initial step) follow scipy's radau.py, so this integrator and the Python driver's
+ * scipy.integrate.Radau take comparable step sequences (tests/test_backends.py).
+ *
+ * The Jacobian of the first-order system is analytic when the generated part defines
+ * CDYN_HAVE_JAC (cdyn_acc_jac: d q_ddot/d q and d q_ddot/d q_dot from the symbolic Eq. 5),
+ * and finite differences otherwise, or where the analytic one is not finite.
+ */
+
+#include <complex.h>
+
+/* Nodes c_i of Radau IIA (order 5): (4 - sqrt 6)/10, (4 + sqrt 6)/10, 1. */
+#define RADAU_S6 2.449489742783178098197284074705891391965947480656670128432692567
+static const double radau_c[3] = {(4.0 - RADAU_S6) / 10.0, (4.0 + RADAU_S6) / 10.0, 1.0};
+/* Error estimate weights (Hairer-Wanner (8.19) scaled by 1/gamma0): (-13 -+ 7 sqrt 6)/3, -1/3. */
+static const double radau_e[3] = {(-13.0 - 7.0 * RADAU_S6) / 3.0, (-13.0 + 7.0 * RADAU_S6) / 3.0,
+                                  -1.0 / 3.0};
+/* Eigenvalues of A^-1: the real one, and the complex pair alpha -+ i beta. Written with the
+ * cube roots of 3 as in Hairer-Wanner (the literal values below are 3^(1/3), 3^(2/3)). */
+#define RADAU_CBRT3 1.442249570307408382321638310780109588391869253499350577546416194
+#define RADAU_CBRT9 2.080083823051904114530056824357885386337805340373262109697591
+static const double radau_mu_real = 3.0 + RADAU_CBRT9 - RADAU_CBRT3;
+static const double radau_mu_alpha = 3.0 + 0.5 * (RADAU_CBRT3 - RADAU_CBRT9);
+/* beta = (3^(5/6) + 3^(7/6)) / 2 = (sqrt 3 / 2) (3^(1/3) + 3^(2/3)). */
+#define RADAU_SQRT3 1.732050807568877293527446341505872366942805253810380628055806979
+static const double radau_mu_beta = 0.5 * RADAU_SQRT3 * (RADAU_CBRT3 + RADAU_CBRT9);
+/* Transformation T and its inverse (A^-1 = T Lambda T^-1), in the normalisation of the
+ * published RADAU5 code as used by scipy's radau.py (row 3 of T is [1, 1, 0]). */
+static const double radau_T[3][3] = {
+    {0.09443876248897524, -0.14125529502095421, 0.03002919410514742},
+    {0.25021312296533332, 0.20412935229379994, -0.38294211275726192},
+    {1.0, 1.0, 0.0}};
+static const double radau_TI[3][3] = {
+    {4.17871859155190428, 0.32768282076106237, 0.52337644549944951},
+    {-4.17871859155190428, -0.32768282076106237, 0.47662355450055044},
+    {0.50287263494578682, -2.57192694985560522, 0.59603920482822492}};
+/* Dense output: y(t_old + x h) = y_old + sum_k Q_k x^(k+1), Q = Z^T P (collocation cubic). */
+static const double radau_P[3][3] = {
+    {13.0 / 3.0 + 7.0 * RADAU_S6 / 3.0, -23.0 / 3.0 - 22.0 * RADAU_S6 / 3.0, 10.0 / 3.0 + 5.0 * RADAU_S6},
+    {13.0 / 3.0 - 7.0 * RADAU_S6 / 3.0, -23.0 / 3.0 + 22.0 * RADAU_S6 / 3.0, 10.0 / 3.0 - 5.0 * RADAU_S6},
+    {1.0 / 3.0, -8.0 / 3.0, 10.0 / 3.0}};
+
+#define RADAU_NEWTON_MAXITER 6      /* simplified Newton iterations per attempt */
+#define RADAU_MIN_FACTOR 0.2        /* smallest step-size decrease after a rejection */
+#define RADAU_MAX_FACTOR 10.0       /* largest step-size increase */
+#define RADAU_KEEP_H_BELOW 1.2      /* keep h (and the LUs) when the factor is below this */
+#define RADAU_JAC_RATE 1e-3         /* recompute J after a step whose Newton rate exceeded this */
+#define RADAU_ERROR_ORDER 3         /* order of the embedded estimate: initial step, controller */
+#define RADAU_FD_FLOOR 1e-5         /* finite differences: delta_j = sqrt(eps max(floor, |y_j|)) */
+#define RADAU_EPS 2.220446049250313e-16
+
+typedef struct {
+    cdyn_ws_t *ws;
+    double *J;                      /* NY x NY row-major */
+    double *LUr; int *pivr;         /* LU of mu_real/h I - J */
+    double complex *LUc; int *pivc; /* LU of (alpha + i beta)/h I - J */
+    double complex *bc;
+    double *Z, *W, *dW, *F, *Z0;    /* 3 x NY each */
+    double *Zsol, *y_old;           /* the last accepted step's stages (dense output) */
+    double *y_new, *f_new, *scale, *yt, *ZE, *err, *br, *fd;
+    double t_old, h_abs_old, error_norm_old, newton_tol;
+    int have_sol, have_old, lu_valid, current_jac, started;
+    int fd_only;                    /* never use the analytic Jacobian (tests) */
+} cdyn_radau_t;
+
+void cdyn_radau_free(cdyn_radau_t *r)
+{
+    if (!r) return;
+    free(r->ws); free(r->J); free(r->LUr); free(r->pivr); free(r->LUc); free(r->pivc);
+    free(r->bc); free(r->Z); free(r->W); free(r->dW); free(r->F); free(r->Z0); free(r->Zsol);
+    free(r->y_old); free(r->y_new); free(r->f_new); free(r->scale); free(r->yt); free(r->ZE);
+    free(r->err); free(r->br); free(r->fd);
+    free(r);
+}
+
+/* Persistent state of one integration (kept across the chunks of cdyn_radau5 calls). */
+cdyn_radau_t *cdyn_radau_new(void)
+{
+    cdyn_radau_t *r = calloc(1, sizeof(cdyn_radau_t));
+    if (!r) return NULL;
+    const size_t d = sizeof(double), nn = (size_t)NY * NY;
+    r->ws = calloc(1, sizeof(cdyn_ws_t));
+    r->J = malloc(d * nn); r->LUr = malloc(d * nn); r->pivr = malloc(sizeof(int) * NY);
+    r->LUc = malloc(sizeof(double complex) * nn); r->pivc = malloc(sizeof(int) * NY);
+    r->bc = malloc(sizeof(double complex) * NY);
+    r->Z = malloc(d * 3 * NY); r->W = malloc(d * 3 * NY); r->dW = malloc(d * 3 * NY);
+    r->F = malloc(d * 3 * NY); r->Z0 = malloc(d * 3 * NY); r->Zsol = malloc(d * 3 * NY);
+    r->y_old = malloc(d * NY); r->y_new = malloc(d * NY); r->f_new = malloc(d * NY);
+    r->scale = malloc(d * NY); r->yt = malloc(d * NY); r->ZE = malloc(d * NY);
+    r->err = malloc(d * NY); r->br = malloc(d * NY); r->fd = malloc(d * NY);
+    if (!r->ws || !r->J || !r->LUr || !r->pivr || !r->LUc || !r->pivc || !r->bc || !r->Z ||
+        !r->W || !r->dW || !r->F || !r->Z0 || !r->Zsol || !r->y_old || !r->y_new ||
+        !r->f_new || !r->scale || !r->yt || !r->ZE || !r->err || !r->br || !r->fd) {
+        cdyn_radau_free(r);
+        return NULL;
+    }
+    return r;
+}
+
+/* ---- dense LU with partial pivoting (row-major, in place) ------------------------------ */
+
+/* P A = L U with whole rows swapped (LAPACK's getrf convention); 0, or -1 when a pivot is
+ * exactly zero or not finite (the matrix is then unusable). */
+static int lu_real(int d, double *A, int *piv)
+{
+    for (int k = 0; k < d; k++) {
+        int p = k;
+        double best = fabs(A[k * d + k]);
+        for (int i = k + 1; i < d; i++)
+            if (fabs(A[i * d + k]) > best) { best = fabs(A[i * d + k]); p = i; }
+        piv[k] = p;
+        if (!(best > 0.0) || !isfinite(best)) return -1;
+        if (p != k)
+            for (int j = 0; j < d; j++) { double s = A[k * d + j]; A[k * d + j] = A[p * d + j]; A[p * d + j] = s; }
+        double inv = 1.0 / A[k * d + k];
+        for (int i = k + 1; i < d; i++) {
+            double l = A[i * d + k] * inv;
+            A[i * d + k] = l;
+            if (l != 0.0)
+                for (int j = k + 1; j < d; j++) A[i * d + j] -= l * A[k * d + j];
+        }
+    }
+    return 0;
+}
+
+static void lu_real_solve(int d, const double *LU, const int *piv, double *b)
+{
+    /* whole rows were swapped during the factorization (L included): P b first */
+    for (int k = 0; k < d; k++)
+        if (piv[k] != k) { double s = b[k]; b[k] = b[piv[k]]; b[piv[k]] = s; }
+    for (int k = 0; k < d; k++)
+        for (int i = k + 1; i < d; i++) b[i] -= LU[i * d + k] * b[k];
+    for (int i = d - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int j = i + 1; j < d; j++) s -= LU[i * d + j] * b[j];
+        b[i] = s / LU[i * d + i];
+    }
+}
+
+static int lu_complex(int d, double complex *A, int *piv)
+{
+    for (int k = 0; k < d; k++) {
+        int p = k;
+        double best = cabs(A[k * d + k]);
+        for (int i = k + 1; i < d; i++)
+            if (cabs(A[i * d + k]) > best) { best = cabs(A[i * d + k]); p = i; }
+        piv[k] = p;
+        if (!(best > 0.0) || !isfinite(best)) return -1;
+        if (p != k)
+            for (int j = 0; j < d; j++) { double complex s = A[k * d + j]; A[k * d + j] = A[p * d + j]; A[p * d + j] = s; }
+        double complex inv = 1.0 / A[k * d + k];
+        for (int i = k + 1; i < d; i++) {
+            double complex l = A[i * d + k] * inv;
+            A[i * d + k] = l;
+            if (l != 0.0)
+                for (int j = k + 1; j < d; j++) A[i * d + j] -= l * A[k * d + j];
+        }
+    }
+    return 0;
+}
+
+static void lu_complex_solve(int d, const double complex *LU, const int *piv, double complex *b)
+{
+    /* whole rows were swapped during the factorization (L included): P b first */
+    for (int k = 0; k < d; k++)
+        if (piv[k] != k) { double complex s = b[k]; b[k] = b[piv[k]]; b[piv[k]] = s; }
+    for (int k = 0; k < d; k++)
+        for (int i = k + 1; i < d; i++) b[i] -= LU[i * d + k] * b[k];
+    for (int i = d - 1; i >= 0; i--) {
+        double complex s = b[i];
+        for (int j = i + 1; j < d; j++) s -= LU[i * d + j] * b[j];
+        b[i] = s / LU[i * d + i];
+    }
+}
+
+/* ---- the Jacobian of f(t, y) = [q_dot; q_ddot] ------------------------------------------ */
+
+/* Column-wise forward differences with Hairer's increments delta_j = sqrt(eps max(1e-5,
+ * |y_j|)) (the representable difference (y_j + delta) - y_j is used). f holds f(t, y). */
+static int radau_fd_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, double t,
+                             const double *y, const double *f, double *err_y)
+{
+    int st;
+    memcpy(r->yt, y, sizeof(double) * NY);
+    for (int j = 0; j < NY; j++) {
+        double delta = sqrt(RADAU_EPS * fmax(RADAU_FD_FLOOR, fabs(y[j])));
+        r->yt[j] = y[j] + delta;
+        delta = r->yt[j] - y[j];
+        if ((st = rhs(r->ws, run, t, r->yt, p, r->fd, err_y))) return st;
+        for (int i = 0; i < NY; i++) r->J[i * NY + j] = (r->fd[i] - f[i]) / delta;
+        r->yt[j] = y[j];
+    }
+    return 0;
+}
+
+static int radau_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, double t,
+                          const double *y, const double *f, double *err_y)
+{
+    run->njev++;
+#ifdef CDYN_HAVE_JAC
+    if (run->formulation == 0 && !r->fd_only) {  /* Baumgarte's b has no symbolic J */
+        const int n = CDYN_N;
+        double Jbuf[2 * CDYN_N * CDYN_N];  /* d q_ddot/d q, then d q_ddot/d q_dot (n <= 8) */
+        memset(Jbuf, 0, sizeof(Jbuf));
+        cdyn_acc_jac(t, y, y + n, p, Jbuf, Jbuf + n * n);
+        int finite = 1;
+        for (int i = 0; i < 2 * n * n; i++) finite &= isfinite(Jbuf[i]);
+        if (finite) {
+            memset(r->J, 0, sizeof(double) * NY * NY);
+            for (int i = 0; i < n; i++) {
+                r->J[i * NY + n + i] = 1.0;
+                for (int j = 0; j < n; j++) {
+                    r->J[(n + i) * NY + j] = Jbuf[i * n + j];
+                    r->J[(n + i) * NY + n + j] = Jbuf[n * n + i * n + j];
+                }
+            }
+            return 0;
+        }
+        run->n_jac_fallback++;  /* not finite here: finite differences instead */
+    }
+#endif
+    return radau_fd_jacobian(r, run, p, t, y, f, err_y);
+}
+
+/* Factor both iteration matrices for step h; -1 when one is singular. */
+static int radau_factor(cdyn_radau_t *r, cdyn_run_t *run, double h)
+{
+    const double mr = radau_mu_real / h;
+    const double complex mc = (radau_mu_alpha - I * radau_mu_beta) / h;
+    for (int i = 0; i < NY * NY; i++) {
+        r->LUr[i] = -r->J[i];
+        r->LUc[i] = -r->J[i];
+    }
+    for (int i = 0; i < NY; i++) {
+        r->LUr[i * NY + i] += mr;
+        r->LUc[i * NY + i] += mc;
+    }
+    run->nlu += 2;
+    if (lu_real(NY, r->LUr, r->pivr) || lu_complex(NY, r->LUc, r->pivc)) return -1;
+    return 0;
+}
+
+/* Simplified Newton iteration for Z (scipy's solve_collocation_system). Returns 0 or an
+ * ST_* code from an evaluation; *converged, *n_iter and *rate (-1: undefined) report it. */
+static int radau_newton(cdyn_radau_t *r, cdyn_run_t *run, const double *p, double t,
+                        const double *y, double h, int *converged, int *n_iter, double *rate,
+                        double *err_y)
+{
+    const double mr = radau_mu_real / h;
+    const double complex mc = (radau_mu_alpha - I * radau_mu_beta) / h;
+    const double tol = r->newton_tol;
+    double dW_norm_old = -1.0;
+    int st, k;
+    *converged = 0;
+    *rate = -1.0;
+    memcpy(r->Z, r->Z0, sizeof(double) * 3 * NY);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < NY; j++)
+            r->W[i * NY + j] = radau_TI[i][0] * r->Z0[j] + radau_TI[i][1] * r->Z0[NY + j]
+                               + radau_TI[i][2] * r->Z0[2 * NY + j];
+    for (k = 0; k < RADAU_NEWTON_MAXITER; k++) {
+        int finite = 1;
+        for (int i = 0; i < 3; i++) {
+            for (int j = 0; j < NY; j++) r->yt[j] = y[j] + r->Z[i * NY + j];
+            if ((st = rhs(r->ws, run, t + radau_c[i] * h, r->yt, p, r->F + i * NY, err_y)))
+                return st;
+        }
+        for (int j = 0; j < 3 * NY; j++) finite &= isfinite(r->F[j]);
+        if (!finite) break;
+        for (int j = 0; j < NY; j++) {
+            double f0 = r->F[j], f1 = r->F[NY + j], f2 = r->F[2 * NY + j];
+            r->br[j] = radau_TI[0][0] * f0 + radau_TI[0][1] * f1 + radau_TI[0][2] * f2
+                       - mr * r->W[j];
+            double re = radau_TI[1][0] * f0 + radau_TI[1][1] * f1 + radau_TI[1][2] * f2;
+            double im = radau_TI[2][0] * f0 + radau_TI[2][1] * f1 + radau_TI[2][2] * f2;
+            r->bc[j] = (re + I * im) - mc * (r->W[NY + j] + I * r->W[2 * NY + j]);
+        }
+        lu_real_solve(NY, r->LUr, r->pivr, r->br);
+        lu_complex_solve(NY, r->LUc, r->pivc, r->bc);
+        double s2 = 0.0;
+        for (int j = 0; j < NY; j++) {
+            r->dW[j] = r->br[j];
+            r->dW[NY + j] = creal(r->bc[j]);
+            r->dW[2 * NY + j] = cimag(r->bc[j]);
+            for (int i = 0; i < 3; i++) {
+                double v = r->dW[i * NY + j] / r->scale[j];
+                s2 += v * v;
+            }
+        }
+        double dW_norm = sqrt(s2) / sqrt(3.0 * NY);
+        if (dW_norm_old >= 0.0) *rate = dW_norm / dW_norm_old;
+        /* diverging, or too slow to reach tol within the remaining iterations */
+        if (*rate >= 0.0 && (*rate >= 1.0 ||
+                pow(*rate, RADAU_NEWTON_MAXITER - k) / (1.0 - *rate) * dW_norm > tol))
+            break;
+        for (int j = 0; j < 3 * NY; j++) r->W[j] += r->dW[j];
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < NY; j++)
+                r->Z[i * NY + j] = radau_T[i][0] * r->W[j] + radau_T[i][1] * r->W[NY + j]
+                                   + radau_T[i][2] * r->W[2 * NY + j];
+        if (dW_norm == 0.0 || (*rate >= 0.0 && *rate / (1.0 - *rate) * dW_norm < tol)) {
+            *converged = 1;
+            break;
+        }
+        dW_norm_old = dW_norm;
+    }
+    *n_iter = (k < RADAU_NEWTON_MAXITER ? k : RADAU_NEWTON_MAXITER - 1) + 1;
+    return 0;
+}
+
+/* Gustafsson's predictive controller (Hairer-Wanner IV (8.25)); have_old = 0: one-step. */
+static double radau_predict_factor(double h_abs, double h_abs_old, double err, double err_old,
+                                   int have_old)
+{
+    double multiplier = 1.0;
+    if (have_old && err != 0.0)
+        multiplier = h_abs / h_abs_old * pow(err_old / err, 1.0 / (RADAU_ERROR_ORDER + 1));
+    if (err == 0.0) return INFINITY;
+    return fmin(1.0, multiplier) * pow(err, -1.0 / (RADAU_ERROR_ORDER + 1));
+}
+
+/* Radau IIA from run->t to run->t1; the interface of cdyn_dop853 (chunks, samples, step
+ * log, status codes) plus the persistent state r (cdyn_radau_new). */
+int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, double *f,
+                const double *sample_t, double *samples, double *step_t, double *step_h,
+                double *err_y)
+{
+    int st = 0;
+    double t = run->t;
+    const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+
+    if (!r->started) {
+        if ((st = rhs(r->ws, run, t, y, p, f, err_y))) goto out;
+        run->have_f = 1;
+        r->newton_tol = fmax(10.0 * RADAU_EPS / rtol, fmin(0.03, sqrt(rtol)));
+        if (run->h_abs <= 0.0) {          /* scipy's select_initial_step (order 3) */
+            double interval = fabs(t1 - t), d0, d1, d2, h0, h1;
+            for (int i = 0; i < NY; i++) r->scale[i] = atol + fabs(y[i]) * rtol;
+            for (int i = 0; i < NY; i++) r->yt[i] = y[i] / r->scale[i];
+            d0 = rms(r->yt, NY);
+            for (int i = 0; i < NY; i++) r->yt[i] = f[i] / r->scale[i];
+            d1 = rms(r->yt, NY);
+            h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+            if (h0 > interval) h0 = interval;
+            for (int i = 0; i < NY; i++) r->yt[i] = y[i] + h0 * f[i];
+            if ((st = rhs(r->ws, run, t + h0, r->yt, p, r->f_new, err_y))) goto out;
+            for (int i = 0; i < NY; i++) r->yt[i] = (r->f_new[i] - f[i]) / r->scale[i];
+            d2 = rms(r->yt, NY) / h0;
+            if (d1 <= 1e-15 && d2 <= 1e-15) h1 = fmax(1e-6, h0 * 1e-3);
+            else h1 = pow(0.01 / fmax(d1, d2), 1.0 / (RADAU_ERROR_ORDER + 1));
+            double h = 100 * h0;
+            if (h1 < h) h = h1;
+            if (interval < h) h = interval;
+            run->h_abs = h;
+        }
+        if ((st = radau_jacobian(r, run, p, t, y, f, err_y))) goto out;
+        r->current_jac = 1;
+        r->lu_valid = 0;
+        r->have_sol = 0;
+        r->have_old = 0;
+        r->started = 1;
+    }
+
+    while (t < t1) {
+        if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps) { st = ST_PAUSE; goto out; }
+        double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
+        double h_abs = run->h_abs, h_abs_old = r->h_abs_old, err_old = r->error_norm_old;
+        int have_old = r->have_old;
+        if (h_abs < min_step) { h_abs = min_step; have_old = 0; }
+        double h = 0.0, t_new = t, error_norm = 0.0, rate = -1.0, safety = 0.0;
+        int rejected = 0, accepted = 0, n_iter = 0;
+        while (!accepted) {
+            if (h_abs < min_step) { st = ST_TOO_SMALL; goto out; }
+            h = h_abs;
+            t_new = t + h;
+            if (t_new > t1) t_new = t1;
+            h = t_new - t;
+            h_abs = fabs(h);
+            /* starting guess: the previous step's collocation polynomial, extrapolated */
+            if (!r->have_sol) {
+                memset(r->Z0, 0, sizeof(double) * 3 * NY);
+            } else {
+                double hp = t - r->t_old;
+                for (int i = 0; i < 3; i++) {
+                    double x = (t + h * radau_c[i] - r->t_old) / hp;
+                    double x1 = x, x2 = x * x, x3 = x * x * x;
+                    for (int j = 0; j < NY; j++) {
+                        double q0 = 0.0, q1 = 0.0, q2 = 0.0;
+                        for (int s = 0; s < 3; s++) {
+                            double z = r->Zsol[s * NY + j];
+                            q0 += z * radau_P[s][0]; q1 += z * radau_P[s][1]; q2 += z * radau_P[s][2];
+                        }
+                        r->Z0[i * NY + j] = r->y_old[j] + q0 * x1 + q1 * x2 + q2 * x3 - y[j];
+                    }
+                }
+            }
+            for (int i = 0; i < NY; i++) r->scale[i] = atol + fabs(y[i]) * rtol;
+            int converged = 0, singular = 0;
+            while (!converged) {
+                if (!r->lu_valid) {
+                    if (radau_factor(r, run, h)) { singular = 1; r->lu_valid = 0; break; }
+                    r->lu_valid = 1;
+                }
+                if ((st = radau_newton(r, run, p, t, y, h, &converged, &n_iter, &rate, err_y)))
+                    goto out;
+                if (!converged) {
+                    if (r->current_jac) break;
+                    if ((st = radau_jacobian(r, run, p, t, y, f, err_y))) goto out;
+                    r->current_jac = 1;
+                    r->lu_valid = 0;
+                }
+            }
+            if (singular || !converged) {   /* halve the step, refactor */
+                h_abs *= 0.5;
+                r->lu_valid = 0;
+                continue;
+            }
+            for (int j = 0; j < NY; j++) {
+                r->y_new[j] = y[j] + r->Z[2 * NY + j];
+                r->ZE[j] = (r->Z[j] * radau_e[0] + r->Z[NY + j] * radau_e[1]
+                            + r->Z[2 * NY + j] * radau_e[2]) / h;
+                r->err[j] = f[j] + r->ZE[j];
+            }
+            lu_real_solve(NY, r->LUr, r->pivr, r->err);
+            for (int j = 0; j < NY; j++) {
+                r->scale[j] = atol + fmax(fabs(y[j]), fabs(r->y_new[j])) * rtol;
+                r->yt[j] = r->err[j] / r->scale[j];
+            }
+            error_norm = rms(r->yt, NY);
+            safety = 0.9 * (2 * RADAU_NEWTON_MAXITER + 1) / (2 * RADAU_NEWTON_MAXITER + n_iter);
+            if (rejected && error_norm > 1.0) {   /* improved estimate (Hairer-Wanner 8.20) */
+                for (int j = 0; j < NY; j++) r->yt[j] = y[j] + r->err[j];
+                if ((st = rhs(r->ws, run, t, r->yt, p, r->fd, err_y))) goto out;
+                for (int j = 0; j < NY; j++) r->err[j] = r->fd[j] + r->ZE[j];
+                lu_real_solve(NY, r->LUr, r->pivr, r->err);
+                for (int j = 0; j < NY; j++) r->yt[j] = r->err[j] / r->scale[j];
+                error_norm = rms(r->yt, NY);
+            }
+            if (error_norm > 1.0) {
+                double factor = radau_predict_factor(h_abs, h_abs_old, error_norm, err_old, have_old);
+                h_abs *= fmax(RADAU_MIN_FACTOR, safety * factor);
+                r->lu_valid = 0;
+                rejected = 1;
+            } else {
+                accepted = 1;
+            }
+        }
+        int recompute_jac = n_iter > 2 && rate > RADAU_JAC_RATE;
+        double factor = radau_predict_factor(h_abs, h_abs_old, error_norm, err_old, have_old);
+        factor = fmin(RADAU_MAX_FACTOR, safety * factor);
+        if (!recompute_jac && factor < RADAU_KEEP_H_BELOW) factor = 1.0;
+        else r->lu_valid = 0;
+
+        run->n_steps++;
+        step_t[run->n_logged] = t_new;
+        step_h[run->n_logged] = t_new - t;
+        run->n_logged++;
+        for (int i = 0; i < NY; i++) {
+            if (!isfinite(r->y_new[i])) {
+                run->err_t = t_new;
+                memcpy(err_y, r->y_new, sizeof(double) * NY);
+                st = ST_STATE_NONFINITE;
+                goto out;
+            }
+        }
+        if ((st = rhs(r->ws, run, t_new, r->y_new, p, r->f_new, err_y))) goto out;
+        /* samples from the collocation polynomial of this step */
+        while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
+            double ts = sample_t[run->next_sample];
+            double *out_s = samples + run->next_sample * NY;
+            if (ts == t_new) {
+                memcpy(out_s, r->y_new, sizeof(double) * NY);
+            } else {
+                double x = (ts - t) / h;
+                for (int j = 0; j < NY; j++) {
+                    double q0 = 0.0, q1 = 0.0, q2 = 0.0;
+                    for (int s = 0; s < 3; s++) {
+                        double z = r->Z[s * NY + j];
+                        q0 += z * radau_P[s][0]; q1 += z * radau_P[s][1]; q2 += z * radau_P[s][2];
+                    }
+                    out_s[j] = y[j] + q0 * x + q1 * x * x + q2 * x * x * x;
+                }
+            }
+            run->next_sample++;
+        }
+        if (recompute_jac) {
+            if ((st = radau_jacobian(r, run, p, t_new, r->y_new, r->f_new, err_y))) goto out;
+            r->current_jac = 1;
+        } else {
+            r->current_jac = 0;
+        }
+        /* as scipy: the "old" step size is the one proposed at the start of this step */
+        r->h_abs_old = run->h_abs;
+        r->error_norm_old = error_norm;
+        r->have_old = 1;
+        run->h_abs = h_abs * factor;
+        memcpy(r->y_old, y, sizeof(double) * NY);
+        memcpy(r->Zsol, r->Z, sizeof(double) * 3 * NY);
+        r->t_old = t;
+        r->have_sol = 1;
+        t = t_new;
+        memcpy(y, r->y_new, sizeof(double) * NY);
+        memcpy(f, r->f_new, sizeof(double) * NY);
+        run->t = t;
+    }
+    st = ST_DONE;
+out:
+    run->t = t;
+    return st;
+}
+
+/* The Jacobian Radau uses at (t, y), for tests: analytic (where generated and finite) when
+ * analytic != 0, else finite differences. J is NY x NY row-major; 0 or an ST_* code. */
+int cdyn_jacobian(cdyn_run_t *run, const double *p, double t, const double *y, int analytic,
+                  double *J, double *err_y)
+{
+    cdyn_radau_t *r = cdyn_radau_new();
+    if (!r) return ST_NO_MEMORY;
+    int st = rhs(r->ws, run, t, y, p, r->f_new, err_y);
+    r->fd_only = !analytic;
+    if (!st) st = radau_jacobian(r, run, p, t, y, r->f_new, err_y);
+    if (!st) memcpy(J, r->J, sizeof(double) * NY * NY);
+    cdyn_radau_free(r);
+    return st;
+}
+
+/* Solve A x = b in place with the LU above (for tests of the factorization): 0 or -1. */
+int cdyn_lu_solve_test(int d, double *A, double *b, int complex_too)
+{
+    int *piv = malloc(sizeof(int) * d);
+    double complex *Ac = malloc(sizeof(double complex) * d * d), *bc = malloc(sizeof(double complex) * d);
+    int st = -1;
+    if (piv && Ac && bc) {
+        for (int i = 0; i < d * d; i++) Ac[i] = A[i] * (1.0 + 0.5 * I);
+        for (int i = 0; i < d; i++) bc[i] = b[i] * (1.0 + 0.5 * I);
+        st = lu_real(d, A, piv);
+        if (!st) lu_real_solve(d, A, piv, b);
+        if (!st && complex_too) {   /* (1 + i/2) A x = (1 + i/2) b has the same real x */
+            st = lu_complex(d, Ac, piv);
+            if (!st) {
+                lu_complex_solve(d, Ac, piv, bc);
+                for (int i = 0; i < d; i++)
+                    if (!(cabs(bc[i] - b[i]) <= 1e-8 * (1.0 + fabs(b[i])))) st = -2;
+            }
+        }
+    }
+    free(piv); free(Ac); free(bc);
+    return st;
+}
