@@ -13,12 +13,15 @@ import contextlib
 import logging
 import os
 import re
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 
 from .errors import UsageError
 
 DASK_HINT = "pip install 'cdyn[dask]'"
+#: Seconds a worker gets to stop after SIGTERM before SIGKILL (see LocalPoolExecutor.close).
+STOP_GRACE_S = 1.0
 _ADDRESS_RE = re.compile(r"^(tcp|tls|ucx|inproc|ws|wss)://[^\s/]+(:\d+)?/?$|^[\w.-]+:\d+$")
 
 
@@ -86,6 +89,7 @@ class LocalPoolExecutor(Executor):
         self.local = True
         self._pool = None
         self._futures: list = []
+        self._stopping: list = []
 
     def start(self) -> None:
         import multiprocessing
@@ -109,18 +113,32 @@ class LocalPoolExecutor(Executor):
             yield futures[future], (None if error else future.result()), error
 
     def cancel(self) -> None:
-        for future in self._futures:
-            future.cancel()
-        # ProcessPoolExecutor cannot stop a running call; SIGTERM does (each worker's
-        # handler unwinds its task through `finally`, removing its staging file).
-        for process in list(getattr(self._pool, "_processes", {}).values()):
+        # ProcessPoolExecutor cannot stop a running call; SIGTERM does: each worker unwinds
+        # its task through `finally` (removing its staging file) and exits, so the pool
+        # breaks and the pending futures fail with BrokenProcessPool instead of running.
+        # The futures are not cancelled here: Python 3.11's pool raises InvalidStateError
+        # in its manager thread when a cancelled future's pool breaks.
+        self._stopping = list(getattr(self._pool, "_processes", {}).values())
+        for process in self._stopping:
             with contextlib.suppress(OSError, AttributeError):
                 process.terminate()
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        if self._pool is None:
+            return
+        # A terminated worker inside an integration still writes the partial result of
+        # `cdyn run` before it returns (and that result is thrown away): give it
+        # STOP_GRACE_S, then SIGKILL. A killed worker's staging file is removed by the
+        # driver, and no final result is ever half-written (atomic rename).
+        deadline = time.monotonic() + STOP_GRACE_S
+        for process in self._stopping:
+            with contextlib.suppress(OSError, AttributeError, ValueError):
+                process.join(max(0.0, deadline - time.monotonic()))
+                if process.is_alive():
+                    process.kill()
+        self._pool.shutdown(wait=True, cancel_futures=not self._stopping)
+        self._pool = None
+        self._stopping = []
 
     def describe(self) -> str:
         return f"local pool, {self.workers} worker process{'es' if self.workers > 1 else ''}"
@@ -159,9 +177,13 @@ class DaskExecutor(Executor):
 
         try:
             if self.local:
-                self._cluster = distributed.LocalCluster(
-                    n_workers=self.workers, threads_per_worker=1, processes=True,
-                    dashboard_address=None, silence_logs=logging.ERROR)
+                # The worker processes inherit an ignored SIGINT (it survives exec), so a
+                # terminal's Ctrl-C, which reaches the whole process group, stops only the
+                # driver; the driver then cancels and closes the cluster.
+                with _sigint_ignored():
+                    self._cluster = distributed.LocalCluster(
+                        n_workers=self.workers, threads_per_worker=1, processes=True,
+                        dashboard_address=None, silence_logs=logging.ERROR)
                 self._client = distributed.Client(self._cluster, timeout=self.timeout)
             else:
                 self._client = distributed.Client(self.address, timeout=self.timeout)
@@ -184,6 +206,9 @@ class DaskExecutor(Executor):
                 yield futures[future], None, exc
 
     def cancel(self) -> None:
+        # The scheduler logs the cancelled keys' lost results as errors; after a cancel
+        # they are expected, and the driver reports what finished.
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
         if self._client is not None and self._futures:
             with contextlib.suppress(Exception):
                 self._client.cancel(self._futures, force=True)
@@ -200,6 +225,21 @@ class DaskExecutor(Executor):
     def describe(self) -> str:
         where = "Dask LocalCluster" if self.local else f"Dask scheduler {self.address}"
         return f"{where}, {self.workers} worker process{'es' if self.workers > 1 else ''}"
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    import signal
+
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: nothing to inherit from us
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:

@@ -516,13 +516,30 @@ class WorkerTerminated(BaseException):
     """SIGTERM in a worker process while a task runs: unwind (removing the staging file)."""
 
 
-_ACTIVE = {"task": False}
+_ACTIVE: dict = {"task": False, "pool_worker": False, "folder": None}
 
 
 def _worker_sigterm(signum, frame):
     if _ACTIVE["task"]:
         raise WorkerTerminated()
     os._exit(143)  # idle: nothing to clean up
+
+
+def _remove_own_temporaries() -> None:
+    """Remove this process's staging/temporary files (their names carry its pid)."""
+    if _ACTIVE["folder"] is not None:
+        for path in Path(_ACTIVE["folder"]).glob(f"{TMP_PREFIX}*.{os.getpid()}.*"):
+            with contextlib.suppress(OSError):
+                path.unlink()
+
+
+def _unraisable(hook_args) -> None:
+    # SIGTERM raised inside a finalizer (a gc callback, e.g. h5py closing an object) is
+    # swallowed by Python instead of unwinding the task: clean up and exit here instead.
+    if isinstance(hook_args.exc_value, WorkerTerminated):
+        _remove_own_temporaries()
+        os._exit(143)
+    sys.__unraisablehook__(hook_args)
 
 
 def worker_init() -> None:
@@ -534,6 +551,8 @@ def worker_init() -> None:
     the staging file)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _worker_sigterm)
+    sys.unraisablehook = _unraisable
+    _ACTIVE["pool_worker"] = True
 
 
 def execute_task(task: Task, folder: str) -> dict:
@@ -553,7 +572,8 @@ def execute_task(task: Task, folder: str) -> dict:
     final = Path(folder) / task.file_name
     stage = final.with_name(f"{TMP_PREFIX}{final.name}.{os.getpid()}.stage.h5")
     row = _row(task, "failed", "")
-    _ACTIVE["task"] = True
+    _ACTIVE["task"], _ACTIVE["folder"] = True, str(folder)
+    stopped = True  # until the task returns normally
     try:
         try:
             spec = task.load()
@@ -575,10 +595,15 @@ def execute_task(task: Task, folder: str) -> dict:
             _write_failure(stage, task, row)
         _publish(stage, final, {"sweep_input_hash": task.input_hash,
                                 "sweep_row": json.dumps(row, sort_keys=True)})
+        stopped = False
         return row
     finally:
         _ACTIVE["task"] = False
         stage.unlink(missing_ok=True)
+        if stopped and _ACTIVE["pool_worker"]:
+            # A local worker that was told to stop (SIGTERM, or a signal that interrupted
+            # the run) exits now rather than take the next task of a cancelled sweep.
+            os._exit(143)
 
 
 def _row(task: Task, status: str, message: str) -> dict:
