@@ -91,6 +91,23 @@ def _parse_sets(values: list[str] | None) -> dict[str, str]:
     return out
 
 
+def _check_flags(*pairs: tuple[str, float | None]) -> None:
+    """Refuse NaN and infinite values of numeric flags (issue #9: ``--t-end inf`` ran for
+    15 s and failed as a numerical error)."""
+    import math
+
+    from cdyn.engine.errors import UsageError
+
+    for flag, value in pairs:
+        if value is not None and not math.isfinite(value):
+            raise UsageError(f"{flag}: must be a finite number, got {value}")
+
+
+#: Largest --reference-digits accepted (mpmath's Taylor integrator slows as digits grow; at
+#: 100,000 digits it never finished).
+MAX_REFERENCE_DIGITS = 100
+
+
 def _load(spec_path: Path, sets: list[str] | None):
     from cdyn.engine.spec import load_spec
 
@@ -165,6 +182,7 @@ def run(
         from cdyn.engine.run import RunRequest
         from cdyn.engine.run import run as run_spec
 
+        _check_flags(("--rtol", rtol), ("--atol", atol), ("--t-end", t_end))
         spec = _load(spec_path, set_)
         request = RunRequest(method=method, rtol=rtol, atol=atol, t_end=t_end,
                              formulation=formulation, backend=backend,
@@ -234,7 +252,21 @@ def workprecision(
         from dataclasses import asdict
 
         from cdyn.engine import workprecision as wp
+        from cdyn.engine.errors import UsageError
+        from cdyn.engine.spec import MAX_REPEAT, tolerance_list_problem
 
+        # issue #9: each of these was an internal error, a hang or a wrong success.
+        _check_flags(("--t-end", t_end), ("--atol-ratio", atol_ratio))
+        if tolerances is not None and (problem := tolerance_list_problem(tolerances)):
+            raise UsageError(f"--tolerances: {problem}")
+        if components is not None and components not in ("q", "q_dot", "all"):
+            raise UsageError(f"--components: must be q, q_dot or all, got '{components}'")
+        if repeat is not None and not 1 <= repeat <= MAX_REPEAT:
+            raise UsageError(f"--repeat: must be at least 1 and at most {MAX_REPEAT}, got "
+                             f"{repeat}")
+        if reference_digits is not None and not 16 <= reference_digits <= MAX_REFERENCE_DIGITS:
+            raise UsageError(f"--reference-digits: must be between 16 and "
+                             f"{MAX_REFERENCE_DIGITS}, got {reference_digits}")
         spec = _load(spec_path, set_)
         cfg = spec.workprecision
 

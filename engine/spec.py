@@ -37,6 +37,17 @@ OUTPUT_EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
 #: The invariant added when a potential is given.
 ENERGY = "energy"
 
+#: Bounds on work asked for by numbers in a spec (issue #9: each was a hang, a MemoryError
+#: or an internal error).
+MAX_SAMPLES = 10_000_000
+MAX_STEPS_LIMIT = 10**12
+MAX_STARTS = 100_000
+MAX_SYMBOLIC_TIMEOUT = 86_400.0
+MAX_BOUND = 1e100
+MAX_REPEAT = 1_000
+#: Most tolerances one work-precision study may have.
+MAX_TOLERANCES = 200
+
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _NUMBER_RE = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 _RESERVED = {"t", *CONSTANTS, *FUNCTIONS}
@@ -227,6 +238,9 @@ class _SpecBuilder:
             self.fail(field_name, f"must be a number, got {node.describe()}", node)
             return None
         text = node.text.strip()
+        if node.tag == "float" and text.lower().lstrip("+-") in (".nan", ".inf"):
+            self.fail(field_name, f"must be finite, got '{text}'", node)  # issue #9
+            return None
         try:
             value = int(text) if integer else float(text)
         except ValueError:
@@ -251,6 +265,12 @@ class _SpecBuilder:
                 if v is not None:
                     out[prefix + key] = int(v) if integer else v
 
+    def _at_most(self, items: dict, field_name: str, out: dict, key: str, limit) -> None:
+        """Refuse ``out[key]`` above ``limit`` (and drop it), at the field's line."""
+        if key in out and out[key] > limit:
+            self.fail(field_name, f"must be at most {limit:g}", items[field_name.split(".")[-1]])
+            del out[key]
+
     def string(self, node: Node, field_name: str) -> str | None:
         if node.kind != "scalar" or node.tag in ("null",):
             self.fail(field_name, f"must be a string, got {node.describe()}", node)
@@ -261,9 +281,20 @@ class _SpecBuilder:
                    ) -> sp.Expr | None:
         if node.kind == "scalar" and _NUMBER_RE.match(node.text.strip()):
             # A number is read from its text (YAML 1.1 would make 010 octal, 1e-10 a string).
+            # It must fit a double (issue #9: 1e999999999 made sympy build 10**999999999,
+            # and a 5,000-digit integer hit Python's int-from-text limit).
             text = node.text.strip()
+            if len(text) > 400 or not math.isfinite(float(text)) or (
+                    float(text) == 0 and re.search(r"[1-9]", text.split("e")[0].split("E")[0])):
+                self.fail(field_name, "number is too large or too small (beyond the range of "
+                          "a double)", node)
+                return None
             return sp.Integer(int(text)) if re.fullmatch(r"[+-]?\d+", text) else \
                 sp.Rational(text)
+        if node.kind == "scalar" and node.tag == "float" and not node.quoted and \
+                node.text.strip().lower().lstrip("+-") in (".nan", ".inf"):
+            self.fail(field_name, f"must be finite, got '{node.text}'", node)  # .nan, .inf
+            return None
         if node.kind != "scalar":
             self.fail(field_name, f"must be an expression, got {node.describe()}", node)
             return None
@@ -428,6 +459,11 @@ class _SpecBuilder:
                 symbols[name] = symbol
                 values[name] = value
                 known[name] = value
+            else:
+                # Still declared (issue #9): a bad value is reported once, not again as an
+                # "undeclared name" in every expression that uses the parameter.
+                symbols[name] = symbol
+                known[name] = sp.Integer(1)
         return symbols, values
 
     def _override_value(self, name: str, known: dict[str, sp.Basic]) -> sp.Expr | None:
@@ -550,7 +586,14 @@ class _SpecBuilder:
         if not numeric.free_symbols:
             import numpy as np
 
-            values = np.array(numeric.evalf(), dtype=float)
+            try:
+                values = np.array(numeric.evalf(), dtype=float)
+            except (OverflowError, TypeError, ValueError):
+                values = np.full((n, n), np.nan)
+            if not np.isfinite(values).all():  # issue #9: 10**400 was an internal error
+                self.fail("mass", "mass matrix entries are not finite numbers at the "
+                          "parameter values", node)
+                return None, "invalid"
             eigs = np.linalg.eigvalsh((values + values.T) / 2)
             if eigs.min() <= 0:
                 self.fail("mass", f"mass matrix is not positive definite (smallest eigenvalue "
@@ -718,6 +761,7 @@ class _SpecBuilder:
         self.numbers(items, "simulate", ("t_start", "t_end"), values)
         self.numbers(items, "simulate", ("rtol", "atol", "max_wall_time"), values, positive=True)
         self.numbers(items, "simulate", ("max_steps",), values, positive=True, integer=True)
+        self._at_most(items, "simulate.max_steps", values, "max_steps", MAX_STEPS_LIMIT)
         for key, choices in (("method", METHOD_NAMES), ("formulation", FORMULATION_NAMES),
                              ("backend", BACKEND_NAMES)):
             if key in items:
@@ -763,8 +807,14 @@ class _SpecBuilder:
             if v is not None and v < 2:
                 self.fail("output.samples", "must be at least 2", items["samples"])
             samples = int(v) if v is not None else None
+        if samples is not None and samples > MAX_SAMPLES:
+            self.fail("output.samples", f"must be at most {MAX_SAMPLES}", items["samples"])
         if "every" in items:
             every = self.number(items["every"], "output.every", positive=True)
+            span = simulate.t_end - simulate.t_start
+            if every is not None and span > 0 and span / every > MAX_SAMPLES:
+                self.fail("output.every", f"gives too many samples ({span / every:.3g}; at most "
+                          f"{MAX_SAMPLES})", items["every"])
         if "times" in items:
             child = items["times"]
             if child.kind != "seq" or not child.items:
@@ -819,11 +869,21 @@ class _SpecBuilder:
                     if lo is not None and hi is not None:
                         if hi <= lo:
                             self.fail(path, "high must exceed low", pair)
+                        elif max(abs(lo), abs(hi)) > MAX_BOUND:
+                            self.fail(path, f"is too wide (|low|, |high| at most {MAX_BOUND:g})",
+                                      pair)
                         bounds[key] = (lo, hi)
             out["bounds"] = bounds
         self.numbers(items, "equilibria", ("starts",), out, positive=True, integer=True)
         self.numbers(items, "equilibria", ("seed",), out, integer=True)
         self.numbers(items, "equilibria", ("symbolic_timeout",), out, positive=True)
+        # issue #9: a negative seed, 10**12 starts or a 1e300 s timeout were internal errors
+        # or never finished.
+        if out.get("seed", 0) < 0:
+            self.fail("equilibria.seed", "must be >= 0", items["seed"])
+        self._at_most(items, "equilibria.starts", out, "starts", MAX_STARTS)
+        self._at_most(items, "equilibria.symbolic_timeout", out, "symbolic_timeout",
+                      MAX_SYMBOLIC_TIMEOUT)
         return out
 
 
@@ -907,10 +967,24 @@ class _SpecBuilder:
                         values.append(v)
                 out[key] = values
         if "tolerances" in items:
-            out["tolerances"] = items["tolerances"].text if items["tolerances"].kind == \
-                "scalar" else [c.text for c in items["tolerances"].items]
+            child = items["tolerances"]
+            if child.kind == "scalar" and not child.is_null:
+                problem = tolerance_list_problem(child.text)
+                if problem:
+                    self.fail("workprecision.tolerances", problem, child)
+                else:
+                    out["tolerances"] = child.text
+            elif child.kind == "seq" and child.items:
+                vals = [self.number(c, f"workprecision.tolerances[{i}]", positive=True)
+                        for i, c in enumerate(child.items)]
+                if all(v is not None for v in vals):
+                    out["tolerances"] = [c.text for c in child.items]
+            else:  # issue #9: a mapping here was an internal error
+                self.fail("workprecision.tolerances", "must be START:STOP:COUNT, a comma list "
+                          "or a list of positive numbers", child)
         self.numbers(items, "workprecision", ("t_end", "atol_ratio"), out, positive=True)
         self.numbers(items, "workprecision", ("repeat",), out, positive=True, integer=True)
+        self._at_most(items, "workprecision.repeat", out, "repeat", MAX_REPEAT)
         if "components" in items:
             v = self.string(items["components"], "workprecision.components")
             if v not in ("q", "q_dot", "all"):
@@ -997,6 +1071,30 @@ class _SpecBuilder:
             self.fail("sweep.samples", "there is no random variable to draw",
                       items["samples"])
         return out
+
+
+def tolerance_list_problem(text: str) -> str | None:
+    """What is wrong with a work-precision tolerance list (``1e-4:1e-12:9`` or
+    ``1e-6,1e-8``), or None. Checked before any array is made (issue #9: a COUNT of 10**9
+    allocated 8 GB)."""
+    text = str(text).strip()
+    parts = text.split(":") if ":" in text else [p for p in text.split(",") if p.strip()]
+    try:
+        if ":" in text:
+            if len(parts) != 3:
+                raise ValueError
+            values = [float(parts[0]), float(parts[1])]
+            count = int(parts[2])
+        else:
+            values = [float(p) for p in parts]
+            count = len(values)
+    except ValueError:
+        return f"cannot read '{_clip(text)}' (use 1e-4:1e-12:9 or 1e-6,1e-8)"
+    if not values or any(not (v > 0 and math.isfinite(v)) for v in values) or count < 1:
+        return f"must be positive numbers, got '{_clip(text)}'"
+    if count > MAX_TOLERANCES:
+        return f"at most {MAX_TOLERANCES} tolerances, got {count}"
+    return None
 
 
 def _name_problem(name: str) -> str | None:

@@ -1,0 +1,18 @@
+# case: initial_value_inf
+# expect-field: initial.q.x2
+# expect-line: 15
+# expect-message: must be finite
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: .inf}
+  q_dot: {x2: 0.1}
+simulate:
+  t_end: 0.5

@@ -1,0 +1,19 @@
+# case: inj_in_method
+# expect-field: simulate.method
+# expect-line: 19
+# expect-message: unknown method
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+simulate:
+  t_end: 0.5
+  method: "__import__('os').system('touch @MARKER@')"

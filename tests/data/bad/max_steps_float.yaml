@@ -1,0 +1,19 @@
+# case: max_steps_float
+# expect-field: simulate.max_steps
+# expect-line: 19
+# expect-message: must be an integer
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+simulate:
+  t_end: 0.5
+  max_steps: 1.5

@@ -1,0 +1,20 @@
+# case: name_inj_definition
+# expect-field: definitions.__import__('os').system('touch @MARKER@')
+# expect-line: 12
+# expect-message: not a valid name
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+definitions:
+  "__import__('os').system('touch @MARKER@')": x1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+simulate:
+  t_end: 0.5

@@ -1,0 +1,19 @@
+# case: name_inj_top_level
+# expect-field: __import__('os').system('touch @MARKER@')
+# expect-line: 17
+# expect-message: unknown key
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+"__import__('os').system('touch @MARKER@')": 1
+simulate:
+  t_end: 0.5

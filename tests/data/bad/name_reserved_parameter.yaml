@@ -1,0 +1,19 @@
+# case: name_reserved_parameter
+# expect-field: parameters.sin
+# expect-line: 11
+# expect-message: reserved
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+  sin: 2
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+simulate:
+  t_end: 0.5

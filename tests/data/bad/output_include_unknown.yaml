@@ -1,0 +1,20 @@
+# case: output_include_unknown
+# expect-field: output.include[0]
+# expect-line: 18
+# expect-message: unknown dataset
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+output:
+  include: [forces]
+simulate:
+  t_end: 0.5

@@ -1,0 +1,19 @@
+# case: set_injection_value
+# expect-field: --set k
+# expect-line: none
+# expect-message: attribute access
+# commands: all
+# args: --set "k=__import__('os').system('touch @MARKER@')"
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+simulate:
+  t_end: 0.5

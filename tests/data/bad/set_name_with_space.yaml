@@ -1,0 +1,19 @@
+# case: set_name_with_space
+# expect-field: --set k k
+# expect-line: none
+# expect-message: no parameter named
+# commands: all
+# args: --set 'k k=1'
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+simulate:
+  t_end: 0.5

@@ -1,0 +1,19 @@
+# case: time_empty_span
+# expect-field: simulate.t_end
+# expect-line: 19
+# expect-message: must be greater than t_start
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+simulate:
+  t_start: 0.5
+  t_end: 0.5

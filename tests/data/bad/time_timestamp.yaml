@@ -1,0 +1,18 @@
+# case: time_timestamp
+# expect-field: simulate.t_end
+# expect-line: 18
+# expect-message: must be a number
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+simulate:
+  t_end: 2001-01-01

@@ -1,0 +1,18 @@
+# case: version_2
+# expect-field: cdyn
+# expect-line: 7
+# expect-message: unsupported spec format version
+# commands: all
+#
+cdyn: 2
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+simulate:
+  t_end: 0.5

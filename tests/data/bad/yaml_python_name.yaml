@@ -1,0 +1,18 @@
+# case: yaml_python_name
+# expect-field: yaml
+# expect-line: 11
+# expect-message: tags are not allowed
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: [!!python/name:os.system '', 0]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+simulate:
+  t_end: 0.5

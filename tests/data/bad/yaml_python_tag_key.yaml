@@ -1,0 +1,20 @@
+# case: yaml_python_tag_key
+# expect-field: yaml
+# expect-line: 17
+# expect-message: tags are not allowed
+# commands: all
+#
+cdyn: 1
+coordinates: [x1, x2]
+parameters:
+  k: 1
+forces: ["-k*x1", "-x2"]
+constraints:
+  holonomic: ["x1 - x2**2/2"]
+initial:
+  q: {x2: 0.5}
+  q_dot: {x2: 0.1}
+? !!python/object/apply:os.system ["touch @MARKER@"]
+: 1
+simulate:
+  t_end: 0.5

@@ -1,0 +1,348 @@
+"""Bad input campaign (issue #9): every case of ``tests/data/bad/`` through every command.
+
+"Under bad input cdyn keeps working, loses no earlier result, never reports a wrong success,
+and never executes anything from a spec."
+
+One file per case. Its first comment lines say what cdyn must answer::
+
+    # case: what the case is
+    # expect-field: forces[0]          the field named in the error line
+    # expect-line: 11                  the YAML line (`none`: the line carries no number)
+    # expect-message: attribute access a regex the message must match
+    # commands: all                    or a comma list (check,run,...)
+    # args: --set k=9**9**9            optional extra arguments (shell words)
+    # expect-count: any                optional; default: exactly one error line
+
+``@MARKER@`` (in the file and in args) becomes a path in the test's tmp folder that the
+injection payloads try to create; ``@OUT@`` becomes the output path. Adding a case is adding
+one file. ``.bin`` files are raw bytes (binary junk, other encodings) with the same header.
+
+The full matrix runs in-process (typer's CliRunner); a subprocess subset checks wall time
+and memory under ``RLIMIT_AS``; ``-m slow`` runs every case through every command as a
+subprocess.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import resource
+import shlex
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from cdyn.cli.main import app
+from typer.testing import CliRunner
+
+DATA = Path(__file__).parent / "data" / "bad"
+CDYN = Path(sys.executable).parent / "cdyn"
+#: Wall-time limit per invocation; the target is < 1 s, the slack is for a loaded machine.
+WALL_LIMIT = 5.0
+#: Address-space limit of the subprocess runs.
+MEMORY_LIMIT = 2 << 30
+#: An error line: FILE[:LINE]: field: message (UsageErrors print `error: FIELD: message`).
+ERROR_LINE = re.compile(r"^(?P<source>[^:]+?)(?::(?P<line>\d+))?: (?P<field>.+?): "
+                        r"(?P<message>.+)$")
+EARLIER_RESULT = b"\x89HDF\r\n\x1a\n an earlier result that must survive " + bytes(range(256))
+
+
+def _commands() -> dict[str, list[str]]:
+    """Every command that reads a spec, with the arguments that make it write an output."""
+    commands = {
+        "check": [],
+        "equations": [],
+        "run": ["-o", "@OUT@.h5", "--quiet"],
+        "equilibria": ["-o", "@OUT@.json"],
+        "workprecision": ["-o", "@OUT@.h5"],
+    }
+    names = {c.name or c.callback.__name__ for c in app.registered_commands}
+    if "sweep" in names:  # sweep and batch write a result folder
+        commands["sweep"] = ["--grid", "k=1,2", "-o", "@OUT@.d", "--quiet"]
+    if "batch" in names:
+        commands["batch"] = ["-o", "@OUT@.d", "--quiet"]
+    return commands
+
+
+COMMANDS = _commands()
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    path: Path
+    raw: bytes
+    field: str
+    line: int | None
+    message: str
+    commands: tuple[str, ...]
+    args: tuple[str, ...]
+    count: int | None  # None: any number of lines (at least one)
+
+    def materialize(self, folder: Path) -> tuple[Path, Path, Path]:
+        """Write the case into ``folder``; returns (spec, marker, output base)."""
+        marker = folder / "pwned"
+        out = folder / "out"
+        spec = folder / (self.name + self.path.suffix)
+        spec.write_bytes(self.raw.replace(b"@MARKER@", str(marker).encode()))
+        return spec, marker, out
+
+    def argv(self, command: str, spec: Path, marker: Path, out: Path) -> list[str]:
+        words = [command, str(spec), *COMMANDS[command], *self.args]
+        return [w.replace("@MARKER@", str(marker)).replace("@OUT@", str(out)) for w in words]
+
+    def expected_field(self, marker: Path) -> str:
+        return self.field.replace("@MARKER@", str(marker))
+
+
+def output_of(argv: list[str]) -> Path | None:
+    """The path after the first -o."""
+    return Path(argv[argv.index("-o") + 1]) if "-o" in argv else None
+
+
+def plant_earlier_result(target: Path) -> None:
+    """An earlier result at the output path: a file, or a folder holding one."""
+    if target.suffix == ".d":
+        target.mkdir()
+        (target / "earlier.h5").write_bytes(EARLIER_RESULT)
+    else:
+        target.write_bytes(EARLIER_RESULT)
+
+
+def earlier_result_intact(target: Path) -> bool:
+    if target.suffix == ".d":
+        return [p.name for p in target.iterdir()] == ["earlier.h5"] and \
+            (target / "earlier.h5").read_bytes() == EARLIER_RESULT
+    return target.read_bytes() == EARLIER_RESULT
+
+
+def _header(raw: bytes) -> dict[str, str]:
+    fields: dict[str, str] = {}
+    for line in raw.split(b"\n"):
+        if not line.startswith(b"#"):
+            break
+        key, sep, value = line[1:].decode("ascii").strip().partition(":")
+        if sep:
+            fields[key.strip()] = value.strip()
+    return fields
+
+
+def load_cases() -> list[Case]:
+    cases = []
+    for path in sorted(DATA.iterdir()):
+        if path.suffix not in (".yaml", ".bin"):
+            continue
+        raw = path.read_bytes()
+        h = _header(raw)
+        commands = tuple(COMMANDS) if h["commands"] == "all" else tuple(
+            c.strip() for c in h["commands"].split(","))
+        count = h.get("expect-count", "1")
+        cases.append(Case(
+            name=path.stem, path=path, raw=raw, field=h["expect-field"],
+            line=None if h["expect-line"] == "none" else int(h["expect-line"]),
+            message=h["expect-message"], commands=commands,
+            args=tuple(shlex.split(h.get("args", ""))),
+            count=None if count == "any" else int(count)))
+    return cases
+
+
+CASES = load_cases()
+MATRIX = [pytest.param(case, command, id=f"{case.name}-{command}")
+          for case in CASES for command in case.commands if command in COMMANDS]
+
+
+def check_answer(case: Case, code: int, stdout: str, stderr: str, spec: Path,
+                 marker: Path) -> None:
+    """Exit 2, one well-formed line naming the field (and line), no traceback, no output."""
+    assert code == 2, f"exit {code}\nstdout: {stdout[:500]}\nstderr: {stderr[:1500]}"
+    assert "Traceback" not in stderr and "internal error" not in stderr, stderr[:1500]
+    assert stdout == "", f"a failing command printed: {stdout[:500]}"
+    lines = [ln for ln in stderr.splitlines() if ln and not ln.startswith("warning: ")]
+    assert lines, "no error message"
+    parsed = [ERROR_LINE.match(ln) for ln in lines]
+    assert all(parsed), f"malformed error lines: {lines}"
+    for m in parsed:
+        assert m["source"] in (str(spec), "error"), m.group(0)
+    if case.count is not None:
+        assert len(lines) == case.count, f"expected {case.count} line(s), got {lines}"
+    field = case.expected_field(marker)
+    wanted = [m for m in parsed if m["field"] == field and re.search(case.message, m["message"])]
+    assert wanted, f"no line names {field!r} matching {case.message!r}: {lines}"
+    if case.line is not None:
+        assert any(m["line"] == str(case.line) for m in wanted), \
+            f"expected line {case.line}: {lines}"
+    else:
+        assert all(m["line"] is None for m in wanted), f"unexpected line number: {lines}"
+
+
+def test_corpus_is_complete():
+    """The corpus covers the families of issue #9 and every case names known commands."""
+    assert len(CASES) >= 200
+    for case in CASES:
+        assert set(case.commands) <= set(COMMANDS) | {"sweep", "batch"}, case.name
+    names = {c.name for c in CASES}
+    for prefix in ("inj_", "name_", "bomb_", "yaml_", "mass_", "file_", "set_", "flag_",
+                   "time_", "rtol_", "undeclared_", "inconsistent_"):
+        assert any(n.startswith(prefix) for n in names), prefix
+
+
+@pytest.mark.parametrize(("case", "command"), MATRIX)
+def test_bad_input_in_process(case: Case, command: str, tmp_path: Path):
+    spec, marker, out = case.materialize(tmp_path)
+    before = sorted(tmp_path.iterdir())
+    runner = CliRunner()
+    start = time.perf_counter()
+    result = runner.invoke(app, case.argv(command, spec, marker, out))
+    elapsed = time.perf_counter() - start
+    check_answer(case, result.exit_code, result.stdout, result.stderr, spec, marker)
+    assert elapsed < WALL_LIMIT, f"{elapsed:.2f} s"
+    assert not marker.exists(), "a payload was executed"
+    assert sorted(tmp_path.iterdir()) == before, "an output (or a temporary) was written"
+    target = output_of(case.argv(command, spec, marker, out))
+    if target is not None and command in ("run", "sweep"):
+        # An earlier result at the output path is left byte-identical (the other commands
+        # share the same load-then-write order; the subprocess tests cover them all).
+        plant_earlier_result(target)
+        again = runner.invoke(app, case.argv(command, spec, marker, out))
+        assert again.exit_code == 2, again.stderr
+        assert earlier_result_intact(target)
+        assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+            [p.name for p in before] + [target.name])
+        assert not marker.exists()
+
+
+# --------------------------------------------------------------------------------------
+# Subprocesses: wall time and memory under RLIMIT_AS.
+# --------------------------------------------------------------------------------------
+
+
+def _limit_memory() -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+
+
+def run_cdyn(argv: list[str], cwd: Path, timeout: float = 60.0):
+    """(exit code, stdout, stderr, wall s, peak RSS bytes) of one cdyn process."""
+    out_path, err_path = cwd / ".stdout", cwd / ".stderr"
+    with out_path.open("wb") as out, err_path.open("wb") as err:
+        start = time.perf_counter()
+        proc = subprocess.Popen([str(CDYN), *argv], stdout=out, stderr=err, cwd=cwd,
+                                preexec_fn=_limit_memory)
+        timer = threading.Timer(timeout, proc.kill)
+        timer.start()
+        try:
+            _, status, usage = os.wait4(proc.pid, 0)
+        finally:
+            timer.cancel()
+        wall = time.perf_counter() - start
+        proc.returncode = os.waitstatus_to_exitcode(status)
+    stdout, stderr = out_path.read_text(errors="replace"), err_path.read_text(errors="replace")
+    out_path.unlink()
+    err_path.unlink()
+    return proc.returncode, stdout, stderr, wall, usage.ru_maxrss * 1024
+
+
+#: The cases where time and memory matter most: bombs, YAML bombs, injections, big files.
+SUBSET = ("bomb_pow_10_100", "bomb_9_9_9", "bomb_power_tower", "bomb_factorial",
+          "bomb_unary_minus_20000", "bomb_sum_3000", "bomb_parentheses_300", "bomb_100kB",
+          "bomb_expand_power", "bomb_expand_multinomial", "number_exponent_huge",
+          "number_5000_digits", "yaml_billion_laughs", "yaml_self_alias", "yaml_deep_flow",
+          "yaml_python_apply", "inj_import_system", "inj_class_bases_chain", "inj_eval",
+          "set_bomb_value", "set_injection_value", "output_samples_huge",
+          "equilibria_starts_huge", "file_binary_junk", "mass_indefinite")
+SUBSET_COMMANDS = ("check", "run")
+MEASURED: list[tuple[str, str, float, int]] = []
+
+
+def _subprocess_check(case: Case, command: str, folder: Path) -> tuple[float, int]:
+    spec, marker, out = case.materialize(folder)
+    argv = case.argv(command, spec, marker, out)
+    earlier = output_of(argv)
+    if earlier is not None:
+        plant_earlier_result(earlier)
+    code, stdout, stderr, wall, rss = run_cdyn(argv, folder)
+    check_answer(case, code, stdout, stderr, spec, marker)
+    assert "MemoryError" not in stderr
+    assert wall < WALL_LIMIT, f"{wall:.2f} s"
+    assert rss < MEMORY_LIMIT * 0.75, f"peak RSS {rss / 2**20:.0f} MiB"
+    assert not marker.exists(), "a payload was executed"
+    if earlier is not None:
+        assert earlier_result_intact(earlier)
+        assert {p.name for p in folder.iterdir()} == {spec.name, earlier.name}
+    else:
+        assert {p.name for p in folder.iterdir()} == {spec.name}
+    return wall, rss
+
+
+@pytest.mark.parametrize("command", SUBSET_COMMANDS)
+@pytest.mark.parametrize("name", SUBSET)
+def test_bad_input_subprocess_time_and_memory(name: str, command: str, tmp_path: Path):
+    case = next(c for c in CASES if c.name == name)
+    if command not in case.commands:
+        pytest.skip(f"{name} is bad input only for {', '.join(case.commands)}")
+    wall, rss = _subprocess_check(case, command, tmp_path)
+    MEASURED.append((name, command, wall, rss))
+
+
+def _big_file(path: Path, size: int) -> None:
+    """A spec file of ``size`` bytes: a valid head, then comment lines."""
+    head = b"coordinates: [x]\n"
+    line = b"# " + b"x" * 77 + b"\n"
+    with path.open("wb") as f:
+        f.write(head)
+        f.write(line * ((size - len(head)) // len(line)))
+        f.write(b"#" * ((size - len(head)) % len(line)))
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_100_mb_file_refused_fast_in_bounded_memory(command: str, tmp_path: Path):
+    spec = tmp_path / "huge.yaml"
+    _big_file(spec, 100 * 2**20)
+    assert spec.stat().st_size == 100 * 2**20
+    argv = [command, str(spec), *COMMANDS[command]]
+    argv = [a.replace("@OUT@", str(tmp_path / "out")) for a in argv]
+    code, stdout, stderr, wall, rss = run_cdyn(argv, tmp_path)
+    assert code == 2, stderr
+    assert stderr.strip() == f"{spec}: file: spec file is too large ({100 * 2**20} bytes; " \
+                             f"at most {2**20})"
+    assert stdout == ""
+    assert wall < WALL_LIMIT
+    assert rss < 200 * 2**20, f"peak RSS {rss / 2**20:.0f} MiB: the file was read"
+    assert {p.name for p in tmp_path.iterdir()} == {"huge.yaml"}
+
+
+def test_many_values_refused_fast(tmp_path: Path):
+    """issue #9: a 600 kB flow list of 300,000 numbers took 21 s in PyYAML's pure-Python
+    scanner; the value cap is now checked while scanning (with libyaml)."""
+    spec = tmp_path / "many.yaml"
+    spec.write_text("coordinates: [x]\noutput:\n  times: [" + ",".join(["1"] * 300_000)
+                    + "]\n", encoding="utf-8")
+    start = time.perf_counter()
+    result = CliRunner().invoke(app, ["check", str(spec)])
+    elapsed = time.perf_counter() - start
+    assert result.exit_code == 2
+    assert result.stderr.strip() == f"{spec}:3: yaml: spec has too many values (more than 20000)"
+    assert elapsed < 2.0, f"{elapsed:.2f} s"
+
+
+def test_measurements_reported(capsys):
+    """Print what the subprocess subset measured (runs after it in file order)."""
+    if not MEASURED:
+        pytest.skip("the subprocess subset did not run in this session")
+    walls = sorted(m[2] for m in MEASURED)
+    rss = sorted(m[3] for m in MEASURED)
+    with capsys.disabled():
+        mid = len(walls) // 2
+        print(f"\nbad input, {len(MEASURED)} subprocess runs: wall median {walls[mid]:.2f}"
+              f" s, max {walls[-1]:.2f} s; peak RSS median {rss[mid] / 2**20:.0f} MiB, "
+              f"max {rss[-1] / 2**20:.0f} MiB (limit {MEMORY_LIMIT / 2**30:.0f} GiB)")
+    assert walls[-1] < WALL_LIMIT
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("case", "command"), MATRIX)
+def test_bad_input_subprocess_full_matrix(case: Case, command: str, tmp_path: Path):
+    _subprocess_check(case, command, tmp_path)
