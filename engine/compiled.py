@@ -45,13 +45,22 @@ from .integrate import Interrupted, Trajectory, work_limit_message
 #: Bump when the generated code changes meaning (part of the cache key).
 CODEGEN_VERSION = 4
 #: The hand-written C, in the order it follows the generated code: Eq. (5) and DOP853, then
-#: Radau IIA (it uses the first file's workspace and right-hand side).
-TEMPLATES = (Path(__file__).with_name("csrc") / "uk_dop853.c",
-             Path(__file__).with_name("csrc") / "uk_radau5.c")
+#: Radau IIA (it uses the first file's workspace and right-hand side), then the
+#: constraint-velocity formulation (it uses the LU of the second).
+TEMPLATES = tuple(Path(__file__).with_name("csrc") / name
+                  for name in ("uk_dop853.c", "uk_radau5.c", "uk_cvel.c"))
 TEMPLATE = TEMPLATES[0]
-CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fast-math")
-#: Formulations the C code evaluates itself (Baumgarte adds its b correction in C).
-FORMULATIONS = {"standard": 0, "baumgarte": 1}
+#: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead
+#: of failing when it is loaded.
+CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fast-math",
+          "-Wl,-z,defs")
+#: Formulations the C code evaluates itself (Baumgarte adds its b correction in C;
+#: constraint-velocity solves its dependent velocities in C, and its dependent set is
+#: chosen by the Python formulation object at the start and at each restart).
+FORMULATIONS = {"standard": 0, "baumgarte": 1, "constraint-velocity": 2}
+#: Methods each formulation runs with in C (Radau's C code works on the [q, q_dot] state).
+FORMULATION_METHODS = {"standard": ("DOP853", "Radau"), "baumgarte": ("DOP853", "Radau"),
+                       "constraint-velocity": ("DOP853",)}
 METHODS = ("DOP853", "Radau")
 #: Largest n for which Radau gets the analytic Jacobian (the Python path's limit,
 #: engine/numeric.py ANALYTIC_JACOBIAN_MAX_N; above it both use finite differences).
@@ -61,6 +70,7 @@ CHUNK_SECONDS = 0.1
 
 ST_DONE, ST_PAUSE, ST_TOO_SMALL, ST_STATE_NONFINITE = 0, 1, 2, 3
 ST_ACC_NONFINITE, ST_M_NONFINITE, ST_M_NOT_PD, ST_NO_MEMORY = 4, 5, 6, 7
+ST_DEP_NONFINITE, ST_RESTART = 8, 9
 
 
 class Unsupported(Exception):
@@ -74,7 +84,8 @@ class _Run(ctypes.Structure):
                 ("nfev", "n_steps", "max_steps", "chunk_end", "next_sample", "n_samples",
                  "n_logged")] + \
                [("formulation", ctypes.c_int), ("have_f", ctypes.c_int)] + \
-               [(k, ctypes.c_long) for k in ("njev", "nlu", "n_jac_fallback")]
+               [(k, ctypes.c_long) for k in ("njev", "nlu", "n_jac_fallback")] + \
+               [("ny", ctypes.c_int)]
 
 
 # --- the cache folder ---------------------------------------------------------------------
@@ -347,7 +358,7 @@ class CompiledBackend:
             raise Unsupported(f"cached library {path} has sizes {sizes[:5].tolist()}, "
                               f"expected {expected}")
         vp, dbl, lng = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
-        lib.cdyn_dop853.argtypes = [vp] * 9
+        lib.cdyn_dop853.argtypes = [vp] * 11
         lib.cdyn_radau5.argtypes = [vp] * 10
         lib.cdyn_radau5.restype = ctypes.c_int
         lib.cdyn_radau_new.argtypes = []
@@ -356,7 +367,7 @@ class CompiledBackend:
         lib.cdyn_radau_free.restype = None
         lib.cdyn_jacobian.argtypes = [vp, vp, dbl, vp, ctypes.c_int, vp, vp]
         lib.cdyn_jacobian.restype = ctypes.c_int
-        lib.cdyn_rhs.argtypes = [vp, vp, dbl, vp, vp, vp]
+        lib.cdyn_rhs.argtypes = [vp, vp, dbl, vp, vp, vp, vp, vp]
         lib.cdyn_terms_dense.argtypes = [dbl] + [vp] * 7
         lib.cdyn_residuals.argtypes = [lng] + [vp] * 7
         for f in (lib.cdyn_dop853, lib.cdyn_rhs, lib.cdyn_terms_dense, lib.cdyn_residuals):
@@ -415,20 +426,33 @@ class CompiledBackend:
         return M, Q, A, b
 
     def rhs_function(self, p, formulation: str = "standard", alpha: float = 1.0,
-                     beta: float = 1.0) -> Callable[[float, np.ndarray], np.ndarray]:
-        """f(t, y) of the first-order system; raises DynamicsError like the Python RHS."""
+                     beta: float = 1.0, partition=None
+                     ) -> Callable[[float, np.ndarray], np.ndarray]:
+        """f(t, y) of the first-order system; raises DynamicsError like the Python RHS.
+
+        ``partition`` is the constraint-velocity formulation object (its current dependent
+        set and last dependent velocities are read at each call); required for that
+        formulation."""
         run = _Run(formulation=FORMULATIONS[formulation], alpha=alpha, beta=beta)
         p = np.ascontiguousarray(p, dtype=float)
         err = np.empty(2 * self.n)
+        if formulation != "constraint-velocity":
+            partition = None
+        elif partition is None:
+            raise ValueError("the constraint-velocity right-hand side needs its partition")
 
         def rhs(t, y):
             y = np.ascontiguousarray(y, dtype=float)
             f = np.empty(2 * self.n)
+            index, qd_dep = _partition_arrays(partition, self.n)
+            run.ny = len(y)
             st = self.lib.cdyn_rhs(ctypes.byref(run), _ptr(p), float(t), _ptr(y), _ptr(f),
-                                   _ptr(err))
+                                   _ptr(err), _ptr(index), _ptr(qd_dep))
             if st:
                 raise DynamicsError(self._dynamics_message(st, run.err_t, err, p))
-            return f
+            if partition is not None:
+                partition._qd_dep = qd_dep[:len(partition.dependent)].copy()
+            return f[:len(y)]
 
         return rhs
 
@@ -478,12 +502,29 @@ class CompiledBackend:
                     f"(smallest eigenvalue {np.linalg.eigvalsh((M + M.T) / 2).min():.3e})")
         if status == ST_NO_MEMORY:
             return "out of memory in the compiled backend"
+        if status == ST_DEP_NONFINITE:  # the Python formulation's message
+            return f"dependent velocities are not finite at t={t:.17g}"
         return (f"the acceleration is not finite (NaN/Inf) at t={t:.17g}, q={_fmt_vec(q)}, "
                 f"q_dot={_fmt_vec(q_dot)}")
 
 
 def _ptr(a: np.ndarray):
     return a.ctypes.data_as(ctypes.c_void_p)
+
+
+def _partition_arrays(partition, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """([r, dependent..., independent...] as C ints, the last dependent velocities (n,))
+    of a constraint-velocity formulation object (zeros when there is none)."""
+    index = np.zeros(1 + n, dtype=np.intc)
+    qd_dep = np.zeros(max(n, 1))
+    if partition is not None:
+        dep = np.asarray(partition.dependent, dtype=int)
+        ind = np.asarray(partition.independent, dtype=int)
+        index[0] = len(dep)
+        index[1:1 + len(dep)] = dep
+        index[1 + len(dep):1 + n] = ind
+        qd_dep[:len(dep)] = np.asarray(partition._qd_dep, dtype=float)[:len(dep)]
+    return index, qd_dep
 
 
 _LOADED: dict[str, CompiledBackend] = {}
@@ -538,8 +579,13 @@ def build(model, jacobian: bool = False) -> CompiledBackend:
             for leftover in (tmp, src.name):
                 if os.path.exists(leftover):
                     os.unlink(leftover)
-    backend = CompiledBackend(model, ctypes.CDLL(str(lib_path)), lib_path, hit,
-                              time.perf_counter() - started, source.jacobian)
+    try:
+        lib = ctypes.CDLL(str(lib_path))
+    except OSError as exc:  # a damaged cache entry: never trusted, removed
+        lib_path.unlink(missing_ok=True)
+        raise Unsupported(f"cannot load {lib_path}: {exc}") from None
+    backend = CompiledBackend(model, lib, lib_path, hit, time.perf_counter() - started,
+                              source.jacobian)
     _LOADED[key] = backend
     return backend
 
@@ -556,9 +602,9 @@ def applicability(formulation: str, method: str) -> str | None:
     if formulation not in FORMULATIONS:
         return (f"formulation '{formulation}' runs on the Python backend only "
                 f"(compiled: {', '.join(FORMULATIONS)})")
-    if method not in METHODS:
-        return (f"method '{method}' runs on the Python backend only "
-                f"(compiled: {', '.join(METHODS)})")
+    if method not in FORMULATION_METHODS[formulation]:
+        return (f"method '{method}' runs on the Python backend only (compiled, formulation "
+                f"{formulation}: {', '.join(FORMULATION_METHODS[formulation])})")
     return None
 
 
@@ -581,8 +627,8 @@ class StepLog(Sequence):
 def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: float,
               y0: np.ndarray, t1: float, sample_times: np.ndarray, *, rtol: float, atol: float,
               max_steps: int, max_wall_time: float, alpha: float = 1.0, beta: float = 1.0,
-              progress: Callable[[float], None] | None = None, method: str = "DOP853"
-              ) -> Trajectory:
+              progress: Callable[[float], None] | None = None, method: str = "DOP853",
+              partition=None) -> Trajectory:
     """DOP853 or Radau IIA in C from (t0, y0) to t1; same contract as the Python driver.
 
     Parameters
@@ -605,6 +651,11 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
         Radau uses the analytic Jacobian of Eq. (5) where the Python path does (formulation
         ``standard``, n <= 8; the library is rebuilt with it if ``backend`` has none), else
         finite differences.
+    partition : ConstraintVelocity, optional
+        The formulation object of a ``constraint-velocity`` run (required for it): its
+        dependent set at t0 (from ``initial``) is used, and when the C code reports that the
+        set has degraded it is re-chosen by the object's ``restart`` (counted in
+        ``n_restarts``, as on the Python driver).
 
     Returns
     -------
@@ -612,8 +663,11 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
         Failures (non-finite state or acceleration, step size underflow, work limits)
         are reported in ``status``/``message`` with the time reached, never raised.
     """
-    if method not in METHODS:
-        raise ValueError(f"the compiled backend has no method {method!r}")
+    if method not in FORMULATION_METHODS[formulation]:
+        raise ValueError(f"the compiled backend has no method {method!r} for {formulation}")
+    cv = formulation == "constraint-velocity"
+    if cv and partition is None:
+        raise ValueError("constraint-velocity needs its formulation object (partition=)")
     traj = Trajectory()
     started = time.perf_counter()
     radau = method == "Radau"
@@ -630,16 +684,19 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     n = backend.n
     sample_times = np.ascontiguousarray(sample_times, dtype=float)
     samples = np.empty((len(sample_times), 2 * n))
-    y = np.array(y0, dtype=float)
+    y = np.zeros(2 * n)  # the state has n + (n - r) entries for constraint-velocity
+    y[:len(y0)] = y0
     f = np.empty(2 * n)
+    index, qd_dep = _partition_arrays(partition if cv else None, n)
     err = np.empty(2 * n)
     p = np.ascontiguousarray(p, dtype=float)
     run = _Run(t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
                max_steps=max_steps, n_samples=len(sample_times),
-               formulation=FORMULATIONS[formulation], have_f=0)
+               formulation=FORMULATIONS[formulation], have_f=0, ny=len(y0))
     first = 0
     while first < len(sample_times) and sample_times[first] <= t0:
-        samples[first] = y
+        samples[first] = np.concatenate(partition.state(t0, np.asarray(y0, dtype=float))) \
+            if cv else y
         first += 1
     run.next_sample = first
     log_t: list[np.ndarray] = []
@@ -650,6 +707,8 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     try:
         if not np.all(np.isfinite(y)):
             raise DynamicsError("initial state is not finite")
+        if cv:
+            index, qd_dep = _partition_arrays(partition, n)
         if radau:
             memory = backend.lib.cdyn_radau_new()
             if not memory:
@@ -672,13 +731,28 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             else:
                 status = backend.lib.cdyn_dop853(ctypes.byref(run), _ptr(p), _ptr(y),
                                                  _ptr(f), _ptr(sample_times), _ptr(samples),
-                                                 _ptr(buf_t), _ptr(buf_h), _ptr(err))
+                                                 _ptr(buf_t), _ptr(buf_h), _ptr(err),
+                                                 _ptr(index), _ptr(qd_dep))
             elapsed = time.perf_counter() - tick
             log_t.append(buf_t[:run.n_logged])
             log_h.append(buf_h[:run.n_logged])
             t = run.t
             if status == ST_DONE:
                 break
+            if status == ST_RESTART:
+                # The dependent set degraded at t: re-choose it from the full state there
+                # (err holds [q, q_dot]) and restart with the last step size, as the Python
+                # driver does.
+                partition._qd_dep = qd_dep[:len(partition.dependent)].copy()
+                y_new = partition.restart(t, err[:n].copy(), err[n:].copy())
+                y[:] = 0.0
+                y[:len(y_new)] = y_new
+                run.ny = len(y_new)
+                index, qd_dep = _partition_arrays(partition, n)
+                traj.n_restarts += 1
+                if progress is not None:
+                    progress(t)
+                continue
             if status == ST_PAUSE:
                 if progress is not None:
                     progress(t)
@@ -689,7 +763,7 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
                 traj.message = (f"{method} failed at t={t:.17g}: Required step size is less "
                                 "than spacing between numbers.")
             elif status == ST_STATE_NONFINITE:
-                bad = np.flatnonzero(~np.isfinite(err))
+                bad = np.flatnonzero(~np.isfinite(err[:run.ny]))
                 traj.message = (f"state became non-finite (NaN/Inf) in a step from "
                                 f"t={t:.17g} to t={run.err_t:.17g} (state entries "
                                 f"{bad.tolist()})")
@@ -706,6 +780,8 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     finally:
         if memory:
             backend.lib.cdyn_radau_free(memory)
+        if cv:
+            partition._qd_dep = qd_dep[:len(partition.dependent)].copy()
     count = int(run.next_sample)
     times = sample_times[:count].copy()
     times[:first] = t0

@@ -356,7 +356,7 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
     if backend is not None:
         dynamics.evaluate_terms = backend.terms
         rhs = backend.rhs_function(p, options.formulation, options.baumgarte_alpha,
-                                   options.baumgarte_beta)
+                                   options.baumgarte_beta, partition=formulation)
     try:
         if backend is None:
             model.dynamics  # noqa: B018  (generate the code now, so setup time is honest)
@@ -387,7 +387,8 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
                 backend, p, options.formulation, ta, ya, tb, sample_times, rtol=options.rtol,
                 atol=options.atol, max_steps=max_steps,
                 max_wall_time=max_wall_time, alpha=options.baumgarte_alpha,
-                beta=options.baumgarte_beta, progress=display, method=method)
+                beta=options.baumgarte_beta, progress=display, method=method,
+                partition=formulation)
             dynamics.n_evaluations += tr.nfev
             return tr
         return integrate(formulation, method, ta, ya, tb, sample_times, rtol=options.rtol,

@@ -460,3 +460,81 @@ def test_radau_lu_factorizations_solve_pivoted_systems(tmp_path):
     singular = np.zeros((3, 3))
     x = np.zeros(3)
     assert lib.cdyn_lu_solve_test(3, singular.ctypes.data, x.ctypes.data, 0) == -1
+
+
+# --- constraint-velocity in C (engine/csrc/uk_cvel.c) against the Python formulation -----
+EX05 = """
+cdyn: 1
+coordinates: [x, y, z]
+parameters: {a_x: 1, a_y: 2, a_z: 3, alpha: 2}
+potential: (a_x*x**2 + a_y*y**2 + a_z*z**2)/2
+constraints: {nonholonomic: ["y_dot - alpha*sin(z)*x_dot"]}
+initial: {q: {x: 1, y: 0.5, z: 0.5}, q_dot: {x: 0.5, z: 0.5}}
+simulate: {t_end: 10, rtol: 1e-10, atol: 1e-12}
+output: {samples: 101}
+"""
+
+CV_PROBLEMS = {
+    "example1": lambda: EX01.replace("t_end: 40", "t_end: 20"),
+    # the dependent coordinate is re-chosen each time the pendulum passes the bottom
+    "pendulum_repartitions": _pendulum_text,
+    "example5_nonholonomic": lambda: EX05,
+    "chain3_dense_mass": lambda: chain_spec(3, t_end=0.2, rtol=1e-10, atol=1e-12, samples=5,
+                                            mass="dense"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CV_PROBLEMS))
+def test_constraint_velocity_compiled_agrees_with_python(tmp_path, name):
+    py, cc = both(CV_PROBLEMS[name](), tmp_path, formulation="constraint-velocity")
+    assert py.traj.status == cc.traj.status == "ok", (py.traj.message, cc.traj.message)
+    for key in ("dependent_velocities", "n_repartitions"):
+        assert cc.solver_info[key] == py.solver_info[key], key
+    assert cc.traj.n_restarts == py.traj.n_restarts
+    assert abs(cc.traj.n_steps - py.traj.n_steps) <= 0.02 * py.traj.n_steps + 2
+    np.testing.assert_array_equal(py.data["t"], cc.data["t"])
+    rtol = cc.solver_info["rtol"]
+    scale = 1.0 + np.abs(py.data["q"]).max() + np.abs(py.data["q_dot"]).max()
+    np.testing.assert_allclose(cc.data["q"], py.data["q"], atol=1e3 * rtol * scale)
+    np.testing.assert_allclose(cc.data["q_dot"], py.data["q_dot"], atol=1e3 * rtol * scale)
+    # The formulation's point: the velocity-level constraints hold to the Newton tolerance
+    # of the dependent velocities (1e-15 relative), on both backends.
+    keys = [k for k in ("max_abs_holonomic_rate", "max_abs_nonholonomic") if k in py.metrics]
+    assert keys
+    for sim in (py, cc):
+        for key in keys:
+            assert sim.metrics[key] <= 1e-14 * scale, (key, sim.metrics[key])
+    if "max_abs_holonomic" in py.metrics:
+        assert cc.metrics["max_abs_holonomic"] <= 10 * py.metrics["max_abs_holonomic"] + 1e-14
+
+
+def test_constraint_velocity_keeps_drift_far_below_standard_on_compiled(tmp_path):
+    """Paper Fig. 2b vs 2c on the compiled backend (tests/test_run.py checks the Python
+    path): at the paper's tolerance the constraint-velocity residual stays far smaller."""
+    text = EX01.replace("t_end: 40, rtol: 1e-12", "t_end: 400, rtol: 2.5e-13")
+    spec = load_spec_text(text, str(tmp_path / "s.yaml"))
+    drift = {}
+    for formulation in ("standard", "constraint-velocity"):
+        sim = simulate(spec, RunRequest(backend="compiled", formulation=formulation))
+        assert sim.traj.status == "ok" and sim.solver_info["backend"] == "compiled"
+        drift[formulation] = sim.metrics["max_abs_holonomic"]
+    assert drift["constraint-velocity"] * 30 < drift["standard"], drift
+
+
+def test_constraint_velocity_failures_reported_the_same_way(tmp_path):
+    text = EX01.replace("simulate: {t_end: 40,", "simulate: {max_steps: 25, t_end: 40,")
+    py, cc = both(text, tmp_path, formulation="constraint-velocity")
+    assert py.traj.n_steps == cc.traj.n_steps == 25
+    assert _shape(py.traj.message) == _shape(cc.traj.message)
+    np.testing.assert_allclose(cc.data["q"], py.data["q"], atol=1e-9)
+    # a force that becomes NaN: x'' = -sqrt(x) on a line constraint y = x
+    text = ("cdyn: 1\ncoordinates: [x, y]\nforces: [-sqrt(x), 0]\n"
+            "constraints: {holonomic: [y - x]}\n"
+            "initial: {q: {x: 1}, q_dot: {x: -1}}\n"
+            "simulate: {t_end: 3, max_wall_time: 20}\n")
+    py, cc = both(text, tmp_path, formulation="constraint-velocity")
+    assert py.traj.status == cc.traj.status == "failed"
+    assert _shape(py.traj.message) == _shape(cc.traj.message), (py.traj.message,
+                                                                cc.traj.message)
+    assert cc.traj.t_last == pytest.approx(py.traj.t_last, rel=1e-3)
+    assert cc.exit_code == py.exit_code == 3

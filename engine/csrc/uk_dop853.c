@@ -48,7 +48,9 @@ enum {
     ST_ACC_NONFINITE = 4, /* the acceleration is not finite at an evaluation */
     ST_M_NONFINITE = 5,
     ST_M_NOT_PD = 6,
-    ST_NO_MEMORY = 7
+    ST_NO_MEMORY = 7,
+    ST_DEP_NONFINITE = 8, /* constraint-velocity: dependent velocities not finite */
+    ST_RESTART = 9        /* constraint-velocity: re-choose the dependent set (the caller) */
 };
 
 typedef struct {
@@ -59,6 +61,7 @@ typedef struct {
     int have_f;            /* f holds f(t, y) */
     long njev, nlu;        /* Radau: Jacobian evaluations, LU factorizations */
     long n_jac_fallback;   /* Radau: analytic Jacobians replaced by finite differences */
+    int ny;                /* state size: 2n, or n + (n - r) for constraint-velocity */
 } cdyn_run_t;
 
 typedef struct {
@@ -72,7 +75,23 @@ typedef struct {
     double Z[CDYN_MASS == 2 && CDYN_M > 0 ? CDYN_N * CDYN_M : 1];    /* L^-1 A^T */
     double G[CDYN_M > 0 ? CDYN_N * CDYN_M : 1];                      /* SVD work */
     double V[CDYN_M > 0 ? CDYN_M * CDYN_M : 1];
+    /* constraint-velocity (formulation 2): dependent / independent velocity indices, the
+     * last dependent velocities (the Newton start, as the Python formulation keeps them) */
+    int n_dep, dep[CDYN_N], ind[CDYN_N];
+    double qd_dep[CDYN_N], qv[CDYN_N], qdd[CDYN_N], step[CDYN_N];
+    double Jv[CDYN_M > 0 ? CDYN_M * CDYN_N : 1], gv[CDYN_M > 0 ? CDYN_M : 1];
+    double JD[CDYN_M > 0 ? CDYN_M * CDYN_N : 1];
+    int piv[CDYN_M > 0 ? CDYN_M : 1];
 } cdyn_ws_t;
+
+/* Defined in uk_cvel.c (appended after this file and uk_radau5.c). */
+static int cv_rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const double *p,
+                  double *f, double *err_y);
+static int cv_full_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
+                         const double *p, double *out);
+static int cv_needs_restart(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
+                            const double *p, double *out);
+static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep);
 
 /* ---- linear algebra ------------------------------------------------------------------ */
 
@@ -310,6 +329,7 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
 static int rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const double *p,
                double *f, double *err_y)
 {
+    if (run->formulation == 2) return cv_rhs(ws, run, t, y, p, f, err_y);
     run->nfev++;
     int st = uk_acceleration(ws, run, t, y, y + CDYN_N, p, f + CDYN_N);
     if (st) {
@@ -339,11 +359,13 @@ int cdyn_sizes(int *out)
 
 /* f = [q_dot, q_ddot] at (t, y); err_y (2n) receives the state on failure. */
 int cdyn_rhs(cdyn_run_t *run, const double *p, double t, const double *y, double *f,
-             double *err_y)
+             double *err_y, const int *cv_index, double *cv_qd_dep)
 {
     cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t));
     if (!ws) return ST_NO_MEMORY;
+    if (run->formulation == 2) cv_load(ws, cv_index, cv_qd_dep);
     int st = rhs(ws, run, t, y, p, f, err_y);
+    if (run->formulation == 2) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
     free(ws);
     return st;
 }
@@ -397,14 +419,16 @@ int cdyn_residuals(long count, const double *t, const double *q, const double *q
  * step_t/step_h (index run->n_logged, at most chunk_end - n_steps on entry). */
 int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
                 const double *sample_t, double *samples, double *step_t, double *step_h,
-                double *err_y)
+                double *err_y, const int *cv_index, double *cv_qd_dep)
 {
     cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t));
+    const int ny = run->formulation == 2 ? run->ny : NY;
+    if (ws && run->formulation == 2) cv_load(ws, cv_index, cv_qd_dep);
     double *K = malloc(sizeof(double) * N_STAGES_EXTENDED * NY);
     double *tmp = malloc(sizeof(double) * 4 * NY);
     double *F = malloc(sizeof(double) * INTERPOLATOR_POWER * NY);
     if (!ws || !K || !tmp || !F) { free(ws); free(K); free(tmp); free(F); return ST_NO_MEMORY; }
-    double *y_new = tmp, *f_new = tmp + NY, *yt = tmp + 2 * NY, *scale = tmp + 3 * NY;
+    double *y_new = tmp, *f_new = tmp + ny, *yt = tmp + 2 * ny, *scale = tmp + 3 * ny;
     int st = 0;
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
@@ -415,17 +439,17 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
     }
     if (run->h_abs <= 0.0) {              /* scipy's select_initial_step (order 7) */
         double interval = fabs(t1 - t), d0, d1, d2, h0, h1;
-        for (int i = 0; i < NY; i++) scale[i] = atol + fabs(y[i]) * rtol;
-        for (int i = 0; i < NY; i++) yt[i] = y[i] / scale[i];
-        d0 = rms(yt, NY);
-        for (int i = 0; i < NY; i++) yt[i] = f[i] / scale[i];
-        d1 = rms(yt, NY);
+        for (int i = 0; i < ny; i++) scale[i] = atol + fabs(y[i]) * rtol;
+        for (int i = 0; i < ny; i++) yt[i] = y[i] / scale[i];
+        d0 = rms(yt, ny);
+        for (int i = 0; i < ny; i++) yt[i] = f[i] / scale[i];
+        d1 = rms(yt, ny);
         h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
         if (h0 > interval) h0 = interval;
-        for (int i = 0; i < NY; i++) yt[i] = y[i] + h0 * f[i];
+        for (int i = 0; i < ny; i++) yt[i] = y[i] + h0 * f[i];
         if ((st = rhs(ws, run, t + h0, yt, p, f_new, err_y))) goto out;
-        for (int i = 0; i < NY; i++) yt[i] = (f_new[i] - f[i]) / scale[i];
-        d2 = rms(yt, NY) / h0;
+        for (int i = 0; i < ny; i++) yt[i] = (f_new[i] - f[i]) / scale[i];
+        d2 = rms(yt, ny) / h0;
         if (d1 <= 1e-15 && d2 <= 1e-15) h1 = fmax(1e-6, h0 * 1e-3);
         else h1 = pow(0.01 / fmax(d1, d2), 1.0 / 8.0);
         double h = 100 * h0;
@@ -448,37 +472,37 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
             h = t_new - t;
             h_abs = fabs(h);
             /* rk_step */
-            memcpy(K, f, sizeof(double) * NY);
+            memcpy(K, f, sizeof(double) * ny);
             for (int s = 1; s < N_STAGES; s++) {
-                for (int i = 0; i < NY; i++) {
+                for (int i = 0; i < ny; i++) {
                     double dy = 0.0;
-                    for (int j = 0; j < s; j++) dy += K[j * NY + i] * cdyn_A[s][j];
+                    for (int j = 0; j < s; j++) dy += K[j * ny + i] * cdyn_A[s][j];
                     yt[i] = y[i] + dy * h;
                 }
-                if ((st = rhs(ws, run, t + cdyn_C[s] * h, yt, p, K + s * NY, err_y))) goto out;
+                if ((st = rhs(ws, run, t + cdyn_C[s] * h, yt, p, K + s * ny, err_y))) goto out;
             }
-            for (int i = 0; i < NY; i++) {
+            for (int i = 0; i < ny; i++) {
                 double acc = 0.0;
-                for (int j = 0; j < N_STAGES; j++) acc += K[j * NY + i] * cdyn_B[j];
+                for (int j = 0; j < N_STAGES; j++) acc += K[j * ny + i] * cdyn_B[j];
                 y_new[i] = y[i] + h * acc;
             }
             if ((st = rhs(ws, run, t + h, y_new, p, f_new, err_y))) goto out;
-            memcpy(K + N_STAGES * NY, f_new, sizeof(double) * NY);
+            memcpy(K + N_STAGES * ny, f_new, sizeof(double) * ny);
             /* DOP853 error norm */
             double e5 = 0.0, e3 = 0.0;
-            for (int i = 0; i < NY; i++) {
+            for (int i = 0; i < ny; i++) {
                 double sc = atol + fmax(fabs(y[i]), fabs(y_new[i])) * rtol;
                 double a5 = 0.0, a3 = 0.0;
                 for (int j = 0; j <= N_STAGES; j++) {
-                    a5 += K[j * NY + i] * cdyn_E5[j];
-                    a3 += K[j * NY + i] * cdyn_E3[j];
+                    a5 += K[j * ny + i] * cdyn_E5[j];
+                    a3 += K[j * ny + i] * cdyn_E3[j];
                 }
                 a5 /= sc; a3 /= sc;
                 e5 += a5 * a5; e3 += a3 * a3;
             }
             double err;
             if (e5 == 0.0 && e3 == 0.0) err = 0.0;
-            else err = fabs(h) * e5 / sqrt((e5 + 0.01 * e3) * NY);
+            else err = fabs(h) * e5 / sqrt((e5 + 0.01 * e3) * ny);
             if (err < 1.0) {
                 double factor = (err == 0.0) ? MAX_FACTOR : fmin(MAX_FACTOR, SAFETY * pow(err, ERROR_EXPONENT));
                 if (rejected) factor = fmin(1.0, factor);
@@ -493,10 +517,10 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
         step_t[run->n_logged] = t_new;
         step_h[run->n_logged] = t_new - t;
         run->n_logged++;
-        for (int i = 0; i < NY; i++) {
+        for (int i = 0; i < ny; i++) {
             if (!isfinite(y_new[i])) {
                 run->err_t = t_new;
-                memcpy(err_y, y_new, sizeof(double) * NY);
+                memcpy(err_y, y_new, sizeof(double) * ny);
                 st = ST_STATE_NONFINITE;
                 goto out;
             }
@@ -506,52 +530,70 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
         while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
             double ts = sample_t[run->next_sample];
             double *out = samples + run->next_sample * NY;
+            /* constraint-velocity: interpolate its state, then recover the full q_dot */
+            double *ys = run->formulation == 2 ? scale : out;
             if (ts == t_new) {
-                memcpy(out, y_new, sizeof(double) * NY);
+                memcpy(ys, y_new, sizeof(double) * ny);
             } else {
                 if (!dense) {
                     for (int s = N_STAGES + 1; s < N_STAGES_EXTENDED; s++) {
-                        for (int i = 0; i < NY; i++) {
+                        for (int i = 0; i < ny; i++) {
                             double dy = 0.0;
-                            for (int j = 0; j < s; j++) dy += K[j * NY + i] * cdyn_A[s][j];
+                            for (int j = 0; j < s; j++) dy += K[j * ny + i] * cdyn_A[s][j];
                             yt[i] = y[i] + dy * h;
                         }
-                        if ((st = rhs(ws, run, t + cdyn_C[s] * h, yt, p, K + s * NY, err_y))) goto out;
+                        if ((st = rhs(ws, run, t + cdyn_C[s] * h, yt, p, K + s * ny, err_y))) goto out;
                     }
-                    for (int i = 0; i < NY; i++) {
+                    for (int i = 0; i < ny; i++) {
                         double dlt = y_new[i] - y[i], f_old = K[i];
-                        F[0 * NY + i] = dlt;
-                        F[1 * NY + i] = h * f_old - dlt;
-                        F[2 * NY + i] = 2 * dlt - h * (f_new[i] + f_old);
+                        F[0 * ny + i] = dlt;
+                        F[1 * ny + i] = h * f_old - dlt;
+                        F[2 * ny + i] = 2 * dlt - h * (f_new[i] + f_old);
                         for (int k = 0; k < INTERPOLATOR_POWER - 3; k++) {
                             double acc = 0.0;
-                            for (int j = 0; j < N_STAGES_EXTENDED; j++) acc += cdyn_D[k][j] * K[j * NY + i];
-                            F[(3 + k) * NY + i] = h * acc;
+                            for (int j = 0; j < N_STAGES_EXTENDED; j++) acc += cdyn_D[k][j] * K[j * ny + i];
+                            F[(3 + k) * ny + i] = h * acc;
                         }
                     }
                     dense = 1;
                 }
                 double x = (ts - t) / (t_new - t);
-                for (int i = 0; i < NY; i++) {
+                for (int i = 0; i < ny; i++) {
                     double v = 0.0;
                     for (int k = INTERPOLATOR_POWER - 1, idx = 0; k >= 0; k--, idx++) {
-                        v += F[k * NY + i];
+                        v += F[k * ny + i];
                         v *= (idx % 2 == 0) ? x : 1.0 - x;
                     }
-                    out[i] = v + y[i];
+                    ys[i] = v + y[i];
                 }
+            }
+            if (run->formulation == 2 && (st = cv_full_state(ws, run, ts, ys, p, out))) {
+                run->err_t = ts;
+                goto out;
             }
             run->next_sample++;
         }
+        double h_last = t_new - t;
         t = t_new;
-        memcpy(y, y_new, sizeof(double) * NY);
-        memcpy(f, f_new, sizeof(double) * NY);
+        memcpy(y, y_new, sizeof(double) * ny);
+        memcpy(f, f_new, sizeof(double) * ny);
         run->h_abs = h_abs;
         run->t = t;
+        if (run->formulation == 2 && t < t1) {
+            int restart = cv_needs_restart(ws, run, t, y, p, err_y);
+            if (restart < 0) { st = ST_DEP_NONFINITE; run->err_t = t; goto out; }
+            if (restart) {         /* as the Python driver: restart with the last step size */
+                run->h_abs = fmin(h_last, t1 - t);
+                run->have_f = 0;
+                st = ST_RESTART;
+                goto out;
+            }
+        }
     }
     st = ST_DONE;
 out:
     run->t = t;
+    if (ws && run->formulation == 2) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
     free(ws); free(K); free(tmp); free(F);
     return st;
 }
