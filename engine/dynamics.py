@@ -24,10 +24,58 @@ from .numeric import CompiledModel
 GRAM_MIN_RECIPROCAL_CONDITION = 1e-10
 #: Relative singular-value cut-off of the rank decision and the SVD path.
 RANK_RCOND = 1e-10
+#: Constraints that are dependent only on the constraint manifold (Example 6B plus its
+#: integral, Eq. 96) are numerically independent off it: their extra singular value is of
+#: the size of the drift. Singular values beyond the rank found at the initial state are
+#: treated as such drift, and dropped, below this fraction of the largest one; above it
+#: the rank is taken to have risen and the run stops (no silent change of the motion:
+#: with them kept, q_ddot = A^+ b ignores the forces, the bug guarded by issue #5).
+REDUNDANT_RCOND = 1e-4
+#: An accepted state whose r0-th singular value of A (r0 = rank at the start) falls below
+#: this fraction of the scale of A is a rank loss (tangent constraints, a vanishing
+#: gradient): the constraint force needed to stay on the constraints grows without bound,
+#: and an integrator that steps across the point lands on another branch with a velocity
+#: jump (issue #5). Measured (specs/stiff, rtol 1e-10): on the tangent cylinders the
+#: smallest margin at an accepted state before a method steps across is 8.5e-6 (RK45),
+#: 3.2e-5 (BDF), 2.5e-6 (LSODA); the genuine orbit of Example 2 at g = 1/4, which passes
+#: the singular point closely but smoothly, has 4.7e-4 with every method. 1e-4 separates
+#: them; an orbit that really passes closer than that stops with this diagnosis.
+RANK_LOSS_RCOND = 1e-4
+#: Relative inconsistency |U_perp^T (b - A a)| above which A q_ddot = b has no solution at
+#: a rank-deficient initial state (a singular configuration, e.g. Example 2 at (-1/2, -1)).
+INCONSISTENCY_RTOL = 1e-8
 
 
 class DynamicsError(RuntimeError):
     """The equation of motion cannot be evaluated at a state (message says why)."""
+
+
+class RankLossError(DynamicsError):
+    """A has lost (or, for dependent constraints, gained) rank: a singular configuration."""
+
+
+@dataclass
+class RankCalibration:
+    """The rank of A at the consistent initial state and what it means for the run.
+
+    Attributes
+    ----------
+    rank : int
+        Numerical rank r0 of A at the start.
+    kind : {"none", "full", "redundant", "singular"}
+        "none": no constraints; "full": r0 = m; "redundant": r0 < m with A q_ddot = b
+        solvable (dependent constraints, kept at rank r0 along the run); "singular":
+        r0 < m and A q_ddot = b has no solution (no finite constraint force exists).
+    scale : float
+        Largest singular value of A at the start (the reference of the rank tests).
+    note : str
+        One sentence for the result's notes ('' when there is nothing to say).
+    """
+
+    rank: int
+    kind: str
+    scale: float
+    note: str = ""
 
 
 @dataclass
@@ -59,6 +107,9 @@ class ConstrainedDynamics:
         #: Optional callable (t, q, q_dot) -> (m,) added to b (Baumgarte stabilization).
         self.b_correction = b_correction
         self.n_evaluations = 0
+        #: Set by :meth:`calibrate_rank`; None means no rank expectation (every rank is
+        #: accepted, the Moore-Penrose solution at cut-off RANK_RCOND).
+        self.calibration: RankCalibration | None = None
 
     def terms(self, t: float, q: np.ndarray, q_dot: np.ndarray):
         """M (n,n), Q (n,), A (m,n), b (m,) at one state."""
@@ -115,18 +166,174 @@ class ConstrainedDynamics:
         K = B @ B.T
         if not (np.all(np.isfinite(K)) and np.all(np.isfinite(r))):
             return Acceleration(np.full(self.n, np.nan), False, None)
-        try:
-            Lk = np.linalg.cholesky(K)
-            d = np.diag(Lk)
-            if (d.min() / d.max()) ** 2 > GRAM_MIN_RECIPROCAL_CONDITION:
-                y = B.T @ cho_solve((Lk, True), r)
-                correction = y if L is None else solve_triangular(L.T, y, lower=False)
-                return Acceleration(a + correction, False, None)
-        except np.linalg.LinAlgError:
-            pass
-        y, _, rank, _ = np.linalg.lstsq(B, r, rcond=RANK_RCOND)
+        y, used_svd, rank = self._min_norm_solve(B, K, r, t, q, A)
         correction = y if L is None else solve_triangular(L.T, y, lower=False)
-        return Acceleration(a + correction, True, int(rank))
+        return Acceleration(a + correction, used_svd, rank)
+
+    def _min_norm_solve(self, B, K, r, t, q, A):
+        """(y (n,), used_svd, rank): the minimum-norm solution of B y = r, y = B^+ r.
+
+        Cholesky of K = B B^T when the constraints are independent and K is well
+        conditioned; else an SVD of B whose rank follows the initial calibration:
+        dependent constraints keep the start rank r0 (drift-sized singular values are
+        dropped), and a rank below r0 is a rank loss (DynamicsError)."""
+        from scipy.linalg import cho_solve
+
+        cal = self.calibration
+        if cal is None or cal.kind == "full":
+            try:
+                Lk = np.linalg.cholesky(K)
+                d = np.diag(Lk)
+                if (d.min() / d.max()) ** 2 > GRAM_MIN_RECIPROCAL_CONDITION:
+                    return B.T @ cho_solve((Lk, True), r), False, None
+            except np.linalg.LinAlgError:
+                pass
+        U, s, Vt = np.linalg.svd(B, full_matrices=False)
+        scale = max(s.max(initial=0.0), cal.scale if cal is not None else 0.0)
+        rank = int((s > RANK_RCOND * scale).sum()) if scale > 0 else 0
+        if cal is not None and cal.kind in ("full", "redundant"):
+            if rank < cal.rank:
+                raise RankLossError(self._rank_loss_message(t, q, A, cal.rank))
+            if cal.kind == "redundant":
+                kept = int((s > REDUNDANT_RCOND * scale).sum())
+                if kept > cal.rank:
+                    raise RankLossError(
+                        f"the rank of A rose from {cal.rank} (at the start: dependent "
+                        f"constraints) to {kept} at t={t:.17g}, q={_fmt_vec(q)} "
+                        f"(singular value {s[cal.rank]:.3g} of {scale:.3g}): either the "
+                        "constraints stopped being dependent or the drift off them is "
+                        "large; tighten rtol/atol or use formulation: projection")
+                rank = cal.rank
+        sigma = s[:rank].reshape(-1, *([1] * (np.ndim(r) - 1)))  # r may be (m,) or (m, k)
+        y = Vt[:rank].T @ ((U[:, :rank].T @ r) / sigma)
+        return y, True, rank
+
+    def _rank_loss_message(self, t, q, A, rank0: int) -> str:
+        s = np.linalg.svd(A, compute_uv=False) if A.size else np.zeros(0)
+        return (f"the constraint Jacobian A lost rank at t={t:.17g}, q={_fmt_vec(q)}: "
+                f"rank {rank0} at the start, {int((s > RANK_RCOND * s.max(initial=0)).sum())}"
+                f" now; {self.dependent_constraints(A, rank0)} (a singular configuration: "
+                "the constraint force needed to stay on the constraints grows without "
+                "bound, and the motion past it is not determined by Eq. (5))")
+
+    def dependent_constraints(self, A: np.ndarray, rank0: int) -> str:
+        """Which constraint rows take part in the directions lost below rank r0."""
+
+        if rank0 == 0:
+            return "no constraint rank to lose"
+        U, s, _ = np.linalg.svd(A)
+        lost = U[:, rank0 - 1:]  # left singular vectors from the r0-th on
+        weight = np.sqrt((lost**2).sum(axis=1))
+        h = self.model.h
+        labels = [f"constraints.holonomic[{i}]" for i in range(h)] + [
+            f"constraints.nonholonomic[{i}]" for i in range(self.m - h)]
+        names = [labels[i] for i in np.flatnonzero(weight > 0.2)]
+        return ("the rows of " + ", ".join(names) + " become dependent") if len(names) > 1 \
+            else f"the gradient of {names[0] if names else 'a constraint'} vanishes"
+
+    # --- rank expectation -------------------------------------------------------------
+    def calibrate_rank(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> RankCalibration:
+        """Record the rank of A at the consistent initial state (see RankCalibration).
+
+        The run then keeps that rank: dependent constraints stay dependent (their
+        drift-sized singular values are dropped), and a lower rank is a rank loss."""
+        from scipy.linalg import cho_solve, solve_triangular
+
+        if not self.m:
+            self.calibration = RankCalibration(0, "none", 0.0)
+            return self.calibration
+        M, Q, A, b = self.terms(t, q, q_dot)
+        L = self.factor_mass(M, t, q)
+        a = Q if L is None else cho_solve((L, True), Q)
+        B = A if L is None else solve_triangular(L, A.T, lower=True).T
+        U, s, _ = np.linalg.svd(B)
+        scale_b = s.max(initial=0.0)
+        rank = int((s > RANK_RCOND * scale_b).sum()) if scale_b > 0 else 0
+        scale = float(np.linalg.svd(A, compute_uv=False).max(initial=0.0))
+        if rank == self.m:
+            self.calibration = RankCalibration(rank, "full", float(scale_b))
+            return self.calibration
+        r = b - A @ a
+        outside = float(np.linalg.norm(U[:, rank:].T @ r))
+        size = float(np.linalg.norm(b) + np.linalg.norm(A @ a)) + 1e-300
+        if outside > INCONSISTENCY_RTOL * max(size, 1.0):
+            which = self.dependent_constraints(A, rank + 1) if scale > 0 else \
+                "A = 0: every constraint gradient vanishes"
+            note = (f"A has rank {rank} < m = {self.m} at the initial state t={t:.17g} and "
+                    f"A q_ddot = b has no solution there (inconsistency {outside:.3g}): "
+                    f"{which}; a singular configuration (no finite constraint force keeps "
+                    "the motion on the constraints)")
+            self.calibration = RankCalibration(rank, "singular", float(scale_b), note)
+        else:
+            note = (f"rank A = {rank} < m = {self.m} at the initial state: dependent "
+                    f"constraints, solved by the Moore-Penrose inverse at rank {rank} "
+                    "along the run (singular values beyond it below "
+                    f"{REDUNDANT_RCOND:g} of the largest are drift)")
+            self.calibration = RankCalibration(rank, "redundant", float(scale_b), note)
+        return self.calibration
+
+    def rank_margin(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> float:
+        """sigma_r0(A) / scale at a state (r0 = calibrated rank; inf when there is none).
+
+        Raises
+        ------
+        DynamicsError
+            When it falls below RANK_LOSS_RCOND (a rank loss along the trajectory)."""
+        cal = self.calibration
+        if cal is None or cal.kind not in ("full", "redundant") or cal.rank == 0:
+            return float("inf")
+        M, _, A, _ = self.terms(t, q, q_dot)
+        L = self.factor_mass(M, t, q)
+        from scipy.linalg import solve_triangular
+
+        B = A if L is None else solve_triangular(L, A.T, lower=True).T
+        s = np.linalg.svd(B, compute_uv=False)
+        margin = float(s[cal.rank - 1] / max(s[0], cal.scale))
+        if margin < RANK_LOSS_RCOND:
+            raise RankLossError(self._rank_loss_message(t, q, A, cal.rank) +
+                                f" [sigma_{cal.rank}/sigma_1 = {margin:.3g}]")
+        return margin
+
+    def acceleration_jacobian(self, t: float, q: np.ndarray, q_dot: np.ndarray
+                              ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(d q_ddot/d q (n,n), d q_ddot/d q_dot (n,n)) at a state, or None when the model
+        has no term derivatives (n too large) or the result is not finite.
+
+        Differentiating M q_ddot = Q + A^T lam and A q_ddot = b along a direction gives
+        M dq_ddot - A^T dlam = dQ + dA^T lam - dM q_ddot and A dq_ddot = db - dA q_ddot:
+        the same constrained solve as Eq. (5) with Q -> r1 and b -> r2, so every column
+        reuses this state's factorizations and the rank decision of the acceleration."""
+        from scipy.linalg import cho_solve, solve_triangular
+
+        derivatives = self.model.term_derivatives
+        if derivatives is None or self.b_correction is not None:
+            return None
+        n, m = self.n, self.m
+        parts = [np.asarray(x, dtype=float) for x in derivatives(t, q, q_dot, self.p)]
+        dM = np.stack([x.reshape(n, n) for x in parts[:n]])  # (n, n, n): dM[j] = dM/dq_j
+        dQ = np.hstack([parts[n].reshape(n, n), parts[n + 1].reshape(n, n)])  # (n, 2n)
+        M, Q, A, b = self.terms(t, q, q_dot)
+        L = self.factor_mass(M, t, q)
+        q_ddot = self.acceleration(t, q, q_dot).q_ddot
+        R1 = dQ.copy()
+        R1[:, :n] -= np.einsum("jik,k->ij", dM, q_ddot)
+        if m:
+            k = n + 2
+            dA = np.stack([x.reshape(m, n) for x in parts[k:k + 2 * n]])  # (2n, m, n)
+            dB = np.hstack([parts[k + 2 * n].reshape(m, n),
+                            parts[k + 2 * n + 1].reshape(m, n)])  # (m, 2n)
+            lam = np.linalg.lstsq(A.T, M @ q_ddot - Q, rcond=None)[0]
+            R1 += np.einsum("jmi,m->ij", dA, lam)
+            R2 = dB - np.einsum("jmi,i->mj", dA, q_ddot)
+        a_R = R1 if L is None else cho_solve((L, True), R1)
+        J = a_R
+        if m:
+            B = A if L is None else solve_triangular(L, A.T, lower=True).T
+            y, _, _ = self._min_norm_solve(B, B @ B.T, R2 - A @ a_R, t, q, A)
+            J = a_R + (y if L is None else solve_triangular(L.T, y, lower=False))
+        if not np.all(np.isfinite(J)):
+            return None
+        return J[:, :n], J[:, n:]
 
     def multipliers(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray,
                                                                                np.ndarray]:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import DynamicsError
+from .dynamics import DynamicsError, RankLossError
 from .formulations import Formulation
 
 #: `simulate.method` names of scipy solver classes ("auto" is resolved by
@@ -50,6 +50,13 @@ STIFF_BOUND_FRACTION = 0.35
 STIFFNESS_DENSE_MAX = 64
 #: `auto` picks an implicit method when stiffness ratio * horizon exceeds this.
 STIFFNESS_THRESHOLD = 1e4
+#: The rank of A is checked at every accepted state (an SVD of the m x n matrix) up to
+#: this size m*n, and at every RANK_MONITOR_STRIDE-th one above it (a 200 x 400 SVD costs
+#: ~10 ms, more than a step of the right-hand side).
+RANK_MONITOR_FULL_SIZE = 4096
+RANK_MONITOR_STRIDE = 10
+#: Wall-time budget (s) of the Python replay that diagnoses a failed compiled run.
+REPLAY_WALL_TIME = 20.0
 
 
 class Interrupted(Exception):
@@ -88,6 +95,10 @@ class Trajectory:
     interrupt_exit_code: int = 0
     jacobian: str = "not used"
     steps: list = field(default_factory=list)
+    #: Smallest sigma_r0(A)/scale seen at the accepted states (inf: not monitored).
+    min_rank_margin: float = math.inf
+    #: Why a failed run failed, when known: "rank_loss" (A lost rank), else "".
+    cause: str = ""
 
 
 def output_times(t0: float, t1: float, samples: int | None, every: float | None,
@@ -105,9 +116,11 @@ def choose_method(rhs: Callable, t0: float, y0: np.ndarray, t1: float) -> tuple[
     """Resolve ``method: auto``: Radau when the problem looks stiff at the start, else DOP853.
 
     The decision uses the eigenvalues of a finite-difference Jacobian of the first-order
-    right-hand side at (t0, y0): stiff when max|Re lambda| * (t1 - t0) > STIFFNESS_THRESHOLD
+    right-hand side at (t0, y0): stiff when max|lambda| * (t1 - t0) > STIFFNESS_THRESHOLD
     and the spread max|lambda| / min nonzero |lambda| exceeds 1e3 (fast modes that must be
-    resolved for stability only).
+    resolved for stability only). |lambda|, not |Re lambda|: an explicit method's
+    stability region bounds h|lambda| on the imaginary axis too, so an undamped stiff
+    spring makes DOP853 stiff-bound just as a damped one does (issue #5).
     """
     f0 = np.asarray(rhs(t0, y0), dtype=float)
     size = len(y0)
@@ -121,14 +134,14 @@ def choose_method(rhs: Callable, t0: float, y0: np.ndarray, t1: float) -> tuple[
         return "DOP853", "auto: Jacobian not finite at the start; using DOP853"
     lam = np.linalg.eigvals(J)
     mags = np.abs(lam)
-    fast = float(np.max(np.abs(lam.real), initial=0.0))
+    fast = float(mags.max(initial=0.0))
     nonzero = mags[mags > 1e-8 * max(1.0, mags.max(initial=0.0))]
     spread = float(mags.max() / nonzero.min()) if len(nonzero) else 1.0
     measure = fast * (t1 - t0)
     if measure > STIFFNESS_THRESHOLD and spread > 1e3:
-        return "Radau", (f"auto: stiff (max|Re lambda| = {fast:.3g}, horizon x rate = "
+        return "Radau", (f"auto: stiff (max|lambda| = {fast:.3g}, horizon x rate = "
                          f"{measure:.3g}, eigenvalue spread {spread:.3g}); using Radau")
-    return "DOP853", (f"auto: not stiff (max|Re lambda| = {fast:.3g}, horizon x rate = "
+    return "DOP853", (f"auto: not stiff (max|lambda| = {fast:.3g}, horizon x rate = "
                       f"{measure:.3g}, eigenvalue spread {spread:.3g}); using DOP853")
 
 
@@ -145,9 +158,13 @@ def work_limit_message(n_steps: int, max_steps: int, started: float, max_wall_ti
 
 def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, t1: float,
               sample_times: np.ndarray, *, rtol: float, atol: float, max_steps: int,
-              max_wall_time: float, progress: Callable[[float], None] | None = None
+              max_wall_time: float, progress: Callable[[float], None] | None = None,
+              sink: Callable[[float, np.ndarray, np.ndarray], None] | None = None
               ) -> Trajectory:
     """Integrate from (t0, y0) to t1 and sample at ``sample_times``.
+
+    ``sink(t, q, q_dot)``, when given, receives each sample instead of the Trajectory's
+    lists (cdyn.engine.run streams large outputs to disk through it; issue #9).
 
     Never raises for numerical trouble: a failure is reported in the Trajectory's status
     and message (where and why), with the samples computed before it.
@@ -161,12 +178,25 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
 
     def record(t, y):
         q, q_dot = formulation.state(t, y)
+        if sink is not None:
+            sink(float(t), q, q_dot)
+            return
         traj.t.append(float(t))
         traj.q.append(np.array(q, dtype=float))
         traj.q_dot.append(np.array(q_dot, dtype=float))
 
     implicit = method in IMPLICIT
-    jac = formulation.jacobian if implicit and formulation.has_jacobian else None
+    jac = None
+    fallbacks = [0]  # Jacobian evaluations that fell back to finite differences
+    if implicit and formulation.has_jacobian:
+        def jac(t, y):
+            J = formulation.jacobian(t, y)
+            if J is None or not np.all(np.isfinite(J)):
+                # Not finite at this state (e.g. 0/0 where K is singular): finite
+                # differences of the right-hand side instead (issue #5).
+                fallbacks[0] += 1
+                J = _fd_jacobian(fun, t, y)
+            return J
     traj.jacobian = "analytic" if jac is not None else ("finite differences" if implicit
                                                         else "not used")
     steps: list[tuple[float, float]] = []  # (t, h) of accepted steps, for the stiffness check
@@ -187,6 +217,13 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
         while next_sample < len(sample_times) and sample_times[next_sample] <= t0:
             record(t0, y)
             next_sample += 1
+        dynamics = formulation.dynamics
+        calibration = dynamics.calibration
+        if calibration is not None and calibration.kind == "singular":
+            raise DynamicsError(calibration.note)
+        monitor_rank = calibration is not None and calibration.kind in ("full", "redundant")
+        monitor_stride = 1 if dynamics.m * dynamics.n <= RANK_MONITOR_FULL_SIZE else \
+            RANK_MONITOR_STRIDE
         solver = make_solver(t, y)
         while t < t1:
             limit = work_limit_message(traj.n_steps, max_steps, started, max_wall_time, t)
@@ -207,6 +244,10 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
                 traj.message = (f"state became non-finite (NaN/Inf) in a step from t={t:.17g} to "
                                 f"t={t_new:.17g} (state entries {bad.tolist()})")
                 break
+            if monitor_rank and traj.n_steps % monitor_stride == 0:
+                # Raises DynamicsError on a rank loss, before the samples past it are kept.
+                traj.min_rank_margin = min(traj.min_rank_margin, dynamics.rank_margin(
+                    t_new, *formulation.state(t_new, y_new)))
             dense = solver.dense_output()
             while next_sample < len(sample_times) and sample_times[next_sample] <= t_new:
                 ts = sample_times[next_sample]
@@ -239,6 +280,7 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
                 progress(t)
     except DynamicsError as exc:
         traj.status, traj.message = "failed", f"stopped at t={t:.17g}: {exc}"
+        traj.cause = "rank_loss" if isinstance(exc, RankLossError) else ""
     except (FloatingPointError, ZeroDivisionError, OverflowError, ValueError,
             np.linalg.LinAlgError) as exc:
         # scipy raises ValueError for NaN/Inf inside its linear algebra (Radau, BDF).
@@ -248,12 +290,37 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
         traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"
         traj.interrupt_exit_code = exc.exit_code if isinstance(exc, Interrupted) else 130
     _count(traj, solver if "solver" in locals() else None)
+    if fallbacks[0]:
+        traj.jacobian = f"analytic ({fallbacks[0]} evaluations by finite differences)"
     traj.t_last = float(t)
     traj.steps = steps
     if traj.status == "ok" and next_sample < len(sample_times):
         traj.status, traj.message = "failed", (
             f"integration ended at t={t:.17g} before the last output time")
     return traj
+
+
+def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
+                     atol: float) -> str | None:
+    """Why a failed compiled run failed, by replaying its last stretch in Python.
+
+    The C driver stops with the solver's own message ("step size too small"); the Python
+    driver also watches the rank of A at every accepted state. Replaying from the last
+    sample before the failure up to the failure time (DOP853, the same tolerances, at
+    most REPLAY_WALL_TIME) returns the rank-loss diagnosis when that is the cause, else
+    None. Only for formulations whose state is [q, q_dot]."""
+    if traj.status != "failed" or not traj.t or formulation.name not in (
+            "standard", "baumgarte"):
+        return None
+    t_from, t_to = traj.t[-1], traj.t_last
+    if not (math.isfinite(t_to) and t_to > t_from):
+        return None
+    y = formulation.initial(t_from, traj.q[-1], traj.q_dot[-1])
+    replay = integrate(formulation, "DOP853", t_from, y, t_to, np.zeros(0), rtol=rtol,
+                       atol=atol, max_steps=10**7, max_wall_time=REPLAY_WALL_TIME)
+    if replay.cause == "rank_loss":
+        return f"diagnosis (Python replay from t={t_from:.17g}): {replay.message}"
+    return None
 
 
 def _count(traj: Trajectory, solver) -> None:

@@ -80,6 +80,31 @@ class CompiledModel:
         return self._compile([jacobian(acc, s.q), jacobian(acc, s.q_dot)])
 
     @cached_property
+    def term_derivatives(self) -> Callable | None:
+        """``(t, q, q_dot, p) -> [dM/dq_j (n,n) for each j, dQ/dq (n,n), dQ/dq_dot (n,n),
+        dA/dq_j (m,n) for each j, dA/dq_dot_j (m,n) for each j, db/dq (m,n),
+        db/dq_dot (m,n)]``: derivatives of the terms of Eq. (5), from which
+        :meth:`ConstrainedDynamics.acceleration_jacobian` assembles d q_ddot/d(q, q_dot)
+        numerically. Unlike differentiating the symbolic acceleration, this forms no
+        symbolic inverse of K = A M^-1 A^T (0/0 where K is singular, and ~100 s of sympy
+        for the car axis problem); None above :data:`ANALYTIC_JACOBIAN_MAX_N`."""
+        s = self.system
+        if s.n > ANALYTIC_JACOBIAN_MAX_N:
+            return None
+        from .model import jacobian
+
+        A, b = s.constraint_equation
+        q, v = s.q, s.q_dot
+        n, m = s.n, s.m
+        dM = [s.M.diff(qj) for qj in q]
+        dA_q = [A.diff(qj) for qj in q] if m else []
+        dA_v = [A.diff(vj) for vj in v] if m else []
+        db_q = jacobian(b, q) if m else sp.zeros(0, n)
+        db_v = jacobian(b, v) if m else sp.zeros(0, n)
+        return self._compile([*dM, jacobian(s.Q, q), jacobian(s.Q, v), *dA_q, *dA_v,
+                              db_q, db_v])
+
+    @cached_property
     def position_constraints(self) -> Callable:
         """``(t, q, q_dot, p) -> (phi (h,1), phi_q (h,n))``."""
         s = self.system

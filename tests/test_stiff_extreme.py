@@ -242,11 +242,10 @@ def test_stiff_spring_auto_picks_radau_and_dop853_is_stiff_bound():
     assert auto.metrics["max_abs_holonomic"] < 1e-5
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: with an undamped stiff spring (c = 0, fast mode ~ 1414 rad/s on the imaginary "
-    "axis) method auto says 'not stiff' (it tests max|Re lambda| only) and picks DOP853, "
-    "whose own stiffness check then flags the run stiff_bound and advises 'Use method: "
-    "Radau (or auto)'; auto and the stiff-bound check must not contradict each other"))
+# Regression (issue #5), was a strict xfail: with an undamped stiff spring (c = 0, fast mode ~
+# 1414 rad/s on the imaginary axis) method auto says 'not stiff' (it tests max|Re lambda| only)
+# and picks DOP853, whose own stiffness check then flags the run stiff_bound and advises 'Use
+# method: Radau (or auto)'; auto and the stiff-bound check must not contradict each other
 def test_auto_never_resolves_to_a_stiff_bound_explicit_run():
     s = sim("stiff_spring", {"c": 0})
     assert s.traj.status == "ok"
@@ -312,12 +311,11 @@ def test_ex02_at_singular_point_fails():
     assert abs(s.traj.t_last - math.pi / 2) < 1e-12
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: a run started at Example 2's singular point (A = 0, rank 0 < m = 1, with "
-    "phi_ddot != 0) fails with 'Required step size is less than spacing between numbers' "
-    "and the note 'redundant constraints (handled by the Moore-Penrose inverse)'; the "
-    "diagnosis should say that the constraint gradient vanishes (rank 0) and that no "
-    "acceleration satisfies the constraint"))
+# Regression (issue #5), was a strict xfail: a run started at Example 2's singular point (A = 0,
+# rank 0 < m = 1, with phi_ddot != 0) fails with 'Required step size is less than spacing
+# between numbers' and the note 'redundant constraints (handled by the Moore-Penrose inverse)';
+# the diagnosis should say that the constraint gradient vanishes (rank 0) and that no
+# acceleration satisfies the constraint
 def test_ex02_at_singular_point_diagnosis_names_the_singularity():
     s = sim("ex02_at_singular")
     text = " ".join([s.traj.message, *s.notes]).lower()
@@ -356,20 +354,18 @@ def test_rank_loss_dop853_stops_at_the_tangency():
     assert np.abs(qd - qd_ref).max() < 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: when rank A drops from 2 to 1 along the motion (tangent circles at t = 1) the "
-    "run stops with 'Required step size is less than spacing between numbers' at "
-    "t = 0.99999...; the message should say that A lost rank (which constraints) there"))
+# Regression (issue #5), was a strict xfail: when rank A drops from 2 to 1 along the motion
+# (tangent circles at t = 1) the run stops with 'Required step size is less than spacing between
+# numbers' at t = 0.99999...; the message should say that A lost rank (which constraints) there
 def test_rank_loss_failure_names_the_rank_drop():
     s = sim("rank_loss_tangent_cylinders")
     assert s.traj.status == "failed"
     assert "rank" in s.traj.message.lower()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: RK45 (standard) crosses the rank drop at t = 1 and reports 'ok' on the wrong "
-    "intersection branch: y_dot jumps from +1 to -1 (an impulse no finite constraint "
-    "force gives), q is off the closed form by 1.73 after t = 1, residuals ~1e-10"))
+# Regression (issue #5), was a strict xfail: RK45 (standard) crosses the rank drop at t = 1 and
+# reports 'ok' on the wrong intersection branch: y_dot jumps from +1 to -1 (an impulse no finite
+# constraint force gives), q is off the closed form by 1.73 after t = 1, residuals ~1e-10
 def test_rank_loss_ok_means_the_smooth_solution():
     s = sim("rank_loss_tangent_cylinders", method="RK45")
     if s.traj.status == "ok":
@@ -412,12 +408,11 @@ def test_redundant_dependent_ex06d_matches_closed_form():
         assert np.abs(q - ref_ex06d(t)).max() < 1e-9
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: constraints dependent only on the manifold (Ex. 6B plus its integral, Eq. 96): "
-    "once the drift exceeds RANK_RCOND*|A| = 1e-10 the SVD path treats A as rank 3 = n "
-    "(no degree of freedom left) and q'' = A^-1 b ignores the forces; RK45 reports 'ok' "
-    "with a trajectory O(1) off the true motion (at rtol 1e-8: error 1.14 by t = 4, "
-    "residuals 7e-7; at the spec's rtol 1e-10 from t ~ 2.9 on)"))
+# Regression (issue #5), was a strict xfail: constraints dependent only on the manifold (Ex. 6B
+# plus its integral, Eq. 96): once the drift exceeds RANK_RCOND*|A| = 1e-10 the SVD path treats
+# A as rank 3 = n (no degree of freedom left) and q'' = A^-1 b ignores the forces; RK45 reports
+# 'ok' with a trajectory O(1) off the true motion (at rtol 1e-8: error 1.14 by t = 4, residuals
+# 7e-7; at the spec's rtol 1e-10 from t ~ 2.9 on)
 def test_redundant_dependent_ex06b_rk45_ok_means_right():
     s = sim("redundant_dependent_ex06b", method="RK45", rtol=1e-8, atol=1e-10, t_end=4.0)
     if s.traj.status == "ok":
@@ -425,11 +420,10 @@ def test_redundant_dependent_ex06b_rk45_ok_means_right():
         assert np.abs(q - ref_ex06b(t)).max() < 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: Radau/BDF stop at t = 0 with 'array must not contain infs or NaNs' on "
-    "redundant_dependent_ex06b: the analytic Jacobian is derived from the symbolic "
-    "K^-1 = adj(K)/det(K) (det K is not identically 0) and is 0/0 on the manifold, where "
-    "det K = 0; no fallback to finite differences"))
+# Regression (issue #5), was a strict xfail: Radau/BDF stop at t = 0 with 'array must not
+# contain infs or NaNs' on redundant_dependent_ex06b: the analytic Jacobian is derived from the
+# symbolic K^-1 = adj(K)/det(K) (det K is not identically 0) and is 0/0 on the manifold, where
+# det K = 0; no fallback to finite differences
 def test_redundant_dependent_ex06b_radau_runs():
     s = sim("redundant_dependent_ex06b", method="Radau", t_end=2.0)
     assert s.traj.status == "ok", s.traj.message
@@ -437,11 +431,10 @@ def test_redundant_dependent_ex06b_radau_runs():
     assert np.abs(q - ref_ex06b(t)).max() < 1e-7
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: Example 6C's Pfaffian pair plus its two integrals (m = 4, rank 2 on the "
-    "manifold): DOP853 stops at t = 0.0125 with 'the acceleration is not finite' after "
-    "q ~ 1e13 (off-manifold stage states make A numerically rank 3 and q'' = A^+ b "
-    "explodes); the motion is the 1-DOF one of Example 6C"))
+# Regression (issue #5), was a strict xfail: Example 6C's Pfaffian pair plus its two integrals
+# (m = 4, rank 2 on the manifold): DOP853 stops at t = 0.0125 with 'the acceleration is not
+# finite' after q ~ 1e13 (off-manifold stage states make A numerically rank 3 and q'' = A^+ b
+# explodes); the motion is the 1-DOF one of Example 6C
 def test_redundant_dependent_ex06c_matches_reduced_motion():
     s = sim("redundant_dependent_ex06c", method="DOP853", t_end=5.0)
     assert s.traj.status == "ok", s.traj.message
@@ -540,11 +533,10 @@ def test_car_axis_matches_ivp_test_set_at_every_scale(s_unit, mu, atol):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (performance): a Python-backend RK45 run of car_axis_scaled integrates in ~2.4 s "
-    "and then spends ~105 s in the stiffness check deriving the symbolic Jacobian of "
-    "Eq. (5) (n = 4, sqrt definitions), outside max_wall_time and not counted in setup_s; "
-    "Radau/BDF/LSODA pay the same ~105 s before their first step"))
+# Regression (issue #5), was a strict xfail: (performance) a Python-backend RK45 run of
+# car_axis_scaled integrates in ~2.4 s and then spends ~105 s in the stiffness check deriving
+# the symbolic Jacobian of Eq. (5) (n = 4, sqrt definitions), outside max_wall_time and not
+# counted in setup_s; Radau/BDF/LSODA pay the same ~105 s before their first step
 def test_car_axis_rk45_total_time_is_dominated_by_integration():
     s = sim("car_axis_scaled", method="RK45")
     assert s.traj.status == "ok"

@@ -24,18 +24,21 @@ class Standard(Formulation):
 
     @property
     def has_jacobian(self):
-        # Baumgarte changes b, so the symbolic acceleration's Jacobian does not apply.
+        # Baumgarte changes b, so the derivatives of the plain terms do not apply.
         return self.dynamics.b_correction is None and \
-            self.model.acceleration_jacobian is not None
+            self.model.term_derivatives is not None
 
     def jacobian(self, t, y):
-        """[[0, I], [d q_ddot/d q, d q_ddot/d q_dot]] from the symbolic Eq. (5)."""
+        """[[0, I], [d q_ddot/d q, d q_ddot/d q_dot]] from the derivatives of M, Q, A, b
+        (ConstrainedDynamics.acceleration_jacobian); None where it is not finite (the
+        driver then uses finite differences at that state)."""
         if not self.has_jacobian:
             return None
         n = self.n
-        Jq, Jv = self.model.acceleration_jacobian(t, y[:n], y[n:], self.dynamics.p)
+        blocks = self.dynamics.acceleration_jacobian(t, y[:n], y[n:])
+        if blocks is None:
+            return None
         J = np.zeros((2 * n, 2 * n))
         J[:n, n:] = np.eye(n)
-        J[n:, :n] = np.asarray(Jq, dtype=float).reshape(n, n)
-        J[n:, n:] = np.asarray(Jv, dtype=float).reshape(n, n)
+        J[n:, :n], J[n:, n:] = blocks
         return J
