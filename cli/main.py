@@ -30,6 +30,9 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # Plain click help: rendering it with rich imports ~75 ms of modules (rich, markdown-it),
+    # which doubled `cdyn --help` on a loaded machine (0.41 s against 0.22 s).
+    rich_markup_mode=None,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
@@ -429,7 +432,7 @@ def batch(
 
 
 cache_app = typer.Typer(help="The cache of compiled models (the user cache folder).",
-                        no_args_is_help=True)
+                        no_args_is_help=True, rich_markup_mode=None)
 app.add_typer(cache_app, name="cache")
 
 
