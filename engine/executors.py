@@ -25,6 +25,11 @@ STOP_GRACE_S = 1.0
 _ADDRESS_RE = re.compile(r"^(tcp|tls|ucx|inproc|ws|wss)://[^\s/]+(:\d+)?/?$|^[\w.-]+:\d+$")
 
 
+class WorkerLost(Exception):
+    """A task did not run to the end because its worker process died (or the pool broke);
+    the task itself did not fail, and a re-run computes it."""
+
+
 class Executor(ABC):
     """Runs ``fn(item, *args)`` for many items; results arrive as they finish.
 
@@ -105,11 +110,14 @@ class LocalPoolExecutor(Executor):
 
     def imap_unordered(self, fn, items, *args):
         from concurrent.futures import as_completed
+        from concurrent.futures.process import BrokenProcessPool
 
         futures = {self._pool.submit(fn, item, *args): i for i, item in enumerate(items)}
         self._futures = list(futures)
         for future in as_completed(futures):
             error = future.exception()
+            if isinstance(error, BrokenProcessPool):
+                error = WorkerLost(f"a worker process died ({error})")
             yield futures[future], (None if error else future.result()), error
 
     def cancel(self) -> None:
@@ -154,7 +162,7 @@ class DaskExecutor(Executor):
     on their own.
     """
 
-    def __init__(self, address: str, workers: int | None = None, timeout: float = 30.0):
+    def __init__(self, address: str, workers: int | None = None, timeout: float = 10.0):
         address = address.strip()
         if address != "local" and not _ADDRESS_RE.match(address):
             raise UsageError(f"--scheduler: expected 'local' or a scheduler address such as "
@@ -202,6 +210,8 @@ class DaskExecutor(Executor):
         for future in distributed.as_completed(futures):
             try:
                 yield futures[future], future.result(), None
+            except distributed.KilledWorker as exc:
+                yield futures[future], None, WorkerLost(f"Dask worker died ({exc})")
             except Exception as exc:  # the task's own exception, re-raised by Dask
                 yield futures[future], None, exc
 
@@ -257,4 +267,5 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> E
     return LocalPoolExecutor(workers)
 
 
-__all__ = ["DASK_HINT", "DaskExecutor", "Executor", "LocalPoolExecutor", "make_executor"]
+__all__ = ["DASK_HINT", "DaskExecutor", "Executor", "LocalPoolExecutor", "WorkerLost",
+           "make_executor"]

@@ -723,7 +723,10 @@ class SweepOutcome:
     counts : dict of str to int
         Tasks by status, plus ``resumed`` (skipped: result already there) and ``not run``.
     exit_code : int
-        0 all ok, 3 some task failed, 130/143 interrupted.
+        0 all ok, 3 some task failed or did not run (a worker died), 130/143 interrupted.
+    lost : int
+        Tasks that did not run because their worker process died (no row; a re-run
+        computes them).
     """
 
     folder: Path
@@ -735,6 +738,7 @@ class SweepOutcome:
     exit_code: int
     interrupted: str | None = None
     executed: int = 0
+    lost: int = 0
 
 
 class _DriverSignals:
@@ -917,18 +921,24 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
                 pending.append(task)
         display = _Progress(len(tasks), progress)
         interrupted: SweepInterrupted | None = None
-        executed = 0
+        executed = lost = 0
         try:
             with _DriverSignals():
-                if pending:
-                    warm_compiled_cache(pending)
                 try:
                     with executor if pending else contextlib.nullcontext():
+                        # After connecting (a wrong --scheduler fails first) and while a
+                        # LocalCluster starts; before any task is submitted.
+                        if pending:
+                            warm_compiled_cache(pending)
                         by_position = {i: t for i, t in enumerate(pending)}
                         results = executor.imap_unordered(execute_task, pending,
                                                           str(folder)) if pending else ()
+                        display(len(rows), 0, force=True)
                         for position, row, error in results:
                             task = by_position[position]
+                            if type(error).__name__ == "WorkerLost":
+                                lost += 1  # did not run: no row, a re-run computes it
+                                continue
                             if error is not None:
                                 row = _row(task, "failed", f"internal error in the worker: "
                                            f"{type(error).__name__}: {error}")
@@ -971,7 +981,8 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
         code = 0
     return SweepOutcome(folder, ordered, dict(counts), len(tasks),
                         time.perf_counter() - started, executor.describe(), code,
-                        interrupted.name if interrupted else None, executed)
+                        interrupted.name if interrupted else None, executed,
+                        lost if interrupted is None else 0)
 
 
 # --- the summary --------------------------------------------------------------------------
@@ -1129,6 +1140,9 @@ def status_table(outcome: SweepOutcome) -> str:
                      f"{r['message']}")
     if len(failed) > 5:
         lines.append(f"  failed       ... and {len(failed) - 5} more (see {SUMMARY_CSV})")
+    if outcome.lost:
+        lines.append(f"  lost         {outcome.lost} task(s) did not run: a worker process "
+                     "died; re-run the same command to compute them")
     if outcome.interrupted:
         lines.append(f"  interrupted  by {outcome.interrupted}: finished results kept; re-run "
                      "the same command to resume")

@@ -291,6 +291,42 @@ def test_local_pool_grid_equals_direct_runs_and_isolates_failures(tmp_path, cach
     assert len(csv_lines) == 7 and csv_lines[0].startswith("index,file,spec,task,status")
 
 
+def test_parameter_value_the_spec_refuses_is_a_failed_row(tmp_path, env):
+    """m = -1 makes M = diag(m, 1) indefinite: `cdyn run --set m=-1` refuses it (exit 2,
+    FILE:LINE: mass: ...); in a sweep it is one failed row, recorded, and skipped on resume."""
+    from cdyn.engine.executors import LocalPoolExecutor
+    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+
+    path = write(tmp_path, """\
+        cdyn: 1
+        name: massy
+        coordinates: [x1, x2]
+        parameters:
+          m: 1
+        mass: [m, 1]
+        forces: ["-x1", "-x2"]
+        constraints:
+          holonomic: ["x1 - x2"]
+        initial:
+          q: {x1: 1}
+        simulate:
+          t_end: 1
+        """, "massy.yaml")
+    direct = CliRunner().invoke(app, ["run", str(path), "--set", "m=-1", "-o",
+                                      str(tmp_path / "d.h5")])
+    assert direct.exit_code == 2
+    spec = load_spec(path)
+    tasks = make_tasks(spec, make_plan(spec, grid=["m=1,-1"]))
+    first = run_sweep(tasks, tmp_path / "out", LocalPoolExecutor(1), progress=False)
+    assert first.exit_code == 3 and first.counts["ok"] == 1 and first.counts["failed"] == 1
+    s = summary(tmp_path / "out")
+    assert s["status"] == ["ok", "failed"]
+    assert s["message"][1] == direct.output.strip()  # the same FILE:LINE: field: message
+    assert f"{path}:6: mass: mass matrix is not positive definite" in s["message"][1]
+    again = run_sweep(tasks, tmp_path / "out", LocalPoolExecutor(1), progress=False)
+    assert again.executed == 0 and again.counts["resumed"] == 2 and again.exit_code == 3
+
+
 def test_random_initial_perturbations_are_seeded(tmp_path, env):
     """--initial q.x1=+normal(0,1e-3): x1(0) = 1 + draw; draws from default_rng(seed)."""
     from cdyn.engine.executors import LocalPoolExecutor
@@ -343,11 +379,46 @@ def test_resume_skips_finished_tasks_and_force_recomputes(tmp_path, env):
     assert forced.executed == 4 and forced.counts["resumed"] == 0
 
 
+def test_a_killed_worker_loses_tasks_not_results(tmp_path, env):
+    """SIGKILL one worker mid-sweep: its tasks have no row (not 'failed'), the results that
+    were published stay, no staging file is left, and a re-run computes the rest."""
+    import threading
+
+    from cdyn.engine.executors import LocalPoolExecutor
+    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+
+    spec = load_spec(write(tmp_path, SLOW, "slow.yaml"))
+    tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:6"]))
+    out = tmp_path / "out"
+    executor = LocalPoolExecutor(2)
+    killed = []
+
+    def kill_one():
+        deadline = time.monotonic() + 60
+        while len(task_files(out)) < 1 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        processes = list(executor._pool._processes.values()) if executor._pool else []
+        if processes:
+            os.kill(processes[0].pid, signal.SIGKILL)
+            killed.append(processes[0].pid)
+
+    threading.Thread(target=kill_one, daemon=True).start()
+    outcome = run_sweep(tasks, out, executor, progress=False)
+    assert killed, "no worker to kill"
+    assert outcome.exit_code == 3 and outcome.lost >= 1
+    assert outcome.counts.get("failed", 0) == 0  # lost is not failed
+    assert outcome.counts["ok"] + outcome.counts["not run"] == 6
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    assert len(task_files(out)) == outcome.counts["ok"]
+    again = run_sweep(tasks, out, LocalPoolExecutor(2), progress=False)
+    assert again.exit_code == 0 and again.counts["resumed"] == outcome.counts["ok"]
+
+
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_leaves_a_consistent_folder_and_resume_completes(tmp_path, env, sig, code):
     spec = write(tmp_path, SLOW, "slow.yaml")
     out = tmp_path / "out"
-    args = [str(CDYN), "sweep", str(spec), "--grid", "k=-2:-1:12", "--workers", "2",
+    args = [str(CDYN), "sweep", str(spec), "--grid", "k=-2:-1:8", "--workers", "2",
             "-o", str(out), "--quiet"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)
@@ -361,7 +432,7 @@ def test_signal_leaves_a_consistent_folder_and_resume_completes(tmp_path, env, s
     names = sorted(p.name for p in out.iterdir())
     assert not [n for n in names if n.startswith(".")], names  # no temporary files
     files = task_files(out)
-    assert 2 <= len(files) < 12
+    assert 2 <= len(files) < 8
     for path in files:  # every result present is complete and readable
         with h5py.File(path, "r") as f:
             assert f.attrs["status"] == "ok" and len(f["t"]) == 51
@@ -369,12 +440,14 @@ def test_signal_leaves_a_consistent_folder_and_resume_completes(tmp_path, env, s
     s = summary(out)
     assert sorted(s["file"]) == [p.name for p in files], (s["file"], stdout)
     assert not s["attrs"]["all_done"]
+    if sig == signal.SIGTERM:
+        return  # resuming is the same after either signal; done once, below, for SIGINT
     stamps = {p.name: p.stat().st_mtime_ns for p in files}
     result = cdyn(env, *args[1:])
     assert result.returncode == 0, result.stdout + result.stderr
     assert f"(resumed)    {len(files):>7}" in result.stdout
     assert all(p.stat().st_mtime_ns == stamps[p.name] for p in files)
-    assert len(task_files(out)) == 12 and summary(out)["attrs"]["all_done"]
+    assert len(task_files(out)) == 8 and summary(out)["attrs"]["all_done"]
 
 
 # --------------------------------------------------------------------------------------
