@@ -138,9 +138,10 @@ def parse_spec_text(raw: bytes | str, source: str = "<spec>") -> tuple[str, Node
     except yaml.MarkedYAMLError as exc:
         line = exc.problem_mark.line + 1 if exc.problem_mark else None
         what = exc.problem or str(exc)
-        raise SpecError(source, [Problem("yaml", f"invalid YAML: {what}", line)]) from None
+        raise SpecError(source, [Problem("yaml", f"invalid YAML: {_one_line(what)}", line)]) \
+            from None
     except yaml.YAMLError as exc:
-        raise SpecError(source, [Problem("yaml", f"invalid YAML: {exc}")]) from None
+        raise SpecError(source, [Problem("yaml", f"invalid YAML: {_one_line(exc)}")]) from None
     except RecursionError:
         raise SpecError(source, [Problem("yaml", "YAML is nested too deeply")]) from None
     if len(documents) != 1 or documents[0] is None:
@@ -218,9 +219,10 @@ def _refuse_anchors_and_tags(text: str, source: str) -> None:
                 break
     except yaml.MarkedYAMLError as exc:
         line = exc.problem_mark.line + 1 if exc.problem_mark else None
-        raise SpecError(source, [Problem("yaml", f"invalid YAML: {exc.problem}", line)]) from None
+        raise SpecError(source, [Problem("yaml", f"invalid YAML: {_one_line(exc.problem)}",
+                                         line)]) from None
     except yaml.YAMLError as exc:
-        raise SpecError(source, [Problem("yaml", f"invalid YAML: {exc}")]) from None
+        raise SpecError(source, [Problem("yaml", f"invalid YAML: {_one_line(exc)}")]) from None
     if problems:
         raise SpecError(source, problems)
 
@@ -247,6 +249,12 @@ class _Converter:
                     continue
                 key = key_node.value
                 key_line = key_node.start_mark.line + 1
+                if not key.strip() or not key.isprintable():
+                    # issue #9: '' and '0\n' made malformed error lines ("FILE:1: : ...")
+                    self.problems.append(Problem(path or "spec", "keys must be non-empty "
+                                                 "names without line breaks or control "
+                                                 "characters", key_line))
+                    continue
                 child_path = f"{path}.{key}" if path else key
                 if key in result.items:
                     self.problems.append(Problem(
@@ -262,6 +270,11 @@ class _Converter:
             ])
         quoted = node.style in ("'", '"', "|", ">")
         return Node("scalar", line, text=node.value, tag=_short_tag(node.tag), quoted=quoted)
+
+
+def _one_line(message: object) -> str:
+    """PyYAML's messages may span lines (the reader adds the position on a second one)."""
+    return " ".join(str(message).split())
 
 
 def _short_tag(tag: str) -> str:
