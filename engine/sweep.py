@@ -307,11 +307,14 @@ def make_plan(spec, *, grid: list[str] | None = None, random: list[str] | None =
     """
     section = getattr(spec, "sweep", None) or {}
     variables: list[Variable] = []
-    if grid is not None or random is not None:
-        variables += [parse_variable(g, "--grid", random=False) for g in grid or []]
-        variables += [parse_variable(r, "--random", random=True) for r in random or []]
+    if grid is not None:
+        variables += [parse_variable(g, "--grid", random=False) for g in grid]
     else:
-        variables += list(section.get("grid", ())) + list(section.get("random", ()))
+        variables += list(section.get("grid", ()))
+    if random is not None:
+        variables += [parse_variable(r, "--random", random=True) for r in random]
+    else:
+        variables += list(section.get("random", ()))
     if initial is not None:
         variables += [parse_variable(i, "--initial", random=None) for i in initial]
     else:

@@ -22,11 +22,14 @@ import numpy as np
 import pytest
 from cdyn.cli.main import app
 from cdyn.engine.errors import SpecError, UsageError
+from cdyn.engine.run import RunRequest
 from cdyn.engine.run import run as run_spec
 from cdyn.engine.spec import load_spec, load_spec_text
 from typer.testing import CliRunner
 
 CDYN = Path(sys.executable).parent / "cdyn"
+ROOT = Path(__file__).resolve().parents[1]
+EX08A = ROOT / "specs" / "paper" / "ex08a_parabola_autonomous.yaml"
 
 # x1'' = k x1^3, x2'' = k x2^3 on the line x1 = x2 (M = I): with x(0) = 1, x_dot(0) = v the
 # motion stays on the line, x'' = k x^3. For k < 0 it oscillates; for k > 0 it blows up in
@@ -122,9 +125,10 @@ def datasets(path: Path) -> dict:
                 "metrics": dict(f["metrics"].attrs)}
 
 
-def direct_run(spec_path: Path, sets: dict, out: Path) -> dict:
-    """What `cdyn run SPEC --set k=v ... -o OUT` computes (engine call, no sweep code)."""
-    run_spec(load_spec(spec_path, sets), out, progress=False)
+def direct_run(spec_path: Path, sets: dict, out: Path, t_end: float | None = None) -> dict:
+    """What `cdyn run SPEC --set k=v ... [--t-end T] -o OUT` computes (engine call, no
+    sweep code)."""
+    run_spec(load_spec(spec_path, sets), out, RunRequest(t_end=t_end), progress=False)
     return datasets(out)
 
 
@@ -244,6 +248,13 @@ def test_sweep_section_drives_cdyn_sweep_and_hash_ignores_it(tmp_path, env):
     # -2 and -1 again (same index, same inputs: skipped); -1.5 new, and -1 moved to index 2
     assert [t.parameters["k"] for t in tasks] == ["-2.0", "-1.5", "-1.0"]
     assert again.counts["resumed"] == 1 and again.executed == 2
+    # The command line without flags takes the section; --random alone keeps sweep.grid.
+    result = CliRunner().invoke(app, ["sweep", str(path), "-o", str(tmp_path / "out"),
+                                      "--workers", "1", "--quiet"])
+    assert result.exit_code == 0, result.output
+    assert "sweep: 3 tasks" in result.output and "(resumed)          3" in result.output
+    plan = make_plan(spec, random=["v=uniform(0,1)"], samples=2, seed=0)
+    assert plan.names == ("k", "v") and plan.size == 6
 
 
 # --------------------------------------------------------------------------------------
@@ -455,27 +466,33 @@ def test_signal_leaves_a_consistent_folder_and_resume_completes(tmp_path, env, s
 # --------------------------------------------------------------------------------------
 
 
-def test_dask_local_cluster_grid_equals_local_pool(tmp_path, env):
+def test_dask_local_cluster_grid_equals_local_pool_and_direct_runs(tmp_path, env):
+    """Example 8A over a 2 x 2 (k1, k2) grid on a real LocalCluster of 2 processes."""
     pytest.importorskip("distributed")
-    spec = write(tmp_path, CUBIC, "cubic.yaml")
-    grid = ["--grid", "k=-2:-1:2", "--grid", "v=0,0.1"]
+    grid = ["--grid", "k1=-1,1", "--grid", "k2=-1,1", "--t-end", "5"]
     dask_out, pool_out = tmp_path / "dask", tmp_path / "pool"
-    result = cdyn(env, "sweep", spec, *grid, "--scheduler", "local", "--workers", "2",
+    result = cdyn(env, "sweep", EX08A, *grid, "--scheduler", "local", "--workers", "2",
                   "-o", dask_out, "--quiet", timeout=180)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "Dask LocalCluster, 2 worker processes" in result.stdout
-    result = cdyn(env, "sweep", spec, *grid, "--workers", "2", "-o", pool_out, "--quiet")
+    result = cdyn(env, "sweep", EX08A, *grid, "--workers", "2", "-o", pool_out, "--quiet")
     assert result.returncode == 0, result.stdout + result.stderr
     a, b = summary(dask_out), summary(pool_out)
     assert a["file"] == b["file"] and a["status"] == b["status"] == ["ok"] * 4
+    assert a["inputs"]["k1"].tolist() == [-1, -1, 1, 1]
+    assert a["inputs"]["k2"].tolist() == [-1, 1, -1, 1]
     for group in ("inputs", "metrics"):
         assert a[group].keys() == b[group].keys()
         for name in a[group]:
             assert np.array_equal(a[group][name], b[group][name]), name
-    for name in a["file"]:
-        da, db = datasets(dask_out / name), datasets(pool_out / name)
+    for i, name in enumerate(a["file"]):
+        sets = {"k1": repr(float(a["inputs"]["k1"][i])), "k2": repr(float(a["inputs"]["k2"][i]))}
+        direct = direct_run(EX08A, sets, tmp_path / f"direct{i}.h5", t_end=5.0)
+        task = datasets(dask_out / name)
         for key in ("t", "q", "q_dot"):
-            assert np.array_equal(da[key], db[key])
+            assert np.array_equal(task[key], direct[key]), (name, key)
+        for metric, value in direct["metrics"].items():
+            assert a["metrics"][metric][i] == value, (name, metric)
 
 
 # --------------------------------------------------------------------------------------
