@@ -326,7 +326,8 @@ def make_plan(spec, *, grid: list[str] | None = None, random: list[str] | None =
     seed = seed if seed is not None else section.get("seed")
     seen = Counter(v.name for v in variables)
     if dup := [k for k, c in seen.items() if c > 1]:
-        raise UsageError(f"sweep: '{dup[0]}' is swept twice")
+        raise UsageError(f"sweep: '{dup[0]}' is swept twice (a flag replaces only the "
+                         "spec's sweep: entries of its own kind: --grid, --random, --initial)")
     for v in variables:
         _check_name(spec, v, task)
     axes = tuple(v for v in variables if v.distribution is None)
@@ -742,6 +743,7 @@ class SweepOutcome:
     interrupted: str | None = None
     executed: int = 0
     lost: int = 0
+    seed: int | None = None
 
 
 class _DriverSignals:
@@ -985,7 +987,8 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
     return SweepOutcome(folder, ordered, dict(counts), len(tasks),
                         time.perf_counter() - started, executor.describe(), code,
                         interrupted.name if interrupted else None, executed,
-                        lost if interrupted is None else 0)
+                        lost if interrupted is None else 0,
+                        plan.seed if plan is not None and plan.random else None)
 
 
 # --- the summary --------------------------------------------------------------------------
@@ -1134,6 +1137,9 @@ def status_table(outcome: SweepOutcome) -> str:
             lines.append(f"  {status:<12} {c.get(status, 0):>7}")
     if c.get("resumed"):
         lines.append(f"  {'(resumed)':<12} {c['resumed']:>7}   already there, not recomputed")
+    if outcome.seed is not None:
+        lines.append(f"  seed         {outcome.seed} (--seed {outcome.seed} draws the same "
+                     "samples again, so a re-run resumes)")
     lines.append(f"  summary      {outcome.folder / SUMMARY_H5}, {SUMMARY_CSV}")
     lines.append(f"  time         {outcome.elapsed_s:.2f} s, {outcome.executed} executed "
                  f"({rate:.2f} tasks/s)")
