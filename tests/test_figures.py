@@ -412,7 +412,7 @@ def test_png_written_atomically_and_replaced(tmp_path):
 def test_every_plot_documents_itself():
     assert set(PLOTS) == {"fig01a", "fig01b", "fig02a", "fig02b", "fig02c", "fig02d", "fig03",
                           "fig04", "fig05", "fig06", "fig07", "fig08", "fig09", "fig10",
-                          "fig11", "index"}
+                          "fig11", "index", "stability-map"}
     for fn in PLOTS.values():
         assert fn.__doc__ and fn.__doc__.strip().splitlines()[0]
 
