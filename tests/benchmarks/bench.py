@@ -13,6 +13,11 @@ Targets (from the issue):
   chain RHS evaluation             <= 3 x (Cholesky of M + m x m Cholesky solve), numpy
   chain N=50 whole run             <= 1/10 of the baseline's (warm cache)
   cdyn --help                      < 0.3 s;   cdyn check on ex01  < 1.5 s
+                                   (median of >= 5 runs; the load average is printed, and
+                                   the floors: python start-up, importing sympy + numpy)
+Also measured (no target): Radau on the stiff spring (specs/stiff/stiff_spring.yaml)
+compiled against the Python path (scipy's Radau), and Example 1 at the paper's settings
+with --formulation constraint-velocity, compiled against the Python path.
 --strict exits 1 when a target is missed (without it the table is only printed).
 """
 
@@ -44,6 +49,9 @@ from chain import write_chain  # noqa: E402
 PY = sys.executable
 CDYN = str(Path(sys.executable).with_name("cdyn"))
 EX01 = ROOT / "specs" / "paper" / "ex01_nonautonomous_parabola.yaml"
+STIFF = ROOT / "specs" / "stiff" / "stiff_spring.yaml"
+#: Start-up figures are the median of at least this many processes.
+CLI_REPEATS = 5
 BASELINE = HERE / "naive_baseline.py"
 
 
@@ -170,14 +178,70 @@ class Bench:
 
     # --- the command line -------------------------------------------------------------
     def cli(self):
-        print("Command line")
-        help_t = statistics.median(timed([CDYN, "--help"])[0] for _ in range(max(3, self.repeats)))
-        cache = self.cache()
-        check_t = statistics.median(timed([CDYN, "check", str(EX01)], env_with(cache))[0]
-                                    for _ in range(max(3, self.repeats)))
+        load = os.getloadavg()[0]
+        print(f"Command line (load average {load:.1f} on {os.cpu_count()} cores)")
+        reps = max(CLI_REPEATS, self.repeats)
+
+        def med(cmd, env=None):
+            return statistics.median(timed(cmd, env)[0] for _ in range(reps))
+
+        python_t = med([PY, "-c", "pass"])
+        imports_t = med([PY, "-c", "import sympy, numpy"])
+        help_t = med([CDYN, "--help"])
+        check_t = med([CDYN, "check", str(EX01)], env_with(self.cache()))
+        self.row("python start-up (floor)", python_t, "s")
+        self.row("python -c 'import sympy, numpy' (floor)", imports_t, "s")
         self.row("cdyn --help", help_t, "s", "< 0.3 s", help_t < 0.3)
-        self.row("cdyn check ex01", check_t, "s", "< 1.5 s", check_t < 1.5)
-        self.figures["cli"] = {"help_s": help_t, "check_s": check_t}
+        self.row("cdyn check ex01", check_t, "s", "< 1.5 s", check_t < 1.5,
+                 f"{check_t - imports_t:.2f} s above the import floor")
+        self.figures["cli"] = {"help_s": help_t, "check_s": check_t, "python_s": python_t,
+                               "import_sympy_numpy_s": imports_t, "load_average": load}
+
+    # --- Radau and constraint-velocity in C ---------------------------------------------
+    def stiff(self):
+        print("Stiff spring (specs/stiff/stiff_spring.yaml), method Radau, t in [0, 20]")
+        cache = self.cache()
+        self.cdyn_run(STIFF, cache, "--method", "Radau")  # fill the cache
+        runs = {"compiled": [], "python": []}
+        for _ in range(self.repeats):
+            for backend in runs:
+                runs[backend].append(self.cdyn_run(STIFF, cache, "--method", "Radau",
+                                                   "--backend", backend))
+        fig = {}
+        for backend, rs in runs.items():
+            wall = statistics.median(w for w, _ in rs)
+            integ = statistics.median(s["solver"]["integrate_s"] for _, s in rs)
+            solver = rs[-1][1]["solver"]
+            self.row(f"Radau {backend}: whole run", wall, "s", "", None,
+                     f"integrate {integ:.4f} s, {solver['n_steps']} steps, "
+                     f"{solver['nfev']} f, {solver['njev']} J, {solver['nlu']} LU, "
+                     f"jacobian {solver['jacobian']}")
+            fig[backend] = {"wall_s": wall, "integrate_s": integ, "steps": solver["n_steps"]}
+        fig["integrate_ratio"] = fig["compiled"]["integrate_s"] / fig["python"]["integrate_s"]
+        self.row("Radau integration, compiled / python", fig["integrate_ratio"], "")
+        self.figures["stiff_radau"] = fig
+
+    def constraint_velocity(self):
+        print("Example 1 at the paper's settings, --formulation constraint-velocity")
+        cache = self.cache()
+        self.cdyn_run(EX01, cache, "--formulation", "constraint-velocity")
+        rs = [self.cdyn_run(EX01, cache, "--formulation", "constraint-velocity")
+              for _ in range(self.repeats)]
+        wall = statistics.median(w for w, _ in rs)
+        solver, metrics = rs[-1][1]["solver"], rs[-1][1]["metrics"]
+        self.row("constraint-velocity compiled: whole run", wall, "s", "", None,
+                 f"integrate {statistics.median(s['solver']['integrate_s'] for _, s in rs):.3f}"
+                 f" s, {solver['n_steps']} steps, max|phi| "
+                 f"{metrics['max_abs_holonomic']:.2g}, backend {solver['backend']}")
+        fig = {"compiled_wall_s": wall, "max_abs_holonomic": metrics["max_abs_holonomic"]}
+        if not self.quick:
+            w, summary = self.cdyn_run(EX01, cache, "--formulation", "constraint-velocity",
+                                       "--backend", "python")
+            self.row("constraint-velocity python: whole run (1 run)", w, "s", "", None,
+                     f"max|phi| {summary['metrics']['max_abs_holonomic']:.2g}; ratio "
+                     f"{wall / w:.3f}")
+            fig["python_wall_s"] = w
+        self.figures["constraint_velocity"] = fig
 
 
 def dense_linear_algebra(n: int, m: int, reps: int = 50) -> float:
@@ -205,7 +269,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="chain N = 10, 50 only; fewer runs")
     ap.add_argument("--sizes", default=None, help="chain sizes, e.g. 10,50,200")
-    ap.add_argument("--skip", default="", help="comma list of sections: ex01,chain,cli")
+    ap.add_argument("--skip", default="",
+                    help="comma list of sections: cli,ex01,stiff,cv,chain")
     ap.add_argument("--baseline-all", action="store_true",
                     help="also time the baseline for chain N < 50")
     ap.add_argument("--strict", action="store_true", help="exit 1 when a target is missed")
@@ -225,6 +290,10 @@ def main(argv=None) -> int:
             bench.cli()
         if "ex01" not in skip:
             bench.example1()
+        if "stiff" not in skip:
+            bench.stiff()
+        if "cv" not in skip:
+            bench.constraint_velocity()
         if "chain" not in skip:
             bench.chain(sizes)
     missed = [r["name"] for r in bench.rows if r["ok"] is False]
