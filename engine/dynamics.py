@@ -208,11 +208,16 @@ class ConstrainedDynamics:
         y = Vt[:rank].T @ ((U[:, :rank].T @ r) / sigma)
         return y, True, rank
 
-    def _rank_loss_message(self, t, q, A, rank0: int) -> str:
+    def _rank_loss_message(self, t, q, A, rank0: int, margin: float | None = None) -> str:
         s = np.linalg.svd(A, compute_uv=False) if A.size else np.zeros(0)
+        if margin is None:
+            now = int((s > RANK_RCOND * s.max(initial=0)).sum())
+            how = f"rank {rank0} at the start, {now} now"
+        else:
+            how = (f"sigma_{rank0}/sigma_1 = {margin:.3g} < {RANK_LOSS_RCOND:g} (rank "
+                   f"{rank0} at the start)")
         return (f"the constraint Jacobian A lost rank at t={t:.17g}, q={_fmt_vec(q)}: "
-                f"rank {rank0} at the start, {int((s > RANK_RCOND * s.max(initial=0)).sum())}"
-                f" now; {self.dependent_constraints(A, rank0)} (a singular configuration: "
+                f"{how}; {self.dependent_constraints(A, rank0)} (a singular configuration: "
                 "the constraint force needed to stay on the constraints grows without "
                 "bound, and the motion past it is not determined by Eq. (5))")
 
@@ -290,8 +295,7 @@ class ConstrainedDynamics:
         s = np.linalg.svd(B, compute_uv=False)
         margin = float(s[cal.rank - 1] / max(s[0], cal.scale))
         if margin < RANK_LOSS_RCOND:
-            raise RankLossError(self._rank_loss_message(t, q, A, cal.rank) +
-                                f" [sigma_{cal.rank}/sigma_1 = {margin:.3g}]")
+            raise RankLossError(self._rank_loss_message(t, q, A, cal.rank, margin))
         return margin
 
     def acceleration_jacobian(self, t: float, q: np.ndarray, q_dot: np.ndarray

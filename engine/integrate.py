@@ -301,26 +301,112 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
 
 
 def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
-                     atol: float) -> str | None:
+                     atol: float, method: str = "DOP853") -> str | None:
     """Why a failed compiled run failed, by replaying its last stretch in Python.
 
     The C driver stops with the solver's own message ("step size too small"); the Python
     driver also watches the rank of A at every accepted state. Replaying from the last
-    sample before the failure up to the failure time (DOP853, the same tolerances, at
-    most REPLAY_WALL_TIME) returns the rank-loss diagnosis when that is the cause, else
-    None. Only for formulations whose state is [q, q_dot]."""
-    if traj.status != "failed" or not traj.t or formulation.name not in (
-            "standard", "baumgarte"):
+    sample before the failure up to the failure time (the run's method, the same
+    tolerances, at most REPLAY_WALL_TIME) returns the rank-loss diagnosis when that is
+    the cause, else None."""
+    if traj.status != "failed" or not isinstance(traj.t, list) or not traj.t:
         return None
     t_from, t_to = traj.t[-1], traj.t_last
     if not (math.isfinite(t_to) and t_to > t_from):
         return None
-    y = formulation.initial(t_from, traj.q[-1], traj.q_dot[-1])
-    replay = integrate(formulation, "DOP853", t_from, y, t_to, np.zeros(0), rtol=rtol,
-                       atol=atol, max_steps=10**7, max_wall_time=REPLAY_WALL_TIME)
+    replay = _replay(formulation, method, t_from, traj.q[-1], traj.q_dot[-1], t_to, rtol,
+                     atol)
     if replay.cause == "rank_loss":
         return f"diagnosis (Python replay from t={t_from:.17g}): {replay.message}"
     return None
+
+
+#: A successful compiled run is audited for a velocity jump between samples: an interval
+#: whose velocity change exceeds IMPULSE_FACTOR times that of the intervals two away (and
+#: IMPULSE_FLOOR relative to the speeds) is replayed in Python, which watches the rank of
+#: A at every step; at most AUDIT_MAX_REPLAYS intervals, the largest jumps first.
+IMPULSE_FACTOR = 20.0
+IMPULSE_FLOOR = 1e-6
+AUDIT_MAX_REPLAYS = 8
+
+
+def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol: float,
+               method: str = "DOP853") -> None:
+    """Check a compiled run that reported "ok" for a rank loss it stepped across.
+
+    The C drivers do not watch the rank of A. An integrator that steps across a rank loss
+    (tangent constraints) lands on another branch with a velocity jump -- an impulse no
+    finite constraint force gives -- and reports success (issue #5). The jump shows in
+    the stored velocities (no model evaluation: a vectorized test of the samples), and the
+    suspicious intervals are replayed in Python; a rank loss found there turns the run
+    into a failure at that time, with the samples after it removed."""
+    cal = formulation.dynamics.calibration
+    if (traj.status != "ok" or cal is None or cal.kind not in ("full", "redundant")
+            or not isinstance(traj.t, list) or len(traj.t) < 6):
+        return
+    t = np.asarray(traj.t)
+    q, q_dot = np.asarray(traj.q), np.asarray(traj.q_dot)
+    dv = np.abs(np.diff(q_dot, axis=0)).max(axis=1)  # (N-1,)
+    # The intervals two away on each side: a jump at a sample time splits over the two
+    # intervals next to it, which must not serve as each other's reference.
+    padded = np.r_[dv[2:4][::-1], dv, dv[-4:-2][::-1]]
+    neighbours = np.maximum(padded[:-4], padded[4:])
+    floor = IMPULSE_FLOOR * max(np.abs(q_dot).max(), 1.0) + 100 * atol
+    ratio = dv / np.maximum(neighbours, floor)
+    suspects = np.flatnonzero((ratio > IMPULSE_FACTOR) & (dv > floor))
+    suspects = suspects[np.argsort(-ratio[suspects])][:AUDIT_MAX_REPLAYS]
+    for k in sorted(suspects.tolist()):
+        replay = _replay(formulation, method, t[k], q[k], q_dot[k], t[k + 1], rtol, atol)
+        if replay.cause == "rank_loss":
+            del traj.t[k + 1:], traj.q[k + 1:], traj.q_dot[k + 1:]
+            traj.status, traj.cause = "failed", "rank_loss"
+            traj.t_last = float(t[k])
+            traj.message = (f"the compiled run stepped across a rank loss of A between "
+                            f"t={t[k]:.17g} and t={t[k + 1]:.17g} (a velocity jump; its "
+                            f"samples after it are dropped); Python replay: "
+                            f"{replay.message}")
+            return
+
+
+def _replay(formulation, method, t_from, q, q_dot, t_to, rtol, atol) -> Trajectory:
+    """The Python driver (which watches the rank) over [t_from, t_to], with the run's
+    method (stiff runs stay cheap) where scipy has it, else DOP853."""
+    y = formulation.initial(t_from, np.asarray(q), np.asarray(q_dot))
+    method = method if method in METHODS else "DOP853"
+    return integrate(formulation, method, t_from, y, t_to, np.zeros(0), rtol=rtol,
+                     atol=atol, max_steps=10**7, max_wall_time=REPLAY_WALL_TIME)
+
+
+#: A note says that atol, not rtol, sets a component's accuracy when atol / max|y_i|
+#: exceeds this multiple of rtol (and TOLERANCE_NOTE_FLOOR): e.g. the car axis problem in
+#: units where lengths are 1e-8 with atol = 1e-12 runs "ok" but only to 1e-4 relative.
+TOLERANCE_NOTE_FACTOR = 1e3
+TOLERANCE_NOTE_FLOOR = 1e-6
+
+
+def tolerance_note(names: list[str], values: np.ndarray, rtol: float, atol: float) -> str:
+    """A note naming the components whose relative accuracy atol limits ('' if none).
+
+    Parameters
+    ----------
+    names : list of str, length k
+    values : ndarray, shape (N, k)
+        The stored samples of those components.
+    """
+    if not len(values):
+        return ""
+    scale = np.nanmax(np.abs(values), axis=0)
+    limit = max(TOLERANCE_NOTE_FACTOR * rtol, TOLERANCE_NOTE_FLOOR)
+    bad = [(name, float(atol / s)) for name, s in zip(names, scale, strict=True)
+           if np.isfinite(s) and s > 0 and atol / s > limit]
+    if not bad:
+        return ""
+    worst = max(bad, key=lambda x: x[1])
+    listed = ", ".join(name for name, _ in bad[:6]) + (", ..." if len(bad) > 6 else "")
+    return (f"atol = {atol:g} is large against the size of {listed} (max |{worst[0]}| = "
+            f"{atol / worst[1]:.3g}): their error is controlled by atol alone, to about "
+            f"{worst[1]:.1g} relative, not rtol = {rtol:g}; scale atol to the values "
+            "(e.g. rtol x their size)")
 
 
 def _count(traj: Trajectory, solver) -> None:

@@ -544,3 +544,60 @@ def test_car_axis_rk45_total_time_is_dominated_by_integration():
     assert np.abs(y - CARAXIS_T3).max() < 1e-7
     info = s.solver_info
     assert info["total_s"] < 3 * info["integrate_s"] + 10, info
+
+
+def test_car_axis_unscaled_atol_is_reported():
+    """Regression (issue #5): lengths of 1e-8 with the spec's atol = 1e-12 ran "ok" with no
+    word that atol, not rtol, set the accuracy (error ~1e-5 relative to s). The run now
+    notes it; with atol scaled to the values (1e-20) it does not."""
+    loose = sim("car_axis_scaled", {"s": 1e-8, "mu": 1e8}, method="DOP853")
+    scaled = sim("car_axis_scaled", {"s": 1e-8, "mu": 1e8}, method="DOP853", atol=1e-20)
+    assert loose.traj.status == scaled.traj.status == "ok"
+    y = np.concatenate([arrays(loose)[1][-1], arrays(loose)[2][-1]]) / 1e-8
+    assert np.abs(y - CARAXIS_T3).max() > 1e-7  # the loose run really is inaccurate
+    assert any("controlled by atol alone" in n for n in loose.notes)
+    assert not any("controlled by atol alone" in n for n in scaled.notes)
+
+
+def test_audit_flags_a_run_that_stepped_across_the_rank_loss(monkeypatch):
+    """Regression (issue #5): the C drivers do not watch the rank of A, so a compiled run
+    that steps across the tangency reports "ok" on the wrong branch. The audit of its
+    samples (a velocity jump, then a Python replay of that interval) turns it into a
+    failure there. The wrong-branch trajectory is produced for real: an RK45 run with the
+    Python driver's rank monitor switched off (it lands on the y_dot = -1 branch)."""
+    import cdyn.engine.dynamics as dynamics_module
+    from cdyn.engine.integrate import audit_rank
+
+    with monkeypatch.context() as patch:
+        patch.setattr(dynamics_module, "RANK_LOSS_RCOND", 0.0)
+        wrong = sim("rank_loss_tangent_cylinders", method="RK45", backend="python")
+    assert wrong.traj.status == "ok"
+    t, q, _ = arrays(wrong)
+    assert np.abs(q - ref_rank_loss(t)[0]).max() > 1.0  # really on the wrong branch
+    formulation = _formulation_for(wrong)
+    audit_rank(formulation, wrong.traj, rtol=1e-10, atol=1e-12, method="RK45")
+    assert wrong.traj.status == "failed" and wrong.traj.cause == "rank_loss"
+    assert "lost rank" in wrong.traj.message
+    assert 0.98 <= wrong.traj.t_last < 1.0 and max(wrong.traj.t) < 1.0
+
+
+def _formulation_for(s):
+    """A standard formulation on the spec's model with the run's rank calibration."""
+    from cdyn.engine.dynamics import ConstrainedDynamics
+    from cdyn.engine.formulations import FORMULATIONS
+    from cdyn.engine.model import ConstrainedSystem
+    from cdyn.engine.numeric import CompiledModel
+
+    model = CompiledModel(ConstrainedSystem(s.spec))
+    dynamics = ConstrainedDynamics(model, model.p)
+    dynamics.calibrate_rank(s.traj.t[0], np.asarray(s.traj.q[0]),
+                            np.asarray(s.traj.q_dot[0]))
+    return FORMULATIONS["standard"](dynamics)
+
+
+def test_audit_leaves_smooth_runs_alone():
+    """No false alarm on runs with fast but smooth velocity changes: the stiff spring and
+    the strong damping transient (compiled backend, default settings)."""
+    for name in ("stiff_spring", "strong_damping", "ex02_near_singular"):
+        s = sim(name)
+        assert s.traj.status == "ok", (name, s.traj.message)

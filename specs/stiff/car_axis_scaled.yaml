@@ -18,8 +18,9 @@
 #   (positions) / 1e-9 (velocities), relative to s, for s = 1 and for
 #   (s, mu, atol) = (1e8, 1e-8, 1e-4) and (1e-8, 1e8, 1e-20) with identical step counts;
 #   with an unscaled atol = 1e-12 at s = 1e-8 the run is "ok" but wrong by 1e-5
-#   relative (atol dominates; no warning). Radau/BDF/LSODA also match (Radau 1.6e-13)
-#   but spend ~105 s deriving the symbolic Jacobian first (finding F7).
+#   relative; the result's notes say that atol, not rtol, controls those components
+#   (finding F6). Radau/BDF/LSODA also match (Radau 1.6e-13); their Jacobian is now
+#   assembled from derivatives of M, Q, A, b (it took ~105 s of sympy before; F7).
 cdyn: 1
 name: car_axis_scaled
 description: "Car axis problem (IVP Test Set) through Eq. (5), with length/mass unit parameters s, mu"

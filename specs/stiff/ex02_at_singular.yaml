@@ -7,10 +7,11 @@
 #   No motion with finite constraint forces starts here.
 # Parameters: k1 = k2 = 1, g = 0.25, t_start = pi/2, q = (-0.5, -1), q_dot = (0.3, 0.1).
 # Expected behaviour: the run must fail (exit 3) and say what went singular: A (the
-#   gradient of constraints.holonomic[0]) has rank 0 at t = pi/2. Measured: it fails at
-#   t = pi/2 with "Required step size is less than spacing between numbers" and the note
-#   calls the rank deficiency "redundant constraints (handled by the Moore-Penrose
-#   inverse)", which is not what happened (README finding F3; xfail test).
+#   gradient of constraints.holonomic[0]) has rank 0 at t = pi/2. It does (since issue #5's
+#   fix, README finding F3): "A has rank 0 < m = 1 at the initial state ... and
+#   A q_ddot = b has no solution there (inconsistency 0.42): A = 0: every constraint
+#   gradient vanishes; a singular configuration". (Before: "Required step size is less
+#   than spacing between numbers" with a note calling it "redundant constraints".)
 cdyn: 1
 name: ex02_at_singular
 description: "Example 2 with g = 1/4 started at the singular point (-1/2, -1) at t = pi/2 (A = 0)"

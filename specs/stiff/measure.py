@@ -251,7 +251,22 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
     ap.add_argument("--json", type=Path, default=None, help="also write all rows as JSON")
+    ap.add_argument("--methods", default=None,
+                    help="comma-separated subset of each case's methods")
+    ap.add_argument("--formulations", default=None,
+                    help="comma-separated subset of each case's formulations")
+    ap.add_argument("--timeout", type=float, default=None,
+                    help="cap every case's time limit at this many seconds")
     args = ap.parse_args(argv)
+    keep_m = set(args.methods.split(",")) if args.methods else None
+    keep_f = set(args.formulations.split(",")) if args.formulations else None
+    for case in CASES.values():
+        if keep_m:
+            case.methods = tuple(m for m in case.methods if m in keep_m)
+        if keep_f:
+            case.formulations = tuple(f for f in case.formulations if f in keep_f)
+        if args.timeout:
+            case.timeout = min(case.timeout, args.timeout)
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.cases:

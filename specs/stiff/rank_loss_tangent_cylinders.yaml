@@ -14,11 +14,12 @@
 #   ts), kz = 1. Initial data: z(0) = 1, z_dot(0) = 0 given; x, y, x_dot, y_dot solved
 #   from the constraints (guess y < 0: x(0) = 0.5, y(0) = -sqrt(3)/2).
 # Expected behaviour: a run must either pass ts on the smooth branch (closed form) or
-#   stop and say that A lost rank at t ~ 1. Measured (README, finding F4): DOP853,
-#   Radau, projection and DOP853/baumgarte stop at t = 0.99999... with "Required step
-#   size is less than spacing between numbers" (no mention of rank); RK45 (standard,
-#   constraint-velocity, baumgarte) and DOP853/constraint-velocity report "ok" on the
-#   wrong branch (y_dot flips sign at ts: error 1.73 after ts), with residuals ~1e-10.
+#   stop and say that A lost rank at t ~ 1. Every method now stops at t ~ 0.9999 with
+#   "the constraint Jacobian A lost rank ... the rows of constraints.holonomic[0],
+#   constraints.holonomic[1] become dependent" (README, finding F4). Before the fix
+#   (issue #5) DOP853/Radau stopped with "Required step size is less than spacing
+#   between numbers", and RK45, BDF, LSODA and DOP853/constraint-velocity reported "ok"
+#   on the wrong branch (y_dot flips sign at ts: error 1.73 after ts, residuals ~1e-10).
 cdyn: 1
 name: rank_loss_tangent_cylinders
 description: "Point on two cylinders that become tangent at t = 1 (rank A drops from 2 to 1 at one instant)"

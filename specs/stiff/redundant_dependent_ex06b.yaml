@@ -7,13 +7,12 @@
 #   size of the drift. So rank A is 2 only on the manifold, unlike redundant_duplicate.
 # Parameters: Example 6B's (alpha = 1, a = 0.5, b = 0.5, p = 0.2).
 # Expected behaviour: the motion must equal that of specs/paper/ex06b (same settings,
-#   rtol 1e-10, atol 1e-12). Measured (README, finding F5): DOP853 matches to 1e-9 but
-#   needs ~100x the steps; RK45 (standard and constraint-velocity) and LSODA report "ok"
-#   with an O(1) wrong trajectory (residuals ~1e-7..1e-10): once the drift exceeds
-#   1e-10*|A| the SVD path treats A as rank 3 (zero degrees of freedom) and the
-#   acceleration is set by the constraints alone; Radau and BDF stop at t = 0
-#   ("array must not contain infs or NaNs": the analytic Jacobian of the symbolic
-#   K^-1 form is 0/0 on the manifold).
+#   rtol 1e-10, atol 1e-12). Since issue #5's fix the rank found at the start (2) is
+#   kept: drift-sized singular values beyond it are dropped (README, finding F5), so
+#   every method follows Example 6B. Before: RK45 and LSODA reported "ok" with an O(1)
+#   wrong trajectory (once the drift exceeded 1e-10*|A| the SVD path saw rank 3, no
+#   degree of freedom, and ignored the forces), and Radau/BDF stopped at t = 0 (the
+#   analytic Jacobian, then from the symbolic K^-1, was 0/0 on the manifold).
 cdyn: 1
 name: redundant_dependent_ex06b
 description: "Example 6B plus its implied holonomic constraint (rank 2 of 3 on the manifold only)"

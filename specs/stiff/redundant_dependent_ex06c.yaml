@@ -5,11 +5,11 @@
 #   rank 2 on the manifold (at t = 0 the rows are [-1, 1, 0], [0, 1, -2],
 #   [-0.5, 1, -1], [0.5, 0, -1]: r3 = (r1 + r2)/2, r4 = (r2 - r1)/2), rank 3 off it.
 # Parameters: Example 6C's (alpha = 1, a = 0.2, b = 0.5, c = 0.3, r = 0.1).
-# Expected behaviour: the motion of specs/paper/ex06c. Measured (README, finding F5):
-#   DOP853 stops at t = 0.0125 ("the acceleration is not finite" after q ~ 1e13);
-#   the Python-backend runs spend minutes in the symbolic pseudo-inverse of the 4x4
-#   Gram matrix (for the Jacobian used by implicit methods and by the stiffness check of
-#   explicit ones), outside max_wall_time (finding F7).
+# Expected behaviour: the motion of specs/paper/ex06c, which every method now follows
+#   (rank 2 kept from the start; README, findings F5, F7). Before issue #5's fix DOP853
+#   stopped at t = 0.0125 ("the acceleration is not finite" after q ~ 1e13) and the
+#   Python-backend runs spent minutes in the symbolic pseudo-inverse of the 4x4 Gram
+#   matrix for the Jacobian (now assembled from derivatives of M, Q, A, b).
 cdyn: 1
 name: redundant_dependent_ex06c
 description: "Example 6C's integrable Pfaffian pair plus the two holonomic integrals (m = 4, rank 2)"

@@ -13,8 +13,8 @@
 #   stiff_bound (their steps sit at the stability boundary, h*rho(J) ~ 6 resp. 3.3)
 #   and take ~19x (DOP853) resp. ~37x (RK45) as many steps as Radau at rtol 1e-6.
 #   Without the dashpot (--set c=0) the fast mode is an undamped 1414 rad/s
-#   oscillation: auto then says "not stiff" (it looks at max|Re lambda| only) and
-#   picks DOP853, which the stiffness check flags stiff-bound (see README, finding F1).
+#   oscillation; auto judges by max|lambda| and picks Radau (README, finding F1; it
+#   looked at max|Re lambda| only and picked a DOP853 run that came out stiff-bound).
 cdyn: 1
 name: stiff_spring
 description: "Example 1 plus a third mass tied to x2 by a stiff spring (K = 1e6) and dashpot (c = 1e3)"
