@@ -1,10 +1,13 @@
-"""The compiled backend: Eq. (5) and DOP853 in C, generated per model and cached on disk.
+"""The compiled backend: Eq. (5), DOP853 and Radau IIA in C, generated per model and cached.
 
-From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants) this module writes C
-source with common subexpressions eliminated (``sympy.cse``; structurally zero entries are
-never computed), prepends it to the template ``csrc/uk_dop853.c`` (the Udwadia-Kalaba
+From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants; for Radau also the
+analytic Jacobian of the acceleration, n <= 8) this module writes C source with common
+subexpressions eliminated (``sympy.cse``; structurally zero entries are never computed),
+prepends it to the templates in ``csrc/`` (``uk_dop853.c``: the Udwadia-Kalaba
 acceleration with a hand-written Cholesky and a Jacobi-SVD fallback, and a port of scipy's
-DOP853 with dense output) and compiles it with the system C compiler into a shared library
+DOP853 with dense output; ``uk_radau5.c``: Radau IIA of order 5 after Hairer & Wanner;
+``uk_cvel.c``: the constraint-velocity formulation's dependent velocities and its
+re-partition check) and compiles it with the system C compiler into a shared library
 kept in the user cache folder (``cdyn cache clear`` empties it), keyed by a hash of the
 expressions, the template, the compiler and cdyn's version. A later run of the same model
 loads the library with ctypes (milliseconds) instead of compiling it.
@@ -41,6 +44,7 @@ from sympy.printing.c import C99CodePrinter
 from . import __version__
 from .dynamics import DynamicsError, _fmt_vec
 from .integrate import Interrupted, Trajectory, work_limit_message
+from .numeric import ANALYTIC_JACOBIAN_MAX_N as _PYTHON_ANALYTIC_JACOBIAN_MAX_N
 
 #: Bump when the generated code changes meaning (part of the cache key).
 CODEGEN_VERSION = 4
@@ -62,9 +66,9 @@ FORMULATIONS = {"standard": 0, "baumgarte": 1, "constraint-velocity": 2}
 FORMULATION_METHODS = {"standard": ("DOP853", "Radau"), "baumgarte": ("DOP853", "Radau"),
                        "constraint-velocity": ("DOP853",)}
 METHODS = ("DOP853", "Radau")
-#: Largest n for which Radau gets the analytic Jacobian (the Python path's limit,
-#: engine/numeric.py ANALYTIC_JACOBIAN_MAX_N; above it both use finite differences).
-ANALYTIC_JACOBIAN_MAX_N = 8
+#: Largest n for which Radau gets the analytic Jacobian: the Python path's limit (above it
+#: both use finite differences).
+ANALYTIC_JACOBIAN_MAX_N = _PYTHON_ANALYTIC_JACOBIAN_MAX_N
 #: Target wall time of one chunk of steps (the signal / wall-time check interval).
 CHUNK_SECONDS = 0.1
 
