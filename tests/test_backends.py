@@ -538,3 +538,20 @@ def test_constraint_velocity_failures_reported_the_same_way(tmp_path):
                                                                 cc.traj.message)
     assert cc.traj.t_last == pytest.approx(py.traj.t_last, rel=1e-3)
     assert cc.exit_code == py.exit_code == 3
+
+
+def test_auto_backend_choice_for_the_new_compiled_cases(tmp_path):
+    spec = load_spec_text(EX01.replace("t_end: 40", "t_end: 1"), str(tmp_path / "s.yaml"))
+    sim = simulate(spec, RunRequest(formulation="constraint-velocity"))
+    assert sim.solver_info["backend"] == "compiled" and sim.traj.status == "ok"
+    sim = simulate(spec, RunRequest(formulation="baumgarte", method="Radau"))
+    assert sim.solver_info["backend"] == "compiled"
+    assert sim.traj.jacobian == "finite differences"  # Baumgarte's b: no symbolic J
+    # Radau on the constraint-velocity state has no C path: Python, and the note says why
+    sim = simulate(spec, RunRequest(formulation="constraint-velocity", method="Radau",
+                                    rtol=1e-6, atol=1e-8))
+    assert sim.solver_info["backend"] == "python"
+    assert "constraint-velocity" in sim.solver_info["backend_note"]
+    with pytest.raises(SpecError, match="compiled backend cannot run this"):
+        simulate(spec, RunRequest(formulation="constraint-velocity", method="Radau",
+                                  backend="compiled"))
