@@ -12,13 +12,19 @@ One file per case. Its first comment lines say what cdyn must answer::
     # commands: all                    or a comma list (check,run,...)
     # args: --set k=9**9**9            optional extra arguments (shell words)
     # expect-count: any                optional; default: exactly one error line
+    # regression: issue #9 (what was fixed)   optional: the case pins a bug fixed in the campaign
+
+The header replaces its last bare ``#`` line rather than adding one, so that the YAML line
+numbers of the expectations stay put. ``grep -l '^# regression' tests/data/bad`` lists the
+cases that guard fixes.
 
 ``@MARKER@`` (in the file and in args) becomes a path in the test's tmp folder that the
 injection payloads try to create; ``@OUT@`` becomes the output path. Adding a case is adding
 one file. ``.bin`` files are raw bytes (binary junk, other encodings) with the same header.
 
-The full matrix runs in-process (typer's CliRunner); a subprocess subset checks wall time
-and memory under ``RLIMIT_AS``; ``-m slow`` runs every case through every command as a
+The full matrix runs in-process (typer's CliRunner, with the click command built once); a
+subprocess subset of the worst cases checks wall time and memory under ``RLIMIT_AS`` (7 runs
+by default, 50 with ``-m slow``); ``-m slow`` also runs every case through every command as a
 subprocess.
 """
 
@@ -34,8 +40,11 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from unittest import mock
 
 import pytest
+import typer.main
+import typer.testing
 from cdyn.cli.main import app
 from typer.testing import CliRunner
 
@@ -72,6 +81,17 @@ def _commands() -> dict[str, list[str]]:
 
 COMMANDS = _commands()
 
+#: The click command of ``app``, built once. typer's CliRunner.invoke rebuilds it from the
+#: command signatures on every call (typer.main.get_command), which was ~70% of the time of
+#: the in-process matrix; the command object itself keeps no state between invocations.
+CLICK_APP = typer.main.get_command(app)
+
+
+def invoke(argv: list[str]) -> typer.testing.Result:
+    """``CliRunner().invoke(app, argv)`` without rebuilding the click command."""
+    with mock.patch.object(typer.testing, "_get_command", lambda _app: CLICK_APP):
+        return CliRunner().invoke(app, argv)
+
 
 @dataclass(frozen=True)
 class Case:
@@ -84,6 +104,7 @@ class Case:
     commands: tuple[str, ...]
     args: tuple[str, ...]
     count: int | None  # None: any number of lines (at least one)
+    regression: str | None  # "issue #9 (what was fixed)": the case pins a fix
 
     def materialize(self, folder: Path) -> tuple[Path, Path, Path]:
         """Write the case into ``folder``; returns (spec, marker, output base)."""
@@ -148,7 +169,7 @@ def load_cases() -> list[Case]:
             line=None if h["expect-line"] == "none" else int(h["expect-line"]),
             message=h["expect-message"], commands=commands,
             args=tuple(shlex.split(h.get("args", ""))),
-            count=None if count == "any" else int(count)))
+            count=None if count == "any" else int(count), regression=h.get("regression")))
     return cases
 
 
@@ -160,6 +181,16 @@ MATRIX = [pytest.param(case, command, id=f"{case.name}-{command}")
 def check_answer(case: Case, code: int, stdout: str, stderr: str, spec: Path,
                  marker: Path) -> None:
     """Exit 2, one well-formed line naming the field (and line), no traceback, no output."""
+    try:
+        _check_answer(case, code, stdout, stderr, spec, marker)
+    except AssertionError as exc:
+        if case.regression:  # say which fix of the campaign came undone
+            raise AssertionError(f"regression of {case.regression}: {exc}") from None
+        raise
+
+
+def _check_answer(case: Case, code: int, stdout: str, stderr: str, spec: Path,
+                  marker: Path) -> None:
     assert code == 2, f"exit {code}\nstdout: {stdout[:500]}\nstderr: {stderr[:1500]}"
     assert "Traceback" not in stderr and "internal error" not in stderr, stderr[:1500]
     assert stdout == "", f"a failing command printed: {stdout[:500]}"
@@ -190,15 +221,43 @@ def test_corpus_is_complete():
     for prefix in ("inj_", "name_", "bomb_", "yaml_", "mass_", "file_", "set_", "flag_",
                    "time_", "rtol_", "undeclared_", "inconsistent_"):
         assert any(n.startswith(prefix) for n in names), prefix
+    pinned = [c for c in CASES if c.regression is not None]
+    for case in pinned:
+        assert re.fullmatch(r"issue #\d+ \(.+\)", case.regression), case.name
+    # issue #9: the fixes of the campaign stay pinned by their cases
+    for name in REGRESSION_CASES:
+        assert name in {c.name for c in pinned}, f"{name} lost its '# regression:' line"
+
+
+#: Cases that pin the bugs fixed during the campaign (issue #9); each carries a
+#: ``# regression: issue #9 (...)`` header line.
+REGRESSION_CASES = (
+    "number_exponent_huge", "number_5000_digits", "number_beyond_double",
+    "number_exact_beyond_double", "number_beyond_double_initial", "number_beyond_double_mass",
+    "bomb_expand_power", "bomb_expand_multinomial", "output_samples_huge", "output_every_tiny",
+    "max_steps_huge", "equilibria_seed_negative", "equilibria_starts_huge",
+    "equilibria_timeout_huge", "bounds_huge", "workprecision_tolerances_mapping",
+    "flag_components_unknown", "flag_tolerances_count_huge", "flag_reference_digits_huge",
+    "flag_reference_digits_negative", "flag_repeat_zero", "flag_t_end_inf",
+    # .nan / .inf said "must be a number, got '.nan'"
+    "atol_inf", "baumgarte_nan", "bounds_inf", "initial_tolerance_nan", "initial_value_inf",
+    "initial_value_nan", "output_every_nan", "rtol_nan", "time_inf", "time_nan",
+    # a bad parameter value: a false "undeclared name" line for each use (exactly one line now)
+    "parameter_inf", "parameter_nan", "bomb_in_parameter", "inj_in_parameter",
+)
 
 
 @pytest.mark.parametrize(("case", "command"), MATRIX)
 def test_bad_input_in_process(case: Case, command: str, tmp_path: Path):
+    """Every case through every command, in-process.
+
+    Regression test for issue #9: the cases with a ``# regression: issue #9 (...)`` line
+    (REGRESSION_CASES) pin the bugs fixed during the campaign; a failure names the fix.
+    """
     spec, marker, out = case.materialize(tmp_path)
     before = sorted(tmp_path.iterdir())
-    runner = CliRunner()
     start = time.perf_counter()
-    result = runner.invoke(app, case.argv(command, spec, marker, out))
+    result = invoke(case.argv(command, spec, marker, out))
     elapsed = time.perf_counter() - start
     check_answer(case, result.exit_code, result.stdout, result.stderr, spec, marker)
     assert elapsed < WALL_LIMIT, f"{elapsed:.2f} s"
@@ -209,7 +268,7 @@ def test_bad_input_in_process(case: Case, command: str, tmp_path: Path):
         # An earlier result at the output path is left byte-identical (the other commands
         # share the same load-then-write order; the subprocess tests cover them all).
         plant_earlier_result(target)
-        again = runner.invoke(app, case.argv(command, spec, marker, out))
+        again = invoke(case.argv(command, spec, marker, out))
         assert again.exit_code == 2, again.stderr
         assert earlier_result_intact(target)
         assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
@@ -256,7 +315,18 @@ SUBSET = ("bomb_pow_10_100", "bomb_9_9_9", "bomb_power_tower", "bomb_factorial",
           "set_bomb_value", "set_injection_value", "output_samples_huge",
           "equilibria_starts_huge", "file_binary_junk", "mass_indefinite")
 SUBSET_COMMANDS = ("check", "run")
+#: The part of SUBSET in the default run (the rest is ``-m slow``): the alias bomb, 9**9**9,
+#: deep nesting, a python tag and 20,000 unary minuses through check, and the python tag
+#: through run (the command that writes a result: the earlier one must survive). The 100 MB
+#: file is the sixth, through check (test_100_mb_file_refused_fast_in_bounded_memory).
+DEFAULT_SUBSET = (("yaml_billion_laughs", "check"), ("bomb_9_9_9", "check"),
+                  ("yaml_deep_flow", "check"), ("yaml_python_apply", "check"),
+                  ("bomb_unary_minus_20000", "check"), ("yaml_python_apply", "run"))
+SUBSET_MATRIX = [pytest.param(name, command, id=f"{name}-{command}",
+                              marks=() if (name, command) in DEFAULT_SUBSET else pytest.mark.slow)
+                 for name in SUBSET for command in SUBSET_COMMANDS]
 MEASURED: list[tuple[str, str, float, int]] = []
+MEASURED_BIG_FILE: list[tuple[str, float, int]] = []
 
 
 def _subprocess_check(case: Case, command: str, folder: Path) -> tuple[float, int]:
@@ -279,9 +349,11 @@ def _subprocess_check(case: Case, command: str, folder: Path) -> tuple[float, in
     return wall, rss
 
 
-@pytest.mark.parametrize("command", SUBSET_COMMANDS)
-@pytest.mark.parametrize("name", SUBSET)
+@pytest.mark.parametrize(("name", "command"), SUBSET_MATRIX)
 def test_bad_input_subprocess_time_and_memory(name: str, command: str, tmp_path: Path):
+    """issue #9: the worst cases as real processes, timed, under RLIMIT_AS (several of them
+    pin fixes of the campaign: 1e999999999, the 5,000-digit integer, (x1+x2)**10000,
+    output.samples 10**12, equilibria.starts 10**12)."""
     case = next(c for c in CASES if c.name == name)
     if command not in case.commands:
         pytest.skip(f"{name} is bad input only for {', '.join(case.commands)}")
@@ -299,8 +371,15 @@ def _big_file(path: Path, size: int) -> None:
         f.write(b"#" * ((size - len(head)) % len(line)))
 
 
-@pytest.mark.parametrize("command", ["check", "run"])
+#: Peak RSS bound of the 100 MB file's process: the file is never read whole (the process
+#: alone is ~85-130 MiB, depending on what the command imports; reading the file would add
+#: at least its 100 MiB).
+BIG_FILE_RSS_LIMIT = 200 * 2**20
+
+
+@pytest.mark.parametrize("command", ["check", pytest.param("run", marks=pytest.mark.slow)])
 def test_100_mb_file_refused_fast_in_bounded_memory(command: str, tmp_path: Path):
+    """issue #9: a 100 MB spec is refused from its size, fast and in bounded memory."""
     spec = tmp_path / "huge.yaml"
     _big_file(spec, 100 * 2**20)
     assert spec.stat().st_size == 100 * 2**20
@@ -312,8 +391,9 @@ def test_100_mb_file_refused_fast_in_bounded_memory(command: str, tmp_path: Path
                              f"at most {2**20})"
     assert stdout == ""
     assert wall < PROCESS_WALL_LIMIT
-    assert rss < 200 * 2**20, f"peak RSS {rss / 2**20:.0f} MiB: the file was read"
+    assert rss < BIG_FILE_RSS_LIMIT, f"peak RSS {rss / 2**20:.0f} MiB: the file was read"
     assert {p.name for p in tmp_path.iterdir()} == {"huge.yaml"}
+    MEASURED_BIG_FILE.append((command, wall, rss))
 
 
 def test_many_values_refused_fast(tmp_path: Path):
@@ -323,7 +403,7 @@ def test_many_values_refused_fast(tmp_path: Path):
     spec.write_text("coordinates: [x]\noutput:\n  times: [" + ",".join(["1"] * 300_000)
                     + "]\n", encoding="utf-8")
     start = time.perf_counter()
-    result = CliRunner().invoke(app, ["check", str(spec)])
+    result = invoke(["check", str(spec)])
     elapsed = time.perf_counter() - start
     assert result.exit_code == 2
     assert result.stderr.strip() == f"{spec}:3: yaml: spec has too many values (more than 20000)"
@@ -341,10 +421,14 @@ def test_measurements_reported(capsys):
         print(f"\nbad input, {len(MEASURED)} subprocess runs: wall median {walls[mid]:.2f}"
               f" s, max {walls[-1]:.2f} s; peak RSS median {rss[mid] / 2**20:.0f} MiB, "
               f"max {rss[-1] / 2**20:.0f} MiB (limit {MEMORY_LIMIT / 2**30:.0f} GiB)")
+        for command, wall, big_rss in MEASURED_BIG_FILE:
+            print(f"100 MB file, {command}: {wall:.2f} s, peak RSS {big_rss / 2**20:.0f} MiB "
+                  f"(bound {BIG_FILE_RSS_LIMIT / 2**20:.0f} MiB)")
     assert walls[-1] < PROCESS_WALL_LIMIT
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("case", "command"), MATRIX)
 def test_bad_input_subprocess_full_matrix(case: Case, command: str, tmp_path: Path):
+    """issue #9: every case through every command as a process (the regression cases too)."""
     _subprocess_check(case, command, tmp_path)
