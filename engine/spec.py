@@ -595,7 +595,7 @@ class _SpecBuilder:
                           "parameter values", node)
                 return None, "invalid"
             eigs = np.linalg.eigvalsh((values + values.T) / 2)
-            if eigs.min() <= 0:
+            if eigs.size and eigs.min() <= 0:  # size 0: no coordinates (reported there)
                 self.fail("mass", f"mass matrix is not positive definite (smallest eigenvalue "
                           f"{eigs.min():.6g})", node)
                 return None, "invalid"
