@@ -62,9 +62,9 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fa
 #: constraint-velocity solves its dependent velocities in C, and its dependent set is
 #: chosen by the Python formulation object at the start and at each restart).
 FORMULATIONS = {"standard": 0, "baumgarte": 1, "constraint-velocity": 2}
-#: Methods each formulation runs with in C (Radau's C code works on the [q, q_dot] state).
+#: Methods each formulation runs with in C.
 FORMULATION_METHODS = {"standard": ("DOP853", "Radau"), "baumgarte": ("DOP853", "Radau"),
-                       "constraint-velocity": ("DOP853",)}
+                       "constraint-velocity": ("DOP853", "Radau")}
 METHODS = ("DOP853", "Radau")
 #: Largest n for which Radau gets the analytic Jacobian: the Python path's limit (above it
 #: both use finite differences).
@@ -363,7 +363,7 @@ class CompiledBackend:
                               f"expected {expected}")
         vp, dbl, lng = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
         lib.cdyn_dop853.argtypes = [vp] * 11
-        lib.cdyn_radau5.argtypes = [vp] * 10
+        lib.cdyn_radau5.argtypes = [vp] * 12
         lib.cdyn_radau5.restype = ctypes.c_int
         lib.cdyn_radau_new.argtypes = []
         lib.cdyn_radau_new.restype = vp
@@ -731,7 +731,8 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             if radau:
                 status = backend.lib.cdyn_radau5(ctypes.byref(run), memory, _ptr(p), _ptr(y),
                                                  _ptr(f), _ptr(sample_times), _ptr(samples),
-                                                 _ptr(buf_t), _ptr(buf_h), _ptr(err))
+                                                 _ptr(buf_t), _ptr(buf_h), _ptr(err),
+                                                 _ptr(index), _ptr(qd_dep))
             else:
                 status = backend.lib.cdyn_dop853(ctypes.byref(run), _ptr(p), _ptr(y),
                                                  _ptr(f), _ptr(sample_times), _ptr(samples),
@@ -754,6 +755,11 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
                 run.ny = len(y_new)
                 index, qd_dep = _partition_arrays(partition, n)
                 traj.n_restarts += 1
+                if radau:  # a new solver, as the Python driver's make_solver: new f and J
+                    backend.lib.cdyn_radau_free(memory)
+                    memory = backend.lib.cdyn_radau_new()
+                    if not memory:
+                        raise DynamicsError("out of memory in the compiled backend")
                 if progress is not None:
                     progress(t)
                 continue

@@ -508,6 +508,24 @@ def test_constraint_velocity_compiled_agrees_with_python(tmp_path, name):
         assert cc.metrics["max_abs_holonomic"] <= 10 * py.metrics["max_abs_holonomic"] + 1e-14
 
 
+@pytest.mark.parametrize("name", ["example1", "pendulum_repartitions"])
+def test_constraint_velocity_radau_compiled_agrees_with_python(tmp_path, name):
+    text = CV_PROBLEMS[name]().replace("rtol: 1e-11, atol: 1e-12", "rtol: 1e-8, atol: 1e-10")
+    text = text.replace("rtol: 1e-12, atol: 1e-14", "rtol: 1e-8, atol: 1e-10")
+    py, cc = both(text, tmp_path, formulation="constraint-velocity", method="Radau")
+    assert py.traj.status == cc.traj.status == "ok", (py.traj.message, cc.traj.message)
+    assert py.traj.jacobian == cc.traj.jacobian == "finite differences"
+    assert cc.traj.n_restarts == py.traj.n_restarts
+    assert cc.solver_info["n_repartitions"] == py.solver_info["n_repartitions"]
+    if name == "pendulum_repartitions":
+        assert cc.traj.n_restarts >= 1
+    assert 0.7 <= cc.traj.n_steps / py.traj.n_steps <= 1.3
+    assert abs(cc.traj.njev - py.traj.njev) <= 0.2 * py.traj.njev + 2
+    np.testing.assert_allclose(cc.data["q"], py.data["q"], atol=1e-6)
+    np.testing.assert_allclose(cc.data["q_dot"], py.data["q_dot"], atol=1e-6)
+    assert cc.metrics["max_abs_holonomic_rate"] <= 1e-13
+
+
 def test_constraint_velocity_keeps_drift_far_below_standard_on_compiled(tmp_path):
     """Paper Fig. 2b vs 2c on the compiled backend (tests/test_run.py checks the Python
     path): at the paper's tolerance the constraint-velocity residual stays far smaller."""
@@ -547,11 +565,14 @@ def test_auto_backend_choice_for_the_new_compiled_cases(tmp_path):
     sim = simulate(spec, RunRequest(formulation="baumgarte", method="Radau"))
     assert sim.solver_info["backend"] == "compiled"
     assert sim.traj.jacobian == "finite differences"  # Baumgarte's b: no symbolic J
-    # Radau on the constraint-velocity state has no C path: Python, and the note says why
     sim = simulate(spec, RunRequest(formulation="constraint-velocity", method="Radau",
                                     rtol=1e-6, atol=1e-8))
+    assert sim.solver_info["backend"] == "compiled"
+    assert sim.traj.jacobian == "finite differences"  # as the Python formulation
+    # BDF has no C path: Python, and the note says why; refused under backend: compiled
+    sim = simulate(spec, RunRequest(formulation="constraint-velocity", method="BDF",
+                                    rtol=1e-6, atol=1e-8))
     assert sim.solver_info["backend"] == "python"
-    assert "constraint-velocity" in sim.solver_info["backend_note"]
+    assert "BDF" in sim.solver_info["backend_note"]
     with pytest.raises(SpecError, match="compiled backend cannot run this"):
-        simulate(spec, RunRequest(formulation="constraint-velocity", method="Radau",
-                                  backend="compiled"))
+        simulate(spec, RunRequest(formulation="projection", backend="compiled"))

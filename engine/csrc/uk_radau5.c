@@ -78,6 +78,7 @@ typedef struct {
     double t_old, h_abs_old, error_norm_old, newton_tol;
     int have_sol, have_old, lu_valid, current_jac, started;
     int fd_only;                    /* never use the analytic Jacobian (tests) */
+    int ny;                         /* state size (NY, or n + n - r for constraint-velocity) */
 } cdyn_radau_t;
 
 void cdyn_radau_free(cdyn_radau_t *r)
@@ -197,14 +198,15 @@ static void lu_complex_solve(int d, const double complex *LU, const int *piv, do
 static int radau_fd_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, double t,
                              const double *y, const double *f, double *err_y)
 {
+    const int ny = r->ny;
     int st;
-    memcpy(r->yt, y, sizeof(double) * NY);
-    for (int j = 0; j < NY; j++) {
+    memcpy(r->yt, y, sizeof(double) * ny);
+    for (int j = 0; j < ny; j++) {
         double delta = sqrt(RADAU_EPS * fmax(RADAU_FD_FLOOR, fabs(y[j])));
         r->yt[j] = y[j] + delta;
         delta = r->yt[j] - y[j];
         if ((st = rhs(r->ws, run, t, r->yt, p, r->fd, err_y))) return st;
-        for (int i = 0; i < NY; i++) r->J[i * NY + j] = (r->fd[i] - f[i]) / delta;
+        for (int i = 0; i < ny; i++) r->J[i * ny + j] = (r->fd[i] - f[i]) / delta;
         r->yt[j] = y[j];
     }
     return 0;
@@ -213,6 +215,8 @@ static int radau_fd_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, 
 static int radau_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, double t,
                           const double *y, const double *f, double *err_y)
 {
+    const int ny = r->ny;
+    (void)ny;
     run->njev++;
 #ifdef CDYN_HAVE_JAC
     if (run->formulation == 0 && !r->fd_only) {  /* Baumgarte's b has no symbolic J */
@@ -223,12 +227,12 @@ static int radau_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, dou
         int finite = 1;
         for (int i = 0; i < 2 * n * n; i++) finite &= isfinite(Jbuf[i]);
         if (finite) {
-            memset(r->J, 0, sizeof(double) * NY * NY);
+            memset(r->J, 0, sizeof(double) * ny * ny);
             for (int i = 0; i < n; i++) {
-                r->J[i * NY + n + i] = 1.0;
+                r->J[i * ny + n + i] = 1.0;
                 for (int j = 0; j < n; j++) {
-                    r->J[(n + i) * NY + j] = Jbuf[i * n + j];
-                    r->J[(n + i) * NY + n + j] = Jbuf[n * n + i * n + j];
+                    r->J[(n + i) * ny + j] = Jbuf[i * n + j];
+                    r->J[(n + i) * ny + n + j] = Jbuf[n * n + i * n + j];
                 }
             }
             return 0;
@@ -242,18 +246,19 @@ static int radau_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, dou
 /* Factor both iteration matrices for step h; -1 when one is singular. */
 static int radau_factor(cdyn_radau_t *r, cdyn_run_t *run, double h)
 {
+    const int ny = r->ny;
     const double mr = radau_mu_real / h;
     const double complex mc = (radau_mu_alpha - I * radau_mu_beta) / h;
-    for (int i = 0; i < NY * NY; i++) {
+    for (int i = 0; i < ny * ny; i++) {
         r->LUr[i] = -r->J[i];
         r->LUc[i] = -r->J[i];
     }
-    for (int i = 0; i < NY; i++) {
-        r->LUr[i * NY + i] += mr;
-        r->LUc[i * NY + i] += mc;
+    for (int i = 0; i < ny; i++) {
+        r->LUr[i * ny + i] += mr;
+        r->LUc[i * ny + i] += mc;
     }
     run->nlu += 2;
-    if (lu_real(NY, r->LUr, r->pivr) || lu_complex(NY, r->LUc, r->pivc)) return -1;
+    if (lu_real(ny, r->LUr, r->pivr) || lu_complex(ny, r->LUc, r->pivc)) return -1;
     return 0;
 }
 
@@ -263,6 +268,7 @@ static int radau_newton(cdyn_radau_t *r, cdyn_run_t *run, const double *p, doubl
                         const double *y, double h, int *converged, int *n_iter, double *rate,
                         double *err_y)
 {
+    const int ny = r->ny;
     const double mr = radau_mu_real / h;
     const double complex mc = (radau_mu_alpha - I * radau_mu_beta) / h;
     const double tol = r->newton_tol;
@@ -270,51 +276,51 @@ static int radau_newton(cdyn_radau_t *r, cdyn_run_t *run, const double *p, doubl
     int st, k;
     *converged = 0;
     *rate = -1.0;
-    memcpy(r->Z, r->Z0, sizeof(double) * 3 * NY);
+    memcpy(r->Z, r->Z0, sizeof(double) * 3 * ny);
     for (int i = 0; i < 3; i++)
-        for (int j = 0; j < NY; j++)
-            r->W[i * NY + j] = radau_TI[i][0] * r->Z0[j] + radau_TI[i][1] * r->Z0[NY + j]
-                               + radau_TI[i][2] * r->Z0[2 * NY + j];
+        for (int j = 0; j < ny; j++)
+            r->W[i * ny + j] = radau_TI[i][0] * r->Z0[j] + radau_TI[i][1] * r->Z0[ny + j]
+                               + radau_TI[i][2] * r->Z0[2 * ny + j];
     for (k = 0; k < RADAU_NEWTON_MAXITER; k++) {
         int finite = 1;
         for (int i = 0; i < 3; i++) {
-            for (int j = 0; j < NY; j++) r->yt[j] = y[j] + r->Z[i * NY + j];
-            if ((st = rhs(r->ws, run, t + radau_c[i] * h, r->yt, p, r->F + i * NY, err_y)))
+            for (int j = 0; j < ny; j++) r->yt[j] = y[j] + r->Z[i * ny + j];
+            if ((st = rhs(r->ws, run, t + radau_c[i] * h, r->yt, p, r->F + i * ny, err_y)))
                 return st;
         }
-        for (int j = 0; j < 3 * NY; j++) finite &= isfinite(r->F[j]);
+        for (int j = 0; j < 3 * ny; j++) finite &= isfinite(r->F[j]);
         if (!finite) break;
-        for (int j = 0; j < NY; j++) {
-            double f0 = r->F[j], f1 = r->F[NY + j], f2 = r->F[2 * NY + j];
+        for (int j = 0; j < ny; j++) {
+            double f0 = r->F[j], f1 = r->F[ny + j], f2 = r->F[2 * ny + j];
             r->br[j] = radau_TI[0][0] * f0 + radau_TI[0][1] * f1 + radau_TI[0][2] * f2
                        - mr * r->W[j];
             double re = radau_TI[1][0] * f0 + radau_TI[1][1] * f1 + radau_TI[1][2] * f2;
             double im = radau_TI[2][0] * f0 + radau_TI[2][1] * f1 + radau_TI[2][2] * f2;
-            r->bc[j] = (re + I * im) - mc * (r->W[NY + j] + I * r->W[2 * NY + j]);
+            r->bc[j] = (re + I * im) - mc * (r->W[ny + j] + I * r->W[2 * ny + j]);
         }
-        lu_real_solve(NY, r->LUr, r->pivr, r->br);
-        lu_complex_solve(NY, r->LUc, r->pivc, r->bc);
+        lu_real_solve(ny, r->LUr, r->pivr, r->br);
+        lu_complex_solve(ny, r->LUc, r->pivc, r->bc);
         double s2 = 0.0;
-        for (int j = 0; j < NY; j++) {
+        for (int j = 0; j < ny; j++) {
             r->dW[j] = r->br[j];
-            r->dW[NY + j] = creal(r->bc[j]);
-            r->dW[2 * NY + j] = cimag(r->bc[j]);
+            r->dW[ny + j] = creal(r->bc[j]);
+            r->dW[2 * ny + j] = cimag(r->bc[j]);
             for (int i = 0; i < 3; i++) {
-                double v = r->dW[i * NY + j] / r->scale[j];
+                double v = r->dW[i * ny + j] / r->scale[j];
                 s2 += v * v;
             }
         }
-        double dW_norm = sqrt(s2) / sqrt(3.0 * NY);
+        double dW_norm = sqrt(s2) / sqrt(3.0 * ny);
         if (dW_norm_old >= 0.0) *rate = dW_norm / dW_norm_old;
         /* diverging, or too slow to reach tol within the remaining iterations */
         if (*rate >= 0.0 && (*rate >= 1.0 ||
                 pow(*rate, RADAU_NEWTON_MAXITER - k) / (1.0 - *rate) * dW_norm > tol))
             break;
-        for (int j = 0; j < 3 * NY; j++) r->W[j] += r->dW[j];
+        for (int j = 0; j < 3 * ny; j++) r->W[j] += r->dW[j];
         for (int i = 0; i < 3; i++)
-            for (int j = 0; j < NY; j++)
-                r->Z[i * NY + j] = radau_T[i][0] * r->W[j] + radau_T[i][1] * r->W[NY + j]
-                                   + radau_T[i][2] * r->W[2 * NY + j];
+            for (int j = 0; j < ny; j++)
+                r->Z[i * ny + j] = radau_T[i][0] * r->W[j] + radau_T[i][1] * r->W[ny + j]
+                                   + radau_T[i][2] * r->W[2 * ny + j];
         if (dW_norm == 0.0 || (*rate >= 0.0 && *rate / (1.0 - *rate) * dW_norm < tol)) {
             *converged = 1;
             break;
@@ -340,11 +346,15 @@ static double radau_predict_factor(double h_abs, double h_abs_old, double err, d
  * log, status codes) plus the persistent state r (cdyn_radau_new). */
 int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, double *f,
                 const double *sample_t, double *samples, double *step_t, double *step_h,
-                double *err_y)
+                double *err_y, const int *cv_index, double *cv_qd_dep)
 {
     int st = 0;
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+    const int cv = run->formulation == 2;
+    if (!r->started) r->ny = cv ? run->ny : NY;
+    const int ny = r->ny;
+    if (cv) cv_load(r->ws, cv_index, cv_qd_dep);
 
     if (!r->started) {
         if ((st = rhs(r->ws, run, t, y, p, f, err_y))) goto out;
@@ -352,17 +362,17 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
         r->newton_tol = fmax(10.0 * RADAU_EPS / rtol, fmin(0.03, sqrt(rtol)));
         if (run->h_abs <= 0.0) {          /* scipy's select_initial_step (order 3) */
             double interval = fabs(t1 - t), d0, d1, d2, h0, h1;
-            for (int i = 0; i < NY; i++) r->scale[i] = atol + fabs(y[i]) * rtol;
-            for (int i = 0; i < NY; i++) r->yt[i] = y[i] / r->scale[i];
-            d0 = rms(r->yt, NY);
-            for (int i = 0; i < NY; i++) r->yt[i] = f[i] / r->scale[i];
-            d1 = rms(r->yt, NY);
+            for (int i = 0; i < ny; i++) r->scale[i] = atol + fabs(y[i]) * rtol;
+            for (int i = 0; i < ny; i++) r->yt[i] = y[i] / r->scale[i];
+            d0 = rms(r->yt, ny);
+            for (int i = 0; i < ny; i++) r->yt[i] = f[i] / r->scale[i];
+            d1 = rms(r->yt, ny);
             h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
             if (h0 > interval) h0 = interval;
-            for (int i = 0; i < NY; i++) r->yt[i] = y[i] + h0 * f[i];
+            for (int i = 0; i < ny; i++) r->yt[i] = y[i] + h0 * f[i];
             if ((st = rhs(r->ws, run, t + h0, r->yt, p, r->f_new, err_y))) goto out;
-            for (int i = 0; i < NY; i++) r->yt[i] = (r->f_new[i] - f[i]) / r->scale[i];
-            d2 = rms(r->yt, NY) / h0;
+            for (int i = 0; i < ny; i++) r->yt[i] = (r->f_new[i] - f[i]) / r->scale[i];
+            d2 = rms(r->yt, ny) / h0;
             if (d1 <= 1e-15 && d2 <= 1e-15) h1 = fmax(1e-6, h0 * 1e-3);
             else h1 = pow(0.01 / fmax(d1, d2), 1.0 / (RADAU_ERROR_ORDER + 1));
             double h = 100 * h0;
@@ -395,23 +405,23 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
             h_abs = fabs(h);
             /* starting guess: the previous step's collocation polynomial, extrapolated */
             if (!r->have_sol) {
-                memset(r->Z0, 0, sizeof(double) * 3 * NY);
+                memset(r->Z0, 0, sizeof(double) * 3 * ny);
             } else {
                 double hp = t - r->t_old;
                 for (int i = 0; i < 3; i++) {
                     double x = (t + h * radau_c[i] - r->t_old) / hp;
                     double x1 = x, x2 = x * x, x3 = x * x * x;
-                    for (int j = 0; j < NY; j++) {
+                    for (int j = 0; j < ny; j++) {
                         double q0 = 0.0, q1 = 0.0, q2 = 0.0;
                         for (int s = 0; s < 3; s++) {
-                            double z = r->Zsol[s * NY + j];
+                            double z = r->Zsol[s * ny + j];
                             q0 += z * radau_P[s][0]; q1 += z * radau_P[s][1]; q2 += z * radau_P[s][2];
                         }
-                        r->Z0[i * NY + j] = r->y_old[j] + q0 * x1 + q1 * x2 + q2 * x3 - y[j];
+                        r->Z0[i * ny + j] = r->y_old[j] + q0 * x1 + q1 * x2 + q2 * x3 - y[j];
                     }
                 }
             }
-            for (int i = 0; i < NY; i++) r->scale[i] = atol + fabs(y[i]) * rtol;
+            for (int i = 0; i < ny; i++) r->scale[i] = atol + fabs(y[i]) * rtol;
             int converged = 0, singular = 0;
             while (!converged) {
                 if (!r->lu_valid) {
@@ -432,26 +442,26 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
                 r->lu_valid = 0;
                 continue;
             }
-            for (int j = 0; j < NY; j++) {
-                r->y_new[j] = y[j] + r->Z[2 * NY + j];
-                r->ZE[j] = (r->Z[j] * radau_e[0] + r->Z[NY + j] * radau_e[1]
-                            + r->Z[2 * NY + j] * radau_e[2]) / h;
+            for (int j = 0; j < ny; j++) {
+                r->y_new[j] = y[j] + r->Z[2 * ny + j];
+                r->ZE[j] = (r->Z[j] * radau_e[0] + r->Z[ny + j] * radau_e[1]
+                            + r->Z[2 * ny + j] * radau_e[2]) / h;
                 r->err[j] = f[j] + r->ZE[j];
             }
-            lu_real_solve(NY, r->LUr, r->pivr, r->err);
-            for (int j = 0; j < NY; j++) {
+            lu_real_solve(ny, r->LUr, r->pivr, r->err);
+            for (int j = 0; j < ny; j++) {
                 r->scale[j] = atol + fmax(fabs(y[j]), fabs(r->y_new[j])) * rtol;
                 r->yt[j] = r->err[j] / r->scale[j];
             }
-            error_norm = rms(r->yt, NY);
+            error_norm = rms(r->yt, ny);
             safety = 0.9 * (2 * RADAU_NEWTON_MAXITER + 1) / (2 * RADAU_NEWTON_MAXITER + n_iter);
             if (rejected && error_norm > 1.0) {   /* improved estimate (Hairer-Wanner 8.20) */
-                for (int j = 0; j < NY; j++) r->yt[j] = y[j] + r->err[j];
+                for (int j = 0; j < ny; j++) r->yt[j] = y[j] + r->err[j];
                 if ((st = rhs(r->ws, run, t, r->yt, p, r->fd, err_y))) goto out;
-                for (int j = 0; j < NY; j++) r->err[j] = r->fd[j] + r->ZE[j];
-                lu_real_solve(NY, r->LUr, r->pivr, r->err);
-                for (int j = 0; j < NY; j++) r->yt[j] = r->err[j] / r->scale[j];
-                error_norm = rms(r->yt, NY);
+                for (int j = 0; j < ny; j++) r->err[j] = r->fd[j] + r->ZE[j];
+                lu_real_solve(ny, r->LUr, r->pivr, r->err);
+                for (int j = 0; j < ny; j++) r->yt[j] = r->err[j] / r->scale[j];
+                error_norm = rms(r->yt, ny);
             }
             if (error_norm > 1.0) {
                 double factor = radau_predict_factor(h_abs, h_abs_old, error_norm, err_old, have_old);
@@ -472,10 +482,10 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
         step_t[run->n_logged] = t_new;
         step_h[run->n_logged] = t_new - t;
         run->n_logged++;
-        for (int i = 0; i < NY; i++) {
+        for (int i = 0; i < ny; i++) {
             if (!isfinite(r->y_new[i])) {
                 run->err_t = t_new;
-                memcpy(err_y, r->y_new, sizeof(double) * NY);
+                memcpy(err_y, r->y_new, sizeof(double) * ny);
                 st = ST_STATE_NONFINITE;
                 goto out;
             }
@@ -485,18 +495,24 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
         while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
             double ts = sample_t[run->next_sample];
             double *out_s = samples + run->next_sample * NY;
+            /* constraint-velocity: its state first (in r->err, free here), then [q, q_dot] */
+            double *ys = cv ? r->err : out_s;
             if (ts == t_new) {
-                memcpy(out_s, r->y_new, sizeof(double) * NY);
+                memcpy(ys, r->y_new, sizeof(double) * ny);
             } else {
                 double x = (ts - t) / h;
-                for (int j = 0; j < NY; j++) {
+                for (int j = 0; j < ny; j++) {
                     double q0 = 0.0, q1 = 0.0, q2 = 0.0;
                     for (int s = 0; s < 3; s++) {
-                        double z = r->Z[s * NY + j];
+                        double z = r->Z[s * ny + j];
                         q0 += z * radau_P[s][0]; q1 += z * radau_P[s][1]; q2 += z * radau_P[s][2];
                     }
-                    out_s[j] = y[j] + q0 * x + q1 * x * x + q2 * x * x * x;
+                    ys[j] = y[j] + q0 * x + q1 * x * x + q2 * x * x * x;
                 }
+            }
+            if (cv && (st = cv_full_state(r->ws, run, ts, ys, p, out_s))) {
+                run->err_t = ts;
+                goto out;
             }
             run->next_sample++;
         }
@@ -511,23 +527,33 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
         r->error_norm_old = error_norm;
         r->have_old = 1;
         run->h_abs = h_abs * factor;
-        memcpy(r->y_old, y, sizeof(double) * NY);
-        memcpy(r->Zsol, r->Z, sizeof(double) * 3 * NY);
+        memcpy(r->y_old, y, sizeof(double) * ny);
+        memcpy(r->Zsol, r->Z, sizeof(double) * 3 * ny);
         r->t_old = t;
         r->have_sol = 1;
         t = t_new;
-        memcpy(y, r->y_new, sizeof(double) * NY);
-        memcpy(f, r->f_new, sizeof(double) * NY);
+        memcpy(y, r->y_new, sizeof(double) * ny);
+        memcpy(f, r->f_new, sizeof(double) * ny);
         run->t = t;
+        if (cv && t < t1) {      /* the dependent set may have degraded: the caller decides */
+            int restart = cv_needs_restart(r->ws, run, t, y, p, err_y);
+            if (restart < 0) { st = ST_DEP_NONFINITE; run->err_t = t; goto out; }
+            if (restart) {       /* as the Python driver: a new solver with the last h */
+                run->h_abs = fmin(h, t1 - t);
+                st = ST_RESTART;
+                goto out;
+            }
+        }
     }
     st = ST_DONE;
 out:
     run->t = t;
+    if (cv) memcpy(cv_qd_dep, r->ws->qd_dep, sizeof(double) * r->ws->n_dep);
     return st;
 }
 
 /* The Jacobian Radau uses at (t, y), for tests: analytic (where generated and finite) when
- * analytic != 0, else finite differences. J is NY x NY row-major; 0 or an ST_* code. */
+ * analytic != 0, else finite differences. J is ny x ny row-major; 0 or an ST_* code. */
 int cdyn_jacobian(cdyn_run_t *run, const double *p, double t, const double *y, int analytic,
                   double *J, double *err_y)
 {
@@ -535,6 +561,7 @@ int cdyn_jacobian(cdyn_run_t *run, const double *p, double t, const double *y, i
     if (!r) return ST_NO_MEMORY;
     int st = rhs(r->ws, run, t, y, p, r->f_new, err_y);
     r->fd_only = !analytic;
+    r->ny = NY;
     if (!st) st = radau_jacobian(r, run, p, t, y, r->f_new, err_y);
     if (!st) memcpy(J, r->J, sizeof(double) * NY * NY);
     cdyn_radau_free(r);
