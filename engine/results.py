@@ -208,6 +208,78 @@ def set_attrs(group, attrs: dict) -> None:
         group.attrs[key] = value
 
 
+class ArraySpool:
+    """A growing (N, width) float64 array kept on disk, appended row by row or in blocks
+    and read back by row ranges: memory stays at one block however many rows there are.
+
+    The rows live in an unlinked temporary file (``tempfile.TemporaryFile``, in
+    ``$TMPDIR``), so nothing is left behind even when the process is killed with -9.
+    """
+
+    def __init__(self, width: int, block_rows: int = 65536):
+        self.width = int(width)
+        self._file = tempfile.TemporaryFile(prefix=TMP_PREFIX, buffering=0)
+        self._rows = 0
+        self._buf = np.empty((max(1, block_rows), self.width))
+        self._fill = 0
+
+    def __len__(self) -> int:
+        return self._rows + self._fill
+
+    def append(self, row) -> None:
+        """Add one row (anything of length ``width``)."""
+        self._buf[self._fill] = row
+        self._fill += 1
+        if self._fill == len(self._buf):
+            self.flush()
+
+    def extend(self, block) -> None:
+        """Add rows ((k, width) or (k,) when width is 1)."""
+        block = np.ascontiguousarray(block, dtype=float).reshape(-1, self.width)
+        self.flush()
+        self._file.write(block.tobytes())
+        self._rows += len(block)
+
+    def flush(self) -> None:
+        if self._fill:
+            self._file.write(self._buf[:self._fill].tobytes())
+            self._rows += self._fill
+            self._fill = 0
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        """Rows start..stop-1 as a (stop - start, width) array."""
+        self.flush()
+        start, stop = max(0, start), min(stop, self._rows)
+        if stop <= start:
+            return np.empty((0, self.width))
+        out = np.empty((stop - start, self.width))
+        # straight into the array (os.pread would hold a bytes copy as well)
+        done = os.preadv(self._file.fileno(), [memoryview(out).cast("B")],
+                         start * 8 * self.width)
+        if done != out.nbytes:
+            raise OSError(f"short read from a sample spool ({done} of {out.nbytes} bytes)")
+        return out
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def write_dataset_chunked(group, name: str, rows: int, width: int | None, read,
+                          names: list[str] | None = None, block_rows: int = 65536) -> None:
+    """A float64 dataset of shape (rows,) (``width`` None) or (rows, width), filled from
+    ``read(start, stop)`` one block of rows at a time (the streamed counterpart of
+    :func:`write_dataset`; the stored values are the same)."""
+    shape = (rows,) if width is None else (rows, width)
+    ds = group.create_dataset(name, shape=shape, dtype=float)
+    for start in range(0, rows, block_rows):
+        stop = min(rows, start + block_rows)
+        ds[start:stop] = read(start, stop)
+    if names is not None:
+        import h5py
+
+        ds.attrs.create("names", list(names), dtype=h5py.string_dtype())
+
+
 def write_dataset(group, name: str, data, names: list[str] | None = None) -> None:
     ds = group.create_dataset(name, data=np.asarray(data, dtype=float))
     if names is not None:

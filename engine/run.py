@@ -12,6 +12,7 @@ import shlex
 import signal
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,10 +27,13 @@ from .integrate import (
     METHODS,
     Interrupted,
     Trajectory,
+    audit_rank,
     choose_method,
+    diagnose_failure,
     integrate,
     output_times,
     stiffness_check,
+    tolerance_note,
 )
 from .model import ConstrainedSystem
 from .numeric import CompiledModel
@@ -38,6 +42,12 @@ from .spec import BACKEND_NAMES, METHOD_NAMES, SimulateOptions, Spec
 FORMAT = "cdyn.run"
 FORMAT_VERSION = 1
 CHECKPOINT_FORMAT = "cdyn.checkpoint"
+#: `cdyn run` streams samples through disk (engine/results.py ArraySpool) above this many
+#: output times: measured peak RSS grew by ~400 MB per 10^6 samples (n = 2) when every
+#: sample was a Python list entry of small arrays (issue #9).
+STREAM_MIN_SAMPLES = 100_000
+#: Rows per block of the streamed post-processing and write.
+STREAM_BLOCK_ROWS = 65536
 
 
 @dataclass
@@ -208,6 +218,16 @@ class Simulation:
     #: input_sha256 and the canonical input document it hashes (see :func:`input_digest`).
     inputs: dict = field(default_factory=dict)
 
+    def close(self) -> None:
+        """Release the spool files of a streamed run (no-op for an in-memory one)."""
+        from .results import ArraySpool
+
+        spools = [v for v in self.data.values() if isinstance(v, ArraySpool)]
+        if isinstance(self.traj.t, _SpoolView):
+            spools.append(self.traj.t.spool)
+        for spool in spools:
+            spool.close()
+
     @property
     def exit_code(self) -> int:
         return {"ok": 0, "failed": 3}.get(self.traj.status,
@@ -258,9 +278,10 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
     # temporary is removed and an earlier result stays (Python's default SIGTERM would
     # leave the temporary behind and skip every `finally`).
     stage = "setup or post-processing"
+    import h5py  # noqa: F401  (now, not after a signal: the stop latency excludes its import)
     with _SignalGuard():
         try:
-            sim = simulate(spec, request, progress, checkpoint=checkpoint)
+            sim = simulate(spec, request, progress, checkpoint=checkpoint, stream=True)
             traj = sim.traj
             summary = {
                 "spec": spec.name, "status": traj.status, "message": traj.message,
@@ -282,8 +303,11 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
                 "resumed_from": (checkpoint.resumed_from if checkpoint and
                                  checkpoint.resumed_from is not None else math.nan),
             }
-            _write(output, spec, sim.state, traj, sim.data, sim.metrics, sim.solver_info,
-                   sim.notes, provenance)
+            try:
+                _write(output, spec, sim.state, traj, sim.data, sim.metrics,
+                       sim.solver_info, sim.notes, provenance)
+            finally:
+                sim.close()
         except Interrupted as exc:
             raise RunInterrupted(exc, stage) from None
     if checkpoint is not None and traj.status == "ok":
@@ -316,8 +340,8 @@ def input_digest(spec: Spec, options: SimulateOptions,
 
 
 def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = False,
-             model: CompiledModel | None = None, checkpoint: Checkpoint | None = None
-             ) -> Simulation:
+             model: CompiledModel | None = None, checkpoint: Checkpoint | None = None,
+             stream: bool = False) -> Simulation:
     """Initial data, integration and post-processing of one run (nothing written).
 
     Parameters
@@ -327,6 +351,11 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         time is then not counted again.
     checkpoint : Checkpoint, optional
         Integrate segment by segment, writing (and on resume reading) its file.
+    stream : bool
+        Above STREAM_MIN_SAMPLES output times, keep the samples and the post-processed
+        datasets on disk (``data`` then holds :class:`~.results.ArraySpool` objects, which
+        :func:`run`'s writer reads block by block) instead of in memory. Not with a
+        checkpoint or ``q_recovered`` (whose dependent set is chosen over the whole run).
     """
     options = resolve_options(spec, request or RunRequest())
     started = time.perf_counter()
@@ -335,17 +364,17 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     backend, backend_note = _select_backend(spec, model, options, options.method)
     if backend is None:
         return _simulate(spec, options, model, None, backend_note, progress, started,
-                         checkpoint)
+                         checkpoint, stream)
     backend.install(model)
     try:
         return _simulate(spec, options, model, backend, backend_note, progress, started,
-                         checkpoint)
+                         checkpoint, stream)
     finally:
         backend.uninstall(model)  # a model reused by a later Python run stays pure
 
 
 def _simulate(spec, options, model, backend, backend_note, progress, started,
-              checkpoint=None) -> Simulation:
+              checkpoint=None, stream=False) -> Simulation:
     p = model.p
     inputs = input_digest(spec, options, checkpoint)
     state = consistent_initial_state(model)  # may raise SpecError: nothing written
@@ -360,7 +389,8 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
     try:
         if backend is None:
             model.dynamics  # noqa: B018  (generate the code now, so setup time is honest)
-        rank0 = dynamics.rank(t0, state.q0, state.q_dot0)
+        calibration = dynamics.calibrate_rank(t0, state.q0, state.q_dot0)
+        rank0 = calibration.rank
         y0 = formulation.initial(t0, state.q0, state.q_dot0)
         method, method_note = options.method, ""
         if method == "auto":
@@ -371,6 +401,15 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
                 backend, rhs = None, formulation.rhs
                 dynamics.evaluate_terms = None
                 model.dynamics  # noqa: B018
+        if backend is not None and calibration.kind in ("redundant", "singular"):
+            # The C driver has no rank calibration (dependent constraints would be solved
+            # at the numerical rank, a singular start would not be diagnosed): issue #5.
+            backend_note = (f"python (rank A = {rank0} < m = {model.m} at the start: the "
+                            "rank-calibrated Moore-Penrose solve runs on the Python backend)")
+            backend.uninstall(model)
+            backend, rhs = None, formulation.rhs
+            dynamics.evaluate_terms = None
+            model.dynamics  # noqa: B018
     except DynamicsError as exc:
         raise SpecError(spec.source, [Problem("initial", f"cannot start: {exc}",
                                               spec.lines.get("initial"))]) from None
@@ -390,10 +429,28 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
                 beta=options.baumgarte_beta, progress=display, method=method,
                 partition=formulation)
             dynamics.n_evaluations += tr.nfev
+            # The C driver does not watch the rank of A: a Python replay of the last
+            # stretch names a rank loss as the cause of its failure (issue #5).
+            diagnosis = diagnose_failure(formulation, tr, rtol=options.rtol,
+                                         atol=options.atol, method=method)
+            if diagnosis:
+                tr.message, tr.cause = f"{tr.message}; {diagnosis[0]}", diagnosis[1]
+            audit_rank(formulation, tr, rtol=options.rtol, atol=options.atol, method=method)
             return tr
         return integrate(formulation, method, ta, ya, tb, sample_times, rtol=options.rtol,
                          atol=options.atol, max_steps=max_steps,
-                         max_wall_time=max_wall_time, progress=display)
+                         max_wall_time=max_wall_time, progress=display,
+                         **({"sink": sink} if sink is not None else {}))
+
+    spool = sink = None
+    if stream and checkpoint is None and len(times) > STREAM_MIN_SAMPLES and \
+            "q_recovered" not in spec.output.include:
+        from .results import ArraySpool
+
+        spool = ArraySpool(1 + 2 * model.n, STREAM_BLOCK_ROWS)
+
+        def sink(t, q, q_dot):
+            spool.append(np.concatenate(([t], q, q_dot)))
 
     with _SignalGuard():
         try:
@@ -405,6 +462,8 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
         finally:
             display.close()
     integrate_s = time.perf_counter() - integrate_started
+    if spool is not None:
+        _attach_spool(traj, spool, model.n)
     checkpoint_note = ""
     if checkpoint is not None:
         checkpoint_note = (
@@ -412,8 +471,11 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
             + (f"; resumed from t={checkpoint.resumed_from:.17g}"
                if checkpoint.resumed_from is not None else ""))
 
-    data = _post_process(spec, model, dynamics, traj,
-                         backend.residuals if backend is not None else None)
+    residuals = backend.residuals if backend is not None else None
+    if spool is not None:
+        data = _post_process_streamed(spec, model, dynamics, traj, residuals)
+    else:
+        data = _post_process(spec, model, dynamics, traj, residuals)
     notes = list(state.notes)
     if checkpoint_note:
         notes.append(checkpoint_note)
@@ -421,9 +483,14 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
         formulation, method, traj, rhs=rhs if backend is not None else None)
     if stiff_note:
         notes.append(stiff_note)
-    if model.m and rank0 < model.m:
-        notes.append(f"rank A = {rank0} < m = {model.m} at the initial state: redundant "
-                     "constraints (handled by the Moore-Penrose inverse)")
+    if calibration.note:
+        notes.append(calibration.note)
+    if len(traj.t):
+        names = list(spec.coordinates) + [c + "_dot" for c in spec.coordinates]
+        note = tolerance_note(names, _column_max_abs(data["q"], data["q_dot"], model.n),
+                              options.rtol, options.atol)
+        if note:
+            notes.append(note)
     if method_note:
         notes.append(method_note)
     total_s = time.perf_counter() - started
@@ -586,12 +653,109 @@ def _select_backend(spec: Spec, model: CompiledModel, options: SimulateOptions, 
     return None, f"python ({reason})"
 
 
+class _SpoolView(Sequence):
+    """Columns [start, stop) of a sample spool as a read-only sequence (what a
+    Trajectory's t, q, q_dot lists are to their readers); ``scalar`` gives floats."""
+
+    def __init__(self, spool, start: int, stop: int, scalar: bool = False):
+        self.spool, self.start, self.stop, self.scalar = spool, start, stop, scalar
+
+    def __len__(self) -> int:
+        return len(self.spool)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            a, b, step = k.indices(len(self))
+            rows = self.spool.read(a, b)[::step] if step > 0 else \
+                np.asarray([self[i] for i in range(a, b, step)]).reshape(-1, self.spool.width)
+        else:
+            k = int(k) + (len(self) if int(k) < 0 else 0)
+            if not 0 <= k < len(self):
+                raise IndexError(k)
+            rows = self.spool.read(k, k + 1)
+        block = rows[:, self.start:self.stop]
+        if self.scalar:
+            block = block[:, 0]
+        return block if isinstance(k, slice) else block[0]
+
+    def __array__(self, dtype=None, copy=None):
+        # block by block: only the selected columns are ever held whole
+        out = np.empty((len(self), self.stop - self.start))
+        for a in range(0, len(self), STREAM_BLOCK_ROWS):
+            b = min(len(self), a + STREAM_BLOCK_ROWS)
+            out[a:b] = self.spool.read(a, b)[:, self.start:self.stop]
+        if self.scalar:
+            out = out[:, 0]
+        return out if dtype is None else out.astype(dtype)
+
+
+def _attach_spool(traj: Trajectory, spool, n: int) -> None:
+    """Point traj.t, q, q_dot at the spool, first moving in samples that a driver without
+    a sink (the compiled one) returned as lists."""
+    if len(traj.t):
+        for a in range(0, len(traj.t), STREAM_BLOCK_ROWS):
+            b = min(len(traj.t), a + STREAM_BLOCK_ROWS)
+            spool.extend(np.column_stack([np.asarray(traj.t[a:b], dtype=float),
+                                          np.asarray(traj.q[a:b], dtype=float).reshape(-1, n),
+                                          np.asarray(traj.q_dot[a:b], dtype=float)
+                                          .reshape(-1, n)]))
+    traj.t = _SpoolView(spool, 0, 1, scalar=True)
+    traj.q = _SpoolView(spool, 1, 1 + n)
+    traj.q_dot = _SpoolView(spool, 1 + n, 1 + 2 * n)
+
+
+def _post_process_streamed(spec, model: CompiledModel, dynamics: ConstrainedDynamics, traj,
+                           residuals=None) -> dict:
+    """:func:`_post_process` block by block, each dataset into its own ArraySpool.
+
+    Every value is computed per sample as in the whole-run version, and the metrics are
+    combined exactly (maxima of maxima; the invariant drift against the first sample), so
+    the written data are bit-identical to an in-memory run's."""
+    from .results import ArraySpool
+
+    N = len(traj.t)
+    out: dict = {}
+    metrics: dict = {}
+    ref = None
+    growth = _growth_fits(model, float(traj.t[0]), float(traj.t[N - 1])) if N else {}
+    for a in range(0, N, STREAM_BLOCK_ROWS):
+        b = min(N, a + STREAM_BLOCK_ROWS)
+        part = Trajectory(t=traj.t[a:b], q=traj.q[a:b], q_dot=traj.q_dot[a:b])
+        chunk = _post_process(spec, model, dynamics, part, residuals, growth)
+        for key, value in chunk.pop("metrics").items():
+            if key.startswith("max_abs_"):
+                metrics[key] = max(metrics.get(key, value), value)
+            elif key.startswith("final_abs_"):
+                metrics[key] = value
+        inv = chunk["invariants"]
+        if ref is None:
+            ref = inv[0].copy()
+        for j, name in enumerate(model.invariant_names):
+            key = f"max_rel_drift_{name}"
+            value = float(np.max(np.abs(inv[:, j] - ref[j])) / max(abs(ref[j]), 1.0))
+            metrics[key] = max(metrics.get(key, value), value)
+        for key, arr in chunk.items():
+            arr = np.asarray(arr, dtype=float)
+            if arr.ndim == 2 and arr.shape[1] == 0:
+                out[key] = np.empty((N, 0))  # nothing to store
+                continue
+            if key not in out:
+                out[key] = ArraySpool(1 if arr.ndim == 1 else arr.shape[1], STREAM_BLOCK_ROWS)
+            out[key].extend(arr)
+    metrics.update(_growth_metrics(growth))
+    out["metrics"] = metrics
+    return out
+
+
 def _post_process(spec, model: CompiledModel, dynamics: ConstrainedDynamics, traj,
-                  residuals=None) -> dict:
+                  residuals=None, growth: dict | None = None) -> dict:
     """Residuals, invariants, requested extras and drift metrics at the samples.
 
     ``residuals(t, q, q_dot, p) -> (phi, [phi_dot; psi], invariants)`` evaluates all
-    samples at once (the compiled backend's); without it they are evaluated one by one."""
+    samples at once (the compiled backend's); without it they are evaluated one by one.
+    ``growth`` (name -> GrowthFit) is updated with this block's residuals and drifts when
+    given (the streamed caller fits across blocks); else the growth exponents are fitted
+    here and added to the metrics."""
     n, h = model.n, model.h
     p = dynamics.p
     N = len(traj.t)
@@ -638,8 +802,61 @@ def _post_process(spec, model: CompiledModel, dynamics: ConstrainedDynamics, tra
             ref = inv[0, j]
             metrics[f"max_rel_drift_{name}"] = float(
                 np.max(np.abs(inv[:, j] - ref)) / max(abs(ref), 1.0))
+    if N:
+        own = growth is None
+        if own:
+            growth = _growth_fits(model, t[0], t[-1])
+        _update_growth(growth, model, t, phi, vel, inv)
+        if own:
+            metrics.update(_growth_metrics(growth))
     data["metrics"] = metrics
     return data
+
+
+def _column_max_abs(q, q_dot, n: int) -> np.ndarray:
+    """max |q_i|, max |q_dot_i| over the samples, shape (1, 2n); reads streamed
+    (ArraySpool) data block by block."""
+    out = np.zeros((1, 2 * n))
+    for j, arr in enumerate((q, q_dot)):
+        if isinstance(arr, (np.ndarray, list)):
+            block = np.abs(np.asarray(arr, dtype=float).reshape(-1, n))
+            out[0, j * n:(j + 1) * n] = np.nanmax(block, axis=0, initial=0.0)
+            continue
+        for a in range(0, len(arr), STREAM_BLOCK_ROWS):
+            block = np.abs(arr.read(a, min(len(arr), a + STREAM_BLOCK_ROWS)).reshape(-1, n))
+            out[0, j * n:(j + 1) * n] = np.maximum(out[0, j * n:(j + 1) * n],
+                                                   np.nanmax(block, axis=0, initial=0.0))
+    return out
+
+
+def _growth_fits(model: CompiledModel, t0: float, t1: float) -> dict:
+    """One GrowthFit per residual kind and invariant over the sampled span [t0, t1]."""
+    from .drift import GrowthFit
+
+    h, u = model.h, model.u
+    names = (["holonomic", "holonomic_rate"] if h else []) + (["nonholonomic"] if u else [])
+    fits = {name: GrowthFit(t0, t1) for name in names}
+    fits.update({f"drift_{name}": GrowthFit(t0, t1, from_first=True)
+                 for name in model.invariant_names})
+    return fits
+
+
+def _update_growth(growth: dict, model: CompiledModel, t, phi, vel, inv) -> None:
+    h = model.h
+    blocks = {"holonomic": phi, "holonomic_rate": vel[:, :h], "nonholonomic": vel[:, h:]}
+    blocks.update({f"drift_{name}": inv[:, j] for j, name in enumerate(model.invariant_names)})
+    for name, fit in growth.items():
+        fit.update(t, blocks[name])
+
+
+def _growth_metrics(growth: dict) -> dict:
+    """growth_exponent_<name>: k of running max |v| ~ (t - t0)^k (engine/drift.py)."""
+    out = {}
+    for name, fit in growth.items():
+        k = fit.exponent()
+        if k is not None:
+            out[f"growth_exponent_{name}"] = k
+    return out
 
 
 def _safe(fn, n):
@@ -690,11 +907,31 @@ def _versions() -> dict:
 
 def _write(path, spec: Spec, state, traj, data, metrics, solver_info, notes,
            provenance: dict | None = None) -> None:
-    from .results import data_digest, set_attrs, write_atomic, write_dataset
+    from .results import (
+        ArraySpool,
+        data_digest,
+        set_attrs,
+        write_atomic,
+        write_dataset,
+        write_dataset_chunked,
+    )
 
     names = list(spec.coordinates)
     vnames = [c + "_dot" for c in names]
     h_labels, v_labels = constraint_labels(len(spec.holonomic), len(spec.nonholonomic))
+
+    def put(group, name, key, labels=None, column=None):
+        """data[key] (or its column) as dataset ``name``: in memory, or block by block
+        from a spool (streamed runs)."""
+        src = data[key]
+        if not isinstance(src, ArraySpool):
+            write_dataset(group, name, src if column is None else src[:, column], labels)
+            return
+        if key == "t":
+            column = 0
+        read = src.read if column is None else (lambda a, b: src.read(a, b)[:, column])
+        write_dataset_chunked(group, name, len(src), src.width if column is None else None,
+                              read, labels)
 
     def fill(f):
         set_attrs(f, {
@@ -706,24 +943,24 @@ def _write(path, spec: Spec, state, traj, data, metrics, solver_info, notes,
                                      sort_keys=True),
             **_versions(), **(provenance or {}),
         })
-        write_dataset(f, "t", data["t"])
-        write_dataset(f, "q", data["q"], names)
-        write_dataset(f, "q_dot", data["q_dot"], vnames)
+        put(f, "t", "t")
+        put(f, "q", "q", names)
+        put(f, "q_dot", "q_dot", vnames)
         res = f.create_group("residuals")
         h = len(spec.holonomic)
         if h:
-            write_dataset(res, "holonomic", data["holonomic"], h_labels)
-            write_dataset(res, "holonomic_rate", data["holonomic_rate"], v_labels[:h])
+            put(res, "holonomic", "holonomic", h_labels)
+            put(res, "holonomic_rate", "holonomic_rate", v_labels[:h])
         if spec.nonholonomic:
-            write_dataset(res, "nonholonomic", data["nonholonomic"], v_labels[h:])
+            put(res, "nonholonomic", "nonholonomic", v_labels[h:])
         inv = f.create_group("invariants")
         for j, name in enumerate(spec.invariants):
-            write_dataset(inv, name, data["invariants"][:, j])
+            put(inv, name, "invariants", column=j)
         for extra in ("q_ddot", "constraint_force", "q_recovered"):
             if extra in data:
-                write_dataset(f, extra, data[extra], names)
+                put(f, extra, extra, names)
         if "multipliers" in data:
-            write_dataset(f, "multipliers", data["multipliers"], h_labels + v_labels[h:])
+            put(f, "multipliers", "multipliers", h_labels + v_labels[h:])
         set_attrs(f.create_group("metrics"), metrics)
         set_attrs(f.create_group("solver"), solver_info)
         g = f.create_group("initial")

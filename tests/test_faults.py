@@ -12,10 +12,13 @@ always) and a read-only folder.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import pty
 import re
 import resource
+import select
 import shutil
 import signal
 import subprocess
@@ -203,17 +206,37 @@ def test_signal_stop_latency_under_a_second(tmp_path, backend, signame, code):
     spec = tmp_path / "long.yaml"
     spec.write_text(LONG)
     out = tmp_path / "i.h5"
-    proc = subprocess.Popen([CDYN, "run", str(spec), "-o", str(out), "--quiet", "--backend",
-                             backend], stderr=subprocess.PIPE, text=True)
-    time.sleep(2.5)  # start-up and derivation: integrating by now
-    assert proc.poll() is None
-    sent = time.perf_counter()
-    proc.send_signal(getattr(signal, signame))
-    _, stderr = proc.communicate(timeout=30)
-    latency = time.perf_counter() - sent
-    print(f"{backend} {signame}: stopped {latency:.3f} s after the signal")
-    assert proc.returncode == code, stderr
-    assert latency < 1.0
+    # stderr on a pseudo-terminal: the progress line ("t = ...") says the integration
+    # has started, however long the derivation took on a loaded machine.
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([CDYN, "run", str(spec), "-o", str(out), "--backend", backend],
+                            stdout=subprocess.DEVNULL, stderr=slave)
+    os.close(slave)
+    try:
+        seen, deadline = b"", time.monotonic() + 120
+        while b" t = " not in seen:
+            assert proc.poll() is None and time.monotonic() < deadline, seen
+            if select.select([master], [], [], 0.2)[0]:
+                seen += os.read(master, 4096)
+        time.sleep(0.5)
+        sent = time.perf_counter()
+        proc.send_signal(getattr(signal, signame))
+        while proc.poll() is None:  # keep draining the terminal while it stops
+            if select.select([master], [], [], 0.01)[0]:
+                with contextlib.suppress(OSError):
+                    os.read(master, 4096)
+        latency = time.perf_counter() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        os.close(master)
+    # 1 s on an idle machine; on a shared one every process runs at ncpu/load of a core
+    budget = max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+    print(f"{backend} {signame}: stopped {latency:.3f} s after the signal (budget "
+          f"{budget:.2f} s at load {os.getloadavg()[0]:.1f})")
+    assert proc.returncode == code
+    assert latency < budget
     with open_result(out, "cdyn.run") as f:
         assert f.attrs["status"] == "interrupted"
     assert temporaries(tmp_path) == []
@@ -369,3 +392,69 @@ def test_read_only_folder(tmp_path):
             subprocess.run(["umount", "-l", str(folder)], check=True)
         else:
             folder.chmod(0o755)
+
+
+# --- load: many runs --------------------------------------------------------------------------
+def _open_fds() -> set[str]:
+    return set(os.listdir("/proc/self/fd"))
+
+
+def _rss_kb() -> int:
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS:"))
+
+
+@pytest.mark.slow
+def test_200_in_process_runs_leak_no_fds_and_little_memory(tmp_path):
+    """200 run() calls in one process (what a batch tool does): no file descriptor left
+    open (the spools and HDF5 files are closed), RSS grows by less than 50 MB."""
+    from cdyn.engine.run import RunRequest, run
+    from cdyn.engine.spec import load_spec
+
+    spec = load_spec(small_spec(tmp_path, t_end=1, samples=51))
+    run(spec, tmp_path / "warm.h5", RunRequest(backend="python"), progress=False)
+    fds, rss = _open_fds(), _rss_kb()
+    for i in range(200):
+        result = run(spec, tmp_path / f"r{i % 10}.h5", RunRequest(backend="python"),
+                     progress=False)
+        assert result.status == "ok"
+    grown = (_rss_kb() - rss) / 1024
+    print(f"200 in-process runs: fds {len(fds)} -> {len(_open_fds())}, RSS +{grown:.1f} MB")
+    assert _open_fds() == fds
+    assert grown < 50
+    assert temporaries(tmp_path) == []
+
+
+@pytest.mark.slow
+def test_sweep_of_200_runs_no_failures_no_leaked_processes(tmp_path):
+    """`cdyn sweep` with 200 tasks on the local process pool: every task ok, every result
+    complete, no worker or forkserver process outlives the command."""
+    import psutil
+
+    spec = small_spec(tmp_path, t_end=1, samples=51)
+    folder = tmp_path / "sweep"
+    proc = subprocess.Popen([CDYN, "sweep", str(spec), "--grid", "k1=0.5:2:200", "-o",
+                             str(folder), "--workers", "2", "--quiet"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    seen: set[int] = set()
+    started = time.monotonic()
+    with contextlib.suppress(psutil.NoSuchProcess):
+        parent = psutil.Process(proc.pid)
+        while proc.poll() is None:
+            seen.update(c.pid for c in parent.children(recursive=True))
+            time.sleep(0.2)
+    _, stderr = proc.communicate(timeout=600)
+    elapsed = time.monotonic() - started
+    assert proc.returncode == 0, stderr
+    results = sorted(folder.glob("task-*.h5"))
+    assert len(results) == 200
+    for path in results:
+        with open_result(path) as f:
+            assert f.attrs["status"] == "ok"
+    time.sleep(1.0)  # let the pool's processes finish exiting
+    alive = [p for p in seen if psutil.pid_exists(p)
+             and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+    print(f"sweep of 200: {elapsed:.1f} s, {len(seen)} helper processes seen, alive after: "
+          f"{alive}")
+    assert seen and alive == []
+    assert temporaries(folder) == []

@@ -200,3 +200,66 @@ def test_resume_without_checkpoint_starts_afresh_and_interrupt_keeps_it(tmp_path
     assert attrs(out)["status"] == "interrupted" and ckpt.exists()
     cdyn_run(spec, "-o", out, *common, "--resume")
     assert attrs(out)["digest"] == first["digest"]
+
+
+# --- load ---------------------------------------------------------------------------------
+STREAM_SPEC = SPEC.replace("output: {samples: 401}",
+                           "output: {samples: 3001, include: [q_ddot, multipliers]}")
+
+
+@needs_cc
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_streamed_write_equals_in_memory_write(tmp_path, monkeypatch, backend):
+    """The streamed path (samples and datasets through disk, block by block) writes the
+    same data and metrics as the in-memory one; forced here with small blocks."""
+    from cdyn.engine import run as run_module
+    from cdyn.engine.run import run
+
+    spec = load_spec_text(STREAM_SPEC.replace("T_END", "6"))
+    request = RunRequest(backend=backend)
+    plain = tmp_path / "plain.h5"
+    run(spec, plain, request, progress=False)
+    monkeypatch.setattr(run_module, "STREAM_MIN_SAMPLES", 100)
+    monkeypatch.setattr(run_module, "STREAM_BLOCK_ROWS", 257)  # not a divisor of 3001
+    streamed = tmp_path / "streamed.h5"
+    result = run(spec, streamed, request, progress=False)
+    assert result.status == "ok" and result.summary["n_samples"] == 3001
+    a, b = attrs(plain), attrs(streamed)
+    assert a["digest"] == b["digest"] == b["data_sha256"]
+    with h5py.File(plain, "r") as f, h5py.File(streamed, "r") as g:
+        assert dict(f["metrics"].attrs) == dict(g["metrics"].attrs)
+        assert f["solver"].attrs["n_steps"] == g["solver"].attrs["n_steps"]
+        assert g["q"].shape == (3001, 2) and g["t"].shape == (3001,)
+        assert g["invariants/E"].shape == (3001,) and g["multipliers"].shape == (3001, 1)
+
+
+RSS_CHILD = """
+import resource, sys
+from cdyn.engine.run import RunRequest, run
+from cdyn.engine.spec import load_spec_text
+text = sys.stdin.read()
+run(load_spec_text(text), sys.argv[1], RunRequest(backend=sys.argv[2]), progress=False)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+@pytest.mark.slow
+@needs_cc
+@pytest.mark.parametrize("backend", ["python", pytest.param("compiled", marks=pytest.mark.xfail(
+    strict=True, reason="issue #9: engine/compiled.py integrate() returns traj.t = "
+    "times.tolist() and traj.q/q_dot = list(samples[:count, :n]) (one numpy view object "
+    "per sample): peak RSS 119 -> 516 MB for 10^4 -> 10^6 samples although the samples "
+    "array itself is 32 MB; returning the arrays (every reader accepts them) fixes it"))])
+def test_peak_rss_flat_in_the_number_of_samples(tmp_path, backend):
+    """Peak RSS of a run with 10^6 samples stays within 60 MB of one with 10^4 (measured
+    python: 143 -> 158 MB; before streaming 143 -> 558 MB)."""
+    peaks = {}
+    for samples in (10_000, 1_000_000):
+        text = SPEC.replace("T_END", "200").replace("samples: 401", f"samples: {samples}")
+        res = subprocess.run([sys.executable, "-c", RSS_CHILD, str(tmp_path / "o.h5"),
+                              backend], input=text, capture_output=True, text=True,
+                             timeout=1200)
+        assert res.returncode == 0, res.stderr
+        peaks[samples] = int(res.stdout.split()[-1]) / 1024
+    print(f"{backend}: peak RSS {peaks} MB")
+    assert peaks[1_000_000] - peaks[10_000] < 60
