@@ -81,24 +81,30 @@ def _nan_log_contact_time() -> float:
     return float(sol.t_events[0][0])
 
 
-#: spec -> (fault time, pattern the message's cause must match, strict-xfail reason or None)
+#: spec -> (fault time, pattern the message's cause must match,
+#:          {(backend, method): strict-xfail reason} for the combinations that miss it)
+RANK_BUDGET = (
+    "issue #9: rank loss of A not named. A = [2x, 2y] -> 0 as the circle x^2 + y^2 = "
+    "(1 - t)^2 collapses at t = 1 (rank 1 -> 0); the run grinds (angular rate "
+    "0.5/(1 - t)^2) into simulate.max_steps = 5000 and the message says only 'reached "
+    "simulate.max_steps' at t = {t}, without the 'A is near a rank loss' note that the "
+    "Python DOP853/RK45/BDF/LSODA runs get{why}")
 CASES = {
-    "blowup_cubic": (1.0, r"step size is less than spacing|not finite|max_steps", None),
-    "nan_log": (_nan_log_contact_time(), r"not finite \(NaN/Inf\)", None),
-    "step_collapse": (1.0, r"step size is less than spacing|not finite", None),
-    "singular_mass_sphere": (1.0, r"mass matrix", (
-        "issue #9: singular mass matrix not diagnosed. engine/dynamics.py factor_mass trusts "
-        "np.linalg.cholesky(M) with no conditioning check (the compiled Cholesky likewise "
-        "only fails on a non-positive pivot); approaching th = 0, where det M = "
-        "m^3 r^4 sin(th)^2 -> 0, every method ends at t = 0.99999999... with 'Required step "
-        "size is less than spacing between numbers' (LSODA: 'the acceleration is not "
-        "finite', q_th = 2.3e-155) and never says that M became singular")),
-    "rank_loss_shrinking_circle": (1.0, r"rank", (
-        "issue #9: rank loss of A not diagnosed. A = [2x, 2y] -> 0 as the circle "
-        "x^2 + y^2 = (1 - t)^2 collapses at t = 1 (rank 1 -> 0); every method grinds "
-        "(angular rate 0.5/(1 - t)^2) until simulate.max_wall_time or max_steps at "
-        "t = 0.994-0.9999 (BDF: 'Required step size is less than spacing') and the "
-        "message says the budget ran out, not that A lost rank")),
+    "blowup_cubic": (1.0, r"step size is less than spacing|not finite|max_steps", {}),
+    "nan_log": (_nan_log_contact_time(), r"not finite \(NaN/Inf\)", {}),
+    "step_collapse": (1.0, r"step size is less than spacing|not finite", {}),
+    "singular_mass_sphere": (1.0, r"mass matrix", {}),
+    "rank_loss_shrinking_circle": (1.0, r"rank", {
+        ("python", "Radau"): RANK_BUDGET.format(t="0.98730", why=(
+            ": the note is added only below a sigma ratio that Radau (fewer, longer steps) "
+            "has not reached at t = 0.9873 (sigma_1/sigma_1(0) = 0.0127)")),
+        ("compiled", "DOP853"): RANK_BUDGET.format(t="0.99970", why=(
+            " (the same steps as Python DOP853, which says 'near a rank loss (sigma_1/"
+            "sigma_1 = 0.000299)'): the compiled driver's failure diagnosis (Python replay of "
+            "the last stretch) is not applied to a max_steps stop")),
+        ("compiled", "Radau"): RANK_BUDGET.format(t="0.98734", why=(
+            ": as Python Radau, and the compiled driver does not replay a max_steps stop")),
+    }),
 }
 
 COMBOS = [("python", m) for m in ("DOP853", "RK45", "Radau", "BDF", "LSODA")] + \
@@ -106,8 +112,9 @@ COMBOS = [("python", m) for m in ("DOP853", "RK45", "Radau", "BDF", "LSODA")] + 
 
 
 def _case_params():
-    for case, (_, _, xfail) in sorted(CASES.items()):
+    for case, (_, _, xfails) in sorted(CASES.items()):
         for backend, method in COMBOS:
+            xfail = xfails.get((backend, method))
             marks = [pytest.mark.xfail(strict=True, reason=xfail)] if xfail else []
             if backend == "python" and method in ("Radau", "BDF", "LSODA"):
                 marks.append(pytest.mark.slow)  # 1-7 s each near the singularities
