@@ -1,9 +1,8 @@
 """The compiled backend: Eq. (5), DOP853 and Radau IIA in C, generated per model and cached.
 
-From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants; for Radau also the
-analytic Jacobian of the acceleration, n <= 8) this module writes C source with common
-subexpressions eliminated (``sympy.cse``; structurally zero entries are never computed),
-prepends it to the templates in ``csrc/`` (``uk_dop853.c``: the Udwadia-Kalaba
+From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants) this module writes
+C source with common subexpressions eliminated (``sympy.cse``; structurally zero entries
+are never computed), prepends it to the templates in ``csrc/`` (``uk_dop853.c``: the Udwadia-Kalaba
 acceleration with a hand-written Cholesky and a Jacobi-SVD fallback, and a port of scipy's
 DOP853 with dense output; ``uk_radau5.c``: Radau IIA of order 5 after Hairer & Wanner;
 ``uk_cvel.c``: the constraint-velocity formulation's dependent velocities and its
@@ -285,8 +284,9 @@ class ModelSource:
 
     def acceleration_jacobian(self) -> list[tuple[str, sp.Expr]]:
         """The nonzero entries of d q_ddot/d q (``Jq``) and d q_ddot/d q_dot (``Jv``), n x n
-        row-major, from the symbolic Eq. (5) (the expressions engine/numeric.py lambdifies
-        for the Python path's analytic Jacobian)."""
+        row-major, from the symbolic Eq. (5). Only ``build(model, jacobian=True)`` asks for
+        it, as an independent check of the Jacobian runs use (tests/test_backends.py): its
+        derivation forms K^-1 symbolically, which can take minutes (see wants_jacobian)."""
         from .model import jacobian
 
         s = self.system
@@ -369,6 +369,8 @@ class CompiledBackend:
         lib.cdyn_radau_new.restype = vp
         lib.cdyn_radau_free.argtypes = [vp]
         lib.cdyn_radau_free.restype = None
+        lib.cdyn_set_jacobian_callback.argtypes = [JACOBIAN_CALLBACK]
+        lib.cdyn_set_jacobian_callback.restype = None
         lib.cdyn_jacobian.argtypes = [vp, vp, dbl, vp, ctypes.c_int, vp, vp]
         lib.cdyn_jacobian.restype = ctypes.c_int
         lib.cdyn_rhs.argtypes = [vp, vp, dbl, vp, vp, vp, vp, vp]
@@ -595,10 +597,14 @@ def build(model, jacobian: bool = False) -> CompiledBackend:
 
 
 def wants_jacobian(formulation: str, method: str) -> bool:
-    """Whether a run of ``method`` should build the library with the analytic Jacobian
-    (Radau on the standard formulation, as the Python path; Baumgarte's corrected b has no
-    symbolic Jacobian there either)."""
-    return method == "Radau" and formulation == "standard"
+    """Whether a run should build the library with the symbolic Eq. (5) Jacobian in C.
+
+    Never, since issue #5: differentiating the symbolic acceleration (with K^-1 = adj K /
+    det K) took ~105 s for the car axis problem and minutes for Example 6C's dependent set,
+    and is 0/0 where K is singular. Compiled Radau gets the analytic Jacobian through
+    :func:`_jacobian_callback` instead (the Python path's, from derivatives of M, Q, A, b).
+    """
+    return False
 
 
 def applicability(formulation: str, method: str) -> str | None:
@@ -628,11 +634,41 @@ class StepLog(Sequence):
         return float(self.t_values[k]), float(self.h_values[k])
 
 
+#: C signature of the Jacobian callback: (t, y (ny,), J (ny*ny, row-major) out) -> 0 if set.
+JACOBIAN_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_double,
+                                     ctypes.POINTER(ctypes.c_double),
+                                     ctypes.POINTER(ctypes.c_double))
+
+
+def _jacobian_callback(jacobian: Callable, ny: int, pending: list):
+    """Wrap ``jacobian(t, y) -> (ny, ny) or None`` for the C Radau. An exception cannot
+    cross the C frames: numerical trouble returns 1 (C then uses finite differences) and a
+    signal's Interrupted is kept in ``pending`` for the driver to raise when C returns."""
+    from .integrate import Interrupted
+
+    def call(t, y_ptr, J_ptr):
+        try:
+            y = np.ctypeslib.as_array(y_ptr, shape=(ny,)).copy()
+            J = jacobian(t, y)
+            if J is None or not np.all(np.isfinite(J)):
+                return 1
+            np.ctypeslib.as_array(J_ptr, shape=(ny * ny,))[:] = np.asarray(J).ravel()
+            return 0
+        except (Interrupted, KeyboardInterrupt) as exc:
+            pending.append(exc)
+            return 1
+        except (DynamicsError, ValueError, FloatingPointError, ZeroDivisionError,
+                np.linalg.LinAlgError):
+            return 1
+
+    return JACOBIAN_CALLBACK(call)
+
+
 def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: float,
               y0: np.ndarray, t1: float, sample_times: np.ndarray, *, rtol: float, atol: float,
               max_steps: int, max_wall_time: float, alpha: float = 1.0, beta: float = 1.0,
               progress: Callable[[float], None] | None = None, method: str = "DOP853",
-              partition=None) -> Trajectory:
+              partition=None, jacobian: Callable | None = None) -> Trajectory:
     """DOP853 or Radau IIA in C from (t0, y0) to t1; same contract as the Python driver.
 
     Parameters
@@ -675,16 +711,13 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     traj = Trajectory()
     started = time.perf_counter()
     radau = method == "Radau"
+    pending: list = []  # a signal caught inside the Jacobian callback
+    callback = None
     if radau:
         traj.jacobian = "finite differences"
-        if formulation == "standard" and backend.n <= ANALYTIC_JACOBIAN_MAX_N:
-            if not backend.has_jacobian:
-                try:
-                    backend = build(backend.model, jacobian=True)
-                except Unsupported as exc:
-                    traj.jacobian = f"finite differences (no analytic Jacobian in C: {exc})"
-            if backend.has_jacobian:
-                traj.jacobian = "analytic"
+        if formulation == "standard" and jacobian is not None:
+            callback = _jacobian_callback(jacobian, 2 * backend.n, pending)
+            traj.jacobian = "analytic"
     n = backend.n
     sample_times = np.ascontiguousarray(sample_times, dtype=float)
     samples = np.empty((len(sample_times), 2 * n))
@@ -717,6 +750,8 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             memory = backend.lib.cdyn_radau_new()
             if not memory:
                 raise DynamicsError("out of memory in the compiled backend")
+            if callback is not None:
+                backend.lib.cdyn_set_jacobian_callback(callback)
             chunk = 100  # Radau steps cost more; the chunk size adapts below
         while True:
             limit = work_limit_message(run.n_steps if t < t1 else 0, max_steps, started,
@@ -739,6 +774,8 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
                                                  _ptr(buf_t), _ptr(buf_h), _ptr(err),
                                                  _ptr(index), _ptr(qd_dep))
             elapsed = time.perf_counter() - tick
+            if pending:
+                raise pending[0]
             log_t.append(buf_t[:run.n_logged])
             log_h.append(buf_h[:run.n_logged])
             t = run.t
@@ -788,6 +825,8 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
         traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"
         traj.interrupt_exit_code = exc.exit_code if isinstance(exc, Interrupted) else 130
     finally:
+        if callback is not None:  # never leave C holding a pointer into a dead closure
+            backend.lib.cdyn_set_jacobian_callback(JACOBIAN_CALLBACK())
         if memory:
             backend.lib.cdyn_radau_free(memory)
         if cv:

@@ -41,6 +41,10 @@ REDUNDANT_RCOND = 1e-4
 #: the singular point closely but smoothly, has 4.7e-4 with every method. 1e-4 separates
 #: them; an orbit that really passes closer than that stops with this diagnosis.
 RANK_LOSS_RCOND = 1e-4
+#: M's Cholesky factor is trusted when (min pivot / max pivot)^2, about 1/cond(M), exceeds
+#: this: beyond it the accelerations carry errors ~ cond(M) * eps > 1e-4 (a spherical
+#: mass matrix at its pole, det M = m^3 r^4 sin^2(th) -> 0, issue #9).
+MASS_MIN_RECIPROCAL_CONDITION = 1e-12
 #: Relative inconsistency |U_perp^T (b - A a)| above which A q_ddot = b has no solution at
 #: a rank-deficient initial state (a singular configuration, e.g. Example 2 at (-1/2, -1)).
 INCONSISTENCY_RTOL = 1e-8
@@ -52,6 +56,10 @@ class DynamicsError(RuntimeError):
 
 class RankLossError(DynamicsError):
     """A has lost (or, for dependent constraints, gained) rank: a singular configuration."""
+
+
+class SingularMassError(DynamicsError):
+    """M is singular (or numerically so) at a state: no acceleration is determined."""
 
 
 @dataclass
@@ -131,12 +139,20 @@ class ConstrainedDynamics:
         if not np.all(np.isfinite(M)):
             raise DynamicsError(f"mass matrix is not finite at t={t:.17g}, q={_fmt_vec(q)}")
         try:
-            return np.linalg.cholesky(M)
+            L = np.linalg.cholesky(M)
         except np.linalg.LinAlgError:
-            raise DynamicsError(
+            raise SingularMassError(
                 f"mass matrix is not positive definite at t={t:.17g}, q={_fmt_vec(q)} "
                 f"(smallest eigenvalue {np.linalg.eigvalsh((M + M.T) / 2).min():.3e})"
             ) from None
+        d = np.abs(np.diag(L))
+        ratio = (d.min() / d.max()) ** 2 if d.max() > 0 else 0.0
+        if ratio < MASS_MIN_RECIPROCAL_CONDITION:
+            raise SingularMassError(
+                f"mass matrix is singular to working precision at t={t:.17g}, "
+                f"q={_fmt_vec(q)} (1/cond ~ {ratio:.3g} < {MASS_MIN_RECIPROCAL_CONDITION:g}): "
+                "no acceleration is determined there (e.g. a coordinate singularity)")
+        return L
 
     def acceleration(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> Acceleration:
         """q_ddot (n,) of Eq. (5) at (t, q, q_dot).

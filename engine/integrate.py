@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import DynamicsError, RankLossError
+from .dynamics import DynamicsError, RankLossError, SingularMassError
 from .formulations import Formulation
 
 #: `simulate.method` names of scipy solver classes ("auto" is resolved by
@@ -280,7 +280,8 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
                 progress(t)
     except DynamicsError as exc:
         traj.status, traj.message = "failed", f"stopped at t={t:.17g}: {exc}"
-        traj.cause = "rank_loss" if isinstance(exc, RankLossError) else ""
+        traj.cause = "rank_loss" if isinstance(exc, RankLossError) else (
+            "singular_mass" if isinstance(exc, SingularMassError) else "")
     except (FloatingPointError, ZeroDivisionError, OverflowError, ValueError,
             np.linalg.LinAlgError) as exc:
         # scipy raises ValueError for NaN/Inf inside its linear algebra (Radau, BDF).
@@ -290,6 +291,8 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
         traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"
         traj.interrupt_exit_code = exc.exit_code if isinstance(exc, Interrupted) else 130
     _count(traj, solver if "solver" in locals() else None)
+    if traj.status == "failed" and not traj.cause and "dynamics" in locals():
+        _near_singularity(formulation, traj, t, y)
     if fallbacks[0]:
         traj.jacobian = f"analytic ({fallbacks[0]} evaluations by finite differences)"
     traj.t_last = float(t)
@@ -300,15 +303,43 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
     return traj
 
 
+def _near_singularity(formulation: Formulation, traj: Trajectory, t: float, y) -> None:
+    """Append to a failure's message that A is near a rank loss at the last state, when it
+    is: a run that used up its budget or its step size approaching one (A -> 0 as a circle
+    collapses) then says why, not only that the budget ran out."""
+    try:
+        q, q_dot = formulation.state(t, y)
+        margin = formulation.dynamics.rank_margin(t, q, q_dot)
+    except RankLossError as exc:
+        traj.message += f"; {exc}"
+        traj.cause = "rank_loss"
+        return
+    except (DynamicsError, ValueError, FloatingPointError, np.linalg.LinAlgError):
+        return
+    if margin < RANK_WATCH:
+        cal = formulation.dynamics.calibration
+        traj.message += (f"; the constraint Jacobian A is near a rank loss there "
+                         f"(sigma_{cal.rank}/sigma_1 = {margin:.3g}, falling from its start "
+                         "value: the constraint force needed grows without bound)")
+        traj.cause = "near_rank_loss"
+
+
+#: A failure is said to be near a rank loss when sigma_r0/sigma_1 at its last state is
+#: below this (the run stopped before the margin reached RANK_LOSS_RCOND).
+RANK_WATCH = 1e-2
+#: Failure causes a Python replay can name for a compiled run.
+DIAGNOSED_CAUSES = ("rank_loss", "near_rank_loss", "singular_mass")
+
+
 def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
-                     atol: float, method: str = "DOP853") -> str | None:
+                     atol: float, method: str = "DOP853") -> tuple[str, str] | None:
     """Why a failed compiled run failed, by replaying its last stretch in Python.
 
     The C driver stops with the solver's own message ("step size too small"); the Python
     driver also watches the rank of A at every accepted state. Replaying from the last
     sample before the failure up to the failure time (the run's method, the same
-    tolerances, at most REPLAY_WALL_TIME) returns the rank-loss diagnosis when that is
-    the cause, else None."""
+    tolerances, at most REPLAY_WALL_TIME) returns (diagnosis, cause) when the replay
+    names one of DIAGNOSED_CAUSES, else None."""
     if traj.status != "failed" or not isinstance(traj.t, list) or not traj.t:
         return None
     t_from, t_to = traj.t[-1], traj.t_last
@@ -316,8 +347,9 @@ def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
         return None
     replay = _replay(formulation, method, t_from, traj.q[-1], traj.q_dot[-1], t_to, rtol,
                      atol)
-    if replay.cause == "rank_loss":
-        return f"diagnosis (Python replay from t={t_from:.17g}): {replay.message}"
+    if replay.cause in DIAGNOSED_CAUSES:
+        return f"diagnosis (Python replay from t={t_from:.17g}): {replay.message}", \
+            replay.cause
     return None
 
 

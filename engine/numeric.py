@@ -66,20 +66,6 @@ class CompiledModel:
         return self._compile([s.M, s.Q, A, b])
 
     @cached_property
-    def acceleration_jacobian(self) -> Callable | None:
-        """``(t, q, q_dot, p) -> (d q_ddot/d q (n,n), d q_ddot/d q_dot (n,n))``, from the
-        symbolic acceleration of Eq. (5); None above :data:`ANALYTIC_JACOBIAN_MAX_N`
-        coordinates (the symbolic acceleration grows quickly; implicit methods then use
-        finite differences)."""
-        s = self.system
-        if s.n > ANALYTIC_JACOBIAN_MAX_N:
-            return None
-        from .model import jacobian
-
-        acc = s.acceleration
-        return self._compile([jacobian(acc, s.q), jacobian(acc, s.q_dot)])
-
-    @cached_property
     def term_derivatives(self) -> Callable | None:
         """``(t, q, q_dot, p) -> [dM/dq_j (n,n) for each j, dQ/dq (n,n), dQ/dq_dot (n,n),
         dA/dq_j (m,n) for each j, dA/dq_dot_j (m,n) for each j, db/dq (m,n),

@@ -360,6 +360,9 @@ def test_radau_step_counts_match_scipy_across_tolerances(tmp_path, rtol):
 
 
 def test_radau_analytic_jacobian_in_c_equals_numeric_py(tmp_path):
+    """Two independent derivations agree: the C Jacobian from differentiating the symbolic
+    Eq. (5) (kept for this check; runs no longer build it, issue #5) and the Python one
+    that compiled Radau calls back, assembled from the derivatives of M, Q, A, b."""
     from cdyn.engine.dynamics import ConstrainedDynamics
     from cdyn.engine.formulations import FORMULATIONS
     from cdyn.engine.model import ConstrainedSystem
@@ -432,7 +435,7 @@ def test_auto_picks_radau_and_runs_it_compiled(tmp_path):
     sim = simulate(spec, RunRequest())
     assert sim.solver_info["method"] == "Radau"
     assert sim.solver_info["backend"] == "compiled"
-    assert sim.traj.jacobian == "analytic"  # the Jacobian library was built on demand
+    assert sim.traj.jacobian == "analytic"  # the Python Jacobian, called back from C
     assert sim.traj.status == "ok"
 
 

@@ -212,12 +212,27 @@ static int radau_fd_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, 
     return 0;
 }
 
+/* An analytic Jacobian supplied by the caller: the Python driver's, assembled from the
+ * sympy derivatives of M, Q, A, b (engine/dynamics.py acceleration_jacobian), which forms
+ * no symbolic inverse of K (issue #5). It returns 0 when it filled J (ny x ny, row-major)
+ * with finite values; else finite differences are used at that state. Jacobians are
+ * evaluated a few times per hundred steps, so the call back into Python costs little. */
+typedef int (*cdyn_jacobian_fn)(double t, const double *y, double *J);
+static cdyn_jacobian_fn radau_user_jacobian = 0;
+
+void cdyn_set_jacobian_callback(cdyn_jacobian_fn fn) { radau_user_jacobian = fn; }
+
 static int radau_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, double t,
                           const double *y, const double *f, double *err_y)
 {
     const int ny = r->ny;
     (void)ny;
     run->njev++;
+    if (radau_user_jacobian && !r->fd_only) {
+        if (radau_user_jacobian(t, y, r->J) == 0) return 0;
+        run->n_jac_fallback++;  /* not finite (or not available) here */
+        return radau_fd_jacobian(r, run, p, t, y, f, err_y);
+    }
 #ifdef CDYN_HAVE_JAC
     if (run->formulation == 0 && !r->fd_only) {  /* Baumgarte's b has no symbolic J */
         const int n = CDYN_N;
