@@ -601,3 +601,16 @@ def test_audit_leaves_smooth_runs_alone():
     for name in ("stiff_spring", "strong_damping", "ex02_near_singular"):
         s = sim(name)
         assert s.traj.status == "ok", (name, s.traj.message)
+
+
+def test_redundant_dependent_ex06b_constraint_velocity_keeps_the_start_rank():
+    """Regression (issue #5): constraint-velocity chose its dependent velocities at the
+    numerical rank of J, which the drift raises to 3 off the manifold; at t ~ 2.8 BDF took
+    all three velocities as dependent (no degree of freedom left) and reported "ok" 0.7 off
+    the motion, after 2070 re-partitions. The partition now keeps the start rank 2."""
+    s = sim("redundant_dependent_ex06b", method="BDF", formulation="constraint-velocity",
+            t_end=8.0)
+    assert s.traj.status == "ok", s.traj.message
+    t, q, _ = arrays(s)
+    assert np.abs(q - ref_ex06b(t)).max() < 1e-6
+    assert len(s.solver_info["dependent_velocities"].split(",")) == 2

@@ -29,8 +29,11 @@ VELOCITY_NEWTON_MAX_ITER = 20
 VELOCITY_TOL = 1e-15
 
 
-def choose_dependent(J: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
-    """Indices of the r most independent columns of J (QR with column pivoting)."""
+def choose_dependent(J: np.ndarray, rcond: float = 1e-10, max_rank: int | None = None
+                     ) -> np.ndarray:
+    """Indices of the r most independent columns of J (QR with column pivoting); r is the
+    numerical rank, at most ``max_rank`` (the rank of dependent constraints found at the
+    start: off the manifold their drift makes J numerically full rank)."""
     from scipy.linalg import qr  # imported on use: runs that never partition skip it
 
     if J.shape[0] == 0:
@@ -38,6 +41,8 @@ def choose_dependent(J: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
     _, R, piv = qr(J, pivoting=True, mode="economic")
     d = np.abs(np.diag(R))
     r = int((d > rcond * max(d.max(initial=0.0), 1e-300)).sum())
+    if max_rank is not None:
+        r = min(r, max_rank)
     return np.sort(piv[:r])
 
 
@@ -55,7 +60,12 @@ class ConstraintVelocity(Formulation):
 
     def partition(self, t, q, q_dot):
         _, J = self.model.velocity_residual(t, q, q_dot, self.dynamics.p)
-        dep = choose_dependent(J)
+        cal = self.dynamics.calibration
+        # Dependent constraints keep the rank found at the start (issue #5: with the drift's
+        # extra rank, BDF on Ex. 6B + Eq. 96 took all three velocities as dependent at
+        # t ~ 2.8 and reported "ok" 0.7 off the motion).
+        dep = choose_dependent(J, max_rank=cal.rank if cal is not None and
+                               cal.kind == "redundant" else None)
         self.dependent = dep
         self.independent = np.setdiff1d(np.arange(self.n), dep)
         self._qd_dep = q_dot[dep].copy()
