@@ -831,12 +831,16 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             backend.lib.cdyn_radau_free(memory)
         if cv:
             partition._qd_dep = qd_dep[:len(partition.dependent)].copy()
+    if not cv:  # y = [q, q_dot] where the run stopped: failure diagnosis (run.py)
+        traj.last_state = (y[:n].copy(), y[n:2 * n].copy())
     count = int(run.next_sample)
     times = sample_times[:count].copy()
     times[:first] = t0
     traj.t = times.tolist()
-    traj.q = list(samples[:count, :n])
-    traj.q_dot = list(samples[:count, n:])
+    # (N, n) arrays, not lists of row views: a view per sample cost ~400 MB at 10^6
+    # samples for a 32 MB array (issue #9, measured by the fault campaign).
+    traj.q = samples[:count, :n]
+    traj.q_dot = samples[:count, n:]
     traj.n_steps = int(run.n_steps)
     traj.nfev = int(run.nfev)
     traj.njev, traj.nlu = int(run.njev), int(run.nlu)

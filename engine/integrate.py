@@ -97,8 +97,11 @@ class Trajectory:
     steps: list = field(default_factory=list)
     #: Smallest sigma_r0(A)/scale seen at the accepted states (inf: not monitored).
     min_rank_margin: float = math.inf
-    #: Why a failed run failed, when known: "rank_loss" (A lost rank), else "".
+    #: Why a failed run failed, when known: "rank_loss" (A lost rank), "near_rank_loss",
+    #: "singular_mass", else "".
     cause: str = ""
+    #: (q, q_dot) where the run stopped, when the driver keeps it (the compiled one).
+    last_state: tuple | None = None
 
 
 def output_times(t0: float, t1: float, samples: int | None, every: float | None,
@@ -303,36 +306,53 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
     return traj
 
 
+def state_diagnosis(formulation: Formulation, t: float, q, q_dot) -> tuple[str, str] | None:
+    """(text, cause) when the state where a run stopped is singular or near it, else None:
+    M singular, A rank-deficient, or A near a rank loss (sigma_r0/sigma_1 < RANK_WATCH).
+    A run that used up its budget or its step size approaching such a state (A -> 0 as a
+    circle collapses) then says why, not only that the budget ran out."""
+    dynamics = formulation.dynamics
+    try:
+        margin = dynamics.rank_margin(t, np.asarray(q), np.asarray(q_dot))
+        dynamics.acceleration(t, np.asarray(q), np.asarray(q_dot))
+    except RankLossError as exc:
+        return str(exc), "rank_loss"
+    except SingularMassError as exc:
+        return str(exc), "singular_mass"
+    except (DynamicsError, ValueError, FloatingPointError, np.linalg.LinAlgError):
+        return None
+    if margin < RANK_WATCH:
+        cal = dynamics.calibration
+        return (f"the constraint Jacobian A is near a rank loss at t={t:.17g} "
+                f"(sigma_{cal.rank}/sigma_1 = {margin:.3g} of its start value; the constraint "
+                "force needed grows without bound as it falls to 0)"), "near_rank_loss"
+    return None
+
+
 def _near_singularity(formulation: Formulation, traj: Trajectory, t: float, y) -> None:
-    """Append to a failure's message that A is near a rank loss at the last state, when it
-    is: a run that used up its budget or its step size approaching one (A -> 0 as a circle
-    collapses) then says why, not only that the budget ran out."""
+    """Append :func:`state_diagnosis` at the last accepted state to a failure's message."""
     try:
         q, q_dot = formulation.state(t, y)
-        margin = formulation.dynamics.rank_margin(t, q, q_dot)
-    except RankLossError as exc:
-        traj.message += f"; {exc}"
-        traj.cause = "rank_loss"
-        return
     except (DynamicsError, ValueError, FloatingPointError, np.linalg.LinAlgError):
         return
-    if margin < RANK_WATCH:
-        cal = formulation.dynamics.calibration
-        traj.message += (f"; the constraint Jacobian A is near a rank loss there "
-                         f"(sigma_{cal.rank}/sigma_1 = {margin:.3g}, falling from its start "
-                         "value: the constraint force needed grows without bound)")
-        traj.cause = "near_rank_loss"
+    found = state_diagnosis(formulation, t, q, q_dot)
+    if found:
+        traj.message += f"; {found[0]}"
+        traj.cause = found[1]
 
 
 #: A failure is said to be near a rank loss when sigma_r0/sigma_1 at its last state is
-#: below this (the run stopped before the margin reached RANK_LOSS_RCOND).
-RANK_WATCH = 1e-2
+#: below this (the run stopped, on its step or time budget or a step-size collapse, before
+#: the margin reached RANK_LOSS_RCOND: a circle shrinking to a point at t = 1 stopped Radau
+#: at t = 0.987, margin 0.013). Only the message changes, not the outcome.
+RANK_WATCH = 5e-2
 #: Failure causes a Python replay can name for a compiled run.
 DIAGNOSED_CAUSES = ("rank_loss", "near_rank_loss", "singular_mass")
 
 
 def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
-                     atol: float, method: str = "DOP853") -> tuple[str, str] | None:
+                     atol: float, method: str = "DOP853",
+                     max_wall_time: float = REPLAY_WALL_TIME) -> tuple[str, str] | None:
     """Why a failed compiled run failed, by replaying its last stretch in Python.
 
     The C driver stops with the solver's own message ("step size too small"); the Python
@@ -340,13 +360,19 @@ def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
     sample before the failure up to the failure time (the run's method, the same
     tolerances, at most REPLAY_WALL_TIME) returns (diagnosis, cause) when the replay
     names one of DIAGNOSED_CAUSES, else None."""
-    if traj.status != "failed" or not isinstance(traj.t, list) or not traj.t:
+    if traj.status != "failed":
+        return None
+    if traj.last_state is not None:  # the C driver's state where it stopped
+        found = state_diagnosis(formulation, traj.t_last, *traj.last_state)
+        if found:
+            return f"diagnosis at the last state: {found[0]}", found[1]
+    if not isinstance(traj.t, list) or not traj.t:
         return None
     t_from, t_to = traj.t[-1], traj.t_last
     if not (math.isfinite(t_to) and t_to > t_from):
         return None
     replay = _replay(formulation, method, t_from, traj.q[-1], traj.q_dot[-1], t_to, rtol,
-                     atol)
+                     atol, min(max_wall_time, REPLAY_WALL_TIME))
     if replay.cause in DIAGNOSED_CAUSES:
         return f"diagnosis (Python replay from t={t_from:.17g}): {replay.message}", \
             replay.cause
@@ -390,7 +416,7 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
     for k in sorted(suspects.tolist()):
         replay = _replay(formulation, method, t[k], q[k], q_dot[k], t[k + 1], rtol, atol)
         if replay.cause == "rank_loss":
-            del traj.t[k + 1:], traj.q[k + 1:], traj.q_dot[k + 1:]
+            traj.t, traj.q, traj.q_dot = traj.t[:k + 1], traj.q[:k + 1], traj.q_dot[:k + 1]
             traj.status, traj.cause = "failed", "rank_loss"
             traj.t_last = float(t[k])
             traj.message = (f"the compiled run stepped across a rank loss of A between "
@@ -400,13 +426,14 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
             return
 
 
-def _replay(formulation, method, t_from, q, q_dot, t_to, rtol, atol) -> Trajectory:
+def _replay(formulation, method, t_from, q, q_dot, t_to, rtol, atol,
+            max_wall_time: float = REPLAY_WALL_TIME) -> Trajectory:
     """The Python driver (which watches the rank) over [t_from, t_to], with the run's
     method (stiff runs stay cheap) where scipy has it, else DOP853."""
     y = formulation.initial(t_from, np.asarray(q), np.asarray(q_dot))
     method = method if method in METHODS else "DOP853"
     return integrate(formulation, method, t_from, y, t_to, np.zeros(0), rtol=rtol,
-                     atol=atol, max_steps=10**7, max_wall_time=REPLAY_WALL_TIME)
+                     atol=atol, max_steps=10**7, max_wall_time=max_wall_time)
 
 
 #: A note says that atol, not rtol, sets a component's accuracy when atol / max|y_i|

@@ -427,12 +427,14 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
                 atol=options.atol, max_steps=max_steps,
                 max_wall_time=max_wall_time, alpha=options.baumgarte_alpha,
                 beta=options.baumgarte_beta, progress=display, method=method,
-                partition=formulation)
+                partition=formulation,
+                jacobian=formulation.jacobian if formulation.has_jacobian else None)
             dynamics.n_evaluations += tr.nfev
             # The C driver does not watch the rank of A: a Python replay of the last
             # stretch names a rank loss as the cause of its failure (issue #5).
             diagnosis = diagnose_failure(formulation, tr, rtol=options.rtol,
-                                         atol=options.atol, method=method)
+                                         atol=options.atol, method=method,
+                                         max_wall_time=max_wall_time)
             if diagnosis:
                 tr.message, tr.cause = f"{tr.message}; {diagnosis[0]}", diagnosis[1]
             audit_rank(formulation, tr, rtol=options.rtol, atol=options.atol, method=method)

@@ -84,28 +84,15 @@ def _nan_log_contact_time() -> float:
 
 #: spec -> (fault time, pattern the message's cause must match,
 #:          {(backend, method): strict-xfail reason} for the combinations that miss it)
-RANK_BUDGET = (
-    "issue #9: rank loss of A not named. A = [2x, 2y] -> 0 as the circle x^2 + y^2 = "
-    "(1 - t)^2 collapses at t = 1 (rank 1 -> 0); the run grinds (angular rate "
-    "0.5/(1 - t)^2) into simulate.max_steps = 5000 and the message says only 'reached "
-    "simulate.max_steps' at t = {t}, without the 'A is near a rank loss' note that the "
-    "Python DOP853/RK45/BDF/LSODA runs get{why}")
 CASES = {
     "blowup_cubic": (1.0, r"step size is less than spacing|not finite|max_steps", {}),
     "nan_log": (_nan_log_contact_time(), r"not finite \(NaN/Inf\)", {}),
     "step_collapse": (1.0, r"step size is less than spacing|not finite", {}),
     "singular_mass_sphere": (1.0, r"mass matrix", {}),
-    "rank_loss_shrinking_circle": (1.0, r"rank", {
-        ("python", "Radau"): RANK_BUDGET.format(t="0.98730", why=(
-            ": the note is added only below a sigma ratio that Radau (fewer, longer steps) "
-            "has not reached at t = 0.9873 (sigma_1/sigma_1(0) = 0.0127)")),
-        ("compiled", "DOP853"): RANK_BUDGET.format(t="0.99970", why=(
-            " (the same steps as Python DOP853, which says 'near a rank loss (sigma_1/"
-            "sigma_1 = 0.000299)'): the compiled driver's failure diagnosis (Python replay of "
-            "the last stretch) is not applied to a max_steps stop")),
-        ("compiled", "Radau"): RANK_BUDGET.format(t="0.98734", why=(
-            ": as Python Radau, and the compiled driver does not replay a max_steps stop")),
-    }),
+    # Regression (issue #9): Python Radau and both compiled methods stopped on max_steps
+    # approaching the collapse with no word about A; the failure's last state is now
+    # diagnosed ("near a rank loss", sigma ratio below 5e-2), on the compiled backend too.
+    "rank_loss_shrinking_circle": (1.0, r"rank", {}),
 }
 
 COMBOS = [("python", m) for m in ("DOP853", "RK45", "Radau", "BDF", "LSODA")] + \

@@ -246,10 +246,10 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 @pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("backend", ["python", pytest.param("compiled", marks=pytest.mark.xfail(
-    strict=True, reason="issue #9: engine/compiled.py integrate() returns traj.t = "
-    "times.tolist() and traj.q/q_dot = list(samples[:count, :n]) (one numpy view object "
-    "per sample): peak RSS 119 -> 516 MB for 10^4 -> 10^6 samples although the samples "
-    "array itself is 32 MB; returning the arrays (every reader accepts them) fixes it"))])
+    strict=True, reason="issue #9: the compiled driver fills one samples array for the "
+    "whole run (C writes every sample into it) and is not streamed: peak RSS 131 -> 227 MB "
+    "for 10^4 -> 10^6 samples (it was 119 -> 516 MB with a numpy view per sample, fixed); "
+    "flat memory needs the C driver called over windows of sample times"))])
 def test_peak_rss_flat_in_the_number_of_samples(tmp_path, backend):
     """Peak RSS of a run with 10^6 samples stays within 60 MB of one with 10^4 (measured
     python: 143 -> 158 MB; before streaming 143 -> 558 MB)."""

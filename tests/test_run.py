@@ -473,15 +473,35 @@ def test_signal_stops_run_with_partial_result(tmp_path, signame, code, backend):
     spec = write(tmp_path, text)
     out = tmp_path / "i.h5"
     cdyn = Path(sys.executable).with_name("cdyn")
-    proc = subprocess.Popen([str(cdyn), "run", str(spec), "-o", str(out), "--quiet",
-                             "--backend", backend],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(3.0)  # start-up and derivation, then integrating
-    proc.send_signal(getattr(signal, signame))
-    started = time.time()
-    stdout, stderr = proc.communicate(timeout=30)
+    import pty
+    import select
+
+    # stderr on a pseudo-terminal: the progress line (" t = ...") says that integration has
+    # started, however long start-up and derivation take on a loaded machine (a fixed 3 s
+    # wait signalled some runs during setup, which writes nothing by design).
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([str(cdyn), "run", str(spec), "-o", str(out), "--backend",
+                             backend], stdout=subprocess.DEVNULL, stderr=slave)
+    os.close(slave)
+    seen, deadline = b"", time.monotonic() + 120
+    try:
+        while b" t = " not in seen:
+            assert proc.poll() is None and time.monotonic() < deadline, seen
+            if select.select([master], [], [], 0.2)[0]:
+                seen += os.read(master, 4096)
+        proc.send_signal(getattr(signal, signame))
+        started = time.time()
+        while proc.poll() is None and time.time() - started < 30:
+            if select.select([master], [], [], 0.05)[0]:
+                try:
+                    seen += os.read(master, 4096)
+                except OSError:
+                    break
+        proc.wait(timeout=30)
+    finally:
+        os.close(master)
     assert time.time() - started < 5
-    assert proc.returncode == code, stderr.decode()
+    assert proc.returncode == code, seen.decode(errors="replace")[-500:]
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "interrupted"
         assert f"interrupted by {signame}" in f.attrs["message"]
