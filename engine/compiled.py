@@ -41,7 +41,7 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
 from . import __version__
-from .dynamics import DynamicsError, _fmt_vec
+from .dynamics import DynamicsError, RankLossError, SingularMassError, _fmt_vec
 from .integrate import Interrupted, Trajectory, work_limit_message
 from .numeric import ANALYTIC_JACOBIAN_MAX_N as _PYTHON_ANALYTIC_JACOBIAN_MAX_N
 
@@ -786,6 +786,10 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
                 # (err holds [q, q_dot]) and restart with the last step size, as the Python
                 # driver does.
                 partition._qd_dep = qd_dep[:len(partition.dependent)].copy()
+                # A set that degrades step after step is a rank loss of J = A: the Python
+                # driver's rank test, here at each hand-back (raises RankLossError), instead
+                # of 10^5 re-partitions into the singular point (issue #5).
+                partition.dynamics.rank_margin(t, err[:n].copy(), err[n:].copy())
                 y_new = partition.restart(t, err[:n].copy(), err[n:].copy())
                 y[:] = 0.0
                 y[:len(y_new)] = y_new
@@ -820,6 +824,8 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             break
     except DynamicsError as exc:
         traj.status, traj.message = "failed", f"stopped at t={t:.17g}: {exc}"
+        traj.cause = "rank_loss" if isinstance(exc, RankLossError) else (
+            "singular_mass" if isinstance(exc, SingularMassError) else "")
     except (KeyboardInterrupt, Interrupted) as exc:
         name = exc.signal_name if isinstance(exc, Interrupted) else "SIGINT"
         traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"

@@ -390,7 +390,8 @@ AUDIT_MAX_REPLAYS = 8
 
 def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol: float,
                method: str = "DOP853") -> None:
-    """Check a compiled run that reported "ok" for a rank loss it stepped across.
+    """Check a compiled run that reported "ok" (or was interrupted) for a rank loss it
+    stepped across.
 
     The C drivers do not watch the rank of A. An integrator that steps across a rank loss
     (tangent constraints) lands on another branch with a velocity jump -- an impulse no
@@ -399,8 +400,9 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
     suspicious intervals are replayed in Python; a rank loss found there turns the run
     into a failure at that time, with the samples after it removed."""
     cal = formulation.dynamics.calibration
-    if (traj.status != "ok" or cal is None or cal.kind not in ("full", "redundant")
-            or not isinstance(traj.t, list) or len(traj.t) < 6):
+    if (traj.status not in ("ok", "interrupted") or cal is None
+            or cal.kind not in ("full", "redundant") or not isinstance(traj.t, list)
+            or len(traj.t) < 6):
         return
     t = np.asarray(traj.t)
     q, q_dot = np.asarray(traj.q), np.asarray(traj.q_dot)
@@ -417,12 +419,15 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
         replay = _replay(formulation, method, t[k], q[k], q_dot[k], t[k + 1], rtol, atol)
         if replay.cause == "rank_loss":
             traj.t, traj.q, traj.q_dot = traj.t[:k + 1], traj.q[:k + 1], traj.q_dot[:k + 1]
-            traj.status, traj.cause = "failed", "rank_loss"
-            traj.t_last = float(t[k])
-            traj.message = (f"the compiled run stepped across a rank loss of A between "
-                            f"t={t[k]:.17g} and t={t[k + 1]:.17g} (a velocity jump; its "
-                            f"samples after it are dropped); Python replay: "
-                            f"{replay.message}")
+            text = (f"the compiled run stepped across a rank loss of A between "
+                    f"t={t[k]:.17g} and t={t[k + 1]:.17g} (a velocity jump; its samples "
+                    f"after it are dropped); Python replay: {replay.message}")
+            if traj.status == "interrupted":  # keep the interruption, drop the garbage
+                traj.message = f"{traj.message}; {text}"
+            else:
+                traj.status, traj.message = "failed", text
+                traj.t_last = float(t[k])
+            traj.cause = "rank_loss"
             return
 
 
