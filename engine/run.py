@@ -322,12 +322,14 @@ def input_digest(spec: Spec, options: SimulateOptions,
     """The hash of everything that determines a run's data.
 
     The spec text, the parameter values after ``--set`` (as exact hex floats), the resolved
-    simulate options (command-line overrides applied), the output options and the
-    checkpoint interval (restarts change the data) form a canonical JSON document; its
-    SHA-256 is ``input_sha256``.
+    simulate options (command-line overrides applied), the output options, the checkpoint
+    interval (restarts change the data) and cdyn's version form a canonical JSON document;
+    its SHA-256 is ``input_sha256``. The version is in because another cdyn may compute
+    other values: a checkpoint written by it must not be resumed.
     """
     doc = {
         "spec_text": spec.text,
+        "cdyn_version": __version__,
         "parameters": {k: float(v).hex() for k, v in spec.parameter_values.items()},
         "simulate": dataclasses.asdict(options),
         "output": dataclasses.asdict(spec.output),

@@ -109,6 +109,8 @@ def test_provenance_records_input_hash_versions_platform_command(tmp_path):
                                                         backend="python")),
                 digest_of(text + "\n# a comment changes the spec text\n", {"k1": "2"}, base)}
     assert len(variants | {a["input_sha256"]}) == 5
+    # The cdyn version is an input (a checkpoint of another version is not resumed).
+    assert json.loads(a["input"])["cdyn_version"]
 
 
 def _kill_after_checkpoint(args: list, ckpt: Path, segment: int) -> None:
