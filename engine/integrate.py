@@ -461,8 +461,10 @@ def tolerance_note(names: list[str], values: np.ndarray, rtol: float, atol: floa
         return ""
     scale = np.nanmax(np.abs(values), axis=0)
     limit = max(TOLERANCE_NOTE_FACTOR * rtol, TOLERANCE_NOTE_FLOOR)
+    # Components no larger than ~atol are zero up to noise (x_dot = 0 of Example 6D):
+    # there is no relative accuracy to speak of, so they are not named.
     bad = [(name, float(atol / s)) for name, s in zip(names, scale, strict=True)
-           if np.isfinite(s) and s > 0 and atol / s > limit]
+           if np.isfinite(s) and s > 10 * atol and atol / s > limit]
     if not bad:
         return ""
     worst = max(bad, key=lambda x: x[1])

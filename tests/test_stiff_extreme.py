@@ -614,3 +614,17 @@ def test_redundant_dependent_ex06b_constraint_velocity_keeps_the_start_rank():
     t, q, _ = arrays(s)
     assert np.abs(q - ref_ex06b(t)).max() < 1e-6
     assert len(s.solver_info["dependent_velocities"].split(",")) == 2
+
+
+@pytest.mark.parametrize("method", ["BDF", "LSODA"])
+def test_redundant_dependent_ex06d_constraint_velocity_does_not_thrash(method):
+    """Regression (issue #5): from |z_dot| > 5 on, J's velocity-quadratic rows make
+    sigma_min(J_D) < 0.1 sigma_max(J) for the only possible dependent set (x_dot, y_dot),
+    and constraint-velocity restarted the integrator after every step (BDF: 20,374 times,
+    20,400 steps, error 4e-4, reported "ok"). It now re-partitions only when column
+    pivoting would choose another set."""
+    s = sim("redundant_dependent_ex06d", method=method, formulation="constraint-velocity")
+    assert s.traj.status == "ok"
+    t, q, _ = arrays(s)
+    assert np.abs(q - ref_ex06d(t)).max() < 1e-9
+    assert s.solver_info["n_repartitions"] == 0 and s.traj.n_steps < 200

@@ -60,15 +60,18 @@ class ConstraintVelocity(Formulation):
 
     def partition(self, t, q, q_dot):
         _, J = self.model.velocity_residual(t, q, q_dot, self.dynamics.p)
+        dep = self._choose(J)
+        self.dependent = dep
+        self.independent = np.setdiff1d(np.arange(self.n), dep)
+        self._qd_dep = q_dot[dep].copy()
+
+    def _choose(self, J: np.ndarray) -> np.ndarray:
         cal = self.dynamics.calibration
         # Dependent constraints keep the rank found at the start (issue #5: with the drift's
         # extra rank, BDF on Ex. 6B + Eq. 96 took all three velocities as dependent at
         # t ~ 2.8 and reported "ok" 0.7 off the motion).
-        dep = choose_dependent(J, max_rank=cal.rank if cal is not None and
-                               cal.kind == "redundant" else None)
-        self.dependent = dep
-        self.independent = np.setdiff1d(np.arange(self.n), dep)
-        self._qd_dep = q_dot[dep].copy()
+        return choose_dependent(J, max_rank=cal.rank if cal is not None and
+                                cal.kind == "redundant" else None)
 
     def initial(self, t0, q0, q_dot0):
         self.partition(t0, q0, q_dot0)
@@ -115,7 +118,13 @@ class ConstraintVelocity(Formulation):
         _, J = self.model.velocity_residual(t, q, q_dot, self.dynamics.p)
         s_dep = np.linalg.svd(J[:, self.dependent], compute_uv=False)
         s_all = np.linalg.norm(J, 2)
-        return bool(s_dep.min() < REPARTITION_RATIO * s_all)
+        if s_dep.min() >= REPARTITION_RATIO * s_all:
+            return False
+        # Degraded: restart only when column pivoting would now choose another set. Where
+        # the current set is still the best one (Example 6D at |z_dot| > 5, where J's
+        # velocity-quadratic rows grow with z_dot) a restart changes nothing but resets the
+        # integrator: BDF restarted 20,374 times and lost 4e-4 (issue #5).
+        return not np.array_equal(self._choose(J), self.dependent)
 
     def restart(self, t, q, q_dot):
         """Re-choose the partition; returns the new y."""

@@ -235,6 +235,8 @@ def table(case: Case) -> str:
         for n in r.get("notes", []):
             if "rank A" in n:
                 says.append("note: " + n.split(":")[0])
+            elif "controlled by atol alone" in n:
+                says.append("note: " + n.split(":")[0] + ": error controlled by atol alone")
         time_s = (f"{r['integrate_s']:.2f} / {r['total_s']:.2f}" if "integrate_s" in r
                   else f"- / {r['wall_s']:.0f} (wall)")
         if r.get("backend") == "compiled":
