@@ -384,19 +384,24 @@ def sweep(
     outcome = None
     with _handle_errors():
         from cdyn.engine.executors import make_executor
-        from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+        from cdyn.engine.run import RunRequest, resolve_options
+        from cdyn.engine.sweep import make_plan, make_tasks, run_sweep, saved_seed
 
+        _check_flags(("--t-end", t_end))  # the run flags, once, as `cdyn run` does (issue #8)
         sets = _parse_sets(set_)
         spec = _load(spec_path, set_)
+        folder = output if output is not None else Path("outputs") / f"{spec.name}-sweep"
         plan = make_plan(spec, grid=grid, random=random, initial=initial, samples=samples,
-                         seed=seed, task=task)
+                         seed=seed, task=task, saved_seed=saved_seed(folder))
         overlap = set(sets) & set(plan.names)
         if overlap:
             from cdyn.engine.errors import UsageError
 
             raise UsageError(f"--set {sorted(overlap)[0]}: the parameter is also swept")
+        request = RunRequest(t_end=t_end, overrides=sets)
+        if plan.task == "run":
+            resolve_options(spec, request)  # e.g. --t-end <= t_start: exit 2 before any task
         tasks = make_tasks(spec, plan, sets, {"t_end": t_end})
-        folder = output if output is not None else Path("outputs") / f"{spec.name}-sweep"
         outcome = run_sweep(tasks, folder, make_executor(workers, scheduler), force=force,
                             progress=not quiet, plan=plan)
     _sweep_finish(outcome)

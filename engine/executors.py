@@ -50,9 +50,16 @@ class Executor(ABC):
         return self
 
     def __exit__(self, exc_type, exc, tb) -> bool:
-        if exc_type is not None:
-            self.cancel()
-        self.close()
+        # A second Ctrl-C / SIGTERM while the workers are being stopped must not skip the
+        # SIGKILL of a stuck worker or the pool's shutdown (issue #8): the signals are held
+        # until cancel() and close() are done, then delivered (the driver then reports the
+        # interrupt).
+        with _deferred_signals():
+            try:
+                if exc_type is not None:
+                    self.cancel()
+            finally:
+                self.close()
         return False
 
     @abstractmethod
@@ -95,6 +102,9 @@ class LocalPoolExecutor(Executor):
         self._pool = None
         self._futures: list = []
         self._stopping: list = []
+        self._cancelled = False
+        #: Times the pool broke (a worker died) and was started again.
+        self.rebuilds = 0
 
     def start(self) -> None:
         import multiprocessing
@@ -105,20 +115,66 @@ class LocalPoolExecutor(Executor):
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["cdyn.engine.sweep", "cdyn.engine.run",
                                     "cdyn.engine.analysis"])
+        self._cancelled = False
         self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
                                          initializer=worker_init)
 
     def imap_unordered(self, fn, items, *args):
-        from concurrent.futures import as_completed
+        """See :meth:`Executor.imap_unordered`.
+
+        At most ``workers`` items are submitted at a time, so every unfinished submitted
+        item is running on a worker. When a worker dies (OOM killer, SIGKILL) the pool
+        breaks: the items it was running are lost (``WorkerLost``: not run, a re-run
+        computes them), the pool is started again and the items not yet submitted go on
+        (issue #8: one dead worker no longer loses the whole queue)."""
+        from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
-        futures = {self._pool.submit(fn, item, *args): i for i, item in enumerate(items)}
-        self._futures = list(futures)
-        for future in as_completed(futures):
-            error = future.exception()
-            if isinstance(error, BrokenProcessPool):
-                error = WorkerLost(f"a worker process died ({error})")
-            yield futures[future], (None if error else future.result()), error
+        queue = list(enumerate(items))
+        queue.reverse()  # pop() from the end: items in order
+        running: dict = {}
+        while queue or running:
+            while queue and len(running) < self.workers:
+                position, item = queue.pop()
+                try:
+                    future = self._pool.submit(fn, item, *args)
+                except BrokenProcessPool:
+                    queue.append((position, item))
+                    break
+                running[future] = position
+            self._futures = list(running)
+            if running:
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+            else:
+                done = set()
+            broken = False
+            for future in done:
+                position = running.pop(future)
+                error = future.exception()
+                if isinstance(error, BrokenProcessPool):
+                    broken = True
+                    error = WorkerLost(f"a worker process died ({error})")
+                yield position, (None if error else future.result()), error
+            if broken or (not running and queue and self._is_broken()):
+                # The items running on the broken pool all fail with BrokenProcessPool.
+                for future in list(running):
+                    position = running.pop(future)
+                    yield position, None, WorkerLost("a worker process died (the pool "
+                                                     "broke while this task ran)")
+                if self._cancelled or not queue:
+                    continue
+                self._restart()
+
+    def _is_broken(self) -> bool:
+        return bool(getattr(self._pool, "_broken", False))
+
+    def _restart(self) -> None:
+        """Replace the broken pool by a new one (its processes are gone already)."""
+        with contextlib.suppress(Exception):
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool = None
+        self.rebuilds += 1
+        self.start()
 
     def cancel(self) -> None:
         # ProcessPoolExecutor cannot stop a running call; SIGTERM does: each worker unwinds
@@ -126,7 +182,8 @@ class LocalPoolExecutor(Executor):
         # breaks and the pending futures fail with BrokenProcessPool instead of running.
         # The futures are not cancelled here: Python 3.11's pool raises InvalidStateError
         # in its manager thread when a cancelled future's pool breaks.
-        self._stopping = list(getattr(self._pool, "_processes", {}).values())
+        self._cancelled = True
+        self._stopping = list((getattr(self._pool, "_processes", None) or {}).values())
         for process in self._stopping:
             with contextlib.suppress(OSError, AttributeError):
                 process.terminate()
@@ -139,14 +196,21 @@ class LocalPoolExecutor(Executor):
         # STOP_GRACE_S, then SIGKILL. A killed worker's staging file is removed by the
         # driver, and no final result is ever half-written (atomic rename).
         deadline = time.monotonic() + STOP_GRACE_S
-        for process in self._stopping:
-            with contextlib.suppress(OSError, AttributeError, ValueError):
-                process.join(max(0.0, deadline - time.monotonic()))
-                if process.is_alive():
-                    process.kill()
-        self._pool.shutdown(wait=True, cancel_futures=not self._stopping)
-        self._pool = None
-        self._stopping = []
+        try:
+            for process in self._stopping:
+                try:
+                    with contextlib.suppress(OSError, AttributeError, ValueError):
+                        process.join(max(0.0, deadline - time.monotonic()))
+                finally:  # whatever interrupted the wait, the worker is killed
+                    with contextlib.suppress(OSError, AttributeError, ValueError):
+                        if process.is_alive():
+                            process.kill()
+        finally:
+            try:
+                self._pool.shutdown(wait=True, cancel_futures=not self._stopping)
+            finally:
+                self._pool = None
+                self._stopping = []
 
     def describe(self) -> str:
         return f"local pool, {self.workers} worker process{'es' if self.workers > 1 else ''}"
@@ -235,6 +299,31 @@ class DaskExecutor(Executor):
     def describe(self) -> str:
         where = "Dask LocalCluster" if self.local else f"Dask scheduler {self.address}"
         return f"{where}, {self.workers} worker process{'es' if self.workers > 1 else ''}"
+
+
+@contextlib.contextmanager
+def _deferred_signals():
+    """Hold SIGINT/SIGTERM in the main thread's handlers: a signal arriving inside is
+    recorded, and raised again (to the handlers restored) on the way out. Blocking them
+    with pthread_sigmask would not do: the pool's and Dask's threads do not block them,
+    and Python runs the handler in the main thread whichever thread received the signal."""
+    import signal
+
+    received: list[int] = []
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, lambda signum, frame: received.append(signum))
+        except ValueError:  # not the main thread: the handlers are the main thread's
+            break
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for sig in dict.fromkeys(received):
+            if callable(previous.get(sig)) or previous.get(sig) == signal.SIG_DFL:
+                signal.raise_signal(sig)
 
 
 @contextlib.contextmanager

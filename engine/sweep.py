@@ -37,8 +37,10 @@ import re
 import signal
 import sys
 import time
+import uuid
 from collections import Counter
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +59,9 @@ FORMAT_VERSION = 1
 FAILURE_FORMAT = "cdyn.sweep-failure"
 SUMMARY_H5 = "summary.h5"
 SUMMARY_CSV = "summary.csv"
+#: The seed of a Monte Carlo sweep, kept in its folder: an unseeded sweep re-run on the
+#: same folder draws the same samples (so it resumes), issue #8.
+SEED_FILE = "sweep-seed"
 TASK_KINDS = ("run", "equilibria")
 #: Upper bound of tasks in one sweep: a typo such as 0:1:1000000 should be refused, not run.
 MAX_TASKS = 200_000
@@ -264,6 +269,9 @@ class SweepPlan:
     samples: int = 1
     seed: int | None = None
     task: str = "run"
+    #: Where the seed came from: "--seed", "sweep.seed", "saved" (the folder's
+    #: :data:`SEED_FILE`, from an earlier unseeded run) or "chosen" (new, at random).
+    seed_origin: str = field(default="", compare=False)
 
     @property
     def size(self) -> int:
@@ -293,12 +301,15 @@ class SweepPlan:
 
 def make_plan(spec, *, grid: list[str] | None = None, random: list[str] | None = None,
               initial: list[str] | None = None, samples: int | None = None,
-              seed: int | None = None, task: str | None = None) -> SweepPlan:
+              seed: int | None = None, task: str | None = None,
+              saved_seed: int | None = None) -> SweepPlan:
     """Merge the command-line flags with the spec's ``sweep:`` section into a plan.
 
     A flag kind replaces the section's entries of that kind: any ``--grid`` replaces
     ``sweep.grid``, any ``--random`` ``sweep.random``, any ``--initial``
     ``sweep.initial``; ``--samples``, ``--seed`` and ``--task`` replace their keys.
+    Without either seed, random variables use ``saved_seed`` (the sweep folder's, see
+    :func:`saved_seed`), else a new seed chosen at random.
 
     Raises
     ------
@@ -323,7 +334,10 @@ def make_plan(spec, *, grid: list[str] | None = None, random: list[str] | None =
     if task not in TASK_KINDS:
         raise UsageError(f"--task: expected one of {', '.join(TASK_KINDS)}, got '{task}'")
     samples = samples if samples is not None else section.get("samples")
+    origin = "--seed" if seed is not None else "sweep.seed"
     seed = seed if seed is not None else section.get("seed")
+    if seed is None and saved_seed is not None:
+        seed, origin = saved_seed, "saved"
     seen = Counter(v.name for v in variables)
     if dup := [k for k, c in seen.items() if c > 1]:
         raise UsageError(f"sweep: '{dup[0]}' is swept twice (a flag replaces only the "
@@ -345,14 +359,43 @@ def make_plan(spec, *, grid: list[str] | None = None, random: list[str] | None =
     if draws and seed is None:
         # An unseeded Monte Carlo sweep could never be resumed or repeated: pick a seed and
         # record it (in the summary's attributes) instead of drawing from the OS each time.
-        seed = int(np.random.SeedSequence().entropy % 2**63)
+        seed, origin = int(np.random.SeedSequence().entropy % 2**63), "chosen"
     if not variables:
         raise UsageError("sweep: nothing to sweep; give --grid NAME=START:STOP:NUM, --random "
                          "or --initial (or a sweep: section in the spec)")
-    plan = SweepPlan(grid=axes, random=draws, samples=samples or 1, seed=seed, task=task)
+    plan = SweepPlan(grid=axes, random=draws, samples=samples or 1, seed=seed, task=task,
+                     seed_origin=origin if draws else "")
     if plan.size > MAX_TASKS:
         raise UsageError(f"sweep: {plan.size} tasks exceed the limit of {MAX_TASKS}")
     return plan
+
+
+def saved_seed(folder: Path) -> int | None:
+    """The seed kept in a sweep folder (:data:`SEED_FILE`), or None."""
+    try:
+        text = (Path(folder) / SEED_FILE).read_text().strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return int(text) if text.isdigit() else None
+
+
+def save_seed(folder: Path, seed: int) -> None:
+    """Keep ``seed`` in ``folder`` (atomically; the driver alone, under the folder lock)."""
+    path = Path(folder) / SEED_FILE
+    if saved_seed(folder) == seed:
+        return
+    tmp = path.with_name(f"{TMP_PREFIX}{SEED_FILE}.{os.getpid()}.txt")
+    try:
+        with open(tmp, "w") as handle:
+            handle.write(f"{int(seed)}\n")
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
 
 
 def _check_name(spec, v: Variable, task: str) -> None:
@@ -424,8 +467,7 @@ class Task:
         The spec's ``sweep:`` section is left out, so that adding samples or grid points
         to it keeps the results already computed."""
         doc = {"format": f"{FORMAT}-task/{FORMAT_VERSION}", "cdyn": __version__,
-               "kind": self.kind, "spec": hashlib.sha256(
-                   _without_sweep_section(self.spec_text).encode()).hexdigest(),
+               "kind": self.kind, "spec": _spec_digest(self.spec_text),
                "parameters": self.parameters,
                "initial": {k: [repr(float(v)), bool(o)] for k, (v, o) in self.initial.items()},
                "request": {k: v for k, v in self.request.items() if v is not None}}
@@ -467,6 +509,14 @@ def _with_initial(spec, initial: dict):
         if group == "q_dot" and coord.endswith("_dot"):
             coord = coord[: -len("_dot")]
         target, key = (q, coord) if group == "q" else (q_dot, coord + "_dot")
+        # make_plan checks the names against the spec; a Task built otherwise (the API, a
+        # batch of other specs) is refused here with the same words, not a KeyError.
+        if group not in ("q", "q_dot") or coord not in spec.coordinates:
+            raise UsageError(f"--initial {name}: no coordinate '{coord}' (coordinates: "
+                             f"{', '.join(spec.coordinates)})")
+        if offset and key not in target:
+            raise UsageError(f"--initial {name}: the spec gives no initial.{group} value "
+                             f"for {coord} to perturb; give an absolute value (without '+')")
         x = float(value) + (float(target[key]) if offset else 0.0)
         target[key] = sp.Rational(x)
     return dataclasses.replace(spec, initial=dataclasses.replace(spec.initial, q=q,
@@ -474,17 +524,37 @@ def _with_initial(spec, initial: dict):
 
 
 def _without_sweep_section(text: str) -> str:
-    """The spec text without its top-level ``sweep:`` block (a line-based cut: the block
-    runs from ``sweep:`` at column 0 to the next top-level key)."""
-    lines = text.splitlines(keepends=True)
-    out, inside = [], False
-    for line in lines:
-        top = bool(re.match(r"^[A-Za-z_][\w.-]*\s*:", line))
-        if top:
-            inside = line.startswith("sweep") and re.match(r"^sweep\s*:", line) is not None
-        if not inside:
-            out.append(line)
-    return "".join(out)
+    """The spec text without its top-level ``sweep:`` block.
+
+    The block's exact extent comes from the composed YAML (the ``sweep`` key's first line
+    to the last line of its value), not from the look of the lines: a quoted top-level key
+    after the block (``"simulate":``) is not part of it (issue #8). Whole lines are removed,
+    so the text left is the same as a line-based cut of an ordinary spec gives. Text that
+    does not compose to a mapping with a ``sweep`` key is returned as is."""
+    import yaml
+
+    from .yaml_source import _LOADER
+
+    try:
+        root = yaml.compose(text, Loader=_LOADER)
+    except yaml.YAMLError:
+        return text
+    if not isinstance(root, yaml.MappingNode):
+        return text
+    for key, value in root.value:
+        if isinstance(key, yaml.ScalarNode) and key.value == "sweep":
+            first = key.start_mark.line
+            end = value.end_mark.line + (1 if value.end_mark.column > 0 else 0)
+            lines = text.splitlines(keepends=True)
+            return "".join(lines[:first] + lines[max(end, first + 1):])
+    return text
+
+
+@lru_cache(maxsize=64)
+def _spec_digest(text: str) -> str:
+    """SHA-256 of the spec text without its ``sweep:`` section (cached: a sweep's tasks
+    share one text, and the hash is asked for often)."""
+    return hashlib.sha256(_without_sweep_section(text).encode()).hexdigest()
 
 
 def make_tasks(spec, plan: SweepPlan, sets: dict[str, str] | None = None,
@@ -565,7 +635,12 @@ def execute_task(task: Task, folder: str) -> dict:
     Never raises for a task's own failure (bad parameter value, numerical failure): the row
     (and a small failure record under the result's name) says ``failed`` and why. An
     interrupted run (SIGINT/SIGTERM during integration) publishes nothing and returns
-    status ``interrupted``.
+    status ``interrupted``. Two kinds of failure publish nothing either, so that a re-run
+    computes the task again (issue #8): an unexpected exception (a bug: the row says
+    ``internal error: TYPE: message``) and a result that cannot be written (disk full,
+    file size limit, I/O error, permissions: the row carries ``not_run`` and the message
+    names the task's final file). A run stopped by its wall-time budget is published with
+    ``retryable`` set (the budget depends on the machine's load): resume recomputes it.
 
     Returns
     -------
@@ -574,10 +649,13 @@ def execute_task(task: Task, folder: str) -> dict:
     """
     started = time.perf_counter()
     final = Path(folder) / task.file_name
-    stage = final.with_name(f"{TMP_PREFIX}{final.name}.{os.getpid()}.stage.h5")
+    # pid (for _remove_own_temporaries) and a random part: never the name of a staging
+    # file another process (a reused pid, another host on a shared folder) still writes.
+    stage = final.with_name(f"{TMP_PREFIX}{final.name}.{os.getpid()}."
+                            f"{uuid.uuid4().hex[:12]}.stage.h5")
     row = _row(task, "failed", "")
     _ACTIVE["task"], _ACTIVE["folder"] = True, str(folder)
-    stopped = True  # until the task returns normally
+    stopped = False  # a signal stopped this worker: it exits after cleaning up
     try:
         try:
             spec = task.load()
@@ -589,18 +667,38 @@ def execute_task(task: Task, folder: str) -> dict:
             stage.unlink(missing_ok=True)
             if exc.exit_code in (130, 143):  # the run engine's "interrupted outside the
                 row["status"] = "interrupted"  # integration": not a result of this task
+                stopped = True
                 return row
+            if _is_write_failure(exc, stage):
+                return _not_written(row, str(exc), stage, final)
             row["status"] = "failed"
             row["message"] = "; ".join(exc.lines()) if isinstance(exc, SpecError) else str(exc)
+        except Exception as exc:  # a bug, not a result of the task: retried by a re-run
+            stage.unlink(missing_ok=True)
+            row.update(status="failed", message=f"internal error: {type(exc).__name__}: "
+                       f"{_one_line(exc)}", unpublished=True)
+            return row
         if row["status"] == "interrupted":
+            stopped = True
             return row
         row["cost"]["wall_s"] = time.perf_counter() - started
-        if not stage.exists():
-            _write_failure(stage, task, row)
-        _publish(stage, final, {"sweep_input_hash": task.input_hash,
-                                "sweep_row": json.dumps(row, sort_keys=True)})
-        stopped = False
+        if row["status"] == "failed" and _budget_stop(row["message"]):
+            row["retryable"] = True
+        try:
+            if not stage.exists():
+                _write_failure(stage, task, row)
+            _publish(stage, final, {"sweep_input_hash": task.input_hash,
+                                    "sweep_row": json.dumps(row, sort_keys=True),
+                                    "sweep_retryable": bool(row.get("retryable"))})
+        except UsageError as exc:
+            return _not_written(row, str(exc), stage, final)
+        except OSError as exc:
+            return _not_written(row, f"cannot write {stage}: {exc.strerror or exc}", stage,
+                                final)
         return row
+    except BaseException:  # WorkerTerminated, KeyboardInterrupt, SystemExit
+        stopped = True
+        raise
     finally:
         _ACTIVE["task"] = False
         stage.unlink(missing_ok=True)
@@ -608,6 +706,32 @@ def execute_task(task: Task, folder: str) -> dict:
             # A local worker that was told to stop (SIGTERM, or a signal that interrupted
             # the run) exits now rather than take the next task of a cancelled sweep.
             os._exit(143)
+
+
+def _is_write_failure(exc: CdynError, stage: Path) -> bool:
+    """Whether ``exc`` is the result writer's "cannot write STAGE: ..." (the environment:
+    disk full, file size limit, I/O error, permissions), not a failure of the task."""
+    return isinstance(exc, UsageError) and str(exc).startswith(f"cannot write {stage}")
+
+
+def _not_written(row: dict, message: str, stage: Path, final: Path) -> dict:
+    """The row of a task whose result could not be written: not a result (nothing is
+    published, a re-run computes it), the message naming the task's final file."""
+    message = message.replace(str(stage), str(final))
+    message = message.replace(" (an earlier result under that name is kept)", "")
+    row.update(status="failed", message=message, not_run=True, unpublished=True)
+    return row
+
+
+def _budget_stop(message: str) -> bool:
+    """A run stopped by its wall-time budget (``simulate.max_wall_time``): how far it gets
+    depends on the machine's load, so resume recomputes it."""
+    return "exceeded simulate.max_wall_time" in message
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return _clip(text, 300) if text else "(no message)"
 
 
 def _row(task: Task, status: str, message: str) -> dict:
@@ -708,8 +832,12 @@ def _text(value) -> str:
 
 
 # --- the driver ---------------------------------------------------------------------------
-class SweepInterrupted(Exception):
-    """SIGINT/SIGTERM in the driver (exit code 130/143)."""
+class SweepInterrupted(BaseException):
+    """SIGINT/SIGTERM in the driver (exit code 130/143).
+
+    A BaseException, like KeyboardInterrupt: no ``except Exception`` on the way (an
+    executor's handler of a task's own error, a ``suppress(Exception)`` around cleanup)
+    may turn the signal into a failed task (issue #8)."""
 
     def __init__(self, name: str, code: int):
         super().__init__(name)
@@ -744,6 +872,8 @@ class SweepOutcome:
     executed: int = 0
     lost: int = 0
     seed: int | None = None
+    seed_origin: str = ""
+    unwritten: list = field(default_factory=list)
 
 
 class _DriverSignals:
@@ -831,23 +961,25 @@ def warm_compiled_cache(tasks: list[Task]) -> int:
     warmed: set = set()
     structural_of: dict[str, tuple[str, ...]] = {}
     for task in run_tasks:
+        # Any exception (a task's bad input, or a bug) is the task's to report when it
+        # runs: the warm-up only saves compile time, it must never stop the sweep.
         try:
             spec = task.load()
             options = resolve_options(spec, RunRequest(**task.request))
-        except CdynError:
-            continue  # the task reports it
-        if options.backend == "python" or compiled.applicability(
-                options.formulation, "DOP853" if options.method == "auto"
-                else options.method) is not None:
+            if options.backend == "python" or compiled.applicability(
+                    options.formulation, "DOP853" if options.method == "auto"
+                    else options.method) is not None:
+                continue
+            if task.spec_text not in structural_of:
+                structural_of[task.spec_text] = ConstrainedSystem(spec).structural
+            key = (task.spec_text, tuple(str(spec.parameter_values[k])
+                                         for k in structural_of[task.spec_text]))
+        except Exception:
             continue
-        if task.spec_text not in structural_of:
-            structural_of[task.spec_text] = ConstrainedSystem(spec).structural
-        key = (task.spec_text, tuple(str(spec.parameter_values[k])
-                                     for k in structural_of[task.spec_text]))
         if key in warmed:
             continue
         warmed.add(key)
-        with contextlib.suppress(compiled.Unsupported, CdynError):
+        with contextlib.suppress(Exception):
             compiled.build(CompiledModel(ConstrainedSystem(spec)))
     return len(warmed)
 
@@ -919,7 +1051,8 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
         pending = []
         for task in tasks:
             found = None if force else read_result_row(folder / task.file_name)
-            if found is not None and found[0] == task.input_hash:
+            if found is not None and found[0] == task.input_hash and not found[1].get(
+                    "retryable"):  # a wall-time budget stop is computed again (issue #8)
                 rows[task.index] = {**found[1], "resumed": True}
                 resumed += 1
             else:
@@ -927,6 +1060,9 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
         display = _Progress(len(tasks), progress)
         interrupted: SweepInterrupted | None = None
         executed = lost = 0
+        unwritten: list[dict] = []  # results that could not be written: not run
+        if plan is not None and plan.random:
+            save_seed(folder, plan.seed)
         try:
             with _DriverSignals():
                 try:
@@ -947,6 +1083,9 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
                             if error is not None:
                                 row = _row(task, "failed", f"internal error in the worker: "
                                            f"{type(error).__name__}: {error}")
+                            if row.get("not_run"):
+                                unwritten.append(row)  # no row: a re-run computes it
+                                continue
                             if row["status"] != "interrupted":
                                 rows[task.index] = {**row, "resumed": False}
                                 executed += 1
@@ -988,7 +1127,9 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
                         time.perf_counter() - started, executor.describe(), code,
                         interrupted.name if interrupted else None, executed,
                         lost if interrupted is None else 0,
-                        plan.seed if plan is not None and plan.random else None)
+                        plan.seed if plan is not None and plan.random else None,
+                        plan.seed_origin if plan is not None else "",
+                        sorted(unwritten, key=lambda r: r["index"]))
 
 
 # --- the summary --------------------------------------------------------------------------
@@ -1138,8 +1279,10 @@ def status_table(outcome: SweepOutcome) -> str:
     if c.get("resumed"):
         lines.append(f"  {'(resumed)':<12} {c['resumed']:>7}   already there, not recomputed")
     if outcome.seed is not None:
-        lines.append(f"  seed         {outcome.seed} (--seed {outcome.seed} draws the same "
-                     "samples again, so a re-run resumes)")
+        where = {"saved": f", reused from {SEED_FILE}",
+                 "chosen": f", chosen now and kept in {SEED_FILE}"}.get(outcome.seed_origin, "")
+        lines.append(f"  seed         {outcome.seed}{where} (a re-run on this folder draws the "
+                     f"same samples; elsewhere give --seed {outcome.seed})")
     lines.append(f"  summary      {outcome.folder / SUMMARY_H5}, {SUMMARY_CSV}")
     lines.append(f"  time         {outcome.elapsed_s:.2f} s, {outcome.executed} executed "
                  f"({rate:.2f} tasks/s)")
@@ -1149,6 +1292,12 @@ def status_table(outcome: SweepOutcome) -> str:
                      f"{r['message']}")
     if len(failed) > 5:
         lines.append(f"  failed       ... and {len(failed) - 5} more (see {SUMMARY_CSV})")
+    for r in outcome.unwritten[:5]:
+        lines.append(f"  not run      #{r['index']} {_format_inputs(r['inputs'])}: "
+                     f"{r['message']} (re-run the same command to compute it)")
+    if len(outcome.unwritten) > 5:
+        lines.append(f"  not run      ... and {len(outcome.unwritten) - 5} more results could "
+                     "not be written")
     if outcome.lost:
         lines.append(f"  lost         {outcome.lost} task(s) did not run: a worker process "
                      "died; re-run the same command to compute them")
@@ -1168,4 +1317,4 @@ def _clip(text: str, limit: int = 60) -> str:
 
 __all__ = ["Distribution", "SweepPlan", "Task", "Variable", "batch_tasks", "execute_task",
            "make_plan", "make_tasks", "parse_axis", "parse_distribution", "read_summary",
-           "run_sweep", "status_table", "write_summary"]
+           "run_sweep", "save_seed", "saved_seed", "status_table", "write_summary"]

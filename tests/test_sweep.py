@@ -537,3 +537,209 @@ def test_batch_runs_each_spec_once(tmp_path, env):
         "damped_pair-00001-")
     direct = direct_run(a, {}, tmp_path / "direct.h5")
     assert np.array_equal(datasets(out / s["file"][0])["q"], direct["q"])
+
+
+# --------------------------------------------------------------------------------------
+# issue #8: what a sweep retries, what it hashes, signals on shutdown, run flags
+# --------------------------------------------------------------------------------------
+
+
+def test_unexpected_exception_in_a_task_does_not_stop_the_sweep(tmp_path, env):
+    """issue #8 (H1): a task raising a non-CdynError (here a RunRequest field that does not
+    exist: TypeError in the driver's warm-up and in the worker) is one failed row
+    "internal error: TypeError: ..." that is not published (a re-run retries it); it used
+    to os._exit the worker, break the pool and lose every queued task. A Task whose offset
+    names a coordinate the spec lacks (a KeyError before) is a clean failed row."""
+    import dataclasses
+
+    from cdyn.engine.executors import LocalPoolExecutor
+    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep, status_table
+
+    spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
+    tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:5"]))
+    tasks[1] = dataclasses.replace(tasks[1], request={"no_such_option": 1})
+    tasks[3] = dataclasses.replace(tasks[3], initial={"q.nope": (0.0, True)})
+    out = tmp_path / "out"
+    first = run_sweep(tasks, out, LocalPoolExecutor(2), progress=False)
+    assert first.exit_code == 3 and first.lost == 0, status_table(first)
+    assert first.counts["ok"] == 3 and first.counts["failed"] == 2
+    s = summary(out)
+    assert s["status"] == ["ok", "failed", "ok", "failed", "ok"]
+    assert s["message"][1].startswith("internal error: TypeError: ")
+    assert "no coordinate 'nope'" in s["message"][3]
+    assert not (out / tasks[1].file_name).exists()  # not a result: retried
+    assert (out / tasks[3].file_name).exists()  # the task's own bad input: a result
+    again = run_sweep(tasks, out, LocalPoolExecutor(2), progress=False)
+    assert again.executed == 1 and again.counts["resumed"] == 4
+
+
+def test_worker_death_restarts_the_pool_and_runs_the_queue(tmp_path, env):
+    """issue #8 (H1): a worker killed by SIGKILL (as by the OOM killer) breaks the pool;
+    the tasks it was running are lost (no row), the pool is started again and every task
+    not yet started still runs in this sweep."""
+    import threading
+
+    from cdyn.engine.executors import LocalPoolExecutor
+    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+
+    spec = load_spec(write(tmp_path, SLOW, "slow.yaml"))
+    tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:8"]))
+    out = tmp_path / "out"
+    executor = LocalPoolExecutor(2)
+
+    def kill_one():
+        deadline = time.monotonic() + 60
+        while len(task_files(out)) < 1 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        processes = list(executor._pool._processes.values()) if executor._pool else []
+        if processes:
+            os.kill(processes[0].pid, signal.SIGKILL)
+
+    threading.Thread(target=kill_one, daemon=True).start()
+    outcome = run_sweep(tasks, out, executor, progress=False)
+    assert executor.rebuilds >= 1
+    assert 1 <= outcome.lost <= 2  # the tasks running on the broken pool, no more
+    assert outcome.counts["ok"] == 8 - outcome.lost
+    assert outcome.counts.get("failed", 0) == 0
+
+
+def test_quoted_top_level_key_after_the_sweep_section_is_hashed(tmp_path):
+    """issue #8 (H2): the sweep: section is cut from the parsed YAML, so a quoted key after
+    it ("simulate":) is part of the input hash; editing the section itself is not."""
+    from cdyn.engine.sweep import make_plan, make_tasks
+
+    def tasks_of(sweep_grid: str, t_end: str):
+        text = textwrap.dedent(CUBIC).replace(
+            "simulate:\n  t_end: 5\n  rtol: 1e-9\n  atol: 1e-12\n", "") + (
+            f'sweep:\n  grid: {{k: "{sweep_grid}"}}\n"simulate":\n  t_end: {t_end}\n'
+            "  rtol: 1e-9\n")
+        spec = load_spec_text(text, "cubic.yaml")
+        assert spec.simulate.t_end == float(t_end)
+        return make_tasks(spec, make_plan(spec))
+
+    base = tasks_of("-2:-1:2", "5")
+    assert [t.input_hash for t in tasks_of("-2:-1:2", "7")] != [t.input_hash for t in base]
+    grown = tasks_of("-2:-1:3", "5")
+    assert grown[0].input_hash == base[0].input_hash
+    assert grown[2].input_hash == base[1].input_hash
+
+
+def test_write_failures_are_not_run_and_resume_computes_them(tmp_path, env):
+    """issue #8 (H3): results that cannot be written (RLIMIT_FSIZE: EFBIG) are "not run":
+    nothing is published and the message names the task's final file (not the staging
+    file, no "earlier result is kept"); a re-run without the limit computes them all."""
+    import resource
+
+    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    out = tmp_path / "out"
+    args = [str(CDYN), "sweep", str(spec), "--grid", "k=-2:-1:3", "--workers", "2",
+            "-o", str(out), "--quiet"]
+    limit = 20_000  # a result is ~26 kB, the empty summary ~15 kB
+
+    def small_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    result = subprocess.run(args, capture_output=True, text=True, env=env, timeout=120,
+                            preexec_fn=small_files)
+    assert result.returncode == 3, result.stdout + result.stderr
+    assert "not run            3" in result.stdout
+    assert not task_files(out) and not [p for p in out.iterdir() if p.name.startswith(".")]
+    lines = [ln for ln in result.stdout.splitlines() if ln.strip().startswith("not run      #")]
+    assert len(lines) == 3
+    for line in lines:
+        assert f"cannot write {out}/task-0000" in line and ".h5: " in line, line
+        assert "stage" not in line and "earlier result" not in line, line
+    again = cdyn(env, *args[1:])
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "3 executed" in again.stdout and len(task_files(out)) == 3
+
+
+def test_wall_time_budget_stops_are_recomputed_on_resume(tmp_path, env):
+    """issue #8 (H3): a run stopped by simulate.max_wall_time (how far it gets depends on
+    the load) is published with retryable set, and resume computes it again."""
+    from cdyn.engine.executors import LocalPoolExecutor
+    from cdyn.engine.sweep import make_plan, make_tasks, read_result_row, run_sweep
+
+    text = SLOW.replace("backend: python", "backend: python\n      max_wall_time: 1e-3")
+    spec = load_spec(write(tmp_path, text, "budget.yaml"))
+    tasks = make_tasks(spec, make_plan(spec, grid=["k=-2,-1"]))
+    out = tmp_path / "out"
+    first = run_sweep(tasks, out, LocalPoolExecutor(1), progress=False)
+    assert first.counts["failed"] == 2
+    assert all("max_wall_time" in r["message"] for r in first.rows)
+    assert read_result_row(out / tasks[0].file_name)[1]["retryable"] is True
+    again = run_sweep(tasks, out, LocalPoolExecutor(1), progress=False)
+    assert again.executed == 2 and again.counts["resumed"] == 0
+
+
+def test_unseeded_monte_carlo_reuses_the_folders_seed(tmp_path, env):
+    """issue #8 (M1): without --seed the chosen seed is kept in DIR/sweep-seed, so re-running
+    the same command draws the same samples and resumes; the table prints the seed."""
+    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    out = tmp_path / "mc"
+    args = ["sweep", str(spec), "--random", "v=uniform(0,0.1)", "--samples", "2",
+            "--workers", "1", "-o", str(out), "--quiet"]
+    first = CliRunner().invoke(app, args)
+    assert first.exit_code == 0, first.output
+    seed = int((out / "sweep-seed").read_text())
+    assert f"seed         {seed}, chosen now and kept in sweep-seed" in first.output
+    inputs = summary(out)["inputs"]["v"].tolist()
+    again = CliRunner().invoke(app, args)
+    assert again.exit_code == 0, again.output
+    assert f"seed         {seed}, reused from sweep-seed" in again.output
+    assert "(resumed)          2" in again.output
+    assert summary(out)["inputs"]["v"].tolist() == inputs
+    other = CliRunner().invoke(app, [*args, "--seed", "5"])  # an explicit seed wins
+    assert other.exit_code == 0 and int((out / "sweep-seed").read_text()) == 5
+
+
+def test_sweep_interrupted_is_not_an_exception_and_shutdown_holds_signals(tmp_path):
+    """issue #8 (M3, M2): SweepInterrupted passes every `except Exception` (Dask's handler
+    of a task's own error, suppress(Exception) in cancel/close); a signal arriving during
+    an executor's cancel()/close() is held until both are done, then delivered."""
+    from cdyn.engine.executors import Executor
+    from cdyn.engine.sweep import SweepInterrupted
+
+    assert not issubclass(SweepInterrupted, Exception)
+    calls = []
+
+    class Probe(Executor):
+        def start(self):
+            calls.append("start")
+
+        def imap_unordered(self, fn, items, *args):
+            return iter(())
+
+        def cancel(self):
+            calls.append("cancel")
+            os.kill(os.getpid(), signal.SIGINT)  # a second Ctrl-C during shutdown
+            time.sleep(0.05)
+            calls.append("cancel done")
+
+        def close(self):
+            calls.append("close")
+
+        def describe(self):
+            return "probe"
+
+    with pytest.raises(KeyboardInterrupt), Probe():
+        raise SweepInterrupted("SIGTERM", 143)
+    assert calls == ["start", "cancel", "cancel done", "close"]
+
+
+@pytest.mark.parametrize("value, words", [
+    ("inf", "--t-end: must be a finite number, got inf"),
+    ("-1", "--t-end: must be greater than t_start (0), got -1"),
+])
+def test_sweep_t_end_is_validated_like_cdyn_run(tmp_path, env, value, words):
+    """issue #8 (M6): `cdyn sweep --t-end` is checked once before any task, with the same
+    one-line message and exit 2 as `cdyn run`."""
+    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    direct = CliRunner().invoke(app, ["run", str(spec), "--t-end", value, "-o",
+                                      str(tmp_path / "d.h5")])
+    result = CliRunner().invoke(app, ["sweep", str(spec), "--grid", "k=-2,-1", "--t-end",
+                                      value, "-o", str(tmp_path / "out")])
+    assert direct.exit_code == result.exit_code == 2
+    assert result.output == direct.output and words in result.output
+    assert len(result.output.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
