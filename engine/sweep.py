@@ -928,6 +928,51 @@ def _folder_lock(folder: Path):
         os.close(fd)
 
 
+def _place(task: Task) -> dict:
+    """Where a result read back belongs in this sweep (it may have been computed at
+    another index of an earlier sweep of the same folder)."""
+    return {"index": task.index, "file": task.file_name}
+
+
+def _adopt_moved_results(folder: Path, tasks: list[Task]) -> int:
+    """Rename results computed at another index (a grid point added in front, a sample
+    count changed) onto the name of the task with the same input hash, so that resume
+    finds them by hash, not by position (issue #8). A file that is some task's own name
+    is never moved; each file is moved at most once.
+
+    Returns
+    -------
+    int
+        Number of files renamed.
+    """
+    names = {t.file_name for t in tasks}
+    wanted = {}
+    for task in tasks:
+        if not (folder / task.file_name).exists():
+            wanted.setdefault((task.label, task.input_hash[:10]), task)
+    if not wanted:
+        return 0
+    moved = 0
+    for path in sorted(folder.glob("*.h5")):
+        if path.name in names or path.name.startswith(TMP_PREFIX):
+            continue
+        head, _, digest = path.stem.rpartition("-")
+        label, _, index = head.rpartition("-")
+        task = wanted.get((label, digest))
+        if task is None or not index.isdigit():
+            continue
+        found = read_result_row(path)
+        if found is None or found[0] != task.input_hash:
+            continue
+        with contextlib.suppress(OSError):
+            os.replace(path, folder / task.file_name)
+            moved += 1
+            del wanted[(label, digest)]
+    if moved:
+        _fsync_dir(folder)
+    return moved
+
+
 def remove_temporaries(folder: Path) -> list[Path]:
     """Remove every staging/temporary file (``.cdyn-tmp-*``) in ``folder``."""
     removed = []
@@ -1048,12 +1093,14 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
     with _folder_lock(folder):
         if executor.local:
             remove_temporaries(folder)  # left by a killed earlier sweep (we hold the lock)
+        if not force:
+            _adopt_moved_results(folder, tasks)
         pending = []
         for task in tasks:
             found = None if force else read_result_row(folder / task.file_name)
             if found is not None and found[0] == task.input_hash and not found[1].get(
                     "retryable"):  # a wall-time budget stop is computed again (issue #8)
-                rows[task.index] = {**found[1], "resumed": True}
+                rows[task.index] = {**found[1], **_place(task), "resumed": True}
                 resumed += 1
             else:
                 pending.append(task)
@@ -1108,7 +1155,7 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
                 found = read_result_row(folder / task.file_name)
                 if found is not None and found[0] == task.input_hash:
                     fresh = (folder / task.file_name).stat().st_mtime >= wall_started
-                    rows[task.index] = {**found[1], "resumed": not fresh}
+                    rows[task.index] = {**found[1], **_place(task), "resumed": not fresh}
                     executed += fresh
                     resumed += not fresh
             ordered = [rows[i] for i in sorted(rows)]

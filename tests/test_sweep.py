@@ -230,7 +230,8 @@ def test_sweep_section_is_validated_with_file_and_line(tmp_path):
 
 def test_sweep_section_drives_cdyn_sweep_and_hash_ignores_it(tmp_path, env):
     """Without flags `cdyn sweep` runs the spec's section; growing the section keeps the
-    results already computed (the section is not part of a task's input hash)."""
+    results already computed (the section is not part of a task's input hash), and
+    issue #8 (low): a result whose task moved to another index is found by its hash."""
     from cdyn.engine.executors import LocalPoolExecutor
     from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
 
@@ -245,9 +246,13 @@ def test_sweep_section_drives_cdyn_sweep_and_hash_ignores_it(tmp_path, env):
     spec = load_spec(path)
     tasks = make_tasks(spec, make_plan(spec))
     again = run_sweep(tasks, tmp_path / "out", LocalPoolExecutor(2), progress=False)
-    # -2 and -1 again (same index, same inputs: skipped); -1.5 new, and -1 moved to index 2
+    # -2 and -1 again: skipped, -1 found by its input hash at its new index 2 (issue #8:
+    # results are found by hash, not by position); -1.5 is new.
     assert [t.parameters["k"] for t in tasks] == ["-2.0", "-1.5", "-1.0"]
-    assert again.counts["resumed"] == 1 and again.executed == 2
+    assert again.counts["resumed"] == 2 and again.executed == 1
+    assert sorted(p.name for p in task_files(tmp_path / "out")) == sorted(
+        t.file_name for t in tasks)
+    assert summary(tmp_path / "out")["file"] == [t.file_name for t in tasks]
     # The command line without flags takes the section; --random alone keeps sweep.grid.
     result = CliRunner().invoke(app, ["sweep", str(path), "-o", str(tmp_path / "out"),
                                       "--workers", "1", "--quiet"])
