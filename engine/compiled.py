@@ -42,7 +42,7 @@ from sympy.printing.c import C99CodePrinter
 
 from . import __version__
 from .dynamics import DynamicsError, RankLossError, SingularMassError, _fmt_vec
-from .integrate import Interrupted, Trajectory, work_limit_message
+from .integrate import PENDING_SIGNALS, Interrupted, Trajectory, work_limit_message
 from .numeric import ANALYTIC_JACOBIAN_MAX_N as _PYTHON_ANALYTIC_JACOBIAN_MAX_N
 
 #: Bump when the generated code changes meaning (part of the cache key).
@@ -827,6 +827,7 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
         traj.cause = "rank_loss" if isinstance(exc, RankLossError) else (
             "singular_mass" if isinstance(exc, SingularMassError) else "")
     except (KeyboardInterrupt, Interrupted) as exc:
+        PENDING_SIGNALS.clear()  # handled: the partial result is the answer
         name = exc.signal_name if isinstance(exc, Interrupted) else "SIGINT"
         traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"
         traj.interrupt_exit_code = exc.exit_code if isinstance(exc, Interrupted) else 130

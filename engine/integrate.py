@@ -68,6 +68,22 @@ class Interrupted(Exception):
         self.exit_code = exit_code
 
 
+#: Signals whose Interrupted has not been handled yet (run.py's handler appends; a driver
+#: that handles one clears the list). A handler that fires while a weakref callback or
+#: ``__del__`` runs (h5py's object cleanup) has its exception ignored by Python, and the
+#: signal would be lost: a SIGTERM during the write went unanswered for the write's whole
+#: duration. :func:`raise_pending_signal` raises it at the next safe point.
+PENDING_SIGNALS: list[tuple[str, int]] = []
+
+
+def raise_pending_signal() -> None:
+    """Raise Interrupted for a signal whose exception was swallowed, if there is one."""
+    if PENDING_SIGNALS:
+        name, code = PENDING_SIGNALS[-1]
+        PENDING_SIGNALS.clear()
+        raise Interrupted(name, code)
+
+
 @dataclass
 class Trajectory:
     """Samples of a run and how it ended.
@@ -290,6 +306,7 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
         # scipy raises ValueError for NaN/Inf inside its linear algebra (Radau, BDF).
         traj.status, traj.message = "failed", f"stopped at t={t:.17g}: {method}: {exc}"
     except (KeyboardInterrupt, Interrupted) as exc:
+        PENDING_SIGNALS.clear()  # handled: the partial result is the answer
         name = exc.signal_name if isinstance(exc, Interrupted) else "SIGINT"
         traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"
         traj.interrupt_exit_code = exc.exit_code if isinstance(exc, Interrupted) else 130

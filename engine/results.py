@@ -69,8 +69,12 @@ def clean_stray_temporaries(path: Path) -> list[Path]:
     return removed
 
 
-def write_atomic(path: Path, fill) -> None:
+def write_atomic(path: Path, fill, check=None) -> None:
     """Create ``path`` by calling ``fill(h5file)`` on a temporary file, then renaming it.
+
+    ``check()``, when given, is called before the file is marked complete (and during the
+    test hook's delay); it raises to abort the write (a signal that arrived while a
+    ``__del__``/weakref callback ran, where Python ignores the handler's exception).
 
     Raises
     ------
@@ -94,7 +98,13 @@ def write_atomic(path: Path, fill) -> None:
             f.flush()
             delay = os.environ.get(WRITE_DELAY_ENV)
             if delay:
-                time.sleep(float(delay))
+                deadline = time.monotonic() + float(delay)
+                while time.monotonic() < deadline:
+                    time.sleep(0.05)
+                    if check is not None:
+                        check()
+            if check is not None:
+                check()
             f.attrs[COMPLETE_ATTR] = np.bool_(True)  # last: marks the datasets as whole
             f.flush()
         with open(tmp, "rb+") as handle:

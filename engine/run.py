@@ -25,6 +25,7 @@ from .formulations import FORMULATIONS
 from .initial import consistent_initial_state, constraint_labels, project
 from .integrate import (
     METHODS,
+    PENDING_SIGNALS,
     Interrupted,
     Trajectory,
     audit_rank,
@@ -32,6 +33,7 @@ from .integrate import (
     diagnose_failure,
     integrate,
     output_times,
+    raise_pending_signal,
     stiffness_check,
     tolerance_note,
 )
@@ -155,6 +157,17 @@ class _SignalGuard:
 
     def __enter__(self):
         self.previous = {}
+        # A handler's Interrupted raised inside a weakref callback or __del__ is ignored by
+        # Python and printed as "Exception ignored in ..."; it is kept in PENDING_SIGNALS
+        # and raised at the next safe point, so the printout would only break the one-line
+        # error. Other unraisable exceptions still go to the previous hook.
+        self.previous_hook = sys.unraisablehook
+
+        def hook(unraisable, previous=self.previous_hook):
+            if not isinstance(unraisable.exc_value, (Interrupted, KeyboardInterrupt)):
+                previous(unraisable)
+
+        sys.unraisablehook = hook
         for sig, name, code in ((signal.SIGTERM, "SIGTERM", 143), (signal.SIGINT, "SIGINT", 130)):
             try:
                 self.previous[sig] = signal.signal(sig, self._handler(name, code))
@@ -165,12 +178,14 @@ class _SignalGuard:
     @staticmethod
     def _handler(name, code):
         def handler(signum, frame):
+            PENDING_SIGNALS.append((name, code))
             raise Interrupted(name, code)
         return handler
 
     def __exit__(self, *exc):
         for sig, prev in self.previous.items():
             signal.signal(sig, prev)
+        sys.unraisablehook = self.previous_hook
         return False
 
 
@@ -279,6 +294,7 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
     # leave the temporary behind and skip every `finally`).
     stage = "setup or post-processing"
     import h5py  # noqa: F401  (now, not after a signal: the stop latency excludes its import)
+    PENDING_SIGNALS.clear()
     with _SignalGuard():
         try:
             sim = simulate(spec, request, progress, checkpoint=checkpoint, stream=True)
@@ -309,6 +325,7 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
             finally:
                 sim.close()
         except Interrupted as exc:
+            PENDING_SIGNALS.clear()
             raise RunInterrupted(exc, stage) from None
     if checkpoint is not None and traj.status == "ok":
         # The result holds everything the checkpoint did: a later --resume starts afresh.
@@ -574,6 +591,7 @@ def _integrate_segments(span, formulation, t0, y0, t1, times, options: SimulateO
             # Between segments (mostly inside the checkpoint write, whose temporary is
             # removed; the previous checkpoint stays): the same partial result as a
             # signal inside a segment gives.
+            PENDING_SIGNALS.clear()
             traj.status = "interrupted"
             traj.message = f"interrupted by {exc.signal_name} at t={tb:.17g}"
             traj.interrupt_exit_code = exc.exit_code
@@ -979,7 +997,7 @@ def _write(path, spec: Spec, state, traj, data, metrics, solver_info, notes,
         # Over the datasets only (no timings): equal for bit-identical reruns.
         f.attrs["data_sha256"] = data_digest(f)
 
-    write_atomic(path, fill)
+    write_atomic(path, fill, check=raise_pending_signal)
 
 
 __all__ = ["run", "RunRequest", "RunResult", "METHODS"]

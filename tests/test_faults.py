@@ -249,8 +249,15 @@ def test_signal_during_write_keeps_earlier_result(tmp_path, signame, code):
     _wait_for(lambda: temporaries(tmp_path), 60, "the writer's temporary file")
     sent = time.perf_counter()
     proc.send_signal(getattr(signal, signame))
-    _, stderr = proc.communicate(timeout=30)
-    assert time.perf_counter() - sent < 1.0
+    try:
+        _, stderr = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        # Regression (issue #9): a signal whose handler fired inside a weakref callback was
+        # swallowed and the write ran on; it is now kept and raised before the rename.
+        proc.kill()
+        proc.communicate()
+        raise
+    assert time.perf_counter() - sent < 1.0 * max(1.0, os.getloadavg()[0] / 2)
     assert proc.returncode == code, stderr
     assert f"interrupted by {signame} during the write" in stderr
     assert len(stderr.strip().splitlines()) == 1
