@@ -42,6 +42,7 @@ from sympy.printing.c import C99CodePrinter
 
 from . import __version__
 from .dynamics import DynamicsError, RankLossError, SingularMassError, _fmt_vec
+from .formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
 from .integrate import PENDING_SIGNALS, Interrupted, Trajectory, work_limit_message
 from .numeric import ANALYTIC_JACOBIAN_MAX_N as _PYTHON_ANALYTIC_JACOBIAN_MAX_N
 
@@ -369,6 +370,8 @@ class CompiledBackend:
         lib.cdyn_radau_new.restype = vp
         lib.cdyn_radau_free.argtypes = [vp]
         lib.cdyn_radau_free.restype = None
+        lib.cdyn_cv_set_ratio.argtypes = [dbl]
+        lib.cdyn_cv_set_ratio.restype = None
         lib.cdyn_set_jacobian_callback.argtypes = [JACOBIAN_CALLBACK]
         lib.cdyn_set_jacobian_callback.restype = None
         lib.cdyn_jacobian.argtypes = [vp, vp, dbl, vp, ctypes.c_int, vp, vp]
@@ -746,6 +749,7 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             raise DynamicsError("initial state is not finite")
         if cv:
             index, qd_dep = _partition_arrays(partition, n)
+            backend.lib.cdyn_cv_set_ratio(CV_REPARTITION_RATIO)
         if radau:
             memory = backend.lib.cdyn_radau_new()
             if not memory:
@@ -789,8 +793,22 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
                 # A set that degrades step after step is a rank loss of J = A: the Python
                 # driver's rank test, here at each hand-back (raises RankLossError), instead
                 # of 10^5 re-partitions into the singular point (issue #5).
-                partition.dynamics.rank_margin(t, err[:n].copy(), err[n:].copy())
-                y_new = partition.restart(t, err[:n].copy(), err[n:].copy())
+                q_now, q_dot_now = err[:n].copy(), err[n:].copy()
+                partition.dynamics.rank_margin(t, q_now, q_dot_now)
+                keep, ratio = partition.degraded_but_best(t, q_now, q_dot_now)
+                if keep:
+                    # No better set: keep this one and hand back only if it degrades to
+                    # half its present ratio (the Python formulation does not restart here
+                    # either). C set have_f = 0: the next call re-evaluates f at (t, y).
+                    backend.lib.cdyn_cv_set_ratio(0.5 * ratio)
+                    if radau:  # Radau's memory is reset as on a restart
+                        backend.lib.cdyn_radau_free(memory)
+                        memory = backend.lib.cdyn_radau_new()
+                        if not memory:
+                            raise DynamicsError("out of memory in the compiled backend")
+                    continue
+                backend.lib.cdyn_cv_set_ratio(CV_REPARTITION_RATIO)
+                y_new = partition.restart(t, q_now, q_dot_now)
                 y[:] = 0.0
                 y[:len(y_new)] = y_new
                 run.ny = len(y_new)

@@ -579,3 +579,23 @@ def test_auto_backend_choice_for_the_new_compiled_cases(tmp_path):
     assert "BDF" in sim.solver_info["backend_note"]
     with pytest.raises(SpecError, match="compiled backend cannot run this"):
         simulate(spec, RunRequest(formulation="projection", backend="compiled"))
+
+
+@pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
+def test_compiled_constraint_velocity_keeps_a_degraded_set_that_is_still_the_best():
+    """Regression (issue #5): in Example 6D the rows of J grow with z_dot, so from
+    |z_dot| > 5 on sigma_min(J_D) < 0.1 sigma_max(J) holds for the only possible set
+    (x_dot, y_dot). The C driver handed back and restarted at every such step (38 times by
+    t = 40). It now keeps the set (the threshold drops below the present ratio) and
+    matches the closed form x = a, y = b, z = c + r t - t^2/2."""
+    root = Path(__file__).resolve().parents[1]
+    spec = load_spec_text((root / "specs/paper/ex06d_nonlinear_pair_holonomic.yaml")
+                          .read_text())
+    s = simulate(spec, RunRequest(method="DOP853", formulation="constraint-velocity",
+                                  t_end=40.0, backend="compiled"))
+    assert s.traj.status == "ok" and s.solver_info["backend"] == "compiled"
+    assert s.traj.n_restarts == 0
+    t, q = np.asarray(s.data["t"]), np.asarray(s.data["q"])
+    z = 0.3 + 0.1 * t - t**2 / 2
+    assert np.abs(q[:, 0] - 0.2).max() < 1e-12 and np.abs(q[:, 1] - 0.5).max() < 1e-12
+    assert np.abs(q[:, 2] - z).max() < 1e-9 * 800

@@ -155,6 +155,14 @@ static void cv_singular_range(int rows, int cols, double *G, double *smin, doubl
 
 /* After an accepted step at (t, y): 1 when D must be re-chosen, 0 when not, -1 on failure.
  * out receives the full state [q, q_dot] at t (the caller restarts from it). */
+/* The degradation threshold, CV_REPARTITION_RATIO unless the caller lowered it: when the
+ * current set is still the one column pivoting would choose (J's velocity-quadratic rows
+ * can make every set look degraded, Example 6D), Python keeps the set and lowers the
+ * threshold below the present ratio, so C does not hand back at every step (issue #5). */
+static double cv_repartition_ratio = CV_REPARTITION_RATIO;
+
+void cdyn_cv_set_ratio(double ratio) { cv_repartition_ratio = ratio; }
+
 static int cv_needs_restart(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
                             const double *p, double *out)
 {
@@ -171,5 +179,5 @@ static int cv_needs_restart(cdyn_ws_t *ws, cdyn_run_t *run, double t, const doub
     for (int k = 0; k < n; k++)
         for (int j = 0; j < m; j++) ws->G[k * m + j] = ws->Jv[j * n + k];
     cv_singular_range(n, m, ws->G, &dummy, &smax);
-    return smin < CV_REPARTITION_RATIO * smax;
+    return smin < cv_repartition_ratio * smax;
 }

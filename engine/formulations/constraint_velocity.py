@@ -116,15 +116,24 @@ class ConstraintVelocity(Formulation):
             return False
         q, q_dot = self.state(t, y)
         _, J = self.model.velocity_residual(t, q, q_dot, self.dynamics.p)
-        s_dep = np.linalg.svd(J[:, self.dependent], compute_uv=False)
-        s_all = np.linalg.norm(J, 2)
-        if s_dep.min() >= REPARTITION_RATIO * s_all:
+        if self._ratio(J) >= REPARTITION_RATIO:
             return False
         # Degraded: restart only when column pivoting would now choose another set. Where
         # the current set is still the best one (Example 6D at |z_dot| > 5, where J's
         # velocity-quadratic rows grow with z_dot) a restart changes nothing but resets the
         # integrator: BDF restarted 20,374 times and lost 4e-4 (issue #5).
         return not np.array_equal(self._choose(J), self.dependent)
+
+    def degraded_but_best(self, t, q, q_dot) -> tuple[bool, float]:
+        """(keep, ratio) for the compiled driver's hand-back: whether column pivoting would
+        choose the current set again (re-choosing would change nothing), and its
+        sigma_min(J_D) / sigma_max(J)."""
+        _, J = self.model.velocity_residual(t, q, q_dot, self.dynamics.p)
+        return bool(np.array_equal(self._choose(J), self.dependent)), self._ratio(J)
+
+    def _ratio(self, J: np.ndarray) -> float:
+        s_dep = np.linalg.svd(J[:, self.dependent], compute_uv=False)
+        return float(s_dep.min() / max(np.linalg.norm(J, 2), 1e-300))
 
     def restart(self, t, q, q_dot):
         """Re-choose the partition; returns the new y."""
