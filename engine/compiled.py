@@ -370,6 +370,8 @@ class CompiledBackend:
         lib.cdyn_radau_new.restype = vp
         lib.cdyn_radau_free.argtypes = [vp]
         lib.cdyn_radau_free.restype = None
+        lib.cdyn_set_stream_pause.argtypes = [ctypes.c_int]
+        lib.cdyn_set_stream_pause.restype = None
         lib.cdyn_cv_set_ratio.argtypes = [dbl]
         lib.cdyn_cv_set_ratio.restype = None
         lib.cdyn_set_jacobian_callback.argtypes = [JACOBIAN_CALLBACK]
@@ -622,6 +624,14 @@ def applicability(formulation: str, method: str) -> str | None:
 
 
 # --- the driver -----------------------------------------------------------------------------
+#: Rows of the sample window of a streamed run (``sink_block``): 2 MB for n = 2.
+STREAM_WINDOW_ROWS = 65536
+
+
+class StreamOverflow(RuntimeError):
+    """One step covered more sample times than the stream window holds."""
+
+
 class StepLog(Sequence):
     """(t, h) of the accepted steps, stored as two arrays (a sequence of tuples to readers)."""
 
@@ -671,7 +681,8 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
               y0: np.ndarray, t1: float, sample_times: np.ndarray, *, rtol: float, atol: float,
               max_steps: int, max_wall_time: float, alpha: float = 1.0, beta: float = 1.0,
               progress: Callable[[float], None] | None = None, method: str = "DOP853",
-              partition=None, jacobian: Callable | None = None) -> Trajectory:
+              partition=None, jacobian: Callable | None = None,
+              sink_block: Callable | None = None) -> Trajectory:
     """DOP853 or Radau IIA in C from (t0, y0) to t1; same contract as the Python driver.
 
     Parameters
@@ -694,6 +705,12 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
         Radau uses the analytic Jacobian of Eq. (5) where the Python path does (formulation
         ``standard``, n <= 8; the library is rebuilt with it if ``backend`` has none), else
         finite differences.
+    sink_block : callable, optional
+        ``sink_block(t (k,), q (k, n), q_dot (k, n))`` receives the samples block by block
+        (C fills a window of STREAM_WINDOW_ROWS rows, emptied after every call) instead of
+        the Trajectory holding them: memory stays flat in the number of samples. Raises
+        :class:`StreamOverflow` when one step produced more samples than the window holds
+        (the caller then runs again without a sink).
     partition : ConstraintVelocity, optional
         The formulation object of a ``constraint-velocity`` run (required for it): its
         dependent set at t0 (from ``initial``) is used, and when the C code reports that the
@@ -723,7 +740,10 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             traj.jacobian = "analytic"
     n = backend.n
     sample_times = np.ascontiguousarray(sample_times, dtype=float)
-    samples = np.empty((len(sample_times), 2 * n))
+    total = len(sample_times)
+    window = total if sink_block is None else max(1, min(total, STREAM_WINDOW_ROWS))
+    samples = np.empty((window, 2 * n))
+    offset = 0  # index in sample_times of samples[0] (always 0 without a sink)
     y = np.zeros(2 * n)  # the state has n + (n - r) entries for constraint-velocity
     y[:len(y0)] = y0
     f = np.empty(2 * n)
@@ -731,10 +751,10 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     err = np.empty(2 * n)
     p = np.ascontiguousarray(p, dtype=float)
     run = _Run(t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
-               max_steps=max_steps, n_samples=len(sample_times),
+               max_steps=max_steps, n_samples=window,
                formulation=FORMULATIONS[formulation], have_f=0, ny=len(y0))
     first = 0
-    while first < len(sample_times) and sample_times[first] <= t0:
+    while first < window and sample_times[first] <= t0:
         samples[first] = np.concatenate(partition.state(t0, np.asarray(y0, dtype=float))) \
             if cv else y
         first += 1
@@ -744,6 +764,24 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     chunk = 1000
     t = t0
     memory = None
+
+    def flush() -> None:
+        """Hand the window's samples to the sink, then reuse the window from the next
+        sample time on; refuse (StreamOverflow) if a step skipped sample times."""
+        nonlocal offset
+        k = int(run.next_sample)
+        if k:
+            block_t = sample_times[offset:offset + k].copy()
+            if offset == 0:
+                block_t[:first] = t0
+            sink_block(block_t, samples[:k, :n].copy(), samples[:k, n:].copy())
+        offset += k
+        run.next_sample = 0
+        run.n_samples = min(window, total - offset)
+        if offset < total and sample_times[offset] <= run.t and k == window:
+            raise StreamOverflow(f"a step at t={run.t:.17g} covered more than {window} "
+                                 "sample times")
+
     try:
         if not np.all(np.isfinite(y)):
             raise DynamicsError("initial state is not finite")
@@ -757,6 +795,7 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             if callback is not None:
                 backend.lib.cdyn_set_jacobian_callback(callback)
             chunk = 100  # Radau steps cost more; the chunk size adapts below
+        backend.lib.cdyn_set_stream_pause(1 if sink_block is not None else 0)
         while True:
             limit = work_limit_message(run.n_steps if t < t1 else 0, max_steps, started,
                                        max_wall_time, t)
@@ -766,18 +805,21 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             run.chunk_end = run.n_steps + chunk
             run.n_logged = 0
             buf_t, buf_h = np.empty(chunk), np.empty(chunk)
+            times_view = sample_times[offset:] if offset else sample_times
             tick = time.perf_counter()
             if radau:
                 status = backend.lib.cdyn_radau5(ctypes.byref(run), memory, _ptr(p), _ptr(y),
-                                                 _ptr(f), _ptr(sample_times), _ptr(samples),
+                                                 _ptr(f), _ptr(times_view), _ptr(samples),
                                                  _ptr(buf_t), _ptr(buf_h), _ptr(err),
                                                  _ptr(index), _ptr(qd_dep))
             else:
                 status = backend.lib.cdyn_dop853(ctypes.byref(run), _ptr(p), _ptr(y),
-                                                 _ptr(f), _ptr(sample_times), _ptr(samples),
+                                                 _ptr(f), _ptr(times_view), _ptr(samples),
                                                  _ptr(buf_t), _ptr(buf_h), _ptr(err),
                                                  _ptr(index), _ptr(qd_dep))
             elapsed = time.perf_counter() - tick
+            if sink_block is not None:
+                flush()
             if pending:
                 raise pending[0]
             log_t.append(buf_t[:run.n_logged])
@@ -850,6 +892,7 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
         traj.status, traj.message = "interrupted", f"interrupted by {name} at t={t:.17g}"
         traj.interrupt_exit_code = exc.exit_code if isinstance(exc, Interrupted) else 130
     finally:
+        backend.lib.cdyn_set_stream_pause(0)
         if callback is not None:  # never leave C holding a pointer into a dead closure
             backend.lib.cdyn_set_jacobian_callback(JACOBIAN_CALLBACK())
         if memory:
@@ -858,14 +901,19 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             partition._qd_dep = qd_dep[:len(partition.dependent)].copy()
     if not cv:  # y = [q, q_dot] where the run stopped: failure diagnosis (run.py)
         traj.last_state = (y[:n].copy(), y[n:2 * n].copy())
-    count = int(run.next_sample)
-    times = sample_times[:count].copy()
-    times[:first] = t0
-    traj.t = times.tolist()
-    # (N, n) arrays, not lists of row views: a view per sample cost ~400 MB at 10^6
-    # samples for a 32 MB array (issue #9, measured by the fault campaign).
-    traj.q = samples[:count, :n]
-    traj.q_dot = samples[:count, n:]
+    if sink_block is None:
+        count = int(run.next_sample)
+        times = sample_times[:count].copy()
+        times[:first] = t0
+        traj.t = times.tolist()
+        # (N, n) arrays, not lists of row views: a view per sample cost ~400 MB at 10^6
+        # samples for a 32 MB array (issue #9, measured by the fault campaign).
+        traj.q = samples[:count, :n]
+        traj.q_dot = samples[:count, n:]
+    else:
+        if run.next_sample:  # a failure or interruption between flushes
+            flush()
+        count = offset  # the samples went to the sink; traj.t stays empty
     traj.n_steps = int(run.n_steps)
     traj.nfev = int(run.nfev)
     traj.njev, traj.nlu = int(run.njev), int(run.nlu)
@@ -875,7 +923,7 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     traj.t_last = float(t)
     traj.steps = StepLog(np.concatenate(log_t) if log_t else np.zeros(0),
                          np.concatenate(log_h) if log_h else np.zeros(0))
-    if traj.status == "ok" and count < len(sample_times):
+    if traj.status == "ok" and count < total:
         traj.status, traj.message = "failed", (
             f"integration ended at t={t:.17g} before the last output time")
     return traj

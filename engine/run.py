@@ -441,13 +441,31 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
     def span(ta, ya, tb, sample_times, max_steps, max_wall_time):
         """One call of the backend's driver from (ta, ya) to tb."""
         if backend is not None:
-            tr = compiled.integrate(
-                backend, p, options.formulation, ta, ya, tb, sample_times, rtol=options.rtol,
-                atol=options.atol, max_steps=max_steps,
-                max_wall_time=max_wall_time, alpha=options.baumgarte_alpha,
-                beta=options.baumgarte_beta, progress=display, method=method,
-                partition=formulation,
-                jacobian=formulation.jacobian if formulation.has_jacobian else None)
+            def run_compiled(sink_block):
+                return compiled.integrate(
+                    backend, p, options.formulation, ta, ya, tb, sample_times,
+                    rtol=options.rtol, atol=options.atol, max_steps=max_steps,
+                    max_wall_time=max_wall_time, alpha=options.baumgarte_alpha,
+                    beta=options.baumgarte_beta, progress=display, method=method,
+                    partition=formulation,
+                    jacobian=formulation.jacobian if formulation.has_jacobian else None,
+                    sink_block=sink_block)
+
+            nonlocal spool
+            if spool is None:
+                tr = run_compiled(None)
+            else:
+                try:  # samples straight to disk: flat memory (issue #9)
+                    tr = run_compiled(lambda t, q, q_dot: spool.extend(
+                        np.column_stack([t, q, q_dot])))
+                except compiled.StreamOverflow:
+                    # One step covered more sample times than the window holds: run
+                    # again in memory (the step sequence is the same), into a new spool.
+                    from .results import ArraySpool
+
+                    spool.close()
+                    spool = ArraySpool(1 + 2 * model.n, STREAM_BLOCK_ROWS)
+                    tr = run_compiled(None)
             dynamics.n_evaluations += tr.nfev
             # The C driver does not watch the rank of A: a Python replay of the last
             # stretch names a rank loss as the cause of its failure (issue #5).

@@ -223,6 +223,8 @@ def test_streamed_write_equals_in_memory_write(tmp_path, monkeypatch, backend):
     run(spec, plain, request, progress=False)
     monkeypatch.setattr(run_module, "STREAM_MIN_SAMPLES", 100)
     monkeypatch.setattr(run_module, "STREAM_BLOCK_ROWS", 257)  # not a divisor of 3001
+    # The compiled driver's sample window too (issue #9): many windows, C pausing at half.
+    monkeypatch.setattr(compiled, "STREAM_WINDOW_ROWS", 64)
     streamed = tmp_path / "streamed.h5"
     result = run(spec, streamed, request, progress=False)
     assert result.status == "ok" and result.summary["n_samples"] == 3001
@@ -247,11 +249,10 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 @pytest.mark.slow
 @needs_cc
-@pytest.mark.parametrize("backend", ["python", pytest.param("compiled", marks=pytest.mark.xfail(
-    strict=True, reason="issue #9: the compiled driver fills one samples array for the "
-    "whole run (C writes every sample into it) and is not streamed: peak RSS 131 -> 227 MB "
-    "for 10^4 -> 10^6 samples (it was 119 -> 516 MB with a numpy view per sample, fixed); "
-    "flat memory needs the C driver called over windows of sample times"))])
+# Regression (issue #9): the compiled driver filled one samples array for the whole run
+# (peak RSS 131 -> 227 MB for 10^4 -> 10^6 samples; 516 MB with a view per sample). It now
+# fills a window that Python empties into the spool (C pauses once it is half full).
+@pytest.mark.parametrize("backend", ["python", "compiled"])
 def test_peak_rss_flat_in_the_number_of_samples(tmp_path, backend):
     """Peak RSS of a run with 10^6 samples stays within 60 MB of one with 10^4 (measured
     python: 143 -> 158 MB; before streaming 143 -> 558 MB)."""

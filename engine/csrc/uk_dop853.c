@@ -53,6 +53,16 @@ enum {
     ST_RESTART = 9        /* constraint-velocity: re-choose the dependent set (the caller) */
 };
 
+/* A streamed run (Python's sink) reuses a window of sample rows: pause (ST_PAUSE) before a
+ * step once the window is half full, so that Python empties it and no step can run past
+ * its end unless one step alone covers half a window of sample times (issue #9). */
+static int cdyn_stream_pause = 0;
+
+void cdyn_set_stream_pause(int on) { cdyn_stream_pause = on; }
+
+#define CDYN_WINDOW_HALF_FULL(run) \
+    (cdyn_stream_pause && (run)->n_samples > 0 && 2 * (run)->next_sample >= (run)->n_samples)
+
 typedef struct {
     double t, t1, h_abs, rtol, atol, alpha, beta;
     double err_t;          /* time of the failing evaluation / end of the failing step */
@@ -459,7 +469,8 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
     }
 
     while (t < t1) {
-        if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps) { st = ST_PAUSE; goto out; }
+        if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps ||
+            CDYN_WINDOW_HALF_FULL(run)) { st = ST_PAUSE; goto out; }
         double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
         double h_abs = run->h_abs < min_step ? min_step : run->h_abs;
         double h = 0.0, t_new = t;

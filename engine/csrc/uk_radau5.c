@@ -404,7 +404,8 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
     }
 
     while (t < t1) {
-        if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps) { st = ST_PAUSE; goto out; }
+        if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps ||
+            CDYN_WINDOW_HALF_FULL(run)) { st = ST_PAUSE; goto out; }
         double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
         double h_abs = run->h_abs, h_abs_old = r->h_abs_old, err_old = r->error_norm_old;
         int have_old = r->have_old;
