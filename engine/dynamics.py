@@ -258,15 +258,14 @@ class ConstrainedDynamics:
 
         The run then keeps that rank: dependent constraints stay dependent (their
         drift-sized singular values are dropped), and a lower rank is a rank loss."""
-        from scipy.linalg import cho_solve, solve_triangular
-
         if not self.m:
             self.calibration = RankCalibration(0, "none", 0.0)
             return self.calibration
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
-        a = Q if L is None else cho_solve((L, True), Q)
-        B = A if L is None else solve_triangular(L, A.T, lower=True).T
+        # numpy only (here and in rank_margin): a compiled run imports no scipy (0.2 s)
+        a = Q if L is None else np.linalg.solve(L.T, np.linalg.solve(L, Q))
+        B = A if L is None else np.linalg.solve(L, A.T).T
         U, s, _ = np.linalg.svd(B)
         scale_b = s.max(initial=0.0)
         rank = int((s > RANK_RCOND * scale_b).sum()) if scale_b > 0 else 0
@@ -305,9 +304,7 @@ class ConstrainedDynamics:
             return float("inf")
         M, _, A, _ = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
-        from scipy.linalg import solve_triangular
-
-        B = A if L is None else solve_triangular(L, A.T, lower=True).T
+        B = A if L is None else np.linalg.solve(L, A.T).T
         s = np.linalg.svd(B, compute_uv=False)
         margin = float(s[cal.rank - 1] / max(s[0], cal.scale))
         if margin < RANK_LOSS_RCOND:

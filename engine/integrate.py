@@ -44,10 +44,13 @@ IMPLICIT = ("Radau", "BDF", "LSODA")
 STABILITY_BOUNDARY = {"RK45": 3.3, "DOP853": 6.0}
 #: An explicit run is flagged stiff-bound when the median h*rho(J)/boundary exceeds this.
 STIFF_BOUND_FRACTION = 0.35
-#: Above this first-order size the stiffness diagnostic samples 3 steps instead of 12 and
-#: estimates rho(J) with ARPACK (dense eigvals took 0.47 s at 200 x 200 and 6.4 s at
-#: 800 x 800 on these structured Jacobians here).
-STIFFNESS_DENSE_MAX = 64
+#: Above this first-order size the stiffness diagnostic samples 3 steps instead of 12.
+STIFFNESS_FEW_SAMPLES_ABOVE = 64
+#: Above this size rho(J) comes from ARPACK instead of dense eigvals. With single-threaded
+#: BLAS, dense eigvals took 12 ms at 200 x 200, 55 ms at 400 and 0.34 s at 800 here;
+#: importing scipy.sparse.linalg costs ~0.2 s, which a compiled run of the chain at N = 50
+#: paid only for this check.
+STIFFNESS_DENSE_MAX = 400
 #: `auto` picks an implicit method when stiffness ratio * horizon exceeds this.
 STIFFNESS_THRESHOLD = 1e4
 #: The rank of A is checked at every accepted state (an SVD of the m x n matrix) up to
@@ -519,7 +522,7 @@ def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
     if boundary is None or len(traj.steps) < 20 or not traj.t:
         return None, False, ""
     times = np.asarray(traj.t)
-    if 2 * len(traj.q[0]) > STIFFNESS_DENSE_MAX:
+    if 2 * len(traj.q[0]) > STIFFNESS_FEW_SAMPLES_ABOVE:
         samples = min(samples, 3)
     picks = np.linspace(len(traj.steps) // 10, len(traj.steps) - 1, samples).astype(int)
     ratios = []
