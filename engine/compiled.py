@@ -287,7 +287,9 @@ class ModelSource:
         """The nonzero entries of d q_ddot/d q (``Jq``) and d q_ddot/d q_dot (``Jv``), n x n
         row-major, from the symbolic Eq. (5). Only ``build(model, jacobian=True)`` asks for
         it, as an independent check of the Jacobian runs use (tests/test_backends.py): its
-        derivation forms K^-1 symbolically, which can take minutes (see wants_jacobian)."""
+        derivation forms K^-1 symbolically: ~105 s for the car axis problem, minutes for
+        Example 6C's dependent set, and 0/0 where K is singular. Runs get the analytic
+        Jacobian through :func:`_jacobian_callback` instead (issue #5)."""
         from .model import jacobian
 
         s = self.system
@@ -601,17 +603,6 @@ def build(model, jacobian: bool = False) -> CompiledBackend:
     return backend
 
 
-def wants_jacobian(formulation: str, method: str) -> bool:
-    """Whether a run should build the library with the symbolic Eq. (5) Jacobian in C.
-
-    Never, since issue #5: differentiating the symbolic acceleration (with K^-1 = adj K /
-    det K) took ~105 s for the car axis problem and minutes for Example 6C's dependent set,
-    and is 0/0 where K is singular. Compiled Radau gets the analytic Jacobian through
-    :func:`_jacobian_callback` instead (the Python path's, from derivatives of M, Q, A, b).
-    """
-    return False
-
-
 def applicability(formulation: str, method: str) -> str | None:
     """None when the compiled backend can run this configuration, else the reason."""
     if formulation not in FORMULATIONS:
@@ -657,8 +648,6 @@ def _jacobian_callback(jacobian: Callable, ny: int, pending: list):
     """Wrap ``jacobian(t, y) -> (ny, ny) or None`` for the C Radau. An exception cannot
     cross the C frames: numerical trouble returns 1 (C then uses finite differences) and a
     signal's Interrupted is kept in ``pending`` for the driver to raise when C returns."""
-    from .integrate import Interrupted
-
     def call(t, y_ptr, J_ptr):
         try:
             y = np.ctypeslib.as_array(y_ptr, shape=(ny,)).copy()
@@ -765,6 +754,15 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     t = t0
     memory = None
 
+    def fresh_radau_memory() -> None:
+        """A new Radau workspace (new f and J, as the Python driver's make_solver)."""
+        nonlocal memory
+        if memory:
+            backend.lib.cdyn_radau_free(memory)
+        memory = backend.lib.cdyn_radau_new()
+        if not memory:
+            raise DynamicsError("out of memory in the compiled backend")
+
     def flush() -> None:
         """Hand the window's samples to the sink, then reuse the window from the next
         sample time on; refuse (StreamOverflow) if a step skipped sample times."""
@@ -789,9 +787,7 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
             index, qd_dep = _partition_arrays(partition, n)
             backend.lib.cdyn_cv_set_ratio(CV_REPARTITION_RATIO)
         if radau:
-            memory = backend.lib.cdyn_radau_new()
-            if not memory:
-                raise DynamicsError("out of memory in the compiled backend")
+            fresh_radau_memory()
             if callback is not None:
                 backend.lib.cdyn_set_jacobian_callback(callback)
             chunk = 100  # Radau steps cost more; the chunk size adapts below
@@ -844,10 +840,7 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
                     # either). C set have_f = 0: the next call re-evaluates f at (t, y).
                     backend.lib.cdyn_cv_set_ratio(0.5 * ratio)
                     if radau:  # Radau's memory is reset as on a restart
-                        backend.lib.cdyn_radau_free(memory)
-                        memory = backend.lib.cdyn_radau_new()
-                        if not memory:
-                            raise DynamicsError("out of memory in the compiled backend")
+                        fresh_radau_memory()
                     continue
                 backend.lib.cdyn_cv_set_ratio(CV_REPARTITION_RATIO)
                 y_new = partition.restart(t, q_now, q_dot_now)
@@ -857,10 +850,7 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
                 index, qd_dep = _partition_arrays(partition, n)
                 traj.n_restarts += 1
                 if radau:  # a new solver, as the Python driver's make_solver: new f and J
-                    backend.lib.cdyn_radau_free(memory)
-                    memory = backend.lib.cdyn_radau_new()
-                    if not memory:
-                        raise DynamicsError("out of memory in the compiled backend")
+                    fresh_radau_memory()
                 if progress is not None:
                     progress(t)
                 continue

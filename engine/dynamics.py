@@ -239,6 +239,7 @@ class ConstrainedDynamics:
 
     def dependent_constraints(self, A: np.ndarray, rank0: int) -> str:
         """Which constraint rows take part in the directions lost below rank r0."""
+        from .initial import constraint_labels
 
         if rank0 == 0:
             return "no constraint rank to lose"
@@ -246,8 +247,8 @@ class ConstrainedDynamics:
         lost = U[:, rank0 - 1:]  # left singular vectors from the r0-th on
         weight = np.sqrt((lost**2).sum(axis=1))
         h = self.model.h
-        labels = [f"constraints.holonomic[{i}]" for i in range(h)] + [
-            f"constraints.nonholonomic[{i}]" for i in range(self.m - h)]
+        position_rows, velocity_rows = constraint_labels(h, self.m - h)
+        labels = position_rows + velocity_rows[h:]  # the rows of A: phi_ddot, then psi_dot
         names = [labels[i] for i in np.flatnonzero(weight > 0.2)]
         return ("the rows of " + ", ".join(names) + " become dependent") if len(names) > 1 \
             else f"the gradient of {names[0] if names else 'a constraint'} vanishes"
@@ -269,7 +270,6 @@ class ConstrainedDynamics:
         U, s, _ = np.linalg.svd(B)
         scale_b = s.max(initial=0.0)
         rank = int((s > RANK_RCOND * scale_b).sum()) if scale_b > 0 else 0
-        scale = float(np.linalg.svd(A, compute_uv=False).max(initial=0.0))
         if rank == self.m:
             self.calibration = RankCalibration(rank, "full", float(scale_b))
             return self.calibration
@@ -277,7 +277,7 @@ class ConstrainedDynamics:
         outside = float(np.linalg.norm(U[:, rank:].T @ r))
         size = float(np.linalg.norm(b) + np.linalg.norm(A @ a)) + 1e-300
         if outside > INCONSISTENCY_RTOL * max(size, 1.0):
-            which = self.dependent_constraints(A, rank + 1) if scale > 0 else \
+            which = self.dependent_constraints(A, rank + 1) if scale_b > 0 else \
                 "A = 0: every constraint gradient vanishes"
             note = (f"A has rank {rank} < m = {self.m} at the initial state t={t:.17g} and "
                     f"A q_ddot = b has no solution there (inconsistency {outside:.3g}): "
@@ -365,15 +365,6 @@ class ConstrainedDynamics:
         B = A if L is None else solve_triangular(L, A.T, lower=True).T
         lam = np.linalg.pinv(B @ B.T, rcond=RANK_RCOND, hermitian=True) @ (b - A @ a)
         return lam, A.T @ lam
-
-    def rank(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> int:
-        """Numerical rank of A at a state."""
-        if not self.m:
-            return 0
-        _, _, A, _ = self.terms(t, q, q_dot)
-        s = np.linalg.svd(A, compute_uv=False)
-        return int((s > RANK_RCOND * max(1.0, s.max(initial=0.0))).sum())
-
 
 def _fmt_vec(v: np.ndarray) -> str:
     return "[" + ", ".join(f"{x:.10g}" for x in np.asarray(v).ravel()) + "]"

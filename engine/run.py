@@ -412,19 +412,19 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
         rank0 = calibration.rank
         y0 = formulation.initial(t0, state.q0, state.q_dot0)
         method, method_note = options.method, ""
+        python_reason = None  # why a run selected for the compiled backend goes to Python
         if method == "auto":
             method, method_note = choose_method(rhs, t0, y0, t1)
-            if backend is not None and compiled.applicability(options.formulation, method):
-                backend_note = f"python ({compiled.applicability(options.formulation, method)})"
-                backend.uninstall(model)
-                backend, rhs = None, formulation.rhs
-                dynamics.evaluate_terms = None
-                model.dynamics  # noqa: B018
-        if backend is not None and calibration.kind in ("redundant", "singular"):
+            if backend is not None:
+                python_reason = compiled.applicability(options.formulation, method)
+        if backend is not None and not python_reason and \
+                calibration.kind in ("redundant", "singular"):
             # The C driver has no rank calibration (dependent constraints would be solved
             # at the numerical rank, a singular start would not be diagnosed): issue #5.
-            backend_note = (f"python (rank A = {rank0} < m = {model.m} at the start: the "
-                            "rank-calibrated Moore-Penrose solve runs on the Python backend)")
+            python_reason = (f"rank A = {rank0} < m = {model.m} at the start: the "
+                             "rank-calibrated Moore-Penrose solve runs on the Python backend")
+        if backend is not None and python_reason:
+            backend_note = f"python ({python_reason})"
             backend.uninstall(model)
             backend, rhs = None, formulation.rhs
             dynamics.evaluate_terms = None
@@ -679,8 +679,7 @@ def _select_backend(spec: Spec, model: CompiledModel, options: SimulateOptions, 
                                     else method)
     if reason is None:
         try:
-            backend = compiled.build(model, jacobian=compiled.wants_jacobian(
-                options.formulation, method))
+            backend = compiled.build(model)
             return backend, f"compiled ({'cached' if backend.cache_hit else 'built'} " \
                             f"{backend.path.name})"
         except compiled.Unsupported as exc:

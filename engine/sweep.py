@@ -384,18 +384,7 @@ def save_seed(folder: Path, seed: int) -> None:
     path = Path(folder) / SEED_FILE
     if saved_seed(folder) == seed:
         return
-    tmp = path.with_name(f"{TMP_PREFIX}{SEED_FILE}.{os.getpid()}.txt")
-    try:
-        with open(tmp, "w") as handle:
-            handle.write(f"{int(seed)}\n")
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+    _write_text_atomic(path, f"{int(seed)}\n")
 
 
 def _check_name(spec, v: Variable, task: str) -> None:
@@ -1261,10 +1250,16 @@ def _write_csv(path: Path, rows: list[dict], groups: dict[str, list[str]]) -> No
         values = [r.get(k, "") for k in fixed]
         values += [_csv_number(r.get(g, {}).get(n)) for g, n in keys]
         writer.writerow(values)
-    tmp = path.with_name(f"{TMP_PREFIX}{path.name}.{os.getpid()}.csv")
+    _write_text_atomic(path, buf.getvalue())
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    """Write a small text file by temporary + fsync + rename (never truncating the final
+    name; the temporary's prefix lets remove_temporaries find a killed writer's)."""
+    tmp = path.with_name(f"{TMP_PREFIX}{path.name}.{os.getpid()}.tmp")
     try:
         with open(tmp, "w") as handle:
-            handle.write(buf.getvalue())
+            handle.write(text)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)

@@ -121,28 +121,7 @@ static int cv_full_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double 
  * (column j at G[k * cols + j]) by one-sided Jacobi; smin, smax. G is overwritten. */
 static void cv_singular_range(int rows, int cols, double *G, double *smin, double *smax)
 {
-    for (int sweep = 0; sweep < JACOBI_MAX_SWEEPS; sweep++) {
-        int rotated = 0;
-        for (int a = 0; a < cols - 1; a++)
-            for (int b = a + 1; b < cols; b++) {
-                double al = 0.0, be = 0.0, ga = 0.0;
-                for (int k = 0; k < rows; k++) {
-                    double ga_ = G[k * cols + a], gb = G[k * cols + b];
-                    al += ga_ * ga_; be += gb * gb; ga += ga_ * gb;
-                }
-                if (ga == 0.0 || fabs(ga) <= 1e-15 * sqrt(al * be)) continue;
-                rotated = 1;
-                double zeta = (be - al) / (2.0 * ga);
-                double tt = (zeta >= 0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
-                double cs = 1.0 / sqrt(1.0 + tt * tt), sn = cs * tt;
-                for (int k = 0; k < rows; k++) {
-                    double ga_ = G[k * cols + a], gb = G[k * cols + b];
-                    G[k * cols + a] = cs * ga_ - sn * gb;
-                    G[k * cols + b] = sn * ga_ + cs * gb;
-                }
-            }
-        if (!rotated) break;
-    }
+    jacobi_orthogonalize(rows, cols, G, NULL);
     *smin = INFINITY;
     *smax = 0.0;
     for (int j = 0; j < cols; j++) {
@@ -153,8 +132,6 @@ static void cv_singular_range(int rows, int cols, double *G, double *smin, doubl
     }
 }
 
-/* After an accepted step at (t, y): 1 when D must be re-chosen, 0 when not, -1 on failure.
- * out receives the full state [q, q_dot] at t (the caller restarts from it). */
 /* The degradation threshold, CV_REPARTITION_RATIO unless the caller lowered it: when the
  * current set is still the one column pivoting would choose (J's velocity-quadratic rows
  * can make every set look degraded, Example 6D), Python keeps the set and lowers the
@@ -163,6 +140,8 @@ static double cv_repartition_ratio = CV_REPARTITION_RATIO;
 
 void cdyn_cv_set_ratio(double ratio) { cv_repartition_ratio = ratio; }
 
+/* After an accepted step at (t, y): 1 when D must be re-chosen, 0 when not, -1 on failure.
+ * out receives the full state [q, q_dot] at t (the caller restarts from it). */
 static int cv_needs_restart(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
                             const double *p, double *out)
 {

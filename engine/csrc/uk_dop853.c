@@ -144,21 +144,23 @@ static void cho_solve(int d, const double *L, const int *first, const double *r,
     }
 }
 
-/* Minimum-norm least-squares solution y (n) of B y = r, B (m x n) given as its transpose
- * G = B^T (n x m, column j at G[k * m + j]), by one-sided Jacobi SVD (Hestenes): G V has
- * orthogonal columns g_j = s_j u_j, so y = sum_j g_j (v_j . r) / s_j^2 over s_j > rcond s_max.
- * G and V are overwritten. */
-static void pinv_solve(int n, int m, double *G, double *V, const double *r, double *y)
+/* One-sided Jacobi (Hestenes) on the columns of G (rows x cols, column j at
+ * G[k * cols + j]): rotate pairs of columns until all are orthogonal, so that G V has
+ * orthogonal columns g_j = s_j u_j. The rotations are accumulated into V (cols x cols,
+ * initialized to the identity here) unless V is NULL. G (and V) are overwritten. Shared by
+ * pinv_solve and the constraint-velocity degradation test (uk_cvel.c). */
+static void jacobi_orthogonalize(int rows, int cols, double *G, double *V)
 {
-    for (int i = 0; i < m; i++)
-        for (int j = 0; j < m; j++) V[i * m + j] = (i == j);
+    if (V)
+        for (int i = 0; i < cols; i++)
+            for (int j = 0; j < cols; j++) V[i * cols + j] = (i == j);
     for (int sweep = 0; sweep < JACOBI_MAX_SWEEPS; sweep++) {
         int rotated = 0;
-        for (int p = 0; p < m - 1; p++) {
-            for (int q = p + 1; q < m; q++) {
+        for (int p = 0; p < cols - 1; p++) {
+            for (int q = p + 1; q < cols; q++) {
                 double al = 0.0, be = 0.0, ga = 0.0;
-                for (int k = 0; k < n; k++) {
-                    double gp = G[k * m + p], gq = G[k * m + q];
+                for (int k = 0; k < rows; k++) {
+                    double gp = G[k * cols + p], gq = G[k * cols + q];
                     al += gp * gp; be += gq * gq; ga += gp * gq;
                 }
                 if (ga == 0.0 || fabs(ga) <= 1e-15 * sqrt(al * be)) continue;
@@ -166,20 +168,30 @@ static void pinv_solve(int n, int m, double *G, double *V, const double *r, doub
                 double zeta = (be - al) / (2.0 * ga);
                 double tt = (zeta >= 0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
                 double cs = 1.0 / sqrt(1.0 + tt * tt), sn = cs * tt;
-                for (int k = 0; k < n; k++) {
-                    double gp = G[k * m + p], gq = G[k * m + q];
-                    G[k * m + p] = cs * gp - sn * gq;
-                    G[k * m + q] = sn * gp + cs * gq;
+                for (int k = 0; k < rows; k++) {
+                    double gp = G[k * cols + p], gq = G[k * cols + q];
+                    G[k * cols + p] = cs * gp - sn * gq;
+                    G[k * cols + q] = sn * gp + cs * gq;
                 }
-                for (int k = 0; k < m; k++) {
-                    double vp = V[k * m + p], vq = V[k * m + q];
-                    V[k * m + p] = cs * vp - sn * vq;
-                    V[k * m + q] = sn * vp + cs * vq;
-                }
+                if (V)
+                    for (int k = 0; k < cols; k++) {
+                        double vp = V[k * cols + p], vq = V[k * cols + q];
+                        V[k * cols + p] = cs * vp - sn * vq;
+                        V[k * cols + q] = sn * vp + cs * vq;
+                    }
             }
         }
         if (!rotated) break;
     }
+}
+
+/* Minimum-norm least-squares solution y (n) of B y = r, B (m x n) given as its transpose
+ * G = B^T (n x m, column j at G[k * m + j]), by one-sided Jacobi SVD: G V has orthogonal
+ * columns g_j = s_j u_j, so y = sum_j g_j (v_j . r) / s_j^2 over s_j > rcond s_max.
+ * G and V are overwritten. */
+static void pinv_solve(int n, int m, double *G, double *V, const double *r, double *y)
+{
+    jacobi_orthogonalize(n, m, G, V);
     double smax = 0.0;
     for (int j = 0; j < m; j++) {
         double s2 = 0.0;
