@@ -1,15 +1,16 @@
 """The compiled backend: Eq. (5), DOP853 and Radau IIA in C, generated per model and cached.
 
-From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants) this module writes
+From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants) :mod:`.codegen` writes
 C source with common subexpressions eliminated (``sympy.cse``; structurally zero entries
-are never computed), prepends it to the templates in ``csrc/`` (``uk_dop853.c``: the Udwadia-Kalaba
+are never computed) and prepends it to the templates in ``csrc/`` (``uk_dop853.c``: the Udwadia-Kalaba
 acceleration with a hand-written Cholesky and a Jacobi-SVD fallback, and a port of scipy's
 DOP853 with dense output; ``uk_radau5.c``: Radau IIA of order 5 after Hairer & Wanner;
 ``uk_cvel.c``: the constraint-velocity formulation's dependent velocities and its
 re-partition check) and compiles it with the system C compiler into a shared library
 kept in the user cache folder (``cdyn cache clear`` empties it), keyed by a hash of the
 expressions, the template, the compiler and cdyn's version. A later run of the same model
-loads the library with ctypes (milliseconds) instead of compiling it.
+loads the library with ctypes (milliseconds) instead of compiling it; this module itself
+needs no sympy (:func:`load` is what a warm run, engine/warm.py, calls).
 
 Why C and not numba (both measured on this machine, Example 1): a cold build here is one
 gcc call (~0.3 s for Example 1) where numba needs ~3.5 s of JIT for the same code and adds a
@@ -37,14 +38,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
-from sympy.printing.c import C99CodePrinter
 
-from . import __version__
 from .dynamics import DynamicsError, RankLossError, SingularMassError, _fmt_vec
 from .formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
 from .integrate import PENDING_SIGNALS, Interrupted, Trajectory, work_limit_message
-from .numeric import ANALYTIC_JACOBIAN_MAX_N as _PYTHON_ANALYTIC_JACOBIAN_MAX_N
+from .options import ANALYTIC_JACOBIAN_MAX_N  # noqa: F401  (codegen reads it here)
 
 #: Bump when the generated code changes meaning (part of the cache key).
 CODEGEN_VERSION = 4
@@ -66,9 +64,6 @@ FORMULATIONS = {"standard": 0, "baumgarte": 1, "constraint-velocity": 2}
 FORMULATION_METHODS = {"standard": ("DOP853", "Radau"), "baumgarte": ("DOP853", "Radau"),
                        "constraint-velocity": ("DOP853", "Radau")}
 METHODS = ("DOP853", "Radau")
-#: Largest n for which Radau gets the analytic Jacobian: the Python path's limit (above it
-#: both use finite differences).
-ANALYTIC_JACOBIAN_MAX_N = _PYTHON_ANALYTIC_JACOBIAN_MAX_N
 #: Target wall time of one chunk of steps (the signal / wall-time check interval).
 CHUNK_SECONDS = 0.1
 
@@ -128,211 +123,6 @@ def compiler() -> str | None:
         if path:
             return path
     return None
-
-
-# --- code generation ----------------------------------------------------------------------
-class _Printer(C99CodePrinter):
-    """C99 with the model's symbols mapped to array entries and small powers multiplied."""
-
-    def __init__(self, names: dict):
-        super().__init__({"strict": False})
-        self._names = names
-
-    def _print_Symbol(self, expr):
-        name = self._names.get(expr)
-        if name is not None:
-            return name
-        return super()._print_Symbol(expr)
-
-    def _print_Pow(self, expr):
-        e = expr.exp
-        if e.is_Integer and 2 <= abs(int(e)) <= 4:
-            base = self.parenthesize(expr.base, 100)
-            prod = "*".join([base] * abs(int(e)))
-            return f"({prod})" if e > 0 else f"(1.0/({prod}))"
-        return super()._print_Pow(expr)
-
-
-def _hex(x: float) -> str:
-    return float(x).hex()
-
-
-def _dop853_tables() -> str:
-    from scipy.integrate._ivp import dop853_coefficients as c
-
-    def arr(name, a):
-        a = np.asarray(a, dtype=float)
-        if a.ndim == 1:
-            return f"static const double {name}[{len(a)}] = {{{', '.join(map(_hex, a))}}};"
-        rows = ", ".join("{" + ", ".join(map(_hex, row)) + "}" for row in a)
-        return f"static const double {name}[{a.shape[0]}][{a.shape[1]}] = {{{rows}}};"
-
-    return "\n".join([arr("cdyn_C", c.C), arr("cdyn_A", c.A), arr("cdyn_B", c.B),
-                      arr("cdyn_E3", c.E3), arr("cdyn_E5", c.E5), arr("cdyn_D", c.D)])
-
-
-class ModelSource:
-    """The expressions of one model in the order the C code uses them.
-
-    The cache key is computed from the model's *inputs* (M, Q, phi, psi, invariants, the
-    symbol order) and the source of the code that derives and prints the rest
-    (engine/model.py, this module, the template), so a warm run never differentiates:
-    A, b, phi_q and [phi_dot; psi] are derived only when the library is generated.
-    """
-
-    def __init__(self, model, jacobian: bool = False):
-        s = model.system
-        #: Whether the library carries the analytic Jacobian of the acceleration (Radau).
-        self.jacobian = bool(jacobian) and s.n <= ANALYTIC_JACOBIAN_MAX_N
-        self.system = s
-        self.n, self.m, self.h = s.n, s.m, s.h
-        self.M, self.Q = s.M, s.Q
-        self.mass = 0 if s.is_identity_mass else (1 if s.M.is_diagonal() else 2)
-        self.phi = s.phi
-        self.invariants = [e for e in s.spec.invariants.values()]
-        names = {s.t: "t"}
-        for i, (qi, vi) in enumerate(zip(s.q, s.q_dot, strict=True)):
-            names[qi] = f"q[{i}]"
-            names[vi] = f"qd[{i}]"
-        for k, sym in enumerate(model._p_symbols):
-            names[sym] = f"p[{k}]"
-        self.names = names
-        self.n_parameters = len(model._p_symbols)
-
-    def key_text(self) -> str:
-        """Everything the generated code depends on, as text (hashed for the cache key)."""
-        here = Path(__file__).parent
-        derivation = hashlib.sha256((here / "model.py").read_bytes()
-                                    + Path(__file__).read_bytes()).hexdigest()
-        parts = [f"codegen {CODEGEN_VERSION} cdyn {__version__} sympy {sp.__version__} "
-                 f"derivation {derivation} mass {self.mass} jacobian {self.jacobian}",
-                 repr(sorted((str(k), v) for k, v in self.names.items())),
-                 *map(_nonzeros, (self.M, self.Q, self.phi, self.system.psi)),
-                 str(self.invariants)]
-        return "\n".join(parts)
-
-    def derive(self) -> None:
-        s = self.system
-        self.A, self.b = s.constraint_equation
-        self.g = sp.Matrix.vstack(s.phi_dot, s.psi) if s.m else sp.zeros(0, 1)
-        self.phi_q = s.phi_q
-        self.J = sp.Matrix.vstack(s.phi_q, s.psi_q_dot) if s.m else sp.zeros(0, s.n)
-
-    def generate(self) -> str:
-        self.derive()
-        n, m, h = self.n, self.m, self.h
-        printer = _Printer(self.names)
-        allowed = set(self.names)
-        mass_out = []
-        if self.mass == 1:
-            mass_out = [(f"M[{i}]", self.M[i, i]) for i in range(n)]
-        elif self.mass == 2:
-            mass_out = [(f"M[{i * n + j}]", self.M[i, j]) for i in range(n) for j in range(n)
-                        if self.M[i, j] != 0]
-        nz = [(i, j) for j in range(n) for i in range(m) if self.A[i, j] != 0]
-        terms = (mass_out + [(f"Q[{i}]", self.Q[i]) for i in range(n)]
-                 + [(f"A[{i * n + j}]", self.A[i, j]) for i, j in nz]
-                 + [(f"b[{i}]", self.b[i]) for i in range(m)])
-        constraints = ([(f"phi[{i}]", self.phi[i]) for i in range(h)]
-                       + [(f"g[{i}]", self.g[i]) for i in range(m)])
-        invariants = [(f"out[{i}]", e) for i, e in enumerate(self.invariants)]
-        position = [(f"phi[{i}]", self.phi[i]) for i in range(h)] + [
-            (f"PJ[{i * n + j}]", self.phi_q[i, j]) for i in range(h) for j in range(n)
-            if self.phi_q[i, j] != 0]
-        velocity = [(f"g[{i}]", self.g[i]) for i in range(m)] + [
-            (f"J[{i * n + j}]", self.J[i, j]) for i in range(m) for j in range(n)
-            if self.J[i, j] != 0]
-        # k_first[i]: first row k <= i of the Gram matrix sharing a column with row i.
-        first_row_of_col = {}
-        for i, j in nz:
-            first_row_of_col[j] = min(first_row_of_col.get(j, i), i)
-        k_first = []
-        for i in range(m):
-            cols = [j for r, j in nz if r == i]
-            k_first.append(min([first_row_of_col[j] for j in cols] + [i]))
-        head = [
-            "/* generated by cdyn.engine.compiled; do not edit */",
-            "#include <math.h>",
-            "#ifndef M_PI\n#define M_PI 3.14159265358979323846\n#endif",
-            f"#define CDYN_N {n}", f"#define CDYN_M {m}", f"#define CDYN_H {h}",
-            f"#define CDYN_NP {self.n_parameters}",
-            f"#define CDYN_NINV {len(self.invariants)}", f"#define CDYN_MASS {self.mass}",
-            f"#define CDYN_NNZ {len(nz)}",
-            _int_array("cdyn_nz_row", [i for i, _ in nz]),
-            _int_array("cdyn_nz_col", [j for _, j in nz]),
-            _int_array("cdyn_k_first", k_first),
-            _dop853_tables(),
-            _function("cdyn_terms", "double t, const double *q, const double *qd, "
-                      "const double *p, double *M, double *Q, double *A, double *b",
-                      terms, printer, allowed),
-            _function("cdyn_constraints", "double t, const double *q, const double *qd, "
-                      "const double *p, double *phi, double *g", constraints, printer, allowed),
-            _function("cdyn_invariants", "double t, const double *q, const double *qd, "
-                      "const double *p, double *out", invariants, printer, allowed),
-            _function("cdyn_position_jac", "double t, const double *q, const double *qd, "
-                      "const double *p, double *phi, double *PJ", position, printer, allowed,
-                      export=True),
-            _function("cdyn_velocity_jac", "double t, const double *q, const double *qd, "
-                      "const double *p, double *g, double *J", velocity, printer, allowed,
-                      export=True),
-        ]
-        if self.jacobian:
-            head += ["#define CDYN_HAVE_JAC 1",
-                     _function("cdyn_acc_jac", "double t, const double *q, const double *qd, "
-                               "const double *p, double *Jq, double *Jv",
-                               self.acceleration_jacobian(), printer, allowed)]
-        return "\n".join(head) + "\n\n" + "\n".join(path.read_text() for path in TEMPLATES)
-
-    def acceleration_jacobian(self) -> list[tuple[str, sp.Expr]]:
-        """The nonzero entries of d q_ddot/d q (``Jq``) and d q_ddot/d q_dot (``Jv``), n x n
-        row-major, from the symbolic Eq. (5). Only ``build(model, jacobian=True)`` asks for
-        it, as an independent check of the Jacobian runs use (tests/test_backends.py): its
-        derivation forms K^-1 symbolically: ~105 s for the car axis problem, minutes for
-        Example 6C's dependent set, and 0/0 where K is singular. Runs get the analytic
-        Jacobian through :func:`_jacobian_callback` instead (issue #5)."""
-        from .model import jacobian
-
-        s = self.system
-        acc = s.acceleration
-        out = []
-        for name, J in (("Jq", jacobian(acc, s.q)), ("Jv", jacobian(acc, s.q_dot))):
-            out += [(f"{name}[{i * self.n + j}]", J[i, j]) for i in range(self.n)
-                    for j in range(self.n) if J[i, j] != 0]
-        return out
-
-
-def _nonzeros(matrix: sp.Matrix) -> str:
-    """A matrix as text, by its nonzero entries (str of a 400 x 400 identity took 2.4 s)."""
-    return f"{matrix.shape} " + str(sorted((k, str(v)) for k, v in matrix.todok().items()))
-
-
-def _int_array(name: str, values: list[int]) -> str:
-    body = ", ".join(map(str, values)) if values else "0"
-    return f"static const int {name}[{max(1, len(values))}] = {{{body}}};"
-
-
-def _function(name: str, signature: str, outputs: list, printer: _Printer, allowed: set,
-              export: bool = False) -> str:
-    lines = [f"{'' if export else 'static '}void {name}({signature})", "{",
-             "    (void)t; (void)q; (void)qd; (void)p;"]
-    exprs = [sp.sympify(e) for _, e in outputs]
-    for e in exprs:
-        extra = e.free_symbols - allowed
-        if extra:
-            raise Unsupported(f"symbols {sorted(map(str, extra))} have no value in generated code")
-    if exprs:
-        # order="none": the canonical ordering costs ~40% of cse time on large models
-        replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("cse_"),
-                                       order="none")
-        for sym, value in replacements:
-            lines.append(f"    const double {sym} = {printer.doprint(value)};")
-        for (target, _), value in zip(outputs, reduced, strict=True):
-            lines.append(f"    {target} = {printer.doprint(value)};")
-    if printer._not_supported:
-        raise Unsupported("no C translation for " + ", ".join(
-            sorted({type(e).__name__ for e in printer._not_supported})))
-    lines.append("}")
-    return "\n".join(lines)
 
 
 # --- building and loading -------------------------------------------------------------------
@@ -558,15 +348,15 @@ def build(model, jacobian: bool = False) -> CompiledBackend:
     Unsupported
         No C compiler, an expression without a C translation, or a failed compilation.
     """
+    from .codegen import ModelSource  # sympy: only when the cache has to be consulted by model
+
     started = time.perf_counter()
     cc = compiler()
     if cc is None:
         raise Unsupported("no C compiler found (cc, gcc or clang on PATH, or $CC)")
     source = ModelSource(model, jacobian)
-    st = os.stat(cc)
-    key_text = "\n".join([source.key_text(), *(path.read_text() for path in TEMPLATES), cc,
-                          str(st.st_size),
-                          str(int(st.st_mtime)), " ".join(CFLAGS)])
+    key_text = "\n".join([source.key_text(), *(path.read_text() for path in TEMPLATES),
+                          toolchain_text(cc)])
     key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
     if key in _LOADED:
         return _LOADED[key]
@@ -592,13 +382,37 @@ def build(model, jacobian: bool = False) -> CompiledBackend:
             for leftover in (tmp, src.name):
                 if os.path.exists(leftover):
                     os.unlink(leftover)
+    backend = load(model, key, source.jacobian, hit, started)
+    if backend is None:
+        raise Unsupported(f"cannot load {lib_path}")
+    return backend
+
+
+def toolchain_text(cc: str) -> str:
+    """The compiler's identity (path, size, mtime) and flags: part of every cache key."""
+    st = os.stat(cc)
+    return "\n".join([cc, str(st.st_size), str(int(st.st_mtime)), " ".join(CFLAGS)])
+
+
+def load(model, key: str, jacobian: bool, cache_hit: bool = True,
+         started: float | None = None) -> CompiledBackend | None:
+    """Load the cached library ``key`` for ``model`` (None when it is missing or damaged:
+    a damaged entry is removed, never trusted). ``model`` needs only the numeric interface
+    (n, m, h, p, invariant_names), so a warm run (engine/warm.py) loads it without sympy."""
+    started = time.perf_counter() if started is None else started
+    if key in _LOADED:
+        return _LOADED[key]
+    lib_path = cache_dir() / "models" / f"{key}.so"
+    if not lib_path.is_file():
+        return None
     try:
         lib = ctypes.CDLL(str(lib_path))
-    except OSError as exc:  # a damaged cache entry: never trusted, removed
+        backend = CompiledBackend(model, lib, lib_path, cache_hit,
+                                  time.perf_counter() - started, jacobian)
+    except (OSError, AttributeError, Unsupported):
         lib_path.unlink(missing_ok=True)
-        raise Unsupported(f"cannot load {lib_path}: {exc}") from None
-    backend = CompiledBackend(model, lib, lib_path, hit, time.perf_counter() - started,
-                              source.jacobian)
+        return None
+    backend.key = key
     _LOADED[key] = backend
     return backend
 

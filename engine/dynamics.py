@@ -14,10 +14,12 @@ so no symbolic inverse is ever formed and no ill-conditioned solve is trusted.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .numeric import CompiledModel
+if TYPE_CHECKING:  # sympy-free at run time (a warm run, engine/warm.py, has no sympy)
+    from .numeric import CompiledModel
 
 #: K's Cholesky factor is trusted when (min diag / max diag)^2 exceeds this (cond(K) < 1e10);
 #: otherwise the SVD path is taken (np.linalg.solve at cond ~ 3e15 silently returns garbage).
@@ -109,7 +111,7 @@ class ConstrainedDynamics:
         self.model = model
         self.p = p
         self.n, self.m = model.n, model.m
-        self.identity_mass = model.system.is_identity_mass
+        self.identity_mass = model.is_identity_mass
         #: (t, q, q_dot, p) -> (M, Q, A, b); the compiled backend installs its own.
         self.evaluate_terms = None
         #: Optional callable (t, q, q_dot) -> (m,) added to b (Baumgarte stabilization).

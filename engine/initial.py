@@ -14,11 +14,14 @@ minimum-norm step and a backtracking line search on the squared residual):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import Problem, SpecError
-from .numeric import CompiledModel
+
+if TYPE_CHECKING:  # sympy-free at run time (a warm run, engine/warm.py, has no sympy)
+    from .numeric import CompiledModel
 
 #: Newton iterations per stage before giving up.
 NEWTON_MAX_ITER = 100

@@ -15,6 +15,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,9 +38,11 @@ from .integrate import (
     stiffness_check,
     tolerance_note,
 )
-from .model import ConstrainedSystem
-from .numeric import CompiledModel
-from .spec import BACKEND_NAMES, METHOD_NAMES, SimulateOptions, Spec
+from .options import BACKEND_NAMES, METHOD_NAMES, SimulateOptions
+
+if TYPE_CHECKING:  # sympy: imported where a model is derived (a warm run derives none)
+    from .numeric import CompiledModel
+    from .spec import Spec
 
 FORMAT = "cdyn.run"
 FORMAT_VERSION = 1
@@ -232,6 +235,8 @@ class Simulation:
     notes: list
     #: input_sha256 and the canonical input document it hashes (see :func:`input_digest`).
     inputs: dict = field(default_factory=dict)
+    #: The numeric model run (its sizes and names lay out the result file).
+    model: object = None
 
     def close(self) -> None:
         """Release the spool files of a streamed run (no-op for an in-memory one)."""
@@ -320,7 +325,7 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
                                  checkpoint.resumed_from is not None else math.nan),
             }
             try:
-                _write(output, spec, sim.state, traj, sim.data, sim.metrics,
+                _write(output, spec, sim.model, sim.state, traj, sim.data, sim.metrics,
                        sim.solver_info, sim.notes, provenance)
             finally:
                 sim.close()
@@ -379,6 +384,9 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     options = resolve_options(spec, request or RunRequest())
     started = time.perf_counter()
     if model is None:
+        from .model import ConstrainedSystem
+        from .numeric import CompiledModel
+
         model = CompiledModel(ConstrainedSystem(spec))
     backend, backend_note = _select_backend(spec, model, options, options.method)
     if backend is None:
@@ -552,7 +560,7 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
         **formulation.info(),
     }
     metrics = data.pop("metrics")
-    return Simulation(spec, state, traj, data, metrics, solver_info, notes, inputs)
+    return Simulation(spec, state, traj, data, metrics, solver_info, notes, inputs, model)
 
 
 def _integrate_segments(span, formulation, t0, y0, t1, times, options: SimulateOptions,
@@ -935,16 +943,25 @@ def _recover_positions(model: CompiledModel, p, t, q) -> np.ndarray:
 
 
 def _versions() -> dict:
+    """The versions of the stack, read from the installed distributions' metadata for
+    modules this process did not import (a warm run imports neither scipy nor sympy)."""
     import h5py
-    import scipy
-    import sympy
 
-    return {"numpy_version": np.__version__, "scipy_version": scipy.__version__,
-            "sympy_version": sympy.__version__, "h5py_version": h5py.__version__,
+    return {"numpy_version": np.__version__, "scipy_version": _version_of("scipy"),
+            "sympy_version": _version_of("sympy"), "h5py_version": h5py.__version__,
             "python_version": platform.python_version()}
 
 
-def _write(path, spec: Spec, state, traj, data, metrics, solver_info, notes,
+def _version_of(name: str) -> str:
+    module = sys.modules.get(name)
+    if module is not None:
+        return module.__version__
+    from importlib.metadata import version
+
+    return version(name)
+
+
+def _write(path, spec: Spec, model, state, traj, data, metrics, solver_info, notes,
            provenance: dict | None = None) -> None:
     from .results import (
         ArraySpool,
@@ -957,7 +974,7 @@ def _write(path, spec: Spec, state, traj, data, metrics, solver_info, notes,
 
     names = list(spec.coordinates)
     vnames = [c + "_dot" for c in names]
-    h_labels, v_labels = constraint_labels(len(spec.holonomic), len(spec.nonholonomic))
+    h_labels, v_labels = constraint_labels(model.h, model.u)
 
     def put(group, name, key, labels=None, column=None):
         """data[key] (or its column) as dataset ``name``: in memory, or block by block
@@ -986,14 +1003,14 @@ def _write(path, spec: Spec, state, traj, data, metrics, solver_info, notes,
         put(f, "q", "q", names)
         put(f, "q_dot", "q_dot", vnames)
         res = f.create_group("residuals")
-        h = len(spec.holonomic)
+        h = model.h
         if h:
             put(res, "holonomic", "holonomic", h_labels)
             put(res, "holonomic_rate", "holonomic_rate", v_labels[:h])
-        if spec.nonholonomic:
+        if model.u:
             put(res, "nonholonomic", "nonholonomic", v_labels[h:])
         inv = f.create_group("invariants")
-        for j, name in enumerate(spec.invariants):
+        for j, name in enumerate(model.invariant_names):
             put(inv, name, "invariants", column=j)
         for extra in ("q_ddot", "constraint_force", "q_recovered"):
             if extra in data:

@@ -18,6 +18,14 @@ import sympy as sp
 
 from .errors import ExpressionError, Problem, SpecError
 from .expressions import CONSTANTS, FUNCTIONS, parse_expression
+from .options import (  # noqa: F401  (re-exported: the spec language's names)
+    BACKEND_NAMES,
+    FORMULATION_NAMES,
+    METHOD_NAMES,
+    OUTPUT_EXTRAS,
+    OutputOptions,
+    SimulateOptions,
+)
 from .yaml_source import Node, parse_spec_text, read_spec_file
 
 SPEC_VERSION = 1
@@ -26,14 +34,6 @@ TOP_LEVEL_KEYS = (
     "forces", "potential", "constraints", "invariants", "initial", "simulate", "output",
     "equilibria", "reference", "workprecision", "sweep",
 )
-#: Integration methods accepted by `simulate.method` (the run engine's registry matches).
-METHOD_NAMES = ("DOP853", "RK45", "Radau", "BDF", "LSODA", "auto")
-#: Formulations accepted by `simulate.formulation` (the run engine's registry matches).
-FORMULATION_NAMES = ("standard", "constraint-velocity", "projection", "baumgarte")
-#: Backends accepted by `simulate.backend` (engine/compiled.py says when `compiled` applies).
-BACKEND_NAMES = ("auto", "python", "compiled")
-#: Extra datasets `output.include` may ask for.
-OUTPUT_EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
 #: The invariant added when a potential is given.
 ENERGY = "energy"
 
@@ -63,29 +63,6 @@ class InitialData:
     guess: dict[str, sp.Expr] = field(default_factory=dict)
     consistency: str = "project"
     tolerance: float = 1e-10
-
-
-@dataclass(frozen=True)
-class SimulateOptions:
-    t_start: float = 0.0
-    t_end: float = 10.0
-    method: str = "DOP853"
-    rtol: float = 1e-10
-    atol: float = 1e-12
-    formulation: str = "standard"
-    baumgarte_alpha: float = 1.0
-    baumgarte_beta: float = 1.0
-    max_steps: int = 10_000_000
-    max_wall_time: float = 3600.0
-    backend: str = "auto"
-
-
-@dataclass(frozen=True)
-class OutputOptions:
-    samples: int | None = 1001
-    every: float | None = None
-    times: tuple[float, ...] | None = None
-    include: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

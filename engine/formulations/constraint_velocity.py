@@ -141,6 +141,6 @@ class ConstraintVelocity(Formulation):
         return self.initial(t, q, q_dot)
 
     def info(self):
-        names = self.model.system.spec.coordinates
+        names = self.model.coordinates
         return {"dependent_velocities": ",".join(names[i] + "_dot" for i in self.dependent),
                 "n_repartitions": self.n_repartitions}

@@ -6,7 +6,7 @@ For the benchmark chain (tests/benchmarks/chain.py) this times, in one process e
   constraint equation (A, b) with b = -(d phi_dot/d q q_dot + d phi_dot/d t), expanded;
 - the same steps with symengine (convert, differentiate, expand, convert back to sympy,
   which the C code generation needs), checked entry by entry against sympy's result;
-- cse + C printing of the compiled backend (engine/compiled.py's ``ModelSource.generate``)
+- cse + C printing of the compiled backend (engine/codegen.py's ``ModelSource.generate``)
   and the whole cold ``cdyn run`` setup, for scale.
 
     python tests/benchmarks/symengine_derivation.py [--sizes 50,200] [--repeats 3]
@@ -106,7 +106,7 @@ print(json.dumps(_one({N})))
 
 def _one(N: int) -> dict:
     import sympy as sp
-    from cdyn.engine.compiled import ModelSource
+    from cdyn.engine.codegen import ModelSource
     from cdyn.engine.model import ConstrainedSystem
     from cdyn.engine.numeric import CompiledModel
     from cdyn.engine.spec import load_spec_text

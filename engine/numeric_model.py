@@ -1,0 +1,86 @@
+"""The numeric interface of a model: sizes, names, the parameter vector and evaluations.
+
+Every run-time consumer (initial data, the formulations, Eq. (5)'s solve, the compiled
+backend, post-processing) reads a model through this interface only. Two classes provide it:
+:class:`~cdyn.engine.numeric.CompiledModel` generates its functions from the sympy model
+(``lambdify``), and :class:`~cdyn.engine.warm.WarmModel` takes them from a cached compiled
+library, so a warm run needs no sympy. Each evaluation takes ``(t, q, q_dot, p)``: time,
+coordinates (n,), velocities (n,) and the parameter vector (k,) in the order of
+:attr:`parameter_names`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class NumericModel:
+    """Base of the numeric models (see the module docstring).
+
+    Attributes
+    ----------
+    n, h, u, m : int
+        Coordinates, holonomic and nonholonomic constraints, m = h + u.
+    coordinates : tuple of str, length n
+    is_identity_mass : bool
+    parameter_names : tuple of str
+    p : ndarray, shape (k,)
+        The parameter values of the spec (after ``--set``).
+    invariant_names : tuple of str
+
+    Subclasses provide ``position_constraints``, ``velocity_constraints``, ``mass`` and
+    ``_invariant_functions`` (see :class:`~cdyn.engine.numeric.CompiledModel`).
+    """
+
+    n: int
+    h: int
+    u: int
+    m: int
+    coordinates: tuple[str, ...]
+    is_identity_mass: bool
+    parameter_names: tuple[str, ...]
+    p: np.ndarray
+
+    def with_parameters(self, values: dict[str, float]) -> np.ndarray:
+        """The parameter vector with some values replaced."""
+        p = self.p.copy()
+        for k, v in values.items():
+            p[self.parameter_names.index(k)] = v
+        return p
+
+    def phi(self, t: float, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """phi (h,) and phi_q (h, n) at (t, q)."""
+        if not self.h:
+            return np.zeros(0), np.zeros((0, self.n))
+        value, jac = self.position_constraints(t, q, np.zeros(self.n), p)
+        return _vector(value, self.h), _matrix(jac, self.h, self.n)
+
+    def velocity_residual(self, t: float, q: np.ndarray, q_dot: np.ndarray, p: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """[phi_dot; psi] (m,) and its Jacobian with respect to q_dot (m, n)."""
+        if not self.m:
+            return np.zeros(0), np.zeros((0, self.n))
+        value, jac = self.velocity_constraints(t, q, q_dot, p)
+        return _vector(value, self.m), _matrix(jac, self.m, self.n)
+
+    def mass_matrix(self, t: float, q: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """M (n, n) at (t, q)."""
+        (M,) = self.mass(t, q, np.zeros(self.n), p)
+        return _matrix(M, self.n, self.n)
+
+    def invariants(self, t: float, q: np.ndarray, q_dot: np.ndarray, p: np.ndarray
+                   ) -> np.ndarray:
+        """The spec's invariants (len(invariant_names),) at one state."""
+        f = self._invariant_functions
+        if f is None:
+            return np.zeros(0)
+        (values,) = f(t, q, q_dot, p)
+        return _vector(values, len(self.invariant_names))
+
+
+def _vector(value, size: int) -> np.ndarray:
+    return np.asarray(value, dtype=float).reshape(size)
+
+
+def _matrix(value, rows: int, cols: int) -> np.ndarray:
+    return np.asarray(value, dtype=float).reshape(rows, cols)

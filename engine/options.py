@@ -1,0 +1,48 @@
+"""Run and output options of a spec, and the names the spec language accepts for them.
+
+Kept apart from :mod:`cdyn.engine.spec` (which parses expressions with sympy) so that the
+run engine and a warm run (:mod:`cdyn.engine.warm`) use them without importing sympy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Integration methods accepted by `simulate.method` (the run engine's registry matches).
+METHOD_NAMES = ("DOP853", "RK45", "Radau", "BDF", "LSODA", "auto")
+#: Formulations accepted by `simulate.formulation` (the run engine's registry matches).
+FORMULATION_NAMES = ("standard", "constraint-velocity", "projection", "baumgarte")
+#: Backends accepted by `simulate.backend` (engine/compiled.py says when `compiled` applies).
+BACKEND_NAMES = ("auto", "python", "compiled")
+#: Largest n for which implicit methods get the analytic Jacobian of Eq. (5) (above it,
+#: finite differences: the derivatives of M and A grow as n^3 entries).
+ANALYTIC_JACOBIAN_MAX_N = 8
+#: Extra datasets `output.include` may ask for.
+OUTPUT_EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
+
+
+@dataclass(frozen=True)
+class SimulateOptions:
+    """`simulate:` of a spec (command-line flags override them; see run.resolve_options)."""
+
+    t_start: float = 0.0
+    t_end: float = 10.0
+    method: str = "DOP853"
+    rtol: float = 1e-10
+    atol: float = 1e-12
+    formulation: str = "standard"
+    baumgarte_alpha: float = 1.0
+    baumgarte_beta: float = 1.0
+    max_steps: int = 10_000_000
+    max_wall_time: float = 3600.0
+    backend: str = "auto"
+
+
+@dataclass(frozen=True)
+class OutputOptions:
+    """`output:` of a spec: sample times and extra datasets."""
+
+    samples: int | None = 1001
+    every: float | None = None
+    times: tuple[float, ...] | None = None
+    include: tuple[str, ...] = ()
