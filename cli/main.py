@@ -183,15 +183,17 @@ def run(
     code = 0
     with _handle_errors():
         from cdyn.engine.run import RunRequest
-        from cdyn.engine.run import run as run_spec
+        from cdyn.engine.warm import run_file
 
         _check_flags(("--rtol", rtol), ("--atol", atol), ("--t-end", t_end))
-        spec = _load(spec_path, set_)
+        overrides = _parse_sets(set_)
         request = RunRequest(method=method, rtol=rtol, atol=atol, t_end=t_end,
-                             formulation=formulation, backend=backend,
-                             overrides=_parse_sets(set_))
-        result = run_spec(spec, output, request, progress=not quiet,
-                          checkpoint_every=checkpoint_every, resume=resume)
+                             formulation=formulation, backend=backend, overrides=overrides)
+        # Warm when this input ran before on the compiled backend (engine/warm.py).
+        result = run_file(spec_path, overrides, output, request,
+                          warn=lambda w: typer.echo(f"warning: {w}", err=True),
+                          progress=not quiet, checkpoint_every=checkpoint_every,
+                          resume=resume)
         if json_:
             import json
 

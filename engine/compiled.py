@@ -1,12 +1,12 @@
 """The compiled backend: Eq. (5), DOP853 and Radau IIA in C, generated per model and cached.
 
-From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants) :mod:`.codegen` writes
-C source with common subexpressions eliminated (``sympy.cse``; structurally zero entries
-are never computed) and prepends it to the templates in ``csrc/`` (``uk_dop853.c``: the Udwadia-Kalaba
-acceleration with a hand-written Cholesky and a Jacobi-SVD fallback, and a port of scipy's
-DOP853 with dense output; ``uk_radau5.c``: Radau IIA of order 5 after Hairer & Wanner;
-``uk_cvel.c``: the constraint-velocity formulation's dependent velocities and its
-re-partition check) and compiles it with the system C compiler into a shared library
+From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants) :mod:`.codegen`
+writes C source with common subexpressions eliminated (``sympy.cse``; structurally zero
+entries are never computed) and prepends it to the templates in ``csrc/`` (``uk_dop853.c``:
+the Udwadia-Kalaba acceleration with a hand-written Cholesky and a Jacobi-SVD fallback, and
+a port of scipy's DOP853 with dense output; ``uk_radau5.c``: Radau IIA of order 5 after
+Hairer & Wanner; ``uk_cvel.c``: the constraint-velocity formulation's dependent velocities
+and its re-partition check) and compiles it with the system C compiler into a shared library
 kept in the user cache folder (``cdyn cache clear`` empties it), keyed by a hash of the
 expressions, the template, the compiler and cdyn's version. A later run of the same model
 loads the library with ctypes (milliseconds) instead of compiling it; this module itself
@@ -102,16 +102,18 @@ def cache_entries() -> list[Path]:
 
 
 def clear_cache() -> tuple[int, int]:
-    """Remove every cached build; returns (files removed, bytes freed)."""
-    folder = cache_dir() / "models"
+    """Remove every cached build and every warm-run manifest (engine/warm.py); returns
+    (files removed, bytes freed)."""
     count = size = 0
-    if folder.is_dir():
-        for path in folder.iterdir():
-            if path.is_file():
-                size += path.stat().st_size
-                path.unlink()
-                count += 1
-        shutil.rmtree(folder, ignore_errors=True)
+    for name in ("models", "runs"):
+        folder = cache_dir() / name
+        if folder.is_dir():
+            for path in folder.iterdir():
+                if path.is_file():
+                    size += path.stat().st_size
+                    path.unlink()
+                    count += 1
+            shutil.rmtree(folder, ignore_errors=True)
     return count, size
 
 
@@ -148,6 +150,7 @@ class CompiledBackend:
         self.n, self.m, self.h = model.n, model.m, model.h
         self.n_invariants = len(model.invariant_names)
         self.lib, self.path, self.cache_hit, self.build_s = lib, path, cache_hit, build_s
+        self.key = Path(path).stem  # the cache key (the library's file name)
         sizes = np.zeros(6, dtype=np.intc)
         lib.cdyn_sizes(sizes.ctypes.data_as(ctypes.c_void_p))
         expected = [self.n, self.m, self.h, len(model.p), self.n_invariants]
@@ -412,7 +415,6 @@ def load(model, key: str, jacobian: bool, cache_hit: bool = True,
     except (OSError, AttributeError, Unsupported):
         lib_path.unlink(missing_ok=True)
         return None
-    backend.key = key
     _LOADED[key] = backend
     return backend
 

@@ -504,7 +504,8 @@ def _count(traj: Trajectory, solver) -> None:
 
 
 def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
-                    samples: int = 12, rhs: Callable | None = None
+                    samples: int = 12, rhs: Callable | None = None,
+                    fd_jacobian: Callable | None = None
                     ) -> tuple[float | None, bool, str]:
     """Is an explicit run stiff-bound (its step size limited by stability, not accuracy)?
 
@@ -512,6 +513,9 @@ def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
     first-order Jacobian (analytic when available, else finite differences; always finite
     differences of ``rhs`` when it is given, e.g. the compiled backend's) is multiplied
     by the step size and compared with the method's stability boundary.
+    ``fd_jacobian(t, y)``, when given, is that finite-difference Jacobian of ``rhs``
+    computed in one call (the compiled backend's: 2n + 1 evaluations in C instead of as
+    many calls through ctypes; 3 x 200 of them were 12 ms of a 0.26 s chain run).
 
     Returns
     -------
@@ -535,6 +539,11 @@ def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
             return None, False, ""
         J = formulation.jacobian(times[i], y) if rhs is None and formulation.has_jacobian \
             else None
+        if J is None and fd_jacobian is not None:
+            try:
+                J = fd_jacobian(times[i], y)
+            except DynamicsError:
+                continue
         if J is None:
             J = _fd_jacobian(rhs or formulation.rhs, times[i], y)
         if not np.all(np.isfinite(J)):
@@ -542,13 +551,20 @@ def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
         ratios.append(h_k * _spectral_radius(J) / boundary)
     if not ratios:
         return None, False, ""
-    indicator = float(np.median(ratios))
+    indicator = _median(ratios)
     if indicator > STIFF_BOUND_FRACTION:
         return indicator, True, (
             f"{method} looks stiff-bound: its steps sit at {indicator:.2f} of the stability "
             f"boundary (median h*rho(J)/{boundary:g}); the step size is limited by stability, "
             "not accuracy. Use method: Radau (or auto).")
     return indicator, False, ""
+
+
+def _median(values: list[float]) -> float:
+    """np.median's value for a short list (np.median imports numpy.ma: 17 ms a process)."""
+    s = sorted(values)
+    k = len(s) // 2
+    return float(s[k]) if len(s) % 2 else float((s[k - 1] + s[k]) / 2)
 
 
 def _spectral_radius(J: np.ndarray) -> float:

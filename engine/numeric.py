@@ -18,7 +18,6 @@ import sympy as sp
 
 from .model import ConstrainedSystem
 from .numeric_model import NumericModel
-from .options import ANALYTIC_JACOBIAN_MAX_N
 
 
 class CompiledModel(NumericModel):
@@ -69,7 +68,7 @@ class CompiledModel(NumericModel):
         symbolic inverse of K = A M^-1 A^T (0/0 where K is singular, and ~100 s of sympy
         for the car axis problem); None above :data:`ANALYTIC_JACOBIAN_MAX_N`."""
         s = self.system
-        if s.n > ANALYTIC_JACOBIAN_MAX_N:
+        if not self.has_term_derivatives:
             return None
         from .model import jacobian
 

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .options import ANALYTIC_JACOBIAN_MAX_N
+
 
 class NumericModel:
     """Base of the numeric models (see the module docstring).
@@ -40,6 +42,13 @@ class NumericModel:
     is_identity_mass: bool
     parameter_names: tuple[str, ...]
     p: np.ndarray
+
+    @property
+    def has_term_derivatives(self) -> bool:
+        """Whether ``term_derivatives`` (the derivatives of M, Q, A, b that the analytic
+        Jacobian of Eq. (5) is assembled from) exists: n <= ANALYTIC_JACOBIAN_MAX_N. Asked
+        without generating them (a DOP853 run never evaluates them)."""
+        return self.n <= ANALYTIC_JACOBIAN_MAX_N
 
     def with_parameters(self, values: dict[str, float]) -> np.ndarray:
         """The parameter vector with some values replaced."""

@@ -41,7 +41,11 @@ from .integrate import (
 from .options import BACKEND_NAMES, METHOD_NAMES, SimulateOptions
 
 if TYPE_CHECKING:  # sympy: imported where a model is derived (a warm run derives none)
+    from collections.abc import Callable
+
+    from .initial import InitialState
     from .numeric import CompiledModel
+    from .numeric_model import NumericModel
     from .spec import Spec
 
 FORMAT = "cdyn.run"
@@ -237,6 +241,8 @@ class Simulation:
     inputs: dict = field(default_factory=dict)
     #: The numeric model run (its sizes and names lay out the result file).
     model: object = None
+    #: The compiled library the integration ran on (its cache key), None on Python.
+    library: str | None = None
 
     def close(self) -> None:
         """Release the spool files of a streamed run (no-op for an in-memory one)."""
@@ -262,7 +268,9 @@ def checkpoint_path(output: Path) -> Path:
 
 def run(spec: Spec, output: Path | None = None, request: RunRequest | None = None,
         progress: bool = True, checkpoint_every: float | None = None, resume: bool = False,
-        command_line: list[str] | None = None) -> RunResult:
+        command_line: list[str] | None = None, model: NumericModel | None = None,
+        state: InitialState | None = None,
+        on_simulation: Callable[[Simulation], None] | None = None) -> RunResult:
     """Run one spec and write its HDF5 result (see the module docstring).
 
     Parameters
@@ -275,6 +283,11 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
         (else start from t_start; the notes say which). Needs ``checkpoint_every``.
     command_line : list of str, optional
         Recorded in the result (default ``sys.argv``).
+    model, state : optional
+        As :func:`simulate` (a warm run passes both, see engine/warm.py).
+    on_simulation : callable, optional
+        Called with the finished :class:`Simulation` before the write (engine/warm.py
+        keeps what a warm run of the same input needs).
 
     Raises
     ------
@@ -302,7 +315,10 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
     PENDING_SIGNALS.clear()
     with _SignalGuard():
         try:
-            sim = simulate(spec, request, progress, checkpoint=checkpoint, stream=True)
+            sim = simulate(spec, request, progress, model=model, checkpoint=checkpoint,
+                           stream=True, state=state)
+            if on_simulation is not None:
+                on_simulation(sim)
             traj = sim.traj
             summary = {
                 "spec": spec.name, "status": traj.status, "message": traj.message,
@@ -364,8 +380,8 @@ def input_digest(spec: Spec, options: SimulateOptions,
 
 
 def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = False,
-             model: CompiledModel | None = None, checkpoint: Checkpoint | None = None,
-             stream: bool = False) -> Simulation:
+             model: NumericModel | None = None, checkpoint: Checkpoint | None = None,
+             stream: bool = False, state: InitialState | None = None) -> Simulation:
     """Initial data, integration and post-processing of one run (nothing written).
 
     Parameters
@@ -380,6 +396,9 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         datasets on disk (``data`` then holds :class:`~.results.ArraySpool` objects, which
         :func:`run`'s writer reads block by block) instead of in memory. Not with a
         checkpoint or ``q_recovered`` (whose dependent set is chosen over the whole run).
+    state : InitialState, optional
+        The consistent initial state, when already known for this spec and model (a warm
+        run: :func:`consistent_initial_state` computed it in an earlier process).
     """
     options = resolve_options(spec, request or RunRequest())
     started = time.perf_counter()
@@ -391,20 +410,21 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     backend, backend_note = _select_backend(spec, model, options, options.method)
     if backend is None:
         return _simulate(spec, options, model, None, backend_note, progress, started,
-                         checkpoint, stream)
+                         checkpoint, stream, state)
     backend.install(model)
     try:
         return _simulate(spec, options, model, backend, backend_note, progress, started,
-                         checkpoint, stream)
+                         checkpoint, stream, state)
     finally:
         backend.uninstall(model)  # a model reused by a later Python run stays pure
 
 
 def _simulate(spec, options, model, backend, backend_note, progress, started,
-              checkpoint=None, stream=False) -> Simulation:
+              checkpoint=None, stream=False, state=None) -> Simulation:
     p = model.p
     inputs = input_digest(spec, options, checkpoint)
-    state = consistent_initial_state(model)  # may raise SpecError: nothing written
+    if state is None:
+        state = consistent_initial_state(model)  # may raise SpecError: nothing written
     dynamics = ConstrainedDynamics(model, p)
     formulation = FORMULATIONS[options.formulation](dynamics, options)
     t0, t1 = options.t_start, options.t_end
@@ -526,8 +546,15 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
     notes = list(state.notes)
     if checkpoint_note:
         notes.append(checkpoint_note)
+    fd_jacobian = None
+    if backend is not None:
+        def fd_jacobian(t, y):
+            return backend.jacobian(t, y, p, analytic=False, formulation=options.formulation,
+                                    alpha=options.baumgarte_alpha,
+                                    beta=options.baumgarte_beta)
     stiffness, stiff_bound, stiff_note = stiffness_check(
-        formulation, method, traj, rhs=rhs if backend is not None else None)
+        formulation, method, traj, rhs=rhs if backend is not None else None,
+        fd_jacobian=fd_jacobian)
     if stiff_note:
         notes.append(stiff_note)
     if calibration.note:
@@ -560,7 +587,8 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
         **formulation.info(),
     }
     metrics = data.pop("metrics")
-    return Simulation(spec, state, traj, data, metrics, solver_info, notes, inputs, model)
+    return Simulation(spec, state, traj, data, metrics, solver_info, notes, inputs, model,
+                      backend.key if backend is not None else None)
 
 
 def _integrate_segments(span, formulation, t0, y0, t1, times, options: SimulateOptions,
@@ -687,7 +715,10 @@ def _select_backend(spec: Spec, model: CompiledModel, options: SimulateOptions, 
                                     else method)
     if reason is None:
         try:
-            backend = compiled.build(model)
+            key = getattr(model, "library_key", None)  # a warm model knows its library
+            backend = compiled.load(model, key, False) if key else None
+            if backend is None:
+                backend = compiled.build(model)
             return backend, f"compiled ({'cached' if backend.cache_hit else 'built'} " \
                             f"{backend.path.name})"
         except compiled.Unsupported as exc:
@@ -943,22 +974,15 @@ def _recover_positions(model: CompiledModel, p, t, q) -> np.ndarray:
 
 
 def _versions() -> dict:
-    """The versions of the stack, read from the installed distributions' metadata for
-    modules this process did not import (a warm run imports neither scipy nor sympy)."""
+    """The versions of the stack (engine/versions.py: a warm run imports neither scipy
+    nor sympy)."""
     import h5py
 
-    return {"numpy_version": np.__version__, "scipy_version": _version_of("scipy"),
-            "sympy_version": _version_of("sympy"), "h5py_version": h5py.__version__,
+    from .versions import installed_version
+
+    return {"numpy_version": np.__version__, "scipy_version": installed_version("scipy"),
+            "sympy_version": installed_version("sympy"), "h5py_version": h5py.__version__,
             "python_version": platform.python_version()}
-
-
-def _version_of(name: str) -> str:
-    module = sys.modules.get(name)
-    if module is not None:
-        return module.__version__
-    from importlib.metadata import version
-
-    return version(name)
 
 
 def _write(path, spec: Spec, model, state, traj, data, metrics, solver_info, notes,

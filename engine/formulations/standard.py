@@ -25,8 +25,7 @@ class Standard(Formulation):
     @property
     def has_jacobian(self):
         # Baumgarte changes b, so the derivatives of the plain terms do not apply.
-        return self.dynamics.b_correction is None and \
-            self.model.term_derivatives is not None
+        return self.dynamics.b_correction is None and self.model.has_term_derivatives
 
     def jacobian(self, t, y):
         """[[0, I], [d q_ddot/d q, d q_ddot/d q_dot]] from the derivatives of M, Q, A, b

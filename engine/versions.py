@@ -1,0 +1,30 @@
+"""Versions of the installed stack, without importing what a run did not need.
+
+A warm run (engine/warm.py) imports neither sympy nor scipy, yet its key includes sympy's
+version and its result file records both. ``importlib.metadata`` answers that but costs
+~20 ms per process (its import and a scan of every distribution); the ``*.dist-info``
+folder next to the package names the version for ~0.3 ms.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+
+def installed_version(name: str) -> str:
+    """The version of the importable distribution ``name`` (its ``__version__`` when the
+    module is already imported)."""
+    module = sys.modules.get(name)
+    if module is not None and hasattr(module, "__version__"):
+        return str(module.__version__)
+    spec = importlib.util.find_spec(name)
+    if spec is not None and spec.submodule_search_locations:
+        site = Path(list(spec.submodule_search_locations)[0]).parent
+        found = sorted(site.glob(f"{name}-*.dist-info"))
+        if len(found) == 1:  # name-VERSION.dist-info (one install of it on this path)
+            return found[0].name[len(name) + 1:-len(".dist-info")]
+    from importlib.metadata import version
+
+    return version(name)

@@ -1,0 +1,320 @@
+"""Warm runs: ``cdyn run`` of an input seen before, with no YAML parsing and no sympy.
+
+A run that integrated on the compiled backend leaves a *manifest* in the cache folder
+(``runs/<key>.json`` next to ``models/``): what the run read of its spec (name, options,
+parameter values, field lines, warnings), the model's sizes and names, the consistent
+initial state it computed, and the key of its compiled library. The key hashes everything
+those depend on:
+
+- the spec file's bytes, its path as given (messages and warnings name it; its stem is
+  the default ``name``) and the ``--set`` overrides;
+- cdyn's version and the source of the whole engine package (every ``.py`` and ``.c``: a
+  change to derivation, initial data or code generation gives new keys);
+- sympy's version (it derives the model) and the C toolchain (compiler identity, flags).
+
+A later run of the same input loads the manifest and the library (milliseconds) instead of
+importing sympy (0.3 s), parsing every expression and deriving and generating the model:
+for the planar chain at N = 50 that setup is most of the whole run. Command-line options
+(method, tolerances, t_end, formulation, backend) are not in the key: they are applied to
+the manifest's ``simulate`` options exactly as to a parsed spec's.
+
+What a warm run cannot take from the library is derived on first use, from the same spec
+text (:class:`WarmSpec` and :class:`WarmModel` hand every other attribute to the full
+:class:`~cdyn.engine.spec.Spec` and :class:`~cdyn.engine.numeric.CompiledModel`): the
+Python backend, the term derivatives of Radau's analytic Jacobian (n <= 8). Those runs are
+as correct as cold ones, only not faster. A manifest that cannot be read, or whose library
+is gone, is a miss: the run is cold and writes a new one. ``cdyn cache clear`` removes them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import __version__, compiled
+from .initial import InitialState
+from .numeric_model import NumericModel
+from .options import OutputOptions, SimulateOptions
+from .versions import installed_version
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from .run import RunRequest, RunResult, Simulation
+    from .spec import Spec
+
+#: Bump when the manifest's fields change meaning.
+MANIFEST_VERSION = 1
+#: A spec file larger than this is never looked up warm (the spec language's own limit;
+#: yaml_source.MAX_FILE_BYTES, not imported here because that module imports yaml).
+MAX_WARM_SPEC_BYTES = 1 << 20
+
+
+@dataclasses.dataclass(frozen=True)
+class InitialOptions:
+    """What a run reads of ``initial:`` once the consistent state is known."""
+
+    consistency: str
+    tolerance: float
+
+
+class _Derives:
+    """Hands attributes it does not hold to a full object derived on first use."""
+
+    def _derive(self):
+        raise NotImplementedError
+
+    def _full(self):
+        full = self.__dict__.get("_full_object")
+        if full is None:
+            full = self._derive()
+            self.__dict__["_full_object"] = full
+        return full
+
+    def __getattr__(self, name):
+        # Only reached for attributes the warm object does not hold.
+        if name.startswith("__") or name == "_full_object":
+            raise AttributeError(name)
+        return getattr(self._full(), name)
+
+    @property
+    def derived(self) -> bool:
+        """Whether the full object was needed (and built) in this process."""
+        return "_full_object" in self.__dict__
+
+
+class WarmSpec(_Derives):
+    """The fields of a :class:`~cdyn.engine.spec.Spec` a compiled run reads, from a
+    manifest; any other attribute parses the spec text in full (same text, same
+    overrides, so the same Spec a cold run has)."""
+
+    def __init__(self, source: str, text: str, overrides: dict[str, str],
+                 default_name: str, doc: dict):
+        self.source, self.text = source, text
+        self._overrides, self._default_name = dict(overrides), default_name
+        self.name = doc["name"]
+        self.description = doc["description"]
+        self.coordinates = tuple(doc["coordinates"])
+        self.parameter_values = {k: float(v) for k, v in doc["parameter_values"].items()}
+        self.simulate = SimulateOptions(**doc["simulate"])
+        out = dict(doc["output"])
+        out["times"] = tuple(out["times"]) if out["times"] is not None else None
+        out["include"] = tuple(out["include"])
+        self.output = OutputOptions(**out)
+        self.lines = {k: int(v) for k, v in doc["lines"].items()}
+        self.warnings = tuple(doc["warnings"])
+        self.initial = InitialOptions(**doc["initial"])
+
+    def _derive(self) -> Spec:
+        from .spec import load_spec_text
+
+        return load_spec_text(self.text, self.source, self._overrides, self._default_name)
+
+
+class WarmModel(_Derives, NumericModel):
+    """A :class:`~cdyn.engine.numeric_model.NumericModel` from a manifest, evaluated by its
+    compiled library (``library_key``; the backend installs its functions on load). Any
+    symbolic need derives the full CompiledModel from the warm spec."""
+
+    def __init__(self, doc: dict, spec: WarmSpec, library_key: str):
+        self.spec = spec
+        self.n, self.h, self.u, self.m = (int(doc[k]) for k in ("n", "h", "u", "m"))
+        self.coordinates = tuple(spec.coordinates)
+        self.is_identity_mass = bool(doc["is_identity_mass"])
+        self.parameter_names = tuple(doc["parameter_names"])
+        self.p = np.array([spec.parameter_values[k] for k in self.parameter_names],
+                          dtype=float)
+        self.invariant_names = tuple(doc["invariant_names"])
+        self.library_key = library_key
+
+    def _derive(self):
+        from .model import ConstrainedSystem
+        from .numeric import CompiledModel
+
+        return CompiledModel(ConstrainedSystem(self.spec._full()))
+
+
+# --- the key ------------------------------------------------------------------------------
+@functools.cache
+def engine_digest() -> str:
+    """SHA-256 of the engine package's source (.py and .c files, by relative path)."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".c")
+                       and "__pycache__" not in p.parts):
+        h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def input_key(raw: bytes, source: str, overrides: dict[str, str]) -> str | None:
+    """The manifest key of one input (None when there is no C compiler: no warm runs)."""
+    cc = compiled.compiler()
+    if cc is None:
+        return None
+    try:
+        toolchain = compiled.toolchain_text(cc)
+    except OSError:
+        return None
+    doc = {"manifest": MANIFEST_VERSION, "cdyn": __version__, "engine": engine_digest(),
+           "sympy": installed_version("sympy"), "toolchain": toolchain,
+           "spec_sha256": hashlib.sha256(raw).hexdigest(), "source": source,
+           "overrides": sorted(overrides.items())}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:32]
+
+
+def manifest_path(key: str) -> Path:
+    return compiled.cache_dir() / "runs" / f"{key}.json"
+
+
+# --- lookup and save ----------------------------------------------------------------------
+@dataclasses.dataclass
+class WarmInput:
+    """A warm run's spec, model and initial state (see the module docstring)."""
+
+    spec: WarmSpec
+    model: WarmModel
+    state: InitialState
+
+
+def lookup(path: Path, overrides: dict[str, str]) -> tuple[str | None, WarmInput | None]:
+    """(key, the warm input) for a spec file; the input is None on a miss (no manifest, an
+    unreadable or foreign one, its library gone), the key None when no warm run is
+    possible (no compiler, an unreadable or oversized file: the cold path reports it)."""
+    path = Path(path)
+    try:
+        if path.stat().st_size > MAX_WARM_SPEC_BYTES:
+            return None, None
+        raw = path.read_bytes()
+        text = raw.decode("utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None, None
+    key = input_key(raw, str(path), overrides)
+    if key is None:
+        return None, None
+    try:
+        doc = json.loads(manifest_path(key).read_text())
+        if doc.get("manifest") != MANIFEST_VERSION or doc.get("key") != key:
+            return key, None
+        library = doc["library"]
+        if not (compiled.cache_dir() / "models" / f"{library}.so").is_file():
+            return key, None
+        spec = WarmSpec(str(path), text, overrides, path.stem, doc["spec"])
+        model = WarmModel(doc["model"], spec, library)
+        state = _state_from(doc["state"])
+    except (OSError, ValueError, KeyError, TypeError):  # a miss; the cold run rewrites it
+        return key, None
+    return key, WarmInput(spec, model, state)
+
+
+def save(key: str, spec: Spec, sim: Simulation) -> None:
+    """Keep what a warm run of this input needs (only after a run on the compiled
+    backend; a cache that cannot be written is skipped silently: it is only a cache)."""
+    if sim.library is None:
+        return
+    model = sim.model
+    doc = {
+        "manifest": MANIFEST_VERSION, "key": key, "library": sim.library,
+        "spec": {
+            "name": spec.name, "description": spec.description,
+            "coordinates": list(spec.coordinates),
+            "parameter_values": {k: float(v) for k, v in spec.parameter_values.items()},
+            "simulate": dataclasses.asdict(spec.simulate),
+            "output": dataclasses.asdict(spec.output),
+            "lines": dict(spec.lines), "warnings": list(spec.warnings),
+            "initial": {"consistency": spec.initial.consistency,
+                        "tolerance": float(spec.initial.tolerance)},
+        },
+        "model": {"n": model.n, "h": model.h, "u": model.u, "m": model.m,
+                  "is_identity_mass": bool(model.is_identity_mass),
+                  "parameter_names": list(model.parameter_names),
+                  "invariant_names": list(model.invariant_names)},
+        "state": _state_doc(sim.state),
+    }
+    target = manifest_path(key)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".json", dir=target.parent)
+        try:
+            with os.fdopen(fd, "w") as handle:
+                json.dump(doc, handle)
+            os.replace(tmp, target)  # atomic: a concurrent run reads all or nothing
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    except OSError:
+        pass
+
+
+def _state_doc(state: InitialState) -> dict:
+    # json writes floats with repr (exact round trip) and NaN as NaN
+    return {"t0": float(state.t0), "q0": list(map(float, state.q0)),
+            "q_dot0": list(map(float, state.q_dot0)),
+            "q_given": list(map(float, state.q_given)),
+            "q_dot_given": list(map(float, state.q_dot_given)),
+            "solved": list(state.solved),
+            "moved": [[name, float(a), float(b)] for name, a, b in state.moved],
+            "residuals": {k: float(v) for k, v in state.residuals.items()},
+            "notes": list(state.notes)}
+
+
+def _state_from(doc: dict) -> InitialState:
+    def arr(key):
+        return np.array(doc[key], dtype=float)
+
+    return InitialState(t0=float(doc["t0"]), q0=arr("q0"), q_dot0=arr("q_dot0"),
+                        q_given=arr("q_given"), q_dot_given=arr("q_dot_given"),
+                        solved=list(doc["solved"]),
+                        moved=[(name, float(a), float(b)) for name, a, b in doc["moved"]],
+                        residuals={k: float(v) for k, v in doc["residuals"].items()},
+                        notes=list(doc["notes"]))
+
+
+# --- the entry point ------------------------------------------------------------------------
+def run_file(path: Path, overrides: dict[str, str], output: Path | None = None,
+             request: RunRequest | None = None, warn: Callable[[str], None] | None = None,
+             **options) -> RunResult:
+    """``cdyn run``: :func:`cdyn.engine.run.run` of a spec file, warm when the cache has
+    its input, else cold (and then remembered for the next run).
+
+    Parameters
+    ----------
+    path : Path
+        The spec file.
+    overrides : dict of str to str
+        ``--set NAME=VALUE``.
+    warn : callable, optional
+        Called with each of the spec's warnings before the run.
+    **options
+        Passed to :func:`cdyn.engine.run.run` (progress, checkpoint_every, resume).
+    """
+    from .run import run
+
+    path = Path(path)
+    key, warm = lookup(path, overrides)
+    if warm is not None:
+        for warning in warm.spec.warnings:
+            if warn is not None:
+                warn(warning)
+        return run(warm.spec, output, request, model=warm.model, state=warm.state, **options)
+    from .spec import load_spec
+
+    spec = load_spec(path, overrides)
+    for warning in spec.warnings:
+        if warn is not None:
+            warn(warning)
+    # The key of the text parsed (the file may have changed since the lookup read it).
+    key = input_key(spec.text.encode("utf-8"), str(path), overrides) if key else None
+
+    def remember(sim):
+        if key is not None:
+            save(key, spec, sim)
+
+    return run(spec, output, request, on_simulation=remember, **options)

@@ -1,0 +1,250 @@
+"""Warm runs (issue #7): a repeated `cdyn run` of the same input, from the run manifest and
+the cached library, with no YAML parsing and no sympy (engine/warm.py).
+
+Each expectation is the cold run of the same input in the same test: a warm run must write
+the same result file (every dataset and attribute but the timings), and whatever it cannot
+take from the library it must derive, never approximate.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from cdyn.cli.main import app
+from cdyn.engine import compiled, warm
+from typer.testing import CliRunner
+
+from tests.benchmarks.chain import chain_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = sorted((ROOT / "specs" / "paper").glob("*.yaml"))
+runner = CliRunner()
+pytestmark = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
+
+#: Attributes that differ between two runs of one input by design (timings, and whether
+#: the library was built or found).
+TIMING_KEYS = {"setup_s", "integrate_s", "total_s", "backend_build_s", "backend_cache",
+               "backend_note"}
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("CDYN_CACHE_DIR", str(folder))
+    compiled._LOADED.clear()  # every test builds and loads its own libraries
+    return folder
+
+
+def cdyn(*args: str) -> tuple[int, str]:
+    result = runner.invoke(app, list(args))
+    return result.exit_code, result.output
+
+
+def manifests(cache: Path) -> list[Path]:
+    return sorted((cache / "runs").glob("*.json")) if (cache / "runs").is_dir() else []
+
+
+def assert_same_result(a: Path, b: Path) -> None:
+    """Every dataset bit for bit and every attribute but the timings."""
+    with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb:
+        def attrs(node):
+            return {k: v for k, v in node.attrs.items() if k not in TIMING_KEYS}
+
+        def compare(x, y, where):
+            assert set(x.keys()) == set(y.keys()), where
+            ax, ay = attrs(x), attrs(y)
+            assert set(ax) == set(ay), where
+            for k in ax:
+                vx, vy = ax[k], ay[k]
+                if isinstance(vx, np.ndarray) or isinstance(vx, float):
+                    np.testing.assert_array_equal(vx, vy, err_msg=f"{where}@{k}")
+                else:
+                    assert vx == vy, f"{where}@{k}: {vx!r} != {vy!r}"
+            for key in x:
+                if isinstance(x[key], h5py.Dataset):
+                    np.testing.assert_array_equal(x[key][()], y[key][()],
+                                                  err_msg=f"{where}/{key}")
+                    assert attrs(x[key]).keys() == attrs(y[key]).keys()
+                else:
+                    compare(x[key], y[key], f"{where}/{key}")
+
+        compare(fa, fb, "")
+
+
+def forbid_parsing(monkeypatch) -> None:
+    """Make any full spec parse fail the test (a warm run must not need one)."""
+    import cdyn.engine.spec as spec_module
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a warm run parsed the spec")
+
+    monkeypatch.setattr(spec_module, "load_spec", refuse)
+    monkeypatch.setattr(spec_module, "load_spec_text", refuse)
+
+
+@pytest.mark.parametrize("spec", PAPER, ids=[p.stem for p in PAPER])
+def test_warm_run_writes_the_cold_runs_result(spec, tmp_path, private_cache, monkeypatch):
+    """Regression (issue #7): every paper example, cold then warm (t_end 3: the point is
+    the setup, not the integration)."""
+    cold, hot = tmp_path / "cold.h5", tmp_path / "warm.h5"
+    code_cold, out_cold = cdyn("run", str(spec), "-o", str(cold), "--t-end", "3", "--quiet")
+    with h5py.File(cold, "r") as f:
+        compiled_run = f["solver"].attrs["backend"] == "compiled"
+    # A manifest exactly when the integration ran on the compiled backend.
+    assert len(manifests(private_cache)) == (1 if compiled_run else 0), out_cold
+    if compiled_run:
+        key, found = warm.lookup(spec, {})
+        assert found is not None and key == manifests(private_cache)[0].stem
+        if not found.model.has_term_derivatives or "Radau" not in spec.read_text():
+            forbid_parsing(monkeypatch)  # DOP853 runs need nothing symbolic
+    code_warm, out_warm = cdyn("run", str(spec), "-o", str(hot), "--t-end", "3", "--quiet")
+    assert code_warm == code_cold, out_warm
+    assert out_warm == out_cold
+    assert_same_result(cold, hot)
+
+
+def test_warm_run_imports_neither_sympy_nor_yaml_nor_scipy(tmp_path, private_cache):
+    """Regression (issue #7): the chain at N = 5 in a fresh process, twice; the second run
+    is warm and must not import sympy (0.3 s), yaml or scipy."""
+    spec = tmp_path / "chain5.yaml"
+    spec.write_text(chain_spec(5))
+    probe = (
+        "import json, sys\n"
+        "from cdyn.cli.main import main\n"
+        f"sys.argv = ['cdyn', 'run', {str(spec)!r}, '-o', {str(tmp_path / 'c.h5')!r}, "
+        "'--quiet']\n"
+        "try:\n    main()\nexcept SystemExit as exc:\n    code = exc.code\n"
+        "print(json.dumps({'code': code, 'modules': sorted(m for m in ('sympy', 'yaml', "
+        "'scipy') if m in sys.modules)}))\n")
+
+    def probe_run():
+        proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                              timeout=300)
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    first = probe_run()
+    assert first["code"] in (0, None) and "sympy" in first["modules"]
+    second = probe_run()
+    assert second == {"code": second["code"], "modules": []}
+    assert second["code"] in (0, None)
+
+
+@pytest.mark.parametrize("flags", [
+    ("--backend", "python"),
+    ("--method", "Radau"),  # n = 2: the analytic Jacobian's term derivatives are derived
+    ("--formulation", "projection"),  # Python only
+    ("--formulation", "constraint-velocity"),
+    ("--formulation", "baumgarte"),
+    ("--method", "auto", "--rtol", "1e-6"),
+], ids=lambda f: "_".join(x.strip("-") for x in f))
+def test_options_on_a_warm_input_give_the_cold_result(flags, tmp_path, private_cache):
+    """A manifest written by a DOP853 run; other options on the same input either run
+    from it or derive what they need, and write what a cold run writes."""
+    spec = ROOT / "specs" / "paper" / "ex01_nonautonomous_parabola.yaml"
+    args = ("--t-end", "5", "--quiet", *flags)
+    assert cdyn("run", str(spec), "-o", str(tmp_path / "seed.h5"), "--t-end", "5")[0] == 0
+    assert len(manifests(private_cache)) == 1
+    code_warm, out_warm = cdyn("run", str(spec), "-o", str(tmp_path / "warm.h5"), *args)
+    # the same options, cold: no manifest, same cache of libraries
+    for path in manifests(private_cache):
+        path.unlink()
+    code_cold, out_cold = cdyn("run", str(spec), "-o", str(tmp_path / "cold.h5"), *args)
+    assert code_warm == code_cold == 0, (out_warm, out_cold)
+    assert_same_result(tmp_path / "cold.h5", tmp_path / "warm.h5")
+
+
+def test_a_changed_input_is_a_miss(tmp_path, private_cache, monkeypatch):
+    """The key covers the spec's bytes, --set and the engine's source: a change to any of
+    them runs cold with the new input (never the old manifest's state)."""
+    spec = tmp_path / "chain3.yaml"
+    spec.write_text(chain_spec(3))
+    assert cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
+    key0 = manifests(private_cache)[0].stem
+    # --set: another key, and the parameter is used
+    assert cdyn("run", str(spec), "-o", str(tmp_path / "b.h5"), "--quiet",
+                "--set", "g=1.5")[0] == 0
+    with h5py.File(tmp_path / "b.h5", "r") as f:
+        assert json.loads(f.attrs["parameters"])["g"] == 1.5
+    assert len(manifests(private_cache)) == 2
+    # the spec's text: one more character (a comment) is another input
+    spec.write_text(chain_spec(3) + "# edited\n")
+    key, found = warm.lookup(spec, {})
+    assert found is None and key not in {p.stem for p in manifests(private_cache)}
+    assert key != key0
+    # the engine's source
+    spec.write_text(chain_spec(3))
+    assert warm.lookup(spec, {})[1] is not None
+    monkeypatch.setattr(warm, "engine_digest", lambda: "0" * 64)
+    assert warm.lookup(spec, {})[1] is None
+
+
+@pytest.mark.parametrize("damage", ["garbage", "foreign", "library_gone"])
+def test_a_damaged_manifest_is_a_miss_and_is_rewritten(damage, tmp_path, private_cache):
+    spec = tmp_path / "chain3.yaml"
+    spec.write_text(chain_spec(3))
+    assert cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
+    (path,) = manifests(private_cache)
+    if damage == "garbage":
+        path.write_text('{"manifest": 1, "key": ')
+    elif damage == "foreign":
+        doc = json.loads(path.read_text())
+        doc["key"] = "0" * 32
+        path.write_text(json.dumps(doc))
+    else:
+        compiled._LOADED.clear()
+        for lib in (private_cache / "models").glob("*.so"):
+            lib.unlink()
+    assert warm.lookup(spec, {})[1] is None
+    code, out = cdyn("run", str(spec), "-o", str(tmp_path / "b.h5"), "--quiet")
+    assert code == 0, out
+    assert_same_result(tmp_path / "a.h5", tmp_path / "b.h5")
+    assert warm.lookup(spec, {})[1] is not None  # rewritten by the cold run
+
+
+WARNED = """
+cdyn: 1
+name: warned
+coordinates: [x, y]
+parameters: {g: 9.81}
+definitions: {energy: "x + y"}
+potential: "g*y"
+constraints:
+  holonomic: ["x**2 + y**2 - 1"]
+initial: {q: {x: 1, y: 0}, q_dot: {x: 0, y: 0.5}}
+simulate: {t_end: 1}
+output: {samples: 11}
+"""
+
+
+def test_warm_runs_report_bad_options_and_warnings_as_cold_runs_do(tmp_path, private_cache):
+    """A spec with a warning ('energy' declared, so the energy invariant is not added) and
+    then a bad flag: the same lines and exit codes, warm or cold."""
+    spec = tmp_path / "warned.yaml"
+    spec.write_text(WARNED)
+    runs = [cdyn("run", str(spec), "-o", str(tmp_path / f"r{i}.h5"), "--quiet")
+            for i in range(2)]
+    assert runs[0][0] == 0 and runs[0] == runs[1], runs
+    assert "warning:" in runs[0][1] and "energy" in runs[0][1]
+    assert len(manifests(private_cache)) == 1
+    assert warm.lookup(spec, {})[1] is not None  # so the second run was warm
+    assert_same_result(tmp_path / "r0.h5", tmp_path / "r1.h5")
+    bad = [cdyn("run", str(spec), "--method", "Euler", "-o", str(tmp_path / "x.h5"))
+           for _ in range(2)]
+    assert bad[0] == bad[1] and bad[0][0] == 2 and "--method" in bad[0][1], bad
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_cache_clear_removes_manifests(tmp_path, private_cache):
+    spec = tmp_path / "chain2.yaml"
+    spec.write_text(chain_spec(2))
+    assert cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
+    assert manifests(private_cache)
+    assert cdyn("cache", "clear")[0] == 0
+    assert not manifests(private_cache)
+    assert warm.lookup(spec, {})[1] is None
