@@ -438,7 +438,8 @@ def batch(
     _sweep_finish(outcome)
 
 
-cache_app = typer.Typer(help="The cache of compiled models (the user cache folder).",
+cache_app = typer.Typer(help="The cache of compiled models and warm-run manifests (the user "
+                        "cache folder).",
                         no_args_is_help=True, rich_markup_mode=None)
 app.add_typer(cache_app, name="cache")
 
@@ -451,12 +452,13 @@ def cache_info() -> None:
 
         d = describe()
         typer.echo(f"folder    {d['folder']}\ncompiler  {d['compiler']}\n"
-                   f"entries   {d['entries']} ({d['bytes'] / 1e6:.1f} MB)")
+                   f"entries   {d['entries']} ({d['bytes'] / 1e6:.1f} MB)\n"
+                   f"warm runs {d['manifests']} manifests ({d['manifest_bytes'] / 1e3:.1f} kB)")
 
 
 @cache_app.command("clear")
 def cache_clear() -> None:
-    """Remove every compiled model from the cache (they are rebuilt on the next run)."""
+    """Remove every compiled model and warm-run manifest (rebuilt on the next run)."""
     with _handle_errors():
         from cdyn.engine.compiled import cache_dir, clear_cache
 

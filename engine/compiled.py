@@ -736,11 +736,16 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
 
 
 def describe() -> dict:
-    """What `cdyn cache` shows: folder, compiler and the cached builds."""
+    """What `cdyn cache` shows: folder, compiler, the cached builds and the warm-run
+    manifests (engine/warm.py)."""
     entries = cache_entries()
+    runs = cache_dir() / "runs"
+    manifests = sorted(runs.glob("*.json")) if runs.is_dir() else []
     return {"folder": str(cache_dir()), "compiler": compiler() or "none",
-            "entries": len(entries), "bytes": sum(e.stat().st_size for e in entries)}
+            "entries": len(entries), "bytes": sum(e.stat().st_size for e in entries),
+            "manifests": len(manifests),
+            "manifest_bytes": sum(e.stat().st_size for e in manifests)}
 
 
-__all__ = ["build", "integrate", "applicability", "clear_cache", "cache_dir", "describe",
+__all__ = ["build", "load", "integrate", "applicability", "clear_cache", "cache_dir", "describe",
            "CompiledBackend", "Unsupported"]

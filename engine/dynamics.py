@@ -313,6 +313,13 @@ class ConstrainedDynamics:
             raise RankLossError(self._rank_loss_message(t, q, A, cal.rank, margin))
         return margin
 
+    def prepare_jacobian(self) -> None:
+        """Generate what :meth:`acceleration_jacobian` needs now (the model's term
+        derivatives, which a warm model derives from its spec, and scipy.linalg's import:
+        0.3-0.5 s together), so an implicit run pays it in setup, not in its first step."""
+        if self.model.term_derivatives is not None:
+            import scipy.linalg  # noqa: F401
+
     def acceleration_jacobian(self, t: float, q: np.ndarray, q_dot: np.ndarray
                               ) -> tuple[np.ndarray, np.ndarray] | None:
         """(d q_ddot/d q (n,n), d q_ddot/d q_dot (n,n)) at a state, or None when the model

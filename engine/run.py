@@ -25,6 +25,7 @@ from .errors import CdynError, Problem, SpecError, UsageError
 from .formulations import FORMULATIONS
 from .initial import consistent_initial_state, constraint_labels, project
 from .integrate import (
+    IMPLICIT,
     METHODS,
     PENDING_SIGNALS,
     Interrupted,
@@ -398,7 +399,8 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         checkpoint or ``q_recovered`` (whose dependent set is chosen over the whole run).
     state : InitialState, optional
         The consistent initial state, when already known for this spec and model (a warm
-        run: :func:`consistent_initial_state` computed it in an earlier process).
+        run: :func:`consistent_initial_state` computed it in an earlier process, with the
+        compiled library's functions; a run on the Python backend solves it again).
     """
     options = resolve_options(spec, request or RunRequest())
     started = time.perf_counter()
@@ -409,8 +411,11 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         model = CompiledModel(ConstrainedSystem(spec))
     backend, backend_note = _select_backend(spec, model, options, options.method)
     if backend is None:
+        # A given state was computed with the compiled library's constraint functions
+        # (engine/warm.py keeps only those); on Python a cold run solves it with the
+        # lambdified ones, which may round differently: solve it again, the same way.
         return _simulate(spec, options, model, None, backend_note, progress, started,
-                         checkpoint, stream, state)
+                         checkpoint, stream, None)
     backend.install(model)
     try:
         return _simulate(spec, options, model, backend, backend_note, progress, started,
@@ -457,6 +462,8 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
             backend, rhs = None, formulation.rhs
             dynamics.evaluate_terms = None
             model.dynamics  # noqa: B018
+        if method in IMPLICIT and formulation.has_jacobian:
+            dynamics.prepare_jacobian()  # setup time, not integration time
     except DynamicsError as exc:
         raise SpecError(spec.source, [Problem("initial", f"cannot start: {exc}",
                                               spec.lines.get("initial"))]) from None

@@ -159,6 +159,47 @@ def test_options_on_a_warm_input_give_the_cold_result(flags, tmp_path, private_c
     assert_same_result(tmp_path / "cold.h5", tmp_path / "warm.h5")
 
 
+NEWTON = """
+cdyn: 1
+name: newton
+coordinates: [x, y]
+parameters: {g: 9.81}
+forces: ["0", "-g"]
+constraints:
+  holonomic: ["y**3/7 + y - exp(sin(x))*cosh(x/3) + atan(x*y)/5"]
+initial: {q: {x: 0.7}, q_dot: {x: 0.3}}
+simulate: {t_end: 1}
+output: {samples: 11}
+"""
+
+
+@pytest.mark.parametrize("backend", ["compiled", "python"])
+def test_initial_data_solved_by_newton_warm_and_cold(backend, tmp_path, private_cache):
+    """y0 and y_dot0 are solved from a transcendental constraint. The manifest keeps the
+    state the compiled functions gave; a Python-backend run must solve it again with the
+    lambdified ones, as its cold run does (they may round differently)."""
+    spec = tmp_path / "newton.yaml"
+    spec.write_text(NEWTON)
+    assert cdyn("run", str(spec), "-o", str(tmp_path / "seed.h5"), "--quiet")[0] == 0
+    assert warm.lookup(spec, {})[1] is not None
+    args = ("--quiet", "--backend", backend)
+    assert cdyn("run", str(spec), "-o", str(tmp_path / "warm.h5"), *args)[0] == 0
+    for path in manifests(private_cache):
+        path.unlink()
+    assert cdyn("run", str(spec), "-o", str(tmp_path / "cold.h5"), *args)[0] == 0
+    assert_same_result(tmp_path / "cold.h5", tmp_path / "warm.h5")
+    with h5py.File(tmp_path / "warm.h5", "r") as f:
+        y0, yd0 = f["initial/q0"][1], f["initial/q_dot0"][1]
+        x0, xd0 = 0.7, 0.3
+    # independent check of the solved values: the constraint and its derivative vanish
+    residual = y0**3 / 7 + y0 - np.exp(np.sin(x0)) * np.cosh(x0 / 3) + np.arctan(x0 * y0) / 5
+    dphi_dx = (-np.exp(np.sin(x0)) * (np.cos(x0) * np.cosh(x0 / 3) + np.sinh(x0 / 3) / 3)
+               + y0 / (5 * (1 + (x0 * y0) ** 2)))
+    dphi_dy = 3 * y0**2 / 7 + 1 + x0 / (5 * (1 + (x0 * y0) ** 2))
+    assert abs(residual) < 1e-12
+    assert abs(dphi_dx * xd0 + dphi_dy * yd0) < 1e-12
+
+
 def test_a_changed_input_is_a_miss(tmp_path, private_cache, monkeypatch):
     """The key covers the spec's bytes, --set and the engine's source: a change to any of
     them runs cold with the new input (never the old manifest's state)."""

@@ -36,6 +36,12 @@ from pathlib import Path
 # The dense-LA reference is timed on one thread (like cdyn's C code; a loaded 2-core machine
 # made multithreaded OpenBLAS 100x slower); the processes timed keep the caller's setting.
 CHILD_ENV = dict(os.environ)
+# The timed processes cache bytecode, as every installed Python program does: a sandbox that
+# sets PYTHONDONTWRITEBYTECODE makes each process compile cdyn's ~40 modules from source
+# (+30-40 ms of every run, none of it cdyn's work). The baseline gets the same setting.
+BYTECODE_NOTE = ("bytecode cached (PYTHONDONTWRITEBYTECODE removed for the timed processes)"
+                 if CHILD_ENV.pop("PYTHONDONTWRITEBYTECODE", None) is not None else
+                 "bytecode cached")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -284,7 +290,7 @@ def main(argv=None) -> int:
         bench.quick = args.quick
         bench.baseline_all = args.baseline_all
         print(f"cdyn benchmarks: median of {args.repeats} processes each; "
-              f"{os.cpu_count()} cores; python {sys.version.split()[0]}\n"
+              f"{os.cpu_count()} cores; python {sys.version.split()[0]}; {BYTECODE_NOTE}\n"
               f"  {'figure':<44} {'value':>10} {'unit':<4} {'target':<16} result")
         if "cli" not in skip:
             bench.cli()
