@@ -166,6 +166,13 @@ class ModelSource:
                       "const double *p, double *g, double *J", velocity, printer, allowed,
                       export=True),
         ]
+        if n <= ANALYTIC_JACOBIAN_MAX_N:
+            # Evaluated here for the analytic Jacobian (called back from Radau), so a warm
+            # run (engine/warm.py) needs no lambdified model for it either.
+            head.append(_function("cdyn_term_derivatives", "double t, const double *q, "
+                                  "const double *qd, const double *p, double *D",
+                                  _flat_entries("D", self.system.term_derivatives),
+                                  printer, allowed, export=True))
         if self.jacobian:
             head += ["#define CDYN_HAVE_JAC 1",
                      _function("cdyn_acc_jac", "double t, const double *q, const double *qd, "
@@ -189,6 +196,18 @@ class ModelSource:
             out += [(f"{name}[{i * self.n + j}]", J[i, j]) for i in range(self.n)
                     for j in range(self.n) if J[i, j] != 0]
         return out
+
+
+def _flat_entries(name: str, matrices: list[sp.Matrix]) -> list[tuple[str, sp.Expr]]:
+    """The nonzero entries of ``matrices`` laid end to end, each row-major, as assignments
+    to ``name[k]`` (the caller zeroes the buffer: structural zeros are not computed)."""
+    out, offset = [], 0
+    for matrix in matrices:
+        rows, cols = matrix.shape
+        out += [(f"{name}[{offset + i * cols + j}]", matrix[i, j]) for i in range(rows)
+                for j in range(cols) if matrix[i, j] != 0]
+        offset += rows * cols
+    return out
 
 
 def _nonzeros(matrix: sp.Matrix) -> str:

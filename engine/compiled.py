@@ -45,7 +45,7 @@ from .integrate import PENDING_SIGNALS, Interrupted, Trajectory, work_limit_mess
 from .options import ANALYTIC_JACOBIAN_MAX_N  # noqa: F401  (codegen reads it here)
 
 #: Bump when the generated code changes meaning (part of the cache key).
-CODEGEN_VERSION = 4
+CODEGEN_VERSION = 5
 #: The hand-written C, in the order it follows the generated code: Eq. (5) and DOP853, then
 #: Radau IIA (it uses the first file's workspace and right-hand side), then the
 #: constraint-velocity formulation (it uses the LU of the second).
@@ -181,6 +181,14 @@ class CompiledBackend:
         for f in (lib.cdyn_position_jac, lib.cdyn_velocity_jac):
             f.argtypes = [dbl] + [vp] * 5
             f.restype = None
+        # The derivatives of M, Q, A, b for the analytic Jacobian (libraries of n <= 8).
+        self._term_derivatives = getattr(lib, "cdyn_term_derivatives", None)
+        if self._term_derivatives is not None:
+            self._term_derivatives.argtypes = [dbl] + [vp] * 4
+            self._term_derivatives.restype = None
+            n, m = self.n, self.m
+            self._td_shapes = ([(n, n)] * (n + 2) + ([(m, n)] * (2 * n) if m else [])
+                               + [(m, n)] * 2)
 
     def install(self, model) -> None:
         """Let ``model`` evaluate its constraints here (initial data, projections, q
@@ -188,11 +196,14 @@ class CompiledBackend:
         model.position_constraints = self.position_constraints
         model.velocity_constraints = self.velocity_constraints
         model.mass = self.mass
+        if self._term_derivatives is not None and model.has_term_derivatives:
+            model.term_derivatives = self.term_derivatives
 
     @staticmethod
     def uninstall(model) -> None:
         """Undo :meth:`install` (the model's own generated functions are used again)."""
-        for name in ("position_constraints", "velocity_constraints", "mass"):
+        for name in ("position_constraints", "velocity_constraints", "mass",
+                     "term_derivatives"):
             if model.__dict__.get(name) is not None and \
                     getattr(model.__dict__[name], "__self__", None).__class__ is CompiledBackend:
                 del model.__dict__[name]
@@ -212,6 +223,21 @@ class CompiledBackend:
         g, J = np.zeros(self.m), np.zeros((self.m, self.n))
         self._call(self.lib.cdyn_velocity_jac, t, q, q_dot, p, g, J)
         return g, J
+
+    def term_derivatives(self, t, q, q_dot, p) -> list[np.ndarray]:
+        """The list ``CompiledModel.term_derivatives`` returns (same order and shapes),
+        evaluated by the library."""
+        sizes = [r * c for r, c in self._td_shapes]
+        D = np.zeros(sum(sizes))
+        with np.errstate(all="ignore"):
+            self._term_derivatives(float(t), _ptr(np.ascontiguousarray(q, dtype=float)),
+                                   _ptr(np.ascontiguousarray(q_dot, dtype=float)),
+                                   _ptr(np.ascontiguousarray(p, dtype=float)), _ptr(D))
+        out, k = [], 0
+        for (r, c), size in zip(self._td_shapes, sizes, strict=True):
+            out.append(D[k:k + size].reshape(r, c))
+            k += size
+        return out
 
     def _call(self, fn, t, q, q_dot, p, out1, out2):
         with np.errstate(all="ignore"):

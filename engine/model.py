@@ -133,6 +133,23 @@ class ConstrainedSystem:
         b = sp.Matrix.vstack(*rows_b).applyfunc(sp.expand)
         return A, b
 
+    @cached_property
+    def term_derivatives(self) -> list[sp.Matrix]:
+        """The derivatives of Eq. (5)'s terms that its analytic Jacobian is assembled from
+        (:meth:`ConstrainedDynamics.acceleration_jacobian`), in this order:
+        dM/dq_j (n, n) for each j, dQ/dq (n, n), dQ/dq_dot (n, n), then when m > 0
+        dA/dq_j (m, n) for each j and dA/dq_dot_j (m, n) for each j, and last db/dq (m, n),
+        db/dq_dot (m, n). Both the lambdified and the C evaluation are generated from this
+        one list (engine/numeric.py, engine/codegen.py)."""
+        A, b = self.constraint_equation
+        q, v, n, m = self.q, self.q_dot, self.n, self.m
+        dM = [self.M.diff(qj) for qj in q]
+        dA_q = [A.diff(qj) for qj in q] if m else []
+        dA_v = [A.diff(vj) for vj in v] if m else []
+        db_q = jacobian(b, q) if m else sp.zeros(0, n)
+        db_v = jacobian(b, v) if m else sp.zeros(0, n)
+        return [*dM, jacobian(self.Q, q), jacobian(self.Q, v), *dA_q, *dA_v, db_q, db_v]
+
     @property
     def A(self) -> sp.Matrix:
         return self.constraint_equation[0]

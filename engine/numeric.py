@@ -67,21 +67,9 @@ class CompiledModel(NumericModel):
         numerically. Unlike differentiating the symbolic acceleration, this forms no
         symbolic inverse of K = A M^-1 A^T (0/0 where K is singular, and ~100 s of sympy
         for the car axis problem); None above :data:`ANALYTIC_JACOBIAN_MAX_N`."""
-        s = self.system
         if not self.has_term_derivatives:
             return None
-        from .model import jacobian
-
-        A, b = s.constraint_equation
-        q, v = s.q, s.q_dot
-        n, m = s.n, s.m
-        dM = [s.M.diff(qj) for qj in q]
-        dA_q = [A.diff(qj) for qj in q] if m else []
-        dA_v = [A.diff(vj) for vj in v] if m else []
-        db_q = jacobian(b, q) if m else sp.zeros(0, n)
-        db_v = jacobian(b, v) if m else sp.zeros(0, n)
-        return self._compile([*dM, jacobian(s.Q, q), jacobian(s.Q, v), *dA_q, *dA_v,
-                              db_q, db_v])
+        return self._compile(self.system.term_derivatives)
 
     @cached_property
     def position_constraints(self) -> Callable:

@@ -599,3 +599,34 @@ def test_compiled_constraint_velocity_keeps_a_degraded_set_that_is_still_the_bes
     z = 0.3 + 0.1 * t - t**2 / 2
     assert np.abs(q[:, 0] - 0.2).max() < 1e-12 and np.abs(q[:, 1] - 0.5).max() < 1e-12
     assert np.abs(q[:, 2] - z).max() < 1e-9 * 800
+
+
+@pytest.mark.parametrize("path", [
+    "specs/paper/ex01_nonautonomous_parabola.yaml", "specs/stiff/stiff_spring.yaml",
+    "specs/paper/ex04a_free_particle_nonholonomic.yaml",
+    "specs/figures/fig11_ex12_unconstrained.yaml",
+    "specs/paper/ex06d_nonlinear_pair_holonomic.yaml",
+    "chain3-dense",
+])
+def test_compiled_term_derivatives_equal_the_lambdified_ones(path):
+    """Regression (issue #7): the library's derivatives of M, Q, A, b (Radau's analytic
+    Jacobian on the compiled backend, and what lets a warm run skip sympy) against
+    lambdify of the same sympy list, at random states; m = 0 and a dense M included."""
+    from cdyn.engine.model import ConstrainedSystem
+    from cdyn.engine.numeric import CompiledModel
+    from cdyn.engine.spec import load_spec
+
+    root = Path(__file__).resolve().parents[1]
+    spec = load_spec_text(chain_spec(3, mass="dense")) if path == "chain3-dense" else \
+        load_spec(root / path)
+    model = CompiledModel(ConstrainedSystem(spec))
+    backend = compiled.build(model)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        t, q, v = rng.normal(), rng.normal(size=model.n), rng.normal(size=model.n)
+        expected = model.term_derivatives(t, q, v, model.p)
+        got = backend.term_derivatives(t, q, v, model.p)
+        assert len(got) == len(expected) == model.n + 4 + (2 * model.n if model.m else 0)
+        for e, g in zip(expected, got, strict=True):
+            np.testing.assert_allclose(g, np.asarray(e, dtype=float).reshape(g.shape),
+                                       rtol=1e-14, atol=1e-14)
