@@ -101,24 +101,30 @@ def test_warm_run_writes_the_cold_runs_result(spec, tmp_path, private_cache, mon
     if compiled_run:
         key, found = warm.lookup(spec, {})
         assert found is not None and key == manifests(private_cache)[0].stem
-        if not found.model.has_term_derivatives or "Radau" not in spec.read_text():
-            forbid_parsing(monkeypatch)  # DOP853 runs need nothing symbolic
+        forbid_parsing(monkeypatch)  # nothing symbolic: the library evaluates it all
     code_warm, out_warm = cdyn("run", str(spec), "-o", str(hot), "--t-end", "3", "--quiet")
     assert code_warm == code_cold, out_warm
     assert out_warm == out_cold
     assert_same_result(cold, hot)
 
 
-def test_warm_run_imports_neither_sympy_nor_yaml_nor_scipy(tmp_path, private_cache):
-    """Regression (issue #7): the chain at N = 5 in a fresh process, twice; the second run
-    is warm and must not import sympy (0.3 s), yaml or scipy."""
-    spec = tmp_path / "chain5.yaml"
-    spec.write_text(chain_spec(5))
+@pytest.mark.parametrize("case", ["chain5", "stiff_spring_radau"])
+def test_warm_run_imports_neither_sympy_nor_yaml(case, tmp_path, private_cache):
+    """Regression (issue #7): a spec in a fresh process, twice; the second run is warm and
+    must not import sympy (0.3 s) or yaml, nor scipy on DOP853 (Radau's analytic Jacobian
+    uses scipy.linalg's triangular solves)."""
+    if case == "chain5":
+        spec, extra, allowed = tmp_path / "chain5.yaml", [], []
+        spec.write_text(chain_spec(5))
+    else:
+        spec = tmp_path / "stiff.yaml"
+        spec.write_text((ROOT / "specs" / "stiff" / "stiff_spring.yaml").read_text())
+        extra, allowed = ["--method", "Radau"], ["scipy"]
     probe = (
         "import json, sys\n"
         "from cdyn.cli.main import main\n"
         f"sys.argv = ['cdyn', 'run', {str(spec)!r}, '-o', {str(tmp_path / 'c.h5')!r}, "
-        "'--quiet']\n"
+        f"'--quiet', *{extra!r}]\n"
         "try:\n    main()\nexcept SystemExit as exc:\n    code = exc.code\n"
         "print(json.dumps({'code': code, 'modules': sorted(m for m in ('sympy', 'yaml', "
         "'scipy') if m in sys.modules)}))\n")
@@ -131,7 +137,7 @@ def test_warm_run_imports_neither_sympy_nor_yaml_nor_scipy(tmp_path, private_cac
     first = probe_run()
     assert first["code"] in (0, None) and "sympy" in first["modules"]
     second = probe_run()
-    assert second == {"code": second["code"], "modules": []}
+    assert second == {"code": second["code"], "modules": allowed}
     assert second["code"] in (0, None)
 
 
