@@ -10,6 +10,7 @@ warm run loads its library from the cache and never imports this module.
 from __future__ import annotations
 
 import hashlib
+import re
 from pathlib import Path
 
 import numpy as np
@@ -166,13 +167,17 @@ class ModelSource:
                       "const double *p, double *g, double *J", velocity, printer, allowed,
                       export=True),
         ]
-        if n <= ANALYTIC_JACOBIAN_MAX_N:
+        if n <= ANALYTIC_JACOBIAN_MAX_N and self.system.has_pointwise_term_derivatives:
             # Evaluated here for the analytic Jacobian (called back from Radau), so a warm
-            # run (engine/warm.py) needs no lambdified model for it either.
-            head.append(_function("cdyn_term_derivatives", "double t, const double *q, "
-                                  "const double *qd, const double *p, double *D",
-                                  _flat_entries("D", self.system.term_derivatives),
-                                  printer, allowed, export=True))
+            # run (engine/warm.py) needs no lambdified model for it either. Without a C
+            # translation the library is built without them (the lambdified ones serve).
+            try:
+                head.append(_function("cdyn_term_derivatives", "double t, const double *q, "
+                                      "const double *qd, const double *p, double *D",
+                                      _flat_entries("D", self.system.term_derivatives),
+                                      _Printer(self.names), allowed, export=True))
+            except Unsupported:
+                pass
         if self.jacobian:
             head += ["#define CDYN_HAVE_JAC 1",
                      _function("cdyn_acc_jac", "double t, const double *q, const double *qd, "
@@ -196,6 +201,10 @@ class ModelSource:
             out += [(f"{name}[{i * self.n + j}]", J[i, j]) for i in range(self.n)
                     for j in range(self.n) if J[i, j] != 0]
         return out
+
+
+#: How sympy's C printer marks an expression it cannot translate.
+_NOT_SUPPORTED_MARK = re.compile(r"/\* Not supported in C: \*/\s*/\* (\w+) \*/")
 
 
 def _flat_entries(name: str, matrices: list[sp.Matrix]) -> list[tuple[str, sp.Expr]]:
@@ -237,8 +246,11 @@ def _function(name: str, signature: str, outputs: list, printer: _Printer, allow
             lines.append(f"    const double {sym} = {printer.doprint(value)};")
         for (target, _), value in zip(outputs, reduced, strict=True):
             lines.append(f"    {target} = {printer.doprint(value)};")
-    if printer._not_supported:
-        raise Unsupported("no C translation for " + ", ".join(
-            sorted({type(e).__name__ for e in printer._not_supported})))
+    # sympy's C printer marks what it cannot translate with a comment (and with strict off
+    # leaves _not_supported empty): either way the code must not reach the compiler.
+    unsupported = {type(e).__name__ for e in printer._not_supported}
+    unsupported |= set(_NOT_SUPPORTED_MARK.findall("\n".join(lines)))
+    if unsupported:
+        raise Unsupported("no C translation for " + ", ".join(sorted(unsupported)))
     lines.append("}")
     return "\n".join(lines)

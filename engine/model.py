@@ -150,6 +150,14 @@ class ConstrainedSystem:
         db_v = jacobian(b, v) if m else sp.zeros(0, n)
         return [*dM, jacobian(self.Q, q), jacobian(self.Q, v), *dA_q, *dA_v, db_q, db_v]
 
+    @cached_property
+    def has_pointwise_term_derivatives(self) -> bool:
+        """Whether :attr:`term_derivatives` has a value at every state: False when one is a
+        distribution (``DiracDelta``, from ``sign`` or ``Heaviside`` in Q, M, phi or psi),
+        which no numeric evaluation can take (the Jacobian then comes from finite
+        differences)."""
+        return not any(d.has(sp.DiracDelta) for d in self.term_derivatives)
+
     @property
     def A(self) -> sp.Matrix:
         return self.constraint_equation[0]

@@ -18,6 +18,7 @@ import sympy as sp
 
 from .model import ConstrainedSystem
 from .numeric_model import NumericModel
+from .options import ANALYTIC_JACOBIAN_MAX_N
 
 
 class CompiledModel(NumericModel):
@@ -58,6 +59,12 @@ class CompiledModel(NumericModel):
         A, b = s.constraint_equation
         return self._compile([s.M, s.Q, A, b])
 
+    @property
+    def has_term_derivatives(self) -> bool:
+        """n <= ANALYTIC_JACOBIAN_MAX_N and every derivative has a value at every state."""
+        return self.n <= ANALYTIC_JACOBIAN_MAX_N and \
+            self.system.has_pointwise_term_derivatives
+
     @cached_property
     def term_derivatives(self) -> Callable | None:
         """``(t, q, q_dot, p) -> [dM/dq_j (n,n) for each j, dQ/dq (n,n), dQ/dq_dot (n,n),
@@ -66,7 +73,8 @@ class CompiledModel(NumericModel):
         :meth:`ConstrainedDynamics.acceleration_jacobian` assembles d q_ddot/d(q, q_dot)
         numerically. Unlike differentiating the symbolic acceleration, this forms no
         symbolic inverse of K = A M^-1 A^T (0/0 where K is singular, and ~100 s of sympy
-        for the car axis problem); None above :data:`ANALYTIC_JACOBIAN_MAX_N`."""
+        for the car axis problem); None above :data:`ANALYTIC_JACOBIAN_MAX_N` or where a
+        derivative is a distribution (DiracDelta)."""
         if not self.has_term_derivatives:
             return None
         return self._compile(self.system.term_derivatives)

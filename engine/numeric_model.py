@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .options import ANALYTIC_JACOBIAN_MAX_N
-
 
 class NumericModel:
     """Base of the numeric models (see the module docstring).
@@ -29,6 +27,10 @@ class NumericModel:
     p : ndarray, shape (k,)
         The parameter values of the spec (after ``--set``).
     invariant_names : tuple of str
+    has_term_derivatives : bool
+        Whether ``term_derivatives`` (the derivatives of M, Q, A, b that the analytic
+        Jacobian of Eq. (5) is assembled from) exists; known without generating them (a
+        DOP853 run never evaluates them).
 
     Subclasses provide ``position_constraints``, ``velocity_constraints``, ``mass`` and
     ``_invariant_functions`` (see :class:`~cdyn.engine.numeric.CompiledModel`).
@@ -42,13 +44,7 @@ class NumericModel:
     is_identity_mass: bool
     parameter_names: tuple[str, ...]
     p: np.ndarray
-
-    @property
-    def has_term_derivatives(self) -> bool:
-        """Whether ``term_derivatives`` (the derivatives of M, Q, A, b that the analytic
-        Jacobian of Eq. (5) is assembled from) exists: n <= ANALYTIC_JACOBIAN_MAX_N. Asked
-        without generating them (a DOP853 run never evaluates them)."""
-        return self.n <= ANALYTIC_JACOBIAN_MAX_N
+    has_term_derivatives: bool
 
     def with_parameters(self, values: dict[str, float]) -> np.ndarray:
         """The parameter vector with some values replaced."""

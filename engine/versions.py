@@ -13,10 +13,11 @@ import sys
 from pathlib import Path
 
 
-def installed_version(name: str) -> str:
-    """The version of the importable distribution ``name`` (its ``__version__`` when the
-    module is already imported)."""
-    module = sys.modules.get(name)
+def installed_version(name: str, prefer_module: bool = True) -> str:
+    """The version of the importable distribution ``name``: its ``__version__`` when the
+    module is already imported and ``prefer_module``, else the installed distribution's
+    (the same answer whether or not this process imported it: what a cache key needs)."""
+    module = sys.modules.get(name) if prefer_module else None
     if module is not None and hasattr(module, "__version__"):
         return str(module.__version__)
     spec = importlib.util.find_spec(name)

@@ -33,6 +33,7 @@ import functools
 import hashlib
 import json
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -52,7 +53,7 @@ if TYPE_CHECKING:
     from .spec import Spec
 
 #: Bump when the manifest's fields change meaning.
-MANIFEST_VERSION = 1
+MANIFEST_VERSION = 2
 #: A spec file larger than this is never looked up warm (the spec language's own limit;
 #: yaml_source.MAX_FILE_BYTES, not imported here because that module imports yaml).
 MAX_WARM_SPEC_BYTES = 1 << 20
@@ -133,6 +134,7 @@ class WarmModel(_Derives, NumericModel):
         self.p = np.array([spec.parameter_values[k] for k in self.parameter_names],
                           dtype=float)
         self.invariant_names = tuple(doc["invariant_names"])
+        self.has_term_derivatives = bool(doc["has_term_derivatives"])
         self.library_key = library_key
 
     def _derive(self):
@@ -164,10 +166,20 @@ def input_key(raw: bytes, source: str, overrides: dict[str, str]) -> str | None:
     except OSError:
         return None
     doc = {"manifest": MANIFEST_VERSION, "cdyn": __version__, "engine": engine_digest(),
-           "sympy": installed_version("sympy"), "toolchain": toolchain,
+           # sympy derives the model; numpy's LAPACK and the C library's libm solve the
+           # initial state the manifest keeps
+           "sympy": installed_version("sympy", prefer_module=False),
+           "numpy": np.__version__, "libc": _libc_version(), "toolchain": toolchain,
            "spec_sha256": hashlib.sha256(raw).hexdigest(), "source": source,
            "overrides": sorted(overrides.items())}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:32]
+
+
+def _libc_version() -> str:
+    try:
+        return os.confstr("CS_GNU_LIBC_VERSION") or ""
+    except (ValueError, OSError, AttributeError):  # not glibc, or no confstr
+        return ""
 
 
 def manifest_path(key: str) -> Path:
@@ -190,7 +202,10 @@ def lookup(path: Path, overrides: dict[str, str]) -> tuple[str | None, WarmInput
     possible (no compiler, an unreadable or oversized file: the cold path reports it)."""
     path = Path(path)
     try:
-        if path.stat().st_size > MAX_WARM_SPEC_BYTES:
+        st = path.stat()
+        # Only regular files: a pipe or /dev/stdin read here could not be read again by
+        # the cold path's parser.
+        if not stat.S_ISREG(st.st_mode) or st.st_size > MAX_WARM_SPEC_BYTES:
             return None, None
         raw = path.read_bytes()
         text = raw.decode("utf-8")
@@ -201,7 +216,8 @@ def lookup(path: Path, overrides: dict[str, str]) -> tuple[str | None, WarmInput
         return None, None
     try:
         doc = json.loads(manifest_path(key).read_text())
-        if doc.get("manifest") != MANIFEST_VERSION or doc.get("key") != key:
+        if not isinstance(doc, dict) or doc.get("manifest") != MANIFEST_VERSION or \
+                doc.get("key") != key:
             return key, None
         library = doc["library"]
         if not (compiled.cache_dir() / "models" / f"{library}.so").is_file():
@@ -209,8 +225,8 @@ def lookup(path: Path, overrides: dict[str, str]) -> tuple[str | None, WarmInput
         spec = WarmSpec(str(path), text, overrides, path.stem, doc["spec"])
         model = WarmModel(doc["model"], spec, library)
         state = _state_from(doc["state"])
-    except (OSError, ValueError, KeyError, TypeError):  # a miss; the cold run rewrites it
-        return key, None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return key, None  # a miss (a manifest of another shape); the cold run rewrites it
     return key, WarmInput(spec, model, state)
 
 
@@ -235,7 +251,8 @@ def save(key: str, spec: Spec, sim: Simulation) -> None:
         "model": {"n": model.n, "h": model.h, "u": model.u, "m": model.m,
                   "is_identity_mass": bool(model.is_identity_mass),
                   "parameter_names": list(model.parameter_names),
-                  "invariant_names": list(model.invariant_names)},
+                  "invariant_names": list(model.invariant_names),
+                  "has_term_derivatives": bool(model.has_term_derivatives)},
         "state": _state_doc(sim.state),
     }
     target = manifest_path(key)

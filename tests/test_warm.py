@@ -295,3 +295,105 @@ def test_cache_clear_removes_manifests(tmp_path, private_cache):
     assert cdyn("cache", "clear")[0] == 0
     assert not manifests(private_cache)
     assert warm.lookup(spec, {})[1] is None
+
+
+NONSMOOTH = """
+cdyn: 1
+name: nonsmooth
+coordinates: [x, y]
+parameters: {g: 9.81, c: 0.3}
+forces: ["-c*sign(x_dot) - Max(x, 0)", "-g"]
+constraints:
+  holonomic: ["x**2 + y**2 - 1"]
+initial: {q: {x: 0.6}, q_dot: {x: 0.3}}
+simulate: {t_end: 1}
+output: {samples: 11}
+"""
+
+
+def test_forces_with_sign_and_max_run_compiled_warm_and_radau(tmp_path, private_cache):
+    """Regression (issue #7, review): dQ/dq_dot of sign(x_dot) is a DiracDelta, which has
+    no value at a state and no C translation. The library must still build (without term
+    derivatives), the run must not end in an internal error, and Radau must fall back to
+    finite differences."""
+    spec = tmp_path / "nonsmooth.yaml"
+    spec.write_text(NONSMOOTH)
+    runs = [cdyn("run", str(spec), "-o", str(tmp_path / f"r{i}.h5"), "--quiet")
+            for i in range(2)]
+    assert runs[0][0] == runs[1][0] == 0, runs
+    assert_same_result(tmp_path / "r0.h5", tmp_path / "r1.h5")
+    code, out = cdyn("run", str(spec), "-o", str(tmp_path / "radau.h5"), "--quiet",
+                     "--method", "Radau")
+    assert code == 0, out
+    for name in ("r0", "radau"):
+        with h5py.File(tmp_path / f"{name}.h5", "r") as f:
+            assert f["solver"].attrs["backend"] == "compiled"
+            assert f.attrs["status"] == "ok"
+    with h5py.File(tmp_path / "radau.h5", "r") as f:
+        assert f["solver"].attrs["jacobian"] == "finite differences"
+
+
+def test_a_spec_read_from_a_pipe_runs_cold(tmp_path, private_cache):
+    """Regression (issue #7, review): the warm lookup must not consume a pipe that the cold
+    parser then finds empty."""
+    for i in range(2):
+        proc = subprocess.run([sys.executable, "-m", "cdyn.cli.main", "run", "/dev/stdin",
+                               "-o", str(tmp_path / f"p{i}.h5"), "--quiet"],
+                              input=chain_spec(2), capture_output=True, text=True,
+                              timeout=300)
+        assert proc.returncode == 0, proc.stderr
+    assert not manifests(private_cache)
+
+
+@pytest.mark.parametrize("content", ["[]", "null", "3", '{"manifest": 2}',
+                                     "MANIFEST_WITH_LIST_FIELDS"])
+def test_a_manifest_of_another_shape_is_a_miss(content, tmp_path, private_cache):
+    """Regression (issue #7, review): valid JSON of the wrong shape gave an internal error
+    on every later run of that input."""
+    spec = tmp_path / "chain2.yaml"
+    spec.write_text(chain_spec(2))
+    assert cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
+    (path,) = manifests(private_cache)
+    if content == "MANIFEST_WITH_LIST_FIELDS":
+        doc = json.loads(path.read_text())
+        doc["spec"]["parameter_values"] = [1, 2]
+        doc["spec"]["simulate"] = ["t_end"]
+        content = json.dumps(doc)
+    path.write_text(content)
+    assert warm.lookup(spec, {})[1] is None
+    code, out = cdyn("run", str(spec), "-o", str(tmp_path / "b.h5"), "--quiet")
+    assert code == 0, out
+    assert_same_result(tmp_path / "a.h5", tmp_path / "b.h5")
+    assert warm.lookup(spec, {})[1] is not None
+
+
+def test_the_key_covers_numpy_and_the_spec_path(tmp_path, private_cache, monkeypatch):
+    """The manifest's initial state was solved with numpy's LAPACK; another numpy, or the
+    same bytes at another path (warnings name the path), is another input."""
+    spec = tmp_path / "chain2.yaml"
+    spec.write_text(chain_spec(2))
+    assert cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
+    assert warm.lookup(spec, {})[1] is not None
+    other = tmp_path / "copy" / "chain2.yaml"
+    other.parent.mkdir()
+    other.write_text(chain_spec(2))
+    assert warm.lookup(other, {})[1] is None
+    monkeypatch.setattr(warm.np, "__version__", "0.0.0")
+    assert warm.lookup(spec, {})[1] is None
+
+
+def test_a_cache_folder_that_is_a_file_falls_back_to_python(tmp_path, monkeypatch):
+    """Review of issue #7: $CDYN_CACHE_DIR naming a file was an internal error."""
+    bogus = tmp_path / "not-a-folder"
+    bogus.write_text("")
+    monkeypatch.setenv("CDYN_CACHE_DIR", str(bogus))
+    spec = tmp_path / "chain2.yaml"
+    spec.write_text(chain_spec(2))
+    code, out = cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")
+    assert code == 0, out
+    with h5py.File(tmp_path / "a.h5", "r") as f:
+        assert f["solver"].attrs["backend"] == "python"
+        assert "cache folder" in f["solver"].attrs["backend_note"]
+    code, out = cdyn("run", str(spec), "-o", str(tmp_path / "b.h5"), "--backend",
+                     "compiled")
+    assert code == 2 and "cache folder" in out and "Traceback" not in out
