@@ -248,7 +248,7 @@ def _function(name: str, signature: str, outputs: list, printer: _Printer, allow
             lines.append(f"    {target} = {printer.doprint(value)};")
     # sympy's C printer marks what it cannot translate with a comment (and with strict off
     # leaves _not_supported empty): either way the code must not reach the compiler.
-    unsupported = {type(e).__name__ for e in printer._not_supported}
+    unsupported = {type(e).__name__ for e in getattr(printer, "_not_supported", ())}
     unsupported |= set(_NOT_SUPPORTED_MARK.findall("\n".join(lines)))
     if unsupported:
         raise Unsupported("no C translation for " + ", ".join(sorted(unsupported)))
