@@ -111,12 +111,16 @@ def _check_flags(*pairs: tuple[str, float | None]) -> None:
 MAX_REFERENCE_DIGITS = 100
 
 
+def _warn(warning: str) -> None:
+    typer.echo(f"warning: {warning}", err=True)
+
+
 def _load(spec_path: Path, sets: list[str] | None):
     from cdyn.engine.spec import load_spec
 
     spec = load_spec(spec_path, _parse_sets(sets))
     for warning in spec.warnings:
-        typer.echo(f"warning: {warning}", err=True)
+        _warn(warning)
     return spec
 
 
@@ -191,7 +195,7 @@ def run(
                              formulation=formulation, backend=backend, overrides=overrides)
         # Warm when this input ran before on the compiled backend (engine/warm.py).
         result = run_file(spec_path, overrides, output, request,
-                          warn=lambda w: typer.echo(f"warning: {w}", err=True),
+                          warn=_warn,
                           progress=not quiet, checkpoint_every=checkpoint_every,
                           resume=resume)
         if json_:

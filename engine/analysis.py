@@ -100,20 +100,9 @@ def write(doc: dict, notes: list[str], path: Path, spec: Spec) -> None:
     path = Path(path)
     data = public(doc)
     if path.suffix == ".json":
-        import os
-        import tempfile
+        from .results import write_text_atomic
 
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".cdyn-tmp-{path.name}.", dir=path.parent)
-        try:
-            with os.fdopen(fd, "w") as handle:
-                json.dump(data, handle, indent=2)
-                handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_text_atomic(path, json.dumps(data, indent=2))
         return
     if path.suffix not in (".h5", ".hdf5"):
         raise UsageError(f"-o: unknown output type '{path.suffix}' (use .json or .h5)")

@@ -394,19 +394,17 @@ def build(model, jacobian: bool = False) -> CompiledBackend:
     hit = lib_path.is_file()
     if not hit:
         code = source.generate()
+        tmp = None
         try:
             folder.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(suffix=".so", dir=folder)
             os.close(fd)
-        except OSError as exc:  # e.g. $CDYN_CACHE_DIR names a file, or a read-only disk
-            raise Unsupported(f"cannot write the cache folder {folder}: "
-                              f"{exc.strerror or exc}") from None
-        try:
             with tempfile.NamedTemporaryFile("w", suffix=".c", dir=folder,
                                              delete=False) as src:
                 src.write(code)
-        except OSError as exc:
-            os.unlink(tmp)
+        except OSError as exc:  # e.g. $CDYN_CACHE_DIR names a file, or a read-only disk
+            if tmp is not None:
+                os.unlink(tmp)
             raise Unsupported(f"cannot write the cache folder {folder}: "
                               f"{exc.strerror or exc}") from None
         try:

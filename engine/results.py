@@ -69,6 +69,35 @@ def clean_stray_temporaries(path: Path) -> list[Path]:
     return removed
 
 
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write a small text file by temporary + fsync + rename (the final name is never
+    truncated; the temporary is named like every cdyn temporary, ``.cdyn-tmp-*``, so a
+    killed writer's is found and removed).
+
+    Raises
+    ------
+    UsageError
+        When the folder cannot be created or written.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    tmp = None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=_tmp_name(path), suffix=".tmp", dir=folder)
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise UsageError(f"cannot write {path}: {_reason(exc)}") from None
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+
+
 def write_atomic(path: Path, fill, check=None) -> None:
     """Create ``path`` by calling ``fill(h5file)`` on a temporary file, then renaming it.
 

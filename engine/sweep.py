@@ -47,7 +47,7 @@ import numpy as np
 
 from . import __version__
 from .errors import CdynError, SpecError, UsageError
-from .results import TMP_PREFIX
+from .results import TMP_PREFIX, write_text_atomic
 
 #: Root attribute that engine/results.py writes last into every file (absent in files of
 #: older cdyn versions, which are complete by their atomic rename alone).
@@ -384,7 +384,7 @@ def save_seed(folder: Path, seed: int) -> None:
     path = Path(folder) / SEED_FILE
     if saved_seed(folder) == seed:
         return
-    _write_text_atomic(path, f"{int(seed)}\n")
+    write_text_atomic(path, f"{int(seed)}\n")
 
 
 def _check_name(spec, v: Variable, task: str) -> None:
@@ -1250,24 +1250,7 @@ def _write_csv(path: Path, rows: list[dict], groups: dict[str, list[str]]) -> No
         values = [r.get(k, "") for k in fixed]
         values += [_csv_number(r.get(g, {}).get(n)) for g, n in keys]
         writer.writerow(values)
-    _write_text_atomic(path, buf.getvalue())
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    """Write a small text file by temporary + fsync + rename (never truncating the final
-    name; the temporary's prefix lets remove_temporaries find a killed writer's)."""
-    tmp = path.with_name(f"{TMP_PREFIX}{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+    write_text_atomic(path, buf.getvalue())
 
 
 def _csv_number(value) -> str:

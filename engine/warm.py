@@ -34,16 +34,17 @@ import hashlib
 import json
 import os
 import stat
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import __version__, compiled
+from .errors import UsageError
 from .initial import InitialState
 from .numeric_model import NumericModel
 from .options import OutputOptions, SimulateOptions
+from .results import write_text_atomic
 from .versions import installed_version
 
 if TYPE_CHECKING:
@@ -232,7 +233,7 @@ def lookup(path: Path, overrides: dict[str, str]) -> tuple[str | None, WarmInput
 
 def save(key: str, spec: Spec, sim: Simulation) -> None:
     """Keep what a warm run of this input needs (only after a run on the compiled
-    backend; a cache that cannot be written is skipped silently: it is only a cache)."""
+    backend). The write is atomic: a concurrent run reads all or nothing."""
     if sim.library is None:
         return
     model = sim.model
@@ -255,19 +256,10 @@ def save(key: str, spec: Spec, sim: Simulation) -> None:
                   "has_term_derivatives": bool(model.has_term_derivatives)},
         "state": _state_doc(sim.state),
     }
-    target = manifest_path(key)
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".json", dir=target.parent)
-        try:
-            with os.fdopen(fd, "w") as handle:
-                json.dump(doc, handle)
-            os.replace(tmp, target)  # atomic: a concurrent run reads all or nothing
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-    except OSError:
-        pass
+        write_text_atomic(manifest_path(key), json.dumps(doc))
+    except UsageError:
+        pass  # an unwritable cache is skipped: it is only a cache
 
 
 def _state_doc(state: InitialState) -> dict:
@@ -314,19 +306,18 @@ def run_file(path: Path, overrides: dict[str, str], output: Path | None = None,
     """
     from .run import run
 
+    warn = warn or (lambda _: None)
     path = Path(path)
     key, warm = lookup(path, overrides)
     if warm is not None:
         for warning in warm.spec.warnings:
-            if warn is not None:
-                warn(warning)
+            warn(warning)
         return run(warm.spec, output, request, model=warm.model, state=warm.state, **options)
     from .spec import load_spec
 
     spec = load_spec(path, overrides)
     for warning in spec.warnings:
-        if warn is not None:
-            warn(warning)
+        warn(warning)
     # The key of the text parsed (the file may have changed since the lookup read it).
     key = input_key(spec.text.encode("utf-8"), str(path), overrides) if key else None
 

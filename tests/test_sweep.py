@@ -136,6 +136,26 @@ def task_files(folder: Path) -> list[Path]:
     return sorted(folder.glob("task-*.h5"))
 
 
+def kill_a_worker_after_the_first_result(executor, out: Path) -> list[int]:
+    """SIGKILL one pool process (as the OOM killer would) once the first task file is in
+    ``out``, from a background thread; returns the list the killed pid is appended to."""
+    import threading
+
+    killed: list[int] = []
+
+    def kill_one():
+        deadline = time.monotonic() + 60
+        while len(task_files(out)) < 1 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        processes = list(executor._pool._processes.values()) if executor._pool else []
+        if processes:
+            os.kill(processes[0].pid, signal.SIGKILL)
+            killed.append(processes[0].pid)
+
+    threading.Thread(target=kill_one, daemon=True).start()
+    return killed
+
+
 # --------------------------------------------------------------------------------------
 # syntax: one-line errors, exit 2
 # --------------------------------------------------------------------------------------
@@ -398,7 +418,6 @@ def test_resume_skips_finished_tasks_and_force_recomputes(tmp_path, env):
 def test_a_killed_worker_loses_tasks_not_results(tmp_path, env):
     """SIGKILL one worker mid-sweep: its tasks have no row (not 'failed'), the results that
     were published stay, no staging file is left, and a re-run computes the rest."""
-    import threading
 
     from cdyn.engine.executors import LocalPoolExecutor
     from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
@@ -407,18 +426,7 @@ def test_a_killed_worker_loses_tasks_not_results(tmp_path, env):
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:6"]))
     out = tmp_path / "out"
     executor = LocalPoolExecutor(2)
-    killed = []
-
-    def kill_one():
-        deadline = time.monotonic() + 60
-        while len(task_files(out)) < 1 and time.monotonic() < deadline:
-            time.sleep(0.02)
-        processes = list(executor._pool._processes.values()) if executor._pool else []
-        if processes:
-            os.kill(processes[0].pid, signal.SIGKILL)
-            killed.append(processes[0].pid)
-
-    threading.Thread(target=kill_one, daemon=True).start()
+    killed = kill_a_worker_after_the_first_result(executor, out)
     outcome = run_sweep(tasks, out, executor, progress=False)
     assert killed, "no worker to kill"
     assert outcome.exit_code == 3 and outcome.lost >= 1
@@ -582,7 +590,6 @@ def test_worker_death_restarts_the_pool_and_runs_the_queue(tmp_path, env):
     """issue #8 (H1): a worker killed by SIGKILL (as by the OOM killer) breaks the pool;
     the tasks it was running are lost (no row), the pool is started again and every task
     not yet started still runs in this sweep."""
-    import threading
 
     from cdyn.engine.executors import LocalPoolExecutor
     from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
@@ -591,16 +598,7 @@ def test_worker_death_restarts_the_pool_and_runs_the_queue(tmp_path, env):
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:8"]))
     out = tmp_path / "out"
     executor = LocalPoolExecutor(2)
-
-    def kill_one():
-        deadline = time.monotonic() + 60
-        while len(task_files(out)) < 1 and time.monotonic() < deadline:
-            time.sleep(0.02)
-        processes = list(executor._pool._processes.values()) if executor._pool else []
-        if processes:
-            os.kill(processes[0].pid, signal.SIGKILL)
-
-    threading.Thread(target=kill_one, daemon=True).start()
+    kill_a_worker_after_the_first_result(executor, out)
     outcome = run_sweep(tasks, out, executor, progress=False)
     assert executor.rebuilds >= 1
     assert 1 <= outcome.lost <= 2  # the tasks running on the broken pool, no more
