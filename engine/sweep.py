@@ -1095,7 +1095,8 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
                 pending.append(task)
         display = _Progress(len(tasks), progress)
         interrupted: SweepInterrupted | None = None
-        executed = lost = 0
+        executed = 0
+        lost: set[int] = set()  # tasks whose worker died: no row (a re-run computes them)
         unwritten: list[dict] = []  # results that could not be written: not run
         if plan is not None and plan.random:
             save_seed(folder, plan.seed)
@@ -1114,7 +1115,7 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
                         for position, row, error in results:
                             task = by_position[position]
                             if type(error).__name__ == "WorkerLost":
-                                lost += 1  # did not run: no row, a re-run computes it
+                                lost.add(task.index)
                                 continue
                             if error is not None:
                                 row = _row(task, "failed", f"internal error in the worker: "
@@ -1136,8 +1137,9 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
         with _quiet_signals():
             if executor.local:
                 remove_temporaries(folder)
-            # Tasks that finished while the driver was stopping (their file is published
-            # but their row never arrived) are results like any other: list them.
+            # Tasks that finished while the driver was stopping, or whose worker died after
+            # publishing its file (their row never arrived), are results like any other:
+            # list them (a task found here was not lost).
             for task in tasks:
                 if task.index in rows:
                     continue
@@ -1162,7 +1164,7 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
     return SweepOutcome(folder, ordered, dict(counts), len(tasks),
                         time.perf_counter() - started, executor.describe(), code,
                         interrupted.name if interrupted else None, executed,
-                        lost if interrupted is None else 0,
+                        len(lost - rows.keys()) if interrupted is None else 0,
                         plan.seed if plan is not None and plan.random else None,
                         plan.seed_origin if plan is not None else "",
                         sorted(unwritten, key=lambda r: r["index"]))
