@@ -116,7 +116,7 @@ def _warn(warning: str) -> None:
 
 
 def _load(spec_path: Path, sets: list[str] | None):
-    from cdyn.engine.spec import load_spec
+    from cdyn.engine.spec.document import load_spec
 
     spec = load_spec(spec_path, _parse_sets(sets))
     for warning in spec.warnings:
@@ -133,7 +133,7 @@ SetOpt = Annotated[list[str] | None, typer.Option(
 def check(spec_path: SpecArg, set_: SetOpt = None) -> None:
     """Validate a spec, derive its model and summarize it (exit 0 when valid)."""
     with _handle_errors():
-        from cdyn.engine.report import check_report
+        from cdyn.engine.analysis.report import check_report
 
         spec = _load(spec_path, set_)
         typer.echo(check_report(spec))
@@ -151,7 +151,7 @@ def equations(
 ) -> None:
     """Print the explicit equations of motion q_ddot = f(q, q_dot, t) and A q_ddot = b."""
     with _handle_errors():
-        from cdyn.engine.report import equations_report
+        from cdyn.engine.analysis.report import equations_report
 
         spec = _load(spec_path, set_)
         typer.echo(equations_report(spec, latex=latex, multipliers=multipliers,
@@ -186,8 +186,8 @@ def run(
     """Integrate a spec from consistent initial data and write an HDF5 result."""
     code = 0
     with _handle_errors():
-        from cdyn.engine.run import RunRequest
-        from cdyn.engine.warm import run_file
+        from cdyn.engine.run.simulate import RunRequest
+        from cdyn.engine.run.warm import run_file
 
         _check_flags(("--rtol", rtol), ("--atol", atol), ("--t-end", t_end))
         overrides = _parse_sets(set_)
@@ -221,7 +221,7 @@ def equilibria(
     with _handle_errors():
         import json
 
-        from cdyn.engine.analysis import analyze, format_table, public, write
+        from cdyn.engine.analysis.classify import analyze, format_table, public, write
 
         spec = _load(spec_path, set_)
         doc, notes = analyze(spec)
@@ -260,9 +260,9 @@ def workprecision(
         import json
         from dataclasses import asdict
 
-        from cdyn.engine import workprecision as wp
+        from cdyn.engine.analysis import workprecision as wp
         from cdyn.engine.errors import UsageError
-        from cdyn.engine.spec import MAX_REPEAT, tolerance_list_problem
+        from cdyn.engine.spec.document import MAX_REPEAT, tolerance_list_problem
 
         # issue #9: each of these was an internal error, a hang or a wrong success.
         _check_flags(("--t-end", t_end), ("--atol-ratio", atol_ratio))
@@ -351,7 +351,7 @@ QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar."
 
 
 def _sweep_finish(outcome) -> None:
-    from cdyn.engine.sweep import status_table
+    from cdyn.engine.batch.sweep import status_table
 
     typer.echo(status_table(outcome))
     if outcome.exit_code:
@@ -389,9 +389,9 @@ def sweep(
     """Run a spec over a grid / random sample of parameters or initial data, in parallel."""
     outcome = None
     with _handle_errors():
-        from cdyn.engine.executors import make_executor
-        from cdyn.engine.run import RunRequest, resolve_options
-        from cdyn.engine.sweep import make_plan, make_tasks, run_sweep, saved_seed
+        from cdyn.engine.batch.executors import make_executor
+        from cdyn.engine.run.simulate import RunRequest, resolve_options
+        from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep, saved_seed
 
         _check_flags(("--t-end", t_end))  # the run flags, once, as `cdyn run` does (issue #8)
         sets = _parse_sets(set_)
@@ -430,8 +430,8 @@ def batch(
     outcome = None
     with _handle_errors():
         from cdyn.engine.errors import UsageError
-        from cdyn.engine.executors import make_executor
-        from cdyn.engine.sweep import TASK_KINDS, batch_tasks, run_sweep
+        from cdyn.engine.batch.executors import make_executor
+        from cdyn.engine.batch.sweep import TASK_KINDS, batch_tasks, run_sweep
 
         if task not in TASK_KINDS:
             raise UsageError(f"--task: expected one of {', '.join(TASK_KINDS)}, got '{task}'")
@@ -452,7 +452,7 @@ app.add_typer(cache_app, name="cache")
 def cache_info() -> None:
     """Show the cache folder, the C compiler and the cached builds."""
     with _handle_errors():
-        from cdyn.engine.compiled import describe
+        from cdyn.engine.compiled.backend import describe
 
         d = describe()
         typer.echo(f"folder    {d['folder']}\ncompiler  {d['compiler']}\n"
@@ -464,7 +464,7 @@ def cache_info() -> None:
 def cache_clear() -> None:
     """Remove every compiled model and warm-run manifest (rebuilt on the next run)."""
     with _handle_errors():
-        from cdyn.engine.compiled import cache_dir, clear_cache
+        from cdyn.engine.compiled.backend import cache_dir, clear_cache
 
         count, size = clear_cache()
         typer.echo(f"removed {count} files ({size / 1e6:.1f} MB) from {cache_dir()}")

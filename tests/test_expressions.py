@@ -1,4 +1,4 @@
-"""The safe expression parser (cdyn.engine.expressions).
+"""The safe expression parser (cdyn.engine.spec.expressions).
 
 Every expectation below is written from the spec language rules (specs/README.md) and
 the parser's documented bounds, not read back from the parser: the whitelist of
@@ -15,7 +15,7 @@ import pytest
 import sympy as sp
 from cdyn.cli.main import app
 from cdyn.engine.errors import ExpressionError
-from cdyn.engine.expressions import parse_expression
+from cdyn.engine.spec.expressions import parse_expression
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner

@@ -31,9 +31,9 @@ import h5py
 import numpy as np
 import pytest
 from cdyn.cli.main import app
-from cdyn.engine import compiled
+from cdyn.engine.compiled import backend as compiled
 from cdyn.engine.errors import UsageError
-from cdyn.engine.results import TMP_PREFIX, WRITE_DELAY_ENV, data_digest, open_result
+from cdyn.engine.io.hdf5 import TMP_PREFIX, WRITE_DELAY_ENV, data_digest, open_result
 from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 
@@ -410,8 +410,8 @@ def _rss_kb() -> int:
 def test_200_in_process_runs_leak_no_fds_and_little_memory(tmp_path):
     """200 run() calls in one process (what a batch tool does): no file descriptor left
     open (the spools and HDF5 files are closed), RSS grows by less than 50 MB."""
-    from cdyn.engine.run import RunRequest, run
-    from cdyn.engine.spec import load_spec
+    from cdyn.engine.run.simulate import RunRequest, run
+    from cdyn.engine.spec.document import load_spec
 
     spec = load_spec(small_spec(tmp_path, t_end=1, samples=51))
     run(spec, tmp_path / "warm.h5", RunRequest(backend="python"), progress=False)
@@ -427,7 +427,7 @@ def test_200_in_process_runs_leak_no_fds_and_little_memory(tmp_path):
     assert temporaries(tmp_path) == []
 
 
-@pytest.mark.skipif(importlib.util.find_spec("cdyn.engine.sweep") is None,
+@pytest.mark.skipif(importlib.util.find_spec("cdyn.engine.batch.sweep") is None,
                     reason="no `cdyn sweep` (engine/sweep.py)")
 def test_sweep_of_200_runs_no_failures_no_leaked_processes(tmp_path):
     # ~25 s at load 6 on 2 cores: under the 60 s that would make it a slow test

@@ -22,8 +22,8 @@ import pytest
 import sympy as sp
 import yaml
 from cdyn.engine.errors import ExpressionError, SpecError
-from cdyn.engine.expressions import parse_expression
-from cdyn.engine.spec import load_spec_text
+from cdyn.engine.spec.expressions import parse_expression
+from cdyn.engine.spec.document import load_spec_text
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -127,7 +127,7 @@ def test_fuzz_loader_random_text(examples):
 
 
 def _parse_bytes(raw: bytes) -> None:
-    from cdyn.engine.yaml_source import parse_spec_text
+    from cdyn.engine.spec.yaml_source import parse_spec_text
     try:
         _timed(lambda: parse_spec_text(raw))
     except SpecError:

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 import sympy as sp
-from cdyn.engine.model import ConstrainedSystem
-from cdyn.engine.spec import load_spec, load_spec_text
+from cdyn.engine.model.system import ConstrainedSystem
+from cdyn.engine.spec.document import load_spec, load_spec_text
 
 from tests.reference import paper_equations as ref
 

@@ -1,6 +1,6 @@
 """Reproducibility, provenance and checkpoint/resume of `cdyn run` (issue #9).
 
-Data are compared by :func:`cdyn.engine.results.data_digest` (every dataset's bytes), never
+Data are compared by :func:`cdyn.engine.io.hdf5.data_digest` (every dataset's bytes), never
 by file bytes, which hold timings.
 """
 
@@ -17,10 +17,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from cdyn.engine import compiled
-from cdyn.engine.results import data_digest, open_result
-from cdyn.engine.run import RunRequest, checkpoint_path, simulate
-from cdyn.engine.spec import load_spec_text
+from cdyn.engine.compiled import backend as compiled
+from cdyn.engine.io.hdf5 import data_digest, open_result
+from cdyn.engine.run.simulate import RunRequest, checkpoint_path, simulate
+from cdyn.engine.spec.document import load_spec_text
 
 CDYN = str(Path(sys.executable).with_name("cdyn"))
 needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
@@ -214,8 +214,8 @@ STREAM_SPEC = SPEC.replace("output: {samples: 401}",
 def test_streamed_write_equals_in_memory_write(tmp_path, monkeypatch, backend):
     """The streamed path (samples and datasets through disk, block by block) writes the
     same data and metrics as the in-memory one; forced here with small blocks."""
-    from cdyn.engine import run as run_module
-    from cdyn.engine.run import run
+    from cdyn.engine.run import simulate as run_module
+    from cdyn.engine.run.simulate import run
 
     spec = load_spec_text(STREAM_SPEC.replace("T_END", "6"))
     request = RunRequest(backend=backend)
@@ -239,8 +239,8 @@ def test_streamed_write_equals_in_memory_write(tmp_path, monkeypatch, backend):
 
 RSS_CHILD = """
 import resource, sys
-from cdyn.engine.run import RunRequest, run
-from cdyn.engine.spec import load_spec_text
+from cdyn.engine.run.simulate import RunRequest, run
+from cdyn.engine.spec.document import load_spec_text
 text = sys.stdin.read()
 run(load_spec_text(text), sys.argv[1], RunRequest(backend=sys.argv[2]), progress=False)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)

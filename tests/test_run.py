@@ -15,8 +15,8 @@ import h5py
 import numpy as np
 import pytest
 from cdyn.cli.main import app
-from cdyn.engine.run import RunRequest, run
-from cdyn.engine.spec import load_spec, load_spec_text
+from cdyn.engine.run.simulate import RunRequest, run
+from cdyn.engine.spec.document import load_spec, load_spec_text
 from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 

@@ -20,8 +20,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from cdyn.engine.run import RunRequest, run, simulate
-from cdyn.engine.spec import load_spec
+from cdyn.engine.run.simulate import RunRequest, run, simulate
+from cdyn.engine.spec.document import load_spec
 from scipy.integrate import solve_ivp
 
 STIFF = Path(__file__).resolve().parents[1] / "specs" / "stiff"
@@ -565,8 +565,8 @@ def test_audit_flags_a_run_that_stepped_across_the_rank_loss(monkeypatch):
     samples (a velocity jump, then a Python replay of that interval) turns it into a
     failure there. The wrong-branch trajectory is produced for real: an RK45 run with the
     Python driver's rank monitor switched off (it lands on the y_dot = -1 branch)."""
-    import cdyn.engine.dynamics as dynamics_module
-    from cdyn.engine.integrate import audit_rank
+    import cdyn.engine.numeric.dynamics as dynamics_module
+    from cdyn.engine.integrate.driver import audit_rank
 
     with monkeypatch.context() as patch:
         patch.setattr(dynamics_module, "RANK_LOSS_RCOND", 0.0)
@@ -583,10 +583,10 @@ def test_audit_flags_a_run_that_stepped_across_the_rank_loss(monkeypatch):
 
 def _formulation_for(s):
     """A standard formulation on the spec's model with the run's rank calibration."""
-    from cdyn.engine.dynamics import ConstrainedDynamics
+    from cdyn.engine.numeric.dynamics import ConstrainedDynamics
     from cdyn.engine.formulations import FORMULATIONS
-    from cdyn.engine.model import ConstrainedSystem
-    from cdyn.engine.numeric import CompiledModel
+    from cdyn.engine.model.system import ConstrainedSystem
+    from cdyn.engine.numeric.lambdified import CompiledModel
 
     model = CompiledModel(ConstrainedSystem(s.spec))
     dynamics = ConstrainedDynamics(model, model.p)

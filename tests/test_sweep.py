@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 from cdyn.cli.main import app
 from cdyn.engine.errors import SpecError, UsageError
-from cdyn.engine.run import RunRequest
-from cdyn.engine.run import run as run_spec
-from cdyn.engine.spec import load_spec, load_spec_text
+from cdyn.engine.run.simulate import RunRequest
+from cdyn.engine.run.simulate import run as run_spec
+from cdyn.engine.spec.document import load_spec, load_spec_text
 from typer.testing import CliRunner
 
 CDYN = Path(sys.executable).parent / "cdyn"
@@ -197,7 +197,7 @@ def test_random_without_samples_and_swept_set_are_refused(tmp_path, env):
 
 
 def test_scheduler_without_dask_says_how_to_install(monkeypatch):
-    from cdyn.engine.executors import make_executor
+    from cdyn.engine.batch.executors import make_executor
 
     monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` fails
     with pytest.raises(UsageError, match=r"pip install 'cdyn\[dask\]'"):
@@ -252,8 +252,8 @@ def test_sweep_section_drives_cdyn_sweep_and_hash_ignores_it(tmp_path, env):
     """Without flags `cdyn sweep` runs the spec's section; growing the section keeps the
     results already computed (the section is not part of a task's input hash), and
     issue #8 (low): a result whose task moved to another index is found by its hash."""
-    from cdyn.engine.executors import LocalPoolExecutor
-    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+    from cdyn.engine.batch.executors import LocalPoolExecutor
+    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     section = '\nsweep:\n  grid: {k: "-2:-1:2"}\n  task: run\n'
     path = tmp_path / "cubic.yaml"
@@ -330,8 +330,8 @@ def test_local_pool_grid_equals_direct_runs_and_isolates_failures(tmp_path, cach
 def test_parameter_value_the_spec_refuses_is_a_failed_row(tmp_path, env):
     """m = -1 makes M = diag(m, 1) indefinite: `cdyn run --set m=-1` refuses it (exit 2,
     FILE:LINE: mass: ...); in a sweep it is one failed row, recorded, and skipped on resume."""
-    from cdyn.engine.executors import LocalPoolExecutor
-    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+    from cdyn.engine.batch.executors import LocalPoolExecutor
+    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     path = write(tmp_path, """\
         cdyn: 1
@@ -365,8 +365,8 @@ def test_parameter_value_the_spec_refuses_is_a_failed_row(tmp_path, env):
 
 def test_random_initial_perturbations_are_seeded(tmp_path, env):
     """--initial q.x1=+normal(0,1e-3): x1(0) = 1 + draw; draws from default_rng(seed)."""
-    from cdyn.engine.executors import LocalPoolExecutor
-    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+    from cdyn.engine.batch.executors import LocalPoolExecutor
+    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
     plan = make_plan(spec, initial=["q.x1=+normal(0,1e-3)"], random=["v=uniform(0,0.1)"],
@@ -392,8 +392,8 @@ def test_random_initial_perturbations_are_seeded(tmp_path, env):
 
 
 def test_resume_skips_finished_tasks_and_force_recomputes(tmp_path, env):
-    from cdyn.engine.executors import LocalPoolExecutor
-    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+    from cdyn.engine.batch.executors import LocalPoolExecutor
+    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
     plan = make_plan(spec, grid=["k=-2:-1:2", "v=0,0.1"])
@@ -419,8 +419,8 @@ def test_a_killed_worker_loses_tasks_not_results(tmp_path, env):
     """SIGKILL one worker mid-sweep: its tasks have no row (not 'failed'), the results that
     were published stay, no staging file is left, and a re-run computes the rest."""
 
-    from cdyn.engine.executors import LocalPoolExecutor
-    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+    from cdyn.engine.batch.executors import LocalPoolExecutor
+    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     spec = load_spec(write(tmp_path, SLOW, "slow.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:6"]))
@@ -565,8 +565,8 @@ def test_unexpected_exception_in_a_task_does_not_stop_the_sweep(tmp_path, env):
     names a coordinate the spec lacks (a KeyError before) is a clean failed row."""
     import dataclasses
 
-    from cdyn.engine.executors import LocalPoolExecutor
-    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep, status_table
+    from cdyn.engine.batch.executors import LocalPoolExecutor
+    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep, status_table
 
     spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:5"]))
@@ -591,8 +591,8 @@ def test_worker_death_restarts_the_pool_and_runs_the_queue(tmp_path, env):
     the tasks it was running are lost (no row), the pool is started again and every task
     not yet started still runs in this sweep."""
 
-    from cdyn.engine.executors import LocalPoolExecutor
-    from cdyn.engine.sweep import make_plan, make_tasks, run_sweep
+    from cdyn.engine.batch.executors import LocalPoolExecutor
+    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     spec = load_spec(write(tmp_path, SLOW, "slow.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:8"]))
@@ -609,7 +609,7 @@ def test_worker_death_restarts_the_pool_and_runs_the_queue(tmp_path, env):
 def test_quoted_top_level_key_after_the_sweep_section_is_hashed(tmp_path):
     """issue #8 (H2): the sweep: section is cut from the parsed YAML, so a quoted key after
     it ("simulate":) is part of the input hash; editing the section itself is not."""
-    from cdyn.engine.sweep import make_plan, make_tasks
+    from cdyn.engine.batch.sweep import make_plan, make_tasks
 
     def tasks_of(sweep_grid: str, t_end: str):
         text = textwrap.dedent(CUBIC).replace(
@@ -660,8 +660,8 @@ def test_write_failures_are_not_run_and_resume_computes_them(tmp_path, env):
 def test_wall_time_budget_stops_are_recomputed_on_resume(tmp_path, env):
     """issue #8 (H3): a run stopped by simulate.max_wall_time (how far it gets depends on
     the load) is published with retryable set, and resume computes it again."""
-    from cdyn.engine.executors import LocalPoolExecutor
-    from cdyn.engine.sweep import make_plan, make_tasks, read_result_row, run_sweep
+    from cdyn.engine.batch.executors import LocalPoolExecutor
+    from cdyn.engine.batch.sweep import make_plan, make_tasks, read_result_row, run_sweep
 
     text = SLOW.replace("backend: python", "backend: python\n      max_wall_time: 1e-3")
     spec = load_spec(write(tmp_path, text, "budget.yaml"))
@@ -700,8 +700,8 @@ def test_sweep_interrupted_is_not_an_exception_and_shutdown_holds_signals(tmp_pa
     """issue #8 (M3, M2): SweepInterrupted passes every `except Exception` (Dask's handler
     of a task's own error, suppress(Exception) in cancel/close); a signal arriving during
     an executor's cancel()/close() is held until both are done, then delivered."""
-    from cdyn.engine.executors import Executor
-    from cdyn.engine.sweep import SweepInterrupted
+    from cdyn.engine.batch.executors import Executor
+    from cdyn.engine.batch.sweep import SweepInterrupted
 
     assert not issubclass(SweepInterrupted, Exception)
     calls = []

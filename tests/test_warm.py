@@ -17,7 +17,8 @@ import h5py
 import numpy as np
 import pytest
 from cdyn.cli.main import app
-from cdyn.engine import compiled, warm
+from cdyn.engine.compiled import backend as compiled
+from cdyn.engine.run import warm
 from typer.testing import CliRunner
 
 from tests.benchmarks.chain import chain_spec
@@ -79,7 +80,7 @@ def assert_same_result(a: Path, b: Path) -> None:
 
 def forbid_parsing(monkeypatch) -> None:
     """Make any full spec parse fail the test (a warm run must not need one)."""
-    import cdyn.engine.spec as spec_module
+    import cdyn.engine.spec.document as spec_module
 
     def refuse(*args, **kwargs):
         raise AssertionError("a warm run parsed the spec")

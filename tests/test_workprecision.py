@@ -9,8 +9,8 @@ import h5py
 import numpy as np
 import pytest
 from cdyn.cli.main import app
-from cdyn.engine import workprecision as wp
-from cdyn.engine.spec import load_spec
+from cdyn.engine.analysis import workprecision as wp
+from cdyn.engine.spec.document import load_spec
 from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -17,8 +17,8 @@ import pytest
 import sympy as sp
 import yaml
 from cdyn.engine.errors import SpecError
-from cdyn.engine.model import ConstrainedSystem
-from cdyn.engine.spec import load_spec, load_spec_text
+from cdyn.engine.model.system import ConstrainedSystem
+from cdyn.engine.spec.document import load_spec, load_spec_text
 
 SOURCE = "s.yaml"
 MIB = 1 << 20
@@ -379,7 +379,7 @@ def test_moderate_nesting_is_fine_for_the_reader():
 # regression (issue #2): formerly a strict xfail ("BUG: deep flow nesting is refused o...")
 def test_deep_flow_nesting_within_the_cap_is_refused_fast():
     code = textwrap.dedent("""
-        from cdyn.engine.yaml_source import parse_spec_text
+        from cdyn.engine.spec.yaml_source import parse_spec_text
         from cdyn.engine.errors import SpecError
         try:
             parse_spec_text("coordinates: [x]\\ndescription: " + "[" * 10000 + "]" * 10000)

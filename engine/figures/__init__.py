@@ -18,8 +18,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from ..errors import UsageError
-from . import equilibrium_maps, ex01, ex04, ex08, index, stability_map
+from cdyn.engine.errors import UsageError
+from cdyn.engine.figures import equilibrium_maps, ex01, ex04, ex08, index, stability_map
 
 PlotFn = Callable[[list[Path], Path, dict[str, str]], str]
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UsageError
+from cdyn.engine.errors import UsageError
 
 PAPER = "Udwadia & Bulatovic"
 
@@ -153,7 +153,7 @@ def _attr_text(value) -> str:
 
 def load_run(path: Path, plot: str) -> Run:
     """Read a `cdyn run` HDF5 file, refusing anything else with a one-line message."""
-    from ..results import open_result
+    from cdyn.engine.io.hdf5 import open_result
 
     # open_result refuses a file without the `complete` flag (a half-written result).
     with open_result(Path(path), "cdyn.run", f"plot {plot}") as f:
@@ -263,8 +263,8 @@ def set_parametrization(entry: dict, plot: str) -> Parametrization:
     expression parser (the strings are sympy output, e.g. {"x": "0", "z": "1/8 - 7*y/4"})."""
     import sympy as sp
 
-    from ..errors import ExpressionError
-    from ..expressions import parse_expression
+    from cdyn.engine.errors import ExpressionError
+    from cdyn.engine.spec.expressions import parse_expression
 
     par = entry.get("parametrization")
     params = entry.get("parameters") or []

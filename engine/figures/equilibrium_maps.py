@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
-from ..errors import UsageError
-from ._common import (
+from cdyn.engine.errors import UsageError
+from cdyn.engine.figures._common import (
     PAPER,
     VERDICT_LABELS,
     Options,

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import UsageError
-from ._common import (
+from cdyn.engine.errors import UsageError
+from cdyn.engine.figures._common import (
     PAPER,
     Options,
     Run,

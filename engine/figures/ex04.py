@@ -11,8 +11,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import UsageError
-from ._common import PAPER, Options, make_meta, new_figure, require_ok, save_png, split_inputs
+from cdyn.engine.errors import UsageError
+from cdyn.engine.figures._common import (
+    PAPER,
+    Options,
+    make_meta,
+    new_figure,
+    require_ok,
+    save_png,
+    split_inputs,
+)
 
 CLAIM = ("Fig. 3: the orbits through the origin lie in the two-dimensional twisted surface "
          "Sigma of Eq. (76) (blue z < 0, cyan z > 0; red: two representative orbits; black: the "

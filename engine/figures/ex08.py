@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from ..errors import UsageError
-from ._common import (
+from cdyn.engine.errors import UsageError
+from cdyn.engine.figures._common import (
     LD_STABLE_LABEL,
     PAPER,
     VERDICT_LABELS,

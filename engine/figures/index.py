@@ -14,8 +14,8 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..errors import UsageError
-from ._common import Options, read_png_text
+from cdyn.engine.errors import UsageError
+from cdyn.engine.figures._common import Options, read_png_text
 
 HEADER = """# Figures of Udwadia & Bulatovic, reproduced by cdyn
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UsageError
-from ._common import VERDICT_COLOURS, Options, make_meta, new_figure, save_png
+from cdyn.engine.errors import UsageError
+from cdyn.engine.figures._common import VERDICT_COLOURS, Options, make_meta, new_figure, save_png
 
 #: Verdicts from most to least stable: a point shows the first one present.
 _ORDER = ("conditionally asymptotically stable", "conditionally stable", "inconclusive",
@@ -42,7 +42,7 @@ def _best_verdict(summary: dict, i: int) -> str:
 
 def stability_map(inputs: list[Path], output: Path, options: dict[str, str]) -> str:
     """Stability map over two swept parameters (input: a sweep folder or its summary.h5)."""
-    from ..sweep import read_summary
+    from cdyn.engine.batch.sweep import read_summary
 
     plot = "stability-map"
     opts = Options(plot, options, {"x": "", "y": "", "metric": "", "log": ""})

@@ -16,7 +16,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..dynamics import ConstrainedDynamics
+from cdyn.engine.numeric.dynamics import ConstrainedDynamics
 
 
 class Formulation(ABC):

@@ -9,7 +9,7 @@ measured (`cdyn workprecision`), not assumed; alpha and beta come from
 
 from __future__ import annotations
 
-from .standard import Standard
+from cdyn.engine.formulations.standard import Standard
 
 
 class Baumgarte(Standard):

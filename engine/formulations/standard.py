@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Formulation
+from cdyn.engine.formulations.base import Formulation
 
 
 class Standard(Formulation):

@@ -106,10 +106,10 @@ print(json.dumps(_one({N})))
 
 def _one(N: int) -> dict:
     import sympy as sp
-    from cdyn.engine.codegen import ModelSource
-    from cdyn.engine.model import ConstrainedSystem
-    from cdyn.engine.numeric import CompiledModel
-    from cdyn.engine.spec import load_spec_text
+    from cdyn.engine.compiled.codegen import ModelSource
+    from cdyn.engine.model.system import ConstrainedSystem
+    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.spec.document import load_spec_text
 
     text = chain_spec(N)
     spec = load_spec_text(text, f"chain{N}.yaml")

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # sympy-free at run time (a warm run, engine/warm.py, has no sympy)
-    from .numeric import CompiledModel
+    from cdyn.engine.numeric.lambdified import CompiledModel
 
 #: K's Cholesky factor is trusted when (min diag / max diag)^2 exceeds this (cond(K) < 1e10);
 #: otherwise the SVD path is taken (np.linalg.solve at cond ~ 3e15 silently returns garbage).
@@ -241,7 +241,7 @@ class ConstrainedDynamics:
 
     def dependent_constraints(self, A: np.ndarray, rank0: int) -> str:
         """Which constraint rows take part in the directions lost below rank r0."""
-        from .initial import constraint_labels
+        from cdyn.engine.numeric.initial import constraint_labels
 
         if rank0 == 0:
             return "no constraint rank to lose"

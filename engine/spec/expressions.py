@@ -17,7 +17,7 @@ from collections.abc import Mapping
 
 import sympy as sp
 
-from .errors import ExpressionError
+from cdyn.engine.errors import ExpressionError
 
 #: Longest expression text accepted (characters). Hand-written expressions are far shorter;
 #: the cap stops 100 kB expressions and 20,000-fold unary minus chains before parsing.

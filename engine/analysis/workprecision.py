@@ -25,11 +25,11 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
-from .errors import UsageError
-from .model import ConstrainedSystem
-from .numeric import CompiledModel
-from .run import RunRequest, simulate
-from .spec import FORMULATION_NAMES, METHOD_NAMES, Spec
+from cdyn.engine.errors import UsageError
+from cdyn.engine.model.system import ConstrainedSystem
+from cdyn.engine.numeric.lambdified import CompiledModel
+from cdyn.engine.run.simulate import RunRequest, simulate
+from cdyn.engine.spec.document import FORMULATION_NAMES, METHOD_NAMES, Spec
 
 FORMAT = "cdyn.workprecision"
 FORMAT_VERSION = 1
@@ -118,7 +118,7 @@ def extended_reference(spec: Spec, t_end: float, names: list[str], model: Compil
     """
     import mpmath
 
-    from .initial import consistent_initial_state
+    from cdyn.engine.numeric.initial import consistent_initial_state
 
     system = model.system
     if system.n > EXTENDED_MAX_N:
@@ -268,7 +268,7 @@ def table(rows: list[Row], ref: Reference) -> str:
 
 
 def write(path: Path, rows: list[Row], ref: Reference, spec: Spec) -> None:
-    from .results import set_attrs, write_atomic
+    from cdyn.engine.io.hdf5 import set_attrs, write_atomic
 
     def fill(f):
         import h5py

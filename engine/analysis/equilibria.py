@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from .model import ConstrainedSystem
+from cdyn.engine.model.system import ConstrainedSystem
 
 #: Default time limit of the symbolic solve (s); `equilibria.symbolic_timeout` overrides it.
 SYMBOLIC_TIMEOUT = 30.0

@@ -2,7 +2,7 @@
 
 Every problem is collected (with its field and YAML line) and reported together in one
 :class:`~cdyn.engine.errors.SpecError`. Expressions are parsed by
-:mod:`cdyn.engine.expressions`; nothing in a spec is executed.
+:mod:`cdyn.engine.spec.expressions`; nothing in a spec is executed.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from pathlib import Path
 
 import sympy as sp
 
-from .errors import ExpressionError, Problem, SpecError
-from .expressions import CONSTANTS, FUNCTIONS, parse_expression
-from .options import (  # noqa: F401  (re-exported: the spec language's names)
+from cdyn.engine.errors import ExpressionError, Problem, SpecError
+from cdyn.engine.spec.expressions import CONSTANTS, FUNCTIONS, parse_expression
+from cdyn.engine.spec.options import (
     BACKEND_NAMES,
     FORMULATION_NAMES,
     METHOD_NAMES,
@@ -26,7 +26,7 @@ from .options import (  # noqa: F401  (re-exported: the spec language's names)
     OutputOptions,
     SimulateOptions,
 )
-from .yaml_source import Node, parse_spec_text, read_spec_file
+from cdyn.engine.spec.yaml_source import Node, parse_spec_text, read_spec_file
 
 SPEC_VERSION = 1
 TOP_LEVEL_KEYS = (
@@ -982,7 +982,7 @@ class _SpecBuilder:
         allowed = ("grid", "random", "initial", "samples", "seed", "task")
         if not self.expect_map(node, "sweep", allowed):
             return {}
-        from .sweep import TASK_KINDS, variable  # lazy: sweep.py imports this module
+        from cdyn.engine.batch.sweep import TASK_KINDS, variable  # lazy: sweep.py imports this module
 
         items = node.items
         out: dict = {}

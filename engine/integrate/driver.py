@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import DynamicsError, RankLossError, SingularMassError
-from .formulations import Formulation
+from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError, SingularMassError
+from cdyn.engine.formulations import Formulation
 
 #: `simulate.method` names of scipy solver classes ("auto" is resolved by
 #: :func:`choose_method`). scipy.integrate is imported when a Python-backend run starts
@@ -186,7 +186,7 @@ def integrate(formulation: Formulation, method: str, t0: float, y0: np.ndarray, 
     """Integrate from (t0, y0) to t1 and sample at ``sample_times``.
 
     ``sink(t, q, q_dot)``, when given, receives each sample instead of the Trajectory's
-    lists (cdyn.engine.run streams large outputs to disk through it; issue #9).
+    lists (cdyn.engine.run.simulate streams large outputs to disk through it; issue #9).
 
     Never raises for numerical trouble: a failure is reported in the Trajectory's status
     and message (where and why), with the samples computed before it.

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from .model import ConstrainedSystem
-from .spec import Spec
+from cdyn.engine.model.system import ConstrainedSystem
+from cdyn.engine.spec.document import Spec
 
 
 def _fmt(x: float) -> str:
@@ -22,8 +22,8 @@ def check_report(spec: Spec) -> str:
         When the initial data are inconsistent under ``consistency: check`` or cannot be
         made consistent, or the mass matrix is not positive definite there.
     """
-    from .initial import consistent_initial_state
-    from .numeric import CompiledModel
+    from cdyn.engine.numeric.initial import consistent_initial_state
+    from cdyn.engine.numeric.lambdified import CompiledModel
 
     system = ConstrainedSystem(spec)
     model = CompiledModel(system)

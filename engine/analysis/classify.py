@@ -7,11 +7,11 @@ from pathlib import Path
 
 import sympy as sp
 
-from .equilibria import find_equilibria
-from .errors import Problem, SpecError, UsageError
-from .model import ConstrainedSystem
-from .spec import Spec
-from .stability import StabilityAnalysis, lagrange_dirichlet
+from cdyn.engine.analysis.equilibria import find_equilibria
+from cdyn.engine.errors import Problem, SpecError, UsageError
+from cdyn.engine.model.system import ConstrainedSystem
+from cdyn.engine.spec.document import Spec
+from cdyn.engine.analysis.stability import StabilityAnalysis, lagrange_dirichlet
 
 FORMAT = "cdyn.equilibria"
 FORMAT_VERSION = 1
@@ -100,13 +100,13 @@ def write(doc: dict, notes: list[str], path: Path, spec: Spec) -> None:
     path = Path(path)
     data = public(doc)
     if path.suffix == ".json":
-        from .results import write_text_atomic
+        from cdyn.engine.io.hdf5 import write_text_atomic
 
         write_text_atomic(path, json.dumps(data, indent=2))
         return
     if path.suffix not in (".h5", ".hdf5"):
         raise UsageError(f"-o: unknown output type '{path.suffix}' (use .json or .h5)")
-    from .results import set_attrs, write_atomic
+    from cdyn.engine.io.hdf5 import set_attrs, write_atomic
 
     def fill(f):
         set_attrs(f, {"format": FORMAT, "format_version": FORMAT_VERSION, "spec_name": spec.name,

@@ -19,12 +19,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import __version__, compiled
-from .dynamics import ConstrainedDynamics, DynamicsError
-from .errors import CdynError, Problem, SpecError, UsageError
-from .formulations import FORMULATIONS
-from .initial import consistent_initial_state, constraint_labels, project
-from .integrate import (
+from cdyn.engine import __version__
+from cdyn.engine.compiled import backend as compiled
+from cdyn.engine.numeric.dynamics import ConstrainedDynamics, DynamicsError
+from cdyn.engine.errors import CdynError, Problem, SpecError, UsageError
+from cdyn.engine.formulations import FORMULATIONS
+from cdyn.engine.numeric.initial import consistent_initial_state, constraint_labels, project
+from cdyn.engine.integrate.driver import (
     IMPLICIT,
     METHODS,
     PENDING_SIGNALS,
@@ -39,15 +40,15 @@ from .integrate import (
     stiffness_check,
     tolerance_note,
 )
-from .options import BACKEND_NAMES, METHOD_NAMES, SimulateOptions
+from cdyn.engine.spec.options import BACKEND_NAMES, METHOD_NAMES, SimulateOptions
 
 if TYPE_CHECKING:  # sympy: imported where a model is derived (a warm run derives none)
     from collections.abc import Callable
 
-    from .initial import InitialState
-    from .numeric import CompiledModel
-    from .numeric_model import NumericModel
-    from .spec import Spec
+    from cdyn.engine.numeric.initial import InitialState
+    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.interface import NumericModel
+    from cdyn.engine.spec.document import Spec
 
 FORMAT = "cdyn.run"
 FORMAT_VERSION = 1
@@ -247,7 +248,7 @@ class Simulation:
 
     def close(self) -> None:
         """Release the spool files of a streamed run (no-op for an in-memory one)."""
-        from .results import ArraySpool
+        from cdyn.engine.io.hdf5 import ArraySpool
 
         spools = [v for v in self.data.values() if isinstance(v, ArraySpool)]
         if isinstance(self.traj.t, _SpoolView):
@@ -405,8 +406,8 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     options = resolve_options(spec, request or RunRequest())
     started = time.perf_counter()
     if model is None:
-        from .model import ConstrainedSystem
-        from .numeric import CompiledModel
+        from cdyn.engine.model.system import ConstrainedSystem
+        from cdyn.engine.numeric.lambdified import CompiledModel
 
         model = CompiledModel(ConstrainedSystem(spec))
     backend, backend_note = _select_backend(spec, model, options, options.method)
@@ -496,7 +497,7 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
                 except compiled.StreamOverflow:
                     # One step covered more sample times than the window holds: run
                     # again in memory (the step sequence is the same), into a new spool.
-                    from .results import ArraySpool
+                    from cdyn.engine.io.hdf5 import ArraySpool
 
                     spool.close()
                     spool = ArraySpool(1 + 2 * model.n, STREAM_BLOCK_ROWS)
@@ -519,7 +520,7 @@ def _simulate(spec, options, model, backend, backend_note, progress, started,
     spool = sink = None
     if stream and checkpoint is None and len(times) > STREAM_MIN_SAMPLES and \
             "q_recovered" not in spec.output.include:
-        from .results import ArraySpool
+        from cdyn.engine.io.hdf5 import ArraySpool
 
         spool = ArraySpool(1 + 2 * model.n, STREAM_BLOCK_ROWS)
 
@@ -662,7 +663,7 @@ def _integrate_segments(span, formulation, t0, y0, t1, times, options: SimulateO
 
 def _write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q_dot,
                       traj: Trajectory, wall_s: float) -> None:
-    from .results import set_attrs, write_atomic, write_dataset
+    from cdyn.engine.io.hdf5 import set_attrs, write_atomic, write_dataset
 
     def fill(f):
         set_attrs(f, {"format": CHECKPOINT_FORMAT, "format_version": 1,
@@ -689,7 +690,7 @@ def _read_checkpoint(path: Path, input_sha256: str) -> dict | None:
     UsageError
         The checkpoint is unreadable or was written for another input.
     """
-    from .results import _text, open_result
+    from cdyn.engine.io.hdf5 import _text, open_result
 
     if not Path(path).exists():
         return None
@@ -796,7 +797,7 @@ def _post_process_streamed(spec, model: CompiledModel, dynamics: ConstrainedDyna
     Every value is computed per sample as in the whole-run version, and the metrics are
     combined exactly (maxima of maxima; the invariant drift against the first sample), so
     the written data are bit-identical to an in-memory run's."""
-    from .results import ArraySpool
+    from cdyn.engine.io.hdf5 import ArraySpool
 
     N = len(traj.t)
     out: dict = {}
@@ -916,7 +917,7 @@ def _column_max_abs(q, q_dot, n: int) -> np.ndarray:
 
 def _growth_fits(model: CompiledModel, t0: float, t1: float) -> dict:
     """One GrowthFit per residual kind and invariant over the sampled span [t0, t1]."""
-    from .drift import GrowthFit
+    from cdyn.engine.run.drift import GrowthFit
 
     h, u = model.h, model.u
     names = (["holonomic", "holonomic_rate"] if h else []) + (["nonholonomic"] if u else [])
@@ -955,7 +956,7 @@ def _recover_positions(model: CompiledModel, p, t, q) -> np.ndarray:
     """The paper's Fig. 2d: dependent positions recomputed from phi = 0 with the independent
     ones held. The dependent set is chosen from phi_q by column pivoting at the first sample
     and kept, unless it degrades (sigma_min(phi_q[:, D]) < REPARTITION_RATIO |phi_q|)."""
-    from .formulations.constraint_velocity import REPARTITION_RATIO, choose_dependent
+    from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO, choose_dependent
 
     out = q.copy()
     dep = None
@@ -985,7 +986,7 @@ def _versions() -> dict:
     nor sympy)."""
     import h5py
 
-    from .versions import installed_version
+    from cdyn.engine.io.versions import installed_version
 
     return {"numpy_version": np.__version__, "scipy_version": installed_version("scipy"),
             "sympy_version": installed_version("sympy"), "h5py_version": h5py.__version__,
@@ -994,7 +995,7 @@ def _versions() -> dict:
 
 def _write(path, spec: Spec, model, state, traj, data, metrics, solver_info, notes,
            provenance: dict | None = None) -> None:
-    from .results import (
+    from cdyn.engine.io.hdf5 import (
         ArraySpool,
         data_digest,
         set_attrs,

@@ -20,7 +20,7 @@ from functools import cached_property
 
 import sympy as sp
 
-from .spec import Spec
+from cdyn.engine.spec.document import Spec
 
 
 def jacobian(exprs: sp.Matrix, variables: tuple[sp.Symbol, ...]) -> sp.Matrix:

@@ -18,7 +18,7 @@ gcc call (~0.3 s for Example 1) where numba needs ~3.5 s of JIT for the same cod
 present on every machine of this project's kind, and when no compiler is found the Python
 backend runs instead.
 
-The driver (:func:`integrate`) mirrors :func:`cdyn.engine.integrate.integrate`: every
+The driver (:func:`integrate`) mirrors :func:`cdyn.engine.integrate.driver.integrate`: every
 accepted state is checked for NaN/Inf, ``max_steps`` is exact, ``max_wall_time`` and
 SIGINT/SIGTERM are honoured between chunks of steps (each chunk is sized to take ~0.1 s), the
 samples come from each step's dense output and the same :class:`Trajectory` is returned with
@@ -39,10 +39,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .dynamics import DynamicsError, RankLossError, SingularMassError, _fmt_vec
-from .formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
-from .integrate import PENDING_SIGNALS, Interrupted, Trajectory, work_limit_message
-from .options import ANALYTIC_JACOBIAN_MAX_N  # noqa: F401  (codegen reads it here)
+from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError, SingularMassError, _fmt_vec
+from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
+from cdyn.engine.integrate.driver import (
+    PENDING_SIGNALS,
+    Interrupted,
+    Trajectory,
+    work_limit_message,
+)
+from cdyn.engine.spec.options import ANALYTIC_JACOBIAN_MAX_N  # noqa: F401  (codegen reads it here)
 
 #: Bump when the generated code changes meaning (part of the cache key).
 CODEGEN_VERSION = 5
@@ -377,7 +382,7 @@ def build(model, jacobian: bool = False) -> CompiledBackend:
     Unsupported
         No C compiler, an expression without a C translation, or a failed compilation.
     """
-    from .codegen import ModelSource  # sympy: only when the cache has to be consulted by model
+    from cdyn.engine.compiled.codegen import ModelSource  # sympy: only when the cache has to be consulted by model
 
     started = time.perf_counter()
     cc = compiler()
@@ -535,7 +540,7 @@ def integrate(backend: CompiledBackend, p: np.ndarray, formulation: str, t0: flo
     sample_times : ndarray
         Output times (ascending); each sample comes from the step's dense output.
     rtol, atol, max_steps, max_wall_time : float, float, int, float
-        As in :func:`cdyn.engine.integrate.integrate`.
+        As in :func:`cdyn.engine.integrate.driver.integrate`.
     alpha, beta : float
         Baumgarte coefficients.
     progress : callable, optional

@@ -45,9 +45,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .errors import CdynError, SpecError, UsageError
-from .results import TMP_PREFIX, write_text_atomic
+from cdyn.engine import __version__
+from cdyn.engine.errors import CdynError, SpecError, UsageError
+from cdyn.engine.io.hdf5 import TMP_PREFIX, write_text_atomic
 
 #: Root attribute that engine/results.py writes last into every file (absent in files of
 #: older cdyn versions, which are complete by their atomic rename alone).
@@ -433,7 +433,7 @@ class Task:
     initial : dict of str to (float, bool)
         ``q.X`` / ``q_dot.X`` -> (value, offset).
     request : dict
-        Fields of :class:`~cdyn.engine.run.RunRequest` (None = the spec's).
+        Fields of :class:`~cdyn.engine.run.simulate.RunRequest` (None = the spec's).
     label : str
         File-name stem prefix (``task`` for sweeps, the spec name for batches).
     """
@@ -473,14 +473,14 @@ class Task:
         return out
 
     def load(self):
-        """The task's :class:`~cdyn.engine.spec.Spec` (overrides and initial values applied).
+        """The task's :class:`~cdyn.engine.spec.document.Spec` (overrides and initial values applied).
 
         Raises
         ------
         SpecError
             A parameter value that makes the spec invalid.
         """
-        from .spec import load_spec_text
+        from cdyn.engine.spec.document import load_spec_text
 
         spec = load_spec_text(self.spec_text, self.spec_source, dict(self.parameters),
                               default_name=self.spec_name)
@@ -522,7 +522,7 @@ def _without_sweep_section(text: str) -> str:
     does not compose to a mapping with a ``sweep`` key is returned as is."""
     import yaml
 
-    from .yaml_source import _LOADER
+    from cdyn.engine.spec.yaml_source import _LOADER
 
     try:
         root = yaml.compose(text, Loader=_LOADER)
@@ -731,7 +731,7 @@ def _row(task: Task, status: str, message: str) -> dict:
 
 
 def _run_task(spec, task: Task, stage: Path, row: dict) -> None:
-    from .run import RunRequest, run
+    from cdyn.engine.run.simulate import RunRequest, run
 
     result = run(spec, stage, RunRequest(**task.request), progress=False)
     if result.status == "interrupted":
@@ -749,7 +749,7 @@ def _run_task(spec, task: Task, stage: Path, row: dict) -> None:
 
 
 def _equilibria_task(spec, stage: Path, row: dict) -> None:
-    from .analysis import analyze, write
+    from cdyn.engine.analysis.classify import analyze, write
 
     t0 = time.perf_counter()
     doc, notes = analyze(spec)
@@ -762,7 +762,7 @@ def _equilibria_task(spec, stage: Path, row: dict) -> None:
 
 
 def _write_failure(stage: Path, task: Task, row: dict) -> None:
-    from .results import set_attrs, write_atomic
+    from cdyn.engine.io.hdf5 import set_attrs, write_atomic
 
     def fill(f):
         set_attrs(f, {"format": FAILURE_FORMAT, "format_version": FORMAT_VERSION,
@@ -984,10 +984,10 @@ def warm_compiled_cache(tasks: list[Task]) -> int:
     int
         Number of distinct models warmed (0 when nothing runs compiled).
     """
-    from . import compiled
-    from .model import ConstrainedSystem
-    from .numeric import CompiledModel
-    from .run import RunRequest, resolve_options
+    from cdyn.engine.compiled import backend as compiled
+    from cdyn.engine.model.system import ConstrainedSystem
+    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.run.simulate import RunRequest, resolve_options
 
     run_tasks = [t for t in tasks if t.kind == "run"]
     if not run_tasks:
@@ -1058,7 +1058,7 @@ def run_sweep(tasks: list[Task], folder: Path, executor, *, force: bool = False,
     tasks : list of Task
     folder : Path
         The sweep folder (created).
-    executor : cdyn.engine.executors.Executor
+    executor : cdyn.engine.batch.executors.Executor
         Not yet started; :func:`run_sweep` enters and closes it.
     force : bool
         Recompute tasks whose result exists.
@@ -1192,7 +1192,7 @@ def write_summary(folder: Path, rows: list[dict], tasks: list[Task], plan: Sweep
     """
     import h5py
 
-    from .results import set_attrs, write_atomic
+    from cdyn.engine.io.hdf5 import set_attrs, write_atomic
 
     order = list(tasks[0].inputs()) if tasks else []
     groups = {g: _columns(rows, g, order if g == "inputs" else ())

@@ -18,10 +18,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import Problem, SpecError
+from cdyn.engine.errors import Problem, SpecError
 
 if TYPE_CHECKING:  # sympy-free at run time (a warm run, engine/warm.py, has no sympy)
-    from .numeric import CompiledModel
+    from cdyn.engine.numeric.lambdified import CompiledModel
 
 #: Newton iterations per stage before giving up.
 NEWTON_MAX_ITER = 100

@@ -1,7 +1,7 @@
 """Run and output options of a spec, and the names the spec language accepts for them.
 
-Kept apart from :mod:`cdyn.engine.spec` (which parses expressions with sympy) so that the
-run engine and a warm run (:mod:`cdyn.engine.warm`) use them without importing sympy.
+Kept apart from :mod:`cdyn.engine.spec.document` (which parses expressions with sympy) so that the
+run engine and a warm run (:mod:`cdyn.engine.run.warm`) use them without importing sympy.
 """
 
 from __future__ import annotations

@@ -28,8 +28,8 @@ import mpmath
 import numpy as np
 import sympy as sp
 
-from .equilibria import EquilibriumProblem, EquilibriumSet
-from .model import jacobian
+from cdyn.engine.analysis.equilibria import EquilibriumProblem, EquilibriumSet
+from cdyn.engine.model.system import jacobian
 
 UNSTABLE = "conditionally unstable"
 STABLE = "conditionally stable"

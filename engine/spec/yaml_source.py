@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-from .errors import Problem, SpecError
+from cdyn.engine.errors import Problem, SpecError
 
 #: Largest spec file accepted (bytes).
 MAX_FILE_BYTES = 1 << 20

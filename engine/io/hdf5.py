@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UsageError
+from cdyn.engine.errors import UsageError
 
 TMP_PREFIX = ".cdyn-tmp-"
 #: Root attribute written last: a result without it is not a result.

@@ -17,7 +17,7 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 
-from .errors import UsageError
+from cdyn.engine.errors import UsageError
 
 DASK_HINT = "pip install 'cdyn[dask]'"
 #: Seconds a worker gets to stop after SIGTERM before SIGKILL (see LocalPoolExecutor.close).
@@ -110,11 +110,11 @@ class LocalPoolExecutor(Executor):
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        from .sweep import worker_init
+        from cdyn.engine.batch.sweep import worker_init
 
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["cdyn.engine.sweep", "cdyn.engine.run",
-                                    "cdyn.engine.analysis"])
+        ctx.set_forkserver_preload(["cdyn.engine.batch.sweep", "cdyn.engine.run.simulate",
+                                    "cdyn.engine.analysis.classify"])
         self._cancelled = False
         self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
                                          initializer=worker_init)

@@ -2,8 +2,8 @@
 
 Every run-time consumer (initial data, the formulations, Eq. (5)'s solve, the compiled
 backend, post-processing) reads a model through this interface only. Two classes provide it:
-:class:`~cdyn.engine.numeric.CompiledModel` generates its functions from the sympy model
-(``lambdify``), and :class:`~cdyn.engine.warm.WarmModel` takes them from a cached compiled
+:class:`~cdyn.engine.numeric.lambdified.CompiledModel` generates its functions from the sympy model
+(``lambdify``), and :class:`~cdyn.engine.run.warm.WarmModel` takes them from a cached compiled
 library, so a warm run needs no sympy. Each evaluation takes ``(t, q, q_dot, p)``: time,
 coordinates (n,), velocities (n,) and the parameter vector (k,) in the order of
 :attr:`parameter_names`.
@@ -33,7 +33,7 @@ class NumericModel:
         DOP853 run never evaluates them).
 
     Subclasses provide ``position_constraints``, ``velocity_constraints``, ``mass`` and
-    ``_invariant_functions`` (see :class:`~cdyn.engine.numeric.CompiledModel`).
+    ``_invariant_functions`` (see :class:`~cdyn.engine.numeric.lambdified.CompiledModel`).
     """
 
     n: int

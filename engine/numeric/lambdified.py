@@ -16,9 +16,9 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
-from .model import ConstrainedSystem
-from .numeric_model import NumericModel
-from .options import ANALYTIC_JACOBIAN_MAX_N
+from cdyn.engine.model.system import ConstrainedSystem
+from cdyn.engine.numeric.interface import NumericModel
+from cdyn.engine.spec.options import ANALYTIC_JACOBIAN_MAX_N
 
 
 class CompiledModel(NumericModel):

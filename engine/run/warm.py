@@ -20,7 +20,7 @@ the manifest's ``simulate`` options exactly as to a parsed spec's.
 
 What a warm run cannot take from the library is derived on first use, from the same spec
 text (:class:`WarmSpec` and :class:`WarmModel` hand every other attribute to the full
-:class:`~cdyn.engine.spec.Spec` and :class:`~cdyn.engine.numeric.CompiledModel`): the
+:class:`~cdyn.engine.spec.document.Spec` and :class:`~cdyn.engine.numeric.lambdified.CompiledModel`): the
 Python backend, the term derivatives of Radau's analytic Jacobian (n <= 8). Those runs are
 as correct as cold ones, only not faster. A manifest that cannot be read, or whose library
 is gone, is a miss: the run is cold and writes a new one. ``cdyn cache clear`` removes them.
@@ -39,19 +39,20 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import __version__, compiled
-from .errors import UsageError
-from .initial import InitialState
-from .numeric_model import NumericModel
-from .options import OutputOptions, SimulateOptions
-from .results import write_text_atomic
-from .versions import installed_version
+from cdyn.engine import __version__
+from cdyn.engine.compiled import backend as compiled
+from cdyn.engine.errors import UsageError
+from cdyn.engine.numeric.initial import InitialState
+from cdyn.engine.numeric.interface import NumericModel
+from cdyn.engine.spec.options import OutputOptions, SimulateOptions
+from cdyn.engine.io.hdf5 import write_text_atomic
+from cdyn.engine.io.versions import installed_version
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-    from .run import RunRequest, RunResult, Simulation
-    from .spec import Spec
+    from cdyn.engine.run.simulate import RunRequest, RunResult, Simulation
+    from cdyn.engine.spec.document import Spec
 
 #: Bump when the manifest's fields change meaning.
 MANIFEST_VERSION = 2
@@ -94,7 +95,7 @@ class _Derives:
 
 
 class WarmSpec(_Derives):
-    """The fields of a :class:`~cdyn.engine.spec.Spec` a compiled run reads, from a
+    """The fields of a :class:`~cdyn.engine.spec.document.Spec` a compiled run reads, from a
     manifest; any other attribute parses the spec text in full (same text, same
     overrides, so the same Spec a cold run has)."""
 
@@ -116,13 +117,13 @@ class WarmSpec(_Derives):
         self.initial = InitialOptions(**doc["initial"])
 
     def _derive(self) -> Spec:
-        from .spec import load_spec_text
+        from cdyn.engine.spec.document import load_spec_text
 
         return load_spec_text(self.text, self.source, self._overrides, self._default_name)
 
 
 class WarmModel(_Derives, NumericModel):
-    """A :class:`~cdyn.engine.numeric_model.NumericModel` from a manifest, evaluated by its
+    """A :class:`~cdyn.engine.numeric.interface.NumericModel` from a manifest, evaluated by its
     compiled library (``library_key``; the backend installs its functions on load). Any
     symbolic need derives the full CompiledModel from the warm spec."""
 
@@ -139,8 +140,8 @@ class WarmModel(_Derives, NumericModel):
         self.library_key = library_key
 
     def _derive(self):
-        from .model import ConstrainedSystem
-        from .numeric import CompiledModel
+        from cdyn.engine.model.system import ConstrainedSystem
+        from cdyn.engine.numeric.lambdified import CompiledModel
 
         return CompiledModel(ConstrainedSystem(self.spec._full()))
 
@@ -149,7 +150,7 @@ class WarmModel(_Derives, NumericModel):
 @functools.cache
 def engine_digest() -> str:
     """SHA-256 of the engine package's source (.py and .c files, by relative path)."""
-    root = Path(__file__).resolve().parent
+    root = Path(__file__).resolve().parents[1]  # engine/, this file is engine/run/warm.py
     h = hashlib.sha256()
     for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".c")
                        and "__pycache__" not in p.parts):
@@ -290,7 +291,7 @@ def _state_from(doc: dict) -> InitialState:
 def run_file(path: Path, overrides: dict[str, str], output: Path | None = None,
              request: RunRequest | None = None, warn: Callable[[str], None] | None = None,
              **options) -> RunResult:
-    """``cdyn run``: :func:`cdyn.engine.run.run` of a spec file, warm when the cache has
+    """``cdyn run``: :func:`cdyn.engine.run.simulate.run` of a spec file, warm when the cache has
     its input, else cold (and then remembered for the next run).
 
     Parameters
@@ -302,9 +303,9 @@ def run_file(path: Path, overrides: dict[str, str], output: Path | None = None,
     warn : callable, optional
         Called with each of the spec's warnings before the run.
     **options
-        Passed to :func:`cdyn.engine.run.run` (progress, checkpoint_every, resume).
+        Passed to :func:`cdyn.engine.run.simulate.run` (progress, checkpoint_every, resume).
     """
-    from .run import run
+    from cdyn.engine.run.simulate import run
 
     warn = warn or (lambda _: None)
     path = Path(path)
@@ -313,7 +314,7 @@ def run_file(path: Path, overrides: dict[str, str], output: Path | None = None,
         for warning in warm.spec.warnings:
             warn(warning)
         return run(warm.spec, output, request, model=warm.model, state=warm.state, **options)
-    from .spec import load_spec
+    from cdyn.engine.spec.document import load_spec
 
     spec = load_spec(path, overrides)
     for warning in spec.warnings:
