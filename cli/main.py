@@ -390,8 +390,8 @@ def sweep(
     outcome = None
     with _handle_errors():
         from cdyn.engine.batch.executors import make_executor
-        from cdyn.engine.run.simulate import RunRequest, resolve_options
         from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep, saved_seed
+        from cdyn.engine.run.simulate import RunRequest, resolve_options
 
         _check_flags(("--t-end", t_end))  # the run flags, once, as `cdyn run` does (issue #8)
         sets = _parse_sets(set_)
@@ -429,9 +429,9 @@ def batch(
     """Run a list of specs in parallel, one result file each, with a summary."""
     outcome = None
     with _handle_errors():
-        from cdyn.engine.errors import UsageError
         from cdyn.engine.batch.executors import make_executor
         from cdyn.engine.batch.sweep import TASK_KINDS, batch_tasks, run_sweep
+        from cdyn.engine.errors import UsageError
 
         if task not in TASK_KINDS:
             raise UsageError(f"--task: expected one of {', '.join(TASK_KINDS)}, got '{task}'")

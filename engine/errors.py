@@ -8,6 +8,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+#: Exit codes of every cdyn command (the CLI maps errors to them in one place).
+EXIT_OK = 0
+#: An internal error (a bug): the CLI says so in one line.
+EXIT_INTERNAL = 1
+#: Bad input: a spec, a flag, an input file.
+EXIT_BAD_INPUT = 2
+#: A numerical failure (singular mass matrix, a diverging run, a task of a sweep failed).
+EXIT_NUMERICAL = 3
+#: Interrupted by SIGINT / SIGTERM (the shell's 128 + signal number).
+EXIT_SIGINT = 130
+EXIT_SIGTERM = 143
+
 
 @dataclass(frozen=True)
 class Problem:
@@ -35,7 +47,7 @@ class Problem:
 class CdynError(Exception):
     """Base class of every error cdyn reports to a user."""
 
-    exit_code = 1
+    exit_code = EXIT_INTERNAL
 
     def lines(self) -> list[str]:
         """The lines to print on stderr, one per problem."""
@@ -48,7 +60,7 @@ class SpecError(CdynError):
     Carries all the problems found, so that a user fixes them in one pass.
     """
 
-    exit_code = 2
+    exit_code = EXIT_BAD_INPUT
 
     def __init__(self, source: str, problems: list[Problem]):
         self.source = source
@@ -62,13 +74,13 @@ class SpecError(CdynError):
 class UsageError(CdynError):
     """Bad command-line usage or input file outside a spec. Exit code 2."""
 
-    exit_code = 2
+    exit_code = EXIT_BAD_INPUT
 
 
 class NumericalError(CdynError):
     """A numerical failure (singular mass matrix, diverging run...). Exit code 3."""
 
-    exit_code = 3
+    exit_code = EXIT_NUMERICAL
 
 
 class ExpressionError(ValueError):

@@ -15,13 +15,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from typer.testing import CliRunner
+
 from cdyn.cli.main import app
 from cdyn.engine.compiled import backend as compiled
 from cdyn.engine.errors import SpecError
 from cdyn.engine.run.simulate import RunRequest, run, simulate
 from cdyn.engine.spec.document import load_spec_text
-from typer.testing import CliRunner
-
 from tests.benchmarks.chain import chain_spec
 from tests.test_run import EX01, EX04A, reduced_example1
 
@@ -104,12 +104,12 @@ def test_chain_backends_agree(tmp_path, mass):
 def test_rhs_and_terms_equal_python_evaluation(tmp_path):
     text = chain_spec(3, mass="dense")
     spec = load_spec_text(text, str(tmp_path / "s.yaml"))
-    from cdyn.engine.numeric.dynamics import ConstrainedDynamics
     from cdyn.engine.formulations import FORMULATIONS
     from cdyn.engine.model.system import ConstrainedSystem
-    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.dynamics import ConstrainedDynamics
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
 
-    model = CompiledModel(ConstrainedSystem(spec))
+    model = LambdifiedModel(ConstrainedSystem(spec))
     backend = compiled.build(model)
     f_c = backend.rhs_function(model.p)
     f_py = FORMULATIONS["standard"](ConstrainedDynamics(model, model.p)).rhs
@@ -131,13 +131,13 @@ def test_redundant_constraints_take_the_svd_path_on_both(tmp_path):
             "constraints:\n  holonomic: [x**2 + y**2 - 1, 2*x**2 + 2*y**2 - 2]\n"
             "initial: {q: {x: 1, y: 0}, q_dot: {x: 0, y: 0}}\n"
             "simulate: {t_end: 2, rtol: 1e-10, atol: 1e-12}\noutput: {samples: 21}\n")
-    from cdyn.engine.numeric.dynamics import ConstrainedDynamics
     from cdyn.engine.formulations import FORMULATIONS
     from cdyn.engine.model.system import ConstrainedSystem
-    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.dynamics import ConstrainedDynamics
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
 
     spec = load_spec_text(text, str(tmp_path / "s.yaml"))
-    model = CompiledModel(ConstrainedSystem(spec))
+    model = LambdifiedModel(ConstrainedSystem(spec))
     f_c = compiled.build(model).rhs_function(model.p)
     f_py = FORMULATIONS["standard"](ConstrainedDynamics(model, model.p)).rhs
     rng = np.random.default_rng(3)
@@ -363,13 +363,13 @@ def test_radau_analytic_jacobian_in_c_equals_numeric_py(tmp_path):
     """Two independent derivations agree: the C Jacobian from differentiating the symbolic
     Eq. (5) (kept for this check; runs no longer build it, issue #5) and the Python one
     that compiled Radau calls back, assembled from the derivatives of M, Q, A, b."""
-    from cdyn.engine.numeric.dynamics import ConstrainedDynamics
     from cdyn.engine.formulations import FORMULATIONS
     from cdyn.engine.model.system import ConstrainedSystem
-    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.dynamics import ConstrainedDynamics
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
 
     spec = load_spec_text(STIFF_SPRING.read_text(), str(tmp_path / "s.yaml"))
-    model = CompiledModel(ConstrainedSystem(spec))
+    model = LambdifiedModel(ConstrainedSystem(spec))
     backend = compiled.build(model, jacobian=True)
     assert backend.has_jacobian
     formulation = FORMULATIONS["standard"](ConstrainedDynamics(model, model.p))
@@ -447,9 +447,9 @@ def test_radau_lu_factorizations_solve_pivoted_systems(tmp_path):
 
     spec = load_spec_text(TWO_MASS_SPRING, str(tmp_path / "s.yaml"))
     from cdyn.engine.model.system import ConstrainedSystem
-    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
 
-    lib = compiled.build(CompiledModel(ConstrainedSystem(spec))).lib
+    lib = compiled.build(LambdifiedModel(ConstrainedSystem(spec))).lib
     lib.cdyn_lu_solve_test.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p,
                                        ctypes.c_int]
     rng = np.random.default_rng(11)
@@ -613,13 +613,13 @@ def test_compiled_term_derivatives_equal_the_lambdified_ones(path):
     Jacobian on the compiled backend, and what lets a warm run skip sympy) against
     lambdify of the same sympy list, at random states; m = 0 and a dense M included."""
     from cdyn.engine.model.system import ConstrainedSystem
-    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
     from cdyn.engine.spec.document import load_spec
 
     root = Path(__file__).resolve().parents[1]
     spec = load_spec_text(chain_spec(3, mass="dense")) if path == "chain3-dense" else \
         load_spec(root / path)
-    model = CompiledModel(ConstrainedSystem(spec))
+    model = LambdifiedModel(ConstrainedSystem(spec))
     backend = compiled.build(model)
     rng = np.random.default_rng(7)
     for _ in range(5):

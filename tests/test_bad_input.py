@@ -45,8 +45,9 @@ from unittest import mock
 import pytest
 import typer.main
 import typer.testing
-from cdyn.cli.main import app
 from typer.testing import CliRunner
+
+from cdyn.cli.main import app
 
 DATA = Path(__file__).parent / "data" / "bad"
 CDYN = Path(sys.executable).parent / "cdyn"

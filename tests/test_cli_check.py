@@ -16,9 +16,10 @@ from pathlib import Path
 
 import pytest
 import sympy as sp
-from cdyn.cli.main import app
 from sympy.parsing.sympy_parser import parse_expr
 from typer.testing import CliRunner
+
+from cdyn.cli.main import app
 
 VENV_BIN = Path(sys.executable).parent
 CDYN = VENV_BIN / "cdyn"

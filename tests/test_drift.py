@@ -7,10 +7,10 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
+
 from cdyn.engine.run.drift import GrowthFit
 from cdyn.engine.run.simulate import RunRequest, run
 from cdyn.engine.spec.document import load_spec
-
 from tests.test_stiff_extreme import STIFF, loglog_slope
 
 

@@ -33,8 +33,9 @@ import h5py
 import numpy as np
 import pytest
 import sympy as sp
-from cdyn.cli.main import app
 from typer.testing import CliRunner
+
+from cdyn.cli.main import app
 
 SPECS = Path(__file__).resolve().parents[1] / "specs" / "paper"
 runner = CliRunner()

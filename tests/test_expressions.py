@@ -13,12 +13,13 @@ import time
 
 import pytest
 import sympy as sp
-from cdyn.cli.main import app
-from cdyn.engine.errors import ExpressionError
-from cdyn.engine.spec.expressions import parse_expression
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
+
+from cdyn.cli.main import app
+from cdyn.engine.errors import ExpressionError
+from cdyn.engine.spec.expressions import parse_expression
 
 x, y, z = sp.symbols("x y z", real=True)
 t = sp.Symbol("t", real=True)

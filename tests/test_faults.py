@@ -30,12 +30,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+from typer.testing import CliRunner
+
 from cdyn.cli.main import app
 from cdyn.engine.compiled import backend as compiled
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import TMP_PREFIX, WRITE_DELAY_ENV, data_digest, open_result
-from scipy.integrate import solve_ivp
-from typer.testing import CliRunner
 
 FAULTS = Path(__file__).resolve().parent / "data" / "faults"
 CDYN = str(Path(sys.executable).with_name("cdyn"))

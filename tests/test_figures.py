@@ -19,10 +19,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from typer.testing import CliRunner
+
 from cdyn.cli.main import app
 from cdyn.engine.figures import PLOTS
 from cdyn.engine.figures._common import read_png_text
-from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "specs" / "paper"

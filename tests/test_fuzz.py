@@ -21,11 +21,12 @@ from pathlib import Path
 import pytest
 import sympy as sp
 import yaml
-from cdyn.engine.errors import ExpressionError, SpecError
-from cdyn.engine.spec.expressions import parse_expression
-from cdyn.engine.spec.document import load_spec_text
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+from cdyn.engine.errors import ExpressionError, SpecError
+from cdyn.engine.spec.document import load_spec_text
+from cdyn.engine.spec.expressions import parse_expression
 
 PER_EXAMPLE = 2.0
 MARKER = Path("/tmp") / "cdyn-test-fuzz-marker"

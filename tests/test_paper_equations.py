@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 import sympy as sp
+
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.spec.document import load_spec, load_spec_text
-
 from tests.reference import paper_equations as ref
 
 SPECS = Path(__file__).resolve().parents[1] / "specs" / "paper"

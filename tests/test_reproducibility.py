@@ -17,6 +17,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+
 from cdyn.engine.compiled import backend as compiled
 from cdyn.engine.io.hdf5 import data_digest, open_result
 from cdyn.engine.run.simulate import RunRequest, checkpoint_path, simulate
@@ -78,6 +79,7 @@ def test_provenance_records_input_hash_versions_platform_command(tmp_path):
     import h5py as h5
     import scipy
     import sympy
+
     from cdyn.engine import __version__
 
     spec = spec_file(tmp_path, t_end=1)

@@ -14,11 +14,12 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+from typer.testing import CliRunner
+
 from cdyn.cli.main import app
 from cdyn.engine.run.simulate import RunRequest, run
 from cdyn.engine.spec.document import load_spec, load_spec_text
-from scipy.integrate import solve_ivp
-from typer.testing import CliRunner
 
 SPECS = Path(__file__).resolve().parents[1] / "specs" / "paper"
 runner = CliRunner()

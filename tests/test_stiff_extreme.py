@@ -20,9 +20,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+
 from cdyn.engine.run.simulate import RunRequest, run, simulate
 from cdyn.engine.spec.document import load_spec
-from scipy.integrate import solve_ivp
 
 STIFF = Path(__file__).resolve().parents[1] / "specs" / "stiff"
 
@@ -583,12 +584,12 @@ def test_audit_flags_a_run_that_stepped_across_the_rank_loss(monkeypatch):
 
 def _formulation_for(s):
     """A standard formulation on the spec's model with the run's rank calibration."""
-    from cdyn.engine.numeric.dynamics import ConstrainedDynamics
     from cdyn.engine.formulations import FORMULATIONS
     from cdyn.engine.model.system import ConstrainedSystem
-    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.dynamics import ConstrainedDynamics
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
 
-    model = CompiledModel(ConstrainedSystem(s.spec))
+    model = LambdifiedModel(ConstrainedSystem(s.spec))
     dynamics = ConstrainedDynamics(model, model.p)
     dynamics.calibrate_rank(s.traj.t[0], np.asarray(s.traj.q[0]),
                             np.asarray(s.traj.q_dot[0]))

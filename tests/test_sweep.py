@@ -20,12 +20,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from typer.testing import CliRunner
+
 from cdyn.cli.main import app
 from cdyn.engine.errors import SpecError, UsageError
 from cdyn.engine.run.simulate import RunRequest
 from cdyn.engine.run.simulate import run as run_spec
 from cdyn.engine.spec.document import load_spec, load_spec_text
-from typer.testing import CliRunner
 
 CDYN = Path(sys.executable).parent / "cdyn"
 ROOT = Path(__file__).resolve().parents[1]

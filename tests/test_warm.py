@@ -16,11 +16,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from typer.testing import CliRunner
+
 from cdyn.cli.main import app
 from cdyn.engine.compiled import backend as compiled
 from cdyn.engine.run import warm
-from typer.testing import CliRunner
-
 from tests.benchmarks.chain import chain_spec
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,10 +8,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from typer.testing import CliRunner
+
 from cdyn.cli.main import app
 from cdyn.engine.analysis import workprecision as wp
 from cdyn.engine.spec.document import load_spec
-from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 EX04 = ROOT / "specs" / "workprecision" / "ex04a_closed_form.yaml"

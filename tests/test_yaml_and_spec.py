@@ -16,6 +16,7 @@ import time
 import pytest
 import sympy as sp
 import yaml
+
 from cdyn.engine.errors import SpecError
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.spec.document import load_spec, load_spec_text

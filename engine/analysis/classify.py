@@ -8,10 +8,10 @@ from pathlib import Path
 import sympy as sp
 
 from cdyn.engine.analysis.equilibria import find_equilibria
+from cdyn.engine.analysis.stability import StabilityAnalysis, lagrange_dirichlet
 from cdyn.engine.errors import Problem, SpecError, UsageError
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.spec.document import Spec
-from cdyn.engine.analysis.stability import StabilityAnalysis, lagrange_dirichlet
 
 FORMAT = "cdyn.equilibria"
 FORMAT_VERSION = 1

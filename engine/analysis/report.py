@@ -23,10 +23,10 @@ def check_report(spec: Spec) -> str:
         made consistent, or the mass matrix is not positive definite there.
     """
     from cdyn.engine.numeric.initial import consistent_initial_state
-    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
 
     system = ConstrainedSystem(spec)
-    model = CompiledModel(system)
+    model = LambdifiedModel(system)
     state = consistent_initial_state(model)
     lines = [f"{spec.name}: {spec.description}" if spec.description else spec.name,
              f"  source        {spec.source}"]

@@ -27,7 +27,7 @@ import sympy as sp
 
 from cdyn.engine.errors import UsageError
 from cdyn.engine.model.system import ConstrainedSystem
-from cdyn.engine.numeric.lambdified import CompiledModel
+from cdyn.engine.numeric.lambdified import LambdifiedModel
 from cdyn.engine.run.simulate import RunRequest, simulate
 from cdyn.engine.spec.document import FORMULATION_NAMES, METHOD_NAMES, Spec
 
@@ -107,7 +107,7 @@ def _pick(sim, names: list[str]) -> np.ndarray:
 EXTENDED_MAX_N = 8
 
 
-def extended_reference(spec: Spec, t_end: float, names: list[str], model: CompiledModel,
+def extended_reference(spec: Spec, t_end: float, names: list[str], model: LambdifiedModel,
                        digits: int) -> Reference:
     """Reference by mpmath's Taylor-series integrator (``mpmath.odefun``) at ``digits``
     significant digits, from the same (double) initial state every run uses, checked
@@ -150,7 +150,7 @@ def extended_reference(spec: Spec, t_end: float, names: list[str], model: Compil
     return Reference(t_end, values, names, how, False)
 
 
-def reference(spec: Spec, t_end: float, names: list[str], model: CompiledModel,
+def reference(spec: Spec, t_end: float, names: list[str], model: LambdifiedModel,
               digits: int | None = None) -> Reference:
     """The reference solution at t_end (see the module docstring)."""
     if digits is not None:
@@ -210,7 +210,7 @@ def study(spec: Spec, methods: list[str], formulations: list[str], tolerances: l
         if f not in FORMULATION_NAMES:
             raise UsageError(f"--formulations: unknown formulation '{f}'")
     started = time.perf_counter()
-    model = CompiledModel(ConstrainedSystem(spec))
+    model = LambdifiedModel(ConstrainedSystem(spec))
     model.dynamics  # noqa: B018  (generate once; every run below reuses it)
     setup_s = time.perf_counter() - started
     t_end = spec.simulate.t_end if t_end is None else t_end

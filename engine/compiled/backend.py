@@ -39,7 +39,6 @@ from pathlib import Path
 
 import numpy as np
 
-from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError, SingularMassError, _fmt_vec
 from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
 from cdyn.engine.integrate.driver import (
     PENDING_SIGNALS,
@@ -47,6 +46,7 @@ from cdyn.engine.integrate.driver import (
     Trajectory,
     work_limit_message,
 )
+from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError, SingularMassError, _fmt_vec
 from cdyn.engine.spec.options import ANALYTIC_JACOBIAN_MAX_N  # noqa: F401  (codegen reads it here)
 
 #: Bump when the generated code changes meaning (part of the cache key).
@@ -214,11 +214,11 @@ class CompiledBackend:
                 del model.__dict__[name]
 
     def mass(self, t, q, q_dot, p):
-        """(M (n, n),) — as ``CompiledModel.mass``."""
+        """(M (n, n),) — as ``LambdifiedModel.mass``."""
         return (self.terms(t, q, q_dot, p)[0],)
 
     def position_constraints(self, t, q, q_dot, p):
-        """(phi (h,), phi_q (h, n)) — as ``CompiledModel.position_constraints``."""
+        """(phi (h,), phi_q (h, n)) — as ``LambdifiedModel.position_constraints``."""
         phi, PJ = np.zeros(self.h), np.zeros((self.h, self.n))
         self._call(self.lib.cdyn_position_jac, t, q, q_dot, p, phi, PJ)
         return phi, PJ
@@ -230,7 +230,7 @@ class CompiledBackend:
         return g, J
 
     def term_derivatives(self, t, q, q_dot, p) -> list[np.ndarray]:
-        """The list ``CompiledModel.term_derivatives`` returns (same order and shapes),
+        """The list ``LambdifiedModel.term_derivatives`` returns (same order and shapes),
         evaluated by the library."""
         sizes = [r * c for r, c in self._td_shapes]
         D = np.zeros(sum(sizes))
@@ -252,7 +252,7 @@ class CompiledBackend:
 
     # --- Python-callable evaluations (same values as the C integrator uses) --------------
     def terms(self, t, q, q_dot, p):
-        """(M (n,n), Q (n,), A (m,n), b (m,)) — a drop-in for ``CompiledModel.dynamics``."""
+        """(M (n,n), Q (n,), A (m,n), b (m,)) — a drop-in for ``LambdifiedModel.dynamics``."""
         n, m = self.n, self.m
         M, Q = np.empty((n, n)), np.empty(n)
         A, b = np.empty((m, n)), np.empty(m)
@@ -372,7 +372,7 @@ def build(model, jacobian: bool = False) -> CompiledBackend:
 
     Parameters
     ----------
-    model : CompiledModel
+    model : LambdifiedModel
     jacobian : bool
         Also generate the analytic Jacobian of the acceleration (used by Radau; only for
         n <= :data:`ANALYTIC_JACOBIAN_MAX_N`, else Radau differentiates numerically).
@@ -382,7 +382,9 @@ def build(model, jacobian: bool = False) -> CompiledBackend:
     Unsupported
         No C compiler, an expression without a C translation, or a failed compilation.
     """
-    from cdyn.engine.compiled.codegen import ModelSource  # sympy: only when the cache has to be consulted by model
+    from cdyn.engine.compiled.codegen import (
+        ModelSource,  # sympy: only when the cache has to be consulted by model
+    )
 
     started = time.perf_counter()
     cc = compiler()

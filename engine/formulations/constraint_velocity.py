@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cdyn.engine.numeric.dynamics import DynamicsError
 from cdyn.engine.formulations.base import Formulation
+from cdyn.engine.numeric.dynamics import DynamicsError
 
 #: Re-choose the dependent coordinates when sigma_min(J_D) / sigma_max(J) falls below this:
 #: solving for the dependent velocities then amplifies errors by more than 1/ratio (a

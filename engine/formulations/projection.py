@@ -4,8 +4,8 @@ ManifoldProjection callback does). Between steps the state is that of `standard`
 
 from __future__ import annotations
 
-from cdyn.engine.numeric.initial import project
 from cdyn.engine.formulations.standard import Standard
+from cdyn.engine.numeric.initial import project
 
 
 class Projection(Standard):

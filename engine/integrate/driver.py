@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError, SingularMassError
 from cdyn.engine.formulations import Formulation
+from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError, SingularMassError
 
 #: `simulate.method` names of scipy solver classes ("auto" is resolved by
 #: :func:`choose_method`). scipy.integrate is imported when a Python-backend run starts

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # sympy-free at run time (a warm run, engine/warm.py, has no sympy)
-    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
 
 #: K's Cholesky factor is trusted when (min diag / max diag)^2 exceeds this (cond(K) < 1e10);
 #: otherwise the SVD path is taken (np.linalg.solve at cond ~ 3e15 silently returns garbage).
@@ -100,14 +100,14 @@ class ConstrainedDynamics:
 
     Parameters
     ----------
-    model : CompiledModel
+    model : LambdifiedModel
     p : ndarray, shape (k,)
         Parameter values.
     identity_mass : bool
         Skip the Cholesky factorization when M is the identity.
     """
 
-    def __init__(self, model: CompiledModel, p: np.ndarray, b_correction=None):
+    def __init__(self, model: LambdifiedModel, p: np.ndarray, b_correction=None):
         self.model = model
         self.p = p
         self.n, self.m = model.n, model.m

@@ -21,7 +21,7 @@ import numpy as np
 from cdyn.engine.errors import Problem, SpecError
 
 if TYPE_CHECKING:  # sympy-free at run time (a warm run, engine/warm.py, has no sympy)
-    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
 
 #: Newton iterations per stage before giving up.
 NEWTON_MAX_ITER = 100
@@ -81,7 +81,7 @@ def constraint_labels(h: int, u: int) -> tuple[list[str], list[str]]:
     return h_labels, v_labels
 
 
-def consistent_initial_state(model: CompiledModel, p: np.ndarray | None = None
+def consistent_initial_state(model: LambdifiedModel, p: np.ndarray | None = None
                              ) -> InitialState:
     """Solve, project or check the spec's initial data (see module docstring).
 

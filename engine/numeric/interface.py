@@ -2,7 +2,7 @@
 
 Every run-time consumer (initial data, the formulations, Eq. (5)'s solve, the compiled
 backend, post-processing) reads a model through this interface only. Two classes provide it:
-:class:`~cdyn.engine.numeric.lambdified.CompiledModel` generates its functions from the sympy model
+:class:`~cdyn.engine.numeric.lambdified.LambdifiedModel` generates its functions from the sympy model
 (``lambdify``), and :class:`~cdyn.engine.run.warm.WarmModel` takes them from a cached compiled
 library, so a warm run needs no sympy. Each evaluation takes ``(t, q, q_dot, p)``: time,
 coordinates (n,), velocities (n,) and the parameter vector (k,) in the order of
@@ -33,7 +33,7 @@ class NumericModel:
         DOP853 run never evaluates them).
 
     Subclasses provide ``position_constraints``, ``velocity_constraints``, ``mass`` and
-    ``_invariant_functions`` (see :class:`~cdyn.engine.numeric.lambdified.CompiledModel`).
+    ``_invariant_functions`` (see :class:`~cdyn.engine.numeric.lambdified.LambdifiedModel`).
     """
 
     n: int

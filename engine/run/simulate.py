@@ -21,10 +21,8 @@ import numpy as np
 
 from cdyn.engine import __version__
 from cdyn.engine.compiled import backend as compiled
-from cdyn.engine.numeric.dynamics import ConstrainedDynamics, DynamicsError
 from cdyn.engine.errors import CdynError, Problem, SpecError, UsageError
 from cdyn.engine.formulations import FORMULATIONS
-from cdyn.engine.numeric.initial import consistent_initial_state, constraint_labels, project
 from cdyn.engine.integrate.driver import (
     IMPLICIT,
     METHODS,
@@ -40,14 +38,16 @@ from cdyn.engine.integrate.driver import (
     stiffness_check,
     tolerance_note,
 )
+from cdyn.engine.numeric.dynamics import ConstrainedDynamics, DynamicsError
+from cdyn.engine.numeric.initial import consistent_initial_state, constraint_labels, project
 from cdyn.engine.spec.options import BACKEND_NAMES, METHOD_NAMES, SimulateOptions
 
 if TYPE_CHECKING:  # sympy: imported where a model is derived (a warm run derives none)
     from collections.abc import Callable
 
     from cdyn.engine.numeric.initial import InitialState
-    from cdyn.engine.numeric.lambdified import CompiledModel
     from cdyn.engine.numeric.interface import NumericModel
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
     from cdyn.engine.spec.document import Spec
 
 FORMAT = "cdyn.run"
@@ -388,7 +388,7 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
 
     Parameters
     ----------
-    model : CompiledModel, optional
+    model : LambdifiedModel, optional
         A model compiled earlier for the same spec (reused by batch tools); its setup
         time is then not counted again.
     checkpoint : Checkpoint, optional
@@ -407,9 +407,9 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     started = time.perf_counter()
     if model is None:
         from cdyn.engine.model.system import ConstrainedSystem
-        from cdyn.engine.numeric.lambdified import CompiledModel
+        from cdyn.engine.numeric.lambdified import LambdifiedModel
 
-        model = CompiledModel(ConstrainedSystem(spec))
+        model = LambdifiedModel(ConstrainedSystem(spec))
     backend, backend_note = _select_backend(spec, model, options, options.method)
     if backend is None:
         # A given state was computed with the compiled library's constraint functions
@@ -712,7 +712,7 @@ def _read_checkpoint(path: Path, input_sha256: str) -> dict | None:
                 "wall_s": float(f.attrs["wall_s"]), "q": f["q"][()], "q_dot": f["q_dot"][()]}
 
 
-def _select_backend(spec: Spec, model: CompiledModel, options: SimulateOptions, method: str):
+def _select_backend(spec: Spec, model: LambdifiedModel, options: SimulateOptions, method: str):
     """(CompiledBackend or None, note): `simulate.backend` resolved for this run.
 
     ``auto`` uses the compiled backend where it applies and a C compiler is present, else
@@ -790,7 +790,7 @@ def _attach_spool(traj: Trajectory, spool, n: int) -> None:
     traj.q_dot = _SpoolView(spool, 1 + n, 1 + 2 * n)
 
 
-def _post_process_streamed(spec, model: CompiledModel, dynamics: ConstrainedDynamics, traj,
+def _post_process_streamed(spec, model: LambdifiedModel, dynamics: ConstrainedDynamics, traj,
                            residuals=None) -> dict:
     """:func:`_post_process` block by block, each dataset into its own ArraySpool.
 
@@ -833,7 +833,7 @@ def _post_process_streamed(spec, model: CompiledModel, dynamics: ConstrainedDyna
     return out
 
 
-def _post_process(spec, model: CompiledModel, dynamics: ConstrainedDynamics, traj,
+def _post_process(spec, model: LambdifiedModel, dynamics: ConstrainedDynamics, traj,
                   residuals=None, growth: dict | None = None) -> dict:
     """Residuals, invariants, requested extras and drift metrics at the samples.
 
@@ -915,7 +915,7 @@ def _column_max_abs(q, q_dot, n: int) -> np.ndarray:
     return out
 
 
-def _growth_fits(model: CompiledModel, t0: float, t1: float) -> dict:
+def _growth_fits(model: LambdifiedModel, t0: float, t1: float) -> dict:
     """One GrowthFit per residual kind and invariant over the sampled span [t0, t1]."""
     from cdyn.engine.run.drift import GrowthFit
 
@@ -927,7 +927,7 @@ def _growth_fits(model: CompiledModel, t0: float, t1: float) -> dict:
     return fits
 
 
-def _update_growth(growth: dict, model: CompiledModel, t, phi, vel, inv) -> None:
+def _update_growth(growth: dict, model: LambdifiedModel, t, phi, vel, inv) -> None:
     h = model.h
     blocks = {"holonomic": phi, "holonomic_rate": vel[:, :h], "nonholonomic": vel[:, h:]}
     blocks.update({f"drift_{name}": inv[:, j] for j, name in enumerate(model.invariant_names)})
@@ -952,7 +952,7 @@ def _safe(fn, n):
         return np.full(n, np.nan) if n is not None else None
 
 
-def _recover_positions(model: CompiledModel, p, t, q) -> np.ndarray:
+def _recover_positions(model: LambdifiedModel, p, t, q) -> np.ndarray:
     """The paper's Fig. 2d: dependent positions recomputed from phi = 0 with the independent
     ones held. The dependent set is chosen from phi_q by column pivoting at the first sample
     and kept, unless it degrades (sigma_min(phi_q[:, D]) < REPARTITION_RATIO |phi_q|)."""

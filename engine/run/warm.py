@@ -20,7 +20,7 @@ the manifest's ``simulate`` options exactly as to a parsed spec's.
 
 What a warm run cannot take from the library is derived on first use, from the same spec
 text (:class:`WarmSpec` and :class:`WarmModel` hand every other attribute to the full
-:class:`~cdyn.engine.spec.document.Spec` and :class:`~cdyn.engine.numeric.lambdified.CompiledModel`): the
+:class:`~cdyn.engine.spec.document.Spec` and :class:`~cdyn.engine.numeric.lambdified.LambdifiedModel`): the
 Python backend, the term derivatives of Radau's analytic Jacobian (n <= 8). Those runs are
 as correct as cold ones, only not faster. A manifest that cannot be read, or whose library
 is gone, is a miss: the run is cold and writes a new one. ``cdyn cache clear`` removes them.
@@ -42,11 +42,11 @@ import numpy as np
 from cdyn.engine import __version__
 from cdyn.engine.compiled import backend as compiled
 from cdyn.engine.errors import UsageError
+from cdyn.engine.io.hdf5 import write_text_atomic
+from cdyn.engine.io.versions import installed_version
 from cdyn.engine.numeric.initial import InitialState
 from cdyn.engine.numeric.interface import NumericModel
 from cdyn.engine.spec.options import OutputOptions, SimulateOptions
-from cdyn.engine.io.hdf5 import write_text_atomic
-from cdyn.engine.io.versions import installed_version
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -125,7 +125,7 @@ class WarmSpec(_Derives):
 class WarmModel(_Derives, NumericModel):
     """A :class:`~cdyn.engine.numeric.interface.NumericModel` from a manifest, evaluated by its
     compiled library (``library_key``; the backend installs its functions on load). Any
-    symbolic need derives the full CompiledModel from the warm spec."""
+    symbolic need derives the full LambdifiedModel from the warm spec."""
 
     def __init__(self, doc: dict, spec: WarmSpec, library_key: str):
         self.spec = spec
@@ -141,9 +141,9 @@ class WarmModel(_Derives, NumericModel):
 
     def _derive(self):
         from cdyn.engine.model.system import ConstrainedSystem
-        from cdyn.engine.numeric.lambdified import CompiledModel
+        from cdyn.engine.numeric.lambdified import LambdifiedModel
 
-        return CompiledModel(ConstrainedSystem(self.spec._full()))
+        return LambdifiedModel(ConstrainedSystem(self.spec._full()))
 
 
 # --- the key ------------------------------------------------------------------------------

@@ -972,7 +972,7 @@ class _SpecBuilder:
         return out
 
     def _sweep(self, coordinates: list[str], parameters: dict) -> dict:
-        """`sweep`: the default sweep of `cdyn sweep` for this spec (engine/sweep.py).
+        """`sweep`: the default sweep of `cdyn sweep` for this spec (cdyn.engine.batch).
 
         Returns ``{"grid": [Variable], "random": [Variable], "initial": [Variable],
         "samples": int, "seed": int, "task": str}`` with only the keys given."""
@@ -982,7 +982,7 @@ class _SpecBuilder:
         allowed = ("grid", "random", "initial", "samples", "seed", "task")
         if not self.expect_map(node, "sweep", allowed):
             return {}
-        from cdyn.engine.batch.sweep import TASK_KINDS, variable  # lazy: sweep.py imports this module
+        from cdyn.engine.spec.sweep_syntax import TASK_KINDS, variable
 
         items = node.items
         out: dict = {}

@@ -106,9 +106,10 @@ print(json.dumps(_one({N})))
 
 def _one(N: int) -> dict:
     import sympy as sp
+
     from cdyn.engine.compiled.codegen import ModelSource
     from cdyn.engine.model.system import ConstrainedSystem
-    from cdyn.engine.numeric.lambdified import CompiledModel
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
     from cdyn.engine.spec.document import load_spec_text
 
     text = chain_spec(N)
@@ -129,7 +130,7 @@ def _one(N: int) -> dict:
         same &= all(sp.expand(a - b) == 0 for a, b in zip(sp_res["b"], se_res["b"],
                                                               strict=True))
         result["agree"] = bool(same)
-    model = CompiledModel(system)
+    model = LambdifiedModel(system)
     source = ModelSource(model)
     started = time.perf_counter()
     source.generate()  # cse + C printing (derivation already cached on `system`)

@@ -17,8 +17,8 @@ import yaml  # noqa: F401
 
 with atheris.instrument_imports(include=["cdyn"]):
     from cdyn.engine.errors import ExpressionError, SpecError
-    from cdyn.engine.spec.expressions import parse_expression
     from cdyn.engine.spec.document import load_spec_text
+    from cdyn.engine.spec.expressions import parse_expression
 
 MARKER = os.path.join(tempfile.gettempdir(), f"cdyn-fuzz-marker-{os.getpid()}")
 NAMES = {name: sp.Symbol(name, real=True) for name in ("x", "y", "x_dot", "t", "k")}
