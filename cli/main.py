@@ -262,7 +262,7 @@ def workprecision(
 
         from cdyn.engine.analysis import workprecision as wp
         from cdyn.engine.errors import UsageError
-        from cdyn.engine.spec.document import MAX_REPEAT, tolerance_list_problem
+        from cdyn.engine.spec.analysis_sections import MAX_REPEAT, tolerance_list_problem
 
         # issue #9: each of these was an internal error, a hang or a wrong success.
         _check_flags(("--t-end", t_end), ("--atol-ratio", atol_ratio))

@@ -29,7 +29,8 @@ from cdyn.engine.errors import UsageError
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.numeric.lambdified import LambdifiedModel
 from cdyn.engine.run.simulate import RunRequest, simulate
-from cdyn.engine.spec.document import FORMULATION_NAMES, METHOD_NAMES, Spec
+from cdyn.engine.spec.document import Spec
+from cdyn.engine.spec.options import FORMULATION_NAMES, METHOD_NAMES
 
 FORMAT = "cdyn.workprecision"
 FORMAT_VERSION = 1

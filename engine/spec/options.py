@@ -12,18 +12,22 @@ from dataclasses import dataclass
 METHOD_NAMES = ("DOP853", "RK45", "Radau", "BDF", "LSODA", "auto")
 #: Formulations accepted by `simulate.formulation` (the run engine's registry matches).
 FORMULATION_NAMES = ("standard", "constraint-velocity", "projection", "baumgarte")
-#: Backends accepted by `simulate.backend` (engine/compiled.py says when `compiled` applies).
+#: Backends accepted by `simulate.backend` (:mod:`cdyn.engine.compiled.backend` says when
+#: `compiled` applies).
 BACKEND_NAMES = ("auto", "python", "compiled")
 #: Largest n for which implicit methods get the analytic Jacobian of Eq. (5) (above it,
 #: finite differences: the derivatives of M and A grow as n^3 entries).
 ANALYTIC_JACOBIAN_MAX_N = 8
+#: Output samples when `output` gives none of samples, every, times.
+DEFAULT_SAMPLES = 1001
 #: Extra datasets `output.include` may ask for.
 OUTPUT_EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
 
 
 @dataclass(frozen=True)
 class SimulateOptions:
-    """`simulate:` of a spec (command-line flags override them; see run.resolve_options)."""
+    """`simulate:` of a spec (command-line flags override them; see
+    :func:`cdyn.engine.run.simulate.resolve_options`)."""
 
     t_start: float = 0.0
     t_end: float = 10.0
@@ -42,7 +46,7 @@ class SimulateOptions:
 class OutputOptions:
     """`output:` of a spec: sample times and extra datasets."""
 
-    samples: int | None = 1001
+    samples: int | None = DEFAULT_SAMPLES
     every: float | None = None
     times: tuple[float, ...] | None = None
     include: tuple[str, ...] = ()

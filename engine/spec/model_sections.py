@@ -1,0 +1,428 @@
+"""The sections of a spec that define the mechanical system, and its initial data.
+
+``coordinates``, ``parameters`` (with ``--set`` overrides), ``definitions``, ``mass``,
+``forces``, ``potential``, ``constraints``, ``invariants`` and ``initial``. Each reader takes
+the :class:`~cdyn.engine.spec.reader.SpecReader` and what earlier sections declared, records
+its problems there and returns what it could read.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+
+from cdyn.engine.errors import ExpressionError
+from cdyn.engine.spec.expressions import parse_expression
+from cdyn.engine.spec.reader import VELOCITY_SUFFIX, SpecReader, unknown_key_message
+from cdyn.engine.spec.yaml_source import Node
+
+#: Placeholder value of a parameter whose own value was refused: the parameter stays
+#: declared, so the refusal is reported once and not again as an "undeclared name" in
+#: every expression that uses it.
+_REFUSED_PARAMETER_VALUE = sp.Integer(1)
+
+
+@dataclass(frozen=True)
+class InitialData:
+    """Initial data as given in the spec (values are exact sympy numbers)."""
+
+    q: dict[str, sp.Expr] = field(default_factory=dict)
+    q_dot: dict[str, sp.Expr] = field(default_factory=dict)
+    guess: dict[str, sp.Expr] = field(default_factory=dict)
+    consistency: str = "project"
+    tolerance: float = 1e-10
+
+
+def read_coordinates(reader: SpecReader) -> list[str]:
+    """`coordinates`: the required list of generalized coordinates."""
+    node = reader.section("coordinates")
+    if node is None:
+        reader.fail("coordinates", "is required: list the generalized coordinates, "
+                    "e.g. coordinates: [x1, x2]")
+        return []
+    names = []
+    for i, (name, child) in enumerate(reader.name_list(node, "coordinates")):
+        if reader.declare(name, "coordinate", f"coordinates[{i}]", child):
+            names.append(name)
+    if node.kind == "seq" and not node.items:
+        reader.fail("coordinates", "must list at least one coordinate", node)
+    return names
+
+
+def read_parameters(reader: SpecReader, overrides: dict[str, str]
+                    ) -> tuple[dict[str, sp.Symbol], dict[str, sp.Expr]]:
+    """`parameters`: each a number or an expression of earlier parameters (and pi).
+
+    A parameter named in ``overrides`` (``--set NAME=VALUE``) takes the override's value
+    and is removed from ``overrides``; :func:`refuse_unused_overrides` reports the rest.
+
+    Returns
+    -------
+    symbols : dict of str to sympy.Symbol
+    values : dict of str to sympy.Expr
+        Exact constant values (a parameter whose value was refused has no entry).
+    """
+    symbols: dict[str, sp.Symbol] = {}
+    values: dict[str, sp.Expr] = {}
+    node = reader.section("parameters")
+    entries: list[tuple[str, Node | None]] = []
+    if node is not None and reader.expect_map(node, "parameters", None):
+        entries = list(node.items.items())
+    known: dict[str, sp.Basic] = {}
+    for name, child in entries:
+        path = f"parameters.{name}"
+        if not reader.declare(name, "parameter", path, child):
+            continue
+        symbols[name] = sp.Symbol(name, real=True)
+        if name in overrides:
+            value = _override_value(reader, name, overrides.pop(name), known)
+        else:
+            value = constant_expression(reader, child, path, known)
+        if value is not None:
+            values[name] = value
+            known[name] = value
+        else:
+            known[name] = _REFUSED_PARAMETER_VALUE
+    return symbols, values
+
+
+def _override_value(reader: SpecReader, name: str, text: str, known: dict[str, sp.Basic]
+                    ) -> sp.Expr | None:
+    """The value of ``--set NAME=TEXT``: a constant expression of earlier parameters."""
+    try:
+        value = parse_expression(text, known)
+    except ExpressionError as exc:
+        reader.fail(f"--set {name}", str(exc))
+        return None
+    if value.free_symbols:
+        reader.fail(f"--set {name}", "must be a number or an expression of earlier parameters")
+        return None
+    return value
+
+
+def refuse_unused_overrides(reader: SpecReader, overrides: dict[str, str]) -> None:
+    """Report each ``--set`` override that names no parameter of the spec."""
+    for name in overrides:
+        known = [k for k, v in reader.declared.items() if v == "parameter"]
+        hint = difflib.get_close_matches(name, known, n=1)
+        extra = f" (did you mean '{hint[0]}'?)" if hint else (
+            f"; parameters are: {', '.join(known)}" if known else "; the spec has none")
+        reader.fail(f"--set {name}", f"no parameter named '{name}'{extra}")
+
+
+def constant_expression(reader: SpecReader, node: Node, path: str,
+                        known: dict[str, sp.Basic]) -> sp.Expr | None:
+    """An expression of ``node`` that has no free symbols left, or None (recorded)."""
+    value = reader.expression(node, path, known)
+    if value is None:
+        return None
+    if value.free_symbols:
+        names = ", ".join(sorted(str(s) for s in value.free_symbols))
+        reader.fail(path, f"must be constant (uses {names})", node)
+        return None
+    return value
+
+
+def read_definitions(reader: SpecReader, names: dict[str, sp.Basic]) -> dict[str, sp.Expr]:
+    """`definitions`: named expressions; each may use ``names`` and the earlier ones."""
+    node = reader.section("definitions")
+    out: dict[str, sp.Expr] = {}
+    if node is None or not reader.expect_map(node, "definitions", None):
+        return out
+    visible = dict(names)
+    for name, child in node.items.items():
+        path = f"definitions.{name}"
+        if not reader.declare(name, "definition", path, child):
+            continue
+        value = reader.expression(child, path, visible)
+        if value is not None:
+            out[name] = value
+            visible[name] = value  # later expressions see the expression itself
+    return out
+
+
+def _no_velocities(reader: SpecReader, expr: sp.Expr, velocities: set[sp.Symbol], path: str,
+                   node: Node, what: str, hint: str = "") -> bool:
+    """Whether ``expr`` is free of velocities; records a problem if not."""
+    used = expr.free_symbols & velocities
+    if used:
+        names = ", ".join(sorted(str(s) for s in used))
+        reader.fail(path, f"{what} may not contain velocities ({names}){hint}", node)
+        return False
+    return True
+
+
+def read_mass(reader: SpecReader, names: dict[str, sp.Basic], velocities: set[sp.Symbol],
+              n: int, substitution: dict[sp.Symbol, sp.Expr]) -> tuple[sp.Matrix | None, str]:
+    """`mass`: ``identity`` (the default), n diagonal entries or an n-by-n list of lists.
+
+    A full matrix must be symmetric; a matrix that is constant at the parameter values
+    (``substitution``) must be finite and positive definite.
+
+    Returns
+    -------
+    mass : sympy.Matrix, shape (n, n), or None when refused
+    kind : str
+        "identity", "diagonal", "full" or "invalid".
+    """
+    node = reader.section("mass")
+    if node is None:
+        return sp.eye(n), "identity"
+    if node.kind == "scalar" and node.text.strip() == "identity":
+        return sp.eye(n), "identity"
+    if node.kind != "seq":
+        reader.fail("mass", "must be 'identity', a list of n diagonal entries, or an n-by-n "
+                    "list of lists", node)
+        return None, "invalid"
+    rows = node.items
+    if rows and all(r.kind == "seq" for r in rows):
+        kind = "full"
+        if len(rows) != n or any(len(r.items) != n for r in rows):
+            shape = f"{len(rows)} rows of lengths {[len(r.items) for r in rows]}"
+            reader.fail("mass", f"full mass matrix must be {n}x{n} (got {shape})", node)
+            return None, "invalid"
+        entries = [(i, j, f"mass[{i}][{j}]", c)
+                   for i, r in enumerate(rows) for j, c in enumerate(r.items)]
+    elif all(r.kind == "scalar" for r in rows):
+        kind = "diagonal"
+        if len(rows) != n:
+            reader.fail("mass", f"diagonal mass needs {n} entries (one per coordinate), got "
+                        f"{len(rows)}", node)
+            return None, "invalid"
+        entries = [(i, i, f"mass[{i}]", c) for i, c in enumerate(rows)]
+    else:
+        reader.fail("mass", "mix of numbers and rows: give a list of n entries or n rows",
+                    node)
+        return None, "invalid"
+    M = sp.zeros(n, n)
+    ok = True
+    for i, j, path, child in entries:
+        value = reader.expression(child, path, names)
+        if value is None or not _no_velocities(reader, value, velocities, path, child,
+                                               "the mass matrix"):
+            ok = False
+            continue
+        M[i, j] = value
+    if ok and kind == "full":
+        ok = _symmetric(reader, M, node)
+    if not ok or not _positive_definite(reader, M.subs(substitution), node):
+        return None, "invalid"
+    return M, kind
+
+
+def _symmetric(reader: SpecReader, M: sp.Matrix, node: Node) -> bool:
+    """Whether the full mass matrix ``M`` is symmetric; records each asymmetric pair."""
+    ok = True
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            if sp.simplify(M[i, j] - M[j, i]) != 0:
+                reader.fail("mass", f"mass matrix is not symmetric: entry [{i}][{j}] "
+                            f"= {M[i, j]} but [{j}][{i}] = {M[j, i]}", node)
+                ok = False
+    return ok
+
+
+def _positive_definite(reader: SpecReader, numeric: sp.Matrix, node: Node) -> bool:
+    """Whether a mass matrix at the parameter values is finite and positive definite.
+
+    Only a constant matrix can be checked before a run; one that still depends on q or t
+    passes here."""
+    if numeric.free_symbols:
+        return True
+    n = numeric.shape[0]
+    try:
+        values = np.array(numeric.evalf(), dtype=float)
+    except (OverflowError, TypeError, ValueError):
+        values = np.full((n, n), np.nan)
+    if not np.isfinite(values).all():  # an entry such as 10**400 overflows a double
+        reader.fail("mass", "mass matrix entries are not finite numbers at the "
+                    "parameter values", node)
+        return False
+    eigs = np.linalg.eigvalsh((values + values.T) / 2)
+    if eigs.size and eigs.min() <= 0:  # size 0: no coordinates (reported there)
+        reader.fail("mass", f"mass matrix is not positive definite (smallest eigenvalue "
+                    f"{eigs.min():.6g})", node)
+        return False
+    return True
+
+
+def read_forces(reader: SpecReader, names: dict[str, sp.Basic], coordinates: list[str]
+                ) -> sp.Matrix:
+    """`forces`: impressed forces, a list (one per coordinate) or a coordinate mapping.
+
+    Returns
+    -------
+    sympy.Matrix, shape (n, 1)
+        Zero where no force is given.
+    """
+    n = len(coordinates)
+    Q = sp.zeros(n, 1)
+    node = reader.section("forces")
+    if node is None:
+        return Q
+    if node.kind == "seq":
+        if len(node.items) != n:
+            reader.fail("forces", f"needs {n} entries (one per coordinate: "
+                        f"{', '.join(coordinates)}), got {len(node.items)}", node)
+            return Q
+        for i, child in enumerate(node.items):
+            value = reader.expression(child, f"forces[{i}]", names)
+            if value is not None:
+                Q[i] = value
+    elif node.kind == "map":
+        for key, child in node.items.items():
+            path = f"forces.{key}"
+            reader.lines[path] = node.key_lines.get(key, child.line)
+            if key not in coordinates:
+                reader.fail(path, unknown_key_message(key, coordinates, what="coordinate"),
+                            child)
+                continue
+            value = reader.expression(child, path, names)
+            if value is not None:
+                Q[coordinates.index(key)] = value
+    else:
+        reader.fail("forces", f"must be a list (one entry per coordinate) or a mapping "
+                    f"coordinate: expression, got {node.describe()}", node)
+    return Q
+
+
+def read_potential(reader: SpecReader, names: dict[str, sp.Basic],
+                   velocities: set[sp.Symbol]) -> sp.Expr | None:
+    """`potential`: V(q, t), free of velocities; None when absent or refused."""
+    node = reader.section("potential")
+    if node is None:
+        return None
+    value = reader.expression(node, "potential", names)
+    if value is None or not _no_velocities(reader, value, velocities, "potential", node,
+                                           "the potential"):
+        return None
+    return value
+
+
+def read_constraints(reader: SpecReader, names: dict[str, sp.Basic],
+                     velocities: set[sp.Symbol]) -> tuple[list[sp.Expr], list[sp.Expr]]:
+    """`constraints`: holonomic phi(q, t) = 0 and nonholonomic psi(q, q_dot, t) = 0.
+
+    A "nonholonomic" constraint without velocities is treated as holonomic (with a
+    warning); a holonomic one with velocities is refused.
+
+    Returns
+    -------
+    holonomic, nonholonomic : list of sympy.Expr
+    """
+    holonomic: list[sp.Expr] = []
+    nonholonomic: list[sp.Expr] = []
+    node = reader.section("constraints")
+    if node is None or not reader.expect_map(node, "constraints", ("holonomic", "nonholonomic")):
+        return holonomic, nonholonomic
+    for key, target in (("holonomic", holonomic), ("nonholonomic", nonholonomic)):
+        child = node.items.get(key)
+        if child is None or child.is_null:
+            continue
+        path = f"constraints.{key}"
+        if child.kind != "seq":
+            reader.fail(path, f"must be a list of expressions, got {child.describe()}", child)
+            continue
+        for i, entry in enumerate(child.items):
+            entry_path = f"{path}[{i}]"
+            reader.lines[entry_path] = entry.line
+            value = reader.expression(entry, entry_path, names)
+            if value is None:
+                continue
+            if value == 0:
+                reader.fail(entry_path, "constraint is identically zero", entry)
+                continue
+            if key == "holonomic":
+                if _no_velocities(reader, value, velocities, entry_path, entry,
+                                  "holonomic constraints",
+                                  "; list it under constraints.nonholonomic"):
+                    target.append(value)
+            elif not value.free_symbols & velocities:
+                reader.warnings.append(
+                    f"{reader.source}:{entry.line}: {entry_path}: contains no velocities; "
+                    "treated as holonomic")
+                holonomic.append(value)
+            else:
+                target.append(value)
+    return holonomic, nonholonomic
+
+
+def read_invariants(reader: SpecReader, names: dict[str, sp.Basic]) -> dict[str, sp.Expr]:
+    """`invariants`: named expressions whose drift a run records."""
+    out: dict[str, sp.Expr] = {}
+    node = reader.section("invariants")
+    if node is None or not reader.expect_map(node, "invariants", None):
+        return out
+    for name, child in node.items.items():
+        path = f"invariants.{name}"
+        if not reader.declare(name, "invariant", path, child):
+            continue
+        value = reader.expression(child, path, names)
+        if value is not None:
+            out[name] = value
+    return out
+
+
+def _value_map(reader: SpecReader, node: Node, path: str, allowed: dict[str, str],
+               known: dict[str, sp.Basic]) -> dict[str, sp.Expr]:
+    """A mapping of ``allowed`` names (name -> what it is) to constant expressions."""
+    out: dict[str, sp.Expr] = {}
+    if not reader.expect_map(node, path, None):
+        return out
+    for key, child in node.items.items():
+        child_path = f"{path}.{key}"
+        if key not in allowed:
+            reader.fail(child_path, unknown_key_message(key, tuple(allowed), what=next(
+                iter(allowed.values()), "name")), child)
+            continue
+        value = constant_expression(reader, child, child_path, known)
+        if value is not None:
+            out[key] = value
+    return out
+
+
+def read_initial(reader: SpecReader, coordinates: list[str],
+                 parameter_values: dict[str, sp.Expr]) -> InitialData:
+    """`initial`: q, q_dot and a guess (constants of parameters, after ``--set``),
+    and how an inconsistent start is treated."""
+    node = reader.section("initial")
+    if node is None:
+        return InitialData()
+    allowed = ("q", "q_dot", "guess", "consistency", "tolerance")
+    if not reader.expect_map(node, "initial", allowed):
+        return InitialData()
+    known: dict[str, sp.Basic] = dict(parameter_values)
+    coords = {c: "coordinate" for c in coordinates}
+    vels = {c + VELOCITY_SUFFIX: "velocity" for c in coordinates}
+    result = {}
+    for key, names in (("q", coords), ("q_dot", vels), ("guess", {**coords, **vels})):
+        child = node.items.get(key)
+        if child is None or child.is_null:
+            result[key] = {}
+            continue
+        if key == "q_dot" and child.kind == "map":
+            # Accept both `x1: 0.5` and `x1_dot: 0.5` under q_dot.
+            for k in list(child.items):
+                if k in coords:
+                    child.items[k + VELOCITY_SUFFIX] = child.items.pop(k)
+                    child.key_lines[k + VELOCITY_SUFFIX] = child.key_lines.get(k)
+        result[key] = _value_map(reader, child, f"initial.{key}", names, known)
+    consistency = "project"
+    if (child := node.items.get("consistency")) is not None:
+        value = reader.string(child, "initial.consistency")
+        if value is not None and value not in ("project", "check"):
+            reader.fail("initial.consistency", f"must be 'project' or 'check', got '{value}'",
+                        child)
+        elif value is not None:
+            consistency = value
+    tolerance = 1e-10
+    if (child := node.items.get("tolerance")) is not None:
+        value = reader.number(child, "initial.tolerance", positive=True)
+        if value is not None:
+            tolerance = value
+    return InitialData(q=result["q"], q_dot=result["q_dot"], guess=result["guess"],
+                       consistency=consistency, tolerance=tolerance)
