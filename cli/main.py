@@ -351,7 +351,7 @@ QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar."
 
 
 def _sweep_finish(outcome) -> None:
-    from cdyn.engine.batch.sweep import status_table
+    from cdyn.engine.batch.report import status_table
 
     typer.echo(status_table(outcome))
     if outcome.exit_code:
@@ -389,8 +389,11 @@ def sweep(
     """Run a spec over a grid / random sample of parameters or initial data, in parallel."""
     outcome = None
     with _handle_errors():
+        from cdyn.engine.batch.driver import run_sweep
         from cdyn.engine.batch.executors import make_executor
-        from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep, saved_seed
+        from cdyn.engine.batch.plan import make_plan, saved_seed
+        from cdyn.engine.batch.tasks import make_tasks
+        from cdyn.engine.batch.worker import worker_init
         from cdyn.engine.run.simulate import RunRequest, resolve_options
 
         _check_flags(("--t-end", t_end))  # the run flags, once, as `cdyn run` does (issue #8)
@@ -408,8 +411,8 @@ def sweep(
         if plan.task == "run":
             resolve_options(spec, request)  # e.g. --t-end <= t_start: exit 2 before any task
         tasks = make_tasks(spec, plan, sets, {"t_end": t_end})
-        outcome = run_sweep(tasks, folder, make_executor(workers, scheduler), force=force,
-                            progress=not quiet, plan=plan)
+        outcome = run_sweep(tasks, folder, make_executor(workers, scheduler, worker_init),
+                            force=force, progress=not quiet, plan=plan)
     _sweep_finish(outcome)
 
 
@@ -429,16 +432,19 @@ def batch(
     """Run a list of specs in parallel, one result file each, with a summary."""
     outcome = None
     with _handle_errors():
+        from cdyn.engine.batch.driver import run_sweep
         from cdyn.engine.batch.executors import make_executor
-        from cdyn.engine.batch.sweep import TASK_KINDS, batch_tasks, run_sweep
+        from cdyn.engine.batch.tasks import batch_tasks
+        from cdyn.engine.batch.worker import worker_init
         from cdyn.engine.errors import UsageError
+        from cdyn.engine.spec.sweep_syntax import TASK_KINDS
 
         if task not in TASK_KINDS:
             raise UsageError(f"--task: expected one of {', '.join(TASK_KINDS)}, got '{task}'")
         specs = [_load(p, set_) for p in spec_paths]
         tasks = batch_tasks(specs, _parse_sets(set_), kind=task)
-        outcome = run_sweep(tasks, output, make_executor(workers, scheduler), force=force,
-                            progress=not quiet)
+        outcome = run_sweep(tasks, output, make_executor(workers, scheduler, worker_init),
+                            force=force, progress=not quiet)
     _sweep_finish(outcome)
 
 

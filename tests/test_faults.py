@@ -428,8 +428,8 @@ def test_200_in_process_runs_leak_no_fds_and_little_memory(tmp_path):
     assert temporaries(tmp_path) == []
 
 
-@pytest.mark.skipif(importlib.util.find_spec("cdyn.engine.batch.sweep") is None,
-                    reason="no `cdyn sweep` (engine/sweep.py)")
+@pytest.mark.skipif(importlib.util.find_spec("cdyn.engine.batch.driver") is None,
+                    reason="no `cdyn sweep` (engine/batch/driver.py)")
 def test_sweep_of_200_runs_no_failures_no_leaked_processes(tmp_path):
     # ~25 s at load 6 on 2 cores: under the 60 s that would make it a slow test
     """`cdyn sweep` with 200 tasks on the local process pool: every task ok, every result

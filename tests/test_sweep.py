@@ -23,8 +23,16 @@ import pytest
 from typer.testing import CliRunner
 
 from cdyn.cli.main import app
+from cdyn.engine.batch.driver import run_sweep
+from cdyn.engine.batch.executors import Executor, LocalPoolExecutor, make_executor
+from cdyn.engine.batch.plan import make_plan
+from cdyn.engine.batch.report import status_table
+from cdyn.engine.batch.rows import read_result_row
+from cdyn.engine.batch.tasks import make_tasks
+from cdyn.engine.batch.worker import worker_init
 from cdyn.engine.errors import SpecError, UsageError
-from cdyn.engine.run.simulate import RunRequest
+from cdyn.engine.interrupts import Interrupted
+from cdyn.engine.run.request import RunRequest
 from cdyn.engine.run.simulate import run as run_spec
 from cdyn.engine.spec.document import load_spec, load_spec_text
 
@@ -133,6 +141,11 @@ def direct_run(spec_path: Path, sets: dict, out: Path, t_end: float | None = Non
     return datasets(out)
 
 
+def pool(workers: int) -> LocalPoolExecutor:
+    """The local pool as `cdyn sweep` makes it: with the sweep's worker initialiser."""
+    return LocalPoolExecutor(workers, initializer=worker_init)
+
+
 def task_files(folder: Path) -> list[Path]:
     return sorted(folder.glob("task-*.h5"))
 
@@ -198,7 +211,6 @@ def test_random_without_samples_and_swept_set_are_refused(tmp_path, env):
 
 
 def test_scheduler_without_dask_says_how_to_install(monkeypatch):
-    from cdyn.engine.batch.executors import make_executor
 
     monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` fails
     with pytest.raises(UsageError, match=r"pip install 'cdyn\[dask\]'"):
@@ -251,24 +263,22 @@ def test_sweep_section_is_validated_with_file_and_line(tmp_path):
 
 def test_sweep_section_drives_cdyn_sweep_and_hash_ignores_it(tmp_path, env):
     """Without flags `cdyn sweep` runs the spec's section; growing the section keeps the
-    results already computed (the section is not part of a task's input hash), and
-    issue #8 (low): a result whose task moved to another index is found by its hash."""
-    from cdyn.engine.batch.executors import LocalPoolExecutor
-    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
+    results already computed (the section is not part of a task's input hash), and a
+    result whose task moved to another index is found by its hash."""
 
     section = '\nsweep:\n  grid: {k: "-2:-1:2"}\n  task: run\n'
     path = tmp_path / "cubic.yaml"
     path.write_text(textwrap.dedent(CUBIC) + section)
     spec = load_spec(path)
     tasks = make_tasks(spec, make_plan(spec))
-    first = run_sweep(tasks, tmp_path / "out", LocalPoolExecutor(2), progress=False)
+    first = run_sweep(tasks, tmp_path / "out", pool(2), progress=False)
     assert first.exit_code == 0 and first.executed == 2
     path.write_text(textwrap.dedent(CUBIC) + section.replace("-2:-1:2", "-2:-1:3"))
     spec = load_spec(path)
     tasks = make_tasks(spec, make_plan(spec))
-    again = run_sweep(tasks, tmp_path / "out", LocalPoolExecutor(2), progress=False)
-    # -2 and -1 again: skipped, -1 found by its input hash at its new index 2 (issue #8:
-    # results are found by hash, not by position); -1.5 is new.
+    again = run_sweep(tasks, tmp_path / "out", pool(2), progress=False)
+    # -2 and -1 again: skipped, -1 found by its input hash at its new index 2 (results
+    # are found by hash, not by position); -1.5 is new.
     assert [t.parameters["k"] for t in tasks] == ["-2.0", "-1.5", "-1.0"]
     assert again.counts["resumed"] == 2 and again.executed == 1
     assert sorted(p.name for p in task_files(tmp_path / "out")) == sorted(
@@ -331,8 +341,6 @@ def test_local_pool_grid_equals_direct_runs_and_isolates_failures(tmp_path, cach
 def test_parameter_value_the_spec_refuses_is_a_failed_row(tmp_path, env):
     """m = -1 makes M = diag(m, 1) indefinite: `cdyn run --set m=-1` refuses it (exit 2,
     FILE:LINE: mass: ...); in a sweep it is one failed row, recorded, and skipped on resume."""
-    from cdyn.engine.batch.executors import LocalPoolExecutor
-    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     path = write(tmp_path, """\
         cdyn: 1
@@ -354,25 +362,23 @@ def test_parameter_value_the_spec_refuses_is_a_failed_row(tmp_path, env):
     assert direct.exit_code == 2
     spec = load_spec(path)
     tasks = make_tasks(spec, make_plan(spec, grid=["m=1,-1"]))
-    first = run_sweep(tasks, tmp_path / "out", LocalPoolExecutor(1), progress=False)
+    first = run_sweep(tasks, tmp_path / "out", pool(1), progress=False)
     assert first.exit_code == 3 and first.counts["ok"] == 1 and first.counts["failed"] == 1
     s = summary(tmp_path / "out")
     assert s["status"] == ["ok", "failed"]
     assert s["message"][1] == direct.output.strip()  # the same FILE:LINE: field: message
     assert f"{path}:6: mass: mass matrix is not positive definite" in s["message"][1]
-    again = run_sweep(tasks, tmp_path / "out", LocalPoolExecutor(1), progress=False)
+    again = run_sweep(tasks, tmp_path / "out", pool(1), progress=False)
     assert again.executed == 0 and again.counts["resumed"] == 2 and again.exit_code == 3
 
 
 def test_random_initial_perturbations_are_seeded(tmp_path, env):
     """--initial q.x1=+normal(0,1e-3): x1(0) = 1 + draw; draws from default_rng(seed)."""
-    from cdyn.engine.batch.executors import LocalPoolExecutor
-    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
     plan = make_plan(spec, initial=["q.x1=+normal(0,1e-3)"], random=["v=uniform(0,0.1)"],
                      samples=3, seed=7)
-    outcome = run_sweep(make_tasks(spec, plan), tmp_path / "mc", LocalPoolExecutor(2),
+    outcome = run_sweep(make_tasks(spec, plan), tmp_path / "mc", pool(2),
                         progress=False, plan=plan)
     assert outcome.exit_code == 0
     rng = np.random.default_rng(7)  # variables are drawn in name order: q.x1, then v
@@ -393,26 +399,24 @@ def test_random_initial_perturbations_are_seeded(tmp_path, env):
 
 
 def test_resume_skips_finished_tasks_and_force_recomputes(tmp_path, env):
-    from cdyn.engine.batch.executors import LocalPoolExecutor
-    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
     plan = make_plan(spec, grid=["k=-2:-1:2", "v=0,0.1"])
     tasks = make_tasks(spec, plan)
     out = tmp_path / "out"
-    first = run_sweep(tasks, out, LocalPoolExecutor(2), progress=False, plan=plan)
+    first = run_sweep(tasks, out, pool(2), progress=False, plan=plan)
     assert first.executed == 4 and first.counts["ok"] == 4
     stamps = {p.name: p.stat().st_mtime_ns for p in task_files(out)}
     (out / tasks[2].file_name).unlink()
     with h5py.File(out / tasks[3].file_name, "r+") as f:  # a result of other inputs
         f.attrs["sweep_input_hash"] = "0" * 64
-    again = run_sweep(tasks, out, LocalPoolExecutor(2), progress=False, plan=plan)
+    again = run_sweep(tasks, out, pool(2), progress=False, plan=plan)
     assert again.executed == 2 and again.counts["resumed"] == 2
     now = {p.name: p.stat().st_mtime_ns for p in task_files(out)}
     for t in tasks[:2]:
         assert now[t.file_name] == stamps[t.file_name]  # untouched
     assert summary(out)["status"] == ["ok"] * 4
-    forced = run_sweep(tasks, out, LocalPoolExecutor(2), force=True, progress=False)
+    forced = run_sweep(tasks, out, pool(2), force=True, progress=False)
     assert forced.executed == 4 and forced.counts["resumed"] == 0
 
 
@@ -420,13 +424,11 @@ def test_a_killed_worker_loses_tasks_not_results(tmp_path, env):
     """SIGKILL one worker mid-sweep: its tasks have no row (not 'failed'), the results that
     were published stay, no staging file is left, and a re-run computes the rest."""
 
-    from cdyn.engine.batch.executors import LocalPoolExecutor
-    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     spec = load_spec(write(tmp_path, SLOW, "slow.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:6"]))
     out = tmp_path / "out"
-    executor = LocalPoolExecutor(2)
+    executor = pool(2)
     killed = kill_a_worker_after_the_first_result(executor, out)
     outcome = run_sweep(tasks, out, executor, progress=False)
     assert killed, "no worker to kill"
@@ -435,7 +437,7 @@ def test_a_killed_worker_loses_tasks_not_results(tmp_path, env):
     assert outcome.counts["ok"] + outcome.counts["not run"] == 6
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
     assert len(task_files(out)) == outcome.counts["ok"]
-    again = run_sweep(tasks, out, LocalPoolExecutor(2), progress=False)
+    again = run_sweep(tasks, out, pool(2), progress=False)
     assert again.exit_code == 0 and again.counts["resumed"] == outcome.counts["ok"]
 
 
@@ -554,27 +556,25 @@ def test_batch_runs_each_spec_once(tmp_path, env):
 
 
 # --------------------------------------------------------------------------------------
-# issue #8: what a sweep retries, what it hashes, signals on shutdown, run flags
+# what a sweep retries, what it hashes, signals on shutdown, run flags
 # --------------------------------------------------------------------------------------
 
 
 def test_unexpected_exception_in_a_task_does_not_stop_the_sweep(tmp_path, env):
-    """issue #8 (H1): a task raising a non-CdynError (here a RunRequest field that does not
+    """A task raising a non-CdynError (here a RunRequest field that does not
     exist: TypeError in the driver's warm-up and in the worker) is one failed row
     "internal error: TypeError: ..." that is not published (a re-run retries it); it used
     to os._exit the worker, break the pool and lose every queued task. A Task whose offset
     names a coordinate the spec lacks (a KeyError before) is a clean failed row."""
     import dataclasses
 
-    from cdyn.engine.batch.executors import LocalPoolExecutor
-    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep, status_table
 
     spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:5"]))
     tasks[1] = dataclasses.replace(tasks[1], request={"no_such_option": 1})
     tasks[3] = dataclasses.replace(tasks[3], initial={"q.nope": (0.0, True)})
     out = tmp_path / "out"
-    first = run_sweep(tasks, out, LocalPoolExecutor(2), progress=False)
+    first = run_sweep(tasks, out, pool(2), progress=False)
     assert first.exit_code == 3 and first.lost == 0, status_table(first)
     assert first.counts["ok"] == 3 and first.counts["failed"] == 2
     s = summary(out)
@@ -583,22 +583,20 @@ def test_unexpected_exception_in_a_task_does_not_stop_the_sweep(tmp_path, env):
     assert "no coordinate 'nope'" in s["message"][3]
     assert not (out / tasks[1].file_name).exists()  # not a result: retried
     assert (out / tasks[3].file_name).exists()  # the task's own bad input: a result
-    again = run_sweep(tasks, out, LocalPoolExecutor(2), progress=False)
+    again = run_sweep(tasks, out, pool(2), progress=False)
     assert again.executed == 1 and again.counts["resumed"] == 4
 
 
 def test_worker_death_restarts_the_pool_and_runs_the_queue(tmp_path, env):
-    """issue #8 (H1): a worker killed by SIGKILL (as by the OOM killer) breaks the pool;
+    """A worker killed by SIGKILL (as by the OOM killer) breaks the pool;
     the tasks it was running are lost (no row), the pool is started again and every task
     not yet started still runs in this sweep."""
 
-    from cdyn.engine.batch.executors import LocalPoolExecutor
-    from cdyn.engine.batch.sweep import make_plan, make_tasks, run_sweep
 
     spec = load_spec(write(tmp_path, SLOW, "slow.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:8"]))
     out = tmp_path / "out"
-    executor = LocalPoolExecutor(2)
+    executor = pool(2)
     kill_a_worker_after_the_first_result(executor, out)
     outcome = run_sweep(tasks, out, executor, progress=False)
     assert executor.rebuilds >= 1
@@ -608,9 +606,8 @@ def test_worker_death_restarts_the_pool_and_runs_the_queue(tmp_path, env):
 
 
 def test_quoted_top_level_key_after_the_sweep_section_is_hashed(tmp_path):
-    """issue #8 (H2): the sweep: section is cut from the parsed YAML, so a quoted key after
+    """The sweep: section is cut from the parsed YAML, so a quoted key after
     it ("simulate":) is part of the input hash; editing the section itself is not."""
-    from cdyn.engine.batch.sweep import make_plan, make_tasks
 
     def tasks_of(sweep_grid: str, t_end: str):
         text = textwrap.dedent(CUBIC).replace(
@@ -629,7 +626,7 @@ def test_quoted_top_level_key_after_the_sweep_section_is_hashed(tmp_path):
 
 
 def test_write_failures_are_not_run_and_resume_computes_them(tmp_path, env):
-    """issue #8 (H3): results that cannot be written (RLIMIT_FSIZE: EFBIG) are "not run":
+    """Results that cannot be written (RLIMIT_FSIZE: EFBIG) are "not run":
     nothing is published and the message names the task's final file (not the staging
     file, no "earlier result is kept"); a re-run without the limit computes them all."""
     import resource
@@ -659,25 +656,23 @@ def test_write_failures_are_not_run_and_resume_computes_them(tmp_path, env):
 
 
 def test_wall_time_budget_stops_are_recomputed_on_resume(tmp_path, env):
-    """issue #8 (H3): a run stopped by simulate.max_wall_time (how far it gets depends on
+    """A run stopped by simulate.max_wall_time (how far it gets depends on
     the load) is published with retryable set, and resume computes it again."""
-    from cdyn.engine.batch.executors import LocalPoolExecutor
-    from cdyn.engine.batch.sweep import make_plan, make_tasks, read_result_row, run_sweep
 
     text = SLOW.replace("backend: python", "backend: python\n      max_wall_time: 1e-3")
     spec = load_spec(write(tmp_path, text, "budget.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2,-1"]))
     out = tmp_path / "out"
-    first = run_sweep(tasks, out, LocalPoolExecutor(1), progress=False)
+    first = run_sweep(tasks, out, pool(1), progress=False)
     assert first.counts["failed"] == 2
     assert all("max_wall_time" in r["message"] for r in first.rows)
     assert read_result_row(out / tasks[0].file_name)[1]["retryable"] is True
-    again = run_sweep(tasks, out, LocalPoolExecutor(1), progress=False)
+    again = run_sweep(tasks, out, pool(1), progress=False)
     assert again.executed == 2 and again.counts["resumed"] == 0
 
 
 def test_unseeded_monte_carlo_reuses_the_folders_seed(tmp_path, env):
-    """issue #8 (M1): without --seed the chosen seed is kept in DIR/sweep-seed, so re-running
+    """Without --seed the chosen seed is kept in DIR/sweep-seed, so re-running
     the same command draws the same samples and resumes; the table prints the seed."""
     spec = write(tmp_path, CUBIC, "cubic.yaml")
     out = tmp_path / "mc"
@@ -698,13 +693,10 @@ def test_unseeded_monte_carlo_reuses_the_folders_seed(tmp_path, env):
 
 
 def test_sweep_interrupted_is_not_an_exception_and_shutdown_holds_signals(tmp_path):
-    """issue #8 (M3, M2): SweepInterrupted passes every `except Exception` (Dask's handler
+    """The driver's interrupt (Interrupted) passes every `except Exception` (Dask's handler
     of a task's own error, suppress(Exception) in cancel/close); a signal arriving during
     an executor's cancel()/close() is held until both are done, then delivered."""
-    from cdyn.engine.batch.executors import Executor
-    from cdyn.engine.batch.sweep import SweepInterrupted
-
-    assert not issubclass(SweepInterrupted, Exception)
+    assert not issubclass(Interrupted, Exception)
     calls = []
 
     class Probe(Executor):
@@ -727,7 +719,7 @@ def test_sweep_interrupted_is_not_an_exception_and_shutdown_holds_signals(tmp_pa
             return "probe"
 
     with pytest.raises(KeyboardInterrupt), Probe():
-        raise SweepInterrupted("SIGTERM", 143)
+        raise Interrupted("SIGTERM")
     assert calls == ["start", "cancel", "cancel done", "close"]
 
 
@@ -736,7 +728,7 @@ def test_sweep_interrupted_is_not_an_exception_and_shutdown_holds_signals(tmp_pa
     ("-1", "--t-end: must be greater than t_start (0), got -1"),
 ])
 def test_sweep_t_end_is_validated_like_cdyn_run(tmp_path, env, value, words):
-    """issue #8 (M6): `cdyn sweep --t-end` is checked once before any task, with the same
+    """`cdyn sweep --t-end` is checked once before any task, with the same
     one-line message and exit 2 as `cdyn run`."""
     spec = write(tmp_path, CUBIC, "cubic.yaml")
     direct = CliRunner().invoke(app, ["run", str(spec), "--t-end", value, "-o",

@@ -5,6 +5,9 @@ Both executors have one small interface (:class:`Executor`): a context manager w
 whose exit (normal or by an exception such as KeyboardInterrupt) cancels what has not run
 and stops what is running. Dask is an optional dependency (``pip install 'cdyn[dask]'``)
 and is imported only here, and only when a Dask executor is created.
+
+An executor knows nothing of sweeps: the function it runs and the initialiser of its
+worker processes are given to it (:func:`make_executor`, the constructors).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 
 from cdyn.engine.errors import UsageError
+from cdyn.engine.interrupts import deferred, ignored
 
 DASK_HINT = "pip install 'cdyn[dask]'"
 #: Seconds a worker gets to stop after SIGTERM before SIGKILL (see LocalPoolExecutor.close).
@@ -51,10 +55,10 @@ class Executor(ABC):
 
     def __exit__(self, exc_type, exc, tb) -> bool:
         # A second Ctrl-C / SIGTERM while the workers are being stopped must not skip the
-        # SIGKILL of a stuck worker or the pool's shutdown (issue #8): the signals are held
-        # until cancel() and close() are done, then delivered (the driver then reports the
+        # SIGKILL of a stuck worker or the pool's shutdown: the signals are held until
+        # cancel() and close() are done, then delivered (the driver then reports the
         # interrupt).
-        with _deferred_signals():
+        with deferred():
             try:
                 if exc_type is not None:
                     self.cancel()
@@ -92,13 +96,22 @@ class LocalPoolExecutor(Executor):
     Workers are started by a forkserver, never by a plain fork of the driver: a fork copies
     the driver's threads' locks (numpy/OpenBLAS, h5py, a loaded compiled model) in whatever
     state they are, and Python 3.12+ warns about forking a threaded process. The
-    forkserver preloads cdyn's engine once, so each worker starts without re-importing
-    sympy and scipy.
+    forkserver preloads the initialiser's module (and what it imports: cdyn's engine)
+    once, so each worker starts without re-importing sympy and scipy.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Number of processes (default: the number of CPUs).
+    initializer : callable, optional
+        Called once in each worker process as it starts (the sweep's signal dispositions:
+        :func:`cdyn.engine.batch.worker.worker_init`); picklable by reference.
     """
 
-    def __init__(self, workers: int | None = None):
+    def __init__(self, workers: int | None = None, initializer: Callable[[], None] | None = None):
         self.workers = max(1, int(workers or os.cpu_count() or 1))
         self.local = True
+        self.initializer = initializer
         self._pool = None
         self._futures: list = []
         self._stopping: list = []
@@ -110,14 +123,12 @@ class LocalPoolExecutor(Executor):
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        from cdyn.engine.batch.sweep import worker_init
-
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["cdyn.engine.batch.sweep", "cdyn.engine.run.simulate",
-                                    "cdyn.engine.analysis.classify"])
+        if self.initializer is not None:
+            ctx.set_forkserver_preload([self.initializer.__module__])
         self._cancelled = False
         self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
-                                         initializer=worker_init)
+                                         initializer=self.initializer)
 
     def imap_unordered(self, fn, items, *args):
         """See :meth:`Executor.imap_unordered`.
@@ -126,7 +137,7 @@ class LocalPoolExecutor(Executor):
         item is running on a worker. When a worker dies (OOM killer, SIGKILL) the pool
         breaks: the items it was running are lost (``WorkerLost``: not run, a re-run
         computes them), the pool is started again and the items not yet submitted go on
-        (issue #8: one dead worker no longer loses the whole queue)."""
+        (one dead worker does not lose the whole queue)."""
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
@@ -252,7 +263,7 @@ class DaskExecutor(Executor):
                 # The worker processes inherit an ignored SIGINT (it survives exec), so a
                 # terminal's Ctrl-C, which reaches the whole process group, stops only the
                 # driver; the driver then cancels and closes the cluster.
-                with _sigint_ignored():
+                with ignored(("SIGINT",)):
                     self._cluster = distributed.LocalCluster(
                         n_workers=self.workers, threads_per_worker=1, processes=True,
                         dashboard_address=None, silence_logs=logging.ERROR)
@@ -301,48 +312,12 @@ class DaskExecutor(Executor):
         return f"{where}, {self.workers} worker process{'es' if self.workers > 1 else ''}"
 
 
-@contextlib.contextmanager
-def _deferred_signals():
-    """Hold SIGINT/SIGTERM in the main thread's handlers: a signal arriving inside is
-    recorded, and raised again (to the handlers restored) on the way out. Blocking them
-    with pthread_sigmask would not do: the pool's and Dask's threads do not block them,
-    and Python runs the handler in the main thread whichever thread received the signal."""
-    import signal
-
-    received: list[int] = []
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        try:
-            previous[sig] = signal.signal(sig, lambda signum, frame: received.append(signum))
-        except ValueError:  # not the main thread: the handlers are the main thread's
-            break
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        for sig in dict.fromkeys(received):
-            if callable(previous.get(sig)) or previous.get(sig) == signal.SIG_DFL:
-                signal.raise_signal(sig)
-
-
-@contextlib.contextmanager
-def _sigint_ignored():
-    import signal
-
-    try:
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    except ValueError:  # not the main thread: nothing to inherit from us
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:
+def make_executor(workers: int | None = None, scheduler: str | None = None,
+                  initializer: Callable[[], None] | None = None) -> Executor:
     """The executor of ``cdyn sweep``: a local pool, or Dask when ``scheduler`` is given.
+
+    ``initializer`` runs in each local worker process as it starts (Dask workers are not
+    started by cdyn: a LocalCluster's inherit an ignored SIGINT instead).
 
     Raises
     ------
@@ -353,7 +328,7 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> E
         raise UsageError(f"--workers: must be at least 1, got {workers}")
     if scheduler is not None:
         return DaskExecutor(scheduler, workers)
-    return LocalPoolExecutor(workers)
+    return LocalPoolExecutor(workers, initializer)
 
 
 __all__ = ["DASK_HINT", "DaskExecutor", "Executor", "LocalPoolExecutor", "WorkerLost",

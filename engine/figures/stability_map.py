@@ -42,7 +42,7 @@ def _best_verdict(summary: dict, i: int) -> str:
 
 def stability_map(inputs: list[Path], output: Path, options: dict[str, str]) -> str:
     """Stability map over two swept parameters (input: a sweep folder or its summary.h5)."""
-    from cdyn.engine.batch.sweep import read_summary
+    from cdyn.engine.batch.summary import read_summary
 
     plot = "stability-map"
     opts = Options(plot, options, {"x": "", "y": "", "metric": "", "log": ""})

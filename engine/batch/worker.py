@@ -1,0 +1,243 @@
+"""The worker side of a sweep: run one task and publish its result file.
+
+The worker writes a staging file (through the atomic writers of :mod:`cdyn.engine.io`),
+adds the input hash and its summary row to the root attributes, fsyncs and renames it onto
+the final name: a result is complete or absent, never half-written, and two workers never
+write one file. :func:`worker_init` is the initialiser of local worker processes (the
+driver hands it to the executor).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import sys
+import time
+import uuid
+from collections import Counter
+from pathlib import Path
+
+from cdyn.engine import __version__
+from cdyn.engine.analysis.classify import analyze, write
+from cdyn.engine.analysis.verdicts import VERDICTS
+from cdyn.engine.batch.rows import Status, new_row, row_attrs
+from cdyn.engine.batch.tasks import FORMAT_VERSION, Task
+from cdyn.engine.errors import EXIT_SIGTERM, CdynError, SpecError, UsageError
+from cdyn.engine.interrupts import SIGNAL_EXIT_CODES, Interrupted, worker_handlers
+from cdyn.engine.io.hdf5 import TMP_PREFIX, set_attrs, write_atomic
+from cdyn.engine.io.records import publish_with_attrs
+from cdyn.engine.run.request import RunRequest
+from cdyn.engine.run.simulate import run
+
+#: Format of the record a task writes when it fails before producing a result.
+FAILURE_FORMAT = "cdyn.sweep-failure"
+#: The text :func:`cdyn.engine.integrate.driver.work_limit_message` puts in the message of
+#: a run stopped by its wall-time budget. The run result carries no structured stop cause
+#: for it yet, so this is the one place the worker reads a message.
+BUDGET_STOP_TEXT = "exceeded simulate.max_wall_time"
+#: Longest message of an unexpected exception kept in a row.
+MESSAGE_LIMIT = 300
+#: What the run writer appends to a write failure; not true of a task's result, which
+#: never had an earlier version under its staging name.
+_KEPT_NOTE = " (an earlier result under that name is kept)"
+
+
+class WorkerTerminated(BaseException):
+    """SIGTERM in a worker process while a task runs: unwind at once, removing the staging
+    file. Not :class:`~cdyn.engine.interrupts.Interrupted`: the run layer catches that to
+    keep a partial result or to name the stage it stopped, and a terminated worker must do
+    neither."""
+
+
+#: State of this worker process: whether a task runs, whether the process is a local pool
+#: worker (it exits after a stop instead of taking the next task), the sweep folder.
+_ACTIVE: dict = {"task": False, "pool_worker": False, "folder": None}
+
+
+def _worker_sigterm(signum, frame):
+    if _ACTIVE["task"]:
+        raise WorkerTerminated()
+    os._exit(EXIT_SIGTERM)  # idle: nothing to clean up
+
+
+def _remove_own_temporaries() -> None:
+    """Remove this process's staging/temporary files (their names carry its pid)."""
+    if _ACTIVE["folder"] is not None:
+        for path in Path(_ACTIVE["folder"]).glob(f"{TMP_PREFIX}*.{os.getpid()}.*"):
+            with contextlib.suppress(OSError):
+                path.unlink()
+
+
+def _unraisable(hook_args) -> None:
+    # SIGTERM raised inside a finalizer (a gc callback, e.g. h5py closing an object) is
+    # swallowed by Python instead of unwinding the task: clean up and exit here instead.
+    if isinstance(hook_args.exc_value, WorkerTerminated):
+        _remove_own_temporaries()
+        os._exit(EXIT_SIGTERM)
+    sys.__unraisablehook__(hook_args)
+
+
+def worker_init() -> None:
+    """Initialiser of local worker processes.
+
+    SIGINT is ignored: a terminal's Ctrl-C reaches the whole process group, and the driver
+    alone decides what stops (it terminates the workers with SIGTERM). SIGTERM unwinds a
+    running task through its ``finally`` blocks (Python's default would skip them and leave
+    the staging file)."""
+    worker_handlers(_worker_sigterm)
+    sys.unraisablehook = _unraisable
+    _ACTIVE["pool_worker"] = True
+
+
+def execute_task(task: Task, folder: str) -> dict:
+    """Run one task and publish its result file; return its summary row.
+
+    Never raises for a task's own failure (bad parameter value, numerical failure): the row
+    (and a small failure record under the result's name) says ``failed`` and why. An
+    interrupted run (SIGINT/SIGTERM during integration) publishes nothing and returns
+    status ``interrupted``. Two kinds of failure publish nothing either, so that a re-run
+    computes the task again: an unexpected exception (a bug: the row says
+    ``internal error: TYPE: message``) and a result that cannot be written (disk full,
+    file size limit, I/O error, permissions: the row carries ``not_run`` and the message
+    names the task's final file). A run stopped by its wall-time budget is published with
+    ``retryable`` set (the budget depends on the machine's load): resume recomputes it.
+
+    Returns
+    -------
+    dict
+        The summary row (see :func:`cdyn.engine.batch.rows.new_row`).
+    """
+    started = time.perf_counter()
+    final = Path(folder) / task.file_name
+    # pid (for _remove_own_temporaries) and a random part: never the name of a staging
+    # file another process (a reused pid, another host on a shared folder) still writes.
+    stage = final.with_name(f"{TMP_PREFIX}{final.name}.{os.getpid()}."
+                            f"{uuid.uuid4().hex[:12]}.stage.h5")
+    row = new_row(task, Status.FAILED, "")
+    _ACTIVE["task"], _ACTIVE["folder"] = True, str(folder)
+    stopped = False  # a signal stopped this worker: it exits after cleaning up
+    try:
+        try:
+            _compute(task, stage, row)
+        except Interrupted:
+            row["status"] = Status.INTERRUPTED
+        except CdynError as exc:
+            stage.unlink(missing_ok=True)
+            if exc.exit_code in SIGNAL_EXIT_CODES.values():
+                # The run layer's "interrupted outside the integration", as an error
+                # carrying a signal's exit code: not a result of this task.
+                row["status"] = Status.INTERRUPTED
+            elif _is_write_failure(exc):
+                return _not_written(row, str(exc), stage, final)
+            else:
+                row["message"] = ("; ".join(exc.lines()) if isinstance(exc, SpecError)
+                                  else str(exc))
+        except Exception as exc:  # a bug, not a result of the task: retried by a re-run
+            stage.unlink(missing_ok=True)
+            row.update(status=Status.FAILED, message=f"internal error: "
+                       f"{type(exc).__name__}: {_one_line(exc)}", unpublished=True)
+            return row
+        if row["status"] == Status.INTERRUPTED:
+            stopped = True
+            return row
+        row["cost"]["wall_s"] = time.perf_counter() - started
+        if row["status"] == Status.FAILED and BUDGET_STOP_TEXT in row["message"]:
+            row["retryable"] = True
+        return _publish(task, stage, final, row)
+    except BaseException:  # WorkerTerminated, KeyboardInterrupt, SystemExit
+        stopped = True
+        raise
+    finally:
+        _ACTIVE["task"] = False
+        stage.unlink(missing_ok=True)
+        if stopped and _ACTIVE["pool_worker"]:
+            # A local worker that was told to stop (SIGTERM, or a signal that interrupted
+            # the run) exits now rather than take the next task of a cancelled sweep.
+            os._exit(EXIT_SIGTERM)
+
+
+def _compute(task: Task, stage: Path, row: dict) -> None:
+    """Compute the task into ``stage``, filling ``row``."""
+    spec = task.load()
+    if task.kind == "run":
+        _run_task(spec, task, stage, row)
+    else:
+        _equilibria_task(spec, stage, row)
+
+
+def _is_write_failure(exc: CdynError) -> bool:
+    """Whether ``exc`` is a writer's "cannot write ...": the io layer raises it from the
+    OSError the system gave (disk full, file size limit, I/O error, permissions), which
+    stays its context; a failure of the environment, not of the task."""
+    return isinstance(exc, UsageError) and isinstance(exc.__context__, OSError)
+
+
+def _not_written(row: dict, message: str, stage: Path, final: Path) -> dict:
+    """The row of a task whose result could not be written: not a result (nothing is
+    published, a re-run computes it), the message naming the task's final file."""
+    message = message.replace(str(stage), str(final)).replace(_KEPT_NOTE, "")
+    row.update(status=Status.FAILED, message=message, not_run=True, unpublished=True)
+    return row
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    if not text:
+        return "(no message)"
+    return text if len(text) <= MESSAGE_LIMIT else text[:MESSAGE_LIMIT] + "..."
+
+
+def _run_task(spec, task: Task, stage: Path, row: dict) -> None:
+    result = run(spec, stage, RunRequest(**task.request), progress=False)
+    if result.status == Status.INTERRUPTED:
+        row["status"] = Status.INTERRUPTED
+        return
+    s = result.summary
+    solver = s["solver"]
+    row.update(status=Status(result.status), message=result.message)
+    row["metrics"] = {k: float(v) for k, v in s["metrics"].items()}
+    row["cost"] = {"n_steps": int(solver["n_steps"]), "nfev": int(solver["nfev"]),
+                   "setup_s": float(solver["setup_s"]),
+                   "integrate_s": float(solver["integrate_s"]),
+                   "t_reached": float(solver["t_reached"])}
+    row["backend"] = solver["backend"]
+
+
+def _equilibria_task(spec, stage: Path, row: dict) -> None:
+    t0 = time.perf_counter()
+    doc, notes = analyze(spec)
+    write(doc, notes, stage, spec)
+    counts = Counter(s["verdict"] for s in doc["sets"])
+    # Every verdict gets a column (zero when absent), so summaries of sweeps line up.
+    row["verdicts"] = {v: int(counts.get(v, 0)) for v in VERDICTS}
+    row["verdicts"]["sets"] = len(doc["sets"])
+    row["cost"] = {"analysis_s": time.perf_counter() - t0}
+    row.update(status=Status.OK, message=f"{len(doc['sets'])} equilibrium set(s)")
+
+
+def _write_failure(stage: Path, task: Task, row: dict) -> None:
+    """A small record under the result's name: the task failed, and why."""
+    def fill(f):
+        set_attrs(f, {"format": FAILURE_FORMAT, "format_version": FORMAT_VERSION,
+                      "status": str(Status.FAILED), "message": row["message"],
+                      "cdyn_version": __version__, "spec_name": task.spec_name,
+                      "spec_text": task.spec_text, "spec_source": task.spec_source,
+                      "parameters": json.dumps(task.parameters, sort_keys=True)})
+
+    write_atomic(stage, fill)
+
+
+def _publish(task: Task, stage: Path, final: Path, row: dict) -> dict:
+    """Publish the staging file (a failure record when the task wrote none) with the row
+    in its attributes; a write failure makes the row "not run"."""
+    try:
+        if not stage.exists():
+            _write_failure(stage, task, row)
+        publish_with_attrs(stage, final, row_attrs(task, row))
+    except UsageError as exc:
+        return _not_written(row, str(exc), stage, final)
+    except OSError as exc:
+        return _not_written(row, f"cannot write {stage}: {exc.strerror or exc}", stage,
+                            final)
+    return row
