@@ -296,11 +296,41 @@ def test_document_shape():
     assert set(doc) == {"spec", "n", "h", "u", "m", "sets"}
     assert (doc["spec"], doc["n"], doc["h"], doc["u"], doc["m"]) == ("ex10a", 3, 0, 1, 1)
     keys = {"kind", "dimension", "point", "equations", "parameters", "parametrization",
-            "characteristic_polynomial", "zero_roots", "verdict", "reason", "regions"}
+            "characteristic_polynomial", "zero_roots", "verdict", "reason", "regions",
+            "lagrange_dirichlet"}
     for s in doc["sets"]:
         assert set(s) == keys
         for r in s["regions"]:
             assert set(r) == {"parameter", "from", "to", "verdict"}
+        assert set(s["lagrange_dirichlet"]) == {"theorem", "hypotheses_met", "conclusion",
+                                                "detail", "eigenvalues"}
+
+
+@pytest.mark.parametrize("k1,k2", [("1", "-1"), ("-1", "1")])
+def test_lagrange_dirichlet_is_a_structured_field_and_the_reason_is_made_from_it(k1, k2):
+    # Example 8A has a potential, no other forces and one holonomic constraint: the test
+    # applies at each isolated point; the points where V is a strict minimum on the parabola
+    # (V'' = -2 k2 > 0 at +-sqrt(-2 k2/k1) for (1, -1); the origin for (-1, 1)) are stable.
+    doc = equilibria("ex08a", f"k1={k1}", f"k2={k2}")
+    assert len(doc["sets"]) == 3
+    for s in doc["sets"]:
+        ld = s["lagrange_dirichlet"]
+        assert ld["theorem"] == "Lagrange-Dirichlet" and ld["hypotheses_met"] is True
+        at_origin = all(abs(v) < 1e-12 for v in s["point"].values())
+        minimum = at_origin == (float(k2) > 0)
+        assert ld["conclusion"] == ("stable" if minimum else None)
+        assert (min(ld["eigenvalues"]) > 0) == minimum
+        # the reason ends with the sentence made from the field
+        assert s["reason"].endswith("; Lagrange-Dirichlet: " + ld["detail"])
+
+
+def test_lagrange_dirichlet_not_applicable_adds_no_sentence():
+    # Example 11 is nonholonomic (u = 1): the theorem's hypotheses do not hold
+    doc = equilibria("ex11")
+    for s in doc["sets"]:
+        assert s["lagrange_dirichlet"]["hypotheses_met"] is False
+        assert s["lagrange_dirichlet"]["conclusion"] is None
+        assert "Lagrange-Dirichlet" not in s["reason"]
 
 
 # --- Example 6A ------------------------------------------------------------------------------
@@ -364,7 +394,8 @@ def test_ex08a_k1_k2_zero_whole_parabola():
     check_doc(doc, [Want("continuum", 1, [x1 - x2**2 / 2], LAM**4, 4, I_)])
 
 
-# regression (issue #4): formerly a strict xfail (spurious/lost equilibria)
+# regression: with k2 = 0 the symbolic solve once gave spurious equilibria or lost real ones
+# (formerly a strict xfail)
 def test_ex08a_k2_zero_origin_only():
     # (the same happens for k1 = -1, k2 = 0)
     doc = equilibria("ex08a", "k1=1", "k2=0")
@@ -472,13 +503,15 @@ def test_ex08b_cases_1_to_6(case):
     check_doc(doc, make(*(sp.Rational(v) for v in (k1, k2, k3))))
 
 
-# regression (issue #4): formerly a strict xfail (spurious/lost equilibria)
+# regression: with k2 = k3 = 0 the symbolic solve once gave spurious equilibria or lost real
+# ones (formerly a strict xfail)
 def test_ex08b_case1_k1_only_origin_isolated():
     doc = equilibria("ex08b", "k1=2", "k2=0", "k3=0", "rho=1")
     check_doc(doc, [origin_8b(0, 0)])
 
 
-# regression (issue #4): formerly a strict xfail (spurious/lost equilibria)
+# regression: with k2 = 0, k3 = 1 the symbolic solve once gave spurious equilibria or lost
+# real ones (formerly a strict xfail)
 def test_ex08b_case1b_origin_only():
     doc = equilibria("ex08b", "k1=2", "k2=0", "k3=1", "rho=1")
     check_doc(doc, [origin_8b(sp.Integer(0), sp.Integer(1))])

@@ -1,4 +1,4 @@
-"""Derived explicit equations equal the paper's (corrected) printed ones (issue #2).
+"""Derived explicit equations equal the paper's (corrected) printed ones.
 
 The references in ``tests/reference/paper_equations.py`` were transcribed from the paper
 and checked by an independent sympy derivation of Eq. (5) that shares no code with cdyn;

@@ -1,4 +1,4 @@
-"""`cdyn workprecision` (issue #5): error measures against independent references."""
+"""`cdyn workprecision`: error measures against independent references."""
 
 from __future__ import annotations
 

@@ -6,6 +6,8 @@ import numpy as np
 import sympy as sp
 
 from cdyn.engine.model.system import ConstrainedSystem
+from cdyn.engine.numeric.initial import consistent_initial_state
+from cdyn.engine.numeric.lambdified import LambdifiedModel
 from cdyn.engine.spec.document import Spec
 
 
@@ -22,9 +24,6 @@ def check_report(spec: Spec) -> str:
         When the initial data are inconsistent under ``consistency: check`` or cannot be
         made consistent, or the mass matrix is not positive definite there.
     """
-    from cdyn.engine.numeric.initial import consistent_initial_state
-    from cdyn.engine.numeric.lambdified import LambdifiedModel
-
     system = ConstrainedSystem(spec)
     model = LambdifiedModel(system)
     state = consistent_initial_state(model)

@@ -22,21 +22,24 @@ exactly for polynomial coefficients) and each region is confirmed at a sample po
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import mpmath
 import numpy as np
 import sympy as sp
 
 from cdyn.engine.analysis.equilibria import EquilibriumProblem, EquilibriumSet
+from cdyn.engine.analysis.verdicts import (
+    ASYMPTOTIC,
+    INCONCLUSIVE,
+    SEVERITY,
+    STABLE,
+    STABLE_VERDICTS,
+    UNSTABLE,
+    VERDICTS,
+)
 from cdyn.engine.model.system import jacobian
 
-UNSTABLE = "conditionally unstable"
-STABLE = "conditionally stable"
-ASYMPTOTIC = "conditionally asymptotically stable"
-INCONCLUSIVE = "inconclusive"
-#: Severity order used to summarize a continuum whose verdict varies.
-SEVERITY = {UNSTABLE: 3, INCONCLUSIVE: 2, STABLE: 1, ASYMPTOTIC: 0}
 #: Working precision (digits) of the root computations.
 ROOT_DIGITS = 50
 #: |Re lambda| below this (relative to 1 + |lambda|) is taken as zero: on the imaginary axis.
@@ -49,22 +52,101 @@ BOUNDARY_DIGITS = 15
 LAM = sp.Symbol("lam")
 
 
-@dataclass
+#: Number of random points at which a set with several parameters is classified.
+SAMPLE_POINTS = 20
+
+
+@dataclass(frozen=True)
 class Region:
+    """A stretch (low, high) of a one-parameter set with one verdict (None: unbounded)."""
+
     parameter: str
     low: float | None
     high: float | None
     verdict: str
 
 
-@dataclass
-class Classification:
-    polynomial: sp.Expr  # factored, in LAM and the set's parameter(s)
+@dataclass(frozen=True)
+class PointVerdict:
+    """The Main Result at one point: the roots of Eq. (125) sorted by half-plane.
+
+    Attributes
+    ----------
+    verdict : str
+        One of :data:`~cdyn.engine.analysis.verdicts.VERDICTS`.
+    zero_roots : int
+        Multiplicity of the root 0.
+    expected_zeros : int
+        2m, the zero roots every equilibrium has (Eq. 113).
+    nonzero_roots : tuple of complex
+    stable_roots : int
+        How many nonzero roots have negative real part.
+    axis_roots : tuple of complex
+        The nonzero roots on the imaginary axis.
+    worst_root : complex or None
+        The root of largest positive real part (None when there is none).
+    u : int
+        Number of nonholonomic constraints (it tells stable from asymptotically stable).
+    """
+
+    verdict: str
+    zero_roots: int
+    expected_zeros: int
+    nonzero_roots: tuple[complex, ...]
+    stable_roots: int
+    axis_roots: tuple[complex, ...]
+    worst_root: complex | None
+    u: int
+
+    @property
+    def reason(self) -> str:
+        """The reason text of the verdict (as printed and stored in the document)."""
+        zeros = self.zero_roots
+        if self.verdict == UNSTABLE:
+            return f"root with positive real part ({_c(self.worst_root)})"
+        if self.verdict == STABLE:
+            return (f"{self.stable_roots} roots with negative real part and {zeros} = 2m "
+                    f"zero roots; u = {self.u}: motions nearby tend to an equilibrium on "
+                    "the equilibrium manifold (not asymptotically)")
+        if self.verdict == ASYMPTOTIC:
+            return (f"{self.stable_roots} roots with negative real part and {zeros} = 2m "
+                    "zero roots; u = 0")
+        bits = []
+        if zeros > self.expected_zeros:
+            bits.append(f"{zeros} zero roots (more than 2m = {self.expected_zeros})")
+        if self.axis_roots:
+            shown = ", ".join(_c(r) for r in self.axis_roots[:4])
+            bits.append(f"{len(self.axis_roots)} purely imaginary root(s) ({shown})")
+        return ("Lyapunov critical case (Remark 2): no root in the right half-plane but "
+                + " and ".join(bits or ["too few stable roots"]))
+
+
+@dataclass(frozen=True)
+class StabilityResult:
+    """The Main Result on one equilibrium set, with the linearization it came from.
+
+    Attributes
+    ----------
+    polynomial : sympy.Expr
+        Eq. (125), factored, in ``LAM`` and the set's parameter(s).
+    zero_roots : int
+        Zero-root multiplicity (generic, along a continuum).
+    verdict : str
+        One of :data:`~cdyn.engine.analysis.verdicts.VERDICTS`; the worst over the set.
+    reason : str
+        The reason text, made from the point verdicts and regions.
+    nonzero_roots : tuple of complex
+        The nonzero roots, for a set classified at one point (else empty).
+    regions : tuple of Region
+        The stretches of a one-parameter set (empty when not split).
+    """
+
+    polynomial: sp.Expr
     zero_roots: int
     verdict: str
     reason: str
-    nonzero_roots: list = field(default_factory=list)
-    regions: list = field(default_factory=list)
+    nonzero_roots: tuple[complex, ...] = ()
+    regions: tuple[Region, ...] = ()
 
 
 class StabilityAnalysis:
@@ -96,33 +178,24 @@ class StabilityAnalysis:
             poly = sp.trigsimp(poly)
         return sp.factor(poly)
 
-    def classify(self, s: EquilibriumSet) -> Classification:
+    def classify(self, s: EquilibriumSet) -> StabilityResult:
         poly = self.polynomial(s)
         params = list(s.parameters)
         if s.source == "numeric" and s.kind != "isolated":
-            return Classification(poly, _zero_multiplicity(poly), INCONCLUSIVE,
-                                  "continuum found only numerically; classified at a sample "
-                                  "point only: " + self._verdict_at(poly, {})[1])
+            return StabilityResult(poly, _zero_multiplicity(poly), INCONCLUSIVE,
+                                   "continuum found only numerically; classified at a sample "
+                                   "point only: " + self.verdict_at(poly, {}).reason)
         if not params or not (poly.free_symbols - {LAM}):
-            verdict, reason, roots, zeros = self._verdict_at(poly, {})
-            return Classification(poly, zeros, verdict, reason, roots)
+            point = self.verdict_at(poly, {})
+            return StabilityResult(poly, point.zero_roots, point.verdict, point.reason,
+                                   point.nonzero_roots)
         if len(params) == 1 and params[0] in poly.free_symbols:
             return self._along_line(s, poly, params[0])
-        # Several parameters: classify at a sample of points.
-        rng = np.random.default_rng(0)
-        verdicts = {}
-        for _ in range(20):
-            values = {p: sp.Float(rng.uniform(*_sample_range(s.ranges.get(p))), 20)
-                      for p in params}
-            verdict, reason, _, zeros = self._verdict_at(poly, values)
-            verdicts.setdefault(verdict, reason)
-        worst = max(verdicts, key=SEVERITY.get)
-        reason = verdicts[worst] if len(verdicts) == 1 else (
-            "verdict varies over the set (sampled): " + ", ".join(sorted(verdicts)))
-        return Classification(poly, _zero_multiplicity(poly), worst, reason)
+        return self._sampled(s, poly, params)
 
     # --- one point ----------------------------------------------------------------------
-    def _verdict_at(self, poly: sp.Expr, values: dict) -> tuple[str, str, list, int]:
+    def verdict_at(self, poly: sp.Expr, values: dict) -> PointVerdict:
+        """The Main Result at the point ``values`` (parameter -> number) of the set."""
         p = sp.Poly(sp.expand(poly.xreplace(values)), LAM)
         coeffs = p.all_coeffs()
         zeros = 0
@@ -136,27 +209,33 @@ class StabilityAnalysis:
         right = [r for r in nonzero if r.real > IMAGINARY_AXIS_TOL * (1 + abs(r))]
         axis = [r for r in nonzero if abs(r.real) <= IMAGINARY_AXIS_TOL * (1 + abs(r))]
         left = [r for r in nonzero if r.real < -IMAGINARY_AXIS_TOL * (1 + abs(r))]
+        worst = max(right, key=lambda r: r.real) if right else None
         if right:
-            worst = max(right, key=lambda r: r.real)
-            return (UNSTABLE, f"root with positive real part ({_c(worst)})", nonzero, zeros)
-        if len(left) == 2 * (self.n - self.m) and zeros == expected_zeros:
-            if self.u > 0:
-                return (STABLE, f"{len(left)} roots with negative real part and {zeros} = 2m "
-                        f"zero roots; u = {self.u}: motions nearby tend to an equilibrium on "
-                        "the equilibrium manifold (not asymptotically)", nonzero, zeros)
-            return (ASYMPTOTIC, f"{len(left)} roots with negative real part and {zeros} = 2m "
-                    "zero roots; u = 0", nonzero, zeros)
-        bits = []
-        if zeros > expected_zeros:
-            bits.append(f"{zeros} zero roots (more than 2m = {expected_zeros})")
-        if axis:
-            shown = ", ".join(_c(r) for r in axis[:4])
-            bits.append(f"{len(axis)} purely imaginary root(s) ({shown})")
-        return (INCONCLUSIVE, "Lyapunov critical case (Remark 2): no root in the right "
-                "half-plane but " + " and ".join(bits or ["too few stable roots"]), nonzero, zeros)
+            verdict = UNSTABLE
+        elif len(left) == 2 * (self.n - self.m) and zeros == expected_zeros:
+            verdict = STABLE if self.u > 0 else ASYMPTOTIC
+        else:
+            verdict = INCONCLUSIVE
+        return PointVerdict(verdict, zeros, expected_zeros, tuple(nonzero), len(left),
+                            tuple(axis), worst, self.u)
+
+    # --- several parameters: a random sample ----------------------------------------------
+    def _sampled(self, s: EquilibriumSet, poly: sp.Expr, params: list) -> StabilityResult:
+        rng = np.random.default_rng(0)
+        reasons: dict[str, str] = {}
+        for _ in range(SAMPLE_POINTS):
+            values = {p: sp.Float(rng.uniform(*_sample_range(s.ranges.get(p))), 20)
+                      for p in params}
+            point = self.verdict_at(poly, values)
+            reasons.setdefault(point.verdict, point.reason)
+        worst = max(reasons, key=SEVERITY.get)
+        reason = reasons[worst] if len(reasons) == 1 else (
+            "verdict varies over the set (sampled): " + ", ".join(sorted(reasons)))
+        return StabilityResult(poly, _zero_multiplicity(poly), worst, reason)
 
     # --- along a one-parameter continuum -----------------------------------------------------
-    def _along_line(self, s: EquilibriumSet, poly: sp.Expr, param: sp.Symbol) -> Classification:
+    def _along_line(self, s: EquilibriumSet, poly: sp.Expr, param: sp.Symbol
+                    ) -> StabilityResult:
         zeros_generic = _zero_multiplicity(poly)
         nonzero = sp.factor(sp.cancel(poly / LAM**zeros_generic))
         low, high = s.ranges.get(param, (None, None))
@@ -165,9 +244,9 @@ class StabilityAnalysis:
         reasons: dict[str, str] = {}
 
         def verdict_at(x: float) -> str:
-            verdict, reason, _, _ = self._verdict_at(poly, {param: sp.Float(x, 30)})
-            reasons.setdefault(verdict, reason)
-            return verdict
+            point = self.verdict_at(poly, {param: sp.Float(x, 30)})
+            reasons.setdefault(point.verdict, point.reason)
+            return point.verdict
 
         # Confirm each interval at several points; where two disagree (a boundary the
         # symbolic candidates missed), locate it by bisection.
@@ -186,7 +265,7 @@ class StabilityAnalysis:
         regions: list[Region] = []
         for a, b, verdict in pieces:
             if regions and regions[-1].verdict == verdict:
-                regions[-1].high = b
+                regions[-1] = replace(regions[-1], high=b)
             else:
                 regions.append(Region(str(param), a, b, verdict))
         worst = max((r.verdict for r in regions), key=SEVERITY.get)
@@ -196,7 +275,7 @@ class StabilityAnalysis:
             parts = [f"{r.verdict} for {str(param)} in ({_e(r.low, '-inf')}, "
                      f"{_e(r.high, 'inf')})" for r in regions]
             reason = "varies along the set: " + "; ".join(parts)
-        return Classification(poly, zeros_generic, worst, reason, [], regions)
+        return StabilityResult(poly, zeros_generic, worst, reason, (), tuple(regions))
 
 
 def _is_zero(c) -> bool:
@@ -353,41 +432,5 @@ def _e(x, infinite: str) -> str:
     return infinite if x is None else f"{x:.10g}"
 
 
-def lagrange_dirichlet(problem: EquilibriumProblem, s: EquilibriumSet) -> str | None:
-    """With a potential and only holonomic constraints: is V a strict minimum on the
-    constraint manifold at the (isolated) equilibrium? Uses the Hessian of V - mu.phi
-    (mu the multipliers, grad V = phi_q^T mu) restricted to the tangent space of phi = 0."""
-    system = problem.system
-    spec = system.spec
-    if spec.potential is None or system.u or s.kind != "isolated":
-        return None
-    if any(f != 0 for f in spec.forces):
-        return None
-    subs = spec.parameter_substitution()
-    q = system.q
-    point = {c: v for c, v in s.parametrization.items()}
-    V = spec.potential.xreplace(subs)
-    grad = np.array([float(sp.diff(V, c).xreplace(point)) for c in q])
-    hess = np.array([[float(sp.diff(V, a, b).xreplace(point)) for b in q] for a in q])
-    if system.h:
-        phi = [e.xreplace(subs) for e in system.phi]
-        J = np.array([[float(sp.diff(f, c).xreplace(point)) for c in q] for f in phi])
-        mu, *_ = np.linalg.lstsq(J.T, grad, rcond=None)
-        for k, f in enumerate(phi):
-            hess = hess - mu[k] * np.array([[float(sp.diff(f, a, b).xreplace(point))
-                                              for b in q] for a in q])
-        _, sv, vt = np.linalg.svd(J)
-        rank = int((sv > 1e-10 * max(1.0, sv.max(initial=0.0))).sum())
-        Z = vt[rank:].T
-    else:
-        Z = np.eye(len(q))
-    if Z.shape[1] == 0:
-        return "Lagrange-Dirichlet: no free directions on the constraint manifold"
-    eig = np.linalg.eigvalsh(Z.T @ hess @ Z)
-    if eig.min() > 1e-10 * max(1.0, abs(eig).max()):
-        return ("Lagrange-Dirichlet: V has a strict minimum on the constraint manifold "
-                f"(restricted Hessian eigenvalues {', '.join(f'{e:.6g}' for e in eig)}): stable")
-    if eig.min() < -1e-10 * max(1.0, abs(eig).max()):
-        return ("Lagrange-Dirichlet: not a minimum of V on the constraint manifold (restricted "
-                f"Hessian eigenvalue {eig.min():.6g} < 0); the theorem gives no stability")
-    return "Lagrange-Dirichlet: restricted Hessian is singular; the test is inconclusive"
+__all__ = ["ASYMPTOTIC", "INCONCLUSIVE", "SEVERITY", "STABLE", "STABLE_VERDICTS", "UNSTABLE",
+           "VERDICTS", "PointVerdict", "Region", "StabilityAnalysis", "StabilityResult"]

@@ -26,7 +26,9 @@ import numpy as np
 import sympy as sp
 
 from cdyn.engine.errors import UsageError
+from cdyn.engine.io.hdf5 import set_attrs, write_atomic
 from cdyn.engine.model.system import ConstrainedSystem
+from cdyn.engine.numeric.initial import consistent_initial_state
 from cdyn.engine.numeric.lambdified import LambdifiedModel
 from cdyn.engine.run.simulate import RunRequest, simulate
 from cdyn.engine.spec.document import Spec
@@ -118,8 +120,6 @@ def extended_reference(spec: Spec, t_end: float, names: list[str], model: Lambdi
     Eq. (5) (parameters substituted exactly), evaluated in mpmath arithmetic.
     """
     import mpmath
-
-    from cdyn.engine.numeric.initial import consistent_initial_state
 
     system = model.system
     if system.n > EXTENDED_MAX_N:
@@ -269,8 +269,7 @@ def table(rows: list[Row], ref: Reference) -> str:
 
 
 def write(path: Path, rows: list[Row], ref: Reference, spec: Spec) -> None:
-    from cdyn.engine.io.hdf5 import set_attrs, write_atomic
-
+    """Write the work-precision table and its reference to the HDF5 file ``path``."""
     def fill(f):
         import h5py
 
