@@ -76,10 +76,11 @@ $(call fig_keep,$(1),cdyn equilibria $(2) $(3))
 $(FIGDATA)/$(1).json: $(2) $(FIGDATA)/$(1).cmd | $(VENV)/.installed
 	$(CDYN) equilibria $(2) --json -o $$@ $(3) > /dev/null
 endef
-# fig_png FILE,PLOT,MODULE,INPUTS,OPTIONS: $(FIGDIR)/FILE.png from `cdyn plot PLOT INPUTS`
+# fig_png FILE,PLOT,MODULES,INPUTS,OPTIONS: $(FIGDIR)/FILE.png from `cdyn plot PLOT INPUTS`
+# (MODULES: the figure's modules under $(FIGMOD), without .py, separated by spaces)
 define fig_png
 $(call fig_keep,$(1),cdyn plot $(2) $(4) $(5))
-$(FIGDIR)/$(1).png: $(4) $(FIGDATA)/$(1).cmd $(FIGCOMMON) $(FIGMOD)/$(3).py | $(VENV)/.installed
+$(FIGDIR)/$(1).png: $(4) $(FIGDATA)/$(1).cmd $(FIGCOMMON) $(foreach m,$(3),$(FIGMOD)/$(m).py) | $(VENV)/.installed
 	$(CDYN) plot $(2) $(4) -o $$@ $(5)
 FIG_PNGS += $(FIGDIR)/$(1).png
 endef
@@ -121,8 +122,8 @@ $(foreach r,$(F4A_RUNS),$(eval $(call fig_run,fig04a_$(call f4name,$(r)),$(S_EX0
 $(foreach r,$(F4B_RUNS),$(eval $(call fig_run,fig04b_$(call f4name,$(r)),$(S_EX08A),$(F4B_K) $(call f4arg,$(r)))))
 $(eval $(call fig_eq,fig04a_equilibria,$(S_EX08A),$(F4A_K)))
 $(eval $(call fig_eq,fig04b_equilibria,$(S_EX08A),$(F4B_K)))
-$(eval $(call fig_png,fig04a_phase_portrait_k1m1_k2p1,fig04,ex08,$(call d,fig04a_equilibria.json $(foreach r,$(F4A_RUNS),fig04a_$(call f4name,$(r)).h5))))
-$(eval $(call fig_png,fig04b_phase_portrait_k1p1_k2m1,fig04,ex08,$(call d,fig04b_equilibria.json $(foreach r,$(F4B_RUNS),fig04b_$(call f4name,$(r)).h5))))
+$(eval $(call fig_png,fig04a_phase_portrait_k1m1_k2p1,fig04,ex08a,$(call d,fig04a_equilibria.json $(foreach r,$(F4A_RUNS),fig04a_$(call f4name,$(r)).h5))))
+$(eval $(call fig_png,fig04b_phase_portrait_k1p1_k2m1,fig04,ex08a,$(call d,fig04b_equilibria.json $(foreach r,$(F4B_RUNS),fig04b_$(call f4name,$(r)).h5))))
 
 # Figs. 5-9, Example 8B; plane runs "s0 v0 t_end theta0" (s0 = rho + x(0), v0 = x_dot(0))
 F5_RUNS = hom_r:1e-6:2e-6:18:pi/6 hom_l:-1e-6:-2e-6:18:pi/6 in_r1:2.3:0:16:pi/6 \
@@ -146,11 +147,11 @@ $(eval $(call fig_run,fig07_spiral,$(S_EX08B),--set eps2=0.02))
 $(eval $(call fig_eq,fig05_equilibria,$(S_EX08B_S),))
 $(eval $(call fig_eq,fig08_equilibria,$(S_EX08B_U),))
 F6_DATA = fig05_equilibria.json fig06_near_ring.h5 $(foreach r,$(F6_RUNS),fig06_$(call f4name,$(r)).h5)
-$(eval $(call fig_png,fig05_homoclinic_orbits,fig05,ex08,$(call d,fig05_equilibria.json $(foreach r,$(F5_RUNS),fig05_$(call f4name,$(r)).h5))))
-$(eval $(call fig_png,fig06_orbits_near_ring_and_origin,fig06,ex08,$(call d,$(F6_DATA))))
-$(eval $(call fig_png,fig07_spiral_orbit,fig07,ex08,$(call d,fig05_equilibria.json fig07_spiral.h5 fig06_near_ring.h5)))
-$(eval $(call fig_png,fig08_heteroclinic_orbits,fig08,ex08,$(call d,fig08_equilibria.json $(foreach r,$(F8_RUNS),fig08_$(call f4name,$(r)).h5))))
-$(eval $(call fig_png,fig09_heteroclinic_structure,fig09,ex08,$(call d,fig08_equilibria.json fig08_per1.h5 fig09_per2.h5 fig08_het_lo.h5 fig08_het_up.h5 fig09_het_lo2.h5 fig09_het_up2.h5 fig08_open.h5)))
+$(eval $(call fig_png,fig05_homoclinic_orbits,fig05,ex08b,$(call d,fig05_equilibria.json $(foreach r,$(F5_RUNS),fig05_$(call f4name,$(r)).h5))))
+$(eval $(call fig_png,fig06_orbits_near_ring_and_origin,fig06,ex08b_views ex08b,$(call d,$(F6_DATA))))
+$(eval $(call fig_png,fig07_spiral_orbit,fig07,ex08b_views ex08b,$(call d,fig05_equilibria.json fig07_spiral.h5 fig06_near_ring.h5)))
+$(eval $(call fig_png,fig08_heteroclinic_orbits,fig08,ex08b,$(call d,fig08_equilibria.json $(foreach r,$(F8_RUNS),fig08_$(call f4name,$(r)).h5))))
+$(eval $(call fig_png,fig09_heteroclinic_structure,fig09,ex08b_views ex08b,$(call d,fig08_equilibria.json fig08_per1.h5 fig09_per2.h5 fig08_het_lo.h5 fig08_het_up.h5 fig09_het_lo2.h5 fig09_het_up2.h5 fig08_open.h5)))
 
 # Figs. 10-11, Examples 11 and 12 (equilibria only)
 $(eval $(call fig_eq,fig10_ex11_equilibria,$(S_EX11),))

@@ -1,4 +1,4 @@
-"""The paper-figure batch (issue "Reproduce the paper's figures in one batch: make figures").
+"""The paper-figure batch: every figure of the paper reproduced by one `make figures`.
 
 Each figure's quantitative claim is checked on the data it is drawn from (numbers, not
 pixels): the runs and equilibria documents are made here with `cdyn run` / `cdyn
@@ -219,6 +219,49 @@ def test_fig04_three_equilibria_with_verdict_colours(tmp_path, k1, k2, panel,
     for e in doc["sets"]:
         x1, x2 = e["point"]["x1"], e["point"]["x2"]
         assert x1 == pytest.approx(x2 ** 2 / 2, abs=1e-12)
+
+
+def test_fig04_reads_the_lagrange_dirichlet_field_never_the_reason_text(tmp_path):
+    # Fig. 4(b): the points x2 = +-sqrt(2) are undecided by the Main Result and proved
+    # stable by Lagrange-Dirichlet (green rim). The figure must follow the document's
+    # structured `lagrange_dirichlet` field alone.
+    spec = PAPER / "ex08a_parabola_autonomous.yaml"
+    ks = ["--set", "k1=1", "--set", "k2=-1"]
+    doc = equilibria(tmp_path / "eq.json", spec, *ks)
+    runs = [run(tmp_path / "r.h5", spec, *ks, "--set", "c2=0.5", "--set", "c4=0",
+                "--t-end", 2)]
+
+    def markers(name: str, document: dict) -> dict:
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps(document))
+        m = plot("fig04", tmp_path / f"{name}.png", path, *runs)["measured"]
+        return {round(e["x2"], 6): (e["colour"], e["lagrange_dirichlet_stable"])
+                for e in m["equilibria"]}
+
+    as_written = markers("as_written", doc)
+    assert sorted(ld for _, ld in as_written.values()) == [False, True, True]
+
+    def edited(edit) -> dict:
+        out = json.loads(json.dumps(doc))
+        for s in out["sets"]:
+            edit(s)
+        return out
+
+    def drop_sentence(s):  # the reason without any Lagrange-Dirichlet sentence
+        s["reason"] = s["reason"].split("; Lagrange-Dirichlet")[0]
+
+    def claim_stable_in_prose(s):  # the reason says stable, the field says nothing
+        s["reason"] += ("; Lagrange-Dirichlet: V has a strict minimum on the constraint "
+                        "manifold (restricted Hessian eigenvalues 1): stable")
+        s["lagrange_dirichlet"] = {**s["lagrange_dirichlet"], "conclusion": None}
+
+    def old_document(s):  # written before the field existed: the test counts as absent
+        del s["lagrange_dirichlet"]
+
+    assert markers("no_sentence", edited(drop_sentence)) == as_written
+    no_ld = {x2: (colour, False) for x2, (colour, _) in as_written.items()}
+    assert markers("prose_only", edited(claim_stable_in_prose)) == no_ld
+    assert markers("old", edited(old_document)) == no_ld
 
 
 # --- Example 8B: Figs. 5-9 ----------------------------------------------------------------

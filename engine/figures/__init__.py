@@ -8,9 +8,23 @@ numbers) from which ``index`` writes ``index.md``. Stability colours always come
 verdicts of `cdyn equilibria`: red = conditionally unstable, green = conditionally
 (asymptotically) stable, orange = inconclusive.
 
-Modules: :mod:`.ex01` (Figs. 1-2), :mod:`.ex04` (Fig. 3), :mod:`.ex08` (Figs. 4-9),
-:mod:`.equilibrium_maps` (Figs. 10-11), :mod:`.index` (index.md), and
-:mod:`.stability_map` (maps over two swept parameters, from `cdyn sweep`'s summary.h5).
+The figures layer owns the drawing of result files; it reads the files (through
+:mod:`cdyn.engine.io`) and the verdicts' data types (:mod:`cdyn.engine.analysis.verdicts`),
+may import every engine layer to its left (errors, io, spec, ..., analysis, batch) and is
+imported only by the CLI. The Lagrange-Dirichlet verdict of a set is read from the
+document's structured ``lagrange_dirichlet`` field, never from the reason text. This
+``__init__`` holds the plot registry :data:`PLOTS` and :func:`draw`.
+
+Modules:
+
+- :mod:`._common`: reading runs and equilibria documents, options, verdict colours and
+  equilibrium markers, atomic PNG writes;
+- :mod:`.ex01` (Figs. 1-2), :mod:`.ex04` (Fig. 3);
+- :mod:`.ex08a` (Fig. 4, Example 8A), :mod:`.ex08b` (Figs. 5 and 8, Example 8B in a plane,
+  and the 8B geometry), :mod:`.ex08b_views` (Figs. 6, 7 and 9, Example 8B in 3-D);
+- :mod:`.equilibrium_maps` (Figs. 10-11);
+- :mod:`.index` (index.md);
+- :mod:`.stability_map` (maps over two swept parameters, from `cdyn sweep`'s summary.h5).
 """
 
 from __future__ import annotations
@@ -19,7 +33,16 @@ from collections.abc import Callable
 from pathlib import Path
 
 from cdyn.engine.errors import UsageError
-from cdyn.engine.figures import equilibrium_maps, ex01, ex04, ex08, index, stability_map
+from cdyn.engine.figures import (
+    equilibrium_maps,
+    ex01,
+    ex04,
+    ex08a,
+    ex08b,
+    ex08b_views,
+    index,
+    stability_map,
+)
 
 PlotFn = Callable[[list[Path], Path, dict[str, str]], str]
 
@@ -31,12 +54,12 @@ PLOTS: dict[str, PlotFn] = {
     "fig02c": ex01.fig02c,
     "fig02d": ex01.fig02d,
     "fig03": ex04.fig03,
-    "fig04": ex08.fig04,
-    "fig05": ex08.fig05,
-    "fig06": ex08.fig06,
-    "fig07": ex08.fig07,
-    "fig08": ex08.fig08,
-    "fig09": ex08.fig09,
+    "fig04": ex08a.fig04,
+    "fig05": ex08b.fig05,
+    "fig06": ex08b_views.fig06,
+    "fig07": ex08b_views.fig07,
+    "fig08": ex08b.fig08,
+    "fig09": ex08b_views.fig09,
     "fig10": equilibrium_maps.fig10,
     "fig11": equilibrium_maps.fig11,
     "index": index.index,

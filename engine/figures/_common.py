@@ -18,24 +18,41 @@ from pathlib import Path
 
 import numpy as np
 
-from cdyn.engine.errors import UsageError
+from cdyn.engine.analysis.verdicts import (
+    ASYMPTOTIC,
+    INCONCLUSIVE,
+    STABLE,
+    UNSTABLE,
+    TheoremResult,
+)
+from cdyn.engine.errors import ExpressionError, UsageError
+from cdyn.engine.io.hdf5 import open_result
 
 PAPER = "Udwadia & Bulatovic"
 
 # Stability colours. They always come from a verdict of `cdyn equilibria`.
 VERDICT_COLOURS = {
-    "conditionally unstable": "tab:red",
-    "conditionally stable": "tab:green",
-    "conditionally asymptotically stable": "tab:green",
-    "inconclusive": "tab:orange",
+    UNSTABLE: "tab:red",
+    STABLE: "tab:green",
+    ASYMPTOTIC: "tab:green",
+    INCONCLUSIVE: "tab:orange",
 }
 VERDICT_LABELS = {
-    "conditionally unstable": "unstable (cdyn: conditionally unstable)",
-    "conditionally stable": "stable (cdyn: conditionally stable)",
-    "conditionally asymptotically stable": "stable (cdyn: cond. asymptotically stable)",
-    "inconclusive": "undecided (cdyn: inconclusive)",
+    UNSTABLE: "unstable (cdyn: conditionally unstable)",
+    STABLE: "stable (cdyn: conditionally stable)",
+    ASYMPTOTIC: "stable (cdyn: cond. asymptotically stable)",
+    INCONCLUSIVE: "undecided (cdyn: inconclusive)",
 }
+#: Colours of orbits that no energy class colours (cycled).
+ORBIT_PALETTE = ["tab:blue", "tab:purple", "tab:cyan", "tab:olive", "tab:brown", "tab:pink",
+                 "tab:gray", "navy"]
+#: |h - h*| below which (relative to max(1, |h*|)) an orbit counts as lying on the critical
+#: energy level h* of the unstable equilibria (a separatrix, homoclinic or heteroclinic).
+CRITICAL_LEVEL_TOL = 1e-7
 LD_STABLE_LABEL = "undecided by the Main Result; Lagrange-Dirichlet: stable (green rim)"
+#: Marker edge of an equilibrium the Lagrange-Dirichlet test proves stable, and of others.
+LD_RIM = {"colour": "tab:green", "width": 2.5}
+PLAIN_RIM = {"colour": "k", "width": 0.8}
 
 
 def verdict_colour(verdict: str) -> str:
@@ -46,10 +63,44 @@ def verdict_colour(verdict: str) -> str:
 
 
 def lagrange_dirichlet_stable(entry: dict) -> bool:
-    """True when cdyn's reason says the Lagrange-Dirichlet theorem proves stability."""
-    reason = entry.get("reason", "")
-    return "Lagrange-Dirichlet: V has a strict minimum" in reason and reason.rstrip().endswith(
-        "stable")
+    """True when the set's ``lagrange_dirichlet`` field says the theorem proves stability.
+
+    Only the structured field counts, never the reason text: a document written before the
+    field existed has none, and then the test is taken as absent (False).
+    """
+    result = TheoremResult.from_json(entry.get("lagrange_dirichlet"))
+    return result is not None and result.proves_stable
+
+
+def equilibrium_marker(ax, x, y, entry: dict, size=70, zs=None) -> tuple[str, str, bool]:
+    """Draw one equilibrium at (x, y) (or (x, y, zs) on 3-D axes), filled with its verdict
+    colour and with a green rim where the Main Result is undecided but the
+    Lagrange-Dirichlet test proves it stable. Returns (legend label, colour, rimmed)."""
+    colour = verdict_colour(entry["verdict"])
+    ld = entry["verdict"] == INCONCLUSIVE and lagrange_dirichlet_stable(entry)
+    rim = LD_RIM if ld else PLAIN_RIM
+    kwargs = {"s": size, "color": colour, "zorder": 5, "edgecolors": rim["colour"],
+              "linewidths": rim["width"]}
+    if zs is not None:
+        ax.scatter([x], [y], [zs], depthshade=False, **kwargs)
+    else:
+        ax.scatter([x], [y], **kwargs)
+    return (LD_STABLE_LABEL if ld else VERDICT_LABELS[entry["verdict"]]), colour, ld
+
+
+def marker_handle(colour: str, rimmed: bool, size: float = 8):
+    """A legend handle looking like :func:`equilibrium_marker`'s marker."""
+    from matplotlib.lines import Line2D
+
+    rim = LD_RIM if rimmed else PLAIN_RIM
+    return Line2D([], [], ls="", marker="o", ms=size, color=colour,
+                  markeredgecolor=rim["colour"], markeredgewidth=rim["width"])
+
+
+def verdict_legend(ax, seen: dict, **kwargs):
+    """A legend of equilibrium markers; ``seen`` maps label -> (colour, rimmed)."""
+    handles = [marker_handle(colour, ld) for (colour, ld) in seen.values()]
+    return ax.legend(handles, list(seen), **kwargs)
 
 
 # --- options ------------------------------------------------------------------------------
@@ -153,8 +204,6 @@ def _attr_text(value) -> str:
 
 def load_run(path: Path, plot: str) -> Run:
     """Read a `cdyn run` HDF5 file, refusing anything else with a one-line message."""
-    from cdyn.engine.io.hdf5 import open_result
-
     # open_result refuses a file without the `complete` flag (a half-written result).
     with open_result(Path(path), "cdyn.run", f"plot {plot}") as f:
         path = Path(path)
@@ -261,9 +310,10 @@ class Parametrization:
 def set_parametrization(entry: dict, plot: str) -> Parametrization:
     """The parametrization of a set of an equilibria document, parsed by cdyn's own
     expression parser (the strings are sympy output, e.g. {"x": "0", "z": "1/8 - 7*y/4"})."""
+    # sympy (and the parser built on it) only when a figure reads a parametrization:
+    # importing the figures for `cdyn plot --list` stays cheap.
     import sympy as sp
 
-    from cdyn.engine.errors import ExpressionError
     from cdyn.engine.spec.expressions import parse_expression
 
     par = entry.get("parametrization")

@@ -8,6 +8,13 @@ import math
 
 import numpy as np
 
+from cdyn.engine.analysis.verdicts import (
+    ASYMPTOTIC,
+    INCONCLUSIVE,
+    STABLE,
+    STABLE_VERDICTS,
+    UNSTABLE,
+)
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures._common import (
     PAPER,
@@ -23,10 +30,10 @@ from cdyn.engine.figures._common import (
     verdict_colour,
 )
 
-LINESTYLES = {"conditionally unstable": "--", "inconclusive": "-", "conditionally stable": "-",
-              "conditionally asymptotically stable": "-"}
-WIDTHS = {"conditionally unstable": 1.6, "inconclusive": 2.6, "conditionally stable": 3.2,
-          "conditionally asymptotically stable": 3.2}
+#: Unstable stretches dashed and thin, undecided ones solid, stable ones solid and widest
+#: (readable without colour).
+LINESTYLES = {UNSTABLE: "--", INCONCLUSIVE: "-", STABLE: "-", ASYMPTOTIC: "-"}
+WIDTHS = {UNSTABLE: 1.6, INCONCLUSIVE: 2.6, STABLE: 3.2, ASYMPTOTIC: 3.2}
 
 CLAIM_FIG10 = ("Fig. 10: the z-axis and the line L (z = 1/8 - 7y/4; intercepts y = 1/14, "
                "z = 1/8) are the equilibria of Example 11. L is unstable for y < 0 and "
@@ -119,7 +126,7 @@ def fig10(inputs, output, options) -> str:
         raise UsageError(f"plot {plot}: {doc['_path']}: no line L parametrized by y with "
                          f"stability regions")
     s, par = line_l
-    undecided = [r for r in s["regions"] if r["verdict"] == "inconclusive"]
+    undecided = [r for r in s["regions"] if r["verdict"] == INCONCLUSIVE]
     if len(undecided) != 1 or undecided[0]["from"] is None or undecided[0]["to"] is None:
         raise UsageError(f"plot {plot}: {doc['_path']}: expected one bounded undecided stretch "
                          f"on L")
@@ -242,15 +249,15 @@ def fig11(inputs, output, options) -> str:
     ax.set_title(f"{PAPER}, Fig. 11: Example 12, nine lines of equilibria and the "
                  f"unconstrained equilibria", fontsize=11)
     stable = [(r["x1"], r["x3"], reg[0], reg[1]) for r in rows for reg in r["regions"]
-              if reg[2] in ("conditionally stable", "conditionally asymptotically stable")]
+              if reg[2] in STABLE_VERDICTS]
     measured = {"n_lines": len(rows), "n_unconstrained_equilibria": len(pts_out),
                 "lines": rows, "unconstrained_equilibria": pts_out,
                 "lines_through_unconstrained_equilibria":
                     sum(r["through_unconstrained_equilibrium"] for r in rows),
                 "stable_stretches": [{"x1": a, "x3": b, "x2_from": lo, "x2_to": hi}
                                      for a, b, lo, hi in stable],
-                "stable_unconstrained": [p for p in pts_out if p["verdict"] in (
-                    "conditionally stable", "conditionally asymptotically stable")]}
+                "stable_unconstrained": [p for p in pts_out
+                                         if p["verdict"] in STABLE_VERDICTS]}
     stretch = ", ".join(f"x2 in ({lo:g}, {hi:g}) on x1 = {a:g}, x3 = {b:g}"
                         for a, b, lo, hi in stable) or "none"
     caption = (f"Fig. 11: {len(rows)} lines ({measured['lines_through_unconstrained_equilibria']}"

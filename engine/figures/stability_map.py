@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from cdyn.engine.analysis.verdicts import ASYMPTOTIC, INCONCLUSIVE, STABLE, UNSTABLE
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures._common import VERDICT_COLOURS, Options, make_meta, new_figure, save_png
 
 #: Verdicts from most to least stable: a point shows the first one present.
-_ORDER = ("conditionally asymptotically stable", "conditionally stable", "inconclusive",
-          "conditionally unstable")
+_ORDER = (ASYMPTOTIC, STABLE, INCONCLUSIVE, UNSTABLE)
 _NONE = "no equilibria"
 _STATUS_COLOURS = {"ok": "tab:green", "failed": "black"}
 
