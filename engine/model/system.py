@@ -10,7 +10,7 @@ The explicit acceleration of Eq. (5),
     q_ddot = a + M^{-1} A^T (A M^{-1} A^T)^+ (b - A a),   a = M^{-1} Q,
 
 (equal to ``a + M^{-1/2} (A M^{-1/2})^+ (b - A a)``) is available symbolically for
-display and tests (:meth:`ConstrainedSystem.acceleration`). The run-time path evaluates
+display and tests (:attr:`ConstrainedSystem.acceleration`). The run-time path evaluates
 M, Q, A, b numerically and solves; it never depends on symbolic simplification.
 """
 
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from functools import cached_property
 
+import numpy as np
 import sympy as sp
 
 from cdyn.engine.spec.document import Spec
@@ -52,10 +53,25 @@ class ConstrainedSystem:
     ----------
     spec : Spec
 
+    Attributes
+    ----------
+    M : sympy.Matrix, shape (n, n)
+    Q : sympy.Matrix, shape (n, 1)
+        Impressed forces including the potential's -dV/dq.
+    phi : sympy.Matrix, shape (h, 1)
+        Holonomic constraints phi(q, t).
+    psi : sympy.Matrix, shape (u, 1)
+        Nonholonomic constraints psi(q, q_dot, t).
+    h, u, m : int
+        Numbers of holonomic, nonholonomic and all constraints (m = h + u).
+    structural : tuple of str
+        Parameters whose values were substituted before the derivation (see
+        :func:`_structural_parameters`).
+
     Notes
     -----
-    Parameters stay symbolic (so ``--set`` does not need a new derivation);
-    :meth:`parameter_substitution` maps them to the spec's values.
+    Parameters other than the structural ones stay symbolic (so ``--set`` does not need a
+    new derivation); :meth:`parameter_substitution` maps them to the spec's values.
     """
 
     def __init__(self, spec: Spec):
@@ -69,16 +85,18 @@ class ConstrainedSystem:
         self.structural = _structural_parameters(spec, pieces)
         subs = {spec.parameters[k]: spec.parameter_values[k] for k in self.structural}
 
-        def fix(e):
+        def fix_structural(e):
             return e.xreplace(subs) if subs else e
 
-        self.M = fix(spec.mass)
-        Q = fix(sp.Matrix(spec.forces))
+        self.M = fix_structural(spec.mass)
+        Q = fix_structural(sp.Matrix(spec.forces))
         if spec.potential is not None:
-            Q = Q - jacobian(sp.Matrix([fix(spec.potential)]), self.q).T
+            Q = Q - jacobian(sp.Matrix([fix_structural(spec.potential)]), self.q).T
         self.Q = Q
-        self.phi = sp.Matrix(len(spec.holonomic), 1, [fix(e) for e in spec.holonomic])
-        self.psi = sp.Matrix(len(spec.nonholonomic), 1, [fix(e) for e in spec.nonholonomic])
+        self.phi = sp.Matrix(len(spec.holonomic), 1,
+                             [fix_structural(e) for e in spec.holonomic])
+        self.psi = sp.Matrix(len(spec.nonholonomic), 1,
+                             [fix_structural(e) for e in spec.nonholonomic])
         self.h = len(spec.holonomic)
         self.u = len(spec.nonholonomic)
         self.m = self.h + self.u
@@ -136,11 +154,13 @@ class ConstrainedSystem:
     @cached_property
     def term_derivatives(self) -> list[sp.Matrix]:
         """The derivatives of Eq. (5)'s terms that its analytic Jacobian is assembled from
-        (:meth:`ConstrainedDynamics.acceleration_jacobian`), in this order:
+        (:meth:`cdyn.engine.numeric.dynamics.ConstrainedDynamics.acceleration_jacobian`),
+        in this order:
         dM/dq_j (n, n) for each j, dQ/dq (n, n), dQ/dq_dot (n, n), then when m > 0
         dA/dq_j (m, n) for each j and dA/dq_dot_j (m, n) for each j, and last db/dq (m, n),
         db/dq_dot (m, n). Both the lambdified and the C evaluation are generated from this
-        one list (engine/numeric.py, engine/codegen.py)."""
+        one list (:mod:`cdyn.engine.numeric.lambdified`, :mod:`cdyn.engine.compiled.codegen`).
+        """
         A, b = self.constraint_equation
         q, v, n, m = self.q, self.q_dot, self.n, self.m
         dM = [self.M.diff(qj) for qj in q]
@@ -160,10 +180,12 @@ class ConstrainedSystem:
 
     @property
     def A(self) -> sp.Matrix:
+        """A of A q_ddot = b, shape (m, n)."""
         return self.constraint_equation[0]
 
     @property
     def b(self) -> sp.Matrix:
+        """b of A q_ddot = b, shape (m, 1)."""
         return self.constraint_equation[1]
 
     # --- classification -------------------------------------------------------------
@@ -175,14 +197,17 @@ class ConstrainedSystem:
 
     @cached_property
     def is_identity_mass(self) -> bool:
+        """True when M is the identity (whatever the spec's `mass` spelled)."""
         return self.M == sp.eye(self.n)
 
     def parameter_substitution(self) -> dict[sp.Symbol, sp.Expr]:
+        """Map each parameter symbol to the spec's (exact) value."""
         return self.spec.parameter_substitution()
 
     # --- the explicit equation (symbolic; for display, tests and small systems) ----------
     @cached_property
     def _M_inv(self) -> sp.Matrix:
+        """M^{-1}, shape (n, n) (directly when M is the identity or diagonal)."""
         if self.is_identity_mass:
             return sp.eye(self.n)
         if self.M.is_diagonal():
@@ -195,8 +220,10 @@ class ConstrainedSystem:
         return self._M_inv * self.Q
 
     @cached_property
-    def _gram(self) -> tuple[sp.Matrix, sp.Matrix, bool]:
-        """(K^+ or K^{-1}, b - A a, full_rank) with K = A M^{-1} A^T."""
+    def _gram_inverse(self) -> tuple[sp.Matrix, sp.Matrix, bool]:
+        """(K^{-1} or K^+, b - A a, full_rank) with the Gram matrix K = A M^{-1} A^T,
+        shapes (m, m) and (m, 1): K^{-1} when det K is not identically 0, else the
+        Moore-Penrose inverse."""
         A, b = self.constraint_equation
         a = self.unconstrained_acceleration
         K = (A * self._M_inv * A.T).applyfunc(sp.cancel)
@@ -213,7 +240,7 @@ class ConstrainedSystem:
         rank A = m), shape (m, 1)."""
         if not self.m:
             return sp.zeros(0, 1)
-        K_plus, residual, _ = self._gram
+        K_plus, residual, _ = self._gram_inverse
         return (K_plus * residual).applyfunc(sp.cancel)
 
     @cached_property
@@ -235,17 +262,15 @@ class ConstrainedSystem:
     @cached_property
     def has_redundant_constraints(self) -> bool:
         """Whether A M^{-1} A^T is singular identically (dependent constraints)."""
-        return self.m > 0 and not self._gram[2]
+        return self.m > 0 and not self._gram_inverse[2]
 
     def numeric_rank(self, values: dict[sp.Symbol, float], tol: float = 1e-10) -> int:
-        """Rank of A at a numeric state (a dict of every symbol of A to a float)."""
-        import numpy as np
-
-        A = self.A
+        """Rank of A at a numeric state (a dict of every symbol of A to a float): the
+        singular values above ``tol`` times max(1, the largest)."""
         if not self.m:
             return 0
-        M = np.array(A.subs(values).evalf(), dtype=float)
-        s = np.linalg.svd(M, compute_uv=False)
+        A_values = np.array(self.A.subs(values).evalf(), dtype=float)
+        s = np.linalg.svd(A_values, compute_uv=False)
         return int((s > tol * max(1.0, s.max(initial=0.0))).sum())
 
 
@@ -267,6 +292,7 @@ def _structural_parameters(spec: Spec, pieces) -> tuple[str, ...]:
 
 
 def _inverse(K: sp.Matrix, det: sp.Expr) -> sp.Matrix:
+    """K^{-1} from its adjugate and (nonzero) determinant ``det``, entries cancelled."""
     if K.shape == (1, 1):
         return sp.Matrix([[1 / K[0, 0]]])
     return (K.adjugate() / det).applyfunc(sp.cancel)

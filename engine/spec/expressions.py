@@ -35,7 +35,7 @@ MAX_SYMBOLIC_EXPONENT = 10_000
 MAX_EXP_ARGUMENT = 2_000.0
 #: Most terms an expression may have once expanded. cdyn expands the constraint
 #: derivatives (b of A q_ddot = b) and the kinetic energy; (x1 + x2)**10000 or a 6-term sum
-#: to the 60th power would never finish expanding (issue #9).
+#: to the 60th power would never finish expanding.
 MAX_EXPANDED_TERMS = 1_000
 #: Exact numbers in a result must fit a double: |value| < 2**1024 (1.8e308), and a nonzero
 #: value may not be below 2**-1074 (the smallest subnormal), or it would become inf or 0.
@@ -242,9 +242,15 @@ class _Builder:
 
     def __init__(self, names: Mapping[str, sp.Basic]):
         self.names = names
+        # The node types an expression may contain, each with its builder; any other
+        # type is refused (by :data:`_REFUSED`'s reason when it has one).
+        self._builders = {
+            ast.Constant: self._constant, ast.Name: self._name, ast.UnaryOp: self._unary_op,
+            ast.BinOp: self._bin_op, ast.Call: self._call,
+        }
 
     def build(self, node: ast.AST) -> sp.Basic:
-        method = getattr(self, "_" + type(node).__name__, None)
+        method = self._builders.get(type(node))
         if method is None:
             reason = _REFUSED.get(type(node))
             if reason is None:
@@ -256,7 +262,7 @@ class _Builder:
             raise ExpressionError("expression is too deeply nested") from None
 
     # --- leaves ---------------------------------------------------------------------
-    def _Constant(self, node: ast.Constant) -> sp.Basic:
+    def _constant(self, node: ast.Constant) -> sp.Basic:
         value = node.value
         if isinstance(value, bool) or value is None:
             raise ExpressionError(f"'{value}' is not allowed in an expression")
@@ -275,7 +281,7 @@ class _Builder:
             raise ExpressionError("string literals are not allowed in an expression")
         raise ExpressionError(f"constant {value!r} is not allowed")
 
-    def _Name(self, node: ast.Name) -> sp.Basic:
+    def _name(self, node: ast.Name) -> sp.Basic:
         name = node.id
         if name in self.names:
             return self.names[name]
@@ -288,14 +294,14 @@ class _Builder:
         raise ExpressionError(f"undeclared name '{name}'")
 
     # --- operators ------------------------------------------------------------------
-    def _UnaryOp(self, node: ast.UnaryOp) -> sp.Basic:
+    def _unary_op(self, node: ast.UnaryOp) -> sp.Basic:
         if isinstance(node.op, ast.USub):
             return -self._number_or_expr(node.operand)
         if isinstance(node.op, ast.UAdd):
             return self._number_or_expr(node.operand)
         raise ExpressionError(f"operator '{_op_text(node.op)}' is not allowed")
 
-    def _BinOp(self, node: ast.BinOp) -> sp.Basic:
+    def _bin_op(self, node: ast.BinOp) -> sp.Basic:
         op = type(node.op)
         if op not in _BINARY:
             hint = " (use ** for powers)" if op is ast.BitXor else ""
@@ -313,7 +319,7 @@ class _Builder:
             return left / right
         return _safe_pow(left, right)
 
-    def _Call(self, node: ast.Call) -> sp.Basic:
+    def _call(self, node: ast.Call) -> sp.Basic:
         if isinstance(node.func, ast.Attribute):
             raise ExpressionError("attribute access is not allowed")
         if not isinstance(node.func, ast.Name):

@@ -250,7 +250,8 @@ class _Converter:
                 key = key_node.value
                 key_line = key_node.start_mark.line + 1
                 if not key.strip() or not key.isprintable():
-                    # issue #9: '' and '0\n' made malformed error lines ("FILE:1: : ...")
+                    # An empty key or one with a line break ('' or '0\n') would make a
+                    # malformed message line ("FILE:1: : ...").
                     self.problems.append(Problem(path or "spec", "keys must be non-empty "
                                                  "names without line breaks or control "
                                                  "characters", key_line))
