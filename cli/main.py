@@ -60,6 +60,7 @@ def _main(
 def _handle_errors():
     """Map domain errors to exit codes; nothing else prints errors."""
     from cdyn.engine.errors import CdynError
+    from cdyn.engine.interrupts import Interrupted
 
     try:
         yield
@@ -68,6 +69,10 @@ def _handle_errors():
             typer.echo(line, err=True)
         if _state["debug"]:
             traceback.print_exc()
+        raise typer.Exit(exc.exit_code) from None
+    except Interrupted as exc:  # printed as the error lines it was before (error: ...)
+        for line in exc.lines():
+            typer.echo(f"error: {line}", err=True)
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
@@ -458,7 +463,7 @@ app.add_typer(cache_app, name="cache")
 def cache_info() -> None:
     """Show the cache folder, the C compiler and the cached builds."""
     with _handle_errors():
-        from cdyn.engine.compiled.backend import describe
+        from cdyn.engine.compiled.cache import describe
 
         d = describe()
         typer.echo(f"folder    {d['folder']}\ncompiler  {d['compiler']}\n"
@@ -470,7 +475,7 @@ def cache_info() -> None:
 def cache_clear() -> None:
     """Remove every compiled model and warm-run manifest (rebuilt on the next run)."""
     with _handle_errors():
-        from cdyn.engine.compiled.backend import cache_dir, clear_cache
+        from cdyn.engine.compiled.cache import cache_dir, clear_cache
 
         count, size = clear_cache()
         typer.echo(f"removed {count} files ({size / 1e6:.1f} MB) from {cache_dir()}")

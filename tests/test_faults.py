@@ -1,4 +1,4 @@
-"""Fault campaign of issue #9: under faults cdyn keeps working, loses no earlier result and
+"""Fault campaign: under faults cdyn keeps working, loses no earlier result and
 never reports a wrong success.
 
 Numerical faults (tests/data/faults/*.yaml, each with its expected fault time derived in
@@ -34,7 +34,8 @@ from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 
 from cdyn.cli.main import app
-from cdyn.engine.compiled import backend as compiled
+from cdyn.engine.compiled.constants import METHODS as COMPILED_METHODS
+from cdyn.engine.compiled.toolchain import compiler
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import TMP_PREFIX, WRITE_DELAY_ENV, data_digest, open_result
 
@@ -90,14 +91,14 @@ CASES = {
     "nan_log": (_nan_log_contact_time(), r"not finite \(NaN/Inf\)", {}),
     "step_collapse": (1.0, r"step size is less than spacing|not finite", {}),
     "singular_mass_sphere": (1.0, r"mass matrix", {}),
-    # Regression (issue #9): Python Radau and both compiled methods stopped on max_steps
+    # Regression: Python Radau and both compiled methods stopped on max_steps
     # approaching the collapse with no word about A; the failure's last state is now
     # diagnosed ("near a rank loss", sigma ratio below 5e-2), on the compiled backend too.
     "rank_loss_shrinking_circle": (1.0, r"rank", {}),
 }
 
 COMBOS = [("python", m) for m in ("DOP853", "RK45", "Radau", "BDF", "LSODA")] + \
-         [("compiled", m) for m in compiled.METHODS]
+         [("compiled", m) for m in COMPILED_METHODS]
 
 
 def _case_params():
@@ -111,7 +112,7 @@ def _case_params():
                                marks=marks)
 
 
-@pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler for the compiled "
+@pytest.mark.skipif(compiler() is None, reason="no C compiler for the compiled "
                     "backend")
 @pytest.mark.parametrize("case, backend, method", list(_case_params()))
 def test_numerical_fault_is_reported_with_time_and_cause(tmp_path, case, backend, method):
@@ -194,7 +195,7 @@ def test_result_without_complete_flag_is_refused(tmp_path):
 LONG = SMALL.replace("T_END", "1e9").replace("SAMPLES", "401")
 
 
-@pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
+@pytest.mark.skipif(compiler() is None, reason="no C compiler")
 @pytest.mark.parametrize("backend", ["python", "compiled"])
 @pytest.mark.parametrize("signame, code", [("SIGINT", 130), ("SIGTERM", 143)])
 def test_signal_stop_latency_under_a_second(tmp_path, backend, signame, code):
@@ -253,7 +254,7 @@ def test_signal_during_write_keeps_earlier_result(tmp_path, signame, code):
     try:
         _, stderr = proc.communicate(timeout=30)
     except subprocess.TimeoutExpired:
-        # Regression (issue #9): a signal whose handler fired inside a weakref callback was
+        # Regression: a signal whose handler fired inside a weakref callback was
         # swallowed and the write ran on; it is now kept and raised before the rename.
         proc.kill()
         proc.communicate()

@@ -1,4 +1,4 @@
-"""Reproducibility, provenance and checkpoint/resume of `cdyn run` (issue #9).
+"""Reproducibility, provenance and checkpoint/resume of `cdyn run`.
 
 Data are compared by :func:`cdyn.engine.io.hdf5.data_digest` (every dataset's bytes), never
 by file bytes, which hold timings.
@@ -18,13 +18,14 @@ import h5py
 import numpy as np
 import pytest
 
-from cdyn.engine.compiled import backend as compiled
+from cdyn.engine.compiled import driver as compiled_driver
+from cdyn.engine.compiled.toolchain import compiler
 from cdyn.engine.io.hdf5 import data_digest, open_result
 from cdyn.engine.run.simulate import RunRequest, checkpoint_path, simulate
 from cdyn.engine.spec.document import load_spec_text
 
 CDYN = str(Path(sys.executable).with_name("cdyn"))
-needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
+needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
 SPEC = """
 cdyn: 1
@@ -216,17 +217,17 @@ STREAM_SPEC = SPEC.replace("output: {samples: 401}",
 def test_streamed_write_equals_in_memory_write(tmp_path, monkeypatch, backend):
     """The streamed path (samples and datasets through disk, block by block) writes the
     same data and metrics as the in-memory one; forced here with small blocks."""
-    from cdyn.engine.run import simulate as run_module
+    from cdyn.engine.run import stream
     from cdyn.engine.run.simulate import run
 
     spec = load_spec_text(STREAM_SPEC.replace("T_END", "6"))
     request = RunRequest(backend=backend)
     plain = tmp_path / "plain.h5"
     run(spec, plain, request, progress=False)
-    monkeypatch.setattr(run_module, "STREAM_MIN_SAMPLES", 100)
-    monkeypatch.setattr(run_module, "STREAM_BLOCK_ROWS", 257)  # not a divisor of 3001
-    # The compiled driver's sample window too (issue #9): many windows, C pausing at half.
-    monkeypatch.setattr(compiled, "STREAM_WINDOW_ROWS", 64)
+    monkeypatch.setattr(stream, "STREAM_MIN_SAMPLES", 100)
+    monkeypatch.setattr(stream, "STREAM_BLOCK_ROWS", 257)  # not a divisor of 3001
+    # The compiled driver's sample window too: many windows, C pausing at half.
+    monkeypatch.setattr(compiled_driver, "STREAM_WINDOW_ROWS", 64)
     streamed = tmp_path / "streamed.h5"
     result = run(spec, streamed, request, progress=False)
     assert result.status == "ok" and result.summary["n_samples"] == 3001
@@ -251,7 +252,7 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 @pytest.mark.slow
 @needs_cc
-# Regression (issue #9): the compiled driver filled one samples array for the whole run
+# Regression: the compiled driver filled one samples array for the whole run
 # (peak RSS 131 -> 227 MB for 10^4 -> 10^6 samples; 516 MB with a view per sample). It now
 # fills a window that Python empties into the spool (C pauses once it is half full).
 @pytest.mark.parametrize("backend", ["python", "compiled"])

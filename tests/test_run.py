@@ -1,4 +1,4 @@
-"""`cdyn run` against independent references (issue #3).
+"""`cdyn run` against independent references.
 
 Every expectation here is computed without cdyn: closed-form solutions printed in the
 paper and re-derived by hand (Example 4A, Eq. 58), the paper's reduced equation (24)
@@ -573,7 +573,7 @@ def test_stray_temporary_of_a_killed_writer_is_cleaned(tmp_path):
 
 
 def test_explicit_method_on_stiff_spring_is_flagged_stiff_bound(tmp_path):
-    """Two masses joined by a spring 1e6 times stiffer than the slow mode (issue #5):
+    """Two masses joined by a spring 1e6 times stiffer than the slow mode:
     Radau (analytic Jacobian) needs far fewer steps than DOP853, and DOP853 is reported
     stiff-bound instead of silently taking thousands of steps. Measured: DOP853 5345 steps
     (indicator ~1.07 of its stability boundary), Radau 103."""

@@ -243,7 +243,7 @@ def test_stiff_spring_auto_picks_radau_and_dop853_is_stiff_bound():
     assert auto.metrics["max_abs_holonomic"] < 1e-5
 
 
-# Regression (issue #5), was a strict xfail: with an undamped stiff spring (c = 0, fast mode ~
+# Regression, was a strict xfail: with an undamped stiff spring (c = 0, fast mode ~
 # 1414 rad/s on the imaginary axis) method auto says 'not stiff' (it tests max|Re lambda| only)
 # and picks DOP853, whose own stiffness check then flags the run stiff_bound and advises 'Use
 # method: Radau (or auto)'; auto and the stiff-bound check must not contradict each other
@@ -312,7 +312,7 @@ def test_ex02_at_singular_point_fails():
     assert abs(s.traj.t_last - math.pi / 2) < 1e-12
 
 
-# Regression (issue #5), was a strict xfail: a run started at Example 2's singular point (A = 0,
+# Regression, was a strict xfail: a run started at Example 2's singular point (A = 0,
 # rank 0 < m = 1, with phi_ddot != 0) fails with 'Required step size is less than spacing
 # between numbers' and the note 'redundant constraints (handled by the Moore-Penrose inverse)';
 # the diagnosis should say that the constraint gradient vanishes (rank 0) and that no
@@ -355,7 +355,7 @@ def test_rank_loss_dop853_stops_at_the_tangency():
     assert np.abs(qd - qd_ref).max() < 1e-6
 
 
-# Regression (issue #5), was a strict xfail: when rank A drops from 2 to 1 along the motion
+# Regression, was a strict xfail: when rank A drops from 2 to 1 along the motion
 # (tangent circles at t = 1) the run stops with 'Required step size is less than spacing between
 # numbers' at t = 0.99999...; the message should say that A lost rank (which constraints) there
 def test_rank_loss_failure_names_the_rank_drop():
@@ -364,7 +364,7 @@ def test_rank_loss_failure_names_the_rank_drop():
     assert "rank" in s.traj.message.lower()
 
 
-# Regression (issue #5), was a strict xfail: RK45 (standard) crosses the rank drop at t = 1 and
+# Regression, was a strict xfail: RK45 (standard) crosses the rank drop at t = 1 and
 # reports 'ok' on the wrong intersection branch: y_dot jumps from +1 to -1 (an impulse no finite
 # constraint force gives), q is off the closed form by 1.73 after t = 1, residuals ~1e-10
 def test_rank_loss_ok_means_the_smooth_solution():
@@ -409,7 +409,7 @@ def test_redundant_dependent_ex06d_matches_closed_form():
         assert np.abs(q - ref_ex06d(t)).max() < 1e-9
 
 
-# Regression (issue #5), was a strict xfail: constraints dependent only on the manifold (Ex. 6B
+# Regression, was a strict xfail: constraints dependent only on the manifold (Ex. 6B
 # plus its integral, Eq. 96): once the drift exceeds RANK_RCOND*|A| = 1e-10 the SVD path treats
 # A as rank 3 = n (no degree of freedom left) and q'' = A^-1 b ignores the forces; RK45 reports
 # 'ok' with a trajectory O(1) off the true motion (at rtol 1e-8: error 1.14 by t = 4, residuals
@@ -421,7 +421,7 @@ def test_redundant_dependent_ex06b_rk45_ok_means_right():
         assert np.abs(q - ref_ex06b(t)).max() < 1e-6
 
 
-# Regression (issue #5), was a strict xfail: Radau/BDF stop at t = 0 with 'array must not
+# Regression, was a strict xfail: Radau/BDF stop at t = 0 with 'array must not
 # contain infs or NaNs' on redundant_dependent_ex06b: the analytic Jacobian is derived from the
 # symbolic K^-1 = adj(K)/det(K) (det K is not identically 0) and is 0/0 on the manifold, where
 # det K = 0; no fallback to finite differences
@@ -432,7 +432,7 @@ def test_redundant_dependent_ex06b_radau_runs():
     assert np.abs(q - ref_ex06b(t)).max() < 1e-7
 
 
-# Regression (issue #5), was a strict xfail: Example 6C's Pfaffian pair plus its two integrals
+# Regression, was a strict xfail: Example 6C's Pfaffian pair plus its two integrals
 # (m = 4, rank 2 on the manifold): DOP853 stops at t = 0.0125 with 'the acceleration is not
 # finite' after q ~ 1e13 (off-manifold stage states make A numerically rank 3 and q'' = A^+ b
 # explodes); the motion is the 1-DOF one of Example 6C
@@ -534,7 +534,7 @@ def test_car_axis_matches_ivp_test_set_at_every_scale(s_unit, mu, atol):
 
 
 @pytest.mark.slow
-# Regression (issue #5), was a strict xfail: (performance) a Python-backend RK45 run of
+# Regression, was a strict xfail: (performance) a Python-backend RK45 run of
 # car_axis_scaled integrates in ~2.4 s and then spends ~105 s in the stiffness check deriving
 # the symbolic Jacobian of Eq. (5) (n = 4, sqrt definitions), outside max_wall_time and not
 # counted in setup_s; Radau/BDF/LSODA pay the same ~105 s before their first step
@@ -548,7 +548,7 @@ def test_car_axis_rk45_total_time_is_dominated_by_integration():
 
 
 def test_car_axis_unscaled_atol_is_reported():
-    """Regression (issue #5): lengths of 1e-8 with the spec's atol = 1e-12 ran "ok" with no
+    """Regression: lengths of 1e-8 with the spec's atol = 1e-12 ran "ok" with no
     word that atol, not rtol, set the accuracy (error ~1e-5 relative to s). The run now
     notes it; with atol scaled to the values (1e-20) it does not."""
     loose = sim("car_axis_scaled", {"s": 1e-8, "mu": 1e8}, method="DOP853")
@@ -561,13 +561,14 @@ def test_car_axis_unscaled_atol_is_reported():
 
 
 def test_audit_flags_a_run_that_stepped_across_the_rank_loss(monkeypatch):
-    """Regression (issue #5): the C drivers do not watch the rank of A, so a compiled run
+    """Regression: the C drivers do not watch the rank of A, so a compiled run
     that steps across the tangency reports "ok" on the wrong branch. The audit of its
     samples (a velocity jump, then a Python replay of that interval) turns it into a
     failure there. The wrong-branch trajectory is produced for real: an RK45 run with the
     Python driver's rank monitor switched off (it lands on the y_dot = -1 branch)."""
     import cdyn.engine.numeric.dynamics as dynamics_module
-    from cdyn.engine.integrate.driver import audit_rank
+    from cdyn.engine.integrate.audits import audit_rank
+    from cdyn.engine.integrate.trajectory import CauseKind
 
     with monkeypatch.context() as patch:
         patch.setattr(dynamics_module, "RANK_LOSS_RCOND", 0.0)
@@ -577,7 +578,8 @@ def test_audit_flags_a_run_that_stepped_across_the_rank_loss(monkeypatch):
     assert np.abs(q - ref_rank_loss(t)[0]).max() > 1.0  # really on the wrong branch
     formulation = _formulation_for(wrong)
     audit_rank(formulation, wrong.traj, rtol=1e-10, atol=1e-12, method="RK45")
-    assert wrong.traj.status == "failed" and wrong.traj.cause == "rank_loss"
+    assert wrong.traj.status == "failed"
+    assert wrong.traj.cause is not None and wrong.traj.cause.kind is CauseKind.RANK_LOSS
     assert "lost rank" in wrong.traj.message
     assert 0.98 <= wrong.traj.t_last < 1.0 and max(wrong.traj.t) < 1.0
 
@@ -605,7 +607,7 @@ def test_audit_leaves_smooth_runs_alone():
 
 
 def test_redundant_dependent_ex06b_constraint_velocity_keeps_the_start_rank():
-    """Regression (issue #5): constraint-velocity chose its dependent velocities at the
+    """Regression: constraint-velocity chose its dependent velocities at the
     numerical rank of J, which the drift raises to 3 off the manifold; at t ~ 2.8 BDF took
     all three velocities as dependent (no degree of freedom left) and reported "ok" 0.7 off
     the motion, after 2070 re-partitions. The partition now keeps the start rank 2."""
@@ -619,7 +621,7 @@ def test_redundant_dependent_ex06b_constraint_velocity_keeps_the_start_rank():
 
 @pytest.mark.parametrize("method", ["BDF", "LSODA"])
 def test_redundant_dependent_ex06d_constraint_velocity_does_not_thrash(method):
-    """Regression (issue #5): from |z_dot| > 5 on, J's velocity-quadratic rows make
+    """Regression: from |z_dot| > 5 on, J's velocity-quadratic rows make
     sigma_min(J_D) < 0.1 sigma_max(J) for the only possible dependent set (x_dot, y_dot),
     and constraint-velocity restarted the integrator after every step (BDF: 20,374 times,
     20,400 steps, error 4e-4, reported "ok"). It now re-partitions only when column

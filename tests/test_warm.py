@@ -1,4 +1,4 @@
-"""Warm runs (issue #7): a repeated `cdyn run` of the same input, from the run manifest and
+"""Warm runs: a repeated `cdyn run` of the same input, from the run manifest and
 the cached library, with no YAML parsing and no sympy (engine/warm.py).
 
 Each expectation is the cold run of the same input in the same test: a warm run must write
@@ -19,14 +19,15 @@ import pytest
 from typer.testing import CliRunner
 
 from cdyn.cli.main import app
-from cdyn.engine.compiled import backend as compiled
+from cdyn.engine.compiled import library
+from cdyn.engine.compiled.toolchain import compiler
 from cdyn.engine.run import warm
 from tests.benchmarks.chain import chain_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = sorted((ROOT / "specs" / "paper").glob("*.yaml"))
 runner = CliRunner()
-pytestmark = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
+pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
 #: Attributes that differ between two runs of one input by design (timings, and whether
 #: the library was built or found).
@@ -38,7 +39,7 @@ TIMING_KEYS = {"setup_s", "integrate_s", "total_s", "backend_build_s", "backend_
 def private_cache(tmp_path, monkeypatch):
     folder = tmp_path / "cache"
     monkeypatch.setenv("CDYN_CACHE_DIR", str(folder))
-    compiled._LOADED.clear()  # every test builds and loads its own libraries
+    library._LOADED.clear()  # every test builds and loads its own libraries
     return folder
 
 
@@ -91,7 +92,7 @@ def forbid_parsing(monkeypatch) -> None:
 
 @pytest.mark.parametrize("spec", PAPER, ids=[p.stem for p in PAPER])
 def test_warm_run_writes_the_cold_runs_result(spec, tmp_path, private_cache, monkeypatch):
-    """Regression (issue #7): every paper example, cold then warm (t_end 3: the point is
+    """Regression: every paper example, cold then warm (t_end 3: the point is
     the setup, not the integration)."""
     cold, hot = tmp_path / "cold.h5", tmp_path / "warm.h5"
     code_cold, out_cold = cdyn("run", str(spec), "-o", str(cold), "--t-end", "3", "--quiet")
@@ -111,7 +112,7 @@ def test_warm_run_writes_the_cold_runs_result(spec, tmp_path, private_cache, mon
 
 @pytest.mark.parametrize("case", ["chain5", "stiff_spring_radau"])
 def test_warm_run_imports_neither_sympy_nor_yaml(case, tmp_path, private_cache):
-    """Regression (issue #7): a spec in a fresh process, twice; the second run is warm and
+    """Regression: a spec in a fresh process, twice; the second run is warm and
     must not import sympy (0.3 s) or yaml, nor scipy on DOP853 (Radau's analytic Jacobian
     uses scipy.linalg's triangular solves)."""
     if case == "chain5":
@@ -245,7 +246,7 @@ def test_a_damaged_manifest_is_a_miss_and_is_rewritten(damage, tmp_path, private
         doc["key"] = "0" * 32
         path.write_text(json.dumps(doc))
     else:
-        compiled._LOADED.clear()
+        library._LOADED.clear()
         for lib in (private_cache / "models").glob("*.so"):
             lib.unlink()
     assert warm.lookup(spec, {})[1] is None
@@ -313,7 +314,7 @@ output: {samples: 11}
 
 
 def test_forces_with_sign_and_max_run_compiled_warm_and_radau(tmp_path, private_cache):
-    """Regression (issue #7, review): dQ/dq_dot of sign(x_dot) is a DiracDelta, which has
+    """Regression: dQ/dq_dot of sign(x_dot) is a DiracDelta, which has
     no value at a state and no C translation. The library must still build (without term
     derivatives), the run must not end in an internal error, and Radau must fall back to
     finite differences."""
@@ -335,7 +336,7 @@ def test_forces_with_sign_and_max_run_compiled_warm_and_radau(tmp_path, private_
 
 
 def test_a_spec_read_from_a_pipe_runs_cold(tmp_path, private_cache):
-    """Regression (issue #7, review): the warm lookup must not consume a pipe that the cold
+    """Regression: the warm lookup must not consume a pipe that the cold
     parser then finds empty."""
     for i in range(2):
         proc = subprocess.run([sys.executable, "-m", "cdyn.cli.main", "run", "/dev/stdin",
@@ -349,7 +350,7 @@ def test_a_spec_read_from_a_pipe_runs_cold(tmp_path, private_cache):
 @pytest.mark.parametrize("content", ["[]", "null", "3", '{"manifest": 2}',
                                      "MANIFEST_WITH_LIST_FIELDS"])
 def test_a_manifest_of_another_shape_is_a_miss(content, tmp_path, private_cache):
-    """Regression (issue #7, review): valid JSON of the wrong shape gave an internal error
+    """Regression: valid JSON of the wrong shape gave an internal error
     on every later run of that input."""
     spec = tmp_path / "chain2.yaml"
     spec.write_text(chain_spec(2))
@@ -384,7 +385,7 @@ def test_the_key_covers_numpy_and_the_spec_path(tmp_path, private_cache, monkeyp
 
 
 def test_a_cache_folder_that_is_a_file_falls_back_to_python(tmp_path, monkeypatch):
-    """Review of issue #7: $CDYN_CACHE_DIR naming a file was an internal error."""
+    """Review: $CDYN_CACHE_DIR naming a file was an internal error."""
     bogus = tmp_path / "not-a-folder"
     bogus.write_text("")
     monkeypatch.setenv("CDYN_CACHE_DIR", str(bogus))

@@ -98,6 +98,14 @@ def write_text_atomic(path: Path, text: str) -> None:
                 os.unlink(tmp)
 
 
+def preload() -> str:
+    """Import h5py now (a run's stop latency on a signal then excludes its import);
+    returns its version."""
+    import h5py
+
+    return h5py.__version__
+
+
 def write_atomic(path: Path, fill, check=None) -> None:
     """Create ``path`` by calling ``fill(h5file)`` on a temporary file, then renaming it.
 

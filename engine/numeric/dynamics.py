@@ -18,8 +18,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:  # sympy-free at run time (a warm run, engine/warm.py, has no sympy)
-    from cdyn.engine.numeric.lambdified import LambdifiedModel
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from cdyn.engine.numeric.interface import NumericModel
 
 #: K's Cholesky factor is trusted when (min diag / max diag)^2 exceeds this (cond(K) < 1e10);
 #: otherwise the SVD path is taken (np.linalg.solve at cond ~ 3e15 silently returns garbage).
@@ -31,13 +33,13 @@ RANK_RCOND = 1e-10
 #: the size of the drift. Singular values beyond the rank found at the initial state are
 #: treated as such drift, and dropped, below this fraction of the largest one; above it
 #: the rank is taken to have risen and the run stops (no silent change of the motion:
-#: with them kept, q_ddot = A^+ b ignores the forces, the bug guarded by issue #5).
+#: with them kept, q_ddot = A^+ b ignores the forces).
 REDUNDANT_RCOND = 1e-4
 #: An accepted state whose r0-th singular value of A (r0 = rank at the start) falls below
 #: this fraction of the scale of A is a rank loss (tangent constraints, a vanishing
 #: gradient): the constraint force needed to stay on the constraints grows without bound,
 #: and an integrator that steps across the point lands on another branch with a velocity
-#: jump (issue #5). Measured (specs/stiff, rtol 1e-10): on the tangent cylinders the
+#: jump. Measured (specs/stiff, rtol 1e-10): on the tangent cylinders the
 #: smallest margin at an accepted state before a method steps across is 8.5e-6 (RK45),
 #: 3.2e-5 (BDF), 2.5e-6 (LSODA); the genuine orbit of Example 2 at g = 1/4, which passes
 #: the singular point closely but smoothly, has 4.7e-4 with every method. 1e-4 separates
@@ -45,7 +47,7 @@ REDUNDANT_RCOND = 1e-4
 RANK_LOSS_RCOND = 1e-4
 #: M's Cholesky factor is trusted when (min pivot / max pivot)^2, about 1/cond(M), exceeds
 #: this: beyond it the accelerations carry errors ~ cond(M) * eps > 1e-4 (a spherical
-#: mass matrix at its pole, det M = m^3 r^4 sin^2(th) -> 0, issue #9).
+#: mass matrix at its pole, det M = m^3 r^4 sin^2(th) -> 0).
 MASS_MIN_RECIPROCAL_CONDITION = 1e-12
 #: Relative inconsistency |U_perp^T (b - A a)| above which A q_ddot = b has no solution at
 #: a rank-deficient initial state (a singular configuration, e.g. Example 2 at (-1/2, -1)).
@@ -96,24 +98,28 @@ class Acceleration:
 
 
 class ConstrainedDynamics:
-    """Eq. (5) evaluated numerically for one compiled model and parameter vector.
+    """Eq. (5) evaluated numerically for one numeric model and parameter vector.
 
     Parameters
     ----------
-    model : LambdifiedModel
+    model : NumericModel
+        Its ``is_identity_mass`` skips the Cholesky factorization of M.
     p : ndarray, shape (k,)
         Parameter values.
-    identity_mass : bool
-        Skip the Cholesky factorization when M is the identity.
+    b_correction : callable, optional
+        ``(t, q, q_dot) -> (m,)`` added to b (Baumgarte stabilization sets it).
+    terms : callable, optional
+        ``(t, q, q_dot, p) -> (M, Q, A, b)``, the evaluator of the terms of Eq. (5);
+        default ``model.dynamics`` (for a lambdified model, generated on first use).
     """
 
-    def __init__(self, model: LambdifiedModel, p: np.ndarray, b_correction=None):
+    def __init__(self, model: NumericModel, p: np.ndarray, b_correction=None,
+                 terms: Callable | None = None):
         self.model = model
         self.p = p
         self.n, self.m = model.n, model.m
         self.identity_mass = model.is_identity_mass
-        #: (t, q, q_dot, p) -> (M, Q, A, b); the compiled backend installs its own.
-        self.evaluate_terms = None
+        self._evaluate_terms = terms
         #: Optional callable (t, q, q_dot) -> (m,) added to b (Baumgarte stabilization).
         self.b_correction = b_correction
         self.n_evaluations = 0
@@ -123,9 +129,9 @@ class ConstrainedDynamics:
 
     def terms(self, t: float, q: np.ndarray, q_dot: np.ndarray):
         """M (n,n), Q (n,), A (m,n), b (m,) at one state."""
-        if self.evaluate_terms is None:
-            self.evaluate_terms = self.model.dynamics  # generated on first use
-        M, Q, A, b = self.evaluate_terms(t, q, q_dot, self.p)
+        if self._evaluate_terms is None:
+            self._evaluate_terms = self.model.dynamics  # generated on first use
+        M, Q, A, b = self._evaluate_terms(t, q, q_dot, self.p)
         n, m = self.n, self.m
         M = np.asarray(M, dtype=float).reshape(n, n)
         Q = np.asarray(Q, dtype=float).reshape(n)
@@ -139,12 +145,12 @@ class ConstrainedDynamics:
         if self.identity_mass:
             return None
         if not np.all(np.isfinite(M)):
-            raise DynamicsError(f"mass matrix is not finite at t={t:.17g}, q={_fmt_vec(q)}")
+            raise DynamicsError(f"mass matrix is not finite at t={t:.17g}, q={format_vector(q)}")
         try:
             L = np.linalg.cholesky(M)
         except np.linalg.LinAlgError:
             raise SingularMassError(
-                f"mass matrix is not positive definite at t={t:.17g}, q={_fmt_vec(q)} "
+                f"mass matrix is not positive definite at t={t:.17g}, q={format_vector(q)} "
                 f"(smallest eigenvalue {np.linalg.eigvalsh((M + M.T) / 2).min():.3e})"
             ) from None
         d = np.abs(np.diag(L))
@@ -152,7 +158,7 @@ class ConstrainedDynamics:
         if ratio < MASS_MIN_RECIPROCAL_CONDITION:
             raise SingularMassError(
                 f"mass matrix is singular to working precision at t={t:.17g}, "
-                f"q={_fmt_vec(q)} (1/cond ~ {ratio:.3g} < {MASS_MIN_RECIPROCAL_CONDITION:g}): "
+                f"q={format_vector(q)} (1/cond ~ {ratio:.3g} < {MASS_MIN_RECIPROCAL_CONDITION:g}): "
                 "no acceleration is determined there (e.g. a coordinate singularity)")
         return L
 
@@ -167,7 +173,7 @@ class ConstrainedDynamics:
         result = self._acceleration(t, q, q_dot)
         if not np.all(np.isfinite(result.q_ddot)):
             raise DynamicsError(f"the acceleration is not finite (NaN/Inf) at t={t:.17g}, "
-                                f"q={_fmt_vec(q)}, q_dot={_fmt_vec(q_dot)}")
+                                f"q={format_vector(q)}, q_dot={format_vector(q_dot)}")
         return result
 
     def _acceleration(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> Acceleration:
@@ -217,7 +223,7 @@ class ConstrainedDynamics:
                 if kept > cal.rank:
                     raise RankLossError(
                         f"the rank of A rose from {cal.rank} (at the start: dependent "
-                        f"constraints) to {kept} at t={t:.17g}, q={_fmt_vec(q)} "
+                        f"constraints) to {kept} at t={t:.17g}, q={format_vector(q)} "
                         f"(singular value {s[cal.rank]:.3g} of {scale:.3g}): either the "
                         "constraints stopped being dependent or the drift off them is "
                         "large; tighten rtol/atol or use formulation: projection")
@@ -234,7 +240,7 @@ class ConstrainedDynamics:
         else:
             how = (f"sigma_{rank0}/sigma_1 = {margin:.3g} < {RANK_LOSS_RCOND:g} (rank "
                    f"{rank0} at the start)")
-        return (f"the constraint Jacobian A lost rank at t={t:.17g}, q={_fmt_vec(q)}: "
+        return (f"the constraint Jacobian A lost rank at t={t:.17g}, q={format_vector(q)}: "
                 f"{how}; {self.dependent_constraints(A, rank0)} (a singular configuration: "
                 "the constraint force needed to stay on the constraints grows without "
                 "bound, and the motion past it is not determined by Eq. (5))")
@@ -375,5 +381,6 @@ class ConstrainedDynamics:
         lam = np.linalg.pinv(B @ B.T, rcond=RANK_RCOND, hermitian=True) @ (b - A @ a)
         return lam, A.T @ lam
 
-def _fmt_vec(v: np.ndarray) -> str:
+def format_vector(v: np.ndarray) -> str:
+    """A vector in messages: its entries to 10 significant digits."""
     return "[" + ", ".join(f"{x:.10g}" for x in np.asarray(v).ravel()) + "]"

@@ -20,9 +20,10 @@ the manifest's ``simulate`` options exactly as to a parsed spec's.
 
 What a warm run cannot take from the library is derived on first use, from the same spec
 text (:class:`WarmSpec` and :class:`WarmModel` hand every other attribute to the full
-:class:`~cdyn.engine.spec.document.Spec` and :class:`~cdyn.engine.numeric.lambdified.LambdifiedModel`): the
-Python backend, the term derivatives of Radau's analytic Jacobian (n <= 8). Those runs are
-as correct as cold ones, only not faster. A manifest that cannot be read, or whose library
+:class:`~cdyn.engine.spec.document.Spec` and
+:class:`~cdyn.engine.numeric.lambdified.LambdifiedModel`): the Python backend, the term
+derivatives of Radau's analytic Jacobian (n <= 8). Those runs are as correct as cold
+ones, only not faster. A manifest that cannot be read, or whose library
 is gone, is a miss: the run is cold and writes a new one. ``cdyn cache clear`` removes them.
 """
 
@@ -40,7 +41,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cdyn.engine import __version__
-from cdyn.engine.compiled import backend as compiled
+from cdyn.engine.compiled.cache import cache_dir, library_path
+from cdyn.engine.compiled.toolchain import compiler, toolchain_text
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import write_text_atomic
 from cdyn.engine.io.versions import installed_version
@@ -124,8 +126,8 @@ class WarmSpec(_Derives):
 
 class WarmModel(_Derives, NumericModel):
     """A :class:`~cdyn.engine.numeric.interface.NumericModel` from a manifest, evaluated by its
-    compiled library (``library_key``; the backend installs its functions on load). Any
-    symbolic need derives the full LambdifiedModel from the warm spec."""
+    compiled library (``library_key``; a compiled run reads it through the library's
+    LibraryModel). Any symbolic need derives the full LambdifiedModel from the warm spec."""
 
     def __init__(self, doc: dict, spec: WarmSpec, library_key: str):
         self.spec = spec
@@ -160,11 +162,11 @@ def engine_digest() -> str:
 
 def input_key(raw: bytes, source: str, overrides: dict[str, str]) -> str | None:
     """The manifest key of one input (None when there is no C compiler: no warm runs)."""
-    cc = compiled.compiler()
+    cc = compiler()
     if cc is None:
         return None
     try:
-        toolchain = compiled.toolchain_text(cc)
+        toolchain = toolchain_text(cc)
     except OSError:
         return None
     doc = {"manifest": MANIFEST_VERSION, "cdyn": __version__, "engine": engine_digest(),
@@ -185,7 +187,7 @@ def _libc_version() -> str:
 
 
 def manifest_path(key: str) -> Path:
-    return compiled.cache_dir() / "runs" / f"{key}.json"
+    return cache_dir() / "runs" / f"{key}.json"
 
 
 # --- lookup and save ----------------------------------------------------------------------
@@ -222,7 +224,7 @@ def lookup(path: Path, overrides: dict[str, str]) -> tuple[str | None, WarmInput
                 doc.get("key") != key:
             return key, None
         library = doc["library"]
-        if not (compiled.cache_dir() / "models" / f"{library}.so").is_file():
+        if not library_path(library).is_file():
             return key, None
         spec = WarmSpec(str(path), text, overrides, path.stem, doc["spec"])
         model = WarmModel(doc["model"], spec, library)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 METHOD_NAMES = ("DOP853", "RK45", "Radau", "BDF", "LSODA", "auto")
 #: Formulations accepted by `simulate.formulation` (the run engine's registry matches).
 FORMULATION_NAMES = ("standard", "constraint-velocity", "projection", "baumgarte")
-#: Backends accepted by `simulate.backend` (:mod:`cdyn.engine.compiled.backend` says when
+#: Backends accepted by `simulate.backend` (:mod:`cdyn.engine.compiled.constants` says when
 #: `compiled` applies).
 BACKEND_NAMES = ("auto", "python", "compiled")
 #: Largest n for which implicit methods get the analytic Jacobian of Eq. (5) (above it,

@@ -135,7 +135,7 @@ static void cv_singular_range(int rows, int cols, double *G, double *smin, doubl
 /* The degradation threshold, CV_REPARTITION_RATIO unless the caller lowered it: when the
  * current set is still the one column pivoting would choose (J's velocity-quadratic rows
  * can make every set look degraded, Example 6D), Python keeps the set and lowers the
- * threshold below the present ratio, so C does not hand back at every step (issue #5). */
+ * threshold below the present ratio, so C does not hand back at every step. */
 static double cv_repartition_ratio = CV_REPARTITION_RATIO;
 
 void cdyn_cv_set_ratio(double ratio) { cv_repartition_ratio = ratio; }

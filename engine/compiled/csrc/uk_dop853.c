@@ -55,7 +55,7 @@ enum {
 
 /* A streamed run (Python's sink) reuses a window of sample rows: pause (ST_PAUSE) before a
  * step once the window is half full, so that Python empties it and no step can run past
- * its end unless one step alone covers half a window of sample times (issue #9). */
+ * its end unless one step alone covers half a window of sample times. */
 static int cdyn_stream_pause = 0;
 
 void cdyn_set_stream_pause(int on) { cdyn_stream_pause = on; }

@@ -214,7 +214,7 @@ static int radau_fd_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, 
 
 /* An analytic Jacobian supplied by the caller: the Python driver's, assembled from the
  * sympy derivatives of M, Q, A, b (engine/dynamics.py acceleration_jacobian), which forms
- * no symbolic inverse of K (issue #5). It returns 0 when it filled J (ny x ny, row-major)
+ * no symbolic inverse of K. It returns 0 when it filled J (ny x ny, row-major)
  * with finite values; else finite differences are used at that state. Jacobians are
  * evaluated a few times per hundred steps, so the call back into Python costs little. */
 typedef int (*cdyn_jacobian_fn)(double t, const double *y, double *J);

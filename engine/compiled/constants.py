@@ -1,0 +1,53 @@
+"""What the compiled backend's generator, builder, library and driver agree on: the code
+version, the templates and flags, the formulation codes, the methods and the C status
+codes; and :class:`Unsupported`, the one way any of them says the backend does not apply.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+#: Bump when the generated code changes meaning (part of the cache key).
+CODEGEN_VERSION = 5
+#: The hand-written C, in the order it follows the generated code: Eq. (5) and DOP853, then
+#: Radau IIA (it uses the first file's workspace and right-hand side), then the
+#: constraint-velocity formulation (it uses the LU of the second).
+TEMPLATES = tuple(Path(__file__).with_name("csrc") / name
+                  for name in ("uk_dop853.c", "uk_radau5.c", "uk_cvel.c"))
+#: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead
+#: of failing when it is loaded.
+CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fast-math",
+          "-Wl,-z,defs")
+#: Formulations the C code evaluates itself, by their code in the C ``run`` struct
+#: (Baumgarte adds its b correction in C; constraint-velocity solves its dependent
+#: velocities in C, and its dependent set is chosen by the Python formulation object at
+#: the start and at each restart).
+FORMULATIONS = {"standard": 0, "baumgarte": 1, "constraint-velocity": 2}
+#: Methods each formulation runs with in C.
+FORMULATION_METHODS = {"standard": ("DOP853", "Radau"), "baumgarte": ("DOP853", "Radau"),
+                       "constraint-velocity": ("DOP853", "Radau")}
+METHODS = ("DOP853", "Radau")
+#: Target wall time of one chunk of steps (the signal / wall-time check interval).
+CHUNK_SECONDS = 0.1
+#: Rows of the sample window of a streamed run (``sink_block``): 2 MB for n = 2.
+STREAM_WINDOW_ROWS = 65536
+
+#: Status codes the C drivers and evaluations return (csrc/uk_dop853.c).
+ST_DONE, ST_PAUSE, ST_TOO_SMALL, ST_STATE_NONFINITE = 0, 1, 2, 3
+ST_ACC_NONFINITE, ST_M_NONFINITE, ST_M_NOT_PD, ST_NO_MEMORY = 4, 5, 6, 7
+ST_DEP_NONFINITE, ST_RESTART = 8, 9
+
+
+class Unsupported(Exception):
+    """The compiled backend does not apply (the message says why)."""
+
+
+def applicability(formulation: str, method: str) -> str | None:
+    """None when the compiled backend can run this configuration, else the reason."""
+    if formulation not in FORMULATIONS:
+        return (f"formulation '{formulation}' runs on the Python backend only "
+                f"(compiled: {', '.join(FORMULATIONS)})")
+    if method not in FORMULATION_METHODS[formulation]:
+        return (f"method '{method}' runs on the Python backend only (compiled, formulation "
+                f"{formulation}: {', '.join(FORMULATION_METHODS[formulation])})")
+    return None

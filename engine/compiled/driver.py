@@ -1,0 +1,349 @@
+"""The compiled driver: DOP853 or Radau IIA in C, called chunk by chunk from Python.
+
+It has the Python driver's contract (:class:`cdyn.engine.integrate.driver.Driver` owns the
+ending of both): every accepted state is checked for NaN/Inf, ``max_steps`` is exact,
+``max_wall_time`` and SIGINT/SIGTERM are honoured between chunks of steps (each chunk is
+sized to take ~CHUNK_SECONDS), the samples come from each step's dense output and the same
+:class:`~cdyn.engine.integrate.trajectory.Trajectory` is returned with the same failure
+messages. No Python runs per step: C pauses only at the end of a chunk, when the stream
+window is half full, or when constraint-velocity's dependent set degrades.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from cdyn.engine.compiled.constants import (
+    CHUNK_SECONDS,
+    FORMULATION_METHODS,
+    FORMULATIONS,
+    ST_DONE,
+    ST_PAUSE,
+    ST_RESTART,
+    ST_STATE_NONFINITE,
+    ST_TOO_SMALL,
+    STREAM_WINDOW_ROWS,
+)
+from cdyn.engine.compiled.library import (
+    JACOBIAN_CALLBACK,
+    CompiledLibrary,
+    RunState,
+    partition_arrays,
+    ptr,
+)
+from cdyn.engine.formulations import Formulation
+from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
+from cdyn.engine.integrate.driver import Driver
+from cdyn.engine.integrate.trajectory import Trajectory
+from cdyn.engine.interrupts import Interrupted
+from cdyn.engine.numeric.dynamics import DynamicsError
+
+#: Steps of the first chunk (DOP853; Radau's steps cost more); later chunks adapt to
+#: CHUNK_SECONDS between these bounds.
+FIRST_CHUNK_STEPS = {"DOP853": 1000, "Radau": 100}
+MIN_CHUNK_STEPS, MAX_CHUNK_STEPS = 10, 10**6
+#: A kept, degraded dependent set is handed back again when its ratio halves.
+KEPT_SET_RATIO_FACTOR = 0.5
+
+
+class StreamOverflow(RuntimeError):
+    """One step covered more sample times than the stream window holds."""
+
+
+class StepLog(Sequence):
+    """(t, h) of the accepted steps, stored as two arrays (a sequence of tuples to readers)."""
+
+    def __init__(self, t: np.ndarray, h: np.ndarray):
+        self.t_values, self.h_values = t, h
+
+    def __len__(self):
+        return len(self.t_values)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        return float(self.t_values[k]), float(self.h_values[k])
+
+
+def _jacobian_callback(jacobian: Callable, ny: int, pending: list):
+    """Wrap ``jacobian(t, y) -> (ny, ny) or None`` for the C Radau. An exception cannot
+    cross the C frames: numerical trouble returns 1 (C then uses finite differences) and a
+    signal's Interrupted is kept in ``pending`` for the driver to raise when C returns."""
+    def call(t, y_ptr, J_ptr):
+        try:
+            y = np.ctypeslib.as_array(y_ptr, shape=(ny,)).copy()
+            J = jacobian(t, y)
+            if J is None or not np.all(np.isfinite(J)):
+                return 1
+            np.ctypeslib.as_array(J_ptr, shape=(ny * ny,))[:] = np.asarray(J).ravel()
+            return 0
+        except (Interrupted, KeyboardInterrupt) as exc:
+            pending.append(exc)
+            return 1
+        except (DynamicsError, ValueError, FloatingPointError, ZeroDivisionError,
+                np.linalg.LinAlgError):
+            return 1
+
+    return JACOBIAN_CALLBACK(call)
+
+
+class CompiledDriver(Driver):
+    """DOP853 or Radau IIA in C from (t0, y0) to t1 (see the module docstring).
+
+    Parameters
+    ----------
+    library : CompiledLibrary
+    formulation : Formulation
+        ``standard``, ``baumgarte`` or ``constraint-velocity`` (its dependent set at t0,
+        from ``initial``, is used; when C reports that the set has degraded it is
+        re-chosen by the object's ``restart``, counted in ``n_restarts`` as on the Python
+        driver). Its ``dynamics.p`` is the parameter vector.
+    method : {"DOP853", "Radau"}
+    alpha, beta : float
+        Baumgarte coefficients.
+    jacobian : callable, optional
+        ``(t, y) -> (2n, 2n) or None``: Radau's analytic Jacobian (formulation
+        ``standard``), called back from C; else finite differences in C.
+    sink_block : callable, optional
+        ``sink_block(t (k,), q (k, n), q_dot (k, n))`` receives the samples block by block
+        (C fills a window of STREAM_WINDOW_ROWS rows, emptied after every call) instead of
+        the Trajectory holding them: memory stays flat in the number of samples. Raises
+        :class:`StreamOverflow` when one step produced more samples than the window holds
+        (the caller then runs again without a sink).
+    """
+
+    def __init__(self, library: CompiledLibrary, formulation: Formulation, method: str,
+                 t0: float, y0: np.ndarray, t1: float, sample_times: np.ndarray, *,
+                 rtol: float, atol: float, max_steps: int, max_wall_time: float,
+                 alpha: float = 1.0, beta: float = 1.0,
+                 progress: Callable[[float], None] | None = None,
+                 jacobian: Callable | None = None, sink_block: Callable | None = None):
+        name = formulation.name
+        if method not in FORMULATION_METHODS.get(name, ()):
+            raise ValueError(f"the compiled backend has no method {method!r} for {name}")
+        sample_times = np.ascontiguousarray(sample_times, dtype=float)
+        super().__init__(method, t0, t1, sample_times, max_steps=max_steps,
+                         max_wall_time=max_wall_time, progress=progress)
+        self.library, self.lib = library, library.lib
+        self.cv = formulation if name == "constraint-velocity" else None
+        self.radau = method == "Radau"
+        self.sink_block = sink_block
+        self.pending: list = []  # a signal caught inside the Jacobian callback
+        self.callback = None
+        if self.radau:
+            self.traj.jacobian = "finite differences"
+            if name == "standard" and jacobian is not None:
+                self.callback = _jacobian_callback(jacobian, 2 * library.n, self.pending)
+                self.traj.jacobian = "analytic"
+        n = self.n = library.n
+        self.total = len(sample_times)
+        self.window = self.total if sink_block is None else \
+            max(1, min(self.total, STREAM_WINDOW_ROWS))
+        self.samples = np.empty((self.window, 2 * n))
+        self.offset = 0  # index in sample_times of samples[0] (always 0 without a sink)
+        self.y = np.zeros(2 * n)  # constraint-velocity's state has n + (n - r) entries
+        self.y[:len(y0)] = y0
+        self.f = np.empty(2 * n)
+        self.index, self.qd_dep = partition_arrays(self.cv, n)
+        self.err = np.empty(2 * n)
+        self.p = np.ascontiguousarray(formulation.dynamics.p, dtype=float)
+        self.run_state = run = RunState(
+            t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
+            max_steps=max_steps, n_samples=self.window, formulation=FORMULATIONS[name],
+            have_f=0, ny=len(y0))
+        first = 0
+        while first < self.window and sample_times[first] <= t0:
+            self.samples[first] = np.concatenate(self.cv.state(t0, np.asarray(
+                y0, dtype=float))) if self.cv is not None else self.y
+            first += 1
+        self.first = run.next_sample = first
+        self.log_t: list[np.ndarray] = []
+        self.log_h: list[np.ndarray] = []
+        self.chunk = FIRST_CHUNK_STEPS[method]
+        self.memory = None
+        self.count = 0
+
+    # --- the loop -------------------------------------------------------------------
+    def _integrate(self) -> None:
+        if not np.all(np.isfinite(self.y)):
+            raise DynamicsError("initial state is not finite")
+        self._prepare()
+        run = self.run_state
+        while True:
+            if self.out_of_budget(run.n_steps if self.t < self.t1 else 0):
+                break
+            status, elapsed = self._chunk()
+            if status == ST_DONE:
+                break
+            if status == ST_RESTART:
+                self._degraded_set()
+                continue
+            if status == ST_PAUSE:
+                if self.progress is not None:
+                    self.progress(self.t)
+                self.chunk = int(min(max(self.chunk * CHUNK_SECONDS / max(elapsed, 1e-6),
+                                         MIN_CHUNK_STEPS), MAX_CHUNK_STEPS))
+                continue
+            self._fail(status)
+            break
+
+    def _prepare(self) -> None:
+        """The library's settings for this run (undone by :meth:`_release`)."""
+        if self.cv is not None:
+            self.lib.cdyn_cv_set_ratio(CV_REPARTITION_RATIO)
+        if self.radau:
+            self._fresh_radau_memory()
+            if self.callback is not None:
+                self.lib.cdyn_set_jacobian_callback(self.callback)
+        self.lib.cdyn_set_stream_pause(1 if self.sink_block is not None else 0)
+
+    def _chunk(self) -> tuple[int, float]:
+        """One call of the C driver: up to ``chunk`` steps; (status, its wall time)."""
+        run, lib = self.run_state, self.lib
+        run.chunk_end = run.n_steps + self.chunk
+        run.n_logged = 0
+        buf_t, buf_h = np.empty(self.chunk), np.empty(self.chunk)
+        times = self.sample_times[self.offset:] if self.offset else self.sample_times
+        args = (ptr(self.p), ptr(self.y), ptr(self.f), ptr(times), ptr(self.samples),
+                ptr(buf_t), ptr(buf_h), ptr(self.err), ptr(self.index), ptr(self.qd_dep))
+        tick = time.perf_counter()
+        if self.radau:
+            status = lib.cdyn_radau5(ctypes.byref(run), self.memory, *args)
+        else:
+            status = lib.cdyn_dop853(ctypes.byref(run), *args)
+        elapsed = time.perf_counter() - tick
+        if self.sink_block is not None:
+            self._flush()
+        if self.pending:
+            raise self.pending[0]
+        self.log_t.append(buf_t[:run.n_logged])
+        self.log_h.append(buf_h[:run.n_logged])
+        self.t = run.t
+        return status, elapsed
+
+    def _degraded_set(self) -> None:
+        """C handed back: constraint-velocity's dependent set degraded at t. Re-choose it
+        from the full state there (``err`` holds [q, q_dot]) and restart with the last
+        step size, as the Python driver does; or keep it when no set is better."""
+        cv, n, t = self.cv, self.n, self.t
+        cv._qd_dep = self.qd_dep[:len(cv.dependent)].copy()
+        # A set that degrades step after step is a rank loss of J = A: the Python driver's
+        # rank test, here at each hand-back (raises RankLossError), instead of 10^5
+        # re-partitions into the singular point.
+        q_now, q_dot_now = self.err[:n].copy(), self.err[n:].copy()
+        cv.dynamics.rank_margin(t, q_now, q_dot_now)
+        keep, ratio = cv.degraded_but_best(t, q_now, q_dot_now)
+        if keep:
+            # No better set: keep this one and hand back only if it degrades further (the
+            # Python formulation does not restart here either). C set have_f = 0: the
+            # next call re-evaluates f at (t, y).
+            self.lib.cdyn_cv_set_ratio(KEPT_SET_RATIO_FACTOR * ratio)
+            if self.radau:  # Radau's memory is reset as on a restart
+                self._fresh_radau_memory()
+            return
+        self.lib.cdyn_cv_set_ratio(CV_REPARTITION_RATIO)
+        y_new = cv.restart(t, q_now, q_dot_now)
+        self.y[:] = 0.0
+        self.y[:len(y_new)] = y_new
+        self.run_state.ny = len(y_new)
+        self.index, self.qd_dep = partition_arrays(cv, n)
+        self.traj.n_restarts += 1
+        if self.radau:  # a new solver, as the Python driver's make_solver: new f and J
+            self._fresh_radau_memory()
+        if self.progress is not None:
+            self.progress(t)
+
+    def _fail(self, status: int) -> None:
+        """The failure of a C status other than done / pause / restart."""
+        run, t = self.run_state, self.t
+        if status == ST_TOO_SMALL:
+            self.traj.fail(f"{self.method} failed at t={t:.17g}: Required step size is less "
+                           "than spacing between numbers.")
+        elif status == ST_STATE_NONFINITE:
+            bad = np.flatnonzero(~np.isfinite(self.err[:run.ny]))
+            self.traj.fail(f"state became non-finite (NaN/Inf) in a step from t={t:.17g} to "
+                           f"t={run.err_t:.17g} (state entries {bad.tolist()})")
+        else:
+            self.traj.fail(f"stopped at t={t:.17g}: "
+                           f"{self.library.dynamics_message(status, run.err_t, self.err, self.p)}")
+
+    def _fresh_radau_memory(self) -> None:
+        """A new Radau workspace (new f and J, as the Python driver's make_solver)."""
+        if self.memory:
+            self.lib.cdyn_radau_free(self.memory)
+        self.memory = self.lib.cdyn_radau_new()
+        if not self.memory:
+            raise DynamicsError("out of memory in the compiled backend")
+
+    def _flush(self) -> None:
+        """Hand the window's samples to the sink, then reuse the window from the next
+        sample time on; refuse (StreamOverflow) if a step skipped sample times."""
+        run, n = self.run_state, self.n
+        k = int(run.next_sample)
+        if k:
+            block_t = self.sample_times[self.offset:self.offset + k].copy()
+            if self.offset == 0:
+                block_t[:self.first] = self.t0
+            self.sink_block(block_t, self.samples[:k, :n].copy(),
+                            self.samples[:k, n:].copy())
+        self.offset += k
+        run.next_sample = 0
+        run.n_samples = min(self.window, self.total - self.offset)
+        if self.offset < self.total and self.sample_times[self.offset] <= run.t and \
+                k == self.window:
+            raise StreamOverflow(f"a step at t={run.t:.17g} covered more than {self.window} "
+                                 "sample times")
+
+    # --- the ending -----------------------------------------------------------------
+    def _release(self) -> None:
+        self.lib.cdyn_set_stream_pause(0)
+        if self.callback is not None:  # never leave C holding a pointer into a dead closure
+            self.lib.cdyn_set_jacobian_callback(JACOBIAN_CALLBACK())
+        if self.memory:
+            self.lib.cdyn_radau_free(self.memory)
+            self.memory = None
+        if self.cv is not None:
+            self.cv._qd_dep = self.qd_dep[:len(self.cv.dependent)].copy()
+
+    def _finish(self) -> None:
+        traj, run, n = self.traj, self.run_state, self.n
+        if self.cv is None:  # y = [q, q_dot] where the run stopped: failure diagnosis
+            traj.last_state = (self.y[:n].copy(), self.y[n:2 * n].copy())
+        if self.sink_block is None:
+            self.count = int(run.next_sample)
+            times = self.sample_times[:self.count].copy()
+            times[:self.first] = self.t0
+            traj.t = times.tolist()
+            # (N, n) arrays, not lists of row views: a view per sample cost ~400 MB at 10^6
+            # samples for a 32 MB array.
+            traj.q = self.samples[:self.count, :n]
+            traj.q_dot = self.samples[:self.count, n:]
+        else:
+            if run.next_sample:  # a failure or interruption between flushes
+                self._flush()
+            self.count = self.offset  # the samples went to the sink; traj.t stays empty
+        traj.n_steps = int(run.n_steps)
+        traj.nfev = int(run.nfev)
+        traj.njev, traj.nlu = int(run.njev), int(run.nlu)
+        if run.n_jac_fallback:
+            traj.jacobian = (f"analytic (finite differences at {int(run.n_jac_fallback)} of "
+                             f"{int(run.njev)} evaluations, where it was not finite)")
+        traj.steps = StepLog(np.concatenate(self.log_t) if self.log_t else np.zeros(0),
+                             np.concatenate(self.log_h) if self.log_h else np.zeros(0))
+
+    def _samples_taken(self) -> int:
+        return self.count
+
+
+def integrate_compiled(library: CompiledLibrary, formulation: Formulation, method: str,
+                       t0: float, y0: np.ndarray, t1: float, sample_times: np.ndarray,
+                       **options) -> Trajectory:
+    """Integrate in C from (t0, y0) to t1; ``options`` as :class:`CompiledDriver`'s.
+    Failures (non-finite state or acceleration, step size underflow, work limits) are
+    reported in the Trajectory's ``status``/``message`` with the time reached."""
+    return CompiledDriver(library, formulation, method, t0, y0, t1, sample_times,
+                          **options).run()

@@ -1,0 +1,354 @@
+"""A loaded compiled library of one model, and the numeric model it evaluates.
+
+:class:`CompiledLibrary` holds the ctypes library (loaded from the cache by :func:`load`)
+and calls its evaluations: the terms of Eq. (5), the first-order right-hand side and its
+Jacobian, the constraints and the residuals at many samples. :class:`LibraryModel` is the
+:class:`~cdyn.engine.numeric.interface.NumericModel` those evaluations give: a run on the
+compiled backend reads its model through it (initial data, projections, q recovery,
+Eq. (5)'s terms), with the same values as the C integrator uses. This module needs no
+sympy: a warm run (cdyn.engine.run.warm) loads its library with it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from cdyn.engine.compiled.cache import library_path
+from cdyn.engine.compiled.constants import (
+    FORMULATIONS,
+    ST_DEP_NONFINITE,
+    ST_M_NONFINITE,
+    ST_M_NOT_PD,
+    ST_NO_MEMORY,
+    Unsupported,
+)
+from cdyn.engine.numeric.dynamics import DynamicsError, format_vector
+from cdyn.engine.numeric.interface import NumericModel
+
+
+class RunState(ctypes.Structure):
+    """The C ``run`` struct: one integration's settings, position and counters."""
+
+    _fields_ = [(k, ctypes.c_double) for k in
+                ("t", "t1", "h_abs", "rtol", "atol", "alpha", "beta", "err_t")] + \
+               [(k, ctypes.c_long) for k in
+                ("nfev", "n_steps", "max_steps", "chunk_end", "next_sample", "n_samples",
+                 "n_logged")] + \
+               [("formulation", ctypes.c_int), ("have_f", ctypes.c_int)] + \
+               [(k, ctypes.c_long) for k in ("njev", "nlu", "n_jac_fallback")] + \
+               [("ny", ctypes.c_int)]
+
+
+#: C signature of the Jacobian callback: (t, y (ny,), J (ny*ny, row-major) out) -> 0 if set.
+JACOBIAN_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_double,
+                                     ctypes.POINTER(ctypes.c_double),
+                                     ctypes.POINTER(ctypes.c_double))
+
+
+def ptr(a: np.ndarray):
+    """The data pointer of a contiguous float64/int array, for ctypes."""
+    return a.ctypes.data_as(ctypes.c_void_p)
+
+
+def partition_arrays(formulation, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """([r, dependent..., independent...] as C ints, the last dependent velocities (n,))
+    of a constraint-velocity formulation object (zeros when there is none)."""
+    index = np.zeros(1 + n, dtype=np.intc)
+    qd_dep = np.zeros(max(n, 1))
+    if formulation is not None:
+        dep = np.asarray(formulation.dependent, dtype=int)
+        ind = np.asarray(formulation.independent, dtype=int)
+        index[0] = len(dep)
+        index[1:1 + len(dep)] = dep
+        index[1 + len(dep):1 + n] = ind
+        qd_dep[:len(dep)] = np.asarray(formulation._qd_dep, dtype=float)[:len(dep)]
+    return index, qd_dep
+
+
+def _declare(lib: ctypes.CDLL) -> None:
+    """The argument and result types of the library's exported functions."""
+    vp, dbl, lng = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
+    lib.cdyn_dop853.argtypes = [vp] * 11
+    lib.cdyn_radau5.argtypes = [vp] * 12
+    lib.cdyn_radau5.restype = ctypes.c_int
+    lib.cdyn_radau_new.argtypes = []
+    lib.cdyn_radau_new.restype = vp
+    lib.cdyn_radau_free.argtypes = [vp]
+    lib.cdyn_radau_free.restype = None
+    lib.cdyn_set_stream_pause.argtypes = [ctypes.c_int]
+    lib.cdyn_set_stream_pause.restype = None
+    lib.cdyn_cv_set_ratio.argtypes = [dbl]
+    lib.cdyn_cv_set_ratio.restype = None
+    lib.cdyn_set_jacobian_callback.argtypes = [JACOBIAN_CALLBACK]
+    lib.cdyn_set_jacobian_callback.restype = None
+    lib.cdyn_jacobian.argtypes = [vp, vp, dbl, vp, ctypes.c_int, vp, vp]
+    lib.cdyn_jacobian.restype = ctypes.c_int
+    lib.cdyn_rhs.argtypes = [vp, vp, dbl, vp, vp, vp, vp, vp]
+    lib.cdyn_terms_dense.argtypes = [dbl] + [vp] * 7
+    lib.cdyn_residuals.argtypes = [lng] + [vp] * 7
+    for f in (lib.cdyn_dop853, lib.cdyn_rhs, lib.cdyn_terms_dense, lib.cdyn_residuals):
+        f.restype = ctypes.c_int
+    for f in (lib.cdyn_position_jac, lib.cdyn_velocity_jac):
+        f.argtypes = [dbl] + [vp] * 5
+        f.restype = None
+
+
+class CompiledLibrary:
+    """A loaded shared library for one model (see the module docstring).
+
+    Attributes
+    ----------
+    path : Path
+        The cached library.
+    key : str
+        Its cache key (the file's stem).
+    cache_hit : bool
+        True when the library was found in the cache (no compilation in this process).
+    has_jacobian : bool
+        Whether the library has the analytic Jacobian of the acceleration (a check of
+        the Jacobian runs use; see codegen.ModelSource.acceleration_jacobian).
+    build_s : float
+        Time spent generating and compiling (0 on a cache hit, apart from hashing).
+    """
+
+    def __init__(self, model: NumericModel, lib: ctypes.CDLL, path: Path, cache_hit: bool,
+                 build_s: float, jacobian: bool = False):
+        self.has_jacobian = jacobian
+        self.n, self.m, self.h = model.n, model.m, model.h
+        self.n_invariants = len(model.invariant_names)
+        self.lib, self.path, self.cache_hit, self.build_s = lib, path, cache_hit, build_s
+        self.key = Path(path).stem
+        sizes = np.zeros(6, dtype=np.intc)
+        lib.cdyn_sizes(ptr(sizes))
+        expected = [self.n, self.m, self.h, len(model.p), self.n_invariants]
+        if sizes[:5].tolist() != expected:  # a stale or foreign library: never trust it
+            raise Unsupported(f"cached library {path} has sizes {sizes[:5].tolist()}, "
+                              f"expected {expected}")
+        _declare(lib)
+        # The derivatives of M, Q, A, b for the analytic Jacobian (libraries of n <= 8
+        # whose derivatives have a C translation).
+        self._term_derivatives = getattr(lib, "cdyn_term_derivatives", None)
+        if self._term_derivatives is not None:
+            self._term_derivatives.argtypes = [ctypes.c_double] + [ctypes.c_void_p] * 4
+            self._term_derivatives.restype = None
+            n, m = self.n, self.m
+            self._td_shapes = ([(n, n)] * (n + 2) + ([(m, n)] * (2 * n) if m else [])
+                               + [(m, n)] * 2)
+
+    @property
+    def has_term_derivatives(self) -> bool:
+        """Whether the library evaluates the derivatives of M, Q, A, b."""
+        return self._term_derivatives is not None
+
+    # --- evaluations of the numeric interface (same values as the C integrator's) ------
+    def terms(self, t, q, q_dot, p):
+        """(M (n,n), Q (n,), A (m,n), b (m,)) -- as ``LambdifiedModel.dynamics``."""
+        n, m = self.n, self.m
+        M, Q = np.empty((n, n)), np.empty(n)
+        A, b = np.empty((m, n)), np.empty(m)
+        self.lib.cdyn_terms_dense(float(t), ptr(np.ascontiguousarray(q, dtype=float)),
+                                  ptr(np.ascontiguousarray(q_dot, dtype=float)),
+                                  ptr(np.ascontiguousarray(p, dtype=float)),
+                                  ptr(M), ptr(Q), ptr(A), ptr(b))
+        return M, Q, A, b
+
+    def mass(self, t, q, q_dot, p):
+        """(M (n, n),) -- as ``LambdifiedModel.mass``."""
+        return (self.terms(t, q, q_dot, p)[0],)
+
+    def position_constraints(self, t, q, q_dot, p):
+        """(phi (h,), phi_q (h, n)) -- as ``LambdifiedModel.position_constraints``."""
+        phi, PJ = np.zeros(self.h), np.zeros((self.h, self.n))
+        self._call(self.lib.cdyn_position_jac, t, q, q_dot, p, phi, PJ)
+        return phi, PJ
+
+    def velocity_constraints(self, t, q, q_dot, p):
+        """([phi_dot; psi] (m,), its q_dot-Jacobian (m, n))."""
+        g, J = np.zeros(self.m), np.zeros((self.m, self.n))
+        self._call(self.lib.cdyn_velocity_jac, t, q, q_dot, p, g, J)
+        return g, J
+
+    def term_derivatives(self, t, q, q_dot, p) -> list[np.ndarray]:
+        """The list ``LambdifiedModel.term_derivatives`` returns (same order and shapes),
+        evaluated by the library (only when :attr:`has_term_derivatives`)."""
+        sizes = [r * c for r, c in self._td_shapes]
+        D = np.zeros(sum(sizes))
+        with np.errstate(all="ignore"):
+            self._term_derivatives(float(t), ptr(np.ascontiguousarray(q, dtype=float)),
+                                   ptr(np.ascontiguousarray(q_dot, dtype=float)),
+                                   ptr(np.ascontiguousarray(p, dtype=float)), ptr(D))
+        out, k = [], 0
+        for (r, c), size in zip(self._td_shapes, sizes, strict=True):
+            out.append(D[k:k + size].reshape(r, c))
+            k += size
+        return out
+
+    def _call(self, fn, t, q, q_dot, p, out1, out2):
+        with np.errstate(all="ignore"):
+            fn(float(t), ptr(np.ascontiguousarray(q, dtype=float)),
+               ptr(np.ascontiguousarray(q_dot, dtype=float)),
+               ptr(np.ascontiguousarray(p, dtype=float)), ptr(out1), ptr(out2))
+
+    # --- the first-order system -------------------------------------------------------
+    def rhs_function(self, p, name: str = "standard", alpha: float = 1.0, beta: float = 1.0,
+                     formulation=None) -> Callable[[float, np.ndarray], np.ndarray]:
+        """f(t, y) of formulation ``name``'s first-order system; raises DynamicsError like
+        the Python right-hand side.
+
+        ``formulation`` is the constraint-velocity formulation object (its current
+        dependent set and last dependent velocities are read at each call); required for
+        that formulation."""
+        run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta)
+        p = np.ascontiguousarray(p, dtype=float)
+        err = np.empty(2 * self.n)
+        if name != "constraint-velocity":
+            formulation = None
+        elif formulation is None:
+            raise ValueError("the constraint-velocity right-hand side needs its formulation")
+
+        def rhs(t, y):
+            y = np.ascontiguousarray(y, dtype=float)
+            f = np.empty(2 * self.n)
+            index, qd_dep = partition_arrays(formulation, self.n)
+            run.ny = len(y)
+            st = self.lib.cdyn_rhs(ctypes.byref(run), ptr(p), float(t), ptr(y), ptr(f),
+                                   ptr(err), ptr(index), ptr(qd_dep))
+            if st:
+                raise DynamicsError(self.dynamics_message(st, run.err_t, err, p))
+            if formulation is not None:
+                formulation._qd_dep = qd_dep[:len(formulation.dependent)].copy()
+            return f[:len(y)]
+
+        return rhs
+
+    def jacobian(self, t, y, p, analytic: bool = True, name: str = "standard",
+                 alpha: float = 1.0, beta: float = 1.0) -> np.ndarray:
+        """d f/d y (2n, 2n) as the C Radau computes it: analytic where this library has it
+        (formulation ``standard``) and it is finite, else column-wise finite differences.
+
+        Raises
+        ------
+        DynamicsError
+            The right-hand side fails at (t, y) or a perturbed state.
+        """
+        run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta)
+        J = np.empty((2 * self.n, 2 * self.n))
+        err = np.empty(2 * self.n)
+        p = np.ascontiguousarray(p, dtype=float)
+        st = self.lib.cdyn_jacobian(ctypes.byref(run), ptr(p), float(t),
+                                    ptr(np.ascontiguousarray(y, dtype=float)), int(analytic),
+                                    ptr(J), ptr(err))
+        if st:
+            raise DynamicsError(self.dynamics_message(st, run.err_t, err, p))
+        return J
+
+    def residuals(self, t, q, q_dot, p):
+        """phi (N,h), [phi_dot; psi] (N,m), invariants (N,k) at N samples."""
+        t = np.ascontiguousarray(t, dtype=float)
+        N = len(t)
+        q = np.ascontiguousarray(q, dtype=float).reshape(N, self.n)
+        q_dot = np.ascontiguousarray(q_dot, dtype=float).reshape(N, self.n)
+        phi, g = np.empty((N, self.h)), np.empty((N, self.m))
+        inv = np.empty((N, self.n_invariants))
+        with np.errstate(all="ignore"):
+            self.lib.cdyn_residuals(N, ptr(t), ptr(q), ptr(q_dot),
+                                    ptr(np.ascontiguousarray(p, dtype=float)),
+                                    ptr(phi), ptr(g), ptr(inv))
+        return phi, g, inv
+
+    def dynamics_message(self, status: int, t: float, y: np.ndarray, p) -> str:
+        """The DynamicsError text of a C status code at (t, y = [q, q_dot])."""
+        n = self.n
+        q, q_dot = y[:n], y[n:]
+        if status == ST_M_NONFINITE:
+            return f"mass matrix is not finite at t={t:.17g}, q={format_vector(q)}"
+        if status == ST_M_NOT_PD:
+            M = self.terms(t, q, q_dot, p)[0]
+            return (f"mass matrix is not positive definite at t={t:.17g}, "
+                    f"q={format_vector(q)} (smallest eigenvalue "
+                    f"{np.linalg.eigvalsh((M + M.T) / 2).min():.3e})")
+        if status == ST_NO_MEMORY:
+            return "out of memory in the compiled backend"
+        if status == ST_DEP_NONFINITE:  # the Python formulation's message
+            return f"dependent velocities are not finite at t={t:.17g}"
+        return (f"the acceleration is not finite (NaN/Inf) at t={t:.17g}, "
+                f"q={format_vector(q)}, q_dot={format_vector(q_dot)}")
+
+
+class LibraryModel(NumericModel):
+    """The numeric model a compiled run reads: its evaluations from the library, and
+    explicitly from ``base`` (the lambdified or warm model) only what the library lacks
+    (the invariants one state at a time, term derivatives it has no C translation of, the
+    symbolic system of cold initial data).
+
+    Parameters
+    ----------
+    base : NumericModel
+    library : CompiledLibrary
+    """
+
+    def __init__(self, base: NumericModel, library: CompiledLibrary):
+        self.base, self.library = base, library
+        self.n, self.h, self.u, self.m = base.n, base.h, base.u, base.m
+        self.coordinates = base.coordinates
+        self.is_identity_mass = base.is_identity_mass
+        self.parameter_names = base.parameter_names
+        self.p = base.p
+        self.invariant_names = base.invariant_names
+        self.has_term_derivatives = base.has_term_derivatives
+        self.dynamics = library.terms
+        self.position_constraints = library.position_constraints
+        self.velocity_constraints = library.velocity_constraints
+        self.mass = library.mass
+
+    @property
+    def term_derivatives(self) -> Callable | None:
+        """The library's term derivatives, else the base model's (None where it has none)."""
+        if self.library.has_term_derivatives and self.base.has_term_derivatives:
+            return self.library.term_derivatives
+        return self.base.term_derivatives
+
+    @property
+    def _invariant_functions(self) -> Callable | None:
+        return self.base._invariant_functions
+
+    @property
+    def system(self):
+        """The symbolic system (cold runs' initial data read the spec through it)."""
+        return self.base.system
+
+
+#: Libraries loaded in this process, by cache key.
+_LOADED: dict[str, CompiledLibrary] = {}
+
+
+def loaded(key: str) -> CompiledLibrary | None:
+    """The library of ``key`` if this process has loaded it."""
+    return _LOADED.get(key)
+
+
+def load(model: NumericModel, key: str, jacobian: bool, cache_hit: bool = True,
+         started: float | None = None) -> CompiledLibrary | None:
+    """Load the cached library ``key`` for ``model`` (None when it is missing or damaged:
+    a damaged entry is removed, never trusted). ``model`` needs only the numeric interface
+    (n, m, h, p, invariant_names), so a warm run loads it without sympy."""
+    started = time.perf_counter() if started is None else started
+    if key in _LOADED:
+        return _LOADED[key]
+    lib_path = library_path(key)
+    if not lib_path.is_file():
+        return None
+    try:
+        lib = ctypes.CDLL(str(lib_path))
+        library = CompiledLibrary(model, lib, lib_path, cache_hit,
+                                  time.perf_counter() - started, jacobian)
+    except (OSError, AttributeError, Unsupported):
+        lib_path.unlink(missing_ok=True)
+        return None
+    _LOADED[key] = library
+    return library

@@ -1,0 +1,308 @@
+"""The two backends a run integrates on, behind one interface, and the choice between them.
+
+:class:`Backend` is what a run asks of a backend: the numeric model it reads, the
+evaluator of Eq. (5)'s terms its dynamics are built with, the first-order right-hand side,
+and :meth:`Backend.integrate` -> Trajectory. :class:`PythonBackend` runs scipy's solvers on
+the lambdified model; :class:`CompiledBackend` runs the C drivers on a compiled library
+(and checks their result with Python replays: the C drivers do not watch the rank of A).
+How a run ends (a failure, a budget, a signal) is decided once, in the drivers' base class
+(:class:`cdyn.engine.integrate.driver.Driver`), for both. :func:`select_backend` makes the
+one :class:`BackendDecision` of a run.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from cdyn.engine.compiled.build import build
+from cdyn.engine.compiled.constants import Unsupported, applicability
+from cdyn.engine.compiled.driver import StreamOverflow, integrate_compiled
+from cdyn.engine.compiled.library import CompiledLibrary, LibraryModel, load
+from cdyn.engine.errors import Problem, SpecError
+from cdyn.engine.formulations import Formulation
+from cdyn.engine.integrate.audits import audit_rank, diagnose_failure
+from cdyn.engine.integrate.driver import integrate_python
+from cdyn.engine.integrate.trajectory import Trajectory
+from cdyn.engine.numeric.dynamics import ConstrainedDynamics, RankCalibration
+from cdyn.engine.numeric.interface import NumericModel
+from cdyn.engine.spec.options import SimulateOptions
+
+if TYPE_CHECKING:
+    from cdyn.engine.run.stream import SampleStream
+    from cdyn.engine.spec.document import Spec
+
+PYTHON, COMPILED = "python", "compiled"
+
+
+@dataclass(frozen=True)
+class BackendDecision:
+    """Which backend a run uses and why.
+
+    Attributes
+    ----------
+    chosen : {"python", "compiled"}
+    requested : {"auto", "python", "compiled"}
+        `simulate.backend` (after ``--backend``).
+    reason : str
+        Why (``requested``, ``cached KEY.so``, ``built KEY.so``, or why the compiled
+        backend does not apply).
+    library : CompiledLibrary or None
+        The loaded library of a compiled run.
+    """
+
+    chosen: str
+    requested: str
+    reason: str
+    library: CompiledLibrary | None = None
+
+    @property
+    def note(self) -> str:
+        """The result's ``backend_note``, e.g. ``python (requested)``."""
+        return f"{self.chosen} ({self.reason})"
+
+    def to_python(self, reason: str) -> BackendDecision:
+        """The decision to run on Python after all (``reason`` says why)."""
+        return BackendDecision(PYTHON, self.requested, reason)
+
+
+def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
+                   ) -> BackendDecision:
+    """`simulate.backend` resolved for this run.
+
+    ``auto`` uses the compiled backend where it applies and a C compiler is present, else
+    the Python one (the reason says why); ``compiled`` refuses (SpecError, exit 2) when it
+    cannot run.
+    """
+    if options.backend == PYTHON:
+        return BackendDecision(PYTHON, options.backend, "requested")
+    method = options.method
+    reason = applicability(options.formulation, "DOP853" if method == "auto" else method)
+    if reason is None:
+        try:
+            key = getattr(model, "library_key", None)  # a warm model knows its library
+            library = load(model, key, False) if key else None
+            if library is None:
+                library = build(model)
+            how = "cached" if library.cache_hit else "built"
+            return BackendDecision(COMPILED, options.backend, f"{how} {library.path.name}",
+                                   library)
+        except Unsupported as exc:
+            reason = str(exc)
+    if options.backend == COMPILED:
+        raise SpecError(spec.source, [Problem("simulate.backend", f"the compiled backend "
+                                              f"cannot run this: {reason}",
+                                              spec.lines.get("simulate.backend",
+                                                             spec.lines.get("simulate")))])
+    return BackendDecision(PYTHON, options.backend, reason)
+
+
+def make_backend(decision: BackendDecision, model: NumericModel,
+                 options: SimulateOptions) -> Backend:
+    """The backend of ``decision`` for ``model`` (the lambdified or warm model)."""
+    if decision.chosen == COMPILED:
+        return CompiledBackend(decision, model, options)
+    return PythonBackend(decision, model, options)
+
+
+class Backend(ABC):
+    """What a run asks of a backend (see the module docstring).
+
+    Parameters
+    ----------
+    decision : BackendDecision
+    base : NumericModel
+        The run's model (lambdified, or warm from a manifest).
+    options : SimulateOptions
+    """
+
+    name: ClassVar[str]
+
+    def __init__(self, decision: BackendDecision, base: NumericModel,
+                 options: SimulateOptions):
+        self.decision, self.base, self.options = decision, base, options
+        #: The numeric model the run reads (initial data, formulations, post-processing).
+        self.model: NumericModel = base
+
+    def dynamics(self) -> ConstrainedDynamics:
+        """Eq. (5) on this backend's model, with its evaluator of the terms."""
+        return ConstrainedDynamics(self.model, self.model.p, terms=self.terms())
+
+    @abstractmethod
+    def terms(self) -> Callable | None:
+        """``(t, q, q_dot, p) -> (M, Q, A, b)``, or None for the model's own."""
+
+    @abstractmethod
+    def rhs(self, formulation: Formulation) -> Callable[[float, np.ndarray], np.ndarray]:
+        """The first-order right-hand side f(t, y) the integration evaluates."""
+
+    @abstractmethod
+    def prepare(self) -> None:
+        """Generate now what the run's evaluations need (setup time, not integration)."""
+
+    def unsupported(self, method: str, calibration: RankCalibration) -> str | None:
+        """Why this backend cannot run ``method`` from this start (None: it can)."""
+        return None
+
+    def integrate(self, formulation: Formulation, method: str, t0: float, y0: np.ndarray,
+                  t1: float, times: np.ndarray, *, max_steps: int, max_wall_time: float,
+                  progress: Callable[[float], None] | None = None,
+                  stream: SampleStream | None = None) -> Trajectory:
+        """Integrate from (t0, y0) to t1, sampled at ``times`` (into ``stream`` when given).
+
+        Never raises for numerical trouble, a used-up budget or a signal: the
+        Trajectory's status and message say how the run ended."""
+        traj = self._drive(formulation, method, t0, y0, t1, times, max_steps=max_steps,
+                           max_wall_time=max_wall_time, progress=progress, stream=stream)
+        self._check(formulation, method, traj, max_wall_time)
+        return traj
+
+    @abstractmethod
+    def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
+               progress, stream) -> Trajectory:
+        """One call of this backend's driver."""
+
+    @abstractmethod
+    def _check(self, formulation, method, traj: Trajectory, max_wall_time: float) -> None:
+        """Checks of a finished integration (they may change its status and message)."""
+
+    def residuals(self) -> Callable | None:
+        """``(t, q, q_dot, p) -> (phi, [phi_dot; psi], invariants)`` at all samples at once,
+        or None (the post-processing evaluates them one by one)."""
+        return None
+
+    def stiffness_functions(self, formulation: Formulation) -> tuple[Callable | None,
+                                                                     Callable | None]:
+        """(rhs, fd_jacobian) the stiffness check differentiates (None, None: the
+        formulation's own)."""
+        return None, None
+
+    def info(self) -> dict:
+        """The result's backend fields."""
+        return {"backend": self.name, "backend_note": self.decision.note,
+                "backend_cache": "not used", "backend_build_s": 0.0}
+
+    @property
+    def library_key(self) -> str | None:
+        """The cache key of the compiled library run on (None on Python)."""
+        return None
+
+
+class PythonBackend(Backend):
+    """scipy's solvers on the lambdified model (every method and formulation)."""
+
+    name = PYTHON
+
+    def terms(self) -> Callable | None:
+        return None
+
+    def rhs(self, formulation):
+        return formulation.rhs
+
+    def prepare(self) -> None:
+        self.model.dynamics  # noqa: B018  (generate the code now, so setup time is honest)
+
+    def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
+               progress, stream) -> Trajectory:
+        return integrate_python(formulation, method, t0, y0, t1, times,
+                                rtol=self.options.rtol, atol=self.options.atol,
+                                max_steps=max_steps, max_wall_time=max_wall_time,
+                                progress=progress,
+                                sink=stream.append if stream is not None else None)
+
+    def _check(self, formulation, method, traj: Trajectory, max_wall_time: float) -> None:
+        pass  # the Python driver watches the rank of A itself
+
+
+class CompiledBackend(Backend):
+    """The C drivers on a compiled library; the run's model is the library's
+    :class:`~cdyn.engine.compiled.library.LibraryModel`."""
+
+    name = COMPILED
+
+    def __init__(self, decision: BackendDecision, base: NumericModel,
+                 options: SimulateOptions):
+        super().__init__(decision, base, options)
+        self.library = decision.library
+        self.model = LibraryModel(base, self.library)
+
+    def terms(self) -> Callable:
+        return self.library.terms
+
+    def prepare(self) -> None:
+        pass  # the library is loaded
+
+    def rhs(self, formulation):
+        o = self.options
+        return self.library.rhs_function(self.model.p, o.formulation, o.baumgarte_alpha,
+                                         o.baumgarte_beta, formulation=formulation)
+
+    def unsupported(self, method: str, calibration: RankCalibration) -> str | None:
+        if self.options.method == "auto":  # `auto` resolved to a method only now
+            reason = applicability(self.options.formulation, method)
+            if reason:
+                return reason
+        if calibration.kind in ("redundant", "singular"):
+            # The C driver has no rank calibration (dependent constraints would be solved
+            # at the numerical rank, a singular start would not be diagnosed).
+            return (f"rank A = {calibration.rank} < m = {self.model.m} at the start: the "
+                    "rank-calibrated Moore-Penrose solve runs on the Python backend")
+        return None
+
+    def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
+               progress, stream) -> Trajectory:
+        o = self.options
+
+        def run(sink_block):
+            return integrate_compiled(
+                self.library, formulation, method, t0, y0, t1, times, rtol=o.rtol,
+                atol=o.atol, max_steps=max_steps, max_wall_time=max_wall_time,
+                alpha=o.baumgarte_alpha, beta=o.baumgarte_beta, progress=progress,
+                jacobian=formulation.jacobian if formulation.has_jacobian else None,
+                sink_block=sink_block)
+
+        if stream is None:
+            traj = run(None)
+        else:
+            try:  # samples straight to disk: flat memory
+                traj = run(stream.extend)
+            except StreamOverflow:
+                # One step covered more sample times than the window holds: run again in
+                # memory (the step sequence is the same), into a new spool.
+                stream.restart()
+                traj = run(None)
+        formulation.dynamics.n_evaluations += traj.nfev
+        return traj
+
+    def _check(self, formulation, method, traj: Trajectory, max_wall_time: float) -> None:
+        # The C driver does not watch the rank of A: a Python replay of the last stretch
+        # names a rank loss as the cause of a failure, and a successful run is audited
+        # for a rank loss it stepped across.
+        o = self.options
+        diagnose_failure(formulation, traj, rtol=o.rtol, atol=o.atol, method=method,
+                         max_wall_time=max_wall_time)
+        audit_rank(formulation, traj, rtol=o.rtol, atol=o.atol, method=method)
+
+    def residuals(self) -> Callable:
+        return self.library.residuals
+
+    def stiffness_functions(self, formulation: Formulation):
+        o, library, p = self.options, self.library, self.model.p
+
+        def fd_jacobian(t, y):
+            return library.jacobian(t, y, p, analytic=False, name=o.formulation,
+                                    alpha=o.baumgarte_alpha, beta=o.baumgarte_beta)
+
+        return self.rhs(formulation), fd_jacobian
+
+    def info(self) -> dict:
+        return {**super().info(), "backend_cache": "hit" if self.library.cache_hit else "miss",
+                "backend_build_s": self.library.build_s}
+
+    @property
+    def library_key(self) -> str:
+        return self.library.key

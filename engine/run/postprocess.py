@@ -1,0 +1,144 @@
+"""Post-processing of a run's samples: constraint residuals, invariants, the requested
+extras (accelerations, multipliers, constraint forces, recovered positions), the drift
+metrics and their growth exponents."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO, choose_dependent
+from cdyn.engine.numeric.dynamics import ConstrainedDynamics, DynamicsError
+from cdyn.engine.numeric.initial import project
+from cdyn.engine.numeric.interface import NumericModel
+from cdyn.engine.run.drift import GrowthFit
+
+
+def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
+                  residuals=None, growth: dict | None = None) -> dict:
+    """Residuals, invariants, requested extras and drift metrics at the samples.
+
+    ``residuals(t, q, q_dot, p) -> (phi, [phi_dot; psi], invariants)`` evaluates all
+    samples at once (the compiled backend's); without it they are evaluated one by one.
+    ``growth`` (name -> GrowthFit) is updated with this block's residuals and drifts when
+    given (the streamed caller fits across blocks); else the growth exponents are fitted
+    here and added to the metrics."""
+    n, h = model.n, model.h
+    p = dynamics.p
+    N = len(traj.t)
+    t = np.asarray(traj.t, dtype=float)
+    q = np.asarray(traj.q, dtype=float).reshape(N, n)
+    q_dot = np.asarray(traj.q_dot, dtype=float).reshape(N, n)
+    phi = np.empty((N, h))
+    vel = np.empty((N, model.m))
+    inv = np.empty((N, len(model.invariant_names)))
+    if residuals is not None and N:
+        phi, vel, inv = residuals(t, q, q_dot, p)
+    for i in range(N if residuals is None else 0):
+        if h:
+            phi[i] = model.phi(t[i], q[i], p)[0]
+        if model.m:
+            vel[i] = model.velocity_residual(t[i], q[i], q_dot[i], p)[0]
+        if inv.shape[1]:
+            inv[i] = model.invariants(t[i], q[i], q_dot[i], p)
+    data = {"t": t, "q": q, "q_dot": q_dot, "holonomic": phi, "holonomic_rate": vel[:, :h],
+            "nonholonomic": vel[:, h:], "invariants": inv}
+    extras = set(spec.output.include)
+    if "q_ddot" in extras:
+        data["q_ddot"] = np.array([_safe(lambda i=i: dynamics.acceleration(
+            t[i], q[i], q_dot[i]).q_ddot, n) for i in range(N)]).reshape(N, n)
+    if {"constraint_force", "multipliers"} & extras:
+        pairs = [_safe(lambda i=i: dynamics.multipliers(t[i], q[i], q_dot[i]), None)
+                 for i in range(N)]
+        lam = np.array([pr[0] if pr is not None else np.full(model.m, np.nan) for pr in pairs])
+        qc = np.array([pr[1] if pr is not None else np.full(n, np.nan) for pr in pairs])
+        if "multipliers" in extras:
+            data["multipliers"] = lam.reshape(N, model.m)
+        if "constraint_force" in extras:
+            data["constraint_force"] = qc.reshape(N, n)
+    if "q_recovered" in extras and h:
+        data["q_recovered"] = _recover_positions(model, p, t, q)
+    metrics = {}
+    for key, arr in (("holonomic", phi), ("holonomic_rate", vel[:, :h]),
+                     ("nonholonomic", vel[:, h:])):
+        if arr.shape[1] and N:
+            metrics[f"max_abs_{key}"] = float(np.max(np.abs(arr)))
+            metrics[f"final_abs_{key}"] = float(np.max(np.abs(arr[-1])))
+    for j, name in enumerate(model.invariant_names):
+        if N:
+            ref = inv[0, j]
+            metrics[f"max_rel_drift_{name}"] = float(
+                np.max(np.abs(inv[:, j] - ref)) / max(abs(ref), 1.0))
+    if N:
+        own = growth is None
+        if own:
+            growth = growth_fits(model, t[0], t[-1])
+        update_growth(growth, model, t, phi, vel, inv)
+        if own:
+            metrics.update(growth_metrics(growth))
+    data["metrics"] = metrics
+    return data
+
+
+
+def growth_fits(model: NumericModel, t0: float, t1: float) -> dict:
+    """One GrowthFit per residual kind and invariant over the sampled span [t0, t1]."""
+    h, u = model.h, model.u
+    names = (["holonomic", "holonomic_rate"] if h else []) + (["nonholonomic"] if u else [])
+    fits = {name: GrowthFit(t0, t1) for name in names}
+    fits.update({f"drift_{name}": GrowthFit(t0, t1, from_first=True)
+                 for name in model.invariant_names})
+    return fits
+
+
+def update_growth(growth: dict, model: NumericModel, t, phi, vel, inv) -> None:
+    h = model.h
+    blocks = {"holonomic": phi, "holonomic_rate": vel[:, :h], "nonholonomic": vel[:, h:]}
+    blocks.update({f"drift_{name}": inv[:, j] for j, name in enumerate(model.invariant_names)})
+    for name, fit in growth.items():
+        fit.update(t, blocks[name])
+
+
+def growth_metrics(growth: dict) -> dict:
+    """growth_exponent_<name>: k of running max |v| ~ (t - t0)^k (cdyn.engine.run.drift)."""
+    out = {}
+    for name, fit in growth.items():
+        k = fit.exponent()
+        if k is not None:
+            out[f"growth_exponent_{name}"] = k
+    return out
+
+
+def _safe(fn, n):
+    """fn(), or NaN (n entries; None when n is None) where Eq. (5) cannot be evaluated."""
+    try:
+        return fn()
+    except DynamicsError:
+        return np.full(n, np.nan) if n is not None else None
+
+
+def _recover_positions(model: NumericModel, p, t, q) -> np.ndarray:
+    """The paper's Fig. 2d: dependent positions recomputed from phi = 0 with the independent
+    ones held. The dependent set is chosen from phi_q by column pivoting at the first sample
+    and kept, unless it degrades (sigma_min(phi_q[:, D]) < REPARTITION_RATIO |phi_q|)."""
+    out = q.copy()
+    dep = None
+    for i in range(len(t)):
+        _, J = model.phi(t[i], q[i], p)
+        if dep is None or np.linalg.svd(J[:, dep], compute_uv=False).min() < \
+                REPARTITION_RATIO * np.linalg.norm(J, 2):
+            dep = choose_dependent(J)
+        if not len(dep):
+            continue
+        free = np.zeros(model.n, dtype=bool)
+        free[dep] = True
+
+        def residual(x, i=i, dep=dep):
+            full = q[i].copy()
+            full[dep] = x
+            F, Jf = model.phi(t[i], full, p)
+            return F, Jf[:, dep]
+
+        x, _ = project(residual, q[i][dep])
+        out[i, dep] = x
+    return out
+
