@@ -1,4 +1,4 @@
-"""Bad input campaign (issue #9): every case of ``tests/data/bad/`` through every command.
+"""The bad-input campaign: every case of ``tests/data/bad/`` through every command.
 
 "Under bad input cdyn keeps working, loses no earlier result, never reports a wrong success,
 and never executes anything from a spec."
@@ -12,7 +12,7 @@ One file per case. Its first comment lines say what cdyn must answer::
     # commands: all                    or a comma list (check,run,...)
     # args: --set k=9**9**9            optional extra arguments (shell words)
     # expect-count: any                optional; default: exactly one error line
-    # regression: issue #9 (what was fixed)   optional: the case pins a bug fixed in the campaign
+    # regression: issue #N (what was fixed)   optional: the case pins a bug fixed in the campaign
 
 The header replaces its last bare ``#`` line rather than adding one, so that the YAML line
 numbers of the expectations stay put. ``grep -l '^# regression' tests/data/bad`` lists the
@@ -105,7 +105,7 @@ class Case:
     commands: tuple[str, ...]
     args: tuple[str, ...]
     count: int | None  # None: any number of lines (at least one)
-    regression: str | None  # "issue #9 (what was fixed)": the case pins a fix
+    regression: str | None  # "issue #N (what was fixed)" from the header: the case pins a fix
 
     def materialize(self, folder: Path) -> tuple[Path, Path, Path]:
         """Write the case into ``folder``; returns (spec, marker, output base)."""
@@ -214,7 +214,7 @@ def _check_answer(case: Case, code: int, stdout: str, stderr: str, spec: Path,
 
 
 def test_corpus_is_complete():
-    """The corpus covers the families of issue #9 and every case names known commands."""
+    """The corpus covers every family of bad input and every case names known commands."""
     assert len(CASES) >= 200
     for case in CASES:
         assert set(case.commands) <= set(COMMANDS) | {"sweep", "batch"}, case.name
@@ -225,13 +225,13 @@ def test_corpus_is_complete():
     pinned = [c for c in CASES if c.regression is not None]
     for case in pinned:
         assert re.fullmatch(r"issue #\d+ \(.+\)", case.regression), case.name
-    # issue #9: the fixes of the campaign stay pinned by their cases
+    # The fixes of the campaign stay pinned by their cases.
     for name in REGRESSION_CASES:
         assert name in {c.name for c in pinned}, f"{name} lost its '# regression:' line"
 
 
-#: Cases that pin the bugs fixed during the campaign (issue #9); each carries a
-#: ``# regression: issue #9 (...)`` header line.
+#: Cases that pin the bugs fixed during the bad-input campaign; each carries a
+#: ``# regression: ...`` header line.
 REGRESSION_CASES = (
     "number_exponent_huge", "number_5000_digits", "number_beyond_double",
     "number_exact_beyond_double", "number_beyond_double_initial", "number_beyond_double_mass",
@@ -252,8 +252,8 @@ REGRESSION_CASES = (
 def test_bad_input_in_process(case: Case, command: str, tmp_path: Path):
     """Every case through every command, in-process.
 
-    Regression test for issue #9: the cases with a ``# regression: issue #9 (...)`` line
-    (REGRESSION_CASES) pin the bugs fixed during the campaign; a failure names the fix.
+    The cases with a ``# regression: ...`` header line (REGRESSION_CASES) pin the bugs
+    fixed during the bad-input campaign; a failure names the fix.
     """
     spec, marker, out = case.materialize(tmp_path)
     before = sorted(tmp_path.iterdir())
@@ -352,7 +352,7 @@ def _subprocess_check(case: Case, command: str, folder: Path) -> tuple[float, in
 
 @pytest.mark.parametrize(("name", "command"), SUBSET_MATRIX)
 def test_bad_input_subprocess_time_and_memory(name: str, command: str, tmp_path: Path):
-    """issue #9: the worst cases as real processes, timed, under RLIMIT_AS (several of them
+    """The worst cases as real processes, timed, under RLIMIT_AS (several of them
     pin fixes of the campaign: 1e999999999, the 5,000-digit integer, (x1+x2)**10000,
     output.samples 10**12, equilibria.starts 10**12)."""
     case = next(c for c in CASES if c.name == name)
@@ -380,7 +380,7 @@ BIG_FILE_RSS_LIMIT = 200 * 2**20
 
 @pytest.mark.parametrize("command", ["check", pytest.param("run", marks=pytest.mark.slow)])
 def test_100_mb_file_refused_fast_in_bounded_memory(command: str, tmp_path: Path):
-    """issue #9: a 100 MB spec is refused from its size, fast and in bounded memory."""
+    """A 100 MB spec is refused from its size, fast and in bounded memory."""
     spec = tmp_path / "huge.yaml"
     _big_file(spec, 100 * 2**20)
     assert spec.stat().st_size == 100 * 2**20
@@ -398,7 +398,7 @@ def test_100_mb_file_refused_fast_in_bounded_memory(command: str, tmp_path: Path
 
 
 def test_many_values_refused_fast(tmp_path: Path):
-    """issue #9: a 600 kB flow list of 300,000 numbers took 21 s in PyYAML's pure-Python
+    """A 600 kB flow list of 300,000 numbers took 21 s in PyYAML's pure-Python
     scanner; the value cap is now checked while scanning (with libyaml)."""
     spec = tmp_path / "many.yaml"
     spec.write_text("coordinates: [x]\noutput:\n  times: [" + ",".join(["1"] * 300_000)
@@ -431,5 +431,5 @@ def test_measurements_reported(capsys):
 @pytest.mark.slow
 @pytest.mark.parametrize(("case", "command"), MATRIX)
 def test_bad_input_subprocess_full_matrix(case: Case, command: str, tmp_path: Path):
-    """issue #9: every case through every command as a process (the regression cases too)."""
+    """Every case through every command as a process (the regression cases too)."""
     _subprocess_check(case, command, tmp_path)

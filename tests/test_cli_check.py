@@ -339,7 +339,7 @@ def test_check_sympy_lookalike_names_end_to_end(runner, tmp_path):
     assert re.search(r"\bE = 0\.5\b", result.stdout)
 
 
-# regression (issue #2): formerly a strict xfail ("BUG: Min(1, 1/0) in a spec raises a...")
+# Regression: Min(1, 1/0) in a spec is bad input (exit 2 at its line), not an internal error.
 def test_check_min_of_infinite_argument_is_bad_input(runner, tmp_path):
     path = write(tmp_path, 'coordinates: [x]\nforces: ["Min(1, 1/0)"]\n')
     result = invoke(runner, "check", path)

@@ -1,4 +1,4 @@
-"""Fuzzing the parser and the loader (issue #9), bounded.
+"""Fuzzing the parser and the loader, bounded.
 
 Properties, for random text, random token sequences of the expression grammar and random
 YAML mappings: nothing but cdyn's own errors comes out, no example takes more than
@@ -93,7 +93,7 @@ def _load(text: str) -> None:
         spec = _timed(lambda: load_spec_text(text))
     except SpecError as exc:
         assert exc.problems and all(p.field and p.message for p in exc.problems)
-        # one line per problem: no line break in a field or a message (issue #9)
+        # one line per problem: no line break in a field or a message
         assert len(str(exc).splitlines()) == len(exc.problems), str(exc)
         return
     assert spec.n >= 1
@@ -151,7 +151,7 @@ def test_fuzz_loader_random_bytes(examples):
      "keys must be non-empty names"),
 ], ids=["reader-bel", "reader-esc", "empty-key", "key-line-break", "key-control-char"])
 def test_loader_errors_are_one_line(text: str, field: str, line: int | None, message: str):
-    """Regression test for issue #9 (found by the fuzzing): PyYAML reader errors, and keys
+    """Regression (found by the fuzzing): PyYAML reader errors, and keys
     that are empty or hold a line break, made error messages that were not one
     ``FILE:LINE: field: message`` line each."""
     with pytest.raises(SpecError) as info:

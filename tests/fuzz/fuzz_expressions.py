@@ -1,4 +1,4 @@
-"""Atheris harness for the expression parser and the spec loader (issue #9).
+"""Atheris harness for the expression parser and the spec loader.
 
 Run as a script: ``.venv/bin/python tests/fuzz/fuzz_expressions.py -atheris_runs=20000``.
 Properties: only cdyn's own errors (ExpressionError, SpecError) come out; nothing is
