@@ -24,7 +24,7 @@ from cdyn.engine.analysis.verdicts import VERDICTS
 from cdyn.engine.batch.rows import Status, new_row, row_attrs
 from cdyn.engine.batch.tasks import FORMAT_VERSION, Task
 from cdyn.engine.errors import EXIT_SIGTERM, CdynError, SpecError, UsageError
-from cdyn.engine.interrupts import SIGNAL_EXIT_CODES, Interrupted, worker_handlers
+from cdyn.engine.interrupts import Interrupted, worker_handlers
 from cdyn.engine.io.hdf5 import TMP_PREFIX, set_attrs, write_atomic
 from cdyn.engine.io.records import publish_with_attrs
 from cdyn.engine.run.request import RunRequest
@@ -32,9 +32,10 @@ from cdyn.engine.run.simulate import run
 
 #: Format of the record a task writes when it fails before producing a result.
 FAILURE_FORMAT = "cdyn.sweep-failure"
-#: The text :func:`cdyn.engine.integrate.driver.work_limit_message` puts in the message of
-#: a run stopped by its wall-time budget. The run result carries no structured stop cause
-#: for it yet, so this is the one place the worker reads a message.
+#: The words the integrators put in the message of a run stopped by its wall-time budget.
+#: The run's result (RunResult) carries no structured stop cause for it yet (the
+#: trajectory's ``limit`` does not reach it), so this is the one place the worker reads a
+#: message: :func:`_budget_stop`.
 BUDGET_STOP_TEXT = "exceeded simulate.max_wall_time"
 #: Longest message of an unexpected exception kept in a row.
 MESSAGE_LIMIT = 300
@@ -120,19 +121,14 @@ def execute_task(task: Task, folder: str) -> dict:
     try:
         try:
             _compute(task, stage, row)
-        except Interrupted:
+        except Interrupted:  # outside the integration (setup, the write): not a result
             row["status"] = Status.INTERRUPTED
         except CdynError as exc:
             stage.unlink(missing_ok=True)
-            if exc.exit_code in SIGNAL_EXIT_CODES.values():
-                # The run layer's "interrupted outside the integration", as an error
-                # carrying a signal's exit code: not a result of this task.
-                row["status"] = Status.INTERRUPTED
-            elif _is_write_failure(exc):
+            if _is_write_failure(exc):
                 return _not_written(row, str(exc), stage, final)
-            else:
-                row["message"] = ("; ".join(exc.lines()) if isinstance(exc, SpecError)
-                                  else str(exc))
+            row["message"] = ("; ".join(exc.lines()) if isinstance(exc, SpecError)
+                              else str(exc))
         except Exception as exc:  # a bug, not a result of the task: retried by a re-run
             stage.unlink(missing_ok=True)
             row.update(status=Status.FAILED, message=f"internal error: "
@@ -142,8 +138,6 @@ def execute_task(task: Task, folder: str) -> dict:
             stopped = True
             return row
         row["cost"]["wall_s"] = time.perf_counter() - started
-        if row["status"] == Status.FAILED and BUDGET_STOP_TEXT in row["message"]:
-            row["retryable"] = True
         return _publish(task, stage, final, row)
     except BaseException:  # WorkerTerminated, KeyboardInterrupt, SystemExit
         stopped = True
@@ -196,12 +190,20 @@ def _run_task(spec, task: Task, stage: Path, row: dict) -> None:
     s = result.summary
     solver = s["solver"]
     row.update(status=Status(result.status), message=result.message)
+    if _budget_stop(result):
+        row["retryable"] = True
     row["metrics"] = {k: float(v) for k, v in s["metrics"].items()}
     row["cost"] = {"n_steps": int(solver["n_steps"]), "nfev": int(solver["nfev"]),
                    "setup_s": float(solver["setup_s"]),
                    "integrate_s": float(solver["integrate_s"]),
                    "t_reached": float(solver["t_reached"])}
     row["backend"] = solver["backend"]
+
+
+def _budget_stop(result) -> bool:
+    """Whether a run stopped at its wall-time budget (``simulate.max_wall_time``): how far
+    it gets depends on the machine's load, so resume computes it again."""
+    return result.status == Status.FAILED and BUDGET_STOP_TEXT in result.message
 
 
 def _equilibria_task(spec, stage: Path, row: dict) -> None:
