@@ -17,11 +17,8 @@ from typing import Annotated
 
 import typer
 
-EXIT_OK = 0
-EXIT_INTERNAL = 1
-EXIT_BAD_INPUT = 2
-EXIT_NUMERICAL = 3
-EXIT_INTERRUPTED = 130
+# Exit codes are defined once, with the errors that carry them (errors.py imports nothing).
+from cdyn.engine.errors import EXIT_INTERNAL, EXIT_SIGINT
 
 app = typer.Typer(
     name="cdyn",
@@ -76,7 +73,7 @@ def _handle_errors():
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED) from None
+        raise typer.Exit(EXIT_SIGINT) from None
     except typer.Exit:
         raise
     except Exception as exc:  # an internal error: say so plainly, never a bare traceback
@@ -100,8 +97,8 @@ def _parse_sets(values: list[str] | None) -> dict[str, str]:
 
 
 def _check_flags(*pairs: tuple[str, float | None]) -> None:
-    """Refuse NaN and infinite values of numeric flags (issue #9: ``--t-end inf`` ran for
-    15 s and failed as a numerical error)."""
+    """Refuse NaN and infinite values of numeric flags (``--t-end inf`` ran for 15 s
+    and failed as a numerical error)."""
     import math
 
     from cdyn.engine.errors import UsageError
@@ -269,7 +266,7 @@ def workprecision(
         from cdyn.engine.errors import UsageError
         from cdyn.engine.spec.analysis_sections import MAX_REPEAT, tolerance_list_problem
 
-        # issue #9: each of these was an internal error, a hang or a wrong success.
+        # Bad values of each of these were an internal error, a hang or a wrong success.
         _check_flags(("--t-end", t_end), ("--atol-ratio", atol_ratio))
         if tolerances is not None and (problem := tolerance_list_problem(tolerances)):
             raise UsageError(f"--tolerances: {problem}")
@@ -401,7 +398,7 @@ def sweep(
         from cdyn.engine.batch.worker import worker_init
         from cdyn.engine.run.simulate import RunRequest, resolve_options
 
-        _check_flags(("--t-end", t_end))  # the run flags, once, as `cdyn run` does (issue #8)
+        _check_flags(("--t-end", t_end))  # the run flags, once, as `cdyn run` does
         sets = _parse_sets(set_)
         spec = _load(spec_path, set_)
         folder = output if output is not None else Path("outputs") / f"{spec.name}-sweep"
@@ -506,7 +503,7 @@ def main() -> None:
     try:
         app()
     except KeyboardInterrupt:
-        sys.exit(EXIT_INTERRUPTED)
+        sys.exit(EXIT_SIGINT)
 
 
 if __name__ == "__main__":

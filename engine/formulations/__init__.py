@@ -1,4 +1,13 @@
-"""Registry of formulations: `simulate.formulation` name -> class."""
+"""Formulations: how Eq. (5) becomes a first-order system, and their registry.
+
+Each formulation is one module with a subclass of :class:`~.base.Formulation` (state
+layout, right-hand side, what to do after an accepted step), registered in
+:data:`FORMULATIONS` under its `simulate.formulation` name. Adding one: write the module,
+add the class to the tuple below and its name to ``spec/options.py``'s FORMULATION_NAMES;
+every test parametrized over the registry then runs it.
+
+May import: errors, spec (options), numeric (the dynamics and initial data).
+"""
 
 from cdyn.engine.formulations.base import Formulation
 from cdyn.engine.formulations.baumgarte import Baumgarte

@@ -67,7 +67,7 @@ class ConstraintVelocity(Formulation):
 
     def _choose(self, J: np.ndarray) -> np.ndarray:
         cal = self.dynamics.calibration
-        # Dependent constraints keep the rank found at the start (issue #5: with the drift's
+        # Dependent constraints keep the rank found at the start (with the drift's
         # extra rank, BDF on Ex. 6B + Eq. 96 took all three velocities as dependent at
         # t ~ 2.8 and reported "ok" 0.7 off the motion).
         return choose_dependent(J, max_rank=cal.rank if cal is not None and
@@ -121,7 +121,7 @@ class ConstraintVelocity(Formulation):
         # Degraded: restart only when column pivoting would now choose another set. Where
         # the current set is still the best one (Example 6D at |z_dot| > 5, where J's
         # velocity-quadratic rows grow with z_dot) a restart changes nothing but resets the
-        # integrator: BDF restarted 20,374 times and lost 4e-4 (issue #5).
+        # integrator: BDF restarted 20,374 times and lost 4e-4.
         return not np.array_equal(self._choose(J), self.dependent)
 
     def degraded_but_best(self, t, q, q_dot) -> tuple[bool, float]:

@@ -1,0 +1,17 @@
+"""The numeric layer: the model as numbers, Eq. (5) evaluated, consistent initial data.
+
+- :mod:`.interface`: :class:`~.interface.NumericModel`, the narrow interface every run-time
+  consumer reads a model through (sizes, names, parameters, evaluations of M, Q, phi, A, b
+  at ``(t, q, q_dot, p)``);
+- :mod:`.lambdified`: :class:`~.lambdified.LambdifiedModel`, that interface generated from
+  the symbolic model with ``sympy.lambdify`` (the compiled backend's
+  :class:`~cdyn.engine.compiled.library.LibraryModel` is the other implementation);
+- :mod:`.dynamics`: the explicit equation of constrained motion at one state (Cholesky of
+  M, the Gram solve or the Moore-Penrose solution at the calibrated rank), its multipliers
+  and its Jacobian;
+- :mod:`.initial`: initial data solved, projected or checked against phi = 0,
+  phi_dot = 0, psi = 0.
+
+May import: errors, spec (options), model (symbolic, only in :mod:`.lambdified`); numpy,
+scipy (lazily: a compiled warm run imports no scipy), sympy only in :mod:`.lambdified`.
+"""
