@@ -209,11 +209,8 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     q = tuple(sp.Symbol(c, real=True) for c in coordinates)
     q_dot = tuple(sp.Symbol(c + VELOCITY_SUFFIX, real=True) for c in coordinates)
     parameters, parameter_values = read_parameters(reader, overrides)
-    names: dict[str, sp.Basic] = {
-        **dict(zip(coordinates, q, strict=True)),
-        **{c + VELOCITY_SUFFIX: v for c, v in zip(coordinates, q_dot, strict=True)},
-        **parameters, "t": t,
-    }
+    names: dict[str, sp.Basic] = {**dict(zip(coordinates, q, strict=True)),
+                                   **{v.name: v for v in q_dot}, **parameters, "t": t}
     definitions = read_definitions(reader, names)
     names.update(definitions)
     velocities = set(q_dot)
@@ -223,12 +220,8 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     potential = read_potential(reader, names, velocities)
     holonomic, nonholonomic = read_constraints(reader, names, velocities)
     invariants = read_invariants(reader, names)
-    if potential is not None and ENERGY in reader.declared:
-        reader.warnings.append(f"{source}: the name '{ENERGY}' is declared as a "
-                               f"{reader.declared[ENERGY]}; the energy invariant is not added")
-    elif potential is not None and mass is not None:
-        qd = sp.Matrix(q_dot)
-        invariants[ENERGY] = sp.expand((qd.T * mass * qd)[0, 0] / 2) + potential
+    if potential is not None:
+        _add_energy_invariant(reader, invariants, mass, potential, q_dot)
     initial = read_initial(reader, coordinates, parameter_values)
 
     # How to run it, and its studies.
@@ -251,6 +244,19 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         equilibria=equilibria, lines=dict(reader.lines), warnings=tuple(reader.warnings),
         reference=reference, workprecision=workprecision, sweep=sweep,
     )
+
+
+def _add_energy_invariant(reader: SpecReader, invariants: dict[str, sp.Expr],
+                          mass: sp.Matrix | None, potential: sp.Expr,
+                          q_dot: tuple[sp.Symbol, ...]) -> None:
+    """Add ``energy`` = q_dot^T M q_dot / 2 + V to ``invariants`` (a warning instead when
+    the spec declares the name itself; nothing when the mass matrix was refused)."""
+    if ENERGY in reader.declared:
+        reader.warnings.append(f"{reader.source}: the name '{ENERGY}' is declared as a "
+                               f"{reader.declared[ENERGY]}; the energy invariant is not added")
+    elif mass is not None:
+        qd = sp.Matrix(q_dot)
+        invariants[ENERGY] = sp.expand((qd.T * mass * qd)[0, 0] / 2) + potential
 
 
 def _read_version(reader: SpecReader) -> None:

@@ -136,9 +136,9 @@ class SpecReader:
                     out[prefix + key] = int(v) if integer else v
 
     def at_most(self, items: dict, field_name: str, out: dict, key: str, limit) -> None:
-        """Refuse ``out[key]`` above ``limit`` (and drop it), at the field's line."""
+        """Refuse ``out[key]`` above ``limit`` (and drop it), at the line of ``items[key]``."""
         if key in out and out[key] > limit:
-            self.fail(field_name, f"must be at most {limit:g}", items[field_name.split(".")[-1]])
+            self.fail(field_name, f"must be at most {limit:g}", items[key])
             del out[key]
 
     def string(self, node: Node, field_name: str) -> str | None:
