@@ -7,6 +7,7 @@ near the stable ring and the unstable origin (Figs. 6, 7) and around the unstabl
 from __future__ import annotations
 
 import math
+from enum import Enum
 
 import numpy as np
 
@@ -27,6 +28,19 @@ from cdyn.engine.figures._common import (
     verdict_colour,
 )
 from cdyn.engine.figures.ex08b import check_8b, energy_8b, ring_and_origin, vstar
+
+
+class Orbit(Enum):
+    """What an orbit of the 3-D views is (its legend label is made separately)."""
+
+    HETEROCLINIC = "heteroclinic"
+    PERIODIC = "periodic"
+    OPEN = "open"
+    HOMOCLINIC = "homoclinic"
+    #: Fig. 7's copy of the Fig. 6 orbit (no angular momentum), drawn grey for comparison.
+    FIG6_NEAR_RING = "fig6 near ring"
+    NEAR_RING = "near ring"
+
 
 CLAIM_FIG6 = ("Fig. 6 (k1 = 2, k = -4, rho = 2, theta0 = pi/6, eps1 = 0.2, 16 s): the orbit "
               "starting near the stable ring (green) is periodic and stays near its start; the "
@@ -78,26 +92,29 @@ def _orbits3d(plot: str, inputs, output, options, fig_no: int) -> str:
         if fig_no == 9:
             deg = f"theta0 = {math.degrees(theta) % 180:.0f} deg"
             if on_level and float(rad.max()) <= radius * (1 + 1e-3):
-                kind, colour = f"heteroclinic (h = h* = {h_star:.4g})", "tab:red"
+                orbit, kind, colour = (Orbit.HETEROCLINIC,
+                                       f"heteroclinic (h = h* = {h_star:.4g})", "tab:red")
             elif h0 < h_star:
-                kind, colour = f"periodic, {deg}", next(periodic_colours)
+                orbit, kind, colour = Orbit.PERIODIC, f"periodic, {deg}", next(periodic_colours)
             else:
-                kind, colour = f"open, {deg}", "tab:blue"
+                orbit, kind, colour = Orbit.OPEN, f"open, {deg}", "tab:blue"
         elif on_level:
             if key not in plane_colours:
                 plane_colours[key] = next(homoclinic_colours)
             colour = plane_colours[key]
             ls = "-" if s0 >= 0 else "--"
+            orbit = Orbit.HOMOCLINIC
             kind = f"homoclinic (h = 0), theta0 = {math.degrees(theta) % 180:.0f} deg"
         elif fig_no == 7 and float(np.max(np.abs(ang_mom))) < 1e-12:
-            kind, colour = "Fig. 6 orbit near the ring (eps2 = 0)", "0.55"
+            orbit, kind, colour = (Orbit.FIG6_NEAR_RING, "Fig. 6 orbit near the ring (eps2 = 0)",
+                                   "0.55")
         else:
-            kind, colour = "orbit near the ring", "tab:green"
+            orbit, kind, colour = Orbit.NEAR_RING, "orbit near the ring", "tab:green"
             if fig_no == 7 and "eps2" in r.parameters:
                 kind += f" (eps2 = {r.param('eps2'):g})"
         ang = np.unwrap(np.arctan2(q3, q2))
         rows.append({
-            "run": r, "kind": kind, "colour": colour, "ls": ls, "h0": h0,
+            "run": r, "orbit": orbit, "kind": kind, "colour": colour, "ls": ls, "h0": h0,
             "theta0": theta, "max_abs_h_drift": float(np.max(np.abs(energy - h0))),
             "angular_momentum": float(ang_mom[0]),
             "radius_range": [float(rad.min()), float(rad.max())],
@@ -105,7 +122,7 @@ def _orbits3d(plot: str, inputs, output, options, fig_no: int) -> str:
             "swept_angle_deg": float(np.degrees(ang[-1] - ang[0])),
             "start": [float(q2[0]), float(q3[0])], "t_end": float(r.t[-1])})
 
-    near = [row for row in rows if "near the ring" in row["kind"]]
+    near = [row for row in rows if row["orbit"] in (Orbit.NEAR_RING, Orbit.FIG6_NEAR_RING)]
     zoom = fig_no == 7 and bool(near)
     if zoom:
         q2s = np.concatenate([row["run"].coord("x2") for row in near])
@@ -141,7 +158,7 @@ def _orbits3d(plot: str, inputs, output, options, fig_no: int) -> str:
             labelled.add(lab)
             ax.scatter([r.coord("x2")[0]], [r.coord("x3")[0]], [vel[0]], color=row["colour"],
                        s=30, depthshade=False)
-            if fig_no == 9 and row["kind"].startswith("heteroclinic"):
+            if fig_no == 9 and row["orbit"] is Orbit.HETEROCLINIC:
                 a = math.atan2(row["start"][1], row["start"][0])
                 for ang in (a, a + math.pi):
                     ax.scatter([radius * math.cos(ang)], [radius * math.sin(ang)], [0.0],
@@ -176,14 +193,13 @@ def _orbits3d(plot: str, inputs, output, options, fig_no: int) -> str:
     fig.subplots_adjust(left=0.02, right=0.98, bottom=0.04, top=0.9, wspace=0.08)
     measured = {"k": k, "k1": k1, "rho": rho, "h_star": h_star,
                 "ring_verdict": circle["verdict"], "origin_verdict": origin["verdict"],
-                "orbits": [{key: v for key, v in row.items() if key not in ("run", "colour",
-                                                                           "ls")}
-                           for row in rows]}
+                "orbits": [{key: v for key, v in row.items()
+                            if key not in ("run", "orbit", "colour", "ls")} for row in rows]}
     kinds: dict[str, int] = {}
     for row in rows:
         kinds[row["kind"]] = kinds.get(row["kind"], 0) + 1
     measured["orbit_classes"] = kinds
-    spiral = [row for row in rows if row["kind"].startswith("orbit near the ring")]
+    spiral = [row for row in rows if row["orbit"] is Orbit.NEAR_RING]
     if fig_no == 7 and spiral:
         s = spiral[0]
         measured["spiral_swept_angle_deg"] = s["swept_angle_deg"]
