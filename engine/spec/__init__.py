@@ -13,8 +13,10 @@ document
 reader
     ``SpecReader``: reads YAML nodes and collects every problem with its line.
 model_sections
-    coordinates, parameters, definitions, mass, forces, potential, constraints,
-    invariants and ``initial`` (``InitialData``).
+    coordinates, parameters, definitions, forces, potential, constraints, invariants
+    and ``initial`` (``InitialData``).
+mass_section
+    ``mass``: identity, diagonal or full; symmetric and positive definite when constant.
 run_sections
     ``simulate`` and ``output``.
 analysis_sections

@@ -1,10 +1,10 @@
 """The spec language, version 1: a composed YAML tree validated into a :class:`Spec`.
 
 :func:`build_spec` reads the sections in order with one
-:class:`~cdyn.engine.spec.reader.SpecReader`: the system (:mod:`.model_sections`), how to
-run it (:mod:`.run_sections`) and its studies (:mod:`.analysis_sections`). Every problem
-is collected (with its field and YAML line) and reported together in one
-:class:`~cdyn.engine.errors.SpecError`. Expressions are parsed by
+:class:`~cdyn.engine.spec.reader.SpecReader`: the system (:mod:`.model_sections`,
+:mod:`.mass_section`), how to run it (:mod:`.run_sections`) and its studies
+(:mod:`.analysis_sections`). Every problem is collected (with its field and YAML line) and
+reported together in one :class:`~cdyn.engine.errors.SpecError`. Expressions are parsed by
 :mod:`cdyn.engine.spec.expressions`; nothing in a spec is executed.
 """
 
@@ -23,6 +23,7 @@ from cdyn.engine.spec.analysis_sections import (
     read_sweep,
     read_workprecision,
 )
+from cdyn.engine.spec.mass_section import read_mass
 from cdyn.engine.spec.model_sections import (
     InitialData,
     read_constraints,
@@ -31,7 +32,6 @@ from cdyn.engine.spec.model_sections import (
     read_forces,
     read_initial,
     read_invariants,
-    read_mass,
     read_parameters,
     read_potential,
     refuse_unused_overrides,

@@ -185,6 +185,16 @@ class SpecReader:
             return None
         return sp.Integer(int(text)) if re.fullmatch(r"[+-]?\d+", text) else sp.Rational(text)
 
+    def no_velocities(self, expr: sp.Expr, velocities: set[sp.Symbol], path: str,
+                      node: Node, what: str, hint: str = "") -> bool:
+        """Whether ``expr`` is free of ``velocities``; records a problem naming them if not."""
+        used = expr.free_symbols & velocities
+        if used:
+            names = ", ".join(sorted(str(s) for s in used))
+            self.fail(path, f"{what} may not contain velocities ({names}){hint}", node)
+            return False
+        return True
+
     # --- names ------------------------------------------------------------------------
     def name_list(self, node: Node, field_name: str) -> list[tuple[str, Node]]:
         """The (name, node) entries of a YAML list of names; bad entries are recorded."""
