@@ -15,6 +15,7 @@ import numpy as np
 from cdyn.engine import __version__
 from cdyn.engine.errors import Problem, SpecError
 from cdyn.engine.formulations import FORMULATIONS
+from cdyn.engine.integrate.trajectory import FailureCause, WorkLimit
 from cdyn.engine.spec.options import BACKEND_NAMES, METHOD_NAMES, SimulateOptions
 
 if TYPE_CHECKING:  # sympy: a warm run parses no spec
@@ -40,11 +41,29 @@ class RunRequest:
 
 @dataclass
 class RunResult:
+    """How a run ended and where its result is.
+
+    Attributes
+    ----------
+    status : {"ok", "failed", "interrupted"}
+    message : str
+    exit_code : int
+    output : Path or None
+    summary : dict
+        What ``cdyn run --json`` prints (status, metrics, solver, initial data).
+    limit : WorkLimit or None
+        The budget a failed run used up (``simulate.max_steps`` / ``max_wall_time``).
+    cause : FailureCause or None
+        Why a failed run failed, when known (a rank loss, a singular mass matrix).
+    """
+
     status: str
     message: str
     exit_code: int
     output: Path | None
     summary: dict = field(default_factory=dict)
+    limit: WorkLimit | None = None
+    cause: FailureCause | None = None
 
 
 def resolve_options(spec: Spec, request: RunRequest) -> SimulateOptions:

@@ -173,7 +173,8 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
         # The result holds everything the checkpoint did: a later --resume starts afresh.
         with contextlib.suppress(OSError):
             checkpoint.path.unlink()
-    return RunResult(traj.status, traj.message, sim.exit_code, output, summary)
+    return RunResult(traj.status, traj.message, sim.exit_code, output, summary, traj.limit,
+                     traj.cause)
 
 
 def _checkpoint(output: Path, every: float | None, resume: bool) -> Checkpoint | None:
