@@ -26,7 +26,12 @@ import numpy as np
 import sympy as sp
 
 from cdyn.engine.errors import UsageError
-from cdyn.engine.io.hdf5 import set_attrs, write_atomic
+from cdyn.engine.io.hdf5 import (
+    set_attrs,
+    set_string_list_attr,
+    write_atomic,
+    write_string_dataset,
+)
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.numeric.initial import consistent_initial_state
 from cdyn.engine.numeric.lambdified import LambdifiedModel
@@ -271,19 +276,17 @@ def table(rows: list[Row], ref: Reference) -> str:
 def write(path: Path, rows: list[Row], ref: Reference, spec: Spec) -> None:
     """Write the work-precision table and its reference to the HDF5 file ``path``."""
     def fill(f):
-        import h5py
-
         set_attrs(f, {"format": FORMAT, "format_version": FORMAT_VERSION,
                       "spec_name": spec.name, "spec_text": spec.text,
                       "reference_how": ref.how, "reference_t": ref.t,
                       "reference_double_precision_limited": ref.double_precision_limited})
         f.create_dataset("reference/values", data=ref.values)
-        f["reference/values"].attrs.create("names", ref.names, dtype=h5py.string_dtype())
+        set_string_list_attr(f["reference/values"], "names", ref.names)
         g = f.create_group("rows")
         for key in Row.__dataclass_fields__:
             column = [getattr(r, key) for r in rows]
             if isinstance(column[0] if column else 0.0, str):
-                g.create_dataset(key, data=column, dtype=h5py.string_dtype())
+                write_string_dataset(g, key, column)
             else:
                 g.create_dataset(key, data=np.asarray(column, dtype=float))
 

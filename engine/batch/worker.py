@@ -24,6 +24,7 @@ from cdyn.engine.analysis.verdicts import VERDICTS
 from cdyn.engine.batch.rows import Status, new_row, row_attrs
 from cdyn.engine.batch.tasks import FORMAT_VERSION, Task
 from cdyn.engine.errors import EXIT_SIGTERM, CdynError, SpecError, UsageError
+from cdyn.engine.integrate.trajectory import WorkLimit
 from cdyn.engine.interrupts import Interrupted, worker_handlers
 from cdyn.engine.io.hdf5 import TMP_PREFIX, set_attrs, write_atomic
 from cdyn.engine.io.records import publish_with_attrs
@@ -32,11 +33,6 @@ from cdyn.engine.run.simulate import run
 
 #: Format of the record a task writes when it fails before producing a result.
 FAILURE_FORMAT = "cdyn.sweep-failure"
-#: The words the integrators put in the message of a run stopped by its wall-time budget.
-#: The run's result (RunResult) carries no structured stop cause for it yet (the
-#: trajectory's ``limit`` does not reach it), so this is the one place the worker reads a
-#: message: :func:`_budget_stop`.
-BUDGET_STOP_TEXT = "exceeded simulate.max_wall_time"
 #: Longest message of an unexpected exception kept in a row.
 MESSAGE_LIMIT = 300
 #: What the run writer appends to a write failure; not true of a task's result, which
@@ -203,7 +199,7 @@ def _run_task(spec, task: Task, stage: Path, row: dict) -> None:
 def _budget_stop(result) -> bool:
     """Whether a run stopped at its wall-time budget (``simulate.max_wall_time``): how far
     it gets depends on the machine's load, so resume computes it again."""
-    return result.status == Status.FAILED and BUDGET_STOP_TEXT in result.message
+    return result.status == Status.FAILED and result.limit == WorkLimit.MAX_WALL_TIME
 
 
 def _equilibria_task(spec, stage: Path, row: dict) -> None:

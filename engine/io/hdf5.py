@@ -327,6 +327,20 @@ def write_dataset_chunked(group, name: str, rows: int, width: int | None, read,
         ds.attrs.create("names", list(names), dtype=h5py.string_dtype())
 
 
+def write_string_dataset(group, name: str, values: list[str]) -> None:
+    """A dataset of variable-length UTF-8 strings."""
+    import h5py
+
+    group.create_dataset(name, data=list(values), dtype=h5py.string_dtype())
+
+
+def set_string_list_attr(obj, key: str, values: list[str]) -> None:
+    """An attribute holding a list of variable-length UTF-8 strings."""
+    import h5py
+
+    obj.attrs.create(key, list(values), dtype=h5py.string_dtype())
+
+
 def write_dataset(group, name: str, data, names: list[str] | None = None) -> None:
     ds = group.create_dataset(name, data=np.asarray(data, dtype=float))
     if names is not None:

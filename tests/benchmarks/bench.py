@@ -1,4 +1,4 @@
-"""cdyn benchmarks against the hand-written baseline (issue #7). Run with `make bench`.
+"""cdyn benchmarks against the hand-written baseline. Run with `make bench`.
 
 Every figure is the median of --repeats fresh processes, cdyn and the baseline measured in
 the same session, interleaved. "cold" runs get a new, empty cache folder

@@ -1,6 +1,6 @@
 """THE COMPARISON BASELINE -- not part of cdyn and never imported by it.
 
-This is the script a user would write by hand instead of using cdyn (issue #7): derive
+This is the script a user would write by hand instead of using cdyn: derive
 the equation of motion with sympy, ``lambdify`` M, Q, A and b, evaluate the
 Udwadia-Kalaba equation with ``numpy.linalg.pinv`` at every right-hand-side call and
 integrate with ``scipy.integrate.solve_ivp(method="DOP853")``. ``tests/benchmarks/bench.py``
