@@ -1,10 +1,11 @@
 """The numeric interface of a model: sizes, names, the parameter vector and evaluations.
 
 Every run-time consumer (initial data, the formulations, Eq. (5)'s solve, the compiled
-backend, post-processing) reads a model through this interface only. Two classes provide it:
-:class:`~cdyn.engine.numeric.lambdified.LambdifiedModel` generates its functions from the sympy model
-(``lambdify``), and :class:`~cdyn.engine.run.warm.WarmModel` takes them from a cached compiled
-library, so a warm run needs no sympy. Each evaluation takes ``(t, q, q_dot, p)``: time,
+backend, post-processing) reads a model through this interface only. Three classes provide
+it: :class:`~cdyn.engine.numeric.lambdified.LambdifiedModel` generates its functions from the
+sympy model (``lambdify``), :class:`~cdyn.engine.compiled.library.LibraryModel` takes them
+from a compiled library, and :class:`~cdyn.engine.run.warm.WarmModel` from a cached one
+with no sympy at all. Each evaluation takes ``(t, q, q_dot, p)``: time,
 coordinates (n,), velocities (n,) and the parameter vector (k,) in the order of
 :attr:`parameter_names`.
 """

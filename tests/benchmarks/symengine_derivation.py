@@ -1,4 +1,4 @@
-"""sympy against symengine for the derivation the compiled backend needs (the cost of deriving large models).
+"""sympy against symengine for the derivation the compiled backend needs (large models).
 
 For the benchmark chain (tests/benchmarks/chain.py) this times, in one process each:
 
