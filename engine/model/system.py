@@ -21,7 +21,13 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
+from cdyn.engine.model.lagrangian import (
+    dissipative_forces,
+    kinetic_forces,
+    mass_from_kinetic_energy,
+)
 from cdyn.engine.spec.document import Spec
+from cdyn.engine.spec.lagrangian_section import velocity_degree_parts
 
 
 def jacobian(exprs: sp.Matrix, variables: tuple[sp.Symbol, ...]) -> sp.Matrix:
@@ -56,8 +62,11 @@ class ConstrainedSystem:
     Attributes
     ----------
     M : sympy.Matrix, shape (n, n)
+        As given under `mass`, or d2T/dq_dot2 from `kinetic_energy`.
     Q : sympy.Matrix, shape (n, 1)
-        Impressed forces including the potential's -dV/dq.
+        Impressed forces including the potential's -dV/dq, the velocity forces of a
+        kinetic energy (:func:`~cdyn.engine.model.lagrangian.kinetic_forces`) and a
+        dissipation's -dD/dq_dot.
     phi : sympy.Matrix, shape (h, 1)
         Holonomic constraints phi(q, t).
     psi : sympy.Matrix, shape (u, 1)
@@ -80,18 +89,29 @@ class ConstrainedSystem:
         self.q_dot = spec.q_dot
         self.t = spec.t
         self.n = spec.n
-        pieces = [spec.mass, spec.forces, sp.Matrix([spec.potential or 0]),
+        pieces = [spec.forces, sp.Matrix([spec.potential or 0]),
+                  sp.Matrix([spec.kinetic_energy or 0]), sp.Matrix([spec.dissipation or 0]),
                   sp.Matrix(list(spec.holonomic) or [0]), sp.Matrix(list(spec.nonholonomic) or [0])]
+        if spec.mass is not None:
+            pieces.append(spec.mass)
         self.structural = _structural_parameters(spec, pieces)
         subs = {spec.parameters[k]: spec.parameter_values[k] for k in self.structural}
 
         def fix_structural(e):
             return e.xreplace(subs) if subs else e
 
-        self.M = fix_structural(spec.mass)
+        self._fix_structural = fix_structural
         Q = fix_structural(sp.Matrix(spec.forces))
+        if spec.kinetic_energy is not None:
+            T = fix_structural(spec.kinetic_energy)
+            self.M = mass_from_kinetic_energy(T, self.q_dot)
+            Q = Q + kinetic_forces(T, self.q, self.q_dot, self.t)
+        else:
+            self.M = fix_structural(spec.mass)
         if spec.potential is not None:
             Q = Q - jacobian(sp.Matrix([fix_structural(spec.potential)]), self.q).T
+        if spec.dissipation is not None:
+            Q = Q + dissipative_forces(fix_structural(spec.dissipation), self.q_dot)
         self.Q = Q
         self.phi = sp.Matrix(len(spec.holonomic), 1,
                              [fix_structural(e) for e in spec.holonomic])
@@ -100,6 +120,29 @@ class ConstrainedSystem:
         self.h = len(spec.holonomic)
         self.u = len(spec.nonholonomic)
         self.m = self.h + self.u
+
+    # --- energies ----------------------------------------------------------------------
+    @cached_property
+    def kinetic_energy_parts(self) -> tuple[sp.Expr, sp.Expr, sp.Expr] | None:
+        """(T2, T1, T0): the parts of the spec's `kinetic_energy` of degree 2, 1 and 0 in
+        q_dot (structural parameters substituted); None when the spec gives `mass`."""
+        if self.spec.kinetic_energy is None:
+            return None
+        return velocity_degree_parts(self._fix_structural(self.spec.kinetic_energy),
+                                     self.q_dot)
+
+    @cached_property
+    def amended_potential(self) -> sp.Expr | None:
+        """V - T0, the potential whose stationary points are the equilibria of a system
+        with a kinetic energy T = T2 + T1 + T0 (T0 of a rotating frame); V alone without
+        T0; None when there is neither a potential nor a T0."""
+        V = self.spec.potential
+        V = self._fix_structural(V) if V is not None else None
+        parts = self.kinetic_energy_parts
+        T0 = parts[2] if parts is not None else sp.Integer(0)
+        if T0 == 0:
+            return V
+        return (V if V is not None else sp.Integer(0)) - T0
 
     # --- constraint kinematics ----------------------------------------------------------
     @cached_property

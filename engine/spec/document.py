@@ -23,6 +23,15 @@ from cdyn.engine.spec.analysis_sections import (
     read_sweep,
     read_workprecision,
 )
+from cdyn.engine.spec.lagrangian_section import (
+    ENERGY,
+    JACOBI_INTEGRAL,
+    EnergyVerdict,
+    energy_verdict,
+    read_dissipation,
+    read_kinetic_energy,
+    velocity_degree_parts,
+)
 from cdyn.engine.spec.mass_section import read_mass
 from cdyn.engine.spec.model_sections import (
     InitialData,
@@ -46,11 +55,9 @@ SPEC_VERSION = 1
 #: Every top-level section, in the order they are read.
 TOP_LEVEL_KEYS = (
     "cdyn", "name", "description", "coordinates", "parameters", "definitions", "mass",
-    "forces", "potential", "constraints", "invariants", "initial", "simulate", "output",
-    "equilibria", "reference", "workprecision", "sweep",
+    "kinetic_energy", "dissipation", "forces", "potential", "constraints", "invariants",
+    "initial", "simulate", "output", "equilibria", "reference", "workprecision", "sweep",
 )
-#: The invariant added when a potential is given.
-ENERGY = "energy"
 #: Longest spec name (it names output files).
 MAX_NAME_LENGTH = 100
 
@@ -70,16 +77,25 @@ class Spec:
         Exact values, ``--set`` overrides applied.
     definitions : dict of str to sympy.Expr
         Named expressions, as substituted into the fields that use them.
-    mass : sympy.Matrix, shape (n, n)
+    mass : sympy.Matrix, shape (n, n), or None
+        None when the spec gives `kinetic_energy` (the model derives M from T).
     mass_kind : str
-        "identity", "diagonal" or "full", as written.
+        "identity", "diagonal" or "full", as written, or "kinetic_energy".
+    kinetic_energy : sympy.Expr or None
+        T(q, q_dot, t), at most quadratic in the velocities (instead of `mass`).
+    dissipation : sympy.Expr or None
+        Rayleigh function D(q, q_dot, t); the model adds -dD/dq_dot to the forces.
     forces : sympy.Matrix, shape (n, 1)
         Impressed forces as written (without the potential's contribution).
     potential : sympy.Expr or None
     holonomic, nonholonomic : tuple of sympy.Expr
         phi(q, t) and psi(q, q_dot, t).
     invariants : dict of str to sympy.Expr
-        Including ``energy`` (kinetic plus potential) when a potential is given.
+        Including ``energy`` (kinetic plus potential) when `mass` and a potential are
+        given, and with `kinetic_energy` the conserved ``energy`` or ``jacobi_integral``
+        when :attr:`energy_verdict` finds one.
+    energy_verdict : EnergyVerdict or None
+        Whether an energy is conserved and why (None for a `mass` spec without potential).
     initial : InitialData
     simulate, output : SimulateOptions, OutputOptions
     equilibria, reference, workprecision, sweep : dict
@@ -101,7 +117,7 @@ class Spec:
     parameters: dict[str, sp.Symbol]
     parameter_values: dict[str, sp.Expr]
     definitions: dict[str, sp.Expr]
-    mass: sp.Matrix
+    mass: sp.Matrix | None
     mass_kind: str
     forces: sp.Matrix
     potential: sp.Expr | None
@@ -117,6 +133,9 @@ class Spec:
     workprecision: dict = field(default_factory=dict)
     sweep: dict = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    kinetic_energy: sp.Expr | None = None
+    dissipation: sp.Expr | None = None
+    energy_verdict: EnergyVerdict | None = None
 
     @property
     def n(self) -> int:
@@ -215,13 +234,29 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     names.update(definitions)
     velocities = set(q_dot)
     substitution = {parameters[k]: v for k, v in parameter_values.items()}
-    mass, mass_kind = read_mass(reader, names, velocities, len(coordinates), substitution)
+    kinetic_energy = read_kinetic_energy(reader, names, q_dot)
+    if reader.section("kinetic_energy") is not None and reader.section("mass") is None:
+        mass, mass_kind = None, "kinetic_energy"
+    else:
+        mass, mass_kind = read_mass(reader, names, velocities, len(coordinates),
+                                    substitution)
+    dissipation = read_dissipation(reader, names, q_dot)
     forces = read_forces(reader, names, coordinates)
     potential = read_potential(reader, names, velocities)
     holonomic, nonholonomic = read_constraints(reader, names, velocities)
     invariants = read_invariants(reader, names)
-    if potential is not None:
+    verdict = None
+    if kinetic_energy is not None:
+        verdict = energy_verdict(velocity_degree_parts(kinetic_energy, q_dot), potential,
+                                 forces, dissipation, holonomic, nonholonomic, q_dot, t)
+        _add_conserved_invariant(reader, invariants, verdict)
+    elif potential is not None:
         _add_energy_invariant(reader, invariants, mass, potential, q_dot)
+        if mass is not None:
+            qd = sp.Matrix(q_dot)
+            T2 = sp.expand((qd.T * mass * qd)[0, 0] / 2)
+            verdict = energy_verdict((T2, sp.Integer(0), sp.Integer(0)), potential, forces,
+                                     dissipation, holonomic, nonholonomic, q_dot, t)
     initial = read_initial(reader, coordinates, parameter_values)
 
     # How to run it, and its studies.
@@ -243,7 +278,24 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         invariants=invariants, initial=initial, simulate=simulate, output=output,
         equilibria=equilibria, lines=dict(reader.lines), warnings=tuple(reader.warnings),
         reference=reference, workprecision=workprecision, sweep=sweep,
+        kinetic_energy=kinetic_energy, dissipation=dissipation, energy_verdict=verdict,
     )
+
+
+def _add_conserved_invariant(reader: SpecReader, invariants: dict[str, sp.Expr],
+                             verdict: EnergyVerdict) -> None:
+    """Add the conserved ``energy`` or ``jacobi_integral`` of a `kinetic_energy` spec to
+    ``invariants`` (a warning instead when the spec declares the name itself)."""
+    if not verdict.conserved:
+        return
+    if verdict.name in reader.declared:
+        reader.warnings.append(
+            f"{reader.source}: the name '{verdict.name}' is declared as a "
+            f"{reader.declared[verdict.name]}; the conserved "
+            f"{'Jacobi integral' if verdict.name == JACOBI_INTEGRAL else 'energy'} "
+            "is not added as an invariant")
+    else:
+        invariants[verdict.name] = verdict.expression
 
 
 def _add_energy_invariant(reader: SpecReader, invariants: dict[str, sp.Expr],

@@ -1,0 +1,183 @@
+"""The Lagrangian sections of a spec: `kinetic_energy` T(q, q_dot, t) and `dissipation`
+D(q, q_dot, t), and which energy (if any) the system conserves.
+
+`kinetic_energy` is the alternative to `mass`: the model layer derives M = d2T/dq_dot2 and
+the velocity forces from it (:mod:`cdyn.engine.model.lagrangian`). Here T is read and
+checked: at most quadratic in the velocities, T = T2 + T1 + T0 (each Tk homogeneous of
+degree k in q_dot), with every velocity in T2 (otherwise M is singular everywhere).
+`dissipation` is a Rayleigh function; it adds -dD/dq_dot to the forces.
+
+:func:`energy_verdict` decides whether T + V (``energy``) or the Jacobi integral
+h = T2 - T0 + V (``jacobi_integral``) is conserved, and says why or why not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from cdyn.engine.spec.reader import SpecReader
+
+#: The invariant T + V, conserved when T = T2 and nothing works on the system.
+ENERGY = "energy"
+#: The invariant h = T2 - T0 + V, conserved when T has T1 or T0 terms (a rotating frame, a
+#: steadily driven coordinate) and otherwise the conditions of ``energy`` hold.
+JACOBI_INTEGRAL = "jacobi_integral"
+#: The highest degree in the velocities a kinetic energy may have.
+MAX_VELOCITY_DEGREE = 2
+
+
+@dataclass(frozen=True)
+class EnergyVerdict:
+    """Whether the system conserves an energy, and which.
+
+    Attributes
+    ----------
+    name : str or None
+        :data:`ENERGY`, :data:`JACOBI_INTEGRAL`, or None when nothing is conserved.
+    expression : sympy.Expr or None
+        The conserved quantity (None when nothing is conserved).
+    reason : str
+        What makes it conserved, or the first condition that fails.
+    """
+
+    name: str | None
+    expression: sp.Expr | None
+    reason: str
+
+    @property
+    def conserved(self) -> bool:
+        return self.name is not None
+
+
+def velocity_degree_parts(T: sp.Expr, q_dot: tuple[sp.Symbol, ...]
+                          ) -> tuple[sp.Expr, sp.Expr, sp.Expr] | None:
+    """(T2, T1, T0): the parts of T homogeneous of degree 2, 1 and 0 in ``q_dot``.
+
+    Returns None when T is not a polynomial of degree at most
+    :data:`MAX_VELOCITY_DEGREE` in the velocities.
+    """
+    scale = sp.Dummy("s")
+    scaled = sp.expand(T.xreplace({v: scale * v for v in q_dot}))
+    try:
+        poly = sp.Poly(scaled, scale)
+    except sp.PolynomialError:
+        return None
+    if poly.degree() > MAX_VELOCITY_DEGREE:
+        return None
+    return tuple(sp.expand(poly.coeff_monomial(scale**k)) for k in (2, 1, 0))
+
+
+def read_kinetic_energy(reader: SpecReader, names: dict[str, sp.Basic],
+                        q_dot: tuple[sp.Symbol, ...]) -> sp.Expr | None:
+    """`kinetic_energy`: T(q, q_dot, t), at most quadratic in the velocities, with every
+    velocity in its quadratic part; None when absent or refused.
+
+    Refused beside `mass` (the message says which to keep).
+    """
+    node = reader.section("kinetic_energy")
+    if node is None:
+        return None
+    if reader.section("mass") is not None:
+        reader.fail("kinetic_energy", "is given together with `mass`: keep one. Keep "
+                    "`kinetic_energy` and cdyn derives M = d2T/dq_dot2 and the velocity "
+                    "forces from it, or keep `mass` and remove `kinetic_energy`", node)
+        return None
+    T = reader.expression(node, "kinetic_energy", names)
+    if T is None:
+        return None
+    parts = velocity_degree_parts(T, q_dot)
+    if parts is None:
+        reader.fail("kinetic_energy", "must be a polynomial of degree at most "
+                    f"{MAX_VELOCITY_DEGREE} in the velocities "
+                    f"({', '.join(v.name for v in q_dot)}): T = T2 + T1 + T0", node)
+        return None
+    missing = [v.name for v in q_dot if not parts[0].has(v)]
+    if missing:
+        reader.fail("kinetic_energy", f"has no quadratic term in {', '.join(missing)}: "
+                    "M = d2T/dq_dot2 would be singular everywhere", node)
+        return None
+    return T
+
+
+def read_dissipation(reader: SpecReader, names: dict[str, sp.Basic],
+                     q_dot: tuple[sp.Symbol, ...]) -> sp.Expr | None:
+    """`dissipation`: a Rayleigh function D(q, q_dot, t); adds -dD/dq_dot to the forces.
+
+    None when absent, refused, or free of velocities (with a warning: it adds no force).
+    """
+    node = reader.section("dissipation")
+    if node is None:
+        return None
+    D = reader.expression(node, "dissipation", names)
+    if D is None:
+        return None
+    if not D.free_symbols & set(q_dot):
+        reader.warnings.append(f"{reader.source}:{node.line}: dissipation: contains no "
+                               "velocities, so it adds no force; ignored")
+        return None
+    return D
+
+
+def energy_verdict(T_parts: tuple[sp.Expr, sp.Expr, sp.Expr], potential: sp.Expr | None,
+                   forces: sp.Matrix, dissipation: sp.Expr | None,
+                   holonomic: list[sp.Expr], nonholonomic: list[sp.Expr],
+                   q_dot: tuple[sp.Symbol, ...], t: sp.Symbol) -> EnergyVerdict:
+    """Which energy the system conserves, if any.
+
+    T + V (T = T2) or the Jacobi integral h = T2 - T0 + V (T1 or T0 present) is conserved
+    when T and V are free of t, there are no `forces` and no `dissipation`, and the
+    constraints are catastatic: phi free of t, psi free of t and homogeneous of degree 1
+    in q_dot (then the ideal constraint forces do no work, lam^T psi = 0).
+
+    Parameters
+    ----------
+    T_parts : (T2, T1, T0)
+    potential : sympy.Expr or None
+    forces : sympy.Matrix, shape (n, 1)
+    dissipation : sympy.Expr or None
+    holonomic, nonholonomic : list of sympy.Expr
+    q_dot : tuple of sympy.Symbol
+    t : sympy.Symbol
+    """
+    T2, T1, T0 = T_parts
+    V = potential if potential is not None else sp.Integer(0)
+    reason = _first_failed_condition(T2 + T1 + T0, V, forces, dissipation, holonomic,
+                                     nonholonomic, q_dot, t)
+    if reason is not None:
+        return EnergyVerdict(None, None, reason)
+    if T1 == 0 and T0 == 0:
+        return EnergyVerdict(ENERGY, T2 + V, "T + V: T and V are free of t, no forces or "
+                             "dissipation, catastatic constraints")
+    return EnergyVerdict(JACOBI_INTEGRAL, T2 - T0 + V,
+                         "h = T2 - T0 + V (T has terms of degree "
+                         f"{', '.join(k for k, p in (('1', T1), ('0', T0)) if p != 0)} in "
+                         "the velocities; T and V are free of t, no forces or dissipation, "
+                         "catastatic constraints)")
+
+
+def _first_failed_condition(T: sp.Expr, V: sp.Expr, forces: sp.Matrix,
+                            dissipation: sp.Expr | None, holonomic: list[sp.Expr],
+                            nonholonomic: list[sp.Expr], q_dot: tuple[sp.Symbol, ...],
+                            t: sp.Symbol) -> str | None:
+    """The first condition of :func:`energy_verdict` that fails, as a reason, or None."""
+    if T.has(t):
+        return "the kinetic energy depends on t"
+    if V.has(t):
+        return "the potential depends on t"
+    if any(f != 0 for f in forces):
+        return "`forces` are given (they may do work)"
+    if dissipation is not None:
+        return "`dissipation` is given"
+    if any(phi.has(t) for phi in holonomic):
+        return "a holonomic constraint depends on t (rheonomic)"
+    if any(psi.has(t) for psi in nonholonomic):
+        return "a nonholonomic constraint depends on t"
+    scale = sp.Dummy("s")
+    for psi in nonholonomic:
+        scaled = psi.xreplace({v: scale * v for v in q_dot})
+        if sp.simplify(scaled - scale * psi) != 0:
+            return ("a nonholonomic constraint is not homogeneous of degree 1 in the "
+                    "velocities (its constraint force may do work)")
+    return None
