@@ -40,7 +40,11 @@ def check_report(spec: Spec) -> str:
                                           ("nonholonomic constraints", system.psi))
                  if system.t in piece.free_symbols]
         lines.append(f"  autonomous    no (t appears in the {', '.join(where)})")
-    lines.append(f"  mass          {spec.mass_kind}")
+    lines.append(f"  mass          {_mass_form(system)}")
+    if spec.dissipation is not None:
+        lines.append("  dissipation   Rayleigh function D: adds -dD/dq_dot to the forces")
+    if spec.energy_verdict is not None:
+        lines.append(f"  energy        {_energy_line(spec)}")
     if spec.parameter_values:
         lines.append("  parameters    " + ", ".join(
             f"{k} = {_fmt(float(v))}" for k, v in spec.parameter_values.items()))
@@ -73,6 +77,29 @@ def check_report(spec: Spec) -> str:
     return "\n".join(lines)
 
 
+def _mass_form(system: ConstrainedSystem) -> str:
+    """Which form gave M: the `mass` kind as written, or the kinetic energy's parts."""
+    parts = system.kinetic_energy_parts
+    if parts is None:
+        return system.spec.mass_kind
+    present = " + ".join(name for name, part in zip(("T2", "T1", "T0"), parts, strict=True)
+                         if part != 0)
+    return (f"from kinetic_energy T = {present}: M = d2T/dq_dot dq_dot, velocity forces "
+            "dT/dq - (d2T/dq_dot dq) q_dot - d2T/dq_dot dt")
+
+
+def _energy_line(spec: Spec) -> str:
+    """Whether the spec's energy is conserved, and which invariant records it."""
+    verdict = spec.energy_verdict
+    if verdict.conserved:
+        recorded = "" if verdict.name in spec.invariants else " (name taken; not recorded)"
+        return f"conserved: {verdict.name} = {verdict.reason}{recorded}"
+    if spec.kinetic_energy is None and "energy" in spec.invariants:
+        return (f"not conserved ({verdict.reason}); the invariant 'energy' = "
+                "q_dot^T M q_dot / 2 + V is recorded to show its change")
+    return f"not conserved ({verdict.reason}); no energy invariant"
+
+
 def equations_report(spec: Spec, *, latex: bool = False, multipliers: bool = False,
                      numeric: bool = False) -> str:
     """The explicit equations of motion, the constraint equation and optionally lambda."""
@@ -91,6 +118,12 @@ def equations_report(spec: Spec, *, latex: bool = False, multipliers: bool = Fal
     if system.has_redundant_constraints:
         lines.append("# the constraints are dependent: A M^-1 A^T is singular; the "
                      "Moore-Penrose inverse is used")
+    if spec.kinetic_energy is not None:
+        lines.append("# derived from kinetic_energy: M = d2T/dq_dot dq_dot; Q = forces - dV/dq "
+                     "+ dT/dq - (d2T/dq_dot dq) q_dot - d2T/dq_dot dt - dD/dq_dot")
+        for i in range(system.n):
+            row = ", ".join(show(system.M[i, j]) for j in range(system.n))
+            lines.append(f"M[{i}] = [{row}]    Q[{i}] = {show(system.Q[i])}")
     for c, expr in zip(spec.coordinates, accel, strict=True):
         lhs = f"\\ddot{{{sp.latex(sp.Symbol(c))}}}" if latex else f"{c}_ddot"
         lines.append(f"{lhs} = {show(expr)}")

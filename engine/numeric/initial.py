@@ -29,6 +29,10 @@ NEWTON_MAX_ITER = 100
 LINE_SEARCH_MAX_HALVINGS = 30
 #: Newton stops when every residual is below this (absolute, scaled by 1 + |x|).
 SOLVE_TOL = 1e-14
+#: A mass matrix whose smallest eigenvalue is below this times its largest is singular in
+#: double precision (solves with it return rounding noise), though Cholesky may pass on a
+#: pivot of rounding size, e.g. a top's M at theta = 0 in Euler angles.
+SINGULAR_MASS_RTOL = 1e-14
 
 
 @dataclass
@@ -302,11 +306,14 @@ def _fail_unsolvable(residual, x, labels, spec, why, kind, projected):
 
 
 def _check_positive_definite(M, spec, t0, q, names):
-    try:
-        np.linalg.cholesky((M + M.T) / 2)
-    except np.linalg.LinAlgError:
-        eig = np.linalg.eigvalsh((M + M.T) / 2).min()
+    eigs = np.linalg.eigvalsh((M + M.T) / 2)
+    if eigs.size and not eigs.min() > SINGULAR_MASS_RTOL * max(eigs.max(), 0.0):
+        eig = eigs.min()
         where = ", ".join(f"{c}={v:.6g}" for c, v in zip(names, q, strict=True))
+        # A kinetic energy's M = d2T/dq_dot2 is reported at the field the user wrote.
+        field = "mass" if spec.kinetic_energy is None else "kinetic_energy"
+        what = ("mass matrix" if spec.kinetic_energy is None else
+                "kinetic energy (its M = d2T/dq_dot dq_dot)")
         raise SpecError(spec.source, [Problem(
-            "mass", f"mass matrix is not positive definite at the initial state t={t0:g}, "
-            f"{where} (smallest eigenvalue {eig:.3e})", spec.lines.get("mass"))]) from None
+            field, f"{what} is not positive definite at the initial state t={t0:g}, "
+            f"{where} (smallest eigenvalue {eig:.3e})", spec.lines.get(field))]) from None

@@ -248,7 +248,8 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     verdict = None
     if kinetic_energy is not None:
         verdict = energy_verdict(velocity_degree_parts(kinetic_energy, q_dot), potential,
-                                 forces, dissipation, holonomic, nonholonomic, q_dot, t)
+                                 forces, dissipation, holonomic, nonholonomic, q_dot, t,
+                                 substitution)
         _add_conserved_invariant(reader, invariants, verdict)
     elif potential is not None:
         _add_energy_invariant(reader, invariants, mass, potential, q_dot)
@@ -256,7 +257,8 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
             qd = sp.Matrix(q_dot)
             T2 = sp.expand((qd.T * mass * qd)[0, 0] / 2)
             verdict = energy_verdict((T2, sp.Integer(0), sp.Integer(0)), potential, forces,
-                                     dissipation, holonomic, nonholonomic, q_dot, t)
+                                     dissipation, holonomic, nonholonomic, q_dot, t,
+                                     substitution)
     initial = read_initial(reader, coordinates, parameter_values)
 
     # How to run it, and its studies.

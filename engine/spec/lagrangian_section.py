@@ -123,11 +123,13 @@ def read_dissipation(reader: SpecReader, names: dict[str, sp.Basic],
 def energy_verdict(T_parts: tuple[sp.Expr, sp.Expr, sp.Expr], potential: sp.Expr | None,
                    forces: sp.Matrix, dissipation: sp.Expr | None,
                    holonomic: list[sp.Expr], nonholonomic: list[sp.Expr],
-                   q_dot: tuple[sp.Symbol, ...], t: sp.Symbol) -> EnergyVerdict:
+                   q_dot: tuple[sp.Symbol, ...], t: sp.Symbol,
+                   substitution: dict[sp.Symbol, sp.Expr]) -> EnergyVerdict:
     """Which energy the system conserves, if any.
 
     T + V (T = T2) or the Jacobi integral h = T2 - T0 + V (T1 or T0 present) is conserved
-    when T and V are free of t, there are no `forces` and no `dissipation`, and the
+    when T and V are free of t, there are no `forces` and no `dissipation` (or they
+    vanish at the parameter values, e.g. a damping coefficient set to 0), and the
     constraints are catastatic: phi free of t, psi free of t and homogeneous of degree 1
     in q_dot (then the ideal constraint forces do no work, lam^T psi = 0).
 
@@ -140,16 +142,21 @@ def energy_verdict(T_parts: tuple[sp.Expr, sp.Expr, sp.Expr], potential: sp.Expr
     holonomic, nonholonomic : list of sympy.Expr
     q_dot : tuple of sympy.Symbol
     t : sympy.Symbol
+    substitution : dict of sympy.Symbol to sympy.Expr
+        The parameter values, at which `forces` and `dissipation` are checked for 0.
     """
     T2, T1, T0 = T_parts
     V = potential if potential is not None else sp.Integer(0)
+    forces = forces.xreplace(substitution).applyfunc(sp.expand)
+    if dissipation is not None and sp.expand(dissipation.xreplace(substitution)) == 0:
+        dissipation = None
     reason = _first_failed_condition(T2 + T1 + T0, V, forces, dissipation, holonomic,
                                      nonholonomic, q_dot, t)
     if reason is not None:
         return EnergyVerdict(None, None, reason)
     if T1 == 0 and T0 == 0:
-        return EnergyVerdict(ENERGY, T2 + V, "T + V: T and V are free of t, no forces or "
-                             "dissipation, catastatic constraints")
+        return EnergyVerdict(ENERGY, T2 + V, "T + V (T and V are free of t, no forces or "
+                             "dissipation, catastatic constraints)")
     return EnergyVerdict(JACOBI_INTEGRAL, T2 - T0 + V,
                          "h = T2 - T0 + V (T has terms of degree "
                          f"{', '.join(k for k, p in (('1', T1), ('0', T0)) if p != 0)} in "
