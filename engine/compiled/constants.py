@@ -8,12 +8,13 @@ from __future__ import annotations
 from pathlib import Path
 
 #: Bump when the generated code changes meaning (part of the cache key).
-CODEGEN_VERSION = 5
+CODEGEN_VERSION = 6
 #: The hand-written C, in the order it follows the generated code: Eq. (5) and DOP853, then
 #: Radau IIA (it uses the first file's workspace and right-hand side), then the
-#: constraint-velocity formulation (it uses the LU of the second).
+#: constraint-velocity formulation (it uses the LU of the second), then the projection
+#: formulation's correction after each accepted step (used by both drivers).
 TEMPLATES = tuple(Path(__file__).with_name("csrc") / name
-                  for name in ("uk_dop853.c", "uk_radau5.c", "uk_cvel.c"))
+                  for name in ("uk_dop853.c", "uk_radau5.c", "uk_cvel.c", "uk_project.c"))
 #: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead
 #: of failing when it is loaded.
 CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fast-math",
@@ -21,11 +22,13 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fa
 #: Formulations the C code evaluates itself, by their code in the C ``run`` struct
 #: (Baumgarte adds its b correction in C; constraint-velocity solves its dependent
 #: velocities in C, and its dependent set is chosen by the Python formulation object at
-#: the start and at each restart).
-FORMULATIONS = {"standard": 0, "baumgarte": 1, "constraint-velocity": 2}
+#: the start and at each restart; projection moves each accepted step's end and each
+#: sample onto the constraint manifold in C, csrc/uk_project.c).
+FORMULATIONS = {"standard": 0, "baumgarte": 1, "constraint-velocity": 2, "projection": 3}
 #: Methods each formulation runs with in C.
 FORMULATION_METHODS = {"standard": ("DOP853", "Radau"), "baumgarte": ("DOP853", "Radau"),
-                       "constraint-velocity": ("DOP853", "Radau")}
+                       "constraint-velocity": ("DOP853", "Radau"),
+                       "projection": ("DOP853", "Radau")}
 METHODS = ("DOP853", "Radau")
 #: Target wall time of one chunk of steps (the signal / wall-time check interval).
 CHUNK_SECONDS = 0.1
@@ -43,7 +46,11 @@ class Unsupported(Exception):
 
 
 def applicability(formulation: str, method: str) -> str | None:
-    """None when the compiled backend can run this configuration, else the reason."""
+    """None when the compiled backend can run this configuration, else the reason
+    (``auto`` is asked as what it chooses for a constrained system, projection: the
+    compiled backend runs it, and standard, with the same methods)."""
+    if formulation == "auto":
+        formulation = "projection"
     if formulation not in FORMULATIONS:
         return (f"formulation '{formulation}' runs on the Python backend only "
                 f"(compiled: {', '.join(FORMULATIONS)})")

@@ -130,13 +130,15 @@ class CompiledDriver(Driver):
                          max_wall_time=max_wall_time, progress=progress)
         self.library, self.lib = library, library.lib
         self.cv = formulation if name == "constraint-velocity" else None
+        #: projection: C corrects each accepted step; its counts go back to the object
+        self.projection = formulation if name == "projection" else None
         self.radau = method == "Radau"
         self.sink_block = sink_block
         self.pending: list = []  # a signal caught inside the Jacobian callback
         self.callback = None
         if self.radau:
             self.traj.jacobian = "finite differences"
-            if name == "standard" and jacobian is not None:
+            if name in ("standard", "projection") and jacobian is not None:
                 self.callback = _jacobian_callback(jacobian, 2 * library.n, self.pending)
                 self.traj.jacobian = "analytic"
         n = self.n = library.n
@@ -311,6 +313,8 @@ class CompiledDriver(Driver):
 
     def _finish(self) -> None:
         traj, run, n = self.traj, self.run_state, self.n
+        if self.projection is not None:  # here, not in _release: a StreamOverflow re-run
+            self.projection.add_counts(int(run.n_projections), int(run.n_proj_failed))
         if self.cv is None:  # y = [q, q_dot] where the run stopped: failure diagnosis
             traj.last_state = (self.y[:n].copy(), self.y[n:2 * n].copy())
         if self.sink_block is None:

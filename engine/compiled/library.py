@@ -41,7 +41,8 @@ class RunState(ctypes.Structure):
                  "n_logged")] + \
                [("formulation", ctypes.c_int), ("have_f", ctypes.c_int)] + \
                [(k, ctypes.c_long) for k in ("njev", "nlu", "n_jac_fallback")] + \
-               [("ny", ctypes.c_int)]
+               [("ny", ctypes.c_int)] + \
+               [(k, ctypes.c_long) for k in ("n_projections", "n_proj_failed")]
 
 
 #: C signature of the Jacobian callback: (t, y (ny,), J (ny*ny, row-major) out) -> 0 if set.

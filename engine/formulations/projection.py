@@ -1,6 +1,12 @@
 """`projection`: after every accepted step, project q onto phi = 0 and then q_dot onto
 phi_dot = 0, psi = 0, each in the M-weighted norm (as DifferentialEquations.jl's
-ManifoldProjection callback does). Between steps the state is that of `standard`."""
+ManifoldProjection callback does). Between steps the state is that of `standard`.
+
+On the Python backend :meth:`Projection.after_step` does it; on the compiled backend the C
+drivers do it themselves (``compiled/csrc/uk_project.c``, no Python per step: the steps'
+ends and the interpolated samples are projected there, and the counts are handed back
+through :meth:`Projection.add_counts`). It is what `simulate.formulation: auto` chooses for
+a constrained system (:mod:`cdyn.engine.formulations.choice`)."""
 
 from __future__ import annotations
 
@@ -35,5 +41,11 @@ class Projection(Standard):
         y[:n], y[n:] = q, q_dot
         return y
 
+    def add_counts(self, n_projections: int, n_failed: int) -> None:
+        """Projections done (and not converged) elsewhere: by the compiled driver."""
+        self.n_projections += n_projections
+        self.n_failed += n_failed
+
     def info(self):
-        return {"n_projections": self.n_projections, "n_failed_projections": self.n_failed}
+        return {"drift_control": "projection", "n_projections": self.n_projections,
+                "n_failed_projections": self.n_failed}

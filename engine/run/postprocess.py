@@ -142,3 +142,106 @@ def _recover_positions(model: NumericModel, p, t, q) -> np.ndarray:
         out[i, dep] = x
     return out
 
+
+
+#: Samples (spread evenly, first and last included) at which the constraint gradients are
+#: evaluated for the residual tolerances: their scale, not their history, is needed, and a
+#: bounded number keeps the check's cost independent of the number of samples.
+RESIDUAL_SCALE_SAMPLES = 33
+#: A constraint whose largest residual exceeds this many times its tolerance is reported
+#: as a warning (the run's status does not change).
+RESIDUAL_WARN_FACTOR = 100.0
+
+
+def residual_tolerances(model: NumericModel, p, t, q, q_dot, rtol: float, atol: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The residual each constraint may carry given the integration tolerance.
+
+    A state within the tolerance of the true one differs from it by
+    |dq_j| <= atol + rtol * q_typ_j (q_typ_j = max |q_j| over the samples), and likewise
+    for the velocities. To first order that moves phi_i by at most
+    sum_j |d phi_i / d q_j| (atol + rtol q_typ_j), and the velocity-level residual
+    g_k = [phi_dot; psi]_k by sum_j |A_kj| (atol + rtol q_dot_typ_j) through the velocities
+    (A = d g / d q_dot): these are the tolerances. The gradients are their largest
+    magnitudes over RESIDUAL_SCALE_SAMPLES samples; a tolerance is never below atol.
+
+    Parameters
+    ----------
+    t : ndarray (N,); q, q_dot : (N, n) arrays or ArraySpools of the samples
+
+    Returns
+    -------
+    tol_phi : ndarray (h,)
+    tol_g : ndarray (m,)
+        The holonomic rate rows first, then the nonholonomic ones.
+    """
+    n, h, m = model.n, model.h, model.m
+    N = len(t)
+    q_typ, v_typ = _column_max_abs(q, n), _column_max_abs(q_dot, n)
+    grad_phi, grad_g = np.zeros((h, n)), np.zeros((m, n))
+    for i in np.unique(np.linspace(0, N - 1, min(N, RESIDUAL_SCALE_SAMPLES)).astype(int)):
+        qi, vi = _row(q, i, n), _row(q_dot, i, n)
+        if h:
+            grad_phi = np.fmax(grad_phi, np.abs(model.phi(float(t[i]), qi, p)[1]))
+        if m:
+            grad_g = np.fmax(grad_g, np.abs(model.velocity_residual(float(t[i]), qi, vi,
+                                                                    p)[1]))
+    tol_phi = grad_phi @ (atol + rtol * q_typ)
+    tol_g = grad_g @ (atol + rtol * v_typ)
+    return np.maximum(tol_phi, atol), np.maximum(tol_g, atol)
+
+
+def residual_check(model: NumericModel, p, data: dict, rtol: float, atol: float,
+                   formulation: str) -> tuple[dict, str]:
+    """(metrics, warning): the largest ratio of residual to tolerance
+    (:func:`residual_tolerances`) per kind as ``max_residual_ratio_<kind>``, and a warning
+    naming the constraints beyond RESIDUAL_WARN_FACTOR times their tolerance ("" when none).
+    """
+    t = np.asarray(data["t"][:] if not hasattr(data["t"], "read") else
+                   data["t"].read(0, len(data["t"]))[:, 0], dtype=float)
+    if not len(t) or not model.m:
+        return {}, ""
+    tol_phi, tol_g = residual_tolerances(model, p, t, data["q"], data["q_dot"], rtol, atol)
+    h = model.h
+    kinds = (("holonomic", "phi", tol_phi), ("holonomic_rate", "phi_dot", tol_g[:h]),
+             ("nonholonomic", "psi", tol_g[h:]))
+    metrics, bad = {}, []
+    for key, symbol, tol in kinds:
+        if not len(tol):
+            continue
+        worst = _column_max_abs(data[key], len(tol))
+        ratio = worst / tol
+        metrics[f"max_residual_ratio_{key}"] = float(np.max(ratio))
+        for i in np.flatnonzero(~(ratio <= RESIDUAL_WARN_FACTOR)):
+            bad.append(f"{symbol}[{i}] {worst[i]:.2e} = {ratio[i]:.3g} x its tolerance "
+                       f"{tol[i]:.2e}")
+    if not bad:
+        return metrics, ""
+    remedy = ("the standard formulation does not enforce the constraints; the default "
+              "(auto) projects the state onto them" if formulation == "standard" else
+              "tighten rtol/atol")
+    return metrics, (f"WARNING: constraint residuals beyond {RESIDUAL_WARN_FACTOR:g} x their "
+                     f"tolerance (atol + rtol |q|, scaled by the constraint gradient): "
+                     f"{'; '.join(bad)} ({remedy})")
+
+
+def _column_max_abs(arr, width: int) -> np.ndarray:
+    """max |arr[:, j]| over the rows of an (N, width) array or ArraySpool (NaN counts as
+    infinitely large)."""
+    out = np.zeros(width)
+    if not hasattr(arr, "read"):
+        block = np.abs(np.asarray(arr, dtype=float).reshape(-1, width))
+        return np.where(np.isnan(block), np.inf, block).max(axis=0, initial=0.0)
+    step = 65536
+    for a in range(0, len(arr), step):
+        block = np.abs(arr.read(a, min(len(arr), a + step)).reshape(-1, width))
+        out = np.maximum(out, np.where(np.isnan(block), np.inf, block).max(axis=0,
+                                                                           initial=0.0))
+    return out
+
+
+def _row(arr, i: int, width: int) -> np.ndarray:
+    """Row i of an (N, width) array or ArraySpool."""
+    if hasattr(arr, "read"):
+        return np.asarray(arr.read(i, i + 1), dtype=float).reshape(width)
+    return np.asarray(arr[i], dtype=float).reshape(width)

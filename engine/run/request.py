@@ -15,6 +15,7 @@ import numpy as np
 from cdyn.engine import __version__
 from cdyn.engine.errors import Problem, SpecError
 from cdyn.engine.formulations import FORMULATIONS
+from cdyn.engine.formulations.choice import AUTO
 from cdyn.engine.integrate.trajectory import FailureCause, WorkLimit
 from cdyn.engine.spec.options import BACKEND_NAMES, METHOD_NAMES, SimulateOptions
 
@@ -76,10 +77,10 @@ def resolve_options(spec: Spec, request: RunRequest) -> SimulateOptions:
                                     f"one of: {', '.join(METHOD_NAMES)}"))
         changes["method"] = request.method
     if request.formulation is not None:
-        if request.formulation not in FORMULATIONS:
+        if request.formulation not in FORMULATIONS and request.formulation != AUTO:
             problems.append(Problem("--formulation", f"unknown formulation "
                                     f"'{request.formulation}'; expected one of: "
-                                    f"{', '.join(FORMULATIONS)}"))
+                                    f"{', '.join((AUTO, *FORMULATIONS))}"))
         changes["formulation"] = request.formulation
     if request.backend is not None:
         if request.backend not in BACKEND_NAMES:

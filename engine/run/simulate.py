@@ -10,6 +10,7 @@ SIGINT/SIGTERM outside the integration.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import platform
@@ -25,6 +26,7 @@ import numpy as np
 
 from cdyn.engine.errors import EXIT_NUMERICAL, EXIT_OK, EXIT_SIGINT, Problem, SpecError, UsageError
 from cdyn.engine.formulations import FORMULATIONS, Formulation
+from cdyn.engine.formulations.choice import choose_formulation
 from cdyn.engine.integrate.audits import stiffness_check, tolerance_note
 from cdyn.engine.integrate.methods import IMPLICIT, choose_method
 from cdyn.engine.integrate.trajectory import Trajectory, output_times
@@ -35,7 +37,7 @@ from cdyn.engine.numeric.initial import consistent_initial_state
 from cdyn.engine.run import stream as streaming
 from cdyn.engine.run.backends import Backend, make_backend, select_backend
 from cdyn.engine.run.checkpoint import Checkpoint, checkpoint_path, integrate_segments
-from cdyn.engine.run.postprocess import post_process
+from cdyn.engine.run.postprocess import post_process, residual_check
 from cdyn.engine.run.request import RunRequest, RunResult, input_digest, resolve_options
 from cdyn.engine.run.result_file import write_result
 from cdyn.engine.spec.options import SimulateOptions
@@ -199,6 +201,8 @@ def _summary(sim: Simulation, output: Path) -> dict:
         "initial": {"solved": sim.state.solved, "notes": sim.notes,
                     "moved": [list(m) for m in sim.state.moved]},
         "input_sha256": sim.inputs.get("input_sha256", ""),
+        "warnings": [sim.solver_info["residual_warning"]]
+        if sim.solver_info.get("residual_warning") else [],
     }
 
 
@@ -260,6 +264,7 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         from cdyn.engine.numeric.lambdified import LambdifiedModel
 
         model = LambdifiedModel(ConstrainedSystem(spec))
+    options, formulation_reason = _choose_formulation(options, model)
     decision = select_backend(spec, model, options)
     if decision.library is None:
         # A given state was computed with the compiled library's constraint functions
@@ -280,10 +285,18 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     else:
         data = post_process(spec, backend.model, dynamics, traj, backend.residuals())
     notes, stiffness, stiff_bound = _notes(spec, options, setup, traj, data, checkpoint_note)
+    residual_metrics, residual_warning = residual_check(
+        backend.model, dynamics.p, data, options.rtol, options.atol, options.formulation)
+    data["metrics"].update(residual_metrics)
+    if residual_warning:
+        notes.append(residual_warning)
     solver_info = {
         "method": setup.method, "method_requested": options.method,
         "formulation": options.formulation,
+        "formulation_requested": requested_formulation(spec, request),
+        "formulation_reason": formulation_reason,
         "formulation_description": setup.formulation.description,
+        "drift_control": "none" if options.formulation == "standard" else options.formulation,
         "rtol": options.rtol, "atol": options.atol, "nfev": traj.nfev,
         "n_rhs_evaluations": dynamics.n_evaluations, "njev": traj.njev, "nlu": traj.nlu,
         "n_steps": traj.n_steps, "n_restarts": traj.n_restarts,
@@ -295,10 +308,28 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         **backend.info(),
         "stiffness_indicator": stiffness,
         **setup.formulation.info(),
+        "residual_warning": residual_warning,
     }
     metrics = data.pop("metrics")
     return Simulation(spec, setup.state, traj, data, metrics, solver_info, notes, inputs,
                       model, backend.library_key)
+
+
+def _choose_formulation(options: SimulateOptions, model: NumericModel
+                        ) -> tuple[SimulateOptions, str]:
+    """`simulate.formulation: auto` resolved for this model (see
+    :mod:`cdyn.engine.formulations.choice`): (options, the reason, "" when explicit)."""
+    name, reason = choose_formulation(options.formulation, options.method, model.h, model.m)
+    if name != options.formulation:
+        options = dataclasses.replace(options, formulation=name)
+    return options, reason
+
+
+def requested_formulation(spec: Spec, request: RunRequest | None) -> str:
+    """`simulate.formulation` as asked (``--formulation``, else the spec's)."""
+    if request is not None and request.formulation is not None:
+        return request.formulation
+    return spec.simulate.formulation
 
 
 def _set_up(spec: Spec, options: SimulateOptions, backend: Backend,

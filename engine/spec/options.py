@@ -10,8 +10,10 @@ from dataclasses import dataclass
 
 #: Integration methods accepted by `simulate.method` (the run engine's registry matches).
 METHOD_NAMES = ("DOP853", "RK45", "Radau", "BDF", "LSODA", "auto")
-#: Formulations accepted by `simulate.formulation` (the run engine's registry matches).
-FORMULATION_NAMES = ("standard", "constraint-velocity", "projection", "baumgarte")
+#: Formulations accepted by `simulate.formulation` (the run engine's registry matches);
+#: ``auto`` (the default) is `projection` for a constrained system, else `standard`
+#: (cdyn.engine.formulations.choice).
+FORMULATION_NAMES = ("auto", "standard", "constraint-velocity", "projection", "baumgarte")
 #: Backends accepted by `simulate.backend` (:mod:`cdyn.engine.compiled.constants` says when
 #: `compiled` applies).
 BACKEND_NAMES = ("auto", "python", "compiled")
@@ -34,7 +36,7 @@ class SimulateOptions:
     method: str = "DOP853"
     rtol: float = 1e-10
     atol: float = 1e-12
-    formulation: str = "standard"
+    formulation: str = "auto"
     baumgarte_alpha: float = 1.0
     baumgarte_beta: float = 1.0
     max_steps: int = 10_000_000

@@ -67,11 +67,13 @@ typedef struct {
     double t, t1, h_abs, rtol, atol, alpha, beta;
     double err_t;          /* time of the failing evaluation / end of the failing step */
     long nfev, n_steps, max_steps, chunk_end, next_sample, n_samples, n_logged;
-    int formulation;       /* 0 standard, 1 baumgarte */
+    int formulation;       /* 0 standard, 1 baumgarte, 2 constraint-velocity, 3 projection */
     int have_f;            /* f holds f(t, y) */
     long njev, nlu;        /* Radau: Jacobian evaluations, LU factorizations */
     long n_jac_fallback;   /* Radau: analytic Jacobians replaced by finite differences */
     int ny;                /* state size: 2n, or n + (n - r) for constraint-velocity */
+    long n_projections;    /* projection (formulation 3): projections done, and those */
+    long n_proj_failed;    /* whose iteration did not converge */
 } cdyn_run_t;
 
 typedef struct {
@@ -102,6 +104,9 @@ static int cv_full_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double 
 static int cv_needs_restart(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
                             const double *p, double *out);
 static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep);
+/* Defined in uk_project.c (appended last): the projection formulation's correction. */
+static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, const double *p);
+#define FORMULATION_PROJECTION 3
 
 /* ---- linear algebra ------------------------------------------------------------------ */
 
@@ -447,10 +452,14 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
     const int ny = run->formulation == 2 ? run->ny : NY;
     if (ws && run->formulation == 2) cv_load(ws, cv_index, cv_qd_dep);
     double *K = malloc(sizeof(double) * N_STAGES_EXTENDED * NY);
-    double *tmp = malloc(sizeof(double) * 4 * NY);
+    double *tmp = malloc(sizeof(double) * 5 * NY);
     double *F = malloc(sizeof(double) * INTERPOLATOR_POWER * NY);
     if (!ws || !K || !tmp || !F) { free(ws); free(K); free(tmp); free(F); return ST_NO_MEMORY; }
     double *y_new = tmp, *f_new = tmp + ny, *yt = tmp + 2 * ny, *scale = tmp + 3 * ny;
+    /* projection: the projected end of the step (y_new stays the unprojected one, which the
+     * dense output of this step interpolates to) */
+    const int projecting = run->formulation == FORMULATION_PROJECTION;
+    double *y_end = projecting ? tmp + 4 * ny : y_new;
     int st = 0;
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
@@ -548,7 +557,17 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
                 goto out;
             }
         }
-        /* samples from the dense output (its three extra stages only when needed) */
+        if (projecting) {
+            memcpy(y_end, y_new, sizeof(double) * ny);
+            if ((st = project_state(ws, run, t_new, y_end, p))) {
+                run->err_t = t_new;
+                memcpy(err_y, y_new, sizeof(double) * ny);
+                goto out;
+            }
+        }
+        /* samples from the dense output (its three extra stages only when needed); a
+         * projection run projects each interpolated sample too, so that every sample lies
+         * on the manifold as the step ends do */
         int dense = 0;
         while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
             double ts = sample_t[run->next_sample];
@@ -556,7 +575,7 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
             /* constraint-velocity: interpolate its state, then recover the full q_dot */
             double *ys = run->formulation == 2 ? scale : out;
             if (ts == t_new) {
-                memcpy(ys, y_new, sizeof(double) * ny);
+                memcpy(ys, y_end, sizeof(double) * ny);
             } else {
                 if (!dense) {
                     for (int s = N_STAGES + 1; s < N_STAGES_EXTENDED; s++) {
@@ -589,6 +608,11 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
                     }
                     ys[i] = v + y[i];
                 }
+                if (projecting && (st = project_state(ws, run, ts, ys, p))) {
+                    run->err_t = ts;
+                    memcpy(err_y, ys, sizeof(double) * ny);
+                    goto out;
+                }
             }
             if (run->formulation == 2 && (st = cv_full_state(ws, run, ts, ys, p, out))) {
                 run->err_t = ts;
@@ -598,7 +622,10 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
         }
         double h_last = t_new - t;
         t = t_new;
-        memcpy(y, y_new, sizeof(double) * ny);
+        memcpy(y, y_end, sizeof(double) * ny);
+        if (projecting) {  /* FSAL: the next step starts from f at the projected state */
+            if ((st = rhs(ws, run, t, y, p, f_new, err_y))) goto out;
+        }
         memcpy(f, f_new, sizeof(double) * ny);
         run->h_abs = h_abs;
         run->t = t;

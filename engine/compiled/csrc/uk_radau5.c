@@ -234,7 +234,8 @@ static int radau_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, dou
         return radau_fd_jacobian(r, run, p, t, y, f, err_y);
     }
 #ifdef CDYN_HAVE_JAC
-    if (run->formulation == 0 && !r->fd_only) {  /* Baumgarte's b has no symbolic J */
+    /* Baumgarte's b has no symbolic J; projection integrates the standard equations */
+    if ((run->formulation == 0 || run->formulation == FORMULATION_PROJECTION) && !r->fd_only) {
         const int n = CDYN_N;
         double Jbuf[2 * CDYN_N * CDYN_N];  /* d q_ddot/d q, then d q_ddot/d q_dot (n <= 8) */
         memset(Jbuf, 0, sizeof(Jbuf));
@@ -367,6 +368,7 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
     const int cv = run->formulation == 2;
+    const int projecting = run->formulation == FORMULATION_PROJECTION;
     if (!r->started) r->ny = cv ? run->ny : NY;
     const int ny = r->ny;
     if (cv) cv_load(r->ws, cv_index, cv_qd_dep);
@@ -506,6 +508,14 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
                 goto out;
             }
         }
+        /* projection: the step's end onto the manifold before f is evaluated there (the
+         * collocation polynomial below still interpolates from y; its samples are
+         * projected too) */
+        if (projecting && (st = project_state(r->ws, run, t_new, r->y_new, p))) {
+            run->err_t = t_new;
+            memcpy(err_y, r->y_new, sizeof(double) * ny);
+            goto out;
+        }
         if ((st = rhs(r->ws, run, t_new, r->y_new, p, r->f_new, err_y))) goto out;
         /* samples from the collocation polynomial of this step */
         while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
@@ -524,6 +534,11 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
                         q0 += z * radau_P[s][0]; q1 += z * radau_P[s][1]; q2 += z * radau_P[s][2];
                     }
                     ys[j] = y[j] + q0 * x + q1 * x * x + q2 * x * x * x;
+                }
+                if (projecting && (st = project_state(r->ws, run, ts, ys, p))) {
+                    run->err_t = ts;
+                    memcpy(err_y, ys, sizeof(double) * ny);
+                    goto out;
                 }
             }
             if (cv && (st = cv_full_state(r->ws, run, ts, ys, p, out_s))) {

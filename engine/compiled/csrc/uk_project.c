@@ -1,0 +1,175 @@
+/* cdyn compiled backend: the `projection` formulation (appended after uk_cvel.c).
+ *
+ * After every accepted step the state y = [q, q_dot] is moved to the nearest point of the
+ * constraint manifold in the mass-matrix norm, as engine/formulations/projection.py does
+ * on the Python path:
+ *   positions   q <- q - M^-1 Phi_q^T (Phi_q M^-1 Phi_q^T)^+ phi(q)        (Newton on phi = 0)
+ *   velocities  q_dot <- q_dot - M^-1 A^T (A M^-1 A^T)^+ g(q, q_dot)         (g = [phi_dot; psi])
+ * with A = d g / d q_dot (its first h rows are Phi_q) and M evaluated once per projection,
+ * at the state the step ended in. Phi_q and M are frozen over the iterations (simplified
+ * Newton): the correction after one step of size d is O(d^2), so an accepted step (d of the
+ * order of the local error) lands on the manifold to rounding in one or two iterations.
+ * The velocity rows are linear in q_dot for phi_dot; a nonholonomic psi may be nonlinear in
+ * q_dot, which the same iteration handles.
+ */
+
+/* Iterations per projection (positions, then velocities). */
+#define PROJ_MAX_ITER 3
+/* A correction no larger than this (relative to 1 + max |x|) leaves a residual of the
+ * order of its square: below rounding, so no further evaluation is needed. */
+#define PROJ_QUADRATIC_STOP 1e-8
+/* A projection whose last correction is still above this (relative) did not converge: it is
+ * counted in run->n_proj_failed (the state is still the best iterate). */
+#define PROJ_CONVERGED 1e-6
+
+/* M^-1 v in place with M factored by proj_factor_mass. */
+static void proj_mass_solve(cdyn_ws_t *ws, double *v)
+{
+#if CDYN_MASS == 1
+    for (int i = 0; i < CDYN_N; i++) v[i] /= ws->M[i];
+#elif CDYN_MASS == 2
+    cho_solve(CDYN_N, ws->L, NULL, v, v);
+#else
+    (void)ws; (void)v;
+#endif
+}
+
+/* Factor M (already in ws->M): 0, or an ST_* code (M not finite / not positive definite). */
+static int proj_factor_mass(cdyn_ws_t *ws)
+{
+#if CDYN_MASS == 1
+    for (int i = 0; i < CDYN_N; i++) {
+        if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
+        if (!(ws->M[i] > 0.0)) return ST_M_NOT_PD;
+        ws->sq[i] = sqrt(ws->M[i]);
+    }
+#elif CDYN_MASS == 2
+    for (int i = 0; i < CDYN_N * CDYN_N; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
+    if (cholesky(CDYN_N, ws->M, ws->L, NULL)) return ST_M_NOT_PD;
+#else
+    (void)ws;
+#endif
+    return 0;
+}
+
+/* dx (n) = M^-1 B^T (B M^-1 B^T)^+ r for B = the first k rows of ws->A (k x n): the
+ * M-weighted minimum-norm solution of B dx = r. The Gram matrix is solved by Cholesky
+ * where it is well conditioned (the criterion of uk_acceleration), else by the SVD
+ * pseudo-inverse of B L^-T. Uses ws->G (W = M^-1 B^T), ws->K, ws->V, ws->w, ws->yv. */
+static void proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
+{
+    const int n = CDYN_N;
+    double col[CDYN_N];
+    for (int c = 0; c < k; c++) {                /* column c of W = M^-1 B^T */
+        for (int i = 0; i < n; i++) col[i] = ws->A[c * n + i];
+        proj_mass_solve(ws, col);
+        for (int i = 0; i < n; i++) ws->G[i * k + c] = col[i];
+    }
+    for (int i = 0; i < k; i++)
+        for (int c = 0; c <= i; c++) {
+            double s = 0.0;
+            for (int j = 0; j < n; j++) s += ws->A[i * n + j] * ws->G[j * k + c];
+            ws->K[i * k + c] = s;
+        }
+    int fast = 0;
+    if (cholesky(k, ws->K, ws->K, NULL) == 0) {
+        double dmin = ws->K[0], dmax = ws->K[0];
+        for (int i = 1; i < k; i++) {
+            double d = ws->K[i * k + i];
+            if (d < dmin) dmin = d;
+            if (d > dmax) dmax = d;
+        }
+        fast = (dmin / dmax) * (dmin / dmax) > GRAM_MIN_RECIPROCAL_CONDITION;
+    }
+    if (fast) {
+        cho_solve(k, ws->K, NULL, r, ws->w);
+        for (int i = 0; i < n; i++) {
+            double s = 0.0;
+            for (int c = 0; c < k; c++) s += ws->G[i * k + c] * ws->w[c];
+            dx[i] = s;
+        }
+        return;
+    }
+    /* G = L^-1 B^T (n x k); y = pinv(G^T) r; dx = L^-T y */
+    for (int c = 0; c < k; c++) {
+        for (int i = 0; i < n; i++) {
+#if CDYN_MASS == 2
+            double s = ws->A[c * n + i];
+            for (int j = 0; j < i; j++) s -= ws->L[i * n + j] * ws->G[j * k + c];
+            ws->G[i * k + c] = s / ws->L[i * n + i];
+#elif CDYN_MASS == 1
+            ws->G[i * k + c] = ws->A[c * n + i] / ws->sq[i];
+#else
+            ws->G[i * k + c] = ws->A[c * n + i];
+#endif
+        }
+    }
+    pinv_solve(n, k, ws->G, ws->V, r, ws->yv);
+#if CDYN_MASS == 2
+    for (int i = n - 1; i >= 0; i--) {
+        double s = ws->yv[i];
+        for (int j = i + 1; j < n; j++) s -= ws->L[j * n + i] * dx[j];
+        dx[i] = s / ws->L[i * n + i];
+    }
+#elif CDYN_MASS == 1
+    for (int i = 0; i < n; i++) dx[i] = ws->yv[i] / ws->sq[i];
+#else
+    for (int i = 0; i < n; i++) dx[i] = ws->yv[i];
+#endif
+}
+
+static double proj_max_abs(const double *x, int n)
+{
+    double s = 0.0;
+    for (int i = 0; i < n; i++) if (fabs(x[i]) > s) s = fabs(x[i]);
+    return s;
+}
+
+/* Iterate x <- x - dx on the residual rows [first, first + k) of cdyn_constraints' output
+ * (phi when x is q, g when x is q_dot); 1 when the last correction converged. */
+static int proj_iterate(cdyn_ws_t *ws, double t, double *y, const double *p, int k,
+                        int velocities)
+{
+    double *x = velocities ? y + CDYN_N : y;
+    const double scale = 1.0 + proj_max_abs(x, CDYN_N);
+    double dx[CDYN_N];
+    double moved = 0.0;
+    for (int it = 0; it < PROJ_MAX_ITER; it++) {
+        cdyn_constraints(t, y, y + CDYN_N, p, ws->phi, ws->g);
+        const double *r = velocities ? ws->g : ws->phi;
+        if (proj_max_abs(r, k) == 0.0) return 1;
+        proj_correction(ws, k, r, dx);
+        for (int i = 0; i < CDYN_N; i++) x[i] -= dx[i];
+        moved = proj_max_abs(dx, CDYN_N);
+        if (!(moved <= PROJ_QUADRATIC_STOP * scale)) continue;
+        return 1;
+    }
+    return moved <= PROJ_CONVERGED * scale;
+}
+
+/* Project y = [q, q_dot] (2n) at t onto phi = 0, then [phi_dot; psi] = 0, in place.
+ * 0 (counted in run->n_projections; a non-converged one also in run->n_proj_failed), or an
+ * ST_* code when M cannot be factored; a non-finite result leaves y unchanged (counted as
+ * failed). */
+static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, const double *p)
+{
+    if (CDYN_M == 0) return 0;
+    double saved[NY];
+    memcpy(saved, y, sizeof(double) * NY);
+    cdyn_terms(t, y, y + CDYN_N, p, ws->M, ws->Q, ws->A, ws->b);
+    int st = proj_factor_mass(ws);
+    if (st) return st;
+    int ok = 1;
+    if (CDYN_H > 0) ok &= proj_iterate(ws, t, y, p, CDYN_H, 0);
+    ok &= proj_iterate(ws, t, y, p, CDYN_M, 1);
+    for (int i = 0; i < NY; i++) {
+        if (!isfinite(y[i])) {
+            memcpy(y, saved, sizeof(double) * NY);
+            ok = 0;
+            break;
+        }
+    }
+    run->n_projections++;
+    if (!ok) run->n_proj_failed++;
+    return 0;
+}

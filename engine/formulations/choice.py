@@ -1,0 +1,50 @@
+"""`simulate.formulation: auto` (the default): the formulation that keeps drift controlled.
+
+The `standard` formulation integrates phi_ddot = 0 and psi_dot = 0 instead of phi = 0 and
+psi = 0: their "shadow" solutions are Lyapunov-unstable (the paper, Sec. 2), so each local
+error in phi_dot is integrated once more into phi and the holonomic residual grows like
+t^2 (the 3-link chain at rtol 1e-8: max |phi| 7.8e-4 after 700 s, position error 1e-1).
+`auto` therefore chooses `projection` (each accepted step's end moved back onto phi = 0,
+[phi_dot; psi] = 0 in the mass-matrix norm; in C on the compiled backend) for a system
+with constraints, and `standard` for one without (nothing can drift). The one method that
+cannot take a corrected state, LSODA (its state lives in Fortran), gets `standard` and
+says so. An explicit `--formulation standard` is never changed (the paper's Fig. 2 shows
+its drift).
+"""
+
+from __future__ import annotations
+
+#: The value of `simulate.formulation` that chooses by the system.
+AUTO = "auto"
+
+
+def choose_formulation(requested: str, method: str, h: int, m: int) -> tuple[str, str]:
+    """The formulation a run uses and the reason recorded with it.
+
+    Parameters
+    ----------
+    requested : str
+        `simulate.formulation` after ``--formulation``.
+    method : str
+        `simulate.method` (``auto`` resolves to an explicit method later; it never
+        resolves to LSODA).
+    h, m : int
+        Holonomic and all constraints of the model.
+
+    Returns
+    -------
+    (name, reason) : (str, str)
+        A registered formulation name; ``reason`` is "" for an explicit request.
+    """
+    if requested != AUTO:
+        return requested, ""
+    if m == 0:
+        return "standard", "auto: standard (no constraints, nothing to drift)"
+    kinds = ", ".join(f"{k} {what}" for k, what in ((h, "holonomic"), (m - h, "nonholonomic"))
+                      if k)
+    if method == "LSODA":
+        return "standard", (f"auto: standard, constraints NOT enforced ({kinds}): LSODA "
+                            "keeps its state in Fortran and cannot take the projection; "
+                            "use DOP853, RK45, Radau or BDF for controlled drift")
+    return "projection", (f"auto: projection after each accepted step ({kinds} "
+                          "constraint(s); --formulation standard integrates without it)")
