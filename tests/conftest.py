@@ -10,7 +10,9 @@ and a test run would leave libraries behind. The whole session uses one temporar
 set here before collection (subprocesses inherit ``CDYN_CACHE_DIR``) and re-asserted for
 every test by the autouse fixture :func:`isolated_cache`. Libraries are keyed by a hash of
 everything they are built from, so sharing the session folder between tests is safe and
-saves a C build per test; a test that needs an empty cache asks for :func:`fresh_cache`.
+saves a C build per test; a test that needs an empty cache asks for :func:`fresh_cache`,
+and one that must also build and load its libraries anew in this process (as a new process
+would) for :func:`fresh_library_cache`.
 """
 
 import os
@@ -48,3 +50,13 @@ def fresh_cache(tmp_path, monkeypatch) -> Path:
     folder.mkdir()
     monkeypatch.setenv("CDYN_CACHE_DIR", str(folder))
     return folder
+
+
+@pytest.fixture
+def fresh_library_cache(fresh_cache) -> Path:
+    """:func:`fresh_cache`, and no compiled library loaded in this process by an earlier
+    test: every library this test uses is built into, and loaded from, its own folder."""
+    from cdyn.engine.compiled import library  # after collection: BLAS defaults are set
+
+    library._LOADED.clear()
+    return fresh_cache

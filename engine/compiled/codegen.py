@@ -194,10 +194,11 @@ class ModelSource:
     def acceleration_jacobian(self) -> list[tuple[str, sp.Expr]]:
         """The nonzero entries of d q_ddot/d q (``Jq``) and d q_ddot/d q_dot (``Jv``), n x n
         row-major, from the symbolic Eq. (5). Only ``build(model, jacobian=True)`` asks for
-        it, as an independent check of the Jacobian runs use (tests/test_backends.py): its
-        derivation forms K^-1 symbolically: ~105 s for the car axis problem, minutes for
-        Example 6C's dependent set, and 0/0 where K is singular. Runs get the analytic
-        Jacobian through the driver's Jacobian callback instead."""
+        it, as an independent check of the Jacobian runs use
+        (tests/compiled/test_backends.py): its derivation forms K^-1 symbolically: ~105 s
+        for the car axis problem, minutes for Example 6C's dependent set, and 0/0 where K
+        is singular. Runs get the analytic Jacobian through the driver's Jacobian callback
+        instead."""
         from cdyn.engine.model.system import jacobian
 
         s = self.system

@@ -7,7 +7,7 @@ Usage (from the repository root):
 Each run is ``cdyn run SPEC --method M --formulation F --json -o TMP.h5`` (plus the case's
 extra options), stopped with SIGTERM after the case's time limit (the engine then writes
 the partial result, status "interrupted"). The error column compares the stored samples
-with the independent references of ``tests/test_stiff_extreme.py`` (closed forms, the
+with the independent references of ``tests/reference/solutions.py`` (closed forms, the
 paper's reduced/explicit equations integrated with scipy, the IVP Test Set's reference);
 for Examples 10B and 12 it is max |psi| recomputed from the stored states.
 The script prints one markdown table per case (the tables of README.md).
@@ -31,7 +31,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
-from tests import test_stiff_extreme as R  # noqa: E402  (the independent references)
+from tests.reference import solutions as R  # noqa: E402  (the independent references)
 
 CDYN = str(ROOT / ".venv" / "bin" / "cdyn")
 HERE = Path(__file__).resolve().parent

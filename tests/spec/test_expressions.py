@@ -15,17 +15,7 @@ import sympy as sp
 
 from cdyn.engine.errors import ExpressionError
 from cdyn.engine.spec.expressions import parse_expression
-
-x, y, z = sp.symbols("x y z", real=True)
-t = sp.Symbol("t", real=True)
-NAMES = {"x": x, "y": y, "z": z, "t": t}
-
-#: "Well under a second" for every refused resource bomb.
-FAST = 0.5
-
-
-def parse(text, names=None):
-    return parse_expression(text, NAMES if names is None else names)
+from tests.spec.helpers import FAST, NAMES, parse, t, x, y, z
 
 
 def refused(text, match, names=None):

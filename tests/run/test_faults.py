@@ -23,7 +23,6 @@ import select
 import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -38,9 +37,9 @@ from cdyn.engine.compiled.constants import METHODS as COMPILED_METHODS
 from cdyn.engine.compiled.toolchain import compiler
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import TMP_PREFIX, WRITE_DELAY_ENV, data_digest, open_result
+from tests.helpers import CDYN, DATA, write_spec
 
-FAULTS = Path(__file__).resolve().parent / "data" / "faults"
-CDYN = str(Path(sys.executable).with_name("cdyn"))
+FAULTS = DATA / "faults"
 runner = CliRunner()
 
 SMALL = """
@@ -59,9 +58,8 @@ output: {samples: SAMPLES}
 
 def small_spec(tmp_path: Path, t_end: float = 2, samples: int = 101,
                name: str = "small.yaml") -> Path:
-    path = tmp_path / name
-    path.write_text(SMALL.replace("T_END", str(t_end)).replace("SAMPLES", str(samples)))
-    return path
+    return write_spec(tmp_path, SMALL.replace("T_END", str(t_end)).replace("SAMPLES", str(samples)),
+                      name)
 
 
 def temporaries(folder: Path) -> list[str]:

@@ -16,36 +16,22 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from cdyn.cli.main import app
 from cdyn.engine.compiled import library
 from cdyn.engine.compiled.toolchain import compiler
 from cdyn.engine.run import warm
 from tests.benchmarks.chain import chain_spec
+from tests.helpers import ROOT, cli_code_out
 
-ROOT = Path(__file__).resolve().parents[1]
 PAPER = sorted((ROOT / "specs" / "paper").glob("*.yaml"))
-runner = CliRunner()
-pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
+# Every test builds and loads its own libraries, in an empty cache of its own.
+pytestmark = [pytest.mark.skipif(compiler() is None, reason="no C compiler"),
+              pytest.mark.usefixtures("fresh_library_cache")]
 
 #: Attributes that differ between two runs of one input by design (timings, and whether
 #: the library was built or found).
 TIMING_KEYS = {"setup_s", "integrate_s", "total_s", "backend_build_s", "backend_cache",
                "backend_note"}
-
-
-@pytest.fixture(autouse=True)
-def private_cache(tmp_path, monkeypatch):
-    folder = tmp_path / "cache"
-    monkeypatch.setenv("CDYN_CACHE_DIR", str(folder))
-    library._LOADED.clear()  # every test builds and loads its own libraries
-    return folder
-
-
-def cdyn(*args: str) -> tuple[int, str]:
-    result = runner.invoke(app, list(args))
-    return result.exit_code, result.output
 
 
 def manifests(cache: Path) -> list[Path]:
@@ -91,27 +77,27 @@ def forbid_parsing(monkeypatch) -> None:
 
 
 @pytest.mark.parametrize("spec", PAPER, ids=[p.stem for p in PAPER])
-def test_warm_run_writes_the_cold_runs_result(spec, tmp_path, private_cache, monkeypatch):
+def test_warm_run_writes_the_cold_runs_result(spec, tmp_path, fresh_library_cache, monkeypatch):
     """Regression: every paper example, cold then warm (t_end 3: the point is
     the setup, not the integration)."""
     cold, hot = tmp_path / "cold.h5", tmp_path / "warm.h5"
-    code_cold, out_cold = cdyn("run", str(spec), "-o", str(cold), "--t-end", "3", "--quiet")
+    code_cold, out_cold = cli_code_out("run", str(spec), "-o", str(cold), "--t-end", "3", "--quiet")
     with h5py.File(cold, "r") as f:
         compiled_run = f["solver"].attrs["backend"] == "compiled"
     # A manifest exactly when the integration ran on the compiled backend.
-    assert len(manifests(private_cache)) == (1 if compiled_run else 0), out_cold
+    assert len(manifests(fresh_library_cache)) == (1 if compiled_run else 0), out_cold
     if compiled_run:
         key, found = warm.lookup(spec, {})
-        assert found is not None and key == manifests(private_cache)[0].stem
+        assert found is not None and key == manifests(fresh_library_cache)[0].stem
         forbid_parsing(monkeypatch)  # nothing symbolic: the library evaluates it all
-    code_warm, out_warm = cdyn("run", str(spec), "-o", str(hot), "--t-end", "3", "--quiet")
+    code_warm, out_warm = cli_code_out("run", str(spec), "-o", str(hot), "--t-end", "3", "--quiet")
     assert code_warm == code_cold, out_warm
     assert out_warm == out_cold
     assert_same_result(cold, hot)
 
 
 @pytest.mark.parametrize("case", ["chain5", "stiff_spring_radau"])
-def test_warm_run_imports_neither_sympy_nor_yaml(case, tmp_path, private_cache):
+def test_warm_run_imports_neither_sympy_nor_yaml(case, tmp_path, fresh_library_cache):
     """Regression: a spec in a fresh process, twice; the second run is warm and
     must not import sympy (0.3 s) or yaml, nor scipy on DOP853 (Radau's analytic Jacobian
     uses scipy.linalg's triangular solves)."""
@@ -151,18 +137,18 @@ def test_warm_run_imports_neither_sympy_nor_yaml(case, tmp_path, private_cache):
     ("--formulation", "baumgarte"),
     ("--method", "auto", "--rtol", "1e-6"),
 ], ids=lambda f: "_".join(x.strip("-") for x in f))
-def test_options_on_a_warm_input_give_the_cold_result(flags, tmp_path, private_cache):
+def test_options_on_a_warm_input_give_the_cold_result(flags, tmp_path, fresh_library_cache):
     """A manifest written by a DOP853 run; other options on the same input either run
     from it or derive what they need, and write what a cold run writes."""
     spec = ROOT / "specs" / "paper" / "ex01_nonautonomous_parabola.yaml"
     args = ("--t-end", "5", "--quiet", *flags)
-    assert cdyn("run", str(spec), "-o", str(tmp_path / "seed.h5"), "--t-end", "5")[0] == 0
-    assert len(manifests(private_cache)) == 1
-    code_warm, out_warm = cdyn("run", str(spec), "-o", str(tmp_path / "warm.h5"), *args)
+    assert cli_code_out("run", str(spec), "-o", str(tmp_path / "seed.h5"), "--t-end", "5")[0] == 0
+    assert len(manifests(fresh_library_cache)) == 1
+    code_warm, out_warm = cli_code_out("run", str(spec), "-o", str(tmp_path / "warm.h5"), *args)
     # the same options, cold: no manifest, same cache of libraries
-    for path in manifests(private_cache):
+    for path in manifests(fresh_library_cache):
         path.unlink()
-    code_cold, out_cold = cdyn("run", str(spec), "-o", str(tmp_path / "cold.h5"), *args)
+    code_cold, out_cold = cli_code_out("run", str(spec), "-o", str(tmp_path / "cold.h5"), *args)
     assert code_warm == code_cold == 0, (out_warm, out_cold)
     assert_same_result(tmp_path / "cold.h5", tmp_path / "warm.h5")
 
@@ -182,19 +168,19 @@ output: {samples: 11}
 
 
 @pytest.mark.parametrize("backend", ["compiled", "python"])
-def test_initial_data_solved_by_newton_warm_and_cold(backend, tmp_path, private_cache):
+def test_initial_data_solved_by_newton_warm_and_cold(backend, tmp_path, fresh_library_cache):
     """y0 and y_dot0 are solved from a transcendental constraint. The manifest keeps the
     state the compiled functions gave; a Python-backend run must solve it again with the
     lambdified ones, as its cold run does (they may round differently)."""
     spec = tmp_path / "newton.yaml"
     spec.write_text(NEWTON)
-    assert cdyn("run", str(spec), "-o", str(tmp_path / "seed.h5"), "--quiet")[0] == 0
+    assert cli_code_out("run", str(spec), "-o", str(tmp_path / "seed.h5"), "--quiet")[0] == 0
     assert warm.lookup(spec, {})[1] is not None
     args = ("--quiet", "--backend", backend)
-    assert cdyn("run", str(spec), "-o", str(tmp_path / "warm.h5"), *args)[0] == 0
-    for path in manifests(private_cache):
+    assert cli_code_out("run", str(spec), "-o", str(tmp_path / "warm.h5"), *args)[0] == 0
+    for path in manifests(fresh_library_cache):
         path.unlink()
-    assert cdyn("run", str(spec), "-o", str(tmp_path / "cold.h5"), *args)[0] == 0
+    assert cli_code_out("run", str(spec), "-o", str(tmp_path / "cold.h5"), *args)[0] == 0
     assert_same_result(tmp_path / "cold.h5", tmp_path / "warm.h5")
     with h5py.File(tmp_path / "warm.h5", "r") as f:
         y0, yd0 = f["initial/q0"][1], f["initial/q_dot0"][1]
@@ -208,23 +194,23 @@ def test_initial_data_solved_by_newton_warm_and_cold(backend, tmp_path, private_
     assert abs(dphi_dx * xd0 + dphi_dy * yd0) < 1e-12
 
 
-def test_a_changed_input_is_a_miss(tmp_path, private_cache, monkeypatch):
+def test_a_changed_input_is_a_miss(tmp_path, fresh_library_cache, monkeypatch):
     """The key covers the spec's bytes, --set and the engine's source: a change to any of
     them runs cold with the new input (never the old manifest's state)."""
     spec = tmp_path / "chain3.yaml"
     spec.write_text(chain_spec(3))
-    assert cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
-    key0 = manifests(private_cache)[0].stem
+    assert cli_code_out("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
+    key0 = manifests(fresh_library_cache)[0].stem
     # --set: another key, and the parameter is used
-    assert cdyn("run", str(spec), "-o", str(tmp_path / "b.h5"), "--quiet",
+    assert cli_code_out("run", str(spec), "-o", str(tmp_path / "b.h5"), "--quiet",
                 "--set", "g=1.5")[0] == 0
     with h5py.File(tmp_path / "b.h5", "r") as f:
         assert json.loads(f.attrs["parameters"])["g"] == 1.5
-    assert len(manifests(private_cache)) == 2
+    assert len(manifests(fresh_library_cache)) == 2
     # the spec's text: one more character (a comment) is another input
     spec.write_text(chain_spec(3) + "# edited\n")
     key, found = warm.lookup(spec, {})
-    assert found is None and key not in {p.stem for p in manifests(private_cache)}
+    assert found is None and key not in {p.stem for p in manifests(fresh_library_cache)}
     assert key != key0
     # the engine's source
     spec.write_text(chain_spec(3))
@@ -234,11 +220,11 @@ def test_a_changed_input_is_a_miss(tmp_path, private_cache, monkeypatch):
 
 
 @pytest.mark.parametrize("damage", ["garbage", "foreign", "library_gone"])
-def test_a_damaged_manifest_is_a_miss_and_is_rewritten(damage, tmp_path, private_cache):
+def test_a_damaged_manifest_is_a_miss_and_is_rewritten(damage, tmp_path, fresh_library_cache):
     spec = tmp_path / "chain3.yaml"
     spec.write_text(chain_spec(3))
-    assert cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
-    (path,) = manifests(private_cache)
+    assert cli_code_out("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
+    (path,) = manifests(fresh_library_cache)
     if damage == "garbage":
         path.write_text('{"manifest": 1, "key": ')
     elif damage == "foreign":
@@ -247,10 +233,10 @@ def test_a_damaged_manifest_is_a_miss_and_is_rewritten(damage, tmp_path, private
         path.write_text(json.dumps(doc))
     else:
         library._LOADED.clear()
-        for lib in (private_cache / "models").glob("*.so"):
+        for lib in (fresh_library_cache / "models").glob("*.so"):
             lib.unlink()
     assert warm.lookup(spec, {})[1] is None
-    code, out = cdyn("run", str(spec), "-o", str(tmp_path / "b.h5"), "--quiet")
+    code, out = cli_code_out("run", str(spec), "-o", str(tmp_path / "b.h5"), "--quiet")
     assert code == 0, out
     assert_same_result(tmp_path / "a.h5", tmp_path / "b.h5")
     assert warm.lookup(spec, {})[1] is not None  # rewritten by the cold run
@@ -271,31 +257,31 @@ output: {samples: 11}
 """
 
 
-def test_warm_runs_report_bad_options_and_warnings_as_cold_runs_do(tmp_path, private_cache):
+def test_warm_runs_report_bad_options_and_warnings_as_cold_runs_do(tmp_path, fresh_library_cache):
     """A spec with a warning ('energy' declared, so the energy invariant is not added) and
     then a bad flag: the same lines and exit codes, warm or cold."""
     spec = tmp_path / "warned.yaml"
     spec.write_text(WARNED)
-    runs = [cdyn("run", str(spec), "-o", str(tmp_path / f"r{i}.h5"), "--quiet")
+    runs = [cli_code_out("run", str(spec), "-o", str(tmp_path / f"r{i}.h5"), "--quiet")
             for i in range(2)]
     assert runs[0][0] == 0 and runs[0] == runs[1], runs
     assert "warning:" in runs[0][1] and "energy" in runs[0][1]
-    assert len(manifests(private_cache)) == 1
+    assert len(manifests(fresh_library_cache)) == 1
     assert warm.lookup(spec, {})[1] is not None  # so the second run was warm
     assert_same_result(tmp_path / "r0.h5", tmp_path / "r1.h5")
-    bad = [cdyn("run", str(spec), "--method", "Euler", "-o", str(tmp_path / "x.h5"))
+    bad = [cli_code_out("run", str(spec), "--method", "Euler", "-o", str(tmp_path / "x.h5"))
            for _ in range(2)]
     assert bad[0] == bad[1] and bad[0][0] == 2 and "--method" in bad[0][1], bad
     assert not (tmp_path / "x.h5").exists()
 
 
-def test_cache_clear_removes_manifests(tmp_path, private_cache):
+def test_cache_clear_removes_manifests(tmp_path, fresh_library_cache):
     spec = tmp_path / "chain2.yaml"
     spec.write_text(chain_spec(2))
-    assert cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
-    assert manifests(private_cache)
-    assert cdyn("cache", "clear")[0] == 0
-    assert not manifests(private_cache)
+    assert cli_code_out("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
+    assert manifests(fresh_library_cache)
+    assert cli_code_out("cache", "clear")[0] == 0
+    assert not manifests(fresh_library_cache)
     assert warm.lookup(spec, {})[1] is None
 
 
@@ -313,18 +299,18 @@ output: {samples: 11}
 """
 
 
-def test_forces_with_sign_and_max_run_compiled_warm_and_radau(tmp_path, private_cache):
+def test_forces_with_sign_and_max_run_compiled_warm_and_radau(tmp_path, fresh_library_cache):
     """Regression: dQ/dq_dot of sign(x_dot) is a DiracDelta, which has
     no value at a state and no C translation. The library must still build (without term
     derivatives), the run must not end in an internal error, and Radau must fall back to
     finite differences."""
     spec = tmp_path / "nonsmooth.yaml"
     spec.write_text(NONSMOOTH)
-    runs = [cdyn("run", str(spec), "-o", str(tmp_path / f"r{i}.h5"), "--quiet")
+    runs = [cli_code_out("run", str(spec), "-o", str(tmp_path / f"r{i}.h5"), "--quiet")
             for i in range(2)]
     assert runs[0][0] == runs[1][0] == 0, runs
     assert_same_result(tmp_path / "r0.h5", tmp_path / "r1.h5")
-    code, out = cdyn("run", str(spec), "-o", str(tmp_path / "radau.h5"), "--quiet",
+    code, out = cli_code_out("run", str(spec), "-o", str(tmp_path / "radau.h5"), "--quiet",
                      "--method", "Radau")
     assert code == 0, out
     for name in ("r0", "radau"):
@@ -335,7 +321,7 @@ def test_forces_with_sign_and_max_run_compiled_warm_and_radau(tmp_path, private_
         assert f["solver"].attrs["jacobian"] == "finite differences"
 
 
-def test_a_spec_read_from_a_pipe_runs_cold(tmp_path, private_cache):
+def test_a_spec_read_from_a_pipe_runs_cold(tmp_path, fresh_library_cache):
     """Regression: the warm lookup must not consume a pipe that the cold
     parser then finds empty."""
     for i in range(2):
@@ -344,18 +330,18 @@ def test_a_spec_read_from_a_pipe_runs_cold(tmp_path, private_cache):
                               input=chain_spec(2), capture_output=True, text=True,
                               timeout=300)
         assert proc.returncode == 0, proc.stderr
-    assert not manifests(private_cache)
+    assert not manifests(fresh_library_cache)
 
 
 @pytest.mark.parametrize("content", ["[]", "null", "3", '{"manifest": 2}',
                                      "MANIFEST_WITH_LIST_FIELDS"])
-def test_a_manifest_of_another_shape_is_a_miss(content, tmp_path, private_cache):
+def test_a_manifest_of_another_shape_is_a_miss(content, tmp_path, fresh_library_cache):
     """Regression: valid JSON of the wrong shape gave an internal error
     on every later run of that input."""
     spec = tmp_path / "chain2.yaml"
     spec.write_text(chain_spec(2))
-    assert cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
-    (path,) = manifests(private_cache)
+    assert cli_code_out("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
+    (path,) = manifests(fresh_library_cache)
     if content == "MANIFEST_WITH_LIST_FIELDS":
         doc = json.loads(path.read_text())
         doc["spec"]["parameter_values"] = [1, 2]
@@ -363,18 +349,18 @@ def test_a_manifest_of_another_shape_is_a_miss(content, tmp_path, private_cache)
         content = json.dumps(doc)
     path.write_text(content)
     assert warm.lookup(spec, {})[1] is None
-    code, out = cdyn("run", str(spec), "-o", str(tmp_path / "b.h5"), "--quiet")
+    code, out = cli_code_out("run", str(spec), "-o", str(tmp_path / "b.h5"), "--quiet")
     assert code == 0, out
     assert_same_result(tmp_path / "a.h5", tmp_path / "b.h5")
     assert warm.lookup(spec, {})[1] is not None
 
 
-def test_the_key_covers_numpy_and_the_spec_path(tmp_path, private_cache, monkeypatch):
+def test_the_key_covers_numpy_and_the_spec_path(tmp_path, fresh_library_cache, monkeypatch):
     """The manifest's initial state was solved with numpy's LAPACK; another numpy, or the
     same bytes at another path (warnings name the path), is another input."""
     spec = tmp_path / "chain2.yaml"
     spec.write_text(chain_spec(2))
-    assert cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
+    assert cli_code_out("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")[0] == 0
     assert warm.lookup(spec, {})[1] is not None
     other = tmp_path / "copy" / "chain2.yaml"
     other.parent.mkdir()
@@ -391,11 +377,11 @@ def test_a_cache_folder_that_is_a_file_falls_back_to_python(tmp_path, monkeypatc
     monkeypatch.setenv("CDYN_CACHE_DIR", str(bogus))
     spec = tmp_path / "chain2.yaml"
     spec.write_text(chain_spec(2))
-    code, out = cdyn("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")
+    code, out = cli_code_out("run", str(spec), "-o", str(tmp_path / "a.h5"), "--quiet")
     assert code == 0, out
     with h5py.File(tmp_path / "a.h5", "r") as f:
         assert f["solver"].attrs["backend"] == "python"
         assert "cache folder" in f["solver"].attrs["backend_note"]
-    code, out = cdyn("run", str(spec), "-o", str(tmp_path / "b.h5"), "--backend",
+    code, out = cli_code_out("run", str(spec), "-o", str(tmp_path / "b.h5"), "--backend",
                      "compiled")
     assert code == 2 and "cache folder" in out and "Traceback" not in out

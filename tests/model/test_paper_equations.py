@@ -8,16 +8,13 @@ specs, must agree with them: ``simplify(cdyn - reference) == 0`` for every coord
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 import sympy as sp
 
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.spec.document import load_spec, load_spec_text
+from tests.helpers import PAPER_SPECS
 from tests.reference import paper_equations as ref
-
-SPECS = Path(__file__).resolve().parents[1] / "specs" / "paper"
 
 #: reference key -> (spec file, how to specialise the reference, parameters set to values)
 CASES = {
@@ -61,7 +58,7 @@ def test_every_reference_has_a_case():
 @pytest.mark.parametrize("key", sorted(CASES))
 def test_derived_equations_equal_paper(key):
     filename, specialise, zeroed = CASES[key]
-    spec = load_spec(SPECS / filename)
+    spec = load_spec(PAPER_SPECS / filename)
     system = ConstrainedSystem(spec)
     entry = ref.PAPER_EQUATIONS[key]
     assert [str(c) for c in entry["coordinates"]] == list(spec.coordinates)

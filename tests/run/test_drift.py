@@ -11,7 +11,8 @@ import pytest
 from cdyn.engine.run.drift import GrowthFit
 from cdyn.engine.run.simulate import RunRequest, run
 from cdyn.engine.spec.document import load_spec
-from tests.test_stiff_extreme import STIFF, loglog_slope
+from tests.helpers import STIFF_SPECS
+from tests.reference.solutions import loglog_slope
 
 
 @pytest.mark.parametrize("k", [0.5, 1.0, 1.5, 2.0, 3.0])
@@ -58,7 +59,7 @@ def test_run_reports_growth_exponents_that_match_the_stored_residuals(tmp_path):
     """Example 1 to t = 2000 (standard): the run's growth_exponent_holonomic agrees with
     an independent fit of |phi| from the written file (window maxima, t >= 20)."""
     out = tmp_path / "long.h5"
-    run(load_spec(STIFF / "long_horizon_ex01.yaml"), out, RunRequest(), progress=False)
+    run(load_spec(STIFF_SPECS / "long_horizon_ex01.yaml"), out, RunRequest(), progress=False)
     with h5py.File(out, "r") as f:
         t = f["t"][()]
         phi = f["residuals/holonomic"][:, 0]
@@ -70,7 +71,7 @@ def test_run_reports_growth_exponents_that_match_the_stored_residuals(tmp_path):
     envelope = np.maximum.accumulate(np.abs(phi))[np.searchsorted(t, knots, "right") - 1]
     k_ref = np.polyfit(np.log(knots - t[0]), np.log(envelope), 1)[0]
     assert k_run == pytest.approx(k_ref, abs=1e-9)
-    # And roughly the window-maxima slope of tests/test_stiff_extreme.py.
+    # And roughly the window-maxima slope (tests/reference/solutions.py).
     assert abs(k_run - loglog_slope(t, phi, t0=20.0)) < 0.4
     assert 1.0 < k_run < 2.5  # the shadow equation's superlinear growth (paper, Sec. 2)
     assert "growth_exponent_drift_E" in metrics

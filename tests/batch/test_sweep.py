@@ -35,9 +35,8 @@ from cdyn.engine.interrupts import Interrupted
 from cdyn.engine.run.request import RunRequest
 from cdyn.engine.run.simulate import run as run_spec
 from cdyn.engine.spec.document import load_spec, load_spec_text
+from tests.helpers import CDYN, ROOT, cdyn_process, read_result, write_spec
 
-CDYN = Path(sys.executable).parent / "cdyn"
-ROOT = Path(__file__).resolve().parents[1]
 EX08A = ROOT / "specs" / "paper" / "ex08a_parabola_autonomous.yaml"
 
 # x1'' = k x1^3, x2'' = k x2^3 on the line x1 = x2 (M = I): with x(0) = 1, x_dot(0) = v the
@@ -106,15 +105,9 @@ def env(cache, monkeypatch) -> dict:
     return {**os.environ, "CDYN_CACHE_DIR": str(cache)}
 
 
-def write(folder: Path, text: str, name: str) -> Path:
-    path = folder / name
-    path.write_text(textwrap.dedent(text), encoding="utf-8")
-    return path
-
-
 def cdyn(env: dict, *args, timeout: float = 120) -> subprocess.CompletedProcess:
-    return subprocess.run([str(CDYN), *map(str, args)], capture_output=True, text=True,
-                          env=env, timeout=timeout)
+    """`cdyn ARGS...` as a process with the module's cache, bounded to ``timeout`` s."""
+    return cdyn_process(*args, env=env, timeout=timeout)
 
 
 def summary(folder: Path) -> dict:
@@ -128,17 +121,11 @@ def summary(folder: Path) -> dict:
     return out
 
 
-def datasets(path: Path) -> dict:
-    with h5py.File(path, "r") as f:
-        return {"status": f.attrs["status"], **{k: f[k][()] for k in ("t", "q", "q_dot")},
-                "metrics": dict(f["metrics"].attrs)}
-
-
 def direct_run(spec_path: Path, sets: dict, out: Path, t_end: float | None = None) -> dict:
     """What `cdyn run SPEC --set k=v ... [--t-end T] -o OUT` computes (engine call, no
     sweep code)."""
     run_spec(load_spec(spec_path, sets), out, RunRequest(t_end=t_end), progress=False)
-    return datasets(out)
+    return read_result(out)
 
 
 def pool(workers: int) -> LocalPoolExecutor:
@@ -190,7 +177,7 @@ def kill_a_worker_after_the_first_result(executor, out: Path) -> list[int]:
     ("--initial", "q.x9=0:1:2", "no coordinate 'x9'"),
 ])
 def test_bad_sweep_syntax_is_one_line_exit_2(tmp_path, env, flag, value, words):
-    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    spec = write_spec(tmp_path, CUBIC, "cubic.yaml")
     extra = ["--samples", "2"] if flag == "--random" else []
     result = CliRunner().invoke(app, ["sweep", str(spec), flag, value, *extra,
                                       "-o", str(tmp_path / "out")])
@@ -202,7 +189,7 @@ def test_bad_sweep_syntax_is_one_line_exit_2(tmp_path, env, flag, value, words):
 
 
 def test_random_without_samples_and_swept_set_are_refused(tmp_path, env):
-    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    spec = write_spec(tmp_path, CUBIC, "cubic.yaml")
     result = CliRunner().invoke(app, ["sweep", str(spec), "--random", "k=uniform(-2,-1)"])
     assert result.exit_code == 2 and "--samples" in result.output
     result = CliRunner().invoke(app, ["sweep", str(spec), "--grid", "k=-2:-1:2",
@@ -299,7 +286,7 @@ def test_sweep_section_drives_cdyn_sweep_and_hash_ignores_it(tmp_path, env):
 
 
 def test_local_pool_grid_equals_direct_runs_and_isolates_failures(tmp_path, cache, env):
-    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    spec = write_spec(tmp_path, CUBIC, "cubic.yaml")
     fresh_cache = tmp_path / "fresh-cache"
     env = {**env, "CDYN_CACHE_DIR": str(fresh_cache)}
     out = tmp_path / "sweep"
@@ -318,7 +305,7 @@ def test_local_pool_grid_equals_direct_runs_and_isolates_failures(tmp_path, cach
             t_fail = float(s["message"][i].split("failed at t=")[1].split(":")[0])
             if v[i] == 0:  # blow-up time 1.854 / sqrt(k) (see CUBIC)
                 assert abs(t_fail - 1.8541) < 1e-3
-        task = datasets(out / s["file"][i])
+        task = read_result(out / s["file"][i])
         sets = {"k": repr(float(k[i])), "v": repr(float(v[i]))}
         direct = direct_run(spec, sets, tmp_path / f"d{i}.h5")
         assert task["status"] == direct["status"]
@@ -342,7 +329,7 @@ def test_parameter_value_the_spec_refuses_is_a_failed_row(tmp_path, env):
     """m = -1 makes M = diag(m, 1) indefinite: `cdyn run --set m=-1` refuses it (exit 2,
     FILE:LINE: mass: ...); in a sweep it is one failed row, recorded, and skipped on resume."""
 
-    path = write(tmp_path, """\
+    path = write_spec(tmp_path, """\
         cdyn: 1
         name: massy
         coordinates: [x1, x2]
@@ -375,7 +362,7 @@ def test_parameter_value_the_spec_refuses_is_a_failed_row(tmp_path, env):
 def test_random_initial_perturbations_are_seeded(tmp_path, env):
     """--initial q.x1=+normal(0,1e-3): x1(0) = 1 + draw; draws from default_rng(seed)."""
 
-    spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
+    spec = load_spec(write_spec(tmp_path, CUBIC, "cubic.yaml"))
     plan = make_plan(spec, initial=["q.x1=+normal(0,1e-3)"], random=["v=uniform(0,0.1)"],
                      samples=3, seed=7)
     outcome = run_sweep(make_tasks(spec, plan), tmp_path / "mc", pool(2),
@@ -400,7 +387,7 @@ def test_random_initial_perturbations_are_seeded(tmp_path, env):
 
 def test_resume_skips_finished_tasks_and_force_recomputes(tmp_path, env):
 
-    spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
+    spec = load_spec(write_spec(tmp_path, CUBIC, "cubic.yaml"))
     plan = make_plan(spec, grid=["k=-2:-1:2", "v=0,0.1"])
     tasks = make_tasks(spec, plan)
     out = tmp_path / "out"
@@ -425,7 +412,7 @@ def test_a_killed_worker_loses_tasks_not_results(tmp_path, env):
     were published stay, no staging file is left, and a re-run computes the rest."""
 
 
-    spec = load_spec(write(tmp_path, SLOW, "slow.yaml"))
+    spec = load_spec(write_spec(tmp_path, SLOW, "slow.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:6"]))
     out = tmp_path / "out"
     executor = pool(2)
@@ -443,7 +430,7 @@ def test_a_killed_worker_loses_tasks_not_results(tmp_path, env):
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_leaves_a_consistent_folder_and_resume_completes(tmp_path, env, sig, code):
-    spec = write(tmp_path, SLOW, "slow.yaml")
+    spec = write_spec(tmp_path, SLOW, "slow.yaml")
     out = tmp_path / "out"
     args = [str(CDYN), "sweep", str(spec), "--grid", "k=-2:-1:8", "--workers", "2",
             "-o", str(out), "--quiet"]
@@ -504,7 +491,7 @@ def test_dask_local_cluster_grid_equals_local_pool_and_direct_runs(tmp_path, env
     for i, name in enumerate(a["file"]):
         sets = {"k1": repr(float(a["inputs"]["k1"][i])), "k2": repr(float(a["inputs"]["k2"][i]))}
         direct = direct_run(EX08A, sets, tmp_path / f"direct{i}.h5", t_end=5.0)
-        task = datasets(dask_out / name)
+        task = read_result(dask_out / name)
         for key in ("t", "q", "q_dot"):
             assert np.array_equal(task[key], direct[key]), (name, key)
         for metric, value in direct["metrics"].items():
@@ -519,7 +506,7 @@ def test_dask_local_cluster_grid_equals_local_pool_and_direct_runs(tmp_path, env
 def test_equilibria_sweep_verdicts_and_stability_map(tmp_path, env):
     from cdyn.engine.figures._common import read_png_text
 
-    spec = write(tmp_path, DAMPED, "damped.yaml")
+    spec = write_spec(tmp_path, DAMPED, "damped.yaml")
     out = tmp_path / "eq"
     result = cdyn(env, "sweep", spec, "--grid", "k=-1,1", "--grid", "c=0.5,1",
                   "--task", "equilibria", "--workers", "2", "-o", out, "--quiet")
@@ -542,8 +529,8 @@ def test_equilibria_sweep_verdicts_and_stability_map(tmp_path, env):
 
 
 def test_batch_runs_each_spec_once(tmp_path, env):
-    a = write(tmp_path, CUBIC, "a.yaml")
-    b = write(tmp_path, DAMPED, "b.yaml")
+    a = write_spec(tmp_path, CUBIC, "a.yaml")
+    b = write_spec(tmp_path, DAMPED, "b.yaml")
     out = tmp_path / "batch"
     result = cdyn(env, "batch", a, b, "-o", out, "--workers", "2", "--quiet")
     assert result.returncode == 0, result.stdout + result.stderr
@@ -552,7 +539,7 @@ def test_batch_runs_each_spec_once(tmp_path, env):
     assert s["file"][0].startswith("cubic_pair-00000-") and s["file"][1].startswith(
         "damped_pair-00001-")
     direct = direct_run(a, {}, tmp_path / "direct.h5")
-    assert np.array_equal(datasets(out / s["file"][0])["q"], direct["q"])
+    assert np.array_equal(read_result(out / s["file"][0])["q"], direct["q"])
 
 
 # --------------------------------------------------------------------------------------
@@ -569,7 +556,7 @@ def test_unexpected_exception_in_a_task_does_not_stop_the_sweep(tmp_path, env):
     import dataclasses
 
 
-    spec = load_spec(write(tmp_path, CUBIC, "cubic.yaml"))
+    spec = load_spec(write_spec(tmp_path, CUBIC, "cubic.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:5"]))
     tasks[1] = dataclasses.replace(tasks[1], request={"no_such_option": 1})
     tasks[3] = dataclasses.replace(tasks[3], initial={"q.nope": (0.0, True)})
@@ -593,7 +580,7 @@ def test_worker_death_restarts_the_pool_and_runs_the_queue(tmp_path, env):
     not yet started still runs in this sweep."""
 
 
-    spec = load_spec(write(tmp_path, SLOW, "slow.yaml"))
+    spec = load_spec(write_spec(tmp_path, SLOW, "slow.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2:-1:8"]))
     out = tmp_path / "out"
     executor = pool(2)
@@ -631,7 +618,7 @@ def test_write_failures_are_not_run_and_resume_computes_them(tmp_path, env):
     file, no "earlier result is kept"); a re-run without the limit computes them all."""
     import resource
 
-    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    spec = write_spec(tmp_path, CUBIC, "cubic.yaml")
     out = tmp_path / "out"
     args = [str(CDYN), "sweep", str(spec), "--grid", "k=-2:-1:3", "--workers", "2",
             "-o", str(out), "--quiet"]
@@ -660,7 +647,7 @@ def test_wall_time_budget_stops_are_recomputed_on_resume(tmp_path, env):
     the load) is published with retryable set, and resume computes it again."""
 
     text = SLOW.replace("backend: python", "backend: python\n      max_wall_time: 1e-3")
-    spec = load_spec(write(tmp_path, text, "budget.yaml"))
+    spec = load_spec(write_spec(tmp_path, text, "budget.yaml"))
     tasks = make_tasks(spec, make_plan(spec, grid=["k=-2,-1"]))
     out = tmp_path / "out"
     first = run_sweep(tasks, out, pool(1), progress=False)
@@ -674,7 +661,7 @@ def test_wall_time_budget_stops_are_recomputed_on_resume(tmp_path, env):
 def test_unseeded_monte_carlo_reuses_the_folders_seed(tmp_path, env):
     """Without --seed the chosen seed is kept in DIR/sweep-seed, so re-running
     the same command draws the same samples and resumes; the table prints the seed."""
-    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    spec = write_spec(tmp_path, CUBIC, "cubic.yaml")
     out = tmp_path / "mc"
     args = ["sweep", str(spec), "--random", "v=uniform(0,0.1)", "--samples", "2",
             "--workers", "1", "-o", str(out), "--quiet"]
@@ -730,7 +717,7 @@ def test_sweep_interrupted_is_not_an_exception_and_shutdown_holds_signals(tmp_pa
 def test_sweep_t_end_is_validated_like_cdyn_run(tmp_path, env, value, words):
     """`cdyn sweep --t-end` is checked once before any task, with the same
     one-line message and exit 2 as `cdyn run`."""
-    spec = write(tmp_path, CUBIC, "cubic.yaml")
+    spec = write_spec(tmp_path, CUBIC, "cubic.yaml")
     direct = CliRunner().invoke(app, ["run", str(spec), "--t-end", value, "-o",
                                       str(tmp_path / "d.h5")])
     result = CliRunner().invoke(app, ["sweep", str(spec), "--grid", "k=-2,-1", "--t-end",

@@ -18,15 +18,7 @@ from typer.testing import CliRunner
 from cdyn.cli.main import app
 from cdyn.engine.errors import ExpressionError
 from cdyn.engine.spec.expressions import parse_expression
-
-x, y, z = sp.symbols("x y z", real=True)
-t = sp.Symbol("t", real=True)
-NAMES = {"x": x, "y": y, "z": z, "t": t}
-
-
-
-def parse(text, names=None):
-    return parse_expression(text, NAMES if names is None else names)
+from tests.spec.helpers import parse, t, x, y
 
 
 # Functions of the safe subset, with the sympy callable that builds the expected value.

@@ -16,42 +16,32 @@ import shutil
 import subprocess
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from cdyn.cli.main import app
 from cdyn.engine.figures import PLOTS
 from cdyn.engine.figures._common import read_png_text
+from tests.helpers import (
+    FIGURE_SPECS,
+    PAPER_SPECS,
+    ROOT,
+    cli_code_out,
+    cli_ok,
+    read_result,
+)
 
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = ROOT / "specs" / "paper"
-FIGS = ROOT / "specs" / "figures"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-runner = CliRunner()
 
 T_SHORT = 400.0  # Figs. 1-2 horizon in the default suite (the paper's is 2000 s)
 
 
-def cdyn(*args) -> str:
-    result = runner.invoke(app, [str(a) for a in args])
-    assert result.exit_code == 0, f"cdyn {' '.join(map(str, args))}: {result.output}"
-    return result.output
-
-
-def cdyn_fails(*args) -> tuple[int, str]:
-    result = runner.invoke(app, [str(a) for a in args])
-    return result.exit_code, result.output
-
-
 def run(out: Path, spec: Path, *args) -> Path:
-    cdyn("run", spec, "-o", out, "--quiet", *args)
+    cli_ok("run", spec, "-o", out, "--quiet", *args)
     return out
 
 
 def equilibria(out: Path, spec: Path, *args) -> dict:
-    cdyn("equilibria", spec, "--json", "-o", out, *args)
+    cli_ok("equilibria", spec, "--json", "-o", out, *args)
     return json.loads(out.read_text())
 
 
@@ -59,20 +49,9 @@ def plot(name: str, out: Path, *inputs, options=()) -> dict:
     args = ["plot", name, *inputs, "-o", out]
     for opt in options:
         args += ["--option", opt]
-    cdyn(*args)
+    cli_ok(*args)
     assert out.read_bytes()[:8] == PNG_SIGNATURE
     return json.loads(read_png_text(out)["cdyn"])
-
-
-def h5(path: Path) -> dict:
-    with h5py.File(path, "r") as f:
-        out = {"t": f["t"][()], "q": f["q"][()], "q_dot": f["q_dot"][()],
-               "params": json.loads(f.attrs["parameters"]), "solver": dict(f["solver"].attrs)}
-        if "residuals/holonomic" in f:
-            out["phi"] = f["residuals/holonomic"][()]
-        if "q_recovered" in f:
-            out["q_recovered"] = f["q_recovered"][()]
-    return out
 
 
 # --- Example 1: Figs. 1 and 2 -------------------------------------------------------------
@@ -81,12 +60,12 @@ def ex01(tmp_path_factory):
     d = tmp_path_factory.mktemp("ex01")
     t_end = ("--t-end", T_SHORT)
     return {
-        "reduced": run(d / "reduced.h5", FIGS / "fig01_ex01_reduced_eq24.yaml", *t_end),
-        "tight": run(d / "tight.h5", FIGS / "fig01_ex01_reduced_eq24.yaml", "--rtol", "3e-14",
-                     "--atol", "1e-16", *t_end),
-        "standard": run(d / "std.h5", FIGS / "fig02_ex01_recovered.yaml", "--formulation",
+        "reduced": run(d / "reduced.h5", FIGURE_SPECS / "fig01_ex01_reduced_eq24.yaml", *t_end),
+        "tight": run(d / "tight.h5", FIGURE_SPECS / "fig01_ex01_reduced_eq24.yaml",
+                     "--rtol", "3e-14", "--atol", "1e-16", *t_end),
+        "standard": run(d / "std.h5", FIGURE_SPECS / "fig02_ex01_recovered.yaml", "--formulation",
                         "standard", *t_end),
-        "cv": run(d / "cv.h5", FIGS / "fig02_ex01_recovered.yaml", "--formulation",
+        "cv": run(d / "cv.h5", FIGURE_SPECS / "fig02_ex01_recovered.yaml", "--formulation",
                   "constraint-velocity", *t_end),
         "dir": d,
     }
@@ -98,7 +77,7 @@ def _x1_tilde(data: dict) -> np.ndarray:
 
 
 def test_fig01_reduced_equation_is_example1(ex01):
-    red, cv = h5(ex01["reduced"]), h5(ex01["cv"])
+    red, cv = read_result(ex01["reduced"]), read_result(ex01["cv"])
     assert red["params"] == {"k1": 1.0, "k2": -1.0, "g": 1.0, "c2": 0.5, "c4": 0.5}
     assert red["solver"]["rtol"] == 2.5e-13 and red["solver"]["atol"] == 1e-14
     # Eq. (24) is the x2 row of Eq. (18) on the constraint: the same motion (Fig. 1 vs 2)
@@ -115,7 +94,7 @@ def test_fig01_reduced_equation_is_example1(ex01):
 
 
 def test_fig02bc_standard_residual_far_above_tolerance_constraint_velocity_reduces_it(ex01):
-    std, cv = h5(ex01["standard"]), h5(ex01["cv"])
+    std, cv = read_result(ex01["standard"]), read_result(ex01["cv"])
     t = std["t"]
     phi_s, phi_c = np.abs(std["phi"][:, 0]), np.abs(cv["phi"][:, 0])
     rtol, atol = 2.5e-13, 1e-14
@@ -133,8 +112,8 @@ def test_fig02bc_standard_residual_far_above_tolerance_constraint_velocity_reduc
 
 
 def test_fig02ad_x1_error_against_reduced_benchmark(ex01):
-    tight, paper_tol = h5(ex01["tight"]), h5(ex01["reduced"])
-    std, cv = h5(ex01["standard"]), h5(ex01["cv"])
+    tight, paper_tol = read_result(ex01["tight"]), read_result(ex01["reduced"])
+    std, cv = read_result(ex01["standard"]), read_result(ex01["cv"])
     bench = _x1_tilde(tight)
     err_a = np.abs(bench - std["q"][:, 0])
     err_d = np.abs(bench - cv["q_recovered"][:, 0])
@@ -158,11 +137,11 @@ def test_fig02ad_x1_error_against_reduced_benchmark(ex01):
 def test_fig02_full_horizon(tmp_path):
     """The paper's 2000 s: residual ~100x [python backend] to ~800x lower with
     constraint-velocity, x1 error ~200x to ~1400x lower (the paper: ~three orders)."""
-    spec = FIGS / "fig02_ex01_recovered.yaml"
-    std = h5(run(tmp_path / "std.h5", spec, "--formulation", "standard"))
-    cv = h5(run(tmp_path / "cv.h5", spec, "--formulation", "constraint-velocity"))
-    tight = h5(run(tmp_path / "tight.h5", FIGS / "fig01_ex01_reduced_eq24.yaml", "--rtol",
-                   "3e-14", "--atol", "1e-16"))
+    spec = FIGURE_SPECS / "fig02_ex01_recovered.yaml"
+    std = read_result(run(tmp_path / "std.h5", spec, "--formulation", "standard"))
+    cv = read_result(run(tmp_path / "cv.h5", spec, "--formulation", "constraint-velocity"))
+    tight = read_result(run(tmp_path / "tight.h5", FIGURE_SPECS / "fig01_ex01_reduced_eq24.yaml",
+                            "--rtol", "3e-14", "--atol", "1e-16"))
     assert std["t"][-1] == 2000
     phi_s, phi_c = np.abs(std["phi"][:, 0]), np.abs(cv["phi"][:, 0])
     assert phi_s.max() > 1e3 * 2.5e-13
@@ -173,12 +152,12 @@ def test_fig02_full_horizon(tmp_path):
 
 # --- Example 4A: Fig. 3 -------------------------------------------------------------------
 def test_fig03_orbits_on_sigma_point_not_reached(tmp_path):
-    spec = PAPER / "ex04a_free_particle_nonholonomic.yaml"
+    spec = PAPER_SPECS / "ex04a_free_particle_nonholonomic.yaml"
     runs = [run(tmp_path / "o1.h5", spec, "--set", "p=1", "--set", "r=1", "--t-end", 6),
             run(tmp_path / "o2.h5", spec, "--set", "p=1", "--set", "r=-1", "--t-end", 6),
             run(tmp_path / "o3.h5", spec, "--set", "c=-6", "--set", "p=0", "--t-end", 12)]
     for path in runs[:2]:
-        d = h5(path)
+        d = read_result(path)
         x, y, z = d["q"].T
         # Eq. (76) with (a, b, c) = 0: x (sqrt(1 + z**2) - 1) - y asinh z = 0
         assert np.max(np.abs(x * (np.sqrt(1 + z ** 2) - 1) - y * np.arcsinh(z))) < 1e-9
@@ -198,7 +177,7 @@ def test_fig03_orbits_on_sigma_point_not_reached(tmp_path):
                                                                (1, -1, "(b)", True)])
 def test_fig04_three_equilibria_with_verdict_colours(tmp_path, k1, k2, panel,
                                                      unstable_at_origin):
-    spec = PAPER / "ex08a_parabola_autonomous.yaml"
+    spec = PAPER_SPECS / "ex08a_parabola_autonomous.yaml"
     ks = ["--set", f"k1={k1}", "--set", f"k2={k2}"]
     doc = equilibria(tmp_path / "eq.json", spec, *ks)
     runs = [run(tmp_path / f"r{i}.h5", spec, *ks, "--set", f"c2={c2}", "--set", "c4=0",
@@ -225,7 +204,7 @@ def test_fig04_reads_the_lagrange_dirichlet_field_never_the_reason_text(tmp_path
     # Fig. 4(b): the points x2 = +-sqrt(2) are undecided by the Main Result and proved
     # stable by Lagrange-Dirichlet (green rim). The figure must follow the document's
     # structured `lagrange_dirichlet` field alone.
-    spec = PAPER / "ex08a_parabola_autonomous.yaml"
+    spec = PAPER_SPECS / "ex08a_parabola_autonomous.yaml"
     ks = ["--set", "k1=1", "--set", "k2=-1"]
     doc = equilibria(tmp_path / "eq.json", spec, *ks)
     runs = [run(tmp_path / "r.h5", spec, *ks, "--set", "c2=0.5", "--set", "c4=0",
@@ -277,7 +256,7 @@ def _plane(d: dict, theta0: float, rho: float, k: float, k1: float):
 @pytest.fixture(scope="module")
 def ex08b_stable(tmp_path_factory):
     d = tmp_path_factory.mktemp("ex08b_stable")
-    spec = FIGS / "fig05_ex08b_plane_stable_ring.yaml"
+    spec = FIGURE_SPECS / "fig05_ex08b_plane_stable_ring.yaml"
     out = {"dir": d, "eq": d / "eq.json"}
     equilibria(out["eq"], spec)
     out["hom_r"] = run(d / "hom_r.h5", spec, "--set", "s0=1e-6", "--set", "v0=2e-6",
@@ -291,8 +270,8 @@ def ex08b_stable(tmp_path_factory):
 def test_fig05_homoclinic_loops_on_level_zero(ex08b_stable):
     rho, k, k1 = 2.0, -4.0, 2.0
     theta0 = math.pi / 6
-    xr, _, hr = _plane(h5(ex08b_stable["hom_r"]), theta0, rho, k, k1)
-    xl, _, hl = _plane(h5(ex08b_stable["hom_l"]), theta0, rho, k, k1)
+    xr, _, hr = _plane(read_result(ex08b_stable["hom_r"]), theta0, rho, k, k1)
+    xl, _, hl = _plane(read_result(ex08b_stable["hom_l"]), theta0, rho, k, k1)
     # Eq. (145): h = 0 along the plotted homoclinic orbits
     assert max(np.max(np.abs(hr)), np.max(np.abs(hl))) < 1e-8
     # right loop -rho < x <= (sqrt 2 - 1) rho, left loop -(sqrt 2 + 1) rho < x <= -rho
@@ -312,8 +291,8 @@ def test_fig05_homoclinic_loops_on_level_zero(ex08b_stable):
 
 
 def test_fig06_fig07_orbits_near_ring(ex08b_stable, tmp_path):
-    near = run(tmp_path / "near.h5", PAPER / "ex08b_paraboloid_ring.yaml")
-    spiral = run(tmp_path / "spiral.h5", PAPER / "ex08b_paraboloid_ring.yaml", "--set",
+    near = run(tmp_path / "near.h5", PAPER_SPECS / "ex08b_paraboloid_ring.yaml")
+    spiral = run(tmp_path / "spiral.h5", PAPER_SPECS / "ex08b_paraboloid_ring.yaml", "--set",
                  "eps2=0.02")
     meta6 = plot("fig06", tmp_path / "fig06.png", ex08b_stable["eq"], near,
                  ex08b_stable["hom_r"])
@@ -331,7 +310,7 @@ def test_fig06_fig07_orbits_near_ring(ex08b_stable, tmp_path):
 
 
 def test_fig08_fig09_heteroclinic_orbits(tmp_path):
-    spec = FIGS / "fig08_ex08b_plane_unstable_ring.yaml"
+    spec = FIGURE_SPECS / "fig08_ex08b_plane_unstable_ring.yaml"
     rho, k, k1 = 2.0, 4.0, -2.0
     lam = math.sqrt(-k1) * rho / math.sqrt(1 + rho ** 2)
     eq = tmp_path / "eq.json"
@@ -344,7 +323,7 @@ def test_fig08_fig09_heteroclinic_orbits(tmp_path):
     h_star = -k ** 2 / (2 * k1)
     assert h_star == 4
     for path in (lo, up):
-        x, _, h = _plane(h5(path), math.pi / 6, rho, k, k1)
+        x, _, h = _plane(read_result(path), math.pi / 6, rho, k, k1)
         assert np.max(np.abs(h - h_star)) < 1e-8
         assert x.min() == pytest.approx(-2 * rho, abs=1e-3) and x.max() == pytest.approx(
             0.0, abs=1e-3)
@@ -361,7 +340,7 @@ def test_fig08_fig09_heteroclinic_orbits(tmp_path):
 
 # --- Examples 11 and 12: Figs. 10 and 11 --------------------------------------------------
 def test_fig10_boundaries_and_points_a_b(tmp_path):
-    doc = equilibria(tmp_path / "eq.json", PAPER / "ex11_nonholonomic.yaml")
+    doc = equilibria(tmp_path / "eq.json", PAPER_SPECS / "ex11_nonholonomic.yaml")
     line = next(s for s in doc["sets"] if s["parameters"] == ["y"])
     b = 8 * (1 + math.sqrt(1 + 1 / 56))
     assert b == pytest.approx(16.0711, abs=1e-4)
@@ -383,8 +362,8 @@ def test_fig10_boundaries_and_points_a_b(tmp_path):
 
 
 def test_fig11_nine_lines_and_nine_unconstrained_equilibria(tmp_path):
-    con = equilibria(tmp_path / "con.json", PAPER / "ex12_nine_lines.yaml")
-    unc = equilibria(tmp_path / "unc.json", FIGS / "fig11_ex12_unconstrained.yaml")
+    con = equilibria(tmp_path / "con.json", PAPER_SPECS / "ex12_nine_lines.yaml")
+    unc = equilibria(tmp_path / "unc.json", FIGURE_SPECS / "fig11_ex12_unconstrained.yaml")
     assert (con["m"], unc["m"]) == (1, 0)
     meta = plot("fig11", tmp_path / "fig11.png", tmp_path / "con.json", tmp_path / "unc.json")
     m = meta["measured"]
@@ -406,11 +385,11 @@ def test_fig11_nine_lines_and_nine_unconstrained_equilibria(tmp_path):
 # --- the index, errors, atomic writes, the Makefile ---------------------------------------
 def test_index_lists_figures_with_specs_and_claims(tmp_path):
     doc = tmp_path / "eq.json"
-    equilibria(doc, PAPER / "ex11_nonholonomic.yaml")
+    equilibria(doc, PAPER_SPECS / "ex11_nonholonomic.yaml")
     png = tmp_path / "fig10_ex11_equilibrium_stability.png"
     plot("fig10", png, doc)
     out = tmp_path / "index.md"
-    cdyn("plot", "index", png, "-o", out)
+    cli_ok("plot", "index", png, "-o", out)
     text = out.read_text()
     assert "fig10_ex11_equilibrium_stability.png" in text
     assert "specs/paper/ex11_nonholonomic.yaml" in text
@@ -419,7 +398,7 @@ def test_index_lists_figures_with_specs_and_claims(tmp_path):
 
 def test_plot_errors_are_one_line_usage_errors(tmp_path):
     doc = tmp_path / "eq.json"
-    equilibria(doc, PAPER / "ex11_nonholonomic.yaml")
+    equilibria(doc, PAPER_SPECS / "ex11_nonholonomic.yaml")
     cases = [
         (["plot", "nope", doc, "-o", tmp_path / "x.png"], "unknown plot"),
         (["plot", "fig10", tmp_path / "missing.json", "-o", tmp_path / "x.png"],
@@ -435,7 +414,7 @@ def test_plot_errors_are_one_line_usage_errors(tmp_path):
     not_json.write_text("{")
     cases.append((["plot", "fig10", not_json, "-o", tmp_path / "x.png"], "not a JSON"))
     for args, text in cases:
-        code, output = cdyn_fails(*args)
+        code, output = cli_code_out(*args)
         assert code == 2, (args, output)
         lines = [ln for ln in output.strip().splitlines() if ln]
         assert len(lines) == 1 and text in lines[0], (args, output)
@@ -444,7 +423,7 @@ def test_plot_errors_are_one_line_usage_errors(tmp_path):
 
 def test_png_written_atomically_and_replaced(tmp_path):
     doc = tmp_path / "eq.json"
-    equilibria(doc, PAPER / "ex11_nonholonomic.yaml")
+    equilibria(doc, PAPER_SPECS / "ex11_nonholonomic.yaml")
     png = tmp_path / "out" / "fig10.png"
     png.parent.mkdir()
     png.write_bytes(b"old")
@@ -487,7 +466,7 @@ def test_makefile_figures_targets_dry_run(tmp_path):
     assert (figdir / "data" / "fig10_ex11_equilibria.cmd").is_file()
 
 
-@pytest.mark.parametrize("spec", sorted(FIGS.glob("*.yaml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("spec", sorted(FIGURE_SPECS.glob("*.yaml")), ids=lambda p: p.stem)
 def test_figure_specs_are_valid(spec):
     assert spec.stem.split("_")[0] in {"fig01", "fig02", "fig05", "fig08", "fig11"}
-    assert "autonomous" in cdyn("check", spec)
+    assert "autonomous" in cli_ok("check", spec)

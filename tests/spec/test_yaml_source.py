@@ -20,7 +20,7 @@ import yaml
 
 from cdyn.engine.errors import SpecError
 from cdyn.engine.spec.document import load_spec, load_spec_text
-from tests.spec_helpers import (
+from tests.spec.helpers import (
     FAST,
     FORMAT,
     MIB,

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import h5py
 import numpy as np
@@ -13,8 +12,8 @@ from typer.testing import CliRunner
 from cdyn.cli.main import app
 from cdyn.engine.analysis import workprecision as wp
 from cdyn.engine.spec.document import load_spec
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 EX04 = ROOT / "specs" / "workprecision" / "ex04a_closed_form.yaml"
 FIG2 = ROOT / "specs" / "workprecision" / "ex01_fig2_study.yaml"
 runner = CliRunner()

@@ -12,17 +12,13 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import pytest
 import sympy as sp
 from sympy.parsing.sympy_parser import parse_expr
-from typer.testing import CliRunner
 
-from cdyn.cli.main import app
+from tests.helpers import CDYN, cli, write_spec
 
-VENV_BIN = Path(sys.executable).parent
-CDYN = VENV_BIN / "cdyn"
 PROBLEM_LINE = re.compile(r"^(?P<file>.+?):(?P<line>\d+): (?P<field>[^:]+): (?P<message>.+)$")
 
 # Example 1 of Udwadia & Bulatovic, written here from the paper (not read from specs/):
@@ -56,21 +52,6 @@ SYMBOLS = {str(s): s for s in (k1, k2, g, t, x1, x2, x1_dot, x2_dot)}
 LAMBDA = (x2_dot**2 - g * sp.sin(t) + k1 * x1 - k2 * x2**2) / (1 + x2**2)
 X1_DDOT = -k1 * x1 + LAMBDA
 X2_DDOT = -k2 * x2 - x2 * LAMBDA
-
-
-@pytest.fixture
-def runner() -> CliRunner:
-    return CliRunner()
-
-
-def write(tmp_path: Path, text: str, name: str = "spec.yaml") -> Path:
-    path = tmp_path / name
-    path.write_text(textwrap.dedent(text), encoding="utf-8")
-    return path
-
-
-def invoke(runner: CliRunner, *args: str):
-    return runner.invoke(app, [str(a) for a in args])
 
 
 def rhs(output: str, lhs: str) -> sp.Expr:
@@ -125,9 +106,9 @@ def test_help_does_not_import_sympy():
 # --------------------------------------------------------------------------------------
 
 
-def test_check_valid_spec_summary(runner, tmp_path):
-    path = write(tmp_path, EX01)
-    result = invoke(runner, "check", path)
+def test_check_valid_spec_summary(tmp_path):
+    path = write_spec(tmp_path, EX01)
+    result = cli("check", path)
     assert result.exit_code == 0, result.output
     out = result.stdout
     assert re.search(r"\bn = 2\b.*x1, x2", out)
@@ -145,8 +126,8 @@ def test_check_valid_spec_summary(runner, tmp_path):
     assert result.stderr == ""
 
 
-def test_check_autonomous_and_nonholonomic_counts(runner, tmp_path):
-    path = write(tmp_path, """\
+def test_check_autonomous_and_nonholonomic_counts(tmp_path):
+    path = write_spec(tmp_path, """\
         coordinates: [x, y, z]
         constraints:
           holonomic: ["z"]
@@ -155,7 +136,7 @@ def test_check_autonomous_and_nonholonomic_counts(runner, tmp_path):
           q: {x: 0, y: 0}
           q_dot: {x: 1, z: 0}
     """)
-    result = invoke(runner, "check", path)
+    result = cli("check", path)
     assert result.exit_code == 0, result.output
     assert re.search(r"\bn = 3\b", result.stdout)
     assert re.search(r"\bh = 1 holonomic, u = 1 nonholonomic, m = 2\b", result.stdout)
@@ -163,13 +144,13 @@ def test_check_autonomous_and_nonholonomic_counts(runner, tmp_path):
     assert re.search(r"rank A\s+2\b", result.stdout)
 
 
-def test_check_bad_spec_one_line_per_problem(runner, tmp_path):
-    path = write(tmp_path, """\
+def test_check_bad_spec_one_line_per_problem(tmp_path):
+    path = write_spec(tmp_path, """\
         cdyn: 2
         coordinates: [x, x]
         forces: [1, 2, 3]
     """)
-    result = invoke(runner, "check", path)
+    result = cli("check", path)
     assert result.exit_code == 2
     assert result.stdout == ""
     lines = result.stderr.splitlines()
@@ -191,8 +172,8 @@ def test_check_bad_spec_one_line_per_problem(runner, tmp_path):
         ("{x1: 0.125, x2: 0.5}", "{x1: 0, x2: 0.5}", "holonomic[0]", 0.25),
     ],
 )
-def test_check_consistency_check_reports_residuals(runner, tmp_path, q, q_dot, label, value):
-    path = write(tmp_path, f"""\
+def test_check_consistency_check_reports_residuals(tmp_path, q, q_dot, label, value):
+    path = write_spec(tmp_path, f"""\
         coordinates: [x1, x2]
         constraints:
           holonomic: ["x1 - x2**2/2"]
@@ -201,7 +182,7 @@ def test_check_consistency_check_reports_residuals(runner, tmp_path, q, q_dot, l
           q_dot: {q_dot}
           consistency: check
     """)
-    result = invoke(runner, "check", path)
+    result = cli("check", path)
     assert result.exit_code == 2, result.output
     lines = result.stderr.splitlines()
     assert lines and all(PROBLEM_LINE.match(line) for line in lines), lines
@@ -212,8 +193,8 @@ def test_check_consistency_check_reports_residuals(runner, tmp_path, q, q_dot, l
     assert "Traceback" not in result.output
 
 
-def test_check_consistency_check_accepts_consistent_data(runner, tmp_path):
-    path = write(tmp_path, """\
+def test_check_consistency_check_accepts_consistent_data(tmp_path):
+    path = write_spec(tmp_path, """\
         coordinates: [x1, x2]
         constraints:
           holonomic: ["x1 - x2**2/2"]
@@ -222,7 +203,7 @@ def test_check_consistency_check_accepts_consistent_data(runner, tmp_path):
           q_dot: {x1: 0.25, x2: 0.5}
           consistency: check
     """)
-    result = invoke(runner, "check", path)
+    result = cli("check", path)
     assert result.exit_code == 0, result.output
     assert re.search(r"residuals\s+max", result.stdout)
     # nothing given was changed
@@ -231,9 +212,9 @@ def test_check_consistency_check_accepts_consistent_data(runner, tmp_path):
 
 
 @pytest.mark.parametrize(("tolerance", "code"), [("1e-10", 0), ("1e-14", 2)])
-def test_check_consistency_check_uses_the_tolerance(runner, tmp_path, tolerance, code):
+def test_check_consistency_check_uses_the_tolerance(tmp_path, tolerance, code):
     # residual 1e-12: within 1e-10, beyond 1e-14
-    path = write(tmp_path, f"""\
+    path = write_spec(tmp_path, f"""\
         coordinates: [x1, x2]
         constraints:
           holonomic: ["x1 - x2"]
@@ -243,26 +224,26 @@ def test_check_consistency_check_uses_the_tolerance(runner, tmp_path, tolerance,
           consistency: check
           tolerance: {tolerance}
     """)
-    result = invoke(runner, "check", path)
+    result = cli("check", path)
     assert result.exit_code == code, result.output
 
 
-def test_check_project_repairs_inconsistent_data(runner, tmp_path):
-    path = write(tmp_path, """\
+def test_check_project_repairs_inconsistent_data(tmp_path):
+    path = write_spec(tmp_path, """\
         coordinates: [x1, x2]
         constraints:
           holonomic: ["x1 - x2"]
         initial:
           q: {x1: 1, x2: 0}
     """)
-    result = invoke(runner, "check", path)
+    result = cli("check", path)
     assert result.exit_code == 0, result.output
     residual = re.search(r"residuals\s+max\s+(\S+)", result.stdout)
     assert residual and float(residual.group(1)) < 1e-10
 
 
-def test_check_redundant_constraint_rank_warning(runner, tmp_path):
-    path = write(tmp_path, """\
+def test_check_redundant_constraint_rank_warning(tmp_path):
+    path = write_spec(tmp_path, """\
         coordinates: [x1, x2]
         constraints:
           holonomic: ["x1 - x2", "x1 - x2"]
@@ -270,7 +251,7 @@ def test_check_redundant_constraint_rank_warning(runner, tmp_path):
           q: {x2: 0.5}
           q_dot: {x2: 0.5}
     """)
-    result = invoke(runner, "check", path)
+    result = cli("check", path)
     assert result.exit_code == 0, result.output
     line = next(line for line in result.stdout.splitlines() if "rank A" in line)
     assert re.search(r"rank A\s+1\b", line)
@@ -278,22 +259,22 @@ def test_check_redundant_constraint_rank_warning(runner, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["missing.yaml", "nodir/missing.yaml"])
-def test_check_nonexistent_file(runner, tmp_path, name):
-    result = invoke(runner, "check", tmp_path / name)
+def test_check_nonexistent_file(tmp_path, name):
+    result = cli("check", tmp_path / name)
     assert result.exit_code == 2
     assert "Traceback" not in result.output
     assert str(tmp_path / name) in result.stderr
 
 
-def test_check_directory_refused(runner, tmp_path):
-    result = invoke(runner, "check", tmp_path)
+def test_check_directory_refused(tmp_path):
+    result = cli("check", tmp_path)
     assert result.exit_code == 2
     assert "Traceback" not in result.output
 
 
-def test_check_set_override(runner, tmp_path):
-    path = write(tmp_path, EX01)
-    result = invoke(runner, "check", path, "--set", "k1=3", "--set", "g=2")
+def test_check_set_override(tmp_path):
+    path = write_spec(tmp_path, EX01)
+    result = cli("check", path, "--set", "k1=3", "--set", "g=2")
     assert result.exit_code == 0, result.output
     assert re.search(r"\bk1 = 3\b", result.stdout) and re.search(r"\bg = 2\b", result.stdout)
     # x1_dot = x2*x2_dot + g*cos(0) = 0.25 + 2
@@ -302,29 +283,29 @@ def test_check_set_override(runner, tmp_path):
 
 @pytest.mark.parametrize(("value", "pattern"), [("k1", "NAME=VALUE"), ("=2", "NAME=VALUE"),
                                                 ("nope=1", "no parameter named 'nope'")])
-def test_check_bad_set_refused(runner, tmp_path, value, pattern):
-    path = write(tmp_path, EX01)
-    result = invoke(runner, "check", path, "--set", value)
+def test_check_bad_set_refused(tmp_path, value, pattern):
+    path = write_spec(tmp_path, EX01)
+    result = cli("check", path, "--set", value)
     assert result.exit_code == 2
     assert re.search(pattern, result.stderr), result.stderr
     assert "Traceback" not in result.output
 
 
-def test_check_prints_warnings(runner, tmp_path):
-    path = write(tmp_path, """\
+def test_check_prints_warnings(tmp_path):
+    path = write_spec(tmp_path, """\
         coordinates: [x, y]
         constraints:
           nonholonomic: ["x - y"]
     """)
-    result = invoke(runner, "check", path)
+    result = cli("check", path)
     assert result.exit_code == 0, result.output
     assert re.search(r"warning: .*:3: constraints\.nonholonomic\[0\]: .*holonomic",
                      result.stderr), result.stderr
     assert re.search(r"\bh = 1 holonomic, u = 0 nonholonomic\b", result.stdout)
 
 
-def test_check_sympy_lookalike_names_end_to_end(runner, tmp_path):
-    path = write(tmp_path, """\
+def test_check_sympy_lookalike_names_end_to_end(tmp_path):
+    path = write_spec(tmp_path, """\
         coordinates: [E, I]
         parameters: {S: 2, N: 3}
         forces: ["-S*E", "-N*I"]
@@ -334,15 +315,15 @@ def test_check_sympy_lookalike_names_end_to_end(runner, tmp_path):
           q: {I: 0.5}
           q_dot: {I: 0}
     """)
-    result = invoke(runner, "check", path)
+    result = cli("check", path)
     assert result.exit_code == 0, result.output
     assert re.search(r"\bE = 0\.5\b", result.stdout)
 
 
 # Regression: Min(1, 1/0) in a spec is bad input (exit 2 at its line), not an internal error.
-def test_check_min_of_infinite_argument_is_bad_input(runner, tmp_path):
-    path = write(tmp_path, 'coordinates: [x]\nforces: ["Min(1, 1/0)"]\n')
-    result = invoke(runner, "check", path)
+def test_check_min_of_infinite_argument_is_bad_input(tmp_path):
+    path = write_spec(tmp_path, 'coordinates: [x]\nforces: ["Min(1, 1/0)"]\n')
+    result = cli("check", path)
     assert result.exit_code == 2, result.output
     assert f"{path}:2: forces[0]:" in result.stderr
 
@@ -352,9 +333,9 @@ def test_check_min_of_infinite_argument_is_bad_input(runner, tmp_path):
 # --------------------------------------------------------------------------------------
 
 
-def test_equations_prints_the_explicit_equations(runner, tmp_path):
-    path = write(tmp_path, EX01)
-    result = invoke(runner, "equations", path)
+def test_equations_prints_the_explicit_equations(tmp_path):
+    path = write_spec(tmp_path, EX01)
+    result = cli("equations", path)
     assert result.exit_code == 0, result.output
     out = result.stdout
     assert same(rhs(out, "x1_ddot"), X1_DDOT)
@@ -368,16 +349,16 @@ def test_equations_prints_the_explicit_equations(runner, tmp_path):
     assert same(parse_expr(b, local_dict=dict(SYMBOLS)), x2_dot**2 - g * sp.sin(t))
 
 
-def test_equations_simple_system(runner, tmp_path):
+def test_equations_simple_system(tmp_path):
     # a particle on the line x1 = x2 under gravity -g in x2: both accelerate at -g/2
-    path = write(tmp_path, """\
+    path = write_spec(tmp_path, """\
         coordinates: [x1, x2]
         parameters: {g: 9.81}
         forces: [0, -g]
         constraints:
           holonomic: ["x1 - x2"]
     """)
-    result = invoke(runner, "equations", path, "--multipliers")
+    result = cli("equations", path, "--multipliers")
     assert result.exit_code == 0, result.output
     assert same(rhs(result.stdout, "x1_ddot"), -g / 2)
     assert same(rhs(result.stdout, "x2_ddot"), -g / 2)
@@ -385,17 +366,17 @@ def test_equations_simple_system(runner, tmp_path):
     assert same(rhs(result.stdout, "lam[0]"), -g / 2)
 
 
-def test_equations_unconstrained(runner, tmp_path):
-    path = write(tmp_path, "coordinates: [x1, x2]\nforces: ['-x1', '-x2_dot']\n")
-    result = invoke(runner, "equations", path)
+def test_equations_unconstrained(tmp_path):
+    path = write_spec(tmp_path, "coordinates: [x1, x2]\nforces: ['-x1', '-x2_dot']\n")
+    result = cli("equations", path)
     assert result.exit_code == 0, result.output
     assert same(rhs(result.stdout, "x1_ddot"), -x1)
     assert same(rhs(result.stdout, "x2_ddot"), -x2_dot)
 
 
-def test_equations_latex(runner, tmp_path):
-    path = write(tmp_path, EX01)
-    result = invoke(runner, "equations", path, "--latex")
+def test_equations_latex(tmp_path):
+    path = write_spec(tmp_path, EX01)
+    result = cli("equations", path, "--latex")
     assert result.exit_code == 0, result.output
     lines = [line for line in result.stdout.splitlines() if not line.startswith("#")]
     accel = [line for line in lines if line.startswith("\\ddot{")]
@@ -405,9 +386,9 @@ def test_equations_latex(runner, tmp_path):
     assert "x1_ddot" not in result.stdout
 
 
-def test_equations_multipliers(runner, tmp_path):
-    path = write(tmp_path, EX01)
-    result = invoke(runner, "equations", path, "--multipliers")
+def test_equations_multipliers(tmp_path):
+    path = write_spec(tmp_path, EX01)
+    result = cli("equations", path, "--multipliers")
     assert result.exit_code == 0, result.output
     lam_lines = [line for line in result.stdout.splitlines() if line.startswith("lam[")]
     assert len(lam_lines) == 1
@@ -415,15 +396,15 @@ def test_equations_multipliers(runner, tmp_path):
     assert same(rhs(result.stdout, "lam[0]"), LAMBDA)
 
 
-def test_equations_multipliers_redundant(runner, tmp_path):
-    path = write(tmp_path, """\
+def test_equations_multipliers_redundant(tmp_path):
+    path = write_spec(tmp_path, """\
         coordinates: [x1, x2]
         parameters: {g: 1}
         forces: [0, -g]
         constraints:
           holonomic: ["x1 - x2", "x1 - x2"]
     """)
-    result = invoke(runner, "equations", path, "--multipliers")
+    result = cli("equations", path, "--multipliers")
     assert result.exit_code == 0, result.output
     assert same(rhs(result.stdout, "x1_ddot"), -g / 2)
     # minimum-norm multipliers split the one constraint force evenly: -g/4 each
@@ -431,18 +412,18 @@ def test_equations_multipliers_redundant(runner, tmp_path):
     assert same(rhs(result.stdout, "lam[1]"), -g / 4)
 
 
-def test_equations_numeric(runner, tmp_path):
-    path = write(tmp_path, EX01)
-    result = invoke(runner, "equations", path, "--numeric")
+def test_equations_numeric(tmp_path):
+    path = write_spec(tmp_path, EX01)
+    result = cli("equations", path, "--numeric")
     assert result.exit_code == 0, result.output
     expected = X1_DDOT.subs({k1: 1, k2: -1, g: 1})
     assert same(rhs(result.stdout, "x1_ddot"), expected)
     assert not rhs(result.stdout, "x1_ddot").has(k1, k2, g)
 
 
-def test_equations_bad_spec(runner, tmp_path):
-    path = write(tmp_path, "coordinates: [x]\nforces: ['x^2']\n")
-    result = invoke(runner, "equations", path)
+def test_equations_bad_spec(tmp_path):
+    path = write_spec(tmp_path, "coordinates: [x]\nforces: ['x^2']\n")
+    result = cli("equations", path)
     assert result.exit_code == 2
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"{path}:2: forces[0]: "), lines

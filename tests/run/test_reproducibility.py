@@ -23,8 +23,8 @@ from cdyn.engine.compiled.toolchain import compiler
 from cdyn.engine.io.hdf5 import data_digest, open_result
 from cdyn.engine.run.simulate import RunRequest, checkpoint_path, simulate
 from cdyn.engine.spec.document import load_spec_text
+from tests.helpers import CDYN, cdyn_process, write_spec
 
-CDYN = str(Path(sys.executable).with_name("cdyn"))
 needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
 SPEC = """
@@ -43,13 +43,11 @@ output: {samples: 401}
 
 
 def spec_file(tmp_path: Path, t_end: float = 10) -> Path:
-    path = tmp_path / "repro.yaml"
-    path.write_text(SPEC.replace("T_END", str(t_end)))
-    return path
+    return write_spec(tmp_path, SPEC.replace("T_END", str(t_end)), "repro.yaml")
 
 
 def cdyn_run(*args, check: int = 0) -> subprocess.CompletedProcess:
-    res = subprocess.run([CDYN, "run", *map(str, args), "-q"], capture_output=True, text=True)
+    res = cdyn_process("run", *args, "-q")
     assert res.returncode == check, res.stderr
     return res
 
@@ -244,6 +242,7 @@ RSS_CHILD = """
 import resource, sys
 from cdyn.engine.run.simulate import RunRequest, run
 from cdyn.engine.spec.document import load_spec_text
+from tests.helpers import CDYN, cdyn_process, write_spec
 text = sys.stdin.read()
 run(load_spec_text(text), sys.argv[1], RunRequest(backend=sys.argv[2]), progress=False)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)

@@ -17,14 +17,14 @@ import sympy as sp
 
 from cdyn.engine.errors import SpecError
 from cdyn.engine.spec.document import load_spec
-from tests.spec_helpers import (
+from tests.helpers import write_spec
+from tests.spec.helpers import (
     FORMAT,
     SOURCE,
     errors,
     find,
     load,
     only,
-    spec_file,
     y,
 )
 
@@ -308,12 +308,12 @@ def test_all_problems_reported_together():
 
 
 def test_every_problem_line_has_the_documented_format(tmp_path):
-    path = spec_file(tmp_path, """\
+    path = write_spec(tmp_path, """\
         coordinates: [x, t]
         parameters:
           k: 1
           k: 2
-    """, name="fmt.yaml")
+    """, "fmt.yaml")
     with pytest.raises(SpecError) as info:
         load_spec(path)
     for entry in info.value.lines():

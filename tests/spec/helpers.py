@@ -1,4 +1,5 @@
-"""Helpers of the spec tests: load a spec text and read back its problem lines.
+"""Helpers of the spec tests: load a spec text and read back its problem lines; parse one
+expression with the test symbols.
 
 Problems are reported as ``FILE:LINE: field: message``; :func:`find` and :func:`only` pick
 the line a test expects.
@@ -14,14 +15,23 @@ import sympy as sp
 
 from cdyn.engine.errors import SpecError
 from cdyn.engine.spec.document import load_spec_text
+from cdyn.engine.spec.expressions import parse_expression
 
 SOURCE = "s.yaml"
 MIB = 1 << 20
+#: "Well under a second" for every refused resource bomb.
 FAST = 0.5
 
 x, y, z = sp.symbols("x y z", real=True)
 x_dot, y_dot = sp.symbols("x_dot y_dot", real=True)
 t = sp.Symbol("t", real=True)
+#: The names an expression under test may use.
+NAMES = {"x": x, "y": y, "z": z, "t": t}
+
+
+def parse(text: str, names: dict | None = None) -> sp.Expr:
+    """``text`` through the safe parser with :data:`NAMES` (or ``names``)."""
+    return parse_expression(text, NAMES if names is None else names)
 
 
 def load(text: str, overrides=None):
@@ -54,9 +64,3 @@ def only(lines: list[str], line: int | None, field: str, pattern: str,
 
 FORMAT = re.compile(r"^(?P<file>[^:]+)(?::(?P<line>\d+))?: (?P<field>[^:]+): (?P<message>.+)$")
 
-
-def spec_file(tmp_path, text: str, name: str = "sys.yaml"):
-    """Write the dedented ``text`` to ``tmp_path/name``; returns the path."""
-    path = tmp_path / name
-    path.write_text(textwrap.dedent(text), encoding="utf-8")
-    return path

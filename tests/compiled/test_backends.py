@@ -25,18 +25,12 @@ from cdyn.engine.errors import SpecError
 from cdyn.engine.run.simulate import RunRequest, run, simulate
 from cdyn.engine.spec.document import load_spec_text
 from tests.benchmarks.chain import chain_spec
-from tests.test_run import EX01, EX04A, reduced_example1
+from tests.cases import EX01, EX04A, PENDULUM
+from tests.helpers import ROOT, STIFF_SPECS
+from tests.reference.solutions import ref_ex01
 
 runner = CliRunner()
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
-
-
-@pytest.fixture(autouse=True)
-def private_cache(tmp_path_factory, monkeypatch):
-    """Each test module run gets its own cache folder (the user's is never touched)."""
-    folder = tmp_path_factory.getbasetemp() / "cdyn-cache"
-    monkeypatch.setenv("CDYN_CACHE_DIR", str(folder))
-    return folder
 
 
 def both(text: str, tmp_path: Path, **request):
@@ -53,7 +47,7 @@ def test_example1_backends_agree_and_match_reduced_equation(tmp_path):
     py, cc = both(EX01, tmp_path)
     assert py.traj.status == cc.traj.status == "ok"
     np.testing.assert_array_equal(py.data["t"], cc.data["t"])
-    q_ref, v_ref = reduced_example1(cc.data["t"])
+    q_ref, v_ref = ref_ex01(cc.data["t"])
     for sim in (py, cc):
         np.testing.assert_allclose(sim.data["q"], q_ref, atol=1e-8)
         np.testing.assert_allclose(sim.data["q_dot"], v_ref, atol=1e-8)
@@ -72,7 +66,7 @@ def test_example1_loose_tolerance_both_backends_within_tolerance_of_closed_form(
     text = EX01.replace("rtol: 1e-12, atol: 1e-14", "rtol: 1e-6, atol: 1e-8")
     py, cc = both(text, tmp_path)
     assert py.traj.status == cc.traj.status == "ok"
-    q_ref, v_ref = reduced_example1(cc.data["t"])
+    q_ref, v_ref = ref_ex01(cc.data["t"])
     scale = 1.0 + np.abs(q_ref).max() + np.abs(v_ref).max()
     for sim in (py, cc):
         # global error a modest multiple of rtol over the 40 time units
@@ -282,7 +276,7 @@ def test_run_writes_same_file_layout_on_both_backends(tmp_path):
 
 
 # --- Radau IIA in C (engine/csrc/uk_radau5.c) against scipy's Radau on the Python path ----
-STIFF_SPRING = Path(__file__).resolve().parents[1] / "specs" / "stiff" / "stiff_spring.yaml"
+STIFF_SPRING = STIFF_SPECS / "stiff_spring.yaml"
 
 
 TWO_MASS_SPRING = """
@@ -296,12 +290,6 @@ output: {samples: 101}
 """
 
 
-def _pendulum_text():
-    from tests.test_run import PENDULUM
-
-    return PENDULUM
-
-
 RADAU_PROBLEMS = {
     # name: (spec text, request, Jacobian used by both)
     "stiff_spring": (lambda: STIFF_SPRING.read_text(), {}, "analytic"),
@@ -309,7 +297,7 @@ RADAU_PROBLEMS = {
     "two_mass_spring": (lambda: TWO_MASS_SPRING, {}, "analytic"),
     "example1": (lambda: EX01.replace("t_end: 40", "t_end: 20"),
                  {"rtol": 1e-8, "atol": 1e-10}, "analytic"),
-    "pendulum": (_pendulum_text, {"rtol": 1e-8, "atol": 1e-10}, "analytic"),
+    "pendulum": (lambda: PENDULUM, {"rtol": 1e-8, "atol": 1e-10}, "analytic"),
     # n = 12 > 8 and Baumgarte's corrected b: finite differences on both paths
     "chain6_fd": (lambda: chain_spec(6, t_end=1.0, rtol=1e-8, atol=1e-10, samples=11), {},
                   "finite differences"),
@@ -487,7 +475,7 @@ output: {samples: 101}
 CV_PROBLEMS = {
     "example1": lambda: EX01.replace("t_end: 40", "t_end: 20"),
     # the dependent coordinate is re-chosen each time the pendulum passes the bottom
-    "pendulum_repartitions": _pendulum_text,
+    "pendulum_repartitions": lambda: PENDULUM,
     "example5_nonholonomic": lambda: EX05,
     "chain3_dense_mass": lambda: chain_spec(3, t_end=0.2, rtol=1e-10, atol=1e-12, samples=5,
                                             mass="dense"),
@@ -595,7 +583,7 @@ def test_compiled_constraint_velocity_keeps_a_degraded_set_that_is_still_the_bes
     (x_dot, y_dot). The C driver handed back and restarted at every such step (38 times by
     t = 40). It now keeps the set (the threshold drops below the present ratio) and
     matches the closed form x = a, y = b, z = c + r t - t^2/2."""
-    root = Path(__file__).resolve().parents[1]
+    root = ROOT
     spec = load_spec_text((root / "specs/paper/ex06d_nonlinear_pair_holonomic.yaml")
                           .read_text())
     s = simulate(spec, RunRequest(method="DOP853", formulation="constraint-velocity",
@@ -623,7 +611,7 @@ def test_compiled_term_derivatives_equal_the_lambdified_ones(path):
     from cdyn.engine.numeric.lambdified import LambdifiedModel
     from cdyn.engine.spec.document import load_spec
 
-    root = Path(__file__).resolve().parents[1]
+    root = ROOT
     spec = load_spec_text(chain_spec(3, mass="dense")) if path == "chain3-dense" else \
         load_spec(root / path)
     model = LambdifiedModel(ConstrainedSystem(spec))

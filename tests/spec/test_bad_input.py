@@ -35,7 +35,6 @@ import re
 import resource
 import shlex
 import subprocess
-import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -48,9 +47,9 @@ import typer.testing
 from typer.testing import CliRunner
 
 from cdyn.cli.main import app
+from tests.helpers import CDYN, DATA
 
-DATA = Path(__file__).parent / "data" / "bad"
-CDYN = Path(sys.executable).parent / "cdyn"
+BAD_CASES = DATA / "bad"
 #: Wall-time limit per invocation; the target is < 1 s, the slack is for a loaded machine.
 WALL_LIMIT = 5.0
 #: The same for a whole process (start-up ~0.5-1 s idle, 3-5 s measured on a loaded machine).
@@ -157,7 +156,7 @@ def _header(raw: bytes) -> dict[str, str]:
 
 def load_cases() -> list[Case]:
     cases = []
-    for path in sorted(DATA.iterdir()):
+    for path in sorted(BAD_CASES.iterdir()):
         if path.suffix not in (".yaml", ".bin"):
             continue
         raw = path.read_bytes()

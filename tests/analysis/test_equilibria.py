@@ -36,8 +36,8 @@ import sympy as sp
 from typer.testing import CliRunner
 
 from cdyn.cli.main import app
+from tests.helpers import PAPER_SPECS, read_result, write_spec
 
-SPECS = Path(__file__).resolve().parents[1] / "specs" / "paper"
 runner = CliRunner()
 
 U = "conditionally unstable"
@@ -96,7 +96,7 @@ PINNED = {
 
 def equilibria(key_or_path, *sets: str) -> dict:
     if key_or_path in SPEC_FILES:
-        path = SPECS / SPEC_FILES[key_or_path]
+        path = PAPER_SPECS / SPEC_FILES[key_or_path]
         sets = PINNED.get(key_or_path, ()) + sets
     else:
         path = key_or_path
@@ -262,7 +262,7 @@ def iso(pt: dict, poly, zeros: int, verdict: str) -> Want:
 
 # --- errors and output files -----------------------------------------------------------------
 def test_time_dependent_spec_is_refused_with_exit_2():
-    result = runner.invoke(app, ["equilibria", str(SPECS / SPEC_FILES["ex01"]), "--json"])
+    result = runner.invoke(app, ["equilibria", str(PAPER_SPECS / SPEC_FILES["ex01"]), "--json"])
     assert result.exit_code == 2
     assert result.stdout == ""
     assert result.stderr.strip()  # the reason, on stderr
@@ -270,7 +270,7 @@ def test_time_dependent_spec_is_refused_with_exit_2():
 
 def test_output_json_is_the_printed_document(tmp_path):
     out = tmp_path / "sub" / "eq.json"
-    result = runner.invoke(app, ["equilibria", str(SPECS / SPEC_FILES["ex10a"]), "--json",
+    result = runner.invoke(app, ["equilibria", str(PAPER_SPECS / SPEC_FILES["ex10a"]), "--json",
                                  "-o", str(out)])
     assert result.exit_code == 0, result.stderr
     assert json.loads(out.read_text()) == json.loads(result.stdout)
@@ -279,7 +279,8 @@ def test_output_json_is_the_printed_document(tmp_path):
 
 def test_output_h5_has_format_attribute_and_document(tmp_path):
     out = tmp_path / "eq.h5"
-    result = runner.invoke(app, ["equilibria", str(SPECS / SPEC_FILES["ex11"]), "-o", str(out)])
+    result = runner.invoke(app, ["equilibria", str(PAPER_SPECS / SPEC_FILES["ex11"]), "-o",
+                                 str(out)])
     assert result.exit_code == 0, result.stderr
     with h5py.File(out, "r") as f:
         fmt = f.attrs["format"]
@@ -838,13 +839,11 @@ output: {{samples: 301}}
 
 
 def run_spec(tmp_path: Path, name: str, text: str) -> dict:
-    spec = tmp_path / f"{name}.yaml"
-    spec.write_text(text)
+    spec = write_spec(tmp_path, text, f"{name}.yaml")
     out = tmp_path / f"{name}.h5"
     result = runner.invoke(app, ["run", str(spec), "-o", str(out), "--quiet"])
     assert result.exit_code == 0, (result.stdout, result.stderr)
-    with h5py.File(out, "r") as f:
-        return {"t": f["t"][()], "q": f["q"][()], "q_dot": f["q_dot"][()]}
+    return read_result(out)
 
 
 def test_monte_carlo_ex09b_stable_line_attracts(tmp_path):

@@ -16,12 +16,12 @@ import sympy as sp
 from cdyn.engine.errors import SpecError
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.spec.document import load_spec
-from tests.spec_helpers import (
+from tests.helpers import write_spec
+from tests.spec.helpers import (
     SOURCE,
     errors,
     load,
     only,
-    spec_file,
     t,
     x,
     x_dot,
@@ -284,12 +284,12 @@ def test_parameters_may_not_use_coordinates():
 
 
 def test_set_overrides_a_parameter_and_its_dependents(tmp_path):
-    path = spec_file(tmp_path, """\
+    path = write_spec(tmp_path, """\
         coordinates: [x]
         parameters:
           k1: 1
           k2: 3*k1
-    """)
+    """, "sys.yaml")
     spec = load_spec(path, {"k1": "2"})
     assert spec.parameter_values == {"k1": 2, "k2": 6}
     assert load_spec(path, {"k2": "pi/4"}).parameter_values == {"k1": 1, "k2": sp.pi / 4}
@@ -297,7 +297,7 @@ def test_set_overrides_a_parameter_and_its_dependents(tmp_path):
 
 
 def test_set_unknown_name_refused(tmp_path):
-    path = spec_file(tmp_path, "coordinates: [x]\nparameters:\n  kappa: 1\n")
+    path = write_spec(tmp_path, "coordinates: [x]\nparameters:\n  kappa: 1\n", "sys.yaml")
     with pytest.raises(SpecError) as info:
         load_spec(path, {"kapa": "2"})
     line = only(info.value.lines(), None, "--set kapa", "no parameter named 'kapa'",
@@ -306,7 +306,7 @@ def test_set_unknown_name_refused(tmp_path):
 
 
 def test_set_unknown_name_refused_when_no_parameters(tmp_path):
-    path = spec_file(tmp_path, "coordinates: [x]\n")
+    path = write_spec(tmp_path, "coordinates: [x]\n", "sys.yaml")
     with pytest.raises(SpecError) as info:
         load_spec(path, {"k": "2"})
     only(info.value.lines(), None, "--set k", "no parameter named 'k'", source=str(path))
@@ -315,7 +315,7 @@ def test_set_unknown_name_refused_when_no_parameters(tmp_path):
 @pytest.mark.parametrize(("value", "pattern"), [("x", "x"), ("1/0", "undefined"),
                                                 ("__import__('os')", "unknown function")])
 def test_set_bad_value_refused(tmp_path, value, pattern):
-    path = spec_file(tmp_path, "coordinates: [x]\nparameters:\n  k: 1\n")
+    path = write_spec(tmp_path, "coordinates: [x]\nparameters:\n  k: 1\n", "sys.yaml")
     with pytest.raises(SpecError) as info:
         load_spec(path, {"k": value})
     only(info.value.lines(), None, "--set k", pattern, source=str(path))

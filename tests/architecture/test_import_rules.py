@@ -13,7 +13,9 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+#: This file, and the repository root it sits two folders below (tests/architecture/).
+THIS_FILE = Path(__file__).resolve()
+ROOT = THIS_FILE.parents[2]
 PACKAGES = {"engine": "cdyn.engine", "cli": "cdyn.cli"}
 
 #: The stages from the bottom up. A module may import its own package and the packages
@@ -31,6 +33,7 @@ LAYERS = (
     ("cdyn.engine.analysis",),
     ("cdyn.engine.batch",),
     ("cdyn.engine.figures",),
+    ("cdyn.engine.api",),
     ("cdyn.cli",),
 )
 #: A module over this many lines does several jobs (the C sources are not counted).
@@ -225,7 +228,7 @@ def test_no_comment_cites_an_issue_number():
     offenders = []
     for folder in ("engine", "cli", "tests"):
         for path in sorted((ROOT / folder).rglob("*")):
-            if path.suffix not in (".py", ".c") or path == Path(__file__):
+            if path.suffix not in (".py", ".c") or path == THIS_FILE:
                 continue
             for number, line in enumerate(path.read_text().splitlines(), 1):
                 if _ISSUE_REFERENCE.search(line):

@@ -9,58 +9,26 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 
 from cdyn.cli.main import app
 from cdyn.engine.run.simulate import RunRequest, run
 from cdyn.engine.spec.document import load_spec, load_spec_text
+from tests.cases import EX01, EX04A, PENDULUM
+from tests.helpers import CDYN, PAPER_SPECS, read_result, write_spec
+from tests.reference.solutions import ref_ex01
 
-SPECS = Path(__file__).resolve().parents[1] / "specs" / "paper"
 runner = CliRunner()
 
 
-def write(tmp_path: Path, text: str, name: str = "spec.yaml") -> Path:
-    path = tmp_path / name
-    path.write_text(text)
-    return path
-
-
-def read(path: Path) -> dict:
-    with h5py.File(path, "r") as f:
-        out = {"attrs": dict(f.attrs), "t": f["t"][()], "q": f["q"][()], "q_dot": f["q_dot"][()],
-               "metrics": dict(f["metrics"].attrs), "solver": dict(f["solver"].attrs)}
-        out["invariants"] = {k: f["invariants"][k][()] for k in f["invariants"]}
-        out["residuals"] = {k: f["residuals"][k][()] for k in f["residuals"]}
-    return out
-
-
-EX04A = """
-cdyn: 1
-name: ex04a_test
-coordinates: [x, y, z]
-parameters: {a: 0.3, b: -0.2, c: 0.4, p: 1.1, r: 0.7}
-constraints:
-  nonholonomic: ["x_dot*z - y_dot"]
-invariants:
-  E: (x_dot**2 + y_dot**2 + z_dot**2)/2
-initial:
-  q: {x: a, y: b, z: c}
-  q_dot: {x: p, z: r}
-simulate: {t_end: 12, rtol: 1e-12, atol: 1e-13}
-output: {samples: 241}
-"""
-
-
 def test_example4a_matches_closed_form_eq58(tmp_path):
-    result = run(load_spec(write(tmp_path, EX04A)), tmp_path / "out.h5", progress=False)
+    result = run(load_spec(write_spec(tmp_path, EX04A)), tmp_path / "out.h5", progress=False)
     assert result.status == "ok"
-    d = read(tmp_path / "out.h5")
+    d = read_result(tmp_path / "out.h5")
     a, b, c, p, r = 0.3, -0.2, 0.4, 1.1, 0.7
     t = d["t"]
     k = p * math.sqrt(1 + c**2)
@@ -77,45 +45,16 @@ def test_example4a_matches_closed_form_eq58(tmp_path):
     np.testing.assert_allclose(d["invariants"]["E"], energy, rtol=1e-10)
 
 
-EX01 = """
-cdyn: 1
-name: ex01_test
-coordinates: [x1, x2]
-parameters: {k1: 1, k2: -1, g: 1}
-forces: [-k1*x1, -k2*x2]
-constraints:
-  holonomic: [x1 - x2**2/2 - g*sin(t)]
-initial: {q: {x2: 0.5}, q_dot: {x2: 0.5}}
-simulate: {t_end: 40, rtol: 1e-12, atol: 1e-14}
-output: {samples: 401}
-"""
-
-
-def reduced_example1(t_eval, k1=1.0, k2=-1.0, g=1.0, c2=0.5, c4=0.5):
-    """The paper's reduced equation (24), integrated independently, mapped by (22)-(23)."""
-
-    def f(t, s):
-        q, v = s
-        acc = -(q * v**2 + k2 * q + k1 * q * (0.5 * q**2 + g * math.sin(t))
-                - g * q * math.sin(t)) / (1 + q**2)
-        return [v, acc]
-
-    sol = solve_ivp(f, (0, t_eval[-1]), [c2, c4], method="DOP853", rtol=1e-13, atol=1e-14,
-                    t_eval=t_eval)
-    x2, x2_dot = sol.y
-    x1 = 0.5 * x2**2 + g * np.sin(t_eval)
-    x1_dot = x2 * x2_dot + g * np.cos(t_eval)
-    return np.column_stack([x1, x2]), np.column_stack([x1_dot, x2_dot])
 
 
 @pytest.mark.parametrize("formulation", ["standard", "constraint-velocity", "projection"])
 def test_example1_full_system_matches_reduced_equation_24(tmp_path, formulation):
     out = tmp_path / "out.h5"
-    result = run(load_spec(write(tmp_path, EX01)), out, RunRequest(formulation=formulation),
+    result = run(load_spec(write_spec(tmp_path, EX01)), out, RunRequest(formulation=formulation),
                  progress=False)
     assert result.status == "ok", result.message
-    d = read(out)
-    q_ref, v_ref = reduced_example1(d["t"])
+    d = read_result(out)
+    q_ref, v_ref = ref_ex01(d["t"])
     # Initial data solved from the constraint: x1 = c2^2/2, x1_dot = g + c2 c4 (Eq. 14).
     assert d["q"][0, 0] == pytest.approx(0.125, abs=1e-15)
     assert d["q_dot"][0, 0] == pytest.approx(1.25, abs=1e-15)
@@ -131,13 +70,13 @@ def test_example1_fig2_constraint_velocity_drifts_far_less(tmp_path):
     of magnitude smaller. Measured at t_end = 400 (shortened from 2000): standard 1.9e-11,
     constraint-velocity CV400 (at t_end = 2000: 5.2e-10 vs 5.4e-12)."""
     spec_text = EX01.replace("t_end: 40, rtol: 1e-12", "t_end: 400, rtol: 2.5e-13")
-    spec = load_spec(write(tmp_path, spec_text))
+    spec = load_spec(write_spec(tmp_path, spec_text))
     drift = {}
     for formulation in ("standard", "constraint-velocity"):
         out = tmp_path / f"{formulation}.h5"
         res = run(spec, out, RunRequest(formulation=formulation), progress=False)
         assert res.status == "ok"
-        drift[formulation] = read(out)["metrics"]["max_abs_holonomic"]
+        drift[formulation] = read_result(out)["metrics"]["max_abs_holonomic"]
     print(drift)
     assert drift["standard"] > 30 * 2.5e-13  # far above the tolerance
     assert drift["constraint-velocity"] * 5 < drift["standard"]
@@ -148,12 +87,12 @@ def test_example1_fig2_at_paper_settings(tmp_path):
     """The same at the paper's horizon t = 2000 (rtol 2.5e-13, atol 1e-14): measured
     standard 5.2e-10, constraint-velocity 5.4e-12 (ratio ~100)."""
     spec_text = EX01.replace("t_end: 40, rtol: 1e-12", "t_end: 2000, rtol: 2.5e-13")
-    spec = load_spec(write(tmp_path, spec_text))
+    spec = load_spec(write_spec(tmp_path, spec_text))
     drift = {}
     for formulation in ("standard", "constraint-velocity"):
         out = tmp_path / f"{formulation}.h5"
         assert run(spec, out, RunRequest(formulation=formulation), progress=False).status == "ok"
-        drift[formulation] = read(out)["metrics"]["max_abs_holonomic"]
+        drift[formulation] = read_result(out)["metrics"]["max_abs_holonomic"]
     assert drift["standard"] > 1000 * 2.5e-13
     assert drift["constraint-velocity"] * 30 < drift["standard"]
 
@@ -169,8 +108,8 @@ initial: {q: {x: 1, y: 0.5, z: 0.5}, q_dot: {x: 0.5, z: 0.5}}
 simulate: {t_end: 30, rtol: 1e-12, atol: 1e-13}
 """
     out = tmp_path / "e5.h5"
-    assert run(load_spec(write(tmp_path, text)), out, progress=False).status == "ok"
-    d = read(out)
+    assert run(load_spec(write_spec(tmp_path, text)), out, progress=False).status == "ok"
+    d = read_result(out)
     # E(0) = (p^2 + alpha^2 p^2 sin(c)^2 + r^2)/2 + V(a, b, c) (text after Eq. 89).
     p, r, c, alpha = 0.5, 0.5, 0.5, 2.0
     e0 = 0.5 * (p**2 + alpha**2 * p**2 * math.sin(c) ** 2 + r**2) + 0.5 * (1 + 2 * 0.25 + 3 * 0.25)
@@ -190,8 +129,8 @@ initial: {q: {x1: 0.1, x2: 0.2, x3: -0.1}, q_dot: {x1: 0.1, x3: 0.2}}
 simulate: {t_end: 20, rtol: 1e-11, atol: 1e-13}
 """
     out = tmp_path / "e12.h5"
-    assert run(load_spec(write(tmp_path, text)), out, progress=False).status == "ok"
-    d = read(out)
+    assert run(load_spec(write_spec(tmp_path, text)), out, progress=False).status == "ok"
+    d = read_result(out)
     # x2_dot(0) = (r^2 - p^2)/2 solved from the constraint (text after Eq. 185).
     assert d["q_dot"][0, 1] == pytest.approx((0.2**2 - 0.1**2) / 2, abs=1e-15)
     assert d["metrics"]["max_abs_nonholonomic"] < 1e-9
@@ -206,9 +145,9 @@ def test_redundant_constraint_matches_single(tmp_path):
     outs = []
     for i, text in enumerate((single, double)):
         out = tmp_path / f"r{i}.h5"
-        result = run(load_spec(write(tmp_path, text, f"s{i}.yaml")), out, progress=False)
+        result = run(load_spec(write_spec(tmp_path, text, f"s{i}.yaml")), out, progress=False)
         assert result.status == "ok"
-        outs.append(read(out))
+        outs.append(read_result(out))
     np.testing.assert_allclose(outs[1]["q"], outs[0]["q"], atol=1e-8)
     assert outs[1]["solver"]["rank_A_initial"] == 1
     assert outs[1]["solver"]["m"] == 2
@@ -218,9 +157,9 @@ def test_initial_data_projected_and_reported(tmp_path):
     text = EX01.replace("initial: {q: {x2: 0.5}, q_dot: {x2: 0.5}}",
                         "initial: {q: {x1: 0.2, x2: 0.5}, q_dot: {x1: 1.25, x2: 0.5}}")
     out = tmp_path / "p.h5"
-    result = run(load_spec(write(tmp_path, text)), out, progress=False)
+    result = run(load_spec(write_spec(tmp_path, text)), out, progress=False)
     assert result.status == "ok"
-    d = read(out)
+    d = read_result(out)
     q0, v0 = d["q"][0], d["q_dot"][0]
     assert abs(q0[0] - q0[1] ** 2 / 2) < 1e-12  # on phi = 0
     assert abs(v0[0] - q0[1] * v0[1] - 1.0) < 1e-12  # on phi_dot = 0 (g cos 0 = 1)
@@ -237,7 +176,7 @@ def test_initial_data_check_refuses(tmp_path):
     text = EX01.replace("initial: {q: {x2: 0.5}, q_dot: {x2: 0.5}}",
                         "initial: {q: {x1: 0.2, x2: 0.5}, q_dot: {x1: 1.25, x2: 0.5}, "
                         "consistency: check}")
-    path = write(tmp_path, text)
+    path = write_spec(tmp_path, text)
     out = tmp_path / "never.h5"
     res = runner.invoke(app, ["run", str(path), "-o", str(out)])
     assert res.exit_code == 2
@@ -261,7 +200,7 @@ simulate: {t_end: 1}
         spec = load_spec_text(text.replace("GUESS", str(guess)))
         out = tmp_path / "b.h5"
         result = run(spec, out, progress=False)
-        d = read(out)
+        d = read_result(out)
         assert d["q"][0, 1] == pytest.approx(expected, abs=1e-12)
         # Eq. (39) with the same sign: x2_dot = (c3 (2 c1 + 1) - g) / (x2 + 1).
         assert d["q_dot"][0, 1] == pytest.approx((0.5 * 2 - 0.2) / (expected + 1), abs=1e-12)
@@ -274,7 +213,8 @@ cdyn: 1
 coordinates: [x1, x2]
 constraints: {holonomic: ["x1**2 + x2**2 + 1"]}
 """
-    res = runner.invoke(app, ["run", str(write(tmp_path, text)), "-o", str(tmp_path / "x.h5")])
+    res = runner.invoke(app, ["run", str(write_spec(tmp_path, text)), "-o",
+                              str(tmp_path / "x.h5")])
     assert res.exit_code == 2
     assert "constraints.holonomic[0]" in res.output
     assert "Traceback" not in res.output
@@ -296,7 +236,7 @@ def test_failures_are_reported_for_every_method(tmp_path, method, case):
     text = f"cdyn: 1\ncoordinates: [x]\n{forces}\n{initial}\n" \
         "simulate: {t_end: 3, max_wall_time: 20, max_steps: 200000}\n"
     out = tmp_path / "f.h5"
-    res = runner.invoke(app, ["run", str(write(tmp_path, text)), "-o", str(out), "--method",
+    res = runner.invoke(app, ["run", str(write_spec(tmp_path, text)), "-o", str(out), "--method",
                               method, "--json"])
     assert res.exit_code == 3, res.output
     summary = json.loads(res.output)
@@ -315,7 +255,7 @@ def test_hdf5_contract(tmp_path):
                         "output: {samples: 11, include: [q_ddot, constraint_force, "
                         "multipliers]}").replace("output: {samples: 401}\n", "")
     out = tmp_path / "c.h5"
-    res = runner.invoke(app, ["run", str(write(tmp_path, text)), "-o", str(out), "--set",
+    res = runner.invoke(app, ["run", str(write_spec(tmp_path, text)), "-o", str(out), "--set",
                               "k1=2", "--quiet"])
     assert res.exit_code == 0, res.output
     with h5py.File(out, "r") as f:
@@ -362,18 +302,18 @@ def test_hdf5_contract(tmp_path):
 
 
 def test_failed_write_keeps_earlier_result(tmp_path):
-    path = write(tmp_path, EX01.replace("t_end: 40", "t_end: 1"))
+    path = write_spec(tmp_path, EX01.replace("t_end: 40", "t_end: 1"))
     out = tmp_path / "keep.h5"
     assert runner.invoke(app, ["run", str(path), "-o", str(out), "-q"]).exit_code == 0
     before = out.read_bytes()
-    bad = write(tmp_path, "cdyn: 1\ncoordinates: [x]\nforces: [undeclared]\n", "bad.yaml")
+    bad = write_spec(tmp_path, "cdyn: 1\ncoordinates: [x]\nforces: [undeclared]\n", "bad.yaml")
     res = runner.invoke(app, ["run", str(bad), "-o", str(out)])
     assert res.exit_code == 2 and "undeclared name 'undeclared'" in res.output
     assert out.read_bytes() == before
 
 
 def test_bad_flags_are_bad_input(tmp_path):
-    path = write(tmp_path, EX01)
+    path = write_spec(tmp_path, EX01)
     for args, text in ((["--rtol", "-1"], "--rtol: must be a positive number"),
                        (["--method", "Euler"], "--method: unknown method 'Euler'"),
                        (["--formulation", "magic"], "--formulation: unknown formulation"),
@@ -395,22 +335,12 @@ initial: {q: {x: 1, y: 1}, q_dot: {x: 0, y: 0}}
 simulate: {t_end: 10, method: auto, rtol: 1e-6, atol: 1e-9}
 """
     out = tmp_path / "s.h5"
-    result = run(load_spec(write(tmp_path, text)), out, progress=False)
+    result = run(load_spec(write_spec(tmp_path, text)), out, progress=False)
     assert result.status == "ok"
     assert result.summary["solver"]["method"] == "Radau"
     assert any("auto: stiff" in n for n in result.summary["initial"]["notes"])
 
 
-PENDULUM = """
-cdyn: 1
-name: pendulum
-coordinates: [x, y]
-parameters: {g: 9.81}
-potential: g*y
-constraints: {holonomic: ["x**2 + y**2 - 1"]}
-initial: {q: {x: 1, y: 0}, q_dot: {x: 0, y: 0}}
-simulate: {t_end: 6, rtol: 1e-11, atol: 1e-12}
-"""
 
 
 @pytest.mark.parametrize("formulation", ["standard", "constraint-velocity", "projection",
@@ -420,10 +350,10 @@ def test_cartesian_pendulum_all_formulations(tmp_path, formulation):
     string length stays 1. constraint-velocity must re-choose its dependent coordinate
     when the pendulum passes the bottom (x -> 0 makes x_dot a bad dependent velocity)."""
     out = tmp_path / "p.h5"
-    result = run(load_spec(write(tmp_path, PENDULUM)), out, RunRequest(formulation=formulation),
-                 progress=False)
+    result = run(load_spec(write_spec(tmp_path, PENDULUM)), out,
+                 RunRequest(formulation=formulation), progress=False)
     assert result.status == "ok", result.message
-    d = read(out)
+    d = read_result(out)
     np.testing.assert_allclose(d["invariants"]["energy"], 0.0, atol=1e-7)
     np.testing.assert_allclose(np.hypot(d["q"][:, 0], d["q"][:, 1]), 1.0, atol=1e-7)
     # Lowest point reached with speed sqrt(2 g) (energy conservation, by hand).
@@ -442,7 +372,7 @@ initial: {q: {x: 1, y: 0}, q_dot: {x: -1, y: 0}}
 simulate: {t_end: 3}
 """
     out = tmp_path / "m.h5"
-    res = runner.invoke(app, ["run", str(write(tmp_path, text)), "-o", str(out)])
+    res = runner.invoke(app, ["run", str(write_spec(tmp_path, text)), "-o", str(out)])
     assert res.exit_code == 3
     assert "mass matrix is not positive definite at t=" in res.output
     with h5py.File(out, "r") as f:
@@ -453,7 +383,7 @@ simulate: {t_end: 3}
 def test_max_steps_bounds_the_work(tmp_path):
     text = EX01.replace("simulate: {t_end: 40,", "simulate: {max_steps: 25, t_end: 40,")
     out = tmp_path / "s.h5"
-    res = runner.invoke(app, ["run", str(write(tmp_path, text)), "-o", str(out), "--json"])
+    res = runner.invoke(app, ["run", str(write_spec(tmp_path, text)), "-o", str(out), "--json"])
     assert res.exit_code == 3
     summary = json.loads(res.output)
     assert "reached simulate.max_steps = 25" in summary["message"]
@@ -466,14 +396,12 @@ def test_signal_stops_run_with_partial_result(tmp_path, signame, code, backend):
     import os
     import signal
     import subprocess
-    import sys
     import time
 
     # The compiled backend does ~10^6 steps/s here: a horizon that no backend finishes.
     text = EX01.replace("t_end: 40, rtol: 1e-12", "t_end: 1e9, rtol: 1e-13")
-    spec = write(tmp_path, text)
+    spec = write_spec(tmp_path, text)
     out = tmp_path / "i.h5"
-    cdyn = Path(sys.executable).with_name("cdyn")
     import pty
     import select
 
@@ -481,7 +409,7 @@ def test_signal_stops_run_with_partial_result(tmp_path, signame, code, backend):
     # started, however long start-up and derivation take on a loaded machine (a fixed 3 s
     # wait signalled some runs during setup, which writes nothing by design).
     master, slave = pty.openpty()
-    proc = subprocess.Popen([str(cdyn), "run", str(spec), "-o", str(out), "--backend",
+    proc = subprocess.Popen([CDYN, "run", str(spec), "-o", str(out), "--backend",
                              backend], stdout=subprocess.DEVNULL, stderr=slave)
     os.close(slave)
     seen, deadline = b"", time.monotonic() + 120
@@ -511,7 +439,7 @@ def test_signal_stops_run_with_partial_result(tmp_path, signame, code, backend):
     del os
 
 
-@pytest.mark.parametrize("path", sorted((SPECS).glob("*.yaml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", sorted((PAPER_SPECS).glob("*.yaml")), ids=lambda p: p.stem)
 def test_every_shipped_spec_runs(tmp_path, path):
     """Each paper spec checks and integrates (over a shortened horizon) to status ok."""
     spec = load_spec(path)
@@ -531,11 +459,11 @@ def test_output_sampling_every_and_times(tmp_path):
         text = EX01.replace("t_end: 40", "t_end: 2").replace("output: {samples: 401}",
                                                             f"output: {{{option}}}")
         out = tmp_path / "o.h5"
-        assert run(load_spec(write(tmp_path, text)), out, progress=False).status == "ok"
-        d = read(out)
+        assert run(load_spec(write_spec(tmp_path, text)), out, progress=False).status == "ok"
+        d = read_result(out)
         np.testing.assert_allclose(d["t"], expected, atol=1e-15)
         # Dense-output values agree with the reduced equation (24) at the same times.
-        q_ref, _ = reduced_example1(np.asarray(expected, dtype=float))
+        q_ref, _ = ref_ex01(np.asarray(expected, dtype=float))
         np.testing.assert_allclose(d["q"], q_ref, atol=1e-8)
 
 
@@ -544,14 +472,14 @@ def test_recovered_positions_fig2d(tmp_path):
     to rounding error and stays close to the reduced-equation reference."""
     text = EX01.replace("output: {samples: 401}", "output: {samples: 401, include: [q_recovered]}")
     out = tmp_path / "r.h5"
-    result = run(load_spec(write(tmp_path, text)), out,
+    result = run(load_spec(write_spec(tmp_path, text)), out,
                  RunRequest(formulation="constraint-velocity"), progress=False)
     assert result.status == "ok"
     with h5py.File(out, "r") as f:
         t, rec, q = f["t"][()], f["q_recovered"][()], f["q"][()]
     np.testing.assert_allclose(rec[:, 0], rec[:, 1] ** 2 / 2 + np.sin(t), atol=2e-15)
     np.testing.assert_array_equal(rec[:, 1], q[:, 1])
-    q_ref, _ = reduced_example1(t)
+    q_ref, _ = ref_ex01(t)
     np.testing.assert_allclose(rec[:, 0], q_ref[:, 0], atol=1e-7)
 
 
@@ -565,7 +493,7 @@ def test_stray_temporary_of_a_killed_writer_is_cleaned(tmp_path):
     dead.wait()
     stray = tmp_path / f".cdyn-tmp-r.h5.{dead.pid}.abc.h5"
     stray.write_bytes(b"half-written")
-    path = write(tmp_path, EX01.replace("t_end: 40", "t_end: 1"))
+    path = write_spec(tmp_path, EX01.replace("t_end: 40", "t_end: 1"))
     assert runner.invoke(app, ["run", str(path), "-o", str(tmp_path / "r.h5"), "-q"]).exit_code == 0
     assert not stray.exists()
     with h5py.File(tmp_path / "r.h5", "r") as f:
@@ -585,7 +513,7 @@ forces: ["-k*(x - y) - c*(x_dot - y_dot)", "-y + k*(x - y) + c*(x_dot - y_dot)"]
 initial: {q: {x: 1, y: 1}, q_dot: {x: 0, y: 0}}
 simulate: {t_end: 10, rtol: 1e-6, atol: 1e-9}
 """
-    spec = load_spec(write(tmp_path, text))
+    spec = load_spec(write_spec(tmp_path, text))
     steps = {}
     for method in ("DOP853", "Radau"):
         result = run(spec, tmp_path / f"{method}.h5", RunRequest(method=method), progress=False)

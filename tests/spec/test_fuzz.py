@@ -27,6 +27,7 @@ from hypothesis import strategies as st
 from cdyn.engine.errors import ExpressionError, SpecError
 from cdyn.engine.spec.document import load_spec_text
 from cdyn.engine.spec.expressions import parse_expression
+from tests.helpers import TESTS
 
 PER_EXAMPLE = 2.0
 MARKER = Path("/tmp") / "cdyn-test-fuzz-marker"
@@ -168,7 +169,7 @@ def test_loader_errors_are_one_line(text: str, field: str, line: int | None, mes
 def test_atheris_harness(runs: int):
     pytest.importorskip("atheris", reason="atheris is not installed (pip install atheris; "
                         "wheels exist for CPython 3.11 on x86-64 Linux)")
-    harness = Path(__file__).parent / "fuzz" / "fuzz_expressions.py"
+    harness = TESTS / "fuzz" / "fuzz_expressions.py"
     result = subprocess.run([sys.executable, str(harness), f"-atheris_runs={runs}", "-seed=9"],
                             capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]

@@ -1,0 +1,1 @@
+"""Tests of equilibria, verdicts and work-precision."""

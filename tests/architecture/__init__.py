@@ -1,0 +1,1 @@
+"""Tests of the layering of the code (import rules)."""

@@ -1,0 +1,1 @@
+"""Tests of `cdyn check` and `cdyn equations` through the CLI."""

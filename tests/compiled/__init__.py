@@ -1,0 +1,1 @@
+"""Tests of the compiled backend against the Python backend and closed forms."""

@@ -1,0 +1,94 @@
+"""Plain helpers shared by the test folders (not a test module: it collects nothing).
+
+Where the repository's files are, how a test writes a spec, calls the CLI in-process or as
+a process, and reads a result file back with h5py (independently of the engine's readers).
+Fixtures live in ``tests/conftest.py``; the spec layer's problem-line helpers in
+``tests/spec/helpers.py``; spec texts run by several folders in ``tests/cases.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import h5py
+from typer.testing import CliRunner, Result
+
+from cdyn.cli.main import app
+
+#: The repository root (tests/ sits directly below it).
+ROOT = Path(__file__).resolve().parents[1]
+SPECS = ROOT / "specs"
+PAPER_SPECS = SPECS / "paper"
+STIFF_SPECS = SPECS / "stiff"
+FIGURE_SPECS = SPECS / "figures"
+WORKPRECISION_SPECS = SPECS / "workprecision"
+#: The tests/ folder, and tests/data (the bad-input and fault cases).
+TESTS = Path(__file__).resolve().parent
+DATA = TESTS / "data"
+
+#: The installed `cdyn` entry point next to this interpreter (a str: it is also compared
+#: with the command line a result file records).
+CDYN = str(Path(sys.executable).with_name("cdyn"))
+
+
+def write_spec(folder: Path, text: str, name: str = "spec.yaml") -> Path:
+    """Write the dedented ``text`` (UTF-8) to ``folder/name``; returns the path."""
+    path = folder / name
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+def cli(*args) -> Result:
+    """`cdyn ARGS...` in this process (typer's runner); every argument passed as str."""
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def cli_code_out(*args) -> tuple[int, str]:
+    """(exit code, output) of :func:`cli`."""
+    result = cli(*args)
+    return result.exit_code, result.output
+
+
+def cli_ok(*args) -> str:
+    """The output of :func:`cli`, which must exit 0."""
+    result = cli(*args)
+    assert result.exit_code == 0, f"cdyn {' '.join(map(str, args))}: {result.output}"
+    return result.output
+
+
+def cdyn_process(*args, env: dict | None = None,
+                 timeout: float | None = None) -> subprocess.CompletedProcess:
+    """`cdyn ARGS...` as a separate process, text output captured."""
+    return subprocess.run([CDYN, *map(str, args)], capture_output=True, text=True, env=env,
+                          timeout=timeout)
+
+
+def read_result(path: Path) -> dict:
+    """A `cdyn run` result file read with h5py (not with the engine's reader).
+
+    Keys: ``attrs`` (root attributes), ``status``, ``t`` (N,), ``q`` and ``q_dot`` (N, n);
+    when present: ``params`` (the parameter values, from JSON), ``metrics`` and ``solver``
+    (attribute dicts), ``invariants`` and ``residuals`` (name -> array), ``phi`` (N, m:
+    the holonomic residuals) and ``q_recovered`` (N, n).
+    """
+    with h5py.File(path, "r") as f:
+        attrs = dict(f.attrs)
+        out = {"attrs": attrs, "status": attrs.get("status"),
+               "t": f["t"][()], "q": f["q"][()], "q_dot": f["q_dot"][()]}
+        if "parameters" in attrs:
+            out["params"] = json.loads(attrs["parameters"])
+        for group in ("metrics", "solver"):
+            if group in f:
+                out[group] = dict(f[group].attrs)
+        for group in ("invariants", "residuals"):
+            if group in f:
+                out[group] = {k: f[group][k][()] for k in f[group]}
+        if "residuals/holonomic" in f:
+            out["phi"] = f["residuals/holonomic"][()]
+        if "q_recovered" in f:
+            out["q_recovered"] = f["q_recovered"][()]
+    return out

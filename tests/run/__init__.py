@@ -1,0 +1,1 @@
+"""Tests of one `cdyn run`: results, drift, warm runs, reproducibility, faults, stiff cases."""

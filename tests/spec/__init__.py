@@ -1,0 +1,1 @@
+"""Tests of the spec layer: YAML reading, expressions, spec sections, bad input, fuzzing."""
