@@ -118,12 +118,10 @@ def _warn(warning: str) -> None:
 
 
 def _load(spec_path: Path, sets: list[str] | None):
-    from cdyn.engine.spec.document import load_spec
+    # The commands are built on the Python API (cdyn.load, cdyn.run, ...: engine/api/).
+    from cdyn.engine.api.loading import load
 
-    spec = load_spec(spec_path, _parse_sets(sets))
-    for warning in spec.warnings:
-        _warn(warning)
-    return spec
+    return load(spec_path, _parse_sets(sets), warn=_warn)
 
 
 SpecArg = Annotated[Path, typer.Argument(help="The system's YAML spec.", show_default=False)]
@@ -135,10 +133,9 @@ SetOpt = Annotated[list[str] | None, typer.Option(
 def check(spec_path: SpecArg, set_: SetOpt = None) -> None:
     """Validate a spec, derive its model and summarize it (exit 0 when valid)."""
     with _handle_errors():
-        from cdyn.engine.analysis.report import check_report
+        from cdyn.engine.api.loading import check as check_spec
 
-        spec = _load(spec_path, set_)
-        typer.echo(check_report(spec))
+        typer.echo(check_spec(spec_path, _parse_sets(set_), warn=_warn))
 
 
 @app.command()
@@ -188,18 +185,15 @@ def run(
     """Integrate a spec from consistent initial data and write an HDF5 result."""
     code = 0
     with _handle_errors():
-        from cdyn.engine.run.simulate import RunRequest
-        from cdyn.engine.run.warm import run_file
+        from cdyn.engine.api.running import run as run_spec
 
         _check_flags(("--rtol", rtol), ("--atol", atol), ("--t-end", t_end))
-        overrides = _parse_sets(set_)
-        request = RunRequest(method=method, rtol=rtol, atol=atol, t_end=t_end,
-                             formulation=formulation, backend=backend, overrides=overrides)
-        # Warm when this input ran before on the compiled backend (engine/warm.py).
-        result = run_file(spec_path, overrides, output, request,
-                          warn=_warn,
+        # Warm when this input ran before on the compiled backend (engine/run/warm.py).
+        result = run_spec(spec_path, output=output if output is not None else True,
+                          t_end=t_end, method=method, formulation=formulation, rtol=rtol,
+                          atol=atol, backend=backend, overrides=_parse_sets(set_),
                           progress=not quiet, checkpoint_every=checkpoint_every,
-                          resume=resume)
+                          resume=resume, warn=_warn)
         if json_:
             import json
 
@@ -223,16 +217,13 @@ def equilibria(
     with _handle_errors():
         import json
 
-        from cdyn.engine.analysis.classify import analyze, format_table, public, write
+        from cdyn.engine.api.equilibria import equilibria as find_equilibria
 
-        spec = _load(spec_path, set_)
-        doc, notes = analyze(spec)
-        if output is not None:
-            write(doc, notes, output, spec)
+        found = find_equilibria(spec_path, _parse_sets(set_), output=output, warn=_warn)
         if json_:
-            typer.echo(json.dumps(public(doc), indent=2))
+            typer.echo(json.dumps(found.document, indent=2))
         else:
-            typer.echo(format_table(doc, notes))
+            typer.echo(found.table())
 
 
 @app.command()
@@ -391,30 +382,14 @@ def sweep(
     """Run a spec over a grid / random sample of parameters or initial data, in parallel."""
     outcome = None
     with _handle_errors():
-        from cdyn.engine.batch.driver import run_sweep
-        from cdyn.engine.batch.executors import make_executor
-        from cdyn.engine.batch.plan import make_plan, saved_seed
-        from cdyn.engine.batch.tasks import make_tasks
-        from cdyn.engine.batch.worker import worker_init
-        from cdyn.engine.run.simulate import RunRequest, resolve_options
+        from cdyn.engine.api.sweeping import sweep as run_sweep
 
         _check_flags(("--t-end", t_end))  # the run flags, once, as `cdyn run` does
-        sets = _parse_sets(set_)
-        spec = _load(spec_path, set_)
-        folder = output if output is not None else Path("outputs") / f"{spec.name}-sweep"
-        plan = make_plan(spec, grid=grid, random=random, initial=initial, samples=samples,
-                         seed=seed, task=task, saved_seed=saved_seed(folder))
-        overlap = set(sets) & set(plan.names)
-        if overlap:
-            from cdyn.engine.errors import UsageError
-
-            raise UsageError(f"--set {sorted(overlap)[0]}: the parameter is also swept")
-        request = RunRequest(t_end=t_end, overrides=sets)
-        if plan.task == "run":
-            resolve_options(spec, request)  # e.g. --t-end <= t_start: exit 2 before any task
-        tasks = make_tasks(spec, plan, sets, {"t_end": t_end})
-        outcome = run_sweep(tasks, folder, make_executor(workers, scheduler, worker_init),
-                            force=force, progress=not quiet, plan=plan)
+        outcome = run_sweep(spec_path, grid=grid, random=random, initial=initial,
+                            samples=samples, seed=seed, task=task, output=output,
+                            workers=workers, scheduler=scheduler, force=force,
+                            overrides=_parse_sets(set_), t_end=t_end, progress=not quiet,
+                            warn=_warn).outcome
     _sweep_finish(outcome)
 
 

@@ -1,0 +1,75 @@
+"""cdyn: a batch simulator for constrained mechanical systems (the Udwadia-Kalaba
+equation of motion), as a Python library.
+
+>>> import cdyn
+>>> result = cdyn.run("pendulum.yaml", t_end=5)      # doctest: +SKIP
+>>> result.t.shape, result.q.shape                   # doctest: +SKIP
+
+Functions: :func:`load` (a spec, with overrides), :func:`check`, :func:`run`,
+:func:`equilibria`, :func:`sweep`, :func:`open_result`; results: :class:`Result`,
+:class:`Equilibria`, :class:`EquilibriumSet`, :class:`SweepResult`; errors:
+:class:`CdynError` (its subclasses :class:`SpecError`, :class:`UsageError`,
+:class:`NumericalError`), warnings: :class:`SpecWarning`. Documented in docs/tutorial.md.
+
+This file is the ``cdyn`` package itself (pyproject.toml maps ``cdyn`` to this folder;
+``cdyn.engine`` and ``cdyn.cli`` have their own entries). Python runs it before any
+``cdyn.engine`` module, including in a warm ``cdyn run`` that must import no sympy: so it
+imports nothing, and each public name is imported from :mod:`cdyn.engine.api` on first
+use (PEP 562 ``__getattr__``).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+#: Public name -> the module of cdyn.engine that defines it.
+_EXPORTS = {
+    "load": "cdyn.engine.api.loading",
+    "check": "cdyn.engine.api.loading",
+    "SpecWarning": "cdyn.engine.api.loading",
+    "run": "cdyn.engine.api.running",
+    "Result": "cdyn.engine.api.result",
+    "open_result": "cdyn.engine.api.result",
+    "equilibria": "cdyn.engine.api.equilibria",
+    "Equilibria": "cdyn.engine.api.equilibria",
+    "EquilibriumSet": "cdyn.engine.api.equilibria",
+    "sweep": "cdyn.engine.api.sweeping",
+    "SweepResult": "cdyn.engine.api.sweeping",
+    "Spec": "cdyn.engine.spec.document",
+    "CdynError": "cdyn.engine.errors",
+    "SpecError": "cdyn.engine.errors",
+    "UsageError": "cdyn.engine.errors",
+    "NumericalError": "cdyn.engine.errors",
+    "__version__": "cdyn.engine",
+}
+
+__all__ = [
+    "load", "check", "run", "equilibria", "sweep", "open_result", "Spec", "Result",
+    "Equilibria", "EquilibriumSet", "SweepResult", "SpecWarning", "CdynError", "SpecError",
+    "UsageError", "NumericalError", "__version__",
+]
+
+if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ below
+    from cdyn.engine import __version__
+    from cdyn.engine.api.equilibria import Equilibria, EquilibriumSet, equilibria
+    from cdyn.engine.api.loading import SpecWarning, check, load
+    from cdyn.engine.api.result import Result, open_result
+    from cdyn.engine.api.running import run
+    from cdyn.engine.api.sweeping import SweepResult, sweep
+    from cdyn.engine.errors import CdynError, NumericalError, SpecError, UsageError
+    from cdyn.engine.spec.document import Spec
+
+
+def __getattr__(name: str):
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'cdyn' has no attribute '{name}'") from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])

@@ -1,0 +1,154 @@
+"""``cdyn.sweep``: a spec over a grid or random sample of parameters and initial data,
+one result file per task in a folder, run in parallel and resumable (``cdyn sweep``).
+
+The sweep's variables are given as on the command line (``"k=0:1:5"``) or as a mapping
+(``grid={"k": "0:1:5"}`` or ``{"k": [0.5, 1.0]}``); flags of one kind replace the spec's
+``sweep:`` entries of that kind. :class:`SweepResult` says what ran and reads the summary
+(docs/results-format.md) with :meth:`SweepResult.summary`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from cdyn.engine.api.loading import OverrideValue, SpecLike, WarnFn, as_spec, override_strings
+from cdyn.engine.errors import UsageError
+
+if TYPE_CHECKING:
+    from cdyn.engine.batch.report import SweepOutcome
+
+#: Swept variables: ``["k=0:1:5", ...]`` or ``{"k": "0:1:5"}`` / ``{"k": [0.5, 1.0]}``.
+Variables = Sequence[str] | Mapping[str, str | Sequence[float]]
+
+
+@dataclass
+class SweepResult:
+    """What a sweep did.
+
+    Attributes
+    ----------
+    outcome : SweepOutcome
+        The driver's record: ``rows`` (one summary row per finished task), ``counts``
+        (tasks by status, ``resumed``, ``not run``), ``folder``, ``exit_code``.
+    """
+
+    outcome: SweepOutcome
+
+    @property
+    def folder(self) -> Path:
+        return self.outcome.folder
+
+    @property
+    def exit_code(self) -> int:
+        """0 all tasks ok, 3 some failed or did not run, 130/143 interrupted."""
+        return self.outcome.exit_code
+
+    @property
+    def rows(self) -> list[dict]:
+        return self.outcome.rows
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return self.outcome.counts
+
+    def table(self) -> str:
+        """The status table ``cdyn sweep`` prints."""
+        from cdyn.engine.batch.report import status_table
+
+        return status_table(self.outcome)
+
+    def summary(self) -> dict:
+        """``summary.h5`` as arrays: ``status``, ``file``, ``inputs`` (name -> array),
+        ``metrics``, ``cost``, ``verdicts``, ``attrs`` (one entry per task)."""
+        from cdyn.engine.batch.summary import read_summary
+
+        return read_summary(self.folder)
+
+
+def variable_flags(values: Variables | None, kind: str) -> list[str] | None:
+    """Swept variables as the flag texts ``NAME=VALUE`` the sweep planner reads."""
+    if values is None:
+        return None
+    if isinstance(values, str):
+        raise UsageError(f"{kind}: expected a list of NAME=VALUE texts or a mapping, got a "
+                         "string")
+    if not isinstance(values, Mapping):
+        return [str(v) for v in values]
+    flags = []
+    for name, value in values.items():
+        if isinstance(value, str):
+            flags.append(f"{name}={value}")
+        else:
+            flags.append(f"{name}=" + ",".join(repr(float(v)) for v in value))
+    return flags
+
+
+def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | None = None,
+          initial: Variables | None = None, samples: int | None = None,
+          seed: int | None = None, task: str | None = None,
+          output: str | os.PathLike | None = None, workers: int | None = None,
+          scheduler: str | None = None, force: bool = False,
+          overrides: Mapping[str, OverrideValue] | None = None,
+          t_end: float | None = None, progress: bool = False,
+          warn: WarnFn | None = None) -> SweepResult:
+    """Run a spec over a grid / random sample (``cdyn sweep``).
+
+    Parameters
+    ----------
+    spec : path or Spec
+    grid : list of str or mapping, optional
+        Parameter axes ``NAME=START:STOP:NUM`` or ``NAME=v1,v2,...``; the tasks are their
+        product (``--grid``).
+    random : list of str or mapping, optional
+        Random parameters ``NAME=uniform(a,b)`` | ``normal(mu,sigma)`` | ``loguniform(a,b)``
+        (``--random``; needs ``samples``).
+    initial : list of str or mapping, optional
+        Initial values ``q.X=...`` / ``q_dot.X=...``: an axis or a distribution; a leading
+        ``+`` adds it to the spec's value.
+    samples, seed : int, optional
+        Draws of the random variables and their seed (a chosen seed is recorded).
+    task : {"run", "equilibria"}, optional
+    output : path, optional
+        The sweep folder (default ``outputs/<spec name>-sweep``).
+    workers, scheduler : optional
+        Local worker processes (default: the CPUs), or a Dask scheduler (``"local"`` or
+        ``"tcp://host:8786"``, needs ``pip install 'cdyn[dask]'``).
+    force : bool
+        Recompute tasks whose result exists (default: resume, skipping them).
+    overrides : mapping, optional
+        Fixed parameter values for every task (``--set``); not a swept one.
+    t_end : float, optional
+        Final time of every run.
+
+    Raises
+    ------
+    SpecError, UsageError
+        Bad spec, variables or options (nothing run); the folder is locked by another sweep.
+    """
+    from cdyn.engine.batch.driver import run_sweep
+    from cdyn.engine.batch.executors import make_executor
+    from cdyn.engine.batch.plan import make_plan, saved_seed
+    from cdyn.engine.batch.tasks import make_tasks
+    from cdyn.engine.batch.worker import worker_init
+    from cdyn.engine.run.request import RunRequest, resolve_options
+
+    sets = override_strings(overrides)
+    loaded = as_spec(spec, overrides, warn)
+    folder = Path(output) if output is not None else Path("outputs") / f"{loaded.name}-sweep"
+    plan = make_plan(loaded, grid=variable_flags(grid, "grid"),
+                     random=variable_flags(random, "random"),
+                     initial=variable_flags(initial, "initial"), samples=samples, seed=seed,
+                     task=task, saved_seed=saved_seed(folder))
+    overlap = set(sets) & set(plan.names)
+    if overlap:
+        raise UsageError(f"--set {sorted(overlap)[0]}: the parameter is also swept")
+    if plan.task == "run":
+        # e.g. t_end <= t_start: refused before any task runs
+        resolve_options(loaded, RunRequest(t_end=t_end, overrides=sets))
+    tasks = make_tasks(loaded, plan, sets, {"t_end": t_end})
+    return SweepResult(run_sweep(tasks, folder, make_executor(workers, scheduler, worker_init),
+                                 force=force, progress=progress, plan=plan))
