@@ -6,7 +6,7 @@ the same session, interleaved. "cold" runs get a new, empty cache folder
 
     python tests/benchmarks/bench.py [--repeats 3] [--quick] [--strict] [--json OUT]
 
-Targets (from the issue):
+Targets (the performance requirements cdyn is held to):
   ex01 whole process, warm cache   <= 1/10 of the baseline script's wall time
   ex01 whole process, cold cache   <= 1/3 of the baseline's
   chain N=200 setup, cold          <= 30 s   (parse, derive, generate, compile)

@@ -371,7 +371,7 @@ def test_the_key_covers_numpy_and_the_spec_path(tmp_path, fresh_library_cache, m
 
 
 def test_a_cache_folder_that_is_a_file_falls_back_to_python(tmp_path, monkeypatch):
-    """Review: $CDYN_CACHE_DIR naming a file was an internal error."""
+    """Guards against a fixed bug: $CDYN_CACHE_DIR naming a file was an internal error."""
     bogus = tmp_path / "not-a-folder"
     bogus.write_text("")
     monkeypatch.setenv("CDYN_CACHE_DIR", str(bogus))

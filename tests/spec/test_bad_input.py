@@ -12,11 +12,11 @@ One file per case. Its first comment lines say what cdyn must answer::
     # commands: all                    or a comma list (check,run,...)
     # args: --set k=9**9**9            optional extra arguments (shell words)
     # expect-count: any                optional; default: exactly one error line
-    # regression: issue #N (what was fixed)   optional: the case pins a bug fixed in the campaign
+    # guards against: what failed before   optional: the case pins a bug fixed in the campaign
 
 The header replaces its last bare ``#`` line rather than adding one, so that the YAML line
-numbers of the expectations stay put. ``grep -l '^# regression' tests/data/bad`` lists the
-cases that guard fixes.
+numbers of the expectations stay put. ``grep -l '^# guards against' tests/data/bad`` lists
+the cases that guard fixes.
 
 ``@MARKER@`` (in the file and in args) becomes a path in the test's tmp folder that the
 injection payloads try to create; ``@OUT@`` becomes the output path. Adding a case is adding
@@ -104,7 +104,7 @@ class Case:
     commands: tuple[str, ...]
     args: tuple[str, ...]
     count: int | None  # None: any number of lines (at least one)
-    regression: str | None  # "issue #N (what was fixed)" from the header: the case pins a fix
+    guards: str | None  # "guards against:" from the header: the fixed failure, in words
 
     def materialize(self, folder: Path) -> tuple[Path, Path, Path]:
         """Write the case into ``folder``; returns (spec, marker, output base)."""
@@ -169,7 +169,7 @@ def load_cases() -> list[Case]:
             line=None if h["expect-line"] == "none" else int(h["expect-line"]),
             message=h["expect-message"], commands=commands,
             args=tuple(shlex.split(h.get("args", ""))),
-            count=None if count == "any" else int(count), regression=h.get("regression")))
+            count=None if count == "any" else int(count), guards=h.get("guards against")))
     return cases
 
 
@@ -184,8 +184,8 @@ def check_answer(case: Case, code: int, stdout: str, stderr: str, spec: Path,
     try:
         _check_answer(case, code, stdout, stderr, spec, marker)
     except AssertionError as exc:
-        if case.regression:  # say which fix of the campaign came undone
-            raise AssertionError(f"regression of {case.regression}: {exc}") from None
+        if case.guards:  # say which fix of the campaign came undone
+            raise AssertionError(f"a fixed bug is back ({case.guards}): {exc}") from None
         raise
 
 
@@ -221,17 +221,19 @@ def test_corpus_is_complete():
     for prefix in ("inj_", "name_", "bomb_", "yaml_", "mass_", "file_", "set_", "flag_",
                    "time_", "rtol_", "undeclared_", "inconsistent_"):
         assert any(n.startswith(prefix) for n in names), prefix
-    pinned = [c for c in CASES if c.regression is not None]
+    pinned = [c for c in CASES if c.guards is not None]
     for case in pinned:
-        assert re.fullmatch(r"issue #\d+ \(.+\)", case.regression), case.name
+        # The failure it guards against, said in words (a reader has no issue tracker).
+        assert len(case.guards.split()) >= 3, case.name
+        assert not re.search(r"#\d|\bissue\b", case.guards, re.IGNORECASE), case.name
     # The fixes of the campaign stay pinned by their cases.
-    for name in REGRESSION_CASES:
-        assert name in {c.name for c in pinned}, f"{name} lost its '# regression:' line"
+    for name in CASES_GUARDING_FIXES:
+        assert name in {c.name for c in pinned}, f"{name} lost its '# guards against:' line"
 
 
 #: Cases that pin the bugs fixed during the bad-input campaign; each carries a
-#: ``# regression: ...`` header line.
-REGRESSION_CASES = (
+#: ``# guards against: ...`` header line.
+CASES_GUARDING_FIXES = (
     "number_exponent_huge", "number_5000_digits", "number_beyond_double",
     "number_exact_beyond_double", "number_beyond_double_initial", "number_beyond_double_mass",
     "bomb_expand_power", "bomb_expand_multinomial", "output_samples_huge", "output_every_tiny",
@@ -251,7 +253,7 @@ REGRESSION_CASES = (
 def test_bad_input_in_process(case: Case, command: str, tmp_path: Path):
     """Every case through every command, in-process.
 
-    The cases with a ``# regression: ...`` header line (REGRESSION_CASES) pin the bugs
+    The cases with a ``# guards against: ...`` header line (CASES_GUARDING_FIXES) pin the bugs
     fixed during the bad-input campaign; a failure names the fix.
     """
     spec, marker, out = case.materialize(tmp_path)
@@ -430,5 +432,5 @@ def test_measurements_reported(capsys):
 @pytest.mark.slow
 @pytest.mark.parametrize(("case", "command"), MATRIX)
 def test_bad_input_subprocess_full_matrix(case: Case, command: str, tmp_path: Path):
-    """Every case through every command as a process (the regression cases too)."""
+    """Every case through every command as a process (the cases guarding fixes too)."""
     _subprocess_check(case, command, tmp_path)

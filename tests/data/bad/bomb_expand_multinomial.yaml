@@ -3,7 +3,7 @@
 # expect-line: 14
 # expect-message: too large|too many terms
 # commands: all
-# regression: issue #9 (a 6-term sum to the 60th power hung in expanding)
+# guards against: a 6-term sum to the 60th power hung in expanding
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

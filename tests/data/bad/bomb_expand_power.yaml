@@ -3,7 +3,7 @@
 # expect-line: 13
 # expect-message: too large|too many terms
 # commands: all
-# regression: issue #9 ((x1+x2)**10000 in a constraint hung in expanding)
+# guards against: (x1+x2)**10000 in a constraint hung in expanding
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

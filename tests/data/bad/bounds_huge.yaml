@@ -3,7 +3,7 @@
 # expect-line: 18
 # expect-message: too wide|at most
 # commands: all
-# regression: issue #9 (bounds of +-1e308 gave overflow warnings)
+# guards against: bounds of +-1e308 gave overflow warnings
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -3,7 +3,7 @@
 # expect-line: 18
 # expect-message: >= 0|non-negative
 # commands: all
-# regression: issue #9 (equilibria.seed -1 was an internal error)
+# guards against: equilibria.seed -1 was an internal error
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -3,7 +3,7 @@
 # expect-line: 18
 # expect-message: at most
 # commands: all
-# regression: issue #9 (equilibria.starts 10**12 hung)
+# guards against: equilibria.starts 10**12 hung
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -3,7 +3,7 @@
 # expect-line: 18
 # expect-message: at most
 # commands: all
-# regression: issue #9 (symbolic_timeout 1e300 was an internal error)
+# guards against: symbolic_timeout 1e300 was an internal error
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -4,7 +4,7 @@
 # expect-message: q, q_dot or all
 # commands: workprecision
 # args: --components zz
-# regression: issue #9 (--components zz was an internal error)
+# guards against: --components zz was an internal error
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -4,7 +4,7 @@
 # expect-message: between
 # commands: workprecision
 # args: --reference-digits 100000
-# regression: issue #9 (--reference-digits 100000 hung)
+# guards against: --reference-digits 100000 hung
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -4,7 +4,7 @@
 # expect-message: between
 # commands: workprecision
 # args: --reference-digits -5
-# regression: issue #9 (--reference-digits -5 was a wrong success)
+# guards against: --reference-digits -5 was a wrong success
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -4,7 +4,7 @@
 # expect-message: at least 1
 # commands: workprecision
 # args: --repeat 0
-# regression: issue #9 (--repeat 0 was a wrong success)
+# guards against: --repeat 0 was a wrong success
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

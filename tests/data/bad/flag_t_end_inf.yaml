@@ -4,7 +4,7 @@
 # expect-message: finite
 # commands: run,workprecision
 # args: --t-end inf
-# regression: issue #9 (--t-end inf ran 15 s, then exit 3)
+# guards against: --t-end inf ran 15 s, then exit 3
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -4,7 +4,7 @@
 # expect-message: at most
 # commands: workprecision
 # args: --tolerances 1e-4:1e-6:1000000000
-# regression: issue #9 (--tolerances 1e-4:1e-6:1000000000 hung)
+# guards against: --tolerances 1e-4:1e-6:1000000000 hung
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -3,7 +3,7 @@
 # expect-line: 15
 # expect-message: must be finite
 # commands: all
-# regression: issue #9 (.inf said "must be a number")
+# guards against: .inf said "must be a number"
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -3,7 +3,7 @@
 # expect-line: 10
 # expect-message: attribute access
 # commands: all
-# regression: issue #9 (a bad parameter value gave false undeclared-name lines)
+# guards against: a bad parameter value gave false undeclared-name lines
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -3,7 +3,7 @@
 # expect-line: 8
 # expect-message: at least one coordinate
 # commands: all
-# regression: issue #9 (mass: [] with no coordinates was "internal error: ValueError: zero-size array", found by the slow loader fuzz)
+# guards against: mass: [] with no coordinates was "internal error: ValueError: zero-size array", found by the slow loader fuzz
 cdyn: 1
 coordinates: []
 mass: []

@@ -3,7 +3,7 @@
 # expect-line: 19
 # expect-message: at most
 # commands: all
-# regression: issue #9 (max_steps 10**23 was an internal error writing HDF5)
+# guards against: max_steps 10**23 was an internal error writing HDF5
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

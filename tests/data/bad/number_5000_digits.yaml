@@ -3,7 +3,7 @@
 # expect-line: 10
 # expect-message: too large|too long
 # commands: all
-# regression: issue #9 (a 5,000-digit integer was an internal error)
+# guards against: a 5,000-digit integer was an internal error
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

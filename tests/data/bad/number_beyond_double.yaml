@@ -3,7 +3,7 @@
 # expect-line: 10
 # expect-message: too large
 # commands: all
-# regression: issue #9 (1e400 in a parameter was inf at run time)
+# guards against: 1e400 in a parameter was inf at run time
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

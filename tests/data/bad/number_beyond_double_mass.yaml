@@ -3,7 +3,7 @@
 # expect-line: 11
 # expect-message: too large
 # commands: all
-# regression: issue #9 (10**1000 in the mass was an internal error)
+# guards against: 10**1000 in the mass was an internal error
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

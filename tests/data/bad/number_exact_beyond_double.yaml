@@ -3,7 +3,7 @@
 # expect-line: 10
 # expect-message: too large
 # commands: all
-# regression: issue #9 (10**400 in a parameter was inf at run time)
+# guards against: 10**400 in a parameter was inf at run time
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

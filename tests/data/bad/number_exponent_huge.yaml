@@ -3,7 +3,7 @@
 # expect-line: 10
 # expect-message: too large
 # commands: all
-# regression: issue #9 (1e999999999 hung: sympy built 10**999999999)
+# guards against: 1e999999999 hung: sympy built 10**999999999
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

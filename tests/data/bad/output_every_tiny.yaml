@@ -3,7 +3,7 @@
 # expect-line: 18
 # expect-message: too many samples|at most
 # commands: all
-# regression: issue #9 (output.every 1e-300 was a ValueError)
+# guards against: output.every 1e-300 was a ValueError
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

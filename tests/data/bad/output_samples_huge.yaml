@@ -3,7 +3,7 @@
 # expect-line: 18
 # expect-message: at most
 # commands: all
-# regression: issue #9 (output.samples 10**12 was a MemoryError)
+# guards against: output.samples 10**12 was a MemoryError
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

@@ -3,7 +3,7 @@
 # expect-line: 19
 # expect-message: must be finite
 # commands: all
-# regression: issue #9 (.nan said "must be a number")
+# guards against: .nan said "must be a number"
 cdyn: 1
 coordinates: [x1, x2]
 parameters:

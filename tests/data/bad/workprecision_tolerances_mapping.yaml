@@ -3,7 +3,7 @@
 # expect-line: 18
 # expect-message: must be
 # commands: all
-# regression: issue #9 (tolerances as a mapping was an internal error)
+# guards against: tolerances as a mapping was an internal error
 cdyn: 1
 coordinates: [x1, x2]
 parameters:
