@@ -1,4 +1,4 @@
-"""Growth exponents of drift (engine/drift.py: long horizons report drift growth
+"""Growth exponents of drift (engine/run/drift.py: long horizons report drift growth
 rates). Expectations are closed-form power laws, and for a real run an independent
 window-maxima fit of the stored residuals."""
 

@@ -4,7 +4,7 @@ never reports a wrong success.
 Numerical faults (tests/data/faults/*.yaml, each with its expected fault time derived in
 its header) run for every method on both backends: exit 3, status "failed", the message
 names the time and the cause. I/O faults run real `cdyn run` processes: kill -9 inside the
-write stage (the ``CDYN_FAULT_WRITE_DELAY`` hook of engine/results.py holds the writer
+write stage (the ``CDYN_FAULT_WRITE_DELAY`` hook of engine/io/hdf5.py holds the writer
 there), SIGINT/SIGTERM (stop latency measured), two writers of one file, a reader holding
 the file open, a full disk (a 64 KiB tmpfs when mounting is allowed, RLIMIT_FSIZE
 always) and a read-only folder.

@@ -1,5 +1,5 @@
 """Warm runs: a repeated `cdyn run` of the same input, from the run manifest and
-the cached library, with no YAML parsing and no sympy (engine/warm.py).
+the cached library, with no YAML parsing and no sympy (engine/run/warm.py).
 
 Each expectation is the cold run of the same input in the same test: a warm run must write
 the same result file (every dataset and attribute but the timings), and whatever it cannot
