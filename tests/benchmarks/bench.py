@@ -250,6 +250,26 @@ class Bench:
         self.figures["constraint_velocity"] = fig
 
 
+def drift_chain_rows(bench: Bench) -> None:
+    """The 3-link chain over [0, 700] (drift_chain.py): the default run's largest position
+    error within 3x the minimal-coordinate baseline's, at most 2x standard's integration."""
+    from drift_chain import measure
+
+    print("3-link chain, t in [0, 700], rtol 1e-8: drift control (drift_chain.py)")
+    out = measure(python_projection=False, log=lambda text: None)
+    by = {label: (err, wall) for label, err, wall, _, _ in out["rows"]}
+    base = by["minimal coordinates (Kane + scipy DOP853)"]
+    default, standard = by["cdyn default (auto)"], by["cdyn --formulation standard"]
+    ratio = default[0] / base[0]
+    bench.row("chain3 drift: error default / minimal coords", ratio, "", "<= 3", ratio <= 3,
+              f"{default[0]:.2e} vs {base[0]:.2e}; standard {standard[0]:.2e}")
+    cost = default[1] / standard[1]
+    bench.row("chain3 drift: integrate default / standard", cost, "", "<= 2", cost <= 2,
+              f"{default[1]:.3f} s vs {standard[1]:.3f} s")
+    bench.figures["drift_chain"] = {"rows": out["rows"],
+                                    "reference_agreement": out["reference_agreement"]}
+
+
 def dense_linear_algebra(n: int, m: int, reps: int = 50) -> float:
     """Median time of the dense linear algebra Eq. (5) needs at one state, with numpy/LAPACK:
     Cholesky of an n x n SPD M and a Cholesky solve of an m x m SPD system."""
@@ -276,7 +296,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="chain N = 10, 50 only; fewer runs")
     ap.add_argument("--sizes", default=None, help="chain sizes, e.g. 10,50,200")
     ap.add_argument("--skip", default="",
-                    help="comma list of sections: cli,ex01,stiff,cv,chain")
+                    help="comma list of sections: cli,ex01,stiff,cv,chain,drift")
     ap.add_argument("--baseline-all", action="store_true",
                     help="also time the baseline for chain N < 50")
     ap.add_argument("--strict", action="store_true", help="exit 1 when a target is missed")
@@ -302,6 +322,8 @@ def main(argv=None) -> int:
             bench.constraint_velocity()
         if "chain" not in skip:
             bench.chain(sizes)
+        if "drift" not in skip:
+            drift_chain_rows(bench)
     missed = [r["name"] for r in bench.rows if r["ok"] is False]
     print(f"\n{len([r for r in bench.rows if r['ok']])} targets met, {len(missed)} missed"
           + (": " + "; ".join(missed) if missed else ""))

@@ -175,61 +175,75 @@ def max_position_error(q: np.ndarray, ref_q: np.ndarray) -> float:
     return float(np.max(np.abs(q - ref_q)))
 
 
+RUNS = (("cdyn default (auto)", ()),
+        ("cdyn --formulation standard", ("--formulation", "standard")),
+        ("cdyn --formulation baumgarte", ("--formulation", "baumgarte")),
+        ("cdyn --formulation projection --backend python",
+         ("--formulation", "projection", "--backend", "python")))
+
+
+def measure(t_end: float = 700.0, samples: int = 7001, rtol: float = 1e-8,
+            atol: float = 1e-10, sweep: tuple[float, ...] = (), python_projection: bool = True,
+            log=print) -> dict:
+    """The benchmark's figures: the references' agreement, one row per run (label, max
+    Cartesian error, integration s, RHS evaluations, note) and the matched-cost sweep rows
+    (rtol, default error, nfev, s, Kane error, nfev, s)."""
+    times = np.linspace(0.0, t_end, samples)
+    N = N_LINKS
+    ref_a, _, wa = integrate_angles(mass_and_forcing_lagrange(N, GRAVITY), N, t_end, times,
+                                    REF_A_RTOL, 1e-14)
+    ref_b, _, wb = integrate_angles(mass_and_forcing_closed_form(N, GRAVITY), N, t_end,
+                                    times, REF_B_RTOL, 1e-15)
+    ref = cartesian(ref_a)
+    agree = max_position_error(cartesian(ref_b), ref)
+    log(f"reference A (sympy Lagrange, rtol {REF_A_RTOL:g}) vs B (closed form, rtol "
+        f"{REF_B_RTOL:g}): max |dr| = {agree:.2e}  ({wa:.0f} s, {wb:.0f} s)")
+    kane = mass_and_forcing_kane(N, GRAVITY)
+    base_theta, base_nfev, base_s = integrate_angles(kane, N, t_end, times, rtol, atol)
+    rows = [("minimal coordinates (Kane + scipy DOP853)",
+             max_position_error(cartesian(base_theta), ref), base_s, base_nfev, "")]
+    sweep_rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        os.environ.setdefault("CDYN_CACHE_DIR", str(work / "cache"))
+        spec = work / "chain3.yaml"
+        spec.write_text(chain_spec(N, t_end=t_end, rtol=rtol, atol=atol, samples=samples))
+        cdyn_run(spec, work / "warm.h5", "--t-end", "1")  # build the library first
+        for label, extra in RUNS if python_projection else RUNS[:-1]:
+            q, s = cdyn_run(spec, work / "run.h5", *extra)
+            solver = s["solver"]
+            rows.append((label, max_position_error(q, ref), solver["integrate_s"],
+                         solver["nfev"], f"{solver['formulation']}, max |phi| "
+                         f"{s['metrics'].get('max_abs_holonomic', float('nan')):.1e}"))
+        for tol in sweep:
+            q, s = cdyn_run(spec, work / "sweep.h5", "--rtol", f"{tol:g}",
+                            "--atol", f"{tol * 1e-2:g}")
+            th, nf, wall = integrate_angles(kane, N, t_end, times, tol, tol * 1e-2)
+            sweep_rows.append((tol, max_position_error(q, ref), s["solver"]["nfev"],
+                               s["solver"]["integrate_s"],
+                               max_position_error(cartesian(th), ref), nf, wall))
+    return {"reference_agreement": agree, "rows": rows, "sweep": sweep_rows}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--t-end", type=float, default=700.0)
     ap.add_argument("--samples", type=int, default=7001)
     ap.add_argument("--no-sweep", action="store_true", help="skip the matched-cost sweep")
     args = ap.parse_args(argv)
-    rtol, atol = 1e-8, 1e-10
-    times = np.linspace(0.0, args.t_end, args.samples)
-    N = N_LINKS
-    print(f"3-link chain, t in [0, {args.t_end:g}], {args.samples} samples, rtol {rtol:g}, "
-          f"atol {atol:g}")
-    ref_a, _, wa = integrate_angles(mass_and_forcing_lagrange(N, GRAVITY), N, args.t_end,
-                                    times, REF_A_RTOL, 1e-14)
-    ref_b, _, wb = integrate_angles(mass_and_forcing_closed_form(N, GRAVITY), N, args.t_end,
-                                    times, REF_B_RTOL, 1e-15)
-    ref = cartesian(ref_a)
-    agree = max_position_error(cartesian(ref_b), ref)
-    print(f"reference A (sympy Lagrange, rtol {REF_A_RTOL:g}) vs B (closed form, rtol "
-          f"{REF_B_RTOL:g}): max |dr| = {agree:.2e}  ({wa:.0f} s, {wb:.0f} s)")
-    kane = mass_and_forcing_kane(N, GRAVITY)
-    base_theta, base_nfev, base_s = integrate_angles(kane, N, args.t_end, times, rtol, atol)
-    base_err = max_position_error(cartesian(base_theta), ref)
-    rows = [("minimal coordinates (Kane + scipy DOP853)", base_err, base_s, base_nfev, "")]
-    with tempfile.TemporaryDirectory() as tmp:
-        work = Path(tmp)
-        env_cache = os.environ.setdefault("CDYN_CACHE_DIR", str(work / "cache"))
-        del env_cache
-        spec = work / "chain3.yaml"
-        spec.write_text(chain_spec(N, t_end=args.t_end, rtol=rtol, atol=atol,
-                                   samples=args.samples))
-        cdyn_run(spec, work / "warm.h5", "--t-end", "1")  # build the library first
-        for label, extra in (("cdyn default (auto)", ()),
-                             ("cdyn --formulation standard", ("--formulation", "standard")),
-                             ("cdyn --formulation baumgarte", ("--formulation", "baumgarte")),
-                             ("cdyn --formulation projection --backend python",
-                              ("--formulation", "projection", "--backend", "python"))):
-            q, s = cdyn_run(spec, work / "run.h5", *extra)
-            solver = s["solver"]
-            rows.append((label, max_position_error(q, ref), solver["integrate_s"],
-                         solver["nfev"], f"{solver['formulation']}, max |phi| "
-                         f"{s['metrics'].get('max_abs_holonomic', float('nan')):.1e}"))
-        print(f"{'run':<50} {'max |dr|':>9} {'integ. s':>9} {'nfev':>8}  notes")
-        for label, err, wall, nfev, note in rows:
-            print(f"{label:<50} {err:9.2e} {wall:9.3f} {nfev:8d}  {note}")
-        if not args.no_sweep:
-            print("\nmatched cost: error against RHS evaluations over tolerances")
-            print(f"{'rtol':>8} {'default err':>12} {'nfev':>8} {'s':>7}   "
-                  f"{'Kane err':>10} {'nfev':>8} {'s':>7}")
-            for tol in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
-                q, s = cdyn_run(spec, work / "sweep.h5", "--rtol", f"{tol:g}",
-                                "--atol", f"{tol * 1e-2:g}")
-                th, nf, wall = integrate_angles(kane, N, args.t_end, times, tol, tol * 1e-2)
-                print(f"{tol:8.0e} {max_position_error(q, ref):12.2e} {s['solver']['nfev']:8d} "
-                      f"{s['solver']['integrate_s']:7.3f}   "
-                      f"{max_position_error(cartesian(th), ref):10.2e} {nf:8d} {wall:7.2f}")
+    print(f"3-link chain, t in [0, {args.t_end:g}], {args.samples} samples, rtol 1e-8, "
+          "atol 1e-10")
+    out = measure(args.t_end, args.samples,
+                  sweep=() if args.no_sweep else (1e-6, 1e-7, 1e-8, 1e-9, 1e-10))
+    print(f"{'run':<50} {'max |dr|':>9} {'integ. s':>9} {'nfev':>8}  notes")
+    for label, err, wall, nfev, note in out["rows"]:
+        print(f"{label:<50} {err:9.2e} {wall:9.3f} {nfev:8d}  {note}")
+    if out["sweep"]:
+        print("\nmatched cost: error against RHS evaluations over tolerances (atol = rtol/100)")
+        print(f"{'rtol':>8} {'default err':>12} {'nfev':>8} {'s':>7}   "
+              f"{'Kane err':>10} {'nfev':>8} {'s':>7}")
+        for tol, e1, n1, s1, e2, n2, s2 in out["sweep"]:
+            print(f"{tol:8.0e} {e1:12.2e} {n1:8d} {s1:7.3f}   {e2:10.2e} {n2:8d} {s2:7.2f}")
     return 0
 
 
