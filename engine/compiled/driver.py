@@ -98,16 +98,18 @@ class CompiledDriver(Driver):
     ----------
     library : CompiledLibrary
     formulation : Formulation
-        ``standard``, ``baumgarte`` or ``constraint-velocity`` (its dependent set at t0,
-        from ``initial``, is used; when C reports that the set has degraded it is
-        re-chosen by the object's ``restart``, counted in ``n_restarts`` as on the Python
-        driver). Its ``dynamics.p`` is the parameter vector.
+        ``standard``, ``baumgarte``, ``projection`` (C projects each accepted step's end
+        and each sample; the counts are added to the object) or ``constraint-velocity``
+        (its dependent set at t0, from ``initial``, is used; when C reports that the set
+        has degraded it is re-chosen by the object's ``restart``, counted in
+        ``n_restarts`` as on the Python driver). Its ``dynamics.p`` is the parameter
+        vector.
     method : {"DOP853", "Radau"}
     alpha, beta : float
         Baumgarte coefficients.
     jacobian : callable, optional
-        ``(t, y) -> (2n, 2n) or None``: Radau's analytic Jacobian (formulation
-        ``standard``), called back from C; else finite differences in C.
+        ``(t, y) -> (2n, 2n) or None``: Radau's analytic Jacobian (formulations
+        ``standard`` and ``projection``), called back from C; else finite differences in C.
     sink_block : callable, optional
         ``sink_block(t (k,), q (k, n), q_dot (k, n))`` receives the samples block by block
         (C fills a window of STREAM_WINDOW_ROWS rows, emptied after every call) instead of
