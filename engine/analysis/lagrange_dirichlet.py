@@ -32,7 +32,12 @@ def lagrange_dirichlet(problem: EquilibriumProblem, s: EquilibriumSet) -> Theore
     equilibrium of a potential system with only holonomic constraints)."""
     system = problem.system
     spec = system.spec
-    if spec.potential is None or system.u or s.kind != "isolated":
+    # With a kinetic energy T = T2 + T1 + T0 the potential of the test is the amended
+    # V - T0 (T1's gyroscopic forces do no work); a T depending on t has no such test.
+    parts = system.kinetic_energy_parts
+    if parts is not None and any(p.has(system.t) for p in parts):
+        return not_applicable(LAGRANGE_DIRICHLET)
+    if system.amended_potential is None or system.u or s.kind != "isolated":
         return not_applicable(LAGRANGE_DIRICHLET)
     if any(f != 0 for f in spec.forces):
         return not_applicable(LAGRANGE_DIRICHLET)
@@ -41,7 +46,8 @@ def lagrange_dirichlet(problem: EquilibriumProblem, s: EquilibriumSet) -> Theore
         return TheoremResult(LAGRANGE_DIRICHLET, True, None,
                              "no free directions on the constraint manifold")
     eig = np.linalg.eigvalsh(Z.T @ hess @ Z)
-    return _outcome(tuple(float(e) for e in eig))
+    name = "V - T0" if parts is not None and parts[2] != 0 else "V"
+    return _outcome(tuple(float(e) for e in eig), name)
 
 
 def _restricted_hessian_parts(problem: EquilibriumProblem, s: EquilibriumSet
@@ -53,7 +59,7 @@ def _restricted_hessian_parts(problem: EquilibriumProblem, s: EquilibriumSet
     subs = spec.parameter_substitution()
     q = system.q
     point = dict(s.parametrization.items())
-    V = spec.potential.xreplace(subs)
+    V = system.amended_potential.xreplace(subs)
     grad = np.array([float(sp.diff(V, c).xreplace(point)) for c in q])
     hess = np.array([[float(sp.diff(V, a, b).xreplace(point)) for b in q] for a in q])
     if not system.h:
@@ -69,17 +75,18 @@ def _restricted_hessian_parts(problem: EquilibriumProblem, s: EquilibriumSet
     return vt[rank:].T, hess
 
 
-def _outcome(eig: tuple[float, ...]) -> TheoremResult:
-    """The test's verdict from the restricted Hessian eigenvalues (ascending)."""
+def _outcome(eig: tuple[float, ...], name: str = "V") -> TheoremResult:
+    """The test's verdict from the restricted Hessian eigenvalues (ascending); ``name``
+    names the potential tested (V, or the amended V - T0) in the reason."""
     scale = EIGENVALUE_TOL * max(1.0, max(abs(e) for e in eig))
     if min(eig) > scale:
         shown = ", ".join(f"{e:.6g}" for e in eig)
         return TheoremResult(LAGRANGE_DIRICHLET, True, CONCLUDES_STABLE,
-                             "V has a strict minimum on the constraint manifold (restricted "
+                             f"{name} has a strict minimum on the constraint manifold (restricted "
                              f"Hessian eigenvalues {shown}): stable", eig)
     if min(eig) < -scale:
         return TheoremResult(LAGRANGE_DIRICHLET, True, None,
-                             "not a minimum of V on the constraint manifold (restricted "
+                             f"not a minimum of {name} on the constraint manifold (restricted "
                              f"Hessian eigenvalue {min(eig):.6g} < 0); the theorem gives no "
                              "stability", eig)
     return TheoremResult(LAGRANGE_DIRICHLET, True, None,
