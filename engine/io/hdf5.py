@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from cdyn.engine.errors import UsageError
+from cdyn.engine.io.permissions import set_publish_mode
 
 TMP_PREFIX = ".cdyn-tmp-"
 #: Root attribute written last: a result without it is not a result.
@@ -89,6 +90,7 @@ def write_text_atomic(path: Path, text: str) -> None:
             handle.write(text)
             handle.flush()
             os.fsync(handle.fileno())
+            set_publish_mode(handle.fileno())  # mkstemp's 0600 would survive the rename
         os.replace(tmp, path)
     except OSError as exc:
         raise UsageError(f"cannot write {path}: {_reason(exc)}") from None
@@ -146,6 +148,7 @@ def write_atomic(path: Path, fill, check=None) -> None:
             f.flush()
         with open(tmp, "rb+") as handle:
             os.fsync(handle.fileno())
+        set_publish_mode(tmp)  # mkstemp's 0600 would survive the rename
         os.replace(tmp, path)
         with contextlib.suppress(OSError):
             dir_fd = os.open(folder, os.O_RDONLY)
@@ -211,9 +214,17 @@ def open_result(path: Path, fmt: str | None = None, what: str = "result"):
 
 def data_digest(group, rows: int = 65536) -> str:
     """SHA-256 of every dataset under ``group`` (names, dtypes, shapes and values, in name
-    order), read ``rows`` rows at a time. Attributes (timings, versions) are left out, so
-    two runs of the same input give the same digest when their data are bit-identical."""
+    order), read ``rows`` rows at a time. Attributes (timings, versions, the dimension-scale
+    references) are left out, so two runs of the same input give the same digest when
+    their data are bit-identical. Strings are hashed by their UTF-8 bytes (an object array's
+    own bytes are memory addresses)."""
     import h5py
+
+    def values(block) -> bytes:
+        block = np.asarray(block)
+        if block.dtype == object:
+            return "\0".join(_text(v) for v in block.ravel()).encode()
+        return np.ascontiguousarray(block).tobytes()
 
     names = []
     group.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset)
@@ -223,10 +234,10 @@ def data_digest(group, rows: int = 65536) -> str:
         ds = group[name]
         digest.update(f"{name}|{ds.dtype.str}|{ds.shape}|".encode())
         if ds.shape == () or ds.size == 0:
-            digest.update(np.asarray(ds[()]).tobytes())
+            digest.update(values(ds[()]))
             continue
         for start in range(0, ds.shape[0], rows):
-            digest.update(np.ascontiguousarray(ds[start:start + rows]).tobytes())
+            digest.update(values(ds[start:start + rows]))
     return digest.hexdigest()
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from cdyn.engine.io.hdf5 import set_attrs, write_atomic
+from cdyn.engine.io.netcdf import attach, make_scale
 
 
 def _text(value):
@@ -76,9 +77,15 @@ def publish_with_attrs(stage: Path, final: Path, attrs: Mapping) -> None:
 
 
 def write_table(path: Path, attrs: Mapping, columns: Mapping[str, object],
-                groups: Mapping[str, Mapping[str, np.ndarray]]) -> None:
+                groups: Mapping[str, Mapping[str, np.ndarray]], row: str | None = None
+                ) -> None:
     """Write a table atomically: root attributes, one root dataset per column, and groups
     of float columns.
+
+    The file is a netCDF-4 table: column ``row`` (the first column when None) is the
+    dimension scale of the rows, every other column (groups included) is attached to it,
+    so ``xarray.open_dataset(path, engine="h5netcdf").to_dataframe()`` is the table
+    indexed by that column, and ``xarray.open_datatree`` adds the groups.
 
     Parameters
     ----------
@@ -97,18 +104,27 @@ def write_table(path: Path, attrs: Mapping, columns: Mapping[str, object],
     import h5py
 
     strings = h5py.string_dtype()
+    row = row if row is not None else next(iter(columns), None)
 
     def fill(f):
         set_attrs(f, dict(attrs))
+        made = []
         for name, values in columns.items():
             if isinstance(values, np.ndarray):
-                f.create_dataset(name, data=values)
+                made.append(f.create_dataset(name, data=values))
             else:
-                f.create_dataset(name, data=[str(v) for v in values], dtype=strings)
+                made.append(f.create_dataset(name, data=[str(v) for v in values],
+                                             dtype=strings))
         for group, named in groups.items():
             g = f.create_group(group)
             for name, values in named.items():
-                g.create_dataset(name, data=values)
+                made.append(g.create_dataset(name, data=values))
+        if row is None:
+            return
+        scale = make_scale(f[row], row)
+        for ds in made:
+            if ds.name != scale.name:
+                attach(ds, scale)
 
     write_atomic(path, fill)
 

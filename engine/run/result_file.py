@@ -1,5 +1,13 @@
 """The HDF5 layout of a run's result (format ``cdyn.run``): what goes where. The file
-itself is opened and written by cdyn.engine.io.hdf5 only."""
+itself is opened and written by cdyn.engine.io.hdf5 only.
+
+The file is also a netCDF-4 file (:mod:`cdyn.engine.io.netcdf`): every dataset's axes are
+attached to dimension scales of the root group (``t``, ``coordinate`` and the constraint
+labels), each carries ``long_name`` and ``units``, and the groups (``residuals``,
+``invariants``, ``initial``; ``metrics`` and ``solver`` hold attributes only) are netCDF
+groups, so ``xarray.open_datatree(path, engine="h5netcdf")`` reads all of it and
+``xarray.open_dataset`` the root: ``q(t, coordinate)`` and ``q_dot(t, coordinate)``.
+"""
 
 from __future__ import annotations
 
@@ -20,11 +28,41 @@ from cdyn.engine.io.hdf5 import (
     write_dataset,
     write_dataset_chunked,
 )
+from cdyn.engine.io.netcdf import attach, describe, label_scale, make_scale
 from cdyn.engine.io.versions import installed_version
 from cdyn.engine.numeric.initial import constraint_labels
 
 FORMAT = "cdyn.run"
 FORMAT_VERSION = 1
+
+#: A spec carries no units: every quantity is in the spec's own consistent units, named in
+#: the ``units`` attributes by dimension brackets ([t] the spec's time unit, [q] the unit of
+#: each coordinate, ...). The root attribute says so to a reader who sees only the file.
+UNITS_CONVENTION = ("the spec's own units: [t] time, [q] each coordinate's unit, [Q] the "
+                    "generalized force conjugate to it, [phi]/[psi] a constraint's unit, "
+                    "[I] an invariant's unit")
+#: (long_name, units) of the datasets of a run, by path.
+DESCRIPTIONS = {
+    "t": ("time", "[t]"),
+    "coordinate": ("generalized coordinate", None),
+    "holonomic_constraint": ("holonomic constraint (spec field)", None),
+    "nonholonomic_constraint": ("nonholonomic constraint (spec field)", None),
+    "constraint": ("constraint (spec field): holonomic rows, then nonholonomic", None),
+    "q": ("generalized coordinates q", "[q]"),
+    "q_dot": ("generalized velocities q_dot", "[q]/[t]"),
+    "q_ddot": ("generalized accelerations q_ddot (Eq. 5)", "[q]/[t]^2"),
+    "constraint_force": ("constraint force A^T lambda = M q_ddot - Q", "[Q]"),
+    "q_recovered": ("coordinates with the dependent ones recomputed from phi = 0", "[q]"),
+    "multipliers": ("Lagrange multipliers lambda (constraint force A^T lambda)",
+                    "[Q]/([phi]/[q]) or [Q]/([psi]/([q]/[t]))"),
+    "residuals/holonomic": ("holonomic constraint residual phi(q, t)", "[phi]"),
+    "residuals/holonomic_rate": ("holonomic constraint rate d/dt phi(q, t)", "[phi]/[t]"),
+    "residuals/nonholonomic": ("nonholonomic constraint residual psi(q, q_dot, t)", "[psi]"),
+    "initial/q_given": ("initial coordinates as the spec gives them", "[q]"),
+    "initial/q_dot_given": ("initial velocities as the spec gives them", "[q]/[t]"),
+    "initial/q0": ("consistent initial coordinates (the run's start)", "[q]"),
+    "initial/q_dot0": ("consistent initial velocities (the run's start)", "[q]/[t]"),
+}
 
 
 def versions() -> dict:
@@ -107,7 +145,49 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
                       "velocity_correction_norm": state.velocity_correction,
                       "consistency": spec.initial.consistency,
                       "solved": "; ".join(state.solved), "notes": "; ".join(notes)})
+        netcdf_layout(f, names, h_labels, v_labels[h:], model.invariant_names)
         # Over the datasets only (no timings): equal for bit-identical reruns.
         f.attrs["data_sha256"] = data_digest(f)
 
     write_atomic(path, fill, check=raise_pending)
+
+
+def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
+                  invariant_names) -> None:
+    """Make the written run file a netCDF-4 file: dimension scales in the root group
+    (``t``; ``coordinate``, the coordinate names; ``holonomic_constraint``,
+    ``nonholonomic_constraint`` and, with multipliers, ``constraint``: the constraints'
+    spec fields), every dataset's axes attached to them, ``long_name``/``units`` on each.
+
+    Only adds: every dataset keeps its path, shape, dtype and ``names`` attribute."""
+    f.attrs["units_convention"] = UNITS_CONVENTION
+    make_scale(f["t"], "t", _attrs("t"))
+    scales = {"t": f["t"], "coordinate": label_scale(f, "coordinate", names,
+                                                     _attrs("coordinate"))}
+    for key, labels in (("holonomic_constraint", h_labels),
+                        ("nonholonomic_constraint", u_labels),
+                        ("constraint", h_labels + u_labels if "multipliers" in f else [])):
+        if labels:
+            scales[key] = label_scale(f, key, labels, _attrs(key))
+    axes = {"q": ("t", "coordinate"), "q_dot": ("t", "coordinate"),
+            "q_ddot": ("t", "coordinate"), "constraint_force": ("t", "coordinate"),
+            "q_recovered": ("t", "coordinate"), "multipliers": ("t", "constraint"),
+            "residuals/holonomic": ("t", "holonomic_constraint"),
+            "residuals/holonomic_rate": ("t", "holonomic_constraint"),
+            "residuals/nonholonomic": ("t", "nonholonomic_constraint"),
+            **{f"initial/{key}": ("coordinate",)
+               for key in ("q_given", "q_dot_given", "q0", "q_dot0")}}
+    for path, dims in axes.items():
+        if path in f:
+            attach(f[path], *(scales[d] for d in dims))
+            describe(f[path], _attrs(path))
+    for name in invariant_names:
+        ds = f[f"invariants/{name}"]
+        attach(ds, scales["t"])
+        describe(ds, {"long_name": f"invariant {name} (spec invariants.{name})",
+                      "units": "[I]"})
+
+
+def _attrs(path: str) -> dict:
+    long_name, units = DESCRIPTIONS[path]
+    return {"long_name": long_name, "units": units}
