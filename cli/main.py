@@ -464,12 +464,18 @@ def _run_summary(result) -> str:
              f"{solver['nfev']} evaluations",
              f"  time         setup {solver['setup_s']:.3f} s, integrate "
              f"{solver['integrate_s']:.3f} s, total {solver['total_s']:.3f} s"]
+    mass = s.get("mass", {})
+    if mass.get("defaulted"):
+        lines.append("  mass         identity (the default: the spec gives no `mass`, so M = I "
+                     "and every force is an acceleration)")
     for key, value in s["metrics"].items():
         lines.append(f"  {key:<30} {value:.3e}")
     for item in s["initial"]["solved"]:
         lines.append(f"  initial      solved {item}")
     for note in s["initial"]["notes"]:
         lines.append(f"  note         {note}")
+    for warning in s.get("warnings", ()):
+        lines.append(f"  warning      {warning['message']}")
     return "\n".join(lines)
 
 

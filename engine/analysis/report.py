@@ -40,7 +40,9 @@ def check_report(spec: Spec) -> str:
                                           ("nonholonomic constraints", system.psi))
                  if system.t in piece.free_symbols]
         lines.append(f"  autonomous    no (t appears in the {', '.join(where)})")
-    lines.append(f"  mass          {_mass_form(system)}")
+    lines.append(f"  mass          {_mass_form(system)}" + (
+        " (the default: the spec gives no `mass`, so M = I and every force is an "
+        "acceleration)" if spec.mass_defaulted else ""))
     if spec.dissipation is not None:
         lines.append("  dissipation   Rayleigh function D: adds -dD/dq_dot to the forces")
     if spec.energy_verdict is not None:
@@ -73,6 +75,8 @@ def check_report(spec: Spec) -> str:
                          "constraints are redundant there; the Moore-Penrose form handles it)")
         else:
             lines.append(f"  rank A        {rank} at the initial state (= m)")
+    for warning in [*spec.warnings, *(w.message for w in state.warnings)]:
+        lines.append(f"  warning       {warning}")
     lines.append("  status        valid")
     return "\n".join(lines)
 

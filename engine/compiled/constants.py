@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 #: Bump when the generated code changes meaning (part of the cache key).
-CODEGEN_VERSION = 6
+CODEGEN_VERSION = 7
 #: The hand-written C, in the order it follows the generated code: Eq. (5) and DOP853, then
 #: Radau IIA (it uses the first file's workspace and right-hand side), then the
 #: constraint-velocity formulation (it uses the LU of the second), then the projection
@@ -38,7 +38,7 @@ STREAM_WINDOW_ROWS = 65536
 #: Status codes the C drivers and evaluations return (csrc/uk_dop853.c).
 ST_DONE, ST_PAUSE, ST_TOO_SMALL, ST_STATE_NONFINITE = 0, 1, 2, 3
 ST_ACC_NONFINITE, ST_M_NONFINITE, ST_M_NOT_PD, ST_NO_MEMORY = 4, 5, 6, 7
-ST_DEP_NONFINITE, ST_RESTART = 8, 9
+ST_DEP_NONFINITE, ST_RESTART, ST_M_SINGULAR = 8, 9, 10
 
 
 class Unsupported(Exception):

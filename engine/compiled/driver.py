@@ -22,6 +22,8 @@ from cdyn.engine.compiled.constants import (
     FORMULATION_METHODS,
     FORMULATIONS,
     ST_DONE,
+    ST_M_NOT_PD,
+    ST_M_SINGULAR,
     ST_PAUSE,
     ST_RESTART,
     ST_STATE_NONFINITE,
@@ -38,7 +40,7 @@ from cdyn.engine.compiled.library import (
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
 from cdyn.engine.integrate.driver import Driver
-from cdyn.engine.integrate.trajectory import Trajectory
+from cdyn.engine.integrate.trajectory import CauseKind, FailureCause, Trajectory
 from cdyn.engine.interrupts import Interrupted
 from cdyn.engine.numeric.dynamics import DynamicsError
 
@@ -131,6 +133,8 @@ class CompiledDriver(Driver):
         super().__init__(method, t0, t1, sample_times, max_steps=max_steps,
                          max_wall_time=max_wall_time, progress=progress)
         self.library, self.lib = library, library.lib
+        #: Names of the coordinates, for the messages of a failed evaluation.
+        self.coordinates = tuple(formulation.dynamics.model.coordinates)
         self.cv = formulation if name == "constraint-velocity" else None
         #: projection: C corrects each accepted step; its counts go back to the object
         self.projection = formulation if name == "projection" else None
@@ -272,8 +276,13 @@ class CompiledDriver(Driver):
             self.traj.fail(f"state became non-finite (NaN/Inf) in a step from t={t:.17g} to "
                            f"t={run.err_t:.17g} (state entries {bad.tolist()})")
         else:
-            self.traj.fail(f"stopped at t={t:.17g}: "
-                           f"{self.library.dynamics_message(status, run.err_t, self.err, self.p)}")
+            why = self.library.dynamics_message(status, run.err_t, self.err, self.p,
+                                                self.coordinates)
+            # M failed the same test the Python backend applies: the cause is known, no
+            # Python replay is needed to find it.
+            cause = FailureCause(CauseKind.SINGULAR_MASS, run.err_t, why) if status in (
+                ST_M_NOT_PD, ST_M_SINGULAR) else None
+            self.traj.fail(f"stopped at t={t:.17g}: {why}", cause)
 
     def _fresh_radau_memory(self) -> None:
         """A new Radau workspace (new f and J, as the Python driver's make_solver)."""

@@ -24,11 +24,13 @@ from cdyn.engine.compiled.constants import (
     ST_DEP_NONFINITE,
     ST_M_NONFINITE,
     ST_M_NOT_PD,
+    ST_M_SINGULAR,
     ST_NO_MEMORY,
     Unsupported,
 )
 from cdyn.engine.numeric.dynamics import DynamicsError, format_vector
 from cdyn.engine.numeric.interface import NumericModel
+from cdyn.engine.numeric.mass_check import NOT_POSITIVE_DEFINITE, SINGULAR, describe
 
 
 class RunState(ctypes.Structure):
@@ -262,17 +264,21 @@ class CompiledLibrary:
                                     ptr(phi), ptr(g), ptr(inv))
         return phi, g, inv
 
-    def dynamics_message(self, status: int, t: float, y: np.ndarray, p) -> str:
-        """The DynamicsError text of a C status code at (t, y = [q, q_dot])."""
+    def dynamics_message(self, status: int, t: float, y: np.ndarray, p,
+                         coordinates: tuple[str, ...] | None = None) -> str:
+        """The DynamicsError text of a C status code at (t, y = [q, q_dot]); a mass matrix
+        that failed the test of numeric.mass_check is described as the Python backend
+        does (``coordinates`` name its vanishing rows; default q[0], q[1], ...)."""
         n = self.n
         q, q_dot = y[:n], y[n:]
         if status == ST_M_NONFINITE:
             return f"mass matrix is not finite at t={t:.17g}, q={format_vector(q)}"
-        if status == ST_M_NOT_PD:
-            M = self.terms(t, q, q_dot, p)[0]
-            return (f"mass matrix is not positive definite at t={t:.17g}, "
-                    f"q={format_vector(q)} (smallest eigenvalue "
-                    f"{np.linalg.eigvalsh((M + M.T) / 2).min():.3e})")
+        if status in (ST_M_NOT_PD, ST_M_SINGULAR):
+            M = np.asarray(self.terms(t, q, q_dot, p)[0], dtype=float).reshape(n, n)
+            names = list(coordinates) if coordinates else [f"q[{i}]" for i in range(n)]
+            kind = NOT_POSITIVE_DEFINITE if status == ST_M_NOT_PD else SINGULAR
+            return "mass matrix " + describe(M, names, kind).reason(
+                f" at t={t:.17g}, q={format_vector(q)}")
         if status == ST_NO_MEMORY:
             return "out of memory in the compiled backend"
         if status == ST_DEP_NONFINITE:  # the Python formulation's message

@@ -60,7 +60,7 @@ def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
     driver stopped is examined first; else the last stretch, from the last sample to the
     failure time, is replayed in Python (the run's method, the same tolerances, at most
     REPLAY_WALL_TIME). A cause in DIAGNOSED_CAUSES is added to the message."""
-    if traj.status != "failed":
+    if traj.status != "failed" or traj.cause is not None:  # the driver knows why
         return
     if traj.last_state is not None:  # the C driver's state where it stopped
         found = state_diagnosis(formulation, traj.t_last, *traj.last_state)

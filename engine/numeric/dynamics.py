@@ -18,6 +18,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cdyn.engine.numeric.mass_check import (
+    MASS_MIN_RECIPROCAL_CONDITION,
+    NOT_POSITIVE_DEFINITE,
+    SINGULAR,
+    describe,
+    pivot_reciprocal_condition,
+)
+
 if TYPE_CHECKING:
     from collections.abc import Callable
 
@@ -45,10 +53,6 @@ REDUNDANT_RCOND = 1e-4
 #: the singular point closely but smoothly, has 4.7e-4 with every method. 1e-4 separates
 #: them; an orbit that really passes closer than that stops with this diagnosis.
 RANK_LOSS_RCOND = 1e-4
-#: M's Cholesky factor is trusted when (min pivot / max pivot)^2, about 1/cond(M), exceeds
-#: this: beyond it the accelerations carry errors ~ cond(M) * eps > 1e-4 (a spherical
-#: mass matrix at its pole, det M = m^3 r^4 sin^2(th) -> 0).
-MASS_MIN_RECIPROCAL_CONDITION = 1e-12
 #: Relative inconsistency |U_perp^T (b - A a)| above which A q_ddot = b has no solution at
 #: a rank-deficient initial state (a singular configuration, e.g. Example 2 at (-1/2, -1)).
 INCONSISTENCY_RTOL = 1e-8
@@ -142,6 +146,16 @@ class ConstrainedDynamics:
         return M, Q, A, b
 
     def factor_mass(self, M: np.ndarray, t: float, q: np.ndarray) -> np.ndarray | None:
+        """The Cholesky factor L (n, n) of M, or None for the identity.
+
+        Raises
+        ------
+        DynamicsError
+            When M is not finite.
+        SingularMassError
+            When M fails the test of :mod:`cdyn.engine.numeric.mass_check` (not positive
+            definite, or 1/cond(M) below MASS_MIN_RECIPROCAL_CONDITION): the message names
+            the coordinates along which M degenerates and how ill-conditioned it is."""
         if self.identity_mass:
             return None
         if not np.all(np.isfinite(M)):
@@ -149,18 +163,14 @@ class ConstrainedDynamics:
         try:
             L = np.linalg.cholesky(M)
         except np.linalg.LinAlgError:
-            raise SingularMassError(
-                f"mass matrix is not positive definite at t={t:.17g}, q={format_vector(q)} "
-                f"(smallest eigenvalue {np.linalg.eigvalsh((M + M.T) / 2).min():.3e})"
-            ) from None
-        d = np.abs(np.diag(L))
-        ratio = (d.min() / d.max()) ** 2 if d.max() > 0 else 0.0
-        if ratio < MASS_MIN_RECIPROCAL_CONDITION:
-            raise SingularMassError(
-                f"mass matrix is singular to working precision at t={t:.17g}, "
-                f"q={format_vector(q)} (1/cond ~ {ratio:.3g} < {MASS_MIN_RECIPROCAL_CONDITION:g}): "
-                "no acceleration is determined there (e.g. a coordinate singularity)")
+            raise SingularMassError(self._mass_message(M, t, q, NOT_POSITIVE_DEFINITE)) from None
+        if pivot_reciprocal_condition(L) < MASS_MIN_RECIPROCAL_CONDITION:
+            raise SingularMassError(self._mass_message(M, t, q, SINGULAR))
         return L
+
+    def _mass_message(self, M: np.ndarray, t: float, q: np.ndarray, kind: str) -> str:
+        found = describe(M, list(self.model.coordinates), kind)
+        return "mass matrix " + found.reason(f" at t={t:.17g}, q={format_vector(q)}")
 
     def acceleration(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> Acceleration:
         """q_ddot (n,) of Eq. (5) at (t, q, q_dot).

@@ -1,38 +1,83 @@
-"""Consistent initial data: solve, project or check against phi = 0, phi_dot = 0, psi = 0.
+"""Consistent initial data: complete, project or check against phi = 0, phi_dot = 0, psi = 0.
 
 Positions first (phi(q, t0) = 0), then velocities ([phi_dot; psi](q0, q_dot, t0) = 0; psi
-may be nonlinear in q_dot). Each stage is a damped Newton (Gauss-Newton with the
-minimum-norm step and a backtracking line search on the squared residual):
+may be nonlinear in q_dot). Each stage:
 
-1. solve for the values the spec leaves unspecified, from ``guess`` (or 0);
-2. if residuals remain and ``consistency: project``, move *all* values to the nearest
-   consistent state in the M-weighted norm and report what moved;
-3. with ``consistency: check`` nothing given is changed: residuals beyond ``tolerance``
-   are refused.
+1. completes the values the spec leaves open with the given values held fixed, from the
+   guess (``initial.guess``, else 0) and further starts (:mod:`.completion`); when several
+   branches exist, the notes say which one was taken and how ``initial.guess`` picks
+   another;
+2. only when no completion exists with the given values fixed, and ``consistency:
+   project`` (the default): moves *all* values to the nearest consistent state in the
+   M-weighted norm; every given value that moved is an :class:`InitialWarning` with the
+   size of the move;
+3. with ``consistency: check`` no given value is ever changed: residuals beyond
+   ``tolerance`` are refused.
+
+The mass matrix is then tested at the positions (:mod:`.mass_check`, the same test a run
+applies at every evaluation).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cdyn.engine.errors import Problem, SpecError
+from cdyn.engine.numeric.completion import Completion, complete
+from cdyn.engine.numeric.mass_check import mass_singularity
+from cdyn.engine.numeric.newton import converged, max_abs, project
 
 if TYPE_CHECKING:  # sympy-free at run time (a warm run, engine/warm.py, has no sympy)
-    from cdyn.engine.numeric.lambdified import LambdifiedModel
+    from cdyn.engine.numeric.interface import NumericModel
 
-#: Newton iterations per stage before giving up.
-NEWTON_MAX_ITER = 100
-#: Backtracking halvings of the Newton step before declaring no progress.
-LINE_SEARCH_MAX_HALVINGS = 30
-#: Newton stops when every residual is below this (absolute, scaled by 1 + |x|).
-SOLVE_TOL = 1e-14
-#: A mass matrix whose smallest eigenvalue is below this times its largest is singular in
-#: double precision (solves with it return rounding noise), though Cholesky may pass on a
-#: pivot of rounding size, e.g. a top's M at theta = 0 in Euler angles.
-SINGULAR_MASS_RTOL = 1e-14
+__all__ = ["InitialState", "InitialWarning", "consistent_initial_state", "constraint_labels",
+           "project"]
+
+#: Kind of the warning of a given value that a projection moved.
+MOVED_GIVEN_VALUE = "moved_given_value"
+
+
+@dataclass(frozen=True)
+class InitialWarning:
+    """A given initial value that cdyn changed: what, by how much and why.
+
+    Attributes
+    ----------
+    kind : str
+        MOVED_GIVEN_VALUE.
+    field : str
+        The spec field, e.g. ``initial.q.x``.
+    name : str
+        The coordinate or velocity (``x``, ``x_dot``).
+    given, used : float
+        The value given and the value the run starts from.
+    message : str
+        One sentence for the summary's warning line.
+    """
+
+    kind: str
+    field: str
+    name: str
+    given: float
+    used: float
+    message: str
+
+    @property
+    def size(self) -> float:
+        """|used - given|: the size of the move."""
+        return abs(self.used - self.given)
+
+    def as_dict(self) -> dict:
+        """The warning as the summary, the JSON output and the result file carry it."""
+        return {**asdict(self), "size": self.size}
+
+    @classmethod
+    def from_dict(cls, doc: dict) -> InitialWarning:
+        return cls(doc["kind"], doc["field"], doc["name"], float(doc["given"]),
+                   float(doc["used"]), doc["message"])
 
 
 @dataclass
@@ -47,13 +92,15 @@ class InitialState:
     q_given, q_dot_given : ndarray, shape (n,)
         Values given in the spec (NaN where not given).
     solved : list of str
-        Names solved from the constraints (``x1``, ``x1_dot``) with their guesses.
+        Names solved from the constraints (``x1``, ``x1_dot``) with their start.
     moved : list of (str, float, float)
         Given values changed by projection: (name, given, used).
     residuals : dict of str to float
         |constraint| at the state used, by constraint field name.
     notes : list of str
-        Human-readable account of what was done.
+        Human-readable account of what was done (branches, starts tried).
+    warnings : list of InitialWarning
+        Every given value that was changed (the same moves as ``moved``, structured).
     """
 
     t0: float
@@ -65,6 +112,7 @@ class InitialState:
     moved: list[tuple[str, float, float]] = field(default_factory=list)
     residuals: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    warnings: list[InitialWarning] = field(default_factory=list)
 
     @property
     def position_correction(self) -> float:
@@ -85,15 +133,23 @@ def constraint_labels(h: int, u: int) -> tuple[list[str], list[str]]:
     return h_labels, v_labels
 
 
-def consistent_initial_state(model: LambdifiedModel, p: np.ndarray | None = None
+def consistent_initial_state(model: NumericModel, p: np.ndarray | None = None
                              ) -> InitialState:
-    """Solve, project or check the spec's initial data (see module docstring).
+    """Complete, project or check the spec's initial data (see module docstring).
+
+    Parameters
+    ----------
+    model : NumericModel
+        A model with its ``system.spec`` (a lambdified model, or a library model over one).
+    p : ndarray (k,), optional
+        Parameter values (default the model's).
 
     Raises
     ------
     SpecError
-        When the data cannot be made consistent (naming the constraint), or when
-        ``consistency: check`` finds residuals above ``tolerance``.
+        When the data cannot be made consistent (naming the constraint), when
+        ``consistency: check`` finds residuals above ``tolerance`` or no completion with
+        the given values fixed, or when M is not usable at the initial positions.
     """
     spec = model.system.spec
     init = spec.initial
@@ -105,43 +161,38 @@ def consistent_initial_state(model: LambdifiedModel, p: np.ndarray | None = None
     q_given = np.array([float(init.q[c]) if c in init.q else np.nan for c in names])
     v_given = np.array([float(init.q_dot[v]) if v in init.q_dot else np.nan for v in vnames])
     guess = {k: float(v) for k, v in init.guess.items()}
-    q = np.array([q_given[i] if c in init.q else guess.get(c, 0.0) for i, c in enumerate(names)])
-    qd = np.array([v_given[i] if v in init.q_dot else guess.get(v, 0.0)
-                   for i, v in enumerate(vnames)])
+    q = np.where(np.isnan(q_given), [guess.get(c, 0.0) for c in names], q_given)
+    qd = np.where(np.isnan(v_given), [guess.get(v, 0.0) for v in vnames], v_given)
     state = InitialState(t0, q, qd, q_given, v_given)
     h_labels, v_labels = constraint_labels(model.h, model.u)
-    check_only = init.consistency == "check"
 
     # Positions.
+    free = np.isnan(q_given)
     if model.h:
-        free = np.isnan(q_given)
-        q = _stage(lambda x: model.phi(t0, x, p), q, free, None, h_labels, spec, state,
-                   names, check_only, "q")
-    else:
-        free = np.isnan(q_given)
-        if free.any():
-            state.notes.append("unconstrained coordinates not given start at their guess or 0: "
-                               + ", ".join(c for c, f in zip(names, free, strict=True) if f))
+        q = _Stage(spec, state, names, h_labels, "q").solve(
+            lambda x: model.phi(t0, x, p), q, free, None)
+    elif free.any():
+        state.notes.append("unconstrained coordinates not given start at their guess or 0: "
+                           + ", ".join(c for c, f in zip(names, free, strict=True) if f))
+        state.solved.extend(f"{c} = {q[i]:.17g} (not given; unconstrained)"
+                            for i, c in enumerate(names) if free[i])
     M = model.mass_matrix(t0, q, p)
-    _check_positive_definite(M, spec, t0, q, names)
+    _check_mass(M, spec, t0, q, names)
 
     # Velocities (phi_dot and psi at the positions just found).
     free_v = np.isnan(v_given)
     if model.m:
-        qd = _stage(lambda v: model.velocity_residual(t0, q, v, p), qd, free_v, M, v_labels,
-                    spec, state, vnames, check_only, "q_dot")
+        qd = _Stage(spec, state, vnames, v_labels, "q_dot").solve(
+            lambda v: model.velocity_residual(t0, q, v, p), qd, free_v, M)
     elif free_v.any():
         state.notes.append("velocities not given start at their guess or 0: "
                            + ", ".join(v for v, f in zip(vnames, free_v, strict=True) if f))
-    for i, c in enumerate(names):
-        if np.isnan(q_given[i]) and model.h == 0:
-            state.solved.append(f"{c} = {q[i]:.17g} (not given; unconstrained)")
     state.q0, state.q_dot0 = q, qd
     phi, _ = model.phi(t0, q, p)
     g, _ = model.velocity_residual(t0, q, qd, p)
     state.residuals = {lab: float(abs(r)) for lab, r in zip(h_labels, phi, strict=True)}
     state.residuals.update({lab: float(abs(r)) for lab, r in zip(v_labels, g, strict=True)})
-    if check_only:
+    if init.consistency == "check":
         bad = {k: r for k, r in state.residuals.items() if r > init.tolerance}
         if bad:
             problems = [Problem("initial", f"violates {k}: residual {r:.3e} > tolerance "
@@ -151,169 +202,132 @@ def consistent_initial_state(model: LambdifiedModel, p: np.ndarray | None = None
     return state
 
 
-def _stage(residual, x0, free, metric, labels, spec, state, names, check_only, kind):
-    """Solve residual(x) = 0: first over the free entries, then (project) over all."""
-    x = x0.copy()
-    guesses = {names[i]: x0[i] for i in np.flatnonzero(free)}
-    if free.any():
-        x, ok, why = _newton(residual, x, free, None)
-        for i in np.flatnonzero(free):
-            state.solved.append(f"{names[i]} = {x[i]:.17g} (from guess {guesses[names[i]]:g})")
-        if ok:
-            return x
-    else:
-        ok, why = _converged(residual(x)[0], x), "given values"
-        if ok:
-            return x
-    tolerance = spec.initial.tolerance
-    if check_only:
-        if free.any() and not ok and _max_abs(residual(x)[0]) > tolerance:
-            _fail_unsolvable(residual, x, labels, spec, why, kind, projected=False)
-        return x  # the caller reports residuals against `tolerance`
-    # Project: all entries may move, weighted by the mass matrix.
-    before = x.copy()
-    x, ok = project(residual, x, metric)
-    why = "no consistent state nearby (singular constraint Jacobian or no real solution)"
-    if not ok and _max_abs(residual(x)[0]) > tolerance:
-        _fail_unsolvable(residual, x, labels, spec, why, kind, projected=True)
-    for i in range(len(x)):
-        if not free[i] and abs(x[i] - before[i]) > 0:
-            state.moved.append((names[i], float(before[i]), float(x[i])))
-    if state.moved:
-        state.notes.append("projected onto the constraints (M-weighted nearest state): "
-                           + ", ".join(f"{n} {a:.6g} -> {b:.6g}" for n, a, b in state.moved))
-    return x
+class _Stage:
+    """One stage (positions or velocities) of :func:`consistent_initial_state`."""
 
+    def __init__(self, spec, state: InitialState, names: list[str], labels: list[str],
+                 kind: str):
+        self.spec, self.state, self.names, self.labels, self.kind = \
+            spec, state, names, labels, kind
+        self.what = "positions" if kind == "q" else "velocities"
+        self.guessed = set(spec.initial.guess)
+        self.guess_label = ""
 
-def _newton(residual, x, free, metric):
-    """Damped minimum-norm Newton on the entries where ``free`` is True.
-
-    Returns (x, converged, reason).
-    """
-    x = x.copy()
-    idx = np.flatnonzero(free)
-    if metric is not None:
-        W = metric[np.ix_(idx, idx)]
-        try:
-            L = np.linalg.cholesky(W)
-        except np.linalg.LinAlgError:
-            L = np.eye(len(idx))
-    else:
-        L = np.eye(len(idx))
-    F, J = residual(x)
-    if not np.all(np.isfinite(F)):
-        return x, False, "the constraints are not finite at the starting values"
-    for _ in range(NEWTON_MAX_ITER):
-        if _converged(F, x):
-            return x, True, ""
-        Jf = J[:, idx]
-        if not np.all(np.isfinite(Jf)):
-            return x, False, "the constraint Jacobian is not finite"
-        # Minimum M-norm step: change of variables y = L^T dx.
-        B = np.linalg.solve(L, Jf.T).T  # Jf L^{-T}
-        y, *_ = np.linalg.lstsq(B, -F, rcond=None)
-        dx = np.linalg.solve(L.T, y)
-        if not np.any(dx):
-            return x, False, "the constraint Jacobian is singular here"
-        norm0 = F @ F
-        step = 1.0
-        for _ in range(LINE_SEARCH_MAX_HALVINGS):
-            trial = x.copy()
-            trial[idx] += step * dx
-            F_new, J_new = residual(trial)
-            if np.all(np.isfinite(F_new)) and F_new @ F_new < norm0:
-                break
-            step /= 2
+    def solve(self, residual, x0: np.ndarray, free: np.ndarray, metric) -> np.ndarray:
+        """The state of this stage: completed, or else projected (or refused)."""
+        init = self.spec.initial
+        if free.any():
+            self.guess_label = self._guess_label(x0, free)
+            found = complete(residual, x0, free, self.guess_label)
+            if found.found:
+                self._report(found, x0, free)
+                return found.x
+            x, why = found.x, self._why_not(found)
         else:
-            return x, False, "Newton made no progress (no real solution nearby, or a " \
-                "singular constraint Jacobian)"
-        x, F, J = trial, F_new, J_new
-    if _converged(F, x):
-        return x, True, ""
-    return x, False, f"Newton did not converge in {NEWTON_MAX_ITER} iterations"
+            x = x0.copy()
+            if converged(residual(x)[0], x):
+                return x
+            why = "the given values do not satisfy the constraints"
+        if init.consistency == "check":
+            if free.any() and max_abs(residual(x)[0]) > init.tolerance:
+                self._fail(residual, x, f"no completion with the given values held fixed: "
+                           f"{why}; consistency: check moves no given value", projected=False)
+            return x  # the caller reports the residuals against `tolerance`
+        return self._project(residual, x, free, metric, why)
 
+    def _guess_label(self, x0: np.ndarray, free: np.ndarray) -> str:
+        parts = [f"{self.names[i]} = {x0[i]:g}" for i in np.flatnonzero(free)]
+        given = any(self.names[i] in self.guessed for i in np.flatnonzero(free))
+        return ("initial.guess " if given else "the default guess ") + ", ".join(parts)
 
-#: Gauss-Newton iterations of a projection (one is usually enough near the manifold).
-PROJECTION_MAX_ITER = 50
+    def _report(self, found: Completion, x0: np.ndarray, free: np.ndarray) -> None:
+        """The solved lines and, when several branches exist, which one was taken."""
+        state, idx = self.state, np.flatnonzero(free)
+        from_guess = found.start.label == self.guess_label
+        for i in idx:
+            origin = f"from guess {x0[i]:g}" if from_guess else \
+                f"from {found.start.label} after the guess {x0[i]:g} failed"
+            state.solved.append(f"{self.names[i]} = {found.x[i]:.17g} ({origin})")
+        if not from_guess:
+            why = found.failures[0][1] if found.failures else "no convergence"
+            state.notes.append(
+                f"{self.what}: Newton did not converge from {self.guess_label} ({why}); "
+                f"completed from the start {found.start.label} instead (the starts: the "
+                "guess, then +-L with L read from the constraints, then seeded random ones)")
+        open_names = [self.names[i] for i in idx]
+        if found.continuum:
+            state.notes.append(
+                f"{self.what}: the constraints do not determine {', '.join(open_names)} "
+                "alone (a continuum of completions); the one nearest the start was taken: "
+                "give more values under initial to pick another")
+        elif len(found.branches) > 1:
+            others = "; ".join(_assignment(open_names, b[idx]) for b in found.branches[1:])
+            pick = ", ".join(f"{n}: {v:.6g}" for n, v in zip(open_names, found.branches[1][idx],
+                                                              strict=True))
+            state.notes.append(
+                f"{self.what}: {len(found.branches)} completions with the given values "
+                f"fixed; taken {_assignment(open_names, found.x[idx])}, other(s): {others}; "
+                f"set initial.guess: {{{pick}}} to take another")
 
+    def _why_not(self, found: Completion) -> str:
+        reasons = sorted({why for _, why in found.failures})
+        return (f"{found.n_starts} starts tried (the guess, +-L, {found.n_starts - 3} "
+                f"seeded random), none converged ({'; '.join(reasons)})")
 
-def project(residual, x: np.ndarray, metric: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
-    """Nearest zero of ``residual`` to x in the ``metric``-weighted norm.
+    def _project(self, residual, x: np.ndarray, free: np.ndarray, metric, why: str
+                 ) -> np.ndarray:
+        """Move all values to the nearest consistent state; every given value that moved is
+        a warning with the size of the move."""
+        spec, state = self.spec, self.state
+        before = x.copy()
+        x, ok = project(residual, x, metric)
+        if not ok and max_abs(residual(x)[0]) > spec.initial.tolerance:
+            self._fail(residual, x, "no consistent state nearby (singular constraint "
+                       "Jacobian or no real solution)", projected=True)
+        moved = [(self.names[i], float(before[i]), float(x[i])) for i in range(len(x))
+                 if not free[i] and x[i] != before[i]]
+        for name, a, b in moved:
+            field_name = f"initial.{self.kind}.{name}"
+            state.warnings.append(InitialWarning(
+                MOVED_GIVEN_VALUE, field_name, name, a, b,
+                f"{field_name}: the given value {a:.10g} was moved to {b:.10g} (by "
+                f"{abs(b - a):.3e}): {why}; consistency: project moved it to the nearest "
+                "consistent state (consistency: check refuses instead)"))
+        for i in np.flatnonzero(free):
+            state.solved.append(f"{self.names[i]} = {x[i]:.17g} (projected with the given "
+                                "values)")
+        state.moved.extend(moved)
+        if moved:
+            state.notes.append("projected onto the constraints (M-weighted nearest state): "
+                               + ", ".join(f"{n} {a:.6g} -> {b:.6g}" for n, a, b in moved))
+        return x
 
-    Solves min ||y - x||_W subject to F(y) = 0 by repeated linearization about the current
-    iterate y_k while measuring the distance from x itself:
-    y_{k+1} = x - W^{-1} J^T (J W^{-1} J^T)^+ (F(y_k) + J (x - y_k)), J = dF/dx(y_k).
-    Its fixed points satisfy the optimality (KKT) conditions, so the result is the nearest
-    point, not just some point on the manifold. A state already close to the manifold lands
-    on it to rounding error in one or two iterations.
-
-    Parameters
-    ----------
-    residual : callable x -> (F (k,), dF/dx (k, len(x)))
-    x : ndarray
-    metric : ndarray (len(x), len(x)), optional
-        Positive definite weight W (the mass matrix); identity when None.
-
-    Returns
-    -------
-    (x_projected, converged)
-    """
-    L = None
-    if metric is not None:
-        try:
-            L = np.linalg.cholesky(metric)
-        except np.linalg.LinAlgError:
-            L = None
-    x0 = np.array(x, dtype=float)
-    y = x0.copy()
-    F, J = residual(y)
-    scale = 1.0 + _max_abs(x0)
-    for _ in range(PROJECTION_MAX_ITER):
-        if not (np.all(np.isfinite(F)) and np.all(np.isfinite(J))):
-            break
-        B = J if L is None else np.linalg.solve(L, J.T).T
-        target = F + J @ (x0 - y)
-        w, *_ = np.linalg.lstsq(B, target, rcond=None)
-        step = w if L is None else np.linalg.solve(L.T, w)
-        y_new = x0 - step
-        F_new, J_new = residual(y_new)
-        moved = _max_abs(y_new - y)
-        y, F, J = y_new, F_new, J_new
-        if moved <= 4 * np.finfo(float).eps * scale:
-            break
-    ok = bool(np.all(np.isfinite(F)) and _max_abs(F) <= 1e-10 * scale)
-    if not ok:  # far from the manifold or strongly curved: fall back to damped Newton
-        y, ok, _ = _newton(residual, x0, np.ones(len(x0), dtype=bool), metric)
-    return y, ok
-
-
-def _converged(F, x) -> bool:
-    return bool(_max_abs(F) <= SOLVE_TOL * (1.0 + _max_abs(x)) * 100)
-
-
-def _max_abs(F) -> float:
-    return float(np.max(np.abs(F))) if len(F) else 0.0
-
-
-def _fail_unsolvable(residual, x, labels, spec, why, kind, projected):
-    F, _ = residual(x)
-    worst = int(np.argmax(np.abs(F)))
-    action = "projected onto" if projected else "solved from"
-    what = "positions" if kind == "q" else "velocities"
-    raise SpecError(spec.source, [Problem(
-        "initial", f"{what} cannot be {action} {labels[worst]} (residual {abs(F[worst]):.3e}): "
-        f"{why}; give other values or a `guess`", spec.lines.get("initial"))])
-
-
-def _check_positive_definite(M, spec, t0, q, names):
-    eigs = np.linalg.eigvalsh((M + M.T) / 2)
-    if eigs.size and not eigs.min() > SINGULAR_MASS_RTOL * max(eigs.max(), 0.0):
-        eig = eigs.min()
-        where = ", ".join(f"{c}={v:.6g}" for c, v in zip(names, q, strict=True))
-        # A kinetic energy's M = d2T/dq_dot2 is reported at the field the user wrote.
-        field = "mass" if spec.kinetic_energy is None else "kinetic_energy"
-        what = ("mass matrix" if spec.kinetic_energy is None else
-                "kinetic energy (its M = d2T/dq_dot dq_dot)")
+    def _fail(self, residual, x, why: str, projected: bool):
+        F, _ = residual(x)
+        F = np.where(np.isfinite(F), F, np.inf)
+        worst = int(np.argmax(np.abs(F)))
+        action = "projected onto" if projected else "solved from"
+        spec = self.spec
         raise SpecError(spec.source, [Problem(
-            field, f"{what} is not positive definite at the initial state t={t0:g}, "
-            f"{where} (smallest eigenvalue {eig:.3e})", spec.lines.get(field))]) from None
+            "initial", f"{self.what} cannot be {action} {self.labels[worst]} (residual "
+            f"{abs(F[worst]):.3e}): {why}; give other values or a `guess`",
+            spec.lines.get("initial"))])
+
+
+def _assignment(names: list[str], values: np.ndarray) -> str:
+    return ", ".join(f"{n} = {v:.10g}" for n, v in zip(names, values, strict=True))
+
+
+def _check_mass(M, spec, t0, q, names):
+    """Refuse a mass matrix that fails :func:`~.mass_check.mass_singularity` at the start
+    (the test every evaluation of a run applies); a kinetic energy's M = d2T/dq_dot2 is
+    reported at the field the user wrote."""
+    found = mass_singularity(M, names)
+    if found is not None:
+        where = ", ".join(f"{c}={v:.6g}" for c, v in zip(names, q, strict=True))
+        kinetic = getattr(spec, "kinetic_energy", None) is not None
+        field_name = "kinetic_energy" if kinetic else "mass"
+        what = "kinetic energy (its M = d2T/dq_dot dq_dot)" if kinetic else "mass matrix"
+        raise SpecError(spec.source, [Problem(
+            field_name, f"{what} " + found.reason(f" at the initial state t={t0:g}, {where}"),
+            spec.lines.get(field_name))])

@@ -199,11 +199,31 @@ def _summary(sim: Simulation, output: Path) -> dict:
         "output": str(output), "n_samples": len(traj.t), "metrics": sim.metrics,
         "solver": sim.solver_info,
         "initial": {"solved": sim.state.solved, "notes": sim.notes,
-                    "moved": [list(m) for m in sim.state.moved]},
+                    "moved": [list(m) for m in sim.state.moved],
+                    "warnings": [w.as_dict() for w in sim.state.warnings]},
+        "mass": mass_origin(sim.spec),
         "input_sha256": sim.inputs.get("input_sha256", ""),
-        "warnings": [sim.solver_info["residual_warning"]]
-        if sim.solver_info.get("residual_warning") else [],
+        "warnings": run_warnings(sim),
     }
+
+
+def mass_origin(spec: Spec) -> dict:
+    """How M was given: ``kind`` (identity, diagonal, full, kinetic_energy) and whether
+    it is the default identity of a spec without ``mass`` (``defaulted``)."""
+    return {"kind": spec.mass_kind, "defaulted": bool(spec.mass_defaulted)}
+
+
+def run_warnings(sim: Simulation) -> list[dict]:
+    """Every warning of a run, structured (``kind``, ``field``, ``message``): the spec's
+    (kind "spec", the complete line), each given initial value that was moved
+    (:class:`~cdyn.engine.numeric.initial.InitialWarning`, with its ``size``) and the
+    constraint residuals beyond their tolerance (kind "residual")."""
+    out = [{"kind": "spec", "field": "", "message": line} for line in sim.spec.warnings]
+    out += [w.as_dict() for w in sim.state.warnings]
+    if sim.solver_info.get("residual_warning"):
+        out.append({"kind": "residual", "field": "",
+                    "message": sim.solver_info["residual_warning"]})
+    return out
 
 
 def _provenance(sim: Simulation, request: RunRequest | None,
@@ -211,6 +231,8 @@ def _provenance(sim: Simulation, request: RunRequest | None,
     """The result's provenance attributes (inputs, command line, platform, checkpoint)."""
     return {
         **sim.inputs,
+        "warnings": json.dumps(run_warnings(sim)),
+        "mass": json.dumps(mass_origin(sim.spec)),
         "overrides": json.dumps((request.overrides if request else None) or {},
                                 sort_keys=True),
         "command_line": shlex.join(sys.argv if command_line is None else command_line),

@@ -46,7 +46,7 @@ from cdyn.engine.compiled.toolchain import compiler, toolchain_text
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import write_text_atomic
 from cdyn.engine.io.versions import installed_version
-from cdyn.engine.numeric.initial import InitialState
+from cdyn.engine.numeric.initial import InitialState, InitialWarning
 from cdyn.engine.numeric.interface import NumericModel
 from cdyn.engine.spec.options import OutputOptions, SimulateOptions
 
@@ -57,7 +57,7 @@ if TYPE_CHECKING:
     from cdyn.engine.spec.document import Spec
 
 #: Bump when the manifest's fields change meaning.
-MANIFEST_VERSION = 2
+MANIFEST_VERSION = 3
 #: A spec file larger than this is never looked up warm (the spec language's own limit;
 #: yaml_source.MAX_FILE_BYTES, not imported here because that module imports yaml).
 MAX_WARM_SPEC_BYTES = 1 << 20
@@ -116,6 +116,7 @@ class WarmSpec(_Derives):
         self.output = OutputOptions(**out)
         self.lines = {k: int(v) for k, v in doc["lines"].items()}
         self.warnings = tuple(doc["warnings"])
+        self.mass_kind, self.mass_defaulted = doc["mass_kind"], bool(doc["mass_defaulted"])
         self.initial = InitialOptions(**doc["initial"])
 
     def _derive(self) -> Spec:
@@ -249,6 +250,7 @@ def save(key: str, spec: Spec, sim: Simulation) -> None:
             "simulate": dataclasses.asdict(spec.simulate),
             "output": dataclasses.asdict(spec.output),
             "lines": dict(spec.lines), "warnings": list(spec.warnings),
+            "mass_kind": spec.mass_kind, "mass_defaulted": bool(spec.mass_defaulted),
             "initial": {"consistency": spec.initial.consistency,
                         "tolerance": float(spec.initial.tolerance)},
         },
@@ -274,7 +276,8 @@ def _state_doc(state: InitialState) -> dict:
             "solved": list(state.solved),
             "moved": [[name, float(a), float(b)] for name, a, b in state.moved],
             "residuals": {k: float(v) for k, v in state.residuals.items()},
-            "notes": list(state.notes)}
+            "notes": list(state.notes),
+            "warnings": [w.as_dict() for w in state.warnings]}
 
 
 def _state_from(doc: dict) -> InitialState:
@@ -286,7 +289,8 @@ def _state_from(doc: dict) -> InitialState:
                         solved=list(doc["solved"]),
                         moved=[(name, float(a), float(b)) for name, a, b in doc["moved"]],
                         residuals={k: float(v) for k, v in doc["residuals"].items()},
-                        notes=list(doc["notes"]))
+                        notes=list(doc["notes"]),
+                        warnings=[InitialWarning.from_dict(w) for w in doc["warnings"]])
 
 
 # --- the entry point ------------------------------------------------------------------------

@@ -41,12 +41,18 @@ from cdyn.engine.spec.model_sections import (
     read_forces,
     read_initial,
     read_invariants,
+    read_misplaced_constraints,
     read_parameters,
     read_potential,
     refuse_unused_overrides,
 )
 from cdyn.engine.spec.options import OutputOptions, SimulateOptions
-from cdyn.engine.spec.reader import VELOCITY_SUFFIX, SpecReader, unknown_key_message
+from cdyn.engine.spec.reader import (
+    VELOCITY_SUFFIX,
+    SpecReader,
+    misplaced_key_message,
+    unknown_key_message,
+)
 from cdyn.engine.spec.run_sections import read_output, read_simulate
 from cdyn.engine.spec.yaml_source import Node, parse_spec_text, read_spec_file
 
@@ -136,6 +142,9 @@ class Spec:
     kinetic_energy: sp.Expr | None = None
     dissipation: sp.Expr | None = None
     energy_verdict: EnergyVerdict | None = None
+    #: True when the spec gives neither `mass` nor `kinetic_energy`: M is the default
+    #: identity (every force is then an acceleration), which the summaries say.
+    mass_defaulted: bool = False
 
     @property
     def n(self) -> int:
@@ -214,7 +223,8 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     for key, node in root.items.items():
         reader.lines[key] = root.key_lines.get(key, node.line)
         if key not in TOP_LEVEL_KEYS:
-            reader.fail(key, unknown_key_message(key, TOP_LEVEL_KEYS), node)
+            reader.fail(key, misplaced_key_message(key)
+                        or unknown_key_message(key, TOP_LEVEL_KEYS), node)
 
     _read_version(reader)
     name = _read_name(reader, default_name)
@@ -244,6 +254,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     forces = read_forces(reader, names, coordinates)
     potential = read_potential(reader, names, velocities)
     holonomic, nonholonomic = read_constraints(reader, names, velocities)
+    read_misplaced_constraints(reader, names)
     invariants = read_invariants(reader, names)
     verdict = None
     if kinetic_energy is not None:
@@ -269,6 +280,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     workprecision = read_workprecision(reader)
     sweep = read_sweep(reader, coordinates, parameters)
     refuse_unused_overrides(reader, overrides)
+    reader.warn_unused()
 
     reader.raise_problems()
     return Spec(
@@ -281,6 +293,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         equilibria=equilibria, lines=dict(reader.lines), warnings=tuple(reader.warnings),
         reference=reference, workprecision=workprecision, sweep=sweep,
         kinetic_energy=kinetic_energy, dissipation=dissipation, energy_verdict=verdict,
+        mass_defaulted=kinetic_energy is None and reader.section("mass") is None,
     )
 
 

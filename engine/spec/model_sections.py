@@ -39,8 +39,8 @@ def read_coordinates(reader: SpecReader) -> list[str]:
     """`coordinates`: the required list of generalized coordinates."""
     node = reader.section("coordinates")
     if node is None:
-        reader.fail("coordinates", "is required: list the generalized coordinates, "
-                    "e.g. coordinates: [x1, x2]")
+        reader.fail_first("coordinates", "is required: list the generalized coordinates, "
+                          "e.g. coordinates: [x1, x2]")
         return []
     names = []
     for i, (name, child) in enumerate(reader.name_list(node, "coordinates")):
@@ -242,6 +242,19 @@ def read_constraints(reader: SpecReader, names: dict[str, sp.Basic],
             else:
                 target.append(value)
     return holonomic, nonholonomic
+
+
+def read_misplaced_constraints(reader: SpecReader, names: dict[str, sp.Basic]) -> None:
+    """Parse a top-level `holonomic:` / `nonholonomic:` list (refused as misplaced; it
+    belongs under `constraints:`) so that the problems of its expressions are reported in
+    the same pass, not only after the user has moved it."""
+    for key in ("holonomic", "nonholonomic"):
+        node = reader.root.items.get(key)
+        if node is None or node.kind != "seq" or reader.section("constraints") is not None \
+                and key in reader.section("constraints").items:
+            continue
+        for i, entry in enumerate(node.items):
+            reader.expression(entry, f"{key}[{i}]", names)
 
 
 def read_invariants(reader: SpecReader, names: dict[str, sp.Basic]) -> dict[str, sp.Expr]:

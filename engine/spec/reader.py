@@ -12,6 +12,7 @@ import difflib
 import keyword
 import math
 import re
+from collections.abc import Iterator, Mapping
 
 import sympy as sp
 
@@ -54,6 +55,8 @@ class SpecReader:
         YAML line of each field read, for messages raised after validation.
     declared : dict of str to str
         Every declared name and what declared it ("coordinate", "parameter", ...).
+    used : set of str
+        Every declared name an expression read so far refers to (:meth:`warn_unused`).
     """
 
     def __init__(self, root: Node, source: str):
@@ -63,6 +66,9 @@ class SpecReader:
         self.warnings: list[str] = []
         self.lines: dict[str, int] = {}
         self.declared: dict[str, str] = {}
+        self.used: set[str] = set()
+        #: Problems that cause others (:meth:`fail_first`).
+        self.causes: list[Problem] = []
 
     # --- problems ---------------------------------------------------------------------
     def fail(self, field_name: str, message: str, node: Node | None = None) -> None:
@@ -70,10 +76,18 @@ class SpecReader:
         line = node.line if node is not None else self.lines.get(field_name)
         self.problems.append(Problem(field_name, message, line))
 
+    def fail_first(self, field_name: str, message: str, node: Node | None = None) -> None:
+        """:meth:`fail` for a problem that causes others (no coordinates: every section
+        sized by them fails too): it is reported before them, whatever its line."""
+        self.fail(field_name, message, node)
+        self.causes.append(self.problems[-1])
+
     def raise_problems(self) -> None:
-        """Raise one SpecError listing every problem in line order (none: return)."""
+        """Raise one SpecError listing every problem in line order, the causes of others
+        (:meth:`fail_first`) before them (none: return)."""
         if self.problems:
-            self.problems.sort(key=lambda p: (p.line is None, p.line or 0))
+            self.problems.sort(key=lambda p: (all(p is not c for c in self.causes),
+                                              p.line is None, p.line or 0))
             raise SpecError(self.source, self.problems)
 
     # --- structure --------------------------------------------------------------------
@@ -169,9 +183,9 @@ class SpecReader:
                       "(YAML reads yes/no/on/off as booleans; quote it)", node)
             return None
         try:
-            return parse_expression(node.text, names)
+            return parse_expression(node.text, _Uses(names, self.used))
         except ExpressionError as exc:
-            self.fail(field_name, str(exc), node)
+            self.fail(field_name, _with_suggestion(str(exc), names), node)
             return None
 
     def _exact_number(self, node: Node, field_name: str) -> sp.Expr | None:
@@ -194,6 +208,19 @@ class SpecReader:
             self.fail(path, f"{what} may not contain velocities ({names}){hint}", node)
             return False
         return True
+
+    def warn_unused(self) -> None:
+        """A warning for each declared parameter and definition that no expression uses
+        (not the model, not another parameter or definition, not the initial data)."""
+        for name, what in self.declared.items():
+            section = {"parameter": "parameters", "definition": "definitions"}.get(what)
+            if section is None or name in self.used:
+                continue
+            path = f"{section}.{name}"
+            where = f"{self.source}:{self.lines[path]}" if path in self.lines else self.source
+            self.warnings.append(
+                f"{where}: {path}: the {what} '{name}' is declared but no expression uses it "
+                "(a misspelt use, or left over: remove it, or use it where it was meant)")
 
     # --- names ------------------------------------------------------------------------
     def name_list(self, node: Node, field_name: str) -> list[tuple[str, Node]]:
@@ -225,6 +252,41 @@ class SpecReader:
         return True
 
 
+class _Uses(Mapping):
+    """The names an expression may use, recording each one it looks up into ``used``."""
+
+    def __init__(self, names: Mapping[str, sp.Basic], used: set[str]):
+        self._names, self._used = names, used
+
+    def __getitem__(self, key: str) -> sp.Basic:
+        value = self._names[key]
+        self._used.add(key)
+        return value
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._names
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
+#: Shortest similarity (difflib's ratio) of a declared name offered as a did-you-mean.
+SUGGESTION_CUTOFF = 0.6
+
+
+def _with_suggestion(message: str, names: Mapping[str, sp.Basic]) -> str:
+    """An "undeclared name 'yy'" message with the closest declared name, if one is close."""
+    found = re.fullmatch(r"undeclared name '([^']*)'", message)
+    if not found:
+        return message
+    hint = difflib.get_close_matches(found.group(1), [*names, *CONSTANTS], n=1,
+                                     cutoff=SUGGESTION_CUTOFF)
+    return f"{message}; did you mean '{hint[0]}'?" if hint else message
+
+
 def name_problem(name: str) -> str | None:
     """What is wrong with ``name`` as a declared name, or None."""
     if not _NAME_RE.match(name):
@@ -239,6 +301,29 @@ def name_problem(name: str) -> str | None:
     if len(name) > MAX_NAME_LENGTH:
         return f"name is too long (at most {MAX_NAME_LENGTH} characters)"
     return None
+
+
+#: Keys that belong inside a section, and where: a top-level `holonomic:` is meant as
+#: `constraints.holonomic`.
+NESTED_HOMES = {
+    "holonomic": "constraints", "nonholonomic": "constraints",
+    "q": "initial", "q_dot": "initial", "guess": "initial", "consistency": "initial",
+    "tolerance": "initial",
+    "t_start": "simulate", "t_end": "simulate", "method": "simulate", "rtol": "simulate",
+    "atol": "simulate", "formulation": "simulate", "backend": "simulate",
+    "max_steps": "simulate", "max_wall_time": "simulate", "baumgarte": "simulate",
+    "samples": "output", "every": "output", "times": "output", "include": "output",
+    "bounds": "equilibria", "grid": "sweep", "random": "sweep",
+}
+
+
+def misplaced_key_message(key: str) -> str | None:
+    """The message for a top-level key that belongs inside a section, or None."""
+    home = NESTED_HOMES.get(str(key))
+    if home is None:
+        return None
+    return (f"unknown key '{key}' at the top level; did you mean '{home}.{key}'? (write it "
+            f"under `{home}:`, indented)")
 
 
 def unknown_key_message(key: str, allowed, what: str = "key") -> str:

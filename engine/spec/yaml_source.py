@@ -195,7 +195,7 @@ def _refuse_anchors_and_tags(text: str, source: str) -> None:
     """Scan the event stream: anchors, aliases and explicit tags are refused up front,
     before any structure is built (so alias bombs cost nothing), and so are files with more
     than MAX_YAML_NODES values (the scan stops there, before composing anything)."""
-    problems: list[Problem] = []
+    found: dict[str, list[int | None]] = {}  # message -> its lines, in file order
     values = 0
     try:
         for event in yaml.parse(text, Loader=_LOADER):
@@ -207,24 +207,37 @@ def _refuse_anchors_and_tags(text: str, source: str) -> None:
                         "yaml", f"spec has too many values (more than {MAX_YAML_NODES})",
                         line)])
             if isinstance(event, yaml.AliasEvent):
-                problems.append(Problem("yaml", "aliases (*name) are not allowed", line))
+                found.setdefault("aliases (*name) are not allowed", []).append(line)
             elif getattr(event, "anchor", None):
-                problems.append(Problem("yaml", "anchors (&name) are not allowed", line))
+                found.setdefault("anchors (&name) are not allowed", []).append(line)
             # The parser sets `tag` only where one is written explicitly (`!!python/...`,
             # `!foo`); the standard YAML tags are harmless and allowed.
             tag = getattr(event, "tag", None)
             if tag is not None and tag not in _STANDARD_TAGS:
-                problems.append(Problem("yaml", f"tags are not allowed ({tag})", line))
-            if len(problems) >= 20:
-                break
+                found.setdefault(f"tags are not allowed ({tag})", []).append(line)
     except yaml.MarkedYAMLError as exc:
         line = exc.problem_mark.line + 1 if exc.problem_mark else None
         raise SpecError(source, [Problem("yaml", f"invalid YAML: {_one_line(exc.problem)}",
                                          line)]) from None
     except yaml.YAMLError as exc:
         raise SpecError(source, [Problem("yaml", f"invalid YAML: {_one_line(exc)}")]) from None
-    if problems:
-        raise SpecError(source, problems)
+    if found:
+        raise SpecError(source, [_once(message, lines) for message, lines in found.items()])
+
+
+#: Lines a repeated YAML problem lists after its count.
+REPEATED_LINES_SHOWN = 5
+
+
+def _once(message: str, lines: list[int | None]) -> Problem:
+    """One problem for a message found on many lines: at the first, with the count (a file
+    of many aliases says so once, not once per alias)."""
+    if len(lines) == 1:
+        return Problem("yaml", message, lines[0])
+    shown = ", ".join(str(x) for x in lines[:REPEATED_LINES_SHOWN] if x is not None)
+    more = ", ..." if len(lines) > REPEATED_LINES_SHOWN else ""
+    return Problem("yaml", f"{message} ({len(lines)} times, on lines {shown}{more})",
+                   lines[0])
 
 
 class _Converter:

@@ -38,6 +38,9 @@
 #define GRAM_MIN_RECIPROCAL_CONDITION 1e-10
 #define RANK_RCOND 1e-10
 #define JACOBI_MAX_SWEEPS 80
+/* engine/numeric/mass_check.py's MASS_MIN_RECIPROCAL_CONDITION: M is numerically singular
+ * when (min pivot / max pivot)^2 of its Cholesky factor, about 1/cond(M), is below it. */
+#define MASS_MIN_RECIPROCAL_CONDITION 1e-10
 
 /* Status codes (engine/compiled.py turns them into the Python driver's messages). */
 enum {
@@ -50,7 +53,8 @@ enum {
     ST_M_NOT_PD = 6,
     ST_NO_MEMORY = 7,
     ST_DEP_NONFINITE = 8, /* constraint-velocity: dependent velocities not finite */
-    ST_RESTART = 9        /* constraint-velocity: re-choose the dependent set (the caller) */
+    ST_RESTART = 9,       /* constraint-velocity: re-choose the dependent set (the caller) */
+    ST_M_SINGULAR = 10    /* M numerically singular (the pivot test of mass_check.py) */
 };
 
 /* A streamed run (Python's sink) reuses a window of sample rows: pause (ST_PAUSE) before a
@@ -233,14 +237,29 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
     for (int i = 0; i < n; i++) ws->a[i] = ws->Q[i];
 #elif CDYN_MASS == 1
     for (int i = 0; i < n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
-    for (int i = 0; i < n; i++) {
-        if (!(ws->M[i] > 0.0)) return ST_M_NOT_PD;
-        ws->sq[i] = sqrt(ws->M[i]);
-        ws->a[i] = ws->Q[i] / ws->sq[i] / ws->sq[i];
+    {
+        double dmin = INFINITY, dmax = 0.0;
+        for (int i = 0; i < n; i++) {
+            if (!(ws->M[i] > 0.0)) return ST_M_NOT_PD;
+            ws->sq[i] = sqrt(ws->M[i]);
+            ws->a[i] = ws->Q[i] / ws->sq[i] / ws->sq[i];
+            if (ws->M[i] < dmin) dmin = ws->M[i];
+            if (ws->M[i] > dmax) dmax = ws->M[i];
+        }
+        if (dmin / dmax < MASS_MIN_RECIPROCAL_CONDITION) return ST_M_SINGULAR;
     }
 #else
     for (int i = 0; i < n * n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
     if (cholesky(n, ws->M, ws->L, NULL)) return ST_M_NOT_PD;
+    {
+        double dmin = ws->L[0], dmax = ws->L[0];
+        for (int i = 1; i < n; i++) {
+            double d = ws->L[i * n + i];
+            if (d < dmin) dmin = d;
+            if (d > dmax) dmax = d;
+        }
+        if ((dmin / dmax) * (dmin / dmax) < MASS_MIN_RECIPROCAL_CONDITION) return ST_M_SINGULAR;
+    }
     cho_solve(n, ws->L, NULL, ws->Q, ws->a);
 #endif
     if (m == 0) {
