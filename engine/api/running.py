@@ -73,6 +73,8 @@ def run(spec: SpecLike, *, output: str | os.PathLike | bool | None = None,
             raise UsageError(f"{name}: must be a finite number, got {value!r}")
     from cdyn.engine.run.request import RunRequest
 
+    # as the CLI's flags: floats (an int t_end would hash as another input)
+    t_end, rtol, atol = (None if v is None else float(v) for v in (t_end, rtol, atol))
     request = RunRequest(method=method, rtol=rtol, atol=atol, t_end=t_end,
                          formulation=formulation, backend=backend,
                          overrides=override_strings(overrides))

@@ -136,6 +136,8 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
     from cdyn.engine.batch.worker import worker_init
     from cdyn.engine.run.request import RunRequest, resolve_options
 
+    if t_end is not None:  # as the CLI's --t-end: a float (1 and 1.0 are one task input)
+        t_end = float(t_end)
     sets = override_strings(overrides)
     loaded = as_spec(spec, overrides, warn)
     folder = Path(output) if output is not None else Path("outputs") / f"{loaded.name}-sweep"
