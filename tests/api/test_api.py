@@ -220,3 +220,31 @@ def test_importing_cdyn_imports_nothing_heavy():
 def test_unknown_attribute_is_an_attribute_error():
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         cdyn.nope  # noqa: B018
+
+
+@pytest.mark.slow
+def test_a_built_wheel_installs_the_cdyn_package(tmp_path):
+    """``import cdyn`` after a real (non-editable) install: the wheel holds the root
+    package from engine/api/root/ as ``cdyn/__init__.py`` and the API as
+    ``cdyn.engine.api``, and nothing of engine/api/root/ twice."""
+    import zipfile
+
+    root = Path(__file__).resolve().parents[2]
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels),
+                    str(root)], check=True, capture_output=True, timeout=900)
+    (wheel,) = wheels.glob("cdyn-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    assert "cdyn/__init__.py" in names and "cdyn/engine/api/running.py" in names
+    assert not any(n.startswith("cdyn/engine/api/root/") for n in names)
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
+                    str(target), str(wheel)], check=True, capture_output=True, timeout=900)
+    spec = tmp_path / "bead.yaml"
+    spec.write_text(BEAD)
+    code = (f"import cdyn; assert cdyn.__file__.startswith({str(target)!r}), cdyn.__file__; "
+            f"r = cdyn.run({str(spec)!r}, t_end=0.5); print(r.status, r.q.shape)")
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(target)})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ok (61, 2)"
