@@ -302,11 +302,15 @@ def workprecision(
 
 @app.command()
 def plot(
-    name: Annotated[str, typer.Argument(help="The plot to draw (see --list).",
-                                        show_default=False)] = "",
+    name: Annotated[str, typer.Argument(
+        help="The plot to draw (see --list), or a run result RESULT.h5 (its overview; "
+        "--option view=timeseries|phase|path|residuals for the others).",
+        show_default=False)] = "",
     inputs: Annotated[list[Path] | None, typer.Argument(
-        help="Result files (HDF5/JSON) the plot reads.", show_default=False)] = None,
-    output: Annotated[Path | None, typer.Option("-o", "--output", help="PNG to write.")]
+        help="Result files (HDF5/JSON) the plot reads; after RESULT.h5, further results "
+        "overlaid.", show_default=False)] = None,
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="Figure to write: .png (run plots also .svg, .pdf).")]
     = None,
     option: Annotated[list[str] | None, typer.Option(
         "--option", help="KEY=VALUE passed to the plot (repeatable).")] = None,
@@ -315,10 +319,10 @@ def plot(
     """Draw a figure from result files (never integrates)."""
     with _handle_errors():
         from cdyn.engine.errors import UsageError
-        from cdyn.engine.figures import PLOTS, draw
+        from cdyn.engine.figures import PLOTS, RESULT_PLOTS, draw
 
         if list_ or not name:
-            for key, fn in sorted(PLOTS.items()):
+            for key, fn in sorted({**PLOTS, **RESULT_PLOTS}.items()):
                 typer.echo(f"{key:<28} {(fn.__doc__ or '').strip().splitlines()[0]}")
             return
         if output is None:

@@ -13,7 +13,8 @@ The figures layer owns the drawing of result files; it reads the files (through
 may import every engine layer to its left (errors, io, spec, ..., analysis, batch) and is
 imported only by the CLI. The Lagrange-Dirichlet verdict of a set is read from the
 document's structured ``lagrange_dirichlet`` field, never from the reason text. This
-``__init__`` holds the plot registry :data:`PLOTS` and :func:`draw`.
+``__init__`` holds the plot registries :data:`PLOTS` (the paper's figures, PNG) and
+:data:`RESULT_PLOTS` (any result) and :func:`draw`.
 
 Modules:
 
@@ -24,7 +25,11 @@ Modules:
   and the 8B geometry), :mod:`.ex08b_views` (Figs. 6, 7 and 9, Example 8B in 3-D);
 - :mod:`.equilibrium_maps` (Figs. 10-11);
 - :mod:`.index` (index.md);
-- :mod:`.stability_map` (maps over two swept parameters, from `cdyn sweep`'s summary.h5).
+- :mod:`.stability_map` (maps over two swept parameters, from `cdyn sweep`'s summary.h5);
+- :mod:`.run_plots` and :mod:`.run_panels` (``run``: an overview and named views of any
+  run result, several overlaid; PNG, SVG or PDF): what `cdyn plot RESULT.h5 -o FIG`
+  draws when a result file stands where a plot name would;
+- :mod:`.output` (the atomic figure writer every plot ends with).
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ from cdyn.engine.figures import (
     ex08b,
     ex08b_views,
     index,
+    run_plots,
     stability_map,
 )
 
@@ -65,18 +71,30 @@ PLOTS: dict[str, PlotFn] = {
     "index": index.index,
     "stability-map": stability_map.stability_map,
 }
+#: Plots of any result (not of one paper figure): PNG, SVG or PDF.
+RESULT_PLOTS: dict[str, PlotFn] = {
+    "run": run_plots.run_plot,
+}
+#: A file with one of these extensions where a plot name stands is a run result: the
+#: ``run`` plot draws it (and the further inputs, overlaid).
+RESULT_SUFFIXES = (".h5", ".hdf5")
 
 
 def draw(name: str, inputs: list[Path], output: Path, options: dict[str, str]) -> str:
     """Draw plot ``name`` from ``inputs`` into ``output``; return a one-line caption.
+
+    A result file (``.h5``) given as ``name`` is drawn by the ``run`` plot, with
+    ``inputs`` overlaid.
 
     Raises
     ------
     UsageError
         For an unknown plot, missing or wrong inputs, or an unwritable output.
     """
+    if name not in PLOTS and Path(name).suffix.lower() in RESULT_SUFFIXES:
+        name, inputs = "run", [Path(name), *inputs]
     try:
-        fn = PLOTS[name]
+        fn = PLOTS[name] if name in PLOTS else RESULT_PLOTS[name]
     except KeyError:
         raise UsageError(f"plot: unknown plot '{name}' (see cdyn plot --list)") from None
     if not inputs:
@@ -84,4 +102,4 @@ def draw(name: str, inputs: list[Path], output: Path, options: dict[str, str]) -
     return fn([Path(p) for p in inputs], Path(output), dict(options))
 
 
-__all__ = ["PLOTS", "draw"]
+__all__ = ["PLOTS", "RESULT_PLOTS", "draw"]

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +24,7 @@ from cdyn.engine.analysis.verdicts import (
     TheoremResult,
 )
 from cdyn.engine.errors import ExpressionError, UsageError
+from cdyn.engine.figures.output import save_figure
 from cdyn.engine.io.hdf5 import open_result
 
 PAPER = "Udwadia & Bulatovic"
@@ -76,8 +75,11 @@ def equilibrium_marker(ax, x, y, entry: dict, size=70, zs=None) -> tuple[str, st
     """Draw one equilibrium at (x, y) (or (x, y, zs) on 3-D axes), filled with its verdict
     colour and with a green rim where the Main Result is undecided but the
     Lagrange-Dirichlet test proves it stable. Returns (legend label, colour, rimmed)."""
-    colour = verdict_colour(entry["verdict"])
-    ld = entry["verdict"] == INCONCLUSIVE and lagrange_dirichlet_stable(entry)
+    # Coloured by the paper's Main Result (the linearisation), which documents before the
+    # proven verdict existed store as their verdict.
+    main_result = entry.get("main_result", entry["verdict"])
+    colour = verdict_colour(main_result)
+    ld = main_result == INCONCLUSIVE and lagrange_dirichlet_stable(entry)
     rim = LD_RIM if ld else PLAIN_RIM
     kwargs = {"s": size, "color": colour, "zorder": 5, "edgecolors": rim["colour"],
               "linewidths": rim["width"]}
@@ -157,6 +159,8 @@ class Run:
     invariants: dict = field(default_factory=dict)
     q_recovered: np.ndarray | None = None
     solver: dict = field(default_factory=dict)
+    holonomic_rate: np.ndarray | None = None
+    metrics: dict = field(default_factory=dict)
 
     def coord(self, name: str) -> np.ndarray:
         return self.q[:, self._index(name)]
@@ -228,6 +232,10 @@ def load_run(path: Path, plot: str) -> Run:
                 q_recovered=f["q_recovered"][()] if "q_recovered" in f else None,
                 solver={k: (_attr_text(v) if isinstance(v, bytes | str) else v)
                         for k, v in f["solver"].attrs.items()} if "solver" in f else {},
+                holonomic_rate=(f["residuals/holonomic_rate"][()]
+                                if "residuals/holonomic_rate" in f else None),
+                metrics={k: (_attr_text(v) if isinstance(v, bytes | str) else v)
+                         for k, v in f["metrics"].attrs.items()} if "metrics" in f else {},
             )
         except (KeyError, ValueError) as exc:
             raise UsageError(f"plot {plot}: {path}: incomplete result file ({exc})") from None
@@ -353,37 +361,7 @@ def new_figure(figsize=(8.0, 6.0), **kwargs):
 def save_png(fig, output: Path, plot: str, meta: dict) -> None:
     """Write ``fig`` to ``output`` atomically (temporary name in the folder, os.replace),
     with ``meta`` (JSON) in the PNG text chunk ``cdyn`` for the index."""
-    import matplotlib.pyplot as plt
-
-    output = Path(output)
-    if output.suffix.lower() != ".png":
-        plt.close(fig)
-        raise UsageError(f"plot {plot}: -o {output}: expected a .png file name")
-    folder = output.parent if str(output.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".cdyn-tmp-{output.name}.", suffix=".png",
-                                   dir=folder)
-    except OSError as exc:
-        plt.close(fig)
-        raise UsageError(f"cannot write {output}: {exc.strerror or exc}") from None
-    os.close(fd)
-    text = json.dumps(meta, ensure_ascii=True, sort_keys=True, default=float)
-    try:
-        fig.savefig(tmp, format="png", dpi=110,
-                    metadata={"Title": meta.get("title", ""), "Software": "cdyn plot",
-                              "Description": meta.get("caption", ""), "cdyn": text})
-        os.replace(tmp, output)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise UsageError(f"cannot write {output}: {exc.strerror or exc}") from None
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    finally:
-        plt.close(fig)
+    save_figure(fig, output, plot, meta, formats=(".png",), dpi=110)
 
 
 def read_png_text(path: Path) -> dict[str, str]:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures._common import Options, read_png_text
+from cdyn.engine.io.permissions import set_publish_mode
 
 HEADER = """# Figures of Udwadia & Bulatovic, reproduced by cdyn
 
@@ -91,6 +92,7 @@ def index(inputs, output, options) -> str:
     try:
         with os.fdopen(fd, "w") as handle:
             handle.write(text)
+            set_publish_mode(handle.fileno())  # mkstemp's 0600 would survive the rename
         os.replace(tmp, output)
     except BaseException:
         with contextlib.suppress(OSError):

@@ -1,0 +1,282 @@
+"""Panels of the generic run plots (`cdyn plot RESULT.h5`): one function per kind of axes.
+
+Every panel draws one or more runs (:class:`~cdyn.engine.figures._common.Run`) on given
+axes. Colour names the quantity (a coordinate, a residual kind, an invariant), the line
+style names the file, so an overlay of formulations reads as "same colour, other dash".
+Long runs are thinned to an envelope (the minimum and maximum of each bucket of samples),
+so a peak is never lost and a million-sample run draws as fast as a short one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdyn.engine.figures._common import Run
+
+#: Samples drawn per line at most; beyond, each bucket keeps its minimum and maximum.
+MAX_POINTS = 20000
+#: Line styles of overlaid files, in input order.
+FILE_STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1)), (0, (1, 3)))
+#: Residual kinds: the dataset, its symbol, its colour.
+RESIDUALS = (("holonomic", r"$|\phi|$", "tab:blue"),
+             ("holonomic_rate", r"$|\dot\phi|$", "tab:orange"),
+             ("nonholonomic", r"$|\psi|$", "tab:green"))
+#: Colours of the invariants' drift (after the residuals' three).
+INVARIANT_COLOURS = ("tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
+                     "tab:cyan", "tab:gray", "navy")
+#: A value below this fraction of a series' peak is zero at the panel's scale: left out
+#: (a gap in the line; log axes cannot show 0).
+ZERO_FRACTION = 1e-20
+#: The drift is taken relative to max(|I(0)|, DRIFT_SCALE_MIN), as the run's
+#: max_rel_drift_<name> metric is: the same number as the title block's.
+DRIFT_SCALE_MIN = 1.0
+
+
+@dataclass
+class Trace:
+    """How one run is drawn: its line style and its legend label."""
+
+    run: Run
+    style: object
+    label: str
+
+
+def colour(i: int) -> str:
+    """The colour of the i-th quantity of a panel."""
+    return f"C{i % 10}"
+
+
+def thin(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
+    """(t, y) with at most about ``max_points`` samples: each bucket of samples keeps its
+    minimum and maximum (in time order), so the drawn envelope is the data's."""
+    n = len(t)
+    if n <= max_points:
+        return t, y
+    buckets = max_points // 2
+    edges = np.linspace(0, n, buckets + 1).astype(int)
+    keep = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        if b > a:
+            seg = y[a:b]
+            keep += sorted({a + int(np.argmin(seg)), a + int(np.argmax(seg))})
+    keep = np.asarray(keep)
+    return t[keep], y[keep]
+
+
+def log_ready(values: np.ndarray) -> tuple[np.ndarray, bool]:
+    """``values`` (>= 0) ready for a log axis: zeros (and values below ZERO_FRACTION of
+    the peak, zero at this scale) become NaN, a gap in the line (a log axis has no 0; a
+    floor would draw every exact zero as a spike). Returns the array and whether any value
+    is positive (an all-zero series is not drawn)."""
+    values = np.asarray(values, dtype=float)
+    finite = values[np.isfinite(values)]
+    peak = float(finite.max()) if finite.size else 0.0
+    if not peak > 0:
+        return values, False
+    return np.where(values > peak * ZERO_FRACTION, values, np.nan), True
+
+
+def log_series(ax, t, values, col, style, raw: bool = True) -> bool:
+    """|v(t)| drawn thin and light (``raw``; left out of overlays, where it would hide the
+    comparison), its running maximum (what the growth exponent is fitted to) bold on top;
+    False when the series is exactly zero (nothing drawn)."""
+    y, positive = log_ready(values)
+    if not positive:
+        return False
+    running = np.fmax.accumulate(np.where(np.isfinite(y), y, 0.0))
+    if raw:
+        ax.semilogy(*thin(t, y), color=col, ls=style, lw=0.6, alpha=0.35)
+    ax.semilogy(*thin(t, np.where(running > 0, running, np.nan)), color=col, ls=style,
+                lw=1.6)
+    return True
+
+
+def time_panel(ax, traces: list[Trace], names: list[str], velocities: bool) -> None:
+    """Chosen coordinates (or their velocities) against t."""
+    for tr in traces:
+        for i, name in enumerate(names):
+            y = tr.run.vel(name) if velocities else tr.run.coord(name)
+            ax.plot(*thin(tr.run.t, y), color=colour(i), ls=tr.style, lw=1.2)
+    ax.set_ylabel("velocities $\\dot q$" if velocities else "coordinates $q$")
+    quantity_legend(ax, [(f"{n}_dot" if velocities else n, colour(i))
+                         for i, n in enumerate(names)])
+
+
+def invariant_panel(ax, traces: list[Trace], names: list[str]) -> None:
+    """Chosen invariants against t."""
+    for tr in traces:
+        for i, name in enumerate(names):
+            y = invariant(tr.run, name)
+            ax.plot(*thin(tr.run.t, y), color=INVARIANT_COLOURS[i % len(INVARIANT_COLOURS)],
+                    ls=tr.style, lw=1.2)
+    ax.set_ylabel("invariants $I$")
+    quantity_legend(ax, [(n, INVARIANT_COLOURS[i % len(INVARIANT_COLOURS)])
+                         for i, n in enumerate(names)])
+
+
+def residual_panel(ax, traces: list[Trace]) -> None:
+    """max_i |phi_i|, max_i |d/dt phi_i| and max_i |psi_i| against t on a log axis, the
+    legend giving each kind's growth exponent (from the run's metrics)."""
+    entries, drawn, exact = [], False, []
+    for tr in traces:
+        for key, symbol, col in RESIDUALS:
+            arr = residual(tr.run, key)
+            if arr is None or not arr.shape[1]:
+                continue
+            label = symbol + growth_text(tr.run, key)
+            if not log_series(ax, tr.run.t, np.max(np.abs(arr), axis=1), col, tr.style,
+                              raw=len(traces) == 1):
+                exact.append(symbol)
+                continue
+            drawn = True
+            if len(traces) == 1:
+                entries.append((label, col))
+    if len(traces) > 1:
+        kinds = {key for tr in traces for key, *_ in RESIDUALS
+                 if residual(tr.run, key) is not None and residual(tr.run, key).shape[1]}
+        entries = [(sym, col) for key, sym, col in RESIDUALS if key in kinds]
+    ax.set_ylabel("constraint residual (max over constraints)")
+    if not drawn:
+        empty_note(ax, ("exactly zero: " + ", ".join(dict.fromkeys(exact))) if exact
+                   else "no constraints")
+        return
+    quantity_legend(ax, entries)
+    file_legend(ax, traces)
+    exact_note(ax, exact, "exactly zero")
+
+
+def drift_panel(ax, traces: list[Trace], names: list[str]) -> None:
+    """|I(t) - I(0)| / max(|I(0)|, 1) of each invariant against t on a log axis, the
+    legend giving each drift's growth exponent."""
+    entries, drawn, exact = [], False, []
+    for tr in traces:
+        for i, name in enumerate(names):
+            col = INVARIANT_COLOURS[i % len(INVARIANT_COLOURS)]
+            values = invariant(tr.run, name)
+            scale = max(abs(float(values[0])), DRIFT_SCALE_MIN)
+            if not log_series(ax, tr.run.t, np.abs(values - values[0]) / scale, col,
+                              tr.style, raw=len(traces) == 1):
+                exact.append(name)
+                continue
+            drawn = True
+            if len(traces) == 1:
+                entries.append((name + growth_text(tr.run, f"drift_{name}"), col))
+    if len(traces) > 1:
+        entries = [(n, INVARIANT_COLOURS[i % len(INVARIANT_COLOURS)])
+                   for i, n in enumerate(names)]
+    ax.set_ylabel(r"drift $|I - I(0)|\,/\,\max(|I(0)|, 1)$")
+    if not names:
+        empty_note(ax, "no invariants in the spec")
+        return
+    if not drawn:
+        empty_note(ax, "no drift: " + ", ".join(dict.fromkeys(exact)) + " exactly constant")
+        return
+    quantity_legend(ax, entries)
+    file_legend(ax, traces)
+    exact_note(ax, exact, "exactly constant")
+
+
+def phase_panel(ax, traces: list[Trace], name: str, i: int) -> None:
+    """q_i against q_dot_i, with the start (circle) and the end (square) marked."""
+    for tr in traces:
+        x, y = tr.run.coord(name), tr.run.vel(name)
+        ax.plot(*thin(x, y), color=colour(i), ls=tr.style, lw=1.0)
+        ax.plot(x[0], y[0], "o", color=colour(i), ms=5, mec="k", mew=0.6)
+        ax.plot(x[-1], y[-1], "s", color=colour(i), ms=5, mec="k", mew=0.6)
+    ax.set_xlabel(name)
+    ax.set_ylabel(f"{name}_dot")
+
+
+def path_panel(ax, traces: list[Trace], names: list[str], equal: bool) -> None:
+    """The path in configuration space: two or three coordinates against each other,
+    start (circle) and end (square) marked."""
+    for k, tr in enumerate(traces):
+        xs = [tr.run.coord(n) for n in names]
+        col = colour(k)
+        ax.plot(*xs, color=col, ls=tr.style, lw=1.0)
+        for index, marker in ((0, "o"), (-1, "s")):
+            point = [[x[index]] for x in xs]
+            kw = {"depthshade": False} if len(names) == 3 else {}
+            ax.scatter(*point, marker=marker, color=col, s=40, edgecolors="k",
+                       linewidths=0.6, zorder=5, **kw)
+    pad = {"labelpad": 12} if len(names) == 3 else {}
+    ax.set_xlabel(names[0], **pad)
+    ax.set_ylabel(names[1], **pad)
+    if len(names) == 3:
+        ax.set_zlabel(names[2], **pad)
+    ax.text2D(0.01, 0.01, "circle: start, square: end", transform=ax.transAxes, fontsize=8,
+              color="0.3") if len(names) == 3 else ax.text(
+        0.01, 0.01, "circle: start, square: end", transform=ax.transAxes, fontsize=8,
+        color="0.3")
+    if equal:
+        ax.set_aspect("equal", adjustable="datalim") if len(names) == 2 else \
+            ax.set_box_aspect([np.ptp(np.concatenate([t.run.coord(n) for t in traces]))
+                               or 1.0 for n in names])
+
+
+def residual(run: Run, key: str) -> np.ndarray | None:
+    return {"holonomic": run.holonomic, "holonomic_rate": run.holonomic_rate,
+            "nonholonomic": run.nonholonomic}[key]
+
+
+def invariant(run: Run, name: str) -> np.ndarray:
+    from cdyn.engine.errors import UsageError
+
+    try:
+        return np.asarray(run.invariants[name], dtype=float)
+    except KeyError:
+        raise UsageError(f"{run.path}: no invariant '{name}' (has: "
+                         f"{', '.join(run.invariants) or 'none'})") from None
+
+
+def growth_text(run: Run, key: str) -> str:
+    """" (k = 0.77)": the growth exponent of running max |v| ~ (t - t0)^k, when fitted."""
+    k = run.metrics.get(f"growth_exponent_{key}")
+    return "" if k is None or not np.isfinite(float(k)) else f"  ($k$ = {exponent(k)})"
+
+
+def exponent(k) -> str:
+    """A growth exponent to two decimals (never "-0.00")."""
+    return f"{float(k):.2f}".replace("-0.00", "0.00")
+
+
+def quantity_legend(ax, entries: list[tuple[str, str]]) -> None:
+    """A legend of colours (one per quantity), in columns when there are many."""
+    from matplotlib.lines import Line2D
+
+    if not entries:
+        return
+    handles = [Line2D([], [], color=c, lw=1.6) for _, c in entries]
+    ax.legend(handles, [label for label, _ in entries], fontsize=8, loc="best",
+              ncol=1 + (len(entries) - 1) // 6, framealpha=0.85)
+
+
+def file_legend(ax, traces: list[Trace]) -> None:
+    """For an overlay, a second legend: the line style of each file (bold lines: running
+    maxima)."""
+    from matplotlib.lines import Line2D
+
+    if len(traces) < 2:
+        return
+    first = ax.get_legend()
+    handles = [Line2D([], [], color="0.2", ls=tr.style, lw=1.6) for tr in traces]
+    ax.legend(handles, [tr.label for tr in traces], fontsize=8, loc="lower right",
+              framealpha=0.85, title="running max of", title_fontsize=8)
+    if first is not None:  # the quantities' legend stays, out of the files' corner
+        first.set_loc("center right")
+        ax.add_artist(first)
+
+
+def exact_note(ax, names: list[str], what: str) -> None:
+    """A note in the corner naming the series that are exactly zero or constant."""
+    if names:
+        ax.text(0.01, 0.02, f"{what}: " + ", ".join(dict.fromkeys(names)),
+                transform=ax.transAxes, fontsize=8, color="0.3")
+
+
+def empty_note(ax, text: str) -> None:
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center",
+            fontsize=10, color="0.35")
+    ax.set_yticks([])

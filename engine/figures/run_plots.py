@@ -1,0 +1,300 @@
+"""Plots of any run result: `cdyn plot RESULT.h5 [MORE.h5 ...] -o FIGURE.(png|svg|pdf)`.
+
+The plot ``run`` (what a result file standing where a plot name would stand draws) has
+these views, chosen with ``--option view=...``:
+
+- ``overview`` (default): coordinates and velocities against t, the constraint residuals
+  and the invariants' drift on log axes with their growth exponents;
+- ``timeseries``: chosen coordinates, velocities and invariants against t;
+- ``phase``: q_i against q_dot_i for chosen coordinates;
+- ``path``: the path in configuration space, two or three chosen coordinates (3-D);
+- ``residuals``: the residual and drift panels of the overview, larger.
+
+Several files are overlaid (one line style each): formulations, methods or tolerances
+compared. A title block names the spec, the status, formulation, method, backend and
+tolerances, and the measured max |phi|, |psi|, drifts and growth exponents, so the figure
+goes into a report as it is.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cdyn.engine.errors import UsageError
+from cdyn.engine.figures import run_panels as panels
+from cdyn.engine.figures._common import Options, Run, load_run, make_meta, new_figure
+from cdyn.engine.figures.output import save_figure
+from cdyn.engine.io.records import read_root_attrs
+
+PLOT = "run"
+VIEWS = ("overview", "timeseries", "phase", "path", "residuals")
+OPTIONS = {"view": "overview", "coordinates": "", "velocities": "", "invariants": "",
+           "labels": "", "title": "", "aspect": "auto"}
+#: Other cdyn files, each with what draws it (a clear message instead of "not a run").
+OTHER_FORMATS = {
+    "cdyn.sweep": "a sweep summary: draw it with `cdyn plot stability-map`, or plot one "
+                  "of the sweep's task-*.h5 files",
+    "cdyn.equilibria": "an equilibria document: draw it with `cdyn plot fig10` or "
+                       "`fig11`, or `cdyn equilibria` prints it",
+    "cdyn.checkpoint": "a checkpoint (a restart file, not a result): finish the run with "
+                       "`cdyn run --resume`",
+    "cdyn.workprecision": "a work-precision table: `cdyn workprecision --plot` draws it",
+}
+#: A 2-D path is drawn with equal axes when its coordinate ranges differ by less than
+#: this factor (lengths of one system); otherwise each axis is scaled to its data.
+EQUAL_ASPECT_RATIO = 5.0
+#: Inches of one panel row and of one title line.
+ROW_HEIGHT, TITLE_LINE = 3.0, 0.22
+FIG_WIDTH = 11.0
+
+
+def run_plot(inputs: list[Path], output: Path, options: dict[str, str]) -> str:
+    """Overview and views of any `cdyn run` result (overlay several files)."""
+    opts = Options(PLOT, options, OPTIONS)
+    view = opts.text("view")
+    if view not in VIEWS:
+        raise UsageError(f"plot {PLOT}: option view: expected one of {', '.join(VIEWS)}, "
+                         f"got '{view}'")
+    runs = [_load(path) for path in inputs]
+    if len(runs) > len(panels.FILE_STYLES):
+        raise UsageError(f"plot {PLOT}: at most {len(panels.FILE_STYLES)} files can be "
+                         f"overlaid, got {len(runs)}")
+    traces = _traces(runs, opts)
+    title = _title_lines(traces, opts.text("title"))
+    draw = {"overview": _overview, "timeseries": _timeseries, "phase": _phase,
+            "path": _path, "residuals": _residuals}[view]
+    fig, top = draw(traces, opts, len(title))
+    _title_block(top, title)
+    caption = f"{view} of {', '.join(str(r.path) for r in runs)}"
+    meta = make_meta(PLOT, title[0], caption, f"{view} of {len(runs)} run(s)", "",
+                     {"status": [r.status for r in runs],
+                      **{k: [r.metrics.get(k) for r in runs] for k in _metric_keys(runs)}},
+                     [r.describe() for r in runs])
+    save_figure(fig, output, PLOT, meta)
+    return caption
+
+
+def _load(path: Path) -> Run:
+    attrs = read_root_attrs(Path(path), ["format"]) or {}
+    fmt = str(attrs.get("format", ""))
+    if fmt in OTHER_FORMATS:
+        raise UsageError(f"plot {PLOT}: {path} is {OTHER_FORMATS[fmt]}")
+    return load_run(Path(path), PLOT)
+
+
+def _traces(runs: list[Run], opts: Options) -> list[panels.Trace]:
+    labels = _names(opts, "labels", [])
+    if labels and len(labels) != len(runs):
+        raise UsageError(f"plot {PLOT}: option labels: {len(labels)} labels for "
+                         f"{len(runs)} files")
+    if not labels:
+        labels = [f"{r.path.name}: {r.formulation}, {r.solver.get('method', '?')}"
+                  for r in runs]
+    return [panels.Trace(r, panels.FILE_STYLES[i], labels[i]) for i, r in enumerate(runs)]
+
+
+def _names(opts: Options, key: str, default: list[str]) -> list[str]:
+    """A comma-separated option: the names given, ``none`` for none, or ``default``."""
+    raw = opts.text(key).strip()
+    if not raw or raw == "all":
+        return list(default)
+    if raw == "none":
+        return []
+    return [n.strip() for n in raw.split(",") if n.strip()]
+
+
+def _coordinates(traces, opts: Options, key: str = "coordinates") -> list[str]:
+    names = _names(opts, key, traces[0].run.names)
+    for tr in traces:
+        for name in names:
+            tr.run.coord(name)  # refuses a name the run does not have, naming the file
+    return names
+
+
+def _invariants(traces, opts: Options) -> list[str]:
+    names = _names(opts, "invariants", list(traces[0].run.invariants))
+    for tr in traces:
+        for name in names:
+            panels.invariant(tr.run, name)
+    return names
+
+
+def _figure(rows: int, cols: int, title_lines: int, projection=None, height=ROW_HEIGHT):
+    fig = new_figure(figsize=(FIG_WIDTH, rows * height + title_lines * TITLE_LINE + 0.4),
+                     layout="constrained")
+    top, body = fig.subfigures(2, 1, height_ratios=[title_lines * TITLE_LINE + 0.25,
+                                                    rows * height])
+    kw = {"subplot_kw": {"projection": projection}} if projection else {}
+    axes = body.subplots(rows, cols, squeeze=False, **kw)
+    return fig, top, axes
+
+
+def _time_axes(axes) -> None:
+    first = axes[0]
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.grid(True, which="minor", axis="y", alpha=0.1)
+        if ax is not first:
+            ax.sharex(first)
+        ax.set_xlabel("t")
+
+
+def _overview(traces, opts: Options, title_lines: int):
+    names = _coordinates(traces, opts)
+    fig, top, axes = _figure(2, 2, title_lines)
+    panels.time_panel(axes[0, 0], traces, names, velocities=False)
+    panels.time_panel(axes[0, 1], traces, _coordinates(traces, opts, "velocities")
+                      if opts.text("velocities") else names, velocities=True)
+    panels.residual_panel(axes[1, 0], traces)
+    invariants = _invariants(traces, opts)
+    if invariants or len(names) < 2:
+        panels.drift_panel(axes[1, 1], traces, invariants)
+        _time_axes(list(axes.ravel()))
+        return fig, top
+    # No invariant to watch: the path in the plane of the first two coordinates instead.
+    panels.path_panel(axes[1, 1], traces, names[:2], equal=_equal(traces, names[:2], "auto"))
+    axes[1, 1].grid(True, alpha=0.3)
+    axes[1, 1].set_title("path (no invariants in the spec)", fontsize=9)
+    _time_axes(list(axes.ravel()[:3]))
+    return fig, top
+
+
+def _residuals(traces, opts: Options, title_lines: int):
+    fig, top, axes = _figure(2, 1, title_lines)
+    panels.residual_panel(axes[0, 0], traces)
+    panels.drift_panel(axes[1, 0], traces, _invariants(traces, opts))
+    _time_axes(list(axes.ravel()))
+    return fig, top
+
+
+def _timeseries(traces, opts: Options, title_lines: int):
+    names = _coordinates(traces, opts)
+    vnames = _coordinates(traces, opts, "velocities")
+    inv = _invariants(traces, opts)
+    rows = [r for r in (("q", names), ("q_dot", vnames), ("I", inv)) if r[1]]
+    if not rows:
+        raise UsageError(f"plot {PLOT}: view timeseries: nothing to draw (every list is "
+                         "'none')")
+    fig, top, axes = _figure(len(rows), 1, title_lines, height=2.4)
+    for ax, (kind, chosen) in zip(axes[:, 0], rows, strict=True):
+        if kind == "I":
+            panels.invariant_panel(ax, traces, chosen)
+        else:
+            panels.time_panel(ax, traces, chosen, velocities=kind == "q_dot")
+    _time_axes(list(axes[:, 0]))
+    return fig, top
+
+
+def _phase(traces, opts: Options, title_lines: int):
+    names = _coordinates(traces, opts)
+    cols = min(3, len(names))
+    rows = -(-len(names) // cols)
+    fig, top, axes = _figure(rows, cols, title_lines, height=3.4)
+    for i, ax in enumerate(axes.ravel()):
+        if i < len(names):
+            panels.phase_panel(ax, traces, names[i], i)
+            ax.grid(True, alpha=0.3)
+        else:
+            ax.set_axis_off()
+    return fig, top
+
+
+def _path(traces, opts: Options, title_lines: int):
+    default = traces[0].run.names[:3]
+    names = _coordinates(traces, opts) if opts.text("coordinates") else default
+    if len(names) not in (2, 3):
+        raise UsageError(f"plot {PLOT}: view path: needs 2 or 3 coordinates (option "
+                         f"coordinates=x,y[,z]), got {len(names)}: {', '.join(names)}; a "
+                         "one-coordinate system has view=phase or view=timeseries")
+    aspect = opts.text("aspect")
+    if aspect not in ("auto", "equal", "data"):
+        raise UsageError(f"plot {PLOT}: option aspect: expected auto, equal or data, got "
+                         f"'{aspect}'")
+    equal = _equal(traces, names, aspect)
+    fig, top, axes = _figure(1, 1, title_lines, projection="3d" if len(names) == 3 else None,
+                        height=6.5)
+    ax = axes[0, 0]
+    panels.path_panel(ax, traces, names, equal)
+    if len(names) == 2:
+        ax.grid(True, alpha=0.3)
+    if len(traces) > 1:
+        panels.quantity_legend(ax, [(tr.label, panels.colour(k))
+                                    for k, tr in enumerate(traces)])
+    return fig, top
+
+
+def _equal(traces, names: list[str], aspect: str) -> bool:
+    """Equal axes: when asked, or (auto) when the coordinates' ranges are alike."""
+    if aspect != "auto":
+        return aspect == "equal"
+    spans = [max(float(np.ptp(tr.run.coord(n))) for tr in traces) for n in names]
+    return min(spans) > 0 and max(spans) / min(spans) < EQUAL_ASPECT_RATIO
+
+
+def _title_lines(traces, custom: str) -> list[str]:
+    """Line 1: what is shown; then one line per file: status, solver, measured numbers."""
+    runs = [tr.run for tr in traces]
+    specs = ", ".join(dict.fromkeys(r.spec_name for r in runs))
+    sources = ", ".join(dict.fromkeys(r.spec_source for r in runs if r.spec_source))
+    head = custom or (f"{specs}: {len(runs)} runs overlaid" if len(runs) > 1 else specs)
+    lines = [head + (f"   ({sources})" if sources and not custom else "")]
+    for tr in traces:
+        r = tr.run
+        prefix = f"[{_dash_name(tr.style)}] {tr.label}: " if len(traces) > 1 else ""
+        status = r.status if r.status == "ok" else f"{r.status.upper()} ({r.message})"
+        s = r.solver
+        lines.append(f"{prefix}status {status}; {r.formulation} formulation, "
+                     f"{s.get('method', '?')}, {s.get('backend', '?')} backend, rtol "
+                     f"{float(s.get('rtol', 0)):.1e}, atol {float(s.get('atol', 0)):.1e}; "
+                     f"t in [{float(r.t[0]):g}, {float(r.t[-1]):g}], {len(r.t)} samples")
+        measured = _measured(r)
+        if measured:
+            lines.append(("    " if prefix else "") + measured)
+    if any("(k " in line for line in lines):
+        lines.append("k: growth exponent of the running maximum (bold lines), max |v| ~ "
+                     "(t - t0)^k: 0 bounded, 1 linear, 2 quadratic growth")
+    return lines
+
+
+def _measured(run: Run) -> str:
+    m, parts = run.metrics, []
+    for key, symbol in (("holonomic", "|φ|"), ("holonomic_rate", "|dφ/dt|"),
+                        ("nonholonomic", "|ψ|")):
+        if f"max_abs_{key}" in m:
+            parts.append(f"max {symbol} {float(m[f'max_abs_{key}']):.2e}"
+                         + _k(m, key))
+    for name in run.invariants:
+        if f"max_rel_drift_{name}" in m:
+            parts.append(f"max drift {name} {float(m[f'max_rel_drift_{name}']):.2e}"
+                         + _k(m, f"drift_{name}"))
+    return "; ".join(parts)
+
+
+def _k(metrics: dict, key: str) -> str:
+    k = metrics.get(f"growth_exponent_{key}")
+    return f" (k {panels.exponent(k)})" if k is not None else ""
+
+
+def _dash_name(style) -> str:
+    return {"-": "solid", "--": "dashed", ":": "dotted", "-.": "dash-dot"}.get(
+        style, "dash-dot-dot" if style == panels.FILE_STYLES[4] else "sparse dots")
+
+
+def _title_block(top, lines: list[str]) -> None:
+    """The title block: the headline in bold, then the files' lines (a run that did not
+    finish in red)."""
+    height = top.get_figure(root=True).get_size_inches()[1] * top.bbox.height / \
+        top.get_figure(root=True).bbox.height
+    line = TITLE_LINE / height  # one line, as a fraction of the block
+    top.text(0.01, 1 - 0.3 * line, lines[0], fontsize=12, fontweight="bold", va="top",
+             ha="left")
+    for i, text in enumerate(lines[1:], start=1):
+        bad = "status " in text and "status ok" not in text
+        top.text(0.01, 1 - (i + 0.6) * line, text, fontsize=9, va="top", ha="left",
+                 color="tab:red" if bad else "0.15")
+
+
+def _metric_keys(runs: list[Run]) -> list[str]:
+    return sorted({k for r in runs for k in r.metrics if k.startswith(("max_", "growth_"))})
