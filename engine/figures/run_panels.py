@@ -50,18 +50,24 @@ def colour(i: int) -> str:
 
 def thin(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     """(t, y) with at most about ``max_points`` samples: each bucket of samples keeps its
-    minimum and maximum (in time order), so the drawn envelope is the data's."""
+    minimum and maximum (in time order), so the drawn envelope is the data's. NaN samples
+    (gaps) are kept out of the extremes."""
     n = len(t)
     if n <= max_points:
         return t, y
-    buckets = max_points // 2
-    edges = np.linspace(0, n, buckets + 1).astype(int)
-    keep = []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        if b > a:
-            seg = y[a:b]
-            keep += sorted({a + int(np.argmin(seg)), a + int(np.argmax(seg))})
-    keep = np.asarray(keep)
+    size = -(-n // (max_points // 2))  # samples per bucket
+    whole = n // size * size
+    blocks = [np.arange(whole).reshape(-1, size)]
+    rest = np.arange(whole, n)
+    picks = []
+    for idx in blocks + ([rest[None, :]] if rest.size else []):
+        vals = y[idx]
+        finite = np.isfinite(vals)
+        low = np.where(finite, vals, np.inf).argmin(axis=1)
+        high = np.where(finite, vals, -np.inf).argmax(axis=1)
+        rows = np.arange(len(idx))
+        picks += [idx[rows, low], idx[rows, high]]
+    keep = np.unique(np.concatenate(picks))
     return t[keep], y[keep]
 
 
