@@ -23,6 +23,7 @@ from cdyn.engine.spec.analysis_sections import (
     read_sweep,
     read_workprecision,
 )
+from cdyn.engine.spec.families import expand_families
 from cdyn.engine.spec.lagrangian_section import (
     ENERGY,
     JACOBI_INTEGRAL,
@@ -63,6 +64,7 @@ TOP_LEVEL_KEYS = (
     "cdyn", "name", "description", "coordinates", "parameters", "definitions", "mass",
     "kinetic_energy", "dissipation", "forces", "potential", "constraints", "invariants",
     "initial", "simulate", "output", "equilibria", "reference", "workprecision", "sweep",
+    "indices", "boundary",
 )
 #: Longest spec name (it names output files).
 MAX_NAME_LENGTH = 100
@@ -225,6 +227,8 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         if key not in TOP_LEVEL_KEYS:
             reader.fail(key, misplaced_key_message(key)
                         or unknown_key_message(key, TOP_LEVEL_KEYS), node)
+    # Indexed families become ordinary entries before any section is read.
+    expand_families(reader, overrides)
 
     _read_version(reader)
     name = _read_name(reader, default_name)

@@ -29,6 +29,8 @@ MAX_NAME_LENGTH = 64
 MAX_NUMBER_TEXT = 400
 
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+#: The index values in the name of an expanded entry: ``[i=7]``, ``[i=2, j=3]``.
+_BINDING_RE = re.compile(r"\[[A-Za-z][A-Za-z0-9_]*=-?\d+(, [A-Za-z][A-Za-z0-9_]*=-?\d+)*\]")
 _NUMBER_RE = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 _RESERVED = {"t", *CONSTANTS, *FUNCTIONS}
 #: YAML 1.1 float spellings of not-a-number and infinity (signs stripped, lower case).
@@ -57,6 +59,10 @@ class SpecReader:
         Every declared name and what declared it ("coordinate", "parameter", ...).
     used : set of str
         Every declared name an expression read so far refers to (:meth:`warn_unused`).
+    labels : dict of str to str
+        The name problems use for a field made by expanding an indexed family
+        (``constraints.holonomic[6]`` -> ``constraints.holonomic[i=7]``; see
+        :mod:`.families`), with the fields below it.
     """
 
     def __init__(self, root: Node, source: str):
@@ -69,12 +75,24 @@ class SpecReader:
         self.used: set[str] = set()
         #: Problems that cause others (:meth:`fail_first`).
         self.causes: list[Problem] = []
+        self.labels: dict[str, str] = {}
 
     # --- problems ---------------------------------------------------------------------
     def fail(self, field_name: str, message: str, node: Node | None = None) -> None:
         """Record a problem at ``node``'s line (or the field's recorded line, if any)."""
         line = node.line if node is not None else self.lines.get(field_name)
-        self.problems.append(Problem(field_name, message, line))
+        self.problems.append(Problem(self.label(field_name), message, line))
+
+    def label(self, field_name: str) -> str:
+        """``field_name`` under its expanded entry's name (:attr:`labels`), if it has one."""
+        if not self.labels:
+            return field_name
+        for cut in [len(field_name)] + [m.start() for m in
+                                        re.finditer(r"[.\[]", field_name)][::-1]:
+            head = self.labels.get(field_name[:cut])
+            if head is not None:
+                return head + field_name[cut:]
+        return field_name
 
     def fail_first(self, field_name: str, message: str, node: Node | None = None) -> None:
         """:meth:`fail` for a problem that causes others (no coordinates: every section
@@ -88,7 +106,8 @@ class SpecReader:
         if self.problems:
             self.problems.sort(key=lambda p: (all(p is not c for c in self.causes),
                                               p.line is None, p.line or 0))
-            raise SpecError(self.source, self.problems)
+            raise SpecError(self.source, _first_per_template(self.problems)
+                            if self.labels else self.problems)
 
     # --- structure --------------------------------------------------------------------
     def section(self, key: str) -> Node | None:
@@ -285,6 +304,24 @@ def _with_suggestion(message: str, names: Mapping[str, sp.Basic]) -> str:
     hint = difflib.get_close_matches(found.group(1), [*names, *CONSTANTS], n=1,
                                      cutoff=SUGGESTION_CUTOFF)
     return f"{message}; did you mean '{hint[0]}'?" if hint else message
+
+
+def _first_per_template(problems: list[Problem]) -> list[Problem]:
+    """One problem per expanded template (same line, same field but for the index values
+    ``[i=7]``), saying how many entries share it: N = 200 copies of one mistake are one."""
+    groups: dict[tuple, list[Problem]] = {}
+    for p in problems:
+        groups.setdefault((p.line, _BINDING_RE.sub("[]", p.field)), []).append(p)
+    out = []
+    for group in groups.values():
+        first = group[0]
+        if len(group) > 1 and _BINDING_RE.search(first.field):
+            first = Problem(first.field, f"{first.message} (and {len(group) - 1} more "
+                            "entries of this template)", first.line)
+            out.append(first)
+        else:
+            out.extend(group)
+    return out
 
 
 def name_problem(name: str) -> str | None:

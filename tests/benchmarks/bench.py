@@ -49,13 +49,14 @@ import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-sys.path.insert(0, str(HERE))
-from chain import write_chain  # noqa: E402
 
 PY = sys.executable
 CDYN = str(Path(sys.executable).with_name("cdyn"))
 EX01 = ROOT / "specs" / "paper" / "ex01_nonautonomous_parabola.yaml"
 STIFF = ROOT / "specs" / "stiff" / "stiff_spring.yaml"
+#: The benchmark chain: one spec for every N (``--set N=...``); tests/benchmarks/chain.py
+#: writes the same system out entry by entry.
+CHAIN = ROOT / "specs" / "families" / "chain.yaml"
 #: Start-up figures are the median of at least this many processes.
 CLI_REPEATS = 5
 BASELINE = HERE / "naive_baseline.py"
@@ -134,15 +135,15 @@ class Bench:
     def chain(self, sizes: list[int]):
         print("Planar chain of N masses (n = 2N, m = N), t in [0, 1], rtol 1e-8, atol 1e-10")
         for N in sizes:
-            spec = write_chain(N, self.work / f"chain{N}.yaml")
+            size = ("--set", f"N={N}")
             cold_runs, warm_runs = [], []
             reps = self.repeats if N <= 50 else 1
             warm_cache = None
             for _ in range(reps):
                 cache = self.cache()
-                cold_runs.append(self.cdyn_run(spec, cache))
+                cold_runs.append(self.cdyn_run(CHAIN, cache, *size))
                 warm_cache = cache
-                warm_runs.append(self.cdyn_run(spec, warm_cache))
+                warm_runs.append(self.cdyn_run(CHAIN, warm_cache, *size))
 
             def med(runs, key):
                 return statistics.median(key(w, s) for w, s in runs)

@@ -1,4 +1,10 @@
-"""Spec generator for the benchmark chain: N point masses in the plane, Cartesian coordinates.
+"""The benchmark chain written out entry by entry: N point masses in the plane, Cartesian
+coordinates.
+
+The benchmarks run the chain as one spec for every N, specs/families/chain.yaml with
+``--set N=...`` (indexed families); this script writes the same system with every name and
+constraint spelled out (2N names, N constraints), as one would by hand. Tests compare the
+two, and use the mass variants below, which the family spec does not have.
 
 Mass k sits at (x_k, y_k); link k joins mass k-1 to mass k (mass 0 is the pinned origin),
 so n = 2N coordinates and m = N holonomic length constraints
