@@ -213,7 +213,8 @@ def equilibria(
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Also write the document (.json or .h5).")] = None,
 ) -> None:
-    """Find all equilibrium sets and classify their conditional stability (Main Result)."""
+    """Find all equilibrium sets and classify their conditional stability: the Main Result
+    (linearisation) and the energy theorems; the proof column names what decided."""
     with _handle_errors():
         import json
 

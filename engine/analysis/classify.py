@@ -1,8 +1,11 @@
 """`cdyn equilibria`: find the equilibrium sets and classify them; the JSON document.
 
-Each set gets a :class:`SetVerdict` (the Main Result and the Lagrange-Dirichlet test as
-data); its ``reason`` text is made from those fields, and the document also stores the
-Lagrange-Dirichlet result as the object ``lagrange_dirichlet`` for programs to read.
+Each set gets a :class:`SetVerdict`: the Main Result, the energy theorems (each a
+:class:`~.verdicts.TheoremResult`) and the :class:`~.proof.Decision` that combines them
+(the verdict is the strongest result proven, its ``proof`` the test that proves it). The
+``reason`` text is made from those fields; the document stores them as data for programs
+to read: ``verdict``, ``proof``, ``proofs``, ``main_result`` (the linearisation's verdict),
+``theorems`` and, as before, ``lagrange_dirichlet``.
 """
 
 from __future__ import annotations
@@ -13,10 +16,15 @@ from pathlib import Path
 
 import sympy as sp
 
+from cdyn.engine.analysis.energy_forces import EnergyModel, energy_model
 from cdyn.engine.analysis.equilibria import EquilibriumProblem, EquilibriumSet, find_equilibria
+from cdyn.engine.analysis.kelvin_chetaev import kelvin_chetaev
+from cdyn.engine.analysis.kelvin_tait_chetaev import kelvin_tait_chetaev
 from cdyn.engine.analysis.lagrange_dirichlet import lagrange_dirichlet
+from cdyn.engine.analysis.morse_bott import morse_bott
+from cdyn.engine.analysis.proof import Decision, decide
 from cdyn.engine.analysis.stability import StabilityAnalysis, StabilityResult
-from cdyn.engine.analysis.verdicts import TheoremResult
+from cdyn.engine.analysis.verdicts import LAGRANGE_DIRICHLET, TheoremResult
 from cdyn.engine.errors import Problem, SpecError, UsageError
 from cdyn.engine.io.hdf5 import set_attrs, write_atomic, write_text_atomic
 from cdyn.engine.model.system import ConstrainedSystem
@@ -40,8 +48,11 @@ class SetVerdict:
     ----------
     stability : StabilityResult
         The Main Result on the set, with its characteristic polynomial and regions.
-    lagrange_dirichlet : TheoremResult
-        The Lagrange-Dirichlet test (``hypotheses_met`` False where it does not apply).
+    theorems : tuple of TheoremResult
+        The energy theorems in the order of preference (instability, Kelvin-Tait-Chetaev,
+        Lagrange-Dirichlet, Morse-Bott); ``hypotheses_met`` False where one does not apply.
+    decision : Decision
+        The verdict proven and by what.
     problem_notes : tuple of str
         Caveats of the whole problem (e.g. psi(q, 0) does not vanish).
     numeric : bool
@@ -49,30 +60,46 @@ class SetVerdict:
     """
 
     stability: StabilityResult
-    lagrange_dirichlet: TheoremResult
+    theorems: tuple[TheoremResult, ...]
+    decision: Decision
     problem_notes: tuple[str, ...] = ()
     numeric: bool = False
 
     @property
     def verdict(self) -> str:
-        return self.stability.verdict
+        return self.decision.verdict
+
+    @property
+    def lagrange_dirichlet(self) -> TheoremResult:
+        return next(t for t in self.theorems if t.theorem == LAGRANGE_DIRICHLET)
 
     @property
     def reason(self) -> str:
-        """The reason text users see, made from the fields above."""
+        """The reason text users see, made from the fields above (the Lagrange-Dirichlet
+        sentence last among the theorems)."""
         parts = [self.stability.reason, *self.problem_notes]
-        sentence = self.lagrange_dirichlet.sentence()
-        if sentence:
-            parts.append(sentence)
+        ordered = [t for t in self.theorems if t.theorem != LAGRANGE_DIRICHLET]
+        for t in (*ordered, self.lagrange_dirichlet):
+            sentence = t.sentence()
+            if sentence:
+                parts.append(sentence)
+        parts.extend(f"CONFLICT (please report): {c}" for c in self.decision.conflicts)
         if self.numeric:
             parts.append(NUMERIC_SOURCE_NOTE)
         return REASON_SEPARATOR.join(parts)
 
 
+#: The energy theorems, in the order in which they may decide an inconclusive set.
+THEOREMS = (kelvin_chetaev, kelvin_tait_chetaev, lagrange_dirichlet, morse_bott)
+
+
 def classify_set(problem: EquilibriumProblem, analysis: StabilityAnalysis,
-                 s: EquilibriumSet) -> SetVerdict:
-    """The Main Result and the Lagrange-Dirichlet test on one set."""
-    return SetVerdict(analysis.classify(s), lagrange_dirichlet(problem, s),
+                 energy: EnergyModel, s: EquilibriumSet) -> SetVerdict:
+    """The Main Result and the energy theorems on one set, and the verdict they prove."""
+    stability = analysis.classify(s)
+    theorems = tuple(test(energy, s) for test in THEOREMS)
+    parameter = str(s.parameters[0]) if len(s.parameters) == 1 else ""
+    return SetVerdict(stability, theorems, decide(stability, theorems, parameter),
                       tuple(problem.notes), s.source == "numeric")
 
 
@@ -89,11 +116,14 @@ def set_entry(s: EquilibriumSet, verdict: SetVerdict) -> dict:
                             if s.kind == "continuum" and s.source == "symbolic" else None),
         "characteristic_polynomial": sp.sstr(c.polynomial),
         "zero_roots": c.zero_roots,
-        "verdict": c.verdict,
+        "verdict": verdict.verdict,
+        "proof": verdict.decision.proof,
+        "proofs": list(verdict.decision.proofs),
+        "main_result": c.verdict,
         "reason": verdict.reason,
-        "regions": [{"parameter": r.parameter, "from": r.low, "to": r.high,
-                     "verdict": r.verdict} for r in c.regions],
+        "regions": [r.to_json() for r in verdict.decision.regions],
         "lagrange_dirichlet": verdict.lagrange_dirichlet.to_json(),
+        "theorems": [t.to_json() for t in verdict.theorems],
         "_shape": s.shape,
     }
 
@@ -113,9 +143,12 @@ def analyze(spec: Spec) -> tuple[dict, list[str]]:
             "system (M, Q, phi and psi free of t)", None)])
     problem, sets, notes = find_equilibria(system)
     analysis = StabilityAnalysis(problem)
-    out_sets = [set_entry(s, classify_set(problem, analysis, s)) for s in sets]
+    energy = energy_model(system)
+    out_sets = [set_entry(s, classify_set(problem, analysis, energy, s)) for s in sets]
+    # The notes are part of the document, so every output form (table, --json, .json,
+    # .h5) carries them.
     doc = {"spec": spec.name, "n": system.n, "h": system.h, "u": system.u, "m": system.m,
-           "sets": out_sets}
+           "sets": out_sets, "notes": list(notes)}
     return doc, notes
 
 
@@ -131,25 +164,35 @@ def format_table(doc: dict, notes: list[str]) -> str:
              f"{len(doc['sets'])} equilibrium set(s)"]
     if not doc["sets"]:
         lines.append("  no equilibria")
-    header = f"  {'#':>2}  {'kind':<10} {'dim':>3}  {'where':<40} {'zeros':>5}  verdict"
+    header = (f"  {'#':>2}  {'kind':<10} {'dim':>3}  {'where':<40} {'zeros':>5}  "
+              f"{'verdict':<36}  proof")
     if doc["sets"]:
         lines.append(header)
     for i, s in enumerate(doc["sets"]):
-        if s["point"] is not None:
-            where = ", ".join(f"{k}={v:.6g}" for k, v in s["point"].items())
-        else:
-            where = f"{s['_shape']}: " + ", ".join(f"{e} = 0" for e in s["equations"])
-        lines.append(f"  {i:>2}  {s['kind']:<10} {s['dimension']:>3}  {where:<40} "
-                     f"{s['zero_roots']:>5}  {s['verdict']}")
+        lines.append(f"  {i:>2}  {s['kind']:<10} {s['dimension']:>3}  {_where(s):<40} "
+                     f"{s['zero_roots']:>5}  {s['verdict']:<36}  {s['proof'] or '-'}")
         lines.append(f"      char. polynomial: {s['characteristic_polynomial']}")
         for r in s["regions"]:
             lo = "-inf" if r["from"] is None else f"{r['from']:.10g}"
             hi = "inf" if r["to"] is None else f"{r['to']:.10g}"
-            lines.append(f"      {r['parameter']} in ({lo}, {hi}): {r['verdict']}")
+            lines.append(f"      {r['parameter']} in ({lo}, {hi}): {r['verdict']}"
+                         + (f" ({r['proof']})" if r.get("proof") else ""))
         lines.append(f"      reason: {s['reason']}")
     for note in notes:
         lines.append(f"  note: {note}")
     return "\n".join(lines)
+
+
+def _where(s: dict) -> str:
+    """The "where" column: a point's coordinates, or a set's shape and equations (a set
+    without equations, such as a surface filling q-space, by its free parameters)."""
+    if s["point"] is not None:
+        return ", ".join(f"{k}={v:.6g}" for k, v in s["point"].items())
+    if s["equations"]:
+        return f"{s['_shape']}: " + ", ".join(f"{e} = 0" for e in s["equations"])
+    if s["parameters"]:
+        return f"{s['_shape']}: every " + ", ".join(s["parameters"]) + " (no equation)"
+    return f"{s['_shape']}: numeric sample"
 
 
 def write(doc: dict, notes: list[str], path: Path, spec: Spec) -> None:

@@ -16,6 +16,9 @@ solve fails or times out, the numeric sets are the answer.
 from __future__ import annotations
 
 import multiprocessing
+import pickle
+import subprocess
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +28,8 @@ from cdyn.engine.model.system import ConstrainedSystem
 
 #: Default time limit of the symbolic solve (s); `equilibria.symbolic_timeout` overrides it.
 SYMBOLIC_TIMEOUT = 30.0
+#: Time a separate solver interpreter gets to start (import sympy) beyond the time limit (s).
+SUBPROCESS_STARTUP = 20.0
 #: Default number of starts of the numeric search; `equilibria.starts` overrides it.
 NUMERIC_STARTS = 200
 #: Default half-width of the numeric search box; `equilibria.bounds` overrides it per coordinate.
@@ -148,11 +153,34 @@ def _solve_worker(eqs, q, conn):
         conn.close()
 
 
+def _solve_in_subprocess(eqs, q, timeout: float) -> tuple[list | None, str]:
+    """sympy.solve in a separate interpreter (:mod:`.solve_child`), killed at ``timeout``:
+    the way to bound the solve's time inside a daemonic process (a Dask worker), where
+    multiprocessing may not start children."""
+    try:
+        done = subprocess.run([sys.executable, "-m", "cdyn.engine.analysis.solve_child",
+                               repr(float(timeout))], input=pickle.dumps((eqs, q)),
+                              capture_output=True, timeout=timeout + SUBPROCESS_STARTUP)
+    except subprocess.TimeoutExpired:
+        return None, f"symbolic solve exceeded {timeout:g} s; numeric search only"
+    try:
+        status, value = pickle.loads(done.stdout)
+    except Exception:  # no answer: the child died (its stderr says why)
+        tail = done.stderr.decode(errors="replace").strip().splitlines()[-1:] or ["no output"]
+        return None, f"symbolic solve failed ({tail[0]}); numeric search only"
+    if status == "ok":
+        return value, ""
+    return None, f"symbolic solve failed ({value}); numeric search only"
+
+
 def solve_symbolic(problem: EquilibriumProblem, timeout: float) -> tuple[list | None, str]:
-    """sympy.solve in a forked child with a time limit. Returns (solutions or None, note)."""
+    """sympy.solve in a forked child with a time limit (in a separate interpreter when this
+    process is daemonic). Returns (solutions or None, note)."""
     eqs = _split_sums_of_squares(problem.equations, problem.q)
     if not eqs:
         return [{}], ""
+    if multiprocessing.current_process().daemon:
+        return _solve_in_subprocess(eqs, problem.q, timeout)
     try:
         ctx = multiprocessing.get_context("fork")
     except ValueError:
@@ -387,7 +415,22 @@ def numeric_roots(problem: EquilibriumProblem, bounds: dict, starts: int, seed: 
         if any(np.max(np.abs(x - y)) <= DEDUP_TOL * (1 + np.max(np.abs(y))) for y in found):
             continue
         found.append(x)
-    return found, (fun, fjac)
+    return _merge_multiple_roots(found, (fun, fjac)), (fun, fjac)
+
+
+def _merge_multiple_roots(found: list[np.ndarray], residual) -> list[np.ndarray]:
+    """One root per multiple root: least squares stops far from a multiple root (at x ~
+    1e-3 for x**3), on either side, so two roots closer than the Gauss-Newton steps still
+    left at them (times MULTIPLE_ROOT_REACH) are one; the root with the shortest step
+    stands for the group."""
+    steps = [_newton_step(residual, x) for x in found]
+    order = sorted(range(len(found)), key=steps.__getitem__)
+    kept: list[int] = []
+    for i in order:
+        if not any(np.max(np.abs(found[i] - found[j])) <=
+                   MULTIPLE_ROOT_REACH * (steps[i] + steps[j]) for j in kept):
+            kept.append(i)
+    return [found[i] for i in sorted(kept)]
 
 
 def _newton_step(residual, x: np.ndarray) -> float:

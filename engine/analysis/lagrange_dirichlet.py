@@ -1,93 +1,55 @@
-"""The Lagrange-Dirichlet test at an isolated equilibrium: a strict minimum of the potential
-on the constraint manifold proves stability where the Main Result may stay undecided.
+"""The Lagrange-Dirichlet theorem at an isolated equilibrium: a strict minimum of the
+amended potential W = V - T0 on the constraint manifold proves stability where the Main
+Result may stay undecided.
 
-It applies to a system with a potential V, no other forces and only holonomic constraints.
-The Hessian of V - mu . phi (mu the multipliers, grad V = phi_q^T mu) is restricted to the
-tangent space of phi = 0 at the equilibrium; positive eigenvalues mean a strict minimum.
+Hypotheses (checked after parameter substitution, :mod:`.energy_forces`): catastatic
+constraints, a potential V - T0, Q_nc = 0 (no forces but -dV/dq and those of T), an
+isolated equilibrium. Conclusion: the Jacobi integral T2 + W is conserved and has a strict
+minimum at (q*, 0), so it is a Lyapunov function: stable. "Strict" is decided by the
+restricted Hessian and, where it is singular, by the higher-order terms along its null
+directions (:mod:`.strict_minimum`).
 """
 
 from __future__ import annotations
 
-import numpy as np
-import sympy as sp
-
-from cdyn.engine.analysis.equilibria import EquilibriumProblem, EquilibriumSet
+from cdyn.engine.analysis.energy_forces import NO_FORCES, EnergyModel
+from cdyn.engine.analysis.equilibria import EquilibriumSet
+from cdyn.engine.analysis.strict_minimum import STRICT
 from cdyn.engine.analysis.verdicts import (
     CONCLUDES_STABLE,
     LAGRANGE_DIRICHLET,
+    Hypothesis,
     TheoremResult,
     not_applicable,
 )
 
-#: Singular values of the constraint Jacobian below this (relative to the largest, at least
-#: 1) are zero: the rank that fixes the tangent space.
-RANK_TOL = 1e-10
-#: Restricted Hessian eigenvalues within this (relative to the largest |eigenvalue|, at
-#: least 1) of zero make the test undecided.
-EIGENVALUE_TOL = 1e-10
+
+def isolated_hypothesis(s: EquilibriumSet) -> Hypothesis:
+    return Hypothesis("isolated equilibrium", s.kind == "isolated",
+                      "an isolated point" if s.kind == "isolated" else
+                      f"a {s.dimension}-dimensional continuum")
 
 
-def lagrange_dirichlet(problem: EquilibriumProblem, s: EquilibriumSet) -> TheoremResult:
-    """The Lagrange-Dirichlet test at ``s`` (not applicable unless ``s`` is an isolated
-    equilibrium of a potential system with only holonomic constraints)."""
-    system = problem.system
-    spec = system.spec
-    # With a kinetic energy T = T2 + T1 + T0 the potential of the test is the amended
-    # V - T0 (T1's gyroscopic forces do no work); a T depending on t has no such test.
-    parts = system.kinetic_energy_parts
-    if parts is not None and any(p.has(system.t) for p in parts):
-        return not_applicable(LAGRANGE_DIRICHLET)
-    if system.amended_potential is None or system.u or s.kind != "isolated":
-        return not_applicable(LAGRANGE_DIRICHLET)
-    if any(f != 0 for f in spec.forces):
-        return not_applicable(LAGRANGE_DIRICHLET)
-    Z, hess = _restricted_hessian_parts(problem, s)
-    if Z.shape[1] == 0:
-        return TheoremResult(LAGRANGE_DIRICHLET, True, None,
-                             "no free directions on the constraint manifold")
-    eig = np.linalg.eigvalsh(Z.T @ hess @ Z)
-    name = "V - T0" if parts is not None and parts[2] != 0 else "V"
-    return _outcome(tuple(float(e) for e in eig), name)
+def checked(*hypotheses: Hypothesis) -> tuple[tuple[Hypothesis, ...], bool]:
+    """The hypotheses up to and including the first that fails, and whether all hold."""
+    out = []
+    for h in hypotheses:
+        out.append(h)
+        if not h.met:
+            return tuple(out), False
+    return tuple(out), True
 
 
-def _restricted_hessian_parts(problem: EquilibriumProblem, s: EquilibriumSet
-                              ) -> tuple[np.ndarray, np.ndarray]:
-    """(Z, H): a basis of the tangent space of phi = 0 at the point, shape (n, n - rank),
-    and the Hessian of V - mu . phi there, shape (n, n)."""
-    system = problem.system
-    spec = system.spec
-    subs = spec.parameter_substitution()
-    q = system.q
-    point = dict(s.parametrization.items())
-    V = system.amended_potential.xreplace(subs)
-    grad = np.array([float(sp.diff(V, c).xreplace(point)) for c in q])
-    hess = np.array([[float(sp.diff(V, a, b).xreplace(point)) for b in q] for a in q])
-    if not system.h:
-        return np.eye(len(q)), hess
-    phi = [e.xreplace(subs) for e in system.phi]
-    J = np.array([[float(sp.diff(f, c).xreplace(point)) for c in q] for f in phi])
-    mu, *_ = np.linalg.lstsq(J.T, grad, rcond=None)
-    for k, f in enumerate(phi):
-        hess = hess - mu[k] * np.array([[float(sp.diff(f, a, b).xreplace(point))
-                                          for b in q] for a in q])
-    _, sv, vt = np.linalg.svd(J)
-    rank = int((sv > RANK_TOL * max(1.0, sv.max(initial=0.0))).sum())
-    return vt[rank:].T, hess
-
-
-def _outcome(eig: tuple[float, ...], name: str = "V") -> TheoremResult:
-    """The test's verdict from the restricted Hessian eigenvalues (ascending); ``name``
-    names the potential tested (V, or the amended V - T0) in the reason."""
-    scale = EIGENVALUE_TOL * max(1.0, max(abs(e) for e in eig))
-    if min(eig) > scale:
-        shown = ", ".join(f"{e:.6g}" for e in eig)
+def lagrange_dirichlet(energy: EnergyModel, s: EquilibriumSet) -> TheoremResult:
+    """The Lagrange-Dirichlet test at ``s``."""
+    hyps, ok = checked(isolated_hypothesis(s), energy.catastatic,
+                       energy.potential_hypothesis(), energy.forces_hypothesis((NO_FORCES,)))
+    if not ok:
+        return not_applicable(LAGRANGE_DIRICHLET, hyps)
+    test = energy.minimum_at(s)
+    if test.kind == STRICT:
         return TheoremResult(LAGRANGE_DIRICHLET, True, CONCLUDES_STABLE,
-                             f"{name} has a strict minimum on the constraint manifold (restricted "
-                             f"Hessian eigenvalues {shown}): stable", eig)
-    if min(eig) < -scale:
-        return TheoremResult(LAGRANGE_DIRICHLET, True, None,
-                             f"not a minimum of {name} on the constraint manifold (restricted "
-                             f"Hessian eigenvalue {min(eig):.6g} < 0); the theorem gives no "
-                             "stability", eig)
+                             test.detail + ": stable", test.eigenvalues, hyps)
     return TheoremResult(LAGRANGE_DIRICHLET, True, None,
-                         "restricted Hessian is singular; the test is inconclusive", eig)
+                         test.detail + "; the theorem gives no stability", test.eigenvalues,
+                         hyps)

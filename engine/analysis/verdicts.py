@@ -2,12 +2,14 @@
 figures import this module without the symbolic stack).
 
 A verdict is one of the paper's four strings (Sec. 4, Main Result and Remark 2), kept as
-named constants so that every layer compares against the same spelling. A sufficient
-stability theorem other than the Main Result (today the Lagrange-Dirichlet theorem) is
-reported as a :class:`TheoremResult`: whether its hypotheses hold, what it concludes, and
-the detail shown to users. The reason text of the equilibria document is *made from* these
-fields; programs read the fields (the ``lagrange_dirichlet`` object of each set), never
-the text.
+named constants so that every layer compares against the same spelling. A theorem other
+than the Main Result (Lagrange-Dirichlet, Kelvin-Tait-Chetaev, Kelvin-Chetaev, Morse-Bott)
+is reported as a :class:`TheoremResult`: which hypotheses hold, what it concludes, and the
+detail shown to users. The reason text of the equilibria document is *made from* these
+fields; programs read the fields (the ``lagrange_dirichlet`` and ``theorems`` objects and
+the ``proof`` of each set), never the text. A set's verdict is the strongest that a test
+proves: the linearisation where it decides, else a theorem whose hypotheses hold; the
+``proof`` field names which (:data:`LINEARISATION` or a theorem's name).
 """
 
 from __future__ import annotations
@@ -27,8 +29,45 @@ SEVERITY = {UNSTABLE: 3, INCONCLUSIVE: 2, STABLE: 1, ASYMPTOTIC: 0}
 
 #: Name of the Lagrange-Dirichlet theorem, as it opens its sentence in the reason text.
 LAGRANGE_DIRICHLET = "Lagrange-Dirichlet"
+#: Kelvin-Tait-Chetaev: gyroscopic and dissipative forces added to a strict minimum.
+KELVIN_TAIT_CHETAEV = "Kelvin-Tait-Chetaev"
+#: Kelvin-Chetaev instability: no minimum of V - T0 and complete dissipation.
+KELVIN_CHETAEV = "Kelvin-Chetaev instability"
+#: The set form of Lagrange-Dirichlet: a Morse-Bott minimum manifold of V - T0.
+MORSE_BOTT = "Morse-Bott set stability"
+#: The ``proof`` of a verdict the paper's Main Result (the linearisation) decides.
+LINEARISATION = "linearisation (Main Result)"
 #: The conclusion of a theorem that proves stability.
 CONCLUDES_STABLE = "stable"
+#: The conclusion of a theorem that proves asymptotic stability.
+CONCLUDES_ASYMPTOTIC = "asymptotically stable"
+#: The conclusion of a theorem that proves instability.
+CONCLUDES_UNSTABLE = "unstable"
+#: The paper's verdict a theorem's conclusion gives (all verdicts are conditional: they
+#: concern motions that satisfy the constraints).
+VERDICT_OF_CONCLUSION = {CONCLUDES_STABLE: STABLE, CONCLUDES_ASYMPTOTIC: ASYMPTOTIC,
+                         CONCLUDES_UNSTABLE: UNSTABLE}
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One hypothesis of a theorem, as checked at an equilibrium set.
+
+    Attributes
+    ----------
+    name : str
+        What is assumed, e.g. ``"Q_nc = 0"``.
+    met : bool
+    detail : str
+        What the check found (shown to users and stored in the document).
+    """
+
+    name: str
+    met: bool
+    detail: str = ""
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "met": self.met, "detail": self.detail}
 
 
 @dataclass(frozen=True)
@@ -50,7 +89,12 @@ class TheoremResult:
         hypotheses are not met (then the reason text gets no sentence).
     eigenvalues : tuple of float
         The numbers the test rests on (for Lagrange-Dirichlet: the eigenvalues of the
-        Hessian of the potential restricted to the constraint manifold), shape (k,).
+        Hessian of V - T0 restricted to the constraint manifold), shape (k,).
+    hypotheses : tuple of Hypothesis
+        Each hypothesis with whether it holds (all met when ``hypotheses_met``).
+    regions : tuple of (float or None, float or None, bool)
+        For a one-parameter set: the stretches (low, high) of the parameter where the
+        theorem's conclusion holds (True) or not (False); empty otherwise.
     """
 
     theorem: str
@@ -58,10 +102,21 @@ class TheoremResult:
     conclusion: str | None
     detail: str = ""
     eigenvalues: tuple[float, ...] = ()
+    hypotheses: tuple[Hypothesis, ...] = ()
+    regions: tuple[tuple[float | None, float | None, bool], ...] = ()
 
     @property
     def proves_stable(self) -> bool:
-        return self.hypotheses_met and self.conclusion == CONCLUDES_STABLE
+        """Whether the theorem proves stability (asymptotic or not)."""
+        return self.hypotheses_met and self.conclusion in (CONCLUDES_STABLE,
+                                                           CONCLUDES_ASYMPTOTIC)
+
+    @property
+    def verdict(self) -> str | None:
+        """The paper's verdict the theorem proves, or None when it proves nothing."""
+        if not self.hypotheses_met or self.conclusion is None:
+            return None
+        return VERDICT_OF_CONCLUSION.get(self.conclusion)
 
     def sentence(self) -> str | None:
         """The sentence appended to the reason text, or None when the theorem does not apply."""
@@ -72,7 +127,9 @@ class TheoremResult:
     def to_json(self) -> dict:
         return {"theorem": self.theorem, "hypotheses_met": self.hypotheses_met,
                 "conclusion": self.conclusion, "detail": self.detail,
-                "eigenvalues": list(self.eigenvalues)}
+                "eigenvalues": list(self.eigenvalues),
+                "hypotheses": [h.to_json() for h in self.hypotheses],
+                "regions": [{"from": a, "to": b, "holds": ok} for a, b, ok in self.regions]}
 
     @classmethod
     def from_json(cls, data) -> TheoremResult | None:
@@ -87,6 +144,7 @@ class TheoremResult:
                    tuple(float(e) for e in data.get("eigenvalues") or ()))
 
 
-def not_applicable(theorem: str) -> TheoremResult:
-    """The result of a theorem whose hypotheses do not hold."""
-    return TheoremResult(theorem, False, None)
+def not_applicable(theorem: str, hypotheses: tuple[Hypothesis, ...] = ()) -> TheoremResult:
+    """The result of a theorem whose hypotheses do not hold (``hypotheses``: the checks
+    made, the failed one last)."""
+    return TheoremResult(theorem, False, None, hypotheses=tuple(hypotheses))
