@@ -36,6 +36,9 @@ class EquilibriumSet:
         The equations defining the set (each ``... = 0``).
     verdict : str
         One of the four verdicts of docs/stability.md.
+    proof : str
+        What decided the verdict: the linearisation (the Main Result) or an energy theorem
+        such as Lagrange-Dirichlet ("" when the document has no proof field).
     reason : str
         Why, in words (the Main Result's hypotheses, the Lagrange-Dirichlet test).
     characteristic_polynomial : str
@@ -60,6 +63,7 @@ class EquilibriumSet:
     zero_roots: int
     regions: list[dict] = field(default_factory=list)
     lagrange_dirichlet: dict = field(default_factory=dict)
+    proof: str = ""
     entry: dict = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -67,7 +71,7 @@ class EquilibriumSet:
         return cls(entry["kind"], entry["dimension"], entry["point"], list(entry["equations"]),
                    entry["verdict"], entry["reason"], entry["characteristic_polynomial"],
                    entry["zero_roots"], list(entry["regions"]),
-                   dict(entry["lagrange_dirichlet"]), dict(entry))
+                   dict(entry["lagrange_dirichlet"]), str(entry.get("proof", "")), dict(entry))
 
 
 @dataclass
