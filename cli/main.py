@@ -169,7 +169,8 @@ def run(
     atol: Annotated[float | None, typer.Option(help="Absolute tolerance.")] = None,
     t_end: Annotated[float | None, typer.Option("--t-end", help="Final time.")] = None,
     formulation: Annotated[str | None, typer.Option(
-        help="standard, constraint-velocity, projection or baumgarte.")] = None,
+        help="auto (the default: projection for a constrained system), standard, "
+        "constraint-velocity, projection or baumgarte.")] = None,
     backend: Annotated[str | None, typer.Option(
         help="auto (compiled where it applies), python or compiled.")] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,

@@ -35,6 +35,7 @@ from cdyn.engine.spec.family_templates import (
     TemplateError,
     integer,
     integer_range,
+    names_in,
     parse_range,
     parse_tree,
     split_clauses,
@@ -179,6 +180,14 @@ class _Expansion:
             items[key] = Node("map", node.line, items=sub, key_lines=node.key_lines)
         reader.root = Node("map", self.root.line, items=items, key_lines=self.root.key_lines)
 
+    def _range(self, ends, bindings: dict[str, int]) -> range:
+        """The values of a range A..B; the parameters its ends name count as used (a
+        chain whose N appears only in `indices: {i: 1..N}` must not be told that nothing
+        uses N)."""
+        values = integer_range(ends, bindings, self.scope)
+        self.reader.used.update(names_in(ends[0]) | names_in(ends[1]))
+        return values
+
     # --- indices, families, boundary ---------------------------------------------------
     def _read_indices(self) -> None:
         node = self.reader.section("indices")
@@ -212,7 +221,7 @@ class _Expansion:
                                  "{range: A..B, periodic: true}", child)
                 continue
             try:
-                values = integer_range(parse_range(text.text), {}, self.scope)
+                values = self._range(parse_range(text.text), {})
             except TemplateError as exc:
                 self.reader.fail(path, str(exc), text)
                 continue
@@ -235,7 +244,7 @@ class _Expansion:
         for s in subscripts:
             try:
                 if s in local:
-                    values = integer_range(parse_range(local[s]), {}, self.scope)
+                    values = self._range(parse_range(local[s]), {})
                 elif s in self.indices:
                     values = self.indices[s].values
                 else:
@@ -378,8 +387,7 @@ class _Expansion:
             yield dict(bindings)
             return
         name, source = loops[k]
-        values = source if isinstance(source, range) else integer_range(source, bindings,
-                                                                        self.scope)
+        values = source if isinstance(source, range) else self._range(source, bindings)
         for value in values:
             bindings[name] = value
             yield from self._bindings(loops, k + 1, bindings)

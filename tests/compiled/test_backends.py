@@ -225,9 +225,9 @@ def test_cache_is_reused_and_cleared(tmp_path, monkeypatch):
 
 def test_auto_falls_back_to_python_and_says_why(tmp_path, monkeypatch):
     spec = load_spec_text(EX01.replace("t_end: 40", "t_end: 1"), str(tmp_path / "s.yaml"))
+    # The projection formulation (the default for a constrained system) runs in C.
     sim = simulate(spec, RunRequest(formulation="projection"))
-    assert sim.solver_info["backend"] == "python"
-    assert "projection" in sim.solver_info["backend_note"]
+    assert sim.solver_info["backend"] == "compiled"
     sim = simulate(spec, RunRequest(method="BDF"))
     assert sim.solver_info["backend"] == "python"
     assert "BDF" in sim.solver_info["backend_note"]
@@ -251,8 +251,8 @@ def test_backend_option_is_validated_and_recorded(tmp_path):
     assert res.exit_code == 0, res.output
     with h5py.File(out, "r") as f:
         assert f["solver"].attrs["backend"] == "compiled"
-    res = runner.invoke(app, ["run", str(spec_path), "--formulation", "projection", "-o",
-                              str(out)])
+    # BDF has no C driver: refused under backend: compiled, naming the field.
+    res = runner.invoke(app, ["run", str(spec_path), "--method", "BDF", "-o", str(out)])
     assert res.exit_code == 2 and "simulate.backend" in res.output
     res = runner.invoke(app, ["run", str(spec_path), "--backend", "fast", "-o", str(out)])
     assert res.exit_code == 2 and "--backend" in res.output
@@ -573,7 +573,12 @@ def test_auto_backend_choice_for_the_new_compiled_cases(tmp_path):
     assert sim.solver_info["backend"] == "python"
     assert "BDF" in sim.solver_info["backend_note"]
     with pytest.raises(SpecError, match="compiled backend cannot run this"):
-        simulate(spec, RunRequest(formulation="projection", backend="compiled"))
+        simulate(spec, RunRequest(formulation="constraint-velocity", method="BDF",
+                                  backend="compiled"))
+    # The projection formulation runs in C with both compiled methods.
+    for method in ("DOP853", "Radau"):
+        sim = simulate(spec, RunRequest(formulation="projection", method=method))
+        assert sim.solver_info["backend"] == "compiled" and sim.traj.status == "ok"
 
 
 @pytest.mark.skipif(compiler() is None, reason="no C compiler")

@@ -59,7 +59,9 @@ def test_run_reports_growth_exponents_that_match_the_stored_residuals(tmp_path):
     """Example 1 to t = 2000 (standard): the run's growth_exponent_holonomic agrees with
     an independent fit of |phi| from the written file (window maxima, t >= 20)."""
     out = tmp_path / "long.h5"
-    run(load_spec(STIFF_SPECS / "long_horizon_ex01.yaml"), out, RunRequest(), progress=False)
+    # The standard formulation by name: the default (auto) projects and has no drift to fit.
+    run(load_spec(STIFF_SPECS / "long_horizon_ex01.yaml"), out,
+        RunRequest(formulation="standard"), progress=False)
     with h5py.File(out, "r") as f:
         t = f["t"][()]
         phi = f["residuals/holonomic"][:, 0]

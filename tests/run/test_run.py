@@ -287,7 +287,9 @@ def test_hdf5_contract(tmp_path):
         for key in ("method", "formulation", "rtol", "atol", "nfev", "n_steps", "setup_s",
                     "integrate_s", "total_s"):
             assert key in s
-        assert s["method"] == "DOP853" and s["formulation"] == "standard"
+        # The default formulation (auto) projects a constrained system, and says so.
+        assert s["method"] == "DOP853" and s["formulation"] == "projection"
+        assert s["formulation_requested"] == "auto"
         g = f["initial"]
         assert np.isnan(g["q_given"][0]) and g["q_given"][1] == 0.5
         assert g["q0"][0] == pytest.approx(0.125)

@@ -408,7 +408,9 @@ def test_audit_flags_a_run_that_stepped_across_the_rank_loss(monkeypatch):
 
     with monkeypatch.context() as patch:
         patch.setattr(dynamics_module, "RANK_LOSS_RCOND", 0.0)
-        wrong = sim("rank_loss_tangent_cylinders", method="RK45", backend="python")
+        # The standard formulation (no projection to fail at the tangency first).
+        wrong = sim("rank_loss_tangent_cylinders", method="RK45", backend="python",
+                    formulation="standard")
     assert wrong.traj.status == "ok"
     t, q, _ = arrays(wrong)
     assert np.abs(q - ref_rank_loss(t)[0]).max() > 1.0  # really on the wrong branch

@@ -244,3 +244,13 @@ def test_cli_exit_2_with_field_and_line(tmp_path):
     assert f"{spec}:8: constraints.holonomic[i=7]:" in proc.stderr
     proc = cdyn_process("check", CHAIN, "--set", "N=2.5")
     assert proc.returncode == 2 and f"{CHAIN}:7: indices.i:" in proc.stderr
+
+
+def test_a_parameter_used_only_as_an_index_bound_is_not_called_unused():
+    """The shipped chain uses N only in `indices: {i: 1..N}`: every check and run warned
+    that nothing uses N. A bound of an index range, or of an entry's `for` clause, is a
+    use; a parameter nothing names at all is still reported."""
+    assert not [w for w in load_spec(CHAIN).warnings if "'N'" in w]
+    text = CHAIN.read_text().replace("parameters: {", "parameters: {unused_k: 1, ")
+    assert "unused_k" in text  # the shipped chain keeps its parameters in one flow mapping
+    assert [w for w in load_spec_text(text).warnings if "'unused_k'" in w]
