@@ -213,6 +213,13 @@ def equilibria(
     json_: Annotated[bool, typer.Option("--json", help="Print the JSON document.")] = False,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Also write the document (.json or .h5).")] = None,
+    verify: Annotated[bool, typer.Option(
+        "--verify", help="Evidence by simulation beside each verdict: perturbed runs "
+        "(stays near / approaches / leaves); never a proof.")] = False,
+    verify_horizon: Annotated[float | None, typer.Option(
+        "--verify-horizon", help="Horizon of every --verify run (default: from the "
+        "linearisation; the spec's time scale in critical cases). Implies --verify.")]
+    = None,
 ) -> None:
     """Find all equilibrium sets and classify their conditional stability: the Main Result
     (linearisation) and the energy theorems; the proof column names what decided."""
@@ -221,7 +228,9 @@ def equilibria(
 
         from cdyn.engine.api.equilibria import equilibria as find_equilibria
 
-        found = find_equilibria(spec_path, _parse_sets(set_), output=output, warn=_warn)
+        _check_flags(("--verify-horizon", verify_horizon))
+        found = find_equilibria(spec_path, _parse_sets(set_), output=output, warn=_warn,
+                                verify=verify, verify_horizon=verify_horizon)
         if json_:
             typer.echo(json.dumps(found.document, indent=2))
         else:
@@ -336,6 +345,37 @@ def plot(
                 raise UsageError(f"--option: expected KEY=VALUE, got '{item}'")
             options[key.strip()] = value.strip()
         caption = draw(name, list(inputs or []), output, options)
+        typer.echo(f"{output}: {caption}")
+
+
+@app.command()
+def animate(
+    result: Annotated[Path, typer.Argument(help="A `cdyn run` result (.h5).",
+                                           show_default=False)],
+    output: Annotated[Path, typer.Option(
+        "-o", "--output", help="Animation to write: .gif (Pillow) or .mp4 (needs ffmpeg).",
+        show_default=False)],
+    points: Annotated[str, typer.Option(
+        "--points", help="Points as X,Y pairs separated by ';' (coordinates, parameters or "
+        "numbers), e.g. \"x1,y1;x2,y2\"; default: the spec's draw: section.")] = "",
+    joints: Annotated[str, typer.Option(
+        "--joints", help="Bars between points, e.g. \"0-1,1-2\" (index or name; with "
+        "--pivot it is point 0).")] = "",
+    pivot: Annotated[str, typer.Option("--pivot", help="A fixed point X,Y (point 0).")] = "",
+    trace: Annotated[str, typer.Option(
+        "--trace", help="Points whose path is drawn, e.g. \"2\".")] = "",
+    speed: Annotated[float, typer.Option(
+        "--speed", help="Simulated time per second of playback (1 = real time).")] = 1.0,
+    fps: Annotated[float, typer.Option("--fps", help="Frames per second.")] = 25.0,
+) -> None:
+    """Animate the mechanism of a run result (never integrates)."""
+    with _handle_errors():
+        from cdyn.engine.figures.animate import Playback
+        from cdyn.engine.figures.animate import animate as write_animation
+
+        caption = write_animation(result, output, points=points, joints=joints,
+                                  pivot=pivot, trace=trace,
+                                  playback=Playback(fps=fps, speed=speed))
         typer.echo(f"{output}: {caption}")
 
 

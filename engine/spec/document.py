@@ -23,6 +23,7 @@ from cdyn.engine.spec.analysis_sections import (
     read_sweep,
     read_workprecision,
 )
+from cdyn.engine.spec.draw_section import DrawOptions, read_draw
 from cdyn.engine.spec.families import expand_families
 from cdyn.engine.spec.lagrangian_section import (
     ENERGY,
@@ -64,7 +65,7 @@ TOP_LEVEL_KEYS = (
     "cdyn", "name", "description", "coordinates", "parameters", "definitions", "mass",
     "kinetic_energy", "dissipation", "forces", "potential", "constraints", "invariants",
     "initial", "simulate", "output", "equilibria", "reference", "workprecision", "sweep",
-    "indices", "boundary",
+    "indices", "boundary", "draw",
 )
 #: Longest spec name (it names output files).
 MAX_NAME_LENGTH = 100
@@ -147,6 +148,8 @@ class Spec:
     #: True when the spec gives neither `mass` nor `kinetic_energy`: M is the default
     #: identity (every force is then an acceleration), which the summaries say.
     mass_defaulted: bool = False
+    #: How `cdyn animate` draws the mechanism (:mod:`.draw_section`); None without one.
+    draw: DrawOptions | None = None
 
     @property
     def n(self) -> int:
@@ -283,6 +286,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     reference = read_reference(reader, coordinates, parameter_values, t)
     workprecision = read_workprecision(reader)
     sweep = read_sweep(reader, coordinates, parameters)
+    draw = read_draw(reader, coordinates, parameters)
     refuse_unused_overrides(reader, overrides)
     reader.warn_unused()
 
@@ -298,6 +302,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         reference=reference, workprecision=workprecision, sweep=sweep,
         kinetic_energy=kinetic_energy, dissipation=dissipation, energy_verdict=verdict,
         mass_defaulted=kinetic_energy is None and reader.section("mass") is None,
+        draw=draw,
     )
 
 

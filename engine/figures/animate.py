@@ -1,0 +1,238 @@
+"""Animations of the mechanism: `cdyn animate RESULT.h5 -o motion.gif|mp4`.
+
+Each frame draws the points of a :class:`~cdyn.engine.spec.draw_section.DrawOptions`
+(from the command line or the spec's ``draw`` section) at one time, the bars joining
+them, the traced points' paths up to that time and a time stamp. Frames are taken at
+``t0 + k * speed / fps``: played at ``fps`` frames per second, the motion runs ``speed``
+times real time (1 = real time). The positions between the result's samples are
+interpolated linearly.
+
+GIF through Pillow; MP4 through ffmpeg (raw frames piped to it) where an
+``ffmpeg`` program is on the PATH, else a clear error (exit 2); both through
+:mod:`.movie_files`, which writes under a temporary name and renames the file onto the
+final name when complete.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cdyn.engine.errors import UsageError
+from cdyn.engine.figures import mechanism
+from cdyn.engine.figures._common import load_run, new_figure
+from cdyn.engine.figures.movie_files import FORMATS, MovieFile, ffmpeg_program
+from cdyn.engine.io.records import read_root_attrs
+from cdyn.engine.spec.draw_section import DrawOptions
+
+COMMAND = mechanism.COMMAND
+#: Most frames one animation may have: a GIF of more is tens of MB and minutes to write;
+#: a longer run is shown faster (--speed) or at fewer frames per second (--fps).
+MAX_FRAMES = 1500
+#: Largest frame rate: GIF frame durations are whole hundredths of a second.
+MAX_FPS = 100
+#: Margin around the mechanism's bounding box, as a fraction of its larger side.
+MARGIN = 0.08
+FIGSIZE = (6.0, 6.0)
+DPI = 80
+#: Longest axis label (the coordinates drawn along the axis).
+AXIS_LABEL_LENGTH = 40
+
+
+@dataclass(frozen=True)
+class Playback:
+    """Frame rate (frames per second) and speed (simulated per real second)."""
+
+    fps: float = 25.0
+    speed: float = 1.0
+
+
+def frame_times(t0: float, t1: float, playback: Playback) -> np.ndarray:
+    """The simulated times of the frames: ``t0 + k * speed / fps`` up to ``t1``.
+
+    Returns
+    -------
+    ndarray, shape (F,)
+        Always includes ``t0``; the last frame is the last multiple not beyond ``t1``.
+
+    Raises
+    ------
+    UsageError
+        When more than :data:`MAX_FRAMES` frames would be needed.
+    """
+    step = playback.speed / playback.fps
+    # A hair of slack so that t1 itself is a frame when (t1 - t0) is a multiple of step.
+    count = int(math.floor((t1 - t0) / step * (1 + 1e-12))) + 1
+    if count > MAX_FRAMES:
+        fit = (t1 - t0) * playback.fps / (MAX_FRAMES - 1)
+        raise UsageError(f"{COMMAND}: {count} frames at --fps {playback.fps:g} and --speed "
+                         f"{playback.speed:g} (t in [{t0:g}, {t1:g}]); at most "
+                         f"{MAX_FRAMES}: use --speed {fit:.3g} or more, or a lower --fps")
+    return t0 + step * np.arange(count)
+
+
+def resample(t: np.ndarray, xy: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Positions (N, P, 2) at the samples ``t`` linearly interpolated at ``times``:
+    shape (F, P, 2)."""
+    flat = xy.reshape(len(t), -1)
+    out = np.column_stack([np.interp(times, t, flat[:, k]) for k in range(flat.shape[1])])
+    return out.reshape(len(times), *xy.shape[1:])
+
+
+def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
+            pivot: str = "", trace: str = "", playback: Playback = Playback()) -> str:
+    """Write the animation of ``result`` to ``output`` (.gif or .mp4); return a caption.
+
+    Raises
+    ------
+    UsageError
+        Bad options, an unsupported extension, no ffmpeg for MP4, an unwritable output.
+    SpecError
+        A malformed ``draw`` section in the result's spec.
+    """
+    output = Path(output)
+    _check_output(output)
+    if not (0 < playback.fps <= MAX_FPS) or not math.isfinite(playback.fps):
+        raise UsageError(f"{COMMAND}: --fps: expected a number in (0, {MAX_FPS}], got "
+                         f"{playback.fps:g}")
+    if not (playback.speed > 0 and math.isfinite(playback.speed)):
+        raise UsageError(f"{COMMAND}: --speed: expected a positive number, got "
+                         f"{playback.speed:g}")
+    run = load_run(Path(result), COMMAND)
+    draw = _drawing(run, points, joints, pivot, trace)
+    xy = mechanism.positions(draw, run.names, run.q, run.parameters)
+    times = frame_times(float(run.t[0]), float(run.t[-1]), playback)
+    frames = resample(run.t, xy, times)
+    _write(output, run, draw, xy, times, frames, playback)
+    rate = "real time" if playback.speed == 1 else f"{playback.speed:g} x real time"
+    return (f"{len(times)} frames at {playback.fps:g} fps ({rate}), t in "
+            f"[{times[0]:g}, {times[-1]:g}], {len(draw.names)} points, "
+            f"{len(draw.joints)} joints")
+
+
+def _check_output(output: Path) -> None:
+    """Refuse a bad extension or a missing ffmpeg before anything is read."""
+    suffix = output.suffix.lower()
+    if suffix not in FORMATS:
+        raise UsageError(f"{COMMAND}: -o {output}: expected a file name ending in .gif or "
+                         ".mp4")
+    if suffix == ".mp4" and ffmpeg_program() is None:
+        raise UsageError(f"{COMMAND}: -o {output}: MP4 needs the ffmpeg program, which is "
+                         "not on the PATH; install ffmpeg or write a .gif")
+
+
+def _drawing(run, points: str, joints: str, pivot: str, trace: str) -> DrawOptions:
+    """The command line's drawing when it gives points, else the spec's ``draw``."""
+    if points.strip():
+        return mechanism.from_command_line(points, joints, pivot, trace, run.names,
+                                           run.parameters)
+    if joints.strip() or pivot.strip() or trace.strip():
+        raise UsageError(f"{COMMAND}: --joints, --pivot and --trace need --points")
+    attrs = read_root_attrs(run.path, ["spec_text", "spec_source"]) or {}
+    source = str(attrs.get("spec_source") or run.spec_name)
+    draw = mechanism.from_result(str(attrs.get("spec_text", "")), source, run.names,
+                                 run.parameters)
+    if draw is None:
+        raise UsageError(f"{COMMAND}: {run.path}: nothing says what to draw: give --points "
+                         "\"x1,y1;x2,y2\" (and --joints, --pivot, --trace), or a `draw:` "
+                         "section in the spec")
+    return draw
+
+
+def _limits(xy: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Equal-scaled square limits holding every point at every sample."""
+    lo, hi = np.nanmin(xy, axis=(0, 1)), np.nanmax(xy, axis=(0, 1))
+    centre, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-9)
+    half *= 1 + 2 * MARGIN
+    return ((centre[0] - half, centre[0] + half), (centre[1] - half, centre[1] + half))
+
+
+def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarray,
+           frames: np.ndarray, playback: Playback) -> None:
+    """Draw each frame (the static parts once, the moving ones blitted over them)."""
+    import matplotlib.pyplot as plt
+
+    movie = MovieFile(output, playback.fps, COMMAND)
+    fig = new_figure(FIGSIZE, layout="constrained", dpi=DPI)
+    try:
+        ax = fig.add_subplot()
+        xlim, ylim = _limits(xy)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_aspect("equal")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel(_axis_label(draw, 0, run.names))
+        ax.set_ylabel(_axis_label(draw, 1, run.names))
+        rate = "real time" if playback.speed == 1 else f"{playback.speed:g}x real time"
+        ax.set_title(f"{run.spec_name} ({rate})", fontsize=11)
+        moving = [i for i, p in enumerate(draw.points)
+                  if any(isinstance(e, str) and e in run.names for e in p)]
+        fixed = [i for i in range(len(draw.points)) if i not in moving]
+        ax.scatter(frames[0, fixed, 0], frames[0, fixed, 1], marker="s", s=60,
+                   color="0.3", zorder=4)
+        for i in fixed:
+            ax.annotate(draw.names[i], frames[0, i], xytext=(6, 6),
+                        textcoords="offset points", fontsize=8)
+        bars = [ax.plot([], [], "-", color="0.25", lw=2.5, zorder=3, animated=True)[0]
+                for _ in draw.joints]
+        paths = [ax.plot([], [], "-", lw=1.0, alpha=0.8, zorder=2, animated=True,
+                         color=f"C{k}", label=f"path of {draw.names[i]}")[0]
+                 for k, i in enumerate(draw.trace)]
+        dots = ax.scatter(frames[0, moving, 0], frames[0, moving, 1], s=60,
+                          color="tab:blue", edgecolors="k", zorder=5, animated=True)
+        labels = [ax.annotate(draw.names[i], frames[0, i], xytext=(6, 6),
+                              textcoords="offset points", fontsize=8, animated=True)
+                  for i in moving]
+        stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=10,
+                        family="monospace", animated=True)
+        if paths:
+            ax.legend(loc="upper right", fontsize=8)
+        # The layout is solved once, with the static parts drawn into a background the
+        # moving parts are drawn over in each frame: a full redraw per frame (ticks,
+        # labels, layout) was most of the time an animation took.
+        canvas = fig.canvas
+        canvas.draw()
+        fig.set_layout_engine("none")
+        background = canvas.copy_from_bbox(fig.bbox)
+
+        def render(k: int) -> np.ndarray:
+            here, tk = frames[k], times[k]
+            canvas.restore_region(background)
+            past = run.t <= tk
+            for line, i in zip(paths, draw.trace, strict=True):
+                line.set_data(np.append(xy[past, i, 0], here[i, 0]),
+                              np.append(xy[past, i, 1], here[i, 1]))
+                ax.draw_artist(line)
+            for bar, (a, b) in zip(bars, draw.joints, strict=True):
+                bar.set_data([here[a, 0], here[b, 0]], [here[a, 1], here[b, 1]])
+                ax.draw_artist(bar)
+            dots.set_offsets(here[moving])
+            ax.draw_artist(dots)
+            for label, i in zip(labels, moving, strict=True):
+                label.xy = tuple(here[i])
+                ax.draw_artist(label)
+            stamp.set_text(f"t = {tk:.3f}")
+            ax.draw_artist(stamp)
+            return np.asarray(canvas.buffer_rgba())
+
+        # The last frame holds every colour (the traces in full): the palette of all.
+        movie.set_palette(render(len(times) - 1))
+        for k in range(len(times)):
+            movie.add(render(k))
+        movie.close()
+    except BaseException:
+        movie.discard()
+        raise
+    finally:
+        plt.close(fig)
+
+
+def _axis_label(draw: DrawOptions, j: int, names: list[str]) -> str:
+    """The coordinates drawn along axis ``j`` (0: x, 1: y)."""
+    used = list(dict.fromkeys(p[j] for p in draw.points if isinstance(p[j], str)
+                              and p[j] in names))
+    text = ", ".join(used)
+    return text if len(text) <= AXIS_LABEL_LENGTH else text[:AXIS_LABEL_LENGTH - 3] + "..."
