@@ -17,6 +17,8 @@ from typing import Annotated
 
 import typer
 
+from cdyn.cli import animate_command
+
 # Exit codes are defined once, with the errors that carry them (errors.py imports nothing).
 from cdyn.engine.errors import EXIT_INTERNAL, EXIT_SIGINT
 
@@ -348,35 +350,7 @@ def plot(
         typer.echo(f"{output}: {caption}")
 
 
-@app.command()
-def animate(
-    result: Annotated[Path, typer.Argument(help="A `cdyn run` result (.h5).",
-                                           show_default=False)],
-    output: Annotated[Path, typer.Option(
-        "-o", "--output", help="Animation to write: .gif (Pillow) or .mp4 (needs ffmpeg).",
-        show_default=False)],
-    points: Annotated[str, typer.Option(
-        "--points", help="Points as X,Y pairs separated by ';' (coordinates, parameters or "
-        "numbers), e.g. \"x1,y1;x2,y2\"; default: the spec's draw: section.")] = "",
-    joints: Annotated[str, typer.Option(
-        "--joints", help="Bars between points, e.g. \"0-1,1-2\" (index or name; with "
-        "--pivot it is point 0).")] = "",
-    pivot: Annotated[str, typer.Option("--pivot", help="A fixed point X,Y (point 0).")] = "",
-    trace: Annotated[str, typer.Option(
-        "--trace", help="Points whose path is drawn, e.g. \"2\".")] = "",
-    speed: Annotated[float, typer.Option(
-        "--speed", help="Simulated time per second of playback (1 = real time).")] = 1.0,
-    fps: Annotated[float, typer.Option("--fps", help="Frames per second.")] = 25.0,
-) -> None:
-    """Animate the mechanism of a run result (never integrates)."""
-    with _handle_errors():
-        from cdyn.engine.figures.animate import Playback
-        from cdyn.engine.figures.animate import animate as write_animation
-
-        caption = write_animation(result, output, points=points, joints=joints,
-                                  pivot=pivot, trace=trace,
-                                  playback=Playback(fps=fps, speed=speed))
-        typer.echo(f"{output}: {caption}")
+animate_command.register(app, _handle_errors)
 
 
 WorkersOpt = Annotated[int | None, typer.Option(

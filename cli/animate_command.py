@@ -1,0 +1,50 @@
+"""`cdyn animate`: the command-line face of :mod:`cdyn.engine.figures.animate`.
+
+Registered on the application by :func:`register` (``cli/main.py`` calls it with its
+error handler), so that this module imports nothing of ``cli/main.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def register(app: typer.Typer, handle_errors: Callable) -> None:
+    """Add the ``animate`` command to ``app``; ``handle_errors`` maps errors to exit codes."""
+
+    @app.command()
+    def animate(
+        result: Annotated[Path, typer.Argument(help="A `cdyn run` result (.h5).",
+                                               show_default=False)],
+        output: Annotated[Path, typer.Option(
+            "-o", "--output", help="Animation to write: .gif (Pillow) or .mp4 (needs "
+            "ffmpeg).", show_default=False)],
+        points: Annotated[str, typer.Option(
+            "--points", help="Points as X,Y pairs separated by ';' (coordinates, "
+            "parameters or numbers), e.g. \"x1,y1;x2,y2\"; default: the spec's draw: "
+            "section.")] = "",
+        joints: Annotated[str, typer.Option(
+            "--joints", help="Bars between points, e.g. \"0-1,1-2\" (index or name; with "
+            "--pivot it is point 0).")] = "",
+        pivot: Annotated[str, typer.Option(
+            "--pivot", help="A fixed point X,Y (numbers), drawn as point 0 'O'.")] = "",
+        trace: Annotated[str, typer.Option(
+            "--trace", help="Points whose path is drawn, e.g. \"2\" or \"1,2\".")] = "",
+        speed: Annotated[float, typer.Option(
+            "--speed", help="Simulated time per second of playback (1 = real time).")]
+        = 1.0,
+        fps: Annotated[float, typer.Option("--fps", help="Frames per second.")] = 25.0,
+    ) -> None:
+        """Animate the mechanism of a run result (never integrates)."""
+        with handle_errors():
+            from cdyn.engine.figures.animate import Playback
+            from cdyn.engine.figures.animate import animate as write_animation
+
+            caption = write_animation(result, output, points=points, joints=joints,
+                                      pivot=pivot, trace=trace,
+                                      playback=Playback(fps=fps, speed=speed))
+            typer.echo(f"{output}: {caption}")
