@@ -76,7 +76,8 @@ def read_draw(reader: SpecReader, coordinates: list[str] | tuple[str, ...],
         return None
     items = node.items
     if "points" not in items:
-        reader.fail(SECTION, "needs 'points' (name: [x, y] for each drawn point)", node)
+        # At the section's key line (its mapping starts at its first entry).
+        reader.fail(SECTION, "needs 'points' (name: [x, y] for each drawn point)")
         return None
     names, points = _points(reader, items["points"], set(coordinates), set(parameters))
     index = {n: i for i, n in enumerate(names)}
