@@ -8,11 +8,18 @@ each example and linearizes it at rest. Where a closed form is printed in the pa
 checked against that derivation and not copied. Corrections are noted at each example and
 follow specs/paper/ERRATA.md.
 
-Verdicts follow the Main Result and Remark 2: a root with Re > 0 gives "conditionally
-unstable". 2(n - m) roots with Re < 0 and exactly 2m zero roots give "conditionally stable"
-when u > 0 and "conditionally asymptotically stable" when u = 0. Otherwise the verdict is
-"inconclusive", even where the paper proves stability by another route (Lagrange-Dirichlet
-in Ex 8, a Lyapunov function in Ex 11). Those cases are marked in comments.
+The paper's own verdict (field `main_result`) follows the Main Result and Remark 2: a root
+with Re > 0 gives "conditionally unstable". 2(n - m) roots with Re < 0 and exactly 2m zero
+roots give "conditionally stable" when u > 0 and "conditionally asymptotically stable" when
+u = 0. Otherwise it is "inconclusive". The set's `verdict` is the strongest result proven:
+the Main Result where it decides (`proof` "linearisation (Main Result)"), else an energy
+theorem. In Ex 8 (a potential, no other forces, one holonomic constraint) the Main Result is
+undecided at the minima of V on the constraint; there the test re-derives with sympy, from V
+written on the constraint surface, that the minimum is strict (Lagrange-Dirichlet, degenerate
+ones by the lowest nonvanishing order) or that a one-parameter set is a Morse-Bott minimum
+(V constant along it, second derivative across it positive) and expects "conditionally
+stable" with that proof. Ex 11's stable stretches are proven by the paper's Lyapunov
+function (182)-(183), which is none of cdyn's tests: they stay "inconclusive".
 
 Characteristic polynomials are compared symbolically, up to a nonzero constant factor:
 both are normalized by their leading coefficient in lam. cdyn may parametrize a set
@@ -45,6 +52,10 @@ S = "conditionally stable"
 A = "conditionally asymptotically stable"
 I_ = "inconclusive"
 SEVERITY = {U: 3, I_: 2, S: 1, A: 0}
+# The names of the tests that prove a verdict (the document's `proof` field).
+LINEARISATION = "linearisation (Main Result)"
+LAGRANGE_DIRICHLET = "Lagrange-Dirichlet"
+MORSE_BOTT = "Morse-Bott set stability"
 
 LAM = sp.Symbol("lam")  # deliberately not real
 NAMES = ["x", "y", "z", "x1", "x2", "x3", "theta"]
@@ -170,6 +181,10 @@ class Want:
     poly: the expected characteristic polynomial in lam and the coordinates.
     regions: [(low, high, verdict)] in the coordinate `along` (None = -inf/+inf); None means
     the verdict is uniform (cdyn may then list no region or one covering everything).
+    main_result: the Main Result's (linearisation's) verdict; None means the same as verdict.
+    proof: the test that proves the verdict; None means the linearisation when it decides
+    (main_result == verdict != inconclusive) and no proof for "inconclusive". A verdict that
+    differs from the main result must name its proof.
     """
 
     kind: str
@@ -180,6 +195,17 @@ class Want:
     verdict: str
     along: sp.Symbol | None = None
     regions: list | None = None
+    main_result: str | None = None
+    proof: str | None = None
+
+    def expected_main_result(self) -> str:
+        return self.verdict if self.main_result is None else self.main_result
+
+    def expected_proof(self) -> str | None:
+        if self.proof is not None:
+            return self.proof
+        assert self.verdict == self.expected_main_result(), "a theorem's verdict needs its proof"
+        return None if self.verdict == I_ else LINEARISATION
 
 
 def on_set(s: dict, want: Want) -> bool:
@@ -218,6 +244,9 @@ def check_regions(s: dict, want: Want) -> None:
     exp = [(-math.inf if lo is None else float(lo), math.inf if hi is None else float(hi), v)
            for lo, hi, v in want.regions]
     assert [g[2] for g in got] == [e[2] for e in exp], (got, exp)
+    # the expected regions are all decided by the linearisation or undecided
+    for r in s["regions"]:
+        assert r["proof"] == (None if r["verdict"] == I_ else LINEARISATION), s["regions"]
     for (glo, ghi, _), (elo, ehi, _) in zip(got, exp, strict=True):
         for g, e in ((glo, elo), (ghi, ehi)):
             if math.isinf(e):
@@ -251,13 +280,91 @@ def check_doc(doc: dict, wants: list[Want]) -> None:
         assert s["zero_roots"] == want.zero_roots
         assert zero_multiplicity(got_poly) == want.zero_roots
         assert s["verdict"] == want.verdict, (s["verdict"], s["reason"])
+        assert s["main_result"] == want.expected_main_result(), (s["main_result"], s["reason"])
+        proof = want.expected_proof()
+        assert s["proof"] == proof, (s["proof"], s["reason"])
+        if proof is None:
+            assert s["proofs"] == []
+        else:
+            assert s["proofs"][0] == proof
         check_regions(s, want)
         if s["regions"]:
             assert s["verdict"] == max((r["verdict"] for r in s["regions"]), key=SEVERITY.get)
 
 
-def iso(pt: dict, poly, zeros: int, verdict: str) -> Want:
-    return Want("isolated", 0, [SYM[k] - v for k, v in pt.items()], poly, zeros, verdict)
+def iso(pt: dict, poly, zeros: int, verdict: str, main_result: str | None = None,
+        proof: str | None = None) -> Want:
+    return Want("isolated", 0, [SYM[k] - v for k, v in pt.items()], poly, zeros, verdict,
+                main_result=main_result, proof=proof)
+
+
+# --- energy checks, from V on the constraint surface (sympy, independent of cdyn) ------------
+def _lowest_term_1d(f: sp.Expr, s: sp.Symbol, s0) -> tuple[int, sp.Expr]:
+    """(k, c): the lowest order k >= 1 with c = f^(k)(s0)/k! != 0 (f not constant)."""
+    for k in range(1, 13):
+        c = sp.simplify(sp.diff(f, s, k).subs(s, s0) / sp.factorial(k))
+        if c != 0:
+            return k, c
+    raise AssertionError(f"{f} is constant to order 12 at {s}={s0}")
+
+
+def strict_minimum_1d(f: sp.Expr, s: sp.Symbol, s0) -> bool:
+    """Whether f has a strict local minimum at s0: its lowest nonvanishing derivative there
+    is of even order and positive (f'(s0) = 0 is asserted: s0 is an equilibrium)."""
+    k, c = _lowest_term_1d(f, s, s0)
+    assert k >= 2, f"not a critical point: f' = {c}"
+    return k % 2 == 0 and c > 0
+
+
+def strict_minimum_2d(f: sp.Expr, a: sp.Symbol, b: sp.Symbol, a0, b0) -> bool:
+    """Whether f(a, b) has a strict local minimum at (a0, b0).
+
+    Positive definite Hessian: yes; a negative eigenvalue: no. A degenerate Hessian is
+    decided only where the splitting lemma is explicit: a diagonal Hessian with one
+    nondegenerate variable whose first derivative vanishes on the null axis (then that axis
+    is the critical branch and f restricted to it decides), or a zero Hessian whose lowest
+    homogeneous part is a positive constant times r^k in polar coordinates.
+    """
+    g = f.subs({a: a + a0, b: b + b0}, simultaneous=True)
+    origin = {a: 0, b: 0}
+    assert all(sp.simplify(sp.diff(g, v).subs(origin)) == 0 for v in (a, b))
+    H = sp.hessian(g, (a, b)).subs(origin).applyfunc(sp.simplify)
+    eig = [sp.simplify(e) for e in H.eigenvals(multiple=True)]
+    if all(e > 0 for e in eig):
+        return True
+    if any(e < 0 for e in eig):
+        return False
+    if H != sp.zeros(2, 2):
+        assert H[0, 1] == 0, H
+        null, other = (a, b) if H[0, 0] == 0 else (b, a)
+        assert sp.simplify(sp.diff(g, other).subs(other, 0)) == 0, g
+        return strict_minimum_1d(g.subs(other, 0), null, 0)
+    r, t = sp.symbols("r t", positive=True)
+    polar = sp.expand(g.subs({a: r * sp.cos(t), b: r * sp.sin(t)}, simultaneous=True))
+    k = min(sp.Poly(polar, r).monoms())[0]
+    lowest = sp.simplify(polar.coeff(r, k))
+    assert not lowest.has(t), lowest  # only radial lowest parts are decided here
+    return k % 2 == 0 and lowest > 0
+
+
+def morse_bott_minimum(f: sp.Expr, across: sp.Symbol, along: sp.Symbol, value) -> bool:
+    """Whether the set across = value (all along) is a Morse-Bott minimum of f(across, along):
+    f is constant along it, critical across it, and its second derivative across is positive
+    everywhere on it."""
+    on = f.subs(across, value)
+    assert sp.simplify(sp.diff(on, along)) == 0, on  # f constant on the set
+    assert sp.simplify(sp.diff(f, across).subs(across, value)) == 0
+    second = sp.simplify(sp.diff(f, across, 2).subs(across, value))
+    assert not second.has(along), second
+    return second > 0
+
+
+def energy_verdict(main_result: str, minimum: bool, theorem: str) -> tuple[str, str | None]:
+    """(verdict, proof): the Main Result where it decides; else stable by ``theorem`` at a
+    minimum (no forces besides the potential, so no theorem decides a non-minimum)."""
+    if main_result != I_:
+        return main_result, None
+    return (S, theorem) if minimum else (I_, None)
 
 
 # --- errors and output files -----------------------------------------------------------------
@@ -294,17 +401,44 @@ def test_output_h5_has_format_attribute_and_document(tmp_path):
 
 def test_document_shape():
     doc = equilibria("ex10a")
-    assert set(doc) == {"spec", "n", "h", "u", "m", "sets"}
+    assert set(doc) == {"spec", "n", "h", "u", "m", "sets", "notes"}
     assert (doc["spec"], doc["n"], doc["h"], doc["u"], doc["m"]) == ("ex10a", 3, 0, 1, 1)
+    assert isinstance(doc["notes"], list) and all(isinstance(n, str) for n in doc["notes"])
     keys = {"kind", "dimension", "point", "equations", "parameters", "parametrization",
-            "characteristic_polynomial", "zero_roots", "verdict", "reason", "regions",
-            "lagrange_dirichlet"}
+            "characteristic_polynomial", "zero_roots", "verdict", "proof", "proofs",
+            "main_result", "reason", "regions", "lagrange_dirichlet", "theorems"}
+    theorem_keys = {"theorem", "hypotheses_met", "conclusion", "detail", "eigenvalues",
+                    "hypotheses", "regions"}
     for s in doc["sets"]:
         assert set(s) == keys
         for r in s["regions"]:
-            assert set(r) == {"parameter", "from", "to", "verdict"}
-        assert set(s["lagrange_dirichlet"]) == {"theorem", "hypotheses_met", "conclusion",
-                                                "detail", "eigenvalues"}
+            assert set(r) == {"parameter", "from", "to", "verdict", "proof"}
+        assert set(s["lagrange_dirichlet"]) == theorem_keys
+        for th in s["theorems"]:
+            assert set(th) == theorem_keys
+            for hyp in th["hypotheses"]:
+                assert set(hyp) == {"name", "met", "detail"}
+    # Types and values on the one set, the line x = -1, y = -z: its worst stretch
+    # (z < beta*) is unstable by the Main Result (a Hurwitz minor < 0, see
+    # test_ex10a_line_and_beta_star), so the linearisation proves the verdict.
+    (s,) = doc["sets"]
+    assert s["main_result"] in (U, S, A, I_) and s["main_result"] == U
+    assert isinstance(s["proof"], str) and s["proof"] == LINEARISATION
+    assert isinstance(s["proofs"], list) and all(isinstance(p, str) for p in s["proofs"])
+    assert s["proofs"][0] == s["proof"]
+    for r in s["regions"]:
+        assert r["proof"] is None or isinstance(r["proof"], str)
+        assert r["proof"] == LINEARISATION  # both stretches are decided (U, then S)
+    # no energy theorem applies (no potential; a continuum is not an isolated point)
+    assert [th["theorem"] for th in s["theorems"]] == [
+        "Kelvin-Chetaev instability", "Kelvin-Tait-Chetaev", LAGRANGE_DIRICHLET, MORSE_BOTT]
+    for th in s["theorems"]:
+        assert th["hypotheses_met"] is False and th["conclusion"] is None
+        assert isinstance(th["eigenvalues"], list) and isinstance(th["regions"], list)
+        assert th["hypotheses"] and th["hypotheses"][-1]["met"] is False  # failed one last
+        assert all(isinstance(h["met"], bool) and isinstance(h["name"], str)
+                   for h in th["hypotheses"])
+    assert s["lagrange_dirichlet"] == s["theorems"][2]
 
 
 @pytest.mark.parametrize("k1,k2", [("1", "-1"), ("-1", "1")])
@@ -363,44 +497,82 @@ def test_ex06a_other_alpha_unstable_everywhere(alpha):
 
 
 # --- Example 8A ------------------------------------------------------------------------------
+def potential_8a(k1, k2) -> sp.Expr:
+    """V = (k1 x1^2 + k2 x2^2)/2 (Eq. 29) on the parabola x1 = x2^2/2, as a function of x2."""
+    return (k1 * (x2**2 / 2) ** 2 + k2 * x2**2) / 2
+
+
 def wants_8a(k1, k2):
     # Eq. (127) in the (x1, x2) coordinates: rest equations x2^2 (k1 x1 + k2) = 0,
     # x2 (k1 x1 + k2) = 0 on x1 = x2^2/2. Char. polynomial at x2 = s:
     # lam^2 [lam^2 + (k2 + 3 k1 s^2/2)/(1 + s^2)] (the printed form, verified at equilibria).
+    # Where it has purely imaginary or zero roots the Main Result is inconclusive and the
+    # verdict is proven by Lagrange-Dirichlet iff V on the parabola has a strict minimum
+    # there (decided from V(x2) by sympy, to higher order when the second derivative is 0).
     k1, k2 = sp.Rational(k1), sp.Rational(k2)
-    out = [iso({"x1": 0, "x2": 0}, LAM**2 * (LAM**2 + k2), 2, U if k2 < 0 else I_)]
+    V = potential_8a(k1, k2)
+    main = U if k2 < 0 else I_
+    verdict, proof = energy_verdict(main, strict_minimum_1d(V, x2, 0), LAGRANGE_DIRICHLET)
+    out = [iso({"x1": 0, "x2": 0}, LAM**2 * (LAM**2 + k2), 2, verdict, main, proof)]
     if k1 * k2 < 0:
         c = -2 * k1 * k2 / (k1 - 2 * k2)  # = (k2 + 3 k1 s^2/2)/(1 + s^2) at s^2 = -2 k2/k1
         for sgn in (1, -1):
-            out.append(iso({"x1": -k2 / k1, "x2": sgn * sp.sqrt(-2 * k2 / k1)},
-                           LAM**2 * (LAM**2 + c), 2, U if c < 0 else I_))
+            s0 = sgn * sp.sqrt(-2 * k2 / k1)
+            main = U if c < 0 else I_
+            verdict, proof = energy_verdict(main, strict_minimum_1d(V, x2, s0),
+                                            LAGRANGE_DIRICHLET)
+            out.append(iso({"x1": -k2 / k1, "x2": s0}, LAM**2 * (LAM**2 + c), 2, verdict,
+                           main, proof))
     return out
 
 
 @pytest.mark.parametrize("k1,k2", [("1", "-1"), ("-1", "1"), ("2", "-3"), ("0", "1")])
 def test_ex08a_isolated_equilibria_both_sign_cases(k1, k2):
     # (1, -1), Fig. 4(b): the origin is unstable. The points +-sqrt(2) have purely imaginary
-    # roots, so the Main Result is inconclusive (the paper's (iii) proves them stable by
-    # Lagrange-Dirichlet, V'' = -2 k2 > 0).
-    # (-1, 1), Fig. 4(a): the origin is inconclusive (stable by (i)); the two points are
-    # unstable.
+    # roots, so the Main Result is inconclusive; Lagrange-Dirichlet proves them conditionally
+    # stable (the paper's (iii): V'' = -2 k2 > 0 on the parabola).
+    # (-1, 1), Fig. 4(a): the Main Result is inconclusive at the origin; Lagrange-Dirichlet
+    # proves it conditionally stable (the paper's (i): V'' = k2 > 0); the two points are
+    # unstable. (0, 1): the origin alone, V = x2^2/2, stable by Lagrange-Dirichlet.
     doc = equilibria("ex08a", f"k1={k1}", f"k2={k2}")
     assert (doc["n"], doc["h"], doc["u"], doc["m"]) == (2, 1, 0, 1)
-    check_doc(doc, wants_8a(k1, k2))
+    wants = wants_8a(k1, k2)
+    # the hand result: V(x2) = k1 x2^4/8 + k2 x2^2/2 has V'' = 3 k1 x2^2/2 + k2, i.e. k2 at
+    # the origin and -2 k2 at x2^2 = -2 k2/k1; the sympy check above must agree with it
+    k1r, k2r = sp.Rational(k1), sp.Rational(k2)
+    for w in wants:
+        s0 = sp.solve(w.on[1], x2)[0]
+        hand = 3 * k1r * s0**2 / 2 + k2r
+        assert w.verdict == (U if hand < 0 else S)
+        assert w.main_result == (U if hand < 0 else I_)
+    check_doc(doc, wants)
 
 
 def test_ex08a_k1_k2_zero_whole_parabola():
-    # (iv): k1 = k2 = 0, every point of the parabola is an equilibrium; lam^4.
+    # (iv): k1 = k2 = 0, every point of the parabola is an equilibrium; lam^4: the Main
+    # Result is inconclusive. V = 0, so the set is the whole constraint curve (dimension
+    # n - m = 1, nothing across it) on which V is constant: a Morse-Bott minimum with an
+    # empty normal space. Morse-Bott set stability proves it conditionally stable as a set
+    # (the energy is T alone: a small velocity stays small, the position stays on the set).
+    assert potential_8a(sp.Integer(0), sp.Integer(0)) == 0
     doc = equilibria("ex08a", "k1=0", "k2=0")
-    check_doc(doc, [Want("continuum", 1, [x1 - x2**2 / 2], LAM**4, 4, I_)])
+    check_doc(doc, [Want("continuum", 1, [x1 - x2**2 / 2], LAM**4, 4, S, main_result=I_,
+                         proof=MORSE_BOTT)])
 
 
 # regression: with k2 = 0 the symbolic solve once gave spurious equilibria or lost real ones
 # (formerly a strict xfail)
 def test_ex08a_k2_zero_origin_only():
     # (the same happens for k1 = -1, k2 = 0)
+    # lam^4 (4 > 2m zero roots): the Main Result is inconclusive. V on the parabola is
+    # x2^4/8: its second and third derivatives vanish at 0 and the fourth is 3 > 0, a
+    # degenerate strict minimum, so Lagrange-Dirichlet (decided at fourth order) proves the
+    # origin conditionally stable.
+    V = potential_8a(sp.Integer(1), sp.Integer(0))
+    assert _lowest_term_1d(V, x2, 0) == (4, sp.Rational(1, 8))
+    assert strict_minimum_1d(V, x2, 0)
     doc = equilibria("ex08a", "k1=1", "k2=0")
-    check_doc(doc, [iso({"x1": 0, "x2": 0}, LAM**4, 4, I_)])
+    check_doc(doc, [iso({"x1": 0, "x2": 0}, LAM**4, 4, S, I_, LAGRANGE_DIRICHLET)])
 
 
 # --- Example 8B ------------------------------------------------------------------------------
@@ -418,45 +590,80 @@ def test_ex08a_k2_zero_origin_only():
 # (ERRATA: alpha = k1 rho^2/(1 + rho^2), so that J21 = -alpha). The printed alpha has the
 # wrong sign. The reduced f1 of Eq. (133)/(7) is also misprinted (it lacks q2_dot^2, see
 # ERRATA).
-def origin_8b(k2, k3):
+# Where the Main Result is inconclusive (purely imaginary or extra zero roots), the verdict
+# is proven by Lagrange-Dirichlet at a strict minimum of V on the paraboloid (an isolated
+# point) or by Morse-Bott set stability along a one-parameter set that is a Morse-Bott
+# minimum of it; both are re-derived below from V(x2, x3) with sympy.
+def potential_8b(k1, k2, k3) -> sp.Expr:
+    """V = (k1 x1^2 + k2 x2^2 + k3 x3^2)/2 (Eq. 130) on x1 = (x2^2 + x3^2)/2 (Eq. 131)."""
+    return (k1 * ((x2**2 + x3**2) / 2) ** 2 + k2 * x2**2 + k3 * x3**2) / 2
+
+
+def _point_8b(k1, k2, k3, a0, b0, poly, zeros, main) -> Want:
+    minimum = strict_minimum_2d(potential_8b(k1, k2, k3), x2, x3, a0, b0)
+    verdict, proof = energy_verdict(main, minimum, LAGRANGE_DIRICHLET)
+    return iso({"x1": (a0**2 + b0**2) / 2, "x2": a0, "x3": b0}, poly, zeros, verdict, main,
+               proof)
+
+
+def origin_8b(k1, k2, k3):
     poly = LAM**2 * (LAM**2 + k2) * (LAM**2 + k3)
     zeros = 2 + 2 * (k2 == 0) + 2 * (k3 == 0)
-    return iso({"x1": 0, "x2": 0, "x3": 0}, poly, zeros,
-               U if (k2 < 0 or k3 < 0) else I_)
+    return _point_8b(k1, k2, k3, 0, 0, poly, zeros, U if (k2 < 0 or k3 < 0) else I_)
 
 
 def ring_8b(k1, k):
     rho2 = -2 * k / k1
     c = k1 * rho2 / (1 + rho2)
+    main = U if c < 0 else I_
+    # V in polar coordinates (r, t) of (x2, x3) with k2 = k3 = k: the ring is r = rho
+    r, t = sp.symbols("r t", positive=True)
+    V = potential_8b(k1, k, k).subs({x2: r * sp.cos(t), x3: r * sp.sin(t)}, simultaneous=True)
+    verdict, proof = energy_verdict(main, morse_bott_minimum(V, r, t, sp.sqrt(rho2)),
+                                    MORSE_BOTT)
     return Want("continuum", 1, [x2**2 + x3**2 - rho2, x1 - rho2 / 2],
-                LAM**4 * (LAM**2 + c), 4, U if c < 0 else I_)
+                LAM**4 * (LAM**2 + c), 4, verdict, main_result=main, proof=proof)
 
 
 def case2_8b(k1, k2, k3):
     s2 = -2 * k3 / k1
     c1, c2 = k2 - k3, -2 * k3 / (1 + s2)
     v = U if (c1 < 0 or c2 < 0) else I_
-    return [iso({"x1": s2 / 2, "x2": 0, "x3": sg * sp.sqrt(s2)},
-                LAM**2 * (LAM**2 + c1) * (LAM**2 + c2), 2, v) for sg in (1, -1)]
+    return [_point_8b(k1, k2, k3, 0, sg * sp.sqrt(s2),
+                      LAM**2 * (LAM**2 + c1) * (LAM**2 + c2), 2, v) for sg in (1, -1)]
 
 
 def case3_8b(k1, k2, k3):
     s2 = -2 * k2 / k1
     c1, c2 = -2 * k2 / (1 + s2), k3 - k2
     v = U if (c1 < 0 or c2 < 0) else I_
-    return [iso({"x1": s2 / 2, "x2": sg * sp.sqrt(s2), "x3": 0},
-                LAM**2 * (LAM**2 + c1) * (LAM**2 + c2), 2, v) for sg in (1, -1)]
+    return [_point_8b(k1, k2, k3, sg * sp.sqrt(s2), 0,
+                      LAM**2 * (LAM**2 + c1) * (LAM**2 + c2), 2, v) for sg in (1, -1)]
+
+
+def axis_8b(k1, k2, k3, across, along, k_across):
+    """Cases (4), (5): the parabola across = 0, x1 = along^2/2 with the factor
+    lam^2 + k_across; a Morse-Bott minimum of V iff V is constant on it and convex across."""
+    main = U if k_across < 0 else I_
+    minimum = morse_bott_minimum(potential_8b(k1, k2, k3), across, along, 0)
+    verdict, proof = energy_verdict(main, minimum, MORSE_BOTT)
+    return Want("continuum", 1, [across, x1 - along**2 / 2], LAM**4 * (LAM**2 + k_across), 4,
+                verdict, main_result=main, proof=proof)
 
 
 def test_ex08b_fig6_ring_stable_plus_unstable_origin():
     # k1 = 2, k2 = k3 = -4: rho = 2, the ring lies at x1 = 2. Its roots are 0 (x4) and
     # +-i sqrt(8/5). The Main Result is inconclusive there; the paper proves stability in
-    # (x, x_dot, theta_dot) by the Lyapunov function (143). The origin is a saddle,
-    # lam^2 (lam^2 - 4)^2.
+    # (x, x_dot, theta_dot) by the Lyapunov function (143). cdyn proves the ring
+    # conditionally stable as a set by Morse-Bott set stability: in polar coordinates V on
+    # the paraboloid is V(r) = k1 r^4/8 + k r^2/2, free of the angle, with V'(2) = 0 and
+    # V''(2) = 3 k1 rho^2/2 + k = 8 > 0. The origin is a saddle, lam^2 (lam^2 - 4)^2.
     doc = equilibria("ex08b")
     assert (doc["n"], doc["h"], doc["u"], doc["m"]) == (3, 1, 0, 1)
     k1, k = sp.Integer(2), sp.Integer(-4)
-    check_doc(doc, [ring_8b(k1, k), origin_8b(k, k)])
+    ring = ring_8b(k1, k)
+    assert (ring.verdict, ring.main_result, ring.proof) == (S, I_, MORSE_BOTT)
+    check_doc(doc, [ring, origin_8b(k1, k, k)])
     ring = next(s for s in doc["sets"] if s["kind"] == "continuum")
     assert ring["parameters"] == ["theta"]  # a circle is parametrized by an angle
     m = mapping(ring)
@@ -466,56 +673,93 @@ def test_ex08b_fig6_ring_stable_plus_unstable_origin():
 @pytest.mark.parametrize("k1,k", [("-2", "4"), ("2", "-3"), ("-1", "3/2")])
 def test_ex08b_case7_ring_radius_sqrt_minus_2k_over_k1(k1, k):
     # k > 0, k1 < 0 (Fig. 8/9, k = 4, k1 = -2): the ring has the factor lam^2 - 8/5, a real
-    # root sqrt(8/5) > 0, so it is unstable. The origin has roots +-2i (inconclusive; stable
-    # by (1)(a)). The stabilities flip. The other two cases have irrational radius sqrt(3).
+    # root sqrt(8/5) > 0, so it is unstable. The origin has roots +-2i: the Main Result is
+    # inconclusive, and Lagrange-Dirichlet proves it conditionally stable (the Hessian of V
+    # on the paraboloid is diag(k, k) > 0; the paper's (1)(a)). The stabilities flip.
+    # (2, -3): the Fig. 6 situation with radius sqrt(3): the ring is conditionally stable by
+    # Morse-Bott (V''(sqrt 3) = 3 k1 rho^2/2 + k = 6 > 0), the origin unstable. (-1, 3/2):
+    # like Fig. 8/9, with radius sqrt(3).
     k1s, ks = sp.Rational(k1), sp.Rational(k)
     doc = equilibria("ex08b", f"k1={k1}", f"k2={k}", f"k3={k}", "rho=1")
-    check_doc(doc, [ring_8b(k1s, ks), origin_8b(ks, ks)])
+    wants = [ring_8b(k1s, ks), origin_8b(k1s, ks, ks)]
+    # the hand result: k > 0 gives an unstable ring and a stable origin, k < 0 the reverse
+    stable_origin = ks > 0
+    assert wants[1].verdict == (S if stable_origin else U)
+    assert wants[0].verdict == (U if stable_origin else S)
+    check_doc(doc, wants)
 
 
 CASES_8B = {
-    # (1) origin only (k1 k2 > 0, k1 k3 > 0): roots +-i, +-i sqrt(2) -> inconclusive
-    "1": (("1", "1", "2"), lambda k1, k2, k3: [origin_8b(k2, k3)]),
-    # (2) (0, +-2) with k2 - k3 = 5 > 0, k3 < 0: stable by Lagrange-Dirichlet, inconclusive here
-    "2": (("2", "1", "-4"), lambda k1, k2, k3: [origin_8b(k2, k3), *case2_8b(k1, k2, k3)]),
-    # (2) and (3) together, both unstable (k2 - k3 < 0 and -2 k2 < 0)
-    "2+3": (("-2", "1", "4"), lambda k1, k2, k3: [origin_8b(k2, k3), *case2_8b(k1, k2, k3),
+    # (1) origin only (k1 k2 > 0, k1 k3 > 0): roots +-i, +-i sqrt(2): the Main Result is
+    # inconclusive; Lagrange-Dirichlet proves the origin conditionally stable (Hessian of V on
+    # the paraboloid diag(k2, k3) = diag(1, 2) > 0, the paper's (1)(a))
+    "1": (("1", "1", "2"), lambda k1, k2, k3: [origin_8b(k1, k2, k3)]),
+    # (2) (0, +-2) with k2 - k3 = 5 > 0, k3 < 0: the Main Result is inconclusive;
+    # Lagrange-Dirichlet proves them conditionally stable (Hessian diag(k2 - k3, -2 k3) =
+    # diag(5, 8) > 0); the origin is unstable (k3 < 0)
+    "2": (("2", "1", "-4"), lambda k1, k2, k3: [origin_8b(k1, k2, k3),
+                                                *case2_8b(k1, k2, k3)]),
+    # (2) and (3) together, both unstable (k2 - k3 < 0 and -2 k2 < 0); the origin has
+    # roots +-i, +-2i and Lagrange-Dirichlet proves it conditionally stable (diag(1, 4) > 0)
+    "2+3": (("-2", "1", "4"), lambda k1, k2, k3: [origin_8b(k1, k2, k3),
+                                                  *case2_8b(k1, k2, k3),
                                                   *case3_8b(k1, k2, k3)]),
-    # (3) (+-sqrt(2), 0) with k3 - k2 > 0, k2 < 0: inconclusive (stable by the paper's (3))
-    "3": (("2", "-2", "1"), lambda k1, k2, k3: [origin_8b(k2, k3), *case3_8b(k1, k2, k3)]),
-    # (4) k1 = k2 = 0: the parabola x3 = 0, x1 = x2^2/2 (the q2 axis); lam^4 (lam^2 + k3)
-    "4": (("0", "0", "1"), lambda k1, k2, k3: [
-        Want("continuum", 1, [x3, x1 - x2**2 / 2], LAM**4 * (LAM**2 + k3), 4, I_)]),
-    "4u": (("0", "0", "-1"), lambda k1, k2, k3: [
-        Want("continuum", 1, [x3, x1 - x2**2 / 2], LAM**4 * (LAM**2 + k3), 4, U)]),
-    # (5) k1 = k3 = 0: the q3 axis
-    "5": (("0", "1", "0"), lambda k1, k2, k3: [
-        Want("continuum", 1, [x2, x1 - x3**2 / 2], LAM**4 * (LAM**2 + k2), 4, I_)]),
-    # (6) all zero: the whole paraboloid, a 2-dimensional set with all six roots zero
+    # (3) (+-sqrt(2), 0) with k3 - k2 > 0, k2 < 0: the Main Result is inconclusive;
+    # Lagrange-Dirichlet proves them conditionally stable (Hessian diag(-2 k2, k3 - k2) =
+    # diag(4, 3) > 0, the paper's (3)); the origin is unstable (k2 < 0)
+    "3": (("2", "-2", "1"), lambda k1, k2, k3: [origin_8b(k1, k2, k3),
+                                                *case3_8b(k1, k2, k3)]),
+    # (4) k1 = k2 = 0: the parabola x3 = 0, x1 = x2^2/2 (the q2 axis); lam^4 (lam^2 + k3).
+    # k3 = 1: the Main Result is inconclusive; V = k3 x3^2/2 is constant along the set and
+    # convex across it, so Morse-Bott set stability proves it conditionally stable.
+    "4": (("0", "0", "1"), lambda k1, k2, k3: [axis_8b(k1, k2, k3, x3, x2, k3)]),
+    "4u": (("0", "0", "-1"), lambda k1, k2, k3: [axis_8b(k1, k2, k3, x3, x2, k3)]),
+    # (5) k1 = k3 = 0: the q3 axis; V = k2 x2^2/2, conditionally stable by Morse-Bott
+    "5": (("0", "1", "0"), lambda k1, k2, k3: [axis_8b(k1, k2, k3, x2, x3, k2)]),
+    # (6) all zero: the whole paraboloid, a 2-dimensional set with all six roots zero. The
+    # Main Result is inconclusive and so is the verdict: cdyn's Morse-Bott test covers
+    # one-parameter sets only.
     "6": (("0", "0", "0"), lambda k1, k2, k3: [
         Want("continuum", 2, [x1 - (x2**2 + x3**2) / 2], LAM**6, 6, I_)]),
 }
+# What the sympy checks above must conclude, from the hand Hessians in the comments:
+# the stable (S) and unstable (U) sets of each case.
+VERDICTS_8B = {"1": [S], "2": [U, S, S], "2+3": [S, U, U, U, U], "3": [U, S, S], "4": [S],
+               "4u": [U], "5": [S], "6": [I_]}
 
 
 @pytest.mark.parametrize("case", list(CASES_8B))
 def test_ex08b_cases_1_to_6(case):
     (k1, k2, k3), make = CASES_8B[case]
+    wants = make(*(sp.Rational(v) for v in (k1, k2, k3)))
+    assert [w.verdict for w in wants] == VERDICTS_8B[case]
     doc = equilibria("ex08b", f"k1={k1}", f"k2={k2}", f"k3={k3}", "rho=1")
-    check_doc(doc, make(*(sp.Rational(v) for v in (k1, k2, k3))))
+    check_doc(doc, wants)
 
 
 # regression: with k2 = k3 = 0 the symbolic solve once gave spurious equilibria or lost real
 # ones (formerly a strict xfail)
 def test_ex08b_case1_k1_only_origin_isolated():
+    # lam^6: the Main Result is inconclusive. V on the paraboloid is k1 (x2^2 + x3^2)^2/8,
+    # = k1 r^4/8 > 0 off the origin: a degenerate strict minimum, so Lagrange-Dirichlet
+    # (decided at fourth order) proves the origin conditionally stable.
+    want = origin_8b(sp.Integer(2), sp.Integer(0), sp.Integer(0))
+    assert (want.verdict, want.main_result, want.proof) == (S, I_, LAGRANGE_DIRICHLET)
     doc = equilibria("ex08b", "k1=2", "k2=0", "k3=0", "rho=1")
-    check_doc(doc, [origin_8b(0, 0)])
+    check_doc(doc, [want])
 
 
 # regression: with k2 = 0, k3 = 1 the symbolic solve once gave spurious equilibria or lost
 # real ones (formerly a strict xfail)
 def test_ex08b_case1b_origin_only():
+    # lam^4 (lam^2 + 1): the Main Result is inconclusive. V = k1 (x2^2 + x3^2)^2/8 + x3^2/2:
+    # its Hessian diag(0, 1) is degenerate along x2; dV/dx3 vanishes on x3 = 0, so the
+    # splitting lemma reduces V to V(x2, 0) = x2^4/4, a strict minimum at fourth order.
+    # Lagrange-Dirichlet proves the origin conditionally stable.
+    want = origin_8b(sp.Integer(2), sp.Integer(0), sp.Integer(1))
+    assert (want.verdict, want.main_result, want.proof) == (S, I_, LAGRANGE_DIRICHLET)
     doc = equilibria("ex08b", "k1=2", "k2=0", "k3=1", "rho=1")
-    check_doc(doc, [origin_8b(sp.Integer(0), sp.Integer(1))])
+    check_doc(doc, [want])
 
 
 # --- Example 9A ------------------------------------------------------------------------------
@@ -712,8 +956,10 @@ def test_ex11_with_holonomic_hyperbola_and_D1():
     # polynomial is (178): lam^4 [lam^2 + c(y)],
     # c = ((8 + 105y)^3 + 6208)/(7(289 + 225y^2)(8 + 105y)).
     # c < 0 iff y in D1 = (-4(2 + 97^(1/3))/105, -8/105), where it is unstable. Elsewhere the
-    # roots are purely imaginary: inconclusive here, and stable by the Lyapunov function of
-    # (182)-(183). cdyn may parametrize by z; the comparison goes through the coordinates.
+    # roots are purely imaginary: the Main Result is inconclusive, and so is the verdict
+    # (the spec has no potential, so none of cdyn's energy theorems applies); the paper
+    # proves those stretches stable by the Lyapunov function of (182)-(183), which cdyn does
+    # not construct. cdyn may parametrize by z; the comparison goes through the coordinates.
     # (The spec's header comment gives D1's lower end as -0.2633; it is -0.2512267.)
     y_lo = -4 * (2 + 97 ** (1 / 3)) / 105
     assert y_lo == pytest.approx(-0.25122670065550627833, rel=1e-14)

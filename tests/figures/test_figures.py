@@ -190,10 +190,26 @@ def test_fig04_three_equilibria_with_verdict_colours(tmp_path, k1, k2, panel,
     assert set(by_x2) == {0.0, round(-math.sqrt(2), 6), round(math.sqrt(2), 6)}
     for x2, e in by_x2.items():
         paper_unstable = (x2 == 0.0) == unstable_at_origin
+        # By hand: V = (k1 x1^2 + k2 x2^2)/2 on x1 = x2^2/2 is k1 x2^4/8 + k2 x2^2/2, with
+        # second derivative 3 k1 x2^2/2 + k2 (k2 at the origin, -2 k2 at x2^2 = -2 k2/k1):
+        # positive exactly at the points the paper calls stable.
+        assert (3 * k1 * x2 ** 2 / 2 + k2 > 0) == (not paper_unstable)
+        # The fill follows the Main Result: undecided (orange) at the stable ones.
         assert e["colour"] == ("tab:red" if paper_unstable else "tab:orange")
-        # the stable ones: undecided by the Main Result, proved stable by Lagrange-Dirichlet
+        # The stable ones: undecided by the Main Result, proved conditionally stable by
+        # Lagrange-Dirichlet (green rim; the document's verdict says so, with its proof).
         assert e["lagrange_dirichlet_stable"] == (not paper_unstable)
-        assert e["verdict"] == ("conditionally unstable" if paper_unstable else "inconclusive")
+        assert e["verdict"] == ("conditionally unstable" if paper_unstable
+                                else "conditionally stable")
+    by_x2_doc = {round(s["point"]["x2"], 6): s for s in doc["sets"]}
+    assert set(by_x2_doc) == set(by_x2)
+    for x2, s in by_x2_doc.items():
+        paper_unstable = (x2 == 0.0) == unstable_at_origin
+        assert s["verdict"] == by_x2[x2]["verdict"]
+        assert s["main_result"] == ("conditionally unstable" if paper_unstable
+                                    else "inconclusive")
+        assert s["proof"] == ("linearisation (Main Result)" if paper_unstable
+                              else "Lagrange-Dirichlet")
     # the unstable points sit at x2 = +-sqrt(-2 k2/k1), x1 = -k2/k1 (or at the origin)
     for e in doc["sets"]:
         x1, x2 = e["point"]["x1"], e["point"]["x2"]
