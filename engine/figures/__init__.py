@@ -29,6 +29,11 @@ Modules:
 - :mod:`.run_plots` and :mod:`.run_panels` (``run``: an overview and named views of any
   run result, several overlaid; PNG, SVG or PDF): what `cdyn plot RESULT.h5 -o FIG`
   draws when a result file stands where a plot name would;
+- :mod:`.equilibria_plot` (``equilibria``: the equilibrium sets of any spec in a
+  projection of q: what `cdyn plot EQUILIBRIA.json|.h5 -o FIG` draws);
+- :mod:`.sweep_curves` (a one-parameter sweep as curves against the parameter);
+- :mod:`.animate`, :mod:`.mechanism`, :mod:`.movie_files` (`cdyn animate`: the mechanism
+  of a run as a GIF or MP4);
 - :mod:`.output` (the atomic figure writer every plot ends with).
 """
 
@@ -39,6 +44,7 @@ from pathlib import Path
 
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures import (
+    equilibria_plot,
     equilibrium_maps,
     ex01,
     ex04,
@@ -74,6 +80,7 @@ PLOTS: dict[str, PlotFn] = {
 #: Plots of any result (not of one paper figure): PNG, SVG or PDF.
 RESULT_PLOTS: dict[str, PlotFn] = {
     "run": run_plots.run_plot,
+    "equilibria": equilibria_plot.equilibria_plot,
 }
 #: A file with one of these extensions where a plot name stands is a run result: the
 #: ``run`` plot draws it (and the further inputs, overlaid).
@@ -91,8 +98,11 @@ def draw(name: str, inputs: list[Path], output: Path, options: dict[str, str]) -
     UsageError
         For an unknown plot, missing or wrong inputs, or an unwritable output.
     """
-    if name not in PLOTS and Path(name).suffix.lower() in RESULT_SUFFIXES:
-        name, inputs = "run", [Path(name), *inputs]
+    if name not in PLOTS and Path(name).suffix.lower() == ".json":
+        name, inputs = "equilibria", [Path(name), *inputs]
+    elif name not in PLOTS and Path(name).suffix.lower() in RESULT_SUFFIXES:
+        name, inputs = ("equilibria" if _is_equilibria(Path(name)) else "run",
+                        [Path(name), *inputs])
     try:
         fn = PLOTS[name] if name in PLOTS else RESULT_PLOTS[name]
     except KeyError:
@@ -100,6 +110,13 @@ def draw(name: str, inputs: list[Path], output: Path, options: dict[str, str]) -
     if not inputs:
         raise UsageError(f"plot {name}: no input files given")
     return fn([Path(p) for p in inputs], Path(output), dict(options))
+
+
+def _is_equilibria(path: Path) -> bool:
+    """Whether an HDF5 file is a `cdyn equilibria -o` document."""
+    from cdyn.engine.io.records import read_root_attrs
+
+    return (read_root_attrs(path, ["format"]) or {}).get("format") == "cdyn.equilibria"
 
 
 __all__ = ["PLOTS", "RESULT_PLOTS", "draw"]
