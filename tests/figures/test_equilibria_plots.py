@@ -3,7 +3,8 @@
 The bead on the wire y = x**4 - a*x**2 (specs/stability/bead_quartic_wire.yaml), by
 hand: V restricted to the wire is m*g*(x**4 - a*x**2); for a > 0 its critical points are
 x = 0 (V'' = -2*m*g*a < 0: unstable) and x = +-sqrt(a/2) (V'' = 4*m*g*a > 0: stable,
-asymptotically so with damping c > 0); for a <= 0 only x = 0, a minimum (stable). A map
+asymptotically so with damping c > 0); for a <= 0 only x = 0, a minimum (stable;
+asymptotically with c > 0). A map
 coloured by the most stable verdict hid the unstable x = 0 between the minima; every
 verdict present must be drawn at its point. Checked on the drawn artists and on the
 numbers the PNG carries, not on pixels.
@@ -29,9 +30,10 @@ BEAD = ROOT / "specs" / "stability" / "bead_quartic_wire.yaml"
 
 def bead_counts(a: float, c: float) -> dict[str, int]:
     """Equilibrium sets of each verdict of the bead, from the hand derivation above."""
+    minimum = ASYMPTOTIC if c > 0 else STABLE
     if a <= 0:
-        return {STABLE: 1}
-    return {(ASYMPTOTIC if c > 0 else STABLE): 2, UNSTABLE: 1}
+        return {minimum: 1}
+    return {minimum: 2, UNSTABLE: 1}
 
 
 def write_bead_summary(folder: Path, grid: list[tuple[float, ...]], names: list[str],
@@ -86,8 +88,8 @@ def test_map_shows_the_unstable_top_and_the_stable_minima_at_one_point(tmp_path)
         assert _point(measured, x=a, y=c) == bead_counts(a, c)
     # Every verdict is counted at every point where it occurs (not only the "best").
     assert measured[UNSTABLE] == 4  # a = 1, 2 at both c
-    assert measured[STABLE] == 4  # a = -1 at both c, a = 1, 2 at c = 0
-    assert measured[ASYMPTOTIC] == 2
+    assert measured[STABLE] == 3  # c = 0
+    assert measured[ASYMPTOTIC] == 3  # c = 0.5
 
 
 def test_map_draws_one_stripe_per_verdict_and_the_legend_outside(tmp_path, monkeypatch):
@@ -118,6 +120,7 @@ def test_map_draws_one_stripe_per_verdict_and_the_legend_outside(tmp_path, monke
     assert has(f"verdict {UNSTABLE} slot 1 of 2", (1.0, 0.0))
     assert has(f"verdict {ASYMPTOTIC} slot 0 of 2", (1.0, 0.5))
     assert has(f"verdict {STABLE} slot 0 of 1", (-1.0, 0.0))
+    assert has(f"verdict {ASYMPTOTIC} slot 0 of 1", (-1.0, 0.5))
     assert not any(np.allclose(p, (-1.0, 0.0)) for gid, ps in stripes.items()
                    if UNSTABLE in gid for p in ps)
     assert seen["legend"].x0 >= seen["axes"].x1
@@ -163,3 +166,94 @@ def test_bead_sweep_map_end_to_end(tmp_path):
     for a in (-1.0, 1.0):
         for c in (0.0, 0.5):
             assert _point(measured, x=a, y=c) == bead_counts(a, c)
+
+
+# --------------------------------------------------------------------------------------
+# `cdyn plot EQUILIBRIA.json`: the sets of any spec in a projection of q
+# --------------------------------------------------------------------------------------
+#: Example 11 (the paper's Eqs. 181-186), by hand: the z-axis (x = y = 0) is a line of
+#: equilibria the Main Result leaves undecided, and the line x = 0, z = 1/8 - 7y/4 is
+#: unstable for y < 0 and y > 8 (1 + sqrt(1 + 1/56)), undecided in between. The document
+#: below has the layout `cdyn equilibria --json -o` writes, with those values.
+Y_B = 8 * (1 + np.sqrt(1 + 1 / 56))
+
+
+def _ex11_document() -> dict:
+    def line(par, parameter, verdict, regions):
+        return {"kind": "continuum", "dimension": 1, "point": None,
+                "equations": [], "parameters": [parameter], "parametrization": par,
+                "characteristic_polynomial": "", "zero_roots": 2, "verdict": verdict,
+                "main_result": verdict, "proof": "", "reason": "", "regions": regions}
+
+    return {"spec": "ex11", "n": 3, "h": 0, "u": 1, "m": 1, "notes": [], "sets": [
+        line({"x": "0", "y": "0", "z": "z"}, "z", "inconclusive", []),
+        line({"x": "0", "y": "y", "z": "1/8 - 7*y/4"}, "y", UNSTABLE, [
+            {"parameter": "y", "from": None, "to": 0.0, "verdict": UNSTABLE},
+            {"parameter": "y", "from": 0.0, "to": Y_B, "verdict": "inconclusive"},
+            {"parameter": "y", "from": Y_B, "to": None, "verdict": UNSTABLE}]),
+        {"kind": "isolated", "dimension": 0, "point": {"x": 1.0, "y": 2.0, "z": -1.0},
+         "equations": [], "parameters": [], "parametrization": None,
+         "characteristic_polynomial": "", "zero_roots": 0, "verdict": STABLE,
+         "main_result": STABLE, "proof": "", "reason": "", "regions": []},
+    ]}
+
+
+def test_equilibria_plot_draws_lines_as_curves_by_region(tmp_path, monkeypatch):
+    doc = tmp_path / "ex11.json"
+    doc.write_text(json.dumps(_ex11_document()))
+    seen = {}
+
+    def keep(fig, output, plot, meta, *args, **kwargs):
+        ax = fig.axes[0]
+        seen["lines"] = [(line.get_color(), np.asarray(line.get_xdata(), float),
+                          np.asarray(line.get_ydata(), float)) for line in ax.get_lines()]
+        seen["meta"] = meta
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+    monkeypatch.setattr("cdyn.engine.figures.equilibria_plot.save_figure", keep)
+    out = cli_ok("plot", doc, "-o", tmp_path / "eq.png", "--option", "x=y",
+                 "--option", "y=z", "--option", "range=-5:20")
+    assert "2 curves" in out and "1 markers" in out
+    sets = seen["meta"]["measured"]["sets"]
+    assert [s["drawn"] for s in sets] == ["curve", "curve", "marker"]
+    np.testing.assert_allclose(sets[1]["boundaries"], [0.0, Y_B])
+    # The pieces of the sloped line: on z = 1/8 - 7y/4, each in its region's colour.
+    sloped = [(c, y, z) for c, y, z in seen["lines"] if np.ptp(y) > 0]
+    assert {c for c, _, _ in sloped} == {"tab:red", "tab:orange"}
+    for colour, y, z in sloped:
+        np.testing.assert_allclose(z, 1 / 8 - 7 * y / 4, atol=1e-12)
+        if colour == "tab:orange":  # undecided: 0 <= y <= y_b
+            assert (y >= -1e-9).all() and (y <= Y_B + 1e-9).all()
+        else:  # unstable: outside (0, y_b)
+            assert not ((y > 1e-9) & (y < Y_B - 1e-9)).any()
+    covered = np.concatenate([y for _, y, _ in sloped])
+    assert covered.min() == pytest.approx(-5) and covered.max() == pytest.approx(20)
+    # The z-axis is seen as the vertical line y = 0.
+    vertical = [(y, z) for _, y, z in seen["lines"] if np.ptp(y) == 0]
+    assert len(vertical) == 1 and np.all(vertical[0][0] == 0.0)
+
+
+def test_equilibria_plot_refuses_bad_options(tmp_path):
+    doc = tmp_path / "ex11.json"
+    doc.write_text(json.dumps(_ex11_document()))
+    for args, words in ((["--option", "x=w"], "no coordinate 'w'"),
+                        (["--option", "range=3:1"], "LO < HI"),
+                        (["--option", "colour=red"], "unknown option 'colour'")):
+        code, text = cli_code_out("plot", doc, "-o", tmp_path / "eq.png", *args)
+        assert code == 2 and words in text, text
+    assert not (tmp_path / "eq.png").exists()
+
+
+@pytest.mark.slow
+def test_ex12_equilibria_plot_end_to_end(tmp_path):
+    """`cdyn equilibria` of Example 12, then the plot: nine lines parallel to the
+    x2-axis, drawn as curves, through x1 in {0, +-sqrt(k1)}, x3 in {0, +-sqrt(k3)}."""
+    doc = tmp_path / "ex12.h5"
+    cli_ok("equilibria", ROOT / "specs" / "paper" / "ex12_nine_lines.yaml", "-o", doc)
+    png = tmp_path / "eq12.png"
+    out = cli_ok("plot", doc, "-o", png, "--option", "x=x1", "--option", "y=x3")
+    assert "9 curves" in out
+    sets = _measured(png)["sets"]
+    assert len(sets) == 9 and all(s["drawn"] == "curve" for s in sets)
