@@ -36,8 +36,8 @@ OPTIONS = {"view": "overview", "coordinates": "", "velocities": "", "invariants"
 OTHER_FORMATS = {
     "cdyn.sweep": "a sweep summary: draw it with `cdyn plot stability-map`, or plot one "
                   "of the sweep's task-*.h5 files",
-    "cdyn.equilibria": "an equilibria document: draw it with `cdyn plot fig10` or "
-                       "`fig11`, or `cdyn equilibria` prints it",
+    "cdyn.equilibria": "an equilibria document: `cdyn plot FILE -o FIG.png` (the plot "
+                       "equilibria) draws its sets",
     "cdyn.checkpoint": "a checkpoint (a restart file, not a result): finish the run with "
                        "`cdyn run --resume`",
     "cdyn.workprecision": "a work-precision table: `cdyn workprecision --plot` draws it",
