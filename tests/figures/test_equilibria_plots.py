@@ -257,3 +257,20 @@ def test_ex12_equilibria_plot_end_to_end(tmp_path):
     assert "9 curves" in out
     sets = _measured(png)["sets"]
     assert len(sets) == 9 and all(s["drawn"] == "curve" for s in sets)
+
+
+def test_two_parameter_continuum_is_a_surface(tmp_path):
+    """A plane of equilibria z = u + v (x = u, y = v) is drawn as a surface, in 2-D and
+    on 3-D axes."""
+    doc = {"spec": "plane", "n": 3, "h": 0, "u": 0, "m": 0, "notes": [], "sets": [
+        {"kind": "continuum", "dimension": 2, "point": None, "equations": ["z - x - y"],
+         "parameters": ["u", "v"], "parametrization": {"x": "u", "y": "v", "z": "u + v"},
+         "characteristic_polynomial": "", "zero_roots": 2, "verdict": UNSTABLE,
+         "main_result": UNSTABLE, "proof": "", "reason": "", "regions": []}]}
+    path = tmp_path / "plane.json"
+    path.write_text(json.dumps(doc))
+    for extra in ([], ["--option", "z=z"]):
+        png = tmp_path / f"plane{len(extra)}.png"
+        out = cli_ok("plot", path, "-o", png, "--option", "x=x", "--option", "y=y", *extra)
+        assert "1 surfaces" in out
+        assert _measured(png)["sets"][0]["drawn"] == "surface"
