@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import sympy as sp
 
@@ -29,6 +30,9 @@ from cdyn.engine.errors import Problem, SpecError, UsageError
 from cdyn.engine.io.hdf5 import set_attrs, write_atomic, write_text_atomic
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.spec.document import Spec
+
+if TYPE_CHECKING:  # the runs of --verify are imported only when asked
+    from cdyn.engine.analysis.verify import VerifyOptions
 
 FORMAT = "cdyn.equilibria"
 FORMAT_VERSION = 1
@@ -128,8 +132,12 @@ def set_entry(s: EquilibriumSet, verdict: SetVerdict) -> dict:
     }
 
 
-def analyze(spec: Spec) -> tuple[dict, list[str]]:
+def analyze(spec: Spec, verify: VerifyOptions | None = None) -> tuple[dict, list[str]]:
     """The equilibria document (the shape of `cdyn equilibria --json`) and its notes.
+
+    With ``verify`` (``--verify``) each set also gets its ``evidence`` entry: perturbed
+    runs from points of the set (see :mod:`~cdyn.engine.analysis.verify`); without it the
+    document has no ``evidence`` key.
 
     Raises
     ------
@@ -144,7 +152,16 @@ def analyze(spec: Spec) -> tuple[dict, list[str]]:
     problem, sets, notes = find_equilibria(system)
     analysis = StabilityAnalysis(problem)
     energy = energy_model(system)
-    out_sets = [set_entry(s, classify_set(problem, analysis, energy, s)) for s in sets]
+    verdicts = [classify_set(problem, analysis, energy, s) for s in sets]
+    out_sets = [set_entry(s, v) for s, v in zip(sets, verdicts, strict=True)]
+    if verify is not None:
+        from cdyn.engine.analysis.verify import Verifier
+        from cdyn.engine.numeric.lambdified import LambdifiedModel
+
+        verifier = Verifier(spec, LambdifiedModel(system), analysis, verify)
+        for i, (s, v, entry) in enumerate(zip(sets, verdicts, out_sets, strict=True)):
+            entry["evidence"] = verifier.verify(i, s, v.stability.polynomial,
+                                                entry["regions"])
     # The notes are part of the document, so every output form (table, --json, .json,
     # .h5) carries them.
     doc = {"spec": spec.name, "n": system.n, "h": system.h, "u": system.u, "m": system.m,
@@ -178,9 +195,25 @@ def format_table(doc: dict, notes: list[str]) -> str:
             lines.append(f"      {r['parameter']} in ({lo}, {hi}): {r['verdict']}"
                          + (f" ({r['proof']})" if r.get("proof") else ""))
         lines.append(f"      reason: {s['reason']}")
+        if "evidence" in s:
+            lines.extend(evidence_lines(s["evidence"]))
     for note in notes:
         lines.append(f"  note: {note}")
     return "\n".join(lines)
+
+
+def evidence_lines(evidence: dict) -> list[str]:
+    """The table lines of a set's ``evidence`` (--verify): the word of all runs, then one
+    line per base point with its horizon and where that came from."""
+    lines = [f"      evidence: {evidence['word']} ({evidence['runs']} perturbed runs; "
+             "simulation, not a proof)"]
+    for p in evidence["points"]:
+        where = ", ".join(f"{k}={v:.6g}" for k, v in p["where"].items())
+        growth = p["growth"] + (" growth" if p["word"] == "leaves" else "")
+        lines.append(f"        {p['label']} {where}: {p['word']} ({growth}; max ratio "
+                     f"{p['max_ratio']:.3g}, final {p['final_ratio']:.3g}; horizon "
+                     f"{p['horizon']:.4g}: {p['horizon_source']})")
+    return lines
 
 
 def _where(s: dict) -> str:

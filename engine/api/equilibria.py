@@ -120,7 +120,8 @@ class Equilibria:
 
 def equilibria(spec: SpecLike, overrides: Mapping[str, OverrideValue] | None = None, *,
                output: str | os.PathLike | None = None,
-               warn: WarnFn | None = None) -> Equilibria:
+               warn: WarnFn | None = None, verify: bool = False,
+               verify_horizon: float | None = None) -> Equilibria:
     """Find all equilibrium sets of an autonomous spec and classify them.
 
     Parameters
@@ -130,6 +131,10 @@ def equilibria(spec: SpecLike, overrides: Mapping[str, OverrideValue] | None = N
         Parameter values (``--set``); only with a spec given as a path.
     output : path, optional
         Also write the document there (``-o``: ``.json`` or ``.h5``).
+    verify : bool
+        ``--verify``: add each set's ``evidence`` (perturbed runs; see docs/stability.md).
+    verify_horizon : float, optional
+        ``--verify-horizon``: the horizon of every perturbed run (implies ``verify``).
 
     Raises
     ------
@@ -139,7 +144,16 @@ def equilibria(spec: SpecLike, overrides: Mapping[str, OverrideValue] | None = N
     from cdyn.engine.analysis.classify import analyze, public
 
     loaded = as_spec(spec, overrides, warn)
-    doc, notes = analyze(loaded)
+    options = None
+    if verify or verify_horizon is not None:
+        from cdyn.engine.analysis.verify import VerifyOptions
+        from cdyn.engine.errors import UsageError
+
+        if verify_horizon is not None and not verify_horizon > 0:
+            raise UsageError(f"--verify-horizon: must be a positive time, got "
+                             f"{verify_horizon}")
+        options = VerifyOptions(horizon=verify_horizon)
+    doc, notes = analyze(loaded, options)
     found = Equilibria([], list(notes), public(doc), doc, loaded)
     found.sets = [EquilibriumSet.from_entry(e) for e in found.document["sets"]]
     if output is not None:
