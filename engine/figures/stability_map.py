@@ -18,31 +18,22 @@ from pathlib import Path
 
 import numpy as np
 
-from cdyn.engine.analysis.verdicts import ASYMPTOTIC, INCONCLUSIVE, STABLE, UNSTABLE
 from cdyn.engine.errors import UsageError
-from cdyn.engine.figures._common import VERDICT_COLOURS, Options, make_meta, new_figure, save_png
+from cdyn.engine.figures._common import Options, make_meta, new_figure, save_png
+from cdyn.engine.figures.sweep_columns import (
+    MAP_COLOURS,
+    NONE_FOUND,
+    VERDICT_ORDER,
+    column,
+)
+from cdyn.engine.figures.sweep_curves import sweep_curves
 
-#: Verdicts from most to least stable: the stripes of a point, left to right.
-VERDICT_ORDER = (ASYMPTOTIC, STABLE, INCONCLUSIVE, UNSTABLE)
-_NONE = "no equilibria"
 _STATUS_COLOURS = {"ok": "tab:green", "failed": "black"}
-#: The map's verdict colours: those of every figure, with asymptotic stability darker
-#: than (Lyapunov) stability so that the two stripes of one point can be told apart.
-MAP_COLOURS = {**VERDICT_COLOURS, ASYMPTOTIC: "darkgreen", _NONE: "lightgrey"}
 #: Fraction of a grid cell a point's square fills, its side's bounds (points), and the
 #: share of the figure the axes take (the legend stands right of them).
 CELL_FILL, MIN_SQUARE_SIDE, MAX_SQUARE_SIDE, AXES_FRACTION = 0.45, 3.5, 60.0, 0.6
 #: Most points whose stripes carry their set counts as text (beyond, it is unreadable).
 MAX_LABELLED_POINTS = 120
-
-
-def column(summary: dict, name: str, plot: str) -> np.ndarray:
-    for group in ("inputs", "metrics", "cost", "verdicts"):
-        if name in summary[group]:
-            return np.asarray(summary[group][name], dtype=float)
-    known = sorted({k for g in ("inputs", "metrics", "cost") for k in summary[g]})
-    raise UsageError(f"plot {plot}: the summary has no column '{name}' (columns: "
-                     f"{', '.join(known)})")
 
 
 def verdict_counts(summary: dict, i: int) -> dict[str, int]:
@@ -80,7 +71,7 @@ def _draw_verdicts(ax, summary: dict, x: np.ndarray, y: np.ndarray, ok: np.ndarr
     for i in np.flatnonzero(ok):
         counts = verdict_counts(summary, i)
         points.append({"x": float(x[i]), "y": float(y[i]), "verdicts": counts})
-        present = list(counts) or [_NONE]
+        present = list(counts) or [NONE_FOUND]
         for slot, verdict in enumerate(present):
             glyphs.setdefault((verdict, slot, len(present)), []).append(i)
     label = len(points) <= MAX_LABELLED_POINTS
@@ -91,9 +82,9 @@ def _draw_verdicts(ax, summary: dict, x: np.ndarray, y: np.ndarray, ok: np.ndarr
     if label:
         _count_labels(ax, points, size)
     handles, names = [], []
-    for verdict in (*VERDICT_ORDER, _NONE):
+    for verdict in (*VERDICT_ORDER, NONE_FOUND):
         n = sum(1 for p in points if (verdict in p["verdicts"]) or
-                (verdict == _NONE and not p["verdicts"]))
+                (verdict == NONE_FOUND and not p["verdicts"]))
         if n:
             handles.append(Line2D([], [], ls="", marker="s", ms=9,
                                   color=MAP_COLOURS[verdict]))
@@ -127,8 +118,6 @@ def stability_map(inputs: list[Path], output: Path, options: dict[str, str]) -> 
     x_name = opts.text("x") or (swept[0] if swept else "")
     y_name = opts.text("y") or (swept[1] if len(swept) > 1 else "")
     if x_name and not y_name and len(swept) == 1:
-        from cdyn.engine.figures.sweep_curves import sweep_curves
-
         return sweep_curves(summary, x_name, opts, output)
     if not x_name or not y_name:
         raise UsageError(f"plot {plot}: the sweep varies {len(swept)} input(s) "

@@ -17,6 +17,7 @@ import numpy as np
 
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures._common import Options, make_meta, new_figure, save_png
+from cdyn.engine.figures.sweep_columns import MAP_COLOURS, VERDICT_ORDER, column
 
 PLOT = "stability-map"
 #: Line widths and markers of the count curves, most stable verdict first: where two
@@ -28,8 +29,6 @@ COUNT_MARKERS = ("o", "s", "^", "D")
 
 def sweep_curves(summary: dict, x_name: str, opts: Options, output: Path) -> str:
     """Draw the curves of a one-parameter sweep; return the caption."""
-    from cdyn.engine.figures.stability_map import MAP_COLOURS, VERDICT_ORDER, column
-
     x = column(summary, x_name, PLOT)
     failed = summary["status"] == "failed"
     ok = ~failed
