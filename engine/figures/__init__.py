@@ -31,7 +31,8 @@ Modules:
   draws when a result file stands where a plot name would;
 - :mod:`.equilibria_plot` (``equilibria``: the equilibrium sets of any spec in a
   projection of q: what `cdyn plot EQUILIBRIA.json|.h5 -o FIG` draws);
-- :mod:`.sweep_curves` (a one-parameter sweep as curves against the parameter);
+- :mod:`.sweep_curves` (a one-parameter sweep as curves against the parameter) and
+  :mod:`.sweep_columns` (what the sweep plots share);
 - :mod:`.animate`, :mod:`.mechanism`, :mod:`.movie_files` (`cdyn animate`: the mechanism
   of a run as a GIF or MP4);
 - :mod:`.output` (the atomic figure writer every plot ends with).
