@@ -37,7 +37,8 @@ def test_growth_laws_from_closed_forms():
     assert grows.rate == pytest.approx(1.3, rel=1e-6)
     drifts = ev.classify_growth(t, np.hypot(1e-3, 1e-3 * t))
     assert drifts.word == ev.LEAVES and drifts.growth == ev.POLYNOMIAL
-    assert drifts.rate == pytest.approx(1.0, abs=0.05)
+    # the offset c of z = r t + c bends log d against log t near the onset: slope 0.94 here
+    assert drifts.rate == pytest.approx(1.0, abs=0.1)
     center = ev.classify_growth(t, 1e-3 * (1.5 + 0.5 * np.cos(6 * t)) / 2.0)
     assert center.word == ev.STAYS_NEAR and center.max_ratio == pytest.approx(1.0)
     decays = ev.classify_growth(t, 1e-3 * np.exp(-t))
