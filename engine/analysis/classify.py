@@ -205,12 +205,16 @@ def format_table(doc: dict, notes: list[str]) -> str:
 def evidence_lines(evidence: dict) -> list[str]:
     """The table lines of a set's ``evidence`` (--verify): the word of all runs, then one
     line per base point with its horizon and where that came from."""
-    lines = [f"      evidence: {evidence['word']} ({evidence['runs']} perturbed runs; "
+    word = evidence["word"] + ("" if evidence.get("set_word") is None else
+                               f" the point, {evidence['set_word']} the set")
+    lines = [f"      evidence: {word} ({evidence['runs']} perturbed runs; "
              "simulation, not a proof)"]
     for p in evidence["points"]:
         where = ", ".join(f"{k}={v:.6g}" for k, v in p["where"].items())
         growth = p["growth"] + (" growth" if p["word"] == "leaves" else "")
-        lines.append(f"        {p['label']} {where}: {p['word']} ({growth}; max ratio "
+        word = p["word"] + ("" if p.get("set_word") is None else
+                            f" the point, {p['set_word']} the set")
+        lines.append(f"        {p['label']} {where}: {word} ({growth}; max ratio "
                      f"{p['max_ratio']:.3g}, final {p['final_ratio']:.3g}; horizon "
                      f"{p['horizon']:.4g}: {p['horizon_source']})")
     return lines

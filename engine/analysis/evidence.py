@@ -77,7 +77,7 @@ class RunEvidence:
                 "final_ratio": self.final_ratio, "rate": self.rate}
 
 
-def classify_growth(t: np.ndarray, d: np.ndarray) -> RunEvidence:
+def classify_growth(t: np.ndarray, d: np.ndarray, d0: float | None = None) -> RunEvidence:
     """The evidence of one run from its distance to the base point.
 
     Parameters
@@ -87,6 +87,10 @@ def classify_growth(t: np.ndarray, d: np.ndarray) -> RunEvidence:
     d : ndarray, shape (k,)
         Distance of the state from the base point at each time; d[0] > 0. Non-finite
         samples (a run that blew up) end the series.
+    d0 : float, optional
+        The distance the ratios are relative to (default d[0]; the distance to a set is
+        measured relative to the initial distance from the base point, since a
+        perturbation along the set starts on it).
 
     Returns
     -------
@@ -97,9 +101,10 @@ def classify_growth(t: np.ndarray, d: np.ndarray) -> RunEvidence:
     finite = np.isfinite(d)
     stop = len(d) if finite.all() else int(np.argmin(finite))
     t, d = t[:stop], d[:stop]
-    if len(d) < 2 or not d[0] > 0:
+    d0 = float(d[0]) if d0 is None and len(d) else d0
+    if len(d) < 2 or d0 is None or not d0 > 0:
         return RunEvidence(NO_EVIDENCE, "", float("nan"), float("nan"))
-    ratio = d / d[0]
+    ratio = d / d0
     max_ratio, final_ratio = float(ratio.max()), float(ratio[-1])
     if max_ratio <= LEAVES_RATIO:
         if final_ratio <= APPROACH_RATIO:

@@ -104,7 +104,10 @@ class Verifier:
         words = [p["word"] for p in points]
         worst = max(points, key=lambda p: p["max_ratio"] if np.isfinite(p["max_ratio"])
                     else -1.0, default=None)
-        return {"word": ev.combine(words), "points": points, "seed": self.options.seed,
+        set_words = [p["set_word"] for p in points if p["set_word"] is not None]
+        return {"word": ev.combine(words),
+                "set_word": ev.combine(set_words) if set_words else None,
+                "points": points, "seed": self.options.seed,
                 "sizes": list(SIZES),
                 "runs": sum(len(p["runs"]) for p in points),
                 "max_ratio": worst["max_ratio"] if worst else None,
@@ -115,9 +118,10 @@ class Verifier:
         roots = self.analysis.verdict_at(poly, base.values).nonzero_roots
         horizon, source, tau = self._horizon(roots)
         runs = []
+        to_set = set_distance(s, self.model.system.q) if s.kind == "continuum" else None
         for size, direction, dq, dv in perturbations(self.model, base, s, tau, rng):
             runs.append({"direction": direction, "size": size,
-                         **self._run(base.q, dq, dv, tau, horizon, size)})
+                         **self._run(base.q, dq, dv, tau, horizon, size, to_set)})
         best = max((r for r in runs if r["word"] != ev.NO_EVIDENCE),
                    key=lambda r: r["max_ratio"], default=None)
         return {"label": base.label, "region": base.region,
@@ -127,7 +131,9 @@ class Verifier:
                 "word": ev.combine([r["word"] for r in runs]),
                 "max_ratio": best["max_ratio"] if best else float("nan"),
                 "final_ratio": best["final_ratio"] if best else float("nan"),
-                "growth": best["growth"] if best else "", "runs": runs}
+                "growth": best["growth"] if best else "",
+                "set_word": (ev.combine([r["set_word"] for r in runs]) if to_set else None),
+                "runs": runs}
 
     def _horizon(self, roots) -> tuple[float, str, float]:
         """(horizon, where it came from, the velocity time scale tau of the distance)."""
@@ -151,8 +157,9 @@ class Verifier:
                                  "time scale simulate.t_end - t_start"), tau
 
     def _run(self, q_star: np.ndarray, dq: np.ndarray, dv: np.ndarray, tau: float,
-             horizon: float, size: float) -> dict:
-        """One perturbed run: its evidence, status and the projected initial distance."""
+             horizon: float, size: float, to_set) -> dict:
+        """One perturbed run: its evidence (from the base point and, for a continuum, from
+        the set), status and the projected initial distance."""
         spec = self._perturbed_spec(q_star + dq, dv, horizon, size)
         self.model = _with_spec(self.model, spec)
         try:
@@ -160,6 +167,7 @@ class Verifier:
         except CdynError as exc:
             return {**ev.RunEvidence(ev.NO_EVIDENCE, "", float("nan"),
                                      float("nan")).to_json(),
+                    "set_word": ev.NO_EVIDENCE if to_set else None,
                     "status": "not started", "message": str(exc).splitlines()[0],
                     "t_reached": self.t0, "initial_distance": float("nan")}
         try:
@@ -173,8 +181,15 @@ class Verifier:
         reached = t <= t_reached
         d = distance(q[reached], q_dot[reached], q_star, tau)
         found = ev.classify_growth(t[reached], d)
-        return {**found.to_json(), "status": status, "message": message if status != "ok"
-                else "", "t_reached": t_reached,
+        set_fields = {"set_word": None}
+        if to_set is not None and len(d):
+            d_set = np.sqrt(to_set(q[reached]) ** 2 + tau**2 * np.sum(q_dot[reached] ** 2,
+                                                                      axis=1))
+            near = ev.classify_growth(t[reached], d_set, float(d[0]))
+            set_fields = {"set_word": near.word, "set_max_ratio": near.max_ratio,
+                          "set_final_ratio": near.final_ratio}
+        return {**found.to_json(), **set_fields, "status": status,
+                "message": message if status != "ok" else "", "t_reached": t_reached,
                 "initial_distance": float(d[0]) if len(d) else float("nan")}
 
     def _perturbed_spec(self, q0: np.ndarray, q_dot0: np.ndarray, horizon: float,
@@ -205,6 +220,25 @@ def _with_spec(model: NumericModel, spec: Spec) -> NumericModel:
     out.system = copy.copy(model.system)
     out.system.spec = spec
     return out
+
+
+def set_distance(s: EquilibriumSet, q_symbols) -> callable | None:
+    """The distance of positions (rows, shape (k, n)) from the set, to first order:
+    |J^+ E(q)| for the set's equations E = 0 (None for a set without equations)."""
+    if not s.equations:
+        return None
+    E = sp.Matrix(list(s.equations))
+    J = E.jacobian(list(q_symbols))
+    f = sp.lambdify([list(q_symbols)], [E, J], modules="numpy")
+
+    def distance_to_set(q: np.ndarray) -> np.ndarray:
+        out = np.empty(len(q))
+        for i, row in enumerate(q):
+            e, j = (np.asarray(v, dtype=float) for v in f(row))
+            out[i] = np.linalg.norm(np.linalg.pinv(j.reshape(len(E), -1)) @ e.ravel())
+        return out
+
+    return distance_to_set
 
 
 def length_scale(q: np.ndarray) -> float:

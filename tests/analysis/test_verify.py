@@ -88,6 +88,18 @@ def test_bead_damped_minima_approach():
     assert sets[0.0]["evidence"]["word"] == "leaves"
 
 
+def test_ring_of_equilibria_drifts_along_but_stays_near_the_set():
+    """Example 8B: a ring of equilibria, stable as a set (Morse-Bott); a velocity along
+    the ring moves the bead around it: it leaves the base point, not the ring."""
+    found = equilibria(REPO / "specs" / "paper" / "ex08b_paraboloid_ring.yaml", verify=True)
+    (ring,) = [s for s in found.sets if s.kind == "continuum"]
+    runs = [r for p in ring.entry["evidence"]["points"] for r in p["runs"]]
+    along = [r for r in runs if r["direction"] == "along the set"]
+    assert along and all(r["word"] == "leaves" for r in along)
+    assert all(r["set_word"] == "stays near" for r in runs)
+    assert ring.entry["evidence"]["set_word"] == "stays near"
+
+
 def test_ex11_z_axis_leaves_polynomially():
     found = equilibria(EX11, verify=True)
     (axis,) = [s for s in found.sets if s.zero_roots == 6]
@@ -120,6 +132,12 @@ def _agrees(verdict: str, word: str) -> bool:
     return True
 
 
+def _word(p: dict, proof: str) -> str:
+    """The evidence a proof speaks to: Morse-Bott proves the stability of the set (motions
+    stay near the set, free to drift along it), the other tests that of its points."""
+    return p["set_word"] if proof == "Morse-Bott set stability" else p["word"]
+
+
 def _check_agreement(found) -> None:
     """Every proven verdict (of a set, or of a stretch of a continuum) agrees with the
     evidence at its points."""
@@ -130,12 +148,14 @@ def _check_agreement(found) -> None:
             if p["region"] is not None:
                 r = s["regions"][p["region"]]
                 if r.get("proof"):
-                    assert _agrees(r["verdict"], p["word"]), (r, p["word"], p["where"])
+                    word = _word(p, r["proof"])
+                    assert _agrees(r["verdict"], word), (r, word, p["where"])
             elif p["label"] != "boundary" and s["proof"] and not s["regions"]:
-                assert _agrees(s["verdict"], p["word"]), (s["verdict"], p["word"])
+                word = _word(p, s["proof"])
+                assert _agrees(s["verdict"], word), (s["verdict"], word)
 
 
-@pytest.mark.parametrize("name", ["ex07_linear_nonconservative", "ex09b_damped_linear",
+@pytest.mark.parametrize("name", ["ex08b_paraboloid_ring", "ex09b_damped_linear",
                                   "ex10a_line_of_equilibria"])
 def test_evidence_agrees_with_proven_verdicts(name):
     _check_agreement(equilibria(REPO / "specs" / "paper" / f"{name}.yaml", verify=True))
