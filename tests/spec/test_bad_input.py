@@ -32,10 +32,10 @@ from __future__ import annotations
 
 import os
 import re
-import resource
 import shlex
+import signal
 import subprocess
-import threading
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -283,29 +283,45 @@ def test_bad_input_in_process(case: Case, command: str, tmp_path: Path):
 # --------------------------------------------------------------------------------------
 
 
-def _limit_memory() -> None:
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+#: Starts cdyn under the address-space limit and reports its peak RSS. A child forked
+#: straight from the test process starts with the test process's resident pages, and the
+#: kernel's peak-RSS figure keeps them after exec: once pytest itself had grown past 280 MiB
+#: (many test modules loaded), a cdyn that never read the 100 MB file was measured at
+#: 283 MiB. This launcher is a fresh small interpreter, so the cdyn it forks is measured
+#: alone. argv: limit, rusage file, cdyn, arguments...
+_LAUNCHER = """
+import os, resource, sys
+limit, report, argv = int(sys.argv[1]), sys.argv[2], sys.argv[3:]
+pid = os.fork()
+if pid == 0:
+    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    os.execv(argv[0], argv)
+_, status, usage = os.wait4(pid, 0)
+with open(report, "w") as f:
+    f.write(str(usage.ru_maxrss * 1024))
+sys.exit(os.waitstatus_to_exitcode(status) % 256)
+"""
 
 
 def run_cdyn(argv: list[str], cwd: Path, timeout: float = 60.0):
     """(exit code, stdout, stderr, wall s, peak RSS bytes) of one cdyn process."""
-    out_path, err_path = cwd / ".stdout", cwd / ".stderr"
+    out_path, err_path, rss_path = cwd / ".stdout", cwd / ".stderr", cwd / ".rss"
     with out_path.open("wb") as out, err_path.open("wb") as err:
         start = time.perf_counter()
-        proc = subprocess.Popen([str(CDYN), *argv], stdout=out, stderr=err, cwd=cwd,
-                                preexec_fn=_limit_memory)
-        timer = threading.Timer(timeout, proc.kill)
-        timer.start()
+        proc = subprocess.Popen([sys.executable, "-c", _LAUNCHER, str(MEMORY_LIMIT),
+                                 str(rss_path), str(CDYN), *argv],
+                                stdout=out, stderr=err, cwd=cwd, start_new_session=True)
         try:
-            _, status, usage = os.wait4(proc.pid, 0)
-        finally:
-            timer.cancel()
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)  # the launcher and the cdyn it started
+            proc.wait()
         wall = time.perf_counter() - start
-        proc.returncode = os.waitstatus_to_exitcode(status)
     stdout, stderr = out_path.read_text(errors="replace"), err_path.read_text(errors="replace")
-    out_path.unlink()
-    err_path.unlink()
-    return proc.returncode, stdout, stderr, wall, usage.ru_maxrss * 1024
+    rss = int(rss_path.read_text()) if rss_path.exists() else 0
+    for path in (out_path, err_path, rss_path):
+        path.unlink(missing_ok=True)
+    return proc.returncode, stdout, stderr, wall, rss
 
 
 #: The cases where time and memory matter most: bombs, YAML bombs, injections, big files.
