@@ -32,6 +32,7 @@ from cdyn.engine.io.hdf5 import (
     write_atomic,
     write_string_dataset,
 )
+from cdyn.engine.io.netcdf import attach, label_scale
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.numeric.initial import consistent_initial_state
 from cdyn.engine.numeric.lambdified import LambdifiedModel
@@ -280,8 +281,16 @@ def write(path: Path, rows: list[Row], ref: Reference, spec: Spec) -> None:
                       "spec_name": spec.name, "spec_text": spec.text,
                       "reference_how": ref.how, "reference_t": ref.t,
                       "reference_double_precision_limited": ref.double_precision_limited})
-        f.create_dataset("reference/values", data=ref.values)
-        set_string_list_attr(f["reference/values"], "names", ref.names)
+        # netCDF dimensions in the root (visible to the groups): `row` numbers the table's
+        # rows, `reference_component` names the reference's values, so xarray's
+        # open_datatree gives named dimensions instead of phony_dim_*.
+        row = label_scale(f, "row", list(range(len(rows))), {"long_name": "row of the table"})
+        component = label_scale(f, "reference_component", list(ref.names),
+                                {"long_name": "component of the reference solution"})
+        values = f.create_dataset("reference/values", data=np.asarray(ref.values, dtype=float))
+        set_string_list_attr(values, "names", ref.names)
+        if values.ndim == 1 and values.shape[0] == component.shape[0]:
+            attach(values, component)
         g = f.create_group("rows")
         for key in Row.__dataclass_fields__:
             column = [getattr(r, key) for r in rows]
@@ -289,6 +298,7 @@ def write(path: Path, rows: list[Row], ref: Reference, spec: Spec) -> None:
                 write_string_dataset(g, key, column)
             else:
                 g.create_dataset(key, data=np.asarray(column, dtype=float))
+            attach(g[key], row)
 
     write_atomic(Path(path), fill)
 

@@ -209,3 +209,23 @@ def test_published_files_follow_the_umask(tmp_path, umask, mode):
         os.umask(old)
     for name in ("a.h5", "a.txt", "a.png", "r.h5"):
         assert stat.S_IMODE((tmp_path / name).stat().st_mode) == mode, name
+
+
+def test_workprecision_file_opens_as_a_datatree_with_named_dimensions(tmp_path):
+    """The work-precision table's columns share the root dimension `row` and the
+    reference's values `reference_component` (their names): no phony dimensions."""
+    out = tmp_path / "wp.h5"
+    spec = PAPER_SPECS.parent / "workprecision" / "ex04a_closed_form.yaml"
+    cli_ok("workprecision", str(spec), "--methods", "DOP853,RK45", "--formulations",
+           "standard", "--tolerances", "1e-5,1e-8", "--repeat", "1", "-o", str(out))
+    tree = xr.open_datatree(out, engine="h5netcdf")
+    for node in tree.subtree:
+        assert no_phony(node.dataset), node.path
+    rows = tree["rows"].dataset
+    assert rows.sizes["row"] == 4
+    assert [str(m) for m in rows["method"].values] == ["DOP853", "DOP853", "RK45", "RK45"]
+    values = tree["reference"].dataset["values"]
+    assert values.dims == ("reference_component",)
+    with h5py.File(out, "r") as f:  # the plain-h5py layout is unchanged
+        assert f.attrs["format"] == "cdyn.workprecision"
+        assert f["rows/method"].shape == (4,)
