@@ -138,7 +138,9 @@ class Verifier:
     def _horizon(self, roots) -> tuple[float, str, float]:
         """(horizon, where it came from, the velocity time scale tau of the distance)."""
         mags = [abs(r) for r in roots if abs(r) > 0]
-        tau = 1.0 / min(mags) if mags else 1.0
+        # The fastest time scale weighs the velocities: a root near zero (a numerically
+        # found point's rounding gave 1.4e-8 i) would weigh them by 1e8.
+        tau = 1.0 / max(mags) if mags else 1.0
         off_axis = [abs(r.real) for r in roots
                     if abs(r.real) > IMAGINARY_AXIS_TOL * (1 + abs(r))]
         if self.options.horizon is not None:
