@@ -161,6 +161,8 @@ class Run:
     solver: dict = field(default_factory=dict)
     holonomic_rate: np.ndarray | None = None
     metrics: dict = field(default_factory=dict)
+    #: Unit text of ``t`` and of coordinates the spec names (its `units`), by name.
+    units: dict = field(default_factory=dict)
 
     def coord(self, name: str) -> np.ndarray:
         return self.q[:, self._index(name)]
@@ -236,12 +238,26 @@ def load_run(path: Path, plot: str) -> Run:
                                 if "residuals/holonomic_rate" in f else None),
                 metrics={k: (_attr_text(v) if isinstance(v, bytes | str) else v)
                          for k, v in f["metrics"].attrs.items()} if "metrics" in f else {},
+                units=_file_units(f, names),
             )
         except (KeyError, ValueError) as exc:
             raise UsageError(f"plot {plot}: {path}: incomplete result file ({exc})") from None
     if run.q.ndim != 2 or len(run.t) < 2 or run.q.shape[0] != len(run.t):
         raise UsageError(f"plot {plot}: {path}: the result holds fewer than 2 samples")
     return run
+
+
+def _file_units(f, names: list[str]) -> dict[str, str]:
+    """The units a run file names: ``t``'s unless in bracket notation (``[t]``, no unit
+    given), each coordinate's from ``coordinate_units`` (empty: none given)."""
+    units = {}
+    t_unit = _attr_text(f["t"].attrs.get("units", ""))
+    if t_unit and not t_unit.startswith("["):
+        units["t"] = t_unit
+    if "coordinate_units" in f:
+        given = [_attr_text(u) for u in f["coordinate_units"][()]]
+        units.update({n: u for n, u in zip(names, given, strict=True) if u})
+    return units
 
 
 def load_equilibria(path: Path, plot: str) -> dict:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdyn.engine.figures._common import Run
+from cdyn.engine.run.result_units import ratio
 
 #: Samples drawn per line at most; beyond, each bucket keeps its minimum and maximum.
 MAX_POINTS = 20000
@@ -99,14 +100,40 @@ def log_series(ax, t, values, col, style, raw: bool = True) -> bool:
     return True
 
 
+def common_units(traces: list[Trace]) -> dict[str, str]:
+    """The units (``t``, coordinates) every overlaid file names alike (a unit two files
+    name differently is left out: one axis has one unit)."""
+    first = traces[0].run.units if traces else {}
+    return {k: u for k, u in first.items() if all(tr.run.units.get(k) == u for tr in traces)}
+
+
+def unit_of(units: dict[str, str], name: str, velocity: bool = False) -> str | None:
+    """A coordinate's unit, or its velocity's (coordinate unit / time unit); None when
+    the files do not name it."""
+    unit = units.get(name)
+    if not velocity or unit is None:
+        return unit
+    return ratio(unit, units["t"]) if "t" in units else None
+
+
+def with_unit(label: str, unit: str | None) -> str:
+    """``x [m]``: an axis or legend label with its unit, when known."""
+    return f"{label} [{unit}]" if unit else label
+
+
 def time_panel(ax, traces: list[Trace], names: list[str], velocities: bool) -> None:
-    """Chosen coordinates (or their velocities) against t."""
+    """Chosen coordinates (or their velocities) against t, each with its unit when the
+    files name it (the axis label too, when the drawn ones share one)."""
     for tr in traces:
         for i, name in enumerate(names):
             y = tr.run.vel(name) if velocities else tr.run.coord(name)
             ax.plot(*thin(tr.run.t, y), color=colour(i), ls=tr.style, lw=1.2)
-    ax.set_ylabel("velocities $\\dot q$" if velocities else "coordinates $q$")
-    quantity_legend(ax, [(f"{n}_dot" if velocities else n, colour(i))
+    units = common_units(traces)
+    drawn = {unit_of(units, n, velocities) for n in names}
+    ax.set_ylabel(with_unit("velocities $\\dot q$" if velocities else "coordinates $q$",
+                            drawn.pop() if len(drawn) == 1 else None))
+    quantity_legend(ax, [(with_unit(f"{n}_dot" if velocities else n,
+                                    unit_of(units, n, velocities)), colour(i))
                          for i, n in enumerate(names)])
 
 
@@ -191,8 +218,9 @@ def phase_panel(ax, traces: list[Trace], name: str, i: int) -> None:
         ax.plot(*thin(x, y), color=colour(i), ls=tr.style, lw=1.0)
         ax.plot(x[0], y[0], "o", color=colour(i), ms=5, mec="k", mew=0.6)
         ax.plot(x[-1], y[-1], "s", color=colour(i), ms=5, mec="k", mew=0.6)
-    ax.set_xlabel(name)
-    ax.set_ylabel(f"{name}_dot")
+    units = common_units(traces)
+    ax.set_xlabel(with_unit(name, unit_of(units, name)))
+    ax.set_ylabel(with_unit(f"{name}_dot", unit_of(units, name, velocity=True)))
 
 
 def path_panel(ax, traces: list[Trace], names: list[str], equal: bool) -> None:
@@ -208,10 +236,12 @@ def path_panel(ax, traces: list[Trace], names: list[str], equal: bool) -> None:
             ax.scatter(*point, marker=marker, color=col, s=40, edgecolors="k",
                        linewidths=0.6, zorder=5, **kw)
     pad = {"labelpad": 12} if len(names) == 3 else {}
-    ax.set_xlabel(names[0], **pad)
-    ax.set_ylabel(names[1], **pad)
+    units = common_units(traces)
+    labels = [with_unit(n, unit_of(units, n)) for n in names]
+    ax.set_xlabel(labels[0], **pad)
+    ax.set_ylabel(labels[1], **pad)
     if len(names) == 3:
-        ax.set_zlabel(names[2], **pad)
+        ax.set_zlabel(labels[2], **pad)
     ax.text2D(0.01, 0.01, "circle: start, square: end", transform=ax.transAxes, fontsize=8,
               color="0.3") if len(names) == 3 else ax.text(
         0.01, 0.01, "circle: start, square: end", transform=ax.transAxes, fontsize=8,

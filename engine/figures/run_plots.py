@@ -131,14 +131,15 @@ def _figure(rows: int, cols: int, title_lines: int, projection=None, height=ROW_
     return fig, top, axes
 
 
-def _time_axes(axes) -> None:
+def _time_axes(axes, traces) -> None:
     first = axes[0]
+    t_label = panels.with_unit("t", panels.common_units(traces).get("t"))
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.grid(True, which="minor", axis="y", alpha=0.1)
         if ax is not first:
             ax.sharex(first)
-        ax.set_xlabel("t")
+        ax.set_xlabel(t_label)
 
 
 def _overview(traces, opts: Options, title_lines: int):
@@ -151,13 +152,13 @@ def _overview(traces, opts: Options, title_lines: int):
     invariants = _invariants(traces, opts)
     if invariants or len(names) < 2:
         panels.drift_panel(axes[1, 1], traces, invariants)
-        _time_axes(list(axes.ravel()))
+        _time_axes(list(axes.ravel()), traces)
         return fig, top
     # No invariant to watch: the path in the plane of the first two coordinates instead.
     panels.path_panel(axes[1, 1], traces, names[:2], equal=_equal(traces, names[:2], "auto"))
     axes[1, 1].grid(True, alpha=0.3)
     axes[1, 1].set_title("path (no invariants in the spec)", fontsize=9)
-    _time_axes(list(axes.ravel()[:3]))
+    _time_axes(list(axes.ravel()[:3]), traces)
     return fig, top
 
 
@@ -165,7 +166,7 @@ def _residuals(traces, opts: Options, title_lines: int):
     fig, top, axes = _figure(2, 1, title_lines)
     panels.residual_panel(axes[0, 0], traces)
     panels.drift_panel(axes[1, 0], traces, _invariants(traces, opts))
-    _time_axes(list(axes.ravel()))
+    _time_axes(list(axes.ravel()), traces)
     return fig, top
 
 
@@ -183,7 +184,7 @@ def _timeseries(traces, opts: Options, title_lines: int):
             panels.invariant_panel(ax, traces, chosen)
         else:
             panels.time_panel(ax, traces, chosen, velocities=kind == "q_dot")
-    _time_axes(list(axes[:, 0]))
+    _time_axes(list(axes[:, 0]), traces)
     return fig, top
 
 

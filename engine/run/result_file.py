@@ -27,10 +27,12 @@ from cdyn.engine.io.hdf5 import (
     write_atomic,
     write_dataset,
     write_dataset_chunked,
+    write_string_dataset,
 )
 from cdyn.engine.io.netcdf import attach, describe, label_scale, make_scale
 from cdyn.engine.io.versions import installed_version
 from cdyn.engine.numeric.initial import constraint_labels
+from cdyn.engine.run import result_units
 
 FORMAT = "cdyn.run"
 FORMAT_VERSION = 1
@@ -116,6 +118,9 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
                                      sort_keys=True),
             **versions(), **(provenance or {}),
         })
+        given = result_units.parameter_units(spec.units, spec.parameter_values)
+        if given:
+            f.attrs["parameter_units"] = json.dumps(given, sort_keys=True)
         put(f, "t", "t")
         put(f, "q", "q", names)
         put(f, "q_dot", "q_dot", vnames)
@@ -145,7 +150,7 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
                       "velocity_correction_norm": state.velocity_correction,
                       "consistency": spec.initial.consistency,
                       "solved": "; ".join(state.solved), "notes": "; ".join(notes)})
-        netcdf_layout(f, names, h_labels, v_labels[h:], model.invariant_names)
+        netcdf_layout(f, names, h_labels, v_labels[h:], model.invariant_names, spec.units)
         # Over the datasets only (no timings): equal for bit-identical reruns.
         f.attrs["data_sha256"] = data_digest(f)
 
@@ -153,17 +158,27 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
 
 
 def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
-                  invariant_names) -> None:
+                  invariant_names, units: dict[str, str] | None = None) -> None:
     """Make the written run file a netCDF-4 file: dimension scales in the root group
     (``t``; ``coordinate``, the coordinate names; ``holonomic_constraint``,
     ``nonholonomic_constraint`` and, with multipliers, ``constraint``: the constraints'
     spec fields), every dataset's axes attached to them, ``long_name``/``units`` on each.
 
+    With the spec's ``units`` (:mod:`.result_units`) the ``units`` attributes carry them
+    and ``coordinate_units`` (on ``coordinate``) names each coordinate's unit.
+
     Only adds: every dataset keeps its path, shape, dtype and ``names`` attribute."""
+    units = dict(units or {})
     f.attrs["units_convention"] = UNITS_CONVENTION
-    make_scale(f["t"], "t", _attrs("t"))
+    make_scale(f["t"], "t", _attrs("t", units, names))
     scales = {"t": f["t"], "coordinate": label_scale(f, "coordinate", names,
                                                      _attrs("coordinate"))}
+    per_coordinate = result_units.coordinate_units(units, names)
+    if per_coordinate is not None:
+        write_string_dataset(f, "coordinate_units", per_coordinate)
+        attach(f["coordinate_units"], scales["coordinate"])
+        describe(f["coordinate_units"], {"long_name": "unit of each coordinate (spec "
+                                         "units; empty: not given)"})
     for key, labels in (("holonomic_constraint", h_labels),
                         ("nonholonomic_constraint", u_labels),
                         ("constraint", h_labels + u_labels if "multipliers" in f else [])):
@@ -180,7 +195,7 @@ def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
     for path, dims in axes.items():
         if path in f:
             attach(f[path], *(scales[d] for d in dims))
-            describe(f[path], _attrs(path))
+            describe(f[path], _attrs(path, units, names))
     for name in invariant_names:
         ds = f[f"invariants/{name}"]
         attach(ds, scales["t"])
@@ -188,6 +203,7 @@ def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
                       "units": "[I]"})
 
 
-def _attrs(path: str) -> dict:
-    long_name, units = DESCRIPTIONS[path]
-    return {"long_name": long_name, "units": units}
+def _attrs(path: str, units: dict[str, str] | None = None, names=()) -> dict:
+    long_name, bracketed = DESCRIPTIONS[path]
+    return {"long_name": long_name,
+            "units": result_units.with_units(bracketed, units or {}, names)}

@@ -118,6 +118,7 @@ class WarmSpec(_Derives):
         self.warnings = tuple(doc["warnings"])
         self.mass_kind, self.mass_defaulted = doc["mass_kind"], bool(doc["mass_defaulted"])
         self.initial = InitialOptions(**doc["initial"])
+        self.units = {str(k): str(v) for k, v in doc["units"].items()}
 
     def _derive(self) -> Spec:
         from cdyn.engine.spec.document import load_spec_text
@@ -253,6 +254,7 @@ def save(key: str, spec: Spec, sim: Simulation) -> None:
             "mass_kind": spec.mass_kind, "mass_defaulted": bool(spec.mass_defaulted),
             "initial": {"consistency": spec.initial.consistency,
                         "tolerance": float(spec.initial.tolerance)},
+            "units": dict(spec.units),
         },
         "model": {"n": model.n, "h": model.h, "u": model.u, "m": model.m,
                   "is_identity_mass": bool(model.is_identity_mass),

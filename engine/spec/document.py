@@ -56,6 +56,7 @@ from cdyn.engine.spec.reader import (
     unknown_key_message,
 )
 from cdyn.engine.spec.run_sections import read_output, read_simulate
+from cdyn.engine.spec.units_section import read_units
 from cdyn.engine.spec.yaml_source import Node, parse_spec_text, read_spec_file
 
 #: The spec format version this cdyn reads (the optional top-level `cdyn:` key).
@@ -65,7 +66,7 @@ TOP_LEVEL_KEYS = (
     "cdyn", "name", "description", "coordinates", "parameters", "definitions", "mass",
     "kinetic_energy", "dissipation", "forces", "potential", "constraints", "invariants",
     "initial", "simulate", "output", "equilibria", "reference", "workprecision", "sweep",
-    "indices", "boundary", "draw",
+    "indices", "boundary", "draw", "units",
 )
 #: Longest spec name (it names output files).
 MAX_NAME_LENGTH = 100
@@ -150,6 +151,9 @@ class Spec:
     mass_defaulted: bool = False
     #: How `cdyn animate` draws the mechanism (:mod:`.draw_section`); None without one.
     draw: DrawOptions | None = None
+    #: Unit text of ``t``, coordinates and parameters (:mod:`.units_section`); empty
+    #: without a `units` section.
+    units: dict[str, str] = field(default_factory=dict)
 
     @property
     def n(self) -> int:
@@ -287,6 +291,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     workprecision = read_workprecision(reader)
     sweep = read_sweep(reader, coordinates, parameters)
     draw = read_draw(reader, coordinates, parameters)
+    units = read_units(reader, coordinates, parameters, VELOCITY_SUFFIX)
     refuse_unused_overrides(reader, overrides)
     reader.warn_unused()
 
@@ -302,7 +307,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         reference=reference, workprecision=workprecision, sweep=sweep,
         kinetic_energy=kinetic_energy, dissipation=dissipation, energy_verdict=verdict,
         mass_defaulted=kinetic_energy is None and reader.section("mass") is None,
-        draw=draw,
+        draw=draw, units=units,
     )
 
 
