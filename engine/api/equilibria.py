@@ -146,12 +146,20 @@ def equilibria(spec: SpecLike, overrides: Mapping[str, OverrideValue] | None = N
     loaded = as_spec(spec, overrides, warn)
     options = None
     if verify or verify_horizon is not None:
-        from cdyn.engine.analysis.verify import VerifyOptions
+        from cdyn.engine.analysis.verify import HORIZON_CAP_MULTIPLE, VerifyOptions
         from cdyn.engine.errors import UsageError
 
         if verify_horizon is not None and not verify_horizon > 0:
             raise UsageError(f"--verify-horizon: must be a positive time, got "
                              f"{verify_horizon}")
+        # Every perturbed run integrates to the horizon: an enormous one (1e308) ran each
+        # run into its own step and wall-time budgets, and the command into minutes.
+        span = float(loaded.simulate.t_end) - float(loaded.simulate.t_start)
+        if verify_horizon is not None and verify_horizon > HORIZON_CAP_MULTIPLE * span:
+            raise UsageError(
+                f"--verify-horizon: {verify_horizon:g} is more than {HORIZON_CAP_MULTIPLE:g} x "
+                f"the spec's time scale simulate.t_end - t_start = {span:g} (at most "
+                f"{HORIZON_CAP_MULTIPLE * span:g}); for a longer study raise simulate.t_end")
         options = VerifyOptions(horizon=verify_horizon)
     doc, notes = analyze(loaded, options)
     found = Equilibria([], list(notes), public(doc), doc, loaded)

@@ -208,10 +208,11 @@ def _attr_text(value) -> str:
     return str(value)
 
 
-def load_run(path: Path, plot: str) -> Run:
-    """Read a `cdyn run` HDF5 file, refusing anything else with a one-line message."""
+def load_run(path: Path, plot: str, command: str | None = None) -> Run:
+    """Read a `cdyn run` HDF5 file, refusing anything else with a one-line message that
+    starts with ``command`` (default ``plot PLOT``; `cdyn animate` passes ``animate``)."""
     # open_result refuses a file without the `complete` flag (a half-written result).
-    with open_result(Path(path), "cdyn.run", f"plot {plot}") as f:
+    with open_result(Path(path), "cdyn.run", command or f"plot {plot}") as f:
         path = Path(path)
         try:
             q_ds = f["q"]

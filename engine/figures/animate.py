@@ -101,7 +101,7 @@ def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
     if not (playback.speed > 0 and math.isfinite(playback.speed)):
         raise UsageError(f"{COMMAND}: --speed: expected a positive number, got "
                          f"{playback.speed:g}")
-    run = load_run(Path(result), COMMAND)
+    run = load_run(Path(result), COMMAND, command=COMMAND)
     draw = _drawing(run, points, joints, pivot, trace)
     xy = mechanism.positions(draw, run.names, run.q, run.parameters)
     times = frame_times(float(run.t[0]), float(run.t[-1]), playback)

@@ -56,7 +56,13 @@ class MassSingularity:
         along which coordinates."""
         if self.kind == NOT_FINITE:
             return f"is not finite{where}"
-        along = _along(self.coordinates)
+        if self.kind == NOT_POSITIVE_DEFINITE and self.smallest_eigenvalue < 0:
+            # A negative eigenvalue: M is indefinite along these coordinates, its rows
+            # need not vanish (T = (x_dot**2 - y_dot**2)/2 was said to have a vanishing row).
+            along = f"; negative along {', '.join(self.coordinates)}" if self.coordinates \
+                else ""
+        else:
+            along = _along(self.coordinates)
         if self.kind == NOT_POSITIVE_DEFINITE:
             return (f"is not positive definite{where} (smallest eigenvalue "
                     f"{self.smallest_eigenvalue:.3e}{along})")

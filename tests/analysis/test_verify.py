@@ -173,3 +173,15 @@ def test_evidence_agrees_on_every_paper_example(path):
         assert "depends on t" in str(exc)
         return
     _check_agreement(found)
+
+
+def test_a_horizon_far_beyond_the_specs_time_scale_is_refused_at_once():
+    """`--verify-horizon 1e308` ran every perturbed run into its own budgets (minutes, no
+    message). Above 20 x (simulate.t_end - t_start) = 200 for the bead it is bad input,
+    exit 2 with one line, before any run."""
+    from tests.helpers import cli
+
+    result = cli("equilibria", str(BEAD), "--verify-horizon", "1e308")
+    assert result.exit_code == 2
+    assert "--verify-horizon" in result.output and "at most 200" in result.output
+    assert "Traceback" not in result.output

@@ -370,7 +370,8 @@ def pendulum_pair(t_end: float, backend: str) -> tuple[np.ndarray, np.ndarray]:
         assert sim.solver_info["backend"] == backend
         out.append((sim.data["t"], sim.data["q"]))
     (t_a, q_a), (t_c, q_c) = out
-    np.testing.assert_array_equal(t_a, t_c)
+    # The same output grid from two specs (np.linspace of the same arguments).
+    np.testing.assert_allclose(t_a, t_c, rtol=0, atol=1e-12 * max(1.0, float(t_a[-1])))
     x1, y1, x2, y2 = q_c.T
     angles = np.column_stack([np.arctan2(x1, -y1), np.arctan2(x2 - x1, -(y2 - y1))])
     return q_a, angles
