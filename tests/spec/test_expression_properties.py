@@ -20,7 +20,6 @@ from cdyn.engine.errors import ExpressionError
 from cdyn.engine.spec.expressions import parse_expression
 from tests.spec.helpers import parse, t, x, y
 
-
 # Functions of the safe subset, with the sympy callable that builds the expected value.
 # Min, Max and atan2 are included, but examples where sympy itself refuses the trusted
 # arguments (non-comparable values) are rejected.
