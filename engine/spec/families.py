@@ -227,6 +227,11 @@ class _Expansion:
                 continue
             if periodic and not values:
                 self.reader.fail(path, "a periodic index needs at least one value", text)
+            elif not values:
+                # Said here, at the range: otherwise the first knock-on problem ("coordinates:
+                # must list at least one coordinate") would hide the cause.
+                self.reader.fail(path, f"the range {text.text.strip()} is empty (its end is "
+                                 "below its start at these parameter values)", text)
             self.indices[name] = Index(name, values, periodic)
             self.scope.index_names.add(name)
 

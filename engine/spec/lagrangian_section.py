@@ -117,7 +117,24 @@ def read_dissipation(reader: SpecReader, names: dict[str, sp.Basic],
         reader.warnings.append(f"{reader.source}:{node.line}: dissipation: contains no "
                                "velocities, so it adds no force; ignored")
         return None
+    if not _is_quadratic_form(D, q_dot):
+        # Allowed (a power-law drag is a Rayleigh-like function too), but said: the force is
+        # then not linear in the velocities, and a D of a non-quadratic form is easily a typo.
+        reader.warnings.append(
+            f"{reader.source}:{node.line}: dissipation: not a quadratic form in the "
+            "velocities (a Rayleigh function is D = q_dot^T C(q) q_dot / 2); its force "
+            "-dD/dq_dot is used as written")
     return D
+
+
+def _is_quadratic_form(D: sp.Expr, q_dot: tuple[sp.Symbol, ...]) -> bool:
+    """Whether D is a homogeneous polynomial of degree 2 in the velocities."""
+    present = [v for v in q_dot if v in D.free_symbols]
+    try:
+        poly = sp.Poly(sp.expand(D), *present)
+    except sp.PolynomialError:
+        return False
+    return all(sum(monomial) == 2 for monomial in poly.monoms())
 
 
 def energy_verdict(T_parts: tuple[sp.Expr, sp.Expr, sp.Expr], potential: sp.Expr | None,

@@ -254,3 +254,13 @@ def test_a_parameter_used_only_as_an_index_bound_is_not_called_unused():
     text = CHAIN.read_text().replace("parameters: {", "parameters: {unused_k: 1, ")
     assert "unused_k" in text  # the shipped chain keeps its parameters in one flow mapping
     assert [w for w in load_spec_text(text).warnings if "'unused_k'" in w]
+
+
+def test_an_empty_index_range_is_reported_at_the_range():
+    """`indices: {i: N..1}` with N = 3 said only "coordinates: must list at least one
+    coordinate" (the knock-on problem); the cause is the empty range, at its line."""
+    text = ("parameters: {N: 3}\nindices: {i: N..1}\ncoordinates: [\"x[i]\"]\n"
+            "initial: {q: {\"x[i]\": 0}, q_dot: {\"x[i]\": 0}}\n")
+    found = problems(text)
+    assert found[0].field == "indices.i" and found[0].line == 2
+    assert "empty" in found[0].message

@@ -48,3 +48,22 @@ def test_many_aliases_are_reported_once_with_a_count(tmp_path):
     assert lines[0].endswith(":2: yaml: anchors (&name) are not allowed")
     assert lines[1].endswith(":3: yaml: aliases (*name) are not allowed (25 times, on lines "
                              "3, 4, 5, 6, 7, ...)")
+
+
+def test_a_dissipation_that_is_not_a_quadratic_form_is_warned_about():
+    """A Rayleigh function is a quadratic form in the velocities; `th_dot**3` or
+    `1/th_dot` was accepted without a word (and 1/th_dot failed only at t = 0). They stay
+    allowed (a power-law drag), with a warning naming the field and its line; a quadratic
+    form with position-dependent coefficients gets none."""
+    from cdyn.engine.spec.document import load_spec_text
+
+    def warnings(D: str) -> list[str]:
+        text = ("coordinates: [th]\nparameters: {c: 0.1}\nkinetic_energy: \"th_dot**2/2\"\n"
+                f"dissipation: \"{D}\"\ninitial: {{q: {{th: 0.1}}, q_dot: {{th: 0.2}}}}\n")
+        return [w for w in load_spec_text(text, "d.yaml").warnings if "dissipation" in w]
+
+    for D in ("th_dot**3", "1/th_dot", "c*th_dot"):
+        found = warnings(D)
+        assert len(found) == 1 and "d.yaml:4: dissipation: not a quadratic form" in found[0]
+    for D in ("c*th_dot**2/2", "c*(1 + sin(th)**2)*th_dot**2/2"):
+        assert warnings(D) == []
