@@ -181,9 +181,8 @@ class _Expansion:
         reader.root = Node("map", self.root.line, items=items, key_lines=self.root.key_lines)
 
     def _range(self, ends, bindings: dict[str, int]) -> range:
-        """The values of a range A..B; the parameters its ends name count as used (a
-        chain whose N appears only in `indices: {i: 1..N}` must not be told that nothing
-        uses N)."""
+        """The values of A..B; the parameters its ends name count as used (a chain's N
+        may appear only in `indices: {i: 1..N}`)."""
         values = integer_range(ends, bindings, self.scope)
         self.reader.used.update(names_in(ends[0]) | names_in(ends[1]))
         return values
@@ -227,9 +226,7 @@ class _Expansion:
                 continue
             if periodic and not values:
                 self.reader.fail(path, "a periodic index needs at least one value", text)
-            elif not values:
-                # Said here, at the range: otherwise the first knock-on problem ("coordinates:
-                # must list at least one coordinate") would hide the cause.
+            elif not values:  # here, or the knock-on "no coordinates" hides the cause
                 self.reader.fail(path, f"the range {text.text.strip()} is empty (its end is "
                                  "below its start at these parameter values)", text)
             self.indices[name] = Index(name, values, periodic)
