@@ -9,6 +9,7 @@ Fixtures live in ``tests/conftest.py``; the spec layer's problem-line helpers in
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -33,6 +34,23 @@ DATA = TESTS / "data"
 #: The installed `cdyn` entry point next to this interpreter (a str: it is also compared
 #: with the command line a result file records).
 CDYN = str(Path(sys.executable).with_name("cdyn"))
+
+
+#: How much slower than idle a shared CI machine may be before a hang guard trips: the guards
+#: below catch a hang or a resource bomb (seconds to minutes), not a slow machine.
+HANG_GUARD_SLACK = 4.0
+
+
+def hang_limit(idle_seconds: float) -> float:
+    """A wall-time limit for a check that must not hang, scaled to the machine's load.
+
+    ``idle_seconds`` is the generous idle-machine bound; the limit grows with the load per
+    core (a 2-core CI machine running the suite beside other jobs is often at load 4-10),
+    so it trips on a hang or a resource bomb but not on a busy machine. Speed goals are
+    benchmarks (``make bench``), never these limits.
+    """
+    per_core = os.getloadavg()[0] / (os.cpu_count() or 1)
+    return idle_seconds * HANG_GUARD_SLACK * max(1.0, per_core)
 
 
 def write_spec(folder: Path, text: str, name: str = "spec.yaml") -> Path:

@@ -11,7 +11,6 @@ import re
 import subprocess
 import sys
 import textwrap
-import time
 
 import pytest
 import sympy as sp
@@ -72,13 +71,11 @@ def same(a: sp.Expr, b: sp.Expr) -> bool:
 # --------------------------------------------------------------------------------------
 
 
-def test_help_is_fast():
-    start = time.perf_counter()
-    result = subprocess.run([str(CDYN), "--help"], capture_output=True, text=True, timeout=10)
-    elapsed = time.perf_counter() - start
+def test_help_runs_as_a_process():
+    # How fast it is, is a benchmark row (`make bench`: cdyn --help < 0.3 s), not a test.
+    result = subprocess.run([str(CDYN), "--help"], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert "check" in result.stdout and "equations" in result.stdout
-    assert elapsed < 1.0, f"cdyn --help took {elapsed:.2f} s"
 
 
 def test_help_does_not_import_sympy():

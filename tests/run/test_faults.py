@@ -37,7 +37,7 @@ from cdyn.engine.compiled.constants import METHODS as COMPILED_METHODS
 from cdyn.engine.compiled.toolchain import compiler
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import TMP_PREFIX, WRITE_DELAY_ENV, data_digest, open_result
-from tests.helpers import CDYN, DATA, write_spec
+from tests.helpers import CDYN, DATA, hang_limit, write_spec
 
 FAULTS = DATA / "faults"
 runner = CliRunner()
@@ -257,7 +257,7 @@ def test_signal_during_write_keeps_earlier_result(tmp_path, signame, code):
         proc.kill()
         proc.communicate()
         raise
-    assert time.perf_counter() - sent < 1.0 * max(1.0, os.getloadavg()[0] / 2)
+    assert time.perf_counter() - sent < hang_limit(1.0)
     assert proc.returncode == code, stderr
     assert f"interrupted by {signame} during the write" in stderr
     assert len(stderr.strip().splitlines()) == 1

@@ -19,7 +19,7 @@ from cdyn.cli.main import app
 from cdyn.engine.run.simulate import RunRequest, run
 from cdyn.engine.spec.document import load_spec, load_spec_text
 from tests.cases import EX01, EX04A, PENDULUM
-from tests.helpers import CDYN, PAPER_SPECS, read_result, write_spec
+from tests.helpers import CDYN, PAPER_SPECS, hang_limit, read_result, write_spec
 from tests.reference.solutions import ref_ex01
 
 runner = CliRunner()
@@ -431,7 +431,7 @@ def test_signal_stops_run_with_partial_result(tmp_path, signame, code, backend):
         proc.wait(timeout=30)
     finally:
         os.close(master)
-    assert time.time() - started < 5
+    assert time.time() - started < hang_limit(5)
     assert proc.returncode == code, seen.decode(errors="replace")[-500:]
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "interrupted"

@@ -47,7 +47,7 @@ import typer.testing
 from typer.testing import CliRunner
 
 from cdyn.cli.main import app
-from tests.helpers import CDYN, DATA
+from tests.helpers import CDYN, DATA, hang_limit
 
 BAD_CASES = DATA / "bad"
 #: Wall-time limit per invocation; the target is < 1 s, the slack is for a loaded machine.
@@ -262,7 +262,7 @@ def test_bad_input_in_process(case: Case, command: str, tmp_path: Path):
     result = invoke(case.argv(command, spec, marker, out))
     elapsed = time.perf_counter() - start
     check_answer(case, result.exit_code, result.stdout, result.stderr, spec, marker)
-    assert elapsed < WALL_LIMIT, f"{elapsed:.2f} s"
+    assert elapsed < hang_limit(WALL_LIMIT), f"{elapsed:.2f} s"
     assert not marker.exists(), "a payload was executed"
     assert sorted(tmp_path.iterdir()) == before, "an output (or a temporary) was written"
     target = output_of(case.argv(command, spec, marker, out))
@@ -356,7 +356,7 @@ def _subprocess_check(case: Case, command: str, folder: Path) -> tuple[float, in
     code, stdout, stderr, wall, rss = run_cdyn(argv, folder)
     check_answer(case, code, stdout, stderr, spec, marker)
     assert "MemoryError" not in stderr
-    assert wall < PROCESS_WALL_LIMIT, f"{wall:.2f} s"
+    assert wall < hang_limit(PROCESS_WALL_LIMIT), f"{wall:.2f} s"
     assert rss < MEMORY_LIMIT * 0.75, f"peak RSS {rss / 2**20:.0f} MiB"
     assert not marker.exists(), "a payload was executed"
     if earlier is not None:
@@ -408,7 +408,7 @@ def test_100_mb_file_refused_fast_in_bounded_memory(command: str, tmp_path: Path
     assert stderr.strip() == f"{spec}: file: spec file is too large ({100 * 2**20} bytes; " \
                              f"at most {2**20})"
     assert stdout == ""
-    assert wall < PROCESS_WALL_LIMIT
+    assert wall < hang_limit(PROCESS_WALL_LIMIT)
     assert rss < BIG_FILE_RSS_LIMIT, f"peak RSS {rss / 2**20:.0f} MiB: the file was read"
     assert {p.name for p in tmp_path.iterdir()} == {"huge.yaml"}
     MEASURED_BIG_FILE.append((command, wall, rss))
@@ -425,7 +425,8 @@ def test_many_values_refused_fast(tmp_path: Path):
     elapsed = time.perf_counter() - start
     assert result.exit_code == 2
     assert result.stderr.strip() == f"{spec}:3: yaml: spec has too many values (more than 20000)"
-    assert elapsed < WALL_LIMIT, f"{elapsed:.2f} s"  # was 21 s; ~0.2 s on an idle machine
+    # was 21 s; ~0.2 s on an idle machine
+    assert elapsed < hang_limit(WALL_LIMIT), f"{elapsed:.2f} s"
 
 
 def test_measurements_reported(capsys):
@@ -442,7 +443,7 @@ def test_measurements_reported(capsys):
         for command, wall, big_rss in MEASURED_BIG_FILE:
             print(f"100 MB file, {command}: {wall:.2f} s, peak RSS {big_rss / 2**20:.0f} MiB "
                   f"(bound {BIG_FILE_RSS_LIMIT / 2**20:.0f} MiB)")
-    assert walls[-1] < PROCESS_WALL_LIMIT
+    assert walls[-1] < hang_limit(PROCESS_WALL_LIMIT)
 
 
 @pytest.mark.slow

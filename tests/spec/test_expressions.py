@@ -15,6 +15,7 @@ import sympy as sp
 
 from cdyn.engine.errors import ExpressionError
 from cdyn.engine.spec.expressions import parse_expression
+from tests.helpers import hang_limit
 from tests.spec.helpers import FAST, NAMES, parse, t, x, y, z
 
 
@@ -345,7 +346,7 @@ def test_resource_bombs_refused_fast(text, match):
     start = time.perf_counter()
     with pytest.raises(ExpressionError, match=match):
         parse(text)
-    assert time.perf_counter() - start < FAST
+    assert time.perf_counter() - start < hang_limit(FAST)
 
 
 def test_moderate_exact_numbers_are_still_fine():

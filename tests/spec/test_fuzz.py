@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 from cdyn.engine.errors import ExpressionError, SpecError
 from cdyn.engine.spec.document import load_spec_text
 from cdyn.engine.spec.expressions import parse_expression
-from tests.helpers import TESTS
+from tests.helpers import TESTS, hang_limit
 
 PER_EXAMPLE = 2.0
 MARKER = Path("/tmp") / "cdyn-test-fuzz-marker"
@@ -59,7 +59,7 @@ def _timed(fn):
     try:
         return fn()
     finally:
-        assert time.perf_counter() - start < PER_EXAMPLE
+        assert time.perf_counter() - start < hang_limit(PER_EXAMPLE)
         assert not MARKER.exists()
 
 

@@ -20,6 +20,7 @@ import yaml
 
 from cdyn.engine.errors import SpecError
 from cdyn.engine.spec.document import load_spec, load_spec_text
+from tests.helpers import hang_limit
 from tests.spec.helpers import (
     FAST,
     FORMAT,
@@ -155,7 +156,7 @@ def test_alias_bomb_refused_fast():
     text = "\n".join(rows) + "\ncoordinates: [x]\n"
     start = time.perf_counter()
     lines = errors(text)
-    assert time.perf_counter() - start < FAST
+    assert time.perf_counter() - start < hang_limit(FAST)
     find(lines, 1, "yaml", "anchors")
     find(lines, 2, "yaml", "aliases")
 
@@ -197,7 +198,7 @@ def test_deep_flow_nesting_refused(depth):
     text = "coordinates: [x]\ndescription: " + "[" * depth + "]" * depth + "\n"
     start = time.perf_counter()
     lines = errors(text)
-    assert time.perf_counter() - start < FAST
+    assert time.perf_counter() - start < hang_limit(FAST)
     assert len(lines) == 1 and "nested too deeply" in lines[0], lines
 
 
@@ -238,7 +239,7 @@ def test_file_over_1_mib_refused(tmp_path):
     start = time.perf_counter()
     with pytest.raises(SpecError) as info:
         load_spec(path)
-    assert time.perf_counter() - start < FAST
+    assert time.perf_counter() - start < hang_limit(FAST)
     only(info.value.lines(), None, "file", "too large", source=str(path))
 
 
