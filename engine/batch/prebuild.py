@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+from dataclasses import dataclass, field
 
 from cdyn.engine.batch.tasks import Task
 from cdyn.engine.compiled.build import build
@@ -15,24 +16,59 @@ from cdyn.engine.run.request import RunRequest, resolve_options
 AUTO_METHOD = "DOP853"
 
 
-def warm_compiled_cache(tasks: list[Task]) -> int:
+@dataclass(frozen=True)
+class PrebuiltModel:
+    """One distinct model of a sweep and its compiled library.
+
+    Attributes
+    ----------
+    structure : dict of str to str
+        The values of its structural parameters (exponents, family sizes such as N), as
+        text; empty when it has none.
+    tasks : int
+        How many of the sweep's tasks use it.
+    library : str or None
+        The library's cache key; None when building it failed (the tasks then report it).
+    cache_hit : bool
+        Whether the library was already in the cache.
+    """
+
+    structure: dict[str, str]
+    tasks: int
+    library: str | None
+    cache_hit: bool
+
+
+@dataclass(frozen=True)
+class PrebuildReport:
+    """What :func:`warm_compiled_cache` did, model by model, in the order first met."""
+
+    models: tuple[PrebuiltModel, ...] = field(default_factory=tuple)
+
+    def __len__(self) -> int:
+        """The number of distinct models warmed (0 when nothing runs compiled)."""
+        return len(self.models)
+
+
+def warm_compiled_cache(tasks: list[Task]) -> PrebuildReport:
     """Build (or find) the compiled library of every distinct model among ``tasks``, once,
     in the driver, before dispatch: workers then load it from the cache instead of racing
     to compile it. Parameters are runtime arguments of the compiled code, except the
-    structural ones (in exponents, substituted before differentiation), so the distinct
-    models are the distinct values of the structural parameters.
+    structural ones (in exponents, or sizing an indexed family: the ``N`` of ``1..N``),
+    which are substituted before differentiation, so the distinct models are the distinct
+    values of the structural parameters.
 
     Returns
     -------
-    int
-        Number of distinct models warmed (0 when nothing runs compiled).
+    PrebuildReport
+        One entry per distinct model (none when nothing runs compiled).
     """
-    run_tasks = [t for t in tasks if t.kind == "run"]
-    if not run_tasks:
-        return 0
-    warmed: set = set()
-    structural_of: dict[str, tuple[str, ...]] = {}
-    for task in run_tasks:
+    first_task: dict[tuple, Task] = {}
+    count: dict[tuple, int] = {}
+    structure: dict[tuple, dict[str, str]] = {}
+    specs: dict[tuple, object] = {}
+    structural_of: dict[tuple, tuple[str, ...]] = {}
+    for task in (t for t in tasks if t.kind == "run"):
         # Any exception (a task's bad input, or a bug) is the task's to report when it
         # runs: the warm-up only saves compile time, it must never stop the sweep.
         try:
@@ -42,15 +78,24 @@ def warm_compiled_cache(tasks: list[Task]) -> int:
             if options.backend == "python" or applicability(options.formulation,
                                                             method) is not None:
                 continue
-            if task.spec_text not in structural_of:
-                structural_of[task.spec_text] = ConstrainedSystem(spec).structural
-            key = (task.spec_text, tuple(str(spec.parameter_values[k])
-                                         for k in structural_of[task.spec_text]))
+            # Which parameters are structural follows from the expanded expressions, so
+            # from the family sizes (an exponent p may appear only when N > 1).
+            sizes = (task.spec_text, tuple(str(spec.parameter_values[k])
+                                           for k in spec.index_parameters))
+            if sizes not in structural_of:
+                structural_of[sizes] = ConstrainedSystem(spec).structural
+            values = {k: str(spec.parameter_values[k]) for k in structural_of[sizes]}
+            key = (task.spec_text, tuple(values.items()))
         except Exception:
             continue
-        if key in warmed:
-            continue
-        warmed.add(key)
+        count[key] = count.get(key, 0) + 1
+        if key not in first_task:
+            first_task[key], structure[key], specs[key] = task, values, spec
+    models = []
+    for key in first_task:
+        library, hit = None, False
         with contextlib.suppress(Exception):
-            build(LambdifiedModel(ConstrainedSystem(spec)))
-    return len(warmed)
+            built = build(LambdifiedModel(ConstrainedSystem(specs[key])))
+            library, hit = built.key, bool(built.cache_hit)
+        models.append(PrebuiltModel(structure[key], count[key], library, hit))
+    return PrebuildReport(tuple(models))

@@ -318,14 +318,19 @@ class ConstrainedSystem:
 
 
 def _structural_parameters(spec: Spec, pieces) -> tuple[str, ...]:
-    """Parameters that appear in an exponent (``x1**p``).
+    """Parameters that appear in an exponent (``x1**p``), and those that size indexed
+    families (:attr:`Spec.index_parameters`, the ``N`` of ``1..N``).
 
     Their values are substituted before differentiation: d(x**p)/dx = p*x**p/x is 0/0 at
-    x = 0 when p stays symbolic, while x**7 differentiates to 7*x**6. They are recorded so
-    that results say which parameters were fixed in the derivation.
+    x = 0 when p stays symbolic, while x**7 differentiates to 7*x**6; and the family
+    expansion has already written N's value into the entries (N = 4 is a model with more
+    coordinates and constraints than N = 3, not the same model at another parameter
+    value). Each value of a structural parameter is therefore its own model and its own
+    compiled library. They are recorded so that results say which parameters were fixed
+    in the derivation.
     """
     by_symbol = {v: k for k, v in spec.parameters.items()}
-    found: set[str] = set()
+    found: set[str] = set(spec.index_parameters)
     for piece in pieces:
         for power in piece.atoms(sp.Pow):
             for symbol in power.exp.free_symbols:

@@ -154,6 +154,10 @@ class Spec:
     #: Unit text of ``t``, coordinates and parameters (:mod:`.units_section`); empty
     #: without a `units` section.
     units: dict[str, str] = field(default_factory=dict)
+    #: Parameters whose values the indexed families wrote into the entries (the ``N`` of
+    #: ``indices: {i: 1..N}``, range ends and subscripts), in `parameters` order: another
+    #: value is another number of coordinates or constraints, so another model.
+    index_parameters: tuple[str, ...] = ()
 
     @property
     def n(self) -> int:
@@ -308,6 +312,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         kinetic_energy=kinetic_energy, dissipation=dissipation, energy_verdict=verdict,
         mass_defaulted=kinetic_energy is None and reader.section("mass") is None,
         draw=draw, units=units,
+        index_parameters=tuple(k for k in parameters if k in reader.index_parameters),
     )
 
 

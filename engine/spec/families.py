@@ -12,32 +12,30 @@ around). An entry that uses an index stands for one entry per index value:
 - list entries (``constraints``, a diagonal ``mass``, a ``forces`` list) are repeated;
 - ``for i in 2..N`` at the end of an entry (or key) gives its range instead;
 - ``sum(EXPR for i in 1..N)``, neighbours ``x[i-1]`` and the `boundary` section
-  (``x[0]: 0``: what a subscript outside the family's range stands for) are rewritten by
-  :mod:`.family_templates`.
+  (``x[0]: 0``: what a subscript outside the family's range stands for, read by
+  :mod:`.family_boundary`) are rewritten by :mod:`.family_templates`.
 
 :func:`expand_families` replaces the reader's tree by the expanded one, so every section
 reader, the model and the compiled code see an ordinary spec; a problem in an expanded entry
 is reported under the entry's name with its index values (``constraints.holonomic[i=7]``)
-at the template's line.
+at the template's line. The parameters whose values the expansion wrote into the entries
+(``N``) are recorded (``reader.index_parameters``): each of their values is another model.
 """
 
 from __future__ import annotations
 
-import ast
 import re
 from dataclasses import dataclass
 
+from cdyn.engine.spec.family_boundary import read_boundary, warn_unused_boundary
 from cdyn.engine.spec.family_templates import (
-    BoundaryRule,
     Family,
     Scope,
     Template,
     TemplateError,
-    integer,
     integer_range,
     names_in,
     parse_range,
-    parse_tree,
     split_clauses,
     split_items,
 )
@@ -135,6 +133,7 @@ class _Expansion:
         self.indices: dict[str, Index] = {}
         self.budget = MAX_EXPANDED_ENTRIES
         self._templates: dict[tuple, Template] = {}
+        self.coordinates: Node | None = None
 
     # --- the whole spec ---------------------------------------------------------------
     def run(self) -> None:
@@ -147,9 +146,9 @@ class _Expansion:
                 reader.problems.extend(self.parameter_problems)
                 reader.raise_problems()
             if stage == self._declare_families:
-                coordinates = result
-        if coordinates is not None:
-            items["coordinates"] = coordinates
+                self.coordinates = result
+        if self.coordinates is not None:
+            items["coordinates"] = self.coordinates
         for key in DECLARING:
             if key in items and items[key].kind == "map":
                 items[key] = self._map(items[key], key)
@@ -179,6 +178,8 @@ class _Expansion:
                     sub[name] = self._map(child, path) if as_map else self._list(child, path)
             items[key] = Node("map", node.line, items=sub, key_lines=node.key_lines)
         reader.root = Node("map", self.root.line, items=items, key_lines=self.root.key_lines)
+        warn_unused_boundary(reader, self.scope)
+        reader.index_parameters.update(self.scope.index_parameters)
 
     def _range(self, ends, bindings: dict[str, int]) -> range:
         """The values of A..B; the parameters its ends name count as used (a chain's N
@@ -315,43 +316,7 @@ class _Expansion:
         return Node("seq", node.line, items=out)
 
     def _read_boundary(self) -> None:
-        node = self.reader.section("boundary")
-        if node is None or not self.reader.expect_map(node, "boundary", None):
-            return
-        for key, child in node.items.items():
-            path = f"boundary.{key}"
-            match = _DECLARATION_RE.match(key)
-            family = self.scope.families.get(match.group(1)) if match else None
-            if family is None:
-                self.reader.fail(path, "keys are family members such as x[0] or z[0, j] "
-                                 "(of a family declared with [i])", child)
-                continue
-            fixed, wild = [], []
-            try:
-                for s in split_items(match.group(2)):
-                    tree = parse_tree(s)
-                    if isinstance(tree, ast.Name) and tree.id not in self.scope.parameters:
-                        fixed.append(None)
-                        wild.append(tree.id)
-                    else:
-                        fixed.append(integer(tree, {}, self.scope))
-                        wild.append(None)
-                if len(fixed) != len(family.ranges):
-                    raise TemplateError(f"{family.name} has {len(family.ranges)} "
-                                        "subscript(s)")
-                if None not in fixed and family.locate(tuple(fixed)) is not None:
-                    raise TemplateError(f"{key} is inside the range of {family.name} "
-                                        f"({family.describe_range()}): boundary values are "
-                                        "for subscripts outside it")
-                if child.kind != "scalar" or child.is_null:
-                    raise TemplateError(f"must be an expression, got {child.describe()}")
-                value = Template(child.text, set(self.indices) | {w for w in wild if w},
-                                 self.scope)
-            except TemplateError as exc:
-                self.reader.fail(path, str(exc), child)
-                continue
-            self.scope.boundary.setdefault(family.name, []).append(
-                BoundaryRule(tuple(fixed), tuple(wild), value, path))
+        read_boundary(self.reader, self.scope, set(self.indices), self.coordinates)
 
     # --- entries ------------------------------------------------------------------------
     def _clauses(self, text: str, path: str, node: Node) -> tuple[str | None, list]:

@@ -116,6 +116,12 @@ class Scope:
     families : dict of str to Family
     boundary : dict of str to list of BoundaryRule
         By family name.
+    index_parameters : set of str
+        Every parameter whose value a range end or subscript was read from: the expansion
+        writes its value into the entries (``N`` of ``1..N``), so each value of it is
+        another model (its structure, not only its numbers, depends on it).
+    boundary_used : set of str
+        The keys (``boundary.x[0]``) of the boundary rules some entry's reference took.
     """
 
     parameters: dict[str, sp.Expr] = field(default_factory=dict)
@@ -124,6 +130,8 @@ class Scope:
     max_range: int = 10_000
     overridden: dict[str, str] = field(default_factory=dict)
     index_names: set[str] = field(default_factory=set)
+    index_parameters: set[str] = field(default_factory=set)
+    boundary_used: set[str] = field(default_factory=set)
 
 
 def split_clauses(text: str) -> tuple[str, list[tuple[str, str]]]:
@@ -224,6 +232,7 @@ def _integer(node: ast.expr, bindings: dict[str, int], scope: Scope) -> int:
             origin = f" (--set {node.id}={given})" if given is not None else ""
             raise TemplateError(f"parameter {node.id} must be an integer to be used as an "
                                 f"index bound or subscript, got {sp.sstr(value)}{origin}")
+        scope.index_parameters.add(node.id)
         return int(value)
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
         value = _integer(node.operand, bindings, scope)
@@ -393,6 +402,7 @@ class Member:
             if depth >= MAX_BOUNDARY_DEPTH:
                 raise TemplateError(f"boundary values refer to each other in a loop "
                                     f"({rule.key})")
+            scope.boundary_used.add(rule.key)
             return f"({rule.value.render(wild, scope, depth + 1)})"
         raise TemplateError(f"{shown} is outside the range of {self.family.name} "
                             f"({self.family.describe_range()}) and the boundary section "

@@ -63,6 +63,9 @@ class SpecReader:
         The name problems use for a field made by expanding an indexed family
         (``constraints.holonomic[6]`` -> ``constraints.holonomic[i=7]``; see
         :mod:`.families`), with the fields below it.
+    index_parameters : set of str
+        The parameters whose values the family expansion wrote into the entries (range
+        ends and subscripts, the ``N`` of ``1..N``): they decide the model's structure.
     """
 
     def __init__(self, root: Node, source: str):
@@ -76,6 +79,7 @@ class SpecReader:
         #: Problems that cause others (:meth:`fail_first`).
         self.causes: list[Problem] = []
         self.labels: dict[str, str] = {}
+        self.index_parameters: set[str] = set()
 
     # --- problems ---------------------------------------------------------------------
     def fail(self, field_name: str, message: str, node: Node | None = None) -> None:
