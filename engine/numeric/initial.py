@@ -125,11 +125,24 @@ class InitialState:
         return float(np.linalg.norm(np.where(np.isnan(d), 0.0, d)))
 
 
-def constraint_labels(h: int, u: int) -> tuple[list[str], list[str]]:
-    """Field names of the h position-level rows and the h + u velocity-level rows."""
-    h_labels = [f"constraints.holonomic[{i}]" for i in range(h)]
-    v_labels = [f"d/dt constraints.holonomic[{i}]" for i in range(h)] + [
-        f"constraints.nonholonomic[{i}]" for i in range(u)]
+def constraint_labels(h: int, u: int, names: tuple | None = None
+                      ) -> tuple[list[str], list[str]]:
+    """Field names of the h position-level rows and the h + u velocity-level rows.
+
+    Parameters
+    ----------
+    h, u : int
+    names : (sequence of str, sequence of str), optional
+        The spec's names of the holonomic and nonholonomic rows
+        (:meth:`~cdyn.engine.spec.document.Spec.constraint_names`: an expanded family
+        entry is ``constraints.holonomic[i=3]``); default the positional
+        ``constraints.holonomic[k]``.
+    """
+    if names is None:
+        names = ([f"constraints.holonomic[{i}]" for i in range(h)],
+                 [f"constraints.nonholonomic[{i}]" for i in range(u)])
+    h_labels = list(names[0])
+    v_labels = [f"d/dt {name}" for name in h_labels] + list(names[1])
     return h_labels, v_labels
 
 
@@ -164,7 +177,7 @@ def consistent_initial_state(model: NumericModel, p: np.ndarray | None = None
     q = np.where(np.isnan(q_given), [guess.get(c, 0.0) for c in names], q_given)
     qd = np.where(np.isnan(v_given), [guess.get(v, 0.0) for v in vnames], v_given)
     state = InitialState(t0, q, qd, q_given, v_given)
-    h_labels, v_labels = constraint_labels(model.h, model.u)
+    h_labels, v_labels = constraint_labels(model.h, model.u, spec.constraint_names())
 
     # Positions.
     free = np.isnan(q_given)

@@ -32,6 +32,7 @@ from cdyn.engine.spec.lagrangian_section import (
     energy_verdict,
     read_dissipation,
     read_kinetic_energy,
+    refuse_indefinite_dissipation,
     velocity_degree_parts,
 )
 from cdyn.engine.spec.mass_section import read_mass
@@ -158,6 +159,11 @@ class Spec:
     #: ``indices: {i: 1..N}``, range ends and subscripts), in `parameters` order: another
     #: value is another number of coordinates or constraints, so another model.
     index_parameters: tuple[str, ...] = ()
+    #: The field each row of `holonomic` and `nonholonomic` was written as, the names
+    #: problems use: ``constraints.holonomic[2]``, or an expanded family entry's
+    #: ``constraints.holonomic[i=3]`` (:meth:`constraint_names`).
+    holonomic_names: tuple[str, ...] = ()
+    nonholonomic_names: tuple[str, ...] = ()
 
     @property
     def n(self) -> int:
@@ -166,6 +172,15 @@ class Spec:
     @property
     def parameter_floats(self) -> dict[str, float]:
         return {k: float(v) for k, v in self.parameter_values.items()}
+
+    def constraint_names(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """The names of the h holonomic and u nonholonomic rows (positional names
+        ``constraints.holonomic[k]`` where the spec's are not recorded)."""
+        h, u = len(self.holonomic), len(self.nonholonomic)
+        return (self.holonomic_names if len(self.holonomic_names) == h else
+                tuple(f"constraints.holonomic[{k}]" for k in range(h)),
+                self.nonholonomic_names if len(self.nonholonomic_names) == u else
+                tuple(f"constraints.nonholonomic[{k}]" for k in range(u)))
 
     def parameter_substitution(self) -> dict[sp.Symbol, sp.Expr]:
         """Map each parameter symbol to its (exact) value."""
@@ -268,7 +283,8 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     dissipation = read_dissipation(reader, names, q_dot)
     forces = read_forces(reader, names, coordinates)
     potential = read_potential(reader, names, velocities)
-    holonomic, nonholonomic = read_constraints(reader, names, velocities)
+    holonomic, nonholonomic, holonomic_names, nonholonomic_names = read_constraints(
+        reader, names, velocities)
     read_misplaced_constraints(reader, names)
     invariants = read_invariants(reader, names)
     verdict = None
@@ -289,6 +305,10 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
 
     # How to run it, and its studies.
     simulate = read_simulate(reader)
+    refuse_indefinite_dissipation(reader, dissipation, q, q_dot, t, substitution, {
+        t: sp.Float(simulate.t_start), **{s: initial.q[s.name] for s in q
+                                          if s.name in initial.q},
+        **{s: initial.q_dot[s.name] for s in q_dot if s.name in initial.q_dot}})
     output = read_output(reader, simulate)
     equilibria = read_equilibria(reader, coordinates)
     reference = read_reference(reader, coordinates, parameter_values, t)
@@ -313,6 +333,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         mass_defaulted=kinetic_energy is None and reader.section("mass") is None,
         draw=draw, units=units,
         index_parameters=tuple(k for k in parameters if k in reader.index_parameters),
+        holonomic_names=tuple(holonomic_names), nonholonomic_names=tuple(nonholonomic_names),
     )
 
 

@@ -33,6 +33,7 @@ from cdyn.engine.spec.family_templates import (
     Scope,
     Template,
     TemplateError,
+    integer,
     integer_range,
     names_in,
     parse_range,
@@ -221,17 +222,28 @@ class _Expansion:
                                  "{range: A..B, periodic: true}", child)
                 continue
             try:
-                values = self._range(parse_range(text.text), {})
+                ends = parse_range(text.text)
+                values = self._range(ends, {})
             except TemplateError as exc:
                 self.reader.fail(path, str(exc), text)
                 continue
-            if periodic and not values:
-                self.reader.fail(path, "a periodic index needs at least one value", text)
-            elif not values:  # here, or the knock-on "no coordinates" hides the cause
-                self.reader.fail(path, f"the range {text.text.strip()} is empty (its end is "
-                                 "below its start at these parameter values)", text)
+            # Here, or the knock-on "no coordinates" hides the cause.
+            if not values:
+                self.reader.fail(path, ("a periodic index needs at least one value: "
+                                        if periodic else "") + self._empty(text.text, ends),
+                                 text)
             self.indices[name] = Index(name, values, periodic)
             self.scope.index_names.add(name)
+
+    def _empty(self, text: str, ends) -> str:
+        """Why the range ``text`` is empty: its ends' values and the parameters (and
+        ``--set`` overrides) they come from."""
+        lo, hi = (integer(e, {}, self.scope) for e in ends)
+        given = [f"{n} = {self.scope.parameters[n]}" + (
+            f" (--set {n}={self.scope.overridden[n]})" if n in self.scope.overridden else "")
+            for n in sorted(names_in(ends[0]) | names_in(ends[1])) if n in self.scope.parameters]
+        return (f"the range {text.strip()} is {lo}..{hi}, empty (its end is below its start)"
+                + (f" at {', '.join(given)}" if given else ""))
 
     def _family(self, text: str, kind: str, clauses: list, path: str, node: Node
                 ) -> Family | None:

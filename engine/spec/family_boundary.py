@@ -16,6 +16,7 @@ entry itself, not to the entries whose references reach it:
 from __future__ import annotations
 
 import ast
+import difflib
 import re
 
 from cdyn.engine.spec.expressions import CONSTANTS
@@ -29,7 +30,7 @@ from cdyn.engine.spec.family_templates import (
     parse_tree,
     split_items,
 )
-from cdyn.engine.spec.reader import VELOCITY_SUFFIX, SpecReader
+from cdyn.engine.spec.reader import SUGGESTION_CUTOFF, VELOCITY_SUFFIX, SpecReader
 from cdyn.engine.spec.yaml_source import Node
 
 _DECLARATION_RE = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_]*)\s*\[(.*)\]\s*$", re.DOTALL)
@@ -103,9 +104,9 @@ def warn_unused_boundary(reader: SpecReader, scope: Scope) -> None:
             line = lines.get(key)
             where = f"{reader.source}:{line}" if line is not None else reader.source
             reader.warnings.append(
-                f"{where}: {rule.key}: no entry refers to {key.strip()} (no reference "
-                "leaves the family's range there at these parameter values), so it has no "
-                "effect: remove it, or check the key's subscripts")
+                f"{where}: {rule.key}: no reference reaches {key.strip()} at these parameter "
+                "values (no template leaves the family's range there), so it has no "
+                "effect: remove it, or check its subscripts")
 
 
 def _declared_names(reader: SpecReader, coordinates: Node | None) -> set[str] | None:
@@ -150,7 +151,10 @@ def _check_names(text: str, bound: set[str], declared: set[str], scope: Scope) -
             continue
         if node.id in declared or _is_member(node.id, scope):
             continue
-        raise TemplateError(f"undeclared name '{node.id}' in the boundary value")
+        hint = difflib.get_close_matches(node.id, sorted(declared), n=1,
+                                         cutoff=SUGGESTION_CUTOFF)
+        raise TemplateError(f"undeclared name '{node.id}' in the boundary value"
+                            + (f"; did you mean '{hint[0]}'?" if hint else ""))
 
 
 def _is_member(name: str, scope: Scope) -> bool:

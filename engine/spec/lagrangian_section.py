@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import sympy as sp
 
 from cdyn.engine.spec.reader import SpecReader
@@ -26,6 +27,9 @@ ENERGY = "energy"
 JACOBI_INTEGRAL = "jacobi_integral"
 #: The highest degree in the velocities a kinetic energy may have.
 MAX_VELOCITY_DEGREE = 2
+#: An eigenvalue of d2D/dq_dot2 below -DISSIPATION_RTOL times its largest |eigenvalue| is
+#: negative: rounding in a semidefinite C (q_dot1 - q_dot2)**2 stays far above it.
+DISSIPATION_RTOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -125,6 +129,59 @@ def read_dissipation(reader: SpecReader, names: dict[str, sp.Basic],
             "velocities (a Rayleigh function is D = q_dot^T C(q) q_dot / 2); its force "
             "-dD/dq_dot is used as written")
     return D
+
+
+def refuse_indefinite_dissipation(reader: SpecReader, D: sp.Expr | None,
+                                  q: tuple[sp.Symbol, ...], q_dot: tuple[sp.Symbol, ...],
+                                  t: sp.Symbol, substitution: dict[sp.Symbol, sp.Expr],
+                                  state: dict[sp.Symbol, sp.Expr]) -> None:
+    """Refuse a `dissipation` whose second derivative C = d2D/dq_dot2 has a negative
+    eigenvalue at the initial state: a Rayleigh function D = q_dot^T C q_dot / 2 with C
+    not positive semidefinite puts energy in (a sign slip in a damping coefficient).
+
+    C is evaluated at the parameter values, t = t_start and the initial values the spec
+    gives (``state``); when it depends on a value the spec leaves to be solved, or is not
+    finite there, nothing is said (the run's own checks see that state). An eigenvalue
+    below -:data:`DISSIPATION_RTOL` times C's largest |eigenvalue| is negative (not
+    rounding).
+
+    Parameters
+    ----------
+    state : dict of sympy.Symbol to sympy.Expr
+        t, and the initial q and q_dot that the spec gives.
+    """
+    if D is None:
+        return
+    present = [v for v in q_dot if v in D.free_symbols]
+    values = {**substitution, **state}
+    try:
+        C = np.zeros((len(present), len(present)))
+        at = {v: k for k, v in enumerate(present)}
+        for i, vi in enumerate(present):
+            gradient = sp.diff(D, vi)
+            for vj in gradient.free_symbols & set(present):
+                entry = sp.diff(gradient, vj).xreplace(values)
+                if entry.free_symbols:
+                    return
+                C[i, at[vj]] = float(entry.evalf())
+    except (TypeError, ValueError, ArithmeticError):
+        return
+    if not np.isfinite(C).all() or not present:
+        return
+    eigenvalues, vectors = np.linalg.eigh((C + C.T) / 2)
+    scale = float(np.abs(eigenvalues).max())
+    if eigenvalues[0] >= -DISSIPATION_RTOL * scale:
+        return
+    direction = vectors[:, 0]
+    along = [present[k].name for k in np.flatnonzero(np.abs(direction) >=
+                                                       0.3 * np.abs(direction).max())]
+    shown = ", ".join(f"{s.name} = {float(v):.6g}" for s, v in state.items()
+                      if s in D.free_symbols)
+    reader.fail("dissipation", f"is not positive semidefinite in the velocities: "
+                f"d2D/dq_dot2 has the eigenvalue {eigenvalues[0]:.6g} (along "
+                f"{', '.join(along)}) at the initial state ({shown}); D = q_dot^T C q_dot "
+                "/ 2 with a negative direction of C puts energy in instead of taking it "
+                "out (is a damping coefficient's sign wrong?)")
 
 
 def _is_quadratic_form(D: sp.Expr, q_dot: tuple[sp.Symbol, ...]) -> bool:

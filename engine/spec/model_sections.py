@@ -9,6 +9,7 @@ what earlier sections declared, records its problems there and returns what it c
 from __future__ import annotations
 
 import difflib
+from collections import Counter
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -197,7 +198,8 @@ def read_potential(reader: SpecReader, names: dict[str, sp.Basic],
 
 
 def read_constraints(reader: SpecReader, names: dict[str, sp.Basic],
-                     velocities: set[sp.Symbol]) -> tuple[list[sp.Expr], list[sp.Expr]]:
+                     velocities: set[sp.Symbol]
+                     ) -> tuple[list[sp.Expr], list[sp.Expr], list[str], list[str]]:
     """`constraints`: holonomic phi(q, t) = 0 and nonholonomic psi(q, q_dot, t) = 0.
 
     A "nonholonomic" constraint without velocities is treated as holonomic (with a
@@ -206,13 +208,23 @@ def read_constraints(reader: SpecReader, names: dict[str, sp.Basic],
     Returns
     -------
     holonomic, nonholonomic : list of sympy.Expr
+    holonomic_names, nonholonomic_names : list of str
+        The field each row was written as, the name problems use
+        (``constraints.holonomic[2]``; an expanded family entry's
+        ``constraints.holonomic[i=3]``); a velocity-free nonholonomic entry keeps its own.
     """
-    holonomic: list[sp.Expr] = []
-    nonholonomic: list[sp.Expr] = []
+    rows: dict[str, list[sp.Expr]] = {"holonomic": [], "nonholonomic": []}
+    row_names: dict[str, list[tuple[str, int]]] = {"holonomic": [], "nonholonomic": []}
+    holonomic, nonholonomic = rows["holonomic"], rows["nonholonomic"]
     node = reader.section("constraints")
     if node is None or not reader.expect_map(node, "constraints", ("holonomic", "nonholonomic")):
-        return holonomic, nonholonomic
-    for key, target in (("holonomic", holonomic), ("nonholonomic", nonholonomic)):
+        return holonomic, nonholonomic, [], []
+
+    def add(kind: str, value: sp.Expr, entry_path: str, line: int) -> None:
+        rows[kind].append(value)
+        row_names[kind].append((reader.label(entry_path), line))
+
+    for key in ("holonomic", "nonholonomic"):
         child = node.items.get(key)
         if child is None or child.is_null:
             continue
@@ -233,15 +245,39 @@ def read_constraints(reader: SpecReader, names: dict[str, sp.Basic],
                 if reader.no_velocities(value, velocities, entry_path, entry,
                                         "holonomic constraints",
                                         "; list it under constraints.nonholonomic"):
-                    target.append(value)
+                    add(key, value, entry_path, entry.line)
             elif not value.free_symbols & velocities:
                 reader.warnings.append(
-                    f"{reader.source}:{entry.line}: {entry_path}: contains no velocities; "
+                    f"{reader.source}:{entry.line}: {reader.label(entry_path)}: contains no "
+                    "velocities; "
                     "treated as holonomic")
-                holonomic.append(value)
+                add("holonomic", value, entry_path, entry.line)
             else:
-                target.append(value)
-    return holonomic, nonholonomic
+                add(key, value, entry_path, entry.line)
+    return (holonomic, nonholonomic, _distinct(row_names["holonomic"]),
+            _distinct(row_names["nonholonomic"]))
+
+
+def _distinct(rows: list[tuple[str, int]]) -> list[str]:
+    """The (name, line) of each row as distinct names. Rows of one name (two entries
+    expanded over the same index, or the items of one entry, ``"x[i] - 1, y[i] - 2"``)
+    are told apart by their line, ``(line 5)``, or where they share one, by their place
+    among the rows of that name, ``(item 2)``."""
+    lines: dict[str, list[int]] = {}
+    for name, line in rows:
+        lines.setdefault(name, []).append(line)
+    seen: Counter = Counter()
+    out = []
+    for name, line in rows:
+        seen[name] += 1
+        group = lines[name]
+        if len(group) == 1:
+            out.append(name)
+        elif len(set(group)) == len(group):
+            out.append(f"{name} (line {line})")
+        else:
+            out.append(f"{name} (item {seen[name]})")
+    return out
 
 
 def read_misplaced_constraints(reader: SpecReader, names: dict[str, sp.Basic]) -> None:
