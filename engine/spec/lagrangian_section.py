@@ -153,35 +153,65 @@ def refuse_indefinite_dissipation(reader: SpecReader, D: sp.Expr | None,
     if D is None:
         return
     present = [v for v in q_dot if v in D.free_symbols]
-    values = {**substitution, **state}
-    try:
-        C = np.zeros((len(present), len(present)))
-        at = {v: k for k, v in enumerate(present)}
-        for i, vi in enumerate(present):
-            gradient = sp.diff(D, vi)
-            for vj in gradient.free_symbols & set(present):
-                entry = sp.diff(gradient, vj).xreplace(values)
-                if entry.free_symbols:
-                    return
-                C[i, at[vj]] = float(entry.evalf())
-    except (TypeError, ValueError, ArithmeticError):
+    found = _velocity_hessian(D, present, substitution, state)
+    if found is None:
         return
-    if not np.isfinite(C).all() or not present:
-        return
+    C, depends = found
     eigenvalues, vectors = np.linalg.eigh((C + C.T) / 2)
     scale = float(np.abs(eigenvalues).max())
-    if eigenvalues[0] >= -DISSIPATION_RTOL * scale:
+    negative = eigenvalues < -DISSIPATION_RTOL * scale
+    if not negative.any():
         return
-    direction = vectors[:, 0]
-    along = [present[k].name for k in np.flatnonzero(np.abs(direction) >=
-                                                       0.3 * np.abs(direction).max())]
-    shown = ", ".join(f"{s.name} = {float(v):.6g}" for s, v in state.items()
-                      if s in D.free_symbols)
+    weight = np.sqrt((vectors[:, negative] ** 2).sum(axis=1))
+    along = [present[k].name for k in np.flatnonzero(weight >= 0.3 * weight.max())]
+    count = int(negative.sum())
+    shown = ", ".join(f"{s.name} = {float(v):.6g}" for s, v in state.items() if s in depends)
     reader.fail("dissipation", f"is not positive semidefinite in the velocities: "
-                f"d2D/dq_dot2 has the eigenvalue {eigenvalues[0]:.6g} (along "
-                f"{', '.join(along)}) at the initial state ({shown}); D = q_dot^T C q_dot "
-                "/ 2 with a negative direction of C puts energy in instead of taking it "
-                "out (is a damping coefficient's sign wrong?)")
+                f"d2D/dq_dot2 has {count} negative eigenvalue{'s' if count > 1 else ''}, "
+                f"the lowest {eigenvalues[0]:.6g}, along {_some(along)}, at the initial "
+                f"state ({shown or 'C does not depend on it'}); D = q_dot^T C q_dot / 2 "
+                "with a negative direction of C puts energy in instead of taking it out "
+                "(is a damping coefficient's sign wrong?)")
+
+
+def _velocity_hessian(D: sp.Expr, present: list[sp.Symbol],
+                      substitution: dict[sp.Symbol, sp.Expr],
+                      state: dict[sp.Symbol, sp.Expr]) -> tuple[np.ndarray, set] | None:
+    """(C, depends): C = d2D/dq_dot2 over the velocities ``present``, shape (k, k), at
+    the parameter values and ``state``, and the symbols of ``state`` it depends on; None
+    when it depends on a value not given or is not a finite real matrix there.
+
+    Term by term (a family's D is a sum of N terms in a few velocities each), positions
+    and parameters substituted first, so that each term is differentiated only by its own
+    velocities."""
+    at = {v: k for k, v in enumerate(present)}
+    fixed = {s: v for s, v in {**substitution, **state}.items() if s not in at}
+    C = np.zeros((len(present), len(present)))
+    depends: set = set()
+    try:
+        for term in sp.Add.make_args(sp.expand(D, deep=False)):
+            own = term.free_symbols & at.keys()
+            if not own:
+                continue
+            depends |= term.free_symbols & state.keys() - at.keys()
+            term = term.xreplace(fixed)
+            for vi in own:
+                gradient = sp.diff(term, vi)
+                for vj in gradient.free_symbols & own:
+                    second = sp.diff(gradient, vj)
+                    depends |= second.free_symbols & state.keys()
+                    entry = second.xreplace(state)
+                    if entry.free_symbols:
+                        return None
+                    C[at[vi], at[vj]] += float(entry.evalf())
+    except (TypeError, ValueError, ArithmeticError):
+        return None
+    return (C, depends) if present and np.isfinite(C).all() else None
+
+
+def _some(names: list[str], most: int = 6) -> str:
+    return ", ".join(names) if len(names) <= most else \
+        f"{', '.join(names[:most])}, ... ({len(names)} velocities)"
 
 
 def _is_quadratic_form(D: sp.Expr, q_dot: tuple[sp.Symbol, ...]) -> bool:

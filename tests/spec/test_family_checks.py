@@ -196,13 +196,26 @@ def test_a_negative_dissipation_is_refused_at_its_line():
     (p,) = info.value.problems
     assert (p.field, p.line) == ("dissipation", 4)
     assert p.message.startswith("is not positive semidefinite in the velocities: "
-                                "d2D/dq_dot2 has the eigenvalue -0.5 (along x_dot, y_dot) "
-                                "at the initial state (x = 0.1, x_dot = 0.2, y_dot = 0)")
+                                "d2D/dq_dot2 has 1 negative eigenvalue, the lowest -0.5, "
+                                "along x_dot, y_dot, at the initial state (x = 0.1); ")
     # A positive coefficient set on the command line is a dissipation; a negative one is
     # refused the same way.
     assert damped(D, overrides={"c": "-0.5"}).dissipation is not None
     with pytest.raises(SpecError):
         damped("c*x_dot**2/2", overrides={"c": "-1"})
+
+
+def test_a_family_dissipation_names_every_negative_direction_in_short():
+    """D = sum(c*x_dot[i]**2/2): C = c I, so with c = -0.1 all N = 40 eigenvalues are
+    -0.1; the message counts them and lists the first velocities."""
+    text = ("parameters: {N: 40, c: -0.1}\nindices: {i: 1..N}\ncoordinates: [\"x[i]\"]\n"
+            "dissipation: \"sum(c*x_dot[i]**2/2 for i in 1..N)\"\n"
+            "initial: {q: {\"x[i]\": 0}, q_dot: {\"x[i]\": 0}}\n")
+    (p,) = problems(text)
+    assert (p.field, p.line) == ("dissipation", 4)
+    assert ("has 40 negative eigenvalues, the lowest -0.1, along x1_dot, x2_dot, x3_dot, "
+            "x4_dot, x5_dot, x6_dot, ... (40 velocities), at the initial state (C does not "
+            "depend on it)") in p.message
 
 
 def test_the_cli_refuses_a_negative_dissipation_with_exit_2(tmp_path):
