@@ -250,12 +250,16 @@ def workprecision(
     tolerances: Annotated[str | None, typer.Option(
         help="START:STOP:COUNT (log-spaced) or a comma list; default 1e-4:1e-12:9.")] = None,
     t_end: Annotated[float | None, typer.Option("--t-end", help="Final time.")] = None,
-    repeat: Annotated[int | None, typer.Option(help="Runs per point (median time).")] = None,
+    repeat: Annotated[int | None, typer.Option(
+        help="Timed runs per point (median and spread).")] = None,
+    work: Annotated[str | None, typer.Option(
+        help="Work axis of --plot: stepping (default), integrate, nfev or steps.")] = None,
     components: Annotated[str | None, typer.Option(help="q, q_dot or all.")] = None,
     atol_ratio: Annotated[float | None, typer.Option(
         "--atol-ratio", help="atol = rtol * ratio (default 1).")] = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="HDF5 table.")] = None,
-    plot: Annotated[Path | None, typer.Option("--plot", help="PNG plot.")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Plot (.png, .svg, .pdf).")]
+    = None,
     json_: Annotated[bool, typer.Option("--json", help="Print rows as JSON.")] = False,
     reference_digits: Annotated[int | None, typer.Option(
         "--reference-digits", help="Extended-precision reference (mpmath Taylor) with N "
@@ -268,6 +272,7 @@ def workprecision(
 
         from cdyn.engine.analysis import workprecision as wp
         from cdyn.engine.errors import UsageError
+        from cdyn.engine.figures import workprecision as wp_figure
         from cdyn.engine.spec.analysis_sections import MAX_REPEAT, tolerance_list_problem
 
         # Bad values of each of these were an internal error, a hang or a wrong success.
@@ -282,6 +287,7 @@ def workprecision(
         if reference_digits is not None and not 16 <= reference_digits <= MAX_REFERENCE_DIGITS:
             raise UsageError(f"--reference-digits: must be between 16 and "
                              f"{MAX_REFERENCE_DIGITS}, got {reference_digits}")
+        wp_figure.check_flags(plot, work)  # before the runs, not after them
         spec = _load(spec_path, set_)
         cfg = spec.workprecision
 
@@ -305,7 +311,7 @@ def workprecision(
         if output is not None:
             wp.write(output, rows, ref, spec)
         if plot is not None:
-            wp.plot(plot, rows, ref, spec)
+            wp_figure.plot(plot, rows, ref, spec, work or cfg.get("work", wp.DEFAULT_WORK))
         if json_:
             typer.echo(json.dumps({"reference": ref.how, "rows": [asdict(r) for r in rows]},
                                   indent=2))

@@ -12,6 +12,17 @@ tolerance with two methods of different families (DOP853 and Radau) whose agreem
 reported; such a reference is limited by double precision, and says so. With
 ``--reference-digits N`` (small systems) the reference comes from mpmath's arbitrary-precision
 Taylor integrator instead.
+
+Work is measured as DiffEqDevTools' ``WorkPrecisionSet`` does with ``numruns``: every point
+is run ``repeat`` times after one untimed warm-up run of its method and formulation (first
+calls generate code), and keeps every run's time. Two times per run: ``stepping_s``, the
+method's own work (its steps, first step size, dense output and the formulation's
+corrections; measured in C around the stepping, on Python around the solver's calls), and
+``integrate_s``, the whole integration including the fixed per-run cost around it (driver,
+sample storage, the compiled run's Python audits), whose difference is ``overhead_s``. A
+point is the median of its runs, its spread their minimum, quartiles and maximum. The work
+axis of the plot is one of :data:`WORK_AXES`: ``stepping`` (default: on small systems the
+fixed cost hides the method), ``integrate``, ``nfev`` or ``steps`` (exact counts).
 """
 
 from __future__ import annotations
@@ -19,7 +30,7 @@ from __future__ import annotations
 import math
 import statistics
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +48,7 @@ from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.numeric.initial import consistent_initial_state
 from cdyn.engine.numeric.lambdified import LambdifiedModel
 from cdyn.engine.run.simulate import RunRequest, simulate
+from cdyn.engine.spec.analysis_sections import WORK_AXIS_NAMES
 from cdyn.engine.spec.document import Spec
 from cdyn.engine.spec.options import FORMULATION_NAMES, METHOD_NAMES
 
@@ -47,6 +59,16 @@ DEFAULT_TOLERANCES = "1e-4:1e-12:9"
 REFERENCE_RTOL = {"DOP853": 3e-14, "Radau": 1e-13}  # scipy floors rtol at 100 eps
 #: The computed reference is accepted when its two runs agree to this relative error.
 REFERENCE_AGREEMENT = 1e-9
+#: The work axes of the plot (the spec reader's names, in its order): name -> the axis label.
+WORK_AXES = dict(zip(WORK_AXIS_NAMES, (
+    "stepping time per run (s): the method's steps and dense output, not the driver",
+    "whole integration time per run (s): stepping + fixed per-run overhead",
+    "right-hand-side evaluations (nfev)",
+    "accepted steps",
+), strict=True))
+DEFAULT_WORK = WORK_AXIS_NAMES[0]
+#: The two timings each run records (Row.stepping_runs_s, Row.integrate_runs_s).
+TIMINGS = ("stepping", "integrate")
 
 
 @dataclass
@@ -58,7 +80,9 @@ class Row:
     status: str
     message: str
     setup_s: float
-    integrate_s: float
+    integrate_s: float  # median over the repeats
+    stepping_s: float  # median over the repeats
+    overhead_s: float  # median over the repeats of integrate_s - stepping_s
     n_steps: int
     nfev: int
     error: float  # max |y - yref| over the components
@@ -68,6 +92,38 @@ class Row:
     max_abs_holonomic_rate: float
     max_abs_nonholonomic: float
     max_rel_drift: float  # over all invariants
+    integrate_runs_s: list = field(default_factory=list)  # (repeat,) every timed run
+    stepping_runs_s: list = field(default_factory=list)  # (repeat,)
+
+    def spread(self, timing: str) -> Spread:
+        """Minimum, quartiles, median and maximum of ``timing`` (stepping or integrate)
+        over the repeats."""
+        return Spread.of(getattr(self, f"{timing}_runs_s"))
+
+    def work(self, axis: str) -> Spread:
+        """The point's work on ``axis`` (one of WORK_AXES); counts have no spread."""
+        if axis in TIMINGS:
+            return self.spread(axis)
+        count = float(self.nfev if axis == "nfev" else self.n_steps)
+        return Spread(count, count, count, count, count)
+
+
+@dataclass(frozen=True)
+class Spread:
+    """Order statistics of one point's repeated timings (numpy's linear percentiles)."""
+
+    min: float
+    q1: float
+    median: float
+    q3: float
+    max: float
+
+    @classmethod
+    def of(cls, values) -> Spread:
+        v = np.asarray(values, dtype=float)
+        if v.size == 0:
+            return cls(*([math.nan] * 5))
+        return cls(*(float(x) for x in np.percentile(v, [0, 25, 50, 75, 100])))
 
 
 @dataclass
@@ -207,9 +263,10 @@ def reference(spec: Spec, t_end: float, names: list[str], model: LambdifiedModel
 
 def study(spec: Spec, methods: list[str], formulations: list[str], tolerances: list[float],
           t_end: float | None = None, repeat: int = 1, which: str = "q",
-          atol_ratio: float = 1.0, progress=None, reference_digits: int | None = None
-          ) -> tuple[list[Row], Reference]:
-    """Run every combination; returns the rows and the reference used."""
+          atol_ratio: float = 1.0, progress=None, reference_digits: int | None = None,
+          warmup: bool = True) -> tuple[list[Row], Reference]:
+    """Run every combination ``repeat`` times (after one untimed ``warmup`` run of each
+    method and formulation); returns the rows and the reference used."""
     for m in methods:
         if m not in METHOD_NAMES or m == "auto":
             raise UsageError(f"--methods: unknown method '{m}'")
@@ -226,22 +283,25 @@ def study(spec: Spec, methods: list[str], formulations: list[str], tolerances: l
     rows: list[Row] = []
     for method in methods:
         for formulation in formulations:
-            for rtol in tolerances:
+            for k, rtol in enumerate(tolerances):
                 atol = rtol * atol_ratio
                 request = RunRequest(method=method, rtol=rtol, atol=atol, t_end=t_end,
                                      formulation=formulation)
-                times, sim = [], None
+                if warmup and k == 0:  # first calls (code generation, caches): not timed
+                    simulate(spec, request, model=model)
+                runs = {timing: [] for timing in TIMINGS}
+                sim = None
                 for _ in range(max(1, repeat)):
                     sim = simulate(spec, request, model=model)
-                    times.append(sim.solver_info["integrate_s"])
-                rows.append(_row(sim, method, formulation, rtol, atol, setup_s,
-                                 statistics.median(times), ref))
+                    for timing in TIMINGS:
+                        runs[timing].append(float(sim.solver_info[f"{timing}_s"]))
+                rows.append(_row(sim, method, formulation, rtol, atol, setup_s, runs, ref))
                 if progress is not None:
                     progress(rows[-1])
     return rows, ref
 
 
-def _row(sim, method, formulation, rtol, atol, setup_s, integrate_s, ref: Reference) -> Row:
+def _row(sim, method, formulation, rtol, atol, setup_s, runs: dict, ref: Reference) -> Row:
     m = sim.metrics
     drift = max((v for k, v in m.items() if k.startswith("max_rel_drift_")), default=math.nan)
     if sim.traj.status == "ok":
@@ -254,23 +314,34 @@ def _row(sim, method, formulation, rtol, atol, setup_s, integrate_s, ref: Refere
                                 1e-300))
     else:
         error = scd = mescd = math.nan
+    whole, stepping = runs["integrate"], runs["stepping"]
+    overhead = [a - b for a, b in zip(whole, stepping, strict=True)]
     return Row(method, formulation, rtol, atol, sim.traj.status, sim.traj.message, setup_s,
-               integrate_s, int(sim.solver_info["n_steps"]), int(sim.solver_info["nfev"]),
-               error, scd, mescd, m.get("max_abs_holonomic", math.nan),
-               m.get("max_abs_holonomic_rate", math.nan),
-               m.get("max_abs_nonholonomic", math.nan), drift)
+               statistics.median(whole), statistics.median(stepping),
+               statistics.median(overhead), int(sim.solver_info["n_steps"]),
+               int(sim.solver_info["nfev"]), error, scd, mescd,
+               m.get("max_abs_holonomic", math.nan), m.get("max_abs_holonomic_rate", math.nan),
+               m.get("max_abs_nonholonomic", math.nan), drift, list(whole), list(stepping))
 
 
 def table(rows: list[Row], ref: Reference) -> str:
+    """The rows as text: times in ms, the stepping time's median and [min, max]."""
+    repeats = len(rows[0].stepping_runs_s) if rows else 0
     lines = [f"reference at t = {ref.t:g}: {ref.how}",
-             f"{'method':<7} {'formulation':<20} {'rtol':>8} {'status':<7} {'cpu s':>9} "
-             f"{'steps':>8} {'nfev':>9} {'error':>10} {'scd':>6} {'mescd':>6} "
-             f"{'|phi|max':>10} {'|psi|max':>10} {'drift':>10}"]
+             f"times: median of {repeats} run(s) per point; step = the method's stepping, "
+             "total = the whole integration (step + fixed per-run overhead)",
+             f"{'method':<7} {'formulation':<20} {'rtol':>8} {'status':<7} {'step ms':>8} "
+             f"{'[min, max]':>17} {'total ms':>8} {'steps':>7} {'nfev':>8} {'error':>10} "
+             f"{'scd':>6} {'mescd':>6} {'|phi|max':>10} {'|psi|max':>10} {'drift':>10}"]
     for r in rows:
+        spread = r.spread("stepping")
         lines.append(f"{r.method:<7} {r.formulation:<20} {r.rtol:>8.1e} {r.status:<7} "
-                     f"{r.integrate_s:>9.4f} {r.n_steps:>8d} {r.nfev:>9d} {r.error:>10.3e} "
-                     f"{r.scd:>6.2f} {r.mescd:>6.2f} {r.max_abs_holonomic:>10.3e} "
-                     f"{r.max_abs_nonholonomic:>10.3e} {r.max_rel_drift:>10.3e}")
+                     f"{1e3 * r.stepping_s:>8.3f} "
+                     f"{f'[{1e3 * spread.min:.3f}, {1e3 * spread.max:.3f}]':>17} "
+                     f"{1e3 * r.integrate_s:>8.3f} {r.n_steps:>7d} {r.nfev:>8d} "
+                     f"{r.error:>10.3e} {r.scd:>6.2f} {r.mescd:>6.2f} "
+                     f"{r.max_abs_holonomic:>10.3e} {r.max_abs_nonholonomic:>10.3e} "
+                     f"{r.max_rel_drift:>10.3e}")
     return "\n".join(lines)
 
 
@@ -291,60 +362,31 @@ def write(path: Path, rows: list[Row], ref: Reference, spec: Spec) -> None:
         set_string_list_attr(values, "names", ref.names)
         if values.ndim == 1 and values.shape[0] == component.shape[0]:
             attach(values, component)
+        repeats = len(rows[0].stepping_runs_s) if rows else 0
+        run = label_scale(f, "run", list(range(repeats)), {"long_name": "timed repetition"})
         g = f.create_group("rows")
         for key in Row.__dataclass_fields__:
             column = [getattr(r, key) for r in rows]
+            if key.endswith("_runs_s"):  # (row, run): every timed run of every point
+                g.create_dataset(key, data=np.asarray(column, dtype=float).reshape(
+                    len(rows), repeats))
+                attach(g[key], row, run)
+                continue
             if isinstance(column[0] if column else 0.0, str):
                 write_string_dataset(g, key, column)
             else:
                 g.create_dataset(key, data=np.asarray(column, dtype=float))
             attach(g[key], row)
+        for timing in TIMINGS:  # the spread of each point's runs
+            spreads = [r.spread(timing) for r in rows]
+            for stat in ("min", "q1", "q3", "max"):
+                key = f"{timing}_s_{stat}"
+                g.create_dataset(key, data=np.asarray([getattr(x, stat) for x in spreads],
+                                                      dtype=float))
+                attach(g[key], row)
 
     write_atomic(Path(path), fill)
 
 
-def plot(path: Path, rows: list[Row], ref: Reference, spec: Spec) -> None:
-    """Log-log error vs CPU time (one line per method/formulation, tolerance exponents on
-    the points) and a second panel of constraint drift vs CPU time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
-    groups: dict[tuple[str, str], list[Row]] = {}
-    for r in rows:
-        groups.setdefault((r.method, r.formulation), []).append(r)
-    for (method, formulation), rs in groups.items():
-        ok = [r for r in rs if r.status == "ok" and r.error > 0]
-        if not ok:
-            continue
-        label = f"{method} / {formulation}"
-        xs = [max(r.integrate_s, 1e-6) for r in ok]
-        (line,) = axes[0].loglog(xs, [r.error for r in ok], "o-", label=label)
-        for x, r in zip(xs, ok, strict=True):
-            axes[0].annotate(f"{math.log10(r.rtol):.0f}", (x, r.error), fontsize=7,
-                             xytext=(3, 3), textcoords="offset points")
-        drift = [max(r.max_abs_holonomic if not math.isnan(r.max_abs_holonomic) else 0,
-                     r.max_abs_nonholonomic if not math.isnan(r.max_abs_nonholonomic) else 0,
-                     1e-18) for r in ok]
-        axes[1].loglog(xs, drift, "s--", color=line.get_color(), label=label)
-    axes[0].set_xlabel("CPU time of the integration (s)")
-    axes[0].set_ylabel(f"max |error| at t = {ref.t:g}")
-    axes[0].set_title(f"{spec.name}: work-precision (labels: log10 rtol)")
-    axes[1].set_xlabel("CPU time of the integration (s)")
-    axes[1].set_ylabel("max constraint residual over the run")
-    axes[1].set_title("constraint drift")
-    for ax in axes:
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(f"reference: {ref.how}", fontsize=8)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".cdyn-tmp-{path.name}")
-    fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    tmp.replace(path)
-
-
-__all__ = ["study", "table", "write", "plot", "parse_tolerances", "Row", "asdict"]
+__all__ = ["study", "table", "write", "parse_tolerances", "Row", "Spread", "WORK_AXES",
+           "asdict"]

@@ -342,6 +342,7 @@ class CompiledDriver(Driver):
                 self._flush()
             self.count = self.offset  # the samples went to the sink; traj.t stays empty
         traj.n_steps = int(run.n_steps)
+        traj.stepping_s = float(run.step_s)  # measured in C around each call's stepping
         traj.nfev = int(run.nfev)
         traj.njev, traj.nlu = int(run.njev), int(run.nlu)
         if run.n_jac_fallback:

@@ -44,7 +44,8 @@ class RunState(ctypes.Structure):
                [("formulation", ctypes.c_int), ("have_f", ctypes.c_int)] + \
                [(k, ctypes.c_long) for k in ("njev", "nlu", "n_jac_fallback")] + \
                [("ny", ctypes.c_int)] + \
-               [(k, ctypes.c_long) for k in ("n_projections", "n_proj_failed")]
+               [(k, ctypes.c_long) for k in ("n_projections", "n_proj_failed")] + \
+               [("step_s", ctypes.c_double)]
 
 
 #: C signature of the Jacobian callback: (t, y (ny,), J (ny*ny, row-major) out) -> 0 if set.

@@ -210,12 +210,12 @@ class PythonDriver(Driver):
         monitor_rank = calibration is not None and calibration.kind in ("full", "redundant")
         stride = 1 if dynamics.m * dynamics.n <= RANK_MONITOR_FULL_SIZE else \
             RANK_MONITOR_STRIDE
-        self.solver = solver = self._make_solver(t0, y)
+        self.solver = solver = self._timed(self._make_solver, t0, y)
         t = t0
         while t < t1:
             if self.out_of_budget(traj.n_steps):
                 break
-            message = solver.step()
+            message = self._timed(solver.step)
             if solver.status == "failed":
                 traj.fail(f"{self.method} failed at t={solver.t:.17g}: {message}")
                 break
@@ -231,22 +231,33 @@ class PythonDriver(Driver):
                 # Raises DynamicsError on a rank loss, before the samples past it are kept.
                 traj.min_rank_margin = min(traj.min_rank_margin, dynamics.rank_margin(
                     t_new, *formulation.state(t_new, y_new)))
-            dense = solver.dense_output()
+            dense = self._timed(solver.dense_output)
             while self.next_sample < len(times) and times[self.next_sample] <= t_new:
                 ts = times[self.next_sample]
-                self._record(ts, y_new if ts == t_new else dense(ts))
+                self._record(ts, y_new if ts == t_new else self._timed(dense, ts))
                 self.next_sample += 1
             self.t, self.y = t, y = t_new, y_new
-            corrected = formulation.after_step(t, y) if formulation.modifies_state else None
+            corrected = self._timed(formulation.after_step, t, y) \
+                if formulation.modifies_state else None
             if corrected is not None and t < t1:
                 self.y = y = corrected
-                solver = self._resync(solver, t, y)
-            elif formulation.needs_restart(t, y) and t < t1:
+                solver = self._timed(self._resync, solver, t, y)
+            elif self._timed(formulation.needs_restart, t, y) and t < t1:
                 q, q_dot = formulation.state(t, y)
-                self.y = y = formulation.restart(t, q, q_dot)
-                solver = self._restart(solver, t, y)
+                self.y = y = self._timed(formulation.restart, t, q, q_dot)
+                solver = self._timed(self._restart, solver, t, y)
             if self.progress is not None:
                 self.progress(t)
+
+    def _timed(self, fn, *args):
+        """``fn(*args)``, its time added to the Trajectory's ``stepping_s``: the method's
+        own work (steps, first step size, dense output, the formulation's corrections and
+        restarts), not the rank monitor, the samples' storage or the progress display."""
+        tick = time.perf_counter()
+        try:
+            return fn(*args)
+        finally:
+            self.traj.stepping_s += time.perf_counter() - tick
 
     def _resync(self, solver, t, y):
         """The solver with its state corrected to ``y`` after a step (projection)."""

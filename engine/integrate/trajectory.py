@@ -93,6 +93,9 @@ class Trajectory:
     limit: WorkLimit | None = None
     #: (q, q_dot) where the run stopped, when the driver keeps it (the compiled one).
     last_state: tuple | None = None
+    #: Seconds the method itself worked: its steps, first step size and dense output
+    #: (not the driver, sample storage or checks around it; see the drivers).
+    stepping_s: float = 0.0
 
     def fail(self, message: str, cause: FailureCause | None = None) -> None:
         """Mark the run failed with ``message`` (and ``cause`` when known)."""

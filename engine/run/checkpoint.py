@@ -92,6 +92,7 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
         traj.q_dot.extend(np.array(seg.q_dot[i], dtype=float) for i in keep)
         for key in COUNTERS:
             setattr(traj, key, getattr(traj, key) + getattr(seg, key))
+        traj.stepping_s += seg.stepping_s  # this process's segments, as integrate_s
         traj.steps = list(traj.steps) + list(seg.steps)
         traj.jacobian, traj.t_last = seg.jacobian, seg.t_last
         if seg.status != "ok":

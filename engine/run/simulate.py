@@ -324,6 +324,9 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         "n_steps": traj.n_steps, "n_restarts": traj.n_restarts,
         "t_start": options.t_start, "t_end": options.t_end, "t_reached": traj.t_last,
         "setup_s": setup_s, "integrate_s": integrate_s,
+        # integrate_s = the method's own work + the fixed cost around it (driver, sample
+        # storage, the compiled run's Python audits): the work-precision study times both
+        "stepping_s": traj.stepping_s, "integrate_overhead_s": integrate_s - traj.stepping_s,
         "total_s": time.perf_counter() - started, "max_steps": options.max_steps,
         "max_wall_time": options.max_wall_time, "rank_A_initial": setup.calibration.rank,
         "m": model.m, "jacobian": traj.jacobian, "stiff_bound": stiff_bound,

@@ -31,6 +31,8 @@ MAX_REPEAT = 1_000
 MAX_TOLERANCES = 200
 #: Methods a work-precision study may compare: every method name but the last, "auto".
 _STUDY_METHODS = METHOD_NAMES[:-1]
+#: Work axes of a work-precision plot (`workprecision.work`, `--work`; the first is the default).
+WORK_AXIS_NAMES = ("stepping", "integrate", "nfev", "steps")
 
 
 def read_equilibria(reader: SpecReader, coordinates: list[str]) -> dict:
@@ -148,7 +150,7 @@ def read_workprecision(reader: SpecReader) -> dict:
     if node is None:
         return {}
     allowed = ("methods", "formulations", "tolerances", "t_end", "repeat", "components",
-               "atol_ratio")
+               "atol_ratio", "work")
     if not reader.expect_map(node, "workprecision", allowed):
         return {}
     items = node.items
@@ -185,6 +187,12 @@ def read_workprecision(reader: SpecReader) -> dict:
                         items["components"])
         else:
             out["components"] = v
+    if "work" in items and (v := reader.string(items["work"], "workprecision.work")):
+        if v in WORK_AXIS_NAMES:
+            out["work"] = v
+        else:
+            reader.fail("workprecision.work", f"must be {', '.join(WORK_AXIS_NAMES)}",
+                        items["work"])
     return out
 
 

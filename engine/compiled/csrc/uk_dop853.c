@@ -26,6 +26,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #define NY (2 * CDYN_N)
 #define N_STAGES 12
@@ -78,7 +79,18 @@ typedef struct {
     int ny;                /* state size: 2n, or n + (n - r) for constraint-velocity */
     long n_projections;    /* projection (formulation 3): projections done, and those */
     long n_proj_failed;    /* whose iteration did not converge */
+    double step_s;         /* seconds inside the stepping (all chunks; see cdyn_clock) */
 } cdyn_run_t;
+
+/* Monotonic seconds: run->step_s adds up the time from a driver call's first evaluation
+ * to its return, so that the work-precision study can tell the stepping from the fixed
+ * per-run cost around it (allocation, Python, samples' storage, audits). */
+static double cdyn_clock(void)
+{
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
+}
 
 typedef struct {
     double M[CDYN_MASS == 2 ? CDYN_N * CDYN_N : CDYN_N];
@@ -482,6 +494,7 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
     int st = 0;
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+    const double clock_started = cdyn_clock();
 
     if (!run->have_f) {
         if ((st = rhs(ws, run, t, y, p, f, err_y))) goto out;
@@ -661,6 +674,7 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
     }
     st = ST_DONE;
 out:
+    run->step_s += cdyn_clock() - clock_started;
     run->t = t;
     if (ws && run->formulation == 2) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
     free(ws); free(K); free(tmp); free(F);

@@ -367,6 +367,7 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
     int st = 0;
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+    const double clock_started = cdyn_clock();
     const int cv = run->formulation == 2;
     const int projecting = run->formulation == FORMULATION_PROJECTION;
     if (!r->started) r->ny = cv ? run->ny : NY;
@@ -578,6 +579,7 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
     }
     st = ST_DONE;
 out:
+    run->step_s += cdyn_clock() - clock_started;
     run->t = t;
     if (cv) memcpy(cv_qd_dep, r->ws->qd_dep, sizeof(double) * r->ws->n_dep);
     return st;
