@@ -250,16 +250,18 @@ def workprecision(
     tolerances: Annotated[str | None, typer.Option(
         help="START:STOP:COUNT (log-spaced) or a comma list; default 1e-4:1e-12:9.")] = None,
     t_end: Annotated[float | None, typer.Option("--t-end", help="Final time.")] = None,
-    repeat: Annotated[int | None, typer.Option(
-        help="Timed runs per point (median and spread).")] = None,
+    repeat: Annotated[int | None, typer.Option(help="Timed runs per point (median, spread).")]
+    = None,
     work: Annotated[str | None, typer.Option(
         help="Work axis of --plot: stepping (default), integrate, nfev or steps.")] = None,
+    samples: Annotated[int | None, typer.Option(
+        help="Output samples of every run (2: time the steps without dense output).")]
+    = None,
     components: Annotated[str | None, typer.Option(help="q, q_dot or all.")] = None,
     atol_ratio: Annotated[float | None, typer.Option(
         "--atol-ratio", help="atol = rtol * ratio (default 1).")] = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="HDF5 table.")] = None,
-    plot: Annotated[Path | None, typer.Option("--plot", help="Plot (.png, .svg, .pdf).")]
-    = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Plot: .png, .svg, .pdf.")] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print rows as JSON.")] = False,
     reference_digits: Annotated[int | None, typer.Option(
         "--reference-digits", help="Extended-precision reference (mpmath Taylor) with N "
@@ -306,7 +308,7 @@ def workprecision(
             repeat=repeat if repeat is not None else cfg.get("repeat", 1),
             which=components or cfg.get("components", "q"),
             atol_ratio=atol_ratio if atol_ratio is not None else cfg.get("atol_ratio", 1.0),
-            reference_digits=reference_digits,
+            reference_digits=reference_digits, samples=samples,
         )
         if output is not None:
             wp.write(output, rows, ref, spec)

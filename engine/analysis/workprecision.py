@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import statistics
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +51,7 @@ from cdyn.engine.run.simulate import RunRequest, simulate
 from cdyn.engine.spec.analysis_sections import WORK_AXIS_NAMES
 from cdyn.engine.spec.document import Spec
 from cdyn.engine.spec.options import FORMULATION_NAMES, METHOD_NAMES
+from cdyn.engine.spec.run_sections import MAX_SAMPLES
 
 FORMAT = "cdyn.workprecision"
 FORMAT_VERSION = 1
@@ -264,9 +265,20 @@ def reference(spec: Spec, t_end: float, names: list[str], model: LambdifiedModel
 def study(spec: Spec, methods: list[str], formulations: list[str], tolerances: list[float],
           t_end: float | None = None, repeat: int = 1, which: str = "q",
           atol_ratio: float = 1.0, progress=None, reference_digits: int | None = None,
-          warmup: bool = True) -> tuple[list[Row], Reference]:
+          warmup: bool = True, samples: int | None = None) -> tuple[list[Row], Reference]:
     """Run every combination ``repeat`` times (after one untimed ``warmup`` run of each
-    method and formulation); returns the rows and the reference used."""
+    method and formulation); returns the rows and the reference used.
+
+    ``samples`` replaces the spec's output times by that many evenly spaced ones (t0 and
+    t_end included): the dense output at the sample times is part of the stepping time,
+    so ``samples=2`` times the steps alone (the drift columns then see t0 and t_end only).
+    """
+    if samples is not None:
+        if not 2 <= samples <= MAX_SAMPLES:
+            raise UsageError(f"--samples: must be at least 2 and at most {MAX_SAMPLES}, "
+                             f"got {samples}")
+        spec = replace(spec, output=replace(spec.output, samples=samples, every=None,
+                                            times=None))
     for m in methods:
         if m not in METHOD_NAMES or m == "auto":
             raise UsageError(f"--methods: unknown method '{m}'")

@@ -231,9 +231,11 @@ class PythonDriver(Driver):
                 # Raises DynamicsError on a rank loss, before the samples past it are kept.
                 traj.min_rank_margin = min(traj.min_rank_margin, dynamics.rank_margin(
                     t_new, *formulation.state(t_new, y_new)))
-            dense = self._timed(solver.dense_output)
+            dense = None  # only for a sample inside the step (DOP853's costs 3 evaluations)
             while self.next_sample < len(times) and times[self.next_sample] <= t_new:
                 ts = times[self.next_sample]
+                if ts != t_new and dense is None:
+                    dense = self._timed(solver.dense_output)
                 self._record(ts, y_new if ts == t_new else self._timed(dense, ts))
                 self.next_sample += 1
             self.t, self.y = t, y = t_new, y_new

@@ -107,6 +107,23 @@ def test_count_axes_are_the_runs_exact_counts(backend):
     assert [r.n_steps for r in rows] == sorted(r.n_steps for r in rows)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_two_samples_time_the_steps_without_dense_output(backend):
+    """With samples = 2 (t0 and t_end, where the last step ends) no step needs DOP853's 3
+    dense-output stages: nfev = 12 steps + 2, the same steps as with 1001 samples, and the
+    error is still measured at t_end."""
+    spec = ex04_on(backend)
+    dense, = wp.study(spec, ["DOP853"], ["standard"], [1e-8], warmup=False)[0]
+    bare, = wp.study(spec, ["DOP853"], ["standard"], [1e-8], warmup=False, samples=2)[0]
+    assert bare.n_steps == dense.n_steps and bare.nfev == 12 * bare.n_steps + 2
+    assert bare.error == dense.error  # the same steps end at the same state at t_end
+
+
+def test_samples_below_two_are_refused():
+    code, out = cli_code_out("workprecision", EX04, "--samples", "1")
+    assert code == 2 and "--samples: must be at least 2" in out, out
+
+
 def test_table_file_holds_every_run_and_the_spread(tmp_path):
     out, png = tmp_path / "wp.h5", tmp_path / "wp.svg"
     res = cli("workprecision", EX04, "--methods", "DOP853", "--formulations", "standard",
