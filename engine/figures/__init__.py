@@ -35,6 +35,8 @@ Modules:
   :mod:`.sweep_columns` (what the sweep plots share);
 - :mod:`.animate`, :mod:`.mechanism`, :mod:`.movie_files` (`cdyn animate`: the mechanism
   of a run as a GIF or MP4);
+- :mod:`.workprecision` (`cdyn workprecision --plot`: error against the chosen work, with
+  the spread of the repeated runs);
 - :mod:`.output` (the atomic figure writer every plot ends with).
 """
 
