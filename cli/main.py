@@ -267,7 +267,7 @@ def workprecision(
         "--reference-digits", help="Extended-precision reference (mpmath Taylor) with N "
         "digits; small systems.")] = None,
 ) -> None:
-    """Error against run time for methods x formulations x tolerances."""
+    """Error against work (stepping time by default) for methods x formulations x tolerances."""
     with _handle_errors():
         import json
         from dataclasses import asdict

@@ -1,4 +1,4 @@
-"""`cdyn workprecision`: error against run time for methods x formulations x tolerances.
+"""`cdyn workprecision`: error against work for methods x formulations x tolerances.
 
 Error measures follow the IVP Test Set (Mazzia & Magherini):
 
@@ -13,9 +13,10 @@ reported; such a reference is limited by double precision, and says so. With
 ``--reference-digits N`` (small systems) the reference comes from mpmath's arbitrary-precision
 Taylor integrator instead.
 
-Work is measured as DiffEqDevTools' ``WorkPrecisionSet`` does with ``numruns``: every point
-is run ``repeat`` times after one untimed warm-up run of its method and formulation (first
-calls generate code), and keeps every run's time. Two times per run: ``stepping_s``, the
+Work is timed as DiffEqDevTools' ``WorkPrecisionSet`` does with ``numruns``: every point is
+run ``repeat`` times after one untimed warm-up run of its method and formulation (first
+calls generate code); where DiffEqDevTools keeps the fastest run, every run's times are
+kept here. Two times per run: ``stepping_s``, the
 method's own work (its steps, first step size, dense output and the formulation's
 corrections; measured in C around the stepping, on Python around the solver's calls), and
 ``integrate_s``, the whole integration including the fixed per-run cost around it (driver,
