@@ -250,24 +250,31 @@ def workprecision(
     tolerances: Annotated[str | None, typer.Option(
         help="START:STOP:COUNT (log-spaced) or a comma list; default 1e-4:1e-12:9.")] = None,
     t_end: Annotated[float | None, typer.Option("--t-end", help="Final time.")] = None,
-    repeat: Annotated[int | None, typer.Option(help="Runs per point (median time).")] = None,
+    repeat: Annotated[int | None, typer.Option(help="Timed runs per point (median, spread).")]
+    = None,
+    work: Annotated[str | None, typer.Option(
+        help="Work axis of --plot: stepping (default), integrate, nfev or steps.")] = None,
+    samples: Annotated[int | None, typer.Option(
+        help="Output samples of every run (2: time the steps without dense output).")]
+    = None,
     components: Annotated[str | None, typer.Option(help="q, q_dot or all.")] = None,
     atol_ratio: Annotated[float | None, typer.Option(
         "--atol-ratio", help="atol = rtol * ratio (default 1).")] = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="HDF5 table.")] = None,
-    plot: Annotated[Path | None, typer.Option("--plot", help="PNG plot.")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Plot: .png, .svg, .pdf.")] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print rows as JSON.")] = False,
     reference_digits: Annotated[int | None, typer.Option(
         "--reference-digits", help="Extended-precision reference (mpmath Taylor) with N "
         "digits; small systems.")] = None,
 ) -> None:
-    """Error against run time for methods x formulations x tolerances."""
+    """Error against work (stepping time by default) for methods x formulations x tolerances."""
     with _handle_errors():
         import json
         from dataclasses import asdict
 
         from cdyn.engine.analysis import workprecision as wp
         from cdyn.engine.errors import UsageError
+        from cdyn.engine.figures import workprecision as wp_figure
         from cdyn.engine.spec.analysis_sections import MAX_REPEAT, tolerance_list_problem
 
         # Bad values of each of these were an internal error, a hang or a wrong success.
@@ -282,6 +289,7 @@ def workprecision(
         if reference_digits is not None and not 16 <= reference_digits <= MAX_REFERENCE_DIGITS:
             raise UsageError(f"--reference-digits: must be between 16 and "
                              f"{MAX_REFERENCE_DIGITS}, got {reference_digits}")
+        wp_figure.check_flags(plot, work)  # before the runs, not after them
         spec = _load(spec_path, set_)
         cfg = spec.workprecision
 
@@ -300,12 +308,12 @@ def workprecision(
             repeat=repeat if repeat is not None else cfg.get("repeat", 1),
             which=components or cfg.get("components", "q"),
             atol_ratio=atol_ratio if atol_ratio is not None else cfg.get("atol_ratio", 1.0),
-            reference_digits=reference_digits,
+            reference_digits=reference_digits, samples=samples,
         )
         if output is not None:
             wp.write(output, rows, ref, spec)
         if plot is not None:
-            wp.plot(plot, rows, ref, spec)
+            wp_figure.plot(plot, rows, ref, spec, work or cfg.get("work", wp.DEFAULT_WORK))
         if json_:
             typer.echo(json.dumps({"reference": ref.how, "rows": [asdict(r) for r in rows]},
                                   indent=2))
