@@ -12,9 +12,12 @@ CODEGEN_VERSION = 7
 #: The hand-written C, in the order it follows the generated code: Eq. (5) and DOP853, then
 #: Radau IIA (it uses the first file's workspace and right-hand side), then the
 #: constraint-velocity formulation (it uses the LU of the second), then the projection
-#: formulation's correction after each accepted step (used by both drivers).
+#: formulation's correction after each accepted step (used by both drivers), then the
+#: rank-calibrated solve of dependent constraints (uk_acceleration calls it) and RK45 (it
+#: uses all of the above).
 TEMPLATES = tuple(Path(__file__).with_name("csrc") / name
-                  for name in ("uk_dop853.c", "uk_radau5.c", "uk_cvel.c", "uk_project.c"))
+                  for name in ("uk_dop853.c", "uk_radau5.c", "uk_cvel.c", "uk_project.c",
+                               "uk_rank.c", "uk_rk45.c"))
 #: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead
 #: of failing when it is loaded.
 CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fast-math",
@@ -26,10 +29,8 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fa
 #: sample onto the constraint manifold in C, csrc/uk_project.c).
 FORMULATIONS = {"standard": 0, "baumgarte": 1, "constraint-velocity": 2, "projection": 3}
 #: Methods each formulation runs with in C.
-FORMULATION_METHODS = {"standard": ("DOP853", "Radau"), "baumgarte": ("DOP853", "Radau"),
-                       "constraint-velocity": ("DOP853", "Radau"),
-                       "projection": ("DOP853", "Radau")}
-METHODS = ("DOP853", "Radau")
+METHODS = ("DOP853", "RK45", "Radau")
+FORMULATION_METHODS = dict.fromkeys(FORMULATIONS, METHODS)
 #: Target wall time of one chunk of steps (the signal / wall-time check interval).
 CHUNK_SECONDS = 0.1
 #: Rows of the sample window of a streamed run (``sink_block``): 2 MB for n = 2.
@@ -39,6 +40,8 @@ STREAM_WINDOW_ROWS = 65536
 ST_DONE, ST_PAUSE, ST_TOO_SMALL, ST_STATE_NONFINITE = 0, 1, 2, 3
 ST_ACC_NONFINITE, ST_M_NONFINITE, ST_M_NOT_PD, ST_NO_MEMORY = 4, 5, 6, 7
 ST_DEP_NONFINITE, ST_RESTART, ST_M_SINGULAR = 8, 9, 10
+#: Dependent constraints: the rank of A left the calibrated r0 (csrc/uk_rank.c).
+ST_RANK_CHANGED = 11
 
 
 class Unsupported(Exception):

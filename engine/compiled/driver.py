@@ -1,4 +1,4 @@
-"""The compiled driver: DOP853 or Radau IIA in C, called chunk by chunk from Python.
+"""The compiled driver: DOP853, RK45 or Radau IIA in C, called chunk by chunk from Python.
 
 It has the Python driver's contract (:class:`cdyn.engine.integrate.driver.Driver` owns the
 ending of both): every accepted state is checked for NaN/Inf, ``max_steps`` is exact,
@@ -25,6 +25,7 @@ from cdyn.engine.compiled.constants import (
     ST_M_NOT_PD,
     ST_M_SINGULAR,
     ST_PAUSE,
+    ST_RANK_CHANGED,
     ST_RESTART,
     ST_STATE_NONFINITE,
     ST_TOO_SMALL,
@@ -36,17 +37,18 @@ from cdyn.engine.compiled.library import (
     RunState,
     partition_arrays,
     ptr,
+    rank_fields,
 )
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
 from cdyn.engine.integrate.driver import Driver
 from cdyn.engine.integrate.trajectory import CauseKind, FailureCause, Trajectory
 from cdyn.engine.interrupts import Interrupted
-from cdyn.engine.numeric.dynamics import DynamicsError
+from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError
 
 #: Steps of the first chunk (DOP853; Radau's steps cost more); later chunks adapt to
 #: CHUNK_SECONDS between these bounds.
-FIRST_CHUNK_STEPS = {"DOP853": 1000, "Radau": 100}
+FIRST_CHUNK_STEPS = {"DOP853": 1000, "RK45": 2000, "Radau": 100}
 MIN_CHUNK_STEPS, MAX_CHUNK_STEPS = 10, 10**6
 #: A kept, degraded dependent set is handed back again when its ratio halves.
 KEPT_SET_RATIO_FACTOR = 0.5
@@ -94,7 +96,7 @@ def _jacobian_callback(jacobian: Callable, ny: int, pending: list):
 
 
 class CompiledDriver(Driver):
-    """DOP853 or Radau IIA in C from (t0, y0) to t1 (see the module docstring).
+    """DOP853, RK45 or Radau IIA in C from (t0, y0) to t1 (see the module docstring).
 
     Parameters
     ----------
@@ -105,8 +107,9 @@ class CompiledDriver(Driver):
         (its dependent set at t0, from ``initial``, is used; when C reports that the set
         has degraded it is re-chosen by the object's ``restart``, counted in
         ``n_restarts`` as on the Python driver). Its ``dynamics.p`` is the parameter
-        vector.
-    method : {"DOP853", "Radau"}
+        vector; its ``dynamics.calibration`` of kind "redundant" (dependent constraints)
+        makes C solve at the calibrated rank (csrc/uk_rank.c).
+    method : {"DOP853", "RK45", "Radau"}
     alpha, beta : float
         Baumgarte coefficients.
     jacobian : callable, optional
@@ -162,7 +165,8 @@ class CompiledDriver(Driver):
         self.run_state = run = RunState(
             t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
             max_steps=max_steps, n_samples=self.window, formulation=FORMULATIONS[name],
-            have_f=0, ny=len(y0))
+            have_f=0, ny=len(y0), **rank_fields(formulation.dynamics.calibration))
+        self.dynamics = formulation.dynamics
         first = 0
         while first < self.window and sample_times[first] <= t0:
             self.samples[first] = np.concatenate(self.cv.state(t0, np.asarray(
@@ -221,6 +225,8 @@ class CompiledDriver(Driver):
         tick = time.perf_counter()
         if self.radau:
             status = lib.cdyn_radau5(ctypes.byref(run), self.memory, *args)
+        elif self.method == "RK45":
+            status = lib.cdyn_rk45(ctypes.byref(run), *args)
         else:
             status = lib.cdyn_dop853(ctypes.byref(run), *args)
         elapsed = time.perf_counter() - tick
@@ -271,6 +277,8 @@ class CompiledDriver(Driver):
         if status == ST_TOO_SMALL:
             self.traj.fail(f"{self.method} failed at t={t:.17g}: Required step size is less "
                            "than spacing between numbers.")
+        elif status == ST_RANK_CHANGED:
+            self.traj.fail(*self._rank_change(run.err_t))
         elif status == ST_STATE_NONFINITE:
             bad = np.flatnonzero(~np.isfinite(self.err[:run.ny]))
             self.traj.fail(f"state became non-finite (NaN/Inf) in a step from t={t:.17g} to "
@@ -283,6 +291,24 @@ class CompiledDriver(Driver):
             cause = FailureCause(CauseKind.SINGULAR_MASS, run.err_t, why) if status in (
                 ST_M_NOT_PD, ST_M_SINGULAR) else None
             self.traj.fail(f"stopped at t={t:.17g}: {why}", cause)
+
+    def _rank_change(self, t_err: float) -> tuple[str, FailureCause | None]:
+        """(message, cause) of C's rank change at (t_err, err = [q, q_dot]): the Python
+        rule's own words and cause at that state, as the Python driver would have stopped
+        (at the last accepted time); C's words where the two SVDs fall on either side of
+        a threshold (the replay of the last stretch, run.backends, then names the cause)."""
+        n, t = self.n, self.t
+        q, q_dot = self.err[:n].copy(), self.err[n:2 * n].copy()
+        try:
+            self.dynamics.acceleration(t_err, q, q_dot)
+        except RankLossError as exc:
+            return f"stopped at t={t:.17g}: {exc}", FailureCause(CauseKind.RANK_LOSS, t,
+                                                                 str(exc))
+        except DynamicsError:
+            pass
+        why = self.library.dynamics_message(ST_RANK_CHANGED, t_err, self.err, self.p,
+                                            self.coordinates)
+        return f"stopped at t={t:.17g}: {why}", None
 
     def _fresh_radau_memory(self) -> None:
         """A new Radau workspace (new f and J, as the Python driver's make_solver)."""

@@ -26,9 +26,10 @@ from cdyn.engine.compiled.constants import (
     ST_M_NOT_PD,
     ST_M_SINGULAR,
     ST_NO_MEMORY,
+    ST_RANK_CHANGED,
     Unsupported,
 )
-from cdyn.engine.numeric.dynamics import DynamicsError, format_vector
+from cdyn.engine.numeric.dynamics import DynamicsError, RankCalibration, format_vector
 from cdyn.engine.numeric.interface import NumericModel
 from cdyn.engine.numeric.mass_check import NOT_POSITIVE_DEFINITE, SINGULAR, describe
 
@@ -42,6 +43,7 @@ class RunState(ctypes.Structure):
                 ("nfev", "n_steps", "max_steps", "chunk_end", "next_sample", "n_samples",
                  "n_logged")] + \
                [("formulation", ctypes.c_int), ("have_f", ctypes.c_int)] + \
+               [("calibrated_rank", ctypes.c_int), ("rank_scale", ctypes.c_double)] + \
                [(k, ctypes.c_long) for k in ("njev", "nlu", "n_jac_fallback")] + \
                [("ny", ctypes.c_int)] + \
                [(k, ctypes.c_long) for k in ("n_projections", "n_proj_failed")]
@@ -51,6 +53,16 @@ class RunState(ctypes.Structure):
 JACOBIAN_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_double,
                                      ctypes.POINTER(ctypes.c_double),
                                      ctypes.POINTER(ctypes.c_double))
+
+
+def rank_fields(calibration: RankCalibration | None) -> dict:
+    """The run struct's ``calibrated_rank`` and ``rank_scale`` for a run's calibration:
+    (r0, sigma_1 at the start) for dependent constraints (kind "redundant", r0 > 0: C
+    solves at rank r0, csrc/uk_rank.c), else zeros (C's own pseudo-inverse, as before)."""
+    if calibration is None or calibration.kind != "redundant" or calibration.rank <= 0:
+        return {"calibrated_rank": 0, "rank_scale": 0.0}
+    return {"calibrated_rank": int(calibration.rank),
+            "rank_scale": float(calibration.scale)}
 
 
 def ptr(a: np.ndarray):
@@ -77,6 +89,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     """The argument and result types of the library's exported functions."""
     vp, dbl, lng = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
     lib.cdyn_dop853.argtypes = [vp] * 11
+    lib.cdyn_rk45.argtypes = [vp] * 11
     lib.cdyn_radau5.argtypes = [vp] * 12
     lib.cdyn_radau5.restype = ctypes.c_int
     lib.cdyn_radau_new.argtypes = []
@@ -94,7 +107,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.cdyn_rhs.argtypes = [vp, vp, dbl, vp, vp, vp, vp, vp]
     lib.cdyn_terms_dense.argtypes = [dbl] + [vp] * 7
     lib.cdyn_residuals.argtypes = [lng] + [vp] * 7
-    for f in (lib.cdyn_dop853, lib.cdyn_rhs, lib.cdyn_terms_dense, lib.cdyn_residuals):
+    for f in (lib.cdyn_dop853, lib.cdyn_rk45, lib.cdyn_rhs, lib.cdyn_terms_dense, lib.cdyn_residuals):
         f.restype = ctypes.c_int
     for f in (lib.cdyn_position_jac, lib.cdyn_velocity_jac):
         f.argtypes = [dbl] + [vp] * 5
@@ -199,14 +212,17 @@ class CompiledLibrary:
 
     # --- the first-order system -------------------------------------------------------
     def rhs_function(self, p, name: str = "standard", alpha: float = 1.0, beta: float = 1.0,
-                     formulation=None) -> Callable[[float, np.ndarray], np.ndarray]:
+                     formulation=None, calibration: RankCalibration | None = None
+                     ) -> Callable[[float, np.ndarray], np.ndarray]:
         """f(t, y) of formulation ``name``'s first-order system; raises DynamicsError like
         the Python right-hand side.
 
         ``formulation`` is the constraint-velocity formulation object (its current
         dependent set and last dependent velocities are read at each call); required for
-        that formulation."""
-        run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta)
+        that formulation. ``calibration``: the run's rank calibration (dependent
+        constraints are solved at its rank, see :func:`rank_fields`)."""
+        run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta,
+                       **rank_fields(calibration))
         p = np.ascontiguousarray(p, dtype=float)
         err = np.empty(2 * self.n)
         if name != "constraint-velocity":
@@ -230,7 +246,8 @@ class CompiledLibrary:
         return rhs
 
     def jacobian(self, t, y, p, analytic: bool = True, name: str = "standard",
-                 alpha: float = 1.0, beta: float = 1.0) -> np.ndarray:
+                 alpha: float = 1.0, beta: float = 1.0,
+                 calibration: RankCalibration | None = None) -> np.ndarray:
         """d f/d y (2n, 2n) as the C Radau computes it: analytic where this library has it
         (formulation ``standard``) and it is finite, else column-wise finite differences.
 
@@ -239,7 +256,8 @@ class CompiledLibrary:
         DynamicsError
             The right-hand side fails at (t, y) or a perturbed state.
         """
-        run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta)
+        run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta,
+                       **rank_fields(calibration))
         J = np.empty((2 * self.n, 2 * self.n))
         err = np.empty(2 * self.n)
         p = np.ascontiguousarray(p, dtype=float)
@@ -281,6 +299,9 @@ class CompiledLibrary:
                 f" at t={t:.17g}, q={format_vector(q)}")
         if status == ST_NO_MEMORY:
             return "out of memory in the compiled backend"
+        if status == ST_RANK_CHANGED:  # the driver words it by the Python rule when it can
+            return (f"the rank of A left its value at the start (dependent constraints) at "
+                    f"t={t:.17g}, q={format_vector(q)}")
         if status == ST_DEP_NONFINITE:  # the Python formulation's message
             return f"dependent velocities are not finite at t={t:.17g}"
         return (f"the acceleration is not finite (NaN/Inf) at t={t:.17g}, "

@@ -4,7 +4,8 @@
 evaluator of Eq. (5)'s terms its dynamics are built with, the first-order right-hand side,
 and :meth:`Backend.integrate` -> Trajectory. :class:`PythonBackend` runs scipy's solvers on
 the lambdified model; :class:`CompiledBackend` runs the C drivers on a compiled library
-(and checks their result with Python replays: the C drivers do not watch the rank of A).
+(and checks their result with Python replays: the C drivers keep the rank calibration of
+dependent constraints but do not watch the rank margin of A at accepted states).
 How a run ends (a failure, a budget, a signal) is decided once, in the drivers' base class
 (:class:`cdyn.engine.integrate.driver.Driver`), for both. :func:`select_backend` makes the
 one :class:`BackendDecision` of a run.
@@ -239,18 +240,23 @@ class CompiledBackend(Backend):
     def rhs(self, formulation):
         o = self.options
         return self.library.rhs_function(self.model.p, o.formulation, o.baumgarte_alpha,
-                                         o.baumgarte_beta, formulation=formulation)
+                                         o.baumgarte_beta, formulation=formulation,
+                                         calibration=formulation.dynamics.calibration)
 
     def unsupported(self, method: str, calibration: RankCalibration) -> str | None:
         if self.options.method == "auto":  # `auto` resolved to a method only now
             reason = applicability(self.options.formulation, method)
             if reason:
                 return reason
-        if calibration.kind in ("redundant", "singular"):
-            # The C driver has no rank calibration (dependent constraints would be solved
-            # at the numerical rank, a singular start would not be diagnosed).
-            return (f"rank A = {calibration.rank} < m = {self.model.m} at the start: the "
-                    "rank-calibrated Moore-Penrose solve runs on the Python backend")
+        if calibration.kind == "singular" or (calibration.kind == "redundant"
+                                              and calibration.rank == 0):
+            # Dependent constraints run in C at the calibrated rank (csrc/uk_rank.c); a
+            # start with no solution fails at t0 with the Python driver's diagnosis, and
+            # a consistent start with A = 0 has no rank to keep.
+            return (f"rank A = {calibration.rank} < m = {self.model.m} at the start"
+                    + (" and A q_ddot = b has no solution there: the Python backend "
+                       "diagnoses the singular start" if calibration.kind == "singular"
+                       else " = 0: the Python backend solves it"))
         return None
 
     def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
@@ -295,7 +301,8 @@ class CompiledBackend(Backend):
 
         def fd_jacobian(t, y):
             return library.jacobian(t, y, p, analytic=False, name=o.formulation,
-                                    alpha=o.baumgarte_alpha, beta=o.baumgarte_beta)
+                                    alpha=o.baumgarte_alpha, beta=o.baumgarte_beta,
+                                    calibration=formulation.dynamics.calibration)
 
         return self.rhs(formulation), fd_jacobian
 

@@ -54,7 +54,8 @@ enum {
     ST_NO_MEMORY = 7,
     ST_DEP_NONFINITE = 8, /* constraint-velocity: dependent velocities not finite */
     ST_RESTART = 9,       /* constraint-velocity: re-choose the dependent set (the caller) */
-    ST_M_SINGULAR = 10    /* M numerically singular (the pivot test of mass_check.py) */
+    ST_M_SINGULAR = 10,   /* M numerically singular (the pivot test of mass_check.py) */
+    ST_RANK_CHANGED = 11  /* dependent constraints: the rank left r0 (uk_rank.c) */
 };
 
 /* A streamed run (Python's sink) reuses a window of sample rows: pause (ST_PAUSE) before a
@@ -73,6 +74,8 @@ typedef struct {
     long nfev, n_steps, max_steps, chunk_end, next_sample, n_samples, n_logged;
     int formulation;       /* 0 standard, 1 baumgarte, 2 constraint-velocity, 3 projection */
     int have_f;            /* f holds f(t, y) */
+    int calibrated_rank;   /* dependent constraints: rank r0 of A at the start (uk_rank.c), */
+    double rank_scale;     /* 0 otherwise; and sigma_1 of A M^-1/2 at the start */
     long njev, nlu;        /* Radau: Jacobian evaluations, LU factorizations */
     long n_jac_fallback;   /* Radau: analytic Jacobians replaced by finite differences */
     int ny;                /* state size: 2n, or n + (n - r) for constraint-velocity */
@@ -111,6 +114,9 @@ static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep)
 /* Defined in uk_project.c (appended last): the projection formulation's correction. */
 static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, const double *p);
 #define FORMULATION_PROJECTION 3
+/* Defined in uk_rank.c (appended after this file): the rank-calibrated solve. */
+static int rank_pinv_solve(const cdyn_run_t *run, int n, int m, double *G, double *V,
+                           const double *r, double *y);
 
 /* ---- linear algebra ------------------------------------------------------------------ */
 
@@ -311,7 +317,8 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
         for (int k = 0; k <= i; k++) finite &= isfinite(ws->K[i * m + k]);
     if (!finite) return ST_ACC_NONFINITE;   /* engine/dynamics.py returns NaN here */
     int fast = 0;
-    if (cholesky(m, ws->K, ws->K, CDYN_MASS == 2 ? NULL : cdyn_k_first) == 0) {
+    if (!run->calibrated_rank &&
+        cholesky(m, ws->K, ws->K, CDYN_MASS == 2 ? NULL : cdyn_k_first) == 0) {
         double dmin = ws->K[0], dmax = ws->K[0];
         for (int i = 1; i < m; i++) {
             double d = ws->K[i * m + i];
@@ -349,7 +356,8 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
 #else
                 ws->G[i * m + k] = ws->A[k * n + i];
 #endif
-        pinv_solve(n, m, ws->G, ws->V, ws->r, ws->yv);
+        if (!run->calibrated_rank) pinv_solve(n, m, ws->G, ws->V, ws->r, ws->yv);
+        else if (rank_pinv_solve(run, n, m, ws->G, ws->V, ws->r, ws->yv)) return ST_RANK_CHANGED;
 #if CDYN_MASS == 1
         for (int j = 0; j < n; j++) ws->c[j] = ws->yv[j] / ws->sq[j];
 #elif CDYN_MASS == 0
