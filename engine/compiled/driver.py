@@ -299,8 +299,9 @@ class CompiledDriver(Driver):
         a threshold (the replay of the last stretch, run.backends, then names the cause)."""
         n, t = self.n, self.t
         q, q_dot = self.err[:n].copy(), self.err[n:2 * n].copy()
-        try:
+        try:  # a rank change inside an evaluation, else a margin lost at an accepted state
             self.dynamics.acceleration(t_err, q, q_dot)
+            self.dynamics.rank_margin(t_err, q, q_dot)
         except RankLossError as exc:
             return f"stopped at t={t:.17g}: {exc}", FailureCause(CauseKind.RANK_LOSS, t,
                                                                  str(exc))

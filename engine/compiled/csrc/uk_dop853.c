@@ -94,6 +94,7 @@ typedef struct {
     double Z[CDYN_MASS == 2 && CDYN_M > 0 ? CDYN_N * CDYN_M : 1];    /* L^-1 A^T */
     double G[CDYN_M > 0 ? CDYN_N * CDYN_M : 1];                      /* SVD work */
     double V[CDYN_M > 0 ? CDYN_M * CDYN_M : 1];
+    double rank_margin;    /* dependent constraints: sigma_r0 / scale at the last evaluation */
     /* constraint-velocity (formulation 2): dependent / independent velocity indices, the
      * last dependent velocities (the Newton start, as the Python formulation keeps them) */
     int n_dep, dep[CDYN_N], ind[CDYN_N];
@@ -116,7 +117,9 @@ static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, co
 #define FORMULATION_PROJECTION 3
 /* Defined in uk_rank.c (appended after this file): the rank-calibrated solve. */
 static int rank_pinv_solve(const cdyn_run_t *run, int n, int m, double *G, double *V,
-                           const double *r, double *y);
+                           const double *r, double *y, double *margin);
+static int rank_accepted(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
+                         const double *p, double *err_y);
 
 /* ---- linear algebra ------------------------------------------------------------------ */
 
@@ -179,6 +182,9 @@ static void jacobi_orthogonalize(int rows, int cols, double *G, double *V)
                     al += gp * gp; be += gq * gq; ga += gp * gq;
                 }
                 if (ga == 0.0 || fabs(ga) <= 1e-15 * sqrt(al * be)) continue;
+                /* a column below 1e-15 of the other is rounding (its singular value is far
+                 * below any cut-off): rotating it only re-creates noise, sweep after sweep */
+                if (fmin(al, be) <= 1e-30 * fmax(al, be)) continue;
                 rotated = 1;
                 double zeta = (be - al) / (2.0 * ga);
                 double tt = (zeta >= 0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
@@ -357,7 +363,8 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
                 ws->G[i * m + k] = ws->A[k * n + i];
 #endif
         if (!run->calibrated_rank) pinv_solve(n, m, ws->G, ws->V, ws->r, ws->yv);
-        else if (rank_pinv_solve(run, n, m, ws->G, ws->V, ws->r, ws->yv)) return ST_RANK_CHANGED;
+        else if (rank_pinv_solve(run, n, m, ws->G, ws->V, ws->r, ws->yv, &ws->rank_margin))
+            return ST_RANK_CHANGED;
 #if CDYN_MASS == 1
         for (int j = 0; j < n; j++) ws->c[j] = ws->yv[j] / ws->sq[j];
 #elif CDYN_MASS == 0
@@ -584,6 +591,7 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
                 goto out;
             }
         }
+        if ((st = rank_accepted(ws, run, t_new, y_new, p, err_y))) goto out;
         if (projecting) {
             memcpy(y_end, y_new, sizeof(double) * ny);
             if ((st = project_state(ws, run, t_new, y_end, p))) {

@@ -517,6 +517,7 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
             goto out;
         }
         if ((st = rhs(r->ws, run, t_new, r->y_new, p, r->f_new, err_y))) goto out;
+        if ((st = rank_accepted(r->ws, run, t_new, r->y_new, p, err_y))) goto out;
         /* samples from the collocation polynomial of this step */
         while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
             double ts = sample_t[run->next_sample];

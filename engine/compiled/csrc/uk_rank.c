@@ -14,6 +14,11 @@
  *   else y = sum over the r0 largest s_j of g_j (v_j . r) / s_j^2: B^+ r at rank r0, so the
  *   drift-sized singular values of constraints dependent on the manifold only are dropped.
  *
+ * At every accepted state the margin sigma_r0 / scale is compared with RANK_LOSS_RCOND, as
+ * the Python driver does (ConstrainedDynamics.rank_margin): the drivers call
+ * rank_accepted right after the evaluation at the step's end (DOP853, RK45: the FSAL
+ * stage at y_new; Radau: f at the accepted y_new), so the margin is that state's.
+ *
  * The Gram matrix's Cholesky fast path is never taken for such a set (as in Python: K is
  * singular on the manifold and near-singular off it). A rank change is reported with the
  * state (err_t, err_y); the Python side evaluates its own rule there for the message.
@@ -22,11 +27,14 @@
 /* engine/numeric/dynamics.py's REDUNDANT_RCOND: singular values beyond r0 below this
  * fraction of the scale are drift; above it the rank has risen. */
 #define REDUNDANT_RCOND 1e-4
+/* ... and its RANK_LOSS_RCOND: an accepted state whose sigma_r0 falls below this fraction of
+ * the scale is a rank loss (a singular configuration). */
+#define RANK_LOSS_RCOND 1e-4
 
 /* y (n) = B^+ r at the calibrated rank (see the file comment); G = B^T (n x m, column j at
- * G[k * m + j]) and V are overwritten. 0 or ST_RANK_CHANGED. */
+ * G[k * m + j]) and V are overwritten; *margin = sigma_r0 / scale. 0 or ST_RANK_CHANGED. */
 static int rank_pinv_solve(const cdyn_run_t *run, int n, int m, double *G, double *V,
-                           const double *r, double *y)
+                           const double *r, double *y, double *margin)
 {
     const int r0 = run->calibrated_rank;
     double s[CDYN_M > 0 ? CDYN_M : 1];
@@ -49,6 +57,7 @@ static int rank_pinv_solve(const cdyn_run_t *run, int n, int m, double *G, doubl
         rank += scale > 0.0 && s[j] > RANK_RCOND * scale;
         kept += scale > 0.0 && s[j] > REDUNDANT_RCOND * scale;
     }
+    *margin = scale > 0.0 ? s[order[r0 - 1]] / scale : 0.0;
     if (rank < r0 || kept > r0) return ST_RANK_CHANGED;
     for (int k = 0; k < n; k++) y[k] = 0.0;
     for (int u = 0; u < r0; u++) {
@@ -59,4 +68,17 @@ static int rank_pinv_solve(const cdyn_run_t *run, int n, int m, double *G, doubl
         for (int k = 0; k < n; k++) y[k] += G[k * m + j] * coef;
     }
     return 0;
+}
+
+/* The rank test of an accepted state y at t (its evaluation was the last one): 0, or
+ * ST_RANK_CHANGED with the state [q, q_dot] in err_y and t in run->err_t. Nothing to test
+ * without a calibration (full rank: the Python audit replays suspect intervals). */
+static int rank_accepted(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
+                         const double *p, double *err_y)
+{
+    if (!run->calibrated_rank || !(ws->rank_margin < RANK_LOSS_RCOND)) return 0;
+    run->err_t = t;
+    if (run->formulation == 2) cv_full_state(ws, run, t, y, p, err_y);
+    else memcpy(err_y, y, sizeof(double) * NY);
+    return ST_RANK_CHANGED;
 }

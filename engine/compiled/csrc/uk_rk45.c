@@ -142,6 +142,7 @@ int cdyn_rk45(cdyn_run_t *run, const double *p, double *y, double *f,
                 goto out;
             }
         }
+        if ((st = rank_accepted(ws, run, t_new, y_new, p, err_y))) goto out;
         if (projecting) {
             memcpy(y_end, y_new, sizeof(double) * ny);
             if ((st = project_state(ws, run, t_new, y_end, p))) {
