@@ -164,6 +164,28 @@ def ref_ex06d(t, a=0.2, b=0.5, c=0.3, r=0.1):
     return np.column_stack([np.full_like(t, a), np.full_like(t, b), c + r * t - t**2 / 2])
 
 
+def ref_parallelogram(t, l=1.0, d=2.0, g=9.81, th0=-0.5, w0=0.0):
+    """redundant_parallelogram: both tips on their cranks at one angle th, with the
+    pendulum equation th'' = -(g/l) cos(th) (T and V of the translating coupler). Returns
+    (q, q_dot) with q = [x1, y1, x2, y2]."""
+    th, w = _tight(lambda t, y: [y[1], -(g / l) * math.cos(y[0])], t, [th0, w0]).T
+    c, s = l * np.cos(th), l * np.sin(th)
+    return (np.column_stack([c, s, d + c, s]),
+            np.column_stack([-s * w, c * w, -s * w, c * w]))
+
+
+def ref_slider_crank(t, r=0.5, L=1.5, w=2 * math.pi):
+    """redundant_slider_crank: th = w t, r sin(th) = L sin(ph), x = r cos(th) + L cos(ph)
+    (closed form). Returns (q, q_dot) with q = [th, ph, x]."""
+    th = w * t
+    ph = np.arcsin(r * np.sin(th) / L)
+    ph_dot = r * w * np.cos(th) / (L * np.cos(ph))
+    x = r * np.cos(th) + L * np.cos(ph)
+    x_dot = -r * w * np.sin(th) - L * np.sin(ph) * ph_dot
+    return (np.column_stack([th, ph, x]),
+            np.column_stack([np.full_like(t, w), ph_dot, x_dot]))
+
+
 def psi_ex10b(q, qd):
     return qd[:, 1] - q[:, 2] * qd[:, 0] - qd[:, 2] ** 2
 
