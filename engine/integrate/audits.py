@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -50,6 +51,37 @@ TOLERANCE_NOTE_FACTOR = 1e3
 TOLERANCE_NOTE_FLOOR = 1e-6
 
 
+@dataclass(frozen=True)
+class RankAudit:
+    """What :func:`audit_rank` did with one compiled run (the result's ``rank_audit``).
+
+    Attributes
+    ----------
+    applied : bool
+        Whether the samples were examined.
+    skipped : str
+        Why not ('' when applied).
+    suspects : int
+        Intervals between samples with a velocity jump (IMPULSE_FACTOR).
+    replayed : tuple of (float, float)
+        The intervals replayed in Python (at most AUDIT_MAX_REPLAYS), in time order.
+    rank_loss_at : float or None
+        Start of the interval where a replay found a rank loss (the run was cut there).
+    """
+
+    applied: bool
+    skipped: str = ""
+    suspects: int = 0
+    replayed: tuple[tuple[float, float], ...] = ()
+    rank_loss_at: float | None = None
+
+    def to_dict(self) -> dict:
+        """The JSON-able form (the result file's ``solver/rank_audit``)."""
+        return {"applied": self.applied, "skipped": self.skipped, "suspects": self.suspects,
+                "replayed": [list(x) for x in self.replayed],
+                "rank_loss_at": self.rank_loss_at}
+
+
 def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
                      atol: float, method: str = "DOP853",
                      max_wall_time: float = REPLAY_WALL_TIME) -> None:
@@ -80,7 +112,7 @@ def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
 
 
 def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol: float,
-               method: str = "DOP853") -> None:
+               method: str = "DOP853") -> RankAudit:
     """Check a compiled run that reported "ok" (or was interrupted) for a rank loss it
     stepped across.
 
@@ -89,12 +121,15 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
     finite constraint force gives -- and reports success. The jump shows in the stored
     velocities (no model evaluation: a vectorized test of the samples), and the
     suspicious intervals are replayed in Python; a rank loss found there turns the run
-    into a failure at that time, with the samples after it removed."""
+    into a failure at that time, with the samples after it removed.
+
+    A dependent set (calibration "redundant") is not audited: the C drivers solve it at
+    the calibrated rank and test its rank margin at every accepted state, as the Python
+    driver does (csrc/uk_rank.c)."""
     cal = formulation.dynamics.calibration
-    if (traj.status not in ("ok", "interrupted") or cal is None
-            or cal.kind not in ("full", "redundant") or not isinstance(traj.t, list)
-            or len(traj.t) < AUDIT_MIN_SAMPLES):
-        return
+    why = _audit_skipped(traj, cal)
+    if why:
+        return RankAudit(False, why)
     t = np.asarray(traj.t)
     q, q_dot = np.asarray(traj.q), np.asarray(traj.q_dot)
     dv = np.abs(np.diff(q_dot, axis=0)).max(axis=1)  # (N-1,)
@@ -105,8 +140,11 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
     floor = IMPULSE_FLOOR * max(np.abs(q_dot).max(), 1.0) + 100 * atol
     ratio = dv / np.maximum(neighbours, floor)
     suspects = np.flatnonzero((ratio > IMPULSE_FACTOR) & (dv > floor))
+    n_suspects = len(suspects)
     suspects = suspects[np.argsort(-ratio[suspects])][:AUDIT_MAX_REPLAYS]
+    replayed = []
     for k in sorted(suspects.tolist()):
+        replayed.append((float(t[k]), float(t[k + 1])))
         replay = _replay(formulation, method, t[k], q[k], q_dot[k], t[k + 1], rtol, atol)
         if replay.cause is not None and replay.cause.kind is CauseKind.RANK_LOSS:
             traj.t, traj.q, traj.q_dot = traj.t[:k + 1], traj.q[:k + 1], traj.q_dot[:k + 1]
@@ -118,7 +156,23 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
             else:
                 traj.fail(text, replay.cause)
                 traj.t_last = float(t[k])
-            return
+            return RankAudit(True, "", n_suspects, tuple(replayed), float(t[k]))
+    return RankAudit(True, "", n_suspects, tuple(replayed))
+
+
+def _audit_skipped(traj: Trajectory, cal) -> str:
+    """Why :func:`audit_rank` does not apply ('' when it does)."""
+    if traj.status not in ("ok", "interrupted"):
+        return f"status {traj.status}"
+    if cal is None or cal.kind in ("none", "singular"):
+        return "no rank calibration to keep"
+    if cal.kind == "redundant":
+        return "the C driver tested the rank margin at every accepted state (dependent set)"
+    if not isinstance(traj.t, list):
+        return "samples not held in memory"
+    if len(traj.t) < AUDIT_MIN_SAMPLES:
+        return f"fewer than {AUDIT_MIN_SAMPLES} samples"
+    return ""
 
 
 def _replay(formulation, method, t_from, q, q_dot, t_to, rtol, atol,

@@ -26,7 +26,7 @@ from cdyn.engine.compiled.driver import StreamOverflow, integrate_compiled
 from cdyn.engine.compiled.library import CompiledLibrary, LibraryModel, load
 from cdyn.engine.errors import Problem, SpecError
 from cdyn.engine.formulations import Formulation
-from cdyn.engine.integrate.audits import audit_rank, diagnose_failure
+from cdyn.engine.integrate.audits import RankAudit, audit_rank, diagnose_failure
 from cdyn.engine.integrate.driver import integrate_python
 from cdyn.engine.integrate.trajectory import Trajectory
 from cdyn.engine.numeric.dynamics import ConstrainedDynamics, RankCalibration
@@ -230,6 +230,8 @@ class CompiledBackend(Backend):
         super().__init__(decision, base, options)
         self.library = decision.library
         self.model = LibraryModel(base, self.library)
+        #: What the rank audit of the last integration did (None before one).
+        self.rank_audit: RankAudit | None = None
 
     def terms(self) -> Callable:
         return self.library.terms
@@ -291,7 +293,8 @@ class CompiledBackend(Backend):
         o = self.options
         diagnose_failure(formulation, traj, rtol=o.rtol, atol=o.atol, method=method,
                          max_wall_time=max_wall_time)
-        audit_rank(formulation, traj, rtol=o.rtol, atol=o.atol, method=method)
+        self.rank_audit = audit_rank(formulation, traj, rtol=o.rtol, atol=o.atol,
+                                     method=method)
 
     def residuals(self) -> Callable:
         return self.library.residuals
@@ -307,8 +310,9 @@ class CompiledBackend(Backend):
         return self.rhs(formulation), fd_jacobian
 
     def info(self) -> dict:
+        audit = self.rank_audit.to_dict() if self.rank_audit is not None else None
         return {**super().info(), "backend_cache": "hit" if self.library.cache_hit else "miss",
-                "backend_build_s": self.library.build_s}
+                "backend_build_s": self.library.build_s, "rank_audit": audit}
 
     @property
     def library_key(self) -> str:

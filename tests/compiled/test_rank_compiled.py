@@ -11,12 +11,15 @@ rounding level).
 
 from __future__ import annotations
 
+import json
+
+import h5py
 import numpy as np
 import pytest
 
 from cdyn.engine.compiled.toolchain import compiler
 from cdyn.engine.integrate.trajectory import CauseKind
-from cdyn.engine.run.simulate import RunRequest, simulate
+from cdyn.engine.run.simulate import RunRequest, run, simulate
 from cdyn.engine.spec.document import load_spec
 from tests.helpers import STIFF_SPECS
 from tests.reference.solutions import (
@@ -154,3 +157,22 @@ def test_tangent_cylinders_rank_loss_still_diagnosed_on_compiled():
     assert s.traj.status == "failed"
     assert s.traj.cause is not None and s.traj.cause.kind is CauseKind.RANK_LOSS
     assert 0.99 < s.traj.t_last < 1.0
+
+
+def test_rank_audit_is_recorded_as_structured_data(tmp_path):
+    """The solver record says what the audit did: a dependent set is not audited (C tested
+    its margin at every accepted state); a smooth full-rank run is examined, with no
+    suspect interval and no replay; the result file holds the same as JSON."""
+    dependent = sim("redundant_parallelogram", "compiled", t_end=2.0)
+    audit = dependent.solver_info["rank_audit"]
+    assert audit["applied"] is False and "dependent set" in audit["skipped"]
+    smooth = sim("rank_loss_tangent_cylinders", "compiled", t_end=0.5)
+    assert smooth.traj.status == "ok"
+    assert smooth.solver_info["rank_audit"] == {"applied": True, "skipped": "",
+                                                "suspects": 0, "replayed": [],
+                                                "rank_loss_at": None}
+    out = tmp_path / "run.h5"
+    run_spec = load_spec(STIFF_SPECS / "rank_loss_tangent_cylinders.yaml", {})
+    run(run_spec, out, RunRequest(backend="compiled", t_end=0.5), progress=False)
+    with h5py.File(out, "r") as f:
+        assert json.loads(f["solver"].attrs["rank_audit"])["applied"] is True
