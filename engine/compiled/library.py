@@ -107,7 +107,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.cdyn_rhs.argtypes = [vp, vp, dbl, vp, vp, vp, vp, vp]
     lib.cdyn_terms_dense.argtypes = [dbl] + [vp] * 7
     lib.cdyn_residuals.argtypes = [lng] + [vp] * 7
-    for f in (lib.cdyn_dop853, lib.cdyn_rk45, lib.cdyn_rhs, lib.cdyn_terms_dense, lib.cdyn_residuals):
+    for f in (lib.cdyn_dop853, lib.cdyn_rk45, lib.cdyn_rhs, lib.cdyn_terms_dense,
+              lib.cdyn_residuals):
         f.restype = ctypes.c_int
     for f in (lib.cdyn_position_jac, lib.cdyn_velocity_jac):
         f.argtypes = [dbl] + [vp] * 5
