@@ -75,6 +75,14 @@ class RankAudit:
     replayed: tuple[tuple[float, float], ...] = ()
     rank_loss_at: float | None = None
 
+    def followed_by(self, later: RankAudit) -> RankAudit:
+        """This audit and that of a later segment of the same run (checkpoints)."""
+        applied = self.applied or later.applied
+        return RankAudit(applied, "" if applied else later.skipped,
+                         self.suspects + later.suspects, self.replayed + later.replayed,
+                         self.rank_loss_at if self.rank_loss_at is not None
+                         else later.rank_loss_at)
+
     def to_dict(self) -> dict:
         """The JSON-able form (the result file's ``solver/rank_audit``)."""
         return {"applied": self.applied, "skipped": self.skipped, "suspects": self.suspects,

@@ -11,7 +11,9 @@ from collections.abc import Callable
 import numpy as np
 
 #: `simulate.method` names of scipy solver classes ("auto" is resolved by
-#: :func:`choose_method`).
+#: :func:`choose_method`). DOP853, RK45 and Radau also have C ports with the same step
+#: control (engine/compiled/csrc; compiled.constants.METHODS), which the compiled backend
+#: runs; BDF and LSODA run on the Python backend only.
 METHODS = ("DOP853", "RK45", "Radau", "BDF", "LSODA")
 #: Explicit Runge-Kutta methods: their state can be corrected in place after a step.
 EXPLICIT_RK = ("DOP853", "RK45")

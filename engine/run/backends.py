@@ -230,7 +230,7 @@ class CompiledBackend(Backend):
         super().__init__(decision, base, options)
         self.library = decision.library
         self.model = LibraryModel(base, self.library)
-        #: What the rank audit of the last integration did (None before one).
+        #: What the rank audits of the run's integrations did (None before one).
         self.rank_audit: RankAudit | None = None
 
     def terms(self) -> Callable:
@@ -293,8 +293,9 @@ class CompiledBackend(Backend):
         o = self.options
         diagnose_failure(formulation, traj, rtol=o.rtol, atol=o.atol, method=method,
                          max_wall_time=max_wall_time)
-        self.rank_audit = audit_rank(formulation, traj, rtol=o.rtol, atol=o.atol,
-                                     method=method)
+        audit = audit_rank(formulation, traj, rtol=o.rtol, atol=o.atol, method=method)
+        self.rank_audit = audit if self.rank_audit is None else \
+            self.rank_audit.followed_by(audit)
 
     def residuals(self) -> Callable:
         return self.library.residuals

@@ -173,6 +173,10 @@ def test_rank_audit_is_recorded_as_structured_data(tmp_path):
                                                 "rank_loss_at": None}
     out = tmp_path / "run.h5"
     run_spec = load_spec(STIFF_SPECS / "rank_loss_tangent_cylinders.yaml", {})
-    run(run_spec, out, RunRequest(backend="compiled", t_end=0.5), progress=False)
+    # in five checkpointed segments: the record covers all of them
+    run(run_spec, out, RunRequest(backend="compiled", t_end=0.5), progress=False,
+        checkpoint_every=0.1)
     with h5py.File(out, "r") as f:
-        assert json.loads(f["solver"].attrs["rank_audit"])["applied"] is True
+        assert json.loads(f["solver"].attrs["rank_audit"]) == {
+            "applied": True, "skipped": "", "suspects": 0, "replayed": [],
+            "rank_loss_at": None}
