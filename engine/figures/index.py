@@ -8,15 +8,12 @@ only reads those chunks, so it is always in step with the PNGs it lists.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import tempfile
 from pathlib import Path
 
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures._common import Options, read_png_text
-from cdyn.engine.io.permissions import set_publish_mode
+from cdyn.engine.io.publish import publishing
 
 HEADER = """# Figures of Udwadia & Bulatovic, reproduced by cdyn
 
@@ -83,19 +80,6 @@ def index(inputs, output, options) -> str:
         if items:
             lines += [f"- {item}" for item in items] + [""]
     text = "\n".join(lines).rstrip() + "\n"
-    folder = output.parent if str(output.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".cdyn-tmp-{output.name}.", dir=folder)
-    except OSError as exc:
-        raise UsageError(f"cannot write {output}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-            set_publish_mode(handle.fileno())  # mkstemp's 0600 would survive the rename
-        os.replace(tmp, output)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    with publishing(output, ".md") as tmp, open(tmp, "w") as handle:
+        handle.write(text)
     return f"index of {len(entries)} figure(s)"

@@ -1,35 +1,56 @@
 """Writing frames (RGBA pixel arrays) into a GIF (Pillow) or an MP4 (ffmpeg), atomically.
 
-Both writers write to a temporary name in the destination folder and rename it onto the
-final name only when every frame is in: a reader never sees half an animation and an
-earlier file survives a failed write. GIF frames are reduced to a shared 256-colour palette
-as they come (a quarter of their RGBA size in memory); the GIF is written at the end by
-Pillow. MP4 frames are piped raw to an ``ffmpeg`` process as they come (H.264, yuv420p:
-what browsers and players read).
+Both writers write a temporary in the destination folder, published
+(:class:`cdyn.engine.io.publish.Publication`) only when every frame is in: a reader never
+sees half an animation and an earlier file survives a failed write. GIF frames are reduced
+to a shared 256-colour palette as they come (a quarter of their RGBA size in memory); the
+GIF is written at the end by Pillow. MP4 frames are piped raw to an ``ffmpeg`` process as
+they come (H.264, yuv420p: what browsers and players read).
 """
 
 from __future__ import annotations
 
 import contextlib
-import os
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from cdyn.engine.errors import UsageError
-from cdyn.engine.io.permissions import set_publish_mode
+from cdyn.engine.io.publish import Publication, write_error
 
 FORMATS = (".gif", ".mp4")
 #: Colours of a GIF frame (the format's maximum).
 GIF_COLOURS = 256
 
 
+#: Where a missing ffmpeg comes from: the `video` extra ships a static ffmpeg binary.
+VIDEO_EXTRA = "pip install 'cdyn[video]'"
+#: The message of an MP4 without any ffmpeg (the command and -o name come first).
+NO_FFMPEG = ("MP4 needs the ffmpeg program, which is not on the PATH (and imageio-ffmpeg, "
+             f"which ships one, is not installed); install ffmpeg, {VIDEO_EXTRA}, or "
+             "write a .gif")
+
+
 def ffmpeg_program() -> str | None:
-    """The ffmpeg on the PATH, or None."""
-    return shutil.which("ffmpeg")
+    """The ffmpeg to write MP4 with: the one on the PATH, else the static binary of the
+    ``imageio-ffmpeg`` package (the `video` extra), else None.
+
+    cdyn pipes frames to the program itself (no matplotlib animation writer), so this is
+    the one place that chooses it.
+    """
+    found = shutil.which("ffmpeg")
+    if found is not None:
+        return found
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return None
+    try:
+        return imageio_ffmpeg.get_ffmpeg_exe()
+    except RuntimeError:  # the package is there but its binary is not (an sdist install)
+        return None
 
 
 class MovieFile:
@@ -53,16 +74,9 @@ class MovieFile:
                              "or .mp4")
         self.ffmpeg = ffmpeg_program() if self.suffix == ".mp4" else None
         if self.suffix == ".mp4" and self.ffmpeg is None:
-            raise UsageError(f"{command}: -o {output}: MP4 needs the ffmpeg program, which "
-                             "is not on the PATH; install ffmpeg or write a .gif")
-        folder = self.output.parent if str(self.output.parent) else Path(".")
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            fd, self.tmp = tempfile.mkstemp(prefix=f".cdyn-tmp-{self.output.name}.",
-                                            suffix=self.suffix, dir=folder)
-            os.close(fd)
-        except OSError as exc:
-            raise UsageError(f"cannot write {output}: {exc.strerror or exc}") from None
+            raise UsageError(f"{command}: -o {output}: {NO_FFMPEG}")
+        self.publication = Publication(self.output, self.suffix)
+        self.tmp = self.publication.tmp
         self.frames: list = []
         self.proc: subprocess.Popen | None = None
         self.count = 0
@@ -107,22 +121,25 @@ class MovieFile:
                 self.proc.stdin.close()
                 if self.proc.wait() != 0:
                     self._fail_ffmpeg()
-            set_publish_mode(self.tmp)  # mkstemp's 0600 would survive the rename
-            os.replace(self.tmp, self.output)
+                self.proc.stderr.close()
         except OSError as exc:
             self.discard()
-            raise UsageError(f"cannot write {self.output}: {exc.strerror or exc}") from None
+            raise write_error(self.output, exc) from None
         except BaseException:
             self.discard()
             raise
+        self.publication.commit()
 
     def discard(self) -> None:
         """Remove the temporary file (and stop ffmpeg)."""
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait()
-        with contextlib.suppress(OSError):
-            os.unlink(self.tmp)
+        if self.proc is not None:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+            for pipe in (self.proc.stdin, self.proc.stderr):
+                with contextlib.suppress(OSError, ValueError):
+                    pipe.close()
+        self.publication.discard()
 
     def _start(self, width: int, height: int) -> subprocess.Popen:
         # H.264 needs even sizes; the pad filter adds at most one pixel.
@@ -144,6 +161,7 @@ class MovieFile:
             with contextlib.suppress(OSError, ValueError):
                 self.proc.kill()
                 err = self.proc.stderr.read() or b""
+                self.proc.stderr.close()
         self.discard()
         text = err.decode(errors="replace").strip().splitlines()
         raise UsageError(f"{self.command}: ffmpeg failed writing {self.output}"

@@ -1,8 +1,8 @@
 """Writing a figure: the format by the file's extension, atomically, with its metadata.
 
-PNG, SVG and PDF, each written to a temporary name in the destination folder, given the
-mode the umask allows (:mod:`cdyn.engine.io.permissions`) and ``os.replace``-d onto the
-final name: a reader never sees half a figure, an earlier figure survives a failed write.
+PNG, SVG and PDF, each published atomically (:func:`cdyn.engine.io.publish.publishing`:
+a temporary in the destination folder, the mode the umask allows, ``os.replace``): a
+reader never sees half a figure, an earlier figure survives a failed write.
 The PNG carries the figure's description (JSON) in its ``cdyn`` text chunk, which
 ``cdyn plot index`` reads; SVG and PDF carry the title and caption in their own metadata
 fields. No timestamp is written, so the same inputs give the same bytes.
@@ -10,14 +10,11 @@ fields. No timestamp is written, so the same inputs give the same bytes.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import tempfile
 from pathlib import Path
 
 from cdyn.engine.errors import UsageError
-from cdyn.engine.io.permissions import set_publish_mode
+from cdyn.engine.io.publish import publishing
 
 #: The formats a figure can be written in, by extension.
 FORMATS = (".png", ".svg", ".pdf")
@@ -72,27 +69,9 @@ def save_figure(fig, output: Path, plot: str, meta: dict, formats=FORMATS,
         wanted = (f"a {formats[0]} file name" if len(formats) == 1 else
                   f"a file name ending in {' or '.join(formats)}")
         raise UsageError(f"plot {plot}: -o {output}: expected {wanted}")
-    folder = output.parent if str(output.parent) else Path(".")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".cdyn-tmp-{output.name}.", suffix=suffix,
-                                   dir=folder)
-    except OSError as exc:
-        plt.close(fig)
-        raise UsageError(f"cannot write {output}: {exc.strerror or exc}") from None
-    os.close(fd)
-    try:
-        with matplotlib.rc_context({"svg.hashsalt": SVG_HASH_SALT}):
+        with publishing(output, suffix) as tmp, \
+                matplotlib.rc_context({"svg.hashsalt": SVG_HASH_SALT}):
             fig.savefig(tmp, format=suffix[1:], dpi=dpi, metadata=_metadata(suffix, meta))
-        set_publish_mode(tmp)  # mkstemp's 0600 would survive the rename
-        os.replace(tmp, output)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise UsageError(f"cannot write {output}: {exc.strerror or exc}") from None
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
     finally:
         plt.close(fig)

@@ -1,10 +1,11 @@
 """HDF5 result files (the only module that imports h5py).
 
-Files are written atomically: a temporary file in the destination folder, flushed and
-fsynced, then ``os.replace``-d onto the final name and the folder fsynced. An interrupted
-or failed write never leaves a half-written file under the final name and never destroys
-an earlier result; the final name is never opened for writing (h5py's open-'w' truncates a
-file another process is reading).
+Files are written atomically through :func:`cdyn.engine.io.publish.publishing`: a
+temporary file in the destination folder, flushed and fsynced, then ``os.replace``-d onto
+the final name and the folder fsynced. An interrupted or failed write never leaves a
+half-written file under the final name and never destroys an earlier result; the final
+name is never opened for writing (h5py's open-'w' truncates a file another process is
+reading).
 
 The root attribute ``complete`` (True) is the last thing written into the temporary file,
 after every dataset; :func:`open_result` refuses a file without it, so no reader in cdyn
@@ -17,7 +18,6 @@ import contextlib
 import hashlib
 import json
 import os
-import re
 import tempfile
 import time
 from pathlib import Path
@@ -25,9 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from cdyn.engine.errors import UsageError
-from cdyn.engine.io.permissions import set_publish_mode
+from cdyn.engine.io.publish import TMP_PREFIX, publishing
 
-TMP_PREFIX = ".cdyn-tmp-"
 #: Root attribute written last: a result without it is not a result.
 COMPLETE_ATTR = "complete"
 #: Test hook (fault-injection campaign, tests/test_faults.py): seconds to sleep after the
@@ -36,68 +35,17 @@ COMPLETE_ATTR = "complete"
 WRITE_DELAY_ENV = "CDYN_FAULT_WRITE_DELAY"
 
 
-def _tmp_name(path: Path) -> str:
-    # The writer's pid is part of the name, so a later write can tell a stray file left by a
-    # killed writer (pid gone) from one another live process is writing.
-    return f"{TMP_PREFIX}{path.name}.{os.getpid()}."
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def clean_stray_temporaries(path: Path) -> list[Path]:
-    """Remove temporary files of earlier writers of ``path`` that were killed (kill -9)."""
-    removed = []
-    folder = path.parent if str(path.parent) else Path(".")
-    prefix = f"{TMP_PREFIX}{path.name}."
-    try:
-        candidates = [p for p in folder.iterdir() if p.name.startswith(prefix)]
-    except OSError:
-        return removed
-    for candidate in candidates:
-        pid_text = candidate.name[len(prefix):].split(".", 1)[0]
-        if pid_text.isdigit() and int(pid_text) != os.getpid() and not _pid_alive(int(pid_text)):
-            with contextlib.suppress(OSError):
-                candidate.unlink()
-                removed.append(candidate)
-    return removed
-
-
 def write_text_atomic(path: Path, text: str) -> None:
-    """Write a small text file by temporary + fsync + rename (the final name is never
-    truncated; the temporary is named like every cdyn temporary, ``.cdyn-tmp-*``, so a
-    killed writer's is found and removed).
+    """Write a small text file atomically (:func:`~cdyn.engine.io.publish.publishing`: the
+    final name is never truncated; a killed writer's temporary is found and removed).
 
     Raises
     ------
     UsageError
         When the folder cannot be created or written.
     """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    tmp = None
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=_tmp_name(path), suffix=".tmp", dir=folder)
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-            set_publish_mode(handle.fileno())  # mkstemp's 0600 would survive the rename
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {_reason(exc)}") from None
-    finally:
-        if tmp is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
+    with publishing(Path(path), ".tmp") as tmp, open(tmp, "w") as handle:
+        handle.write(text)
 
 
 def preload() -> str:
@@ -122,16 +70,7 @@ def write_atomic(path: Path, fill, check=None) -> None:
     """
     import h5py
 
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        clean_stray_temporaries(path)
-        fd, tmp = tempfile.mkstemp(prefix=_tmp_name(path), suffix=".h5", dir=folder)
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {_reason(exc)}") from None
-    os.close(fd)
-    try:
+    with publishing(Path(path), ".h5") as tmp:
         with h5py.File(tmp, "w", track_order=True) as f:
             fill(f)
             f.flush()
@@ -146,25 +85,6 @@ def write_atomic(path: Path, fill, check=None) -> None:
                 check()
             f.attrs[COMPLETE_ATTR] = np.bool_(True)  # last: marks the datasets as whole
             f.flush()
-        with open(tmp, "rb+") as handle:
-            os.fsync(handle.fileno())
-        set_publish_mode(tmp)  # mkstemp's 0600 would survive the rename
-        os.replace(tmp, path)
-        with contextlib.suppress(OSError):
-            dir_fd = os.open(folder, os.O_RDONLY)
-            try:
-                os.fsync(dir_fd)
-            finally:
-                os.close(dir_fd)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise UsageError(f"cannot write {path}: {_reason(exc)} (an earlier result under "
-                         "that name is kept)") from None
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
 
 
 def _text(value) -> str:
@@ -239,19 +159,6 @@ def data_digest(group, rows: int = 65536) -> str:
         for start in range(0, ds.shape[0], rows):
             digest.update(values(ds[start:start + rows]))
     return digest.hexdigest()
-
-
-def _reason(exc: OSError) -> str:
-    """One line for an I/O error. h5py's OSError has no errno and a multi-line HDF5 trace
-    (disk full: "Unable to extend file properly, errno = 28, ..."): the errno is taken from
-    the text and named by the OS."""
-    text = str(exc)
-    found = re.findall(r"errno = (\d+)", text)
-    if found:  # the last errno is the system call's
-        return os.strerror(int(found[-1]))
-    if exc.strerror and "\n" not in exc.strerror:
-        return exc.strerror
-    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def set_attrs(group, attrs: dict) -> None:
