@@ -7,8 +7,9 @@ them, the traced points' paths up to that time and a time stamp. Frames are take
 times real time (1 = real time). The positions between the result's samples are
 interpolated linearly.
 
-GIF through Pillow; MP4 through ffmpeg (raw frames piped to it) where an
-``ffmpeg`` program is on the PATH, else a clear error (exit 2); both through
+GIF through Pillow; MP4 through ffmpeg (raw frames piped to it): the ``ffmpeg`` on the
+PATH, else the static one of the ``imageio-ffmpeg`` package (the `video` extra), else a
+clear error (exit 2); both through
 :mod:`.movie_files`, which writes under a temporary name and renames the file onto the
 final name when complete.
 """
@@ -24,7 +25,7 @@ import numpy as np
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures import mechanism
 from cdyn.engine.figures._common import load_run, new_figure
-from cdyn.engine.figures.movie_files import FORMATS, MovieFile, ffmpeg_program
+from cdyn.engine.figures.movie_files import FORMATS, NO_FFMPEG, MovieFile, ffmpeg_program
 from cdyn.engine.io.records import read_root_attrs
 from cdyn.engine.spec.draw_section import DrawOptions
 
@@ -120,8 +121,7 @@ def _check_output(output: Path) -> None:
         raise UsageError(f"{COMMAND}: -o {output}: expected a file name ending in .gif or "
                          ".mp4")
     if suffix == ".mp4" and ffmpeg_program() is None:
-        raise UsageError(f"{COMMAND}: -o {output}: MP4 needs the ffmpeg program, which is "
-                         "not on the PATH; install ffmpeg or write a .gif")
+        raise UsageError(f"{COMMAND}: -o {output}: {NO_FFMPEG}")
 
 
 def _drawing(run, points: str, joints: str, pivot: str, trace: str) -> DrawOptions:

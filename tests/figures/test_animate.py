@@ -1,17 +1,22 @@
-"""`cdyn animate`: the mechanism of a run as a GIF (or MP4 where ffmpeg is present).
+"""`cdyn animate`: the mechanism of a run as a GIF or an MP4 (ffmpeg on the PATH or the
+static one of imageio-ffmpeg).
 
 The double pendulum of specs/lagrangian/double_pendulum_cartesian.yaml, run for 2 s,
 is drawn from its spec's `draw:` section and from the command line. Checked: the frame
 count and frame duration the playback asks for (t_end * fps / speed + 1 frames of
 1000 / fps ms, read back with Pillow), the drawn bars keep the rod lengths (the points
-come from the right coordinates), a missing ffmpeg and bad drawings exit 2 naming what
+come from the right coordinates), the MP4's frame count and duration decoded by ffmpeg,
+a missing ffmpeg and bad drawings exit 2 naming what
 is wrong and leave no file.
 """
 
 from __future__ import annotations
 
 import math
+import re
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +26,7 @@ from PIL import Image
 from cdyn.engine.figures import mechanism
 from cdyn.engine.figures._common import load_run
 from cdyn.engine.figures.animate import Playback, frame_times, resample
+from cdyn.engine.figures.movie_files import ffmpeg_program
 from tests.helpers import cli_code_out, cli_ok
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -111,22 +117,57 @@ def test_drawn_bars_keep_the_rod_lengths(pendulum):
     np.testing.assert_allclose(frames[:, 0], 0.0)
 
 
-def test_mp4_without_ffmpeg_exits_2_with_a_clear_message(pendulum, tmp_path, monkeypatch):
+def test_mp4_without_any_ffmpeg_exits_2_with_a_clear_message(pendulum, tmp_path,
+                                                            monkeypatch):
+    """No ffmpeg on the PATH and no imageio-ffmpeg (its import fails, as when the `video`
+    extra is not installed): exit 2, the message says how to get one, nothing is left."""
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
-    assert shutil.which("ffmpeg") is None
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
+    assert shutil.which("ffmpeg") is None and ffmpeg_program() is None
     movie = tmp_path / "motion.mp4"
     code, out = cli_code_out("animate", pendulum, "-o", movie)
     assert code == 2
     assert "MP4 needs the ffmpeg program" in out and "not on the PATH" in out
-    assert "Traceback" not in out
+    assert "pip install 'cdyn[video]'" in out and "Traceback" not in out
     assert not movie.exists() and not list(tmp_path.glob(".cdyn-tmp-*"))
 
 
-@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg is not installed")
-def test_mp4_with_ffmpeg(pendulum, tmp_path):
+def _decoded(ffmpeg: str, movie: Path) -> tuple[int, float, str]:
+    """(frames, duration in s, stream line) of ``movie`` as ffmpeg decodes it."""
+    res = subprocess.run([ffmpeg, "-hide_banner", "-i", str(movie), "-map", "0:v:0",
+                          "-f", "null", "-"], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    frames = int(re.findall(r"frame=\s*(\d+)", res.stderr)[-1])
+    h, m, sec = re.search(r"Duration: (\d+):(\d+):([\d.]+)", res.stderr).groups()
+    stream = re.search(r"Stream #0:0.*Video: .*", res.stderr).group(0)
+    return frames, 3600 * int(h) + 60 * int(m) + float(sec), stream
+
+
+def test_mp4_without_ffmpeg_on_the_path_uses_imageio_ffmpeg(pendulum, tmp_path, monkeypatch):
+    """With the PATH empty, the static ffmpeg of imageio-ffmpeg writes the MP4."""
+    pytest.importorskip("imageio_ffmpeg")
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    ffmpeg = ffmpeg_program()
+    assert ffmpeg is not None and "imageio_ffmpeg" in ffmpeg
     movie = tmp_path / "motion.mp4"
     cli_ok("animate", pendulum, "-o", movie, "--fps", "10")
     assert movie.read_bytes()[4:8] == b"ftyp"
+    assert _decoded(ffmpeg, movie)[0] == 21
+
+
+@pytest.mark.skipif(ffmpeg_program() is None, reason="neither ffmpeg nor imageio-ffmpeg")
+def test_mp4_has_the_frames_and_duration_the_playback_asks_for(pendulum, tmp_path):
+    """t_end = 2 s at 10 fps, real time: 2 * 10 + 1 = 21 frames of 0.1 s (2.1 s), H.264
+    in yuv420p (what players read), decoded back by the same ffmpeg."""
+    movie = tmp_path / "motion.mp4"
+    cli_ok("animate", pendulum, "-o", movie, "--fps", "10")
+    frames, duration, stream = _decoded(ffmpeg_program(), movie)
+    assert frames == 21
+    assert duration == pytest.approx(2.1, abs=0.05)
+    assert "h264" in stream and "yuv420p" in stream
+    width, height = map(int, re.search(r", (\d+)x(\d+)", stream).groups())
+    assert width % 2 == 0 and height % 2 == 0 and width > 100 and height > 100
+    assert not list(tmp_path.glob(".cdyn-tmp-*"))
 
 
 @pytest.mark.parametrize(("draw", "field", "line", "words"), [
