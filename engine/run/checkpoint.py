@@ -1,4 +1,9 @@
-"""Checkpointed runs (``--checkpoint-every``): segment by segment, with a restart file."""
+"""Checkpointed runs (``--checkpoint-every``): segment by segment, with a restart file.
+
+The restart file follows the run file's netCDF-4 conventions (dimension scales, see
+:func:`write_checkpoint`), so the state of an interrupted run can be looked at with
+xarray before it is resumed.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +20,7 @@ from cdyn.engine.errors import UsageError
 from cdyn.engine.integrate.trajectory import Trajectory, WorkLimit
 from cdyn.engine.interrupts import Interrupted, clear_pending
 from cdyn.engine.io.hdf5 import _text, open_result, set_attrs, write_atomic, write_dataset
+from cdyn.engine.io.netcdf import attach, describe, label_scale, make_scale
 from cdyn.engine.spec.options import SimulateOptions
 
 CHECKPOINT_FORMAT = "cdyn.checkpoint"
@@ -107,7 +113,8 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
             y = formulation.initial(tb, q_b, q_dot_b)
             if k + 1 < count:
                 write_checkpoint(checkpoint.path, input_sha256, k + 1, tb, q_b, q_dot_b,
-                                  traj, wall_before + time.perf_counter() - started)
+                                 traj, wall_before + time.perf_counter() - started,
+                                 formulation.model.coordinates)
         except Interrupted as exc:
             # Between segments (mostly inside the checkpoint write, whose temporary is
             # removed; the previous checkpoint stays): the same partial result as a
@@ -121,7 +128,29 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
 
 
 def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q_dot,
-                      traj: Trajectory, wall_s: float) -> None:
+                     traj: Trajectory, wall_s: float, names=None) -> None:
+    """Write the restart file after ``segment`` segments (atomically: the previous one
+    stays until the rename).
+
+    The file is laid out as a run file (:mod:`cdyn.engine.io.netcdf`), so that
+    ``xarray.open_datatree(path, engine="h5netcdf")`` reads a checkpoint of an
+    interrupted run: root ``q(coordinate)``, ``q_dot(coordinate)`` (the boundary state)
+    and ``steps(step, step_column)``; group ``samples``: ``t(t)``, ``q(t, coordinate)``,
+    ``q_dot(t, coordinate)``. Only labels are added: :func:`read_checkpoint` reads the
+    same datasets as before.
+
+    Parameters
+    ----------
+    q, q_dot : array_like, shape (n,)
+        The state at the boundary t.
+    traj : Trajectory
+        The samples and steps so far.
+    names : sequence of str, shape (n,), optional
+        The coordinate names (``q[0]``, ``q[1]``, ... when not given).
+    """
+    n = len(q)
+    names = list(names) if names is not None else [f"q[{i}]" for i in range(n)]
+
     def fill(f):
         set_attrs(f, {"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_FORMAT_VERSION,
                       "input_sha256": input_sha256, "segment": segment, "t": t,
@@ -130,12 +159,35 @@ def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q
         write_dataset(f, "q", q)
         write_dataset(f, "q_dot", q_dot)
         write_dataset(f, "samples/t", np.asarray(traj.t, dtype=float))
-        n = len(q)
         write_dataset(f, "samples/q", np.asarray(traj.q, dtype=float).reshape(-1, n))
         write_dataset(f, "samples/q_dot", np.asarray(traj.q_dot, dtype=float).reshape(-1, n))
         write_dataset(f, "steps", np.asarray(list(traj.steps), dtype=float).reshape(-1, 2))
+        _netcdf_layout(f, names)
 
     write_atomic(path, fill)
+
+
+def _netcdf_layout(f, names: list[str]) -> None:
+    """Dimension scales and descriptions of a checkpoint (the run file's conventions)."""
+    coordinate = label_scale(f, "coordinate", names, {"long_name": "generalized coordinate"})
+    step = label_scale(f, "step", range(f["steps"].shape[0]),
+                       {"long_name": "accepted step (index)"})
+    column = label_scale(f, "step_column", ["t", "h"],
+                         {"long_name": "time t the step reached, step size h"})
+    t = make_scale(f["samples/t"], "t", {"long_name": "time", "units": "[t]"})
+    for key, long_name in (("q", "generalized coordinates q at the checkpoint time"),
+                           ("q_dot", "generalized velocities q_dot at the checkpoint time")):
+        attach(f[key], coordinate)
+        describe(f[key], {"long_name": long_name,
+                          "units": "[q]" if key == "q" else "[q]/[t]"})
+    for key, long_name in (("q", "generalized coordinates q"),
+                           ("q_dot", "generalized velocities q_dot")):
+        ds = f[f"samples/{key}"]
+        attach(ds, t, coordinate)
+        describe(ds, {"long_name": f"{long_name} at the samples so far",
+                      "units": "[q]" if key == "q" else "[q]/[t]"})
+    attach(f["steps"], step, column)
+    describe(f["steps"], {"long_name": "accepted steps so far (t reached, h)", "units": "[t]"})
 
 
 def read_checkpoint(path: Path, input_sha256: str) -> dict | None:
