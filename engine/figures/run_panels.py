@@ -30,6 +30,18 @@ INVARIANT_COLOURS = ("tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:oliv
 #: A value below this fraction of a series' peak is zero at the panel's scale: left out
 #: (a gap in the line; log axes cannot show 0).
 ZERO_FRACTION = 1e-20
+#: Up to this many quantities a panel names each in its legend (the colour cycle's length:
+#: beyond it colours repeat, and a legend of 40 entries covers the panel it explains).
+LEGEND_MAX = 10
+#: Beyond LEGEND_MAX the colour runs along the coordinate order through this colour map and
+#: the legend names the first, middle and last quantity (an indexed family: x1 ... yN).
+SEQUENCE_CMAP = "viridis"
+#: Two curves within this fraction of the panel's range of each other everywhere are one
+#: line on the page: the later one is drawn dashed on top and its legend entry says which
+#: it covers (a stiff spring's two ends), so no listed quantity is invisible.
+COINCIDE_FRACTION = 2e-3
+#: The dash of a curve drawn on an earlier one.
+COVER_STYLE = (0, (4, 3))
 #: The drift is taken relative to max(|I(0)|, DRIFT_SCALE_MIN), as the run's
 #: max_rel_drift_<name> metric is: the same number as the title block's.
 DRIFT_SCALE_MIN = 1.0
@@ -123,18 +135,65 @@ def with_unit(label: str, unit: str | None) -> str:
 
 def time_panel(ax, traces: list[Trace], names: list[str], velocities: bool) -> None:
     """Chosen coordinates (or their velocities) against t, each with its unit when the
-    files name it (the axis label too, when the drawn ones share one)."""
-    for tr in traces:
-        for i, name in enumerate(names):
-            y = tr.run.vel(name) if velocities else tr.run.coord(name)
-            ax.plot(*thin(tr.run.t, y), color=colour(i), ls=tr.style, lw=1.2)
+    files name it (the axis label too, when the drawn ones share one).
+
+    Up to :data:`LEGEND_MAX` quantities each has a colour and a legend entry, a curve that
+    covers an earlier one (:func:`coincident`) dashed; more are coloured along their order
+    (:func:`sequence_colours`) and the legend names the first, middle and last."""
+    series = [[tr.run.vel(n) if velocities else tr.run.coord(n) for n in names]
+              for tr in traces]
+    many = len(names) > LEGEND_MAX
+    colours = sequence_colours(len(names)) if many else [colour(i) for i in range(len(names))]
+    covers = {} if many or not series else coincident(series[0])
+    dash = len(traces) == 1  # an overlay's dashes name its files
+    for tr, ys in zip(traces, series, strict=True):
+        for i, y in enumerate(ys):
+            ax.plot(*thin(tr.run.t, y), color=colours[i], lw=0.9 if many else 1.2,
+                    ls=COVER_STYLE if dash and i in covers else tr.style)
     units = common_units(traces)
     drawn = {unit_of(units, n, velocities) for n in names}
     ax.set_ylabel(with_unit("velocities $\\dot q$" if velocities else "coordinates $q$",
                             drawn.pop() if len(drawn) == 1 else None))
-    quantity_legend(ax, [(with_unit(f"{n}_dot" if velocities else n,
-                                    unit_of(units, n, velocities)), colour(i))
-                         for i, n in enumerate(names)])
+    labels = [with_unit(f"{n}_dot" if velocities else n, unit_of(units, n, velocities))
+              for n in names]
+    if many:
+        sequence_legend(ax, labels, colours)
+        return
+    quantity_legend(ax, [(label + (f" (on {labels[covers[i]]})" if i in covers else ""),
+                          colours[i], COVER_STYLE if dash and i in covers else "-")
+                         for i, label in enumerate(labels)])
+
+
+def coincident(series: list[np.ndarray]) -> dict[int, int]:
+    """Which curves lie on an earlier one: index -> the earlier index, for curves within
+    :data:`COINCIDE_FRACTION` of the range of all of them at every sample."""
+    stacked = np.asarray(series, dtype=float)
+    if stacked.size == 0 or not np.isfinite(stacked).any():
+        return {}
+    span = float(np.nanmax(stacked) - np.nanmin(stacked))
+    tolerance = COINCIDE_FRACTION * span if span > 0 else 0.0
+    covers = {}
+    for i in range(1, len(series)):
+        for j in range(i):
+            if j not in covers and np.nanmax(np.abs(stacked[i] - stacked[j])) <= tolerance:
+                covers[i] = j
+                break
+    return covers
+
+
+def sequence_colours(count: int) -> list:
+    """``count`` colours along :data:`SEQUENCE_CMAP` (dark first), one per quantity."""
+    from matplotlib import colormaps
+
+    cmap = colormaps[SEQUENCE_CMAP]
+    return [cmap(0.9 * k / max(count - 1, 1)) for k in range(count)]
+
+
+def sequence_legend(ax, labels: list[str], colours: list) -> None:
+    """The legend of many quantities coloured in order: the first, middle and last."""
+    picks = sorted({0, len(labels) // 2, len(labels) - 1})
+    quantity_legend(ax, [(labels[k], colours[k]) for k in picks],
+                    title=f"{len(labels)} curves, colour in order")
 
 
 def invariant_panel(ax, traces: list[Trace], names: list[str]) -> None:
@@ -278,15 +337,18 @@ def exponent(k) -> str:
     return f"{float(k):.2f}".replace("-0.00", "0.00")
 
 
-def quantity_legend(ax, entries: list[tuple[str, str]]) -> None:
-    """A legend of colours (one per quantity), in columns when there are many."""
+def quantity_legend(ax, entries: list[tuple], title: str | None = None) -> None:
+    """A legend of colours (one per quantity, ``(label, colour)`` or ``(label, colour,
+    line style)``), in columns when there are many."""
     from matplotlib.lines import Line2D
 
     if not entries:
         return
-    handles = [Line2D([], [], color=c, lw=1.6) for _, c in entries]
-    ax.legend(handles, [label for label, _ in entries], fontsize=8, loc="best",
-              ncol=1 + (len(entries) - 1) // 6, framealpha=0.85)
+    handles = [Line2D([], [], color=e[1], lw=1.6, ls=e[2] if len(e) > 2 else "-")
+               for e in entries]
+    ax.legend(handles, [e[0] for e in entries], fontsize=8, loc="best",
+              ncol=1 + (len(entries) - 1) // 6, framealpha=0.85, title=title,
+              title_fontsize=8)
 
 
 def file_legend(ax, traces: list[Trace]) -> None:
