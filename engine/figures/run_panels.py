@@ -311,6 +311,12 @@ def path_panel(ax, traces: list[Trace], names: list[str], equal: bool) -> None:
                                or 1.0 for n in names])
 
 
+def has_residuals(run: Run) -> bool:
+    """Whether the run has a constraint (a residual column of any kind)."""
+    return any(residual(run, key) is not None and residual(run, key).shape[1]
+               for key, *_ in RESIDUALS)
+
+
 def residual(run: Run, key: str) -> np.ndarray | None:
     return {"holonomic": run.holonomic, "holonomic_rate": run.holonomic_rate,
             "nonholonomic": run.nonholonomic}[key]

@@ -4,7 +4,8 @@ The plot ``run`` (what a result file standing where a plot name would stand draw
 these views, chosen with ``--option view=...``:
 
 - ``overview`` (default): coordinates and velocities against t, the constraint residuals
-  and the invariants' drift on log axes with their growth exponents;
+  and the invariants' drift on log axes with their growth exponents (without constraints:
+  the first coordinate's phase portrait; without invariants: the path of the first two);
 - ``timeseries``: chosen coordinates, velocities and invariants against t;
 - ``phase``: q_i against q_dot_i for chosen coordinates;
 - ``path``: the path in configuration space, two or three chosen coordinates (3-D);
@@ -148,17 +149,26 @@ def _overview(traces, opts: Options, title_lines: int):
     panels.time_panel(axes[0, 0], traces, names, velocities=False)
     panels.time_panel(axes[0, 1], traces, _coordinates(traces, opts, "velocities")
                       if opts.text("velocities") else names, velocities=True)
-    panels.residual_panel(axes[1, 0], traces)
+    timed = [axes[0, 0], axes[0, 1]]
+    if any(panels.has_residuals(tr.run) for tr in traces) or not names:
+        panels.residual_panel(axes[1, 0], traces)
+        timed.append(axes[1, 0])
+    else:
+        # No constraints, no residual to watch: the first coordinate's phase portrait.
+        panels.phase_panel(axes[1, 0], traces, names[0], 0)
+        axes[1, 0].grid(True, alpha=0.3)
+        axes[1, 0].set_title(f"phase portrait of {names[0]} (no constraints)", fontsize=9)
     invariants = _invariants(traces, opts)
     if invariants or len(names) < 2:
         panels.drift_panel(axes[1, 1], traces, invariants)
-        _time_axes(list(axes.ravel()), traces)
-        return fig, top
-    # No invariant to watch: the path in the plane of the first two coordinates instead.
-    panels.path_panel(axes[1, 1], traces, names[:2], equal=_equal(traces, names[:2], "auto"))
-    axes[1, 1].grid(True, alpha=0.3)
-    axes[1, 1].set_title("path (no invariants in the spec)", fontsize=9)
-    _time_axes(list(axes.ravel()[:3]), traces)
+        timed.append(axes[1, 1])
+    else:
+        # No invariant to watch: the path in the plane of the first two coordinates.
+        panels.path_panel(axes[1, 1], traces, names[:2],
+                          equal=_equal(traces, names[:2], "auto"))
+        axes[1, 1].grid(True, alpha=0.3)
+        axes[1, 1].set_title("path (no invariants in the spec)", fontsize=9)
+    _time_axes(timed, traces)
     return fig, top
 
 

@@ -1,7 +1,8 @@
 """The overview's coordinate panels stay readable for any system: a chain of 12 masses (24
 coordinates) gets colours in coordinate order and a three-entry legend instead of 24
 entries over the panel; a curve lying on another (two identical oscillators) is drawn
-dashed on top and its legend entry says which it covers, so no listed curve is invisible.
+dashed on top and its legend entry says which it covers, so no listed curve is invisible;
+a system without constraints gets a phase portrait instead of an empty residual panel.
 Checked on the drawn lines against the result file.
 """
 
@@ -97,3 +98,26 @@ def test_curves_apart_by_more_than_a_line_width_are_not_merged():
     near = base + 0.5 * run_panels.COINCIDE_FRACTION * span
     apart = base + 3 * run_panels.COINCIDE_FRACTION * span
     assert run_panels.coincident([base, near, apart]) == {1: 0}
+
+
+def test_without_constraints_the_residual_panel_is_the_first_phase_portrait(tmp_path,
+                                                                            monkeypatch):
+    """TWINS has no constraints: the bottom-left panel draws w against w_dot from the file
+    instead of an empty residual panel."""
+    from cdyn.engine.figures import run_plots
+
+    out = tmp_path / "twins.h5"
+    cli_ok("run", write_spec(tmp_path, TWINS), "-o", out, "-q", "--backend", "python")
+    seen = []
+    real = run_plots.save_figure
+    monkeypatch.setattr(run_plots, "save_figure",
+                        lambda fig, *a, **k: (seen.extend(fig.get_axes()), real(fig, *a, **k)))
+    cli_ok("plot", out, "-o", tmp_path / "o.png")
+    phase = seen[2]
+    assert (phase.get_xlabel(), phase.get_ylabel()) == ("w", "w_dot")
+    assert "no constraints" in phase.get_title()
+    with h5py.File(out, "r") as f:
+        w, w_dot = f["q"][:, 0], f["q_dot"][:, 0]
+    curve = phase.get_lines()[0]
+    np.testing.assert_array_equal(curve.get_xdata(), w)
+    np.testing.assert_array_equal(curve.get_ydata(), w_dot)

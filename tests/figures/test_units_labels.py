@@ -50,12 +50,14 @@ def result(tmp_path, text):
 
 def test_overview_labels_carry_the_units(tmp_path, labels):
     cli_ok("plot", result(tmp_path, PROJECTILE + UNITS), "-o", tmp_path / "o.png")
-    coordinates, velocities, residuals, path = labels[:4]
+    coordinates, velocities, phase, path = labels[:4]
     assert coordinates["y"] == "coordinates $q$ [m]"
     assert coordinates["legend"] == ["x [m]", "y [m]"]
     assert velocities["y"] == "velocities $\\dot q$ [m/s]"
     assert velocities["legend"] == ["x_dot [m/s]", "y_dot [m/s]"]
-    assert coordinates["x"] == velocities["x"] == residuals["x"] == "t [s]"
+    assert coordinates["x"] == velocities["x"] == "t [s]"
+    # no constraints: the third panel is the phase portrait of x
+    assert (phase["x"], phase["y"]) == ("x [m]", "x_dot [m/s]")
     # no invariants: the fourth panel is the path, in metres both ways
     assert (path["x"], path["y"]) == ("x [m]", "y [m]")
 
