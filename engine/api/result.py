@@ -5,7 +5,8 @@ read back on first use of an array) or from :func:`open_result` (a ``cdyn run`` 
 file, see docs/results-format.md). Arrays have one row per output sample: ``t`` shape
 (N,), ``q`` and ``q_dot`` shape (N, n) with columns in ``coordinates`` order.
 :meth:`Result.to_xarray` gives the same data as an ``xarray.Dataset`` when xarray is
-installed; the attributes never depend on what is installed.
+installed, with the run file's ``long_name``/``units`` attributes; the attributes never
+depend on what is installed. :attr:`Result.units` is the spec's `units` section.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ import numpy as np
 
 from cdyn.engine.errors import EXIT_INTERNAL, EXIT_NUMERICAL, EXIT_OK, EXIT_SIGINT, UsageError
 from cdyn.engine.numeric.initial import constraint_labels
+from cdyn.engine.run.result_file import DESCRIPTIONS
+from cdyn.engine.run.result_units import coordinate_units, parameter_units, ratio, with_units
 
 if TYPE_CHECKING:
     import xarray
@@ -51,6 +54,9 @@ class RunData:
     initial: dict[str, Any]
     notes: list[str]
     parameters: dict[str, float]
+    #: The spec's `units` (``t``, coordinate and parameter names to unit texts); empty
+    #: without a `units` section.
+    units: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -76,8 +82,8 @@ class Result:
 
     The names of q's columns (``coordinates``, a tuple of str), the arrays and tables
     (``t``, ``q``, ``q_dot``, ``residuals``, ``invariants``,
-    ``extras``, ``metrics``, ``solver``, ``initial``, ``notes``, ``parameters``) are
-    properties; a result backed by a file reads them on first use.
+    ``extras``, ``metrics``, ``solver``, ``initial``, ``notes``, ``parameters``, ``units``)
+    are properties; a result backed by a file reads them on first use.
     """
 
     spec_name: str
@@ -164,6 +170,24 @@ class Result:
         """Parameter values of the run (overrides applied)."""
         return self._loaded().parameters
 
+    @property
+    def units(self) -> dict[str, str]:
+        """The units the spec names (its `units` section): ``t``, coordinate and
+        parameter names to unit texts as written (``{"t": "s", "x": "m", "g":
+        "m/s^2"}``); empty when the spec names none. A velocity's unit is its
+        coordinate's over t's (:meth:`unit`)."""
+        return dict(self._loaded().units)
+
+    def unit(self, name: str) -> str | None:
+        """The unit of ``t``, a coordinate, a velocity (``x_dot``: ``m/s``) or a
+        parameter; None when the spec does not name it."""
+        units = self._loaded().units
+        base = name.removesuffix("_dot")
+        if name.endswith("_dot") and base in self.coordinates:
+            return (ratio(units[base], units["t"]) if base in units and "t" in units
+                    else None)
+        return units.get(name)
+
     def coordinate(self, name: str) -> np.ndarray:
         """The column of q for coordinate ``name``, shape (N,); ``x1_dot`` gives q_dot's."""
         base = name.removesuffix("_dot")
@@ -187,24 +211,41 @@ class Result:
             raise ImportError("Result.to_xarray needs xarray, which is not installed: "
                               f"{XARRAY_EXTRA}") from None
         d = self._loaded()
-        coords: dict[str, Any] = {"t": d.t, "coordinate": list(self.coordinates)}
-        variables: dict[str, Any] = {"q": (("t", "coordinate"), d.q),
-                                     "q_dot": (("t", "coordinate"), d.q_dot)}
+        names = list(self.coordinates)
+        coords: dict[str, Any] = {"t": ("t", d.t, _described("t", d.units, names)),
+                                  "coordinate": names}
+        per_coordinate = coordinate_units(d.units, names)
+        if per_coordinate is not None:
+            coords["coordinate_units"] = ("coordinate", per_coordinate)
+        variables: dict[str, Any] = {
+            "q": (("t", "coordinate"), d.q, _described("q", d.units, names)),
+            "q_dot": (("t", "coordinate"), d.q_dot, _described("q_dot", d.units, names))}
         for key, values in d.residuals.items():
             dim = f"{key}_row"
             coords[dim] = d.residual_labels[key]
-            variables[f"residual_{key}"] = (("t", dim), values)
+            variables[f"residual_{key}"] = (("t", dim), values,
+                                            _described(f"residuals/{key}", d.units, names))
         for key, values in d.invariants.items():
-            variables[f"invariant_{key}"] = (("t",), values)
+            variables[f"invariant_{key}"] = (("t",), values, {"units": "[I]"})
         for key, values in d.extras.items():
             dim = "constraint_row" if key == "multipliers" else "coordinate"
-            variables[key] = (("t", dim), values)
+            variables[key] = (("t", dim), values, _described(key, d.units, names))
         attrs = {"spec_name": self.spec_name, "status": self.status, "message": self.message,
                  "parameters": json.dumps(d.parameters, sort_keys=True),
                  **{f"metric_{k}": v for k, v in d.metrics.items()},
                  **{f"solver_{k}": v for k, v in d.solver.items()
                     if isinstance(v, str | int | float)}}
+        given = parameter_units(d.units, d.parameters)
+        if given:
+            attrs["parameter_units"] = json.dumps(given, sort_keys=True)
         return xarray.Dataset(variables, coords=coords, attrs=attrs)
+
+
+def _described(path: str, units: dict[str, str], names) -> dict[str, str]:
+    """``long_name`` and ``units`` of a variable, as the run file has them."""
+    long_name, bracketed = DESCRIPTIONS[path]
+    unit = with_units(bracketed, units, names)
+    return {"long_name": long_name, **({"units": unit} if unit else {})}
 
 
 def read_run_data(path: Path) -> RunData:
@@ -257,12 +298,28 @@ def _read_file(path: Path) -> tuple[RunData, dict]:
                 extras={k: f[k][()] for k in EXTRAS if k in f},
                 metrics=_attrs(f["metrics"]), solver=_attrs(f["solver"]), initial=initial,
                 notes=_split(init.attrs.get("notes", "")),
-                parameters=json.loads(_text(f.attrs.get("parameters", "{}"))))
+                parameters=json.loads(_text(f.attrs.get("parameters", "{}"))),
+                units=_file_units(f))
             root = {k: _text(f.attrs.get(k, "")) for k in ("spec_name", "status", "message")}
         except (KeyError, ValueError) as exc:
             raise UsageError(f"open_result: {path}: not a whole cdyn run result ({exc})") \
                 from None
     return data, root
+
+
+def _file_units(f) -> dict[str, str]:
+    """The spec's units as the run file keeps them: ``t``'s ``units`` attribute (unless in
+    bracket notation: none given), ``coordinate_units``, ``parameter_units``."""
+    units = {}
+    t_unit = _text(f["t"].attrs.get("units", ""))
+    if t_unit and not t_unit.startswith("["):
+        units["t"] = t_unit
+    if "coordinate_units" in f:
+        names = [_text(n) for n in f["q"].attrs.get("names", [])]
+        given = [_text(u) for u in f["coordinate_units"][()]]
+        units.update({n: u for n, u in zip(names, given, strict=True) if u})
+    units.update(json.loads(_text(f.attrs.get("parameter_units", "{}")) or "{}"))
+    return units
 
 
 def _split(value) -> list[str]:
@@ -289,7 +346,8 @@ def from_simulation(sim, output: Path | None = None, summary: dict | None = None
         invariants={name: inv[:, j] for j, name in enumerate(model.invariant_names)},
         extras={k: np.asarray(data[k]) for k in EXTRAS if k in data},
         metrics=dict(sim.metrics), solver=dict(sim.solver_info), initial=initial,
-        notes=list(sim.notes), parameters=dict(sim.spec.parameter_floats))
+        notes=list(sim.notes), parameters=dict(sim.spec.parameter_floats),
+        units=dict(sim.spec.units))
     return Result(sim.spec.name, traj.status, traj.message, sim.exit_code, output=output,
                   summary=summary or {}, limit=traj.limit, cause=traj.cause, _data=run_data)
 

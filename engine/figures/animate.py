@@ -2,10 +2,11 @@
 
 Each frame draws the points of a :class:`~cdyn.engine.spec.draw_section.DrawOptions`
 (from the command line or the spec's ``draw`` section) at one time, the bars joining
-them, the traced points' paths up to that time and a time stamp. Frames are taken at
-``t0 + k * speed / fps``: played at ``fps`` frames per second, the motion runs ``speed``
-times real time (1 = real time). The positions between the result's samples are
-interpolated linearly.
+them, the traced points' paths up to that time and a time stamp (with the unit of time,
+and the axis labels with the coordinates' unit, when the result names them: the spec's
+`units`). Frames are taken at ``t0 + k * speed / fps``: played at ``fps`` frames per
+second, the motion runs ``speed`` times real time (1 = real time). The positions between
+the result's samples are interpolated linearly.
 
 GIF through Pillow; MP4 through ffmpeg (raw frames piped to it): the ``ffmpeg`` on the
 PATH, else the static one of the ``imageio-ffmpeg`` package (the `video` extra), else a
@@ -26,6 +27,7 @@ from cdyn.engine.errors import UsageError
 from cdyn.engine.figures import mechanism
 from cdyn.engine.figures._common import load_run, new_figure
 from cdyn.engine.figures.movie_files import FORMATS, NO_FFMPEG, MovieFile, ffmpeg_program
+from cdyn.engine.figures.run_panels import with_unit
 from cdyn.engine.io.records import read_root_attrs
 from cdyn.engine.spec.draw_section import DrawOptions
 
@@ -164,8 +166,8 @@ def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarr
         ax.set_ylim(*ylim)
         ax.set_aspect("equal")
         ax.grid(True, alpha=0.3)
-        ax.set_xlabel(_axis_label(draw, 0, run.names))
-        ax.set_ylabel(_axis_label(draw, 1, run.names))
+        ax.set_xlabel(axis_label(draw, 0, run.names, run.units))
+        ax.set_ylabel(axis_label(draw, 1, run.names, run.units))
         rate = "real time" if playback.speed == 1 else f"{playback.speed:g}x real time"
         ax.set_title(f"{run.spec_name} ({rate})", fontsize=11)
         moving = [i for i, p in enumerate(draw.points)
@@ -214,7 +216,7 @@ def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarr
             for label, i in zip(labels, moving, strict=True):
                 label.xy = tuple(here[i])
                 ax.draw_artist(label)
-            stamp.set_text(f"t = {tk:.3f}")
+            stamp.set_text(time_stamp(tk, run.units))
             ax.draw_artist(stamp)
             return np.asarray(canvas.buffer_rgba())
 
@@ -230,9 +232,20 @@ def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarr
         plt.close(fig)
 
 
-def _axis_label(draw: DrawOptions, j: int, names: list[str]) -> str:
-    """The coordinates drawn along axis ``j`` (0: x, 1: y)."""
+def axis_label(draw: DrawOptions, j: int, names: list[str],
+               units: dict[str, str] | None = None) -> str:
+    """The coordinates drawn along axis ``j`` (0: x, 1: y), with their unit when the
+    result names one unit for all of them (``x1, x2 [m]``)."""
     used = list(dict.fromkeys(p[j] for p in draw.points if isinstance(p[j], str)
                               and p[j] in names))
     text = ", ".join(used)
-    return text if len(text) <= AXIS_LABEL_LENGTH else text[:AXIS_LABEL_LENGTH - 3] + "..."
+    text = text if len(text) <= AXIS_LABEL_LENGTH else text[:AXIS_LABEL_LENGTH - 3] + "..."
+    found = {(units or {}).get(name) for name in used}
+    unit = found.pop() if len(found) == 1 else None
+    return with_unit(text, unit) if text else text
+
+
+def time_stamp(t: float, units: dict[str, str] | None = None) -> str:
+    """A frame's time stamp, ``t = 1.250 s`` when the result names the unit of time."""
+    unit = (units or {}).get("t")
+    return f"t = {t:.3f}" + (f" {unit}" if unit else "")

@@ -25,7 +25,7 @@ from PIL import Image
 
 from cdyn.engine.figures import mechanism
 from cdyn.engine.figures._common import load_run
-from cdyn.engine.figures.animate import Playback, frame_times, resample
+from cdyn.engine.figures.animate import Playback, axis_label, frame_times, resample, time_stamp
 from cdyn.engine.figures.movie_files import ffmpeg_program
 from tests.helpers import cli_code_out, cli_ok
 
@@ -224,3 +224,25 @@ def test_result_without_a_drawing_says_how_to_give_one(tmp_path):
 def test_wrong_extension_exits_2(pendulum, tmp_path):
     code, out = cli_code_out("animate", pendulum, "-o", tmp_path / "x.avi")
     assert code == 2 and ".gif or .mp4" in out
+
+
+def test_time_stamp_and_axis_labels_carry_the_specs_units(tmp_path):
+    """With `units: {t: s, x1..y2: m}` the frames say `t = 1.250 s` and the axes
+    `x1, x2 [m]` / `y1, y2 [m]`; a coordinate in other units drops the axis's unit;
+    without units the labels are bare."""
+    spec = tmp_path / "dp_units.yaml"
+    spec.write_text(_spec_text() + "units: {t: s, x1: m, y1: m, x2: m, y2: m}\n")
+    out = tmp_path / "dp.h5"
+    cli_ok("run", spec, "-o", out, "-q", "--backend", "python", "--t-end", "0.2")
+    run = load_run(out, "test")
+    draw = mechanism.from_command_line("x1,y1;x2,y2", "0-1", "", "", run.names,
+                                       run.parameters)
+    assert axis_label(draw, 0, run.names, run.units) == "x1, x2 [m]"
+    assert axis_label(draw, 1, run.names, run.units) == "y1, y2 [m]"
+    assert time_stamp(1.25, run.units) == "t = 1.250 s"
+    mixed = {**run.units, "x2": "ft"}
+    assert axis_label(draw, 0, run.names, mixed) == "x1, x2"
+    assert axis_label(draw, 0, run.names, {}) == "x1, x2" and time_stamp(1.25) == "t = 1.250"
+    movie = tmp_path / "dp.gif"
+    cli_ok("animate", out, "-o", movie, "--fps", "10")
+    assert _frames(movie)[0] == 3  # 0.2 s at 10 fps: 0, 0.1, 0.2
