@@ -166,6 +166,8 @@ def analyze(spec: Spec, verify: VerifyOptions | None = None) -> tuple[dict, list
     # .h5) carries them.
     doc = {"spec": spec.name, "n": system.n, "h": system.h, "u": system.u, "m": system.m,
            "sets": out_sets, "notes": list(notes)}
+    if spec.units:  # the spec's units (t, coordinates of each point, parameters of regions)
+        doc["units"] = dict(spec.units)
     return doc, notes
 
 
@@ -246,6 +248,8 @@ def write(doc: dict, notes: list[str], path: Path, spec: Spec) -> None:
         set_attrs(f, {"format": FORMAT, "format_version": FORMAT_VERSION, "spec_name": spec.name,
                       "spec_text": spec.text, "n": doc["n"], "h": doc["h"], "u": doc["u"],
                       "m": doc["m"], "document": json.dumps(data), "notes": "; ".join(notes)})
+        if "units" in data:
+            f.attrs["units"] = json.dumps(data["units"], sort_keys=True)
         for i, s in enumerate(data["sets"]):
             g = f.create_group(f"sets/{i}")
             set_attrs(g, {k: (json.dumps(v) if isinstance(v, list | dict) else v)

@@ -20,6 +20,7 @@ import numpy as np
 
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import write_text_atomic
+from cdyn.engine.run.result_units import ratio
 from cdyn.engine.spec.sweep_syntax import MAX_TASKS, TASK_KINDS, Variable, parse_variable
 
 #: The seed of a Monte Carlo sweep, kept in its folder: an unseeded sweep re-run on the
@@ -51,6 +52,9 @@ class SweepPlan:
     #: Where the seed came from: "--seed", "sweep.seed", "saved" (the folder's
     #: :data:`SEED_FILE`, from an earlier unseeded run) or "chosen" (new, at random).
     seed_origin: str = field(default="", compare=False)
+    #: The units of the swept names the spec's `units` gives (a velocity's follows from
+    #: its coordinate's and t's), by name: the summary's column attributes.
+    units: dict = field(default_factory=dict, compare=False)
 
     @property
     def size(self) -> int:
@@ -122,10 +126,27 @@ def make_plan(spec, *, grid: list[str] | None = None, random: list[str] | None =
         raise UsageError("sweep: nothing to sweep; give --grid NAME=START:STOP:NUM, --random "
                          "or --initial (or a sweep: section in the spec)")
     plan = SweepPlan(grid=axes, random=draws, samples=samples or 1, seed=seed, task=task,
-                     seed_origin=origin if draws else "")
+                     seed_origin=origin if draws else "",
+                     units=swept_units(getattr(spec, "units", {}), [v.name for v in variables]))
     if plan.size > MAX_TASKS:
         raise UsageError(f"sweep: {plan.size} tasks exceed the limit of {MAX_TASKS}")
     return plan
+
+
+def swept_units(units: dict[str, str], names) -> dict[str, str]:
+    """The unit of each swept name the spec's `units` gives: a parameter's as written, an
+    initial value's (``q.X``) its coordinate's, an initial velocity's (``q_dot.X``)
+    coordinate unit / t's."""
+    out = {}
+    for name in names:
+        kind, _, coordinate = name.rpartition(".")
+        if not kind and name in units:
+            out[name] = units[name]
+        elif kind == "q" and coordinate in units:
+            out[name] = units[coordinate]
+        elif kind == "q_dot" and coordinate in units and "t" in units:
+            out[name] = ratio(units[coordinate], units["t"])
+    return out
 
 
 #: Where each kind of swept variable comes from: (flag, the ``sweep:`` key, ``random``

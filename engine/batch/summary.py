@@ -84,8 +84,12 @@ def write_summary(folder: Path, rows: list[dict], tasks: list[Task], plan: Sweep
     values = {group: {name: np.array([float(r.get(group, {}).get(name, np.nan))
                                       for r in rows], dtype=float) for name in names}
               for group, names in groups.items()}
-    write_table(folder / SUMMARY_H5, _attrs(rows, tasks, plan, executor, complete), columns,
-                values)
+    units = plan.units if plan else {}
+    attrs = _attrs(rows, tasks, plan, executor, complete)
+    if units:
+        attrs["input_units"] = json.dumps(units, sort_keys=True)
+    write_table(folder / SUMMARY_H5, attrs, columns, values,
+                column_attrs={f"inputs/{k}": {"units": u} for k, u in units.items()})
     _write_csv(folder / SUMMARY_CSV, rows, groups)
 
 

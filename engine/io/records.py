@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from cdyn.engine.io.hdf5 import set_attrs, write_atomic
-from cdyn.engine.io.netcdf import attach, make_scale
+from cdyn.engine.io.netcdf import attach, describe, make_scale
 
 
 def _text(value):
@@ -77,8 +77,8 @@ def publish_with_attrs(stage: Path, final: Path, attrs: Mapping) -> None:
 
 
 def write_table(path: Path, attrs: Mapping, columns: Mapping[str, object],
-                groups: Mapping[str, Mapping[str, np.ndarray]], row: str | None = None
-                ) -> None:
+                groups: Mapping[str, Mapping[str, np.ndarray]], row: str | None = None,
+                column_attrs: Mapping[str, Mapping] | None = None) -> None:
     """Write a table atomically: root attributes, one root dataset per column, and groups
     of float columns.
 
@@ -95,6 +95,9 @@ def write_table(path: Path, attrs: Mapping, columns: Mapping[str, object],
         Root datasets, each shape (N,); a list is stored as variable-length strings.
     groups : mapping of str to mapping of str to ndarray
         One group per key, one dataset (N,) per column, in the given order.
+    column_attrs : mapping of str to mapping, optional
+        Attributes of some columns (``units``, ``long_name``), by path (``name`` or
+        ``group/name``); None values are skipped.
 
     Raises
     ------
@@ -119,6 +122,9 @@ def write_table(path: Path, attrs: Mapping, columns: Mapping[str, object],
             g = f.create_group(group)
             for name, values in named.items():
                 made.append(g.create_dataset(name, data=values))
+        for key, described in (column_attrs or {}).items():
+            if key in f:
+                describe(f[key], described)
         if row is None:
             return
         scale = make_scale(f[row], row)
