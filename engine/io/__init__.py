@@ -1,8 +1,9 @@
 """The io layer: every file cdyn writes or reads back, and nothing else.
 
-Owns the HDF5 files (:mod:`.hdf5`: the atomic writer, the ``complete`` attribute written
-last, :func:`~.hdf5.open_result` which refuses incomplete or foreign files, the disk spool
-of streamed runs; :mod:`.records`: the sweep's per-task records and summaries), the atomic
+Owns the one atomic publish step every writer goes through (:mod:`.publish`: temporary,
+fsync, the umask's mode from :mod:`.permissions`, rename), the HDF5 files (:mod:`.hdf5`:
+the atomic writer, the ``complete`` attribute written last, :func:`~.hdf5.open_result`
+which refuses incomplete or foreign files, the disk spool of streamed runs; :mod:`.records`: the sweep's per-task records and summaries), the atomic
 text writer, and the versions of the installed stack (:mod:`.versions`) that every result
 records. Only this package imports h5py.
 
