@@ -184,8 +184,12 @@ class Backend(ABC):
 
     def info(self) -> dict:
         """The result's backend fields."""
+        # Both backends write the same fields: the Python driver needs no after-the-fact
+        # audit, since it tests the rank of A at every accepted state itself.
+        audit = RankAudit(False, "the Python driver tests the rank of A at every step")
         return {"backend": self.name, "backend_note": self.decision.note,
-                "backend_cache": "not used", "backend_build_s": 0.0}
+                "backend_cache": "not used", "backend_build_s": 0.0,
+                "rank_audit": audit.to_dict()}
 
     @property
     def library_key(self) -> str | None:
