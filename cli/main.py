@@ -397,6 +397,9 @@ def sweep(
     set_: SetOpt = None,
     t_end: Annotated[float | None, typer.Option("--t-end", help="Final time of every run.")]
     = None,
+    summary_only: Annotated[bool, typer.Option(
+        "--summary-only", help="Write no result file per task, only the summary (rows "
+        "kept as they arrive in summary-rows.jsonl, which a re-run resumes from).")] = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Run a spec over a grid / random sample of parameters or initial data, in parallel."""
@@ -409,7 +412,7 @@ def sweep(
                             samples=samples, seed=seed, task=task, output=output,
                             workers=workers, scheduler=scheduler, force=force,
                             overrides=_parse_sets(set_), t_end=t_end, progress=not quiet,
-                            warn=_warn).outcome
+                            warn=_warn, summary_only=summary_only).outcome
     _sweep_finish(outcome)
 
 

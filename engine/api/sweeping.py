@@ -1,5 +1,6 @@
 """``cdyn.sweep``: a spec over a grid or random sample of parameters and initial data,
-one result file per task in a folder, run in parallel and resumable (``cdyn sweep``).
+one result file per task in a folder (or only the summary), run in parallel and resumable
+(``cdyn sweep``).
 
 The sweep's variables are given as on the command line (``"k=0:1:5"``) or as a mapping
 (``grid={"k": "0:1:5"}`` or ``{"k": [0.5, 1.0]}``); flags of one kind replace the spec's
@@ -94,7 +95,7 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
           scheduler: str | None = None, force: bool = False,
           overrides: Mapping[str, OverrideValue] | None = None,
           t_end: float | None = None, progress: bool = False,
-          warn: WarnFn | None = None) -> SweepResult:
+          warn: WarnFn | None = None, summary_only: bool = False) -> SweepResult:
     """Run a spec over a grid / random sample (``cdyn sweep``).
 
     Parameters
@@ -123,6 +124,10 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
         Fixed parameter values for every task (``--set``); not a swept one.
     t_end : float, optional
         Final time of every run.
+    summary_only : bool
+        Write no result file per task, only the summary (``--summary-only``): for sweeps
+        of many short tasks. The rows are kept as they arrive in
+        ``summary-rows.jsonl``, which a re-run resumes from.
 
     Raises
     ------
@@ -153,4 +158,5 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
         resolve_options(loaded, RunRequest(t_end=t_end, overrides=sets))
     tasks = make_tasks(loaded, plan, sets, {"t_end": t_end})
     return SweepResult(run_sweep(tasks, folder, make_executor(workers, scheduler, worker_init),
-                                 force=force, progress=progress, plan=plan))
+                                 force=force, progress=progress, plan=plan,
+                                 summary_only=summary_only))

@@ -1,16 +1,23 @@
 """`cdyn sweep` and `cdyn batch`: the driver, which dispatches tasks to an executor,
 resumes finished ones and writes the summary.
 
-Re-running the same sweep skips every task whose file carries the same input hash
-(``force=True`` recomputes). Only the driver writes ``summary.h5`` and ``summary.csv``,
+Re-running the same sweep skips every task whose file (or, in a summary-only sweep, whose
+row in the journal, :mod:`.journal`) carries the same input hash (``force=True``
+recomputes). Only the driver writes ``summary.h5`` and ``summary.csv``, once, at the end,
 under an exclusive lock on the folder. SIGINT/SIGTERM in the driver stop the dispatch: the
 executor cancels what has not run and stops what is running, and the summary lists every
 result that was published.
+
+Tasks go to the workers in chunks (:class:`ChunkSizes`): about :data:`CHUNK_S` of work
+each, from the task times seen so far, so a task of a few milliseconds does not pay a
+process round trip of its own.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
+import os
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -18,6 +25,7 @@ from pathlib import Path
 
 from cdyn.engine.batch.executors import Executor, WorkerLost
 from cdyn.engine.batch.folder import adopt_moved_results, folder_lock, remove_temporaries
+from cdyn.engine.batch.journal import Journal, read_journal
 from cdyn.engine.batch.plan import SweepPlan, save_seed
 from cdyn.engine.batch.prebuild import warm_compiled_cache
 from cdyn.engine.batch.progress import Progress
@@ -32,6 +40,41 @@ from cdyn.engine.interrupts import Interrupted, as_interrupted, clear_pending, i
 #: Seconds subtracted from the sweep's start when telling results of this sweep from
 #: older ones by their mtime (st_mtime granularity: a margin, not a race).
 MTIME_MARGIN_S = 1.0
+#: Seconds of work a chunk of tasks aims at (see ChunkSizes).
+CHUNK_S = 0.5
+#: Most tasks in one chunk.
+MAX_CHUNK = 256
+
+
+class ChunkSizes:
+    """How many tasks the next chunk gets: about :data:`CHUNK_S` of work at the mean task
+    time seen so far (1 before any task finished), at most :data:`MAX_CHUNK`, and at most
+    an even share of what is left for twice the workers (the last chunks stay small, so
+    every worker has work to the end).
+
+    In a summary-only sweep a stop loses the finished rows of the chunks in flight (two per
+    worker at most, about ``2 * CHUNK_S`` of work each worker); with task files nothing is
+    lost (each file is published as its task ends).
+    """
+
+    def __init__(self, workers: int):
+        self.workers = max(1, workers)
+        self._seconds = 0.0
+        self._count = 0
+
+    def observe(self, row: dict) -> None:
+        """Count the wall time of one finished task."""
+        wall = row.get("cost", {}).get("wall_s")
+        if isinstance(wall, float) and math.isfinite(wall):
+            self._seconds += wall
+            self._count += 1
+
+    def __call__(self, remaining: int) -> int:
+        if not self._count:
+            return 1
+        mean = max(self._seconds / self._count, 1e-6)
+        share = math.ceil(remaining / (2 * self.workers))
+        return max(1, min(int(CHUNK_S / mean), share, MAX_CHUNK))
 
 
 @dataclass
@@ -55,13 +98,18 @@ class _Tally:
     executed: int = 0
     lost: set = field(default_factory=set)
     unwritten: list = field(default_factory=list)
+    #: Rows with status failed (counted as they come: the progress bar asks per result).
+    failed: int = 0
 
-    def failed(self) -> int:
-        return sum(r["status"] == Status.FAILED for r in self.rows.values())
+    def add(self, index: int, row: dict) -> None:
+        """Record the row of task ``index`` (replacing none: each task has one)."""
+        self.rows[index] = row
+        self.failed += row["status"] == Status.FAILED
 
 
 def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: bool = False,
-              progress: bool = True, plan: SweepPlan | None = None) -> SweepOutcome:
+              progress: bool = True, plan: SweepPlan | None = None,
+              summary_only: bool = False) -> SweepOutcome:
     """Run ``tasks`` on ``executor``, skipping finished ones, and write the summary.
 
     Parameters
@@ -76,6 +124,9 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
         Recompute tasks whose result exists.
     plan : SweepPlan, optional
         Recorded in the summary's attributes.
+    summary_only : bool
+        Write no file per task: the rows go to the folder's journal (:mod:`.journal`,
+        what a re-run resumes from) and to the summary.
 
     Raises
     ------
@@ -94,11 +145,17 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
             remove_temporaries(folder)  # left by a killed earlier sweep (we hold the lock)
         if not force:
             adopt_moved_results(folder, tasks)
-        tally, pending = _resume(folder, tasks, force)
+        tally, pending = _resume(folder, tasks, force, summary_only)
         if plan is not None and plan.random:
             save_seed(folder, plan.seed)
-        interrupted = _dispatch(pending, folder, executor, tally, Progress(len(tasks),
-                                                                            progress))
+        journal = Journal(folder, fresh=force) if summary_only and pending else None
+        try:
+            interrupted = _dispatch(pending, folder, executor, tally,
+                                    Progress(len(tasks), progress), journal)
+        finally:
+            if journal is not None:
+                with ignored():
+                    journal.close()
         # A second Ctrl-C must not lose the record of what finished.
         with ignored():
             if executor.local:
@@ -120,19 +177,29 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
         lost=len(tally.lost - tally.rows.keys()) if interrupted is None else 0,
         seed=plan.seed if plan is not None and plan.random else None,
         seed_origin=plan.seed_origin if plan is not None else "",
-        unwritten=sorted(tally.unwritten, key=lambda r: r["index"]))
+        unwritten=sorted(tally.unwritten, key=lambda r: r["index"]),
+        summary_only=summary_only)
 
 
-def _resume(folder: Path, tasks: list[Task], force: bool) -> tuple[_Tally, list[Task]]:
-    """The rows of tasks already computed (their file carries the task's input hash) and
-    the tasks still to run. A wall-time budget stop (``retryable``) is computed again."""
+def _resume(folder: Path, tasks: list[Task], force: bool, summary_only: bool
+            ) -> tuple[_Tally, list[Task]]:
+    """The rows of tasks already computed (their file, or in a summary-only sweep their
+    row in the journal, carries the task's input hash) and the tasks still to run. A
+    wall-time budget stop (``retryable``) is computed again."""
     tally = _Tally()
     pending = []
+    names = set() if force else set(os.listdir(folder))
+    journal = read_journal(folder) if summary_only and not force else {}
     for task in tasks:
-        found = None if force else read_result_row(folder / task.file_name)
+        found = read_result_row(folder / task.file_name) if task.file_name in names \
+            else None
+        file = None
+        if found is None or found[0] != task.input_hash:
+            row = journal.get(task.input_hash)
+            found, file = ((task.input_hash, row), "") if row is not None else (None, None)
         if found is not None and found[0] == task.input_hash and not found[1].get(
                 "retryable"):
-            tally.rows[task.index] = {**found[1], **place(task), "resumed": True}
+            tally.add(task.index, {**found[1], **place(task, file), "resumed": True})
             tally.resumed += 1
         else:
             pending.append(task)
@@ -140,21 +207,29 @@ def _resume(folder: Path, tasks: list[Task], force: bool) -> tuple[_Tally, list[
 
 
 def _dispatch(pending: list[Task], folder: Path, executor: Executor, tally: _Tally,
-              display: Progress) -> Interrupted | None:
-    """Run ``pending`` on ``executor``, counting each result as it arrives; return the
-    interrupt that stopped it, if one did."""
+              display: Progress, journal: Journal | None) -> Interrupted | None:
+    """Run ``pending`` on ``executor``, counting each result as it arrives (and keeping
+    its row in ``journal``, a summary-only sweep's record); return the interrupt that
+    stopped it, if one did."""
     try:
         with raising(), executor if pending else contextlib.nullcontext():
             # After connecting (a wrong --scheduler fails first) and while a LocalCluster
             # starts; before any task is submitted.
             if pending:
                 warm_compiled_cache(pending)
-            results = executor.imap_unordered(execute_task, pending,
-                                              str(folder)) if pending else ()
+            sizes = ChunkSizes(executor.workers)  # a remote cluster's, once connected
+            # Task files unless the rows go to a journal (a summary-only sweep).
+            results = executor.imap_unordered(execute_task, pending, str(folder),
+                                              journal is None,
+                                              chunksize=sizes) if pending else ()
             display(len(tally.rows), 0, force=True)
             for position, row, error in results:
                 if _count(pending[position], row, error, tally):
-                    display(len(tally.rows), tally.failed())
+                    sizes.observe(row)
+                    if journal is not None and not row.get("unpublished") and \
+                            row["status"] != Status.INTERRUPTED:
+                        journal.append(row)
+                    display(len(tally.rows), tally.failed)
     except (Interrupted, KeyboardInterrupt) as exc:
         clear_pending()  # handled here: the summary says the sweep was interrupted
         return as_interrupted(exc)
@@ -172,11 +247,12 @@ def _count(task: Task, row: dict | None, error: BaseException | None, tally: _Ta
     if error is not None:
         row = new_row(task, Status.FAILED, f"internal error in the worker: "
                       f"{type(error).__name__}: {error}")
+        row["unpublished"] = True  # not a result: a re-run computes it
     if row.get("not_run"):
         tally.unwritten.append(row)  # no row: a re-run computes it
         return False
     if row["status"] != Status.INTERRUPTED:
-        tally.rows[task.index] = {**row, "resumed": False}
+        tally.add(task.index, {**row, "resumed": False})
         tally.executed += 1
     return True
 
@@ -186,14 +262,15 @@ def _list_published(folder: Path, tasks: list[Task], tally: _Tally,
     """Tasks that finished while the driver was stopping, or whose worker died after
     publishing its file (their row never arrived), are results like any other: list them
     (a task found here was not lost)."""
+    names = set(os.listdir(folder))
     for task in tasks:
-        if task.index in tally.rows:
+        if task.index in tally.rows or task.file_name not in names:
             continue
         path = folder / task.file_name
         found = read_result_row(path)
         if found is not None and found[0] == task.input_hash:
             fresh = path.stat().st_mtime >= wall_started
-            tally.rows[task.index] = {**found[1], **place(task), "resumed": not fresh}
+            tally.add(task.index, {**found[1], **place(task), "resumed": not fresh})
             tally.executed += fresh
             tally.resumed += not fresh
 

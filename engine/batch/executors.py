@@ -7,7 +7,10 @@ and stops what is running. Dask is an optional dependency (``pip install 'cdyn[d
 and is imported only here, and only when a Dask executor is created.
 
 An executor knows nothing of sweeps: the function it runs and the initialiser of its
-worker processes are given to it (:func:`make_executor`, the constructors).
+worker processes are given to it (:func:`make_executor`, the constructors). Items travel
+in chunks (``chunksize``): one submission, one pickle (objects the items share, such as a
+spec's text, are pickled once per chunk) and one result message per chunk instead of per
+item, which is what the inter-process round trip costs when an item takes milliseconds.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 
+from cdyn.engine.batch.watchdog import watch_parent
 from cdyn.engine.errors import UsageError
 from cdyn.engine.interrupts import deferred, ignored
 
@@ -32,6 +36,42 @@ _ADDRESS_RE = re.compile(r"^(tcp|tls|ucx|inproc|ws|wss)://[^\s/]+(:\d+)?/?$|^[\w
 class WorkerLost(Exception):
     """A task did not run to the end because its worker process died (or the pool broke);
     the task itself did not fail, and a re-run computes it."""
+
+
+#: How many items go into the next chunk: an int, or a callable of the number of items
+#: not yet submitted (the driver sizes chunks from the task times it has seen).
+ChunkSize = int | Callable[[int], int]
+
+
+def run_chunk(fn: Callable, chunk: list, *args) -> list[tuple]:
+    """``[(result, error), ...]`` of ``fn(item, *args)`` for each item of ``chunk``, in
+    order: an item's exception is its ``error`` and the others go on (as one item per
+    submission would)."""
+    out = []
+    for item in chunk:
+        try:
+            out.append((fn(item, *args), None))
+        except Exception as exc:
+            out.append((None, exc))
+    return out
+
+
+def _chunks(items: list, chunksize: ChunkSize) -> Iterator[list[tuple[int, object]]]:
+    """``items`` with their positions, in order, cut into chunks of ``chunksize``."""
+    position = 0
+    while position < len(items):
+        size = chunksize(len(items) - position) if callable(chunksize) else chunksize
+        size = max(1, int(size))
+        yield list(enumerate(items[position:position + size], start=position))
+        position += size
+
+
+def start_worker(parent: int, initializer: Callable[[], None] | None) -> None:
+    """Initialiser of a local pool's workers: exit when process ``parent`` (the driver)
+    dies, even by SIGKILL (:mod:`.watchdog`), then run ``initializer``."""
+    if initializer is not None:
+        initializer()
+    watch_parent(parent)
 
 
 class Executor(ABC):
@@ -71,11 +111,12 @@ class Executor(ABC):
         """Start the workers (or connect)."""
 
     @abstractmethod
-    def imap_unordered(self, fn: Callable, items: list, *args) -> Iterator[tuple]:
-        """Yield ``(position, result, error)`` for each item as it finishes.
+    def imap_unordered(self, fn: Callable, items: list, *args,
+                       chunksize: ChunkSize = 1) -> Iterator[tuple]:
+        """Yield ``(position, result, error)`` for each item as its chunk finishes.
 
         ``error`` is the exception ``fn`` raised (``result`` is then None); the executor
-        goes on with the other items."""
+        goes on with the other items. ``chunksize`` items go to a worker at a time."""
 
     @abstractmethod
     def cancel(self) -> None:
@@ -127,52 +168,64 @@ class LocalPoolExecutor(Executor):
         if self.initializer is not None:
             ctx.set_forkserver_preload([self.initializer.__module__])
         self._cancelled = False
+        # The workers watch this process: killed with SIGKILL, it leaves no worker (and so
+        # no forkserver) behind.
         self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
-                                         initializer=self.initializer)
+                                         initializer=start_worker,
+                                         initargs=(os.getpid(), self.initializer))
 
-    def imap_unordered(self, fn, items, *args):
+    def imap_unordered(self, fn, items, *args, chunksize: ChunkSize = 1):
         """See :meth:`Executor.imap_unordered`.
 
-        At most ``workers`` items are submitted at a time, so every unfinished submitted
-        item is running on a worker. When a worker dies (OOM killer, SIGKILL) the pool
-        breaks: the items it was running are lost (``WorkerLost``: not run, a re-run
-        computes them), the pool is started again and the items not yet submitted go on
-        (one dead worker does not lose the whole queue)."""
+        At most ``workers`` chunks are submitted at a time, so every unfinished submitted
+        chunk is running on a worker. When a worker dies (OOM killer, SIGKILL) the pool
+        breaks: the items of the chunks it was running are lost (``WorkerLost``: not run,
+        a re-run computes them), the pool is started again and the items not yet
+        submitted go on (one dead worker does not lose the whole queue)."""
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
-        queue = list(enumerate(items))
-        queue.reverse()  # pop() from the end: items in order
+        chunks = _chunks(items, chunksize)
+        retry: list = []  # a chunk whose submission found the pool broken
         running: dict = {}
-        while queue or running:
-            while queue and len(running) < self.workers:
-                position, item = queue.pop()
-                try:
-                    future = self._pool.submit(fn, item, *args)
-                except BrokenProcessPool:
-                    queue.append((position, item))
+        while True:
+            while len(running) < self.workers:
+                chunk = retry.pop() if retry else next(chunks, None)
+                if chunk is None:
                     break
-                running[future] = position
+                try:
+                    future = self._pool.submit(run_chunk, fn, [i for _, i in chunk], *args)
+                except BrokenProcessPool:
+                    retry.append(chunk)
+                    break
+                running[future] = chunk
+            if not running and not retry:
+                return
             self._futures = list(running)
-            if running:
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-            else:
-                done = set()
+            done = wait(running, return_when=FIRST_COMPLETED)[0] if running else set()
             broken = False
             for future in done:
-                position = running.pop(future)
+                chunk = running.pop(future)
                 error = future.exception()
                 if isinstance(error, BrokenProcessPool):
                     broken = True
                     error = WorkerLost(f"a worker process died ({error})")
-                yield position, (None if error else future.result()), error
-            if broken or (not running and queue and self._is_broken()):
-                # The items running on the broken pool all fail with BrokenProcessPool.
+                if error is not None:
+                    for position, _ in chunk:
+                        yield position, None, error
+                    continue
+                for (position, _), (result, item_error) in zip(chunk, future.result(),
+                                                               strict=True):
+                    yield position, result, item_error
+            if broken or (not running and retry and self._is_broken()):
+                # The chunks running on the broken pool all fail with BrokenProcessPool.
                 for future in list(running):
-                    position = running.pop(future)
-                    yield position, None, WorkerLost("a worker process died (the pool "
-                                                     "broke while this task ran)")
-                if self._cancelled or not queue:
+                    for position, _ in running.pop(future):
+                        yield position, None, WorkerLost("a worker process died (the pool "
+                                                         "broke while this task ran)")
+                if self._cancelled:
+                    retry.clear()
+                    chunks = iter(())
                     continue
                 self._restart()
 
@@ -275,20 +328,40 @@ class DaskExecutor(Executor):
             self.close()
             raise UsageError(f"--scheduler {self.address}: cannot connect: {exc}") from None
 
-    def imap_unordered(self, fn, items, *args):
+    def imap_unordered(self, fn, items, *args, chunksize: ChunkSize = 1):
+        """See :meth:`Executor.imap_unordered`. Two chunks per worker are in flight (the
+        next one is cut, and ``chunksize`` asked, when one finishes), so a worker never
+        waits for the driver and chunk sizes can follow the task times."""
         import distributed
 
-        # pure=False: a re-run must execute again (the result files decide what is done).
-        futures = {self._client.submit(fn, item, *args, pure=False): i
-                   for i, item in enumerate(items)}
+        chunks = _chunks(items, chunksize)
+        futures: dict = {}
+        pending = distributed.as_completed()
+
+        def submit() -> None:
+            chunk = next(chunks, None)
+            if chunk is not None:
+                # pure=False: a re-run must execute again (the results decide what is done).
+                future = self._client.submit(run_chunk, fn, [i for _, i in chunk], *args,
+                                             pure=False)
+                futures[future] = chunk
+                pending.add(future)
+
+        for _ in range(2 * self.workers):
+            submit()
         self._futures = list(futures)
-        for future in distributed.as_completed(futures):
+        for future in pending:
+            chunk = futures.pop(future)
+            submit()
+            self._futures = list(futures)
             try:
-                yield futures[future], future.result(), None
+                results = future.result()
             except distributed.KilledWorker as exc:
-                yield futures[future], None, WorkerLost(f"Dask worker died ({exc})")
-            except Exception as exc:  # the task's own exception, re-raised by Dask
-                yield futures[future], None, exc
+                results = [(None, WorkerLost(f"Dask worker died ({exc})"))] * len(chunk)
+            except Exception as exc:  # raised by Dask itself (run_chunk keeps the tasks')
+                results = [(None, exc)] * len(chunk)
+            for (position, _), (result, error) in zip(chunk, results, strict=True):
+                yield position, result, error
 
     def cancel(self) -> None:
         # The scheduler logs the cancelled keys' lost results as errors; after a cancel

@@ -58,17 +58,20 @@ def adopt_moved_results(folder: Path, tasks: list[Task]) -> int:
     int
         Number of files renamed.
     """
+    present = {name for name in os.listdir(folder) if name.endswith(".h5")
+               and not name.startswith(TMP_PREFIX)}
     names = {t.file_name for t in tasks}
+    others = present - names
+    if not others:  # every file is some task's own (or there is none: summary-only)
+        return 0
     wanted = {}
     for task in tasks:
-        if not (folder / task.file_name).exists():
+        if task.file_name not in present:
             wanted.setdefault((task.label, task.input_hash[:10]), task)
     if not wanted:
         return 0
     moved = 0
-    for path in sorted(folder.glob("*.h5")):
-        if path.name in names or path.name.startswith(TMP_PREFIX):
-            continue
+    for path in sorted(folder / name for name in others):
         # The name is LABEL-INDEX-HASH.h5 (Task.file_name); the label may hold dashes.
         head, _, digest = path.stem.rpartition("-")
         label, _, index = head.rpartition("-")

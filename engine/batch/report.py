@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cdyn.engine.batch.journal import JOURNAL
 from cdyn.engine.batch.plan import SEED_FILE
 from cdyn.engine.batch.rows import Status, format_inputs
 from cdyn.engine.batch.summary import SUMMARY_CSV, SUMMARY_H5
@@ -33,6 +34,8 @@ class SweepOutcome:
         computes them).
     unwritten : list of dict
         Rows of tasks whose result could not be written (not run).
+    summary_only : bool
+        No file per task was written (the rows are in the journal and the summary).
     """
 
     folder: Path
@@ -48,6 +51,7 @@ class SweepOutcome:
     seed: int | None = None
     seed_origin: str = ""
     unwritten: list = field(default_factory=list)
+    summary_only: bool = False
 
 
 def status_table(outcome: SweepOutcome) -> str:
@@ -66,7 +70,9 @@ def status_table(outcome: SweepOutcome) -> str:
                  "chosen": f", chosen now and kept in {SEED_FILE}"}.get(outcome.seed_origin, "")
         lines.append(f"  seed         {outcome.seed}{where} (a re-run on this folder draws the "
                      f"same samples; elsewhere give --seed {outcome.seed})")
-    lines.append(f"  summary      {outcome.folder / SUMMARY_H5}, {SUMMARY_CSV}")
+    lines.append(f"  summary      {outcome.folder / SUMMARY_H5}, {SUMMARY_CSV}" + (
+        f" (no task files: --summary-only; rows as they came in {JOURNAL})"
+        if outcome.summary_only else ""))
     lines.append(f"  time         {outcome.elapsed_s:.2f} s, {outcome.executed} executed "
                  f"({rate:.2f} tasks/s)")
     lines += _listed(outcome)

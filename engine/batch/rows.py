@@ -35,18 +35,21 @@ ROW_ATTR = "sweep_row"
 RETRYABLE_ATTR = "sweep_retryable"
 
 
-def new_row(task: Task, status: Status, message: str) -> dict:
-    """The row of ``task`` with no metrics yet."""
-    return {"index": task.index, "file": task.file_name, "spec": task.spec_name,
+def new_row(task: Task, status: Status, message: str, with_file: bool = True) -> dict:
+    """The row of ``task`` with no metrics yet (``file`` empty in a summary-only sweep,
+    which writes no task file)."""
+    return {"index": task.index, "file": task.file_name if with_file else "",
+            "spec": task.spec_name,
             "task": task.kind, "status": status, "message": message,
             "inputs": task.inputs(), "metrics": {}, "cost": {}, "verdicts": {},
             "input_hash": task.input_hash}
 
 
-def place(task: Task) -> dict:
+def place(task: Task, file: str | None = None) -> dict:
     """Where a row read back belongs in this sweep (it may have been computed at another
-    index of an earlier sweep of the same folder)."""
-    return {"index": task.index, "file": task.file_name}
+    index of an earlier sweep of the same folder): its index, and its file (``file``: the
+    one it was read from, "" for a row of the journal; default the task's own name)."""
+    return {"index": task.index, "file": task.file_name if file is None else file}
 
 
 def row_attrs(task: Task, row: dict) -> dict:

@@ -16,7 +16,7 @@ import dataclasses
 import hashlib
 import json
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 from cdyn.engine import __version__
 from cdyn.engine.batch.plan import SweepPlan
@@ -62,9 +62,10 @@ class Task:
     label: str = "task"
     swept: tuple = ()
 
-    @property
+    @cached_property
     def input_hash(self) -> str:
-        """SHA-256 (hex) of everything the task's result depends on.
+        """SHA-256 (hex) of everything the task's result depends on (computed once per
+        task object: a sweep asks for it several times per task).
 
         The spec's ``sweep:`` section is left out, so that adding samples or grid points
         to it keeps the results already computed."""

@@ -1,9 +1,12 @@
-"""The worker side of a sweep: run one task and publish its result file.
+"""The worker side of a sweep: run one task and publish its result file (or, in a
+summary-only sweep, only return its row).
 
 The worker writes a staging file (through the atomic writers of :mod:`cdyn.engine.io`),
 adds the input hash and its summary row to the root attributes, fsyncs and renames it onto
 the final name: a result is complete or absent, never half-written, and two workers never
-write one file. :func:`worker_init` is the initialiser of local worker processes (the
+write one file. Each worker process derives the model of a spec once and reuses it, with
+its compiled library and initial states, for every later task of that spec
+(:mod:`.reuse`). :func:`worker_init` is the initialiser of local worker processes (the
 driver hands it to the executor).
 """
 
@@ -21,15 +24,16 @@ from pathlib import Path
 from cdyn.engine import __version__
 from cdyn.engine.analysis.classify import analyze, write
 from cdyn.engine.analysis.verdicts import VERDICTS
+from cdyn.engine.batch.reuse import WorkerCache
 from cdyn.engine.batch.rows import Status, new_row, row_attrs
 from cdyn.engine.batch.tasks import FORMAT_VERSION, Task
 from cdyn.engine.errors import EXIT_SIGTERM, CdynError, SpecError, UsageError
 from cdyn.engine.integrate.trajectory import WorkLimit
-from cdyn.engine.interrupts import Interrupted, worker_handlers
+from cdyn.engine.interrupts import Interrupted, clear_pending, raising, worker_handlers
 from cdyn.engine.io.hdf5 import TMP_PREFIX, set_attrs, write_atomic
 from cdyn.engine.io.records import publish_with_attrs
 from cdyn.engine.run.request import RunRequest
-from cdyn.engine.run.simulate import run
+from cdyn.engine.run.simulate import Simulation, run, simulate
 
 #: Format of the record a task writes when it fails before producing a result.
 FAILURE_FORMAT = "cdyn.sweep-failure"
@@ -50,6 +54,8 @@ class WorkerTerminated(BaseException):
 #: State of this worker process: whether a task runs, whether the process is a local pool
 #: worker (it exits after a stop instead of taking the next task), the sweep folder.
 _ACTIVE: dict = {"task": False, "pool_worker": False, "folder": None}
+#: The models, libraries and initial states this process derived (see :mod:`.reuse`).
+CACHE = WorkerCache()
 
 
 def _worker_sigterm(signum, frame):
@@ -87,8 +93,11 @@ def worker_init() -> None:
     _ACTIVE["pool_worker"] = True
 
 
-def execute_task(task: Task, folder: str) -> dict:
+def execute_task(task: Task, folder: str, files: bool = True) -> dict:
     """Run one task and publish its result file; return its summary row.
+
+    With ``files=False`` (a summary-only sweep) nothing is written: the row is the whole
+    result (the driver keeps it in the folder's row journal and the summary).
 
     Never raises for a task's own failure (bad parameter value, numerical failure): the row
     (and a small failure record under the result's name) says ``failed`` and why. An
@@ -111,12 +120,12 @@ def execute_task(task: Task, folder: str) -> dict:
     # file another process (a reused pid, another host on a shared folder) still writes.
     stage = final.with_name(f"{TMP_PREFIX}{final.name}.{os.getpid()}."
                             f"{uuid.uuid4().hex[:12]}.stage.h5")
-    row = new_row(task, Status.FAILED, "")
+    row = new_row(task, Status.FAILED, "", with_file=files)
     _ACTIVE["task"], _ACTIVE["folder"] = True, str(folder)
     stopped = False  # a signal stopped this worker: it exits after cleaning up
     try:
         try:
-            _compute(task, stage, row)
+            _compute(task, stage if files else None, row)
         except Interrupted:  # outside the integration (setup, the write): not a result
             row["status"] = Status.INTERRUPTED
         except CdynError as exc:
@@ -134,7 +143,7 @@ def execute_task(task: Task, folder: str) -> dict:
             stopped = True
             return row
         row["cost"]["wall_s"] = time.perf_counter() - started
-        return _publish(task, stage, final, row)
+        return _publish(task, stage, final, row) if files else row
     except BaseException:  # WorkerTerminated, KeyboardInterrupt, SystemExit
         stopped = True
         raise
@@ -147,8 +156,8 @@ def execute_task(task: Task, folder: str) -> dict:
             os._exit(EXIT_SIGTERM)
 
 
-def _compute(task: Task, stage: Path, row: dict) -> None:
-    """Compute the task into ``stage``, filling ``row``."""
+def _compute(task: Task, stage: Path | None, row: dict) -> None:
+    """Compute the task into ``stage`` (None: write nothing), filling ``row``."""
     spec = task.load()
     if task.kind == "run":
         _run_task(spec, task, stage, row)
@@ -178,17 +187,32 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) <= MESSAGE_LIMIT else text[:MESSAGE_LIMIT] + "..."
 
 
-def _run_task(spec, task: Task, stage: Path, row: dict) -> None:
-    result = run(spec, stage, RunRequest(**task.request), progress=False)
-    if result.status == Status.INTERRUPTED:
+def _run_task(spec, task: Task, stage: Path | None, row: dict) -> None:
+    """Run the task on the worker's shared model of its spec (:data:`CACHE`); write the
+    result file to ``stage`` unless it is None."""
+    request = RunRequest(**task.request)
+    model, state = CACHE.model(spec)
+
+    def keep(sim: Simulation) -> None:
+        CACHE.keep(spec, model, sim.state, sim.library)
+
+    if stage is None:
+        status, message, limit, metrics, solver = _simulate_only(spec, request, model,
+                                                                 state, keep)
+    else:
+        result = run(spec, stage, request, progress=False, model=model, state=state,
+                     on_simulation=keep)
+        status, message, limit = result.status, result.message, result.limit
+        metrics, solver = result.summary["metrics"], result.summary["solver"]
+    if status == Status.INTERRUPTED:
         row["status"] = Status.INTERRUPTED
         return
-    s = result.summary
-    solver = s["solver"]
-    row.update(status=Status(result.status), message=result.message)
-    if _budget_stop(result):
+    row.update(status=Status(status), message=message)
+    if status == Status.FAILED and limit == WorkLimit.MAX_WALL_TIME:
+        # How far a run gets in its wall-time budget (simulate.max_wall_time) depends on
+        # the machine's load: resume computes it again.
         row["retryable"] = True
-    row["metrics"] = {k: float(v) for k, v in s["metrics"].items()}
+    row["metrics"] = {k: float(v) for k, v in metrics.items()}
     row["cost"] = {"n_steps": int(solver["n_steps"]), "nfev": int(solver["nfev"]),
                    "setup_s": float(solver["setup_s"]),
                    "integrate_s": float(solver["integrate_s"]),
@@ -196,16 +220,33 @@ def _run_task(spec, task: Task, stage: Path, row: dict) -> None:
     row["backend"] = solver["backend"]
 
 
-def _budget_stop(result) -> bool:
-    """Whether a run stopped at its wall-time budget (``simulate.max_wall_time``): how far
-    it gets depends on the machine's load, so resume computes it again."""
-    return result.status == Status.FAILED and result.limit == WorkLimit.MAX_WALL_TIME
+def _simulate_only(spec, request: RunRequest, model, state, keep) -> tuple:
+    """A run with nothing written: (status, message, limit, metrics, solver info).
+
+    As :func:`cdyn.engine.run.simulate.run` minus the write: SIGINT/SIGTERM outside the
+    integration raise Interrupted (not a result), inside it the run ends ``interrupted``;
+    a streamed run's spool files are removed."""
+    clear_pending()
+    with raising():
+        try:
+            sim = simulate(spec, request, progress=False, model=model, stream=True,
+                           state=state)
+        except Interrupted:
+            clear_pending()
+            raise
+        try:
+            keep(sim)
+            traj = sim.traj
+            return traj.status, traj.message, traj.limit, sim.metrics, sim.solver_info
+        finally:
+            sim.close()
 
 
-def _equilibria_task(spec, stage: Path, row: dict) -> None:
+def _equilibria_task(spec, stage: Path | None, row: dict) -> None:
     t0 = time.perf_counter()
     doc, notes = analyze(spec)
-    write(doc, notes, stage, spec)
+    if stage is not None:
+        write(doc, notes, stage, spec)
     counts = Counter(s["verdict"] for s in doc["sets"])
     # Every verdict gets a column (zero when absent), so summaries of sweeps line up.
     row["verdicts"] = {v: int(counts.get(v, 0)) for v in VERDICTS}
