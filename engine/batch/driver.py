@@ -41,7 +41,7 @@ from cdyn.engine.interrupts import Interrupted, as_interrupted, clear_pending, i
 #: older ones by their mtime (st_mtime granularity: a margin, not a race).
 MTIME_MARGIN_S = 1.0
 #: Seconds of work a chunk of tasks aims at (see ChunkSizes).
-CHUNK_S = 0.5
+CHUNK_S = 1.0
 #: Most tasks in one chunk.
 MAX_CHUNK = 256
 

@@ -16,6 +16,7 @@ item, which is what the inter-process round trip costs when an item takes millis
 from __future__ import annotations
 
 import contextlib
+import importlib
 import logging
 import os
 import re
@@ -64,6 +65,11 @@ def _chunks(items: list, chunksize: ChunkSize) -> Iterator[list[tuple[int, objec
         size = max(1, int(size))
         yield list(enumerate(items[position:position + size], start=position))
         position += size
+
+
+def _import(module: str) -> None:
+    """Import ``module`` (in a Dask worker, before its first task)."""
+    importlib.import_module(module)
 
 
 def start_worker(parent: int, initializer: Callable[[], None] | None) -> None:
@@ -288,9 +294,14 @@ class DaskExecutor(Executor):
     (a shared file system) and, to reuse compiled models, a shared ``$CDYN_CACHE_DIR``.
     A running Dask task cannot be stopped; on cancel the remote ones finish (atomically)
     on their own.
+
+    ``preload`` names a module every worker starts importing as soon as the client is
+    connected (the sweep's worker module: sympy, scipy and cdyn's engine), while the
+    driver prepares the sweep, instead of on each worker's first task.
     """
 
-    def __init__(self, address: str, workers: int | None = None, timeout: float = 10.0):
+    def __init__(self, address: str, workers: int | None = None, timeout: float = 10.0,
+                 preload: str | None = None):
         address = address.strip()
         if address != "local" and not _ADDRESS_RE.match(address):
             raise UsageError(f"--scheduler: expected 'local' or a scheduler address such as "
@@ -304,6 +315,8 @@ class DaskExecutor(Executor):
         self.workers = max(1, int(workers or os.cpu_count() or 1))
         self.local = address == "local"
         self.timeout = timeout
+        self.preload = preload
+        self._preloading: list = []
         self._cluster = None
         self._client = None
         self._futures: list = []
@@ -327,6 +340,13 @@ class DaskExecutor(Executor):
         except OSError as exc:
             self.close()
             raise UsageError(f"--scheduler {self.address}: cannot connect: {exc}") from None
+        if self.preload:
+            with contextlib.suppress(Exception):  # only saves time; a task imports it too
+                # One task per worker (kept: a released future would be cancelled).
+                self._preloading = [
+                    self._client.submit(_import, self.preload, workers=[address],
+                                        pure=False)
+                    for address in self._client.scheduler_info().get("workers", {})]
 
     def imap_unordered(self, fn, items, *args, chunksize: ChunkSize = 1):
         """See :meth:`Executor.imap_unordered`. Two chunks per worker are in flight (the
@@ -390,7 +410,8 @@ def make_executor(workers: int | None = None, scheduler: str | None = None,
     """The executor of ``cdyn sweep``: a local pool, or Dask when ``scheduler`` is given.
 
     ``initializer`` runs in each local worker process as it starts (Dask workers are not
-    started by cdyn: a LocalCluster's inherit an ignored SIGINT instead).
+    started by cdyn: a LocalCluster's inherit an ignored SIGINT instead; they import the
+    initialiser's module as soon as they are connected).
 
     Raises
     ------
@@ -400,7 +421,8 @@ def make_executor(workers: int | None = None, scheduler: str | None = None,
     if workers is not None and workers < 1:
         raise UsageError(f"--workers: must be at least 1, got {workers}")
     if scheduler is not None:
-        return DaskExecutor(scheduler, workers)
+        return DaskExecutor(scheduler, workers, preload=getattr(initializer, "__module__",
+                                                                None))
     return LocalPoolExecutor(workers, initializer)
 
 
