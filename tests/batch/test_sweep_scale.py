@@ -221,6 +221,37 @@ def test_summary_only_writes_no_task_file_and_resumes_from_its_journal(tmp_path,
     assert forced.executed == 8 and len((out / JOURNAL).read_text().splitlines()) == 8
 
 
+def test_summary_only_sigint_writes_the_summary_and_resume_completes(tmp_path, env):
+    """Ctrl-C of a summary-only sweep: exit 130, the summary lists exactly the rows of the
+    journal (all_done false), no temporary file; the same command resumes those rows and
+    computes the rest."""
+    spec = write_spec(tmp_path, SLOW, "slow.yaml")
+    out = tmp_path / "out"
+    args = [str(CDYN), "sweep", str(spec), "--grid", "k=-2:-1:12", "--workers", "2", "-o",
+            str(out), "--quiet", "--summary-only"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
+    deadline = time.monotonic() + 120
+    while len(read_journal(out)) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the sweep ended before the signal (make tasks longer)"
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stdout + stderr
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["summary.h5", "summary.csv", JOURNAL])
+    journal = read_journal(out)
+    with h5py.File(out / "summary.h5", "r") as f:
+        assert not f.attrs["all_done"]
+        assert sorted(f["index"][()].tolist()) == sorted(r["index"] for r in journal.values())
+    assert 2 <= len(journal) < 12
+    again = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert f"(resumed)    {len(journal):>7}" in again.stdout
+    with h5py.File(out / "summary.h5", "r") as f:
+        assert f.attrs["all_done"] and f["index"][()].tolist() == list(range(12))
+
+
 def test_summary_only_through_the_cli_says_so(tmp_path, env):
     out = tmp_path / "out"
     result = subprocess.run([str(CDYN), "sweep", str(EX01), "--grid", "k1=1,2", "--t-end",

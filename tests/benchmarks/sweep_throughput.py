@@ -12,6 +12,10 @@ warm compiled-model cache, and reports for each executor:
 For scale it also times `cdyn run` once per task in a shell loop (one process per task).
 
     .venv/bin/python tests/benchmarks/sweep_throughput.py [--tasks 64] [--workers 2]
+        [--summary-only]
+
+The 2000-task rows of `make bench` (Example 1, t_end = 10, against the target of 200
+tasks/s) are in bench_sweep.py.
 """
 
 from __future__ import annotations
@@ -31,8 +35,8 @@ CDYN = Path(sys.executable).parent / "cdyn"
 SPEC = ROOT / "specs" / "paper" / "ex08a_parabola_autonomous.yaml"
 
 
-def sweep(out: Path, n_tasks: int, workers: int, scheduler: str | None, t_end: float
-          ) -> tuple[float, float, int]:
+def sweep(out: Path, n_tasks: int, workers: int, scheduler: str | None, t_end: float,
+          summary_only: bool = False) -> tuple[float, float, int]:
     """(process wall time, driver-reported tasks/s, tasks) of one fresh sweep of ~n_tasks."""
     side = max(1, round(n_tasks ** 0.5))
     other = max(1, n_tasks // side)
@@ -41,6 +45,8 @@ def sweep(out: Path, n_tasks: int, workers: int, scheduler: str | None, t_end: f
             str(t_end), "--quiet"]
     if scheduler:
         args += ["--scheduler", scheduler]
+    if summary_only:
+        args.append("--summary-only")
     shutil.rmtree(out, ignore_errors=True)
     started = time.perf_counter()
     proc = subprocess.run(args, capture_output=True, text=True, timeout=1800)
@@ -59,6 +65,8 @@ def main() -> None:
     parser.add_argument("--serial", type=int, default=4,
                         help="tasks of the one-process-per-task loop (0: skip)")
     parser.add_argument("--no-dask", action="store_true")
+    parser.add_argument("--summary-only", action="store_true",
+                        help="no task files, only the summary")
     args = parser.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="cdyn-sweep-bench-"))
     os.environ.setdefault("CDYN_CACHE_DIR", str(tmp / "cache"))
@@ -71,8 +79,10 @@ def main() -> None:
                                                                     "local")])
     for name, scheduler in executors:
         small = max(4, args.tasks // 4)
-        w1, _, n1 = sweep(tmp / "a", small, args.workers, scheduler, args.t_end)
-        w2, r2, n2 = sweep(tmp / "b", args.tasks, args.workers, scheduler, args.t_end)
+        w1, _, n1 = sweep(tmp / "a", small, args.workers, scheduler, args.t_end,
+                          args.summary_only)
+        w2, r2, n2 = sweep(tmp / "b", args.tasks, args.workers, scheduler, args.t_end,
+                           args.summary_only)
         steady = (n2 - n1) / (w2 - w1) if w2 > w1 else float("nan")
         print(f"{name:<22} {n2:>5} {w2:>8.2f} {n2 / w2:>8.2f} {steady:>15.2f}"
               f"   (driver: {r2:.2f} tasks/s; {n1} tasks: {w1:.2f} s)")
