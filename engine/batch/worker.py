@@ -114,7 +114,7 @@ def execute_task(task: Task, folder: str, files: bool = True) -> dict:
     dict
         The summary row (see :func:`cdyn.engine.batch.rows.new_row`).
     """
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     final = Path(folder) / task.file_name
     # pid (for _remove_own_temporaries) and a random part: never the name of a staging
     # file another process (a reused pid, another host on a shared folder) still writes.
@@ -143,6 +143,8 @@ def execute_task(task: Task, folder: str, files: bool = True) -> dict:
             stopped = True
             return row
         row["cost"]["wall_s"] = time.perf_counter() - started
+        # The worker's CPU time (all its threads): with wall_s, how loaded the machine was.
+        row["cost"]["cpu_s"] = time.process_time() - cpu_started
         return _publish(task, stage, final, row) if files else row
     except BaseException:  # WorkerTerminated, KeyboardInterrupt, SystemExit
         stopped = True

@@ -7,9 +7,10 @@ with a warm compiled-model cache.
 - Dask LocalCluster wall time over the local pool's, the same sweep, runs interleaved;
   target <= 1.5.
 
-The note of each row gives the median task time the workers measured (cost.wall_s of the
-summary) and the load average: on a loaded machine every figure is slower, and the ratio
-is the one to read.
+The note of each row gives the median task time the workers measured (cost.wall_s and
+cost.cpu_s of the summary) and the load average: on a loaded machine every figure is
+slower (wall_s far above cpu_s says the workers waited for a core), and the ratio is the
+one to read.
 """
 
 from __future__ import annotations
@@ -34,9 +35,9 @@ GRID = {False: (40, 50), True: (20, 25)}
 WORKERS = 2
 
 
-def _sweep(out: Path, env: dict, quick: bool, scheduler: str | None) -> tuple[float, float,
-                                                                               float]:
-    """(process wall time, the table's tasks/s, median task wall time) of one fresh sweep."""
+def _sweep(out: Path, env: dict, quick: bool, scheduler: str | None) -> tuple:
+    """(process wall time, the table's tasks/s, median task wall time, median task CPU
+    time) of one fresh sweep."""
     n1, n2 = GRID[quick]
     args = [CDYN, "sweep", str(EX01), "--grid", f"k1=0.5:1.5:{n1}", "--grid",
             f"k2=-1.5:-0.5:{n2}", "--t-end", "10", "-o", str(out), "--workers",
@@ -52,7 +53,8 @@ def _sweep(out: Path, env: dict, quick: bool, scheduler: str | None) -> tuple[fl
     rate = float(re.search(r"\(([\d.]+) tasks/s\)", proc.stdout).group(1))
     with h5py.File(out / "summary.h5", "r") as f:
         task_s = float(np.median(f["cost/wall_s"][()]))
-    return wall, rate, task_s
+        cpu_s = float(np.median(f["cost/cpu_s"][()]))
+    return wall, rate, task_s, cpu_s
 
 
 def rows(bench) -> None:
@@ -72,8 +74,10 @@ def rows(bench) -> None:
     load = os.getloadavg()[0]
     rate = statistics.median(r[1] for r in local)
     task_ms = 1e3 * statistics.median(r[2] for r in local)
+    cpu_ms = 1e3 * statistics.median(r[3] for r in local)
     bench.row(f"sweep ex01 {n_tasks} tasks, 2 workers", rate, "1/s", ">= 200", rate >= 200,
-              f"median task {task_ms:.1f} ms in the workers; load {load:.1f}")
+              f"median task {task_ms:.1f} ms wall, {cpu_ms:.2f} ms CPU in the workers; "
+              f"load {load:.1f}")
     ratio = statistics.median(d[0] for d in dask) / statistics.median(r[0] for r in local)
     bench.row("sweep ex01: Dask / local pool wall", ratio, "", "<= 1.5", ratio <= 1.5,
               f"{statistics.median(d[0] for d in dask):.1f} s vs "
