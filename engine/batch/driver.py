@@ -52,9 +52,9 @@ class ChunkSizes:
     an even share of what is left for twice the workers (the last chunks stay small, so
     every worker has work to the end).
 
-    In a summary-only sweep a stop loses the finished rows of the chunks in flight (two per
-    worker at most, about ``2 * CHUNK_S`` of work each worker); with task files nothing is
-    lost (each file is published as its task ends).
+    In a summary-only sweep a stop loses the finished rows of the chunks in flight (one per
+    worker on the local pool, two on Dask: about ``CHUNK_S`` of work each); with task files
+    nothing is lost (each file is published as its task ends).
     """
 
     def __init__(self, workers: int):
