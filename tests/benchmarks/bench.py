@@ -24,6 +24,7 @@ with --formulation constraint-velocity, compiled against the Python path.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import statistics
@@ -60,6 +61,12 @@ CHAIN = ROOT / "specs" / "families" / "chain.yaml"
 #: Start-up figures are the median of at least this many processes.
 CLI_REPEATS = 5
 BASELINE = HERE / "naive_baseline.py"
+
+
+#: The sections kept in their own modules, ``tests/benchmarks/bench_<name>.py``, each with a
+#: ``rows(bench)``: work-precision timing, dependent constraint sets and RK45 in C, sweep
+#: throughput.
+SECTIONS = ("wp", "rank", "sweep")
 
 
 def timed(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
@@ -297,7 +304,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="chain N = 10, 50 only; fewer runs")
     ap.add_argument("--sizes", default=None, help="chain sizes, e.g. 10,50,200")
     ap.add_argument("--skip", default="",
-                    help="comma list of sections: cli,ex01,stiff,cv,chain,drift,wp,rank")
+                    help="comma list of sections: cli,ex01,stiff,cv,chain,drift, and "
+                         + ",".join(SECTIONS))
     ap.add_argument("--baseline-all", action="store_true",
                     help="also time the baseline for chain N < 50")
     ap.add_argument("--strict", action="store_true", help="exit 1 when a target is missed")
@@ -325,12 +333,9 @@ def main(argv=None) -> int:
             bench.chain(sizes)
         if "drift" not in skip:
             drift_chain_rows(bench)
-        if "wp" not in skip:
-            from bench_wp import rows as workprecision_rows
-            workprecision_rows(bench)
-        if "rank" not in skip:  # dependent constraint sets and RK45 in C
-            from bench_rank import rows as rank_rows
-            rank_rows(bench)
+        for section in SECTIONS:  # each in its own module bench_<section>.py: rows(bench)
+            if section not in skip:
+                importlib.import_module(f"bench_{section}").rows(bench)
     missed = [r["name"] for r in bench.rows if r["ok"] is False]
     print(f"\n{len([r for r in bench.rows if r['ok']])} targets met, {len(missed)} missed"
           + (": " + "; ".join(missed) if missed else ""))
