@@ -17,7 +17,7 @@ from typing import Annotated
 
 import typer
 
-from cdyn.cli import animate_command
+from cdyn.cli import animate_command, cache_command
 
 # Exit codes are defined once, with the errors that carry them (errors.py imports nothing).
 from cdyn.engine.errors import EXIT_INTERNAL, EXIT_SIGINT
@@ -359,6 +359,7 @@ def plot(
 
 
 animate_command.register(app, _handle_errors)
+cache_command.register(app, _handle_errors)
 
 
 WorkersOpt = Annotated[int | None, typer.Option(
@@ -454,34 +455,6 @@ def batch(
         outcome = run_sweep(tasks, output, make_executor(workers, scheduler, worker_init),
                             force=force, progress=not quiet)
     _sweep_finish(outcome)
-
-
-cache_app = typer.Typer(help="The cache of compiled models and warm-run manifests (the user "
-                        "cache folder).",
-                        no_args_is_help=True, rich_markup_mode=None)
-app.add_typer(cache_app, name="cache")
-
-
-@cache_app.command("info")
-def cache_info() -> None:
-    """Show the cache folder, the C compiler and the cached builds."""
-    with _handle_errors():
-        from cdyn.engine.compiled.cache import describe
-
-        d = describe()
-        typer.echo(f"folder    {d['folder']}\ncompiler  {d['compiler']}\n"
-                   f"entries   {d['entries']} ({d['bytes'] / 1e6:.1f} MB)\n"
-                   f"warm runs {d['manifests']} manifests ({d['manifest_bytes'] / 1e3:.1f} kB)")
-
-
-@cache_app.command("clear")
-def cache_clear() -> None:
-    """Remove every compiled model and warm-run manifest (rebuilt on the next run)."""
-    with _handle_errors():
-        from cdyn.engine.compiled.cache import cache_dir, clear_cache
-
-        count, size = clear_cache()
-        typer.echo(f"removed {count} files ({size / 1e6:.1f} MB) from {cache_dir()}")
 
 
 def _run_summary(result) -> str:

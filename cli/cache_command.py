@@ -1,0 +1,41 @@
+"""`cdyn cache info` and `cdyn cache clear`: the command-line face of
+:mod:`cdyn.engine.compiled.cache`.
+
+Registered on the application by :func:`register` (``cli/main.py`` calls it with its
+error handler), so that this module imports nothing of ``cli/main.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import typer
+
+
+def register(app: typer.Typer, handle_errors: Callable) -> None:
+    """Add the ``cache`` command group to ``app``; ``handle_errors`` maps errors to exit
+    codes."""
+    cache_app = typer.Typer(help="The cache of compiled models and warm-run manifests (the "
+                            "user cache folder).", no_args_is_help=True, rich_markup_mode=None)
+    app.add_typer(cache_app, name="cache")
+
+    @cache_app.command("info")
+    def cache_info() -> None:
+        """Show the cache folder, the C compiler and the cached builds."""
+        with handle_errors():
+            from cdyn.engine.compiled.cache import describe
+
+            d = describe()
+            typer.echo(f"folder    {d['folder']}\ncompiler  {d['compiler']}\n"
+                       f"entries   {d['entries']} ({d['bytes'] / 1e6:.1f} MB)\n"
+                       f"warm runs {d['manifests']} manifests "
+                       f"({d['manifest_bytes'] / 1e3:.1f} kB)")
+
+    @cache_app.command("clear")
+    def cache_clear() -> None:
+        """Remove every compiled model and warm-run manifest (rebuilt on the next run)."""
+        with handle_errors():
+            from cdyn.engine.compiled.cache import cache_dir, clear_cache
+
+            count, size = clear_cache()
+            typer.echo(f"removed {count} files ({size / 1e6:.1f} MB) from {cache_dir()}")
