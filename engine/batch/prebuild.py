@@ -67,30 +67,45 @@ def warm_compiled_cache(tasks: list[Task]) -> PrebuildReport:
     count: dict[tuple, int] = {}
     structure: dict[tuple, dict[str, str]] = {}
     specs: dict[tuple, object] = {}
-    structural_of: dict[tuple, tuple[str, ...]] = {}
+    # Loading a spec (YAML and sympy) costs milliseconds, which a sweep of 10^5 tasks would
+    # pay in the driver before any task starts. A task is loaded only when its group (spec
+    # text and run request) has not been seen, or when it overrides a structural parameter
+    # or a family size with a value not met before; every other task is counted with the
+    # model its structural overrides name.
+    names_of: dict[tuple, tuple[str, ...] | None] = {}
+    known: dict[tuple, tuple] = {}
     for task in (t for t in tasks if t.kind == "run"):
-        # Any exception (a task's bad input, or a bug) is the task's to report when it
-        # runs: the warm-up only saves compile time, it must never stop the sweep.
-        try:
-            spec = task.load()
-            options = resolve_options(spec, RunRequest(**task.request))
-            method = AUTO_METHOD if options.method == "auto" else options.method
-            if options.backend == "python" or applicability(options.formulation,
-                                                            method) is not None:
+        group = (task.spec_text, tuple(sorted((k, repr(v)) for k, v in task.request.items())))
+        names = names_of.get(group, ())
+        if group in names_of and names is None:
+            continue  # this group does not run compiled
+        quick = (group, tuple((k, task.parameters.get(k)) for k in names))
+        if quick in known:
+            key = known[quick]
+        else:
+            # Any exception (a task's bad input, or a bug) is the task's to report when it
+            # runs: the warm-up only saves compile time, it must never stop the sweep.
+            try:
+                spec = task.load()
+                options = resolve_options(spec, RunRequest(**task.request))
+                method = AUTO_METHOD if options.method == "auto" else options.method
+                if options.backend == "python" or applicability(options.formulation,
+                                                                method) is not None:
+                    names_of[group] = None
+                    continue
+                # Which parameters are structural follows from the expanded expressions,
+                # so from the family sizes (an exponent p may appear only when N > 1).
+                structural = ConstrainedSystem(spec).structural
+                values = {k: str(spec.parameter_values[k]) for k in structural}
+                key = (task.spec_text, tuple(values.items()))
+            except Exception:
                 continue
-            # Which parameters are structural follows from the expanded expressions, so
-            # from the family sizes (an exponent p may appear only when N > 1).
-            sizes = (task.spec_text, tuple(str(spec.parameter_values[k])
-                                           for k in spec.index_parameters))
-            if sizes not in structural_of:
-                structural_of[sizes] = ConstrainedSystem(spec).structural
-            values = {k: str(spec.parameter_values[k]) for k in structural_of[sizes]}
-            key = (task.spec_text, tuple(values.items()))
-        except Exception:
-            continue
+            names = tuple(sorted(set(names) | set(spec.index_parameters) | set(structural)))
+            names_of[group] = names
+            known[(group, tuple((k, task.parameters.get(k)) for k in names))] = key
+            if key not in first_task:
+                first_task[key], structure[key], specs[key] = task, values, spec
         count[key] = count.get(key, 0) + 1
-        if key not in first_task:
-            first_task[key], structure[key], specs[key] = task, values, spec
     models = []
     for key in first_task:
         library, hit = None, False

@@ -76,3 +76,22 @@ def test_sweep_over_family_size_workers_find_every_library(tmp_path, fresh_cache
             assert f["solver"].attrs["backend_cache"] == "hit", path.name
         sizes.append(read_result(path)["q"].shape[1])
     assert sorted(sizes) == [6, 8]  # n = 2N
+
+
+def test_warm_up_loads_a_spec_once_per_model_not_once_per_task(fresh_library_cache,
+                                                                 monkeypatch):
+    """A sweep of 10^5 tasks must not parse 10^5 specs in the driver before the first task
+    starts: the warm-up loads a task only for a family size (or structural value) it has
+    not met. Here 3 sizes x 20 runtime values of g: 3 loads, still 3 models of 20 tasks."""
+    from cdyn.engine.batch.tasks import Task
+
+    spec = load_spec(CHAIN, {"N": "2"})
+    plan = make_plan(spec, grid=["N=2,3,4", "g=9:10:20"])
+    tasks = make_tasks(spec, plan, request={"t_end": 0.01})
+    loads = []
+    real_load = Task.load
+    monkeypatch.setattr(Task, "load", lambda self: loads.append(self.index) or real_load(self))
+    report = warm_compiled_cache(tasks)
+    assert len(tasks) == 60 and len(loads) == 3
+    assert sorted(m.structure["N"] for m in report.models) == ["2", "3", "4"]
+    assert [m.tasks for m in report.models] == [20, 20, 20]
