@@ -24,6 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
+from cdyn.engine.analysis import factor_split
+from cdyn.engine.analysis.factor_split import solve_all
+from cdyn.engine.analysis.multistart import batch_residual, jacobian_fd, least_squares_all
 from cdyn.engine.model.system import ConstrainedSystem
 
 #: Default time limit of the symbolic solve (s); `equilibria.symbolic_timeout` overrides it.
@@ -144,22 +147,22 @@ def _split_sums_of_squares(eqs: list, q: tuple) -> list:
     return out
 
 
-def _solve_worker(eqs, q, conn):
+def _solve_worker(systems, q, conn):
     try:
-        conn.send(("ok", sp.solve(eqs, list(q), dict=True)))
+        conn.send(("ok", solve_all(systems, q)))
     except Exception as exc:  # sympy raises NotImplementedError and others
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
     finally:
         conn.close()
 
 
-def _solve_in_subprocess(eqs, q, timeout: float) -> tuple[list | None, str]:
+def _solve_in_subprocess(systems, q, timeout: float) -> tuple[list | None, str]:
     """sympy.solve in a separate interpreter (:mod:`.solve_child`), killed at ``timeout``:
     the way to bound the solve's time inside a daemonic process (a Dask worker), where
     multiprocessing may not start children."""
     try:
         done = subprocess.run([sys.executable, "-m", "cdyn.engine.analysis.solve_child",
-                               repr(float(timeout))], input=pickle.dumps((eqs, q)),
+                               repr(float(timeout))], input=pickle.dumps((systems, q)),
                               capture_output=True, timeout=timeout + SUBPROCESS_STARTUP)
     except subprocess.TimeoutExpired:
         return None, f"symbolic solve exceeded {timeout:g} s; numeric search only"
@@ -175,20 +178,28 @@ def _solve_in_subprocess(eqs, q, timeout: float) -> tuple[list | None, str]:
 
 def solve_symbolic(problem: EquilibriumProblem, timeout: float) -> tuple[list | None, str]:
     """sympy.solve in a forked child with a time limit (in a separate interpreter when this
-    process is daemonic). Returns (solutions or None, note)."""
+    process is daemonic). Returns (solutions or None, note). Subsystems of the equations'
+    factors with too many isolated solutions for a closed form are left to the numeric
+    search (:mod:`.factor_split`); the note says which."""
     eqs = _split_sums_of_squares(problem.equations, problem.q)
     if not eqs:
         return [{}], ""
+    systems, skipped = factor_split.plan(eqs, list(problem.q))
+    value, note = _solve_systems(systems, problem.q, timeout) if systems else (None, "")
+    return value, "; ".join(n for n in (skipped, note) if n)
+
+
+def _solve_systems(systems, q, timeout: float) -> tuple[list | None, str]:
     if multiprocessing.current_process().daemon:
-        return _solve_in_subprocess(eqs, problem.q, timeout)
+        return _solve_in_subprocess(systems, q, timeout)
     try:
         ctx = multiprocessing.get_context("fork")
     except ValueError:
         ctx = None
     if ctx is None:
-        return sp.solve(eqs, list(problem.q), dict=True), ""
+        return solve_all(systems, q), ""
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_solve_worker, args=(eqs, problem.q, child), daemon=True)
+    proc = ctx.Process(target=_solve_worker, args=(systems, q, child), daemon=True)
     proc.start()
     child.close()
     if parent.poll(timeout):
@@ -204,6 +215,16 @@ def solve_symbolic(problem: EquilibriumProblem, timeout: float) -> tuple[list | 
 
 def _is_real(expr) -> bool:
     return not expr.has(sp.I)
+
+
+def _off_the_real_axis(solution: dict) -> bool:
+    """A constant solution with a coordinate clearly not real (a complex root of x1**7 =
+    -8): no real point, decided numerically, since sympy's exact test of im(v) = 0 on such
+    radicals can run for minutes."""
+    if any(v.free_symbols for v in solution.values()):
+        return False
+    values = [complex(sp.N(v, 30)) for v in solution.values()]
+    return any(abs(z.imag) > 1e-12 * (1 + abs(z)) for z in values)
 
 
 def _merge_sqrt_branches(solutions: list) -> list[tuple[dict, list, list]]:
@@ -267,7 +288,7 @@ def components_from_solutions(problem: EquilibriumProblem, solutions: list,
     out: list[EquilibriumSet] = []
     real = [s for s in solutions if all(_is_real(v) for v in s.values())]
     for s in solutions:
-        if s in real:
+        if s in real or _off_the_real_axis(s):
             continue
         # A complex family such as {x2: I*x3} still holds real points (x2 = x3 = 0): with
         # every coordinate real, k = v splits into k = re(v) and im(v) = 0.
@@ -375,8 +396,6 @@ def numeric_roots(problem: EquilibriumProblem, bounds: dict, starts: int, seed: 
 
     Returns the distinct roots and the compiled (F, dF/dq) pair (None without equations).
     """
-    from scipy.optimize import least_squares
-
     q = list(problem.q)
     residual_exprs = problem.accel0 + [sp.expand(e.xreplace(problem.system.spec
                                                             .parameter_substitution()))
@@ -384,13 +403,42 @@ def numeric_roots(problem: EquilibriumProblem, bounds: dict, starts: int, seed: 
     residual_exprs += [e for e in problem.psi0 if e != 0]
     if not residual_exprs:
         return [], None
-    f = sp.lambdify([q], residual_exprs, modules="numpy", cse=True, dummify=True)
-    jac = sp.lambdify([q], sp.Matrix(residual_exprs).jacobian(q), modules="numpy", cse=True,
-                      dummify=True)
     lo = np.array([bounds.get(str(c), (-DEFAULT_BOUND, DEFAULT_BOUND))[0] for c in q])
     hi = np.array([bounds.get(str(c), (-DEFAULT_BOUND, DEFAULT_BOUND))[1] for c in q])
     rng = np.random.default_rng(seed)
     found: list[np.ndarray] = []
+    starts_list = [np.clip(x0, lo, hi) for x0 in
+                   [np.zeros(len(q))] + [lo + (hi - lo) * rng.random(len(q))
+                                         for _ in range(starts)]]
+    try:
+        F = batch_residual(residual_exprs, q)
+        ends = list(least_squares_all(F, np.array(starts_list), lo, hi))
+
+        def fun(x):
+            return F(np.asarray(x, dtype=float)[None, :])[0]
+
+        def fjac(x):
+            return jacobian_fd(F, np.asarray(x, dtype=float)[None, :])[0]
+    except Exception:  # noqa: BLE001 - an expression numpy cannot take on arrays of points
+        fun, fjac = _pointwise_residual(residual_exprs, q)
+        ends = [_least_squares_from(fun, fjac, x0, lo, hi) for x0 in starts_list]
+    for x in ends:
+        if x is None:
+            continue
+        r = fun(x)
+        if not np.all(np.isfinite(r)) or np.max(np.abs(r), initial=0) > ROOT_TOL:
+            continue
+        if any(np.max(np.abs(x - y)) <= DEDUP_TOL * (1 + np.max(np.abs(y))) for y in found):
+            continue
+        found.append(x)
+    return _merge_multiple_roots(found, (fun, fjac)), (fun, fjac)
+
+
+def _pointwise_residual(exprs: list, q: list) -> tuple:
+    """(F, dF/dq) at one point, lambdified one by one (for the scipy search)."""
+    f = sp.lambdify([q], exprs, modules="numpy", cse=True, dummify=True)
+    jac = sp.lambdify([q], sp.Matrix(exprs).jacobian(q), modules="numpy", cse=True,
+                      dummify=True)
 
     def fun(x):
         with np.errstate(all="ignore"):
@@ -398,24 +446,22 @@ def numeric_roots(problem: EquilibriumProblem, bounds: dict, starts: int, seed: 
 
     def fjac(x):
         with np.errstate(all="ignore"):
-            return np.asarray(jac(x), dtype=float).reshape(len(residual_exprs), len(q))
+            return np.asarray(jac(x), dtype=float).reshape(len(exprs), len(q))
 
-    starts_list = [np.zeros(len(q))] + [lo + (hi - lo) * rng.random(len(q))
-                                        for _ in range(starts)]
-    for x0 in starts_list:
-        x0 = np.clip(x0, lo, hi)
-        try:
-            res = least_squares(fun, x0, jac=fjac, bounds=(lo - 1e-9, hi + 1e-9), xtol=1e-15,
-                                ftol=1e-15, gtol=1e-15, max_nfev=200)
-        except (ValueError, np.linalg.LinAlgError):
-            continue
-        if not np.all(np.isfinite(res.fun)) or np.max(np.abs(res.fun), initial=0) > ROOT_TOL:
-            continue
-        x = res.x
-        if any(np.max(np.abs(x - y)) <= DEDUP_TOL * (1 + np.max(np.abs(y))) for y in found):
-            continue
-        found.append(x)
-    return _merge_multiple_roots(found, (fun, fjac)), (fun, fjac)
+    return fun, fjac
+
+
+def _least_squares_from(fun, fjac, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                        ) -> np.ndarray | None:
+    """One start of the search by scipy (for a residual that numpy cannot evaluate on
+    arrays of points)."""
+    from scipy.optimize import least_squares
+
+    try:
+        return least_squares(fun, x0, jac=fjac, bounds=(lo - 1e-9, hi + 1e-9), xtol=1e-15,
+                             ftol=1e-15, gtol=1e-15, max_nfev=200).x
+    except (ValueError, np.linalg.LinAlgError):
+        return None
 
 
 def _merge_multiple_roots(found: list[np.ndarray], residual) -> list[np.ndarray]:

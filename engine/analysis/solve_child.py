@@ -3,7 +3,7 @@ not fork children of their own.
 
 Dask's workers are daemonic processes, and :mod:`multiprocessing` refuses to start a
 child from one; :func:`subprocess.run` has no such rule. The parent writes the pickled
-(equations, unknowns) to stdin and reads the pickled ("ok", solutions) or ("error",
+(systems of equations, unknowns) to stdin and reads the pickled ("ok", solutions) or ("error",
 message) from stdout; it kills the child at its time limit. A watchdog thread ends the
 child on its own when the time limit has passed or its parent has died (so no orphan keeps
 solving after a killed worker).
@@ -34,11 +34,11 @@ def main() -> None:
     timeout = float(sys.argv[1])
     threading.Thread(target=_watchdog, args=(time.monotonic() + timeout + GRACE,
                                              os.getppid()), daemon=True).start()
-    import sympy as sp
+    from cdyn.engine.analysis.factor_split import solve_all
 
-    eqs, q = pickle.load(sys.stdin.buffer)
+    systems, q = pickle.load(sys.stdin.buffer)
     try:
-        result = ("ok", sp.solve(eqs, list(q), dict=True))
+        result = ("ok", solve_all(systems, q))
     except Exception as exc:  # sympy raises NotImplementedError and others
         result = ("error", f"{type(exc).__name__}: {exc}")
     sys.stdout.buffer.write(pickle.dumps(result))

@@ -163,6 +163,8 @@ class StabilityAnalysis:
         self.J_v = jacobian(acc, system.q_dot).xreplace(zero_v)
         self.M = system.M.xreplace(subs)
         self.n, self.h, self.u, self.m = system.n, system.h, system.u, system.m
+        #: The coefficients in LAM of each polynomial asked about, expanded once.
+        self._coefficients: dict = {}
 
     def polynomial(self, s: EquilibriumSet) -> sp.Expr:
         """Eq. (125) on the set (a polynomial in LAM, coefficients in the parameters)."""
@@ -196,8 +198,15 @@ class StabilityAnalysis:
     # --- one point ----------------------------------------------------------------------
     def verdict_at(self, poly: sp.Expr, values: dict) -> PointVerdict:
         """The Main Result at the point ``values`` (parameter -> number) of the set."""
-        p = sp.Poly(sp.expand(poly.xreplace(values)), LAM)
-        coeffs = p.all_coeffs()
+        if poly not in self._coefficients:
+            # Expanded once per polynomial, then evaluated per point: expanding the factored
+            # polynomial after each substitution cost ~0.1 s a point (hundreds of points
+            # along the lines of Example 12).
+            self._coefficients[poly] = [sp.expand(c) for c in
+                                        sp.Poly(sp.expand(poly), LAM).all_coeffs()]
+        coeffs = [c.xreplace(values) for c in self._coefficients[poly]]
+        while len(coeffs) > 1 and coeffs[0] == 0:  # the degree at this point
+            coeffs.pop(0)
         zeros = 0
         while len(coeffs) > 1 and _is_zero(coeffs[-1]):
             coeffs.pop()

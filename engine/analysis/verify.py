@@ -33,6 +33,7 @@ from cdyn.engine.errors import CdynError
 from cdyn.engine.numeric.interface import NumericModel
 from cdyn.engine.run.simulate import simulate
 from cdyn.engine.spec.document import Spec
+from cdyn.engine.spec.initial_values import with_initial
 
 #: The horizon is this many slowest time scales 1/|Re lam|: an unstable root grows a
 #: perturbation by e^10, a stable one damps it by e^-10 (see evidence.LEAVES_RATIO).
@@ -40,12 +41,17 @@ HORIZON_MULTIPLE = 10.0
 #: A linearisation horizon is capped at this multiple of the spec's time scale (a root
 #: barely off the axis would ask for an unbounded run).
 HORIZON_CAP_MULTIPLE = 20.0
-#: Perturbation sizes, relative to the length scale max(1, |q*|_inf).
+#: Perturbation sizes, relative to the length scale max(1, |q*|_inf): the small one for
+#: each direction, the large one for position and velocity together.
 SIZES = (1e-3, 1e-2)
 #: Seed of the perturbation directions (with the set's and the base point's index).
 DEFAULT_SEED = 0
 #: Output samples per run (the distance is classified on them).
 SAMPLES = 400
+#: A run's horizon is integrated in at least this many stretches, at most the larger
+#: number; a motion that has left is not followed beyond the stretch it left in (see
+#: Verifier._run and stretch_count).
+MIN_STRETCHES, MAX_STRETCHES = 4, 16
 #: Relative tolerance of the runs; the absolute one is this times the perturbation.
 RUN_RTOL = 1e-9
 #: Budget of one run (s of wall time, steps): evidence must stay cheap.
@@ -98,9 +104,10 @@ class Verifier:
                ) -> dict:
         """The ``evidence`` entry of one set (see docs/stability.md)."""
         points = []
+        to_set = set_distance(s, self.model.system.q) if s.kind == "continuum" else None
         for k, base in enumerate(base_points(s, regions, self.names)):
             rng = np.random.default_rng([self.options.seed, index, k])
-            points.append(self._at(base, s, poly, rng))
+            points.append(self._at(base, s, poly, rng, to_set))
         words = [p["word"] for p in points]
         worst = max(points, key=lambda p: p["max_ratio"] if np.isfinite(p["max_ratio"])
                     else -1.0, default=None)
@@ -114,14 +121,15 @@ class Verifier:
                 "growth": worst["growth"] if worst else ""}
 
     def _at(self, base: BasePoint, s: EquilibriumSet, poly: sp.Expr,
-            rng: np.random.Generator) -> dict:
+            rng: np.random.Generator, to_set) -> dict:
         roots = self.analysis.verdict_at(poly, base.values).nonzero_roots
         horizon, source, tau = self._horizon(roots)
+        stretches = stretch_count(horizon, roots)
         runs = []
-        to_set = set_distance(s, self.model.system.q) if s.kind == "continuum" else None
         for size, direction, dq, dv in perturbations(self.model, base, s, tau, rng):
             runs.append({"direction": direction, "size": size,
-                         **self._run(base.q, dq, dv, tau, horizon, size, to_set)})
+                         **self._run(base.q, dq, dv, tau, horizon / stretches, stretches,
+                                     size, to_set)})
         best = max((r for r in runs if r["word"] != ev.NO_EVIDENCE),
                    key=lambda r: r["max_ratio"], default=None)
         return {"label": base.label, "region": base.region,
@@ -159,60 +167,116 @@ class Verifier:
                                  "time scale simulate.t_end - t_start"), tau
 
     def _run(self, q_star: np.ndarray, dq: np.ndarray, dv: np.ndarray, tau: float,
-             horizon: float, size: float, to_set) -> dict:
+             span: float, stretches: int, size: float, to_set) -> dict:
         """One perturbed run: its evidence (from the base point and, for a continuum, from
-        the set), status and the projected initial distance."""
-        spec = self._perturbed_spec(q_star + dq, dv, horizon, size)
-        self.model = _with_spec(self.model, spec)
-        try:
-            sim = simulate(spec, model=self.model)
-        except CdynError as exc:
+        the set), status and the projected initial distance.
+
+        The horizon is run in ``stretches`` stretches of ``span`` (:func:`stretch_count`),
+        each from the state the last one ended in (the system is autonomous). A motion
+        that has left (the point, and the set on a continuum) by the end of a stretch is
+        not followed further: its word
+        cannot change, and beyond that it is headed into the nonlinear regime, where a
+        motion such as x'' = x**3 blows up in finite time and the failed run costs
+        seconds of diagnosis."""
+        q0, v0 = q_star + dq, dv
+        t_all, q_all, v_all = [], [], []
+        status, message, t_reached = "ok", "", self.t0
+        for k in range(stretches):
+            spec = self._perturbed_spec(q0, v0, span, size, stretches)
+            self.model = _with_spec(self.model, spec)
+            try:
+                sim = simulate(spec, model=self.model)
+            except CdynError as exc:
+                status, message = "not started", str(exc).splitlines()[0]
+                break
+            if sim.library is not None:
+                # The next runs load this library by its key instead of hashing the
+                # model's expressions again to find it (only the initial data change).
+                self.model.library_key = sim.library
+            try:
+                t = np.asarray(sim.data["t"], dtype=float)
+                q = np.asarray(sim.data["q"], dtype=float)
+                q_dot = np.asarray(sim.data["q_dot"], dtype=float)
+                status, message = sim.traj.status, sim.traj.message
+                reached = t <= float(sim.traj.t_last)
+            finally:
+                sim.close()
+            offset = k * span
+            first = 0 if k == 0 else 1  # a stretch starts where the last one ended
+            t_all.append(t[reached][first:] + offset)
+            q_all.append(q[reached][first:])
+            v_all.append(q_dot[reached][first:])
+            t_reached = float(t[reached][-1]) + offset if reached.any() else t_reached
+            if status != "ok" or not reached.any():
+                break
+            if self._has_left(np.concatenate(q_all), np.concatenate(v_all), q_star, tau,
+                              to_set):
+                break
+            q0, v0 = q[reached][-1], q_dot[reached][-1]
+        return self._evidence(t_all, q_all, v_all, q_star, tau, to_set, status, message,
+                              t_reached)
+
+    @staticmethod
+    def _has_left(q, q_dot, q_star, tau, to_set) -> bool:
+        """Whether the motion so far has left the point (and the set, on a continuum)."""
+        d = distance(q, q_dot, q_star, tau)
+        if not (len(d) and d[0] > 0 and np.nanmax(d) > ev.LEAVES_RATIO * d[0]):
+            return False
+        if to_set is None:
+            return True
+        d_set = np.sqrt(to_set(q) ** 2 + tau**2 * np.sum(q_dot**2, axis=1))
+        return bool(np.nanmax(d_set) > ev.LEAVES_RATIO * d[0])
+
+    def _evidence(self, t_all, q_all, v_all, q_star, tau, to_set, status, message,
+                  t_reached) -> dict:
+        """The entry of one run from its samples (stretches concatenated)."""
+        if not t_all:
             return {**ev.RunEvidence(ev.NO_EVIDENCE, "", float("nan"),
                                      float("nan")).to_json(),
                     "set_word": ev.NO_EVIDENCE if to_set else None,
-                    "status": "not started", "message": str(exc).splitlines()[0],
+                    "status": status, "message": message,
                     "t_reached": self.t0, "initial_distance": float("nan")}
-        try:
-            t = np.asarray(sim.data["t"], dtype=float)
-            q = np.asarray(sim.data["q"], dtype=float)
-            q_dot = np.asarray(sim.data["q_dot"], dtype=float)
-            status, message = sim.traj.status, sim.traj.message
-            t_reached = float(sim.traj.t_last)
-        finally:
-            sim.close()
-        reached = t <= t_reached
-        d = distance(q[reached], q_dot[reached], q_star, tau)
-        found = ev.classify_growth(t[reached], d)
+        t, q, q_dot = (np.concatenate(a) for a in (t_all, q_all, v_all))
+        d = distance(q, q_dot, q_star, tau)
+        found = ev.classify_growth(t, d)
         set_fields = {"set_word": None}
         if to_set is not None and len(d):
-            d_set = np.sqrt(to_set(q[reached]) ** 2 + tau**2 * np.sum(q_dot[reached] ** 2,
-                                                                      axis=1))
-            near = ev.classify_growth(t[reached], d_set, float(d[0]))
+            d_set = np.sqrt(to_set(q) ** 2 + tau**2 * np.sum(q_dot**2, axis=1))
+            near = ev.classify_growth(t, d_set, float(d[0]))
             set_fields = {"set_word": near.word, "set_max_ratio": near.max_ratio,
                           "set_final_ratio": near.final_ratio}
         return {**found.to_json(), **set_fields, "status": status,
                 "message": message if status != "ok" else "", "t_reached": t_reached,
                 "initial_distance": float(d[0]) if len(d) else float("nan")}
 
-    def _perturbed_spec(self, q0: np.ndarray, q_dot0: np.ndarray, horizon: float,
-                        size: float) -> Spec:
+    def _perturbed_spec(self, q0: np.ndarray, q_dot0: np.ndarray, span: float,
+                        size: float, stretches: int) -> Spec:
         """The spec with the perturbed initial data (every value given; the engine projects
-        them onto the constraints), the horizon, and output/tolerances for evidence."""
+        them onto the constraints), run over ``span``, output/tolerances for evidence."""
         spec = self.spec
         scale = length_scale(q0)
-        initial = dataclasses.replace(
-            spec.initial, consistency="project", guess={},
-            q={c: sp.Rational(float(v)) for c, v in zip(self.names, q0, strict=True)},
-            q_dot={c + "_dot": sp.Rational(float(v))
-                   for c, v in zip(self.names, q_dot0, strict=True)})
+        values = {f"q.{c}": (float(v), False) for c, v in zip(self.names, q0, strict=True)}
+        values.update({f"q_dot.{c}": (float(v), False)
+                       for c, v in zip(self.names, q_dot0, strict=True)})
         simulate_options = dataclasses.replace(
-            spec.simulate, t_end=self.t0 + horizon, rtol=RUN_RTOL,
+            spec.simulate, t_end=self.t0 + span, rtol=RUN_RTOL,
             atol=RUN_RTOL * size * scale, max_wall_time=RUN_MAX_WALL_S,
             max_steps=RUN_MAX_STEPS)
-        output = dataclasses.replace(spec.output, samples=SAMPLES, every=None, times=None,
-                                     include=())
-        return dataclasses.replace(spec, initial=initial, simulate=simulate_options,
-                                   output=output)
+        output = dataclasses.replace(spec.output, samples=SAMPLES // stretches + 1, every=None,
+                                     times=None, include=())
+        return dataclasses.replace(with_initial(spec, values, project=True),
+                                   simulate=simulate_options, output=output)
+
+
+def stretch_count(horizon: float, roots) -> int:
+    """How many stretches the horizon is run in: enough that the fastest unstable root
+    (largest Re lam > 0) grows a perturbation by at most LEAVES_RATIO over one stretch,
+    so a motion is stopped soon after it has left; between MIN_ and MAX_STRETCHES."""
+    rates = [r.real for r in roots if r.real > IMAGINARY_AXIS_TOL * (1 + abs(r))]
+    if not rates:
+        return MIN_STRETCHES
+    needed = int(np.ceil(horizon * max(rates) / np.log(ev.LEAVES_RATIO)))
+    return int(min(MAX_STRETCHES, max(MIN_STRETCHES, needed)))
 
 
 def _with_spec(model: NumericModel, spec: Spec) -> NumericModel:
@@ -226,19 +290,26 @@ def _with_spec(model: NumericModel, spec: Spec) -> NumericModel:
 
 def set_distance(s: EquilibriumSet, q_symbols) -> callable | None:
     """The distance of positions (rows, shape (k, n)) from the set, to first order:
-    |J^+ E(q)| for the set's equations E = 0 (None for a set without equations)."""
+    |J^+ E(q)| for the set's equations E = 0 (None for a set without equations).
+
+    Lambdified once per set; the returned function evaluates all k samples at once."""
     if not s.equations:
         return None
+    q_symbols = list(q_symbols)
     E = sp.Matrix(list(s.equations))
-    J = E.jacobian(list(q_symbols))
-    f = sp.lambdify([list(q_symbols)], [E, J], modules="numpy")
+    J = E.jacobian(q_symbols)
+    f = sp.lambdify([q_symbols], [list(E), J.tolist()], modules="numpy")
+    k, n = J.shape
 
     def distance_to_set(q: np.ndarray) -> np.ndarray:
-        out = np.empty(len(q))
-        for i, row in enumerate(q):
-            e, j = (np.asarray(v, dtype=float) for v in f(row))
-            out[i] = np.linalg.norm(np.linalg.pinv(j.reshape(len(E), -1)) @ e.ravel())
-        return out
+        q = np.asarray(q, dtype=float)
+        e, j = f(q.T)
+        e = np.stack([np.broadcast_to(np.asarray(v, dtype=float), len(q)) for v in e],
+                     axis=1)  # (samples, k)
+        j = np.stack([np.stack([np.broadcast_to(np.asarray(v, dtype=float), len(q))
+                                for v in row], axis=1) for row in j], axis=1)  # (s, k, n)
+        step = np.linalg.pinv(j.reshape(len(q), k, n)) @ e[:, :, None]
+        return np.linalg.norm(step[:, :, 0], axis=1)
 
     return distance_to_set
 
@@ -304,23 +375,25 @@ def _point(s: EquilibriumSet, values: dict, label: str, region: int | None,
 
 def perturbations(model: NumericModel, base: BasePoint, s: EquilibriumSet, tau: float,
                   rng: np.random.Generator):
-    """(size, direction, dq, dq_dot) of every run at ``base``: position, velocity (in the
-    null space of A(q*)), along the set (a continuum's tangent, projected on that null
-    space) and both; each at every size of :data:`SIZES`."""
+    """(size, direction, dq, dq_dot) of every run at ``base``: at the small size of
+    :data:`SIZES`, a position, a velocity (in the null space of A(q*)) and one along the
+    set (a continuum's tangent, projected on that null space); at the large size, half
+    that position plus half that velocity (whether the word holds beyond the linear
+    regime)."""
     n = len(base.q)
     null = velocity_space(model, base.q)
     tangent = _tangent(s, base, null, list(model.coordinates))
-    for size in SIZES:
-        step = size * length_scale(base.q)
-        position = step * _unit(rng.standard_normal(n))
-        velocity = (step / tau) * _unit(null @ rng.standard_normal(null.shape[1])) \
-            if null.shape[1] else np.zeros(n)
-        yield size, "position", position, np.zeros(n)
-        if null.shape[1]:
-            yield size, "velocity", np.zeros(n), velocity
-        if tangent is not None:
-            yield size, "along the set", np.zeros(n), (step / tau) * tangent
-        yield size, "position and velocity", 0.5 * position, 0.5 * velocity
+    position = _unit(rng.standard_normal(n))
+    velocity = _unit(null @ rng.standard_normal(null.shape[1])) if null.shape[1] \
+        else np.zeros(n)
+    small, large = (size * length_scale(base.q) for size in SIZES)
+    yield SIZES[0], "position", small * position, np.zeros(n)
+    if null.shape[1]:
+        yield SIZES[0], "velocity", np.zeros(n), (small / tau) * velocity
+    if tangent is not None:
+        yield SIZES[0], "along the set", np.zeros(n), (small / tau) * tangent
+    yield SIZES[1], "position and velocity", 0.5 * large * position, \
+        0.5 * (large / tau) * velocity
 
 
 def velocity_space(model: NumericModel, q: np.ndarray) -> np.ndarray:

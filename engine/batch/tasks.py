@@ -12,7 +12,6 @@ this module: readers of a summary (the stability map) import it and need none of
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 from dataclasses import dataclass, field
@@ -20,7 +19,6 @@ from functools import lru_cache
 
 from cdyn.engine import __version__
 from cdyn.engine.batch.plan import SweepPlan
-from cdyn.engine.errors import UsageError
 
 #: Format name and version of a sweep's files (the task input hash includes them: a new
 #: version recomputes every task).
@@ -102,28 +100,11 @@ class Task:
 
 
 def _with_initial(spec, initial: dict):
-    """``spec`` with initial values replaced (or offset) by the task's, as exact rationals
-    of the doubles (so float() gives back the same double)."""
-    import sympy as sp
+    """``spec`` with initial values replaced (or offset) by the task's (see
+    :func:`cdyn.engine.spec.initial_values.with_initial`)."""
+    from cdyn.engine.spec.initial_values import with_initial
 
-    q, q_dot = dict(spec.initial.q), dict(spec.initial.q_dot)
-    for name, (value, offset) in initial.items():
-        group, coord = name.split(".", 1)
-        if group == "q_dot" and coord.endswith("_dot"):
-            coord = coord[: -len("_dot")]
-        target, key = (q, coord) if group == "q" else (q_dot, coord + "_dot")
-        # make_plan checks the names against the spec; a Task built otherwise (the API, a
-        # batch of other specs) is refused here with the same words, not a KeyError.
-        if group not in ("q", "q_dot") or coord not in spec.coordinates:
-            raise UsageError(f"--initial {name}: no coordinate '{coord}' (coordinates: "
-                             f"{', '.join(spec.coordinates)})")
-        if offset and key not in target:
-            raise UsageError(f"--initial {name}: the spec gives no initial.{group} value "
-                             f"for {coord} to perturb; give an absolute value (without '+')")
-        x = float(value) + (float(target[key]) if offset else 0.0)
-        target[key] = sp.Rational(x)
-    return dataclasses.replace(spec, initial=dataclasses.replace(spec.initial, q=q,
-                                                                 q_dot=q_dot))
+    return with_initial(spec, initial)
 
 
 def _without_sweep_section(text: str) -> str:
