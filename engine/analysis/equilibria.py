@@ -6,6 +6,8 @@ an isolated point, or a continuum whose free coordinates are its parameters. Two
 that differ only in the sign of a square root are merged into one curve, and a curve
 (u - a)^2 + (v - b)^2 = r^2 is recognized as a circle and parametrized by an angle.
 Only real components are kept (sums of even powers are split into their variables).
+Subsystems of the equations' factors with more isolated solutions than a closed form can be
+expected for are left to the numeric search (:mod:`.factor_split`).
 
 Numerically, always: multi-start least squares inside `equilibria.bounds`, deduplicated;
 every numeric root must lie on a symbolic component (else it is reported as a numeric set,
@@ -24,9 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from cdyn.engine.analysis import factor_split
+from cdyn.engine.analysis import factor_split, multistart
 from cdyn.engine.analysis.factor_split import solve_all
-from cdyn.engine.analysis.multistart import batch_residual, jacobian_fd, least_squares_all
 from cdyn.engine.model.system import ConstrainedSystem
 
 #: Default time limit of the symbolic solve (s); `equilibria.symbolic_timeout` overrides it.
@@ -411,57 +412,30 @@ def numeric_roots(problem: EquilibriumProblem, bounds: dict, starts: int, seed: 
                    [np.zeros(len(q))] + [lo + (hi - lo) * rng.random(len(q))
                                          for _ in range(starts)]]
     try:
-        F = batch_residual(residual_exprs, q)
-        ends = list(least_squares_all(F, np.array(starts_list), lo, hi))
+        F = multistart.batch_residual(residual_exprs, q)
+        ends = list(multistart.least_squares_all(F, np.array(starts_list), lo, hi))
 
         def fun(x):
             return F(np.asarray(x, dtype=float)[None, :])[0]
 
         def fjac(x):
-            return jacobian_fd(F, np.asarray(x, dtype=float)[None, :])[0]
+            return multistart.jacobian_fd(F, np.asarray(x, dtype=float)[None, :])[0]
     except Exception:  # noqa: BLE001 - an expression numpy cannot take on arrays of points
-        fun, fjac = _pointwise_residual(residual_exprs, q)
-        ends = [_least_squares_from(fun, fjac, x0, lo, hi) for x0 in starts_list]
+        fun, fjac = multistart.pointwise_residual(residual_exprs, q)
+        ends = [multistart.least_squares_from(fun, fjac, x0, lo, hi) for x0 in starts_list]
     for x in ends:
         if x is None:
             continue
         r = fun(x)
         if not np.all(np.isfinite(r)) or np.max(np.abs(r), initial=0) > ROOT_TOL:
             continue
-        if any(np.max(np.abs(x - y)) <= DEDUP_TOL * (1 + np.max(np.abs(y))) for y in found):
-            continue
+        if found:  # the roots kept so far, compared all at once (a continuum gives hundreds)
+            kept = np.array(found)
+            if np.any(np.max(np.abs(kept - x), axis=1) <=
+                      DEDUP_TOL * (1 + np.max(np.abs(kept), axis=1))):
+                continue
         found.append(x)
     return _merge_multiple_roots(found, (fun, fjac)), (fun, fjac)
-
-
-def _pointwise_residual(exprs: list, q: list) -> tuple:
-    """(F, dF/dq) at one point, lambdified one by one (for the scipy search)."""
-    f = sp.lambdify([q], exprs, modules="numpy", cse=True, dummify=True)
-    jac = sp.lambdify([q], sp.Matrix(exprs).jacobian(q), modules="numpy", cse=True,
-                      dummify=True)
-
-    def fun(x):
-        with np.errstate(all="ignore"):
-            return np.asarray(f(x), dtype=float).ravel()
-
-    def fjac(x):
-        with np.errstate(all="ignore"):
-            return np.asarray(jac(x), dtype=float).reshape(len(exprs), len(q))
-
-    return fun, fjac
-
-
-def _least_squares_from(fun, fjac, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray
-                        ) -> np.ndarray | None:
-    """One start of the search by scipy (for a residual that numpy cannot evaluate on
-    arrays of points)."""
-    from scipy.optimize import least_squares
-
-    try:
-        return least_squares(fun, x0, jac=fjac, bounds=(lo - 1e-9, hi + 1e-9), xtol=1e-15,
-                             ftol=1e-15, gtol=1e-15, max_nfev=200).x
-    except (ValueError, np.linalg.LinAlgError):
-        return None
 
 
 def _merge_multiple_roots(found: list[np.ndarray], residual) -> list[np.ndarray]:
@@ -469,12 +443,13 @@ def _merge_multiple_roots(found: list[np.ndarray], residual) -> list[np.ndarray]
     1e-3 for x**3), on either side, so two roots closer than the Gauss-Newton steps still
     left at them (times MULTIPLE_ROOT_REACH) are one; the root with the shortest step
     stands for the group."""
-    steps = [_newton_step(residual, x) for x in found]
+    steps = np.array([_newton_step(residual, x) for x in found])
     order = sorted(range(len(found)), key=steps.__getitem__)
+    points = np.array(found)
     kept: list[int] = []
     for i in order:
-        if not any(np.max(np.abs(found[i] - found[j])) <=
-                   MULTIPLE_ROOT_REACH * (steps[i] + steps[j]) for j in kept):
+        if not kept or not np.any(np.max(np.abs(points[kept] - points[i]), axis=1) <=
+                                  MULTIPLE_ROOT_REACH * (steps[i] + steps[kept])):
             kept.append(i)
     return [found[i] for i in sorted(kept)]
 

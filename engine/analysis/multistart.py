@@ -135,3 +135,33 @@ def _solve_stack(A: np.ndarray, g: np.ndarray) -> np.ndarray:
             if np.all(np.isfinite(A[s])) and np.all(np.isfinite(g[s])):
                 out[s] = np.linalg.lstsq(A[s], g[s], rcond=None)[0]
         return out
+
+
+def pointwise_residual(exprs: list, q: list) -> tuple:
+    """(F, dF/dq) at one point, lambdified one by one (for the scipy search)."""
+    f = sp.lambdify([q], exprs, modules="numpy", cse=True, dummify=True)
+    jac = sp.lambdify([q], sp.Matrix(exprs).jacobian(q), modules="numpy", cse=True,
+                      dummify=True)
+
+    def fun(x):
+        with np.errstate(all="ignore"):
+            return np.asarray(f(x), dtype=float).ravel()
+
+    def fjac(x):
+        with np.errstate(all="ignore"):
+            return np.asarray(jac(x), dtype=float).reshape(len(exprs), len(q))
+
+    return fun, fjac
+
+
+def least_squares_from(fun, fjac, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                        ) -> np.ndarray | None:
+    """One start of the search by scipy (for a residual that numpy cannot evaluate on
+    arrays of points)."""
+    from scipy.optimize import least_squares
+
+    try:
+        return least_squares(fun, x0, jac=fjac, bounds=(lo - 1e-9, hi + 1e-9), xtol=1e-15,
+                             ftol=1e-15, gtol=1e-15, max_nfev=200).x
+    except (ValueError, np.linalg.LinAlgError):
+        return None

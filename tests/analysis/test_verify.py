@@ -185,3 +185,43 @@ def test_a_horizon_far_beyond_the_specs_time_scale_is_refused_at_once():
     assert result.exit_code == 2
     assert "--verify-horizon" in result.output and "at most 200" in result.output
     assert "Traceback" not in result.output
+
+
+def test_distance_to_a_set_all_samples_at_once():
+    """First order distance |J^+ E|: exact for a line, |r^2 - 4| / (2 r) for the circle
+    r = 2 (E = x^2 + y^2 - 4, |grad E| = 2 r)."""
+    from cdyn.engine.analysis.equilibria import EquilibriumSet
+    from cdyn.engine.analysis.verify import set_distance
+
+    x, y, z = sp.symbols("x y z")
+    line = EquilibriumSet("continuum", 1, [y], {x: 1, y: y, z: 2}, [x - 1, z - 2])
+    q = np.array([[1.0, 5.0, 2.0], [1.3, -1.0, 1.6], [0.0, 0.0, 0.0]])
+    assert np.allclose(set_distance(line, [x, y, z])(q), np.hypot(q[:, 0] - 1, q[:, 2] - 2),
+                       rtol=1e-14, atol=1e-14)
+    circle = EquilibriumSet("continuum", 1, [], {}, [x**2 + y**2 - 4])
+    pts = np.array([[2.0, 0.0], [0.0, 3.0], [1.0, 1.0]])
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    assert np.allclose(set_distance(circle, [x, y])(pts), np.abs(r**2 - 4) / (2 * r),
+                       rtol=1e-14, atol=1e-14)
+
+
+def test_stretches_follow_the_fastest_unstable_root():
+    from cdyn.engine.analysis.verify import MAX_STRETCHES, MIN_STRETCHES, stretch_count
+
+    assert stretch_count(10.0, [complex(0, 3), complex(-1, 0)]) == MIN_STRETCHES
+    # growth e^(rate * span) <= LEAVES_RATIO = 10: span <= ln 10 / rate
+    assert stretch_count(10.0, [complex(2.3, 0)]) == int(np.ceil(10 * 2.3 / np.log(10)))
+    assert stretch_count(10.0, [complex(50, 0)]) == MAX_STRETCHES
+
+
+def test_a_motion_that_has_left_is_not_followed_to_the_horizon():
+    """The bead's top x = 0 grows a perturbation like e^(s t), s = sqrt(2 g a): leaving
+    (ratio 10) takes ~ln(10 * 2)/s from a position perturbation (cosh), far less than the
+    horizon 10/s, so the run stops early, in the stretch where the ratio passed 10."""
+    found = equilibria(BEAD, verify=True)
+    top = _by_x(found)[0.0]["evidence"]["points"][0]
+    s = float(np.sqrt(2 * 9.81))
+    (position,) = [r for r in top["runs"] if r["direction"] == "position"]
+    assert position["word"] == "leaves" and position["status"] == "ok"
+    assert position["t_reached"] < 0.75 * top["horizon"]
+    assert position["t_reached"] > np.log(10) / s  # not before it had left
