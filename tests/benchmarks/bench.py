@@ -65,8 +65,8 @@ BASELINE = HERE / "naive_baseline.py"
 
 #: The sections kept in their own modules, ``tests/benchmarks/bench_<name>.py``, each with a
 #: ``rows(bench)``: work-precision timing, dependent constraint sets and RK45 in C, sweep
-#: throughput.
-SECTIONS = ("wp", "rank", "sweep")
+#: throughput, equilibria --verify.
+SECTIONS = ("wp", "rank", "sweep", "verify")
 
 
 def timed(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
