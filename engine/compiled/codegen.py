@@ -81,7 +81,9 @@ class ModelSource:
         self.M, self.Q = s.M, s.Q
         self.mass = 0 if s.is_identity_mass else (1 if s.M.is_diagonal() else 2)
         self.phi = s.phi
-        self.invariants = [e for e in s.spec.invariants.values()]
+        self.invariants = [e for e in s.monitored_invariants.values()]
+        #: E and w0 of the energy balance (dW/dt = w0 + (M q_dot) . q_ddot), or None.
+        self.energy = None if s.energy is None else (s.energy, s.work_rate_terms)
         names = {s.t: "t"}
         for i, (qi, vi) in enumerate(zip(s.q, s.q_dot, strict=True)):
             names[qi] = f"q[{i}]"
@@ -105,7 +107,7 @@ class ModelSource:
                  f"derivation {derivation} mass {self.mass} jacobian {self.jacobian}",
                  repr(sorted((str(k), v) for k, v in self.names.items())),
                  *map(_nonzeros, (self.M, self.Q, self.phi, self.system.psi)),
-                 str(self.invariants)]
+                 str(self.invariants), f"energy {self.system.energy}"]
         return "\n".join(parts)
 
     def derive(self) -> None:
@@ -133,6 +135,8 @@ class ModelSource:
         constraints = ([(f"phi[{i}]", self.phi[i]) for i in range(h)]
                        + [(f"g[{i}]", self.g[i]) for i in range(m)])
         invariants = [(f"out[{i}]", e) for i, e in enumerate(self.invariants)]
+        energy = [] if self.energy is None else [("out[0]", self.energy[0]),
+                                                 ("out[1]", self.energy[1])]
         position = [(f"phi[{i}]", self.phi[i]) for i in range(h)] + [
             (f"PJ[{i * n + j}]", self.phi_q[i, j]) for i in range(h) for j in range(n)
             if self.phi_q[i, j] != 0]
@@ -154,6 +158,7 @@ class ModelSource:
             f"#define CDYN_N {n}", f"#define CDYN_M {m}", f"#define CDYN_H {h}",
             f"#define CDYN_NP {self.n_parameters}",
             f"#define CDYN_NINV {len(self.invariants)}", f"#define CDYN_MASS {self.mass}",
+            f"#define CDYN_NW {0 if self.energy is None else 1}",
             f"#define CDYN_NNZ {len(nz)}",
             _int_array("cdyn_nz_row", [i for i, _ in nz]),
             _int_array("cdyn_nz_col", [j for _, j in nz]),
@@ -166,6 +171,8 @@ class ModelSource:
                       "const double *p, double *phi, double *g", constraints, printer, allowed),
             _function("cdyn_invariants", "double t, const double *q, const double *qd, "
                       "const double *p, double *out", invariants, printer, allowed),
+            _function("cdyn_energy_terms", "double t, const double *q, const double *qd, "
+                      "const double *p, double *out", energy, printer, allowed),
             _function("cdyn_position_jac", "double t, const double *q, const double *qd, "
                       "const double *p, double *phi, double *PJ", position, printer, allowed,
                       export=True),

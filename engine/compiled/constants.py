@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 #: Bump when the generated code changes meaning (part of the cache key).
-CODEGEN_VERSION = 7
+CODEGEN_VERSION = 8  # 8: the work W of the energy balance as a state (CDYN_NW)
 #: The hand-written C, in the order it follows the generated code: Eq. (5) and DOP853, then
 #: Radau IIA (it uses the first file's workspace and right-hand side), then the
 #: constraint-velocity formulation (it uses the LU of the second), then the projection

@@ -110,10 +110,10 @@ class CompiledDriver(Driver):
     alpha, beta : float
         Baumgarte coefficients.
     jacobian : callable, optional
-        ``(t, y) -> (2n, 2n) or None``: Radau's analytic Jacobian (formulations
+        ``(t, y) -> (ny, ny) or None`` (ny = 2n, plus 1 for the work W): Radau's analytic Jacobian (formulations
         ``standard`` and ``projection``), called back from C; else finite differences in C.
     sink_block : callable, optional
-        ``sink_block(t (k,), q (k, n), q_dot (k, n))`` receives the samples block by block
+        ``sink_block(t (k,), q (k, n), q_dot (k, n), work (k,) or None)`` receives the samples block by block
         (C fills a window of STREAM_WINDOW_ROWS rows, emptied after every call) instead of
         the Trajectory holding them: memory stays flat in the number of samples. Raises
         :class:`StreamOverflow` when one step produced more samples than the window holds
@@ -145,19 +145,21 @@ class CompiledDriver(Driver):
         if self.radau:
             self.traj.jacobian = "finite differences"
             if name in ("standard", "projection") and jacobian is not None:
-                self.callback = _jacobian_callback(jacobian, 2 * library.n, self.pending)
+                self.callback = _jacobian_callback(jacobian, library.ny, self.pending)
                 self.traj.jacobian = "analytic"
         n = self.n = library.n
+        #: Sample rows and full states are [q, q_dot], then W when the balance is kept.
+        ny, self.nw = library.ny, library.nw
         self.total = len(sample_times)
         self.window = self.total if sink_block is None else \
             max(1, min(self.total, STREAM_WINDOW_ROWS))
-        self.samples = np.empty((self.window, 2 * n))
+        self.samples = np.empty((self.window, ny))
         self.offset = 0  # index in sample_times of samples[0] (always 0 without a sink)
-        self.y = np.zeros(2 * n)  # constraint-velocity's state has n + (n - r) entries
+        self.y = np.zeros(ny)  # constraint-velocity's state: n + (n - r) entries (+ W)
         self.y[:len(y0)] = y0
-        self.f = np.empty(2 * n)
+        self.f = np.empty(ny)
         self.index, self.qd_dep = partition_arrays(self.cv, n)
-        self.err = np.empty(2 * n)
+        self.err = np.empty(ny)
         self.p = np.ascontiguousarray(formulation.dynamics.p, dtype=float)
         self.run_state = run = RunState(
             t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
@@ -165,8 +167,9 @@ class CompiledDriver(Driver):
             have_f=0, ny=len(y0))
         first = 0
         while first < self.window and sample_times[first] <= t0:
-            self.samples[first] = np.concatenate(self.cv.state(t0, np.asarray(
-                y0, dtype=float))) if self.cv is not None else self.y
+            self.samples[first] = np.concatenate(
+                [*self.cv.state(t0, np.asarray(y0, dtype=float)), y0[len(y0) - self.nw:]]
+            ) if self.cv is not None else self.y
             first += 1
         self.first = run.next_sample = first
         self.log_t: list[np.ndarray] = []
@@ -242,7 +245,7 @@ class CompiledDriver(Driver):
         # A set that degrades step after step is a rank loss of J = A: the Python driver's
         # rank test, here at each hand-back (raises RankLossError), instead of 10^5
         # re-partitions into the singular point.
-        q_now, q_dot_now = self.err[:n].copy(), self.err[n:].copy()
+        q_now, q_dot_now = self.err[:n].copy(), self.err[n:2 * n].copy()
         cv.dynamics.rank_margin(t, q_now, q_dot_now)
         keep, ratio = cv.degraded_but_best(t, q_now, q_dot_now)
         if keep:
@@ -254,7 +257,9 @@ class CompiledDriver(Driver):
                 self._fresh_radau_memory()
             return
         self.lib.cdyn_cv_set_ratio(CV_REPARTITION_RATIO)
-        y_new = cv.restart(t, q_now, q_dot_now)
+        # the work W (the last entry of the current state) runs on through the restart
+        work = float(self.y[self.run_state.ny - 1]) if self.nw else 0.0
+        y_new = cv.restart(t, q_now, q_dot_now, work)
         self.y[:] = 0.0
         self.y[:len(y_new)] = y_new
         self.run_state.ny = len(y_new)
@@ -302,7 +307,8 @@ class CompiledDriver(Driver):
             if self.offset == 0:
                 block_t[:self.first] = self.t0
             self.sink_block(block_t, self.samples[:k, :n].copy(),
-                            self.samples[:k, n:].copy())
+                            self.samples[:k, n:2 * n].copy(),
+                            self.samples[:k, 2 * n].copy() if self.nw else None)
         self.offset += k
         run.next_sample = 0
         run.n_samples = min(self.window, self.total - self.offset)
@@ -336,7 +342,8 @@ class CompiledDriver(Driver):
             # (N, n) arrays, not lists of row views: a view per sample cost ~400 MB at 10^6
             # samples for a 32 MB array.
             traj.q = self.samples[:self.count, :n]
-            traj.q_dot = self.samples[:self.count, n:]
+            traj.q_dot = self.samples[:self.count, n:2 * n]
+            traj.work = self.samples[:self.count, 2 * n] if self.nw else []
         else:
             if run.next_sample:  # a failure or interruption between flushes
                 self._flush()

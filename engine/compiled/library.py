@@ -94,7 +94,10 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.cdyn_rhs.argtypes = [vp, vp, dbl, vp, vp, vp, vp, vp]
     lib.cdyn_terms_dense.argtypes = [dbl] + [vp] * 7
     lib.cdyn_residuals.argtypes = [lng] + [vp] * 7
-    for f in (lib.cdyn_dop853, lib.cdyn_rhs, lib.cdyn_terms_dense, lib.cdyn_residuals):
+    lib.cdyn_energy.argtypes = [dbl] + [vp] * 4
+    lib.cdyn_energy_samples.argtypes = [lng] + [vp] * 5
+    for f in (lib.cdyn_dop853, lib.cdyn_rhs, lib.cdyn_terms_dense, lib.cdyn_residuals,
+              lib.cdyn_energy, lib.cdyn_energy_samples):
         f.restype = ctypes.c_int
     for f in (lib.cdyn_position_jac, lib.cdyn_velocity_jac):
         f.argtypes = [dbl] + [vp] * 5
@@ -126,11 +129,16 @@ class CompiledLibrary:
         self.n_invariants = len(model.invariant_names)
         self.lib, self.path, self.cache_hit, self.build_s = lib, path, cache_hit, build_s
         self.key = Path(path).stem
-        sizes = np.zeros(6, dtype=np.intc)
+        sizes = np.zeros(7, dtype=np.intc)
         lib.cdyn_sizes(ptr(sizes))
-        expected = [self.n, self.m, self.h, len(model.p), self.n_invariants]
-        if sizes[:5].tolist() != expected:  # a stale or foreign library: never trust it
-            raise Unsupported(f"cached library {path} has sizes {sizes[:5].tolist()}, "
+        #: 1 when the state ends with the work W of the energy balance (NumericModel's
+        #: has_energy); ny = 2n + nw is the size of y = [q, q_dot(, W)].
+        self.nw = 1 if getattr(model, "has_energy", False) else 0
+        self.ny = 2 * self.n + self.nw
+        expected = [self.n, self.m, self.h, len(model.p), self.n_invariants, sizes[5],
+                    self.nw]
+        if sizes.tolist() != expected:  # a stale or foreign library: never trust it
+            raise Unsupported(f"cached library {path} has sizes {sizes.tolist()}, "
                               f"expected {expected}")
         _declare(lib)
         # The derivatives of M, Q, A, b for the analytic Jacobian (libraries of n <= 8
@@ -191,6 +199,27 @@ class CompiledLibrary:
             k += size
         return out
 
+    def energy(self, t, q, q_dot, p) -> tuple[float, float]:
+        """(E, w0) at one state -- as ``NumericModel.energy``."""
+        out = np.zeros(2)
+        with np.errstate(all="ignore"):
+            self.lib.cdyn_energy(float(t), ptr(np.ascontiguousarray(q, dtype=float)),
+                                 ptr(np.ascontiguousarray(q_dot, dtype=float)),
+                                 ptr(np.ascontiguousarray(p, dtype=float)), ptr(out))
+        return float(out[0]), float(out[1])
+
+    def energy_samples(self, t, q, q_dot, p) -> np.ndarray:
+        """E at N samples, (N,)."""
+        t = np.ascontiguousarray(t, dtype=float)
+        N = len(t)
+        E = np.empty(N)
+        with np.errstate(all="ignore"):
+            self.lib.cdyn_energy_samples(
+                N, ptr(t), ptr(np.ascontiguousarray(q, dtype=float).reshape(N, self.n)),
+                ptr(np.ascontiguousarray(q_dot, dtype=float).reshape(N, self.n)),
+                ptr(np.ascontiguousarray(p, dtype=float)), ptr(E))
+        return E
+
     def _call(self, fn, t, q, q_dot, p, out1, out2):
         with np.errstate(all="ignore"):
             fn(float(t), ptr(np.ascontiguousarray(q, dtype=float)),
@@ -208,7 +237,7 @@ class CompiledLibrary:
         that formulation."""
         run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta)
         p = np.ascontiguousarray(p, dtype=float)
-        err = np.empty(2 * self.n)
+        err = np.empty(self.ny)
         if name != "constraint-velocity":
             formulation = None
         elif formulation is None:
@@ -216,7 +245,7 @@ class CompiledLibrary:
 
         def rhs(t, y):
             y = np.ascontiguousarray(y, dtype=float)
-            f = np.empty(2 * self.n)
+            f = np.empty(self.ny)
             index, qd_dep = partition_arrays(formulation, self.n)
             run.ny = len(y)
             st = self.lib.cdyn_rhs(ctypes.byref(run), ptr(p), float(t), ptr(y), ptr(f),
@@ -231,7 +260,7 @@ class CompiledLibrary:
 
     def jacobian(self, t, y, p, analytic: bool = True, name: str = "standard",
                  alpha: float = 1.0, beta: float = 1.0) -> np.ndarray:
-        """d f/d y (2n, 2n) as the C Radau computes it: analytic where this library has it
+        """d f/d y (ny, ny) as the C Radau computes it: analytic where this library has it
         (formulation ``standard``) and it is finite, else column-wise finite differences.
 
         Raises
@@ -240,8 +269,8 @@ class CompiledLibrary:
             The right-hand side fails at (t, y) or a perturbed state.
         """
         run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta)
-        J = np.empty((2 * self.n, 2 * self.n))
-        err = np.empty(2 * self.n)
+        J = np.empty((self.ny, self.ny))
+        err = np.empty(self.ny)
         p = np.ascontiguousarray(p, dtype=float)
         st = self.lib.cdyn_jacobian(ctypes.byref(run), ptr(p), float(t),
                                     ptr(np.ascontiguousarray(y, dtype=float)), int(analytic),
@@ -270,7 +299,7 @@ class CompiledLibrary:
         that failed the test of numeric.mass_check is described as the Python backend
         does (``coordinates`` name its vanishing rows; default q[0], q[1], ...)."""
         n = self.n
-        q, q_dot = y[:n], y[n:]
+        q, q_dot = y[:n], y[n:2 * n]
         if status == ST_M_NONFINITE:
             return f"mass matrix is not finite at t={t:.17g}, q={format_vector(q)}"
         if status in (ST_M_NOT_PD, ST_M_SINGULAR):
@@ -307,6 +336,9 @@ class LibraryModel(NumericModel):
         self.parameter_names = base.parameter_names
         self.p = base.p
         self.invariant_names = base.invariant_names
+        self.has_energy = library.nw == 1
+        self.energy = library.energy
+        self.energy_samples = library.energy_samples
         self.has_term_derivatives = base.has_term_derivatives
         self.dynamics = library.terms
         self.position_constraints = library.position_constraints

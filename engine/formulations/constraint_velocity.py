@@ -2,7 +2,7 @@
 
 The velocities of m dependent coordinates are not integrated: they are taken from the
 velocity-level constraints [phi_dot; psi](q, q_dot, t) = 0 at every evaluation. The state
-is y = [q (n), q_dot_I (n - r)] with r = rank of J = [phi_q; d psi/d q_dot]. For Example 1
+is y = [q (n), q_dot_I (n - r)] (then the work W, when the energy balance is kept) with r = rank of J = [phi_q; d psi/d q_dot]. For Example 1
 this is exactly Eq. (129): y = [x1, x2, x2_dot], x1_dot = x2 x2_dot + g cos t.
 
 The dependent set D is chosen automatically from J by QR with column pivoting (largest
@@ -73,9 +73,9 @@ class ConstraintVelocity(Formulation):
         return choose_dependent(J, max_rank=cal.rank if cal is not None and
                                 cal.kind == "redundant" else None)
 
-    def initial(self, t0, q0, q_dot0):
+    def initial(self, t0, q0, q_dot0, work=0.0):
         self.partition(t0, q0, q_dot0)
-        return np.concatenate([q0, q_dot0[self.independent]])
+        return self._with_work([q0, q_dot0[self.independent]], work)
 
     def velocities(self, t, q, qd_ind):
         """Full q_dot from q and the independent velocities (Newton on the dependent ones)."""
@@ -103,13 +103,14 @@ class ConstraintVelocity(Formulation):
     def rhs(self, t, y):
         n = self.n
         q = y[:n]
-        q_dot = self.velocities(t, q, y[n:])
-        q_ddot = self.dynamics.acceleration(t, q, q_dot).q_ddot
-        return np.concatenate([q_dot, q_ddot[self.independent]])
+        q_dot = self.velocities(t, q, y[n:n + len(self.independent)])
+        acc = self.dynamics.acceleration(t, q, q_dot)
+        return np.concatenate([q_dot, acc.q_ddot[self.independent],
+                               self._work_rate(t, q, q_dot, acc)])
 
     def state(self, t, y):
         q = y[: self.n]
-        return q, self.velocities(t, q, y[self.n:])
+        return q, self.velocities(t, q, y[self.n:self.n + len(self.independent)])
 
     def needs_restart(self, t, y):
         if not len(self.dependent):
@@ -135,10 +136,10 @@ class ConstraintVelocity(Formulation):
         s_dep = np.linalg.svd(J[:, self.dependent], compute_uv=False)
         return float(s_dep.min() / max(np.linalg.norm(J, 2), 1e-300))
 
-    def restart(self, t, q, q_dot):
-        """Re-choose the partition; returns the new y."""
+    def restart(self, t, q, q_dot, work=0.0):
+        """Re-choose the partition; returns the new y (with the work W carried on)."""
         self.n_repartitions += 1
-        return self.initial(t, q, q_dot)
+        return self.initial(t, q, q_dot, work)
 
     def info(self):
         names = self.model.coordinates

@@ -27,7 +27,7 @@ class Projection(Standard):
 
     def after_step(self, t, y):
         n, model, p = self.n, self.model, self.dynamics.p
-        q, q_dot = y[:n].copy(), y[n:].copy()
+        q, q_dot = y[:n].copy(), y[n:2 * n].copy()
         M = model.mass_matrix(t, q, p)
         ok_q = ok_v = True
         if model.h:
@@ -38,7 +38,7 @@ class Projection(Standard):
         self.n_projections += 1
         self.n_failed += not (ok_q and ok_v)
         y = y.copy()
-        y[:n], y[n:] = q, q_dot
+        y[:n], y[n:2 * n] = q, q_dot  # the work W (if kept) is not projected
         return y
 
     def add_counts(self, n_projections: int, n_failed: int) -> None:

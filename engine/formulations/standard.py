@@ -11,16 +11,17 @@ class Standard(Formulation):
     name = "standard"
     description = "y = [q, q_dot] integrated with Eq. (5); constraints are not enforced"
 
-    def initial(self, t0, q0, q_dot0):
-        return np.concatenate([q0, q_dot0])
+    def initial(self, t0, q0, q_dot0, work=0.0):
+        return self._with_work([q0, q_dot0], work)
 
     def rhs(self, t, y):
         n = self.n
-        q, q_dot = y[:n], y[n:]
-        return np.concatenate([q_dot, self.dynamics.acceleration(t, q, q_dot).q_ddot])
+        q, q_dot = y[:n], y[n:2 * n]
+        acc = self.dynamics.acceleration(t, q, q_dot)
+        return np.concatenate([q_dot, acc.q_ddot, self._work_rate(t, q, q_dot, acc)])
 
     def state(self, t, y):
-        return y[: self.n], y[self.n:]
+        return y[: self.n], y[self.n:2 * self.n]
 
     @property
     def has_jacobian(self):
@@ -30,14 +31,20 @@ class Standard(Formulation):
     def jacobian(self, t, y):
         """[[0, I], [d q_ddot/d q, d q_ddot/d q_dot]] from the derivatives of M, Q, A, b
         (ConstrainedDynamics.acceleration_jacobian); None where it is not finite (the
-        driver then uses finite differences at that state)."""
+        driver then uses finite differences at that state).
+
+        With the work state W (last row and column): its column is exactly zero (W feeds
+        nothing back), and its row is left zero too. That is no loss: with a zero row the
+        Newton iteration of an implicit method solves W's (linear, uncoupled) stage
+        equations exactly given the other stages' iterate, so W converges as they do;
+        the row would only be worth its cost if W fed back."""
         if not self.has_jacobian:
             return None
         n = self.n
-        blocks = self.dynamics.acceleration_jacobian(t, y[:n], y[n:])
+        blocks = self.dynamics.acceleration_jacobian(t, y[:n], y[n:2 * n])
         if blocks is None:
             return None
-        J = np.zeros((2 * n, 2 * n))
+        J = np.zeros((2 * n + self.nw, 2 * n + self.nw))
         J[:n, n:] = np.eye(n)
         J[n:, :n], J[n:, n:] = blocks
         return J

@@ -136,15 +136,16 @@ class Driver(ABC):
 class PythonDriver(Driver):
     """The step loop over a scipy OdeSolver (see the module docstring).
 
-    ``sink(t, q, q_dot)``, when given, receives each sample instead of the Trajectory's
-    lists (cdyn.engine.run streams large outputs to disk through it).
+    ``sink(t, q, q_dot, work)``, when given, receives each sample instead of the
+    Trajectory's lists (cdyn.engine.run streams large outputs to disk through it); ``work``
+    is W of the energy balance, or None without one.
     """
 
     def __init__(self, formulation: Formulation, method: str, t0: float, y0: np.ndarray,
                  t1: float, sample_times: np.ndarray, *, rtol: float, atol: float,
                  max_steps: int, max_wall_time: float,
                  progress: Callable[[float], None] | None = None,
-                 sink: Callable[[float, np.ndarray, np.ndarray], None] | None = None):
+                 sink: Callable[..., None] | None = None):
         super().__init__(method, t0, t1, np.asarray(sample_times, dtype=float),
                          max_steps=max_steps, max_wall_time=max_wall_time, progress=progress)
         self.formulation = formulation
@@ -178,13 +179,16 @@ class PythonDriver(Driver):
 
     def _record(self, t, y) -> None:
         q, q_dot = self.formulation.state(t, y)
+        work = self.formulation.work(y)
         if self.sink is not None:
-            self.sink(float(t), q, q_dot)
+            self.sink(float(t), q, q_dot, work)
             return
         traj = self.traj
         traj.t.append(float(t))
         traj.q.append(np.array(q, dtype=float))
         traj.q_dot.append(np.array(q_dot, dtype=float))
+        if work is not None:
+            traj.work.append(work)
 
     def _make_solver(self, t, y, first_step=None):
         kwargs = {"rtol": self.rtol, "atol": self.atol}
@@ -243,7 +247,7 @@ class PythonDriver(Driver):
                 solver = self._resync(solver, t, y)
             elif formulation.needs_restart(t, y) and t < t1:
                 q, q_dot = formulation.state(t, y)
-                self.y = y = formulation.restart(t, q, q_dot)
+                self.y = y = formulation.restart(t, q, q_dot, formulation.work(y) or 0.0)
                 solver = self._restart(solver, t, y)
             if self.progress is not None:
                 self.progress(t)
@@ -297,8 +301,7 @@ def integrate_python(formulation: Formulation, method: str, t0: float, y0: np.nd
                      t1: float, sample_times: np.ndarray, *, rtol: float, atol: float,
                      max_steps: int, max_wall_time: float,
                      progress: Callable[[float], None] | None = None,
-                     sink: Callable[[float, np.ndarray, np.ndarray], None] | None = None
-                     ) -> Trajectory:
+                     sink: Callable[..., None] | None = None) -> Trajectory:
     """Integrate from (t0, y0) to t1 with scipy's ``method`` and sample at
     ``sample_times`` (see :class:`PythonDriver`).
 

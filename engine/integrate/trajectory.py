@@ -64,6 +64,9 @@ class Trajectory:
     t : sequence of float, length N
     q, q_dot : sequences of ndarray (n,), or (N, n) arrays
         The samples (a streamed run keeps them on disk: see cdyn.engine.run.stream).
+    work : sequence of float, length N (or empty)
+        The work W of the energy balance at the samples (integrated as a state; empty
+        when the model has no energy).
     status : {"ok", "failed", "interrupted"}
     message : str
     steps : sequence of (t, h)
@@ -73,6 +76,7 @@ class Trajectory:
     t: list[float] = field(default_factory=list)
     q: list[np.ndarray] = field(default_factory=list)
     q_dot: list[np.ndarray] = field(default_factory=list)
+    work: list[float] = field(default_factory=list)
     status: str = "ok"
     message: str = "integration reached t_end"
     t_last: float = math.nan

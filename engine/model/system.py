@@ -27,7 +27,7 @@ from cdyn.engine.model.lagrangian import (
     mass_from_kinetic_energy,
 )
 from cdyn.engine.spec.document import Spec
-from cdyn.engine.spec.lagrangian_section import velocity_degree_parts
+from cdyn.engine.spec.lagrangian_section import ENERGY, velocity_degree_parts
 
 
 def jacobian(exprs: sp.Matrix, variables: tuple[sp.Symbol, ...]) -> sp.Matrix:
@@ -143,6 +143,53 @@ class ConstrainedSystem:
         if T0 == 0:
             return V
         return (V if V is not None else sp.Integer(0)) - T0
+
+    # --- the energy balance ------------------------------------------------------------
+    @cached_property
+    def energy(self) -> sp.Expr | None:
+        """E = q_dot^T M q_dot / 2 + V (T2 + V for a `kinetic_energy`), or None when the
+        spec has neither a `potential` nor a `kinetic_energy` (no balance is kept)."""
+        if self.spec.potential is None and self.spec.kinetic_energy is None:
+            return None
+        qd = sp.Matrix(self.q_dot)
+        V = self._fix_structural(self.spec.potential) if self.spec.potential is not None \
+            else sp.Integer(0)
+        return sp.expand((qd.T * self.M * qd)[0, 0] / 2) + V
+
+    @cached_property
+    def work_rate_terms(self) -> sp.Expr | None:
+        """w0 = dE/dq . q_dot + dE/dt, the part of dW/dt that needs no acceleration.
+
+        Along the motion M q_ddot = Q + Q^c with Q = -dV/dq + Q', so the power of the
+        forces other than -dV/dq (impressed Q', the velocity forces of a T, constraint
+        force Q^c) plus the explicit rates is
+
+            dW/dt = q_dot^T (Q' + Q^c) + q_dot^T M_dot q_dot / 2 + dV/dt
+                  = w0 + (M q_dot) . q_ddot                     (= dE/dt),
+
+        with M_dot = sum_k dM/dq_k q_dot_k + dM/dt. Evaluated this way Q^c and the
+        multipliers are never formed: the integrator's own q_ddot carries them. None
+        when :attr:`energy` is None."""
+        E = self.energy
+        if E is None:
+            return None
+        rate = sum((sp.diff(E, qk) * vk for qk, vk in zip(self.q, self.q_dot, strict=True)),
+                   sp.Integer(0)) + sp.diff(E, self.t)
+        return sp.expand(rate)
+
+    @cached_property
+    def monitored_invariants(self) -> dict[str, sp.Expr]:
+        """The invariants whose drift a run records: the spec's, less the ``energy`` that
+        cdyn adds for a `mass` with a `potential` when that energy is not conserved
+        (:attr:`Spec.energy_verdict`: driven, damped, forced, rheonomic or working
+        constraints). Its series is the run's ``energy`` dataset instead; an invariant
+        the user declares under that name is kept."""
+        out = dict(self.spec.invariants)
+        verdict = self.spec.energy_verdict
+        if ENERGY in out and f"invariants.{ENERGY}" not in self.spec.lines and \
+                verdict is not None and not verdict.conserved:
+            del out[ENERGY]
+        return out
 
     # --- constraint kinematics ----------------------------------------------------------
     @cached_property

@@ -99,6 +99,7 @@ class Acceleration:
     q_ddot: np.ndarray  # (n,)
     used_svd: bool
     rank: int | None  # known only when the SVD path ran
+    M: np.ndarray | None = None  # (n, n): the mass matrix it was solved with
 
 
 class ConstrainedDynamics:
@@ -194,15 +195,29 @@ class ConstrainedDynamics:
         L = self.factor_mass(M, t, q)
         a = Q if L is None else cho_solve((L, True), Q)
         if not self.m:
-            return Acceleration(a, False, None)
+            return Acceleration(a, False, None, M)
         r = b - A @ a
         B = A if L is None else solve_triangular(L, A.T, lower=True).T
         K = B @ B.T
         if not (np.all(np.isfinite(K)) and np.all(np.isfinite(r))):
-            return Acceleration(np.full(self.n, np.nan), False, None)
+            return Acceleration(np.full(self.n, np.nan), False, None, M)
         y, used_svd, rank = self._min_norm_solve(B, K, r, t, q, A)
         correction = y if L is None else solve_triangular(L.T, y, lower=False)
-        return Acceleration(a + correction, used_svd, rank)
+        return Acceleration(a + correction, used_svd, rank, M)
+
+    def work_rate(self, t: float, q: np.ndarray, q_dot: np.ndarray,
+                  acc: Acceleration) -> float:
+        """dW/dt = w0 + (M q_dot) . q_ddot at a state whose acceleration ``acc`` is known:
+        the power of every force but -dV/dq, with the explicit rates of M and V
+        (:attr:`cdyn.engine.model.system.ConstrainedSystem.work_rate_terms`). Only for a
+        model with ``has_energy``."""
+        _, w0 = self.model.energy(t, q, q_dot, self.p)
+        rate = w0 + float((acc.M @ q_dot) @ acc.q_ddot)
+        if not np.isfinite(rate):
+            raise DynamicsError(f"the work rate of the energy balance is not finite at "
+                                f"t={t:.17g}, q={format_vector(q)}, "
+                                f"q_dot={format_vector(q_dot)}")
+        return rate
 
     def _min_norm_solve(self, B, K, r, t, q, A):
         """(y (n,), used_svd, rank): the minimum-norm solution of B y = r, y = B^+ r.

@@ -28,14 +28,21 @@ class NumericModel:
     p : ndarray, shape (k,)
         The parameter values of the spec (after ``--set``).
     invariant_names : tuple of str
+    has_energy : bool
+        Whether the spec has a `potential` or a `kinetic_energy`: then E = q_dot^T M q_dot
+        / 2 + V is evaluated (``energy``) and the run integrates its work W as one more
+        state (the energy balance E - E(0) - W).
     has_term_derivatives : bool
         Whether ``term_derivatives`` (the derivatives of M, Q, A, b that the analytic
         Jacobian of Eq. (5) is assembled from) exists; known without generating them (a
         DOP853 run never evaluates them).
 
-    Subclasses provide ``position_constraints``, ``velocity_constraints``, ``mass`` and
-    ``_invariant_functions`` (see :class:`~cdyn.engine.numeric.lambdified.LambdifiedModel`).
+    Subclasses provide ``position_constraints``, ``velocity_constraints``, ``mass``,
+    ``_invariant_functions`` and ``_energy_function`` (see
+    :class:`~cdyn.engine.numeric.lambdified.LambdifiedModel`).
     """
+
+    has_energy: bool = False
 
     n: int
     h: int
@@ -82,6 +89,21 @@ class NumericModel:
             return np.zeros(0)
         (values,) = f(t, q, q_dot, p)
         return _vector(values, len(self.invariant_names))
+
+    def energy(self, t: float, q: np.ndarray, q_dot: np.ndarray, p: np.ndarray
+               ) -> tuple[float, float]:
+        """(E, w0) at one state: E = q_dot^T M q_dot / 2 + V and w0 = dE/dq . q_dot +
+        dE/dt, so that the work rate is dW/dt = w0 + (M q_dot) . q_ddot (see
+        :attr:`cdyn.engine.model.system.ConstrainedSystem.work_rate_terms`). Only when
+        :attr:`has_energy`."""
+        E, w0 = self._energy_function(t, q, q_dot, p)
+        return float(E), float(w0)
+
+    def energy_samples(self, t: np.ndarray, q: np.ndarray, q_dot: np.ndarray,
+                       p: np.ndarray) -> np.ndarray:
+        """E at N samples, shape (N,) (t (N,), q and q_dot (N, n))."""
+        return np.array([self.energy(t[i], q[i], q_dot[i], p)[0] for i in range(len(t))],
+                        dtype=float).reshape(len(t))
 
 
 def _vector(value, size: int) -> np.ndarray:

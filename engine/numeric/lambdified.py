@@ -100,11 +100,21 @@ class LambdifiedModel(NumericModel):
 
     @cached_property
     def _invariant_functions(self) -> Callable | None:
-        inv = self.system.spec.invariants
+        inv = self.system.monitored_invariants
         if not inv:
             return None
         return self._compile([sp.Matrix(list(inv.values()))])
 
     @property
     def invariant_names(self) -> tuple[str, ...]:
-        return tuple(self.system.spec.invariants)
+        return tuple(self.system.monitored_invariants)
+
+    @property
+    def has_energy(self) -> bool:
+        return self.system.energy is not None
+
+    @cached_property
+    def _energy_function(self) -> Callable:
+        """``(t, q, q_dot, p) -> [E, w0]`` (see NumericModel.energy)."""
+        s = self.system
+        return self._compile([s.energy, s.work_rate_terms])

@@ -77,7 +77,7 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
         if saved is not None:
             first, traj, wall_before = saved["segment"], saved["traj"], saved["wall_s"]
             checkpoint.resumed_from = bounds[first]
-            y = formulation.initial(bounds[first], saved["q"], saved["q_dot"])
+            y = formulation.initial(bounds[first], saved["q"], saved["q_dot"], saved["work"])
     started = time.perf_counter()
     for k in range(first, count):
         ta, tb = bounds[k], bounds[k + 1]
@@ -90,6 +90,8 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
         traj.t.extend(seg.t[i] for i in keep)
         traj.q.extend(np.array(seg.q[i], dtype=float) for i in keep)
         traj.q_dot.extend(np.array(seg.q_dot[i], dtype=float) for i in keep)
+        if len(seg.work):  # the energy balance's W runs on across the boundaries
+            traj.work.extend(float(seg.work[i]) for i in keep)
         for key in COUNTERS:
             setattr(traj, key, getattr(traj, key) + getattr(seg, key))
         traj.steps = list(traj.steps) + list(seg.steps)
@@ -103,11 +105,12 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
                                 f" = {options.max_steps}")
             break
         q_b, q_dot_b = np.array(seg.q[-1], dtype=float), np.array(seg.q_dot[-1], dtype=float)
+        work_b = float(seg.work[-1]) if len(seg.work) else 0.0
         try:
-            y = formulation.initial(tb, q_b, q_dot_b)
+            y = formulation.initial(tb, q_b, q_dot_b, work_b)
             if k + 1 < count:
                 write_checkpoint(checkpoint.path, input_sha256, k + 1, tb, q_b, q_dot_b,
-                                  traj, wall_before + time.perf_counter() - started)
+                                  traj, wall_before + time.perf_counter() - started, work_b)
         except Interrupted as exc:
             # Between segments (mostly inside the checkpoint write, whose temporary is
             # removed; the previous checkpoint stays): the same partial result as a
@@ -121,7 +124,7 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
 
 
 def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q_dot,
-                      traj: Trajectory, wall_s: float) -> None:
+                      traj: Trajectory, wall_s: float, work: float = 0.0) -> None:
     def fill(f):
         set_attrs(f, {"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_FORMAT_VERSION,
                       "input_sha256": input_sha256, "segment": segment, "t": t,
@@ -129,6 +132,8 @@ def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q
                       "jacobian": traj.jacobian})
         write_dataset(f, "q", q)
         write_dataset(f, "q_dot", q_dot)
+        write_dataset(f, "work", np.array([work]))
+        write_dataset(f, "samples/work", np.asarray(traj.work, dtype=float))
         write_dataset(f, "samples/t", np.asarray(traj.t, dtype=float))
         n = len(q)
         write_dataset(f, "samples/q", np.asarray(traj.q, dtype=float).reshape(-1, n))
@@ -161,7 +166,9 @@ def read_checkpoint(path: Path, input_sha256: str) -> dict | None:
         traj.t = f["samples/t"][()].tolist()
         traj.q = list(f["samples/q"][()])
         traj.q_dot = list(f["samples/q_dot"][()])
+        traj.work = f["samples/work"][()].tolist() if "samples/work" in f else []
         traj.steps = [tuple(row) for row in f["steps"][()].tolist()]
         return {"segment": int(f.attrs["segment"]), "traj": traj,
-                "wall_s": float(f.attrs["wall_s"]), "q": f["q"][()], "q_dot": f["q_dot"][()]}
+                "wall_s": float(f.attrs["wall_s"]), "q": f["q"][()], "q_dot": f["q_dot"][()],
+                "work": float(f["work"][0]) if "work" in f else 0.0}
 

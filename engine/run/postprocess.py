@@ -1,6 +1,13 @@
-"""Post-processing of a run's samples: constraint residuals, invariants, the requested
-extras (accelerations, multipliers, constraint forces, recovered positions), the drift
-metrics and their growth exponents."""
+"""Post-processing of a run's samples: constraint residuals, invariants, the energy
+balance, the requested extras (accelerations, multipliers, constraint forces, recovered
+positions), the drift metrics and their growth exponents.
+
+The energy balance (models with a potential or a kinetic energy): E = q_dot^T M q_dot / 2
++ V at the samples, the work W the integrator carried as a state (the power of every force
+but -dV/dq, constraint forces included, with the explicit rates of M and V), and
+B = E - E(t0) - W, which vanishes along the true motion. ``max_abs_energy_balance`` is
+max |B|; ``max_rel_energy_balance`` is max |B| / (max |E| + max |W|) over the run (the
+size of the energy terms that are balanced; 0 when both vanish)."""
 
 from __future__ import annotations
 
@@ -14,8 +21,13 @@ from cdyn.engine.run.drift import GrowthFit
 
 
 def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
-                  residuals=None, growth: dict | None = None) -> dict:
-    """Residuals, invariants, requested extras and drift metrics at the samples.
+                  residuals=None, growth: dict | None = None,
+                  energy0: float | None = None) -> dict:
+    """Residuals, invariants, the energy balance, requested extras and drift metrics at
+    the samples.
+
+    ``energy0`` is E at the start of the integration (W = 0 there); default E at the
+    first sample.
 
     ``residuals(t, q, q_dot, p) -> (phi, [phi_dot; psi], invariants)`` evaluates all
     samples at once (the compiled backend's); without it they are evaluated one by one.
@@ -42,6 +54,14 @@ def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
             inv[i] = model.invariants(t[i], q[i], q_dot[i], p)
     data = {"t": t, "q": q, "q_dot": q_dot, "holonomic": phi, "holonomic_rate": vel[:, :h],
             "nonholonomic": vel[:, h:], "invariants": inv}
+    if model.has_energy:
+        energy = np.asarray(model.energy_samples(t, q, q_dot, p), dtype=float).reshape(N)
+        work = np.asarray(traj.work, dtype=float).reshape(-1)
+        if len(work) != N:  # a run without the work state (should not happen): no balance
+            work = np.full(N, np.nan)
+        e0 = energy0 if energy0 is not None else (energy[0] if N else 0.0)
+        data["energy"], data["work"] = energy, work
+        data["energy_balance"] = energy - e0 - work
     extras = set(spec.output.include)
     if "q_ddot" in extras:
         data["q_ddot"] = np.array([_safe(lambda i=i: dynamics.acceleration(
@@ -68,6 +88,9 @@ def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
             ref = inv[0, j]
             metrics[f"max_rel_drift_{name}"] = float(
                 np.max(np.abs(inv[:, j] - ref)) / max(abs(ref), 1.0))
+    if "energy_balance" in data and N:
+        metrics.update(balance_metrics(_max_abs(data["energy_balance"]),
+                                       _max_abs(data["energy"]), _max_abs(data["work"])))
     if N:
         own = growth is None
         if own:
@@ -78,6 +101,20 @@ def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
     data["metrics"] = metrics
     return data
 
+
+
+def balance_metrics(max_B: float, max_E: float, max_W: float) -> dict:
+    """``max_abs_energy_balance`` (max |B|) and ``max_rel_energy_balance`` (max |B| /
+    (max |E| + max |W|); 0 when E and W vanish throughout, and so does B)."""
+    scale = max_E + max_W
+    return {"max_abs_energy_balance": max_B,
+            "max_rel_energy_balance": max_B / scale if scale > 0 else 0.0}
+
+
+def _max_abs(x: np.ndarray) -> float:
+    """max |x| (NaN counts as infinitely large)."""
+    a = np.abs(np.asarray(x, dtype=float))
+    return float(np.max(np.where(np.isnan(a), np.inf, a), initial=0.0))
 
 
 def growth_fits(model: NumericModel, t0: float, t1: float) -> dict:

@@ -42,7 +42,7 @@ FORMAT_VERSION = 1
 #: each coordinate, ...). The root attribute says so to a reader who sees only the file.
 UNITS_CONVENTION = ("the spec's own units: [t] time, [q] each coordinate's unit, [Q] the "
                     "generalized force conjugate to it, [phi]/[psi] a constraint's unit, "
-                    "[I] an invariant's unit")
+                    "[I] an invariant's unit, [E] the unit of energy (of V)")
 #: (long_name, units) of the datasets of a run, by path.
 DESCRIPTIONS = {
     "t": ("time", "[t]"),
@@ -60,6 +60,11 @@ DESCRIPTIONS = {
     "residuals/holonomic": ("holonomic constraint residual phi(q, t)", "[phi]"),
     "residuals/holonomic_rate": ("holonomic constraint rate d/dt phi(q, t)", "[phi]/[t]"),
     "residuals/nonholonomic": ("nonholonomic constraint residual psi(q, q_dot, t)", "[psi]"),
+    "energy": ("energy E = q_dot^T M q_dot / 2 + V", "[E]"),
+    "work": ("work W of all forces but -dV/dq, with the explicit rates of M and V "
+             "(integrated as a state)", "[E]"),
+    "energy_balance": ("energy balance B = E - E(t_start) - W (zero along the true motion)",
+                       "[E]"),
     "initial/q_given": ("initial coordinates as the spec gives them", "[q]"),
     "initial/q_dot_given": ("initial velocities as the spec gives them", "[q]/[t]"),
     "initial/q0": ("consistent initial coordinates (the run's start)", "[q]"),
@@ -131,6 +136,9 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
             put(res, "holonomic_rate", "holonomic_rate", v_labels[:h])
         if model.u:
             put(res, "nonholonomic", "nonholonomic", v_labels[h:])
+        for name in ("energy", "work", "energy_balance"):
+            if name in data:  # (N,): a streamed spool of width 1 is read by its column
+                put(f, name, name, column=0 if isinstance(data[name], ArraySpool) else None)
         inv = f.create_group("invariants")
         for j, name in enumerate(model.invariant_names):
             put(inv, name, "invariants", column=j)
@@ -190,6 +198,7 @@ def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
             "residuals/holonomic": ("t", "holonomic_constraint"),
             "residuals/holonomic_rate": ("t", "holonomic_constraint"),
             "residuals/nonholonomic": ("t", "nonholonomic_constraint"),
+            "energy": ("t",), "work": ("t",), "energy_balance": ("t",),
             **{f"initial/{key}": ("coordinate",)
                for key in ("q_given", "q_dot_given", "q0", "q_dot0")}}
     for path, dims in axes.items():

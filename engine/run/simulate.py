@@ -301,11 +301,15 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
                                        inputs["input_sha256"])
     integrate_s = time.perf_counter() - integrate_started
     backend, dynamics = setup.backend, setup.dynamics
+    # E where W = 0: at the consistent initial state (the first sample may come later)
+    energy0 = backend.model.energy(options.t_start, setup.state.q0, setup.state.q_dot0,
+                                   dynamics.p)[0] if backend.model.has_energy else None
     if isinstance(traj.t, streaming.SpoolView):
         data = streaming.post_process_streamed(spec, backend.model, dynamics, traj,
-                                               backend.residuals())
+                                               backend.residuals(), energy0)
     else:
-        data = post_process(spec, backend.model, dynamics, traj, backend.residuals())
+        data = post_process(spec, backend.model, dynamics, traj, backend.residuals(),
+                            energy0=energy0)
     notes, stiffness, stiff_bound = _notes(spec, options, setup, traj, data, checkpoint_note)
     residual_metrics, residual_warning = residual_check(
         backend.model, dynamics.p, data, options.rtol, options.atol, options.formulation)
@@ -404,7 +408,7 @@ def _integrate(spec: Spec, options: SimulateOptions, setup: _Setup, progress: bo
     t0, t1 = options.t_start, options.t_end
     times = output_times(t0, t1, spec.output.samples, spec.output.every, spec.output.times)
     display = _Progress(t0, t1, progress)
-    samples = streaming.SampleStream(backend.model.n) if stream and streaming.should_stream(
+    samples = streaming.SampleStream(backend.model.n, formulation.nw) if stream and streaming.should_stream(
         len(times), checkpoint is not None, spec.output.include) else None
 
     def integrate(ta, ya, tb, sample_times, max_steps, max_wall_time):

@@ -13,7 +13,12 @@ from cdyn.engine.integrate.trajectory import Trajectory
 from cdyn.engine.io.hdf5 import ArraySpool
 from cdyn.engine.numeric.dynamics import ConstrainedDynamics
 from cdyn.engine.numeric.interface import NumericModel
-from cdyn.engine.run.postprocess import growth_fits, growth_metrics, post_process
+from cdyn.engine.run.postprocess import (
+    balance_metrics,
+    growth_fits,
+    growth_metrics,
+    post_process,
+)
 
 #: A run streams its samples through disk above this many output times: measured peak RSS
 #: grew by ~400 MB per 10^6 samples (n = 2) when every sample was a Python list entry of
@@ -31,24 +36,28 @@ def should_stream(n_times: int, checkpointed: bool, include: tuple[str, ...]) ->
 
 class SampleStream:
     """Where a streamed run's drivers put their samples: a spool of rows
-    [t, q (n), q_dot (n)] on disk."""
+    [t, q (n), q_dot (n)] on disk, then W when the energy balance is kept (nw = 1)."""
 
-    def __init__(self, n: int):
-        self.n = n
-        self.spool = ArraySpool(1 + 2 * n, STREAM_BLOCK_ROWS)
+    def __init__(self, n: int, nw: int = 0):
+        self.n, self.nw = n, nw
+        self.spool = ArraySpool(1 + 2 * n + nw, STREAM_BLOCK_ROWS)
 
-    def append(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> None:
+    def append(self, t: float, q: np.ndarray, q_dot: np.ndarray,
+               work: float | None = None) -> None:
         """One sample (the Python driver's sink)."""
-        self.spool.append(np.concatenate(([t], q, q_dot)))
+        self.spool.append(np.concatenate(([t], q, q_dot, [work][:self.nw])))
 
-    def extend(self, t: np.ndarray, q: np.ndarray, q_dot: np.ndarray) -> None:
-        """A block of samples, t (k,), q and q_dot (k, n) (the compiled driver's sink)."""
-        self.spool.extend(np.column_stack([t, q, q_dot]))
+    def extend(self, t: np.ndarray, q: np.ndarray, q_dot: np.ndarray,
+               work: np.ndarray | None = None) -> None:
+        """A block of samples, t (k,), q and q_dot (k, n), work (k,) (the compiled
+        driver's sink)."""
+        cols = [t, q, q_dot] + ([work] if self.nw else [])
+        self.spool.extend(np.column_stack(cols))
 
     def restart(self) -> None:
         """Drop what was streamed and start an empty spool (the run is done again)."""
         self.spool.close()
-        self.spool = ArraySpool(1 + 2 * self.n, STREAM_BLOCK_ROWS)
+        self.spool = ArraySpool(1 + 2 * self.n + self.nw, STREAM_BLOCK_ROWS)
 
 
 class SpoolView(Sequence):
@@ -88,22 +97,26 @@ class SpoolView(Sequence):
 
 
 def attach_spool(traj: Trajectory, spool, n: int) -> None:
-    """Point traj.t, q, q_dot at the spool, first moving in samples that a driver without
-    a sink (the compiled one) returned as lists."""
+    """Point traj.t, q, q_dot (and work) at the spool, first moving in samples that a
+    driver without a sink (the compiled one) returned as lists."""
+    nw = spool.width - 1 - 2 * n
     if len(traj.t):
         for a in range(0, len(traj.t), STREAM_BLOCK_ROWS):
             b = min(len(traj.t), a + STREAM_BLOCK_ROWS)
-            spool.extend(np.column_stack([np.asarray(traj.t[a:b], dtype=float),
-                                          np.asarray(traj.q[a:b], dtype=float).reshape(-1, n),
-                                          np.asarray(traj.q_dot[a:b], dtype=float)
-                                          .reshape(-1, n)]))
+            cols = [np.asarray(traj.t[a:b], dtype=float),
+                    np.asarray(traj.q[a:b], dtype=float).reshape(-1, n),
+                    np.asarray(traj.q_dot[a:b], dtype=float).reshape(-1, n)]
+            if nw:
+                cols.append(np.asarray(traj.work[a:b], dtype=float))
+            spool.extend(np.column_stack(cols))
     traj.t = SpoolView(spool, 0, 1, scalar=True)
     traj.q = SpoolView(spool, 1, 1 + n)
     traj.q_dot = SpoolView(spool, 1 + n, 1 + 2 * n)
+    traj.work = SpoolView(spool, 1 + 2 * n, 2 + 2 * n, scalar=True) if nw else []
 
 
 def post_process_streamed(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
-                           residuals=None) -> dict:
+                           residuals=None, energy0: float | None = None) -> dict:
     """:func:`~cdyn.engine.run.postprocess.post_process` block by block, each dataset
     into its own ArraySpool.
 
@@ -114,16 +127,23 @@ def post_process_streamed(spec, model: NumericModel, dynamics: ConstrainedDynami
     out: dict = {}
     metrics: dict = {}
     ref = None
+    extremes = np.zeros(3)  # max |B|, max |E|, max |W| so far
     growth = growth_fits(model, float(traj.t[0]), float(traj.t[N - 1])) if N else {}
     for a in range(0, N, STREAM_BLOCK_ROWS):
         b = min(N, a + STREAM_BLOCK_ROWS)
-        part = Trajectory(t=traj.t[a:b], q=traj.q[a:b], q_dot=traj.q_dot[a:b])
-        chunk = post_process(spec, model, dynamics, part, residuals, growth)
+        part = Trajectory(t=traj.t[a:b], q=traj.q[a:b], q_dot=traj.q_dot[a:b],
+                          work=traj.work[a:b] if len(traj.work) else [])
+        chunk = post_process(spec, model, dynamics, part, residuals, growth, energy0)
         for key, value in chunk.pop("metrics").items():
             if key.startswith("max_abs_"):
                 metrics[key] = max(metrics.get(key, value), value)
             elif key.startswith("final_abs_"):
                 metrics[key] = value
+        if "energy" in chunk:
+            if energy0 is None:  # E at the run's first sample, as in memory
+                energy0 = float(chunk["energy"][0])
+            extremes = np.fmax(extremes, [np.max(np.abs(chunk[k])) for k in
+                                          ("energy_balance", "energy", "work")])
         inv = chunk["invariants"]
         if ref is None:
             ref = inv[0].copy()
@@ -140,6 +160,8 @@ def post_process_streamed(spec, model: NumericModel, dynamics: ConstrainedDynami
                 out[key] = ArraySpool(1 if arr.ndim == 1 else arr.shape[1], STREAM_BLOCK_ROWS)
             out[key].extend(arr)
     metrics.update(growth_metrics(growth))
+    if model.has_energy and N:
+        metrics.update(balance_metrics(*map(float, extremes)))
     out["metrics"] = metrics
     return out
 

@@ -57,7 +57,7 @@ if TYPE_CHECKING:
     from cdyn.engine.spec.document import Spec
 
 #: Bump when the manifest's fields change meaning.
-MANIFEST_VERSION = 3
+MANIFEST_VERSION = 4
 #: A spec file larger than this is never looked up warm (the spec language's own limit;
 #: yaml_source.MAX_FILE_BYTES, not imported here because that module imports yaml).
 MAX_WARM_SPEC_BYTES = 1 << 20
@@ -141,6 +141,7 @@ class WarmModel(_Derives, NumericModel):
                           dtype=float)
         self.invariant_names = tuple(doc["invariant_names"])
         self.has_term_derivatives = bool(doc["has_term_derivatives"])
+        self.has_energy = bool(doc["has_energy"])
         self.library_key = library_key
 
     def _derive(self):
@@ -260,7 +261,8 @@ def save(key: str, spec: Spec, sim: Simulation) -> None:
                   "is_identity_mass": bool(model.is_identity_mass),
                   "parameter_names": list(model.parameter_names),
                   "invariant_names": list(model.invariant_names),
-                  "has_term_derivatives": bool(model.has_term_derivatives)},
+                  "has_term_derivatives": bool(model.has_term_derivatives),
+                  "has_energy": bool(model.has_energy)},
         "state": _state_doc(sim.state),
     }
     try:

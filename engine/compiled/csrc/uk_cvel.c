@@ -102,10 +102,20 @@ static int cv_rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, con
     }
     memcpy(f, ws->qv, sizeof(double) * n);
     for (int k = 0; k < n - ws->n_dep; k++) f[n + k] = ws->qdd[ws->ind[k]];
+#if CDYN_NW
+    /* the work W: the last entry of y = [q, q_dot_I, W] */
+    f[run->ny - 1] = uk_work_rate(ws, t, y, ws->qv, p, ws->qdd);
+    if (!isfinite(f[run->ny - 1])) {
+        run->err_t = t;
+        memcpy(err_y, y, sizeof(double) * n);
+        memcpy(err_y + n, ws->qv, sizeof(double) * n);
+        return ST_ACC_NONFINITE;
+    }
+#endif
     return 0;
 }
 
-/* out = [q, q_dot] (2n) represented by y at t. */
+/* out = [q, q_dot] (2n), then W (NY in all), represented by y at t. */
 static int cv_full_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
                          const double *p, double *out)
 {
@@ -114,6 +124,9 @@ static int cv_full_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double 
     if (st) return st;
     memcpy(out, y, sizeof(double) * CDYN_N);
     memcpy(out + CDYN_N, ws->qv, sizeof(double) * CDYN_N);
+#if CDYN_NW
+    out[2 * CDYN_N] = y[run->ny - 1];
+#endif
     return 0;
 }
 

@@ -13,7 +13,9 @@
  *   DOP853 tables cdyn_C, cdyn_A, cdyn_B, cdyn_E3, cdyn_E5, cdyn_D,
  *   cdyn_terms(t, q, qd, p, M, Q, A, b)   M: n*n row-major (CDYN_MASS 2) or its diagonal (1),
  *   cdyn_constraints(t, q, qd, p, phi, g) phi (h) and g = [phi_dot; psi] (m),
- *   cdyn_invariants(t, q, qd, p, out).
+ *   cdyn_invariants(t, q, qd, p, out),
+ *   CDYN_NW (1 when the energy balance is kept: the state ends with the work W) and
+ *   cdyn_energy_terms(t, q, qd, p, out)  out = [E, w0], dW/dt = w0 + (M q_dot) . q_ddot.
  * Every output entry that is structurally zero is never written: work arrays start zeroed.
  *
  * The numerics mirror engine/dynamics.py (Cholesky of M, Cholesky of the Gram matrix
@@ -27,7 +29,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define NY (2 * CDYN_N)
+/* [q, q_dot], then W when the energy balance is kept (it feeds nothing back; projections
+ * and the constraint-velocity partition leave it alone) */
+#define NY (2 * CDYN_N + CDYN_NW)
 #define N_STAGES 12
 #define N_STAGES_EXTENDED 16
 #define INTERPOLATOR_POWER 7
@@ -370,8 +374,31 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
     return 0;
 }
 
-/* First-order right-hand side f = [q_dot, q_ddot]; on failure the evaluation point is
- * copied to err_y and its time to run->err_t. */
+/* dW/dt = w0 + (M q_dot) . q_ddot with M as uk_acceleration left it in ws->M (its diagonal
+ * for CDYN_MASS 1, row-major for 2, the identity for 0). */
+static double uk_work_rate(cdyn_ws_t *ws, double t, const double *q, const double *qd,
+                           const double *p, const double *qdd)
+{
+    double out[2] = {0.0, 0.0};
+    cdyn_energy_terms(t, q, qd, p, out);
+    double s = out[1];
+    for (int i = 0; i < CDYN_N; i++) {
+#if CDYN_MASS == 0
+        double mv = qd[i];
+#elif CDYN_MASS == 1
+        double mv = ws->M[i] * qd[i];
+#else
+        double mv = 0.0;
+        for (int j = 0; j < CDYN_N; j++) mv += ws->M[i * CDYN_N + j] * qd[j];
+#endif
+        s += mv * qdd[i];
+    }
+    (void)ws;
+    return s;
+}
+
+/* First-order right-hand side f = [q_dot, q_ddot] (and dW/dt); on failure the evaluation
+ * point is copied to err_y and its time to run->err_t. */
 static int rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const double *p,
                double *f, double *err_y)
 {
@@ -384,6 +411,14 @@ static int rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const 
         return st;
     }
     memcpy(f, y + CDYN_N, sizeof(double) * CDYN_N);
+#if CDYN_NW
+    f[2 * CDYN_N] = uk_work_rate(ws, t, y, y + CDYN_N, p, f + CDYN_N);
+    if (!isfinite(f[2 * CDYN_N])) {
+        run->err_t = t;
+        memcpy(err_y, y, sizeof(double) * NY);
+        return ST_ACC_NONFINITE;
+    }
+#endif
     return 0;
 }
 
@@ -399,7 +434,28 @@ static double rms(const double *x, int n)
 int cdyn_sizes(int *out)
 {
     out[0] = CDYN_N; out[1] = CDYN_M; out[2] = CDYN_H; out[3] = CDYN_NP; out[4] = CDYN_NINV;
-    out[5] = CDYN_MASS;
+    out[5] = CDYN_MASS; out[6] = CDYN_NW;
+    return 0;
+}
+
+/* [E, w0] at one state (zeros without the energy balance). */
+int cdyn_energy(double t, const double *q, const double *qd, const double *p, double *out)
+{
+    out[0] = out[1] = 0.0;
+    cdyn_energy_terms(t, q, qd, p, out);
+    return 0;
+}
+
+/* E at N samples (N,). */
+int cdyn_energy_samples(long count, const double *t, const double *q, const double *qd,
+                        const double *p, double *E)
+{
+    double out[2];
+    for (long s = 0; s < count; s++) {
+        out[0] = out[1] = 0.0;
+        cdyn_energy_terms(t[s], q + s * CDYN_N, qd + s * CDYN_N, p, out);
+        E[s] = out[0];
+    }
     return 0;
 }
 
