@@ -45,6 +45,6 @@ class Standard(Formulation):
         if blocks is None:
             return None
         J = np.zeros((2 * n + self.nw, 2 * n + self.nw))
-        J[:n, n:] = np.eye(n)
-        J[n:, :n], J[n:, n:] = blocks
+        J[:n, n:2 * n] = np.eye(n)
+        J[n:2 * n, :n], J[n:2 * n, n:2 * n] = blocks
         return J
