@@ -98,10 +98,12 @@ def _energy_line(spec: Spec) -> str:
     if verdict.conserved:
         recorded = "" if verdict.name in spec.invariants else " (name taken; not recorded)"
         return f"conserved: {verdict.name} = {verdict.reason}{recorded}"
-    if spec.kinetic_energy is None and "energy" in spec.invariants:
-        return (f"not conserved ({verdict.reason}); the invariant 'energy' = "
-                "q_dot^T M q_dot / 2 + V is recorded to show its change")
-    return f"not conserved ({verdict.reason}); no energy invariant"
+    # A run records E and its balance E - E(0) - W (with W, the work, integrated as a
+    # state) instead of an energy drift; an invariant the spec names 'energy' is its own.
+    balance = "a run records E = q_dot^T M q_dot / 2 + V and its balance E - E(0) - W"
+    if "energy" in spec.invariants and "invariants.energy" in spec.lines:
+        return f"not conserved ({verdict.reason}); {balance} (the spec's 'energy' is its own)"
+    return f"not conserved ({verdict.reason}); no energy invariant ({balance})"
 
 
 def equations_report(spec: Spec, *, latex: bool = False, multipliers: bool = False,

@@ -30,6 +30,8 @@ RESIDUALS = ("holonomic", "holonomic_rate", "nonholonomic")
 #: Datasets a run holds only when ``output.include`` asks for them (each shape (N, n),
 #: but ``multipliers`` (N, m)).
 EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
+#: The energy balance of a run with a potential or a kinetic energy, each (N,).
+BALANCE = ("energy", "work", "energy_balance")
 #: The install command named when ``to_xarray`` finds no xarray.
 XARRAY_EXTRA = "pip install 'cdyn[xarray]'"
 
@@ -51,6 +53,7 @@ class RunData:
     initial: dict[str, Any]
     notes: list[str]
     parameters: dict[str, float]
+    balance: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass
@@ -75,7 +78,7 @@ class Result:
         Why a failed run failed, when known.
 
     The names of q's columns (``coordinates``, a tuple of str), the arrays and tables
-    (``t``, ``q``, ``q_dot``, ``residuals``, ``invariants``,
+    (``t``, ``q``, ``q_dot``, ``residuals``, ``invariants``, ``balance``,
     ``extras``, ``metrics``, ``solver``, ``initial``, ``notes``, ``parameters``) are
     properties; a result backed by a file reads them on first use.
     """
@@ -132,6 +135,12 @@ class Result:
     def invariants(self) -> dict[str, np.ndarray]:
         """Each monitored invariant (``energy`` with a potential) along the run, (N,)."""
         return self._loaded().invariants
+
+    @property
+    def balance(self) -> dict[str, np.ndarray]:
+        """``energy`` E, ``work`` W and ``energy_balance`` B = E - E(0) - W, (N,) each
+        (empty without a potential or kinetic energy)."""
+        return self._loaded().balance
 
     @property
     def extras(self) -> dict[str, np.ndarray]:
@@ -196,6 +205,8 @@ class Result:
             variables[f"residual_{key}"] = (("t", dim), values)
         for key, values in d.invariants.items():
             variables[f"invariant_{key}"] = (("t",), values)
+        for key, values in d.balance.items():
+            variables[key] = (("t",), values)
         for key, values in d.extras.items():
             dim = "constraint_row" if key == "multipliers" else "coordinate"
             variables[key] = (("t", dim), values)
@@ -257,7 +268,8 @@ def _read_file(path: Path) -> tuple[RunData, dict]:
                 extras={k: f[k][()] for k in EXTRAS if k in f},
                 metrics=_attrs(f["metrics"]), solver=_attrs(f["solver"]), initial=initial,
                 notes=_split(init.attrs.get("notes", "")),
-                parameters=json.loads(_text(f.attrs.get("parameters", "{}"))))
+                parameters=json.loads(_text(f.attrs.get("parameters", "{}"))),
+                balance={k: f[k][()] for k in BALANCE if k in f})
             root = {k: _text(f.attrs.get(k, "")) for k in ("spec_name", "status", "message")}
         except (KeyError, ValueError) as exc:
             raise UsageError(f"open_result: {path}: not a whole cdyn run result ({exc})") \
@@ -289,7 +301,8 @@ def from_simulation(sim, output: Path | None = None, summary: dict | None = None
         invariants={name: inv[:, j] for j, name in enumerate(model.invariant_names)},
         extras={k: np.asarray(data[k]) for k in EXTRAS if k in data},
         metrics=dict(sim.metrics), solver=dict(sim.solver_info), initial=initial,
-        notes=list(sim.notes), parameters=dict(sim.spec.parameter_floats))
+        notes=list(sim.notes), parameters=dict(sim.spec.parameter_floats),
+        balance={k: np.asarray(data[k]) for k in BALANCE if k in data})
     return Result(sim.spec.name, traj.status, traj.message, sim.exit_code, output=output,
                   summary=summary or {}, limit=traj.limit, cause=traj.cause, _data=run_data)
 

@@ -237,3 +237,16 @@ def test_streamed_run_writes_the_same_balance(tmp_path, monkeypatch):
         for name in ("energy", "work", "energy_balance"):
             np.testing.assert_array_equal(a[name][()], b[name][()])
         assert dict(a["metrics"].attrs) == dict(b["metrics"].attrs)
+
+
+def test_python_api_reads_the_balance_in_memory_and_from_the_file(tmp_path):
+    import cdyn
+
+    path = tmp_path / "damped.yaml"
+    path.write_text(DAMPED)
+    r = cdyn.run(path, output=tmp_path / "damped.h5", backend="python")
+    assert set(r.balance) == {"energy", "work", "energy_balance"}
+    back = cdyn.open_result(tmp_path / "damped.h5")
+    for key, values in r.balance.items():
+        np.testing.assert_array_equal(back.balance[key], values)
+    np.testing.assert_allclose(back.balance["work"], _damped_closed_form(back.t), atol=1e-8)
