@@ -110,12 +110,14 @@ class CompiledDriver(Driver):
     alpha, beta : float
         Baumgarte coefficients.
     jacobian : callable, optional
-        ``(t, y) -> (ny, ny) or None`` (ny = 2n, plus 1 for the work W): Radau's analytic Jacobian (formulations
-        ``standard`` and ``projection``), called back from C; else finite differences in C.
+        ``(t, y) -> (ny, ny) or None`` (ny = 2n, plus 1 for the work W): Radau's analytic
+        Jacobian (formulations ``standard`` and ``projection``), called back from C; else
+        finite differences in C.
     sink_block : callable, optional
-        ``sink_block(t (k,), q (k, n), q_dot (k, n), work (k,) or None)`` receives the samples block by block
-        (C fills a window of STREAM_WINDOW_ROWS rows, emptied after every call) instead of
-        the Trajectory holding them: memory stays flat in the number of samples. Raises
+        ``sink_block(t (k,), q (k, n), q_dot (k, n), work (k,) or None)`` receives the
+        samples block by block (C fills a window of STREAM_WINDOW_ROWS rows, emptied after
+        every call) instead of the Trajectory holding them: memory stays flat in the
+        number of samples. Raises
         :class:`StreamOverflow` when one step produced more samples than the window holds
         (the caller then runs again without a sink).
     """

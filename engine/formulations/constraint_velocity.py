@@ -2,8 +2,9 @@
 
 The velocities of m dependent coordinates are not integrated: they are taken from the
 velocity-level constraints [phi_dot; psi](q, q_dot, t) = 0 at every evaluation. The state
-is y = [q (n), q_dot_I (n - r)] (then the work W, when the energy balance is kept) with r = rank of J = [phi_q; d psi/d q_dot]. For Example 1
-this is exactly Eq. (129): y = [x1, x2, x2_dot], x1_dot = x2 x2_dot + g cos t.
+is y = [q (n), q_dot_I (n - r)] (then the work W, when the energy balance is kept) with
+r = rank of J = [phi_q; d psi/d q_dot]. For Example 1 this is exactly Eq. (129):
+y = [x1, x2, x2_dot], x1_dot = x2 x2_dot + g cos t.
 
 The dependent set D is chosen automatically from J by QR with column pivoting (largest
 pivots first) and re-chosen (the integration restarts from the current state) when

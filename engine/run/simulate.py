@@ -408,8 +408,9 @@ def _integrate(spec: Spec, options: SimulateOptions, setup: _Setup, progress: bo
     t0, t1 = options.t_start, options.t_end
     times = output_times(t0, t1, spec.output.samples, spec.output.every, spec.output.times)
     display = _Progress(t0, t1, progress)
-    samples = streaming.SampleStream(backend.model.n, formulation.nw) if stream and streaming.should_stream(
-        len(times), checkpoint is not None, spec.output.include) else None
+    samples = streaming.SampleStream(backend.model.n, formulation.nw) if stream and \
+        streaming.should_stream(len(times), checkpoint is not None, spec.output.include) \
+        else None
 
     def integrate(ta, ya, tb, sample_times, max_steps, max_wall_time):
         return backend.integrate(formulation, method, ta, ya, tb, sample_times,
