@@ -166,7 +166,7 @@ class CompiledDriver(Driver):
         self.run_state = run = RunState(
             t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
             max_steps=max_steps, n_samples=self.window, formulation=FORMULATIONS[name],
-            have_f=0, ny=len(y0))
+            have_f=0, ny=len(y0), work_scale=formulation.work_scale)
         first = 0
         while first < self.window and sample_times[first] <= t0:
             self.samples[first] = np.concatenate(
@@ -260,7 +260,8 @@ class CompiledDriver(Driver):
             return
         self.lib.cdyn_cv_set_ratio(CV_REPARTITION_RATIO)
         # the work W (the last entry of the current state) runs on through the restart
-        work = float(self.y[self.run_state.ny - 1]) if self.nw else 0.0
+        work = float(self.y[self.run_state.ny - 1]) * self.run_state.work_scale \
+            if self.nw else 0.0
         y_new = cv.restart(t, q_now, q_dot_now, work)
         self.y[:] = 0.0
         self.y[:len(y_new)] = y_new
@@ -310,7 +311,8 @@ class CompiledDriver(Driver):
                 block_t[:self.first] = self.t0
             self.sink_block(block_t, self.samples[:k, :n].copy(),
                             self.samples[:k, n:2 * n].copy(),
-                            self.samples[:k, 2 * n].copy() if self.nw else None)
+                            self.samples[:k, 2 * n] * self.run_state.work_scale
+                            if self.nw else None)
         self.offset += k
         run.next_sample = 0
         run.n_samples = min(self.window, self.total - self.offset)
@@ -345,7 +347,7 @@ class CompiledDriver(Driver):
             # samples for a 32 MB array.
             traj.q = self.samples[:self.count, :n]
             traj.q_dot = self.samples[:self.count, n:2 * n]
-            traj.work = self.samples[:self.count, 2 * n] if self.nw else []
+            traj.work = self.samples[:self.count, 2 * n] * run.work_scale if self.nw else []
         else:
             if run.next_sample:  # a failure or interruption between flushes
                 self._flush()

@@ -44,7 +44,8 @@ class RunState(ctypes.Structure):
                [("formulation", ctypes.c_int), ("have_f", ctypes.c_int)] + \
                [(k, ctypes.c_long) for k in ("njev", "nlu", "n_jac_fallback")] + \
                [("ny", ctypes.c_int)] + \
-               [(k, ctypes.c_long) for k in ("n_projections", "n_proj_failed")]
+               [(k, ctypes.c_long) for k in ("n_projections", "n_proj_failed")] + \
+               [("work_scale", ctypes.c_double)]
 
 
 #: C signature of the Jacobian callback: (t, y (ny,), J (ny*ny, row-major) out) -> 0 if set.
@@ -235,7 +236,8 @@ class CompiledLibrary:
         ``formulation`` is the constraint-velocity formulation object (its current
         dependent set and last dependent velocities are read at each call); required for
         that formulation."""
-        run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta)
+        run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta,
+                       work_scale=getattr(formulation, "work_scale", 1.0))
         p = np.ascontiguousarray(p, dtype=float)
         err = np.empty(self.ny)
         if name != "constraint-velocity":
@@ -259,7 +261,8 @@ class CompiledLibrary:
         return rhs
 
     def jacobian(self, t, y, p, analytic: bool = True, name: str = "standard",
-                 alpha: float = 1.0, beta: float = 1.0) -> np.ndarray:
+                 alpha: float = 1.0, beta: float = 1.0, work_scale: float = 1.0
+                 ) -> np.ndarray:
         """d f/d y (ny, ny) as the C Radau computes it: analytic where this library has it
         (formulation ``standard``) and it is finite, else column-wise finite differences.
 
@@ -268,7 +271,8 @@ class CompiledLibrary:
         DynamicsError
             The right-hand side fails at (t, y) or a perturbed state.
         """
-        run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta)
+        run = RunState(formulation=FORMULATIONS[name], alpha=alpha, beta=beta,
+                       work_scale=work_scale)
         J = np.empty((self.ny, self.ny))
         err = np.empty(self.ny)
         p = np.ascontiguousarray(p, dtype=float)

@@ -14,6 +14,14 @@ dW/dt = w0 + (M q_dot) . q_ddot (:meth:`ConstrainedDynamics.work_rate`). It is i
 with the rest (and in the integrator's error control, so that the balance E - E(0) - W
 measures the real integration error), feeds nothing back into the motion, and is never
 touched by a projection or a restart.
+
+Its error is controlled on the energy's scale, not on W's own: W of a conservative run is
+~0, and ``atol`` on it (the positions get ``atol + rtol |q|``) would hold the energy to
+``atol`` absolute and take twice the steps on the 3-link chain. So y holds W / sigma with
+sigma = max(S rtol, atol) / atol (:meth:`Formulation.scale_work`, S from
+:func:`energy_scale` at the start): the solver's ``atol + rtol |y|`` on it is
+``max(S rtol, atol) + rtol |W|`` on W, the size of the error the state's tolerance puts
+into E.
 """
 
 from __future__ import annotations
@@ -49,6 +57,16 @@ class Formulation(ABC):
         self.options = options
         #: 1 when y ends with the work W of the energy balance, else 0.
         self.nw = 1 if getattr(self.model, "has_energy", False) else 0
+        #: sigma: y holds W / sigma (see the module; 1 until :meth:`scale_work`).
+        self.work_scale = 1.0
+
+    def scale_work(self, t0: float, q0: np.ndarray, q_dot0: np.ndarray, rtol: float,
+                   atol: float) -> None:
+        """Choose sigma for a run of these tolerances from its initial state (before
+        :meth:`initial`; kept for the whole run, restarts and checkpoints included)."""
+        if self.nw and atol > 0:
+            S = energy_scale(self.model, self.dynamics.p, t0, q0, q_dot0)
+            self.work_scale = max(S * rtol, atol) / atol
 
     @abstractmethod
     def initial(self, t0: float, q0: np.ndarray, q_dot0: np.ndarray,
@@ -58,15 +76,17 @@ class Formulation(ABC):
 
     def work(self, y: np.ndarray) -> float | None:
         """W held by y (None when no balance is kept)."""
-        return float(y[-1]) if self.nw else None
+        return float(y[-1]) * self.work_scale if self.nw else None
 
     def _with_work(self, parts: list, work: float) -> np.ndarray:
-        """np.concatenate(parts), with W appended when the balance is kept."""
-        return np.concatenate(parts + [[float(work)]] if self.nw else parts)
+        """np.concatenate(parts), with W (as W / sigma) appended when the balance is kept."""
+        return np.concatenate(parts + [[float(work) / self.work_scale]] if self.nw else parts)
 
     def _work_rate(self, t, q, q_dot, acc) -> list:
-        """[dW/dt] when the balance is kept, else [] (to append to dy/dt)."""
-        return [self.dynamics.work_rate(t, q, q_dot, acc)] if self.nw else []
+        """[dW/dt / sigma] when the balance is kept, else [] (to append to dy/dt)."""
+        if not self.nw:
+            return []
+        return [self.dynamics.work_rate(t, q, q_dot, acc) / self.work_scale]
 
     @abstractmethod
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
@@ -102,3 +122,23 @@ class Formulation(ABC):
     def info(self) -> dict:
         """Attributes recorded in the result's `solver` group."""
         return {}
+
+
+def energy_scale(model, p: np.ndarray, t: float, q: np.ndarray, q_dot: np.ndarray) -> float:
+    """S = |E| + 2 T + |dE/dq| |q| at a state (T = q_dot^T M q_dot / 2; 2-norms): the size
+    of the energies a run moves between T, V and W, known at its start (a pendulum
+    released at rest at V = 0 has E = T = 0, but |dV/dq| |q| is its weight times its
+    length). 1 when all three vanish. dE/dq by central differences (once per run)."""
+    q = np.asarray(q, dtype=float)
+    E = model.energy(t, q, q_dot, p)[0]
+    T = E - model.energy(t, q, np.zeros_like(q), p)[0]
+    grad = np.empty(len(q))
+    for j in range(len(q)):
+        h = 1e-6 * max(1.0, abs(q[j]))
+        up, down = q.copy(), q.copy()
+        up[j] += h
+        down[j] -= h
+        grad[j] = (model.energy(t, up, q_dot, p)[0] - model.energy(t, down, q_dot, p)[0]) \
+            / (2 * h)
+    S = abs(E) + 2 * abs(T) + float(np.linalg.norm(grad) * np.linalg.norm(q))
+    return S if np.isfinite(S) and S > 0 else 1.0

@@ -295,7 +295,8 @@ class CompiledBackend(Backend):
 
         def fd_jacobian(t, y):
             return library.jacobian(t, y, p, analytic=False, name=o.formulation,
-                                    alpha=o.baumgarte_alpha, beta=o.baumgarte_beta)
+                                    alpha=o.baumgarte_alpha, beta=o.baumgarte_beta,
+                                    work_scale=formulation.work_scale)
 
         return self.rhs(formulation), fd_jacobian
 

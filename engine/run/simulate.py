@@ -394,6 +394,7 @@ def _formulate(options: SimulateOptions, backend: Backend, state: InitialState, 
     backend.prepare()
     t0 = options.t_start
     calibration = dynamics.calibrate_rank(t0, state.q0, state.q_dot0)
+    formulation.scale_work(t0, state.q0, state.q_dot0, options.rtol, options.atol)
     y0 = formulation.initial(t0, state.q0, state.q_dot0)
     if method == "auto":
         method, method_note = choose_method(backend.rhs(formulation), t0, y0, options.t_end)

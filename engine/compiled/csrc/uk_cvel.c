@@ -104,7 +104,7 @@ static int cv_rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, con
     for (int k = 0; k < n - ws->n_dep; k++) f[n + k] = ws->qdd[ws->ind[k]];
 #if CDYN_NW
     /* the work W: the last entry of y = [q, q_dot_I, W] */
-    f[run->ny - 1] = uk_work_rate(ws, t, y, ws->qv, p, ws->qdd);
+    f[run->ny - 1] = uk_work_rate(ws, t, y, ws->qv, p, ws->qdd) / run->work_scale;
     if (!isfinite(f[run->ny - 1])) {
         run->err_t = t;
         memcpy(err_y, y, sizeof(double) * n);
@@ -125,7 +125,7 @@ static int cv_full_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double 
     memcpy(out, y, sizeof(double) * CDYN_N);
     memcpy(out + CDYN_N, ws->qv, sizeof(double) * CDYN_N);
 #if CDYN_NW
-    out[2 * CDYN_N] = y[run->ny - 1];
+    out[2 * CDYN_N] = y[run->ny - 1];  /* W / sigma, as in the state */
 #endif
     return 0;
 }

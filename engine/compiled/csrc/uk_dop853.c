@@ -82,6 +82,7 @@ typedef struct {
     int ny;                /* state size: 2n, or n + (n - r) for constraint-velocity */
     long n_projections;    /* projection (formulation 3): projections done, and those */
     long n_proj_failed;    /* whose iteration did not converge */
+    double work_scale;     /* sigma: y holds W / sigma (formulations/base.py says why) */
 } cdyn_run_t;
 
 typedef struct {
@@ -412,7 +413,7 @@ static int rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const 
     }
     memcpy(f, y + CDYN_N, sizeof(double) * CDYN_N);
 #if CDYN_NW
-    f[2 * CDYN_N] = uk_work_rate(ws, t, y, y + CDYN_N, p, f + CDYN_N);
+    f[2 * CDYN_N] = uk_work_rate(ws, t, y, y + CDYN_N, p, f + CDYN_N) / run->work_scale;
     if (!isfinite(f[2 * CDYN_N])) {
         run->err_t = t;
         memcpy(err_y, y, sizeof(double) * NY);
