@@ -196,7 +196,8 @@ def test_balance_converges_with_the_tolerance(backend):
 @pytest.mark.parametrize("formulation", sorted(FORMULATIONS))
 def test_every_formulation_balances_a_damped_constrained_run(backend, formulation):
     sim = _sim(DAMPED_PENDULUM, backend=backend, formulation=formulation)
-    assert sim.solver_info["formulation"] == formulation
+    assert (sim.solver_info["formulation"], sim.solver_info["backend"]) == (formulation,
+                                                                           backend)
     W = np.asarray(sim.data["work"])
     assert W[-1] < -1.0  # the damping has taken a good part of the energy
     assert sim.metrics["max_rel_energy_balance"] < 1e-8, sim.metrics
