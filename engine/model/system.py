@@ -175,6 +175,11 @@ class ConstrainedSystem:
             return None
         rate = sum((sp.diff(E, qk) * vk for qk, vk in zip(self.q, self.q_dot, strict=True)),
                    sp.Integer(0)) + sp.diff(E, self.t)
+        # A sign or Heaviside in M or V differentiates to a DiracDelta, which no numeric
+        # evaluation takes: its value off the jump (0) is the pointwise rate.
+        rate = rate.replace(sp.DiracDelta, lambda *args: sp.Integer(0)).replace(
+            lambda e: isinstance(e, sp.Derivative) and e.expr.func in (sp.sign, sp.Heaviside),
+            lambda e: sp.Integer(0))
         return sp.expand(rate)
 
     @cached_property
