@@ -198,6 +198,8 @@ def test_every_formulation_balances_a_damped_constrained_run(backend, formulatio
     sim = _sim(DAMPED_PENDULUM, backend=backend, formulation=formulation)
     assert (sim.solver_info["formulation"], sim.solver_info["backend"]) == (formulation,
                                                                            backend)
+    if formulation == "constraint-velocity":  # it re-chooses its dependent velocity once:
+        assert sim.traj.n_restarts >= 1       # W must run on through the restart
     W = np.asarray(sim.data["work"])
     assert W[-1] < -1.0  # the damping has taken a good part of the energy
     assert sim.metrics["max_rel_energy_balance"] < 1e-8, sim.metrics
