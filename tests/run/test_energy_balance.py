@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from cdyn.engine.compiled import driver as compiled_driver
 from cdyn.engine.formulations import FORMULATIONS
 from cdyn.engine.run import stream
 from cdyn.engine.run.simulate import RunRequest, run, simulate
@@ -230,12 +231,15 @@ def test_checkpointed_run_carries_the_work_across_segments(tmp_path):
     np.testing.assert_allclose(W, _damped_closed_form(t), rtol=0, atol=1e-8)
 
 
-def test_streamed_run_writes_the_same_balance(tmp_path, monkeypatch):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_streamed_run_writes_the_same_balance(tmp_path, monkeypatch, backend):
     spec = load_spec_text(DAMPED.replace("samples: 51", "samples: 3001"), "<test>")
-    run(spec, tmp_path / "memory.h5", RunRequest(backend="python"), progress=False)
+    run(spec, tmp_path / "memory.h5", RunRequest(backend=backend), progress=False)
     monkeypatch.setattr(stream, "STREAM_MIN_SAMPLES", 1000)
     monkeypatch.setattr(stream, "STREAM_BLOCK_ROWS", 700)
-    run(spec, tmp_path / "streamed.h5", RunRequest(backend="python"), progress=False)
+    # the compiled driver's sample window too: W comes through many windows
+    monkeypatch.setattr(compiled_driver, "STREAM_WINDOW_ROWS", 64)
+    run(spec, tmp_path / "streamed.h5", RunRequest(backend=backend), progress=False)
     with h5py.File(tmp_path / "memory.h5") as a, h5py.File(tmp_path / "streamed.h5") as b:
         for name in ("energy", "work", "energy_balance"):
             np.testing.assert_array_equal(a[name][()], b[name][()])
