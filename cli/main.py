@@ -17,7 +17,7 @@ from typing import Annotated
 
 import typer
 
-from cdyn.cli import animate_command
+from cdyn.cli import animate_command, cache_command
 
 # Exit codes are defined once, with the errors that carry them (errors.py imports nothing).
 from cdyn.engine.errors import EXIT_INTERNAL, EXIT_SIGINT
@@ -250,24 +250,31 @@ def workprecision(
     tolerances: Annotated[str | None, typer.Option(
         help="START:STOP:COUNT (log-spaced) or a comma list; default 1e-4:1e-12:9.")] = None,
     t_end: Annotated[float | None, typer.Option("--t-end", help="Final time.")] = None,
-    repeat: Annotated[int | None, typer.Option(help="Runs per point (median time).")] = None,
+    repeat: Annotated[int | None, typer.Option(help="Timed runs per point (median, spread).")]
+    = None,
+    work: Annotated[str | None, typer.Option(
+        help="Work axis of --plot: stepping (default), integrate, nfev or steps.")] = None,
+    samples: Annotated[int | None, typer.Option(
+        help="Output samples of every run (2: time the steps without dense output).")]
+    = None,
     components: Annotated[str | None, typer.Option(help="q, q_dot or all.")] = None,
     atol_ratio: Annotated[float | None, typer.Option(
         "--atol-ratio", help="atol = rtol * ratio (default 1).")] = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="HDF5 table.")] = None,
-    plot: Annotated[Path | None, typer.Option("--plot", help="PNG plot.")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Plot: .png, .svg, .pdf.")] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print rows as JSON.")] = False,
     reference_digits: Annotated[int | None, typer.Option(
         "--reference-digits", help="Extended-precision reference (mpmath Taylor) with N "
         "digits; small systems.")] = None,
 ) -> None:
-    """Error against run time for methods x formulations x tolerances."""
+    """Error against work (stepping time by default) for methods x formulations x tolerances."""
     with _handle_errors():
         import json
         from dataclasses import asdict
 
         from cdyn.engine.analysis import workprecision as wp
         from cdyn.engine.errors import UsageError
+        from cdyn.engine.figures import workprecision as wp_figure
         from cdyn.engine.spec.analysis_sections import MAX_REPEAT, tolerance_list_problem
 
         # Bad values of each of these were an internal error, a hang or a wrong success.
@@ -282,6 +289,7 @@ def workprecision(
         if reference_digits is not None and not 16 <= reference_digits <= MAX_REFERENCE_DIGITS:
             raise UsageError(f"--reference-digits: must be between 16 and "
                              f"{MAX_REFERENCE_DIGITS}, got {reference_digits}")
+        wp_figure.check_flags(plot, work)  # before the runs, not after them
         spec = _load(spec_path, set_)
         cfg = spec.workprecision
 
@@ -300,12 +308,12 @@ def workprecision(
             repeat=repeat if repeat is not None else cfg.get("repeat", 1),
             which=components or cfg.get("components", "q"),
             atol_ratio=atol_ratio if atol_ratio is not None else cfg.get("atol_ratio", 1.0),
-            reference_digits=reference_digits,
+            reference_digits=reference_digits, samples=samples,
         )
         if output is not None:
             wp.write(output, rows, ref, spec)
         if plot is not None:
-            wp.plot(plot, rows, ref, spec)
+            wp_figure.plot(plot, rows, ref, spec, work or cfg.get("work", wp.DEFAULT_WORK))
         if json_:
             typer.echo(json.dumps({"reference": ref.how, "rows": [asdict(r) for r in rows]},
                                   indent=2))
@@ -351,6 +359,7 @@ def plot(
 
 
 animate_command.register(app, _handle_errors)
+cache_command.register(app, _handle_errors)
 
 
 WorkersOpt = Annotated[int | None, typer.Option(
@@ -397,6 +406,9 @@ def sweep(
     set_: SetOpt = None,
     t_end: Annotated[float | None, typer.Option("--t-end", help="Final time of every run.")]
     = None,
+    summary_only: Annotated[bool, typer.Option(
+        "--summary-only", help="Write no result file per task, only the summary (rows "
+        "kept as they arrive in summary-rows.jsonl, which a re-run resumes from).")] = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Run a spec over a grid / random sample of parameters or initial data, in parallel."""
@@ -409,7 +421,7 @@ def sweep(
                             samples=samples, seed=seed, task=task, output=output,
                             workers=workers, scheduler=scheduler, force=force,
                             overrides=_parse_sets(set_), t_end=t_end, progress=not quiet,
-                            warn=_warn).outcome
+                            warn=_warn, summary_only=summary_only).outcome
     _sweep_finish(outcome)
 
 
@@ -443,34 +455,6 @@ def batch(
         outcome = run_sweep(tasks, output, make_executor(workers, scheduler, worker_init),
                             force=force, progress=not quiet)
     _sweep_finish(outcome)
-
-
-cache_app = typer.Typer(help="The cache of compiled models and warm-run manifests (the user "
-                        "cache folder).",
-                        no_args_is_help=True, rich_markup_mode=None)
-app.add_typer(cache_app, name="cache")
-
-
-@cache_app.command("info")
-def cache_info() -> None:
-    """Show the cache folder, the C compiler and the cached builds."""
-    with _handle_errors():
-        from cdyn.engine.compiled.cache import describe
-
-        d = describe()
-        typer.echo(f"folder    {d['folder']}\ncompiler  {d['compiler']}\n"
-                   f"entries   {d['entries']} ({d['bytes'] / 1e6:.1f} MB)\n"
-                   f"warm runs {d['manifests']} manifests ({d['manifest_bytes'] / 1e3:.1f} kB)")
-
-
-@cache_app.command("clear")
-def cache_clear() -> None:
-    """Remove every compiled model and warm-run manifest (rebuilt on the next run)."""
-    with _handle_errors():
-        from cdyn.engine.compiled.cache import cache_dir, clear_cache
-
-        count, size = clear_cache()
-        typer.echo(f"removed {count} files ({size / 1e6:.1f} MB) from {cache_dir()}")
 
 
 def _run_summary(result) -> str:

@@ -7,15 +7,22 @@ and stops what is running. Dask is an optional dependency (``pip install 'cdyn[d
 and is imported only here, and only when a Dask executor is created.
 
 An executor knows nothing of sweeps: the function it runs and the initialiser of its
-worker processes are given to it (:func:`make_executor`, the constructors).
+worker processes are given to it (:func:`make_executor`, the constructors). Items travel
+in chunks (``chunksize``): one submission, one pickle (objects the items share, such as a
+spec's text, are pickled once per chunk) and one result message per chunk instead of per
+item, which is what the inter-process round trip costs when an item takes milliseconds.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import logging
 import os
 import re
+import select
+import signal
+import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
@@ -32,6 +39,114 @@ _ADDRESS_RE = re.compile(r"^(tcp|tls|ucx|inproc|ws|wss)://[^\s/]+(:\d+)?/?$|^[\w
 class WorkerLost(Exception):
     """A task did not run to the end because its worker process died (or the pool broke);
     the task itself did not fail, and a re-run computes it."""
+
+
+#: How many items go into the next chunk: an int, or a callable of the number of items
+#: not yet submitted (the driver sizes chunks from the task times it has seen).
+ChunkSize = int | Callable[[int], int]
+
+
+def run_chunk(fn: Callable, chunk: list, *args) -> list[tuple]:
+    """``[(result, error), ...]`` of ``fn(item, *args)`` for each item of ``chunk``, in
+    order: an item's exception is its ``error`` and the others go on (as one item per
+    submission would)."""
+    out = []
+    for item in chunk:
+        try:
+            out.append((fn(item, *args), None))
+        except Exception as exc:
+            out.append((None, exc))
+    return out
+
+
+def _chunks(items: list, chunksize: ChunkSize) -> Iterator[list[tuple[int, object]]]:
+    """``items`` with their positions, in order, cut into chunks of ``chunksize``."""
+    position = 0
+    while position < len(items):
+        size = chunksize(len(items) - position) if callable(chunksize) else chunksize
+        size = max(1, int(size))
+        yield list(enumerate(items[position:position + size], start=position))
+        position += size
+
+
+# --- local workers that exit with the driver -------------------------------------------
+# A local pool's workers are children of a forkserver, itself a child of the driver. When
+# the driver is killed with SIGKILL (no handler runs, no pool shutdown), each worker would
+# wait for its next task forever: it holds the write end of its own task queue, so it
+# never sees end of file, and the forkserver and multiprocessing's resource tracker stay
+# alive as long as a worker holds their pipes. watch_parent starts a thread in the worker
+# that waits for the driver's exit (a pidfd, Linux >= 5.3; else polling the pid) and then
+# stops the worker the way the driver would: SIGTERM (a running task unwinds through its
+# `finally` blocks, removing its staging file), and SIGKILL after WATCH_GRACE_S if that did
+# not end it. With every worker gone the forkserver and the resource tracker see end of
+# file on their pipes and exit too.
+
+#: Seconds between two checks of the driver when no pidfd is available.
+WATCH_POLL_S = 0.5
+#: Seconds the worker gets to stop after its own SIGTERM.
+WATCH_GRACE_S = 2.0
+
+
+def watch_parent(pid: int) -> threading.Thread | None:
+    """Stop this process when process ``pid`` exits (see the comment above).
+
+    Returns
+    -------
+    threading.Thread or None
+        The daemon thread that waits (None when ``pid`` is this process).
+    """
+    if pid == os.getpid():
+        return None
+    thread = threading.Thread(target=_wait_then_stop, args=(pid,), name="cdyn-watchdog",
+                              daemon=True)
+    thread.start()
+    return thread
+
+
+def _wait_then_stop(pid: int) -> None:
+    _wait_for_exit(pid)
+    # To the main thread: a signal taken by this thread would not interrupt the main
+    # thread's blocking read of the task queue, so its handler would never run.
+    signal.pthread_kill(threading.main_thread().ident, signal.SIGTERM)
+    time.sleep(WATCH_GRACE_S)
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _wait_for_exit(pid: int) -> None:
+    """Return when process ``pid`` has exited (at once when it is already gone)."""
+    try:
+        fd = os.pidfd_open(pid)
+    except ProcessLookupError:
+        return
+    except (AttributeError, OSError):  # no pidfd_open (older kernel, not Linux)
+        fd = None
+    if fd is not None:
+        try:
+            select.select([fd], [], [])  # readable once the process has exited
+        finally:
+            os.close(fd)
+        return
+    while True:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        except PermissionError:  # alive, but another user's (the pid was reused)
+            return
+        time.sleep(WATCH_POLL_S)
+
+
+def _import(module: str) -> None:
+    """Import ``module`` (in a Dask worker, before its first task)."""
+    importlib.import_module(module)
+
+
+def start_worker(parent: int, initializer: Callable[[], None] | None) -> None:
+    """Initialiser of a local pool's workers: run ``initializer``, then exit when process
+    ``parent`` (the driver) dies, even by SIGKILL (:func:`watch_parent`)."""
+    if initializer is not None:
+        initializer()
+    watch_parent(parent)
 
 
 class Executor(ABC):
@@ -71,11 +186,12 @@ class Executor(ABC):
         """Start the workers (or connect)."""
 
     @abstractmethod
-    def imap_unordered(self, fn: Callable, items: list, *args) -> Iterator[tuple]:
-        """Yield ``(position, result, error)`` for each item as it finishes.
+    def imap_unordered(self, fn: Callable, items: list, *args,
+                       chunksize: ChunkSize = 1) -> Iterator[tuple]:
+        """Yield ``(position, result, error)`` for each item as its chunk finishes.
 
         ``error`` is the exception ``fn`` raised (``result`` is then None); the executor
-        goes on with the other items."""
+        goes on with the other items. ``chunksize`` items go to a worker at a time."""
 
     @abstractmethod
     def cancel(self) -> None:
@@ -127,52 +243,64 @@ class LocalPoolExecutor(Executor):
         if self.initializer is not None:
             ctx.set_forkserver_preload([self.initializer.__module__])
         self._cancelled = False
+        # The workers watch this process: killed with SIGKILL, it leaves no worker (and so
+        # no forkserver) behind.
         self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
-                                         initializer=self.initializer)
+                                         initializer=start_worker,
+                                         initargs=(os.getpid(), self.initializer))
 
-    def imap_unordered(self, fn, items, *args):
+    def imap_unordered(self, fn, items, *args, chunksize: ChunkSize = 1):
         """See :meth:`Executor.imap_unordered`.
 
-        At most ``workers`` items are submitted at a time, so every unfinished submitted
-        item is running on a worker. When a worker dies (OOM killer, SIGKILL) the pool
-        breaks: the items it was running are lost (``WorkerLost``: not run, a re-run
-        computes them), the pool is started again and the items not yet submitted go on
-        (one dead worker does not lose the whole queue)."""
+        At most ``workers`` chunks are submitted at a time, so every unfinished submitted
+        chunk is running on a worker. When a worker dies (OOM killer, SIGKILL) the pool
+        breaks: the items of the chunks it was running are lost (``WorkerLost``: not run,
+        a re-run computes them), the pool is started again and the items not yet
+        submitted go on (one dead worker does not lose the whole queue)."""
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
-        queue = list(enumerate(items))
-        queue.reverse()  # pop() from the end: items in order
+        chunks = _chunks(items, chunksize)
+        retry: list = []  # a chunk whose submission found the pool broken
         running: dict = {}
-        while queue or running:
-            while queue and len(running) < self.workers:
-                position, item = queue.pop()
-                try:
-                    future = self._pool.submit(fn, item, *args)
-                except BrokenProcessPool:
-                    queue.append((position, item))
+        while True:
+            while len(running) < self.workers:
+                chunk = retry.pop() if retry else next(chunks, None)
+                if chunk is None:
                     break
-                running[future] = position
+                try:
+                    future = self._pool.submit(run_chunk, fn, [i for _, i in chunk], *args)
+                except BrokenProcessPool:
+                    retry.append(chunk)
+                    break
+                running[future] = chunk
+            if not running and not retry:
+                return
             self._futures = list(running)
-            if running:
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-            else:
-                done = set()
+            done = wait(running, return_when=FIRST_COMPLETED)[0] if running else set()
             broken = False
             for future in done:
-                position = running.pop(future)
+                chunk = running.pop(future)
                 error = future.exception()
                 if isinstance(error, BrokenProcessPool):
                     broken = True
                     error = WorkerLost(f"a worker process died ({error})")
-                yield position, (None if error else future.result()), error
-            if broken or (not running and queue and self._is_broken()):
-                # The items running on the broken pool all fail with BrokenProcessPool.
+                if error is not None:
+                    for position, _ in chunk:
+                        yield position, None, error
+                    continue
+                for (position, _), (result, item_error) in zip(chunk, future.result(),
+                                                               strict=True):
+                    yield position, result, item_error
+            if broken or (not running and retry and self._is_broken()):
+                # The chunks running on the broken pool all fail with BrokenProcessPool.
                 for future in list(running):
-                    position = running.pop(future)
-                    yield position, None, WorkerLost("a worker process died (the pool "
-                                                     "broke while this task ran)")
-                if self._cancelled or not queue:
+                    for position, _ in running.pop(future):
+                        yield position, None, WorkerLost("a worker process died (the pool "
+                                                         "broke while this task ran)")
+                if self._cancelled:
+                    retry.clear()
+                    chunks = iter(())
                     continue
                 self._restart()
 
@@ -235,9 +363,14 @@ class DaskExecutor(Executor):
     (a shared file system) and, to reuse compiled models, a shared ``$CDYN_CACHE_DIR``.
     A running Dask task cannot be stopped; on cancel the remote ones finish (atomically)
     on their own.
+
+    ``preload`` names a module every worker starts importing as soon as the client is
+    connected (the sweep's worker module: sympy, scipy and cdyn's engine), while the
+    driver prepares the sweep, instead of on each worker's first task.
     """
 
-    def __init__(self, address: str, workers: int | None = None, timeout: float = 10.0):
+    def __init__(self, address: str, workers: int | None = None, timeout: float = 10.0,
+                 preload: str | None = None):
         address = address.strip()
         if address != "local" and not _ADDRESS_RE.match(address):
             raise UsageError(f"--scheduler: expected 'local' or a scheduler address such as "
@@ -251,6 +384,8 @@ class DaskExecutor(Executor):
         self.workers = max(1, int(workers or os.cpu_count() or 1))
         self.local = address == "local"
         self.timeout = timeout
+        self.preload = preload
+        self._preloading: list = []
         self._cluster = None
         self._client = None
         self._futures: list = []
@@ -274,21 +409,48 @@ class DaskExecutor(Executor):
         except OSError as exc:
             self.close()
             raise UsageError(f"--scheduler {self.address}: cannot connect: {exc}") from None
+        if self.preload:
+            with contextlib.suppress(Exception):  # only saves time; a task imports it too
+                # One task per worker (kept: a released future would be cancelled).
+                self._preloading = [
+                    self._client.submit(_import, self.preload, workers=[address],
+                                        pure=False)
+                    for address in self._client.scheduler_info().get("workers", {})]
 
-    def imap_unordered(self, fn, items, *args):
+    def imap_unordered(self, fn, items, *args, chunksize: ChunkSize = 1):
+        """See :meth:`Executor.imap_unordered`. Two chunks per worker are in flight (the
+        next one is cut, and ``chunksize`` asked, when one finishes), so a worker never
+        waits for the driver and chunk sizes can follow the task times."""
         import distributed
 
-        # pure=False: a re-run must execute again (the result files decide what is done).
-        futures = {self._client.submit(fn, item, *args, pure=False): i
-                   for i, item in enumerate(items)}
+        chunks = _chunks(items, chunksize)
+        futures: dict = {}
+        pending = distributed.as_completed()
+
+        def submit() -> None:
+            chunk = next(chunks, None)
+            if chunk is not None:
+                # pure=False: a re-run must execute again (the results decide what is done).
+                future = self._client.submit(run_chunk, fn, [i for _, i in chunk], *args,
+                                             pure=False)
+                futures[future] = chunk
+                pending.add(future)
+
+        for _ in range(2 * self.workers):
+            submit()
         self._futures = list(futures)
-        for future in distributed.as_completed(futures):
+        for future in pending:
+            chunk = futures.pop(future)
+            submit()
+            self._futures = list(futures)
             try:
-                yield futures[future], future.result(), None
+                results = future.result()
             except distributed.KilledWorker as exc:
-                yield futures[future], None, WorkerLost(f"Dask worker died ({exc})")
-            except Exception as exc:  # the task's own exception, re-raised by Dask
-                yield futures[future], None, exc
+                results = [(None, WorkerLost(f"Dask worker died ({exc})"))] * len(chunk)
+            except Exception as exc:  # raised by Dask itself (run_chunk keeps the tasks')
+                results = [(None, exc)] * len(chunk)
+            for (position, _), (result, error) in zip(chunk, results, strict=True):
+                yield position, result, error
 
     def cancel(self) -> None:
         # The scheduler logs the cancelled keys' lost results as errors; after a cancel
@@ -317,7 +479,8 @@ def make_executor(workers: int | None = None, scheduler: str | None = None,
     """The executor of ``cdyn sweep``: a local pool, or Dask when ``scheduler`` is given.
 
     ``initializer`` runs in each local worker process as it starts (Dask workers are not
-    started by cdyn: a LocalCluster's inherit an ignored SIGINT instead).
+    started by cdyn: a LocalCluster's inherit an ignored SIGINT instead; they import the
+    initialiser's module as soon as they are connected).
 
     Raises
     ------
@@ -327,7 +490,8 @@ def make_executor(workers: int | None = None, scheduler: str | None = None,
     if workers is not None and workers < 1:
         raise UsageError(f"--workers: must be at least 1, got {workers}")
     if scheduler is not None:
-        return DaskExecutor(scheduler, workers)
+        return DaskExecutor(scheduler, workers, preload=getattr(initializer, "__module__",
+                                                                None))
     return LocalPoolExecutor(workers, initializer)
 
 

@@ -27,6 +27,9 @@ from tests.cases import PENDULUM
 from tests.reference.solutions import ref_ex01
 
 BACKENDS = ["python", "compiled"]
+#: (backend, method) pairs the explicit methods run on: RK45 only in C (scipy's RK45 on the
+#: Python backend is the DOP853 path's driver with another tableau).
+EXPLICIT = [("python", "DOP853"), ("compiled", "DOP853"), ("compiled", "RK45")]
 
 #: m x'' = -k x - c x_dot, x(0) = 1, x_dot(0) = 0 (underdamped).
 DAMPED = """
@@ -92,12 +95,12 @@ def _sim(text, **request):
     return sim
 
 
-def _damped_closed_form(t):
+def _damped_closed_form(t, c=0.4):
     """W(t) = -int_0^t c x_dot^2 ds of the damped oscillator, integrated by hand.
 
     x = e^{-gamma s} (cos wd s + gamma/wd sin wd s), so x_dot = -C e^{-gamma s} sin wd s
     with C = wd + gamma^2/wd, and x_dot^2 = C^2/2 e^{-2 gamma s} (1 - cos 2 wd s)."""
-    m, k, c = 2.0, 3.0, 0.4
+    m, k = 2.0, 3.0
     gamma = c / (2 * m)
     wd = math.sqrt(k / m - gamma**2)
     C = wd + gamma**2 / wd
@@ -123,10 +126,10 @@ def test_closed_form_work_matches_quadrature():
         assert _damped_closed_form([t])[0] == pytest.approx(W, rel=1e-11)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_damped_oscillator_work_is_the_damping_integral(backend):
-    sim = _sim(DAMPED, backend=backend)
-    assert sim.solver_info["backend"] == backend
+@pytest.mark.parametrize(("backend", "method"), EXPLICIT)
+def test_damped_oscillator_work_is_the_damping_integral(backend, method):
+    sim = _sim(DAMPED, backend=backend, method=method)
+    assert (sim.solver_info["backend"], sim.solver_info["method"]) == (backend, method)
     t = np.asarray(sim.traj.t)
     W_ref = _damped_closed_form(t)
     np.testing.assert_allclose(sim.data["work"], W_ref, rtol=0, atol=1e-8)
@@ -193,12 +196,13 @@ def test_balance_converges_with_the_tolerance(backend):
     assert ratio > 10
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize(("backend", "method"), EXPLICIT)
 @pytest.mark.parametrize("formulation", sorted(FORMULATIONS))
-def test_every_formulation_balances_a_damped_constrained_run(backend, formulation):
-    sim = _sim(DAMPED_PENDULUM, backend=backend, formulation=formulation)
-    assert (sim.solver_info["formulation"], sim.solver_info["backend"]) == (formulation,
-                                                                           backend)
+def test_every_formulation_balances_a_damped_constrained_run(backend, method, formulation):
+    sim = _sim(DAMPED_PENDULUM, backend=backend, formulation=formulation, method=method)
+    info = sim.solver_info
+    assert (info["formulation"], info["backend"], info["method"]) == (formulation, backend,
+                                                                      method)
     if formulation == "constraint-velocity":  # it re-chooses its dependent velocity once:
         assert sim.traj.n_restarts >= 1       # W must run on through the restart
     W = np.asarray(sim.data["work"])
@@ -229,6 +233,42 @@ def test_checkpointed_run_carries_the_work_across_segments(tmp_path):
         t, W = f["t"][()], f["work"][()]
         assert dict(f["metrics"].attrs)["max_abs_energy_balance"] < 1e-8
     np.testing.assert_allclose(W, _damped_closed_form(t), rtol=0, atol=1e-8)
+
+
+def test_checkpointed_compiled_rk45_run_carries_the_work_across_segments(tmp_path):
+    """The C RK45 driver restarted at every checkpoint boundary: W goes on from its value
+    there (a W restarted at 0 would be off by W(2.5) ~ -1 after the first boundary)."""
+    out = tmp_path / "c.h5"
+    result = run(load_spec_text(DAMPED, "<test>"), out,
+                 RunRequest(backend="compiled", method="RK45"), progress=False,
+                 checkpoint_every=2.5)
+    assert result.status == "ok"
+    with h5py.File(out, "r") as f:
+        t, W = f["t"][()], f["work"][()]
+        assert f["solver"].attrs["method"] == "RK45"
+    np.testing.assert_allclose(W, _damped_closed_form(t), rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_sweep_tasks_on_a_reused_model_keep_the_balance(tmp_path, monkeypatch, backend):
+    """A worker runs every task of a spec on the model derived for the first one: each
+    task still integrates its own W (the damping integral of its own c)."""
+    from cdyn.engine.batch.plan import make_plan
+    from cdyn.engine.batch.tasks import make_tasks
+    from cdyn.engine.batch.worker import execute_task
+
+    monkeypatch.setenv("CDYN_CACHE_DIR", str(tmp_path / "cache"))
+    spec = load_spec_text(DAMPED, "<test>")
+    tasks = make_tasks(spec, make_plan(spec, grid=["c=0.2,0.4,0.8"]), {},
+                       {"backend": backend})
+    for task in tasks:
+        row = execute_task(task, str(tmp_path))
+        assert row["status"] == "ok", row["message"]
+        with h5py.File(tmp_path / task.file_name, "r") as f:
+            t, W = f["t"][()], f["work"][()]
+            assert f["solver"].attrs["backend"] == backend
+        np.testing.assert_allclose(W, _damped_closed_form(t, float(task.parameters["c"])),
+                                   rtol=0, atol=1e-8)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

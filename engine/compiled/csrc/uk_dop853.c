@@ -28,6 +28,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 /* [q, q_dot], then W when the energy balance is kept (it feeds nothing back; projections
  * and the constraint-velocity partition leave it alone) */
@@ -58,7 +59,8 @@ enum {
     ST_NO_MEMORY = 7,
     ST_DEP_NONFINITE = 8, /* constraint-velocity: dependent velocities not finite */
     ST_RESTART = 9,       /* constraint-velocity: re-choose the dependent set (the caller) */
-    ST_M_SINGULAR = 10    /* M numerically singular (the pivot test of mass_check.py) */
+    ST_M_SINGULAR = 10,   /* M numerically singular (the pivot test of mass_check.py) */
+    ST_RANK_CHANGED = 11  /* dependent constraints: the rank left r0 (uk_rank.c) */
 };
 
 /* A streamed run (Python's sink) reuses a window of sample rows: pause (ST_PAUSE) before a
@@ -77,13 +79,26 @@ typedef struct {
     long nfev, n_steps, max_steps, chunk_end, next_sample, n_samples, n_logged;
     int formulation;       /* 0 standard, 1 baumgarte, 2 constraint-velocity, 3 projection */
     int have_f;            /* f holds f(t, y) */
+    int calibrated_rank;   /* dependent constraints: rank r0 of A at the start (uk_rank.c), */
+    double rank_scale;     /* 0 otherwise; and sigma_1 of A M^-1/2 at the start */
     long njev, nlu;        /* Radau: Jacobian evaluations, LU factorizations */
     long n_jac_fallback;   /* Radau: analytic Jacobians replaced by finite differences */
     int ny;                /* state size: 2n, or n + (n - r) for constraint-velocity */
     long n_projections;    /* projection (formulation 3): projections done, and those */
     long n_proj_failed;    /* whose iteration did not converge */
     double work_scale;     /* sigma: y holds W / sigma (formulations/base.py says why) */
+    double step_s;         /* seconds inside the stepping (all chunks; see cdyn_clock) */
 } cdyn_run_t;
+
+/* Monotonic seconds: run->step_s adds up the time from a driver call's first evaluation
+ * to its return, so that the work-precision study can tell the stepping from the fixed
+ * per-run cost around it (allocation, Python, samples' storage, audits). */
+static double cdyn_clock(void)
+{
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
+}
 
 typedef struct {
     double M[CDYN_MASS == 2 ? CDYN_N * CDYN_N : CDYN_N];
@@ -96,6 +111,7 @@ typedef struct {
     double Z[CDYN_MASS == 2 && CDYN_M > 0 ? CDYN_N * CDYN_M : 1];    /* L^-1 A^T */
     double G[CDYN_M > 0 ? CDYN_N * CDYN_M : 1];                      /* SVD work */
     double V[CDYN_M > 0 ? CDYN_M * CDYN_M : 1];
+    double rank_margin;    /* dependent constraints: sigma_r0 / scale at the last evaluation */
     /* constraint-velocity (formulation 2): dependent / independent velocity indices, the
      * last dependent velocities (the Newton start, as the Python formulation keeps them) */
     int n_dep, dep[CDYN_N], ind[CDYN_N];
@@ -116,6 +132,11 @@ static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep)
 /* Defined in uk_project.c (appended last): the projection formulation's correction. */
 static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, const double *p);
 #define FORMULATION_PROJECTION 3
+/* Defined in uk_rank.c (appended after this file): the rank-calibrated solve. */
+static int rank_pinv_solve(const cdyn_run_t *run, int n, int m, double *G, double *V,
+                           const double *r, double *y, double *margin);
+static int rank_accepted(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
+                         const double *p, double *err_y);
 
 /* ---- linear algebra ------------------------------------------------------------------ */
 
@@ -178,6 +199,9 @@ static void jacobi_orthogonalize(int rows, int cols, double *G, double *V)
                     al += gp * gp; be += gq * gq; ga += gp * gq;
                 }
                 if (ga == 0.0 || fabs(ga) <= 1e-15 * sqrt(al * be)) continue;
+                /* a column below 1e-15 of the other is rounding (its singular value is far
+                 * below any cut-off): rotating it only re-creates noise, sweep after sweep */
+                if (fmin(al, be) <= 1e-30 * fmax(al, be)) continue;
                 rotated = 1;
                 double zeta = (be - al) / (2.0 * ga);
                 double tt = (zeta >= 0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
@@ -316,7 +340,8 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
         for (int k = 0; k <= i; k++) finite &= isfinite(ws->K[i * m + k]);
     if (!finite) return ST_ACC_NONFINITE;   /* engine/dynamics.py returns NaN here */
     int fast = 0;
-    if (cholesky(m, ws->K, ws->K, CDYN_MASS == 2 ? NULL : cdyn_k_first) == 0) {
+    if (!run->calibrated_rank &&
+        cholesky(m, ws->K, ws->K, CDYN_MASS == 2 ? NULL : cdyn_k_first) == 0) {
         double dmin = ws->K[0], dmax = ws->K[0];
         for (int i = 1; i < m; i++) {
             double d = ws->K[i * m + i];
@@ -354,7 +379,9 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
 #else
                 ws->G[i * m + k] = ws->A[k * n + i];
 #endif
-        pinv_solve(n, m, ws->G, ws->V, ws->r, ws->yv);
+        if (!run->calibrated_rank) pinv_solve(n, m, ws->G, ws->V, ws->r, ws->yv);
+        else if (rank_pinv_solve(run, n, m, ws->G, ws->V, ws->r, ws->yv, &ws->rank_margin))
+            return ST_RANK_CHANGED;
 #if CDYN_MASS == 1
         for (int j = 0; j < n; j++) ws->c[j] = ws->yv[j] / ws->sq[j];
 #elif CDYN_MASS == 0
@@ -539,6 +566,7 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
     int st = 0;
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+    const double clock_started = cdyn_clock();
 
     if (!run->have_f) {
         if ((st = rhs(ws, run, t, y, p, f, err_y))) goto out;
@@ -633,6 +661,7 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
                 goto out;
             }
         }
+        if ((st = rank_accepted(ws, run, t_new, y_new, p, err_y))) goto out;
         if (projecting) {
             memcpy(y_end, y_new, sizeof(double) * ny);
             if ((st = project_state(ws, run, t_new, y_end, p))) {
@@ -718,6 +747,7 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
     }
     st = ST_DONE;
 out:
+    run->step_s += cdyn_clock() - clock_started;
     run->t = t;
     if (ws && run->formulation == 2) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
     free(ws); free(K); free(tmp); free(F);
