@@ -297,3 +297,36 @@ def test_python_api_reads_the_balance_in_memory_and_from_the_file(tmp_path):
     for key, values in r.balance.items():
         np.testing.assert_array_equal(back.balance[key], values)
     np.testing.assert_allclose(back.balance["work"], _damped_closed_form(back.t), atol=1e-8)
+
+
+def test_checkpoint_with_the_balance_opens_with_xarray_and_reads_back(tmp_path):
+    """The restart file of a run with the balance keeps the netCDF layout (W at the
+    samples on the t dimension, W at the boundary a scalar: no phony dimensions) and the
+    resumed run reads back the W it goes on from; one without the balance has neither."""
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("h5netcdf")
+    from cdyn.engine.integrate.trajectory import Trajectory
+    from cdyn.engine.run.checkpoint import read_checkpoint, write_checkpoint
+
+    traj = Trajectory(t=[0.0, 0.5, 1.0], q=[np.array([1.0, 0.0])] * 3,
+                      q_dot=[np.array([0.0, 1.0])] * 3, work=[0.0, -0.25, -0.75],
+                      steps=[(0.5, 0.5), (1.0, 0.5)])
+    q, q_dot = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    path = tmp_path / "with.checkpoint.h5"
+    write_checkpoint(path, "sha", 1, 1.0, q, q_dot, traj, 0.1, ["x", "y"], -0.75)
+    tree = xr.open_datatree(path, engine="h5netcdf")
+    for node in tree.subtree:
+        assert not any(str(d).startswith("phony_dim") for d in node.dataset.dims), node.path
+    assert tree.dataset["work"].dims == () and tree.dataset["work"].item() == -0.75
+    assert tree["samples"].dataset["work"].dims == ("t",)
+    np.testing.assert_array_equal(tree["samples"].dataset["work"].values, traj.work)
+    saved = read_checkpoint(path, "sha")
+    assert saved["work"] == -0.75 and saved["traj"].work == traj.work
+
+    plain = tmp_path / "plain.checkpoint.h5"
+    write_checkpoint(plain, "sha", 1, 1.0, q, q_dot, Trajectory(
+        t=traj.t, q=traj.q, q_dot=traj.q_dot, steps=traj.steps), 0.1, ["x", "y"])
+    with h5py.File(plain, "r") as f:
+        assert "work" not in f and "work" not in f["samples"]
+    saved = read_checkpoint(plain, "sha")
+    assert saved["work"] == 0.0 and saved["traj"].work == []
