@@ -71,6 +71,9 @@ class TaskModel(NumericModel):
         self.n, self.h, self.u, self.m = base.n, base.h, base.u, base.m
         self.coordinates = base.coordinates
         self.is_identity_mass = base.is_identity_mass
+        # set here: NumericModel's class default (False) would hide the base's from
+        # __getattr__, and a task would then run without its energy balance's W state
+        self.has_energy = base.has_energy
         self.parameter_names = base.parameter_names
         self.p = np.array([float(spec.parameter_values[k]) for k in self.parameter_names])
         self.library_key = library_key

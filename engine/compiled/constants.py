@@ -8,7 +8,9 @@ from __future__ import annotations
 from pathlib import Path
 
 #: Bump when the generated code changes meaning (part of the cache key).
-CODEGEN_VERSION = 7
+#: 8: the work W of the energy balance as a state (CDYN_NW); 9: the run struct with both
+#: the balance's work_scale and the stepping timer's step_s (after the rank fields).
+CODEGEN_VERSION = 9
 #: The hand-written C, in the order it follows the generated code: Eq. (5) and DOP853, then
 #: Radau IIA (it uses the first file's workspace and right-hand side), then the
 #: constraint-velocity formulation (it uses the LU of the second), then the projection

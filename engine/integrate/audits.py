@@ -156,6 +156,8 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
         replay = _replay(formulation, method, t[k], q[k], q_dot[k], t[k + 1], rtol, atol)
         if replay.cause is not None and replay.cause.kind is CauseKind.RANK_LOSS:
             traj.t, traj.q, traj.q_dot = traj.t[:k + 1], traj.q[:k + 1], traj.q_dot[:k + 1]
+            if len(traj.work):  # the energy balance's W is cut with the samples it belongs to
+                traj.work = traj.work[:k + 1]
             text = (f"the compiled run stepped across a rank loss of A between "
                     f"t={t[k]:.17g} and t={t[k + 1]:.17g} (a velocity jump; its samples "
                     f"after it are dropped); Python replay: {replay.message}")

@@ -83,7 +83,7 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
         if saved is not None:
             first, traj, wall_before = saved["segment"], saved["traj"], saved["wall_s"]
             checkpoint.resumed_from = bounds[first]
-            y = formulation.initial(bounds[first], saved["q"], saved["q_dot"])
+            y = formulation.initial(bounds[first], saved["q"], saved["q_dot"], saved["work"])
     started = time.perf_counter()
     for k in range(first, count):
         ta, tb = bounds[k], bounds[k + 1]
@@ -96,6 +96,8 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
         traj.t.extend(seg.t[i] for i in keep)
         traj.q.extend(np.array(seg.q[i], dtype=float) for i in keep)
         traj.q_dot.extend(np.array(seg.q_dot[i], dtype=float) for i in keep)
+        if len(seg.work):  # the energy balance's W runs on across the boundaries
+            traj.work.extend(float(seg.work[i]) for i in keep)
         for key in COUNTERS:
             setattr(traj, key, getattr(traj, key) + getattr(seg, key))
         traj.stepping_s += seg.stepping_s  # this process's segments, as integrate_s
@@ -110,12 +112,14 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
                                 f" = {options.max_steps}")
             break
         q_b, q_dot_b = np.array(seg.q[-1], dtype=float), np.array(seg.q_dot[-1], dtype=float)
+        work_b = float(seg.work[-1]) if len(seg.work) else 0.0
         try:
-            y = formulation.initial(tb, q_b, q_dot_b)
+            y = formulation.initial(tb, q_b, q_dot_b, work_b)
             if k + 1 < count:
                 write_checkpoint(checkpoint.path, input_sha256, k + 1, tb, q_b, q_dot_b,
                                  traj, wall_before + time.perf_counter() - started,
-                                 formulation.model.coordinates)
+                                 formulation.model.coordinates,
+                                 work_b if len(seg.work) else None)
         except Interrupted as exc:
             # Between segments (mostly inside the checkpoint write, whose temporary is
             # removed; the previous checkpoint stays): the same partial result as a
@@ -129,7 +133,8 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
 
 
 def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q_dot,
-                     traj: Trajectory, wall_s: float, names=None) -> None:
+                     traj: Trajectory, wall_s: float, names=None,
+                     work: float | None = None) -> None:
     """Write the restart file after ``segment`` segments (atomically: the previous one
     stays until the rename).
 
@@ -137,8 +142,9 @@ def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q
     ``xarray.open_datatree(path, engine="h5netcdf")`` reads a checkpoint of an
     interrupted run: root ``q(coordinate)``, ``q_dot(coordinate)`` (the boundary state)
     and ``steps(step, step_column)``; group ``samples``: ``t(t)``, ``q(t, coordinate)``,
-    ``q_dot(t, coordinate)``. Only labels are added: :func:`read_checkpoint` reads the
-    same datasets as before.
+    ``q_dot(t, coordinate)``, and with the energy balance root ``work`` (a scalar: W at
+    the boundary) and ``samples/work(t)``. Only labels are added: :func:`read_checkpoint`
+    reads the same datasets as before.
 
     Parameters
     ----------
@@ -148,6 +154,9 @@ def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q
         The samples and steps so far.
     names : sequence of str, shape (n,), optional
         The coordinate names (``q[0]``, ``q[1]``, ... when not given).
+    work : float, optional
+        The energy balance's W at the boundary (None: the run keeps no balance; then
+        neither ``work`` dataset is written).
     """
     n = len(q)
     names = list(names) if names is not None else [f"q[{i}]" for i in range(n)]
@@ -160,6 +169,9 @@ def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q
         write_dataset(f, "q", q)
         write_dataset(f, "q_dot", q_dot)
         write_dataset(f, "samples/t", np.asarray(traj.t, dtype=float))
+        if work is not None:
+            write_dataset(f, "work", np.float64(work))
+            write_dataset(f, "samples/work", np.asarray(traj.work, dtype=float))
         write_dataset(f, "samples/q", np.asarray(traj.q, dtype=float).reshape(-1, n))
         write_dataset(f, "samples/q_dot", np.asarray(traj.q_dot, dtype=float).reshape(-1, n))
         write_dataset(f, "steps", np.asarray(list(traj.steps), dtype=float).reshape(-1, 2))
@@ -187,6 +199,12 @@ def _netcdf_layout(f, names: list[str]) -> None:
         attach(ds, t, coordinate)
         describe(ds, {"long_name": f"{long_name} at the samples so far",
                       "units": "[q]" if key == "q" else "[q]/[t]"})
+    if "work" in f:
+        describe(f["work"], {"long_name": "work W of the non-potential forces at the "
+                                          "checkpoint time", "units": "[E]"})
+        attach(f["samples/work"], t)
+        describe(f["samples/work"], {"long_name": "work W at the samples so far",
+                                     "units": "[E]"})
     attach(f["steps"], step, column)
     describe(f["steps"], {"long_name": "accepted steps so far (t reached, h)", "units": "[t]"})
 
@@ -214,7 +232,9 @@ def read_checkpoint(path: Path, input_sha256: str) -> dict | None:
         traj.t = f["samples/t"][()].tolist()
         traj.q = list(f["samples/q"][()])
         traj.q_dot = list(f["samples/q_dot"][()])
+        traj.work = f["samples/work"][()].tolist() if "samples/work" in f else []
         traj.steps = [tuple(row) for row in f["steps"][()].tolist()]
         return {"segment": int(f.attrs["segment"]), "traj": traj,
-                "wall_s": float(f.attrs["wall_s"]), "q": f["q"][()], "q_dot": f["q_dot"][()]}
+                "wall_s": float(f.attrs["wall_s"]), "q": f["q"][()], "q_dot": f["q_dot"][()],
+                "work": float(np.ravel(f["work"][()])[0]) if "work" in f else 0.0}
 

@@ -36,7 +36,7 @@ def ex04_on(backend: str):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@pytest.mark.parametrize("method", ["DOP853", "Radau"])
+@pytest.mark.parametrize("method", ["DOP853", "RK45", "Radau"])
 def test_stepping_time_lies_inside_the_integration_time(backend, method):
     """stepping_s is measured inside integrate_s's interval: 0 < stepping_s <= integrate_s,
     and the recorded overhead is exactly their difference (so it is never negative)."""

@@ -7,7 +7,11 @@
  * (safety 0.9, factors in [0.2, 10], exponent -1/5, no growth right after a rejection) and
  * select_initial_step at error-estimator order 4. The driver is cdyn_dop853's: the same
  * arguments, chunks, sample window, projection of step ends and samples (formulation 3),
- * constraint-velocity hand-backs (formulation 2) and status codes.
+ * constraint-velocity hand-backs (formulation 2), status codes and stepping timer
+ * (run->step_s). The state is cdyn_dop853's too: with CDYN_NW its last entry is the work
+ * W / sigma, which rhs() advances, the error norm weighs like any other entry (sigma puts
+ * it on the energy's scale), project_state() and the constraint-velocity partition leave
+ * alone and every sample row carries (the caller carries it across restarts).
  */
 
 #define RK45_STAGES 6
@@ -55,6 +59,7 @@ int cdyn_rk45(cdyn_run_t *run, const double *p, double *y, double *f,
     int st = 0;
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+    const double clock_started = cdyn_clock();
 
     if (!run->have_f) {
         if ((st = rhs(ws, run, t, y, p, f, err_y))) goto out;
@@ -212,6 +217,7 @@ int cdyn_rk45(cdyn_run_t *run, const double *p, double *y, double *f,
     }
     st = ST_DONE;
 out:
+    run->step_s += cdyn_clock() - clock_started;
     run->t = t;
     if (ws && run->formulation == 2) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
     free(ws); free(K); free(tmp); free(Qd);
