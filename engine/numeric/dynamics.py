@@ -56,6 +56,10 @@ RANK_LOSS_RCOND = 1e-4
 #: Relative inconsistency |U_perp^T (b - A a)| above which A q_ddot = b has no solution at
 #: a rank-deficient initial state (a singular configuration, e.g. Example 2 at (-1/2, -1)).
 INCONSISTENCY_RTOL = 1e-8
+#: Up to this size the triangular solves use numpy (solve_lower): scipy.linalg's import is
+#: 0.2-0.3 s, a third of a warm compiled Radau run whose Jacobian is assembled here; above
+#: it numpy's O(n^3) LU of a triangular matrix costs more than scipy's O(n^2) solve.
+NUMPY_SOLVE_MAX_N = 16
 
 
 class DynamicsError(RuntimeError):
@@ -187,21 +191,19 @@ class ConstrainedDynamics:
         return result
 
     def _acceleration(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> Acceleration:
-        from scipy.linalg import cho_solve, solve_triangular  # not needed by compiled runs
-
         self.n_evaluations += 1
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
-        a = Q if L is None else cho_solve((L, True), Q)
+        a = Q if L is None else cho_solve(L, Q)
         if not self.m:
             return Acceleration(a, False, None)
         r = b - A @ a
-        B = A if L is None else solve_triangular(L, A.T, lower=True).T
+        B = A if L is None else solve_lower(L, A.T).T
         K = B @ B.T
         if not (np.all(np.isfinite(K)) and np.all(np.isfinite(r))):
             return Acceleration(np.full(self.n, np.nan), False, None)
         y, used_svd, rank = self._min_norm_solve(B, K, r, t, q, A)
-        correction = y if L is None else solve_triangular(L.T, y, lower=False)
+        correction = y if L is None else solve_lower(L, y, transpose=True)
         return Acceleration(a + correction, used_svd, rank)
 
     def _min_norm_solve(self, B, K, r, t, q, A):
@@ -211,15 +213,13 @@ class ConstrainedDynamics:
         conditioned; else an SVD of B whose rank follows the initial calibration:
         dependent constraints keep the start rank r0 (drift-sized singular values are
         dropped), and a rank below r0 is a rank loss (DynamicsError)."""
-        from scipy.linalg import cho_solve
-
         cal = self.calibration
         if cal is None or cal.kind == "full":
             try:
                 Lk = np.linalg.cholesky(K)
                 d = np.diag(Lk)
                 if (d.min() / d.max()) ** 2 > GRAM_MIN_RECIPROCAL_CONDITION:
-                    return B.T @ cho_solve((Lk, True), r), False, None
+                    return B.T @ cho_solve(Lk, r), False, None
             except np.linalg.LinAlgError:
                 pass
         U, s, Vt = np.linalg.svd(B, full_matrices=False)
@@ -331,10 +331,11 @@ class ConstrainedDynamics:
 
     def prepare_jacobian(self) -> None:
         """Generate what :meth:`acceleration_jacobian` needs now (the model's term
-        derivatives, which a warm model derives from its spec, and scipy.linalg's import:
-        0.3-0.5 s together), so an implicit run pays it in setup, not in its first step."""
-        if self.model.term_derivatives is not None:
-            import scipy.linalg  # noqa: F401
+        derivatives, which a warm model derives from its spec), so an implicit run pays it
+        in setup, not in its first step. No scipy: the assembly solves with numpy (n <=
+        ANALYTIC_JACOBIAN_MAX_N <= NUMPY_SOLVE_MAX_N), and scipy.linalg's import was 0.2-0.3 s
+        of every warm compiled Radau run."""
+        self.model.term_derivatives  # noqa: B018
 
     def acceleration_jacobian(self, t: float, q: np.ndarray, q_dot: np.ndarray
                               ) -> tuple[np.ndarray, np.ndarray] | None:
@@ -345,8 +346,6 @@ class ConstrainedDynamics:
         M dq_ddot - A^T dlam = dQ + dA^T lam - dM q_ddot and A dq_ddot = db - dA q_ddot:
         the same constrained solve as Eq. (5) with Q -> r1 and b -> r2, so every column
         reuses this state's factorizations and the rank decision of the acceleration."""
-        from scipy.linalg import cho_solve, solve_triangular
-
         derivatives = self.model.term_derivatives
         if derivatives is None or self.b_correction is not None:
             return None
@@ -367,12 +366,12 @@ class ConstrainedDynamics:
             lam = np.linalg.lstsq(A.T, M @ q_ddot - Q, rcond=None)[0]
             R1 += np.einsum("jmi,m->ij", dA, lam)
             R2 = dB - np.einsum("jmi,i->mj", dA, q_ddot)
-        a_R = R1 if L is None else cho_solve((L, True), R1)
+        a_R = R1 if L is None else cho_solve(L, R1)
         J = a_R
         if m:
-            B = A if L is None else solve_triangular(L, A.T, lower=True).T
+            B = A if L is None else solve_lower(L, A.T).T
             y, _, _ = self._min_norm_solve(B, B @ B.T, R2 - A @ a_R, t, q, A)
-            J = a_R + (y if L is None else solve_triangular(L.T, y, lower=False))
+            J = a_R + (y if L is None else solve_lower(L, y, transpose=True))
         if not np.all(np.isfinite(J)):
             return None
         return J[:, :n], J[:, n:]
@@ -380,16 +379,32 @@ class ConstrainedDynamics:
     def multipliers(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray,
                                                                                np.ndarray]:
         """(lambda (m,), Q^c (n,)): minimum-norm multipliers K^+ (b - A a) and A^T lambda."""
-        from scipy.linalg import cho_solve, solve_triangular
-
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
-        a = Q if L is None else cho_solve((L, True), Q)
+        a = Q if L is None else cho_solve(L, Q)
         if not self.m:
             return np.zeros(0), np.zeros(self.n)
-        B = A if L is None else solve_triangular(L, A.T, lower=True).T
+        B = A if L is None else solve_lower(L, A.T).T
         lam = np.linalg.pinv(B @ B.T, rcond=RANK_RCOND, hermitian=True) @ (b - A @ a)
         return lam, A.T @ lam
+
+def solve_lower(L: np.ndarray, B: np.ndarray, transpose: bool = False) -> np.ndarray:
+    """x with L x = B (L^T x = B when ``transpose``) for a lower triangular L (n, n) and B
+    of shape (n,) or (n, k).
+
+    Up to NUMPY_SOLVE_MAX_N numpy's LU solves it (accurate for a triangular matrix, and a
+    compiled run then imports no scipy); above it scipy's O(n^2) triangular solve."""
+    if L.shape[0] <= NUMPY_SOLVE_MAX_N:
+        return np.linalg.solve(L.T if transpose else L, B)
+    from scipy.linalg import solve_triangular
+
+    return solve_triangular(L, B, lower=True, trans=1 if transpose else 0)
+
+
+def cho_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """x with L L^T x = B (L the lower Cholesky factor, B (n,) or (n, k))."""
+    return solve_lower(L, solve_lower(L, B), transpose=True)
+
 
 def format_vector(v: np.ndarray) -> str:
     """A vector in messages: its entries to 10 significant digits."""

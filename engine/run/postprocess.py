@@ -179,7 +179,8 @@ def residual_tolerances(model: NumericModel, p, t, q, q_dot, rtol: float, atol: 
     N = len(t)
     q_typ, v_typ = _column_max_abs(q, n), _column_max_abs(q_dot, n)
     grad_phi, grad_g = np.zeros((h, n)), np.zeros((m, n))
-    for i in np.unique(np.linspace(0, N - 1, min(N, RESIDUAL_SCALE_SAMPLES)).astype(int)):
+    # sorted(set()) rather than np.unique, which imports numpy.ma (20-40 ms of a warm run)
+    for i in sorted(set(np.linspace(0, N - 1, min(N, RESIDUAL_SCALE_SAMPLES)).astype(int))):
         qi, vi = _row(q, i, n), _row(q_dot, i, n)
         if h:
             grad_phi = np.fmax(grad_phi, np.abs(model.phi(float(t[i]), qi, p)[1]))

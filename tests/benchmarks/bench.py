@@ -297,7 +297,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="chain N = 10, 50 only; fewer runs")
     ap.add_argument("--sizes", default=None, help="chain sizes, e.g. 10,50,200")
     ap.add_argument("--skip", default="",
-                    help="comma list of sections: cli,ex01,stiff,cv,chain,drift")
+                    help="comma list of sections: cli,ex01,stiff,cv,chain,drift,stiffcv")
     ap.add_argument("--baseline-all", action="store_true",
                     help="also time the baseline for chain N < 50")
     ap.add_argument("--strict", action="store_true", help="exit 1 when a target is missed")
@@ -325,6 +325,8 @@ def main(argv=None) -> int:
             bench.chain(sizes)
         if "drift" not in skip:
             drift_chain_rows(bench)
+        if "stiffcv" not in skip:  # stiff specs vs CVODES, tight Radau, start-up ratios
+            __import__("bench_stiff").rows(bench)
     missed = [r["name"] for r in bench.rows if r["ok"] is False]
     print(f"\n{len([r for r in bench.rows if r['ok']])} targets met, {len(missed)} missed"
           + (": " + "; ".join(missed) if missed else ""))

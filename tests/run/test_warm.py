@@ -99,15 +99,16 @@ def test_warm_run_writes_the_cold_runs_result(spec, tmp_path, fresh_library_cach
 @pytest.mark.parametrize("case", ["chain5", "stiff_spring_radau"])
 def test_warm_run_imports_neither_sympy_nor_yaml(case, tmp_path, fresh_library_cache):
     """Regression: a spec in a fresh process, twice; the second run is warm and
-    must not import sympy (0.3 s) or yaml, nor scipy on DOP853 (Radau's analytic Jacobian
-    uses scipy.linalg's triangular solves)."""
+    must not import sympy (0.3 s), yaml or scipy: also not on Radau, whose analytic
+    Jacobian is assembled with numpy's solves (scipy.linalg's import was 0.2-0.3 s, a third
+    of a warm Radau run of the stiff spring)."""
     if case == "chain5":
         spec, extra, allowed = tmp_path / "chain5.yaml", [], []
         spec.write_text(chain_spec(5))
     else:
         spec = tmp_path / "stiff.yaml"
         spec.write_text((ROOT / "specs" / "stiff" / "stiff_spring.yaml").read_text())
-        extra, allowed = ["--method", "Radau"], ["scipy"]
+        extra, allowed = ["--method", "Radau"], []
     probe = (
         "import json, sys\n"
         "from cdyn.cli.main import main\n"
