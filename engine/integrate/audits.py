@@ -14,7 +14,7 @@ from cdyn.engine.integrate.diagnosis import state_diagnosis
 from cdyn.engine.integrate.driver import integrate_python
 from cdyn.engine.integrate.methods import METHODS, fd_jacobian
 from cdyn.engine.integrate.trajectory import DIAGNOSED_CAUSES, CauseKind, Trajectory
-from cdyn.engine.numeric.dynamics import DynamicsError
+from cdyn.engine.numeric.dynamics import RANK_LOSS_RCOND, DynamicsError
 
 #: Wall-time budget (s) of the Python replay that diagnoses a failed compiled run.
 REPLAY_WALL_TIME = 20.0
@@ -27,6 +27,13 @@ REPLAY_MAX_STEPS = 10**7
 IMPULSE_FACTOR = 20.0
 IMPULSE_FLOOR = 1e-6
 AUDIT_MAX_REPLAYS = 8
+#: A suspect interval is not replayed when A is far from a rank loss at both of its ends
+#: compared with how much A changes across it: sigma_r0(B) / scale above this multiple of
+#: |B(end) - B(start)|_2 / scale (Weyl: sigma_r0 moves by at most the change of B) plus
+#: RANK_LOSS_RCOND. A stiff transient (strong damping's initial layer, A constant) is a
+#: fast velocity change, not a step across a rank loss; a branch switch at tangent
+#: constraints starts or ends near sigma_r0 = 0, a margin of the order of the change.
+AUDIT_FAR_FACTOR = 10.0
 #: The rank audit needs this many samples (its reference intervals lie two away).
 AUDIT_MIN_SAMPLES = 6
 #: Length of the stability interval on the negative real axis, |h lambda| (Hairer-Wanner):
@@ -88,13 +95,19 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
     (tangent constraints) lands on another branch with a velocity jump -- an impulse no
     finite constraint force gives -- and reports success. The jump shows in the stored
     velocities (no model evaluation: a vectorized test of the samples), and the
-    suspicious intervals are replayed in Python; a rank loss found there turns the run
-    into a failure at that time, with the samples after it removed."""
+    suspicious intervals are replayed in Python unless A is far from a rank loss all
+    across them (:func:`_far_from_rank_loss`); a rank loss found there turns the run into
+    a failure at that time, with the samples after it removed.
+
+    Returns
+    -------
+    int
+        The number of intervals replayed (the result's ``audit_replays``)."""
     cal = formulation.dynamics.calibration
     if (traj.status not in ("ok", "interrupted") or cal is None
             or cal.kind not in ("full", "redundant") or not isinstance(traj.t, list)
             or len(traj.t) < AUDIT_MIN_SAMPLES):
-        return
+        return 0
     t = np.asarray(traj.t)
     q, q_dot = np.asarray(traj.q), np.asarray(traj.q_dot)
     dv = np.abs(np.diff(q_dot, axis=0)).max(axis=1)  # (N-1,)
@@ -106,7 +119,11 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
     ratio = dv / np.maximum(neighbours, floor)
     suspects = np.flatnonzero((ratio > IMPULSE_FACTOR) & (dv > floor))
     suspects = suspects[np.argsort(-ratio[suspects])][:AUDIT_MAX_REPLAYS]
+    replays = 0
     for k in sorted(suspects.tolist()):
+        if _far_from_rank_loss(formulation.dynamics, t[k:k + 2], q[k:k + 2], q_dot[k:k + 2]):
+            continue
+        replays += 1
         replay = _replay(formulation, method, t[k], q[k], q_dot[k], t[k + 1], rtol, atol)
         if replay.cause is not None and replay.cause.kind is CauseKind.RANK_LOSS:
             traj.t, traj.q, traj.q_dot = traj.t[:k + 1], traj.q[:k + 1], traj.q_dot[:k + 1]
@@ -118,7 +135,38 @@ def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol:
             else:
                 traj.fail(text, replay.cause)
                 traj.t_last = float(t[k])
-            return
+            return replays
+    return replays
+
+
+def _far_from_rank_loss(dynamics, t: np.ndarray, q: np.ndarray, q_dot: np.ndarray) -> bool:
+    """Whether A keeps its rank r0 across a sample interval for certain enough to skip
+    its replay: sigma_r0(B) at both ends (B = A L^-T, relative to the calibrated scale)
+    exceeds AUDIT_FAR_FACTOR times the change of B between them plus RANK_LOSS_RCOND.
+
+    Parameters
+    ----------
+    t : ndarray, shape (2,)
+    q, q_dot : ndarray, shape (2, n)
+        The interval's end samples."""
+    cal = dynamics.calibration
+    if cal.rank == 0:  # nothing to lose; a rank that rises is the replay's to find
+        return False
+    try:
+        B = []
+        for i in range(2):
+            M, _, A, _ = dynamics.terms(float(t[i]), q[i], q_dot[i])
+            L = dynamics.factor_mass(M, float(t[i]), q[i])
+            B.append(A if L is None else np.linalg.solve(L, A.T).T)
+    except DynamicsError:
+        return False
+    if not (np.all(np.isfinite(B[0])) and np.all(np.isfinite(B[1]))):
+        return False
+    s = [np.linalg.svd(b, compute_uv=False) for b in B]
+    scale = max(s[0][0], s[1][0], cal.scale)
+    margin = min(s[0][cal.rank - 1], s[1][cal.rank - 1]) / scale
+    change = np.linalg.norm(B[1] - B[0], 2) / scale
+    return bool(margin > AUDIT_FAR_FACTOR * change + RANK_LOSS_RCOND)
 
 
 def _replay(formulation, method, t_from, q, q_dot, t_to, rtol, atol,

@@ -125,6 +125,8 @@ class Backend(ABC):
     def __init__(self, decision: BackendDecision, base: NumericModel,
                  options: SimulateOptions):
         self.decision, self.base, self.options = decision, base, options
+        #: Intervals the rank audit replayed in Python (compiled runs; see info()).
+        self.audit_replays = 0
         #: The numeric model the run reads (initial data, formulations, post-processing).
         self.model: NumericModel = base
 
@@ -182,9 +184,11 @@ class Backend(ABC):
         return None, None
 
     def info(self) -> dict:
-        """The result's backend fields."""
+        """The result's backend fields (``audit_replays``: sample intervals of a compiled
+        run replayed in Python by the rank audit)."""
         return {"backend": self.name, "backend_note": self.decision.note,
-                "backend_cache": "not used", "backend_build_s": 0.0}
+                "backend_cache": "not used", "backend_build_s": 0.0,
+                "audit_replays": self.audit_replays}
 
     @property
     def library_key(self) -> str | None:
@@ -285,7 +289,8 @@ class CompiledBackend(Backend):
         o = self.options
         diagnose_failure(formulation, traj, rtol=o.rtol, atol=o.atol, method=method,
                          max_wall_time=max_wall_time)
-        audit_rank(formulation, traj, rtol=o.rtol, atol=o.atol, method=method)
+        self.audit_replays += audit_rank(formulation, traj, rtol=o.rtol, atol=o.atol,
+                                         method=method)
 
     def residuals(self) -> Callable:
         return self.library.residuals
