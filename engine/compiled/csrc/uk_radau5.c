@@ -17,7 +17,9 @@
  *
  * The decisions (when to refactor, when to recompute J, safety factor, Newton tolerance,
  * initial step) follow scipy's radau.py, so this integrator and the Python driver's
- * scipy.integrate.Radau take comparable step sequences (tests/test_backends.py).
+ * scipy.integrate.Radau take comparable step sequences (tests/test_backends.py), except at
+ * tight tolerances, where a Newton iteration stalled at the rounding noise of f is kept
+ * instead of halving h (RADAU_NEWTON_NOISE: scipy's Radau there takes ~4x the steps).
  *
  * The Jacobian of the first-order system is analytic when the generated part defines
  * CDYN_HAVE_JAC (cdyn_acc_jac: d q_ddot/d q and d q_ddot/d q_dot from the symbolic Eq. 5),
@@ -65,6 +67,17 @@ static const double radau_P[3][3] = {
 #define RADAU_ERROR_ORDER 3         /* order of the embedded estimate: initial step, controller */
 #define RADAU_FD_FLOOR 1e-5         /* finite differences: delta_j = sqrt(eps max(floor, |y_j|)) */
 #define RADAU_EPS 2.220446049250313e-16
+/* A Newton iteration that stops contracting with its increment below this (in units of the
+ * error tolerance) has reached the rounding noise of f, and its iterate is kept. Measured on
+ * the stiff spring (K = 1e6, atol/rtol = 1e-3): at rtol 1e-10 its velocity increments stall
+ * at 1e-3..0.1 (an absolute noise of ~3e-14, eps K |x| h, against scales down to atol =
+ * 1e-13), 50-5000 x newton_tol; taken for divergence, they halved h 3122 times in 3996 steps
+ * (1208 at rtol 1e-9; scipy's Radau: 4561). With 0.1: 83 times in 2149 steps, and the
+ * steps at rtol 1e-6 and 1e-9 unchanged; 0.3 already kept unconverged iterates at 1e-6. */
+#define RADAU_NEWTON_NOISE 0.1
+/* ... only where newton_tol is at most this (rtol <= 1e-8): at rtol 1e-4 (newton_tol 0.01) an
+ * iterate stalled at 0.1 is slow convergence, not noise (kept, it changed the step counts). */
+#define RADAU_NEWTON_NOISE_TOL 1e-4
 
 typedef struct {
     cdyn_ws_t *ws;
@@ -288,7 +301,7 @@ static int radau_newton(cdyn_radau_t *r, cdyn_run_t *run, const double *p, doubl
     const double mr = radau_mu_real / h;
     const double complex mc = (radau_mu_alpha - I * radau_mu_beta) / h;
     const double tol = r->newton_tol;
-    double dW_norm_old = -1.0;
+    double dW_norm_old = -1.0, rate_old = -1.0;
     int st, k;
     *converged = 0;
     *rate = -1.0;
@@ -328,10 +341,17 @@ static int radau_newton(cdyn_radau_t *r, cdyn_run_t *run, const double *p, doubl
         }
         double dW_norm = sqrt(s2) / sqrt(3.0 * ny);
         if (dW_norm_old >= 0.0) *rate = dW_norm / dW_norm_old;
-        /* diverging, or too slow to reach tol within the remaining iterations */
+        /* diverging, or too slow to reach tol within the remaining iterations; at the
+         * rounding level of f (RADAU_NEWTON_NOISE) the last iterate is kept, with the
+         * rate before the stall (noise says nothing about J) */
         if (*rate >= 0.0 && (*rate >= 1.0 ||
-                pow(*rate, RADAU_NEWTON_MAXITER - k) / (1.0 - *rate) * dW_norm > tol))
+                pow(*rate, RADAU_NEWTON_MAXITER - k) / (1.0 - *rate) * dW_norm > tol)) {
+            if (dW_norm <= RADAU_NEWTON_NOISE && tol <= RADAU_NEWTON_NOISE_TOL) {
+                *converged = 1;
+                *rate = rate_old;
+            }
             break;
+        }
         for (int j = 0; j < 3 * ny; j++) r->W[j] += r->dW[j];
         for (int i = 0; i < 3; i++)
             for (int j = 0; j < ny; j++)
@@ -342,6 +362,7 @@ static int radau_newton(cdyn_radau_t *r, cdyn_run_t *run, const double *p, doubl
             break;
         }
         dW_norm_old = dW_norm;
+        rate_old = *rate;
     }
     *n_iter = (k < RADAU_NEWTON_MAXITER ? k : RADAU_NEWTON_MAXITER - 1) + 1;
     return 0;
