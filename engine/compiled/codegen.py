@@ -14,7 +14,6 @@ import hashlib
 import re
 from pathlib import Path
 
-import numpy as np
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
@@ -43,24 +42,6 @@ class _Printer(C99CodePrinter):
             prod = "*".join([base] * abs(int(e)))
             return f"({prod})" if e > 0 else f"(1.0/({prod}))"
         return super()._print_Pow(expr)
-
-
-def _hex(x: float) -> str:
-    return float(x).hex()
-
-
-def _dop853_tables() -> str:
-    from scipy.integrate._ivp import dop853_coefficients as c
-
-    def arr(name, a):
-        a = np.asarray(a, dtype=float)
-        if a.ndim == 1:
-            return f"static const double {name}[{len(a)}] = {{{', '.join(map(_hex, a))}}};"
-        rows = ", ".join("{" + ", ".join(map(_hex, row)) + "}" for row in a)
-        return f"static const double {name}[{a.shape[0]}][{a.shape[1]}] = {{{rows}}};"
-
-    return "\n".join([arr("cdyn_C", c.C), arr("cdyn_A", c.A), arr("cdyn_B", c.B),
-                      arr("cdyn_E3", c.E3), arr("cdyn_E5", c.E5), arr("cdyn_D", c.D)])
 
 
 class ModelSource:
@@ -158,7 +139,6 @@ class ModelSource:
             _int_array("cdyn_nz_row", [i for i, _ in nz]),
             _int_array("cdyn_nz_col", [j for _, j in nz]),
             _int_array("cdyn_k_first", k_first),
-            _dop853_tables(),
             _function("cdyn_terms", "double t, const double *q, const double *qd, "
                       "const double *p, double *M, double *Q, double *A, double *b",
                       terms, printer, allowed),

@@ -9,12 +9,15 @@ from pathlib import Path
 
 #: Bump when the generated code changes meaning (part of the cache key).
 CODEGEN_VERSION = 7
-#: The hand-written C, in the order it follows the generated code: Eq. (5) and DOP853, then
+#: The hand-written C, in the order it follows the generated code: DOP853's coefficient
+#: tables (a file, not generated from scipy's module: that import was 0.5-1 s of a cold
+#: run), Eq. (5) and DOP853, then
 #: Radau IIA (it uses the first file's workspace and right-hand side), then the
 #: constraint-velocity formulation (it uses the LU of the second), then the projection
 #: formulation's correction after each accepted step (used by both drivers).
 TEMPLATES = tuple(Path(__file__).with_name("csrc") / name
-                  for name in ("uk_dop853.c", "uk_radau5.c", "uk_cvel.c", "uk_project.c"))
+                  for name in ("dop853_tables.c", "uk_dop853.c", "uk_radau5.c", "uk_cvel.c",
+                               "uk_project.c"))
 #: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead
 #: of failing when it is loaded.
 CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fast-math",
