@@ -26,6 +26,15 @@ from cdyn.engine.compiled.toolchain import compiler, toolchain_text
 COMPILE_TIMEOUT_S = 600
 #: Characters of the compiler's error output kept in the message.
 COMPILER_ERROR_CHARS = 2000
+#: Models with at most this many coordinates are compiled at -O1 instead of -O2. Their
+#: source is mostly the fixed drivers (1870 lines for Example 1), so the compilation costs
+#: the same for every small model: measured on Example 1 (gcc 12, user CPU), -O2 1.15 s,
+#: -O1 0.65 s, -O0 0.21 s, about half of a cold run's CPU; integration at -O1 took 1.1 x
+#: the time of -O2 (0.35 s vs 0.31 s for its 15358 steps), at -O0 3.5 x. IEEE semantics
+#: are kept at either level (-ffp-contract=off -fno-fast-math): the same numbers.
+SMALL_MODEL_MAX_N = 8
+#: The flags of a small model's library.
+SMALL_MODEL_CFLAGS = tuple("-O1" if flag == "-O2" else flag for flag in CFLAGS)
 
 
 def build(model, jacobian: bool = False) -> CompiledLibrary:
@@ -51,22 +60,23 @@ def build(model, jacobian: bool = False) -> CompiledLibrary:
     if cc is None:
         raise Unsupported("no C compiler found (cc, gcc or clang on PATH, or $CC)")
     source = ModelSource(model, jacobian)
+    flags = SMALL_MODEL_CFLAGS if model.n <= SMALL_MODEL_MAX_N else CFLAGS
     key_text = "\n".join([source.key_text(), *(path.read_text() for path in TEMPLATES),
-                          toolchain_text(cc)])
+                          toolchain_text(cc), " ".join(flags)])
     key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
     if loaded(key) is not None:
         return loaded(key)
     lib_path = cache_dir() / "models" / f"{key}.so"
     hit = lib_path.is_file()
     if not hit:
-        _compile(cc, source.generate(), key)
+        _compile(cc, source.generate(), key, flags)
     library = load(model, key, source.jacobian, hit, started)
     if library is None:
         raise Unsupported(f"cannot load {lib_path}")
     return library
 
 
-def _compile(cc: str, code: str, key: str) -> None:
+def _compile(cc: str, code: str, key: str, flags: tuple[str, ...] = CFLAGS) -> None:
     """Compile ``code`` into the cache as ``models/<key>.so`` (and keep ``<key>.c``)."""
     folder = cache_dir() / "models"
     tmp = None
@@ -82,7 +92,7 @@ def _compile(cc: str, code: str, key: str) -> None:
         raise Unsupported(f"cannot write the cache folder {folder}: "
                           f"{exc.strerror or exc}") from None
     try:
-        proc = subprocess.run([cc, *CFLAGS, "-o", tmp, src.name, "-lm"],
+        proc = subprocess.run([cc, *flags, "-o", tmp, src.name, "-lm"],
                               capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S)
         if proc.returncode != 0:
             raise Unsupported(f"C compilation failed: "

@@ -153,13 +153,38 @@ class WarmModel(_Derives, NumericModel):
 # --- the key ------------------------------------------------------------------------------
 @functools.cache
 def engine_digest() -> str:
-    """SHA-256 of the engine package's source (.py and .c files, by relative path)."""
+    """SHA-256 of the engine package's source (.py and .c files, by relative path).
+
+    Reading the ~130 files (and Path.rglob's walk) was 50-110 ms of every warm run; an
+    os.walk and their stat (size, mtime in ns) are ~2 ms, so the digest is kept in the
+    cache under a hash of those stamps (``runs/engine-<stamp>.digest``) and read back
+    while no file has changed."""
     root = Path(__file__).resolve().parents[1]  # engine/, this file is engine/run/warm.py
+    paths = []
+    for folder, subfolders, files in os.walk(root):
+        subfolders[:] = [d for d in subfolders if d != "__pycache__"]
+        paths += [Path(folder, f) for f in files if f.endswith((".py", ".c"))]
+    paths.sort()
+    stamp = hashlib.sha256()
+    for path in paths:
+        st = path.stat()
+        stamp.update(f"{path.relative_to(root)}\0{st.st_size}\0{st.st_mtime_ns}\0".encode())
+    memo = cache_dir() / "runs" / f"engine-{stamp.hexdigest()[:32]}.digest"
+    try:
+        known = memo.read_text()
+        if len(known) == 64:
+            return known
+    except (OSError, UnicodeDecodeError):
+        pass
     h = hashlib.sha256()
-    for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".c")
-                       and "__pycache__" not in p.parts):
+    for path in paths:
         h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
-    return h.hexdigest()
+    digest = h.hexdigest()
+    try:
+        write_text_atomic(memo, digest)
+    except UsageError:  # a read-only cache: the digest is recomputed next time
+        pass
+    return digest
 
 
 def input_key(raw: bytes, source: str, overrides: dict[str, str]) -> str | None:
