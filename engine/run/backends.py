@@ -37,6 +37,13 @@ if TYPE_CHECKING:
     from cdyn.engine.spec.document import Spec
 
 PYTHON, COMPILED = "python", "compiled"
+#: Whether the compiled Radau calls back into the Python analytic Jacobian
+#: (formulation.jacobian). It does not: column-wise differences in C cost 2n evaluations of
+#: microseconds each, a callback ~1.5 ms. Measured on the stiff spring (rtol 1e-6): the 146
+#: callbacks were 0.23 s of its 0.24 s integration; with differences in C 0.011 s, the same
+#: 216 steps and 146 Jacobians, the same error 4.1e-7 against the reference (rtol 1e-9:
+#: 1174 vs 1163 steps, 6.1e-10 vs 6.4e-10).
+COMPILED_RADAU_CALLBACK_JACOBIAN = False
 
 
 @dataclass(frozen=True)
@@ -266,7 +273,8 @@ class CompiledBackend(Backend):
                 self.library, formulation, method, t0, y0, t1, times, rtol=o.rtol,
                 atol=o.atol, max_steps=max_steps, max_wall_time=max_wall_time,
                 alpha=o.baumgarte_alpha, beta=o.baumgarte_beta, progress=progress,
-                jacobian=formulation.jacobian if formulation.has_jacobian else None,
+                jacobian=formulation.jacobian if formulation.has_jacobian
+                and COMPILED_RADAU_CALLBACK_JACOBIAN else None,
                 sink_block=sink_block)
 
         if stream is None:

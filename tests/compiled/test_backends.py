@@ -319,7 +319,8 @@ def test_radau_compiled_and_scipy_radau_each_within_tolerance_of_a_tight_referen
     py, cc = radau_pair(text, tmp_path, **request)
     assert py.traj.status == cc.traj.status == "ok", (py.traj.message, cc.traj.message)
     assert py.solver_info["method"] == cc.solver_info["method"] == "Radau"
-    assert py.traj.jacobian == cc.traj.jacobian == jacobian
+    # the compiled Radau differentiates f in C (backends.COMPILED_RADAU_CALLBACK_JACOBIAN)
+    assert py.traj.jacobian == jacobian and cc.traj.jacobian == "finite differences"
     np.testing.assert_array_equal(py.data["t"], cc.data["t"])
     # An independent reference: the compiled DOP853 at a much tighter tolerance.
     spec = load_spec_text(text, str(tmp_path / "ref.yaml"))
@@ -379,9 +380,14 @@ def test_radau_analytic_jacobian_in_c_equals_numeric_py(tmp_path):
         np.testing.assert_allclose(J_fd, J_py, rtol=1e-5, atol=1e-5 * np.abs(J_py).max())
 
 
-def test_radau_nonfinite_analytic_jacobian_falls_back_to_differences(tmp_path):
+def test_radau_nonfinite_analytic_jacobian_falls_back_to_differences(tmp_path,
+                                                                     monkeypatch):
     # x'' = -sqrt(x) from x = 0 moving right: f is finite, d f/d x = -1/(2 sqrt x) is -inf
-    # at the start. The C Radau uses finite differences there, and says so.
+    # at the start. The C Radau, when it calls back into the analytic Jacobian (not the
+    # default), uses finite differences there, and says so.
+    import cdyn.engine.run.backends as backends
+
+    monkeypatch.setattr(backends, "COMPILED_RADAU_CALLBACK_JACOBIAN", True)
     text = ("cdyn: 1\ncoordinates: [x]\nforces: [-sqrt(x)]\n"
             "initial: {q: {x: 0}, q_dot: {x: 1}}\n"
             "simulate: {t_end: 1, rtol: 1e-8, atol: 1e-10}\noutput: {samples: 11}\n")
@@ -417,7 +423,9 @@ def test_radau_max_steps_and_nonfinite_state_reported(tmp_path):
     assert py.traj.status == cc.traj.status == "failed"
     assert _shape(py.traj.message) == _shape(cc.traj.message)
     assert "reached simulate.max_steps = 30" in cc.traj.message
-    assert cc.traj.t_last == pytest.approx(py.traj.t_last, rel=1e-6)
+    # the same step sequence up to the Jacobians (differenced in C, analytic on Python):
+    # measured 4e-6 apart after 30 steps
+    assert cc.traj.t_last == pytest.approx(py.traj.t_last, rel=1e-4)
     assert cc.data["t"][-1] <= cc.traj.t_last
     text = STIFF_SPRING.read_text().replace("t_end: 20", "t_end: 20\n  max_wall_time: 1e-9")
     cc = simulate(load_spec_text(text, str(tmp_path / "w.yaml")),
@@ -430,7 +438,7 @@ def test_auto_picks_radau_and_runs_it_compiled(tmp_path):
     sim = simulate(spec, RunRequest())
     assert sim.solver_info["method"] == "Radau"
     assert sim.solver_info["backend"] == "compiled"
-    assert sim.traj.jacobian == "analytic"  # the Python Jacobian, called back from C
+    assert sim.traj.jacobian == "finite differences"  # in C, no callback into Python
     assert sim.traj.status == "ok"
 
 

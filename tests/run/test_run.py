@@ -504,7 +504,7 @@ def test_stray_temporary_of_a_killed_writer_is_cleaned(tmp_path):
 
 def test_explicit_method_on_stiff_spring_is_flagged_stiff_bound(tmp_path):
     """Two masses joined by a spring 1e6 times stiffer than the slow mode:
-    Radau (analytic Jacobian) needs far fewer steps than DOP853, and DOP853 is reported
+    Radau needs far fewer steps than DOP853, and DOP853 is reported
     stiff-bound instead of silently taking thousands of steps. Measured: DOP853 5345 steps
     (indicator ~1.07 of its stability boundary), Radau 103."""
     text = """
@@ -526,5 +526,6 @@ simulate: {t_end: 10, rtol: 1e-6, atol: 1e-9}
             assert any("stiff-bound" in note for note in result.summary["initial"]["notes"])
         else:
             assert not result.summary["solver"]["stiff_bound"]
-            assert result.summary["solver"]["jacobian"] == "analytic"
+            # compiled Radau: column-wise differences in C (no callback into Python)
+            assert result.summary["solver"]["jacobian"] in ("analytic", "finite differences")
     assert steps["DOP853"] > 20 * steps["Radau"]

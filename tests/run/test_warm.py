@@ -99,9 +99,9 @@ def test_warm_run_writes_the_cold_runs_result(spec, tmp_path, fresh_library_cach
 @pytest.mark.parametrize("case", ["chain5", "stiff_spring_radau"])
 def test_warm_run_imports_neither_sympy_nor_yaml(case, tmp_path, fresh_library_cache):
     """Regression: a spec in a fresh process, twice; the second run is warm and
-    must not import sympy (0.3 s), yaml or scipy: also not on Radau, whose analytic
-    Jacobian is assembled with numpy's solves (scipy.linalg's import was 0.2-0.3 s, a third
-    of a warm Radau run of the stiff spring)."""
+    must not import sympy (0.3 s), yaml or scipy: also not on Radau (its Jacobian is
+    differenced in C; the analytic one, when called back, solves with numpy: scipy.linalg's
+    import was 0.2-0.3 s, a third of a warm Radau run of the stiff spring)."""
     if case == "chain5":
         spec, extra, allowed = tmp_path / "chain5.yaml", [], []
         spec.write_text(chain_spec(5))
