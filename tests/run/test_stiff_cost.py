@@ -67,7 +67,7 @@ def test_radau_has_no_step_cliff_at_tight_tolerances():
     """The compiled Radau on the stiff spring (atol/rtol = 1e-3, the spec's ratio): from
     rtol 1e-9 to 1e-10 the steps grew 3.3x (1208 -> 3996, Jacobians 73 -> 931): its Newton
     increments stall at the rounding noise of f (eps K |x| for K = 1e6) above newton_tol,
-    which was taken for divergence and halved h. Measured now: 1163 -> 2149 steps. Each
+    which was taken for divergence and halved h. Measured now: 1174 -> 2183 steps. Each
     run stays accurate against the independent reference."""
     steps, errors = {}, {}
     for rtol in (1e-9, 1e-10):
@@ -77,6 +77,6 @@ def test_radau_has_no_step_cliff_at_tight_tolerances():
         steps[rtol] = s.traj.n_steps
         errors[rtol] = np.abs(q - ref_stiff_spring(t)).max()
     assert steps[1e-10] <= 3 * steps[1e-9], steps
-    # the global error follows the tolerance (measured 6.4e-10 and 2.2e-11)
+    # the global error follows the tolerance (measured 6.1e-10 and 4.0e-11)
     assert errors[1e-9] < 1e-8 and errors[1e-10] < 1e-9, errors
     assert errors[1e-10] < errors[1e-9]
