@@ -38,6 +38,13 @@ if TYPE_CHECKING:
     from cdyn.engine.spec.document import Spec
 
 PYTHON, COMPILED = "python", "compiled"
+#: Whether the compiled Radau calls back into the Python analytic Jacobian
+#: (formulation.jacobian). It does not: column-wise differences in C cost 2n evaluations of
+#: microseconds each, a callback ~1.5 ms. Measured on the stiff spring (rtol 1e-6): the 146
+#: callbacks were 0.23 s of its 0.24 s integration; with differences in C 0.011 s, the same
+#: 216 steps and 146 Jacobians, the same error 4.1e-7 against the reference (rtol 1e-9:
+#: 1174 vs 1163 steps, 6.1e-10 vs 6.4e-10).
+COMPILED_RADAU_CALLBACK_JACOBIAN = False
 
 
 @dataclass(frozen=True)
@@ -183,13 +190,15 @@ class Backend(ABC):
         return None, None
 
     def info(self) -> dict:
-        """The result's backend fields."""
+        """The result's backend fields (``rank_audit``: what the after-the-fact rank audit
+        of a compiled run did; ``audit_replays``: how many sample intervals it replayed in
+        Python)."""
         # Both backends write the same fields: the Python driver needs no after-the-fact
         # audit, since it tests the rank of A at every accepted state itself.
         audit = RankAudit(False, "the Python driver tests the rank of A at every step")
         return {"backend": self.name, "backend_note": self.decision.note,
                 "backend_cache": "not used", "backend_build_s": 0.0,
-                "rank_audit": audit.to_dict()}
+                "rank_audit": audit.to_dict(), "audit_replays": 0}
 
     @property
     def library_key(self) -> str | None:
@@ -274,7 +283,8 @@ class CompiledBackend(Backend):
                 self.library, formulation, method, t0, y0, t1, times, rtol=o.rtol,
                 atol=o.atol, max_steps=max_steps, max_wall_time=max_wall_time,
                 alpha=o.baumgarte_alpha, beta=o.baumgarte_beta, progress=progress,
-                jacobian=formulation.jacobian if formulation.has_jacobian else None,
+                jacobian=formulation.jacobian if formulation.has_jacobian
+                and COMPILED_RADAU_CALLBACK_JACOBIAN else None,
                 sink_block=sink_block)
 
         if stream is None:
@@ -318,7 +328,8 @@ class CompiledBackend(Backend):
     def info(self) -> dict:
         audit = self.rank_audit.to_dict() if self.rank_audit is not None else None
         return {**super().info(), "backend_cache": "hit" if self.library.cache_hit else "miss",
-                "backend_build_s": self.library.build_s, "rank_audit": audit}
+                "backend_build_s": self.library.build_s, "rank_audit": audit,
+                "audit_replays": len(self.rank_audit.replayed) if self.rank_audit else 0}
 
     @property
     def library_key(self) -> str:
