@@ -48,9 +48,9 @@ def test_velocity_jump_near_a_rank_loss_is_still_replayed(monkeypatch):
         wrong, *_ = _run("rank_loss_tangent_cylinders", method="RK45", backend="python",
                          formulation="standard")
     assert wrong.traj.status == "ok"
-    replays = audit_rank(_formulation_for(wrong), wrong.traj, rtol=1e-10, atol=1e-12,
-                         method="RK45")
-    assert replays >= 1
+    audit = audit_rank(_formulation_for(wrong), wrong.traj, rtol=1e-10, atol=1e-12,
+                       method="RK45")
+    assert audit.applied and len(audit.replayed) >= 1 and audit.rank_loss_at is not None
     assert wrong.traj.status == "failed" and "lost rank" in wrong.traj.message
 
 
