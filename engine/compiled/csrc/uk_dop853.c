@@ -543,6 +543,36 @@ int cdyn_residuals(long count, const double *t, const double *q, const double *q
     return 0;
 }
 
+/* scipy's select_initial_step for an explicit Runge-Kutta method of error order `order`
+ * (DOP853: 7, RK45: 4) from (t, y) with f = f(t, y); sets run->h_abs. f_new, yt and scale
+ * (ny each) are scratch. Returns rhs's status. */
+static int initial_step(cdyn_ws_t *ws, cdyn_run_t *run, int ny, double t, const double *y,
+                        const double *f, const double *p, int order, double *f_new,
+                        double *yt, double *scale, double *err_y)
+{
+    const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+    double interval = fabs(t1 - t), d0, d1, d2, h0, h1;
+    int st;
+    for (int i = 0; i < ny; i++) scale[i] = atol + fabs(y[i]) * rtol;
+    for (int i = 0; i < ny; i++) yt[i] = y[i] / scale[i];
+    d0 = rms(yt, ny);
+    for (int i = 0; i < ny; i++) yt[i] = f[i] / scale[i];
+    d1 = rms(yt, ny);
+    h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+    if (h0 > interval) h0 = interval;
+    for (int i = 0; i < ny; i++) yt[i] = y[i] + h0 * f[i];
+    if ((st = rhs(ws, run, t + h0, yt, p, f_new, err_y))) return st;
+    for (int i = 0; i < ny; i++) yt[i] = (f_new[i] - f[i]) / scale[i];
+    d2 = rms(yt, ny) / h0;
+    if (d1 <= 1e-15 && d2 <= 1e-15) h1 = fmax(1e-6, h0 * 1e-3);
+    else h1 = pow(0.01 / fmax(d1, d2), 1.0 / (order + 1));
+    double h = 100 * h0;
+    if (h1 < h) h = h1;
+    if (interval < h) h = interval;
+    run->h_abs = h;
+    return 0;
+}
+
 /* DOP853 from run->t to run->t1 (scipy's algorithm), sampling at sample_t from the dense
  * output. Stops with ST_PAUSE when run->n_steps reaches run->chunk_end or run->max_steps.
  * y (2n) and f (2n) hold the current state and its derivative; accepted steps are logged to
@@ -572,26 +602,9 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
         if ((st = rhs(ws, run, t, y, p, f, err_y))) goto out;
         run->have_f = 1;
     }
-    if (run->h_abs <= 0.0) {              /* scipy's select_initial_step (order 7) */
-        double interval = fabs(t1 - t), d0, d1, d2, h0, h1;
-        for (int i = 0; i < ny; i++) scale[i] = atol + fabs(y[i]) * rtol;
-        for (int i = 0; i < ny; i++) yt[i] = y[i] / scale[i];
-        d0 = rms(yt, ny);
-        for (int i = 0; i < ny; i++) yt[i] = f[i] / scale[i];
-        d1 = rms(yt, ny);
-        h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
-        if (h0 > interval) h0 = interval;
-        for (int i = 0; i < ny; i++) yt[i] = y[i] + h0 * f[i];
-        if ((st = rhs(ws, run, t + h0, yt, p, f_new, err_y))) goto out;
-        for (int i = 0; i < ny; i++) yt[i] = (f_new[i] - f[i]) / scale[i];
-        d2 = rms(yt, ny) / h0;
-        if (d1 <= 1e-15 && d2 <= 1e-15) h1 = fmax(1e-6, h0 * 1e-3);
-        else h1 = pow(0.01 / fmax(d1, d2), 1.0 / 8.0);
-        double h = 100 * h0;
-        if (h1 < h) h = h1;
-        if (interval < h) h = interval;
-        run->h_abs = h;
-    }
+    if (run->h_abs <= 0.0 &&
+            (st = initial_step(ws, run, ny, t, y, f, p, 7, f_new, yt, scale, err_y)))
+        goto out;
 
     while (t < t1) {
         if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps ||
