@@ -483,12 +483,38 @@ def _run_summary(result) -> str:
     return "\n".join(lines)
 
 
+def _register_only_invoked(argv: list[str]) -> None:
+    """Keep only the command that ``argv`` names on ``app``, when it names one.
+
+    Typer turns every registered command into a click command (signatures, type hints,
+    converters) before it parses anything: 20-25 ms of each `cdyn run` on this project's
+    machines, for the ten commands the invocation does not use. Click documents the
+    same remedy (lazily loaded subcommands). The top-level options take no value, so the
+    first argument that is not an option is the command; without one (``cdyn``,
+    ``cdyn --help``), or with a name that matches nothing (click's "No such command"
+    lists them all), every command stays registered."""
+    name = next((arg for arg in argv if not arg.startswith("-")), None)
+    if name is None or any(arg in ("-h", "--help") for arg in argv[:argv.index(name)]):
+        return
+    commands = [info for info in app.registered_commands
+                if (info.name or info.callback.__name__.lower().replace("_", "-")) == name]
+    groups = [info for info in app.registered_groups if info.name == name]
+    if commands or groups:
+        app.registered_commands[:] = commands
+        app.registered_groups[:] = groups
+
+
 def main() -> None:
     """Console-script entry point."""
+    # restored afterwards: a caller may run main() again in the same process
+    registered = list(app.registered_commands), list(app.registered_groups)
+    _register_only_invoked(sys.argv[1:])
     try:
         app()
     except KeyboardInterrupt:
         sys.exit(EXIT_SIGINT)
+    finally:
+        app.registered_commands[:], app.registered_groups[:] = registered
 
 
 if __name__ == "__main__":

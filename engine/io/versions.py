@@ -29,3 +29,26 @@ def installed_version(name: str, prefer_module: bool = True) -> str:
     from importlib.metadata import version
 
     return version(name)
+
+
+def platform_text() -> str:
+    """``platform.platform()`` without the processor field, which on Linux costs a
+    ``uname -p`` subprocess (7 ms of every run here) and is blank or repeats the machine
+    on the systems cdyn runs on: e.g. ``Linux-6.1.0-x86_64-with-glibc2.36``."""
+    import os
+    import platform
+
+    u = os.uname()
+    if u.sysname != "Linux":
+        return platform.platform()
+    libc, version = platform.libc_ver()  # os.confstr on glibc: no file is read
+    text = "-".join(part.strip() for part in (u.sysname, u.release, u.machine, "with",
+                                                libc + version) if part)
+    # the file-name clean-up of platform.platform()
+    text = text.replace(" ", "_")
+    for char in '/\\:;"()':
+        text = text.replace(char, "-")
+    text = text.replace("unknown", "")
+    while "--" in text:
+        text = text.replace("--", "-")
+    return text.rstrip("-")

@@ -32,6 +32,7 @@ from cdyn.engine.integrate.methods import IMPLICIT, choose_method
 from cdyn.engine.integrate.trajectory import Trajectory, output_times
 from cdyn.engine.interrupts import Interrupted, clear_pending, raising
 from cdyn.engine.io.hdf5 import ArraySpool, preload
+from cdyn.engine.io.versions import platform_text
 from cdyn.engine.numeric.dynamics import ConstrainedDynamics, DynamicsError, RankCalibration
 from cdyn.engine.numeric.initial import consistent_initial_state
 from cdyn.engine.run import stream as streaming
@@ -236,7 +237,7 @@ def _provenance(sim: Simulation, request: RunRequest | None,
         "overrides": json.dumps((request.overrides if request else None) or {},
                                 sort_keys=True),
         "command_line": shlex.join(sys.argv if command_line is None else command_line),
-        "platform": platform.platform(), "machine": platform.machine(),
+        "platform": platform_text(), "machine": platform.machine(),
         "checkpoint_every": checkpoint.every if checkpoint else 0.0,
         "resumed_from": (checkpoint.resumed_from if checkpoint and
                          checkpoint.resumed_from is not None else math.nan),

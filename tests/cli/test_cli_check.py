@@ -78,6 +78,43 @@ def test_help_runs_as_a_process():
     assert "check" in result.stdout and "equations" in result.stdout
 
 
+def test_an_invocation_builds_only_its_command_and_restores_the_rest():
+    # `cdyn run ...` converts only `run` into a click command (typer converts every
+    # registered command before parsing: 20-25 ms per process for ten unused ones). Help
+    # before the command, no command or an unknown one keep them all, and main() puts
+    # them back when it returns (a caller may run main() again in the same process).
+    code = textwrap.dedent("""
+        import sys
+        import typer.main
+        from cdyn.cli import main
+
+        def names():
+            return set(typer.main.get_command(main.app).commands)
+
+        everything = names()
+        assert {"run", "check", "equilibria", "cache", "sweep"} <= everything, everything
+        kept = list(main.app.registered_commands), list(main.app.registered_groups)
+        main._register_only_invoked(["--debug", "run", "x.yaml", "--set", "a=1"])
+        assert names() == {"run"}, names()
+        main.app.registered_commands[:], main.app.registered_groups[:] = kept
+        main._register_only_invoked(["cache", "info"])
+        assert names() == {"cache"}, names()
+        main.app.registered_commands[:], main.app.registered_groups[:] = kept
+        for argv in (["-h", "run"], ["nosuch"], [], ["--debug"]):
+            main._register_only_invoked(argv)
+            assert names() == everything, (argv, names())
+        sys.argv = ["cdyn", "run", "--help"]
+        try:
+            main.main()
+        except SystemExit as exc:
+            assert exc.code in (0, None), exc.code
+        assert names() == everything, names()
+    """)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=20)
+    assert result.returncode == 0, result.stderr
+
+
 def test_help_does_not_import_sympy():
     code = textwrap.dedent("""
         import sys

@@ -88,7 +88,12 @@ def test_provenance_records_input_hash_versions_platform_command(tmp_path):
     a = attrs(out)
     assert a["command_line"] == " ".join([CDYN, "run", *map(str, args), "-q"])
     assert json.loads(a["overrides"]) == {"k1": "2"}
-    assert a["platform"] == platform.platform() and a["machine"] == platform.machine()
+    # platform.platform() without the processor field (cdyn leaves out its `uname -p`)
+    expected = platform.platform()
+    processor = platform.processor()
+    if processor and processor != platform.machine():
+        expected = expected.replace(f"-{processor}", "", 1)
+    assert a["platform"] == expected and a["machine"] == platform.machine()
     assert (a["cdyn_version"], a["numpy_version"], a["scipy_version"], a["sympy_version"],
             a["h5py_version"], a["python_version"]) == (
         __version__, np.__version__, scipy.__version__, sympy.__version__, h5.__version__,
