@@ -170,7 +170,41 @@ def set_attrs(group, attrs: dict) -> None:
             value = json.dumps(value, sort_keys=True)
         elif isinstance(value, bool):
             value = np.bool_(value)
-        group.attrs[key] = value
+        put_attr(group, key, value)
+
+
+#: Python and numpy scalar types whose attribute put_attr writes itself, by the numpy
+#: dtype h5py would give them (str: h5py's variable-length UTF-8 string type).
+_SCALAR_DTYPES = {float: np.dtype("f8"), np.float64: np.dtype("f8"), int: np.dtype("i8"),
+                  np.int64: np.dtype("i8"), np.bool_: np.dtype("?")}
+
+
+def put_attr(obj, key: str, value) -> None:
+    """``obj.attrs[key] = value``, with the same HDF5 type and shape, in half the time for
+    a new scalar (str, float, int, numpy bool): h5py's general path (dtype guessing, an
+    array conversion, an existence check) was ~70 us per attribute, and a result file has
+    ~130 of them (8-15 ms of every run). Anything else, or an existing name, takes
+    h5py's path."""
+    import h5py
+    from h5py import h5a, h5s, h5t
+
+    kind = type(value)
+    if kind is str:
+        dtype = h5py.string_dtype()
+        data = np.array(value, dtype=dtype)
+    elif kind in _SCALAR_DTYPES and not (kind is int and not -2**63 <= value < 2**63):
+        dtype = _SCALAR_DTYPES[kind]
+        data = np.array(value, dtype=dtype)
+    else:
+        obj.attrs[key] = value
+        return
+    name = key.encode("utf-8")
+    if h5a.exists(obj.id, name):
+        obj.attrs[key] = value
+        return
+    attr = h5a.create(obj.id, name, h5t.py_create(dtype, logical=True),
+                      h5s.create(h5s.SCALAR))
+    attr.write(data, mtype=h5t.py_create(dtype))
 
 
 class ArraySpool:

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from cdyn.engine.io.hdf5 import put_attr
+
 
 def label_scale(group, name: str, labels, attrs: dict | None = None):
     """Create dataset ``name`` of shape (len(labels),) in ``group`` and make it the
@@ -78,4 +80,4 @@ def describe(ds, attrs: dict | None) -> None:
     values are skipped."""
     for key, value in (attrs or {}).items():
         if value is not None:
-            ds.attrs[key] = value
+            put_attr(ds, key, value)

@@ -23,6 +23,7 @@ from cdyn.engine.io.hdf5 import (
     ArraySpool,
     data_digest,
     preload,
+    put_attr,
     set_attrs,
     write_atomic,
     write_dataset,
@@ -125,7 +126,7 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
         })
         given = result_units.parameter_units(spec.units, spec.parameter_values)
         if given:
-            f.attrs["parameter_units"] = json.dumps(given, sort_keys=True)
+            put_attr(f, "parameter_units", json.dumps(given, sort_keys=True))
         put(f, "t", "t")
         put(f, "q", "q", names)
         put(f, "q_dot", "q_dot", vnames)
@@ -177,7 +178,7 @@ def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
 
     Only adds: every dataset keeps its path, shape, dtype and ``names`` attribute."""
     units = dict(units or {})
-    f.attrs["units_convention"] = UNITS_CONVENTION
+    put_attr(f, "units_convention", UNITS_CONVENTION)
     make_scale(f["t"], "t", _attrs("t", units, names))
     scales = {"t": f["t"], "coordinate": label_scale(f, "coordinate", names,
                                                      _attrs("coordinate"))}
