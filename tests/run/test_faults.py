@@ -116,7 +116,15 @@ def _case_params():
 def test_numerical_fault_is_reported_with_time_and_cause(tmp_path, case, backend, method):
     t_fault, cause, _ = CASES[case]
     out = tmp_path / "f.h5"
-    res = runner.invoke(app, ["run", str(FAULTS / f"{case}.yaml"), "-o", str(out), "--json",
+    # The spec's max_wall_time is a guard against a run that never reaches its fault; a
+    # loaded machine (load 11 on 2 cores) made Python Radau reach that limit before the
+    # fault, so the guard scales with the load like every hang guard of the suite.
+    text = (FAULTS / f"{case}.yaml").read_text()
+    limit = re.search(r"max_wall_time: (\d+)", text)
+    text = text.replace(limit.group(0),
+                        f"max_wall_time: {hang_limit(float(limit.group(1)) / 4):.0f}")
+    spec = write_spec(tmp_path, text, f"{case}.yaml")
+    res = runner.invoke(app, ["run", str(spec), "-o", str(out), "--json",
                               "--method", method, "--backend", backend])
     assert res.exit_code == 3, res.output
     summary = json.loads(res.output)
