@@ -106,11 +106,14 @@ def whole_process(bench, name: str):
     err, summary = cdyn_error(bench, name, cache, "--method", method)
     cv_rtol, cv_atol, cv_err = matched_tolerance(bench, name, err)
     out = bench.work / f"cv-{name}.npz"
-    walls, cv_walls = [], []
+    walls, cv_walls, floors = [], [], []
     for _ in range(bench.repeats):
         walls.append(bench.cdyn_run(spec, cache, "--method", method)[0])
         cv_walls.append(timed(cvodes(name, cv_rtol, cv_atol, out))[0])
+        # cdyn's own import floor: no cdyn process can be faster than these imports
+        floors.append(timed([sys.executable, "-c", "import numpy, h5py, typer"])[0])
     w, c = statistics.median(walls), statistics.median(cv_walls)
+    floor = statistics.median(floors)
     d = np.load(out)
     s = summary["solver"]
     bench.row(f"{name}: CVODES whole process", c, "s", "", None,
@@ -118,9 +121,11 @@ def whole_process(bench, name: str):
     bench.row(f"{name}: cdyn {method} warm whole process", w, "s", "<= 1.5 x CVODES",
               w <= 1.5 * c, f"ratio {w / c:.2f}; error {err:.2g}, {s['n_steps']} steps, "
               f"{s['njev']} J, integrate {s['integrate_s']:.3f} s, "
-              f"replays {summary['solver'].get('audit_replays', '?')}")
+              f"replays {summary['solver'].get('audit_replays', '?')}; import floor "
+              f"{floor:.3f} s = {floor / c:.2f} x CVODES")
     bench.figures[f"stiffcv_{name}"] = {"cdyn_s": w, "cvodes_s": c, "cdyn_error": err,
-                                        "cvodes_error": cv_err, "cvodes_rtol": cv_rtol}
+                                        "cvodes_error": cv_err, "cvodes_rtol": cv_rtol,
+                                        "import_floor_s": floor}
 
 
 def tight_steps(bench, name: str):
