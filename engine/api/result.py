@@ -342,7 +342,7 @@ def from_simulation(sim, output: Path | None = None, summary: dict | None = None
     """The :class:`Result` of an in-memory :class:`~cdyn.engine.run.simulate.Simulation`."""
     traj, model, state = sim.traj, sim.model, sim.state
     data = sim.data
-    h_labels, v_labels = constraint_labels(model.h, model.u)
+    h_labels, v_labels = constraint_labels(model.h, model.u, sim.spec.constraint_names())
     labels = {"holonomic": h_labels, "holonomic_rate": v_labels[:model.h],
               "nonholonomic": v_labels[model.h:]}
     residuals = {k: np.asarray(data[k]) for k in RESIDUALS if labels[k]}

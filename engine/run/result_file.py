@@ -99,7 +99,8 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
     """
     names = list(spec.coordinates)
     vnames = [c + "_dot" for c in names]
-    h_labels, v_labels = constraint_labels(model.h, model.u)
+    # the spec's names: an expanded family row is constraints.holonomic[i=3]
+    h_labels, v_labels = constraint_labels(model.h, model.u, spec.constraint_names())
 
     def put(group, name, key, labels=None, column=None):
         """data[key] (or its column) as dataset ``name``: in memory, or block by block

@@ -57,7 +57,7 @@ if TYPE_CHECKING:
     from cdyn.engine.spec.document import Spec
 
 #: Bump when the manifest's fields change meaning.
-MANIFEST_VERSION = 4
+MANIFEST_VERSION = 5
 #: A spec file larger than this is never looked up warm (the spec language's own limit;
 #: yaml_source.MAX_FILE_BYTES, not imported here because that module imports yaml).
 MAX_WARM_SPEC_BYTES = 1 << 20
@@ -119,6 +119,13 @@ class WarmSpec(_Derives):
         self.mass_kind, self.mass_defaulted = doc["mass_kind"], bool(doc["mass_defaulted"])
         self.initial = InitialOptions(**doc["initial"])
         self.units = {str(k): str(v) for k, v in doc["units"].items()}
+        self._constraint_names = (tuple(doc["holonomic_names"]),
+                                  tuple(doc["nonholonomic_names"]))
+
+    def constraint_names(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """The spec's names of its holonomic and nonholonomic rows (as
+        :meth:`~cdyn.engine.spec.document.Spec.constraint_names`)."""
+        return self._constraint_names
 
     def _derive(self) -> Spec:
         from cdyn.engine.spec.document import load_spec_text
@@ -281,6 +288,8 @@ def save(key: str, spec: Spec, sim: Simulation) -> None:
             "initial": {"consistency": spec.initial.consistency,
                         "tolerance": float(spec.initial.tolerance)},
             "units": dict(spec.units),
+            "holonomic_names": list(spec.constraint_names()[0]),
+            "nonholonomic_names": list(spec.constraint_names()[1]),
         },
         "model": {"n": model.n, "h": model.h, "u": model.u, "m": model.m,
                   "is_identity_mass": bool(model.is_identity_mass),

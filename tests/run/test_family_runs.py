@@ -95,3 +95,27 @@ def test_sweep_over_N(tmp_path):
     sizes = sorted(read_result(f)["q"].shape[1] for f in folder.rglob("*.h5")
                    if f.name != "summary.h5")
     assert sizes == [4, 6, 8]
+
+
+def test_result_rows_carry_the_family_names(tmp_path, fresh_library_cache):
+    """The residual rows of a family's result are named as `check` and the errors name
+    them (constraints.holonomic[i=2], the spec's index value, not the row's position): in
+    the file's dimension scale and `names` attributes, on a cold and a warm run alike, and
+    in the Python API's in-memory result."""
+    import h5py
+
+    import cdyn
+
+    expected = [f"constraints.holonomic[i={i}]" for i in (1, 2, 3)]
+    for name in ("cold", "warm"):
+        out = tmp_path / f"{name}.h5"
+        cli_ok("run", CHAIN, "--set", "N=3", "-o", out, "--quiet", "--t-end", "0.2")
+        with h5py.File(out, "r") as f:
+            scale = [v.decode() if isinstance(v, bytes) else v
+                     for v in f["holonomic_constraint"][()]]
+            assert scale == expected, name
+            assert list(f["residuals/holonomic"].attrs["names"]) == expected
+            assert list(f["residuals/holonomic_rate"].attrs["names"]) == \
+                [f"d/dt {row}" for row in expected]
+    rows = cdyn.run(CHAIN, overrides={"N": 3}, t_end=0.2).to_xarray()["holonomic_row"]
+    assert list(rows.values) == expected
