@@ -486,13 +486,11 @@ def _run_summary(result) -> str:
 def _register_only_invoked(argv: list[str]) -> None:
     """Keep only the command that ``argv`` names on ``app``, when it names one.
 
-    Typer turns every registered command into a click command (signatures, type hints,
-    converters) before it parses anything: 20-25 ms of each `cdyn run` on this project's
-    machines, for the ten commands the invocation does not use. Click documents the
-    same remedy (lazily loaded subcommands). The top-level options take no value, so the
-    first argument that is not an option is the command; without one (``cdyn``,
-    ``cdyn --help``), or with a name that matches nothing (click's "No such command"
-    lists them all), every command stays registered."""
+    Typer converts every registered command (signatures, type hints) before parsing:
+    20-25 ms of each `cdyn run` for the ten commands it does not use (click's remedy:
+    lazily loaded subcommands). The top-level options take no value, so the first
+    non-option argument is the command; without one, or with an unknown name (click's
+    "No such command" lists them all), every command stays registered."""
     name = next((arg for arg in argv if not arg.startswith("-")), None)
     if name is None or any(arg in ("-h", "--help") for arg in argv[:argv.index(name)]):
         return
