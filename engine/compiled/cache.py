@@ -1,4 +1,6 @@
-"""The cache folder of compiled libraries (``models/``) and warm-run manifests (``runs/``).
+"""The cache folder of compiled model libraries (``models/``), the drivers library when it
+was not installed or is stale (``drivers/``, see :mod:`.drivers`) and warm-run manifests
+(``runs/``).
 
 ``cdyn cache`` shows it (:func:`describe`), ``cdyn cache clear`` empties it.
 """
@@ -11,6 +13,9 @@ from pathlib import Path
 
 from cdyn.engine.compiled.toolchain import compiler
 
+#: The cache's subfolders (all emptied by ``cdyn cache clear``).
+FOLDERS = ("models", "drivers", "runs")
+
 
 def cache_dir() -> Path:
     """``$CDYN_CACHE_DIR``, else ``$XDG_CACHE_HOME/cdyn``, else ``~/.cache/cdyn``."""
@@ -21,21 +26,22 @@ def cache_dir() -> Path:
 
 
 def library_path(key: str) -> Path:
-    """Where the library of cache key ``key`` is (or would be) kept."""
+    """Where the model library of cache key ``key`` is (or would be) kept."""
     return cache_dir() / "models" / f"{key}.so"
 
 
-def cache_entries() -> list[Path]:
-    """The cached libraries."""
-    folder = cache_dir() / "models"
-    return sorted(folder.glob("*.so")) if folder.is_dir() else []
+def cache_entries(folder: str = "models") -> list[Path]:
+    """The cached libraries of ``folder`` (``models`` or ``drivers``)."""
+    path = cache_dir() / folder
+    return sorted(path.glob("*.so")) if path.is_dir() else []
 
 
 def clear_cache() -> tuple[int, int]:
-    """Remove every cached build and every warm-run manifest (cdyn.engine.run.warm);
-    returns (files removed, bytes freed)."""
+    """Remove every cached build (models and drivers) and every warm-run manifest
+    (cdyn.engine.run.warm); returns (files removed, bytes freed). An installed drivers
+    library is not part of the cache and stays."""
     count = size = 0
-    for name in ("models", "runs"):
+    for name in FOLDERS:
         folder = cache_dir() / name
         if folder.is_dir():
             for path in folder.iterdir():
@@ -48,12 +54,13 @@ def clear_cache() -> tuple[int, int]:
 
 
 def describe() -> dict:
-    """What `cdyn cache` shows: folder, compiler, the cached builds and the warm-run
-    manifests (cdyn.engine.run.warm)."""
-    entries = cache_entries()
+    """What `cdyn cache` shows: folder, compiler, the cached model builds, the cached
+    drivers builds and the warm-run manifests (cdyn.engine.run.warm)."""
+    entries, drivers = cache_entries(), cache_entries("drivers")
     runs = cache_dir() / "runs"
     manifests = sorted(runs.glob("*.json")) if runs.is_dir() else []
     return {"folder": str(cache_dir()), "compiler": compiler() or "none",
             "entries": len(entries), "bytes": sum(e.stat().st_size for e in entries),
+            "drivers": len(drivers), "drivers_bytes": sum(e.stat().st_size for e in drivers),
             "manifests": len(manifests),
             "manifest_bytes": sum(e.stat().st_size for e in manifests)}

@@ -1,28 +1,19 @@
 """What the compiled backend's generator, builder, library and driver agree on: the code
-version, the templates and flags, the formulation codes, the methods and the C status
+version, the model flags, the formulation codes, the methods and the C status
 codes; and :class:`Unsupported`, the one way any of them says the backend does not apply.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 #: Bump when the generated code changes meaning (part of the cache key).
 #: 8: the work W of the energy balance as a state (CDYN_NW); 9: the run struct with both
 #: the balance's work_scale and the stepping timer's step_s (after the rank fields); 10: the
-#: DOP853 coefficient tables as a file (dop853_tables.c).
-CODEGEN_VERSION = 10
-#: The hand-written C, in the order it follows the generated code: DOP853's coefficient
-#: tables (a file, not generated from scipy's module: that import was 0.5-1 s of a cold
-#: run), Eq. (5) and DOP853, then
-#: Radau IIA (it uses the first file's workspace and right-hand side), then the
-#: constraint-velocity formulation (it uses the LU of the second), then the projection
-#: formulation's correction after each accepted step (used by both drivers), then the
-#: rank-calibrated solve of dependent constraints (uk_acceleration calls it) and RK45 (it
-#: uses all of the above).
-TEMPLATES = tuple(Path(__file__).with_name("csrc") / name
-                  for name in ("dop853_tables.c", "uk_dop853.c", "uk_radau5.c", "uk_cvel.c",
-                               "uk_project.c", "uk_rank.c", "uk_rk45.c"))
+#: DOP853 coefficient tables as a file (dop853_tables.c); 11: the model's functions and
+#: sizes in a descriptor (csrc/cdyn_model.h), the drivers a library of their own
+#: (compiled once, drivers.py), a model library only the generated code.
+CODEGEN_VERSION = 11
+#: The flags of a model's library (the generated code alone: ~0.05 s of gcc for Example 1
+#: at -O2; the drivers' flags are sources.DRIVER_COMPILE_FLAGS, the same IEEE semantics).
 #: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead
 #: of failing when it is loaded.
 CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fast-math",

@@ -31,8 +31,8 @@ from cdyn.engine.compiled.constants import (
     ST_TOO_SMALL,
     STREAM_WINDOW_ROWS,
 )
+from cdyn.engine.compiled.drivers import JACOBIAN_CALLBACK
 from cdyn.engine.compiled.library import (
-    JACOBIAN_CALLBACK,
     CompiledLibrary,
     RunState,
     partition_arrays,
@@ -232,9 +232,9 @@ class CompiledDriver(Driver):
         if self.radau:
             status = lib.cdyn_radau5(ctypes.byref(run), self.memory, *args)
         elif self.method == "RK45":
-            status = lib.cdyn_rk45(ctypes.byref(run), *args)
+            status = lib.cdyn_rk45(self.library.md, ctypes.byref(run), *args)
         else:
-            status = lib.cdyn_dop853(ctypes.byref(run), *args)
+            status = lib.cdyn_dop853(self.library.md, ctypes.byref(run), *args)
         elapsed = time.perf_counter() - tick
         if self.sink_block is not None:
             self._flush()
@@ -324,7 +324,7 @@ class CompiledDriver(Driver):
         """A new Radau workspace (new f and J, as the Python driver's make_solver)."""
         if self.memory:
             self.lib.cdyn_radau_free(self.memory)
-        self.memory = self.lib.cdyn_radau_new()
+        self.memory = self.lib.cdyn_radau_new(self.library.md)
         if not self.memory:
             raise DynamicsError("out of memory in the compiled backend")
 

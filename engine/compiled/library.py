@@ -1,7 +1,8 @@
 """A loaded compiled library of one model, and the numeric model it evaluates.
 
-:class:`CompiledLibrary` holds the ctypes library (loaded from the cache by :func:`load`)
-and calls its evaluations: the terms of Eq. (5), the first-order right-hand side and its
+:class:`CompiledLibrary` holds a model's ctypes library (loaded from the cache by
+:func:`load`) with the drivers library it runs on (:mod:`.drivers`) and calls its
+evaluations: the terms of Eq. (5), the first-order right-hand side and its
 Jacobian, the constraints and the residuals at many samples. :class:`LibraryModel` is the
 :class:`~cdyn.engine.numeric.interface.NumericModel` those evaluations give: a run on the
 compiled backend reads its model through it (initial data, projections, q recovery,
@@ -29,6 +30,7 @@ from cdyn.engine.compiled.constants import (
     ST_RANK_CHANGED,
     Unsupported,
 )
+from cdyn.engine.compiled.drivers import Drivers, drivers
 from cdyn.engine.numeric.dynamics import DynamicsError, RankCalibration, format_vector
 from cdyn.engine.numeric.interface import NumericModel
 from cdyn.engine.numeric.mass_check import NOT_POSITIVE_DEFINITE, SINGULAR, describe
@@ -48,12 +50,6 @@ class RunState(ctypes.Structure):
                [("ny", ctypes.c_int)] + \
                [(k, ctypes.c_long) for k in ("n_projections", "n_proj_failed")] + \
                [("work_scale", ctypes.c_double), ("step_s", ctypes.c_double)]
-
-
-#: C signature of the Jacobian callback: (t, y (ny,), J (ny*ny, row-major) out) -> 0 if set.
-JACOBIAN_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_double,
-                                     ctypes.POINTER(ctypes.c_double),
-                                     ctypes.POINTER(ctypes.c_double))
 
 
 def rank_fields(calibration: RankCalibration | None) -> dict:
@@ -86,45 +82,21 @@ def partition_arrays(formulation, n: int) -> tuple[np.ndarray, np.ndarray]:
     return index, qd_dep
 
 
-def _declare(lib: ctypes.CDLL) -> None:
-    """The argument and result types of the library's exported functions."""
-    vp, dbl, lng = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
-    lib.cdyn_dop853.argtypes = [vp] * 11
-    lib.cdyn_rk45.argtypes = [vp] * 11
-    lib.cdyn_radau5.argtypes = [vp] * 12
-    lib.cdyn_radau5.restype = ctypes.c_int
-    lib.cdyn_radau_new.argtypes = []
-    lib.cdyn_radau_new.restype = vp
-    lib.cdyn_radau_free.argtypes = [vp]
-    lib.cdyn_radau_free.restype = None
-    lib.cdyn_set_stream_pause.argtypes = [ctypes.c_int]
-    lib.cdyn_set_stream_pause.restype = None
-    lib.cdyn_cv_set_ratio.argtypes = [dbl]
-    lib.cdyn_cv_set_ratio.restype = None
-    lib.cdyn_set_jacobian_callback.argtypes = [JACOBIAN_CALLBACK]
-    lib.cdyn_set_jacobian_callback.restype = None
-    lib.cdyn_jacobian.argtypes = [vp, vp, dbl, vp, ctypes.c_int, vp, vp]
-    lib.cdyn_jacobian.restype = ctypes.c_int
-    lib.cdyn_rhs.argtypes = [vp, vp, dbl, vp, vp, vp, vp, vp]
-    lib.cdyn_terms_dense.argtypes = [dbl] + [vp] * 7
-    lib.cdyn_residuals.argtypes = [lng] + [vp] * 7
-    lib.cdyn_energy.argtypes = [dbl] + [vp] * 4
-    lib.cdyn_energy_samples.argtypes = [lng] + [vp] * 5
-    for f in (lib.cdyn_dop853, lib.cdyn_rk45, lib.cdyn_rhs, lib.cdyn_terms_dense,
-              lib.cdyn_residuals, lib.cdyn_energy, lib.cdyn_energy_samples):
-        f.restype = ctypes.c_int
-    for f in (lib.cdyn_position_jac, lib.cdyn_velocity_jac):
-        f.argtypes = [dbl] + [vp] * 5
-        f.restype = None
-
-
 class CompiledLibrary:
     """A loaded shared library for one model (see the module docstring).
 
     Attributes
     ----------
+    lib : ctypes.CDLL
+        The drivers library (every model's; its functions take :attr:`md` first).
+    model_lib : ctypes.CDLL
+        The model's own library (its functions, its descriptor).
+    md : ctypes.c_void_p
+        The model's descriptor (``cdyn_model_t *``, csrc/cdyn_model.h).
+    drivers : Drivers
+        Where the drivers library came from (installed, cached, built).
     path : Path
-        The cached library.
+        The cached model library.
     key : str
         Its cache key (the file's stem).
     cache_hit : bool
@@ -136,15 +108,20 @@ class CompiledLibrary:
         Time spent generating and compiling (0 on a cache hit, apart from hashing).
     """
 
-    def __init__(self, model: NumericModel, lib: ctypes.CDLL, path: Path, cache_hit: bool,
-                 build_s: float, jacobian: bool = False):
+    def __init__(self, model: NumericModel, drivers: Drivers, model_lib: ctypes.CDLL,
+                 path: Path, cache_hit: bool, build_s: float, jacobian: bool = False):
         self.has_jacobian = jacobian
         self.n, self.m, self.h = model.n, model.m, model.h
         self.n_invariants = len(model.invariant_names)
-        self.lib, self.path, self.cache_hit, self.build_s = lib, path, cache_hit, build_s
+        self.drivers, self.lib, self.model_lib = drivers, drivers.lib, model_lib
+        self.path, self.cache_hit, self.build_s = path, cache_hit, build_s
         self.key = Path(path).stem
+        describe = model_lib.cdyn_model_descriptor
+        describe.argtypes, describe.restype = [], ctypes.c_void_p
+        self.md = ctypes.c_void_p(describe())
         sizes = np.zeros(7, dtype=np.intc)
-        lib.cdyn_sizes(ptr(sizes))
+        if self.lib.cdyn_sizes(self.md, ptr(sizes)) != 0:
+            raise Unsupported(f"cached library {path} has another descriptor version")
         #: 1 when the state ends with the work W of the energy balance (NumericModel's
         #: has_energy); ny = 2n + nw is the size of y = [q, q_dot(, W)].
         self.nw = 1 if getattr(model, "has_energy", False) else 0
@@ -154,10 +131,12 @@ class CompiledLibrary:
         if sizes.tolist() != expected:  # a stale or foreign library: never trust it
             raise Unsupported(f"cached library {path} has sizes {sizes.tolist()}, "
                               f"expected {expected}")
-        _declare(lib)
+        for f in (model_lib.cdyn_position_jac, model_lib.cdyn_velocity_jac):
+            f.argtypes = [ctypes.c_double] + [ctypes.c_void_p] * 5
+            f.restype = None
         # The derivatives of M, Q, A, b for the analytic Jacobian (libraries of n <= 8
         # whose derivatives have a C translation).
-        self._term_derivatives = getattr(lib, "cdyn_term_derivatives", None)
+        self._term_derivatives = getattr(model_lib, "cdyn_term_derivatives", None)
         if self._term_derivatives is not None:
             self._term_derivatives.argtypes = [ctypes.c_double] + [ctypes.c_void_p] * 4
             self._term_derivatives.restype = None
@@ -176,7 +155,7 @@ class CompiledLibrary:
         n, m = self.n, self.m
         M, Q = np.empty((n, n)), np.empty(n)
         A, b = np.empty((m, n)), np.empty(m)
-        self.lib.cdyn_terms_dense(float(t), ptr(np.ascontiguousarray(q, dtype=float)),
+        self.lib.cdyn_terms_dense(self.md, float(t), ptr(np.ascontiguousarray(q, dtype=float)),
                                   ptr(np.ascontiguousarray(q_dot, dtype=float)),
                                   ptr(np.ascontiguousarray(p, dtype=float)),
                                   ptr(M), ptr(Q), ptr(A), ptr(b))
@@ -189,13 +168,13 @@ class CompiledLibrary:
     def position_constraints(self, t, q, q_dot, p):
         """(phi (h,), phi_q (h, n)) -- as ``LambdifiedModel.position_constraints``."""
         phi, PJ = np.zeros(self.h), np.zeros((self.h, self.n))
-        self._call(self.lib.cdyn_position_jac, t, q, q_dot, p, phi, PJ)
+        self._call(self.model_lib.cdyn_position_jac, t, q, q_dot, p, phi, PJ)
         return phi, PJ
 
     def velocity_constraints(self, t, q, q_dot, p):
         """([phi_dot; psi] (m,), its q_dot-Jacobian (m, n))."""
         g, J = np.zeros(self.m), np.zeros((self.m, self.n))
-        self._call(self.lib.cdyn_velocity_jac, t, q, q_dot, p, g, J)
+        self._call(self.model_lib.cdyn_velocity_jac, t, q, q_dot, p, g, J)
         return g, J
 
     def term_derivatives(self, t, q, q_dot, p) -> list[np.ndarray]:
@@ -217,7 +196,7 @@ class CompiledLibrary:
         """(E, w0) at one state -- as ``NumericModel.energy``."""
         out = np.zeros(2)
         with np.errstate(all="ignore"):
-            self.lib.cdyn_energy(float(t), ptr(np.ascontiguousarray(q, dtype=float)),
+            self.lib.cdyn_energy(self.md, float(t), ptr(np.ascontiguousarray(q, dtype=float)),
                                  ptr(np.ascontiguousarray(q_dot, dtype=float)),
                                  ptr(np.ascontiguousarray(p, dtype=float)), ptr(out))
         return float(out[0]), float(out[1])
@@ -229,7 +208,7 @@ class CompiledLibrary:
         E = np.empty(N)
         with np.errstate(all="ignore"):
             self.lib.cdyn_energy_samples(
-                N, ptr(t), ptr(np.ascontiguousarray(q, dtype=float).reshape(N, self.n)),
+                self.md, N, ptr(t), ptr(np.ascontiguousarray(q, dtype=float).reshape(N, self.n)),
                 ptr(np.ascontiguousarray(q_dot, dtype=float).reshape(N, self.n)),
                 ptr(np.ascontiguousarray(p, dtype=float)), ptr(E))
         return E
@@ -266,7 +245,7 @@ class CompiledLibrary:
             f = np.empty(self.ny)
             index, qd_dep = partition_arrays(formulation, self.n)
             run.ny = len(y)
-            st = self.lib.cdyn_rhs(ctypes.byref(run), ptr(p), float(t), ptr(y), ptr(f),
+            st = self.lib.cdyn_rhs(self.md, ctypes.byref(run), ptr(p), float(t), ptr(y), ptr(f),
                                    ptr(err), ptr(index), ptr(qd_dep))
             if st:
                 raise DynamicsError(self.dynamics_message(st, run.err_t, err, p))
@@ -292,7 +271,7 @@ class CompiledLibrary:
         J = np.empty((self.ny, self.ny))
         err = np.empty(self.ny)
         p = np.ascontiguousarray(p, dtype=float)
-        st = self.lib.cdyn_jacobian(ctypes.byref(run), ptr(p), float(t),
+        st = self.lib.cdyn_jacobian(self.md, ctypes.byref(run), ptr(p), float(t),
                                     ptr(np.ascontiguousarray(y, dtype=float)), int(analytic),
                                     ptr(J), ptr(err))
         if st:
@@ -308,7 +287,7 @@ class CompiledLibrary:
         phi, g = np.empty((N, self.h)), np.empty((N, self.m))
         inv = np.empty((N, self.n_invariants))
         with np.errstate(all="ignore"):
-            self.lib.cdyn_residuals(N, ptr(t), ptr(q), ptr(q_dot),
+            self.lib.cdyn_residuals(self.md, N, ptr(t), ptr(q), ptr(q_dot),
                                     ptr(np.ascontiguousarray(p, dtype=float)),
                                     ptr(phi), ptr(g), ptr(inv))
         return phi, g, inv
@@ -396,9 +375,11 @@ def loaded(key: str) -> CompiledLibrary | None:
 
 def load(model: NumericModel, key: str, jacobian: bool, cache_hit: bool = True,
          started: float | None = None) -> CompiledLibrary | None:
-    """Load the cached library ``key`` for ``model`` (None when it is missing or damaged:
-    a damaged entry is removed, never trusted). ``model`` needs only the numeric interface
-    (n, m, h, p, invariant_names), so a warm run loads it without sympy."""
+    """Load the cached library ``key`` for ``model`` with the drivers it was generated for
+    (None when it is missing or damaged, a damaged entry is removed, never trusted; or
+    when those drivers cannot be had: the caller builds anew). ``model`` needs only the
+    numeric interface (n, m, h, p, invariant_names), so a warm run loads it without sympy
+    (and without hashing the drivers' sources: the library names their digest)."""
     started = time.perf_counter() if started is None else started
     if key in _LOADED:
         return _LOADED[key]
@@ -407,7 +388,18 @@ def load(model: NumericModel, key: str, jacobian: bool, cache_hit: bool = True,
         return None
     try:
         lib = ctypes.CDLL(str(lib_path))
-        library = CompiledLibrary(model, lib, lib_path, cache_hit,
+        digest = lib.cdyn_model_drivers_digest
+        digest.argtypes, digest.restype = [], ctypes.c_char_p
+        digest = digest().decode("ascii")
+    except (OSError, AttributeError, UnicodeDecodeError):
+        lib_path.unlink(missing_ok=True)
+        return None
+    try:
+        runs_on = drivers(digest)
+    except Unsupported:
+        return None
+    try:
+        library = CompiledLibrary(model, runs_on, lib, lib_path, cache_hit,
                                   time.perf_counter() - started, jacobian)
     except (OSError, AttributeError, Unsupported):
         lib_path.unlink(missing_ok=True)

@@ -190,14 +190,16 @@ class Backend(ABC):
         return None, None
 
     def info(self) -> dict:
-        """The result's backend fields (``rank_audit``: what the after-the-fact rank audit
-        of a compiled run did; ``audit_replays``: how many sample intervals it replayed in
-        Python)."""
+        """The result's backend fields (``backend_drivers``: where a compiled run's drivers
+        library came from, ``installed``, ``cached`` or ``built`` by this process;
+        ``rank_audit``: what the after-the-fact rank audit of a compiled run did;
+        ``audit_replays``: how many sample intervals it replayed in Python)."""
         # Both backends write the same fields: the Python driver needs no after-the-fact
         # audit, since it tests the rank of A at every accepted state itself.
         audit = RankAudit(False, "the Python driver tests the rank of A at every step")
         return {"backend": self.name, "backend_note": self.decision.note,
                 "backend_cache": "not used", "backend_build_s": 0.0,
+                "backend_drivers": "not used",
                 "rank_audit": audit.to_dict(), "audit_replays": 0}
 
     @property
@@ -328,7 +330,8 @@ class CompiledBackend(Backend):
     def info(self) -> dict:
         audit = self.rank_audit.to_dict() if self.rank_audit is not None else None
         return {**super().info(), "backend_cache": "hit" if self.library.cache_hit else "miss",
-                "backend_build_s": self.library.build_s, "rank_audit": audit,
+                "backend_build_s": self.library.build_s,
+                "backend_drivers": self.library.drivers.origin, "rank_audit": audit,
                 "audit_replays": len(self.rank_audit.replayed) if self.rank_audit else 0}
 
     @property

@@ -8,7 +8,7 @@ those depend on:
 
 - the spec file's bytes, its path as given (messages and warnings name it; its stem is
   the default ``name``) and the ``--set`` overrides;
-- cdyn's version and the source of the whole engine package (every ``.py`` and ``.c``: a
+- cdyn's version and the source of the whole engine package (every ``.py``, ``.c``, ``.h``: a
   change to derivation, initial data or code generation gives new keys);
 - sympy's version (it derives the model) and the C toolchain (compiler identity, flags).
 
@@ -154,7 +154,7 @@ class WarmModel(_Derives, NumericModel):
 # --- the key ------------------------------------------------------------------------------
 @functools.cache
 def engine_digest() -> str:
-    """SHA-256 of the engine package's source (.py and .c files, by relative path).
+    """SHA-256 of the engine package's source (.py, .c and .h files, by relative path).
 
     Reading the ~130 files (and Path.rglob's walk) was 50-110 ms of every warm run; an
     os.walk and their stat (size, mtime in ns) are ~2 ms, so the digest is kept in the
@@ -164,7 +164,7 @@ def engine_digest() -> str:
     paths = []
     for folder, subfolders, files in os.walk(root):
         subfolders[:] = [d for d in subfolders if d != "__pycache__"]
-        paths += [Path(folder, f) for f in files if f.endswith((".py", ".c"))]
+        paths += [Path(folder, f) for f in files if f.endswith((".py", ".c", ".h"))]
     paths.sort()
     stamp = hashlib.sha256()
     for path in paths:

@@ -9,9 +9,9 @@ import re
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as scipy_tables
 
-from cdyn.engine.compiled.constants import TEMPLATES
+from cdyn.engine.compiled import sources
 
-TABLES = TEMPLATES[0]
+TABLES = sources.CSRC / "dop853_tables.c"
 
 
 def _table(name: str) -> np.ndarray:
@@ -24,7 +24,9 @@ def _table(name: str) -> np.ndarray:
 
 
 def test_tables_equal_scipys_coefficients_bit_for_bit():
-    assert TABLES.name == "dop853_tables.c"  # first: uk_dop853.c uses them
+    # included before uk_dop853.c, which uses them
+    unit = (sources.CSRC / sources.DRIVERS_UNIT).read_text()
+    assert unit.index('#include "dop853_tables.c"') < unit.index('#include "uk_dop853.c"')
     for name, ref in (("cdyn_C", scipy_tables.C), ("cdyn_A", scipy_tables.A),
                       ("cdyn_B", scipy_tables.B), ("cdyn_E3", scipy_tables.E3),
                       ("cdyn_E5", scipy_tables.E5), ("cdyn_D", scipy_tables.D)):

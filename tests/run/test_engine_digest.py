@@ -12,7 +12,7 @@ import cdyn.engine.run.warm as warm
 
 def _content_digest() -> str:
     root = Path(warm.__file__).resolve().parents[1]
-    paths = sorted(p for p in root.rglob("*") if p.suffix in (".py", ".c")
+    paths = sorted(p for p in root.rglob("*") if p.suffix in (".py", ".c", ".h")
                    and "__pycache__" not in p.parts)
     h = hashlib.sha256()
     for path in paths:

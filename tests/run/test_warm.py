@@ -31,7 +31,7 @@ pytestmark = [pytest.mark.skipif(compiler() is None, reason="no C compiler"),
 #: Attributes that differ between two runs of one input by design (timings, and whether
 #: the library was built or found).
 TIMING_KEYS = {"setup_s", "integrate_s", "stepping_s", "integrate_overhead_s", "total_s",
-               "backend_build_s", "backend_cache", "backend_note"}
+               "backend_build_s", "backend_cache", "backend_note", "backend_drivers"}
 
 
 def manifests(cache: Path) -> list[Path]:

@@ -3,7 +3,7 @@
  * scipy.integrate._ivp.dop853_coefficients holds them (C, A, B, E3, E5, D), as hexadecimal
  * floating-point literals, so each value is the same double bit for bit.
  *
- * First of the templates (engine/compiled/constants.py TEMPLATES): uk_dop853.c uses them.
+ * Included first by cdyn_drivers.c (the drivers library): uk_dop853.c uses them.
  * They were generated into every library from scipy's module, whose import (scipy.integrate:
  * 0.5-1 s) was the largest single cost of a cold run; tests/compiled/test_dop853_tables.py
  * checks them against scipy's values. */

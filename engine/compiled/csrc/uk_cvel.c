@@ -1,6 +1,6 @@
 /* cdyn compiled backend: the constraint-velocity formulation (the paper's Eq. 129, Fig. 2c).
  *
- * Appended by engine/compiled.py after uk_dop853.c and uk_radau5.c. It mirrors
+ * Included by cdyn_drivers.c after uk_dop853.c and uk_radau5.c. It mirrors
  * engine/formulations/constraint_velocity.py: the state is y = [q (n), q_dot_I (n - r)];
  * the r dependent velocities q_dot_D are solved from g = [phi_dot; psi](t, q, q_dot) = 0 at
  * every evaluation by Newton's method started from their last values (least squares in
@@ -23,7 +23,7 @@ static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep)
         ws->dep[k] = cv_index[1 + k];
         ws->qd_dep[k] = cv_qd_dep[k];
     }
-    for (int k = 0; k < CDYN_N - ws->n_dep; k++) ws->ind[k] = cv_index[1 + ws->n_dep + k];
+    for (int k = 0; k < ws->md->n - ws->n_dep; k++) ws->ind[k] = cv_index[1 + ws->n_dep + k];
 }
 
 /* g and J = dg/dq_dot at (t, q, qd) into ws->gv, ws->Jv; 0, or -1 if not finite. Entries
@@ -31,20 +31,21 @@ static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep)
 static int cv_constraints(cdyn_ws_t *ws, double t, const double *q, const double *qd,
                           const double *p)
 {
+    const cdyn_model_t *md = ws->md;
     int finite = 1;
-    cdyn_velocity_jac(t, q, qd, p, ws->gv, ws->Jv);
-    for (int i = 0; i < CDYN_M; i++) finite &= isfinite(ws->gv[i]);
-    for (int i = 0; i < CDYN_M * CDYN_N; i++) finite &= isfinite(ws->Jv[i]);
+    md->velocity_jac(t, q, qd, p, ws->gv, ws->Jv);
+    for (int i = 0; i < md->m; i++) finite &= isfinite(ws->gv[i]);
+    for (int i = 0; i < md->m * md->n; i++) finite &= isfinite(ws->Jv[i]);
     return finite ? 0 : -1;
 }
 
 /* step = least-squares solution of J_D step = g (J_D: m x r, columns dep of ws->Jv). */
 static void cv_solve(cdyn_ws_t *ws, double *step)
 {
-    const int m = CDYN_M, r = ws->n_dep;
+    const int n = ws->md->n, m = ws->md->m, r = ws->n_dep;
     if (r == m) {
         for (int i = 0; i < m; i++)
-            for (int k = 0; k < r; k++) ws->JD[i * r + k] = ws->Jv[i * CDYN_N + ws->dep[k]];
+            for (int k = 0; k < r; k++) ws->JD[i * r + k] = ws->Jv[i * n + ws->dep[k]];
         if (lu_real(m, ws->JD, ws->piv) == 0) {
             memcpy(step, ws->gv, sizeof(double) * m);
             lu_real_solve(m, ws->JD, ws->piv, step);
@@ -53,7 +54,7 @@ static void cv_solve(cdyn_ws_t *ws, double *step)
     }
     /* minimum norm: pinv_solve takes G = J_D^T (r x m, column i at G[k * m + i]) */
     for (int k = 0; k < r; k++)
-        for (int i = 0; i < m; i++) ws->G[k * m + i] = ws->Jv[i * CDYN_N + ws->dep[k]];
+        for (int i = 0; i < m; i++) ws->G[k * m + i] = ws->Jv[i * n + ws->dep[k]];
     pinv_solve(r, m, ws->G, ws->V, ws->gv, step);
 }
 
@@ -61,7 +62,7 @@ static void cv_solve(cdyn_ws_t *ws, double *step)
 static int cv_velocities(cdyn_ws_t *ws, double t, const double *q, const double *qd_ind,
                          const double *p)
 {
-    const int n = CDYN_N, r = ws->n_dep;
+    const int n = ws->md->n, m = ws->md->m, r = ws->n_dep;
     double *qd = ws->qv;
     for (int k = 0; k < n - r; k++) qd[ws->ind[k]] = qd_ind[k];
     for (int k = 0; k < r; k++) qd[ws->dep[k]] = ws->qd_dep[k];
@@ -72,7 +73,7 @@ static int cv_velocities(cdyn_ws_t *ws, double t, const double *q, const double 
     for (int it = 0; it < CV_NEWTON_MAX_ITER; it++) {
         if (cv_constraints(ws, t, q, qd, p)) return ST_DEP_NONFINITE;
         double gmax = 0.0;
-        for (int i = 0; i < CDYN_M; i++) gmax = fmax(gmax, fabs(ws->gv[i]));
+        for (int i = 0; i < m; i++) gmax = fmax(gmax, fabs(ws->gv[i]));
         if (gmax <= CV_TOL * scale) break;
         cv_solve(ws, ws->step);
         double smax = 0.0;
@@ -90,7 +91,7 @@ static int cv_velocities(cdyn_ws_t *ws, double t, const double *q, const double 
 static int cv_rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const double *p,
                   double *f, double *err_y)
 {
-    const int n = CDYN_N;
+    const int n = ws->md->n;
     run->nfev++;
     int st = cv_velocities(ws, t, y, y + n, p);
     if (!st) st = uk_acceleration(ws, run, t, y, ws->qv, p, ws->qdd);
@@ -102,31 +103,29 @@ static int cv_rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, con
     }
     memcpy(f, ws->qv, sizeof(double) * n);
     for (int k = 0; k < n - ws->n_dep; k++) f[n + k] = ws->qdd[ws->ind[k]];
-#if CDYN_NW
-    /* the work W: the last entry of y = [q, q_dot_I, W] */
-    f[run->ny - 1] = uk_work_rate(ws, t, y, ws->qv, p, ws->qdd) / run->work_scale;
-    if (!isfinite(f[run->ny - 1])) {
-        run->err_t = t;
-        memcpy(err_y, y, sizeof(double) * n);
-        memcpy(err_y + n, ws->qv, sizeof(double) * n);
-        return ST_ACC_NONFINITE;
+    if (ws->md->nw) {
+        /* the work W: the last entry of y = [q, q_dot_I, W] */
+        f[run->ny - 1] = uk_work_rate(ws, t, y, ws->qv, p, ws->qdd) / run->work_scale;
+        if (!isfinite(f[run->ny - 1])) {
+            run->err_t = t;
+            memcpy(err_y, y, sizeof(double) * n);
+            memcpy(err_y + n, ws->qv, sizeof(double) * n);
+            return ST_ACC_NONFINITE;
+        }
     }
-#endif
     return 0;
 }
 
-/* out = [q, q_dot] (2n), then W (NY in all), represented by y at t. */
+/* out = [q, q_dot] (2n), then W (2n + nw in all), represented by y at t. */
 static int cv_full_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
                          const double *p, double *out)
 {
-    (void)run;
-    int st = cv_velocities(ws, t, y, y + CDYN_N, p);
+    const int n = ws->md->n;
+    int st = cv_velocities(ws, t, y, y + n, p);
     if (st) return st;
-    memcpy(out, y, sizeof(double) * CDYN_N);
-    memcpy(out + CDYN_N, ws->qv, sizeof(double) * CDYN_N);
-#if CDYN_NW
-    out[2 * CDYN_N] = y[run->ny - 1];  /* W / sigma, as in the state */
-#endif
+    memcpy(out, y, sizeof(double) * n);
+    memcpy(out + n, ws->qv, sizeof(double) * n);
+    if (ws->md->nw) out[2 * n] = y[run->ny - 1];  /* W / sigma, as in the state */
     return 0;
 }
 
@@ -158,7 +157,7 @@ void cdyn_cv_set_ratio(double ratio) { cv_repartition_ratio = ratio; }
 static int cv_needs_restart(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
                             const double *p, double *out)
 {
-    const int n = CDYN_N, m = CDYN_M, r = ws->n_dep;
+    const int n = ws->md->n, m = ws->md->m, r = ws->n_dep;
     if (cv_full_state(ws, run, t, y, p, out)) return -1;
     if (r == 0) return 0;
     if (cv_constraints(ws, t, out, out + n, p)) return -1;

@@ -1,21 +1,13 @@
 /* cdyn compiled backend: the Udwadia-Kalaba acceleration (Eq. 5) and scipy's DOP853.
  *
- * This file is a template: engine/compiled.py prepends the generated model code (sizes,
- * sparsity pattern, DOP853 coefficients taken from scipy, and the functions cdyn_terms,
- * cdyn_constraints, cdyn_invariants written from the cse'd sympy expressions) and compiles
- * the result into a shared library cached on disk.
- *
- * The generated part defines:
- *   CDYN_N, CDYN_M, CDYN_H (coordinates, constraints, holonomic), CDYN_NP (parameters),
- *   CDYN_NINV (invariants), CDYN_MASS (0 identity, 1 diagonal, 2 dense),
- *   CDYN_NNZ and cdyn_nz_row/cdyn_nz_col (structural nonzeros of A, column by column),
- *   cdyn_k_first (first structural nonzero column of each row of A M^-1 A^T),
- *   DOP853 tables cdyn_C, cdyn_A, cdyn_B, cdyn_E3, cdyn_E5, cdyn_D,
- *   cdyn_terms(t, q, qd, p, M, Q, A, b)   M: n*n row-major (CDYN_MASS 2) or its diagonal (1),
- *   cdyn_constraints(t, q, qd, p, phi, g) phi (h) and g = [phi_dot; psi] (m),
- *   cdyn_invariants(t, q, qd, p, out),
- *   CDYN_NW (1 when the energy balance is kept: the state ends with the work W) and
- *   cdyn_energy_terms(t, q, qd, p, out)  out = [E, w0], dW/dt = w0 + (M q_dot) . q_ddot.
+ * Part of the drivers library (cdyn_drivers.c includes this file first, after the DOP853
+ * tables): compiled once, for every model. The model comes in at run time as its
+ * descriptor (cdyn_model.h): the sizes n, m, h, np, ninv, the mass kind (0 identity,
+ * 1 diagonal, 2 dense), nw (1 when the energy balance is kept: the state ends with the
+ * work W), the structural nonzeros of A (nz_row/nz_col, column by column; k_first: the
+ * first structural nonzero column of each row of A M^-1 A^T) and the model's functions
+ * terms, constraints, invariants, energy_terms (out = [E, w0],
+ * dW/dt = w0 + (M q_dot) . q_ddot), position_jac, velocity_jac and acc_jac (or NULL).
  * Every output entry that is structurally zero is never written: work arrays start zeroed.
  *
  * The numerics mirror engine/dynamics.py (Cholesky of M, Cholesky of the Gram matrix
@@ -30,9 +22,9 @@
 #include <string.h>
 #include <time.h>
 
-/* [q, q_dot], then W when the energy balance is kept (it feeds nothing back; projections
- * and the constraint-velocity partition leave it alone) */
-#define NY (2 * CDYN_N + CDYN_NW)
+/* The size of y = [q, q_dot], then W when the energy balance is kept (it feeds nothing
+ * back; projections and the constraint-velocity partition leave it alone). */
+#define CDYN_NY(md) (2 * (md)->n + (md)->nw)
 #define N_STAGES 12
 #define N_STAGES_EXTENDED 16
 #define INTERPOLATOR_POWER 7
@@ -100,28 +92,71 @@ static double cdyn_clock(void)
     return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
 }
 
+/* The work arrays of one evaluation, sized by the model (ws_new: one zeroed block). */
 typedef struct {
-    double M[CDYN_MASS == 2 ? CDYN_N * CDYN_N : CDYN_N];
-    double Q[CDYN_N], a[CDYN_N], c[CDYN_N], yv[CDYN_N], sq[CDYN_N];
-    double A[CDYN_M > 0 ? CDYN_M * CDYN_N : 1], b[CDYN_M > 0 ? CDYN_M : 1];
-    double r[CDYN_M > 0 ? CDYN_M : 1], w[CDYN_M > 0 ? CDYN_M : 1];
-    double phi[CDYN_H > 0 ? CDYN_H : 1], g[CDYN_M > 0 ? CDYN_M : 1];
-    double K[CDYN_M > 0 ? CDYN_M * CDYN_M : 1];
-    double L[CDYN_MASS == 2 ? CDYN_N * CDYN_N : 1];
-    double Z[CDYN_MASS == 2 && CDYN_M > 0 ? CDYN_N * CDYN_M : 1];    /* L^-1 A^T */
-    double G[CDYN_M > 0 ? CDYN_N * CDYN_M : 1];                      /* SVD work */
-    double V[CDYN_M > 0 ? CDYN_M * CDYN_M : 1];
+    const cdyn_model_t *md;
+    double *M;             /* n*n (mass 2) or n */
+    double *Q, *a, *c, *yv, *sq;                    /* n */
+    double *A, *b, *r, *w, *phi, *g, *K;            /* m*n, m, m, m, h, m, m*m */
+    double *L;             /* n*n (mass 2) */
+    double *Z;             /* L^-1 A^T, n*m (mass 2) */
+    double *G, *V;         /* SVD work: n*m, m*m */
     double rank_margin;    /* dependent constraints: sigma_r0 / scale at the last evaluation */
     /* constraint-velocity (formulation 2): dependent / independent velocity indices, the
      * last dependent velocities (the Newton start, as the Python formulation keeps them) */
-    int n_dep, dep[CDYN_N], ind[CDYN_N];
-    double qd_dep[CDYN_N], qv[CDYN_N], qdd[CDYN_N], step[CDYN_N];
-    double Jv[CDYN_M > 0 ? CDYN_M * CDYN_N : 1], gv[CDYN_M > 0 ? CDYN_M : 1];
-    double JD[CDYN_M > 0 ? CDYN_M * CDYN_N : 1];
-    int piv[CDYN_M > 0 ? CDYN_M : 1];
+    int n_dep, *dep, *ind;                          /* n, n */
+    double *qd_dep, *qv, *qdd, *step;               /* n */
+    double *Jv, *gv, *JD;                           /* m*n, m, m*n */
+    int *piv;                                       /* m */
 } cdyn_ws_t;
 
-/* Defined in uk_cvel.c (appended after this file and uk_radau5.c). */
+/* The next `count` entries (at least one) of a block being carved into arrays. */
+static double *ws_doubles(double **cursor, size_t count)
+{
+    double *p = *cursor;
+    *cursor += count > 0 ? count : 1;
+    return p;
+}
+
+static int *ws_ints(int **cursor, size_t count)
+{
+    int *p = *cursor;
+    *cursor += count > 0 ? count : 1;
+    return p;
+}
+
+/* A zeroed workspace for model md (one allocation: free() releases it), or NULL. */
+static cdyn_ws_t *ws_new(const cdyn_model_t *md)
+{
+    const size_t n = md->n, m = md->m, h = md->h, dense = md->mass == 2;
+    const size_t doubles = (dense ? n * n : n) + 5 * n + m * n + 5 * m + h + m * m
+        + (dense ? n * n : 0) + (dense ? n * m : 0) + n * m + m * m + 4 * n
+        + 2 * m * n + m + 32;   /* + one entry per empty array */
+    const size_t ints = 2 * n + m + 8;
+    cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t) + sizeof(double) * doubles
+                              + sizeof(int) * ints);
+    if (!ws) return NULL;
+    double *d = (double *)(ws + 1);
+    ws->md = md;
+    ws->M = ws_doubles(&d, dense ? n * n : n);
+    ws->Q = ws_doubles(&d, n); ws->a = ws_doubles(&d, n); ws->c = ws_doubles(&d, n);
+    ws->yv = ws_doubles(&d, n); ws->sq = ws_doubles(&d, n);
+    ws->A = ws_doubles(&d, m * n); ws->b = ws_doubles(&d, m); ws->r = ws_doubles(&d, m);
+    ws->w = ws_doubles(&d, m); ws->phi = ws_doubles(&d, h); ws->g = ws_doubles(&d, m);
+    ws->K = ws_doubles(&d, m * m);
+    ws->L = ws_doubles(&d, dense ? n * n : 0);
+    ws->Z = ws_doubles(&d, dense ? n * m : 0);
+    ws->G = ws_doubles(&d, n * m); ws->V = ws_doubles(&d, m * m);
+    ws->qd_dep = ws_doubles(&d, n); ws->qv = ws_doubles(&d, n);
+    ws->qdd = ws_doubles(&d, n); ws->step = ws_doubles(&d, n);
+    ws->Jv = ws_doubles(&d, m * n); ws->gv = ws_doubles(&d, m);
+    ws->JD = ws_doubles(&d, m * n);
+    int *k = (int *)d;
+    ws->dep = ws_ints(&k, n); ws->ind = ws_ints(&k, n); ws->piv = ws_ints(&k, m);
+    return ws;
+}
+
+/* Defined in uk_cvel.c (included after this file and uk_radau5.c). */
 static int cv_rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const double *p,
                   double *f, double *err_y);
 static int cv_full_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
@@ -129,10 +164,10 @@ static int cv_full_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double 
 static int cv_needs_restart(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
                             const double *p, double *out);
 static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep);
-/* Defined in uk_project.c (appended last): the projection formulation's correction. */
+/* Defined in uk_project.c: the projection formulation's correction. */
 static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, const double *p);
 #define FORMULATION_PROJECTION 3
-/* Defined in uk_rank.c (appended after this file): the rank-calibrated solve. */
+/* Defined in uk_rank.c (included after this file): the rank-calibrated solve. */
 static int rank_pinv_solve(const cdyn_run_t *run, int n, int m, double *G, double *V,
                            const double *r, double *y, double *margin);
 static int rank_accepted(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
@@ -253,20 +288,20 @@ static void pinv_solve(int n, int m, double *G, double *V, const double *r, doub
 static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const double *q,
                            const double *qd, const double *p, double *qdd)
 {
-    const int n = CDYN_N, m = CDYN_M;
-    cdyn_terms(t, q, qd, p, ws->M, ws->Q, ws->A, ws->b);
+    const cdyn_model_t *md = ws->md;
+    const int n = md->n, m = md->m, mass = md->mass;
+    md->terms(t, q, qd, p, ws->M, ws->Q, ws->A, ws->b);
     if (run->formulation == 1 && m > 0) {  /* Baumgarte: b - 2 alpha phi_dot - beta^2 phi */
-        cdyn_constraints(t, q, qd, p, ws->phi, ws->g);
+        md->constraints(t, q, qd, p, ws->phi, ws->g);
         for (int i = 0; i < m; i++)
-            ws->b[i] += (i < CDYN_H) ? -2.0 * run->alpha * ws->g[i] - run->beta * run->beta * ws->phi[i]
+            ws->b[i] += (i < md->h) ? -2.0 * run->alpha * ws->g[i] - run->beta * run->beta * ws->phi[i]
                                      : -run->alpha * ws->g[i];
     }
     /* a = M^-1 Q */
-#if CDYN_MASS == 0
-    for (int i = 0; i < n; i++) ws->a[i] = ws->Q[i];
-#elif CDYN_MASS == 1
-    for (int i = 0; i < n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
-    {
+    if (mass == 0) {
+        for (int i = 0; i < n; i++) ws->a[i] = ws->Q[i];
+    } else if (mass == 1) {
+        for (int i = 0; i < n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
         double dmin = INFINITY, dmax = 0.0;
         for (int i = 0; i < n; i++) {
             if (!(ws->M[i] > 0.0)) return ST_M_NOT_PD;
@@ -276,11 +311,9 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
             if (ws->M[i] > dmax) dmax = ws->M[i];
         }
         if (dmin / dmax < MASS_MIN_RECIPROCAL_CONDITION) return ST_M_SINGULAR;
-    }
-#else
-    for (int i = 0; i < n * n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
-    if (cholesky(n, ws->M, ws->L, NULL)) return ST_M_NOT_PD;
-    {
+    } else {
+        for (int i = 0; i < n * n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
+        if (cholesky(n, ws->M, ws->L, NULL)) return ST_M_NOT_PD;
         double dmin = ws->L[0], dmax = ws->L[0];
         for (int i = 1; i < n; i++) {
             double d = ws->L[i * n + i];
@@ -288,9 +321,8 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
             if (d > dmax) dmax = d;
         }
         if ((dmin / dmax) * (dmin / dmax) < MASS_MIN_RECIPROCAL_CONDITION) return ST_M_SINGULAR;
+        cho_solve(n, ws->L, NULL, ws->Q, ws->a);
     }
-    cho_solve(n, ws->L, NULL, ws->Q, ws->a);
-#endif
     if (m == 0) {
         for (int i = 0; i < n; i++) { qdd[i] = ws->a[i]; if (!isfinite(qdd[i])) return ST_ACC_NONFINITE; }
         return 0;
@@ -304,44 +336,41 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
         finite &= isfinite(s);
     }
     for (int i = 0; i < m * m; i++) ws->K[i] = 0.0;
-#if CDYN_MASS == 2
-    for (int c = 0; c < m; c++) {         /* column c of Z = L^-1 A^T */
-        for (int i = 0; i < n; i++) {
-            double s = ws->A[c * n + i];
-            for (int j = 0; j < i; j++) s -= ws->L[i * n + j] * ws->Z[j * m + c];
-            ws->Z[i * m + c] = s / ws->L[i * n + i];
-        }
-    }
-    for (int i = 0; i < m; i++)
-        for (int k = 0; k <= i; k++) {
-            double s = 0.0;
-            for (int j = 0; j < n; j++) s += ws->Z[j * m + i] * ws->Z[j * m + k];
-            ws->K[i * m + k] = s;
-        }
-#else
-    /* structural nonzeros column by column: K_ik += A_ij A_kj / M_jj */
-    for (int e = 0; e < CDYN_NNZ; ) {
-        int j = cdyn_nz_col[e], e1 = e;
-        while (e1 < CDYN_NNZ && cdyn_nz_col[e1] == j) e1++;
-#if CDYN_MASS == 1
-        double inv = 1.0 / ws->M[j];
-#else
-        double inv = 1.0;
-#endif
-        for (int u = e; u < e1; u++)
-            for (int v = e; v < e1; v++) {
-                int i = cdyn_nz_row[u], k = cdyn_nz_row[v];
-                if (k <= i) ws->K[i * m + k] += ws->A[i * n + j] * ws->A[k * n + j] * inv;
+    if (mass == 2) {
+        for (int c = 0; c < m; c++) {         /* column c of Z = L^-1 A^T */
+            for (int i = 0; i < n; i++) {
+                double s = ws->A[c * n + i];
+                for (int j = 0; j < i; j++) s -= ws->L[i * n + j] * ws->Z[j * m + c];
+                ws->Z[i * m + c] = s / ws->L[i * n + i];
             }
-        e = e1;
+        }
+        for (int i = 0; i < m; i++)
+            for (int k = 0; k <= i; k++) {
+                double s = 0.0;
+                for (int j = 0; j < n; j++) s += ws->Z[j * m + i] * ws->Z[j * m + k];
+                ws->K[i * m + k] = s;
+            }
+    } else {
+        /* structural nonzeros column by column: K_ik += A_ij A_kj / M_jj */
+        const int nnz = md->nnz, *nz_row = md->nz_row, *nz_col = md->nz_col;
+        for (int e = 0; e < nnz; ) {
+            int j = nz_col[e], e1 = e;
+            while (e1 < nnz && nz_col[e1] == j) e1++;
+            double inv = mass == 1 ? 1.0 / ws->M[j] : 1.0;
+            for (int u = e; u < e1; u++)
+                for (int v = e; v < e1; v++) {
+                    int i = nz_row[u], k = nz_row[v];
+                    if (k <= i) ws->K[i * m + k] += ws->A[i * n + j] * ws->A[k * n + j] * inv;
+                }
+            e = e1;
+        }
     }
-#endif
     for (int i = 0; i < m; i++)
         for (int k = 0; k <= i; k++) finite &= isfinite(ws->K[i * m + k]);
     if (!finite) return ST_ACC_NONFINITE;   /* engine/dynamics.py returns NaN here */
+    const int *envelope = mass == 2 ? NULL : md->k_first;
     int fast = 0;
-    if (!run->calibrated_rank &&
-        cholesky(m, ws->K, ws->K, CDYN_MASS == 2 ? NULL : cdyn_k_first) == 0) {
+    if (!run->calibrated_rank && cholesky(m, ws->K, ws->K, envelope) == 0) {
         double dmin = ws->K[0], dmax = ws->K[0];
         for (int i = 1; i < m; i++) {
             double d = ws->K[i * m + i];
@@ -351,50 +380,44 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
         fast = (dmin / dmax) * (dmin / dmax) > GRAM_MIN_RECIPROCAL_CONDITION;
     }
     if (fast) {
-        cho_solve(m, ws->K, CDYN_MASS == 2 ? NULL : cdyn_k_first, ws->r, ws->w);
-#if CDYN_MASS == 2
-        for (int i = 0; i < n; i++) {     /* y = Z w, then c = L^-T y */
-            double s = 0.0;
-            for (int k = 0; k < m; k++) s += ws->Z[i * m + k] * ws->w[k];
-            ws->yv[i] = s;
+        cho_solve(m, ws->K, envelope, ws->r, ws->w);
+        if (mass == 2) {
+            for (int i = 0; i < n; i++) {     /* y = Z w, then c = L^-T y */
+                double s = 0.0;
+                for (int k = 0; k < m; k++) s += ws->Z[i * m + k] * ws->w[k];
+                ws->yv[i] = s;
+            }
+        } else {
+            for (int i = 0; i < n; i++) ws->c[i] = 0.0;
+            for (int e = 0; e < md->nnz; e++) {
+                int i = md->nz_row[e], j = md->nz_col[e];
+                ws->c[j] += ws->A[i * n + j] * ws->w[i];
+            }
+            if (mass == 1)
+                for (int j = 0; j < n; j++) ws->c[j] /= ws->M[j];
         }
-#else
-        for (int i = 0; i < n; i++) ws->c[i] = 0.0;
-        for (int e = 0; e < CDYN_NNZ; e++) {
-            int i = cdyn_nz_row[e], j = cdyn_nz_col[e];
-            ws->c[j] += ws->A[i * n + j] * ws->w[i];
-        }
-#if CDYN_MASS == 1
-        for (int j = 0; j < n; j++) ws->c[j] /= ws->M[j];
-#endif
-#endif
     } else {
         /* G = B^T = L^-1 A^T (n x m) */
         for (int i = 0; i < n; i++)
             for (int k = 0; k < m; k++)
-#if CDYN_MASS == 2
-                ws->G[i * m + k] = ws->Z[i * m + k];
-#elif CDYN_MASS == 1
-                ws->G[i * m + k] = ws->A[k * n + i] / ws->sq[i];
-#else
-                ws->G[i * m + k] = ws->A[k * n + i];
-#endif
+                ws->G[i * m + k] = mass == 2 ? ws->Z[i * m + k]
+                                 : mass == 1 ? ws->A[k * n + i] / ws->sq[i]
+                                             : ws->A[k * n + i];
         if (!run->calibrated_rank) pinv_solve(n, m, ws->G, ws->V, ws->r, ws->yv);
         else if (rank_pinv_solve(run, n, m, ws->G, ws->V, ws->r, ws->yv, &ws->rank_margin))
             return ST_RANK_CHANGED;
-#if CDYN_MASS == 1
-        for (int j = 0; j < n; j++) ws->c[j] = ws->yv[j] / ws->sq[j];
-#elif CDYN_MASS == 0
-        for (int j = 0; j < n; j++) ws->c[j] = ws->yv[j];
-#endif
+        if (mass == 1)
+            for (int j = 0; j < n; j++) ws->c[j] = ws->yv[j] / ws->sq[j];
+        else if (mass == 0)
+            for (int j = 0; j < n; j++) ws->c[j] = ws->yv[j];
     }
-#if CDYN_MASS == 2
-    for (int i = n - 1; i >= 0; i--) {    /* c = L^-T y */
-        double s = ws->yv[i];
-        for (int j = i + 1; j < n; j++) s -= ws->L[j * n + i] * ws->c[j];
-        ws->c[i] = s / ws->L[i * n + i];
+    if (mass == 2) {
+        for (int i = n - 1; i >= 0; i--) {    /* c = L^-T y */
+            double s = ws->yv[i];
+            for (int j = i + 1; j < n; j++) s -= ws->L[j * n + i] * ws->c[j];
+            ws->c[i] = s / ws->L[i * n + i];
+        }
     }
-#endif
     for (int i = 0; i < n; i++) {
         qdd[i] = ws->a[i] + ws->c[i];
         if (!isfinite(qdd[i])) return ST_ACC_NONFINITE;
@@ -403,25 +426,27 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
 }
 
 /* dW/dt = w0 + (M q_dot) . q_ddot with M as uk_acceleration left it in ws->M (its diagonal
- * for CDYN_MASS 1, row-major for 2, the identity for 0). */
+ * for mass 1, row-major for 2, the identity for 0). */
 static double uk_work_rate(cdyn_ws_t *ws, double t, const double *q, const double *qd,
                            const double *p, const double *qdd)
 {
+    const cdyn_model_t *md = ws->md;
+    const int n = md->n;
     double out[2] = {0.0, 0.0};
-    cdyn_energy_terms(t, q, qd, p, out);
+    md->energy_terms(t, q, qd, p, out);
     double s = out[1];
-    for (int i = 0; i < CDYN_N; i++) {
-#if CDYN_MASS == 0
-        double mv = qd[i];
-#elif CDYN_MASS == 1
-        double mv = ws->M[i] * qd[i];
-#else
-        double mv = 0.0;
-        for (int j = 0; j < CDYN_N; j++) mv += ws->M[i * CDYN_N + j] * qd[j];
-#endif
+    for (int i = 0; i < n; i++) {
+        double mv;
+        if (md->mass == 0) {
+            mv = qd[i];
+        } else if (md->mass == 1) {
+            mv = ws->M[i] * qd[i];
+        } else {
+            mv = 0.0;
+            for (int j = 0; j < n; j++) mv += ws->M[i * n + j] * qd[j];
+        }
         s += mv * qdd[i];
     }
-    (void)ws;
     return s;
 }
 
@@ -431,22 +456,24 @@ static int rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const 
                double *f, double *err_y)
 {
     if (run->formulation == 2) return cv_rhs(ws, run, t, y, p, f, err_y);
+    const cdyn_model_t *md = ws->md;
+    const int n = md->n;
     run->nfev++;
-    int st = uk_acceleration(ws, run, t, y, y + CDYN_N, p, f + CDYN_N);
+    int st = uk_acceleration(ws, run, t, y, y + n, p, f + n);
     if (st) {
         run->err_t = t;
-        memcpy(err_y, y, sizeof(double) * NY);
+        memcpy(err_y, y, sizeof(double) * CDYN_NY(md));
         return st;
     }
-    memcpy(f, y + CDYN_N, sizeof(double) * CDYN_N);
-#if CDYN_NW
-    f[2 * CDYN_N] = uk_work_rate(ws, t, y, y + CDYN_N, p, f + CDYN_N) / run->work_scale;
-    if (!isfinite(f[2 * CDYN_N])) {
-        run->err_t = t;
-        memcpy(err_y, y, sizeof(double) * NY);
-        return ST_ACC_NONFINITE;
+    memcpy(f, y + n, sizeof(double) * n);
+    if (md->nw) {
+        f[2 * n] = uk_work_rate(ws, t, y, y + n, p, f + n) / run->work_scale;
+        if (!isfinite(f[2 * n])) {
+            run->err_t = t;
+            memcpy(err_y, y, sizeof(double) * CDYN_NY(md));
+            return ST_ACC_NONFINITE;
+        }
     }
-#endif
     return 0;
 }
 
@@ -459,39 +486,45 @@ static double rms(const double *x, int n)
 
 /* ---- exported ----------------------------------------------------------------------------- */
 
-int cdyn_sizes(int *out)
+/* The model's sizes [n, m, h, np, ninv, mass, nw] into out (7); -1 (out untouched) when
+ * the descriptor was generated for another version of cdyn_model.h. */
+int cdyn_sizes(const cdyn_model_t *md, int *out)
 {
-    out[0] = CDYN_N; out[1] = CDYN_M; out[2] = CDYN_H; out[3] = CDYN_NP; out[4] = CDYN_NINV;
-    out[5] = CDYN_MASS; out[6] = CDYN_NW;
+    if (md->abi != CDYN_MODEL_ABI) return -1;
+    out[0] = md->n; out[1] = md->m; out[2] = md->h; out[3] = md->np; out[4] = md->ninv;
+    out[5] = md->mass; out[6] = md->nw;
     return 0;
 }
 
 /* [E, w0] at one state (zeros without the energy balance). */
-int cdyn_energy(double t, const double *q, const double *qd, const double *p, double *out)
+int cdyn_energy(const cdyn_model_t *md, double t, const double *q, const double *qd,
+                const double *p, double *out)
 {
     out[0] = out[1] = 0.0;
-    cdyn_energy_terms(t, q, qd, p, out);
+    md->energy_terms(t, q, qd, p, out);
     return 0;
 }
 
 /* E at N samples (N,). */
-int cdyn_energy_samples(long count, const double *t, const double *q, const double *qd,
-                        const double *p, double *E)
+int cdyn_energy_samples(const cdyn_model_t *md, long count, const double *t, const double *q,
+                        const double *qd, const double *p, double *E)
 {
+    const int n = md->n;
     double out[2];
     for (long s = 0; s < count; s++) {
         out[0] = out[1] = 0.0;
-        cdyn_energy_terms(t[s], q + s * CDYN_N, qd + s * CDYN_N, p, out);
+        md->energy_terms(t[s], q + s * n, qd + s * n, p, out);
         E[s] = out[0];
     }
     return 0;
 }
 
 /* f = [q_dot, q_ddot] at (t, y); err_y (2n) receives the state on failure. */
-int cdyn_rhs(cdyn_run_t *run, const double *p, double t, const double *y, double *f,
-             double *err_y, const int *cv_index, double *cv_qd_dep)
+int cdyn_rhs(const cdyn_model_t *md, cdyn_run_t *run, const double *p, double t,
+             const double *y, double *f, double *err_y, const int *cv_index,
+             double *cv_qd_dep)
 {
-    cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t));
+    cdyn_ws_t *ws = ws_new(md);
     if (!ws) return ST_NO_MEMORY;
     if (run->formulation == 2) cv_load(ws, cv_index, cv_qd_dep);
     int st = rhs(ws, run, t, y, p, f, err_y);
@@ -501,44 +534,41 @@ int cdyn_rhs(cdyn_run_t *run, const double *p, double t, const double *y, double
 }
 
 /* M (n x n dense), Q (n), A (m x n), b (m) at one state. */
-int cdyn_terms_dense(double t, const double *q, const double *qd, const double *p,
-                     double *M, double *Q, double *A, double *b)
+int cdyn_terms_dense(const cdyn_model_t *md, double t, const double *q, const double *qd,
+                     const double *p, double *M, double *Q, double *A, double *b)
 {
-    cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t));
+    const int n = md->n, m = md->m;
+    cdyn_ws_t *ws = ws_new(md);
     if (!ws) return ST_NO_MEMORY;
-    cdyn_terms(t, q, qd, p, ws->M, ws->Q, ws->A, ws->b);
-    for (int i = 0; i < CDYN_N * CDYN_N; i++) M[i] = 0.0;
-    for (int i = 0; i < CDYN_N; i++) {
-#if CDYN_MASS == 0
-        M[i * CDYN_N + i] = 1.0;
-#elif CDYN_MASS == 1
-        M[i * CDYN_N + i] = ws->M[i];
-#endif
+    md->terms(t, q, qd, p, ws->M, ws->Q, ws->A, ws->b);
+    for (int i = 0; i < n * n; i++) M[i] = 0.0;
+    if (md->mass == 2) {
+        memcpy(M, ws->M, sizeof(double) * n * n);
+    } else {
+        for (int i = 0; i < n; i++) M[i * n + i] = md->mass == 0 ? 1.0 : ws->M[i];
     }
-#if CDYN_MASS == 2
-    memcpy(M, ws->M, sizeof(double) * CDYN_N * CDYN_N);
-#endif
-    memcpy(Q, ws->Q, sizeof(double) * CDYN_N);
-    if (CDYN_M > 0) {
-        memcpy(A, ws->A, sizeof(double) * CDYN_M * CDYN_N);
-        memcpy(b, ws->b, sizeof(double) * CDYN_M);
+    memcpy(Q, ws->Q, sizeof(double) * n);
+    if (m > 0) {
+        memcpy(A, ws->A, sizeof(double) * m * n);
+        memcpy(b, ws->b, sizeof(double) * m);
     }
     free(ws);
     return 0;
 }
 
 /* Residuals at N samples: phi (N x h), g = [phi_dot; psi] (N x m), invariants (N x k). */
-int cdyn_residuals(long count, const double *t, const double *q, const double *qd,
-                   const double *p, double *phi, double *g, double *inv)
+int cdyn_residuals(const cdyn_model_t *md, long count, const double *t, const double *q,
+                   const double *qd, const double *p, double *phi, double *g, double *inv)
 {
-    double ph[CDYN_H > 0 ? CDYN_H : 1], gg[CDYN_M > 0 ? CDYN_M : 1];
+    const int n = md->n, m = md->m, h = md->h, ninv = md->ninv;
+    double ph[h > 0 ? h : 1], gg[m > 0 ? m : 1];
     for (long s = 0; s < count; s++) {
-        if (CDYN_M > 0) {
-            cdyn_constraints(t[s], q + s * CDYN_N, qd + s * CDYN_N, p, ph, gg);
-            for (int i = 0; i < CDYN_H; i++) phi[s * CDYN_H + i] = ph[i];
-            for (int i = 0; i < CDYN_M; i++) g[s * CDYN_M + i] = gg[i];
+        if (m > 0) {
+            md->constraints(t[s], q + s * n, qd + s * n, p, ph, gg);
+            for (int i = 0; i < h; i++) phi[s * h + i] = ph[i];
+            for (int i = 0; i < m; i++) g[s * m + i] = gg[i];
         }
-        if (CDYN_NINV > 0) cdyn_invariants(t[s], q + s * CDYN_N, qd + s * CDYN_N, p, inv + s * CDYN_NINV);
+        if (ninv > 0) md->invariants(t[s], q + s * n, qd + s * n, p, inv + s * ninv);
     }
     return 0;
 }
@@ -577,16 +607,17 @@ static int initial_step(cdyn_ws_t *ws, cdyn_run_t *run, int ny, double t, const 
  * output. Stops with ST_PAUSE when run->n_steps reaches run->chunk_end or run->max_steps.
  * y (2n) and f (2n) hold the current state and its derivative; accepted steps are logged to
  * step_t/step_h (index run->n_logged, at most chunk_end - n_steps on entry). */
-int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
-                const double *sample_t, double *samples, double *step_t, double *step_h,
-                double *err_y, const int *cv_index, double *cv_qd_dep)
+int cdyn_dop853(const cdyn_model_t *md, cdyn_run_t *run, const double *p, double *y,
+                double *f, const double *sample_t, double *samples, double *step_t,
+                double *step_h, double *err_y, const int *cv_index, double *cv_qd_dep)
 {
-    cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t));
-    const int ny = run->formulation == 2 ? run->ny : NY;
+    const int ny_full = CDYN_NY(md);
+    cdyn_ws_t *ws = ws_new(md);
+    const int ny = run->formulation == 2 ? run->ny : ny_full;
     if (ws && run->formulation == 2) cv_load(ws, cv_index, cv_qd_dep);
-    double *K = malloc(sizeof(double) * N_STAGES_EXTENDED * NY);
-    double *tmp = malloc(sizeof(double) * 5 * NY);
-    double *F = malloc(sizeof(double) * INTERPOLATOR_POWER * NY);
+    double *K = malloc(sizeof(double) * N_STAGES_EXTENDED * ny_full);
+    double *tmp = malloc(sizeof(double) * 5 * ny_full);
+    double *F = malloc(sizeof(double) * INTERPOLATOR_POWER * ny_full);
     if (!ws || !K || !tmp || !F) { free(ws); free(K); free(tmp); free(F); return ST_NO_MEMORY; }
     double *y_new = tmp, *f_new = tmp + ny, *yt = tmp + 2 * ny, *scale = tmp + 3 * ny;
     /* projection: the projected end of the step (y_new stays the unprojected one, which the
@@ -689,7 +720,7 @@ int cdyn_dop853(cdyn_run_t *run, const double *p, double *y, double *f,
         int dense = 0;
         while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
             double ts = sample_t[run->next_sample];
-            double *out = samples + run->next_sample * NY;
+            double *out = samples + run->next_sample * ny_full;
             /* constraint-velocity: interpolate its state, then recover the full q_dot */
             double *ys = run->formulation == 2 ? scale : out;
             if (ts == t_new) {

@@ -1,4 +1,4 @@
-/* cdyn compiled backend: the `projection` formulation (appended after uk_cvel.c).
+/* cdyn compiled backend: the `projection` formulation (included after uk_cvel.c).
  *
  * After every accepted step the state y = [q, q_dot] is moved to the nearest point of the
  * constraint manifold in the mass-matrix norm, as engine/formulations/projection.py does
@@ -25,30 +25,27 @@
 /* M^-1 v in place with M factored by proj_factor_mass. */
 static void proj_mass_solve(cdyn_ws_t *ws, double *v)
 {
-#if CDYN_MASS == 1
-    for (int i = 0; i < CDYN_N; i++) v[i] /= ws->M[i];
-#elif CDYN_MASS == 2
-    cho_solve(CDYN_N, ws->L, NULL, v, v);
-#else
-    (void)ws; (void)v;
-#endif
+    const int n = ws->md->n;
+    if (ws->md->mass == 1)
+        for (int i = 0; i < n; i++) v[i] /= ws->M[i];
+    else if (ws->md->mass == 2)
+        cho_solve(n, ws->L, NULL, v, v);
 }
 
 /* Factor M (already in ws->M): 0, or an ST_* code (M not finite / not positive definite). */
 static int proj_factor_mass(cdyn_ws_t *ws)
 {
-#if CDYN_MASS == 1
-    for (int i = 0; i < CDYN_N; i++) {
-        if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
-        if (!(ws->M[i] > 0.0)) return ST_M_NOT_PD;
-        ws->sq[i] = sqrt(ws->M[i]);
+    const int n = ws->md->n;
+    if (ws->md->mass == 1) {
+        for (int i = 0; i < n; i++) {
+            if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
+            if (!(ws->M[i] > 0.0)) return ST_M_NOT_PD;
+            ws->sq[i] = sqrt(ws->M[i]);
+        }
+    } else if (ws->md->mass == 2) {
+        for (int i = 0; i < n * n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
+        if (cholesky(n, ws->M, ws->L, NULL)) return ST_M_NOT_PD;
     }
-#elif CDYN_MASS == 2
-    for (int i = 0; i < CDYN_N * CDYN_N; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
-    if (cholesky(CDYN_N, ws->M, ws->L, NULL)) return ST_M_NOT_PD;
-#else
-    (void)ws;
-#endif
     return 0;
 }
 
@@ -58,8 +55,8 @@ static int proj_factor_mass(cdyn_ws_t *ws)
  * pseudo-inverse of B L^-T. Uses ws->G (W = M^-1 B^T), ws->K, ws->V, ws->w, ws->yv. */
 static void proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
 {
-    const int n = CDYN_N;
-    double col[CDYN_N];
+    const int n = ws->md->n, mass = ws->md->mass;
+    double col[n];
     for (int c = 0; c < k; c++) {                /* column c of W = M^-1 B^T */
         for (int i = 0; i < n; i++) col[i] = ws->A[c * n + i];
         proj_mass_solve(ws, col);
@@ -93,29 +90,29 @@ static void proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
     /* G = L^-1 B^T (n x k); y = pinv(G^T) r; dx = L^-T y */
     for (int c = 0; c < k; c++) {
         for (int i = 0; i < n; i++) {
-#if CDYN_MASS == 2
-            double s = ws->A[c * n + i];
-            for (int j = 0; j < i; j++) s -= ws->L[i * n + j] * ws->G[j * k + c];
-            ws->G[i * k + c] = s / ws->L[i * n + i];
-#elif CDYN_MASS == 1
-            ws->G[i * k + c] = ws->A[c * n + i] / ws->sq[i];
-#else
-            ws->G[i * k + c] = ws->A[c * n + i];
-#endif
+            if (mass == 2) {
+                double s = ws->A[c * n + i];
+                for (int j = 0; j < i; j++) s -= ws->L[i * n + j] * ws->G[j * k + c];
+                ws->G[i * k + c] = s / ws->L[i * n + i];
+            } else if (mass == 1) {
+                ws->G[i * k + c] = ws->A[c * n + i] / ws->sq[i];
+            } else {
+                ws->G[i * k + c] = ws->A[c * n + i];
+            }
         }
     }
     pinv_solve(n, k, ws->G, ws->V, r, ws->yv);
-#if CDYN_MASS == 2
-    for (int i = n - 1; i >= 0; i--) {
-        double s = ws->yv[i];
-        for (int j = i + 1; j < n; j++) s -= ws->L[j * n + i] * dx[j];
-        dx[i] = s / ws->L[i * n + i];
+    if (mass == 2) {
+        for (int i = n - 1; i >= 0; i--) {
+            double s = ws->yv[i];
+            for (int j = i + 1; j < n; j++) s -= ws->L[j * n + i] * dx[j];
+            dx[i] = s / ws->L[i * n + i];
+        }
+    } else if (mass == 1) {
+        for (int i = 0; i < n; i++) dx[i] = ws->yv[i] / ws->sq[i];
+    } else {
+        for (int i = 0; i < n; i++) dx[i] = ws->yv[i];
     }
-#elif CDYN_MASS == 1
-    for (int i = 0; i < n; i++) dx[i] = ws->yv[i] / ws->sq[i];
-#else
-    for (int i = 0; i < n; i++) dx[i] = ws->yv[i];
-#endif
 }
 
 static double proj_max_abs(const double *x, int n)
@@ -125,22 +122,24 @@ static double proj_max_abs(const double *x, int n)
     return s;
 }
 
-/* Iterate x <- x - dx on the residual rows [first, first + k) of cdyn_constraints' output
+/* Iterate x <- x - dx on the residual rows [first, first + k) of the constraints' output
  * (phi when x is q, g when x is q_dot); 1 when the last correction converged. */
 static int proj_iterate(cdyn_ws_t *ws, double t, double *y, const double *p, int k,
                         int velocities)
 {
-    double *x = velocities ? y + CDYN_N : y;
-    const double scale = 1.0 + proj_max_abs(x, CDYN_N);
-    double dx[CDYN_N];
+    const cdyn_model_t *md = ws->md;
+    const int n = md->n;
+    double *x = velocities ? y + n : y;
+    const double scale = 1.0 + proj_max_abs(x, n);
+    double dx[n];
     double moved = 0.0;
     for (int it = 0; it < PROJ_MAX_ITER; it++) {
-        cdyn_constraints(t, y, y + CDYN_N, p, ws->phi, ws->g);
+        md->constraints(t, y, y + n, p, ws->phi, ws->g);
         const double *r = velocities ? ws->g : ws->phi;
         if (proj_max_abs(r, k) == 0.0) return 1;
         proj_correction(ws, k, r, dx);
-        for (int i = 0; i < CDYN_N; i++) x[i] -= dx[i];
-        moved = proj_max_abs(dx, CDYN_N);
+        for (int i = 0; i < n; i++) x[i] -= dx[i];
+        moved = proj_max_abs(dx, n);
         if (!(moved <= PROJ_QUADRATIC_STOP * scale)) continue;
         return 1;
     }
@@ -153,18 +152,20 @@ static int proj_iterate(cdyn_ws_t *ws, double t, double *y, const double *p, int
  * failed). */
 static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, const double *p)
 {
-    if (CDYN_M == 0) return 0;
-    double saved[NY];
-    memcpy(saved, y, sizeof(double) * NY);
-    cdyn_terms(t, y, y + CDYN_N, p, ws->M, ws->Q, ws->A, ws->b);
+    const cdyn_model_t *md = ws->md;
+    if (md->m == 0) return 0;
+    const int ny = CDYN_NY(md);
+    double saved[ny];
+    memcpy(saved, y, sizeof(double) * ny);
+    md->terms(t, y, y + md->n, p, ws->M, ws->Q, ws->A, ws->b);
     int st = proj_factor_mass(ws);
     if (st) return st;
     int ok = 1;
-    if (CDYN_H > 0) ok &= proj_iterate(ws, t, y, p, CDYN_H, 0);
-    ok &= proj_iterate(ws, t, y, p, CDYN_M, 1);
-    for (int i = 0; i < NY; i++) {
+    if (md->h > 0) ok &= proj_iterate(ws, t, y, p, md->h, 0);
+    ok &= proj_iterate(ws, t, y, p, md->m, 1);
+    for (int i = 0; i < ny; i++) {
         if (!isfinite(y[i])) {
-            memcpy(y, saved, sizeof(double) * NY);
+            memcpy(y, saved, sizeof(double) * ny);
             ok = 0;
             break;
         }

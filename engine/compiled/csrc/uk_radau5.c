@@ -1,10 +1,10 @@
 /* cdyn compiled backend: the 3-stage Radau IIA method of order 5 (RADAU5).
  *
- * Appended by engine/compiled.py after uk_dop853.c (it uses that file's workspace, rhs(),
+ * Included by cdyn_drivers.c after uk_dop853.c (it uses that file's workspace, rhs(),
  * rms() and status codes). The method and its implementation strategy are those of
  * Hairer & Wanner, Solving Ordinary Differential Equations II, Sec. IV.8:
  *
- *   - the collocation system for the stage increments Z (3 x NY) is transformed with
+ *   - the collocation system for the stage increments Z (3 x ny) is transformed with
  *     T^-1 A^-1 T = diag(mu_real, [[alpha, -beta], [beta, alpha]]), so one simplified
  *     Newton iteration needs one real LU of (mu_real/h I - J) and one complex LU of
  *     ((alpha + i beta)/h I - J), both kept while the Jacobian J and h are kept;
@@ -21,9 +21,9 @@
  * tight tolerances, where a Newton iteration stalled at the rounding noise of f is kept
  * instead of halving h (RADAU_NEWTON_NOISE: scipy's Radau there takes ~4x the steps).
  *
- * The Jacobian of the first-order system is analytic when the generated part defines
- * CDYN_HAVE_JAC (cdyn_acc_jac: d q_ddot/d q and d q_ddot/d q_dot from the symbolic Eq. 5),
- * and finite differences otherwise, or where the analytic one is not finite.
+ * The Jacobian of the first-order system is the caller's (a callback), else analytic when
+ * the model's descriptor has acc_jac (d q_ddot/d q and d q_ddot/d q_dot from the symbolic
+ * Eq. 5), and finite differences otherwise, or where the analytic one is not finite.
  */
 
 #include <complex.h>
@@ -81,17 +81,18 @@ static const double radau_P[3][3] = {
 
 typedef struct {
     cdyn_ws_t *ws;
-    double *J;                      /* NY x NY row-major */
+    double *J;                      /* ny x ny row-major */
     double *LUr; int *pivr;         /* LU of mu_real/h I - J */
     double complex *LUc; int *pivc; /* LU of (alpha + i beta)/h I - J */
     double complex *bc;
-    double *Z, *W, *dW, *F, *Z0;    /* 3 x NY each */
+    double *Z, *W, *dW, *F, *Z0;    /* 3 x ny each */
     double *Zsol, *y_old;           /* the last accepted step's stages (dense output) */
     double *y_new, *f_new, *scale, *yt, *ZE, *err, *br, *fd;
     double t_old, h_abs_old, error_norm_old, newton_tol;
     int have_sol, have_old, lu_valid, current_jac, started;
     int fd_only;                    /* never use the analytic Jacobian (tests) */
-    int ny;                         /* state size (NY, or n + n - r for constraint-velocity) */
+    int ny;                         /* state size (2n + nw, or n + n - r (+ nw) for
+                                     * constraint-velocity; the arrays have 2n + nw) */
 } cdyn_radau_t;
 
 void cdyn_radau_free(cdyn_radau_t *r)
@@ -105,20 +106,20 @@ void cdyn_radau_free(cdyn_radau_t *r)
 }
 
 /* Persistent state of one integration (kept across the chunks of cdyn_radau5 calls). */
-cdyn_radau_t *cdyn_radau_new(void)
+cdyn_radau_t *cdyn_radau_new(const cdyn_model_t *md)
 {
     cdyn_radau_t *r = calloc(1, sizeof(cdyn_radau_t));
     if (!r) return NULL;
-    const size_t d = sizeof(double), nn = (size_t)NY * NY;
-    r->ws = calloc(1, sizeof(cdyn_ws_t));
-    r->J = malloc(d * nn); r->LUr = malloc(d * nn); r->pivr = malloc(sizeof(int) * NY);
-    r->LUc = malloc(sizeof(double complex) * nn); r->pivc = malloc(sizeof(int) * NY);
-    r->bc = malloc(sizeof(double complex) * NY);
-    r->Z = malloc(d * 3 * NY); r->W = malloc(d * 3 * NY); r->dW = malloc(d * 3 * NY);
-    r->F = malloc(d * 3 * NY); r->Z0 = malloc(d * 3 * NY); r->Zsol = malloc(d * 3 * NY);
-    r->y_old = malloc(d * NY); r->y_new = malloc(d * NY); r->f_new = malloc(d * NY);
-    r->scale = malloc(d * NY); r->yt = malloc(d * NY); r->ZE = malloc(d * NY);
-    r->err = malloc(d * NY); r->br = malloc(d * NY); r->fd = malloc(d * NY);
+    const size_t d = sizeof(double), ny = CDYN_NY(md), nn = ny * ny;
+    r->ws = ws_new(md);
+    r->J = malloc(d * nn); r->LUr = malloc(d * nn); r->pivr = malloc(sizeof(int) * ny);
+    r->LUc = malloc(sizeof(double complex) * nn); r->pivc = malloc(sizeof(int) * ny);
+    r->bc = malloc(sizeof(double complex) * ny);
+    r->Z = malloc(d * 3 * ny); r->W = malloc(d * 3 * ny); r->dW = malloc(d * 3 * ny);
+    r->F = malloc(d * 3 * ny); r->Z0 = malloc(d * 3 * ny); r->Zsol = malloc(d * 3 * ny);
+    r->y_old = malloc(d * ny); r->y_new = malloc(d * ny); r->f_new = malloc(d * ny);
+    r->scale = malloc(d * ny); r->yt = malloc(d * ny); r->ZE = malloc(d * ny);
+    r->err = malloc(d * ny); r->br = malloc(d * ny); r->fd = malloc(d * ny);
     if (!r->ws || !r->J || !r->LUr || !r->pivr || !r->LUc || !r->pivc || !r->bc || !r->Z ||
         !r->W || !r->dW || !r->F || !r->Z0 || !r->Zsol || !r->y_old || !r->y_new ||
         !r->f_new || !r->scale || !r->yt || !r->ZE || !r->err || !r->br || !r->fd) {
@@ -246,13 +247,14 @@ static int radau_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, dou
         run->n_jac_fallback++;  /* not finite (or not available) here */
         return radau_fd_jacobian(r, run, p, t, y, f, err_y);
     }
-#ifdef CDYN_HAVE_JAC
     /* Baumgarte's b has no symbolic J; projection integrates the standard equations */
-    if ((run->formulation == 0 || run->formulation == FORMULATION_PROJECTION) && !r->fd_only) {
-        const int n = CDYN_N;
-        double Jbuf[2 * CDYN_N * CDYN_N];  /* d q_ddot/d q, then d q_ddot/d q_dot (n <= 8) */
+    const cdyn_model_t *md = r->ws->md;
+    if (md->acc_jac && (run->formulation == 0 || run->formulation == FORMULATION_PROJECTION)
+            && !r->fd_only) {
+        const int n = md->n;
+        double Jbuf[2 * n * n];  /* d q_ddot/d q, then d q_ddot/d q_dot (n <= 8) */
         memset(Jbuf, 0, sizeof(Jbuf));
-        cdyn_acc_jac(t, y, y + n, p, Jbuf, Jbuf + n * n);
+        md->acc_jac(t, y, y + n, p, Jbuf, Jbuf + n * n);
         int finite = 1;
         for (int i = 0; i < 2 * n * n; i++) finite &= isfinite(Jbuf[i]);
         if (finite) {
@@ -268,7 +270,6 @@ static int radau_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, dou
         }
         run->n_jac_fallback++;  /* not finite here: finite differences instead */
     }
-#endif
     return radau_fd_jacobian(r, run, p, t, y, f, err_y);
 }
 
@@ -385,13 +386,14 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
                 const double *sample_t, double *samples, double *step_t, double *step_h,
                 double *err_y, const int *cv_index, double *cv_qd_dep)
 {
+    const int ny_full = CDYN_NY(r->ws->md);
     int st = 0;
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
     const double clock_started = cdyn_clock();
     const int cv = run->formulation == 2;
     const int projecting = run->formulation == FORMULATION_PROJECTION;
-    if (!r->started) r->ny = cv ? run->ny : NY;
+    if (!r->started) r->ny = cv ? run->ny : ny_full;
     const int ny = r->ny;
     if (cv) cv_load(r->ws, cv_index, cv_qd_dep);
 
@@ -543,7 +545,7 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
         /* samples from the collocation polynomial of this step */
         while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
             double ts = sample_t[run->next_sample];
-            double *out_s = samples + run->next_sample * NY;
+            double *out_s = samples + run->next_sample * ny_full;
             /* constraint-velocity: its state first (in r->err, free here), then [q, q_dot] */
             double *ys = cv ? r->err : out_s;
             if (ts == t_new) {
@@ -609,16 +611,17 @@ out:
 
 /* The Jacobian Radau uses at (t, y), for tests: analytic (where generated and finite) when
  * analytic != 0, else finite differences. J is ny x ny row-major; 0 or an ST_* code. */
-int cdyn_jacobian(cdyn_run_t *run, const double *p, double t, const double *y, int analytic,
-                  double *J, double *err_y)
+int cdyn_jacobian(const cdyn_model_t *md, cdyn_run_t *run, const double *p, double t,
+                  const double *y, int analytic, double *J, double *err_y)
 {
-    cdyn_radau_t *r = cdyn_radau_new();
+    const int ny_full = CDYN_NY(md);
+    cdyn_radau_t *r = cdyn_radau_new(md);
     if (!r) return ST_NO_MEMORY;
     int st = rhs(r->ws, run, t, y, p, r->f_new, err_y);
     r->fd_only = !analytic;
-    r->ny = NY;
+    r->ny = ny_full;
     if (!st) st = radau_jacobian(r, run, p, t, y, r->f_new, err_y);
-    if (!st) memcpy(J, r->J, sizeof(double) * NY * NY);
+    if (!st) memcpy(J, r->J, sizeof(double) * ny_full * ny_full);
     cdyn_radau_free(r);
     return st;
 }

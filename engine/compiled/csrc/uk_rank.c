@@ -1,5 +1,5 @@
 /* cdyn compiled backend: the rank-calibrated Moore-Penrose solve of dependent constraints
- * (appended after uk_dop853.c; uk_acceleration calls it when run->calibrated_rank > 0).
+ * (included after uk_dop853.c; uk_acceleration calls it when run->calibrated_rank > 0).
  *
  * The rule is engine/numeric/dynamics.py's ConstrainedDynamics._min_norm_solve for a
  * calibration of kind "redundant", with the rank r0 and the scale sigma_1(B_0) found at the
@@ -37,8 +37,8 @@ static int rank_pinv_solve(const cdyn_run_t *run, int n, int m, double *G, doubl
                            const double *r, double *y, double *margin)
 {
     const int r0 = run->calibrated_rank;
-    double s[CDYN_M > 0 ? CDYN_M : 1];
-    int order[CDYN_M > 0 ? CDYN_M : 1];
+    double s[m > 0 ? m : 1];
+    int order[m > 0 ? m : 1];
     jacobi_orthogonalize(n, m, G, V);
     double smax = 0.0;
     for (int j = 0; j < m; j++) {
@@ -79,6 +79,6 @@ static int rank_accepted(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double 
     if (!run->calibrated_rank || !(ws->rank_margin < RANK_LOSS_RCOND)) return 0;
     run->err_t = t;
     if (run->formulation == 2) cv_full_state(ws, run, t, y, p, err_y);
-    else memcpy(err_y, y, sizeof(double) * NY);
+    else memcpy(err_y, y, sizeof(double) * CDYN_NY(ws->md));
     return ST_RANK_CHANGED;
 }

@@ -1,4 +1,4 @@
-/* cdyn compiled backend: scipy's RK45 (Dormand-Prince 5(4), appended last).
+/* cdyn compiled backend: scipy's RK45 (Dormand-Prince 5(4), included last).
  *
  * The method of scipy/integrate/_ivp/rk.py's RK45: the same tableau (C, A, B, the error
  * weights E and the dense-output matrix P of Shampine's quartic interpolant, written here
@@ -8,7 +8,7 @@
  * select_initial_step at error-estimator order 4. The driver is cdyn_dop853's: the same
  * arguments, chunks, sample window, projection of step ends and samples (formulation 3),
  * constraint-velocity hand-backs (formulation 2), status codes and stepping timer
- * (run->step_s). The state is cdyn_dop853's too: with CDYN_NW its last entry is the work
+ * (run->step_s). The state is cdyn_dop853's too: with the model's nw = 1 its last entry is the work
  * W / sigma, which rhs() advances, the error norm weighs like any other entry (sigma puts
  * it on the energy's scale), project_state() and the constraint-velocity partition leave
  * alone and every sample row carries (the caller carries it across restarts).
@@ -42,16 +42,17 @@ static const double rk45_P[RK45_STAGES + 1][RK45_P_COLUMNS] = {
     {0, 40617522.0 / 29380423, -110615467.0 / 29380423, 69997945.0 / 29380423}};
 
 /* RK45 from run->t to run->t1; the arguments and statuses of cdyn_dop853. */
-int cdyn_rk45(cdyn_run_t *run, const double *p, double *y, double *f,
-              const double *sample_t, double *samples, double *step_t, double *step_h,
-              double *err_y, const int *cv_index, double *cv_qd_dep)
+int cdyn_rk45(const cdyn_model_t *md, cdyn_run_t *run, const double *p, double *y,
+              double *f, const double *sample_t, double *samples, double *step_t,
+              double *step_h, double *err_y, const int *cv_index, double *cv_qd_dep)
 {
-    cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t));
-    const int ny = run->formulation == 2 ? run->ny : NY;
+    const int ny_full = CDYN_NY(md);
+    cdyn_ws_t *ws = ws_new(md);
+    const int ny = run->formulation == 2 ? run->ny : ny_full;
     if (ws && run->formulation == 2) cv_load(ws, cv_index, cv_qd_dep);
-    double *K = malloc(sizeof(double) * (RK45_STAGES + 1) * NY);
-    double *tmp = malloc(sizeof(double) * 5 * NY);
-    double *Qd = malloc(sizeof(double) * RK45_P_COLUMNS * NY);
+    double *K = malloc(sizeof(double) * (RK45_STAGES + 1) * ny_full);
+    double *tmp = malloc(sizeof(double) * 5 * ny_full);
+    double *Qd = malloc(sizeof(double) * RK45_P_COLUMNS * ny_full);
     if (!ws || !K || !tmp || !Qd) { free(ws); free(K); free(tmp); free(Qd); return ST_NO_MEMORY; }
     double *y_new = tmp, *f_new = tmp + ny, *yt = tmp + 2 * ny, *scale = tmp + 3 * ny;
     const int projecting = run->formulation == FORMULATION_PROJECTION;
@@ -144,7 +145,7 @@ int cdyn_rk45(cdyn_run_t *run, const double *p, double *y, double *f,
         int dense = 0;
         while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
             double ts = sample_t[run->next_sample];
-            double *out = samples + run->next_sample * NY;
+            double *out = samples + run->next_sample * ny_full;
             double *ys = run->formulation == 2 ? scale : out;
             if (ts == t_new) {
                 memcpy(ys, y_end, sizeof(double) * ny);

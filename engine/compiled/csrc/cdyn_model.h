@@ -1,0 +1,49 @@
+/* cdyn compiled backend: the model descriptor, the one interface between a model's
+ * generated library and the drivers (cdyn_drivers.c and the files it includes).
+ *
+ * The drivers are compiled once (at install time, else once into the cache): they take
+ * every size and every model function from a descriptor at run time. A model's generated
+ * source (engine/compiled/codegen.py) starts with this header, defines its functions
+ * (static, except the three that Python calls directly) and exports
+ * cdyn_model_descriptor(), which returns its filled descriptor. Every output entry that is
+ * structurally zero is never written by a model function: the drivers zero their work
+ * arrays once, at allocation.
+ */
+#ifndef CDYN_MODEL_H
+#define CDYN_MODEL_H
+
+/* Bump when the descriptor's layout or meaning changes: a model library of another
+ * version is refused (cdyn_sizes), never called. */
+#define CDYN_MODEL_ABI 1
+
+/* terms(t, q, qd, p, M, Q, A, b): M n*n row-major (mass 2) or its diagonal (mass 1; not
+ * written for mass 0), Q (n), A (m*n row-major), b (m). */
+typedef void (*cdyn_terms_fn)(double t, const double *q, const double *qd, const double *p,
+                              double *M, double *Q, double *A, double *b);
+/* Two outputs, e.g. constraints(t, q, qd, p, phi (h), g = [phi_dot; psi] (m)). */
+typedef void (*cdyn_pair_fn)(double t, const double *q, const double *qd, const double *p,
+                             double *out1, double *out2);
+/* One output, e.g. invariants(t, q, qd, p, out (ninv)). */
+typedef void (*cdyn_vec_fn)(double t, const double *q, const double *qd, const double *p,
+                            double *out);
+
+typedef struct {
+    int abi;               /* CDYN_MODEL_ABI of the header the model was generated with */
+    int n, m, h;           /* coordinates, constraints, holonomic constraints */
+    int np, ninv;          /* parameters, invariants */
+    int mass;              /* 0 identity, 1 diagonal, 2 dense */
+    int nw;                /* 1 when the energy balance is kept: the state ends with W */
+    int nnz;               /* structural nonzeros of A, column by column: */
+    const int *nz_row, *nz_col;
+    const int *k_first;    /* first row k <= i of A M^-1 A^T sharing a column with row i */
+    cdyn_terms_fn terms;
+    cdyn_pair_fn constraints;       /* phi (h), g (m) */
+    cdyn_vec_fn invariants;         /* out (ninv) */
+    cdyn_vec_fn energy_terms;       /* out = [E, w0], dW/dt = w0 + (M q_dot) . q_ddot */
+    cdyn_pair_fn position_jac;      /* phi (h), Phi_q (h*n) */
+    cdyn_pair_fn velocity_jac;      /* g (m), dg/dq_dot (m*n) */
+    cdyn_vec_fn term_derivatives;   /* the derivatives of M, Q, A, b, or NULL */
+    cdyn_pair_fn acc_jac;           /* d q_ddot/d q, d q_ddot/d q_dot (n*n each), or NULL */
+} cdyn_model_t;
+
+#endif
