@@ -131,6 +131,20 @@ def drivers(digest: str | None = None, installed: Path = PACKAGE_FOLDER) -> Driv
     return found
 
 
+def installed_state(folder: Path = PACKAGE_FOLDER) -> str:
+    """What ``cdyn cache info`` says of the installed drivers library: ``none``, or its path
+    and whether it is current (its digest is that of the sources on disk) or stale (a
+    cached build is used instead)."""
+    path = installed_path(folder)
+    if path is None:
+        return "none (compiled into the cache on first use)"
+    try:
+        current = library_digest(ctypes.CDLL(str(path))) == source_digest()
+    except OSError:
+        current = False
+    return f"{path} ({'current' if current else 'stale: a cached build is used'})"
+
+
 def library_digest(lib: ctypes.CDLL) -> str | None:
     """The digest a drivers library reports (None when it has none)."""
     try:

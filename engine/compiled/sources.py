@@ -23,9 +23,12 @@ DRIVER_FILES = (DRIVERS_UNIT, MODEL_HEADER, "dop853_tables.c", "uk_dop853.c", "u
                 "uk_cvel.c", "uk_project.c", "uk_rank.c", "uk_rk45.c")
 #: Compilation flags of the drivers: -O2, and IEEE semantics (no contraction into fused
 #: multiply-adds, no fast-math), the flags of every model library too
-#: (constants.CFLAGS). At install time setuptools adds Python's own CFLAGS before them
-#: (-g, -fwrapv, warnings, an -O level that the -O2 here overrides).
-DRIVER_COMPILE_FLAGS = ("-O2", "-std=gnu99", "-ffp-contract=off", "-fno-fast-math")
+#: (constants.CFLAGS). At install time setuptools puts Python's own CFLAGS before them
+#: (-g, warnings, an -O level and -fwrapv, which the -O2 and -fno-wrapv here override:
+#: with -fwrapv the stepping of Example 1 took ~4% longer, as signed index arithmetic
+#: must then wrap), so that both builds compile the same code.
+DRIVER_COMPILE_FLAGS = ("-O2", "-fno-wrapv", "-std=gnu99", "-ffp-contract=off",
+                        "-fno-fast-math")
 #: Link flags of the cached build (-z defs: an unresolved symbol fails the link).
 DRIVER_LINK_FLAGS = ("-fPIC", "-shared", "-Wl,-z,defs")
 #: The preprocessor macro that carries the digest into the library (cdyn_drivers_digest()).

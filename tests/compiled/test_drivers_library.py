@@ -19,7 +19,7 @@ from cdyn.engine.compiled import drivers as drivers_module
 from cdyn.engine.compiled import sources
 from cdyn.engine.compiled.constants import CFLAGS
 from cdyn.engine.compiled.toolchain import compiler
-from tests.helpers import CDYN, PAPER_SPECS, SPECS
+from tests.helpers import CDYN, PAPER_SPECS, SPECS, cli_ok
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
@@ -122,3 +122,8 @@ def test_a_damaged_cached_library_is_removed_and_rebuilt(tmp_path, no_loaded_dri
     rebuilt = drivers_module.drivers(installed=empty)
     assert rebuilt.origin == "built" and rebuilt.path == path
     assert drivers_module.library_digest(rebuilt.lib) == drivers_module.source_digest()
+    # `cdyn cache info` counts the cached drivers build, `cdyn cache clear` removes it
+    info = cli_ok("cache", "info")
+    assert "drivers   1 cached" in info and "installed:" in info
+    assert "removed" in cli_ok("cache", "clear")
+    assert drivers_files(no_loaded_drivers) == []
