@@ -26,9 +26,12 @@ DRIVER_FILES = (DRIVERS_UNIT, MODEL_HEADER, "dop853_tables.c", "uk_dop853.c", "u
 #: (constants.CFLAGS). At install time setuptools puts Python's own CFLAGS before them
 #: (-g, warnings, an -O level and -fwrapv, which the -O2 and -fno-wrapv here override:
 #: with -fwrapv the stepping of Example 1 took ~4% longer, as signed index arithmetic
-#: must then wrap), so that both builds compile the same code.
-DRIVER_COMPILE_FLAGS = ("-O2", "-fno-wrapv", "-std=gnu99", "-ffp-contract=off",
-                        "-fno-fast-math")
+#: must then wrap), so that both builds compile the same code. -funroll-loops: the loops'
+#: trip counts (n, m, nnz) are known only at run time now; unrolled, the planar chain at
+#: N = 30 steps as fast as with its sizes compiled in (median of 7: 0.0441 s vs 0.0452 s;
+#: 0.0491 s without), and unrolling keeps each sum's order: the same numbers.
+DRIVER_COMPILE_FLAGS = ("-O2", "-funroll-loops", "-fno-wrapv", "-std=gnu99",
+                        "-ffp-contract=off", "-fno-fast-math")
 #: Link flags of the cached build (-z defs: an unresolved symbol fails the link).
 DRIVER_LINK_FLAGS = ("-fPIC", "-shared", "-Wl,-z,defs")
 #: The preprocessor macro that carries the digest into the library (cdyn_drivers_digest()).
