@@ -54,8 +54,9 @@ def fresh_cache(tmp_path, monkeypatch) -> Path:
 
 @pytest.fixture
 def fresh_library_cache(fresh_cache) -> Path:
-    """:func:`fresh_cache`, and no compiled library loaded in this process by an earlier
-    test: every library this test uses is built into, and loaded from, its own folder."""
+    """:func:`fresh_cache`, and no compiled model library loaded in this process by an
+    earlier test: every model library this test uses is built into, and loaded from, its
+    own folder (the drivers library, the same for every model, stays loaded)."""
     from cdyn.engine.compiled import library  # after collection: BLAS defaults are set
 
     library._LOADED.clear()

@@ -127,3 +127,24 @@ def test_a_damaged_cached_library_is_removed_and_rebuilt(tmp_path, no_loaded_dri
     assert "drivers   1 cached" in info and "installed:" in info
     assert "removed" in cli_ok("cache", "clear")
     assert drivers_files(no_loaded_drivers) == []
+
+
+def test_a_warm_run_hashes_no_c_source(tmp_path):
+    """A warm run loads the drivers its model library names (by digest): the sources'
+    digest is never computed in that process."""
+    import sys
+
+    cache = tmp_path / "cache"
+    cold_run(EX01, tmp_path / "a.h5", cache, "--t-end", "1")
+    probe = (
+        "import sys\n"
+        "from cdyn.cli.main import main\n"
+        f"sys.argv = ['cdyn', 'run', {str(EX01)!r}, '-o', {str(tmp_path / 'b.h5')!r}, "
+        "'--quiet', '--t-end', '1']\n"
+        "try:\n    main()\nexcept SystemExit:\n    pass\n"
+        "from cdyn.engine.compiled import drivers\n"
+        "print(drivers.source_digest.cache_info().currsize, len(drivers._LOADED),"
+        " 'sympy' in sys.modules)\n")
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "CDYN_CACHE_DIR": str(cache)})
+    assert proc.stdout.split() == ["0", "1", "False"], proc.stderr[-2000:]
