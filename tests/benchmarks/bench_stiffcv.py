@@ -114,6 +114,7 @@ def whole_process(bench, name: str):
         floors.append(timed([sys.executable, "-c", "import numpy, h5py, typer"])[0])
     w, c = statistics.median(walls), statistics.median(cv_walls)
     floor = statistics.median(floors)
+    low = min(walls) / min(cv_walls)  # the fastest runs' ratio (see start_up)
     d = np.load(out)
     s = summary["solver"]
     bench.row(f"{name}: CVODES whole process", c, "s", "", None,
@@ -122,10 +123,10 @@ def whole_process(bench, name: str):
               w <= 1.5 * c, f"ratio {w / c:.2f}; error {err:.2g}, {s['n_steps']} steps, "
               f"{s['njev']} J, integrate {s['integrate_s']:.3f} s, "
               f"replays {summary['solver'].get('audit_replays', '?')}; import floor "
-              f"{floor:.3f} s = {floor / c:.2f} x CVODES")
+              f"{floor:.3f} s = {floor / c:.2f} x CVODES; fastest runs {low:.2f}")
     bench.figures[f"stiffcv_{name}"] = {"cdyn_s": w, "cvodes_s": c, "cdyn_error": err,
                                         "cvodes_error": cv_err, "cvodes_rtol": cv_rtol,
-                                        "import_floor_s": floor}
+                                        "import_floor_s": floor, "fastest_ratio": low}
 
 
 def tight_steps(bench, name: str):
@@ -169,12 +170,18 @@ def start_up(bench):
         floor_warm.append(timed([PY, "-c", "import numpy, h5py, typer"])[0])
         warm.append(timed(cmd, env_with(warm_cache))[0])
     fc, c, fw, w = map(statistics.median, (floor_cold, cold, floor_warm, warm))
+    # The ratio of the fastest runs too: this machine's noise (a virtual machine; the floor
+    # ranged over 0.17-0.33 s at load 1 with nothing else running) only adds time, and the
+    # floor's medians moved more than cdyn's, so a ratio of medians swung over 1.5-1.9.
+    low = {"cold": min(cold) / min(floor_cold), "warm": min(warm) / min(floor_warm)}
     bench.row("import numpy, sympy, h5py (floor)", fc, "s")
-    bench.row("ex01 cold cdyn run / floor", c / fc, "", "<= 2", c / fc <= 2, f"{c:.2f} s")
+    bench.row("ex01 cold cdyn run / floor", c / fc, "", "<= 2", c / fc <= 2,
+              f"{c:.2f} s; fastest runs {low['cold']:.2f}")
     bench.row("import numpy, h5py, typer (floor)", fw, "s")
-    bench.row("ex01 warm cdyn run / floor", w / fw, "", "<= 1.5", w / fw <= 1.5, f"{w:.2f} s")
+    bench.row("ex01 warm cdyn run / floor", w / fw, "", "<= 1.5", w / fw <= 1.5,
+              f"{w:.2f} s; fastest runs {low['warm']:.2f}")
     bench.figures["stiffcv_startup"] = {"cold_s": c, "warm_s": w, "floor_cold_s": fc,
-                                        "floor_warm_s": fw}
+                                        "floor_warm_s": fw, "fastest_ratio": low}
 
 
 def rows(bench) -> None:
