@@ -705,8 +705,15 @@ def test_sweep_interrupted_is_not_an_exception_and_shutdown_holds_signals(tmp_pa
         def describe(self):
             return "probe"
 
-    with pytest.raises(KeyboardInterrupt), Probe():
-        raise Interrupted("SIGTERM")
+    # Python's own SIGINT handler, whatever this process inherited: a suite started in the
+    # background by a non-interactive shell inherits SIGINT ignored, and an ignored signal
+    # is (rightly) not raised again after the shutdown.
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt), Probe():
+            raise Interrupted("SIGTERM")
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     assert calls == ["start", "cancel", "cancel done", "close"]
 
 
