@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import h5py
@@ -110,3 +112,27 @@ def read_result(path: Path) -> dict:
         if "q_recovered" in f:
             out["q_recovered"] = f["q_recovered"][()]
     return out
+
+
+def kill_after_checkpoint(args: list, ckpt: Path, segment: int) -> None:
+    """Start `cdyn run ARGS`, wait until its checkpoint ``ckpt`` has reached ``segment``,
+    then kill -9 it (as a crashed or preempted job would end)."""
+    from cdyn.engine.io.hdf5 import open_result
+
+    proc = subprocess.Popen([CDYN, "run", *map(str, args), "-q"], stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if ckpt.exists():
+                try:
+                    with open_result(ckpt, "cdyn.checkpoint") as f:
+                        if int(f.attrs["segment"]) >= segment:
+                            break
+                except Exception:  # noqa: BLE001 (renamed under us: try again)
+                    pass
+            time.sleep(0.01)
+        assert proc.poll() is None, "the run finished before it could be killed"
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL

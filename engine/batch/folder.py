@@ -13,7 +13,7 @@ from cdyn.engine.batch.rows import read_result_row
 from cdyn.engine.batch.tasks import Task
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import TMP_PREFIX
-from cdyn.engine.io.records import fsync_dir
+from cdyn.engine.io.publish import fsync_dir
 
 
 @contextlib.contextmanager

@@ -9,7 +9,6 @@ fsync-then-rename steps, so a reader never sees a half-written file under a fina
 
 from __future__ import annotations
 
-import contextlib
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 
 from cdyn.engine.io.hdf5 import set_attrs, write_atomic
 from cdyn.engine.io.netcdf import attach, describe, make_scale
+from cdyn.engine.io.publish import fsync_dir
 
 
 def _text(value):
@@ -40,16 +40,6 @@ def read_root_attrs(path: Path, names: Iterable[str]) -> dict | None:
             return {name: _text(f.attrs[name]) for name in names if name in f.attrs}
     except (OSError, KeyError, ValueError):  # not HDF5, truncated, an unreadable attribute
         return None
-
-
-def fsync_dir(folder: Path) -> None:
-    """Make a rename in ``folder`` durable (best effort: some file systems refuse it)."""
-    with contextlib.suppress(OSError):
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
 
 
 def publish_with_attrs(stage: Path, final: Path, attrs: Mapping) -> None:

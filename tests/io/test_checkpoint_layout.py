@@ -6,18 +6,13 @@ x1 = x2^2/2 + g sin(t) written out here; the run still resumes from it.
 
 from __future__ import annotations
 
-import signal
-import subprocess
-import time
-from pathlib import Path
-
 import h5py
 import numpy as np
 import pytest
 
 from cdyn.engine.io.hdf5 import open_result
 from cdyn.engine.run.checkpoint import checkpoint_path
-from tests.helpers import CDYN, cdyn_process, write_spec
+from tests.helpers import cdyn_process, kill_after_checkpoint, write_spec
 
 xr = pytest.importorskip("xarray")
 pytest.importorskip("h5netcdf")
@@ -38,32 +33,11 @@ output: {{samples: 401}}
 EVERY = 4
 
 
-def _kill_after_checkpoint(args: list, ckpt: Path, segment: int) -> None:
-    """Start `cdyn run ARGS`, wait for checkpoint ``segment``, then kill -9 it (as a
-    crashed or preempted job would end)."""
-    proc = subprocess.Popen([CDYN, "run", *map(str, args), "-q"], stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            if ckpt.exists():
-                try:
-                    with open_result(ckpt, "cdyn.checkpoint") as f:
-                        if int(f.attrs["segment"]) >= segment:
-                            break
-                except Exception:  # noqa: BLE001 (renamed under us: try again)
-                    pass
-            time.sleep(0.01)
-        assert proc.poll() is None, "the run finished before it could be killed"
-    finally:
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-
-
 def test_checkpoint_of_a_killed_run_opens_with_xarray(tmp_path):
     spec = write_spec(tmp_path, SPEC, "ckpt.yaml")
     out = tmp_path / "out.h5"
     common = ["--backend", "python", "--checkpoint-every", EVERY]
-    _kill_after_checkpoint([spec, "-o", out, *common], checkpoint_path(out), 2)
+    kill_after_checkpoint([spec, "-o", out, *common], checkpoint_path(out), 2)
     ckpt = checkpoint_path(out)
     assert not out.exists() and ckpt.exists()
 

@@ -23,7 +23,7 @@ from cdyn.engine.compiled.toolchain import compiler
 from cdyn.engine.io.hdf5 import data_digest, open_result
 from cdyn.engine.run.simulate import RunRequest, checkpoint_path, simulate
 from cdyn.engine.spec.document import load_spec_text
-from tests.helpers import CDYN, cdyn_process, write_spec
+from tests.helpers import CDYN, cdyn_process, kill_after_checkpoint, write_spec
 
 needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
@@ -119,27 +119,6 @@ def test_provenance_records_input_hash_versions_platform_command(tmp_path):
     assert json.loads(a["input"])["cdyn_version"]
 
 
-def _kill_after_checkpoint(args: list, ckpt: Path, segment: int) -> None:
-    """Start `cdyn run ARGS`, wait for checkpoint ``segment``, then kill -9 it."""
-    proc = subprocess.Popen([CDYN, "run", *map(str, args), "-q"], stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            if ckpt.exists():
-                try:
-                    with open_result(ckpt, "cdyn.checkpoint") as f:
-                        if int(f.attrs["segment"]) >= segment:
-                            break
-                except Exception:  # noqa: BLE001 (renamed under us: try again)
-                    pass
-            time.sleep(0.01)
-        assert proc.poll() is None, "the run finished before it could be killed"
-    finally:
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    assert proc.returncode == -signal.SIGKILL
-
-
 @needs_cc
 @pytest.mark.parametrize("backend, t_end, every", [("python", 40, 4), ("compiled", 4000, 400)])
 def test_resume_after_kill9_is_bit_identical(tmp_path, backend, t_end, every):
@@ -150,7 +129,7 @@ def test_resume_after_kill9_is_bit_identical(tmp_path, backend, t_end, every):
     common = ["--backend", backend, "--checkpoint-every", every]
     cdyn_run(spec, "-o", ref, *common)
     assert not checkpoint_path(ref).exists()  # removed once the result holds everything
-    _kill_after_checkpoint([spec, "-o", out, *common], checkpoint_path(out), 3)
+    kill_after_checkpoint([spec, "-o", out, *common], checkpoint_path(out), 3)
     assert not out.exists()
     with open_result(checkpoint_path(out), "cdyn.checkpoint") as f:
         resumed_at = float(f.attrs["t"])
@@ -176,7 +155,7 @@ def test_resume_refuses_a_checkpoint_of_another_input(tmp_path):
     spec = spec_file(tmp_path, t_end=40)
     out = tmp_path / "out.h5"
     common = ["--backend", "python", "--checkpoint-every", 4]
-    _kill_after_checkpoint([spec, "-o", out, *common], checkpoint_path(out), 1)
+    kill_after_checkpoint([spec, "-o", out, *common], checkpoint_path(out), 1)
     res = cdyn_run(spec, "-o", out, *common, "--resume", "--set", "k1=2", check=2)
     assert "was written for another input" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
