@@ -5,6 +5,9 @@ codes; and :class:`Unsupported`, the one way any of them says the backend does n
 
 from __future__ import annotations
 
+from cdyn.engine.contract.formulations import compiled_formulations
+from cdyn.engine.contract.methods import compiled_methods
+
 #: Bump when the generated code changes meaning (part of the cache key).
 #: 8: the work W of the energy balance as a state (CDYN_NW); 9: the run struct with both
 #: the balance's work_scale and the stepping timer's step_s (after the rank fields); 10: the
@@ -23,9 +26,9 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-std=gnu99", "-ffp-contract=off", "-fno-fa
 #: velocities in C, and its dependent set is chosen by the Python formulation object at
 #: the start and at each restart; projection moves each accepted step's end and each
 #: sample onto the constraint manifold in C, csrc/uk_project.c).
-FORMULATIONS = {"standard": 0, "baumgarte": 1, "constraint-velocity": 2, "projection": 3}
-#: Methods each formulation runs with in C.
-METHODS = ("DOP853", "RK45", "Radau")
+FORMULATIONS = compiled_formulations()
+#: Methods each formulation runs with in C (the records with a C entry).
+METHODS = compiled_methods()
 FORMULATION_METHODS = dict.fromkeys(FORMULATIONS, METHODS)
 #: Target wall time of one chunk of steps (the signal / wall-time check interval).
 CHUNK_SECONDS = 0.1

@@ -39,6 +39,7 @@ from cdyn.engine.compiled.library import (
     ptr,
     rank_fields,
 )
+from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
 from cdyn.engine.integrate.driver import Driver
@@ -46,9 +47,10 @@ from cdyn.engine.integrate.trajectory import CauseKind, FailureCause, Trajectory
 from cdyn.engine.interrupts import Interrupted
 from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError
 
-#: Steps of the first chunk (DOP853; Radau's steps cost more); later chunks adapt to
-#: CHUNK_SECONDS between these bounds.
-FIRST_CHUNK_STEPS = {"DOP853": 1000, "RK45": 2000, "Radau": 100}
+#: Steps of the first chunk (each method's record: Radau's steps cost more); later chunks
+#: adapt to CHUNK_SECONDS between these bounds.
+FIRST_CHUNK_STEPS = {name: m.first_chunk_steps for name, m in METHOD_RECORDS.items()
+                     if m.c_entry is not None}
 MIN_CHUNK_STEPS, MAX_CHUNK_STEPS = 10, 10**6
 #: A kept, degraded dependent set is handed back again when its ratio halves.
 KEPT_SET_RATIO_FACTOR = 0.5

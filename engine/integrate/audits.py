@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.integrate.diagnosis import state_diagnosis
 from cdyn.engine.integrate.driver import integrate_python
@@ -37,9 +38,11 @@ AUDIT_MAX_REPLAYS = 8
 AUDIT_FAR_FACTOR = 10.0
 #: The rank audit needs this many samples (its reference intervals lie two away).
 AUDIT_MIN_SAMPLES = 6
-#: Length of the stability interval on the negative real axis, |h lambda| (Hairer-Wanner):
-#: a step size pinned near it means the step is limited by stability, not accuracy.
-STABILITY_BOUNDARY = {"RK45": 3.3, "DOP853": 6.0}
+#: Length of the stability interval on the negative real axis, |h lambda| (Hairer-Wanner;
+#: each explicit method's record, contract.methods): a step size pinned near it means the
+#: step is limited by stability, not accuracy.
+STABILITY_BOUNDARY = {name: m.stability_radius for name, m in METHOD_RECORDS.items()
+                      if m.stability_radius is not None}
 #: An explicit run is flagged stiff-bound when the median h*rho(J)/boundary exceeds this.
 STIFF_BOUND_FRACTION = 0.35
 #: The stiffness check needs this many accepted steps.

@@ -23,7 +23,7 @@ import numpy as np
 
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.integrate.diagnosis import near_singularity
-from cdyn.engine.integrate.methods import EXPLICIT_RK, IMPLICIT, fd_jacobian, solver_class
+from cdyn.engine.integrate.methods import EXPLICIT, IMPLICIT, fd_jacobian, solver_class
 from cdyn.engine.integrate.trajectory import CauseKind, FailureCause, Trajectory, WorkLimit
 from cdyn.engine.interrupts import Interrupted, as_interrupted, clear_pending
 from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError, SingularMassError
@@ -268,7 +268,7 @@ class PythonDriver(Driver):
 
     def _resync(self, solver, t, y):
         """The solver with its state corrected to ``y`` after a step (projection)."""
-        if self.method in EXPLICIT_RK or self.method == "Radau":
+        if self.method in EXPLICIT or self.method == "Radau":
             # Re-sync in place: the state and its derivative (RK's FSAL stage, Radau's
             # f); the step size and Radau's Jacobian are kept.
             solver.y = y

@@ -10,15 +10,17 @@ from collections.abc import Callable
 
 import numpy as np
 
-#: `simulate.method` names of scipy solver classes ("auto" is resolved by
-#: :func:`choose_method`). DOP853, RK45 and Radau also have C ports with the same step
-#: control (engine/compiled/csrc; compiled.constants.METHODS), which the compiled backend
-#: runs; BDF and LSODA run on the Python backend only.
-METHODS = ("DOP853", "RK45", "Radau", "BDF", "LSODA")
-#: Explicit Runge-Kutta methods: their state can be corrected in place after a step.
-EXPLICIT_RK = ("DOP853", "RK45")
+from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
+from cdyn.engine.contract.methods import explicit_methods, implicit_methods
+
+#: `simulate.method` names of the methods with a scipy solver class ("auto" is resolved
+#: by :func:`choose_method`); the records of cdyn.engine.contract.methods say which also
+#: have a C port (the compiled backend runs those).
+METHODS = tuple(name for name, m in METHOD_RECORDS.items() if m.scipy_class is not None)
+#: Explicit methods.
+EXPLICIT = explicit_methods()
 #: Methods that use a Jacobian.
-IMPLICIT = ("Radau", "BDF", "LSODA")
+IMPLICIT = implicit_methods()
 #: `auto` picks an implicit method when stiffness ratio * horizon exceeds this.
 STIFFNESS_THRESHOLD = 1e4
 #: ... and the eigenvalue spread max|lambda| / min nonzero |lambda| exceeds this (fast
@@ -34,7 +36,7 @@ def solver_class(method: str):
 
     if method not in METHODS:
         raise KeyError(method)
-    return getattr(scipy.integrate, method)
+    return getattr(scipy.integrate, METHOD_RECORDS[method].scipy_class)
 
 
 def fd_jacobian(rhs: Callable, t: float, y: np.ndarray) -> np.ndarray:

@@ -8,12 +8,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-#: Integration methods accepted by `simulate.method` (the run engine's registry matches).
-METHOD_NAMES = ("DOP853", "RK45", "Radau", "BDF", "LSODA", "auto")
-#: Formulations accepted by `simulate.formulation` (the run engine's registry matches);
-#: ``auto`` (the default) is `projection` for a constrained system, else `standard`
-#: (cdyn.engine.formulations.choice).
-FORMULATION_NAMES = ("auto", "standard", "constraint-velocity", "projection", "baumgarte")
+from cdyn.engine.contract.formulations import formulation_names
+from cdyn.engine.contract.methods import method_names
+
+#: Integration methods accepted by `simulate.method`: the records of
+#: cdyn.engine.contract.methods, then ``auto``.
+METHOD_NAMES = method_names()
+#: Formulations accepted by `simulate.formulation` (the records of
+#: cdyn.engine.contract.formulations); ``auto`` (the default) is `projection` for a
+#: constrained system, else `standard` (cdyn.engine.formulations.choice).
+FORMULATION_NAMES = formulation_names()
 #: Backends accepted by `simulate.backend` (:mod:`cdyn.engine.compiled.constants` says when
 #: `compiled` applies).
 BACKEND_NAMES = ("auto", "python", "compiled")

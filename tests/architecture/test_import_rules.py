@@ -21,6 +21,7 @@ PACKAGES = {"engine": "cdyn.engine", "cli": "cdyn.cli"}
 #: The stages from the bottom up. A module may import its own package and the packages
 #: below it, never one above (docs/architecture.md, "Import rules").
 LAYERS = (
+    ("cdyn.engine.contract",),
     ("cdyn.engine", "cdyn.engine.errors", "cdyn.engine.interrupts"),
     ("cdyn.engine.io",),
     ("cdyn.engine.spec",),
