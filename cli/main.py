@@ -275,6 +275,7 @@ def workprecision(
         from cdyn.engine.analysis import workprecision as wp
         from cdyn.engine.errors import UsageError
         from cdyn.engine.figures import workprecision as wp_figure
+        from cdyn.engine.io.output_guard import refuse_input_as_output
         from cdyn.engine.spec.analysis_sections import MAX_REPEAT, tolerance_list_problem
 
         # Bad values of each of these were an internal error, a hang or a wrong success.
@@ -291,6 +292,9 @@ def workprecision(
                              f"{MAX_REFERENCE_DIGITS}, got {reference_digits}")
         wp_figure.check_flags(plot, work)  # before the runs, not after them
         spec = _load(spec_path, set_)
+        # Before the study: neither file may be the spec, nor the two one file.
+        refuse_input_as_output(output, [spec.source], "-o")
+        refuse_input_as_output(plot, [spec.source, output], "--plot")
         cfg = spec.workprecision
 
         def split(text, key, default):
@@ -450,6 +454,9 @@ def batch(
 
         if task not in TASK_KINDS:
             raise UsageError(f"--task: expected one of {', '.join(TASK_KINDS)}, got '{task}'")
+        from cdyn.engine.io.output_guard import refuse_input_as_output
+
+        refuse_input_as_output(output, spec_paths, "-o")
         specs = [_load(p, set_) for p in spec_paths]
         tasks = batch_tasks(specs, _parse_sets(set_), kind=task)
         outcome = run_sweep(tasks, output, make_executor(workers, scheduler, worker_init),

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from cdyn.engine.api.loading import OverrideValue, SpecLike, WarnFn, as_spec
+from cdyn.engine.io.output_guard import refuse_input_as_output
 
 if TYPE_CHECKING:
     from cdyn.engine.spec.document import Spec
@@ -144,6 +145,7 @@ def equilibria(spec: SpecLike, overrides: Mapping[str, OverrideValue] | None = N
     from cdyn.engine.analysis.classify import analyze, public
 
     loaded = as_spec(spec, overrides, warn)
+    refuse_input_as_output(output, [loaded.source], "-o")  # before the search, not after
     options = None
     if verify or verify_horizon is not None:
         from cdyn.engine.analysis.verify import HORIZON_CAP_MULTIPLE, VerifyOptions

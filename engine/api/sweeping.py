@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 from cdyn.engine.api.loading import OverrideValue, SpecLike, WarnFn, as_spec, override_strings
 from cdyn.engine.errors import UsageError
+from cdyn.engine.io.output_guard import refuse_input_as_output
 
 if TYPE_CHECKING:
     from cdyn.engine.batch.report import SweepOutcome
@@ -146,6 +147,7 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
     sets = override_strings(overrides)
     loaded = as_spec(spec, overrides, warn)
     folder = Path(output) if output is not None else Path("outputs") / f"{loaded.name}-sweep"
+    refuse_input_as_output(folder, [loaded.source], "-o")
     plan = make_plan(loaded, grid=variable_flags(grid, "grid"),
                      random=variable_flags(random, "random"),
                      initial=variable_flags(initial, "initial"), samples=samples, seed=seed,

@@ -58,6 +58,7 @@ from cdyn.engine.figures import (
     run_plots,
     stability_map,
 )
+from cdyn.engine.io.output_guard import refuse_input_as_output
 
 PlotFn = Callable[[list[Path], Path, dict[str, str]], str]
 
@@ -112,6 +113,7 @@ def draw(name: str, inputs: list[Path], output: Path, options: dict[str, str]) -
         raise UsageError(f"plot: unknown plot '{name}' (see cdyn plot --list)") from None
     if not inputs:
         raise UsageError(f"plot {name}: no input files given")
+    refuse_input_as_output(output, inputs, "-o")
     return fn([Path(p) for p in inputs], Path(output), dict(options))
 
 

@@ -28,6 +28,7 @@ from cdyn.engine.figures import mechanism
 from cdyn.engine.figures._common import load_run, new_figure
 from cdyn.engine.figures.movie_files import FORMATS, NO_FFMPEG, MovieFile, ffmpeg_program
 from cdyn.engine.figures.run_panels import with_unit
+from cdyn.engine.io.output_guard import refuse_input_as_output
 from cdyn.engine.io.records import read_root_attrs
 from cdyn.engine.spec.draw_section import DrawOptions
 
@@ -97,6 +98,7 @@ def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
         A malformed ``draw`` section in the result's spec.
     """
     output = Path(output)
+    refuse_input_as_output(output, [result], "-o")
     _check_output(output)
     if not (0 < playback.fps <= MAX_FPS) or not math.isfinite(playback.fps):
         raise UsageError(f"{COMMAND}: --fps: expected a number in (0, {MAX_FPS}], got "

@@ -87,6 +87,20 @@ def write_atomic(path: Path, fill, check=None) -> None:
             f.flush()
 
 
+def root_format(path: Path) -> str | None:
+    """The root ``format`` attribute of an HDF5 file (``"cdyn.run"``,
+    ``"cdyn.checkpoint"``, ...), None when ``path`` is not a readable HDF5 file or has none.
+    Never raises: it only tells whose a file is (a writer may replace only its own)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            value = f.attrs.get("format")
+            return None if value is None else _text(value)
+    except (OSError, ValueError):
+        return None
+
+
 def _text(value) -> str:
     return value.decode() if isinstance(value, bytes) else str(value)
 

@@ -19,7 +19,14 @@ import numpy as np
 from cdyn.engine.errors import UsageError
 from cdyn.engine.integrate.trajectory import Trajectory, WorkLimit
 from cdyn.engine.interrupts import Interrupted, clear_pending
-from cdyn.engine.io.hdf5 import _text, open_result, set_attrs, write_atomic, write_dataset
+from cdyn.engine.io.hdf5 import (
+    _text,
+    open_result,
+    root_format,
+    set_attrs,
+    write_atomic,
+    write_dataset,
+)
 from cdyn.engine.io.netcdf import attach, describe, label_scale, make_scale
 from cdyn.engine.spec.options import SimulateOptions
 
@@ -56,6 +63,32 @@ def checkpoint_path(output: Path) -> Path:
     """The checkpoint file of a result: ``<stem>.checkpoint.h5`` next to it."""
     output = Path(output)
     return output.with_name(f"{output.stem}.checkpoint.h5")
+
+
+def is_checkpoint(path: Path) -> bool:
+    """Whether ``path`` is a cdyn checkpoint (its root ``format`` marker), the only kind of
+    file a checkpointed run may replace or delete at its checkpoint name."""
+    return root_format(path) == CHECKPOINT_FORMAT
+
+
+def refuse_foreign_checkpoint_file(path: Path) -> None:
+    """Refuse a checkpointed run whose checkpoint name holds a file cdyn did not write as
+    a checkpoint (an earlier result written with ``-o x.checkpoint.h5``, or any other
+    file): the run would overwrite it with a checkpoint and then delete it.
+
+    Raises
+    ------
+    UsageError
+        Names the file; nothing has been written.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"--checkpoint-every: the checkpoint name {path} is a folder; "
+                         "choose another -o")
+    if path.exists() and not is_checkpoint(path):
+        raise UsageError(f"--checkpoint-every: {path} exists and is not a cdyn checkpoint "
+                         "(a checkpointed run writes its checkpoint there and deletes it at "
+                         "the end); move it or choose another -o")
 
 
 

@@ -32,12 +32,19 @@ from cdyn.engine.integrate.methods import IMPLICIT, choose_method
 from cdyn.engine.integrate.trajectory import Trajectory, output_times
 from cdyn.engine.interrupts import Interrupted, clear_pending, raising
 from cdyn.engine.io.hdf5 import ArraySpool, preload
+from cdyn.engine.io.output_guard import refuse_input_as_output
 from cdyn.engine.io.versions import platform_text
 from cdyn.engine.numeric.dynamics import ConstrainedDynamics, DynamicsError, RankCalibration
 from cdyn.engine.numeric.initial import consistent_initial_state
 from cdyn.engine.run import stream as streaming
 from cdyn.engine.run.backends import Backend, make_backend, select_backend
-from cdyn.engine.run.checkpoint import Checkpoint, checkpoint_path, integrate_segments
+from cdyn.engine.run.checkpoint import (
+    Checkpoint,
+    checkpoint_path,
+    integrate_segments,
+    is_checkpoint,
+    refuse_foreign_checkpoint_file,
+)
 from cdyn.engine.run.postprocess import post_process, residual_check
 from cdyn.engine.run.request import RunRequest, RunResult, input_digest, resolve_options
 from cdyn.engine.run.result_file import write_result
@@ -148,6 +155,13 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
     """
     output = Path(output) if output is not None else Path("outputs") / f"{spec.name}.h5"
     checkpoint = _checkpoint(output, checkpoint_every, resume)
+    # Before any work: the result (and the checkpoint) must not overwrite the spec, and a
+    # checkpoint name may only hold a checkpoint (an earlier result there would be
+    # overwritten and then deleted).
+    refuse_input_as_output(output, [spec.source], "-o")
+    if checkpoint is not None:
+        refuse_input_as_output(checkpoint.path, [spec.source], "--checkpoint-every")
+        refuse_foreign_checkpoint_file(checkpoint.path)
     # Signals outside the integration (derivation, write) abort cleanly: the write's
     # temporary is removed and an earlier result stays (Python's default SIGTERM would
     # leave the temporary behind and skip every `finally`).
@@ -172,8 +186,9 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
         except Interrupted as exc:
             clear_pending()
             raise exc.at(stage) from None
-    if checkpoint is not None and traj.status == "ok":
+    if checkpoint is not None and traj.status == "ok" and is_checkpoint(checkpoint.path):
         # The result holds everything the checkpoint did: a later --resume starts afresh.
+        # Only a checkpoint is removed (whatever else appeared at its name meanwhile stays).
         with contextlib.suppress(OSError):
             checkpoint.path.unlink()
     return RunResult(traj.status, traj.message, sim.exit_code, output, summary, traj.limit,
