@@ -6,8 +6,10 @@ The energy balance (models with a potential or a kinetic energy): E = q_dot^T M 
 + V at the samples, the work W the integrator carried as a state (the power of every force
 but -dV/dq, constraint forces included, with the explicit rates of M and V), and
 B = E - E(t0) - W, which vanishes along the true motion. ``max_abs_energy_balance`` is
-max |B|; ``max_rel_energy_balance`` is max |B| / (max |E| + max |W|) over the run (the
-size of the energy terms that are balanced; 0 when both vanish)."""
+max |B|; ``max_rel_energy_balance`` is max |B| / (max T + max |V - V(0)| + max |W|), and
+``max_rel_drift_<name>`` is max |I - I(0)| / (the change the visited range of states
+would cause in I): each relative to the motion's own size of the quantity
+(:mod:`cdyn.engine.run.relative_scales` says why and how)."""
 
 from __future__ import annotations
 
@@ -18,11 +20,13 @@ from cdyn.engine.numeric.dynamics import ConstrainedDynamics, DynamicsError
 from cdyn.engine.numeric.initial import project
 from cdyn.engine.numeric.interface import NumericModel
 from cdyn.engine.run.drift import GrowthFit
+from cdyn.engine.run.relative_scales import RelativeScales, relative
 
 
 def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
                   residuals=None, growth: dict | None = None,
-                  energy0: float | None = None) -> dict:
+                  energy0: float | None = None,
+                  scales: RelativeScales | None = None, offset: int = 0) -> dict:
     """Residuals, invariants, the energy balance, requested extras and drift metrics at
     the samples.
 
@@ -33,7 +37,10 @@ def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
     samples at once (the compiled backend's); without it they are evaluated one by one.
     ``growth`` (name -> GrowthFit) is updated with this block's residuals and drifts when
     given (the streamed caller fits across blocks); else the growth exponents are fitted
-    here and added to the metrics."""
+    here and added to the metrics. ``scales`` likewise gathers the relative metrics'
+    scales across blocks (:func:`relative_metrics` turns them into metrics; ``offset`` is
+    the run's index of this block's first sample); without it the relative metrics are
+    computed here."""
     n, h = model.n, model.h
     p = dynamics.p
     N = len(traj.t)
@@ -83,14 +90,16 @@ def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
         if arr.shape[1] and N:
             metrics[f"max_abs_{key}"] = float(np.max(np.abs(arr)))
             metrics[f"final_abs_{key}"] = float(np.max(np.abs(arr[-1])))
-    for j, name in enumerate(model.invariant_names):
-        if N:
-            ref = inv[0, j]
-            metrics[f"max_rel_drift_{name}"] = float(
-                np.max(np.abs(inv[:, j] - ref)) / max(abs(ref), 1.0))
-    if "energy_balance" in data and N:
-        metrics.update(balance_metrics(_max_abs(data["energy_balance"]),
-                                       _max_abs(data["energy"]), _max_abs(data["work"])))
+    own_scales = scales is None
+    if own_scales:
+        scales = RelativeScales(n, len(model.invariant_names), N)
+    if N:
+        update_scales(scales, model, p, t, q, q_dot, data, residuals,
+                      scales.rows(offset, N))
+    if own_scales and N:
+        metrics.update(relative_metrics(
+            scales, model.invariant_names, np.max(np.abs(inv - inv[0]), axis=0),
+            inv[0], _max_abs(data["energy_balance"]) if "energy_balance" in data else None))
     if N:
         own = growth is None
         if own:
@@ -103,12 +112,44 @@ def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
 
 
 
-def balance_metrics(max_B: float, max_E: float, max_W: float) -> dict:
-    """``max_abs_energy_balance`` (max |B|) and ``max_rel_energy_balance`` (max |B| /
-    (max |E| + max |W|); 0 when E and W vanish throughout, and so does B)."""
-    scale = max_E + max_W
+def update_scales(scales: RelativeScales, model: NumericModel, p, t, q, q_dot, data: dict,
+                  residuals, rows: np.ndarray) -> None:
+    """Add a block of samples to the relative metrics' scales: T = q_dot^T M q_dot / 2
+    beside E and W at ``rows``, and the invariants' gradients there."""
+    if "energy" in data:
+        kinetic = np.array([0.5 * q_dot[i] @ model.mass_matrix(t[i], q[i], p) @ q_dot[i]
+                            for i in rows])
+        e0 = scales.energy0 if scales.energy0 is not None else \
+            float(data["energy"][0] - data["energy_balance"][0] - data["work"][0])
+        scales.update_energy(kinetic, data["energy"][rows], data["work"][rows], e0)
+    if model.invariant_names:
+        if residuals is not None:
+            def invariants(ts, qs, q_dots):
+                return residuals(ts, qs, q_dots, p)[2]
+        else:
+            def invariants(ts, qs, q_dots):
+                return np.array([model.invariants(ts[k], qs[k], q_dots[k], p)
+                                 for k in range(len(ts))])
+        scales.update_invariants(t, q, q_dot, invariants, rows)
+
+
+def relative_metrics(scales: RelativeScales, names, max_drift, first, max_B) -> dict:
+    """``max_rel_drift_<name>`` of each invariant (max |I - I(0)| over its scale; over
+    max(|I(0)|, 1) for a run at rest, whose visited range is empty) and, with ``max_B``,
+    the energy balance's two metrics."""
+    out = {f"max_rel_drift_{name}": relative(float(max_drift[j]), scales.invariant_scale(j),
+                                             max(abs(float(first[j])), 1.0))
+           for j, name in enumerate(names)}
+    if max_B is not None:
+        out.update(balance_metrics(max_B, scales.energy_scale()))
+    return out
+
+
+def balance_metrics(max_B: float, scale: float) -> dict:
+    """``max_abs_energy_balance`` (max |B|) and ``max_rel_energy_balance`` (max |B| over
+    the energy scale max T + max |V - V(0)| + max |W|; over 1 for a run at rest)."""
     return {"max_abs_energy_balance": max_B,
-            "max_rel_energy_balance": max_B / scale if scale > 0 else 0.0}
+            "max_rel_energy_balance": relative(max_B, scale)}
 
 
 def _max_abs(x: np.ndarray) -> float:

@@ -14,11 +14,13 @@ from cdyn.engine.io.hdf5 import ArraySpool
 from cdyn.engine.numeric.dynamics import ConstrainedDynamics
 from cdyn.engine.numeric.interface import NumericModel
 from cdyn.engine.run.postprocess import (
-    balance_metrics,
+    _max_abs,
     growth_fits,
     growth_metrics,
     post_process,
+    relative_metrics,
 )
+from cdyn.engine.run.relative_scales import RelativeScales
 
 #: A run streams its samples through disk above this many output times: measured peak RSS
 #: grew by ~400 MB per 10^6 samples (n = 2) when every sample was a Python list entry of
@@ -127,13 +129,15 @@ def post_process_streamed(spec, model: NumericModel, dynamics: ConstrainedDynami
     out: dict = {}
     metrics: dict = {}
     ref = None
-    extremes = np.zeros(3)  # max |B|, max |E|, max |W| so far
+    max_B = 0.0  # max |B| so far
+    scales = RelativeScales(model.n, len(model.invariant_names), N)
     growth = growth_fits(model, float(traj.t[0]), float(traj.t[N - 1])) if N else {}
     for a in range(0, N, STREAM_BLOCK_ROWS):
         b = min(N, a + STREAM_BLOCK_ROWS)
         part = Trajectory(t=traj.t[a:b], q=traj.q[a:b], q_dot=traj.q_dot[a:b],
                           work=traj.work[a:b] if len(traj.work) else [])
-        chunk = post_process(spec, model, dynamics, part, residuals, growth, energy0)
+        chunk = post_process(spec, model, dynamics, part, residuals, growth, energy0, scales,
+                             offset=a)
         for key, value in chunk.pop("metrics").items():
             if key.startswith("max_abs_"):
                 metrics[key] = max(metrics.get(key, value), value)
@@ -142,15 +146,13 @@ def post_process_streamed(spec, model: NumericModel, dynamics: ConstrainedDynami
         if "energy" in chunk:
             if energy0 is None:  # E at the run's first sample, as in memory
                 energy0 = float(chunk["energy"][0])
-            extremes = np.fmax(extremes, [np.max(np.abs(chunk[k])) for k in
-                                          ("energy_balance", "energy", "work")])
+            max_B = max(max_B, _max_abs(chunk["energy_balance"]))
         inv = chunk["invariants"]
         if ref is None:
             ref = inv[0].copy()
-        for j, name in enumerate(model.invariant_names):
-            key = f"max_rel_drift_{name}"
-            value = float(np.max(np.abs(inv[:, j] - ref[j])) / max(abs(ref[j]), 1.0))
-            metrics[key] = max(metrics.get(key, value), value)
+            max_drift = np.zeros(len(ref))
+        if len(ref):
+            max_drift = np.fmax(max_drift, np.max(np.abs(inv - ref), axis=0))
         for key, arr in chunk.items():
             arr = np.asarray(arr, dtype=float)
             if arr.ndim == 2 and arr.shape[1] == 0:
@@ -160,8 +162,9 @@ def post_process_streamed(spec, model: NumericModel, dynamics: ConstrainedDynami
                 out[key] = ArraySpool(1 if arr.ndim == 1 else arr.shape[1], STREAM_BLOCK_ROWS)
             out[key].extend(arr)
     metrics.update(growth_metrics(growth))
-    if model.has_energy and N:
-        metrics.update(balance_metrics(*map(float, extremes)))
+    if N:
+        metrics.update(relative_metrics(scales, model.invariant_names, max_drift, ref,
+                                        max_B if model.has_energy else None))
     out["metrics"] = metrics
     return out
 

@@ -1,0 +1,142 @@
+"""The scales the relative metrics divide by: each the motion's own size of the quantity.
+
+A relative figure whose reference is near zero reads as a failure: the double pendulum
+released at 90 degrees has E(0) = 0, and max |B| / (max |E| + max |W|) printed 1.000 on a
+run whose balance stayed at 8e-9 (E itself stays at 1e-9 all along). Dividing by
+max(|I(0)|, 1) instead has the same trap for an invariant that starts at zero (angular
+momentum from rest) and makes the figure depend on the units chosen. The scales here are
+made of what the motion does, in the quantity's own units:
+
+- the energy balance B = E - E(0) - W is relative to
+  ``max T + max |V - V(0)| + max |W|``: the kinetic energy reached, the range of the
+  potential part V = E - T, and the work done; each a size of the energy actually
+  exchanged;
+- the drift of an invariant I(t, q, q_dot) is relative to
+  ``sum_j max |dI/dy_j| * (max y_j - min y_j)`` over the state y = (q, q_dot): to first
+  order, how much I would change over the range of states the run visited if it were not
+  conserved (the pendulum's energy: m g times the height range plus the kinetic range).
+
+The state's range is taken over every sample; T and the gradients at about
+:data:`SCALE_SAMPLES` samples of the whole run (every k-th by its index in the run, the
+last included), so that their cost stays a small fraction of the post-processing at any
+sample count, and a run post-processed block by block (streamed) picks the same samples
+as one held in memory: its metrics are bit-identical.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+#: Samples of a run at which the scales' ingredients are evaluated (the kinetic energy
+#: needs M at each, the invariant gradient 2n + 1 invariant evaluations).
+SCALE_SAMPLES = 64
+#: Relative finite-difference step of the invariant gradients (a scale needs no more than
+#: a few digits).
+GRADIENT_RELATIVE_STEP = 1e-6
+
+
+class RelativeScales:
+    """The running ingredients of the scales, block by block of samples.
+
+    Parameters
+    ----------
+    n : int
+        Coordinates.
+    n_invariants : int
+    total_samples : int
+        Samples of the whole run (the blocks' rows are numbered across it).
+    """
+
+    def __init__(self, n: int, n_invariants: int, total_samples: int):
+        self.n = n
+        #: every stride-th sample of the run (and its last) is evaluated
+        self.stride = max(1, -(-max(total_samples - 1, 1) // (SCALE_SAMPLES - 1)))
+        self.total_samples = total_samples
+        self.kinetic_max = 0.0
+        self.potential_range = 0.0
+        self.work_max = 0.0
+        self.kinetic0: float | None = None
+        self.energy0: float | None = None
+        #: max |dI_k/dy_j| so far, shape (n_invariants, 2n), and y's range.
+        self.gradient_max = np.zeros((n_invariants, 2 * n))
+        self.y_min = np.full(2 * n, np.inf)
+        self.y_max = np.full(2 * n, -np.inf)
+
+    def rows(self, offset: int, count: int) -> np.ndarray:
+        """The rows of a block of ``count`` samples, starting at the run's sample
+        ``offset``, at which T and the gradients are evaluated."""
+        index = np.arange(offset, offset + count)
+        keep = (index % self.stride == 0) | (index == self.total_samples - 1)
+        return np.flatnonzero(keep)
+
+    def update_energy(self, kinetic: np.ndarray, energy: np.ndarray, work: np.ndarray,
+                      energy0: float) -> None:
+        """Add samples of T = q_dot^T M q_dot / 2, E and W (any subset of the run's
+        samples, in time order; the run's first sample must come first)."""
+        kinetic = np.asarray(kinetic, dtype=float)
+        if not len(kinetic):
+            return
+        if self.kinetic0 is None:
+            self.kinetic0, self.energy0 = float(kinetic[0]), float(energy0)
+        potential_change = (np.asarray(energy, dtype=float) - self.energy0) \
+            - (kinetic - self.kinetic0)
+        self.kinetic_max = float(np.nanmax([self.kinetic_max, *np.abs(kinetic)]))
+        self.potential_range = float(np.nanmax([self.potential_range,
+                                                *np.abs(potential_change)]))
+        self.work_max = float(np.nanmax([self.work_max,
+                                         *np.abs(np.asarray(work, dtype=float))]))
+
+    def update_invariants(self, t: np.ndarray, q: np.ndarray, q_dot: np.ndarray,
+                          invariants: Callable[[np.ndarray, np.ndarray, np.ndarray],
+                                               np.ndarray], rows: np.ndarray) -> None:
+        """Add a block of samples: the state's range over all of them, and the invariant
+        gradient (forward differences) at ``rows`` of them.
+
+        Parameters
+        ----------
+        t : array, shape (N,)
+        q, q_dot : array, shape (N, n)
+        invariants : callable
+            ``(t (K,), q (K, n), q_dot (K, n)) -> (K, n_invariants)``, all rows at once.
+        rows : array of int
+            From :meth:`rows`.
+        """
+        if not len(t) or not self.gradient_max.shape[0]:
+            return
+        y = np.hstack([q, q_dot])
+        self.y_min = np.fmin(self.y_min, np.nanmin(y, axis=0))
+        self.y_max = np.fmax(self.y_max, np.nanmax(y, axis=0))
+        if not len(rows):
+            return
+        width = 2 * self.n
+        base_y = y[rows]
+        steps = GRADIENT_RELATIVE_STEP * np.maximum(1.0, np.abs(base_y))  # (K, 2n)
+        # one call: the K base states, then for each j the K states with y_j moved
+        stacked = np.repeat(base_y[None, :, :], width + 1, axis=0)  # (2n+1, K, 2n)
+        for j in range(width):
+            stacked[j + 1, :, j] += steps[:, j]
+        flat = stacked.reshape(-1, width)
+        times = np.tile(np.asarray(t, dtype=float)[rows], width + 1)
+        values = np.asarray(invariants(times, flat[:, :self.n], flat[:, self.n:]),
+                            dtype=float).reshape(width + 1, len(rows), -1)
+        with np.errstate(invalid="ignore", over="ignore"):
+            gradient = (values[1:] - values[0][None]) / steps.T[:, :, None]  # (2n, K, ninv)
+        finite = np.where(np.isfinite(gradient), np.abs(gradient), 0.0)
+        self.gradient_max = np.maximum(self.gradient_max, finite.max(axis=1).T)
+
+    def invariant_scale(self, k: int) -> float:
+        """sum_j max |dI_k/dy_j| * range(y_j) (0 before any sample)."""
+        span = np.where(np.isfinite(self.y_max - self.y_min), self.y_max - self.y_min, 0.0)
+        return float(np.sum(self.gradient_max[k] * span))
+
+    def energy_scale(self) -> float:
+        """max T + max |V - V(0)| + max |W|."""
+        return self.kinetic_max + self.potential_range + self.work_max
+
+
+def relative(value: float, scale: float, fallback: float = 1.0) -> float:
+    """``value / scale``, or ``value / fallback`` when the scale vanishes (a run at rest:
+    nothing moved, so the motion gives no size to measure against)."""
+    return value / scale if scale > 0 else value / fallback
