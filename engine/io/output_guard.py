@@ -28,6 +28,20 @@ def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
     return a.resolve() == b.resolve()
 
 
+def refuse_folder_as_output(output: str | os.PathLike | None, flag: str) -> None:
+    """Raise when ``output`` is an existing folder (``-o .`` failed only at the end of the
+    run, as "Device or resource busy").
+
+    Raises
+    ------
+    UsageError
+        Names the flag and the folder.
+    """
+    if output is not None and Path(output).is_dir():
+        raise UsageError(f"{flag}: {output} is a folder; give a file name (e.g. "
+                         f"{Path(output) / 'result.h5'})")
+
+
 def refuse_input_as_output(output: str | os.PathLike | None,
                            inputs: Iterable[str | os.PathLike | None], flag: str) -> None:
     """Raise when ``output`` is one of ``inputs``.

@@ -8,6 +8,11 @@ never sees half a file under the final name, a failed or interrupted write leave
 temporary and never destroys an earlier file, and the final name is never opened for
 writing (h5py's open-'w' and ``open(path, "w")`` truncate a file another process reads).
 
+A final name that is a symbolic link is written through: the file the link points to is
+replaced (atomically, as any other) and the link stays a link (``os.replace`` onto the
+link itself would have turned it into a regular file, silently). A final name that is a
+folder is refused before anything is written.
+
 The writer's pid is part of the temporary's name, so a later writer of the same name
 removes a temporary left by a writer that was killed (kill -9: no ``finally`` ran) and
 leaves one that a live process is still writing.
@@ -124,6 +129,10 @@ class Publication:
 
     def __init__(self, path: Path, suffix: str = ""):
         self.path = Path(path)
+        if self.path.is_symlink():  # write through the link: its target is replaced
+            self.path = Path(os.path.realpath(self.path))
+        if self.path.is_dir():
+            raise UsageError(f"cannot write {path}: it is a folder (give a file name)")
         self.folder = _folder(self.path)
         try:
             self.folder.mkdir(parents=True, exist_ok=True)

@@ -32,7 +32,7 @@ from cdyn.engine.integrate.methods import IMPLICIT, choose_method
 from cdyn.engine.integrate.trajectory import Trajectory, output_times
 from cdyn.engine.interrupts import Interrupted, clear_pending, raising
 from cdyn.engine.io.hdf5 import ArraySpool, preload
-from cdyn.engine.io.output_guard import refuse_input_as_output
+from cdyn.engine.io.output_guard import refuse_folder_as_output, refuse_input_as_output
 from cdyn.engine.io.versions import platform_text
 from cdyn.engine.numeric.dynamics import ConstrainedDynamics, DynamicsError, RankCalibration
 from cdyn.engine.numeric.initial import consistent_initial_state
@@ -158,6 +158,7 @@ def run(spec: Spec, output: Path | None = None, request: RunRequest | None = Non
     # Before any work: the result (and the checkpoint) must not overwrite the spec, and a
     # checkpoint name may only hold a checkpoint (an earlier result there would be
     # overwritten and then deleted).
+    refuse_folder_as_output(output, "-o")
     refuse_input_as_output(output, [spec.source], "-o")
     if checkpoint is not None:
         refuse_input_as_output(checkpoint.path, [spec.source], "--checkpoint-every")

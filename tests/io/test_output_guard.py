@@ -138,3 +138,20 @@ def test_same_file_resolves_links_and_missing_files(tmp_path):
     assert same_file(a, tmp_path / "l")
     assert same_file(tmp_path / "missing", tmp_path / "sub" / ".." / "missing")
     assert not same_file(a, tmp_path / "missing")
+
+
+def test_output_through_a_symlink_replaces_the_target_and_keeps_the_link(tmp_path, spec,
+                                                                          result):
+    link = tmp_path / "link.h5"
+    link.symlink_to(result.name)
+    before = result.read_bytes()
+    code, text = cli_code_out("run", spec, "-o", link, "--t-end", "0.5", "-q")
+    assert code == 0, text
+    assert link.is_symlink() and os.readlink(link) == result.name
+    assert result.read_bytes() != before  # the target holds the new run
+
+
+def test_a_folder_as_output_is_refused_before_the_run(tmp_path, spec):
+    code, text = cli_code_out("run", spec, "-o", tmp_path, "-q")
+    assert code == 2, text
+    assert "is a folder" in text and "Device or resource busy" not in text
