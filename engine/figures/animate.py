@@ -68,11 +68,14 @@ def frame_times(t0: float, t1: float, playback: Playback) -> np.ndarray:
         When more than :data:`MAX_FRAMES` frames would be needed.
     """
     step = playback.speed / playback.fps
-    # A hair of slack so that t1 itself is a frame when (t1 - t0) is a multiple of step.
-    count = int(math.floor((t1 - t0) / step * (1 + 1e-12))) + 1
+    # A hair of slack so that t1 itself is a frame when (t1 - t0) is a multiple of step;
+    # compared as a float first: a span of 1e300 has no int frame count worth making.
+    frames = math.floor((t1 - t0) / step * (1 + 1e-12)) + 1 \
+        if (t1 - t0) / step < MAX_FRAMES * 2 else math.inf
+    count = frames if math.isinf(frames) else int(frames)
     if count > MAX_FRAMES:
         fit = (t1 - t0) * playback.fps / (MAX_FRAMES - 1)
-        raise UsageError(f"{COMMAND}: {count} frames at --fps {playback.fps:g} and --speed "
+        raise UsageError(f"{COMMAND}: {count:g} frames at --fps {playback.fps:g} and --speed "
                          f"{playback.speed:g} (t in [{t0:g}, {t1:g}]); at most "
                          f"{MAX_FRAMES}: use --speed {fit:.3g} or more, or a lower --fps")
     return t0 + step * np.arange(count)
@@ -107,6 +110,7 @@ def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
         raise UsageError(f"{COMMAND}: --speed: expected a positive number, got "
                          f"{playback.speed:g}")
     run = load_run(Path(result), COMMAND, command=COMMAND)
+    _check_times(Path(result), np.asarray(run.t, dtype=float))
     draw = _drawing(run, points, joints, pivot, trace)
     xy = mechanism.positions(draw, run.names, run.q, run.parameters)
     times = frame_times(float(run.t[0]), float(run.t[-1]), playback)
@@ -116,6 +120,21 @@ def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
     return (f"{len(times)} frames at {playback.fps:g} fps ({rate}), t in "
             f"[{times[0]:g}, {times[-1]:g}], {len(draw.names)} points, "
             f"{len(draw.joints)} joints")
+
+
+def _check_times(result: Path, t: np.ndarray) -> None:
+    """Refuse sample times that cannot be played: none, not finite, or not in increasing
+    order (a hand-edited or foreign file; such ones ended in ValueError, OverflowError
+    or IndexError)."""
+    if not len(t):
+        raise UsageError(f"{COMMAND}: {result}: the result has no samples")
+    if not np.all(np.isfinite(t)):
+        bad = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise UsageError(f"{COMMAND}: {result}: t[{bad}] = {t[bad]} is not a finite time")
+    if np.any(np.diff(t) < 0):
+        bad = int(np.flatnonzero(np.diff(t) < 0)[0])
+        raise UsageError(f"{COMMAND}: {result}: the sample times decrease at t[{bad + 1}] = "
+                         f"{t[bad + 1]:g} < t[{bad}] = {t[bad]:g}")
 
 
 def _check_output(output: Path) -> None:

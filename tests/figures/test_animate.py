@@ -246,3 +246,28 @@ def test_time_stamp_and_axis_labels_carry_the_specs_units(tmp_path):
     movie = tmp_path / "dp.gif"
     cli_ok("animate", out, "-o", movie, "--fps", "10")
     assert _frames(movie)[0] == 3  # 0.2 s at 10 fps: 0, 0.1, 0.2
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda t: t.__setitem__(5, np.nan), "is not a finite time"),
+    (lambda t: t.__setitem__(-1, np.inf), "is not a finite time"),
+    (lambda t: t.__setitem__(slice(None), t[::-1].copy()), "sample times decrease"),
+    (lambda t: t.__setitem__(-1, 1e300), "frames at --fps"),
+])
+def test_unplayable_sample_times_exit_2_with_the_sample_named(pendulum, tmp_path, edit,
+                                                              message):
+    """A complete result whose t is NaN, infinite, descending or absurdly long (a
+    hand-edited or foreign file) ended in ValueError, OverflowError or IndexError."""
+    import h5py
+
+    broken = tmp_path / "broken.h5"
+    shutil.copy(pendulum, broken)
+    with h5py.File(broken, "r+") as f:
+        t = f["t"][()]
+        edit(t)
+        f["t"][...] = t
+    out = tmp_path / "x.gif"
+    code, text = cli_code_out("animate", broken, "-o", out)
+    assert code == 2, text
+    assert message in text and "internal error" not in text, text
+    assert not out.exists()
