@@ -43,8 +43,8 @@ FIGDATA      = $(FIGDIR)/data
 FIG_T1      ?=
 FIG1_WINDOW ?= 1970:1990
 FIG_T1_ARG   = $(if $(FIG_T1),--t-end $(FIG_T1))
-FIGMOD       = engine/figures
-FIGCOMMON    = $(FIGMOD)/__init__.py $(FIGMOD)/_common.py
+FIGMOD       = engine/figures/paper
+FIGCOMMON    = engine/figures/__init__.py engine/figures/_common.py
 S_EX01       = specs/figures/fig02_ex01_recovered.yaml
 S_EX01R      = specs/figures/fig01_ex01_reduced_eq24.yaml
 S_EX04A      = specs/paper/ex04a_free_particle_nonholonomic.yaml
@@ -77,7 +77,8 @@ $(FIGDATA)/$(1).json: $(2) $(FIGDATA)/$(1).cmd | $(VENV)/.installed
 	$(CDYN) equilibria $(2) --json -o $$@ $(3) > /dev/null
 endef
 # fig_png FILE,PLOT,MODULES,INPUTS,OPTIONS: $(FIGDIR)/FILE.png from `cdyn plot PLOT INPUTS`
-# (MODULES: the figure's modules under $(FIGMOD), without .py, separated by spaces)
+# (MODULES: the figure's modules under $(FIGMOD), the paper's figures, without .py,
+# separated by spaces)
 define fig_png
 $(call fig_keep,$(1),cdyn plot $(2) $(4) $(5))
 $(FIGDIR)/$(1).png: $(4) $(FIGDATA)/$(1).cmd $(FIGCOMMON) $(foreach m,$(3),$(FIGMOD)/$(m).py) | $(VENV)/.installed
@@ -161,7 +162,7 @@ $(eval $(call fig_png,fig10_ex11_equilibrium_stability,fig10,equilibrium_maps,$(
 $(eval $(call fig_png,fig11_ex12_nine_lines,fig11,equilibrium_maps,$(call d,fig11_ex12_equilibria.json fig11_ex12_unconstrained_equilibria.json)))
 
 $(call fig_keep,index,cdyn plot index $(FIG_PNGS))
-$(FIGDIR)/index.md: $(FIG_PNGS) $(FIGDATA)/index.cmd $(FIGMOD)/index.py $(FIGMOD)/_common.py \
+$(FIGDIR)/index.md: $(FIG_PNGS) $(FIGDATA)/index.cmd $(FIGMOD)/index.py $(FIGCOMMON) \
   | $(VENV)/.installed
 	$(CDYN) plot index $(FIG_PNGS) -o $@ $(if $(FIG_T1),--option 'title=Quick batch \
 	  (make figures-quick): Figs. 1-2 stop at t = $(FIG_T1) s; the paper integrates to 2000 s.')

@@ -19,9 +19,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cdyn.engine.errors import EXIT_INTERNAL, EXIT_NUMERICAL, EXIT_OK, EXIT_SIGINT, UsageError
+from cdyn.engine.io.units import coordinate_units, parameter_units, ratio, with_units
 from cdyn.engine.numeric.initial import constraint_labels
 from cdyn.engine.run.result_file import DESCRIPTIONS
-from cdyn.engine.run.result_units import coordinate_units, parameter_units, ratio, with_units
 
 if TYPE_CHECKING:
     import xarray

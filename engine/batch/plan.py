@@ -20,7 +20,7 @@ import numpy as np
 
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import write_text_atomic
-from cdyn.engine.run.result_units import ratio
+from cdyn.engine.io.units import ratio
 from cdyn.engine.spec.sweep_syntax import MAX_TASKS, TASK_KINDS, Variable, parse_variable
 
 #: The seed of a Monte Carlo sweep, kept in its folder: an unseeded sweep re-run on the

@@ -20,11 +20,8 @@ Modules:
 
 - :mod:`._common`: reading runs and equilibria documents, options, verdict colours and
   equilibrium markers, atomic PNG writes;
-- :mod:`.ex01` (Figs. 1-2), :mod:`.ex04` (Fig. 3);
-- :mod:`.ex08a` (Fig. 4, Example 8A), :mod:`.ex08b` (Figs. 5 and 8, Example 8B in a plane,
-  and the 8B geometry), :mod:`.ex08b_views` (Figs. 6, 7 and 9, Example 8B in 3-D);
-- :mod:`.equilibrium_maps` (Figs. 10-11);
-- :mod:`.index` (index.md);
+- :mod:`.paper`: the paper's own figures, one module per example (Figs. 1-11) and the
+  index of their PNGs (index.md); see its docstring;
 - :mod:`.stability_map` (maps over two swept parameters, from `cdyn sweep`'s summary.h5);
 - :mod:`.run_plots` and :mod:`.run_panels` (``run``: an overview and named views of any
   run result, several overlaid; PNG, SVG or PDF): what `cdyn plot RESULT.h5 -o FIG`
@@ -46,8 +43,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from cdyn.engine.errors import UsageError
-from cdyn.engine.figures import (
-    equilibria_plot,
+from cdyn.engine.figures import equilibria_plot, run_plots, stability_map
+from cdyn.engine.figures.paper import (
     equilibrium_maps,
     ex01,
     ex04,
@@ -55,8 +52,6 @@ from cdyn.engine.figures import (
     ex08b,
     ex08b_views,
     index,
-    run_plots,
-    stability_map,
 )
 
 PlotFn = Callable[[list[Path], Path, dict[str, str]], str]

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdyn.engine.figures._common import Run
-from cdyn.engine.run.result_units import ratio
+from cdyn.engine.io.units import ratio
 
 #: Samples drawn per line at most; beyond, each bucket keeps its minimum and maximum.
 MAX_POINTS = 20000

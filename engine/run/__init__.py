@@ -11,4 +11,6 @@ numeric, formulations, integrate, compiled.
 - ``result_file``: the HDF5 layout of a run's result
 - ``drift``: GrowthFit (growth exponents of residuals and drifts)
 - ``warm``: warm runs (no YAML, no sympy) from the cache's manifests
+- ``warm_contract``: what a warm run may read of its spec and model (WarmSpec, WarmModel),
+  and its misses (warm_info)
 """

@@ -19,6 +19,7 @@ import numpy as np
 
 from cdyn.engine import __version__
 from cdyn.engine.interrupts import raise_pending
+from cdyn.engine.io import units as result_units
 from cdyn.engine.io.hdf5 import (
     ArraySpool,
     data_digest,
@@ -33,7 +34,6 @@ from cdyn.engine.io.hdf5 import (
 from cdyn.engine.io.netcdf import attach, describe, label_scale, make_scale
 from cdyn.engine.io.versions import installed_version
 from cdyn.engine.numeric.initial import constraint_labels
-from cdyn.engine.run import result_units
 
 FORMAT = "cdyn.run"
 FORMAT_VERSION = 1
@@ -174,7 +174,7 @@ def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
     ``nonholonomic_constraint`` and, with multipliers, ``constraint``: the constraints'
     spec fields), every dataset's axes attached to them, ``long_name``/``units`` on each.
 
-    With the spec's ``units`` (:mod:`.result_units`) the ``units`` attributes carry them
+    With the spec's ``units`` (:mod:`cdyn.engine.io.units`) the ``units`` attributes carry them
     and ``coordinate_units`` (on ``coordinate``) names each coordinate's unit.
 
     Only adds: every dataset keeps its path, shape, dtype and ``names`` attribute."""

@@ -41,6 +41,7 @@ from cdyn.engine.run.checkpoint import Checkpoint, checkpoint_path, integrate_se
 from cdyn.engine.run.postprocess import post_process, residual_check
 from cdyn.engine.run.request import RunRequest, RunResult, input_digest, resolve_options
 from cdyn.engine.run.result_file import write_result
+from cdyn.engine.run.warm_contract import warm_info
 from cdyn.engine.spec.options import SimulateOptions
 
 if TYPE_CHECKING:  # sympy: imported where a model is derived (a warm run derives none)
@@ -339,6 +340,9 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         "stiffness_indicator": stiffness,
         **setup.formulation.info(),
         "residual_warning": residual_warning,
+        # what a warm run read outside its contract (all of it is read by now but the
+        # write's spec and model fields, which are the contract's)
+        **warm_info(model),
     }
     metrics = data.pop("metrics")
     return Simulation(spec, setup.state, traj, data, metrics, solver_info, notes, inputs,

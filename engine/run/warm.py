@@ -18,13 +18,15 @@ for the planar chain at N = 50 that setup is most of the whole run. Command-line
 (method, tolerances, t_end, formulation, backend) are not in the key: they are applied to
 the manifest's ``simulate`` options exactly as to a parsed spec's.
 
-What a warm run cannot take from the library is derived on first use, from the same spec
-text (:class:`WarmSpec` and :class:`WarmModel` hand every other attribute to the full
-:class:`~cdyn.engine.spec.document.Spec` and
-:class:`~cdyn.engine.numeric.lambdified.LambdifiedModel`): the Python backend, the term
-derivatives of Radau's analytic Jacobian (n <= 8). Those runs are as correct as cold
-ones, only not faster. A manifest that cannot be read, or whose library
-is gone, is a miss: the run is cold and writes a new one. ``cdyn cache clear`` removes them.
+What a warm run reads of its spec and model is written down once, in
+:mod:`cdyn.engine.run.warm_contract` (:class:`~.warm_contract.WarmSpec` and
+:class:`~.warm_contract.WarmModel` hold exactly its ``SPEC_CONTRACT`` and
+``MODEL_CONTRACT``; :func:`save` writes them). Reading anything else is a miss, named in
+the result (``solver`` attribute ``warm``: ``miss: model.system, ...``) and answered by
+the full objects derived from the same spec text: such a run is a cold run (the same
+result, not faster). A manifest that cannot be read, or whose library is gone, is a miss
+of the whole input: the run is cold and writes a new one. ``cdyn cache clear`` removes
+them.
 """
 
 from __future__ import annotations
@@ -47,8 +49,7 @@ from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import write_text_atomic
 from cdyn.engine.io.versions import installed_version
 from cdyn.engine.numeric.initial import InitialState, InitialWarning
-from cdyn.engine.numeric.interface import NumericModel
-from cdyn.engine.spec.options import OutputOptions, SimulateOptions
+from cdyn.engine.run.warm_contract import WarmModel, WarmSpec
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -61,101 +62,6 @@ MANIFEST_VERSION = 5
 #: A spec file larger than this is never looked up warm (the spec language's own limit;
 #: yaml_source.MAX_FILE_BYTES, not imported here because that module imports yaml).
 MAX_WARM_SPEC_BYTES = 1 << 20
-
-
-@dataclasses.dataclass(frozen=True)
-class InitialOptions:
-    """What a run reads of ``initial:`` once the consistent state is known."""
-
-    consistency: str
-    tolerance: float
-
-
-class _Derives:
-    """Hands attributes it does not hold to a full object derived on first use."""
-
-    def _derive(self):
-        raise NotImplementedError
-
-    def _full(self):
-        full = self.__dict__.get("_full_object")
-        if full is None:
-            full = self._derive()
-            self.__dict__["_full_object"] = full
-        return full
-
-    def __getattr__(self, name):
-        # Only reached for attributes the warm object does not hold.
-        if name.startswith("__") or name == "_full_object":
-            raise AttributeError(name)
-        return getattr(self._full(), name)
-
-    @property
-    def derived(self) -> bool:
-        """Whether the full object was needed (and built) in this process."""
-        return "_full_object" in self.__dict__
-
-
-class WarmSpec(_Derives):
-    """The fields of a :class:`~cdyn.engine.spec.document.Spec` a compiled run reads, from a
-    manifest; any other attribute parses the spec text in full (same text, same
-    overrides, so the same Spec a cold run has)."""
-
-    def __init__(self, source: str, text: str, overrides: dict[str, str],
-                 default_name: str, doc: dict):
-        self.source, self.text = source, text
-        self._overrides, self._default_name = dict(overrides), default_name
-        self.name = doc["name"]
-        self.description = doc["description"]
-        self.coordinates = tuple(doc["coordinates"])
-        self.parameter_values = {k: float(v) for k, v in doc["parameter_values"].items()}
-        self.simulate = SimulateOptions(**doc["simulate"])
-        out = dict(doc["output"])
-        out["times"] = tuple(out["times"]) if out["times"] is not None else None
-        out["include"] = tuple(out["include"])
-        self.output = OutputOptions(**out)
-        self.lines = {k: int(v) for k, v in doc["lines"].items()}
-        self.warnings = tuple(doc["warnings"])
-        self.mass_kind, self.mass_defaulted = doc["mass_kind"], bool(doc["mass_defaulted"])
-        self.initial = InitialOptions(**doc["initial"])
-        self.units = {str(k): str(v) for k, v in doc["units"].items()}
-        self._constraint_names = (tuple(doc["holonomic_names"]),
-                                  tuple(doc["nonholonomic_names"]))
-
-    def constraint_names(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
-        """The spec's names of its holonomic and nonholonomic rows (as
-        :meth:`~cdyn.engine.spec.document.Spec.constraint_names`)."""
-        return self._constraint_names
-
-    def _derive(self) -> Spec:
-        from cdyn.engine.spec.document import load_spec_text
-
-        return load_spec_text(self.text, self.source, self._overrides, self._default_name)
-
-
-class WarmModel(_Derives, NumericModel):
-    """A :class:`~cdyn.engine.numeric.interface.NumericModel` from a manifest, evaluated by its
-    compiled library (``library_key``; a compiled run reads it through the library's
-    LibraryModel). Any symbolic need derives the full LambdifiedModel from the warm spec."""
-
-    def __init__(self, doc: dict, spec: WarmSpec, library_key: str):
-        self.spec = spec
-        self.n, self.h, self.u, self.m = (int(doc[k]) for k in ("n", "h", "u", "m"))
-        self.coordinates = tuple(spec.coordinates)
-        self.is_identity_mass = bool(doc["is_identity_mass"])
-        self.parameter_names = tuple(doc["parameter_names"])
-        self.p = np.array([spec.parameter_values[k] for k in self.parameter_names],
-                          dtype=float)
-        self.invariant_names = tuple(doc["invariant_names"])
-        self.has_term_derivatives = bool(doc["has_term_derivatives"])
-        self.has_energy = bool(doc["has_energy"])
-        self.library_key = library_key
-
-    def _derive(self):
-        from cdyn.engine.model.system import ConstrainedSystem
-        from cdyn.engine.numeric.lambdified import LambdifiedModel
-
-        return LambdifiedModel(ConstrainedSystem(self.spec._full()))
 
 
 # --- the key ------------------------------------------------------------------------------

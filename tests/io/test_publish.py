@@ -92,9 +92,9 @@ def test_killed_writers_temporary_is_removed_a_live_ones_kept(tmp_path):
 @pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600)])
 def test_every_writer_publishes_with_the_umask_mode(tmp_path, umask, mode):
     from cdyn.engine.figures._common import new_figure
-    from cdyn.engine.figures.index import index
     from cdyn.engine.figures.movie_files import MovieFile
     from cdyn.engine.figures.output import save_figure
+    from cdyn.engine.figures.paper.index import index
     from cdyn.engine.io.hdf5 import write_atomic, write_text_atomic
 
     old = os.umask(umask)

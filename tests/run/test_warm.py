@@ -19,7 +19,7 @@ import pytest
 
 from cdyn.engine.compiled import library
 from cdyn.engine.compiled.toolchain import compiler
-from cdyn.engine.run import warm
+from cdyn.engine.run import warm, warm_contract
 from tests.benchmarks.chain import chain_spec
 from tests.helpers import ROOT, cli_code_out
 
@@ -28,10 +28,11 @@ PAPER = sorted((ROOT / "specs" / "paper").glob("*.yaml"))
 pytestmark = [pytest.mark.skipif(compiler() is None, reason="no C compiler"),
               pytest.mark.usefixtures("fresh_library_cache")]
 
-#: Attributes that differ between two runs of one input by design (timings, and whether
-#: the library was built or found).
+#: Attributes that differ between two runs of one input by design (timings, whether the
+#: library was built or found, and whether the run was warm: tested on their own).
 TIMING_KEYS = {"setup_s", "integrate_s", "stepping_s", "integrate_overhead_s", "total_s",
-               "backend_build_s", "backend_cache", "backend_note", "backend_drivers"}
+               "backend_build_s", "backend_cache", "backend_note", "backend_drivers",
+               "warm", "warm_misses"}
 
 
 def manifests(cache: Path) -> list[Path]:
@@ -90,10 +91,16 @@ def test_warm_run_writes_the_cold_runs_result(spec, tmp_path, fresh_library_cach
         key, found = warm.lookup(spec, {})
         assert found is not None and key == manifests(fresh_library_cache)[0].stem
         forbid_parsing(monkeypatch)  # nothing symbolic: the library evaluates it all
+        # and nothing outside the warm run's contract (a miss raises)
+        monkeypatch.setenv(warm_contract.STRICT_ENVIRONMENT, "1")
     code_warm, out_warm = cli_code_out("run", str(spec), "-o", str(hot), "--t-end", "3", "--quiet")
     assert code_warm == code_cold, out_warm
     assert out_warm == out_cold
     assert_same_result(cold, hot)
+    with h5py.File(cold, "r") as fc, h5py.File(hot, "r") as fh:
+        assert fc["solver"].attrs["warm"] == "cold"
+        assert fh["solver"].attrs["warm"] == ("warm" if compiled_run else "cold")
+        assert fh["solver"].attrs["warm_misses"] == 0
 
 
 @pytest.mark.parametrize("case", ["chain5", "stiff_spring_radau"])

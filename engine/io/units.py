@@ -1,13 +1,16 @@
 """The ``units`` attributes of a run file when the spec names units (its `units` section).
 
 Without units a quantity's ``units`` attribute names it in dimension brackets (``[q]``,
-``[q]/[t]``, ...; :data:`cdyn.engine.run.result_file.DESCRIPTIONS`). A spec's `units`
+``[q]/[t]``, ...; the run layer's result writer,
+``cdyn.engine.run.result_file.DESCRIPTIONS``). A spec's `units`
 replaces ``[t]`` by the unit of time and ``[q]`` by the coordinates' unit when every
 coordinate has the same one (a dataset holding several coordinates has one ``units``
 attribute); each coordinate's own unit is in the label variable ``coordinate_units``.
 Nothing is parsed or converted: unit texts are joined as written.
 
-Imported by a warm run: no sympy, no YAML here.
+In the io layer (standard library only) so that the run's writer, the Python API, the
+sweep plan and the plots, which read result files and never the run layer, share one
+spelling. Imported by a warm run: no sympy, no YAML here.
 """
 
 from __future__ import annotations

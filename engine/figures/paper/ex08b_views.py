@@ -27,7 +27,7 @@ from cdyn.engine.figures._common import (
     split_inputs,
     verdict_colour,
 )
-from cdyn.engine.figures.ex08b import check_8b, energy_8b, ring_and_origin, vstar
+from cdyn.engine.figures.paper.ex08b import check_8b, energy_8b, ring_and_origin, vstar
 
 
 class Orbit(Enum):
