@@ -16,6 +16,8 @@ CHAIN = SPECS / "families" / "chain.yaml"
 RING = SPECS / "families" / "ring.yaml"
 #: The motion tests compare motions, not backends: the Python backend spares a C build.
 PYTHON = ("--backend", "python")
+#: The chain's holonomic rows at N = 3, named by the spec's index values (i = 1, 2, 3).
+FAMILY_ROWS = [f"constraints.holonomic[i={i}]" for i in (1, 2, 3)]
 
 
 def test_chain_N3_moves_as_the_script_generated_chain(tmp_path):
@@ -100,13 +102,10 @@ def test_sweep_over_N(tmp_path):
 def test_result_rows_carry_the_family_names(tmp_path, fresh_library_cache):
     """The residual rows of a family's result are named as `check` and the errors name
     them (constraints.holonomic[i=2], the spec's index value, not the row's position): in
-    the file's dimension scale and `names` attributes, on a cold and a warm run alike, and
-    in the Python API's in-memory result."""
+    the file's dimension scale and `names` attributes, on a cold and a warm run alike."""
     import h5py
 
-    import cdyn
-
-    expected = [f"constraints.holonomic[i={i}]" for i in (1, 2, 3)]
+    expected = FAMILY_ROWS
     for name in ("cold", "warm"):
         out = tmp_path / f"{name}.h5"
         cli_ok("run", CHAIN, "--set", "N=3", "-o", out, "--quiet", "--t-end", "0.2")
@@ -117,5 +116,14 @@ def test_result_rows_carry_the_family_names(tmp_path, fresh_library_cache):
             assert list(f["residuals/holonomic"].attrs["names"]) == expected
             assert list(f["residuals/holonomic_rate"].attrs["names"]) == \
                 [f"d/dt {row}" for row in expected]
-    rows = cdyn.run(CHAIN, overrides={"N": 3}, t_end=0.2).to_xarray()["holonomic_row"]
-    assert list(rows.values) == expected
+
+
+def test_to_xarray_rows_carry_the_family_names():
+    """The same names in the Python API's in-memory result (``to_xarray`` needs the
+    optional `xarray` extra: skipped without it)."""
+    pytest.importorskip("xarray")
+    import cdyn
+
+    rows = cdyn.run(CHAIN, overrides={"N": 3}, t_end=0.2,
+                    backend="python").to_xarray()["holonomic_row"]
+    assert list(rows.values) == FAMILY_ROWS

@@ -441,7 +441,9 @@ def test_sweep_of_200_runs_no_failures_no_leaked_processes(tmp_path):
     # ~25 s at load 6 on 2 cores: under the 60 s that would make it a slow test
     """`cdyn sweep` with 200 tasks on the local process pool: every task ok, every result
     complete, no worker or forkserver process outlives the command."""
-    import psutil
+    # psutil lists the process tree; it is no dependency of cdyn (the dev extra's
+    # dask[distributed] brings it): skipped without it
+    psutil = pytest.importorskip("psutil")
 
     spec = small_spec(tmp_path, t_end=1, samples=51)
     folder = tmp_path / "sweep"

@@ -63,6 +63,7 @@ def test_units_go_into_the_attributes(tmp_path):
 
 def test_xarray_reads_the_units(tmp_path):
     xr = pytest.importorskip("xarray")
+    pytest.importorskip("h5netcdf")  # the engine open_dataset reads with (same extra)
     path = run(tmp_path, PROJECTILE + UNITS, "--backend", "python")
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         assert ds.t.attrs["units"] == "s"
