@@ -51,9 +51,10 @@ SPEC_CONTRACT = frozenset({
     "simulate", "output", "lines", "warnings", "mass_kind", "mass_defaulted", "initial",
     "units", "constraint_names"})
 #: Every attribute a warm run may read of its model (a :class:`WarmModel` holds exactly
-#: these; the methods it inherits from NumericModel read them, and ``phi``,
-#: ``mass_matrix``, ... of the library's LibraryModel never reach it). Anything else is
-#: a miss.
+#: these). Anything else is a miss, also what the NumericModel methods it inherits read
+#: (``phi`` reads ``position_constraints``, ...): a compiled run calls those on the
+#: library's LibraryModel, which holds the library's functions, and reads only this
+#: contract of the WarmModel behind it.
 MODEL_CONTRACT = frozenset({
     "spec", "n", "h", "u", "m", "coordinates", "is_identity_mass", "parameter_names", "p",
     "invariant_names", "has_term_derivatives", "has_energy", "library_key"})
@@ -67,11 +68,11 @@ class WarmContractError(RuntimeError):
 
 
 class _Derives:
-    """Answers a read outside its contract (the class's ``CONTRACT``) as a miss: the name is
-    recorded in the misses it shares with its run's other warm object, and a full object
-    derived on first use answers it (or, in strict mode, WarmContractError is raised)."""
+    """Answers a read of an attribute it does not hold (outside its contract) as a miss:
+    the name is recorded in the misses it shares with its run's other warm object, and a
+    full object derived on first use answers it (in strict mode WarmContractError is
+    raised instead)."""
 
-    CONTRACT: frozenset[str] = frozenset()
     #: How misses name this object's attributes ("spec.x", "model.y").
     ROLE = ""
 
@@ -112,7 +113,6 @@ class WarmSpec(_Derives):
     parsing the spec text in full (same text, same overrides, so the same Spec a cold run
     has)."""
 
-    CONTRACT = SPEC_CONTRACT
     ROLE = "spec"
 
     def __init__(self, source: str, text: str, overrides: dict[str, str],
@@ -156,7 +156,6 @@ class WarmModel(_Derives, NumericModel):
     run reads it through the library's LibraryModel). Any other attribute (a symbolic
     need) is a miss, answered by the full LambdifiedModel derived from the warm spec."""
 
-    CONTRACT = MODEL_CONTRACT
     ROLE = "model"
 
     def __init__(self, doc: dict, spec: WarmSpec, library_key: str):
