@@ -26,6 +26,7 @@ from pathlib import Path
 from cdyn.engine.batch.executors import Executor, WorkerLost
 from cdyn.engine.batch.folder import adopt_moved_results, folder_lock, remove_temporaries
 from cdyn.engine.batch.journal import Journal, read_journal
+from cdyn.engine.batch.main_guard import refuse_in_reimport, refuse_unguarded_main
 from cdyn.engine.batch.plan import SweepPlan, save_seed
 from cdyn.engine.batch.prebuild import warm_compiled_cache
 from cdyn.engine.batch.progress import Progress
@@ -134,6 +135,11 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
         The folder cannot be created or is locked by another sweep.
     """
     folder = Path(folder)
+    if executor.local:
+        # Local workers import the user's main script again: refuse, before the folder is
+        # made and any worker starts, a script whose sweep would then run again in each.
+        refuse_in_reimport()
+        refuse_unguarded_main()
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

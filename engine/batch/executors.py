@@ -27,7 +27,6 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 
-from cdyn.engine.batch.main_guard import refuse_in_reimport, refuse_unguarded_main
 from cdyn.engine.errors import UsageError
 from cdyn.engine.interrupts import deferred, ignored
 
@@ -486,17 +485,10 @@ def make_executor(workers: int | None = None, scheduler: str | None = None,
     Raises
     ------
     UsageError
-        Bad ``--workers`` or ``--scheduler``, Dask missing for ``--scheduler``, or a main
-        script that calls ``cdyn.sweep`` outside ``if __name__ == "__main__":``
-        (:mod:`cdyn.engine.batch.main_guard`).
+        Bad ``--workers`` or ``--scheduler``, or Dask missing for ``--scheduler``.
     """
     if workers is not None and workers < 1:
         raise UsageError(f"--workers: must be at least 1, got {workers}")
-    if scheduler is None or scheduler == "local":
-        # Local workers import the user's main script again: refuse, before any starts, a
-        # script whose sweep would then run again in each of them.
-        refuse_in_reimport()
-        refuse_unguarded_main()
     if scheduler is not None:
         return DaskExecutor(scheduler, workers, preload=getattr(initializer, "__module__",
                                                                 None))
