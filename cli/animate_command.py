@@ -1,4 +1,4 @@
-"""`cdyn animate`: the command-line face of :mod:`cdyn.engine.figures.animate`.
+"""`cdyn animate`: the command-line face of :func:`cdyn.engine.api.figures.animate`.
 
 Registered on the application by :func:`register` (``cli/main.py`` calls it with its
 error handler), so that this module imports nothing of ``cli/main.py``.
@@ -41,10 +41,8 @@ def register(app: typer.Typer, handle_errors: Callable) -> None:
     ) -> None:
         """Animate the mechanism of a run result (never integrates)."""
         with handle_errors():
-            from cdyn.engine.figures.animate import Playback
-            from cdyn.engine.figures.animate import animate as write_animation
+            from cdyn.engine.api.figures import animate as write_animation
 
             caption = write_animation(result, output, points=points, joints=joints,
-                                      pivot=pivot, trace=trace,
-                                      playback=Playback(fps=fps, speed=speed))
+                                      pivot=pivot, trace=trace, speed=speed, fps=fps)
             typer.echo(f"{output}: {caption}")

@@ -1,5 +1,5 @@
 """`cdyn cache info` and `cdyn cache clear`: the command-line face of
-:mod:`cdyn.engine.compiled.cache`.
+:func:`cdyn.engine.api.cache.cache_info` and :func:`cdyn.engine.api.cache.clear_cache`.
 
 Registered on the application by :func:`register` (``cli/main.py`` calls it with its
 error handler), so that this module imports nothing of ``cli/main.py``.
@@ -24,14 +24,13 @@ def register(app: typer.Typer, handle_errors: Callable) -> None:
     def cache_info() -> None:
         """Show the cache folder, the C compiler, the cached builds and the drivers."""
         with handle_errors():
-            from cdyn.engine.compiled.cache import describe
-            from cdyn.engine.compiled.drivers import installed_state
+            from cdyn.engine.api.cache import cache_info as describe
 
             d = describe()
             typer.echo(f"folder    {d['folder']}\ncompiler  {d['compiler']}\n"
                        f"entries   {d['entries']} ({d['bytes'] / 1e6:.1f} MB)\n"
                        f"drivers   {d['drivers']} cached ({d['drivers_bytes'] / 1e6:.1f} MB); "
-                       f"installed: {installed_state()}\n"
+                       f"installed: {d['installed']}\n"
                        f"warm runs {d['manifests']} manifests "
                        f"({d['manifest_bytes'] / 1e3:.1f} kB)")
 
@@ -40,7 +39,7 @@ def register(app: typer.Typer, handle_errors: Callable) -> None:
         """Remove every compiled model, cached drivers build and warm-run manifest
         (rebuilt on the next run; an installed drivers library stays)."""
         with handle_errors():
-            from cdyn.engine.compiled.cache import cache_dir, clear_cache
+            from cdyn.engine.api.cache import clear_cache
 
-            count, size = clear_cache()
-            typer.echo(f"removed {count} files ({size / 1e6:.1f} MB) from {cache_dir()}")
+            count, size, folder = clear_cache()
+            typer.echo(f"removed {count} files ({size / 1e6:.1f} MB) from {folder}")

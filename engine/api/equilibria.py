@@ -9,6 +9,7 @@ are the four strings of :mod:`cdyn.engine.analysis.verdicts` (see docs/stability
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -144,6 +145,10 @@ def equilibria(spec: SpecLike, overrides: Mapping[str, OverrideValue] | None = N
     """
     from cdyn.engine.analysis.classify import analyze, public
 
+    if verify_horizon is not None and not math.isfinite(verify_horizon):
+        from cdyn.engine.errors import UsageError
+
+        raise UsageError(f"--verify-horizon: must be a finite number, got {verify_horizon}")
     loaded = as_spec(spec, overrides, warn)
     refuse_input_as_output(output, [loaded.source], "-o")  # before the search, not after
     options = None

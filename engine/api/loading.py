@@ -132,3 +132,29 @@ def check(spec: SpecLike, overrides: Mapping[str, OverrideValue] | None = None, 
     from cdyn.engine.analysis.report import check_report
 
     return check_report(as_spec(spec, overrides, warn))
+
+
+def equations(spec: SpecLike, overrides: Mapping[str, OverrideValue] | None = None, *,
+              latex: bool = False, multipliers: bool = False, numeric: bool = False,
+              warn: WarnFn | None = None) -> str:
+    """``cdyn equations``: the explicit equations of motion q_ddot = f(q, q_dot, t) and
+    A q_ddot = b, as text.
+
+    Parameters
+    ----------
+    latex : bool
+        LaTeX instead of plain text (``--latex``).
+    multipliers : bool
+        Also the Lagrange multipliers lambda (``--multipliers``).
+    numeric : bool
+        With the parameter values substituted (``--numeric``).
+
+    Raises
+    ------
+    SpecError
+        A bad spec.
+    """
+    from cdyn.engine.analysis.report import equations_report
+
+    return equations_report(as_spec(spec, overrides, warn), latex=latex,
+                            multipliers=multipliers, numeric=numeric)

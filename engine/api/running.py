@@ -9,8 +9,6 @@ same :func:`~cdyn.engine.run.simulate.simulate` and its arrays are kept in memor
 
 from __future__ import annotations
 
-import math
-import numbers
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -23,17 +21,15 @@ from cdyn.engine.api.loading import (
     override_strings,
     python_warning,
 )
+from cdyn.engine.api.options import options_doc, with_run_options
 from cdyn.engine.api.result import Result, from_simulation
+from cdyn.engine.contract.run_options import RUN_OPTIONS, request_options
 from cdyn.engine.errors import UsageError
 
 
 def run(spec: SpecLike, *, output: str | os.PathLike | bool | None = None,
-        t_end: float | None = None, method: str | None = None,
-        formulation: str | None = None, rtol: float | None = None,
-        atol: float | None = None, backend: str | None = None,
         overrides: Mapping[str, OverrideValue] | None = None, progress: bool = False,
-        checkpoint_every: float | None = None, resume: bool = False,
-        warn: WarnFn | None = None) -> Result:
+        warn: WarnFn | None = None, **options) -> Result:
     """Integrate a spec from consistent initial data (``cdyn run``).
 
     Parameters
@@ -43,18 +39,18 @@ def run(spec: SpecLike, *, output: str | os.PathLike | bool | None = None,
     output : path, True, or None
         Write the result file there (True: ``outputs/<spec name>.h5``, as ``cdyn run``);
         None (default): write nothing, keep the arrays in memory.
-    t_end, method, formulation, rtol, atol, backend : optional
-        Replace the spec's ``simulate`` values (``--t-end``, ``--method``, ...).
     overrides : mapping of str to str or number, optional
         Parameter values (``--set``); only with a spec given as a path.
     progress : bool
         Show the progress line on a terminal.
-    checkpoint_every : float, optional
-        Write a checkpoint every this much simulated time (needs ``output``).
-    resume : bool
-        Continue from the checkpoint of ``output`` (needs ``checkpoint_every``).
     warn : callable, optional
         Receives the spec's warning lines (default: :class:`~.loading.SpecWarning`).
+    **options
+        The run options, one keyword each (the records of
+        :mod:`cdyn.engine.contract.run_options`; ``inspect.signature(cdyn.run)`` lists
+        them), None for the spec's value:
+
+{options}
 
     Returns
     -------
@@ -65,19 +61,23 @@ def run(spec: SpecLike, *, output: str | os.PathLike | bool | None = None,
     Raises
     ------
     SpecError, UsageError
-        Bad spec, options, initial data or output (nothing written).
+        Bad spec, options, initial data or output (nothing written); a bad option value
+        is an :class:`~cdyn.engine.run.request.OptionError` naming its keyword.
+    TypeError
+        A keyword that is no run option.
     """
-    for name, value in (("t_end", t_end), ("rtol", rtol), ("atol", atol)):
-        if value is not None and not (isinstance(value, numbers.Real)
-                                      and math.isfinite(value)):
-            raise UsageError(f"{name}: must be a finite number, got {value!r}")
-    from cdyn.engine.run.request import RunRequest
+    for name in options:
+        if name not in RUN_OPTIONS:
+            raise TypeError(f"run() got an unexpected keyword argument '{name}'")
+    from cdyn.engine.run.request import RunRequest, check_run_options
 
-    # as the CLI's flags: floats (an int t_end would hash as another input)
-    t_end, rtol, atol = (None if v is None else float(v) for v in (t_end, rtol, atol))
-    request = RunRequest(method=method, rtol=rtol, atol=atol, t_end=t_end,
-                         formulation=formulation, backend=backend,
+    given = {o.name: options.get(o.name, o.default) for o in RUN_OPTIONS.values()}
+    # Each value checked once: the run's own options here, the spec's in the RunRequest.
+    run_only = check_run_options({name: value for name, value in given.items()
+                                  if RUN_OPTIONS[name].spec_key is None})
+    request = RunRequest(**{o.name: given[o.name] for o in request_options()},
                          overrides=override_strings(overrides))
+    checkpoint_every, resume = run_only["checkpoint_every"], run_only["resume"]
     if output is None or output is False:
         if checkpoint_every is not None or resume:
             raise UsageError("checkpoint_every / resume: a checkpointed run needs output=")
@@ -97,6 +97,10 @@ def run(spec: SpecLike, *, output: str | os.PathLike | bool | None = None,
     return Result(done.summary.get("spec", ""), done.status, done.message, done.exit_code,
                   output=done.output, summary=done.summary, limit=done.limit,
                   cause=done.cause)
+
+
+run.__signature__ = with_run_options(run)
+run.__doc__ = run.__doc__.format(options=options_doc(indent=8))
 
 
 def _in_memory(spec, request, progress: bool) -> Result:

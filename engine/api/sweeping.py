@@ -140,10 +140,10 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
     from cdyn.engine.batch.plan import make_plan, saved_seed
     from cdyn.engine.batch.tasks import make_tasks
     from cdyn.engine.batch.worker import worker_init
-    from cdyn.engine.run.request import RunRequest, resolve_options
+    from cdyn.engine.run.request import RunRequest, check_run_options, resolve_options
 
-    if t_end is not None:  # as the CLI's --t-end: a float (1 and 1.0 are one task input)
-        t_end = float(t_end)
+    # the run option's one check, as `cdyn run` does; a float (1 and 1.0 are one task input)
+    t_end = check_run_options({"t_end": t_end})["t_end"]
     sets = override_strings(overrides)
     loaded = as_spec(spec, overrides, warn)
     folder = Path(output) if output is not None else Path("outputs") / f"{loaded.name}-sweep"
@@ -162,3 +162,44 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
     return SweepResult(run_sweep(tasks, folder, make_executor(workers, scheduler, worker_init),
                                  force=force, progress=progress, plan=plan,
                                  summary_only=summary_only))
+
+
+def batch(specs: Sequence[str | os.PathLike], output: str | os.PathLike, *,
+          task: str = "run", workers: int | None = None, scheduler: str | None = None,
+          force: bool = False, overrides: Mapping[str, OverrideValue] | None = None,
+          progress: bool = False, warn: WarnFn | None = None) -> SweepResult:
+    """Run a list of specs in parallel, one result file each, with a summary
+    (``cdyn batch``).
+
+    Parameters
+    ----------
+    specs : sequence of paths
+        The spec files.
+    output : path
+        The result folder (it may not be one of the specs).
+    task : {"run", "equilibria"}
+    workers, scheduler, force, progress : optional
+        As for :func:`sweep`.
+    overrides : mapping, optional
+        Parameter values for every spec (``--set``).
+
+    Raises
+    ------
+    SpecError, UsageError
+        A bad spec, task or folder (nothing run).
+    """
+    from cdyn.engine.batch.driver import run_sweep
+    from cdyn.engine.batch.executors import make_executor
+    from cdyn.engine.batch.tasks import batch_tasks
+    from cdyn.engine.batch.worker import worker_init
+    from cdyn.engine.spec.sweep_syntax import TASK_KINDS
+
+    if task not in TASK_KINDS:
+        raise UsageError(f"--task: expected one of {', '.join(TASK_KINDS)}, got '{task}'")
+    paths = [Path(p) for p in specs]
+    folder = Path(output)
+    refuse_input_as_output(folder, paths, "-o")
+    loaded = [as_spec(p, overrides, warn) for p in paths]
+    tasks = batch_tasks(loaded, override_strings(overrides), kind=task)
+    return SweepResult(run_sweep(tasks, folder, make_executor(workers, scheduler, worker_init),
+                                 force=force, progress=progress))

@@ -1,43 +1,99 @@
 """What a run is asked (command-line overrides of the spec's `simulate` section) and what
-it answers; the options a run resolves and the hash of its inputs."""
+it answers; the one check of run options, the options a run resolves and the hash of its
+inputs."""
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from cdyn.engine import __version__
-from cdyn.engine.errors import Problem, SpecError
-from cdyn.engine.formulations import FORMULATIONS
-from cdyn.engine.formulations.choice import AUTO
+from cdyn.engine.contract.run_options import RUN_OPTIONS, RunOption, request_options
+from cdyn.engine.errors import Problem, SpecError, UsageError
 from cdyn.engine.integrate.trajectory import FailureCause, WorkLimit
-from cdyn.engine.spec.options import BACKEND_NAMES, METHOD_NAMES, SimulateOptions
+from cdyn.engine.spec.options import SimulateOptions
 
 if TYPE_CHECKING:  # sympy: a warm run parses no spec
     from cdyn.engine.run.checkpoint import Checkpoint
     from cdyn.engine.spec.document import Spec
 
 
-@dataclass
-class RunRequest:
-    """Command-line overrides of the spec's `simulate` section (None = keep)."""
+class OptionError(UsageError):
+    """Bad values of run options (exit code 2), each named as its user wrote it.
 
-    method: str | None = None
-    rtol: float | None = None
-    atol: float | None = None
-    t_end: float | None = None
-    formulation: str | None = None
-    backend: str | None = None
-    #: ``--set`` overrides as given (already applied to the spec; recorded for provenance).
-    overrides: dict | None = None
+    ``str(error)`` names the API's keyword (``rtol: must be a positive number, got -1``);
+    :meth:`lines`, what the command line prints, names the flag (``error: --rtol: ...``).
+    The message after the name is the same for both.
+    """
+
+    def __init__(self, problems: list[tuple[RunOption, str]]):
+        self.problems = list(problems)
+        super().__init__("\n".join(f"{option.name}: {message}"
+                                    for option, message in self.problems))
+
+    def lines(self) -> list[str]:
+        return [f"error: {option.flag}: {message}" for option, message in self.problems]
 
 
+def check_run_options(values: Mapping[str, object]) -> dict[str, object]:
+    """The one check of run options (:data:`~cdyn.engine.contract.run_options.RUN_OPTIONS`):
+    each value on its own, against its record.
+
+    Parameters
+    ----------
+    values : mapping of str to object
+        Option name -> value (None: not given).
+
+    Returns
+    -------
+    dict
+        The same options, normalized (a float option's int as a float).
+
+    Raises
+    ------
+    OptionError
+        Every bad value, each named by its keyword (``str``) and its flag (``lines``).
+    TypeError
+        A name that is no run option (as Python says of an unknown keyword).
+    """
+    unknown = [name for name in values if name not in RUN_OPTIONS]
+    if unknown:
+        raise TypeError(f"unexpected run option '{unknown[0]}'; expected one of: "
+                        f"{', '.join(RUN_OPTIONS)}")
+    problems = [(RUN_OPTIONS[name], problem) for name, value in values.items()
+                if (problem := RUN_OPTIONS[name].problem(value)) is not None]
+    if problems:
+        raise OptionError(problems)
+    return {name: RUN_OPTIONS[name].normalized(value) for name, value in values.items()}
+
+
+def _check_request(request) -> None:
+    """RunRequest's ``__post_init__``: every field checked once, where a request is made
+    (the CLI, the API, a sweep's tasks and the work-precision study all make one)."""
+    values = check_run_options({o.name: getattr(request, o.name) for o in request_options()})
+    for name, value in values.items():
+        setattr(request, name, value)
+
+
+#: Command-line overrides of the spec's `simulate` section (None = keep): one field per
+#: run option with a spec key (:func:`~cdyn.engine.contract.run_options.request_options`),
+#: then ``overrides``, the ``--set`` values as given (already applied to the spec;
+#: recorded for provenance). Bad values are refused when the request is made
+#: (:class:`OptionError`).
+RunRequest = dataclasses.make_dataclass(
+    "RunRequest",
+    [*((o.name, f"{o.kind.__name__} | None", field(default=None)) for o in request_options()),
+     ("overrides", "dict | None", field(default=None))],
+    namespace={"__post_init__": _check_request,
+               "__doc__": "Command-line overrides of the spec's `simulate` section (None = "
+                          "keep); fields from the run option records.",
+               "__module__": __name__},
+)
 
 
 @dataclass
@@ -68,36 +124,15 @@ class RunResult:
 
 
 def resolve_options(spec: Spec, request: RunRequest) -> SimulateOptions:
-    """Apply command-line overrides, refusing bad values as bad input (exit 2)."""
+    """The spec's `simulate` options with the request's overrides applied, refusing what
+    depends on the spec as bad input (exit 2); each value on its own was checked when the
+    request was made (:func:`check_run_options`)."""
     problems = []
-    changes = {}
-    if request.method is not None:
-        if request.method not in METHOD_NAMES:
-            problems.append(Problem("--method", f"unknown method '{request.method}'; expected "
-                                    f"one of: {', '.join(METHOD_NAMES)}"))
-        changes["method"] = request.method
-    if request.formulation is not None:
-        if request.formulation not in FORMULATIONS and request.formulation != AUTO:
-            problems.append(Problem("--formulation", f"unknown formulation "
-                                    f"'{request.formulation}'; expected one of: "
-                                    f"{', '.join((AUTO, *FORMULATIONS))}"))
-        changes["formulation"] = request.formulation
-    if request.backend is not None:
-        if request.backend not in BACKEND_NAMES:
-            problems.append(Problem("--backend", f"unknown backend '{request.backend}'; "
-                                    f"expected one of: {', '.join(BACKEND_NAMES)}"))
-        changes["backend"] = request.backend
-    for key in ("rtol", "atol"):
-        value = getattr(request, key)
-        if value is not None:
-            if not (value > 0 and np.isfinite(value)):
-                problems.append(Problem(f"--{key}", f"must be a positive number, got {value:g}"))
-            changes[key] = value
-    if request.t_end is not None:
-        changes["t_end"] = request.t_end
-        if not request.t_end > spec.simulate.t_start:
-            problems.append(Problem("--t-end", f"must be greater than t_start "
-                                    f"({spec.simulate.t_start:g}), got {request.t_end:g}"))
+    changes = {o.spec_field: getattr(request, o.name) for o in request_options()
+               if getattr(request, o.name) is not None}
+    if request.t_end is not None and not request.t_end > spec.simulate.t_start:
+        problems.append(Problem("--t-end", f"must be greater than t_start "
+                                f"({spec.simulate.t_start:g}), got {request.t_end:g}"))
     options = dataclasses.replace(spec.simulate, **changes)
     if options.formulation == "projection" and options.method == "LSODA":
         problems.append(Problem("--method" if request.method else "simulate.method",
@@ -107,7 +142,6 @@ def resolve_options(spec: Spec, request: RunRequest) -> SimulateOptions:
     if problems:
         raise SpecError(spec.source, problems)
     return options
-
 
 
 def input_digest(spec: Spec, options: SimulateOptions,

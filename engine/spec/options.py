@@ -8,19 +8,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cdyn.engine.contract.formulations import formulation_names
-from cdyn.engine.contract.methods import method_names
+from cdyn.engine.contract.run_options import RUN_OPTIONS
 
 #: Integration methods accepted by `simulate.method`: the records of
-#: cdyn.engine.contract.methods, then ``auto``.
-METHOD_NAMES = method_names()
+#: cdyn.engine.contract.methods, then ``auto`` (the run option record's choices).
+METHOD_NAMES = RUN_OPTIONS["method"].choices
 #: Formulations accepted by `simulate.formulation` (the records of
 #: cdyn.engine.contract.formulations); ``auto`` (the default) is `projection` for a
 #: constrained system, else `standard` (cdyn.engine.formulations.choice).
-FORMULATION_NAMES = formulation_names()
+FORMULATION_NAMES = RUN_OPTIONS["formulation"].choices
 #: Backends accepted by `simulate.backend` (:mod:`cdyn.engine.compiled.constants` says when
 #: `compiled` applies).
-BACKEND_NAMES = ("auto", "python", "compiled")
+BACKEND_NAMES = RUN_OPTIONS["backend"].choices
 #: Largest n for which implicit methods get the analytic Jacobian of Eq. (5) (above it,
 #: finite differences: the derivatives of M and A grow as n^3 entries).
 ANALYTIC_JACOBIAN_MAX_N = 8
@@ -32,8 +31,9 @@ OUTPUT_EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
 
 @dataclass(frozen=True)
 class SimulateOptions:
-    """`simulate:` of a spec (command-line flags override them; see
-    :func:`cdyn.engine.run.simulate.resolve_options`)."""
+    """`simulate:` of a spec. The run option records with a spec key
+    (:mod:`cdyn.engine.contract.run_options`) override these fields by name (see
+    :func:`cdyn.engine.run.request.resolve_options`)."""
 
     t_start: float = 0.0
     t_end: float = 10.0

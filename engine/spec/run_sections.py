@@ -6,11 +6,9 @@ there and returns the options (:mod:`cdyn.engine.spec.options`) it could read.
 
 from __future__ import annotations
 
+from cdyn.engine.contract.run_options import request_options
 from cdyn.engine.spec.options import (
-    BACKEND_NAMES,
     DEFAULT_SAMPLES,
-    FORMULATION_NAMES,
-    METHOD_NAMES,
     OUTPUT_EXTRAS,
     OutputOptions,
     SimulateOptions,
@@ -35,12 +33,17 @@ def read_simulate(reader: SpecReader) -> SimulateOptions:
         return SimulateOptions()
     values: dict = {}
     items = node.items
-    reader.numbers(items, "simulate", ("t_start", "t_end"), values)
-    reader.numbers(items, "simulate", ("rtol", "atol", "max_wall_time"), values, positive=True)
+    # The keys a run option replaces take their ranges and choices from its record
+    # (cdyn.engine.contract.run_options), the others are the section's own.
+    records = [o for o in request_options() if o.spec_key.startswith("simulate.")]
+    numbers = [o for o in records if o.kind is float]
+    reader.numbers(items, "simulate", ("t_start", *(o.spec_field for o in numbers
+                                                    if not o.positive)), values)
+    reader.numbers(items, "simulate", (*(o.spec_field for o in numbers if o.positive),
+                                       "max_wall_time"), values, positive=True)
     reader.numbers(items, "simulate", ("max_steps",), values, positive=True, integer=True)
     reader.at_most(items, "simulate.max_steps", values, "max_steps", MAX_STEPS_LIMIT)
-    for key, choices in (("method", METHOD_NAMES), ("formulation", FORMULATION_NAMES),
-                         ("backend", BACKEND_NAMES)):
+    for key, choices in ((o.spec_field, o.choices) for o in records if o.choices):
         if key in items:
             v = reader.string(items[key], f"simulate.{key}")
             if v is not None and v not in choices:
