@@ -34,7 +34,8 @@ def register(app: typer.Typer, handle_errors: Callable) -> None:
     ) -> None:
         """Draw a figure from result files (never integrates)."""
         with handle_errors():
-            from cdyn.engine.api.figures import plot as draw, plots
+            from cdyn.engine.api.figures import plot as draw
+            from cdyn.engine.api.figures import plots
 
             if list_ or not name:
                 for key, summary in plots().items():

@@ -33,7 +33,8 @@ def clear_cache() -> tuple[int, int, Path]:
     count, size, folder : int, int, Path
         Files removed, their bytes, and the cache folder.
     """
-    from cdyn.engine.compiled.cache import cache_dir, clear_cache as clear
+    from cdyn.engine.compiled.cache import cache_dir
+    from cdyn.engine.compiled.cache import clear_cache as clear
 
     count, size = clear()
     return count, size, cache_dir()

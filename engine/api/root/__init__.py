@@ -5,10 +5,13 @@ equation of motion), as a Python library.
 >>> result = cdyn.run("pendulum.yaml", t_end=5)      # doctest: +SKIP
 >>> result.t.shape, result.q.shape                   # doctest: +SKIP
 
-Functions: :func:`load` (a spec, with overrides), :func:`check`, :func:`run`,
-:func:`equilibria`, :func:`sweep`, :func:`open_result`; results: :class:`Result`,
-:class:`Equilibria`, :class:`EquilibriumSet`, :class:`SweepResult`; errors:
-:class:`CdynError` (its subclasses :class:`SpecError`, :class:`UsageError`,
+Functions: :func:`load` (a spec, with overrides), :func:`check`, :func:`equations`,
+:func:`run`, :func:`equilibria`, :func:`sweep`, :func:`batch`, :func:`workprecision`,
+:func:`plot` (:func:`plots` lists them), :func:`animate`, :func:`open_result`,
+:func:`cache_info`, :func:`clear_cache`: one per ``cdyn`` command; results:
+:class:`Result`, :class:`Equilibria`, :class:`EquilibriumSet`, :class:`SweepResult`,
+:class:`WorkPrecision`; errors: :class:`CdynError` (its subclasses :class:`SpecError`,
+:class:`UsageError` with :class:`OptionError` for a bad run option, and
 :class:`NumericalError`), warnings: :class:`SpecWarning`. Documented in docs/tutorial.md.
 
 This file is the ``cdyn`` package itself (pyproject.toml maps ``cdyn`` to this folder;
@@ -27,6 +30,7 @@ from typing import TYPE_CHECKING
 _EXPORTS = {
     "load": "cdyn.engine.api.loading",
     "check": "cdyn.engine.api.loading",
+    "equations": "cdyn.engine.api.loading",
     "SpecWarning": "cdyn.engine.api.loading",
     "run": "cdyn.engine.api.running",
     "Result": "cdyn.engine.api.result",
@@ -36,6 +40,15 @@ _EXPORTS = {
     "EquilibriumSet": "cdyn.engine.api.equilibria",
     "sweep": "cdyn.engine.api.sweeping",
     "SweepResult": "cdyn.engine.api.sweeping",
+    "batch": "cdyn.engine.api.sweeping",
+    "workprecision": "cdyn.engine.api.workprecision",
+    "WorkPrecision": "cdyn.engine.api.workprecision",
+    "plot": "cdyn.engine.api.figures",
+    "plots": "cdyn.engine.api.figures",
+    "animate": "cdyn.engine.api.figures",
+    "cache_info": "cdyn.engine.api.cache",
+    "clear_cache": "cdyn.engine.api.cache",
+    "OptionError": "cdyn.engine.run.request",
     "Spec": "cdyn.engine.spec.document",
     "CdynError": "cdyn.engine.errors",
     "SpecError": "cdyn.engine.errors",
@@ -45,19 +58,24 @@ _EXPORTS = {
 }
 
 __all__ = [
-    "load", "check", "run", "equilibria", "sweep", "open_result", "Spec", "Result",
-    "Equilibria", "EquilibriumSet", "SweepResult", "SpecWarning", "CdynError", "SpecError",
-    "UsageError", "NumericalError", "__version__",
+    "load", "check", "equations", "run", "equilibria", "sweep", "batch", "workprecision",
+    "plot", "plots", "animate", "cache_info", "clear_cache", "open_result", "Spec",
+    "Result", "Equilibria", "EquilibriumSet", "SweepResult", "WorkPrecision", "SpecWarning",
+    "CdynError", "SpecError", "UsageError", "OptionError", "NumericalError", "__version__",
 ]
 
 if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ below
     from cdyn.engine import __version__
+    from cdyn.engine.api.cache import cache_info, clear_cache
     from cdyn.engine.api.equilibria import Equilibria, EquilibriumSet, equilibria
-    from cdyn.engine.api.loading import SpecWarning, check, load
+    from cdyn.engine.api.figures import animate, plot, plots
+    from cdyn.engine.api.loading import SpecWarning, check, equations, load
     from cdyn.engine.api.result import Result, open_result
     from cdyn.engine.api.running import run
-    from cdyn.engine.api.sweeping import SweepResult, sweep
+    from cdyn.engine.api.sweeping import SweepResult, batch, sweep
+    from cdyn.engine.api.workprecision import WorkPrecision, workprecision
     from cdyn.engine.errors import CdynError, NumericalError, SpecError, UsageError
+    from cdyn.engine.run.request import OptionError
     from cdyn.engine.spec.document import Spec
 
 
