@@ -2,11 +2,12 @@
 
 The API layer owns the public, typed entry points, one per ``cdyn`` command (load a
 spec, check it, run it, find its equilibria, sweep it, open a result, ...) and the
-result objects they return (numpy arrays and plain data). It sits above every engine stage and may import all of them
-(spec, run, analysis, batch, io, ...); only ``cli`` (and the ``cdyn`` root package, whose
-``__init__`` lives in :mod:`.root`) imports it. It adds no numerics of its own: each
-function hands the engine's own objects (``Spec``, ``RunRequest``, ``simulate``,
-``analyze``, ``run_sweep``, ``open_result``) the values a user gave.
+result objects they return (numpy arrays and plain data). It sits above every engine
+stage and may import all of them (spec, run, analysis, batch, io, ...); only ``cli``
+(and the ``cdyn`` root package, whose ``__init__`` lives in :mod:`.root`) imports it. It
+adds no numerics of its own: each function hands the engine's own objects (``Spec``,
+``RunRequest``, ``simulate``, ``analyze``, ``run_sweep``, ``open_result``) the values a
+user gave.
 
 Modules:
 

@@ -35,5 +35,6 @@ def options_doc(indent: int, records: Iterable[RunOption] | None = None) -> str:
         where = f" (``{o.flag}``; replaces ``{o.spec_key}``)" if o.spec_key else \
             f" (``{o.flag}``)"
         lines.append(f"{o.name} : {o.kind.__name__}, optional")
-        lines.extend("    " + line for line in textwrap.wrap(o.help + where, 80))
+        text = textwrap.wrap(o.help + where, 80, break_on_hyphens=False)
+        lines.extend("    " + line for line in text)
     return textwrap.indent("\n".join(lines), " " * indent)

@@ -83,24 +83,26 @@ def run(spec: SpecLike, *, output: str | os.PathLike | bool | None = None,
             raise UsageError("checkpoint_every / resume: a checkpointed run needs output=")
         return _in_memory(as_spec(spec, overrides, warn), request, progress)
     path = None if output is True else Path(output)
-    options = {"progress": progress, "checkpoint_every": checkpoint_every, "resume": resume}
+    how = {"progress": progress, "checkpoint_every": checkpoint_every, "resume": resume}
     if isinstance(spec, str | os.PathLike):
         from cdyn.engine.run.warm import run_file
 
         # Warm when this input ran before on the compiled backend (engine/run/warm.py).
         done = run_file(Path(spec), request.overrides, path, request,
-                        warn=warn or python_warning, **options)
+                        warn=warn or python_warning, **how)
     else:
         from cdyn.engine.run.simulate import run as run_spec
 
-        done = run_spec(as_spec(spec, overrides, warn), path, request, **options)
+        done = run_spec(as_spec(spec, overrides, warn), path, request, **how)
     return Result(done.summary.get("spec", ""), done.status, done.message, done.exit_code,
                   output=done.output, summary=done.summary, limit=done.limit,
                   cause=done.cause)
 
 
+# What inspect.signature, help() and IDEs show: one keyword per run option record.
 run.__signature__ = with_run_options(run)
-run.__doc__ = run.__doc__.format(options=options_doc(indent=8))
+if run.__doc__:  # None under python -OO
+    run.__doc__ = run.__doc__.format(options=options_doc(indent=8))
 
 
 def _in_memory(spec, request, progress: bool) -> Result:
