@@ -183,3 +183,29 @@ def test_table_and_files(tmp_path):
     import json
 
     assert json.loads((tmp_path / "m.json").read_text()) == json.loads(json.dumps(doc))
+
+
+def test_cdyn_modes_command_and_python_api(tmp_path):
+    """``cdyn modes SPEC --json`` prints the document whose names the docs give, ``-o``
+    writes it, and ``cdyn.modes`` returns the same."""
+    import json
+
+    import cdyn
+    from tests.helpers import cli_code_out, write_spec
+
+    spec = write_spec(tmp_path, TWO_MASSES, "two.yaml")
+    code, text = cli_code_out("modes", spec, "--json", "-o", tmp_path / "m.json")
+    assert code == 0, text
+    doc = json.loads(text)
+    (eq,) = doc["equilibria"]
+    assert set(eq["q"]) == {"x1", "x2"}
+    for mode in eq["modes"]:
+        assert {"eigenvalue", "frequency", "damped_frequency", "damping_ratio",
+                "shape"} <= set(mode)
+    assert json.loads((tmp_path / "m.json").read_text()) == doc
+    api = cdyn.modes(spec)
+    assert api.document == doc
+    code, text = cli_code_out("modes", spec)
+    assert code == 0 and "frequency" in text
+    code, text = cli_code_out("modes", spec, "--at", "x1=1,x2=0")
+    assert code == 2 and "not an equilibrium" in text

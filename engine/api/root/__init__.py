@@ -38,6 +38,8 @@ _EXPORTS = {
     "equilibria": "cdyn.engine.api.equilibria",
     "Equilibria": "cdyn.engine.api.equilibria",
     "EquilibriumSet": "cdyn.engine.api.equilibria",
+    "modes": "cdyn.engine.api.modes",
+    "Modes": "cdyn.engine.api.modes",
     "sweep": "cdyn.engine.api.sweeping",
     "SweepResult": "cdyn.engine.api.sweeping",
     "batch": "cdyn.engine.api.sweeping",
@@ -58,8 +60,8 @@ _EXPORTS = {
 }
 
 __all__ = [
-    "load", "check", "equations", "run", "equilibria", "sweep", "batch", "workprecision",
-    "plot", "plots", "animate", "cache_info", "clear_cache", "open_result", "Spec",
+    "load", "check", "equations", "run", "equilibria", "modes", "Modes", "sweep", "batch",
+    "workprecision", "plot", "plots", "animate", "cache_info", "clear_cache", "open_result", "Spec",
     "Result", "Equilibria", "EquilibriumSet", "SweepResult", "WorkPrecision", "SpecWarning",
     "CdynError", "SpecError", "UsageError", "OptionError", "NumericalError", "__version__",
 ]
@@ -70,6 +72,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ b
     from cdyn.engine.api.equilibria import Equilibria, EquilibriumSet, equilibria
     from cdyn.engine.api.figures import animate, plot, plots
     from cdyn.engine.api.loading import SpecWarning, check, equations, load
+    from cdyn.engine.api.modes import Modes, modes
     from cdyn.engine.api.result import Result, open_result
     from cdyn.engine.api.running import run
     from cdyn.engine.api.sweeping import SweepResult, batch, sweep
