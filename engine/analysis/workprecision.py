@@ -8,8 +8,9 @@ Error measures follow the IVP Test Set (Mazzia & Magherini):
 
 over the chosen components at t_end. The reference is the spec's `reference` section
 (closed-form q(t), or values with their source), else computed by cdyn at much tighter
-tolerance with two methods of different families (DOP853 and Radau) whose agreement is
-reported; such a reference is limited by double precision, and says so. With
+tolerance with the reference methods (the records with a ``reference_rtol``: one per
+family, DOP853 and Radau) whose agreement is reported; such a reference is limited by
+double precision, and says so. With
 ``--reference-digits N`` (small systems) the reference comes from mpmath's arbitrary-precision
 Taylor integrator instead.
 
@@ -37,6 +38,7 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
+from cdyn.engine.contract.methods import reference_methods
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import (
     set_attrs,
@@ -57,8 +59,12 @@ from cdyn.engine.spec.run_sections import MAX_SAMPLES
 FORMAT = "cdyn.workprecision"
 FORMAT_VERSION = 1
 DEFAULT_TOLERANCES = "1e-4:1e-12:9"
-#: Tolerances of the two computed reference runs.
-REFERENCE_RTOL = {"DOP853": 3e-14, "Radau": 1e-13}  # scipy floors rtol at 100 eps
+#: Method -> rtol of the computed reference's runs (the records' reference_rtol: the
+#: tightest each scipy solver takes; scipy floors rtol at 100 eps).
+REFERENCE_RTOL = reference_methods()
+#: The study's default methods (`cdyn workprecision` without --methods or the spec's
+#: `workprecision.methods`): the reference methods, one of each family.
+DEFAULT_METHODS = tuple(REFERENCE_RTOL)
 #: The computed reference is accepted when its two runs agree to this relative error.
 REFERENCE_AGREEMENT = 1e-9
 #: The work axes of the plot (the spec reader's names, in its order): name -> the axis label.
@@ -252,11 +258,13 @@ def reference(spec: Spec, t_end: float, names: list[str], model: LambdifiedModel
             raise UsageError(f"reference: the {method} reference run failed: "
                              f"{sim.traj.message}")
         runs[method] = _pick(sim, names)
-    a, b = runs["DOP853"], runs["Radau"]
-    agreement = float(np.max(np.abs(a - b) / np.maximum(np.abs(a), 1e-300)))
-    how = (f"computed by cdyn: DOP853 rtol {REFERENCE_RTOL['DOP853']:g} and Radau rtol "
-           f"{REFERENCE_RTOL['Radau']:g} (constraint-velocity) agree to a relative "
-           f"{agreement:.2e}; limited by double precision")
+    # The first run is the reference; the others say how far it is to be trusted.
+    a, *others = runs.values()
+    agreement = max((float(np.max(np.abs(a - b) / np.maximum(np.abs(a), 1e-300)))
+                     for b in others), default=math.nan)
+    how = (f"computed by cdyn: {' and '.join(f'{m} rtol {r:g}' for m, r in REFERENCE_RTOL.items())}"
+           f" (constraint-velocity) agree to a relative {agreement:.2e}; limited by double "
+           "precision")
     if agreement > REFERENCE_AGREEMENT:
         how += f" (WARNING: agreement worse than {REFERENCE_AGREEMENT:g}; errors below it " \
             "are not resolved)"

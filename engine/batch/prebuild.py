@@ -8,12 +8,13 @@ from dataclasses import dataclass, field
 from cdyn.engine.batch.tasks import Task
 from cdyn.engine.compiled.build import build
 from cdyn.engine.compiled.constants import applicability
+from cdyn.engine.contract.methods import DEFAULT_METHOD
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.numeric.lambdified import LambdifiedModel
 from cdyn.engine.run.request import RunRequest, resolve_options
 
 #: The method whose applicability decides for ``method: auto`` (its first choice).
-AUTO_METHOD = "DOP853"
+AUTO_METHOD = DEFAULT_METHOD
 
 
 @dataclass(frozen=True)

@@ -49,6 +49,10 @@ class Formulation(ABC):
     description: ClassVar[str]
     #: Whether :meth:`after_step` may change the state (the driver then re-syncs the solver).
     modifies_state: ClassVar[bool] = False
+    #: Whether y is the full [q, q_dot] (and W), so that :meth:`initial` maps any
+    #: sampled (q, q_dot) to the state the run integrated, with no choice of its own
+    #: (the stiffness check rebuilds a run's states from its samples this way).
+    full_state: ClassVar[bool] = False
 
     def __init__(self, dynamics: ConstrainedDynamics, options=None):
         self.dynamics = dynamics

@@ -6,13 +6,15 @@ error in phi_dot is integrated once more into phi and the holonomic residual gro
 t^2 (the 3-link chain at rtol 1e-8: max |phi| 7.8e-4 after 700 s, position error 1e-1).
 `auto` therefore chooses `projection` (each accepted step's end moved back onto phi = 0,
 [phi_dot; psi] = 0 in the mass-matrix norm; in C on the compiled backend) for a system
-with constraints, and `standard` for one without (nothing can drift). The one method that
-cannot take a corrected state, LSODA (its state lives in Fortran), gets `standard` and
-says so. An explicit `--formulation standard` is never changed (the paper's Fig. 2 shows
-its drift).
+with constraints, and `standard` for one without (nothing can drift). A method that
+cannot take a corrected state (its record's restart kind is a new solver: LSODA, whose
+state lives in Fortran) gets `standard` and says so. An explicit `--formulation standard`
+is never changed (the paper's Fig. 2 shows its drift).
 """
 
 from __future__ import annotations
+
+from cdyn.engine.contract.methods import METHODS, correcting_methods, spoken_list
 
 #: The value of `simulate.formulation` that chooses by the system.
 AUTO = "auto"
@@ -26,8 +28,8 @@ def choose_formulation(requested: str, method: str, h: int, m: int) -> tuple[str
     requested : str
         `simulate.formulation` after ``--formulation``.
     method : str
-        `simulate.method` (``auto`` resolves to an explicit method later; it never
-        resolves to LSODA).
+        `simulate.method` (``auto`` resolves later, to a method that takes a corrected
+        state).
     h, m : int
         Holonomic and all constraints of the model.
 
@@ -42,9 +44,10 @@ def choose_formulation(requested: str, method: str, h: int, m: int) -> tuple[str
         return "standard", "auto: standard (no constraints, nothing to drift)"
     kinds = ", ".join(f"{k} {what}" for k, what in ((h, "holonomic"), (m - h, "nonholonomic"))
                       if k)
-    if method == "LSODA":
-        return "standard", (f"auto: standard, constraints NOT enforced ({kinds}): LSODA "
-                            "keeps its state in Fortran and cannot take the projection; "
-                            "use DOP853, RK45, Radau or BDF for controlled drift")
+    if method in METHODS and not METHODS[method].takes_corrected_state:
+        return "standard", (f"auto: standard, constraints NOT enforced ({kinds}): {method} "
+                            "cannot take the projection's corrected state (its solver keeps "
+                            "its state out of reach, LSODA's in Fortran); "
+                            f"use {spoken_list(correcting_methods())} for controlled drift")
     return "projection", (f"auto: projection after each accepted step ({kinds} "
                           "constraint(s); --formulation standard integrates without it)")

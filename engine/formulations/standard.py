@@ -10,6 +10,7 @@ from cdyn.engine.formulations.base import Formulation
 class Standard(Formulation):
     name = "standard"
     description = "y = [q, q_dot] integrated with Eq. (5); constraints are not enforced"
+    full_state = True
 
     def initial(self, t0, q0, q_dot0, work=0.0):
         return self._with_work([q0, q_dot0], work)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
+from cdyn.engine.contract.methods import DEFAULT_METHOD, STIFF_METHOD, stability_radii
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.integrate.diagnosis import state_diagnosis
 from cdyn.engine.integrate.driver import integrate_python
@@ -41,8 +41,7 @@ AUDIT_MIN_SAMPLES = 6
 #: Length of the stability interval on the negative real axis, |h lambda| (Hairer-Wanner;
 #: each explicit method's record, contract.methods): a step size pinned near it means the
 #: step is limited by stability, not accuracy.
-STABILITY_BOUNDARY = {name: m.stability_radius for name, m in METHOD_RECORDS.items()
-                      if m.stability_radius is not None}
+STABILITY_BOUNDARY = stability_radii()
 #: An explicit run is flagged stiff-bound when the median h*rho(J)/boundary exceeds this.
 STIFF_BOUND_FRACTION = 0.35
 #: The stiffness check needs this many accepted steps.
@@ -101,7 +100,7 @@ class RankAudit:
 
 
 def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
-                     atol: float, method: str = "DOP853",
+                     atol: float, method: str = DEFAULT_METHOD,
                      max_wall_time: float = REPLAY_WALL_TIME) -> None:
     """Say why a failed compiled run failed, when a diagnosis names a cause.
 
@@ -130,7 +129,7 @@ def diagnose_failure(formulation: Formulation, traj: Trajectory, *, rtol: float,
 
 
 def audit_rank(formulation: Formulation, traj: Trajectory, *, rtol: float, atol: float,
-               method: str = "DOP853") -> RankAudit:
+               method: str = DEFAULT_METHOD) -> RankAudit:
     """Check a compiled run that reported "ok" (or was interrupted) for a rank loss it
     stepped across.
 
@@ -232,9 +231,9 @@ def _far_from_rank_loss(dynamics, t: np.ndarray, q: np.ndarray, q_dot: np.ndarra
 def _replay(formulation, method, t_from, q, q_dot, t_to, rtol, atol,
             max_wall_time: float = REPLAY_WALL_TIME) -> Trajectory:
     """The Python driver (which watches the rank) over [t_from, t_to], with the run's
-    method (stiff runs stay cheap) where scipy has it, else DOP853."""
+    method (stiff runs stay cheap) where scipy has it, else DEFAULT_METHOD."""
     y = formulation.initial(t_from, np.asarray(q), np.asarray(q_dot))
-    method = method if method in METHODS else "DOP853"
+    method = method if method in METHODS else DEFAULT_METHOD
     return integrate_python(formulation, method, t_from, y, t_to, np.zeros(0), rtol=rtol,
                             atol=atol, max_steps=REPLAY_MAX_STEPS,
                             max_wall_time=max_wall_time)
@@ -297,8 +296,8 @@ def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
     for k in picks:
         t_k, h_k = traj.steps[k]
         i = int(np.clip(np.searchsorted(times, t_k), 0, len(times) - 1))
-        y = formulation.initial(times[i], traj.q[i], traj.q_dot[i]) if formulation.name in (
-            "standard", "projection", "baumgarte") else None
+        y = formulation.initial(times[i], traj.q[i], traj.q_dot[i]) \
+            if formulation.full_state else None
         if y is None:
             return None, False, ""
         J = formulation.jacobian(times[i], y) if rhs is None and formulation.has_jacobian \
@@ -320,7 +319,7 @@ def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
         return indicator, True, (
             f"{method} looks stiff-bound: its steps sit at {indicator:.2f} of the stability "
             f"boundary (median h*rho(J)/{boundary:g}); the step size is limited by stability, "
-            "not accuracy. Use method: Radau (or auto).")
+            f"not accuracy. Use method: {STIFF_METHOD} (or auto).")
     return indicator, False, ""
 
 

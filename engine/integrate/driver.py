@@ -21,9 +21,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
+from cdyn.engine.contract.methods import Restart
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.integrate.diagnosis import near_singularity
-from cdyn.engine.integrate.methods import EXPLICIT, IMPLICIT, fd_jacobian, solver_class
+from cdyn.engine.integrate.methods import IMPLICIT, fd_jacobian, solver_class
 from cdyn.engine.integrate.trajectory import CauseKind, FailureCause, Trajectory, WorkLimit
 from cdyn.engine.interrupts import Interrupted, as_interrupted, clear_pending
 from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError, SingularMassError
@@ -150,6 +152,11 @@ class PythonDriver(Driver):
                          max_steps=max_steps, max_wall_time=max_wall_time, progress=progress)
         self.formulation = formulation
         self.solver_cls = solver_class(method)
+        # How a corrected state re-enters the solver: the record's restart kind names it
+        # (the solver class's reset_state hook, or a new solver object).
+        self._reenter = {Restart.RESYNC: self._resync,
+                         Restart.RESYNC_DIFFERENCES: self._resync,
+                         Restart.NEW_SOLVER: self._restart}[METHOD_RECORDS[method].restart]
         self.rtol, self.atol = rtol, atol
         self.sink = sink
         self.y = np.array(y0, dtype=float)
@@ -247,7 +254,7 @@ class PythonDriver(Driver):
                 if formulation.modifies_state else None
             if corrected is not None and t < t1:
                 self.y = y = corrected
-                solver = self._timed(self._resync, solver, t, y)
+                solver = self._timed(self._reenter, solver, t, y)
             elif self._timed(formulation.needs_restart, t, y) and t < t1:
                 q, q_dot = formulation.state(t, y)
                 self.y = y = self._timed(formulation.restart, t, q, q_dot,
@@ -267,19 +274,11 @@ class PythonDriver(Driver):
             self.traj.stepping_s += time.perf_counter() - tick
 
     def _resync(self, solver, t, y):
-        """The solver with its state corrected to ``y`` after a step (projection)."""
-        if self.method in EXPLICIT or self.method == "Radau":
-            # Re-sync in place: the state and its derivative (RK's FSAL stage, Radau's
-            # f); the step size and Radau's Jacobian are kept.
-            solver.y = y
-            solver.f = self.formulation.rhs(t, y)
-            return solver
-        if self.method == "BDF":
-            # BDF keeps the state as the first backward difference.
-            solver.D[0] = y
-            solver.y = y
-            return solver
-        return self._restart(solver, t, y)  # LSODA keeps its state in Fortran
+        """The solver with its state corrected to ``y`` after a step (projection), by its
+        class's hook (cdyn.engine.integrate.solvers): its step size, order and history
+        kept."""
+        solver.reset_state(t, y, self.formulation.rhs)
+        return solver
 
     def _restart(self, solver, t, y):
         """A new solver at (t, y) with the last step size (its counters kept)."""

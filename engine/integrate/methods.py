@@ -1,4 +1,4 @@
-"""The integration methods: scipy's solver classes by name, and ``method: auto``.
+"""The integration methods: cdyn's solver classes by name, and ``method: auto``.
 
 scipy.integrate is imported when a Python-backend run starts (0.16 s that a compiled run
 does not pay).
@@ -10,13 +10,19 @@ from collections.abc import Callable
 
 import numpy as np
 
+from cdyn.engine.contract.methods import (
+    DEFAULT_METHOD,
+    STIFF_METHOD,
+    explicit_methods,
+    implicit_methods,
+    python_methods,
+)
 from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
-from cdyn.engine.contract.methods import explicit_methods, implicit_methods
 
 #: `simulate.method` names of the methods with a scipy solver class ("auto" is resolved
 #: by :func:`choose_method`); the records of cdyn.engine.contract.methods say which also
 #: have a C port (the compiled backend runs those).
-METHODS = tuple(name for name, m in METHOD_RECORDS.items() if m.scipy_class is not None)
+METHODS = python_methods()
 #: Explicit methods.
 EXPLICIT = explicit_methods()
 #: Methods that use a Jacobian.
@@ -30,13 +36,16 @@ STIFFNESS_SPREAD = 1e3
 FD_RELATIVE_STEP = 1e-7
 
 
-def solver_class(method: str):
-    """The scipy OdeSolver class of a `simulate.method` name."""
-    import scipy.integrate
-
+def solver_class(method: str) -> type:
+    """cdyn's solver class of a `simulate.method` name: the subclass of the record's
+    scipy class with the ``reset_state`` hook of its ``restart`` kind
+    (:func:`cdyn.engine.integrate.solvers.cdyn_solver`)."""
     if method not in METHODS:
         raise KeyError(method)
-    return getattr(scipy.integrate, METHOD_RECORDS[method].scipy_class)
+    from cdyn.engine.integrate.solvers import cdyn_solver  # imports scipy.integrate
+
+    record = METHOD_RECORDS[method]
+    return cdyn_solver(record.scipy_class, record.restart)
 
 
 def fd_jacobian(rhs: Callable, t: float, y: np.ndarray) -> np.ndarray:
@@ -52,7 +61,8 @@ def fd_jacobian(rhs: Callable, t: float, y: np.ndarray) -> np.ndarray:
 
 
 def choose_method(rhs: Callable, t0: float, y0: np.ndarray, t1: float) -> tuple[str, str]:
-    """Resolve ``method: auto``: Radau when the problem looks stiff at the start, else DOP853.
+    """Resolve ``method: auto``: STIFF_METHOD (Radau) when the problem looks stiff at the
+    start, else DEFAULT_METHOD (DOP853).
 
     The decision uses the eigenvalues of a finite-difference Jacobian of the first-order
     right-hand side at (t0, y0): stiff when max|lambda| * (t1 - t0) > STIFFNESS_THRESHOLD
@@ -66,14 +76,16 @@ def choose_method(rhs: Callable, t0: float, y0: np.ndarray, t1: float) -> tuple[
     """
     J = fd_jacobian(rhs, t0, y0)
     if not np.all(np.isfinite(J)):
-        return "DOP853", "auto: Jacobian not finite at the start; using DOP853"
+        return DEFAULT_METHOD, f"auto: Jacobian not finite at the start; using {DEFAULT_METHOD}"
     mags = np.abs(np.linalg.eigvals(J))
     fast = float(mags.max(initial=0.0))
     nonzero = mags[mags > 1e-8 * max(1.0, mags.max(initial=0.0))]
     spread = float(mags.max() / nonzero.min()) if len(nonzero) else 1.0
     measure = fast * (t1 - t0)
     if measure > STIFFNESS_THRESHOLD and spread > STIFFNESS_SPREAD:
-        return "Radau", (f"auto: stiff (max|lambda| = {fast:.3g}, horizon x rate = "
-                         f"{measure:.3g}, eigenvalue spread {spread:.3g}); using Radau")
-    return "DOP853", (f"auto: not stiff (max|lambda| = {fast:.3g}, horizon x rate = "
-                      f"{measure:.3g}, eigenvalue spread {spread:.3g}); using DOP853")
+        return STIFF_METHOD, (f"auto: stiff (max|lambda| = {fast:.3g}, horizon x rate = "
+                              f"{measure:.3g}, eigenvalue spread {spread:.3g}); using "
+                              f"{STIFF_METHOD}")
+    return DEFAULT_METHOD, (f"auto: not stiff (max|lambda| = {fast:.3g}, horizon x rate = "
+                            f"{measure:.3g}, eigenvalue spread {spread:.3g}); using "
+                            f"{DEFAULT_METHOD}")

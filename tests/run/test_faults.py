@@ -35,8 +35,10 @@ from typer.testing import CliRunner
 from cdyn.cli.main import app
 from cdyn.engine.compiled.constants import METHODS as COMPILED_METHODS
 from cdyn.engine.compiled.toolchain import compiler
+from cdyn.engine.contract.methods import implicit_methods, python_methods
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.hdf5 import TMP_PREFIX, WRITE_DELAY_ENV, data_digest, open_result
+from cdyn.engine.run.backends import COMPILED, PYTHON
 from tests.helpers import CDYN, DATA, hang_limit, write_spec
 
 FAULTS = DATA / "faults"
@@ -95,8 +97,7 @@ CASES = {
     "rank_loss_shrinking_circle": (1.0, r"rank", {}),
 }
 
-COMBOS = [("python", m) for m in ("DOP853", "RK45", "Radau", "BDF", "LSODA")] + \
-         [("compiled", m) for m in COMPILED_METHODS]
+COMBOS = [(PYTHON, m) for m in python_methods()] + [(COMPILED, m) for m in COMPILED_METHODS]
 
 
 def _case_params():
@@ -104,7 +105,7 @@ def _case_params():
         for backend, method in COMBOS:
             xfail = xfails.get((backend, method))
             marks = [pytest.mark.xfail(strict=True, reason=xfail)] if xfail else []
-            if backend == "python" and method in ("Radau", "BDF", "LSODA"):
+            if backend == PYTHON and method in implicit_methods():
                 marks.append(pytest.mark.slow)  # 1-7 s each near the singularities
             yield pytest.param(case, backend, method, id=f"{case}-{backend}-{method}",
                                marks=marks)
@@ -202,7 +203,7 @@ LONG = SMALL.replace("T_END", "1e9").replace("SAMPLES", "401")
 
 
 @pytest.mark.skipif(compiler() is None, reason="no C compiler")
-@pytest.mark.parametrize("backend", ["python", "compiled"])
+@pytest.mark.parametrize("backend", [PYTHON, COMPILED])
 @pytest.mark.parametrize("signame, code", [("SIGINT", 130), ("SIGTERM", 143)])
 def test_signal_stop_latency_under_a_second(tmp_path, backend, signame, code):
     """test_run.py checks the partial result; this measures signal -> process exit."""

@@ -16,6 +16,9 @@ import pytest
 from typer.testing import CliRunner
 
 from cdyn.cli.main import app
+from cdyn.engine.contract.formulations import FORMULATION_RECORDS
+from cdyn.engine.contract.methods import METHODS
+from cdyn.engine.run.backends import COMPILED, PYTHON
 from cdyn.engine.run.simulate import RunRequest, run
 from cdyn.engine.spec.document import load_spec, load_spec_text
 from tests.cases import EX01, EX04A, PENDULUM
@@ -229,7 +232,7 @@ FAILING = {
 }
 
 
-@pytest.mark.parametrize("method", ["DOP853", "RK45", "Radau", "BDF", "LSODA"])
+@pytest.mark.parametrize("method", list(METHODS))
 @pytest.mark.parametrize("case", sorted(FAILING))
 def test_failures_are_reported_for_every_method(tmp_path, method, case):
     forces, initial = FAILING[case]
@@ -345,8 +348,7 @@ simulate: {t_end: 10, method: auto, rtol: 1e-6, atol: 1e-9}
 
 
 
-@pytest.mark.parametrize("formulation", ["standard", "constraint-velocity", "projection",
-                                         "baumgarte"])
+@pytest.mark.parametrize("formulation", list(FORMULATION_RECORDS))
 def test_cartesian_pendulum_all_formulations(tmp_path, formulation):
     """A unit pendulum released horizontally: energy (1/2)|v|^2 + g y stays 0 and the
     string length stays 1. constraint-velocity must re-choose its dependent coordinate
@@ -392,7 +394,7 @@ def test_max_steps_bounds_the_work(tmp_path):
     assert summary["solver"]["n_steps"] == 25
 
 
-@pytest.mark.parametrize("backend", ["python", "compiled"])
+@pytest.mark.parametrize("backend", [PYTHON, COMPILED])
 @pytest.mark.parametrize("signame, code", [("SIGTERM", 143), ("SIGINT", 130)])
 def test_signal_stops_run_with_partial_result(tmp_path, signame, code, backend):
     import os
