@@ -10,9 +10,8 @@ over the chosen components at t_end. The reference is the spec's `reference` sec
 (closed-form q(t), or values with their source), else computed by cdyn at much tighter
 tolerance with the reference methods (the records with a ``reference_rtol``: one per
 family, DOP853 and Radau) whose agreement is reported; such a reference is limited by
-double precision, and says so. With
-``--reference-digits N`` (small systems) the reference comes from mpmath's arbitrary-precision
-Taylor integrator instead.
+double precision, and says so. With ``--reference-digits N`` (small systems) the
+reference comes from mpmath's arbitrary-precision Taylor integrator instead.
 
 Work is timed as DiffEqDevTools' ``WorkPrecisionSet`` does with ``numruns``: every point is
 run ``repeat`` times after one untimed warm-up run of its method and formulation (first

@@ -3,8 +3,9 @@
 Each formulation is one module with a subclass of :class:`~.base.Formulation` (state
 layout, right-hand side, what to do after an accepted step), registered in
 :data:`FORMULATIONS` under its `simulate.formulation` name. Adding one: write the module,
-add the class to the tuple below and its name to ``spec/options.py``'s FORMULATION_NAMES;
-every test parametrized over the registry then runs it.
+add the class to the tuple below and its record to ``contract/formulations.py``'s
+FORMULATION_RECORDS (docs/architecture.md, "How to add a formulation"); every test
+parametrized over the records then runs it.
 
 May import: errors, spec (options), numeric (the dynamics and initial data).
 """

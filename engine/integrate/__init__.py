@@ -3,10 +3,13 @@
 Owns the result type of every integration (:class:`~.trajectory.Trajectory`, with its
 structured :class:`~.trajectory.FailureCause`), the methods and ``method: auto``, the
 drivers' common ending (:class:`~.driver.Driver`) and the Python driver, and the checks
-of a finished run. May import: errors, interrupts, spec, model, numeric, formulations.
+of a finished run. May import: errors, interrupts, contract, spec, model, numeric,
+formulations.
 
 - ``trajectory``: Trajectory, FailureCause, CauseKind, WorkLimit, output_times
 - ``methods``: METHODS, solver_class, choose_method, fd_jacobian
+- ``solvers``: cdyn's subclasses of scipy's solvers, with the ``reset_state`` hook of
+  each restart kind (cdyn_solver, StateReset, DifferencesReset, NewSolver)
 - ``driver``: Driver (the one ending of a run), PythonDriver, integrate_python
 - ``diagnosis``: state_diagnosis, near_singularity (a state singular or near it)
 - ``audits``: diagnose_failure, audit_rank (Python replays of a compiled run),

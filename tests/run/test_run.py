@@ -50,7 +50,7 @@ def test_example4a_matches_closed_form_eq58(tmp_path):
 
 
 
-@pytest.mark.parametrize("formulation", ["standard", "constraint-velocity", "projection"])
+@pytest.mark.parametrize("formulation", list(FORMULATION_RECORDS))
 def test_example1_full_system_matches_reduced_equation_24(tmp_path, formulation):
     out = tmp_path / "out.h5"
     result = run(load_spec(write_spec(tmp_path, EX01)), out, RunRequest(formulation=formulation),
