@@ -13,6 +13,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from cdyn.engine import __version__
+from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
+from cdyn.engine.contract.methods import correcting_methods, spoken_list
 from cdyn.engine.contract.run_options import RUN_OPTIONS, RunOption, request_options
 from cdyn.engine.errors import Problem, SpecError, UsageError
 from cdyn.engine.integrate.trajectory import FailureCause, WorkLimit
@@ -134,11 +136,13 @@ def resolve_options(spec: Spec, request: RunRequest) -> SimulateOptions:
         problems.append(Problem("--t-end", f"must be greater than t_start "
                                 f"({spec.simulate.t_start:g}), got {request.t_end:g}"))
     options = dataclasses.replace(spec.simulate, **changes)
-    if options.formulation == "projection" and options.method == "LSODA":
+    record = METHOD_RECORDS.get(options.method)
+    if options.formulation == "projection" and record is not None \
+            and not record.takes_corrected_state:
         problems.append(Problem("--method" if request.method else "simulate.method",
                                 "the projection formulation corrects the solver's state after "
-                                "every step, which LSODA (Fortran state) cannot take; use "
-                                "DOP853, RK45, Radau or BDF"))
+                                f"every step, which {options.method} (its state out of reach) "
+                                f"cannot take; use {spoken_list(correcting_methods())}"))
     if problems:
         raise SpecError(spec.source, problems)
     return options
