@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from cdyn.engine.contract.formulations import compiled_formulations
 from cdyn.engine.contract.methods import compiled_methods
+from cdyn.engine.contract.outcomes import OUTCOME_CODES
 
 #: Bump when the generated code changes meaning (part of the cache key).
 #: 8: the work W of the energy balance as a state (CDYN_NW); 9: the run struct with both
@@ -35,13 +36,20 @@ CHUNK_SECONDS = 0.1
 #: Rows of the sample window of a streamed run (``sink_block``): 2 MB for n = 2.
 STREAM_WINDOW_ROWS = 65536
 
-#: Status codes the C drivers and evaluations return (csrc/uk_dop853.c).
-ST_DONE, ST_PAUSE, ST_TOO_SMALL, ST_STATE_NONFINITE = 0, 1, 2, 3
-ST_ACC_NONFINITE, ST_M_NONFINITE, ST_M_NOT_PD, ST_NO_MEMORY = 4, 5, 6, 7
-ST_DEP_NONFINITE, ST_RESTART, ST_M_SINGULAR = 8, 9, 10
-#: Dependent constraints: the rank of A left the calibrated r0 (csrc/uk_rank.c).
-ST_RANK_CHANGED = 11
-
+#: Status codes the C drivers and evaluations return: contract/outcomes.py's records (the
+#: generated csrc/cdyn_abi.h declares the same codes as the C enum ST_*).
+ST_DONE = OUTCOME_CODES["DONE"]
+ST_PAUSE = OUTCOME_CODES["PAUSE"]
+ST_TOO_SMALL = OUTCOME_CODES["TOO_SMALL"]
+ST_STATE_NONFINITE = OUTCOME_CODES["STATE_NONFINITE"]
+ST_ACC_NONFINITE = OUTCOME_CODES["ACC_NONFINITE"]
+ST_M_NONFINITE = OUTCOME_CODES["M_NONFINITE"]
+ST_M_NOT_PD = OUTCOME_CODES["M_NOT_PD"]
+ST_NO_MEMORY = OUTCOME_CODES["NO_MEMORY"]
+ST_DEP_NONFINITE = OUTCOME_CODES["DEP_NONFINITE"]
+ST_RESTART = OUTCOME_CODES["RESTART"]
+ST_M_SINGULAR = OUTCOME_CODES["M_SINGULAR"]
+ST_RANK_CHANGED = OUTCOME_CODES["RANK_CHANGED"]
 
 class Unsupported(Exception):
     """The compiled backend does not apply (the message says why)."""

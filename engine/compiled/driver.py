@@ -32,13 +32,8 @@ from cdyn.engine.compiled.constants import (
     STREAM_WINDOW_ROWS,
 )
 from cdyn.engine.compiled.drivers import JACOBIAN_CALLBACK
-from cdyn.engine.compiled.library import (
-    CompiledLibrary,
-    RunState,
-    partition_arrays,
-    ptr,
-    rank_fields,
-)
+from cdyn.engine.compiled.library import CompiledLibrary, partition_arrays, ptr, rank_fields
+from cdyn.engine.compiled.structs import DRIVER_ARGS, RunState
 from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
@@ -228,15 +223,15 @@ class CompiledDriver(Driver):
         run.n_logged = 0
         buf_t, buf_h = np.empty(self.chunk), np.empty(self.chunk)
         times = self.sample_times[self.offset:] if self.offset else self.sample_times
-        args = (ptr(self.p), ptr(self.y), ptr(self.f), ptr(times), ptr(self.samples),
-                ptr(buf_t), ptr(buf_h), ptr(self.err), ptr(self.index), ptr(self.qd_dep))
-        tick = time.perf_counter()
+        arrays = dict(p=ptr(self.p), y=ptr(self.y), f=ptr(self.f), sample_t=ptr(times),
+                      samples=ptr(self.samples), step_t=ptr(buf_t), step_h=ptr(buf_h),
+                      err_y=ptr(self.err), cv_index=ptr(self.index), cv_qd_dep=ptr(self.qd_dep))
+        entry = METHOD_RECORDS[self.method].c_entry
         if self.radau:
-            status = lib.cdyn_radau5(ctypes.byref(run), self.memory, *args)
-        elif self.method == "RK45":
-            status = lib.cdyn_rk45(self.library.md, ctypes.byref(run), *args)
-        else:
-            status = lib.cdyn_dop853(self.library.md, ctypes.byref(run), *args)
+            arrays["memory"] = self.memory
+        args = DRIVER_ARGS[entry](**arrays)
+        tick = time.perf_counter()
+        status = getattr(lib, entry)(self.library.md, ctypes.byref(run), ctypes.byref(args))
         elapsed = time.perf_counter() - tick
         if self.sink_block is not None:
             self._flush()
@@ -252,7 +247,7 @@ class CompiledDriver(Driver):
         from the full state there (``err`` holds [q, q_dot]) and restart with the last
         step size, as the Python driver does; or keep it when no set is better."""
         cv, n, t = self.cv, self.n, self.t
-        cv._qd_dep = self.qd_dep[:len(cv.dependent)].copy()
+        cv.dependent_velocities = self.qd_dep[:len(cv.dependent)]
         # A set that degrades step after step is a rank loss of J = A: the Python driver's
         # rank test, here at each hand-back (raises RankLossError), instead of 10^5
         # re-partitions into the singular point.
@@ -360,7 +355,7 @@ class CompiledDriver(Driver):
             self.lib.cdyn_radau_free(self.memory)
             self.memory = None
         if self.cv is not None:
-            self.cv._qd_dep = self.qd_dep[:len(self.cv.dependent)].copy()
+            self.cv.dependent_velocities = self.qd_dep[:len(self.cv.dependent)]
 
     def _finish(self) -> None:
         traj, run, n = self.traj, self.run_state, self.n

@@ -32,6 +32,7 @@ from pathlib import Path
 from cdyn.engine.compiled import sources
 from cdyn.engine.compiled.cache import cache_dir
 from cdyn.engine.compiled.constants import Unsupported
+from cdyn.engine.compiled.structs import DRIVER_ARGS, layout_problem
 from cdyn.engine.compiled.toolchain import compile_library, compiler, toolchain_text
 
 #: The installed library's module name (setup.py's Extension: cdyn.engine.compiled._drivers).
@@ -157,17 +158,33 @@ def library_digest(lib: ctypes.CDLL) -> str | None:
 
 
 def _open(path: Path | None, digest: str, origin: str) -> Drivers | None:
-    """The library at ``path`` if it reports ``digest``; None when it is missing, foreign or
-    stale (a damaged or stale cache file is removed; the installed one is left alone)."""
+    """The library at ``path`` if it reports ``digest`` and contract/abi.py's struct layout;
+    None when it is missing, foreign or stale (a damaged or stale cache file is removed;
+    the installed one is left alone).
+
+    Raises
+    ------
+    Unsupported
+        A library this process just compiled (``origin`` BUILT) from the sources on disk
+        has another struct layout than abi.py's: the committed header is stale, and no
+        rebuild can help (the message says how to regenerate it).
+    """
     if path is None or not path.is_file():
         return None
+    problem = None
     try:
         lib = ctypes.CDLL(str(path))
         ok = library_digest(lib) == digest
+        if ok:
+            problem = layout_problem(lib)
+            ok = problem is None
     except OSError:
         ok = False
     if not ok and origin != INSTALLED:
         path.unlink(missing_ok=True)
+    if problem is not None and origin == BUILT:
+        raise Unsupported(f"the drivers library compiled from {sources.CSRC} cannot be "
+                          f"used: {problem}")
     return Drivers(lib, path, digest, origin) if ok else None
 
 
@@ -176,9 +193,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     model's descriptor first; cdyn_radau5 finds it in its workspace)."""
     vp, dbl, lng = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
     lib.cdyn_sizes.argtypes = [vp, vp]
-    lib.cdyn_dop853.argtypes = [vp] * 12
-    lib.cdyn_rk45.argtypes = [vp] * 12
-    lib.cdyn_radau5.argtypes = [vp] * 12
+    for entry in DRIVER_ARGS:  # (descriptor, run struct, its argument struct)
+        getattr(lib, entry).argtypes = [vp, vp, vp]
     lib.cdyn_radau_new.argtypes = [vp]
     lib.cdyn_radau_new.restype = vp
     lib.cdyn_radau_free.argtypes = [vp]

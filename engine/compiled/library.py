@@ -31,25 +31,10 @@ from cdyn.engine.compiled.constants import (
     Unsupported,
 )
 from cdyn.engine.compiled.drivers import Drivers, drivers
+from cdyn.engine.compiled.structs import RunState
 from cdyn.engine.numeric.dynamics import DynamicsError, RankCalibration, format_vector
 from cdyn.engine.numeric.interface import NumericModel
 from cdyn.engine.numeric.mass_check import NOT_POSITIVE_DEFINITE, SINGULAR, describe
-
-
-class RunState(ctypes.Structure):
-    """The C ``run`` struct: one integration's settings, position and counters."""
-
-    _fields_ = [(k, ctypes.c_double) for k in
-                ("t", "t1", "h_abs", "rtol", "atol", "alpha", "beta", "err_t")] + \
-               [(k, ctypes.c_long) for k in
-                ("nfev", "n_steps", "max_steps", "chunk_end", "next_sample", "n_samples",
-                 "n_logged")] + \
-               [("formulation", ctypes.c_int), ("have_f", ctypes.c_int)] + \
-               [("calibrated_rank", ctypes.c_int), ("rank_scale", ctypes.c_double)] + \
-               [(k, ctypes.c_long) for k in ("njev", "nlu", "n_jac_fallback")] + \
-               [("ny", ctypes.c_int)] + \
-               [(k, ctypes.c_long) for k in ("n_projections", "n_proj_failed")] + \
-               [("work_scale", ctypes.c_double), ("step_s", ctypes.c_double)]
 
 
 def rank_fields(calibration: RankCalibration | None) -> dict:
@@ -78,7 +63,7 @@ def partition_arrays(formulation, n: int) -> tuple[np.ndarray, np.ndarray]:
         index[0] = len(dep)
         index[1:1 + len(dep)] = dep
         index[1 + len(dep):1 + n] = ind
-        qd_dep[:len(dep)] = np.asarray(formulation._qd_dep, dtype=float)[:len(dep)]
+        qd_dep[:len(dep)] = np.asarray(formulation.dependent_velocities, dtype=float)[:len(dep)]
     return index, qd_dep
 
 
@@ -250,7 +235,7 @@ class CompiledLibrary:
             if st:
                 raise DynamicsError(self.dynamics_message(st, run.err_t, err, p))
             if formulation is not None:
-                formulation._qd_dep = qd_dep[:len(formulation.dependent)].copy()
+                formulation.dependent_velocities = qd_dep[:len(formulation.dependent)]
             return f[:len(y)]
 
         return rhs

@@ -59,6 +59,21 @@ class ConstraintVelocity(Formulation):
         self.n_repartitions = 0
         self._qd_dep = np.zeros(0)
 
+    @property
+    def dependent_velocities(self) -> np.ndarray:
+        """The last dependent velocities q_dot[dependent] (r,): the starting guess of the
+        next Newton solve in :meth:`velocities`.
+
+        The compiled backend hands them to C before a call (its Newton solves start from
+        them too) and sets them from what C solved last, so that a run continued on
+        either backend starts from the same guess. Set with an array of shape (r,)
+        (stored as a copy)."""
+        return self._qd_dep
+
+    @dependent_velocities.setter
+    def dependent_velocities(self, values: np.ndarray) -> None:
+        self._qd_dep = np.array(values, dtype=float)
+
     def partition(self, t, q, q_dot):
         _, J = self.model.velocity_residual(t, q, q_dot, self.dynamics.p)
         dep = self._choose(J)

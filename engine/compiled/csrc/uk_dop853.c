@@ -39,21 +39,9 @@
  * when (min pivot / max pivot)^2 of its Cholesky factor, about 1/cond(M), is below it. */
 #define MASS_MIN_RECIPROCAL_CONDITION 1e-10
 
-/* Status codes (engine/compiled.py turns them into the Python driver's messages). */
-enum {
-    ST_DONE = 0,          /* t reached t1 */
-    ST_PAUSE = 1,         /* chunk or max_steps boundary: the caller decides */
-    ST_TOO_SMALL = 2,     /* step size below spacing of numbers (scipy's failure) */
-    ST_STATE_NONFINITE = 3,
-    ST_ACC_NONFINITE = 4, /* the acceleration is not finite at an evaluation */
-    ST_M_NONFINITE = 5,
-    ST_M_NOT_PD = 6,
-    ST_NO_MEMORY = 7,
-    ST_DEP_NONFINITE = 8, /* constraint-velocity: dependent velocities not finite */
-    ST_RESTART = 9,       /* constraint-velocity: re-choose the dependent set (the caller) */
-    ST_M_SINGULAR = 10,   /* M numerically singular (the pivot test of mass_check.py) */
-    ST_RANK_CHANGED = 11  /* dependent constraints: the rank left r0 (uk_rank.c) */
-};
+/* The run struct, the argument structs, the status codes ST_* and the formulation codes
+ * CDYN_FORMULATION_*: the generated header (engine/contract/abi.py). */
+#include "cdyn_abi.h"
 
 /* A streamed run (Python's sink) reuses a window of sample rows: pause (ST_PAUSE) before a
  * step once the window is half full, so that Python empties it and no step can run past
@@ -65,22 +53,7 @@ void cdyn_set_stream_pause(int on) { cdyn_stream_pause = on; }
 #define CDYN_WINDOW_HALF_FULL(run) \
     (cdyn_stream_pause && (run)->n_samples > 0 && 2 * (run)->next_sample >= (run)->n_samples)
 
-typedef struct {
-    double t, t1, h_abs, rtol, atol, alpha, beta;
-    double err_t;          /* time of the failing evaluation / end of the failing step */
-    long nfev, n_steps, max_steps, chunk_end, next_sample, n_samples, n_logged;
-    int formulation;       /* 0 standard, 1 baumgarte, 2 constraint-velocity, 3 projection */
-    int have_f;            /* f holds f(t, y) */
-    int calibrated_rank;   /* dependent constraints: rank r0 of A at the start (uk_rank.c), */
-    double rank_scale;     /* 0 otherwise; and sigma_1 of A M^-1/2 at the start */
-    long njev, nlu;        /* Radau: Jacobian evaluations, LU factorizations */
-    long n_jac_fallback;   /* Radau: analytic Jacobians replaced by finite differences */
-    int ny;                /* state size: 2n, or n + (n - r) for constraint-velocity */
-    long n_projections;    /* projection (formulation 3): projections done, and those */
-    long n_proj_failed;    /* whose iteration did not converge */
-    double work_scale;     /* sigma: y holds W / sigma (formulations/base.py says why) */
-    double step_s;         /* seconds inside the stepping (all chunks; see cdyn_clock) */
-} cdyn_run_t;
+/* cdyn_run_t: one integration's settings, position and counters (cdyn_abi.h). */
 
 /* Monotonic seconds: run->step_s adds up the time from a driver call's first evaluation
  * to its return, so that the work-precision study can tell the stepping from the fixed
@@ -102,7 +75,7 @@ typedef struct {
     double *Z;             /* L^-1 A^T, n*m (mass 2) */
     double *G, *V;         /* SVD work: n*m, m*m */
     double rank_margin;    /* dependent constraints: sigma_r0 / scale at the last evaluation */
-    /* constraint-velocity (formulation 2): dependent / independent velocity indices, the
+    /* constraint-velocity (CDYN_FORMULATION_CONSTRAINT_VELOCITY): dependent / independent velocity indices, the
      * last dependent velocities (the Newton start, as the Python formulation keeps them) */
     int n_dep, *dep, *ind;                          /* n, n */
     double *qd_dep, *qv, *qdd, *step;               /* n */
@@ -166,7 +139,6 @@ static int cv_needs_restart(cdyn_ws_t *ws, cdyn_run_t *run, double t, const doub
 static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep);
 /* Defined in uk_project.c: the projection formulation's correction. */
 static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, const double *p);
-#define FORMULATION_PROJECTION 3
 /* Defined in uk_rank.c (included after this file): the rank-calibrated solve. */
 static int rank_pinv_solve(const cdyn_run_t *run, int n, int m, double *G, double *V,
                            const double *r, double *y, double *margin);
@@ -291,7 +263,7 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
     const cdyn_model_t *md = ws->md;
     const int n = md->n, m = md->m, mass = md->mass;
     md->terms(t, q, qd, p, ws->M, ws->Q, ws->A, ws->b);
-    if (run->formulation == 1 && m > 0) {  /* Baumgarte: b - 2 alpha phi_dot - beta^2 phi */
+    if (run->formulation == CDYN_FORMULATION_BAUMGARTE && m > 0) {  /* Baumgarte: b - 2 alpha phi_dot - beta^2 phi */
         md->constraints(t, q, qd, p, ws->phi, ws->g);
         for (int i = 0; i < m; i++)
             ws->b[i] += (i < md->h) ? -2.0 * run->alpha * ws->g[i] - run->beta * run->beta * ws->phi[i]
@@ -455,7 +427,7 @@ static double uk_work_rate(cdyn_ws_t *ws, double t, const double *q, const doubl
 static int rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const double *p,
                double *f, double *err_y)
 {
-    if (run->formulation == 2) return cv_rhs(ws, run, t, y, p, f, err_y);
+    if (run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY) return cv_rhs(ws, run, t, y, p, f, err_y);
     const cdyn_model_t *md = ws->md;
     const int n = md->n;
     run->nfev++;
@@ -526,9 +498,9 @@ int cdyn_rhs(const cdyn_model_t *md, cdyn_run_t *run, const double *p, double t,
 {
     cdyn_ws_t *ws = ws_new(md);
     if (!ws) return ST_NO_MEMORY;
-    if (run->formulation == 2) cv_load(ws, cv_index, cv_qd_dep);
+    if (run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY) cv_load(ws, cv_index, cv_qd_dep);
     int st = rhs(ws, run, t, y, p, f, err_y);
-    if (run->formulation == 2) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
+    if (run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
     free(ws);
     return st;
 }
@@ -603,197 +575,3 @@ static int initial_step(cdyn_ws_t *ws, cdyn_run_t *run, int ny, double t, const 
     return 0;
 }
 
-/* DOP853 from run->t to run->t1 (scipy's algorithm), sampling at sample_t from the dense
- * output. Stops with ST_PAUSE when run->n_steps reaches run->chunk_end or run->max_steps.
- * y (2n) and f (2n) hold the current state and its derivative; accepted steps are logged to
- * step_t/step_h (index run->n_logged, at most chunk_end - n_steps on entry). */
-int cdyn_dop853(const cdyn_model_t *md, cdyn_run_t *run, const double *p, double *y,
-                double *f, const double *sample_t, double *samples, double *step_t,
-                double *step_h, double *err_y, const int *cv_index, double *cv_qd_dep)
-{
-    const int ny_full = CDYN_NY(md);
-    cdyn_ws_t *ws = ws_new(md);
-    const int ny = run->formulation == 2 ? run->ny : ny_full;
-    if (ws && run->formulation == 2) cv_load(ws, cv_index, cv_qd_dep);
-    double *K = malloc(sizeof(double) * N_STAGES_EXTENDED * ny_full);
-    double *tmp = malloc(sizeof(double) * 5 * ny_full);
-    double *F = malloc(sizeof(double) * INTERPOLATOR_POWER * ny_full);
-    if (!ws || !K || !tmp || !F) { free(ws); free(K); free(tmp); free(F); return ST_NO_MEMORY; }
-    double *y_new = tmp, *f_new = tmp + ny, *yt = tmp + 2 * ny, *scale = tmp + 3 * ny;
-    /* projection: the projected end of the step (y_new stays the unprojected one, which the
-     * dense output of this step interpolates to) */
-    const int projecting = run->formulation == FORMULATION_PROJECTION;
-    double *y_end = projecting ? tmp + 4 * ny : y_new;
-    int st = 0;
-    double t = run->t;
-    const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
-    const double clock_started = cdyn_clock();
-
-    if (!run->have_f) {
-        if ((st = rhs(ws, run, t, y, p, f, err_y))) goto out;
-        run->have_f = 1;
-    }
-    if (run->h_abs <= 0.0 &&
-            (st = initial_step(ws, run, ny, t, y, f, p, 7, f_new, yt, scale, err_y)))
-        goto out;
-
-    while (t < t1) {
-        if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps ||
-            CDYN_WINDOW_HALF_FULL(run)) { st = ST_PAUSE; goto out; }
-        double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
-        double h_abs = run->h_abs < min_step ? min_step : run->h_abs;
-        double h = 0.0, t_new = t;
-        int accepted = 0, rejected = 0;
-        while (!accepted) {
-            if (h_abs < min_step) { st = ST_TOO_SMALL; goto out; }
-            h = h_abs;
-            t_new = t + h;
-            if (t_new > t1) t_new = t1;
-            h = t_new - t;
-            h_abs = fabs(h);
-            /* rk_step */
-            memcpy(K, f, sizeof(double) * ny);
-            for (int s = 1; s < N_STAGES; s++) {
-                for (int i = 0; i < ny; i++) {
-                    double dy = 0.0;
-                    for (int j = 0; j < s; j++) dy += K[j * ny + i] * cdyn_A[s][j];
-                    yt[i] = y[i] + dy * h;
-                }
-                if ((st = rhs(ws, run, t + cdyn_C[s] * h, yt, p, K + s * ny, err_y))) goto out;
-            }
-            for (int i = 0; i < ny; i++) {
-                double acc = 0.0;
-                for (int j = 0; j < N_STAGES; j++) acc += K[j * ny + i] * cdyn_B[j];
-                y_new[i] = y[i] + h * acc;
-            }
-            if ((st = rhs(ws, run, t + h, y_new, p, f_new, err_y))) goto out;
-            memcpy(K + N_STAGES * ny, f_new, sizeof(double) * ny);
-            /* DOP853 error norm */
-            double e5 = 0.0, e3 = 0.0;
-            for (int i = 0; i < ny; i++) {
-                double sc = atol + fmax(fabs(y[i]), fabs(y_new[i])) * rtol;
-                double a5 = 0.0, a3 = 0.0;
-                for (int j = 0; j <= N_STAGES; j++) {
-                    a5 += K[j * ny + i] * cdyn_E5[j];
-                    a3 += K[j * ny + i] * cdyn_E3[j];
-                }
-                a5 /= sc; a3 /= sc;
-                e5 += a5 * a5; e3 += a3 * a3;
-            }
-            double err;
-            if (e5 == 0.0 && e3 == 0.0) err = 0.0;
-            else err = fabs(h) * e5 / sqrt((e5 + 0.01 * e3) * ny);
-            if (err < 1.0) {
-                double factor = (err == 0.0) ? MAX_FACTOR : fmin(MAX_FACTOR, SAFETY * pow(err, ERROR_EXPONENT));
-                if (rejected) factor = fmin(1.0, factor);
-                h_abs *= factor;
-                accepted = 1;
-            } else {
-                h_abs *= fmax(MIN_FACTOR, SAFETY * pow(err, ERROR_EXPONENT));
-                rejected = 1;
-            }
-        }
-        run->n_steps++;
-        step_t[run->n_logged] = t_new;
-        step_h[run->n_logged] = t_new - t;
-        run->n_logged++;
-        for (int i = 0; i < ny; i++) {
-            if (!isfinite(y_new[i])) {
-                run->err_t = t_new;
-                memcpy(err_y, y_new, sizeof(double) * ny);
-                st = ST_STATE_NONFINITE;
-                goto out;
-            }
-        }
-        if ((st = rank_accepted(ws, run, t_new, y_new, p, err_y))) goto out;
-        if (projecting) {
-            memcpy(y_end, y_new, sizeof(double) * ny);
-            if ((st = project_state(ws, run, t_new, y_end, p))) {
-                run->err_t = t_new;
-                memcpy(err_y, y_new, sizeof(double) * ny);
-                goto out;
-            }
-        }
-        /* samples from the dense output (its three extra stages only when needed); a
-         * projection run projects each interpolated sample too, so that every sample lies
-         * on the manifold as the step ends do */
-        int dense = 0;
-        while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
-            double ts = sample_t[run->next_sample];
-            double *out = samples + run->next_sample * ny_full;
-            /* constraint-velocity: interpolate its state, then recover the full q_dot */
-            double *ys = run->formulation == 2 ? scale : out;
-            if (ts == t_new) {
-                memcpy(ys, y_end, sizeof(double) * ny);
-            } else {
-                if (!dense) {
-                    for (int s = N_STAGES + 1; s < N_STAGES_EXTENDED; s++) {
-                        for (int i = 0; i < ny; i++) {
-                            double dy = 0.0;
-                            for (int j = 0; j < s; j++) dy += K[j * ny + i] * cdyn_A[s][j];
-                            yt[i] = y[i] + dy * h;
-                        }
-                        if ((st = rhs(ws, run, t + cdyn_C[s] * h, yt, p, K + s * ny, err_y))) goto out;
-                    }
-                    for (int i = 0; i < ny; i++) {
-                        double dlt = y_new[i] - y[i], f_old = K[i];
-                        F[0 * ny + i] = dlt;
-                        F[1 * ny + i] = h * f_old - dlt;
-                        F[2 * ny + i] = 2 * dlt - h * (f_new[i] + f_old);
-                        for (int k = 0; k < INTERPOLATOR_POWER - 3; k++) {
-                            double acc = 0.0;
-                            for (int j = 0; j < N_STAGES_EXTENDED; j++) acc += cdyn_D[k][j] * K[j * ny + i];
-                            F[(3 + k) * ny + i] = h * acc;
-                        }
-                    }
-                    dense = 1;
-                }
-                double x = (ts - t) / (t_new - t);
-                for (int i = 0; i < ny; i++) {
-                    double v = 0.0;
-                    for (int k = INTERPOLATOR_POWER - 1, idx = 0; k >= 0; k--, idx++) {
-                        v += F[k * ny + i];
-                        v *= (idx % 2 == 0) ? x : 1.0 - x;
-                    }
-                    ys[i] = v + y[i];
-                }
-                if (projecting && (st = project_state(ws, run, ts, ys, p))) {
-                    run->err_t = ts;
-                    memcpy(err_y, ys, sizeof(double) * ny);
-                    goto out;
-                }
-            }
-            if (run->formulation == 2 && (st = cv_full_state(ws, run, ts, ys, p, out))) {
-                run->err_t = ts;
-                goto out;
-            }
-            run->next_sample++;
-        }
-        double h_last = t_new - t;
-        t = t_new;
-        memcpy(y, y_end, sizeof(double) * ny);
-        if (projecting) {  /* FSAL: the next step starts from f at the projected state */
-            if ((st = rhs(ws, run, t, y, p, f_new, err_y))) goto out;
-        }
-        memcpy(f, f_new, sizeof(double) * ny);
-        run->h_abs = h_abs;
-        run->t = t;
-        if (run->formulation == 2 && t < t1) {
-            int restart = cv_needs_restart(ws, run, t, y, p, err_y);
-            if (restart < 0) { st = ST_DEP_NONFINITE; run->err_t = t; goto out; }
-            if (restart) {         /* as the Python driver: restart with the last step size */
-                run->h_abs = fmin(h_last, t1 - t);
-                run->have_f = 0;
-                st = ST_RESTART;
-                goto out;
-            }
-        }
-    }
-    st = ST_DONE;
-out:
-    run->step_s += cdyn_clock() - clock_started;
-    run->t = t;
-    if (ws && run->formulation == 2) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
-    free(ws); free(K); free(tmp); free(F);
-    return st;
-}

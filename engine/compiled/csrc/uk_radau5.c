@@ -79,7 +79,7 @@ static const double radau_P[3][3] = {
  * iterate stalled at 0.1 is slow convergence, not noise (kept, it changed the step counts). */
 #define RADAU_NEWTON_NOISE_TOL 1e-4
 
-typedef struct {
+typedef struct cdyn_radau {
     cdyn_ws_t *ws;
     double *J;                      /* ny x ny row-major */
     double *LUr; int *pivr;         /* LU of mu_real/h I - J */
@@ -249,7 +249,8 @@ static int radau_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, dou
     }
     /* Baumgarte's b has no symbolic J; projection integrates the standard equations */
     const cdyn_model_t *md = r->ws->md;
-    if (md->acc_jac && (run->formulation == 0 || run->formulation == FORMULATION_PROJECTION)
+    if (md->acc_jac && (run->formulation == CDYN_FORMULATION_STANDARD
+                        || run->formulation == CDYN_FORMULATION_PROJECTION)
             && !r->fd_only) {
         const int n = md->n;
         double Jbuf[2 * n * n];  /* d q_ddot/d q, then d q_ddot/d q_dot (n <= 8) */
@@ -380,47 +381,57 @@ static double radau_predict_factor(double h_abs, double h_abs_old, double err, d
     return fmin(1.0, multiplier) * pow(err, -1.0 / (RADAU_ERROR_ORDER + 1));
 }
 
-/* Radau IIA from run->t to run->t1; the interface of cdyn_dop853 (chunks, samples, step
- * log, status codes) plus the persistent state r (cdyn_radau_new). */
-int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, double *f,
-                const double *sample_t, double *samples, double *step_t, double *step_h,
-                double *err_y, const int *cv_index, double *cv_qd_dep)
+/* The collocation polynomial of the accepted step from t (size h, stages Z) at ts, into ys
+ * (sample_fn of take_samples). */
+typedef struct {
+    const cdyn_radau_t *r;
+    const double *y;
+    double t, h;
+} radau_sample_t;
+
+static int radau_sample(void *step, double ts, double *ys)
 {
-    const int ny_full = CDYN_NY(r->ws->md);
+    const radau_sample_t *s = step;
+    const int ny = s->r->ny;
+    const double *Z = s->r->Z, *y = s->y;
+    double x = (ts - s->t) / s->h;
+    for (int j = 0; j < ny; j++) {
+        double q0 = 0.0, q1 = 0.0, q2 = 0.0;
+        for (int k = 0; k < 3; k++) {
+            double z = Z[k * ny + j];
+            q0 += z * radau_P[k][0]; q1 += z * radau_P[k][1]; q2 += z * radau_P[k][2];
+        }
+        ys[j] = y[j] + q0 * x + q1 * x * x + q2 * x * x * x;
+    }
+    return 0;
+}
+
+/* Radau IIA from run->t to run->t1; the interface of cdyn_dop853 (chunks, samples, step
+ * log, status codes), its persistent state in args->memory (cdyn_radau_new). */
+int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_t *args)
+{
+    cdyn_radau_t *r = args->memory;
+    double *y = args->y, *f = args->f, *err_y = args->err_y;
+    const double *p = args->p;
+    const int ny_full = CDYN_NY(md);
     int st = 0;
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
     const double clock_started = cdyn_clock();
-    const int cv = run->formulation == 2;
-    const int projecting = run->formulation == FORMULATION_PROJECTION;
+    const int cv = run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY;
+    const int projecting = run->formulation == CDYN_FORMULATION_PROJECTION;
     if (!r->started) r->ny = cv ? run->ny : ny_full;
     const int ny = r->ny;
-    if (cv) cv_load(r->ws, cv_index, cv_qd_dep);
+    if (cv) cv_load(r->ws, args->cv_index, args->cv_qd_dep);
 
     if (!r->started) {
         if ((st = rhs(r->ws, run, t, y, p, f, err_y))) goto out;
         run->have_f = 1;
         r->newton_tol = fmax(10.0 * RADAU_EPS / rtol, fmin(0.03, sqrt(rtol)));
-        if (run->h_abs <= 0.0) {          /* scipy's select_initial_step (order 3) */
-            double interval = fabs(t1 - t), d0, d1, d2, h0, h1;
-            for (int i = 0; i < ny; i++) r->scale[i] = atol + fabs(y[i]) * rtol;
-            for (int i = 0; i < ny; i++) r->yt[i] = y[i] / r->scale[i];
-            d0 = rms(r->yt, ny);
-            for (int i = 0; i < ny; i++) r->yt[i] = f[i] / r->scale[i];
-            d1 = rms(r->yt, ny);
-            h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
-            if (h0 > interval) h0 = interval;
-            for (int i = 0; i < ny; i++) r->yt[i] = y[i] + h0 * f[i];
-            if ((st = rhs(r->ws, run, t + h0, r->yt, p, r->f_new, err_y))) goto out;
-            for (int i = 0; i < ny; i++) r->yt[i] = (r->f_new[i] - f[i]) / r->scale[i];
-            d2 = rms(r->yt, ny) / h0;
-            if (d1 <= 1e-15 && d2 <= 1e-15) h1 = fmax(1e-6, h0 * 1e-3);
-            else h1 = pow(0.01 / fmax(d1, d2), 1.0 / (RADAU_ERROR_ORDER + 1));
-            double h = 100 * h0;
-            if (h1 < h) h = h1;
-            if (interval < h) h = interval;
-            run->h_abs = h;
-        }
+        if (run->h_abs <= 0.0 &&      /* scipy's select_initial_step (order 3) */
+                (st = initial_step(r->ws, run, ny, t, y, f, p, RADAU_ERROR_ORDER, r->f_new,
+                                   r->yt, r->scale, err_y)))
+            goto out;
         if ((st = radau_jacobian(r, run, p, t, y, f, err_y))) goto out;
         r->current_jac = 1;
         r->lu_valid = 0;
@@ -520,18 +531,9 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
         if (!recompute_jac && factor < RADAU_KEEP_H_BELOW) factor = 1.0;
         else r->lu_valid = 0;
 
-        run->n_steps++;
-        step_t[run->n_logged] = t_new;
-        step_h[run->n_logged] = t_new - t;
-        run->n_logged++;
-        for (int i = 0; i < ny; i++) {
-            if (!isfinite(r->y_new[i])) {
-                run->err_t = t_new;
-                memcpy(err_y, r->y_new, sizeof(double) * ny);
-                st = ST_STATE_NONFINITE;
-                goto out;
-            }
-        }
+        if ((st = step_accepted(run, t, t_new, r->y_new, ny, args->step_t, args->step_h,
+                                err_y)))
+            goto out;
         /* projection: the step's end onto the manifold before f is evaluated there (the
          * collocation polynomial below still interpolates from y; its samples are
          * projected too) */
@@ -542,36 +544,12 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
         }
         if ((st = rhs(r->ws, run, t_new, r->y_new, p, r->f_new, err_y))) goto out;
         if ((st = rank_accepted(r->ws, run, t_new, r->y_new, p, err_y))) goto out;
-        /* samples from the collocation polynomial of this step */
-        while (run->next_sample < run->n_samples && sample_t[run->next_sample] <= t_new) {
-            double ts = sample_t[run->next_sample];
-            double *out_s = samples + run->next_sample * ny_full;
-            /* constraint-velocity: its state first (in r->err, free here), then [q, q_dot] */
-            double *ys = cv ? r->err : out_s;
-            if (ts == t_new) {
-                memcpy(ys, r->y_new, sizeof(double) * ny);
-            } else {
-                double x = (ts - t) / h;
-                for (int j = 0; j < ny; j++) {
-                    double q0 = 0.0, q1 = 0.0, q2 = 0.0;
-                    for (int s = 0; s < 3; s++) {
-                        double z = r->Z[s * ny + j];
-                        q0 += z * radau_P[s][0]; q1 += z * radau_P[s][1]; q2 += z * radau_P[s][2];
-                    }
-                    ys[j] = y[j] + q0 * x + q1 * x * x + q2 * x * x * x;
-                }
-                if (projecting && (st = project_state(r->ws, run, ts, ys, p))) {
-                    run->err_t = ts;
-                    memcpy(err_y, ys, sizeof(double) * ny);
-                    goto out;
-                }
-            }
-            if (cv && (st = cv_full_state(r->ws, run, ts, ys, p, out_s))) {
-                run->err_t = ts;
-                goto out;
-            }
-            run->next_sample++;
-        }
+        /* samples from the collocation polynomial of this step (constraint-velocity: its
+         * state first, in r->err, free here, then [q, q_dot]) */
+        radau_sample_t sample = {.r = r, .y = y, .t = t, .h = h};
+        if ((st = take_samples(r->ws, run, p, args->sample_t, args->samples, err_y, ny, t_new,
+                               r->y_new, r->err, radau_sample, &sample)))
+            goto out;
         if (recompute_jac) {
             if ((st = radau_jacobian(r, run, p, t_new, r->y_new, r->f_new, err_y))) goto out;
             r->current_jac = 1;
@@ -591,21 +569,13 @@ int cdyn_radau5(cdyn_run_t *run, cdyn_radau_t *r, const double *p, double *y, do
         memcpy(y, r->y_new, sizeof(double) * ny);
         memcpy(f, r->f_new, sizeof(double) * ny);
         run->t = t;
-        if (cv && t < t1) {      /* the dependent set may have degraded: the caller decides */
-            int restart = cv_needs_restart(r->ws, run, t, y, p, err_y);
-            if (restart < 0) { st = ST_DEP_NONFINITE; run->err_t = t; goto out; }
-            if (restart) {       /* as the Python driver: a new solver with the last h */
-                run->h_abs = fmin(h, t1 - t);
-                st = ST_RESTART;
-                goto out;
-            }
-        }
+        /* the dependent set may have degraded: the caller decides (a new solver, as the
+         * Python driver's, with the last h) */
+        if (cv && t < t1 && (st = cv_repartition(r->ws, run, t, y, p, err_y, h))) goto out;
     }
     st = ST_DONE;
 out:
-    run->step_s += cdyn_clock() - clock_started;
-    run->t = t;
-    if (cv) memcpy(cv_qd_dep, r->ws->qd_dep, sizeof(double) * r->ws->n_dep);
+    driver_end(run, r->ws, t, clock_started, args->cv_qd_dep);
     return st;
 }
 
