@@ -33,7 +33,7 @@ from cdyn.engine.compiled.constants import (
 )
 from cdyn.engine.compiled.drivers import JACOBIAN_CALLBACK
 from cdyn.engine.compiled.library import CompiledLibrary, partition_arrays, ptr, rank_fields
-from cdyn.engine.compiled.structs import DRIVER_ARGS, RunState
+from cdyn.engine.compiled.structs import ExplicitArgs, Radau5Args, RunState
 from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
@@ -227,9 +227,8 @@ class CompiledDriver(Driver):
                       samples=ptr(self.samples), step_t=ptr(buf_t), step_h=ptr(buf_h),
                       err_y=ptr(self.err), cv_index=ptr(self.index), cv_qd_dep=ptr(self.qd_dep))
         entry = METHOD_RECORDS[self.method].c_entry
-        if self.radau:
-            arrays["memory"] = self.memory
-        args = DRIVER_ARGS[entry](**arrays)
+        args = Radau5Args(memory=self.memory, arrays=ExplicitArgs(**arrays)) if self.radau \
+            else ExplicitArgs(**arrays)
         tick = time.perf_counter()
         status = getattr(lib, entry)(self.library.md, ctypes.byref(run), ctypes.byref(args))
         elapsed = time.perf_counter() - tick

@@ -19,32 +19,44 @@ from cdyn.engine.contract import abi
 SCALAR_CTYPES = {"double": ctypes.c_double, "long": ctypes.c_long, "int": ctypes.c_int}
 
 
-def ctype(c_type: str):
-    """The ctypes type of C type ``c_type`` (``double``, ``long``, ``int`` or a pointer).
+def ctype(c_type: str, declared: dict[str, type[ctypes.Structure]] | None = None):
+    """The ctypes type of C type ``c_type``: ``double``, ``long``, ``int``, a pointer, or the
+    name of a struct in ``declared`` (C name -> Structure).
 
     Raises
     ------
     KeyError
-        A scalar type the seam does not use (add it to :data:`SCALAR_CTYPES`).
+        A type the seam does not use (add it to :data:`SCALAR_CTYPES`).
     """
-    return ctypes.c_void_p if c_type.endswith("*") else SCALAR_CTYPES[c_type]
+    if c_type.endswith("*"):
+        return ctypes.c_void_p
+    if declared and c_type in declared:
+        return declared[c_type]
+    return SCALAR_CTYPES[c_type]
+
+
+#: Every Structure built so far, by its C name (a later struct may hold an earlier one).
+_BY_C_NAME: dict[str, type[ctypes.Structure]] = {}
 
 
 def structure(struct: abi.Struct, name: str, doc: str) -> type[ctypes.Structure]:
     """A ctypes Structure class ``name`` with the members of ``struct``, in order."""
-    fields = [(f.name, ctype(f.c_type)) for f in struct.fields]
-    return type(name, (ctypes.Structure,), {"_fields_": fields, "__doc__": doc,
-                                            "__module__": __name__})
+    fields = [(f.name, ctype(f.c_type, _BY_C_NAME)) for f in struct.fields]
+    cls = type(name, (ctypes.Structure,), {"_fields_": fields, "__doc__": doc,
+                                           "__module__": __name__})
+    _BY_C_NAME[struct.c_name] = cls
+    return cls
 
 
 #: The C ``cdyn_run_t``: one integration's settings, position and counters.
 RunState = structure(abi.RUN, "RunState",
                      "The C ``run`` struct (cdyn_run_t): one integration's settings, "
                      "position and counters; members: contract.abi.RUN.")
-#: The C ``cdyn_explicit_args_t``: the arrays of cdyn_dop853 and cdyn_rk45.
+#: The C ``cdyn_explicit_args_t``: the arrays of a driver call (cdyn_dop853's, cdyn_rk45's).
 ExplicitArgs = structure(abi.EXPLICIT_ARGS, "ExplicitArgs",
-                         "The arguments of cdyn_dop853 / cdyn_rk45 (cdyn_explicit_args_t).")
-#: The C ``cdyn_radau5_args_t``: Radau's workspace and arrays.
+                         "The arrays of a driver call (cdyn_explicit_args_t): the arguments "
+                         "of cdyn_dop853 / cdyn_rk45.")
+#: The C ``cdyn_radau5_args_t``: Radau's workspace, then the same arrays.
 Radau5Args = structure(abi.RADAU5_ARGS, "Radau5Args",
                        "The arguments of cdyn_radau5 (cdyn_radau5_args_t).")
 #: The Structure of each of abi.STRUCTS, in the same order (cdyn_abi_struct_size(k)).

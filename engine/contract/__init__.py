@@ -11,6 +11,11 @@ choices and help, the C constants and the generated header ``compiled/csrc/cdyn_
 - ``formulations``: :class:`~.formulations.FormulationRecord`, one record per
   formulation (its `simulate.formulation` name and its C code), and
   :data:`~.formulations.FORMULATION_RECORDS`.
+- ``outcomes``: :class:`~.outcomes.Outcome`, one record per status a C driver or
+  evaluation returns, and :data:`~.outcomes.OUTCOMES`.
+- ``abi``: the run struct and the drivers' argument structs as data, the layout digest and
+  the generator of ``compiled/csrc/cdyn_abi.h`` (``python -m cdyn.engine.contract.abi
+  --write``).
 
 May import: the standard library only (it sits below ``errors``).
 """

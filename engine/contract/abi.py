@@ -41,8 +41,8 @@ class Field:
     name : str
         The member's name, in C and in the ctypes Structure.
     c_type : str
-        Its C type: ``double``, ``long``, ``int`` or a pointer (ends with ``*``; ctypes
-        sees every pointer as ``c_void_p``).
+        Its C type: ``double``, ``long``, ``int``, a pointer (ends with ``*``; ctypes
+        sees every pointer as ``c_void_p``) or a struct declared before (its ``c_name``).
     comment : str
         What it holds (the header's comment).
     """
@@ -95,8 +95,11 @@ RUN = Struct("cdyn_run_t", "one integration's settings, position and counters", 
     Field("step_s", "double", "seconds inside the stepping (all chunks; see cdyn_clock)"),
 ))
 
-#: The arrays every driver reads and writes (after the workspace, for Radau).
-_STEP_ARRAYS = (
+#: DOP853's and RK45's arguments: the arrays every driver reads and writes (the explicit
+#: drivers share one step loop and this struct; Radau's struct holds it after its
+#: workspace).
+EXPLICIT_ARGS = Struct("cdyn_explicit_args_t", "the arrays of a driver call: the arguments "
+                       "of cdyn_dop853 and cdyn_rk45", (
     Field("p", "const double *", "the parameters (np)"),
     Field("y", "double *", "the current state (ny), updated in place"),
     Field("f", "double *", "f(t, y) (ny), valid when run->have_f"),
@@ -104,21 +107,18 @@ _STEP_ARRAYS = (
     Field("samples", "double *", "the sample rows (n_samples x (2n + nw)), [q, q_dot(, W)]"),
     Field("step_t", "double *", "the step log: each accepted step's end time"),
     Field("step_h", "double *", "the step log: each accepted step's size"),
-    Field("err_y", "double *", "the failing state (2n + nw) on failure, [q, q_dot] on "
-                               "ST_RESTART"),
+    Field("err_y", "double *",
+          "the failing state (2n + nw) on failure, [q, q_dot] on ST_RESTART"),
     Field("cv_index", "const int *",
           "constraint-velocity: [r, dependent..., independent...] (1 + n)"),
     Field("cv_qd_dep", "double *",
           "constraint-velocity: the last dependent velocities (n), read and written back"),
-)
-#: DOP853's and RK45's arguments (the explicit drivers share one step loop and one struct).
-EXPLICIT_ARGS = Struct("cdyn_explicit_args_t", "the arrays of cdyn_dop853 and cdyn_rk45",
-                       _STEP_ARRAYS)
+))
 #: Radau's: its persistent workspace, then the same arrays.
-RADAU5_ARGS = Struct("cdyn_radau5_args_t", "the workspace and arrays of cdyn_radau5", (
+RADAU5_ARGS = Struct("cdyn_radau5_args_t", "the arguments of cdyn_radau5", (
     Field("memory", "struct cdyn_radau *",
           "the persistent state of the integration (cdyn_radau_new)"),
-    *_STEP_ARRAYS,
+    Field("arrays", EXPLICIT_ARGS.c_name, "the arrays, as the explicit drivers take them"),
 ))
 #: Every shared struct, in the order of cdyn_abi_struct_size(k).
 STRUCTS: tuple[Struct, ...] = (RUN, EXPLICIT_ARGS, RADAU5_ARGS)

@@ -12,7 +12,7 @@
 #define CDYN_ABI_H
 
 /* SHA-256 of the declared layout (abi.layout_text: members, types, codes). */
-#define CDYN_ABI_DIGEST "cdc71b551c3e45cd64278f0b388b18c9411fde48cd63e2cabceba24e0674cd22"
+#define CDYN_ABI_DIGEST "bc6a4adf6974755cfe87ebf32c3f4361b09082d2c202ba1f6eaa058d653dccdb"
 
 /* Status codes of the drivers and evaluations (0 is also "no error"). */
 enum {
@@ -69,7 +69,7 @@ typedef struct {
     double step_s;  /* seconds inside the stepping (all chunks; see cdyn_clock) */
 } cdyn_run_t;
 
-/* the arrays of cdyn_dop853 and cdyn_rk45 */
+/* the arrays of a driver call: the arguments of cdyn_dop853 and cdyn_rk45 */
 typedef struct {
     const double *p;  /* the parameters (np) */
     double *y;  /* the current state (ny), updated in place */
@@ -83,19 +83,10 @@ typedef struct {
     double *cv_qd_dep;  /* constraint-velocity: the last dependent velocities (n), read and written back */
 } cdyn_explicit_args_t;
 
-/* the workspace and arrays of cdyn_radau5 */
+/* the arguments of cdyn_radau5 */
 typedef struct {
     struct cdyn_radau *memory;  /* the persistent state of the integration (cdyn_radau_new) */
-    const double *p;  /* the parameters (np) */
-    double *y;  /* the current state (ny), updated in place */
-    double *f;  /* f(t, y) (ny), valid when run->have_f */
-    const double *sample_t;  /* the sample times of the window (n_samples) */
-    double *samples;  /* the sample rows (n_samples x (2n + nw)), [q, q_dot(, W)] */
-    double *step_t;  /* the step log: each accepted step's end time */
-    double *step_h;  /* the step log: each accepted step's size */
-    double *err_y;  /* the failing state (2n + nw) on failure, [q, q_dot] on ST_RESTART */
-    const int *cv_index;  /* constraint-velocity: [r, dependent..., independent...] (1 + n) */
-    double *cv_qd_dep;  /* constraint-velocity: the last dependent velocities (n), read and written back */
+    cdyn_explicit_args_t arrays;  /* the arrays, as the explicit drivers take them */
 } cdyn_radau5_args_t;
 
 /* sizeof of each struct above, in order (cdyn_abi_struct_size). */

@@ -48,6 +48,17 @@ struct explicit_method {
     void (*interpolate)(const explicit_step_t *s, double ts, double *ys);
 };
 
+/* Every driver's next attempt from t with step size *h_abs (as scipy): its end t_new
+ * (clipped at t1), *h = t_new - t and *h_abs = |*h|. */
+static double attempt_end(double t, double t1, double *h_abs, double *h)
+{
+    double t_new = t + *h_abs;
+    if (t_new > t1) t_new = t1;
+    *h = t_new - t;
+    *h_abs = fabs(*h);
+    return t_new;
+}
+
 /* Stages first..last-1: K[k] = f(t + C[k] h, y + h sum_{j<k} A[k][j] K[j]); status. */
 static int rk_stages(explicit_step_t *s, int first, int last, double t, double h)
 {
@@ -236,11 +247,7 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
         int accepted = 0, rejected = 0;
         while (!accepted) {
             if (h_abs < min_step) { st = ST_TOO_SMALL; goto out; }
-            h = h_abs;
-            t_new = t + h;
-            if (t_new > t1) t_new = t1;
-            h = t_new - t;
-            h_abs = fabs(h);
+            t_new = attempt_end(t, t1, &h_abs, &h);
             if ((st = rk_step(&s, t, h))) goto out;
             double err = m->error_norm(&s, h);
             if (err < 1.0) {

@@ -411,8 +411,9 @@ static int radau_sample(void *step, double ts, double *ys)
 int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_t *args)
 {
     cdyn_radau_t *r = args->memory;
-    double *y = args->y, *f = args->f, *err_y = args->err_y;
-    const double *p = args->p;
+    const cdyn_explicit_args_t *io = &args->arrays;
+    double *y = io->y, *f = io->f, *err_y = io->err_y;
+    const double *p = io->p;
     const int ny_full = CDYN_NY(md);
     int st = 0;
     double t = run->t;
@@ -422,7 +423,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
     const int projecting = run->formulation == CDYN_FORMULATION_PROJECTION;
     if (!r->started) r->ny = cv ? run->ny : ny_full;
     const int ny = r->ny;
-    if (cv) cv_load(r->ws, args->cv_index, args->cv_qd_dep);
+    if (cv) cv_load(r->ws, io->cv_index, io->cv_qd_dep);
 
     if (!r->started) {
         if ((st = rhs(r->ws, run, t, y, p, f, err_y))) goto out;
@@ -451,11 +452,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
         int rejected = 0, accepted = 0, n_iter = 0;
         while (!accepted) {
             if (h_abs < min_step) { st = ST_TOO_SMALL; goto out; }
-            h = h_abs;
-            t_new = t + h;
-            if (t_new > t1) t_new = t1;
-            h = t_new - t;
-            h_abs = fabs(h);
+            t_new = attempt_end(t, t1, &h_abs, &h);
             /* starting guess: the previous step's collocation polynomial, extrapolated */
             if (!r->have_sol) {
                 memset(r->Z0, 0, sizeof(double) * 3 * ny);
@@ -531,7 +528,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
         if (!recompute_jac && factor < RADAU_KEEP_H_BELOW) factor = 1.0;
         else r->lu_valid = 0;
 
-        if ((st = step_accepted(run, t, t_new, r->y_new, ny, args->step_t, args->step_h,
+        if ((st = step_accepted(run, t, t_new, r->y_new, ny, io->step_t, io->step_h,
                                 err_y)))
             goto out;
         /* projection: the step's end onto the manifold before f is evaluated there (the
@@ -547,7 +544,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
         /* samples from the collocation polynomial of this step (constraint-velocity: its
          * state first, in r->err, free here, then [q, q_dot]) */
         radau_sample_t sample = {.r = r, .y = y, .t = t, .h = h};
-        if ((st = take_samples(r->ws, run, p, args->sample_t, args->samples, err_y, ny, t_new,
+        if ((st = take_samples(r->ws, run, p, io->sample_t, io->samples, err_y, ny, t_new,
                                r->y_new, r->err, radau_sample, &sample)))
             goto out;
         if (recompute_jac) {
@@ -575,7 +572,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
     }
     st = ST_DONE;
 out:
-    driver_end(run, r->ws, t, clock_started, args->cv_qd_dep);
+    driver_end(run, r->ws, t, clock_started, io->cv_qd_dep);
     return st;
 }
 
