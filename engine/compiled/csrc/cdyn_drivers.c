@@ -1,8 +1,8 @@
 /* cdyn compiled backend: the drivers library, one translation unit for every model.
  *
- * DOP853 and RK45 (one explicit step loop, uk_explicit.c) and Radau IIA, Eq. (5) with its Cholesky and Jacobi-SVD solves, the
- * constraint-velocity and projection formulations and the rank-calibrated solve, in the
- * order each file uses the ones before it. Compiled once: at install time by setup.py (an
+ * DOP853 and RK45 (one explicit step loop, uk_explicit.c) and Radau IIA, Eq. (5) with its
+ * Cholesky and Jacobi-SVD solves, the constraint-velocity and projection formulations and
+ * the rank-calibrated solve, in the order each file uses the ones before it. Compiled once: at install time by setup.py (an
  * optional extension loaded with ctypes, not imported), else by
  * engine/compiled/drivers.py into the cache. Every model-dependent size and function comes
  * in at run time as the model's descriptor (cdyn_model.h), which each exported function

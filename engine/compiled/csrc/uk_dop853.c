@@ -75,8 +75,8 @@ typedef struct {
     double *Z;             /* L^-1 A^T, n*m (mass 2) */
     double *G, *V;         /* SVD work: n*m, m*m */
     double rank_margin;    /* dependent constraints: sigma_r0 / scale at the last evaluation */
-    /* constraint-velocity (CDYN_FORMULATION_CONSTRAINT_VELOCITY): dependent / independent velocity indices, the
-     * last dependent velocities (the Newton start, as the Python formulation keeps them) */
+    /* constraint-velocity: dependent / independent velocity indices, the last dependent
+     * velocities (the Newton start, as the Python formulation keeps them) */
     int n_dep, *dep, *ind;                          /* n, n */
     double *qd_dep, *qv, *qdd, *step;               /* n */
     double *Jv, *gv, *JD;                           /* m*n, m, m*n */
@@ -263,7 +263,8 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
     const cdyn_model_t *md = ws->md;
     const int n = md->n, m = md->m, mass = md->mass;
     md->terms(t, q, qd, p, ws->M, ws->Q, ws->A, ws->b);
-    if (run->formulation == CDYN_FORMULATION_BAUMGARTE && m > 0) {  /* Baumgarte: b - 2 alpha phi_dot - beta^2 phi */
+    /* Baumgarte: b - 2 alpha phi_dot - beta^2 phi */
+    if (run->formulation == CDYN_FORMULATION_BAUMGARTE && m > 0) {
         md->constraints(t, q, qd, p, ws->phi, ws->g);
         for (int i = 0; i < m; i++)
             ws->b[i] += (i < md->h) ? -2.0 * run->alpha * ws->g[i] - run->beta * run->beta * ws->phi[i]
@@ -427,7 +428,8 @@ static double uk_work_rate(cdyn_ws_t *ws, double t, const double *q, const doubl
 static int rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const double *p,
                double *f, double *err_y)
 {
-    if (run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY) return cv_rhs(ws, run, t, y, p, f, err_y);
+    if (run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY)
+        return cv_rhs(ws, run, t, y, p, f, err_y);
     const cdyn_model_t *md = ws->md;
     const int n = md->n;
     run->nfev++;
@@ -498,9 +500,10 @@ int cdyn_rhs(const cdyn_model_t *md, cdyn_run_t *run, const double *p, double t,
 {
     cdyn_ws_t *ws = ws_new(md);
     if (!ws) return ST_NO_MEMORY;
-    if (run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY) cv_load(ws, cv_index, cv_qd_dep);
+    const int cv = run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY;
+    if (cv) cv_load(ws, cv_index, cv_qd_dep);
     int st = rhs(ws, run, t, y, p, f, err_y);
-    if (run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
+    if (cv) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
     free(ws);
     return st;
 }

@@ -251,8 +251,8 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
             if ((st = rk_step(&s, t, h))) goto out;
             double err = m->error_norm(&s, h);
             if (err < 1.0) {
-                double factor = (err == 0.0) ? MAX_FACTOR
-                                             : fmin(MAX_FACTOR, SAFETY * pow(err, m->error_exponent));
+                double factor = (err == 0.0)
+                    ? MAX_FACTOR : fmin(MAX_FACTOR, SAFETY * pow(err, m->error_exponent));
                 if (rejected) factor = fmin(1.0, factor);
                 h_abs *= factor;
                 accepted = 1;

@@ -78,7 +78,8 @@ static int rank_accepted(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double 
 {
     if (!run->calibrated_rank || !(ws->rank_margin < RANK_LOSS_RCOND)) return 0;
     run->err_t = t;
-    if (run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY) cv_full_state(ws, run, t, y, p, err_y);
+    if (run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY)
+        cv_full_state(ws, run, t, y, p, err_y);
     else memcpy(err_y, y, sizeof(double) * CDYN_NY(ws->md));
     return ST_RANK_CHANGED;
 }
