@@ -2,11 +2,12 @@
  *
  * DOP853 and RK45 (one explicit step loop, uk_explicit.c) and Radau IIA, Eq. (5) with its
  * Cholesky and Jacobi-SVD solves, the constraint-velocity and projection formulations and
- * the rank-calibrated solve, in the order each file uses the ones before it. Compiled once: at install time by setup.py (an
- * optional extension loaded with ctypes, not imported), else by
- * engine/compiled/drivers.py into the cache. Every model-dependent size and function comes
- * in at run time as the model's descriptor (cdyn_model.h), which each exported function
- * takes as its first argument (cdyn_radau5 through its workspace).
+ * the rank-calibrated solve, in the order each file uses the ones before it. Compiled
+ * once: at install time by setup.py (an optional extension loaded with ctypes, not
+ * imported), else by engine/compiled/drivers.py into the cache. Every model-dependent
+ * size and function comes in at run time as the model's descriptor (cdyn_model.h), which
+ * each exported function takes as its first argument; each driver is
+ * cdyn_<method>(descriptor, run struct, its argument struct) (cdyn_abi.h).
  *
  * CDYN_DRIVERS_DIGEST is the SHA-256 of these sources and their flags
  * (engine/compiled/sources.py), defined on the compiler's command line: Python loads a
