@@ -106,7 +106,8 @@ class CompiledDriver(Driver):
         ``n_restarts`` as on the Python driver). Its ``dynamics.p`` is the parameter
         vector; its ``dynamics.calibration`` of kind "redundant" (dependent constraints)
         makes C solve at the calibrated rank (csrc/uk_rank.c).
-    method : {"DOP853", "RK45", "Radau"}
+    method : str
+        A method whose record has a C entry (contract.methods).
     alpha, beta : float
         Baumgarte coefficients.
     jacobian : callable, optional
@@ -140,7 +141,8 @@ class CompiledDriver(Driver):
         self.cv = formulation if name == "constraint-velocity" else None
         #: projection: C corrects each accepted step; its counts go back to the object
         self.projection = formulation if name == "projection" else None
-        self.radau = method == "Radau"
+        # Radau's C driver keeps its Jacobian and factorisations between chunks
+        self.radau = METHOD_RECORDS[method].c_workspace
         self.sink_block = sink_block
         self.pending: list = []  # a signal caught inside the Jacobian callback
         self.callback = None

@@ -85,6 +85,10 @@ class Method:
     stability_radius: float | None = None
     summary: str = ""
     reference_rtol: float | None = None
+    #: The C driver keeps a workspace across its chunks of steps (Radau's Jacobian and
+    #: factorisations), made by ``cdyn_<method>_new`` and freed by ``cdyn_<method>_free``
+    #: and passed in the method's own argument struct.
+    c_workspace: bool = False
 
     @property
     def compiled(self) -> bool:
@@ -114,6 +118,7 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("Radau", implicit=True, order=5, error_order=3,
            dense_output="the collocation polynomial (cubic)",
            scipy_class="Radau", restart=Restart.RESYNC, c_entry="cdyn_radau5",
+           c_workspace=True,
            first_chunk_steps=100, reference_rtol=1e-13,
            summary="implicit Radau IIA of order 5, for stiff systems"),
     Method("BDF", implicit=True, order=5, error_order=5,

@@ -24,6 +24,7 @@ from cdyn.engine.compiled.build import build
 from cdyn.engine.compiled.constants import Unsupported, applicability
 from cdyn.engine.compiled.driver import StreamOverflow, integrate_compiled
 from cdyn.engine.compiled.library import CompiledLibrary, LibraryModel, load
+from cdyn.engine.contract.methods import DEFAULT_METHOD
 from cdyn.engine.errors import Problem, SpecError
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.integrate.audits import RankAudit, audit_rank, diagnose_failure
@@ -89,7 +90,7 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
     if options.backend == PYTHON:
         return BackendDecision(PYTHON, options.backend, "requested")
     method = options.method
-    reason = applicability(options.formulation, "DOP853" if method == "auto" else method)
+    reason = applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
     if reason is None:
         try:
             key = getattr(model, "library_key", None)  # a warm model knows its library

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from cdyn.engine.contract.methods import DEFAULT_METHOD
 from cdyn.engine.contract.run_options import RUN_OPTIONS
 
 #: Integration methods accepted by `simulate.method`: the records of
@@ -37,7 +38,7 @@ class SimulateOptions:
 
     t_start: float = 0.0
     t_end: float = 10.0
-    method: str = "DOP853"
+    method: str = DEFAULT_METHOD
     rtol: float = 1e-10
     atol: float = 1e-12
     formulation: str = "auto"
