@@ -26,8 +26,8 @@ from cdyn.engine.analysis.morse_bott import morse_bott
 from cdyn.engine.analysis.proof import Decision, decide
 from cdyn.engine.analysis.stability import StabilityAnalysis, StabilityResult
 from cdyn.engine.analysis.verdicts import LAGRANGE_DIRICHLET, TheoremResult
-from cdyn.engine.errors import Problem, SpecError, UsageError
-from cdyn.engine.io.hdf5 import set_attrs, write_atomic, write_text_atomic
+from cdyn.engine.errors import Problem, SpecError
+from cdyn.engine.io.hdf5 import set_attrs, write_document
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.spec.document import Spec
 
@@ -237,13 +237,8 @@ def _where(s: dict) -> str:
 def write(doc: dict, notes: list[str], path: Path, spec: Spec) -> None:
     """Write the published document to ``path``: JSON (.json) or HDF5 (.h5, .hdf5: the
     document as an attribute and one group of attributes per set)."""
-    path = Path(path)
     data = public(doc)
-    if path.suffix == ".json":
-        write_text_atomic(path, json.dumps(data, indent=2))
-        return
-    if path.suffix not in (".h5", ".hdf5"):
-        raise UsageError(f"-o: unknown output type '{path.suffix}' (use .json or .h5)")
+
     def fill(f):
         set_attrs(f, {"format": FORMAT, "format_version": FORMAT_VERSION, "spec_name": spec.name,
                       "spec_text": spec.text, "n": doc["n"], "h": doc["h"], "u": doc["u"],
@@ -255,4 +250,4 @@ def write(doc: dict, notes: list[str], path: Path, spec: Spec) -> None:
             set_attrs(g, {k: (json.dumps(v) if isinstance(v, list | dict) else v)
                           for k, v in s.items() if v is not None})
 
-    write_atomic(path, fill)
+    write_document(path, data, fill)

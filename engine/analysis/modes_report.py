@@ -27,10 +27,9 @@ from cdyn.engine.analysis.stability import StabilityAnalysis, _sample
 from cdyn.engine.errors import Problem, SpecError, UsageError
 from cdyn.engine.io.hdf5 import (
     set_attrs,
-    write_atomic,
     write_dataset,
+    write_document,
     write_string_dataset,
-    write_text_atomic,
 )
 from cdyn.engine.model.system import ConstrainedSystem
 
@@ -177,12 +176,6 @@ def write(doc: dict, path: Path, spec) -> None:
     (modes, 2), ``frequency``, ``damped_frequency``, ``damping_ratio`` (modes,; NaN for a
     real root), ``shape`` (modes, n), ``phase`` (modes, n; 0 for real modes), and the
     whole document as the root attribute ``document``)."""
-    path = Path(path)
-    if path.suffix == ".json":
-        write_text_atomic(path, json.dumps(doc, indent=2))
-        return
-    if path.suffix not in (".h5", ".hdf5"):
-        raise UsageError(f"-o: unknown output type '{path.suffix}' (use .json or .h5)")
     names = doc["coordinates"]
 
     def fill(f):
@@ -211,4 +204,4 @@ def write(doc: dict, path: Path, spec) -> None:
                 [[m.get("phase", {}).get(n, 0.0) for n in names] for m in modes],
                 dtype=float).reshape(-1, len(names)))
 
-    write_atomic(path, fill)
+    write_document(path, doc, fill)

@@ -87,6 +87,25 @@ def write_atomic(path: Path, fill, check=None) -> None:
             f.flush()
 
 
+def write_document(path: Path, document: dict, fill) -> None:
+    """Publish a JSON document by the output's suffix: ``.json`` writes the document
+    itself, ``.h5``/``.hdf5`` calls ``fill(h5py.File)`` (as :func:`write_atomic`), which
+    lays it out as HDF5.
+
+    Raises
+    ------
+    UsageError
+        Another suffix (``-o`` names the choices), or the write failed.
+    """
+    path = Path(path)
+    if path.suffix == ".json":
+        write_text_atomic(path, json.dumps(document, indent=2))
+        return
+    if path.suffix not in (".h5", ".hdf5"):
+        raise UsageError(f"-o: unknown output type '{path.suffix}' (use .json or .h5)")
+    write_atomic(path, fill)
+
+
 def root_format(path: Path) -> str | None:
     """The root ``format`` attribute of an HDF5 file (``"cdyn.run"``,
     ``"cdyn.checkpoint"``, ...), None when ``path`` is not a readable HDF5 file or has none.
