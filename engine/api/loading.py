@@ -39,10 +39,15 @@ def override_strings(overrides: Mapping[str, OverrideValue] | None) -> dict[str,
 
     Raises
     ------
+    TypeError
+        ``overrides`` is not a mapping (``overrides="k=2"``).
     UsageError
         A name that is not a non-empty string, or a value that is neither text nor a
         number (bool is refused: ``True`` is not a parameter value).
     """
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise TypeError(f"overrides: expected a mapping of parameter names to values, e.g. "
+                        f"{{'k': 2}}, got {type(overrides).__name__} {overrides!r:.60}")
     out: dict[str, str] = {}
     for name, value in (overrides or {}).items():
         if not isinstance(name, str) or not name.strip():
@@ -95,9 +100,30 @@ def load(path: str | os.PathLike, overrides: Mapping[str, OverrideValue] | None 
     """
     from cdyn.engine.spec.document import load_spec
 
+    if not isinstance(path, str | os.PathLike):
+        raise TypeError(f"path: expected a spec file's path (str or os.PathLike), got "
+                        f"{type(path).__name__}")
     spec = load_spec(Path(path), override_strings(overrides))
     emit_warnings(spec.warnings, warn)
     return spec
+
+
+def check_spec_argument(spec) -> None:
+    """Refuse a ``spec`` argument that is neither a path nor a loaded Spec, naming it
+    (``cdyn.run(123)`` and ``cdyn.check(dict)`` raised AttributeError from deep inside).
+
+    Raises
+    ------
+    TypeError
+    """
+    if isinstance(spec, str | os.PathLike):
+        return
+    from cdyn.engine.spec.document import Spec
+
+    if not isinstance(spec, Spec):
+        shown = spec.__name__ if isinstance(spec, type) else f"{type(spec).__name__}"
+        raise TypeError(f"spec: expected a spec file's path (str or os.PathLike) or a Spec "
+                        f"from cdyn.load(path), got {shown}")
 
 
 def as_spec(spec: SpecLike, overrides: Mapping[str, OverrideValue] | None = None,
@@ -107,10 +133,14 @@ def as_spec(spec: SpecLike, overrides: Mapping[str, OverrideValue] | None = None
 
     Raises
     ------
+    TypeError
+        ``spec`` is neither (:func:`check_spec_argument`), or ``overrides`` is not a
+        mapping.
     UsageError
         ``overrides`` with an already loaded Spec: its values were fixed when it was
         loaded (pass them to :func:`load`).
     """
+    check_spec_argument(spec)
     if isinstance(spec, str | os.PathLike):
         return load(spec, overrides, warn=warn)
     if overrides:

@@ -18,6 +18,7 @@ from cdyn.engine.api.loading import (
     SpecLike,
     WarnFn,
     as_spec,
+    check_spec_argument,
     override_strings,
     python_warning,
 )
@@ -75,6 +76,10 @@ def run(spec: SpecLike, *, output: str | os.PathLike | bool | None = None,
     # Each value checked once: the run's own options here, the spec's in the RunRequest.
     run_only = check_run_options({name: value for name, value in given.items()
                                   if RUN_OPTIONS[name].spec_key is None})
+    check_spec_argument(spec)
+    if not (output is None or isinstance(output, bool | str | os.PathLike)):
+        raise TypeError(f"output: expected a file path, True (outputs/<spec name>.h5) or "
+                        f"None (in memory), got {type(output).__name__}")
     request = RunRequest(**{o.name: given[o.name] for o in request_options()},
                          overrides=override_strings(overrides))
     checkpoint_every, resume = run_only["checkpoint_every"], run_only["resume"]

@@ -1,0 +1,44 @@
+"""Arguments of the wrong type are refused by name, as TypeError, before any work.
+
+``cdyn.run(123)``, ``run(None)``, ``check(dict)``, ``equilibria(123)`` and
+``overrides='k=2'`` raised AttributeError from deep inside the engine, naming nothing the
+caller wrote.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+import cdyn
+from tests.cases import EX01
+from tests.helpers import write_spec
+
+
+@pytest.mark.parametrize("call, argument", [
+    (lambda: cdyn.run(123), "spec"),
+    (lambda: cdyn.run(None), "spec"),
+    (lambda: cdyn.check(dict), "spec"),
+    (lambda: cdyn.check({"coordinates": ["x"]}), "spec"),
+    (lambda: cdyn.equilibria(123), "spec"),
+    (lambda: cdyn.modes(1.5), "spec"),
+    (lambda: cdyn.load(123), "path"),
+    (lambda: cdyn.sweep(123, grid={"k1": [1.0]}), "spec"),
+])
+def test_a_spec_argument_of_the_wrong_type_is_named(call, argument):
+    with pytest.raises(TypeError, match=rf"^{argument}: expected a spec file's path"):
+        call()
+
+
+def test_overrides_that_are_not_a_mapping_are_named(tmp_path):
+    spec = write_spec(tmp_path, EX01)
+    for call in (lambda: cdyn.run(spec, overrides="k1=2"),
+                 lambda: cdyn.load(spec, overrides=["k1=2"]),
+                 lambda: cdyn.check(spec, overrides="k1=2")):
+        with pytest.raises(TypeError, match=r"^overrides: expected a mapping"):
+            call()
+
+
+def test_an_output_of_the_wrong_type_is_named(tmp_path):
+    spec = write_spec(tmp_path, EX01)
+    with pytest.raises(TypeError, match=r"^output: expected a file path"):
+        cdyn.run(spec, output=123)
