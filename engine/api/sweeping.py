@@ -10,8 +10,9 @@ The sweep's variables are given as on the command line (``"k=0:1:5"``) or as a m
 
 from __future__ import annotations
 
+import itertools
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping, Sequence, Sized
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -19,6 +20,7 @@ from typing import TYPE_CHECKING
 from cdyn.engine.api.loading import OverrideValue, SpecLike, WarnFn, as_spec, override_strings
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.output_guard import refuse_input_as_output
+from cdyn.engine.spec.sweep_syntax import MAX_TASKS
 
 if TYPE_CHECKING:
     from cdyn.engine.batch.report import SweepOutcome
@@ -84,8 +86,18 @@ def variable_flags(values: Variables | None, kind: str) -> list[str] | None:
     for name, value in values.items():
         if isinstance(value, str):
             flags.append(f"{name}={value}")
-        else:
-            flags.append(f"{name}=" + ",".join(repr(float(v)) for v in value))
+            continue
+        # Counted before any value is made: range(10**7) built 6.1 GB of text before the
+        # task limit refused it.
+        size = len(value) if isinstance(value, Sized) else None
+        if size is not None and size > MAX_TASKS:
+            raise UsageError(f"{kind}: {name}: {size} values exceed the limit of {MAX_TASKS} "
+                             "tasks")
+        taken = list(itertools.islice(iter(value), MAX_TASKS + 1))
+        if len(taken) > MAX_TASKS:
+            raise UsageError(f"{kind}: {name}: more than {MAX_TASKS} values (the limit of "
+                             "tasks)")
+        flags.append(f"{name}=" + ",".join(repr(float(v)) for v in taken))
     return flags
 
 
