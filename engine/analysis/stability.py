@@ -28,6 +28,7 @@ import mpmath
 import numpy as np
 import sympy as sp
 
+from cdyn.engine.analysis import smoothness
 from cdyn.engine.analysis.equilibria import EquilibriumProblem, EquilibriumSet
 from cdyn.engine.analysis.verdicts import (
     ASYMPTOTIC,
@@ -163,6 +164,9 @@ class StabilityAnalysis:
         self.J_v = jacobian(acc, system.q_dot).xreplace(zero_v)
         self.M = system.M.xreplace(subs)
         self.n, self.h, self.u, self.m = system.n, system.h, system.u, system.m
+        #: Why q_ddot has no derivative in q_dot at rest (None when it has one): then
+        #: Eq. (125) does not exist and no set is decided by it.
+        self.not_smooth = _not_smooth_at_rest(system, self.J_v)
         #: The coefficients in LAM of each polynomial asked about, expanded once.
         self._coefficients: dict = {}
 
@@ -181,7 +185,13 @@ class StabilityAnalysis:
         return sp.factor(poly)
 
     def classify(self, s: EquilibriumSet) -> StabilityResult:
+        if self.not_smooth is not None:
+            return StabilityResult(sp.nan, 0, INCONCLUSIVE, NO_LINEARISATION + self.not_smooth)
         poly = self.polynomial(s)
+        if smoothness.not_finite_at_rest([poly]):
+            return StabilityResult(poly, 0, INCONCLUSIVE, NO_LINEARISATION + (
+                "q_ddot is not differentiable at this equilibrium (an infinite derivative "
+                "in q)"))
         params = list(s.parameters)
         if s.source == "numeric" and s.kind != "isolated":
             return StabilityResult(poly, _zero_multiplicity(poly), INCONCLUSIVE,
@@ -285,6 +295,24 @@ class StabilityAnalysis:
                      f"{_e(r.high, 'inf')})" for r in regions]
             reason = "varies along the set: " + "; ".join(parts)
         return StabilityResult(poly, zeros_generic, worst, reason, (), tuple(regions))
+
+
+#: The reason of a set where q_ddot has no derivative (the Main Result needs one).
+NO_LINEARISATION = "no linearisation (Eq. 125 does not exist): "
+
+
+def _not_smooth_at_rest(system, J_v: sp.Matrix) -> str | None:
+    """Why dq_ddot/dq_dot is infinite or undefined at q_dot = 0 (e.g. a `dissipation`
+    (x_dot**2)**(3/4), whose force is finite at rest but not differentiable there), naming
+    the spec field; None when it is finite."""
+    if not smoothness.not_finite_at_rest(list(J_v)):
+        return None
+    found = smoothness.rest_singularity(system, 1)
+    if found is None:
+        return "q_ddot is not differentiable in q_dot at rest (q_dot = 0)"
+    field_name, shown = found
+    return (f"the forces are not differentiable at rest (q_dot = 0): {field_name}: "
+            f"{shown} is infinite or undefined at q_dot = 0")
 
 
 def _is_zero(c) -> bool:
