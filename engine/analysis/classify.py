@@ -22,10 +22,21 @@ from cdyn.engine.analysis.equilibria import EquilibriumProblem, EquilibriumSet, 
 from cdyn.engine.analysis.kelvin_chetaev import kelvin_chetaev
 from cdyn.engine.analysis.kelvin_tait_chetaev import kelvin_tait_chetaev
 from cdyn.engine.analysis.lagrange_dirichlet import lagrange_dirichlet
+from cdyn.engine.analysis.linear_system import (
+    critical_case_sentence,
+    linear_model,
+    linear_system,
+)
 from cdyn.engine.analysis.morse_bott import morse_bott
 from cdyn.engine.analysis.proof import Decision, decide
+from cdyn.engine.analysis.roots import format_root
 from cdyn.engine.analysis.stability import StabilityAnalysis, StabilityResult
-from cdyn.engine.analysis.verdicts import LAGRANGE_DIRICHLET, TheoremResult
+from cdyn.engine.analysis.verdicts import (
+    INCONCLUSIVE,
+    LAGRANGE_DIRICHLET,
+    LINEAR_SYSTEM,
+    TheoremResult,
+)
 from cdyn.engine.errors import Problem, SpecError, UsageError
 from cdyn.engine.io.hdf5 import set_attrs, write_atomic, write_text_atomic
 from cdyn.engine.model.system import ConstrainedSystem
@@ -53,8 +64,9 @@ class SetVerdict:
     stability : StabilityResult
         The Main Result on the set, with its characteristic polynomial and regions.
     theorems : tuple of TheoremResult
-        The energy theorems in the order of preference (instability, Kelvin-Tait-Chetaev,
-        Lagrange-Dirichlet, Morse-Bott); ``hypotheses_met`` False where one does not apply.
+        The exact test of a linear system, then the energy theorems, in the order of
+        preference (linear system, instability, Kelvin-Tait-Chetaev, Lagrange-Dirichlet,
+        Morse-Bott); ``hypotheses_met`` False where one does not apply.
     decision : Decision
         The verdict proven and by what.
     problem_notes : tuple of str
@@ -87,6 +99,12 @@ class SetVerdict:
             sentence = t.sentence()
             if sentence:
                 parts.append(sentence)
+        linear = next((t for t in self.theorems if t.theorem == LINEAR_SYSTEM), None)
+        if (self.verdict == INCONCLUSIVE and linear is not None and not linear.hypotheses_met
+                and linear.hypotheses):
+            # Say why the critical case stays open: the roots on the axis decide only for
+            # a linear system.
+            parts.append(critical_case_sentence(linear))
         parts.extend(f"CONFLICT (please report): {c}" for c in self.decision.conflicts)
         if self.numeric:
             parts.append(NUMERIC_SOURCE_NOTE)
@@ -98,10 +116,15 @@ THEOREMS = (kelvin_chetaev, kelvin_tait_chetaev, lagrange_dirichlet, morse_bott)
 
 
 def classify_set(problem: EquilibriumProblem, analysis: StabilityAnalysis,
-                 energy: EnergyModel, s: EquilibriumSet) -> SetVerdict:
-    """The Main Result and the energy theorems on one set, and the verdict they prove."""
+                 energy: EnergyModel, s: EquilibriumSet,
+                 linear: TheoremResult | None = None) -> SetVerdict:
+    """The Main Result, the linear-system test (``linear``: its result, the same for every
+    set; computed here when not given) and the energy theorems on one set, and the verdict
+    they prove."""
     stability = analysis.classify(s)
-    theorems = tuple(test(energy, s) for test in THEOREMS)
+    if linear is None:
+        linear = linear_system(linear_model(analysis))
+    theorems = (linear, *(test(energy, s) for test in THEOREMS))
     parameter = str(s.parameters[0]) if len(s.parameters) == 1 else ""
     return SetVerdict(stability, theorems, decide(stability, theorems, parameter),
                       tuple(problem.notes), s.source == "numeric")
@@ -120,6 +143,7 @@ def set_entry(s: EquilibriumSet, verdict: SetVerdict) -> dict:
                             if s.kind == "continuum" and s.source == "symbolic" else None),
         "characteristic_polynomial": sp.sstr(c.polynomial),
         "zero_roots": c.zero_roots,
+        "roots": [{"re": r.real, "im": r.imag, "multiplicity": k} for r, k in c.roots],
         "verdict": verdict.verdict,
         "proof": verdict.decision.proof,
         "proofs": list(verdict.decision.proofs),
@@ -152,7 +176,8 @@ def analyze(spec: Spec, verify: VerifyOptions | None = None) -> tuple[dict, list
     problem, sets, notes = find_equilibria(system)
     analysis = StabilityAnalysis(problem)
     energy = energy_model(system)
-    verdicts = [classify_set(problem, analysis, energy, s) for s in sets]
+    linear = linear_system(linear_model(analysis)) if sets else None
+    verdicts = [classify_set(problem, analysis, energy, s, linear) for s in sets]
     out_sets = [set_entry(s, v) for s, v in zip(sets, verdicts, strict=True)]
     if verify is not None:
         from cdyn.engine.analysis.verify import Verifier
@@ -191,6 +216,9 @@ def format_table(doc: dict, notes: list[str]) -> str:
         lines.append(f"  {i:>2}  {s['kind']:<10} {s['dimension']:>3}  {_where(s):<40} "
                      f"{s['zero_roots']:>5}  {s['verdict']:<36}  {s['proof'] or '-'}")
         lines.append(f"      char. polynomial: {s['characteristic_polynomial']}")
+        if s.get("roots"):
+            lines.append("      roots: " + ", ".join(
+                format_root(complex(r["re"], r["im"]), r["multiplicity"]) for r in s["roots"]))
         for r in s["regions"]:
             lo = "-inf" if r["from"] is None else f"{r['from']:.10g}"
             hi = "inf" if r["to"] is None else f"{r['to']:.10g}"

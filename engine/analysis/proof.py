@@ -2,11 +2,11 @@
 
 Where the paper's Main Result (the linearisation) decides, its verdict stands and its
 ``proof`` is :data:`~.verdicts.LINEARISATION`; a theorem that proves the same verdict is
-listed beside it. Where it is inconclusive, a theorem whose hypotheses hold decides: the
-instability theorem first, then Kelvin-Tait-Chetaev, Lagrange-Dirichlet and, along a
-continuum, the Morse-Bott set form on the stretches where it holds. A theorem whose proven
-verdict contradicts a decided linearisation is reported as a conflict (it would be a bug:
-both are proofs).
+listed beside it. Where it is inconclusive, a test whose hypotheses hold decides: the exact
+test of a linear system first (:mod:`.linear_system`), then the instability theorem, then
+Kelvin-Tait-Chetaev, Lagrange-Dirichlet and, along a continuum, the Morse-Bott set form on
+the stretches where it holds. A theorem whose proven verdict contradicts a decided
+linearisation is reported as a conflict (it would be a bug: both are proofs).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from cdyn.engine.analysis.stability import StabilityResult
 from cdyn.engine.analysis.verdicts import (
     INCONCLUSIVE,
+    LINEAR_SYSTEM,
     LINEARISATION,
     MORSE_BOTT,
     SEVERITY,
@@ -68,13 +69,29 @@ def _compatible(a: str, b: str) -> bool:
     return a == b or (a in STABLE_VERDICTS and b in STABLE_VERDICTS)
 
 
+def _agrees(t: TheoremResult, first: TheoremResult) -> bool:
+    """Whether two proven results are compatible. The Morse-Bott set form proves that the
+    *set* is stable; a linear system whose only instability is drift along the set
+    (:attr:`~.verdicts.TheoremResult.drift_only`) has unstable *points* on a stable set:
+    both hold."""
+    if {t.theorem, first.theorem} == {MORSE_BOTT, LINEAR_SYSTEM}:
+        linear = t if t.theorem == LINEAR_SYSTEM else first
+        if linear.drift_only:
+            return True
+    return _compatible(t.verdict, first.verdict)
+
+
 def decide(stability: StabilityResult, theorems: tuple[TheoremResult, ...],
            parameter: str = "") -> Decision:
     """Combine the Main Result and the theorems (in the order of preference) on one set
     (``parameter``: the name of a one-parameter set's parameter)."""
     morse = next((t for t in theorems if t.theorem == MORSE_BOTT and t.hypotheses_met
                   and t.regions), None)
-    if stability.regions or (morse is not None and stability.verdict == INCONCLUSIVE):
+    # A linear system is decided at every point of the set alike (J is constant): the
+    # stretches of Morse-Bott do not split it.
+    linear = any(t.theorem == LINEAR_SYSTEM and t.verdict is not None for t in theorems)
+    if stability.regions or (morse is not None and stability.verdict == INCONCLUSIVE
+                             and not linear):
         return _decide_regions(stability, morse, parameter)
     proven = [t for t in theorems if t.verdict is not None]
     verdict = stability.verdict
@@ -87,8 +104,7 @@ def decide(stability: StabilityResult, theorems: tuple[TheoremResult, ...],
         return Decision(INCONCLUSIVE, None, ())
     first = proven[0]
     conflicts = tuple(f"{t.theorem} proves '{t.verdict}' where {first.theorem} proves "
-                      f"'{first.verdict}'" for t in proven[1:]
-                      if not _compatible(t.verdict, first.verdict))
+                      f"'{first.verdict}'" for t in proven[1:] if not _agrees(t, first))
     same = tuple(t.theorem for t in proven if t.verdict == first.verdict)
     return Decision(first.verdict, first.theorem, same, (), conflicts)
 

@@ -13,7 +13,9 @@ Jacobians of q_ddot (Eq. 5). It has at least 2m zero roots (Eq. 113). Verdicts:
 - "inconclusive": no root in the right half-plane, but more than 2m zero roots or purely
   imaginary nonzero roots (the Lyapunov critical case of Remark 2).
 
-Roots are computed from exact coefficients in 50-digit arithmetic (mpmath); a real part
+Roots are computed from exact coefficients in 50-digit arithmetic (:mod:`.roots`: with
+rational coefficients the multiplicities, the real roots and the roots on the imaginary
+axis are exact); a real part
 within :data:`IMAGINARY_AXIS_TOL` of zero counts as on the axis, so the verdict is
 "inconclusive" rather than a guess. Along a continuum the parameter line is split where a
 Hurwitz determinant or a coefficient of the nonzero factor changes sign (real roots found
@@ -24,12 +26,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import mpmath
 import numpy as np
 import sympy as sp
 
 from cdyn.engine.analysis import smoothness
 from cdyn.engine.analysis.equilibria import EquilibriumProblem, EquilibriumSet
+from cdyn.engine.analysis.roots import (
+    ROOT_DIGITS,
+    clustered,
+    exact_root_groups,
+    format_root,
+    numeric_roots,
+)
 from cdyn.engine.analysis.verdicts import (
     ASYMPTOTIC,
     INCONCLUSIVE,
@@ -41,8 +49,6 @@ from cdyn.engine.analysis.verdicts import (
 )
 from cdyn.engine.model.system import jacobian
 
-#: Working precision (digits) of the root computations.
-ROOT_DIGITS = 50
 #: |Re lambda| below this (relative to 1 + |lambda|) is taken as zero: on the imaginary axis.
 IMAGINARY_AXIS_TOL = 1e-25
 #: |lambda| below this is a zero root.
@@ -88,6 +94,12 @@ class PointVerdict:
         The root of largest positive real part (None when there is none).
     u : int
         Number of nonholonomic constraints (it tells stable from asymptotically stable).
+    exact_groups : tuple of (complex, int) or None
+        The distinct roots with multiplicities (zero included) when the coefficients
+        were rational (exact multiplicities); None otherwise (see :attr:`groups`).
+    coefficients : tuple
+        The polynomial's coefficients at the point without its zero roots (highest
+        power first), for :attr:`groups`.
     """
 
     verdict: str
@@ -98,13 +110,31 @@ class PointVerdict:
     axis_roots: tuple[complex, ...]
     worst_root: complex | None
     u: int
+    exact_groups: tuple[tuple[complex, int], ...] | None = None
+    coefficients: tuple = ()
+
+    @property
+    def groups(self) -> tuple[tuple[complex, int], ...]:
+        """The distinct roots with their multiplicities, zero included (the zero root
+        first): exact for rational coefficients, else clustered from 50-digit roots."""
+        if self.exact_groups is not None:
+            return self.exact_groups
+        found = clustered([r for r in numeric_roots(list(self.coefficients), fast=False)
+                           if abs(r) > ZERO_ROOT_TOL * (1 + abs(r))])
+        return (((0j, self.zero_roots),) if self.zero_roots else ()) + tuple(found)
+
+    def _multiplicity(self, root: complex) -> int:
+        return next((k for r, k in self.groups if abs(r - root) <= 1e-8 * (1 + abs(r))), 1)
 
     @property
     def reason(self) -> str:
         """The reason text of the verdict (as printed and stored in the document)."""
         zeros = self.zero_roots
         if self.verdict == UNSTABLE:
-            return f"root with positive real part ({_c(self.worst_root)})"
+            worst = next((r for r, _ in self.groups if abs(r - self.worst_root) <= 1e-8 * (
+                1 + abs(r))), self.worst_root)
+            return (f"root with positive real part "
+                    f"({format_root(worst, self._multiplicity(worst))})")
         if self.verdict == STABLE:
             return (f"{self.stable_roots} roots with negative real part and {zeros} = 2m "
                     f"zero roots; u = {self.u}: motions nearby tend to an equilibrium on "
@@ -116,7 +146,9 @@ class PointVerdict:
         if zeros > self.expected_zeros:
             bits.append(f"{zeros} zero roots (more than 2m = {self.expected_zeros})")
         if self.axis_roots:
-            shown = ", ".join(_c(r) for r in self.axis_roots[:4])
+            distinct = [(r, k) for r, k in self.groups if r != 0 and r.real == 0] or [
+                (r, 1) for r in self.axis_roots]
+            shown = ", ".join(format_root(r, k) for r, k in distinct[:4])
             bits.append(f"{len(self.axis_roots)} purely imaginary root(s) ({shown})")
         return ("Lyapunov critical case (Remark 2): no root in the right half-plane but "
                 + " and ".join(bits or ["too few stable roots"]))
@@ -140,6 +172,9 @@ class StabilityResult:
         The nonzero roots, for a set classified at one point (else empty).
     regions : tuple of Region
         The stretches of a one-parameter set (empty when not split).
+    roots : tuple of (complex, int)
+        The distinct roots with their multiplicities (zero included), for a set
+        classified at one point (else empty).
     """
 
     polynomial: sp.Expr
@@ -148,6 +183,7 @@ class StabilityResult:
     reason: str
     nonzero_roots: tuple[complex, ...] = ()
     regions: tuple[Region, ...] = ()
+    roots: tuple[tuple[complex, int], ...] = ()
 
 
 class StabilityAnalysis:
@@ -200,7 +236,7 @@ class StabilityAnalysis:
         if not params or not (poly.free_symbols - {LAM}):
             point = self.verdict_at(poly, {})
             return StabilityResult(poly, point.zero_roots, point.verdict, point.reason,
-                                   point.nonzero_roots)
+                                   point.nonzero_roots, (), point.groups)
         if len(params) == 1 and params[0] in poly.free_symbols:
             return self._along_line(s, poly, params[0])
         return self._sampled(s, poly, params)
@@ -221,7 +257,11 @@ class StabilityAnalysis:
         while len(coeffs) > 1 and _is_zero(coeffs[-1]):
             coeffs.pop()
             zeros += 1
-        roots = _roots(coeffs)
+        groups = exact_root_groups(coeffs)
+        if groups is not None:  # exact multiplicities; real and axis parts exactly 0
+            roots = [r for r, k in groups for _ in range(k)]
+        else:
+            roots = numeric_roots(coeffs)
         nonzero = [r for r in roots if abs(r) > ZERO_ROOT_TOL * (1 + abs(r))]
         zeros += len(roots) - len(nonzero)
         expected_zeros = 2 * self.m
@@ -235,8 +275,12 @@ class StabilityAnalysis:
             verdict = STABLE if self.u > 0 else ASYMPTOTIC
         else:
             verdict = INCONCLUSIVE
+        exact = None
+        if groups is not None:
+            exact = tuple(((0j, zeros),) if zeros else ()) + tuple(
+                (r, k) for r, k in groups if r != 0)
         return PointVerdict(verdict, zeros, expected_zeros, tuple(nonzero), len(left),
-                            tuple(axis), worst, self.u)
+                            tuple(axis), worst, self.u, exact, tuple(coeffs))
 
     # --- several parameters: a random sample ----------------------------------------------
     def _sampled(self, s: EquilibriumSet, poly: sp.Expr, params: list) -> StabilityResult:
@@ -246,7 +290,8 @@ class StabilityAnalysis:
             values = {p: sp.Float(rng.uniform(*_sample_range(s.ranges.get(p))), 20)
                       for p in params}
             point = self.verdict_at(poly, values)
-            reasons.setdefault(point.verdict, point.reason)
+            if point.verdict not in reasons:  # the text (root groups) only once a verdict
+                reasons[point.verdict] = point.reason
         worst = max(reasons, key=SEVERITY.get)
         reason = reasons[worst] if len(reasons) == 1 else (
             "verdict varies over the set (sampled): " + ", ".join(sorted(reasons)))
@@ -264,7 +309,8 @@ class StabilityAnalysis:
 
         def verdict_at(x: float) -> str:
             point = self.verdict_at(poly, {param: sp.Float(x, 30)})
-            reasons.setdefault(point.verdict, point.reason)
+            if point.verdict not in reasons:  # the text (root groups) only once a verdict
+                reasons[point.verdict] = point.reason
             return point.verdict
 
         # Confirm each interval at several points; where two disagree (a boundary the
@@ -317,33 +363,6 @@ def _not_smooth_at_rest(system, J_v: sp.Matrix) -> str | None:
 
 def _is_zero(c) -> bool:
     return c == 0 or (c.is_number and abs(complex(sp.N(c, ROOT_DIGITS))) < 1e-40)
-
-
-#: Roots whose real parts all exceed this (relative) in double precision keep their signs;
-#: otherwise they are recomputed in ROOT_DIGITS-digit arithmetic.
-FAST_PATH_MARGIN = 1e-6
-
-
-def _roots(coeffs) -> list[complex]:
-    if len(coeffs) <= 1:
-        return []
-    try:
-        fast = np.roots(np.array([complex(sp.N(c, 17)) for c in coeffs]))
-        nonzero = [r for r in fast if abs(r) > 1e-6]
-        if len(nonzero) == len(fast) and all(
-                abs(r.real) > FAST_PATH_MARGIN * (1 + abs(r)) for r in nonzero):
-            return [complex(r) for r in fast]
-    except (TypeError, ValueError, np.linalg.LinAlgError):
-        pass
-    with mpmath.workdps(ROOT_DIGITS):
-        mp = [mpmath.mpmathify(complex(sp.N(c, ROOT_DIGITS))) if not c.is_real else
-              mpmath.mpf(str(sp.N(c, ROOT_DIGITS))) for c in coeffs]
-        try:
-            roots = mpmath.polyroots(mp, maxsteps=400, extraprec=4 * ROOT_DIGITS)
-        except mpmath.libmp.libhyper.NoConvergence:
-            roots = [complex(r) for r in np.roots([complex(c) for c in mp])]
-            return roots
-        return [complex(r) for r in roots]
 
 
 def _zero_multiplicity(poly: sp.Expr) -> int:
@@ -457,12 +476,6 @@ def _sample(a, b) -> float:
 def _sample_range(r) -> tuple[float, float]:
     low, high = r if r else (None, None)
     return (-10.0 if low is None else low, 10.0 if high is None else high)
-
-
-def _c(z: complex) -> str:
-    if abs(z.imag) < 1e-300:
-        return f"{z.real:.6g}"
-    return f"{z.real:.6g}{z.imag:+.6g}i"
 
 
 def _e(x, infinite: str) -> str:

@@ -35,6 +35,9 @@ KELVIN_TAIT_CHETAEV = "Kelvin-Tait-Chetaev"
 KELVIN_CHETAEV = "Kelvin-Chetaev instability"
 #: The set form of Lagrange-Dirichlet: a Morse-Bott minimum manifold of V - T0.
 MORSE_BOTT = "Morse-Bott set stability"
+#: The exact test of a linear system (its own linearisation): Remark 1's criterion, no
+#: root with positive real part and every root on the imaginary axis semisimple.
+LINEAR_SYSTEM = "linear system"
 #: The ``proof`` of a verdict the paper's Main Result (the linearisation) decides.
 LINEARISATION = "linearisation (Main Result)"
 #: The conclusion of a theorem that proves stability.
@@ -95,6 +98,11 @@ class TheoremResult:
     regions : tuple of (float or None, float or None, bool)
         For a one-parameter set: the stretches (low, high) of the parameter where the
         theorem's conclusion holds (True) or not (False); empty otherwise.
+    drift_only : bool
+        For :data:`LINEAR_SYSTEM`'s "unstable": the only cause is a defective zero root
+        with Jordan chains of length 2, i.e. motions that drift along the set of equilibria
+        at constant velocity (each point is unstable, the set may still be stable: this
+        does not contradict the Morse-Bott set form).
     """
 
     theorem: str
@@ -104,6 +112,7 @@ class TheoremResult:
     eigenvalues: tuple[float, ...] = ()
     hypotheses: tuple[Hypothesis, ...] = ()
     regions: tuple[tuple[float | None, float | None, bool], ...] = ()
+    drift_only: bool = False
 
     @property
     def proves_stable(self) -> bool:
@@ -129,7 +138,8 @@ class TheoremResult:
                 "conclusion": self.conclusion, "detail": self.detail,
                 "eigenvalues": list(self.eigenvalues),
                 "hypotheses": [h.to_json() for h in self.hypotheses],
-                "regions": [{"from": a, "to": b, "holds": ok} for a, b, ok in self.regions]}
+                "regions": [{"from": a, "to": b, "holds": ok} for a, b, ok in self.regions],
+                "drift_only": self.drift_only}
 
     @classmethod
     def from_json(cls, data) -> TheoremResult | None:

@@ -24,6 +24,7 @@ U, S, A, I_ = ("conditionally unstable", "conditionally stable",
 LIN, LD, KTC, KC, MB = ("linearisation (Main Result)", "Lagrange-Dirichlet",
                         "Kelvin-Tait-Chetaev", "Kelvin-Chetaev instability",
                         "Morse-Bott set stability")
+LINEAR = "linear system"
 
 
 def sets_of(path, **overrides) -> list[dict]:
@@ -142,17 +143,21 @@ def test_gyroscopic_forces_keep_a_minimum_stable():
     ktc = theorem(s, KTC)
     assert ktc["hypotheses_met"] and ktc["conclusion"] == "stable"
     assert theorem(s, LD)["hypotheses_met"] is False
-    assert (s["verdict"], s["proof"]) == (S, KTC)
+    # the system is linear, so its exact test decides first; Kelvin-Tait-Chetaev agrees
+    assert (s["verdict"], s["proof"]) == (S, LINEAR) and KTC in s["proofs"]
 
 
-def test_gyroscopic_stabilisation_of_a_maximum_stays_inconclusive():
-    # k = -1, w = 3: lam^4 + (w^2 + 2k) lam^2 + k^2 has purely imaginary roots (w^2 > 4):
-    # linearly stable, but no energy theorem applies (no minimum, no dissipation)
+def test_gyroscopic_stabilisation_of_a_maximum_is_decided_by_the_linear_system():
+    # k = -1, w = 3: lam^4 + (w^2 + 2k) lam^2 + k^2 has purely imaginary roots (w^2 > 4),
+    # four distinct ones (the discriminant of the quadratic in lam^2, 49 - 4 != 0), so
+    # they are semisimple: the linear system is stable. No energy theorem applies (no
+    # minimum, no dissipation): only the exact linear test decides.
     lam = sp.Symbol("lam")
     roots = sp.Poly(lam**4 + (9 - 2) * lam**2 + 1, lam).nroots()
     assert all(abs(complex(r).real) < 1e-12 for r in roots)
+    assert len({complex(r) for r in roots}) == 4
     (s,) = gyro_sets(k=-1)
-    assert (s["verdict"], s["proof"]) == (I_, None)
+    assert (s["verdict"], s["proof"], s["main_result"]) == (S, LINEAR, I_)
     assert not theorem(s, KTC)["hypotheses_met"] and not theorem(s, KC)["hypotheses_met"]
 
 

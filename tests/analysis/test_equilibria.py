@@ -406,11 +406,13 @@ def test_document_shape():
     assert isinstance(doc["notes"], list) and all(isinstance(n, str) for n in doc["notes"])
     keys = {"kind", "dimension", "point", "equations", "parameters", "parametrization",
             "characteristic_polynomial", "zero_roots", "verdict", "proof", "proofs",
-            "main_result", "reason", "regions", "lagrange_dirichlet", "theorems"}
+            "main_result", "reason", "regions", "lagrange_dirichlet", "theorems", "roots"}
     theorem_keys = {"theorem", "hypotheses_met", "conclusion", "detail", "eigenvalues",
-                    "hypotheses", "regions"}
+                    "hypotheses", "regions", "drift_only"}
     for s in doc["sets"]:
         assert set(s) == keys
+        for r in s["roots"]:  # a set classified at one point lists them, a line none
+            assert set(r) == {"re", "im", "multiplicity"}
         for r in s["regions"]:
             assert set(r) == {"parameter", "from", "to", "verdict", "proof"}
         assert set(s["lagrange_dirichlet"]) == theorem_keys
@@ -429,16 +431,19 @@ def test_document_shape():
     for r in s["regions"]:
         assert r["proof"] is None or isinstance(r["proof"], str)
         assert r["proof"] == LINEARISATION  # both stretches are decided (U, then S)
-    # no energy theorem applies (no potential; a continuum is not an isolated point)
+    # no test beyond the Main Result applies: the constraint y_dot - z x_dot - z_dot has a
+    # coefficient z (not a linear system), and there is no potential for the energy
+    # theorems (a continuum is not an isolated point either)
     assert [th["theorem"] for th in s["theorems"]] == [
-        "Kelvin-Chetaev instability", "Kelvin-Tait-Chetaev", LAGRANGE_DIRICHLET, MORSE_BOTT]
+        "linear system", "Kelvin-Chetaev instability", "Kelvin-Tait-Chetaev",
+        LAGRANGE_DIRICHLET, MORSE_BOTT]
     for th in s["theorems"]:
         assert th["hypotheses_met"] is False and th["conclusion"] is None
         assert isinstance(th["eigenvalues"], list) and isinstance(th["regions"], list)
         assert th["hypotheses"] and th["hypotheses"][-1]["met"] is False  # failed one last
         assert all(isinstance(h["met"], bool) and isinstance(h["name"], str)
                    for h in th["hypotheses"])
-    assert s["lagrange_dirichlet"] == s["theorems"][2]
+    assert s["lagrange_dirichlet"] == s["theorems"][3]
 
 
 @pytest.mark.parametrize("k1,k2", [("1", "-1"), ("-1", "1")])
