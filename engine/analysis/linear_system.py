@@ -2,13 +2,15 @@
 
 A system is *linear* here when, with the parameter values substituted, M is constant, Q is
 affine in (q, q_dot), the holonomic constraints are affine in q and the nonholonomic ones
-are psi = B q_dot with B constant (all free of t). Then q_ddot (Eq. 5) is affine in
+affine in (q, q_dot), psi = B q_dot + C q + c with B, C constant (all free of t; C q is a
+moving support, e.g. a turntable under a rolling ball). Then q_ddot (Eq. 5) is affine in
 (q, q_dot) and the deviation x = (q - q*, q_dot) from any equilibrium obeys x' = J x
 exactly, J = [[0, I], [dq_ddot/dq, dq_ddot/dq_dot]], shape (2n, 2n). The constraint
-manifold C = {phi = 0, phi_q q_dot = 0, psi = 0} is the same about every equilibrium: the
-subspace V = {Phi dq = 0, Phi dq_dot = 0, B dq_dot = 0} (Phi = phi_q), which J maps into
-itself (A q_ddot = 0 identically). With N a basis of V, J N = N K, and K, shape (d, d),
-d = 2n - rank, is the first-order matrix restricted to the constraint manifold.
+manifold {phi = 0, phi_q q_dot = 0, psi = 0} is, about every equilibrium alike, the subspace
+V = {Phi dx_q = 0, Phi dx_v = 0, C dx_q + B dx_v = 0} (Phi = phi_q), which J maps into
+itself (the constraints hold at every instant: d/dt of each row vanishes identically). With
+N a basis of V, J N = N K, and K, shape (d, d), d = 2n - rank, is the first-order matrix
+restricted to the constraint manifold.
 
 The paper's Remark 1: a linear system is (conditionally) stable exactly when no eigenvalue
 of K has a positive real part and every eigenvalue on the imaginary axis, zero included, is
@@ -67,6 +69,9 @@ class RootFactor:
         The length of the longest Jordan chain of its roots (1 when semisimple).
     roots : tuple of complex
         Its roots (distinct), for the text.
+    drift : sympy.Matrix or None
+        For a defective zero root with chains of length 2: K ker(K^2), shape (d, r), the
+        directions (in the coordinates of V) a motion drifts along at constant velocity.
     """
 
     factor: sp.Poly
@@ -75,6 +80,7 @@ class RootFactor:
     semisimple: bool
     longest_chain: int
     roots: tuple[complex, ...]
+    drift: sp.Matrix | None = None
 
 
 @dataclass(frozen=True)
@@ -88,10 +94,16 @@ class LinearModel:
     K : sympy.Matrix or None
         Shape (d, d), rational: J restricted to the constraint manifold (None when the
         system is not linear or its coefficients are not rational).
+    N : sympy.Matrix or None
+        Shape (2n, d): the basis of V (x = N y), whose first n rows are the coordinates.
+    coordinates : tuple of str
+        The names of q, for the text.
     """
 
     hypotheses: tuple[Hypothesis, ...]
     K: sp.Matrix | None
+    N: sp.Matrix | None = None
+    coordinates: tuple[str, ...] = ()
 
     @property
     def linear(self) -> bool:
@@ -130,11 +142,7 @@ def linear_model(analysis) -> LinearModel:
     moving = M.free_symbols & set(state)
     bad_Q = _first_not_affine(Q, state, "Q")
     bad_phi = _first_not_affine(phi, q, "phi")
-    bad_psi = next((f"psi[{k}] = {sp.sstr(e)} is not B q_dot with B constant"
-                    for k, e in enumerate(psi)
-                    if _affine(e, state) not in (0, 1) or sp.expand(e.xreplace(
-                        {v: 0 for v in q_dot})) != 0 or (sp.Matrix([e]).jacobian(q_dot)
-                                                        .free_symbols & set(state))), None)
+    bad_psi = _first_not_affine(psi, state, "psi")
     hyps, ok = checked(
         Hypothesis("M constant", not moving,
                    f"M depends on {', '.join(sorted(map(str, moving)))}" if moving else
@@ -142,8 +150,9 @@ def linear_model(analysis) -> LinearModel:
         Hypothesis("Q affine in q and q_dot", bad_Q is None, bad_Q or "Q is affine"),
         Hypothesis("holonomic constraints affine in q", bad_phi is None,
                    bad_phi or ("phi is affine" if phi else "no holonomic constraints")),
-        Hypothesis("nonholonomic constraints psi = B q_dot, B constant", bad_psi is None,
-                   bad_psi or ("psi = B q_dot" if psi else "no nonholonomic constraints")))
+        Hypothesis("nonholonomic constraints affine in q and q_dot", bad_psi is None,
+                   bad_psi or ("psi = B q_dot + C q + c" if psi else
+                               "no nonholonomic constraints")))
     if not ok:
         return LinearModel(hyps, None)
     Jq, Jv = analysis.J_q, analysis.J_v
@@ -153,8 +162,9 @@ def linear_model(analysis) -> LinearModel:
     J[n:, n:] = Jv
     Phi = jacobian(sp.Matrix(phi), q) if phi else sp.zeros(0, n)
     B = jacobian(sp.Matrix(psi), q_dot) if psi else sp.zeros(0, n)
+    Cq = jacobian(sp.Matrix(psi), q) if psi else sp.zeros(0, n)
     C = sp.BlockMatrix([[Phi, sp.zeros(Phi.rows, n)], [sp.zeros(Phi.rows, n), Phi],
-                        [sp.zeros(B.rows, n), B]]).as_explicit() if system.m else None
+                        [Cq, B]]).as_explicit() if system.m else None
     entries = list(J) + (list(C) if C is not None else [])
     irrational = next((e for e in entries if not sp.sympify(e).is_Rational), None)
     exact = Hypothesis("rational coefficients (exact arithmetic)", irrational is None,
@@ -173,7 +183,7 @@ def linear_model(analysis) -> LinearModel:
         return LinearModel(hyps + (Hypothesis("constraint manifold invariant", False,
                                               "J does not map it into itself"),), None)
     K = (N.T * N).inv() * N.T * J * N
-    return LinearModel(hyps, K)
+    return LinearModel(hyps, K, N, tuple(map(str, q)))
 
 
 def _hurwitz(coeffs: list) -> bool:
@@ -213,7 +223,7 @@ def root_factors(K: sp.Matrix) -> list[RootFactor]:
             place = "axis"
         else:
             place = "right"
-        semisimple, chain = True, 1
+        semisimple, chain, drift = True, 1, None
         if k > 1 and place != "right":
             fK = _poly_at(f, K)
             semisimple = _nullity(fK) == k * f.degree()
@@ -221,11 +231,14 @@ def root_factors(K: sp.Matrix) -> list[RootFactor]:
                 power, chain = fK, 1
                 while _nullity(power) < k * f.degree():
                     power, chain = power * fK, chain + 1
+                if chain == 2 and f.degree() == 1 and f.all_coeffs()[-1] == 0:
+                    # x(t) = x0 + t K x0 on ker K^2: the velocities K x0 span the drift
+                    drift = K * sp.Matrix.hstack(*power.nullspace())
         roots = tuple(sorted((complex(r) for r in f.nroots(n=SHOWN_DIGITS + 9)),
                              key=lambda r: (r.real, -r.imag)))
         if place == "axis":  # exactly on the axis (counted), whatever the rounding says
             roots = tuple(complex(0.0, r.imag) for r in roots)
-        out.append(RootFactor(f, k, place, semisimple, chain, roots))
+        out.append(RootFactor(f, k, place, semisimple, chain, roots, drift))
     return out
 
 
@@ -257,6 +270,8 @@ def linear_system(model: LinearModel, s=None) -> TheoremResult:
         how = ("motions drift along the set of equilibria with constant velocity "
                "(q = q* + v t)" if drift else
                f"motions grow like t^{max(f.longest_chain for f in defective) - 1}")
+        if drift:
+            how += _drifting(model, defective[0].drift)
         return TheoremResult(LINEAR_SYSTEM, True, CONCLUDES_UNSTABLE,
                              f"{dim} has roots on the imaginary axis that are not semisimple "
                              f"({text}): {how}: unstable", (), hyps, drift_only=drift)
@@ -269,6 +284,17 @@ def linear_system(model: LinearModel, s=None) -> TheoremResult:
     return TheoremResult(LINEAR_SYSTEM, True, CONCLUDES_ASYMPTOTIC,
                          f"every root of {dim} has a negative real part: asymptotically "
                          "stable", (), hyps)
+
+
+def _drifting(model: LinearModel, drift: sp.Matrix) -> str:
+    """Which coordinates drift (those with a nonzero component in the drift directions)
+    and which stay near: the rest of a motion is bounded, its roots semisimple."""
+    n = len(model.coordinates)
+    moving = model.N[:n, :] * drift
+    names = [c for i, c in enumerate(model.coordinates) if any(e != 0 for e in moving[i, :])]
+    still = [c for c in model.coordinates if c not in names]
+    text = f" in {', '.join(names)}"
+    return text + (f"; {', '.join(still)} stay near (bounded)" if still else "")
 
 
 def _only(factors: list[RootFactor], root: complex) -> RootFactor:
