@@ -101,7 +101,7 @@ class SetVerdict:
                 parts.append(sentence)
         linear = next((t for t in self.theorems if t.theorem == LINEAR_SYSTEM), None)
         if (self.verdict == INCONCLUSIVE and linear is not None and not linear.hypotheses_met
-                and linear.hypotheses):
+                and linear.hypotheses and self.stability.polynomial is not sp.nan):
             # Say why the critical case stays open: the roots on the axis decide only for
             # a linear system.
             parts.append(critical_case_sentence(linear))

@@ -311,5 +311,5 @@ def critical_case_sentence(result: TheoremResult) -> str:
     failed = next((h for h in reversed(result.hypotheses) if not h.met), None)
     why = failed.detail if failed is not None else "not linear"
     return (f"{LINEAR_SYSTEM}: not applicable ({why}): the roots on the imaginary axis "
-            "named above leave the decision to the nonlinear terms, which no test here "
-            "decides")
+            "(the critical roots) leave the decision to the nonlinear terms, which no test "
+            "here decides")
