@@ -113,7 +113,8 @@ class LinearModel:
 def _affine(e: sp.Expr, variables: tuple) -> int | None:
     """The total degree of ``e`` in ``variables`` when it is a polynomial in them (None
     when it is not one)."""
-    e = sp.expand(e)
+    # is_polynomial walks the tree without expanding it: a nonlinear model's Q (trig, many
+    # terms) is turned down cheaply
     if not e.is_polynomial(*variables):
         return None
     return sp.Poly(e, *variables).total_degree() if e.free_symbols & set(variables) else 0
@@ -135,19 +136,24 @@ def linear_model(analysis) -> LinearModel:
     subs = system.parameter_substitution()
     q, q_dot, n = tuple(system.q), tuple(system.q_dot), system.n
     state = q + q_dot
-    M = system.M.xreplace(subs)
-    Q = [sp.expand(e.xreplace(subs)) for e in system.Q]
+    moving = system.M.xreplace(subs).free_symbols & set(state)
+    hyps, ok = checked(Hypothesis("M constant", not moving,
+                                  f"M depends on {', '.join(sorted(map(str, moving)))}"
+                                  if moving else "M is constant"))
+    if not ok:
+        return LinearModel(hyps, None)
+    Q = [e.xreplace(subs) for e in system.Q]
+    bad_Q = _first_not_affine(Q, state, "Q")
+    hyps, ok = checked(*hyps, Hypothesis("Q affine in q and q_dot", bad_Q is None,
+                                         bad_Q or "Q is affine"))
+    if not ok:
+        return LinearModel(hyps, None)
     phi = [sp.expand(e.xreplace(subs)) for e in system.phi]
     psi = [sp.expand(e.xreplace(subs)) for e in system.psi]
-    moving = M.free_symbols & set(state)
-    bad_Q = _first_not_affine(Q, state, "Q")
     bad_phi = _first_not_affine(phi, q, "phi")
     bad_psi = _first_not_affine(psi, state, "psi")
     hyps, ok = checked(
-        Hypothesis("M constant", not moving,
-                   f"M depends on {', '.join(sorted(map(str, moving)))}" if moving else
-                   "M is constant"),
-        Hypothesis("Q affine in q and q_dot", bad_Q is None, bad_Q or "Q is affine"),
+        *hyps,
         Hypothesis("holonomic constraints affine in q", bad_phi is None,
                    bad_phi or ("phi is affine" if phi else "no holonomic constraints")),
         Hypothesis("nonholonomic constraints affine in q and q_dot", bad_psi is None,
@@ -158,8 +164,8 @@ def linear_model(analysis) -> LinearModel:
     Jq, Jv = analysis.J_q, analysis.J_v
     J = sp.zeros(2 * n, 2 * n)
     J[:n, n:] = sp.eye(n)
-    J[n:, :n] = Jq
-    J[n:, n:] = Jv
+    J[n:, :n] = Jq.applyfunc(sp.cancel)
+    J[n:, n:] = Jv.applyfunc(sp.cancel)
     Phi = jacobian(sp.Matrix(phi), q) if phi else sp.zeros(0, n)
     B = jacobian(sp.Matrix(psi), q_dot) if psi else sp.zeros(0, n)
     Cq = jacobian(sp.Matrix(psi), q) if psi else sp.zeros(0, n)
