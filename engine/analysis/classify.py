@@ -30,7 +30,11 @@ from cdyn.engine.analysis.linear_system import (
 from cdyn.engine.analysis.morse_bott import morse_bott
 from cdyn.engine.analysis.proof import Decision, decide
 from cdyn.engine.analysis.roots import format_root
-from cdyn.engine.analysis.stability import StabilityAnalysis, StabilityResult
+from cdyn.engine.analysis.stability import (
+    NO_LINEARISATION,
+    StabilityAnalysis,
+    StabilityResult,
+)
 from cdyn.engine.analysis.verdicts import (
     INCONCLUSIVE,
     LAGRANGE_DIRICHLET,
@@ -101,7 +105,8 @@ class SetVerdict:
                 parts.append(sentence)
         linear = next((t for t in self.theorems if t.theorem == LINEAR_SYSTEM), None)
         if (self.verdict == INCONCLUSIVE and linear is not None and not linear.hypotheses_met
-                and linear.hypotheses and self.stability.polynomial is not sp.nan):
+                and linear.hypotheses
+                and not self.stability.reason.startswith(NO_LINEARISATION)):
             # Say why the critical case stays open: the roots on the axis decide only for
             # a linear system.
             parts.append(critical_case_sentence(linear))

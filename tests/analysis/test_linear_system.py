@@ -263,3 +263,31 @@ def test_a_nonlinear_critical_case_stays_inconclusive_and_says_why():
     assert (s["verdict"], s["proof"]) == (I_, None)
     assert "not applicable" in s["reason"] and "degree 3" in s["reason"]
     assert "1i" in s["reason"] and "-1i" in s["reason"]
+
+
+VALLEY = """
+cdyn: 1
+name: valley
+coordinates: [x, y]
+mass: [1, 1]
+potential: "(x - y)**2/2"
+initial: {q: {x: 0.1, y: 0}, q_dot: {x: 0, y: 0}}
+simulate: {t_end: 1}
+"""
+
+
+def test_drift_along_a_set_that_morse_bott_proves_stable_is_no_conflict():
+    # V = (x - y)^2 / 2: d = x - y obeys d'' = -2 d (roots +-i sqrt 2), s = (x + y)/2
+    # obeys s'' = 0 (a double zero root, one Jordan block): every point of the line
+    # x = y drifts along it (unstable points), while the set is a Morse-Bott minimum of
+    # V (transverse curvature 2): the set is stable. Both hold; the verdict is the points'
+    # (the exact linear test decides first), Morse-Bott's set statement stands beside it.
+    J = first_order([[-1, 1], [1, -1]], [[0, 0], [0, 0]])
+    assert sorted((str(e), size) for e, size in jordan_blocks(J)) == sorted(
+        [("0", 2), ("sqrt(2)*I", 1), ("-sqrt(2)*I", 1)])
+    (s,) = sets_of(VALLEY)
+    assert (s["verdict"], s["proof"]) == (U, LINEAR)
+    assert linear_result(s)["drift_only"] is True
+    morse = next(t for t in s["theorems"] if t["theorem"] == "Morse-Bott set stability")
+    assert morse["hypotheses_met"] and morse["conclusion"] == "stable"
+    assert "CONFLICT" not in s["reason"]
