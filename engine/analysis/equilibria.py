@@ -28,7 +28,6 @@ import sympy as sp
 
 from cdyn.engine.analysis import factor_split, multistart, smoothness
 from cdyn.engine.analysis.factor_split import solve_all
-from cdyn.engine.errors import SpecError
 from cdyn.engine.model.system import ConstrainedSystem
 
 #: Default time limit of the symbolic solve (s); `equilibria.symbolic_timeout` overrides it.
@@ -115,7 +114,7 @@ def equilibrium_problem(system: ConstrainedSystem) -> EquilibriumProblem:
     phi = [sp.expand(e.xreplace(subs)) for e in system.phi]
     psi0 = [sp.simplify(e.xreplace(zero_v).xreplace(subs)) for e in system.psi]
     if smoothness.not_finite_at_rest(accel0 + psi0):
-        raise _undefined_at_rest(system)
+        raise smoothness.undefined_at_rest(system)
     notes = []
     extra = [e for e in psi0 if e != 0]
     if extra:
@@ -125,18 +124,6 @@ def equilibrium_problem(system: ConstrainedSystem) -> EquilibriumProblem:
     eqs = [sp.factor(e) for e in numerators + phi + extra]
     eqs = [e for e in eqs if e != 0]
     return EquilibriumProblem(system, system.q, accel0, eqs, denominators, psi0, notes)
-
-
-def _undefined_at_rest(system: ConstrainedSystem) -> SpecError:
-    """The error for a model whose forces (or constraints) are infinite or undefined at
-    q_dot = 0, where every equilibrium lies: the field is named (a `dissipation` of
-    1/x_dot or sqrt(x_dot) has a force -dD/dq_dot infinite at rest)."""
-    found = smoothness.rest_singularity(system, 0)
-    field_name, shown = found if found is not None else ("spec", "q_ddot")
-    what = "its force -dD/dq_dot" if field_name == "dissipation" else "q_ddot"
-    return system.spec.problem(field_name, (
-        f"{what} = {shown} is infinite or undefined at rest (q_dot = 0), where every "
-        "equilibrium lies; `cdyn equilibria` needs forces and constraints defined at rest"))
 
 
 # --- symbolic -------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from cdyn.engine.errors import SpecError
 from cdyn.engine.model.lagrangian import dissipative_forces, kinetic_forces
 from cdyn.engine.model.system import ConstrainedSystem, jacobian
 
@@ -65,3 +66,15 @@ def rest_singularity(system: ConstrainedSystem, order: int) -> tuple[str, str] |
 def not_finite_at_rest(exprs) -> bool:
     """Whether any of ``exprs`` (already at q_dot = 0) is infinite or undefined."""
     return any(_not_finite(sp.sympify(e)) for e in exprs)
+
+
+def undefined_at_rest(system: ConstrainedSystem) -> SpecError:
+    """The error for a model whose forces (or constraints) are infinite or undefined at
+    q_dot = 0, where every equilibrium lies: the field is named (a `dissipation` of
+    1/x_dot or sqrt(x_dot) has a force -dD/dq_dot infinite at rest)."""
+    found = rest_singularity(system, 0)
+    field_name, shown = found if found is not None else ("spec", "q_ddot")
+    what = "its force -dD/dq_dot" if field_name == "dissipation" else "q_ddot"
+    return system.spec.problem(field_name, (
+        f"{what} = {shown} is infinite or undefined at rest (q_dot = 0), where every "
+        "equilibrium lies; `cdyn equilibria` needs forces and constraints defined at rest"))
