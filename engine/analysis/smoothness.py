@@ -74,7 +74,8 @@ def undefined_at_rest(system: ConstrainedSystem) -> SpecError:
     1/x_dot or sqrt(x_dot) has a force -dD/dq_dot infinite at rest)."""
     found = rest_singularity(system, 0)
     field_name, shown = found if found is not None else ("spec", "q_ddot")
-    what = "its force -dD/dq_dot" if field_name == "dissipation" else "q_ddot"
+    what = {"dissipation": "its force -dD/dq_dot", "kinetic_energy": "its velocity force",
+            "spec": "q_ddot"}.get(field_name, "the expression")
     return system.spec.problem(field_name, (
         f"{what} = {shown} is infinite or undefined at rest (q_dot = 0), where every "
         "equilibrium lies; `cdyn equilibria` needs forces and constraints defined at rest"))
