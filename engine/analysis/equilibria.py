@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from cdyn.engine.analysis import factor_split, multistart
+from cdyn.engine.analysis import factor_split, multistart, smoothness
 from cdyn.engine.analysis.factor_split import solve_all
 from cdyn.engine.model.system import ConstrainedSystem
 
@@ -113,6 +113,8 @@ def equilibrium_problem(system: ConstrainedSystem) -> EquilibriumProblem:
         denominators.append(den)
     phi = [sp.expand(e.xreplace(subs)) for e in system.phi]
     psi0 = [sp.simplify(e.xreplace(zero_v).xreplace(subs)) for e in system.psi]
+    if smoothness.not_finite_at_rest(accel0 + psi0):
+        raise smoothness.undefined_at_rest(system)
     notes = []
     extra = [e for e in psi0 if e != 0]
     if extra:
