@@ -34,14 +34,8 @@ import numpy as np
 import sympy as sp
 
 from cdyn.engine.analysis.equilibria import EquilibriumSet
-from cdyn.engine.analysis.stability import (
-    LAM,
-    ROOT_DIGITS,
-    ZERO_ROOT_TOL,
-    StabilityAnalysis,
-    _is_zero,
-    _roots,
-)
+from cdyn.engine.analysis.roots import ROOT_DIGITS, numeric_roots
+from cdyn.engine.analysis.stability import LAM, ZERO_ROOT_TOL, StabilityAnalysis, _is_zero
 from cdyn.engine.model.system import jacobian
 
 #: Roots closer than this (relative to 1 + |λ|) are one multiple root.
@@ -202,7 +196,7 @@ class ModeAnalysis:
         while len(coeffs) > 1 and _is_zero(coeffs[-1]):
             coeffs.pop()
             zeros += 1
-        roots = [_clean(r) for r in _roots(coeffs)]
+        roots = [_clean(r) for r in numeric_roots(coeffs, fast=False)]
         nonzero = [r for r in roots if abs(r) > ZERO_ROOT_TOL * (1 + abs(r))]
         zeros += len(roots) - len(nonzero)
         Jq_f, Jv_f = _numeric(Jq, {}), _numeric(Jv, {})
