@@ -163,6 +163,13 @@ class Run:
     metrics: dict = field(default_factory=dict)
     #: Unit text of ``t`` and of coordinates the spec names (its `units`), by name.
     units: dict = field(default_factory=dict)
+    #: The run's ``--set NAME=VALUE`` overrides (the root attribute `overrides`), by name.
+    overrides: dict = field(default_factory=dict)
+    #: E, W and B = E - E(t_start) - W (the datasets `energy`, `work`, `energy_balance`;
+    #: None when the file has none), each of shape (N,).
+    energy: np.ndarray | None = None
+    work: np.ndarray | None = None
+    energy_balance: np.ndarray | None = None
 
     def coord(self, name: str) -> np.ndarray:
         return self.q[:, self._index(name)]
@@ -188,14 +195,33 @@ class Run:
     def formulation(self) -> str:
         return str(self.solver.get("formulation", "?"))
 
+    @property
+    def settings(self) -> str:
+        """The overrides as given on the command line (``--set N=40 --set g=1``; empty
+        without any): what makes this run of a spec differ from its defaults."""
+        return " ".join(f"--set {k}={v}" for k, v in sorted(self.overrides.items()))
+
     def describe(self) -> str:
         """Where the run came from, for captions and the index."""
         t_end = float(self.t[-1]) if len(self.t) else float("nan")
         backend = f", {self.solver['backend']} backend" if self.solver.get("backend") else ""
-        return (f"{self.spec_source} (cdyn run, {self.formulation}{backend}, "
+        settings = f" {self.settings}" if self.overrides else ""
+        return (f"{shown_path(self.spec_source)}{settings} (cdyn run, {self.formulation}"
+                f"{backend}, "
                 f"{self.solver.get('method', '?')}, rtol {float(self.solver.get('rtol', 0)):g}, "
                 f"atol {float(self.solver.get('atol', 0)):g}, t in [{float(self.t[0]):g}, "
                 f"{t_end:g}], parameters {format_params(self.parameters)})")
+
+
+def shown_path(source: str) -> str:
+    """``source`` relative to the current folder when it lies below it (the spec's path
+    as the reader would type it there), else as recorded."""
+    if not source:
+        return source
+    path = Path(source)
+    with contextlib.suppress(OSError, ValueError):
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    return source
 
 
 def format_params(params: dict) -> str:
@@ -240,12 +266,25 @@ def load_run(path: Path, plot: str, command: str | None = None) -> Run:
                 metrics={k: (_attr_text(v) if isinstance(v, bytes | str) else v)
                          for k, v in f["metrics"].attrs.items()} if "metrics" in f else {},
                 units=_file_units(f, names),
+                overrides=_json_attr(f, "overrides"),
+                energy=f["energy"][()] if "energy" in f else None,
+                work=f["work"][()] if "work" in f else None,
+                energy_balance=f["energy_balance"][()] if "energy_balance" in f else None,
             )
         except (KeyError, ValueError) as exc:
             raise UsageError(f"plot {plot}: {path}: incomplete result file ({exc})") from None
     if run.q.ndim != 2 or len(run.t) < 2 or run.q.shape[0] != len(run.t):
         raise UsageError(f"plot {plot}: {path}: the result holds fewer than 2 samples")
     return run
+
+
+def _json_attr(f, key: str) -> dict:
+    """A root attribute holding a JSON object (empty when absent or not an object)."""
+    try:
+        value = json.loads(_attr_text(f.attrs.get(key, "{}")))
+    except json.JSONDecodeError:
+        return {}
+    return value if isinstance(value, dict) else {}
 
 
 def _file_units(f, names: list[str]) -> dict[str, str]:

@@ -190,7 +190,9 @@ def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarr
         ax.set_xlabel(axis_label(draw, 0, run.names, run.units))
         ax.set_ylabel(axis_label(draw, 1, run.names, run.units))
         rate = "real time" if playback.speed == 1 else f"{playback.speed:g}x real time"
-        ax.set_title(f"{run.spec_name} ({rate})", fontsize=11)
+        # The overrides say which member of a family this is (N = 40, not the default).
+        settings = f" {run.settings}" if run.settings else ""
+        ax.set_title(f"{run.spec_name}{settings} ({rate})", fontsize=11)
         moving = [i for i, p in enumerate(draw.points)
                   if any(isinstance(e, str) and e in run.names for e in p)]
         fixed = [i for i in range(len(draw.points)) if i not in moving]

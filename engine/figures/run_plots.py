@@ -25,7 +25,14 @@ import numpy as np
 
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures import run_panels as panels
-from cdyn.engine.figures._common import Options, Run, load_run, make_meta, new_figure
+from cdyn.engine.figures._common import (
+    Options,
+    Run,
+    load_run,
+    make_meta,
+    new_figure,
+    shown_path,
+)
 from cdyn.engine.figures.output import save_figure
 from cdyn.engine.io.records import read_root_attrs
 
@@ -68,7 +75,7 @@ def run_plot(inputs: list[Path], output: Path, options: dict[str, str]) -> str:
             "path": _path, "residuals": _residuals}[view]
     fig, top = draw(traces, opts, len(title))
     _title_block(top, title)
-    caption = f"{view} of {', '.join(str(r.path) for r in runs)}"
+    caption = f"{view} of {', '.join(shown_path(str(r.path)) for r in runs)}"
     meta = make_meta(PLOT, title[0], caption, f"{view} of {len(runs)} run(s)", "",
                      {"status": [r.status for r in runs],
                       **{k: [r.metrics.get(k) for r in runs] for k in _metric_keys(runs)}},
@@ -245,18 +252,27 @@ def _equal(traces, names: list[str], aspect: str) -> bool:
 
 
 def _title_lines(traces, custom: str) -> list[str]:
-    """Line 1: what is shown; then one line per file: status, solver, measured numbers."""
+    """Line 1: what is shown (the spec's name, its file relative to the current folder
+    and the ``--set`` overrides the runs share); then one line per file: its own
+    overrides (when they differ), status, solver, measured numbers."""
     runs = [tr.run for tr in traces]
     specs = ", ".join(dict.fromkeys(r.spec_name for r in runs))
-    sources = ", ".join(dict.fromkeys(r.spec_source for r in runs if r.spec_source))
+    sources = ", ".join(dict.fromkeys(shown_path(r.spec_source) for r in runs
+                                      if r.spec_source))
+    settings = {r.settings for r in runs}
+    # The family's N = 40 run and its N = 8 run are told apart by their overrides: in the
+    # headline when every file shares them, else on each file's line.
+    shared = settings.pop() if len(settings) == 1 and not custom else ""
+    where = "; ".join(part for part in (sources, shared) if part)
     head = custom or (f"{specs}: {len(runs)} runs overlaid" if len(runs) > 1 else specs)
-    lines = [head + (f"   ({sources})" if sources and not custom else "")]
+    lines = [head + (f"   ({where})" if where and not custom else "")]
     for tr in traces:
         r = tr.run
         prefix = f"[{_dash_name(tr.style)}] {tr.label}: " if len(traces) > 1 else ""
+        own = f"{r.settings}; " if r.settings and not shared else ""
         status = r.status if r.status == "ok" else f"{r.status.upper()} ({r.message})"
         s = r.solver
-        lines.append(f"{prefix}status {status}; {r.formulation} formulation, "
+        lines.append(f"{prefix}{own}status {status}; {r.formulation} formulation, "
                      f"{s.get('method', '?')}, {s.get('backend', '?')} backend, rtol "
                      f"{float(s.get('rtol', 0)):.1e}, atol {float(s.get('atol', 0)):.1e}; "
                      f"t in [{float(r.t[0]):g}, {float(r.t[-1]):g}], {len(r.t)} samples")
