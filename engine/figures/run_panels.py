@@ -42,6 +42,12 @@ SEQUENCE_CMAP = "viridis"
 COINCIDE_FRACTION = 2e-3
 #: The dash of a curve drawn on an earlier one.
 COVER_STYLE = (0, (4, 3))
+#: Open markers telling apart the quantities of one panel whose curves lie on each other
+#: (an angular momentum's drift and the energy's, both at rounding level): each curve
+#: shows its own marker, so none is hidden under another.
+QUANTITY_MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
+#: Markers along one curve: one every 1/MARKS_PER_CURVE of its length on the page.
+MARKS_PER_CURVE = 12
 #: The drift is taken relative to max(|I(0)|, DRIFT_SCALE_MIN), as the run's
 #: max_rel_drift_<name> metric is: the same number as the title block's.
 DRIFT_SCALE_MIN = 1.0
@@ -59,6 +65,16 @@ class Trace:
 def colour(i: int) -> str:
     """The colour of the i-th quantity of a panel."""
     return f"C{i % 10}"
+
+
+def quantity_marks(k: int, count: int) -> dict:
+    """Line keywords of the k-th of ``count`` quantities that share a panel: its open
+    marker every 1/MARKS_PER_CURVE of the curve's length, shifted by k/count of that
+    step, so that curves on top of each other show their markers side by side."""
+    step = 1.0 / MARKS_PER_CURVE
+    return {"marker": QUANTITY_MARKERS[k % len(QUANTITY_MARKERS)],
+            "markevery": (step * k / max(count, 1), step), "ms": 5,
+            "markerfacecolor": "none", "markeredgewidth": 1.1}
 
 
 def thin(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
@@ -344,22 +360,26 @@ def exponent(k) -> str:
 
 
 def quantity_legend(ax, entries: list[tuple], title: str | None = None) -> None:
-    """A legend of colours (one per quantity, ``(label, colour)`` or ``(label, colour,
-    line style)``), in columns when there are many."""
+    """A legend of colours (one per quantity, ``(label, colour)``, ``(label, colour,
+    line style)`` or ``(label, colour, line style, marks)`` with the curve's
+    :func:`quantity_marks`), in columns when there are many."""
     from matplotlib.lines import Line2D
 
     if not entries:
         return
-    handles = [Line2D([], [], color=e[1], lw=1.6, ls=e[2] if len(e) > 2 else "-")
-               for e in entries]
+    handles = []
+    for e in entries:
+        marks = {k: v for k, v in (e[3] if len(e) > 3 else {}).items() if k != "markevery"}
+        handles.append(Line2D([], [], color=e[1], lw=1.6, ls=e[2] if len(e) > 2 else "-",
+                              **marks))
     ax.legend(handles, [e[0] for e in entries], fontsize=8, loc="best",
               ncol=1 + (len(entries) - 1) // 6, framealpha=0.85, title=title,
               title_fontsize=8)
 
 
-def file_legend(ax, traces: list[Trace]) -> None:
-    """For an overlay, a second legend: the line style of each file (bold lines: running
-    maxima)."""
+def file_legend(ax, traces: list[Trace], title: str = "running max of") -> None:
+    """For an overlay, a second legend: the line style of each file (on log panels, whose
+    bold lines are running maxima, titled so)."""
     from matplotlib.lines import Line2D
 
     if len(traces) < 2:
@@ -367,7 +387,7 @@ def file_legend(ax, traces: list[Trace]) -> None:
     first = ax.get_legend()
     handles = [Line2D([], [], color="0.2", ls=tr.style, lw=1.6) for tr in traces]
     ax.legend(handles, [tr.label for tr in traces], fontsize=8, loc="lower right",
-              framealpha=0.85, title="running max of", title_fontsize=8)
+              framealpha=0.85, title=title, title_fontsize=8)
     if first is not None:  # the quantities' legend stays, out of the files' corner
         first.set_loc("center right")
         ax.add_artist(first)

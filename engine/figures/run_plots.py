@@ -6,10 +6,12 @@ these views, chosen with ``--option view=...``:
 - ``overview`` (default): coordinates and velocities against t, the constraint residuals
   and the invariants' drift on log axes with their growth exponents (without constraints:
   the first coordinate's phase portrait; without invariants: the path of the first two);
+  with an energy balance in the file (a `potential` or `kinetic_energy`), a row of the
+  energy E with E(t0) + W and of |B| on a log axis;
 - ``timeseries``: chosen coordinates, velocities and invariants against t;
 - ``phase``: q_i against q_dot_i for chosen coordinates;
 - ``path``: the path in configuration space, two or three chosen coordinates (3-D);
-- ``residuals``: the residual and drift panels of the overview, larger.
+- ``residuals``: the residual, drift (and balance) panels of the overview, larger.
 
 Several files are overlaid (one line style each): formulations, methods or tolerances
 compared. A title block names the spec, the status, formulation, method, backend and
@@ -24,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from cdyn.engine.errors import UsageError
+from cdyn.engine.figures import energy_panels
 from cdyn.engine.figures import run_panels as panels
 from cdyn.engine.figures._common import (
     Options,
@@ -152,37 +155,59 @@ def _time_axes(axes, traces) -> None:
 
 def _overview(traces, opts: Options, title_lines: int):
     names = _coordinates(traces, opts)
-    fig, top, axes = _figure(2, 2, title_lines)
-    panels.time_panel(axes[0, 0], traces, names, velocities=False)
-    panels.time_panel(axes[0, 1], traces, _coordinates(traces, opts, "velocities")
-                      if opts.text("velocities") else names, velocities=True)
-    timed = [axes[0, 0], axes[0, 1]]
-    if any(panels.has_residuals(tr.run) for tr in traces) or not names:
-        panels.residual_panel(axes[1, 0], traces)
-        timed.append(axes[1, 0])
-    else:
-        # No constraints, no residual to watch: the first coordinate's phase portrait.
-        panels.phase_panel(axes[1, 0], traces, names[0], 0)
-        axes[1, 0].grid(True, alpha=0.3)
-        axes[1, 0].set_title(f"phase portrait of {names[0]} (no constraints)", fontsize=9)
+    velocities = (_coordinates(traces, opts, "velocities") if opts.text("velocities")
+                  else names)
     invariants = _invariants(traces, opts)
+    energy = energy_panels.has_energy(traces)
+    # Each panel: (draw it on the axes, whether its x axis is t); two per row.
+    cells = [(lambda ax: panels.time_panel(ax, traces, names, velocities=False), True),
+             (lambda ax: panels.time_panel(ax, traces, velocities, velocities=True), True)]
+    if any(panels.has_residuals(tr.run) for tr in traces) or not names:
+        cells.append((lambda ax: panels.residual_panel(ax, traces), True))
+    else:
+        cells.append((lambda ax: _phase_cell(ax, traces, names[0]), False))
     if invariants or len(names) < 2:
-        panels.drift_panel(axes[1, 1], traces, invariants)
-        timed.append(axes[1, 1])
+        cells.append((lambda ax: panels.drift_panel(ax, traces, invariants), True))
     else:
         # No invariant to watch: the path in the plane of the first two coordinates.
-        panels.path_panel(axes[1, 1], traces, names[:2],
-                          equal=_equal(traces, names[:2], "auto"))
-        axes[1, 1].grid(True, alpha=0.3)
-        axes[1, 1].set_title("path (no invariants in the spec)", fontsize=9)
+        cells.append((lambda ax: _path_cell(ax, traces, names[:2]), False))
+    if energy:
+        # A damped or driven run has no conserved energy to drift: its energy balance
+        # (and the energy with what the work accounts for) is what shows its error.
+        cells += [(lambda ax: energy_panels.energy_panel(ax, traces), True),
+                  (lambda ax: energy_panels.balance_panel(ax, traces), True)]
+    fig, top, axes = _figure(-(-len(cells) // 2), 2, title_lines)
+    timed = []
+    for ax, (draw, is_timed) in zip(axes.ravel(), cells, strict=False):
+        draw(ax)
+        if is_timed:
+            timed.append(ax)
+    for ax in axes.ravel()[len(cells):]:
+        ax.set_axis_off()
     _time_axes(timed, traces)
     return fig, top
 
 
+def _phase_cell(ax, traces, name: str) -> None:
+    # No constraints, no residual to watch: the first coordinate's phase portrait.
+    panels.phase_panel(ax, traces, name, 0)
+    ax.grid(True, alpha=0.3)
+    ax.set_title(f"phase portrait of {name} (no constraints)", fontsize=9)
+
+
+def _path_cell(ax, traces, names: list[str]) -> None:
+    panels.path_panel(ax, traces, names, equal=_equal(traces, names, "auto"))
+    ax.grid(True, alpha=0.3)
+    ax.set_title("path (no invariants in the spec)", fontsize=9)
+
+
 def _residuals(traces, opts: Options, title_lines: int):
-    fig, top, axes = _figure(2, 1, title_lines)
+    energy = energy_panels.has_energy(traces)
+    fig, top, axes = _figure(3 if energy else 2, 1, title_lines)
     panels.residual_panel(axes[0, 0], traces)
     panels.drift_panel(axes[1, 0], traces, _invariants(traces, opts))
+    if energy:
+        energy_panels.balance_panel(axes[2, 0], traces)
     _time_axes(list(axes.ravel()), traces)
     return fig, top
 
@@ -296,7 +321,8 @@ def _measured(run: Run) -> str:
         if f"max_rel_drift_{name}" in m:
             parts.append(f"max drift {name} {float(m[f'max_rel_drift_{name}']):.2e}"
                          + _k(m, f"drift_{name}"))
-    return "; ".join(parts)
+    balance = energy_panels.balance_text(m)
+    return "; ".join(parts + ([balance] if balance else []))
 
 
 def _k(metrics: dict, key: str) -> str:
