@@ -113,10 +113,12 @@ def log_ready(values: np.ndarray) -> tuple[np.ndarray, bool]:
     return np.where(values > peak * ZERO_FRACTION, values, np.nan), True
 
 
-def log_series(ax, t, values, col, style, raw: bool = True) -> bool:
+def log_series(ax, t, values, col, style, raw: bool = True,
+               marks: dict | None = None) -> bool:
     """|v(t)| drawn thin and light (``raw``; left out of overlays, where it would hide the
-    comparison), its running maximum (what the growth exponent is fitted to) bold on top;
-    False when the series is exactly zero (nothing drawn)."""
+    comparison), its running maximum (what the growth exponent is fitted to) bold on top,
+    with ``marks`` (:func:`quantity_marks`) when given; False when the series is exactly
+    zero (nothing drawn)."""
     y, positive = log_ready(values)
     if not positive:
         return False
@@ -124,8 +126,14 @@ def log_series(ax, t, values, col, style, raw: bool = True) -> bool:
     if raw:
         ax.semilogy(*thin(t, y), color=col, ls=style, lw=0.6, alpha=0.35)
     ax.semilogy(*thin(t, np.where(running > 0, running, np.nan)), color=col, ls=style,
-                lw=1.6)
+                lw=1.6, **(marks or {}))
     return True
+
+
+def shared_marks(k: int, count: int) -> dict:
+    """:func:`quantity_marks` when a panel has several quantities, else none (a lone
+    curve hides nothing)."""
+    return quantity_marks(k, count) if count > 1 else {}
 
 
 def common_units(traces: list[Trace]) -> dict[str, str]:
@@ -162,10 +170,14 @@ def time_panel(ax, traces: list[Trace], names: list[str], velocities: bool) -> N
     colours = sequence_colours(len(names)) if many else [colour(i) for i in range(len(names))]
     covers = {} if many or not series else coincident(series[0])
     dash = len(traces) == 1  # an overlay's dashes name its files
+    # A covering curve is dashed (one file) and carries markers (also in an overlay,
+    # where the dashes name the files and it would otherwise hide the one it covers).
+    marks = {i: quantity_marks(1 + list(covers).index(i), len(covers) + 1) for i in covers}
     for tr, ys in zip(traces, series, strict=True):
         for i, y in enumerate(ys):
             ax.plot(*thin(tr.run.t, y), color=colours[i], lw=0.9 if many else 1.2,
-                    ls=COVER_STYLE if dash and i in covers else tr.style)
+                    ls=COVER_STYLE if dash and i in covers else tr.style,
+                    **marks.get(i, {}))
     units = common_units(traces)
     drawn = {unit_of(units, n, velocities) for n in names}
     ax.set_ylabel(with_unit("velocities $\\dot q$" if velocities else "coordinates $q$",
@@ -176,7 +188,8 @@ def time_panel(ax, traces: list[Trace], names: list[str], velocities: bool) -> N
         sequence_legend(ax, labels, colours)
         return
     quantity_legend(ax, [(label + (f" (on {labels[covers[i]]})" if i in covers else ""),
-                          colours[i], COVER_STYLE if dash and i in covers else "-")
+                          colours[i], COVER_STYLE if dash and i in covers else "-",
+                          marks.get(i, {}))
                          for i, label in enumerate(labels)])
 
 
@@ -218,16 +231,21 @@ def invariant_panel(ax, traces: list[Trace], names: list[str]) -> None:
         for i, name in enumerate(names):
             y = invariant(tr.run, name)
             ax.plot(*thin(tr.run.t, y), color=INVARIANT_COLOURS[i % len(INVARIANT_COLOURS)],
-                    ls=tr.style, lw=1.2)
+                    ls=tr.style, lw=1.2, **shared_marks(i, len(names)))
     ax.set_ylabel("invariants $I$")
-    quantity_legend(ax, [(n, INVARIANT_COLOURS[i % len(INVARIANT_COLOURS)])
-                         for i, n in enumerate(names)])
+    quantity_legend(ax, [(n, INVARIANT_COLOURS[i % len(INVARIANT_COLOURS)], "-",
+                          shared_marks(i, len(names))) for i, n in enumerate(names)])
 
 
 def residual_panel(ax, traces: list[Trace]) -> None:
     """max_i |phi_i|, max_i |d/dt phi_i| and max_i |psi_i| against t on a log axis, the
     legend giving each kind's growth exponent (from the run's metrics)."""
     entries, drawn, exact = [], False, []
+    kinds = [key for key, *_ in RESIDUALS if any(
+        residual(tr.run, key) is not None and residual(tr.run, key).shape[1]
+        for tr in traces)]
+    # Each kind its marker: |phi| and |psi| both at rounding level lie on each other.
+    marks = {key: shared_marks(k, len(kinds)) for k, key in enumerate(kinds)}
     for tr in traces:
         for key, symbol, col in RESIDUALS:
             arr = residual(tr.run, key)
@@ -235,16 +253,15 @@ def residual_panel(ax, traces: list[Trace]) -> None:
                 continue
             label = symbol + growth_text(tr.run, key)
             if not log_series(ax, tr.run.t, np.max(np.abs(arr), axis=1), col, tr.style,
-                              raw=len(traces) == 1):
+                              raw=len(traces) == 1, marks=marks[key]):
                 exact.append(symbol)
                 continue
             drawn = True
             if len(traces) == 1:
-                entries.append((label, col))
+                entries.append((label, col, "-", marks[key]))
     if len(traces) > 1:
-        kinds = {key for tr in traces for key, *_ in RESIDUALS
-                 if residual(tr.run, key) is not None and residual(tr.run, key).shape[1]}
-        entries = [(sym, col) for key, sym, col in RESIDUALS if key in kinds]
+        entries = [(sym, col, "-", marks[key]) for key, sym, col in RESIDUALS
+                   if key in kinds]
     ax.set_ylabel("constraint residual (max over constraints)")
     if not drawn:
         empty_note(ax, ("exactly zero: " + ", ".join(dict.fromkeys(exact))) if exact
@@ -264,16 +281,20 @@ def drift_panel(ax, traces: list[Trace], names: list[str]) -> None:
             col = INVARIANT_COLOURS[i % len(INVARIANT_COLOURS)]
             values = invariant(tr.run, name)
             scale = max(abs(float(values[0])), DRIFT_SCALE_MIN)
+            # Drifts at rounding level (L_z's and the energy's) lie on each other: each
+            # invariant its marker, so neither hides the other.
+            marks = shared_marks(i, len(names))
             if not log_series(ax, tr.run.t, np.abs(values - values[0]) / scale, col,
-                              tr.style, raw=len(traces) == 1):
+                              tr.style, raw=len(traces) == 1, marks=marks):
                 exact.append(name)
                 continue
             drawn = True
             if len(traces) == 1:
-                entries.append((name + growth_text(tr.run, f"drift_{name}"), col))
+                entries.append((name + growth_text(tr.run, f"drift_{name}"), col, "-",
+                                marks))
     if len(traces) > 1:
-        entries = [(n, INVARIANT_COLOURS[i % len(INVARIANT_COLOURS)])
-                   for i, n in enumerate(names)]
+        entries = [(n, INVARIANT_COLOURS[i % len(INVARIANT_COLOURS)], "-",
+                    shared_marks(i, len(names))) for i, n in enumerate(names)]
     ax.set_ylabel(r"drift $|I - I(0)|\,/\,\max(|I(0)|, 1)$")
     if not names:
         empty_note(ax, "no invariants in the spec")
