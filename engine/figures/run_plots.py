@@ -5,10 +5,13 @@ these views, chosen with ``--option view=...``:
 
 - ``overview`` (default): coordinates and velocities against t, the constraint residuals
   and the invariants' drift on log axes with their growth exponents (without constraints:
-  the first coordinate's phase portrait; without invariants: the path of the first two);
+  the first coordinate's phase portrait; without invariants: the path of the first two
+  coordinates that share an axis);
   with an energy balance in the file (a `potential` or `kinetic_energy`), a row of the
   energy E with E(t0) + W and of |B| on a log axis;
-- ``timeseries``: chosen coordinates, velocities and invariants against t;
+- ``timeseries``: chosen coordinates, velocities and invariants against t (in both,
+  coordinates of different units, or without units of scales an order of magnitude
+  apart, are drawn on separate axes: :mod:`.coordinate_groups`);
 - ``phase``: q_i against q_dot_i for chosen coordinates;
 - ``path``: the path in configuration space, two or three chosen coordinates (3-D);
 - ``residuals``: the residual, drift (and balance) panels of the overview, larger.
@@ -36,6 +39,7 @@ from cdyn.engine.figures._common import (
     new_figure,
     shown_path,
 )
+from cdyn.engine.figures.coordinate_groups import coordinate_groups
 from cdyn.engine.figures.output import save_figure
 from cdyn.engine.io.records import read_root_attrs
 
@@ -159,9 +163,14 @@ def _overview(traces, opts: Options, title_lines: int):
                   else names)
     invariants = _invariants(traces, opts)
     energy = energy_panels.has_energy(traces)
-    # Each panel: (draw it on the axes, whether its x axis is t); two per row.
-    cells = [(lambda ax: panels.time_panel(ax, traces, names, velocities=False), True),
-             (lambda ax: panels.time_panel(ax, traces, velocities, velocities=True), True)]
+    # Each panel: (draw it on the axes, whether its x axis is t), or None for an empty
+    # place; two per row. Coordinates of other units or scales get rows of their own.
+    cells: list = []
+    groups = coordinate_groups(traces, names)
+    vgroups = groups if velocities == names else coordinate_groups(traces, velocities,
+                                                                    velocities=True)
+    for k in range(max(len(groups), len(vgroups), 1)):
+        cells += [_time_cell(traces, groups, k, False), _time_cell(traces, vgroups, k, True)]
     if any(panels.has_residuals(tr.run) for tr in traces) or not names:
         cells.append((lambda ax: panels.residual_panel(ax, traces), True))
     else:
@@ -169,8 +178,10 @@ def _overview(traces, opts: Options, title_lines: int):
     if invariants or len(names) < 2:
         cells.append((lambda ax: panels.drift_panel(ax, traces, invariants), True))
     else:
-        # No invariant to watch: the path in the plane of the first two coordinates.
-        cells.append((lambda ax: _path_cell(ax, traces, names[:2]), False))
+        # No invariant to watch: the path in the plane of the first two coordinates that
+        # share an axis (x, y of a turntable, not its angle against x).
+        plane = next((g[:2] for g in groups if len(g) >= 2), names[:2])
+        cells.append((lambda ax: _path_cell(ax, traces, plane), False))
     if energy:
         # A damped or driven run has no conserved energy to drift: its energy balance
         # (and the energy with what the work accounts for) is what shows its error.
@@ -178,14 +189,28 @@ def _overview(traces, opts: Options, title_lines: int):
                   (lambda ax: energy_panels.balance_panel(ax, traces), True)]
     fig, top, axes = _figure(-(-len(cells) // 2), 2, title_lines)
     timed = []
-    for ax, (draw, is_timed) in zip(axes.ravel(), cells, strict=False):
+    for k, ax in enumerate(axes.ravel()):
+        if k >= len(cells) or cells[k] is None:
+            ax.set_axis_off()
+            continue
+        draw, is_timed = cells[k]
         draw(ax)
         if is_timed:
             timed.append(ax)
-    for ax in axes.ravel()[len(cells):]:
-        ax.set_axis_off()
     _time_axes(timed, traces)
     return fig, top
+
+
+def _time_cell(traces, groups: list[list[str]], k: int, velocities: bool):
+    """The overview's panel of the k-th group of coordinates (or velocities); None past
+    the last group. With no coordinates at all, one empty panel as before."""
+    if not groups:
+        return (lambda ax: panels.time_panel(ax, traces, [], velocities=velocities), True) \
+            if k == 0 else None
+    if k >= len(groups):
+        return None
+    chosen = groups[k]
+    return (lambda ax: panels.time_panel(ax, traces, chosen, velocities=velocities), True)
 
 
 def _phase_cell(ax, traces, name: str) -> None:
@@ -216,7 +241,10 @@ def _timeseries(traces, opts: Options, title_lines: int):
     names = _coordinates(traces, opts)
     vnames = _coordinates(traces, opts, "velocities")
     inv = _invariants(traces, opts)
-    rows = [r for r in (("q", names), ("q_dot", vnames), ("I", inv)) if r[1]]
+    # Coordinates of other units or scales are stacked on panels of their own.
+    rows = [("q", g) for g in coordinate_groups(traces, names)] + [
+        ("q_dot", g) for g in coordinate_groups(traces, vnames, velocities=True)] + (
+        [("I", inv)] if inv else [])
     if not rows:
         raise UsageError(f"plot {PLOT}: view timeseries: nothing to draw (every list is "
                          "'none')")

@@ -69,13 +69,17 @@ def test_phase_view_labels(tmp_path, labels):
                                                       ("y [m]", "y_dot [m/s]")]
 
 
-def test_mixed_units_label_each_coordinate_and_not_the_axis(tmp_path, labels):
+def test_mixed_units_go_on_separate_axes_each_with_its_unit(tmp_path, labels):
+    """x in m and y in ft do not share an axis (one axis has one unit): each gets its own
+    panel, labelled with its unit, and so do their velocities."""
     text = PROJECTILE + "units: {t: s, x: m, y: ft}\n"
     cli_ok("plot", result(tmp_path, text), "-o", tmp_path / "t.png",
            "--option", "view=timeseries")
-    assert labels[0]["y"] == "coordinates $q$"
-    assert labels[0]["legend"] == ["x [m]", "y [ft]"]
-    assert labels[1]["legend"] == ["x_dot [m/s]", "y_dot [ft/s]"]
+    assert [a["y"] for a in labels[:4]] == [
+        "coordinates $q$ [m]", "coordinates $q$ [ft]", "velocities $\\dot q$ [m/s]",
+        "velocities $\\dot q$ [ft/s]"]
+    assert [a["legend"] for a in labels[:4]] == [["x [m]"], ["y [ft]"], ["x_dot [m/s]"],
+                                                 ["y_dot [ft/s]"]]
     assert labels[-1]["x"] == "t [s]"
 
 
