@@ -66,7 +66,7 @@ def plot(name: str, inputs: Sequence[str | os.PathLike], output: str | os.PathLi
 
 def animate(result: str | os.PathLike, output: str | os.PathLike, *, points: str = "",
             joints: str = "", pivot: str = "", trace: str = "", speed: float = 1.0,
-            fps: float = 25.0) -> str:
+            fps: float = 25.0, size: str | tuple[int, int] | None = None) -> str:
     """Animate the mechanism of a run result (``cdyn animate``).
 
     Parameters
@@ -77,10 +77,12 @@ def animate(result: str | os.PathLike, output: str | os.PathLike, *, points: str
         The animation: .gif (Pillow) or .mp4 (needs ffmpeg).
     points : str
         Points as X,Y pairs separated by ';' (coordinates, parameters or numbers), e.g.
-        ``"x1,y1;x2,y2"``; default: the spec's ``draw:`` section.
+        ``"x1,y1;x2,y2"``, or one family template ``"x[i],y[i]"`` (points ``P1`` ..
+        ``PN``, and ``P0`` where the spec's ``boundary`` fixes ``x[0]``, ``y[0]``);
+        default: the spec's ``draw:`` section.
     joints : str
         Bars between points, e.g. ``"0-1,1-2"`` (index or name; with ``pivot`` it is
-        point 0).
+        point 0), or templates such as ``"P[i-1]-P[i]"`` (one bar per index value).
     pivot : str
         A fixed point X,Y (numbers), drawn as point 0 'O'.
     trace : str
@@ -89,6 +91,9 @@ def animate(result: str | os.PathLike, output: str | os.PathLike, *, points: str
         Simulated time per second of playback (1 = real time).
     fps : float
         Frames per second.
+    size : str or (int, int), optional
+        Frame size in pixels, ``"WIDTHxHEIGHT"`` or ``(width, height)``; default
+        720x720.
 
     Returns
     -------
@@ -99,4 +104,5 @@ def animate(result: str | os.PathLike, output: str | os.PathLike, *, points: str
     from cdyn.engine.figures.animate import animate as write_animation
 
     return write_animation(Path(result), Path(output), points=points, joints=joints,
-                           pivot=pivot, trace=trace, playback=Playback(fps=fps, speed=speed))
+                           pivot=pivot, trace=trace, playback=Playback(fps=fps, speed=speed),
+                           size=size)

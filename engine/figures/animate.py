@@ -40,8 +40,23 @@ MAX_FRAMES = 1500
 MAX_FPS = 100
 #: Margin around the mechanism's bounding box, as a fraction of its larger side.
 MARGIN = 0.08
-FIGSIZE = (6.0, 6.0)
-DPI = 80
+#: Frame size in pixels (width, height) without --size, and the resolution it is drawn
+#: at (fonts are in points: a larger frame shows more of the mechanism, not larger text).
+DEFAULT_SIZE = (720, 720)
+DPI = 100
+#: Smallest and largest side of a frame, in pixels (below, the labels do not fit; above,
+#: each frame is beyond 4K and a GIF of them gigabytes).
+MIN_SIDE, MAX_SIDE = 160, 3840
+#: Most pixels a GIF may hold in all its frames: Pillow keeps every frame in memory (one
+#: byte a pixel) until it writes the file; 1500 frames of 720 x 720 fit. An MP4 is
+#: streamed to ffmpeg frame by frame and has no such bound.
+MAX_GIF_PIXELS = 800_000_000
+#: Up to this many moving points each is labelled with its name; more (a chain of 40)
+#: are drawn unlabelled and smaller, so the mechanism is not hidden under its labels.
+LABEL_MAX = 12
+#: Marker area (points^2) of a point of a small drawing; a drawing of P points above
+#: LABEL_MAX gets MARKER_AREA * LABEL_MAX / P, at least MIN_MARKER_AREA.
+MARKER_AREA, MIN_MARKER_AREA = 60.0, 6.0
 #: Longest axis label (the coordinates drawn along the axis).
 AXIS_LABEL_LENGTH = 40
 
@@ -81,6 +96,37 @@ def frame_times(t0: float, t1: float, playback: Playback) -> np.ndarray:
     return t0 + step * np.arange(count)
 
 
+def parse_size(size: str | tuple[int, int] | None) -> tuple[int, int]:
+    """A frame size: ``"WIDTHxHEIGHT"`` in pixels (``"1280x720"``) or a (width, height)
+    pair; None or ``""`` is :data:`DEFAULT_SIZE`.
+
+    Raises
+    ------
+    UsageError
+        For another form, or a side outside [MIN_SIDE, MAX_SIDE].
+    """
+    if size is None or size == "":
+        return DEFAULT_SIZE
+    if isinstance(size, str):
+        width, sep, height = size.strip().lower().partition("x")
+        try:
+            pair = (int(width), int(height)) if sep else None
+        except ValueError:
+            pair = None
+        if pair is None:
+            raise UsageError(f"{COMMAND}: --size: expected WIDTHxHEIGHT in pixels (e.g. "
+                             f"1280x720), got '{size}'")
+    else:
+        pair = tuple(size)
+        if len(pair) != 2 or not all(isinstance(v, int) for v in pair):
+            raise UsageError(f"{COMMAND}: size: expected (width, height) in whole pixels, "
+                             f"got {size!r}")
+    if not all(MIN_SIDE <= v <= MAX_SIDE for v in pair):
+        raise UsageError(f"{COMMAND}: --size: each side in [{MIN_SIDE}, {MAX_SIDE}] "
+                         f"pixels, got {pair[0]}x{pair[1]}")
+    return pair[0], pair[1]
+
+
 def resample(t: np.ndarray, xy: np.ndarray, times: np.ndarray) -> np.ndarray:
     """Positions (N, P, 2) at the samples ``t`` linearly interpolated at ``times``:
     shape (F, P, 2)."""
@@ -90,8 +136,12 @@ def resample(t: np.ndarray, xy: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 
 def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
-            pivot: str = "", trace: str = "", playback: Playback = Playback()) -> str:
+            pivot: str = "", trace: str = "", playback: Playback = Playback(),
+            size: str | tuple[int, int] | None = None) -> str:
     """Write the animation of ``result`` to ``output`` (.gif or .mp4); return a caption.
+
+    ``size`` is the frame size in pixels (:func:`parse_size`; default
+    :data:`DEFAULT_SIZE`).
 
     Raises
     ------
@@ -109,15 +159,17 @@ def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
     if not (playback.speed > 0 and math.isfinite(playback.speed)):
         raise UsageError(f"{COMMAND}: --speed: expected a positive number, got "
                          f"{playback.speed:g}")
+    frame = parse_size(size)
     run = load_run(Path(result), COMMAND, command=COMMAND)
     _check_times(Path(result), np.asarray(run.t, dtype=float))
     draw = _drawing(run, points, joints, pivot, trace)
     xy = mechanism.positions(draw, run.names, run.q, run.parameters)
     times = frame_times(float(run.t[0]), float(run.t[-1]), playback)
+    _check_gif_size(output, len(times), frame)
     frames = resample(run.t, xy, times)
-    _write(output, run, draw, xy, times, frames, playback)
+    _write(output, run, draw, xy, times, frames, playback, frame)
     rate = "real time" if playback.speed == 1 else f"{playback.speed:g} x real time"
-    return (f"{len(times)} frames at {playback.fps:g} fps ({rate}), t in "
+    return (f"{len(times)} frames of {frame[0]}x{frame[1]} at {playback.fps:g} fps ({rate}), t in "
             f"[{times[0]:g}, {times[-1]:g}], {len(draw.names)} points, "
             f"{len(draw.joints)} joints")
 
@@ -137,6 +189,17 @@ def _check_times(result: Path, t: np.ndarray) -> None:
                          f"{t[bad + 1]:g} < t[{bad}] = {t[bad]:g}")
 
 
+def _check_gif_size(output: Path, count: int, frame: tuple[int, int]) -> None:
+    """Refuse a GIF beyond :data:`MAX_GIF_PIXELS`, before any frame is drawn."""
+    if output.suffix.lower() != ".gif" or count * frame[0] * frame[1] <= MAX_GIF_PIXELS:
+        return
+    fit = MAX_GIF_PIXELS // (frame[0] * frame[1])
+    raise UsageError(f"{COMMAND}: -o {output}: {count} frames of {frame[0]}x{frame[1]} "
+                     f"pixels are more than a GIF may hold ({MAX_GIF_PIXELS:,} pixels in "
+                     f"all: {fit} frames of this size); use a smaller --size, a higher "
+                     "--speed or a lower --fps, or write an .mp4")
+
+
 def _check_output(output: Path) -> None:
     """Refuse a bad extension or a missing ffmpeg before anything is read."""
     suffix = output.suffix.lower()
@@ -148,16 +211,20 @@ def _check_output(output: Path) -> None:
 
 
 def _drawing(run, points: str, joints: str, pivot: str, trace: str) -> DrawOptions:
-    """The command line's drawing when it gives points, else the spec's ``draw``."""
-    if points.strip():
-        return mechanism.from_command_line(points, joints, pivot, trace, run.names,
-                                           run.parameters)
-    if joints.strip() or pivot.strip() or trace.strip():
-        raise UsageError(f"{COMMAND}: --joints, --pivot and --trace need --points")
+    """The command line's drawing when it gives points, else the spec's ``draw``; family
+    templates in either are expanded at the run's ``--set`` values."""
     attrs = read_root_attrs(run.path, ["spec_text", "spec_source"]) or {}
     source = str(attrs.get("spec_source") or run.spec_name)
-    draw = mechanism.from_result(str(attrs.get("spec_text", "")), source, run.names,
-                                 run.parameters)
+    text = str(attrs.get("spec_text", ""))
+    if points.strip():
+        families = mechanism.families_of(text, source, run.overrides, run.names,
+                                         run.parameters) \
+            if "[" in points + joints + trace else None
+        return mechanism.from_command_line(points, joints, pivot, trace, run.names,
+                                           run.parameters, families)
+    if joints.strip() or pivot.strip() or trace.strip():
+        raise UsageError(f"{COMMAND}: --joints, --pivot and --trace need --points")
+    draw = mechanism.from_result(text, source, run.names, run.parameters, run.overrides)
     if draw is None:
         raise UsageError(f"{COMMAND}: {run.path}: nothing says what to draw: give --points "
                          "\"x1,y1;x2,y2\" (and --joints, --pivot, --trace), or a `draw:` "
@@ -174,18 +241,21 @@ def _limits(xy: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
 
 
 def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarray,
-           frames: np.ndarray, playback: Playback) -> None:
+           frames: np.ndarray, playback: Playback, frame: tuple[int, int]) -> None:
     """Draw each frame (the static parts once, the moving ones blitted over them)."""
     import matplotlib.pyplot as plt
 
     movie = MovieFile(output, playback.fps, COMMAND)
-    fig = new_figure(FIGSIZE, layout="constrained", dpi=DPI)
+    fig = new_figure((frame[0] / DPI, frame[1] / DPI), layout="constrained", dpi=DPI)
     try:
         ax = fig.add_subplot()
         xlim, ylim = _limits(xy)
-        ax.set_xlim(*xlim)
-        ax.set_ylim(*ylim)
-        ax.set_aspect("equal")
+        # Equal scales; a frame that is not square widens the limits around the square
+        # that holds the mechanism (given as data limits: fixed limits could not widen).
+        ax.update_datalim([(xlim[0], ylim[0]), (xlim[1], ylim[1])])
+        ax.margins(0)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.autoscale_view()
         ax.grid(True, alpha=0.3)
         ax.set_xlabel(axis_label(draw, 0, run.names, run.units))
         ax.set_ylabel(axis_label(draw, 1, run.names, run.units))
@@ -196,7 +266,10 @@ def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarr
         moving = [i for i, p in enumerate(draw.points)
                   if any(isinstance(e, str) and e in run.names for e in p)]
         fixed = [i for i in range(len(draw.points)) if i not in moving]
-        ax.scatter(frames[0, fixed, 0], frames[0, fixed, 1], marker="s", s=60,
+        area = MARKER_AREA if len(draw.points) <= LABEL_MAX else max(
+            MIN_MARKER_AREA, MARKER_AREA * LABEL_MAX / len(draw.points))
+        labelled = len(moving) <= LABEL_MAX
+        ax.scatter(frames[0, fixed, 0], frames[0, fixed, 1], marker="s", s=max(area, 30),
                    color="0.3", zorder=4)
         for i in fixed:
             ax.annotate(draw.names[i], frames[0, i], xytext=(6, 6),
@@ -206,11 +279,12 @@ def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarr
         paths = [ax.plot([], [], "-", lw=1.0, alpha=0.8, zorder=2, animated=True,
                          color=f"C{k}", label=f"path of {draw.names[i]}")[0]
                  for k, i in enumerate(draw.trace)]
-        dots = ax.scatter(frames[0, moving, 0], frames[0, moving, 1], s=60,
-                          color="tab:blue", edgecolors="k", zorder=5, animated=True)
+        dots = ax.scatter(frames[0, moving, 0], frames[0, moving, 1], s=area,
+                          color="tab:blue", edgecolors="k", zorder=5, animated=True,
+                          linewidths=1.0 if labelled else 0.5)
         labels = [ax.annotate(draw.names[i], frames[0, i], xytext=(6, 6),
                               textcoords="offset points", fontsize=8, animated=True)
-                  for i in moving]
+                  for i in (moving if labelled else [])]
         stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=10,
                         family="monospace", animated=True)
         if paths:
@@ -236,7 +310,7 @@ def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarr
                 ax.draw_artist(bar)
             dots.set_offsets(here[moving])
             ax.draw_artist(dots)
-            for label, i in zip(labels, moving, strict=True):
+            for label, i in zip(labels, moving, strict=False):
                 label.xy = tuple(here[i])
                 ax.draw_artist(label)
             stamp.set_text(time_stamp(tk, run.units))
