@@ -91,7 +91,7 @@ class DrawFamilies:
 def draw_families(root: Node, source: str, overrides: dict[str, str], coordinates,
                   parameters: dict) -> DrawFamilies | None:
     """The indices, families and boundary of the spec ``root`` (as written, families not
-    expanded) at ``overrides``; None for a spec without families.
+    expanded) at ``overrides``; None for a root that is not a mapping.
 
     Parameters
     ----------
@@ -105,7 +105,7 @@ def draw_families(root: Node, source: str, overrides: dict[str, str], coordinate
     SpecError
         When the families themselves are refused (not for a spec that ran).
     """
-    if root.kind != "map" or "indices" not in root.items:
+    if root.kind != "map":
         return None
     reader = SpecReader(root, source)
     expansion = _Expansion(reader, dict(overrides))
