@@ -5,11 +5,16 @@ these views, chosen with ``--option view=...``:
 
 - ``overview`` (default): coordinates and velocities against t, the constraint residuals
   and the invariants' drift on log axes with their growth exponents (without constraints:
-  the first coordinate's phase portrait; without invariants: the path of the first two);
-- ``timeseries``: chosen coordinates, velocities and invariants against t;
+  the first coordinate's phase portrait; without invariants: the path of the first two
+  coordinates that share an axis);
+  with an energy balance in the file (a `potential` or `kinetic_energy`), a row of the
+  energy E with E(t0) + W and of |B| on a log axis;
+- ``timeseries``: chosen coordinates, velocities and invariants against t (in both,
+  coordinates of different units, or without units of scales an order of magnitude
+  apart, are drawn on separate axes: :mod:`.coordinate_groups`);
 - ``phase``: q_i against q_dot_i for chosen coordinates;
 - ``path``: the path in configuration space, two or three chosen coordinates (3-D);
-- ``residuals``: the residual and drift panels of the overview, larger.
+- ``residuals``: the residual, drift (and balance) panels of the overview, larger.
 
 Several files are overlaid (one line style each): formulations, methods or tolerances
 compared. A title block names the spec, the status, formulation, method, backend and
@@ -24,8 +29,17 @@ from pathlib import Path
 import numpy as np
 
 from cdyn.engine.errors import UsageError
+from cdyn.engine.figures import energy_panels
 from cdyn.engine.figures import run_panels as panels
-from cdyn.engine.figures._common import Options, Run, load_run, make_meta, new_figure
+from cdyn.engine.figures._common import (
+    Options,
+    Run,
+    load_run,
+    make_meta,
+    new_figure,
+    shown_path,
+)
+from cdyn.engine.figures.coordinate_groups import coordinate_groups
 from cdyn.engine.figures.output import save_figure
 from cdyn.engine.io.records import read_root_attrs
 
@@ -68,7 +82,7 @@ def run_plot(inputs: list[Path], output: Path, options: dict[str, str]) -> str:
             "path": _path, "residuals": _residuals}[view]
     fig, top = draw(traces, opts, len(title))
     _title_block(top, title)
-    caption = f"{view} of {', '.join(str(r.path) for r in runs)}"
+    caption = f"{view} of {', '.join(shown_path(str(r.path)) for r in runs)}"
     meta = make_meta(PLOT, title[0], caption, f"{view} of {len(runs)} run(s)", "",
                      {"status": [r.status for r in runs],
                       **{k: [r.metrics.get(k) for r in runs] for k in _metric_keys(runs)}},
@@ -145,37 +159,80 @@ def _time_axes(axes, traces) -> None:
 
 def _overview(traces, opts: Options, title_lines: int):
     names = _coordinates(traces, opts)
-    fig, top, axes = _figure(2, 2, title_lines)
-    panels.time_panel(axes[0, 0], traces, names, velocities=False)
-    panels.time_panel(axes[0, 1], traces, _coordinates(traces, opts, "velocities")
-                      if opts.text("velocities") else names, velocities=True)
-    timed = [axes[0, 0], axes[0, 1]]
-    if any(panels.has_residuals(tr.run) for tr in traces) or not names:
-        panels.residual_panel(axes[1, 0], traces)
-        timed.append(axes[1, 0])
-    else:
-        # No constraints, no residual to watch: the first coordinate's phase portrait.
-        panels.phase_panel(axes[1, 0], traces, names[0], 0)
-        axes[1, 0].grid(True, alpha=0.3)
-        axes[1, 0].set_title(f"phase portrait of {names[0]} (no constraints)", fontsize=9)
+    velocities = (_coordinates(traces, opts, "velocities") if opts.text("velocities")
+                  else names)
     invariants = _invariants(traces, opts)
-    if invariants or len(names) < 2:
-        panels.drift_panel(axes[1, 1], traces, invariants)
-        timed.append(axes[1, 1])
+    energy = energy_panels.has_energy(traces)
+    # Each panel: (draw it on the axes, whether its x axis is t), or None for an empty
+    # place; two per row. Coordinates of other units or scales get rows of their own.
+    cells: list = []
+    groups = coordinate_groups(traces, names)
+    vgroups = groups if velocities == names else coordinate_groups(traces, velocities,
+                                                                    velocities=True)
+    for k in range(max(len(groups), len(vgroups), 1)):
+        cells += [_time_cell(traces, groups, k, False), _time_cell(traces, vgroups, k, True)]
+    if any(panels.has_residuals(tr.run) for tr in traces) or not names:
+        cells.append((lambda ax: panels.residual_panel(ax, traces), True))
     else:
-        # No invariant to watch: the path in the plane of the first two coordinates.
-        panels.path_panel(axes[1, 1], traces, names[:2],
-                          equal=_equal(traces, names[:2], "auto"))
-        axes[1, 1].grid(True, alpha=0.3)
-        axes[1, 1].set_title("path (no invariants in the spec)", fontsize=9)
+        cells.append((lambda ax: _phase_cell(ax, traces, names[0]), False))
+    if invariants or len(names) < 2:
+        cells.append((lambda ax: panels.drift_panel(ax, traces, invariants), True))
+    else:
+        # No invariant to watch: the path in the plane of the first two coordinates that
+        # share an axis (x, y of a turntable, not its angle against x).
+        plane = next((g[:2] for g in groups if len(g) >= 2), names[:2])
+        cells.append((lambda ax: _path_cell(ax, traces, plane), False))
+    if energy:
+        # A damped or driven run has no conserved energy to drift: its energy balance
+        # (and the energy with what the work accounts for) is what shows its error.
+        cells += [(lambda ax: energy_panels.energy_panel(ax, traces), True),
+                  (lambda ax: energy_panels.balance_panel(ax, traces), True)]
+    fig, top, axes = _figure(-(-len(cells) // 2), 2, title_lines)
+    timed = []
+    for k, ax in enumerate(axes.ravel()):
+        if k >= len(cells) or cells[k] is None:
+            ax.set_axis_off()
+            continue
+        draw, is_timed = cells[k]
+        draw(ax)
+        if is_timed:
+            timed.append(ax)
     _time_axes(timed, traces)
     return fig, top
 
 
+def _time_cell(traces, groups: list[list[str]], k: int, velocities: bool):
+    """The overview's panel of the k-th group of coordinates (or velocities); None past
+    the last group. With no coordinates at all, one empty panel as before."""
+    if not groups:
+        return (lambda ax: panels.time_panel(ax, traces, [], velocities=velocities), True) \
+            if k == 0 else None
+    if k >= len(groups):
+        return None
+    chosen = groups[k]
+    return (lambda ax: panels.time_panel(ax, traces, chosen, velocities=velocities), True)
+
+
+def _phase_cell(ax, traces, name: str) -> None:
+    # No constraints, no residual to watch: the first coordinate's phase portrait.
+    panels.phase_panel(ax, traces, name, 0)
+    ax.grid(True, alpha=0.3)
+    ax.set_title(f"phase portrait of {name} (no constraints)", fontsize=9)
+
+
+def _path_cell(ax, traces, names: list[str]) -> None:
+    panels.path_panel(ax, traces, names, equal=_equal(traces, names, "auto"))
+    ax.grid(True, alpha=0.3)
+    ax.set_title("path (no invariants in the spec)", fontsize=9)
+
+
 def _residuals(traces, opts: Options, title_lines: int):
-    fig, top, axes = _figure(2, 1, title_lines)
+    energy = energy_panels.has_energy(traces)
+    fig, top, axes = _figure(3 if energy else 2, 1, title_lines)
     panels.residual_panel(axes[0, 0], traces)
     panels.drift_panel(axes[1, 0], traces, _invariants(traces, opts))
+    if energy:
+        energy_panels.balance_panel(axes[2, 0], traces)
     _time_axes(list(axes.ravel()), traces)
     return fig, top
 
@@ -184,7 +241,10 @@ def _timeseries(traces, opts: Options, title_lines: int):
     names = _coordinates(traces, opts)
     vnames = _coordinates(traces, opts, "velocities")
     inv = _invariants(traces, opts)
-    rows = [r for r in (("q", names), ("q_dot", vnames), ("I", inv)) if r[1]]
+    # Coordinates of other units or scales are stacked on panels of their own.
+    rows = [("q", g) for g in coordinate_groups(traces, names)] + [
+        ("q_dot", g) for g in coordinate_groups(traces, vnames, velocities=True)] + (
+        [("I", inv)] if inv else [])
     if not rows:
         raise UsageError(f"plot {PLOT}: view timeseries: nothing to draw (every list is "
                          "'none')")
@@ -245,18 +305,27 @@ def _equal(traces, names: list[str], aspect: str) -> bool:
 
 
 def _title_lines(traces, custom: str) -> list[str]:
-    """Line 1: what is shown; then one line per file: status, solver, measured numbers."""
+    """Line 1: what is shown (the spec's name, its file relative to the current folder
+    and the ``--set`` overrides the runs share); then one line per file: its own
+    overrides (when they differ), status, solver, measured numbers."""
     runs = [tr.run for tr in traces]
     specs = ", ".join(dict.fromkeys(r.spec_name for r in runs))
-    sources = ", ".join(dict.fromkeys(r.spec_source for r in runs if r.spec_source))
+    sources = ", ".join(dict.fromkeys(shown_path(r.spec_source) for r in runs
+                                      if r.spec_source))
+    settings = {r.settings for r in runs}
+    # The family's N = 40 run and its N = 8 run are told apart by their overrides: in the
+    # headline when every file shares them, else on each file's line.
+    shared = settings.pop() if len(settings) == 1 and not custom else ""
+    where = "; ".join(part for part in (sources, shared) if part)
     head = custom or (f"{specs}: {len(runs)} runs overlaid" if len(runs) > 1 else specs)
-    lines = [head + (f"   ({sources})" if sources and not custom else "")]
+    lines = [head + (f"   ({where})" if where and not custom else "")]
     for tr in traces:
         r = tr.run
         prefix = f"[{_dash_name(tr.style)}] {tr.label}: " if len(traces) > 1 else ""
+        own = f"{r.settings}; " if r.settings and not shared else ""
         status = r.status if r.status == "ok" else f"{r.status.upper()} ({r.message})"
         s = r.solver
-        lines.append(f"{prefix}status {status}; {r.formulation} formulation, "
+        lines.append(f"{prefix}{own}status {status}; {r.formulation} formulation, "
                      f"{s.get('method', '?')}, {s.get('backend', '?')} backend, rtol "
                      f"{float(s.get('rtol', 0)):.1e}, atol {float(s.get('atol', 0)):.1e}; "
                      f"t in [{float(r.t[0]):g}, {float(r.t[-1]):g}], {len(r.t)} samples")
@@ -280,7 +349,8 @@ def _measured(run: Run) -> str:
         if f"max_rel_drift_{name}" in m:
             parts.append(f"max drift {name} {float(m[f'max_rel_drift_{name}']):.2e}"
                          + _k(m, f"drift_{name}"))
-    return "; ".join(parts)
+    balance = energy_panels.balance_text(m)
+    return "; ".join(parts + ([balance] if balance else []))
 
 
 def _k(metrics: dict, key: str) -> str:
