@@ -24,6 +24,7 @@ from cdyn.engine.spec.analysis_sections import (
     read_workprecision,
 )
 from cdyn.engine.spec.draw_section import DrawOptions, read_draw
+from cdyn.engine.spec.events_section import EventSpec, read_events
 from cdyn.engine.spec.families import expand_families
 from cdyn.engine.spec.lagrangian_section import (
     ENERGY,
@@ -67,7 +68,7 @@ TOP_LEVEL_KEYS = (
     "cdyn", "name", "description", "coordinates", "parameters", "definitions", "mass",
     "kinetic_energy", "dissipation", "forces", "potential", "constraints", "invariants",
     "initial", "simulate", "output", "equilibria", "reference", "workprecision", "sweep",
-    "indices", "boundary", "draw", "units",
+    "indices", "boundary", "draw", "units", "events",
 )
 #: Longest spec name (it names output files).
 MAX_NAME_LENGTH = 100
@@ -164,6 +165,8 @@ class Spec:
     #: ``constraints.holonomic[i=3]`` (:meth:`constraint_names`).
     holonomic_names: tuple[str, ...] = ()
     nonholonomic_names: tuple[str, ...] = ()
+    #: The `events` section (:mod:`.events_section`); empty without one.
+    events: tuple[EventSpec, ...] = ()
 
     @property
     def n(self) -> int:
@@ -316,6 +319,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     sweep = read_sweep(reader, coordinates, parameters)
     draw = read_draw(reader, coordinates, parameters)
     units = read_units(reader, coordinates, parameters, VELOCITY_SUFFIX)
+    events = read_events(reader, names, q, q_dot, t)
     refuse_unused_overrides(reader, overrides)
     reader.warn_unused()
 
@@ -334,6 +338,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         draw=draw, units=units,
         index_parameters=tuple(k for k in parameters if k in reader.index_parameters),
         holonomic_names=tuple(holonomic_names), nonholonomic_names=tuple(nonholonomic_names),
+        events=events,
     )
 
 
