@@ -4,7 +4,9 @@ solve_ivp is not used because cdyn must (i) check every accepted state for NaN/I
 (LSODA reports success with NaNs), (ii) bound the work (steps and wall time; solve_ivp has
 no max-steps option and LSODA never stops on a finite-time blow-up), (iii) let a
 formulation correct the state after a step (projection) or restart it (re-partition), and
-(iv) stop promptly and cleanly on SIGINT/SIGTERM with the partial result.
+(iv) stop promptly and cleanly on SIGINT/SIGTERM with the partial result, and (v) find the
+spec's events in each accepted step (:mod:`cdyn.engine.integrate.events`) with the
+formulation's own view of the state.
 Output values come from each step's dense output, never from interpolating stored steps.
 
 :class:`Driver` is the base of both drivers (this one and the C one,
@@ -25,6 +27,7 @@ from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
 from cdyn.engine.contract.methods import Restart
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.integrate.diagnosis import near_singularity
+from cdyn.engine.integrate.events import EventFunctions, EventLocator, stops
 from cdyn.engine.integrate.methods import IMPLICIT, fd_jacobian, solver_class
 from cdyn.engine.integrate.trajectory import CauseKind, FailureCause, Trajectory, WorkLimit
 from cdyn.engine.interrupts import Interrupted, as_interrupted, clear_pending
@@ -100,7 +103,8 @@ class Driver(ABC):
             self._release()
         self._finish()
         traj.t_last = float(self.t)
-        if traj.status == "ok" and self._samples_taken() < len(self.sample_times):
+        if traj.status == "ok" and traj.stopped_by is None and \
+                self._samples_taken() < len(self.sample_times):
             traj.fail(f"integration ended at t={self.t:.17g} before the last output time")
         return traj
 
@@ -141,13 +145,17 @@ class PythonDriver(Driver):
     ``sink(t, q, q_dot, work)``, when given, receives each sample instead of the
     Trajectory's lists (cdyn.engine.run streams large outputs to disk through it); ``work``
     is W of the energy balance, or None without one.
+
+    ``events``, when given, are located in every accepted step (into the Trajectory's
+    ``events``); a stop event ends the run at its time, with the samples up to it.
     """
 
     def __init__(self, formulation: Formulation, method: str, t0: float, y0: np.ndarray,
                  t1: float, sample_times: np.ndarray, *, rtol: float, atol: float,
                  max_steps: int, max_wall_time: float,
                  progress: Callable[[float], None] | None = None,
-                 sink: Callable[..., None] | None = None):
+                 sink: Callable[..., None] | None = None,
+                 events: EventFunctions | None = None):
         super().__init__(method, t0, t1, np.asarray(sample_times, dtype=float),
                          max_steps=max_steps, max_wall_time=max_wall_time, progress=progress)
         self.formulation = formulation
@@ -159,6 +167,8 @@ class PythonDriver(Driver):
                          Restart.NEW_SOLVER: self._restart}[METHOD_RECORDS[method].restart]
         self.rtol, self.atol = rtol, atol
         self.sink = sink
+        self.locator = EventLocator(events, formulation.state) if events is not None \
+            else None
         self.y = np.array(y0, dtype=float)
         self.next_sample = 0
         self.solver = None
@@ -222,6 +232,9 @@ class PythonDriver(Driver):
         stride = 1 if dynamics.m * dynamics.n <= RANK_MONITOR_FULL_SIZE else \
             RANK_MONITOR_STRIDE
         self.solver = solver = self._timed(self._make_solver, t0, y)
+        locator = self.locator
+        if locator is not None:
+            locator.reset(t0, y)
         t = t0
         while t < t1:
             if self.out_of_budget(traj.n_steps):
@@ -242,24 +255,39 @@ class PythonDriver(Driver):
                 # Raises DynamicsError on a rank loss, before the samples past it are kept.
                 traj.min_rank_margin = min(traj.min_rank_margin, dynamics.rank_margin(
                     t_new, *formulation.state(t_new, y_new)))
-            dense = None  # only for a sample inside the step (DOP853's costs 3 evaluations)
-            while self.next_sample < len(times) and times[self.next_sample] <= t_new:
+            # only for a sample inside the step or events (DOP853's costs 3 evaluations)
+            dense = _StepInterpolant(solver, self._timed)
+            stop = None
+            if locator is not None:
+                found = locator.step(t_new, y_new, dense)
+                first_stop = stops(found)
+                if first_stop is not None:  # the run ends there: later events never happen
+                    found, stop = found[:first_stop + 1], found[first_stop]
+                traj.events.extend(found)
+            last = t_new if stop is None else stop.t
+            while self.next_sample < len(times) and times[self.next_sample] <= last:
                 ts = times[self.next_sample]
-                if ts != t_new and dense is None:
-                    dense = self._timed(solver.dense_output)
-                self._record(ts, y_new if ts == t_new else self._timed(dense, ts))
+                self._record(ts, y_new if ts == t_new else self._timed(dense(), ts))
                 self.next_sample += 1
+            if stop is not None:
+                self.t, self.y = stop.t, y_new if stop.t == t_new else dense()(stop.t)
+                traj.stop(stop)
+                break
             self.t, self.y = t, y = t_new, y_new
             corrected = self._timed(formulation.after_step, t, y) \
                 if formulation.modifies_state else None
             if corrected is not None and t < t1:
                 self.y = y = corrected
                 solver = self._timed(self._reenter, solver, t, y)
+                if locator is not None:
+                    locator.reset(t, y)
             elif self._timed(formulation.needs_restart, t, y) and t < t1:
                 q, q_dot = formulation.state(t, y)
                 self.y = y = self._timed(formulation.restart, t, q, q_dot,
                                          formulation.work(y) or 0.0)
                 solver = self._timed(self._restart, solver, t, y)
+                if locator is not None:
+                    locator.reset(t, y)
             if self.progress is not None:
                 self.progress(t)
 
@@ -310,11 +338,25 @@ class PythonDriver(Driver):
         return self.next_sample
 
 
+class _StepInterpolant:
+    """The dense output of the solver's last step, made on first use (timed as the
+    method's work)."""
+
+    def __init__(self, solver, timed: Callable):
+        self.solver, self.timed, self.fn = solver, timed, None
+
+    def __call__(self) -> Callable:
+        if self.fn is None:
+            self.fn = self.timed(self.solver.dense_output)
+        return self.fn
+
+
 def integrate_python(formulation: Formulation, method: str, t0: float, y0: np.ndarray,
                      t1: float, sample_times: np.ndarray, *, rtol: float, atol: float,
                      max_steps: int, max_wall_time: float,
                      progress: Callable[[float], None] | None = None,
-                     sink: Callable[..., None] | None = None) -> Trajectory:
+                     sink: Callable[..., None] | None = None,
+                     events: EventFunctions | None = None) -> Trajectory:
     """Integrate from (t0, y0) to t1 with scipy's ``method`` and sample at
     ``sample_times`` (see :class:`PythonDriver`).
 
@@ -323,4 +365,4 @@ def integrate_python(formulation: Formulation, method: str, t0: float, y0: np.nd
     """
     return PythonDriver(formulation, method, t0, y0, t1, sample_times, rtol=rtol, atol=atol,
                         max_steps=max_steps, max_wall_time=max_wall_time, progress=progress,
-                        sink=sink).run()
+                        sink=sink, events=events).run()

@@ -71,6 +71,8 @@ class Trajectory:
     message : str
     steps : sequence of (t, h)
         The accepted steps (the stiffness check reads them).
+    events : list of EventRecord
+        The spec's events found, in time order (:mod:`cdyn.engine.integrate.events`).
     """
 
     t: list[float] = field(default_factory=list)
@@ -100,12 +102,20 @@ class Trajectory:
     #: Seconds the method itself worked: its steps, first step size and dense output
     #: (not the driver, sample storage or checks around it; see the drivers).
     stepping_s: float = 0.0
+    events: list = field(default_factory=list)
+    #: The stop event that ended the run (status "ok", before t_end), if one did.
+    stopped_by: object = None
 
     def fail(self, message: str, cause: FailureCause | None = None) -> None:
         """Mark the run failed with ``message`` (and ``cause`` when known)."""
         self.status, self.message = "failed", message
         if cause is not None:
             self.cause = cause
+
+    def stop(self, event) -> None:
+        """End the run at the stop event ``event`` (an EventRecord; status stays "ok")."""
+        self.stopped_by = event
+        self.message = f"stopped by event '{event.name}' at t={event.t:.17g}"
 
     def add_diagnosis(self, cause: FailureCause, text: str) -> None:
         """Append ``text`` (a diagnosis of ``cause``) to the message and keep the cause."""

@@ -29,6 +29,7 @@ from cdyn.engine.errors import Problem, SpecError
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.integrate.audits import RankAudit, audit_rank, diagnose_failure
 from cdyn.engine.integrate.driver import integrate_python
+from cdyn.engine.integrate.events import EventFunctions
 from cdyn.engine.integrate.trajectory import Trajectory
 from cdyn.engine.numeric.dynamics import ConstrainedDynamics, RankCalibration
 from cdyn.engine.numeric.interface import NumericModel
@@ -46,6 +47,9 @@ PYTHON, COMPILED = "python", "compiled"
 #: 216 steps and 146 Jacobians, the same error 4.1e-7 against the reference (rtol 1e-9:
 #: 1174 vs 1163 steps, 6.1e-10 vs 6.4e-10).
 COMPILED_RADAU_CALLBACK_JACOBIAN = False
+#: Why a spec with `events` runs on the Python backend: the C drivers do not evaluate the
+#: event functions (their zero crossings are located on scipy's dense output).
+EVENTS_REASON = "the spec has events, which only the Python backend locates"
 
 
 @dataclass(frozen=True)
@@ -90,7 +94,8 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
     if options.backend == PYTHON:
         return BackendDecision(PYTHON, options.backend, "requested")
     method = options.method
-    reason = applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
+    reason = EVENTS_REASON if spec.events else \
+        applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
     if reason is None:
         try:
             key = getattr(model, "library_key", None)  # a warm model knows its library
@@ -160,19 +165,23 @@ class Backend(ABC):
     def integrate(self, formulation: Formulation, method: str, t0: float, y0: np.ndarray,
                   t1: float, times: np.ndarray, *, max_steps: int, max_wall_time: float,
                   progress: Callable[[float], None] | None = None,
-                  stream: SampleStream | None = None) -> Trajectory:
-        """Integrate from (t0, y0) to t1, sampled at ``times`` (into ``stream`` when given).
+                  stream: SampleStream | None = None,
+                  events: EventFunctions | None = None) -> Trajectory:
+        """Integrate from (t0, y0) to t1, sampled at ``times`` (into ``stream`` when given),
+        locating ``events`` when given (the Python backend only: :func:`select_backend`
+        never chooses the compiled one for a spec with events).
 
         Never raises for numerical trouble, a used-up budget or a signal: the
         Trajectory's status and message say how the run ended."""
         traj = self._drive(formulation, method, t0, y0, t1, times, max_steps=max_steps,
-                           max_wall_time=max_wall_time, progress=progress, stream=stream)
+                           max_wall_time=max_wall_time, progress=progress, stream=stream,
+                           events=events)
         self._check(formulation, method, traj, max_wall_time)
         return traj
 
     @abstractmethod
     def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
-               progress, stream) -> Trajectory:
+               progress, stream, events=None) -> Trajectory:
         """One call of this backend's driver."""
 
     @abstractmethod
@@ -224,12 +233,13 @@ class PythonBackend(Backend):
         self.model.dynamics  # noqa: B018  (generate the code now, so setup time is honest)
 
     def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
-               progress, stream) -> Trajectory:
+               progress, stream, events=None) -> Trajectory:
         return integrate_python(formulation, method, t0, y0, t1, times,
                                 rtol=self.options.rtol, atol=self.options.atol,
                                 max_steps=max_steps, max_wall_time=max_wall_time,
                                 progress=progress,
-                                sink=stream.append if stream is not None else None)
+                                sink=stream.append if stream is not None else None,
+                                events=events)
 
     def _check(self, formulation, method, traj: Trajectory, max_wall_time: float) -> None:
         pass  # the Python driver watches the rank of A itself
@@ -278,8 +288,10 @@ class CompiledBackend(Backend):
         return None
 
     def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
-               progress, stream) -> Trajectory:
+               progress, stream, events=None) -> Trajectory:
         o = self.options
+        if events is not None:  # select_backend sends a spec with events to Python
+            raise Unsupported(EVENTS_REASON)
 
         def run(sink_block):
             return integrate_compiled(

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from cdyn.engine.errors import UsageError
+from cdyn.engine.integrate.events import EventRecord
 from cdyn.engine.integrate.trajectory import Trajectory, WorkLimit
 from cdyn.engine.interrupts import Interrupted, clear_pending
 from cdyn.engine.io.hdf5 import (
@@ -28,6 +29,7 @@ from cdyn.engine.io.hdf5 import (
     write_dataset,
 )
 from cdyn.engine.io.netcdf import attach, describe, label_scale, make_scale
+from cdyn.engine.run.result_file import write_events
 from cdyn.engine.spec.options import SimulateOptions
 
 CHECKPOINT_FORMAT = "cdyn.checkpoint"
@@ -136,6 +138,10 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
         traj.stepping_s += seg.stepping_s  # this process's segments, as integrate_s
         traj.steps = list(traj.steps) + list(seg.steps)
         traj.jacobian, traj.t_last = seg.jacobian, seg.t_last
+        traj.events.extend(seg.events)  # each segment's, kept across the segments
+        if seg.stopped_by is not None:  # a stop event ends the whole run
+            traj.stop(seg.stopped_by)
+            break
         if seg.status != "ok":
             traj.status, traj.message = seg.status, seg.message
             traj.interrupt_exit_code = seg.interrupt_exit_code
@@ -208,6 +214,8 @@ def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q
         write_dataset(f, "samples/q", np.asarray(traj.q, dtype=float).reshape(-1, n))
         write_dataset(f, "samples/q_dot", np.asarray(traj.q_dot, dtype=float).reshape(-1, n))
         write_dataset(f, "steps", np.asarray(list(traj.steps), dtype=float).reshape(-1, 2))
+        if traj.events:  # the events of the segments so far (the run file's group)
+            write_events(f, traj.events, names)
         _netcdf_layout(f, names)
 
     write_atomic(path, fill)
@@ -238,6 +246,9 @@ def _netcdf_layout(f, names: list[str]) -> None:
         attach(f["samples/work"], t)
         describe(f["samples/work"], {"long_name": "work W at the samples so far",
                                      "units": "[E]"})
+    if "events" in f:
+        for key in ("q", "q_dot"):
+            attach(f[f"events/{key}"], f["events/event"], coordinate)
     attach(f["steps"], step, column)
     describe(f["steps"], {"long_name": "accepted steps so far (t reached, h)", "units": "[t]"})
 
@@ -267,6 +278,12 @@ def read_checkpoint(path: Path, input_sha256: str) -> dict | None:
         traj.q_dot = list(f["samples/q_dot"][()])
         traj.work = f["samples/work"][()].tolist() if "samples/work" in f else []
         traj.steps = [tuple(row) for row in f["steps"][()].tolist()]
+        if "events" in f:
+            g = f["events"]
+            traj.events = [EventRecord(float(t), _text(name), _text(kind), q, q_dot)
+                           for t, name, kind, q, q_dot in zip(
+                               g["t"][()], g["name"][()], g["kind"][()], g["q"][()],
+                               g["q_dot"][()], strict=True)]
         return {"segment": int(f.attrs["segment"]), "traj": traj,
                 "wall_s": float(f.attrs["wall_s"]), "q": f["q"][()], "q_dot": f["q_dot"][()],
                 "work": float(np.ravel(f["work"][()])[0]) if "work" in f else 0.0}

@@ -70,6 +70,12 @@ DESCRIPTIONS = {
     "initial/q_dot_given": ("initial velocities as the spec gives them", "[q]/[t]"),
     "initial/q0": ("consistent initial coordinates (the run's start)", "[q]"),
     "initial/q_dot0": ("consistent initial velocities (the run's start)", "[q]/[t]"),
+    "events/event": ("event (index, in time order)", None),
+    "events/t": ("time of the event (a zero crossing of its `when`)", "[t]"),
+    "events/name": ("the event's name (spec events[K].name)", None),
+    "events/kind": ("what the event did: record or stop", None),
+    "events/q": ("generalized coordinates q at the event", "[q]"),
+    "events/q_dot": ("generalized velocities q_dot at the event", "[q]/[t]"),
 }
 
 
@@ -149,6 +155,8 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
                 put(f, extra, extra, names)
         if "multipliers" in data:
             put(f, "multipliers", "multipliers", h_labels + v_labels[h:])
+        if spec.events:  # (a spec without events: no group, the file as before)
+            write_events(f, traj.events, names)
         set_attrs(f.create_group("metrics"), metrics)
         set_attrs(f.create_group("solver"), solver_info)
         g = f.create_group("initial")
@@ -165,6 +173,33 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
         f.attrs["data_sha256"] = data_digest(f)
 
     write_atomic(path, fill, check=raise_pending)
+
+
+def write_events(f, events, names: list[str]) -> None:
+    """The group ``events``: ``t`` (n_events,), ``name`` and ``kind`` (strings), ``q`` and
+    ``q_dot`` (n_events, n), on the group's dimension scale ``event`` and the root's
+    ``coordinate`` when there is one (a checkpoint's is its own); written empty (shapes
+    (0,), (0, n)) when no event happened.
+
+    Parameters
+    ----------
+    events : sequence of EventRecord
+    names : list of str, length n
+        The coordinate names (each state dataset's ``names`` attribute).
+    """
+    n = len(names)
+    g = f.create_group("events")
+    write_dataset(g, "t", np.array([e.t for e in events], dtype=float))
+    write_string_dataset(g, "name", [e.name for e in events])
+    write_string_dataset(g, "kind", [e.kind for e in events])
+    write_dataset(g, "q", np.array([e.q for e in events], dtype=float).reshape(-1, n), names)
+    write_dataset(g, "q_dot", np.array([e.q_dot for e in events], dtype=float).reshape(-1, n),
+                  [c + "_dot" for c in names])
+    event = label_scale(g, "event", range(len(events)), _attrs("events/event"))
+    for key in ("t", "name", "kind"):
+        attach(g[key], event)
+    for key in ("t", "name", "kind", "q", "q_dot"):
+        describe(g[key], _attrs(f"events/{key}"))
 
 
 def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
@@ -207,6 +242,11 @@ def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
         if path in f:
             attach(f[path], *(scales[d] for d in dims))
             describe(f[path], _attrs(path, units, names))
+    if "events" in f:
+        for key in ("q", "q_dot"):
+            attach(f[f"events/{key}"], f["events/event"], scales["coordinate"])
+            describe(f[f"events/{key}"], _attrs(f"events/{key}", units, names))
+        describe(f["events/t"], _attrs("events/t", units, names))
     for name in invariant_names:
         ds = f[f"invariants/{name}"]
         attach(ds, scales["t"])

@@ -28,6 +28,7 @@ from cdyn.engine.errors import EXIT_NUMERICAL, EXIT_OK, EXIT_SIGINT, Problem, Sp
 from cdyn.engine.formulations import FORMULATIONS, Formulation
 from cdyn.engine.formulations.choice import choose_formulation
 from cdyn.engine.integrate.audits import stiffness_check, tolerance_note
+from cdyn.engine.integrate.events import event_functions
 from cdyn.engine.integrate.methods import IMPLICIT, choose_method
 from cdyn.engine.integrate.trajectory import Trajectory, output_times
 from cdyn.engine.interrupts import Interrupted, clear_pending, raising
@@ -49,6 +50,7 @@ from cdyn.engine.run.postprocess import post_process, residual_check
 from cdyn.engine.run.request import RunRequest, RunResult, input_digest, resolve_options
 from cdyn.engine.run.result_file import write_result
 from cdyn.engine.run.warm_contract import warm_info
+from cdyn.engine.spec.event_kinds import ACTIONS as EVENT_KINDS
 from cdyn.engine.spec.options import SimulateOptions
 
 if TYPE_CHECKING:  # sympy: imported where a model is derived (a warm run derives none)
@@ -222,7 +224,21 @@ def _summary(sim: Simulation, output: Path) -> dict:
         "mass": mass_origin(sim.spec),
         "input_sha256": sim.inputs.get("input_sha256", ""),
         "warnings": run_warnings(sim),
+        **({"events": events_summary(sim.traj.events)} if sim.spec.events else {}),
     }
+
+
+def events_summary(events: list) -> dict:
+    """The summary's ``events`` (only for a spec with events): ``count``, ``by_kind``
+    (``record``, ``stop``: how many of each), ``first`` and ``last`` (``t``, ``name``,
+    ``kind``; None without events)."""
+    def brief(e):
+        return {"t": float(e.t), "name": e.name, "kind": e.kind} if e is not None else None
+
+    return {"count": len(events),
+            "by_kind": {kind: sum(e.kind == kind for e in events) for kind in EVENT_KINDS},
+            "first": brief(events[0] if events else None),
+            "last": brief(events[-1] if events else None)}
 
 
 def mass_origin(spec: Spec) -> dict:
@@ -433,6 +449,7 @@ def _integrate(spec: Spec, options: SimulateOptions, setup: _Setup, progress: bo
     t0, t1 = options.t_start, options.t_end
     times = output_times(t0, t1, spec.output.samples, spec.output.every, spec.output.times)
     display = _Progress(t0, t1, progress)
+    events = event_functions(spec, backend.model.parameter_names, setup.dynamics.p)
     samples = streaming.SampleStream(backend.model.n, formulation.nw) if stream and \
         streaming.should_stream(len(times), checkpoint is not None, spec.output.include) \
         else None
@@ -440,7 +457,7 @@ def _integrate(spec: Spec, options: SimulateOptions, setup: _Setup, progress: bo
     def integrate(ta, ya, tb, sample_times, max_steps, max_wall_time):
         return backend.integrate(formulation, method, ta, ya, tb, sample_times,
                                  max_steps=max_steps, max_wall_time=max_wall_time,
-                                 progress=display, stream=samples)
+                                 progress=display, stream=samples, events=events)
 
     with raising():
         try:

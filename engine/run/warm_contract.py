@@ -49,7 +49,7 @@ class InitialOptions:
 SPEC_CONTRACT = frozenset({
     "source", "text", "name", "description", "coordinates", "parameter_values",
     "simulate", "output", "lines", "warnings", "mass_kind", "mass_defaulted", "initial",
-    "units", "constraint_names"})
+    "units", "constraint_names", "events"})
 #: Every attribute a warm run may read of its model (a :class:`WarmModel` holds exactly
 #: these). Anything else is a miss, also what the NumericModel methods it inherits read
 #: (``phi`` reads ``position_constraints``, ...): a compiled run calls those on the
@@ -138,6 +138,9 @@ class WarmSpec(_Derives):
         self.units = {str(k): str(v) for k, v in doc["units"].items()}
         self._constraint_names = (tuple(doc["holonomic_names"]),
                                   tuple(doc["nonholonomic_names"]))
+        #: None: a manifest is written only after a run on the compiled backend, which a
+        #: spec with events never is (run.backends.EVENTS_REASON).
+        self.events = ()
 
     def constraint_names(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """The spec's names of its holonomic and nonholonomic rows (as
