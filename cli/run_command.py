@@ -72,6 +72,9 @@ def run_summary(result) -> str:
     if mass.get("defaulted"):
         lines.append("  mass         identity (the default: the spec gives no `mass`, so M = I "
                      "and every force is an acceleration)")
+    events = s.get("events")
+    if events is not None:
+        lines.append(f"  events       {events_line(events)}")
     for key, value in s["metrics"].items():
         lines.append(f"  {key:<30} {value:.3e}")
     for item in s["initial"]["solved"]:
@@ -81,3 +84,15 @@ def run_summary(result) -> str:
     for warning in s.get("warnings", ()):
         lines.append(f"  warning      {warning['message']}")
     return "\n".join(lines)
+
+
+def events_line(events: dict) -> str:
+    """The summary's events: the count by kind, the first and the last event."""
+    kinds = ", ".join(f"{kind} {count}" for kind, count in events["by_kind"].items())
+    line = f"{events['count']} ({kinds})"
+    if events["count"]:
+        first, last = events["first"], events["last"]
+        line += f"; first '{first['name']}' at t={first['t']:.10g}"
+        if events["count"] > 1:
+            line += f", last '{last['name']}' ({last['kind']}) at t={last['t']:.10g}"
+    return line

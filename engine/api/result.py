@@ -39,6 +39,38 @@ BALANCE = ("energy", "work", "energy_balance")
 XARRAY_EXTRA = "pip install 'cdyn[xarray]'"
 
 
+@dataclass(frozen=True)
+class Events:
+    """The events of a run (the result file's group ``events``), in time order.
+
+    Attributes
+    ----------
+    t : ndarray (n_events,)
+    name : tuple of str, length n_events
+    kind : tuple of str, length n_events
+        ``record`` or ``stop`` (the event's action).
+    q, q_dot : ndarray (n_events, n)
+        The state at each event.
+    """
+
+    t: np.ndarray
+    name: tuple[str, ...]
+    kind: tuple[str, ...]
+    q: np.ndarray
+    q_dot: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @classmethod
+    def from_records(cls, records, n: int) -> Events:
+        """From a Trajectory's EventRecords (a run held in memory)."""
+        return cls(np.array([e.t for e in records], dtype=float),
+                   tuple(e.name for e in records), tuple(e.kind for e in records),
+                   np.array([e.q for e in records], dtype=float).reshape(-1, n),
+                   np.array([e.q_dot for e in records], dtype=float).reshape(-1, n))
+
+
 @dataclass
 class RunData:
     """The names, arrays and tables of one run (what :class:`Result` reads lazily)."""
@@ -60,6 +92,8 @@ class RunData:
     #: The spec's `units` (``t``, coordinate and parameter names to unit texts); empty
     #: without a `units` section.
     units: dict[str, str] = field(default_factory=dict)
+    #: The run's events; None for a spec without `events` (its file has no group).
+    events: Events | None = None
 
 
 @dataclass
@@ -85,7 +119,8 @@ class Result:
 
     The names of q's columns (``coordinates``, a tuple of str), the arrays and tables
     (``t``, ``q``, ``q_dot``, ``residuals``, ``invariants``, ``balance``, ``extras``,
-    ``metrics``, ``solver``, ``initial``, ``notes``, ``parameters``, ``units``) are
+    ``metrics``, ``solver``, ``initial``, ``notes``, ``parameters``, ``units``,
+    ``events``) are
     properties; a result backed by a file reads them on first use.
     """
 
@@ -178,6 +213,13 @@ class Result:
     def parameters(self) -> dict[str, float]:
         """Parameter values of the run (overrides applied)."""
         return self._loaded().parameters
+
+    @property
+    def events(self) -> Events | None:
+        """The spec's events that happened (:class:`Events`: ``t``, ``name``, ``kind``,
+        ``q``, ``q_dot``, in time order; empty when none did), None for a spec without
+        an `events` section."""
+        return self._loaded().events
 
     @property
     def units(self) -> dict[str, str]:
@@ -310,12 +352,19 @@ def _read_file(path: Path) -> tuple[RunData, dict]:
                 metrics=_attrs(f["metrics"]), solver=_attrs(f["solver"]), initial=initial,
                 notes=_split(init.attrs.get("notes", "")),
                 parameters=json.loads(_text(f.attrs.get("parameters", "{}"))),
-                balance={k: f[k][()] for k in BALANCE if k in f}, units=_file_units(f))
+                balance={k: f[k][()] for k in BALANCE if k in f}, units=_file_units(f),
+                events=_file_events(f["events"]) if "events" in f else None)
             root = {k: _text(f.attrs.get(k, "")) for k in ("spec_name", "status", "message")}
         except (KeyError, ValueError) as exc:
             raise UsageError(f"open_result: {path}: not a whole cdyn run result ({exc})") \
                 from None
     return data, root
+
+
+def _file_events(g) -> Events:
+    """The group ``events`` of a run file."""
+    return Events(g["t"][()], tuple(_text(v) for v in g["name"][()]),
+                  tuple(_text(v) for v in g["kind"][()]), g["q"][()], g["q_dot"][()])
 
 
 def _file_units(f) -> dict[str, str]:
@@ -359,7 +408,8 @@ def from_simulation(sim, output: Path | None = None, summary: dict | None = None
         metrics=dict(sim.metrics), solver=dict(sim.solver_info), initial=initial,
         notes=list(sim.notes), parameters=dict(sim.spec.parameter_floats),
         balance={k: np.asarray(data[k]) for k in BALANCE if k in data},
-        units=dict(sim.spec.units))
+        units=dict(sim.spec.units),
+        events=Events.from_records(traj.events, model.n) if sim.spec.events else None)
     return Result(sim.spec.name, traj.status, traj.message, sim.exit_code, output=output,
                   summary=summary or {}, limit=traj.limit, cause=traj.cause, _data=run_data)
 

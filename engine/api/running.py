@@ -107,7 +107,7 @@ if run.__doc__:  # None under python -OO
 
 def _in_memory(spec, request, progress: bool) -> Result:
     """The run computed by ``simulate`` (nothing written), its arrays in memory."""
-    from cdyn.engine.run.simulate import simulate
+    from cdyn.engine.run.simulate import events_summary, simulate
 
     sim = simulate(spec, request, progress)
     traj = sim.traj
@@ -118,5 +118,6 @@ def _in_memory(spec, request, progress: bool) -> Result:
         "initial": {"solved": sim.state.solved, "notes": sim.notes,
                     "moved": [list(m) for m in sim.state.moved]},
         "input_sha256": sim.inputs.get("input_sha256", ""),
+        **({"events": events_summary(traj.events)} if spec.events else {}),
     }
     return from_simulation(sim, None, summary)
