@@ -143,7 +143,7 @@ class Result:
 
     @property
     def ok(self) -> bool:
-        """Whether the run reached t_end."""
+        """Whether the run ended well: it reached t_end, or a `stop` event ended it."""
         return self.status == "ok"
 
     @property

@@ -170,6 +170,7 @@ def event_functions(spec, parameter_names: tuple[str, ...], p: np.ndarray
     ``parameter_names`` order)."""
     if not spec.events:
         return None
+    import scipy.optimize  # noqa: F401  (brentq's import now: setup time, not stepping)
     import sympy as sp  # a run with events derives its model: sympy is loaded already
 
     params = [spec.parameters[k] for k in parameter_names]

@@ -28,7 +28,7 @@ from cdyn.engine.errors import EXIT_NUMERICAL, EXIT_OK, EXIT_SIGINT, Problem, Sp
 from cdyn.engine.formulations import FORMULATIONS, Formulation
 from cdyn.engine.formulations.choice import choose_formulation
 from cdyn.engine.integrate.audits import stiffness_check, tolerance_note
-from cdyn.engine.integrate.events import event_functions
+from cdyn.engine.integrate.events import EventFunctions, event_functions
 from cdyn.engine.integrate.methods import IMPLICIT, choose_method
 from cdyn.engine.integrate.trajectory import Trajectory, output_times
 from cdyn.engine.interrupts import Interrupted, clear_pending, raising
@@ -329,10 +329,12 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         state = None
     inputs = input_digest(spec, options, checkpoint)
     setup = _set_up(spec, options, make_backend(decision, model, options), state)
+    # the event functions are generated in the setup (None without `events`)
+    events = event_functions(spec, setup.backend.model.parameter_names, setup.dynamics.p)
     setup_s = time.perf_counter() - started
     integrate_started = time.perf_counter()
     traj, checkpoint_note = _integrate(spec, options, setup, progress, checkpoint, stream,
-                                       inputs["input_sha256"])
+                                       inputs["input_sha256"], events)
     integrate_s = time.perf_counter() - integrate_started
     backend, dynamics = setup.backend, setup.dynamics
     # E where W = 0: at the consistent initial state (the first sample may come later)
@@ -442,14 +444,14 @@ def _formulate(options: SimulateOptions, backend: Backend, state: InitialState, 
 
 
 def _integrate(spec: Spec, options: SimulateOptions, setup: _Setup, progress: bool,
-               checkpoint: Checkpoint | None, stream: bool, input_sha256: str
-               ) -> tuple[Trajectory, str]:
-    """The integration of a set-up run: (Trajectory, the checkpoint note or '')."""
+               checkpoint: Checkpoint | None, stream: bool, input_sha256: str,
+               events: EventFunctions | None = None) -> tuple[Trajectory, str]:
+    """The integration of a set-up run (locating ``events`` when given): (Trajectory, the
+    checkpoint note or '')."""
     backend, formulation, method = setup.backend, setup.formulation, setup.method
     t0, t1 = options.t_start, options.t_end
     times = output_times(t0, t1, spec.output.samples, spec.output.every, spec.output.times)
     display = _Progress(t0, t1, progress)
-    events = event_functions(spec, backend.model.parameter_names, setup.dynamics.p)
     samples = streaming.SampleStream(backend.model.n, formulation.nw) if stream and \
         streaming.should_stream(len(times), checkpoint is not None, spec.output.include) \
         else None

@@ -264,3 +264,23 @@ def test_the_default_name_direction_and_action(tmp_path):
     first, second = spec.events
     assert (first.name, first.direction, first.action) == ("events[0]", "both", "record")
     assert second.name == "b" and first.line == 7
+
+
+def test_a_checkpoint_keeps_the_events_for_resume(tmp_path):
+    """The events of the segments before a checkpoint come back on --resume."""
+    from cdyn.engine.integrate.events import EventRecord
+    from cdyn.engine.integrate.trajectory import Trajectory
+    from cdyn.engine.run.checkpoint import read_checkpoint, write_checkpoint
+
+    traj = Trajectory(t=[0.0, 0.5], q=[np.zeros(2), np.ones(2)], q_dot=[np.ones(2)] * 2)
+    traj.events = [EventRecord(0.25, "a", "record", np.array([0.1, 0.2]),
+                               np.array([0.3, 0.4])),
+                   EventRecord(0.4, "b", "record", np.array([0.5, 0.6]),
+                               np.array([0.7, 0.8]))]
+    path = tmp_path / "x.checkpoint.h5"
+    write_checkpoint(path, "digest", 1, 0.5, np.ones(2), np.ones(2), traj, 0.1, ["u", "v"])
+    back = read_checkpoint(path, "digest")["traj"].events
+    assert [(e.t, e.name, e.kind) for e in back] == [(0.25, "a", "record"),
+                                                   (0.4, "b", "record")]
+    assert np.array_equal(np.array([e.q for e in back]), [[0.1, 0.2], [0.5, 0.6]])
+    assert np.array_equal(np.array([e.q_dot for e in back]), [[0.3, 0.4], [0.7, 0.8]])
