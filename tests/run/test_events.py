@@ -284,3 +284,16 @@ def test_a_checkpoint_keeps_the_events_for_resume(tmp_path):
                                                    (0.4, "b", "record")]
     assert np.array_equal(np.array([e.q for e in back]), [[0.1, 0.2], [0.5, 0.6]])
     assert np.array_equal(np.array([e.q_dot for e in back]), [[0.3, 0.4], [0.7, 0.8]])
+
+
+def test_the_events_group_reads_with_xarray_on_named_dimensions(tmp_path):
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("h5netcdf")
+    out = tmp_path / "osc.h5"
+    cli_ok("run", write_spec(tmp_path, OSCILLATOR), "-o", out, "-q")
+    with xr.open_datatree(out, engine="h5netcdf") as tree:
+        group = tree["events"].to_dataset(inherit=False)
+        assert group["t"].dims == ("event",) and group["name"].dims == ("event",)
+        assert group["q"].dims == ("event", "coordinate")
+        assert group["q_dot"].dims == ("event", "coordinate")
+        assert group["t"].attrs["units"] == "[t]" and group.sizes["event"] == 6
