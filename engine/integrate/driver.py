@@ -259,6 +259,9 @@ class PythonDriver(Driver):
             dense = _StepInterpolant(solver, self._timed)
             stop = None
             if locator is not None:
+                # The step's end before any correction decides the sign the next step
+                # starts from: a projection that moves g across zero then neither repeats
+                # nor hides the crossing (it is found in one of the two steps).
                 found = locator.step(t_new, y_new, dense)
                 first_stop = stops(found)
                 if first_stop is not None:  # the run ends there: later events never happen
@@ -279,15 +282,11 @@ class PythonDriver(Driver):
             if corrected is not None and t < t1:
                 self.y = y = corrected
                 solver = self._timed(self._reenter, solver, t, y)
-                if locator is not None:
-                    locator.reset(t, y)
             elif self._timed(formulation.needs_restart, t, y) and t < t1:
                 q, q_dot = formulation.state(t, y)
                 self.y = y = self._timed(formulation.restart, t, q, q_dot,
                                          formulation.work(y) or 0.0)
                 solver = self._timed(self._restart, solver, t, y)
-                if locator is not None:
-                    locator.reset(t, y)
             if self.progress is not None:
                 self.progress(t)
 

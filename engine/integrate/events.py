@@ -104,7 +104,7 @@ class EventLocator:
         return np.asarray(self.events.values(t, q, q_dot), dtype=float).reshape(-1)
 
     def reset(self, t: float, y: np.ndarray) -> None:
-        """The state the next step starts from (the start, or a corrected state)."""
+        """The state the first step starts from."""
         self.t_left, self.g_left = float(t), self._g(t, y)
 
     def step(self, t_right: float, y_right: np.ndarray,
