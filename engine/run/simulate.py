@@ -28,6 +28,7 @@ from cdyn.engine.errors import EXIT_NUMERICAL, EXIT_OK, EXIT_SIGINT, Problem, Sp
 from cdyn.engine.formulations import FORMULATIONS, Formulation
 from cdyn.engine.formulations.choice import choose_formulation
 from cdyn.engine.integrate.audits import stiffness_check, tolerance_note
+from cdyn.engine.integrate.events import EventFunctions, event_functions
 from cdyn.engine.integrate.methods import IMPLICIT, choose_method
 from cdyn.engine.integrate.trajectory import Trajectory, output_times
 from cdyn.engine.interrupts import Interrupted, clear_pending, raising
@@ -49,6 +50,7 @@ from cdyn.engine.run.postprocess import post_process, residual_check
 from cdyn.engine.run.request import RunRequest, RunResult, input_digest, resolve_options
 from cdyn.engine.run.result_file import write_result
 from cdyn.engine.run.warm_contract import warm_info
+from cdyn.engine.spec.event_kinds import ACTIONS as EVENT_KINDS
 from cdyn.engine.spec.options import SimulateOptions
 
 if TYPE_CHECKING:  # sympy: imported where a model is derived (a warm run derives none)
@@ -222,7 +224,21 @@ def _summary(sim: Simulation, output: Path) -> dict:
         "mass": mass_origin(sim.spec),
         "input_sha256": sim.inputs.get("input_sha256", ""),
         "warnings": run_warnings(sim),
+        **({"events": events_summary(sim.traj.events)} if sim.spec.events else {}),
     }
+
+
+def events_summary(events: list) -> dict:
+    """The summary's ``events`` (only for a spec with events): ``count``, ``by_kind``
+    (``record``, ``stop``: how many of each), ``first`` and ``last`` (``t``, ``name``,
+    ``kind``; None without events)."""
+    def brief(e):
+        return {"t": float(e.t), "name": e.name, "kind": e.kind} if e is not None else None
+
+    return {"count": len(events),
+            "by_kind": {kind: sum(e.kind == kind for e in events) for kind in EVENT_KINDS},
+            "first": brief(events[0] if events else None),
+            "last": brief(events[-1] if events else None)}
 
 
 def mass_origin(spec: Spec) -> dict:
@@ -313,10 +329,12 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         state = None
     inputs = input_digest(spec, options, checkpoint)
     setup = _set_up(spec, options, make_backend(decision, model, options), state)
+    # the event functions are generated in the setup (None without `events`)
+    events = event_functions(spec, setup.backend.model.parameter_names, setup.dynamics.p)
     setup_s = time.perf_counter() - started
     integrate_started = time.perf_counter()
     traj, checkpoint_note = _integrate(spec, options, setup, progress, checkpoint, stream,
-                                       inputs["input_sha256"])
+                                       inputs["input_sha256"], events)
     integrate_s = time.perf_counter() - integrate_started
     backend, dynamics = setup.backend, setup.dynamics
     # E where W = 0: at the consistent initial state (the first sample may come later)
@@ -426,9 +444,10 @@ def _formulate(options: SimulateOptions, backend: Backend, state: InitialState, 
 
 
 def _integrate(spec: Spec, options: SimulateOptions, setup: _Setup, progress: bool,
-               checkpoint: Checkpoint | None, stream: bool, input_sha256: str
-               ) -> tuple[Trajectory, str]:
-    """The integration of a set-up run: (Trajectory, the checkpoint note or '')."""
+               checkpoint: Checkpoint | None, stream: bool, input_sha256: str,
+               events: EventFunctions | None = None) -> tuple[Trajectory, str]:
+    """The integration of a set-up run (locating ``events`` when given): (Trajectory, the
+    checkpoint note or '')."""
     backend, formulation, method = setup.backend, setup.formulation, setup.method
     t0, t1 = options.t_start, options.t_end
     times = output_times(t0, t1, spec.output.samples, spec.output.every, spec.output.times)
@@ -440,7 +459,7 @@ def _integrate(spec: Spec, options: SimulateOptions, setup: _Setup, progress: bo
     def integrate(ta, ya, tb, sample_times, max_steps, max_wall_time):
         return backend.integrate(formulation, method, ta, ya, tb, sample_times,
                                  max_steps=max_steps, max_wall_time=max_wall_time,
-                                 progress=display, stream=samples)
+                                 progress=display, stream=samples, events=events)
 
     with raising():
         try:
