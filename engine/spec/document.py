@@ -294,10 +294,9 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
                                  substitution)
         _add_conserved_invariant(reader, invariants, verdict)
     elif potential is not None:
-        _add_energy_invariant(reader, invariants, mass, potential, q_dot)
-        if mass is not None:
-            qd = sp.Matrix(q_dot)
-            T2 = sp.expand((qd.T * mass * qd)[0, 0] / 2)
+        T2 = kinetic_energy_of(mass, q_dot) if mass is not None else None
+        _add_energy_invariant(reader, invariants, T2, potential)
+        if T2 is not None:
             verdict = energy_verdict((T2, sp.Integer(0), sp.Integer(0)), potential, forces,
                                      dissipation, holonomic, nonholonomic, q_dot, t,
                                      substitution)
@@ -354,16 +353,38 @@ def _add_conserved_invariant(reader: SpecReader, invariants: dict[str, sp.Expr],
 
 
 def _add_energy_invariant(reader: SpecReader, invariants: dict[str, sp.Expr],
-                          mass: sp.Matrix | None, potential: sp.Expr,
-                          q_dot: tuple[sp.Symbol, ...]) -> None:
-    """Add ``energy`` = q_dot^T M q_dot / 2 + V to ``invariants`` (a warning instead when
-    the spec declares the name itself; nothing when the mass matrix was refused)."""
+                          kinetic: sp.Expr | None, potential: sp.Expr) -> None:
+    """Add ``energy`` = T + V to ``invariants``, T = q_dot^T M q_dot / 2 (a warning instead
+    when the spec declares the name itself; nothing when the mass matrix was refused)."""
     if ENERGY in reader.declared:
         reader.warnings.append(f"{reader.source}: the name '{ENERGY}' is declared as a "
                                f"{reader.declared[ENERGY]}; the energy invariant is not added")
-    elif mass is not None:
-        qd = sp.Matrix(q_dot)
-        invariants[ENERGY] = sp.expand((qd.T * mass * qd)[0, 0] / 2) + potential
+    elif kinetic is not None:
+        invariants[ENERGY] = kinetic + potential
+
+
+def kinetic_energy_of(mass: sp.Matrix, q_dot: tuple[sp.Symbol, ...]) -> sp.Expr:
+    """q_dot^T M q_dot / 2, expanded, from the nonzero entries of M only.
+
+    Parameters
+    ----------
+    mass : sympy.Matrix, shape (n, n)
+    q_dot : tuple of sympy.Symbol, length n
+
+    Notes
+    -----
+    The same expression as ``expand((qd.T * M * qd)[0, 0] / 2)``, without its n^2 products:
+    a chain of 5,000 masses with a potential spent 14 s here on the identity's zeros.
+    """
+    half = sp.Rational(1, 2)
+    terms = []
+    for (i, j), value in mass.todok().items():
+        term = half * value * q_dot[i] * q_dot[j]
+        # expand is linear, so term by term gives the same Add; a product of numbers and
+        # symbols (the identity's 1, a mass m1) is already expanded, and sympy's expand
+        # costs milliseconds even there.
+        terms.append(term if value.is_Number or value.is_Symbol else sp.expand(term))
+    return sp.Add(*terms)
 
 
 def _read_version(reader: SpecReader) -> None:

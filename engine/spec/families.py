@@ -33,6 +33,7 @@ from cdyn.engine.spec.family_templates import (
     Scope,
     Template,
     TemplateError,
+    box,
     integer,
     integer_range,
     names_in,
@@ -50,6 +51,15 @@ MAX_FAMILY_SIZE = 10_000
 #: Most entries the expansion of one spec may produce (all families and entries together),
 #: so that a product of ranges (z[i, j] over 10,000 x 10,000) is refused before it is built.
 MAX_EXPANDED_ENTRIES = 100_000
+#: Most index combinations the entries' ``for`` clauses may visit, entries or not (twice
+#: the most entries: an empty innermost clause inside two of 10,000 values makes no entry
+#: after 10^8 visits).
+MAX_INDEX_VISITS = 200_000
+#: Most characters the expansion of one spec may write (all entries together; each is at
+#: most one expression of 10,000). The chain at N = 10,000 writes 0.9 million in about
+#: 2 s; ten thousand entries each a sum of a thousand terms would write 100 million,
+#: whose writing and reading take hours: refused as soon as the text passes this.
+MAX_EXPANDED_TEXT = 2_000_000
 #: Sections whose entries may be templates (the others are read as written).
 SECTIONS = ("coordinates", "parameters", "definitions", "mass", "kinetic_energy",
             "dissipation", "forces", "potential", "constraints", "invariants", "initial",
@@ -110,6 +120,22 @@ def _uses_families(root: Node) -> bool:
     return False
 
 
+def _declared_names(root: Node) -> dict[str, str]:
+    """The names the spec declares outside families, by kind: the coordinates written
+    as names, and the scalar keys of `parameters`, `definitions` and `invariants`."""
+    names: dict[str, str] = {}
+    coordinates = root.items.get("coordinates")
+    if coordinates is not None and coordinates.kind == "seq":
+        names.update((c.text.strip(), "coordinate") for c in coordinates.items
+                     if c.kind == "scalar" and "[" not in c.text)
+    for section in ("parameters", *DECLARING):
+        node = root.items.get(section)
+        if node is not None and node.kind == "map":
+            names.update((k, DECLARING.get(section, "parameter")) for k in node.items
+                         if "[" not in k)
+    return names
+
+
 def _scalar(text: str, line: int) -> Node:
     return Node("scalar", line, text=text, tag="str", quoted=True)
 
@@ -130,9 +156,11 @@ class _Expansion:
         # early (family keys such as m[i] are not names yet: theirs are not problems).
         self.parameter_problems = [p for p in scratch.problems if "[" not in p.field]
         self.scope = Scope(parameters=values, max_range=MAX_FAMILY_SIZE,
-                           overridden=dict(overrides))
+                           overridden=dict(overrides), reserved=_declared_names(reader.root))
         self.indices: dict[str, Index] = {}
         self.budget = MAX_EXPANDED_ENTRIES
+        self.visits = MAX_INDEX_VISITS
+        self.text_budget = MAX_EXPANDED_TEXT
         self._templates: dict[tuple, Template] = {}
         self.coordinates: Node | None = None
 
@@ -194,14 +222,9 @@ class _Expansion:
         node = self.reader.section("indices")
         if node is None or not self.reader.expect_map(node, "indices", None):
             return
-        taken = {k for s in ("parameters", "definitions", "invariants")
-                 if (n := self.root.items.get(s)) is not None and n.kind == "map"
-                 for k in n.items}
         for name, child in node.items.items():
             path = f"indices.{name}"
-            problem = name_problem(name) or (
-                f"'{name}' is already a parameter, definition or invariant name"
-                if name in taken else None)
+            problem = name_problem(name) or self.scope.index_name_problem(name)
             if problem:
                 self.reader.fail(path, problem, child)
                 continue
@@ -319,7 +342,7 @@ class _Expansion:
                 self.reader.fail(f"coordinates[{k}]", "the families of one entry must have "
                                  "the same ranges (write them as separate entries)", entry)
                 continue
-            for values in _box(shape):
+            for values in box(shape):
                 for family in families:
                     self._spend(f"coordinates[{k}]", entry)
                     self._relabel(f"coordinates[{len(out)}]",
@@ -338,11 +361,20 @@ class _Expansion:
             self.reader.fail(path, str(exc), node)
             return None, []
         for name, _ in clauses:
-            problem = name_problem(name) or (f"'{name}' is a parameter's name"
-                                             if name in self.scope.parameters else None)
+            problem = name_problem(name) or self.scope.index_name_problem(name)
             if problem:
                 self.reader.fail(path, problem, node)
                 return None, []
+        return body, clauses
+
+    def _own_clauses(self, text: str) -> tuple[str, list]:
+        """:func:`split_clauses`, refusing an index named like a declared name."""
+        body, clauses = split_clauses(text)
+        for name, _ in clauses:
+            problem = self.scope.index_name_problem(name)
+            if problem:
+                raise TemplateError(f"the index {problem} (an index would replace it by "
+                                    "numbers): choose another index name")
         return body, clauses
 
     def _template(self, text: str, local: set[str]) -> Template:
@@ -368,6 +400,10 @@ class _Expansion:
         name, source = loops[k]
         values = source if isinstance(source, range) else self._range(source, bindings)
         for value in values:
+            self.visits -= 1
+            if self.visits < 0:
+                raise TemplateError(f"the families' for clauses visit more than "
+                                    f"{MAX_INDEX_VISITS} combinations of index values")
             bindings[name] = value
             yield from self._bindings(loops, k + 1, bindings)
         bindings.pop(name, None)
@@ -378,6 +414,16 @@ class _Expansion:
             self.reader.fail(path, f"the families expand into more than "
                              f"{MAX_EXPANDED_ENTRIES} entries", node)
             self.reader.raise_problems()
+
+    def _render(self, template: Template, bindings: dict, path: str, node: Node) -> str:
+        """``template`` rendered, its text charged to the spec's :data:`MAX_EXPANDED_TEXT`."""
+        text = template.render(bindings, self.scope)
+        self.text_budget -= len(text)
+        if self.text_budget < 0:
+            self.reader.fail(path, f"the families expand into more than "
+                             f"{MAX_EXPANDED_TEXT} characters", node)
+            self.reader.raise_problems()
+        return text
 
     def _relabel(self, positional: str, label: str) -> None:
         if positional != label:
@@ -397,7 +443,7 @@ class _Expansion:
         if node.kind != "scalar" or node.is_null or not self._needs_rewrite(node.text, local):
             return node
         template = self._template(node.text, local)
-        return _scalar(template.render(bindings, self.scope), node.line)
+        return _scalar(self._render(template, bindings, path, node), node.line)
 
     def _list(self, node: Node, path: str) -> Node:
         """A list whose entries may be templates: each stands for one entry per value."""
@@ -410,7 +456,7 @@ class _Expansion:
                 continue
             label = f"{path}[{k}]"
             try:
-                body, clauses = split_clauses(entry.text)
+                body, clauses = self._own_clauses(entry.text)
                 local = {name for name, _ in clauses}
                 templates = [self._template(item, local) for item in split_items(body)]
                 loops = self._loops(templates, clauses)
@@ -419,7 +465,7 @@ class _Expansion:
                         label = f"{path}[{_binding_text(loops, bindings)}]"
                     for template in templates:
                         self._spend(label, entry)
-                        text = template.render(bindings, self.scope)
+                        text = self._render(template, bindings, label, entry)
                         self._relabel(f"{path}[{len(out)}]", label)
                         out.append(_scalar(text, entry.line))
             except TemplateError as exc:
@@ -460,7 +506,7 @@ class _Expansion:
                 continue
             label = f"{path}.{key}"
             try:
-                body, clauses = split_clauses(key)
+                body, clauses = self._own_clauses(key)
                 local = {name for name, _ in clauses}
                 template = self._template(body, local)
                 if not template.is_one_member():
@@ -483,15 +529,4 @@ class _Expansion:
             except TemplateError as exc:
                 self.reader.fail(label, str(exc), child)
         return Node("map", node.line, items=items, key_lines=key_lines)
-
-
-def _box(ranges: tuple[tuple[int, int], ...]):
-    """Every subscript tuple of a box, the first subscript slowest."""
-    if not ranges:
-        yield ()
-        return
-    (lo, hi), rest = ranges[0], ranges[1:]
-    for v in range(lo, hi + 1):
-        for tail in _box(rest):
-            yield (v, *tail)
 

@@ -79,6 +79,12 @@ def read_boundary(reader: SpecReader, scope: Scope, indices: set[str],
                 raise TemplateError(f"{key} is inside the range of {family.name} "
                                     f"({family.describe_range()}): boundary values are "
                                     "for subscripts outside it")
+            clash = scope.reserved.get(family.member(tuple(fixed))) \
+                if None not in fixed and min(fixed) >= 0 else None
+            if clash:
+                raise TemplateError(f"'{family.member(tuple(fixed))}' is a {clash}, and "
+                                    f"{key.strip()} would be another value under the same "
+                                    "name: rename one of them")
             if child.kind != "scalar" or child.is_null:
                 raise TemplateError(f"must be an expression, got {child.describe()}")
             bound = indices | {w for w in wild if w}

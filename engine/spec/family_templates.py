@@ -18,31 +18,48 @@ copied as written and checked by the expression parser afterwards. Nothing is ex
 from __future__ import annotations
 
 import ast
-import re
 from dataclasses import dataclass, field
 
 import sympy as sp
 
-from cdyn.engine.spec.expressions import MAX_EXPRESSION_LENGTH, MAX_NODES
+from cdyn.engine.spec.expressions import MAX_EXPRESSION_LENGTH
+from cdyn.engine.spec.family_syntax import (
+    RANGE_OPERATOR,
+    TemplateError,
+    box,
+    integer,
+    integer_range,
+    names_in,
+    parse_range,
+    parse_tree,
+    split_clauses,
+    split_items,
+    unbound,
+)
 from cdyn.engine.spec.reader import VELOCITY_SUFFIX
+
+__all__ = ["BoundaryRule", "Family", "Scope", "Template", "TemplateError", "box", "integer",
+           "integer_range", "names_in", "parse_range", "parse_tree", "split_clauses",
+           "split_items"]
 
 #: How deeply boundary values may refer to other boundary values (x[0] given by y[0]...);
 #: deeper is a loop.
 MAX_BOUNDARY_DEPTH = 8
-#: The range operator ``..`` is read as `` |`` (same length, so offsets keep pointing into
-#: the text as written): ``|`` binds more loosely than arithmetic, so ``N-1..N+1`` parses
-#: as (N-1) | (N+1). A template that writes ``|`` itself is refused first.
-_RANGE_OPERATOR = ast.BitOr
-_SUBSCRIPT_OPERATORS = {ast.Add: int.__add__, ast.Sub: int.__sub__, ast.Mult: int.__mul__,
-                        ast.FloorDiv: int.__floordiv__, ast.Mod: int.__mod__}
-_FOR_RE = re.compile(r"\bfor\b")
-_CLAUSE_RE = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_]*)\s+in\s+(.+?)\s*$", re.DOTALL)
-
-
-class TemplateError(ValueError):
-    """A template that cannot be read or rendered; the caller adds field and line."""
-
-
+#: Longest text one template may render into. A rendered template is one expression (its
+#: sums' terms and the boundary values it reaches written out), which the expression
+#: parser refuses beyond this length anyway: rendering stops as soon as it passes it, so a
+#: sum over 10,000 x 10,000 values or boundary values that name each other ten times
+#: seven deep cost at most this many characters instead of gigabytes.
+MAX_RENDERED_LENGTH = MAX_EXPRESSION_LENGTH
+#: Shortest text of one more term of a sum: ``(0)`` and the `` + `` joining it.
+_SHORTEST_TERM = len("(0) + ")
+#: Most terms a sum may have: more never fit in :data:`MAX_RENDERED_LENGTH` characters,
+#: so a sum whose ranges give more (the product of its clauses' lengths, known before any
+#: term is written) is refused before it is expanded.
+MAX_SUM_TERMS = MAX_RENDERED_LENGTH // _SHORTEST_TERM
+#: Most index combinations one sum may visit, terms or not (``for k in 1..0`` inside two
+#: clauses of 10,000 values gives no term after 10^8 visits).
+MAX_SUM_VISITS = 100_000
 @dataclass(frozen=True)
 class Family:
     """An indexed family: ``name[i, j]`` over a box of index values.
@@ -132,135 +149,17 @@ class Scope:
     index_names: set[str] = field(default_factory=set)
     index_parameters: set[str] = field(default_factory=set)
     boundary_used: set[str] = field(default_factory=set)
+    #: The names the spec declares outside families, by kind ("coordinate", ...): an index
+    #: may not take one (``for x in 1..3`` would replace the coordinate x by 1, 2, 3), nor
+    #: may a boundary value stand for one (``x[0]`` beside a coordinate ``x0``).
+    reserved: dict[str, str] = field(default_factory=dict)
 
-
-def split_clauses(text: str) -> tuple[str, list[tuple[str, str]]]:
-    """Split ``BODY for i in A..B for j in C..D`` into the body and (name, range) pairs.
-
-    Only a ``for`` outside brackets ends the body (the one of a ``sum`` is its own).
-    """
-    depth, cuts = 0, []
-    opening, closing = "([{", ")]}"
-    positions = {m.start() for m in _FOR_RE.finditer(text)}
-    for k, ch in enumerate(text):
-        if ch in opening:
-            depth += 1
-        elif ch in closing:
-            depth -= 1
-        elif depth == 0 and k in positions:
-            cuts.append(k)
-    if not cuts:
-        return text, []
-    clauses = []
-    for start, end in zip(cuts, cuts[1:] + [len(text)], strict=True):
-        clause = text[start + 3:end]
-        match = _CLAUSE_RE.match(clause)
-        if match is None or " if " in f" {clause} ":
-            raise TemplateError(f"expected 'for NAME in A..B', got 'for{clause.rstrip()}'")
-        clauses.append((match.group(1), match.group(2)))
-    return text[:cuts[0]].strip(), clauses
-
-
-def split_items(body: str) -> list[str]:
-    """The comma-separated items of ``body`` (commas inside brackets do not count)."""
-    depth, start, items = 0, 0, []
-    for k, ch in enumerate(body):
-        if ch in "([{":
-            depth += 1
-        elif ch in ")]}":
-            depth -= 1
-        elif ch == "," and depth == 0:
-            items.append(body[start:k].strip())
-            start = k + 1
-    items.append(body[start:].strip())
-    return items
-
-
-def parse_tree(text: str) -> ast.expr:
-    """The AST of one template's text (``..`` read as the range operator), size-checked."""
-    if "|" in text:
-        raise TemplateError("'|' is not allowed")
-    if len(text) > MAX_EXPRESSION_LENGTH:
-        raise TemplateError(f"template is too long ({len(text)} characters; at most "
-                            f"{MAX_EXPRESSION_LENGTH})")
-    if sum(text.count(op) for op in "+-*/") > MAX_NODES // 2:
-        raise TemplateError("template has too many terms")
-    try:
-        tree = ast.parse(text.replace("..", " |").strip(), mode="eval").body
-    except SyntaxError as exc:
-        raise TemplateError(f"invalid syntax: {exc.msg}") from None
-    except (RecursionError, MemoryError):
-        raise TemplateError("template is too deeply nested") from None
-    if sum(1 for _ in ast.walk(tree)) > MAX_NODES:
-        raise TemplateError(f"template has too many terms (more than {MAX_NODES} nodes)")
-    return tree
-
-
-def parse_range(text: str) -> tuple[ast.expr, ast.expr]:
-    """The two ends of ``A..B``, as integer-expression trees."""
-    tree = parse_tree(text)
-    if not (isinstance(tree, ast.BinOp) and isinstance(tree.op, _RANGE_OPERATOR)):
-        raise TemplateError(f"expected a range A..B, got '{text.strip()}'")
-    return tree.left, tree.right
-
-
-def integer(node: ast.expr, bindings: dict[str, int], scope: Scope) -> int:
-    """The value of a subscript or range end: numbers, indices, integer parameters,
-    ``+ - * // %`` and unary minus."""
-    try:
-        return _integer(node, bindings, scope)
-    except RecursionError:
-        raise TemplateError("subscript is too deeply nested") from None
-
-
-def _integer(node: ast.expr, bindings: dict[str, int], scope: Scope) -> int:
-    if isinstance(node, ast.Constant) and type(node.value) is int:
-        return node.value
-    if isinstance(node, ast.Name):
-        if node.id in bindings:
-            return bindings[node.id]
-        value = scope.parameters.get(node.id)
-        if value is None and node.id in scope.index_names:
-            raise TemplateError(_unbound(node.id))
-        if value is None and node.id in scope.overridden:
-            raise TemplateError(f"parameter {node.id} has no valid value")
-        if value is None:
-            raise TemplateError(f"unknown index '{node.id}' (declare it under indices, or "
-                                f"bind it with 'for {node.id} in A..B')")
-        if not value.is_Integer:
-            given = scope.overridden.get(node.id)
-            origin = f" (--set {node.id}={given})" if given is not None else ""
-            raise TemplateError(f"parameter {node.id} must be an integer to be used as an "
-                                f"index bound or subscript, got {sp.sstr(value)}{origin}")
-        scope.index_parameters.add(node.id)
-        return int(value)
-    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
-        value = _integer(node.operand, bindings, scope)
-        return -value if isinstance(node.op, ast.USub) else value
-    if isinstance(node, ast.BinOp) and type(node.op) in _SUBSCRIPT_OPERATORS:
-        left = _integer(node.left, bindings, scope)
-        right = _integer(node.right, bindings, scope)
-        if isinstance(node.op, ast.FloorDiv | ast.Mod) and right == 0:
-            raise TemplateError("division by zero in a subscript")
-        return _SUBSCRIPT_OPERATORS[type(node.op)](left, right)
-    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div):
-        raise TemplateError("subscripts are integers: use // for integer division")
-    raise TemplateError(f"a subscript may only use integers, indices, integer parameters "
-                        f"and + - * // %, got '{ast.unparse(node)}'")
-
-
-def integer_range(ends: tuple[ast.expr, ast.expr], bindings: dict[str, int],
-                  scope: Scope) -> range:
-    """The values A..B (empty when B < A), refused beyond ``scope.max_range`` values."""
-    lo, hi = (integer(e, bindings, scope) for e in ends)
-    if hi - lo + 1 > scope.max_range:
-        raise TemplateError(f"range {lo}..{hi} has {hi - lo + 1} values (at most "
-                            f"{scope.max_range})")
-    return range(lo, hi + 1)
-
-
-def names_in(node: ast.AST) -> set[str]:
-    return {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
+    def index_name_problem(self, name: str) -> str | None:
+        """Why ``name`` may not be an index (it names a parameter, coordinate, ...)."""
+        kind = "parameter" if name in self.parameters else self.reserved.get(name)
+        if kind is None and name in self.families:
+            kind = f"{self.families[name].kind} family"
+        return f"'{name}' is a {kind}'s name" if kind else None
 
 
 class Template:
@@ -316,7 +215,7 @@ class Template:
             return _Sum(node, self, indices, scope)
         if isinstance(node, ast.Name) and node.id in indices:
             return IndexValue(node.id)
-        if isinstance(node, ast.BinOp) and isinstance(node.op, _RANGE_OPERATOR):
+        if isinstance(node, ast.BinOp) and isinstance(node.op, RANGE_OPERATOR):
             raise TemplateError("a range A..B may only follow 'in' (in a for clause or sum)")
         if isinstance(node, ast.GeneratorExp | ast.ListComp):
             raise TemplateError("'for' clauses belong at the end of an entry or inside sum()")
@@ -332,19 +231,30 @@ class Template:
             self.pieces[0][:2] == (0, len(self._raw))
 
     def render(self, bindings: dict[str, int], scope: Scope, depth: int = 0) -> str:
-        """The expression text for these index values."""
-        out, at = [], 0
+        """The expression text for these index values.
+
+        Raises
+        ------
+        TemplateError
+            As soon as the text passes :data:`MAX_RENDERED_LENGTH` characters.
+        """
+        out, at, length = [], 0, 0
         for start, end, piece in self.pieces:
             out.append(self._raw[at:start].decode("utf-8"))
             out.append(piece.render(bindings, scope, depth))
+            length += len(out[-2]) + len(out[-1])
+            if length > MAX_RENDERED_LENGTH:
+                raise TemplateError(too_long(length))
             at = end
         out.append(self._raw[at:].decode("utf-8"))
         return "".join(out)
 
 
-def _unbound(name: str) -> str:
-    return (f"index '{name}' is not bound here: use it in a per-index entry, or inside "
-            f"sum(... for {name} in A..B)")
+def too_long(length: int) -> str:
+    """Why a rendering was stopped at ``length`` characters."""
+    return (f"expands to more than {MAX_RENDERED_LENGTH} characters (stopped at {length}; "
+            f"an expression has at most {MAX_EXPRESSION_LENGTH}): write per-index entries, "
+            "or use fewer terms")
 
 
 class IndexValue:
@@ -354,7 +264,7 @@ class IndexValue:
 
     def render(self, bindings: dict[str, int], scope: Scope, depth: int) -> str:
         if self.name not in bindings:
-            raise TemplateError(_unbound(self.name))
+            raise TemplateError(unbound(self.name))
         value = bindings[self.name]
         return str(value) if value >= 0 else f"({value})"
 
@@ -402,6 +312,12 @@ class Member:
             if depth >= MAX_BOUNDARY_DEPTH:
                 raise TemplateError(f"boundary values refer to each other in a loop "
                                     f"({rule.key})")
+            clash = scope.reserved.get(self.family.member(values)) if min(values) >= 0 \
+                else None
+            if clash:
+                raise TemplateError(f"{shown} would take the value of {rule.key}, but "
+                                    f"'{self.family.member(values)}' is a {clash}: rename "
+                                    "one of them")
             scope.boundary_used.add(rule.key)
             return f"({rule.value.render(wild, scope, depth + 1)})"
         raise TemplateError(f"{shown} is outside the range of {self.family.name} "
@@ -424,12 +340,14 @@ class _Sum:
             if clause.ifs or clause.is_async or not isinstance(clause.target, ast.Name):
                 raise TemplateError("a sum's clause is 'for NAME in A..B' (no 'if')")
             if not (isinstance(clause.iter, ast.BinOp) and
-                    isinstance(clause.iter.op, _RANGE_OPERATOR)):
+                    isinstance(clause.iter.op, RANGE_OPERATOR)):
                 raise TemplateError(f"expected a range A..B after 'in', got "
                                     f"'{outer.segment(clause.iter)}'")
             name = clause.target.id
-            if name in scope.parameters:
-                raise TemplateError(f"the sum's index '{name}' is a parameter's name")
+            problem = scope.index_name_problem(name)
+            if problem:
+                raise TemplateError(f"the sum's index {problem} (an index would replace "
+                                    "it by numbers): choose another index name")
             ends = (clause.iter.left, clause.iter.right)
             free |= (names_in(clause.iter) & bound) - {loop[0] for loop in self.loops}
             self.loops.append((name, ends))
@@ -438,17 +356,53 @@ class _Sum:
         self.free = frozenset(free | (self.body.free - {n for n, _ in self.loops}))
 
     def render(self, bindings: dict[str, int], scope: Scope, depth: int) -> str:
+        count = self._count(bindings, scope)
+        if count is not None and count > MAX_SUM_TERMS:
+            clauses = " ".join(f"for {name} in {lo}..{hi}" for name, (lo, hi)
+                               in self._spans(bindings, scope))
+            raise TemplateError(f"sum(... {clauses}) would have {count} terms (at most "
+                                f"{MAX_SUM_TERMS}: more never fit in the "
+                                f"{MAX_EXPRESSION_LENGTH} characters of an expression)")
         terms: list[str] = []
-        self._terms(0, dict(bindings), scope, depth, terms)
+        self._terms(0, dict(bindings), scope, depth, terms, [0, 0])
         return "(" + " + ".join(f"({t})" for t in terms) + ")" if terms else "0"
 
+    def _spans(self, bindings: dict[str, int], scope: Scope) -> list:
+        """(name, (lo, hi)) of each clause, when no clause's range uses an earlier one."""
+        return [(name, (integer(ends[0], bindings, scope), integer(ends[1], bindings, scope)))
+                for name, ends in self.loops]
+
+    def _count(self, bindings: dict[str, int], scope: Scope) -> int | None:
+        """The number of terms (the product of the clauses' lengths) when it is known
+        before expanding: no clause's range uses an index of an earlier clause."""
+        own = {name for name, _ in self.loops}
+        if any((names_in(ends[0]) | names_in(ends[1])) & own for _, ends in self.loops):
+            return None
+        count = 1
+        for _, ends in self.loops:
+            count *= len(integer_range(ends, bindings, scope))
+        return count
+
     def _terms(self, k: int, bindings: dict[str, int], scope: Scope, depth: int,
-               out: list[str]) -> None:
+               out: list[str], spent: list[int]) -> None:
+        """Append the terms of clauses k.. to ``out``; ``spent`` holds the index
+        combinations visited and the characters written so far, both bounded."""
         if k == len(self.loops):
             out.append(self.body.render(bindings, scope, depth))
+            spent[1] += len(out[-1]) + _SHORTEST_TERM - 1
+            if spent[1] > MAX_RENDERED_LENGTH:
+                raise TemplateError(too_long(spent[1]))
+            if len(out) > MAX_SUM_TERMS:
+                raise TemplateError(f"sum has more than {MAX_SUM_TERMS} terms (more never "
+                                    f"fit in the {MAX_EXPRESSION_LENGTH} characters of an "
+                                    "expression)")
             return
         name, ends = self.loops[k]
         for value in integer_range(ends, bindings, scope):
+            spent[0] += 1
+            if spent[0] > MAX_SUM_VISITS:
+                raise TemplateError(f"sum visits more than {MAX_SUM_VISITS} combinations "
+                                    "of its indices")
             bindings[name] = value
-            self._terms(k + 1, bindings, scope, depth, out)
+            self._terms(k + 1, bindings, scope, depth, out, spent)
         bindings.pop(name, None)

@@ -8,6 +8,7 @@ what earlier sections declared, records its problems there and returns what it c
 
 from __future__ import annotations
 
+import ast
 import difflib
 from collections import Counter
 from dataclasses import dataclass, field
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from cdyn.engine.errors import ExpressionError
-from cdyn.engine.spec.expressions import parse_expression
+from cdyn.engine.spec.expressions import MAX_NODES, parse_expression
 from cdyn.engine.spec.reader import VELOCITY_SUFFIX, SpecReader, unknown_key_message
 from cdyn.engine.spec.yaml_source import Node
 
@@ -23,6 +24,15 @@ from cdyn.engine.spec.yaml_source import Node
 #: declared, so the refusal is reported once and not again as an "undeclared name" in
 #: every expression that uses it.
 _REFUSED_PARAMETER_VALUE = sp.Integer(1)
+#: Most nodes one definition may have with the definitions it names written out (the
+#: limit of one expression): each definition is substituted into the ones that use it, so
+#: a chain ``s[i]: s[i-1] + x[i]`` grows by two nodes a link.
+MAX_DEFINITION_NODES = MAX_NODES
+#: Most nodes all definitions together may have, each with the definitions it names
+#: written out. Reading a definition costs in proportion to its written-out size, so a
+#: chain of k links costs k^2 (at N = 5000, minutes; here about 2 s); a family ``r2[i]: x[i]**2 +
+#: y[i]**2`` at N = 10,000 has 70,000.
+MAX_DEFINITION_NODES_TOTAL = 100_000
 
 
 @dataclass(frozen=True)
@@ -133,15 +143,44 @@ def read_definitions(reader: SpecReader, names: dict[str, sp.Basic]) -> dict[str
     if node is None or not reader.expect_map(node, "definitions", None):
         return out
     visible = dict(names)
+    sizes: dict[str, int] = {}
+    total = 0
     for name, child in node.items.items():
         path = f"definitions.{name}"
         if not reader.declare(name, "definition", path, child):
             continue
-        value = reader.expression(child, path, visible)
-        if value is not None:
-            out[name] = value
-            visible[name] = value  # later expressions see the expression itself
+        # The size once written out, known before sympy builds it (which costs as much).
+        size = _written_out_size(child, sizes)
+        sizes[name] = size
+        total += size
+        if size > MAX_DEFINITION_NODES or total > MAX_DEFINITION_NODES_TOTAL:
+            reader.fail(path, f"has {size} nodes with the definitions it names written out "
+                        f"(at most {MAX_DEFINITION_NODES}; all definitions together at most "
+                        f"{MAX_DEFINITION_NODES_TOTAL}, here {total}): a definition is "
+                        "substituted into the ones that use it, so a chain of definitions "
+                        "grows with each link", child)
+            value = None
+        else:
+            value = reader.expression(child, path, visible)
+        # A refused definition stays declared: the expressions that use it are not
+        # refused again for an "undeclared name" (nor searched for a similar name).
+        out[name] = value if value is not None else _REFUSED_PARAMETER_VALUE
+        visible[name] = out[name]  # later expressions see the expression itself
     return out
+
+
+def _written_out_size(node: Node, sizes: dict[str, int]) -> int:
+    """The nodes of ``node``'s expression with each definition of ``sizes`` it names
+    counted at its own (written-out) size; 1 for a number or an unreadable text (its
+    reader refuses it)."""
+    if node.kind != "scalar" or node.is_null:
+        return 1
+    try:
+        tree = ast.parse(node.text.strip(), mode="eval")
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        return 1
+    return sum(sizes.get(n.id, 1) if isinstance(n, ast.Name) else 1
+               for n in ast.walk(tree.body) if isinstance(n, ast.expr))
 
 
 def read_forces(reader: SpecReader, names: dict[str, sp.Basic], coordinates: list[str]

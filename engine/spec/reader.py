@@ -80,6 +80,10 @@ class SpecReader:
         self.causes: list[Problem] = []
         self.labels: dict[str, str] = {}
         self.index_parameters: set[str] = set()
+        #: The did-you-mean found for each undeclared name: one search per name (a
+        #: search among the 20,000 names of a large family takes a tenth of a second,
+        #: and one mistake in a template repeats in every expanded entry).
+        self._hints: dict[str, str] = {}
 
     # --- problems ---------------------------------------------------------------------
     def fail(self, field_name: str, message: str, node: Node | None = None) -> None:
@@ -208,7 +212,10 @@ class SpecReader:
         try:
             return parse_expression(node.text, _Uses(names, self.used))
         except ExpressionError as exc:
-            self.fail(field_name, _with_suggestion(str(exc), names), node)
+            message = str(exc)
+            if message not in self._hints:
+                self._hints[message] = _with_suggestion(message, names)
+            self.fail(field_name, self._hints[message], node)
             return None
 
     def _exact_number(self, node: Node, field_name: str) -> sp.Expr | None:
