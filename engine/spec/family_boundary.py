@@ -59,6 +59,13 @@ def read_boundary(reader: SpecReader, scope: Scope, indices: set[str],
         path = f"boundary.{key}"
         match = _DECLARATION_RE.match(key)
         family = scope.families.get(match.group(1)) if match else None
+        base = match.group(1)[:-len(VELOCITY_SUFFIX)] if match and match.group(
+            1).endswith(VELOCITY_SUFFIX) else None
+        if family is None and base in scope.families:
+            reader.fail(path, f"the velocity of a boundary value follows from the value of "
+                        f"{base}[{match.group(2)}] (its time derivative): give only "
+                        f"{base}[{match.group(2)}]", child)
+            continue
         if family is None:
             reader.fail(path, "keys are family members such as x[0] or z[0, j] "
                         "(of a family declared with [i])", child)

@@ -18,6 +18,7 @@ copied as written and checked by the expression parser afterwards. Nothing is ex
 from __future__ import annotations
 
 import ast
+import re
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -36,7 +37,11 @@ from cdyn.engine.spec.family_syntax import (
     split_items,
     unbound,
 )
+from cdyn.engine.spec.family_velocity import velocity_text
 from cdyn.engine.spec.reader import VELOCITY_SUFFIX
+
+#: The subscripts of a family member written out: ``3`` of x3, ``2_5`` of z2_5.
+_MEMBER_TAIL_RE = re.compile(r"^\d+(_\d+)*$")
 
 __all__ = ["BoundaryRule", "Family", "Scope", "Template", "TemplateError", "box", "integer",
            "integer_range", "names_in", "parse_range", "parse_tree", "split_clauses",
@@ -153,6 +158,22 @@ class Scope:
     #: may not take one (``for x in 1..3`` would replace the coordinate x by 1, 2, 3), nor
     #: may a boundary value stand for one (``x[0]`` beside a coordinate ``x0``).
     reserved: dict[str, str] = field(default_factory=dict)
+
+    def kind_of(self, name: str) -> str | None:
+        """What ``name`` is: "coordinate", "velocity", "definition", "parameter",
+        "invariant" (declared, or a family member written out), or None."""
+        if name in self.reserved:
+            return self.reserved[name]
+        if name.endswith(VELOCITY_SUFFIX) and \
+                self.kind_of(name[:-len(VELOCITY_SUFFIX)]) == "coordinate":
+            return "velocity"
+        for family in self.families.values():
+            tail = name[len(family.name):]
+            if name.startswith(family.name) and _MEMBER_TAIL_RE.match(tail):
+                values = tuple(int(v) for v in tail.split("_"))
+                if len(values) == len(family.ranges) and family.locate(values) == values:
+                    return family.kind
+        return "parameter" if name in self.parameters else None
 
     def index_name_problem(self, name: str) -> str | None:
         """Why ``name`` may not be an index (it names a parameter, coordinate, ...)."""
@@ -305,10 +326,6 @@ class Member:
             wild = rule.match(values)
             if wild is None:
                 continue
-            if self.velocity:
-                raise TemplateError(f"{shown} is a boundary value: it has no velocity "
-                                    f"{self.family.name}_dot[...]; write the velocity "
-                                    "of the boundary value itself")
             if depth >= MAX_BOUNDARY_DEPTH:
                 raise TemplateError(f"boundary values refer to each other in a loop "
                                     f"({rule.key})")
@@ -319,7 +336,12 @@ class Member:
                                     f"'{self.family.member(values)}' is a {clash}: rename "
                                     "one of them")
             scope.boundary_used.add(rule.key)
-            return f"({rule.value.render(wild, scope, depth + 1)})"
+            value = rule.value.render(wild, scope, depth + 1)
+            if self.velocity:  # the boundary value's total time derivative
+                subscripts = ", ".join(map(str, values))
+                value = velocity_text(value, f"{self.family.name}{VELOCITY_SUFFIX}"
+                                      f"[{subscripts}]", scope.kind_of)
+            return f"({value})"
         raise TemplateError(f"{shown} is outside the range of {self.family.name} "
                             f"({self.family.describe_range()}) and the boundary section "
                             "gives no value for it")
