@@ -42,7 +42,12 @@ from cdyn.engine.spec.family_templates import (
     split_items,
 )
 from cdyn.engine.spec.model_sections import read_parameters
-from cdyn.engine.spec.reader import SpecReader, name_problem, unknown_key_message
+from cdyn.engine.spec.reader import (
+    VELOCITY_SUFFIX,
+    SpecReader,
+    name_problem,
+    unknown_key_message,
+)
 from cdyn.engine.spec.yaml_source import Node
 
 #: Most values one index range may take. A family this size already makes a model whose
@@ -187,6 +192,8 @@ class _Expansion:
                     items[key] = self._value(items[key], key, {}, set())
                 except TemplateError as exc:
                     reader.fail(key, str(exc), items.pop(key))
+        if "units" in items and items["units"].kind == "map":  # keys x[i]: one per member
+            items["units"] = self._map(items["units"], "units", values=False)
         if "mass" in items and items["mass"].kind == "seq":
             items["mass"] = self._mass(items["mass"])
         if "forces" in items:
@@ -489,16 +496,18 @@ class _Expansion:
             rows.append(Node("seq", row.line, items=entries))
         return Node("seq", node.line, items=rows)
 
-    def _map(self, node: Node, path: str) -> Node:
+    def _map(self, node: Node, path: str, values: bool = True) -> Node:
         """A mapping whose keys may name family members (``y[i]``, one key per value) and
-        whose values may be templates."""
+        whose values may be templates (``values``; else they are copied as written, as
+        the unit texts of `units`)."""
         items: dict[str, Node] = {}
         key_lines: dict[str, int] = {}
         for key, child in node.items.items():
             line = node.key_lines.get(key, child.line)
             if not self._needs_rewrite(key, set()):
                 try:
-                    items[key] = self._value(child, f"{path}.{key}", {}, set())
+                    items[key] = self._value(child, f"{path}.{key}", {}, set()) \
+                        if values else child
                 except TemplateError as exc:
                     self.reader.fail(f"{path}.{key}", str(exc), child)
                     continue
@@ -511,7 +520,8 @@ class _Expansion:
                 template = self._template(body, local)
                 if not template.is_one_member():
                     raise TemplateError(f"a key is one family member such as x[i], got '{key}'")
-                family = template.pieces[0][2].family.name
+                member = template.pieces[0][2]
+                family = member.family.name + (VELOCITY_SUFFIX if member.velocity else "")
                 loops = self._loops([template], clauses)
                 for bindings in self._bindings(loops):
                     label = f"{path}.{family}[{_binding_text(loops, bindings)}]"
@@ -523,7 +533,8 @@ class _Expansion:
                     if name in items:
                         raise TemplateError(f"'{name}' is given twice (first on line "
                                             f"{key_lines[name]})")
-                    items[name] = self._value(child, label, bindings, local)
+                    items[name] = self._value(child, label, bindings, local) \
+                        if values else child
                     key_lines[name] = line
                     self._relabel(f"{path}.{name}", label)
             except TemplateError as exc:
