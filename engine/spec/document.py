@@ -253,8 +253,20 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         if key not in TOP_LEVEL_KEYS:
             reader.fail(key, misplaced_key_message(key)
                         or unknown_key_message(key, TOP_LEVEL_KEYS), node)
-    # Indexed families become ordinary entries before any section is read.
-    expand_families(reader, overrides)
+    # Indexed families become ordinary entries before any section is read. When their
+    # `indices` or a declaration is refused, every section that names coordinates or
+    # parameters waits for it; the sections that name none are still checked.
+    try:
+        expand_families(reader, overrides)
+    except SpecError:
+        _read_version(reader)
+        _read_name(reader, default_name)
+        if (node := reader.section("description")) is not None:
+            reader.string(node, "description")
+        read_workprecision(reader)
+        read_output(reader, read_simulate(reader))
+        reader.raise_problems()
+        raise
 
     _read_version(reader)
     name = _read_name(reader, default_name)

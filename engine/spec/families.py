@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 from cdyn.engine.spec.family_boundary import read_boundary, warn_unused_boundary
 from cdyn.engine.spec.family_templates import (
+    BoundaryEcho,
     Family,
     Scope,
     Template,
@@ -174,13 +175,16 @@ class _Expansion:
         reader, items = self.reader, dict(self.root.items)
         before = len(reader.problems)
         # Each stage needs the one before: stop at the first refusal, not at its echoes.
-        for stage in (self._read_indices, self._declare_families, self._read_boundary):
+        # The entries do not need every boundary entry: a refused one is left out, and a
+        # reference that would have reached it is not reported again (BoundaryEcho).
+        for stage in (self._read_indices, self._declare_families):
             result = stage()
             if len(reader.problems) > before:
                 reader.problems.extend(self.parameter_problems)
                 reader.raise_problems()
             if stage == self._declare_families:
                 self.coordinates = result
+        self._read_boundary()
         if self.coordinates is not None:
             items["coordinates"] = self.coordinates
         for key in DECLARING:
@@ -191,7 +195,7 @@ class _Expansion:
                 try:
                     items[key] = self._value(items[key], key, {}, set())
                 except TemplateError as exc:
-                    reader.fail(key, str(exc), items.pop(key))
+                    self._fail(key, exc, items.pop(key))
         if "units" in items and items["units"].kind == "map":  # keys x[i]: one per member
             items["units"] = self._map(items["units"], "units", values=False)
         if "mass" in items and items["mass"].kind == "seq":
@@ -432,6 +436,11 @@ class _Expansion:
             self.reader.raise_problems()
         return text
 
+    def _fail(self, path: str, exc: TemplateError, node: Node) -> None:
+        """Record an entry's refusal, unless it only echoes a refused boundary entry."""
+        if not isinstance(exc, BoundaryEcho):
+            self.reader.fail(path, str(exc), node)
+
     def _relabel(self, positional: str, label: str) -> None:
         if positional != label:
             self.reader.labels[positional] = label
@@ -476,7 +485,7 @@ class _Expansion:
                         self._relabel(f"{path}[{len(out)}]", label)
                         out.append(_scalar(text, entry.line))
             except TemplateError as exc:
-                self.reader.fail(label, str(exc), entry)
+                self._fail(label, exc, entry)
         return Node("seq", node.line, items=out)
 
     def _mass(self, node: Node) -> Node:
@@ -491,7 +500,7 @@ class _Expansion:
                 try:
                     entries.append(self._value(entry, f"mass[{i}][{j}]", {}, set()))
                 except TemplateError as exc:
-                    self.reader.fail(f"mass[{i}][{j}]", str(exc), entry)
+                    self._fail(f"mass[{i}][{j}]", exc, entry)
                     entries.append(entry)
             rows.append(Node("seq", row.line, items=entries))
         return Node("seq", node.line, items=rows)
@@ -509,7 +518,7 @@ class _Expansion:
                     items[key] = self._value(child, f"{path}.{key}", {}, set()) \
                         if values else child
                 except TemplateError as exc:
-                    self.reader.fail(f"{path}.{key}", str(exc), child)
+                    self._fail(f"{path}.{key}", exc, child)
                     continue
                 key_lines[key] = line
                 continue
@@ -538,6 +547,6 @@ class _Expansion:
                     key_lines[name] = line
                     self._relabel(f"{path}.{name}", label)
             except TemplateError as exc:
-                self.reader.fail(label, str(exc), child)
+                self._fail(label, exc, child)
         return Node("map", node.line, items=items, key_lines=key_lines)
 

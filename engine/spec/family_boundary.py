@@ -62,6 +62,7 @@ def read_boundary(reader: SpecReader, scope: Scope, indices: set[str],
         base = match.group(1)[:-len(VELOCITY_SUFFIX)] if match and match.group(
             1).endswith(VELOCITY_SUFFIX) else None
         if family is None and base in scope.families:
+            scope.refused_boundary.add(base)
             reader.fail(path, f"the velocity of a boundary value follows from the value of "
                         f"{base}[{match.group(2)}] (its time derivative): give only "
                         f"{base}[{match.group(2)}]", child)
@@ -99,6 +100,7 @@ def read_boundary(reader: SpecReader, scope: Scope, indices: set[str],
             if declared is not None:
                 _check_names(child.text, bound, declared, scope)
         except TemplateError as exc:
+            scope.refused_boundary.add(family.name)
             reader.fail(path, str(exc), child)
             continue
         scope.boundary.setdefault(family.name, []).append(

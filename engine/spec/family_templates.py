@@ -43,9 +43,9 @@ from cdyn.engine.spec.reader import VELOCITY_SUFFIX
 #: The subscripts of a family member written out: ``3`` of x3, ``2_5`` of z2_5.
 _MEMBER_TAIL_RE = re.compile(r"^\d+(_\d+)*$")
 
-__all__ = ["BoundaryRule", "Family", "Scope", "Template", "TemplateError", "box", "integer",
-           "integer_range", "names_in", "parse_range", "parse_tree", "split_clauses",
-           "split_items"]
+__all__ = ["BoundaryEcho", "BoundaryRule", "Family", "Scope", "Template", "TemplateError",
+           "box", "integer", "integer_range", "names_in", "parse_range", "parse_tree",
+           "split_clauses", "split_items"]
 
 #: How deeply boundary values may refer to other boundary values (x[0] given by y[0]...);
 #: deeper is a loop.
@@ -65,6 +65,11 @@ MAX_SUM_TERMS = MAX_RENDERED_LENGTH // _SHORTEST_TERM
 #: Most index combinations one sum may visit, terms or not (``for k in 1..0`` inside two
 #: clauses of 10,000 values gives no term after 10^8 visits).
 MAX_SUM_VISITS = 100_000
+class BoundaryEcho(TemplateError):
+    """A reference that no boundary entry gives, to a family whose boundary entry was
+    refused: most likely the refused entry, so not reported again."""
+
+
 @dataclass(frozen=True)
 class Family:
     """An indexed family: ``name[i, j]`` over a box of index values.
@@ -158,6 +163,9 @@ class Scope:
     #: may not take one (``for x in 1..3`` would replace the coordinate x by 1, 2, 3), nor
     #: may a boundary value stand for one (``x[0]`` beside a coordinate ``x0``).
     reserved: dict[str, str] = field(default_factory=dict)
+    #: The families one of whose `boundary` entries was refused: a reference outside
+    #: their range is then no new problem (:class:`BoundaryEcho`).
+    refused_boundary: set[str] = field(default_factory=set)
 
     def kind_of(self, name: str) -> str | None:
         """What ``name`` is: "coordinate", "velocity", "definition", "parameter",
@@ -342,6 +350,9 @@ class Member:
                 value = velocity_text(value, f"{self.family.name}{VELOCITY_SUFFIX}"
                                       f"[{subscripts}]", scope.kind_of)
             return f"({value})"
+        if self.family.name in scope.refused_boundary:
+            raise BoundaryEcho(f"{shown}: the boundary entries of {self.family.name} have a "
+                               "refused entry")
         raise TemplateError(f"{shown} is outside the range of {self.family.name} "
                             f"({self.family.describe_range()}) and the boundary section "
                             "gives no value for it")
