@@ -27,7 +27,7 @@ from cdyn.engine.model.lagrangian import (
     mass_from_kinetic_energy,
 )
 from cdyn.engine.spec.document import Spec
-from cdyn.engine.spec.lagrangian_section import ENERGY, velocity_degree_parts
+from cdyn.engine.spec.lagrangian_section import velocity_degree_parts
 
 
 def jacobian(exprs: sp.Matrix, variables: tuple[sp.Symbol, ...]) -> sp.Matrix:
@@ -184,17 +184,10 @@ class ConstrainedSystem:
 
     @cached_property
     def monitored_invariants(self) -> dict[str, sp.Expr]:
-        """The invariants whose drift a run records: the spec's, less the ``energy`` that
-        cdyn adds for a `mass` with a `potential` when that energy is not conserved
-        (:attr:`Spec.energy_verdict`: driven, damped, forced, rheonomic or working
-        constraints). Its series is the run's ``energy`` dataset instead; an invariant
-        the user declares under that name is kept."""
-        out = dict(self.spec.invariants)
-        verdict = self.spec.energy_verdict
-        if ENERGY in out and f"invariants.{ENERGY}" not in self.spec.lines and \
-                verdict is not None and not verdict.conserved:
-            del out[ENERGY]
-        return out
+        """The invariants whose drift a run records: the spec's (the ``energy`` cdyn adds
+        is among them only where it is conserved; a damped or driven energy is the run's
+        ``energy`` dataset and balance instead)."""
+        return dict(self.spec.invariants)
 
     # --- constraint kinematics ----------------------------------------------------------
     @cached_property

@@ -102,9 +102,9 @@ class Spec:
     holonomic, nonholonomic : tuple of sympy.Expr
         phi(q, t) and psi(q, q_dot, t).
     invariants : dict of str to sympy.Expr
-        Including ``energy`` (kinetic plus potential) when `mass` and a potential are
-        given, and with `kinetic_energy` the conserved ``energy`` or ``jacobi_integral``
-        when :attr:`energy_verdict` finds one.
+        Including, when :attr:`energy_verdict` finds it conserved, ``energy`` (kinetic
+        plus potential) for `mass` and a potential, and ``energy`` or ``jacobi_integral``
+        with `kinetic_energy`.
     energy_verdict : EnergyVerdict or None
         Whether an energy is conserved and why (None for a `mass` spec without potential).
     initial : InitialData
@@ -306,12 +306,15 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
                                  substitution)
         _add_conserved_invariant(reader, invariants, verdict)
     elif potential is not None:
-        T2 = kinetic_energy_of(mass, q_dot) if mass is not None else None
-        _add_energy_invariant(reader, invariants, T2, potential)
-        if T2 is not None:
+        if mass is not None:
+            T2 = kinetic_energy_of(mass, q_dot)
             verdict = energy_verdict((T2, sp.Integer(0), sp.Integer(0)), potential, forces,
                                      dissipation, holonomic, nonholonomic, q_dot, t,
                                      substitution)
+            # Only a conserved energy is an invariant (as with `kinetic_energy`): a damped
+            # or driven one is the run's energy balance, and `check` says so.
+            if verdict.conserved:
+                _add_energy_invariant(reader, invariants, T2, potential)
     initial = read_initial(reader, coordinates, parameter_values)
 
     # How to run it, and its studies.
@@ -365,13 +368,13 @@ def _add_conserved_invariant(reader: SpecReader, invariants: dict[str, sp.Expr],
 
 
 def _add_energy_invariant(reader: SpecReader, invariants: dict[str, sp.Expr],
-                          kinetic: sp.Expr | None, potential: sp.Expr) -> None:
-    """Add ``energy`` = T + V to ``invariants``, T = q_dot^T M q_dot / 2 (a warning instead
-    when the spec declares the name itself; nothing when the mass matrix was refused)."""
+                          kinetic: sp.Expr, potential: sp.Expr) -> None:
+    """Add the conserved ``energy`` = T + V to ``invariants``, T = q_dot^T M q_dot / 2 (a
+    warning instead when the spec declares the name itself)."""
     if ENERGY in reader.declared:
         reader.warnings.append(f"{reader.source}: the name '{ENERGY}' is declared as a "
                                f"{reader.declared[ENERGY]}; the energy invariant is not added")
-    elif kinetic is not None:
+    else:
         invariants[ENERGY] = kinetic + potential
 
 

@@ -318,15 +318,16 @@ def test_energy_named_conserved_only_where_it_is(extra, conserved, reason):
         assert "energy" not in spec.invariants and "jacobi_integral" not in spec.invariants
 
 
-def test_mass_spec_keeps_its_recorded_energy_invariant():
-    # Existing behaviour: `mass` + `potential` records `energy` even with forces; cdyn
-    # check now says it is not conserved.
+def test_mass_spec_with_working_forces_has_no_energy_invariant():
+    # `mass` + `potential` records `energy` as an invariant only where it is conserved, as
+    # `kinetic_energy` does (it used to be added whatever the verdict, so `cdyn check`
+    # said "no energy invariant" and then listed it).
     spec = spec_of("""
         coordinates: [x]
         forces: [-x_dot]
         potential: x**2/2
     """)
-    assert "energy" in spec.invariants
+    assert "energy" not in spec.invariants
     assert not spec.energy_verdict.conserved
 
 

@@ -229,8 +229,9 @@ def test_potential_adds_minus_gradient_to_Q_and_energy_invariant():
     assert spec.forces == sp.Matrix([0, -y_dot])  # as written
     Q = ConstrainedSystem(spec).Q
     assert (Q - sp.Matrix([-k * x, -y_dot - 4 * y**3])).expand() == sp.zeros(2, 1)
-    assert "energy" in spec.invariants
-    assert sp.expand(spec.invariants["energy"] - ((x_dot**2 + y_dot**2) / 2 + V)) == 0
+    # The damping force does work: the energy is the run's balance, not an invariant.
+    assert "energy" not in spec.invariants
+    assert sp.expand(ConstrainedSystem(spec).energy - ((x_dot**2 + y_dot**2) / 2 + V)) == 0
 
 
 def test_energy_uses_the_mass_matrix():
