@@ -131,10 +131,18 @@ def open_result(path: Path, fmt: str | None = None, what: str = "result"):
     import h5py
 
     path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{what}: {path} is a directory, not a result file")
     if not path.is_file():
         raise UsageError(f"{what}: {path} does not exist")
     try:
+        # Opened first as a plain file: h5py reports an unreadable file as "unable to
+        # open", which said "not an HDF5 file" of a result one may not read.
+        with path.open("rb"):
+            pass
         f = h5py.File(path, "r")
+    except PermissionError:
+        raise UsageError(f"{what}: {path}: permission denied (cannot read it)") from None
     except OSError:
         raise UsageError(f"{what}: {path} is not an HDF5 file (or is truncated)") from None
     with f:

@@ -17,7 +17,13 @@ import sympy as sp
 
 from cdyn.engine.errors import ExpressionError
 from cdyn.engine.spec.expressions import MAX_NODES, parse_expression
-from cdyn.engine.spec.reader import VELOCITY_SUFFIX, SpecReader, unknown_key_message
+from cdyn.engine.spec.reader import (
+    NON_FINITE_WORDS,
+    VELOCITY_SUFFIX,
+    SpecReader,
+    unknown_key_message,
+    with_suggestion,
+)
 from cdyn.engine.spec.yaml_source import Node
 
 #: Placeholder value of a parameter whose own value was refused: the parameter stays
@@ -102,10 +108,16 @@ def read_parameters(reader: SpecReader, overrides: dict[str, str]
 def _override_value(reader: SpecReader, name: str, text: str, known: dict[str, sp.Basic]
                     ) -> sp.Expr | None:
     """The value of ``--set NAME=TEXT``: a constant expression of earlier parameters."""
+    # `--set k=inf` (and overrides={"k": math.inf}, written as 'inf') is a value, not a
+    # name: say that values are finite rather than "undeclared name 'inf'".
+    if str(text).strip().lower().lstrip("+-").lstrip(".") in NON_FINITE_WORDS and \
+            str(text).strip().lstrip("+-.") not in known:
+        reader.fail(f"--set {name}", f"must be finite, got '{str(text).strip()}'")
+        return None
     try:
         value = parse_expression(text, known)
     except ExpressionError as exc:
-        reader.fail(f"--set {name}", str(exc))
+        reader.fail(f"--set {name}", with_suggestion(str(exc), known))
         return None
     if value.free_symbols:
         reader.fail(f"--set {name}", "must be a number or an expression of earlier parameters")

@@ -35,6 +35,9 @@ _NUMBER_RE = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 _RESERVED = {"t", *CONSTANTS, *FUNCTIONS}
 #: YAML 1.1 float spellings of not-a-number and infinity (signs stripped, lower case).
 _NON_FINITE = (".nan", ".inf")
+#: How infinities and NaN are written as words (``inf``, ``Infinity``, ``nan``): read as
+#: names by the expression parser, so "undeclared name 'inf'" says that values are finite.
+NON_FINITE_WORDS = ("inf", "infinity", "nan")
 
 
 class SpecReader:
@@ -214,7 +217,7 @@ class SpecReader:
         except ExpressionError as exc:
             message = str(exc)
             if message not in self._hints:
-                self._hints[message] = _with_suggestion(message, names)
+                self._hints[message] = with_suggestion(message, names)
             self.fail(field_name, self._hints[message], node)
             return None
 
@@ -307,11 +310,13 @@ class _Uses(Mapping):
 SUGGESTION_CUTOFF = 0.6
 
 
-def _with_suggestion(message: str, names: Mapping[str, sp.Basic]) -> str:
+def with_suggestion(message: str, names: Mapping[str, sp.Basic]) -> str:
     """An "undeclared name 'yy'" message with the closest declared name, if one is close."""
     found = re.fullmatch(r"undeclared name '([^']*)'", message)
     if not found:
         return message
+    if found.group(1).lower() in NON_FINITE_WORDS:
+        return f"{message}: values must be finite (there is no inf or nan)"
     hint = difflib.get_close_matches(found.group(1), [*names, *CONSTANTS], n=1,
                                      cutoff=SUGGESTION_CUTOFF)
     return f"{message}; did you mean '{hint[0]}'?" if hint else message

@@ -104,13 +104,13 @@ def read_spec_file(path: Path) -> tuple[str, Node]:
     if size > MAX_FILE_BYTES:
         raise SpecError(source, [Problem(
             "file", f"spec file is too large ({size} bytes; at most {MAX_FILE_BYTES})")])
+    if path.is_dir():  # before open(), whose "Is a directory" says less
+        raise SpecError(source, [Problem("file", "is a directory, not a spec file")])
     try:
         with path.open("rb") as handle:
             raw = handle.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise SpecError(source, [Problem("file", f"cannot read spec: {exc.strerror}")]) from None
-    if path.is_dir():
-        raise SpecError(source, [Problem("file", "is a directory, not a spec file")])
     return parse_spec_text(raw, source)
 
 
