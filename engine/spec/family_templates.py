@@ -185,7 +185,7 @@ class Scope:
 
     def index_name_problem(self, name: str) -> str | None:
         """Why ``name`` may not be an index (it names a parameter, coordinate, ...)."""
-        kind = "parameter" if name in self.parameters else self.reserved.get(name)
+        kind = "parameter" if name in self.parameters else self.kind_of(name)
         if kind is None and name in self.families:
             kind = f"{self.families[name].kind} family"
         return f"'{name}' is a {kind}'s name" if kind else None

@@ -23,7 +23,8 @@ HEAD = """\
 
 
 @pytest.mark.parametrize(("index", "kind"), [("y", "coordinate"), ("d", "definition"),
-                                             ("N", "parameter"), ("x", "coordinate family")])
+                                             ("N", "parameter"), ("x", "coordinate family"),
+                                             ("x2", "coordinate")])
 def test_sum_index_named_like_a_declared_name_is_refused(index: str, kind: str):
     lines = errors(HEAD + f"""\
     forces: {{y: "d + sum(x[i]*{index} for {index} in 1..3 for i in 1..N)"}}
