@@ -28,6 +28,11 @@ import re
 from dataclasses import dataclass
 
 from cdyn.engine.spec.family_boundary import read_boundary, warn_unused_boundary
+from cdyn.engine.spec.family_sections import (
+    DECLARING,
+    declared_names,
+    uses_families,
+)
 from cdyn.engine.spec.family_templates import (
     BoundaryEcho,
     Family,
@@ -66,12 +71,6 @@ MAX_INDEX_VISITS = 200_000
 #: 2 s; ten thousand entries each a sum of a thousand terms would write 100 million,
 #: whose writing and reading take hours: refused as soon as the text passes this.
 MAX_EXPANDED_TEXT = 2_000_000
-#: Sections whose entries may be templates (the others are read as written).
-SECTIONS = ("coordinates", "parameters", "definitions", "mass", "kinetic_energy",
-            "dissipation", "forces", "potential", "constraints", "invariants", "initial",
-            "equilibria")
-#: Sections whose keys declare families (``m[i]: ...``).
-DECLARING = {"parameters": "parameter", "definitions": "definition", "invariants": "invariant"}
 _DECLARATION_RE = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_]*)\s*\[(.*)\]\s*$", re.DOTALL)
 _WORD_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -102,44 +101,9 @@ def expand_families(reader: SpecReader, overrides: dict[str, str]) -> None:
         At once, when the `indices`, `boundary` or a family declaration is refused (every
         other section depends on them).
     """
-    if not _uses_families(reader.root):
+    if not uses_families(reader.root):
         return
     _Expansion(reader, overrides).run()
-
-
-def _uses_families(root: Node) -> bool:
-    """Whether the spec has indices or boundary sections, or a range ``..`` in a section
-    that may hold templates (nothing else can make a template)."""
-    if "indices" in root.items or "boundary" in root.items:
-        return True
-    stack = [root.items[k] for k in SECTIONS if k in root.items]
-    while stack:
-        node = stack.pop()
-        if node.kind == "scalar" and ".." in node.text:
-            return True
-        if node.kind == "map":
-            if any(".." in k for k in node.items):
-                return True
-            stack.extend(node.items.values())
-        elif node.kind == "seq":
-            stack.extend(node.items)
-    return False
-
-
-def _declared_names(root: Node) -> dict[str, str]:
-    """The names the spec declares outside families, by kind: the coordinates written
-    as names, and the scalar keys of `parameters`, `definitions` and `invariants`."""
-    names: dict[str, str] = {}
-    coordinates = root.items.get("coordinates")
-    if coordinates is not None and coordinates.kind == "seq":
-        names.update((c.text.strip(), "coordinate") for c in coordinates.items
-                     if c.kind == "scalar" and "[" not in c.text)
-    for section in ("parameters", *DECLARING):
-        node = root.items.get(section)
-        if node is not None and node.kind == "map":
-            names.update((k, DECLARING.get(section, "parameter")) for k in node.items
-                         if "[" not in k)
-    return names
 
 
 def _scalar(text: str, line: int) -> Node:
@@ -162,7 +126,7 @@ class _Expansion:
         # early (family keys such as m[i] are not names yet: theirs are not problems).
         self.parameter_problems = [p for p in scratch.problems if "[" not in p.field]
         self.scope = Scope(parameters=values, max_range=MAX_FAMILY_SIZE,
-                           overridden=dict(overrides), reserved=_declared_names(reader.root))
+                           overridden=dict(overrides), reserved=declared_names(reader.root))
         self.indices: dict[str, Index] = {}
         self.budget = MAX_EXPANDED_ENTRIES
         self.visits = MAX_INDEX_VISITS
