@@ -103,9 +103,9 @@ class Spec:
     holonomic, nonholonomic : tuple of sympy.Expr
         phi(q, t) and psi(q, q_dot, t).
     invariants : dict of str to sympy.Expr
-        Including ``energy`` (kinetic plus potential) when `mass` and a potential are
-        given, and with `kinetic_energy` the conserved ``energy`` or ``jacobi_integral``
-        when :attr:`energy_verdict` finds one.
+        Including, when :attr:`energy_verdict` finds it conserved, ``energy`` (kinetic
+        plus potential) for `mass` and a potential, and ``energy`` or ``jacobi_integral``
+        with `kinetic_energy`.
     energy_verdict : EnergyVerdict or None
         Whether an energy is conserved and why (None for a `mass` spec without potential).
     initial : InitialData
@@ -256,8 +256,20 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         if key not in TOP_LEVEL_KEYS:
             reader.fail(key, misplaced_key_message(key)
                         or unknown_key_message(key, TOP_LEVEL_KEYS), node)
-    # Indexed families become ordinary entries before any section is read.
-    expand_families(reader, overrides)
+    # Indexed families become ordinary entries before any section is read. When their
+    # `indices` or a declaration is refused, every section that names coordinates or
+    # parameters waits for it; the sections that name none are still checked.
+    try:
+        expand_families(reader, overrides)
+    except SpecError:
+        _read_version(reader)
+        _read_name(reader, default_name)
+        if (node := reader.section("description")) is not None:
+            reader.string(node, "description")
+        read_workprecision(reader)
+        read_output(reader, read_simulate(reader))
+        reader.raise_problems()
+        raise
 
     _read_version(reader)
     name = _read_name(reader, default_name)
@@ -297,13 +309,15 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
                                  substitution)
         _add_conserved_invariant(reader, invariants, verdict)
     elif potential is not None:
-        _add_energy_invariant(reader, invariants, mass, potential, q_dot)
         if mass is not None:
-            qd = sp.Matrix(q_dot)
-            T2 = sp.expand((qd.T * mass * qd)[0, 0] / 2)
+            T2 = kinetic_energy_of(mass, q_dot)
             verdict = energy_verdict((T2, sp.Integer(0), sp.Integer(0)), potential, forces,
                                      dissipation, holonomic, nonholonomic, q_dot, t,
                                      substitution)
+            # Only a conserved energy is an invariant (as with `kinetic_energy`): a damped
+            # or driven one is the run's energy balance, and `check` says so.
+            if verdict.conserved:
+                _add_energy_invariant(reader, invariants, T2, potential)
     initial = read_initial(reader, coordinates, parameter_values)
 
     # How to run it, and its studies.
@@ -359,16 +373,38 @@ def _add_conserved_invariant(reader: SpecReader, invariants: dict[str, sp.Expr],
 
 
 def _add_energy_invariant(reader: SpecReader, invariants: dict[str, sp.Expr],
-                          mass: sp.Matrix | None, potential: sp.Expr,
-                          q_dot: tuple[sp.Symbol, ...]) -> None:
-    """Add ``energy`` = q_dot^T M q_dot / 2 + V to ``invariants`` (a warning instead when
-    the spec declares the name itself; nothing when the mass matrix was refused)."""
+                          kinetic: sp.Expr, potential: sp.Expr) -> None:
+    """Add the conserved ``energy`` = T + V to ``invariants``, T = q_dot^T M q_dot / 2 (a
+    warning instead when the spec declares the name itself)."""
     if ENERGY in reader.declared:
         reader.warnings.append(f"{reader.source}: the name '{ENERGY}' is declared as a "
                                f"{reader.declared[ENERGY]}; the energy invariant is not added")
-    elif mass is not None:
-        qd = sp.Matrix(q_dot)
-        invariants[ENERGY] = sp.expand((qd.T * mass * qd)[0, 0] / 2) + potential
+    else:
+        invariants[ENERGY] = kinetic + potential
+
+
+def kinetic_energy_of(mass: sp.Matrix, q_dot: tuple[sp.Symbol, ...]) -> sp.Expr:
+    """q_dot^T M q_dot / 2, expanded, from the nonzero entries of M only.
+
+    Parameters
+    ----------
+    mass : sympy.Matrix, shape (n, n)
+    q_dot : tuple of sympy.Symbol, length n
+
+    Notes
+    -----
+    The same expression as ``expand((qd.T * M * qd)[0, 0] / 2)``, without its n^2 products:
+    a chain of 5,000 masses with a potential spent 14 s here on the identity's zeros.
+    """
+    half = sp.Rational(1, 2)
+    terms = []
+    for (i, j), value in mass.todok().items():
+        term = half * value * q_dot[i] * q_dot[j]
+        # expand is linear, so term by term gives the same Add; a product of numbers and
+        # symbols (the identity's 1, a mass m1) is already expanded, and sympy's expand
+        # costs milliseconds even there.
+        terms.append(term if value.is_Number or value.is_Symbol else sp.expand(term))
+    return sp.Add(*terms)
 
 
 def _read_version(reader: SpecReader) -> None:

@@ -28,11 +28,18 @@ import re
 from dataclasses import dataclass
 
 from cdyn.engine.spec.family_boundary import read_boundary, warn_unused_boundary
+from cdyn.engine.spec.family_sections import (
+    DECLARING,
+    declared_names,
+    uses_families,
+)
 from cdyn.engine.spec.family_templates import (
+    BoundaryEcho,
     Family,
     Scope,
     Template,
     TemplateError,
+    box,
     integer,
     integer_range,
     names_in,
@@ -41,7 +48,12 @@ from cdyn.engine.spec.family_templates import (
     split_items,
 )
 from cdyn.engine.spec.model_sections import read_parameters
-from cdyn.engine.spec.reader import SpecReader, name_problem, unknown_key_message
+from cdyn.engine.spec.reader import (
+    VELOCITY_SUFFIX,
+    SpecReader,
+    name_problem,
+    unknown_key_message,
+)
 from cdyn.engine.spec.yaml_source import Node
 
 #: Most values one index range may take. A family this size already makes a model whose
@@ -50,12 +62,15 @@ MAX_FAMILY_SIZE = 10_000
 #: Most entries the expansion of one spec may produce (all families and entries together),
 #: so that a product of ranges (z[i, j] over 10,000 x 10,000) is refused before it is built.
 MAX_EXPANDED_ENTRIES = 100_000
-#: Sections whose entries may be templates (the others are read as written).
-SECTIONS = ("coordinates", "parameters", "definitions", "mass", "kinetic_energy",
-            "dissipation", "forces", "potential", "constraints", "invariants", "initial",
-            "equilibria")
-#: Sections whose keys declare families (``m[i]: ...``).
-DECLARING = {"parameters": "parameter", "definitions": "definition", "invariants": "invariant"}
+#: Most index combinations the entries' ``for`` clauses may visit, entries or not (twice
+#: the most entries: an empty innermost clause inside two of 10,000 values makes no entry
+#: after 10^8 visits).
+MAX_INDEX_VISITS = 200_000
+#: Most characters the expansion of one spec may write (all entries together; each is at
+#: most one expression of 10,000). The chain at N = 10,000 writes 0.9 million in about
+#: 2 s; ten thousand entries each a sum of a thousand terms would write 100 million,
+#: whose writing and reading take hours: refused as soon as the text passes this.
+MAX_EXPANDED_TEXT = 2_000_000
 _DECLARATION_RE = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_]*)\s*\[(.*)\]\s*$", re.DOTALL)
 _WORD_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -86,28 +101,9 @@ def expand_families(reader: SpecReader, overrides: dict[str, str]) -> None:
         At once, when the `indices`, `boundary` or a family declaration is refused (every
         other section depends on them).
     """
-    if not _uses_families(reader.root):
+    if not uses_families(reader.root):
         return
     _Expansion(reader, overrides).run()
-
-
-def _uses_families(root: Node) -> bool:
-    """Whether the spec has indices or boundary sections, or a range ``..`` in a section
-    that may hold templates (nothing else can make a template)."""
-    if "indices" in root.items or "boundary" in root.items:
-        return True
-    stack = [root.items[k] for k in SECTIONS if k in root.items]
-    while stack:
-        node = stack.pop()
-        if node.kind == "scalar" and ".." in node.text:
-            return True
-        if node.kind == "map":
-            if any(".." in k for k in node.items):
-                return True
-            stack.extend(node.items.values())
-        elif node.kind == "seq":
-            stack.extend(node.items)
-    return False
 
 
 def _scalar(text: str, line: int) -> Node:
@@ -130,9 +126,11 @@ class _Expansion:
         # early (family keys such as m[i] are not names yet: theirs are not problems).
         self.parameter_problems = [p for p in scratch.problems if "[" not in p.field]
         self.scope = Scope(parameters=values, max_range=MAX_FAMILY_SIZE,
-                           overridden=dict(overrides))
+                           overridden=dict(overrides), reserved=declared_names(reader.root))
         self.indices: dict[str, Index] = {}
         self.budget = MAX_EXPANDED_ENTRIES
+        self.visits = MAX_INDEX_VISITS
+        self.text_budget = MAX_EXPANDED_TEXT
         self._templates: dict[tuple, Template] = {}
         self.coordinates: Node | None = None
 
@@ -141,13 +139,16 @@ class _Expansion:
         reader, items = self.reader, dict(self.root.items)
         before = len(reader.problems)
         # Each stage needs the one before: stop at the first refusal, not at its echoes.
-        for stage in (self._read_indices, self._declare_families, self._read_boundary):
+        # The entries do not need every boundary entry: a refused one is left out, and a
+        # reference that would have reached it is not reported again (BoundaryEcho).
+        for stage in (self._read_indices, self._declare_families):
             result = stage()
             if len(reader.problems) > before:
                 reader.problems.extend(self.parameter_problems)
                 reader.raise_problems()
             if stage == self._declare_families:
                 self.coordinates = result
+        self._read_boundary()
         if self.coordinates is not None:
             items["coordinates"] = self.coordinates
         for key in DECLARING:
@@ -158,7 +159,9 @@ class _Expansion:
                 try:
                     items[key] = self._value(items[key], key, {}, set())
                 except TemplateError as exc:
-                    reader.fail(key, str(exc), items.pop(key))
+                    self._fail(key, exc, items.pop(key))
+        if "units" in items and items["units"].kind == "map":  # keys x[i]: one per member
+            items["units"] = self._map(items["units"], "units", values=False)
         if "mass" in items and items["mass"].kind == "seq":
             items["mass"] = self._mass(items["mass"])
         if "forces" in items:
@@ -194,14 +197,9 @@ class _Expansion:
         node = self.reader.section("indices")
         if node is None or not self.reader.expect_map(node, "indices", None):
             return
-        taken = {k for s in ("parameters", "definitions", "invariants")
-                 if (n := self.root.items.get(s)) is not None and n.kind == "map"
-                 for k in n.items}
         for name, child in node.items.items():
             path = f"indices.{name}"
-            problem = name_problem(name) or (
-                f"'{name}' is already a parameter, definition or invariant name"
-                if name in taken else None)
+            problem = name_problem(name) or self.scope.index_name_problem(name)
             if problem:
                 self.reader.fail(path, problem, child)
                 continue
@@ -319,7 +317,7 @@ class _Expansion:
                 self.reader.fail(f"coordinates[{k}]", "the families of one entry must have "
                                  "the same ranges (write them as separate entries)", entry)
                 continue
-            for values in _box(shape):
+            for values in box(shape):
                 for family in families:
                     self._spend(f"coordinates[{k}]", entry)
                     self._relabel(f"coordinates[{len(out)}]",
@@ -338,11 +336,20 @@ class _Expansion:
             self.reader.fail(path, str(exc), node)
             return None, []
         for name, _ in clauses:
-            problem = name_problem(name) or (f"'{name}' is a parameter's name"
-                                             if name in self.scope.parameters else None)
+            problem = name_problem(name) or self.scope.index_name_problem(name)
             if problem:
                 self.reader.fail(path, problem, node)
                 return None, []
+        return body, clauses
+
+    def _own_clauses(self, text: str) -> tuple[str, list]:
+        """:func:`split_clauses`, refusing an index named like a declared name."""
+        body, clauses = split_clauses(text)
+        for name, _ in clauses:
+            problem = self.scope.index_name_problem(name)
+            if problem:
+                raise TemplateError(f"the index {problem} (an index would replace it by "
+                                    "numbers): choose another index name")
         return body, clauses
 
     def _template(self, text: str, local: set[str]) -> Template:
@@ -368,6 +375,10 @@ class _Expansion:
         name, source = loops[k]
         values = source if isinstance(source, range) else self._range(source, bindings)
         for value in values:
+            self.visits -= 1
+            if self.visits < 0:
+                raise TemplateError(f"the families' for clauses visit more than "
+                                    f"{MAX_INDEX_VISITS} combinations of index values")
             bindings[name] = value
             yield from self._bindings(loops, k + 1, bindings)
         bindings.pop(name, None)
@@ -378,6 +389,21 @@ class _Expansion:
             self.reader.fail(path, f"the families expand into more than "
                              f"{MAX_EXPANDED_ENTRIES} entries", node)
             self.reader.raise_problems()
+
+    def _render(self, template: Template, bindings: dict, path: str, node: Node) -> str:
+        """``template`` rendered, its text charged to the spec's :data:`MAX_EXPANDED_TEXT`."""
+        text = template.render(bindings, self.scope)
+        self.text_budget -= len(text)
+        if self.text_budget < 0:
+            self.reader.fail(path, f"the families expand into more than "
+                             f"{MAX_EXPANDED_TEXT} characters", node)
+            self.reader.raise_problems()
+        return text
+
+    def _fail(self, path: str, exc: TemplateError, node: Node) -> None:
+        """Record an entry's refusal, unless it only echoes a refused boundary entry."""
+        if not isinstance(exc, BoundaryEcho):
+            self.reader.fail(path, str(exc), node)
 
     def _relabel(self, positional: str, label: str) -> None:
         if positional != label:
@@ -397,7 +423,7 @@ class _Expansion:
         if node.kind != "scalar" or node.is_null or not self._needs_rewrite(node.text, local):
             return node
         template = self._template(node.text, local)
-        return _scalar(template.render(bindings, self.scope), node.line)
+        return _scalar(self._render(template, bindings, path, node), node.line)
 
     def _list(self, node: Node, path: str) -> Node:
         """A list whose entries may be templates: each stands for one entry per value."""
@@ -410,7 +436,7 @@ class _Expansion:
                 continue
             label = f"{path}[{k}]"
             try:
-                body, clauses = split_clauses(entry.text)
+                body, clauses = self._own_clauses(entry.text)
                 local = {name for name, _ in clauses}
                 templates = [self._template(item, local) for item in split_items(body)]
                 loops = self._loops(templates, clauses)
@@ -419,11 +445,11 @@ class _Expansion:
                         label = f"{path}[{_binding_text(loops, bindings)}]"
                     for template in templates:
                         self._spend(label, entry)
-                        text = template.render(bindings, self.scope)
+                        text = self._render(template, bindings, label, entry)
                         self._relabel(f"{path}[{len(out)}]", label)
                         out.append(_scalar(text, entry.line))
             except TemplateError as exc:
-                self.reader.fail(label, str(exc), entry)
+                self._fail(label, exc, entry)
         return Node("seq", node.line, items=out)
 
     def _mass(self, node: Node) -> Node:
@@ -438,34 +464,37 @@ class _Expansion:
                 try:
                     entries.append(self._value(entry, f"mass[{i}][{j}]", {}, set()))
                 except TemplateError as exc:
-                    self.reader.fail(f"mass[{i}][{j}]", str(exc), entry)
+                    self._fail(f"mass[{i}][{j}]", exc, entry)
                     entries.append(entry)
             rows.append(Node("seq", row.line, items=entries))
         return Node("seq", node.line, items=rows)
 
-    def _map(self, node: Node, path: str) -> Node:
+    def _map(self, node: Node, path: str, values: bool = True) -> Node:
         """A mapping whose keys may name family members (``y[i]``, one key per value) and
-        whose values may be templates."""
+        whose values may be templates (``values``; else they are copied as written, as
+        the unit texts of `units`)."""
         items: dict[str, Node] = {}
         key_lines: dict[str, int] = {}
         for key, child in node.items.items():
             line = node.key_lines.get(key, child.line)
             if not self._needs_rewrite(key, set()):
                 try:
-                    items[key] = self._value(child, f"{path}.{key}", {}, set())
+                    items[key] = self._value(child, f"{path}.{key}", {}, set()) \
+                        if values else child
                 except TemplateError as exc:
-                    self.reader.fail(f"{path}.{key}", str(exc), child)
+                    self._fail(f"{path}.{key}", exc, child)
                     continue
                 key_lines[key] = line
                 continue
             label = f"{path}.{key}"
             try:
-                body, clauses = split_clauses(key)
+                body, clauses = self._own_clauses(key)
                 local = {name for name, _ in clauses}
                 template = self._template(body, local)
                 if not template.is_one_member():
                     raise TemplateError(f"a key is one family member such as x[i], got '{key}'")
-                family = template.pieces[0][2].family.name
+                member = template.pieces[0][2]
+                family = member.family.name + (VELOCITY_SUFFIX if member.velocity else "")
                 loops = self._loops([template], clauses)
                 for bindings in self._bindings(loops):
                     label = f"{path}.{family}[{_binding_text(loops, bindings)}]"
@@ -477,21 +506,11 @@ class _Expansion:
                     if name in items:
                         raise TemplateError(f"'{name}' is given twice (first on line "
                                             f"{key_lines[name]})")
-                    items[name] = self._value(child, label, bindings, local)
+                    items[name] = self._value(child, label, bindings, local) \
+                        if values else child
                     key_lines[name] = line
                     self._relabel(f"{path}.{name}", label)
             except TemplateError as exc:
-                self.reader.fail(label, str(exc), child)
+                self._fail(label, exc, child)
         return Node("map", node.line, items=items, key_lines=key_lines)
-
-
-def _box(ranges: tuple[tuple[int, int], ...]):
-    """Every subscript tuple of a box, the first subscript slowest."""
-    if not ranges:
-        yield ()
-        return
-    (lo, hi), rest = ranges[0], ranges[1:]
-    for v in range(lo, hi + 1):
-        for tail in _box(rest):
-            yield (v, *tail)
 

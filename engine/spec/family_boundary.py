@@ -59,6 +59,14 @@ def read_boundary(reader: SpecReader, scope: Scope, indices: set[str],
         path = f"boundary.{key}"
         match = _DECLARATION_RE.match(key)
         family = scope.families.get(match.group(1)) if match else None
+        base = match.group(1)[:-len(VELOCITY_SUFFIX)] if match and match.group(
+            1).endswith(VELOCITY_SUFFIX) else None
+        if family is None and base in scope.families:
+            scope.refused_boundary.add(base)
+            reader.fail(path, f"the velocity of a boundary value follows from the value of "
+                        f"{base}[{match.group(2)}] (its time derivative): give only "
+                        f"{base}[{match.group(2)}]", child)
+            continue
         if family is None:
             reader.fail(path, "keys are family members such as x[0] or z[0, j] "
                         "(of a family declared with [i])", child)
@@ -79,6 +87,12 @@ def read_boundary(reader: SpecReader, scope: Scope, indices: set[str],
                 raise TemplateError(f"{key} is inside the range of {family.name} "
                                     f"({family.describe_range()}): boundary values are "
                                     "for subscripts outside it")
+            clash = scope.reserved.get(family.member(tuple(fixed))) \
+                if None not in fixed and min(fixed) >= 0 else None
+            if clash:
+                raise TemplateError(f"'{family.member(tuple(fixed))}' is a {clash}, and "
+                                    f"{key.strip()} would be another value under the same "
+                                    "name: rename one of them")
             if child.kind != "scalar" or child.is_null:
                 raise TemplateError(f"must be an expression, got {child.describe()}")
             bound = indices | {w for w in wild if w}
@@ -86,6 +100,7 @@ def read_boundary(reader: SpecReader, scope: Scope, indices: set[str],
             if declared is not None:
                 _check_names(child.text, bound, declared, scope)
         except TemplateError as exc:
+            scope.refused_boundary.add(family.name)
             reader.fail(path, str(exc), child)
             continue
         scope.boundary.setdefault(family.name, []).append(

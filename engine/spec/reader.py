@@ -35,6 +35,9 @@ _NUMBER_RE = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 _RESERVED = {"t", *CONSTANTS, *FUNCTIONS}
 #: YAML 1.1 float spellings of not-a-number and infinity (signs stripped, lower case).
 _NON_FINITE = (".nan", ".inf")
+#: How infinities and NaN are written as words (``inf``, ``Infinity``, ``nan``): read as
+#: names by the expression parser, so "undeclared name 'inf'" says that values are finite.
+NON_FINITE_WORDS = ("inf", "infinity", "nan")
 
 
 class SpecReader:
@@ -80,6 +83,10 @@ class SpecReader:
         self.causes: list[Problem] = []
         self.labels: dict[str, str] = {}
         self.index_parameters: set[str] = set()
+        #: The did-you-mean found for each undeclared name: one search per name (a
+        #: search among the 20,000 names of a large family takes a tenth of a second,
+        #: and one mistake in a template repeats in every expanded entry).
+        self._hints: dict[str, str] = {}
 
     # --- problems ---------------------------------------------------------------------
     def fail(self, field_name: str, message: str, node: Node | None = None) -> None:
@@ -208,7 +215,10 @@ class SpecReader:
         try:
             return parse_expression(node.text, _Uses(names, self.used))
         except ExpressionError as exc:
-            self.fail(field_name, _with_suggestion(str(exc), names), node)
+            message = str(exc)
+            if message not in self._hints:
+                self._hints[message] = with_suggestion(message, names)
+            self.fail(field_name, self._hints[message], node)
             return None
 
     def _exact_number(self, node: Node, field_name: str) -> sp.Expr | None:
@@ -300,11 +310,13 @@ class _Uses(Mapping):
 SUGGESTION_CUTOFF = 0.6
 
 
-def _with_suggestion(message: str, names: Mapping[str, sp.Basic]) -> str:
+def with_suggestion(message: str, names: Mapping[str, sp.Basic]) -> str:
     """An "undeclared name 'yy'" message with the closest declared name, if one is close."""
     found = re.fullmatch(r"undeclared name '([^']*)'", message)
     if not found:
         return message
+    if found.group(1).lower() in NON_FINITE_WORDS:
+        return f"{message}: values must be finite (there is no inf or nan)"
     hint = difflib.get_close_matches(found.group(1), [*names, *CONSTANTS], n=1,
                                      cutoff=SUGGESTION_CUTOFF)
     return f"{message}; did you mean '{hint[0]}'?" if hint else message
