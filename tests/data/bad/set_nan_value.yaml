@@ -1,7 +1,8 @@
 # case: set_nan_value
+# (was "undeclared name 'nan'": a --set value must be a finite number, and says so)
 # expect-field: --set k
 # expect-line: none
-# expect-message: undeclared name 'nan'
+# expect-message: must be finite, got 'nan'
 # commands: all
 # args: --set k=nan
 #
