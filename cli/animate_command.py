@@ -42,6 +42,12 @@ def register(app: typer.Typer, handle_errors: Callable) -> None:
         size: Annotated[str, typer.Option(
             "--size", help="Frame size WIDTHxHEIGHT in pixels, e.g. 1280x720.")]
         = "720x720",
+        mode: Annotated[int | None, typer.Option(
+            "--mode", help="RESULT is a `cdyn modes` file: animate its mode K (0 = the "
+            "lowest frequency), linearised.")] = None,
+        equilibrium: Annotated[int, typer.Option(
+            "--equilibrium", help="With --mode: the equilibrium point of the modes file.")]
+        = 0,
     ) -> None:
         """Animate the mechanism of a run result (never integrates)."""
         with handle_errors():
@@ -49,5 +55,5 @@ def register(app: typer.Typer, handle_errors: Callable) -> None:
 
             caption = write_animation(result, output, points=points, joints=joints,
                                       pivot=pivot, trace=trace, speed=speed, fps=fps,
-                                      size=size)
+                                      size=size, mode=mode, equilibrium=equilibrium)
             typer.echo(f"{output}: {caption}")

@@ -58,6 +58,9 @@ class Mode:
     shape: np.ndarray  # (n,) real
     phase: np.ndarray | None  # (n,) rad, complex modes only
     tangency: float  # max |[phi_q; psi_q_dot] v| (0 on the tangent space)
+    #: (n,) the imaginary parts beside ``shape`` (complex modes; zeros for real ones):
+    #: shape + i shape_imag is the normalised eigenvector's q part
+    shape_imag: np.ndarray | None = None
 
     @property
     def kind(self) -> str:
@@ -87,6 +90,9 @@ class Mode:
                "tangency": self.tangency}
         if self.phase is not None:
             out["phase"] = {name: float(v) for name, v in zip(names, self.phase, strict=True)}
+        if self.shape_imag is not None:
+            out["shape_imag"] = {name: float(v) for name, v in
+                                 zip(names, self.shape_imag, strict=True)}
         return out
 
 
@@ -144,22 +150,25 @@ def _group(roots: list[complex]) -> list[tuple[complex, int]]:
     return [(complex(np.mean(g)), len(g)) for g in groups]
 
 
-def _normalise(v: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    """(shape, phase): largest component ±1 (made real), first nonzero component
-    positive; the phases (rad) relative to the largest for a complex vector."""
+def _normalise(v: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """(shape, phase, imaginary parts): largest component ±1 (made real), first nonzero
+    component positive; the phases (rad) relative to the largest and the imaginary parts
+    for a complex vector (None for a real one)."""
     k = int(np.argmax(np.abs(v)))
     w = v / v[k]  # largest component 1, real
-    phase = None
-    if np.iscomplexobj(w) and np.max(np.abs(w.imag)) > SHAPE_ZERO:
-        phase = np.where(np.abs(w) > SHAPE_ZERO, np.angle(w), 0.0)
+    complex_mode = np.iscomplexobj(w) and np.max(np.abs(w.imag)) > SHAPE_ZERO
     shape = np.real(w).astype(float)
     shape[np.abs(shape) < SHAPE_ZERO] = 0.0
     first = np.flatnonzero(shape)
     if len(first) and shape[first[0]] < 0:
+        w = -w
         shape = -shape + 0.0  # never -0.0
-        if phase is not None:
-            phase = np.angle(np.exp(1j * (phase + np.pi)))
-    return shape, phase
+    if not complex_mode:
+        return shape, None, None
+    imag = np.imag(w).astype(float)
+    imag[np.abs(imag) < SHAPE_ZERO] = 0.0
+    phase = np.where(np.abs(w) > SHAPE_ZERO, np.angle(w), 0.0)
+    return shape, phase, imag + 0.0
 
 
 class ModeAnalysis:
@@ -210,11 +219,11 @@ class ModeAnalysis:
             for v in null:
                 if root.imag == 0:
                     v = np.real(v * np.exp(-1j * np.angle(v[np.argmax(np.abs(v))])))
-                shape, phase = _normalise(v)
+                shape, phase, imag = _normalise(v)
                 tangency = float(np.max(np.abs(A0 @ v)) / np.max(np.abs(v))) \
                     if A0.shape[0] else 0.0
                 modes.append(Mode(root, 1 if len(null) > 1 else mult, shape, phase,
-                                  tangency))
+                                  tangency, imag))
         modes.sort(key=lambda m: (m.frequency, m.eigenvalue.real))
         return ModeSet(dict(point), modes, zeros, self._zero_directions(Jq_f, A0, tangent))
 

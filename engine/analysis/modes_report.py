@@ -174,13 +174,17 @@ def write(doc: dict, path: Path, spec) -> None:
     """Write the document: JSON (.json) or HDF5 (.h5, .hdf5: per equilibrium a group
     ``equilibria/K`` with datasets ``q`` (n,), ``eigenvalues`` (2n, 2), ``eigenvalue``
     (modes, 2), ``frequency``, ``damped_frequency``, ``damping_ratio`` (modes,; NaN for a
-    real root), ``shape`` (modes, n), ``phase`` (modes, n; 0 for real modes), and the
-    whole document as the root attribute ``document``)."""
+    real root), ``shape`` (modes, n), ``phase`` and ``shape_imag`` (modes, n; 0 for real
+    modes), and the whole document as the root attribute ``document``)."""
     names = doc["coordinates"]
 
     def fill(f):
         set_attrs(f, {"format": FORMAT, "format_version": FORMAT_VERSION,
                       "spec_name": spec.name, "spec_text": spec.text,
+                      "spec_source": spec.source,
+                      "parameters": json.dumps({k: float(v) for k, v in
+                                                spec.parameter_values.items()},
+                                               sort_keys=True),
                       "document": json.dumps(doc), "notes": "; ".join(doc["notes"])})
         write_string_dataset(f, "coordinates", names)
         for k, e in enumerate(doc["equilibria"]):
@@ -202,6 +206,9 @@ def write(doc: dict, path: Path, spec) -> None:
             ).reshape(-1, len(names)))
             write_dataset(f, f"{base}/phase", np.array(
                 [[m.get("phase", {}).get(n, 0.0) for n in names] for m in modes],
+                dtype=float).reshape(-1, len(names)))
+            write_dataset(f, f"{base}/shape_imag", np.array(
+                [[m.get("shape_imag", {}).get(n, 0.0) for n in names] for m in modes],
                 dtype=float).reshape(-1, len(names)))
 
     write_document(path, doc, fill)

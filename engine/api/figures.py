@@ -66,7 +66,8 @@ def plot(name: str, inputs: Sequence[str | os.PathLike], output: str | os.PathLi
 
 def animate(result: str | os.PathLike, output: str | os.PathLike, *, points: str = "",
             joints: str = "", pivot: str = "", trace: str = "", speed: float = 1.0,
-            fps: float = 25.0, size: str | tuple[int, int] | None = None) -> str:
+            fps: float = 25.0, size: str | tuple[int, int] | None = None,
+            mode: int | None = None, equilibrium: int = 0) -> str:
     """Animate the mechanism of a run result (``cdyn animate``).
 
     Parameters
@@ -94,6 +95,9 @@ def animate(result: str | os.PathLike, output: str | os.PathLike, *, points: str
     size : str or (int, int), optional
         Frame size in pixels, ``"WIDTHxHEIGHT"`` or ``(width, height)``; default
         720x720.
+    mode : int, optional
+        ``result`` is a ``cdyn modes`` file: animate the linearised motion of its mode
+        ``mode`` (``--mode``) at equilibrium ``equilibrium`` (``--equilibrium``).
 
     Returns
     -------
@@ -105,4 +109,4 @@ def animate(result: str | os.PathLike, output: str | os.PathLike, *, points: str
 
     return write_animation(Path(result), Path(output), points=points, joints=joints,
                            pivot=pivot, trace=trace, playback=Playback(fps=fps, speed=speed),
-                           size=size)
+                           size=size, mode=mode, equilibrium=equilibrium)

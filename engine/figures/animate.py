@@ -26,6 +26,7 @@ import numpy as np
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures import mechanism
 from cdyn.engine.figures._common import load_run, new_figure
+from cdyn.engine.figures.mode_motion import is_modes_file, mode_run
 from cdyn.engine.figures.movie_files import FORMATS, NO_FFMPEG, MovieFile, ffmpeg_program
 from cdyn.engine.figures.run_panels import with_unit
 from cdyn.engine.io.output_guard import refuse_input_as_output
@@ -137,11 +138,13 @@ def resample(t: np.ndarray, xy: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
             pivot: str = "", trace: str = "", playback: Playback = Playback(),
-            size: str | tuple[int, int] | None = None) -> str:
+            size: str | tuple[int, int] | None = None, mode: int | None = None,
+            equilibrium: int = 0) -> str:
     """Write the animation of ``result`` to ``output`` (.gif or .mp4); return a caption.
 
     ``size`` is the frame size in pixels (:func:`parse_size`; default
-    :data:`DEFAULT_SIZE`).
+    :data:`DEFAULT_SIZE`). With ``mode``, ``result`` is a ``cdyn modes`` file and its mode
+    ``mode`` at equilibrium ``equilibrium`` is played (:mod:`.mode_motion`).
 
     Raises
     ------
@@ -160,7 +163,13 @@ def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
         raise UsageError(f"{COMMAND}: --speed: expected a positive number, got "
                          f"{playback.speed:g}")
     frame = parse_size(size)
-    run = load_run(Path(result), COMMAND, command=COMMAND)
+    if mode is not None:
+        run = mode_run(Path(result), mode, equilibrium, COMMAND)
+    elif is_modes_file(Path(result)):
+        raise UsageError(f"{COMMAND}: {result} is a `cdyn modes` file: give --mode K (0 = "
+                         "the lowest frequency)")
+    else:
+        run = load_run(Path(result), COMMAND, command=COMMAND)
     _check_times(Path(result), np.asarray(run.t, dtype=float))
     draw = _drawing(run, points, joints, pivot, trace)
     xy = mechanism.positions(draw, run.names, run.q, run.parameters)
