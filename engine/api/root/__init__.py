@@ -34,6 +34,7 @@ _EXPORTS = {
     "SpecWarning": "cdyn.engine.api.loading",
     "run": "cdyn.engine.api.running",
     "Result": "cdyn.engine.api.result",
+    "Events": "cdyn.engine.api.result",
     "open_result": "cdyn.engine.api.result",
     "equilibria": "cdyn.engine.api.equilibria",
     "Equilibria": "cdyn.engine.api.equilibria",
@@ -61,9 +62,10 @@ _EXPORTS = {
 
 __all__ = [
     "load", "check", "equations", "run", "equilibria", "modes", "Modes", "sweep", "batch",
-    "workprecision", "plot", "plots", "animate", "cache_info", "clear_cache", "open_result", "Spec",
-    "Result", "Equilibria", "EquilibriumSet", "SweepResult", "WorkPrecision", "SpecWarning",
-    "CdynError", "SpecError", "UsageError", "OptionError", "NumericalError", "__version__",
+    "workprecision", "plot", "plots", "animate", "cache_info", "clear_cache", "open_result",
+    "Spec", "Result", "Events", "Equilibria", "EquilibriumSet", "SweepResult", "WorkPrecision",
+    "SpecWarning", "CdynError", "SpecError", "UsageError", "OptionError", "NumericalError",
+    "__version__",
 ]
 
 if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ below
@@ -73,7 +75,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ b
     from cdyn.engine.api.figures import animate, plot, plots
     from cdyn.engine.api.loading import SpecWarning, check, equations, load
     from cdyn.engine.api.modes import Modes, modes
-    from cdyn.engine.api.result import Result, open_result
+    from cdyn.engine.api.result import Events, Result, open_result
     from cdyn.engine.api.running import run
     from cdyn.engine.api.sweeping import SweepResult, batch, sweep
     from cdyn.engine.api.workprecision import WorkPrecision, workprecision
