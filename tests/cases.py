@@ -48,3 +48,21 @@ constraints: {holonomic: ["x**2 + y**2 - 1"]}
 initial: {q: {x: 1, y: 0}, q_dot: {x: 0, y: 0}}
 simulate: {t_end: 6, rtol: 1e-11, atol: 1e-12}
 """
+
+#: A planar double pendulum in Cartesian coordinates (unit masses and rods, two holonomic
+#: constraints), hanging straight down: its modes there are omega^2 = g (2 -+ sqrt2), with
+#: x1 / x2 = 1 / (1 + sqrt2) in the slow one (tests/analysis/test_modes.py derives them).
+DOUBLE_PENDULUM_CARTESIAN = """
+cdyn: 1
+name: double_pendulum
+coordinates: [x1, y1, x2, y2]
+parameters: {g: 9.81}
+potential: g*y1 + g*y2
+constraints:
+  holonomic: ["x1**2 + y1**2 - 1", "(x2 - x1)**2 + (y2 - y1)**2 - 1"]
+initial: {q: {x1: 0, y1: -1, x2: 0, y2: -2}, q_dot: {x1: 0, y1: 0, x2: 0, y2: 0}}
+equilibria: {bounds: {x1: [-3, 3], y1: [-3, 3], x2: [-3, 3], y2: [-3, 3]}}
+draw:
+  points: {O: [0, 0], A: [x1, y1], B: [x2, y2]}
+  joints: [[O, A], [A, B]]
+"""

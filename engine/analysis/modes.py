@@ -122,11 +122,11 @@ class ModeSet:
                     for kind, v in self.zero_directions]}}
 
 
-def _numeric(matrix: sp.Matrix, point: dict) -> np.ndarray:
-    """A sympy matrix at a point, as float64."""
-    value = matrix.xreplace(point)
-    return np.array(sp.N(value, ROOT_DIGITS).tolist(), dtype=complex).real.astype(float) \
-        if value.shape[0] else np.zeros(value.shape)
+def _numeric(matrix: sp.Matrix) -> np.ndarray:
+    """A numeric sympy matrix as float64."""
+    if not matrix.shape[0]:
+        return np.zeros(matrix.shape)
+    return np.array(sp.N(matrix, ROOT_DIGITS).tolist(), dtype=complex).real.astype(float)
 
 
 def _clean(root: complex) -> complex:
@@ -208,8 +208,8 @@ class ModeAnalysis:
         roots = [_clean(r) for r in numeric_roots(coeffs, fast=False)]
         nonzero = [r for r in roots if abs(r) > ZERO_ROOT_TOL * (1 + abs(r))]
         zeros += len(roots) - len(nonzero)
-        Jq_f, Jv_f = _numeric(Jq, {}), _numeric(Jv, {})
-        A0 = _numeric(self.A0.xreplace(values), {})
+        Jq_f, Jv_f = _numeric(Jq), _numeric(Jv)
+        A0 = _numeric(self.A0.xreplace(values))
         modes = []
         for root, mult in _group([r for r in nonzero if r.imag >= 0]):
             pencil = root**2 * np.eye(a.n) - root * Jv_f - Jq_f

@@ -98,8 +98,9 @@ def _main_script() -> Path | None:
     return Path(path) if path else None
 
 
-def _message(script: Path, line: int) -> str:
-    return (f"{script}:{line}: cdyn.sweep starts worker processes, and each of them imports "
+def _message(script: Path, line: int | None) -> str:
+    where = f"{script}:{line}" if line is not None else str(script)
+    return (f"{where}: cdyn.sweep starts worker processes, and each of them imports "
             f"{script.name} again, which would run this sweep again: put it under\n"
             f"    if __name__ == \"__main__\":\n"
             f"(see docs/tutorial.md, 'A sweep from a script')")
@@ -134,4 +135,4 @@ def refuse_in_reimport() -> None:
     if multiprocessing.parent_process() is not None and \
             getattr(main, "__name__", "") == "__mp_main__":
         script = _main_script() or Path("the main script")
-        raise UsageError(_message(script, 0).replace(":0:", ":", 1))
+        raise UsageError(_message(script, None))

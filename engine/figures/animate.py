@@ -165,11 +165,14 @@ def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
     frame = parse_size(size)
     if mode is not None:
         run = mode_run(Path(result), mode, equilibrium, COMMAND)
-    elif is_modes_file(Path(result)):
-        raise UsageError(f"{COMMAND}: {result} is a `cdyn modes` file: give --mode K (0 = "
-                         "the lowest frequency)")
     else:
-        run = load_run(Path(result), COMMAND, command=COMMAND)
+        try:
+            run = load_run(Path(result), COMMAND, command=COMMAND)
+        except UsageError:
+            if is_modes_file(Path(result)):  # looked at only when it is no run result
+                raise UsageError(f"{COMMAND}: {result} is a `cdyn modes` file: give --mode "
+                                 "K (0 = the lowest frequency)") from None
+            raise
     _check_times(Path(result), np.asarray(run.t, dtype=float))
     draw = _drawing(run, points, joints, pivot, trace)
     xy = mechanism.positions(draw, run.names, run.q, run.parameters)

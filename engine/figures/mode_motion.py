@@ -20,7 +20,7 @@ import numpy as np
 
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures._common import Run, _attr_text
-from cdyn.engine.io.hdf5 import open_result
+from cdyn.engine.io.hdf5 import open_result, root_format
 
 #: Periods of an oscillatory mode shown.
 PERIODS = 3.0
@@ -34,8 +34,6 @@ SAMPLES = 600
 
 def is_modes_file(path: Path) -> bool:
     """Whether ``path`` is a ``cdyn modes`` HDF5 file."""
-    from cdyn.engine.io.hdf5 import root_format
-
     return root_format(Path(path)) == "cdyn.modes"
 
 

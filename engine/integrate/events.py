@@ -171,11 +171,12 @@ def event_functions(spec, parameter_names: tuple[str, ...], p: np.ndarray
     if not spec.events:
         return None
     import scipy.optimize  # noqa: F401  (brentq's import now: setup time, not stepping)
-    import sympy as sp  # a run with events derives its model: sympy is loaded already
+
+    from cdyn.engine.numeric.lambdified import compile_numpy
 
     params = [spec.parameters[k] for k in parameter_names]
-    fn = sp.lambdify((spec.t, list(spec.q), list(spec.q_dot), params),
-                     [e.when for e in spec.events], modules="numpy")
+    fn = compile_numpy((spec.t, list(spec.q), list(spec.q_dot), params),
+                       [e.when for e in spec.events])
     p = np.array(p, dtype=float)
 
     def values(t, q, q_dot):

@@ -61,6 +61,7 @@ def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
             inv[i] = model.invariants(t[i], q[i], q_dot[i], p)
     data = {"t": t, "q": q, "q_dot": q_dot, "holonomic": phi, "holonomic_rate": vel[:, :h],
             "nonholonomic": vel[:, h:], "invariants": inv}
+    e0 = None  # E at the start of the integration, with the energy balance
     if model.has_energy:
         energy = np.asarray(model.energy_samples(t, q, q_dot, p), dtype=float).reshape(N)
         work = np.asarray(traj.work, dtype=float).reshape(-1)
@@ -95,7 +96,7 @@ def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
         scales = RelativeScales(n, len(model.invariant_names), N)
     if N:
         update_scales(scales, model, p, t, q, q_dot, data, residuals,
-                      scales.rows(offset, N))
+                      scales.rows(offset, N), e0)
     if own_scales and N:
         metrics.update(relative_metrics(
             scales, model.invariant_names, np.max(np.abs(inv - inv[0]), axis=0),
@@ -113,15 +114,15 @@ def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
 
 
 def update_scales(scales: RelativeScales, model: NumericModel, p, t, q, q_dot, data: dict,
-                  residuals, rows: np.ndarray) -> None:
+                  residuals, rows: np.ndarray, energy0: float | None) -> None:
     """Add a block of samples to the relative metrics' scales: T = q_dot^T M q_dot / 2
-    beside E and W at ``rows``, and the invariants' gradients there."""
+    beside E and W at ``rows`` (``energy0``: E at the start, which the balance is
+    relative to), and the invariants' gradients there."""
     if "energy" in data:
         kinetic = np.array([0.5 * q_dot[i] @ model.mass_matrix(t[i], q[i], p) @ q_dot[i]
                             for i in rows])
-        e0 = scales.energy0 if scales.energy0 is not None else \
-            float(data["energy"][0] - data["energy_balance"][0] - data["work"][0])
-        scales.update_energy(kinetic, data["energy"][rows], data["work"][rows], e0)
+        scales.update_energy(kinetic, data["energy"][rows], data["work"][rows],
+                             float(energy0))
     if model.invariant_names:
         if residuals is not None:
             def invariants(ts, qs, q_dots):

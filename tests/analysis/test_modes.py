@@ -24,6 +24,7 @@ import pytest
 from cdyn.engine.analysis.modes_report import format_table, modes_document
 from cdyn.engine.errors import UsageError
 from cdyn.engine.spec.document import load_spec_text
+from tests.cases import DOUBLE_PENDULUM_CARTESIAN
 
 TWO_MASSES = """
 cdyn: 1
@@ -35,17 +36,6 @@ forces: [-k*x1 + k*(x2 - x1) - c*x1_dot, -k*(x2 - x1) - c*x2_dot]
 initial: {q: {x1: 0.1, x2: 0}, q_dot: {x1: 0, x2: 0}}
 """
 
-DOUBLE_PENDULUM = """
-cdyn: 1
-name: double_pendulum
-coordinates: [x1, y1, x2, y2]
-parameters: {g: 9.81}
-potential: g*y1 + g*y2
-constraints:
-  holonomic: ["x1**2 + y1**2 - 1", "(x2 - x1)**2 + (y2 - y1)**2 - 1"]
-initial: {q: {x1: 0, y1: -1, x2: 0, y2: -2}, q_dot: {x1: 0, y1: 0, x2: 0, y2: 0}}
-equilibria: {bounds: {x1: [-3, 3], y1: [-3, 3], x2: [-3, 3], y2: [-3, 3]}}
-"""
 
 HOOP = """
 cdyn: 1
@@ -99,7 +89,7 @@ def test_damped_two_mass_chain_frequencies_damping_ratios_and_shapes():
 
 def test_double_pendulum_modes_lie_on_the_constraints_tangent_space():
     g = 9.81
-    doc = _doc(DOUBLE_PENDULUM)
+    doc = _doc(DOUBLE_PENDULUM_CARTESIAN)
     down = _at(doc, x1=0, y1=-1, x2=0, y2=-2)
     slow, fast = down["modes"]
     assert slow["frequency"] == pytest.approx(math.sqrt(g * (2 - math.sqrt(2))), rel=REL)

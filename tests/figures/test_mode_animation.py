@@ -16,27 +16,14 @@ import pytest
 from PIL import Image
 
 from cdyn.engine.figures.mode_motion import AMPLITUDE, PERIODS, mode_run
+from tests.cases import DOUBLE_PENDULUM_CARTESIAN
 from tests.helpers import cli_code_out, cli_ok, write_spec
-
-SPEC = """
-cdyn: 1
-name: double_pendulum
-coordinates: [x1, y1, x2, y2]
-parameters: {g: 9.81}
-potential: g*y1 + g*y2
-constraints:
-  holonomic: ["x1**2 + y1**2 - 1", "(x2 - x1)**2 + (y2 - y1)**2 - 1"]
-initial: {q: {x1: 0, y1: -1, x2: 0, y2: -2}, q_dot: {x1: 0, y1: 0, x2: 0, y2: 0}}
-draw:
-  points: {O: [0, 0], A: [x1, y1], B: [x2, y2]}
-  joints: [[O, A], [A, B]]
-"""
 
 
 @pytest.fixture(scope="module")
 def modes_file(tmp_path_factory):
     folder = tmp_path_factory.mktemp("modes")
-    spec = write_spec(folder, SPEC, "dp.yaml")
+    spec = write_spec(folder, DOUBLE_PENDULUM_CARTESIAN, "dp.yaml")
     out = folder / "dp_modes.h5"
     cli_ok("modes", spec, "--at", "x1=0,y1=-1,x2=0,y2=-2", "-o", out)
     return out

@@ -47,9 +47,10 @@ def test_energy_balance_of_a_release_at_zero_energy_is_small(tmp_path, backend):
     rel = r.metrics["max_rel_energy_balance"]
     assert rel < 1e-8
     # T and V are taken at ~64 samples: the scale can only be smaller than over all
-    # samples, so the figure at least the exact ratio and not much more
+    # samples, so the figure is at least the exact ratio (to rounding: T is computed
+    # another way here) and not much more
     exact = np.abs(B).max() / scale_all
-    assert exact <= rel <= 1.5 * exact
+    assert exact * (1 - 1e-9) <= rel <= 1.5 * exact
 
 
 def test_drift_of_an_invariant_that_starts_at_zero_is_relative_to_its_gradient_scale(
