@@ -1,0 +1,188 @@
+"""The equilibrium equations of a spec as a numeric function of (q, lam, p), for
+continuation in one parameter p.
+
+At rest (q_dot = 0) Eq. (5) gives q_ddot = 0 exactly when the impressed force is balanced
+by an ideal constraint force, Q(q, 0) + A(q)^T lam = 0 with A = [phi_q; psi_q_dot] (at
+q_dot = 0 the right-hand side b of A q_ddot = b vanishes for an autonomous system, and
+M^(1/2) (A M^(-1/2))^+ projects Q onto the range of A^T). With phi(q) = 0 and, where
+psi(q, 0) does not vanish identically, psi(q, 0) = 0 (the conditions the equilibria search
+adds), the bordered system
+
+    F(q, lam, p) = [Q(q, 0, p) + phi_q^T lam_h + psi_q_dot^T lam_u ; phi(q, p) ; psi(q, 0, p)]
+
+has a regular Jacobian dF/d(q, lam) at a regular equilibrium. The singular full-state
+Jacobian on phi = 0 is never formed. F and dF/d(q, lam, p) are derived once with sympy and
+lambdified (:func:`cdyn.engine.numeric.lambdified.compile_numpy`).
+
+The linearisation on the constraint manifold is the one of ``cdyn modes`` and the Main
+Result (J_q, J_v: the Jacobians of q_ddot at q_dot = 0), lambdified with p free; on the
+tangent basis T of phi_q (orthonormal, n x (n - h)) the characteristic polynomial is
+lam^(2h) det(lam^2 I - lam T^T J_v T - T^T J_q T), since phi_q J_q = phi_q J_v = 0 (Eq. 5
+keeps phi_ddot = b, which vanishes with its derivatives at rest).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import sympy as sp
+
+from cdyn.engine.errors import UsageError
+from cdyn.engine.model.system import ConstrainedSystem, jacobian
+from cdyn.engine.numeric.lambdified import compile_numpy
+
+#: A singular value of phi_q below this (relative to its largest, at least 1) is rank loss.
+RANK_TOL = 1e-10
+
+
+class ContinuationModel:
+    """F, its Jacobian and the linearisation of a spec, as functions of (q, lam) and p.
+
+    Parameters
+    ----------
+    spec : Spec
+    parameter : str
+        The name of the continuation parameter (a spec parameter, not structural).
+
+    Attributes
+    ----------
+    n, h, u : int
+        Coordinates, holonomic and nonholonomic constraints.
+    N : int
+        Unknowns besides p: n + h + u (q, then the multipliers).
+    E : int
+        Equations: n + h + the psi(q, 0) rows that do not vanish identically.
+    names : tuple of str
+        Coordinate names.
+    """
+
+    def __init__(self, spec, parameter: str):
+        if parameter not in spec.parameters:
+            raise UsageError(f"--param: '{parameter}' is not a parameter of the spec "
+                             f"(parameters: {', '.join(spec.parameters) or 'none'})")
+        self.spec = spec
+        system = ConstrainedSystem(spec)
+        if parameter in system.structural:
+            raise UsageError(f"--param: '{parameter}' is structural (an exponent or a "
+                             "family size): each value is its own model, not a "
+                             "continuation parameter")
+        if not system.is_autonomous:
+            raise UsageError("continue: the system depends on t explicitly; equilibria "
+                             "need an autonomous system")
+        self.system = system
+        self.parameter = parameter
+        p = spec.parameters[parameter]
+        self.p_symbol = p
+        subs = {k: v for k, v in spec.parameter_substitution().items() if k != p}
+        q, q_dot = tuple(system.q), tuple(system.q_dot)
+        zero_v = {v: 0 for v in q_dot}
+        self.n, self.h, self.u = system.n, system.h, system.u
+        self.names = tuple(str(s) for s in q)
+        lam = sp.symbols(f"cdyn_lam0:{system.h + system.u}") if system.m else ()
+        Q0 = system.Q.xreplace(zero_v).xreplace(subs)
+        phi = system.phi.xreplace(subs)
+        phi_q = jacobian(phi, q) if system.h else sp.zeros(0, system.n)
+        psi_qd = (jacobian(system.psi, q_dot).xreplace(zero_v).xreplace(subs)
+                  if system.u else sp.zeros(0, system.n))
+        A0 = sp.Matrix.vstack(phi_q, psi_qd) if system.m else sp.zeros(0, system.n)
+        balance = Q0 + (A0.T * sp.Matrix(lam) if system.m else sp.zeros(system.n, 1))
+        psi0 = [sp.simplify(e.xreplace(zero_v).xreplace(subs)) for e in system.psi]
+        rows = list(balance) + list(phi) + [e for e in psi0 if e != 0]
+        self.N = system.n + system.m
+        self.E = len(rows)
+        y = q + tuple(lam) + (p,)
+        F = sp.Matrix(rows)
+        self._F = compile_numpy(y, list(F))
+        self._J = compile_numpy(y, F.jacobian(y).tolist())
+        self._A0 = compile_numpy(q + (p,), A0.tolist()) if system.m else None
+        # The linearisation (the one of cdyn modes and the Main Result), p kept free.
+        acc = sp.Matrix([e.xreplace(subs) for e in system.acceleration])
+        acc0 = acc.xreplace(zero_v)
+        self._Jq = compile_numpy(q + (p,), jacobian(acc0, q).tolist())
+        self._Jv = compile_numpy(q + (p,), jacobian(acc, q_dot).xreplace(zero_v).tolist())
+        # The symmetric part of -dQ/dq_dot at rest: zero for an undamped system (flutter),
+        # nonzero for a damped one (Hopf).
+        dQ = -jacobian(system.Q, q_dot).xreplace(zero_v).xreplace(subs)
+        self._D = compile_numpy(q + (p,), ((dQ + dQ.T) / 2).tolist())
+        self._hessian = self._amended_hessian(system, subs, q, lam, p)
+
+    def _amended_hessian(self, system, subs, q, lam, p):
+        """d2(W - lam_h^T phi)/dq2 (W = V - T0), for the Lagrange-Dirichlet test where the
+        linearisation is critical; None when the theorem's hypotheses fail."""
+        from cdyn.engine.analysis.energy_forces import NO_FORCES, energy_model
+
+        W = system.amended_potential
+        if W is None or system.u:
+            return None
+        energy = energy_model(system)
+        if not (energy.catastatic.met and energy.potential_hypothesis().met
+                and energy.forces_hypothesis((NO_FORCES,)).met):
+            return None
+        L = W.xreplace(subs) - sum((lam[i] * system.phi[i].xreplace(subs)
+                                    for i in range(system.h)), sp.Integer(0))
+        H = sp.hessian(L, q)
+        return compile_numpy(q + tuple(lam) + (p,), H.tolist())
+
+    # --- evaluations ---------------------------------------------------------------------
+    def F(self, y: np.ndarray) -> np.ndarray:
+        """F at y = (q, lam, p), shape (E,)."""
+        return np.asarray(self._F(*y), dtype=float).reshape(self.E)
+
+    def J(self, y: np.ndarray) -> np.ndarray:
+        """dF/dy at y, shape (E, N + 1)."""
+        return np.asarray(self._J(*y), dtype=float).reshape(self.E, self.N + 1)
+
+    def _qp(self, y: np.ndarray) -> tuple:
+        return tuple(y[:self.n]) + (y[-1],)
+
+    def tangent_basis(self, y: np.ndarray) -> np.ndarray:
+        """An orthonormal basis (n, n - rank) of the null space of phi_q at y."""
+        if not self.h:
+            return np.eye(self.n)
+        phi_q = np.asarray(self._A0(*self._qp(y)), dtype=float).reshape(
+            self.n and -1, self.n)[:self.h]
+        _, s, vh = np.linalg.svd(phi_q)
+        rank = int(np.sum(s > RANK_TOL * max(s[0] if len(s) else 0.0, 1.0)))
+        return vh[rank:].T
+
+    def linearisation(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(K, C, T): T^T J_q T and T^T J_v T on the tangent basis T of phi_q."""
+        qp = self._qp(y)
+        Jq = np.asarray(self._Jq(*qp), dtype=float).reshape(self.n, self.n)
+        Jv = np.asarray(self._Jv(*qp), dtype=float).reshape(self.n, self.n)
+        T = self.tangent_basis(y)
+        return T.T @ Jq @ T, T.T @ Jv @ T, T
+
+    def eigenvalues(self, y: np.ndarray) -> np.ndarray:
+        """The 2n roots of Eq. (125) at y: 2h exact zeros and the roots of the reduced
+        pencil, shape (2n,) complex."""
+        K, C, _ = self.linearisation(y)
+        d = K.shape[0]
+        companion = np.block([[np.zeros((d, d)), np.eye(d)], [K, C]])
+        roots = np.linalg.eigvals(companion) if d else np.zeros(0, complex)
+        return np.concatenate([np.zeros(2 * (self.n - d), complex), roots])
+
+    def damped(self, y: np.ndarray) -> bool:
+        """Whether the dissipation matrix on the tangent space is nonzero at y."""
+        T = self.tangent_basis(y)
+        D = np.asarray(self._D(*self._qp(y)), dtype=float).reshape(self.n, self.n)
+        Dr = T.T @ D @ T
+        return bool(Dr.size and np.max(np.abs(Dr)) > 1e-12 * (1 + np.max(np.abs(D))))
+
+    def amended_hessian(self, y: np.ndarray) -> np.ndarray | None:
+        """The Hessian of W - lam^T phi on the tangent space at y (None: the
+        Lagrange-Dirichlet hypotheses fail)."""
+        if self._hessian is None:
+            return None
+        H = np.asarray(self._hessian(*y[:self.n + self.h], y[-1]), dtype=float).reshape(
+            self.n, self.n)
+        T = self.tangent_basis(y)
+        return T.T @ H @ T
+
+    def at_value(self, value: float):
+        """The spec with the continuation parameter set to ``value``."""
+        values = dict(self.spec.parameter_values)
+        values[self.parameter] = sp.Float(value, 30) if not float(value).is_integer() \
+            else sp.Integer(int(value))
+        return replace(self.spec, parameter_values=values)
