@@ -22,6 +22,7 @@ from cdyn.cli import (
     animate_command,
     cache_command,
     check_command,
+    continue_command,
     equilibria_command,
     modes_command,
     plot_command,
@@ -100,8 +101,8 @@ def _handle_errors():
 # One module per command (cli/<name>_command.py), each the face of an engine/api/
 # function; they import nothing of this module and get its error handler here.
 for _command in (check_command, run_command, equilibria_command, modes_command,
-                 workprecision_command, plot_command, animate_command, cache_command,
-                 sweep_command):
+                 continue_command, workprecision_command, plot_command, animate_command,
+                 cache_command, sweep_command):
     _command.register(app, _handle_errors)
 
 

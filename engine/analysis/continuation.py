@@ -6,7 +6,8 @@ START, then those at STOP not on a branch already traced (sets that appear insid
 through a fold pair reach STOP; a pair that appears and disappears inside the range is not
 found). An isolated point starts one branch (towards STOP from START, towards START from
 STOP); a continuum at fixed p is followed through one representative point (its sample
-point, its directions pinned: :mod:`.branches`), and a note says so. At each branch point
+point, its directions pinned: :mod:`.branches`), and a note says so. Starts outside the
+spec's ``equilibria.bounds`` are left out; a branch may leave the box. At each branch point
 found, the branches through it along the second null vector are followed both ways.
 
 The document::
@@ -102,6 +103,8 @@ class Continuation:
                 point = {str(q): float(sp.N(s.parametrization.get(q, q).xreplace(values), 30))
                          for q in model.system.q}
             q = np.array([point[name] for name in model.names], dtype=float)
+            if not self._in_bounds(q):
+                continue
             y = np.concatenate([q, np.zeros(model.N - model.n), [value]])
             J = model.J(y)
             if model.N > model.n:  # the multipliers: Q + A^T lam = 0 in least squares
@@ -110,14 +113,24 @@ class Continuation:
             out.append((y, s.dimension if s.kind != "isolated" else 0))
         return out
 
+    def _in_bounds(self, q: np.ndarray) -> bool:
+        """Whether q lies in the spec's ``equilibria.bounds`` box (a symbolic solution such
+        as 2 pi - acos(...) may lie outside the box the search was asked about)."""
+        bounds = self.model.spec.equilibria.get("bounds", {})
+        for name, value in zip(self.model.names, q, strict=True):
+            low, high = bounds.get(name, (-np.inf, np.inf))
+            if not low - 1e-12 <= value <= high + 1e-12:
+                return False
+        return True
+
     def _known(self, y: np.ndarray) -> bool:
         tol = SAME_BRANCH * self.max_step
         return any(t.on_branch(y, b, tol) for b, t, _ in self.branches)
 
     def _follow(self, y: np.ndarray, direction: float, origin: str, dimension: int = 0,
-                tau0: np.ndarray | None = None) -> None:
+                tau0: np.ndarray | None = None, via: np.ndarray | None = None) -> None:
         """Correct y at its p, and follow its branch in the direction of p ``direction``
-        (or along tau0)."""
+        (or along tau0, from the branch point ``via``, which becomes its first point)."""
         if len(self.branches) >= MAX_BRANCHES:
             if not any("branches followed" in n for n in self.notes):
                 self.notes.append(f"stopped after {MAX_BRANCHES} branches followed")
@@ -143,6 +156,9 @@ class Continuation:
                               f"p = {y[-1]:.10g} is followed as a set through one "
                               f"representative point ({self._text(y)})")
         branch = tracer.trace(y, tau0, origin)
+        if via is not None:
+            branch.ys.insert(0, via)
+            branch.taus.insert(0, tau0)
         self._analyse(branch, tracer)
 
     def _analyse(self, branch: Branch, tracer: Tracer) -> None:
@@ -157,24 +173,28 @@ class Continuation:
             a_rel = replace(a, det=_det(tracer, a.y, a.tau))
             b_rel = replace(b, det=_det(tracer, b.y, a.tau))
             damped = self.model.damped(a.y)
+            inserted = []
             for sp_ in locator.events(a_rel, b_rel, damped):
                 if self._new_special(sp_):
                     self.specials.append(sp_)
-                    points.append(point_data(tracer, sp_.y, a.tau, a.tau))
+                    inserted.append(point_data(tracer, sp_.y, a.tau, a.tau))
                     if sp_.kind == "branch_point":
                         switches.append(sp_)
             if a.verdict != b.verdict:
                 before = a.verdict
                 for y, verdict in locator.verdict_changes(a, b):
                     changes.append((y, before, verdict))
-                    points.append(point_data(tracer, y, a.tau, a.tau))
+                    inserted.append(point_data(tracer, y, a.tau, a.tau))
                     before = verdict
+            # the located points in their order along the branch
+            points.extend(sorted(inserted, key=lambda d: float(
+                np.sum(tracer.w * a.tau * (d.y - a.y)))))
             points.append(b)
         self.branches.append((branch, tracer, points))
         self.changes.append(changes)
         for s in switches:
             for y1, tau1 in locator.switch(s):
-                self._follow(y1, 0.0, "branch point", tau0=tau1)
+                self._follow(y1, 0.0, "branch point", tau0=tau1, via=s.y)
 
     def _new_special(self, s) -> bool:
         tol = SAME_POINT * self.max_step

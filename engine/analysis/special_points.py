@@ -34,6 +34,11 @@ from cdyn.engine.analysis.verdicts import ASYMPTOTIC, INCONCLUSIVE, STABLE, UNST
 
 #: |Re lam| below this (relative to 1 + |lam|) is on the imaginary axis.
 AXIS_TOL = 1e-12
+#: Flutter: |Re lam| above this (relative to 1 + |lam|) is off the axis. Double precision
+#: puts a double root iw within ~1e-8 |lam| of its place, so the pairs that are about to
+#: merge would otherwise leave the axis early (Re grows like sqrt(p - p*): the located
+#: parameter is off by ~FLUTTER_AXIS_TOL**2).
+FLUTTER_AXIS_TOL = 1e-7
 #: |lam| below this (relative to 1 + the largest |lam|) is a zero root.
 ZERO_TOL = 1e-7
 #: |Im lam| below this (relative to 1 + |lam|) is a real root.
@@ -49,7 +54,7 @@ BISECTIONS = 80
 SWITCH_OFFSET = 0.02
 #: A Lagrange-Dirichlet Hessian is positive definite when its smallest eigenvalue exceeds
 #: this (relative to 1 + its largest |eigenvalue|).
-HESSIAN_TOL = 1e-9
+HESSIAN_TOL = 1e-12
 
 
 @dataclass
@@ -110,7 +115,7 @@ def _hopf(roots: np.ndarray) -> float:
 
 def _off_axis(roots: np.ndarray) -> int:
     upper = _complex_upper(roots)
-    return int(np.sum(np.abs(upper.real) > AXIS_TOL * (1 + np.abs(upper))))
+    return int(np.sum(np.abs(upper.real) > FLUTTER_AXIS_TOL * (1 + np.abs(upper))))
 
 
 @dataclass
@@ -230,8 +235,8 @@ class Locator:
         out: list[tuple[np.ndarray, str]] = []
         start = a
         for _ in range(4):
-            y = self._bisect(start, b, lambda y: classify_roots(
-                model, y, model.eigenvalues(y)) == start.verdict)
+            y = self._bisect(start, b, lambda y, v=start.verdict: classify_roots(
+                model, y, model.eigenvalues(y)) == v)
             if y is None:
                 break
             roots = model.eigenvalues(y)

@@ -28,6 +28,9 @@ Modules:
   draws when a result file stands where a plot name would;
 - :mod:`.equilibria_plot` (``equilibria``: the equilibrium sets of any spec in a
   projection of q: what `cdyn plot EQUILIBRIA.json|.h5 -o FIG` draws);
+- :mod:`.continuation_plot` (``continuation``: the bifurcation diagram of a `cdyn continue`
+  document, or with ``view=campbell`` its frequencies against the parameter: what `cdyn
+  plot OUT.json|OUT.h5 -o FIG` draws for such a file);
 - :mod:`.sweep_curves` (a one-parameter sweep as curves against the parameter) and
   :mod:`.sweep_columns` (what the sweep plots share);
 - :mod:`.animate`, :mod:`.mechanism`, :mod:`.movie_files` (`cdyn animate`: the mechanism
@@ -43,7 +46,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from cdyn.engine.errors import UsageError
-from cdyn.engine.figures import equilibria_plot, run_plots, stability_map
+from cdyn.engine.figures import continuation_plot, equilibria_plot, run_plots, stability_map
 from cdyn.engine.figures.paper import (
     equilibrium_maps,
     ex01,
@@ -80,6 +83,7 @@ PLOTS: dict[str, PlotFn] = {
 RESULT_PLOTS: dict[str, PlotFn] = {
     "run": run_plots.run_plot,
     "equilibria": equilibria_plot.equilibria_plot,
+    "continuation": continuation_plot.continuation_plot,
 }
 #: A file with one of these extensions where a plot name stands is a run result: the
 #: ``run`` plot draws it (and the further inputs, overlaid).
@@ -98,9 +102,11 @@ def draw(name: str, inputs: list[Path], output: Path, options: dict[str, str]) -
         For an unknown plot, missing or wrong inputs, or an unwritable output.
     """
     if name not in PLOTS and Path(name).suffix.lower() == ".json":
-        name, inputs = "equilibria", [Path(name), *inputs]
+        name, inputs = ("continuation" if continuation_plot.is_continuation(Path(name))
+                        else "equilibria"), [Path(name), *inputs]
     elif name not in PLOTS and Path(name).suffix.lower() in RESULT_SUFFIXES:
-        name, inputs = ("equilibria" if _is_equilibria(Path(name)) else "run",
+        name, inputs = ("equilibria" if _is_equilibria(Path(name)) else "continuation"
+                        if continuation_plot.is_continuation(Path(name)) else "run",
                         [Path(name), *inputs])
     try:
         fn = PLOTS[name] if name in PLOTS else RESULT_PLOTS[name]

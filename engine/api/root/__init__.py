@@ -41,6 +41,8 @@ _EXPORTS = {
     "EquilibriumSet": "cdyn.engine.api.equilibria",
     "modes": "cdyn.engine.api.modes",
     "Modes": "cdyn.engine.api.modes",
+    "continuation": "cdyn.engine.api.continuation",
+    "Continuation": "cdyn.engine.api.continuation",
     "sweep": "cdyn.engine.api.sweeping",
     "SweepResult": "cdyn.engine.api.sweeping",
     "batch": "cdyn.engine.api.sweeping",
@@ -61,7 +63,8 @@ _EXPORTS = {
 }
 
 __all__ = [
-    "load", "check", "equations", "run", "equilibria", "modes", "Modes", "sweep", "batch",
+    "load", "check", "equations", "run", "equilibria", "modes", "Modes", "continuation",
+    "Continuation", "sweep", "batch",
     "workprecision", "plot", "plots", "animate", "cache_info", "clear_cache", "open_result",
     "Spec", "Result", "Events", "Equilibria", "EquilibriumSet", "SweepResult", "WorkPrecision",
     "SpecWarning", "CdynError", "SpecError", "UsageError", "OptionError", "NumericalError",
@@ -71,6 +74,7 @@ __all__ = [
 if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ below
     from cdyn.engine import __version__
     from cdyn.engine.api.cache import cache_info, clear_cache
+    from cdyn.engine.api.continuation import Continuation, continuation
     from cdyn.engine.api.equilibria import Equilibria, EquilibriumSet, equilibria
     from cdyn.engine.api.figures import animate, plot, plots
     from cdyn.engine.api.loading import SpecWarning, check, equations, load
