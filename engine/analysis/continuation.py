@@ -105,11 +105,7 @@ class Continuation:
             q = np.array([point[name] for name in model.names], dtype=float)
             if not self._in_bounds(q):
                 continue
-            y = np.concatenate([q, np.zeros(model.N - model.n), [value]])
-            J = model.J(y)
-            if model.N > model.n:  # the multipliers: Q + A^T lam = 0 in least squares
-                y[model.n:model.N] = np.linalg.lstsq(J[:model.n, model.n:model.N],
-                                                     -model.F(y)[:model.n], rcond=None)[0]
+            y = with_multipliers(model, q, value)
             out.append((y, s.dimension if s.kind != "isolated" else 0))
         return out
 
@@ -253,3 +249,25 @@ def continuation_document(spec, parameter: str, start: float, stop: float,
                           max_step: float | None = None) -> dict:
     """The continuation document of ``spec`` over parameter in [start, stop]."""
     return Continuation(spec, parameter, start, stop, max_step).run()
+
+
+def numeric_verdict(model: ContinuationModel, q: dict[str, float], value: float
+                    ) -> tuple[str, np.ndarray]:
+    """The numeric path's verdict and the 2n roots of Eq. (125) at the equilibrium q with
+    the parameter at ``value`` (the multipliers solved from Q + A^T lam = 0)."""
+    from cdyn.engine.analysis.special_points import classify_roots
+
+    y = with_multipliers(model, np.array([q[name] for name in model.names], dtype=float),
+                         value)
+    roots = model.eigenvalues(y)
+    return classify_roots(model, y, roots), roots
+
+
+def with_multipliers(model: ContinuationModel, q: np.ndarray, value: float) -> np.ndarray:
+    """y = (q, lam, p) (N + 1,) with the multipliers of Q + A^T lam = 0 in least squares."""
+    y = np.concatenate([q, np.zeros(model.N - model.n), [value]]).astype(float)
+    if model.N > model.n:
+        J = model.J(y)
+        y[model.n:model.N] = np.linalg.lstsq(J[:model.n, model.n:model.N],
+                                             -model.F(y)[:model.n], rcond=None)[0]
+    return y

@@ -41,4 +41,4 @@ simulate:
   atol: 1e-12
 equilibria:
   bounds: {th1: [-3, 3], th2: [-3, 3]}
-  symbolic_timeout: 2   # sympy does not solve the trigonometric system; the numeric search does
+  symbolic_timeout: 1   # sympy does not solve the trigonometric system; the numeric search does
