@@ -11,7 +11,8 @@ itself, or after ``max_points``.
 
 A continuum of equilibria at fixed p (dF/d(q, lam) of rank N - d) is followed through one
 representative point: d pinning rows hold the point's components along the continuum's
-directions at the start fixed (``pins``).
+directions at the start fixed (``pins``). Where the equations are dependent too (more rows
+than unknowns), the Newton and tangent systems are solved in least squares.
 """
 
 from __future__ import annotations
@@ -90,10 +91,10 @@ class Tracer:
     def tangent(self, y: np.ndarray, previous: np.ndarray) -> np.ndarray | None:
         """The unit tangent at y oriented like ``previous`` (None where singular)."""
         A = np.vstack([self.dG(y), self.w * previous])
-        rhs = np.zeros(len(y))
+        rhs = np.zeros(A.shape[0])
         rhs[-1] = 1.0
         try:
-            tau = np.linalg.solve(A, rhs)
+            tau = _solve(A, rhs)
         except np.linalg.LinAlgError:
             return None
         norm = np.sqrt(np.sum(self.w * tau * tau))
@@ -112,7 +113,7 @@ class Tracer:
             r = np.concatenate([self.G(y), [wd @ (y - base) - offset]])
             A = np.vstack([self.dG(y), wd])
             try:
-                dy = np.linalg.solve(A, -r)
+                dy = _solve(A, -r)
             except np.linalg.LinAlgError:
                 return None, k
             if not np.all(np.isfinite(dy)):
@@ -192,3 +193,11 @@ class Tracer:
             np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
         nearest = a + t[:, None] * ab
         return float(np.min(np.linalg.norm(nearest - x, axis=1))) <= tol
+
+
+def _solve(A: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """A x = rhs: directly for a square A; in least squares where the equations of a
+    continuum are dependent (more rows than unknowns, of full column rank on the branch)."""
+    if A.shape[0] == A.shape[1]:
+        return np.linalg.solve(A, rhs)
+    return np.linalg.lstsq(A, rhs, rcond=1e-12)[0]

@@ -70,6 +70,12 @@ class ContinuationModel:
         if not system.is_autonomous:
             raise UsageError("continue: the system depends on t explicitly; equilibria "
                              "need an autonomous system")
+        dependent = _dependents(spec, parameter)
+        if dependent:
+            raise UsageError(f"--param: the parameters {', '.join(dependent)} are defined "
+                             f"from '{parameter}' (their values would stay fixed along the "
+                             f"branch); set them with --set or continue in another "
+                             "parameter")
         self.system = system
         self.parameter = parameter
         p = spec.parameters[parameter]
@@ -186,3 +192,23 @@ class ContinuationModel:
         values[self.parameter] = sp.Float(value, 30) if not float(value).is_integer() \
             else sp.Integer(int(value))
         return replace(self.spec, parameter_values=values)
+
+
+def _dependents(spec, parameter: str) -> list[str]:
+    """The parameters whose values the spec computes from ``parameter`` (``I: m*R**2/2``),
+    unless ``--set`` fixed them: the spec is read again at two values of ``parameter``."""
+    from cdyn.engine.spec.document import load_spec_text
+
+    value = spec.parameter_values[parameter]
+    try:
+        a = load_spec_text(spec.text, spec.source, {parameter: str(value)})
+        b = load_spec_text(spec.text, spec.source, {parameter: f"({value}) + 1"})
+    except Exception:  # noqa: BLE001 - the text alone may not load (a family template)
+        return []
+    out = []
+    for name, v in a.parameter_values.items():
+        if name == parameter or b.parameter_values.get(name) == v:
+            continue
+        if spec.parameter_values.get(name) == v:  # not fixed by --set
+            out.append(name)
+    return out

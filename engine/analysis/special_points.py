@@ -101,7 +101,10 @@ def point_data(tracer, y: np.ndarray, tau: np.ndarray, orient: np.ndarray) -> Po
 
 
 def _det(tracer, y: np.ndarray, orient: np.ndarray) -> float:
-    return float(np.linalg.det(np.vstack([tracer.dG(y), tracer.w * orient])))
+    """det [dG/dy; w tau^T], the branch-point test function (1 where dG/dy has dependent
+    rows, a continuum's: no branch points are detected on it)."""
+    A = np.vstack([tracer.dG(y), tracer.w * orient])
+    return float(np.linalg.det(A)) if A.shape[0] == A.shape[1] else 1.0
 
 
 def _complex_upper(roots: np.ndarray) -> np.ndarray:

@@ -242,3 +242,25 @@ def test_bad_range_is_refused(text):
 def test_unknown_parameter_exit_2():
     code, text = cli_code_out("continue", WIRE, "--param", "q=0:1")
     assert code == 2 and "not a parameter" in text
+
+
+DISK = ROOT / "specs/tutorial/rolling_disk.yaml"
+
+
+def test_parameter_defined_from_the_continued_one_is_refused():
+    """I_turn = m R^2/4 would stay at its value for R = 1/2 along a branch in R."""
+    with pytest.raises(UsageError, match="I_turn, I_roll are defined from 'R'"):
+        ContinuationModel(load(DISK), "R")
+    ContinuationModel(load(DISK, {"I_turn": "0.1", "I_roll": "0.2"}), "R")  # fixed: fine
+
+
+def test_continuum_followed_as_a_set_through_one_point():
+    """The rolling disk (no forces, two nonholonomic constraints) is at rest anywhere: a
+    4-dimensional continuum, whose equations are dependent; it is followed through one
+    point, and the note says so."""
+    doc = _run(DISK, "W", 0.5, 3.0)
+    assert len(doc["branches"]) == 1
+    pts = doc["branches"][0]["points"]
+    assert pts[0]["p"] == 0.5 and pts[-1]["p"] == 3.0
+    assert all(pt["q"] == pts[0]["q"] for pt in pts)  # the representative point is held
+    assert any("4-dimensional continuum" in n for n in doc["notes"])
