@@ -25,6 +25,10 @@ def register(app: typer.Typer, handle_errors: Callable) -> None:
         spec_path: SpecArg,
         param: Annotated[str, typer.Option(
             "--param", help="The parameter and its range, NAME=START:STOP.")],
+        param2: Annotated[str | None, typer.Option(
+            "--param2", help="A second parameter NAME2=START2:STOP2: the run is made at "
+            "NAME2 = START2 and each fold and Hopf point is continued in both parameters "
+            "up to STOP2.")] = None,
         set_: SetOpt = None,
         max_step: Annotated[float | None, typer.Option(
             "--max-step", help="Largest arclength step (default |STOP - START|/200).")]
@@ -42,7 +46,8 @@ def register(app: typer.Typer, handle_errors: Callable) -> None:
 
             from cdyn.engine.api.continuation import continuation
 
-            found = continuation(spec_path, param, parse_sets(set_), max_step=max_step,
+            found = continuation(spec_path, param, parse_sets(set_), param2=param2,
+                                 max_step=max_step,
                                  output=output, warn=warn)
             if json_:
                 typer.echo(json.dumps(found.document, indent=2))

@@ -57,20 +57,27 @@ class ContinuationModel:
         Coordinate names.
     """
 
-    def __init__(self, spec, parameter: str):
+    def __init__(self, spec, parameter: str, second: str | None = None):
+        for name in (parameter, second):
+            if name is not None and name not in spec.parameters:
+                raise UsageError(f"--param: '{name}' is not a parameter of the spec "
+                                 f"(parameters: {', '.join(spec.parameters) or 'none'})")
         if parameter not in spec.parameters:
             raise UsageError(f"--param: '{parameter}' is not a parameter of the spec "
                              f"(parameters: {', '.join(spec.parameters) or 'none'})")
         self.spec = spec
         system = ConstrainedSystem(spec)
-        if parameter in system.structural:
+        if second == parameter:
+            raise UsageError("--param2: give another parameter than --param")
+        if parameter in system.structural or second in system.structural:
             raise UsageError(f"--param: '{parameter}' is structural (an exponent or a "
                              "family size): each value is its own model, not a "
                              "continuation parameter")
         if not system.is_autonomous:
             raise UsageError("continue: the system depends on t explicitly; equilibria "
                              "need an autonomous system")
-        dependent = _dependents(spec, parameter)
+        dependent = _dependents(spec, parameter) + (_dependents(spec, second) if second
+                                                      else [])
         if dependent:
             raise UsageError(f"--param: the parameters {', '.join(dependent)} are defined "
                              f"from '{parameter}' (their values would stay fixed along the "
@@ -80,7 +87,13 @@ class ContinuationModel:
         self.parameter = parameter
         p = spec.parameters[parameter]
         self.p_symbol = p
-        subs = {k: v for k, v in spec.parameter_substitution().items() if k != p}
+        #: The second parameter (``--param2``), kept free too: every function takes its
+        #: value last (:attr:`p2`, the spec's value until set).
+        self.second = second
+        p2 = (spec.parameters[second],) if second else ()
+        self.p2 = (float(spec.parameter_values[second]),) if second else ()
+        subs = {k: v for k, v in spec.parameter_substitution().items()
+                if k != p and k not in p2}
         q, q_dot = tuple(system.q), tuple(system.q_dot)
         zero_v = {v: 0 for v in q_dot}
         self.n, self.h, self.u = system.n, system.h, system.u
@@ -99,21 +112,23 @@ class ContinuationModel:
         self.E = len(rows)
         y = q + tuple(lam) + (p,)
         F = sp.Matrix(rows)
-        self._F = compile_numpy(y, list(F))
-        self._J = compile_numpy(y, F.jacobian(y).tolist())
-        self._A0 = compile_numpy(q + (p,), A0.tolist()) if system.m else None
+        self._F = compile_numpy(y + p2, list(F))
+        self._J = compile_numpy(y + p2, F.jacobian(y).tolist())
+        self._F2 = compile_numpy(y + p2, F.jacobian(p2).tolist()) if second else None
+        self._A0 = compile_numpy(q + (p,) + p2, A0.tolist()) if system.m else None
         # The linearisation (the one of cdyn modes and the Main Result), p kept free.
         acc = sp.Matrix([e.xreplace(subs) for e in system.acceleration])
         acc0 = acc.xreplace(zero_v)
-        self._Jq = compile_numpy(q + (p,), jacobian(acc0, q).tolist())
-        self._Jv = compile_numpy(q + (p,), jacobian(acc, q_dot).xreplace(zero_v).tolist())
+        self._Jq = compile_numpy(q + (p,) + p2, jacobian(acc0, q).tolist())
+        self._Jv = compile_numpy(q + (p,) + p2, jacobian(acc, q_dot).xreplace(zero_v)
+                                 .tolist())
         # The symmetric part of -dQ/dq_dot at rest: zero for an undamped system (flutter),
         # nonzero for a damped one (Hopf).
         dQ = -jacobian(system.Q, q_dot).xreplace(zero_v).xreplace(subs)
-        self._D = compile_numpy(q + (p,), ((dQ + dQ.T) / 2).tolist())
-        self._hessian = self._amended_hessian(system, subs, q, lam, p)
+        self._D = compile_numpy(q + (p,) + p2, ((dQ + dQ.T) / 2).tolist())
+        self._hessian = self._amended_hessian(system, subs, q, lam, (p,) + p2)
 
-    def _amended_hessian(self, system, subs, q, lam, p):
+    def _amended_hessian(self, system, subs, q, lam, params):
         """d2(W - lam_h^T phi)/dq2 (W = V - T0), for the Lagrange-Dirichlet test where the
         linearisation is critical; None when the theorem's hypotheses fail."""
         from cdyn.engine.analysis.energy_forces import NO_FORCES, energy_model
@@ -128,19 +143,23 @@ class ContinuationModel:
         L = W.xreplace(subs) - sum((lam[i] * system.phi[i].xreplace(subs)
                                     for i in range(system.h)), sp.Integer(0))
         H = sp.hessian(L, q)
-        return compile_numpy(q + tuple(lam) + (p,), H.tolist())
+        return compile_numpy(q + tuple(lam) + params, H.tolist())
 
     # --- evaluations ---------------------------------------------------------------------
     def F(self, y: np.ndarray) -> np.ndarray:
         """F at y = (q, lam, p), shape (E,)."""
-        return np.asarray(self._F(*y), dtype=float).reshape(self.E)
+        return np.asarray(self._F(*y, *self.p2), dtype=float).reshape(self.E)
 
     def J(self, y: np.ndarray) -> np.ndarray:
         """dF/dy at y, shape (E, N + 1)."""
-        return np.asarray(self._J(*y), dtype=float).reshape(self.E, self.N + 1)
+        return np.asarray(self._J(*y, *self.p2), dtype=float).reshape(self.E, self.N + 1)
+
+    def dF_dp2(self, y: np.ndarray) -> np.ndarray:
+        """dF/dp2 at y, shape (E,) (``second`` given)."""
+        return np.asarray(self._F2(*y, *self.p2), dtype=float).reshape(self.E)
 
     def _qp(self, y: np.ndarray) -> tuple:
-        return tuple(y[:self.n]) + (y[-1],)
+        return tuple(y[:self.n]) + (y[-1],) + self.p2
 
     def tangent_basis(self, y: np.ndarray) -> np.ndarray:
         """An orthonormal basis (n, n - rank) of the null space of phi_q at y."""
@@ -181,16 +200,16 @@ class ContinuationModel:
         Lagrange-Dirichlet hypotheses fail)."""
         if self._hessian is None:
             return None
-        H = np.asarray(self._hessian(*y[:self.n + self.h], y[-1]), dtype=float).reshape(
-            self.n, self.n)
+        H = np.asarray(self._hessian(*y[:self.n + self.h], y[-1], *self.p2),
+                       dtype=float).reshape(self.n, self.n)
         T = self.tangent_basis(y)
         return T.T @ H @ T
 
-    def at_value(self, value: float):
-        """The spec with the continuation parameter set to ``value``."""
+    def at_value(self, value: float, name: str | None = None):
+        """The spec with the continuation parameter (or ``name``) set to ``value`` (the
+        exact decimal of the float's shortest repr)."""
         values = dict(self.spec.parameter_values)
-        values[self.parameter] = sp.Float(value, 30) if not float(value).is_integer() \
-            else sp.Integer(int(value))
+        values[name or self.parameter] = sp.Rational(repr(float(value)))
         return replace(self.spec, parameter_values=values)
 
 

@@ -5,7 +5,8 @@ The document is made by :mod:`.continuation`; HDF5 holds it as the root attribut
 ``branches/K/p`` (N,), ``branches/K/q`` (N, n), ``branches/K/eigenvalues`` (N, 2n, 2) and
 ``branches/K/verdict`` (N,) strings, and ``special_points/p`` (S,), ``special_points/q``
 (S, n), ``special_points/kind`` (S,) strings and ``special_points/frequency`` (S,; NaN for
-a fold or a branch point).
+a fold or a branch point); with ``--param2``, ``curves/K/p`` and ``curves/K/p2`` (M,) and
+the attribute ``kind`` of each fold or Hopf curve.
 """
 
 from __future__ import annotations
@@ -50,6 +51,12 @@ def format_table(doc: dict) -> str:
     for s in doc["special_points"]:
         freq = "" if s["frequency"] is None else f", frequency {s['frequency']:.10g} rad/s"
         lines.append(f"    {s['kind']:<13} {name} = {s['p']:.12g} at {_q(s['q'])}{freq}")
+    for c in doc.get("curves", []):
+        pts = c["points"]
+        if pts:
+            lines.append(f"  {c['kind']} curve in ({name}, {doc['parameter2']}): "
+                         f"{len(pts)} points, from ({pts[0]['p']:.10g}, {pts[0]['p2']:.6g}) "
+                         f"to ({pts[-1]['p']:.10g}, {pts[-1]['p2']:.6g})")
     for note in doc.get("notes", []):
         lines.append(f"  note: {note}")
     return "\n".join(lines)
@@ -86,5 +93,9 @@ def write(doc: dict, path: Path, spec) -> None:
         write_dataset(f, "special_points/frequency", np.array(
             [np.nan if s["frequency"] is None else s["frequency"] for s in specials],
             dtype=float))
+        for k, c in enumerate(doc.get("curves", [])):
+            write_dataset(f, f"curves/{k}/p", np.array([x["p"] for x in c["points"]]))
+            write_dataset(f, f"curves/{k}/p2", np.array([x["p2"] for x in c["points"]]))
+            set_attrs(f[f"curves/{k}"], {"kind": c["kind"]})
 
     write_document(path, doc, fill)

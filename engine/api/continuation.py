@@ -30,7 +30,9 @@ class Continuation:
     document : dict
         ``{"parameter", "branches": [{"points": [{"p", "q", "eigenvalues", "verdict"}],
         "verdict_changes": [{"p", "q", "from", "to"}]}], "special_points": [{"kind", "p",
-        "q", "frequency"}], "spec", "coordinates", "notes"}``.
+        "q", "frequency"}], "spec", "coordinates", "notes"}``; with ``param2`` also
+        ``"parameter2"`` and ``"curves": [{"kind", "points": [{"p", "p2", "q",
+        "frequency"}]}]``.
     spec : Spec
     """
 
@@ -62,6 +64,7 @@ class Continuation:
 
 def continuation(spec: SpecLike, param: str | tuple[str, float, float],
                  overrides: Mapping[str, OverrideValue] | None = None, *,
+                 param2: str | tuple[str, float, float] | None = None,
                  max_step: float | None = None, output: str | os.PathLike | None = None,
                  warn: WarnFn | None = None) -> Continuation:
     """Follow every equilibrium branch of an autonomous spec over a parameter range
@@ -74,6 +77,11 @@ def continuation(spec: SpecLike, param: str | tuple[str, float, float],
         ``"NAME=START:STOP"`` or ``(name, start, stop)``: the parameter and its range.
     overrides : mapping, optional
         Other parameter values (``--set``); only with a spec given as a path.
+    param2 : str or (str, float, float), optional
+        ``"NAME2=START2:STOP2"`` (``--param2``): the one-parameter run is made at
+        NAME2 = START2, and each fold and Hopf point it finds is continued in (NAME,
+        NAME2) up to STOP2: the document's ``curves``
+        (:mod:`cdyn.engine.analysis.two_parameter`).
     max_step : float, optional
         The largest arclength step (default |STOP - START| / 200).
     output : path, optional
@@ -94,7 +102,15 @@ def continuation(spec: SpecLike, param: str | tuple[str, float, float],
         str(param[0]), float(param[1]), float(param[2]))
     loaded = as_spec(spec, overrides, warn)
     refuse_input_as_output(output, [loaded.source], "-o")
-    doc = Run(loaded, name, start, stop, max_step).run()
+    if param2 is not None:
+        from cdyn.engine.analysis.two_parameter import two_parameter_document
+
+        name2, start2, stop2 = parse_range(param2, "--param2") if isinstance(
+            param2, str) else (str(param2[0]), float(param2[1]), float(param2[2]))
+        doc = two_parameter_document(loaded, name, start, stop, name2, start2, stop2,
+                                     max_step)
+    else:
+        doc = Run(loaded, name, start, stop, max_step).run()
     doc["spec"] = loaded.name
     found = Continuation(doc, loaded)
     if output is not None:

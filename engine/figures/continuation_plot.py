@@ -3,7 +3,9 @@
 ``view=diagram`` (the default): one coordinate (``coordinate=NAME``, default the first)
 against the parameter, each branch drawn piece by piece in its verdict's colour, stable
 pieces solid and the others dashed (unstable) or dotted (inconclusive); special points
-marked and labelled (LP fold, BP branch point, H Hopf, F flutter). ``view=campbell``: the
+marked and labelled (LP fold, BP branch point, H Hopf, F flutter); the default for a
+``--param2`` document is ``view=boundary``: its fold and Hopf curves in the parameter
+plane (NAME across, NAME2 up). ``view=campbell``: the
 frequencies |Im lam| of the oscillatory roots (Im lam > 0) against the parameter, one
 marker per root and point, with the Hopf and flutter frequencies marked. ``title`` sets
 the title.
@@ -22,7 +24,7 @@ from cdyn.engine.figures._common import Options, make_meta, new_figure, verdict_
 from cdyn.engine.figures.output import save_figure
 
 PLOT = "continuation"
-OPTIONS = {"view": "diagram", "coordinate": "", "title": ""}
+OPTIONS = {"view": "", "coordinate": "", "title": ""}
 FORMAT = "cdyn.continuation"
 #: Marker and label of each kind of special point.
 SPECIAL_MARKS = {"fold": ("s", "LP"), "branch_point": ("D", "BP"), "hopf": ("o", "H"),
@@ -71,11 +73,14 @@ def _style(verdict: str) -> str:
 def continuation_plot(inputs: list[Path], output: Path, options: dict[str, str]) -> str:
     """Bifurcation diagram (or Campbell diagram) of a `cdyn continue` document."""
     opts = Options(PLOT, options, OPTIONS)
-    view = opts.text("view")
-    if view not in ("diagram", "campbell"):
-        raise UsageError(f"plot {PLOT}: option view: expected diagram or campbell, got "
-                         f"'{view}'")
     doc = load_document(inputs[0])
+    view = opts.text("view") or ("boundary" if doc.get("curves") else "diagram")
+    if view not in ("diagram", "campbell", "boundary"):
+        raise UsageError(f"plot {PLOT}: option view: expected diagram, campbell or "
+                         f"boundary, got '{view}'")
+    if view == "boundary" and not doc.get("curves"):
+        raise UsageError(f"plot {PLOT}: view=boundary needs a `cdyn continue --param2` "
+                         "document (it has no curves)")
     names = list(doc.get("coordinates") or (doc["branches"][0]["points"][0]["q"]
                                             if doc["branches"] and
                                             doc["branches"][0]["points"] else []))
@@ -90,13 +95,19 @@ def continuation_plot(inputs: list[Path], output: Path, options: dict[str, str])
     if view == "diagram":
         _diagram(ax, doc, coordinate, seen)
         ax.set_ylabel(coordinate)
+    elif view == "boundary":
+        for c in doc["curves"]:
+            (line,) = ax.plot([x["p"] for x in c["points"]], [x["p2"] for x in c["points"]],
+                              "-", lw=1.8, color="k" if c["kind"] == "fold" else "tab:red")
+            seen.setdefault(f"{c['kind']} curve", line)
+        ax.set_ylabel(doc["parameter2"])
     else:
         _campbell(ax, doc)
         ax.set_ylabel("frequency |Im λ| (rad/s)")
     ax.set_xlabel(name)
-    title = opts.text("title") or (f"{doc.get('spec', '')}: "
-                                   f"{'bifurcation' if view == 'diagram' else 'Campbell'} "
-                                   f"diagram in {name}").lstrip(": ")
+    what = {"diagram": "bifurcation diagram", "campbell": "Campbell diagram",
+            "boundary": "fold and Hopf curves"}[view]
+    title = opts.text("title") or f"{doc.get('spec', '')}: {what} in {name}".lstrip(": ")
     ax.set_title(title)
     if seen:
         ax.legend(list(seen.values()), list(seen), fontsize=8, loc="best")

@@ -264,3 +264,39 @@ def test_continuum_followed_as_a_set_through_one_point():
     assert pts[0]["p"] == 0.5 and pts[-1]["p"] == 3.0
     assert all(pt["q"] == pts[0]["q"] for pt in pts)  # the representative point is held
     assert any("4-dimensional continuum" in n for n in doc["notes"])
+
+
+# --- two parameters ---------------------------------------------------------------------------
+def test_wire_fold_curve_in_p_and_g_stays_at_p_zero():
+    """The fold of the cubic wire is at p = 0 whatever g (x^2 = p/3 holds for every g):
+    the fold curve in (p, g) is the line p = 0, x = 0."""
+    from cdyn.engine.analysis.two_parameter import two_parameter_document
+
+    doc = two_parameter_document(load(WIRE), "p", -1.0, 1.0, "g", 5.0, 15.0)
+    (curve,) = doc["curves"]
+    assert curve["kind"] == "fold"
+    g = [x["p2"] for x in curve["points"]]
+    assert min(g) == pytest.approx(5.0) and max(g) == pytest.approx(15.0)
+    assert all(abs(x["p"]) < LOCATED and abs(x["q"]["x"]) < 1e-6 for x in curve["points"])
+
+
+@pytest.mark.slow
+def test_ziegler_hopf_curve_in_p_and_c_is_the_routh_hurwitz_boundary():
+    """Every point (P, c) of the Hopf curve continued from c = 0.1 down to c = 0.01 is a
+    root of the Routh-Hurwitz determinant (formed here, c symbolic): P = P_H(c)."""
+    from cdyn.engine.analysis.two_parameter import two_parameter_document
+
+    doc = two_parameter_document(load(ZIEGLER), "P", 0.0, 3.0, "c", 0.1, 0.01)
+    (curve,) = [c for c in doc["curves"] if c["kind"] == "hopf"]
+    lam, P, c = sp.symbols("lam P c")
+    M = sp.Matrix([[3, 1], [1, 1]])
+    K = sp.Matrix([[2 - P, P - 1], [-1, 1]])
+    C = c * sp.Matrix([[2, -1], [-1, 1]])
+    a0, a1, a2, a3, a4 = sp.Poly(sp.expand((lam**2 * M + lam * C + K).det()), lam).all_coeffs()
+    hurwitz = sp.Poly(sp.expand(a1 * a2 * a3 - a0 * a3**2 - a1**2 * a4), P)
+    assert min(x["p2"] for x in curve["points"]) == pytest.approx(0.01)
+    for x in curve["points"][::10]:
+        coeffs = [float(k.subs(c, x["p2"])) for k in hurwitz.all_coeffs()]
+        roots = np.roots(coeffs)
+        expected = min(r.real for r in roots if abs(r.imag) < 1e-9 and r.real > 0)
+        assert abs(x["p"] - expected) < LOCATED
