@@ -300,3 +300,36 @@ def test_ziegler_hopf_curve_in_p_and_c_is_the_routh_hurwitz_boundary():
         roots = np.roots(coeffs)
         expected = min(r.real for r in roots if abs(r.imag) < 1e-9 and r.real > 0)
         assert abs(x["p"] - expected) < LOCATED
+
+
+@pytest.mark.slow
+def test_stability_map_cells_that_differ_are_crossed_by_the_hopf_curve():
+    """A two-parameter equilibria sweep of Ziegler's pendulum over (P, c), one `cdyn
+    equilibria` verdict per cell, and the --param2 Hopf curve: wherever two neighbouring
+    cells disagree, the curve passes between them."""
+    import cdyn
+
+    Ps = [1.3, 1.4, 1.45, 1.48, 1.55, 1.7]
+    cs = [0.02, 0.1, 0.2]
+    verdict = {}
+    for P in Ps:
+        for c in cs:
+            (s,) = cdyn.equilibria(ZIEGLER, {"P": repr(P), "c": repr(c)}).sets
+            verdict[P, c] = s.verdict
+    doc = cdyn.continuation(ZIEGLER, "P=0:3", param2="c=0.2:0.02").document
+    (curve,) = [k for k in doc["curves"] if k["kind"] == "hopf"]
+    pts = sorted((x["p2"], x["p"]) for x in curve["points"])
+    P_on_curve = lambda c: float(np.interp(c, [a for a, _ in pts], [b for _, b in pts]))  # noqa: E731
+    differing = 0
+    for c in cs:
+        for P0, P1 in zip(Ps, Ps[1:], strict=False):
+            if verdict[P0, c] != verdict[P1, c]:
+                differing += 1
+                assert P0 < P_on_curve(c) < P1
+            else:
+                assert not P0 < P_on_curve(c) < P1
+    for P in Ps:
+        for c0, c1 in zip(cs, cs[1:], strict=False):
+            crossed = (P_on_curve(c0) - P) * (P_on_curve(c1) - P) < 0
+            assert crossed == (verdict[P, c0] != verdict[P, c1])
+    assert differing == len(cs)  # each row of the map changes once
