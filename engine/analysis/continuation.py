@@ -158,7 +158,7 @@ class Continuation:
         self._analyse(branch, tracer)
 
     def _analyse(self, branch: Branch, tracer: Tracer) -> None:
-        data = [point_data(tracer, y, tau, tau) for y, tau in zip(branch.ys, branch.taus,
+        data = [point_data(tracer, y, tau) for y, tau in zip(branch.ys, branch.taus,
                                                                   strict=True)]
         # The branch-point determinant of a pair uses one bordering row (a's tangent).
         locator = Locator(tracer)
@@ -173,14 +173,14 @@ class Continuation:
             for sp_ in locator.events(a_rel, b_rel, damped):
                 if self._new_special(sp_):
                     self.specials.append(sp_)
-                    inserted.append(point_data(tracer, sp_.y, a.tau, a.tau))
+                    inserted.append(point_data(tracer, sp_.y, a.tau))
                     if sp_.kind == "branch_point":
                         switches.append(sp_)
             if a.verdict != b.verdict:
                 before = a.verdict
                 for y, verdict in locator.verdict_changes(a, b):
                     changes.append((y, before, verdict))
-                    inserted.append(point_data(tracer, y, a.tau, a.tau))
+                    inserted.append(point_data(tracer, y, a.tau))
                     before = verdict
             # the located points in their order along the branch
             points.extend(sorted(inserted, key=lambda d: float(

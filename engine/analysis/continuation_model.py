@@ -165,8 +165,7 @@ class ContinuationModel:
         """An orthonormal basis (n, n - rank) of the null space of phi_q at y."""
         if not self.h:
             return np.eye(self.n)
-        phi_q = np.asarray(self._A0(*self._qp(y)), dtype=float).reshape(
-            self.n and -1, self.n)[:self.h]
+        phi_q = np.asarray(self._A0(*self._qp(y)), dtype=float).reshape(-1, self.n)[:self.h]
         _, s, vh = np.linalg.svd(phi_q)
         rank = int(np.sum(s > RANK_TOL * max(s[0] if len(s) else 0.0, 1.0)))
         return vh[rank:].T

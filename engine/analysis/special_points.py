@@ -91,9 +91,9 @@ def classify_roots(model, y: np.ndarray, roots: np.ndarray) -> str:
     return INCONCLUSIVE
 
 
-def point_data(tracer, y: np.ndarray, tau: np.ndarray, orient: np.ndarray) -> PointData:
+def point_data(tracer, y: np.ndarray, tau: np.ndarray) -> PointData:
     """The roots, verdict and Hopf and flutter test values at y (``det`` is set per pair
-    of points, with one bordering row: :func:`_det`; ``orient`` is unused here)."""
+    of points, with one bordering row: :func:`_det`)."""
     model = tracer.model
     roots = model.eigenvalues(y)
     return PointData(y, tau, roots, classify_roots(model, y, roots), 0.0, _hopf(roots),

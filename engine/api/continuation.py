@@ -98,15 +98,13 @@ def continuation(spec: SpecLike, param: str | tuple[str, float, float],
     from cdyn.engine.analysis.continuation import Continuation as Run
     from cdyn.engine.analysis.continuation import parse_range
 
-    name, start, stop = parse_range(param) if isinstance(param, str) else (
-        str(param[0]), float(param[1]), float(param[2]))
     loaded = as_spec(spec, overrides, warn)
+    name, start, stop = _range(param, "param", parse_range)
     refuse_input_as_output(output, [loaded.source], "-o")
     if param2 is not None:
         from cdyn.engine.analysis.two_parameter import two_parameter_document
 
-        name2, start2, stop2 = parse_range(param2, "--param2") if isinstance(
-            param2, str) else (str(param2[0]), float(param2[1]), float(param2[2]))
+        name2, start2, stop2 = _range(param2, "param2", parse_range)
         doc = two_parameter_document(loaded, name, start, stop, name2, start2, stop2,
                                      max_step)
     else:
@@ -116,3 +114,16 @@ def continuation(spec: SpecLike, param: str | tuple[str, float, float],
     if output is not None:
         found.write(output)
     return found
+
+
+def _range(value, argument: str, parse_range) -> tuple[str, float, float]:
+    """``"NAME=START:STOP"`` or ``(name, start, stop)`` as (name, start, stop)."""
+    if isinstance(value, str):
+        return parse_range(value, f"--{argument.replace('_', '-')}")
+    if isinstance(value, tuple | list) and len(value) == 3 and isinstance(value[0], str):
+        try:
+            return value[0], float(value[1]), float(value[2])
+        except (TypeError, ValueError):
+            pass
+    raise TypeError(f"{argument}: expected 'NAME=START:STOP' or (name, start, stop), got "
+                    f"{value!r}")

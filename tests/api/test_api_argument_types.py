@@ -21,6 +21,7 @@ from tests.helpers import write_spec
     (lambda: cdyn.check({"coordinates": ["x"]}), "spec"),
     (lambda: cdyn.equilibria(123), "spec"),
     (lambda: cdyn.modes(1.5), "spec"),
+    (lambda: cdyn.continuation(1.5, "p=0:1"), "spec"),
     (lambda: cdyn.load(123), "path"),
     (lambda: cdyn.sweep(123, grid={"k1": [1.0]}), "spec"),
 ])

@@ -16,7 +16,7 @@ EX04 = ROOT / "specs" / "workprecision" / "ex04a_closed_form.yaml"
 
 
 def test_every_command_has_its_api_function():
-    for name in ("check", "equations", "run", "equilibria", "sweep", "batch",
+    for name in ("check", "equations", "run", "equilibria", "continuation", "sweep", "batch",
                  "workprecision", "plot", "plots", "animate", "cache_info", "clear_cache"):
         assert callable(getattr(cdyn, name)) and name in cdyn.__all__
 
