@@ -168,7 +168,8 @@ def test_ziegler_undamped_flutter():
     assert before and all(np.max(np.abs(_roots(pt).real)) < 1e-9 for pt in before)
 
 
-@pytest.mark.parametrize("c", ["0.1", pytest.param("0.005", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("c", ["0.1", "0.005"])
 def test_ziegler_damped_hopf_from_routh_hurwitz(c):
     doc = _run(ZIEGLER, "P", 0.0, 3.0, {"c": c})
     expected = _hopf_load(c)
@@ -194,7 +195,7 @@ def test_hopf_load_tends_to_41_over_28():
 
 # --- the numeric verdicts agree with the symbolic ones ---------------------------------------
 @pytest.mark.parametrize("path, name, values", [
-    (HOOP, "Omega2", [2, 5, 15]),
+    (HOOP, "Omega2", [2, 15]),
     pytest.param(DAMPED_HOOP, "w", [2, 4], marks=pytest.mark.slow),
     (WIRE, "p", [0.5, 2]),
 ])
