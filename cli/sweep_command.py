@@ -74,6 +74,11 @@ def register(app: typer.Typer, handle_errors: Callable) -> None:
             "--summary-only", help="Write no result file per task, only the summary (rows "
             "kept as they arrive in summary-rows.jsonl, which a re-run resumes from).")]
         = False,
+        store: Annotated[bool, typer.Option(
+            "--store", help="Keep every task's trajectory in one store, "
+            "DIR/trajectories.h5 (a task dimension, the swept inputs as coordinates; "
+            "xarray opens it), written a chunk of tasks at a time, instead of one result "
+            "file per task.")] = False,
         quiet: QuietOpt = False,
     ) -> None:
         """Run a spec over a grid / random sample of parameters or initial data, in
@@ -86,7 +91,8 @@ def register(app: typer.Typer, handle_errors: Callable) -> None:
                                 samples=samples, seed=seed, task=task, output=output,
                                 workers=workers, scheduler=scheduler, force=force,
                                 overrides=parse_sets(set_), t_end=t_end, progress=not quiet,
-                                warn=warn, summary_only=summary_only).outcome
+                                warn=warn, summary_only=summary_only,
+                                store=store).outcome
         _finish(outcome)
 
     @app.command()

@@ -108,7 +108,8 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
           scheduler: str | None = None, force: bool = False,
           overrides: Mapping[str, OverrideValue] | None = None,
           t_end: float | None = None, progress: bool = False,
-          warn: WarnFn | None = None, summary_only: bool = False) -> SweepResult:
+          warn: WarnFn | None = None, summary_only: bool = False,
+          store: bool = False) -> SweepResult:
     """Run a spec over a grid / random sample (``cdyn sweep``).
 
     Parameters
@@ -141,6 +142,12 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
         Write no result file per task, only the summary (``--summary-only``): for sweeps
         of many short tasks. The rows are kept as they arrive in
         ``summary-rows.jsonl``, which a re-run resumes from.
+    store : bool
+        Keep every task's trajectory in one store, ``<folder>/trajectories.h5`` (a
+        ``task`` dimension, the swept inputs as coordinates; :func:`open_sweep` opens it),
+        instead of one result file per task (``--store``): for sweeps of many short
+        tasks. Each chunk of tasks is written once, to ``trajectories.parts/``, which a
+        re-run resumes from. Run tasks only.
 
     Raises
     ------
@@ -173,7 +180,46 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
     tasks = make_tasks(loaded, plan, sets, {"t_end": t_end})
     return SweepResult(run_sweep(tasks, folder, make_executor(workers, scheduler, worker_init),
                                  force=force, progress=progress, plan=plan,
-                                 summary_only=summary_only))
+                                 summary_only=summary_only, store=store))
+
+
+def open_sweep(path: str | os.PathLike):
+    """The trajectory store of a sweep (``cdyn sweep --store``) as an ``xarray.Dataset``.
+
+    Parameters
+    ----------
+    path : path
+        The store (``trajectories.h5``) or the sweep folder holding it.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimension ``task`` (the task indices) with the swept inputs, ``n_samples`` and
+        ``status`` on it; ``q``, ``q_dot`` (task, t, coordinate), the residuals and the
+        other per-sample variables (docs/results-format.md). Read lazily from the file.
+
+    Raises
+    ------
+    UsageError
+        xarray or h5netcdf is not installed (``pip install 'cdyn[xarray]'``), or ``path``
+        is not a whole sweep store.
+    """
+    from cdyn.engine.batch.store import STORE_NAME
+    from cdyn.engine.io.hdf5 import open_result
+    from cdyn.engine.io.sweep_store import STORE_FORMAT
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / STORE_NAME
+    with open_result(path, STORE_FORMAT, "open_sweep"):
+        pass  # refuses a missing, foreign or incomplete file with one line
+    try:
+        import h5netcdf  # noqa: F401
+        import xarray
+    except ImportError as exc:
+        raise UsageError(f"open_sweep needs xarray and h5netcdf ({exc.name} is not "
+                         "installed): pip install 'cdyn[xarray]'") from None
+    return xarray.open_dataset(path, engine="h5netcdf")
 
 
 def batch(specs: Sequence[str | os.PathLike], output: str | os.PathLike, *,

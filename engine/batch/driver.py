@@ -32,6 +32,14 @@ from cdyn.engine.batch.prebuild import warm_compiled_cache
 from cdyn.engine.batch.progress import Progress
 from cdyn.engine.batch.report import SweepOutcome
 from cdyn.engine.batch.rows import Status, new_row, place, read_result_row
+from cdyn.engine.batch.store import (
+    STORE_NAME,
+    combine_store,
+    finish_chunk,
+    read_done,
+    remove_part_temporaries,
+    remove_parts,
+)
 from cdyn.engine.batch.summary import write_summary
 from cdyn.engine.batch.tasks import Task
 from cdyn.engine.batch.worker import execute_task
@@ -110,7 +118,7 @@ class _Tally:
 
 def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: bool = False,
               progress: bool = True, plan: SweepPlan | None = None,
-              summary_only: bool = False) -> SweepOutcome:
+              summary_only: bool = False, store: bool = False) -> SweepOutcome:
     """Run ``tasks`` on ``executor``, skipping finished ones, and write the summary.
 
     Parameters
@@ -128,13 +136,24 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
     summary_only : bool
         Write no file per task: the rows go to the folder's journal (:mod:`.journal`,
         what a re-run resumes from) and to the summary.
+    store : bool
+        Write no file per task: each chunk's trajectories go to a part, combined at the
+        end into ``DIR/trajectories.h5`` (:mod:`.store`; the parts are what a re-run
+        resumes from). Run tasks only; not with ``summary_only``.
 
     Raises
     ------
     UsageError
-        The folder cannot be created or is locked by another sweep.
+        The folder cannot be created or is locked by another sweep; ``store`` with
+        ``summary_only`` or with equilibria tasks.
     """
     folder = Path(folder)
+    if store and summary_only:
+        raise UsageError("--store and --summary-only exclude each other (the store keeps "
+                         "the trajectories, --summary-only none)")
+    if store and any(t.kind != "run" for t in tasks):
+        raise UsageError("--store keeps the trajectories of run tasks; equilibria tasks "
+                         "have none (leave --store out)")
     if executor.local:
         # Local workers import the user's main script again: refuse, before the folder is
         # made and any worker starts, a script whose sweep would then run again in each.
@@ -146,18 +165,22 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
         raise UsageError(f"cannot create {folder}: {exc.strerror or exc}") from None
     started = time.perf_counter()
     wall_started = time.time() - MTIME_MARGIN_S
+    store_note = ""
     with folder_lock(folder):
         if executor.local:
             remove_temporaries(folder)  # left by a killed earlier sweep (we hold the lock)
-        if not force:
+            remove_part_temporaries(folder)
+        if store and force:
+            remove_parts(folder)
+        if not force and not store:
             adopt_moved_results(folder, tasks)
-        tally, pending = _resume(folder, tasks, force, summary_only)
+        tally, pending = _resume(folder, tasks, force, summary_only, store)
         if plan is not None and plan.random:
             save_seed(folder, plan.seed)
         journal = Journal(folder, fresh=force) if summary_only and pending else None
         try:
             interrupted = _dispatch(pending, folder, executor, tally,
-                                    Progress(len(tasks), progress), journal)
+                                    Progress(len(tasks), progress), journal, store)
         finally:
             if journal is not None:
                 with ignored():
@@ -166,7 +189,12 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
         with ignored():
             if executor.local:
                 remove_temporaries(folder)
-            _list_published(folder, tasks, tally, wall_started)
+                remove_part_temporaries(folder)
+            if store:
+                _list_stored(folder, tasks, tally)
+                store_note = _combine(folder, tasks)
+            else:
+                _list_published(folder, tasks, tally, wall_started)
             ordered = [tally.rows[i] for i in sorted(tally.rows)]
             counts = Counter(r["status"] for r in ordered)
             counts["resumed"] = tally.resumed
@@ -176,7 +204,8 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
     return SweepOutcome(
         folder=folder, rows=ordered, counts=dict(counts), n_tasks=len(tasks),
         elapsed_s=time.perf_counter() - started, executor=executor.describe(),
-        exit_code=_exit_code(interrupted, counts),
+        exit_code=_exit_code(interrupted, counts) or (
+            EXIT_NUMERICAL if store and store_note.startswith("not written") else EXIT_OK),
         interrupted=interrupted.signal_name if interrupted else None,
         executed=tally.executed,
         # After an interrupt the tasks of stopped workers are not lost: they were stopped.
@@ -184,16 +213,27 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
         seed=plan.seed if plan is not None and plan.random else None,
         seed_origin=plan.seed_origin if plan is not None else "",
         unwritten=sorted(tally.unwritten, key=lambda r: r["index"]),
-        summary_only=summary_only)
+        summary_only=summary_only, store=store_note)
 
 
-def _resume(folder: Path, tasks: list[Task], force: bool, summary_only: bool
-            ) -> tuple[_Tally, list[Task]]:
+def _resume(folder: Path, tasks: list[Task], force: bool, summary_only: bool,
+            store: bool = False) -> tuple[_Tally, list[Task]]:
     """The rows of tasks already computed (their file, or in a summary-only sweep their
-    row in the journal, carries the task's input hash) and the tasks still to run. A
-    wall-time budget stop (``retryable``) is computed again."""
+    row in the journal, in a store sweep their row in a whole part, carries the task's
+    input hash) and the tasks still to run. A wall-time budget stop (``retryable``) is
+    computed again."""
     tally = _Tally()
     pending = []
+    if store:
+        done = {} if force else read_done(folder)
+        for task in tasks:
+            row = done.get(task.input_hash)
+            if row is not None and not row.get("retryable"):
+                tally.add(task.index, {**row, **place(task, STORE_NAME), "resumed": True})
+                tally.resumed += 1
+            else:
+                pending.append(task)
+        return tally, pending
     names = set() if force else set(os.listdir(folder))
     journal = read_journal(folder) if summary_only and not force else {}
     for task in tasks:
@@ -213,10 +253,12 @@ def _resume(folder: Path, tasks: list[Task], force: bool, summary_only: bool
 
 
 def _dispatch(pending: list[Task], folder: Path, executor: Executor, tally: _Tally,
-              display: Progress, journal: Journal | None) -> Interrupted | None:
+              display: Progress, journal: Journal | None, store: bool = False
+              ) -> Interrupted | None:
     """Run ``pending`` on ``executor``, counting each result as it arrives (and keeping
-    its row in ``journal``, a summary-only sweep's record); return the interrupt that
-    stopped it, if one did."""
+    its row in ``journal``, a summary-only sweep's record; in a store sweep each chunk
+    publishes its part before its rows arrive); return the interrupt that stopped it, if
+    one did."""
     try:
         with raising(), executor if pending else contextlib.nullcontext():
             # After connecting (a wrong --scheduler fails first) and while a LocalCluster
@@ -225,9 +267,9 @@ def _dispatch(pending: list[Task], folder: Path, executor: Executor, tally: _Tal
                 warm_compiled_cache(pending)
             sizes = ChunkSizes(executor.workers)  # a remote cluster's, once connected
             # Task files unless the rows go to a journal (a summary-only sweep).
-            results = executor.imap_unordered(execute_task, pending, str(folder),
-                                              journal is None,
-                                              chunksize=sizes) if pending else ()
+            results = executor.imap_unordered(
+                execute_task, pending, str(folder), journal is None and not store, store,
+                chunksize=sizes, finish=finish_chunk if store else None) if pending else ()
             display(len(tally.rows), 0, force=True)
             for position, row, error in results:
                 if _count(pending[position], row, error, tally):
@@ -279,6 +321,30 @@ def _list_published(folder: Path, tasks: list[Task], tally: _Tally,
             tally.add(task.index, {**found[1], **place(task), "resumed": not fresh})
             tally.executed += fresh
             tally.resumed += not fresh
+
+
+def _list_stored(folder: Path, tasks: list[Task], tally: _Tally) -> None:
+    """Tasks whose part was published while the driver was stopping (a Dask chunk that
+    finished after the cancel) are results like any other: list them."""
+    missing = [t for t in tasks if t.index not in tally.rows]
+    if not missing:
+        return
+    done = read_done(folder)
+    for task in missing:
+        row = done.get(task.input_hash)
+        if row is not None:
+            tally.add(task.index, {**row, **place(task, STORE_NAME), "resumed": False})
+            tally.executed += 1
+
+
+def _combine(folder: Path, tasks: list[Task]) -> str:
+    """Combine the parts into the store; one line for the table: where, how many tasks
+    (or why it was not written)."""
+    try:
+        count = combine_store(folder, tasks)
+    except UsageError as exc:
+        return f"not written: {exc}"
+    return f"{folder / STORE_NAME} ({count} of {len(tasks)} tasks)"
 
 
 def _exit_code(interrupted: Interrupted | None, counts: Counter) -> int:

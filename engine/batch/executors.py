@@ -46,16 +46,24 @@ class WorkerLost(Exception):
 ChunkSize = int | Callable[[int], int]
 
 
-def run_chunk(fn: Callable, chunk: list, *args) -> list[tuple]:
+def run_chunk(fn: Callable, chunk: list, *args, finish: Callable | None = None
+              ) -> list[tuple]:
     """``[(result, error), ...]`` of ``fn(item, *args)`` for each item of ``chunk``, in
     order: an item's exception is its ``error`` and the others go on (as one item per
-    submission would)."""
+    submission would). ``finish(results, *args)``, when given, ends the chunk in the
+    worker (it may write what the chunk's items kept) and returns the results sent back;
+    an exception of it is every item's error."""
     out = []
     for item in chunk:
         try:
             out.append((fn(item, *args), None))
         except Exception as exc:
             out.append((None, exc))
+    if finish is not None:
+        try:
+            out = finish(out, *args)
+        except Exception as exc:
+            out = [(None, exc)] * len(out)
     return out
 
 
@@ -186,12 +194,13 @@ class Executor(ABC):
         """Start the workers (or connect)."""
 
     @abstractmethod
-    def imap_unordered(self, fn: Callable, items: list, *args,
-                       chunksize: ChunkSize = 1) -> Iterator[tuple]:
+    def imap_unordered(self, fn: Callable, items: list, *args, chunksize: ChunkSize = 1,
+                       finish: Callable | None = None) -> Iterator[tuple]:
         """Yield ``(position, result, error)`` for each item as its chunk finishes.
 
         ``error`` is the exception ``fn`` raised (``result`` is then None); the executor
-        goes on with the other items. ``chunksize`` items go to a worker at a time."""
+        goes on with the other items. ``chunksize`` items go to a worker at a time;
+        ``finish`` ends each chunk in its worker (see :func:`run_chunk`)."""
 
     @abstractmethod
     def cancel(self) -> None:
@@ -249,7 +258,7 @@ class LocalPoolExecutor(Executor):
                                          initializer=start_worker,
                                          initargs=(os.getpid(), self.initializer))
 
-    def imap_unordered(self, fn, items, *args, chunksize: ChunkSize = 1):
+    def imap_unordered(self, fn, items, *args, chunksize: ChunkSize = 1, finish=None):
         """See :meth:`Executor.imap_unordered`.
 
         At most ``workers`` chunks are submitted at a time, so every unfinished submitted
@@ -269,7 +278,8 @@ class LocalPoolExecutor(Executor):
                 if chunk is None:
                     break
                 try:
-                    future = self._pool.submit(run_chunk, fn, [i for _, i in chunk], *args)
+                    future = self._pool.submit(run_chunk, fn, [i for _, i in chunk], *args,
+                                               finish=finish)
                 except BrokenProcessPool:
                     retry.append(chunk)
                     break
@@ -417,7 +427,7 @@ class DaskExecutor(Executor):
                                         pure=False)
                     for address in self._client.scheduler_info().get("workers", {})]
 
-    def imap_unordered(self, fn, items, *args, chunksize: ChunkSize = 1):
+    def imap_unordered(self, fn, items, *args, chunksize: ChunkSize = 1, finish=None):
         """See :meth:`Executor.imap_unordered`. Two chunks per worker are in flight (the
         next one is cut, and ``chunksize`` asked, when one finishes), so a worker never
         waits for the driver and chunk sizes can follow the task times."""
@@ -432,7 +442,7 @@ class DaskExecutor(Executor):
             if chunk is not None:
                 # pure=False: a re-run must execute again (the results decide what is done).
                 future = self._client.submit(run_chunk, fn, [i for _, i in chunk], *args,
-                                             pure=False)
+                                             finish=finish, pure=False)
                 futures[future] = chunk
                 pending.add(future)
 

@@ -36,6 +36,9 @@ class SweepOutcome:
         Rows of tasks whose result could not be written (not run).
     summary_only : bool
         No file per task was written (the rows are in the journal and the summary).
+    store : str
+        A store sweep's trajectory store: where and how many tasks, or why it was not
+        written ("" for other sweeps).
     """
 
     folder: Path
@@ -52,6 +55,7 @@ class SweepOutcome:
     seed_origin: str = ""
     unwritten: list = field(default_factory=list)
     summary_only: bool = False
+    store: str = ""
 
 
 def status_table(outcome: SweepOutcome) -> str:
@@ -73,6 +77,10 @@ def status_table(outcome: SweepOutcome) -> str:
     lines.append(f"  summary      {outcome.folder / SUMMARY_H5}, {SUMMARY_CSV}" + (
         f" (no task files: --summary-only; rows as they came in {JOURNAL})"
         if outcome.summary_only else ""))
+    if outcome.store:
+        lines.append(f"  store        {outcome.store}" + (
+            "" if outcome.store.startswith("not written") else
+            " (trajectories; cdyn.open_sweep opens it)"))
     lines.append(f"  time         {outcome.elapsed_s:.2f} s, {outcome.executed} executed "
                  f"({rate:.2f} tasks/s)")
     lines += _listed(outcome)

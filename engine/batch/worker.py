@@ -26,6 +26,7 @@ from cdyn.engine.analysis.classify import analyze, write
 from cdyn.engine.analysis.verdicts import VERDICTS
 from cdyn.engine.batch.reuse import WorkerCache
 from cdyn.engine.batch.rows import Status, new_row, row_attrs
+from cdyn.engine.batch.store import PARTS_DIR, STORE_NAME, collect
 from cdyn.engine.batch.tasks import FORMAT_VERSION, Task
 from cdyn.engine.errors import EXIT_SIGTERM, CdynError, SpecError, UsageError
 from cdyn.engine.integrate.trajectory import WorkLimit
@@ -67,9 +68,11 @@ def _worker_sigterm(signum, frame):
 def _remove_own_temporaries() -> None:
     """Remove this process's staging/temporary files (their names carry its pid)."""
     if _ACTIVE["folder"] is not None:
-        for path in Path(_ACTIVE["folder"]).glob(f"{TMP_PREFIX}*.{os.getpid()}.*"):
-            with contextlib.suppress(OSError):
-                path.unlink()
+        folder = Path(_ACTIVE["folder"])
+        for where in (folder, folder / PARTS_DIR):  # task files, a store's parts
+            for path in where.glob(f"{TMP_PREFIX}*.{os.getpid()}.*"):
+                with contextlib.suppress(OSError):
+                    path.unlink()
 
 
 def _unraisable(hook_args) -> None:
@@ -93,11 +96,14 @@ def worker_init() -> None:
     _ACTIVE["pool_worker"] = True
 
 
-def execute_task(task: Task, folder: str, files: bool = True) -> dict:
+def execute_task(task: Task, folder: str, files: bool = True, store: bool = False) -> dict:
     """Run one task and publish its result file; return its summary row.
 
     With ``files=False`` (a summary-only sweep) nothing is written: the row is the whole
-    result (the driver keeps it in the folder's row journal and the summary).
+    result (the driver keeps it in the folder's row journal and the summary). With
+    ``store=True`` as well (a store sweep) the trajectory is kept for the part of the
+    chunk (:func:`cdyn.engine.batch.store.collect`), which the end of the chunk publishes
+    (:func:`cdyn.engine.batch.store.finish_chunk`).
 
     Never raises for a task's own failure (bad parameter value, numerical failure): the row
     (and a small failure record under the result's name) says ``failed`` and why. An
@@ -121,11 +127,13 @@ def execute_task(task: Task, folder: str, files: bool = True) -> dict:
     stage = final.with_name(f"{TMP_PREFIX}{final.name}.{os.getpid()}."
                             f"{uuid.uuid4().hex[:12]}.stage.h5")
     row = new_row(task, Status.FAILED, "", with_file=files)
+    if store:
+        row["file"] = STORE_NAME
     _ACTIVE["task"], _ACTIVE["folder"] = True, str(folder)
     stopped = False  # a signal stopped this worker: it exits after cleaning up
     try:
         try:
-            _compute(task, stage if files else None, row)
+            _compute(task, stage if files else None, row, store)
         except Interrupted:  # outside the integration (setup, the write): not a result
             row["status"] = Status.INTERRUPTED
         except CdynError as exc:
@@ -158,11 +166,12 @@ def execute_task(task: Task, folder: str, files: bool = True) -> dict:
             os._exit(EXIT_SIGTERM)
 
 
-def _compute(task: Task, stage: Path | None, row: dict) -> None:
-    """Compute the task into ``stage`` (None: write nothing), filling ``row``."""
+def _compute(task: Task, stage: Path | None, row: dict, store: bool = False) -> None:
+    """Compute the task into ``stage`` (None: write nothing; ``store``: keep the
+    trajectory for the chunk's part), filling ``row``."""
     spec = task.load()
     if task.kind == "run":
-        _run_task(spec, task, stage, row)
+        _run_task(spec, task, stage, row, store)
     else:
         _equilibria_task(spec, stage, row)
 
@@ -189,9 +198,10 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) <= MESSAGE_LIMIT else text[:MESSAGE_LIMIT] + "..."
 
 
-def _run_task(spec, task: Task, stage: Path | None, row: dict) -> None:
+def _run_task(spec, task: Task, stage: Path | None, row: dict, store: bool = False) -> None:
     """Run the task on the worker's shared model of its spec (:data:`CACHE`); write the
-    result file to ``stage`` unless it is None."""
+    result file to ``stage`` unless it is None (``store``: keep the trajectory for the
+    chunk's part instead)."""
     request = RunRequest(**task.request)
     model, state = CACHE.model(spec)
 
@@ -199,8 +209,9 @@ def _run_task(spec, task: Task, stage: Path | None, row: dict) -> None:
         CACHE.keep(spec, model, sim.state, sim.library)
 
     if stage is None:
-        status, message, limit, metrics, solver = _simulate_only(spec, request, model,
-                                                                 state, keep)
+        status, message, limit, metrics, solver = _simulate_only(
+            spec, request, model, state, keep, (lambda sim: collect(task, sim)) if store
+            else None)
     else:
         result = run(spec, stage, request, progress=False, model=model, state=state,
                      on_simulation=keep)
@@ -222,8 +233,9 @@ def _run_task(spec, task: Task, stage: Path | None, row: dict) -> None:
     row["backend"] = solver["backend"]
 
 
-def _simulate_only(spec, request: RunRequest, model, state, keep) -> tuple:
-    """A run with nothing written: (status, message, limit, metrics, solver info).
+def _simulate_only(spec, request: RunRequest, model, state, keep, kept=None) -> tuple:
+    """A run with nothing written: (status, message, limit, metrics, solver info);
+    ``kept(sim)``, when given, takes the trajectory before the simulation is closed.
 
     As :func:`cdyn.engine.run.simulate.run` minus the write: SIGINT/SIGTERM outside the
     integration raise Interrupted (not a result), inside it the run ends ``interrupted``;
@@ -239,6 +251,8 @@ def _simulate_only(spec, request: RunRequest, model, state, keep) -> tuple:
         try:
             keep(sim)
             traj = sim.traj
+            if kept is not None and traj.status != Status.INTERRUPTED:
+                kept(sim)
             return traj.status, traj.message, traj.limit, sim.metrics, sim.solver_info
         finally:
             sim.close()

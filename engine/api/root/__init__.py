@@ -7,7 +7,7 @@ equation of motion), as a Python library.
 
 Functions: :func:`load` (a spec, with overrides), :func:`check`, :func:`equations`,
 :func:`run`, :func:`equilibria`, :func:`sweep`, :func:`batch`, :func:`workprecision`,
-:func:`plot` (:func:`plots` lists them), :func:`animate`, :func:`open_result`,
+:func:`plot` (:func:`plots` lists them), :func:`animate`, :func:`open_result`, :func:`open_sweep`,
 :func:`cache_info`, :func:`clear_cache`: one per ``cdyn`` command; results:
 :class:`Result`, :class:`Equilibria`, :class:`EquilibriumSet`, :class:`SweepResult`,
 :class:`WorkPrecision`; errors: :class:`CdynError` (its subclasses :class:`SpecError`,
@@ -44,6 +44,7 @@ _EXPORTS = {
     "sweep": "cdyn.engine.api.sweeping",
     "SweepResult": "cdyn.engine.api.sweeping",
     "batch": "cdyn.engine.api.sweeping",
+    "open_sweep": "cdyn.engine.api.sweeping",
     "workprecision": "cdyn.engine.api.workprecision",
     "WorkPrecision": "cdyn.engine.api.workprecision",
     "plot": "cdyn.engine.api.figures",
@@ -63,6 +64,7 @@ _EXPORTS = {
 __all__ = [
     "load", "check", "equations", "run", "equilibria", "modes", "Modes", "sweep", "batch",
     "workprecision", "plot", "plots", "animate", "cache_info", "clear_cache", "open_result",
+    "open_sweep",
     "Spec", "Result", "Events", "Equilibria", "EquilibriumSet", "SweepResult", "WorkPrecision",
     "SpecWarning", "CdynError", "SpecError", "UsageError", "OptionError", "NumericalError",
     "__version__",
@@ -77,7 +79,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ b
     from cdyn.engine.api.modes import Modes, modes
     from cdyn.engine.api.result import Events, Result, open_result
     from cdyn.engine.api.running import run
-    from cdyn.engine.api.sweeping import SweepResult, batch, sweep
+    from cdyn.engine.api.sweeping import SweepResult, batch, open_sweep, sweep
     from cdyn.engine.api.workprecision import WorkPrecision, workprecision
     from cdyn.engine.errors import CdynError, NumericalError, SpecError, UsageError
     from cdyn.engine.run.request import OptionError
