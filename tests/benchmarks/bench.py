@@ -65,10 +65,10 @@ BASELINE = HERE / "naive_baseline.py"
 
 #: The sections kept in their own modules, ``tests/benchmarks/bench_<name>.py``, each with a
 #: ``rows(bench)``: work-precision timing, dependent constraint sets and RK45 in C, sweep
-#: throughput, equilibria --verify, the energy balance's work state, stiff specs against
-#: CVODES with the start-up ratios (needs casadi; skipped with a note without it), the
-#: compiled drivers built once (gcc of a model against the drivers', cold start).
-SECTIONS = ("wp", "rank", "sweep", "verify", "balance", "stiffcv", "drivers")
+#: throughput, the sweep store (--store against --summary-only), equilibria --verify, the
+#: energy balance's work state, stiff specs against CVODES with the start-up ratios (needs
+#: casadi; skipped with a note without it), the compiled drivers built once (gcc of a model against the drivers', cold start).
+SECTIONS = ("wp", "rank", "sweep", "sweep_store", "verify", "balance", "stiffcv", "drivers")
 
 
 def timed(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
