@@ -67,7 +67,8 @@ BASELINE = HERE / "naive_baseline.py"
 #: ``rows(bench)``: work-precision timing, dependent constraint sets and RK45 in C, sweep
 #: throughput, the sweep store (--store against --summary-only), equilibria --verify, the
 #: energy balance's work state, stiff specs against CVODES with the start-up ratios (needs
-#: casadi; skipped with a note without it), the compiled drivers built once (gcc of a model against the drivers', cold start).
+#: casadi; skipped with a note without it), the compiled drivers built once (gcc of a
+#: model against the drivers', cold start).
 SECTIONS = ("wp", "rank", "sweep", "sweep_store", "verify", "balance", "stiffcv", "drivers")
 
 
