@@ -16,8 +16,8 @@ task indices), the swept inputs as coordinates on it, and each variable as
 ``(task, t, ...)`` on the common output grid ``t`` when every task's times are the first
 samples of the longest task's (a task that stopped early is NaN after its last sample),
 else as ``(task, sample, ...)`` with ``t(task, sample)`` NaN-padded. ``n_samples(task)``
-says how many samples of each task are real either way. It also holds every task's row and
-input hash. The parts stay: they are the sweep's durable record (what a re-run resumes
+says how many samples of each task are real either way, ``status(task)`` how it ended. The
+parts stay: they are the sweep's durable record (what a re-run resumes
 from), the store is rebuilt from them at the end of every sweep.
 """
 
@@ -42,8 +42,6 @@ PART_GZIP = 1
 STORE_GZIP = 4
 #: Bytes of one compressed chunk of a store variable (about: whole tasks per chunk).
 STORE_CHUNK_BYTES = 1 << 20
-#: Per-task datasets of a part or the store (not trajectory variables).
-_INDEX = ("input_hash", "row", "n_samples")
 
 
 def write_part(path: Path, entries: list[dict], layout: dict) -> None:
@@ -88,13 +86,13 @@ def write_part(path: Path, entries: list[dict], layout: dict) -> None:
 
 
 def read_index(path: Path) -> list[tuple[str, dict]] | None:
-    """``[(input hash, row), ...]`` of a part or store, None when it is not a whole one
+    """``[(input hash, row), ...]`` of a part, None when it is not a whole one
     (unreadable, of another format, without its ``complete`` flag)."""
     import h5py
 
     try:
         with h5py.File(path, "r") as f:
-            if not _whole(f):
+            if not _whole(f, (PART_FORMAT,)):
                 return None
             hashes = [_text(v) for v in f["input_hash"][()]]
             rows = [json.loads(_text(v)) for v in f["row"][()]]
@@ -143,7 +141,7 @@ def combine(path: Path, sources: list[Path], order: list[str], coords: dict[str,
         try:
             with h5py.File(source, "r") as f:
                 if not _whole(f, (PART_FORMAT,)):
-                    continue
+                    continue  # a torn or foreign file: its tasks are computed again
                 hashes = [_text(v) for v in f["input_hash"][()]]
                 part_layout = json.loads(_text(f.attrs["layout"]))
         except (OSError, KeyError, ValueError, TypeError):
@@ -204,12 +202,10 @@ def combine(path: Path, sources: list[Path], order: list[str], coords: dict[str,
             attach(f[name], task)
             describe(f[name], {"long_name": f"swept input {name}"})
         _strings(f, "input_hash", list(index["input_hash"]))
-        _strings(f, "row", list(index["row"]))
         f.create_dataset("n_samples", data=n_samples)
         status = [json.loads(r).get("status", "") for r in index["row"]]
         _strings(f, "status", status)
-        for name, what in (("input_hash", "input hash of the task (resume key)"),
-                           ("row", "summary row of the task (JSON)"),
+        for name, what in (("input_hash", "input hash of the task"),
                            ("n_samples", "samples of the task's trajectory (the rest NaN)"),
                            ("status", "how the task ended (ok, failed)")):
             attach(f[name], task)
@@ -253,7 +249,7 @@ def _store_variable(f, name, spec, sources, by_source, offsets, n_samples, n_max
                        "coordinates": coordinates or None})
 
 
-def _whole(f, formats=(PART_FORMAT, STORE_FORMAT)) -> bool:
+def _whole(f, formats: tuple) -> bool:
     """Whether ``f`` is a whole file of one of ``formats`` (this version, complete)."""
     return (_text(f.attrs.get("format", "")) in formats
             and int(f.attrs.get("format_version", 0)) == FORMAT_VERSION

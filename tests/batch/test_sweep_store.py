@@ -9,7 +9,6 @@ against trajectories written here.
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -19,8 +18,10 @@ import time
 import h5py
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 import cdyn
+from cdyn.cli.main import app
 from cdyn.engine.batch.store import PARTS_DIR, STORE_NAME, part_paths
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.publish import TMP_PREFIX
@@ -97,8 +98,7 @@ def test_store_holds_what_direct_runs_give(ex01_store):
     # the moving parabola itself, on every stored sample (rtol 2.5e-13 of the spec)
     phi = s["q"][..., 0] - s["q"][..., 1] ** 2 / 2 - np.sin(s["t"])[None, :]
     assert np.max(np.abs(phi)) < 1e-9
-    rows = [json.loads(r) for r in s["row"]]
-    assert [r["index"] for r in rows] == list(range(6))
+    assert s["input_hash"].tolist() == [r["input_hash"] for r in result.rows]
     summary = result.summary()
     assert list(summary["file"]) == [STORE_NAME] * 6
 
@@ -149,14 +149,18 @@ def test_resume_redoes_only_the_tasks_of_a_lost_or_torn_part(ex01_store, tmp_pat
     stray = folder / PARTS_DIR / f"{TMP_PREFIX}part-x.h5.{2**22 + 1}.abc.h5"
     stray.write_bytes(data[:100])
     (folder / STORE_NAME).unlink()
-    result = cdyn.sweep(EX01, grid=GRID, t_end=T_END, output=folder, workers=1, store=True)
-    assert result.exit_code == 0
-    assert result.outcome.executed == len(lost | torn)
-    assert result.counts["resumed"] == 6 - len(lost | torn)
+    result = CliRunner().invoke(app, ["sweep", str(EX01), "--grid", "k1=0.5,1.0,1.5",
+                                      "--grid", "k2=-1.5,-0.5", "--t-end", "2", "-o",
+                                      str(folder), "--workers", "1", "--store", "--quiet"])
+    assert result.exit_code == 0, result.output
+    assert f"{len(lost | torn)} executed" in result.output
+    assert f"store        {folder / STORE_NAME} (6 of 6 tasks)" in result.output
     assert not stray.exists()
-    again = {r["input_hash"] for r in result.rows if not r["resumed"]}
-    assert again == lost | torn
-    np.testing.assert_array_equal(_store(folder)["q"], _store(source)["q"])
+    with h5py.File(folder / "summary.h5", "r") as f:
+        resumed = f["resumed"][()]
+    s = _store(folder)
+    assert {h for h, r in zip(s["input_hash"], resumed, strict=True) if not r} == lost | torn
+    np.testing.assert_array_equal(s["q"], _store(source)["q"])
 
 
 def test_force_recomputes_every_task_into_new_parts(ex01_store, tmp_path):
@@ -286,5 +290,4 @@ def test_a_worker_killed_while_writing_its_part_loses_only_that_chunk(tmp_path):
     assert again.stdout.split("EXIT", 1)[1].split() == ["0", "0"], again.stdout + again.stderr
     s = _store(folder)
     assert s["status"].tolist() == ["ok"] * 5
-    rows = [json.loads(r) for r in s["row"]]
-    assert len({r["input_hash"] for r in rows} - stored) == int(lost)
+    assert len(set(s["input_hash"]) - stored) == int(lost)

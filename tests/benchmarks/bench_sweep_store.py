@@ -56,10 +56,11 @@ def _open(folder: Path, n_tasks: int) -> tuple[bool | None, str]:
         return None, "xarray not installed (pip install 'cdyn[xarray]')"
     import cdyn
 
-    started = time.perf_counter()
     with cdyn.open_sweep(folder) as ds:
         ok = (dict(ds.sizes).get("task") == n_tasks and ds.q.dims == ("task", "t", "coordinate")
               and {"k1", "k2"} <= set(ds.coords) and int(ds.n_samples.min()) == 201)
+        started = time.perf_counter()
+        ds.q.load()
         note = (f"dims {dict(ds.sizes)}, coords {sorted(ds.coords)}; "
                 f"q loaded in {time.perf_counter() - started:.2f} s "
                 f"({ds.q.values.nbytes / 1e6:.1f} MB), file "
