@@ -2,8 +2,8 @@
 resumes finished ones and writes the summary.
 
 Re-running the same sweep skips every task whose file (or, in a summary-only sweep, whose
-row in the journal, :mod:`.journal`) carries the same input hash (``force=True``
-recomputes). Only the driver writes ``summary.h5`` and ``summary.csv``, once, at the end,
+row in the journal, :mod:`.journal`; in a store sweep, whose row in a part of the store,
+:mod:`.store`) carries the same input hash (``force=True`` recomputes). Only the driver writes ``summary.h5`` and ``summary.csv``, once, at the end,
 under an exclusive lock on the folder. SIGINT/SIGTERM in the driver stop the dispatch: the
 executor cancels what has not run and stops what is running, and the summary lists every
 result that was published.
@@ -61,9 +61,9 @@ class ChunkSizes:
     an even share of what is left for twice the workers (the last chunks stay small, so
     every worker has work to the end).
 
-    In a summary-only sweep a stop loses the finished rows of the chunks in flight (one per
-    worker on the local pool, two on Dask: about ``CHUNK_S`` of work each); with task files
-    nothing is lost (each file is published as its task ends).
+    In a summary-only or store sweep a stop loses the finished rows of the chunks in flight
+    (one per worker on the local pool, two on Dask: about ``CHUNK_S`` of work each); with
+    task files nothing is lost (each file is published as its task ends).
     """
 
     def __init__(self, workers: int):
