@@ -3,10 +3,11 @@ resumes finished ones and writes the summary.
 
 Re-running the same sweep skips every task whose file (or, in a summary-only sweep, whose
 row in the journal, :mod:`.journal`; in a store sweep, whose row in a part of the store,
-:mod:`.store`) carries the same input hash (``force=True`` recomputes). Only the driver writes ``summary.h5`` and ``summary.csv``, once, at the end,
-under an exclusive lock on the folder. SIGINT/SIGTERM in the driver stop the dispatch: the
-executor cancels what has not run and stops what is running, and the summary lists every
-result that was published.
+:mod:`.store`) carries the same input hash (``force=True`` recomputes). Only the driver
+writes ``summary.h5`` and ``summary.csv`` (and a store sweep's ``trajectories.h5``), once,
+at the end, under an exclusive lock on the folder. SIGINT/SIGTERM in the driver stop the
+dispatch: the executor cancels what has not run and stops what is running, and the summary
+lists every result that was published.
 
 Tasks go to the workers in chunks (:class:`ChunkSizes`): about :data:`CHUNK_S` of work
 each, from the task times seen so far, so a task of a few milliseconds does not pay a

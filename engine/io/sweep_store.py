@@ -183,8 +183,9 @@ def combine(path: Path, sources: list[Path], order: list[str], coords: dict[str,
                            "time_layout": "common grid t" if shared else
                            "per-task t(task, sample)", **attrs}.items():
             put_attr(f, key, value)
-        task = label_scale(f, "task", [int(coords["task"][i]) for i in kept],
-                           {"long_name": "sweep task (its index)"})
+        f.create_dataset("task", data=np.asarray([coords["task"][i] for i in kept],
+                                                 dtype=np.int64))
+        task = make_scale(f["task"], "task", {"long_name": "sweep task (its index)"})
         scales = {"task": task}
         if shared:
             f.create_dataset("t", data=np.asarray(grid, dtype=float))
@@ -205,12 +206,12 @@ def combine(path: Path, sources: list[Path], order: list[str], coords: dict[str,
         f.create_dataset("n_samples", data=n_samples)
         status = [json.loads(r).get("status", "") for r in index["row"]]
         _strings(f, "status", status)
+        coordinates = " ".join(swept)  # CF: the swept inputs are coordinates on task
         for name, what in (("input_hash", "input hash of the task"),
                            ("n_samples", "samples of the task's trajectory (the rest NaN)"),
                            ("status", "how the task ended (ok, failed)")):
             attach(f[name], task)
-            describe(f[name], {"long_name": what})
-        coordinates = " ".join(swept)
+            describe(f[name], {"long_name": what, "coordinates": coordinates or None})
         if not shared:
             _store_variable(f, "t", {"dims": ["t"], "long_name": "time", "units": "[t]"},
                             sources, by_source, offsets, n_samples, n_max, scales,
