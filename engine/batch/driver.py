@@ -193,7 +193,6 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
                 remove_part_temporaries(folder)
             if store:
                 _list_stored(folder, tasks, tally)
-                store_note = _combine(folder, tasks)
             else:
                 _list_published(folder, tasks, tally, wall_started)
             ordered = [tally.rows[i] for i in sorted(tally.rows)]
@@ -202,6 +201,8 @@ def run_sweep(tasks: list[Task], folder: Path, executor: Executor, *, force: boo
             counts["not run"] = len(tasks) - len(ordered)
             write_summary(folder, ordered, tasks, plan, executor.describe(),
                           complete=interrupted is None and not counts["not run"])
+            if store:  # after the summary: the record of what finished comes first
+                store_note = _combine(folder, tasks)
     return SweepOutcome(
         folder=folder, rows=ordered, counts=dict(counts), n_tasks=len(tasks),
         elapsed_s=time.perf_counter() - started, executor=executor.describe(),
