@@ -10,6 +10,9 @@ the two interleaved, whole `cdyn sweep` processes with a warm compiled-model cac
   machine the ratio is the figure to read); target >= 0.8;
 - the store opened as one xarray Dataset (``cdyn.open_sweep``): its dimensions and the
   swept inputs as coordinates (skipped with a note without xarray).
+- the CPU time per task in one process, store against no trajectories (the worker's
+  execute_task and end of chunk, chunks of 100 tasks interleaved): what the store costs,
+  measured in CPU time, which a loaded machine changes much less than wall time;
 - one sweep with a result file per task (the default) on 500 tasks, for scale.
 """
 
@@ -68,6 +71,38 @@ def _open(folder: Path, n_tasks: int) -> tuple[bool | None, str]:
     return ok, note
 
 
+def _cpu_per_task(n_chunks: int, chunk: int = 100) -> dict[bool, float]:
+    """CPU seconds per task of the worker's path, with (True) and without the store,
+    chunks of ``chunk`` tasks alternating (run in this process, warm model cache)."""
+    import tempfile
+
+    from cdyn.engine.batch.plan import make_plan
+    from cdyn.engine.batch.store import finish_chunk
+    from cdyn.engine.batch.tasks import make_tasks
+    from cdyn.engine.batch.worker import execute_task
+    from cdyn.engine.spec.document import load_spec
+
+    spec = load_spec(EX01)
+    plan = make_plan(spec, grid=["k1=0.5:1.5:40", "k2=-1.5:-0.5:50"], random=None,
+                     initial=None, samples=None, seed=None, task=None, saved_seed=None)
+    tasks = make_tasks(spec, plan, {}, {"t_end": 10.0})
+    spent = {True: 0.0, False: 0.0}
+    counted = {True: 0, False: 0}
+    with tempfile.TemporaryDirectory() as folder:
+        for t in tasks[:10]:  # derive the model, load the library
+            execute_task(t, folder, False, True)
+        finish_chunk([], folder, False, True)
+        for k in range(2 * n_chunks):
+            store = k % 2 == 0
+            part = tasks[10 + k * chunk:10 + (k + 1) * chunk]
+            started = time.process_time()
+            results = [(execute_task(t, folder, False, store), None) for t in part]
+            finish_chunk(results, folder, False, store)
+            spent[store] += time.process_time() - started
+            counted[store] += len(part)
+    return {mode: spent[mode] / counted[mode] for mode in spent}
+
+
 def rows(bench) -> None:
     """The store rows (see the module docstring) on ``bench`` (bench.py's Bench)."""
     quick = bool(getattr(bench, "quick", False))
@@ -94,8 +129,21 @@ def rows(bench) -> None:
     ok, note = _open(bench.work / "sweep-store", n_tasks)
     bench.row("sweep ex01 store opened as one xarray Dataset", 1.0 if ok else 0.0, "",
               "opens", ok, note)
+    saved = os.environ.get("CDYN_CACHE_DIR")
+    os.environ["CDYN_CACHE_DIR"] = env["CDYN_CACHE_DIR"]  # the library compiled above
+    try:
+        cpu = _cpu_per_task(2 if quick else 5)
+    finally:
+        if saved is None:
+            os.environ.pop("CDYN_CACHE_DIR")
+        else:
+            os.environ["CDYN_CACHE_DIR"] = saved
+    bench.row("ex01 task CPU, --store / no trajectories", cpu[True] / cpu[False], "",
+              "<= 1.1", cpu[True] / cpu[False] <= 1.1,
+              f"{1e3 * cpu[True]:.2f} vs {1e3 * cpu[False]:.2f} ms CPU per task, one "
+              "process, chunks of 100 interleaved (part write included)")
     files = _sweep(bench.work / "sweep-files", env, GRID[True], None)
     bench.row(f"sweep ex01 {GRID[True][0] * GRID[True][1]} tasks, a file per task", files[1],
               "1/s", "", None, f"the default layout, for scale; load {os.getloadavg()[0]:.1f}")
     bench.figures["sweep_store"] = {"tasks": n_tasks, "store": stored, "summary_only": bare,
-                                    "files_500": files, "load": load}
+                                    "files_500": files, "cpu_per_task": cpu, "load": load}
