@@ -1,6 +1,7 @@
 """C source for one model: its library of the compiled backend.
 
-From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants) :class:`ModelSource`
+From the symbolic M, Q, A, b (and phi, [phi_dot; psi], the invariants, the spec's event
+functions) :class:`ModelSource`
 writes C with common subexpressions eliminated (``sympy.cse``; structurally zero entries are
 never computed), after the model descriptor's header (``csrc/cdyn_model.h``), and ends it
 with the filled descriptor the drivers library (:mod:`.drivers`, compiled once for every
@@ -76,6 +77,8 @@ class ModelSource:
             names[sym] = f"p[{k}]"
         self.names = names
         self.n_parameters = len(model._p_symbols)
+        #: The spec's event functions g(t, q, q_dot), in the spec's order (none: nev = 0).
+        self.events = [e.when for e in getattr(s.spec, "events", ())]
 
     def key_text(self) -> str:
         """Everything the generated code depends on, as text (hashed for the cache key)."""
@@ -91,7 +94,8 @@ class ModelSource:
                  f"derivation {derivation} mass {self.mass} jacobian {self.jacobian}",
                  repr(sorted((str(k), v) for k, v in self.names.items())),
                  *map(_nonzeros, (self.M, self.Q, self.phi, self.system.psi)),
-                 str(self.invariants), f"energy {self.system.energy}"]
+                 str(self.invariants), f"energy {self.system.energy}",
+                 f"events {[str(e) for e in self.events]}"]
         return "\n".join(parts)
 
     def derive(self) -> None:
@@ -163,6 +167,13 @@ class ModelSource:
                       "const double *p, double *g, double *J", velocity, printer, allowed,
                       export=True),
         ]
+        events = "NULL"
+        if self.events:
+            head.append(_function("cdyn_events", "double t, const double *q, "
+                                  "const double *qd, const double *p, double *out",
+                                  [(f"out[{i}]", e) for i, e in enumerate(self.events)],
+                                  printer, allowed))
+            events = "cdyn_events"
         term_derivatives = acc_jac = "NULL"
         if n <= ANALYTIC_JACOBIAN_MAX_N and self.system.has_pointwise_term_derivatives:
             # Evaluated here for the analytic Jacobian (called back from Radau), so a warm
@@ -188,7 +199,8 @@ class ModelSource:
                   "terms": "cdyn_terms", "constraints": "cdyn_constraints",
                   "invariants": "cdyn_invariants", "energy_terms": "cdyn_energy_terms",
                   "position_jac": "cdyn_position_jac", "velocity_jac": "cdyn_velocity_jac",
-                  "term_derivatives": term_derivatives, "acc_jac": acc_jac}
+                  "term_derivatives": term_derivatives, "acc_jac": acc_jac,
+                  "nev": len(self.events), "events": events}
         head += ["static const cdyn_model_t cdyn_model = {\n"
                  + ",\n".join(f"    .{k} = {v}" for k, v in fields.items()) + "\n};",
                  "const cdyn_model_t *cdyn_model_descriptor(void) { return &cdyn_model; }",

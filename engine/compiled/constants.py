@@ -15,7 +15,8 @@ from cdyn.engine.contract.outcomes import OUTCOME_CODES
 #: DOP853 coefficient tables as a file (dop853_tables.c); 11: the model's functions and
 #: sizes in a descriptor (csrc/cdyn_model.h), the drivers a library of their own
 #: (compiled once, drivers.py), a model library only the generated code.
-CODEGEN_VERSION = 11
+#: 12: the spec's event functions in the descriptor (nev, events; CDYN_MODEL_ABI 2).
+CODEGEN_VERSION = 12
 #: The flags of a model's library (the generated code alone: ~0.05 s of gcc for Example 1
 #: at -O2; the drivers' flags are sources.DRIVER_COMPILE_FLAGS, the same IEEE semantics).
 #: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead
@@ -50,6 +51,7 @@ ST_DEP_NONFINITE = OUTCOME_CODES["DEP_NONFINITE"]
 ST_RESTART = OUTCOME_CODES["RESTART"]
 ST_M_SINGULAR = OUTCOME_CODES["M_SINGULAR"]
 ST_RANK_CHANGED = OUTCOME_CODES["RANK_CHANGED"]
+ST_EVENT_STOP = OUTCOME_CODES["EVENT_STOP"]
 
 class Unsupported(Exception):
     """The compiled backend does not apply (the message says why)."""

@@ -22,6 +22,7 @@ from cdyn.engine.compiled.constants import (
     FORMULATION_METHODS,
     FORMULATIONS,
     ST_DONE,
+    ST_EVENT_STOP,
     ST_M_NOT_PD,
     ST_M_SINGULAR,
     ST_PAUSE,
@@ -37,7 +38,9 @@ from cdyn.engine.compiled.structs import ExplicitArgs, Radau5Args, RunState
 from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
+from cdyn.engine.contract.abi import EVENT_CODES
 from cdyn.engine.integrate.driver import Driver
+from cdyn.engine.integrate.events import PROBES_PER_STEP, EventFunctions, EventRecord
 from cdyn.engine.integrate.trajectory import CauseKind, FailureCause, Trajectory
 from cdyn.engine.interrupts import Interrupted
 from cdyn.engine.numeric.dynamics import DynamicsError, RankLossError
@@ -49,6 +52,16 @@ FIRST_CHUNK_STEPS = {name: m.first_chunk_steps for name, m in METHOD_RECORDS.ite
 MIN_CHUNK_STEPS, MAX_CHUNK_STEPS = 10, 10**6
 #: A kept, degraded dependent set is handed back again when its ratio halves.
 KEPT_SET_RATIO_FACTOR = 0.5
+#: Rows of the event buffer of one call (C pauses before a step whose events might not
+#: fit, so that a chunk of many events costs a few extra calls, never a lost event).
+EVENT_BUFFER_ROWS = 256
+#: The C codes of the spec's event directions and actions (contract.abi.EVENT_CODES).
+_EVENT_CODE = dict(EVENT_CODES)
+EVENT_DIRECTION_CODES = {"both": _EVENT_CODE["CDYN_EVENT_BOTH"],
+                         "rising": _EVENT_CODE["CDYN_EVENT_RISING"],
+                         "falling": _EVENT_CODE["CDYN_EVENT_FALLING"]}
+EVENT_ACTION_CODES = {"record": _EVENT_CODE["CDYN_EVENT_RECORD"],
+                      "stop": _EVENT_CODE["CDYN_EVENT_STOP"]}
 
 
 class StreamOverflow(RuntimeError):
@@ -121,6 +134,11 @@ class CompiledDriver(Driver):
         number of samples. Raises
         :class:`StreamOverflow` when one step produced more samples than the window holds
         (the caller then runs again without a sink).
+    events : EventFunctions, optional
+        The spec's events, which the library evaluates in C (its descriptor's nev: the
+        same events in the same order): C locates them on each step's dense output
+        (csrc/uk_events.c, the Python driver's rule) into the Trajectory's ``events``; a
+        stop event ends the run at its time (status ok, the message names it).
     """
 
     def __init__(self, library: CompiledLibrary, formulation: Formulation, method: str,
@@ -128,8 +146,12 @@ class CompiledDriver(Driver):
                  rtol: float, atol: float, max_steps: int, max_wall_time: float,
                  alpha: float = 1.0, beta: float = 1.0,
                  progress: Callable[[float], None] | None = None,
-                 jacobian: Callable | None = None, sink_block: Callable | None = None):
+                 jacobian: Callable | None = None, sink_block: Callable | None = None,
+                 events: EventFunctions | None = None):
         name = formulation.name
+        if len(events.names if events is not None else ()) != library.n_events:
+            raise ValueError(f"the library evaluates {library.n_events} event functions, "
+                             f"the run has {0 if events is None else len(events.names)}")
         if method not in FORMULATION_METHODS.get(name, ()):
             raise ValueError(f"the compiled backend has no method {method!r} for {name}")
         sample_times = np.ascontiguousarray(sample_times, dtype=float)
@@ -165,10 +187,12 @@ class CompiledDriver(Driver):
         self.index, self.qd_dep = partition_arrays(self.cv, n)
         self.err = np.empty(ny)
         self.p = np.ascontiguousarray(formulation.dynamics.p, dtype=float)
+        self._event_arrays(events)
         self.run_state = run = RunState(
             t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
             max_steps=max_steps, n_samples=self.window, formulation=FORMULATIONS[name],
             have_f=0, ny=len(y0), work_scale=formulation.work_scale,
+            have_g=0, ev_capacity=len(self.ev_t) if events is not None else 0,
             **rank_fields(formulation.dynamics.calibration))
         self.dynamics = formulation.dynamics
         first = 0
@@ -184,6 +208,30 @@ class CompiledDriver(Driver):
         self.memory = None
         self.count = 0
 
+    def _event_arrays(self, events: EventFunctions | None) -> None:
+        """The event arrays of the C calls (one-entry placeholders without events: C
+        reads none of them when the descriptor's nev is 0)."""
+        self.events = events
+        nev = len(events.names) if events is not None else 0
+        rows = max(EVENT_BUFFER_ROWS, 2 * nev * (PROBES_PER_STEP + 1)) if nev else 1
+        self.ev_direction = np.array([EVENT_DIRECTION_CODES[d] for d in events.directions]
+                                     if nev else [0], dtype=np.intc)
+        self.ev_action = np.array([EVENT_ACTION_CODES[a] for a in events.actions]
+                                  if nev else [0], dtype=np.intc)
+        self.ev_g = np.zeros(max(nev, 1))
+        self.ev_t = np.zeros(rows)
+        self.ev_index = np.zeros(rows, dtype=np.intc)
+        self.ev_state = np.zeros((rows, 2 * self.n))
+
+    def _collect_events(self) -> None:
+        """This call's events from the C buffer into the Trajectory, in time order."""
+        events, n = self.events, self.n
+        for k in range(int(self.run_state.n_events)):
+            i = int(self.ev_index[k])
+            self.traj.events.append(EventRecord(
+                float(self.ev_t[k]), events.names[i], events.actions[i],
+                self.ev_state[k, :n].copy(), self.ev_state[k, n:].copy()))
+
     # --- the loop -------------------------------------------------------------------
     def _integrate(self) -> None:
         if not np.all(np.isfinite(self.y)):
@@ -195,6 +243,9 @@ class CompiledDriver(Driver):
                 break
             status, elapsed = self._chunk()
             if status == ST_DONE:
+                break
+            if status == ST_EVENT_STOP:  # C ended the run at the event, its last one
+                self.traj.stop(self.traj.events[-1])
                 break
             if status == ST_RESTART:
                 self._degraded_set()
@@ -227,7 +278,11 @@ class CompiledDriver(Driver):
         times = self.sample_times[self.offset:] if self.offset else self.sample_times
         arrays = dict(p=ptr(self.p), y=ptr(self.y), f=ptr(self.f), sample_t=ptr(times),
                       samples=ptr(self.samples), step_t=ptr(buf_t), step_h=ptr(buf_h),
-                      err_y=ptr(self.err), cv_index=ptr(self.index), cv_qd_dep=ptr(self.qd_dep))
+                      err_y=ptr(self.err), cv_index=ptr(self.index), cv_qd_dep=ptr(self.qd_dep),
+                      ev_direction=ptr(self.ev_direction), ev_action=ptr(self.ev_action),
+                      ev_g=ptr(self.ev_g), ev_t=ptr(self.ev_t), ev_index=ptr(self.ev_index),
+                      ev_state=ptr(self.ev_state))
+        run.n_events = 0
         entry = METHOD_RECORDS[self.method].c_entry
         args = Radau5Args(memory=self.memory, arrays=ExplicitArgs(**arrays)) if self.radau \
             else ExplicitArgs(**arrays)
@@ -236,6 +291,8 @@ class CompiledDriver(Driver):
         elapsed = time.perf_counter() - tick
         if self.sink_block is not None:
             self._flush()
+        if self.events is not None:
+            self._collect_events()
         if self.pending:
             raise self.pending[0]
         self.log_t.append(buf_t[:run.n_logged])

@@ -104,15 +104,17 @@ class CompiledLibrary:
         describe = model_lib.cdyn_model_descriptor
         describe.argtypes, describe.restype = [], ctypes.c_void_p
         self.md = ctypes.c_void_p(describe())
-        sizes = np.zeros(7, dtype=np.intc)
+        sizes = np.zeros(8, dtype=np.intc)
         if self.lib.cdyn_sizes(self.md, ptr(sizes)) != 0:
             raise Unsupported(f"cached library {path} has another descriptor version")
         #: 1 when the state ends with the work W of the energy balance (NumericModel's
         #: has_energy); ny = 2n + nw is the size of y = [q, q_dot(, W)].
         self.nw = 1 if getattr(model, "has_energy", False) else 0
         self.ny = 2 * self.n + self.nw
+        #: The spec's events the library evaluates (the descriptor's nev).
+        self.n_events = int(sizes[7])
         expected = [self.n, self.m, self.h, len(model.p), self.n_invariants, sizes[5],
-                    self.nw]
+                    self.nw, self.n_events]
         if sizes.tolist() != expected:  # a stale or foreign library: never trust it
             raise Unsupported(f"cached library {path} has sizes {sizes.tolist()}, "
                               f"expected {expected}")

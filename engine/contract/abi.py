@@ -93,6 +93,11 @@ RUN = Struct("cdyn_run_t", "one integration's settings, position and counters", 
     Field("n_proj_failed", "long", "projection: projections whose iteration did not converge"),
     Field("work_scale", "double", "sigma: y holds W / sigma (formulations/base.py says why)"),
     Field("step_s", "double", "seconds inside the stepping (all chunks; see cdyn_clock)"),
+    Field("have_g", "int", "events: ev_g holds the event functions at the step's start"),
+    Field("ev_capacity", "long",
+          "events: rows of the event buffer (a call pauses before a step that might "
+          "overflow it)"),
+    Field("n_events", "long", "events: rows of the event buffer filled by this call"),
 ))
 
 #: DOP853's and RK45's arguments: the arrays every driver reads and writes (the explicit
@@ -113,6 +118,16 @@ EXPLICIT_ARGS = Struct("cdyn_explicit_args_t", "the arrays of a driver call: the
           "constraint-velocity: [r, dependent..., independent...] (1 + n)"),
     Field("cv_qd_dep", "double *",
           "constraint-velocity: the last dependent velocities (n), read and written back"),
+    Field("ev_direction", "const int *",
+          "events: CDYN_EVENT_RISING / FALLING / BOTH of each event (descriptor's nev)"),
+    Field("ev_action", "const int *", "events: CDYN_EVENT_RECORD / STOP of each event (nev)"),
+    Field("ev_g", "double *",
+          "events: the event functions at the current step's start (nev), read and "
+          "written back (valid when run->have_g)"),
+    Field("ev_t", "double *", "the event buffer: each event's located time (ev_capacity)"),
+    Field("ev_index", "int *", "the event buffer: each event's index (ev_capacity)"),
+    Field("ev_state", "double *",
+          "the event buffer: [q, q_dot] at each event (ev_capacity x 2n)"),
 ))
 #: Radau's: its persistent workspace, then the same arrays.
 RADAU5_ARGS = Struct("cdyn_radau5_args_t", "the arguments of cdyn_radau5", (
@@ -129,6 +144,14 @@ DRIVER_ARGS: dict[str, Struct] = {"cdyn_dop853": EXPLICIT_ARGS, "cdyn_rk45": EXP
 STATUS_PREFIX = "ST_"
 #: The C prefix of the formulation codes (formulations.py's c_name follows it).
 FORMULATION_PREFIX = "CDYN_FORMULATION_"
+#: The codes of an event's direction and action in ev_direction / ev_action (the spec's
+#: words, engine/spec/event_kinds.py; a code never changes meaning). An action other
+#: than RECORD ends the call at the located event (ST_EVENT_STOP): the caller decides
+#: what happens there.
+EVENT_CODES: tuple[tuple[str, int], ...] = (
+    ("CDYN_EVENT_BOTH", 0), ("CDYN_EVENT_RISING", 1), ("CDYN_EVENT_FALLING", 2),
+    ("CDYN_EVENT_RECORD", 0), ("CDYN_EVENT_STOP", 1),
+)
 
 
 def _formulation_codes() -> list[tuple[str, int]]:
@@ -148,6 +171,7 @@ def layout_text() -> str:
         lines.extend(f"  {f.c_type} {f.name}" for f in struct.fields)
     lines.extend(f"status {STATUS_PREFIX}{o.name} = {o.code}" for o in OUTCOMES)
     lines.extend(f"formulation {name} = {code}" for name, code in _formulation_codes())
+    lines.extend(f"event {name} = {code}" for name, code in EVENT_CODES)
     return "\n".join(lines) + "\n"
 
 
@@ -188,6 +212,8 @@ def header_text() -> str:
         out.append(f"    {STATUS_PREFIX}{o.name} = {o.code}{comma}  /* {o.meaning} */")
     out += ["};", "", "/* The formulations the drivers evaluate (run->formulation). */"]
     out += [f"#define {name} {code}" for name, code in _formulation_codes()]
+    out += ["", "/* An event's direction and action (ev_direction, ev_action). */"]
+    out += [f"#define {name} {code}" for name, code in EVENT_CODES]
     out += ["", "struct cdyn_radau;  /* Radau's persistent state (uk_radau5.c) */", ""]
     for struct in STRUCTS:
         out.append(f"/* {struct.summary} */")

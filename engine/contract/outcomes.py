@@ -27,6 +27,9 @@ class Handling(StrEnum):
     HAND_BACK = "hand-back"
     #: The run stopped: the trajectory fails with the message the driver composes.
     FAIL = "fail"
+    #: An event ended the call at its located time (run->t, the state in y): the
+    #: trajectory ends there with status ok (a `stop` event; the last event recorded).
+    STOP = "stop"
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,9 @@ OUTCOMES: tuple[Outcome, ...] = (
             "the mass matrix is numerically singular (the pivot test of mass_check.py)"),
     Outcome("RANK_CHANGED", 11, Handling.FAIL,
             "dependent constraints: the rank of A left r0 (uk_rank.c)"),
+    Outcome("EVENT_STOP", 12, Handling.STOP,
+            "an event of action CDYN_EVENT_STOP: run->t is its located time, y the state "
+            "there, the event the last entry of the event buffer (uk_events.c)"),
 )
 #: Name -> code.
 OUTCOME_CODES: dict[str, int] = {o.name: o.code for o in OUTCOMES}

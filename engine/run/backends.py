@@ -47,9 +47,6 @@ PYTHON, COMPILED = "python", "compiled"
 #: 216 steps and 146 Jacobians, the same error 4.1e-7 against the reference (rtol 1e-9:
 #: 1174 vs 1163 steps, 6.1e-10 vs 6.4e-10).
 COMPILED_RADAU_CALLBACK_JACOBIAN = False
-#: Why a spec with `events` runs on the Python backend: the C drivers do not evaluate the
-#: event functions (their zero crossings are located on scipy's dense output).
-EVENTS_REASON = "the spec has events, which only the Python backend locates"
 
 
 @dataclass(frozen=True)
@@ -94,8 +91,7 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
     if options.backend == PYTHON:
         return BackendDecision(PYTHON, options.backend, "requested")
     method = options.method
-    reason = EVENTS_REASON if spec.events else \
-        applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
+    reason = applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
     if reason is None:
         try:
             key = getattr(model, "library_key", None)  # a warm model knows its library
@@ -168,8 +164,8 @@ class Backend(ABC):
                   stream: SampleStream | None = None,
                   events: EventFunctions | None = None) -> Trajectory:
         """Integrate from (t0, y0) to t1, sampled at ``times`` (into ``stream`` when given),
-        locating ``events`` when given (the Python backend only: :func:`select_backend`
-        never chooses the compiled one for a spec with events).
+        locating ``events`` when given (on the compiled backend the library evaluates
+        them in C: its model was generated with the spec's events).
 
         Never raises for numerical trouble, a used-up budget or a signal: the
         Trajectory's status and message say how the run ended."""
@@ -290,8 +286,6 @@ class CompiledBackend(Backend):
     def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
                progress, stream, events=None) -> Trajectory:
         o = self.options
-        if events is not None:  # select_backend sends a spec with events to Python
-            raise Unsupported(EVENTS_REASON)
 
         def run(sink_block):
             return integrate_compiled(
@@ -300,7 +294,7 @@ class CompiledBackend(Backend):
                 alpha=o.baumgarte_alpha, beta=o.baumgarte_beta, progress=progress,
                 jacobian=formulation.jacobian if formulation.has_jacobian
                 and COMPILED_RADAU_CALLBACK_JACOBIAN else None,
-                sink_block=sink_block)
+                sink_block=sink_block, events=events)
 
         if stream is None:
             traj = run(None)

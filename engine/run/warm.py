@@ -177,8 +177,11 @@ def lookup(path: Path, overrides: dict[str, str]) -> tuple[str | None, WarmInput
 
 def save(key: str, spec: Spec, sim: Simulation) -> None:
     """Keep what a warm run of this input needs (only after a run on the compiled
-    backend). The write is atomic: a concurrent run reads all or nothing."""
-    if sim.library is None:
+    backend). The write is atomic: a concurrent run reads all or nothing.
+
+    Not for a spec with events: their functions are generated from the spec's
+    expressions (sympy), which a warm run never reads; such a run is always cold."""
+    if sim.library is None or spec.events:
         return
     model = sim.model
     doc = {

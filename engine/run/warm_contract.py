@@ -138,8 +138,7 @@ class WarmSpec(_Derives):
         self.units = {str(k): str(v) for k, v in doc["units"].items()}
         self._constraint_names = (tuple(doc["holonomic_names"]),
                                   tuple(doc["nonholonomic_names"]))
-        #: None: a manifest is written only after a run on the compiled backend, which a
-        #: spec with events never is (run.backends.EVENTS_REASON).
+        #: None: a manifest is never written for a spec with events (run.warm.save).
         self.events = ()
 
     def constraint_names(self) -> tuple[tuple[str, ...], tuple[str, ...]]:

@@ -195,15 +195,17 @@ def test_the_text_summary_names_the_first_and_last_event(tmp_path):
     assert "last 'any' (record)" in line
 
 
-def test_the_compiled_backend_refuses_a_spec_with_events(tmp_path):
+def test_a_spec_with_events_runs_on_the_compiled_backend(tmp_path):
+    """The compiled backend locates the events itself (no fallback to Python): its run
+    stops at the same closed-form time."""
     path = write_spec(tmp_path, FREE_FALL)
-    code, text = cli_code_out("run", path, "-o", tmp_path / "c.h5", "--backend", "compiled")
-    assert code == 2
-    assert "the compiled backend cannot run this: the spec has events, which only the " \
-        "Python backend locates" in text
-    summary = json.loads(cli_ok("run", path, "-o", tmp_path / "a.h5", "--json"))
-    assert summary["solver"]["backend"] == "python"
-    assert "the spec has events" in summary["solver"]["backend_note"]
+    summary = json.loads(cli_ok("run", path, "-o", tmp_path / "c.h5", "--backend",
+                                "compiled", "--json"))
+    assert summary["solver"]["backend"] == "compiled"
+    head = "stopped by event 'landed' at t="
+    assert summary["status"] == "ok" and summary["message"].startswith(head)
+    assert abs(float(summary["message"][len(head):])
+               - math.sqrt(2 * (H - LANDING) / G)) < 1e-8
 
 
 def test_events_are_kept_across_checkpoint_segments(tmp_path):

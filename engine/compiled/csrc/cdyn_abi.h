@@ -12,7 +12,7 @@
 #define CDYN_ABI_H
 
 /* SHA-256 of the declared layout (abi.layout_text: members, types, codes). */
-#define CDYN_ABI_DIGEST "bc6a4adf6974755cfe87ebf32c3f4361b09082d2c202ba1f6eaa058d653dccdb"
+#define CDYN_ABI_DIGEST "a2d2ff23e4c52b2a39c8bd4224043042e2a901778e1521cb165be9bdad5f3bfa"
 
 /* Status codes of the drivers and evaluations (0 is also "no error"). */
 enum {
@@ -27,7 +27,8 @@ enum {
     ST_DEP_NONFINITE = 8,  /* constraint-velocity: the dependent velocities are not finite */
     ST_RESTART = 9,  /* constraint-velocity: re-choose the dependent set (the caller) */
     ST_M_SINGULAR = 10,  /* the mass matrix is numerically singular (the pivot test of mass_check.py) */
-    ST_RANK_CHANGED = 11  /* dependent constraints: the rank of A left r0 (uk_rank.c) */
+    ST_RANK_CHANGED = 11,  /* dependent constraints: the rank of A left r0 (uk_rank.c) */
+    ST_EVENT_STOP = 12  /* an event of action CDYN_EVENT_STOP: run->t is its located time, y the state there, the event the last entry of the event buffer (uk_events.c) */
 };
 
 /* The formulations the drivers evaluate (run->formulation). */
@@ -35,6 +36,13 @@ enum {
 #define CDYN_FORMULATION_BAUMGARTE 1
 #define CDYN_FORMULATION_CONSTRAINT_VELOCITY 2
 #define CDYN_FORMULATION_PROJECTION 3
+
+/* An event's direction and action (ev_direction, ev_action). */
+#define CDYN_EVENT_BOTH 0
+#define CDYN_EVENT_RISING 1
+#define CDYN_EVENT_FALLING 2
+#define CDYN_EVENT_RECORD 0
+#define CDYN_EVENT_STOP 1
 
 struct cdyn_radau;  /* Radau's persistent state (uk_radau5.c) */
 
@@ -67,6 +75,9 @@ typedef struct {
     long n_proj_failed;  /* projection: projections whose iteration did not converge */
     double work_scale;  /* sigma: y holds W / sigma (formulations/base.py says why) */
     double step_s;  /* seconds inside the stepping (all chunks; see cdyn_clock) */
+    int have_g;  /* events: ev_g holds the event functions at the step's start */
+    long ev_capacity;  /* events: rows of the event buffer (a call pauses before a step that might overflow it) */
+    long n_events;  /* events: rows of the event buffer filled by this call */
 } cdyn_run_t;
 
 /* the arrays of a driver call: the arguments of cdyn_dop853 and cdyn_rk45 */
@@ -81,6 +92,12 @@ typedef struct {
     double *err_y;  /* the failing state (2n + nw) on failure, [q, q_dot] on ST_RESTART */
     const int *cv_index;  /* constraint-velocity: [r, dependent..., independent...] (1 + n) */
     double *cv_qd_dep;  /* constraint-velocity: the last dependent velocities (n), read and written back */
+    const int *ev_direction;  /* events: CDYN_EVENT_RISING / FALLING / BOTH of each event (descriptor's nev) */
+    const int *ev_action;  /* events: CDYN_EVENT_RECORD / STOP of each event (nev) */
+    double *ev_g;  /* events: the event functions at the current step's start (nev), read and written back (valid when run->have_g) */
+    double *ev_t;  /* the event buffer: each event's located time (ev_capacity) */
+    int *ev_index;  /* the event buffer: each event's index (ev_capacity) */
+    double *ev_state;  /* the event buffer: [q, q_dot] at each event (ev_capacity x 2n) */
 } cdyn_explicit_args_t;
 
 /* the arguments of cdyn_radau5 */

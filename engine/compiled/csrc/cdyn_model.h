@@ -14,7 +14,7 @@
 
 /* Bump when the descriptor's layout or meaning changes: a model library of another
  * version is refused (cdyn_sizes), never called. */
-#define CDYN_MODEL_ABI 1
+#define CDYN_MODEL_ABI 2
 
 /* terms(t, q, qd, p, M, Q, A, b): M n*n row-major (mass 2) or its diagonal (mass 1; not
  * written for mass 0), Q (n), A (m*n row-major), b (m). */
@@ -44,6 +44,8 @@ typedef struct {
     cdyn_pair_fn velocity_jac;      /* g (m), dg/dq_dot (m*n) */
     cdyn_vec_fn term_derivatives;   /* the derivatives of M, Q, A, b, or NULL */
     cdyn_pair_fn acc_jac;           /* d q_ddot/d q, d q_ddot/d q_dot (n*n each), or NULL */
+    int nev;                        /* the spec's events (0: none, events is never called) */
+    cdyn_vec_fn events;             /* out (nev): the event functions g(t, q, q_dot) */
 } cdyn_model_t;
 
 #endif

@@ -460,13 +460,13 @@ static double rms(const double *x, int n)
 
 /* ---- exported ----------------------------------------------------------------------------- */
 
-/* The model's sizes [n, m, h, np, ninv, mass, nw] into out (7); -1 (out untouched) when
+/* The model's sizes [n, m, h, np, ninv, mass, nw, nev] into out (8); -1 (out untouched) when
  * the descriptor was generated for another version of cdyn_model.h. */
 int cdyn_sizes(const cdyn_model_t *md, int *out)
 {
     if (md->abi != CDYN_MODEL_ABI) return -1;
     out[0] = md->n; out[1] = md->m; out[2] = md->h; out[3] = md->np; out[4] = md->ninv;
-    out[5] = md->mass; out[6] = md->nw;
+    out[5] = md->mass; out[6] = md->nw; out[7] = md->nev;
     return 0;
 }
 

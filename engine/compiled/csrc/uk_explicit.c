@@ -2,10 +2,10 @@
  * cdyn_rk45) and the pieces of an accepted step that every driver shares (Radau's too).
  *
  * Included by cdyn_drivers.c after uk_dop853.c (Eq. (5), rhs(), initial_step()) and
- * before the drivers. An explicit method brings its tableau, its error norm and its dense
- * output (explicit_method_t); explicit_run() does the rest as scipy's rk.py does: the
+ * uk_events.c (sample_fn, the events of a step) and before the drivers. An explicit
+ * method brings its tableau, its error norm and its dense output (explicit_method_t); explicit_run() does the rest as scipy's rk.py does: the
  * step-size control, the accepted step's bookkeeping (step log, finiteness, the rank
- * test, projection of the step's end, samples from the dense output, the
+ * test, projection of the step's end, the events, samples from the dense output, the
  * constraint-velocity re-partition check) and the ending. Moving the loop here changed no
  * floating-point operation and no order of one: both drivers give the same numbers as
  * when each had its own copy.
@@ -116,10 +116,6 @@ static int step_accepted(cdyn_run_t *run, double t, double t_new, const double *
     return 0;
 }
 
-/* The interpolant of one driver's accepted step: ys (ny) at ts strictly inside it;
- * status (DOP853 evaluates its extra stages the first time). */
-typedef int (*sample_fn)(void *step, double ts, double *ys);
-
 /* The samples of an accepted step ending at t_new with y_end (ny): each sample time up to
  * t_new gets y_end or the interpolant, projected onto the manifold on a projection run
  * (as every step end is), then its full row [q, q_dot(, W)] (constraint-velocity: from its
@@ -214,6 +210,10 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
     double *tmp = malloc(sizeof(double) * 5 * ny_full);
     double *D = malloc(sizeof(double) * m->dense_rows * ny_full);
     if (!ws || !K || !tmp || !D) { free(ws); free(K); free(tmp); free(D); return ST_NO_MEMORY; }
+    int st = 0;
+    /* the spec's events (NULL without: none of their code runs) */
+    events_t *ev = events_new(ws, run, a, ny, &st);
+    if (st) { free(ws); free(K); free(tmp); free(D); return st; }
     double *y = a->y, *f = a->f, *err_y = a->err_y;
     const double *p = a->p;
     explicit_step_t s = {.ws = ws, .run = run, .method = m, .p = p, .ny = ny, .y = y, .f = f,
@@ -224,7 +224,6 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
      * dense output of this step interpolates to) */
     const int projecting = run->formulation == CDYN_FORMULATION_PROJECTION;
     double *y_end = projecting ? tmp + 4 * ny : y_new;
-    int st = 0;
     double t = run->t;
     const double t1 = run->t1;
     const double clock_started = cdyn_clock();
@@ -237,10 +236,11 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
             (st = initial_step(ws, run, ny, t, y, f, p, m->error_order, f_new, s.yt, scale,
                                err_y)))
         goto out;
+    events_start(ev, t, y);
 
     while (t < t1) {
         if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps ||
-            CDYN_WINDOW_HALF_FULL(run)) { st = ST_PAUSE; goto out; }
+            CDYN_WINDOW_HALF_FULL(run) || events_buffer_low(ev)) { st = ST_PAUSE; goto out; }
         double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
         double h_abs = run->h_abs < min_step ? min_step : run->h_abs;
         double h = 0.0, t_new = t;
@@ -278,6 +278,20 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
         s.t_new = t_new;
         s.h = h;
         s.dense_ready = 0;
+        if (ev) {  /* on the unprojected end y_new, which the dense output reaches */
+            double t_stop = t_new;
+            st = events_step(ev, t, t_new, y_new, explicit_sample, &s, &t_stop);
+            if (st == ST_EVENT_STOP) {  /* the run ends at the event: samples up to it */
+                int sst = take_samples(ws, run, p, a->sample_t, a->samples, err_y, ny,
+                                       t_stop, ev->y_stop, scale, explicit_sample, &s);
+                if (sst) { st = sst; goto out; }
+                t = t_stop;
+                memcpy(y, ev->y_stop, sizeof(double) * ny);
+                run->t = t;
+                goto out;
+            }
+            if (st) goto out;
+        }
         if ((st = take_samples(ws, run, p, a->sample_t, a->samples, err_y, ny, t_new, y_end,
                                scale, explicit_sample, &s)))
             goto out;
@@ -295,6 +309,7 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
     st = ST_DONE;
 out:
     driver_end(run, ws, t, clock_started, a->cv_qd_dep);
+    events_free(ev);
     free(ws); free(K); free(tmp); free(D);
     return st;
 }

@@ -424,6 +424,9 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
     if (!r->started) r->ny = cv ? run->ny : ny_full;
     const int ny = r->ny;
     if (cv) cv_load(r->ws, io->cv_index, io->cv_qd_dep);
+    /* the spec's events (NULL without: none of their code runs) */
+    events_t *ev = events_new(r->ws, run, io, ny, &st);
+    if (st) return st;
 
     if (!r->started) {
         if ((st = rhs(r->ws, run, t, y, p, f, err_y))) goto out;
@@ -440,10 +443,11 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
         r->have_old = 0;
         r->started = 1;
     }
+    events_start(ev, t, y);
 
     while (t < t1) {
         if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps ||
-            CDYN_WINDOW_HALF_FULL(run)) { st = ST_PAUSE; goto out; }
+            CDYN_WINDOW_HALF_FULL(run) || events_buffer_low(ev)) { st = ST_PAUSE; goto out; }
         double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
         double h_abs = run->h_abs, h_abs_old = r->h_abs_old, err_old = r->error_norm_old;
         int have_old = r->have_old;
@@ -531,6 +535,21 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
         if ((st = step_accepted(run, t, t_new, r->y_new, ny, io->step_t, io->step_h,
                                 err_y)))
             goto out;
+        radau_sample_t sample = {.r = r, .y = y, .t = t, .h = h};
+        if (ev) {  /* on the step's end before its projection (as the explicit drivers) */
+            double t_stop = t_new;
+            st = events_step(ev, t, t_new, r->y_new, radau_sample, &sample, &t_stop);
+            if (st == ST_EVENT_STOP) {  /* the run ends at the event: samples up to it */
+                int sst = take_samples(r->ws, run, p, io->sample_t, io->samples, err_y, ny,
+                                       t_stop, ev->y_stop, r->err, radau_sample, &sample);
+                if (sst) { st = sst; goto out; }
+                t = t_stop;
+                memcpy(y, ev->y_stop, sizeof(double) * ny);
+                run->t = t;
+                goto out;
+            }
+            if (st) goto out;
+        }
         /* projection: the step's end onto the manifold before f is evaluated there (the
          * collocation polynomial below still interpolates from y; its samples are
          * projected too) */
@@ -543,7 +562,6 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
         if ((st = rank_accepted(r->ws, run, t_new, r->y_new, p, err_y))) goto out;
         /* samples from the collocation polynomial of this step (constraint-velocity: its
          * state first, in r->err, free here, then [q, q_dot]) */
-        radau_sample_t sample = {.r = r, .y = y, .t = t, .h = h};
         if ((st = take_samples(r->ws, run, p, io->sample_t, io->samples, err_y, ny, t_new,
                                r->y_new, r->err, radau_sample, &sample)))
             goto out;
@@ -573,6 +591,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
     st = ST_DONE;
 out:
     driver_end(run, r->ws, t, clock_started, io->cv_qd_dep);
+    events_free(ev);
     return st;
 }
 
