@@ -35,10 +35,10 @@ from cdyn.engine.compiled.constants import (
 from cdyn.engine.compiled.drivers import JACOBIAN_CALLBACK
 from cdyn.engine.compiled.library import CompiledLibrary, partition_arrays, ptr, rank_fields
 from cdyn.engine.compiled.structs import ExplicitArgs, Radau5Args, RunState
+from cdyn.engine.contract.abi import EVENT_CODES
 from cdyn.engine.contract.methods import METHODS as METHOD_RECORDS
 from cdyn.engine.formulations import Formulation
 from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO as CV_REPARTITION_RATIO
-from cdyn.engine.contract.abi import EVENT_CODES
 from cdyn.engine.integrate.driver import Driver
 from cdyn.engine.integrate.events import PROBES_PER_STEP, EventFunctions, EventRecord
 from cdyn.engine.integrate.trajectory import CauseKind, FailureCause, Trajectory
