@@ -2,8 +2,9 @@
 
 A row is a plain dict (it is stored as JSON in the task's result file and read back on
 resume): ``index``, ``file``, ``spec``, ``task``, ``status`` (a :class:`Status`),
-``message``, ``inputs`` (the swept values), ``metrics``, ``cost``, ``verdicts`` (name ->
-number) and ``input_hash``; a worker adds ``retryable`` (resume computes it again),
+``message``, ``inputs`` (the swept values), ``metrics``, ``cost``, ``verdicts``, ``events``
+(name -> number: for a spec with `events`, ``count`` and the count of each kind) and
+``input_hash``; a worker adds ``retryable`` (resume computes it again),
 ``unpublished`` (no file was published) and ``not_run`` (its result could not be written:
 not a result at all).
 """
@@ -41,7 +42,7 @@ def new_row(task: Task, status: Status, message: str, with_file: bool = True) ->
     return {"index": task.index, "file": task.file_name if with_file else "",
             "spec": task.spec_name,
             "task": task.kind, "status": status, "message": message,
-            "inputs": task.inputs(), "metrics": {}, "cost": {}, "verdicts": {},
+            "inputs": task.inputs(), "metrics": {}, "cost": {}, "verdicts": {}, "events": {},
             "input_hash": task.input_hash}
 
 

@@ -1,8 +1,9 @@
 """A sweep's summary files: ``summary.h5`` and ``summary.csv``, written by the driver alone,
 and :func:`read_summary` for the stability map and other readers.
 
-One row per finished task with its inputs, status, message, drift metrics, cost and, for
-equilibria tasks, the number of equilibrium sets by stability verdict.
+One row per finished task with its inputs, status, message, drift metrics, cost, for
+equilibria tasks the number of equilibrium sets by stability verdict and, for a spec with
+`events`, the number of events the task's run found (all, and of each kind).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ SUMMARY_CSV = "summary.csv"
 #: Text columns of the summary, shape (N,) each, in file order.
 TEXT_COLUMNS = ("file", "spec", "task", "status", "message")
 #: Groups of float columns (NaN where a task has no value).
-GROUPS = ("inputs", "metrics", "cost", "verdicts")
+GROUPS = ("inputs", "metrics", "cost", "verdicts", "events")
 #: CSV columns of these groups carry their bare name; a verdict count is "n VERDICT".
 _BARE_CSV_GROUPS = ("inputs", "metrics", "cost")
 
@@ -71,8 +72,9 @@ def write_summary(folder: Path, rows: list[dict], tasks: list[Task], plan: Sweep
 
     summary.h5 layout: datasets ``index`` (int), ``file``, ``spec``, ``status``,
     ``message`` (strings), ``resumed`` (bool), each shape (N,); groups ``inputs``,
-    ``metrics``, ``cost`` and ``verdicts`` with one float dataset of shape (N,) per
-    column (NaN where a task has no value). Root attributes: format, the plan (swept
+    ``metrics``, ``cost``, ``verdicts`` and ``events`` (``count``, ``record``, ``stop``:
+    a spec with `events`) with one float dataset of shape (N,) per column (NaN where a
+    task has no value). Root attributes: format, the plan (swept
     names, samples, seed, task kind), counts, and ``all_done`` (False after an interrupt:
     some tasks have no row).
     """
@@ -99,7 +101,7 @@ def _write_csv(path: Path, rows: list[dict], groups: dict[str, list[str]]) -> No
     keys = []
     for group, names in groups.items():
         for name in names:
-            column = name if group in _BARE_CSV_GROUPS else f"n {name}"
+            column = name if group in _BARE_CSV_GROUPS else _counted(group, name)
             if column in header:
                 column = f"{group}.{name}"
             header.append(column)
@@ -114,6 +116,14 @@ def _write_csv(path: Path, rows: list[dict], groups: dict[str, list[str]]) -> No
     write_text_atomic(path, buf.getvalue())
 
 
+def _counted(group: str, name: str) -> str:
+    """The CSV column of a count: ``n stable`` (a verdict), ``n events`` (all the events),
+    ``n record events`` (the events of one kind)."""
+    if group == "events":
+        return "n events" if name == "count" else f"n {name} events"
+    return f"n {name}"
+
+
 def _csv_number(value) -> str:
     return "" if value is None else repr(float(value))
 
@@ -125,8 +135,9 @@ def read_summary(path: Path) -> dict:
     -------
     dict
         ``attrs`` (dict), ``path``, ``index``/``status``/``message``/``file``/``spec``/
-        ``task`` (arrays, shape (N,)) and ``inputs``/``metrics``/``cost``/``verdicts``
-        (dicts of name -> array (N,)).
+        ``task`` (arrays, shape (N,)) and ``inputs``/``metrics``/``cost``/``verdicts``/
+        ``events`` (dicts of name -> array (N,); ``events`` empty for a summary written
+        before it had the group, or of a spec without events).
 
     Raises
     ------
@@ -145,5 +156,5 @@ def read_summary(path: Path) -> dict:
     columns = table["columns"]
     out = {"attrs": table["attrs"], "path": path, "index": columns["index"]}
     out.update({key: columns[key] for key in TEXT_COLUMNS})
-    out.update({group: table["groups"][group] for group in GROUPS})
+    out.update({group: table["groups"].get(group, {}) for group in GROUPS})
     return out

@@ -33,7 +33,7 @@ from cdyn.engine.interrupts import Interrupted, clear_pending, raising, worker_h
 from cdyn.engine.io.hdf5 import TMP_PREFIX, set_attrs, write_atomic
 from cdyn.engine.io.records import publish_with_attrs
 from cdyn.engine.run.request import RunRequest
-from cdyn.engine.run.simulate import Simulation, run, simulate
+from cdyn.engine.run.simulate import Simulation, events_summary, run, simulate
 
 #: Format of the record a task writes when it fails before producing a result.
 FAILURE_FORMAT = "cdyn.sweep-failure"
@@ -199,13 +199,14 @@ def _run_task(spec, task: Task, stage: Path | None, row: dict) -> None:
         CACHE.keep(spec, model, sim.state, sim.library)
 
     if stage is None:
-        status, message, limit, metrics, solver = _simulate_only(spec, request, model,
-                                                                 state, keep)
+        status, message, limit, metrics, solver, events = _simulate_only(
+            spec, request, model, state, keep)
     else:
         result = run(spec, stage, request, progress=False, model=model, state=state,
                      on_simulation=keep)
         status, message, limit = result.status, result.message, result.limit
         metrics, solver = result.summary["metrics"], result.summary["solver"]
+        events = result.summary.get("events")
     if status == Status.INTERRUPTED:
         row["status"] = Status.INTERRUPTED
         return
@@ -220,10 +221,14 @@ def _run_task(spec, task: Task, stage: Path | None, row: dict) -> None:
                    "integrate_s": float(solver["integrate_s"]),
                    "t_reached": float(solver["t_reached"])}
     row["backend"] = solver["backend"]
+    if events is not None:  # a spec with `events`: how many of each kind this task found
+        row["events"] = {"count": int(events["count"]),
+                         **{kind: int(k) for kind, k in events["by_kind"].items()}}
 
 
 def _simulate_only(spec, request: RunRequest, model, state, keep) -> tuple:
-    """A run with nothing written: (status, message, limit, metrics, solver info).
+    """A run with nothing written: (status, message, limit, metrics, solver info, the
+    summary's ``events`` or None for a spec without).
 
     As :func:`cdyn.engine.run.simulate.run` minus the write: SIGINT/SIGTERM outside the
     integration raise Interrupted (not a result), inside it the run ends ``interrupted``;
@@ -239,7 +244,9 @@ def _simulate_only(spec, request: RunRequest, model, state, keep) -> tuple:
         try:
             keep(sim)
             traj = sim.traj
-            return traj.status, traj.message, traj.limit, sim.metrics, sim.solver_info
+            events = events_summary(traj.events) if spec.events else None
+            return (traj.status, traj.message, traj.limit, sim.metrics, sim.solver_info,
+                    events)
         finally:
             sim.close()
 

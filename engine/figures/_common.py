@@ -170,6 +170,9 @@ class Run:
     energy: np.ndarray | None = None
     work: np.ndarray | None = None
     energy_balance: np.ndarray | None = None
+    #: The run's events (the group `events`): ``t`` (K,), ``name`` and ``kind`` (lists of
+    #: K str); None when the file has none (a spec without `events`).
+    events: dict | None = None
 
     def coord(self, name: str) -> np.ndarray:
         return self.q[:, self._index(name)]
@@ -270,12 +273,20 @@ def load_run(path: Path, plot: str, command: str | None = None) -> Run:
                 energy=f["energy"][()] if "energy" in f else None,
                 work=f["work"][()] if "work" in f else None,
                 energy_balance=f["energy_balance"][()] if "energy_balance" in f else None,
+                events=_file_events(f["events"]) if "events" in f else None,
             )
         except (KeyError, ValueError) as exc:
             raise UsageError(f"plot {plot}: {path}: incomplete result file ({exc})") from None
     if run.q.ndim != 2 or len(run.t) < 2 or run.q.shape[0] != len(run.t):
         raise UsageError(f"plot {plot}: {path}: the result holds fewer than 2 samples")
     return run
+
+
+def _file_events(g) -> dict:
+    """The times, names and kinds of a run file's group ``events``."""
+    return {"t": np.asarray(g["t"][()], dtype=float),
+            "name": [_attr_text(v) for v in g["name"][()]],
+            "kind": [_attr_text(v) for v in g["kind"][()]]}
 
 
 def _json_attr(f, key: str) -> dict:

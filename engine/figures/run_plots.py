@@ -16,6 +16,10 @@ these views, chosen with ``--option view=...``:
 - ``path``: the path in configuration space, two or three chosen coordinates (3-D);
 - ``residuals``: the residual, drift (and balance) panels of the overview, larger.
 
+The events of a run (a spec's `events`) are marked on every time axis of every view: a
+thin vertical line at each event's time in the file's line style, grey for a recorded
+event and red for the stop that ended the run; the title block counts them.
+
 Several files are overlaid (one line style each): formulations, methods or tolerances
 compared. A title block names the spec, the status, formulation, method, backend and
 tolerances, and the measured max |phi|, |psi|, drifts and growth exponents, so the figure
@@ -60,6 +64,10 @@ OTHER_FORMATS = {
 #: A 2-D path is drawn with equal axes when its coordinate ranges differ by less than
 #: this factor (lengths of one system); otherwise each axis is scaled to its data.
 EQUAL_ASPECT_RATIO = 5.0
+#: The colour of an event's mark on the time axes, by its kind (another kind: grey).
+EVENT_COLOURS = {"record": "0.45", "stop": "tab:red"}
+#: Line width and opacity of the event marks (behind the curves, visible through them).
+EVENT_LINE_WIDTH, EVENT_ALPHA = 0.8, 0.55
 #: Inches of one panel row and of one title line.
 ROW_HEIGHT, TITLE_LINE = 3.0, 0.22
 FIG_WIDTH = 11.0
@@ -85,6 +93,9 @@ def run_plot(inputs: list[Path], output: Path, options: dict[str, str]) -> str:
     caption = f"{view} of {', '.join(shown_path(str(r.path)) for r in runs)}"
     meta = make_meta(PLOT, title[0], caption, f"{view} of {len(runs)} run(s)", "",
                      {"status": [r.status for r in runs],
+                      **({"events": [None if r.events is None else len(r.events["t"])
+                                     for r in runs]}
+                         if any(r.events is not None for r in runs) else {}),
                       **{k: [r.metrics.get(k) for r in runs] for k in _metric_keys(runs)}},
                      [r.describe() for r in runs])
     save_figure(fig, output, PLOT, meta)
@@ -155,6 +166,22 @@ def _time_axes(axes, traces) -> None:
         if ax is not first:
             ax.sharex(first)
         ax.set_xlabel(t_label)
+        event_marks(ax, traces)
+
+
+def event_marks(ax, traces) -> None:
+    """A vertical line at each event of each run (see the module), spanning the axes'
+    height whatever its data limits."""
+    for tr in traces:
+        events = tr.run.events
+        if not events or not len(events["t"]):
+            continue
+        kinds = np.array(events["kind"], dtype=object)
+        for kind in dict.fromkeys(events["kind"]):
+            ax.vlines(events["t"][kinds == kind], 0, 1, transform=ax.get_xaxis_transform(),
+                      colors=EVENT_COLOURS.get(kind, EVENT_COLOURS["record"]),
+                      linestyles=tr.style, linewidth=EVENT_LINE_WIDTH, alpha=EVENT_ALPHA,
+                      zorder=0.5, label="_events")
 
 
 def _overview(traces, opts: Options, title_lines: int):
@@ -332,10 +359,21 @@ def _title_lines(traces, custom: str) -> list[str]:
         measured = _measured(r)
         if measured:
             lines.append(("    " if prefix else "") + measured)
+        if r.events is not None:
+            lines.append(("    " if prefix else "") + _events_line(r.events))
     if any("(k " in line for line in lines):
         lines.append("k: growth exponent of the running maximum (bold lines), max |v| ~ "
                      "(t - t0)^k: 0 bounded, 1 linear, 2 quadratic growth")
     return lines
+
+
+def _events_line(events: dict) -> str:
+    """The title's line of a run's events: counts by kind and how they are marked."""
+    counts = {kind: events["kind"].count(kind) for kind in dict.fromkeys(events["kind"])}
+    by_kind = ", ".join(f"{kind} {k}" for kind, k in counts.items())
+    return (f"events {len(events['t'])}" + (f" ({by_kind}): vertical lines on the time "
+                                            "axes, grey record, red stop"
+                                            if counts else ""))
 
 
 def _measured(run: Run) -> str:
