@@ -12,6 +12,7 @@ never to each other's digits.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 
@@ -23,7 +24,7 @@ import cdyn
 from cdyn.engine.compiled.toolchain import compiler
 from cdyn.engine.run.simulate import RunRequest, simulate
 from cdyn.engine.spec.document import load_spec_text
-from tests.helpers import write_spec
+from tests.helpers import cli_ok, write_spec
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
@@ -246,3 +247,14 @@ def test_a_stop_in_a_later_compiled_checkpoint_segment_ends_the_run(tmp_path):
     assert result.status == "ok" and result.message.startswith("stopped by event 'landed'")
     assert list(result.events.name) == ["halfway", "landed"]
     assert abs(result.events.t[1] - math.sqrt(2 * (H - LANDING) / G)) < 1e-9
+
+
+def test_a_spec_with_events_is_never_a_warm_run(tmp_path):
+    """A warm run reads no spec expression, so it could not generate the event functions:
+    no manifest is kept for such a spec, and every run of it finds its events."""
+    path = write_spec(tmp_path, FREE_FALL)
+    for k in range(2):
+        summary = json.loads(cli_ok("run", path, "-o", tmp_path / f"{k}.h5", "--json"))
+        assert summary["solver"]["backend"] == "compiled"
+        assert summary["solver"]["warm"] != "warm"
+        assert summary["events"]["by_kind"] == {"record": 1, "stop": 1}

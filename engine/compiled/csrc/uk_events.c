@@ -1,9 +1,9 @@
 /* cdyn compiled backend: the spec's events, located on a driver's dense output.
  *
  * Included by cdyn_drivers.c after uk_dop853.c (the workspace) and before uk_explicit.c
- * and the drivers. The rule is the Python backend's (engine/integrate/events.py, EventLocator):
- * after each accepted step the model's event functions (the descriptor's `events`, nev of
- * them) are evaluated at the step's two ends (its exact states) and at
+ * and the drivers. The rule is the Python backend's (engine/integrate/events.py,
+ * EventLocator): after each accepted step the model's event functions (the descriptor's
+ * `events`, nev of them) are evaluated at the step's two ends (its exact states) and at
  * EVENT_PROBES_PER_STEP points of the step's interpolant in between, so that two crossings
  * inside one step are both seen; each sub-interval whose ends show a crossing in the
  * event's direction is narrowed by Brent's method on the interpolant (scipy's brentq,
@@ -21,9 +21,10 @@
  * today; a kind that acts on the state there, as an impact, is the caller's to apply).
  */
 
+#include <float.h>
+
 /* events.py's PROBES_PER_STEP: interior points of each step probed for crossings. */
 #define EVENT_PROBES_PER_STEP 4
-#include <float.h>
 
 /* The interpolant of one driver's accepted step: ys (ny) at ts strictly inside it;
  * status (DOP853 evaluates its extra stages the first time). */
@@ -84,7 +85,8 @@ static events_t *events_new(cdyn_ws_t *ws, cdyn_run_t *run, const cdyn_explicit_
     e->y_stop = malloc(d * CDYN_NY(md));
     e->found_t = malloc(d * per_step);
     e->found_i = malloc(sizeof(int) * per_step);
-    if (!e->g || !e->ts || !e->g_root || !e->ys || !e->full || !e->y_stop || !e->found_t || !e->found_i) {
+    if (!e->g || !e->ts || !e->g_root || !e->ys || !e->full || !e->y_stop ||
+            !e->found_t || !e->found_i) {
         events_free(e);
         *status = ST_NO_MEMORY;
         return NULL;
@@ -252,7 +254,8 @@ static int events_step(events_t *e, double t, double t_new, const double *y_righ
     for (int k = 1; k < count; k++) {
         double tk = e->found_t[k];
         int ik = e->found_i[k], j = k - 1;
-        while (j >= 0 && (e->found_t[j] > tk || (e->found_t[j] == tk && e->found_i[j] > ik))) {
+        while (j >= 0 &&
+               (e->found_t[j] > tk || (e->found_t[j] == tk && e->found_i[j] > ik))) {
             e->found_t[j + 1] = e->found_t[j];
             e->found_i[j + 1] = e->found_i[j];
             j--;

@@ -3,8 +3,8 @@
  *
  * Included by cdyn_drivers.c after uk_dop853.c (Eq. (5), rhs(), initial_step()) and
  * uk_events.c (sample_fn, the events of a step) and before the drivers. An explicit
- * method brings its tableau, its error norm and its dense output (explicit_method_t); explicit_run() does the rest as scipy's rk.py does: the
- * step-size control, the accepted step's bookkeeping (step log, finiteness, the rank
+ * method brings its tableau, its error norm and its dense output (explicit_method_t);
+ * explicit_run() does the rest as scipy's rk.py does: the step-size control, the accepted step's bookkeeping (step log, finiteness, the rank
  * test, projection of the step's end, the events, samples from the dense output, the
  * constraint-velocity re-partition check) and the ending. Moving the loop here changed no
  * floating-point operation and no order of one: both drivers give the same numbers as
