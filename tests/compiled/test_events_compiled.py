@@ -120,8 +120,11 @@ def _simulate(text: str, backend: str, method: str, **request):
     return sim
 
 
-@pytest.mark.parametrize("backend", ["python", "compiled"])
-@pytest.mark.parametrize("method", COMPILED_METHODS)
+@pytest.mark.parametrize(("backend", "method"), [
+    *((b, m) for b in ("python", "compiled") for m in COMPILED_METHODS
+      if (b, m) != ("python", "Radau")),
+    # scipy's Radau takes ~2600 steps at rtol 1e-10 here, 3-13 s: the slow suite's
+    pytest.param("python", "Radau", marks=pytest.mark.slow)])
 def test_the_pendulum_period_from_record_events(backend, method):
     period = 4 * ellipk(math.sin(THETA0 / 2) ** 2) / OMEGA0
     sim = _simulate(PENDULUM, backend, method)
