@@ -68,8 +68,9 @@ BASELINE = HERE / "naive_baseline.py"
 #: throughput, the sweep store (--store against --summary-only), equilibria --verify, the
 #: energy balance's work state, stiff specs against CVODES with the start-up ratios (needs
 #: casadi; skipped with a note without it), the compiled drivers built once (gcc of a
-#: model against the drivers', cold start), and the spinning hoop's continuation against a
-#: 200-point equilibria sweep. One name per line: each section is its own module.
+#: model against the drivers', cold start), the spinning hoop's continuation against a
+#: 200-point equilibria sweep, and the cost of a record event on the compiled backend. One
+#: name per line: each section is its own module.
 SECTIONS = (
     "wp",
     "rank",
@@ -80,6 +81,7 @@ SECTIONS = (
     "stiffcv",
     "drivers",
     "continuation",
+    "events",
 )
 
 
