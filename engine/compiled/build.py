@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 from cdyn.engine.compiled.cache import cache_dir
-from cdyn.engine.compiled.constants import CFLAGS, Unsupported
+from cdyn.engine.compiled.constants import CFLAGS, CODEGEN_VERSION, Unsupported
 from cdyn.engine.compiled.drivers import drivers, source_digest
 from cdyn.engine.compiled.library import CompiledLibrary, load, loaded
 from cdyn.engine.compiled.toolchain import compile_library, compiler, toolchain_text
@@ -66,6 +66,47 @@ def build(model, jacobian: bool = False) -> CompiledLibrary:
     if not hit:
         _compile(cc, source.generate(digest), key)
     library = load(model, key, source.jacobian, hit, started)
+    if library is None:
+        raise Unsupported(f"cannot load {lib_path}")
+    return library
+
+
+def build_family(model) -> CompiledLibrary:
+    """Generate, compile (or find in the cache) and load the library of a templated family
+    (:class:`~cdyn.engine.numeric.family_model.FamilyModel`). Its key hashes the templates,
+    never N: every N of the family loads the same file (see :mod:`.family_codegen`).
+
+    Raises
+    ------
+    Unsupported
+        As :func:`build`.
+    """
+    from cdyn.engine.compiled.codegen import ModelSource
+    from cdyn.engine.compiled.family_codegen import FamilySource
+
+    started = time.perf_counter()
+    cc = compiler()
+    if cc is None:
+        raise Unsupported("no C compiler found (cc, gcc or clang on PATH, or $CC)")
+    digest = source_digest()
+    # the derivation's and the generators' sources, as a model's key (codegen.py's)
+    engine = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for package in ("model", "compiled"):
+        for path in sorted((engine / package).glob("*.py")):
+            h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    key_text = "\n".join([f"family codegen {CODEGEN_VERSION} {ModelSource.__module__} "
+                          f"sources {h.hexdigest()}", model.template.key_text(),
+                          f"drivers {digest}", toolchain_text(cc), " ".join(CFLAGS)])
+    key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
+    if loaded(key, model.n) is not None:
+        return loaded(key, model.n)
+    drivers(digest)
+    lib_path = cache_dir() / "models" / f"{key}.so"
+    hit = lib_path.is_file()
+    if not hit:
+        _compile(cc, FamilySource(model.template).generate(digest), key)
+    library = load(model, key, False, hit, started)
     if library is None:
         raise Unsupported(f"cannot load {lib_path}")
     return library

@@ -101,9 +101,22 @@ class CompiledLibrary:
         self.drivers, self.lib, self.model_lib = drivers, drivers.lib, model_lib
         self.path, self.cache_hit, self.build_s = path, cache_hit, build_s
         self.key = Path(path).stem
-        describe = model_lib.cdyn_model_descriptor
-        describe.argtypes, describe.restype = [], ctypes.c_void_p
-        self.md = ctypes.c_void_p(describe())
+        #: N of a templated family's library (its descriptor is made for one N at run
+        #: time: compiled/family_codegen.py), else None.
+        self.family_size = None
+        family = getattr(model_lib, "cdyn_family_descriptor", None)
+        if family is not None:
+            index = model_lib.cdyn_family_size_index
+            index.argtypes, index.restype = [], ctypes.c_long
+            family.argtypes, family.restype = [ctypes.c_long], ctypes.c_void_p
+            self.family_size = family_size(model, model_lib)
+            self.md = ctypes.c_void_p(family(self.family_size))
+            if not self.md.value:
+                raise Unsupported(f"no descriptor of {path} for N = {self.family_size}")
+        else:
+            describe = model_lib.cdyn_model_descriptor
+            describe.argtypes, describe.restype = [], ctypes.c_void_p
+            self.md = ctypes.c_void_p(describe())
         sizes = np.zeros(7, dtype=np.intc)
         if self.lib.cdyn_sizes(self.md, ptr(sizes)) != 0:
             raise Unsupported(f"cached library {path} has another descriptor version")
@@ -349,13 +362,22 @@ class LibraryModel(NumericModel):
         return self.base.system
 
 
-#: Libraries loaded in this process, by cache key.
-_LOADED: dict[str, CompiledLibrary] = {}
+#: Libraries loaded in this process, by cache key and n (a templated family's one file
+#: serves every N, each with its own descriptor; any other key has one n).
+_LOADED: dict[tuple[str, int], CompiledLibrary] = {}
 
 
-def loaded(key: str) -> CompiledLibrary | None:
-    """The library of ``key`` if this process has loaded it."""
-    return _LOADED.get(key)
+def loaded(key: str, n: int | None = None) -> CompiledLibrary | None:
+    """The library of ``key`` (for ``n`` coordinates, a family's) if this process has
+    loaded it."""
+    if n is None:
+        return next((lib for (k, _), lib in _LOADED.items() if k == key), None)
+    return _LOADED.get((key, n))
+
+
+def family_size(model: NumericModel, model_lib: ctypes.CDLL) -> int:
+    """N of a templated family's run: the parameter its library names."""
+    return int(round(float(model.p[model_lib.cdyn_family_size_index()])))
 
 
 def load(model: NumericModel, key: str, jacobian: bool, cache_hit: bool = True,
@@ -366,8 +388,8 @@ def load(model: NumericModel, key: str, jacobian: bool, cache_hit: bool = True,
     numeric interface (n, m, h, p, invariant_names), so a warm run loads it without sympy
     (and without hashing the drivers' sources: the library names their digest)."""
     started = time.perf_counter() if started is None else started
-    if key in _LOADED:
-        return _LOADED[key]
+    if (key, model.n) in _LOADED:
+        return _LOADED[(key, model.n)]
     lib_path = library_path(key)
     if not lib_path.is_file():
         return None
@@ -389,5 +411,5 @@ def load(model: NumericModel, key: str, jacobian: bool, cache_hit: bool = True,
     except (OSError, AttributeError, Unsupported):
         lib_path.unlink(missing_ok=True)
         return None
-    _LOADED[key] = library
+    _LOADED[(key, model.n)] = library
     return library

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from cdyn.engine.compiled.build import build
+from cdyn.engine.compiled.build import build, build_family
 from cdyn.engine.compiled.constants import Unsupported, applicability
 from cdyn.engine.compiled.driver import StreamOverflow, integrate_compiled
 from cdyn.engine.compiled.library import CompiledLibrary, LibraryModel, load
@@ -101,7 +101,9 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
             key = getattr(model, "library_key", None)  # a warm model knows its library
             library = load(model, key, False) if key else None
             if library is None:
-                library = build(model)
+                # a templated family's library serves every N (its key has no N in it)
+                library = build_family(model) if hasattr(model, "template") else \
+                    build(model)
             how = "cached" if library.cache_hit else "built"
             return BackendDecision(COMPILED, options.backend, f"{how} {library.path.name}",
                                    library)
