@@ -68,7 +68,7 @@ BASELINE = HERE / "naive_baseline.py"
 #: throughput, equilibria --verify, the energy balance's work state, stiff specs against
 #: CVODES with the start-up ratios (needs casadi; skipped with a note without it), the
 #: compiled drivers built once (gcc of a model against the drivers', cold start).
-SECTIONS = ("wp", "rank", "sweep", "verify", "balance", "stiffcv", "drivers")
+SECTIONS = ("wp", "rank", "sweep", "verify", "balance", "stiffcv", "drivers", "family_setup")
 
 
 def timed(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
