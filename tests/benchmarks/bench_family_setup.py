@@ -39,11 +39,12 @@ GOAL_S = 2.0
 
 def phases(N: int, path: str) -> dict:
     """The setup phases of the chain at ``N`` on ``path`` (in this process), seconds."""
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), [_cpu()]
     from cdyn.engine.spec.document import load_spec
 
     spec = load_spec(CHAIN, overrides={"N": str(N)})
     loaded = time.perf_counter()
+    cpu.append(_cpu())
     if path == "templated":
         from cdyn.engine.compiled.build import build_family
         from cdyn.engine.model.family_template import templated_family
@@ -54,6 +55,7 @@ def phases(N: int, path: str) -> dict:
             raise SystemExit(f"not templated: {why}")
         model = FamilyModel(spec, template)
         derived = time.perf_counter()
+        cpu.append(_cpu())
         library = build_family(model)
     else:
         from cdyn.engine.compiled.build import build
@@ -62,13 +64,21 @@ def phases(N: int, path: str) -> dict:
 
         model = LambdifiedModel(ConstrainedSystem(spec))
         derived = time.perf_counter()
+        cpu.append(_cpu())
         library = build(model)
     built = time.perf_counter()
-    cpu = os.times()  # this process and its finished children (gcc)
-    return {"cpu_s": cpu.user + cpu.system + cpu.children_user + cpu.children_system,
+    cpu.append(_cpu())
+    return {"cpu_s": cpu[3], "load_spec_cpu_s": cpu[1] - cpu[0],
+            "model_cpu_s": cpu[2] - cpu[1], "library_cpu_s": cpu[3] - cpu[2],
             "N": N, "path": path, "load_spec_s": loaded - started,
             "model_s": derived - loaded, "library_s": built - derived,
             "setup_s": built - started, "library": library.path.name}
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (gcc) so far."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def measure(N: int, path: str, cache: Path, python: str = sys.executable,
@@ -103,8 +113,10 @@ def rows(bench) -> None:
                       f"< {GOAL_S:g} s" if goal else "",
                       fig["setup_s"] < GOAL_S if goal else None,
                       f"spec {fig['load_spec_s']:.2f} s, model {fig['model_s']:.2f} s, "
-                      f"library {fig['library_s']:.2f} s; CPU {fig['cpu_s']:.2f} s "
-                      f"(load average {os.getloadavg()[0]:.1f})")
+                      f"library {fig['library_s']:.2f} s; CPU {fig['cpu_s']:.2f} s: spec "
+                      f"{fig['load_spec_cpu_s']:.2f}, model {fig['model_cpu_s']:.2f}, "
+                      f"library {fig['library_cpu_s']:.2f} (load average "
+                      f"{os.getloadavg()[0]:.1f})")
             figures[f"{path}{N}"] = fig
     cache = bench.cache()
     first, second = (measure(N, "templated", cache) for N in (10, 1000))
