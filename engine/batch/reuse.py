@@ -92,6 +92,12 @@ class _Entry:
         self.base = base
         self.library_key: str | None = None
         system = base.system
+        if hasattr(base, "template"):
+            # a templated family has no expanded phi: every parameter may move the
+            # initial state (a state is reused only for the same parameter vector)
+            self.initial_parameters = tuple(range(len(base.parameter_names)))
+            self.states: OrderedDict = OrderedDict()
+            return
         symbols = set()
         for piece in (system.phi, system.psi, system.M):
             symbols |= piece.free_symbols
@@ -187,7 +193,18 @@ class WorkerCache:
             return key, entry
         from cdyn.engine.model.system import ConstrainedSystem
         from cdyn.engine.numeric.lambdified import LambdifiedModel
+        from cdyn.engine.run.simulate import derived_model
 
+        family = derived_model(spec) if spec.index_parameters else None
+        if family is not None and hasattr(family, "template"):
+            # a templated family (one library for every N): no expanded derivation; its
+            # key is its expanded spec's, one entry per N
+            entry = _Entry(family)
+            self._models[key] = entry
+            self.derived += 1
+            while len(self._models) > MAX_MODELS:
+                self._models.popitem(last=False)
+            return key, entry
         system = ConstrainedSystem(spec)
         text_key = (spec.source, spec.text)
         if self._structural.get(text_key, ()) != system.structural:
