@@ -10,9 +10,8 @@ from cdyn.engine.compiled.build import build, build_family
 from cdyn.engine.compiled.constants import applicability
 from cdyn.engine.contract.methods import DEFAULT_METHOD
 from cdyn.engine.model.system import ConstrainedSystem
-from cdyn.engine.numeric.lambdified import LambdifiedModel
+from cdyn.engine.numeric.derive import derived_model
 from cdyn.engine.run.request import RunRequest, resolve_options
-from cdyn.engine.run.simulate import derived_model
 
 #: The method whose applicability decides for ``method: auto`` (its first choice).
 AUTO_METHOD = DEFAULT_METHOD
@@ -113,8 +112,7 @@ def warm_compiled_cache(tasks: list[Task]) -> PrebuildReport:
         library, hit = None, False
         with contextlib.suppress(Exception):
             model = derived_model(specs[key])  # a templated family: one library, every N
-            built = build_family(model) if hasattr(model, "template") else \
-                build(LambdifiedModel(ConstrainedSystem(specs[key])))
+            built = build_family(model) if hasattr(model, "template") else build(model)
             library, hit = built.key, bool(built.cache_hit)
         models.append(PrebuiltModel(structure[key], count[key], library, hit))
     return PrebuildReport(tuple(models))

@@ -192,11 +192,11 @@ class WorkerCache:
             self.reused += 1
             return key, entry
         from cdyn.engine.model.system import ConstrainedSystem
+        from cdyn.engine.numeric.derive import derived_model
         from cdyn.engine.numeric.lambdified import LambdifiedModel
-        from cdyn.engine.run.simulate import derived_model
 
         family = derived_model(spec) if spec.index_parameters else None
-        if family is not None and hasattr(family, "template"):
+        if hasattr(family, "template"):
             # a templated family (one library for every N): no expanded derivation; its
             # key is its expanded spec's, one entry per N
             entry = _Entry(family)
@@ -205,12 +205,12 @@ class WorkerCache:
             while len(self._models) > MAX_MODELS:
                 self._models.popitem(last=False)
             return key, entry
-        system = ConstrainedSystem(spec)
+        system = family.system if family is not None else ConstrainedSystem(spec)
         text_key = (spec.source, spec.text)
         if self._structural.get(text_key, ()) != system.structural:
             self._structural[text_key] = system.structural
             key = self._key(spec)
-        entry = _Entry(LambdifiedModel(system))
+        entry = _Entry(family if family is not None else LambdifiedModel(system))
         self._models[key] = entry
         self.derived += 1
         while len(self._models) > MAX_MODELS:

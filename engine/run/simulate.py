@@ -291,24 +291,6 @@ class _Setup:
     method_note: str
 
 
-def derived_model(spec: Spec) -> NumericModel:
-    """The numeric model of ``spec``: an indexed family that fits the template path
-    (:mod:`cdyn.engine.model.family_template`) is derived once for every N and evaluated
-    by its templates; any other spec is derived as expanded (lambdified)."""
-    if spec.index_parameters:
-        from cdyn.engine.model.family_template import templated_family
-
-        template, _ = templated_family(spec)
-        if template is not None:
-            from cdyn.engine.numeric.family_model import FamilyModel
-
-            return FamilyModel(spec, template)
-    from cdyn.engine.model.system import ConstrainedSystem
-    from cdyn.engine.numeric.lambdified import LambdifiedModel
-
-    return LambdifiedModel(ConstrainedSystem(spec))
-
-
 def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = False,
              model: NumericModel | None = None, checkpoint: Checkpoint | None = None,
              stream: bool = False, state: InitialState | None = None) -> Simulation:
@@ -334,6 +316,8 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     options = resolve_options(spec, request or RunRequest())
     started = time.perf_counter()
     if model is None:
+        from cdyn.engine.numeric.derive import derived_model
+
         model = derived_model(spec)
     options, formulation_reason = _choose_formulation(options, model)
     decision = select_backend(spec, model, options)
