@@ -81,7 +81,6 @@ def build_family(model) -> CompiledLibrary:
     Unsupported
         As :func:`build`.
     """
-    from cdyn.engine.compiled.codegen import ModelSource
     from cdyn.engine.compiled.family_codegen import FamilySource
 
     started = time.perf_counter()
@@ -95,8 +94,8 @@ def build_family(model) -> CompiledLibrary:
     for package in ("model", "compiled"):
         for path in sorted((engine / package).glob("*.py")):
             h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
-    key_text = "\n".join([f"family codegen {CODEGEN_VERSION} {ModelSource.__module__} "
-                          f"sources {h.hexdigest()}", model.template.key_text(),
+    key_text = "\n".join([f"family codegen {CODEGEN_VERSION} sources {h.hexdigest()}",
+                          model.template.key_text(),
                           f"drivers {digest}", toolchain_text(cc), " ".join(CFLAGS)])
     key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
     if loaded(key, model.n) is not None:

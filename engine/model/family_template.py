@@ -32,7 +32,6 @@ Subscripts are ``i``, ``i+k`` or ``i-k``; a subscript outside 1..N is the bounda
 
 from __future__ import annotations
 
-import hashlib
 import re
 from dataclasses import dataclass, field
 
@@ -155,9 +154,6 @@ class FamilyTemplate:
         for name, e in self.invariants:
             parts.append(f"invariant {name}: {e.expr} {e.members}")
         return "\n".join(parts)
-
-    def digest(self) -> str:
-        return hashlib.sha256(self.key_text().encode()).hexdigest()
 
     def members_in(self, expr: sp.Expr) -> tuple[Member, ...]:
         """The members ``expr`` names (positions and velocities), sorted."""

@@ -55,8 +55,6 @@ class FamilyModel(NumericModel):
         self.u, self.m = 0, self.h
         self.is_identity_mass = True
         self.invariant_names = tuple(name for name, _ in template.invariants)
-        #: What a run records of its model: the template path and its digest.
-        self.family_info = {"family_path": "templated", "family_template": template.digest()}
 
     # --- gathering ------------------------------------------------------------------
     def row_indices(self, row) -> np.ndarray:

@@ -1,8 +1,11 @@
-"""A sweep over a family's size N pre-builds one compiled library per N, in the driver.
+"""A sweep over a family's size N pre-builds its compiled libraries in the driver.
 
 N sizes the chain (n = 2N coordinates, N constraints): each value is another model. The
 driver's warm-up keyed the models by the exponent parameters only, so it built the first
-N's library and left every other N to the workers, which then compiled concurrently.
+N's library and left every other N to the workers, which then compiled concurrently. A
+family on the template path (the chain) has one library for every N, built for the first
+N and found in the cache for the others; a family derived expanded (the chain with a
+mass) has one library per N.
 """
 
 from __future__ import annotations
@@ -41,8 +44,28 @@ def test_family_size_is_a_structural_parameter():
     assert summed.index_parameters == ("K",)
 
 
-def test_warm_up_builds_one_library_per_family_size(fresh_library_cache):
+def test_warm_up_builds_one_library_for_every_size_of_a_templated_family(
+        fresh_library_cache):
     spec = load_spec(CHAIN)
+    plan = make_plan(spec, grid=["N=3,4", "g=9,10"])  # g is a runtime argument
+    tasks = make_tasks(spec, plan, request={"t_end": 0.01})
+    report = warm_compiled_cache(tasks)
+    assert [m.structure for m in report.models] == [{"N": "3"}, {"N": "4"}]
+    assert [m.tasks for m in report.models] == [2, 2]
+    first, second = report.models
+    assert first.library is not None and first.library == second.library
+    assert (first.cache_hit, second.cache_hit) == (False, True)
+    assert [p.stem for p in libraries(fresh_library_cache)] == [first.library]
+
+
+#: The chain with a diagonal mass (each entry names the index, so it is one entry per
+#: member): a family the template path does not take, derived expanded per N.
+CHAIN_WITH_MASS = CHAIN.read_text().replace(
+    "forces:", 'mass: ["1 + 0*i", "1 + 0*i"]\nforces:')
+
+
+def test_warm_up_builds_one_library_per_family_size(fresh_library_cache):
+    spec = load_spec_text(CHAIN_WITH_MASS)
     plan = make_plan(spec, grid=["N=3,4", "g=9,10"])  # g is a runtime argument
     tasks = make_tasks(spec, plan, request={"t_end": 0.01})
     report = warm_compiled_cache(tasks)
@@ -66,7 +89,7 @@ def test_sweep_over_family_size_workers_find_every_library(tmp_path, fresh_cache
                           "--workers", "2", "-o", out, "--quiet",
                           env={**os.environ, "CDYN_CACHE_DIR": str(fresh_cache)})
     assert result.returncode == 0, result.stdout + result.stderr
-    assert len(libraries(fresh_cache)) == 2
+    assert len(libraries(fresh_cache)) == 1  # the template path: one for every N
     files = sorted(out.glob("task-*.h5"))
     assert len(files) == 2
     sizes = []
