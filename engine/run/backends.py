@@ -105,8 +105,10 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
                 library = build_family(model) if hasattr(model, "template") else \
                     build(model)
             how = "cached" if library.cache_hit else "built"
-            return BackendDecision(COMPILED, options.backend, f"{how} {library.path.name}",
-                                   library)
+            family = "" if library.family_size is None else \
+                f"; one library for every N of the family, run at N = {library.family_size}"
+            return BackendDecision(COMPILED, options.backend,
+                                   f"{how} {library.path.name}{family}", library)
         except Unsupported as exc:
             reason = str(exc)
     if options.backend == COMPILED:
