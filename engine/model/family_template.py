@@ -111,8 +111,11 @@ class FamilyTemplate:
         The coordinate families, in the order of one entry (x, y: x1, y1, x2, ...).
     scalar_parameters : tuple of str
         The plain parameters: the first entries of the parameter vector, for every N.
+    p_symbols : tuple of sympy.Symbol
+        The plain parameters' symbols (``p[0]``, ``p[1]``, ... in generated code).
     indexed_parameters : int
         How many indexed parameter families follow them (N entries each).
+    t : sympy.Symbol
     boundary : dict
         (family, subscript) -> value (a sympy expression of the parameters).
     forces : list of Entry or None, one per family
