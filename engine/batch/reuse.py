@@ -92,6 +92,12 @@ class _Entry:
         self.base = base
         self.library_key: str | None = None
         system = base.system
+        if hasattr(base, "template"):
+            # a templated family has no expanded phi: every parameter may move the
+            # initial state (a state is reused only for the same parameter vector)
+            self.initial_parameters = tuple(range(len(base.parameter_names)))
+            self.states: OrderedDict = OrderedDict()
+            return
         symbols = set()
         for piece in (system.phi, system.psi, system.M):
             symbols |= piece.free_symbols
@@ -186,14 +192,25 @@ class WorkerCache:
             self.reused += 1
             return key, entry
         from cdyn.engine.model.system import ConstrainedSystem
+        from cdyn.engine.numeric.derive import derived_model
         from cdyn.engine.numeric.lambdified import LambdifiedModel
 
-        system = ConstrainedSystem(spec)
+        family = derived_model(spec) if spec.index_parameters else None
+        if hasattr(family, "template"):
+            # a templated family (one library for every N): no expanded derivation; its
+            # key is its expanded spec's, one entry per N
+            entry = _Entry(family)
+            self._models[key] = entry
+            self.derived += 1
+            while len(self._models) > MAX_MODELS:
+                self._models.popitem(last=False)
+            return key, entry
+        system = family.system if family is not None else ConstrainedSystem(spec)
         text_key = (spec.source, spec.text)
         if self._structural.get(text_key, ()) != system.structural:
             self._structural[text_key] = system.structural
             key = self._key(spec)
-        entry = _Entry(LambdifiedModel(system))
+        entry = _Entry(family if family is not None else LambdifiedModel(system))
         self._models[key] = entry
         self.derived += 1
         while len(self._models) > MAX_MODELS:

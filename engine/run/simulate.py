@@ -316,10 +316,9 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     options = resolve_options(spec, request or RunRequest())
     started = time.perf_counter()
     if model is None:
-        from cdyn.engine.model.system import ConstrainedSystem
-        from cdyn.engine.numeric.lambdified import LambdifiedModel
+        from cdyn.engine.numeric.derive import derived_model
 
-        model = LambdifiedModel(ConstrainedSystem(spec))
+        model = derived_model(spec)
     options, formulation_reason = _choose_formulation(options, model)
     decision = select_backend(spec, model, options)
     if decision.library is None:

@@ -69,8 +69,8 @@ BASELINE = HERE / "naive_baseline.py"
 #: energy balance's work state, stiff specs against CVODES with the start-up ratios (needs
 #: casadi; skipped with a note without it), the compiled drivers built once (gcc of a
 #: model against the drivers', cold start), the spinning hoop's continuation against a
-#: 200-point equilibria sweep, and the cost of a record event on the compiled backend. One
-#: name per line: each section is its own module.
+#: 200-point equilibria sweep, the cost of a record event on the compiled backend, and the
+#: cold setup of a templated family. One name per line: each section is its own module.
 SECTIONS = (
     "wp",
     "rank",
@@ -82,6 +82,7 @@ SECTIONS = (
     "drivers",
     "continuation",
     "events",
+    "family_setup",
 )
 
 
