@@ -94,6 +94,9 @@ class RunData:
     units: dict[str, str] = field(default_factory=dict)
     #: The run's events; None for a spec without `events` (its file has no group).
     events: Events | None = None
+    #: Forward sensitivities (N, k, 2n) and their targets' names; None without.
+    sensitivities: np.ndarray | None = None
+    sensitivity_names: tuple[str, ...] = ()
 
 
 @dataclass
@@ -239,6 +242,21 @@ class Result:
                     else None)
         return units.get(name)
 
+    @property
+    def sensitivity_names(self) -> tuple[str, ...]:
+        """The parameters and initial values whose sensitivities the run integrated."""
+        return self._loaded().sensitivity_names
+
+    def sensitivity(self, name: str) -> np.ndarray:
+        """d[q, q_dot]/d ``name`` at the samples, shape (N, 2n): the coordinates' columns,
+        then the velocities' (a run with ``--sensitivities NAME``)."""
+        data = self._loaded()
+        if name not in data.sensitivity_names:
+            raise KeyError(f"no sensitivities of '{name}' in this run (it integrated: "
+                           f"{', '.join(data.sensitivity_names) or 'none'}; run with "
+                           f"--sensitivities {name})")
+        return data.sensitivities[:, data.sensitivity_names.index(name), :]
+
     def coordinate(self, name: str) -> np.ndarray:
         """The column of q for coordinate ``name``, shape (N,); ``x1_dot`` gives q_dot's."""
         base = name.removesuffix("_dot")
@@ -353,7 +371,10 @@ def _read_file(path: Path) -> tuple[RunData, dict]:
                 notes=_split(init.attrs.get("notes", "")),
                 parameters=json.loads(_text(f.attrs.get("parameters", "{}"))),
                 balance={k: f[k][()] for k in BALANCE if k in f}, units=_file_units(f),
-                events=_file_events(f["events"]) if "events" in f else None)
+                events=_file_events(f["events"]) if "events" in f else None,
+                sensitivities=f["sensitivities"][()] if "sensitivities" in f else None,
+                sensitivity_names=tuple(_text(v) for v in f["parameter"][()])
+                if "sensitivities" in f else ())
             root = {k: _text(f.attrs.get(k, "")) for k in ("spec_name", "status", "message")}
         except (KeyError, ValueError) as exc:
             raise UsageError(f"open_result: {path}: not a whole cdyn run result ({exc})") \
@@ -409,7 +430,9 @@ def from_simulation(sim, output: Path | None = None, summary: dict | None = None
         notes=list(sim.notes), parameters=dict(sim.spec.parameter_floats),
         balance={k: np.asarray(data[k]) for k in BALANCE if k in data},
         units=dict(sim.spec.units),
-        events=Events.from_records(traj.events, model.n) if sim.spec.events else None)
+        events=Events.from_records(traj.events, model.n) if sim.spec.events else None,
+        sensitivities=np.asarray(data["sensitivities"]) if "sensitivities" in data else None,
+        sensitivity_names=tuple(traj.sensitivity_names))
     return Result(sim.spec.name, traj.status, traj.message, sim.exit_code, output=output,
                   summary=summary or {}, limit=traj.limit, cause=traj.cause, _data=run_data)
 

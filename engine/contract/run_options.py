@@ -55,6 +55,10 @@ class RunOption:
         The accepted values of a text option.
     positive : bool
         A number that must be greater than 0 (the spec section requires it too).
+    names : bool
+        A text option that is a list of names: comma-separated on the command line
+        (``c,k``), a list of str or one comma-separated str in the API; normalized to a
+        tuple of str.
     """
 
     name: str
@@ -65,6 +69,7 @@ class RunOption:
     spec_key: str | None = None
     choices: tuple[str, ...] | None = None
     positive: bool = False
+    names: bool = False
 
     @property
     def spec_field(self) -> str | None:
@@ -78,6 +83,8 @@ class RunOption:
             return None
         if self.kind is bool:
             return None if isinstance(value, bool) else f"must be true or false, got {value!r}"
+        if self.names:
+            return names_problem(value)
         if self.kind is str:
             if not isinstance(value, str):
                 return f"must be a text, got {value!r}"
@@ -99,7 +106,32 @@ class RunOption:
         """A valid ``value`` in its one form (a float option's int as a float)."""
         if value is not None and self.kind is float:
             return float(value)
+        if value is not None and self.names:
+            return split_names(value)
         return value
+
+
+def split_names(value: str | list | tuple) -> tuple[str, ...]:
+    """The names of a list option: ``"c, k"`` or ``["c", "k"]`` -> ``("c", "k")``."""
+    items = value.split(",") if isinstance(value, str) else list(value)
+    return tuple(str(item).strip() for item in items)
+
+
+def names_problem(value: object) -> str | None:
+    """What is wrong with the value of a list-of-names option (None: nothing)."""
+    if isinstance(value, str):
+        items = value.split(",")
+    elif isinstance(value, list | tuple) and all(isinstance(v, str) for v in value):
+        items = list(value)
+    else:
+        return f"must be a comma-separated text or a list of names, got {value!r}"
+    names = [item.strip() for item in items]
+    if not names or any(not name for name in names):
+        return f"must name at least one parameter or initial value, with no empty name, " \
+               f"got {value!r}"
+    if len(set(names)) != len(names):
+        return f"names a value twice: {value!r}"
+    return None
 
 
 #: Every run option, by name, in the order ``cdyn run --help`` lists them.
@@ -115,6 +147,9 @@ RUN_OPTIONS: dict[str, RunOption] = {o.name: o for o in (
               spec_key="simulate.formulation", choices=formulations.formulation_names()),
     RunOption("backend", str, "auto (compiled where it applies), python or compiled.",
               "--backend", spec_key="simulate.backend", choices=BACKEND_NAMES),
+    RunOption("sensitivities", str, "Integrate the forward sensitivities d(q, q_dot)/dp "
+              "of these parameters or initial values (c,k,q0.x,q_dot0.x).",
+              "--sensitivities", spec_key="simulate.sensitivities", names=True),
     RunOption("checkpoint_every", float, "Write a checkpoint (OUT.checkpoint.h5) every DT "
               "of simulated time; the integrator restarts at each boundary.",
               "--checkpoint-every", positive=True),

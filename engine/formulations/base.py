@@ -82,6 +82,11 @@ class Formulation(ABC):
         """W held by y (None when no balance is kept)."""
         return float(y[-1]) * self.work_scale if self.nw else None
 
+    def sensitivities(self, y: np.ndarray) -> np.ndarray | None:
+        """The forward sensitivities (k, 2n) held by y; None: the run integrates none
+        (cdyn.engine.formulations.sensitivity)."""
+        return None
+
     def _with_work(self, parts: list, work: float) -> np.ndarray:
         """np.concatenate(parts), with W (as W / sigma) appended when the balance is kept."""
         return np.concatenate(parts + [[float(work) / self.work_scale]] if self.nw else parts)

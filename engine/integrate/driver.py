@@ -206,6 +206,9 @@ class PythonDriver(Driver):
         traj.q_dot.append(np.array(q_dot, dtype=float))
         if work is not None:
             traj.work.append(work)
+        sensitivities = self.formulation.sensitivities(y)
+        if sensitivities is not None:
+            traj.sensitivities.append(sensitivities)
 
     def _make_solver(self, t, y, first_step=None):
         kwargs = {"rtol": self.rtol, "atol": self.atol}

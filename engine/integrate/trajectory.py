@@ -105,6 +105,11 @@ class Trajectory:
     events: list = field(default_factory=list)
     #: The stop event that ended the run (status "ok", before t_end), if one did.
     stopped_by: object = None
+    #: Forward sensitivities at the samples, (k, 2n) each, when the run integrates them
+    #: (cdyn.engine.formulations.sensitivity); empty otherwise.
+    sensitivities: list = field(default_factory=list)
+    #: The names of the sensitivities' targets (parameters, q0.X, q_dot0.X).
+    sensitivity_names: tuple = ()
 
     def fail(self, message: str, cause: FailureCause | None = None) -> None:
         """Mark the run failed with ``message`` (and ``cause`` when known)."""

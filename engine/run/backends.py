@@ -50,6 +50,10 @@ COMPILED_RADAU_CALLBACK_JACOBIAN = False
 #: Why a spec with `events` runs on the Python backend: the C drivers do not evaluate the
 #: event functions (their zero crossings are located on scipy's dense output).
 EVENTS_REASON = "the spec has events, which only the Python backend locates"
+#: Why a run with forward sensitivities runs on Python: the C drivers do not integrate
+#: them (cdyn.engine.run.sensitivity).
+SENSITIVITIES_REASON = ("forward sensitivities are integrated on the Python backend only "
+                        "(the C drivers do not integrate them yet)")
 
 
 @dataclass(frozen=True)
@@ -94,7 +98,8 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
     if options.backend == PYTHON:
         return BackendDecision(PYTHON, options.backend, "requested")
     method = options.method
-    reason = EVENTS_REASON if spec.events else \
+    reason = EVENTS_REASON if spec.events else SENSITIVITIES_REASON \
+        if options.sensitivities else \
         applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
     if reason is None:
         try:

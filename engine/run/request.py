@@ -158,11 +158,14 @@ def input_digest(spec: Spec, options: SimulateOptions,
     its SHA-256 is ``input_sha256``. The version is in because another cdyn may compute
     other values: a checkpoint written by it must not be resumed.
     """
+    simulate = dataclasses.asdict(options)
+    if not options.sensitivities:  # a run without them hashes as before they existed
+        del simulate["sensitivities"], simulate["sensitivity_error_control"]
     doc = {
         "spec_text": spec.text,
         "cdyn_version": __version__,
         "parameters": {k: float(v).hex() for k, v in spec.parameter_values.items()},
-        "simulate": dataclasses.asdict(options),
+        "simulate": simulate,
         "output": dataclasses.asdict(spec.output),
         "checkpoint_every": checkpoint.every if checkpoint is not None else None,
     }

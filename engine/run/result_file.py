@@ -169,10 +169,28 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
                       "consistency": spec.initial.consistency,
                       "solved": "; ".join(state.solved), "notes": "; ".join(notes)})
         netcdf_layout(f, names, h_labels, v_labels[h:], model.invariant_names, spec.units)
+        if "sensitivities" in data:
+            write_sensitivities(f, data["sensitivities"], traj.sensitivity_names, names)
         # Over the datasets only (no timings): equal for bit-identical reruns.
         f.attrs["data_sha256"] = data_digest(f)
 
     write_atomic(path, fill, check=raise_pending)
+
+
+def write_sensitivities(f, S: np.ndarray, targets, names: list[str]) -> None:
+    """The dataset ``sensitivities`` (N, k, 2n): d q/d p then d q_dot/d p of each target
+    at each sample, on the dimensions ``t``, ``parameter`` (the targets' names) and
+    ``state`` (the coordinates, then ``NAME_dot``), after :func:`netcdf_layout` made
+    ``t`` a scale."""
+    state = list(names) + [c + "_dot" for c in names]
+    write_dataset(f, "sensitivities", S, state)
+    parameter = label_scale(f, "parameter", list(targets),
+                            {"long_name": "parameter or initial value of the sensitivities"})
+    scale = label_scale(f, "state", state, {"long_name": "state entry: coordinates, then "
+                                            "velocities"})
+    attach(f["sensitivities"], f["t"], parameter, scale)
+    describe(f["sensitivities"], {"long_name": "forward sensitivities d(q, q_dot)/dp",
+                                  "units": "[state]/[p]"})
 
 
 def write_events(f, events, names: list[str]) -> None:

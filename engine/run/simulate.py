@@ -37,6 +37,7 @@ from cdyn.engine.io.output_guard import refuse_folder_as_output, refuse_input_as
 from cdyn.engine.io.versions import platform_text
 from cdyn.engine.numeric.dynamics import ConstrainedDynamics, DynamicsError, RankCalibration
 from cdyn.engine.numeric.initial import consistent_initial_state
+from cdyn.engine.run import sensitivity
 from cdyn.engine.run import stream as streaming
 from cdyn.engine.run.backends import Backend, make_backend, select_backend
 from cdyn.engine.run.checkpoint import (
@@ -254,9 +255,10 @@ def run_warnings(sim: Simulation) -> list[dict]:
     constraint residuals beyond their tolerance (kind "residual")."""
     out = [{"kind": "spec", "field": "", "message": line} for line in sim.spec.warnings]
     out += [w.as_dict() for w in sim.state.warnings]
-    if sim.solver_info.get("residual_warning"):
-        out.append({"kind": "residual", "field": "",
-                    "message": sim.solver_info["residual_warning"]})
+    for kind in ("residual", "sensitivity"):
+        if sim.solver_info.get(f"{kind}_warning"):
+            out.append({"kind": kind, "field": "",
+                        "message": sim.solver_info[f"{kind}_warning"]})
     return out
 
 
@@ -329,6 +331,8 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         state = None
     inputs = input_digest(spec, options, checkpoint)
     setup = _set_up(spec, options, make_backend(decision, model, options), state)
+    if options.sensitivities:  # integrated beside the state (cdyn.engine.run.sensitivity)
+        setup = sensitivity.augment(spec, options, setup, checkpoint, request)
     # the event functions are generated in the setup (None without `events`)
     events = event_functions(spec, setup.backend.model.parameter_names, setup.dynamics.p)
     setup_s = time.perf_counter() - started
@@ -346,6 +350,7 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     else:
         data = post_process(spec, backend.model, dynamics, traj, backend.residuals(),
                             energy0=energy0)
+    sensitivity.finish(setup.formulation, traj, data)
     notes, stiffness, stiff_bound = _notes(spec, options, setup, traj, data, checkpoint_note)
     residual_metrics, residual_warning = residual_check(
         backend.model, dynamics.p, data, options.rtol, options.atol, options.formulation)
@@ -374,6 +379,8 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         "stiffness_indicator": stiffness,
         **setup.formulation.info(),
         "residual_warning": residual_warning,
+        **({"sensitivity_warning": sensitivity.nonsmooth_warning(setup.formulation)}
+           if options.sensitivities else {}),
         # what a warm run read outside its contract (all of it is read by now but the
         # write's spec and model fields, which are the contract's)
         **warm_info(model),
@@ -453,8 +460,8 @@ def _integrate(spec: Spec, options: SimulateOptions, setup: _Setup, progress: bo
     times = output_times(t0, t1, spec.output.samples, spec.output.every, spec.output.times)
     display = _Progress(t0, t1, progress)
     samples = streaming.SampleStream(backend.model.n, formulation.nw) if stream and \
-        streaming.should_stream(len(times), checkpoint is not None, spec.output.include) \
-        else None
+        not options.sensitivities and streaming.should_stream(
+            len(times), checkpoint is not None, spec.output.include) else None
 
     def integrate(ta, ya, tb, sample_times, max_steps, max_wall_time):
         return backend.integrate(formulation, method, ta, ya, tb, sample_times,

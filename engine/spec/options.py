@@ -47,6 +47,11 @@ class SimulateOptions:
     max_steps: int = 10_000_000
     max_wall_time: float = 3600.0
     backend: str = "auto"
+    #: Names whose forward sensitivities are integrated (parameters, ``q0.X``,
+    #: ``q_dot0.X``); empty: none (cdyn.engine.run.sensitivity).
+    sensitivities: tuple[str, ...] = ()
+    #: Whether the sensitivities are in the integrator's error control.
+    sensitivity_error_control: bool = True
 
 
 @dataclass(frozen=True)

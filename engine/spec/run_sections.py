@@ -28,7 +28,8 @@ def read_simulate(reader: SpecReader) -> SimulateOptions:
     if node is None:
         return SimulateOptions()
     allowed = ("t_start", "t_end", "method", "rtol", "atol", "formulation", "baumgarte",
-               "max_steps", "max_wall_time", "backend")
+               "max_steps", "max_wall_time", "backend", "sensitivities",
+               "sensitivity_error_control")
     if not reader.expect_map(node, "simulate", allowed):
         return SimulateOptions()
     values: dict = {}
@@ -62,11 +63,37 @@ def read_simulate(reader: SpecReader) -> SimulateOptions:
                             reader.fail(f"simulate.baumgarte.{key}", "must be >= 0",
                                         child.items[key])
                         values[f"baumgarte_{key}"] = v
+    if "sensitivities" in items:
+        values["sensitivities"] = _read_sensitivities(reader, items["sensitivities"])
+    if "sensitivity_error_control" in items:
+        child = items["sensitivity_error_control"]
+        if child.kind == "scalar" and child.tag == "bool":
+            values["sensitivity_error_control"] = child.text.lower() in ("true", "yes", "on")
+        else:
+            reader.fail("simulate.sensitivity_error_control",
+                        f"must be true or false, got {child.describe()}", child)
     options = SimulateOptions(**values)
     if options.t_end <= options.t_start:
         reader.fail("simulate.t_end", f"must be greater than t_start ({options.t_start:g}), "
                     f"got {options.t_end:g}", items.get("t_end", node))
     return options
+
+
+def _read_sensitivities(reader: SpecReader, child) -> tuple[str, ...]:
+    """`simulate.sensitivities`: a list of names (parameters, ``q0.X``, ``q_dot0.X``;
+    which of them the spec has is checked with the model, cdyn.engine.run.sensitivity)."""
+    if child.kind != "seq" or not child.items:
+        reader.fail("simulate.sensitivities", "must be a non-empty list of parameter or "
+                    "initial-value names (c, q0.x, q_dot0.x)", child)
+        return ()
+    names = []
+    for i, c in enumerate(child.items):
+        v = reader.string(c, f"simulate.sensitivities[{i}]")
+        if v is not None and v in names:
+            reader.fail(f"simulate.sensitivities[{i}]", f"'{v}' is named twice", c)
+        elif v is not None:
+            names.append(v)
+    return tuple(names)
 
 
 def read_output(reader: SpecReader, simulate: SimulateOptions) -> OutputOptions:
