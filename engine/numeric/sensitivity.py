@@ -142,12 +142,16 @@ class SensitivityTerms:
             exprs += [jacobian(ATmu, q), jacobian(ATmu, v), jacobian(ATmu, p_s),
                       jacobian(Aw, q), jacobian(Aw, v), jacobian(Aw, p_s),
                       jacobian(b, q), jacobian(b, v), jacobian(b, p_s)]
+        # d sign(u)/du = 2 DiracDelta(u): zero on either side of the kink, where the
+        # derivative exists (the warning of :attr:`nonsmooth` says they are one-sided)
+        exprs = [_without_deltas(e) for e in exprs]
         self._shapes = [e.shape for e in exprs]
         args = (s.t, list(q), list(v), list(model._p_symbols), list(w), list(mu))
         self._terms = compile_numpy(args, exprs)
         gv = sp.Matrix.vstack(s.phi_dot, s.psi) if m else sp.zeros(0, 1)
         cons = [s.phi_q, jacobian(s.phi, p_s), jacobian(gv, q), jacobian(gv, v),
                 jacobian(gv, p_s)]
+        cons = [_without_deltas(e) for e in cons]
         self._cons_shapes = [e.shape for e in cons]
         self._constraints = compile_numpy(args[:4], cons)
         self.nonsmooth = sorted({type(a).__name__ for e in (s.M, s.Q, A, b, s.phi, s.psi)
@@ -232,6 +236,12 @@ class SensitivityTerms:
             rhs = -(g_q @ S[:n] + g_v[:, held_v] @ S[n:][held_v] + g_p)
             S[n:][free] = np.linalg.lstsq(g_v[:, free], rhs, rcond=None)[0]
         return S
+
+
+def _without_deltas(e: sp.Matrix) -> sp.Matrix:
+    """``e`` with every DiracDelta (the derivative of a jump) set to 0."""
+    return e.applyfunc(lambda x: x.replace(lambda a: isinstance(a, sp.DiracDelta),
+                                           lambda a: sp.S.Zero))
 
 
 def _held(given: np.ndarray, used: np.ndarray) -> np.ndarray:

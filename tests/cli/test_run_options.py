@@ -40,6 +40,8 @@ BAD_VALUES = {
                     "standard, constraint-velocity, projection, baumgarte"),
     "backend": ("gpu", "gpu", "unknown backend 'gpu'; expected one of: auto, python, "
                 "compiled"),
+    "sensitivities": ("c,,k", "c,,k", "must name at least one parameter or initial value, "
+                      "with no empty name, got 'c,,k'"),
     "checkpoint_every": ("nan", float("nan"), "must be a finite number, got nan"),
     "resume": (None, "yes", "must be true or false, got 'yes'"),
 }
