@@ -170,6 +170,11 @@ class Run:
     energy: np.ndarray | None = None
     work: np.ndarray | None = None
     energy_balance: np.ndarray | None = None
+    #: Forward sensitivities (N, k, 2n) and their targets (a `--sensitivities` run).
+    sensitivities: np.ndarray | None = None
+    sensitivity_names: list = field(default_factory=list)
+    #: A `cdyn fit` file's group `fit`: its datasets by name (data_t, data, fitted, ...).
+    fit: dict | None = None
 
     def coord(self, name: str) -> np.ndarray:
         return self.q[:, self._index(name)]
@@ -270,6 +275,10 @@ def load_run(path: Path, plot: str, command: str | None = None) -> Run:
                 energy=f["energy"][()] if "energy" in f else None,
                 work=f["work"][()] if "work" in f else None,
                 energy_balance=f["energy_balance"][()] if "energy_balance" in f else None,
+                sensitivities=f["sensitivities"][()] if "sensitivities" in f else None,
+                sensitivity_names=[_attr_text(v) for v in f["parameter"][()]]
+                if "sensitivities" in f else [],
+                fit={k: f["fit"][k][()] for k in f["fit"]} if "fit" in f else None,
             )
         except (KeyError, ValueError) as exc:
             raise UsageError(f"plot {plot}: {path}: incomplete result file ({exc})") from None

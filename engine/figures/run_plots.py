@@ -14,7 +14,9 @@ these views, chosen with ``--option view=...``:
   apart, are drawn on separate axes: :mod:`.coordinate_groups`);
 - ``phase``: q_i against q_dot_i for chosen coordinates;
 - ``path``: the path in configuration space, two or three chosen coordinates (3-D);
-- ``residuals``: the residual, drift (and balance) panels of the overview, larger.
+- ``residuals``: the residual, drift (and balance) panels of the overview, larger;
+- ``sensitivity`` and ``fit`` (the default of a `cdyn fit -o` file): the sensitivities of
+  a ``--sensitivities`` run, the data and fit of a fit (:mod:`.sensitivity_plots`).
 
 Several files are overlaid (one line style each): formulations, methods or tolerances
 compared. A title block names the spec, the status, formulation, method, backend and
@@ -29,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from cdyn.engine.errors import UsageError
-from cdyn.engine.figures import energy_panels
+from cdyn.engine.figures import energy_panels, sensitivity_plots
 from cdyn.engine.figures import run_panels as panels
 from cdyn.engine.figures._common import (
     Options,
@@ -44,7 +46,7 @@ from cdyn.engine.figures.output import save_figure
 from cdyn.engine.io.records import read_root_attrs
 
 PLOT = "run"
-VIEWS = ("overview", "timeseries", "phase", "path", "residuals")
+VIEWS = ("overview", "timeseries", "phase", "path", "residuals", "sensitivity", "fit")
 OPTIONS = {"view": "overview", "coordinates": "", "velocities": "", "invariants": "",
            "labels": "", "title": "", "aspect": "auto"}
 #: Other cdyn files, each with what draws it (a clear message instead of "not a run").
@@ -69,6 +71,8 @@ def run_plot(inputs: list[Path], output: Path, options: dict[str, str]) -> str:
     """Overview and views of any `cdyn run` result (overlay several files)."""
     opts = Options(PLOT, options, OPTIONS)
     view = opts.text("view")
+    if "view" not in options and _is_fit(inputs[0]):
+        view = "fit"  # a `cdyn fit -o` file: its data, fit and residuals
     if view not in VIEWS:
         raise UsageError(f"plot {PLOT}: option view: expected one of {', '.join(VIEWS)}, "
                          f"got '{view}'")
@@ -79,7 +83,8 @@ def run_plot(inputs: list[Path], output: Path, options: dict[str, str]) -> str:
     traces = _traces(runs, opts)
     title = _title_lines(traces, opts.text("title"))
     draw = {"overview": _overview, "timeseries": _timeseries, "phase": _phase,
-            "path": _path, "residuals": _residuals}[view]
+            "path": _path, "residuals": _residuals, "sensitivity": _sensitivity,
+            "fit": _fit}[view]
     fig, top = draw(traces, opts, len(title))
     _title_block(top, title)
     caption = f"{view} of {', '.join(shown_path(str(r.path)) for r in runs)}"
@@ -89,6 +94,20 @@ def run_plot(inputs: list[Path], output: Path, options: dict[str, str]) -> str:
                      [r.describe() for r in runs])
     save_figure(fig, output, PLOT, meta)
     return caption
+
+
+def _is_fit(path: Path) -> bool:
+    attrs = read_root_attrs(Path(path), ["fit"]) or {}
+    return bool(attrs.get("fit"))
+
+
+def _sensitivity(traces, opts: Options, title_lines: int):
+    return sensitivity_plots.sensitivity_view(traces, _coordinates(traces, opts), _figure,
+                                              _time_axes, title_lines, PLOT)
+
+
+def _fit(traces, opts: Options, title_lines: int):
+    return sensitivity_plots.fit_view(traces, _figure, _time_axes, title_lines, PLOT)
 
 
 def _load(path: Path) -> Run:
