@@ -23,6 +23,7 @@ from cdyn.cli import (
     cache_command,
     check_command,
     equilibria_command,
+    fit_command,
     modes_command,
     plot_command,
     run_command,
@@ -101,7 +102,7 @@ def _handle_errors():
 # function; they import nothing of this module and get its error handler here.
 for _command in (check_command, run_command, equilibria_command, modes_command,
                  workprecision_command, plot_command, animate_command, cache_command,
-                 sweep_command):
+                 sweep_command, fit_command):
     _command.register(app, _handle_errors)
 
 

@@ -81,7 +81,13 @@ def augment(spec, options, setup, checkpoint, request):
     targets = resolve_targets(tuple(options.sensitivities), spec, model, field)
     baumgarte = (options.baumgarte_alpha, options.baumgarte_beta) \
         if options.formulation == "baumgarte" else None
-    terms = SensitivityTerms(model, targets, baumgarte)
+    # A fit runs one model at many parameter vectors: its derivatives are generated once
+    # (they take p as an argument), kept on the model.
+    cache = model.__dict__.setdefault("sensitivity_terms", {})
+    key = (tuple(targets), baumgarte)
+    if key not in cache:
+        cache[key] = SensitivityTerms(model, targets, baumgarte)
+    terms = cache[key]
     S0 = terms.initial(setup.state, setup.dynamics.p)
     formulation = WithSensitivities(setup.formulation, terms, S0,
                                     options.sensitivity_error_control)

@@ -31,6 +31,7 @@ LAYERS = (
     ("cdyn.engine.integrate",),
     ("cdyn.engine.compiled",),
     ("cdyn.engine.run",),
+    ("cdyn.engine.fit",),
     ("cdyn.engine.analysis",),
     ("cdyn.engine.batch",),
     ("cdyn.engine.figures",),

@@ -36,6 +36,7 @@ _EXPORTS = {
     "Result": "cdyn.engine.api.result",
     "Events": "cdyn.engine.api.result",
     "open_result": "cdyn.engine.api.result",
+    "fit": "cdyn.engine.api.fitting",
     "equilibria": "cdyn.engine.api.equilibria",
     "Equilibria": "cdyn.engine.api.equilibria",
     "EquilibriumSet": "cdyn.engine.api.equilibria",
@@ -63,6 +64,7 @@ _EXPORTS = {
 __all__ = [
     "load", "check", "equations", "run", "equilibria", "modes", "Modes", "sweep", "batch",
     "workprecision", "plot", "plots", "animate", "cache_info", "clear_cache", "open_result",
+    "fit",
     "Spec", "Result", "Events", "Equilibria", "EquilibriumSet", "SweepResult", "WorkPrecision",
     "SpecWarning", "CdynError", "SpecError", "UsageError", "OptionError", "NumericalError",
     "__version__",
@@ -73,6 +75,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see; at run time, __getattr__ b
     from cdyn.engine.api.cache import cache_info, clear_cache
     from cdyn.engine.api.equilibria import Equilibria, EquilibriumSet, equilibria
     from cdyn.engine.api.figures import animate, plot, plots
+    from cdyn.engine.api.fitting import fit
     from cdyn.engine.api.loading import SpecWarning, check, equations, load
     from cdyn.engine.api.modes import Modes, modes
     from cdyn.engine.api.result import Events, Result, open_result
