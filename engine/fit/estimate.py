@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cdyn.engine.errors import NumericalError, UsageError
+from cdyn.engine.errors import NumericalError, SpecError, UsageError
 from cdyn.engine.fit.data import Measurements
 from cdyn.engine.fit.observables import Observables
 
@@ -119,7 +119,12 @@ class FitProblem:
         p = self.p0.copy()
         p[self.index] = theta
         self.model.p = p
-        sim = simulate(self.spec, self.request, model=self.model)
+        try:
+            sim = simulate(self.spec, self.request, model=self.model)
+        except SpecError as exc:  # e.g. M not positive definite at these values
+            raise NumericalError(f"fit: cannot run at {_assignment(self.free, theta)} "
+                                 f"(bound the parameters with --bound): "
+                                 f"{exc.problems[0].message}") from None
         self.n_evaluations += 1
         if sim.traj.status != "ok":
             raise NumericalError(f"fit: the run at {_assignment(self.free, theta)} "
@@ -172,8 +177,12 @@ def fit(spec, model, data: Measurements, free: list[str], sigma: dict[str, float
     weights = np.array([sigma.get(c, spread[j]) for j, c in enumerate(data.columns)])
 
     def solve(x0, w):
+        # Steps scaled by the start's magnitudes (relative changes), not by the Jacobian:
+        # along a direction the data do not see, Jacobian scaling makes the step
+        # unbounded and the optimiser wanders off (to m -> 0 of an undamped oscillator).
+        scale = np.where(x0 != 0, np.abs(x0), 1.0)
         return least_squares(problem.residuals, x0, jac=problem.jacobian, bounds=(lo, hi),
-                             method="trf", x_scale="jac", args=(w,))
+                             method="trf", x_scale=scale, args=(w,))
 
     best = None
     for x0 in _starts(theta0, lo, hi, starts):

@@ -1,0 +1,1 @@
+"""Tests of `cdyn fit`: estimates, uncertainties, identifiability, data checks."""
