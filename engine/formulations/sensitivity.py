@@ -81,8 +81,10 @@ class WithSensitivities(Formulation):
         q, q_dot = inner_y[:n], inner_y[n:2 * n]
         f = self.inner.rhs(t, inner_y)
         M, Q, A, _ = dyn.terms(t, q, q_dot)
-        D_y, D_p = self.terms.acceleration_derivatives(t, q, q_dot, dyn.p, M, Q, A,
-                                                       f[n:2 * n])
+        cal = dyn.calibration
+        D_y, D_p = self.terms.acceleration_derivatives(
+            t, q, q_dot, dyn.p, M, Q, A, f[n:2 * n],
+            redundant=cal is not None and cal.kind == "redundant")
         S = self.matrix(y)
         rate = np.vstack([S[n:], D_y @ S + D_p])
         return np.concatenate([f, rate.T.ravel() / self.sigma])

@@ -43,6 +43,12 @@ NONSMOOTH = (sp.sign, sp.Heaviside, sp.Abs, sp.Piecewise, sp.Min, sp.Max, sp.flo
              sp.ceiling)
 
 
+#: Relative cut-off of the KKT matrix's singular values where A has dependent rows: the
+#: drift off the constraints makes their dependence inexact by about the tolerance, which
+#: must not count as rank.
+REDUNDANT_RCOND = 1e-8
+
+
 @dataclass(frozen=True)
 class Target:
     """One quantity whose sensitivities are integrated.
@@ -177,7 +183,7 @@ class SensitivityTerms:
 
     def acceleration_derivatives(self, t: float, q: np.ndarray, q_dot: np.ndarray,
                                  p: np.ndarray, M: np.ndarray, Q: np.ndarray,
-                                 A: np.ndarray, q_ddot: np.ndarray
+                                 A: np.ndarray, q_ddot: np.ndarray, redundant: bool = False
                                  ) -> tuple[np.ndarray, np.ndarray]:
         """(d q_ddot/d y (n, 2n), d q_ddot/d p (n, k)) at a state, y = [q, q_dot], from the
         differentiated KKT system (see the module docstring).
@@ -189,6 +195,9 @@ class SensitivityTerms:
             its derivatives are generated).
         q_ddot : ndarray (n,)
             The acceleration the run integrates at the state.
+        redundant : bool
+            A has dependent rows (the run's rank calibration says so): the KKT matrix is
+            singular and the system is solved by least squares.
         """
         n, m = self.n, self.m
         lam = np.linalg.lstsq(A.T, M @ q_ddot - Q, rcond=None)[0] if m else np.zeros(0)
@@ -204,12 +213,14 @@ class SensitivityTerms:
         r2 = np.hstack([b_q - Aw_q, b_v - Aw_v, self._params(b_p - Aw_p, m)])
         K = np.block([[M, -A.T], [A, np.zeros((m, m))]])
         rhs = np.vstack([r1, r2])
-        try:
-            sol = np.linalg.solve(K, rhs)
-            if not np.all(np.isfinite(sol)):
-                raise np.linalg.LinAlgError
-        except np.linalg.LinAlgError:  # redundant constraints: K is singular
-            sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
+        sol = None
+        if not redundant:
+            try:
+                sol = np.linalg.solve(K, rhs)
+            except np.linalg.LinAlgError:
+                sol = None
+        if sol is None or not np.all(np.isfinite(sol)):  # K singular: dependent rows
+            sol = np.linalg.lstsq(K, rhs, rcond=REDUNDANT_RCOND)[0]
         return _split(sol[:n], n)
 
     def initial(self, state, p: np.ndarray) -> np.ndarray:

@@ -175,3 +175,27 @@ def test_nonsmooth_terms_get_a_one_sided_warning(tmp_path):
     warnings = [w["message"] for w in result.summary.get("warnings", [])] or \
         [result.solver.get("sensitivity_warning", "")]
     assert any("one-sided" in w and "sign" in w for w in warnings)
+
+
+def test_the_compiled_backend_falls_back_to_python_or_refuses_with_the_reason(tmp_path):
+    path = write_spec(tmp_path, OSCILLATOR)
+    auto = cdyn.run(path, output=False, sensitivities="k")
+    assert auto.solver["backend"] == "python"
+    assert "C drivers do not integrate them" in auto.solver["backend_note"]
+    res = cli("run", path, "--sensitivities", "k", "--backend", "compiled", "-o",
+              tmp_path / "o.h5")
+    assert res.exit_code == 2
+    assert "compiled backend cannot run this: forward sensitivities" in res.output
+
+
+def test_a_redundant_constraint_gives_the_same_sensitivities(tmp_path):
+    # A repeated length constraint makes A rank-deficient (the KKT matrix singular): the
+    # least-squares solve must give the sensitivities of the pendulum with one row.
+    single = cdyn.run(write_spec(tmp_path, PENDULUM), output=False, sensitivities="L,c")
+    text = PENDULUM.replace('["x**2 + y**2 - L**2"]',
+                            '["x**2 + y**2 - L**2", "2*x**2 + 2*y**2 - 2*L**2"]')
+    double = cdyn.run(write_spec(tmp_path, text, "double.yaml"), output=False,
+                      sensitivities="L,c")
+    assert double.solver["rank_A_initial"] == 1
+    for name in ("L", "c"):
+        assert _rel(double.sensitivity(name), single.sensitivity(name)) < 1e-8
