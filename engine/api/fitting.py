@@ -95,11 +95,16 @@ def _write_fit(spec, model, outcome: FitOutcome, output: Path) -> None:
     import numpy as np
 
     from cdyn.engine.io.fit_file import publish_fit
+    from cdyn.engine.numeric.parameter_chain import ParameterChain
     from cdyn.engine.run.simulate import run
 
-    fitted = dataclasses.replace(spec, parameter_values={
-        **spec.parameter_values, **outcome.estimates})
-    model.p = model.with_parameters(outcome.estimates)
+    # the estimates, and the parameters written as expressions of them re-evaluated
+    p = ParameterChain(spec, model.parameter_names).with_values(model.p, outcome.estimates)
+    changed = {k: float(v) for k, v, old in zip(model.parameter_names, p, model.p,
+                                                strict=True) if v != old}
+    fitted = dataclasses.replace(spec, parameter_values={**spec.parameter_values,
+                                                         **changed})
+    model.p = p
     stage = output.with_name(f".{output.name}.fit-stage")
     try:
         run(fitted, stage, progress=False, model=model, command_line=None)

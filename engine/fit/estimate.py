@@ -105,6 +105,9 @@ class FitProblem:
         self.request = RunRequest(t_end=t_end, sensitivities=",".join(free),
                                   backend="python")
         self.observables = Observables(spec, model.parameter_names, data.columns, free)
+        from cdyn.engine.numeric.parameter_chain import ParameterChain
+
+        self.chain = ParameterChain(spec, model.parameter_names)
         self.mask = np.isfinite(data.values)
         self.n_evaluations = 0
         self._last: tuple | None = None
@@ -116,8 +119,8 @@ class FitProblem:
             return self._last[1], self._last[2]
         from cdyn.engine.run.simulate import simulate
 
-        p = self.p0.copy()
-        p[self.index] = theta
+        # parameters written as expressions of a free one follow it, as with --set
+        p = self.chain.with_values(self.p0, dict(zip(self.free, theta.tolist(), strict=True)))
         self.model.p = p
         try:
             sim = simulate(self.spec, self.request, model=self.model)
@@ -129,8 +132,10 @@ class FitProblem:
         if sim.traj.status != "ok":
             raise NumericalError(f"fit: the run at {_assignment(self.free, theta)} "
                                  f"failed: {sim.traj.message}")
-        values, D = self.observables.evaluate(np.asarray(sim.data["t"]), np.asarray(
-            sim.data["q"]), np.asarray(sim.data["q_dot"]), sim.data["sensitivities"], p)
+        values, D = self.observables.evaluate(
+            np.asarray(sim.data["t"]), np.asarray(sim.data["q"]),
+            np.asarray(sim.data["q_dot"]), sim.data["sensitivities"], p,
+            self.chain.matrix(self.free, p))
         self._last = (theta.copy(), values, D)
         return values, D
 

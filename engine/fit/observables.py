@@ -37,7 +37,6 @@ class Observables:
         self._exprs = {}
         q, v = list(spec.q), list(spec.q_dot)
         p = [spec.parameters[k] for k in parameter_names]
-        p_free = tuple(spec.parameters[k] for k in free)
         for name in columns:
             if name in coords:
                 self._index[name] = coords.index(name)
@@ -48,10 +47,10 @@ class Observables:
                 E = sp.Matrix([e])
                 self._exprs[name] = compile_numpy(
                     (spec.t, q, v, p),
-                    [E, jacobian(E, tuple(q)), jacobian(E, tuple(v)), jacobian(E, p_free)])
+                    [E, jacobian(E, tuple(q)), jacobian(E, tuple(v)), jacobian(E, tuple(p))])
 
     def evaluate(self, t: np.ndarray, q: np.ndarray, q_dot: np.ndarray, S: np.ndarray,
-                 p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                 p: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(values (M, C), derivatives (M, C, k)) at the samples of a run.
 
         Parameters
@@ -61,6 +60,9 @@ class Observables:
             The run's sensitivities of the free parameters.
         p : ndarray
             The parameter vector the run used.
+        P : ndarray (n_parameters, k)
+            dp/d(free): how the parameter vector follows the free ones
+            (:class:`~cdyn.engine.numeric.parameter_chain.ParameterChain`).
         """
         M, k = len(t), len(self.free)
         values = np.empty((M, len(self.columns)))
@@ -78,5 +80,5 @@ class Observables:
                 values[i, c] = float(np.asarray(e, dtype=float).ravel()[0])
                 grad = np.hstack([np.asarray(e_q, dtype=float).reshape(-1),
                                   np.asarray(e_v, dtype=float).reshape(-1)])
-                D[i, c, :] = S[i] @ grad + np.asarray(e_p, dtype=float).reshape(-1)
+                D[i, c, :] = S[i] @ grad + np.asarray(e_p, dtype=float).reshape(-1) @ P
         return values, D

@@ -36,6 +36,7 @@ import sympy as sp
 from cdyn.engine.errors import Problem, SpecError
 from cdyn.engine.model.system import jacobian
 from cdyn.engine.numeric.lambdified import compile_numpy
+from cdyn.engine.numeric.parameter_chain import ParameterChain
 
 #: Functions whose derivatives are distributions: the sensitivities are one-sided where
 #: their argument changes sign.
@@ -126,9 +127,11 @@ class SensitivityTerms:
         self.n, self.m, self.h = s.n, s.m, s.h
         n, m, h = s.n, s.m, s.h
         self.k = len(targets)
-        symbols = [model._p_symbols[t.index] for t in targets if t.kind == "parameter"]
-        self.param_columns = [j for j, t in enumerate(targets) if t.kind == "parameter"]
-        p_s = tuple(symbols)
+        # derivatives by every parameter, combined by P = dp/d(targets) at each run's p
+        # (a parameter written as an expression of a target follows it)
+        self.chain = ParameterChain(s.spec, model.parameter_names)
+        self.P = np.zeros((len(model.parameter_names), self.k))
+        p_s = tuple(model._p_symbols)
         q, v = tuple(s.q), tuple(s.q_dot)
         w = sp.symbols(f"w0:{n}", cls=sp.Dummy)
         mu = sp.symbols(f"mu0:{max(m, 1)}", cls=sp.Dummy)[:m]
@@ -163,13 +166,16 @@ class SensitivityTerms:
         self.nonsmooth = sorted({type(a).__name__ for e in (s.M, s.Q, A, b, s.phi, s.psi)
                                  for a in sp.Matrix(e).atoms(*NONSMOOTH)})
 
-    def _params(self, columns: list[np.ndarray], rows: int) -> np.ndarray:
-        """The (rows, k) matrix of the targets: parameter columns from ``columns``, zero
-        for initial values (they do not enter F)."""
-        out = np.zeros((rows, self.k))
-        if self.param_columns:
-            out[:, self.param_columns] = columns
-        return out
+    def at(self, p: np.ndarray) -> SensitivityTerms:
+        """Set P = dp/d(targets) for a run at the parameter vector ``p`` (initial values:
+        a zero column, they do not enter F); returns self."""
+        self.P = self.chain.matrix([t.name if t.kind == "parameter" else None
+                                    for t in self.targets], p)
+        return self
+
+    def _params(self, columns: np.ndarray, rows: int) -> np.ndarray:
+        """The (rows, k) derivatives by the targets from those by every parameter."""
+        return np.asarray(columns, dtype=float).reshape(rows, self.P.shape[0]) @ self.P
 
     def constraint_derivatives(self, t: float, q: np.ndarray, q_dot: np.ndarray,
                                p: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -87,7 +87,7 @@ def augment(spec, options, setup, checkpoint, request):
     key = (tuple(targets), baumgarte)
     if key not in cache:
         cache[key] = SensitivityTerms(model, targets, baumgarte)
-    terms = cache[key]
+    terms = cache[key].at(setup.dynamics.p)
     S0 = terms.initial(setup.state, setup.dynamics.p)
     formulation = WithSensitivities(setup.formulation, terms, S0,
                                     options.sensitivity_error_control)

@@ -199,3 +199,40 @@ def test_a_redundant_constraint_gives_the_same_sensitivities(tmp_path):
     assert double.solver["rank_A_initial"] == 1
     for name in ("L", "c"):
         assert _rel(double.sensitivity(name), single.sensitivity(name)) < 1e-8
+
+
+#: A disk rolling upright without slipping (two nonholonomic rows); its inertias are
+#: parameters written as expressions of R, so d/dR must move them as --set R does.
+ROLLING_DISK = """
+cdyn: 1
+name: rolling_disk_sens
+coordinates: [x, y, theta, phi]
+parameters: {m: 1, R: 0.5, I_turn: m*R**2/4, I_roll: m*R**2/2, w: 1, W: 2}
+mass: [m, m, I_turn, I_roll]
+forces: [0, 0, -0.1*theta_dot, -0.05*phi_dot]
+constraints:
+  nonholonomic: [x_dot - R*cos(theta)*phi_dot, y_dot - R*sin(theta)*phi_dot]
+initial: {q: {x: 0, y: 0, theta: 0, phi: 0}, q_dot: {theta: w, phi: W}}
+simulate: {t_end: 3, rtol: 1e-12, atol: 1e-13}
+output: {samples: 31}
+"""
+
+
+@pytest.mark.parametrize("formulation", ["projection", "baumgarte"])
+def test_nonholonomic_sensitivities_follow_parameter_expressions(tmp_path, formulation):
+    path = write_spec(tmp_path, ROLLING_DISK)
+    result = cdyn.run(path, output=False, sensitivities="R,q_dot0.phi",
+                      formulation=formulation)
+    h = 1e-5
+    up, down = (cdyn.run(path, output=False, overrides={"R": 0.5 + d},
+                         formulation=formulation) for d in (h, -h))
+    fd = np.hstack([up.q - down.q, up.q_dot - down.q_dot]) / (2 * h)
+    S = result.sensitivity("R")
+    assert _rel(S, fd) < 1e-6
+    # linearised psi = x_dot - R cos(theta) phi_dot (and the y row) along R
+    th, ph = result.q[:, 2], result.q_dot[:, 3]
+    S_th, S_xd, S_phd = S[:, 2], S[:, 4], S[:, 7]
+    row = S_xd + 0.5 * np.sin(th) * ph * S_th - 0.5 * np.cos(th) * S_phd - np.cos(th) * ph
+    assert np.max(np.abs(row)) < 1e-8
+    # x_dot0 = R cos(theta0) phi_dot0 is solved from the constraint: d x_dot0/d phi_dot0 = R
+    assert result.sensitivity("q_dot0.phi")[0, 4] == pytest.approx(0.5, rel=1e-12)

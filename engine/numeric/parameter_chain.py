@@ -1,0 +1,105 @@
+"""Parameters given as expressions of earlier ones (``I: m*R**2/4``): how they follow a
+parameter that is varied by a sensitivity or a fit.
+
+The spec evaluates every parameter to a constant, so the model treats I as a parameter
+of its own; ``--set R=0.6`` re-evaluates I with the new R. A derivative with respect to R
+and a fit of R must do the same: d/dR = sum_j d/dp_j dp_j/dR over the parameters p_j
+that depend on R (R itself included), and a fitted R sets those p_j. The expressions are
+read again from the spec's text with the earlier parameters as symbols; a parameter
+whose value is not its expression's (given by ``--set``) is a constant.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from cdyn.engine.errors import CdynError, ExpressionError
+from cdyn.engine.spec.expressions import parse_expression
+from cdyn.engine.spec.yaml_source import parse_spec_text
+
+
+class ParameterChain:
+    """The dependence of a spec's parameters on each other (see the module).
+
+    Parameters
+    ----------
+    spec : Spec
+    names : tuple of str
+        The model's parameter vector's names.
+    """
+
+    def __init__(self, spec, names: tuple[str, ...]):
+        self.names = tuple(names)
+        symbols = {k: spec.parameters[k] for k in names}
+        self.exprs: dict[str, sp.Expr] = {}
+        try:
+            _, root = parse_spec_text(spec.text, spec.source)
+            nodes = root.items.get("parameters")
+            items = nodes.items if nodes is not None and nodes.kind == "map" else {}
+        except CdynError:
+            items = {}
+        known: dict[str, sp.Basic] = {}
+        values = {s: spec.parameter_values[k] for k, s in symbols.items()}
+        for name, node in items.items():
+            if name not in symbols:
+                continue
+            expr = None
+            if node.kind == "scalar":
+                try:
+                    expr = parse_expression(node.text, known)
+                except (ExpressionError, ValueError, TypeError):
+                    expr = None
+            # an expression of earlier parameters that gives the spec's value (a
+            # --set value gives another: that parameter is then a constant)
+            if expr is not None and expr.free_symbols and sp.simplify(
+                    expr.xreplace(values) - spec.parameter_values[name]) == 0:
+                self.exprs[name] = expr
+            known[name] = symbols[name]
+        self._symbols = symbols
+
+    def dependents(self, target: str) -> dict[str, sp.Expr]:
+        """dp_j/d target (symbolic) of every parameter j that depends on ``target``,
+        ``target`` itself (1) included (``target`` varies alone: its own expression, if
+        it has one, is left)."""
+        deriv: dict[str, sp.Expr] = {target: sp.S.One}
+        for name in self.names:  # the spec's order: earlier parameters first
+            e = self.exprs.get(name)
+            if name == target or e is None:
+                continue
+            d = sum((e.diff(self._symbols[k]) * deriv[k] for k in list(deriv)
+                     if self._symbols[k] in e.free_symbols), sp.S.Zero)
+            if d != 0:
+                deriv[name] = d
+        return deriv
+
+    def matrix(self, targets: list[str | None], p: np.ndarray) -> np.ndarray:
+        """P (n_parameters, k): P[j, i] = dp_j/d target_i at the parameter vector ``p``
+        (a column of zeros for a target that is no parameter: None)."""
+        values = {self._symbols[k]: float(v) for k, v in zip(self.names, p, strict=True)}
+        P = np.zeros((len(self.names), len(targets)))
+        for i, target in enumerate(targets):
+            if target is None:
+                continue
+            for k, d in self.dependents(target).items():
+                P[self.names.index(k), i] = float(sp.sympify(d).xreplace(values))
+        return P
+
+    def with_values(self, p: np.ndarray, assigned: dict[str, float]) -> np.ndarray:
+        """``p`` with ``assigned`` set and every parameter that depends on them
+        re-evaluated from its expression (in the spec's order)."""
+        p = np.array(p, dtype=float)
+        index = {k: j for j, k in enumerate(self.names)}
+        for k, v in assigned.items():
+            p[index[k]] = v
+        moved = set(assigned)
+        for name in self.names:
+            e = self.exprs.get(name)
+            if e is None or name in assigned:
+                continue
+            used = {k for k in self.names if self._symbols[k] in e.free_symbols}
+            if used & moved:
+                values = {self._symbols[k]: p[index[k]] for k in used}
+                p[index[name]] = float(e.xreplace(values))
+                moved.add(name)
+        return p
