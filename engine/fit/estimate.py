@@ -108,6 +108,14 @@ class FitProblem:
         from cdyn.engine.numeric.parameter_chain import ParameterChain
 
         self.chain = ParameterChain(spec, model.parameter_names)
+        G = self.chain.initial_matrix(self.chain.matrix(self.free, self.p0), self.p0)
+        moved = [f"initial.{g}.{c}" for (g, c) in self.chain.initial_exprs
+                 if G[list(spec.coordinates).index(c) + (model.n if g == "q_dot" else 0)]
+                 .any()]
+        if moved:
+            raise UsageError(f"--free: {', '.join(moved)} depend on the fitted parameters "
+                             "(expressions of them): the fit holds the initial state's given "
+                             "values fixed; write them as numbers, or fit others")
         self.mask = np.isfinite(data.values)
         self.n_evaluations = 0
         self._last: tuple | None = None

@@ -31,6 +31,7 @@ class ParameterChain:
 
     def __init__(self, spec, names: tuple[str, ...]):
         self.names = tuple(names)
+        self._coordinates = list(spec.coordinates)
         symbols = {k: spec.parameters[k] for k in names}
         self.exprs: dict[str, sp.Expr] = {}
         try:
@@ -57,6 +58,7 @@ class ParameterChain:
                 self.exprs[name] = expr
             known[name] = symbols[name]
         self._symbols = symbols
+        self.initial_exprs = _initial_expressions(root if items else None, spec, known)
 
     def dependents(self, target: str) -> dict[str, sp.Expr]:
         """dp_j/d target (symbolic) of every parameter j that depends on ``target``,
@@ -85,6 +87,20 @@ class ParameterChain:
                 P[self.names.index(k), i] = float(sp.sympify(d).xreplace(values))
         return P
 
+    def initial_matrix(self, P: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """G (2n, k): the derivatives of the given initial values (q, then q_dot) written
+        as expressions of parameters, d(given)/d(targets) = (d given/d p) P."""
+        spec_coords = self._coordinates
+        n = len(spec_coords)
+        values = {self._symbols[k]: float(v) for k, v in zip(self.names, p, strict=True)}
+        G = np.zeros((2 * n, P.shape[1]))
+        for (group, coord), e in self.initial_exprs.items():
+            row = spec_coords.index(coord) + (n if group == "q_dot" else 0)
+            grad = np.array([float(e.diff(self._symbols[k]).xreplace(values))
+                             for k in self.names])
+            G[row] = grad @ P
+        return G
+
     def with_values(self, p: np.ndarray, assigned: dict[str, float]) -> np.ndarray:
         """``p`` with ``assigned`` set and every parameter that depends on them
         re-evaluated from its expression (in the spec's order)."""
@@ -103,3 +119,30 @@ class ParameterChain:
                 p[index[name]] = float(e.xreplace(values))
                 moved.add(name)
         return p
+
+
+def _initial_expressions(root, spec, symbols: dict) -> dict[tuple[str, str], sp.Expr]:
+    """The given initial values (``initial.q``, ``initial.q_dot``) that are expressions
+    of parameters giving the spec's values, by (group, coordinate)."""
+    out: dict[tuple[str, str], sp.Expr] = {}
+    node = root.items.get("initial") if root is not None else None
+    if node is None or node.kind != "map":
+        return out
+    values = {s: spec.parameter_values[k] for k, s in symbols.items()
+              if k in spec.parameter_values}
+    for group, given in (("q", spec.initial.q), ("q_dot", spec.initial.q_dot)):
+        child = node.items.get(group)
+        if child is None or child.kind != "map":
+            continue
+        for key, leaf in child.items.items():
+            coord = key[:-4] if group == "q_dot" and key.endswith("_dot") else key
+            name = coord + "_dot" if group == "q_dot" else coord
+            if leaf.kind != "scalar" or name not in given or coord not in spec.coordinates:
+                continue
+            try:
+                e = parse_expression(leaf.text, symbols)
+            except (ExpressionError, ValueError, TypeError):
+                continue
+            if e.free_symbols and sp.simplify(e.xreplace(values) - given[name]) == 0:
+                out[(group, coord)] = e
+    return out

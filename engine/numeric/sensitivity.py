@@ -238,6 +238,10 @@ class SensitivityTerms:
         S = np.zeros((2 * n, k))
         held_q = _held(state.q_given, q0)
         held_v = _held(state.q_dot_given, v0)
+        # given values written as expressions of a target move with it
+        G = self.chain.initial_matrix(self.P, p)
+        S[:n][held_q] += G[:n][held_q]
+        S[n:][held_v] += G[n:][held_v]
         for j, target in enumerate(self.targets):
             if target.kind == "q0":
                 S[target.index, j] = 1.0

@@ -196,3 +196,14 @@ def test_bad_options_are_refused(tmp_path, spec_path):
                           (["--free", "c", "--bound", "c=0"], "expected NAME=LOW:HIGH")):
         res = cli("fit", spec_path, "--data", data, *args)
         assert res.exit_code == 2 and message in res.stderr, (args, res.output)
+
+
+def test_a_free_parameter_in_a_given_initial_value_is_refused(tmp_path):
+    text = SPEC.replace("q: {{theta: 1.0}}".replace("{{", "{").replace("}}", "}"),
+                        "q: {theta: c + 0.5}")
+    assert text != SPEC
+    spec = write_spec(tmp_path, text)
+    data = tmp_path / "d.csv"
+    write_csv(data, T, {"theta": noisy(1)})
+    res = cli("fit", spec, "--data", data, "--free", "c,k")
+    assert res.exit_code == 2 and "initial.q.theta depend on the fitted" in res.stderr

@@ -236,3 +236,17 @@ def test_nonholonomic_sensitivities_follow_parameter_expressions(tmp_path, formu
     assert np.max(np.abs(row)) < 1e-8
     # x_dot0 = R cos(theta0) phi_dot0 is solved from the constraint: d x_dot0/d phi_dot0 = R
     assert result.sensitivity("q_dot0.phi")[0, 4] == pytest.approx(0.5, rel=1e-12)
+
+
+def test_given_initial_values_written_with_a_parameter_move_with_it(tmp_path):
+    text = PENDULUM.replace("parameters: {g: 9.81, L: 1.2, c: 0.2}",
+                            "parameters: {g: 9.81, L: 1.2, c: 0.2, a: 0.7}").replace(
+        "q: {x: 0.8}, q_dot: {x: 0.3}", "q: {x: a*L}, q_dot: {x: 0.3*a}").replace(
+        "t_end: 3", "t_end: 1")
+    path = write_spec(tmp_path, text)
+    result = cdyn.run(path, output=False, sensitivities="a")
+    h = 1e-5
+    up, down = (cdyn.run(path, output=False, overrides={"a": 0.7 + d}) for d in (h, -h))
+    fd = np.hstack([up.q - down.q, up.q_dot - down.q_dot]) / (2 * h)
+    assert _rel(result.sensitivity("a"), fd) < 1e-6
+    assert result.sensitivity("a")[0, 0] == pytest.approx(1.2, rel=1e-12)  # d(a L)/da
