@@ -121,6 +121,17 @@ def test_the_result_file_has_the_sensitivities_on_their_dimensions(tmp_path):
     assert opened.sensitivity("c").shape == (31, 4)
     with pytest.raises(KeyError, match="no sensitivities of 'g'"):
         opened.sensitivity("g")
+    figure = tmp_path / "s.png"
+    assert cli("plot", out, "--option", "view=sensitivity", "-o", figure).exit_code == 0
+    assert figure.stat().st_size > 0
+    plain = tmp_path / "plain.h5"
+    assert cli("run", path, "-o", plain, "-q").exit_code == 0
+    res = cli("plot", plain, "--option", "view=sensitivity", "-o", figure)
+    assert res.exit_code == 2 and "holds no sensitivities" in res.output
+    xarray = pytest.importorskip("xarray")
+    with xarray.open_dataset(out, engine="h5netcdf") as ds:
+        assert ds["sensitivities"].dims == ("t", "parameter", "state")
+        assert ds["sensitivities"].sel(parameter="c", state="y").shape == (31,)
 
 
 def test_leaving_them_out_of_the_error_control_takes_no_more_steps(tmp_path):
