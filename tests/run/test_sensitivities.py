@@ -261,3 +261,19 @@ def test_given_initial_values_written_with_a_parameter_move_with_it(tmp_path):
     fd = np.hstack([up.q - down.q, up.q_dot - down.q_dot]) / (2 * h)
     assert _rel(result.sensitivity("a"), fd) < 1e-6
     assert result.sensitivity("a")[0, 0] == pytest.approx(1.2, rel=1e-12)  # d(a L)/da
+
+
+def test_spec_keys_and_checkpoints_are_checked(tmp_path):
+    bad = OSCILLATOR.replace("atol: 1e-13}", "atol: 1e-13, sensitivities: [], "
+                             "sensitivity_error_control: maybe}")
+    res = cli("check", write_spec(tmp_path, bad))
+    assert res.exit_code == 2
+    assert "simulate.sensitivities: must be a non-empty list" in res.output
+    assert "simulate.sensitivity_error_control: must be true or false" in res.output
+    unknown = OSCILLATOR.replace("atol: 1e-13}", "atol: 1e-13, sensitivities: [zeta]}")
+    res = cli("run", write_spec(tmp_path, unknown, "u.yaml"), "-o", tmp_path / "o.h5")
+    assert res.exit_code == 2 and "simulate.sensitivities" in res.output
+    assert ":9:" in res.output  # the line of simulate in the spec
+    res = cli("run", write_spec(tmp_path, OSCILLATOR, "c.yaml"), "--sensitivities", "c",
+              "--checkpoint-every", "1", "-o", tmp_path / "o.h5")
+    assert res.exit_code == 2 and "cannot be used with sensitivities" in res.output
