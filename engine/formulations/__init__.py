@@ -5,7 +5,8 @@ layout, right-hand side, what to do after an accepted step), registered in
 :data:`FORMULATIONS` under its `simulate.formulation` name. Adding one: write the module,
 add the class to the tuple below and its record to ``contract/formulations.py``'s
 FORMULATION_RECORDS (docs/architecture.md, "How to add a formulation"); every test
-parametrized over the records then runs it.
+parametrized over the records then runs it. :mod:`.sensitivity` is no formulation of its
+own: it wraps one (standard, baumgarte, projection) with forward sensitivities.
 
 May import: errors, spec (options), numeric (the dynamics and initial data).
 """

@@ -10,8 +10,14 @@
   M, the Gram solve or the Moore-Penrose solution at the calibrated rank), its multipliers
   and its Jacobian;
 - :mod:`.initial`: initial data solved, projected or checked against phi = 0,
-  phi_dot = 0, psi = 0.
+  phi_dot = 0, psi = 0;
+- :mod:`.sensitivity`: the derivatives of Eq. (5) and of the completed initial state
+  that forward sensitivities integrate (symbolic, lambdified), and
+  :mod:`.parameter_chain`: parameters written as expressions of others, followed.
 
-May import: errors, spec (options), model (symbolic, only in :mod:`.lambdified`); numpy,
-scipy (lazily: a compiled warm run imports no scipy), sympy only in :mod:`.lambdified`.
+May import: errors, spec (options; the expression parser and the YAML reader in
+:mod:`.parameter_chain`), model (symbolic: in :mod:`.lambdified`, :mod:`.sensitivity`);
+numpy, scipy (lazily: a compiled warm run imports no scipy), sympy only in
+:mod:`.lambdified`, :mod:`.sensitivity` and :mod:`.parameter_chain` (none of which a warm
+run imports).
 """
