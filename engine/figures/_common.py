@@ -173,6 +173,11 @@ class Run:
     #: The run's events (the group `events`): ``t`` (K,), ``name`` and ``kind`` (lists of
     #: K str); None when the file has none (a spec without `events`).
     events: dict | None = None
+    #: Forward sensitivities (N, k, 2n) and their targets (a `--sensitivities` run).
+    sensitivities: np.ndarray | None = None
+    sensitivity_names: list = field(default_factory=list)
+    #: A `cdyn fit` file's group `fit`: its datasets by name (data_t, data, fitted, ...).
+    fit: dict | None = None
 
     def coord(self, name: str) -> np.ndarray:
         return self.q[:, self._index(name)]
@@ -274,6 +279,10 @@ def load_run(path: Path, plot: str, command: str | None = None) -> Run:
                 work=f["work"][()] if "work" in f else None,
                 energy_balance=f["energy_balance"][()] if "energy_balance" in f else None,
                 events=_file_events(f["events"]) if "events" in f else None,
+                sensitivities=f["sensitivities"][()] if "sensitivities" in f else None,
+                sensitivity_names=[_attr_text(v) for v in f["parameter"][()]]
+                if "sensitivities" in f else [],
+                fit={k: f["fit"][k][()] for k in f["fit"]} if "fit" in f else None,
             )
         except (KeyError, ValueError) as exc:
             raise UsageError(f"plot {plot}: {path}: incomplete result file ({exc})") from None

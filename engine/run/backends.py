@@ -47,6 +47,10 @@ PYTHON, COMPILED = "python", "compiled"
 #: 216 steps and 146 Jacobians, the same error 4.1e-7 against the reference (rtol 1e-9:
 #: 1174 vs 1163 steps, 6.1e-10 vs 6.4e-10).
 COMPILED_RADAU_CALLBACK_JACOBIAN = False
+#: Why a run with forward sensitivities runs on Python: the C drivers do not integrate
+#: them (cdyn.engine.run.sensitivity).
+SENSITIVITIES_REASON = ("forward sensitivities are integrated on the Python backend only "
+                        "(the C drivers do not integrate them yet)")
 
 
 @dataclass(frozen=True)
@@ -91,7 +95,8 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
     if options.backend == PYTHON:
         return BackendDecision(PYTHON, options.backend, "requested")
     method = options.method
-    reason = applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
+    reason = SENSITIVITIES_REASON if options.sensitivities else \
+        applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
     if reason is None:
         try:
             key = getattr(model, "library_key", None)  # a warm model knows its library

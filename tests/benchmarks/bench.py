@@ -64,13 +64,10 @@ BASELINE = HERE / "naive_baseline.py"
 
 
 #: The sections kept in their own modules, ``tests/benchmarks/bench_<name>.py``, each with a
-#: ``rows(bench)``: work-precision timing, dependent constraint sets and RK45 in C, sweep
-#: throughput, the sweep store (--store against --summary-only), equilibria --verify, the
-#: energy balance's work state, stiff specs against CVODES with the start-up ratios (needs
-#: casadi; skipped with a note without it), the compiled drivers built once (gcc of a
-#: model against the drivers', cold start), the spinning hoop's continuation against a
-#: 200-point equilibria sweep, the cost of a record event on the compiled backend, and the
-#: cold setup of a templated family. One name per line: each section is its own module.
+#: ``rows(bench)`` and a docstring saying what it measures (work-precision timing, dependent
+#: constraint sets, sweeps with and without the store, equilibria --verify, the energy
+#: balance, stiff specs against CVODES, the drivers built once, continuation, events,
+#: templated families, sensitivities and fits, ...). One name per line.
 SECTIONS = (
     "wp",
     "rank",
@@ -83,6 +80,7 @@ SECTIONS = (
     "continuation",
     "events",
     "family_setup",
+    "fit",
 )
 
 
