@@ -169,6 +169,7 @@ class CompiledDriver(Driver):
             t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
             max_steps=max_steps, n_samples=self.window, formulation=FORMULATIONS[name],
             have_f=0, ny=len(y0), work_scale=formulation.work_scale,
+            chunk_s=CHUNK_SECONDS,
             **rank_fields(formulation.dynamics.calibration))
         self.dynamics = formulation.dynamics
         first = 0
@@ -385,11 +386,25 @@ class CompiledDriver(Driver):
         if run.n_jac_fallback:
             traj.jacobian = (f"analytic (finite differences at {int(run.n_jac_fallback)} of "
                              f"{int(run.njev)} evaluations, where it was not finite)")
+        traj.constraint_solve = constraint_solve_text(
+            int(run.n_envelope_solves), int(run.n_dense_solves), int(run.n_svd_solves))
         traj.steps = StepLog(np.concatenate(self.log_t) if self.log_t else np.zeros(0),
                              np.concatenate(self.log_h) if self.log_h else np.zeros(0))
 
     def _samples_taken(self) -> int:
         return self.count
+
+
+def constraint_solve_text(envelope: int, dense: int, svd: int) -> str:
+    """The result's ``constraint_solve``: the paths the C solves of A M^-1 A^T took, each
+    with its count, the most used first (``none`` when no solve ran: no constraints)."""
+    paths = [(count, name) for count, name in (
+        (envelope, "envelope Cholesky"), (dense, "dense Cholesky"),
+        (svd, "dense rank-revealing SVD")) if count]
+    if not paths:
+        return "none"
+    paths.sort(key=lambda p: -p[0])
+    return ", ".join(f"{name} ({count})" for count, name in paths)
 
 
 def integrate_compiled(library: CompiledLibrary, formulation: Formulation, method: str,

@@ -93,6 +93,15 @@ RUN = Struct("cdyn_run_t", "one integration's settings, position and counters", 
     Field("n_proj_failed", "long", "projection: projections whose iteration did not converge"),
     Field("work_scale", "double", "sigma: y holds W / sigma (formulations/base.py says why)"),
     Field("step_s", "double", "seconds inside the stepping (all chunks; see cdyn_clock)"),
+    Field("chunk_s", "double",
+          "wall seconds after which a call pauses (ST_PAUSE) between steps; 0: no limit"),
+    Field("atol_y", "const double *",
+          "absolute tolerance of each state entry (ny), or NULL: atol for every entry"),
+    Field("n_envelope_solves", "long",
+          "A M^-1 A^T solves by the envelope (banded) Cholesky over A's nonzeros"),
+    Field("n_dense_solves", "long", "A M^-1 A^T solves by the dense Cholesky"),
+    Field("n_svd_solves", "long",
+          "A M^-1 A^T solves by the dense rank-revealing SVD (redundant or ill-conditioned)"),
 ))
 
 #: DOP853's and RK45's arguments: the arrays every driver reads and writes (the explicit

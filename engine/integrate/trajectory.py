@@ -90,6 +90,9 @@ class Trajectory:
     #: The shell's exit code of the signal that interrupted the run (0: none).
     interrupt_exit_code: int = 0
     jacobian: str = "not used"
+    #: How A M^-1 A^T was solved (the compiled driver counts each path; the Python
+    #: backend's numeric dynamics factor it densely, by SVD where ill-conditioned).
+    constraint_solve: str = "dense Cholesky (rank-revealing SVD where ill-conditioned)"
     steps: list = field(default_factory=list)
     #: Smallest sigma_r0(A)/scale seen at the accepted states (inf: not monitored).
     min_rank_margin: float = math.inf

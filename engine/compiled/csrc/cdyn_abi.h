@@ -12,7 +12,7 @@
 #define CDYN_ABI_H
 
 /* SHA-256 of the declared layout (abi.layout_text: members, types, codes). */
-#define CDYN_ABI_DIGEST "bc6a4adf6974755cfe87ebf32c3f4361b09082d2c202ba1f6eaa058d653dccdb"
+#define CDYN_ABI_DIGEST "115352967ee156a150643a6d60a4b14417e4fd78f9886e6d72b49e701b1b587c"
 
 /* Status codes of the drivers and evaluations (0 is also "no error"). */
 enum {
@@ -67,6 +67,11 @@ typedef struct {
     long n_proj_failed;  /* projection: projections whose iteration did not converge */
     double work_scale;  /* sigma: y holds W / sigma (formulations/base.py says why) */
     double step_s;  /* seconds inside the stepping (all chunks; see cdyn_clock) */
+    double chunk_s;  /* wall seconds after which a call pauses (ST_PAUSE) between steps; 0: no limit */
+    const double *atol_y;  /* absolute tolerance of each state entry (ny), or NULL: atol for every entry */
+    long n_envelope_solves;  /* A M^-1 A^T solves by the envelope (banded) Cholesky over A's nonzeros */
+    long n_dense_solves;  /* A M^-1 A^T solves by the dense Cholesky */
+    long n_svd_solves;  /* A M^-1 A^T solves by the dense rank-revealing SVD (redundant or ill-conditioned) */
 } cdyn_run_t;
 
 /* the arrays of a driver call: the arguments of cdyn_dop853 and cdyn_rk45 */

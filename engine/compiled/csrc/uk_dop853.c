@@ -65,6 +65,42 @@ static double cdyn_clock(void)
     return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
 }
 
+/* A driver call's wall-clock budget (run->chunk_s): Python honours signals and
+ * max_wall_time only between calls, so a call must return after about chunk_s whatever a
+ * step costs (a fixed step count would take minutes at large n). The clock is read every
+ * `every` steps, `every` adapted so that a read falls about every chunk_s / 10: a few
+ * hundred nanoseconds per read are then invisible however cheap a step is. */
+typedef struct {
+    double started, last;   /* cdyn_clock() at the call's start, at the last read */
+    long every, countdown;  /* steps between reads, steps until the next read */
+} cdyn_timer_t;
+
+/* Reads per chunk_s (the adaptation's target cadence). */
+#define TIMER_READS_PER_CHUNK 10.0
+/* Bounds of the steps between clock reads. */
+#define TIMER_MAX_EVERY 100000L
+
+static cdyn_timer_t timer_start(double started)
+{
+    /* the first read after the first step: every call makes progress */
+    cdyn_timer_t tm = {started, started, 1, 2};
+    return tm;
+}
+
+/* 1 when the call has run for run->chunk_s (checked before each step; 0 without a
+ * budget). */
+static int timer_expired(const cdyn_run_t *run, cdyn_timer_t *tm)
+{
+    if (!(run->chunk_s > 0.0) || --tm->countdown > 0) return 0;
+    const double now = cdyn_clock(), target = run->chunk_s / TIMER_READS_PER_CHUNK;
+    const double since = now - tm->last;
+    if (since < 0.5 * target && tm->every < TIMER_MAX_EVERY) tm->every *= 2;
+    else if (since > 2.0 * target && tm->every > 1) tm->every /= 2;
+    tm->countdown = tm->every;
+    tm->last = now;
+    return now - tm->started >= run->chunk_s;
+}
+
 /* The work arrays of one evaluation, sized by the model (ws_new: one zeroed block). */
 typedef struct {
     const cdyn_model_t *md;
@@ -75,6 +111,10 @@ typedef struct {
     double *Z;             /* L^-1 A^T, n*m (mass 2) */
     double *G, *V;         /* SVD work: n*m, m*m */
     double rank_margin;    /* dependent constraints: sigma_r0 / scale at the last evaluation */
+    /* A M^-1 A^T solves by path since the last ws_flush_counts (run->n_*_solves) */
+    long n_envelope, n_dense, n_svd;
+    int proj_factored;     /* projection: K holds the envelope factor of this projection */
+    int proj_rows;         /* ... and its rows factored (m when positive definite) */
     /* constraint-velocity: dependent / independent velocity indices, the last dependent
      * velocities (the Newton start, as the Python formulation keeps them) */
     int n_dep, *dep, *ind;                          /* n, n */
@@ -127,6 +167,16 @@ static cdyn_ws_t *ws_new(const cdyn_model_t *md)
     int *k = (int *)d;
     ws->dep = ws_ints(&k, n); ws->ind = ws_ints(&k, n); ws->piv = ws_ints(&k, m);
     return ws;
+}
+
+/* The solves' path counts of ws added to the run's (ws may be NULL). */
+static void ws_flush_counts(cdyn_ws_t *ws, cdyn_run_t *run)
+{
+    if (!ws) return;
+    run->n_envelope_solves += ws->n_envelope;
+    run->n_dense_solves += ws->n_dense;
+    run->n_svd_solves += ws->n_svd;
+    ws->n_envelope = ws->n_dense = ws->n_svd = 0;
 }
 
 /* Defined in uk_cvel.c (included after this file and uk_radau5.c). */
@@ -256,6 +306,20 @@ static void pinv_solve(int n, int m, double *G, double *V, const double *r, doub
 
 /* ---- Eq. (5) --------------------------------------------------------------------------- */
 
+/* r = b - A x over A's structural nonzeros (A m x n row-major, only nz_row/nz_col
+ * written). Each row's entries are met in ascending column order, the dense loop's order,
+ * and the skipped entries are exact zeros: the same r as the dense sweep. */
+static void sparse_residual(const cdyn_model_t *md, const double *A, const double *x,
+                            const double *b, double *r)
+{
+    const int n = md->n;
+    memcpy(r, b, sizeof(double) * md->m);
+    for (int e = 0; e < md->nnz; e++) {
+        const int i = md->nz_row[e], j = md->nz_col[e];
+        r[i] -= A[i * n + j] * x[j];
+    }
+}
+
 /* q_ddot at (t, q, qd); 0 or an ST_* code. */
 static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const double *q,
                            const double *qd, const double *p, double *qdd)
@@ -302,13 +366,25 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
     }
     /* r = b - A a; K = B B^T with B = A L^-T */
     int finite = 1;
-    for (int i = 0; i < m; i++) {
-        double s = ws->b[i];
-        for (int j = 0; j < n; j++) s -= ws->A[i * n + j] * ws->a[j];
-        ws->r[i] = s;
-        finite &= isfinite(s);
+    if (mass == 2) {
+        for (int i = 0; i < m; i++) {
+            double s = ws->b[i];
+            for (int j = 0; j < n; j++) s -= ws->A[i * n + j] * ws->a[j];
+            ws->r[i] = s;
+            finite &= isfinite(s);
+        }
+        for (int i = 0; i < m * m; i++) ws->K[i] = 0.0;
+    } else {
+        /* over A's structural nonzeros only (the entries of a row come in ascending
+         * column order, as in a dense sweep: the same sums), and only the envelope of K
+         * (rows from k_first[i]), the one part the envelope Cholesky reads or writes:
+         * O(nnz + envelope) instead of O(m n + m^2) */
+        sparse_residual(md, ws->A, ws->a, ws->b, ws->r);
+        for (int i = 0; i < m; i++) {
+            finite &= isfinite(ws->r[i]);
+            for (int k = md->k_first[i]; k <= i; k++) ws->K[i * m + k] = 0.0;
+        }
     }
-    for (int i = 0; i < m * m; i++) ws->K[i] = 0.0;
     if (mass == 2) {
         for (int c = 0; c < m; c++) {         /* column c of Z = L^-1 A^T */
             for (int i = 0; i < n; i++) {
@@ -338,10 +414,11 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
             e = e1;
         }
     }
-    for (int i = 0; i < m; i++)
-        for (int k = 0; k <= i; k++) finite &= isfinite(ws->K[i * m + k]);
-    if (!finite) return ST_ACC_NONFINITE;   /* engine/dynamics.py returns NaN here */
     const int *envelope = mass == 2 ? NULL : md->k_first;
+    for (int i = 0; i < m; i++)
+        for (int k = envelope ? envelope[i] : 0; k <= i; k++)
+            finite &= isfinite(ws->K[i * m + k]);
+    if (!finite) return ST_ACC_NONFINITE;   /* engine/dynamics.py returns NaN here */
     int fast = 0;
     if (!run->calibrated_rank && cholesky(m, ws->K, ws->K, envelope) == 0) {
         double dmin = ws->K[0], dmax = ws->K[0];
@@ -353,6 +430,8 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
         fast = (dmin / dmax) * (dmin / dmax) > GRAM_MIN_RECIPROCAL_CONDITION;
     }
     if (fast) {
+        if (envelope) ws->n_envelope++;
+        else ws->n_dense++;
         cho_solve(m, ws->K, envelope, ws->r, ws->w);
         if (mass == 2) {
             for (int i = 0; i < n; i++) {     /* y = Z w, then c = L^-T y */
@@ -370,6 +449,7 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
                 for (int j = 0; j < n; j++) ws->c[j] /= ws->M[j];
         }
     } else {
+        ws->n_svd++;
         /* G = B^T = L^-1 A^T (n x m) */
         for (int i = 0; i < n; i++)
             for (int k = 0; k < m; k++)
@@ -504,6 +584,7 @@ int cdyn_rhs(const cdyn_model_t *md, cdyn_run_t *run, const double *p, double t,
     if (cv) cv_load(ws, cv_index, cv_qd_dep);
     int st = rhs(ws, run, t, y, p, f, err_y);
     if (cv) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
+    ws_flush_counts(ws, run);
     free(ws);
     return st;
 }

@@ -174,10 +174,11 @@ static int cv_repartition(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double
 /* Every driver's ending: the stepping time of this call, the time reached, and the last
  * dependent velocities of a constraint-velocity run back to the caller (ws may be NULL
  * after a failed allocation). */
-static void driver_end(cdyn_run_t *run, const cdyn_ws_t *ws, double t, double clock_started,
+static void driver_end(cdyn_run_t *run, cdyn_ws_t *ws, double t, double clock_started,
                        double *cv_qd_dep)
 {
     run->step_s += cdyn_clock() - clock_started;
+    ws_flush_counts(ws, run);
     run->t = t;
     if (ws && run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY)
         memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
@@ -228,6 +229,7 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
     double t = run->t;
     const double t1 = run->t1;
     const double clock_started = cdyn_clock();
+    cdyn_timer_t timer = timer_start(clock_started);
 
     if (!run->have_f) {
         if ((st = rhs(ws, run, t, y, p, f, err_y))) goto out;
@@ -240,7 +242,10 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
 
     while (t < t1) {
         if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps ||
-            CDYN_WINDOW_HALF_FULL(run)) { st = ST_PAUSE; goto out; }
+            CDYN_WINDOW_HALF_FULL(run) || timer_expired(run, &timer)) {
+            st = ST_PAUSE;
+            goto out;
+        }
         double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
         double h_abs = run->h_abs < min_step ? min_step : run->h_abs;
         double h = 0.0, t_new = t;

@@ -79,6 +79,7 @@ static void proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
         fast = (dmin / dmax) * (dmin / dmax) > GRAM_MIN_RECIPROCAL_CONDITION;
     }
     if (fast) {
+        ws->n_dense++;
         cho_solve(k, ws->K, NULL, r, ws->w);
         for (int i = 0; i < n; i++) {
             double s = 0.0;
@@ -87,6 +88,7 @@ static void proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
         }
         return;
     }
+    ws->n_svd++;
     /* G = L^-1 B^T (n x k); y = pinv(G^T) r; dx = L^-T y */
     for (int c = 0; c < k; c++) {
         for (int i = 0; i < n; i++) {
@@ -115,6 +117,117 @@ static void proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
     }
 }
 
+/* ---- the envelope path: M identity or diagonal, m >= PROJ_ENVELOPE_MIN_M ------------- */
+
+/* Constraints from which the projection solves A M^-1 A^T on its envelope, assembled
+ * from A's nonzeros and factored once per projection, instead of the dense Gram matrix
+ * of every iteration (O(k^2 n) each). Measured on the planar chain
+ * (tests/benchmarks/bench_chain_scale.py, docs/performance.md): the envelope path is no
+ * slower from the smallest chain on, but below a handful of constraints either costs
+ * nothing against the right-hand sides, and the dense path keeps the shipped small specs'
+ * results bit for bit. cdyn_set_envelope_min_m overrides it (the tests compare the two
+ * paths on one model). */
+#define PROJ_ENVELOPE_MIN_M 8
+static int proj_envelope_min_m = PROJ_ENVELOPE_MIN_M;
+
+/* The threshold in force (a negative argument restores PROJ_ENVELOPE_MIN_M); returns the
+ * previous one. */
+int cdyn_set_envelope_min_m(int m)
+{
+    const int previous = proj_envelope_min_m;
+    proj_envelope_min_m = m < 0 ? PROJ_ENVELOPE_MIN_M : m;
+    return previous;
+}
+
+/* A simplified-Newton correction that shrinks by less than this factor against the last
+ * one is slow (a frozen matrix far from the current state): A and M are rebuilt there. */
+#define PROJ_SLOW_CONTRACTION 0.1
+/* Iterations one rebuild adds to PROJ_MAX_ITER. */
+#define PROJ_REBUILD_EXTRA_ITER 2
+
+static int proj_uses_envelope(const cdyn_model_t *md)
+{
+    return md->mass != 2 && md->m >= proj_envelope_min_m;
+}
+
+/* K = A M^-1 A^T (m x m, stride m) on its envelope (row i from k_first[i]) from A's
+ * structural nonzeros, factored in place by the envelope Cholesky; the rows factored
+ * (m when positive definite: a leading block of the factor is the factor of the leading
+ * block of K, so the positions' h rows share it). O(nnz * column count + envelope). */
+static int proj_envelope_factor(cdyn_ws_t *ws)
+{
+    const cdyn_model_t *md = ws->md;
+    const int n = md->n, m = md->m, *first = md->k_first;
+    double *K = ws->K;
+    for (int i = 0; i < m; i++)
+        for (int k = first[i]; k <= i; k++) K[i * m + k] = 0.0;
+    for (int e = 0; e < md->nnz; ) {
+        const int j = md->nz_col[e];
+        int e1 = e;
+        while (e1 < md->nnz && md->nz_col[e1] == j) e1++;
+        const double inv = md->mass == 1 ? 1.0 / ws->M[j] : 1.0;
+        for (int u = e; u < e1; u++)
+            for (int v = e; v < e1; v++) {
+                const int i = md->nz_row[u], k = md->nz_row[v];
+                if (k <= i) K[i * m + k] += ws->A[i * n + j] * ws->A[k * n + j] * inv;
+            }
+        e = e1;
+    }
+    for (int i = 0; i < m; i++) {
+        for (int k = first[i]; k <= i; k++) {
+            double s = K[i * m + k];
+            for (int j = (first[i] > first[k] ? first[i] : first[k]); j < k; j++)
+                s -= K[i * m + j] * K[k * m + j];
+            if (k == i) {
+                if (!(s > 0.0)) return i;   /* not positive definite (or NaN) from row i */
+                K[i * m + i] = sqrt(s);
+            } else {
+                K[i * m + k] = s / K[k * m + k];
+            }
+        }
+    }
+    return m;
+}
+
+/* dx (n) = M^-1 B^T (B M^-1 B^T)^-1 r for B = the first k rows of A, with the envelope
+ * factor of proj_envelope_factor; 0, or -1 when its leading k rows are not factored or
+ * ill-conditioned (the criterion of uk_acceleration): the caller then takes the dense
+ * path. Uses ws->w. */
+static int proj_envelope_correction(cdyn_ws_t *ws, int k, int factored, const double *r,
+                                    double *dx)
+{
+    const cdyn_model_t *md = ws->md;
+    const int n = md->n, m = md->m, *first = md->k_first;
+    const double *K = ws->K;
+    if (factored < k) return -1;
+    double dmin = K[0], dmax = K[0];
+    for (int i = 1; i < k; i++) {
+        const double d = K[i * m + i];
+        if (d < dmin) dmin = d;
+        if (d > dmax) dmax = d;
+    }
+    if (!((dmin / dmax) * (dmin / dmax) > GRAM_MIN_RECIPROCAL_CONDITION)) return -1;
+    double *w = ws->w;
+    for (int i = 0; i < k; i++) {            /* L z = r, then L^T w = z */
+        double s = r[i];
+        for (int j = first[i]; j < i; j++) s -= K[i * m + j] * w[j];
+        w[i] = s / K[i * m + i];
+    }
+    for (int i = k - 1; i >= 0; i--) {
+        w[i] /= K[i * m + i];
+        for (int j = first[i]; j < i; j++) w[j] -= K[i * m + j] * w[i];
+    }
+    for (int j = 0; j < n; j++) dx[j] = 0.0;
+    for (int e = 0; e < md->nnz; e++) {      /* dx = M^-1 B^T w over B's nonzeros */
+        const int i = md->nz_row[e], j = md->nz_col[e];
+        if (i < k) dx[j] += ws->A[i * n + j] * w[i];
+    }
+    if (md->mass == 1)
+        for (int j = 0; j < n; j++) dx[j] /= ws->M[j];
+    ws->n_envelope++;
+    return 0;
+}
+
 static double proj_max_abs(const double *x, int n)
 {
     double s = 0.0;
@@ -132,16 +245,33 @@ static int proj_iterate(cdyn_ws_t *ws, double t, double *y, const double *p, int
     double *x = velocities ? y + n : y;
     const double scale = 1.0 + proj_max_abs(x, n);
     double dx[n];
-    double moved = 0.0;
-    for (int it = 0; it < PROJ_MAX_ITER; it++) {
+    double moved = 0.0, last = INFINITY;
+    const int envelope = proj_uses_envelope(md);
+    int iterations = PROJ_MAX_ITER, rebuilt = 0;
+    for (int it = 0; it < iterations; it++) {
         md->constraints(t, y, y + n, p, ws->phi, ws->g);
         const double *r = velocities ? ws->g : ws->phi;
         if (proj_max_abs(r, k) == 0.0) return 1;
-        proj_correction(ws, k, r, dx);
+        if (envelope && !ws->proj_factored) {
+            ws->proj_rows = proj_envelope_factor(ws);
+            ws->proj_factored = 1;
+        }
+        if (!envelope || proj_envelope_correction(ws, k, ws->proj_rows, r, dx)) {
+            proj_correction(ws, k, r, dx);   /* overwrites K: refactor before its next use */
+            ws->proj_factored = 0;
+        }
         for (int i = 0; i < n; i++) x[i] -= dx[i];
         moved = proj_max_abs(dx, n);
-        if (!(moved <= PROJ_QUADRATIC_STOP * scale)) continue;
-        return 1;
+        if (moved <= PROJ_QUADRATIC_STOP * scale) return 1;
+        if (envelope && !rebuilt && moved > PROJ_SLOW_CONTRACTION * last) {
+            /* slow: the frozen A, M are too far from here; rebuild them at this state */
+            md->terms(t, y, y + n, p, ws->M, ws->Q, ws->A, ws->b);
+            if (proj_factor_mass(ws)) return 0;
+            ws->proj_factored = 0;
+            rebuilt = 1;
+            iterations += PROJ_REBUILD_EXTRA_ITER;
+        }
+        last = moved;
     }
     return moved <= PROJ_CONVERGED * scale;
 }
@@ -160,6 +290,7 @@ static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, co
     md->terms(t, y, y + md->n, p, ws->M, ws->Q, ws->A, ws->b);
     int st = proj_factor_mass(ws);
     if (st) return st;
+    ws->proj_factored = 0;   /* K is factored at the first correction (envelope path) */
     int ok = 1;
     if (md->h > 0) ok &= proj_iterate(ws, t, y, p, md->h, 0);
     ok &= proj_iterate(ws, t, y, p, md->m, 1);

@@ -419,6 +419,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
     double t = run->t;
     const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
     const double clock_started = cdyn_clock();
+    cdyn_timer_t timer = timer_start(clock_started);
     const int cv = run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY;
     const int projecting = run->formulation == CDYN_FORMULATION_PROJECTION;
     if (!r->started) r->ny = cv ? run->ny : ny_full;
@@ -443,7 +444,10 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
 
     while (t < t1) {
         if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps ||
-            CDYN_WINDOW_HALF_FULL(run)) { st = ST_PAUSE; goto out; }
+            CDYN_WINDOW_HALF_FULL(run) || timer_expired(run, &timer)) {
+            st = ST_PAUSE;
+            goto out;
+        }
         double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
         double h_abs = run->h_abs, h_abs_old = r->h_abs_old, err_old = r->error_norm_old;
         int have_old = r->have_old;
