@@ -201,6 +201,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.cdyn_radau_free.restype = None
     lib.cdyn_set_stream_pause.argtypes = [ctypes.c_int]
     lib.cdyn_set_stream_pause.restype = None
+    lib.cdyn_set_envelope_min_m.argtypes = [ctypes.c_int]
+    lib.cdyn_set_envelope_min_m.restype = ctypes.c_int
     lib.cdyn_cv_set_ratio.argtypes = [dbl]
     lib.cdyn_cv_set_ratio.restype = None
     lib.cdyn_set_jacobian_callback.argtypes = [JACOBIAN_CALLBACK]
