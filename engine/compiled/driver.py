@@ -125,7 +125,7 @@ class CompiledDriver(Driver):
 
     def __init__(self, library: CompiledLibrary, formulation: Formulation, method: str,
                  t0: float, y0: np.ndarray, t1: float, sample_times: np.ndarray, *,
-                 rtol: float, atol: float, max_steps: int, max_wall_time: float,
+                 rtol: float, atol: float | np.ndarray, max_steps: int, max_wall_time: float,
                  alpha: float = 1.0, beta: float = 1.0,
                  progress: Callable[[float], None] | None = None,
                  jacobian: Callable | None = None, sink_block: Callable | None = None):
@@ -165,8 +165,12 @@ class CompiledDriver(Driver):
         self.index, self.qd_dep = partition_arrays(self.cv, n)
         self.err = np.empty(ny)
         self.p = np.ascontiguousarray(formulation.dynamics.p, dtype=float)
+        # atol per state entry (simulate.atol per coordinate): kept alive with the driver,
+        # C reads it through run->atol_y at every error norm
+        self.atol_y = None if np.ndim(atol) == 0 else np.ascontiguousarray(atol, dtype=float)
         self.run_state = run = RunState(
-            t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
+            t=t0, t1=t1, h_abs=0.0, rtol=rtol,
+            atol=float(np.min(atol)), atol_y=None if self.atol_y is None else ptr(self.atol_y), alpha=alpha, beta=beta,
             max_steps=max_steps, n_samples=self.window, formulation=FORMULATIONS[name],
             have_f=0, ny=len(y0), work_scale=formulation.work_scale,
             chunk_s=CHUNK_SECONDS,

@@ -146,6 +146,28 @@ class Backend(ABC):
         """Eq. (5) on this backend's model, with its evaluator of the terms."""
         return ConstrainedDynamics(self.model, self.model.p, terms=self.terms())
 
+    def atol(self, formulation: Formulation, ny: int) -> float | np.ndarray:
+        """The absolute tolerance of the integration: ``options.atol``, or with
+        `simulate.atol` given per coordinate one value per state entry (ny): each named
+        coordinate's for it and its velocity, ``options.atol`` for the others and for the
+        work W; constraint-velocity's independent velocities (its partition changes
+        during a run) take the smallest of all coordinates' values."""
+        o = self.options
+        if not o.atol_coordinates:
+            return o.atol
+        names = list(self.model.coordinates)
+        n = len(names)
+        per = np.full(n, o.atol)
+        for name, value in o.atol_coordinates:
+            per[names.index(name)] = value
+        out = np.full(ny, o.atol)
+        out[:n] = per
+        if formulation.name == "constraint-velocity":
+            out[n:n + n - len(formulation.dependent)] = per.min()
+        else:
+            out[n:2 * n] = per
+        return out
+
     @abstractmethod
     def terms(self) -> Callable | None:
         """``(t, q, q_dot, p) -> (M, Q, A, b)``, or None for the model's own."""
@@ -235,7 +257,7 @@ class PythonBackend(Backend):
     def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
                progress, stream, events=None) -> Trajectory:
         return integrate_python(formulation, method, t0, y0, t1, times,
-                                rtol=self.options.rtol, atol=self.options.atol,
+                                rtol=self.options.rtol, atol=self.atol(formulation, len(y0)),
                                 max_steps=max_steps, max_wall_time=max_wall_time,
                                 progress=progress,
                                 sink=stream.append if stream is not None else None,
@@ -296,7 +318,8 @@ class CompiledBackend(Backend):
         def run(sink_block):
             return integrate_compiled(
                 self.library, formulation, method, t0, y0, t1, times, rtol=o.rtol,
-                atol=o.atol, max_steps=max_steps, max_wall_time=max_wall_time,
+                atol=self.atol(formulation, len(y0)), max_steps=max_steps,
+                max_wall_time=max_wall_time,
                 alpha=o.baumgarte_alpha, beta=o.baumgarte_beta, progress=progress,
                 jacobian=formulation.jacobian if formulation.has_jacobian
                 and COMPILED_RADAU_CALLBACK_JACOBIAN else None,

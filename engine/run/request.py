@@ -158,11 +158,15 @@ def input_digest(spec: Spec, options: SimulateOptions,
     its SHA-256 is ``input_sha256``. The version is in because another cdyn may compute
     other values: a checkpoint written by it must not be resumed.
     """
+    simulate = dataclasses.asdict(options)
+    if not simulate["atol_coordinates"]:
+        # absent unless given: the digest of every run that does not use it is unchanged
+        del simulate["atol_coordinates"]
     doc = {
         "spec_text": spec.text,
         "cdyn_version": __version__,
         "parameters": {k: float(v).hex() for k, v in spec.parameter_values.items()},
-        "simulate": dataclasses.asdict(options),
+        "simulate": simulate,
         "output": dataclasses.asdict(spec.output),
         "checkpoint_every": checkpoint.every if checkpoint is not None else None,
     }

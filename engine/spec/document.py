@@ -321,7 +321,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     initial = read_initial(reader, coordinates, parameter_values)
 
     # How to run it, and its studies.
-    simulate = read_simulate(reader)
+    simulate = read_simulate(reader, tuple(coordinates))
     refuse_indefinite_dissipation(reader, dissipation, q, q_dot, t, substitution, {
         t: sp.Float(simulate.t_start), **{s: initial.q[s.name] for s in q
                                           if s.name in initial.q},

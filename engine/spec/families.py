@@ -170,7 +170,8 @@ class _Expansion:
                 self._list(forces, "forces") if forces.kind == "seq" else forces)
         for key, subkeys, as_map in (("constraints", ("holonomic", "nonholonomic"), False),
                                      ("initial", ("q", "q_dot", "guess"), True),
-                                     ("equilibria", ("bounds",), True)):
+                                     ("equilibria", ("bounds",), True),
+                                     ("simulate", ("atol",), True)):  # atol: {x[i]: ...}
             node = items.get(key)
             if node is None or node.kind != "map":
                 continue

@@ -41,6 +41,10 @@ class SimulateOptions:
     method: str = DEFAULT_METHOD
     rtol: float = 1e-10
     atol: float = 1e-12
+    #: `simulate.atol` given per coordinate ({default: ..., x1: ...}): (name, atol) of the
+    #: coordinates named, in the spec's order; each applies to the coordinate and its
+    #: velocity, the others take ``atol`` (the mapping's ``default``).
+    atol_coordinates: tuple[tuple[str, float], ...] = ()
     formulation: str = "auto"
     baumgarte_alpha: float = 1.0
     baumgarte_beta: float = 1.0

@@ -13,7 +13,7 @@ from cdyn.engine.spec.options import (
     OutputOptions,
     SimulateOptions,
 )
-from cdyn.engine.spec.reader import SpecReader, unknown_key_message
+from cdyn.engine.spec.reader import SpecReader, clip, unknown_key_message
 
 #: Most output samples one run may ask for (by `output.samples` or `output.every`): more
 #: would not fit in memory, and asking for them was a hang or a MemoryError.
@@ -22,8 +22,17 @@ MAX_SAMPLES = 10_000_000
 MAX_STEPS_LIMIT = 10**12
 
 
-def read_simulate(reader: SpecReader) -> SimulateOptions:
-    """`simulate`: time span, method, tolerances, formulation, limits and backend."""
+#: The key of `simulate.atol`'s mapping for the coordinates it does not name.
+ATOL_DEFAULT_KEY = "default"
+#: Coordinates an unknown name's message lists (a family may have thousands).
+ATOL_NAMES_SHOWN = 8
+
+
+def read_simulate(reader: SpecReader, coordinates: tuple[str, ...] | None = None
+                  ) -> SimulateOptions:
+    """`simulate`: time span, method, tolerances, formulation, limits and backend.
+    ``coordinates``: the names `simulate.atol` may give a tolerance each (None: the
+    names are not known yet, none is checked)."""
     node = reader.section("simulate")
     if node is None:
         return SimulateOptions()
@@ -33,6 +42,10 @@ def read_simulate(reader: SpecReader) -> SimulateOptions:
         return SimulateOptions()
     values: dict = {}
     items = node.items
+    if "atol" in items and items["atol"].kind == "map":
+        values["atol_coordinates"] = _read_atol_map(reader, items["atol"], coordinates,
+                                                    values)
+        items = {k: v for k, v in items.items() if k != "atol"}
     # The keys a run option replaces take their ranges and choices from its record
     # (cdyn.engine.contract.run_options), the others are the section's own.
     records = [o for o in request_options() if o.spec_key.startswith("simulate.")]
@@ -67,6 +80,28 @@ def read_simulate(reader: SpecReader) -> SimulateOptions:
         reader.fail("simulate.t_end", f"must be greater than t_start ({options.t_start:g}), "
                     f"got {options.t_end:g}", items.get("t_end", node))
     return options
+
+
+def _read_atol_map(reader: SpecReader, node, coordinates: tuple[str, ...] | None,
+                   values: dict) -> tuple[tuple[str, float], ...]:
+    """`simulate.atol` as a mapping: ``default`` (the others' atol, into values["atol"])
+    and one positive number per coordinate named."""
+    reader.expect_map(node, "simulate.atol", None)
+    named: list[tuple[str, float]] = []
+    for key, child in node.items.items():
+        v = reader.number(child, f"simulate.atol.{key}", positive=True)
+        if v is None:
+            continue
+        if key == ATOL_DEFAULT_KEY:
+            values["atol"] = v
+        elif coordinates is not None and key not in coordinates:
+            shown = coordinates[:ATOL_NAMES_SHOWN] + (("...",) if len(coordinates)
+                                                     > ATOL_NAMES_SHOWN else ())
+            reader.fail(f"simulate.atol.{key}", f"'{clip(key)}' is not a coordinate "
+                        f"({ATOL_DEFAULT_KEY} or one of: {', '.join(shown)})", child)
+        else:
+            named.append((key, v))
+    return tuple(named)
 
 
 def read_output(reader: SpecReader, simulate: SimulateOptions) -> OutputOptions:

@@ -90,12 +90,14 @@ def _load_budget(seconds: float) -> float:
 
 
 @pytest.mark.slow
-def test_wall_time_budget_honoured_within_the_first_chunk():
+def test_wall_time_budget_honoured_within_the_first_chunk(tmp_path):
     # 100 Radau steps of ~16 ms: without the C chunk timer the first call ran ~1.6 s
     budget = 0.3
-    run(CHAIN, overrides={"N": 100}, backend="compiled", method="Radau", t_end=0.01)
-    result = run(CHAIN, overrides={"N": 100}, backend="compiled", method="Radau",
-                 t_end=1e3, max_wall_time=budget)
+    spec = tmp_path / "chain.yaml"
+    spec.write_text(CHAIN.read_text().replace(
+        "simulate: {t_end: 1,", f"simulate: {{max_wall_time: {budget}, t_end: 1,"))
+    run(spec, overrides={"N": 100}, backend="compiled", method="Radau", t_end=0.01)
+    result = run(spec, overrides={"N": 100}, backend="compiled", method="Radau", t_end=1e3)
     assert result.status == "failed"
     assert result.solver["t_reached"] < 1e3
     assert result.solver["integrate_s"] < budget + _load_budget(0.5)

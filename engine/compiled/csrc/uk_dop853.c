@@ -25,6 +25,9 @@
 /* The size of y = [q, q_dot], then W when the energy balance is kept (it feeds nothing
  * back; projections and the constraint-velocity partition leave it alone). */
 #define CDYN_NY(md) (2 * (md)->n + (md)->nw)
+/* The absolute tolerance of state entry i: run->atol_y[i] when the run has one per entry
+ * (simulate.atol given per coordinate), else run->atol for every entry. */
+#define CDYN_ATOL(run, i) ((run)->atol_y ? (run)->atol_y[i] : (run)->atol)
 #define N_STAGES 12
 #define N_STAGES_EXTENDED 16
 #define INTERPOLATOR_POWER 7
@@ -636,10 +639,10 @@ static int initial_step(cdyn_ws_t *ws, cdyn_run_t *run, int ny, double t, const 
                         const double *f, const double *p, int order, double *f_new,
                         double *yt, double *scale, double *err_y)
 {
-    const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+    const double t1 = run->t1, rtol = run->rtol;
     double interval = fabs(t1 - t), d0, d1, d2, h0, h1;
     int st;
-    for (int i = 0; i < ny; i++) scale[i] = atol + fabs(y[i]) * rtol;
+    for (int i = 0; i < ny; i++) scale[i] = CDYN_ATOL(run, i) + fabs(y[i]) * rtol;
     for (int i = 0; i < ny; i++) yt[i] = y[i] / scale[i];
     d0 = rms(yt, ny);
     for (int i = 0; i < ny; i++) yt[i] = f[i] / scale[i];

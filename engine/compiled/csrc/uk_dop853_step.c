@@ -5,14 +5,14 @@
  */
 
 /* scipy's DOP853 error norm: |h| e5 / sqrt((e5 + 0.01 e3) ny) from the two embedded
- * estimates, each scaled by atol + max(|y|, |y_new|) rtol. */
+ * estimates, each scaled by atol_i + max(|y|, |y_new|) rtol. */
 static double dop853_error_norm(const explicit_step_t *s, double h)
 {
     const int ny = s->ny;
-    const double rtol = s->run->rtol, atol = s->run->atol;
+    const double rtol = s->run->rtol;
     double e5 = 0.0, e3 = 0.0;
     for (int i = 0; i < ny; i++) {
-        double sc = atol + fmax(fabs(s->y[i]), fabs(s->y_new[i])) * rtol;
+        double sc = CDYN_ATOL(s->run, i) + fmax(fabs(s->y[i]), fabs(s->y_new[i])) * rtol;
         double a5 = 0.0, a3 = 0.0;
         for (int j = 0; j <= N_STAGES; j++) {
             a5 += s->K[j * ny + i] * cdyn_E5[j];

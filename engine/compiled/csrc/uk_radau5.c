@@ -417,7 +417,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
     const int ny_full = CDYN_NY(md);
     int st = 0;
     double t = run->t;
-    const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+    const double t1 = run->t1, rtol = run->rtol;
     const double clock_started = cdyn_clock();
     cdyn_timer_t timer = timer_start(clock_started);
     const int cv = run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY;
@@ -475,7 +475,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
                     }
                 }
             }
-            for (int i = 0; i < ny; i++) r->scale[i] = atol + fabs(y[i]) * rtol;
+            for (int i = 0; i < ny; i++) r->scale[i] = CDYN_ATOL(run, i) + fabs(y[i]) * rtol;
             int converged = 0, singular = 0;
             while (!converged) {
                 if (!r->lu_valid) {
@@ -504,7 +504,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
             }
             lu_real_solve(ny, r->LUr, r->pivr, r->err);
             for (int j = 0; j < ny; j++) {
-                r->scale[j] = atol + fmax(fabs(y[j]), fabs(r->y_new[j])) * rtol;
+                r->scale[j] = CDYN_ATOL(run, j) + fmax(fabs(y[j]), fabs(r->y_new[j])) * rtol;
                 r->yt[j] = r->err[j] / r->scale[j];
             }
             error_norm = rms(r->yt, ny);

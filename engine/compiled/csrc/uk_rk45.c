@@ -46,10 +46,10 @@ static const double rk45_P[RK45_STAGES + 1][RK45_P_COLUMNS] = {
 static double rk45_error_norm(const explicit_step_t *s, double h)
 {
     const int ny = s->ny;
-    const double rtol = s->run->rtol, atol = s->run->atol;
+    const double rtol = s->run->rtol;
     double e2 = 0.0;
     for (int i = 0; i < ny; i++) {
-        double sc = atol + fmax(fabs(s->y[i]), fabs(s->y_new[i])) * rtol, e = 0.0;
+        double sc = CDYN_ATOL(s->run, i) + fmax(fabs(s->y[i]), fabs(s->y_new[i])) * rtol, e = 0.0;
         for (int j = 0; j <= RK45_STAGES; j++) e += s->K[j * ny + i] * rk45_E[j];
         e = e * h / sc;
         e2 += e * e;
