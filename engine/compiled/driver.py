@@ -170,7 +170,8 @@ class CompiledDriver(Driver):
         self.atol_y = None if np.ndim(atol) == 0 else np.ascontiguousarray(atol, dtype=float)
         self.run_state = run = RunState(
             t=t0, t1=t1, h_abs=0.0, rtol=rtol,
-            atol=float(np.min(atol)), atol_y=None if self.atol_y is None else ptr(self.atol_y), alpha=alpha, beta=beta,
+            atol=float(np.min(atol)), atol_y=None if self.atol_y is None else ptr(self.atol_y),
+            alpha=alpha, beta=beta,
             max_steps=max_steps, n_samples=self.window, formulation=FORMULATIONS[name],
             have_f=0, ny=len(y0), work_scale=formulation.work_scale,
             chunk_s=CHUNK_SECONDS,
