@@ -67,8 +67,9 @@ BASELINE = HERE / "naive_baseline.py"
 #: ``rows(bench)``: work-precision timing, dependent constraint sets and RK45 in C, sweep
 #: throughput, equilibria --verify, the energy balance's work state, stiff specs against
 #: CVODES with the start-up ratios (needs casadi; skipped with a note without it), the
-#: compiled drivers built once (gcc of a model against the drivers', cold start).
-SECTIONS = ("wp", "rank", "sweep", "verify", "balance", "stiffcv", "drivers")
+#: compiled drivers built once (gcc of a model against the drivers', cold start), the chain
+#: from N = 3 to 1000 beside Pinocchio + DOP853 and MuJoCo RK4 (peers in their own venv).
+SECTIONS = ("wp", "rank", "sweep", "verify", "balance", "stiffcv", "drivers", "chain_scale")
 
 
 def timed(cmd: list[str], env: dict | None = None) -> tuple[float, str]:

@@ -121,13 +121,14 @@ static void proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
 
 /* Constraints from which the projection solves A M^-1 A^T on its envelope, assembled
  * from A's nonzeros and factored once per projection, instead of the dense Gram matrix
- * of every iteration (O(k^2 n) each). Measured on the planar chain
- * (tests/benchmarks/bench_chain_scale.py, docs/performance.md): the envelope path is no
- * slower from the smallest chain on, but below a handful of constraints either costs
- * nothing against the right-hand sides, and the dense path keeps the shipped small specs'
- * results bit for bit. cdyn_set_envelope_min_m overrides it (the tests compare the two
- * paths on one model). */
-#define PROJ_ENVELOPE_MIN_M 8
+ * of every iteration (O(k^2 n) each). Measured on the planar chain with diagonal M (time
+ * per step, DOP853, both paths forced on one model): m = 2: 1.00x, 3: 1.02x, 4: 1.03x,
+ * 6: 1.07x, 8: 1.08x, 16: 1.4x, 32: 2.9x faster on the envelope; the dense path is never
+ * faster, so the threshold only keeps the smallest sets, where the gain is within the
+ * noise, on the dense path's rounding (a diagonal M rounds A_ij / M_j differently on the
+ * two paths; with M = I they agree bit for bit). cdyn_set_envelope_min_m overrides it
+ * (the tests compare the two paths on one model). */
+#define PROJ_ENVELOPE_MIN_M 6
 static int proj_envelope_min_m = PROJ_ENVELOPE_MIN_M;
 
 /* The threshold in force (a negative argument restores PROJ_ENVELOPE_MIN_M); returns the
