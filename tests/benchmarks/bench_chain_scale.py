@@ -9,7 +9,9 @@ run first fills it):
   the projection after each step, spread over the evaluations);
 - the peak RSS of the process (``os.wait4``'s ``ru_maxrss``);
 - the error at t_end: max over the masses of |position - reference|, the reference a
-  tight Pinocchio ABA + scipy DOP853 run in minimal coordinates (rtol 1e-12);
+  tight Pinocchio ABA + scipy DOP853 run in minimal coordinates (rtol 1e-12) up to
+  N = PINOCCHIO_MAX_N (Pinocchio's data grows like N^3: it is killed for lack of memory at
+  N = 1000 here), above it a tight cdyn run (rtol 1e-12, atol 1e-14);
 - the result's ``constraint_solve`` (which path solved A M^-1 A^T);
 - with ``--before CDYN``: the same figures from another cdyn (e.g. the main checkout's
   venv, before the envelope solves), skipped above ``--before-max-n``;
@@ -47,6 +49,10 @@ PEER_PYTHON = "/work/benchvenv/bin/python"
 SIZES = (3, 10, 30, 100, 300, 1000)
 RTOL, ATOL, REFERENCE_RTOL = 1e-8, 1e-10, 1e-12
 MUJOCO_DT = 1e-3
+#: Largest N each peer runs at (Pinocchio: memory; MuJoCo: ~10 s at N = 300, ~N^2).
+PINOCCHIO_MAX_N, MUJOCO_MAX_N = 300, 1000
+#: The tight cdyn reference above PINOCCHIO_MAX_N.
+REFERENCE_ATOL = 1e-14
 #: The growth exponent goal of the integration time per step (from N = 100 on).
 GROWTH_GOAL = 1.1
 #: A process taking longer than this is stopped and its row says so.
@@ -90,12 +96,13 @@ def _rss_of(cmd: list[str], env: dict | None, timeout: float) -> tuple[float, fl
     return wall, rss, stdout
 
 
-def cdyn_figures(cdyn: str, N: int, t_end: float, work: Path, cache: Path) -> dict:
+def cdyn_figures(cdyn: str, N: int, t_end: float, work: Path, cache: Path,
+                 rtol: float = RTOL, atol: float = ATOL) -> dict:
     """One warm run of the chain at N by the cdyn executable ``cdyn``."""
     env = dict(os.environ, CDYN_CACHE_DIR=str(cache))
     out = work / f"chain{N}.h5"
     cmd = [cdyn, "run", str(CHAIN), "--set", f"N={N}", "--t-end", str(t_end),
-           "--rtol", str(RTOL), "--atol", str(ATOL), "-o", str(out), "--json", "-q"]
+           "--rtol", str(rtol), "--atol", str(atol), "-o", str(out), "--json", "-q"]
     measured(cmd, env)  # fill the cache
     wall, rss, stdout = _rss_of(cmd, env, TIMEOUT_S)
     solver = json.loads(stdout)["solver"]
@@ -128,8 +135,22 @@ def growth(figs: dict, key: str = "per_step_s") -> float | None:
     return math.log(figs[b][key] / figs[a][key]) / math.log(b / a)
 
 
+def reference(N: int, t_end: float, have_peers: bool, peer_python: str, work: Path,
+              report) -> dict | None:
+    """The positions at t_end of a tight run (see the module docstring), or None."""
+    try:
+        if have_peers and N <= PINOCCHIO_MAX_N:
+            return {**peer(peer_python, "pinocchio", N, t_end, REFERENCE_RTOL),
+                    "kind": "pinocchio rtol 1e-12"}
+        return {**cdyn_figures(CDYN, N, t_end, work, work / "cache-after", REFERENCE_RTOL,
+                               REFERENCE_ATOL), "kind": "cdyn rtol 1e-12"}
+    except (TimeoutError, RuntimeError) as exc:
+        report(f"chain N={N} reference", math.nan, "", "", f"not run: {exc}")
+        return None
+
+
 def run(sizes, t_end: float, before: str | None, before_max_n: int, peer_python: str,
-        report) -> dict:
+        report, json_path: str | None = None) -> dict:
     have_peers = Path(peer_python).exists()
     if not have_peers:
         report(f"chain scale: no peer environment at {peer_python}: peer rows skipped",
@@ -138,8 +159,7 @@ def run(sizes, t_end: float, before: str | None, before_max_n: int, peer_python:
     with tempfile.TemporaryDirectory(prefix="chain-scale-") as tmp:
         work = Path(tmp)
         for N in sizes:
-            ref = peer(peer_python, "pinocchio", N, t_end, REFERENCE_RTOL) \
-                if have_peers else None
+            ref = reference(N, t_end, have_peers, peer_python, work, report)
             sides = [("after", CDYN)] + ([("before", before)] if before and
                                          N <= before_max_n else [])
             for side, exe in sides:
@@ -149,6 +169,7 @@ def run(sizes, t_end: float, before: str | None, before_max_n: int, peer_python:
                     report(f"chain N={N} cdyn {side}", math.nan, "s", "", f"not run: {exc}")
                     continue
                 _finish(fig, ref)
+                fig["reference"] = ref["kind"] if ref else None
                 figures[side][N] = fig
                 report(f"chain N={N} cdyn {side}: integration", fig["integrate_s"], "s", "",
                        f"warm whole run {fig['wall_s']:.2f} s, {fig['us_per_rhs']:.1f} "
@@ -156,7 +177,10 @@ def run(sizes, t_end: float, before: str | None, before_max_n: int, peer_python:
                        f"{fig.get('error', math.nan):.2e}, {fig['constraint_solve']}")
             if not have_peers:
                 continue
-            for name, setting in (("pinocchio", RTOL), ("mujoco", MUJOCO_DT)):
+            for name, setting, largest in (("pinocchio", RTOL, PINOCCHIO_MAX_N),
+                                           ("mujoco", MUJOCO_DT, MUJOCO_MAX_N)):
+                if N > largest:
+                    continue
                 try:
                     fig = peer(peer_python, name, N, t_end, setting)
                 except (TimeoutError, RuntimeError) as exc:
@@ -168,22 +192,47 @@ def run(sizes, t_end: float, before: str | None, before_max_n: int, peer_python:
                        f"whole run {fig['wall_s']:.2f} s, {fig['us_per_rhs']:.1f} us/RHS, "
                        f"{fig['steps']} steps, RSS {fig['rss_mb']:.0f} MB, error "
                        f"{fig.get('error', math.nan):.2e}")
+            if json_path:  # after every N: a long run keeps what it measured
+                Path(json_path).write_text(json.dumps(_plain(figures), indent=2, default=str))
     for side in ("after", "before"):
         p = growth(figures[side])
         if p is not None:
             report(f"chain cdyn {side}: integration per step ~ N^p", p, "", f"p <= "
                    f"{GROWTH_GOAL}", f"from N = 100 to {max(figures[side])}",
                    ok=p <= GROWTH_GOAL if side == "after" else None)
-    for figs in figures.values():
-        for fig in figs.values():
-            fig.pop("q", None)
-    return figures
+    return _plain(figures)
+
+
+def _plain(figures: dict) -> dict:
+    """The figures without the position arrays."""
+    return {side: {N: {k: v for k, v in fig.items() if k != "q"} for N, fig in figs.items()}
+            for side, figs in figures.items()}
 
 
 def _finish(fig: dict, ref: dict | None) -> None:
     fig["per_step_s"] = fig["integrate_s"] / max(fig["steps"], 1)
     if ref is not None:
         fig["error"] = float(np.max(np.abs(fig["q"] - ref["q"])))
+
+
+def markdown(figures: dict) -> str:
+    """The figures as docs/performance.md's table (one row per N and code)."""
+    lines = ["| N | code | warm whole run | integration | steps | µs per RHS | RSS | "
+             "error at t_end | A M⁻¹Aᵀ solves |", "|---|---|---|---|---|---|---|---|---|"]
+    sizes = sorted({int(N) for figs in figures.values() for N in figs})
+    names = {"after": "cdyn (envelope)", "before": "cdyn before", "pinocchio":
+             "Pinocchio ABA + DOP853", "mujoco": "MuJoCo RK4 dt 1e-3"}
+    for N in sizes:
+        for side, label in names.items():
+            fig = figures[side].get(N) or figures[side].get(str(N))
+            if not fig:
+                continue
+            solve = (fig.get("constraint_solve") or "").split(" (")[0] or "—"
+            lines.append(f"| {N} | {label} | {fig['wall_s']:.2f} s | {fig['integrate_s']:.4g} s"
+                         f" | {fig['steps']} | {fig['us_per_rhs']:.1f} | "
+                         f"{fig['rss_mb']:.0f} MB | {fig.get('error', math.nan):.1e} | "
+                         f"{solve if side in ('after', 'before') else '—'} |")
+    return "\n".join(lines)
 
 
 def rows(bench) -> None:
@@ -208,7 +257,12 @@ def main(argv=None) -> int:
     ap.add_argument("--before-max-n", type=int, default=300)
     ap.add_argument("--peer-python", default=PEER_PYTHON)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--markdown", default=None,
+                    help="print the table of a --json file written before, and exit")
     args = ap.parse_args(argv)
+    if args.markdown:
+        print(markdown(json.loads(Path(args.markdown).read_text())))
+        return 0
 
     def report(name, value, unit, target, note="", ok=None):
         mark = "" if ok is None else ("PASS" if ok else "MISS")
@@ -216,7 +270,7 @@ def main(argv=None) -> int:
               flush=True)
 
     figures = run([int(s) for s in args.sizes.split(",")], args.t_end, args.before,
-                  args.before_max_n, args.peer_python, report)
+                  args.before_max_n, args.peer_python, report, args.json)
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2, default=str))
     return 0
