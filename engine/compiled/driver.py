@@ -143,7 +143,7 @@ class CompiledDriver(Driver):
 
     def __init__(self, library: CompiledLibrary, formulation: Formulation, method: str,
                  t0: float, y0: np.ndarray, t1: float, sample_times: np.ndarray, *,
-                 rtol: float, atol: float, max_steps: int, max_wall_time: float,
+                 rtol: float, atol: float | np.ndarray, max_steps: int, max_wall_time: float,
                  alpha: float = 1.0, beta: float = 1.0,
                  progress: Callable[[float], None] | None = None,
                  jacobian: Callable | None = None, sink_block: Callable | None = None,
@@ -188,11 +188,17 @@ class CompiledDriver(Driver):
         self.err = np.empty(ny)
         self.p = np.ascontiguousarray(formulation.dynamics.p, dtype=float)
         self._event_arrays(events)
+        # atol per state entry (simulate.atol per coordinate): kept alive with the driver,
+        # C reads it through run->atol_y at every error norm
+        self.atol_y = None if np.ndim(atol) == 0 else np.ascontiguousarray(atol, dtype=float)
         self.run_state = run = RunState(
-            t=t0, t1=t1, h_abs=0.0, rtol=rtol, atol=atol, alpha=alpha, beta=beta,
+            t=t0, t1=t1, h_abs=0.0, rtol=rtol,
+            atol=float(np.min(atol)), atol_y=None if self.atol_y is None else ptr(self.atol_y),
+            alpha=alpha, beta=beta,
             max_steps=max_steps, n_samples=self.window, formulation=FORMULATIONS[name],
             have_f=0, ny=len(y0), work_scale=formulation.work_scale,
             have_g=0, ev_capacity=len(self.ev_t) if events is not None else 0,
+            chunk_s=CHUNK_SECONDS,
             **rank_fields(formulation.dynamics.calibration))
         self.dynamics = formulation.dynamics
         first = 0
@@ -442,11 +448,25 @@ class CompiledDriver(Driver):
         if run.n_jac_fallback:
             traj.jacobian = (f"analytic (finite differences at {int(run.n_jac_fallback)} of "
                              f"{int(run.njev)} evaluations, where it was not finite)")
+        traj.constraint_solve = constraint_solve_text(
+            int(run.n_envelope_solves), int(run.n_dense_solves), int(run.n_svd_solves))
         traj.steps = StepLog(np.concatenate(self.log_t) if self.log_t else np.zeros(0),
                              np.concatenate(self.log_h) if self.log_h else np.zeros(0))
 
     def _samples_taken(self) -> int:
         return self.count
+
+
+def constraint_solve_text(envelope: int, dense: int, svd: int) -> str:
+    """The result's ``constraint_solve``: the paths the C solves of A M^-1 A^T took, each
+    with its count, the most used first (``none`` when no solve ran: no constraints)."""
+    paths = [(count, name) for count, name in (
+        (envelope, "envelope Cholesky"), (dense, "dense Cholesky"),
+        (svd, "dense rank-revealing SVD")) if count]
+    if not paths:
+        return "none"
+    paths.sort(key=lambda p: -p[0])
+    return ", ".join(f"{name} ({count})" for count, name in paths)
 
 
 def integrate_compiled(library: CompiledLibrary, formulation: Formulation, method: str,

@@ -98,6 +98,15 @@ RUN = Struct("cdyn_run_t", "one integration's settings, position and counters", 
           "events: rows of the event buffer (a call pauses before a step that might "
           "overflow it)"),
     Field("n_events", "long", "events: rows of the event buffer filled by this call"),
+    Field("chunk_s", "double",
+          "wall seconds after which a call pauses (ST_PAUSE) between steps; 0: no limit"),
+    Field("atol_y", "const double *",
+          "absolute tolerance of each state entry (ny), or NULL: atol for every entry"),
+    Field("n_envelope_solves", "long",
+          "A M^-1 A^T solves by the envelope (banded) Cholesky over A's nonzeros"),
+    Field("n_dense_solves", "long", "A M^-1 A^T solves by the dense Cholesky"),
+    Field("n_svd_solves", "long",
+          "A M^-1 A^T solves by the dense rank-revealing SVD (redundant or ill-conditioned)"),
 ))
 
 #: DOP853's and RK45's arguments: the arrays every driver reads and writes (the explicit

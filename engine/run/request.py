@@ -161,6 +161,9 @@ def input_digest(spec: Spec, options: SimulateOptions,
     simulate = dataclasses.asdict(options)
     if not options.sensitivities:  # a run without them hashes as before they existed
         del simulate["sensitivities"], simulate["sensitivity_error_control"]
+    if not simulate["atol_coordinates"]:
+        # absent unless given: the digest of every run that does not use it is unchanged
+        del simulate["atol_coordinates"]
     doc = {
         "spec_text": spec.text,
         "cdyn_version": __version__,

@@ -81,6 +81,7 @@ SECTIONS = (
     "events",
     "family_setup",
     "fit",
+    "chain_scale",
 )
 
 

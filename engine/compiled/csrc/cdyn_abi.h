@@ -12,7 +12,7 @@
 #define CDYN_ABI_H
 
 /* SHA-256 of the declared layout (abi.layout_text: members, types, codes). */
-#define CDYN_ABI_DIGEST "a2d2ff23e4c52b2a39c8bd4224043042e2a901778e1521cb165be9bdad5f3bfa"
+#define CDYN_ABI_DIGEST "f3bd701f280964e803d2a47986e0a22ba32cad6c623ae94dfdae6e0791949391"
 
 /* Status codes of the drivers and evaluations (0 is also "no error"). */
 enum {
@@ -78,6 +78,11 @@ typedef struct {
     int have_g;  /* events: ev_g holds the event functions at the step's start */
     long ev_capacity;  /* events: rows of the event buffer (a call pauses before a step that might overflow it) */
     long n_events;  /* events: rows of the event buffer filled by this call */
+    double chunk_s;  /* wall seconds after which a call pauses (ST_PAUSE) between steps; 0: no limit */
+    const double *atol_y;  /* absolute tolerance of each state entry (ny), or NULL: atol for every entry */
+    long n_envelope_solves;  /* A M^-1 A^T solves by the envelope (banded) Cholesky over A's nonzeros */
+    long n_dense_solves;  /* A M^-1 A^T solves by the dense Cholesky */
+    long n_svd_solves;  /* A M^-1 A^T solves by the dense rank-revealing SVD (redundant or ill-conditioned) */
 } cdyn_run_t;
 
 /* the arrays of a driver call: the arguments of cdyn_dop853 and cdyn_rk45 */

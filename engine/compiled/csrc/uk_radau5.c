@@ -417,8 +417,9 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
     const int ny_full = CDYN_NY(md);
     int st = 0;
     double t = run->t;
-    const double t1 = run->t1, rtol = run->rtol, atol = run->atol;
+    const double t1 = run->t1, rtol = run->rtol;
     const double clock_started = cdyn_clock();
+    cdyn_timer_t timer = timer_start(clock_started);
     const int cv = run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY;
     const int projecting = run->formulation == CDYN_FORMULATION_PROJECTION;
     if (!r->started) r->ny = cv ? run->ny : ny_full;
@@ -447,7 +448,11 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
 
     while (t < t1) {
         if (run->n_steps >= run->chunk_end || run->n_steps >= run->max_steps ||
-            CDYN_WINDOW_HALF_FULL(run) || events_buffer_low(ev)) { st = ST_PAUSE; goto out; }
+            CDYN_WINDOW_HALF_FULL(run) || events_buffer_low(ev) ||
+            timer_expired(run, &timer)) {
+            st = ST_PAUSE;
+            goto out;
+        }
         double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
         double h_abs = run->h_abs, h_abs_old = r->h_abs_old, err_old = r->error_norm_old;
         int have_old = r->have_old;
@@ -475,7 +480,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
                     }
                 }
             }
-            for (int i = 0; i < ny; i++) r->scale[i] = atol + fabs(y[i]) * rtol;
+            for (int i = 0; i < ny; i++) r->scale[i] = CDYN_ATOL(run, i) + fabs(y[i]) * rtol;
             int converged = 0, singular = 0;
             while (!converged) {
                 if (!r->lu_valid) {
@@ -504,7 +509,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
             }
             lu_real_solve(ny, r->LUr, r->pivr, r->err);
             for (int j = 0; j < ny; j++) {
-                r->scale[j] = atol + fmax(fabs(y[j]), fabs(r->y_new[j])) * rtol;
+                r->scale[j] = CDYN_ATOL(run, j) + fmax(fabs(y[j]), fabs(r->y_new[j])) * rtol;
                 r->yt[j] = r->err[j] / r->scale[j];
             }
             error_norm = rms(r->yt, ny);
