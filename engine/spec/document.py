@@ -10,6 +10,7 @@ reported together in one :class:`~cdyn.engine.errors.SpecError`. Expressions are
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,8 @@ from cdyn.engine.spec.analysis_sections import (
     read_sweep,
     read_workprecision,
 )
+from cdyn.engine.spec.bodies_section import read_bodies
+from cdyn.engine.spec.body_layout import BodyLayout
 from cdyn.engine.spec.draw_section import DrawOptions, read_draw
 from cdyn.engine.spec.events_section import EventSpec, read_events
 from cdyn.engine.spec.families import expand_families
@@ -68,7 +71,7 @@ TOP_LEVEL_KEYS = (
     "cdyn", "name", "description", "coordinates", "parameters", "definitions", "mass",
     "kinetic_energy", "dissipation", "forces", "potential", "constraints", "invariants",
     "initial", "simulate", "output", "equilibria", "reference", "workprecision", "sweep",
-    "indices", "boundary", "draw", "units", "events",
+    "indices", "boundary", "draw", "units", "events", "bodies", "joints",
 )
 #: Longest spec name (it names output files).
 MAX_NAME_LENGTH = 100
@@ -167,6 +170,9 @@ class Spec:
     nonholonomic_names: tuple[str, ...] = ()
     #: The `events` section (:mod:`.events_section`); empty without one.
     events: tuple[EventSpec, ...] = ()
+    #: The rigid bodies of the `bodies` section (:mod:`.bodies_section`): where each
+    #: body's coordinates are; empty without one.
+    bodies: tuple[BodyLayout, ...] = ()
 
     @property
     def n(self) -> int:
@@ -279,18 +285,31 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
 
     # The system: every name an expression may use is declared before it is used.
     t = sp.Symbol("t", real=True)
-    coordinates = read_coordinates(reader)
+    with_bodies = reader.section("bodies") is not None
+    # A spec of rigid bodies alone has no coordinates of its own (the bodies add theirs).
+    coordinates = [] if with_bodies and reader.section("coordinates") is None else \
+        read_coordinates(reader)
     q = tuple(sp.Symbol(c, real=True) for c in coordinates)
     q_dot = tuple(sp.Symbol(c + VELOCITY_SUFFIX, real=True) for c in coordinates)
     parameters, parameter_values = read_parameters(reader, overrides)
     names: dict[str, sp.Basic] = {**dict(zip(coordinates, q, strict=True)),
                                    **{v.name: v for v in q_dot}, **parameters, "t": t}
+    bodies = read_bodies(reader, names, coordinates, parameter_values, t)
+    if with_bodies:
+        coordinates = coordinates + bodies.coordinates
+        q = tuple(names[c] for c in coordinates)
+        q_dot = tuple(names[c + VELOCITY_SUFFIX] for c in coordinates)
     definitions = read_definitions(reader, names)
     names.update(definitions)
     velocities = set(q_dot)
     substitution = {parameters[k]: v for k, v in parameter_values.items()}
-    kinetic_energy = read_kinetic_energy(reader, names, q_dot)
-    if reader.section("kinetic_energy") is not None and reader.section("mass") is None:
+    # With bodies, the spec's own T may leave velocities to the bodies' T: the total is
+    # checked (read_body_kinetic_energy).
+    kinetic_energy = read_kinetic_energy(reader, names, () if with_bodies else q_dot)
+    if with_bodies:
+        kinetic_energy, mass, mass_kind = _body_kinetic_energy(reader, kinetic_energy,
+                                                               bodies.kinetic_energy, q_dot)
+    elif reader.section("kinetic_energy") is not None and reader.section("mass") is None:
         mass, mass_kind = None, "kinetic_energy"
     else:
         mass, mass_kind = read_mass(reader, names, velocities, len(coordinates),
@@ -300,6 +319,8 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     potential = read_potential(reader, names, velocities)
     holonomic, nonholonomic, holonomic_names, nonholonomic_names = read_constraints(
         reader, names, velocities)
+    holonomic, holonomic_names = holonomic + bodies.holonomic, \
+        holonomic_names + bodies.holonomic_names
     read_misplaced_constraints(reader, names)
     invariants = read_invariants(reader, names)
     verdict = None
@@ -319,6 +340,9 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
             if verdict.conserved:
                 _add_energy_invariant(reader, invariants, T2, potential)
     initial = read_initial(reader, coordinates, parameter_values)
+    if with_bodies:  # the bodies' initial data, where `initial` gives none
+        initial = dataclasses.replace(
+            initial, q={**bodies.q0, **initial.q}, q_dot={**bodies.q_dot0, **initial.q_dot})
 
     # How to run it, and its studies.
     simulate = read_simulate(reader)
@@ -352,8 +376,29 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         draw=draw, units=units,
         index_parameters=tuple(k for k in parameters if k in reader.index_parameters),
         holonomic_names=tuple(holonomic_names), nonholonomic_names=tuple(nonholonomic_names),
-        events=events,
+        events=events, bodies=bodies.layouts,
     )
+
+
+def _body_kinetic_energy(reader: SpecReader, own: sp.Expr | None, of_bodies: sp.Expr,
+                         q_dot: tuple[sp.Symbol, ...]):
+    """(T, mass, mass_kind) of a spec with bodies: the spec's own `kinetic_energy` (if
+    any) plus the bodies'; every velocity must be in T's quadratic part."""
+    if reader.section("mass") is not None:
+        reader.fail("mass", "is given together with `bodies`: the bodies' kinetic energy "
+                    "gives M; write the other coordinates' part as `kinetic_energy`",
+                    reader.section("mass"))
+    T = of_bodies + (own if own is not None else 0)
+    parts = velocity_degree_parts(T, q_dot)
+    if parts is None:
+        reader.fail("kinetic_energy", "with the bodies' kinetic energy must be at most "
+                    "quadratic in the velocities")
+    else:
+        missing = [v.name for v in q_dot if not parts[0].has(v)]
+        if missing:
+            reader.fail("kinetic_energy", f"has no quadratic term in {', '.join(missing)} "
+                        "(nor have the bodies' kinetic energies): M would be singular")
+    return T, None, "kinetic_energy"
 
 
 def _add_conserved_invariant(reader: SpecReader, invariants: dict[str, sp.Expr],
