@@ -20,6 +20,7 @@ import numpy as np
 from cdyn.engine import __version__
 from cdyn.engine.interrupts import raise_pending
 from cdyn.engine.io import units as result_units
+from cdyn.engine.numeric.rigid_body_frames import body_datasets
 from cdyn.engine.io.hdf5 import (
     ArraySpool,
     data_digest,
@@ -155,6 +156,8 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
                 put(f, extra, extra, names)
         if "multipliers" in data:
             put(f, "multipliers", "multipliers", h_labels + v_labels[h:])
+        if spec.bodies:  # (a spec without bodies: no group, the file as before)
+            write_bodies(f, spec, data)
         if spec.events:  # (a spec without events: no group, the file as before)
             write_events(f, traj.events, names)
         set_attrs(f.create_group("metrics"), metrics)
@@ -173,6 +176,26 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
         f.attrs["data_sha256"] = data_digest(f)
 
     write_atomic(path, fill, check=raise_pending)
+
+
+def write_bodies(f, spec, data) -> None:
+    """The group ``bodies``: per body ``bodies/<name>/quaternion`` (N, 4, scalar first),
+    ``omega_body``, ``omega_world`` (N, 3) and ``euler_angles`` (N, 3: z-x-z phi, theta,
+    psi), derived from q and q_dot."""
+    def full(key):
+        src = data[key]
+        return src.read(0, len(src)) if isinstance(src, ArraySpool) else np.asarray(src)
+
+    q, q_dot = full("q"), full("q_dot")
+    index = {c: k for k, c in enumerate(spec.coordinates)}
+    group = f.create_group("bodies")
+    labels = {"quaternion": ["p0", "p1", "p2", "p3"], "omega_body": ["w1", "w2", "w3"],
+              "omega_world": ["wx", "wy", "wz"], "euler_angles": ["phi", "theta", "psi"]}
+    for body in spec.bodies:
+        g = group.create_group(body.name)
+        sets = body_datasets(q, q_dot, [index[c] for c in body.quaternion])
+        for name, values in sets.items():
+            write_dataset(g, name, values, labels[name])
 
 
 def write_events(f, events, names: list[str]) -> None:

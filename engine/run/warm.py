@@ -196,6 +196,7 @@ def save(key: str, spec: Spec, sim: Simulation) -> None:
             "units": dict(spec.units),
             "holonomic_names": list(spec.constraint_names()[0]),
             "nonholonomic_names": list(spec.constraint_names()[1]),
+            "bodies": [b.to_doc() for b in spec.bodies],
         },
         "model": {"n": model.n, "h": model.h, "u": model.u, "m": model.m,
                   "is_identity_mass": bool(model.is_identity_mass),

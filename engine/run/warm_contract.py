@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cdyn.engine.numeric.interface import NumericModel
+from cdyn.engine.spec.body_layout import BodyLayout
 from cdyn.engine.spec.options import OutputOptions, SimulateOptions
 
 if TYPE_CHECKING:
@@ -49,7 +50,7 @@ class InitialOptions:
 SPEC_CONTRACT = frozenset({
     "source", "text", "name", "description", "coordinates", "parameter_values",
     "simulate", "output", "lines", "warnings", "mass_kind", "mass_defaulted", "initial",
-    "units", "constraint_names", "events"})
+    "units", "constraint_names", "events", "bodies"})
 #: Every attribute a warm run may read of its model (a :class:`WarmModel` holds exactly
 #: these). Anything else is a miss, also what the NumericModel methods it inherits read
 #: (``phi`` reads ``position_constraints``, ...): a compiled run calls those on the
@@ -141,6 +142,7 @@ class WarmSpec(_Derives):
         #: None: a manifest is written only after a run on the compiled backend, which a
         #: spec with events never is (run.backends.EVENTS_REASON).
         self.events = ()
+        self.bodies = tuple(BodyLayout.from_doc(b) for b in doc.get("bodies", ()))
 
     def constraint_names(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """The spec's names of its holonomic and nonholonomic rows (as
