@@ -20,7 +20,6 @@ import numpy as np
 from cdyn.engine import __version__
 from cdyn.engine.interrupts import raise_pending
 from cdyn.engine.io import units as result_units
-from cdyn.engine.numeric.rigid_body_frames import body_datasets
 from cdyn.engine.io.hdf5 import (
     ArraySpool,
     data_digest,
@@ -35,6 +34,7 @@ from cdyn.engine.io.hdf5 import (
 from cdyn.engine.io.netcdf import attach, describe, label_scale, make_scale
 from cdyn.engine.io.versions import installed_version
 from cdyn.engine.numeric.initial import constraint_labels
+from cdyn.engine.numeric.rigid_body_frames import body_datasets
 
 FORMAT = "cdyn.run"
 FORMAT_VERSION = 1

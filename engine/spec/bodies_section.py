@@ -23,7 +23,6 @@ import sympy as sp
 from cdyn.engine.spec import rigid_body as rb
 from cdyn.engine.spec.body_layout import BodyLayout
 from cdyn.engine.spec.reader import VELOCITY_SUFFIX, SpecReader, unknown_key_message
-from cdyn.engine.spec.yaml_source import Node
 
 #: The keys of one body.
 BODY_KEYS = ("mass", "inertia", "centre_of_mass", "position", "points", "initial", "draw")
