@@ -21,6 +21,7 @@ import numpy as np
 from cdyn.engine.errors import EXIT_INTERNAL, EXIT_NUMERICAL, EXIT_OK, EXIT_SIGINT, UsageError
 from cdyn.engine.io.units import coordinate_units, parameter_units, ratio, with_units
 from cdyn.engine.numeric.initial import constraint_labels
+from cdyn.engine.numeric.rigid_body_frames import body_datasets
 from cdyn.engine.run.result_file import DESCRIPTIONS
 
 if TYPE_CHECKING:
@@ -94,6 +95,9 @@ class RunData:
     units: dict[str, str] = field(default_factory=dict)
     #: The run's events; None for a spec without `events` (its file has no group).
     events: Events | None = None
+    #: Per rigid body of a `bodies` section: ``quaternion`` (N, 4), ``omega_body``,
+    #: ``omega_world``, ``euler_angles`` (N, 3); empty without bodies.
+    bodies: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
 
 
 @dataclass
@@ -120,7 +124,7 @@ class Result:
     The names of q's columns (``coordinates``, a tuple of str), the arrays and tables
     (``t``, ``q``, ``q_dot``, ``residuals``, ``invariants``, ``balance``, ``extras``,
     ``metrics``, ``solver``, ``initial``, ``notes``, ``parameters``, ``units``,
-    ``events``) are
+    ``events``, ``bodies``) are
     properties; a result backed by a file reads them on first use.
     """
 
@@ -187,6 +191,12 @@ class Result:
     def extras(self) -> dict[str, np.ndarray]:
         """The datasets ``output.include`` asked for (q_ddot, constraint_force, ...)."""
         return self._loaded().extras
+
+    @property
+    def bodies(self) -> dict[str, dict[str, np.ndarray]]:
+        """Per rigid body: ``quaternion`` (N, 4, scalar first), ``omega_body``,
+        ``omega_world`` and ``euler_angles`` (N, 3); empty for a spec without bodies."""
+        return self._loaded().bodies
 
     @property
     def metrics(self) -> dict[str, float]:
@@ -353,7 +363,9 @@ def _read_file(path: Path) -> tuple[RunData, dict]:
                 notes=_split(init.attrs.get("notes", "")),
                 parameters=json.loads(_text(f.attrs.get("parameters", "{}"))),
                 balance={k: f[k][()] for k in BALANCE if k in f}, units=_file_units(f),
-                events=_file_events(f["events"]) if "events" in f else None)
+                events=_file_events(f["events"]) if "events" in f else None,
+                bodies={b: {k: f["bodies"][b][k][()] for k in f["bodies"][b]}
+                        for b in f["bodies"]} if "bodies" in f else {})
             root = {k: _text(f.attrs.get(k, "")) for k in ("spec_name", "status", "message")}
         except (KeyError, ValueError) as exc:
             raise UsageError(f"open_result: {path}: not a whole cdyn run result ({exc})") \
@@ -409,9 +421,17 @@ def from_simulation(sim, output: Path | None = None, summary: dict | None = None
         notes=list(sim.notes), parameters=dict(sim.spec.parameter_floats),
         balance={k: np.asarray(data[k]) for k in BALANCE if k in data},
         units=dict(sim.spec.units),
-        events=Events.from_records(traj.events, model.n) if sim.spec.events else None)
+        events=Events.from_records(traj.events, model.n) if sim.spec.events else None,
+        bodies=_bodies(sim.spec, np.asarray(data["q"]), np.asarray(data["q_dot"])))
     return Result(sim.spec.name, traj.status, traj.message, sim.exit_code, output=output,
                   summary=summary or {}, limit=traj.limit, cause=traj.cause, _data=run_data)
+
+
+def _bodies(spec, q: np.ndarray, q_dot: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
+    """The per-body datasets of an in-memory run (as its file would hold them)."""
+    index = {c: k for k, c in enumerate(spec.coordinates)}
+    return {b.name: body_datasets(q, q_dot, [index[c] for c in b.quaternion])
+            for b in spec.bodies}
 
 
 def _attrs(group) -> dict[str, Any]:
