@@ -3,7 +3,10 @@
 # a spherical joint to the world), rod2 from the lower end of rod1 (a joint). Each rod's
 # body frame has its origin at its upper end and its axis along -z; the centre of mass
 # halfway down. The rods' spin about their own axes stays constant (the joints act on
-# the axes), here zero; their motion is then that of two thin rods swinging in 3-D.
+# the axes), here zero (rod1 starts turning about an axis normal to it, at the rate
+# spin1, swinging its tip out of its initial plane); their motion is then that of two
+# thin rods swinging in 3-D (tests/bodies/test_double_pendulum.py: against two spherical
+# pendulum angles per rod, derived and integrated in the test).
 cdyn: 1
 name: double_pendulum_3d
 description: spatial double pendulum of two rods with spherical joints
@@ -24,7 +27,7 @@ bodies:
     points: {tip: [0, 0, -L]}
     initial:
       orientation: {axis: [1, 0, 0], angle: tilt1}
-      omega: [0, 0, spin1]
+      omega: [0, spin1*cos(tilt1), spin1*sin(tilt1)]
   rod2:
     mass: m
     inertia: [m*L**2/12 + m*a**2/4, m*L**2/12 + m*a**2/4, m*a**2/2]
@@ -33,7 +36,7 @@ bodies:
     initial:
       orientation: {axis: [0, 1, 0], angle: tilt2}
       position: [0, L*sin(tilt1), -L*cos(tilt1)]
-      velocity: [-spin1*L*sin(tilt1), 0, 0]
+      velocity: [-spin1*L, 0, 0]
 joints:
   - {type: spherical, body: rod2, at: [0, 0, 0], to: rod1, to_at: [0, 0, -L]}
 potential: m*g*(rod1_cz + rod2_cz)
