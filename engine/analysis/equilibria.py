@@ -27,6 +27,7 @@ import numpy as np
 import sympy as sp
 
 from cdyn.engine.analysis import factor_split, multistart, smoothness
+from cdyn.engine.analysis.double_cover import merge_double_cover
 from cdyn.engine.analysis.factor_split import solve_all
 from cdyn.engine.model.system import ConstrainedSystem
 
@@ -504,4 +505,7 @@ def find_equilibria(system: ConstrainedSystem) -> tuple[EquilibriumProblem,
                      "(reported as numeric sets)")
     notes.append(f"numeric check: {len(roots)} distinct root(s) in the search box, "
                  f"{len(roots) - len(unexplained)} on the symbolic components")
+    sets, note = merge_double_cover(system.spec, sets, _on_set)
+    if note:
+        notes.append(note)
     return problem, sets, notes

@@ -432,7 +432,14 @@ def _real_zeros(expr: sp.Expr, param: sp.Symbol, low, high) -> set[float]:
         ys = np.asarray(f(xs), dtype=float) * np.ones_like(xs)
     for x0, x1, y0, y1 in zip(xs, xs[1:], ys, ys[1:], strict=False):
         if np.isfinite(y0) and np.isfinite(y1) and y0 * y1 < 0:
-            out.add(_round(brentq(lambda x: float(f(x)), x0, x1, xtol=1e-15)))
+            # The scalar evaluation brentq makes can round to the same sign at both ends
+            # where the vectorised one did not (a value at rounding level, as along a
+            # quaternion body's circle of rest orientations): no zero to refine there.
+            f0, f1 = float(f(x0)), float(f(x1))
+            if f0 == 0 or f1 == 0:
+                out.add(_round(x0 if f0 == 0 else x1))
+            elif f0 * f1 < 0:
+                out.add(_round(brentq(lambda x: float(f(x)), x0, x1, xtol=1e-15)))
     return out
 
 
