@@ -76,8 +76,11 @@ class BodiesSection:
     q0: dict[str, sp.Expr] = field(default_factory=dict)
     q_dot0: dict[str, sp.Expr] = field(default_factory=dict)
     layouts: tuple[BodyLayout, ...] = ()
-    #: per body: (origin, R, fixed) for the joints
+    #: per body: (origin, R) for the joints
     frames: dict[str, tuple] = field(default_factory=dict)
+    #: Whether a body was refused (its problems are recorded; its T is missing, which
+    #: is then no further problem).
+    refused: bool = False
 
 
 def read_bodies(reader: SpecReader, names: dict[str, sp.Basic], coordinates: list[str],
@@ -109,6 +112,8 @@ def read_bodies(reader: SpecReader, names: dict[str, sp.Basic], coordinates: lis
         layout = _read_body(reader, body, child, names, velocity, parameter_values, t, out)
         if layout is not None:
             layouts.append(layout)
+        else:
+            out.refused = True
     out.layouts = tuple(layouts)
     _read_joints(reader, names, parameter_values, out)
     return out
@@ -126,7 +131,7 @@ def _read_body(reader, body, node, names, velocity, parameter_values, t, out):
         return None
     items = node.items
     position = items.get("position")
-    kind, origin_node = _position_kind(reader, position, path)
+    kind, origin_node = _position_kind(reader, position, path, node)
     if kind is None:
         return None
     coords = ([f"{body}_{a}" for a in rb.AXES] if kind == "free" else []) + \
@@ -141,8 +146,8 @@ def _read_body(reader, body, node, names, velocity, parameter_values, t, out):
     p = [names[f"{body}_p{k}"] for k in range(4)]
     p_dot = [velocity[s] for s in p]
     constants = {k: v for k, v in names.items() if reader.declared.get(k) == "parameter"}
-    mass = _constant(reader, items, "mass", path, constants, required=True)
-    J = _inertia(reader, items.get("inertia"), f"{path}.inertia", constants)
+    mass = _constant(reader, node, "mass", path, constants, required=True)
+    J = _inertia(reader, items.get("inertia"), f"{path}.inertia", constants, node)
     c = _vector(reader, items.get("centre_of_mass"), f"{path}.centre_of_mass", constants)
     if kind == "free":
         origin = sp.Matrix([names[f"{body}_{a}"] for a in rb.AXES])
@@ -199,11 +204,11 @@ def _read_body(reader, body, node, names, velocity, parameter_values, t, out):
                       tuple(coords[:3]) if kind == "free" else ())
 
 
-def _position_kind(reader, node, path):
+def _position_kind(reader, node, path, body_node):
     """('free' | 'fixed' | 'given', the node of the point or expressions)."""
     if node is None:
         reader.fail(f"{path}.position", "is required: free, fixed, {fixed: [x, y, z]} "
-                    "or a list of three expressions")
+                    "or a list of three expressions", body_node)
         return None, None
     if node.kind == "scalar" and node.text in ("free", "fixed"):
         return node.text, None
@@ -216,11 +221,11 @@ def _position_kind(reader, node, path):
     return None, None
 
 
-def _constant(reader, items, key, path, constants, required=False):
-    node = items.get(key)
+def _constant(reader, body_node, key, path, constants, required=False):
+    node = body_node.items.get(key)
     if node is None:
         if required:
-            reader.fail(f"{path}.{key}", "is required")
+            reader.fail(f"{path}.{key}", "is required", body_node)
         return None
     value = reader.expression(node, f"{path}.{key}", constants)
     return value
@@ -237,11 +242,11 @@ def _vector(reader, node, path, allowed, size=3):
     return None if any(v is None for v in values) else sp.Matrix(values)
 
 
-def _inertia(reader, node, path, constants):
+def _inertia(reader, node, path, constants, body_node):
     """Principal moments [J1, J2, J3] or a symmetric 3 x 3 list of rows, body frame."""
     if node is None:
         reader.fail(path, "is required: the principal moments [J1, J2, J3] or a symmetric "
-                    "3 x 3 matrix about the centre of mass, body frame")
+                    "3 x 3 matrix about the centre of mass, body frame", body_node)
         return None
     if node.kind == "seq" and len(node.items) == 3 and all(x.kind == "seq" for x in node.items):
         rows = [_vector(reader, row, f"{path}[{i}]", constants) for i, row in

@@ -307,8 +307,8 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     # checked (read_body_kinetic_energy).
     kinetic_energy = read_kinetic_energy(reader, names, () if with_bodies else q_dot)
     if with_bodies:
-        kinetic_energy, mass, mass_kind = _body_kinetic_energy(reader, kinetic_energy,
-                                                               bodies.kinetic_energy, q_dot)
+        kinetic_energy, mass, mass_kind = _body_kinetic_energy(
+            reader, kinetic_energy, bodies.kinetic_energy, q_dot, bodies.refused)
     elif reader.section("kinetic_energy") is not None and reader.section("mass") is None:
         mass, mass_kind = None, "kinetic_energy"
     else:
@@ -381,16 +381,19 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
 
 
 def _body_kinetic_energy(reader: SpecReader, own: sp.Expr | None, of_bodies: sp.Expr,
-                         q_dot: tuple[sp.Symbol, ...]):
+                         q_dot: tuple[sp.Symbol, ...], refused: bool):
     """(T, mass, mass_kind) of a spec with bodies: the spec's own `kinetic_energy` (if
-    any) plus the bodies'; every velocity must be in T's quadratic part."""
+    any) plus the bodies'; every velocity must be in T's quadratic part (not checked
+    when a body was refused: its T is missing for a reason already reported)."""
     if reader.section("mass") is not None:
         reader.fail("mass", "is given together with `bodies`: the bodies' kinetic energy "
                     "gives M; write the other coordinates' part as `kinetic_energy`",
                     reader.section("mass"))
     T = of_bodies + (own if own is not None else 0)
     parts = velocity_degree_parts(T, q_dot)
-    if parts is None:
+    if refused:
+        pass
+    elif parts is None:
         reader.fail("kinetic_energy", "with the bodies' kinetic energy must be at most "
                     "quadratic in the velocities")
     else:
