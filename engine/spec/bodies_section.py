@@ -25,7 +25,7 @@ from cdyn.engine.spec.body_layout import BodyLayout
 from cdyn.engine.spec.reader import VELOCITY_SUFFIX, SpecReader, unknown_key_message
 
 #: The keys of one body.
-BODY_KEYS = ("mass", "inertia", "centre_of_mass", "position", "points", "initial", "draw")
+BODY_KEYS = ("mass", "inertia", "centre_of_mass", "position", "points", "initial")
 #: The keys of a body's `initial`.
 INITIAL_KEYS = ("orientation", "omega", "omega_body", "euler_rates", "position", "velocity")
 #: The keys of a joint.
