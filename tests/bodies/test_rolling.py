@@ -1,8 +1,9 @@
 """Rolling bodies with their true rotation: a coin in its gyroscopic steady circle
 (specs/bodies/rolling_coin.yaml, the closed form below) and a ball rolling on a spinning
-turntable (specs/bodies/ball_on_turntable.yaml): with the contact force F, m v' = F and J omega' = (-r e_z) x F; the rolling
-constraint's time derivative eliminates F and, for J = 2 m r^2 / 5, leaves
-v' = (2 Omega / 7) e_z x v: the centre's velocity turns at 2 Omega / 7, the centre circles."""
+turntable (specs/bodies/ball_on_turntable.yaml): with the contact force F, m v' = F and
+J omega' = (-r e_z) x F; the rolling constraint's time derivative eliminates F and, for
+J = 2 m r^2 / 5, leaves v' = (2 Omega / 7) e_z x v: the centre's velocity turns at
+2 Omega / 7, the centre circles."""
 
 from pathlib import Path
 
