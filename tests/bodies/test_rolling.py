@@ -66,3 +66,24 @@ def test_a_coin_started_off_the_steady_radius_wobbles():
     names = list(result.coordinates)
     z = result.q[:, names.index("disk_z")]
     assert np.ptp(z) > 1e-5
+
+
+def test_ball_with_a_given_position_rolls_the_same(tmp_path):
+    # the centre given as [x, y, r] of the spec's own coordinates x, y instead of free:
+    # no height row, the same motion
+    text = SPEC.read_text().replace("    position: free\n", "    position: [x, y, r]\n")
+    text = text.replace("      position: [x0, 0, r]\n      velocity: [0, v0, 0]\n", "")
+    text = text.replace("constraints:\n  holonomic:\n    - ball_z - r\n", "constraints:\n")
+    text = text.replace("ball_vx", "x_dot").replace("ball_vy", "y_dot")
+    text = text.replace("ball_y", "y").replace("ball_x", "x")
+    text = text.replace("bodies:\n", "coordinates: [x, y]\ninitial:\n  q: {x: x0, y: 0}\n"
+                        "  q_dot: {x: 0, y: v0}\nbodies:\n")
+    path = tmp_path / "given.yaml"
+    path.write_text(text)
+    result = cdyn.run(path)
+    assert result.status == "ok"
+    assert result.coordinates[:2] == ("x", "y") and len(result.coordinates) == 6
+    kappa = 2 * OMEGA / 7
+    t = result.t
+    v = V0 * np.c_[-np.sin(kappa * t), np.cos(kappa * t)]
+    assert np.abs(result.q_dot[:, :2] - v).max() < 1e-9
