@@ -41,6 +41,8 @@ KINDS = {
     # the analytic Jacobian's term derivatives, from the library
     "radau_jacobian": (SPECS / "stiff" / "stiff_spring.yaml", {}, ("--method", "Radau")),
     "nonholonomic": (SPECS / "tutorial" / "rolling_disk.yaml", {}, ()),
+    # rigid bodies: the per-body datasets come from the manifest's body layouts
+    "bodies": (SPECS / "bodies" / "torque_free.yaml", {"w2": "0.1"}, ()),
 }
 
 
