@@ -10,6 +10,7 @@ Modules:
 
 - :mod:`.verdicts`: the four verdict strings and :class:`~.verdicts.TheoremResult` (no sympy);
 - :mod:`.equilibria`: the equilibrium sets (symbolic solve with a time limit, numeric check);
+- :mod:`.double_cover`: a rigid body's rest orientations once (p and -p of a quaternion);
 - :mod:`.stability`: the Main Result on a set (Eq. 125 and its roots; regions of a line);
 - :mod:`.lagrange_dirichlet`: the Lagrange-Dirichlet test at an isolated equilibrium;
 - :mod:`.classify`: `cdyn equilibria`: one :class:`~.classify.SetVerdict` per set, the

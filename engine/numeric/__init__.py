@@ -10,7 +10,9 @@
   M, the Gram solve or the Moore-Penrose solution at the calibrated rank), its multipliers
   and its Jacobian;
 - :mod:`.initial`: initial data solved, projected or checked against phi = 0,
-  phi_dot = 0, psi = 0.
+  phi_dot = 0, psi = 0;
+- :mod:`.rigid_body_frames`: the per-body datasets of a run with rigid bodies (quaternion,
+  angular velocities, Euler angles), numpy only.
 
 May import: errors, spec (options), model (symbolic, only in :mod:`.lambdified`); numpy,
 scipy (lazily: a compiled warm run imports no scipy), sympy only in :mod:`.lambdified`.

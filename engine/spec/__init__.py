@@ -29,4 +29,11 @@ expressions
     spec text to sympy, through a whitelist of AST nodes.
 yaml_source
     strict YAML composition into ``Node`` objects that keep lines.
+bodies_section
+    ``bodies`` and ``joints``: rigid bodies with unit quaternions expanded into
+    coordinates, the unit-norm rows, their kinetic energy and named body quantities.
+rigid_body
+    the quaternion kinematics (R(p), E(p), G(p), conversions to a quaternion and p_dot).
+body_layout
+    ``BodyLayout``: where a body's coordinates are (no sympy: the run layer reads it).
 """
