@@ -12,8 +12,10 @@
 - :mod:`.initial`: initial data solved, projected or checked against phi = 0,
   phi_dot = 0, psi = 0;
 - :mod:`.sensitivity`: the derivatives of Eq. (5) and of the completed initial state
-  that forward sensitivities integrate (symbolic, lambdified), and
-  :mod:`.parameter_chain`: parameters written as expressions of others, followed.
+  that forward sensitivities integrate (symbolic, lambdified);
+  :mod:`.parameter_chain`: parameters written as expressions of others, followed;
+- :mod:`.rigid_body_frames`: the per-body datasets of a run with rigid bodies (quaternion,
+  angular velocities, Euler angles), numpy only.
 
 May import: errors, spec (options; the expression parser and the YAML reader in
 :mod:`.parameter_chain`), model (symbolic: in :mod:`.lambdified`, :mod:`.sensitivity`);
