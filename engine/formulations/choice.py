@@ -20,7 +20,13 @@ from cdyn.engine.contract.methods import METHODS, correcting_methods, spoken_lis
 AUTO = "auto"
 
 
-def choose_formulation(requested: str, method: str, h: int, m: int) -> tuple[str, str]:
+#: The formulations that take unilateral rows: their state is [q, q_dot] (and W), which
+#: an impact's velocity jump restarts from.
+UNILATERAL_FORMULATIONS = ("standard", "projection")
+
+
+def choose_formulation(requested: str, method: str, h: int, m: int, unilateral: int = 0,
+                       line: int | None = None) -> tuple[str, str]:
     """The formulation a run uses and the reason recorded with it.
 
     Parameters
@@ -32,18 +38,29 @@ def choose_formulation(requested: str, method: str, h: int, m: int) -> tuple[str
         state).
     h, m : int
         Holonomic and all constraints of the model.
+    unilateral : int
+        Rows of `constraints.unilateral` (they count as constraints).
+    line : int, optional
+        `simulate.formulation`'s YAML line (for the refusal of a formulation that does not
+        take unilateral rows).
 
     Returns
     -------
     (name, reason) : (str, str)
         A registered formulation name; ``reason`` is "" for an explicit request.
     """
+    if unilateral and requested not in (AUTO, *UNILATERAL_FORMULATIONS):
+        from cdyn.engine.errors import Problem, SpecError
+
+        raise SpecError("", [Problem("simulate.formulation", f"'{requested}' does not take "
+                                     "unilateral rows (constraints.unilateral); use "
+                                     f"{spoken_list(UNILATERAL_FORMULATIONS)} or auto", line)])
     if requested != AUTO:
         return requested, ""
-    if m == 0:
+    if m + unilateral == 0:
         return "standard", "auto: standard (no constraints, nothing to drift)"
-    kinds = ", ".join(f"{k} {what}" for k, what in ((h, "holonomic"), (m - h, "nonholonomic"))
-                      if k)
+    kinds = ", ".join(f"{k} {what}" for k, what in ((h, "holonomic"), (m - h, "nonholonomic"),
+                                                    (unilateral, "unilateral")) if k)
     if method in METHODS and not METHODS[method].takes_corrected_state:
         return "standard", (f"auto: standard, constraints NOT enforced ({kinds}): {method} "
                             "cannot take the projection's corrected state (its solver keeps "

@@ -169,14 +169,21 @@ class PythonDriver(Driver):
         self.sink = sink
         self.locator = EventLocator(events, formulation.state) if events is not None \
             else None
+        # the unilateral rows (impacts, contact, release): cdyn.engine.integrate.contact
+        self.contacts = None
+        if events is not None and events.unilateral is not None:
+            from cdyn.engine.integrate.contact import Contacts
+
+            self.contacts = Contacts(events.unilateral, formulation, rtol, atol)
         self.y = np.array(y0, dtype=float)
         self.next_sample = 0
         self.solver = None
         self.started_loop = False  # past the start checks (a failure may be diagnosed)
         self.fallbacks = 0  # Jacobian evaluations that fell back to finite differences
         self.steps: list[tuple[float, float]] = []  # (t, h) of accepted steps
+        # active unilateral rows change A and b: the term derivatives do not cover them
         self.jac = self._analytic_jacobian() if method in IMPLICIT and \
-            formulation.has_jacobian else None
+            formulation.has_jacobian and self.contacts is None else None
         self.traj.jacobian = "analytic" if self.jac is not None else (
             "finite differences" if method in IMPLICIT else "not used")
 
@@ -231,6 +238,9 @@ class PythonDriver(Driver):
         monitor_rank = calibration is not None and calibration.kind in ("full", "redundant")
         stride = 1 if dynamics.m * dynamics.n <= RANK_MONITOR_FULL_SIZE else \
             RANK_MONITOR_STRIDE
+        contacts = self.contacts
+        if contacts is not None:  # the active set at the start (an impact at t0 first)
+            self.y = y = self._start_contacts(t0, y)
         self.solver = solver = self._timed(self._make_solver, t0, y)
         locator = self.locator
         if locator is not None:
@@ -251,6 +261,8 @@ class PythonDriver(Driver):
                 traj.fail(f"state became non-finite (NaN/Inf) in a step from t={t:.17g} to "
                           f"t={t_new:.17g} (state entries {bad.tolist()})")
                 break
+            if contacts is not None:  # the active set changes the calibration
+                monitor_rank = dynamics.calibration.kind in ("full", "redundant")
             if monitor_rank and traj.n_steps % stride == 0:
                 # Raises DynamicsError on a rank loss, before the samples past it are kept.
                 traj.min_rank_margin = min(traj.min_rank_margin, dynamics.rank_margin(
@@ -258,16 +270,26 @@ class PythonDriver(Driver):
             # only for a sample inside the step or events (DOP853's costs 3 evaluations)
             dense = _StepInterpolant(solver, self._timed)
             stop = None
+            transition = contacts.find(t_new, y_new, dense) if contacts is not None \
+                else None
             if locator is not None:
                 # The step's end before any correction decides the sign the next step
                 # starts from: a projection that moves g across zero then neither repeats
                 # nor hides the crossing (it is found in one of the two steps).
                 found = locator.step(t_new, y_new, dense)
+                if contacts is not None:  # past an impact or release: another motion
+                    found = sorted([r for r in found if transition is None or
+                                    r.t <= transition.t] + contacts.due(
+                        t_new, dense, None if transition is None else transition.t),
+                        key=lambda r: r.t)
                 first_stop = stops(found)
                 if first_stop is not None:  # the run ends there: later events never happen
                     found, stop = found[:first_stop + 1], found[first_stop]
+                    transition = None
                 traj.events.extend(found)
             last = t_new if stop is None else stop.t
+            if transition is not None:
+                last = transition.t
             while self.next_sample < len(times) and times[self.next_sample] <= last:
                 ts = times[self.next_sample]
                 self._record(ts, y_new if ts == t_new else self._timed(dense(), ts))
@@ -276,9 +298,20 @@ class PythonDriver(Driver):
                 self.t, self.y = stop.t, y_new if stop.t == t_new else dense()(stop.t)
                 traj.stop(stop)
                 break
+            if transition is not None:
+                self.t = t = transition.t
+                self.y = y = self._transition(transition, t, y_new if t == t_new else
+                                              dense()(t))
+                solver = self.solver
+                if locator is not None:
+                    locator.reset(t, y)
+                continue
             self.t, self.y = t, y = t_new, y_new
             corrected = self._timed(formulation.after_step, t, y) \
                 if formulation.modifies_state else None
+            if contacts is not None and formulation.modifies_state and \
+                    contacts.active.any() and t < t1:
+                corrected = contacts.project(t, y if corrected is None else corrected)
             if corrected is not None and t < t1:
                 self.y = y = corrected
                 solver = self._timed(self._reenter, solver, t, y)
@@ -289,6 +322,31 @@ class PythonDriver(Driver):
                 solver = self._timed(self._restart, solver, t, y)
             if self.progress is not None:
                 self.progress(t)
+
+    def _start_contacts(self, t0, y0):
+        """The unilateral rows' active set at the start (an impact at t0 where a row at
+        g = 0 approaches): the state the integration starts from."""
+        y, found = self._timed(self.contacts.start, t0, y0)
+        self.traj.events.extend(found)
+        self.traj.contact_changes.append((float(t0), tuple(bool(a) for a in
+                                                           self.contacts.active)))
+        return y
+
+    def _transition(self, transition, t, y):
+        """Apply an impact or release at t (y: the state before it): its events are
+        kept, the integrator restarts from the state after it."""
+        contacts, traj = self.contacts, self.traj
+        y, found = self._timed(contacts.apply, transition, t, y)
+        traj.events.extend(found)
+        traj.contact_changes.append((float(t), tuple(bool(a) for a in contacts.active)))
+        self._count(self.solver)
+        step = self.solver.step_size
+        if contacts.max_first_step is not None:
+            step = min(step, contacts.max_first_step)
+        self.solver = self._timed(self._make_solver, t, y, step)
+        traj.n_restarts += 1
+        contacts.reset(t, y)
+        return y
 
     def _timed(self, fn, *args):
         """``fn(*args)``, its time added to the Trajectory's ``stepping_s``: the method's

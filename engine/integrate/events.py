@@ -43,12 +43,16 @@ class EventFunctions:
         Per event (:mod:`cdyn.engine.spec.event_kinds`).
     values : callable
         ``values(t, q, q_dot) -> ndarray (k,)``: the k event functions at one state.
+    unilateral : UnilateralRows or None
+        The spec's unilateral rows (:mod:`cdyn.engine.integrate.contact`), which travel
+        with the events to the Python driver.
     """
 
     names: tuple[str, ...]
     directions: tuple[str, ...]
     actions: tuple[str, ...]
     values: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+    unilateral: object = None
 
 
 @dataclass(frozen=True)
@@ -163,25 +167,35 @@ def stops(records: list[EventRecord]) -> int | None:
     return next((k for k, r in enumerate(records) if r.kind == STOP), None)
 
 
-def event_functions(spec, parameter_names: tuple[str, ...], p: np.ndarray
-                    ) -> EventFunctions | None:
-    """The :class:`EventFunctions` of ``spec.events`` (None without events), lambdified
-    over (t, q, q_dot) with the parameters bound to ``p`` (the run's vector, in
-    ``parameter_names`` order)."""
-    if not spec.events:
+def event_functions(spec, parameter_names: tuple[str, ...], p: np.ndarray,
+                    start: tuple | None = None) -> EventFunctions | None:
+    """The :class:`EventFunctions` of ``spec.events`` and ``spec.unilateral`` (None
+    without either), lambdified over (t, q, q_dot) with the parameters bound to ``p``
+    (the run's vector, in ``parameter_names`` order).
+
+    ``start``: (t0, q0), the consistent initial state, where every unilateral gap must
+    be >= 0 (:func:`cdyn.engine.integrate.contact.refuse_penetrating_start`)."""
+    unilateral = getattr(spec, "unilateral", ())
+    if not spec.events and not unilateral:
         return None
     import scipy.optimize  # noqa: F401  (brentq's import now: setup time, not stepping)
 
+    from cdyn.engine.integrate.contact import refuse_penetrating_start, unilateral_rows
     from cdyn.engine.numeric.lambdified import compile_numpy
 
+    rows = unilateral_rows(spec, parameter_names, p)
+    if rows is not None and start is not None:
+        refuse_penetrating_start(spec, rows, *start)
     params = [spec.parameters[k] for k in parameter_names]
     fn = compile_numpy((spec.t, list(spec.q), list(spec.q_dot), params),
                        [e.when for e in spec.events])
     p = np.array(p, dtype=float)
 
     def values(t, q, q_dot):
+        if not spec.events:
+            return np.zeros(0)
         return np.array(fn(t, q, q_dot, p), dtype=float)
 
     return EventFunctions(tuple(e.name for e in spec.events),
                           tuple(e.direction for e in spec.events),
-                          tuple(e.action for e in spec.events), values)
+                          tuple(e.action for e in spec.events), values, rows)

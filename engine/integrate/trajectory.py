@@ -105,6 +105,9 @@ class Trajectory:
     events: list = field(default_factory=list)
     #: The stop event that ended the run (status "ok", before t_end), if one did.
     stopped_by: object = None
+    #: (t, active) at the start and at each change of the unilateral rows' active set
+    #: (active: tuple of bool, one per row); empty without unilateral rows.
+    contact_changes: list = field(default_factory=list)
 
     def fail(self, message: str, cause: FailureCause | None = None) -> None:
         """Mark the run failed with ``message`` (and ``cause`` when known)."""

@@ -362,8 +362,8 @@ class ConstrainedDynamics:
         the same constrained solve as Eq. (5) with Q -> r1 and b -> r2, so every column
         reuses this state's factorizations and the rank decision of the acceleration."""
         derivatives = self.model.term_derivatives
-        if derivatives is None or self.b_correction is not None:
-            return None
+        if derivatives is None or self.b_correction is not None or self.m != self.model.m:
+            return None  # (m > model.m: rows appended to A, b that the derivatives lack)
         n, m = self.n, self.m
         parts = [np.asarray(x, dtype=float) for x in derivatives(t, q, q_dot, self.p)]
         dM = np.stack([x.reshape(n, n) for x in parts[:n]])  # (n, n, n): dM[j] = dM/dq_j

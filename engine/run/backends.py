@@ -50,6 +50,10 @@ COMPILED_RADAU_CALLBACK_JACOBIAN = False
 #: Why a spec with `events` runs on the Python backend: the C drivers do not evaluate the
 #: event functions (their zero crossings are located on scipy's dense output).
 EVENTS_REASON = "the spec has events, which only the Python backend locates"
+#: Why a spec with `constraints.unilateral` runs on the Python backend: impacts, contact
+#: and release are located and applied by the Python driver only.
+UNILATERAL_REASON = ("the spec has unilateral constraints (impacts, contact, release), "
+                     "which only the Python backend runs")
 
 
 @dataclass(frozen=True)
@@ -94,7 +98,8 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
     if options.backend == PYTHON:
         return BackendDecision(PYTHON, options.backend, "requested")
     method = options.method
-    reason = EVENTS_REASON if spec.events else \
+    reason = EVENTS_REASON if spec.events else UNILATERAL_REASON if \
+        getattr(spec, "unilateral", ()) else \
         applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
     if reason is None:
         try:

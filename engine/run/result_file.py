@@ -73,7 +73,7 @@ DESCRIPTIONS = {
     "events/event": ("event (index, in time order)", None),
     "events/t": ("time of the event (a zero crossing of its `when`)", "[t]"),
     "events/name": ("the event's name (spec events[K].name)", None),
-    "events/kind": ("what the event did: record or stop", None),
+    "events/kind": ("what the event did: impact, contact, release, record or stop", None),
     "events/q": ("generalized coordinates q at the event", "[q]"),
     "events/q_dot": ("generalized velocities q_dot at the event", "[q]/[t]"),
 }
@@ -155,7 +155,7 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
                 put(f, extra, extra, names)
         if "multipliers" in data:
             put(f, "multipliers", "multipliers", h_labels + v_labels[h:])
-        if spec.events:  # (a spec without events: no group, the file as before)
+        if spec.events or getattr(spec, "unilateral", ()):  # (else no group, as before)
             write_events(f, traj.events, names)
         set_attrs(f.create_group("metrics"), metrics)
         set_attrs(f.create_group("solver"), solver_info)

@@ -50,7 +50,7 @@ from cdyn.engine.run.postprocess import post_process, residual_check
 from cdyn.engine.run.request import RunRequest, RunResult, input_digest, resolve_options
 from cdyn.engine.run.result_file import write_result
 from cdyn.engine.run.warm_contract import warm_info
-from cdyn.engine.spec.event_kinds import ACTIONS as EVENT_KINDS
+from cdyn.engine.spec.event_kinds import EVENT_KINDS
 from cdyn.engine.spec.options import SimulateOptions
 
 if TYPE_CHECKING:  # sympy: imported where a model is derived (a warm run derives none)
@@ -224,7 +224,8 @@ def _summary(sim: Simulation, output: Path) -> dict:
         "mass": mass_origin(sim.spec),
         "input_sha256": sim.inputs.get("input_sha256", ""),
         "warnings": run_warnings(sim),
-        **({"events": events_summary(sim.traj.events)} if sim.spec.events else {}),
+        **({"events": events_summary(sim.traj.events)}
+           if sim.spec.events or getattr(sim.spec, "unilateral", ()) else {}),
     }
 
 
@@ -320,7 +321,7 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         from cdyn.engine.numeric.lambdified import LambdifiedModel
 
         model = LambdifiedModel(ConstrainedSystem(spec))
-    options, formulation_reason = _choose_formulation(options, model)
+    options, formulation_reason = _choose_formulation(options, model, spec)
     decision = select_backend(spec, model, options)
     if decision.library is None:
         # A given state was computed with the compiled library's constraint functions
@@ -330,7 +331,8 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     inputs = input_digest(spec, options, checkpoint)
     setup = _set_up(spec, options, make_backend(decision, model, options), state)
     # the event functions are generated in the setup (None without `events`)
-    events = event_functions(spec, setup.backend.model.parameter_names, setup.dynamics.p)
+    events = event_functions(spec, setup.backend.model.parameter_names, setup.dynamics.p,
+                             (options.t_start, setup.state.q0))
     setup_s = time.perf_counter() - started
     integrate_started = time.perf_counter()
     traj, checkpoint_note = _integrate(spec, options, setup, progress, checkpoint, stream,
@@ -383,11 +385,14 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
                       model, backend.library_key)
 
 
-def _choose_formulation(options: SimulateOptions, model: NumericModel
+def _choose_formulation(options: SimulateOptions, model: NumericModel, spec=None
                         ) -> tuple[SimulateOptions, str]:
     """`simulate.formulation: auto` resolved for this model (see
-    :mod:`cdyn.engine.formulations.choice`): (options, the reason, "" when explicit)."""
-    name, reason = choose_formulation(options.formulation, options.method, model.h, model.m)
+    :mod:`cdyn.engine.formulations.choice`; unilateral rows count as constraints):
+    (options, the reason, "" when explicit)."""
+    k = len(getattr(spec, "unilateral", ()))
+    name, reason = choose_formulation(options.formulation, options.method, model.h, model.m,
+                                      k, spec.lines.get("simulate.formulation") if k else None)
     if name != options.formulation:
         options = dataclasses.replace(options, formulation=name)
     return options, reason

@@ -49,7 +49,7 @@ class InitialOptions:
 SPEC_CONTRACT = frozenset({
     "source", "text", "name", "description", "coordinates", "parameter_values",
     "simulate", "output", "lines", "warnings", "mass_kind", "mass_defaulted", "initial",
-    "units", "constraint_names", "events"})
+    "units", "constraint_names", "events", "unilateral"})
 #: Every attribute a warm run may read of its model (a :class:`WarmModel` holds exactly
 #: these). Anything else is a miss, also what the NumericModel methods it inherits read
 #: (``phi`` reads ``position_constraints``, ...): a compiled run calls those on the
@@ -141,6 +141,7 @@ class WarmSpec(_Derives):
         #: None: a manifest is written only after a run on the compiled backend, which a
         #: spec with events never is (run.backends.EVENTS_REASON).
         self.events = ()
+        self.unilateral = ()  # nor with unilateral rows (run.backends.UNILATERAL_REASON)
 
     def constraint_names(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """The spec's names of its holonomic and nonholonomic rows (as

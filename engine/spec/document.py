@@ -25,6 +25,7 @@ from cdyn.engine.spec.analysis_sections import (
 )
 from cdyn.engine.spec.draw_section import DrawOptions, read_draw
 from cdyn.engine.spec.events_section import EventSpec, read_events
+from cdyn.engine.spec.unilateral_section import UnilateralSpec, read_unilateral
 from cdyn.engine.spec.families import expand_families
 from cdyn.engine.spec.lagrangian_section import (
     ENERGY,
@@ -167,6 +168,8 @@ class Spec:
     nonholonomic_names: tuple[str, ...] = ()
     #: The `events` section (:mod:`.events_section`); empty without one.
     events: tuple[EventSpec, ...] = ()
+    #: The rows of `constraints.unilateral` (:mod:`.unilateral_section`); empty without.
+    unilateral: tuple[UnilateralSpec, ...] = ()
 
     @property
     def n(self) -> int:
@@ -334,6 +337,10 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     draw = read_draw(reader, coordinates, parameters)
     units = read_units(reader, coordinates, parameters, VELOCITY_SUFFIX)
     events = read_events(reader, names, q, q_dot, t)
+    constraints = reader.section("constraints")
+    unilateral = read_unilateral(
+        reader, constraints.items.get("unilateral") if constraints is not None and
+        constraints.kind == "map" else None, names, q, q_dot, substitution)
     refuse_unused_overrides(reader, overrides)
     reader.warn_unused()
 
@@ -352,7 +359,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         draw=draw, units=units,
         index_parameters=tuple(k for k in parameters if k in reader.index_parameters),
         holonomic_names=tuple(holonomic_names), nonholonomic_names=tuple(nonholonomic_names),
-        events=events,
+        events=events, unilateral=unilateral,
     )
 
 

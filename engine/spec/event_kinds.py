@@ -17,6 +17,11 @@ DIRECTIONS = (RISING, FALLING, BOTH)
 #: goes on; stop: the same, and the run ends there (status "ok").
 RECORD, STOP = "record", "stop"
 ACTIONS = (RECORD, STOP)
+#: What a unilateral row's transition is (`constraints.unilateral`): an impact (g reaches
+#: 0 with g_dot < 0), a contact (the row becomes active), a release (it leaves contact).
+IMPACT, CONTACT, RELEASE = "impact", "contact", "release"
+#: Every kind of a row of the events group (the summary's ``by_kind`` keys).
+EVENT_KINDS = (IMPACT, CONTACT, RELEASE, RECORD, STOP)
 #: The keys of one event.
 EVENT_KEYS = ("name", "when", "direction", "action")
 

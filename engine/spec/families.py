@@ -168,7 +168,8 @@ class _Expansion:
             forces = items["forces"]
             items["forces"] = self._map(forces, "forces") if forces.kind == "map" else (
                 self._list(forces, "forces") if forces.kind == "seq" else forces)
-        for key, subkeys, as_map in (("constraints", ("holonomic", "nonholonomic"), False),
+        constraint_lists = ("holonomic", "nonholonomic", "unilateral")
+        for key, subkeys, as_map in (("constraints", constraint_lists, False),
                                      ("initial", ("q", "q_dot", "guess"), True),
                                      ("equilibria", ("bounds",), True)):
             node = items.get(key)

@@ -268,7 +268,8 @@ def read_constraints(reader: SpecReader, names: dict[str, sp.Basic],
     row_names: dict[str, list[tuple[str, int]]] = {"holonomic": [], "nonholonomic": []}
     holonomic, nonholonomic = rows["holonomic"], rows["nonholonomic"]
     node = reader.section("constraints")
-    if node is None or not reader.expect_map(node, "constraints", ("holonomic", "nonholonomic")):
+    if node is None or not reader.expect_map(node, "constraints",
+                                                ("holonomic", "nonholonomic", "unilateral")):
         return holonomic, nonholonomic, [], []
 
     def add(kind: str, value: sp.Expr, entry_path: str, line: int) -> None:

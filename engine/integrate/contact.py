@@ -1,0 +1,438 @@
+"""Unilateral rows g(q, t) >= 0 on the Python driver: impacts, contact, release, Zeno.
+
+A row is **free** while g > 0 and **active** while held at g = 0 (then it is one more
+bilateral row of Eq. (5): :meth:`Contacts.install` appends G to A and -rest to b, and the
+rank of A is recalibrated at every change of the active set).
+
+Each accepted step is searched (:meth:`Contacts.find`) at its ends and PROBES points of
+its dense output: a free row crossing from g > 0 to g <= 0 is an **impact**, an active row
+whose release function s = Lam - g_ddot (force minus gap acceleration of the
+acceleration-level complementarity problem: positive while the row pushes, negative when
+it would separate) crosses zero is a **release**; the earliest is located by Brent's
+method on the interpolant and the step is cut there (the driver restarts the integrator).
+
+The impact law (:meth:`Contacts.apply`) is Gauss's principle for impulses with
+inequalities (:mod:`cdyn.engine.integrate.lcp`) over the rows at contact, with
+g_dot+ >= -e g_dot-. A row whose rebound would rise less than its gap tolerance (apex
+g_dot+^2 / (2 |g_ddot|) <= atol + rtol scale), and every row hit with e = 0, becomes
+active; the same complementarity problem at the acceleration level keeps only those that
+push. A bouncing sequence of one row that has become geometric (the last inter-impact
+times in a constant ratio r < 1: Zeno) dates its contact event at the extrapolated
+accumulation time t_k + dt_k r / (1 - r).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdyn.engine.integrate.events import EventRecord
+from cdyn.engine.integrate.lcp import gauss_with_inequalities
+from cdyn.engine.spec.event_kinds import CONTACT, IMPACT, RELEASE
+
+#: Interior points of each step at which gaps and release functions are probed.
+PROBES = 4
+#: Brent's tolerances on t (as the events': a few ulps of t and of the step).
+ROOT_RTOL = 4 * np.finfo(float).eps
+#: The ratio test of a geometric impact sequence: two successive ratios of inter-impact
+#: times agreeing to this relative difference (a bouncing ball's are equal to rounding).
+ZENO_RATIO_RTOL = 1e-3
+#: The first step after an impact spans at most this fraction of the predicted flight
+#: 2 g_dot+ / |g_ddot| (so that the next step starts with g > 0 and the landing is seen).
+FLIGHT_FIRST_STEP = 0.25
+
+
+@dataclass(frozen=True)
+class UnilateralRows:
+    """The k rows as numbers.
+
+    Attributes
+    ----------
+    names, fields : tuple of str, length k
+        The rows' names and their spec fields (``constraints.unilateral[K]``).
+    lines : tuple of (int or None)
+    restitution : ndarray (k,)
+    gap : callable ``(t, q) -> (k,)``
+    jacobian : callable ``(t, q) -> (G (k, n), g_t (k,))``
+    rest : callable ``(t, q, q_dot) -> (k,)``: g_ddot - G q_ddot.
+    """
+
+    names: tuple
+    fields: tuple
+    lines: tuple
+    restitution: np.ndarray
+    gap: object
+    jacobian: object
+    rest: object
+
+
+def unilateral_rows(spec, parameter_names: tuple[str, ...], p: np.ndarray
+                    ) -> UnilateralRows | None:
+    """The :class:`UnilateralRows` of ``spec.unilateral`` (None without), lambdified with
+    the parameters bound to ``p``."""
+    rows = getattr(spec, "unilateral", ())
+    if not rows:
+        return None
+    from cdyn.engine.model.unilateral import unilateral_terms
+    from cdyn.engine.numeric.lambdified import compile_numpy
+
+    terms = unilateral_terms(spec)
+    params = [spec.parameters[k] for k in parameter_names]
+    q, q_dot, t = list(spec.q), list(spec.q_dot), spec.t
+    k, n = len(rows), len(q)
+    p = np.array(p, dtype=float)
+    gap_fn = compile_numpy((t, q, params), terms.gap)
+    jac_fn = compile_numpy((t, q, params), list(terms.G) + terms.g_t)
+    rest_fn = compile_numpy((t, q, q_dot, params), terms.rest)
+    e_fn = compile_numpy((params,), terms.restitution)
+
+    def vector(values, size):
+        return np.array([float(v) for v in np.broadcast_to(
+            np.asarray(values, dtype=object).ravel(), (size,))], dtype=float) \
+            if size else np.zeros(0)
+
+    def jacobian(tt, qq):
+        values = vector(jac_fn(tt, qq, p), k * n + k)
+        return values[:k * n].reshape(k, n), values[k * n:]
+
+    fields = tuple(r.field or f"constraints.unilateral[{i}]" for i, r in enumerate(rows))
+    return UnilateralRows(
+        tuple(r.name for r in rows), fields, tuple(r.line for r in rows),
+        vector(e_fn(p), k), lambda tt, qq: vector(gap_fn(tt, qq, p), k), jacobian,
+        lambda tt, qq, vv: vector(rest_fn(tt, qq, vv, p), k))
+
+
+def refuse_penetrating_start(spec, rows: UnilateralRows, t0: float, q0: np.ndarray) -> None:
+    """Refuse (SpecError, exit 2) an initial state with a gap below zero: a row that
+    starts penetrated has no impact law (its field, line and value are named)."""
+    from cdyn.engine.errors import Problem, SpecError
+
+    g = rows.gap(t0, np.asarray(q0, dtype=float))
+    # rounding of the consistent initial state: a gap of a few ulps of its scale is 0
+    tol = 64 * np.finfo(float).eps * np.maximum(1.0, np.abs(np.asarray(q0)).max(initial=1.0))
+    bad = [i for i in range(len(g)) if not g[i] >= -tol]
+    if bad:
+        raise SpecError(spec.source, [Problem(
+            rows.fields[i], f"the unilateral row '{rows.names[i]}' starts penetrated: "
+            f"g = {g[i]:.10g} < 0 at t = {t0:g} (a gap must be >= 0 at the start)",
+            rows.lines[i]) for i in bad])
+
+
+@dataclass
+class Transition:
+    """The earliest impact or release of a step: its time and rows (``kind``)."""
+
+    t: float
+    kind: str
+    row: int
+
+
+class Contacts:
+    """The state of the unilateral rows along one run (see the module).
+
+    Parameters
+    ----------
+    rows : UnilateralRows
+    formulation : Formulation
+        Its dynamics gains the active rows (:meth:`install`).
+    rtol, atol : float
+        The run's tolerances (the gap tolerance and the rebound cut-off follow them).
+    """
+
+    def __init__(self, rows: UnilateralRows, formulation, rtol: float, atol: float):
+        self.rows, self.formulation = rows, formulation
+        self.dynamics, self.model = formulation.dynamics, formulation.model
+        self.p = self.dynamics.p
+        self.rtol, self.atol = rtol, atol
+        self.k = len(rows.names)
+        self.active = np.zeros(self.k, dtype=bool)
+        self.scale = np.ones(self.k)
+        self.history: list[list[float]] = [[] for _ in range(self.k)]
+        self.pending: list[tuple[float, int]] = []  # Zeno contacts dated later
+        self.t_left, self.g_left, self.s_left = np.nan, np.zeros(self.k), np.zeros(self.k)
+        self.max_first_step: float | None = None
+        self.m0 = self.model.m
+        self._base_terms = None
+        self.install()
+
+    # --- the active rows in Eq. (5) -------------------------------------------------------
+    def install(self) -> None:
+        """Make the dynamics' A and b gain the active rows (G, -rest)."""
+        dyn = self.dynamics
+        base = dyn._evaluate_terms or dyn.model.dynamics
+        self._base_terms = base
+        n, m0 = dyn.n, self.m0
+
+        def terms(t, q, q_dot, p):
+            M, Q, A, b = base(t, q, q_dot, p)
+            if not self.active.any():
+                return M, Q, A, b
+            G, _ = self.rows.jacobian(t, q)
+            rest = self.rows.rest(t, q, q_dot)
+            on = self.active
+            A = np.vstack([np.asarray(A, dtype=float).reshape(m0, n), G[on]])
+            b = np.concatenate([np.asarray(b, dtype=float).reshape(m0), -rest[on]])
+            return M, Q, A, b
+
+        dyn._evaluate_terms = terms
+
+    def _set_active(self, t: float, q: np.ndarray, q_dot: np.ndarray, active) -> None:
+        self.active = np.array(active, dtype=bool)
+        self.dynamics.m = self.m0 + int(self.active.sum())
+        self.dynamics.calibrate_rank(t, q, q_dot)
+
+    def base_terms(self, t, q, q_dot):
+        """M (n, n), Q (n,), A (m0, n), b (m0,) of the bilateral rows alone."""
+        n, m0 = self.dynamics.n, self.m0
+        M, Q, A, b = self._base_terms(t, q, q_dot, self.p)
+        return (np.asarray(M, dtype=float).reshape(n, n), np.asarray(Q, dtype=float).reshape(n),
+                np.asarray(A, dtype=float).reshape(m0, n), np.asarray(b, dtype=float).reshape(m0))
+
+    def tolerance(self) -> np.ndarray:
+        """The gap tolerance of each row: atol + rtol * scale (k,)."""
+        return self.atol + self.rtol * self.scale
+
+    # --- the acceleration-level problem --------------------------------------------------
+    def contact_problem(self, t, q, q_dot, rows: np.ndarray):
+        """Gauss's principle for q_ddot with g_ddot >= 0 on ``rows`` (bool (k,)): the
+        GaussSolution (``lam``: the rows' forces, ``slack``: their gap accelerations)."""
+        M, Q, A, b = self.base_terms(t, q, q_dot)
+        G, _ = self.rows.jacobian(t, q)
+        rest = self.rows.rest(t, q, q_dot)
+        return gauss_with_inequalities(M, np.linalg.solve(M, Q), A, b, G[rows], -rest[rows])
+
+    def release_values(self, t, q, q_dot) -> np.ndarray:
+        """s = Lam - g_ddot per row (k,), over the active rows (0 on the free ones)."""
+        s = np.zeros(self.k)
+        if self.active.any():
+            sol = self.contact_problem(t, q, q_dot, self.active)
+            s[self.active] = sol.lam - sol.slack
+        return s
+
+    def contact_forces(self, t, q, q_dot, active) -> np.ndarray:
+        """The contact force (multiplier) of each row at a state (k,): 0 on free rows."""
+        f = np.zeros(self.k)
+        active = np.asarray(active, dtype=bool)
+        if active.any():
+            f[active] = self.contact_problem(t, q, q_dot, active).lam
+        return f
+
+    # --- the start ------------------------------------------------------------------------
+    def start(self, t0: float, y0: np.ndarray) -> tuple[np.ndarray, list[EventRecord]]:
+        """The active set at the start (rows at g = 0 that the contact problem keeps), an
+        impact first where a row at g = 0 approaches; (y0, records)."""
+        q, q_dot = self.formulation.state(t0, y0)
+        g = self.rows.gap(t0, q)
+        G, g_t = self.rows.jacobian(t0, q)
+        self.scale = np.maximum(np.abs(g) + np.abs(G) @ np.abs(q), 1.0)
+        touching = g <= self.tolerance()
+        records: list[EventRecord] = []
+        y = y0
+        approaching = touching & (G @ q_dot + g_t < 0)
+        if approaching.any():
+            y, records = self.apply(Transition(t0, IMPACT, int(np.flatnonzero(
+                approaching)[0])), t0, y0)
+        else:
+            self._activate(t0, y0, touching & ~self.active, records)
+        self.reset(t0, y)
+        return y, records
+
+    def _activate(self, t, y, candidates, records) -> None:
+        """Make ``candidates`` active where the contact problem keeps them (force > 0 or
+        zero gap acceleration), with a contact event each."""
+        q, q_dot = self.formulation.state(t, y)
+        trial = self.active | candidates
+        if trial.any():
+            sol = self.contact_problem(t, q, q_dot, trial)
+            keep = np.zeros(self.k, dtype=bool)
+            keep[trial] = ~((sol.lam <= 0) & (sol.slack > 0))
+            trial = keep
+        for i in np.flatnonzero(trial & ~self.active):
+            records.append(EventRecord(float(t), self.rows.names[i], CONTACT,
+                                       np.array(q, dtype=float), np.array(q_dot, dtype=float)))
+        if (trial != self.active).any() or not self.dynamics.calibration:
+            self._set_active(t, q, q_dot, trial)
+
+    def reset(self, t: float, y: np.ndarray) -> None:
+        """The state the next step starts from."""
+        q, q_dot = self.formulation.state(t, y)
+        self.t_left = float(t)
+        self.g_left = self.rows.gap(t, q)
+        self.s_left = self.release_values(t, q, q_dot)
+
+    # --- each step ------------------------------------------------------------------------
+    def find(self, t_right: float, y_right: np.ndarray, dense) -> Transition | None:
+        """The earliest impact or release in the step from the last state to
+        (t_right, y_right) (None: none; the right end becomes the next left end)."""
+        state, rows = self.formulation.state, self.rows
+        t_left = self.t_left
+        interp = dense()
+        inner = t_left + (t_right - t_left) * np.arange(1, PROBES + 1) / (PROBES + 1)
+        times = np.concatenate(([t_left], inner, [t_right]))
+        ys = [None, *(interp(s) for s in inner), y_right]
+        g = [self.g_left] + [rows.gap(s, state(s, yy)[0]) for s, yy in zip(times[1:], ys[1:])]
+        s_val = [self.s_left] + [self.release_values(s, *state(s, yy))
+                                 for s, yy in zip(times[1:], ys[1:])]
+        best: Transition | None = None
+        for i in range(self.k):
+            series, kind = ([v[i] for v in s_val], RELEASE) if self.active[i] else \
+                ([v[i] for v in g], IMPACT)
+            for j in range(len(times) - 1):
+                if series[j] > 0 >= series[j + 1]:
+                    t_root = self._root(i, kind, interp, times[j], times[j + 1],
+                                        series[j], series[j + 1], t_right, y_right)
+                    if best is None or t_root < best.t:
+                        best = Transition(t_root, kind, i)
+                    break
+        self.t_left, self.g_left, self.s_left = float(t_right), g[-1], s_val[-1]
+        return best
+
+    def _root(self, i, kind, interp, a, b, f_a, f_b, t_right, y_right) -> float:
+        from scipy.optimize import brentq
+
+        if f_b == 0:
+            return b
+        state = self.formulation.state
+
+        def f(s):
+            if s == a:
+                return f_a
+            if s == b:
+                return f_b
+            yy = y_right if s == t_right else interp(s)
+            q, q_dot = state(s, yy)
+            return float(self.rows.gap(s, q)[i]) if kind == IMPACT else \
+                float(self.release_values(s, q, q_dot)[i])
+
+        return brentq(f, a, b, xtol=ROOT_RTOL * (b - a) + np.finfo(float).tiny,
+                      rtol=ROOT_RTOL)
+
+    def due(self, t_right: float, dense, t_cut: float | None) -> list[EventRecord]:
+        """The Zeno contacts dated at or before min(t_right, t_cut), at the interpolant's
+        state."""
+        limit = t_right if t_cut is None else min(t_right, t_cut)
+        out, keep = [], []
+        for t_c, i in self.pending:
+            if t_c <= limit:
+                q, q_dot = self.formulation.state(t_c, dense()(t_c))
+                out.append(EventRecord(float(t_c), self.rows.names[i], CONTACT,
+                                       np.array(q, dtype=float), np.array(q_dot, dtype=float)))
+            else:
+                keep.append((t_c, i))
+        self.pending = keep
+        return out
+
+    # --- transitions ----------------------------------------------------------------------
+    def apply(self, tr: Transition, t: float, y: np.ndarray
+              ) -> tuple[np.ndarray, list[EventRecord]]:
+        """The state after the transition ``tr`` at ``t`` (y: the state before), and its
+        events (impact; contact of the rows that became active; release)."""
+        form, rows = self.formulation, self.rows
+        q, v_minus = (np.array(x, dtype=float) for x in form.state(t, y))
+        work = form.work(y) or 0.0
+        records: list[EventRecord] = []
+        self.max_first_step = None
+        if tr.kind == RELEASE:
+            active = self.active.copy()
+            active[tr.row] = False
+            self._set_active(t, q, v_minus, active)
+            records.append(EventRecord(float(t), rows.names[tr.row], RELEASE, q.copy(),
+                                       v_minus.copy()))
+            self._activate(t, y, np.zeros(self.k, dtype=bool), records)
+            return y, records
+        g = rows.gap(t, q)
+        G, g_t = rows.jacobian(t, q)
+        g_dot = G @ v_minus + g_t
+        contact = self.active.copy()
+        contact[tr.row] = True
+        contact |= (g <= self.tolerance()) & (g_dot < 0)
+        e = np.where(self.active, 0.0, rows.restitution)
+        M = self.model.mass_matrix(t, q, self.p)
+        res, J = self.model.velocity_residual(t, q, v_minus, self.p)
+        sol = gauss_with_inequalities(M, v_minus, J, J @ v_minus - res, G[contact],
+                                      -e[contact] * np.minimum(g_dot[contact], 0) - g_t[contact])
+        v_plus = sol.x
+        lam = np.zeros(self.k)
+        lam[contact] = sol.lam
+        g_dot_plus = G @ v_plus + g_t
+        # the free gap acceleration after the impact (bilateral rows only): the rebound's
+        # apex g_dot+^2 / (2 |g_ddot|) against the gap tolerance decides rest or flight
+        M_, Q_, A_, b_ = self.base_terms(t, q, v_plus)
+        free_acc = gauss_with_inequalities(M_, np.linalg.solve(M_, Q_), A_, b_,
+                                           np.zeros((0, len(q))), np.zeros(0)).x
+        g_ddot = G @ free_acc + rows.rest(t, q, v_plus)
+        falling_back = g_ddot < 0
+        apex = np.where(falling_back, g_dot_plus ** 2 / (2 * np.abs(g_ddot) + 1e-300), np.inf)
+        rests = contact & ((e == 0) | (falling_back & (apex <= self.tolerance())) |
+                           (g_dot_plus <= 0))
+        for i in np.flatnonzero(contact & ~self.active):
+            self.history[i].append(float(t))
+        if rests.any() and (g_dot_plus[rests] != 0).any():
+            # a rebound below the cut-off is stopped: the velocity onto the active set
+            H = G[rests]
+            v_plus = gauss_with_inequalities(
+                M, v_plus, np.vstack([J, H]), np.concatenate([J @ v_minus - res,
+                                                              -g_t[rests]]),
+                np.zeros((0, len(q))), np.zeros(0)).x
+        delta_T = 0.5 * float(v_plus @ M @ v_plus - v_minus @ M @ v_minus)
+        y_new = form.restart(t, q, v_plus, work + delta_T)
+        for i in np.flatnonzero(contact & ~self.active):
+            if lam[i] > 0 or i == tr.row:
+                records.append(EventRecord(float(t), rows.names[i], IMPACT, q.copy(),
+                                           v_plus.copy()))
+        self.last_impact = {"delta_T": delta_T, "lam": lam.copy(), "contact": contact.copy()}
+        newly = rests & ~self.active
+        before = len(records)
+        self._activate(t, y_new, newly, records)
+        for r in range(before, len(records)):  # a Zeno sequence's contact: extrapolated
+            i = rows.names.index(records[r].name)
+            t_inf = self._accumulation(i)
+            if t_inf is not None and t_inf > t:
+                self.pending.append((t_inf, i))
+                records[r] = None
+            self.history[i] = []
+        records = [r for r in records if r is not None]
+        leaving = contact & ~self.active & (g_dot_plus > 0) & (g_ddot < 0)
+        if leaving.any():
+            flight = 2 * g_dot_plus[leaving] / np.abs(g_ddot[leaving])
+            self.max_first_step = FLIGHT_FIRST_STEP * float(flight.min())
+        return y_new, records
+
+    def _accumulation(self, i: int) -> float | None:
+        """t_k + dt_k r / (1 - r) when row i's last impacts are geometric (else None)."""
+        times = self.history[i]
+        if len(times) < 4:
+            return None
+        d = np.diff(times[-4:])
+        r1, r2 = d[1] / d[0], d[2] / d[1]
+        if not (0 < r2 < 1 and abs(r2 - r1) <= ZENO_RATIO_RTOL * r2):
+            return None
+        return times[-1] + d[2] * r2 / (1 - r2)
+
+    # --- the drift of the active rows ------------------------------------------------------
+    def project(self, t: float, y: np.ndarray) -> np.ndarray:
+        """y with q moved onto phi = 0, g_active = 0 and q_dot onto the velocity rows and
+        G_active q_dot + g_t = 0 (M-weighted nearest points); W is kept."""
+        from cdyn.engine.numeric.newton import project
+
+        form, model, rows, p = self.formulation, self.model, self.rows, self.p
+        n, on = self.dynamics.n, self.active
+
+        def positions(x):
+            phi, phi_q = model.phi(t, x, p)
+            G, _ = rows.jacobian(t, x)
+            return np.concatenate([phi, rows.gap(t, x)[on]]), np.vstack([phi_q, G[on]])
+
+        q, q_dot = (np.array(x, dtype=float) for x in form.state(t, y))
+        q, _ = project(positions, q, model.mass_matrix(t, q, p))
+        G, g_t = rows.jacobian(t, q)
+
+        def velocities(v):
+            res, J = model.velocity_residual(t, q, v, p)
+            return np.concatenate([res, G[on] @ v + g_t[on]]), np.vstack([J, G[on]])
+
+        q_dot, _ = project(velocities, q_dot, model.mass_matrix(t, q, p))
+        out = y.copy()
+        out[:n], out[n:2 * n] = q, q_dot
+        return out
