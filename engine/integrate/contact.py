@@ -23,6 +23,7 @@ accumulation time t_k + dt_k r / (1 - r).
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -176,6 +177,35 @@ class Contacts:
             return M, Q, A, b
 
         dyn._evaluate_terms = terms
+        dyn.contacts = self  # the post-processing evaluates each sample on its active set
+
+    @contextlib.contextmanager
+    def at(self, active):
+        """The dynamics on the active set ``active`` (bool (k,)) inside the block (the
+        post-processing's samples; the calibration is left as it is)."""
+        saved, m = self.active, self.dynamics.m
+        self.active = np.asarray(active, dtype=bool)
+        self.dynamics.m = self.m0 + int(self.active.sum())
+        try:
+            yield
+        finally:
+            self.active, self.dynamics.m = saved, m
+
+    def samples(self, t: np.ndarray, q: np.ndarray, q_dot: np.ndarray, changes: list
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """At N samples: the gaps (N, k), the active set (N, k) (the set in force at each
+        sample: a change at t_c applies after it) and the contact forces (N, k)."""
+        N = len(t)
+        gap, active, force = np.zeros((N, self.k)), np.zeros((N, self.k), dtype=bool), \
+            np.zeros((N, self.k))
+        when = [c[0] for c in changes]
+        for i in range(N):
+            gap[i] = self.rows.gap(t[i], q[i])
+            j = max(int(np.searchsorted(when, t[i], side="left")) - 1, 0)
+            active[i] = changes[j][1] if changes else False
+            if active[i].any():
+                force[i] = self.contact_forces(t[i], q[i], q_dot[i], active[i])
+        return gap, active, force
 
     def _set_active(self, t: float, q: np.ndarray, q_dot: np.ndarray, active) -> None:
         self.active = np.array(active, dtype=bool)

@@ -13,6 +13,8 @@ would cause in I): each relative to the motion's own size of the quantity
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from cdyn.engine.formulations.constraint_velocity import REPARTITION_RATIO, choose_dependent
@@ -71,13 +73,23 @@ def post_process(spec, model: NumericModel, dynamics: ConstrainedDynamics, traj,
         data["energy"], data["work"] = energy, work
         data["energy_balance"] = energy - e0 - work
     extras = set(spec.output.include)
+    contacts = getattr(dynamics, "contacts", None)  # unilateral rows (integrate.contact)
+    at = _no_rows
+    if contacts is not None and N:
+        gap, active, force = contacts.samples(t, q, q_dot, traj.contact_changes)
+        data.update(unilateral_gap=gap, unilateral_active=active.astype(np.int8),
+                    unilateral_force=force)
+        at = lambda i: contacts.at(active[i])  # noqa: E731  (sample i's active set)
     if "q_ddot" in extras:
-        data["q_ddot"] = np.array([_safe(lambda i=i: dynamics.acceleration(
-            t[i], q[i], q_dot[i]).q_ddot, n) for i in range(N)]).reshape(N, n)
+        data["q_ddot"] = np.array([_safe(lambda i=i: _on(at(i), lambda: dynamics.acceleration(
+            t[i], q[i], q_dot[i]).q_ddot), n) for i in range(N)]).reshape(N, n)
     if {"constraint_force", "multipliers"} & extras:
-        pairs = [_safe(lambda i=i: dynamics.multipliers(t[i], q[i], q_dot[i]), None)
-                 for i in range(N)]
-        lam = np.array([pr[0] if pr is not None else np.full(model.m, np.nan) for pr in pairs])
+        # with unilateral rows: the active rows' forces are in A^T lambda; the multipliers
+        # dataset keeps the bilateral rows' (the contact forces are unilateral_force)
+        pairs = [_safe(lambda i=i: _on(at(i), lambda: dynamics.multipliers(
+            t[i], q[i], q_dot[i])), None) for i in range(N)]
+        lam = np.array([pr[0][:model.m] if pr is not None else np.full(model.m, np.nan)
+                        for pr in pairs])
         qc = np.array([pr[1] if pr is not None else np.full(n, np.nan) for pr in pairs])
         if "multipliers" in extras:
             data["multipliers"] = lam.reshape(N, model.m)
@@ -185,6 +197,17 @@ def growth_metrics(growth: dict) -> dict:
         if k is not None:
             out[f"growth_exponent_{name}"] = k
     return out
+
+
+def _no_rows(i):
+    """No active set to choose (a spec without unilateral rows)."""
+    return contextlib.nullcontext()
+
+
+def _on(context, fn):
+    """fn() inside ``context`` (a sample's active set of unilateral rows)."""
+    with context:
+        return fn()
 
 
 def _safe(fn, n):

@@ -70,6 +70,11 @@ DESCRIPTIONS = {
     "initial/q_dot_given": ("initial velocities as the spec gives them", "[q]/[t]"),
     "initial/q0": ("consistent initial coordinates (the run's start)", "[q]"),
     "initial/q_dot0": ("consistent initial velocities (the run's start)", "[q]/[t]"),
+    "unilateral": ("unilateral row (spec constraints.unilateral: its name)", None),
+    "unilateral_gap": ("unilateral gap g(q, t) (>= 0)", "[q]"),
+    "unilateral_active": ("1 where the unilateral row is active (held at g = 0)", None),
+    "unilateral_force": ("contact force (multiplier >= 0) of each unilateral row: its "
+                         "generalized force is G^T force", "[Q]/([g]/[q])"),
     "events/event": ("event (index, in time order)", None),
     "events/t": ("time of the event (a zero crossing of its `when`)", "[t]"),
     "events/name": ("the event's name (spec events[K].name)", None),
@@ -155,6 +160,9 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
                 put(f, extra, extra, names)
         if "multipliers" in data:
             put(f, "multipliers", "multipliers", h_labels + v_labels[h:])
+        for key in ("unilateral_gap", "unilateral_active", "unilateral_force"):
+            if key in data:  # rows of constraints.unilateral, by their names
+                put(f, key, key, [r.name for r in spec.unilateral])
         if spec.events or getattr(spec, "unilateral", ()):  # (else no group, as before)
             write_events(f, traj.events, names)
         set_attrs(f.create_group("metrics"), metrics)
@@ -238,6 +246,11 @@ def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
             "energy": ("t",), "work": ("t",), "energy_balance": ("t",),
             **{f"initial/{key}": ("coordinate",)
                for key in ("q_given", "q_dot_given", "q0", "q_dot0")}}
+    if "unilateral_gap" in f:
+        scales["unilateral"] = label_scale(f, "unilateral", list(f["unilateral_gap"].attrs[
+            "names"]) if "names" in f["unilateral_gap"].attrs else [], _attrs("unilateral"))
+        axes.update({key: ("t", "unilateral") for key in (
+            "unilateral_gap", "unilateral_active", "unilateral_force") if key in f})
     for path, dims in axes.items():
         if path in f:
             attach(f[path], *(scales[d] for d in dims))
