@@ -301,9 +301,10 @@ class Contacts:
         inner = t_left + (t_right - t_left) * np.arange(1, PROBES + 1) / (PROBES + 1)
         times = np.concatenate(([t_left], inner, [t_right]))
         ys = [None, *(interp(s) for s in inner), y_right]
-        g = [self.g_left] + [rows.gap(s, state(s, yy)[0]) for s, yy in zip(times[1:], ys[1:])]
-        s_val = [self.s_left] + [self.release_values(s, *state(s, yy))
-                                 for s, yy in zip(times[1:], ys[1:])]
+        states = [state(s, yy) for s, yy in zip(times[1:], ys[1:], strict=True)]
+        g = [self.g_left] + [rows.gap(s, x[0]) for s, x in zip(times[1:], states, strict=True)]
+        s_val = [self.s_left] + [self.release_values(s, *x)
+                                 for s, x in zip(times[1:], states, strict=True)]
         best: Transition | None = None
         for i in range(self.k):
             series, kind = ([v[i] for v in s_val], RELEASE) if self.active[i] else \

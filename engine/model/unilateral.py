@@ -52,7 +52,7 @@ def unilateral_terms(spec: Spec) -> UnilateralTerms:
         sp.zeros(0, len(q))
     g_t = [sp.diff(g, t) for g in gaps]
     rest = []
-    for k, g in enumerate(gaps):
+    for k in range(len(gaps)):
         g_dot = sum((G[k, j] * q_dot[j] for j in range(len(q))), sp.Integer(0)) + g_t[k]
         rest.append(sum((sp.diff(g_dot, q[j]) * q_dot[j] for j in range(len(q))),
                         sp.Integer(0)) + sp.diff(g_dot, t))

@@ -25,7 +25,6 @@ from cdyn.engine.spec.analysis_sections import (
 )
 from cdyn.engine.spec.draw_section import DrawOptions, read_draw
 from cdyn.engine.spec.events_section import EventSpec, read_events
-from cdyn.engine.spec.unilateral_section import UnilateralSpec, read_unilateral
 from cdyn.engine.spec.families import expand_families
 from cdyn.engine.spec.lagrangian_section import (
     ENERGY,
@@ -59,6 +58,7 @@ from cdyn.engine.spec.reader import (
     unknown_key_message,
 )
 from cdyn.engine.spec.run_sections import read_output, read_simulate
+from cdyn.engine.spec.unilateral_section import UnilateralSpec, read_unilateral
 from cdyn.engine.spec.units_section import read_units
 from cdyn.engine.spec.yaml_source import Node, parse_spec_text, read_spec_file
 
