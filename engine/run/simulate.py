@@ -50,7 +50,7 @@ from cdyn.engine.run.postprocess import post_process, residual_check
 from cdyn.engine.run.request import RunRequest, RunResult, input_digest, resolve_options
 from cdyn.engine.run.result_file import write_result
 from cdyn.engine.run.warm_contract import warm_info
-from cdyn.engine.spec.event_kinds import EVENT_KINDS
+from cdyn.engine.spec.event_kinds import ACTIONS, EVENT_KINDS
 from cdyn.engine.spec.options import SimulateOptions
 
 if TYPE_CHECKING:  # sympy: imported where a model is derived (a warm run derives none)
@@ -224,20 +224,22 @@ def _summary(sim: Simulation, output: Path) -> dict:
         "mass": mass_origin(sim.spec),
         "input_sha256": sim.inputs.get("input_sha256", ""),
         "warnings": run_warnings(sim),
-        **({"events": events_summary(sim.traj.events)}
-           if sim.spec.events or getattr(sim.spec, "unilateral", ()) else {}),
+        **({"events": events_summary(sim.traj.events, bool(sim.spec.unilateral))}
+           if sim.spec.events or sim.spec.unilateral else {}),
     }
 
 
-def events_summary(events: list) -> dict:
-    """The summary's ``events`` (only for a spec with events): ``count``, ``by_kind``
-    (``record``, ``stop``: how many of each), ``first`` and ``last`` (``t``, ``name``,
+def events_summary(events: list, unilateral: bool = False) -> dict:
+    """The summary's ``events`` (only for a spec with events or unilateral rows):
+    ``count``, ``by_kind`` (``record``, ``stop``, and with unilateral rows ``impact``,
+    ``contact``, ``release``: how many of each), ``first`` and ``last`` (``t``, ``name``,
     ``kind``; None without events)."""
     def brief(e):
         return {"t": float(e.t), "name": e.name, "kind": e.kind} if e is not None else None
 
     return {"count": len(events),
-            "by_kind": {kind: sum(e.kind == kind for e in events) for kind in EVENT_KINDS},
+            "by_kind": {kind: sum(e.kind == kind for e in events) for kind in (
+                EVENT_KINDS if unilateral else ACTIONS)},
             "first": brief(events[0] if events else None),
             "last": brief(events[-1] if events else None)}
 
