@@ -431,15 +431,20 @@ class Contacts:
         return y_new, records
 
     def _accumulation(self, i: int) -> float | None:
-        """t_k + dt_k r / (1 - r) when row i's last impacts are geometric (else None)."""
+        """The accumulation time t_j + dt_j r / (1 - r) of row i's impacts (None: they
+        are not geometric). r and t_j come from the latest two successive ratios of
+        inter-impact times that agree (ZENO_RATIO_RTOL): the last impacts, at rebounds
+        near the tolerances' scale, are located less accurately than the earlier ones."""
         times = self.history[i]
         if len(times) < 4:
             return None
-        d = np.diff(times[-4:])
-        r1, r2 = d[1] / d[0], d[2] / d[1]
-        if not (0 < r2 < 1 and abs(r2 - r1) <= ZENO_RATIO_RTOL * r2):
-            return None
-        return times[-1] + d[2] * r2 / (1 - r2)
+        d = np.diff(times)
+        ratios = d[1:] / d[:-1]  # ratios[j] = d[j + 1] / d[j]
+        for j in range(len(ratios) - 1, 0, -1):
+            r1, r2 = ratios[j - 1], ratios[j]
+            if 0 < r2 < 1 and abs(r2 - r1) <= ZENO_RATIO_RTOL * r2:
+                return times[j + 2] + d[j + 1] * r2 / (1 - r2)
+        return None
 
     # --- the drift of the active rows ------------------------------------------------------
     def project(self, t: float, y: np.ndarray) -> np.ndarray:

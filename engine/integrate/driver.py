@@ -336,8 +336,12 @@ class PythonDriver(Driver):
         """Apply an impact or release at t (y: the state before it): its events are
         kept, the integrator restarts from the state after it."""
         contacts, traj = self.contacts, self.traj
+        contacts.last_impact = None
         y, found = self._timed(contacts.apply, transition, t, y)
         traj.events.extend(found)
+        if contacts.last_impact is not None:
+            traj.impacts.append((float(t), contacts.last_impact["delta_T"],
+                                 contacts.last_impact["lam"]))
         traj.contact_changes.append((float(t), tuple(bool(a) for a in contacts.active)))
         self._count(self.solver)
         step = self.solver.step_size

@@ -108,6 +108,9 @@ class Trajectory:
     #: (t, active) at the start and at each change of the unilateral rows' active set
     #: (active: tuple of bool, one per row); empty without unilateral rows.
     contact_changes: list = field(default_factory=list)
+    #: (t, delta_T, lam) of each impact: the kinetic energy's jump (<= 0 for e <= 1) and
+    #: the impulses of the rows at contact (k,), >= 0.
+    impacts: list = field(default_factory=list)
 
     def fail(self, message: str, cause: FailureCause | None = None) -> None:
         """Mark the run failed with ``message`` (and ``cause`` when known)."""
