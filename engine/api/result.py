@@ -32,7 +32,8 @@ if TYPE_CHECKING:
 RESIDUALS = ("holonomic", "holonomic_rate", "nonholonomic")
 #: Datasets a run holds only when ``output.include`` asks for them (each shape (N, n),
 #: but ``multipliers`` (N, m)).
-EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
+EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered", "unilateral_gap",
+          "unilateral_active", "unilateral_force")
 #: The energy balance of a run with a potential or a kinetic energy, each (N,).
 BALANCE = ("energy", "work", "energy_balance")
 #: The install command named when ``to_xarray`` finds no xarray.
@@ -281,7 +282,8 @@ class Result:
         for key, values in d.balance.items():
             variables[key] = (("t",), values, _described(key, d.units, names))
         for key, values in d.extras.items():
-            dim = "constraint_row" if key == "multipliers" else "coordinate"
+            dim = "constraint_row" if key == "multipliers" else "unilateral" if \
+                key.startswith("unilateral") else "coordinate"
             variables[key] = (("t", dim), values, _described(key, d.units, names))
         attrs = {"spec_name": self.spec_name, "status": self.status, "message": self.message,
                  "parameters": json.dumps(d.parameters, sort_keys=True),

@@ -12,6 +12,10 @@ formulations.
   each restart kind (cdyn_solver, StateReset, DifferencesReset, NewSolver)
 - ``driver``: Driver (the one ending of a run), PythonDriver, integrate_python
 - ``diagnosis``: state_diagnosis, near_singularity (a state singular or near it)
+- ``events``: EventFunctions, EventLocator, event_functions (the spec's `events`)
+- ``unilateral_rows``, ``contact``, ``lcp``: the unilateral rows as numbers, their
+  impacts, contact, release and Zeno sequences on the Python driver (Contacts), and
+  Gauss's principle with inequalities (gauss_with_inequalities)
 - ``audits``: diagnose_failure, audit_rank (Python replays of a compiled run),
   stiffness_check, tolerance_note
 """

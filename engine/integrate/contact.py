@@ -30,6 +30,7 @@ import numpy as np
 
 from cdyn.engine.integrate.events import EventRecord
 from cdyn.engine.integrate.lcp import gauss_with_inequalities
+from cdyn.engine.integrate.unilateral_rows import UnilateralRows
 from cdyn.engine.spec.event_kinds import CONTACT, IMPACT, RELEASE
 
 #: Interior points of each step at which gaps and release functions are probed.
@@ -42,82 +43,6 @@ ZENO_RATIO_RTOL = 1e-3
 #: The first step after an impact spans at most this fraction of the predicted flight
 #: 2 g_dot+ / |g_ddot| (so that the next step starts with g > 0 and the landing is seen).
 FLIGHT_FIRST_STEP = 0.25
-
-
-@dataclass(frozen=True)
-class UnilateralRows:
-    """The k rows as numbers.
-
-    Attributes
-    ----------
-    names, fields : tuple of str, length k
-        The rows' names and their spec fields (``constraints.unilateral[K]``).
-    lines : tuple of (int or None)
-    restitution : ndarray (k,)
-    gap : callable ``(t, q) -> (k,)``
-    jacobian : callable ``(t, q) -> (G (k, n), g_t (k,))``
-    rest : callable ``(t, q, q_dot) -> (k,)``: g_ddot - G q_ddot.
-    """
-
-    names: tuple
-    fields: tuple
-    lines: tuple
-    restitution: np.ndarray
-    gap: object
-    jacobian: object
-    rest: object
-
-
-def unilateral_rows(spec, parameter_names: tuple[str, ...], p: np.ndarray
-                    ) -> UnilateralRows | None:
-    """The :class:`UnilateralRows` of ``spec.unilateral`` (None without), lambdified with
-    the parameters bound to ``p``."""
-    rows = getattr(spec, "unilateral", ())
-    if not rows:
-        return None
-    from cdyn.engine.model.unilateral import unilateral_terms
-    from cdyn.engine.numeric.lambdified import compile_numpy
-
-    terms = unilateral_terms(spec)
-    params = [spec.parameters[k] for k in parameter_names]
-    q, q_dot, t = list(spec.q), list(spec.q_dot), spec.t
-    k, n = len(rows), len(q)
-    p = np.array(p, dtype=float)
-    gap_fn = compile_numpy((t, q, params), terms.gap)
-    jac_fn = compile_numpy((t, q, params), list(terms.G) + terms.g_t)
-    rest_fn = compile_numpy((t, q, q_dot, params), terms.rest)
-    e_fn = compile_numpy((params,), terms.restitution)
-
-    def vector(values, size):
-        return np.array([float(v) for v in np.broadcast_to(
-            np.asarray(values, dtype=object).ravel(), (size,))], dtype=float) \
-            if size else np.zeros(0)
-
-    def jacobian(tt, qq):
-        values = vector(jac_fn(tt, qq, p), k * n + k)
-        return values[:k * n].reshape(k, n), values[k * n:]
-
-    fields = tuple(r.field or f"constraints.unilateral[{i}]" for i, r in enumerate(rows))
-    return UnilateralRows(
-        tuple(r.name for r in rows), fields, tuple(r.line for r in rows),
-        vector(e_fn(p), k), lambda tt, qq: vector(gap_fn(tt, qq, p), k), jacobian,
-        lambda tt, qq, vv: vector(rest_fn(tt, qq, vv, p), k))
-
-
-def refuse_penetrating_start(spec, rows: UnilateralRows, t0: float, q0: np.ndarray) -> None:
-    """Refuse (SpecError, exit 2) an initial state with a gap below zero: a row that
-    starts penetrated has no impact law (its field, line and value are named)."""
-    from cdyn.engine.errors import Problem, SpecError
-
-    g = rows.gap(t0, np.asarray(q0, dtype=float))
-    # rounding of the consistent initial state: a gap of a few ulps of its scale is 0
-    tol = 64 * np.finfo(float).eps * np.maximum(1.0, np.abs(np.asarray(q0)).max(initial=1.0))
-    bad = [i for i in range(len(g)) if not g[i] >= -tol]
-    if bad:
-        raise SpecError(spec.source, [Problem(
-            rows.fields[i], f"the unilateral row '{rows.names[i]}' starts penetrated: "
-            f"g = {g[i]:.10g} < 0 at t = {t0:g} (a gap must be >= 0 at the start)",
-            rows.lines[i]) for i in bad])
 
 
 @dataclass
@@ -161,7 +86,9 @@ class Contacts:
     def install(self) -> None:
         """Make the dynamics' A and b gain the active rows (G, -rest)."""
         dyn = self.dynamics
-        base = dyn._evaluate_terms or dyn.model.dynamics
+        previous = getattr(dyn, "contacts", None)  # an earlier segment's (checkpoints)
+        base = previous._base_terms if previous is not None else \
+            (dyn._evaluate_terms or dyn.model.dynamics)
         self._base_terms = base
         n, m0 = dyn.n, self.m0
 

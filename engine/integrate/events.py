@@ -174,13 +174,16 @@ def event_functions(spec, parameter_names: tuple[str, ...], p: np.ndarray,
     (the run's vector, in ``parameter_names`` order).
 
     ``start``: (t0, q0), the consistent initial state, where every unilateral gap must
-    be >= 0 (:func:`cdyn.engine.integrate.contact.refuse_penetrating_start`)."""
+    be >= 0 (:func:`cdyn.engine.integrate.unilateral_rows.refuse_penetrating_start`)."""
     unilateral = getattr(spec, "unilateral", ())
     if not spec.events and not unilateral:
         return None
     import scipy.optimize  # noqa: F401  (brentq's import now: setup time, not stepping)
 
-    from cdyn.engine.integrate.contact import refuse_penetrating_start, unilateral_rows
+    from cdyn.engine.integrate.unilateral_rows import (
+        refuse_penetrating_start,
+        unilateral_rows,
+    )
     from cdyn.engine.numeric.lambdified import compile_numpy
 
     rows = unilateral_rows(spec, parameter_names, p)

@@ -12,4 +12,7 @@ Modules
 -------
 system
     ``ConstrainedSystem``: the symbolic M, Q, phi, psi, A, b of one spec.
+unilateral
+    ``unilateral_terms``: the gaps of `constraints.unilateral`, G = dg/dq, g_t and the
+    rest of the gap acceleration.
 """

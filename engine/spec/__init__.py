@@ -15,6 +15,8 @@ reader
 model_sections
     coordinates, parameters, definitions, forces, potential, constraints, invariants
     and ``initial`` (``InitialData``).
+unilateral_section
+    ``constraints.unilateral``: gaps g(q, t) >= 0 with restitution and name.
 mass_section
     ``mass``: identity, diagonal or full; symmetric and positive definite when constant.
 run_sections

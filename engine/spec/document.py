@@ -341,6 +341,12 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     unilateral = read_unilateral(
         reader, constraints.items.get("unilateral") if constraints is not None and
         constraints.kind == "map" else None, names, q, q_dot, substitution)
+    if any(float(row.restitution.subs(substitution)) < 1 for row in unilateral):
+        # impacts with e < 1 dissipate: the energy is no invariant (the balance B keeps
+        # its honest measure, with the losses as jumps of W); a declared one stays
+        for key in (ENERGY, JACOBI_INTEGRAL):
+            if key in invariants and key not in reader.declared:
+                del invariants[key]
     refuse_unused_overrides(reader, overrides)
     reader.warn_unused()
 
