@@ -49,7 +49,8 @@ class Events:
     t : ndarray (n_events,)
     name : tuple of str, length n_events
     kind : tuple of str, length n_events
-        ``record`` or ``stop`` (the event's action).
+        ``record`` or ``stop`` (the event's action); ``impact``, ``contact`` or
+        ``release`` (a unilateral row's transition).
     q, q_dot : ndarray (n_events, n)
         The state at each event.
     """
@@ -93,7 +94,8 @@ class RunData:
     #: The spec's `units` (``t``, coordinate and parameter names to unit texts); empty
     #: without a `units` section.
     units: dict[str, str] = field(default_factory=dict)
-    #: The run's events; None for a spec without `events` (its file has no group).
+    #: The run's events (with the unilateral rows' impacts, contacts and releases);
+    #: None for a spec without `events` or unilateral rows (its file has no group).
     events: Events | None = None
 
 
@@ -411,7 +413,8 @@ def from_simulation(sim, output: Path | None = None, summary: dict | None = None
         notes=list(sim.notes), parameters=dict(sim.spec.parameter_floats),
         balance={k: np.asarray(data[k]) for k in BALANCE if k in data},
         units=dict(sim.spec.units),
-        events=Events.from_records(traj.events, model.n) if sim.spec.events else None)
+        events=Events.from_records(traj.events, model.n)
+        if sim.spec.events or sim.spec.unilateral else None)
     return Result(sim.spec.name, traj.status, traj.message, sim.exit_code, output=output,
                   summary=summary or {}, limit=traj.limit, cause=traj.cause, _data=run_data)
 

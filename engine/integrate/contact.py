@@ -186,7 +186,7 @@ class Contacts:
         touching = g <= self.tolerance()
         records: list[EventRecord] = []
         y = y0
-        approaching = touching & (G @ q_dot + g_t < 0)
+        approaching = touching & ~self.active & (G @ q_dot + g_t < 0)
         if approaching.any():
             y, records = self.apply(Transition(t0, IMPACT, int(np.flatnonzero(
                 approaching)[0])), t0, y0)

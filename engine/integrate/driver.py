@@ -174,7 +174,12 @@ class PythonDriver(Driver):
         if events is not None and events.unilateral is not None:
             from cdyn.engine.integrate.contact import Contacts
 
-            self.contacts = Contacts(events.unilateral, formulation, rtol, atol)
+            # a checkpointed run's next segment goes on with the rows' state (active set,
+            # pending Zeno contacts) of the one before
+            earlier = getattr(formulation.dynamics, "contacts", None)
+            self.contacts = earlier if earlier is not None and \
+                earlier.rows is events.unilateral else \
+                Contacts(events.unilateral, formulation, rtol, atol)
         self.y = np.array(y0, dtype=float)
         self.next_sample = 0
         self.solver = None

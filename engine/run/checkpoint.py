@@ -139,6 +139,8 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
         traj.steps = list(traj.steps) + list(seg.steps)
         traj.jacobian, traj.t_last = seg.jacobian, seg.t_last
         traj.events.extend(seg.events)  # each segment's, kept across the segments
+        traj.contact_changes.extend(seg.contact_changes)  # (unilateral rows' active sets)
+        traj.impacts.extend(seg.impacts)
         if seg.stopped_by is not None:  # a stop event ends the whole run
             traj.stop(seg.stopped_by)
             break

@@ -256,3 +256,15 @@ def test_family_rows_are_named_by_their_index(tmp_path):
                                                  for i in (1, 2, 3)]
     assert [str(r.gap) for r in spec.unilateral] == ["y1", "y2", "y3"]
     assert all(r.restitution == 0 for r in spec.unilateral)
+
+
+def test_a_checkpointed_run_keeps_the_rows_state_across_its_segments(tmp_path):
+    plain = cdyn.run(CONTACT / "string_pendulum.yaml", output=False)
+    code, text = cli_code_out("run", CONTACT / "string_pendulum.yaml", "-o",
+                              tmp_path / "s.h5", "--checkpoint-every", "0.3")
+    assert code == 0
+    split = cdyn.open_result(tmp_path / "s.h5")
+    assert list(split.events.kind) == list(plain.events.kind) == [
+        "contact", "release", "impact", "contact"]
+    assert np.max(np.abs(split.events.t - plain.events.t)) < 1e-8
+    assert np.all(split.extras["unilateral_active"][split.t > 1.2] == 1)
