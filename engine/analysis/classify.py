@@ -173,6 +173,10 @@ def analyze(spec: Spec, verify: VerifyOptions | None = None) -> tuple[dict, list
     SpecError
         For time-dependent systems.
     """
+    if getattr(spec, "unilateral", ()):  # one search per active set of the rows
+        from cdyn.engine.analysis.unilateral_equilibria import contact_equilibria
+
+        return contact_equilibria(spec, verify, analyze)
     system = ConstrainedSystem(spec)
     if not system.is_autonomous:
         raise SpecError(spec.source, [Problem(
@@ -230,6 +234,10 @@ def format_table(doc: dict, notes: list[str]) -> str:
             lines.append(f"      {r['parameter']} in ({lo}, {hi}): {r['verdict']}"
                          + (f" ({r['proof']})" if r.get("proof") else ""))
         lines.append(f"      reason: {s['reason']}")
+        if "active" in s:  # a spec with unilateral rows: the rows held at g = 0
+            lines.append("      active: " + (", ".join(
+                f"{name} (force {s['contact_force'][name]:.6g})" for name in s["active"])
+                or "none (every gap > 0)"))
         if "evidence" in s:
             lines.extend(evidence_lines(s["evidence"]))
     for note in notes:
