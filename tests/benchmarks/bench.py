@@ -67,8 +67,9 @@ BASELINE = HERE / "naive_baseline.py"
 #: ``rows(bench)``: work-precision timing, dependent constraint sets and RK45 in C, sweep
 #: throughput, equilibria --verify, the energy balance's work state, stiff specs against
 #: CVODES with the start-up ratios (needs casadi; skipped with a note without it), the
-#: compiled drivers built once (gcc of a model against the drivers', cold start).
-SECTIONS = ("wp", "rank", "sweep", "verify", "balance", "stiffcv", "drivers")
+#: compiled drivers built once (gcc of a model against the drivers', cold start), the
+#: unilateral rows (the Zeno ball and the chain drop).
+SECTIONS = ("wp", "rank", "sweep", "verify", "balance", "stiffcv", "drivers", "contact")
 
 
 def timed(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
