@@ -26,7 +26,7 @@ UNILATERAL_FORMULATIONS = ("standard", "projection")
 
 
 def choose_formulation(requested: str, method: str, h: int, m: int, unilateral: int = 0,
-                       line: int | None = None) -> tuple[str, str]:
+                       line: int | None = None, source: str = "") -> tuple[str, str]:
     """The formulation a run uses and the reason recorded with it.
 
     Parameters
@@ -41,8 +41,9 @@ def choose_formulation(requested: str, method: str, h: int, m: int, unilateral: 
     unilateral : int
         Rows of `constraints.unilateral` (they count as constraints).
     line : int, optional
-        `simulate.formulation`'s YAML line (for the refusal of a formulation that does not
-        take unilateral rows).
+    source : str
+        `simulate.formulation`'s YAML line and the spec's file (for the refusal of a
+        formulation that does not take unilateral rows).
 
     Returns
     -------
@@ -52,7 +53,7 @@ def choose_formulation(requested: str, method: str, h: int, m: int, unilateral: 
     if unilateral and requested not in (AUTO, *UNILATERAL_FORMULATIONS):
         from cdyn.engine.errors import Problem, SpecError
 
-        raise SpecError("", [Problem("simulate.formulation", f"'{requested}' does not take "
+        raise SpecError(source, [Problem("simulate.formulation", f"'{requested}' does not take "
                                      "unilateral rows (constraints.unilateral); use "
                                      f"{spoken_list(UNILATERAL_FORMULATIONS)} or auto", line)])
     if requested != AUTO:

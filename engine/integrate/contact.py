@@ -186,7 +186,9 @@ class Contacts:
         touching = g <= self.tolerance()
         records: list[EventRecord] = []
         y = y0
-        approaching = touching & ~self.active & (G @ q_dot + g_t < 0)
+        g_dot = G @ q_dot + g_t
+        approaching = touching & ~self.active & (g_dot < 0)
+        touching &= g_dot <= self.tolerance()  # a row leaving at the start stays free
         if approaching.any():
             y, records = self.apply(Transition(t0, IMPACT, int(np.flatnonzero(
                 approaching)[0])), t0, y0)

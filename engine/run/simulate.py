@@ -394,7 +394,7 @@ def _choose_formulation(options: SimulateOptions, model: NumericModel, spec=None
     (options, the reason, "" when explicit)."""
     k = len(getattr(spec, "unilateral", ()))
     name, reason = choose_formulation(options.formulation, options.method, model.h, model.m,
-                                      k, spec.lines.get("simulate.formulation") if k else None)
+                                      k, spec.lines.get("simulate.formulation"), spec.source)
     if name != options.formulation:
         options = dataclasses.replace(options, formulation=name)
     return options, reason
