@@ -252,7 +252,8 @@ def netcdf_layout(f, names: list[str], h_labels: list[str], u_labels: list[str],
         axes.update({key: ("t", "unilateral") for key in (
             "unilateral_gap", "unilateral_active", "unilateral_force") if key in f})
     for path, dims in axes.items():
-        if path in f:
+        # (multipliers of a system without constraint rows: no `constraint` scale)
+        if path in f and all(d in scales for d in dims):
             attach(f[path], *(scales[d] for d in dims))
             describe(f[path], _attrs(path, units, names))
     if "events" in f:
