@@ -268,3 +268,16 @@ def test_a_checkpointed_run_keeps_the_rows_state_across_its_segments(tmp_path):
         "contact", "release", "impact", "contact"]
     assert np.max(np.abs(split.events.t - plain.events.t)) < 1e-8
     assert np.all(split.extras["unilateral_active"][split.t > 1.2] == 1)
+
+
+def test_the_string_tension_is_written_with_the_constraint_forces(tmp_path):
+    # at the bottom, launched with v0^2 = 3 g L: tension m (g + v0^2 / L) = 4 g upwards,
+    # i.e. G^T f with G = (-2x, -2y) = (0, 2L): the row's force f = 2 g
+    text = (CONTACT / "string_pendulum.yaml").read_text().replace(
+        "output: {samples: 301}", "output: {samples: 301, include: [constraint_force]}")
+    result = cdyn.run(write_spec(tmp_path, text), output=tmp_path / "s.h5")
+    force, row = result.extras["constraint_force"], result.extras["unilateral_force"]
+    assert np.allclose(force[0], [0.0, 4 * G], atol=1e-9)
+    assert abs(row[0, 0] - 2 * G) < 1e-9
+    flight = result.extras["unilateral_active"][:, 0] == 0
+    assert flight.any() and np.all(force[flight] == 0) and np.all(row[flight] == 0)
