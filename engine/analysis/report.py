@@ -32,6 +32,11 @@ def check_report(spec: Spec) -> str:
     lines.append(f"  coordinates   n = {system.n}: {', '.join(spec.coordinates)}")
     lines.append(f"  constraints   h = {system.h} holonomic, u = {system.u} nonholonomic, "
                  f"m = {system.m}")
+    if spec.unilateral:  # the gaps g >= 0 (not in m: rows of A only while active)
+        lines.append(f"  unilateral    {len(spec.unilateral)} row(s): " + ", ".join(
+            f"{r.name} ({r.text} >= 0, restitution "
+            f"{float(r.restitution.subs(spec.parameter_substitution())):g})"
+            for r in spec.unilateral))
     if system.is_autonomous:
         lines.append("  autonomous    yes")
     else:
@@ -95,6 +100,10 @@ def _mass_form(system: ConstrainedSystem) -> str:
 def _energy_line(spec: Spec) -> str:
     """Whether the spec's energy is conserved, and which invariant records it."""
     verdict = spec.energy_verdict
+    if verdict.conserved and spec.unilateral and verdict.name not in spec.invariants:
+        return (f"conserved between impacts: {verdict.name} = {verdict.reason}; impacts with "
+                "restitution < 1 dissipate, so it is no invariant (a run records E and its "
+                "balance E - E(0) - W, the losses as jumps of W)")
     if verdict.conserved:
         recorded = "" if verdict.name in spec.invariants else " (name taken; not recorded)"
         return f"conserved: {verdict.name} = {verdict.reason}{recorded}"
