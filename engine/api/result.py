@@ -33,7 +33,8 @@ if TYPE_CHECKING:
 RESIDUALS = ("holonomic", "holonomic_rate", "nonholonomic")
 #: Datasets a run holds only when ``output.include`` asks for them (each shape (N, n),
 #: but ``multipliers`` (N, m)).
-EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered")
+EXTRAS = ("q_ddot", "constraint_force", "multipliers", "q_recovered", "unilateral_gap",
+          "unilateral_active", "unilateral_force")
 #: The energy balance of a run with a potential or a kinetic energy, each (N,).
 BALANCE = ("energy", "work", "energy_balance")
 #: The install command named when ``to_xarray`` finds no xarray.
@@ -49,7 +50,8 @@ class Events:
     t : ndarray (n_events,)
     name : tuple of str, length n_events
     kind : tuple of str, length n_events
-        ``record`` or ``stop`` (the event's action).
+        ``record`` or ``stop`` (the event's action); ``impact``, ``contact`` or
+        ``release`` (a unilateral row's transition).
     q, q_dot : ndarray (n_events, n)
         The state at each event.
     """
@@ -93,7 +95,8 @@ class RunData:
     #: The spec's `units` (``t``, coordinate and parameter names to unit texts); empty
     #: without a `units` section.
     units: dict[str, str] = field(default_factory=dict)
-    #: The run's events; None for a spec without `events` (its file has no group).
+    #: The run's events (with the unilateral rows' impacts, contacts and releases);
+    #: None for a spec without `events` or unilateral rows (its file has no group).
     events: Events | None = None
     #: Forward sensitivities (N, k, 2n) and their targets' names; None without.
     sensitivities: np.ndarray | None = None
@@ -309,7 +312,8 @@ class Result:
         for key, values in d.balance.items():
             variables[key] = (("t",), values, _described(key, d.units, names))
         for key, values in d.extras.items():
-            dim = "constraint_row" if key == "multipliers" else "coordinate"
+            dim = "constraint_row" if key == "multipliers" else "unilateral" if \
+                key.startswith("unilateral") else "coordinate"
             variables[key] = (("t", dim), values, _described(key, d.units, names))
         attrs = {"spec_name": self.spec_name, "status": self.status, "message": self.message,
                  "parameters": json.dumps(d.parameters, sort_keys=True),
@@ -442,7 +446,8 @@ def from_simulation(sim, output: Path | None = None, summary: dict | None = None
         notes=list(sim.notes), parameters=dict(sim.spec.parameter_floats),
         balance={k: np.asarray(data[k]) for k in BALANCE if k in data},
         units=dict(sim.spec.units),
-        events=Events.from_records(traj.events, model.n) if sim.spec.events else None,
+        events=Events.from_records(traj.events, model.n)
+        if sim.spec.events or sim.spec.unilateral else None,
         sensitivities=np.asarray(data["sensitivities"]) if "sensitivities" in data else None,
         sensitivity_names=tuple(traj.sensitivity_names),
         bodies=_bodies(sim.spec, np.asarray(data["q"]), np.asarray(data["q_dot"])))

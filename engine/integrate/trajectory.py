@@ -113,6 +113,12 @@ class Trajectory:
     sensitivities: list = field(default_factory=list)
     #: The names of the sensitivities' targets (parameters, q0.X, q_dot0.X).
     sensitivity_names: tuple = ()
+    #: (t, active) at the start and at each change of the unilateral rows' active set
+    #: (active: tuple of bool, one per row); empty without unilateral rows.
+    contact_changes: list = field(default_factory=list)
+    #: (t, delta_T, lam) of each impact: the kinetic energy's jump (<= 0 for e <= 1) and
+    #: the impulses of the rows at contact (k,), >= 0.
+    impacts: list = field(default_factory=list)
 
     def fail(self, message: str, cause: FailureCause | None = None) -> None:
         """Mark the run failed with ``message`` (and ``cause`` when known)."""

@@ -215,6 +215,8 @@ class _Reader:
         if extra:
             raise NotTemplated(f"section {sorted(extra)[0]!r} is not read on the template "
                                "path")
+        if spec.unilateral:  # their gaps are read by the expanded path's model only
+            raise NotTemplated("unilateral constraints are not templated")
         if spec.nonholonomic or spec.events or spec.mass_kind != "identity" \
                 or spec.potential is not None:
             raise NotTemplated("only the default identity mass and holonomic constraints "

@@ -51,6 +51,10 @@ COMPILED_RADAU_CALLBACK_JACOBIAN = False
 #: them (cdyn.engine.run.sensitivity).
 SENSITIVITIES_REASON = ("forward sensitivities are integrated on the Python backend only "
                         "(the C drivers do not integrate them yet)")
+#: Why a spec with `constraints.unilateral` runs on the Python backend: impacts, contact
+#: and release are located and applied by the Python driver only.
+UNILATERAL_REASON = ("the spec has unilateral constraints (impacts, contact, release), "
+                     "which only the Python backend runs")
 
 
 @dataclass(frozen=True)
@@ -95,7 +99,8 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
     if options.backend == PYTHON:
         return BackendDecision(PYTHON, options.backend, "requested")
     method = options.method
-    reason = SENSITIVITIES_REASON if options.sensitivities else \
+    reason = UNILATERAL_REASON if spec.unilateral else SENSITIVITIES_REASON \
+        if options.sensitivities else \
         applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
     if reason is None:
         try:

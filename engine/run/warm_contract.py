@@ -50,7 +50,8 @@ class InitialOptions:
 SPEC_CONTRACT = frozenset({
     "source", "text", "name", "description", "coordinates", "parameter_values",
     "simulate", "output", "lines", "warnings", "mass_kind", "mass_defaulted", "initial",
-    "units", "constraint_names", "events", "bodies"})
+    "units", "constraint_names", "events", "bodies",
+    "unilateral"})
 #: Every attribute a warm run may read of its model (a :class:`WarmModel` holds exactly
 #: these). Anything else is a miss, also what the NumericModel methods it inherits read
 #: (``phi`` reads ``position_constraints``, ...): a compiled run calls those on the
@@ -142,6 +143,7 @@ class WarmSpec(_Derives):
         #: None: a manifest is never written for a spec with events (run.warm.save).
         self.events = ()
         self.bodies = tuple(BodyLayout.from_doc(b) for b in doc.get("bodies", ()))
+        self.unilateral = ()  # nor with unilateral rows (run.backends.UNILATERAL_REASON)
 
     def constraint_names(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """The spec's names of its holonomic and nonholonomic rows (as

@@ -61,6 +61,7 @@ from cdyn.engine.spec.reader import (
     unknown_key_message,
 )
 from cdyn.engine.spec.run_sections import read_output, read_simulate
+from cdyn.engine.spec.unilateral_section import UnilateralSpec, read_unilateral
 from cdyn.engine.spec.units_section import read_units
 from cdyn.engine.spec.yaml_source import Node, parse_spec_text, read_spec_file
 
@@ -173,6 +174,8 @@ class Spec:
     #: The rigid bodies of the `bodies` section (:mod:`.bodies_section`): where each
     #: body's coordinates are; empty without one.
     bodies: tuple[BodyLayout, ...] = ()
+    #: The rows of `constraints.unilateral` (:mod:`.unilateral_section`); empty without.
+    unilateral: tuple[UnilateralSpec, ...] = ()
 
     @property
     def n(self) -> int:
@@ -358,6 +361,16 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
     draw = read_draw(reader, coordinates, parameters)
     units = read_units(reader, coordinates, parameters, VELOCITY_SUFFIX)
     events = read_events(reader, names, q, q_dot, t)
+    constraints = reader.section("constraints")
+    unilateral = read_unilateral(
+        reader, constraints.items.get("unilateral") if constraints is not None and
+        constraints.kind == "map" else None, names, q, q_dot, substitution)
+    if any(float(row.restitution.subs(substitution)) < 1 for row in unilateral):
+        # impacts with e < 1 dissipate: the energy is no invariant (the balance B keeps
+        # its honest measure, with the losses as jumps of W); a declared one stays
+        for key in (ENERGY, JACOBI_INTEGRAL):
+            if key in invariants and key not in reader.declared:
+                del invariants[key]
     refuse_unused_overrides(reader, overrides)
     reader.warn_unused()
 
@@ -376,7 +389,7 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         draw=draw, units=units,
         index_parameters=tuple(k for k in parameters if k in reader.index_parameters),
         holonomic_names=tuple(holonomic_names), nonholonomic_names=tuple(nonholonomic_names),
-        events=events, bodies=bodies.layouts,
+        events=events, bodies=bodies.layouts, unilateral=unilateral,
     )
 
 

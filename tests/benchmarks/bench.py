@@ -82,6 +82,7 @@ SECTIONS = (
     "family_setup",
     "fit",
     "chain_scale",
+    "contact",
 )
 
 
