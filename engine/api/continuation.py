@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from cdyn.engine.api.loading import OverrideValue, SpecLike, WarnFn, as_spec
+from cdyn.engine.errors import UsageError
 from cdyn.engine.io.output_guard import refuse_input_as_output
 
 if TYPE_CHECKING:
@@ -99,6 +100,12 @@ def continuation(spec: SpecLike, param: str | tuple[str, float, float],
     from cdyn.engine.analysis.continuation import parse_range
 
     loaded = as_spec(spec, overrides, warn)
+    if loaded.unilateral:
+        # the branches would be those of the bilateral rows alone: a resting contact is an
+        # equilibrium of an active set, which `cdyn equilibria` searches and this does not
+        raise UsageError("cdyn continue: the spec has constraints.unilateral rows, which "
+                         "continuation does not follow (cdyn equilibria handles them at "
+                         "one parameter value)")
     name, start, stop = _range(param, "param", parse_range)
     refuse_input_as_output(output, [loaded.source], "-o")
     if param2 is not None:

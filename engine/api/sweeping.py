@@ -174,6 +174,13 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
     overlap = set(sets) & set(plan.names)
     if overlap:
         raise UsageError(f"--set {sorted(overlap)[0]}: the parameter is also swept")
+    sized = sorted(set(plan.names) & set(getattr(loaded, "index_parameters", ())))
+    if store and sized:
+        # the store's variables have one width for every task (task, t, coordinate):
+        # tasks of different sizes cannot share them
+        raise UsageError(f"--store: {sized[0]} sets the number of coordinates, so the "
+                         "tasks' trajectories have different widths; sweep it without "
+                         "--store (one result file per task)")
     if plan.task == "run":
         # e.g. t_end <= t_start: refused before any task runs
         resolve_options(loaded, RunRequest(t_end=t_end, overrides=sets))

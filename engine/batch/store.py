@@ -51,6 +51,11 @@ _SERIES = (("q", "q", "q", "coordinate"), ("q_dot", "q_dot", "q_dot", "coordinat
            ("q_recovered", "q_recovered", "q_recovered", "coordinate"),
            ("multipliers", "multipliers", "multipliers", "constraint"))
 
+#: The unilateral rows' per-sample datasets (samples x rows) kept as well: (name, what).
+_UNILATERAL = (("unilateral_gap", "gap g of each unilateral row"),
+               ("unilateral_active", "1 where the unilateral row is active (in contact)"),
+               ("unilateral_force", "contact force of each unilateral row"))
+
 #: The trajectories of the chunk this thread runs, by input hash, and their layout (a
 #: Dask worker may run chunks in several threads).
 _CHUNK = threading.local()
@@ -90,6 +95,12 @@ def collect(task: Task, sim) -> None:
                                      "long_name": long_name, "units": units}
         if axis:
             layout["labels"][axis] = labels[axis]
+    for key, what in _UNILATERAL:
+        if key in data:  # rows of constraints.unilateral, by their names
+            out[key] = _values(data[key])
+            layout["variables"][key] = {"dims": ["t", "unilateral"], "long_name": what,
+                                        "units": None}
+            layout["labels"]["unilateral"] = [r.name for r in sim.spec.unilateral]
     if "invariants" in data:
         values = _values(data["invariants"])
         for j, name in enumerate(sim.model.invariant_names):

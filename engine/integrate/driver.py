@@ -179,7 +179,7 @@ class PythonDriver(Driver):
             earlier = getattr(formulation.dynamics, "contacts", None)
             self.contacts = earlier if earlier is not None and \
                 earlier.rows is events.unilateral else \
-                Contacts(events.unilateral, formulation, rtol, atol)
+                Contacts(events.unilateral, formulation, rtol, float(np.min(atol)))
         self.y = np.array(y0, dtype=float)
         self.next_sample = 0
         self.solver = None

@@ -59,6 +59,18 @@ class ParameterChain:
             known[name] = symbols[name]
         self._symbols = symbols
         self.initial_exprs = _initial_expressions(root if items else None, spec, known)
+        #: Initial entries that use parameters but are not followed by initial_matrix
+        #: (an indexed family's ``"x[i]"``, a body's orientation or rates): (field, line,
+        #: names of the parameters used); a derivative by one of them must be refused.
+        self.unread_initial = _unread_initial_uses(root if items else None, known,
+                                                   set(self.initial_exprs))
+
+    def unread_uses(self, target: str) -> list[tuple[str, int]]:
+        """(field, line) of every initial entry that depends on ``target`` (directly or
+        through a parameter written as an expression of it) and that the derivative of the
+        initial state does not follow."""
+        moved = set(self.dependents(target))
+        return [(field, line) for field, line, used in self.unread_initial if used & moved]
 
     def dependents(self, target: str) -> dict[str, sp.Expr]:
         """dp_j/d target (symbolic) of every parameter j that depends on ``target``,
@@ -145,4 +157,46 @@ def _initial_expressions(root, spec, symbols: dict) -> dict[tuple[str, str], sp.
                 continue
             if e.free_symbols and sp.simplify(e.xreplace(values) - given[name]) == 0:
                 out[(group, coord)] = e
+    return out
+
+
+def _unread_initial_uses(root, symbols: dict, read: set) -> list[tuple[str, int, set]]:
+    """Scalar entries under ``initial`` and ``bodies.<b>.initial`` that are expressions
+    of parameters, except the ``initial.q`` / ``initial.q_dot`` entries of ``read``
+    ((group, coordinate) pairs followed by :func:`_initial_expressions`)."""
+    out: list[tuple[str, int, set]] = []
+    if root is None or root.kind != "map":
+        return out
+    by_symbol = {s: k for k, s in symbols.items()}
+
+    def walk(node, field: str, followed: bool) -> None:
+        if node.kind == "map":
+            for key, child in node.items.items():
+                walk(child, f"{field}.{key}", followed)
+        elif node.kind == "seq":
+            for i, child in enumerate(node.items):
+                walk(child, f"{field}[{i}]", followed)
+        elif node.kind == "scalar" and not followed:
+            try:
+                e = parse_expression(node.text, symbols)
+            except (ExpressionError, ValueError, TypeError):
+                return
+            used = {by_symbol[s] for s in getattr(e, "free_symbols", ()) if s in by_symbol}
+            if used:
+                out.append((field, node.line, used))
+
+    initial = root.items.get("initial")
+    if initial is not None and initial.kind == "map":
+        for group, node in initial.items.items():
+            if node.kind != "map":
+                walk(node, f"initial.{group}", False)
+                continue
+            for key, leaf in node.items.items():
+                coord = key[:-4] if group == "q_dot" and key.endswith("_dot") else key
+                walk(leaf, f"initial.{group}.{key}", (group, coord) in read)
+    bodies = root.items.get("bodies")
+    if bodies is not None and bodies.kind == "map":
+        for name, body in bodies.items.items():
+            if body.kind == "map" and "initial" in body.items:
+                walk(body.items["initial"], f"bodies.{name}.initial", False)
     return out

@@ -109,6 +109,24 @@ def resolve_targets(names: tuple[str, ...], spec, model, field: str) -> list[Tar
     return out
 
 
+def _refuse_unread_initial(spec, chain, targets) -> None:
+    """A parameter target used by an initial entry whose derivative is not followed (an
+    indexed ``"x[i]"`` entry, a body's initial orientation or rates): refused, since its
+    S(0) would silently miss that entry's dependence."""
+    problems = []
+    for target in targets:
+        if target.kind != "parameter":
+            continue
+        for field, line in chain.unread_uses(target.name):
+            problems.append(Problem(
+                "simulate.sensitivities", f"'{target.name}' enters the initial entry "
+                f"{field} (line {line}), whose derivative the sensitivities do not follow "
+                "(written per index or in a body's initial state); give that initial value "
+                "as a number or per coordinate", line))
+    if problems:
+        raise SpecError(spec.source, problems)
+
+
 class SensitivityTerms:
     """The symbolic derivatives of Eq. (5)'s terms, lambdified, for a set of targets.
 
@@ -130,6 +148,7 @@ class SensitivityTerms:
         # derivatives by every parameter, combined by P = dp/d(targets) at each run's p
         # (a parameter written as an expression of a target follows it)
         self.chain = ParameterChain(s.spec, model.parameter_names)
+        _refuse_unread_initial(s.spec, self.chain, targets)
         self.P = np.zeros((len(model.parameter_names), self.k))
         p_s = tuple(model._p_symbols)
         q, v = tuple(s.q), tuple(s.q_dot)

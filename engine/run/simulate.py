@@ -48,6 +48,7 @@ from cdyn.engine.run.checkpoint import (
     refuse_foreign_checkpoint_file,
 )
 from cdyn.engine.run.postprocess import post_process, residual_check
+from cdyn.engine.run.progress_line import ProgressLine
 from cdyn.engine.run.request import RunRequest, RunResult, input_digest, resolve_options
 from cdyn.engine.run.result_file import write_result
 from cdyn.engine.run.warm_contract import warm_info
@@ -58,40 +59,6 @@ if TYPE_CHECKING:  # sympy: imported where a model is derived (a warm run derive
     from cdyn.engine.numeric.initial import InitialState
     from cdyn.engine.numeric.interface import NumericModel
     from cdyn.engine.spec.document import Spec
-
-#: The progress line is redrawn at most this often (s).
-PROGRESS_INTERVAL_S = 0.25
-
-
-class _Progress:
-    """A one-line progress display on a terminal (simulated time, rate, ETA)."""
-
-    def __init__(self, t0: float, t1: float, enabled: bool):
-        self.t0, self.t1 = t0, t1
-        self.enabled = enabled and sys.stderr.isatty()
-        self.start = time.perf_counter()
-        self.last = 0.0
-
-    def __call__(self, t: float) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if now - self.last < PROGRESS_INTERVAL_S:
-            return
-        self.last = now
-        done = (t - self.t0) / (self.t1 - self.t0)
-        elapsed = now - self.start
-        eta = elapsed * (1 - done) / done if done > 0 else float("nan")
-        rate = (t - self.t0) / elapsed if elapsed > 0 else 0.0
-        sys.stderr.write(f"\r  t = {t:.6g} / {self.t1:.6g}  {100 * done:5.1f}%  "
-                         f"{rate:.3g} s/s  ETA {eta:.1f} s ")
-        sys.stderr.flush()
-
-    def close(self):
-        if self.enabled and self.last:
-            sys.stderr.write("\r" + " " * 70 + "\r")
-            sys.stderr.flush()
-
 
 @dataclass
 class Simulation:
@@ -466,7 +433,7 @@ def _integrate(spec: Spec, options: SimulateOptions, setup: _Setup, progress: bo
     backend, formulation, method = setup.backend, setup.formulation, setup.method
     t0, t1 = options.t_start, options.t_end
     times = output_times(t0, t1, spec.output.samples, spec.output.every, spec.output.times)
-    display = _Progress(t0, t1, progress)
+    display = ProgressLine(t0, t1, progress)
     samples = streaming.SampleStream(backend.model.n, formulation.nw) if stream and \
         not options.sensitivities and streaming.should_stream(
             len(times), checkpoint is not None, spec.output.include) else None

@@ -264,6 +264,9 @@ def run_file(path: Path, overrides: dict[str, str], output: Path | None = None,
     warn = warn or (lambda _: None)
     path = Path(path)
     key, warm = lookup(path, overrides)
+    if warm is not None and request is not None and request.sensitivities:
+        # the derivatives are derived from the symbolic model, which a warm run has not
+        warm = None
     if warm is not None:
         for warning in warm.spec.warnings:
             warn(warning)

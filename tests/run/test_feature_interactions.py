@@ -1,0 +1,111 @@
+"""Regression tests for features that meet in one spec or one command: each case was a
+crash, an internal error or a silently wrong number before it was guarded.
+
+- forward sensitivities by a parameter that an indexed initial entry (``"x[i]": 2*a``) or
+  a rigid body's initial orientation uses: S(0) silently missed that dependence (S = 0);
+  now refused, naming the entry;
+- unilateral rows with ``simulate.atol`` given per coordinate: the per-state vector was
+  added to the per-row gap tolerance (a broadcast error mid-run, an IndexError);
+- a warm (cached) spec run with ``--sensitivities q0.X``: the warm spec has no symbolic
+  initial data (an AttributeError);
+- ``cdyn sweep --store`` over a size parameter N: tasks of different widths cannot share
+  the store's variables (a broadcast error after every task had run); refused up front;
+- ``cdyn continue`` on a spec with unilateral rows: the branches of the bilateral rows
+  alone were reported as if they were the system's (0 branches for a resting ball).
+"""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+
+from tests.helpers import cli_code_out, cli_ok, write_spec
+
+G = 9.81
+
+
+def test_sensitivity_by_a_parameter_of_an_indexed_initial_entry_is_refused(tmp_path):
+    spec = write_spec(tmp_path, """\
+        cdyn: 1
+        name: osc_a
+        indices: {i: 1..1}
+        coordinates: ["x[i]"]
+        parameters: {k: 4, a: 1}
+        forces: {"x[i]": "-k*x[i]"}
+        initial: {q: {"x[i]": "2*a"}, q_dot: {"x[i]": 0}}
+        simulate: {t_end: 1, sensitivities: [a]}
+        """)
+    code, out = cli_code_out("run", spec, "-o", tmp_path / "out.h5")
+    assert code == 2, out
+    assert "simulate.sensitivities" in out and "initial.q.x[i]" in out and "line 7" in out
+    assert not (tmp_path / "out.h5").exists()
+
+
+def test_sensitivity_by_a_parameter_of_a_body_orientation_is_refused(tmp_path):
+    out_file = tmp_path / "top.h5"
+    code, out = cli_code_out("run", "specs/bodies/heavy_top.yaml", "--sensitivities", "th0",
+                             "--t-end", "0.1", "-o", out_file)
+    assert code == 2, out
+    assert "th0" in out and "bodies.top.initial" in out
+    assert not out_file.exists()
+
+
+def test_bouncing_ball_with_an_atol_per_coordinate(tmp_path):
+    """The ball's first impact at sqrt(2h/g) with atol given per coordinate (the gap
+    tolerance takes the smallest entry)."""
+    spec = write_spec(tmp_path, """\
+        cdyn: 1
+        name: ball
+        parameters: {g: 9.81, h: 1, e: 0.5}
+        coordinates: [y]
+        potential: g*y
+        constraints:
+          unilateral:
+            - {gap: y, restitution: e, name: floor}
+        initial: {q: {y: h}, q_dot: {y: 0}}
+        simulate: {t_end: 1, rtol: 1e-10, atol: {default: 1e-12, y: 1e-11}}
+        output: {samples: 11}
+        """)
+    out = tmp_path / "ball.h5"
+    cli_ok("run", spec, "-o", out)
+    with h5py.File(out, "r") as f:
+        kinds = [k.decode() if isinstance(k, bytes) else str(k) for k in f["events/kind"][()]]
+        times = f["events/t"][()]
+    first = float(times[kinds.index("impact")])
+    assert abs(first - np.sqrt(2 * 1.0 / G)) < 1e-8
+
+
+def test_warm_spec_with_sensitivities_of_an_initial_value(tmp_path):
+    """x'' = -k x from x(0) = x0: dx/dx0 = cos(sqrt(k) t), also when the spec is cached."""
+    spec = write_spec(tmp_path, """\
+        cdyn: 1
+        name: osc
+        coordinates: [x]
+        parameters: {k: 4}
+        forces: ["-k*x"]
+        initial: {q: {x: 1}, q_dot: {x: 0}}
+        simulate: {t_end: 1, rtol: 1e-10, atol: 1e-12}
+        output: {samples: 3}
+        """)
+    for _ in range(2):  # the second run is warm (the first remembers the spec)
+        cli_ok("run", spec, "--backend", "compiled", "-o", tmp_path / "plain.h5")
+    out = tmp_path / "sens.h5"
+    cli_ok("run", spec, "--sensitivities", "q0.x", "-o", out)
+    with h5py.File(out, "r") as f:
+        t, S = f["t"][()], f["sensitivities"][()][:, 0, 0]
+    assert np.allclose(S, np.cos(2.0 * t), atol=1e-7)
+
+
+def test_store_sweep_over_a_size_parameter_is_refused(tmp_path):
+    code, out = cli_code_out("sweep", "specs/families/chain.yaml", "--grid", "N=2,3",
+                             "--store", "-o", tmp_path / "sweep")
+    assert code == 2, out
+    assert "--store" in out and "N" in out
+    assert not (tmp_path / "sweep" / "trajectories.h5").exists()
+
+
+def test_continue_refuses_unilateral_rows(tmp_path):
+    code, out = cli_code_out("continue", "specs/contact/bouncing_ball.yaml", "--param",
+                             "g=5:10")
+    assert code == 2, out
+    assert "unilateral" in out
