@@ -53,6 +53,17 @@ from cdyn.engine.model.system import jacobian
 IMAGINARY_AXIS_TOL = 1e-25
 #: |lambda| below this is a zero root.
 ZERO_ROOT_TOL = 1e-25
+#: A numerically located point: its coordinates are known only to about its equilibrium
+#: residual (max |q_ddot(q*, 0)|, |phi(q*)|), never better than double precision (the
+#: search works in doubles), so each coefficient of Eq. (125) is known only to
+#: ZERO_ROOT_GROWTH * max(residual, POINT_FLOOR) times the coefficients' scale (the factor
+#: allows for the amplification from the coordinates' error to the Jacobians' entries).
+#: Trailing coefficients within that bound are zero: a k-fold zero root perturbed by it
+#: moves to |lam| ~ (bound / |coefficient of lam^k|)^(1/k) (~1e-9 for a double zero root
+#: of a quaternion body), which no test of the sign of Re lam may read as a positive root.
+ZERO_ROOT_GROWTH = 1e3
+#: The smallest accuracy a numerically located point is credited with (double precision).
+POINT_FLOOR = 2.0**-52
 #: Breakpoints are reported to this many significant digits.
 BOUNDARY_DIGITS = 15
 
@@ -234,7 +245,8 @@ class StabilityAnalysis:
                                    "continuum found only numerically; classified at a sample "
                                    "point only: " + self.verdict_at(poly, {}).reason)
         if not params or not (poly.free_symbols - {LAM}):
-            point = self.verdict_at(poly, {})
+            accuracy = self.point_accuracy(s) if s.source == "numeric" else None
+            point = self.verdict_at(poly, {}, accuracy)
             return StabilityResult(poly, point.zero_roots, point.verdict, point.reason,
                                    point.nonzero_roots, (), point.groups)
         if len(params) == 1 and params[0] in poly.free_symbols:
@@ -242,8 +254,22 @@ class StabilityAnalysis:
         return self._sampled(s, poly, params)
 
     # --- one point ----------------------------------------------------------------------
-    def verdict_at(self, poly: sp.Expr, values: dict) -> PointVerdict:
-        """The Main Result at the point ``values`` (parameter -> number) of the set."""
+    def point_accuracy(self, s: EquilibriumSet) -> float:
+        """The equilibrium residual max(|q_ddot(q*, 0)|, |phi(q*)|) at the located point
+        ``s`` (at least :data:`POINT_FLOOR`): how well its coordinates are known."""
+        subs = self.problem.system.spec.parameter_substitution()
+        exprs = list(self.problem.accel0) + [e.xreplace(subs) for e in self.problem.system.phi]
+        residual = [abs(complex(sp.N(sp.sympify(e).xreplace(s.parametrization), ROOT_DIGITS)))
+                    for e in exprs]
+        return max([POINT_FLOOR, *residual])
+
+    def verdict_at(self, poly: sp.Expr, values: dict,
+                   accuracy: float | None = None) -> PointVerdict:
+        """The Main Result at the point ``values`` (parameter -> number) of the set.
+
+        ``accuracy``: for a numerically located point, its equilibrium residual
+        (:meth:`point_accuracy`); trailing coefficients within the error bound it implies
+        (see :data:`ZERO_ROOT_GROWTH`) are zero roots, not roots of either sign."""
         if poly not in self._coefficients:
             # Expanded once per polynomial, then evaluated per point: expanding the factored
             # polynomial after each substitution cost ~0.1 s a point (hundreds of points
@@ -257,6 +283,12 @@ class StabilityAnalysis:
         while len(coeffs) > 1 and _is_zero(coeffs[-1]):
             coeffs.pop()
             zeros += 1
+        if accuracy is not None and len(coeffs) > 1:
+            scale = max(abs(complex(sp.N(c, ROOT_DIGITS))) for c in coeffs)
+            bound = ZERO_ROOT_GROWTH * max(accuracy, POINT_FLOOR) * scale
+            while len(coeffs) > 1 and abs(complex(sp.N(coeffs[-1], ROOT_DIGITS))) <= bound:
+                coeffs.pop()
+                zeros += 1
         groups = exact_root_groups(coeffs)
         if groups is not None:  # exact multiplicities; real and axis parts exactly 0
             roots = [r for r, k in groups for _ in range(k)]
