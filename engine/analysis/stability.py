@@ -53,14 +53,12 @@ from cdyn.engine.model.system import jacobian
 IMAGINARY_AXIS_TOL = 1e-25
 #: |lambda| below this is a zero root.
 ZERO_ROOT_TOL = 1e-25
-#: A numerically located point: its coordinates are known only to about its equilibrium
-#: residual (max |q_ddot(q*, 0)|, |phi(q*)|), never better than double precision (the
-#: search works in doubles), so each coefficient of Eq. (125) is known only to
-#: ZERO_ROOT_GROWTH * max(residual, POINT_FLOOR) times the coefficients' scale (the factor
-#: allows for the amplification from the coordinates' error to the Jacobians' entries).
-#: Trailing coefficients within that bound are zero: a k-fold zero root perturbed by it
-#: moves to |lam| ~ (bound / |coefficient of lam^k|)^(1/k) (~1e-9 for a double zero root
-#: of a quaternion body), which no test of the sign of Re lam may read as a positive root.
+#: A numerically located point is known only to its residual (max |q_ddot(q*, 0)|,
+#: |phi(q*)|, at least POINT_FLOOR), so Eq. (125)'s coefficients only to ZERO_ROOT_GROWTH
+#: (coordinates' error -> Jacobians) times that times their scale. Trailing coefficients
+#: within that bound are zero: a k-fold zero root perturbed by it moves to |lam| ~
+#: (bound / |coefficient of lam^k|)^(1/k) (~1e-9 for a quaternion body's double zero root),
+#: which no sign test of Re lam may read as a positive root.
 ZERO_ROOT_GROWTH = 1e3
 #: The smallest accuracy a numerically located point is credited with (double precision).
 POINT_FLOOR = 2.0**-52
@@ -265,11 +263,8 @@ class StabilityAnalysis:
 
     def verdict_at(self, poly: sp.Expr, values: dict,
                    accuracy: float | None = None) -> PointVerdict:
-        """The Main Result at the point ``values`` (parameter -> number) of the set.
-
-        ``accuracy``: for a numerically located point, its equilibrium residual
-        (:meth:`point_accuracy`); trailing coefficients within the error bound it implies
-        (see :data:`ZERO_ROOT_GROWTH`) are zero roots, not roots of either sign."""
+        """The Main Result at the point ``values`` (parameter -> number) of the set;
+        ``accuracy``: a numeric point's residual (:data:`ZERO_ROOT_GROWTH`)."""
         if poly not in self._coefficients:
             # Expanded once per polynomial, then evaluated per point: expanding the factored
             # polynomial after each substitution cost ~0.1 s a point (hundreds of points
