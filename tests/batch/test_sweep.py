@@ -9,6 +9,7 @@ stability verdicts of the damped pair with the hand derivation below.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -587,7 +588,12 @@ def test_worker_death_restarts_the_pool_and_runs_the_queue(tmp_path, env):
     kill_a_worker_after_the_first_result(executor, out)
     outcome = run_sweep(tasks, out, executor, progress=False)
     assert executor.rebuilds >= 1
-    assert 1 <= outcome.lost <= 2  # the tasks running on the broken pool, no more
+    # The tasks of the chunks in flight on the broken pool are lost, no more: one chunk
+    # per worker, each at most an even share of the 8 tasks for twice the workers
+    # (driver.ChunkSizes), so 2 chunks of up to ceil(8 / 4) = 2 tasks when the tasks run
+    # fast enough to be sent two at a time (a quiet machine), 1 task each otherwise.
+    in_flight = 2 * math.ceil(8 / (2 * 2))
+    assert 1 <= outcome.lost <= in_flight
     assert outcome.counts["ok"] == 8 - outcome.lost
     assert outcome.counts.get("failed", 0) == 0
 
