@@ -173,7 +173,7 @@ def analyze(spec: Spec, verify: VerifyOptions | None = None) -> tuple[dict, list
     SpecError
         For time-dependent systems.
     """
-    if getattr(spec, "unilateral", ()):  # one search per active set of the rows
+    if spec.unilateral:  # one search per active set of the rows
         from cdyn.engine.analysis.unilateral_equilibria import contact_equilibria
 
         return contact_equilibria(spec, verify, analyze)

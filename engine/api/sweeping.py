@@ -174,7 +174,7 @@ def sweep(spec: SpecLike, *, grid: Variables | None = None, random: Variables | 
     overlap = set(sets) & set(plan.names)
     if overlap:
         raise UsageError(f"--set {sorted(overlap)[0]}: the parameter is also swept")
-    sized = sorted(set(plan.names) & set(getattr(loaded, "index_parameters", ())))
+    sized = sorted(set(plan.names) & set(loaded.index_parameters))
     if store and sized:
         # the store's variables have one width for every task (task, t, coordinate):
         # tasks of different sizes cannot share them

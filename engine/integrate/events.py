@@ -175,7 +175,7 @@ def event_functions(spec, parameter_names: tuple[str, ...], p: np.ndarray,
 
     ``start``: (t0, q0), the consistent initial state, where every unilateral gap must
     be >= 0 (:func:`cdyn.engine.integrate.unilateral_rows.refuse_penetrating_start`)."""
-    unilateral = getattr(spec, "unilateral", ())
+    unilateral = spec.unilateral
     if not spec.events and not unilateral:
         return None
     import scipy.optimize  # noqa: F401  (brentq's import now: setup time, not stepping)

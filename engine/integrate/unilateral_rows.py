@@ -40,7 +40,7 @@ def unilateral_rows(spec, parameter_names: tuple[str, ...], p: np.ndarray
                     ) -> UnilateralRows | None:
     """The :class:`UnilateralRows` of ``spec.unilateral`` (None without), lambdified with
     the parameters bound to ``p``."""
-    rows = getattr(spec, "unilateral", ())
+    rows = spec.unilateral
     if not rows:
         return None
     from cdyn.engine.model.unilateral import unilateral_terms

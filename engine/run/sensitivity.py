@@ -43,7 +43,7 @@ def refuse_unsupported(spec, model, field: str) -> None:
     why = None
     if spec.events:
         why = "the spec has events"
-    elif getattr(spec, "unilateral", None) or getattr(model, "unilateral", None):
+    elif spec.unilateral or getattr(model, "unilateral", None):
         why = "the model has unilateral constraints"
     if why:
         raise SpecError(spec.source, [Problem(field, f"forward sensitivities cannot be "

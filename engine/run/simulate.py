@@ -367,7 +367,7 @@ def _choose_formulation(options: SimulateOptions, model: NumericModel, spec=None
     """`simulate.formulation: auto` resolved for this model (see
     :mod:`cdyn.engine.formulations.choice`; unilateral rows count as constraints):
     (options, the reason, "" when explicit)."""
-    k = len(getattr(spec, "unilateral", ()))
+    k = len(spec.unilateral)
     name, reason = choose_formulation(options.formulation, options.method, model.h, model.m,
                                       k, spec.lines.get("simulate.formulation"), spec.source)
     if name != options.formulation:
