@@ -26,11 +26,13 @@ import numpy as np
 from cdyn.engine.errors import UsageError
 from cdyn.engine.figures import mechanism
 from cdyn.engine.figures._common import load_run, new_figure
+from cdyn.engine.figures.animate_bodies import BodyFrames
 from cdyn.engine.figures.mode_motion import is_modes_file, mode_run
 from cdyn.engine.figures.movie_files import FORMATS, NO_FFMPEG, MovieFile, ffmpeg_program
 from cdyn.engine.figures.run_panels import with_unit
 from cdyn.engine.io.output_guard import refuse_input_as_output
 from cdyn.engine.io.records import read_root_attrs
+from cdyn.engine.spec.body_scene import read_body_scene
 from cdyn.engine.spec.draw_section import DrawOptions
 
 COMMAND = mechanism.COMMAND
@@ -174,6 +176,10 @@ def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
                                  "K (0 = the lowest frequency)") from None
             raise
     _check_times(Path(result), np.asarray(run.t, dtype=float))
+    scene = _body_scene(run) if mode is None and not (points + joints + pivot + trace
+                                                       ).strip() else None
+    if scene is not None:
+        return _animate_bodies(output, run, scene, playback, frame)
     draw = _drawing(run, points, joints, pivot, trace)
     xy = mechanism.positions(draw, run.names, run.q, run.parameters)
     times = frame_times(float(run.t[0]), float(run.t[-1]), playback)
@@ -184,6 +190,42 @@ def animate(result: Path, output: Path, *, points: str = "", joints: str = "",
     return (f"{len(times)} frames of {frame[0]}x{frame[1]} at {playback.fps:g} fps ({rate}), t in "
             f"[{times[0]:g}, {times[-1]:g}], {len(draw.names)} points, "
             f"{len(draw.joints)} joints")
+
+
+def _body_scene(run):
+    """The bodies of the result's spec (None without a `bodies` section)."""
+    attrs = read_root_attrs(run.path, ["spec_text", "spec_source"]) or {}
+    source = str(attrs.get("spec_source") or run.spec_name)
+    return read_body_scene(str(attrs.get("spec_text", "")), source, run.overrides)
+
+
+def _animate_bodies(output: Path, run, scene, playback: Playback,
+                    frame: tuple[int, int]) -> str:
+    """The 3-D movie of a result with rigid bodies (:mod:`.animate_bodies`)."""
+    times = frame_times(float(run.t[0]), float(run.t[-1]), playback)
+    _check_gif_size(output, len(times), frame)
+    rate = "real time" if playback.speed == 1 else f"{playback.speed:g}x real time"
+    settings = f" {run.settings}" if run.settings else ""
+    movie = MovieFile(output, playback.fps, COMMAND)
+    frames = None
+    try:
+        frames = BodyFrames(scene, run.t, run.q, run.names, times, frame, DPI,
+                            f"{run.spec_name}{settings} ({rate})",
+                            lambda t: time_stamp(t, run.units))
+        movie.set_palette(frames.render(len(times) - 1))
+        for k in range(len(times)):
+            movie.add(frames.render(k))
+        movie.close()
+    except BaseException:
+        movie.discard()
+        raise
+    finally:
+        if frames is not None:
+            frames.close()
+    rate = "real time" if playback.speed == 1 else f"{playback.speed:g} x real time"
+    return (f"{len(times)} frames of {frame[0]}x{frame[1]} at {playback.fps:g} fps ({rate}), "
+            f"t in [{times[0]:g}, {times[-1]:g}], {len(scene.bodies)} bodies (3-D), "
+            f"{len(scene.joints)} joints")
 
 
 def _check_times(result: Path, t: np.ndarray) -> None:

@@ -21,11 +21,12 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from cdyn.engine.spec import rigid_body as rb
+from cdyn.engine.spec.body_drawing import BodyDrawing, DrawnBody, JointMark, read_body_drawing
 from cdyn.engine.spec.body_layout import BodyLayout
 from cdyn.engine.spec.reader import VELOCITY_SUFFIX, SpecReader, unknown_key_message
 
 #: The keys of one body.
-BODY_KEYS = ("mass", "inertia", "centre_of_mass", "position", "points", "initial")
+BODY_KEYS = ("mass", "inertia", "centre_of_mass", "position", "points", "initial", "draw")
 #: The keys of a body's `initial`.
 INITIAL_KEYS = ("orientation", "omega", "omega_body", "euler_rates", "position", "velocity")
 #: The keys of a joint.
@@ -78,6 +79,10 @@ class BodiesSection:
     layouts: tuple[BodyLayout, ...] = ()
     #: per body: (origin, R) for the joints
     frames: dict[str, tuple] = field(default_factory=dict)
+    #: per body: how `cdyn animate` draws it (its `draw` key, origin, size)
+    drawn: dict[str, DrawnBody] = field(default_factory=dict)
+    #: the joints' points, drawn as markers
+    joint_marks: list[JointMark] = field(default_factory=list)
     #: Whether a body was refused (its problems are recorded; its T is missing, which
     #: is then no further problem).
     refused: bool = False
@@ -194,6 +199,11 @@ def _read_body(reader, body, node, names, velocity, parameter_values, t, out):
     out.holonomic.append(sum(x**2 for x in p) - 1)
     out.holonomic_names.append(f"{path}.unit_quaternion")
     out.frames[body] = (origin, R)
+    substitution = {names[k]: v for k, v in parameter_values.items() if k in names}
+    drawing = BodyDrawing() if "draw" not in items else read_body_drawing(
+        reader, items["draw"], f"{path}.draw", constants, substitution)
+    if drawing is not None:
+        out.drawn[body] = _drawn(body, drawing, origin, c, J, mass, kind, substitution)
     if (init := items.get("initial")) is not None:
         _read_initial(reader, body, init, f"{path}.initial", kind, parameter_values, out)
     else:
@@ -202,6 +212,21 @@ def _read_body(reader, body, node, names, velocity, parameter_values, t, out):
         out.q_dot0.update({f"{body}_p{k}{VELOCITY_SUFFIX}": sp.Integer(0) for k in range(4)})
     return BodyLayout(body, tuple(f"{body}_p{k}" for k in range(4)),
                       tuple(coords[:3]) if kind == "free" else ())
+
+
+def _drawn(body, drawing, origin, c, J, mass, kind, substitution) -> DrawnBody:
+    """What `cdyn animate` needs of a body, at the parameters' values (a value that has
+    no float, a symbolic one, draws with a unit size: the drawing reads no problems)."""
+    def number(expr, default):
+        try:
+            return float(expr.subs(substitution))
+        except (TypeError, ValueError):
+            return default
+    moments = [number(J[k, k], 0.0) for k in range(3)]
+    m = number(mass, 1.0)
+    gyration = (max(moments) / m) ** 0.5 if m > 0 and max(moments) > 0 else 1.0
+    return DrawnBody(body, drawing, origin.subs(substitution),
+                     tuple(number(x, 0.0) for x in c), gyration, kind == "fixed")
 
 
 def _position_kind(reader, node, path, body_node):
@@ -369,6 +394,13 @@ def _read_joints(reader, names, values, out):
                 break
             origin, R = out.frames.get(name, (sp.zeros(3, 1), sp.eye(3)))
             ends.append((origin + R * r, R))
+            if key == "body":
+                try:
+                    at_values = tuple(float(x.subs(values)) for x in r.subs(
+                        {constants[k]: v for k, v in values.items() if k in constants}))
+                    out.joint_marks.append(JointMark(kind, name, at_values))
+                except (TypeError, ValueError):
+                    pass  # a point without a value draws no marker
         if len(ends) != 2:
             continue
         gap = ends[0][0] - ends[1][0]

@@ -19,6 +19,7 @@ bodies:
     mass: m
     inertia: [2*m*r**2/5, 2*m*r**2/5, 2*m*r**2/5]
     position: free
+    draw: {sphere: r}   # cdyn animate: its great circles turn with it
     initial:
       position: [x0, 0, r]
       velocity: [0, v0, 0]

@@ -23,6 +23,7 @@ bodies:
     mass: m
     inertia: [m*L**2/12 + m*a**2/4, m*L**2/12 + m*a**2/4, m*a**2/2]
     centre_of_mass: [0, 0, -L/2]
+    draw: {box: [2*a, 2*a, L]}   # cdyn animate: the rod about its centre of mass
     position: fixed
     points: {tip: [0, 0, -L]}
     initial:
@@ -32,6 +33,7 @@ bodies:
     mass: m
     inertia: [m*L**2/12 + m*a**2/4, m*L**2/12 + m*a**2/4, m*a**2/2]
     centre_of_mass: [0, 0, -L/2]
+    draw: {box: [2*a, 2*a, L]}   # cdyn animate: the rod about its centre of mass
     position: free
     initial:
       orientation: {axis: [0, 1, 0], angle: tilt2}

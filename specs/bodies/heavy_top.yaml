@@ -25,6 +25,8 @@ bodies:
     inertia: [I1 - m*l**2, I1 - m*l**2, I3]
     centre_of_mass: [0, 0, l]
     position: fixed
+    # drawn as a disk with the top's I3 = m r^2 / 2 about its axis (cdyn animate)
+    draw: {disk: {radius: sqrt(2*I3/m), thickness: 0.05}}
     initial:
       orientation: {euler: [0, th0, 0]}
       euler_rates: [ph_dot0, 0, ps_dot0]

@@ -25,6 +25,7 @@ bodies:
     mass: m
     inertia: [m*a**2/4, m*a**2/4, m*a**2/2]
     position: free
+    draw: {disk: {radius: a, thickness: a/10}}   # cdyn animate: the coin
     initial:
       orientation: {axis: [0, 1, 0], angle: pi/2 - alpha}
       position: [R_G, 0, a*cos(alpha)]

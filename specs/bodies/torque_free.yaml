@@ -24,6 +24,10 @@ bodies:
     mass: m
     inertia: [I1, I2, I3]
     position: free
+    # cdyn animate: the plate of the default moments (I3 = I1 + I2: a lamina of sides
+    # sqrt(6 (I2 + I3 - I1) / m) = 4.9 and sqrt(6 (I1 + I3 - I2) / m) = 3.5), drawn 0.1
+    # thick (numbers: a --set of the moments changes the motion, not the picture)
+    draw: {box: [4.9, 3.5, 0.1]}
     initial:
       position: [0, 0, 0]
       velocity: [0, 0, 0]

@@ -7,6 +7,7 @@ bodies:
     inertia: [I1 - m*l**2, I1 - m*l**2, I3]   # about the centre of mass
     centre_of_mass: [0, 0, l]
     position: fixed                           # the tip stays at the origin
+    draw: {disk: {radius: sqrt(2*I3/m), thickness: 0.05}}   # for cdyn animate
     initial:
       orientation: {euler: [0, th0, 0]}       # tilted by th0 about x
       euler_rates: [ph_dot0, 0, ps_dot0]      # precession and spin
