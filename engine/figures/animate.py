@@ -27,6 +27,7 @@ from cdyn.engine.errors import UsageError
 from cdyn.engine.figures import mechanism
 from cdyn.engine.figures._common import load_run, new_figure
 from cdyn.engine.figures.animate_bodies import BodyFrames
+from cdyn.engine.figures.contact_marks import ContactOverlay, read_contact
 from cdyn.engine.figures.mode_motion import is_modes_file, mode_run
 from cdyn.engine.figures.movie_files import FORMATS, NO_FFMPEG, MovieFile, ffmpeg_program
 from cdyn.engine.figures.run_panels import with_unit
@@ -60,6 +61,8 @@ LABEL_MAX = 12
 #: Marker area (points^2) of a point of a small drawing; a drawing of P points above
 #: LABEL_MAX gets MARKER_AREA * LABEL_MAX / P, at least MIN_MARKER_AREA.
 MARKER_AREA, MIN_MARKER_AREA = 60.0, 6.0
+#: Side in pixels of a palette swatch (:func:`with_swatches`).
+SWATCH = 16
 #: Longest axis label (the coordinates drawn along the axis).
 AXIS_LABEL_LENGTH = 40
 
@@ -341,7 +344,8 @@ def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarr
                   for i in (moving if labelled else [])]
         stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=10,
                         family="monospace", animated=True)
-        if paths:
+        contact = _contact(ax, run, draw, times)
+        if paths or (contact is not None and contact.lines):
             ax.legend(loc="upper right", fontsize=8)
         # The layout is solved once, with the static parts drawn into a background the
         # moving parts are drawn over in each frame: a full redraw per frame (ticks,
@@ -367,12 +371,15 @@ def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarr
             for label, i in zip(labels, moving, strict=False):
                 label.xy = tuple(here[i])
                 ax.draw_artist(label)
+            if contact is not None:
+                contact.draw(k, here)
             stamp.set_text(time_stamp(tk, run.units))
             ax.draw_artist(stamp)
             return np.asarray(canvas.buffer_rgba())
 
         # The last frame holds every colour (the traces in full): the palette of all.
-        movie.set_palette(render(len(times) - 1))
+        movie.set_palette(with_swatches(render(len(times) - 1),
+                                        contact.swatches() if contact else []))
         for k in range(len(times)):
             movie.add(render(k))
         movie.close()
@@ -381,6 +388,27 @@ def _write(output: Path, run, draw: DrawOptions, xy: np.ndarray, times: np.ndarr
         raise
     finally:
         plt.close(fig)
+
+
+def _contact(ax, run, draw: DrawOptions, times: np.ndarray) -> ContactOverlay | None:
+    """The unilateral rows and their events drawn over the frames (None without)."""
+    attrs = read_root_attrs(run.path, ["spec_text", "spec_source"]) or {}
+    source = str(attrs.get("spec_source") or run.spec_name)
+    data = read_contact(run, draw, str(attrs.get("spec_text", "")), source)
+    return None if data is None else ContactOverlay(ax, data, draw, run, times)
+
+
+def with_swatches(rgba: np.ndarray, colours: list[str]) -> np.ndarray:
+    """A copy of a frame with a small square of each colour in its top left corner: the
+    palette image of a GIF whose later frames show colours the last one may not (an
+    event's marker), so they keep their colour."""
+    from matplotlib.colors import to_rgba
+
+    out = np.array(rgba, copy=True)
+    for k, colour in enumerate(colours):
+        out[:SWATCH, k * SWATCH:(k + 1) * SWATCH] = np.round(
+            np.array(to_rgba(colour)) * 255).astype(out.dtype)
+    return out
 
 
 def axis_label(draw: DrawOptions, j: int, names: list[str],

@@ -16,3 +16,5 @@ initial:
   q_dot: {"x[i]": 0, "y[i]": 0}
 simulate: {t_end: 3, rtol: 1e-10, atol: 1e-12}
 output: {samples: 301}
+draw: {points: {"P[i]": ["x[i]", "y[i]"]}}   # cdyn animate: the masses (the links are
+# not drawn: a joint template P[i-1]-P[i] would need a P0 the chain does not have)

@@ -12,3 +12,4 @@ constraints:
 initial: {q: {x: 0, y: R}, q_dot: {x: v0, y: 0}}
 simulate: {t_end: 1.5, rtol: 1e-11, atol: 1e-12}
 output: {samples: 151}
+draw: {points: {O: [0, 0], P: [x, y]}, trace: [P]}   # O: the circle's centre

@@ -13,3 +13,4 @@ constraints:
 initial: {q: {x: 0, y: -L}, q_dot: {x: "sqrt(3*g*L)", y: 0}}
 simulate: {t_end: 3, rtol: 1e-11, atol: 1e-12}
 output: {samples: 301}
+draw: {points: {O: [0, 0], P: [x, y]}, trace: [P]}   # O: the string's end

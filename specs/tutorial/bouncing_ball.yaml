@@ -13,3 +13,4 @@ constraints:
 initial: {q: {y: h}, q_dot: {y: 0}}
 simulate: {t_end: 2, rtol: 1e-12, atol: 1e-12}
 output: {samples: 401}
+draw: {points: {ball: [0, y]}}   # cdyn animate: the ball above its floor
