@@ -32,6 +32,9 @@ EVENT_COLOURS = {"impact": "#ff00ff", "contact": "#00b0b0", "release": "#ff8c00"
 MARK_FRAMES = 5
 #: The colour of an active row (its line, the ring around its points).
 ACTIVE_COLOUR = "#ff7f0e"
+#: Longest legend label of a row's line (a legend wider than the frame would leave no
+#: room for the axes).
+LABEL_LENGTH = 24
 #: Longest "active: ..." text.
 STATUS_LENGTH = 60
 #: A gap coefficient below this (relative to the largest) is no term of the line.
@@ -65,7 +68,8 @@ class ContactData:
 def read_contact(run, draw: DrawOptions, spec_text: str, source: str
                  ) -> ContactData | None:
     """The contact data of ``run`` for ``draw`` (None without unilateral rows)."""
-    with open_result(run.path, "cdyn.run", mechanism.COMMAND) as f:
+    # any format: a `cdyn modes` file played with --mode has no unilateral rows
+    with open_result(run.path, None, mechanism.COMMAND) as f:
         if "unilateral" not in f or "unilateral_active" not in f:
             return None
         rows = [_text(v) for v in f["unilateral"][()]]
@@ -156,7 +160,8 @@ class ContactOverlay:
             seen[key] = r
             more = sum(1 for v in data.lines.values() if tuple(np.round(
                 np.array(v) / np.hypot(v[0], v[1]), 9)) == key) - 1
-            label = data.rows[r] + (f" (and {more} more rows)" if more else "")
+            label = f"{more + 1} rows" if more else data.rows[r]
+            label = label if len(label) <= LABEL_LENGTH else label[:LABEL_LENGTH - 3] + "..."
             # Two points of a X + b Y + c = 0: the one nearest the origin, and a step
             # along the line (axline draws it across the whole axes).
             n2 = a * a + b * b
@@ -164,11 +169,13 @@ class ContactOverlay:
             self.lines[r] = ax.axline(p0, (p0[0] + b, p0[1] - a), ls="--", lw=1.5,
                                       color="0.45", zorder=1, animated=True,
                                       label=f"{label}: gap = 0")
+            self.lines[r].set_in_layout(False)
         self.rings = ax.scatter([], [], s=260, facecolors="none",
                                 edgecolors=ACTIVE_COLOUR, linewidths=2.5, zorder=6,
                                 animated=True)
         self.status = ax.text(0.02, 0.91, "", transform=ax.transAxes, va="top",
                               fontsize=9, color=ACTIVE_COLOUR, animated=True)
+        self.status.set_in_layout(False)
         self.marks = []
         for t_e, name, kind, q in data.events:
             r = data.rows.index(name) if name in data.rows else None
@@ -183,6 +190,7 @@ class ContactOverlay:
                                 xycoords="data" if len(where) else "axes fraction",
                                 xytext=(10, -18), textcoords="offset points", fontsize=8,
                                 color=EVENT_COLOURS[kind], animated=True)
+            label.set_in_layout(False)  # drawn per frame; its text may reach outside
             self.marks.append((t_e, marker, label))
         step = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
         #: how long (simulated time) a marker stays on

@@ -1,0 +1,64 @@
+"""`cdyn animate` shows contact: the impact markers of the bouncing ball at the
+closed-form impact times, and every shipped contact spec animates.
+
+The ball dropped from h onto the floor y >= 0 first hits it at t1 = sqrt(2 h / g) and,
+with restitution e, again at t1 (1 + 2 e). Played at 10 frames per second (real time),
+the first frame showing an impact marker is the first at or after t1, and the frames
+before it show none: counted in the GIF's pixels of the impact colour.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from cdyn.engine.figures.contact_marks import EVENT_COLOURS, MARK_FRAMES
+from tests.helpers import cli_ok
+
+ROOT = Path(__file__).resolve().parents[2]
+G, H, E = 9.81, 1.0, 0.5  # specs/contact/bouncing_ball.yaml's parameters
+FPS = 10.0
+
+
+def _magenta(rgba: np.ndarray) -> int:
+    """Pixels of the impact marker's colour (#ff00ff) in a frame."""
+    assert EVENT_COLOURS["impact"] == "#ff00ff"
+    a = rgba[..., :3].astype(int)
+    return int(np.sum((a[..., 0] > 230) & (a[..., 1] < 40) & (a[..., 2] > 230)))
+
+
+def test_impact_marker_appears_at_the_closed_form_impact_time(tmp_path):
+    result, movie = tmp_path / "ball.h5", tmp_path / "ball.gif"
+    cli_ok("run", ROOT / "specs" / "contact" / "bouncing_ball.yaml", "-o", result, "-q",
+           "--t-end", "1.2")
+    cli_ok("animate", result, "-o", movie, "--fps", f"{FPS:g}", "--size", "240x240")
+    t1 = math.sqrt(2 * H / G)
+    t2 = t1 * (1 + 2 * E)
+    first = math.ceil(t1 * FPS)          # first frame at or after the impact
+    second = math.ceil(t2 * FPS)
+    assert first + MARK_FRAMES <= second + 1  # the two windows are told apart below
+    counts = []
+    with Image.open(movie) as im:
+        for k in range(im.n_frames):
+            im.seek(k)
+            counts.append(_magenta(np.asarray(im.convert("RGB"))))
+    # The palette swatches (top left corner) are in no frame but the palette image.
+    assert all(c == 0 for c in counts[:first]), counts
+    assert all(c > 0 for c in counts[first:first + MARK_FRAMES]), counts
+    assert counts[second] > 0, counts
+
+
+@pytest.mark.parametrize("name", ["bouncing_ball", "sphere_slide",
+                                  pytest.param("string_pendulum", marks=pytest.mark.slow),
+                                  pytest.param("chain_drop", marks=pytest.mark.slow)])
+def test_shipped_contact_specs_animate(tmp_path, name):
+    result, movie = tmp_path / f"{name}.h5", tmp_path / f"{name}.gif"
+    cli_ok("run", ROOT / "specs" / "contact" / f"{name}.yaml", "-o", result, "-q",
+           "--t-end", "1")
+    cli_ok("animate", result, "-o", movie, "--fps", "4", "--size", "240x240")
+    with Image.open(movie) as im:
+        assert im.n_frames == 5  # t = 0, 0.25, ..., 1
