@@ -27,6 +27,7 @@ from cdyn.engine.errors import UsageError
 from cdyn.engine.figures import mechanism
 from cdyn.engine.figures._common import load_run, new_figure
 from cdyn.engine.figures.animate_bodies import BodyFrames
+from cdyn.engine.figures.body_contact import BodyContact, body_mapper
 from cdyn.engine.figures.contact_marks import ContactOverlay, read_contact
 from cdyn.engine.figures.mode_motion import is_modes_file, mode_run
 from cdyn.engine.figures.movie_files import FORMATS, NO_FFMPEG, MovieFile, ffmpeg_program
@@ -215,7 +216,15 @@ def _animate_bodies(output: Path, run, scene, playback: Playback,
         frames = BodyFrames(scene, run.t, run.q, run.names, times, frame, DPI,
                             f"{run.spec_name}{settings} ({rate})",
                             lambda t: time_stamp(t, run.units))
-        movie.set_palette(frames.render(len(times) - 1))
+        attrs = read_root_attrs(run.path, ["spec_text", "spec_source"]) or {}
+        data = read_contact(run, None, str(attrs.get("spec_text", "")),
+                            str(attrs.get("spec_source") or run.spec_name),
+                            body_mapper(scene))
+        if data is not None:
+            frames.overlays.append(BodyContact(frames, data, run))
+        movie.set_palette(with_swatches(frames.render(len(times) - 1),
+                                        frames.overlays[0].swatches()
+                                        if frames.overlays else []))
         for k in range(len(times)):
             movie.add(frames.render(k))
         movie.close()

@@ -73,6 +73,8 @@ class BodyFrames:
                         for b in bodies]
         self.com = self.origins + np.einsum("fbij,bj->fbi", self.R, np.array(
             [b.centre_of_mass for b in bodies], dtype=float).reshape(len(bodies), 3))
+        #: drawn over the bodies in each frame (:class:`.body_contact.BodyContact`)
+        self.overlays: list = []
         self._figure(size, dpi, title)
 
     # -- geometry ------------------------------------------------------------------
@@ -182,6 +184,8 @@ class BodyFrames:
             for line, tip in zip(self.axes_lines[b], tips, strict=True):
                 line.set_data_3d([o[0], tip[0]], [o[1], tip[1]], [o[2], tip[2]])
                 ax.draw_artist(line)
+        for overlay in self.overlays:
+            overlay.draw(k)
         joints = self.joint_points(k)
         self.joints.set_data_3d(joints[:, 0], joints[:, 1], joints[:, 2])
         ax.draw_artist(self.joints)

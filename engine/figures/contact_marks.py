@@ -65,9 +65,13 @@ class ContactData:
     points: dict = field(default_factory=dict)
 
 
-def read_contact(run, draw: DrawOptions, spec_text: str, source: str
+def read_contact(run, draw: DrawOptions, spec_text: str, source: str, mapper=None
                  ) -> ContactData | None:
-    """The contact data of ``run`` for ``draw`` (None without unilateral rows)."""
+    """The contact data of ``run`` for ``draw`` (None without unilateral rows).
+
+    ``mapper(data, r, gap, q)`` maps row ``r`` onto the drawing (its points and line:
+    default the planar drawing's :func:`_map_row`; the 3-D one's is
+    :func:`cdyn.engine.figures.body_contact.map_body_row`)."""
     # any format: a `cdyn modes` file played with --mode has no unilateral rows
     with open_result(run.path, None, mechanism.COMMAND) as f:
         if "unilateral" not in f or "unilateral_active" not in f:
@@ -85,7 +89,10 @@ def read_contact(run, draw: DrawOptions, spec_text: str, source: str
     gaps = _gaps(spec_text, source, run.overrides)
     for r, name in enumerate(rows):
         if name in gaps:
-            _map_row(data, r, *gaps[name], draw)
+            if mapper is None:
+                _map_row(data, r, *gaps[name], draw)
+            else:
+                mapper(data, r, *gaps[name])
     return data
 
 
@@ -104,22 +111,30 @@ def _gaps(spec_text: str, source: str, overrides: dict) -> dict:
     return {row.name: (row.gap.subs(values), spec.q) for row in spec.unilateral}
 
 
-def _map_row(data: ContactData, r: int, gap, q, draw: DrawOptions) -> None:
-    """The row's points, and its line when its gap is linear in one point's x and y."""
+def linear_terms(gap, q) -> tuple[set[str], dict[str, float] | None, float]:
+    """(the coordinates a gap uses, their coefficients and the constant term when the
+    gap is linear in them and independent of t, else None and 0)."""
     import sympy as sp
 
     used = [s for s in q if gap.has(s)]
     names = {s.name for s in used}
-    data.points[r] = [i for i, p in enumerate(draw.points)
-                      if any(isinstance(e, str) and e in names for e in p)]
     if not used or gap.has(sp.Symbol("t", real=True)):
-        return
+        return names, None, 0.0
     try:
         if sp.Poly(gap, *used).total_degree() > 1:
-            return
-        coeff = {s.name: float(sp.diff(gap, s)) for s in used}
-        c = float(gap.subs({s: 0 for s in used}))
+            return names, None, 0.0
+        return (names, {s.name: float(sp.diff(gap, s)) for s in used},
+                float(gap.subs({s: 0 for s in used})))
     except (sp.PolynomialError, TypeError, ValueError):
+        return names, None, 0.0
+
+
+def _map_row(data: ContactData, r: int, gap, q, draw: DrawOptions) -> None:
+    """The row's points, and its line when its gap is linear in one point's x and y."""
+    names, coeff, c = linear_terms(gap, q)
+    data.points[r] = [i for i, p in enumerate(draw.points)
+                      if any(isinstance(e, str) and e in names for e in p)]
+    if coeff is None:
         return
     for i, (ex, ey) in enumerate(draw.points):
         if ex != ey and names <= {ex, ey}:

@@ -62,3 +62,41 @@ def test_shipped_contact_specs_animate(tmp_path, name):
     cli_ok("animate", result, "-o", movie, "--fps", "4", "--size", "240x240")
     with Image.open(movie) as im:
         assert im.n_frames == 5  # t = 0, 0.25, ..., 1
+
+
+BALL_3D = """cdyn: 1
+name: ball3d
+parameters: {m: 1, r: 0.1, g: 9.81, h: 1, e: 0.5}
+bodies:
+  ball:
+    mass: m
+    inertia: [2*m*r**2/5, 2*m*r**2/5, 2*m*r**2/5]
+    position: free
+    draw: {sphere: r}
+    initial:
+      position: [0, 0, h]
+      velocity: [0.3, 0, 0]
+potential: m*g*ball_z
+constraints:
+  unilateral:
+    - {gap: ball_z - r, restitution: e, name: floor}
+simulate: {t_end: 0.7, rtol: 1e-10, atol: 1e-12}
+output: {samples: 71}
+"""
+
+
+def test_3d_impact_marker_appears_at_the_closed_form_impact_time(tmp_path):
+    """A rigid ball (radius r) dropped with its centre at h onto the floor its centre's
+    gap z - r >= 0 describes first hits at sqrt(2 (h - r) / g)."""
+    spec, result, movie = tmp_path / "b.yaml", tmp_path / "b.h5", tmp_path / "b.gif"
+    spec.write_text(BALL_3D)
+    cli_ok("run", spec, "-o", result, "-q")
+    cli_ok("animate", result, "-o", movie, "--fps", f"{FPS:g}", "--size", "240x240")
+    first = math.ceil(math.sqrt(2 * (H - 0.1) / G) * FPS)
+    with Image.open(movie) as im:
+        counts = []
+        for k in range(im.n_frames):
+            im.seek(k)
+            counts.append(_magenta(np.asarray(im.convert("RGB"))))
+    assert all(c == 0 for c in counts[:first]), counts
+    assert all(c > 0 for c in counts[first:first + MARK_FRAMES]), counts
