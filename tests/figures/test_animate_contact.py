@@ -100,3 +100,23 @@ def test_3d_impact_marker_appears_at_the_closed_form_impact_time(tmp_path):
             counts.append(_magenta(np.asarray(im.convert("RGB"))))
     assert all(c == 0 for c in counts[:first]), counts
     assert all(c > 0 for c in counts[first:first + MARK_FRAMES]), counts
+
+
+def test_linear_gaps_map_to_the_drawn_line_and_others_to_their_points():
+    """A wall x - 5 >= 0 of the point P = [x, y] is the line 1 X + 0 Y - 5 = 0 of the
+    drawing; a floor 2 y + 1 of a point [0, y] the line 0 X + 2 Y + 1 = 0; a string
+    L^2 - x^2 - y^2 is no line but still names P (ringed while active)."""
+    import sympy as sp
+
+    from cdyn.engine.figures.contact_marks import ContactData, _map_row
+    from cdyn.engine.spec.draw_section import DrawOptions
+
+    x, y = sp.symbols("x y", real=True)
+    draw = DrawOptions(("O", "P", "B"), ((0.0, 0.0), ("x", "y"), (0.0, "y")))
+    data = ContactData(["wall", "string", "floor"], np.zeros((1, 3)))
+    _map_row(data, 0, x - 5, (x, y), draw)
+    _map_row(data, 1, 1 - x**2 - y**2, (x, y), draw)
+    _map_row(data, 2, 2 * y + 1, (y,), DrawOptions(("B",), ((0.0, "y"),)))
+    assert data.lines[0] == pytest.approx((1.0, 0.0, -5.0)) and data.points[0] == [1]
+    assert 1 not in data.lines and data.points[1] == [1, 2]
+    assert data.lines[2] == pytest.approx((0.0, 2.0, 1.0)) and data.points[2] == [0]
