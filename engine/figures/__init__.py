@@ -34,7 +34,9 @@ Modules:
 - :mod:`.sweep_curves` (a one-parameter sweep as curves against the parameter) and
   :mod:`.sweep_columns` (what the sweep plots share);
 - :mod:`.animate`, :mod:`.mechanism`, :mod:`.movie_files` (`cdyn animate`: the mechanism
-  of a run as a GIF or MP4);
+  of a run as a GIF or MP4), :mod:`.animate_bodies` and :mod:`.body_geometry` (its 3-D
+  frames of rigid bodies), :mod:`.contact_marks` and :mod:`.body_contact` (the unilateral
+  rows and their events drawn over the planar and the 3-D frames);
 - :mod:`.workprecision` (`cdyn workprecision --plot`: error against the chosen work, with
   the spread of the repeated runs);
 - :mod:`.output` (the atomic figure writer every plot ends with).

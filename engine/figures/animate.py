@@ -8,6 +8,10 @@ and the axis labels with the coordinates' unit, when the result names them: the 
 second, the motion runs ``speed`` times real time (1 = real time). The positions between
 the result's samples are interpolated linearly.
 
+A result whose spec has a `bodies` section is drawn in 3-D instead (without
+``--points``): :mod:`.animate_bodies`. A result with unilateral rows shows them and their
+events over the frames: :mod:`.contact_marks` (planar), :mod:`.body_contact` (3-D).
+
 GIF through Pillow; MP4 through ffmpeg (raw frames piped to it): the ``ffmpeg`` on the
 PATH, else the static one of the ``imageio-ffmpeg`` package (the `video` extra), else a
 clear error (exit 2); both through

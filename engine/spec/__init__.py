@@ -38,4 +38,8 @@ rigid_body
     the quaternion kinematics (R(p), E(p), G(p), conversions to a quaternion and p_dot).
 body_layout
     ``BodyLayout``: where a body's coordinates are (no sympy: the run layer reads it).
+body_drawing
+    a body's ``draw`` key (box, disk, sphere, at, axes) for `cdyn animate`.
+body_scene
+    the bodies of a stored spec text as `cdyn animate` places them (origins, drawings).
 """
