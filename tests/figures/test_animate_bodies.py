@@ -116,11 +116,14 @@ def test_bad_body_draw_exits_2_with_field_and_line(tmp_path, draw, field, words)
     assert "Traceback" not in out
 
 
-#: The specs whose run (model derivation and C compilation) takes over ~5 s here.
+#: All but one shipped body spec are in the slow suite: each run derives and compiles a
+#: model (2-3 s of CPU, tens of seconds of wall time on a loaded machine); torque_free
+#: stands for them in the default suite.
 SLOW = pytest.mark.slow
 
 
-@pytest.mark.parametrize("name", ["torque_free", "ball_on_turntable",
+@pytest.mark.parametrize("name", ["torque_free",
+                                  pytest.param("ball_on_turntable", marks=SLOW),
                                   pytest.param("heavy_top", marks=SLOW),
                                   pytest.param("rolling_coin", marks=SLOW),
                                   pytest.param("double_pendulum_3d", marks=SLOW)])
