@@ -29,6 +29,7 @@ from cdyn.engine.spec.body_layout import BodyLayout
 from cdyn.engine.spec.draw_section import DrawOptions, read_draw
 from cdyn.engine.spec.events_section import EventSpec, read_events
 from cdyn.engine.spec.families import expand_families
+from cdyn.engine.spec.family_lazy import templated_spec
 from cdyn.engine.spec.lagrangian_section import (
     ENERGY,
     JACOBI_INTEGRAL,
@@ -234,7 +235,7 @@ def load_spec_text(text: str, source: str = "<spec>", overrides: dict[str, str] 
 
 
 def build_spec(root: Node, text: str, source: str, default_name: str,
-               overrides: dict[str, str] | None = None) -> Spec:
+               overrides: dict[str, str] | None = None, templated: bool = True) -> Spec:
     """Validate a composed YAML tree into a :class:`Spec`.
 
     Parameters
@@ -249,12 +250,21 @@ def build_spec(root: Node, text: str, source: str, default_name: str,
         The spec's name when it gives no `name` (the file's stem).
     overrides : dict of str to str, optional
         ``--set NAME=VALUE`` parameter overrides.
+    templated : bool, optional
+        Whether a large templated family is read without writing it out
+        (:mod:`.family_lazy`; the same Spec, its expanded fields read on first use).
+        False: the ordinary read, expanding every family.
 
     Raises
     ------
     SpecError
         Listing every problem found, in line order.
     """
+    if templated and root.kind == "map" and "indices" in root.items:
+        spec = templated_spec(root, text, source, default_name, dict(overrides or {}),
+                              build_spec)
+        if spec is not None:
+            return spec
     if root.kind != "map":
         raise SpecError(source, [Problem(
             "spec", f"must be a mapping of sections, got {root.describe()}", root.line)])
