@@ -48,7 +48,7 @@ SECTIONS = frozenset({"cdyn", "name", "description", "parameters", "indices", "c
                       "workprecision"})
 #: Largest N read the ordinary way anyway: the expansion of a small family is cheap, and
 #: the shipped specs (N = 3) keep exactly the path they always had.
-ORDINARY_MAX_N = 50
+ORDINARY_MAX_N = 20
 #: Index values beyond the templates' largest offset that the probe reads at each end
 #: and in the middle (so that an entry touching no boundary is among its entries).
 PROBE_MARGIN = 2
@@ -125,8 +125,9 @@ class _Shape:
                 raise _Unfit
         boundary = self.items.get("boundary")
         if boundary is not None and boundary.kind == "map":
-            for key in boundary.items:
-                self._subscripts(key)
+            for key in boundary.items:  # x[0], x[N+1]: an integer, or N plus one
+                for sub in _SUBSCRIPT_RE.findall(key):
+                    self._end(sub)
         simulate = self.items.get("simulate")
         if simulate is not None and simulate.kind == "map" and \
                 simulate.items.get("atol", Node("scalar", 0, text="")).kind != "scalar":
@@ -333,8 +334,8 @@ class _Lazy:
         entries (``forces.y7``, ``constraints.holonomic[6]``, ``initial.q.x7``) written
         out for N in the place of the probe's group."""
         shape, N = self.shape, self.N
-        groups = {"forces": [(f"forces.{f}{k}", line) for k in range(1, N + 1)
-                             for f, _, line, _ in shape.forces]}
+        groups = {"forces": [(f"forces.{f}{k}", line) for f, _, line, _ in shape.forces
+                             for k in range(1, N + 1)]}
         rows = []
         for items, lo, hi, line in shape.rows:
             rows.extend([line] * (items * max(0, _end(hi, N) - _end(lo, N) + 1)))

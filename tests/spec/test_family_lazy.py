@@ -1,0 +1,142 @@
+"""Reading a large templated family without writing it out (engine/spec/family_lazy.py).
+
+The reference of every comparison is the ordinary read (``build_spec(...,
+templated=False)``: the family written out into N copies and each parsed), which stays
+available; the lazy read must give the same Spec field by field, the same model (M, Q,
+A, b evaluated at a random state by the expanded path's lambdified functions) and the
+same problems.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cdyn.engine.errors import SpecError
+from cdyn.engine.model.family_template import templated_family
+from cdyn.engine.model.system import ConstrainedSystem
+from cdyn.engine.numeric.family_model import FamilyModel
+from cdyn.engine.numeric.lambdified import LambdifiedModel
+from cdyn.engine.spec.document import build_spec, load_spec, load_spec_text
+from cdyn.engine.spec.family_lazy import ORDINARY_MAX_N, Deferred
+from cdyn.engine.spec.yaml_source import parse_spec_text
+from tests.helpers import SPECS
+
+CHAIN = SPECS / "families" / "chain.yaml"
+#: The chain with a force on x reaching two links back (x[i-2], whose boundary values the
+#: probe must see), its first link a row of its own over 1..1 and the rest
+#: over 2..N, and initial values that use the index and N.
+WIDE = """
+cdyn: 1
+name: wide
+parameters: {N: 4, g: 9.81, L: 1, c: 0.3}
+indices: {i: 1..N}
+coordinates: ["x[i], y[i]"]
+boundary: {"x[0]": 0, "x[-1]": "L"}
+forces: {"x[i]": "-c*x[i] + c*x[i-2] - x[i-1]", "y[i]": -g}
+constraints:
+  holonomic:
+    - "x[i]**2 + y[i]**2 - L**2 for i in 1..1"
+    - "(x[i] - x[i-1])**2 + (y[i] - y[i-1])**2 - L**2 for i in 2..N"
+initial:
+  q: {"x[i]": "i*L*cos(pi/6) + i/N", "y[i]": "-i*L*sin(pi/6)"}
+  q_dot: {"x_dot[i]": "sqrt(i)/10", "y[i]": 0}
+simulate: {t_end: 0.5, method: DOP853, rtol: 1e-9, atol: 1e-11}
+output: {samples: 11}
+"""
+#: Rounding-level agreement: the two models compute the same expressions, cse'd apart.
+RTOL = 1e-12
+
+
+def _ordinary(text: str, N: int, source: str = "<spec>", name: str = "spec"):
+    _, root = parse_spec_text(text, source)
+    return build_spec(root, text, source, name, {"N": str(N)}, templated=False)
+
+
+def _same_fields(lazy, ordinary) -> None:
+    """Every field of the lazy Spec equals the ordinary read's (the deferred ones read)."""
+    for f in dataclasses.fields(ordinary):
+        got, want = getattr(lazy, f.name), getattr(ordinary, f.name)
+        if f.name == "initial":
+            assert list(got.q.items()) == list(want.q.items())
+            assert list(got.q_dot.items()) == list(want.q_dot.items())
+            assert (got.guess, got.consistency, got.tolerance) == \
+                (want.guess, want.consistency, want.tolerance)
+        elif f.name == "lines":  # also in the same order
+            assert list(got.items()) == list(want.items())
+        else:
+            assert got == want, f.name
+
+
+@pytest.mark.parametrize("N", [ORDINARY_MAX_N + 1, 97])
+def test_the_chain_read_lazily_is_the_ordinary_read(N):
+    """Coordinates, parameter values, lines, initial values (exact), and the deferred
+    forces and constraints are the ordinary read's; the template path reads none of the
+    deferred fields."""
+    lazy = load_spec(CHAIN, overrides={"N": str(N)})
+    assert isinstance(lazy.holonomic, Deferred) and len(lazy.holonomic) == N
+    template, why = templated_family(lazy)
+    assert template is not None, why
+    FamilyModel(lazy, template)
+    assert lazy.holonomic._value is None and lazy.forces._value is None
+    _same_fields(lazy, _ordinary(CHAIN.read_text(), N, str(CHAIN), "chain"))
+
+
+def test_wide_offsets_ranges_and_index_values_are_read_as_the_expansion():
+    """Offsets i-2 and i-1, rows over 1..1 and 2..N, boundary values at 0 and -1, a
+    velocity key x_dot[i] and initial values of i and N: the same Spec at N = 80."""
+    lazy = load_spec_text(WIDE, overrides={"N": "80"})
+    assert isinstance(lazy.forces, Deferred)
+    _same_fields(lazy, _ordinary(WIDE, 80))
+
+
+def test_the_lazy_spec_gives_the_expanded_model():
+    """The template model of the lazy spec and the expanded model of the ordinary read
+    give the same M, Q, A and b at a random state (and the expanded path run on the lazy
+    spec itself, through its deferred fields, gives them too)."""
+    N = ORDINARY_MAX_N + 4
+    lazy = load_spec_text(WIDE, overrides={"N": str(N)})
+    family = FamilyModel(lazy, templated_family(lazy)[0])
+    expanded = LambdifiedModel(ConstrainedSystem(_ordinary(WIDE, N)))
+    through_lazy = LambdifiedModel(ConstrainedSystem(lazy))
+    rng = np.random.default_rng(3)
+    t, q, q_dot = 0.37, rng.normal(size=family.n), rng.normal(size=family.n)
+    want = expanded.dynamics(t, q, q_dot, expanded.p)
+    for model in (family, through_lazy):
+        for got, ref in zip(model.dynamics(t, q, q_dot, model.p), want, strict=True):
+            got, ref = np.asarray(got, float), np.asarray(ref, float).reshape(np.shape(got))
+            assert np.max(np.abs(got - ref)) <= RTOL * max(1.0, np.max(np.abs(ref)))
+
+
+@pytest.mark.parametrize(("entry", "words"), [
+    ('"(x[i] - x[i-1])**2 + (yy[i] - y[i-1])**2 - L**2"', "'yy' is not an indexed family"),
+    ('"(x[i] - x[i-1])**2 + (y[i] - y[i-1])**2 - LL**2"', "did you mean 'L'?"),
+    ('"(x[i] - x[i-1])**2 + (y[i] - y[i+1])**2 - L**2"', "outside the range of y"),
+])
+def test_bad_entries_give_the_ordinary_read_s_problems(entry, words):
+    """A mistake in a template at N = 60 is reported as the ordinary read reports it
+    (field with its index values, YAML line, did-you-mean, how many entries share it)."""
+    text = CHAIN.read_text().replace(
+        '"(x[i] - x[i-1])**2 + (y[i] - y[i-1])**2 - L**2"', entry)
+    with pytest.raises(SpecError) as lazy:
+        load_spec_text(text, overrides={"N": "60"})
+    with pytest.raises(SpecError) as ordinary:
+        _ordinary(text, 60)
+    assert str(lazy.value) == str(ordinary.value)
+    assert words in str(lazy.value)
+
+
+def test_shapes_off_the_template_path_keep_the_ordinary_read():
+    """Sections the lazy read does not make (definitions, invariants, indexed
+    parameters: the ring), a small N and a parameter that spells a member name (x12 of
+    x[i], which clashes only from N = 12 on) are read the ordinary way."""
+    ring = load_spec(SPECS / "families" / "ring.yaml", overrides={"N": "60"})
+    assert isinstance(ring.holonomic, tuple)
+    small = load_spec(CHAIN, overrides={"N": str(ORDINARY_MAX_N)})
+    assert isinstance(small.holonomic, tuple)
+    clash = CHAIN.read_text().replace("parameters: {N: 3,", "parameters: {x12: 1, N: 3,")
+    with pytest.raises(SpecError) as problem:
+        load_spec_text(clash, overrides={"N": "60"})
+    assert "x12" in str(problem.value)
