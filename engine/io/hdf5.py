@@ -27,6 +27,9 @@ import numpy as np
 from cdyn.engine.errors import UsageError
 from cdyn.engine.io.publish import TMP_PREFIX, publishing
 
+#: The HDF5 file format version cdyn writes: HDF5 1.8's (read by every HDF5 since 2008,
+#: netCDF-4 included), the first that stores large attributes.
+LIBVER = "v108"
 #: Root attribute written last: a result without it is not a result.
 COMPLETE_ATTR = "complete"
 #: Test hook (fault-injection campaign, tests/test_faults.py): seconds to sleep after the
@@ -71,7 +74,10 @@ def write_atomic(path: Path, fill, check=None) -> None:
     import h5py
 
     with publishing(Path(path), ".h5") as tmp:
-        with h5py.File(tmp, "w", track_order=True) as f:
+        # libver v108 (HDF5 1.8 on): an attribute past 64 KB is stored densely, where the
+        # earliest format refuses it ("object header message is too large"): the names
+        # of a family's 4,096 coordinates or more (16 bytes each) are one attribute.
+        with h5py.File(tmp, "w", track_order=True, libver=(LIBVER, LIBVER)) as f:
             fill(f)
             f.flush()
             delay = os.environ.get(WRITE_DELAY_ENV)

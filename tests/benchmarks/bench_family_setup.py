@@ -1,8 +1,9 @@
 """Benchmark rows: the cold setup of the family chain, expanded against templated.
 
-The setup of a run of specs/families/chain.yaml at N = 10, 100, 1000, 10000, each in its
-own process with a fresh model cache (``CDYN_CACHE_DIR``), in three phases: reading the
-spec (``load_spec``: the expansion into N copies and the parsing of every entry), the
+The setup of a run of specs/families/chain.yaml at N = 10, 100, 1000, 3000, 10000, each in
+its own process with a fresh model cache (``CDYN_CACHE_DIR``), in three phases: reading the
+spec (``load_spec``: past N = 20 without writing the family out, engine/spec/family_lazy.py;
+the expanded path's model reads its expanded fields, which expand it), the
 model (the template path: each template derived once, ``templated_family`` +
 ``FamilyModel``; the expanded path: ``ConstrainedSystem`` + ``LambdifiedModel``) and the
 library (generated, compiled and loaded: ``build_family`` / ``build``, which derives A, b
@@ -29,7 +30,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 CHAIN = ROOT / "specs" / "families" / "chain.yaml"
-SIZES = (10, 100, 1000, 10000)
+SIZES = (10, 100, 1000, 3000, 10000)
 #: Largest N the expanded path is timed at, and its budget per process (seconds).
 EXPANDED_MAX_N = 1000
 EXPANDED_BUDGET_S = 900.0
@@ -86,12 +87,15 @@ def measure(N: int, path: str, cache: Path, python: str = sys.executable,
     """:func:`phases` in a fresh process with the model cache ``cache`` (None past the
     budget)."""
     env = {**os.environ, "CDYN_CACHE_DIR": str(cache)}
+    started = time.perf_counter()
     try:
         out = subprocess.run([python, __file__, "phases", str(N), path], env=env,
                              capture_output=True, text=True, check=True, timeout=budget)
     except subprocess.TimeoutExpired:
         return None
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    # the whole process: the interpreter's start and exit too
+    return {**json.loads(out.stdout.strip().splitlines()[-1]),
+            "process_s": time.perf_counter() - started}
 
 
 def rows(bench) -> None:
@@ -112,7 +116,8 @@ def rows(bench) -> None:
             bench.row(f"chain N={N} {path}: cold setup", fig["setup_s"], "s",
                       f"< {GOAL_S:g} s" if goal else "",
                       fig["setup_s"] < GOAL_S if goal else None,
-                      f"spec {fig['load_spec_s']:.2f} s, model {fig['model_s']:.2f} s, "
+                      f"process {fig['process_s']:.2f} s; spec {fig['load_spec_s']:.2f} s, "
+                      f"model {fig['model_s']:.2f} s, "
                       f"library {fig['library_s']:.2f} s; CPU {fig['cpu_s']:.2f} s: spec "
                       f"{fig['load_spec_cpu_s']:.2f}, model {fig['model_cpu_s']:.2f}, "
                       f"library {fig['library_cpu_s']:.2f} (load average "

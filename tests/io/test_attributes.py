@@ -45,3 +45,17 @@ def test_an_existing_attribute_is_replaced(tmp_path):
         put_attr(f, "status", "ok")
         put_attr(f, "status", 3.0)  # another type, as h5py's assignment allows
         assert f.attrs["status"] == 3.0 and list(f.attrs) == ["status"]
+
+
+def test_the_names_of_twenty_thousand_coordinates_are_written(tmp_path):
+    """A dataset's ``names`` attribute past 64 KB (a family of 10,000 two-coordinate
+    links: 20,000 names of 16 bytes each) is written by write_atomic and read back whole
+    (the earliest HDF5 format refuses it: "object header message is too large")."""
+    from cdyn.engine.io.hdf5 import write_atomic, write_dataset
+
+    names = [f"{f}{k}" for k in range(1, 10_001) for f in "xy"]
+    path = tmp_path / "chain.h5"
+    write_atomic(path, lambda f: write_dataset(f, "q0", np.arange(len(names)), names))
+    with h5py.File(path, "r") as f:
+        assert list(f["q0"].attrs["names"]) == names
+        assert f["q0"][-1] == len(names) - 1
