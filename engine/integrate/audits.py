@@ -53,6 +53,13 @@ STIFFNESS_FEW_SAMPLES_ABOVE = 64
 #: importing scipy.sparse.linalg costs ~0.2 s, which a compiled run of the chain at N = 50
 #: paid only for this check.
 STIFFNESS_DENSE_MAX = 400
+#: Above this first-order size the stiffness diagnostic never forms the Jacobian (its
+#: n^2 entries by n + 1 evaluations: 12 GB and minutes for a family of 10,000 links):
+#: the spectral radius comes from Jacobian-vector products by finite differences, one
+#: evaluation each (ARPACK needs tens), so the check costs O(n) per sample.
+STIFFNESS_MATRIX_FREE_ABOVE = 2000
+#: Relative accuracy ARPACK is asked for (the indicator is compared with a fraction).
+STIFFNESS_EIGS_TOL = 1e-3
 #: A note says that atol, not rtol, sets a component's accuracy when atol / max|y_i|
 #: exceeds this multiple of rtol (and TOLERANCE_NOTE_FLOOR): e.g. the car axis problem in
 #: units where lengths are 1e-8 with atol = 1e-12 runs "ok" but only to 1e-4 relative.
@@ -300,6 +307,14 @@ def stiffness_check(formulation: Formulation, method: str, traj: Trajectory,
             if formulation.full_state else None
         if y is None:
             return None, False, ""
+        if len(y) > STIFFNESS_MATRIX_FREE_ABOVE:  # n^2 memory and n evaluations: not
+            try:                                 # the Jacobian, its products with vectors
+                rho = spectral_radius_matrix_free(rhs or formulation.rhs, times[i], y)
+            except DynamicsError:
+                continue
+            if math.isfinite(rho):
+                ratios.append(h_k * rho / boundary)
+            continue
         J = formulation.jacobian(times[i], y) if rhs is None and formulation.has_jacobian \
             else None
         if J is None and fd_jacobian_of_rhs is not None:
@@ -340,3 +355,31 @@ def _spectral_radius(J: np.ndarray) -> float:
         except (ArpackNoConvergence, ArpackError):
             pass
     return float(np.max(np.abs(np.linalg.eigvals(J)), initial=0.0))
+
+
+def spectral_radius_matrix_free(f: Callable, t: float, y: np.ndarray) -> float:
+    """max |lambda| of the Jacobian of ``f(t, y)`` (y: (n,)) at ``y``, from products
+    J v ~ (f(t, y + eps v) - f(t, y)) / eps (one evaluation each, eps scaled to y and v as
+    the finite-difference Jacobian's columns are); nan when ARPACK does not converge."""
+    from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigs
+
+    y = np.asarray(y, dtype=float)
+    f0 = np.asarray(f(t, y), dtype=float)
+    root_eps = math.sqrt(np.finfo(float).eps)
+    scale = max(1.0, float(np.linalg.norm(y)))
+
+    def product(v):
+        v = np.asarray(v, dtype=float).ravel()
+        size = float(np.linalg.norm(v))
+        if size == 0.0:
+            return np.zeros_like(y)
+        eps = root_eps * scale / size
+        return (np.asarray(f(t, y + eps * v), dtype=float) - f0) / eps
+
+    operator = LinearOperator((len(y), len(y)), matvec=product, dtype=float)
+    try:
+        lam = eigs(operator, k=1, which="LM", return_eigenvectors=False,
+                   tol=STIFFNESS_EIGS_TOL)
+    except (ArpackNoConvergence, ArpackError):
+        return math.nan
+    return float(np.abs(lam).max())
