@@ -38,7 +38,7 @@ import sympy as sp
 from cdyn.engine.errors import CdynError
 from cdyn.engine.spec.families import MAX_FAMILY_SIZE
 from cdyn.engine.spec.family_templates import split_items
-from cdyn.engine.spec.model_sections import InitialData, read_parameters
+from cdyn.engine.spec.model_sections import InitialData, _distinct, read_parameters
 from cdyn.engine.spec.reader import VELOCITY_SUFFIX, SpecReader
 from cdyn.engine.spec.yaml_source import Node, parse_spec_text
 
@@ -233,6 +233,10 @@ class _Shape:
                     self._end(match.group(4))
             if "for" in _WORD_RE.findall(text):
                 raise _Unfit
+            # a row without the index (x[1] - 1) is one row, not one per index value
+            if match is None and not any(_OFFSET_RE.match(sub).group(1) for sub in
+                                         _SUBSCRIPT_RE.findall(text)):
+                raise _Unfit
             items = split_items(self._body(text, False))
             rows.append((len(items), lo, hi, entry.line))
         return rows
@@ -322,8 +326,18 @@ class _Lazy:
             q_dot=Deferred(lambda: _symbols(coordinates, VELOCITY_SUFFIX), n),
             parameter_values=dict(self.values), mass=sp.eye(n),
             forces=self._field("forces", n), holonomic=self._field("holonomic", h),
-            holonomic_names=self._field("holonomic_names", h), initial=initial,
+            holonomic_names=Deferred(self._row_names, h), initial=initial,
             lines=lines)
+
+    def _row_names(self) -> tuple[str, ...]:
+        """The names of the holonomic rows as the ordinary read gives them
+        (``constraints.holonomic[i=7]``, told apart by line or item where two templates
+        or the items of one share a name)."""
+        shape, N, rows = self.shape, self.N, []
+        for items, lo, hi, line in shape.rows:
+            for k in range(_end(lo, N), _end(hi, N) + 1):
+                rows.extend([(f"constraints.holonomic[{shape.index}={k}]", line)] * items)
+        return tuple(_distinct(rows))
 
     def _field(self, name: str, length: int) -> Deferred:
         """The expanded spec's field ``name``, read on first use."""

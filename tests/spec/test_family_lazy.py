@@ -18,6 +18,7 @@ from cdyn.engine.errors import SpecError
 from cdyn.engine.model.family_template import templated_family
 from cdyn.engine.model.system import ConstrainedSystem
 from cdyn.engine.numeric.family_model import FamilyModel
+from cdyn.engine.numeric.initial import consistent_initial_state
 from cdyn.engine.numeric.lambdified import LambdifiedModel
 from cdyn.engine.spec.document import build_spec, load_spec, load_spec_text
 from cdyn.engine.spec.family_lazy import ORDINARY_MAX_N, Deferred
@@ -79,7 +80,7 @@ def test_the_chain_read_lazily_is_the_ordinary_read(N):
     assert isinstance(lazy.holonomic, Deferred) and len(lazy.holonomic) == N
     template, why = templated_family(lazy)
     assert template is not None, why
-    FamilyModel(lazy, template)
+    consistent_initial_state(FamilyModel(lazy, template))  # reads the rows' names
     assert lazy.holonomic._value is None and lazy.forces._value is None
     _same_fields(lazy, _ordinary(CHAIN.read_text(), N, str(CHAIN), "chain"))
 
@@ -90,6 +91,19 @@ def test_wide_offsets_ranges_and_index_values_are_read_as_the_expansion():
     lazy = load_spec_text(WIDE, overrides={"N": "80"})
     assert isinstance(lazy.forces, Deferred)
     _same_fields(lazy, _ordinary(WIDE, 80))
+
+
+def test_two_items_of_one_entry_and_two_entries_on_one_line_are_named_apart():
+    """Rows that share a name (the items of one entry; two entries on one line) get the
+    ordinary read's "(item k)" names, and the counts add up."""
+    text = CHAIN.read_text().replace(
+        'holonomic: ["(x[i] - x[i-1])**2 + (y[i] - y[i-1])**2 - L**2"]',
+        'holonomic: ["(x[i] - x[i-1])**2 + (y[i] - y[i-1])**2 - L**2, x[i] - y[i]", '
+        '"x[i] + y[i] - 1 for i in 2..3"]')
+    lazy = load_spec_text(text, overrides={"N": "40"})
+    assert isinstance(lazy.holonomic, Deferred) and len(lazy.holonomic) == 2 * 40 + 2
+    assert "(item" in lazy.holonomic_names[0]
+    _same_fields(lazy, _ordinary(text, 40))
 
 
 def test_the_lazy_spec_gives_the_expanded_model():
