@@ -154,3 +154,32 @@ def test_shapes_off_the_template_path_keep_the_ordinary_read():
     with pytest.raises(SpecError) as problem:
         load_spec_text(clash, overrides={"N": "60"})
     assert "x12" in str(problem.value)
+
+
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_a_run_of_the_lazy_spec_is_the_run_of_the_ordinary_read(backend, monkeypatch,
+                                                                tmp_path):
+    """The chain at N = 24 run from the lazy read and from the ordinary read (the lazy
+    read switched off), each cold in a cache of its own (no warm run answers the second
+    from the first): the same trajectory bit for bit."""
+    import cdyn
+    from cdyn.engine.compiled import library
+    from cdyn.engine.compiled.toolchain import compiler
+    from cdyn.engine.spec import family_lazy
+
+    if backend == "compiled" and compiler() is None:
+        pytest.skip("no C compiler")
+    N = ORDINARY_MAX_N + 4
+    runs = []
+    for limit, lazy_read in ((ORDINARY_MAX_N, True), (10**9, False)):
+        monkeypatch.setattr(family_lazy, "ORDINARY_MAX_N", limit)
+        monkeypatch.setenv("CDYN_CACHE_DIR", str(tmp_path / f"cache{limit}"))
+        library._LOADED.clear()
+        spec = load_spec(CHAIN, overrides={"N": str(N)})
+        assert isinstance(spec.holonomic, Deferred) == lazy_read
+        runs.append(cdyn.run(CHAIN, overrides={"N": N}, t_end=0.1, backend=backend))
+        assert runs[-1].solver["warm"] == "cold"
+    lazy, ordinary = runs
+    assert lazy.status == ordinary.status == "ok"
+    np.testing.assert_array_equal(lazy.q, ordinary.q)
+    np.testing.assert_array_equal(lazy.q_dot, ordinary.q_dot)
