@@ -77,6 +77,8 @@ class TaskModel(NumericModel):
         self.parameter_names = base.parameter_names
         self.p = np.array([float(spec.parameter_values[k]) for k in self.parameter_names])
         self.library_key = library_key
+        #: The WorkerCache entry's key (set by WorkerCache.model).
+        self.cache_key: tuple | None = None
 
     def __getattr__(self, name):
         if name.startswith("__") or name == "_base":
@@ -119,10 +121,10 @@ def _copy(state: InitialState) -> InitialState:
 def _symbolic_key(spec: Spec) -> tuple:
     """Everything of ``spec`` that the derivation reads (hashable; sympy compares the
     expressions structurally)."""
-    import sympy as sp
-
     def frozen(matrix):
-        return None if matrix is None else sp.ImmutableMatrix(matrix)
+        # shape and entries: equal exactly when the matrices are (an ImmutableMatrix,
+        # which compares the same, costs ~0.2 ms to build, twice per task)
+        return None if matrix is None else (tuple(matrix.shape), tuple(matrix))
 
     return (spec.source, spec.text, spec.coordinates, tuple(spec.parameters),
             frozen(spec.forces), frozen(spec.mass), spec.potential, spec.kinetic_energy,
@@ -162,6 +164,7 @@ class WorkerCache:
         the initial state solved for the same inputs, if one was (a copy)."""
         key, entry = self._entry(spec)
         model = TaskModel(entry.base, spec, entry.library_key)
+        model.cache_key = key  # what keep() files the run's findings under
         state = entry.states.get(_initial_key(spec, entry, model.p))
         return model, (_copy(state) if state is not None else None)
 
@@ -169,7 +172,8 @@ class WorkerCache:
              library_key: str | None) -> None:
         """Record what a finished run of ``model`` found: the compiled library it ran
         on and, on that library, its initial state."""
-        entry = self._models.get(self._key(spec))
+        key = model.cache_key if model.cache_key is not None else self._key(spec)
+        entry = self._models.get(key)
         if entry is None or library_key is None:
             return
         entry.library_key = library_key

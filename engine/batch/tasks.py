@@ -93,11 +93,37 @@ class Task:
         SpecError
             A parameter value that makes the spec invalid.
         """
-        from cdyn.engine.spec.document import load_spec_text
+        from cdyn.engine.spec.document import build_spec
 
-        spec = load_spec_text(self.spec_text, self.spec_source, dict(self.parameters),
-                              default_name=self.spec_name)
+        # load_spec_text's two steps, the YAML composed once per text in this process: a
+        # sweep's tasks share one text (each task validates its own copy of the tree,
+        # which the reader may edit)
+        text, root = _composed(self.spec_text, self.spec_source)
+        spec = build_spec(_copy_tree(root), text, self.spec_source, self.spec_name,
+                          dict(self.parameters))
         return _with_initial(spec, self.initial) if self.initial else spec
+
+
+@lru_cache(maxsize=8)
+def _composed(text: str, source: str) -> tuple:
+    """(text, root Node) of :func:`~cdyn.engine.spec.yaml_source.parse_spec_text`, kept
+    per text (a SpecError is raised again by every call: errors are not cached)."""
+    from cdyn.engine.spec.yaml_source import parse_spec_text
+
+    return parse_spec_text(text, source)
+
+
+def _copy_tree(node):
+    """A copy of a composed YAML tree that shares no mutable part with it (the reader
+    renames keys under ``initial.q_dot`` in place); a few times cheaper than deepcopy."""
+    out = object.__new__(type(node))
+    out.__dict__.update(node.__dict__)  # every field, also one added later
+    if node.kind == "map":
+        out.items = {key: _copy_tree(child) for key, child in node.items.items()}
+    elif node.kind == "seq":
+        out.items = [_copy_tree(child) for child in node.items]
+    out.key_lines = dict(node.key_lines)
+    return out
 
 
 def _with_initial(spec, initial: dict):

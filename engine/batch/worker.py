@@ -22,7 +22,6 @@ from collections import Counter
 from pathlib import Path
 
 from cdyn.engine import __version__
-from cdyn.engine.analysis.classify import analyze, write
 from cdyn.engine.analysis.verdicts import VERDICTS
 from cdyn.engine.batch.reuse import WorkerCache
 from cdyn.engine.batch.rows import Status, new_row, row_attrs
@@ -248,8 +247,9 @@ def _simulate_only(spec, request: RunRequest, model, state, keep, kept=None) -> 
     clear_pending()
     with raising():
         try:
+            # audits=False: the row keeps no notes and no stiffness indicator
             sim = simulate(spec, request, progress=False, model=model, stream=True,
-                           state=state)
+                           state=state, audits=False)
         except Interrupted:
             clear_pending()
             raise
@@ -258,7 +258,10 @@ def _simulate_only(spec, request: RunRequest, model, state, keep, kept=None) -> 
             traj = sim.traj
             if kept is not None and traj.status != Status.INTERRUPTED:
                 kept(sim)
-            events = events_summary(traj.events) if spec.events else None
+            # as a run file's summary (cdyn.engine.run.simulate._summary): unilateral rows
+            # count their impacts, contacts and releases too
+            events = events_summary(traj.events, bool(spec.unilateral)) \
+                if spec.events or spec.unilateral else None
             return (traj.status, traj.message, traj.limit, sim.metrics, sim.solver_info,
                     events)
         finally:
@@ -266,6 +269,10 @@ def _simulate_only(spec, request: RunRequest, model, state, keep, kept=None) -> 
 
 
 def _equilibria_task(spec, stage: Path | None, row: dict) -> None:
+    # imported here: the analysis (scipy.linalg, sympy.polys, ...) is not needed by run
+    # tasks, and every local worker process starts by importing this module
+    from cdyn.engine.analysis.classify import analyze, write
+
     t0 = time.perf_counter()
     doc, notes = analyze(spec)
     if stage is not None:

@@ -214,10 +214,15 @@ class CompiledLibrary:
         return E
 
     def _call(self, fn, t, q, q_dot, p, out1, out2):
+        # fn's arguments are declared c_void_p, so the arrays' addresses go as plain ints
+        # (ptr's data_as costs several microseconds, and the residual tolerances call
+        # this 66 times per run); the local names keep any contiguous copy alive
+        q = np.ascontiguousarray(q, dtype=float)
+        q_dot = np.ascontiguousarray(q_dot, dtype=float)
+        p = np.ascontiguousarray(p, dtype=float)
         with np.errstate(all="ignore"):
-            fn(float(t), ptr(np.ascontiguousarray(q, dtype=float)),
-               ptr(np.ascontiguousarray(q_dot, dtype=float)),
-               ptr(np.ascontiguousarray(p, dtype=float)), ptr(out1), ptr(out2))
+            fn(float(t), q.ctypes.data, q_dot.ctypes.data, p.ctypes.data, out1.ctypes.data,
+               out2.ctypes.data)
 
     # --- the first-order system -------------------------------------------------------
     def rhs_function(self, p, name: str = "standard", alpha: float = 1.0, beta: float = 1.0,

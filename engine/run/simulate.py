@@ -265,7 +265,8 @@ class _Setup:
 
 def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = False,
              model: NumericModel | None = None, checkpoint: Checkpoint | None = None,
-             stream: bool = False, state: InitialState | None = None) -> Simulation:
+             stream: bool = False, state: InitialState | None = None,
+             audits: bool = True) -> Simulation:
     """Initial data, integration and post-processing of one run (nothing written).
 
     Parameters
@@ -284,6 +285,12 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         The consistent initial state, when already known for this spec and model (a warm
         run: computed in an earlier process with the compiled library's functions; a run
         on the Python backend solves it again).
+    audits : bool
+        False leaves out the stiffness audit and the tolerance note, which only the
+        result file's notes and ``solver`` attributes carry (``stiffness_indicator`` is
+        then None, ``stiff_bound`` False): a summary-only or store sweep, whose rows keep
+        neither, runs thousands of tasks and skips their cost. Everything else (the
+        trajectory, the post-processing, the metrics) is the same.
     """
     options = resolve_options(spec, request or RunRequest())
     started = time.perf_counter()
@@ -321,7 +328,11 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         data = post_process(spec, backend.model, dynamics, traj, backend.residuals(),
                             energy0=energy0)
     sensitivity.finish(setup.formulation, traj, data)
-    notes, stiffness, stiff_bound = _notes(spec, options, setup, traj, data, checkpoint_note)
+    if audits:
+        notes, stiffness, stiff_bound = _notes(spec, options, setup, traj, data,
+                                               checkpoint_note)
+    else:  # nothing will read them (see the docstring)
+        notes, stiffness, stiff_bound = list(setup.state.notes), None, False
     residual_metrics, residual_warning = residual_check(
         backend.model, dynamics.p, data, options.rtol, options.atol, options.formulation)
     data["metrics"].update(residual_metrics)
