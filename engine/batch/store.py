@@ -30,7 +30,8 @@ from cdyn.engine.errors import UsageError
 from cdyn.engine.io.publish import TMP_PREFIX
 from cdyn.engine.io.sweep_store import combine, read_index, write_part
 from cdyn.engine.numeric.initial import constraint_labels
-from cdyn.engine.run.result_file import DESCRIPTIONS
+from cdyn.engine.numeric.rigid_body_frames import body_datasets
+from cdyn.engine.run.result_file import BODY_LABELS, DESCRIPTIONS
 from cdyn.engine.run.stream import SpoolView
 
 #: The store of a sweep folder and the folder of its parts.
@@ -56,14 +57,32 @@ _UNILATERAL = (("unilateral_gap", "gap g of each unilateral row"),
                ("unilateral_active", "1 where the unilateral row is active (in contact)"),
                ("unilateral_force", "contact force of each unilateral row"))
 
-#: The trajectories of the chunk this thread runs, by input hash, and their layout (a
-#: Dask worker may run chunks in several threads).
+#: A body's datasets (a run file's ``bodies/<name>/<key>``, derived from q and q_dot):
+#: key -> (the store's dimension after time, long name with {name} the body's, units).
+_BODIES = {"quaternion": ("quaternion", "unit quaternion of body {name} (scalar first)",
+                          None),
+           "omega_body": ("body_axis", "angular velocity of body {name} in its body frame",
+                          "1/[t]"),
+           "omega_world": ("world_axis", "angular velocity of body {name} in the world "
+                           "frame", "1/[t]"),
+           "euler_angles": ("euler_angle", "z-x-z Euler angles (phi, theta, psi) of body "
+                            "{name}", "rad")}
+
+#: The events of a run file (``events/<key>``) kept in the store as ``event_<key>``.
+_EVENTS = ("t", "name", "kind", "q", "q_dot")
+
+#: The trajectories and events of the chunk this thread runs, by input hash, and their
+#: layout (a Dask worker may run chunks in several threads).
 _CHUNK = threading.local()
+
+
+def _new_layout() -> dict:
+    return {"variables": {}, "labels": {}}
 
 
 def _pending() -> dict:
     if not hasattr(_CHUNK, "arrays"):
-        _CHUNK.arrays, _CHUNK.layout = {}, {"variables": {}, "labels": {}}
+        _CHUNK.arrays, _CHUNK.events, _CHUNK.layout = {}, {}, _new_layout()
     return _CHUNK.arrays
 
 
@@ -79,6 +98,8 @@ def collect(task: Task, sim) -> None:
     labels = {"coordinate": names, "holonomic_constraint": h_labels,
               "nonholonomic_constraint": v_labels[sim.model.h:],
               "constraint": h_labels + v_labels[sim.model.h:]}
+    import numpy as np
+
     out = {"t": _values(data["t"], column=0)}
     layout["variables"]["t"] = {"dims": ["t"], "long_name": "time", "units": "[t]"}
     for key, name, path, axis in _SERIES:
@@ -108,7 +129,28 @@ def collect(task: Task, sim) -> None:
             layout["variables"][f"invariant_{name}"] = {
                 "dims": ["t"], "long_name": f"invariant {name} (spec invariants.{name})",
                 "units": "[I]"}
+    for body in sim.spec.bodies:  # as a run file's bodies/<name>/*, from q and q_dot
+        columns = [names.index(c) for c in body.quaternion]
+        for key, values in body_datasets(out["q"], out["q_dot"], columns).items():
+            axis, what, units = _BODIES[key]
+            layout["variables"][f"body_{body.name}_{key}"] = {
+                "dims": ["t", axis], "long_name": what.format(name=body.name),
+                "units": units}
+            layout["labels"][axis] = BODY_LABELS[key]
+            out[f"body_{body.name}_{key}"] = values
     arrays[task.input_hash] = out
+    if sim.spec.events or sim.spec.unilateral:  # a run file's `events` group, per task
+        found = sim.traj.events
+        n = len(names)
+        _CHUNK.events[task.input_hash] = {
+            "t": np.array([e.t for e in found], dtype=float),
+            "name": [e.name for e in found], "kind": [e.kind for e in found],
+            "q": np.array([e.q for e in found], dtype=float).reshape(-1, n),
+            "q_dot": np.array([e.q_dot for e in found], dtype=float).reshape(-1, n)}
+        layout["events"] = {key: dict(zip(("long_name", "units"),
+                                          DESCRIPTIONS[f"events/{key}"], strict=True))
+                            for key in _EVENTS}
+        layout["labels"]["coordinate"] = names
 
 
 def _values(src, column: int | None = None):
@@ -130,7 +172,7 @@ def finish_chunk(results: list[tuple], folder: str, files: bool = True,
     rows; a part that cannot be written makes its rows "not run" (a re-run computes them).
     """
     arrays = _pending()
-    layout = _CHUNK.layout
+    events, layout = _CHUNK.events, _CHUNK.layout
     try:
         if not store:
             return results
@@ -140,7 +182,8 @@ def finish_chunk(results: list[tuple], folder: str, files: bool = True,
                     row["status"] == Status.INTERRUPTED:
                 continue
             entries.append({"input_hash": row["input_hash"], "row": row,
-                            "arrays": arrays.pop(row["input_hash"], {})})
+                            "arrays": arrays.pop(row["input_hash"], {}),
+                            "events": events.pop(row["input_hash"], None)})
         if entries:
             parts = Path(folder) / PARTS_DIR
             try:
@@ -155,7 +198,8 @@ def finish_chunk(results: list[tuple], folder: str, files: bool = True,
         return results
     finally:
         arrays.clear()
-        _CHUNK.layout = {"variables": {}, "labels": {}}
+        events.clear()
+        _CHUNK.layout = _new_layout()
 
 
 def _part_name() -> str:

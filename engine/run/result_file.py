@@ -204,6 +204,11 @@ def write_sensitivities(f, S: np.ndarray, targets, names: list[str]) -> None:
                                   "units": "[state]/[p]"})
 
 
+#: The labels of each body dataset's second axis (its ``names``; a sweep store's too).
+BODY_LABELS = {"quaternion": ["p0", "p1", "p2", "p3"], "omega_body": ["w1", "w2", "w3"],
+               "omega_world": ["wx", "wy", "wz"], "euler_angles": ["phi", "theta", "psi"]}
+
+
 def write_bodies(f, spec, data) -> None:
     """The group ``bodies``: per body ``bodies/<name>/quaternion`` (N, 4, scalar first),
     ``omega_body``, ``omega_world`` (N, 3) and ``euler_angles`` (N, 3: z-x-z phi, theta,
@@ -215,8 +220,7 @@ def write_bodies(f, spec, data) -> None:
     q, q_dot = full("q"), full("q_dot")
     index = {c: k for k, c in enumerate(spec.coordinates)}
     group = f.create_group("bodies")
-    labels = {"quaternion": ["p0", "p1", "p2", "p3"], "omega_body": ["w1", "w2", "w3"],
-              "omega_world": ["wx", "wy", "wz"], "euler_angles": ["phi", "theta", "psi"]}
+    labels = BODY_LABELS
     for body in spec.bodies:
         g = group.create_group(body.name)
         sets = body_datasets(q, q_dot, [index[c] for c in body.quaternion])
