@@ -213,6 +213,33 @@ class CompiledLibrary:
                 ptr(np.ascontiguousarray(p, dtype=float)), ptr(E))
         return E
 
+    def constraint_jacobians(self, t, q, q_dot, p) -> tuple[np.ndarray, np.ndarray]:
+        """phi_q (K, h, n) and the q_dot-Jacobian of [phi_dot; psi] (K, m, n) at K
+        states (t (K,), q and q_dot (K, n)): :meth:`position_constraints` and
+        :meth:`velocity_constraints` state by state (the same C functions on the same
+        values), each state's address computed from one conversion of each array."""
+        t = np.ascontiguousarray(t, dtype=float)
+        K, n, h, m = len(t), self.n, self.h, self.m
+        q = np.ascontiguousarray(q, dtype=float).reshape(K, n)
+        q_dot = np.ascontiguousarray(q_dot, dtype=float).reshape(K, n)
+        p = np.ascontiguousarray(p, dtype=float)
+        zeros = np.zeros(n)  # position_constraints' q_dot
+        phi, PJ = np.zeros((K, h)), np.zeros((K, h, n))
+        g, GJ = np.zeros((K, m)), np.zeros((K, m, n))
+        step = 8  # bytes of a float64
+        aq, av, ap, az = q.ctypes.data, q_dot.ctypes.data, p.ctypes.data, zeros.ctypes.data
+        aphi, aPJ, ag, aGJ = phi.ctypes.data, PJ.ctypes.data, g.ctypes.data, GJ.ctypes.data
+        position, velocity = self.model_lib.cdyn_position_jac, self.model_lib.cdyn_velocity_jac
+        with np.errstate(all="ignore"):
+            for k in range(K):
+                if h:
+                    position(float(t[k]), aq + step * n * k, az, ap, aphi + step * h * k,
+                             aPJ + step * h * n * k)
+                if m:
+                    velocity(float(t[k]), aq + step * n * k, av + step * n * k, ap,
+                             ag + step * m * k, aGJ + step * m * n * k)
+        return PJ, GJ
+
     def _call(self, fn, t, q, q_dot, p, out1, out2):
         # fn's arguments are declared c_void_p, so the arrays' addresses go as plain ints
         # (ptr's data_as costs several microseconds, and the residual tolerances call
@@ -350,6 +377,7 @@ class LibraryModel(NumericModel):
         self.dynamics = library.terms
         self.position_constraints = library.position_constraints
         self.velocity_constraints = library.velocity_constraints
+        self.constraint_jacobians = library.constraint_jacobians
         self.mass = library.mass
 
     @property
