@@ -310,3 +310,21 @@ def _publish(task: Task, stage: Path, final: Path, row: dict) -> dict:
         return _not_written(row, f"cannot write {stage}: {exc.strerror or exc}", stage,
                             final)
     return row
+
+
+def _preload() -> None:
+    """Import what every run task needs (sympy and the spec reader, the derivation, h5py)
+    with this module: the local pool's forkserver imports it once and forks each worker
+    from that process, so the workers start with them loaded instead of importing them
+    in their first tasks, each on its own (the equilibria analysis is left to equilibria
+    tasks, see :func:`_equilibria_task`)."""
+    import cdyn.engine.numeric.derive  # noqa: F401  (sympy, the model)
+    import cdyn.engine.numeric.lambdified  # noqa: F401
+    import cdyn.engine.spec.document  # noqa: F401  (the spec reader, PyYAML)
+    from cdyn.engine.io.hdf5 import preload
+
+    preload()
+
+
+_preload()
+

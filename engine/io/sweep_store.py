@@ -38,9 +38,11 @@ STORE_FORMAT = "cdyn.sweep-store"
 #: 2: parts and stores carry the tasks' events (a part of version 1 is computed again).
 FORMAT_VERSION = 2
 #: gzip level of the parts (written by the workers, between two tasks: cheap) and of the
-#: store (written once); gzip rather than lzf so that netCDF-C readers open the store too.
+#: store (written once, while the workers wait: level 4 took a fifth more of the
+#: combine's CPU than level 1 for a file 2 % smaller on Example 1's trajectories); gzip
+#: rather than lzf so that netCDF-C readers open the store too.
 PART_GZIP = 1
-STORE_GZIP = 4
+STORE_GZIP = 1
 #: Bytes of one compressed chunk of a store variable (about: whole tasks per chunk).
 STORE_CHUNK_BYTES = 1 << 20
 #: Bytes of variables the combine assembles at once (each group of variables is read
