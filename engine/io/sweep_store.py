@@ -3,10 +3,11 @@ into (formats ``cdyn.sweep-store-part`` and ``cdyn.sweep-store``).
 
 A **part** holds the trajectories of one chunk of tasks, as one worker computed them: per
 task its input hash, its summary row (JSON) and its sample count, and per variable (``t``,
-``q``, ``q_dot``, the residuals, ...) the tasks' samples one after the other along axis 0,
-chunked and compressed. It is written as every cdyn file is (a temporary, fsynced,
-renamed, the folder fsynced; :func:`~cdyn.engine.io.hdf5.write_atomic`): one fsync per
-chunk of tasks, and a part is whole or absent. Appending chunk after chunk to one HDF5
+``q``, ``q_dot``, the residuals, ...) the tasks' samples one after the other along axis 0
+(not compressed: see :data:`PART_GZIP`). It is written as every cdyn file is (a
+temporary, fsynced, renamed, the folder fsynced;
+:func:`~cdyn.engine.io.hdf5.write_atomic`): one fsync per chunk of tasks, and a part is
+whole or absent. Appending chunk after chunk to one HDF5
 file per worker would be cheaper by a file open, but a write killed half-way leaves
 HDF5's metadata inconsistent and can take every earlier chunk of that file with it; a
 part per chunk loses at most the chunk being written, which is then computed again.
@@ -37,11 +38,13 @@ PART_FORMAT = "cdyn.sweep-store-part"
 STORE_FORMAT = "cdyn.sweep-store"
 #: 2: parts and stores carry the tasks' events (a part of version 1 is computed again).
 FORMAT_VERSION = 2
-#: gzip level of the parts (written by the workers, between two tasks: cheap) and of the
-#: store (written once, while the workers wait: level 4 took a fifth more of the
-#: combine's CPU than level 1 for a file 2 % smaller on Example 1's trajectories); gzip
-#: rather than lzf so that netCDF-C readers open the store too.
-PART_GZIP = 1
+#: gzip level of the parts (0: not compressed) and of the store. The parts are written by
+#: the workers between two tasks and read once by the driver: compressing them (level
+#: 1) cost the workers 0.2 ms CPU per task of Example 1 (a 5 ms task) and the combine
+#: their decompression, for parts 1.7 x smaller. The store is written once, while the
+#: workers wait: level 4 took a fifth more of the combine's CPU than level 1 for a file
+#: 2 % smaller. gzip rather than lzf so that netCDF-C readers open the store too.
+PART_GZIP = 0
 STORE_GZIP = 1
 #: Bytes of one compressed chunk of a store variable (about: whole tasks per chunk).
 STORE_CHUNK_BYTES = 1 << 20
@@ -90,8 +93,8 @@ def write_part(path: Path, entries: list[dict], layout: dict) -> None:
             blocks = [_column(e["arrays"].get(name), count, width)
                       for e, count in zip(entries, counts, strict=True)]
             data = np.concatenate(blocks) if blocks else np.empty((0, *width))
-            f.create_dataset(name, data=data, chunks=data.shape[0] > 0 or None,
-                             **_gzip(PART_GZIP, data))
+            f.create_dataset(name, data=data, chunks=(data.shape[0] > 0 and PART_GZIP > 0)
+                             or None, **_gzip(PART_GZIP, data))
 
     write_atomic(path, fill)
 
@@ -393,7 +396,7 @@ def _column(values, count: int, width: tuple) -> np.ndarray:
 
 
 def _gzip(level: int, data: np.ndarray) -> dict:
-    if not data.size:
+    if not data.size or not level:
         return {}
     return {"compression": "gzip", "compression_opts": level, "shuffle": True}
 

@@ -128,3 +128,50 @@ def test_store_bodies_hold_the_quaternion_and_the_given_spin(body_store, tmp_pat
             for key, values in stored.items():
                 np.testing.assert_allclose(values[j], f[f"bodies/body/{key}"][()],
                                            rtol=1e-12, atol=1e-14)
+
+
+def test_combine_in_small_groups_and_flat_events_of_parts(tmp_path, monkeypatch):
+    """Events written here (ragged: 2, 0 and 1 per task, over two parts) come out flat in
+    task order; assembling one variable at a time (a tiny memory bound) gives the same
+    store as all at once."""
+    from cdyn.engine.io import sweep_store
+    from cdyn.engine.io.sweep_store import combine, write_part
+
+    layout = {"variables": {"t": {"dims": ["t"]},
+                            "q": {"dims": ["t", "coordinate"]}, "energy": {"dims": ["t"]}},
+              "labels": {"coordinate": ["x", "y"]},
+              "events": {"t": {"long_name": "time of the event"}}}
+    t = np.linspace(0, 1, 6)
+
+    def entry(digest, k, events):
+        return {"input_hash": digest, "row": {"status": "ok"},
+                "arrays": {"t": t, "q": np.column_stack([t * k, -t * k]), "energy": t + k},
+                "events": {"t": np.array([e[0] for e in events]),
+                           "name": [e[1] for e in events], "kind": ["record"] * len(events),
+                           "q": np.array([[e[0], k] for e in events]).reshape(-1, 2),
+                           "q_dot": np.zeros((len(events), 2))}}
+
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    write_part(parts / "part-1.h5", [entry("a", 1, [(0.2, "hit"), (0.7, "top")]),
+                                     entry("b", 2, [])], layout)
+    write_part(parts / "part-2.h5", [entry("c", 3, [(0.4, "hit")])], layout)
+    sources = [parts / "part-1.h5", parts / "part-2.h5"]
+    stores = {}
+    for bound in (1 << 30, 1):  # all variables at once; one at a time
+        monkeypatch.setattr(sweep_store, "COMBINE_MEMORY_BYTES", bound)
+        path = tmp_path / f"store-{bound}.h5"
+        assert combine(path, sources, ["c", "a", "b"], {"task": [5, 6, 7]}, {}) == 3
+        with h5py.File(path, "r") as f:
+            stores[bound] = {name: f[name][()] for name in f if name not in (
+                "event_name", "event_kind", "input_hash", "status", "coordinate")}
+            assert _text(f["event_name"][()]) == ["hit", "hit", "top"]
+    for name, value in stores[1].items():
+        np.testing.assert_array_equal(value, stores[1 << 30][name])
+    s = stores[1]
+    assert s["n_events"].tolist() == [1, 2, 0]  # tasks c, a, b
+    assert s["event_task"].tolist() == [5, 6, 6]
+    np.testing.assert_array_equal(s["event_t"], [0.4, 0.2, 0.7])
+    np.testing.assert_array_equal(s["event_q"][:, 1], [3, 1, 1])
+    np.testing.assert_array_equal(s["q"][1, :, 0], t)  # task a (k = 1) second
+    np.testing.assert_array_equal(s["energy"][2], t + 2)
