@@ -141,6 +141,28 @@ class FamilySource:
                 "    const long n = F * N; (void)n;"]
         return "\n".join(head + body + ["}"])
 
+    def acc_band1(self) -> int:
+        """The descriptor's ``acc_band1``: 1 + b, where q_ddot_i depends on q_j and q_dot_j
+        only for |i - j| <= b, or 0 when not known to be banded.
+
+        Known without constraints on a non-periodic index: the mass is the identity (the
+        template path has no other), so q_ddot = Q, and force template f of mass i names
+        coordinate (i - 1 + offset) F + family for each of its members: |offset F + family
+        - f| bounds the distance. A constraint couples every coordinate through
+        (A M^-1 A^T)^-1, and a periodic index couples the first mass to the last.
+        """
+        T = self.template
+        if T.rows or T.periodic:
+            return 0
+        F = len(T.families)
+        b = 0
+        for f, e in enumerate(T.forces):
+            if e is None:
+                continue
+            for m in T.members_in(sp.sympify(e.expr)):
+                b = max(b, abs(m.offset * F + m.family - f))
+        return 1 + b
+
     def generate(self, drivers_digest: str) -> str:
         """The family's C source; the library reports ``drivers_digest``."""
         T = self.template
@@ -159,10 +181,14 @@ class FamilySource:
             invariants[-2] = invariants[-2].replace(f"sum{k} =", f"sum{k} +=", 1)
             invariants.append(f"    out[{k}] = sum{k};")
         boundary = ["static double boundary(int f, long j, const double *p)", "{",
-                    "    (void)f; (void)j; (void)p;"]
+                    "    (void)f; (void)j; (void)p;",
+                    f"    const long N = (long)lround(p[{T.size_position}]); (void)N;"]
         printer = _Printer(self.base_names)
         for (f, j), value in sorted(T.boundary.items()):
             boundary.append(f"    if (f == {f} && j == {j}) return {printer.doprint(value)};")
+        for (f, k), value in sorted(T.boundary_end.items()):
+            boundary.append(f"    if (f == {f} && j == N + {k}) return "
+                            f"{printer.doprint(value)};")
         boundary += ["    return NAN;  /* the expansion refuses such a spec: never reached */",
                      "}"]
         rows_nz = []
@@ -202,7 +228,7 @@ class FamilySource:
             _DESCRIPTOR.format(rows_count=rows_count, per_row=per_row,
                                rows_nz="\n".join(rows_nz), n_scalar=n_scalar,
                                n_indexed=n_indexed, ninv=len(T.invariants),
-                               size_index=T.size_position),
+                               size_index=T.size_position, acc_band1=self.acc_band1()),
             "/* the drivers library this model was generated for (its digest) */",
             f'const char *cdyn_model_drivers_digest(void) {{ return "{drivers_digest}"; }}',
         ]
@@ -259,5 +285,6 @@ const cdyn_model_t *cdyn_family_descriptor(long N)
     md->invariants = cdyn_invariants; md->energy_terms = cdyn_energy_terms;
     md->position_jac = cdyn_position_jac; md->velocity_jac = cdyn_velocity_jac;
     md->term_derivatives = NULL; md->acc_jac = NULL;
+    md->acc_band1 = {acc_band1};
     return md;
 }}"""

@@ -18,7 +18,8 @@ What fits (anything else returns a reason and keeps the expanded path):
 - ``coordinates``: one entry of families subscripted by the index alone (``"x[i], y[i]"``);
 - ``parameters``: plain ones, declared before any indexed one; indexed parameters
   (``theta[i]``) only outside the dynamics (in ``initial``);
-- ``boundary``: constant subscripts (``x[0]: 0``) whose values use parameters only;
+- ``boundary``: constant subscripts (``x[0]: 0``) or N plus a constant (``x[N+1]: 0``)
+  whose values use parameters only;
 - ``forces``: a map ``"x[i]": EXPR``; ``constraints.holonomic``: a list of templates,
   each optionally ending in ``for i in A..B`` with A, B an integer or N plus an integer;
 - ``definitions``: indexed ones (``r2[i]: ...``), substituted where they are used;
@@ -118,6 +119,8 @@ class FamilyTemplate:
     t : sympy.Symbol
     boundary : dict
         (family, subscript) -> value (a sympy expression of the parameters).
+    boundary_end : dict
+        (family, k) -> the value at subscript N + k (a key ``x[N+1]``), likewise.
     forces : list of Entry or None, one per family
     rows : list of Row
     invariants : list of (name, Entry)
@@ -137,6 +140,12 @@ class FamilyTemplate:
     forces: list
     rows: list
     invariants: list
+    boundary_end: dict = field(default_factory=dict)
+
+    def boundary_at(self, family: int, j: int, N: int) -> sp.Expr | None:
+        """The boundary value of ``family`` at subscript j for size N, or None."""
+        value = self.boundary.get((family, j))
+        return value if value is not None else self.boundary_end.get((family, j - N))
 
     def symbol(self, member: Member) -> sp.Symbol:
         """The symbol that stands for ``member`` in the templates."""
@@ -150,6 +159,9 @@ class FamilyTemplate:
                  f"{self.periodic} families {self.families} parameters "
                  f"{self.scalar_parameters} indexed {self.indexed_parameters}",
                  f"boundary {sorted((k, str(v)) for k, v in self.boundary.items())}"]
+        if self.boundary_end:  # (absent before N-relative boundary keys: same keys as then)
+            parts.append("boundary at N+k "
+                         f"{sorted((k, str(v)) for k, v in self.boundary_end.items())}")
         for f, e in enumerate(self.forces):
             parts.append(f"force {f}: {None if e is None else (str(e.expr), e.members)}")
         for r in self.rows:
@@ -225,14 +237,14 @@ class _Reader:
         self._families()
         self._parameters()
         self.definitions = self._definitions()
-        self.boundary = self._boundary()
+        self.boundary, boundary_end = self._boundary()
         forces = self._forces()
         rows = self._rows()
         invariants = self._invariants()
         return FamilyTemplate(self.i, self.size, self.size_position, self.periodic,
                               self.families, self.scalars, self.p_symbols,
                               self.n_indexed, spec.t, self.boundary, forces, rows,
-                              invariants)
+                              invariants, boundary_end)
 
     # --- sections -------------------------------------------------------------------
     def _indices(self) -> None:
@@ -301,21 +313,27 @@ class _Reader:
         return out
 
     def _boundary(self) -> dict:
+        """(constant subscript keys, N + k keys): (family, subscript or k) -> value."""
         node = self.items.get("boundary")
-        out = {}
+        out, end = {}, {}
         if node is None:
-            return out
+            return out, end
+        after_end = re.compile(rf"\s*{re.escape(self.size)}\s*\+\s*(\d+)\s*")
         for key, value in node.items.items():
             m = _MEMBER_RE.fullmatch(key.strip())
-            if m is None or m.group(1) not in self.families or \
-                    not re.fullmatch(r"\s*-?\d+\s*", m.group(2)):
+            constant = m is not None and re.fullmatch(r"\s*-?\d+\s*", m.group(2))
+            beyond = m is not None and after_end.fullmatch(m.group(2))
+            if m is None or m.group(1) not in self.families or not (constant or beyond):
                 raise NotTemplated(f"boundary {key!r} is not a family member at a "
-                                   "constant subscript")
+                                   "constant subscript or N plus one")
             expr = parse_expression(_text(value, f"boundary.{key}"), self.names)
             if expr.free_symbols - set(self.p_symbols):
                 raise NotTemplated(f"boundary {key!r} is not a value of the parameters")
-            out[(self.families.index(m.group(1)), int(m.group(2)))] = expr
-        return out
+            if constant:
+                out[(self.families.index(m.group(1)), int(m.group(2)))] = expr
+            else:
+                end[(self.families.index(m.group(1)), int(beyond.group(1)))] = expr
+        return out, end
 
     def _forces(self) -> list:
         node = self.items.get("forces")

@@ -80,15 +80,17 @@ class FamilyModel(NumericModel):
         return out
 
     def _boundary(self, family: int, j: int, p) -> float:
-        value = self.template.boundary.get((family, j))
+        T = self.template
+        value = T.boundary_at(family, j, T.size_of(p))
         if value is None:
             return np.nan  # the expansion refuses such a spec: never reached
-        return float(self._boundary_functions[(family, j)](*p[:len(self.template.p_symbols)]))
+        return float(self._boundary_function(value)(*p[:len(T.p_symbols)]))
 
-    @cached_property
-    def _boundary_functions(self) -> dict:
-        T = self.template
-        return {k: sp.lambdify(T.p_symbols, v, modules="numpy") for k, v in T.boundary.items()}
+    def _boundary_function(self, value: sp.Expr) -> Callable:
+        functions = self.__dict__.setdefault("_boundary_functions", {})
+        if value not in functions:
+            functions[value] = sp.lambdify(self.template.p_symbols, value, modules="numpy")
+        return functions[value]
 
     def _function(self, expr: sp.Expr) -> tuple[Callable, tuple[Member, ...]]:
         T = self.template

@@ -12,7 +12,7 @@
 #define CDYN_ABI_H
 
 /* SHA-256 of the declared layout (abi.layout_text: members, types, codes). */
-#define CDYN_ABI_DIGEST "f3bd701f280964e803d2a47986e0a22ba32cad6c623ae94dfdae6e0791949391"
+#define CDYN_ABI_DIGEST "a20d08677bcf75f5ce640099755d902f18d3932a14cbcb5acbd565b9b9399c43"
 
 /* Status codes of the drivers and evaluations (0 is also "no error"). */
 enum {
@@ -83,6 +83,8 @@ typedef struct {
     long n_envelope_solves;  /* A M^-1 A^T solves by the envelope (banded) Cholesky over A's nonzeros */
     long n_dense_solves;  /* A M^-1 A^T solves by the dense Cholesky */
     long n_svd_solves;  /* A M^-1 A^T solves by the dense rank-revealing SVD (redundant or ill-conditioned) */
+    int newton_band_lower;  /* Radau: lower bandwidth of the banded Newton solve (uk_banded.c), 0: dense */
+    int newton_band_upper;  /* Radau: upper bandwidth of the banded Newton solve, 0: dense */
 } cdyn_run_t;
 
 /* the arrays of a driver call: the arguments of cdyn_dop853 and cdyn_rk45 */

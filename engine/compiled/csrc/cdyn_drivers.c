@@ -1,6 +1,7 @@
 /* cdyn compiled backend: the drivers library, one translation unit for every model.
  *
- * DOP853 and RK45 (one explicit step loop, uk_explicit.c) and Radau IIA, the events
+ * DOP853 and RK45 (one explicit step loop, uk_explicit.c) and Radau IIA (its banded
+ * Newton solve in uk_banded.c), the events
  * located on their dense output (uk_events.c), Eq. (5) with its
  * Cholesky and Jacobi-SVD solves, the constraint-velocity and projection formulations and
  * the rank-calibrated solve, in the order each file uses the ones before it. Compiled
@@ -22,6 +23,7 @@
 #include "uk_events.c"
 #include "uk_explicit.c"
 #include "uk_dop853_step.c"
+#include "uk_banded.c"
 #include "uk_radau5.c"
 #include "uk_cvel.c"
 #include "uk_project.c"

@@ -14,7 +14,7 @@
 
 /* Bump when the descriptor's layout or meaning changes: a model library of another
  * version is refused (cdyn_sizes), never called. */
-#define CDYN_MODEL_ABI 2
+#define CDYN_MODEL_ABI 3
 
 /* terms(t, q, qd, p, M, Q, A, b): M n*n row-major (mass 2) or its diagonal (mass 1; not
  * written for mass 0), Q (n), A (m*n row-major), b (m). */
@@ -46,6 +46,9 @@ typedef struct {
     cdyn_pair_fn acc_jac;           /* d q_ddot/d q, d q_ddot/d q_dot (n*n each), or NULL */
     int nev;                        /* the spec's events (0: none, events is never called) */
     cdyn_vec_fn events;             /* out (nev): the event functions g(t, q, q_dot) */
+    int acc_band1;                  /* 1 + b when q_ddot_i depends on q_j, q_dot_j only for
+                                     * |i - j| <= b (m = 0, diagonal mass; Radau's banded
+                                     * Newton solve, uk_banded.c); 0: not known */
 } cdyn_model_t;
 
 #endif

@@ -24,6 +24,11 @@
  * The Jacobian of the first-order system is the caller's (a callback), else analytic when
  * the model's descriptor has acc_jac (d q_ddot/d q and d q_ddot/d q_dot from the symbolic
  * Eq. 5), and finite differences otherwise, or where the analytic one is not finite.
+ *
+ * Where the model's accelerations are banded (an unconstrained chain of springs), the
+ * Jacobian and both LUs are banded instead (uk_banded.c: column groups of finite
+ * differences, banded LU, O(ny (ml + mu)) memory; r->band): the dense arrays are then
+ * never allocated.
  */
 
 #include <complex.h>
@@ -93,6 +98,7 @@ typedef struct cdyn_radau {
     int fd_only;                    /* never use the analytic Jacobian (tests) */
     int ny;                         /* state size (2n + nw, or n + n - r (+ nw) for
                                      * constraint-velocity; the arrays have 2n + nw) */
+    cdyn_band_t *band;              /* the banded Newton solve (uk_banded.c), or NULL */
 } cdyn_radau_t;
 
 void cdyn_radau_free(cdyn_radau_t *r)
@@ -102,7 +108,34 @@ void cdyn_radau_free(cdyn_radau_t *r)
     free(r->bc); free(r->Z); free(r->W); free(r->dW); free(r->F); free(r->Z0); free(r->Zsol);
     free(r->y_old); free(r->y_new); free(r->f_new); free(r->scale); free(r->yt); free(r->ZE);
     free(r->err); free(r->br); free(r->fd);
+    band_free(r->band);
     free(r);
+}
+
+static void lu_real_solve(int d, const double *LU, const int *piv, double *b);
+static void lu_complex_solve(int d, const double complex *LU, const int *piv, double complex *b);
+
+/* The dense Jacobian and LUs (ny x ny each), unless allocated: 0 or -1. */
+static int radau_dense_alloc(cdyn_radau_t *r, const cdyn_model_t *md)
+{
+    if (r->J) return 0;
+    const size_t d = sizeof(double), ny = CDYN_NY(md), nn = ny * ny;
+    r->J = malloc(d * nn); r->LUr = malloc(d * nn); r->pivr = malloc(sizeof(int) * ny);
+    r->LUc = malloc(sizeof(double complex) * nn); r->pivc = malloc(sizeof(int) * ny);
+    return r->J && r->LUr && r->pivr && r->LUc && r->pivc ? 0 : -1;
+}
+
+/* (mu_real/h I - J)^-1 x and ((alpha + i beta)/h I - J)^-1 x by the current factors. */
+static void radau_solve_real(cdyn_radau_t *r, double *x)
+{
+    if (r->band) band_solve_real(r->band, x);
+    else lu_real_solve(r->ny, r->LUr, r->pivr, x);
+}
+
+static void radau_solve_complex(cdyn_radau_t *r, double complex *x)
+{
+    if (r->band) band_solve_complex(r->band, x);
+    else lu_complex_solve(r->ny, r->LUc, r->pivc, x);
 }
 
 /* Persistent state of one integration (kept across the chunks of cdyn_radau5 calls). */
@@ -110,17 +143,21 @@ cdyn_radau_t *cdyn_radau_new(const cdyn_model_t *md)
 {
     cdyn_radau_t *r = calloc(1, sizeof(cdyn_radau_t));
     if (!r) return NULL;
-    const size_t d = sizeof(double), ny = CDYN_NY(md), nn = ny * ny;
+    const size_t d = sizeof(double), ny = CDYN_NY(md);
+    int band_no_memory = 0;
     r->ws = ws_new(md);
-    r->J = malloc(d * nn); r->LUr = malloc(d * nn); r->pivr = malloc(sizeof(int) * ny);
-    r->LUc = malloc(sizeof(double complex) * nn); r->pivc = malloc(sizeof(int) * ny);
+    r->band = band_new(md, &band_no_memory);
+    if (band_no_memory || (!r->band && radau_dense_alloc(r, md))) {
+        cdyn_radau_free(r);
+        return NULL;
+    }
     r->bc = malloc(sizeof(double complex) * ny);
     r->Z = malloc(d * 3 * ny); r->W = malloc(d * 3 * ny); r->dW = malloc(d * 3 * ny);
     r->F = malloc(d * 3 * ny); r->Z0 = malloc(d * 3 * ny); r->Zsol = malloc(d * 3 * ny);
     r->y_old = malloc(d * ny); r->y_new = malloc(d * ny); r->f_new = malloc(d * ny);
     r->scale = malloc(d * ny); r->yt = malloc(d * ny); r->ZE = malloc(d * ny);
     r->err = malloc(d * ny); r->br = malloc(d * ny); r->fd = malloc(d * ny);
-    if (!r->ws || !r->J || !r->LUr || !r->pivr || !r->LUc || !r->pivc || !r->bc || !r->Z ||
+    if (!r->ws || !r->bc || !r->Z ||
         !r->W || !r->dW || !r->F || !r->Z0 || !r->Zsol || !r->y_old || !r->y_new ||
         !r->f_new || !r->scale || !r->yt || !r->ZE || !r->err || !r->br || !r->fd) {
         cdyn_radau_free(r);
@@ -214,6 +251,9 @@ static int radau_fd_jacobian(cdyn_radau_t *r, cdyn_run_t *run, const double *p, 
 {
     const int ny = r->ny;
     int st;
+    if (r->band)
+        return band_fd_jacobian(r->band, r->ws, run, p, t, y, f, r->yt, r->fd, err_y,
+                                RADAU_EPS, RADAU_FD_FLOOR);
     memcpy(r->yt, y, sizeof(double) * ny);
     for (int j = 0; j < ny; j++) {
         double delta = sqrt(RADAU_EPS * fmax(RADAU_FD_FLOOR, fabs(y[j])));
@@ -280,6 +320,10 @@ static int radau_factor(cdyn_radau_t *r, cdyn_run_t *run, double h)
     const int ny = r->ny;
     const double mr = radau_mu_real / h;
     const double complex mc = (radau_mu_alpha - I * radau_mu_beta) / h;
+    if (r->band) {
+        run->nlu += 2;
+        return band_factor(r->band, mr, mc);
+    }
     for (int i = 0; i < ny * ny; i++) {
         r->LUr[i] = -r->J[i];
         r->LUc[i] = -r->J[i];
@@ -329,8 +373,8 @@ static int radau_newton(cdyn_radau_t *r, cdyn_run_t *run, const double *p, doubl
             double im = radau_TI[2][0] * f0 + radau_TI[2][1] * f1 + radau_TI[2][2] * f2;
             r->bc[j] = (re + I * im) - mc * (r->W[ny + j] + I * r->W[2 * ny + j]);
         }
-        lu_real_solve(ny, r->LUr, r->pivr, r->br);
-        lu_complex_solve(ny, r->LUc, r->pivc, r->bc);
+        radau_solve_real(r, r->br);
+        radau_solve_complex(r, r->bc);
         double s2 = 0.0;
         for (int j = 0; j < ny; j++) {
             r->dW[j] = r->br[j];
@@ -430,6 +474,15 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
     if (st) return st;
 
     if (!r->started) {
+        /* the banded solve needs the model's own Jacobian of [q_dot; q_ddot]: not a
+         * caller's dense one, nor constraint-velocity's state */
+        if (r->band && (radau_user_jacobian || r->fd_only || cv || ny != ny_full)) {
+            band_free(r->band);
+            r->band = NULL;
+            if (radau_dense_alloc(r, md)) { st = ST_NO_MEMORY; goto out; }
+        }
+        run->newton_band_lower = r->band ? r->band->ml : 0;
+        run->newton_band_upper = r->band ? r->band->mu : 0;
         if ((st = rhs(r->ws, run, t, y, p, f, err_y))) goto out;
         run->have_f = 1;
         r->newton_tol = fmax(10.0 * RADAU_EPS / rtol, fmin(0.03, sqrt(rtol)));
@@ -507,7 +560,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
                             + r->Z[2 * ny + j] * radau_e[2]) / h;
                 r->err[j] = f[j] + r->ZE[j];
             }
-            lu_real_solve(ny, r->LUr, r->pivr, r->err);
+            radau_solve_real(r, r->err);
             for (int j = 0; j < ny; j++) {
                 r->scale[j] = CDYN_ATOL(run, j) + fmax(fabs(y[j]), fabs(r->y_new[j])) * rtol;
                 r->yt[j] = r->err[j] / r->scale[j];
@@ -518,7 +571,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
                 for (int j = 0; j < ny; j++) r->yt[j] = y[j] + r->err[j];
                 if ((st = rhs(r->ws, run, t, r->yt, p, r->fd, err_y))) goto out;
                 for (int j = 0; j < ny; j++) r->err[j] = r->fd[j] + r->ZE[j];
-                lu_real_solve(ny, r->LUr, r->pivr, r->err);
+                radau_solve_real(r, r->err);
                 for (int j = 0; j < ny; j++) r->yt[j] = r->err[j] / r->scale[j];
                 error_norm = rms(r->yt, ny);
             }
@@ -608,6 +661,9 @@ int cdyn_jacobian(const cdyn_model_t *md, cdyn_run_t *run, const double *p, doub
     const int ny_full = CDYN_NY(md);
     cdyn_radau_t *r = cdyn_radau_new(md);
     if (!r) return ST_NO_MEMORY;
+    band_free(r->band);  /* the dense Jacobian, whatever the model's band */
+    r->band = NULL;
+    if (radau_dense_alloc(r, md)) { cdyn_radau_free(r); return ST_NO_MEMORY; }
     int st = rhs(r->ws, run, t, y, p, r->f_new, err_y);
     r->fd_only = !analytic;
     r->ny = ny_full;
@@ -638,5 +694,31 @@ int cdyn_lu_solve_test(int d, double *A, double *b, int complex_too)
         }
     }
     free(piv); free(Ac); free(bc);
+    return st;
+}
+
+/* The banded finite-difference Jacobian at (t, y), for tests: written out into J (ny x ny
+ * row-major, the state's order, zero outside the band); 1 when the model has no usable
+ * band (J untouched), else 0 or an ST_* code. */
+int cdyn_band_jacobian_test(const cdyn_model_t *md, cdyn_run_t *run, const double *p,
+                            double t, const double *y, double *J, double *err_y)
+{
+    cdyn_radau_t *r = cdyn_radau_new(md);
+    if (!r) return ST_NO_MEMORY;
+    int st = 1;
+    if (r->band) {
+        cdyn_band_t *b = r->band;
+        r->ny = CDYN_NY(md);
+        st = rhs(r->ws, run, t, y, p, r->f_new, err_y);
+        if (!st) st = radau_fd_jacobian(r, run, p, t, y, r->f_new, err_y);
+        if (!st) {
+            memset(J, 0, sizeof(double) * b->ny * b->ny);
+            for (int row = 0; row < b->ny; row++)
+                for (int c = row - b->ml; c <= row + b->mu; c++)
+                    if (c >= 0 && c < b->ny)
+                        J[b->entry[row] * b->ny + b->entry[c]] = BAND_AT(b->J, b->wj, b->ml, row, c);
+        }
+    }
+    cdyn_radau_free(r);
     return st;
 }
