@@ -170,6 +170,7 @@ class CompiledDriver(Driver):
         self.callback = None
         if self.radau:
             self.traj.jacobian = "finite differences"
+            self.traj.newton_solve = "dense LU"
             if name in ("standard", "projection") and jacobian is not None:
                 self.callback = _jacobian_callback(jacobian, library.ny, self.pending)
                 self.traj.jacobian = "analytic"
@@ -448,6 +449,9 @@ class CompiledDriver(Driver):
         if run.n_jac_fallback:
             traj.jacobian = (f"analytic (finite differences at {int(run.n_jac_fallback)} of "
                              f"{int(run.njev)} evaluations, where it was not finite)")
+        if run.newton_band_lower:
+            traj.newton_solve = newton_solve_text(int(run.newton_band_lower),
+                                                  int(run.newton_band_upper))
         traj.constraint_solve = constraint_solve_text(
             int(run.n_envelope_solves), int(run.n_dense_solves), int(run.n_svd_solves))
         traj.steps = StepLog(np.concatenate(self.log_t) if self.log_t else np.zeros(0),
@@ -455,6 +459,12 @@ class CompiledDriver(Driver):
 
     def _samples_taken(self) -> int:
         return self.count
+
+
+def newton_solve_text(lower: int, upper: int) -> str:
+    """The result's ``newton_solve`` of a banded Radau run: its bandwidths, in the order
+    (q_1, q_dot_1, q_2, q_dot_2, ...) where the Jacobian is banded (csrc/uk_banded.c)."""
+    return f"banded LU (lower {lower}, upper {upper}; q and q_dot interleaved)"
 
 
 def constraint_solve_text(envelope: int, dense: int, svd: int) -> str:

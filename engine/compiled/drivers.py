@@ -203,6 +203,13 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.cdyn_set_stream_pause.restype = None
     lib.cdyn_set_envelope_min_m.argtypes = [ctypes.c_int]
     lib.cdyn_set_envelope_min_m.restype = ctypes.c_int
+    lib.cdyn_radau_set_band_min.argtypes = [ctypes.c_int]
+    lib.cdyn_radau_set_band_min.restype = ctypes.c_int
+    lib.cdyn_band_solve_test.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, vp, vp,
+                                         ctypes.c_int]
+    lib.cdyn_band_solve_test.restype = ctypes.c_int
+    lib.cdyn_band_jacobian_test.argtypes = [vp, vp, vp, dbl, vp, vp, vp]
+    lib.cdyn_band_jacobian_test.restype = ctypes.c_int
     lib.cdyn_cv_set_ratio.argtypes = [dbl]
     lib.cdyn_cv_set_ratio.restype = None
     lib.cdyn_set_jacobian_callback.argtypes = [JACOBIAN_CALLBACK]

@@ -191,6 +191,7 @@ class PythonDriver(Driver):
             formulation.has_jacobian and self.contacts is None else None
         self.traj.jacobian = "analytic" if self.jac is not None else (
             "finite differences" if method in IMPLICIT else "not used")
+        self.traj.newton_solve = "dense LU" if method in IMPLICIT else "not used"
 
     def _analytic_jacobian(self) -> Callable:
         formulation = self.formulation

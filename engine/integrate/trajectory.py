@@ -93,6 +93,9 @@ class Trajectory:
     #: How A M^-1 A^T was solved (the compiled driver counts each path; the Python
     #: backend's numeric dynamics factor it densely, by SVD where ill-conditioned).
     constraint_solve: str = "dense Cholesky (rank-revealing SVD where ill-conditioned)"
+    #: How an implicit method solved its Newton systems: "dense LU", or the compiled
+    #: Radau's "banded LU (lower ml, upper mu)" where the Jacobian is banded (uk_banded.c).
+    newton_solve: str = "not used"
     steps: list = field(default_factory=list)
     #: Smallest sigma_r0(A)/scale seen at the accepted states (inf: not monitored).
     min_rank_margin: float = math.inf

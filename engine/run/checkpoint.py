@@ -138,6 +138,7 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
         traj.stepping_s += seg.stepping_s  # this process's segments, as integrate_s
         traj.steps = list(traj.steps) + list(seg.steps)
         traj.jacobian, traj.t_last = seg.jacobian, seg.t_last
+        traj.newton_solve = seg.newton_solve
         traj.events.extend(seg.events)  # each segment's, kept across the segments
         traj.contact_changes.extend(seg.contact_changes)  # (unilateral rows' active sets)
         traj.impacts.extend(seg.impacts)

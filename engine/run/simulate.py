@@ -346,7 +346,7 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
         "total_s": time.perf_counter() - started, "max_steps": options.max_steps,
         "max_wall_time": options.max_wall_time, "rank_A_initial": setup.calibration.rank,
         "m": model.m, "jacobian": traj.jacobian, "stiff_bound": stiff_bound,
-        "constraint_solve": traj.constraint_solve,
+        "constraint_solve": traj.constraint_solve, "newton_solve": traj.newton_solve,
         **backend.info(),
         "stiffness_indicator": stiffness,
         **setup.formulation.info(),

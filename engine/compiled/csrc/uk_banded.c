@@ -35,7 +35,14 @@
 #define BAND_MIN_NY_DEFAULT 32
 static int band_min_ny = BAND_MIN_NY_DEFAULT;
 
-void cdyn_radau_set_band_min(int ny_min) { band_min_ny = ny_min > 0 ? ny_min : BAND_MIN_NY_DEFAULT; }
+/* Sets the smallest state size of the banded path (<= 0: the default); returns the
+ * previous one. */
+int cdyn_radau_set_band_min(int ny_min)
+{
+    int previous = band_min_ny;
+    band_min_ny = ny_min > 0 ? ny_min : BAND_MIN_NY_DEFAULT;
+    return previous;
+}
 
 typedef struct cdyn_band {
     int ny, ml, mu;
