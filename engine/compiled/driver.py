@@ -462,9 +462,9 @@ class CompiledDriver(Driver):
 
 
 def newton_solve_text(lower: int, upper: int) -> str:
-    """The result's ``newton_solve`` of a banded Radau run: its bandwidths, in the order
-    (q_1, q_dot_1, q_2, q_dot_2, ...) where the Jacobian is banded (csrc/uk_banded.c)."""
-    return f"banded LU (lower {lower}, upper {upper}; q and q_dot interleaved)"
+    """The result's ``newton_solve`` of a banded Radau run: the bandwidths of the n x n
+    Schur complement it factors (csrc/uk_banded.c)."""
+    return f"banded LU of the n x n Schur complement (lower {lower}, upper {upper})"
 
 
 def constraint_solve_text(envelope: int, dense: int, svd: int) -> str:

@@ -83,6 +83,7 @@ SECTIONS = (
     "fit",
     "chain_scale",
     "contact",
+    "stiff_family",
 )
 
 

@@ -2,8 +2,8 @@
 
 Where a model's accelerations are banded (specs/families/spring_chain.yaml: no
 constraints, identity mass, each mass pulled by its two links), the compiled Radau
-factors its iteration matrices by a banded LU in the interleaved order (q_1, q_dot_1,
-q_2, ...) and computes the finite-difference Jacobian in column groups. Checked here:
+solves each Newton system through its banded n x n Schur complement and computes the
+finite-difference Jacobian in column groups. Checked here:
 the banded LU against numpy's dense solve of the same matrix; the bandwidth the family
 codegen derives against the dense finite-difference Jacobian's actual nonzeros; the
 banded Jacobian against the dense one; and the banded and dense runs against an
@@ -76,12 +76,6 @@ def chain_reference(N, t_eval):
     return sol.y.T
 
 
-def interleaved(N: int) -> np.ndarray:
-    """pos[k]: the place of state entry k in the order (q_1, q_dot_1, q_2, q_dot_2, ...)."""
-    n = 2 * N
-    return np.concatenate([2 * np.arange(n), 2 * np.arange(n) + 1])
-
-
 def _band_matrix(rng, d, ml, mu):
     A = rng.normal(size=(d, d)) * np.logspace(0, 3, d)[rng.permutation(d)][:, None]
     rows, cols = np.indices((d, d))
@@ -145,12 +139,14 @@ def test_bandwidth_and_banded_jacobian_of_the_spring_chain(fresh_library_cache):
     q = np.column_stack([i * 0.9, -i * 0.5]).ravel() + 0.05 * rng.normal(size=2 * N)
     y = np.concatenate([q, rng.normal(size=2 * N)])
     dense = library.jacobian(0.0, y, family.p, analytic=False)
-    # the dense Jacobian's nonzeros lie in the band the descriptor claims: lower 2b + 1,
-    # upper 2b in the interleaved order (b = 3)
-    pos = interleaved(N)
-    rows, cols = np.nonzero(dense)
-    offsets = pos[cols] - pos[rows]
-    assert offsets.min() >= -7 and offsets.max() <= 6
+    # the dense Jacobian is [[0, I], [Jq, Jv]] with Jq, Jv in the band the descriptor
+    # claims (b = 3)
+    n = 2 * N
+    np.testing.assert_array_equal(dense[:n], np.hstack([np.zeros((n, n)), np.eye(n)]))
+    for block in (dense[n:, :n], dense[n:, n:]):
+        rows, cols = np.nonzero(block)
+        assert np.max(np.abs(cols - rows)) <= 3
+        assert np.max(np.abs(cols - rows)) == 3  # and no narrower (x_i's force on y_i+1)
     J = np.zeros_like(dense)
     err = np.zeros(len(y))
     run_state = RunState(formulation=FORMULATIONS["standard"])
@@ -161,7 +157,7 @@ def test_bandwidth_and_banded_jacobian_of_the_spring_chain(fresh_library_cache):
     assert st == 0
     # the same increments and the same rows of the same evaluations: equal entries
     np.testing.assert_array_equal(J, dense)
-    assert run_state.nfev == 1 + 14  # f(t, y), then ml + mu + 1 = 14 column groups
+    assert run_state.nfev == 1 + 14  # f(t, y), then 2b + 1 = 7 column groups of q, of q_dot
 
 
 @pytest.mark.parametrize(("threshold", "banded"), [(BAND_ALWAYS, True), (DENSE_ONLY, False)])
@@ -173,7 +169,7 @@ def test_banded_and_dense_radau_match_the_reference(threshold, banded):
     assert result.status == "ok"
     ref = chain_reference(N, np.asarray(result.t))
     newton = result.solver["newton_solve"]
-    assert newton.startswith("banded LU (lower 7, upper 6") if banded else newton == "dense LU"
+    assert newton.endswith("(lower 3, upper 3)") if banded else newton == "dense LU"
     y = np.hstack([result.q, result.q_dot])
     scale = 1.0 + np.abs(ref)
     # velocities too: the stiff links' decay is in them

@@ -26,9 +26,9 @@
  * Eq. 5), and finite differences otherwise, or where the analytic one is not finite.
  *
  * Where the model's accelerations are banded (an unconstrained chain of springs), the
- * Jacobian and both LUs are banded instead (uk_banded.c: column groups of finite
- * differences, banded LU, O(ny (ml + mu)) memory; r->band): the dense arrays are then
- * never allocated.
+ * Jacobian is computed in column groups and each Newton system solved through its banded
+ * n x n Schur complement instead (uk_banded.c; r->band): the dense arrays are then never
+ * allocated.
  */
 
 #include <complex.h>
@@ -481,8 +481,8 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
             r->band = NULL;
             if (radau_dense_alloc(r, md)) { st = ST_NO_MEMORY; goto out; }
         }
-        run->newton_band_lower = r->band ? r->band->ml : 0;
-        run->newton_band_upper = r->band ? r->band->mu : 0;
+        run->newton_band_lower = r->band ? r->band->hb : 0;
+        run->newton_band_upper = r->band ? r->band->hb : 0;
         if ((st = rhs(r->ws, run, t, y, p, f, err_y))) goto out;
         run->have_f = 1;
         r->newton_tol = fmax(10.0 * RADAU_EPS / rtol, fmin(0.03, sqrt(rtol)));
@@ -711,12 +711,17 @@ int cdyn_band_jacobian_test(const cdyn_model_t *md, cdyn_run_t *run, const doubl
         r->ny = CDYN_NY(md);
         st = rhs(r->ws, run, t, y, p, r->f_new, err_y);
         if (!st) st = radau_fd_jacobian(r, run, p, t, y, r->f_new, err_y);
-        if (!st) {
-            memset(J, 0, sizeof(double) * b->ny * b->ny);
-            for (int row = 0; row < b->ny; row++)
-                for (int c = row - b->ml; c <= row + b->mu; c++)
-                    if (c >= 0 && c < b->ny)
-                        J[b->entry[row] * b->ny + b->entry[c]] = BAND_AT(b->J, b->wj, b->ml, row, c);
+        if (!st) {   /* [[0, I], [Jq, Jv]] */
+            const int n = b->n, ny = 2 * b->n;
+            memset(J, 0, sizeof(double) * ny * ny);
+            for (int i = 0; i < n; i++) {
+                J[i * ny + n + i] = 1.0;
+                for (int j = i - b->hb; j <= i + b->hb; j++)
+                    if (j >= 0 && j < n) {
+                        J[(n + i) * ny + j] = b->Jq[i * b->wj + (j - i + b->hb)];
+                        J[(n + i) * ny + n + j] = b->Jv[i * b->wj + (j - i + b->hb)];
+                    }
+            }
         }
     }
     cdyn_radau_free(r);
