@@ -4,7 +4,8 @@ The chain is specs/families/chain.yaml with ``--set N=...`` (n = 2N Cartesian co
 N rigid links; DOP853, formulation auto = projection). For every N, on a warm cache (one
 run first fills it):
 
-- warm whole-process wall time of ``cdyn run`` and its result's ``integrate_s``;
+- cold whole-process wall time of ``cdyn run`` (an empty cache of its own: the family's
+  library is built), warm whole-process wall time and its result's ``integrate_s``;
 - microseconds per right-hand side: ``stepping_s / nfev`` (the stepping only; it includes
   the projection after each step, spread over the evaluations);
 - the peak RSS of the process (``os.wait4``'s ``ru_maxrss``);
@@ -46,7 +47,7 @@ CHAIN = ROOT / "specs" / "families" / "chain.yaml"
 PEERS = HERE / "peers" / "chain_peers.py"
 CDYN = str(Path(sys.executable).with_name("cdyn"))
 PEER_PYTHON = "/work/benchvenv/bin/python"
-SIZES = (3, 10, 30, 100, 300, 1000)
+SIZES = (3, 10, 30, 100, 300, 1000, 3000)
 RTOL, ATOL, REFERENCE_RTOL = 1e-8, 1e-10, 1e-12
 MUJOCO_DT = 1e-3
 #: Largest N each peer runs at (Pinocchio: memory; MuJoCo: ~10 s at N = 300, ~N^2).
@@ -99,17 +100,20 @@ def _rss_of(cmd: list[str], env: dict | None, timeout: float) -> tuple[float, fl
 def cdyn_figures(cdyn: str, N: int, t_end: float, work: Path, cache: Path,
                  rtol: float = RTOL, atol: float = ATOL) -> dict:
     """One warm run of the chain at N by the cdyn executable ``cdyn``."""
-    env = dict(os.environ, CDYN_CACHE_DIR=str(cache))
     out = work / f"chain{N}.h5"
     cmd = [cdyn, "run", str(CHAIN), "--set", f"N={N}", "--t-end", str(t_end),
            "--rtol", str(rtol), "--atol", str(atol), "-o", str(out), "--json", "-q"]
-    measured(cmd, env)  # fill the cache
+    # cold: an empty cache of this N's own (one family library serves every N, so a cache
+    # shared across N would be warm from the second N on); it is then warm
+    cache = cache / f"N{N}-rtol{rtol:g}"
+    env = dict(os.environ, CDYN_CACHE_DIR=str(cache))
+    cold, _ = measured(cmd, env)
     wall, rss, stdout = _rss_of(cmd, env, TIMEOUT_S)
     solver = json.loads(stdout)["solver"]
     import h5py  # cdyn's venv has it (the bench runs there)
     with h5py.File(out) as f:
         q_end = np.asarray(f["q"][-1])
-    return {"wall_s": wall, "rss_mb": rss, "integrate_s": solver["integrate_s"],
+    return {"cold_s": cold, "wall_s": wall, "rss_mb": rss, "integrate_s": solver["integrate_s"],
             "stepping_s": solver["stepping_s"], "nfev": solver["nfev"],
             "steps": solver["n_steps"], "us_per_rhs": 1e6 * solver["stepping_s"]
             / max(solver["nfev"], 1), "constraint_solve": solver.get("constraint_solve"),
@@ -172,6 +176,7 @@ def run(sizes, t_end: float, before: str | None, before_max_n: int, peer_python:
                 fig["reference"] = ref["kind"] if ref else None
                 figures[side][N] = fig
                 report(f"chain N={N} cdyn {side}: integration", fig["integrate_s"], "s", "",
+                       f"cold whole run {fig['cold_s']:.2f} s, "
                        f"warm whole run {fig['wall_s']:.2f} s, {fig['us_per_rhs']:.1f} "
                        f"us/RHS, {fig['steps']} steps, RSS {fig['rss_mb']:.0f} MB, error "
                        f"{fig.get('error', math.nan):.2e}, {fig['constraint_solve']}")
@@ -217,8 +222,9 @@ def _finish(fig: dict, ref: dict | None) -> None:
 
 def markdown(figures: dict) -> str:
     """The figures as docs/performance.md's table (one row per N and code)."""
-    lines = ["| N | code | warm whole run | integration | steps | µs per RHS | RSS | "
-             "error at t_end | A M⁻¹Aᵀ solves |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| N | code | cold whole run | warm whole run | integration | steps | µs per RHS "
+             "| RSS | error at t_end | A M⁻¹Aᵀ solves |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     sizes = sorted({int(N) for figs in figures.values() for N in figs})
     names = {"after": "cdyn (envelope)", "before": "cdyn before", "pinocchio":
              "Pinocchio ABA + DOP853", "mujoco": "MuJoCo RK4 dt 1e-3"}
@@ -228,7 +234,9 @@ def markdown(figures: dict) -> str:
             if not fig:
                 continue
             solve = (fig.get("constraint_solve") or "").split(" (")[0] or "—"
-            lines.append(f"| {N} | {label} | {fig['wall_s']:.2f} s | {fig['integrate_s']:.4g} s"
+            cold = f"{fig['cold_s']:.2f} s" if "cold_s" in fig else "—"
+            lines.append(f"| {N} | {label} | {cold} | {fig['wall_s']:.2f} s | "
+                         f"{fig['integrate_s']:.4g} s"
                          f" | {fig['steps']} | {fig['us_per_rhs']:.1f} | "
                          f"{fig['rss_mb']:.0f} MB | {fig.get('error', math.nan):.1e} | "
                          f"{solve if side in ('after', 'before') else '—'} |")

@@ -4,12 +4,16 @@ The family is specs/families/spring_chain.yaml (N unit masses hanging from a piv
 link a stiff spring with a strong dashpot: no constraints, n = 2N), at N = 30 and 300,
 t_end = 1. For every N:
 
-- the reference: CVODES (CasADi, sparse LU) at rtol 1e-12, atol 1e-14;
-- cdyn: ``cdyn.run(...)`` (the Python API) at the spec's tolerances (Radau, rtol 1e-6,
-  atol 1e-8) in this process, the library warm (a first run fills the cache and loads
-  it): the result's ``integrate_s`` (best of REPEATS runs), its Newton path
-  (``newton_solve``: the banded LU of csrc/uk_banded.c above a few masses) and the error
-  at t_end: max over the masses of |position - reference|;
+- the reference: CVODES (CasADi, sparse LU) at rtol 1e-12, atol 1e-14. Its own error is
+  a few 1e-10 (at N = 30 it differs from CVODES at rtol 1e-13 by 4.8e-10, and from cdyn's
+  Radau at rtol 1e-12 by 2.3e-10), so errors below ~1e-9 are not resolved by it;
+- cdyn: ``cdyn.run(...)`` (the Python API), Radau at rtol 1e-5 and at the spec's 1e-6
+  (atol = rtol / 100), in this process, the library warm (a first run fills the cache
+  and loads it): the result's ``integrate_s`` (best of REPEATS runs), its Newton path
+  (``newton_solve``: csrc/uk_banded.c's banded Schur complement above a few masses) and
+  the error at t_end: max over the masses of |position - reference|. At rtol 1e-6 its
+  error (~5e-10) is at the reference's, so the matched-error row of record is rtol 1e-5
+  (error ~8e-9);
 - CVODES (BDF, Newton with CasADi's AD Jacobian), the model written in CasADi symbols
   (tests/benchmarks/peers/spring_chain_cvodes.py), in process in the benchmark
   environment (/work/benchvenv: casadi is no cdyn dependency), with each linear solver
@@ -45,8 +49,11 @@ SIZES = (30, 300)
 T_END = 1.0
 #: The spec's tolerances (its `simulate` section) and the reference's.
 RTOL, ATOL, REFERENCE_RTOL, REFERENCE_ATOL = 1e-6, 1e-8, 1e-12, 1e-14
-#: CVODES's tolerance ladder: RTOL times 10**(-j/2) (atol keeps its ratio to rtol).
-LADDER = [j / 2 for j in range(-2, 11)]
+#: cdyn's tolerances (atol = rtol * ATOL / RTOL), the first the row of record.
+CDYN_RTOLS = (1e-5, 1e-6)
+#: CVODES's tolerance ladder: RTOL times 10**(-j/2) (atol keeps its ratio to rtol), from
+#: 1e-5 to 1e-12.
+LADDER = [j / 2 for j in range(-2, 13)]
 #: CasADi's linear solvers for CVODES, and the largest N the dense one runs at (its LU of
 #: 4N x 4N takes ~1.5 s of integration at N = 30 already).
 SOLVERS, DENSE_MAX_N = ("lapacklu", "csparse", "qr"), 30
@@ -66,15 +73,15 @@ def cvodes(python: str, N: int, rtol: float, atol: float, solver: str,
     return out
 
 
-def cdyn_figures(N: int) -> dict:
-    """cdyn.run at the spec's tolerances, warm, in this process."""
+def cdyn_figures(N: int, rtol: float) -> dict:
+    """cdyn.run at rtol (atol = rtol * ATOL / RTOL), warm, in this process."""
     import cdyn
 
     overrides = {"N": N}
     cdyn.run(SPEC, overrides=overrides)  # fills the cache, loads the library
     best = None
     for _ in range(REPEATS):
-        result = cdyn.run(SPEC, overrides=overrides, rtol=RTOL, atol=ATOL)
+        result = cdyn.run(SPEC, overrides=overrides, rtol=rtol, atol=rtol * ATOL / RTOL)
         if result.status != "ok":
             raise RuntimeError(f"cdyn: {result.message}")
         if best is None or result.solver["integrate_s"] < best.solver["integrate_s"]:
@@ -95,10 +102,12 @@ def matched(python: str, N: int, solver: str, target: float) -> dict:
     last = None
     for j in LADDER:
         rtol = RTOL * 10.0 ** (-j)
-        fig = cvodes(python, N, rtol, rtol * ATOL / RTOL, solver, repeats=1)
-        fig.update(rtol=rtol, error=error(fig["q"], REF[N]))
-        last = fig
-        if fig["error"] <= target:
+        if (N, solver, rtol) not in _LADDER_RUNS:
+            fig = cvodes(python, N, rtol, rtol * ATOL / RTOL, solver, repeats=1)
+            fig.update(rtol=rtol, error=error(fig["q"], REF[N]))
+            _LADDER_RUNS[N, solver, rtol] = fig
+        last = dict(_LADDER_RUNS[N, solver, rtol])
+        if last["error"] <= target:
             break
     timed = cvodes(python, N, last["rtol"], last["rtol"] * ATOL / RTOL, solver)
     last["integrate_s"] = timed["integrate_s"]
@@ -106,8 +115,9 @@ def matched(python: str, N: int, solver: str, target: float) -> dict:
     return last
 
 
-#: The reference positions at t_end, by N (filled by run()).
+#: The reference positions at t_end, by N (filled by run()), and the ladder's runs.
 REF: dict[int, np.ndarray] = {}
+_LADDER_RUNS: dict = {}
 
 
 def run(sizes, python: str, report) -> dict:
@@ -118,43 +128,54 @@ def run(sizes, python: str, report) -> dict:
     for N in sizes:
         ref = cvodes(python, N, REFERENCE_RTOL, REFERENCE_ATOL, "csparse", repeats=1)
         REF[N] = ref["q"]
-        mine = cdyn_figures(N)
-        mine["error"] = error(mine["q"], REF[N])
-        fig = {"cdyn": mine}
-        report(f"spring chain N={N} cdyn Radau: integration", mine["integrate_s"], "s", "",
-               f"{mine['n_steps']} steps, {mine['nfev']} RHS, {mine['njev']} Jacobians, "
-               f"{mine['nlu']} LUs, error {mine['error']:.2e}, {mine['newton_solve']}")
-        best = None
-        for solver in SOLVERS:
-            if solver == "lapacklu" and N > DENSE_MAX_N:
-                report(f"spring chain N={N} CVODES {solver}", math.nan, "s", "",
-                       f"not run above N = {DENSE_MAX_N} (dense LU of 4N x 4N)")
-                continue
-            try:
-                peer = matched(python, N, solver, mine["error"])
-            except (RuntimeError, subprocess.TimeoutExpired) as exc:
-                report(f"spring chain N={N} CVODES {solver}", math.nan, "s", "",
-                       f"not run: {exc}")
-                continue
-            fig[solver] = peer
-            report(f"spring chain N={N} CVODES {solver}: integration", peer["integrate_s"],
-                   "s", "", f"rtol {peer['rtol']:.1e}, {peer['n_steps']} steps, "
-                   f"{peer['nfev']} RHS, error {peer['error']:.2e}"
-                   + ("" if peer["matched"] else " (no ladder tolerance matched cdyn)"))
-            if best is None or peer["integrate_s"] < best[1]["integrate_s"]:
-                best = (solver, peer)
-        if best is not None:
-            ratio = mine["integrate_s"] / best[1]["integrate_s"]
-            fig["ratio"] = ratio
-            report(f"spring chain N={N}: cdyn / CVODES ({best[0]})", ratio, "x", "<= 1",
-                   "integration time at matched error, both in process", ok=ratio <= 1.0)
-        figures[N] = fig
+        figures[N] = {}
+        for k, rtol in enumerate(CDYN_RTOLS):
+            figures[N][f"rtol {rtol:g}"] = _compare(python, N, rtol, k == 0, report)
     return _plain(figures)
 
 
-def _plain(figures: dict) -> dict:
-    return {N: {k: ({kk: vv for kk, vv in v.items() if kk != "q"} if isinstance(v, dict)
-                    else v) for k, v in fig.items()} for N, fig in figures.items()}
+def _compare(python: str, N: int, rtol: float, of_record: bool, report) -> dict:
+    """cdyn at rtol and each CVODES linear solver at matched error; the ratio row."""
+    mine = cdyn_figures(N, rtol)
+    mine["error"] = error(mine["q"], REF[N])
+    fig = {"cdyn": mine}
+    label = f"spring chain N={N} rtol {rtol:g}"
+    report(f"{label} cdyn Radau: integration", mine["integrate_s"], "s", "",
+           f"{mine['n_steps']} steps, {mine['nfev']} RHS, {mine['njev']} Jacobians, "
+           f"{mine['nlu']} LUs, error {mine['error']:.2e}, {mine['newton_solve']}")
+    best = None
+    for solver in SOLVERS:
+        if solver == "lapacklu" and N > DENSE_MAX_N:
+            report(f"{label} CVODES {solver}", math.nan, "s", "",
+                   f"not run above N = {DENSE_MAX_N} (dense LU of 4N x 4N)")
+            continue
+        try:
+            peer = matched(python, N, solver, mine["error"])
+        except (RuntimeError, subprocess.TimeoutExpired) as exc:
+            report(f"{label} CVODES {solver}", math.nan, "s", "", f"not run: {exc}")
+            continue
+        fig[solver] = peer
+        report(f"{label} CVODES {solver}: integration", peer["integrate_s"], "s", "",
+               f"rtol {peer['rtol']:.1e}, {peer['n_steps']} steps, {peer['nfev']} RHS, "
+               f"error {peer['error']:.2e}"
+               + ("" if peer["matched"] else " (no ladder tolerance matched cdyn)"))
+        if best is None or peer["integrate_s"] < best[1]["integrate_s"]:
+            best = (solver, peer)
+    if best is not None:
+        ratio = mine["integrate_s"] / best[1]["integrate_s"]
+        fig["ratio"] = ratio
+        report(f"{label}: cdyn / CVODES ({best[0]})", ratio, "x", "<= 1",
+               "integration time at matched error, both in process"
+               + ("" if of_record else " (error at the reference's own)"),
+               ok=ratio <= 1.0 if of_record else None)
+    return fig
+
+
+def _plain(figures):
+    """The figures without the state arrays."""
+    if isinstance(figures, dict):
+        return {k: _plain(v) for k, v in figures.items() if k != "q"}
+    return figures
 
 
 def rows(bench) -> None:

@@ -31,9 +31,11 @@
 #include <complex.h>
 
 /* Below this state size the dense path runs (cdyn_radau_set_band_min changes it, for
- * benchmarks and tests). The dense path stays for the small specs, whose results stay bit
- * for bit; the crossover on specs/families/spring_chain.yaml is in docs/performance.md. */
-#define BAND_MIN_NY_DEFAULT 32
+ * benchmarks and tests). Measured on specs/families/spring_chain.yaml (b = 3, t_end 0.2,
+ * stepping time per step, best of 5): the band applies from N = 4 (n = 8 > 2b + 1) and
+ * is faster there already (13 against 142 us a step; 14 against 329 at N = 8, 50
+ * against 742 at N = 12), so the threshold only keeps the smallest systems dense. */
+#define BAND_MIN_NY_DEFAULT 16
 static int band_min_ny = BAND_MIN_NY_DEFAULT;
 
 /* Sets the smallest state size of the banded path (<= 0: the default); returns the
