@@ -449,9 +449,8 @@ class CompiledDriver(Driver):
         if run.n_jac_fallback:
             traj.jacobian = (f"analytic (finite differences at {int(run.n_jac_fallback)} of "
                              f"{int(run.njev)} evaluations, where it was not finite)")
-        if run.newton_band_lower:
-            traj.newton_solve = newton_solve_text(int(run.newton_band_lower),
-                                                  int(run.newton_band_upper))
+        if run.newton_banded:
+            traj.newton_solve = newton_solve_text(int(run.newton_bandwidth))
         traj.constraint_solve = constraint_solve_text(
             int(run.n_envelope_solves), int(run.n_dense_solves), int(run.n_svd_solves))
         traj.steps = StepLog(np.concatenate(self.log_t) if self.log_t else np.zeros(0),
@@ -461,10 +460,10 @@ class CompiledDriver(Driver):
         return self.count
 
 
-def newton_solve_text(lower: int, upper: int) -> str:
+def newton_solve_text(bandwidth: int) -> str:
     """The result's ``newton_solve`` of a banded Radau run: the bandwidths of the n x n
-    Schur complement it factors (csrc/uk_banded.c)."""
-    return f"banded LU of the n x n Schur complement (lower {lower}, upper {upper})"
+    Schur complement it factors (csrc/uk_banded.c; lower and upper are both b)."""
+    return f"banded LU of the n x n Schur complement (lower {bandwidth}, upper {bandwidth})"
 
 
 def constraint_solve_text(envelope: int, dense: int, svd: int) -> str:

@@ -107,10 +107,10 @@ RUN = Struct("cdyn_run_t", "one integration's settings, position and counters", 
     Field("n_dense_solves", "long", "A M^-1 A^T solves by the dense Cholesky"),
     Field("n_svd_solves", "long",
           "A M^-1 A^T solves by the dense rank-revealing SVD (redundant or ill-conditioned)"),
-    Field("newton_band_lower", "int",
-          "Radau: lower bandwidth of the banded Newton solve (uk_banded.c), 0: dense"),
-    Field("newton_band_upper", "int",
-          "Radau: upper bandwidth of the banded Newton solve, 0: dense"),
+    Field("newton_banded", "int",
+          "Radau: 1 when the Newton systems are solved banded (uk_banded.c), 0: dense"),
+    Field("newton_bandwidth", "int",
+          "Radau: the half-bandwidth b of the banded Newton solve's n x n matrix"),
 ))
 
 #: DOP853's and RK45's arguments: the arrays every driver reads and writes (the explicit

@@ -12,7 +12,7 @@
 #define CDYN_ABI_H
 
 /* SHA-256 of the declared layout (abi.layout_text: members, types, codes). */
-#define CDYN_ABI_DIGEST "a20d08677bcf75f5ce640099755d902f18d3932a14cbcb5acbd565b9b9399c43"
+#define CDYN_ABI_DIGEST "606141f4d3b43cb220fe542e4dd6e7f5e4649bf8acf6481dcb49f1f482d33743"
 
 /* Status codes of the drivers and evaluations (0 is also "no error"). */
 enum {
@@ -83,8 +83,8 @@ typedef struct {
     long n_envelope_solves;  /* A M^-1 A^T solves by the envelope (banded) Cholesky over A's nonzeros */
     long n_dense_solves;  /* A M^-1 A^T solves by the dense Cholesky */
     long n_svd_solves;  /* A M^-1 A^T solves by the dense rank-revealing SVD (redundant or ill-conditioned) */
-    int newton_band_lower;  /* Radau: lower bandwidth of the banded Newton solve (uk_banded.c), 0: dense */
-    int newton_band_upper;  /* Radau: upper bandwidth of the banded Newton solve, 0: dense */
+    int newton_banded;  /* Radau: 1 when the Newton systems are solved banded (uk_banded.c), 0: dense */
+    int newton_bandwidth;  /* Radau: the half-bandwidth b of the banded Newton solve's n x n matrix */
 } cdyn_run_t;
 
 /* the arrays of a driver call: the arguments of cdyn_dop853 and cdyn_rk45 */

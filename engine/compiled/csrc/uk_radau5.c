@@ -481,8 +481,8 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
             r->band = NULL;
             if (radau_dense_alloc(r, md)) { st = ST_NO_MEMORY; goto out; }
         }
-        run->newton_band_lower = r->band ? r->band->hb : 0;
-        run->newton_band_upper = r->band ? r->band->hb : 0;
+        run->newton_banded = r->band != NULL;
+        run->newton_bandwidth = r->band ? r->band->hb : 0;
         if ((st = rhs(r->ws, run, t, y, p, f, err_y))) goto out;
         run->have_f = 1;
         r->newton_tol = fmax(10.0 * RADAU_EPS / rtol, fmin(0.03, sqrt(rtol)));
