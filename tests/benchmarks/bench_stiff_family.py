@@ -26,7 +26,7 @@ t_end = 1. For every N:
 Goal: cdyn's integration time <= 1 x the fastest CVODES at matched error.
 
     python tests/benchmarks/bench_stiff_family.py [--sizes 30,300] [--json out.json]
-    python tests/benchmarks/bench.py --only stiff_family
+    python tests/benchmarks/bench.py   # section stiff_family (--skip stiff_family: not)
 """
 
 from __future__ import annotations
