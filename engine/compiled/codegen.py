@@ -175,7 +175,8 @@ class ModelSource:
                                   printer, allowed))
             events = "cdyn_events"
         term_derivatives = acc_jac = "NULL"
-        if n <= ANALYTIC_JACOBIAN_MAX_N and self.system.has_pointwise_term_derivatives:
+        if n <= ANALYTIC_JACOBIAN_MAX_N and self.term_derivatives_wanted and \
+                self.system.has_pointwise_term_derivatives:
             # Evaluated here for the analytic Jacobian (called back from Radau), so a warm
             # run (cdyn.engine.run.warm) needs no lambdified model for it either. Without a C
             # translation the library is built without them (the lambdified ones serve).
@@ -201,12 +202,26 @@ class ModelSource:
                   "position_jac": "cdyn_position_jac", "velocity_jac": "cdyn_velocity_jac",
                   "term_derivatives": term_derivatives, "acc_jac": acc_jac,
                   "nev": len(self.events), "events": events}
+        head += self.extra_arrays()
+        fields.update(self.extra_fields())
         head += ["static const cdyn_model_t cdyn_model = {\n"
                  + ",\n".join(f"    .{k} = {v}" for k, v in fields.items()) + "\n};",
                  "const cdyn_model_t *cdyn_model_descriptor(void) { return &cdyn_model; }",
                  "/* the drivers library this model was generated for (its digest) */",
                  f'const char *cdyn_model_drivers_digest(void) {{ return "{drivers_digest}"; }}']
         return "\n".join(head) + "\n"
+
+    #: Whether the library carries the derivatives of M, Q, A, b (an active set's library
+    #: does not: the Python driver's contact runs use finite differences too).
+    term_derivatives_wanted = True
+
+    def extra_arrays(self) -> list[str]:
+        """C definitions a subclass's descriptor fields name (none here)."""
+        return []
+
+    def extra_fields(self) -> dict:
+        """Descriptor fields beyond the model's (none here: they stay 0 / NULL)."""
+        return {}
 
     def acceleration_jacobian(self) -> list[tuple[str, sp.Expr]]:
         """The nonzero entries of d q_ddot/d q (``Jq``) and d q_ddot/d q_dot (``Jv``), n x n

@@ -51,10 +51,16 @@ COMPILED_RADAU_CALLBACK_JACOBIAN = False
 #: them (cdyn.engine.run.sensitivity).
 SENSITIVITIES_REASON = ("forward sensitivities are integrated on the Python backend only "
                         "(the C drivers do not integrate them yet)")
-#: Why a spec with `constraints.unilateral` runs on the Python backend: impacts, contact
-#: and release are located and applied by the Python driver only.
+#: Why a spec with `constraints.unilateral` runs on the Python backend: the compiled
+#: backend runs the smooth phases between the transitions in C with the active rows as
+#: holonomic rows (compiled/contact_codegen.py), beside holonomic constraints only, and
+#: integrates no sensitivities; constraint-velocity's velocity partition is chosen for
+#: one set of rows, which an active set changes.
 UNILATERAL_REASON = ("the spec has unilateral constraints (impacts, contact, release), "
-                     "which only the Python backend runs")
+                     "which the compiled backend runs only beside holonomic constraints, "
+                     "without sensitivities and not with constraint-velocity")
+#: The formulations whose C drivers run unilateral rows.
+UNILATERAL_FORMULATIONS = ("auto", "standard", "baumgarte", "projection")
 
 
 @dataclass(frozen=True)
@@ -99,7 +105,9 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
     if options.backend == PYTHON:
         return BackendDecision(PYTHON, options.backend, "requested")
     method = options.method
-    reason = UNILATERAL_REASON if spec.unilateral else SENSITIVITIES_REASON \
+    reason = UNILATERAL_REASON if spec.unilateral and (
+        options.sensitivities or spec.nonholonomic or
+        options.formulation not in UNILATERAL_FORMULATIONS) else SENSITIVITIES_REASON \
         if options.sensitivities else \
         applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
     if reason is None:
@@ -290,6 +298,8 @@ class CompiledBackend(Backend):
         self.model = LibraryModel(base, self.library)
         #: What the rank audits of the run's integrations did (None before one).
         self.rank_audit: RankAudit | None = None
+        #: The libraries of the unilateral rows' active sets met so far (contact runs).
+        self.active_sets: dict[tuple, CompiledLibrary] = {}
 
     def terms(self) -> Callable:
         return self.library.terms
@@ -322,6 +332,12 @@ class CompiledBackend(Backend):
     def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
                progress, stream, events=None) -> Trajectory:
         o = self.options
+        if events is not None and events.unilateral is not None:
+            traj = self._drive_contacts(formulation, method, t0, y0, t1, times,
+                                        max_steps=max_steps, max_wall_time=max_wall_time,
+                                        progress=progress, stream=stream, events=events)
+            formulation.dynamics.n_evaluations += traj.nfev
+            return traj
 
         def run(sink_block):
             return integrate_compiled(
@@ -346,7 +362,39 @@ class CompiledBackend(Backend):
         formulation.dynamics.n_evaluations += traj.nfev
         return traj
 
+    def _drive_contacts(self, formulation, method, t0, y0, t1, times, *, max_steps,
+                        max_wall_time, progress, stream, events) -> Trajectory:
+        """Unilateral rows: C's smooth phases, Python's transitions
+        (:mod:`cdyn.engine.compiled.contact_driver`), each active set on its library."""
+        from cdyn.engine.compiled.contact_codegen import build_active_set
+        from cdyn.engine.compiled.contact_driver import ContactRun
+
+        o = self.options
+
+        def library_for(active):
+            if active not in self.active_sets:
+                self.active_sets[active] = build_active_set(self.base, active)
+            return self.active_sets[active]
+
+        traj = ContactRun(library_for, formulation, method, t0, y0, t1, times,
+                          events=events, rtol=o.rtol, atol=self.atol(formulation, len(y0)),
+                          max_steps=max_steps, max_wall_time=max_wall_time,
+                          alpha=o.baumgarte_alpha, beta=o.baumgarte_beta,
+                          progress=progress).run()
+        if stream is not None and len(traj.t):  # the samples to disk as the others'
+            stream.extend(np.asarray(traj.t, dtype=float), traj.q, traj.q_dot,
+                          np.asarray(traj.work) if len(traj.work) else None)
+            traj.t, traj.q, traj.q_dot, traj.work = [], [], [], []
+        return traj
+
     def _check(self, formulation, method, traj: Trajectory, max_wall_time: float) -> None:
+        if getattr(formulation.dynamics, "contacts", None) is not None:
+            # the active set changes A along the run: a replay on one set of rows would
+            # not be this run's (the Python driver does not audit contact runs either)
+            audit = RankAudit(False, "unilateral rows: the active set changes A")
+            self.rank_audit = audit if self.rank_audit is None else \
+                self.rank_audit.followed_by(audit)
+            return
         # The C driver does not watch the rank of A: a Python replay of the last stretch
         # names a rank loss as the cause of a failure, and a successful run is audited
         # for a rank loss it stepped across.

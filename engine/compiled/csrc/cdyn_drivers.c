@@ -1,7 +1,8 @@
 /* cdyn compiled backend: the drivers library, one translation unit for every model.
  *
  * DOP853 and RK45 (one explicit step loop, uk_explicit.c) and Radau IIA, the events
- * located on their dense output (uk_events.c), Eq. (5) with its
+ * located on their dense output (uk_events.c; the unilateral rows' release functions:
+ * uk_unilateral.c), Eq. (5) with its
  * Cholesky and Jacobi-SVD solves, the constraint-velocity and projection formulations and
  * the rank-calibrated solve, in the order each file uses the ones before it. Compiled
  * once: at install time by setup.py (an optional extension loaded with ctypes, not
@@ -19,6 +20,7 @@
 #include "cdyn_abi.h"
 #include "dop853_tables.c"
 #include "uk_dop853.c"
+#include "uk_unilateral.c"
 #include "uk_events.c"
 #include "uk_explicit.c"
 #include "uk_dop853_step.c"

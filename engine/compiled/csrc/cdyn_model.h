@@ -14,7 +14,7 @@
 
 /* Bump when the descriptor's layout or meaning changes: a model library of another
  * version is refused (cdyn_sizes), never called. */
-#define CDYN_MODEL_ABI 2
+#define CDYN_MODEL_ABI 3
 
 /* terms(t, q, qd, p, M, Q, A, b): M n*n row-major (mass 2) or its diagonal (mass 1; not
  * written for mass 0), Q (n), A (m*n row-major), b (m). */
@@ -46,6 +46,11 @@ typedef struct {
     cdyn_pair_fn acc_jac;           /* d q_ddot/d q, d q_ddot/d q_dot (n*n each), or NULL */
     int nev;                        /* the spec's events (0: none, events is never called) */
     cdyn_vec_fn events;             /* out (nev): the event functions g(t, q, q_dot) */
+    /* A library of one active set of unilateral rows (engine/compiled/contact_codegen.py):
+     * event rel_event[j] is the contact force (multiplier) of A's row rel_row[j], computed
+     * by the drivers (uk_unilateral.c), j < nrel; 0 and NULL in every other library. */
+    int nrel;
+    const int *rel_event, *rel_row;
 } cdyn_model_t;
 
 #endif

@@ -54,6 +54,7 @@ typedef struct {
     double *y_stop;   /* ny: the state at a stop */
     double *found_t;  /* EVENTS_PER_STEP(nev): the crossings of one step */
     int *found_i;
+    unilateral_t *uni; /* the release functions of an active set's library, or NULL */
 } events_t;
 
 static void events_free(events_t *e)
@@ -61,6 +62,7 @@ static void events_free(events_t *e)
     if (!e) return;
     free(e->g); free(e->ts); free(e->g_root); free(e->ys); free(e->full); free(e->y_stop);
     free(e->found_t); free(e->found_i);
+    unilateral_free(e->uni);
     free(e);
 }
 
@@ -91,6 +93,11 @@ static events_t *events_new(cdyn_ws_t *ws, cdyn_run_t *run, const cdyn_explicit_
         *status = ST_NO_MEMORY;
         return NULL;
     }
+    e->uni = unilateral_new(md, status);
+    if (*status) {
+        events_free(e);
+        return NULL;
+    }
     return e;
 }
 
@@ -118,6 +125,7 @@ static void event_values(events_t *e, double t, const double *y, double *g)
         return;
     }
     e->ws->md->events(t, s, s + e->n, e->p, g);
+    if (e->uni) unilateral_release(e->uni, e->ws, e->run, t, s, s + e->n, e->p, g);
 }
 
 /* events.py's crosses(): g from left to right is a crossing in direction dir. */
