@@ -1,5 +1,6 @@
-"""`constraints.unilateral`: impacts, contact, release and Zeno sequences on the Python
-backend, against closed forms written here.
+"""`constraints.unilateral`: impacts, contact, release and Zeno sequences, against closed
+forms written here (the default backend: compiled for the methods with a C driver, which
+runs the smooth phases in C; BDF and LSODA, and the explicit `python` cases, on Python).
 
 - the bouncing ball (h, e): impact k at t1 (1 + 2e + ... + 2e^(k-1)), t1 = sqrt(2h/g),
   rebound speed e^k sqrt(2gh), apex h e^(2k), rest at t1 (1 + e)/(1 - e);
@@ -54,10 +55,15 @@ def _run(path, **request):
     return simulate(load_spec(path), RunRequest(**request))
 
 
-@pytest.mark.parametrize("method", ["DOP853", "RK45", "Radau", "BDF", "LSODA"])
-def test_the_bouncing_ball_impacts_and_comes_to_rest_at_the_zeno_time(tmp_path, method):
+@pytest.mark.parametrize("method,backend", [
+    ("DOP853", "auto"), ("RK45", "auto"), ("Radau", "auto"), ("BDF", "auto"),
+    ("LSODA", "auto"), ("DOP853", "python"), ("Radau", "python")])
+def test_the_bouncing_ball_impacts_and_comes_to_rest_at_the_zeno_time(tmp_path, method,
+                                                                      backend):
     h, e = 1.0, 0.5
-    sim = _run(_ball(tmp_path, e, h), method=method)
+    sim = _run(_ball(tmp_path, e, h), method=method, backend=backend)
+    assert sim.solver_info["backend"] == ("python" if backend == "python" or method in (
+        "BDF", "LSODA") else "compiled")
     traj = sim.traj
     assert traj.status == "ok"
     t1, v0 = math.sqrt(2 * h / G), math.sqrt(2 * G * h)
@@ -103,7 +109,7 @@ def test_the_result_file_holds_gaps_active_rows_forces_and_the_events(tmp_path):
     summary = json.loads(text)
     assert summary["events"]["by_kind"]["contact"] == 1
     assert summary["events"]["by_kind"]["impact"] == summary["events"]["count"] - 1
-    assert summary["solver"]["backend"] == "python"
+    assert summary["solver"]["backend"] == "compiled"
     with h5py.File(out, "r") as f:
         n = len(f["t"])
         assert f["unilateral_gap"].shape == f["unilateral_active"].shape == (n, 1)
@@ -115,12 +121,19 @@ def test_the_result_file_holds_gaps_active_rows_forces_and_the_events(tmp_path):
         assert np.all(f["unilateral_gap"][()] >= -1e-12)
 
 
-def test_a_compiled_request_falls_back_to_python_with_the_reason(tmp_path):
-    result = cdyn.run(CONTACT / "bouncing_ball.yaml", output=False, backend="auto")
+def test_unilateral_rows_beside_nonholonomic_ones_fall_back_to_python_with_the_reason(
+        tmp_path):
+    # a ball rolling on the floor without slipping sideways (x_dot = 0): a nonholonomic
+    # row, whose row of A the active rows would follow in the compiled libraries
+    text = (CONTACT / "bouncing_ball.yaml").read_text().replace(
+        "coordinates: [y]", "coordinates: [x, y]").replace(
+        "constraints:\n", "constraints:\n  nonholonomic: [x_dot]\n").replace(
+        "initial: {q: {y: h}, q_dot: {y: 0}}", "initial: {q: {x: 0, y: h}, q_dot: {x: 0, y: 0}}")
+    path = write_spec(tmp_path, text)
+    result = cdyn.run(path, output=False, backend="auto")
     assert result.solver["backend"] == "python"
     assert result.solver["backend_note"] == f"python ({UNILATERAL_REASON})"
-    code, text = cli_code_out("run", CONTACT / "bouncing_ball.yaml", "-o",
-                              tmp_path / "b.h5", "--backend", "compiled")
+    code, text = cli_code_out("run", path, "-o", tmp_path / "b.h5", "--backend", "compiled")
     assert code == 2 and "unilateral" in text
 
 
