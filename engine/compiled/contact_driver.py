@@ -26,19 +26,10 @@ from collections.abc import Callable
 import numpy as np
 
 from cdyn.engine.compiled.driver import CompiledDriver
-from cdyn.engine.integrate.contact import Contacts, Transition
+from cdyn.engine.integrate.contact import Transition, contacts_of
 from cdyn.engine.integrate.events import EventFunctions, EventRecord
 from cdyn.engine.integrate.trajectory import Trajectory, WorkLimit
 from cdyn.engine.spec.event_kinds import CONTACT, FALLING, IMPACT, RELEASE, STOP
-
-
-def contacts_of(formulation, rows, rtol: float, atol: float) -> Contacts:
-    """The run's :class:`Contacts`: an earlier segment's (a checkpointed run goes on with
-    its active set, history and pending Zeno contacts), else new."""
-    earlier = getattr(formulation.dynamics, "contacts", None)
-    if earlier is not None and earlier.rows is rows:
-        return earlier
-    return Contacts(rows, formulation, rtol, atol)
 
 
 class ContactRun:

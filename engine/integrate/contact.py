@@ -54,6 +54,23 @@ class Transition:
     row: int
 
 
+def contacts_of(formulation, rows: UnilateralRows, rtol: float, atol: float) -> Contacts:
+    """The :class:`Contacts` of a run's integration: an earlier segment's (a checkpointed
+    run goes on with its active set, impact history and pending Zeno contacts), else a
+    new one, restored from ``formulation.dynamics.contacts_saved`` when a resumed run left
+    a checkpoint's :meth:`Contacts.snapshot` there."""
+    dynamics = formulation.dynamics
+    earlier = getattr(dynamics, "contacts", None)
+    if earlier is not None and earlier.rows is rows:
+        return earlier
+    contacts = Contacts(rows, formulation, rtol, atol)
+    saved = getattr(dynamics, "contacts_saved", None)
+    if saved is not None:
+        contacts.restore(saved)
+        dynamics.contacts_saved = None
+    return contacts
+
+
 class Contacts:
     """The state of the unilateral rows along one run (see the module).
 
@@ -80,7 +97,26 @@ class Contacts:
         self.max_first_step: float | None = None
         self.m0 = self.model.m
         self._base_terms = None
+        #: The active set a resumed run starts from (:meth:`restore`), installed by
+        #: :meth:`start`.
+        self._resumed: np.ndarray | None = None
         self.install()
+
+    # --- checkpoints ----------------------------------------------------------------------
+    def snapshot(self) -> dict:
+        """What a checkpoint keeps of the rows' state at a boundary: ``active`` (k,),
+        each row's impact ``history`` since its last contact (the Zeno ratio test) and
+        the ``pending`` Zeno contacts (t, row)."""
+        return {"active": self.active.copy(),
+                "history": [list(times) for times in self.history],
+                "pending": list(self.pending)}
+
+    def restore(self, saved: dict) -> None:
+        """Go on from a :meth:`snapshot` (a run resumed in a new process): the active
+        set is installed at the next :meth:`start`."""
+        self._resumed = np.asarray(saved["active"], dtype=bool).copy()
+        self.history = [list(map(float, times)) for times in saved["history"]]
+        self.pending = [(float(t), int(i)) for t, i in saved["pending"]]
 
     # --- the active rows in Eq. (5) -------------------------------------------------------
     def install(self) -> None:
@@ -180,6 +216,9 @@ class Contacts:
         """The active set at the start (rows at g = 0 that the contact problem keeps), an
         impact first where a row at g = 0 approaches; (y0, records)."""
         q, q_dot = self.formulation.state(t0, y0)
+        if self._resumed is not None:  # the active set of the checkpoint resumed from
+            self._set_active(t0, q, q_dot, self._resumed)
+            self._resumed = None
         g = self.rows.gap(t0, q)
         G, g_t = self.rows.jacobian(t0, q)
         self.scale = np.maximum(np.abs(g) + np.abs(G) @ np.abs(q), 1.0)

@@ -172,14 +172,13 @@ class PythonDriver(Driver):
         # the unilateral rows (impacts, contact, release): cdyn.engine.integrate.contact
         self.contacts = None
         if events is not None and events.unilateral is not None:
-            from cdyn.engine.integrate.contact import Contacts
+            from cdyn.engine.integrate.contact import contacts_of
 
             # a checkpointed run's next segment goes on with the rows' state (active set,
-            # pending Zeno contacts) of the one before
-            earlier = getattr(formulation.dynamics, "contacts", None)
-            self.contacts = earlier if earlier is not None and \
-                earlier.rows is events.unilateral else \
-                Contacts(events.unilateral, formulation, rtol, float(np.min(atol)))
+            # impact history, pending Zeno contacts) of the one before, or of the
+            # checkpoint it resumed from
+            self.contacts = contacts_of(formulation, events.unilateral, rtol,
+                                        float(np.min(atol)))
         self.y = np.array(y0, dtype=float)
         self.next_sample = 0
         self.solver = None

@@ -119,6 +119,8 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
             first, traj, wall_before = saved["segment"], saved["traj"], saved["wall_s"]
             checkpoint.resumed_from = bounds[first]
             y = formulation.initial(bounds[first], saved["q"], saved["q_dot"], saved["work"])
+            if saved["contacts"] is not None:  # the unilateral rows go on from there
+                formulation.dynamics.contacts_saved = saved["contacts"]
     started = time.perf_counter()
     for k in range(first, count):
         ta, tb = bounds[k], bounds[k + 1]
@@ -157,10 +159,12 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
         try:
             y = formulation.initial(tb, q_b, q_dot_b, work_b)
             if k + 1 < count:
+                contacts = getattr(formulation.dynamics, "contacts", None)
                 write_checkpoint(checkpoint.path, input_sha256, k + 1, tb, q_b, q_dot_b,
                                  traj, wall_before + time.perf_counter() - started,
                                  formulation.model.coordinates,
-                                 work_b if len(seg.work) else None)
+                                 work_b if len(seg.work) else None,
+                                 contacts.snapshot() if contacts is not None else None)
         except Interrupted as exc:
             # Between segments (mostly inside the checkpoint write, whose temporary is
             # removed; the previous checkpoint stays): the same partial result as a
@@ -175,7 +179,7 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
 
 def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q_dot,
                      traj: Trajectory, wall_s: float, names=None,
-                     work: float | None = None) -> None:
+                     work: float | None = None, contacts: dict | None = None) -> None:
     """Write the restart file after ``segment`` segments (atomically: the previous one
     stays until the rename).
 
@@ -198,6 +202,10 @@ def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q
     work : float, optional
         The energy balance's W at the boundary (None: the run keeps no balance; then
         neither ``work`` dataset is written).
+    contacts : dict, optional
+        The unilateral rows' state at the boundary (Contacts.snapshot), with the
+        Trajectory's active sets and impacts so far: group ``contacts``
+        (:func:`_write_contacts`).
     """
     n = len(q)
     names = list(names) if names is not None else [f"q[{i}]" for i in range(n)]
@@ -218,9 +226,56 @@ def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q
         write_dataset(f, "steps", np.asarray(list(traj.steps), dtype=float).reshape(-1, 2))
         if traj.events:  # the events of the segments so far (the run file's group)
             write_events(f, traj.events, names)
+        if contacts is not None:
+            _write_contacts(f, contacts, traj)
         _netcdf_layout(f, names)
 
     write_atomic(path, fill)
+
+
+def _write_contacts(f, contacts: dict, traj: Trajectory) -> None:
+    """Group ``contacts`` of a checkpoint (k unilateral rows), every dataset float64:
+    ``active`` (k,) 0/1; ``history_row``, ``history_t``: each row's impact times since
+    its last contact (the Zeno ratio test of a sequence that crosses the boundary);
+    ``pending_t``, ``pending_row``: Zeno contacts dated after it; ``changes_t`` (c,),
+    ``changes_active`` (c, k): the active sets so far; ``impacts_t``,
+    ``impacts_delta_T`` (i,), ``impacts_lam`` (i, k): the impacts so far."""
+    k = len(contacts["active"])
+    history = [(i, t) for i, times in enumerate(contacts["history"]) for t in times]
+    data = {
+        "active": np.asarray(contacts["active"], dtype=float),
+        "history_row": [i for i, _ in history], "history_t": [t for _, t in history],
+        "pending_t": [t for t, _ in contacts["pending"]],
+        "pending_row": [i for _, i in contacts["pending"]],
+        "changes_t": [t for t, _ in traj.contact_changes],
+        "changes_active": np.asarray([a for _, a in traj.contact_changes],
+                                     dtype=float).reshape(-1, k),
+        "impacts_t": [t for t, _, _ in traj.impacts],
+        "impacts_delta_T": [d for _, d, _ in traj.impacts],
+        "impacts_lam": np.asarray([lam for _, _, lam in traj.impacts],
+                                  dtype=float).reshape(-1, k)}
+    for key, value in data.items():
+        write_dataset(f, f"contacts/{key}", value)
+
+
+def _read_contacts(f, traj: Trajectory) -> dict | None:
+    """The rows' state of group ``contacts`` (None without), the Trajectory's active
+    sets and impacts restored into ``traj``."""
+    if "contacts" not in f:
+        return None
+    g = {key: f[f"contacts/{key}"][()] for key in f["contacts"]}
+    active = g["active"].astype(bool)
+    k = len(active)
+    history: list[list[float]] = [[] for _ in range(k)]
+    for i, t in zip(g["history_row"], g["history_t"], strict=True):
+        history[int(i)].append(float(t))
+    traj.contact_changes = [(float(t), tuple(bool(a) for a in row)) for t, row in zip(
+        g["changes_t"], g["changes_active"].reshape(-1, k), strict=True)]
+    traj.impacts = [(float(t), float(d), np.array(lam, dtype=float)) for t, d, lam in zip(
+        g["impacts_t"], g["impacts_delta_T"], g["impacts_lam"].reshape(-1, k), strict=True)]
+    return {"active": active, "history": history,
+            "pending": [(float(t), int(i)) for t, i in zip(g["pending_t"], g["pending_row"],
+                                                            strict=True)]}
 
 
 def _netcdf_layout(f, names: list[str]) -> None:
@@ -286,7 +341,8 @@ def read_checkpoint(path: Path, input_sha256: str) -> dict | None:
                            for t, name, kind, q, q_dot in zip(
                                g["t"][()], g["name"][()], g["kind"][()], g["q"][()],
                                g["q_dot"][()], strict=True)]
-        return {"segment": int(f.attrs["segment"]), "traj": traj,
+        contacts = _read_contacts(f, traj)
+        return {"segment": int(f.attrs["segment"]), "traj": traj, "contacts": contacts,
                 "wall_s": float(f.attrs["wall_s"]), "q": f["q"][()], "q_dot": f["q_dot"][()],
                 "work": float(np.ravel(f["work"][()])[0]) if "work" in f else 0.0}
 
