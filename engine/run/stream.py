@@ -134,8 +134,11 @@ def post_process_streamed(spec, model: NumericModel, dynamics: ConstrainedDynami
     growth = growth_fits(model, float(traj.t[0]), float(traj.t[N - 1])) if N else {}
     for a in range(0, N, STREAM_BLOCK_ROWS):
         b = min(N, a + STREAM_BLOCK_ROWS)
+        # the unilateral rows' active sets of the whole run: each block's samples read
+        # the set in force at their times
         part = Trajectory(t=traj.t[a:b], q=traj.q[a:b], q_dot=traj.q_dot[a:b],
-                          work=traj.work[a:b] if len(traj.work) else [])
+                          work=traj.work[a:b] if len(traj.work) else [],
+                          contact_changes=traj.contact_changes)
         chunk = post_process(spec, model, dynamics, part, residuals, growth, energy0, scales,
                              offset=a)
         for key, value in chunk.pop("metrics").items():
