@@ -179,9 +179,10 @@ def save(key: str, spec: Spec, sim: Simulation) -> None:
     """Keep what a warm run of this input needs (only after a run on the compiled
     backend). The write is atomic: a concurrent run reads all or nothing.
 
-    Not for a spec with events: their functions are generated from the spec's
-    expressions (sympy), which a warm run never reads; such a run is always cold."""
-    if sim.library is None or spec.events:
+    Not for a spec with events or unilateral rows: their functions (and each active
+    set's library) are generated from the spec's expressions (sympy), which a warm run
+    never reads; such a run is always cold."""
+    if sim.library is None or spec.events or spec.unilateral:
         return
     model = sim.model
     doc = {

@@ -15,6 +15,7 @@ against closed forms written here and against the Python backend:
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -27,6 +28,7 @@ from cdyn.engine.run import stream
 from cdyn.engine.run.checkpoint import Checkpoint
 from cdyn.engine.run.simulate import RunRequest, simulate
 from cdyn.engine.spec.document import load_spec
+from tests.helpers import cli_code_out
 
 CONTACT = Path(__file__).resolve().parents[2] / "specs" / "contact"
 G = 9.81
@@ -148,3 +150,17 @@ def test_a_sweep_runs_each_restitution_on_the_compiled_backend(tmp_path):
         assert row["backend"] == "compiled" and row["events"]["contact"] == 1
         events = cdyn.open_result(tmp_path / "sweep" / row["file"]).events
         assert abs(events.t[-1] - _rest_time(H, row["inputs"]["e"])) < 1e-6
+
+
+def test_a_second_run_of_the_same_spec_keeps_its_unilateral_rows(tmp_path):
+    # a compiled run leaves a manifest for warm runs, which read no sympy: the rows'
+    # gaps and active sets' libraries come from the spec's expressions, so a spec with
+    # unilateral rows must never run warm (a warm run would drop its rows)
+    for k in range(2):
+        code, text = cli_code_out("run", CONTACT / "bouncing_ball.yaml", "-o",
+                                  tmp_path / f"b{k}.h5", "--json")
+        assert code == 0
+        summary = json.loads(text)
+        assert summary["solver"]["backend"] == "compiled"
+        assert summary["events"]["by_kind"]["contact"] == 1
+        assert abs(summary["events"]["last"]["t"] - _rest_time(H, E)) < 1e-6
