@@ -27,8 +27,11 @@ import numpy as np
 
 from cdyn.engine.compiled.driver import CompiledDriver
 from cdyn.engine.integrate.contact import Transition, contacts_of
+from cdyn.engine.integrate.driver import NUMERIC_ERRORS, dynamics_cause
 from cdyn.engine.integrate.events import EventFunctions, EventRecord
 from cdyn.engine.integrate.trajectory import Trajectory, WorkLimit
+from cdyn.engine.interrupts import Interrupted, as_interrupted, clear_pending
+from cdyn.engine.numeric.dynamics import DynamicsError
 from cdyn.engine.spec.event_kinds import CONTACT, FALLING, IMPACT, RELEASE, STOP
 
 
@@ -62,6 +65,8 @@ class ContactRun:
         self.max_steps, self.max_wall_time = max_steps, max_wall_time
         self.alpha, self.beta, self.progress = alpha, beta, progress
         self.contacts = contacts_of(formulation, self.rows, rtol, float(np.min(atol)))
+        #: 1 when the state ends with the work W of the energy balance
+        self.nw = formulation.nw
         k, spec_names = len(self.rows.names), tuple(events.names)
         self.n_spec = len(spec_names)
         # the transition functions' names cannot clash with the spec's events
@@ -71,19 +76,51 @@ class ContactRun:
             tuple(events.actions) + (STOP,) * k, events.values)
 
     def run(self) -> Trajectory:
-        """Integrate (every ending is reported in the Trajectory, as the drivers')."""
+        """Integrate (every ending is reported in the Trajectory, as the drivers': a
+        failure, a budget or a signal inside a transition too)."""
+        traj = Trajectory()
+        self.q_rows, self.qd_rows, self.work = [], [], []
+        self.t = self.t0
+        try:
+            self._loop(traj)
+        except DynamicsError as exc:
+            traj.fail(f"stopped at t={self.t:.17g}: {exc}", dynamics_cause(exc, self.t))
+        except NUMERIC_ERRORS as exc:
+            traj.fail(f"stopped at t={self.t:.17g}: {self.method}: {exc}")
+        except (KeyboardInterrupt, Interrupted) as exc:
+            signal = as_interrupted(exc)
+            clear_pending()  # handled: the partial result is the answer
+            traj.status = "interrupted"
+            traj.message = f"interrupted by {signal.signal_name} at t={self.t:.17g}"
+            traj.interrupt_exit_code = signal.exit_code
+        n = self.formulation.dynamics.n
+        traj.t_last = float(self.t)
+        traj.q = np.array(self.q_rows, dtype=float).reshape(-1, n)
+        traj.q_dot = np.array(self.qd_rows, dtype=float).reshape(-1, n)
+        traj.work = np.array(self.work, dtype=float) if self.work else []
+        return traj
+
+    def _loop(self, traj: Trajectory) -> None:
+        """The phases and transitions from t0 to t1 (see the module)."""
         started = time.perf_counter()
-        contacts, form, traj = self.contacts, self.formulation, Trajectory()
-        t = self.t0
-        y, found = contacts.start(t, self.y0)
+        contacts, form, times = self.contacts, self.formulation, self.times
+        t, y = self.t0, self.y0
+        # the samples at t0 are the given state's (before an impact at the start), as
+        # the Python driver records them
+        q0, q_dot0 = form.state(t, y)
+        for _ in range(int(np.count_nonzero(times <= t))):
+            self.q_rows.append(np.array(q0, dtype=float))
+            self.qd_rows.append(np.array(q_dot0, dtype=float))
+            traj.t.append(t)
+            if self.nw:
+                self.work.append(float(form.work(y) or 0.0))
+        y, found = contacts.start(t, y)
         traj.events.extend(found)
         traj.contact_changes.append((t, tuple(bool(a) for a in contacts.active)))
-        q_rows, qd_rows, work = [], [], []
-        first, h_next = True, 0.0
+        h_next = 0.0
         while True:
             t_end = min([self.t1] + [t_c for t_c, _ in contacts.pending if t_c > t])
-            take = (self.times >= t) if first else (self.times > t)
-            seg_times = self.times[take & (self.times <= t_end)]
+            seg_times = times[(times > t) & (times <= t_end)]
             driver = CompiledDriver(
                 self.library_for(tuple(bool(a) for a in contacts.active)), form,
                 self.method, t, y, t_end, seg_times, rtol=self.rtol, atol=self.atol,
@@ -91,40 +128,35 @@ class ContactRun:
                 max_wall_time=self.max_wall_time - (time.perf_counter() - started),
                 alpha=self.alpha, beta=self.beta, progress=self.progress,
                 events=self.phase_events)
-            driver.run_state.h_abs = h_next
+            driver.run_state.h_abs = h_next  # as the Python driver's restart: the last h
             seg = driver.run()
-            first = False
-            self._join(traj, seg, q_rows, qd_rows, work)
+            self._join(traj, seg)
             transition = None
             if seg.stopped_by is not None and seg.stopped_by.name.startswith("\0"):
                 record = traj.events.pop()  # a transition, not one of the spec's events
                 i = int(record.name.split()[-1])
                 transition = Transition(record.t, RELEASE if contacts.active[i] else IMPACT,
                                         i)
+            self.t = t = float(driver.t)
             if seg.status != "ok" or (seg.stopped_by is not None and transition is None):
                 self._ending(traj, seg)
-                break
-            t = float(driver.t)
+                return
             y = driver.y[:driver.run_state.ny].copy()
             h_next = float(driver.run_state.h_abs)
             traj.events.extend(self._due(t, y))
             if transition is None and t >= self.t1:
-                break
+                return
             if transition is not None:
                 y = self._transition(traj, transition, t, y)
                 if contacts.max_first_step is not None:
                     h_next = min(h_next, contacts.max_first_step)
-        traj.t_last = float(t)
-        traj.q = np.array(q_rows).reshape(-1, self.formulation.dynamics.n)
-        traj.q_dot = np.array(qd_rows).reshape(-1, self.formulation.dynamics.n)
-        traj.work = np.array(work) if work else []
-        return traj
 
-    def _join(self, traj: Trajectory, seg: Trajectory, q_rows, qd_rows, work) -> None:
+    def _join(self, traj: Trajectory, seg: Trajectory) -> None:
         """One phase's samples, events and counters into the run's Trajectory."""
         traj.t.extend(seg.t)
-        q_rows.extend(np.asarray(seg.q)), qd_rows.extend(np.asarray(seg.q_dot))
-        work.extend(list(seg.work))
+        self.q_rows.extend(np.asarray(seg.q))
+        self.qd_rows.extend(np.asarray(seg.q_dot))
+        self.work.extend(list(seg.work))
         traj.events.extend(seg.events)
         traj.n_steps += seg.n_steps
         traj.n_restarts += seg.n_restarts
