@@ -143,7 +143,7 @@ class WarmSpec(_Derives):
         #: None: a manifest is never written for a spec with events (run.warm.save).
         self.events = ()
         self.bodies = tuple(BodyLayout.from_doc(b) for b in doc.get("bodies", ()))
-        self.unilateral = ()  # nor with unilateral rows (run.backends.UNILATERAL_REASON)
+        self.unilateral = ()  # nor with unilateral rows (run.warm.save)
 
     def constraint_names(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """The spec's names of its holonomic and nonholonomic rows (as

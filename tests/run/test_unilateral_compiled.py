@@ -119,7 +119,9 @@ def test_a_zeno_sequence_resumed_from_a_checkpoint_rests_at_the_same_time(tmp_pa
         kinds = [r.kind for r in sim.traj.events]
         assert kinds == ["impact"] * 5 + ["contact"]
         assert abs(sim.traj.events[-1].t - _rest_time(H, E)) < 1e-6
+    # the impacts after the boundary are replayed identically
     assert resumed.traj.events[-1].t == whole.traj.events[-1].t
+    assert np.array_equal(np.asarray(resumed.traj.q), np.asarray(whole.traj.q))
     assert np.array_equal(resumed.data["unilateral_active"], whole.data["unilateral_active"])
 
 
