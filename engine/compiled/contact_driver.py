@@ -34,6 +34,10 @@ from cdyn.engine.interrupts import Interrupted, as_interrupted, clear_pending
 from cdyn.engine.numeric.dynamics import DynamicsError
 from cdyn.engine.spec.event_kinds import CONTACT, FALLING, IMPACT, RELEASE, STOP
 
+#: The phases' name of row K's transition function ("<prefix>K"): no spec event's name
+#: (a YAML word) starts with a NUL, so a phase's stop is told from a spec's stop event.
+TRANSITION_PREFIX = "\0unilateral "
+
 
 class ContactRun:
     """One integration with unilateral rows on the compiled backend (see the module).
@@ -71,7 +75,7 @@ class ContactRun:
         self.n_spec = len(spec_names)
         # the transition functions' names cannot clash with the spec's events
         self.phase_events = EventFunctions(
-            spec_names + tuple(f"\0unilateral {i}" for i in range(k)),
+            spec_names + tuple(f"{TRANSITION_PREFIX}{i}" for i in range(k)),
             tuple(events.directions) + (FALLING,) * k,
             tuple(events.actions) + (STOP,) * k, events.values)
 
@@ -132,9 +136,10 @@ class ContactRun:
             seg = driver.run()
             self._join(traj, seg)
             transition = None
-            if seg.stopped_by is not None and seg.stopped_by.name.startswith("\0"):
+            if seg.stopped_by is not None and \
+                    seg.stopped_by.name.startswith(TRANSITION_PREFIX):
                 record = traj.events.pop()  # a transition, not one of the spec's events
-                i = int(record.name.split()[-1])
+                i = int(record.name[len(TRANSITION_PREFIX):])
                 transition = Transition(record.t, RELEASE if contacts.active[i] else IMPACT,
                                         i)
             self.t = t = float(driver.t)

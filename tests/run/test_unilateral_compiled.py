@@ -28,7 +28,7 @@ from cdyn.engine.run import stream
 from cdyn.engine.run.checkpoint import Checkpoint
 from cdyn.engine.run.simulate import RunRequest, simulate
 from cdyn.engine.spec.document import load_spec
-from tests.helpers import cli_code_out
+from tests.helpers import cli_code_out, write_spec
 
 CONTACT = Path(__file__).resolve().parents[2] / "specs" / "contact"
 G = 9.81
@@ -166,3 +166,22 @@ def test_a_second_run_of_the_same_spec_keeps_its_unilateral_rows(tmp_path):
         assert summary["solver"]["backend"] == "compiled"
         assert summary["events"]["by_kind"]["contact"] == 1
         assert abs(summary["events"]["last"]["t"] - _rest_time(H, E)) < 1e-6
+
+
+def test_the_specs_events_beside_the_rows_match_on_both_backends(tmp_path):
+    # apexes (record) between the impacts, and a stop event at t = 1.2 that ends the run
+    # between two impacts: the same events, at the same times, on both backends
+    text = (CONTACT / "bouncing_ball.yaml").read_text() + (
+        "events:\n  - {name: apex, when: y_dot, direction: falling}\n"
+        "  - {name: end, when: t - 1.2, direction: rising, action: stop}\n")
+    path = write_spec(tmp_path, text)
+    a = cdyn.run(path, output=False, backend="python")
+    b = cdyn.run(path, output=False, backend="compiled")
+    assert b.solver["backend"] == "compiled"
+    for r in (a, b):
+        assert list(r.events.kind) == ["impact", "record", "impact", "record", "impact",
+                                       "record", "stop"]
+        assert r.message == "stopped by event 'end' at t=1.2" and r.t[-1] == 1.2
+    assert np.max(np.abs(a.events.t - b.events.t)) < 1e-12
+    t1 = math.sqrt(2 * H / G)  # the first apex: h e^2 at t1 (1 + e)
+    assert abs(b.events.t[1] - t1 * (1 + E)) < 1e-9 and abs(b.events.q[1, 0] - H * E ** 2) < 1e-9
