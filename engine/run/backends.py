@@ -53,14 +53,13 @@ SENSITIVITIES_REASON = ("forward sensitivities are integrated on the Python back
                         "(the C drivers do not integrate them yet)")
 #: Why a spec with `constraints.unilateral` runs on the Python backend: the compiled
 #: backend runs the smooth phases between the transitions in C with the active rows as
-#: holonomic rows (compiled/contact_codegen.py), beside holonomic constraints only, and
-#: integrates no sensitivities; constraint-velocity's velocity partition is chosen for
-#: one set of rows, which an active set changes.
+#: holonomic rows after the model's own (compiled/contact_codegen.py), which is the
+#: Python driver's order of A's rows only without nonholonomic rows; and it integrates
+#: no sensitivities. (The formulations that take unilateral rows, standard and
+#: projection, both run in C.)
 UNILATERAL_REASON = ("the spec has unilateral constraints (impacts, contact, release), "
-                     "which the compiled backend runs only beside holonomic constraints, "
-                     "without sensitivities and not with constraint-velocity")
-#: The formulations whose C drivers run unilateral rows.
-UNILATERAL_FORMULATIONS = ("auto", "standard", "baumgarte", "projection")
+                     "which the compiled backend runs only beside holonomic constraints "
+                     "and without sensitivities")
 
 
 @dataclass(frozen=True)
@@ -106,8 +105,7 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
         return BackendDecision(PYTHON, options.backend, "requested")
     method = options.method
     reason = UNILATERAL_REASON if spec.unilateral and (
-        options.sensitivities or spec.nonholonomic or
-        options.formulation not in UNILATERAL_FORMULATIONS) else SENSITIVITIES_REASON \
+        options.sensitivities or spec.nonholonomic) else SENSITIVITIES_REASON \
         if options.sensitivities else \
         applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
     if reason is None:
