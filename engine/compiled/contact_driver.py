@@ -25,7 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from cdyn.engine.compiled.driver import CompiledDriver
+from cdyn.engine.compiled.driver import CompiledDriver, constraint_solve_text
 from cdyn.engine.integrate.contact import Transition, contacts_of
 from cdyn.engine.integrate.driver import NUMERIC_ERRORS, dynamics_cause
 from cdyn.engine.integrate.events import EventFunctions, EventRecord
@@ -122,6 +122,7 @@ class ContactRun:
         traj.events.extend(found)
         traj.contact_changes.append((t, tuple(bool(a) for a in contacts.active)))
         h_next = 0.0
+        self.solves = [0, 0, 0]
         while True:
             t_end = min([self.t1] + [t_c for t_c, _ in contacts.pending if t_c > t])
             seg_times = times[(times > t) & (times <= t_end)]
@@ -135,6 +136,10 @@ class ContactRun:
             driver.run_state.h_abs = h_next  # as the Python driver's restart: the last h
             seg = driver.run()
             self._join(traj, seg)
+            run = driver.run_state  # the solves of A M^-1 A^T by path, over the phases
+            self.solves = [a + int(b) for a, b in zip(self.solves, (
+                run.n_envelope_solves, run.n_dense_solves, run.n_svd_solves), strict=True)]
+            traj.constraint_solve = constraint_solve_text(*self.solves)
             transition = None
             if seg.stopped_by is not None and \
                     seg.stopped_by.name.startswith(TRANSITION_PREFIX):
@@ -169,7 +174,7 @@ class ContactRun:
                                           traj.nlu + seg.nlu)
         traj.stepping_s += seg.stepping_s
         traj.steps = list(traj.steps) + list(seg.steps)
-        traj.jacobian, traj.constraint_solve = seg.jacobian, seg.constraint_solve
+        traj.jacobian = seg.jacobian
         traj.last_state = seg.last_state
 
     def _ending(self, traj: Trajectory, seg: Trajectory) -> None:
