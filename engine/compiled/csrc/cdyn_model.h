@@ -14,7 +14,7 @@
 
 /* Bump when the descriptor's layout or meaning changes: a model library of another
  * version is refused (cdyn_sizes), never called. */
-#define CDYN_MODEL_ABI 3
+#define CDYN_MODEL_ABI 4
 
 /* terms(t, q, qd, p, M, Q, A, b): M n*n row-major (mass 2) or its diagonal (mass 1; not
  * written for mass 0), Q (n), A (m*n row-major), b (m). */
@@ -49,6 +49,11 @@ typedef struct {
     int acc_band1;                  /* 1 + b when q_ddot_i depends on q_j, q_dot_j only for
                                      * |i - j| <= b (m = 0, diagonal mass; Radau's banded
                                      * Newton solve, uk_banded.c); 0: not known */
+    /* A library of one active set of unilateral rows (engine/compiled/contact_codegen.py):
+     * event rel_event[j] is the contact force (multiplier) of A's row rel_row[j], computed
+     * by the drivers (uk_unilateral.c), j < nrel; 0 and NULL in every other library. */
+    int nrel;
+    const int *rel_event, *rel_row;
 } cdyn_model_t;
 
 #endif
