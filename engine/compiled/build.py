@@ -128,3 +128,37 @@ def _compile(cc: str, code: str, key: str) -> None:
     finally:
         if os.path.exists(src.name):
             os.unlink(src.name)
+
+
+def build_sensitivities(model) -> CompiledLibrary:
+    """The sensitivity library of ``model`` (LambdifiedModel): its own library's code and
+    the derivatives of its forward sensitivities (:mod:`.sens_codegen`), generated,
+    compiled (or found in the cache) and loaded; a library apart from the model's plain
+    one, which stays as it is.
+
+    Raises
+    ------
+    Unsupported
+        As :func:`build`.
+    """
+    from cdyn.engine.compiled.sens_codegen import SensitivitySource
+
+    started = time.perf_counter()
+    cc = compiler()
+    if cc is None:
+        raise Unsupported("no C compiler found (cc, gcc or clang on PATH, or $CC)")
+    source = SensitivitySource(model)
+    digest = source_digest()
+    key_text = "\n".join([source.key_text(), f"drivers {digest}", toolchain_text(cc),
+                          " ".join(CFLAGS)])
+    key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
+    if loaded(key) is not None:
+        return loaded(key)
+    drivers(digest)
+    hit = (cache_dir() / "models" / f"{key}.so").is_file()
+    if not hit:
+        _compile(cc, source.generate(digest), key)
+    library = load(model, key, False, hit, started)
+    if library is None or library.sens_model is None:
+        raise Unsupported(f"cannot load the sensitivity library {key}.so")
+    return library

@@ -16,7 +16,9 @@ from cdyn.engine.contract.outcomes import OUTCOME_CODES
 #: sizes in a descriptor (csrc/cdyn_model.h), the drivers a library of their own
 #: (compiled once, drivers.py), a model library only the generated code.
 #: 12: the spec's event functions in the descriptor (nev, events; CDYN_MODEL_ABI 2).
-CODEGEN_VERSION = 12
+#: 13: the descriptor ends with the forward sensitivities' ns and sens (CDYN_MODEL_ABI 3;
+#: a sensitivity library adds cdyn_sens_model_descriptor, sens_codegen.py).
+CODEGEN_VERSION = 13
 #: The flags of a model's library (the generated code alone: ~0.05 s of gcc for Example 1
 #: at -O2; the drivers' flags are sources.DRIVER_COMPILE_FLAGS, the same IEEE semantics).
 #: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead

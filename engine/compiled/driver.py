@@ -162,7 +162,13 @@ class CompiledDriver(Driver):
         self.coordinates = tuple(formulation.dynamics.model.coordinates)
         self.cv = formulation if name == "constraint-velocity" else None
         #: projection: C corrects each accepted step; its counts go back to the object
-        self.projection = formulation if name == "projection" else None
+        #: (the inner formulation of a run with sensitivities)
+        self.projection = getattr(formulation, "inner", formulation) \
+            if name == "projection" else None
+        #: forward sensitivities: k targets, S / sigma after [q, q_dot(, W)] in the state
+        #: and the samples (a library view of compiled.sens_library.attach)
+        self.n_sensitivities = getattr(library, "n_sensitivities", 0)
+        self.sigma = getattr(formulation, "sigma", 1.0)
         # Radau's C driver keeps its Jacobian and factorisations between chunks
         self.radau = METHOD_RECORDS[method].c_workspace
         self.sink_block = sink_block
@@ -437,6 +443,9 @@ class CompiledDriver(Driver):
             traj.q = self.samples[:self.count, :n]
             traj.q_dot = self.samples[:self.count, n:2 * n]
             traj.work = self.samples[:self.count, 2 * n] * run.work_scale if self.nw else []
+            if self.n_sensitivities:  # (N, k, 2n), as the Python driver's samples
+                traj.sensitivities = self.samples[:self.count, 2 * n + self.nw:].reshape(
+                    self.count, self.n_sensitivities, 2 * n) * self.sigma
         else:
             if run.next_sample:  # a failure or interruption between flushes
                 self._flush()

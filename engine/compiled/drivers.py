@@ -213,6 +213,11 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.cdyn_residuals.argtypes = [vp, lng] + [vp] * 7
     lib.cdyn_energy.argtypes = [vp, dbl] + [vp] * 4
     lib.cdyn_energy_samples.argtypes = [vp, lng] + [vp] * 5
+    # forward sensitivities (csrc/uk_sens.c): a descriptor's copy with them attached
+    lib.cdyn_sens_attach.argtypes = [vp, vp, ctypes.c_int, vp, dbl]
+    lib.cdyn_sens_attach.restype = vp
+    lib.cdyn_sens_detach.argtypes = [vp]
+    lib.cdyn_sens_detach.restype = None
     for f in (lib.cdyn_sizes, lib.cdyn_dop853, lib.cdyn_rk45, lib.cdyn_radau5, lib.cdyn_rhs,
               lib.cdyn_jacobian, lib.cdyn_terms_dense, lib.cdyn_residuals, lib.cdyn_energy,
               lib.cdyn_energy_samples):

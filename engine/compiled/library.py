@@ -144,6 +144,14 @@ class CompiledLibrary:
             self._td_shapes = ([(n, n)] * (n + 2) + ([(m, n)] * (2 * n) if m else [])
                                + [(m, n)] * 2)
 
+        #: A sensitivity library's functions (``cdyn_sens_model_t *``, compiled/
+        #: build.build_sensitivities), None for a plain library.
+        sens = getattr(model_lib, "cdyn_sens_model_descriptor", None)
+        self.sens_model = None
+        if sens is not None:
+            sens.argtypes, sens.restype = [], ctypes.c_void_p
+            self.sens_model = ctypes.c_void_p(sens())
+
     @property
     def has_term_derivatives(self) -> bool:
         """Whether the library evaluates the derivatives of M, Q, A, b."""

@@ -24,7 +24,7 @@ ABI_HEADER = "cdyn_abi.h"
 #: Every file the drivers are compiled from (all of them are hashed).
 DRIVER_FILES = (DRIVERS_UNIT, MODEL_HEADER, ABI_HEADER, "dop853_tables.c", "uk_dop853.c",
                 "uk_explicit.c", "uk_events.c", "uk_dop853_step.c", "uk_radau5.c", "uk_cvel.c",
-                "uk_project.c", "uk_rank.c", "uk_rk45.c")
+                "uk_project.c", "uk_rank.c", "uk_rk45.c", "uk_sens.c")
 #: Compilation flags of the drivers: -O2, and IEEE semantics (no contraction into fused
 #: multiply-adds, no fast-math), the flags of every model library too
 #: (constants.CFLAGS). At install time setuptools puts Python's own CFLAGS before them

@@ -20,13 +20,15 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from cdyn.engine.compiled.build import build, build_family
+from cdyn.engine.compiled.build import build, build_family, build_sensitivities
 from cdyn.engine.compiled.constants import Unsupported, applicability
 from cdyn.engine.compiled.driver import StreamOverflow, integrate_compiled
 from cdyn.engine.compiled.library import CompiledLibrary, LibraryModel, load
+from cdyn.engine.compiled.sens_library import attach
 from cdyn.engine.contract.methods import DEFAULT_METHOD
 from cdyn.engine.errors import Problem, SpecError
 from cdyn.engine.formulations import Formulation
+from cdyn.engine.formulations.sensitivity import WithSensitivities
 from cdyn.engine.integrate.audits import RankAudit, audit_rank, diagnose_failure
 from cdyn.engine.integrate.driver import integrate_python
 from cdyn.engine.integrate.events import EventFunctions
@@ -47,10 +49,12 @@ PYTHON, COMPILED = "python", "compiled"
 #: 216 steps and 146 Jacobians, the same error 4.1e-7 against the reference (rtol 1e-9:
 #: 1174 vs 1163 steps, 6.1e-10 vs 6.4e-10).
 COMPILED_RADAU_CALLBACK_JACOBIAN = False
-#: Why a run with forward sensitivities runs on Python: the C drivers do not integrate
-#: them (cdyn.engine.run.sensitivity).
-SENSITIVITIES_REASON = ("forward sensitivities are integrated on the Python backend only "
-                        "(the C drivers do not integrate them yet)")
+#: Why a run with forward sensitivities of a templated family runs on Python: its
+#: library serves every N and has no sensitivity derivatives.
+SENSITIVITIES_FAMILY_REASON = ("forward sensitivities of a templated family are integrated "
+                               "on the Python backend only")
+#: Formulations whose sensitivities the C drivers integrate (csrc/uk_sens.c).
+COMPILED_SENSITIVITY_FORMULATIONS = ("standard", "baumgarte", "projection")
 #: Why a spec with `constraints.unilateral` runs on the Python backend: impacts, contact
 #: and release are located and applied by the Python driver only.
 UNILATERAL_REASON = ("the spec has unilateral constraints (impacts, contact, release), "
@@ -99,14 +103,18 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
     if options.backend == PYTHON:
         return BackendDecision(PYTHON, options.backend, "requested")
     method = options.method
-    reason = UNILATERAL_REASON if spec.unilateral else SENSITIVITIES_REASON \
-        if options.sensitivities else \
+    reason = UNILATERAL_REASON if spec.unilateral else \
         applicability(options.formulation, DEFAULT_METHOD if method == "auto" else method)
+    if reason is None and options.sensitivities:
+        reason = sensitivity_reason(model, options)
     if reason is None:
         try:
             key = getattr(model, "library_key", None)  # a warm model knows its library
-            library = load(model, key, False) if key else None
-            if library is None:
+            library = load(model, key, False) if key and not options.sensitivities \
+                else None
+            if options.sensitivities:  # the model's library with their derivatives
+                library = build_sensitivities(model)
+            elif library is None:
                 # a templated family's library serves every N (its key has no N in it)
                 library = build_family(model) if hasattr(model, "template") else \
                     build(model)
@@ -123,6 +131,17 @@ def select_backend(spec: Spec, model: NumericModel, options: SimulateOptions
                                               spec.lines.get("simulate.backend",
                                                              spec.lines.get("simulate")))])
     return BackendDecision(PYTHON, options.backend, reason)
+
+
+def sensitivity_reason(model: NumericModel, options: SimulateOptions) -> str | None:
+    """Why the C drivers cannot integrate this run's forward sensitivities (None: they
+    can; a dependent constraint set is found only at the start, CompiledBackend.unsupported)."""
+    if hasattr(model, "template"):
+        return SENSITIVITIES_FAMILY_REASON
+    if options.formulation not in COMPILED_SENSITIVITY_FORMULATIONS:
+        return (f"the compiled backend integrates forward sensitivities with the "
+                f"formulations {', '.join(COMPILED_SENSITIVITY_FORMULATIONS)}")
+    return None
 
 
 def make_backend(decision: BackendDecision, model: NumericModel,
@@ -317,15 +336,25 @@ class CompiledBackend(Backend):
                     + (" and A q_ddot = b has no solution there: the Python backend "
                        "diagnoses the singular start" if calibration.kind == "singular"
                        else " = 0: the Python backend solves it"))
+        if self.options.sensitivities and calibration.kind == "redundant":
+            # uk_sens.c solves the KKT system by LU, singular with dependent rows (the
+            # Python backend's least squares serve there)
+            return (f"rank A = {calibration.rank} < m = {self.model.m} at the start: "
+                    "forward sensitivities with dependent constraints run on the Python "
+                    "backend")
         return None
 
     def _drive(self, formulation, method, t0, y0, t1, times, *, max_steps, max_wall_time,
                progress, stream, events=None) -> Trajectory:
         o = self.options
+        # a run with sensitivities: the library's descriptor with them attached (C
+        # integrates S beside the state, csrc/uk_sens.c)
+        library = attach(self.library, formulation.terms.P, formulation.sigma) \
+            if isinstance(formulation, WithSensitivities) else self.library
 
         def run(sink_block):
             return integrate_compiled(
-                self.library, formulation, method, t0, y0, t1, times, rtol=o.rtol,
+                library, formulation, method, t0, y0, t1, times, rtol=o.rtol,
                 atol=self.atol(formulation, len(y0)), max_steps=max_steps,
                 max_wall_time=max_wall_time,
                 alpha=o.baumgarte_alpha, beta=o.baumgarte_beta, progress=progress,
@@ -361,6 +390,8 @@ class CompiledBackend(Backend):
         return self.library.residuals
 
     def stiffness_functions(self, formulation: Formulation):
+        if isinstance(formulation, WithSensitivities):
+            return None, None  # the formulation's own (its state carries S)
         o, library, p = self.options, self.library, self.model.p
 
         def fd_jacobian(t, y):

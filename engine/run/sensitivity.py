@@ -6,9 +6,10 @@ symbolic derivatives of :mod:`cdyn.engine.numeric.sensitivity`), after refusing 
 they cannot follow yet (:func:`refuse_unsupported`); :func:`finish` puts the sampled
 sensitivities into the run's data (dataset ``sensitivities``, samples x targets x 2n).
 
-A sensitivity run runs on the Python backend (the C drivers do not integrate them: the
-backend decision says so), keeps its samples in memory (no streaming) and takes no
-checkpoints.
+On the compiled backend the C drivers integrate S (csrc/uk_sens.c, with the
+derivatives of :mod:`cdyn.engine.compiled.sens_codegen`: the same symbolic terms); the
+Python formulation built here gives both backends S(0), P = dp/d(targets) and sigma. A
+sensitivity run keeps its samples in memory (no streaming) and takes no checkpoints.
 """
 
 from __future__ import annotations
@@ -82,11 +83,13 @@ def augment(spec, options, setup, checkpoint, request):
     baumgarte = (options.baumgarte_alpha, options.baumgarte_beta) \
         if options.formulation == "baumgarte" else None
     # A fit runs one model at many parameter vectors: its derivatives are generated once
-    # (they take p as an argument), kept on the model.
-    cache = model.__dict__.setdefault("sensitivity_terms", {})
+    # (they take p as an argument), kept on the symbolic model (a compiled run's
+    # LibraryModel is new in every run; its base is the lambdified model)
+    symbolic = getattr(model, "base", model)
+    cache = symbolic.__dict__.setdefault("sensitivity_terms", {})
     key = (tuple(targets), baumgarte)
     if key not in cache:
-        cache[key] = SensitivityTerms(model, targets, baumgarte)
+        cache[key] = SensitivityTerms(symbolic, targets, baumgarte)
     terms = cache[key].at(setup.dynamics.p)
     S0 = terms.initial(setup.state, setup.dynamics.p)
     formulation = WithSensitivities(setup.formulation, terms, S0,

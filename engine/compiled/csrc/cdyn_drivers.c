@@ -27,6 +27,7 @@
 #include "uk_project.c"
 #include "uk_rank.c"
 #include "uk_rk45.c"
+#include "uk_sens.c"
 
 #ifndef CDYN_DRIVERS_DIGEST
 #define CDYN_DRIVERS_DIGEST "unknown"

@@ -14,7 +14,7 @@
 
 /* Bump when the descriptor's layout or meaning changes: a model library of another
  * version is refused (cdyn_sizes), never called. */
-#define CDYN_MODEL_ABI 2
+#define CDYN_MODEL_ABI 3
 
 /* terms(t, q, qd, p, M, Q, A, b): M n*n row-major (mass 2) or its diagonal (mass 1; not
  * written for mass 0), Q (n), A (m*n row-major), b (m). */
@@ -26,6 +26,26 @@ typedef void (*cdyn_pair_fn)(double t, const double *q, const double *qd, const 
 /* One output, e.g. invariants(t, q, qd, p, out (ninv)). */
 typedef void (*cdyn_vec_fn)(double t, const double *q, const double *qd, const double *p,
                             double *out);
+/* The derivatives of the KKT rows of Eq. (5) at (w, mu) = (q_ddot, lam), for the forward
+ * sensitivities (engine/compiled/sens_codegen.py): out ((n + m) x (2n + np), row-major),
+ * columns by q, q_dot, then every parameter, rows
+ *     d(Q - M w + A^T mu)    (n rows),      d(b - A w)    (m rows; b uncorrected). */
+typedef void (*cdyn_sens_fn)(double t, const double *q, const double *qd, const double *p,
+                             const double *w, const double *mu, double *out);
+
+/* The functions of a sensitivity library (a model library generated with them, exported as
+ * cdyn_sens_model_descriptor()); the drivers' uk_sens.c attaches them, the targets' count
+ * and dp/d(targets) to a copy of the model's descriptor for one run (cdyn_sens_attach). */
+typedef struct {
+    int abi;                  /* CDYN_MODEL_ABI */
+    int n, m, h, np;
+    cdyn_sens_fn kkt;         /* see cdyn_sens_fn */
+    /* out = [phi_q (h*n), phi_p (h*np), g_q (m*n), g_q_dot (m*n), g_p (m*np)], each
+     * row-major, g = [phi_dot; psi] */
+    cdyn_vec_fn constraint_derivatives;
+} cdyn_sens_model_t;
+
+struct cdyn_sens;  /* a run's sensitivity settings and scratch (uk_sens.c) */
 
 typedef struct {
     int abi;               /* CDYN_MODEL_ABI of the header the model was generated with */
@@ -46,6 +66,10 @@ typedef struct {
     cdyn_pair_fn acc_jac;           /* d q_ddot/d q, d q_ddot/d q_dot (n*n each), or NULL */
     int nev;                        /* the spec's events (0: none, events is never called) */
     cdyn_vec_fn events;             /* out (nev): the event functions g(t, q, q_dot) */
+    /* forward sensitivities (set only on the copy cdyn_sens_attach makes; a generated
+     * descriptor leaves them 0 / NULL): the state ends with S / sigma, 2 n k entries */
+    int ns;
+    struct cdyn_sens *sens;
 } cdyn_model_t;
 
 #endif

@@ -24,7 +24,8 @@
 
 /* The size of y = [q, q_dot], then W when the energy balance is kept (it feeds nothing
  * back; projections and the constraint-velocity partition leave it alone). */
-#define CDYN_NY(md) (2 * (md)->n + (md)->nw)
+#define CDYN_NY(md) (2 * (md)->n + (md)->nw + (md)->ns)
+/* ... and with forward sensitivities S / sigma after them (ns = 2 n k entries, uk_sens.c). */
 /* The absolute tolerance of state entry i: run->atol_y[i] when the run has one per entry
  * (simulate.atol given per coordinate), else run->atol for every entry. */
 #define CDYN_ATOL(run, i) ((run)->atol_y ? (run)->atol_y[i] : (run)->atol)
@@ -192,6 +193,11 @@ static int cv_needs_restart(cdyn_ws_t *ws, cdyn_run_t *run, double t, const doub
 static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep);
 /* Defined in uk_project.c: the projection formulation's correction. */
 static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, const double *p);
+/* Defined in uk_sens.c: the sensitivities' rate after f's first 2n + nw entries, and
+ * their projection after project_state's. */
+static int sens_rate(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const double *y,
+                     const double *p, double *f);
+static int sens_project(cdyn_ws_t *ws, double t, double *y, const double *p);
 /* Defined in uk_rank.c (included after this file): the rank-calibrated solve. */
 static int rank_pinv_solve(const cdyn_run_t *run, int n, int m, double *G, double *V,
                            const double *r, double *y, double *margin);
@@ -530,6 +536,11 @@ static int rhs(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y, const 
             memcpy(err_y, y, sizeof(double) * CDYN_NY(md));
             return ST_ACC_NONFINITE;
         }
+    }
+    if (md->ns && (st = sens_rate(ws, run, t, y, p, f))) {
+        run->err_t = t;
+        memcpy(err_y, y, sizeof(double) * CDYN_NY(md));
+        return st;
     }
     return 0;
 }

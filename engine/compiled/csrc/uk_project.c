@@ -304,5 +304,7 @@ static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, co
     }
     run->n_projections++;
     if (!ok) run->n_proj_failed++;
+    /* the sensitivities follow the projection's derivative at the projected state */
+    if (md->ns && ok) return sens_project(ws, t, y, p);
     return 0;
 }
