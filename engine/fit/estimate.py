@@ -102,8 +102,9 @@ class FitProblem:
         self.spec = dataclasses.replace(spec, output=OutputOptions(
             samples=None, every=None, times=tuple(float(t) for t in data.t), include=()))
         t_end = float(data.t[-1]) if data.t[-1] > spec.simulate.t_start else None
-        self.request = RunRequest(t_end=t_end, sensitivities=",".join(free),
-                                  backend="python")
+        # the spec's backend (auto: the C drivers integrate the sensitivities where a
+        # compiler is found; the sensitivity library is built once and cached)
+        self.request = RunRequest(t_end=t_end, sensitivities=",".join(free))
         self.observables = Observables(spec, model.parameter_names, data.columns, free)
         from cdyn.engine.numeric.parameter_chain import ParameterChain
 

@@ -132,6 +132,9 @@ static int sens_rate(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const doubl
         sens_lu_solve(N, K, s->piv, s->rhs0);
         memcpy(s->lam, s->rhs0 + n, sizeof(double) * m);
     }
+    /* zeroed each time: Baumgarte's correction below adds to entries kkt never writes
+     * (its structural zeros) */
+    memset(s->R0, 0, sizeof(double) * N * nx);
     s->fns.kkt(t, q, qd, p, qdd, s->lam, s->R0);
     if (m > 0 && run->formulation == CDYN_FORMULATION_BAUMGARTE) {
         /* d(b - 2 alpha phi_dot - beta^2 phi) and d(b - alpha psi): rows n + i of R0 */
