@@ -127,7 +127,12 @@ def test_the_undamped_oscillator_fitted_for_m_and_k_is_not_identifiable(tmp_path
     # truth m = 2, k = 5 (k/m = 2.5): x = cos(sqrt(2.5) t)
     write_csv(tmp_path / "x.csv", t, {"x": np.cos(np.sqrt(2.5) * t)
                                       + 0.001 * rng.normal(size=t.size)})
-    res = cli("fit", spec, "--data", tmp_path / "x.csv", "--free", "m,k", "--json")
+    # Along the valley k/m = 2.5 the data give no direction: where an iteration walks
+    # there depends on the last digits of the Jacobian (the compiled and Python backends'
+    # sensitivities agree to ~1e-8 and take different walks), and an unbounded one may
+    # reach m <= 0, where M is not positive definite. m is bounded away from 0.
+    res = cli("fit", spec, "--data", tmp_path / "x.csv", "--free", "m,k", "--json",
+              "--bound", "m=0.1:100")
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
     assert set(doc) == {"estimates", "standard_errors", "correlation", "residual_rms",

@@ -13,6 +13,7 @@ import pytest
 import sympy as sp
 
 import cdyn
+from cdyn.engine.compiled.toolchain import compiler
 from tests.helpers import cli, write_spec
 
 M_, C_, K_, X0, V0 = 1.0, 0.3, 4.0, 1.0, 0.5
@@ -115,7 +116,7 @@ def test_the_result_file_has_the_sensitivities_on_their_dimensions(tmp_path):
         assert [v.decode() for v in f["parameter"][()]] == ["L", "c"]
         assert [v.decode() for v in f["state"][()]] == ["x", "y", "x_dot", "y_dot"]
         assert [d[0].name for d in S.dims] == ["/t", "/parameter", "/state"]
-        assert "python" in f["solver"].attrs["backend_note"]
+        assert f["solver"].attrs["backend"] in ("python", "compiled")
     opened = cdyn.open_result(out)
     assert opened.sensitivity_names == ("L", "c")
     assert opened.sensitivity("c").shape == (31, 4)
@@ -188,15 +189,22 @@ def test_nonsmooth_terms_get_a_one_sided_warning(tmp_path):
     assert any("one-sided" in w and "sign" in w for w in warnings)
 
 
-def test_the_compiled_backend_falls_back_to_python_or_refuses_with_the_reason(tmp_path):
+def test_the_compiled_backend_integrates_them_or_falls_back_with_the_reason(tmp_path):
+    # where a compiler is found the C drivers integrate them (csrc/uk_sens.c) ...
     path = write_spec(tmp_path, OSCILLATOR)
     auto = cdyn.run(path, output=False, sensitivities="k")
-    assert auto.solver["backend"] == "python"
-    assert "C drivers do not integrate them" in auto.solver["backend_note"]
-    res = cli("run", path, "--sensitivities", "k", "--backend", "compiled", "-o",
-              tmp_path / "o.h5")
-    assert res.exit_code == 2
-    assert "compiled backend cannot run this: forward sensitivities" in res.output
+    if compiler() is not None:
+        assert auto.solver["backend"] == "compiled"
+    # ... but not with dependent constraints (their KKT matrix is singular: the Python
+    # backend's least squares serve), which hand the run to Python with the reason
+    text = PENDULUM.replace('["x**2 + y**2 - L**2"]',
+                            '["x**2 + y**2 - L**2", "2*x**2 + 2*y**2 - 2*L**2"]')
+    double = cdyn.run(write_spec(tmp_path, text, "double.yaml"), output=False,
+                      sensitivities="L")
+    assert double.solver["backend"] == "python"
+    if compiler() is not None:
+        assert "sensitivities with dependent constraints run on the Python" in \
+            double.solver["backend_note"]
 
 
 def test_a_redundant_constraint_gives_the_same_sensitivities(tmp_path):
