@@ -145,3 +145,20 @@ def test_a_plain_run_keeps_its_library_and_numbers(tmp_path):
     again = cdyn.run(path, output=False, backend="compiled")
     assert first.solver["backend_note"].split()[-1] != sens.solver["backend_note"].split()[-1]
     assert np.array_equal(first.q, again.q) and np.array_equal(first.q_dot, again.q_dot)
+
+
+@pytest.mark.slow  # ~30 s under load: generating the dense M's derivatives
+def test_a_dense_mass_matrix_matches_central_differences(tmp_path):
+    # The double pendulum in angles: M(q) dense (from its kinetic energy), no
+    # constraints; its sensitivities by a mass, a length and an initial angle against
+    # central differences of plain compiled runs.
+    spec = "specs/lagrangian/double_pendulum_angles.yaml"
+    result = cdyn.run(spec, output=False, backend="compiled", t_end=1.0,
+                      sensitivities="m2,l1")
+    assert result.solver["backend"] == "compiled"
+    for name, h in (("m2", 1e-5), ("l1", 1e-5)):
+        value = float(result.parameters[name])
+        up, down = (cdyn.run(spec, output=False, backend="compiled", t_end=1.0,
+                             overrides={name: value + d}) for d in (h, -h))
+        fd = np.hstack([up.q - down.q, up.q_dot - down.q_dot]) / (2 * h)
+        assert _rel(result.sensitivity(name), fd) < 1e-6, name
