@@ -20,7 +20,9 @@ from cdyn.engine.contract.outcomes import OUTCOME_CODES
 #: solve; CDYN_MODEL_ABI 3).
 #: 14: the release functions of an active set of unilateral rows (nrel, rel_event,
 #: rel_row; CDYN_MODEL_ABI 4).
-CODEGEN_VERSION = 14
+#: 15: the descriptor ends with the forward sensitivities' ns and sens (CDYN_MODEL_ABI 5;
+#: a sensitivity library adds cdyn_sens_model_descriptor, sens_codegen.py).
+CODEGEN_VERSION = 15
 #: The flags of a model's library (the generated code alone: ~0.05 s of gcc for Example 1
 #: at -O2; the drivers' flags are sources.DRIVER_COMPILE_FLAGS, the same IEEE semantics).
 #: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead
