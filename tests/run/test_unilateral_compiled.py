@@ -185,3 +185,18 @@ def test_the_specs_events_beside_the_rows_match_on_both_backends(tmp_path):
     assert np.max(np.abs(a.events.t - b.events.t)) < 1e-12
     t1 = math.sqrt(2 * H / G)  # the first apex: h e^2 at t1 (1 + e)
     assert abs(b.events.t[1] - t1 * (1 + E)) < 1e-9 and abs(b.events.q[1, 0] - H * E ** 2) < 1e-9
+
+
+@pytest.mark.slow
+def test_a_chain_of_six_lands_with_the_same_contacts_on_both_backends():
+    # simultaneous and redundant contacts: many active sets, each its own library
+    a = cdyn.run(CONTACT / "chain_drop.yaml", output=False, backend="python",
+                 overrides={"N": 6})
+    b = cdyn.run(CONTACT / "chain_drop.yaml", output=False, backend="compiled",
+                 overrides={"N": 6})
+    assert b.solver["backend"] == "compiled" and b.status == "ok"
+    assert list(a.events.kind) == list(b.events.kind)
+    assert list(a.events.name) == list(b.events.name)
+    assert np.max(np.abs(a.events.t - b.events.t)) < 1e-9  # rtol 1e-10
+    assert b.extras["unilateral_gap"].min() > -1e-9
+    assert np.all(b.extras["unilateral_active"][-1] == 1)
