@@ -143,6 +143,11 @@ def build_sensitivities(model) -> CompiledLibrary:
     """
     from cdyn.engine.compiled.sens_codegen import SensitivitySource
 
+    # a fit runs one model object many times: its library is looked up once (hashing
+    # the generator's sources for the key costs ~10 ms a run)
+    known = model.__dict__.get("sensitivity_library")
+    if known is not None:
+        return known
     started = time.perf_counter()
     cc = compiler()
     if cc is None:
@@ -153,6 +158,7 @@ def build_sensitivities(model) -> CompiledLibrary:
                           " ".join(CFLAGS)])
     key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
     if loaded(key) is not None:
+        model.__dict__["sensitivity_library"] = loaded(key)
         return loaded(key)
     drivers(digest)
     hit = (cache_dir() / "models" / f"{key}.so").is_file()
@@ -161,4 +167,5 @@ def build_sensitivities(model) -> CompiledLibrary:
     library = load(model, key, False, hit, started)
     if library is None or library.sens_model is None:
         raise Unsupported(f"cannot load the sensitivity library {key}.so")
+    model.__dict__["sensitivity_library"] = library
     return library

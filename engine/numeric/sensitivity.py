@@ -175,7 +175,9 @@ class SensitivityTerms:
         exprs = [_without_deltas(e) for e in exprs]
         self._shapes = [e.shape for e in exprs]
         args = (s.t, list(q), list(v), list(model._p_symbols), list(w), list(mu))
-        self._terms = compile_numpy(args, exprs)
+        # lambdified on first use: the compiled backend integrates the rate in C (its own
+        # generated copy of these terms) and needs them only for a Python replay
+        self._term_exprs, self._term_args, self._compiled_terms = exprs, args, None
         gv = sp.Matrix.vstack(s.phi_dot, s.psi) if m else sp.zeros(0, 1)
         cons = [s.phi_q, jacobian(s.phi, p_s), jacobian(gv, q), jacobian(gv, v),
                 jacobian(gv, p_s)]
@@ -184,6 +186,13 @@ class SensitivityTerms:
         self._constraints = compile_numpy(args[:4], cons)
         self.nonsmooth = sorted({type(a).__name__ for e in (s.M, s.Q, A, b, s.phi, s.psi)
                                  for a in sp.Matrix(e).atoms(*NONSMOOTH)})
+
+    @property
+    def _terms(self):
+        """The lambdified KKT-derivative terms (made on first use)."""
+        if self._compiled_terms is None:
+            self._compiled_terms = compile_numpy(self._term_args, self._term_exprs)
+        return self._compiled_terms
 
     def at(self, p: np.ndarray) -> SensitivityTerms:
         """Set P = dp/d(targets) for a run at the parameter vector ``p`` (initial values:
