@@ -36,6 +36,19 @@ if TYPE_CHECKING:
 GRAM_MIN_RECIPROCAL_CONDITION = 1e-10
 #: Relative singular-value cut-off of the rank decision and the SVD path.
 RANK_RCOND = 1e-10
+#: Above this many entries of A (m x n), the rank at the initial state is first decided
+#: without the full SVD (190 s for a chain of 3000 links, m = 3000, n = 6000, most of
+#: the run): from the sparse Gram matrix B B^T when B is sparse and clearly of full rank
+#: (:func:`clearly_full_rank`, O(nonzeros)), else from the singular values alone
+#: (LAPACK without U and V); U is computed only when the rank is short. Smaller systems
+#: keep the one full SVD (bit for bit).
+RANK_VALUES_FIRST_ABOVE = 1_000_000
+#: Most nonzeros (a fraction of the entries) for which B is treated as sparse.
+SPARSE_GRAM_MAX_DENSITY = 0.05
+#: lambda_min(B B^T) / lambda_max above which the rank is full beyond doubt: sigma_min /
+#: sigma_max > 1e-3, far above RANK_RCOND, while the eigenvalues' rounding error is
+#: about 1e-16 lambda_max.
+GRAM_FULL_RANK_MARGIN = 1e-6
 #: Constraints that are dependent only on the constraint manifold (Example 6B plus its
 #: integral, Eq. 96) are numerically independent off it: their extra singular value is of
 #: the size of the drift. Singular values beyond the rank found at the initial state are
@@ -300,6 +313,16 @@ class ConstrainedDynamics:
         # numpy only (here and in rank_margin): a compiled run imports no scipy (0.2 s)
         a = Q if L is None else np.linalg.solve(L.T, np.linalg.solve(L, Q))
         B = A if L is None else np.linalg.solve(L, A.T).T
+        if B.size > RANK_VALUES_FIRST_ABOVE:
+            scale_b = clearly_full_rank(B)
+            if scale_b is None:
+                s = np.linalg.svd(B, compute_uv=False)
+                scale_b = s.max(initial=0.0)
+                if not (scale_b > 0 and int((s > RANK_RCOND * scale_b).sum()) == self.m):
+                    scale_b = None
+            if scale_b is not None:
+                self.calibration = RankCalibration(self.m, "full", float(scale_b))
+                return self.calibration
         U, s, _ = np.linalg.svd(B)
         scale_b = s.max(initial=0.0)
         rank = int((s > RANK_RCOND * scale_b).sum()) if scale_b > 0 else 0
@@ -424,3 +447,31 @@ def cho_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
 def format_vector(v: np.ndarray) -> str:
     """A vector in messages: its entries to 10 significant digits."""
     return "[" + ", ".join(f"{x:.10g}" for x in np.asarray(v).ravel()) + "]"
+
+
+def clearly_full_rank(B: np.ndarray) -> float | None:
+    """sigma_max(B) when B (m, n), m <= n, sparse, has full row rank beyond doubt, else
+    None (decide by the SVD).
+
+    The extreme eigenvalues of the sparse Gram matrix G = B B^T (m, m) by Lanczos, the
+    smallest by shift-invert at 0 (a sparse LU of G; a singular G fails it: None): full
+    rank when lambda_min > GRAM_FULL_RANK_MARGIN lambda_max; sigma_max = sqrt(lambda_max).
+    O(nonzeros) for a family's banded A, where the SVD is O(m^2 n).
+    """
+    m, n = B.shape
+    nonzeros = int(np.count_nonzero(B))
+    if m > n or m < 3 or nonzeros > SPARSE_GRAM_MAX_DENSITY * B.size:
+        return None
+    from scipy import sparse
+    from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigsh
+
+    S = sparse.csr_matrix(B)
+    G = (S @ S.T).tocsc()
+    try:
+        lam_max = float(eigsh(G, k=1, which="LA", return_eigenvectors=False)[0])
+        lam_min = float(eigsh(G, k=1, sigma=0.0, which="LM", return_eigenvectors=False)[0])
+    except (ArpackNoConvergence, ArpackError, RuntimeError, ValueError):
+        return None
+    if not (np.isfinite(lam_max) and lam_max > 0 and lam_min > GRAM_FULL_RANK_MARGIN * lam_max):
+        return None
+    return float(np.sqrt(lam_max))

@@ -190,7 +190,8 @@ def consistent_initial_state(model: NumericModel, p: np.ndarray | None = None
         state.solved.extend(f"{c} = {q[i]:.17g} (not given; unconstrained)"
                             for i, c in enumerate(names) if free[i])
     M = model.mass_matrix(t0, q, p)
-    _check_mass(M, spec, t0, q, names)
+    if not model.is_identity_mass:  # M = I passes; its n x n Cholesky took 14 s at n = 6000
+        _check_mass(M, spec, t0, q, names)
 
     # Velocities (phi_dot and psi at the positions just found).
     free_v = np.isnan(v_given)
