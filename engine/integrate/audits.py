@@ -60,6 +60,10 @@ STIFFNESS_DENSE_MAX = 400
 STIFFNESS_MATRIX_FREE_ABOVE = 2000
 #: Relative accuracy ARPACK is asked for (the indicator is compared with a fraction).
 STIFFNESS_EIGS_TOL = 1e-3
+#: Eigenvalues of largest magnitude ARPACK finds (the largest of them is rho), and the
+#: seed of its fixed starting vector.
+STIFFNESS_EIGS_K = 6
+STIFFNESS_EIGS_SEED = 0
 #: A note says that atol, not rtol, sets a component's accuracy when atol / max|y_i|
 #: exceeds this multiple of rtol (and TOLERANCE_NOTE_FLOOR): e.g. the car axis problem in
 #: units where lengths are 1e-8 with atol = 1e-12 runs "ok" but only to 1e-4 relative.
@@ -377,9 +381,14 @@ def spectral_radius_matrix_free(f: Callable, t: float, y: np.ndarray) -> float:
         return (np.asarray(f(t, y + eps * v), dtype=float) - f0) / eps
 
     operator = LinearOperator((len(y), len(y)), matvec=product, dtype=float)
+    # A fixed start (ARPACK's own is a random state shared by every ARPACK call of the
+    # process: the estimate would depend on what ran before) and a few eigenvalues
+    # rather than one, so that a cluster of nearly equal magnitudes does not stop it at
+    # one below the largest.
+    start = np.random.default_rng(STIFFNESS_EIGS_SEED).standard_normal(len(y))
     try:
-        lam = eigs(operator, k=1, which="LM", return_eigenvectors=False,
-                   tol=STIFFNESS_EIGS_TOL)
+        lam = eigs(operator, k=min(STIFFNESS_EIGS_K, len(y) - 2), which="LM", v0=start,
+                   return_eigenvectors=False, tol=STIFFNESS_EIGS_TOL)
     except (ArpackNoConvergence, ArpackError):
         return math.nan
     return float(np.abs(lam).max())
