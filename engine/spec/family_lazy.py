@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import re
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from functools import partial
 
 import sympy as sp
 
@@ -322,8 +323,8 @@ class _Lazy:
                 tolerance=probe.initial.tolerance)
         return dataclasses.replace(
             probe, coordinates=coordinates,
-            q=Deferred(lambda: _symbols(coordinates, ""), n),
-            q_dot=Deferred(lambda: _symbols(coordinates, VELOCITY_SUFFIX), n),
+            q=Deferred(partial(_symbols, coordinates, ""), n),
+            q_dot=Deferred(partial(_symbols, coordinates, VELOCITY_SUFFIX), n),
             parameter_values=dict(self.values), mass=sp.eye(n),
             forces=self._field("forces", n), holonomic=self._field("holonomic", h),
             holonomic_names=Deferred(self._row_names, h), initial=initial,
@@ -340,8 +341,9 @@ class _Lazy:
         return tuple(_distinct(rows))
 
     def _field(self, name: str, length: int) -> Deferred:
-        """The expanded spec's field ``name``, read on first use."""
-        return Deferred(lambda: getattr(self.read(), name), length)
+        """The expanded spec's field ``name``, read on first use (a partial, not a
+        lambda: a Spec is pickled to the workers of a sweep)."""
+        return Deferred(partial(_expanded_field, self, name), length)
 
     def _lines(self, probe: dict, coordinates: tuple[str, ...]) -> dict:
         """The YAML line of each field at N: the probe's, with each group of expanded
@@ -379,6 +381,10 @@ def _group_of(key: str) -> str | None:
         return "constraints.holonomic"
     match = re.fullmatch(r"(initial\.q(?:_dot)?)\.\w+", key)
     return match.group(1) if match else None
+
+
+def _expanded_field(lazy: _Lazy, name: str):
+    return getattr(lazy.read(), name)
 
 
 def _end(end: tuple[int, int], N: int) -> int:

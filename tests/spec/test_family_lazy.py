@@ -183,3 +183,14 @@ def test_a_run_of_the_lazy_spec_is_the_run_of_the_ordinary_read(backend, monkeyp
     assert lazy.status == ordinary.status == "ok"
     np.testing.assert_array_equal(lazy.q, ordinary.q)
     np.testing.assert_array_equal(lazy.q_dot, ordinary.q_dot)
+
+
+def test_the_lazy_spec_pickles_as_the_ordinary_read_does():
+    """A sweep sends its Spec to worker processes: the lazy one pickles, and the copy's
+    deferred fields read the same expansion."""
+    import pickle
+
+    lazy = load_spec(CHAIN, overrides={"N": "30"})
+    copy = pickle.loads(pickle.dumps(lazy))
+    assert isinstance(copy.holonomic, Deferred)
+    _same_fields(copy, _ordinary(CHAIN.read_text(), 30, str(CHAIN), "chain"))
