@@ -9,7 +9,7 @@ from __future__ import annotations
 from cdyn.engine.numeric.interface import NumericModel
 
 
-def derived_model(spec) -> NumericModel:
+def derived_model(spec, templated: bool = True) -> NumericModel:
     """The numeric model of ``spec`` (a :class:`~cdyn.engine.spec.document.Spec`).
 
     An indexed family that fits the template path
@@ -17,8 +17,11 @@ def derived_model(spec) -> NumericModel:
     by its templates (:class:`~cdyn.engine.numeric.family_model.FamilyModel`, whose
     compiled library serves every N); any other spec is derived as expanded
     (:class:`~cdyn.engine.numeric.lambdified.LambdifiedModel`).
+
+    ``templated=False`` derives a family as expanded too: a run with forward
+    sensitivities differentiates the symbolic system, which a template model has not.
     """
-    if spec.index_parameters:
+    if templated and spec.index_parameters:
         from cdyn.engine.model.family_template import templated_family
 
         template, _ = templated_family(spec)

@@ -49,8 +49,9 @@ PYTHON, COMPILED = "python", "compiled"
 #: 216 steps and 146 Jacobians, the same error 4.1e-7 against the reference (rtol 1e-9:
 #: 1174 vs 1163 steps, 6.1e-10 vs 6.4e-10).
 COMPILED_RADAU_CALLBACK_JACOBIAN = False
-#: Why a run with forward sensitivities of a templated family runs on Python: its
-#: library serves every N and has no sensitivity derivatives.
+#: Why a run with forward sensitivities on a templated family's model runs on Python: its
+#: library serves every N and has no sensitivity derivatives. (run.simulate derives a
+#: family with sensitivities as expanded, so only a caller's template model meets this.)
 SENSITIVITIES_FAMILY_REASON = ("forward sensitivities of a templated family are integrated "
                                "on the Python backend only")
 #: Formulations whose sensitivities the C drivers integrate (csrc/uk_sens.c).

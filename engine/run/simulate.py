@@ -297,7 +297,9 @@ def simulate(spec: Spec, request: RunRequest | None = None, progress: bool = Fal
     if model is None:
         from cdyn.engine.numeric.derive import derived_model
 
-        model = derived_model(spec)
+        # forward sensitivities differentiate the expanded symbolic system (a templated
+        # family's model evaluates its templates and has none)
+        model = derived_model(spec, templated=not options.sensitivities)
     options, formulation_reason = _choose_formulation(options, model, spec)
     decision = select_backend(spec, model, options)
     if decision.library is None:

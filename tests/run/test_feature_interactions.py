@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import h5py
 import numpy as np
+import pytest
 
 from tests.helpers import cli_code_out, cli_ok, write_spec
 
@@ -109,3 +110,32 @@ def test_continue_refuses_unilateral_rows(tmp_path):
                              "g=5:10")
     assert code == 2, out
     assert "unilateral" in out
+
+
+@pytest.mark.parametrize("N, backend", [(3, "python"), (21, "compiled")])
+def test_sensitivities_of_a_templated_family(tmp_path, N, backend):
+    """N uncoupled oscillators x_i'' = -k x_i from x_i(0) = 1, at rest: x_i = cos(w t)
+    with w = sqrt(k), so dx_i/dk = -t sin(w t) / (2 w) and dx_dot_i/dk = -(sin(w t)/w +
+    t cos(w t)) / 2 (N = 21 is read lazily, N = 3 on the template path)."""
+    spec = write_spec(tmp_path, """\
+        cdyn: 1
+        name: oscillators
+        indices: {i: 1..N}
+        coordinates: ["x[i]"]
+        parameters: {N: 3, k: 4}
+        forces: {"x[i]": "-k*x[i]"}
+        initial: {q: {"x[i]": 1}, q_dot: {"x[i]": 0}}
+        simulate: {t_end: 1, rtol: 1e-10, atol: 1e-12}
+        output: {samples: 5}
+        """)
+    out = tmp_path / "out.h5"
+    cli_ok("run", spec, "--set", f"N={N}", "--sensitivities", "k", "--backend", backend,
+           "-o", out)
+    with h5py.File(out, "r") as f:
+        t, S = f["t"][()], f["sensitivities"][()][:, 0, :]
+        assert f["solver"].attrs["backend"] == backend
+    w = 2.0
+    assert S.shape == (5, 2 * N)
+    assert np.allclose(S[:, :N], (-t * np.sin(w * t) / (2 * w))[:, None], atol=1e-8)
+    assert np.allclose(S[:, N:], (-(np.sin(w * t) / w + t * np.cos(w * t)) / 2)[:, None],
+                       atol=1e-8)
