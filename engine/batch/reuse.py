@@ -199,7 +199,10 @@ class WorkerCache:
         from cdyn.engine.numeric.derive import derived_model
         from cdyn.engine.numeric.lambdified import LambdifiedModel
 
-        family = derived_model(spec) if spec.index_parameters else None
+        # a run with forward sensitivities differentiates the expanded system (a templated
+        # family's model has none; as run.simulate)
+        family = derived_model(spec, templated=not spec.simulate.sensitivities) \
+            if spec.index_parameters else None
         if hasattr(family, "template"):
             # a templated family (one library for every N): no expanded derivation; its
             # key is its expanded spec's, one entry per N

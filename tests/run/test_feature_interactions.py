@@ -112,30 +112,53 @@ def test_continue_refuses_unilateral_rows(tmp_path):
     assert "unilateral" in out
 
 
+OSCILLATORS = """\
+    cdyn: 1
+    name: oscillators
+    indices: {i: 1..N}
+    coordinates: ["x[i]"]
+    parameters: {N: 3, k: 4}
+    forces: {"x[i]": "-k*x[i]"}
+    initial: {q: {"x[i]": 1}, q_dot: {"x[i]": 0}}
+    simulate: {t_end: 1, rtol: 1e-10, atol: 1e-12, sensitivities: [k]}
+    output: {samples: 5}
+    """
+
+
+def _oscillator_sensitivities(t, k):
+    """dx/dk and dx_dot/dk of x'' = -k x from x(0) = 1 at rest: x = cos(w t), w = sqrt(k),
+    so dx/dk = -t sin(w t) / (2 w) and dx_dot/dk = -(sin(w t)/w + t cos(w t)) / 2."""
+    w = np.sqrt(k)
+    return -t * np.sin(w * t) / (2 * w), -(np.sin(w * t) / w + t * np.cos(w * t)) / 2
+
+
 @pytest.mark.parametrize("N, backend", [(3, "python"), (21, "compiled")])
 def test_sensitivities_of_a_templated_family(tmp_path, N, backend):
-    """N uncoupled oscillators x_i'' = -k x_i from x_i(0) = 1, at rest: x_i = cos(w t)
-    with w = sqrt(k), so dx_i/dk = -t sin(w t) / (2 w) and dx_dot_i/dk = -(sin(w t)/w +
-    t cos(w t)) / 2 (N = 21 is read lazily, N = 3 on the template path)."""
-    spec = write_spec(tmp_path, """\
-        cdyn: 1
-        name: oscillators
-        indices: {i: 1..N}
-        coordinates: ["x[i]"]
-        parameters: {N: 3, k: 4}
-        forces: {"x[i]": "-k*x[i]"}
-        initial: {q: {"x[i]": 1}, q_dot: {"x[i]": 0}}
-        simulate: {t_end: 1, rtol: 1e-10, atol: 1e-12}
-        output: {samples: 5}
-        """)
+    """N uncoupled oscillators x_i'' = -k x_i, each with the closed-form sensitivities
+    (N = 21 is read lazily, N = 3 on the template path)."""
+    spec = write_spec(tmp_path, OSCILLATORS)
     out = tmp_path / "out.h5"
-    cli_ok("run", spec, "--set", f"N={N}", "--sensitivities", "k", "--backend", backend,
-           "-o", out)
+    cli_ok("run", spec, "--set", f"N={N}", "--backend", backend, "-o", out)
     with h5py.File(out, "r") as f:
         t, S = f["t"][()], f["sensitivities"][()][:, 0, :]
         assert f["solver"].attrs["backend"] == backend
-    w = 2.0
+    dx, dv = _oscillator_sensitivities(t, 4.0)
     assert S.shape == (5, 2 * N)
-    assert np.allclose(S[:, :N], (-t * np.sin(w * t) / (2 * w))[:, None], atol=1e-8)
-    assert np.allclose(S[:, N:], (-(np.sin(w * t) / w + t * np.cos(w * t)) / 2)[:, None],
-                       atol=1e-8)
+    assert np.allclose(S[:, :N], dx[:, None], atol=1e-8)
+    assert np.allclose(S[:, N:], dv[:, None], atol=1e-8)
+
+
+def test_sweep_of_a_templated_family_with_sensitivities(tmp_path):
+    """The sweep's workers derive their models themselves (batch.reuse): each task's
+    sensitivities at its own k."""
+    spec = write_spec(tmp_path, OSCILLATORS)
+    folder = tmp_path / "sweep"
+    cli_ok("sweep", spec, "--grid", "k=4,9", "-o", folder, "--workers", "1", "-q")
+    files = sorted(folder.glob("task-*.h5"))
+    assert len(files) == 2
+    for path, k in zip(files, (4.0, 9.0), strict=True):
+        with h5py.File(path, "r") as f:
+            t, S = f["t"][()], f["sensitivities"][()][:, 0, :]
+        dx, dv = _oscillator_sensitivities(t, k)
+        assert np.allclose(S[:, :3], dx[:, None], atol=1e-8)
+        assert np.allclose(S[:, 3:], dv[:, None], atol=1e-8)
