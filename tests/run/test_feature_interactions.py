@@ -162,3 +162,54 @@ def test_sweep_of_a_templated_family_with_sensitivities(tmp_path):
         dx, dv = _oscillator_sensitivities(t, k)
         assert np.allclose(S[:, :3], dx[:, None], atol=1e-8)
         assert np.allclose(S[:, 3:], dv[:, None], atol=1e-8)
+
+
+def test_banded_newton_solve_refuses_a_state_with_sensitivities():
+    """spring_chain's family library has a band (acc_band1 > 0); the same descriptor with
+    the sensitivities of one target attached (its expanded model's sensitivity library,
+    the same sizes) has ny = 2n + 2n: the banded path must not apply there (the test
+    entry returns 1 for "no usable band", 0 after computing a banded Jacobian)."""
+    import ctypes
+
+    from cdyn.engine.compiled.build import build_family, build_sensitivities
+    from cdyn.engine.compiled.library import FORMULATIONS
+    from cdyn.engine.compiled.structs import RunState
+    from cdyn.engine.model.family_template import templated_family
+    from cdyn.engine.model.system import ConstrainedSystem
+    from cdyn.engine.numeric.family_model import FamilyModel
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
+    from cdyn.engine.spec.document import load_spec
+    from tests.helpers import SPECS
+
+    N = 6
+    spec = load_spec(SPECS / "families" / "spring_chain.yaml", overrides={"N": str(N)})
+    template, why = templated_family(spec)
+    assert template is not None, why
+    family = FamilyModel(spec, template)
+    library = build_family(family)
+    expanded = LambdifiedModel(ConstrainedSystem(spec))
+    sens = build_sensitivities(expanded)
+    lib = library.lib
+    P = np.ascontiguousarray(np.ones((len(family.p), 1)))
+    md = lib.cdyn_sens_attach(library.md, sens.sens_model, 1, P.ctypes.data, 1.0)
+    assert md
+    n = 2 * N
+    p = np.ascontiguousarray(family.p, dtype=float)
+    i = np.arange(1, N + 1)
+    q = np.column_stack([i * 0.9, -i * 0.5]).ravel()
+    previous = lib.cdyn_radau_set_band_min(1)  # the band wherever it applies
+    try:
+        def band_status(descriptor, ny):
+            y = np.zeros(ny)
+            y[:n] = q
+            J, err = np.zeros((ny, ny)), np.zeros(ny)
+            state = RunState(formulation=FORMULATIONS["standard"])
+            return lib.cdyn_band_jacobian_test(descriptor, ctypes.byref(state), p.ctypes.data,
+                                               0.0, y.ctypes.data, J.ctypes.data,
+                                               err.ctypes.data)
+
+        assert band_status(library.md, 2 * n) == 0  # the plain descriptor: banded
+        assert band_status(ctypes.c_void_p(md), 2 * n + 2 * n) == 1  # with S: dense
+    finally:
+        lib.cdyn_radau_set_band_min(previous)
+        lib.cdyn_sens_detach(md)

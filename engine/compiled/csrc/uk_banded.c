@@ -73,7 +73,11 @@ static cdyn_band_t *band_new(const cdyn_model_t *md, int *no_memory)
 {
     *no_memory = 0;
     const int n = md->n, ny = CDYN_NY(md);
-    if (md->acc_band1 <= 0 || md->m != 0 || md->nw != 0 || md->acc_jac || ny < band_min_ny)
+    /* the Schur complement covers y = [q, q_dot] only: not a state with the energy
+     * balance's W or forward sensitivities S after it (ns > 0: their Newton increments
+     * would be left unsolved) */
+    if (md->acc_band1 <= 0 || md->m != 0 || md->nw != 0 || md->ns != 0 || md->acc_jac ||
+            ny < band_min_ny)
         return NULL;
     const int hb = md->acc_band1 - 1;
     if (2 * hb + 1 >= n) return NULL;       /* no narrower than dense */
