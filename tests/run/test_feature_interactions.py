@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import h5py
 import numpy as np
+import pytest
 
 from tests.helpers import cli_code_out, cli_ok, write_spec
 
@@ -109,3 +110,106 @@ def test_continue_refuses_unilateral_rows(tmp_path):
                              "g=5:10")
     assert code == 2, out
     assert "unilateral" in out
+
+
+OSCILLATORS = """\
+    cdyn: 1
+    name: oscillators
+    indices: {i: 1..N}
+    coordinates: ["x[i]"]
+    parameters: {N: 3, k: 4}
+    forces: {"x[i]": "-k*x[i]"}
+    initial: {q: {"x[i]": 1}, q_dot: {"x[i]": 0}}
+    simulate: {t_end: 1, rtol: 1e-10, atol: 1e-12, sensitivities: [k]}
+    output: {samples: 5}
+    """
+
+
+def _oscillator_sensitivities(t, k):
+    """dx/dk and dx_dot/dk of x'' = -k x from x(0) = 1 at rest: x = cos(w t), w = sqrt(k),
+    so dx/dk = -t sin(w t) / (2 w) and dx_dot/dk = -(sin(w t)/w + t cos(w t)) / 2."""
+    w = np.sqrt(k)
+    return -t * np.sin(w * t) / (2 * w), -(np.sin(w * t) / w + t * np.cos(w * t)) / 2
+
+
+@pytest.mark.parametrize("N, backend", [(3, "python"), (21, "compiled")])
+def test_sensitivities_of_a_templated_family(tmp_path, N, backend):
+    """N uncoupled oscillators x_i'' = -k x_i, each with the closed-form sensitivities
+    (N = 21 is read lazily, N = 3 on the template path)."""
+    spec = write_spec(tmp_path, OSCILLATORS)
+    out = tmp_path / "out.h5"
+    cli_ok("run", spec, "--set", f"N={N}", "--backend", backend, "-o", out)
+    with h5py.File(out, "r") as f:
+        t, S = f["t"][()], f["sensitivities"][()][:, 0, :]
+        assert f["solver"].attrs["backend"] == backend
+    dx, dv = _oscillator_sensitivities(t, 4.0)
+    assert S.shape == (5, 2 * N)
+    assert np.allclose(S[:, :N], dx[:, None], atol=1e-8)
+    assert np.allclose(S[:, N:], dv[:, None], atol=1e-8)
+
+
+def test_sweep_of_a_templated_family_with_sensitivities(tmp_path):
+    """The sweep's workers derive their models themselves (batch.reuse): each task's
+    sensitivities at its own k."""
+    spec = write_spec(tmp_path, OSCILLATORS)
+    folder = tmp_path / "sweep"
+    cli_ok("sweep", spec, "--grid", "k=4,9", "-o", folder, "--workers", "1", "-q")
+    files = sorted(folder.glob("task-*.h5"))
+    assert len(files) == 2
+    for path, k in zip(files, (4.0, 9.0), strict=True):
+        with h5py.File(path, "r") as f:
+            t, S = f["t"][()], f["sensitivities"][()][:, 0, :]
+        dx, dv = _oscillator_sensitivities(t, k)
+        assert np.allclose(S[:, :3], dx[:, None], atol=1e-8)
+        assert np.allclose(S[:, 3:], dv[:, None], atol=1e-8)
+
+
+def test_banded_newton_solve_refuses_a_state_with_sensitivities():
+    """spring_chain's family library has a band (acc_band1 > 0); the same descriptor with
+    the sensitivities of one target attached (its expanded model's sensitivity library,
+    the same sizes) has ny = 2n + 2n: the banded path must not apply there (the test
+    entry returns 1 for "no usable band", 0 after computing a banded Jacobian)."""
+    import ctypes
+
+    from cdyn.engine.compiled.build import build_family, build_sensitivities
+    from cdyn.engine.compiled.library import FORMULATIONS
+    from cdyn.engine.compiled.structs import RunState
+    from cdyn.engine.model.family_template import templated_family
+    from cdyn.engine.model.system import ConstrainedSystem
+    from cdyn.engine.numeric.family_model import FamilyModel
+    from cdyn.engine.numeric.lambdified import LambdifiedModel
+    from cdyn.engine.spec.document import load_spec
+    from tests.helpers import SPECS
+
+    N = 6
+    spec = load_spec(SPECS / "families" / "spring_chain.yaml", overrides={"N": str(N)})
+    template, why = templated_family(spec)
+    assert template is not None, why
+    family = FamilyModel(spec, template)
+    library = build_family(family)
+    expanded = LambdifiedModel(ConstrainedSystem(spec))
+    sens = build_sensitivities(expanded)
+    lib = library.lib
+    P = np.ascontiguousarray(np.ones((len(family.p), 1)))
+    md = lib.cdyn_sens_attach(library.md, sens.sens_model, 1, P.ctypes.data, 1.0)
+    assert md
+    n = 2 * N
+    p = np.ascontiguousarray(family.p, dtype=float)
+    i = np.arange(1, N + 1)
+    q = np.column_stack([i * 0.9, -i * 0.5]).ravel()
+    previous = lib.cdyn_radau_set_band_min(1)  # the band wherever it applies
+    try:
+        def band_status(descriptor, ny):
+            y = np.zeros(ny)
+            y[:n] = q
+            J, err = np.zeros((ny, ny)), np.zeros(ny)
+            state = RunState(formulation=FORMULATIONS["standard"])
+            return lib.cdyn_band_jacobian_test(descriptor, ctypes.byref(state), p.ctypes.data,
+                                               0.0, y.ctypes.data, J.ctypes.data,
+                                               err.ctypes.data)
+
+        assert band_status(library.md, 2 * n) == 0  # the plain descriptor: banded
+        assert band_status(ctypes.c_void_p(md), 2 * n + 2 * n) == 1  # with S: dense
+    finally:
+        lib.cdyn_radau_set_band_min(previous)
+        lib.cdyn_sens_detach(md)
