@@ -221,19 +221,27 @@ class CompiledLibrary:
                 ptr(np.ascontiguousarray(p, dtype=float)), ptr(E))
         return E
 
-    def constraint_jacobians(self, t, q, q_dot, p) -> tuple[np.ndarray, np.ndarray]:
-        """phi_q (K, h, n) and the q_dot-Jacobian of [phi_dot; psi] (K, m, n) at K
-        states (t (K,), q and q_dot (K, n)): :meth:`position_constraints` and
-        :meth:`velocity_constraints` state by state (the same C functions on the same
-        values), each state's address computed from one conversion of each array."""
+    def constraint_jacobian_max(self, t, q, q_dot, p) -> tuple[np.ndarray, np.ndarray]:
+        """max over K states (t (K,), q and q_dot (K, n)) of |phi_q| (h, n) and of
+        |d [phi_dot; psi] / d q_dot| (m, n), elementwise (``np.fmax``, from zeros): what
+        the residual tolerances need of :meth:`position_constraints` and
+        :meth:`velocity_constraints` at those states (the same C functions on the same
+        values, each state's address computed from one conversion of each array).
+
+        One (h, n) and one (m, n) buffer serve every state, zeroed once: the generated
+        functions write the same entries (the structural nonzeros) at every state, so the
+        entries they skip stay zero, as in a fresh ``np.zeros``. A (K, m, n) stack of the
+        Jacobians instead costs K dense m x n arrays of fresh pages (at N = 3000 links 33 x
+        144 MB per Jacobian, about half of a whole run's time, in the kernel zeroing them).
+        """
         t = np.ascontiguousarray(t, dtype=float)
         K, n, h, m = len(t), self.n, self.h, self.m
         q = np.ascontiguousarray(q, dtype=float).reshape(K, n)
         q_dot = np.ascontiguousarray(q_dot, dtype=float).reshape(K, n)
         p = np.ascontiguousarray(p, dtype=float)
         zeros = np.zeros(n)  # position_constraints' q_dot
-        phi, PJ = np.zeros((K, h)), np.zeros((K, h, n))
-        g, GJ = np.zeros((K, m)), np.zeros((K, m, n))
+        phi, PJ, g, GJ = np.zeros(h), np.zeros((h, n)), np.zeros(m), np.zeros((m, n))
+        PJ_max, GJ_max = np.zeros((h, n)), np.zeros((m, n))
         step = 8  # bytes of a float64
         aq, av, ap, az = q.ctypes.data, q_dot.ctypes.data, p.ctypes.data, zeros.ctypes.data
         aphi, aPJ, ag, aGJ = phi.ctypes.data, PJ.ctypes.data, g.ctypes.data, GJ.ctypes.data
@@ -241,12 +249,14 @@ class CompiledLibrary:
         with np.errstate(all="ignore"):
             for k in range(K):
                 if h:
-                    position(float(t[k]), aq + step * n * k, az, ap, aphi + step * h * k,
-                             aPJ + step * h * n * k)
+                    position(float(t[k]), aq + step * n * k, az, ap, aphi, aPJ)
+                    np.abs(PJ, out=PJ)  # in place: the next call rewrites the same entries
+                    np.fmax(PJ_max, PJ, out=PJ_max)
                 if m:
-                    velocity(float(t[k]), aq + step * n * k, av + step * n * k, ap,
-                             ag + step * m * k, aGJ + step * m * n * k)
-        return PJ, GJ
+                    velocity(float(t[k]), aq + step * n * k, av + step * n * k, ap, ag, aGJ)
+                    np.abs(GJ, out=GJ)
+                    np.fmax(GJ_max, GJ, out=GJ_max)
+        return PJ_max, GJ_max
 
     def _call(self, fn, t, q, q_dot, p, out1, out2):
         # fn's arguments are declared c_void_p, so the arrays' addresses go as plain ints
@@ -385,7 +395,7 @@ class LibraryModel(NumericModel):
         self.dynamics = library.terms
         self.position_constraints = library.position_constraints
         self.velocity_constraints = library.velocity_constraints
-        self.constraint_jacobians = library.constraint_jacobians
+        self.constraint_jacobian_max = library.constraint_jacobian_max
         self.mass = library.mass
 
     @property

@@ -283,21 +283,18 @@ def residual_tolerances(model: NumericModel, p, t, q, q_dot, rtol: float, atol: 
     grad_phi, grad_g = np.zeros((h, n)), np.zeros((m, n))
     # sorted(set()) rather than np.unique, which imports numpy.ma (20-40 ms of a warm run)
     rows = sorted(set(np.linspace(0, N - 1, min(N, RESIDUAL_SCALE_SAMPLES)).astype(int)))
-    batched = getattr(model, "constraint_jacobians", None)  # the compiled library's
-    if batched is not None and rows:  # the same values, without a call's overhead per row
-        PJ, GJ = batched(np.array([float(t[i]) for i in rows]),
-                         np.array([_row(q, i, n) for i in rows]),
-                         np.array([_row(q_dot, i, n) for i in rows]), p)
-    for k, i in enumerate(rows):
-        if batched is None:
-            qi, vi = _row(q, i, n), _row(q_dot, i, n)
+    batched = getattr(model, "constraint_jacobian_max", None)  # the compiled library's
+    if batched is not None and rows:  # the same maxima, in two reused buffers
+        grad_phi, grad_g = batched(np.array([float(t[i]) for i in rows]),
+                                   np.array([_row(q, i, n) for i in rows]),
+                                   np.array([_row(q_dot, i, n) for i in rows]), p)
+    for i in rows if batched is None else ():
+        qi, vi = _row(q, i, n), _row(q_dot, i, n)
         if h:
-            J = PJ[k] if batched is not None else model.phi(float(t[i]), qi, p)[1]
-            grad_phi = np.fmax(grad_phi, np.abs(J))
+            grad_phi = np.fmax(grad_phi, np.abs(model.phi(float(t[i]), qi, p)[1]))
         if m:
-            J = GJ[k] if batched is not None else model.velocity_residual(
-                float(t[i]), qi, vi, p)[1]
-            grad_g = np.fmax(grad_g, np.abs(J))
+            grad_g = np.fmax(grad_g, np.abs(model.velocity_residual(float(t[i]), qi, vi,
+                                                                     p)[1]))
     tol_phi = grad_phi @ (atol + rtol * q_typ)
     tol_g = grad_g @ (atol + rtol * v_typ)
     return np.maximum(tol_phi, atol), np.maximum(tol_g, atol)
