@@ -21,7 +21,7 @@ run first fills it):
   default /work/benchvenv/bin/python; a row says so when it is missing).
 
 The growth of the integration time per step from N = 100 to the largest N is fitted as a
-power of N (goal: at most N^1.1).
+power of N (goal: at most N^1.1), and that of the warm whole run beside it.
 
     python tests/benchmarks/bench_chain_scale.py --sizes 3,10,30,100,300,1000 \\
         --before /work/main/.venv/bin/cdyn --json /tmp/chain_scale.json
@@ -205,6 +205,12 @@ def run(sizes, t_end: float, before: str | None, before_max_n: int, peer_python:
             report(f"chain cdyn {side}: integration per step ~ N^p", p, "", f"p <= "
                    f"{GROWTH_GOAL}", f"from N = 100 to {max(figures[side])}",
                    ok=p <= GROWTH_GOAL if side == "after" else None)
+        # the warm whole process too: the post-run work (residual tolerances, audits)
+        # once grew like m n per sample, which the per-step figure does not see
+        p = growth(figures[side], "wall_s")
+        if p is not None:
+            report(f"chain cdyn {side}: warm whole run ~ N^p", p, "", "",
+                   f"from N = 100 to {max(figures[side])}")
     return _plain(figures)
 
 
