@@ -49,11 +49,36 @@ def build(model, jacobian: bool = False) -> CompiledLibrary:
     # sympy: only when the cache has to be consulted by model (a warm run loads by key)
     from cdyn.engine.compiled.codegen import ModelSource
 
+    return build_source(lambda: ModelSource(model, jacobian), model)
+
+
+def build_source(make_source, model, model_of=None) -> CompiledLibrary:
+    """The one pipeline of every model library: its key (the source's ``key_text()``,
+    the drivers' digest, the toolchain and the flags), the library loaded in this process
+    under that key, else the cached file, else ``source.generate(digest)`` compiled into
+    the cache; then loaded for ``model``.
+
+    Parameters
+    ----------
+    make_source : callable
+        () -> the source (a ModelSource or one like it: ``key_text()``,
+        ``generate(digest)``, ``jacobian`` when it has one), made after the compiler is
+        found (so a machine without one is told so first).
+    model
+        What :func:`~cdyn.engine.compiled.library.load` reads the sizes and names from.
+    model_of : callable, optional
+        source -> what load reads instead of ``model`` (an active set's sizes).
+
+    Raises
+    ------
+    Unsupported
+        No C compiler, a failed compilation, or a library that does not load.
+    """
     started = time.perf_counter()
     cc = compiler()
     if cc is None:
         raise Unsupported("no C compiler found (cc, gcc or clang on PATH, or $CC)")
-    source = ModelSource(model, jacobian)
+    source = make_source()
     digest = source_digest()
     key_text = "\n".join([source.key_text(), f"drivers {digest}", toolchain_text(cc),
                           " ".join(CFLAGS)])
@@ -65,7 +90,9 @@ def build(model, jacobian: bool = False) -> CompiledLibrary:
     hit = lib_path.is_file()
     if not hit:
         _compile(cc, source.generate(digest), key)
-    library = load(model, key, source.jacobian, hit, started)
+    if model_of is not None:
+        model = model_of(source)
+    library = load(model, key, getattr(source, "jacobian", False), hit, started)
     if library is None:
         raise Unsupported(f"cannot load {lib_path}")
     return library
@@ -148,24 +175,8 @@ def build_sensitivities(model) -> CompiledLibrary:
     known = model.__dict__.get("sensitivity_library")
     if known is not None:
         return known
-    started = time.perf_counter()
-    cc = compiler()
-    if cc is None:
-        raise Unsupported("no C compiler found (cc, gcc or clang on PATH, or $CC)")
-    source = SensitivitySource(model)
-    digest = source_digest()
-    key_text = "\n".join([source.key_text(), f"drivers {digest}", toolchain_text(cc),
-                          " ".join(CFLAGS)])
-    key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
-    if loaded(key) is not None:
-        model.__dict__["sensitivity_library"] = loaded(key)
-        return loaded(key)
-    drivers(digest)
-    hit = (cache_dir() / "models" / f"{key}.so").is_file()
-    if not hit:
-        _compile(cc, source.generate(digest), key)
-    library = load(model, key, False, hit, started)
-    if library is None or library.sens_model is None:
-        raise Unsupported(f"cannot load the sensitivity library {key}.so")
+    library = build_source(lambda: SensitivitySource(model), model)
+    if library.sens_model is None:
+        raise Unsupported(f"cannot load the sensitivity library {library.path.name}")
     model.__dict__["sensitivity_library"] = library
     return library

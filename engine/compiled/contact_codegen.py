@@ -21,18 +21,12 @@ active rows last (the rank calibration is of that order).
 
 from __future__ import annotations
 
-import hashlib
-import time
-
 import sympy as sp
 
-from cdyn.engine.compiled.build import _compile
-from cdyn.engine.compiled.cache import cache_dir
+from cdyn.engine.compiled.build import build_source
 from cdyn.engine.compiled.codegen import ModelSource, _int_array
-from cdyn.engine.compiled.constants import CFLAGS, Unsupported
-from cdyn.engine.compiled.drivers import drivers, source_digest
-from cdyn.engine.compiled.library import CompiledLibrary, load, loaded
-from cdyn.engine.compiled.toolchain import compiler, toolchain_text
+from cdyn.engine.compiled.constants import Unsupported
+from cdyn.engine.compiled.library import CompiledLibrary
 
 #: Why a spec with unilateral rows and nonholonomic constraints runs on Python.
 NONHOLONOMIC_REASON = ("the compiled backend runs unilateral rows only beside holonomic "
@@ -125,23 +119,5 @@ def build_active_set(model, active) -> CompiledLibrary:
         No C compiler, nonholonomic rows, an expression without a C translation, or a
         failed compilation.
     """
-    started = time.perf_counter()
-    cc = compiler()
-    if cc is None:
-        raise Unsupported("no C compiler found (cc, gcc or clang on PATH, or $CC)")
-    source = ActiveSetSource(model, active)
-    digest = source_digest()
-    key_text = "\n".join([source.key_text(), f"drivers {digest}", toolchain_text(cc),
-                          " ".join(CFLAGS)])
-    key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
-    if loaded(key) is not None:
-        return loaded(key)
-    drivers(digest)
-    lib_path = cache_dir() / "models" / f"{key}.so"
-    hit = lib_path.is_file()
-    if not hit:
-        _compile(cc, source.generate(digest), key)
-    library = load(_ActiveSetModel(model, len(source.on)), key, False, hit, started)
-    if library is None:
-        raise Unsupported(f"cannot load {lib_path}")
-    return library
+    return build_source(lambda: ActiveSetSource(model, active), model,
+                        lambda source: _ActiveSetModel(model, len(source.on)))
