@@ -27,11 +27,9 @@ import numpy as np
 
 from cdyn.engine.compiled.driver import CompiledDriver, constraint_solve_text
 from cdyn.engine.integrate.contact import Transition, contacts_of
-from cdyn.engine.integrate.driver import NUMERIC_ERRORS, dynamics_cause
+from cdyn.engine.integrate.driver import endings_reported
 from cdyn.engine.integrate.events import EventFunctions, EventRecord
 from cdyn.engine.integrate.trajectory import Trajectory, WorkLimit
-from cdyn.engine.interrupts import Interrupted, as_interrupted, clear_pending
-from cdyn.engine.numeric.dynamics import DynamicsError
 from cdyn.engine.spec.event_kinds import CONTACT, FALLING, IMPACT, RELEASE, STOP
 
 #: The phases' name of row K's transition function ("<prefix>K"): no spec event's name
@@ -85,18 +83,8 @@ class ContactRun:
         traj = Trajectory()
         self.q_rows, self.qd_rows, self.work = [], [], []
         self.t = self.t0
-        try:
+        with endings_reported(traj, self):
             self._loop(traj)
-        except DynamicsError as exc:
-            traj.fail(f"stopped at t={self.t:.17g}: {exc}", dynamics_cause(exc, self.t))
-        except NUMERIC_ERRORS as exc:
-            traj.fail(f"stopped at t={self.t:.17g}: {self.method}: {exc}")
-        except (KeyboardInterrupt, Interrupted) as exc:
-            signal = as_interrupted(exc)
-            clear_pending()  # handled: the partial result is the answer
-            traj.status = "interrupted"
-            traj.message = f"interrupted by {signal.signal_name} at t={self.t:.17g}"
-            traj.interrupt_exit_code = signal.exit_code
         n = self.formulation.dynamics.n
         traj.t_last = float(self.t)
         traj.q = np.array(self.q_rows, dtype=float).reshape(-1, n)

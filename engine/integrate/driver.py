@@ -17,6 +17,7 @@ message with the time reached, never an exception.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -51,6 +52,26 @@ def dynamics_cause(exc: DynamicsError, t: float) -> FailureCause | None:
     if isinstance(exc, SingularMassError):
         return FailureCause(CauseKind.SINGULAR_MASS, t, str(exc))
     return None
+
+
+@contextlib.contextmanager
+def endings_reported(traj: Trajectory, driver):
+    """Every ending of the integration inside the block reported in ``traj`` at the time
+    ``driver.t`` reached: a failure of the dynamics (with its cause), a numerical error
+    of ``driver.method``, or a signal (the partial result is the answer; the signal is
+    handled). The one ending rule of the Python driver and of the compiled contact run."""
+    try:
+        yield
+    except DynamicsError as exc:
+        traj.fail(f"stopped at t={driver.t:.17g}: {exc}", dynamics_cause(exc, driver.t))
+    except NUMERIC_ERRORS as exc:
+        traj.fail(f"stopped at t={driver.t:.17g}: {driver.method}: {exc}")
+    except (KeyboardInterrupt, Interrupted) as exc:
+        signal = as_interrupted(exc)
+        clear_pending()  # handled: the partial result is the answer
+        traj.status = "interrupted"
+        traj.message = f"interrupted by {signal.signal_name} at t={driver.t:.17g}"
+        traj.interrupt_exit_code = signal.exit_code
 
 
 class Driver(ABC):
@@ -88,17 +109,8 @@ class Driver(ABC):
         """Integrate; every ending is reported in the Trajectory (see the module)."""
         traj = self.traj
         try:
-            self._integrate()
-        except DynamicsError as exc:
-            traj.fail(f"stopped at t={self.t:.17g}: {exc}", dynamics_cause(exc, self.t))
-        except NUMERIC_ERRORS as exc:
-            traj.fail(f"stopped at t={self.t:.17g}: {self.method}: {exc}")
-        except (KeyboardInterrupt, Interrupted) as exc:
-            signal = as_interrupted(exc)
-            clear_pending()  # handled: the partial result is the answer
-            traj.status = "interrupted"
-            traj.message = f"interrupted by {signal.signal_name} at t={self.t:.17g}"
-            traj.interrupt_exit_code = signal.exit_code
+            with endings_reported(traj, self):
+                self._integrate()
         finally:
             self._release()
         self._finish()
