@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdyn.engine.integrate.events import EventRecord
-from cdyn.engine.integrate.lcp import gauss_with_inequalities
+from cdyn.engine.integrate.lcp import dependent_groups, gauss_with_inequalities
 from cdyn.engine.integrate.unilateral_rows import UnilateralRows
 from cdyn.engine.spec.event_kinds import CONTACT, IMPACT, RELEASE
 
@@ -43,6 +43,15 @@ ZENO_RATIO_RTOL = 1e-3
 #: The first step after an impact spans at most this fraction of the predicted flight
 #: 2 g_dot+ / |g_ddot| (so that the next step starts with g > 0 and the landing is seen).
 FLIGHT_FIRST_STEP = 0.25
+#: A gap acceleration (slack) at most this fraction of the problem's acceleration scale
+#: is zero: a row held at g = 0 by the other active rows (a dependent set) has slack 0
+#: to rounding only, and must not be dropped for a rounding-positive slack.
+SLACK_RTOL = np.sqrt(np.finfo(float).eps)
+#: At a release, the complementarity problem is re-solved this fraction of max(|t|, 1)
+#: later along the state's Taylor line: a row whose force is zero at the release (its
+#: own zero-crossing or another's at the same instant) separates there when its gap
+#: acceleration turns positive.
+RELEASE_LOOKAHEAD = np.sqrt(np.finfo(float).eps)
 
 
 @dataclass
@@ -193,14 +202,34 @@ class Contacts:
         M, Q, A, b = self.base_terms(t, q, q_dot)
         G, _ = self.rows.jacobian(t, q)
         rest = self.rows.rest(t, q, q_dot)
-        return gauss_with_inequalities(M, np.linalg.solve(M, Q), A, b, G[rows], -rest[rows])
+        x0 = np.linalg.solve(M, Q)
+        # the scale the slack tolerance is relative to (SLACK_RTOL)
+        self.acc_scale = 1.0 + float(np.abs(rest[rows]).max(initial=0.0)) + \
+            float(np.abs(G[rows] @ x0).max(initial=0.0))
+        return gauss_with_inequalities(M, x0, A, b, G[rows], -rest[rows])
+
+    def groups(self, t, q, rows: np.ndarray) -> np.ndarray:
+        """The dependency group of each of ``rows`` (bool (k,)) at q (int, -1: none;
+        :func:`~cdyn.engine.integrate.lcp.dependent_groups`)."""
+        M, _, A, _ = self.base_terms(t, q, np.zeros(self.dynamics.n))
+        G, _ = self.rows.jacobian(t, q)
+        return dependent_groups(M, A, G[rows])
 
     def release_values(self, t, q, q_dot) -> np.ndarray:
-        """s = Lam - g_ddot per row (k,), over the active rows (0 on the free ones)."""
+        """s = Lam - g_ddot per row (k,), over the active rows (0 on the free ones).
+
+        A group of dependent rows shares one value, the sum of its forces minus the sum
+        of its gap accelerations: the split of a force among dependent rows is not
+        unique, and the group stops holding only where every row's force is zero with
+        a positive gap acceleration (that sum's sign change)."""
         s = np.zeros(self.k)
         if self.active.any():
             sol = self.contact_problem(t, q, q_dot, self.active)
-            s[self.active] = sol.lam - sol.slack
+            own = sol.lam - sol.slack
+            labels = self.groups(t, q, self.active)
+            for label in set(labels[labels >= 0].tolist()):
+                own[labels == label] = own[labels == label].sum()
+            s[self.active] = own
         return s
 
     def contact_forces(self, t, q, q_dot, active) -> np.ndarray:
@@ -244,7 +273,7 @@ class Contacts:
         if trial.any():
             sol = self.contact_problem(t, q, q_dot, trial)
             keep = np.zeros(self.k, dtype=bool)
-            keep[trial] = ~((sol.lam <= 0) & (sol.slack > 0))
+            keep[trial] = ~((sol.lam <= 0) & (sol.slack > SLACK_RTOL * self.acc_scale))
             trial = keep
         for i in np.flatnonzero(trial & ~self.active):
             records.append(EventRecord(float(t), self.rows.names[i], CONTACT,
@@ -333,12 +362,14 @@ class Contacts:
         records: list[EventRecord] = []
         self.max_first_step = None
         if tr.kind == RELEASE:
-            active = self.active.copy()
-            active[tr.row] = False
-            self._set_active(t, q, v_minus, active)
-            records.append(EventRecord(float(t), rows.names[tr.row], RELEASE, q.copy(),
-                                       v_minus.copy()))
+            before = self.active.copy()
+            self._set_active(t, q, v_minus,
+                             before & ~self._separating(t, q, v_minus, tr.row))
             self._activate(t, y, np.zeros(self.k, dtype=bool), records)
+            released = np.flatnonzero(before & ~self.active)
+            for i in sorted(released, key=lambda i: i != tr.row):  # the located row first
+                records.append(EventRecord(float(t), rows.names[i], RELEASE, q.copy(),
+                                           v_minus.copy()))
             return y, records
         g = rows.gap(t, q)
         G, g_t = rows.jacobian(t, q)
@@ -397,6 +428,28 @@ class Contacts:
             flight = 2 * g_dot_plus[leaving] / np.abs(g_ddot[leaving])
             self.max_first_step = FLIGHT_FIRST_STEP * float(flight.min())
         return y_new, records
+
+    def _separating(self, t: float, q: np.ndarray, q_dot: np.ndarray, row: int
+                    ) -> np.ndarray:
+        """The active rows released at a release of ``row`` at t (bool (k,)): ``row`` and
+        its dependency group, and every active row that the complementarity problem,
+        re-solved RELEASE_LOOKAHEAD later along the Taylor line of the held motion, gives
+        zero force and a positive gap acceleration (rows whose forces cross zero at the
+        same instant: at t itself each has force ~0 and gap acceleration ~0)."""
+        on = self.active
+        labels = np.full(self.k, -1)
+        labels[on] = self.groups(t, q, on)
+        out = np.zeros(self.k, dtype=bool)
+        out[row] = True
+        if labels[row] >= 0:
+            out |= labels == labels[row]
+        q_ddot = self.contact_problem(t, q, q_dot, on).x
+        dt = RELEASE_LOOKAHEAD * max(abs(t), 1.0)
+        t_a, q_a, v_a = t + dt, q + dt * q_dot + 0.5 * dt ** 2 * q_ddot, q_dot + dt * q_ddot
+        sol = self.contact_problem(t_a, q_a, v_a, on)
+        lifting = np.zeros(self.k, dtype=bool)
+        lifting[on] = (sol.lam <= 0) & (sol.slack > SLACK_RTOL * self.acc_scale * dt)
+        return out | lifting
 
     def _accumulation(self, i: int) -> float | None:
         """The accumulation time t_j + dt_j r / (1 - r) of row i's impacts (None: they

@@ -130,3 +130,52 @@ def gauss_with_inequalities(M: np.ndarray, x0: np.ndarray, A: np.ndarray, b: np.
     z = z_p + Z @ (y0 + u)
     x = np.linalg.solve(L.T, z)
     return GaussSolution(x, lam, H @ x - h if H.size else np.zeros(0))
+
+
+def dependent_groups(M: np.ndarray, A: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """The groups of linearly dependent inequality rows, given the equalities.
+
+    Rows of H are dependent (beside A x = b) where a combination of them vanishes on
+    null(A): their multipliers are then not unique (the same force can be shared among
+    them in many ways), and a row's own multiplier says nothing about whether the group
+    still pushes. Rows are grouped by the dependencies they take part in.
+
+    Parameters
+    ----------
+    M : ndarray (n, n)
+    A : ndarray (m, n)
+    H : ndarray (k, n)
+
+    Returns
+    -------
+    ndarray of int (k,)
+        Each row's group label (rows with the same label are one group); -1 where the
+        row takes part in no dependency.
+    """
+    k, n = H.shape
+    labels = -np.ones(k, dtype=int)
+    if k < 2:
+        return labels
+    L = np.linalg.cholesky(M)
+    Hw = np.linalg.solve(L, H.T).T
+    if A.size:
+        B = np.linalg.solve(L, A.T).T
+        U, s, Vt = np.linalg.svd(B, full_matrices=True)
+        rank = int((s > RANK_RCOND * s.max(initial=0.0)).sum()) if s.size else 0
+        Hw = Hw @ Vt[rank:].T
+    U, s, _ = np.linalg.svd(Hw, full_matrices=True)
+    rank = int((s > RANK_RCOND * s.max(initial=0.0)).sum()) if s.size else 0
+    N = U[:, rank:]  # the dependencies w (H_w^T w = 0) among the rows
+    if N.shape[1] == 0:
+        return labels
+    coupled = np.abs(N @ N.T) > RANK_RCOND  # rows sharing a dependency
+    for i in range(k):
+        if labels[i] >= 0 or not coupled[i, i]:
+            continue
+        stack, labels[i] = [i], i
+        while stack:
+            j = stack.pop()
+            for r in np.flatnonzero(coupled[j] & (labels < 0)):
+                labels[r] = i
+                stack.append(r)
+    return labels
