@@ -43,9 +43,9 @@ ZENO_RATIO_RTOL = 1e-3
 #: The first step after an impact spans at most this fraction of the predicted flight
 #: 2 g_dot+ / |g_ddot| (so that the next step starts with g > 0 and the landing is seen).
 FLIGHT_FIRST_STEP = 0.25
-#: A gap acceleration (slack) at most this fraction of the problem's acceleration scale
-#: is zero: a row held at g = 0 by the other active rows (a dependent set) has slack 0
-#: to rounding only, and must not be dropped for a rounding-positive slack.
+#: A gap acceleration (slack) of a row in a dependency group at most this fraction of the
+#: problem's acceleration scale is zero: a row held at g = 0 by the other active rows has
+#: slack 0 to rounding only, and must not be dropped for a rounding-positive slack.
 SLACK_RTOL = np.sqrt(np.finfo(float).eps)
 #: At a release, the complementarity problem is re-solved this fraction of max(|t|, 1)
 #: later along the state's Taylor line: a row whose force is zero at the release (its
@@ -104,6 +104,7 @@ class Contacts:
         self.pending: list[tuple[float, int]] = []  # Zeno contacts dated later
         self.t_left, self.g_left, self.s_left = np.nan, np.zeros(self.k), np.zeros(self.k)
         self.max_first_step: float | None = None
+        self.acc_scale = 1.0  # of the last contact problem (contact_problem)
         self.m0 = self.model.m
         self._base_terms = None
         #: The active set a resumed run starts from (:meth:`restore`), installed by
@@ -273,7 +274,10 @@ class Contacts:
         if trial.any():
             sol = self.contact_problem(t, q, q_dot, trial)
             keep = np.zeros(self.k, dtype=bool)
-            keep[trial] = ~((sol.lam <= 0) & (sol.slack > SLACK_RTOL * self.acc_scale))
+            # a row of a dependency group may be held at g = 0 by the others: its slack
+            # is zero to rounding only (an independent row's slack is exact)
+            zero = np.where(self.groups(t, q, trial) >= 0, SLACK_RTOL * self.acc_scale, 0.0)
+            keep[trial] = ~((sol.lam <= 0) & (sol.slack > zero))
             trial = keep
         for i in np.flatnonzero(trial & ~self.active):
             records.append(EventRecord(float(t), self.rows.names[i], CONTACT,
