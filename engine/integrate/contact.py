@@ -10,6 +10,10 @@ whose release function s = Lam - g_ddot (force minus gap acceleration of the
 acceleration-level complementarity problem: positive while the row pushes, negative when
 it would separate) crosses zero is a **release**; the earliest is located by Brent's
 method on the interpolant and the step is cut there (the driver restarts the integrator).
+A group of dependent active rows (:func:`~cdyn.engine.integrate.lcp.dependent_groups`:
+their forces can be shared in many ways) has one release function, the sum of its rows'
+s, and is released as a whole; at a release every other row whose force is zero there
+with a rising gap acceleration is released too (:meth:`Contacts._separating`).
 
 The impact law (:meth:`Contacts.apply`) is Gauss's principle for impulses with
 inequalities (:mod:`cdyn.engine.integrate.lcp`) over the rows at contact, with
