@@ -91,13 +91,11 @@ def read_body_drawing(reader: SpecReader, node: Node, path: str, constants: dict
     before = len(reader.problems)
     shape, size = (given[0] if given else None), ()
     if shape == "box":
-        box = items["box"]
-        if box.kind != "seq" or len(box.items) != 3:
-            reader.fail(f"{path}.box", "must be a list of 3 side lengths [a, b, c] (along "
-                        f"body x, y, z), got {box.describe()}", box)
+        size = _triple(reader, items["box"], f"{path}.box", "side lengths [a, b, c] (along "
+                       "body x, y, z)", lambda x, at: _length(reader, x, at, constants,
+                                                             substitution))
+        if size is None:
             return None
-        size = tuple(_length(reader, x, f"{path}.box[{i}]", constants, substitution)
-                     for i, x in enumerate(box.items))
     elif shape == "disk":
         disk = items["disk"]
         if not reader.expect_map(disk, f"{path}.disk", DISK_KEYS):
@@ -115,13 +113,11 @@ def read_body_drawing(reader: SpecReader, node: Node, path: str, constants: dict
         size = (_length(reader, items["sphere"], f"{path}.sphere", constants, substitution),)
     at = None
     if "at" in items:
-        at_node = items["at"]
-        if at_node.kind != "seq" or len(at_node.items) != 3:
-            reader.fail(f"{path}.at", "must be a list of 3 expressions (the shape's centre "
-                        f"in the body frame), got {at_node.describe()}", at_node)
+        at = _triple(reader, items["at"], f"{path}.at", "expressions (the shape's centre "
+                     "in the body frame)", lambda x, where: _value(reader, x, where, constants,
+                                                                    substitution))
+        if at is None:
             return None
-        at = tuple(_value(reader, x, f"{path}.at[{i}]", constants, substitution)
-                   for i, x in enumerate(at_node.items))
     axes = _length(reader, items["axes"], f"{path}.axes", constants, substitution) \
         if "axes" in items else None
     if len(reader.problems) > before:
@@ -144,6 +140,15 @@ def _value(reader: SpecReader, node: Node, field_name: str, constants: dict,
                     "values", node)
         return None
     return value
+
+
+def _triple(reader, node, path: str, what: str, read_entry):
+    """The three entries of a list ``node`` read by ``read_entry(entry, its path)``, or
+    None after one problem at ``path`` ("must be a list of 3 WHAT")."""
+    if node.kind != "seq" or len(node.items) != 3:
+        reader.fail(path, f"must be a list of 3 {what}, got {node.describe()}", node)
+        return None
+    return tuple(read_entry(x, f"{path}[{i}]") for i, x in enumerate(node.items))
 
 
 def _length(reader: SpecReader, node: Node, field_name: str, constants: dict,
