@@ -14,6 +14,7 @@ differently), so the file is a before/after pair of one machine and one session.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import sys
@@ -26,6 +27,11 @@ ROOT = Path(__file__).resolve().parents[2]
 #: Simulated time of every run (the shipped horizons reach 2000 s; a refactor of the
 #: seams shows in the first second's steps as well as in the thousandth's).
 T_END = 1.0
+#: Wall-time budget of one run (``simulate.max_wall_time``): an explicit method on the
+#: stiff spring chain needs ~600,000 steps per second of motion, hours on the Python
+#: backend. A run stopped by the budget is recorded as "budget" alone: where it stopped
+#: depends on the machine's speed, so its digest and counts are not compared.
+BUDGET_S = 60.0
 #: (method, backend, formulation): every method on Python, the C ports on the compiled
 #: backend, with the default formulation; every formulation with DOP853 and Radau on
 #: both backends (the C code branches on the formulation).
@@ -50,6 +56,8 @@ def record_all() -> dict:
         rel = str(spec_path.relative_to(ROOT))
         try:
             spec = cdyn.load(spec_path, warn=lambda _: None)
+            spec = dataclasses.replace(spec, simulate=dataclasses.replace(
+                spec.simulate, max_wall_time=BUDGET_S))
         except Exception as exc:  # a spec that does not load is recorded as such
             rows[rel] = {"load": f"{type(exc).__name__}: {exc}"}
             continue
@@ -60,10 +68,13 @@ def record_all() -> dict:
             try:
                 result = cdyn.run(spec, t_end=spec.simulate.t_start + t_end, method=method,
                                   backend=backend, formulation=formulation)
-                rows[key] = {"status": result.status, "digest": digest(result),
-                             "n_steps": result.solver.get("n_steps"),
-                             "nfev": result.solver.get("nfev"),
-                             "backend": result.solver.get("backend")}
+                if result.status != "ok" and "max_wall_time" in str(result.message):
+                    rows[key] = {"status": "budget"}
+                else:
+                    rows[key] = {"status": result.status, "digest": digest(result),
+                                 "n_steps": result.solver.get("n_steps"),
+                                 "nfev": result.solver.get("nfev"),
+                                 "backend": result.solver.get("backend")}
             except Exception as exc:
                 rows[key] = {"error": f"{type(exc).__name__}: {str(exc)[:200]}"}
             rows[key]["seconds"] = round(time.perf_counter() - tick, 3)
