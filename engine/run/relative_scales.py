@@ -35,6 +35,9 @@ SCALE_SAMPLES = 64
 #: Relative finite-difference step of the invariant gradients (a scale needs no more than
 #: a few digits).
 GRADIENT_RELATIVE_STEP = 1e-6
+#: Largest stack of moved states evaluated in one call of the invariants (16 M doubles,
+#: 128 MB): the gradient's memory is bounded whatever n, its arithmetic unchanged.
+GRADIENT_BLOCK_DOUBLES = 1 << 24
 
 
 class RelativeScales:
@@ -112,19 +115,32 @@ class RelativeScales:
             return
         width = 2 * self.n
         base_y = y[rows]
+        base_t = np.asarray(t, dtype=float)[rows]
         steps = GRADIENT_RELATIVE_STEP * np.maximum(1.0, np.abs(base_y))  # (K, 2n)
-        # one call: the K base states, then for each j the K states with y_j moved
-        stacked = np.repeat(base_y[None, :, :], width + 1, axis=0)  # (2n+1, K, 2n)
-        for j in range(width):
-            stacked[j + 1, :, j] += steps[:, j]
-        flat = stacked.reshape(-1, width)
-        times = np.tile(np.asarray(t, dtype=float)[rows], width + 1)
-        values = np.asarray(invariants(times, flat[:, :self.n], flat[:, self.n:]),
-                            dtype=float).reshape(width + 1, len(rows), -1)
-        with np.errstate(invalid="ignore", over="ignore"):
-            gradient = (values[1:] - values[0][None]) / steps.T[:, :, None]  # (2n, K, ninv)
-        finite = np.where(np.isfinite(gradient), np.abs(gradient), 0.0)
-        self.gradient_max = np.maximum(self.gradient_max, finite.max(axis=1).T)
+        base_values = self._evaluate(invariants, base_t, base_y)         # (K, ninv)
+        # the states with one y_j moved, a block of columns j at a time: one call per
+        # block, its stack (block, K, 2n) at most GRADIENT_BLOCK_DOUBLES (all 2n columns at
+        # once were (2n + 1) K 2n doubles: 8 GB for a family of 1000 beads)
+        block = max(1, GRADIENT_BLOCK_DOUBLES // max(1, len(rows) * width))
+        for start in range(0, width, block):
+            columns = np.arange(start, min(width, start + block))
+            stacked = np.repeat(base_y[None, :, :], len(columns), axis=0)
+            stacked[np.arange(len(columns)), :, columns] += steps[:, columns].T
+            values = self._evaluate(invariants, np.tile(base_t, len(columns)),
+                                    stacked.reshape(-1, width))
+            values = values.reshape(len(columns), len(rows), -1)
+            with np.errstate(invalid="ignore", over="ignore"):
+                gradient = ((values - base_values[None])
+                            / steps.T[columns][:, :, None])             # (block, K, ninv)
+            finite = np.where(np.isfinite(gradient), np.abs(gradient), 0.0)
+            self.gradient_max[:, columns] = np.maximum(self.gradient_max[:, columns],
+                                                       finite.max(axis=1).T)
+
+    def _evaluate(self, invariants: Callable, times: np.ndarray,
+                  states: np.ndarray) -> np.ndarray:
+        """The invariants (rows, n_invariants) at states (rows, 2n)."""
+        return np.asarray(invariants(times, states[:, :self.n], states[:, self.n:]),
+                          dtype=float).reshape(len(times), -1)
 
     def invariant_scale(self, k: int) -> float:
         """sum_j max |dI_k/dy_j| * range(y_j) (0 before any sample)."""
