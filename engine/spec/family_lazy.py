@@ -12,41 +12,62 @@ writing it out:
   the spec is read the ordinary way at its own N (so every message, with its field, line,
   did-you-mean and "(and 9999 more entries of this template)", is the one it always was);
 - the fields the template path reads are then made at the real N directly: the
-  coordinate names, the parameter values, the YAML lines of the expanded fields and the
-  initial data (:class:`TemplatedValues`, each template parsed once);
+  coordinate names, the parameters and their values (an indexed parameter's values made
+  on first use), the YAML lines of the expanded fields and the initial data
+  (:mod:`.family_lazy_values`, each template parsed once);
 - the fields only the expanded model reads (``forces``, ``holonomic`` and its names,
-  ``q``, ``q_dot``) are :class:`Deferred`: their length is known, and the first other use
-  reads the spec the ordinary way at its N (once) and answers from that expansion, so
-  a consumer off the template path sees the same values as before.
+  ``q``, ``q_dot``, ``definitions``, ``invariants``) are :class:`Deferred`: their length
+  is known, and the first other use reads the spec the ordinary way at its N (once) and
+  answers from that expansion, so a consumer off the template path sees the same values
+  as before (or, past the ordinary read's limits on a written-out entry, its refusal).
 
 Only the shapes below take this path (anything else returns None: the ordinary read):
 one index ``1..N`` (periodic or not), one `coordinates` entry of families ``x[i]``,
-plain parameters, `boundary`, a `forces` map of ``x[i]`` keys, ``constraints.holonomic``
-templates (``for i in A..B`` with A, B an integer or N plus an integer), `initial` maps
-of ``x[i]`` keys whose values use the index outside subscripts at most, `simulate`
-(one atol), `output` and `workprecision`.
+plain parameters followed by indexed ones (``theta[i]: 2*pi*i/N``, whose values may
+name earlier indexed parameters at ``[i]``), `boundary`, `definitions` of ``r2[i]``
+keys, a `forces` map of ``x[i]`` keys, ``constraints.holonomic`` templates (``for i in
+A..B`` with A, B an integer or N plus an integer), `invariants` that are each
+``sum(EXPR for i in 1..N)``, `initial` maps of ``x[i]`` keys whose values use the index
+outside subscripts and indexed parameters at ``[i]`` at most, `simulate` (one atol),
+`output` and `workprecision`; ``--set`` of plain parameters only.
+
+The sums of `invariants` and the definitions are not written out on this path (the
+template path evaluates them per index), so the limits the ordinary read puts on a
+written-out expression (a sum of at most 1,666 terms, 10,000 characters, 4,000 nodes:
+the ring's invariant to N of about 280) and on the whole expansion (100,000 entries)
+do not stop a spec read this way; the probe reads every template, and a consumer of an
+expanded field gets the ordinary read's refusal when it reads it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import re
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable
 from functools import partial
 
 import sympy as sp
 
 from cdyn.engine.errors import CdynError
 from cdyn.engine.spec.families import MAX_FAMILY_SIZE
+from cdyn.engine.spec.family_lazy_values import (
+    Deferred,
+    IndexedTemplates,
+    ParameterValues,
+    TemplatedValues,
+    UnfitTemplate,
+)
 from cdyn.engine.spec.family_templates import split_items
 from cdyn.engine.spec.model_sections import InitialData, _distinct, read_parameters
 from cdyn.engine.spec.reader import VELOCITY_SUFFIX, SpecReader
 from cdyn.engine.spec.yaml_source import Node, parse_spec_text
 
+__all__ = ["Deferred", "TemplatedValues", "templated_spec"]
+
 #: Sections a spec read this way may have (others: the ordinary read).
 SECTIONS = frozenset({"cdyn", "name", "description", "parameters", "indices", "coordinates",
-                      "boundary", "forces", "constraints", "initial", "simulate", "output",
-                      "workprecision"})
+                      "boundary", "definitions", "forces", "constraints", "invariants",
+                      "initial", "simulate", "output", "workprecision"})
 #: Largest N read the ordinary way anyway: the expansion of a small family is cheap, and
 #: the shipped specs (N = 3) keep exactly the path they always had.
 ORDINARY_MAX_N = 20
@@ -60,6 +81,8 @@ _OFFSET_RE = re.compile(rf"^\s*(?:({_NAME})\s*(?:[+-]\s*(\d+))?|(-?\d+))\s*$")
 _FOR_RE = re.compile(rf"^(.*\S)\s+for\s+({_NAME})\s+in\s+(.+?)\s*\.\.\s*(.+?)\s*$", re.DOTALL)
 _END_RE = re.compile(rf"^\s*(?:({_NAME})\s*(?:([+-])\s*(\d+))?|(-?\d+))\s*$")
 _WORD_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_SUM_RE = re.compile(rf"^\s*sum\((.*)\s+for\s+({_NAME})\s+in\s+1\s*\.\.\s*({_NAME})\s*\)\s*$",
+                     re.DOTALL)
 
 
 class _Unfit(Exception):
@@ -86,7 +109,9 @@ def templated_spec(root: Node, text: str, source: str, default_name: str,
     """
     try:
         shape = _Shape(root)
-        scratch = SpecReader(root, source)
+        if set(overrides) - set(shape.plain):
+            return None  # --set of an expanded name (theta3): the ordinary read
+        scratch = SpecReader(shape.plain_root(root), source)
         _, values = read_parameters(scratch, dict(overrides))
         if scratch.problems:
             return None
@@ -95,7 +120,7 @@ def templated_spec(root: Node, text: str, source: str, default_name: str,
             return None
         return _Lazy(shape, int(N), values, text, source, default_name, dict(overrides),
                      build).spec()
-    except _Unfit:
+    except (_Unfit, UnfitTemplate):
         return None
 
 
@@ -107,8 +132,11 @@ class _Shape:
             raise _Unfit
         self.items = root.items
         self._index()
+        self._parameters()
         self._families()
         self.offset = 0  # the largest |offset| or |constant| of a subscript or range end
+        self.definitions = self._indexed_map("definitions", constant=False)
+        self.invariants = self._invariants()
         self.forces = self._member_map("forces", velocity=False)
         self.rows = self._rows()
         initial = self.items.get("initial")
@@ -121,7 +149,9 @@ class _Shape:
                 self.initial[key] = self._member_map(f"initial.{key}", key == "q_dot",
                                                      node=initial.items.get(key),
                                                      constant=True)
-        for key in ("simulate", "output", "workprecision", "parameters"):
+        for child in self.indexed.values():
+            self._body(child.text, True)
+        for key in ("simulate", "output", "workprecision"):
             if key in self.items and _has_subscript_key(self.items[key], True):
                 raise _Unfit
         boundary = self.items.get("boundary")
@@ -159,16 +189,52 @@ class _Shape:
                 raise _Unfit
             families.append(match.group(1))
         self.families = tuple(families)
-        # A member name that another family or a parameter could also spell (x1 of x[i]
-        # and a family x1, or a parameter x12) clashes only at some N: not read here.
-        parameters = self.items.get("parameters")
-        names = list(parameters.items) if parameters is not None and \
-            parameters.kind == "map" else []
-        for f in families:
+        # A member name that another indexed name or a plain one could also spell (x1 of
+        # x[i] and a family x1, a parameter x12, a definition x1[i]) clashes only at
+        # some N: not read here.
+        node = self.items.get("definitions")
+        defined = [] if node is None or node.kind != "map" else \
+            [m.group(1) if (m := _MEMBER_RE.match(k)) else k for k in node.items]
+        indexed = families + list(self.indexed) + defined
+        for k, f in enumerate(indexed):
             spelled = re.compile(rf"^{re.escape(f)}\d*(_dot)?$")
-            if any(spelled.match(g) for g in families if g != f) or \
-                    any(spelled.match(n) for n in names):
+            if any(spelled.match(g) for j, g in enumerate(indexed) if j != k) or \
+                    any(spelled.match(n) for n in self.plain):
                 raise _Unfit
+
+    def _parameters(self) -> None:
+        """The plain parameters, then the indexed ones ``NAME[i]`` (in that order)."""
+        node = self.items.get("parameters")
+        self.plain: list[str] = []
+        self.indexed: dict[str, Node] = {}
+        #: (section, indexed name) -> the YAML line of its key
+        self.key_lines: dict[tuple[str, str], int] = {}
+        if node is None:
+            return
+        if node.kind != "map":
+            raise _Unfit
+        for key, child in node.items.items():
+            match = _MEMBER_RE.match(key)
+            if match is None:
+                if "[" in key or self.indexed:
+                    raise _Unfit  # the template path reads plain parameters first
+                self.plain.append(key)
+            elif match.group(2) != self.index or child.kind != "scalar" or child.is_null:
+                raise _Unfit
+            else:
+                self.indexed[match.group(1)] = child
+                self.key_lines[("parameters", match.group(1))] = \
+                    node.key_lines.get(key, child.line)
+
+    def plain_root(self, root: Node) -> Node:
+        """``root`` with its plain parameters alone (read as the ordinary read does)."""
+        node = self.items.get("parameters")
+        if node is None or not self.indexed:
+            return root
+        keep = {k: v for k, v in node.items.items() if k in self.plain}
+        params = dataclasses.replace(node, items=keep, key_lines={
+            k: v for k, v in node.key_lines.items() if k in keep})
+        return dataclasses.replace(root, items={**root.items, "parameters": params})
 
     def _subscripts(self, text: str) -> None:
         """Refuse subscripts other than i+k, i-k or an integer; record the offsets."""
@@ -183,10 +249,49 @@ class _Shape:
         when ``constant``: an initial value), no sums, for clauses or nested brackets."""
         words = set(_WORD_RE.findall(_SUBSCRIPT_RE.sub("", text)))
         if "[" in _SUBSCRIPT_RE.sub("", text) or {"sum", "for"} & words or \
-                (self.index in words and not constant) or (constant and "[" in text):
+                (self.index in words and not constant):
             raise _Unfit
+        if constant:  # an indexed parameter at the index itself, no other subscript
+            if self.indexed:
+                names = "|".join(re.escape(n) for n in self.indexed)
+                text = re.sub(rf"\b({names})\s*\[\s*{re.escape(self.index)}\s*\]", "",
+                              text)
+            if "[" in text:
+                raise _Unfit
+            return text
         self._subscripts(text)
         return text
+
+    def _indexed_map(self, path: str, constant: bool) -> list[tuple[str, Node]]:
+        """[(name, value node)] of a map of ``NAME[i]`` keys (`definitions`)."""
+        node = self.items.get(path)
+        if node is None:
+            return []
+        if node.kind != "map":
+            raise _Unfit
+        out = []
+        for key, child in node.items.items():
+            match = _MEMBER_RE.match(key)
+            if match is None or match.group(2) != self.index:
+                raise _Unfit
+            self._body(_scalar_text(child), constant)
+            out.append((match.group(1), child))
+            self.key_lines[(path, match.group(1))] = node.key_lines.get(key, child.line)
+        return out
+
+    def _invariants(self) -> list[str]:
+        """The names of the invariants, each ``sum(EXPR for i in 1..N)``."""
+        node = self.items.get("invariants")
+        if node is None:
+            return []
+        if node.kind != "map":
+            raise _Unfit
+        for child in node.items.values():
+            match = _SUM_RE.match(_scalar_text(child))
+            if match is None or match.group(2) != self.index or match.group(3) != self.size:
+                raise _Unfit
+            self._body(match.group(1), False)
+        return list(node.items)
 
     def _member_map(self, path: str, velocity: bool, node: Node | None = None,
                     constant: bool = False) -> list:
@@ -313,11 +418,15 @@ class _Lazy:
         h = sum(items * max(0, _end(hi, N) - _end(lo, N) + 1)
                 for items, lo, hi, _ in shape.rows)
         lines = self._lines(probe.lines, coordinates)
+        templates = IndexedTemplates(shape.index, self.values, list(shape.indexed.items()))
+        parameters = {k: probe.parameters[k] for k in shape.plain}
+        parameters.update((f"{name}{k}", sp.Symbol(f"{name}{k}", real=True))
+                          for name in shape.indexed for k in range(1, N + 1))
         initial = probe.initial
         if shape.initial:
             initial = InitialData(
-                q=TemplatedValues(self, "q", shape.initial["q"], ""),
-                q_dot=TemplatedValues(self, "q_dot", shape.initial["q_dot"],
+                q=TemplatedValues(templates, N, shape.initial["q"], ""),
+                q_dot=TemplatedValues(templates, N, shape.initial["q_dot"],
                                       VELOCITY_SUFFIX),
                 guess={}, consistency=probe.initial.consistency,
                 tolerance=probe.initial.tolerance)
@@ -325,7 +434,10 @@ class _Lazy:
             probe, coordinates=coordinates,
             q=Deferred(partial(_symbols, coordinates, ""), n),
             q_dot=Deferred(partial(_symbols, coordinates, VELOCITY_SUFFIX), n),
-            parameter_values=dict(self.values), mass=sp.eye(n),
+            parameters=parameters,
+            parameter_values=ParameterValues(self.values, templates, N), mass=sp.eye(n),
+            definitions=self._field("definitions", N * len(shape.definitions)),
+            invariants=self._field("invariants", len(shape.invariants)),
             forces=self._field("forces", n), holonomic=self._field("holonomic", h),
             holonomic_names=Deferred(self._row_names, h), initial=initial,
             lines=lines)
@@ -352,6 +464,10 @@ class _Lazy:
         shape, N = self.shape, self.N
         groups = {"forces": [(f"forces.{f}{k}", line) for f, _, line, _ in shape.forces
                              for k in range(1, N + 1)]}
+        for section, entries in (("parameters", shape.indexed.items()),
+                                 ("definitions", shape.definitions)):
+            groups[section] = [(f"{section}.{name}{k}", shape.key_lines[(section, name)])
+                               for name, _ in entries for k in range(1, N + 1)]
         rows = []
         for items, lo, hi, line in shape.rows:
             rows.extend([line] * (items * max(0, _end(hi, N) - _end(lo, N) + 1)))
@@ -362,8 +478,10 @@ class _Lazy:
                 (f"initial.{key}.{f}{k}{suffix}", line)
                 for f, _, line, _ in shape.initial.get(key, ()) for k in range(1, N + 1)]
         out: dict[str, int] = {}
+        indexed = {"parameters": tuple(shape.indexed),
+                   "definitions": tuple(name for name, _ in shape.definitions)}
         for key, line in probe.items():
-            group = _group_of(key)
+            group = _group_of(key, indexed)
             if group is None:
                 out[key] = line
             elif group in groups:
@@ -373,10 +491,15 @@ class _Lazy:
         return out
 
 
-def _group_of(key: str) -> str | None:
-    """The group of expanded entries a field of the probe belongs to, or None."""
+def _group_of(key: str, indexed: dict[str, tuple[str, ...]]) -> str | None:
+    """The group of expanded entries a field of the probe belongs to, or None
+    (``indexed``: the names of the indexed parameters and definitions)."""
     if re.fullmatch(r"forces\.\w+", key):
         return "forces"
+    for section, names in indexed.items():
+        if names and re.fullmatch(rf"{section}\.(?:{'|'.join(map(re.escape, names))})\d+",
+                                  key):
+            return section
     if re.fullmatch(r"constraints\.holonomic\[\d+\]", key):
         return "constraints.holonomic"
     match = re.fullmatch(r"(initial\.q(?:_dot)?)\.\w+", key)
@@ -395,96 +518,3 @@ def _symbols(coordinates: tuple[str, ...], suffix: str) -> tuple[sp.Symbol, ...]
     """The symbols of the coordinates (``suffix`` ``_dot``: of their velocities), as the
     ordinary read makes them."""
     return tuple(sp.Symbol(c + suffix, real=True) for c in coordinates)
-
-
-class Deferred(Sequence):
-    """A field made on first use (for ``forces`` and ``holonomic``: the expanded spec's,
-    read once the ordinary way).
-
-    Its length is known without making it; anything else (items, iteration, arithmetic,
-    attributes: a Matrix's ``shape``) is answered by the field itself.
-    """
-
-    def __init__(self, make: Callable, length: int):
-        self._make, self._length, self._value = make, length, None
-
-    def expanded(self):
-        """The field as the ordinary read gives it."""
-        if self._value is None:
-            self._value = self._make()
-        return self._value
-
-    def __len__(self) -> int:
-        return self._length
-
-    def __getitem__(self, key):
-        return self.expanded()[key]
-
-    def __iter__(self) -> Iterator:
-        return iter(self.expanded())
-
-    def __getattr__(self, name: str):
-        if name.startswith("_"):
-            raise AttributeError(name)
-        return getattr(self.expanded(), name)
-
-    def __eq__(self, other) -> bool:
-        return self.expanded() == (other.expanded() if isinstance(other, Deferred)
-                                   else other)
-
-    __hash__ = None
-
-    def __add__(self, other):
-        return self.expanded() + other
-
-    def __radd__(self, other):
-        return other + self.expanded()
-
-    def __repr__(self) -> str:
-        return repr(self.expanded())
-
-
-class TemplatedValues(Mapping):
-    """The initial values of one `initial` map at N, each template parsed once.
-
-    Keys are in the ordinary read's order (``x1 .. xN, y1 .. yN``); an item is the exact
-    value of its template at its index (the index replaced by the integer: the sympy
-    expression the ordinary read's parse of the written-out text gives), made when it is
-    read. (Rounding each value to a double directly, in mpmath over the whole range, is
-    ten times faster but differs from sympy's float() of the exact value in the last
-    bit for about one value in ten: the run's start would not be the same.)
-    """
-
-    def __init__(self, lazy: _Lazy, group: str, entries: list, suffix: str):
-        self._N = lazy.N
-        self._index = sp.Symbol(lazy.shape.index, integer=True)
-        names = {**lazy.values, lazy.shape.index: self._index}
-        self._keys: dict[str, tuple[int, int]] = {}
-        self._templates = []
-        for t, (family, _, _, node) in enumerate(entries):
-            self._templates.append(self._parse(node, names, self._index))
-            for k in range(1, lazy.N + 1):
-                self._keys[f"{family}{k}{suffix}"] = (t, k)
-
-    @staticmethod
-    def _parse(node: Node, names: dict, index: sp.Symbol) -> sp.Expr:
-        """The template's value as the ordinary read parses it (``reader.expression``),
-        with the index a symbol."""
-        value = SpecReader(node, "<template>").expression(node, "initial", names)
-        if value is None or value.free_symbols - {index}:
-            raise _Unfit  # the probe read it: not reached for a spec it accepted
-        return value
-
-    def __getitem__(self, key: str) -> sp.Expr:
-        t, k = self._keys[key]
-        expr = self._templates[t]
-        return expr.xreplace({self._index: sp.Integer(k)}) if expr.free_symbols else expr
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._keys)
-
-    def __len__(self) -> int:
-        return len(self._keys)
-
-    def __contains__(self, key: object) -> bool:
-        return key in self._keys
