@@ -14,8 +14,14 @@ load). The expanded path is timed up to N = 1000 (a
 budget of ``EXPANDED_BUDGET_S`` per process; it takes minutes there). A last row checks
 that one library file served two N of the same cache.
 
+A spec other than the chain (``--spec specs/families/ring.yaml``) is timed on the
+template path alone (``--before PYTHON``: also with another checkout's interpreter, e.g.
+main's ``.venv/bin/python``, the same phases in its code):
+
     python tests/benchmarks/bench_family_setup.py            # the rows alone
     python tests/benchmarks/bench_family_setup.py phases 1000 templated   # one process
+    python tests/benchmarks/bench_family_setup.py --spec specs/families/ring.yaml \
+        --before /work/main/.venv/bin/python
 """
 
 from __future__ import annotations
@@ -38,12 +44,13 @@ EXPANDED_BUDGET_S = 900.0
 GOAL_S = 2.0
 
 
-def phases(N: int, path: str) -> dict:
-    """The setup phases of the chain at ``N`` on ``path`` (in this process), seconds."""
+def phases(N: int, path: str, spec_path: Path = CHAIN) -> dict:
+    """The setup phases of ``spec_path`` (the chain) at ``N`` on ``path`` (in this
+    process), seconds."""
     started, cpu = time.perf_counter(), [_cpu()]
     from cdyn.engine.spec.document import load_spec
 
-    spec = load_spec(CHAIN, overrides={"N": str(N)})
+    spec = load_spec(spec_path, overrides={"N": str(N)})
     loaded = time.perf_counter()
     cpu.append(_cpu())
     if path == "templated":
@@ -83,16 +90,19 @@ def _cpu() -> float:
 
 
 def measure(N: int, path: str, cache: Path, python: str = sys.executable,
-            budget: float | None = None) -> dict | None:
+            budget: float | None = None, spec_path: Path = CHAIN) -> dict | None:
     """:func:`phases` in a fresh process with the model cache ``cache`` (None past the
-    budget)."""
+    budget; a dict with ``error``, the last line of its message, when the setup
+    fails: a spec the reader refuses at that N)."""
     env = {**os.environ, "CDYN_CACHE_DIR": str(cache)}
     started = time.perf_counter()
     try:
-        out = subprocess.run([python, __file__, "phases", str(N), path], env=env,
-                             capture_output=True, text=True, check=True, timeout=budget)
+        out = subprocess.run([python, __file__, "phases", str(N), path, str(spec_path)],
+                             env=env, capture_output=True, text=True, timeout=budget)
     except subprocess.TimeoutExpired:
         return None
+    if out.returncode:
+        return {"error": (out.stderr.strip().splitlines() or ["?"])[-1][:160], "N": N}
     # the whole process: the interpreter's start and exit too
     return {**json.loads(out.stdout.strip().splitlines()[-1]),
             "process_s": time.perf_counter() - started}
@@ -133,9 +143,34 @@ def rows(bench) -> None:
     bench.figures["family_setup"] = figures
 
 
+def spec_rows(spec_path: Path, before: str | None) -> None:
+    """The cold setup of ``spec_path`` at each N on the template path, CPU seconds by
+    phase (``before``: also with that interpreter, its checkout's code)."""
+    work = Path(tempfile.mkdtemp(prefix="cdyn-bench-family-"))
+    print(f"{spec_path.name}: cold setup (fresh cache), CPU seconds: spec, model, library, "
+          "whole process at its end (imports included)")
+    for N in SIZES:
+        for label, python in (("before", before), ("after", sys.executable)):
+            if python is None:
+                continue
+            fig = measure(N, "templated", Path(tempfile.mkdtemp(dir=work)), python,
+                          spec_path=spec_path)
+            if "error" in fig:
+                print(f"  N={N:<6} {label:<6} refused: {fig['error']}")
+                continue
+            print(f"  N={N:<6} {label:<6} spec {fig['load_spec_cpu_s']:7.2f}  model "
+                  f"{fig['model_cpu_s']:7.2f}  library {fig['library_cpu_s']:7.2f}  "
+                  f"whole {fig['cpu_s']:7.2f}  (wall {fig['setup_s']:.2f} s)")
+
+
 if __name__ == "__main__":
-    if len(sys.argv) == 4 and sys.argv[1] == "phases":
-        print(json.dumps(phases(int(sys.argv[2]), sys.argv[3])))
+    if len(sys.argv) in (4, 5) and sys.argv[1] == "phases":
+        print(json.dumps(phases(int(sys.argv[2]), sys.argv[3],
+                                *(Path(a) for a in sys.argv[4:]))))
+    elif "--spec" in sys.argv:
+        args = sys.argv[1:]
+        spec = Path(args[args.index("--spec") + 1]).resolve()
+        spec_rows(spec, args[args.index("--before") + 1] if "--before" in args else None)
     else:
         class _Rows:
             workdir = Path(tempfile.mkdtemp(prefix="cdyn-bench-family-"))

@@ -26,6 +26,9 @@ from cdyn.engine.spec.yaml_source import parse_spec_text
 from tests.helpers import SPECS
 
 CHAIN = SPECS / "families" / "chain.yaml"
+#: Periodic, indexed parameters theta[i] and rate[i] (rate naming theta), a definition
+#: r2[i] used by the constraint, and an invariant summed over the index.
+RING = SPECS / "families" / "ring.yaml"
 #: The chain with a force on x reaching two links back (x[i-2], whose boundary values the
 #: probe must see), its first link a row of its own over 1..1 and the rest
 #: over 2..N, and initial values that use the index and N.
@@ -83,6 +86,80 @@ def test_the_chain_read_lazily_is_the_ordinary_read(N):
     consistent_initial_state(FamilyModel(lazy, template))  # reads the rows' names
     assert lazy.holonomic._value is None and lazy.forces._value is None
     _same_fields(lazy, _ordinary(CHAIN.read_text(), N, str(CHAIN), "chain"))
+
+
+@pytest.mark.parametrize("N", [25, 40])
+def test_the_ring_read_lazily_is_the_ordinary_read(N):
+    """The ring's indexed parameters (theta1 .. thetaN, rate1 .. rateN: exact values,
+    at N = 40 closed forms of sin(pi*k/20)), its definitions and its invariant are the
+    ordinary read's, and so is every other field; the template path and the consistent
+    start read none of the deferred fields."""
+    lazy = load_spec(RING, overrides={"N": str(N)})
+    assert isinstance(lazy.invariants, Deferred) and len(lazy.invariants) == 1
+    assert isinstance(lazy.definitions, Deferred) and len(lazy.definitions) == N
+    assert len(lazy.parameters) == len(lazy.parameter_values) == 5 + 2 * N
+    template, why = templated_family(lazy)
+    assert template is not None, why
+    consistent_initial_state(FamilyModel(lazy, template))
+    for name in ("forces", "holonomic", "definitions", "invariants"):
+        assert getattr(lazy, name)._value is None, name
+    _same_fields(lazy, _ordinary(RING.read_text(), N, str(RING), "ring"))
+
+
+def test_the_lazy_ring_gives_the_expanded_model_and_invariant():
+    """At a random state the ring's template model (from the lazy read) gives the
+    expanded model's M, Q, A and b, and its invariant is sum_i x_i y_dot_i - y_i x_dot_i
+    (computed here from the state)."""
+    N = 25
+    lazy = load_spec(RING, overrides={"N": str(N)})
+    family = FamilyModel(lazy, templated_family(lazy)[0])
+    expanded = LambdifiedModel(ConstrainedSystem(_ordinary(RING.read_text(), N)))
+    np.testing.assert_array_equal(family.p, expanded.p)
+    rng = np.random.default_rng(5)
+    t, q, q_dot = 0.2, rng.normal(size=family.n), rng.normal(size=family.n)
+    want = expanded.dynamics(t, q, q_dot, expanded.p)
+    for got, ref in zip(family.dynamics(t, q, q_dot, family.p), want, strict=True):
+        got, ref = np.asarray(got, float), np.asarray(ref, float).reshape(np.shape(got))
+        assert np.max(np.abs(got - ref)) <= RTOL * max(1.0, np.max(np.abs(ref)))
+    x, y, x_dot, y_dot = q[0::2], q[1::2], q_dot[0::2], q_dot[1::2]
+    (momentum,) = np.ravel(family.invariants(t, q, q_dot, family.p))
+    assert momentum == pytest.approx(np.sum(x * y_dot - y * x_dot), rel=RTOL, abs=RTOL)
+
+
+def test_the_ring_past_the_ordinary_read_s_limits_is_read_lazily():
+    """At N = 300 the ordinary read refuses the ring's invariant (its sum written out
+    passes the expression limits); the lazy read does not write it out, so the spec
+    reads, and the template path takes it, while reading the expanded invariant gives
+    the ordinary read's refusal."""
+    with pytest.raises(SpecError) as ordinary:
+        _ordinary(RING.read_text(), 300, str(RING), "ring")
+    assert "invariants.angular_momentum" in str(ordinary.value)
+    lazy = load_spec(RING, overrides={"N": "300"})
+    assert templated_family(lazy)[0] is not None
+    with pytest.raises(SpecError) as deferred:
+        dict(lazy.invariants)
+    assert str(deferred.value) == str(ordinary.value)
+
+
+@pytest.mark.parametrize(("old", "new", "words"), [
+    ("theta[i]: 2*pi*i/N", "theta[i]: 2*pi*i/NN", "did you mean 'N'?"),
+    ("rate[i]: w + a*sin(theta[i])", "rate[i]: w + a*sin(thetaa[i])", "thetaa"),
+    ("r2[i]: x[i]**2 + y[i]**2", "r2[i]: x[i]**2 + yy[i]**2", "'yy' is not an indexed"),
+    ("x[i]*y_dot[i] - y[i]*x_dot[i]", "x[i]*y_dot[i] - y[i]*z_dot[i]", "z_dot"),
+    ('"R*cos(theta[i])"', '"R*cos(tehta[i])"', "tehta"),
+])
+def test_bad_ring_entries_give_the_ordinary_read_s_problems(old, new, words):
+    """A mistake in an indexed parameter, a definition, the invariant's sum or an
+    initial value at N = 60 is reported as the ordinary read reports it."""
+    text = RING.read_text()
+    assert old in text
+    text = text.replace(old, new)
+    with pytest.raises(SpecError) as lazy:
+        load_spec_text(text, overrides={"N": "60"})
+    with pytest.raises(SpecError) as ordinary:
+        _ordinary(text, 60)
+    assert str(lazy.value) == str(ordinary.value)
+    assert words in str(lazy.value)
 
 
 def test_wide_offsets_ranges_and_index_values_are_read_as_the_expansion():
@@ -143,11 +220,19 @@ def test_bad_entries_give_the_ordinary_read_s_problems(entry, words):
 
 
 def test_shapes_off_the_template_path_keep_the_ordinary_read():
-    """Sections the lazy read does not make (definitions, invariants, indexed
-    parameters: the ring), a small N and a parameter that spells a member name (x12 of
-    x[i], which clashes only from N = 12 on) are read the ordinary way."""
-    ring = load_spec(SPECS / "families" / "ring.yaml", overrides={"N": "60"})
-    assert isinstance(ring.holonomic, tuple)
+    """A --set of an expanded parameter (theta3), an invariant that is no sum over the
+    index, a plain parameter after an indexed one, a small N and a parameter that spells
+    a member name (x12 of x[i], which clashes only from N = 12 on) are read the ordinary
+    way."""
+    ring = RING.read_text()
+    for text, overrides in (
+            (ring, {"N": "60", "theta3": "1"}),
+            (ring.replace("sum(x[i]*y_dot[i] - y[i]*x_dot[i] for i in 1..N)",
+                          "x[1]*y_dot[1] - y[1]*x_dot[1]"), {"N": "60"}),
+            (ring.replace("indices:", "  c: 2\nindices:"), {"N": "60"})):
+        spec = load_spec_text(text, overrides=overrides)
+        assert isinstance(spec.holonomic, tuple)
+        _same_fields(spec, _ordinary(text, 60) if "theta3" not in overrides else spec)
     small = load_spec(CHAIN, overrides={"N": str(ORDINARY_MAX_N)})
     assert isinstance(small.holonomic, tuple)
     clash = CHAIN.read_text().replace("parameters: {N: 3,", "parameters: {x12: 1, N: 3,")
@@ -157,11 +242,13 @@ def test_shapes_off_the_template_path_keep_the_ordinary_read():
 
 
 @pytest.mark.parametrize("backend", ["python", "compiled"])
-def test_a_run_of_the_lazy_spec_is_the_run_of_the_ordinary_read(backend, monkeypatch,
+@pytest.mark.parametrize("path", [CHAIN, RING], ids=["chain", "ring"])
+def test_a_run_of_the_lazy_spec_is_the_run_of_the_ordinary_read(backend, path, monkeypatch,
                                                                 tmp_path):
-    """The chain at N = 24 run from the lazy read and from the ordinary read (the lazy
-    read switched off), each cold in a cache of its own (no warm run answers the second
-    from the first): the same trajectory bit for bit."""
+    """The chain and the ring at N = 24 run from the lazy read and from the ordinary read
+    (the lazy read switched off), each cold in a cache of its own (no warm run answers
+    the second from the first): the same trajectory (and the ring's invariant) bit for
+    bit."""
     import cdyn
     from cdyn.engine.compiled import library
     from cdyn.engine.compiled.toolchain import compiler
@@ -175,14 +262,16 @@ def test_a_run_of_the_lazy_spec_is_the_run_of_the_ordinary_read(backend, monkeyp
         monkeypatch.setattr(family_lazy, "ORDINARY_MAX_N", limit)
         monkeypatch.setenv("CDYN_CACHE_DIR", str(tmp_path / f"cache{limit}"))
         library._LOADED.clear()
-        spec = load_spec(CHAIN, overrides={"N": str(N)})
+        spec = load_spec(path, overrides={"N": str(N)})
         assert isinstance(spec.holonomic, Deferred) == lazy_read
-        runs.append(cdyn.run(CHAIN, overrides={"N": N}, t_end=0.1, backend=backend))
+        runs.append(cdyn.run(path, overrides={"N": N}, t_end=0.1, backend=backend))
         assert runs[-1].solver["warm"] == "cold"
     lazy, ordinary = runs
     assert lazy.status == ordinary.status == "ok"
     np.testing.assert_array_equal(lazy.q, ordinary.q)
     np.testing.assert_array_equal(lazy.q_dot, ordinary.q_dot)
+    for name in ordinary.invariants:
+        np.testing.assert_array_equal(lazy.invariants[name], ordinary.invariants[name])
 
 
 def test_the_lazy_spec_pickles_as_the_ordinary_read_does():
@@ -190,7 +279,8 @@ def test_the_lazy_spec_pickles_as_the_ordinary_read_does():
     deferred fields read the same expansion."""
     import pickle
 
-    lazy = load_spec(CHAIN, overrides={"N": "30"})
-    copy = pickle.loads(pickle.dumps(lazy))
-    assert isinstance(copy.holonomic, Deferred)
-    _same_fields(copy, _ordinary(CHAIN.read_text(), 30, str(CHAIN), "chain"))
+    for path in (CHAIN, RING):
+        lazy = load_spec(path, overrides={"N": "30"})
+        copy = pickle.loads(pickle.dumps(lazy))
+        assert isinstance(copy.holonomic, Deferred)
+        _same_fields(copy, _ordinary(path.read_text(), 30, str(path), path.stem))
