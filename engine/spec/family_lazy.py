@@ -35,8 +35,7 @@ The sums of `invariants` and the definitions are not written out on this path (t
 template path evaluates them per index), so the limits the ordinary read puts on a
 written-out expression (a sum of at most 1,666 terms, 10,000 characters, 4,000 nodes:
 the ring's invariant to N of about 280) and on the whole expansion (100,000 entries)
-do not stop a spec read this way; the probe reads every template, and a consumer of an
-expanded field gets the ordinary read's refusal when it reads it.
+do not stop a spec read this way (a consumer of an expanded field gets the refusal).
 """
 
 from __future__ import annotations
@@ -418,7 +417,8 @@ class _Lazy:
         h = sum(items * max(0, _end(hi, N) - _end(lo, N) + 1)
                 for items, lo, hi, _ in shape.rows)
         lines = self._lines(probe.lines, coordinates)
-        templates = IndexedTemplates(shape.index, self.values, list(shape.indexed.items()))
+        templates = IndexedTemplates(shape.index, self.values, list(shape.indexed.items()),
+                                     N)
         parameters = {k: probe.parameters[k] for k in shape.plain}
         parameters.update((f"{name}{k}", sp.Symbol(f"{name}{k}", real=True))
                           for name in shape.indexed for k in range(1, N + 1))

@@ -28,6 +28,7 @@ rebuild would make, so the value is the same).
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 from collections.abc import Callable, Iterator, Mapping, Sequence
 
@@ -39,6 +40,10 @@ from cdyn.engine.spec.yaml_source import Node
 #: The name an indexed parameter ``NAME[i]`` has while a template naming it is parsed
 #: (spec names may not start with an underscore: none can clash).
 _PLACEHOLDER = "_cdyn_indexed_{}"
+#: Largest magnitude a template may reach over i = 1..N by the bound of
+#: :func:`_bound_over_range` (below the largest double, 1.8e308, with room to spare):
+#: the ordinary read refuses a value beyond the range of a double.
+MAX_TEMPLATE_BOUND = 1e300
 
 
 class UnfitTemplate(Exception):
@@ -56,10 +61,13 @@ class IndexedTemplates:
         The plain parameters' exact values (N included).
     entries : list of (str, Node)
         The indexed parameters in spec order: (name, value node).
+    N : int
+        The index runs over 1..N.
     """
 
-    def __init__(self, index: str, values: dict, entries: list):
+    def __init__(self, index: str, values: dict, entries: list, N: int):
         self.index = sp.Symbol(index, integer=True)
+        self._N = N
         self._index_name = index
         self.names: dict[str, sp.Basic] = {**values, index: self.index}
         self.order: list[str] = []
@@ -86,6 +94,17 @@ class IndexedTemplates:
             dataclasses.replace(node, text=text), field_name, self.names)
         if value is None or value.free_symbols - {self.index}:
             raise UnfitTemplate(text)  # the probe read it: not reached for a spec it accepted
+        # The ordinary read checks every written-out value (finite, real, within the
+        # range of a double); the probe checked a few indices only. A template is made
+        # here only where that holds at every index by its form: 1/(i - 30) at N = 60
+        # is read the ordinary way, which reports its division by zero at i = 30.
+        if value.free_symbols:
+            try:
+                bound = _bound_over_range(value, self.index, self._N)
+            except (OverflowError, TypeError, ValueError):
+                bound = math.inf
+            if not bound <= MAX_TEMPLATE_BOUND:
+                raise UnfitTemplate(text)
         return value
 
     def at(self, expr: sp.Expr, k: int) -> sp.Expr:
@@ -105,6 +124,31 @@ class IndexedTemplates:
                 value = self._memo[(a, k)] = a.xreplace({self.index: k_})
             rule[a] = value
         return expr.xreplace(rule)
+
+
+def _bound_over_range(expr: sp.Expr, index: sp.Symbol, N: int) -> float:
+    """An upper bound of |expr| over index = 1..N, or inf where the form of ``expr`` does
+    not show it finite and real there (only sums, products, integer powers, any power
+    of the index itself (at least 1), sin and cos of such are bounded)."""
+    if index not in expr.free_symbols:
+        value = complex(expr)
+        return abs(value.real) if value.imag == 0 and math.isfinite(value.real) else math.inf
+    if expr == index:
+        return float(N)
+    if isinstance(expr, (sp.sin, sp.cos)):
+        return 1.0 if _bound_over_range(expr.args[0], index, N) < math.inf else math.inf
+    if isinstance(expr, (sp.Add, sp.Mul)):
+        bounds = [_bound_over_range(a, index, N) for a in expr.args]
+        if math.inf in bounds:
+            return math.inf
+        return math.fsum(bounds) if isinstance(expr, sp.Add) else math.prod(bounds)
+    if isinstance(expr, sp.Pow) and expr.exp.is_Rational:
+        if expr.base == index:  # i >= 1: every power finite and real
+            return float(N) ** max(float(expr.exp), 0.0)
+        if expr.exp.is_Integer and expr.exp >= 0:
+            base = _bound_over_range(expr.base, index, N)
+            return base ** int(expr.exp) if base < math.inf else math.inf
+    return math.inf
 
 
 class ParameterValues(Mapping):

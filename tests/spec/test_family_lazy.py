@@ -284,3 +284,20 @@ def test_the_lazy_spec_pickles_as_the_ordinary_read_does():
         copy = pickle.loads(pickle.dumps(lazy))
         assert isinstance(copy.holonomic, Deferred)
         _same_fields(copy, _ordinary(path.read_text(), 30, str(path), path.stem))
+
+
+@pytest.mark.parametrize(("old", "new"), [
+    ("theta[i]: 2*pi*i/N", "theta[i]: 2*pi/(i - 30)"),
+    ('"R*cos(theta[i])"', '"R*cos(theta[i]) + 1/(N - 2*i)"'),
+    ('"R*cos(theta[i])"', '"R*cos(theta[i]) + 10**306*i**2"'),
+])
+def test_values_bad_at_an_index_the_probe_does_not_read_are_reported(old, new):
+    """A value that is infinite or beyond a double at one index only (i = 30 of N = 60,
+    past the probe's N) is read the ordinary way, which reports that index."""
+    text = RING.read_text().replace(old, new)
+    with pytest.raises(SpecError) as lazy:
+        load_spec_text(text, overrides={"N": "60"})
+    with pytest.raises(SpecError) as ordinary:
+        _ordinary(text, 60)
+    assert str(lazy.value) == str(ordinary.value)
+    assert "30" in str(lazy.value) or "double" in str(lazy.value)
