@@ -22,7 +22,8 @@ integer: the sympy expression the ordinary read's parse of the written-out text 
 template (``sin(pi*i/5000)``) costs sympy milliseconds to evaluate at one index, and
 several templates share it (the ring's ``rate[i]``, ``y[i]`` and ``y_dot[i]`` all name
 ``sin(theta[i])``): it is made once per index value and reused (the same object the
-rebuild would make, so the value is the same).
+rebuild would make, so the value is the same), ``sin`` and ``cos`` of a multiple of pi
+without sympy's search for a closed form where it finds none (:mod:`.family_lazy_trig`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 
 import sympy as sp
 
+from cdyn.engine.spec.family_lazy_trig import trig_at
 from cdyn.engine.spec.reader import SpecReader
 from cdyn.engine.spec.yaml_source import Node
 
@@ -121,7 +123,9 @@ class IndexedTemplates:
         for a in atoms:
             value = self._memo.get((a, k))
             if value is None:
-                value = self._memo[(a, k)] = a.xreplace({self.index: k_})
+                value = self._memo[(a, k)] = trig_at(
+                    a, a.args[0].xreplace({self.index: k_})) if len(a.args) == 1 \
+                    else a.xreplace({self.index: k_})
             rule[a] = value
         return expr.xreplace(rule)
 

@@ -301,3 +301,40 @@ def test_values_bad_at_an_index_the_probe_does_not_read_are_reported(old, new):
         _ordinary(text, 60)
     assert str(lazy.value) == str(ordinary.value)
     assert "30" in str(lazy.value) or "double" in str(lazy.value)
+
+
+def _trig_cases(N: int, ks) -> list:
+    """(shortcut, constructor) of sin and cos of 2*pi*k/N for each k: built by
+    :func:`trig_at` from the template's atom, and by sympy's constructor."""
+    import sympy as sp
+
+    from cdyn.engine.spec.family_lazy_trig import trig_at
+
+    i = sp.Symbol("i", integer=True)
+    out = []
+    for f in (sp.sin, sp.cos):
+        atom = f(2 * sp.pi * i / N)
+        for k in ks:
+            argument = atom.args[0].xreplace({i: sp.Integer(k)})
+            out.append((trig_at(atom, argument), f(argument)))
+    return out
+
+
+@pytest.mark.parametrize("N", [10000, 9999, 7919, 4096, 2520, 360, 50, 26])
+def test_sin_and_cos_of_pi_multiples_are_sympy_s(N):
+    """The shortcut past sympy's closed-form search gives the constructor's expression
+    (the same tree, so the same float) for k of every sign and size, including
+    denominators with closed forms (taken by the constructor) and without."""
+    ks = np.random.default_rng(N).integers(-N - 3, 3 * N, size=60)
+    for got, want in _trig_cases(N, [int(k) for k in ks] + [1, N // 4, N // 2, N]):
+        assert got == want and str(got) == str(want)
+        if want != 0:
+            assert float(got) == float(want)
+
+
+@pytest.mark.slow
+def test_sin_and_cos_of_the_ring_at_N_10000_are_sympy_s_at_every_index():
+    """Every index of the ring at N = 10,000 (what its values are built from): the
+    shortcut's sin and cos are the constructor's (about a minute of sympy)."""
+    for got, want in _trig_cases(10000, range(1, 10001)):
+        assert got == want and str(got) == str(want)
