@@ -332,6 +332,18 @@ def test_sin_and_cos_of_pi_multiples_are_sympy_s(N):
             assert float(got) == float(want)
 
 
+def test_the_shortcut_is_verified_for_the_installed_sympy():
+    """The shortcut repeats the steps of one sympy version's sin.eval and cos.eval and
+    is off for any other (correct, but the ring's setup at N = 10,000 costs 27 s instead
+    of 5): on another version, check those steps against its source and these tests,
+    then update SYMPY_VERSION."""
+    import sympy as sp
+
+    from cdyn.engine.spec.family_lazy_trig import SYMPY_VERSION
+
+    assert sp.__version__ == SYMPY_VERSION
+
+
 @pytest.mark.slow
 def test_sin_and_cos_of_the_ring_at_N_10000_are_sympy_s_at_every_index():
     """Every index of the ring at N = 10,000 (what its values are built from): the
