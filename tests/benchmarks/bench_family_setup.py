@@ -12,7 +12,8 @@ the start of the phases (imports included, not the interpreter's start); its not
 the CPU time of the process and its compiler (the wall time grows with the machine's
 load). The expanded path is timed up to N = 1000 (a
 budget of ``EXPANDED_BUDGET_S`` per process; it takes minutes there). A last row checks
-that one library file served two N of the same cache.
+that one library file served two N of the same cache. The ring (indexed parameters,
+a definition, an invariant's sum) is timed on the template path at the same N.
 
 A spec other than the chain (``--spec specs/families/ring.yaml``) is timed on the
 template path alone (``--before PYTHON``: also with another checkout's interpreter, e.g.
@@ -36,6 +37,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 CHAIN = ROOT / "specs" / "families" / "chain.yaml"
+RING = ROOT / "specs" / "families" / "ring.yaml"
 SIZES = (10, 100, 1000, 3000, 10000)
 #: Largest N the expanded path is timed at, and its budget per process (seconds).
 EXPANDED_MAX_N = 1000
@@ -133,6 +135,17 @@ def rows(bench) -> None:
                       f"library {fig['library_cpu_s']:.2f} (load average "
                       f"{os.getloadavg()[0]:.1f})")
             figures[f"{path}{N}"] = fig
+    for N in SIZES:  # the ring: indexed parameters, a definition, an invariant's sum
+        fig = measure(N, "templated", bench.cache(), spec_path=RING)
+        if "error" in fig:
+            bench.row(f"ring N={N} templated: cold setup", 0.0, "s", "", False, fig["error"])
+            continue
+        bench.row(f"ring N={N} templated: cold setup", fig["setup_s"], "s",
+                  f"< {GOAL_S:g} s", fig["setup_s"] < GOAL_S,
+                  f"CPU {fig['cpu_s']:.2f} s: spec {fig['load_spec_cpu_s']:.2f}, model "
+                  f"{fig['model_cpu_s']:.2f} (the 2N exact parameter values), library "
+                  f"{fig['library_cpu_s']:.2f}")
+        figures[f"ring{N}"] = fig
     cache = bench.cache()
     first, second = (measure(N, "templated", cache) for N in (10, 1000))
     files = sorted(p.name for p in (cache / "models").glob("*.so"))
