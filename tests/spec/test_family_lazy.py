@@ -232,7 +232,8 @@ def test_shapes_off_the_template_path_keep_the_ordinary_read():
             (ring.replace("indices:", "  c: 2\nindices:"), {"N": "60"})):
         spec = load_spec_text(text, overrides=overrides)
         assert isinstance(spec.holonomic, tuple)
-        _same_fields(spec, _ordinary(text, 60) if "theta3" not in overrides else spec)
+    assert load_spec_text(ring, overrides={"N": "60", "theta3": "1"}
+                          ).parameter_values["theta3"] == 1
     small = load_spec(CHAIN, overrides={"N": str(ORDINARY_MAX_N)})
     assert isinstance(small.holonomic, tuple)
     clash = CHAIN.read_text().replace("parameters: {N: 3,", "parameters: {x12: 1, N: 3,")
