@@ -1,31 +1,44 @@
-"""Benchmark rows: the planar chain from N = 3 to 3000, cdyn beside its peers.
+"""Benchmark rows: the planar chain from N = 3 to 3000, cdyn beside its peers at equal error.
 
 The chain is specs/families/chain.yaml with ``--set N=...`` (n = 2N Cartesian coordinates,
-N rigid links; DOP853, formulation auto = projection). For every N, on a warm cache (one
-run first fills it):
+N rigid links; DOP853, formulation auto = projection), t in [0, T_END]. For every N:
 
-- cold whole-process wall time of ``cdyn run`` (an empty cache of its own: the family's
-  library is built), warm whole-process wall time and its result's ``integrate_s``;
-- microseconds per right-hand side: ``stepping_s / nfev`` (the stepping only; it includes
-  the projection after each step, spread over the evaluations);
-- the peak RSS of the process (``os.wait4``'s ``ru_maxrss``);
-- the error at t_end: max over the masses of |position - reference|, the reference a
-  tight Pinocchio ABA + scipy DOP853 run in minimal coordinates (rtol 1e-12) up to
-  N = PINOCCHIO_MAX_N (Pinocchio's data grows like N^3: it is killed for lack of memory at
-  N = 1000 here), above it a tight cdyn run (rtol 1e-12, atol 1e-14);
-- the result's ``constraint_solve`` (which path solved A M^-1 A^T);
-- with ``--before CDYN``: the same figures from another cdyn (e.g. the main checkout's
-  venv, before the envelope solves), skipped above ``--before-max-n``;
-- the peers: Pinocchio ABA + scipy DOP853 at the same rtol, MuJoCo RK4 at dt 1e-3, run
-  by tests/benchmarks/peers/chain_peers.py in their own environment (``--peer-python``,
-  default /work/benchvenv/bin/python; a row says so when it is missing).
+- **cdyn** at the spec's rtol 1e-8, atol 1e-10: the cold whole-process wall time of
+  ``cdyn run`` (an empty cache of its own: the family's one library is built), the warm
+  whole-process wall time, its ``integrate_s``, µs per right-hand side
+  (``stepping_s / nfev``: the stepping only, with the projections after each step spread
+  over the evaluations), the peak RSS (``os.wait4``'s ``ru_maxrss``);
+- **the peers** (tests/benchmarks/peers/chain_peers.py, in their own environment
+  ``--peer-python``, never cdyn's): Pinocchio ABA + scipy DOP853 in joint angles at rtol
+  1e-8 (atol 1e-10) where its Data fits in memory (it holds four nv^3 tensors: 32 GB at
+  N = 1000; the row says so), MuJoCo RK4 at dt 1e-3 built with mjSpec (where the steps to
+  T_END would take over ``--mujoco-budget`` s, fewer are timed and the time to T_END is
+  reported as projected);
+- **the error at T_END**: max over the masses of |position - reference|. The reference is
+  independent of cdyn where it fits: Pinocchio at rtol 1e-12 (atol 1e-14); above, a tight
+  cdyn run (rtol 1e-12, atol 1e-14). Its own accuracy is the difference to the same code at
+  rtol 1e-13 (atol 1e-15); where both exist, the tight cdyn run is compared to Pinocchio's
+  (the cross-check that makes the cdyn reference of the larger N credible);
+- **equal error**: cdyn over a ladder rtol 1e-8 ... 1e-12 in half decades (atol = rtol /
+  100), loose to tight, stopping at the first rung whose error is <= Pinocchio's at its
+  rtol 1e-8; that rung's warm whole run and integration beside Pinocchio's, with the
+  verdict (ahead / behind, the ratio Pinocchio / cdyn). The reverse: Pinocchio's loosest
+  rtol (1e-8 up to 1e-5) whose error stays within cdyn's at rtol 1e-8.
 
-The growth of the integration time per step from N = 100 to the largest N is fitted as a
+The growth of cdyn's integration time per step from N = 100 to the largest N is fitted as a
 power of N (goal: at most N^1.1), and that of the warm whole run beside it.
 
-    python tests/benchmarks/bench_chain_scale.py --sizes 3,10,30,100,300,1000 \\
-        --before /work/main/.venv/bin/cdyn --json /tmp/chain_scale.json
-    python tests/benchmarks/bench.py --skip cli,ex01,stiff,cv,chain,drift,wp,rank,sweep,...
+Short runs (warm under ``SHORT_S``) are the best of ``--repeats``; every process has a
+timeout (``--timeout``). The JSON (``--json FILE``) is merged per N and rewritten after
+each N, so a run can be resumed or extended with ``--sizes``; ``--no-peers`` measures the
+cdyn rows only, and ``--peers-json FILE`` reuses the peer rows and the Pinocchio
+reference (with its positions) measured before:
+
+    python tests/benchmarks/bench_chain_scale.py --json /tmp/chain.json     # everything
+    python tests/benchmarks/bench_chain_scale.py --sizes 1000,3000 --json /tmp/chain.json
+    python tests/benchmarks/bench_chain_scale.py --peers-json /tmp/chain.json \\
+        --json /tmp/chain-after.json                                     # cdyn rows only
+    python tests/benchmarks/bench_chain_scale.py --markdown /tmp/chain.json
 """
 
 from __future__ import annotations
@@ -37,9 +50,14 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import chain_scale_report as report_  # noqa: E402  (a sibling module, not a package)
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -48,245 +66,371 @@ PEERS = HERE / "peers" / "chain_peers.py"
 CDYN = str(Path(sys.executable).with_name("cdyn"))
 PEER_PYTHON = "/work/benchvenv/bin/python"
 SIZES = (3, 10, 30, 100, 300, 1000, 3000)
-RTOL, ATOL, REFERENCE_RTOL = 1e-8, 1e-10, 1e-12
+RTOL, ATOL = report_.RTOL, report_.ATOL
+#: The reference and its self-check (rtol, atol).
+REFERENCE, REFERENCE_CHECK = (1e-12, 1e-14), (1e-13, 1e-15)
 MUJOCO_DT = 1e-3
-#: Largest N each peer runs at (Pinocchio: memory; MuJoCo: ~10 s at N = 300, ~N^2).
-PINOCCHIO_MAX_N, MUJOCO_MAX_N = 300, 1000
-#: The tight cdyn reference above PINOCCHIO_MAX_N.
-REFERENCE_ATOL = 1e-14
-#: The growth exponent goal of the integration time per step (from N = 100 on).
-GROWTH_GOAL = 1.1
+#: MuJoCo's timed stepping is cut to about this many seconds (then projected to T_END).
+MUJOCO_BUDGET_S = 60.0
+#: Pinocchio runs when its Data (4 nv^3 doubles) takes at most this share of MemAvailable
+#: (the machine is shared).
+PINOCCHIO_MEMORY_SHARE = 0.5
+#: A warm run shorter than this is repeated and the best taken.
+SHORT_S = 30.0
 #: A process taking longer than this is stopped and its row says so.
 TIMEOUT_S = 900.0
 
 
 def measured(cmd: list[str], env: dict | None = None,
-             timeout: float = TIMEOUT_S) -> tuple[float, str]:
-    """(wall s, stdout) of one process (raises when it fails or times out)."""
-    import time
+             timeout: float = TIMEOUT_S) -> tuple[float, float, str]:
+    """(wall s, peak RSS MB, stdout) of one process; raises RuntimeError when it fails,
+    TimeoutError when it is stopped after ``timeout`` s."""
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         started = time.perf_counter()
         proc = subprocess.Popen(cmd, stdout=out, stderr=err, env=env)
+        timer = threading.Timer(timeout, proc.kill)
+        timer.start()
         try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-            raise TimeoutError(f"over {timeout:.0f} s") from None
+            _, status, usage = os.wait4(proc.pid, 0)
+        finally:
+            timer.cancel()
         wall = time.perf_counter() - started
+        proc.returncode = os.waitstatus_to_exitcode(status)
         out.seek(0), err.seek(0)
         if proc.returncode != 0:
-            raise RuntimeError(f"{' '.join(cmd)} failed: {err.read()[-1500:]}")
-        return wall, out.read()
+            if wall >= timeout:
+                raise TimeoutError(f"over {timeout:.0f} s")
+            raise RuntimeError(f"exit {proc.returncode}: {err.read()[-600:].strip()}")
+        return wall, usage.ru_maxrss / 1024, out.read()
 
 
-def _rss_of(cmd: list[str], env: dict | None, timeout: float) -> tuple[float, float, str]:
-    """(wall s, peak RSS MB, stdout) of ``cmd`` run by a fresh Python whose only child it
-    is (RUSAGE_CHILDREN's maximum is then this process's)."""
-    helper = ("import json, resource, subprocess, sys, time\n"
-              "cmd = json.loads(sys.argv[1]); t = time.perf_counter()\n"
-              "p = subprocess.run(cmd, capture_output=True, text=True)\n"
-              "w = time.perf_counter() - t\n"
-              "r = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024\n"
-              "sys.stderr.write(p.stderr[-1500:])\n"
-              "print(json.dumps([p.returncode, w, r, p.stdout]))\n")
-    _, text = measured([sys.executable, "-c", helper, json.dumps(cmd)], env, timeout)
-    code, wall, rss, stdout = json.loads(text)
-    if code != 0:
-        raise RuntimeError(f"{' '.join(cmd)} exited {code}")
-    return wall, rss, stdout
+class Runner:
+    """The processes of one bench run: cdyn's (warm cache shared by every N: the family
+    has one library) and the peers'."""
+
+    def __init__(self, work: Path, t_end: float, repeats: int, timeout: float,
+                 peer_python: str | None, mujoco_budget: float, log):
+        self.work, self.t_end, self.repeats, self.timeout = work, t_end, repeats, timeout
+        self.peer_python, self.mujoco_budget, self.log = peer_python, mujoco_budget, log
+        self.warm_cache = work / "cache-warm"
+
+    def cdyn(self, N: int, rtol: float, atol: float, cold: bool = False,
+             exe: str = CDYN, best_of: bool = True) -> dict:
+        """One setting of cdyn at N: warm (best of repeats when short), with the cold
+        whole process first when ``cold``; the positions at t_end as ``q``."""
+        out = self.work / f"chain{N}.h5"
+        cmd = [exe, "run", str(CHAIN), "--set", f"N={N}", "--t-end", str(self.t_end),
+               "--rtol", str(rtol), "--atol", str(atol), "-o", str(out), "--json", "-q"]
+        fig: dict = {"rtol": rtol, "atol": atol}
+        # one warm cache per executable (the family's library serves every N)
+        side = "main" if exe == CDYN else f"other-{abs(hash(exe))}"
+        warm_env = dict(os.environ, CDYN_CACHE_DIR=str(self.warm_cache / side))
+        if cold:
+            colds = []
+            for k in range(self.repeats):
+                env = dict(os.environ, CDYN_CACHE_DIR=str(self.work / f"cold-{N}-{k}"))
+                colds.append(measured(cmd, env, self.timeout)[0])
+                if colds[-1] > SHORT_S:
+                    break
+            fig["cold_s"] = min(colds)
+        if best_of:  # a run that is timed: fill the warm cache first (this N's own work too)
+            measured(cmd, warm_env, self.timeout)
+        best = None
+        for _ in range(self.repeats if best_of else 1):
+            wall, rss, stdout = measured(cmd, warm_env, self.timeout)
+            if best is None or wall < best[0]:
+                best = (wall, rss, stdout)
+            if wall > SHORT_S:
+                break
+        wall, rss, stdout = best
+        solver = json.loads(stdout)["solver"]
+        import h5py  # cdyn's venv has it (the bench runs there)
+        with h5py.File(out) as f:
+            q_end = np.asarray(f["q"][-1])
+        fig.update(wall_s=wall, rss_mb=rss, integrate_s=solver["integrate_s"],
+                   stepping_s=solver["stepping_s"], nfev=solver["nfev"],
+                   steps=solver["n_steps"], setup_s=solver.get("setup_s"),
+                   total_s=solver.get("total_s"),
+                   us_per_rhs=1e6 * solver["stepping_s"] / max(solver["nfev"], 1),
+                   constraint_solve=solver.get("constraint_solve"), q=q_end)
+        fig["per_step_s"] = fig["integrate_s"] / max(fig["steps"], 1)
+        return fig
+
+    def peer(self, name: str, N: int, setting: float, best_of: bool = True,
+             extra: tuple = ()) -> dict:
+        cmd = [self.peer_python, str(PEERS), name, str(N), str(self.t_end), str(setting),
+               *map(str, extra)]
+        best = None
+        for _ in range(self.repeats if best_of else 1):
+            wall, rss, stdout = measured(cmd, None, self.timeout)
+            if best is None or wall < best[0]:
+                best = (wall, rss, stdout)
+            if wall > SHORT_S:
+                break
+        wall, rss, stdout = best
+        fig = json.loads(stdout)
+        fig.update(wall_s=wall, rss_mb=rss, q=np.asarray(fig["q"]))
+        fig["us_per_rhs"] = 1e6 * fig["integrate_s"] / max(fig["nfev"], 1)
+        fig["per_step_s"] = fig["integrate_s"] / max(fig["steps"], 1)
+        if name == "pinocchio":
+            fig["rtol"] = setting
+        else:
+            fig["dt"] = setting
+        return fig
+
+    def attempt(self, label: str, fn, *args, **kwargs) -> dict:
+        """fn(*args) or {"not_run": why} when the process fails or times out."""
+        try:
+            return fn(*args, **kwargs)
+        except (TimeoutError, RuntimeError, OSError, ValueError) as exc:
+            self.log(f"  {label}: not run: {exc}")
+            return {"not_run": str(exc)}
 
 
-def cdyn_figures(cdyn: str, N: int, t_end: float, work: Path, cache: Path,
-                 rtol: float = RTOL, atol: float = ATOL) -> dict:
-    """One warm run of the chain at N by the cdyn executable ``cdyn``."""
-    out = work / f"chain{N}.h5"
-    cmd = [cdyn, "run", str(CHAIN), "--set", f"N={N}", "--t-end", str(t_end),
-           "--rtol", str(rtol), "--atol", str(atol), "-o", str(out), "--json", "-q"]
-    # cold: an empty cache of this N's own (one family library serves every N, so a cache
-    # shared across N would be warm from the second N on); it is then warm
-    cache = cache / f"N{N}-rtol{rtol:g}"
-    env = dict(os.environ, CDYN_CACHE_DIR=str(cache))
-    cold, _ = measured(cmd, env)
-    wall, rss, stdout = _rss_of(cmd, env, TIMEOUT_S)
-    solver = json.loads(stdout)["solver"]
-    import h5py  # cdyn's venv has it (the bench runs there)
-    with h5py.File(out) as f:
-        q_end = np.asarray(f["q"][-1])
-    return {"cold_s": cold, "wall_s": wall, "rss_mb": rss, "integrate_s": solver["integrate_s"],
-            "stepping_s": solver["stepping_s"], "nfev": solver["nfev"],
-            "steps": solver["n_steps"], "us_per_rhs": 1e6 * solver["stepping_s"]
-            / max(solver["nfev"], 1), "constraint_solve": solver.get("constraint_solve"),
-            "q": q_end}
+def pinocchio_fits(N: int) -> tuple[bool, str]:
+    """Whether Pinocchio's Data (four nv x nv x nv tensors of doubles) fits in the share
+    of the memory available now, and the reason when not."""
+    need = 4 * 8 * N**3 / 2**20
+    with open("/proc/meminfo") as f:
+        avail = next(int(line.split()[1]) for line in f if line.startswith("MemAvailable"))
+    avail_mb = avail / 1024
+    if need <= PINOCCHIO_MEMORY_SHARE * avail_mb:
+        return True, ""
+    return False, (f"Pinocchio's Data holds 4 nv³ tensors (d2tau_*), {need:.0f} MB, over "
+                   f"{PINOCCHIO_MEMORY_SHARE:.0%} of the {avail_mb:.0f} MB available")
 
 
-def peer(python: str, name: str, N: int, t_end: float, setting: float) -> dict:
-    wall, rss, stdout = _rss_of([python, str(PEERS), name, str(N), str(t_end), str(setting)],
-                                None, TIMEOUT_S)
-    fig = json.loads(stdout)
-    fig.update(wall_s=wall, rss_mb=rss, q=np.asarray(fig["q"]))
-    fig["us_per_rhs"] = 1e6 * fig["integrate_s"] / max(fig["nfev"], 1)
-    return fig
-
-
-def growth(figs: dict, key: str = "per_step_s") -> float | None:
-    """The exponent p of key ~ N^p between N = 100 (or the smallest N >= 100) and the
-    largest N measured."""
-    sizes = sorted(N for N, f in figs.items() if N >= 100 and f.get(key))
-    if len(sizes) < 2:
+def error(fig: dict, q_ref) -> float | None:
+    if q_ref is None or "q" not in fig:
         return None
-    a, b = sizes[0], sizes[-1]
-    return math.log(figs[b][key] / figs[a][key]) / math.log(b / a)
+    return float(np.max(np.abs(np.asarray(fig["q"]) - np.asarray(q_ref))))
 
 
-def reference(N: int, t_end: float, have_peers: bool, peer_python: str, work: Path,
-              report) -> dict | None:
-    """The positions at t_end of a tight run (see the module docstring), or None."""
-    try:
-        if have_peers and N <= PINOCCHIO_MAX_N:
-            return {**peer(peer_python, "pinocchio", N, t_end, REFERENCE_RTOL),
-                    "kind": "pinocchio rtol 1e-12"}
-        return {**cdyn_figures(CDYN, N, t_end, work, work / "cache-after", REFERENCE_RTOL,
-                               REFERENCE_ATOL), "kind": "cdyn rtol 1e-12"}
-    except (TimeoutError, RuntimeError) as exc:
-        report(f"chain N={N} reference", math.nan, "", "", f"not run: {exc}")
-        return None
+def measure_n(run: Runner, N: int, peers: bool, reused: dict | None,
+              before: str | None) -> dict:
+    """Every figure of one N (see the module docstring)."""
+    row: dict = {"N": N, "load_before": os.getloadavg()[0]}
+    fits, why = pinocchio_fits(N)
+    have_pin = peers and fits
+    # -- the peers (or the ones measured before)
+    if reused is not None:
+        for key in ("pinocchio", "mujoco", "reverse", "pinocchio_ladder"):
+            if reused.get(key):
+                row[key] = reused[key]
+    elif peers:
+        row["pinocchio"] = (run.attempt(f"N={N} pinocchio", run.peer, "pinocchio", N, RTOL)
+                            if fits else {"not_run": why})
+        row["mujoco"] = run.attempt(f"N={N} mujoco", run.peer, "mujoco", N, MUJOCO_DT,
+                                    extra=(run.mujoco_budget,))
+    # -- the reference: Pinocchio where it runs, else a tight cdyn run
+    ref: dict = {}
+    q_ref = None
+    old_ref = (reused or {}).get("reference") or {}
+    tight = run.attempt(f"N={N} cdyn rtol 1e-12", run.cdyn, N, *REFERENCE, best_of=False)
+    if old_ref.get("q") is not None and old_ref.get("kind", "").startswith("Pinocchio"):
+        ref = {k: v for k, v in old_ref.items() if k not in ("cross_check",)}
+        q_ref = np.asarray(old_ref["q"])
+    elif have_pin:
+        p_ref = run.attempt(f"N={N} pinocchio reference", run.peer, "pinocchio", N,
+                            REFERENCE[0], best_of=False)
+        if "q" in p_ref:
+            q_ref = p_ref["q"]
+            check = run.attempt(f"N={N} pinocchio check", run.peer, "pinocchio", N,
+                                REFERENCE_CHECK[0], best_of=False)
+            ref = {"kind": "Pinocchio rtol 1e-12", "q": q_ref.tolist(),
+                   "self_check": error(check, q_ref),
+                   "self_check_kind": "Pinocchio rtol 1e-13"}
+    if q_ref is None and "q" in tight:
+        q_ref = tight["q"]
+        check = run.attempt(f"N={N} cdyn rtol 1e-13", run.cdyn, N, *REFERENCE_CHECK,
+                            best_of=False)
+        ref = {"kind": "cdyn rtol 1e-12, atol 1e-14", "self_check": error(check, q_ref),
+               "self_check_kind": "cdyn rtol 1e-13, atol 1e-15"}
+    elif "q" in tight:
+        ref.update(cross_check=error(tight, q_ref),
+                   cross_check_kind="cdyn rtol 1e-12, atol 1e-14 against it")
+    row["reference"] = ref
+    # -- cdyn at the spec's setting, cold and warm
+    row["cdyn"] = run.attempt(f"N={N} cdyn", run.cdyn, N, RTOL, ATOL, cold=True)
+    if before:
+        row["before"] = run.attempt(f"N={N} before", run.cdyn, N, RTOL, ATOL, cold=True,
+                                    exe=before)
+    for key in ("cdyn", "before", "pinocchio", "mujoco"):
+        fig = row.get(key)
+        if fig and "q" in fig and not fig.get("partial"):
+            fig["error"] = error(fig, q_ref)
+    # -- equal error: cdyn's ladder to Pinocchio's error at rtol 1e-8
+    pin = row.get("pinocchio") or {}
+    target = pin.get("error")
+    if target is None:
+        row["matched"] = {"target": None, "not_matched": "no Pinocchio error at this N "
+                          + f"({pin.get('not_run', 'peers not run')})"}
+    else:
+        ladder = [row["cdyn"]]
+        while report_.loosest_matching(ladder, target) is None and \
+                len(ladder) < len(report_.LADDER_DECADES):
+            rtol, atol = report_.rung(report_.LADDER_DECADES[len(ladder)])
+            fig = run.attempt(f"N={N} cdyn rtol {rtol:g}", run.cdyn, N, rtol, atol,
+                              best_of=False)
+            fig["error"] = error(fig, q_ref)
+            ladder.append(fig)
+        row["cdyn_ladder"] = [{k: f.get(k) for k in ("rtol", "atol", "error", "wall_s",
+                                                     "integrate_s", "steps")} for f in ladder]
+        hit = report_.loosest_matching(ladder, target)
+        if hit is None:
+            row["matched"] = {"target": target, "not_matched": "none down to rtol 1e-12"}
+        else:
+            if hit is not row["cdyn"]:  # the best of repeats at the rung chosen
+                again = run.attempt(f"N={N} cdyn matched", run.cdyn, N, hit["rtol"],
+                                    hit["atol"])
+                if "wall_s" in again:
+                    hit = {**again, "error": hit["error"]}
+            row["matched"] = {
+                "target": target, "rtol": hit["rtol"], "atol": hit["atol"],
+                "error": hit["error"], "wall_s": hit["wall_s"],
+                "integrate_s": hit["integrate_s"], "steps": hit["steps"],
+                "peer_wall_s": pin["wall_s"], "peer_integrate_s": pin["integrate_s"],
+                "whole": report_.verdict(hit["wall_s"], pin["wall_s"]),
+                "integration": report_.verdict(hit["integrate_s"], pin["integrate_s"])}
+        if reused is None and row["cdyn"].get("error") is not None:
+            row["reverse"] = reverse_ladder(run, N, pin, row["cdyn"]["error"], q_ref)
+    return row
 
 
-def run(sizes, t_end: float, before: str | None, before_max_n: int, peer_python: str,
-        report, json_path: str | None = None) -> dict:
-    have_peers = Path(peer_python).exists()
-    if not have_peers:
-        report(f"chain scale: no peer environment at {peer_python}: peer rows skipped",
-               math.nan, "", "")
-    figures: dict = {"after": {}, "before": {}, "pinocchio": {}, "mujoco": {}}
+def reverse_ladder(run: Runner, N: int, pin: dict, target: float, q_ref) -> dict:
+    """Pinocchio's loosest rtol (from 1e-8 up) whose error stays within ``target``."""
+    ladder = [pin]
+    for decade in report_.REVERSE_DECADES[1:]:
+        if ladder[-1].get("error") is None or ladder[-1]["error"] > target:
+            break
+        rtol = report_.rung(decade)[0]
+        fig = run.attempt(f"N={N} pinocchio rtol {rtol:g}", run.peer, "pinocchio", N, rtol,
+                          best_of=False)
+        fig["error"] = error(fig, q_ref)
+        ladder.append(fig)
+    hit = report_.loosest_within(ladder, target)
+    if hit is None:
+        return {"target": target, "not_matched": "not even at rtol 1e-8"}
+    return {"target": target, "rtol": hit["rtol"], "error": hit["error"],
+            "wall_s": hit["wall_s"], "integrate_s": hit["integrate_s"]}
+
+
+def plain(value):
+    """The figures for JSON: arrays out (but the reference's positions, for --peers-json)."""
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items() if k != "q" or isinstance(v, list)}
+    if isinstance(value, list):
+        return [plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def summary(rows: dict, log) -> dict:
+    """The growth exponents and the goals' verdicts over the rows measured."""
+    cdyn = {int(N): r.get("cdyn") or {} for N, r in rows.items()}
+    out = {}
+    for key, name in (("per_step_s", "integration per step"), ("wall_s", "warm whole run")):
+        g = report_.growth(cdyn, key)
+        if g:
+            out[key + "_exponent"] = {"p": g[0], "from_N": g[1], "to_N": g[2]}
+            goal = (f" (goal <= {report_.GROWTH_GOAL}: "
+                    f"{'met' if g[0] <= report_.GROWTH_GOAL else 'MISSED'})"
+                    if key == "per_step_s" else "")
+            log(f"cdyn {name} ~ N^{g[0]:.2f} from N = {g[1]} to {g[2]}{goal}")
+    colds = {N: f["cold_s"] for N, f in cdyn.items() if f.get("cold_s")}
+    if colds:
+        worst = max(colds, key=colds.get)
+        out["cold_max"] = {"N": worst, "cold_s": colds[worst], "goal_s": 2.0}
+        log(f"cold whole run: largest {colds[worst]:.2f} s at N = {worst} (goal < 2 s: "
+            f"{'met' if colds[worst] < 2.0 else 'MISSED'})")
+    for N in sorted(int(n) for n in rows):
+        m = rows.get(N, rows.get(str(N)))["matched"]
+        if N >= report_.AHEAD_FROM_N and m and m.get("whole"):
+            log(f"N = {N}: at equal error cdyn is {m['whole']['verdict']} on the whole run "
+                f"(x{m['whole']['ratio']:.2f}), {m['integration']['verdict']} on the "
+                f"integration (x{m['integration']['ratio']:.2f})")
+    return out
+
+
+def run(sizes, t_end: float = 1.0, peers: bool = True, peers_json: str | None = None,
+        json_path: str | None = None, repeats: int = 3, timeout: float = TIMEOUT_S,
+        peer_python: str = PEER_PYTHON, mujoco_budget: float = MUJOCO_BUDGET_S,
+        before: str | None = None, log=print) -> dict:
+    store = json.loads(Path(json_path).read_text()) if json_path and \
+        Path(json_path).exists() else {"rows": {}}
+    reused_rows = json.loads(Path(peers_json).read_text())["rows"] if peers_json else {}
+    if peers and not peers_json and not Path(peer_python).exists():
+        log(f"no peer environment at {peer_python}: peer rows skipped")
+        peers = False
     with tempfile.TemporaryDirectory(prefix="chain-scale-") as tmp:
-        work = Path(tmp)
+        runner = Runner(Path(tmp), t_end, repeats, timeout, peer_python, mujoco_budget, log)
         for N in sizes:
-            ref = reference(N, t_end, have_peers, peer_python, work, report)
-            sides = [("after", CDYN)] + ([("before", before)] if before and
-                                         N <= before_max_n else [])
-            for side, exe in sides:
-                try:
-                    fig = cdyn_figures(exe, N, t_end, work, work / f"cache-{side}")
-                except (TimeoutError, RuntimeError) as exc:
-                    report(f"chain N={N} cdyn {side}", math.nan, "s", "", f"not run: {exc}")
-                    continue
-                _finish(fig, ref)
-                fig["reference"] = ref["kind"] if ref else None
-                figures[side][N] = fig
-                report(f"chain N={N} cdyn {side}: integration", fig["integrate_s"], "s", "",
-                       f"cold whole run {fig['cold_s']:.2f} s, "
-                       f"warm whole run {fig['wall_s']:.2f} s, {fig['us_per_rhs']:.1f} "
-                       f"us/RHS, {fig['steps']} steps, RSS {fig['rss_mb']:.0f} MB, error "
-                       f"{fig.get('error', math.nan):.2e}, {fig['constraint_solve']}")
-            if not have_peers:
-                continue
-            for name, setting, largest in (("pinocchio", RTOL, PINOCCHIO_MAX_N),
-                                           ("mujoco", MUJOCO_DT, MUJOCO_MAX_N)):
-                if N > largest:
-                    continue
-                try:
-                    fig = peer(peer_python, name, N, t_end, setting)
-                except (TimeoutError, RuntimeError) as exc:
-                    report(f"chain N={N} {name}", math.nan, "s", "", f"not run: {exc}")
-                    continue
-                _finish(fig, ref)
-                figures[name][N] = fig
-                report(f"chain N={N} {name}: integration", fig["integrate_s"], "s", "",
-                       f"whole run {fig['wall_s']:.2f} s, {fig['us_per_rhs']:.1f} us/RHS, "
-                       f"{fig['steps']} steps, RSS {fig['rss_mb']:.0f} MB, error "
-                       f"{fig.get('error', math.nan):.2e}")
+            started = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
+            reused = reused_rows.get(str(N)) if peers_json else None
+            row = measure_n(runner, N, peers and not peers_json, reused, before)
+            row.update(started=started, load_after=os.getloadavg()[0], t_end=t_end)
+            store["rows"][str(N)] = plain(row)
+            log(f"N = {N} done ({started}, load {row['load_before']:.2f} -> "
+                f"{row['load_after']:.2f})")
             if json_path:  # after every N: a long run keeps what it measured
-                Path(json_path).write_text(json.dumps(_plain(figures), indent=2, default=str))
-    for side in ("after", "before"):
-        p = growth(figures[side])
-        if p is not None:
-            report(f"chain cdyn {side}: integration per step ~ N^p", p, "", f"p <= "
-                   f"{GROWTH_GOAL}", f"from N = 100 to {max(figures[side])}",
-                   ok=p <= GROWTH_GOAL if side == "after" else None)
-        # the warm whole process too: the post-run work (residual tolerances, audits)
-        # once grew like m n per sample, which the per-step figure does not see
-        p = growth(figures[side], "wall_s")
-        if p is not None:
-            report(f"chain cdyn {side}: warm whole run ~ N^p", p, "", "",
-                   f"from N = 100 to {max(figures[side])}")
-    return _plain(figures)
-
-
-def _plain(figures: dict) -> dict:
-    """The figures without the position arrays."""
-    return {side: {N: {k: v for k, v in fig.items() if k != "q"} for N, fig in figs.items()}
-            for side, figs in figures.items()}
-
-
-def _finish(fig: dict, ref: dict | None) -> None:
-    fig["per_step_s"] = fig["integrate_s"] / max(fig["steps"], 1)
-    if ref is not None:
-        fig["error"] = float(np.max(np.abs(fig["q"] - ref["q"])))
-
-
-def markdown(figures: dict) -> str:
-    """The figures as docs/performance.md's table (one row per N and code)."""
-    lines = ["| N | code | cold whole run | warm whole run | integration | steps | µs per RHS "
-             "| RSS | error at t_end | A M⁻¹Aᵀ solves |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    sizes = sorted({int(N) for figs in figures.values() for N in figs})
-    names = {"after": "cdyn (envelope)", "before": "cdyn before", "pinocchio":
-             "Pinocchio ABA + DOP853", "mujoco": "MuJoCo RK4 dt 1e-3"}
-    for N in sizes:
-        for side, label in names.items():
-            fig = figures[side].get(N) or figures[side].get(str(N))
-            if not fig:
-                continue
-            solve = (fig.get("constraint_solve") or "").split(" (")[0] or "—"
-            cold = f"{fig['cold_s']:.2f} s" if "cold_s" in fig else "—"
-            lines.append(f"| {N} | {label} | {cold} | {fig['wall_s']:.2f} s | "
-                         f"{fig['integrate_s']:.4g} s"
-                         f" | {fig['steps']} | {fig['us_per_rhs']:.1f} | "
-                         f"{fig['rss_mb']:.0f} MB | {fig.get('error', math.nan):.1e} | "
-                         f"{solve if side in ('after', 'before') else '—'} |")
-    return "\n".join(lines)
+                Path(json_path).write_text(json.dumps(store, indent=1))
+    store["summary"] = summary(store["rows"], log)
+    if json_path:
+        Path(json_path).write_text(json.dumps(store, indent=1))
+    return store
 
 
 def rows(bench) -> None:
     """bench.py's section: the sizes of ``bench.chain_scale_sizes`` (default: SIZES up to
-    300 with --quick, else SIZES); the before side only when bench.chain_scale_before."""
-    print("Chain scale: cdyn (warm) beside Pinocchio + DOP853 and MuJoCo RK4")
+    100 with --quick, else SIZES)."""
+    print("Chain scale: cdyn beside Pinocchio + DOP853 and MuJoCo RK4, at equal error")
     sizes = getattr(bench, "chain_scale_sizes", None) or (
         [s for s in SIZES if s <= 100] if getattr(bench, "quick", False) else SIZES)
-
-    def report(name, value, unit, target, note="", ok=None):
-        bench.row(name, value, unit, target, ok, note)
-
-    bench.figures["chain_scale"] = run(sizes, 1.0, getattr(bench, "chain_scale_before", None),
-                                       300, PEER_PYTHON, report)
+    store = run(sizes, repeats=1 if getattr(bench, "quick", False) else 3,
+                log=lambda text: print("  " + text, flush=True))
+    for N, row in store["rows"].items():
+        fig = row.get("cdyn") or {}
+        if "wall_s" in fig:
+            bench.row(f"chain N={N} cdyn warm whole run", fig["wall_s"], "s", "",
+                      None, f"integration {fig['integrate_s']:.3g} s, error "
+                      f"{fig.get('error') or math.nan:.1e}")
+        m = row.get("matched") or {}
+        if m.get("whole"):
+            bench.row(f"chain N={N} equal error: Pinocchio / cdyn", m["whole"]["ratio"], "",
+                      "> 1 (N >= 30)", m["whole"]["ratio"] > 1 if int(N) >= 30 else None,
+                      f"cdyn rtol {m['rtol']:g}; integration ratio "
+                      f"{m['integration']['ratio']:.2f}")
+    g = store["summary"].get("per_step_s_exponent")
+    if g:
+        bench.row("chain cdyn integration per step ~ N^p", g["p"], "",
+                  f"p <= {report_.GROWTH_GOAL}", g["p"] <= report_.GROWTH_GOAL,
+                  f"from N = {g['from_N']} to {g['to_N']}")
+    bench.figures["chain_scale"] = store
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default=",".join(map(str, SIZES)))
     ap.add_argument("--t-end", type=float, default=1.0)
+    ap.add_argument("--json", default=None, help="merge the rows into this file (per N)")
+    ap.add_argument("--no-peers", action="store_true", help="cdyn rows only")
+    ap.add_argument("--peers-json", default=None,
+                    help="reuse the peer rows and Pinocchio reference of this file")
+    ap.add_argument("--repeats", type=int, default=3, help="best of this many short runs")
+    ap.add_argument("--timeout", type=float, default=TIMEOUT_S, help="per process, s")
+    ap.add_argument("--mujoco-budget", type=float, default=MUJOCO_BUDGET_S)
     ap.add_argument("--before", default=None, help="another cdyn executable to compare")
-    ap.add_argument("--before-max-n", type=int, default=300)
     ap.add_argument("--peer-python", default=PEER_PYTHON)
-    ap.add_argument("--json", default=None)
     ap.add_argument("--markdown", default=None,
-                    help="print the table of a --json file written before, and exit")
+                    help="print the tables of a --json file written before, and exit")
     args = ap.parse_args(argv)
     if args.markdown:
-        print(markdown(json.loads(Path(args.markdown).read_text())))
+        print(report_.markdown(json.loads(Path(args.markdown).read_text())["rows"]))
         return 0
-
-    def report(name, value, unit, target, note="", ok=None):
-        mark = "" if ok is None else ("PASS" if ok else "MISS")
-        print(f"  {name:<52} {value:>10.4g} {unit:<3} {target:<10} {mark:<4} {note}",
-              flush=True)
-
-    figures = run([int(s) for s in args.sizes.split(",")], args.t_end, args.before,
-                  args.before_max_n, args.peer_python, report, args.json)
-    if args.json:
-        Path(args.json).write_text(json.dumps(figures, indent=2, default=str))
+    run([int(s) for s in args.sizes.split(",")], args.t_end, not args.no_peers,
+        args.peers_json, args.json, args.repeats, args.timeout, args.peer_python,
+        args.mujoco_budget, args.before, log=lambda text: print(text, flush=True))
     return 0
 
 
