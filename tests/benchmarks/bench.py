@@ -327,6 +327,8 @@ def main(argv=None) -> int:
     ap.add_argument("--baseline-all", action="store_true",
                     help="also time the baseline for chain N < 50")
     ap.add_argument("--strict", action="store_true", help="exit 1 when a target is missed")
+    ap.add_argument("--chain-scale-sizes", default=None,
+                    help="chain_scale's N, e.g. 30,300 (default 3..3000, 3..100 with --quick)")
     ap.add_argument("--json", default=None, help="write the figures here")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")] if args.sizes else (
@@ -336,6 +338,8 @@ def main(argv=None) -> int:
         bench = Bench(args.repeats, Path(work))
         bench.quick = args.quick
         bench.baseline_all = args.baseline_all
+        bench.chain_scale_sizes = ([int(s) for s in args.chain_scale_sizes.split(",")]
+                                   if args.chain_scale_sizes else None)
         print(f"cdyn benchmarks: median of {args.repeats} processes each; "
               f"{os.cpu_count()} cores; python {sys.version.split()[0]}; {BYTECODE_NOTE}\n"
               f"  {'figure':<44} {'value':>10} {'unit':<4} {'target':<16} result")

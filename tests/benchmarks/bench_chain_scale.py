@@ -22,7 +22,10 @@ N rigid links; DOP853, formulation auto = projection), t in [0, T_END]. For ever
 - **equal error**: cdyn over a ladder rtol 1e-8 ... 1e-12 in half decades (atol = rtol /
   100), loose to tight, stopping at the first rung whose error is <= Pinocchio's at its
   rtol 1e-8; that rung's warm whole run and integration beside Pinocchio's, with the
-  verdict (ahead / behind, the ratio Pinocchio / cdyn). The reverse: Pinocchio's loosest
+  verdict (ahead / behind, the ratio Pinocchio / cdyn). A second ladder makes the control
+  absolute (rtol 1e-13, atol 1e-8 ... 1e-12: every coordinate to about atol, whatever its
+  size; docs/spec-reference.md, "How the error control treats coordinates whose size
+  grows with N"). The reverse: Pinocchio's loosest
   rtol (1e-8 up to 1e-5) whose error stays within cdyn's at rtol 1e-8.
 
 The growth of cdyn's integration time per step from N = 100 to the largest N is fitted as a
@@ -100,7 +103,9 @@ def measured(cmd: list[str], env: dict | None = None,
         if proc.returncode != 0:
             if wall >= timeout:
                 raise TimeoutError(f"over {timeout:.0f} s")
-            raise RuntimeError(f"exit {proc.returncode}: {err.read()[-600:].strip()}")
+            # the last two lines: a Python traceback's exception and its detail
+            tail = " ".join(err.read().strip().splitlines()[-2:])
+            raise RuntimeError(f"exit {proc.returncode}: {tail[-400:]}")
         return wall, usage.ru_maxrss / 1024, out.read()
 
 
@@ -129,10 +134,15 @@ class Runner:
             colds = []
             for k in range(self.repeats):
                 env = dict(os.environ, CDYN_CACHE_DIR=str(self.work / f"cold-{N}-{k}"))
-                colds.append(measured(cmd, env, self.timeout)[0])
-                if colds[-1] > SHORT_S:
+                wall, _, stdout = measured(cmd, env, self.timeout)
+                colds.append((wall, json.loads(stdout)["solver"]))
+                if wall > SHORT_S:
                     break
-            fig["cold_s"] = min(colds)
+            wall, solver = min(colds, key=lambda c: c[0])
+            # where the cold time goes: the library build, the in-process total (the
+            # rest of the wall time is the interpreter's start-up and imports)
+            fig.update(cold_s=wall, cold_build_s=solver.get("backend_build_s"),
+                       cold_setup_s=solver.get("setup_s"), cold_total_s=solver.get("total_s"))
         if best_of:  # a run that is timed: fill the warm cache first (this N's own work too)
             measured(cmd, warm_env, self.timeout)
         best = None
@@ -259,42 +269,50 @@ def measure_n(run: Runner, N: int, peers: bool, reused: dict | None,
         fig = row.get(key)
         if fig and "q" in fig and not fig.get("partial"):
             fig["error"] = error(fig, q_ref)
-    # -- equal error: cdyn's ladder to Pinocchio's error at rtol 1e-8
+    # -- equal error: cdyn's ladders to Pinocchio's error at rtol 1e-8
     pin = row.get("pinocchio") or {}
     target = pin.get("error")
     if target is None:
-        row["matched"] = {"target": None, "not_matched": "no Pinocchio error at this N "
-                          + f"({pin.get('not_run', 'peers not run')})"}
-    else:
-        ladder = [row["cdyn"]]
-        while report_.loosest_matching(ladder, target) is None and \
-                len(ladder) < len(report_.LADDER_DECADES):
-            rtol, atol = report_.rung(report_.LADDER_DECADES[len(ladder)])
-            fig = run.attempt(f"N={N} cdyn rtol {rtol:g}", run.cdyn, N, rtol, atol,
-                              best_of=False)
-            fig["error"] = error(fig, q_ref)
-            ladder.append(fig)
-        row["cdyn_ladder"] = [{k: f.get(k) for k in ("rtol", "atol", "error", "wall_s",
-                                                     "integrate_s", "steps")} for f in ladder]
-        hit = report_.loosest_matching(ladder, target)
-        if hit is None:
-            row["matched"] = {"target": target, "not_matched": "none down to rtol 1e-12"}
-        else:
-            if hit is not row["cdyn"]:  # the best of repeats at the rung chosen
-                again = run.attempt(f"N={N} cdyn matched", run.cdyn, N, hit["rtol"],
-                                    hit["atol"])
-                if "wall_s" in again:
-                    hit = {**again, "error": hit["error"]}
-            row["matched"] = {
-                "target": target, "rtol": hit["rtol"], "atol": hit["atol"],
-                "error": hit["error"], "wall_s": hit["wall_s"],
-                "integrate_s": hit["integrate_s"], "steps": hit["steps"],
-                "peer_wall_s": pin["wall_s"], "peer_integrate_s": pin["integrate_s"],
-                "whole": report_.verdict(hit["wall_s"], pin["wall_s"]),
-                "integration": report_.verdict(hit["integrate_s"], pin["integrate_s"])}
-        if reused is None and row["cdyn"].get("error") is not None:
-            row["reverse"] = reverse_ladder(run, N, pin, row["cdyn"]["error"], q_ref)
+        why = "no Pinocchio error at this N " + f"({pin.get('not_run', 'peers not run')})"
+        row["matched"] = {"target": None, "not_matched": why}
+        return row
+    for key, rungs, first in (("", report_.relative_rungs(), row["cdyn"]),
+                              ("_absolute", report_.absolute_rungs(), None)):
+        row["cdyn_ladder" + key], row["matched" + key] = ladder(run, N, rungs, first,
+                                                                 target, q_ref, pin)
+    if reused is None and row["cdyn"].get("error") is not None:
+        row["reverse"] = reverse_ladder(run, N, pin, row["cdyn"]["error"], q_ref)
     return row
+
+
+def ladder(run: Runner, N: int, rungs: list, first: dict | None, target: float, q_ref,
+           pin: dict) -> tuple[list, dict]:
+    """cdyn over ``rungs`` [(rtol, atol)] loose to tight until the error is <= target
+    (``first``: the first rung's figures, measured before); the rungs run and the matched
+    row with its verdicts against Pinocchio."""
+    tried = [first] if first is not None else []
+    while report_.loosest_matching(tried, target) is None and len(tried) < len(rungs):
+        rtol, atol = rungs[len(tried)]
+        fig = run.attempt(f"N={N} cdyn rtol {rtol:g} atol {atol:g}", run.cdyn, N, rtol,
+                          atol, best_of=False)
+        fig["error"] = error(fig, q_ref)
+        tried.append(fig)
+    kept = [{k: f.get(k) for k in ("rtol", "atol", "error", "wall_s", "integrate_s", "steps")}
+            for f in tried]
+    hit = report_.loosest_matching(tried, target)
+    if hit is None:
+        return kept, {"target": target, "not_matched": "none on the ladder (down to rtol "
+                      f"{rungs[-1][0]:g}, atol {rungs[-1][1]:g})"}
+    if hit is not first:  # the best of repeats at the rung chosen
+        again = run.attempt(f"N={N} cdyn matched", run.cdyn, N, hit["rtol"], hit["atol"])
+        if "wall_s" in again:
+            hit = {**again, "error": hit["error"]}
+    return kept, {
+        "target": target, "rtol": hit["rtol"], "atol": hit["atol"], "error": hit["error"],
+        "wall_s": hit["wall_s"], "integrate_s": hit["integrate_s"], "steps": hit["steps"],
+        "peer_wall_s": pin["wall_s"], "peer_integrate_s": pin["integrate_s"],
+        "whole": report_.verdict(hit["wall_s"], pin["wall_s"]),
+        "integration": report_.verdict(hit["integrate_s"], pin["integrate_s"])}
 
 
 def reverse_ladder(run: Runner, N: int, pin: dict, target: float, q_ref) -> dict:
@@ -344,12 +362,23 @@ def summary(rows: dict, log) -> dict:
         out["cold_max"] = {"N": worst, "cold_s": colds[worst], "goal_s": 2.0}
         log(f"cold whole run: largest {colds[worst]:.2f} s at N = {worst} (goal < 2 s: "
             f"{'met' if colds[worst] < 2.0 else 'MISSED'})")
+    out["verdicts"] = {}
     for N in sorted(int(n) for n in rows):
-        m = rows.get(N, rows.get(str(N)))["matched"]
-        if N >= report_.AHEAD_FROM_N and m and m.get("whole"):
-            log(f"N = {N}: at equal error cdyn is {m['whole']['verdict']} on the whole run "
+        row = rows.get(N, rows.get(str(N)))
+        for key, name in (("matched", "relative"), ("matched_absolute", "absolute")):
+            m = row.get(key) or {}
+            if m.get("not_matched"):
+                log(f"N = {N}, {name} ladder: not matched ({m['not_matched']})")
+            if not m.get("whole"):
+                continue
+            out["verdicts"].setdefault(str(N), {})[name] = {
+                "rtol": m["rtol"], "atol": m["atol"], "whole": m["whole"],
+                "integration": m["integration"]}
+            log(f"N = {N}, {name} ladder (rtol {m['rtol']:g}, atol {m['atol']:g}): at equal "
+                f"error cdyn is {m['whole']['verdict']} on the whole run "
                 f"(x{m['whole']['ratio']:.2f}), {m['integration']['verdict']} on the "
-                f"integration (x{m['integration']['ratio']:.2f})")
+                f"integration (x{m['integration']['ratio']:.2f})"
+                + (" [goal: ahead from N = 30]" if N >= report_.AHEAD_FROM_N else ""))
     return out
 
 

@@ -13,6 +13,9 @@ RTOL, ATOL = 1e-8, 1e-10
 ATOL_RATIO = 1e-2
 #: cdyn's ladder: rtol from 1e-8 down to 1e-12 in half decades.
 LADDER_DECADES = (8.0, 8.5, 9.0, 9.5, 10.0, 10.5, 11.0, 11.5, 12.0)
+#: The absolute ladder: rtol this small (rtol |y| <= 3e-10 up to |y| = 3000, the chain's
+#: largest coordinate at N = 3000), atol from 1e-8 down to 1e-12 in half decades.
+ABSOLUTE_RTOL = 1e-13
 #: Pinocchio's reverse ladder: rtol from 1e-8 up to 1e-5 in half decades.
 REVERSE_DECADES = (8.0, 7.5, 7.0, 6.5, 6.0, 5.5, 5.0)
 #: The growth exponent goal of the integration time per step (from N = 100 on).
@@ -26,6 +29,17 @@ def rung(decade: float) -> tuple[float, float]:
     command line and the JSON say the same number)."""
     rtol = float(f"{10.0 ** -decade:.3g}")
     return rtol, float(f"{rtol * ATOL_RATIO:.3g}")
+
+
+def relative_rungs() -> list[tuple[float, float]]:
+    """The relative ladder's (rtol, atol), loose to tight."""
+    return [rung(d) for d in LADDER_DECADES]
+
+
+def absolute_rungs() -> list[tuple[float, float]]:
+    """The absolute ladder's (rtol, atol), loose to tight: atol 10^-d for the ladder's
+    decades from 8 to 12, rtol ABSOLUTE_RTOL."""
+    return [(ABSOLUTE_RTOL, rung(d)[0]) for d in LADDER_DECADES]
 
 
 def loosest_matching(ladder: list[dict], target: float) -> dict | None:
@@ -128,17 +142,18 @@ def markdown(rows: dict) -> str:
             "cdyn error there | cdyn warm whole run | cdyn integration | Pinocchio whole "
             "run | Pinocchio integration | whole run | integration |",
             "|---|---|---|---|---|---|---|---|---|---|"]
-    for N in sizes:
-        m = _at(rows, N).get("matched")
+    matched = [(N, label, _at(rows, N).get(key)) for N in sizes
+               for key, label in (("matched", "relative"), ("matched_absolute", "absolute"))]
+    for N, label, m in matched:
         if not m:
             continue
         if m.get("not_matched"):
-            out.append(f"| {N} | {_e(m.get('target'))} | {m['not_matched']} | — | — | — | "
+            out.append(f"| {N} | {_e(m.get('target'))} | {label}: {m['not_matched']} | — | — | — | "
                        f"— | — | — | — |")
             continue
         vw, vi = m.get("whole") or {}, m.get("integration") or {}
         out.append(
-            f"| {N} | {_e(m['target'])} | rtol {_g(m['rtol'])}, atol {_g(m['atol'])} | "
+            f"| {N} | {_e(m['target'])} | {label}: rtol {_g(m['rtol'])}, atol {_g(m['atol'])} | "
             f"{_e(m['error'])} | {_s(m['wall_s'])} | {_s(m['integrate_s'])} | "
             f"{_s(m['peer_wall_s'])} | {_s(m['peer_integrate_s'])} | "
             f"{vw.get('verdict', '—')} ×{vw.get('ratio', math.nan):.2f} | "

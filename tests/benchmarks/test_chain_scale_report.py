@@ -14,6 +14,9 @@ def test_rungs_are_half_decades_with_atol_a_hundredth():
     rtols = [report.rung(d)[0] for d in report.LADDER_DECADES]
     assert rtols[0] == 1e-8 and rtols[-1] == 1e-12
     assert rtols == sorted(set(rtols), reverse=True)  # loose to tight, no repeat
+    absolute = report.absolute_rungs()
+    assert absolute[0] == (1e-13, 1e-8) and absolute[-1] == (1e-13, 1e-12)
+    assert [a for _, a in absolute] == rtols  # the same decades, as atol
 
 
 def test_loosest_matching_is_the_first_rung_at_or_below_the_target():
@@ -62,5 +65,5 @@ def test_markdown_states_a_loss():
            "reference": {"kind": "Pinocchio rtol 1e-12", "self_check": 1e-14,
                          "self_check_kind": "Pinocchio rtol 1e-13"}}
     text = report.markdown({"300": row})
-    assert "| 300 | 5.0e-11 | rtol 1e-10, atol 1e-12 |" in text
+    assert "| 300 | 5.0e-11 | relative: rtol 1e-10, atol 1e-12 |" in text
     assert "behind ×0.50 | behind ×0.67 |" in text
