@@ -29,7 +29,10 @@ N rigid links; DOP853, formulation auto = projection), t in [0, T_END]. For ever
   rtol (1e-8 up to 1e-5) whose error stays within cdyn's at rtol 1e-8.
 
 The growth of cdyn's integration time per step from N = 100 to the largest N is fitted as a
-power of N (goal: at most N^1.1), and that of the warm whole run beside it.
+power of N (goal: at most N^1.1), and that of the warm whole run beside it. Both are
+wall-clock times: on a loaded machine a run longer than a time slice is inflated by the
+load and a short one is not, which biases the exponent upward; the whole process's CPU
+time (``cpu_s``, user + system) is in the JSON beside it.
 
 Short runs (warm under ``SHORT_S``) are the best of ``--repeats``; every process has a
 timeout (``--timeout``). The JSON (``--json FILE``) is merged per N and rewritten after
@@ -85,9 +88,9 @@ TIMEOUT_S = 900.0
 
 
 def measured(cmd: list[str], env: dict | None = None,
-             timeout: float = TIMEOUT_S) -> tuple[float, float, str]:
-    """(wall s, peak RSS MB, stdout) of one process; raises RuntimeError when it fails,
-    TimeoutError when it is stopped after ``timeout`` s."""
+             timeout: float = TIMEOUT_S) -> tuple[float, float, str, float]:
+    """(wall s, peak RSS MB, stdout, CPU s: user + system) of one process; raises
+    RuntimeError when it fails, TimeoutError when it is stopped after ``timeout`` s."""
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         started = time.perf_counter()
         proc = subprocess.Popen(cmd, stdout=out, stderr=err, env=env)
@@ -106,7 +109,7 @@ def measured(cmd: list[str], env: dict | None = None,
             # the last two lines: a Python traceback's exception and its detail
             tail = " ".join(err.read().strip().splitlines()[-2:])
             raise RuntimeError(f"exit {proc.returncode}: {tail[-400:]}")
-        return wall, usage.ru_maxrss / 1024, out.read()
+        return wall, usage.ru_maxrss / 1024, out.read(), usage.ru_utime + usage.ru_stime
 
 
 class Runner:
@@ -120,11 +123,11 @@ class Runner:
         self.warm_cache = work / "cache-warm"
 
     def cdyn(self, N: int, rtol: float, atol: float, cold: bool = False,
-             exe: str = CDYN, best_of: bool = True) -> dict:
+             exe: str = CDYN, best_of: bool = True, t_end: float | None = None) -> dict:
         """One setting of cdyn at N: warm (best of repeats when short), with the cold
         whole process first when ``cold``; the positions at t_end as ``q``."""
         out = self.work / f"chain{N}.h5"
-        cmd = [exe, "run", str(CHAIN), "--set", f"N={N}", "--t-end", str(self.t_end),
+        cmd = [exe, "run", str(CHAIN), "--set", f"N={N}", "--t-end", str(t_end or self.t_end),
                "--rtol", str(rtol), "--atol", str(atol), "-o", str(out), "--json", "-q"]
         fig: dict = {"rtol": rtol, "atol": atol}
         # one warm cache per executable (the family's library serves every N)
@@ -134,7 +137,7 @@ class Runner:
             colds = []
             for k in range(self.repeats):
                 env = dict(os.environ, CDYN_CACHE_DIR=str(self.work / f"cold-{N}-{k}"))
-                wall, _, stdout = measured(cmd, env, self.timeout)
+                wall, _, stdout, _ = measured(cmd, env, self.timeout)
                 colds.append((wall, json.loads(stdout)["solver"]))
                 if wall > SHORT_S:
                     break
@@ -145,19 +148,15 @@ class Runner:
                        cold_setup_s=solver.get("setup_s"), cold_total_s=solver.get("total_s"))
         if best_of:  # a run that is timed: fill the warm cache first (this N's own work too)
             measured(cmd, warm_env, self.timeout)
-        best = None
-        for _ in range(self.repeats if best_of else 1):
-            wall, rss, stdout = measured(cmd, warm_env, self.timeout)
-            if best is None or wall < best[0]:
-                best = (wall, rss, stdout)
-            if wall > SHORT_S:
-                break
-        wall, rss, stdout = best
-        solver = json.loads(stdout)["solver"]
+        runs = self.repeat(cmd, warm_env, best_of)
+        wall, rss, cpu, solver = (min(r[0] for r in runs), max(r[1] for r in runs),
+                                  min(r[3] for r in runs),
+                             best_timings([json.loads(r[2])["solver"] for r in runs],
+                                          ("integrate_s", "stepping_s", "setup_s", "total_s")))
         import h5py  # cdyn's venv has it (the bench runs there)
         with h5py.File(out) as f:
             q_end = np.asarray(f["q"][-1])
-        fig.update(wall_s=wall, rss_mb=rss, integrate_s=solver["integrate_s"],
+        fig.update(wall_s=wall, rss_mb=rss, cpu_s=cpu, integrate_s=solver["integrate_s"],
                    stepping_s=solver["stepping_s"], nfev=solver["nfev"],
                    steps=solver["n_steps"], setup_s=solver.get("setup_s"),
                    total_s=solver.get("total_s"),
@@ -170,15 +169,9 @@ class Runner:
              extra: tuple = ()) -> dict:
         cmd = [self.peer_python, str(PEERS), name, str(N), str(self.t_end), str(setting),
                *map(str, extra)]
-        best = None
-        for _ in range(self.repeats if best_of else 1):
-            wall, rss, stdout = measured(cmd, None, self.timeout)
-            if best is None or wall < best[0]:
-                best = (wall, rss, stdout)
-            if wall > SHORT_S:
-                break
-        wall, rss, stdout = best
-        fig = json.loads(stdout)
+        runs = self.repeat(cmd, None, best_of)
+        wall, rss = min(r[0] for r in runs), max(r[1] for r in runs)
+        fig = best_timings([json.loads(r[2]) for r in runs], ("integrate_s", "setup_s"))
         fig.update(wall_s=wall, rss_mb=rss, q=np.asarray(fig["q"]))
         fig["us_per_rhs"] = 1e6 * fig["integrate_s"] / max(fig["nfev"], 1)
         fig["per_step_s"] = fig["integrate_s"] / max(fig["steps"], 1)
@@ -188,6 +181,16 @@ class Runner:
             fig["dt"] = setting
         return fig
 
+    def repeat(self, cmd: list[str], env: dict | None, best_of: bool) -> list[tuple]:
+        """[(wall s, peak RSS MB, stdout)] of ``repeats`` runs of cmd (one when not
+        ``best_of`` or when a run is longer than SHORT_S)."""
+        runs = []
+        for _ in range(self.repeats if best_of else 1):
+            runs.append(measured(cmd, env, self.timeout))
+            if runs[-1][0] > SHORT_S:
+                break
+        return runs
+
     def attempt(self, label: str, fn, *args, **kwargs) -> dict:
         """fn(*args) or {"not_run": why} when the process fails or times out."""
         try:
@@ -195,6 +198,17 @@ class Runner:
         except (TimeoutError, RuntimeError, OSError, ValueError) as exc:
             self.log(f"  {label}: not run: {exc}")
             return {"not_run": str(exc)}
+
+
+def best_timings(results: list[dict], keys: tuple[str, ...]) -> dict:
+    """The first result with each timing of ``keys`` replaced by its minimum over the
+    results (the runs are the same computation: each figure's best of the repeats)."""
+    out = dict(results[0])
+    for key in keys:
+        values = [r[key] for r in results if r.get(key) is not None]
+        if values:
+            out[key] = min(values)
+    return out
 
 
 def pinocchio_fits(N: int) -> tuple[bool, str]:
@@ -354,7 +368,7 @@ def summary(rows: dict, log) -> dict:
             out[key + "_exponent"] = {"p": g[0], "from_N": g[1], "to_N": g[2]}
             goal = (f" (goal <= {report_.GROWTH_GOAL}: "
                     f"{'met' if g[0] <= report_.GROWTH_GOAL else 'MISSED'})"
-                    if key == "per_step_s" else "")
+                    if key != "wall_s" else "")
             log(f"cdyn {name} ~ N^{g[0]:.2f} from N = {g[1]} to {g[2]}{goal}")
     colds = {N: f["cold_s"] for N, f in cdyn.items() if f.get("cold_s")}
     if colds:
