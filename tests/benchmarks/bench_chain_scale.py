@@ -438,17 +438,23 @@ def rows(bench) -> None:
             bench.row(f"chain N={N} cdyn warm whole run", fig["wall_s"], "s", "",
                       None, f"integration {fig['integrate_s']:.3g} s, error "
                       f"{fig.get('error') or math.nan:.1e}")
-        m = row.get("matched") or {}
-        if m.get("whole"):
-            bench.row(f"chain N={N} equal error: Pinocchio / cdyn", m["whole"]["ratio"], "",
-                      "> 1 (N >= 30)", m["whole"]["ratio"] > 1 if int(N) >= 30 else None,
-                      f"cdyn rtol {m['rtol']:g}; integration ratio "
-                      f"{m['integration']['ratio']:.2f}")
+        for key, name in (("matched", "relative"), ("matched_absolute", "absolute")):
+            m = row.get(key) or {}
+            if m.get("whole"):
+                ahead = m["whole"]["ratio"] > 1 if int(N) >= report_.AHEAD_FROM_N else None
+                bench.row(f"chain N={N} equal error ({name}): Pinocchio / cdyn",
+                          m["whole"]["ratio"], "", "> 1 (N >= 30)", ahead,
+                          f"cdyn rtol {m['rtol']:g}, atol {m['atol']:g}; integration "
+                          f"ratio {m['integration']['ratio']:.2f}")
     g = store["summary"].get("per_step_s_exponent")
     if g:
         bench.row("chain cdyn integration per step ~ N^p", g["p"], "",
                   f"p <= {report_.GROWTH_GOAL}", g["p"] <= report_.GROWTH_GOAL,
                   f"from N = {g['from_N']} to {g['to_N']}")
+    cold = store["summary"].get("cold_max")
+    if cold:
+        bench.row("chain cdyn cold whole run, largest", cold["cold_s"], "s", "< 2 s",
+                  cold["cold_s"] < cold["goal_s"], f"at N = {cold['N']}")
     bench.figures["chain_scale"] = store
 
 
