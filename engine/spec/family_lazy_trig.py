@@ -17,12 +17,15 @@ denominator near a closed form, or another sympy version: the constructor itself
 from __future__ import annotations
 
 import sympy as sp
-from sympy.functions.elementary.trigonometric import _table2
 
 #: The sympy version whose ``sin.eval`` / ``cos.eval`` the steps below are.
 SYMPY_VERSION = "1.14.0"
-#: Denominators with closed forms: the table of ``cos.eval``; q <= 12 has more.
-_CLOSED_FORM_Q = frozenset(_table2())
+try:   # a private table of that version: another version may not have it
+    from sympy.functions.elementary.trigonometric import _table2
+    #: Denominators with closed forms: the table of ``cos.eval``; q <= 12 has more.
+    _CLOSED_FORM_Q: frozenset | None = frozenset(_table2())
+except ImportError:   # the shortcut is off: the constructor for every argument
+    _CLOSED_FORM_Q = None
 #: Every denominator up to this one takes the constructor (sin(x pi) asks cos of
 #: (x + 3/2) pi, whose denominator is q/2, q or 2q: all past 12 from q > 24 on).
 _SMALL_Q = 24
@@ -39,7 +42,8 @@ def trig_at(function: sp.Basic, argument: sp.Expr) -> sp.Expr:
         Its argument, exact.
     """
     c = _pi_multiple(argument)
-    if c is None or sp.__version__ != SYMPY_VERSION or function.func not in (sp.sin, sp.cos):
+    if c is None or _CLOSED_FORM_Q is None or sp.__version__ != SYMPY_VERSION or \
+            function.func not in (sp.sin, sp.cos):
         return function.func(argument)
     q = c.q
     if q <= _SMALL_Q or {q, 2 * q} & _CLOSED_FORM_Q or \

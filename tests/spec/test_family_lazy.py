@@ -333,16 +333,27 @@ def test_sin_and_cos_of_pi_multiples_are_sympy_s(N):
             assert float(got) == float(want)
 
 
-def test_the_shortcut_is_verified_for_the_installed_sympy():
-    """The shortcut repeats the steps of one sympy version's sin.eval and cos.eval and
-    is off for any other (correct, but the ring's setup at N = 10,000 costs 27 s instead
-    of 5): on another version, check those steps against its source and these tests,
-    then update SYMPY_VERSION."""
+def test_the_shortcut_is_off_on_any_other_sympy(monkeypatch):
+    """The shortcut repeats the steps of one sympy version's sin.eval and cos.eval; on
+    any other version (the suite runs on whatever sympy >= 1.12 is installed) it must
+    leave every argument to the constructor, so the values stay sympy's (the ring's
+    setup at N = 10,000 then costs 27 s instead of 5). To take it on a new version,
+    check those steps against its source and the tests above, then update
+    SYMPY_VERSION."""
     import sympy as sp
 
-    from cdyn.engine.spec.family_lazy_trig import SYMPY_VERSION
+    from cdyn.engine.spec import family_lazy_trig
 
-    assert sp.__version__ == SYMPY_VERSION
+    def taken(_c):
+        raise AssertionError("the shortcut was taken on another sympy version")
+
+    monkeypatch.setattr(family_lazy_trig, "SYMPY_VERSION", "0.0.0")
+    monkeypatch.setattr(family_lazy_trig, "_sin", taken)
+    monkeypatch.setattr(family_lazy_trig, "_cos", taken)
+    for got, want in _trig_cases(10000, [1, 7, 1234, 9999]):
+        assert got == want and str(got) == str(want)
+    assert family_lazy_trig.trig_at(sp.sin(sp.Symbol("x")), sp.pi / 7777) == \
+        sp.sin(sp.pi / 7777)
 
 
 @pytest.mark.slow
