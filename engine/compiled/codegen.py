@@ -119,8 +119,13 @@ class ModelSource:
             mass_out = [(f"M[{i * n + j}]", self.M[i, j]) for i in range(n) for j in range(n)
                         if self.M[i, j] != 0]
         nz = [(i, j) for j in range(n) for i in range(m) if self.A[i, j] != 0]
+        # M identity or diagonal: A packed, its nonzeros in nz's order (column by column:
+        # a_slot the identity); a dense M keeps A m x n row-major (its path is dense)
+        packed = self.mass != 2
+        a_target = ((lambda e, i, j: f"A[{e}]") if packed
+                    else (lambda e, i, j: f"A[{i * n + j}]"))
         terms = (mass_out + [(f"Q[{i}]", self.Q[i]) for i in range(n)]
-                 + [(f"A[{i * n + j}]", self.A[i, j]) for i, j in nz]
+                 + [(a_target(e, i, j), self.A[i, j]) for e, (i, j) in enumerate(nz)]
                  + [(f"b[{i}]", self.b[i]) for i in range(m)])
         constraints = ([(f"phi[{i}]", self.phi[i]) for i in range(h)]
                        + [(f"g[{i}]", self.g[i]) for i in range(m)])
@@ -151,6 +156,7 @@ class ModelSource:
             _int_array("cdyn_nz_row", [i for i, _ in nz]),
             _int_array("cdyn_nz_col", [j for _, j in nz]),
             _int_array("cdyn_k_first", k_first),
+            _int_array("cdyn_a_slot", list(range(len(nz)))),
             _function("cdyn_terms", "double t, const double *q, const double *qd, "
                       "const double *p, double *M, double *Q, double *A, double *b",
                       terms, printer, allowed),
@@ -197,6 +203,8 @@ class ModelSource:
                   "ninv": len(self.invariants), "mass": self.mass,
                   "nw": 0 if self.energy is None else 1, "nnz": len(nz),
                   "nz_row": "cdyn_nz_row", "nz_col": "cdyn_nz_col", "k_first": "cdyn_k_first",
+                  "a_packed": int(packed), "a_size": len(nz) if packed else m * n,
+                  "a_slot": "cdyn_a_slot",
                   "terms": "cdyn_terms", "constraints": "cdyn_constraints",
                   "invariants": "cdyn_invariants", "energy_terms": "cdyn_energy_terms",
                   "position_jac": "cdyn_position_jac", "velocity_jac": "cdyn_velocity_jac",

@@ -22,7 +22,9 @@ from cdyn.engine.contract.outcomes import OUTCOME_CODES
 #: rel_row; CDYN_MODEL_ABI 4).
 #: 15: the descriptor ends with the forward sensitivities' ns and sens (CDYN_MODEL_ABI 5;
 #: a sensitivity library adds cdyn_sens_model_descriptor, sens_codegen.py).
-CODEGEN_VERSION = 15
+#: 16: A packed (its structural nonzeros only, a_packed, a_size, a_slot) for M identity or
+#: diagonal, K on its envelope only (CDYN_MODEL_ABI 6).
+CODEGEN_VERSION = 16
 #: The flags of a model's library (the generated code alone: ~0.05 s of gcc for Example 1
 #: at -O2; the drivers' flags are sources.DRIVER_COMPILE_FLAGS, the same IEEE semantics).
 #: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead

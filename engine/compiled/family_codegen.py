@@ -6,7 +6,8 @@ through the descriptor of ``csrc/cdyn_model.h``), but each is one loop per templ
 its index range (``for (long i = lo; i <= hi; ++i)``), the template's outputs cse'd once
 (:class:`~cdyn.engine.model.family_template.FamilyTemplate`), and N read from the
 parameter vector (``p[size_position]``: N is a parameter). Its size-dependent descriptor
-(n = F N, m, np, A's nonzero pattern column by column and ``k_first``) is made at run time
+(n = F N, m, np, A's nonzero pattern column by column, ``k_first`` and ``a_slot``, where
+terms writes each nonzero of the packed A) is made at run time
 by ``cdyn_family_descriptor(N)`` (one allocation per N, kept for the process), so the
 source, its compilation and its cache key do not depend on N: one library serves every N.
 ``cdyn_family_size_index()`` says which parameter is N; ``cdyn_model_descriptor()``
@@ -122,9 +123,23 @@ class FamilySource:
                 outputs.append((f"{second}[{row}]", r.phi_dot if which == "phi_dot" else r.b))
             if jac:
                 # zeroed first: two members at one column (a small periodic family) add up
-                for m, d in r.jac.items():
-                    target = f"{jac}[{row} * n + {_column_local(m)}]"
-                    extra.append(f"if (in{_column_local(m)}) {target} = 0.0;")
+                members = list(r.jac)
+                for t, (m, d) in enumerate(r.jac.items()):
+                    c = _column_local(m)
+                    if jac == "A":
+                        # packed: row-major slots, CDYN_A_PER_ROW per row; an entry at the
+                        # column of an earlier one of its row shares that one's slot (the
+                        # descriptor's a_slot names the same slots, _DESCRIPTOR)
+                        slot = f"a_slot{t}"
+                        extra.append(f"long {slot} = {row} * CDYN_A_PER_ROW + {t};")
+                        for u in reversed(range(t)):
+                            cu = _column_local(members[u])
+                            extra.append(f"if (in{cu} && {cu} == {c}) "
+                                         f"{slot} = {row} * CDYN_A_PER_ROW + {u};")
+                        target = f"{jac}[{slot}]"
+                    else:
+                        target = f"{jac}[{row} * n + {c}]"
+                    extra.append(f"if (in{c}) {target} = 0.0;")
                     outputs.append((target, d))
                     guard[target] = m
             out += [f"    /* holonomic template {k} */"]
@@ -132,6 +147,10 @@ class FamilySource:
             out.append(f"    start += {hi} - {lo} + 1;")
         out.append("    (void)start;")
         return out
+
+    def per_row(self) -> int:
+        """The packed A's slots per row: the most Jacobian entries of one row template."""
+        return max([len(r.jac) for r in self.template.rows] + [1])
 
     def _function(self, name: str, signature: str, body: list[str], export=False) -> str:
         T = self.template
@@ -195,14 +214,24 @@ class FamilySource:
         for r in T.rows:
             lo, hi = self._end(r.lo), self._end(r.hi)
             cols = []
-            for m in r.jac:
+            for t, m in enumerate(r.jac):
                 j = f"wrap(i + ({m.offset}), N)" if T.periodic else f"i + ({m.offset})"
-                cols.append(f"        {{ long j = {j}; if (j >= 1 && j <= N) {{ "
-                            f"nz[2 * k] = start + i - {lo}; nz[2 * k + 1] = (j - 1) * F + "
-                            f"{m.family}; ++k; }} }}")
-            rows_nz += [f"    for (long i = {lo}; i <= {hi}; ++i) {{", *cols, "    }",
+                cols.append(f"        {{ long j = {j}; in[{t}] = j >= 1 && j <= N; "
+                            f"cc[{t}] = in[{t}] ? (j - 1) * F + {m.family} : 0; }}")
+            rows_nz += [f"    for (long i = {lo}; i <= {hi}; ++i) {{",
+                        f"        long cc[{max(1, len(r.jac))}]; int in[{max(1, len(r.jac))}];",
+                        *cols,
+                        f"        for (int t = 0; t < {len(r.jac)}; ++t) {{",
+                        "            if (!in[t]) continue;",
+                        "            long s = t;",
+                        "            for (int u = t - 1; u >= 0; --u)",
+                        "                if (in[u] && cc[u] == cc[t]) s = u;",
+                        f"            const long row = start + i - {lo};",
+                        "            nz[3 * k] = row; nz[3 * k + 1] = cc[t];",
+                        "            nz[3 * k + 2] = row * CDYN_A_PER_ROW + s; ++k;",
+                        "        }", "    }",
                         f"    start += {hi} - {lo} + 1;"]
-        per_row = max([len(r.jac) for r in T.rows] + [1])
+        per_row = self.per_row()
         rows_count = " + ".join(f"({self._end(r.hi)} - {self._end(r.lo)} + 1)"
                                 for r in T.rows) or "0"
         n_scalar, n_indexed = len(T.p_symbols), T.indexed_parameters
@@ -212,6 +241,7 @@ class FamilySource:
             "#ifndef M_PI\n#define M_PI 3.14159265358979323846\n#endif",
             header,
             f"#define F {len(T.families)}L",
+            f"#define CDYN_A_PER_ROW {self.per_row()}L",
             "static long wrap(long j, long N) { return ((j - 1) % N + N) % N + 1; }",
             "\n".join(boundary),
             self._function("cdyn_terms", _SIGNATURE + ", double *M, double *Q, double *A, "
@@ -236,8 +266,10 @@ class FamilySource:
 
 
 #: The run-time descriptor: sizes and A's nonzero pattern for one N (column by column,
-#: rows ascending in a column, as codegen's static one), and k_first[r], the first row
-#: k <= r of A M^-1 A^T sharing a column with row r.
+#: rows ascending in a column, as codegen's static one), k_first[r], the first row
+#: k <= r of A M^-1 A^T sharing a column with row r, and a_slot[e], nonzero e's slot in
+#: the packed A terms writes (row r's template entry t at r * CDYN_A_PER_ROW + t, or the
+#: slot of the row's first entry at the same column).
 _DESCRIPTOR = """\
 static int by_column(const void *a, const void *b)
 {{
@@ -251,23 +283,27 @@ const cdyn_model_t *cdyn_family_descriptor(long N)
 {{
     if (N < 1) return NULL;
     const long m = {rows_count};
-    long *nz = malloc(sizeof(long) * 2 * (size_t)(m * {per_row} + 1));
+    long *nz = malloc(sizeof(long) * 3 * (size_t)(m * {per_row} + 1));
     cdyn_model_t *md = calloc(1, sizeof(cdyn_model_t));
     int *row = malloc(sizeof(int) * (size_t)(m * {per_row} + 1));
     int *col = malloc(sizeof(int) * (size_t)(m * {per_row} + 1));
+    int *slot = malloc(sizeof(int) * (size_t)(m * {per_row} + 1));
     int *k_first = malloc(sizeof(int) * (size_t)(m + 1));
     long *first_of_col = malloc(sizeof(long) * (size_t)(F * N));
-    if (!nz || !md || !row || !col || !k_first || !first_of_col) {{
-        free(nz); free(md); free(row); free(col); free(k_first); free(first_of_col);
+    if (!nz || !md || !row || !col || !slot || !k_first || !first_of_col) {{
+        free(nz); free(md); free(row); free(col); free(slot); free(k_first);
+        free(first_of_col);
         return NULL;
     }}
     long k = 0, start = 0;
 {rows_nz}
-    qsort(nz, (size_t)k, 2 * sizeof(long), by_column);
+    qsort(nz, (size_t)k, 3 * sizeof(long), by_column);
     long nnz = 0;
     for (long e = 0; e < k; ++e) {{
-        if (nnz && row[nnz - 1] == nz[2 * e] && col[nnz - 1] == nz[2 * e + 1]) continue;
-        row[nnz] = (int)nz[2 * e]; col[nnz] = (int)nz[2 * e + 1]; ++nnz;
+        /* a repeated (row, column): the same slot (terms adds the entries there) */
+        if (nnz && row[nnz - 1] == nz[3 * e] && col[nnz - 1] == nz[3 * e + 1]) continue;
+        row[nnz] = (int)nz[3 * e]; col[nnz] = (int)nz[3 * e + 1];
+        slot[nnz] = (int)nz[3 * e + 2]; ++nnz;
     }}
     for (long c = 0; c < F * N; ++c) first_of_col[c] = m;
     for (long e = 0; e < nnz; ++e)
@@ -281,6 +317,7 @@ const cdyn_model_t *cdyn_family_descriptor(long N)
     md->np = (int)({n_scalar} + {n_indexed} * N); md->ninv = {ninv};
     md->mass = 0; md->nw = 0; md->nnz = (int)nnz;
     md->nz_row = row; md->nz_col = col; md->k_first = k_first;
+    md->a_packed = 1; md->a_size = (int)(m * {per_row}); md->a_slot = slot;
     md->terms = cdyn_terms; md->constraints = cdyn_constraints;
     md->invariants = cdyn_invariants; md->energy_terms = cdyn_energy_terms;
     md->position_jac = cdyn_position_jac; md->velocity_jac = cdyn_velocity_jac;

@@ -169,6 +169,16 @@ class CompiledLibrary:
                                   ptr(M), ptr(Q), ptr(A), ptr(b))
         return M, Q, A, b
 
+    def workspace_bytes(self, formulation: str = "standard") -> tuple[int, int]:
+        """The bytes of the C drivers' workspace for this model: (its one block, the block
+        with the buffers ``formulation`` always adds). A's nonzeros are stored packed
+        and A M^-1 A^T on its envelope when M is the identity or diagonal, so both are
+        O(n + m + nnz + envelope) there; the dense fallbacks (the SVD's, the projection's
+        dense Gram matrix) allocate on top only when a run takes them."""
+        out = np.zeros(2, dtype=np.int64)
+        self.lib.cdyn_ws_bytes(self.md, FORMULATIONS[formulation], ptr(out))
+        return int(out[0]), int(out[1])
+
     def mass(self, t, q, q_dot, p):
         """(M (n, n),) -- as ``LambdifiedModel.mass``."""
         return (self.terms(t, q, q_dot, p)[0],)

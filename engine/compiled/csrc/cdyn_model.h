@@ -14,10 +14,12 @@
 
 /* Bump when the descriptor's layout or meaning changes: a model library of another
  * version is refused (cdyn_sizes), never called. */
-#define CDYN_MODEL_ABI 5
+#define CDYN_MODEL_ABI 6
 
 /* terms(t, q, qd, p, M, Q, A, b): M n*n row-major (mass 2) or its diagonal (mass 1; not
- * written for mass 0), Q (n), A (m*n row-major), b (m). */
+ * written for mass 0), Q (n), A, b (m). A is packed when the descriptor's a_packed is 1
+ * (a_size values: structural nonzero e of the nz_row/nz_col list at A[a_slot[e]]), else
+ * m*n row-major (a_packed 0: the dense-mass models, whose path is dense anyway). */
 typedef void (*cdyn_terms_fn)(double t, const double *q, const double *qd, const double *p,
                               double *M, double *Q, double *A, double *b);
 /* Two outputs, e.g. constraints(t, q, qd, p, phi (h), g = [phi_dot; psi] (m)). */
@@ -56,6 +58,11 @@ typedef struct {
     int nnz;               /* structural nonzeros of A, column by column: */
     const int *nz_row, *nz_col;
     const int *k_first;    /* first row k <= i of A M^-1 A^T sharing a column with row i */
+    int a_packed;          /* 1: terms writes A packed (a_size values), 0: m*n row-major */
+    int a_size;            /* the packed A's length (>= nnz; unused slots stay zero) */
+    const int *a_slot;     /* nonzero e's slot in the packed A (nnz; identity for codegen's
+                            * column-by-column order, row-major template slots for a
+                            * family) */
     cdyn_terms_fn terms;
     cdyn_pair_fn constraints;       /* phi (h), g (m) */
     cdyn_vec_fn invariants;         /* out (ninv) */

@@ -15,15 +15,21 @@
 #define CV_TOL 1e-15               /* VELOCITY_TOL: relative residual / step accepted */
 #define CV_REPARTITION_RATIO 0.1   /* REPARTITION_RATIO */
 
-/* cv_index = [n_dep, dep_0 .. dep_{r-1}, ind_0 .. ind_{n-r-1}]; cv_qd_dep: the last q_dot_D. */
-static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep)
+/* cv_index = [n_dep, dep_0 .. dep_{r-1}, ind_0 .. ind_{n-r-1}]; cv_qd_dep: the last q_dot_D.
+ * Allocates this formulation's dense buffers (J, J_D and the SVD's G, V, zeroed: entries
+ * velocity_jac never writes stay zero) at the first load; 0 or ST_NO_MEMORY. */
+static int cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep)
 {
+    const size_t n = ws->md->n, m = ws->md->m;
+    if (!ws_lazy(&ws->Jv, m * n) || !ws_lazy(&ws->JD, m * m) || ws_svd_buffers(ws))
+        return ST_NO_MEMORY;
     ws->n_dep = cv_index[0];
     for (int k = 0; k < ws->n_dep; k++) {
         ws->dep[k] = cv_index[1 + k];
         ws->qd_dep[k] = cv_qd_dep[k];
     }
     for (int k = 0; k < ws->md->n - ws->n_dep; k++) ws->ind[k] = cv_index[1 + ws->n_dep + k];
+    return 0;
 }
 
 /* g and J = dg/dq_dot at (t, q, qd) into ws->gv, ws->Jv; 0, or -1 if not finite. Entries

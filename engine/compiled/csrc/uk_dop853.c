@@ -5,7 +5,8 @@
  * descriptor (cdyn_model.h): the sizes n, m, h, np, ninv, the mass kind (0 identity,
  * 1 diagonal, 2 dense), nw (1 when the energy balance is kept: the state ends with the
  * work W), the structural nonzeros of A (nz_row/nz_col, column by column; k_first: the
- * first structural nonzero column of each row of A M^-1 A^T) and the model's functions
+ * first structural nonzero column of each row of A M^-1 A^T; A packed, nonzero e at
+ * A[a_slot[e]], when a_packed) and the model's functions
  * terms, constraints, invariants, energy_terms (out = [E, w0],
  * dW/dt = w0 + (M q_dot) . q_ddot), position_jac, velocity_jac and acc_jac (or NULL).
  * Every output entry that is structurally zero is never written: work arrays start zeroed.
@@ -105,15 +106,27 @@ static int timer_expired(const cdyn_run_t *run, cdyn_timer_t *tm)
     return now - tm->started >= run->chunk_s;
 }
 
-/* The work arrays of one evaluation, sized by the model (ws_new: one zeroed block). */
+/* The work arrays of one evaluation, sized by the model (ws_new: one zeroed block), and
+ * the dense buffers only a fallback path or one formulation needs, allocated (zeroed) at
+ * their first use and freed by ws_free. With M identity or diagonal the block is O(n + m
+ * + nnz + envelope of K): A is packed (md->a_packed) and K = A M^-1 A^T is stored on its
+ * envelope only, row i from k_first[i] to i at K[kb[i] + k] (a skyline); at N = 3000 of
+ * the chain (n = 6000, m = 3000) the dense layout reserved ~720 MB per workspace. */
 typedef struct {
     const cdyn_model_t *md;
     double *M;             /* n*n (mass 2) or n */
     double *Q, *a, *c, *yv, *sq;                    /* n */
-    double *A, *b, *r, *w, *phi, *g, *K;            /* m*n, m, m, m, h, m, m*m */
+    double *A;             /* packed (a_size) when md->a_packed, else m*n row-major */
+    const int *ai;         /* A's nonzero e at A[ai[e]] (md->a_slot, or i * n + j dense) */
+    double *b, *r, *w, *phi, *g;                    /* m, m, m, h, m */
+    double *K;             /* the envelope of K (k_size; mass 0, 1) or m*m (mass 2) */
+    long *kb;              /* K's row bases: entry (i, k) at K[kb[i] + k] (m) */
     double *L;             /* n*n (mass 2) */
     double *Z;             /* L^-1 A^T, n*m (mass 2) */
-    double *G, *V;         /* SVD work: n*m, m*m */
+    /* allocated at first use (ws_lazy): */
+    double *G, *V;         /* SVD work: n*m, m*m (the SVD fallbacks, constraint-velocity) */
+    double *Ad;            /* the packed A scattered dense, m*n (ws_dense_A) */
+    double *Kd;            /* the projection's dense Gram matrix, m*m (mass 0, 1) */
     double rank_margin;    /* dependent constraints: sigma_r0 / scale at the last evaluation */
     /* A M^-1 A^T solves by path since the last ws_flush_counts (run->n_*_solves) */
     long n_envelope, n_dense, n_svd;
@@ -123,7 +136,7 @@ typedef struct {
      * velocities (the Newton start, as the Python formulation keeps them) */
     int n_dep, *dep, *ind;                          /* n, n */
     double *qd_dep, *qv, *qdd, *step;               /* n */
-    double *Jv, *gv, *JD;                           /* m*n, m, m*n */
+    double *Jv, *gv, *JD;  /* m*n, m, m*m: allocated by cv_load (that formulation only) */
     int *piv;                                       /* m */
 } cdyn_ws_t;
 
@@ -142,35 +155,107 @@ static int *ws_ints(int **cursor, size_t count)
     return p;
 }
 
-/* A zeroed workspace for model md (one allocation: free() releases it), or NULL. */
+/* The entries of K's envelope (rows from k_first[i] to i). */
+static size_t ws_envelope_size(const cdyn_model_t *md)
+{
+    size_t size = 0;
+    for (int i = 0; i < md->m; i++) size += (size_t)(i - md->k_first[i] + 1);
+    return size;
+}
+
+/* The bytes of model md's workspace block (ws_new's one allocation; the buffers of
+ * ws_lazy come on top only on the paths that need them). */
+static size_t ws_block_bytes(const cdyn_model_t *md)
+{
+    const size_t n = md->n, m = md->m, h = md->h, dense = md->mass == 2;
+    const size_t a = md->a_packed ? (size_t)md->a_size : m * n;
+    const size_t k = dense ? m * m : ws_envelope_size(md);
+    const size_t doubles = (dense ? n * n : n) + 5 * n + a + 4 * m + h + k
+        + (dense ? n * n : 0) + (dense ? n * m : 0) + 4 * n + m + 32;  /* + one per empty */
+    const size_t ints = 2 * n + m + (md->a_packed ? 0 : (size_t)md->nnz) + 8;
+    return sizeof(cdyn_ws_t) + sizeof(double) * doubles + sizeof(long) * (m + 1)
+        + sizeof(int) * ints;
+}
+
+/* A zeroed workspace for model md (one allocation and the lazy buffers: ws_free releases
+ * them), or NULL. */
 static cdyn_ws_t *ws_new(const cdyn_model_t *md)
 {
     const size_t n = md->n, m = md->m, h = md->h, dense = md->mass == 2;
-    const size_t doubles = (dense ? n * n : n) + 5 * n + m * n + 5 * m + h + m * m
-        + (dense ? n * n : 0) + (dense ? n * m : 0) + n * m + m * m + 4 * n
-        + 2 * m * n + m + 32;   /* + one entry per empty array */
-    const size_t ints = 2 * n + m + 8;
-    cdyn_ws_t *ws = calloc(1, sizeof(cdyn_ws_t) + sizeof(double) * doubles
-                              + sizeof(int) * ints);
+    cdyn_ws_t *ws = calloc(1, ws_block_bytes(md));
     if (!ws) return NULL;
-    double *d = (double *)(ws + 1);
+    long *kb = (long *)(ws + 1);
+    ws->kb = kb;
+    double *d = (double *)(kb + m + 1);
     ws->md = md;
     ws->M = ws_doubles(&d, dense ? n * n : n);
     ws->Q = ws_doubles(&d, n); ws->a = ws_doubles(&d, n); ws->c = ws_doubles(&d, n);
     ws->yv = ws_doubles(&d, n); ws->sq = ws_doubles(&d, n);
-    ws->A = ws_doubles(&d, m * n); ws->b = ws_doubles(&d, m); ws->r = ws_doubles(&d, m);
+    ws->A = ws_doubles(&d, md->a_packed ? (size_t)md->a_size : m * n);
+    ws->b = ws_doubles(&d, m); ws->r = ws_doubles(&d, m);
     ws->w = ws_doubles(&d, m); ws->phi = ws_doubles(&d, h); ws->g = ws_doubles(&d, m);
-    ws->K = ws_doubles(&d, m * m);
+    if (dense) {
+        ws->K = ws_doubles(&d, m * m);
+        for (size_t i = 0; i < m; i++) kb[i] = (long)(i * m);
+    } else {
+        long offset = 0;
+        for (size_t i = 0; i < m; i++) {
+            kb[i] = offset - md->k_first[i];
+            offset += (long)i - md->k_first[i] + 1;
+        }
+        ws->K = ws_doubles(&d, (size_t)offset);
+    }
     ws->L = ws_doubles(&d, dense ? n * n : 0);
     ws->Z = ws_doubles(&d, dense ? n * m : 0);
-    ws->G = ws_doubles(&d, n * m); ws->V = ws_doubles(&d, m * m);
     ws->qd_dep = ws_doubles(&d, n); ws->qv = ws_doubles(&d, n);
     ws->qdd = ws_doubles(&d, n); ws->step = ws_doubles(&d, n);
-    ws->Jv = ws_doubles(&d, m * n); ws->gv = ws_doubles(&d, m);
-    ws->JD = ws_doubles(&d, m * n);
+    ws->gv = ws_doubles(&d, m);
     int *k = (int *)d;
     ws->dep = ws_ints(&k, n); ws->ind = ws_ints(&k, n); ws->piv = ws_ints(&k, m);
+    if (md->a_packed) {
+        ws->ai = md->a_slot;
+    } else {
+        int *ai = ws_ints(&k, md->nnz);
+        for (int e = 0; e < md->nnz; e++) ai[e] = md->nz_row[e] * md->n + md->nz_col[e];
+        ws->ai = ai;
+    }
     return ws;
+}
+
+/* A buffer of ws allocated zeroed at its first use (count doubles, at least one); NULL
+ * when out of memory. */
+static double *ws_lazy(double **buffer, size_t count)
+{
+    if (!*buffer) *buffer = calloc(count > 0 ? count : 1, sizeof(double));
+    return *buffer;
+}
+
+/* The SVD work G (n*m), V (m*m) of a fallback path; 0 or ST_NO_MEMORY. */
+static int ws_svd_buffers(cdyn_ws_t *ws)
+{
+    const size_t n = ws->md->n, m = ws->md->m;
+    return ws_lazy(&ws->G, n * m) && ws_lazy(&ws->V, m * m) ? 0 : ST_NO_MEMORY;
+}
+
+/* A as m x n row-major: ws->A itself when it is dense, else the packed A scattered into
+ * ws->Ad (the entries off A's pattern stay the zeros of its allocation, so the result is
+ * the dense A terms would have written). NULL when out of memory. */
+static const double *ws_dense_A(cdyn_ws_t *ws)
+{
+    const cdyn_model_t *md = ws->md;
+    if (!md->a_packed) return ws->A;
+    if (!ws_lazy(&ws->Ad, (size_t)md->m * md->n)) return NULL;
+    for (int e = 0; e < md->nnz; e++)
+        ws->Ad[md->nz_row[e] * md->n + md->nz_col[e]] = ws->A[ws->ai[e]];
+    return ws->Ad;
+}
+
+static void ws_free(cdyn_ws_t *ws)
+{
+    if (!ws) return;
+    free(ws->G); free(ws->V); free(ws->Ad); free(ws->Kd);
+    free(ws->Jv); free(ws->JD);
+    free(ws);
 }
 
 /* The solves' path counts of ws added to the run's (ws may be NULL). */
@@ -190,7 +275,7 @@ static int cv_full_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double 
                          const double *p, double *out);
 static int cv_needs_restart(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double *y,
                             const double *p, double *out);
-static void cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep);
+static int cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep);
 /* Defined in uk_project.c: the projection formulation's correction. */
 static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, const double *p);
 /* Defined in uk_sens.c: the sensitivities' rate after f's first 2n + nw entries, and
@@ -242,6 +327,48 @@ static void cho_solve(int d, const double *L, const int *first, const double *r,
         int fi = first ? first[i] : 0;
         w[i] /= L[i * d + i];
         for (int j = fi; j < i; j++) w[j] -= L[i * d + j] * w[i];
+    }
+}
+
+/* The envelope Cholesky of K = A M^-1 A^T in place, K stored on its envelope only (row
+ * i from first[i] to i, entry (i, k) at K[kb[i] + k]): the arithmetic of cholesky() with
+ * first, in the same order. */
+static int envelope_cholesky(int d, double *K, const long *kb, const int *first)
+{
+    for (int i = 0; i < d; i++) {
+        const int fi = first[i];
+        double *Ki = K + kb[i];
+        for (int k = fi; k <= i; k++) {
+            const int fk = first[k], j0 = fi > fk ? fi : fk;
+            const double *Kk = K + kb[k];
+            double s = Ki[k];
+            for (int j = j0; j < k; j++) s -= Ki[j] * Kk[j];
+            if (k == i) {
+                if (!(s > 0.0)) return -1;   /* not positive definite (or NaN) */
+                Ki[i] = sqrt(s);
+            } else {
+                Ki[k] = s / Kk[k];
+            }
+        }
+    }
+    return 0;
+}
+
+/* cho_solve() with first on the envelope storage of envelope_cholesky; w may alias r. */
+static void envelope_solve(int d, const double *K, const long *kb, const int *first,
+                           const double *r, double *w)
+{
+    if (w != r) memcpy(w, r, sizeof(double) * d);
+    for (int i = 0; i < d; i++) {
+        const double *Ki = K + kb[i];
+        double s = w[i];
+        for (int j = first[i]; j < i; j++) s -= Ki[j] * w[j];
+        w[i] = s / Ki[i];
+    }
+    for (int i = d - 1; i >= 0; i--) {
+        const double *Ki = K + kb[i];
+        w[i] /= Ki[i];
+        for (int j = first[i]; j < i; j++) w[j] -= Ki[j] * w[i];
     }
 }
 
@@ -315,18 +442,14 @@ static void pinv_solve(int n, int m, double *G, double *V, const double *r, doub
 
 /* ---- Eq. (5) --------------------------------------------------------------------------- */
 
-/* r = b - A x over A's structural nonzeros (A m x n row-major, only nz_row/nz_col
- * written). Each row's entries are met in ascending column order, the dense loop's order,
- * and the skipped entries are exact zeros: the same r as the dense sweep. */
-static void sparse_residual(const cdyn_model_t *md, const double *A, const double *x,
-                            const double *b, double *r)
+/* r = b - A x over A's structural nonzeros (nonzero e at A[ai[e]]). Each row's entries
+ * are met in ascending column order, the dense loop's order, and the skipped entries are
+ * exact zeros: the same r as the dense sweep. */
+static void sparse_residual(const cdyn_model_t *md, const double *A, const int *ai,
+                            const double *x, const double *b, double *r)
 {
-    const int n = md->n;
     memcpy(r, b, sizeof(double) * md->m);
-    for (int e = 0; e < md->nnz; e++) {
-        const int i = md->nz_row[e], j = md->nz_col[e];
-        r[i] -= A[i * n + j] * x[j];
-    }
+    for (int e = 0; e < md->nnz; e++) r[md->nz_row[e]] -= A[ai[e]] * x[md->nz_col[e]];
 }
 
 /* q_ddot at (t, q, qd); 0 or an ST_* code. */
@@ -388,10 +511,10 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
          * column order, as in a dense sweep: the same sums), and only the envelope of K
          * (rows from k_first[i]), the one part the envelope Cholesky reads or writes:
          * O(nnz + envelope) instead of O(m n + m^2) */
-        sparse_residual(md, ws->A, ws->a, ws->b, ws->r);
+        sparse_residual(md, ws->A, ws->ai, ws->a, ws->b, ws->r);
         for (int i = 0; i < m; i++) {
             finite &= isfinite(ws->r[i]);
-            for (int k = md->k_first[i]; k <= i; k++) ws->K[i * m + k] = 0.0;
+            for (int k = md->k_first[i]; k <= i; k++) ws->K[ws->kb[i] + k] = 0.0;
         }
     }
     if (mass == 2) {
@@ -410,7 +533,8 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
             }
     } else {
         /* structural nonzeros column by column: K_ik += A_ij A_kj / M_jj */
-        const int nnz = md->nnz, *nz_row = md->nz_row, *nz_col = md->nz_col;
+        const int nnz = md->nnz, *nz_row = md->nz_row, *nz_col = md->nz_col, *ai = ws->ai;
+        const double *A = ws->A;
         for (int e = 0; e < nnz; ) {
             int j = nz_col[e], e1 = e;
             while (e1 < nnz && nz_col[e1] == j) e1++;
@@ -418,7 +542,7 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
             for (int u = e; u < e1; u++)
                 for (int v = e; v < e1; v++) {
                     int i = nz_row[u], k = nz_row[v];
-                    if (k <= i) ws->K[i * m + k] += ws->A[i * n + j] * ws->A[k * n + j] * inv;
+                    if (k <= i) ws->K[ws->kb[i] + k] += A[ai[u]] * A[ai[v]] * inv;
                 }
             e = e1;
         }
@@ -426,13 +550,15 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
     const int *envelope = mass == 2 ? NULL : md->k_first;
     for (int i = 0; i < m; i++)
         for (int k = envelope ? envelope[i] : 0; k <= i; k++)
-            finite &= isfinite(ws->K[i * m + k]);
+            finite &= isfinite(ws->K[ws->kb[i] + k]);
     if (!finite) return ST_ACC_NONFINITE;   /* engine/dynamics.py returns NaN here */
     int fast = 0;
-    if (!run->calibrated_rank && cholesky(m, ws->K, ws->K, envelope) == 0) {
+    if (!run->calibrated_rank
+            && (envelope ? envelope_cholesky(m, ws->K, ws->kb, envelope)
+                         : cholesky(m, ws->K, ws->K, NULL)) == 0) {
         double dmin = ws->K[0], dmax = ws->K[0];
         for (int i = 1; i < m; i++) {
-            double d = ws->K[i * m + i];
+            double d = ws->K[ws->kb[i] + i];
             if (d < dmin) dmin = d;
             if (d > dmax) dmax = d;
         }
@@ -441,7 +567,8 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
     if (fast) {
         if (envelope) ws->n_envelope++;
         else ws->n_dense++;
-        cho_solve(m, ws->K, envelope, ws->r, ws->w);
+        if (envelope) envelope_solve(m, ws->K, ws->kb, envelope, ws->r, ws->w);
+        else cho_solve(m, ws->K, NULL, ws->r, ws->w);
         if (mass == 2) {
             for (int i = 0; i < n; i++) {     /* y = Z w, then c = L^-T y */
                 double s = 0.0;
@@ -450,21 +577,25 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
             }
         } else {
             for (int i = 0; i < n; i++) ws->c[i] = 0.0;
-            for (int e = 0; e < md->nnz; e++) {
-                int i = md->nz_row[e], j = md->nz_col[e];
-                ws->c[j] += ws->A[i * n + j] * ws->w[i];
-            }
+            for (int e = 0; e < md->nnz; e++)
+                ws->c[md->nz_col[e]] += ws->A[ws->ai[e]] * ws->w[md->nz_row[e]];
             if (mass == 1)
                 for (int j = 0; j < n; j++) ws->c[j] /= ws->M[j];
         }
     } else {
         ws->n_svd++;
-        /* G = B^T = L^-1 A^T (n x m) */
-        for (int i = 0; i < n; i++)
-            for (int k = 0; k < m; k++)
-                ws->G[i * m + k] = mass == 2 ? ws->Z[i * m + k]
-                                 : mass == 1 ? ws->A[k * n + i] / ws->sq[i]
-                                             : ws->A[k * n + i];
+        if (ws_svd_buffers(ws)) return ST_NO_MEMORY;
+        /* G = B^T = L^-1 A^T (n x m); for mass 0, 1 from A's nonzeros, every other entry
+         * the +0.0 that the dense A's zero (divided by sq) gave */
+        if (mass == 2) {
+            for (int i = 0; i < n * m; i++) ws->G[i] = ws->Z[i];
+        } else {
+            for (int i = 0; i < n * m; i++) ws->G[i] = 0.0;
+            for (int e = 0; e < md->nnz; e++) {
+                const int k = md->nz_row[e], i = md->nz_col[e];
+                ws->G[i * m + k] = mass == 1 ? ws->A[ws->ai[e]] / ws->sq[i] : ws->A[ws->ai[e]];
+            }
+        }
         if (!run->calibrated_rank) pinv_solve(n, m, ws->G, ws->V, ws->r, ws->yv);
         else if (rank_pinv_solve(run, n, m, ws->G, ws->V, ws->r, ws->yv, &ws->rank_margin))
             return ST_RANK_CHANGED;
@@ -595,15 +726,15 @@ int cdyn_rhs(const cdyn_model_t *md, cdyn_run_t *run, const double *p, double t,
     cdyn_ws_t *ws = ws_new(md);
     if (!ws) return ST_NO_MEMORY;
     const int cv = run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY;
-    if (cv) cv_load(ws, cv_index, cv_qd_dep);
+    if (cv && cv_load(ws, cv_index, cv_qd_dep)) { ws_free(ws); return ST_NO_MEMORY; }
     int st = rhs(ws, run, t, y, p, f, err_y);
     if (cv) memcpy(cv_qd_dep, ws->qd_dep, sizeof(double) * ws->n_dep);
     ws_flush_counts(ws, run);
-    free(ws);
+    ws_free(ws);
     return st;
 }
 
-/* M (n x n dense), Q (n), A (m x n), b (m) at one state. */
+/* M (n x n dense), Q (n), A (m x n, the packed A scattered), b (m) at one state. */
 int cdyn_terms_dense(const cdyn_model_t *md, double t, const double *q, const double *qd,
                      const double *p, double *M, double *Q, double *A, double *b)
 {
@@ -619,10 +750,28 @@ int cdyn_terms_dense(const cdyn_model_t *md, double t, const double *q, const do
     }
     memcpy(Q, ws->Q, sizeof(double) * n);
     if (m > 0) {
-        memcpy(A, ws->A, sizeof(double) * m * n);
+        for (long i = 0; i < (long)m * n; i++) A[i] = 0.0;
+        for (int e = 0; e < md->nnz; e++)
+            A[md->nz_row[e] * n + md->nz_col[e]] = ws->A[ws->ai[e]];
         memcpy(b, ws->b, sizeof(double) * m);
     }
-    free(ws);
+    ws_free(ws);
+    return 0;
+}
+
+/* The bytes a workspace of model md takes before any lazy buffer (ws_new's block), and
+ * with the buffers formulation `formulation` (a CDYN_FORMULATION_* code) always allocates
+ * (constraint-velocity's Jv, JD, G and V); into out (2). The dense fallbacks (the SVD's G
+ * and V, the projection's dense A and Gram matrix) come on top only when a run takes
+ * them. */
+int cdyn_ws_bytes(const cdyn_model_t *md, int formulation, long *out)
+{
+    const size_t n = md->n, m = md->m, block = ws_block_bytes(md);
+    size_t total = block;
+    if (formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY)
+        total += sizeof(double) * (m * n + m * m + n * m + m * m);
+    out[0] = (long)block;
+    out[1] = (long)total;
     return 0;
 }
 

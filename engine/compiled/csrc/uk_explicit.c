@@ -206,15 +206,15 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
     const int cv = run->formulation == CDYN_FORMULATION_CONSTRAINT_VELOCITY;
     cdyn_ws_t *ws = ws_new(md);
     const int ny = cv ? run->ny : ny_full;
-    if (ws && cv) cv_load(ws, a->cv_index, a->cv_qd_dep);
+    const int cv_no_memory = ws && cv && cv_load(ws, a->cv_index, a->cv_qd_dep);
     double *K = malloc(sizeof(double) * m->k_rows * ny_full);
     double *tmp = malloc(sizeof(double) * 5 * ny_full);
     double *D = malloc(sizeof(double) * m->dense_rows * ny_full);
-    if (!ws || !K || !tmp || !D) { free(ws); free(K); free(tmp); free(D); return ST_NO_MEMORY; }
+    if (!ws || cv_no_memory || !K || !tmp || !D) { ws_free(ws); free(K); free(tmp); free(D); return ST_NO_MEMORY; }
     int st = 0;
     /* the spec's events (NULL without: none of their code runs) */
     events_t *ev = events_new(ws, run, a, ny, &st);
-    if (st) { free(ws); free(K); free(tmp); free(D); return st; }
+    if (st) { ws_free(ws); free(K); free(tmp); free(D); return st; }
     double *y = a->y, *f = a->f, *err_y = a->err_y;
     const double *p = a->p;
     explicit_step_t s = {.ws = ws, .run = run, .method = m, .p = p, .ny = ny, .y = y, .f = f,
@@ -316,6 +316,6 @@ static int explicit_run(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_expl
 out:
     driver_end(run, ws, t, clock_started, a->cv_qd_dep);
     events_free(ev);
-    free(ws); free(K); free(tmp); free(D);
+    ws_free(ws); free(K); free(tmp); free(D);
     return st;
 }

@@ -49,30 +49,36 @@ static int proj_factor_mass(cdyn_ws_t *ws)
     return 0;
 }
 
-/* dx (n) = M^-1 B^T (B M^-1 B^T)^+ r for B = the first k rows of ws->A (k x n): the
+/* dx (n) = M^-1 B^T (B M^-1 B^T)^+ r for B = the first k rows of A (k x n): the
  * M-weighted minimum-norm solution of B dx = r. The Gram matrix is solved by Cholesky
  * where it is well conditioned (the criterion of uk_acceleration), else by the SVD
- * pseudo-inverse of B L^-T. Uses ws->G (W = M^-1 B^T), ws->K, ws->V, ws->w, ws->yv. */
-static void proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
+ * pseudo-inverse of B L^-T. The dense path: A dense (ws_dense_A), the Gram matrix in
+ * ws->K (mass 2, dense there) or ws->Kd, W = M^-1 B^T in ws->G, and ws->V, ws->w,
+ * ws->yv; 0 or ST_NO_MEMORY (those buffers are allocated at the first dense
+ * correction). */
+static int proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
 {
-    const int n = ws->md->n, mass = ws->md->mass;
+    const int n = ws->md->n, m = ws->md->m, mass = ws->md->mass;
+    const double *A = ws_dense_A(ws);
+    double *K = mass == 2 ? ws->K : ws_lazy(&ws->Kd, (size_t)m * m);
+    if (!A || !K || ws_svd_buffers(ws)) return ST_NO_MEMORY;
     double col[n];
     for (int c = 0; c < k; c++) {                /* column c of W = M^-1 B^T */
-        for (int i = 0; i < n; i++) col[i] = ws->A[c * n + i];
+        for (int i = 0; i < n; i++) col[i] = A[c * n + i];
         proj_mass_solve(ws, col);
         for (int i = 0; i < n; i++) ws->G[i * k + c] = col[i];
     }
     for (int i = 0; i < k; i++)
         for (int c = 0; c <= i; c++) {
             double s = 0.0;
-            for (int j = 0; j < n; j++) s += ws->A[i * n + j] * ws->G[j * k + c];
-            ws->K[i * k + c] = s;
+            for (int j = 0; j < n; j++) s += A[i * n + j] * ws->G[j * k + c];
+            K[i * k + c] = s;
         }
     int fast = 0;
-    if (cholesky(k, ws->K, ws->K, NULL) == 0) {
-        double dmin = ws->K[0], dmax = ws->K[0];
+    if (cholesky(k, K, K, NULL) == 0) {
+        double dmin = K[0], dmax = K[0];
         for (int i = 1; i < k; i++) {
-            double d = ws->K[i * k + i];
+            double d = K[i * k + i];
             if (d < dmin) dmin = d;
             if (d > dmax) dmax = d;
         }
@@ -80,26 +86,26 @@ static void proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
     }
     if (fast) {
         ws->n_dense++;
-        cho_solve(k, ws->K, NULL, r, ws->w);
+        cho_solve(k, K, NULL, r, ws->w);
         for (int i = 0; i < n; i++) {
             double s = 0.0;
             for (int c = 0; c < k; c++) s += ws->G[i * k + c] * ws->w[c];
             dx[i] = s;
         }
-        return;
+        return 0;
     }
     ws->n_svd++;
     /* G = L^-1 B^T (n x k); y = pinv(G^T) r; dx = L^-T y */
     for (int c = 0; c < k; c++) {
         for (int i = 0; i < n; i++) {
             if (mass == 2) {
-                double s = ws->A[c * n + i];
+                double s = A[c * n + i];
                 for (int j = 0; j < i; j++) s -= ws->L[i * n + j] * ws->G[j * k + c];
                 ws->G[i * k + c] = s / ws->L[i * n + i];
             } else if (mass == 1) {
-                ws->G[i * k + c] = ws->A[c * n + i] / ws->sq[i];
+                ws->G[i * k + c] = A[c * n + i] / ws->sq[i];
             } else {
-                ws->G[i * k + c] = ws->A[c * n + i];
+                ws->G[i * k + c] = A[c * n + i];
             }
         }
     }
@@ -115,6 +121,7 @@ static void proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
     } else {
         for (int i = 0; i < n; i++) dx[i] = ws->yv[i];
     }
+    return 0;
 }
 
 /* ---- the envelope path: M identity or diagonal, m >= PROJ_ENVELOPE_MIN_M ------------- */
@@ -158,10 +165,12 @@ static int proj_uses_envelope(const cdyn_model_t *md)
 static int proj_envelope_factor(cdyn_ws_t *ws)
 {
     const cdyn_model_t *md = ws->md;
-    const int n = md->n, m = md->m, *first = md->k_first;
+    const int m = md->m, *first = md->k_first, *ai = ws->ai;
+    const long *kb = ws->kb;
+    const double *A = ws->A;
     double *K = ws->K;
     for (int i = 0; i < m; i++)
-        for (int k = first[i]; k <= i; k++) K[i * m + k] = 0.0;
+        for (int k = first[i]; k <= i; k++) K[kb[i] + k] = 0.0;
     for (int e = 0; e < md->nnz; ) {
         const int j = md->nz_col[e];
         int e1 = e;
@@ -170,20 +179,22 @@ static int proj_envelope_factor(cdyn_ws_t *ws)
         for (int u = e; u < e1; u++)
             for (int v = e; v < e1; v++) {
                 const int i = md->nz_row[u], k = md->nz_row[v];
-                if (k <= i) K[i * m + k] += ws->A[i * n + j] * ws->A[k * n + j] * inv;
+                if (k <= i) K[kb[i] + k] += A[ai[u]] * A[ai[v]] * inv;
             }
         e = e1;
     }
     for (int i = 0; i < m; i++) {
+        double *Ki = K + kb[i];
         for (int k = first[i]; k <= i; k++) {
-            double s = K[i * m + k];
+            const double *Kk = K + kb[k];
+            double s = Ki[k];
             for (int j = (first[i] > first[k] ? first[i] : first[k]); j < k; j++)
-                s -= K[i * m + j] * K[k * m + j];
+                s -= Ki[j] * Kk[j];
             if (k == i) {
                 if (!(s > 0.0)) return i;   /* not positive definite (or NaN) from row i */
-                K[i * m + i] = sqrt(s);
+                Ki[i] = sqrt(s);
             } else {
-                K[i * m + k] = s / K[k * m + k];
+                Ki[k] = s / Kk[k];
             }
         }
     }
@@ -198,12 +209,13 @@ static int proj_envelope_correction(cdyn_ws_t *ws, int k, int factored, const do
                                     double *dx)
 {
     const cdyn_model_t *md = ws->md;
-    const int n = md->n, m = md->m, *first = md->k_first;
+    const int n = md->n, *first = md->k_first;
+    const long *kb = ws->kb;
     const double *K = ws->K;
     if (factored < k) return -1;
     double dmin = K[0], dmax = K[0];
     for (int i = 1; i < k; i++) {
-        const double d = K[i * m + i];
+        const double d = K[kb[i] + i];
         if (d < dmin) dmin = d;
         if (d > dmax) dmax = d;
     }
@@ -211,17 +223,17 @@ static int proj_envelope_correction(cdyn_ws_t *ws, int k, int factored, const do
     double *w = ws->w;
     for (int i = 0; i < k; i++) {            /* L z = r, then L^T w = z */
         double s = r[i];
-        for (int j = first[i]; j < i; j++) s -= K[i * m + j] * w[j];
-        w[i] = s / K[i * m + i];
+        for (int j = first[i]; j < i; j++) s -= K[kb[i] + j] * w[j];
+        w[i] = s / K[kb[i] + i];
     }
     for (int i = k - 1; i >= 0; i--) {
-        w[i] /= K[i * m + i];
-        for (int j = first[i]; j < i; j++) w[j] -= K[i * m + j] * w[i];
+        w[i] /= K[kb[i] + i];
+        for (int j = first[i]; j < i; j++) w[j] -= K[kb[i] + j] * w[i];
     }
     for (int j = 0; j < n; j++) dx[j] = 0.0;
     for (int e = 0; e < md->nnz; e++) {      /* dx = M^-1 B^T w over B's nonzeros */
         const int i = md->nz_row[e], j = md->nz_col[e];
-        if (i < k) dx[j] += ws->A[i * n + j] * w[i];
+        if (i < k) dx[j] += ws->A[ws->ai[e]] * w[i];
     }
     if (md->mass == 1)
         for (int j = 0; j < n; j++) dx[j] /= ws->M[j];
@@ -237,7 +249,8 @@ static double proj_max_abs(const double *x, int n)
 }
 
 /* Iterate x <- x - dx on the residual rows [first, first + k) of the constraints' output
- * (phi when x is q, g when x is q_dot); 1 when the last correction converged. */
+ * (phi when x is q, g when x is q_dot); 1 when the last correction converged, 0 when not,
+ * -1 when the dense path's buffers could not be allocated. */
 static int proj_iterate(cdyn_ws_t *ws, double t, double *y, const double *p, int k,
                         int velocities)
 {
@@ -258,7 +271,8 @@ static int proj_iterate(cdyn_ws_t *ws, double t, double *y, const double *p, int
             ws->proj_factored = 1;
         }
         if (!envelope || proj_envelope_correction(ws, k, ws->proj_rows, r, dx)) {
-            proj_correction(ws, k, r, dx);   /* overwrites K: refactor before its next use */
+            if (proj_correction(ws, k, r, dx)) return -1;   /* out of memory */
+            /* refactored before its next use, as when the dense path shared K */
             ws->proj_factored = 0;
         }
         for (int i = 0; i < n; i++) x[i] -= dx[i];
@@ -292,9 +306,13 @@ static int project_state(cdyn_ws_t *ws, cdyn_run_t *run, double t, double *y, co
     int st = proj_factor_mass(ws);
     if (st) return st;
     ws->proj_factored = 0;   /* K is factored at the first correction (envelope path) */
-    int ok = 1;
-    if (md->h > 0) ok &= proj_iterate(ws, t, y, p, md->h, 0);
-    ok &= proj_iterate(ws, t, y, p, md->m, 1);
+    int ok = 1, it;
+    if (md->h > 0) {
+        if ((it = proj_iterate(ws, t, y, p, md->h, 0)) < 0) return ST_NO_MEMORY;
+        ok &= it;
+    }
+    if ((it = proj_iterate(ws, t, y, p, md->m, 1)) < 0) return ST_NO_MEMORY;
+    ok &= it;
     for (int i = 0; i < ny; i++) {
         if (!isfinite(y[i])) {
             memcpy(y, saved, sizeof(double) * ny);

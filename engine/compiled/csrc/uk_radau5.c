@@ -104,7 +104,7 @@ typedef struct cdyn_radau {
 void cdyn_radau_free(cdyn_radau_t *r)
 {
     if (!r) return;
-    free(r->ws); free(r->J); free(r->LUr); free(r->pivr); free(r->LUc); free(r->pivc);
+    ws_free(r->ws); free(r->J); free(r->LUr); free(r->pivr); free(r->LUc); free(r->pivc);
     free(r->bc); free(r->Z); free(r->W); free(r->dW); free(r->F); free(r->Z0); free(r->Zsol);
     free(r->y_old); free(r->y_new); free(r->f_new); free(r->scale); free(r->yt); free(r->ZE);
     free(r->err); free(r->br); free(r->fd);
@@ -468,7 +468,7 @@ int cdyn_radau5(const cdyn_model_t *md, cdyn_run_t *run, const cdyn_radau5_args_
     const int projecting = run->formulation == CDYN_FORMULATION_PROJECTION;
     if (!r->started) r->ny = cv ? run->ny : ny_full;
     const int ny = r->ny;
-    if (cv) cv_load(r->ws, io->cv_index, io->cv_qd_dep);
+    if (cv && cv_load(r->ws, io->cv_index, io->cv_qd_dep)) return ST_NO_MEMORY;
     /* the spec's events (NULL without: none of their code runs) */
     events_t *ev = events_new(r->ws, run, io, ny, &st);
     if (st) return st;

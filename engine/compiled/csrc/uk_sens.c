@@ -113,16 +113,18 @@ static int sens_rate(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const doubl
     const int n = md->n, m = md->m, h = md->h, np = md->np, k = s->k, N = n + m;
     const int nx = 2 * n + np, off = 2 * n + md->nw;
     const double *q = y, *qd = y + n, *qdd = f + n;
-    /* K = [M -A^T; A 0] */
+    /* K = [M -A^T; A 0] (A dense: the packed A scattered, its zeros +0.0 as before) */
     double *K = s->K;
+    const double *A = ws_dense_A(ws);
+    if (!A) return ST_NO_MEMORY;
     sens_dense_mass(md, ws->M, s->Md);
     for (int i = 0; i < N * N; i++) K[i] = 0.0;
     for (int i = 0; i < n; i++)
         for (int j = 0; j < n; j++) K[i * N + j] = s->Md[i * n + j];
     for (int i = 0; i < m; i++)
         for (int j = 0; j < n; j++) {
-            K[(n + i) * N + j] = ws->A[i * n + j];
-            K[j * N + n + i] = -ws->A[i * n + j];
+            K[(n + i) * N + j] = A[i * n + j];
+            K[j * N + n + i] = -A[i * n + j];
         }
     if (sens_lu(N, K, s->piv)) return ST_ACC_NONFINITE;
     /* lam from K [x; lam] = [Q; b] */
@@ -262,9 +264,11 @@ cdyn_model_t *cdyn_sens_attach(const cdyn_model_t *md, const cdyn_sens_model_t *
             || sm->np != md->np || k <= 0)
         return NULL;
     const size_t n = md->n, m = md->m, h = md->h, np = md->np, N = n + m, kk = k;
+    /* terms' A output: packed (a_size) or dense */
+    const size_t a = md->a_packed ? (size_t)md->a_size : m * n;
     const size_t doubles = np * kk + N * N + N * (2 * n + np)
         + (h * n + h * np + 2 * m * n + m * np) + 2 * n * kk + N + m
-        + n * n + n + m * n + m + n * n + n * m + m * m + m * kk + N + 32;
+        + n * n + n + a + m + n * n + n * m + m * m + m * kk + N + 32;
     cdyn_model_t *out = calloc(1, sizeof(cdyn_model_t) + sizeof(struct cdyn_sens)
                                   + sizeof(double) * doubles + sizeof(int) * (N + 1));
     if (!out) return NULL;
@@ -283,7 +287,7 @@ cdyn_model_t *cdyn_sens_attach(const cdyn_model_t *md, const cdyn_sens_model_t *
     s->rhs0 = ws_doubles(&d, N);
     s->lam = ws_doubles(&d, m);
     s->M = ws_doubles(&d, n * n); s->Q = ws_doubles(&d, n);
-    s->A = ws_doubles(&d, m * n); s->b = ws_doubles(&d, m);
+    s->A = ws_doubles(&d, a); s->b = ws_doubles(&d, m);
     s->Md = ws_doubles(&d, n * n);
     s->W = ws_doubles(&d, n * m);
     s->G = ws_doubles(&d, m * m);

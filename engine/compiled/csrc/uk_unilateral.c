@@ -126,16 +126,17 @@ static int unilateral_dependent(unilateral_t *u, int m)
     return 0;
 }
 
-/* N = A A^T (lower part) and r = A F of Eq. (5)'s A at the last evaluation. */
-static void unilateral_normal(unilateral_t *u, const cdyn_ws_t *ws, int n, int m)
+/* N = A A^T (lower part) and r = A F of Eq. (5)'s A at the last evaluation (dense: the
+ * packed A scattered, the same sums). */
+static void unilateral_normal(unilateral_t *u, const double *A, int n, int m)
 {
     for (int i = 0; i < m; i++) {
         double s = 0.0;
-        for (int j = 0; j < n; j++) s += ws->A[i * n + j] * u->F[j];
+        for (int j = 0; j < n; j++) s += A[i * n + j] * u->F[j];
         u->r[i] = s;
         for (int k = 0; k <= i; k++) {
             double c = 0.0;
-            for (int j = 0; j < n; j++) c += ws->A[i * n + j] * ws->A[k * n + j];
+            for (int j = 0; j < n; j++) c += A[i * n + j] * A[k * n + j];
             u->N[i * m + k] = c;
         }
     }
@@ -150,6 +151,8 @@ static void unilateral_release(unilateral_t *u, cdyn_ws_t *ws, const cdyn_run_t 
     const cdyn_model_t *md = ws->md;
     const int n = md->n, m = md->m, mass = md->mass;
     int ok = uk_acceleration(ws, run, t, q, qd, p, u->qdd) == 0, dependent = 0;
+    const double *A = ok ? ws_dense_A(ws) : NULL;
+    ok = ok && A;   /* out of memory: no crossing seen here, as for a failed evaluation */
     if (ok) {
         /* F = M q_ddot - Q with M as uk_acceleration left it (identity, diagonal, dense) */
         for (int i = 0; i < n; i++) {
@@ -162,7 +165,7 @@ static void unilateral_release(unilateral_t *u, cdyn_ws_t *ws, const cdyn_run_t 
             }
             u->F[i] = s - ws->Q[i];
         }
-        unilateral_normal(u, ws, n, m);
+        unilateral_normal(u, A, n, m);
         for (int i = 0; i < m; i++) u->c[i] = u->N[i * m + i];  /* the diagonal */
         dependent = cholesky(m, u->N, u->N, NULL) != 0;
         for (int i = 0; i < m && !dependent; i++)
@@ -170,7 +173,7 @@ static void unilateral_release(unilateral_t *u, cdyn_ws_t *ws, const cdyn_run_t 
                 dependent = 1;
         if (!dependent) cho_solve(m, u->N, NULL, u->r, u->r);
         else {
-            unilateral_normal(u, ws, n, m);
+            unilateral_normal(u, A, n, m);
             ok = unilateral_dependent(u, m) == 0;
         }
     }
