@@ -33,12 +33,13 @@ static int cv_load(cdyn_ws_t *ws, const int *cv_index, const double *cv_qd_dep)
 }
 
 /* g and J = dg/dq_dot at (t, q, qd) into ws->gv, ws->Jv; 0, or -1 if not finite. Entries
- * of J that are structurally zero are never written (ws is zeroed at allocation). */
+ * of J that are structurally zero are never written (cv_load allocates J zeroed). */
 static int cv_constraints(cdyn_ws_t *ws, double t, const double *q, const double *qd,
                           const double *p)
 {
     const cdyn_model_t *md = ws->md;
     int finite = 1;
+    if (!ws->Jv) return -1;   /* never: a dependent set comes with cv_load's buffers */
     md->velocity_jac(t, q, qd, p, ws->gv, ws->Jv);
     for (int i = 0; i < md->m; i++) finite &= isfinite(ws->gv[i]);
     for (int i = 0; i < md->m * md->n; i++) finite &= isfinite(ws->Jv[i]);
