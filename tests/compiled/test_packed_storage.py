@@ -3,10 +3,11 @@
 With M the identity or diagonal, a model's ``terms`` writes only A's structural nonzeros
 (packed, in the order the descriptor declares) and the drivers keep A M^-1 A^T on its
 envelope, so the workspace of one evaluation is O(n + m + nnz) instead of the ~10 n^2
-doubles of a dense layout (720 MB at N = 3000 of the chain). Python still sees the dense
+doubles of the dense layout (720 MB at N = 3000 of the chain). Python still sees the dense
 A (``cdyn_terms_dense`` scatters the packed values). The references are the Python
-backend's own evaluation of the expanded spec (sympy's lambdified M, Q, A, b and Eq. (5)
-in numpy), never the compiled code.
+backend's own evaluations (the family's numpy templates, the written-out spec's
+lambdified M, Q, A, b and Eq. (5) in numpy) and the chain's closed form, never the
+compiled code.
 """
 
 from __future__ import annotations
@@ -50,21 +51,40 @@ def _chain_family(N):
     return spec, FamilyModel(spec, template)
 
 
+def _chain_closed_form(N, q, q_dot, g=9.81):
+    """Q, A, b of the chain (M = I) by hand: link k's row of A = phi_q is
+    2 (x_k - x_(k-1), y_k - y_(k-1)) at mass k and its negative at mass k - 1 (none for
+    the pivot, k = 1), b = -2 |v_k - v_(k-1)|^2, and gravity -g on every y."""
+    x, y = q[0::2], q[1::2]
+    vx, vy = q_dot[0::2], q_dot[1::2]
+    dx, dy = np.diff(x, prepend=0.0), np.diff(y, prepend=0.0)
+    dvx, dvy = np.diff(vx, prepend=0.0), np.diff(vy, prepend=0.0)
+    A = np.zeros((N, 2 * N))
+    for k in range(N):
+        A[k, 2 * k:2 * k + 2] = 2 * dx[k], 2 * dy[k]
+        if k > 0:
+            A[k, 2 * k - 2:2 * k] = -2 * dx[k], -2 * dy[k]
+    Q = np.zeros(2 * N)
+    Q[1::2] = -g
+    return Q, A, -2 * (dvx ** 2 + dvy ** 2)
+
+
 def test_family_packed_A_scattered_equals_the_python_terms(fresh_library_cache):
     """Chain N = 12 through the family generator: the dense A that cdyn_terms_dense
-    scatters from the packed values, and Q, b, equal the expanded spec's lambdified terms
-    at a random state; A's pattern is the chain's 4 N - 2 entries (row 1: x1, y1; row k:
-    x_k, y_k, x_{k-1}, y_{k-1})."""
+    scatters from the packed values, and M, Q, b, equal the Python backend's terms of the
+    family (its numpy templates) and the chain's closed form at a random state; A's
+    pattern is the chain's 4 N - 2 entries."""
     from cdyn.engine.compiled.build import build_family
 
     N = 12
-    spec, family = _chain_family(N)
-    expanded = LambdifiedModel(ConstrainedSystem(spec))
+    _, family = _chain_family(N)
     library = build_family(family)
     t, q, q_dot = _random_state(family.n)
     M, Q, A, b = library.terms(t, q, q_dot, family.p)
-    M_ref, Q_ref, A_ref, b_ref = expanded.dynamics(t, q, q_dot, expanded.p)
-    for got, want in ((M, M_ref), (Q, Q_ref), (A, A_ref), (b, b_ref)):
+    for got, want in zip((M, Q, A, b), family.dynamics(t, q, q_dot, family.p), strict=True):
+        _assert_close(got, want)
+    Q_ref, A_ref, b_ref = _chain_closed_form(N, q, q_dot)
+    for got, want in ((M, np.eye(2 * N)), (Q, Q_ref), (A, A_ref), (b, b_ref)):
         _assert_close(got, want)
     assert np.count_nonzero(A) == 4 * N - 2
 
