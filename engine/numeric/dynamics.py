@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cdyn.engine.numeric.banded_gram import banded_extreme_eigenvalues
 from cdyn.engine.numeric.mass_check import (
     MASS_MIN_RECIPROCAL_CONDITION,
     NOT_POSITIVE_DEFINITE,
@@ -49,6 +50,12 @@ SPARSE_GRAM_MAX_DENSITY = 0.05
 #: sigma_max > 1e-3, far above RANK_RCOND, while the eigenvalues' rounding error is
 #: about 1e-16 lambda_max.
 GRAM_FULL_RANK_MARGIN = 1e-6
+#: The same ratio when G's band eigenvalues decide it (:mod:`.banded_gram`): their
+#: absolute error is about eps ||G||_1 <= (2 w + 1) eps lambda_max (w <= 64: < 3e-14
+#: lambda_max), so 1e-10 is resolved, and sigma_min / sigma_max > 1e-5 is still far above
+#: RANK_RCOND. The chain of N links has lambda_min / lambda_max ~ 1 / N^2 (7e-8 at 3000):
+#: below GRAM_FULL_RANK_MARGIN, so without the band test its rank fell to the SVD.
+BANDED_GRAM_FULL_RANK_MARGIN = 1e-10
 #: Constraints that are dependent only on the constraint manifold (Example 6B plus its
 #: integral, Eq. 96) are numerically independent off it: their extra singular value is of
 #: the size of the drift. Singular values beyond the rank found at the initial state are
@@ -453,10 +460,13 @@ def clearly_full_rank(B: np.ndarray) -> float | None:
     """sigma_max(B) when B (m, n), m <= n, sparse, has full row rank beyond doubt, else
     None (decide by the SVD).
 
-    The extreme eigenvalues of the sparse Gram matrix G = B B^T (m, m) by Lanczos, the
-    smallest by shift-invert at 0 (a sparse LU of G; a singular G fails it: None): full
-    rank when lambda_min > GRAM_FULL_RANK_MARGIN lambda_max; sigma_max = sqrt(lambda_max).
-    O(nonzeros) for a family's banded A, where the SVD is O(m^2 n).
+    The extreme eigenvalues of the sparse Gram matrix G = B B^T (m, m): by LAPACK's band
+    eigensolver when G is banded (bandwidth w <= GRAM_BANDED_MAX_BANDWIDTH, possibly
+    after reordering; full rank when lambda_min > BANDED_GRAM_FULL_RANK_MARGIN
+    lambda_max), else by Lanczos, the smallest by shift-invert at 0 (a sparse LU of G; a
+    singular G fails it: None), full rank when lambda_min > GRAM_FULL_RANK_MARGIN
+    lambda_max; sigma_max = sqrt(lambda_max). O(m w^2), resp. O(nonzeros) per Lanczos
+    iteration, for a family's banded A, where the SVD is O(m^2 n).
     """
     m, n = B.shape
     nonzeros = int(np.count_nonzero(B))
@@ -467,6 +477,13 @@ def clearly_full_rank(B: np.ndarray) -> float | None:
 
     S = sparse.csr_matrix(B)
     G = (S @ S.T).tocsc()
+    extremes = banded_extreme_eigenvalues(G)
+    if extremes is not None:  # exact to eps ||G||, O(m w^2): no Lanczos needed
+        lam_min, lam_max = extremes
+        if np.isfinite(lam_max) and lam_max > 0 and \
+                lam_min > BANDED_GRAM_FULL_RANK_MARGIN * lam_max:
+            return float(np.sqrt(lam_max))
+        return None
     try:
         lam_max = float(eigsh(G, k=1, which="LA", return_eigenvectors=False)[0])
         lam_min = float(eigsh(G, k=1, sigma=0.0, which="LM", return_eigenvectors=False)[0])
