@@ -31,6 +31,7 @@ from cdyn.engine.compiled.constants import (
     Unsupported,
 )
 from cdyn.engine.compiled.drivers import Drivers, drivers
+from cdyn.engine.compiled.jacobian_max import jacobian_max, structural_pattern
 from cdyn.engine.compiled.structs import RunState
 from cdyn.engine.numeric.dynamics import DynamicsError, RankCalibration, format_vector
 from cdyn.engine.numeric.interface import NumericModel
@@ -228,34 +229,30 @@ class CompiledLibrary:
         :meth:`velocity_constraints` at those states (the same C functions on the same
         values, each state's address computed from one conversion of each array).
 
-        One (h, n) and one (m, n) buffer serve every state, zeroed once: the generated
-        functions write the same entries (the structural nonzeros) at every state, so the
-        entries they skip stay zero, as in a fresh ``np.zeros``. A (K, m, n) stack of the
-        Jacobians instead costs K dense m x n arrays of fresh pages (at N = 3000 links 33 x
-        144 MB per Jacobian, about half of a whole run's time, in the kernel zeroing them).
+        Kept over A's structural nonzeros only (:mod:`.jacobian_max`: O(nnz) a state,
+        where |J| and the maximum over the whole (m, n) arrays cost O(m n)), bit for bit
+        the dense maxima.
         """
         t = np.ascontiguousarray(t, dtype=float)
         K, n, h, m = len(t), self.n, self.h, self.m
         q = np.ascontiguousarray(q, dtype=float).reshape(K, n)
         q_dot = np.ascontiguousarray(q_dot, dtype=float).reshape(K, n)
         p = np.ascontiguousarray(p, dtype=float)
-        zeros = np.zeros(n)  # position_constraints' q_dot
-        phi, PJ, g, GJ = np.zeros(h), np.zeros((h, n)), np.zeros(m), np.zeros((m, n))
-        PJ_max, GJ_max = np.zeros((h, n)), np.zeros((m, n))
+        zeros, phi, g = np.zeros(n), np.zeros(h), np.zeros(m)  # zeros: position_jac's q_dot
         step = 8  # bytes of a float64
         aq, av, ap, az = q.ctypes.data, q_dot.ctypes.data, p.ctypes.data, zeros.ctypes.data
-        aphi, aPJ, ag, aGJ = phi.ctypes.data, PJ.ctypes.data, g.ctypes.data, GJ.ctypes.data
         position, velocity = self.model_lib.cdyn_position_jac, self.model_lib.cdyn_velocity_jac
+        pattern = structural_pattern(self.md, n, m, h)
+        rows_of, flat = pattern if pattern is not None else (None, None)
         with np.errstate(all="ignore"):
-            for k in range(K):
-                if h:
-                    position(float(t[k]), aq + step * n * k, az, ap, aphi, aPJ)
-                    np.abs(PJ, out=PJ)  # in place: the next call rewrites the same entries
-                    np.fmax(PJ_max, PJ, out=PJ_max)
-                if m:
-                    velocity(float(t[k]), aq + step * n * k, av + step * n * k, ap, ag, aGJ)
-                    np.abs(GJ, out=GJ)
-                    np.fmax(GJ_max, GJ, out=GJ_max)
+            PJ_max = jacobian_max(lambda k, a: position(float(t[k]), aq + step * n * k, az,
+                                                        ap, phi.ctypes.data, a), K, h, n,
+                                  None if flat is None else flat[rows_of < h]) \
+                if h else np.zeros((h, n))
+            GJ_max = jacobian_max(lambda k, a: velocity(float(t[k]), aq + step * n * k,
+                                                        av + step * n * k, ap, g.ctypes.data,
+                                                        a), K, m, n, flat) \
+                if m else np.zeros((m, n))
         return PJ_max, GJ_max
 
     def _call(self, fn, t, q, q_dot, p, out1, out2):
