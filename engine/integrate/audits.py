@@ -353,8 +353,11 @@ def _spectral_radius(J: np.ndarray) -> float:
     if J.shape[0] > STIFFNESS_DENSE_MAX:
         from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigs
 
+        # the fixed start of the matrix-free estimate: ARPACK's own random one made the
+        # indicator of a run differ from the same run's in the third digit
+        start = np.random.default_rng(STIFFNESS_EIGS_SEED).standard_normal(J.shape[0])
         try:
-            lam = eigs(J, k=1, which="LM", return_eigenvectors=False, tol=1e-3)
+            lam = eigs(J, k=1, which="LM", v0=start, return_eigenvectors=False, tol=1e-3)
             return float(np.abs(lam).max())
         except (ArpackNoConvergence, ArpackError):
             pass
