@@ -48,16 +48,18 @@ STIFF_BOUND_FRACTION = 0.35
 STIFFNESS_MIN_STEPS = 20
 #: Above this first-order size the stiffness diagnostic samples 3 steps instead of 12.
 STIFFNESS_FEW_SAMPLES_ABOVE = 64
-#: Above this size rho(J) comes from ARPACK instead of dense eigvals. With single-threaded
-#: BLAS, dense eigvals took 12 ms at 200 x 200, 55 ms at 400 and 0.34 s at 800 here;
-#: importing scipy.sparse.linalg costs ~0.2 s, which a compiled run of the chain at N = 50
-#: paid only for this check.
+#: Up to this first-order size rho(J) is the largest |eigenvalue| of the dense
+#: finite-difference Jacobian (single-threaded BLAS: 12 ms at 200 x 200, 55 ms at 400).
 STIFFNESS_DENSE_MAX = 400
 #: Above this first-order size the stiffness diagnostic never forms the Jacobian (its
-#: n^2 entries by n + 1 evaluations: 12 GB and minutes for a family of 10,000 links):
-#: the spectral radius comes from Jacobian-vector products by finite differences, one
-#: evaluation each (ARPACK needs tens), so the check costs O(n) per sample.
-STIFFNESS_MATRIX_FREE_ABOVE = 2000
+#: n^2 entries by n + 1 evaluations): the spectral radius comes from Jacobian-vector
+#: products by finite differences, one evaluation each (ARPACK needs tens), so the check
+#: costs O(n) evaluations per sample. It was 2000, with ARPACK on the dense Jacobian
+#: between: 0.85 s of CPU at 2n = 1200 (the chain of 300 links, most of its warm run) and
+#: 2.0 s at 2000 against 0.05 s and 0.1 s matrix-free, an indicator that agrees to about
+#: 1 % (ARPACK's tolerance and the differences' error) and that had no stable last
+#: digits before (ARPACK's random start).
+STIFFNESS_MATRIX_FREE_ABOVE = STIFFNESS_DENSE_MAX
 #: Relative accuracy ARPACK is asked for (the indicator is compared with a fraction).
 STIFFNESS_EIGS_TOL = 1e-3
 #: Eigenvalues of largest magnitude ARPACK finds (the largest of them is rho), and the
@@ -350,17 +352,7 @@ def _median(values: list[float]) -> float:
 
 
 def _spectral_radius(J: np.ndarray) -> float:
-    if J.shape[0] > STIFFNESS_DENSE_MAX:
-        from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigs
-
-        # the fixed start of the matrix-free estimate: ARPACK's own random one made the
-        # indicator of a run differ from the same run's in the third digit
-        start = np.random.default_rng(STIFFNESS_EIGS_SEED).standard_normal(J.shape[0])
-        try:
-            lam = eigs(J, k=1, which="LM", v0=start, return_eigenvectors=False, tol=1e-3)
-            return float(np.abs(lam).max())
-        except (ArpackNoConvergence, ArpackError):
-            pass
+    """max |eigenvalue| of a dense J (n, n), n <= STIFFNESS_DENSE_MAX."""
     return float(np.max(np.abs(np.linalg.eigvals(J)), initial=0.0))
 
 
