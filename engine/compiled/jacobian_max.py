@@ -7,10 +7,14 @@ nonzeros of their Jacobian into a dense row-major buffer and never any other ent
 Jacobians are A's rows (codegen.py: A = [phi_q; psi_q_dot], the same matrices; the
 family's loops write the same members with the same range guard as A's pattern), so the
 entries written are the descriptor's pattern (``nz_row``, ``nz_col``; for phi_q its rows
-below h). The maxima are kept over those entries only, and the buffers are anonymous
-mappings whose pages stay the kernel's zero page until a write: a sample costs its
-nonzeros, where |J| and the maximum over whole (m, n) arrays of fresh (huge) pages cost
-O(m n) (4 s of a warm run of the chain at 3000 links, most of it the kernel zeroing pages).
+below h). This holds for the libraries a run's ``LibraryModel`` wraps (codegen.py,
+family_codegen.py, sens_codegen.py); an active-set library of contact_codegen.py appends
+its contact rows to phi_q and to A at different row positions and is never read here.
+
+The maxima are kept over those entries only, and the buffers are anonymous mappings whose
+pages stay the kernel's zero page until a write: a sample costs its nonzeros, where |J|
+and the maximum over whole (m, n) arrays of fresh (huge) pages cost O(m n) (4 s of a warm
+run of the chain at 3000 links, most of it the kernel zeroing pages).
 """
 
 from __future__ import annotations

@@ -94,11 +94,13 @@ def test_chain_maxima_are_the_dense_ones_over_nonzeros_only(monkeypatch):
     (CHAIN, {"overrides": {"N": 7}, "t_end": 0.1}),
     (ROOT / "specs" / "families" / "ring.yaml", {"overrides": {"N": 6}, "t_end": 0.1}),
     (ROOT / "specs" / "paper" / "ex06b_holonomic_plus_nonholonomic.yaml", {"t_end": 0.2}),
+    (ROOT / "specs" / "contact" / "chain_drop.yaml", {"t_end": 0.2}),
 ])
 def test_descriptor_pattern_is_where_the_jacobians_are_written(monkeypatch, spec, kwargs):
-    """The template family's run-time pattern, a periodic one and a generated model's
-    static one (holonomic and nonholonomic rows), read from the descriptor, against the
-    entries the generated functions write; and the maxima against the definition."""
+    """The template family's run-time pattern, a periodic one, a generated model's static
+    one (holonomic and nonholonomic rows) and a model with unilateral rows (its run's
+    library: the rows off), read from the descriptor, against the entries the generated
+    functions write; and the maxima against the definition."""
     from cdyn.engine.compiled.jacobian_max import structural_pattern
 
     model, p, t, q, q_dot = _compiled_model(monkeypatch, spec, **kwargs)
