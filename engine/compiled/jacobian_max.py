@@ -13,8 +13,8 @@ its contact rows to phi_q and to A at different row positions and is never read 
 
 The maxima are kept over those entries only, and the buffers are anonymous mappings whose
 pages stay the kernel's zero page until a write: a sample costs its nonzeros, where |J|
-and the maximum over whole (m, n) arrays of fresh (huge) pages cost O(m n) (4 s of a warm
-run of the chain at 3000 links, most of it the kernel zeroing pages).
+and the maximum over whole (m, n) arrays of fresh (huge) pages cost O(m n) (1.6 s of the
+CPU of a warm run of the chain at 3000 links, much of it the kernel zeroing pages).
 """
 
 from __future__ import annotations

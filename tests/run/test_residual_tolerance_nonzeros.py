@@ -2,8 +2,8 @@
 
 The tolerances need the elementwise maximum of |phi_q| and of |d [phi_dot; psi] / d q_dot|
 over RESIDUAL_SCALE_SAMPLES states. Taken over the whole dense (m, n) arrays, that was
-O(m n) a state (|J| and the maximum of every entry, mostly zeros) and 2.5 s of a warm run
-of the chain at 3000 links. This guards, by the sizes of the arrays the maxima are taken
+O(m n) a state (|J| and the maximum of every entry, mostly zeros) and 1.6 s of CPU of a
+warm run of the chain at 3000 links. This guards, by the sizes of the arrays the maxima are taken
 over (no timing), that each state costs its nonzeros; that the result is the dense
 definition's bit for bit (the tolerances and metrics of every run depend on it); and that
 the descriptor's pattern, which says where the nonzeros are, is exactly where the
