@@ -55,10 +55,10 @@ STIFFNESS_DENSE_MAX = 400
 #: n^2 entries by n + 1 evaluations): the spectral radius comes from Jacobian-vector
 #: products by finite differences, one evaluation each (ARPACK needs tens), so the check
 #: costs O(n) evaluations per sample. It was 2000, with ARPACK on the dense Jacobian
-#: between: 0.85 s of CPU at 2n = 1200 (the chain of 300 links, most of its warm run) and
-#: 2.0 s at 2000 against 0.05 s and 0.1 s matrix-free, an indicator that agrees to about
-#: 1 % (ARPACK's tolerance and the differences' error) and that had no stable last
-#: digits before (ARPACK's random start).
+#: between: 0.3-1.4 s of CPU at 2n = 1200 (the chain of 300 links, most of its warm run)
+#: and 1.4-2.0 s at 2000 against 0.07-0.15 s matrix-free, with an indicator that agrees
+#: to about 1 % (ARPACK's tolerance and the differences' error) and that had no stable
+#: last digits before (ARPACK's random start).
 STIFFNESS_MATRIX_FREE_ABOVE = STIFFNESS_DENSE_MAX
 #: Relative accuracy ARPACK is asked for (the indicator is compared with a fraction).
 STIFFNESS_EIGS_TOL = 1e-3

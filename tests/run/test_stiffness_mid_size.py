@@ -2,10 +2,11 @@
 
 Between STIFFNESS_DENSE_MAX and 2000 first-order states the audit used to build the
 dense finite-difference Jacobian (2n + 1 evaluations, (2n)^2 entries) and ask ARPACK for
-its spectral radius: 0.85 s of the 1.4 s warm run of the chain of 300 links, 2 s at 500,
-growing like n^2. This guards, by counting (no timing), that above STIFFNESS_DENSE_MAX
-the audit only takes Jacobian-vector products (a bounded number of evaluations per
-sample, whatever n), and that its indicator is the dense eigenvalues' (computed here
+its spectral radius: 0.3 to 1.4 s of CPU at the chain of 300 links (most of its warm
+run), 1.4 to 2 s at 500, growing like n^2. This guards, by counting (no timing), that
+above STIFFNESS_DENSE_MAX the audit only takes Jacobian-vector products (a bounded
+number of evaluations per sample, whatever n), and that its indicator is the dense
+eigenvalues' (computed here
 from the compiled backend's finite-difference Jacobian at the same states) to 2 %.
 """
 
