@@ -6,8 +6,8 @@ its spectral radius: 0.3 to 1.4 s of CPU at the chain of 300 links (most of its 
 run), 1.4 to 2 s at 500, growing like n^2. This guards, by counting (no timing), that
 above STIFFNESS_DENSE_MAX the audit only takes Jacobian-vector products (a bounded
 number of evaluations per sample, whatever n), and that its indicator is the dense
-eigenvalues' (computed here
-from the compiled backend's finite-difference Jacobian at the same states) to 2 %.
+eigenvalues' (computed here from the compiled backend's finite-difference Jacobian at the
+same states) to 2 %.
 """
 
 from __future__ import annotations
