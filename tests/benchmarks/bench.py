@@ -84,6 +84,7 @@ SECTIONS = (
     "chain_scale",
     "contact",
     "stiff_family",
+    "warm_phases",
 )
 
 
