@@ -155,7 +155,23 @@ def _bound_over_range(expr: sp.Expr, index: sp.Symbol, N: int) -> float:
     return math.inf
 
 
-class ParameterValues(Mapping):
+class _KeyedValues(Mapping):
+    """A mapping whose keys, in order, are those of ``self._keys`` (a dict set by the
+    subclass), and whose values the subclass makes on first read."""
+
+    _keys: dict
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._keys
+
+
+class ParameterValues(_KeyedValues):
     """``parameter_values`` at N: the plain values, then each indexed parameter's N
     values (``theta1 .. thetaN, rate1 .. rateN``, the ordinary read's order), an indexed
     value made when it is read."""
@@ -179,20 +195,11 @@ class ParameterValues(Mapping):
             value = self._made[key] = self._templates.at(self._templates.templates[name], k)
         return value
 
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._keys)
-
-    def __len__(self) -> int:
-        return len(self._keys)
-
-    def __contains__(self, key: object) -> bool:
-        return key in self._keys
-
     def __repr__(self) -> str:
         return repr(dict(self.items()))
 
 
-class TemplatedValues(Mapping):
+class TemplatedValues(_KeyedValues):
     """The initial values of one `initial` map at N, each template parsed once.
 
     Keys are in the ordinary read's order (``x1 .. xN, y1 .. yN``); an item is the exact
@@ -224,15 +231,6 @@ class TemplatedValues(Mapping):
     def __getitem__(self, key: str) -> sp.Expr:
         t, k = self._keys[key]
         return self._at(self._templates[t], k)
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._keys)
-
-    def __len__(self) -> int:
-        return len(self._keys)
-
-    def __contains__(self, key: object) -> bool:
-        return key in self._keys
 
 
 class Deferred(Sequence):
