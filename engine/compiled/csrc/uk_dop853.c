@@ -292,16 +292,13 @@ static int rank_accepted(cdyn_ws_t *ws, cdyn_run_t *run, double t, const double 
 /* ---- linear algebra ------------------------------------------------------------------ */
 
 /* Cholesky of a dense SPD matrix S (d x d, row-major) into lower L (in place allowed when
- * S == L). Only rows' entries from first[i] on are touched (envelope); first may be NULL. */
-static int cholesky(int d, const double *S, double *L, const int *first)
+ * S == L); envelope_cholesky below is the same arithmetic on K's envelope storage. */
+static int cholesky(int d, const double *S, double *L)
 {
     for (int i = 0; i < d; i++) {
-        int fi = first ? first[i] : 0;
-        for (int k = fi; k <= i; k++) {
-            int fk = first ? first[k] : 0;
-            int j0 = fi > fk ? fi : fk;
+        for (int k = 0; k <= i; k++) {
             double s = S[i * d + k];
-            for (int j = j0; j < k; j++) s -= L[i * d + j] * L[k * d + j];
+            for (int j = 0; j < k; j++) s -= L[i * d + j] * L[k * d + j];
             if (k == i) {
                 if (!(s > 0.0)) return -1;   /* not positive definite (or NaN) */
                 L[i * d + i] = sqrt(s);
@@ -313,26 +310,24 @@ static int cholesky(int d, const double *S, double *L, const int *first)
     return 0;
 }
 
-/* Solve L z = r then L^T w = z (envelope-aware), w may alias r. */
-static void cho_solve(int d, const double *L, const int *first, const double *r, double *w)
+/* Solve L z = r then L^T w = z, w may alias r. */
+static void cho_solve(int d, const double *L, const double *r, double *w)
 {
     if (w != r) memcpy(w, r, sizeof(double) * d);
     for (int i = 0; i < d; i++) {
-        int fi = first ? first[i] : 0;
         double s = w[i];
-        for (int j = fi; j < i; j++) s -= L[i * d + j] * w[j];
+        for (int j = 0; j < i; j++) s -= L[i * d + j] * w[j];
         w[i] = s / L[i * d + i];
     }
     for (int i = d - 1; i >= 0; i--) {
-        int fi = first ? first[i] : 0;
         w[i] /= L[i * d + i];
-        for (int j = fi; j < i; j++) w[j] -= L[i * d + j] * w[i];
+        for (int j = 0; j < i; j++) w[j] -= L[i * d + j] * w[i];
     }
 }
 
 /* The envelope Cholesky of K = A M^-1 A^T in place, K stored on its envelope only (row
- * i from first[i] to i, entry (i, k) at K[kb[i] + k]): the arithmetic of cholesky() with
- * first, in the same order. */
+ * i from first[i] to i, entry (i, k) at K[kb[i] + k]): the arithmetic of cholesky()
+ * restricted to the envelope (entries from first[i] on), in the same order. */
 static int envelope_cholesky(int d, double *K, const long *kb, const int *first)
 {
     for (int i = 0; i < d; i++) {
@@ -354,7 +349,8 @@ static int envelope_cholesky(int d, double *K, const long *kb, const int *first)
     return 0;
 }
 
-/* cho_solve() with first on the envelope storage of envelope_cholesky; w may alias r. */
+/* cho_solve() over the envelope (from first[i] on), on the storage of envelope_cholesky;
+ * w may alias r. */
 static void envelope_solve(int d, const double *K, const long *kb, const int *first,
                            const double *r, double *w)
 {
@@ -482,7 +478,7 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
         if (dmin / dmax < MASS_MIN_RECIPROCAL_CONDITION) return ST_M_SINGULAR;
     } else {
         for (int i = 0; i < n * n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
-        if (cholesky(n, ws->M, ws->L, NULL)) return ST_M_NOT_PD;
+        if (cholesky(n, ws->M, ws->L)) return ST_M_NOT_PD;
         double dmin = ws->L[0], dmax = ws->L[0];
         for (int i = 1; i < n; i++) {
             double d = ws->L[i * n + i];
@@ -490,7 +486,7 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
             if (d > dmax) dmax = d;
         }
         if ((dmin / dmax) * (dmin / dmax) < MASS_MIN_RECIPROCAL_CONDITION) return ST_M_SINGULAR;
-        cho_solve(n, ws->L, NULL, ws->Q, ws->a);
+        cho_solve(n, ws->L, ws->Q, ws->a);
     }
     if (m == 0) {
         for (int i = 0; i < n; i++) { qdd[i] = ws->a[i]; if (!isfinite(qdd[i])) return ST_ACC_NONFINITE; }
@@ -555,7 +551,7 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
     int fast = 0;
     if (!run->calibrated_rank
             && (envelope ? envelope_cholesky(m, ws->K, ws->kb, envelope)
-                         : cholesky(m, ws->K, ws->K, NULL)) == 0) {
+                         : cholesky(m, ws->K, ws->K)) == 0) {
         double dmin = ws->K[0], dmax = ws->K[0];
         for (int i = 1; i < m; i++) {
             double d = ws->K[ws->kb[i] + i];
@@ -568,7 +564,7 @@ static int uk_acceleration(cdyn_ws_t *ws, const cdyn_run_t *run, double t, const
         if (envelope) ws->n_envelope++;
         else ws->n_dense++;
         if (envelope) envelope_solve(m, ws->K, ws->kb, envelope, ws->r, ws->w);
-        else cho_solve(m, ws->K, NULL, ws->r, ws->w);
+        else cho_solve(m, ws->K, ws->r, ws->w);
         if (mass == 2) {
             for (int i = 0; i < n; i++) {     /* y = Z w, then c = L^-T y */
                 double s = 0.0;

@@ -29,7 +29,7 @@ static void proj_mass_solve(cdyn_ws_t *ws, double *v)
     if (ws->md->mass == 1)
         for (int i = 0; i < n; i++) v[i] /= ws->M[i];
     else if (ws->md->mass == 2)
-        cho_solve(n, ws->L, NULL, v, v);
+        cho_solve(n, ws->L, v, v);
 }
 
 /* Factor M (already in ws->M): 0, or an ST_* code (M not finite / not positive definite). */
@@ -44,7 +44,7 @@ static int proj_factor_mass(cdyn_ws_t *ws)
         }
     } else if (ws->md->mass == 2) {
         for (int i = 0; i < n * n; i++) if (!isfinite(ws->M[i])) return ST_M_NONFINITE;
-        if (cholesky(n, ws->M, ws->L, NULL)) return ST_M_NOT_PD;
+        if (cholesky(n, ws->M, ws->L)) return ST_M_NOT_PD;
     }
     return 0;
 }
@@ -75,7 +75,7 @@ static int proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
             K[i * k + c] = s;
         }
     int fast = 0;
-    if (cholesky(k, K, K, NULL) == 0) {
+    if (cholesky(k, K, K) == 0) {
         double dmin = K[0], dmax = K[0];
         for (int i = 1; i < k; i++) {
             double d = K[i * k + i];
@@ -86,7 +86,7 @@ static int proj_correction(cdyn_ws_t *ws, int k, const double *r, double *dx)
     }
     if (fast) {
         ws->n_dense++;
-        cho_solve(k, K, NULL, r, ws->w);
+        cho_solve(k, K, r, ws->w);
         for (int i = 0; i < n; i++) {
             double s = 0.0;
             for (int c = 0; c < k; c++) s += ws->G[i * k + c] * ws->w[c];

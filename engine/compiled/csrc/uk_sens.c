@@ -185,7 +185,7 @@ static int sens_weighted(struct cdyn_sens *s, int n, int rows, int k, const doub
     double *col = s->col;
     for (int i = 0; i < rows; i++) {       /* column i of W = M^-1 J^T */
         for (int j = 0; j < n; j++) col[j] = J[i * n + j];
-        cho_solve(n, s->Md, NULL, col, col);
+        cho_solve(n, s->Md, col, col);
         for (int j = 0; j < n; j++) s->W[j * rows + i] = col[j];
     }
     for (int i = 0; i < rows; i++)
@@ -194,10 +194,10 @@ static int sens_weighted(struct cdyn_sens *s, int n, int rows, int k, const doub
             for (int j = 0; j < n; j++) acc += J[i * n + j] * s->W[j * rows + l];
             s->G[i * rows + l] = acc;
         }
-    if (cholesky(rows, s->G, s->G, NULL)) return -1;
+    if (cholesky(rows, s->G, s->G)) return -1;
     for (int c = 0; c < k; c++) {
         for (int i = 0; i < rows; i++) col[i] = s->r[i * k + c];
-        cho_solve(rows, s->G, NULL, col, col);
+        cho_solve(rows, s->G, col, col);
         for (int j = 0; j < n; j++) {
             double acc = 0.0;
             for (int i = 0; i < rows; i++) acc += s->W[j * rows + i] * col[i];
@@ -218,7 +218,7 @@ static int sens_project(cdyn_ws_t *ws, double t, double *y, const double *p)
     const double *q = y, *qd = y + n;
     md->terms(t, q, qd, p, s->M, s->Q, s->A, s->b);
     sens_dense_mass(md, s->M, s->Md);
-    if (cholesky(n, s->Md, s->Md, NULL)) return ST_M_NOT_PD;
+    if (cholesky(n, s->Md, s->Md)) return ST_M_NOT_PD;
     s->fns.constraint_derivatives(t, q, qd, p, s->C);
     const double *phi_q = s->C, *phi_p = phi_q + h * n, *g_q = phi_p + h * np;
     const double *g_v = g_q + m * n, *g_p = g_v + m * n;

@@ -167,11 +167,11 @@ static void unilateral_release(unilateral_t *u, cdyn_ws_t *ws, const cdyn_run_t 
         }
         unilateral_normal(u, A, n, m);
         for (int i = 0; i < m; i++) u->c[i] = u->N[i * m + i];  /* the diagonal */
-        dependent = cholesky(m, u->N, u->N, NULL) != 0;
+        dependent = cholesky(m, u->N, u->N) != 0;
         for (int i = 0; i < m && !dependent; i++)
             if (u->N[i * m + i] * u->N[i * m + i] <= UNILATERAL_PIVOT_RTOL * u->c[i])
                 dependent = 1;
-        if (!dependent) cho_solve(m, u->N, NULL, u->r, u->r);
+        if (!dependent) cho_solve(m, u->N, u->r, u->r);
         else {
             unilateral_normal(u, A, n, m);
             ok = unilateral_dependent(u, m) == 0;
