@@ -68,6 +68,10 @@ def record_all() -> dict:
             try:
                 result = cdyn.run(spec, t_end=spec.simulate.t_start + t_end, method=method,
                                   backend=backend, formulation=formulation)
+                if result.status == "interrupted":
+                    # cdyn.run takes SIGINT/SIGTERM as the end of that run: stop the loop
+                    # too, or a signal would only skip to the next case
+                    raise SystemExit(f"interrupted at {key}")
                 if result.status != "ok" and "max_wall_time" in str(result.message):
                     rows[key] = {"status": "budget"}
                 else:
