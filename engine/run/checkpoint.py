@@ -19,7 +19,7 @@ import numpy as np
 from cdyn.engine.errors import UsageError
 from cdyn.engine.integrate.events import EventRecord
 from cdyn.engine.integrate.trajectory import Trajectory, WorkLimit
-from cdyn.engine.interrupts import Interrupted, clear_pending
+from cdyn.engine.interrupts import Interrupted, clear_pending, deferred
 from cdyn.engine.io.hdf5 import (
     _text,
     open_result,
@@ -124,40 +124,33 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
     started = time.perf_counter()
     for k in range(first, count):
         ta, tb = bounds[k], bounds[k + 1]
-        inside = times[(times < tb) & (times > ta)] if k else times[times < tb]
-        boundary_is_sample = bool(np.any(times == tb))
-        steps_left = options.max_steps - traj.n_steps
-        wall_left = options.max_wall_time - wall_before - (time.perf_counter() - started)
-        seg = integrate(ta, y, tb, np.append(inside, tb), max(steps_left, 0), wall_left)
-        keep = [i for i, ts in enumerate(seg.t) if ts < tb or boundary_is_sample]
-        traj.t.extend(seg.t[i] for i in keep)
-        traj.q.extend(np.array(seg.q[i], dtype=float) for i in keep)
-        traj.q_dot.extend(np.array(seg.q_dot[i], dtype=float) for i in keep)
-        if len(seg.work):  # the energy balance's W runs on across the boundaries
-            traj.work.extend(float(seg.work[i]) for i in keep)
-        for key in COUNTERS:
-            setattr(traj, key, getattr(traj, key) + getattr(seg, key))
-        traj.stepping_s += seg.stepping_s  # this process's segments, as integrate_s
-        traj.steps = list(traj.steps) + list(seg.steps)
-        traj.jacobian, traj.t_last = seg.jacobian, seg.t_last
-        traj.newton_solve = seg.newton_solve
-        traj.events.extend(seg.events)  # each segment's, kept across the segments
-        traj.contact_changes.extend(seg.contact_changes)  # (unilateral rows' active sets)
-        traj.impacts.extend(seg.impacts)
-        if seg.stopped_by is not None:  # a stop event ends the whole run
-            traj.stop(seg.stopped_by)
-            break
-        if seg.status != "ok":
-            traj.status, traj.message = seg.status, seg.message
-            traj.interrupt_exit_code = seg.interrupt_exit_code
-            traj.cause, traj.limit = seg.cause, seg.limit
-            if seg.limit is WorkLimit.MAX_STEPS:  # the segment saw only what was left
-                traj.message = (f"stopped at t={seg.t_last:.17g}: reached simulate.max_steps"
-                                f" = {options.max_steps}")
-            break
-        q_b, q_dot_b = np.array(seg.q[-1], dtype=float), np.array(seg.q_dot[-1], dtype=float)
-        work_b = float(seg.work[-1]) if len(seg.work) else 0.0
         try:
+            # A signal inside the segment's step loop is reported in ``seg`` (its partial
+            # samples are the answer); one anywhere else between two segments (the next
+            # integrator's setup, the restart state, the checkpoint write) lands in the
+            # except below. Either way the run ends "interrupted" with what it has, and
+            # writes it: a checkpointed run's partial result is never lost to the moment
+            # a scheduler's SIGTERM happens to arrive.
+            inside = times[(times < tb) & (times > ta)] if k else times[times < tb]
+            boundary_is_sample = bool(np.any(times == tb))
+            steps_left = options.max_steps - traj.n_steps
+            wall_left = options.max_wall_time - wall_before - (time.perf_counter() - started)
+            seg = integrate(ta, y, tb, np.append(inside, tb), max(steps_left, 0), wall_left)
+            with deferred():  # a segment is added whole (samples, counters) or not at all
+                _add_segment(traj, seg, tb, boundary_is_sample)
+            if seg.stopped_by is not None:  # a stop event ends the whole run
+                traj.stop(seg.stopped_by)
+                break
+            if seg.status != "ok":
+                traj.status, traj.message = seg.status, seg.message
+                traj.interrupt_exit_code = seg.interrupt_exit_code
+                traj.cause, traj.limit = seg.cause, seg.limit
+                if seg.limit is WorkLimit.MAX_STEPS:  # the segment saw only what was left
+                    traj.message = (f"stopped at t={seg.t_last:.17g}: reached "
+                                    f"simulate.max_steps = {options.max_steps}")
+                break
+            q_b, q_dot_b = np.array(seg.q[-1], dtype=float), np.array(seg.q_dot[-1], dtype=float)
+            work_b = float(seg.work[-1]) if len(seg.work) else 0.0
             y = formulation.initial(tb, q_b, q_dot_b, work_b)
             if k + 1 < count:
                 contacts = getattr(formulation.dynamics, "contacts", None)
@@ -167,15 +160,37 @@ def integrate_segments(integrate: Callable[..., Trajectory], formulation, t0, y0
                                  work_b if len(seg.work) else None,
                                  contacts.snapshot() if contacts is not None else None)
         except Interrupted as exc:
-            # Between segments (mostly inside the checkpoint write, whose temporary is
-            # removed; the previous checkpoint stays): the same partial result as a
-            # signal inside a segment gives.
+            # Inside the checkpoint write its temporary is removed and the previous
+            # checkpoint stays; the partial result is the segments added so far.
             clear_pending()
+            reached = traj.t_last if math.isfinite(traj.t_last) else ta
             traj.status = "interrupted"
-            traj.message = f"interrupted by {exc.signal_name} at t={tb:.17g}"
+            traj.message = f"interrupted by {exc.signal_name} at t={reached:.17g}"
             traj.interrupt_exit_code = exc.exit_code
             break
     return traj
+
+
+def _add_segment(traj: Trajectory, seg: Trajectory, tb: float,
+                 boundary_is_sample: bool) -> None:
+    """Append one segment's samples, steps, events and counters to the run's ``traj``
+    (its boundary sample only when tb is a requested sample time: the next segment
+    starts there)."""
+    keep = [i for i, ts in enumerate(seg.t) if ts < tb or boundary_is_sample]
+    traj.t.extend(seg.t[i] for i in keep)
+    traj.q.extend(np.array(seg.q[i], dtype=float) for i in keep)
+    traj.q_dot.extend(np.array(seg.q_dot[i], dtype=float) for i in keep)
+    if len(seg.work):  # the energy balance's W runs on across the boundaries
+        traj.work.extend(float(seg.work[i]) for i in keep)
+    for key in COUNTERS:
+        setattr(traj, key, getattr(traj, key) + getattr(seg, key))
+    traj.stepping_s += seg.stepping_s  # this process's segments, as integrate_s
+    traj.steps = list(traj.steps) + list(seg.steps)
+    traj.jacobian, traj.t_last = seg.jacobian, seg.t_last
+    traj.newton_solve = seg.newton_solve
+    traj.events.extend(seg.events)  # each segment's, kept across the segments
+    traj.contact_changes.extend(seg.contact_changes)  # (unilateral rows' active sets)
+    traj.impacts.extend(seg.impacts)
 
 
 def write_checkpoint(path: Path, input_sha256: str, segment: int, t: float, q, q_dot,

@@ -189,6 +189,53 @@ def test_resume_without_checkpoint_starts_afresh_and_interrupt_keeps_it(tmp_path
     assert attrs(out)["digest"] == first["digest"]
 
 
+
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_sigterm_between_two_segments_keeps_the_partial_result(tmp_path, monkeypatch, backend):
+    """A SIGTERM that arrives just after a checkpoint was written, while the next segment's
+    integrator is being set up (outside its step loop), still ends the run "interrupted"
+    with the segments done so far written and the checkpoint kept, and --resume then gives
+    the uninterrupted run's data. (A scheduler's SIGTERM sent as soon as the checkpoint
+    appeared used to land there and leave no result at all: "interrupted during setup or
+    post-processing; no result written".)"""
+    import os
+
+    from cdyn.engine.run import simulate as simulate_module
+    from cdyn.engine.run.simulate import run
+
+    if backend == "compiled" and compiler() is None:
+        pytest.skip("no C compiler")
+    spec = load_spec_text(SPEC.replace("T_END", "12"))
+    request = RunRequest(backend=backend)
+    whole = tmp_path / "whole.h5"
+    assert run(spec, whole, request, progress=False, checkpoint_every=4).status == "ok"
+    real = simulate_module.integrate_segments
+
+    def signalled_at_second_segment(integrate, *args):
+        calls = []
+
+        def integrate_once(*a):
+            calls.append(a[0])
+            if len(calls) == 2:  # the first checkpoint is on disk by now
+                os.kill(os.getpid(), signal.SIGTERM)
+            return integrate(*a)
+        return real(integrate_once, *args)
+
+    monkeypatch.setattr(simulate_module, "integrate_segments", signalled_at_second_segment)
+    out = tmp_path / "out.h5"
+    res = run(spec, out, request, progress=False, checkpoint_every=4)
+    assert (res.status, res.exit_code) == ("interrupted", 143)
+    partial = attrs(out)
+    assert partial["status"] == "interrupted" and "at t=4" in partial["message"]
+    with h5py.File(out) as f:
+        assert f["t"][-1] < 4  # the first segment's samples, nothing of the second
+    assert checkpoint_path(out).exists()
+    monkeypatch.setattr(simulate_module, "integrate_segments", real)
+    assert run(spec, out, request, progress=False, checkpoint_every=4,
+               resume=True).status == "ok"
+    assert attrs(out)["digest"] == attrs(whole)["digest"]
+
+
 # --- load ---------------------------------------------------------------------------------
 STREAM_SPEC = SPEC.replace("output: {samples: 401}",
                            "output: {samples: 3001, include: [q_ddot, multipliers]}")
