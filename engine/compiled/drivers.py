@@ -217,6 +217,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.cdyn_jacobian.argtypes = [vp, vp, vp, dbl, vp, ctypes.c_int, vp, vp]
     lib.cdyn_rhs.argtypes = [vp, vp, vp, dbl, vp, vp, vp, vp, vp]
     lib.cdyn_terms_dense.argtypes = [vp, dbl] + [vp] * 7
+    lib.cdyn_constraint_nonzeros.argtypes = [vp, dbl] + [vp] * 4
     # the workspace's bytes (its block; with a formulation's own buffers): [block, total]
     lib.cdyn_ws_bytes.argtypes = [vp, ctypes.c_int, vp]
     lib.cdyn_residuals.argtypes = [vp, lng] + [vp] * 7
@@ -228,6 +229,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.cdyn_sens_detach.argtypes = [vp]
     lib.cdyn_sens_detach.restype = None
     for f in (lib.cdyn_sizes, lib.cdyn_dop853, lib.cdyn_rk45, lib.cdyn_radau5, lib.cdyn_rhs,
-              lib.cdyn_jacobian, lib.cdyn_terms_dense, lib.cdyn_residuals, lib.cdyn_energy,
+              lib.cdyn_jacobian, lib.cdyn_terms_dense, lib.cdyn_constraint_nonzeros,
+              lib.cdyn_residuals, lib.cdyn_energy,
               lib.cdyn_energy_samples, lib.cdyn_ws_bytes):
         f.restype = ctypes.c_int

@@ -42,12 +42,12 @@ class _DescriptorHead(ctypes.Structure):
                 ("nz_col", ctypes.POINTER(ctypes.c_int))]
 
 
-def structural_pattern(md: ctypes.c_void_p, n: int, m: int, h: int
+def descriptor_pattern(md: ctypes.c_void_p, n: int, m: int, h: int
                        ) -> tuple[np.ndarray, np.ndarray] | None:
-    """(rows, flat indices row * n + column) of A's structural nonzeros (nnz,), ascending,
-    read from the descriptor ``md``; None when its sizes are not (n, m, h) or an index is
-    out of range (a layout this reader does not know: the caller finds the entries by
-    writing)."""
+    """(rows, columns) of A's structural nonzeros (nnz,) in the descriptor's order (the
+    order of ``cdyn_constraint_nonzeros``'s values), read from the descriptor ``md``; None
+    when its sizes are not (n, m, h) or an index is out of range (a layout this reader
+    does not know)."""
     head = _DescriptorHead.from_address(md.value)
     nnz = head.nnz
     if (head.n, head.m, head.h) != (n, m, h) or not 0 <= nnz <= m * n:
@@ -58,6 +58,18 @@ def structural_pattern(md: ctypes.c_void_p, n: int, m: int, h: int
     cols = np.ctypeslib.as_array(head.nz_col, shape=(nnz,)).astype(np.int64)
     if rows.min() < 0 or rows.max() >= m or cols.min() < 0 or cols.max() >= n:
         return None
+    return rows, cols
+
+
+def structural_pattern(md: ctypes.c_void_p, n: int, m: int, h: int
+                       ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(rows, flat indices row * n + column) of A's structural nonzeros (nnz,), ascending,
+    read from the descriptor ``md``; None as :func:`descriptor_pattern` (the caller finds
+    the entries by writing)."""
+    pattern = descriptor_pattern(md, n, m, h)
+    if pattern is None:
+        return None
+    rows, cols = pattern
     flat = rows * n + cols
     order = np.argsort(flat, kind="stable")
     return rows[order], flat[order]

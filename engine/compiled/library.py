@@ -31,7 +31,12 @@ from cdyn.engine.compiled.constants import (
     Unsupported,
 )
 from cdyn.engine.compiled.drivers import Drivers, drivers
-from cdyn.engine.compiled.jacobian_max import jacobian_max, structural_pattern
+from cdyn.engine.compiled.jacobian_max import (
+    descriptor_pattern,
+    jacobian_max,
+    lazy_zeros,
+    structural_pattern,
+)
 from cdyn.engine.compiled.structs import RunState
 from cdyn.engine.numeric.dynamics import DynamicsError, RankCalibration, format_vector
 from cdyn.engine.numeric.interface import NumericModel
@@ -68,6 +73,22 @@ def partition_arrays(formulation, n: int) -> tuple[np.ndarray, np.ndarray]:
     return index, qd_dep
 
 
+
+#: A constraint Jacobian of at least this many entries (4 MB) is returned in a lazily
+#: zeroed mapping (:func:`~cdyn.engine.compiled.jacobian_max.lazy_zeros`): the generated
+#: functions write only its structural nonzeros, so a call costs O(nnz) where np.zeros'
+#: huge pages are zeroed whole on the first write (0.1 s for each of the initial checks'
+#: Jacobians of the chain of 3000 links, 3000 x 6000, most of which only read phi).
+LAZY_JACOBIAN_MIN_ENTRIES = 1 << 19
+
+
+def _jacobian_zeros(rows: int, n: int) -> np.ndarray:
+    """Zeros (rows, n) for a generated Jacobian to write its nonzeros into."""
+    if rows * n >= LAZY_JACOBIAN_MIN_ENTRIES:
+        return lazy_zeros(rows, n)
+    return np.zeros((rows, n))
+
+
 class CompiledLibrary:
     """A loaded shared library for one model (see the module docstring).
 
@@ -102,6 +123,9 @@ class CompiledLibrary:
         self.drivers, self.lib, self.model_lib = drivers, drivers.lib, model_lib
         self.path, self.cache_hit, self.build_s = path, cache_hit, build_s
         self.key = Path(path).stem
+        #: A's structural pattern in the descriptor's order, read on first use (() when
+        #: it cannot be read): see :meth:`constraint_nonzeros`.
+        self._pattern: tuple | None = None
         #: N of a templated family's library (its descriptor is made for one N at run
         #: time: compiled/family_codegen.py), else None.
         self.family_size = None
@@ -170,6 +194,23 @@ class CompiledLibrary:
                                   ptr(M), ptr(Q), ptr(A), ptr(b))
         return M, Q, A, b
 
+    def constraint_nonzeros(self, t, q, q_dot, p
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """A's structural nonzeros at one state: (rows, columns, values), each (nnz,), in
+        the descriptor's order; the entries of :meth:`terms`' A (the same values), without
+        its m x n array. None when the descriptor's pattern cannot be read."""
+        if self._pattern is None:
+            self._pattern = descriptor_pattern(self.md, self.n, self.m, self.h) or ()
+        if not self._pattern:
+            return None
+        rows, cols = self._pattern
+        values = np.empty(len(rows))
+        self.lib.cdyn_constraint_nonzeros(
+            self.md, float(t), ptr(np.ascontiguousarray(q, dtype=float)),
+            ptr(np.ascontiguousarray(q_dot, dtype=float)),
+            ptr(np.ascontiguousarray(p, dtype=float)), ptr(values))
+        return rows, cols, values
+
     def workspace_bytes(self, formulation: str = "standard") -> tuple[int, int]:
         """The bytes of the C drivers' workspace for this model: (its one block, the block
         with the buffers ``formulation`` always adds). A's nonzeros are stored packed
@@ -186,13 +227,13 @@ class CompiledLibrary:
 
     def position_constraints(self, t, q, q_dot, p):
         """(phi (h,), phi_q (h, n)) -- as ``LambdifiedModel.position_constraints``."""
-        phi, PJ = np.zeros(self.h), np.zeros((self.h, self.n))
+        phi, PJ = np.zeros(self.h), _jacobian_zeros(self.h, self.n)
         self._call(self.model_lib.cdyn_position_jac, t, q, q_dot, p, phi, PJ)
         return phi, PJ
 
     def velocity_constraints(self, t, q, q_dot, p):
         """([phi_dot; psi] (m,), its q_dot-Jacobian (m, n))."""
-        g, J = np.zeros(self.m), np.zeros((self.m, self.n))
+        g, J = np.zeros(self.m), _jacobian_zeros(self.m, self.n)
         self._call(self.model_lib.cdyn_velocity_jac, t, q, q_dot, p, g, J)
         return g, J
 

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cdyn.engine.numeric.banded_gram import banded_extreme_eigenvalues
+from cdyn.engine.numeric.banded_gram import clearly_full_rank, clearly_full_rank_sparse
 from cdyn.engine.numeric.mass_check import (
     MASS_MIN_RECIPROCAL_CONDITION,
     NOT_POSITIVE_DEFINITE,
@@ -44,18 +44,6 @@ RANK_RCOND = 1e-10
 #: (LAPACK without U and V); U is computed only when the rank is short. Smaller systems
 #: keep the one full SVD (bit for bit).
 RANK_VALUES_FIRST_ABOVE = 1_000_000
-#: Most nonzeros (a fraction of the entries) for which B is treated as sparse.
-SPARSE_GRAM_MAX_DENSITY = 0.05
-#: lambda_min(B B^T) / lambda_max above which the rank is full beyond doubt: sigma_min /
-#: sigma_max > 1e-3, far above RANK_RCOND, while the eigenvalues' rounding error is
-#: about 1e-16 lambda_max.
-GRAM_FULL_RANK_MARGIN = 1e-6
-#: The same ratio when G's band eigenvalues decide it (:mod:`.banded_gram`): their
-#: absolute error is about eps ||G||_1 <= (2 w + 1) eps lambda_max (w <= 64: < 3e-14
-#: lambda_max), so 1e-10 is resolved, and sigma_min / sigma_max > 1e-5 is still far above
-#: RANK_RCOND. The chain of N links has lambda_min / lambda_max ~ 1 / N^2 (7e-8 at 3000):
-#: below GRAM_FULL_RANK_MARGIN, so without the band test its rank fell to the SVD.
-BANDED_GRAM_FULL_RANK_MARGIN = 1e-10
 #: Constraints that are dependent only on the constraint manifold (Example 6B plus its
 #: integral, Eq. 96) are numerically independent off it: their extra singular value is of
 #: the size of the drift. Singular values beyond the rank found at the initial state are
@@ -140,11 +128,16 @@ class ConstrainedDynamics:
     terms : callable, optional
         ``(t, q, q_dot, p) -> (M, Q, A, b)``, the evaluator of the terms of Eq. (5);
         default ``model.dynamics`` (for a lambdified model, generated on first use).
+    constraint_nonzeros : callable, optional
+        ``(t, q, q_dot, p) -> (rows, columns, values)`` (nnz,) of A's structural nonzeros
+        (the same values as ``terms``' A), or None when it cannot say: the rank
+        calibration of a large system with M = I then reads A sparse.
     """
 
     def __init__(self, model: NumericModel, p: np.ndarray, b_correction=None,
-                 terms: Callable | None = None):
+                 terms: Callable | None = None, constraint_nonzeros: Callable | None = None):
         self.model = model
+        self._constraint_nonzeros = constraint_nonzeros
         self.p = p
         self.n, self.m = model.n, model.m
         self.identity_mass = model.is_identity_mass
@@ -213,6 +206,11 @@ class ConstrainedDynamics:
 
     def _acceleration(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> Acceleration:
         self.n_evaluations += 1
+        if self.identity_mass and self.m * self.n > RANK_VALUES_FIRST_ABOVE:
+            scale_b = self._sparse_full_rank_scale(t, q, q_dot)
+            if scale_b is not None:
+                self.calibration = RankCalibration(self.m, "full", scale_b)
+                return self.calibration
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
         a = Q if L is None else cho_solve(L, Q)
@@ -315,6 +313,11 @@ class ConstrainedDynamics:
         if not self.m:
             self.calibration = RankCalibration(0, "none", 0.0)
             return self.calibration
+        if self.identity_mass and self.m * self.n > RANK_VALUES_FIRST_ABOVE:
+            scale_b = self._sparse_full_rank_scale(t, q, q_dot)
+            if scale_b is not None:
+                self.calibration = RankCalibration(self.m, "full", scale_b)
+                return self.calibration
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
         # numpy only (here and in rank_margin): a compiled run imports no scipy (0.2 s)
@@ -354,6 +357,25 @@ class ConstrainedDynamics:
                     f"{REDUNDANT_RCOND:g} of the largest are drift)")
             self.calibration = RankCalibration(rank, "redundant", float(scale_b), note)
         return self.calibration
+
+    def _sparse_full_rank_scale(self, t: float, q: np.ndarray, q_dot: np.ndarray
+                                ) -> float | None:
+        """sigma_max(A) when A (M = I: B = A) read from its structural nonzeros is clearly
+        of full rank (:func:`clearly_full_rank_sparse`, on the same matrix the dense path
+        gives it), else None: the dense path decides. The m x n array (144 MB for the
+        chain of 3000 links, most of the rank calibration's time) is never made."""
+        if self._constraint_nonzeros is None:
+            return None
+        found = self._constraint_nonzeros(t, q, q_dot, self.p)
+        if found is None:
+            return None
+        from scipy import sparse
+
+        rows, cols, values = found
+        S = sparse.csr_matrix((values, (rows, cols)), shape=(self.m, self.n))
+        S.eliminate_zeros()  # as csr_matrix of the dense A: its zeros are not entries
+        scale_b = clearly_full_rank_sparse(S)
+        return None if scale_b is None else float(scale_b)
 
     def rank_margin(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> float:
         """sigma_r0(A) / scale at a state (r0 = calibrated rank; inf when there is none).
@@ -398,6 +420,11 @@ class ConstrainedDynamics:
         parts = [np.asarray(x, dtype=float) for x in derivatives(t, q, q_dot, self.p)]
         dM = np.stack([x.reshape(n, n) for x in parts[:n]])  # (n, n, n): dM[j] = dM/dq_j
         dQ = np.hstack([parts[n].reshape(n, n), parts[n + 1].reshape(n, n)])  # (n, 2n)
+        if self.identity_mass and self.m * self.n > RANK_VALUES_FIRST_ABOVE:
+            scale_b = self._sparse_full_rank_scale(t, q, q_dot)
+            if scale_b is not None:
+                self.calibration = RankCalibration(self.m, "full", scale_b)
+                return self.calibration
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
         q_ddot = self.acceleration(t, q, q_dot).q_ddot
@@ -424,6 +451,11 @@ class ConstrainedDynamics:
     def multipliers(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray,
                                                                                np.ndarray]:
         """(lambda (m,), Q^c (n,)): minimum-norm multipliers K^+ (b - A a) and A^T lambda."""
+        if self.identity_mass and self.m * self.n > RANK_VALUES_FIRST_ABOVE:
+            scale_b = self._sparse_full_rank_scale(t, q, q_dot)
+            if scale_b is not None:
+                self.calibration = RankCalibration(self.m, "full", scale_b)
+                return self.calibration
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
         a = Q if L is None else cho_solve(L, Q)
@@ -455,40 +487,3 @@ def format_vector(v: np.ndarray) -> str:
     """A vector in messages: its entries to 10 significant digits."""
     return "[" + ", ".join(f"{x:.10g}" for x in np.asarray(v).ravel()) + "]"
 
-
-def clearly_full_rank(B: np.ndarray) -> float | None:
-    """sigma_max(B) when B (m, n), m <= n, sparse, has full row rank beyond doubt, else
-    None (decide by the SVD).
-
-    The extreme eigenvalues of the sparse Gram matrix G = B B^T (m, m): by LAPACK's band
-    eigensolver when G is banded (bandwidth w <= GRAM_BANDED_MAX_BANDWIDTH, possibly
-    after reordering; full rank when lambda_min > BANDED_GRAM_FULL_RANK_MARGIN
-    lambda_max), else by Lanczos, the smallest by shift-invert at 0 (a sparse LU of G; a
-    singular G fails it: None), full rank when lambda_min > GRAM_FULL_RANK_MARGIN
-    lambda_max; sigma_max = sqrt(lambda_max). O(m w^2), resp. O(nonzeros) per Lanczos
-    iteration, for a family's banded A, where the SVD is O(m^2 n).
-    """
-    m, n = B.shape
-    nonzeros = int(np.count_nonzero(B))
-    if m > n or m < 3 or nonzeros > SPARSE_GRAM_MAX_DENSITY * B.size:
-        return None
-    from scipy import sparse
-    from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigsh
-
-    S = sparse.csr_matrix(B)
-    G = (S @ S.T).tocsc()
-    extremes = banded_extreme_eigenvalues(G)
-    if extremes is not None:  # exact to eps ||G||, O(m w^2): no Lanczos needed
-        lam_min, lam_max = extremes
-        if np.isfinite(lam_max) and lam_max > 0 and \
-                lam_min > BANDED_GRAM_FULL_RANK_MARGIN * lam_max:
-            return float(np.sqrt(lam_max))
-        return None
-    try:
-        lam_max = float(eigsh(G, k=1, which="LA", return_eigenvectors=False)[0])
-        lam_min = float(eigsh(G, k=1, sigma=0.0, which="LM", return_eigenvectors=False)[0])
-    except (ArpackNoConvergence, ArpackError, RuntimeError, ValueError):
-        return None
-    if not (np.isfinite(lam_max) and lam_max > 0 and lam_min > GRAM_FULL_RANK_MARGIN * lam_max):
-        return None
-    return float(np.sqrt(lam_max))

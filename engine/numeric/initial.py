@@ -20,6 +20,7 @@ applies at every evaluation).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING
 
@@ -183,21 +184,29 @@ def consistent_initial_state(model: NumericModel, p: np.ndarray | None = None
     free = np.isnan(q_given)
     if model.h:
         q = _Stage(spec, state, names, h_labels, "q").solve(
-            lambda x: model.phi(t0, x, p), q, free, None)
+            lambda x: model.phi(t0, x, p), q, free, lambda: None)
     elif free.any():
         state.notes.append("unconstrained coordinates not given start at their guess or 0: "
                            + ", ".join(c for c, f in zip(names, free, strict=True) if f))
         state.solved.extend(f"{c} = {q[i]:.17g} (not given; unconstrained)"
                             for i, c in enumerate(names) if free[i])
-    M = model.mass_matrix(t0, q, p)
-    if not model.is_identity_mass:  # M = I passes; its n x n Cholesky took 14 s at n = 6000
+    # M is made only where it is used: checked where the spec's M is not the identity (the
+    # n x n Cholesky of M = I took 14 s at n = 6000), and the velocity projection's metric,
+    # made only when the velocities are projected (a consistent start of the chain of 3000
+    # links needs no M: the dense n x n array is 288 MB, ~0.5 s to make).
+    M = None
+    if not model.is_identity_mass:
+        M = model.mass_matrix(t0, q, p)
         _check_mass(M, spec, t0, q, names)
+
+    def metric() -> np.ndarray:
+        return M if M is not None else np.eye(model.n)  # exactly the identity M
 
     # Velocities (phi_dot and psi at the positions just found).
     free_v = np.isnan(v_given)
     if model.m:
         qd = _Stage(spec, state, vnames, v_labels, "q_dot").solve(
-            lambda v: model.velocity_residual(t0, q, v, p), qd, free_v, M)
+            lambda v: model.velocity_residual(t0, q, v, p), qd, free_v, metric)
     elif free_v.any():
         state.notes.append("velocities not given start at their guess or 0: "
                            + ", ".join(v for v, f in zip(vnames, free_v, strict=True) if f))
@@ -227,8 +236,12 @@ class _Stage:
         self.guessed = set(spec.initial.guess)
         self.guess_label = ""
 
-    def solve(self, residual, x0: np.ndarray, free: np.ndarray, metric) -> np.ndarray:
-        """The state of this stage: completed, or else projected (or refused)."""
+    def solve(self, residual, x0: np.ndarray, free: np.ndarray,
+              metric: Callable[[], np.ndarray | None]) -> np.ndarray:
+        """The state of this stage: completed, or else projected (or refused).
+
+        ``metric()`` gives the projection's positive definite weight (n, n), None for the
+        identity; called only when the stage projects."""
         init = self.spec.initial
         if free.any():
             self.guess_label = self._guess_label(x0, free)
@@ -294,7 +307,7 @@ class _Stage:
         a warning with the size of the move."""
         spec, state = self.spec, self.state
         before = x.copy()
-        x, ok = project(residual, x, metric)
+        x, ok = project(residual, x, metric())
         if not ok and max_abs(residual(x)[0]) > spec.initial.tolerance:
             self._fail(residual, x, "no consistent state nearby (singular constraint "
                        "Jacobian or no real solution)", projected=True)

@@ -180,7 +180,8 @@ class Backend(ABC):
 
     def dynamics(self) -> ConstrainedDynamics:
         """Eq. (5) on this backend's model, with its evaluator of the terms."""
-        return ConstrainedDynamics(self.model, self.model.p, terms=self.terms())
+        return ConstrainedDynamics(self.model, self.model.p, terms=self.terms(),
+                                   constraint_nonzeros=self.constraint_nonzeros())
 
     def atol(self, formulation: Formulation, ny: int) -> float | np.ndarray:
         """The absolute tolerance of the integration: ``options.atol``, or with
@@ -207,6 +208,11 @@ class Backend(ABC):
     @abstractmethod
     def terms(self) -> Callable | None:
         """``(t, q, q_dot, p) -> (M, Q, A, b)``, or None for the model's own."""
+
+    def constraint_nonzeros(self) -> Callable | None:
+        """``(t, q, q_dot, p) -> (rows, columns, values)`` of A's structural nonzeros
+        (:class:`~cdyn.engine.numeric.dynamics.ConstrainedDynamics`), None without."""
+        return None
 
     @abstractmethod
     def rhs(self, formulation: Formulation) -> Callable[[float, np.ndarray], np.ndarray]:
@@ -321,6 +327,9 @@ class CompiledBackend(Backend):
 
     def terms(self) -> Callable:
         return self.library.terms
+
+    def constraint_nonzeros(self) -> Callable | None:
+        return self.library.constraint_nonzeros
 
     def prepare(self) -> None:
         pass  # the library is loaded

@@ -14,9 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cdyn.engine.numeric import dynamics
-from cdyn.engine.numeric.banded_gram import banded_extreme_eigenvalues
-from cdyn.engine.numeric.dynamics import clearly_full_rank
+from cdyn.engine.numeric import banded_gram, dynamics
+from cdyn.engine.numeric.banded_gram import banded_extreme_eigenvalues, clearly_full_rank
 
 
 def _straight_chain_A(N: int, angle: float = -np.pi / 6) -> np.ndarray:
@@ -48,7 +47,7 @@ def test_long_chain_is_full_rank_by_its_band_without_svd_or_lanczos(monkeypatch)
     A = _straight_chain_A(N)
     assert A.size > dynamics.RANK_VALUES_FIRST_ABOVE  # the large-system path
     exact = _closed_form_eigenvalues(N)
-    assert exact[0] / exact[-1] < dynamics.GRAM_FULL_RANK_MARGIN  # Lanczos' margin fails
+    assert exact[0] / exact[-1] < banded_gram.GRAM_FULL_RANK_MARGIN  # Lanczos' margin fails
 
     def refuse(*args, **kwargs):
         raise AssertionError("a banded Gram matrix needs neither the SVD nor Lanczos")

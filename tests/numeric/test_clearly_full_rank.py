@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cdyn.engine.numeric.dynamics import clearly_full_rank
+from cdyn.engine.numeric.banded_gram import clearly_full_rank
 
 
 def _chain_like(m: int, seed: int = 0) -> np.ndarray:

@@ -755,6 +755,20 @@ int cdyn_terms_dense(const cdyn_model_t *md, double t, const double *q, const do
     return 0;
 }
 
+/* A's structural nonzeros (nnz, in the descriptor's order nz_row / nz_col) at one state:
+ * the entries cdyn_terms_dense scatters into its dense A, without the m x n array (the
+ * rank calibration of a large family reads A sparse: 144 MB dense at 3000 links). */
+int cdyn_constraint_nonzeros(const cdyn_model_t *md, double t, const double *q,
+                             const double *qd, const double *p, double *A_nz)
+{
+    cdyn_ws_t *ws = ws_new(md);
+    if (!ws) return ST_NO_MEMORY;
+    md->terms(t, q, qd, p, ws->M, ws->Q, ws->A, ws->b);
+    for (int e = 0; e < md->nnz; e++) A_nz[e] = ws->A[ws->ai[e]];
+    ws_free(ws);
+    return 0;
+}
+
 /* The bytes a workspace of model md takes before any lazy buffer (ws_new's block), and
  * with the buffers formulation `formulation` (a CDYN_FORMULATION_* code) always allocates
  * (constraint-velocity's Jv, JD, G and V); into out (2). The dense fallbacks (the SVD's G
