@@ -29,8 +29,8 @@ numeric, formulations, integrate.
 - ``drivers``: the drivers library (drivers, Drivers, installed_state, source_digest)
 - ``codegen``: ModelSource (the generated C; sympy)
 - ``build``: build (generate, compile, load)
-- ``library``: CompiledLibrary (the loaded library's evaluations), LibraryModel (the
-  numeric model they give), load
+- ``library``: CompiledLibrary (the loaded library's evaluations), load
+- ``library_model``: LibraryModel (the numeric model those evaluations give)
 - ``driver``: CompiledDriver (the C integration loop), integrate_compiled, StreamOverflow,
   StepLog
 """

@@ -24,7 +24,10 @@ from cdyn.engine.contract.outcomes import OUTCOME_CODES
 #: a sensitivity library adds cdyn_sens_model_descriptor, sens_codegen.py).
 #: 16: A packed (its structural nonzeros only, a_packed, a_size, a_slot) for M identity or
 #: diagonal, K on its envelope only (CDYN_MODEL_ABI 6).
-CODEGEN_VERSION = 16
+#: 17: a templated family's library exports cdyn_invariant_gradient (its summands
+#: differentiated once), which the relative metrics' scales read instead of 2n forward
+#: differences of an O(N) sum.
+CODEGEN_VERSION = 17
 #: The flags of a model's library (the generated code alone: ~0.05 s of gcc for Example 1
 #: at -O2; the drivers' flags are sources.DRIVER_COMPILE_FLAGS, the same IEEE semantics).
 #: -z defs: a library with an unresolved symbol fails to link (and is never cached) instead

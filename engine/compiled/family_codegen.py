@@ -160,6 +160,34 @@ class FamilySource:
                 "    const long n = F * N; (void)n;"]
         return "\n".join(head + body + ["}"])
 
+    def invariant_gradient(self) -> list[str] | None:
+        """The body of ``cdyn_invariant_gradient``: G (ninv x 2n, row-major; y = (q,
+        q_dot)) = dI_k/dy, each invariant's summand differentiated by each of its members
+        and added at that member's column for every i inside 1..N (a boundary value is no
+        coordinate). None without invariants, or when a derivative has no C translation
+        (the scales then take forward differences)."""
+        T = self.template
+        if not T.invariants:
+            return None
+        body = [f"    for (long e = 0; e < {len(T.invariants)}L * 2 * n; ++e) G[e] = 0.0;"]
+        try:
+            for k, (_, e) in enumerate(T.invariants):
+                outputs, guard = [], {}
+                for m in T.members_in(e.expr):
+                    d = sp.diff(e.expr, T.symbol(m))
+                    if d == 0:
+                        continue
+                    target = (f"G[{k}L * 2 * n + {'n + ' if m.velocity else ''}"
+                              f"{_column_local(m)}]")
+                    outputs.append((target, d))
+                    guard[target] = m
+                if outputs:
+                    body += [f"    /* invariant {k} */"] + self._loop("1", "N", outputs,
+                                                                     guard=guard)
+        except Unsupported:
+            return None
+        return body
+
     def acc_band1(self) -> int:
         """The descriptor's ``acc_band1``: 1 + b, where q_ddot_i depends on q_j and q_dot_j
         only for |i - j| <= b, or 0 when not known to be banded.
@@ -199,6 +227,7 @@ class FamilySource:
             invariants += self._loop("1", "N", [(f"sum{k}", e.expr)])
             invariants[-2] = invariants[-2].replace(f"sum{k} =", f"sum{k} +=", 1)
             invariants.append(f"    out[{k}] = sum{k};")
+        gradient = self.invariant_gradient()
         boundary = ["static double boundary(int f, long j, const double *p)", "{",
                     "    (void)f; (void)j; (void)p;",
                     f"    const long N = (long)lround(p[{T.size_position}]); (void)N;"]
@@ -255,6 +284,8 @@ class FamilySource:
                            position, export=True),
             self._function("cdyn_velocity_jac", _SIGNATURE + ", double *g, double *J",
                            velocity, export=True),
+            *([self._function("cdyn_invariant_gradient", _SIGNATURE + ", double *G",
+                              gradient, export=True)] if gradient is not None else []),
             _DESCRIPTOR.format(rows_count=rows_count, per_row=per_row,
                                rows_nz="\n".join(rows_nz), n_scalar=n_scalar,
                                n_indexed=n_indexed, ninv=len(T.invariants),

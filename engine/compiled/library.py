@@ -3,7 +3,8 @@
 :class:`CompiledLibrary` holds a model's ctypes library (loaded from the cache by
 :func:`load`) with the drivers library it runs on (:mod:`.drivers`) and calls its
 evaluations: the terms of Eq. (5), the first-order right-hand side and its
-Jacobian, the constraints and the residuals at many samples. :class:`LibraryModel` is the
+Jacobian, the constraints and the residuals at many samples.
+:class:`~cdyn.engine.compiled.library_model.LibraryModel` is the
 :class:`~cdyn.engine.numeric.interface.NumericModel` those evaluations give: a run on the
 compiled backend reads its model through it (initial data, projections, q recovery,
 Eq. (5)'s terms), with the same values as the C integrator uses. This module needs no
@@ -171,6 +172,11 @@ class CompiledLibrary:
 
         #: A sensitivity library's functions (``cdyn_sens_model_t *``, compiled/
         #: build.build_sensitivities), None for a plain library.
+        #: dI/dy of the invariants (a templated family's library only), else None.
+        self._invariant_gradient = getattr(model_lib, "cdyn_invariant_gradient", None)
+        if self._invariant_gradient is not None:
+            self._invariant_gradient.argtypes = [ctypes.c_double] + [ctypes.c_void_p] * 4
+            self._invariant_gradient.restype = None
         sens = getattr(model_lib, "cdyn_sens_model_descriptor", None)
         self.sens_model = None
         if sens is not None:
@@ -210,6 +216,18 @@ class CompiledLibrary:
             ptr(np.ascontiguousarray(q_dot, dtype=float)),
             ptr(np.ascontiguousarray(p, dtype=float)), ptr(values))
         return rows, cols, values
+
+    def invariant_gradient(self, t, q, q_dot, p) -> np.ndarray | None:
+        """dI_k/dy (n_invariants, 2n) at one state -- as ``NumericModel.invariant_gradient``
+        (None when the library has no such function)."""
+        if self._invariant_gradient is None or not self.n_invariants:
+            return None
+        G = np.empty((self.n_invariants, 2 * self.n))
+        with np.errstate(all="ignore"):
+            self._invariant_gradient(float(t), ptr(np.ascontiguousarray(q, dtype=float)),
+                                     ptr(np.ascontiguousarray(q_dot, dtype=float)),
+                                     ptr(np.ascontiguousarray(p, dtype=float)), ptr(G))
+        return G
 
     def workspace_bytes(self, formulation: str = "standard") -> tuple[int, int]:
         """The bytes of the C drivers' workspace for this model: (its one block, the block
@@ -414,53 +432,6 @@ class CompiledLibrary:
             return f"dependent velocities are not finite at t={t:.17g}"
         return (f"the acceleration is not finite (NaN/Inf) at t={t:.17g}, "
                 f"q={format_vector(q)}, q_dot={format_vector(q_dot)}")
-
-
-class LibraryModel(NumericModel):
-    """The numeric model a compiled run reads: its evaluations from the library, and
-    explicitly from ``base`` (the lambdified or warm model) only what the library lacks
-    (the invariants one state at a time, term derivatives it has no C translation of, the
-    symbolic system of cold initial data).
-
-    Parameters
-    ----------
-    base : NumericModel
-    library : CompiledLibrary
-    """
-
-    def __init__(self, base: NumericModel, library: CompiledLibrary):
-        self.base, self.library = base, library
-        self.n, self.h, self.u, self.m = base.n, base.h, base.u, base.m
-        self.coordinates = base.coordinates
-        self.is_identity_mass = base.is_identity_mass
-        self.parameter_names = base.parameter_names
-        self.p = base.p
-        self.invariant_names = base.invariant_names
-        self.has_energy = library.nw == 1
-        self.energy = library.energy
-        self.energy_samples = library.energy_samples
-        self.has_term_derivatives = base.has_term_derivatives
-        self.dynamics = library.terms
-        self.position_constraints = library.position_constraints
-        self.velocity_constraints = library.velocity_constraints
-        self.constraint_jacobian_max = library.constraint_jacobian_max
-        self.mass = library.mass
-
-    @property
-    def term_derivatives(self) -> Callable | None:
-        """The library's term derivatives, else the base model's (None where it has none)."""
-        if self.library.has_term_derivatives and self.base.has_term_derivatives:
-            return self.library.term_derivatives
-        return self.base.term_derivatives
-
-    @property
-    def _invariant_functions(self) -> Callable | None:
-        return self.base._invariant_functions
-
-    @property
-    def system(self):
-        """The symbolic system (cold runs' initial data read the spec through it)."""
-        return self.base.system
 
 
 #: Libraries loaded in this process, by cache key and n (a templated family's one file

@@ -5,7 +5,7 @@
   at ``(t, q, q_dot, p)``);
 - :mod:`.lambdified`: :class:`~.lambdified.LambdifiedModel`, that interface generated from
   the symbolic model with ``sympy.lambdify`` (the compiled backend's
-  :class:`~cdyn.engine.compiled.library.LibraryModel` is the other implementation);
+  :class:`~cdyn.engine.compiled.library_model.LibraryModel` is the other implementation);
 - :mod:`.dynamics`: the explicit equation of constrained motion at one state (Cholesky of
   M, the Gram solve or the Moore-Penrose solution at the calibrated rank), its multipliers
   and its Jacobian;

@@ -170,6 +170,30 @@ class FamilyModel(NumericModel):
         """``(t, q, q_dot, p) -> [M (n,n)]`` (the identity)."""
         return [np.eye(self.n)]
 
+    @cached_property
+    def _invariant_derivatives(self) -> list:
+        """Per invariant: (member, its summand's derivative by that member, compiled)."""
+        T = self.template
+        return [[(m, self._function(sp.diff(e.expr, T.symbol(m))))
+                 for m in T.members_in(e.expr)] for _, e in T.invariants]
+
+    def invariant_gradient(self, t, q, q_dot, p) -> np.ndarray | None:
+        """dI_k/dy (n_invariants, 2n), y = (q, q_dot): each summand's derivative by each of
+        its members, added at that member's column for every i (a member outside 1..N is
+        a boundary value, no coordinate). O(N) per invariant, where the forward
+        differences of the scales cost 2n evaluations of an O(N) sum."""
+        if not self.template.invariants:
+            return None
+        q, q_dot, p = (np.asarray(a, dtype=float) for a in (q, q_dot, p))
+        i = np.arange(1, self.N + 1)
+        G = np.zeros((len(self.template.invariants), 2 * self.n))
+        for k, parts in enumerate(self._invariant_derivatives):
+            for member, f in parts:
+                col, inside = self._column(member, i)
+                col = col + (self.n if member.velocity else 0)
+                np.add.at(G[k], col[inside], self._evaluate(f, i, t, q, q_dot, p)[inside])
+        return G
+
     @property
     def _invariant_functions(self) -> Callable | None:
         if not self.template.invariants:

@@ -3,7 +3,7 @@
 Every run-time consumer (initial data, the formulations, Eq. (5)'s solve, the compiled
 backend, post-processing) reads a model through this interface only. Three classes provide
 it: :class:`~cdyn.engine.numeric.lambdified.LambdifiedModel` generates its functions from the
-sympy model (``lambdify``), :class:`~cdyn.engine.compiled.library.LibraryModel` takes them
+sympy model (``lambdify``), :class:`~cdyn.engine.compiled.library_model.LibraryModel` takes them
 from a compiled library, and :class:`~cdyn.engine.run.warm.WarmModel` from a cached one
 with no sympy at all. Each evaluation takes ``(t, q, q_dot, p)``: time,
 coordinates (n,), velocities (n,) and the parameter vector (k,) in the order of
@@ -89,6 +89,14 @@ class NumericModel:
             return np.zeros(0)
         (values,) = f(t, q, q_dot, p)
         return _vector(values, len(self.invariant_names))
+
+    def invariant_gradient(self, t: float, q: np.ndarray, q_dot: np.ndarray,
+                           p: np.ndarray) -> np.ndarray | None:
+        """dI_k/dy (len(invariant_names), 2n) at one state, y = (q, q_dot), where the
+        model has it exactly (a templated family's summands differentiated once), else
+        None: the relative metrics' scales then take forward differences
+        (:mod:`cdyn.engine.run.relative_scales`)."""
+        return None
 
     def energy(self, t: float, q: np.ndarray, q_dot: np.ndarray, p: np.ndarray
                ) -> tuple[float, float]:

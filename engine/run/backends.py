@@ -23,7 +23,8 @@ import numpy as np
 from cdyn.engine.compiled.build import build, build_family, build_sensitivities
 from cdyn.engine.compiled.constants import Unsupported, applicability
 from cdyn.engine.compiled.driver import StreamOverflow, integrate_compiled
-from cdyn.engine.compiled.library import CompiledLibrary, LibraryModel, load
+from cdyn.engine.compiled.library import CompiledLibrary, load
+from cdyn.engine.compiled.library_model import LibraryModel
 from cdyn.engine.compiled.sens_library import attach
 from cdyn.engine.contract.methods import DEFAULT_METHOD
 from cdyn.engine.errors import Problem, SpecError
@@ -311,7 +312,7 @@ class PythonBackend(Backend):
 
 class CompiledBackend(Backend):
     """The C drivers on a compiled library; the run's model is the library's
-    :class:`~cdyn.engine.compiled.library.LibraryModel`."""
+    :class:`~cdyn.engine.compiled.library_model.LibraryModel`."""
 
     name = COMPILED
 

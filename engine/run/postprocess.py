@@ -143,7 +143,10 @@ def update_scales(scales: RelativeScales, model: NumericModel, p, t, q, q_dot, d
             def invariants(ts, qs, q_dots):
                 return np.array([model.invariants(ts[k], qs[k], q_dots[k], p)
                                  for k in range(len(ts))])
-        scales.update_invariants(t, q, q_dot, invariants, rows)
+        def gradient(t_k, q_k, q_dot_k):
+            return model.invariant_gradient(t_k, q_k, q_dot_k, p)
+
+        scales.update_invariants(t, q, q_dot, invariants, rows, gradient)
 
 
 def relative_metrics(scales: RelativeScales, names, max_drift, first, max_B) -> dict:

@@ -16,7 +16,10 @@ made of what the motion does, in the quantity's own units:
   order, how much I would change over the range of states the run visited if it were not
   conserved (the pendulum's energy: m g times the height range plus the kinetic range).
 
-The state's range is taken over every sample; T and the gradients at about
+The gradients are exact where the model has them (a templated family's invariant, a sum
+of one summand template: ``NumericModel.invariant_gradient``, O(N) a state), else forward
+differences (2n + 1 evaluations of the invariants a state). The state's range is taken
+over every sample; T and the gradients at about
 :data:`SCALE_SAMPLES` samples of the whole run (every k-th by its index in the run, the
 last included), so that their cost stays a small fraction of the post-processing at any
 sample count, and a run post-processed block by block (streamed) picks the same samples
@@ -93,9 +96,11 @@ class RelativeScales:
 
     def update_invariants(self, t: np.ndarray, q: np.ndarray, q_dot: np.ndarray,
                           invariants: Callable[[np.ndarray, np.ndarray, np.ndarray],
-                                               np.ndarray], rows: np.ndarray) -> None:
+                                               np.ndarray], rows: np.ndarray,
+                          gradient: Callable | None = None) -> None:
         """Add a block of samples: the state's range over all of them, and the invariant
-        gradient (forward differences) at ``rows`` of them.
+        gradient at ``rows`` of them (exact where ``gradient`` gives it, else forward
+        differences).
 
         Parameters
         ----------
@@ -105,6 +110,12 @@ class RelativeScales:
             ``(t (K,), q (K, n), q_dot (K, n)) -> (K, n_invariants)``, all rows at once.
         rows : array of int
             From :meth:`rows`.
+        gradient : callable, optional
+            ``(t, q (n,), q_dot (n,)) -> (n_invariants, 2n)`` dI/dy at one state, or None
+            where the model has no exact gradient (``NumericModel.invariant_gradient``).
+            A templated family's, O(N) a state: the forward differences cost 2n
+            evaluations of an O(N) sum at each row (37 s of a 45 s run of the ring of
+            3000 beads, 400 s at 10 000).
         """
         if not len(t) or not self.gradient_max.shape[0]:
             return
@@ -113,22 +124,36 @@ class RelativeScales:
         self.y_max = np.fmax(self.y_max, np.nanmax(y, axis=0))
         if not len(rows):
             return
-        width = 2 * self.n
         base_y = y[rows]
         base_t = np.asarray(t, dtype=float)[rows]
+        exact = None if gradient is None else \
+            gradient(float(base_t[0]), base_y[0, :self.n], base_y[0, self.n:])
+        if exact is not None:
+            for k in range(len(rows)):
+                G = exact if k == 0 else \
+                    gradient(float(base_t[k]), base_y[k, :self.n], base_y[k, self.n:])
+                G = np.where(np.isfinite(G), np.abs(G), 0.0)
+                self.gradient_max = np.maximum(self.gradient_max, G)
+            return
+        self._forward_differences(invariants, base_t, base_y)
+
+    def _forward_differences(self, invariants: Callable, base_t: np.ndarray,
+                             base_y: np.ndarray) -> None:
+        """max |dI/dy_j| at the states base_y (K, 2n) by forward differences."""
+        width, K = 2 * self.n, len(base_t)
         steps = GRADIENT_RELATIVE_STEP * np.maximum(1.0, np.abs(base_y))  # (K, 2n)
         base_values = self._evaluate(invariants, base_t, base_y)         # (K, ninv)
         # the states with one y_j moved, a block of columns j at a time: one call per
         # block, its stack (block, K, 2n) at most GRADIENT_BLOCK_DOUBLES (all 2n columns at
         # once were (2n + 1) K 2n doubles: 8 GB for a family of 1000 beads)
-        block = max(1, GRADIENT_BLOCK_DOUBLES // max(1, len(rows) * width))
+        block = max(1, GRADIENT_BLOCK_DOUBLES // max(1, K * width))
         for start in range(0, width, block):
             columns = np.arange(start, min(width, start + block))
             stacked = np.repeat(base_y[None, :, :], len(columns), axis=0)
             stacked[np.arange(len(columns)), :, columns] += steps[:, columns].T
             values = self._evaluate(invariants, np.tile(base_t, len(columns)),
                                     stacked.reshape(-1, width))
-            values = values.reshape(len(columns), len(rows), -1)
+            values = values.reshape(len(columns), K, -1)
             with np.errstate(invalid="ignore", over="ignore"):
                 gradient = ((values - base_values[None])
                             / steps.T[columns][:, :, None])             # (block, K, ninv)

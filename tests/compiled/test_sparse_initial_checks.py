@@ -119,7 +119,7 @@ def test_large_chain_initial_state_makes_no_dense_mass(fresh_library_cache, monk
     """The consistent start of the chain at N = 800 (M = I, the given positions and
     velocities satisfy the constraints) makes no M: the library's dense terms are refused
     and the initial state is still the given one with zero residuals."""
-    from cdyn.engine.compiled.library import LibraryModel
+    from cdyn.engine.compiled.library_model import LibraryModel
     from cdyn.engine.numeric.initial import consistent_initial_state
 
     N = 800
