@@ -171,8 +171,12 @@ def consistent_initial_state(model: NumericModel, p: np.ndarray | None = None
     names = list(spec.coordinates)
     vnames = [c + "_dot" for c in names]
 
-    q_given = np.array([float(init.q[c]) if c in init.q else np.nan for c in names])
-    v_given = np.array([float(init.q_dot[v]) if v in init.q_dot else np.nan for v in vnames])
+    # A large family's values (spec/family_lazy_values.py) give all their floats at once,
+    # sympy's float of each exact value without making most of them.
+    q_given = np.array(init.q.floats(names) if hasattr(init.q, "floats") else
+                       [float(init.q[c]) if c in init.q else np.nan for c in names])
+    v_given = np.array(init.q_dot.floats(vnames) if hasattr(init.q_dot, "floats") else
+                       [float(init.q_dot[v]) if v in init.q_dot else np.nan for v in vnames])
     guess = {k: float(v) for k, v in init.guess.items()}
     q = np.where(np.isnan(q_given), [guess.get(c, 0.0) for c in names], q_given)
     qd = np.where(np.isnan(v_given), [guess.get(v, 0.0) for v in vnames], v_given)

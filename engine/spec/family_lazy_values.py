@@ -35,6 +35,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 
 import sympy as sp
 
+from cdyn.engine.spec.family_lazy_floats import TemplateFloats
 from cdyn.engine.spec.family_lazy_trig import trig_at
 from cdyn.engine.spec.reader import SpecReader
 from cdyn.engine.spec.yaml_source import Node
@@ -207,7 +208,9 @@ class TemplatedValues(_KeyedValues):
     expression the ordinary read's parse of the written-out text gives), made when it is
     read. (Rounding each value to a double directly, in mpmath over the whole range, is
     ten times faster but differs from sympy's float() of the exact value in the last
-    bit for about one value in ten: the run's start would not be the same.)
+    bit for about one value in ten: the run's start would not be the same. :meth:`floats`
+    rounds at 120 and 160 bits instead, with sympy's float of the values near a rounding
+    boundary: bit for bit, :mod:`.family_lazy_floats`.)
 
     Parameters
     ----------
@@ -220,7 +223,7 @@ class TemplatedValues(_KeyedValues):
     """
 
     def __init__(self, templates: IndexedTemplates, N: int, entries: list, suffix: str):
-        self._at = templates.at
+        self._at, self._index, self.fallbacks = templates.at, templates.index, 0
         self._keys: dict[str, tuple[int, int]] = {}
         self._templates = []
         for t, (family, _, _, node) in enumerate(entries):
@@ -231,6 +234,27 @@ class TemplatedValues(_KeyedValues):
     def __getitem__(self, key: str) -> sp.Expr:
         t, k = self._keys[key]
         return self._at(self._templates[t], k)
+
+    def floats(self, keys: Sequence[str]) -> list[float]:
+        """``float(self[key])`` of each key, NaN for a key without a value: bit for bit
+        sympy's float of the exact value, most without making it
+        (:mod:`.family_lazy_floats`; the count made the sympy way is
+        ``self.fallbacks``)."""
+        out = [math.nan] * len(keys)
+        wanted: dict[int, list[tuple[int, int]]] = {}
+        for j, key in enumerate(keys):
+            tk = self._keys.get(key)
+            if tk is not None:
+                wanted.setdefault(tk[0], []).append((j, tk[1]))
+        self.fallbacks = 0
+        for t, places in wanted.items():
+            expr = self._templates[t]
+            fast = TemplateFloats(expr, self._index, lambda k, e=expr: self._at(e, k))
+            for (j, _), value in zip(places, fast.floats([k for _, k in places]),
+                                     strict=True):
+                out[j] = value
+            self.fallbacks += fast.fallbacks
+        return out
 
 
 class Deferred(Sequence):
