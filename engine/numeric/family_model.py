@@ -19,6 +19,7 @@ import sympy as sp
 from cdyn.engine.model.family_template import FamilyTemplate, Member
 from cdyn.engine.numeric.interface import NumericModel
 from cdyn.engine.numeric.lambdified import compile_numpy
+from cdyn.engine.spec.float_values import float_values
 
 
 class _SpecHolder:
@@ -47,7 +48,8 @@ class FamilyModel(NumericModel):
         self.system = _SpecHolder(spec)
         self.coordinates = tuple(spec.coordinates)
         self.parameter_names = tuple(spec.parameters)
-        self.p = np.array([float(spec.parameter_values[k]) for k in self.parameter_names])
+        self.p = np.array(list(float_values(spec.parameter_values, self.parameter_names)
+                               .values()))
         self.N = template.size_of(self.p)
         self.F = len(template.families)
         self.n = self.F * self.N

@@ -18,6 +18,7 @@ from cdyn.engine.contract.methods import correcting_methods, spoken_list
 from cdyn.engine.contract.run_options import RUN_OPTIONS, RunOption, request_options
 from cdyn.engine.errors import Problem, SpecError, UsageError
 from cdyn.engine.integrate.trajectory import FailureCause, WorkLimit
+from cdyn.engine.spec.float_values import float_values
 from cdyn.engine.spec.options import SimulateOptions
 
 if TYPE_CHECKING:  # sympy: a warm run parses no spec
@@ -167,7 +168,7 @@ def input_digest(spec: Spec, options: SimulateOptions,
     doc = {
         "spec_text": spec.text,
         "cdyn_version": __version__,
-        "parameters": {k: float(v).hex() for k, v in spec.parameter_values.items()},
+        "parameters": {k: v.hex() for k, v in float_values(spec.parameter_values).items()},
         "simulate": simulate,
         "output": dataclasses.asdict(spec.output),
         "checkpoint_every": checkpoint.every if checkpoint is not None else None,

@@ -35,6 +35,7 @@ from cdyn.engine.io.netcdf import attach, describe, label_scale, make_scale
 from cdyn.engine.io.versions import installed_version
 from cdyn.engine.numeric.initial import constraint_labels
 from cdyn.engine.numeric.rigid_body_frames import body_datasets
+from cdyn.engine.spec.float_values import float_values
 
 FORMAT = "cdyn.run"
 FORMAT_VERSION = 1
@@ -133,8 +134,7 @@ def write_result(path, spec, model, state, traj, data, metrics, solver_info, not
             "message": traj.message, "cdyn_version": __version__, "spec_name": spec.name,
             "spec_sha256": hashlib.sha256(spec.text.encode()).hexdigest(),
             "spec_text": spec.text, "spec_source": spec.source,
-            "parameters": json.dumps({k: float(v) for k, v in spec.parameter_values.items()},
-                                     sort_keys=True),
+            "parameters": json.dumps(float_values(spec.parameter_values), sort_keys=True),
             **versions(), **(provenance or {}),
         })
         given = result_units.parameter_units(spec.units, spec.parameter_values)

@@ -50,6 +50,7 @@ from cdyn.engine.io.hdf5 import write_text_atomic
 from cdyn.engine.io.versions import installed_version
 from cdyn.engine.numeric.initial import InitialState, InitialWarning
 from cdyn.engine.run.warm_contract import WarmModel, WarmSpec
+from cdyn.engine.spec.float_values import float_values
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -190,7 +191,7 @@ def save(key: str, spec: Spec, sim: Simulation) -> None:
         "spec": {
             "name": spec.name, "description": spec.description,
             "coordinates": list(spec.coordinates),
-            "parameter_values": {k: float(v) for k, v in spec.parameter_values.items()},
+            "parameter_values": float_values(spec.parameter_values),
             "simulate": dataclasses.asdict(spec.simulate),
             "output": dataclasses.asdict(spec.output),
             "lines": dict(spec.lines), "warnings": list(spec.warnings),

@@ -186,6 +186,8 @@ class ParameterValues(_KeyedValues):
                 self._indexed[f"{name}{k}"] = (name, k)
         self._keys.update(dict.fromkeys(self._indexed))
         self._made: dict[str, sp.Expr] = {}
+        self._floats: dict[str, float] = {}
+        self.fallbacks = 0
 
     def __getitem__(self, key: str) -> sp.Expr:
         if key in self._plain:
@@ -195,6 +197,29 @@ class ParameterValues(_KeyedValues):
             name, k = self._indexed[key]
             value = self._made[key] = self._templates.at(self._templates.templates[name], k)
         return value
+
+    def floats(self, keys: Sequence[str]) -> list[float]:
+        """``float(self[key])`` of each key, bit for bit sympy's float of the exact
+        value, most indexed ones without making it (:mod:`.family_lazy_floats`); made
+        once (the setup, the input digest, the warm-run cache and the result file each
+        read all of them). ``self.fallbacks``: how many were made the sympy way."""
+        made = self._floats
+        wanted: dict[str, list[tuple[str, int]]] = {}
+        for key in keys:
+            if key in made:
+                continue
+            if key in self._plain:
+                made[key] = float(self._plain[key])
+            else:
+                name, k = self._indexed[key]
+                wanted.setdefault(name, []).append((key, k))
+        for name, places in wanted.items():
+            fast = TemplateFloats(self._templates.templates[name], self._templates.index,
+                                  lambda k, n=name: self[f"{n}{k}"])
+            made.update(zip([key for key, _ in places], fast.floats([k for _, k in places]),
+                            strict=True))
+            self.fallbacks += fast.fallbacks
+        return [made[key] for key in keys]
 
     def __repr__(self) -> str:
         return repr(dict(self.items()))

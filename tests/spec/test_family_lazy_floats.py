@@ -19,6 +19,7 @@ from mpmath.libmp import from_man_exp
 
 from cdyn.engine.spec.document import load_spec
 from cdyn.engine.spec.family_lazy_floats import TemplateFloats, nearest_double
+from cdyn.engine.spec.float_values import float_values
 from tests.helpers import SPECS
 
 i = sp.Symbol("i", integer=True)
@@ -190,3 +191,22 @@ def test_the_lazy_family_s_floats_are_the_per_value_floats(spec, n):
         irrational = 1 if spec == "chain" and suffix == "" else \
             0 if spec == "chain" else 2  # templates of this map not rational in i
         assert values.fallbacks <= 0.32 * irrational * n
+
+
+def test_the_ring_s_indexed_parameter_floats_are_the_per_value_floats():
+    """theta1 .. thetaN and rate1 .. rateN (rate naming theta) and the plain values: the
+    bulk floats (made once, kept for the next caller) are ``float()`` of each value;
+    a plain mapping gives the same through ``float_values``."""
+    lazy = load_spec(SPECS / "families" / "ring.yaml", overrides={"N": "1000"})
+    values = lazy.parameter_values
+    keys = list(values)
+    assert len(keys) == 5 + 2 * 1000
+    got = float_values(values)
+    assert list(got) == keys
+    assert list(got.values()) == [float(values[k]) for k in keys]
+    assert 0 < values.fallbacks <= 0.32 * 2 * 1000  # theta: 2 pi k/N; rate: w + a sin
+    again = values.fallbacks
+    assert float_values(values, keys[::-1]) == dict(reversed(got.items()))
+    assert values.fallbacks == again  # nothing made twice
+    plain = {"a": sp.Rational(1, 3), "b": sp.sqrt(2)}
+    assert float_values(plain) == {"a": 1 / 3, "b": math.sqrt(2)}
