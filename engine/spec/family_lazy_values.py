@@ -35,6 +35,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 
 import sympy as sp
 
+from cdyn.engine.spec.family_lazy_floats import TemplateFloats
 from cdyn.engine.spec.family_lazy_trig import trig_at
 from cdyn.engine.spec.reader import SpecReader
 from cdyn.engine.spec.yaml_source import Node
@@ -185,6 +186,8 @@ class ParameterValues(_KeyedValues):
                 self._indexed[f"{name}{k}"] = (name, k)
         self._keys.update(dict.fromkeys(self._indexed))
         self._made: dict[str, sp.Expr] = {}
+        self._floats: dict[str, float] = {}
+        self.fallbacks = 0
 
     def __getitem__(self, key: str) -> sp.Expr:
         if key in self._plain:
@@ -194,6 +197,29 @@ class ParameterValues(_KeyedValues):
             name, k = self._indexed[key]
             value = self._made[key] = self._templates.at(self._templates.templates[name], k)
         return value
+
+    def floats(self, keys: Sequence[str]) -> list[float]:
+        """``float(self[key])`` of each key, bit for bit sympy's float of the exact
+        value, most indexed ones without making it (:mod:`.family_lazy_floats`); made
+        once (the setup, the input digest, the warm-run cache and the result file each
+        read all of them). ``self.fallbacks``: how many were made the sympy way."""
+        made = self._floats
+        wanted: dict[str, list[tuple[str, int]]] = {}
+        for key in keys:
+            if key in made:
+                continue
+            if key in self._plain:
+                made[key] = float(self._plain[key])
+            else:
+                name, k = self._indexed[key]
+                wanted.setdefault(name, []).append((key, k))
+        for name, places in wanted.items():
+            fast = TemplateFloats(self._templates.templates[name], self._templates.index,
+                                  lambda k, n=name: self[f"{n}{k}"])
+            made.update(zip([key for key, _ in places], fast.floats([k for _, k in places]),
+                            strict=True))
+            self.fallbacks += fast.fallbacks
+        return [made[key] for key in keys]
 
     def __repr__(self) -> str:
         return repr(dict(self.items()))
@@ -207,7 +233,9 @@ class TemplatedValues(_KeyedValues):
     expression the ordinary read's parse of the written-out text gives), made when it is
     read. (Rounding each value to a double directly, in mpmath over the whole range, is
     ten times faster but differs from sympy's float() of the exact value in the last
-    bit for about one value in ten: the run's start would not be the same.)
+    bit for about one value in ten: the run's start would not be the same. :meth:`floats`
+    rounds at 120 and 160 bits instead, with sympy's float of the values near a rounding
+    boundary: bit for bit, :mod:`.family_lazy_floats`.)
 
     Parameters
     ----------
@@ -220,7 +248,7 @@ class TemplatedValues(_KeyedValues):
     """
 
     def __init__(self, templates: IndexedTemplates, N: int, entries: list, suffix: str):
-        self._at = templates.at
+        self._at, self._index, self.fallbacks = templates.at, templates.index, 0
         self._keys: dict[str, tuple[int, int]] = {}
         self._templates = []
         for t, (family, _, _, node) in enumerate(entries):
@@ -231,6 +259,27 @@ class TemplatedValues(_KeyedValues):
     def __getitem__(self, key: str) -> sp.Expr:
         t, k = self._keys[key]
         return self._at(self._templates[t], k)
+
+    def floats(self, keys: Sequence[str]) -> list[float]:
+        """``float(self[key])`` of each key, NaN for a key without a value: bit for bit
+        sympy's float of the exact value, most without making it
+        (:mod:`.family_lazy_floats`; the count made the sympy way is
+        ``self.fallbacks``)."""
+        out = [math.nan] * len(keys)
+        wanted: dict[int, list[tuple[int, int]]] = {}
+        for j, key in enumerate(keys):
+            tk = self._keys.get(key)
+            if tk is not None:
+                wanted.setdefault(tk[0], []).append((j, tk[1]))
+        self.fallbacks = 0
+        for t, places in wanted.items():
+            expr = self._templates[t]
+            fast = TemplateFloats(expr, self._index, lambda k, e=expr: self._at(e, k))
+            for (j, _), value in zip(places, fast.floats([k for _, k in places]),
+                                     strict=True):
+                out[j] = value
+            self.fallbacks += fast.fallbacks
+        return out
 
 
 class Deferred(Sequence):
