@@ -76,11 +76,16 @@ def structural_pattern(md: ctypes.c_void_p, n: int, m: int, h: int
 
 
 def lazy_zeros(rows: int, n: int) -> np.ndarray:
-    """A (rows, n) float64 array of zeros in an anonymous mapping: its pages are the
-    kernel's zero page until written, 4 KB at a time (numpy advises transparent huge
-    pages for its large arrays, and a write then faults in and zeroes 2 MB)."""
+    """A (rows, n) float64 array of zeros in a private anonymous mapping: its pages are
+    the kernel's zero page until written (a read costs no memory), 4 KB at a time
+    (numpy advises transparent huge pages for its large arrays, and a write then faults
+    in and zeroes 2 MB)."""
     size = rows * n
-    buffer = mmap.mmap(-1, max(8 * size, 1))
+    # MAP_PRIVATE: a read of an untouched page maps the shared zero page. Python's
+    # default for an anonymous mmap is MAP_SHARED (shmem), where a read allocates the
+    # page: a matrix-vector product over the ring's (10000, 20000) maxima made 3.2 GB
+    # resident.
+    buffer = mmap.mmap(-1, max(8 * size, 1), flags=mmap.MAP_PRIVATE)
     return np.frombuffer(buffer, dtype=float, count=size).reshape(rows, n)
 
 

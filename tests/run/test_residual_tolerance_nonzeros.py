@@ -119,3 +119,31 @@ def test_descriptor_pattern_is_where_the_jacobians_are_written(monkeypatch, spec
     want_phi, want_g = _dense_maxima(model, p, t, q, q_dot)
     assert phi_max.tobytes() == want_phi.tobytes()
     assert g_max.tobytes() == want_g.tobytes()
+
+
+def _resident_mb() -> float:
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    raise AssertionError("no VmRSS line")
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="Linux /proc only")
+def test_reading_the_lazy_zeros_makes_no_memory_resident():
+    """The maxima and the Jacobians' buffers are lazily zeroed mappings that the
+    tolerances then multiply by a vector, reading every entry. As a shared anonymous
+    mapping (Python's default) each page read was allocated: at the ring's 10000 masses
+    the two (10000, 20000) maxima made 3.2 GB resident. A private mapping reads the
+    kernel's zero page; 256 MB of zeros read here must stay far below 256 MB resident."""
+    from cdyn.engine.compiled.jacobian_max import lazy_zeros
+
+    zeros = lazy_zeros(2048, 16384)                      # 256 MB of float64
+    before = _resident_mb()
+    product = zeros @ np.ones(16384)
+    total = float(zeros.sum())
+    grown = _resident_mb() - before
+    assert total == 0.0 and not product.any()
+    assert grown < 64.0, f"{grown:.0f} MB resident after reading 256 MB of lazy zeros"
+    zeros[::64, ::512] = 1.0                             # a written page is ordinary memory
+    assert float(zeros.sum()) == 32.0 * 32.0
