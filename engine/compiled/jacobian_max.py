@@ -30,6 +30,12 @@ import numpy as np
 #: after a generated function ran was not written by that function. Used only when the
 #: descriptor's pattern cannot be read.
 WRITTEN_SENTINEL = np.uint64(0x7FF4_C0D7_5E47_1E01)
+#: Maxima of at least this many entries (rows x n: the chain from about 500 links) are
+#: returned as a sparse matrix over the entries written: the residual tolerances multiply
+#: them by a vector, which over the dense (rows, n) array reads every entry (about 1 s of
+#: a run of the chain at 10000 links, O(m n)) and over the sparse one its nonzeros.
+#: Smaller maxima stay dense arrays, whose product rounds as it always has.
+SPARSE_MAX_MIN_ENTRIES = 1 << 19
 
 
 class _DescriptorHead(ctypes.Structure):
@@ -90,7 +96,7 @@ def lazy_zeros(rows: int, n: int) -> np.ndarray:
 
 
 def jacobian_max(write: Callable[[int, int], None], K: int, rows: int, n: int,
-                 written: np.ndarray | None) -> np.ndarray:
+                 written: np.ndarray | None):
     """max over k < K of |J_k| (rows, n), elementwise (``np.fmax`` from zeros), where
     ``write(k, address)`` has the generated function write J_k's entries into the
     row-major buffer at ``address``.
@@ -98,7 +104,13 @@ def jacobian_max(write: Callable[[int, int], None], K: int, rows: int, n: int,
     ``written`` holds the flat indices of the entries the function writes (the
     structural pattern); None: found at the first sample, as the entries that no longer
     hold WRITTEN_SENTINEL (an O(rows n) pass). The result equals the dense definition's
-    bit for bit: the same numbers in the same order per entry, and zeros elsewhere."""
+    bit for bit: the same numbers in the same order per entry, and zeros elsewhere.
+
+    Returns
+    -------
+    ndarray (rows, n), or scipy.sparse.csr_array (rows, n)
+        Sparse, holding exactly the written entries, from SPARSE_MAX_MIN_ENTRIES
+        entries on (K >= 1); else a dense array (lazily zeroed)."""
     J = lazy_zeros(rows, n)
     flat = J.reshape(-1)
     if written is None:
@@ -111,6 +123,10 @@ def jacobian_max(write: Callable[[int, int], None], K: int, rows: int, n: int,
         if top is None:
             top = np.zeros(len(written))
         np.fmax(top, np.abs(flat[written]), out=top)
+    if top is not None and rows * n >= SPARSE_MAX_MIN_ENTRIES:
+        from scipy.sparse import csr_array
+
+        return csr_array((top, (written // n, written % n)), shape=(rows, n))
     J_max = lazy_zeros(rows, n)
     if top is not None:
         J_max.reshape(-1)[written] = top

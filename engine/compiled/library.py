@@ -300,7 +300,8 @@ class CompiledLibrary:
 
         Kept over A's structural nonzeros only (:mod:`.jacobian_max`: O(nnz) a state,
         where |J| and the maximum over the whole (m, n) arrays cost O(m n)), bit for bit
-        the dense maxima.
+        the dense maxima; a large one (SPARSE_MAX_MIN_ENTRIES) as a scipy.sparse
+        csr_array of those entries.
         """
         t = np.ascontiguousarray(t, dtype=float)
         K, n, h, m = len(t), self.n, self.h, self.m

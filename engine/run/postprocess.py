@@ -287,7 +287,7 @@ def residual_tolerances(model: NumericModel, p, t, q, q_dot, rtol: float, atol: 
     # sorted(set()) rather than np.unique, which imports numpy.ma (20-40 ms of a warm run)
     rows = sorted(set(np.linspace(0, N - 1, min(N, RESIDUAL_SCALE_SAMPLES)).astype(int)))
     batched = getattr(model, "constraint_jacobian_max", None)  # the compiled library's
-    if batched is not None and rows:  # the same maxima, in two reused buffers
+    if batched is not None and rows:  # the same maxima (large ones sparse: O(nnz) below)
         grad_phi, grad_g = batched(np.array([float(t[i]) for i in rows]),
                                    np.array([_row(q, i, n) for i in rows]),
                                    np.array([_row(q_dot, i, n) for i in rows]), p)

@@ -47,7 +47,10 @@ def _chain_tolerances(t, q, q_dot, rows):
     return out
 
 
-def test_compiled_tolerances_use_reused_buffers_and_keep_their_values(monkeypatch):
+@pytest.mark.parametrize("n_links", [N_LINKS, 600])
+def test_compiled_tolerances_use_reused_buffers_and_keep_their_values(monkeypatch, n_links):
+    """At 40 links the maxima are dense; at 600 sparse (past SPARSE_MAX_MIN_ENTRIES): the
+    tolerances are the closed form's in both."""
     import cdyn
     from cdyn.engine.run import postprocess, simulate
 
@@ -60,14 +63,14 @@ def test_compiled_tolerances_use_reused_buffers_and_keep_their_values(monkeypatc
         return postprocess.residual_check(model, p, data, rtol, atol, formulation)
 
     monkeypatch.setattr(simulate, "residual_check", spy)
-    result = cdyn.run(CHAIN, overrides={"N": N_LINKS}, t_end=0.3, rtol=RTOL, atol=ATOL,
+    result = cdyn.run(CHAIN, overrides={"N": n_links}, t_end=0.3, rtol=RTOL, atol=ATOL,
                       backend="compiled")
     assert result.status == "ok"
     model = seen["model"]
     assert hasattr(model, "constraint_jacobian_max")  # the compiled library's path
     t, q, q_dot = seen["t"], seen["q"], seen["q_dot"]
     m, n = model.m, model.n
-    assert (m, n) == (N_LINKS, 2 * N_LINKS)
+    assert (m, n) == (n_links, 2 * n_links)
 
     tracemalloc.start()
     try:

@@ -67,12 +67,22 @@ def _written(fn, library, t, q, q_dot, p, rows):
     return np.flatnonzero(J.reshape(-1).view(np.uint64) != WRITTEN_SENTINEL)
 
 
-def test_chain_maxima_are_the_dense_ones_over_nonzeros_only(monkeypatch):
-    model, p, t, q, q_dot = _compiled_model(monkeypatch, CHAIN, overrides={"N": N_LINKS},
+#: Links of a chain whose maxima (N x 2N = 720,000 entries) are past SPARSE_MAX_MIN_ENTRIES.
+N_LINKS_SPARSE = 600
+
+
+@pytest.mark.parametrize("n_links", [N_LINKS, N_LINKS_SPARSE])
+def test_chain_maxima_are_the_dense_ones_over_nonzeros_only(monkeypatch, n_links):
+    """At 40 links the maxima are dense arrays; at 600 a sparse matrix of the written
+    entries (its product with a vector in the tolerances then costs its nonzeros, where
+    the dense one read all m n entries): in both, the dense definition bit for bit."""
+    from cdyn.engine.compiled.jacobian_max import SPARSE_MAX_MIN_ENTRIES
+
+    model, p, t, q, q_dot = _compiled_model(monkeypatch, CHAIN, overrides={"N": n_links},
                                             t_end=0.3)
     rows = np.linspace(0, len(t) - 1, 33).astype(int)
     t, q, q_dot = t[rows], q[rows], q_dot[rows]
-    nnz = 4 * N_LINKS - 2  # row i: (x, y) of links i and i - 1; the first meets the pivot
+    nnz = 4 * n_links - 2  # row i: (x, y) of links i and i - 1; the first meets the pivot
     sizes = []
     fmax = np.fmax
 
@@ -84,10 +94,17 @@ def test_chain_maxima_are_the_dense_ones_over_nonzeros_only(monkeypatch):
     phi_max, g_max = model.constraint_jacobian_max(t, q, q_dot, p)
     monkeypatch.setattr(np, "fmax", fmax)
     assert len(sizes) == 2 * len(t)  # one maximum per Jacobian and state ...
-    assert max(sizes) == nnz  # ... over the nonzeros, not the m n = 3200 entries
+    assert max(sizes) == nnz  # ... over the nonzeros, not the m n = 2 N**2 entries
+    sparse = model.m * model.n >= SPARSE_MAX_MIN_ENTRIES
+    assert sparse == (n_links == N_LINKS_SPARSE)
+    for maxima in (phi_max, g_max):
+        assert hasattr(maxima, "toarray") == sparse
+        if sparse:
+            assert maxima.nnz == nnz
     want_phi, want_g = _dense_maxima(model, p, t, q, q_dot)
-    assert phi_max.tobytes() == want_phi.tobytes()
-    assert g_max.tobytes() == want_g.tobytes()
+    dense = (lambda a: a.toarray()) if sparse else np.asarray
+    assert dense(phi_max).tobytes() == want_phi.tobytes()
+    assert dense(g_max).tobytes() == want_g.tobytes()
 
 
 @pytest.mark.parametrize("spec, kwargs", [
