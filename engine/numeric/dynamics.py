@@ -206,11 +206,6 @@ class ConstrainedDynamics:
 
     def _acceleration(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> Acceleration:
         self.n_evaluations += 1
-        if self.identity_mass and self.m * self.n > RANK_VALUES_FIRST_ABOVE:
-            scale_b = self._sparse_full_rank_scale(t, q, q_dot)
-            if scale_b is not None:
-                self.calibration = RankCalibration(self.m, "full", scale_b)
-                return self.calibration
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
         a = Q if L is None else cho_solve(L, Q)
@@ -420,11 +415,6 @@ class ConstrainedDynamics:
         parts = [np.asarray(x, dtype=float) for x in derivatives(t, q, q_dot, self.p)]
         dM = np.stack([x.reshape(n, n) for x in parts[:n]])  # (n, n, n): dM[j] = dM/dq_j
         dQ = np.hstack([parts[n].reshape(n, n), parts[n + 1].reshape(n, n)])  # (n, 2n)
-        if self.identity_mass and self.m * self.n > RANK_VALUES_FIRST_ABOVE:
-            scale_b = self._sparse_full_rank_scale(t, q, q_dot)
-            if scale_b is not None:
-                self.calibration = RankCalibration(self.m, "full", scale_b)
-                return self.calibration
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
         q_ddot = self.acceleration(t, q, q_dot).q_ddot
@@ -451,11 +441,6 @@ class ConstrainedDynamics:
     def multipliers(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray,
                                                                                np.ndarray]:
         """(lambda (m,), Q^c (n,)): minimum-norm multipliers K^+ (b - A a) and A^T lambda."""
-        if self.identity_mass and self.m * self.n > RANK_VALUES_FIRST_ABOVE:
-            scale_b = self._sparse_full_rank_scale(t, q, q_dot)
-            if scale_b is not None:
-                self.calibration = RankCalibration(self.m, "full", scale_b)
-                return self.calibration
         M, Q, A, b = self.terms(t, q, q_dot)
         L = self.factor_mass(M, t, q)
         a = Q if L is None else cho_solve(L, Q)

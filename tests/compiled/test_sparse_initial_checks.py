@@ -96,6 +96,43 @@ def test_large_chain_rank_calibration_reads_A_sparse(fresh_library_cache, monkey
     assert got.scale == pytest.approx(2 * np.sqrt(lam_max), rel=1e-12)
 
 
+def test_large_chain_dynamics_with_the_sparse_reader_are_not_a_rank_calibration(
+        fresh_library_cache):
+    """Chain N = 800 (m n above RANK_VALUES_FIRST_ABOVE) with the sparse reader, as a
+    compiled run builds its dynamics: the acceleration and the multipliers are those of
+    the equations of motion, not the rank calibration's shortcut. (The shortcut was once
+    pasted into every method that made the dense terms: a run of the chain from 708
+    links with ``output: {include: [q_ddot]}`` or multipliers then failed in its
+    post-processing.) Checked against the closed form at a moving state: with
+    d_k = p_k - p_(k-1) (p_0 the pivot), each link's d_k . (a_k - a_(k-1)) = -|v_k -
+    v_(k-1)|^2 (phi_ddot = 0), and M = I: q_ddot - Q = A^T lam, with A's row k
+    2 d_k at mass k and -2 d_k at mass k - 1."""
+    N = 800
+    family, library = _chain_library(N)
+    q = _straight_chain(N)
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=(N, 2))
+    d = np.diff(np.vstack([np.zeros(2), q.reshape(N, 2)]), axis=0)       # (N, 2)
+    v -= (np.sum(v * d, axis=1) / np.sum(d * d, axis=1))[:, None] * d    # keep |d_k|: v
+    q_dot = np.cumsum(v, axis=0).reshape(-1)                             # relative rates
+    dynamics = ConstrainedDynamics(family, family.p, terms=library.terms,
+                                   constraint_nonzeros=library.constraint_nonzeros)
+    dynamics.calibrate_rank(0.0, q, q_dot)
+    q_ddot = dynamics.acceleration(0.0, q, q_dot).q_ddot
+    lam, Qc = dynamics.multipliers(0.0, q, q_dot)
+    assert q_ddot.shape == Qc.shape == (2 * N,) and lam.shape == (N,)
+    a = np.diff(np.vstack([np.zeros(2), q_ddot.reshape(N, 2)]), axis=0)
+    dv = np.diff(np.vstack([np.zeros(2), q_dot.reshape(N, 2)]), axis=0)
+    np.testing.assert_allclose(np.sum(d * a, axis=1), -np.sum(dv * dv, axis=1),
+                               rtol=0, atol=1e-8 * (1 + np.max(np.sum(dv * dv, axis=1))))
+    Q = np.tile([0.0, -9.81], N)
+    A_T_lam = np.zeros((N + 1, 2))
+    A_T_lam[1:] += 2 * lam[:, None] * d
+    A_T_lam[:-1] -= 2 * lam[:, None] * d
+    np.testing.assert_allclose(Qc, A_T_lam[1:].reshape(-1), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(q_ddot - Q, Qc, rtol=0, atol=1e-6)
+
+
 def test_a_dependent_large_chain_falls_back_to_the_dense_calibration(fresh_library_cache):
     """Chain N = 800 with mass 2 on mass 1 (link 2 of length 0: its row of A vanishes):
     the sparse test cannot show full rank, so the dense path decides, and the calibration
