@@ -44,7 +44,9 @@ never are.
 
 Templates with a Float (``0.5*i``) take sympy for every value: sympy's arithmetic with
 a Float rounds at each step at the Float's precision, so its value at k is not the exact
-one. So does a function not listed in :data:`_FUNCTIONS`, and any value outside the
+one. So does a function not listed in :data:`_FUNCTIONS` (sin and cos; tan, exp,
+log and powers other than integers and 1/2 are not covered by the argument above), and
+any value outside the
 normal range of a double (below 2**-1021 or from 2**1023: subnormals round twice).
 """
 
@@ -62,16 +64,12 @@ from mpmath.libmp import (
     mpf_add,
     mpf_cos,
     mpf_e,
-    mpf_exp,
-    mpf_log,
     mpf_mul,
     mpf_pi,
-    mpf_pow,
     mpf_pow_int,
     mpf_sin,
     mpf_sqrt,
     mpf_sub,
-    mpf_tan,
     round_nearest,
 )
 
@@ -94,10 +92,13 @@ CANCELLATION_BITS = 6
 #: Bits of a double's significand.
 DOUBLE_BITS = 53
 
-#: The functions evaluated (one argument, real on the reals where mpmath accepts it:
-#: mpmath raises ``ComplexResult``, a ValueError, for ``log`` of a negative value).
-_FUNCTIONS = {sp.sin: mpf_sin, sp.cos: mpf_cos, sp.tan: mpf_tan, sp.exp: mpf_exp,
-              sp.log: mpf_log}
+#: The functions evaluated, those whose sympy evaluation the margin argument covers
+#: (``evalf_trig``: the argument at prec + 20 bits). tan, exp, log and powers other than
+#: integers and square roots take sympy's float: their evalf carries fewer guard bits
+#: (tan's argument at prec + 5 bits; log of a Rational rounded down, its cancellation
+#: corrected only below 2**-10), and the fast path differed from sympy's float there
+#: (log(1 + 1/(i + 1000)) at 6 of 20000 indices, tan(i/7) at 36 of 5000).
+_FUNCTIONS = {sp.sin: mpf_sin, sp.cos: mpf_cos}
 #: What an evaluation may raise at one index: that value takes sympy's float.
 _EVALUATION_ERRORS = (ArithmeticError, ValueError)
 
@@ -177,8 +178,7 @@ def _operation(expr: sp.Expr, index: sp.Symbol, prec: int) -> Callable[[int], Mp
             return lambda k: mpf_pow_int(base(k), p, prec, round_nearest)
         if exponent is sp.S.Half:
             return lambda k: mpf_sqrt(base(k), prec, round_nearest)
-        power = compile_template(exponent, index, prec)
-        return lambda k: mpf_pow(base(k), power(k), prec, round_nearest)
+        raise Unsupported("Pow")  # see _FUNCTIONS
     function = _FUNCTIONS.get(expr.func)
     if function is not None and len(args) == 1:
         argument = compile_template(args[0], index, prec)

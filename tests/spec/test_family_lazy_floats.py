@@ -66,8 +66,16 @@ IRRATIONAL = {
     "ring y_dot": (sp.Rational(1, 2) + sp.sin(2 * sp.pi * i / RING_N) / 10)
     * sp.cos(2 * sp.pi * i / RING_N),
     "sqrt": sp.sqrt(i),
-    "exp": sp.exp(-i / 100),
-    "log and pi": sp.log(i) / 7 + sp.pi,
+    "sine plus pi": sp.sin(i) / 7 + sp.pi,
+}
+#: Templates whose sympy evaluation carries fewer guard bits than the 1/8-ulp margin
+#: needs, with index ranges where a correctly rounded value is not sympy's float (found
+#: by review: log at k = 51, tan at k = 3596): every value must be sympy's own.
+SYMPY_ONLY = {
+    "log": (sp.log(1 + 1 / (i + 1000)), range(1, 121)),
+    "tan": (sp.tan(i / 7), range(3560, 3620)),
+    "exp": (sp.exp(-i / 100), range(1, 61)),
+    "power": (sp.pi ** (i / 500), range(1, 61)),
 }
 RATIONAL = {
     "chain y": -i * sp.sin(sp.pi / 6),
@@ -210,3 +218,14 @@ def test_the_ring_s_indexed_parameter_floats_are_the_per_value_floats():
     assert values.fallbacks == again  # nothing made twice
     plain = {"a": sp.Rational(1, 3), "b": sp.sqrt(2)}
     assert float_values(plain) == {"a": 1 / 3, "b": math.sqrt(2)}
+
+
+@pytest.mark.parametrize("name", sorted(SYMPY_ONLY))
+def test_functions_outside_the_margin_argument_take_sympy_s_float(name):
+    """tan, exp, log and non-integer powers are evaluated by sympy at every index, so the
+    floats are sympy's even where the exact value rounds to another double."""
+    expr, ks = SYMPY_ONLY[name]
+    got, fallbacks = _fast(expr, ks)
+    assert fallbacks == len(ks)
+    assert got == _sympy_floats(expr, ks)
+
