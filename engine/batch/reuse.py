@@ -80,6 +80,12 @@ class TaskModel(NumericModel):
         #: The WorkerCache entry's key (set by WorkerCache.model).
         self.cache_key: tuple | None = None
 
+    def invariant_gradient(self, t, q, q_dot, p):
+        # defined here: NumericModel's default (None) would hide a templated family's
+        # exact gradient from __getattr__, and a sweep's relative invariant drift would
+        # take forward differences where a single run does not
+        return self._base.invariant_gradient(t, q, q_dot, p)
+
     def __getattr__(self, name):
         if name.startswith("__") or name == "_base":
             raise AttributeError(name)

@@ -74,6 +74,20 @@ def test_family_model_gradient_is_the_closed_form(N):
                                _chain_reference(q), rtol=1e-14, atol=1e-14)
 
 
+def test_a_sweep_task_s_model_keeps_the_family_s_exact_gradient():
+    """A sweep's task sees the shared model through TaskModel; NumericModel's default
+    invariant_gradient (None) once hid the family's there, so a Python-backend sweep of
+    the ring took forward differences for its relative drift where a single run took
+    the exact gradient (and their metrics differed)."""
+    from cdyn.engine.batch.reuse import TaskModel
+
+    spec = load_spec(RING, overrides={"N": "5"})
+    task = TaskModel(_family(spec), spec, None)
+    t, q, q_dot = _state(task.n, 3)
+    np.testing.assert_allclose(task.invariant_gradient(t, q, q_dot, task.p),
+                               _ring_reference(q, q_dot), rtol=1e-15, atol=1e-15)
+
+
 @needs_cc
 @pytest.mark.parametrize("N", [2, 7])
 def test_family_library_gradient_is_the_closed_form(N, fresh_library_cache):
