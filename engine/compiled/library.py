@@ -204,18 +204,19 @@ class CompiledLibrary:
                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """A's structural nonzeros at one state: (rows, columns, values), each (nnz,), in
         the descriptor's order; the entries of :meth:`terms`' A (the same values), without
-        its m x n array. None when the descriptor's pattern cannot be read."""
+        its m x n array. None when the descriptor's pattern cannot be read or the C
+        function fails (its workspace not allocated): the caller's dense path decides."""
         if self._pattern is None:
             self._pattern = descriptor_pattern(self.md, self.n, self.m, self.h) or ()
         if not self._pattern:
             return None
         rows, cols = self._pattern
         values = np.empty(len(rows))
-        self.lib.cdyn_constraint_nonzeros(
+        status = self.lib.cdyn_constraint_nonzeros(
             self.md, float(t), ptr(np.ascontiguousarray(q, dtype=float)),
             ptr(np.ascontiguousarray(q_dot, dtype=float)),
             ptr(np.ascontiguousarray(p, dtype=float)), ptr(values))
-        return rows, cols, values
+        return (rows, cols, values) if status == 0 else None
 
     def invariant_gradient(self, t, q, q_dot, p) -> np.ndarray | None:
         """dI_k/dy (n_invariants, 2n) at one state -- as ``NumericModel.invariant_gradient``
