@@ -97,11 +97,20 @@ def _install(handlers: dict[int, object]) -> dict[int, object]:
     """Install handlers; return the previous ones (none outside the main thread, where
     Python refuses: the main thread's handlers then stay in force)."""
     previous = {}
-    for sig, handler in handlers.items():
-        try:
-            previous[sig] = signal.signal(sig, handler)
-        except ValueError:  # not the main thread
-            break
+    try:
+        for sig, handler in handlers.items():
+            # recorded before the install: a signal just after it must find it recorded
+            previous[sig] = signal.getsignal(sig)
+            try:
+                signal.signal(sig, handler)
+            except ValueError:  # not the main thread
+                del previous[sig]
+                break
+    except BaseException:
+        # a signal between two installs ran a previous handler that raised (Interrupted):
+        # put back the ones already replaced, or they would outlive the block never entered
+        _restore(previous)
+        raise
     return previous
 
 
