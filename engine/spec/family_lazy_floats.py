@@ -201,8 +201,12 @@ def _constant(expr: sp.Expr, prec: int) -> Mpf:
     return _operation(expr, _NO_INDEX, prec)(0)
 
 
-#: A symbol no template has (the index of an index-free walk).
-_NO_INDEX = sp.Dummy("no_index")
+#: The index of an index-free walk (a constant has no free symbols, so any symbol does).
+#: Not a Dummy: creating one at import advances sympy's global Dummy counter, and the
+#: order of the Dummies the derivation makes later follows it; a Dummy here changed the
+#: rounding of the first run in a process of specs/bodies/ball_on_turntable.yaml
+#: (tests/benchmarks/bit_identity.py found it).
+_NO_INDEX = sp.Symbol("cdyn_no_index")
 
 
 def compile_rational(expr: sp.Expr, index: sp.Symbol) -> Callable[[int], Fraction] | None:
