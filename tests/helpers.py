@@ -136,3 +136,28 @@ def kill_after_checkpoint(args: list, ckpt: Path, segment: int) -> None:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
+
+
+def compiled_residual_inputs(monkeypatch, spec, **run_kwargs):
+    """(the LibraryModel, p, t, q, q_dot) that a compiled ``cdyn.run`` of ``spec`` hands to
+    its residual check (``run_kwargs`` go to the run), caught by a spy on
+    ``simulate.residual_check``."""
+    import numpy as np
+
+    import cdyn
+    from cdyn.engine.run import postprocess, simulate
+
+    seen = {}
+
+    def spy(model, p, data, rtol, atol, formulation):
+        seen.update(model=model, p=p, t=np.asarray(data["t"][:], dtype=float),
+                    q=np.asarray(data["q"][:], dtype=float),
+                    q_dot=np.asarray(data["q_dot"][:], dtype=float))
+        return postprocess.residual_check(model, p, data, rtol, atol, formulation)
+
+    monkeypatch.setattr(simulate, "residual_check", spy)
+    result = cdyn.run(spec, backend="compiled", **run_kwargs)
+    assert result.status == "ok" and "model" in seen
+    assert hasattr(seen["model"], "constraint_jacobian_max")  # the compiled library's
+    return seen["model"], seen["p"], seen["t"], seen["q"], seen["q_dot"]
+

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from cdyn.engine.compiled.toolchain import compiler
+from tests.helpers import compiled_residual_inputs
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
@@ -51,30 +52,16 @@ def _chain_tolerances(t, q, q_dot, rows):
 def test_compiled_tolerances_use_reused_buffers_and_keep_their_values(monkeypatch, n_links):
     """At 40 links the maxima are dense; at 600 sparse (past SPARSE_MAX_MIN_ENTRIES): the
     tolerances are the closed form's in both."""
-    import cdyn
-    from cdyn.engine.run import postprocess, simulate
+    from cdyn.engine.run import postprocess
 
-    seen = {}
-
-    def spy(model, p, data, rtol, atol, formulation):
-        seen.update(model=model, p=p, t=np.asarray(data["t"][:], dtype=float),
-                    q=np.asarray(data["q"][:], dtype=float),
-                    q_dot=np.asarray(data["q_dot"][:], dtype=float))
-        return postprocess.residual_check(model, p, data, rtol, atol, formulation)
-
-    monkeypatch.setattr(simulate, "residual_check", spy)
-    result = cdyn.run(CHAIN, overrides={"N": n_links}, t_end=0.3, rtol=RTOL, atol=ATOL,
-                      backend="compiled")
-    assert result.status == "ok"
-    model = seen["model"]
-    assert hasattr(model, "constraint_jacobian_max")  # the compiled library's path
-    t, q, q_dot = seen["t"], seen["q"], seen["q_dot"]
+    model, p, t, q, q_dot = compiled_residual_inputs(
+        monkeypatch, CHAIN, overrides={"N": n_links}, t_end=0.3, rtol=RTOL, atol=ATOL)
     m, n = model.m, model.n
     assert (m, n) == (n_links, 2 * n_links)
 
     tracemalloc.start()
     try:
-        tol_phi, tol_g = postprocess.residual_tolerances(model, seen["p"], t, q, q_dot,
+        tol_phi, tol_g = postprocess.residual_tolerances(model, p, t, q, q_dot,
                                                          RTOL, ATOL)
         _, peak = tracemalloc.get_traced_memory()
     finally:

@@ -18,32 +18,13 @@ import numpy as np
 import pytest
 
 from cdyn.engine.compiled.toolchain import compiler
+from tests.helpers import compiled_residual_inputs
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
 ROOT = Path(__file__).resolve().parents[2]
 CHAIN = ROOT / "specs" / "families" / "chain.yaml"
 N_LINKS = 40
-
-
-def _compiled_model(monkeypatch, spec: Path, **kwargs):
-    """(the LibraryModel, p, t, q, q_dot) of a compiled run's residual check."""
-    import cdyn
-    from cdyn.engine.run import postprocess, simulate
-
-    seen = {}
-
-    def spy(model, p, data, rtol, atol, formulation):
-        seen.update(model=model, p=p, t=np.asarray(data["t"][:], dtype=float),
-                    q=np.asarray(data["q"][:], dtype=float),
-                    q_dot=np.asarray(data["q_dot"][:], dtype=float))
-        return postprocess.residual_check(model, p, data, rtol, atol, formulation)
-
-    monkeypatch.setattr(simulate, "residual_check", spy)
-    result = cdyn.run(spec, backend="compiled", **kwargs)
-    assert result.status == "ok" and "model" in seen
-    assert hasattr(seen["model"], "constraint_jacobian_max")  # the compiled library's
-    return seen["model"], seen["p"], seen["t"], seen["q"], seen["q_dot"]
 
 
 def _dense_maxima(model, p, t, q, q_dot):
@@ -78,8 +59,8 @@ def test_chain_maxima_are_the_dense_ones_over_nonzeros_only(monkeypatch, n_links
     the dense one read all m n entries): in both, the dense definition bit for bit."""
     from cdyn.engine.compiled.jacobian_max import SPARSE_MAX_MIN_ENTRIES
 
-    model, p, t, q, q_dot = _compiled_model(monkeypatch, CHAIN, overrides={"N": n_links},
-                                            t_end=0.3)
+    model, p, t, q, q_dot = compiled_residual_inputs(monkeypatch, CHAIN,
+                                                     overrides={"N": n_links}, t_end=0.3)
     rows = np.linspace(0, len(t) - 1, 33).astype(int)
     t, q, q_dot = t[rows], q[rows], q_dot[rows]
     nnz = 4 * n_links - 2  # row i: (x, y) of links i and i - 1; the first meets the pivot
@@ -120,7 +101,7 @@ def test_descriptor_pattern_is_where_the_jacobians_are_written(monkeypatch, spec
     functions write; and the maxima against the definition."""
     from cdyn.engine.compiled.jacobian_max import structural_pattern
 
-    model, p, t, q, q_dot = _compiled_model(monkeypatch, spec, **kwargs)
+    model, p, t, q, q_dot = compiled_residual_inputs(monkeypatch, spec, **kwargs)
     library = model.library
     pattern = structural_pattern(library.md, library.n, library.m, library.h)
     assert pattern is not None
