@@ -19,6 +19,7 @@ CPU of a warm run of the chain at 3000 links, much of it the kernel zeroing page
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import mmap
 from collections.abc import Callable
@@ -92,6 +93,11 @@ def lazy_zeros(rows: int, n: int) -> np.ndarray:
     # page: a matrix-vector product over the ring's (10000, 20000) maxima made 3.2 GB
     # resident.
     buffer = mmap.mmap(-1, max(8 * size, 1), flags=mmap.MAP_PRIVATE)
+    # 4 KB pages also where the machine puts transparent huge pages on every mapping
+    # (enabled = always): a write would fault in 2 MB, and without the huge zero page
+    # (use_zero_page = 0) a read would too; a kernel without huge pages refuses (EINVAL)
+    with contextlib.suppress(AttributeError, OSError):
+        buffer.madvise(mmap.MADV_NOHUGEPAGE)
     return np.frombuffer(buffer, dtype=float, count=size).reshape(rows, n)
 
 
